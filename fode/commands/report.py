@@ -1,0 +1,54 @@
+"""``fode report``: run every study section into one folder with a Markdown index.
+
+Each section is a function ``report_section(out_dir: Path, quick: bool) -> str`` returning
+Markdown (it writes its own PNG/CSV/JSON files into ``out_dir``).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import time
+from pathlib import Path
+
+#: (title, "module:function"), in report order
+SECTIONS: list[tuple[str, str]] = [
+    ("Solvers: work-precision", "fode.studies.work_precision:report_section"),
+    ("Verification", "fode.verification.report:report_section"),
+    ("Single-contact rebound", "fode.contact.report:report_section"),
+    ("Multiparticle scenes (paper Figs. 3-7)", "fode.scenes.report:report_section"),
+]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", default="fode-report", help="output folder (default: fode-report/)")
+    parser.add_argument("--quick", action="store_true", help="small grids: well under a minute")
+    parser.add_argument("--only", action="append", default=None, metavar="WORD",
+                        help="run only the sections whose title contains WORD (repeatable)")
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    parts = ["# fode report", ""]
+    failed = 0
+    sections = SECTIONS
+    if args.only:
+        sections = [s for s in SECTIONS if any(w.lower() in s[0].lower() for w in args.only)]
+    for i, (title, target) in enumerate(sections, 1):
+        print(f"[{i}/{len(sections)}] {title} ...", flush=True)
+        start = time.perf_counter()
+        module_name, func_name = target.split(":")
+        try:
+            func = getattr(importlib.import_module(module_name), func_name)
+            body = func(out, args.quick)
+        except Exception as exc:  # a failed section is reported, and the exit status says so
+            failed += 1
+            body = f"**This section failed:** `{type(exc).__name__}: {exc}`"
+            print(f"    FAILED: {type(exc).__name__}: {exc}", flush=True)
+        elapsed = time.perf_counter() - start
+        print(f"    done in {elapsed:.1f} s", flush=True)
+        parts += [f"## {title}", "", body.strip(), "", f"_Section time: {elapsed:.1f} s._", ""]
+    index = out / "index.md"
+    index.write_text("\n".join(parts))
+    print(f"report written to {index}")
+    return 1 if failed else 0

@@ -1,0 +1,1 @@
+"""fode.verification: mpmath references, sympy checks, exact-solution catalogue, reports."""
