@@ -1,0 +1,417 @@
+"""Analytic references for single-contact rebounds (particle on a plate or reduced mass).
+
+* Linear spring-dashpot ``m z'' + c z' + k z = 0`` (underdamped oscillator,
+  ``gamma = c/2m``, ``omega0^2 = k/m``, ``omega^2 = omega0^2 - gamma^2``):
+
+  - ``release="overlap"`` (the overlap returns to zero): ``t_c = pi/omega``,
+    ``e = exp(-gamma pi/omega)``; an overdamped contact (``gamma >= omega0``) never releases.
+  - ``release="force"`` (Schwager & Poschel 2007, the force ``c z' + k z`` reaches zero):
+    ``t_c = (pi - atan2(2 gamma omega, omega^2 - gamma^2)) / omega`` for ``gamma < omega0``,
+    ``t_c = atanh(2 gamma kappa / (gamma^2 + kappa^2)) / kappa`` with
+    ``kappa^2 = gamma^2 - omega0^2`` when overdamped (``2/gamma`` at critical damping);
+    in every case ``e = exp(-gamma t_c)``.
+
+* Walton-Braun: ``e = sqrt(k/k_u)``; loading lasts ``pi/2 sqrt(m/k)``, unloading to the
+  plastic overlap ``pi/2 sqrt(m/k_u)``; with ``release="overlap"`` the free flight across
+  the plastic dent adds ``z_p / (e v0) = sqrt(m/k) (1 - e^2)/e``.
+
+* Fractional law ``m z'' + K D^a z = F`` (``K = c^a k^(1-a)``, ``lam = K/m``, ``g = 2-a``,
+  time scale ``T = lam^(-1/g)``, ``tau = t/T``; DESIGN.md, by Laplace transform)::
+
+      z(t)  = v0 T tau E_{g,2}(-tau^g) + (F/m) T^2 tau^2 E_{g,3}(-tau^g)
+      z'(t) = v0 E_{g,1}(-tau^g)       + (F/m) T   tau  E_{g,2}(-tau^g)
+      P(t)  = F (1 - E_{g,1}(-tau^g))  + (m v0 / T) tau^(g-1) E_{g,g}(-tau^g)
+
+  Unloaded, ``e(a) = -E_{g,1}(-tau1^g)`` at the first positive zero ``tau1`` of
+  ``tau E_{g,2}(-tau^g)`` (the force criterion uses the first zero of ``E_{g,g}(-tau^g)``),
+  the contact time is ``tau1 T``; above a critical order there is no zero (cohesion).
+  Here ``F = m * gravity`` with ``gravity > 0`` pressing the particle into the contact.
+
+Mittag-Leffler values come from an mpmath power series with working precision raised for
+the cancellation on the negative axis; it is independent of the fast solver functions.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import mpmath
+import numpy as np
+from scipy.optimize import brentq
+
+from fode.contact.laws import check_alpha, check_positive, check_release
+
+__all__ = [
+    "AnalyticRebound",
+    "mittag_leffler_series",
+    "linear_rebound",
+    "linear_parameters",
+    "linear_trajectory",
+    "walton_braun_contact_time",
+    "walton_braun_parameters",
+    "walton_braun_rebound",
+    "fractional_rebound",
+    "fractional_dimensionless",
+    "fractional_trajectory",
+    "critical_alpha",
+    "analytic_rebound",
+]
+
+
+@dataclass(frozen=True)
+class AnalyticRebound:
+    """Closed-form (or Mittag-Leffler) rebound: ``restitution`` is 0 and ``contact_time``
+    ``inf`` when the contact never releases."""
+
+    restitution: float
+    contact_time: float
+    released: bool
+    max_overlap: float | None = None
+
+    def as_dict(self) -> dict:
+        return {"restitution": self.restitution, "contact_time": self.contact_time,
+                "released": self.released, "max_overlap": self.max_overlap}
+
+
+# --------------------------------------------------------------------------- linear law
+
+def _linear_consts(k: float, c: float, mass: float) -> tuple[float, float]:
+    k = check_positive("k (stiffness)", k)
+    c = check_positive("c (damping)", c, allow_zero=True)
+    m = check_positive("mass", mass)
+    return c / (2.0 * m), k / m  # gamma, omega0^2
+
+
+def _linear_force_time(gamma: float, w02: float) -> float:
+    d = w02 - gamma * gamma
+    if d > 0:
+        w = math.sqrt(d)
+        return (math.pi - math.atan2(2.0 * gamma * w, d - gamma * gamma)) / w
+    if d == 0:
+        return 2.0 / gamma
+    kap = math.sqrt(-d)
+    return math.atanh(2.0 * gamma * kap / (gamma * gamma + kap * kap)) / kap
+
+
+def linear_rebound(k: float, c: float, mass: float, velocity: float = 1.0,
+                   release: str = "overlap") -> AnalyticRebound:
+    """Closed-form rebound of the linear spring-dashpot (no gravity); see the module doc."""
+    gamma, w02 = _linear_consts(k, c, mass)
+    v0 = check_positive("velocity", velocity)
+    check_release(release)
+    d = w02 - gamma * gamma
+    if d > 0:
+        w = math.sqrt(d)
+        tm = math.atan2(w, gamma) / w
+        zmax = v0 / w * math.exp(-gamma * tm) * math.sin(w * tm)
+    elif d == 0:
+        tm = 1.0 / gamma
+        zmax = v0 * tm * math.exp(-1.0)
+    else:
+        kap = math.sqrt(-d)
+        tm = math.atanh(kap / gamma) / kap
+        zmax = v0 / kap * math.exp(-gamma * tm) * math.sinh(kap * tm)
+    if release == "overlap":
+        if d <= 0:
+            return AnalyticRebound(0.0, math.inf, False, zmax)
+        tc = math.pi / math.sqrt(d)
+    else:
+        tc = _linear_force_time(gamma, w02)
+    return AnalyticRebound(math.exp(-gamma * tc), tc, True, zmax)
+
+
+def linear_parameters(e: float, contact_time: float, mass: float,
+                      release: str = "overlap") -> tuple[float, float]:
+    """Inverse of :func:`linear_rebound`: ``(k, c)`` for restitution ``e`` in (0, 1] and
+    ``contact_time`` (closed form for ``"overlap"``, a root search for ``"force"``)."""
+    e = float(e)
+    if not (0.0 < e <= 1.0):
+        raise ValueError(f"e (restitution) must be in (0, 1], got {e!r}")
+    tc = check_positive("contact_time", contact_time)
+    m = check_positive("mass", mass)
+    check_release(release)
+    gamma = -math.log(e) / tc
+    if release == "overlap":
+        w = math.pi / tc
+        w02 = w * w + gamma * gamma
+    elif gamma == 0.0:
+        w02 = (math.pi / tc) ** 2
+    else:
+        # t_force(omega0) falls monotonically from inf (omega0 -> 0) to 0 (omega0 -> inf)
+        f = lambda lw: math.log(_linear_force_time(gamma, math.exp(2 * lw))) - math.log(tc)
+        lo, hi = math.log(gamma) - 1.0, math.log(max(gamma, math.pi / tc)) + 5.0
+        while f(lo) < 0:
+            lo -= 2.0
+        lw = brentq(f, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+        w02 = math.exp(2 * lw)
+    return m * w02, 2.0 * m * gamma
+
+
+def linear_trajectory(k: float, c: float, mass: float, velocity: float, t,
+                      gravity: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ``z(t), z'(t)`` of ``m z'' + c z' + k z = m gravity``, ``z(0) = 0``,
+    ``z'(0) = velocity`` (any damping)."""
+    gamma, w02 = _linear_consts(k, c, mass)
+    t = np.asarray(t, dtype=float)
+    delta = gravity / w02  # static overlap m g / k
+    a = -delta
+    b0 = velocity + gamma * a  # u = z - delta: u(0) = a, u'(0) = velocity
+    d = w02 - gamma * gamma
+    ex = np.exp(-gamma * t)
+    if d > 0:
+        w = math.sqrt(d)
+        cs, sn = np.cos(w * t), np.sin(w * t)
+        u = ex * (a * cs + b0 / w * sn)
+        du = ex * (-gamma * (a * cs + b0 / w * sn) + (-a * w * sn + b0 * cs))
+    elif d == 0:
+        u = ex * (a + b0 * t)
+        du = ex * (b0 - gamma * (a + b0 * t))
+    else:
+        kap = math.sqrt(-d)
+        ch, sh = np.cosh(kap * t), np.sinh(kap * t)
+        u = ex * (a * ch + b0 / kap * sh)
+        du = ex * (-gamma * (a * ch + b0 / kap * sh) + (a * kap * sh + b0 * ch))
+    return u + delta, du
+
+
+# ---------------------------------------------------------------------- Walton-Braun law
+
+def walton_braun_contact_time(k: float, k_unload: float, mass: float,
+                              release: str = "overlap") -> float:
+    """Contact time of the Walton-Braun law (no gravity), independent of the impact speed."""
+    k = check_positive("k (loading stiffness)", k)
+    ku = check_positive("k_unload (unloading stiffness)", k_unload)
+    m = check_positive("mass", mass)
+    check_release(release)
+    e = math.sqrt(k / ku)
+    tau = math.sqrt(m / k)
+    t = 0.5 * math.pi * tau * (1.0 + e)
+    if release == "overlap":
+        t += tau * (1.0 - e * e) / e
+    return t
+
+
+def walton_braun_parameters(e: float, contact_time: float, mass: float,
+                            release: str = "overlap") -> tuple[float, float]:
+    """Inverse of :func:`walton_braun_contact_time`: ``(k, k_unload)``, ``k_unload = k/e^2``."""
+    e = float(e)
+    if not (0.0 < e <= 1.0):
+        raise ValueError(f"e (restitution) must be in (0, 1], got {e!r}")
+    tc = check_positive("contact_time", contact_time)
+    m = check_positive("mass", mass)
+    check_release(release)
+    factor = 0.5 * math.pi * (1.0 + e) + ((1.0 - e * e) / e if release == "overlap" else 0.0)
+    tau = tc / factor
+    k = m / tau ** 2
+    return k, k / (e * e)
+
+
+def walton_braun_rebound(k: float, k_unload: float, mass: float, velocity: float = 1.0,
+                         release: str = "overlap") -> AnalyticRebound:
+    v0 = check_positive("velocity", velocity)
+    tc = walton_braun_contact_time(k, k_unload, mass, release)
+    return AnalyticRebound(math.sqrt(k / k_unload), tc, True, v0 * math.sqrt(mass / k))
+
+
+# --------------------------------------------------------------- Mittag-Leffler (mpmath)
+
+def mittag_leffler_series(z: float, alpha: float, beta: float = 1.0, digits: int = 20) -> float:
+    """``E_{alpha,beta}(z) = sum_k z^k / Gamma(alpha k + beta)`` for real ``z``, summed in
+    mpmath with working precision raised by the cancellation estimate ``|z|^(1/alpha)/ln 10``
+    (DESIGN.md pitfalls); accurate to about ``digits`` significant digits for |z| <~ 200."""
+    if alpha <= 0:
+        raise ValueError(f"alpha must be in (0, inf), got {alpha!r}")
+    x = abs(float(z))
+    extra = int(x ** (1.0 / alpha) / math.log(10.0)) + 10 if x > 0 else 0
+    with mpmath.workdps(digits + extra + 10):
+        zz = mpmath.mpf(z)
+        a, b = mpmath.mpf(alpha), mpmath.mpf(beta)
+        total = mpmath.mpf(0)
+        tol = mpmath.mpf(10) ** (-(digits + 15))
+        kmin = 2 * x ** (1.0 / alpha) + 5
+        n = 0
+        p = mpmath.mpf(1)
+        while True:
+            term = p * mpmath.rgamma(a * n + b)
+            total += term
+            if n > kmin and abs(term) < tol:
+                break
+            n += 1
+            p *= zz
+            if n > 100000:  # pragma: no cover - guarded by the precision estimate
+                raise ArithmeticError("Mittag-Leffler series did not converge")
+        return float(total)
+
+
+@lru_cache(maxsize=200000)
+def _ml(x: float, g: float, b: float) -> float:
+    """E_{g,b}(-x) for x >= 0 (cached: root searches revisit points)."""
+    return mittag_leffler_series(-x, g, b)
+
+
+def _z_hat(tau: float, g: float, G: float) -> float:
+    """Dimensionless overlap z / (v0 T)."""
+    x = tau ** g
+    val = tau * _ml(x, g, 2.0)
+    if G:
+        val += G * tau * tau * _ml(x, g, 3.0)
+    return val
+
+
+def _zdot_hat(tau: float, g: float, G: float) -> float:
+    """Dimensionless overlap rate z' / v0."""
+    x = tau ** g
+    val = _ml(x, g, 1.0)
+    if G:
+        val += G * tau * _ml(x, g, 2.0)
+    return val
+
+
+def _force_hat(tau: float, g: float, G: float) -> float:
+    """Dimensionless force P T / (m v0)."""
+    x = tau ** g
+    val = tau ** (g - 1.0) * _ml(x, g, g)
+    if G:
+        val += G * (1.0 - _ml(x, g, 1.0))
+    return val
+
+
+def _first_zero(fun, tau_max: float, n: int = 400, start: float = 1e-6):
+    """First sign change (+ to -) of ``fun`` on (start, tau_max], refined by brentq."""
+    grid = np.linspace(start, tau_max, n)
+    prev_t, prev_v = grid[0], fun(grid[0])
+    for t in grid[1:]:
+        v = fun(t)
+        if prev_v > 0 >= v:
+            return brentq(fun, prev_t, t, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+        prev_t, prev_v = t, v
+    return None
+
+
+def fractional_dimensionless(alpha: float, release: str = "overlap", load: float = 0.0,
+                             tau_max: float | None = None) -> AnalyticRebound:
+    """Dimensionless rebound of ``z'' + D^a z = load`` with ``z(0) = 0``, ``z'(0) = 1``.
+
+    ``contact_time`` is ``tau_c`` (multiply by ``T = (K/m)^(-1/(2-a))``), ``max_overlap`` is
+    in units of ``v0 T``; ``load = gravity T / v0`` (dimensionless gravity, >= 0).
+    ``released=False`` (e = 0, t_c = inf) when no zero exists up to ``tau_max``.
+    """
+    a = check_alpha(alpha)
+    check_release(release)
+    G = float(load)
+    if G < 0 or not math.isfinite(G):
+        raise ValueError(f"load must be finite and in [0, inf), got {load!r}")
+    g = 2.0 - a
+    if tau_max is None:
+        tau_max = 12.0 + 6.0 * G
+    if a == 1.0:
+        # pure dashpot: z' = exp(-tau) + G (1 - exp(-tau)) never reverses for G >= 0
+        return AnalyticRebound(0.0, math.inf, False, math.inf if G else 1.0)
+    tp = _first_zero(lambda t: _zdot_hat(t, g, G), tau_max)
+    zmax = _z_hat(tp, g, G) if tp is not None else None
+    fun = (lambda t: _z_hat(t, g, G)) if release == "overlap" else (lambda t: _force_hat(t, g, G))
+    tc = _first_zero(fun, tau_max)
+    if tc is None:
+        return AnalyticRebound(0.0, math.inf, False, zmax)
+    return AnalyticRebound(-_zdot_hat(tc, g, G), tc, True, zmax)
+
+
+def fractional_rebound(k: float, c: float, alpha: float, mass: float, velocity: float,
+                       gravity: float = 0.0, release: str = "overlap") -> AnalyticRebound:
+    """Physical rebound of the fractional law (Mittag-Leffler solution; see module doc)."""
+    k = check_positive("k (stiffness)", k)
+    c = check_positive("c (damping)", c)
+    a = check_alpha(alpha)
+    m = check_positive("mass", mass)
+    v0 = check_positive("velocity", velocity)
+    gravity = check_positive("gravity", gravity, allow_zero=True)
+    g = 2.0 - a
+    K = c ** a * k ** (1.0 - a)
+    T = (K / m) ** (-1.0 / g)
+    r = fractional_dimensionless(a, release, load=gravity * T / v0)
+    zmax = None if r.max_overlap is None else r.max_overlap * v0 * T
+    return AnalyticRebound(r.restitution, r.contact_time * T, r.released, zmax)
+
+
+def fractional_trajectory(k: float, c: float, alpha: float, mass: float, velocity: float,
+                          t, gravity: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact ``z(t), z'(t), P(t)`` of the fractional contact from the onset (mpmath; slow)."""
+    a = check_alpha(alpha)
+    m = check_positive("mass", mass)
+    g = 2.0 - a
+    K = c ** a * k ** (1.0 - a)
+    T = (K / m) ** (-1.0 / g)
+    G = gravity * T / velocity
+    tau = np.asarray(t, dtype=float) / T
+    z = np.array([_z_hat(x, g, G) for x in tau.ravel()]).reshape(tau.shape) * velocity * T
+    zd = np.array([_zdot_hat(x, g, G) for x in tau.ravel()]).reshape(tau.shape) * velocity
+    p = np.array([_force_hat(x, g, G) if x > 0 else 0.0 for x in tau.ravel()]).reshape(tau.shape)
+    return z, zd, p * m * velocity / T
+
+
+def _first_trough(alpha: float, tau_max: float = 40.0) -> float:
+    """Value of ``tau E_{g,2}(-tau^g)`` at its first local minimum after the peak (the
+    second zero of ``E_{g,1}(-tau^g)``); +inf when there is no such minimum."""
+    g = 2.0 - alpha
+    dz = lambda t: _zdot_hat(t, g, 0.0)
+    t1 = _first_zero(dz, tau_max)
+    if t1 is None:
+        return math.inf
+    grid = np.linspace(t1 + 1e-9, tau_max, 600)
+    vals = [dz(t) for t in grid]
+    for i in range(1, len(grid)):
+        if vals[i - 1] < 0 <= vals[i]:
+            t2 = brentq(dz, grid[i - 1], grid[i], xtol=1e-15)
+            return _z_hat(t2, g, 0.0)
+    return math.inf
+
+
+@lru_cache(maxsize=4)
+def critical_alpha(xtol: float = 1e-10) -> float:
+    """Order above which the unloaded fractional contact never releases (``release="overlap"``).
+
+    At the critical order the first local minimum of ``tau E_{2-a,2}(-tau^(2-a))`` touches
+    zero (a tangential, double zero); the minimum value is bracketed on a grid of orders and
+    its root found by brentq.
+    """
+    alphas = np.linspace(0.3, 0.98, 35)
+    prev_a, prev_v = None, None
+    for a in alphas:
+        v = _first_trough(float(a))
+        if prev_v is not None and prev_v < 0 <= v:
+            if math.isinf(v):  # refine towards the side where the trough still exists
+                lo, hi = prev_a, float(a)
+                while hi - lo > 1e-3 and math.isinf(v):
+                    mid = 0.5 * (lo + hi)
+                    vm = _first_trough(mid)
+                    if vm < 0:
+                        lo = mid
+                    else:
+                        hi, v = mid, vm
+                return brentq(_first_trough, lo, hi, xtol=xtol)
+            return brentq(_first_trough, prev_a, float(a), xtol=xtol)
+        prev_a, prev_v = float(a), v
+    raise ArithmeticError("no critical order found in [0.3, 0.98]")
+
+
+def analytic_rebound(law, mass: float, velocity: float, gravity: float = 0.0,
+                     release: str = "overlap") -> AnalyticRebound | None:
+    """The analytic reference for ``law`` where one exists, else None (Kuwabara-Kono,
+    linear or Walton-Braun under gravity)."""
+    from fode.contact.laws import Fractional, LinearSpringDashpot, WaltonBraun
+
+    law = law.at_onset(velocity, 1)
+    if isinstance(law, Fractional):
+        if law.alpha == 0.0 and gravity == 0.0:
+            return linear_rebound(law.k, 0.0, mass, velocity, release)
+        if law.alpha == 1.0:
+            return fractional_rebound(law.k, law.c, 1.0, mass, velocity, gravity, release)
+        return fractional_rebound(law.k, law.c, law.alpha, mass, velocity, gravity, release)
+    if gravity:
+        return None
+    if isinstance(law, LinearSpringDashpot):
+        return linear_rebound(law.k, law.c, mass, velocity, release)
+    if isinstance(law, WaltonBraun):
+        return walton_braun_rebound(law.k, law.k_unload, mass, velocity, release)
+    return None
