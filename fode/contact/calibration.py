@@ -1,0 +1,111 @@
+"""Kuwabara-Kono parameters for a target restitution and contact time (paper Eq. 8).
+
+The Kuwabara-Kono contact ``m z'' = -(c z' + k z) sqrt(z)``, ``z(0) = 0``, ``z'(0) = v0`` is an
+ordinary ODE. With the Hertz length ``Z = (m v0^2 / k)^(2/5)`` and time ``Z / v0`` it becomes
+``zeta'' = -(beta zeta' + zeta) sqrt(zeta)`` with the single damping number
+``beta = c v0 / (k Z)``: the restitution depends on ``beta`` alone and the contact time is
+``(Z / v0) s_c(beta)``. The calibration therefore searches ``beta`` for the target ``e``
+(brentq; ``e`` falls monotonically with ``beta``), then reads ``Z`` from the target contact
+time and returns ``k = m v0^2 / Z^(5/2)``, ``c = beta k Z / v0``. The dimensionless rebound is
+solved with ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-12) and a located release event,
+so it is independent of fode's fractional solvers.
+"""
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from fode.contact.analytic import AnalyticRebound
+from fode.contact.laws import KuwabaraKono, check_positive, check_release
+
+__all__ = ["kuwabara_kono_dimensionless", "kuwabara_kono_rebound", "calibrate_kuwabara_kono"]
+
+
+@lru_cache(maxsize=4096)
+def kuwabara_kono_dimensionless(beta: float, release: str = "overlap",
+                                rtol: float = 1e-12) -> AnalyticRebound:
+    """Rebound of ``zeta'' = -(beta zeta' + zeta) sqrt|zeta|``, ``zeta(0)=0``, ``zeta'(0)=1``.
+
+    ``contact_time`` is in units of ``Z / v0`` and ``max_overlap`` in units of ``Z``.
+    """
+    beta = check_positive("beta (dimensionless damping)", beta, allow_zero=True)
+    check_release(release)
+
+    def rhs(s, y):
+        z, v = y
+        return [v, -(beta * v + z) * math.sqrt(abs(z)) * (1.0 if z >= 0 else -1.0)]
+
+    def overlap(s, y):
+        return y[0]
+
+    def force(s, y):
+        return (beta * y[1] + y[0]) * math.sqrt(abs(y[0]))
+
+    def peak(s, y):
+        return y[1]
+
+    overlap.terminal, overlap.direction = True, -1
+    force.direction = -1
+    force.terminal = release == "force"
+    peak.direction = -1
+    release_event = overlap if release == "overlap" else force
+    # both event functions start at 0 and rise: a downward crossing is the first release
+    sol = solve_ivp(rhs, (0.0, 1e3), [0.0, 1.0], method="DOP853", rtol=rtol, atol=1e-14,
+                    events=[release_event, peak], dense_output=False)
+    zmax = float(sol.y_events[1][0][0]) if len(sol.t_events[1]) else None
+    if sol.status != 1 or not len(sol.t_events[0]):
+        return AnalyticRebound(0.0, math.inf, False, zmax)
+    s_c = float(sol.t_events[0][0])
+    v_c = float(sol.y_events[0][0][1])
+    return AnalyticRebound(-v_c, s_c, True, zmax)
+
+
+def _hertz_length(k: float, mass: float, velocity: float) -> float:
+    return (mass * velocity ** 2 / k) ** 0.4
+
+
+def kuwabara_kono_rebound(k: float, c: float, mass: float, velocity: float,
+                          release: str = "overlap") -> AnalyticRebound:
+    """Restitution, contact time and peak overlap of a Kuwabara-Kono contact (solve_ivp)."""
+    k = check_positive("k (stiffness)", k)
+    c = check_positive("c (damping)", c, allow_zero=True)
+    m = check_positive("mass", mass)
+    v0 = check_positive("velocity", velocity)
+    Z = _hertz_length(k, m, v0)
+    r = kuwabara_kono_dimensionless(c * v0 / (k * Z), release)
+    zmax = None if r.max_overlap is None else r.max_overlap * Z
+    return AnalyticRebound(r.restitution, r.contact_time * Z / v0, r.released, zmax)
+
+
+def calibrate_kuwabara_kono(e: float, contact_time: float, mass: float, velocity: float,
+                            release: str = "overlap") -> KuwabaraKono:
+    """``KuwabaraKono(k, c)`` with restitution ``e`` in (0, 1] and ``contact_time`` at impact
+    speed ``velocity`` (``mass``: reduced mass, or the particle's mass on a plate)."""
+    e = float(e)
+    if not (0.0 < e <= 1.0):
+        raise ValueError(f"e (restitution) must be in (0, 1], got {e!r}")
+    tc = check_positive("contact_time", contact_time)
+    m = check_positive("mass", mass)
+    v0 = check_positive("velocity", velocity)
+    check_release(release)
+    if e == 1.0:
+        beta = 0.0
+    else:
+        f = lambda lb: kuwabara_kono_dimensionless(math.exp(lb), release).restitution - e
+        lo, hi = math.log(1e-6), math.log(1.0)
+        while f(hi) > 0:
+            hi += 1.0
+            if hi > math.log(1e4):
+                raise ValueError(f"e = {e} is below the reachable Kuwabara-Kono range")
+        if f(lo) < 0:
+            raise ValueError(f"e = {e} is too close to 1 for the calibration (beta < 1e-6)")
+        beta = math.exp(brentq(f, lo, hi, xtol=1e-13, rtol=4 * np.finfo(float).eps))
+    s_c = kuwabara_kono_dimensionless(beta, release).contact_time
+    Z = tc * v0 / s_c
+    k = m * v0 ** 2 / Z ** 2.5
+    c = beta * k * Z / v0
+    return KuwabaraKono(k, c)
