@@ -1,0 +1,136 @@
+"""``fode bench``: work-precision table of every solver method, and pycaputo where installed.
+
+Problems: ``D^a y = -y`` (a = 0.3, 0.5, 0.8; exact ``E_a(-t^a)`` from mpmath) and the
+Diethelm-Ford-Freed problem (a = 0.5), T = 1, N = 2^6 ... 2^K (K = 16; quick: 10). Error: at T.
+pycaputo's PECE and Trapezoidal run on the same problems in the same process (they are O(N^2),
+so only up to N = 2^``--peer-max-log2n``). Full mode adds the scaling of fode's PECE on
+``D^0.5 y = -y`` from 2^14 to 2^20 steps.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+HELP = "work-precision table of every solver method (and pycaputo where installed)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--quick", action="store_true", help="N up to 2^10, peers up to 2^8, no scaling table")
+    parser.add_argument("--max-log2n", type=int, default=None, metavar="K",
+                        help="largest N = 2^K for fode's methods (default 16; quick: 10)")
+    parser.add_argument("--peer-max-log2n", type=int, default=None, metavar="K",
+                        help="largest N = 2^K for pycaputo (default 13; quick: 8)")
+    parser.add_argument("--no-peers", action="store_true", help="skip pycaputo even where installed")
+    parser.add_argument("--json", action="store_true", help="print the results as JSON instead of tables")
+    parser.add_argument("--out", default=None, metavar="DIR",
+                        help="also write CSV, JSON and a work-precision PNG into DIR")
+
+
+def scaling(log2n_low: int = 14, log2n_high: int = 20, alpha: float = 0.5) -> list[dict]:
+    """Wall time of fode's PECE on ``D^alpha y = -y`` (T = 1) for N = 2^low ... 2^high, with
+    ``time / (N log2 N)`` and the local exponent ``log2(t_2N / t_N)`` (1 for O(N), 2 for O(N^2))."""
+    from fode.studies.problems import relaxation_problem
+    from fode.studies.work_precision import powers_of_two, run_method
+
+    problem = relaxation_problem(alpha)
+    out: list[dict] = []
+    for n in powers_of_two(log2n_low, log2n_high):
+        row = run_method(problem, "pece", n, repeats=1)
+        entry = {"N": n, "seconds": row.seconds, "error": row.error,
+                 "us_per_N_log2N": 1e6 * row.seconds / (n * math.log2(n)),
+                 "local_exponent": None}
+        if out:
+            entry["local_exponent"] = math.log2(row.seconds / out[-1]["seconds"])
+        out.append(entry)
+    return out
+
+
+def scaling_markdown(table: list[dict], alpha: float = 0.5) -> str:
+    lines = [f"Scaling of fode `pece` on D^{alpha:g} y = -y, T = 1 (error at T; "
+             "local exponent = log2(t_2N / t_N): 1 = linear, 2 = quadratic):", "",
+             "| N | seconds | error | t/(N log2 N) [us] | local exponent |", "|---:|---:|---:|---:|---:|"]
+    for d in table:
+        exp = "-" if d["local_exponent"] is None else f"{d['local_exponent']:.2f}"
+        lines.append(f"| {d['N']} | {d['seconds']:.3g} | {d['error']:.2e} | {d['us_per_N_log2N']:.4f} | {exp} |")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from fode.studies.peers import PEER_METHODS, pycaputo_available
+    from fode.studies.problems import benchmark_problems
+    from fode.studies.work_precision import (FODE_METHODS, NORM_TEXT, plot_work_precision, powers_of_two,
+                                             ratios_equal_error, ratios_equal_n, ratios_markdown,
+                                             tables_markdown, work_precision, write_rows)
+
+    max_k = args.max_log2n if args.max_log2n is not None else (10 if args.quick else 16)
+    peer_k = args.peer_max_log2n if args.peer_max_log2n is not None else (8 if args.quick else 13)
+    low = 6
+    if not (1 <= max_k <= 22):
+        raise SystemExit("fode bench: error: --max-log2n must be an integer in [1, 22]")
+    if not (1 <= peer_k <= 16):
+        raise SystemExit("fode bench: error: --peer-max-log2n must be an integer in [1, 16]")
+    low = min(low, max_k)
+    problems = benchmark_problems()
+    methods = list(FODE_METHODS)
+    steps = {m: powers_of_two(low, max_k) for m in methods}
+    peers = (not args.no_peers) and pycaputo_available()
+    if peers:
+        for m in PEER_METHODS:
+            methods.append(m)
+            steps[m] = powers_of_two(min(low, peer_k), min(peer_k, max_k))
+
+    def progress(row) -> None:
+        if not args.json:
+            print(f"  {row.problem:12s} {row.method:14s} N={row.N:<7d} error={row.error:.2e} "
+                  f"{row.seconds:.3g} s", file=sys.stderr, flush=True)
+
+    start = time.perf_counter()
+    rows = work_precision(problems, methods, steps, progress=progress)
+    scale = None if args.quick else scaling()
+    total = time.perf_counter() - start
+
+    if args.out:
+        out = Path(args.out)
+        write_rows(rows, out, "bench")
+        plot_work_precision(rows, out / "bench.png")
+
+    if args.json:
+        payload = {
+            "norm": NORM_TEXT,
+            "rows": [asdict(r) for r in rows],
+            "ratios_equal_n": ratios_equal_n(rows),
+            "ratios_equal_error": ratios_equal_error(rows, list(PEER_METHODS)) if peers else [],
+            "scaling": scale,
+            "pycaputo": peers,
+            "seconds": total,
+        }
+        if args.out:
+            (Path(args.out) / "bench_full.json").write_text(json.dumps(payload, indent=1))
+        print(json.dumps(payload, indent=1))
+        return 0
+
+    print(f"# fode bench ({'quick' if args.quick else 'full'}): N = 2^{low} ... 2^{max_k}")
+    print()
+    print(f"Norm: {NORM_TEXT}. Wall time: best of up to 5 runs for runs under 0.2 s.")
+    print()
+    print(tables_markdown(rows, problems))
+    print()
+    if peers:
+        print(f"Peer: pycaputo PECE and Trapezoidal, same problems and grids, N up to 2^{min(peer_k, max_k)}.")
+        print()
+        print(ratios_markdown(rows))
+    elif args.no_peers:
+        print("Peers skipped (--no-peers).")
+    else:
+        print("pycaputo is not installed (optional `bench` extra): no peer comparison.")
+    if scale is not None:
+        print()
+        print(scaling_markdown(scale))
+    print()
+    print(f"Total time: {total:.1f} s.")
+    return 0

@@ -1,0 +1,96 @@
+"""Adapters that solve a :class:`~fode.studies.problems.BenchmarkProblem` with pycaputo.
+
+pycaputo (Fikl, MIT) is an optional peer (the ``bench`` extra), imported only when used.
+Its ``PECE`` (fractional Adams-Bashforth-Moulton, Diethelm-Ford-Freed) and ``Trapezoidal``
+(implicit product-integration trapezoidal rule, solved with ``scipy.optimize``) run on the
+same uniform grid ``t_k = t0 + k h`` as fode, driven by ``pycaputo.stepping.evolve`` with a
+fixed-step controller.
+"""
+from __future__ import annotations
+
+import time
+from typing import NamedTuple
+
+import numpy as np
+
+from fode.studies.problems import BenchmarkProblem
+
+__all__ = ["PEER_METHODS", "PeerSolution", "pycaputo_available", "solve_pycaputo"]
+
+#: peer method name -> pycaputo class in pycaputo.fode.caputo
+PEER_METHODS: dict[str, str] = {"pycaputo-pece": "PECE", "pycaputo-trap": "Trapezoidal"}
+
+
+class PeerSolution(NamedTuple):
+    """``y(T)`` from the peer, the wall time of its time loop in seconds, and its ``fun`` calls."""
+
+    y_final: np.ndarray
+    seconds: float
+    nfev: int
+
+
+def pycaputo_available() -> bool:
+    """True when pycaputo can be imported."""
+    try:
+        import pycaputo  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def solve_pycaputo(problem: BenchmarkProblem, n_steps: int, method: str = "pycaputo-pece") -> PeerSolution:
+    """Solve ``problem`` with ``n_steps`` uniform steps by pycaputo's ``method``
+    (``"pycaputo-pece"``: PECE with one corrector iteration; ``"pycaputo-trap"``: Trapezoidal
+    with the problem's Jacobian). Raises ImportError when pycaputo is not installed."""
+    if method not in PEER_METHODS:
+        raise ValueError(f"method must be one of {sorted(PEER_METHODS)}, got {method!r}")
+    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
+        raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
+    from pycaputo.controller import make_fixed_controller
+    from pycaputo.derivatives import CaputoDerivative
+    from pycaputo.events import StepCompleted, StepFailed
+    from pycaputo.fode import caputo
+    from pycaputo.stepping import evolve
+
+    t0, t1 = problem.t_span
+    n_steps = int(n_steps)
+    dt = (t1 - t0) / n_steps
+    y0 = np.asarray(problem.y0, dtype=float)
+    size = y0.size
+    calls = [0]
+
+    def source(t: float, y: np.ndarray) -> np.ndarray:
+        calls[0] += 1
+        return problem.fun(t, y)
+
+    kwargs: dict[str, object] = {}
+    if method == "pycaputo-pece":
+        kwargs["corrector_iterations"] = 1
+    else:
+        jac = problem.jac
+        if jac is None:
+            kwargs["source_jac"] = None
+        elif size == 1:  # pycaputo's scalar root finder wants df/dy with the shape of y
+            kwargs["source_jac"] = lambda t, y: np.reshape(jac(t, y), (1,))
+        else:
+            kwargs["source_jac"] = jac
+
+    control = make_fixed_controller(dt, tstart=t0, tfinal=t1, nsteps=n_steps)
+    stepper = getattr(caputo, PEER_METHODS[method])(
+        ds=tuple(CaputoDerivative(problem.alpha) for _ in range(size)),
+        control=control,
+        source=source,
+        y0=(y0,),
+        **kwargs,
+    )
+    start = time.perf_counter()
+    last = None
+    for event in evolve(stepper, dtinit=dt):
+        if isinstance(event, StepFailed):
+            raise RuntimeError(f"pycaputo {method} failed at t={event.t}: {event.reason}")
+        if isinstance(event, StepCompleted):
+            last = event
+    seconds = time.perf_counter() - start
+    if last is None or last.iteration != n_steps:
+        raise RuntimeError(f"pycaputo {method} took {getattr(last, 'iteration', 0)} steps, not {n_steps}")
+    return PeerSolution(np.ravel(np.asarray(last.y, dtype=float)), seconds, calls[0])

@@ -1,0 +1,226 @@
+"""Tests of fode.studies (convergence, work-precision, problems, peers) and `fode bench`."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from scipy.special import erfcx, gamma
+
+from fode.studies import ConvergenceTable, convergence, empirical_order, work_precision
+from fode.studies.peers import pycaputo_available, solve_pycaputo
+from fode.studies.problems import benchmark_problems, dff_problem, relaxation_problem
+from fode.studies.work_precision import (WorkPrecisionRow, plot_work_precision, ratios_equal_error,
+                                         ratios_equal_n, ratios_markdown, tables_markdown)
+
+
+def fractional_euler(fun, t_span, y0, alpha, *, n_steps, method="pi-rect", **_):
+    """Private stand-in: explicit product-integration rectangle rule (order 1), O(N^2)."""
+    t0, t1 = t_span
+    h = (t1 - t0) / n_steps
+    t = t0 + h * np.arange(n_steps + 1)
+    y = np.empty((len(np.atleast_1d(y0)), n_steps + 1))
+    y[:, 0] = y0
+    f = np.empty_like(y)
+    f[:, 0] = fun(t[0], y[:, 0])
+    k = np.arange(n_steps + 1, dtype=float)
+    b = (k + 1) ** alpha - k**alpha
+    for n in range(n_steps):
+        y[:, n + 1] = y[:, 0] + h**alpha / gamma(alpha + 1) * (f[:, : n + 1] @ b[n::-1])
+        f[:, n + 1] = fun(t[n + 1], y[:, n + 1])
+    return SimpleNamespace(t=t, y=y, status=0, message="done", nfev=n_steps + 1)
+
+
+# ---------------------------------------------------------------- EOC arithmetic
+
+def test_eoc_recovers_known_order_for_doubling_and_irregular_steps():
+    h = 2.0 ** -np.arange(3, 9)
+    np.testing.assert_allclose(empirical_order(h, 3.0 * h**1.5), 1.5, rtol=0, atol=1e-12)
+    h2 = 1.0 / np.array([10.0, 30.0, 70.0, 200.0])
+    np.testing.assert_allclose(empirical_order(h2, 0.2 * h2**2.25), 2.25, rtol=0, atol=1e-12)
+    assert empirical_order(h, 3.0 * h**1.5).shape == (h.size - 1,)
+
+
+def test_eoc_zero_error_is_nan_and_bad_input_raises():
+    eoc = empirical_order([0.1, 0.05, 0.025], [1e-3, 0.0, 1e-5])
+    assert np.isnan(eoc).all()
+    with pytest.raises(ValueError, match="at least 2"):
+        empirical_order([0.1], [1e-3])
+    with pytest.raises(ValueError, match="errors"):
+        empirical_order([0.1, 0.05], [1e-3, np.nan])
+    with pytest.raises(ValueError, match="h must"):
+        empirical_order([0.1, -0.05], [1e-3, 1e-4])
+
+
+def test_table_rows_and_markdown():
+    table = ConvergenceTable(method="x", norm="final", n_steps=[8, 16, 32], h=[1 / 8, 1 / 16, 1 / 32],
+                             errors=[4e-2, 1e-2, 2.5e-3], times=[0.1, 0.2, 0.4], problem="p")
+    np.testing.assert_allclose(table.eoc, [2.0, 2.0])
+    assert table.final_order == pytest.approx(2.0)
+    rows = table.to_rows()
+    assert rows[0]["eoc"] is None and rows[2]["eoc"] == pytest.approx(2.0)
+    md = table.to_markdown()
+    assert "error at the final time T" in md and md.count("\n| ") == 4 and "2.000" in md
+
+
+# ---------------------------------------------------------------- problems (exact references)
+
+def test_relaxation_reference_matches_closed_form_for_half_order():
+    # E_{1/2}(-sqrt t) = exp(t) erfc(sqrt t) = erfcx(sqrt t): independent of mpmath
+    p = relaxation_problem(0.5)
+    assert p.exact_final[0] == pytest.approx(erfcx(1.0), rel=1e-14)
+    t = np.array([0.0, 0.25, 0.7])
+    np.testing.assert_allclose(p.exact(t)[0], erfcx(np.sqrt(t)), rtol=1e-14)
+    # alpha = 1 is exp(-t)
+    assert relaxation_problem(1.0).exact_final[0] == pytest.approx(math.exp(-1.0), rel=1e-15)
+
+
+def test_dff_source_is_the_caputo_derivative_of_the_exact_solution():
+    a = 0.5
+    p = dff_problem(a)
+    assert p.exact_final[0] == pytest.approx(0.25, rel=1e-15)
+    t = np.array([0.1, 0.4, 0.9, 1.0])
+    y = p.exact(t)[0]
+
+    def caputo_power(b):  # D^a t^b = Gamma(b+1)/Gamma(b+1-a) t^(b-a), b > 0
+        return gamma(b + 1) / gamma(b + 1 - a) * t ** (b - a)
+
+    lhs = caputo_power(8.0) - 3 * caputo_power(4 + a / 2) + 2.25 * caputo_power(a)
+    rhs = np.array([p.fun(s, np.array([v]))[0] for s, v in zip(t, y)])
+    np.testing.assert_allclose(rhs, lhs, rtol=1e-12, atol=1e-12)
+
+
+def test_problem_arguments_are_validated():
+    with pytest.raises(ValueError, match="alpha"):
+        relaxation_problem(0.0)
+    with pytest.raises(ValueError, match="t_final"):
+        relaxation_problem(0.5, t_final=10.0)
+    with pytest.raises(ValueError, match="alpha"):
+        dff_problem(1.5)
+    assert [p.name for p in benchmark_problems()] == ["relax-a0.3", "relax-a0.5", "relax-a0.8", "dff-a0.5"]
+
+
+# ---------------------------------------------------------------- convergence()
+
+def test_convergence_final_and_max_norm_with_stand_in_solver():
+    p = relaxation_problem(0.5)
+    steps = (64, 128, 256)
+    table = convergence(p.fun, p.t_span, p.y0, p.alpha, p.exact_final, method="pi-rect",
+                        n_steps=steps, solver=fractional_euler, problem=p.name)
+    # the rectangle rule is first order at T
+    assert np.all(np.abs(table.eoc - 1.0) < 0.1), table.to_markdown()
+    assert table.times.shape == (3,) and np.all(table.times > 0)
+    sol = fractional_euler(p.fun, p.t_span, p.y0, p.alpha, n_steps=64)
+    assert table.errors[0] == pytest.approx(abs(sol.y[0, -1] - erfcx(1.0)), rel=1e-12)
+    tmax = convergence(p.fun, p.t_span, p.y0, p.alpha, p.exact, norm="max", n_steps=(16, 32),
+                       solver=fractional_euler)
+    grid = np.linspace(0, 1, 17)
+    sol16 = fractional_euler(p.fun, p.t_span, p.y0, p.alpha, n_steps=16)
+    assert tmax.errors[0] == pytest.approx(np.max(np.abs(sol16.y[0] - erfcx(np.sqrt(grid)))), rel=1e-12)
+    assert "maximum absolute error over the grid" in tmax.to_markdown()
+
+
+@pytest.mark.parametrize("kwargs, word", [
+    ({"norm": "l2"}, "norm"),
+    ({"n_steps": (64, 32)}, "n_steps"),
+    ({"n_steps": (64,)}, "n_steps"),
+    ({"n_steps": (64, 128.5)}, "n_steps"),
+    ({"method": 3}, "method"),
+    ({"component": 1.5}, "component"),
+    ({"component": 3}, "component"),
+    ({"t_span": (1.0, 0.0)}, "t_span"),
+])
+def test_convergence_rejects_bad_arguments(kwargs, word):
+    p = relaxation_problem(0.5)
+    args = {"n_steps": (8, 16), "solver": fractional_euler, **kwargs}
+    t_span = args.pop("t_span", p.t_span)
+    with pytest.raises(ValueError, match=word):
+        convergence(p.fun, t_span, p.y0, p.alpha, p.exact_final, **args)
+
+
+def test_convergence_max_norm_needs_callable_exact():
+    p = relaxation_problem(0.5)
+    with pytest.raises(ValueError, match="exact"):
+        convergence(p.fun, p.t_span, p.y0, p.alpha, p.exact_final, norm="max", n_steps=(8, 16),
+                    solver=fractional_euler)
+
+
+# ---------------------------------------------------------------- work-precision helpers
+
+def _rows():
+    r = [WorkPrecisionRow("p", "pece", n, e, s, n) for n, e, s in [(8, 1e-2, 1.0), (16, 1e-3, 2.0), (32, 1e-4, 4.0)]]
+    r += [WorkPrecisionRow("p", "pycaputo-pece", 8, 1e-3, 20.0, 8), WorkPrecisionRow("p", "pycaputo-pece", 16, 1e-6, 40.0, 16)]
+    return r
+
+
+def test_ratios_at_equal_n_and_equal_error():
+    rows = _rows()
+    eq_n = ratios_equal_n(rows)
+    assert [(d["N"], d["ratio"]) for d in eq_n] == [(8, 20.0), (16, 20.0)]
+    eq_e = ratios_equal_error(rows, ["pycaputo-pece"], ["pece"])
+    assert eq_e[0]["pece"] == pytest.approx(10.0)  # error 1e-3: fode needed 2.0 s
+    assert eq_e[1]["pece"] is None  # 1e-6 lies outside fode's measured range
+    # between points: log-linear interpolation, error 10^-2.5 -> sqrt(1*2) s
+    mid = ratios_equal_error(rows + [WorkPrecisionRow("p", "pycaputo-pece", 4, 10**-2.5, 1.0, 4)],
+                             ["pycaputo-pece"], ["pece"])
+    assert mid[0]["pece"] == pytest.approx(1.0 / math.sqrt(2.0))
+    md = ratios_markdown(rows)
+    assert "equal N" in md and "equal error" in md and "10.0" in md
+
+
+def test_work_precision_rows_tables_and_plot(tmp_path):
+    problems = [relaxation_problem(0.5), dff_problem(0.5)]
+    rows = work_precision(problems, ["pi-rect"], [16, 32], solver=fractional_euler, repeats=2)
+    assert [(r.problem, r.N) for r in rows] == [("relax-a0.5", 16), ("relax-a0.5", 32),
+                                                 ("dff-a0.5", 16), ("dff-a0.5", 32)]
+    sol = fractional_euler(problems[1].fun, (0, 1), [0.0], 0.5, n_steps=32)
+    assert rows[3].error == pytest.approx(abs(sol.y[0, -1] - 0.25), rel=1e-12)
+    assert all(r.seconds > 0 and r.nfev == r.N + 1 for r in rows)
+    md = tables_markdown(rows, problems)
+    assert "**dff-a0.5**" in md and "pi-rect error" in md
+    png = plot_work_precision(rows, tmp_path / "wp.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(ValueError, match="methods"):
+        work_precision(problems, ["nope"], [16])
+    with pytest.raises(ValueError, match="n_steps"):
+        work_precision(problems, ["pi-rect"], {"pece": [16]})
+
+
+# ---------------------------------------------------------------- peers
+
+@pytest.mark.skipif(not pycaputo_available(), reason="pycaputo (bench extra) not installed")
+def test_pycaputo_adapter_converges_on_relaxation():
+    p = relaxation_problem(0.5)
+    e = [abs(solve_pycaputo(p, n, "pycaputo-pece").y_final[0] - p.exact_final[0]) for n in (128, 256)]
+    assert math.log2(e[0] / e[1]) == pytest.approx(1.5, abs=0.15)  # PECE: order 1 + a at T
+    trap = solve_pycaputo(p, 64, "pycaputo-trap")
+    assert trap.y_final.shape == (1,) and abs(trap.y_final[0] - p.exact_final[0]) < 1e-3
+    assert trap.seconds > 0 and trap.nfev >= 65
+    with pytest.raises(ValueError, match="method"):
+        solve_pycaputo(p, 8, "pycaputo-l1")
+
+
+# ---------------------------------------------------------------- the command
+
+def test_bench_command_quick_json(capsys, monkeypatch):
+    import importlib
+
+    from fode.commands import bench
+
+    wp = importlib.import_module("fode.studies.work_precision")  # the module, not the function
+
+    monkeypatch.setattr(wp, "_default_solver", lambda: fractional_euler)
+    parser = argparse.ArgumentParser()
+    bench.add_arguments(parser)
+    args = parser.parse_args(["--quick", "--max-log2n", "5", "--peer-max-log2n", "5", "--json"])
+    assert bench.run(args) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert "final time T" in payload["norm"]
+    methods = {r["method"] for r in payload["rows"]}
+    assert {"pi-rect", "pece", "pi-trap", "flmm-trap"} <= methods
+    assert len({r["problem"] for r in payload["rows"]}) == 4
+    if payload["pycaputo"]:
+        assert {"pycaputo-pece", "pycaputo-trap"} <= methods and payload["ratios_equal_n"]
