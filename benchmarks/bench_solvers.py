@@ -1,0 +1,69 @@
+"""Speed claims of fode's solver, measured in one run (issue 2).
+
+1. fode PECE against pycaputo PECE on ``D^0.5 y = -y``, y(0) = 1, T = 1, N = 2^15 (same grid,
+   same process; target: fode at least 20x faster). Both errors at T against E_0.5(-1) (mpmath).
+2. fode PECE from N = 2^14 to 2^20: every run finishes; wall time against N log2 N (local
+   exponent log2(t_2N/t_N) close to 1, i.e. far from the O(N^2) of direct summation).
+
+Usage: ``python benchmarks/bench_solvers.py [--peer-log2n 15] [--max-log2n 20] [--json FILE]``
+(a few minutes on 2 shared cores, most of it pycaputo).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import sys
+
+from fode.commands.bench import scaling, scaling_markdown
+from fode.studies.peers import pycaputo_available
+from fode.studies.problems import relaxation_problem
+from fode.studies.work_precision import run_method
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--peer-log2n", type=int, default=15, help="N = 2^K for the pycaputo comparison")
+    parser.add_argument("--min-log2n", type=int, default=14)
+    parser.add_argument("--max-log2n", type=int, default=20)
+    parser.add_argument("--json", default=None, metavar="FILE", help="also write the results as JSON")
+    args = parser.parse_args(argv)
+
+    problem = relaxation_problem(0.5)
+    n = 2**args.peer_log2n
+    result: dict = {"python": sys.version.split()[0], "machine": platform.machine(), "N_peer": n}
+    print(f"# fode solver speed (D^0.5 y = -y, T = 1, error at T)\n")
+    fode_row = run_method(problem, "pece", n, repeats=3, min_seconds=1.0)
+    result["fode_pece"] = {"seconds": fode_row.seconds, "error": fode_row.error}
+    if pycaputo_available():
+        peer_row = run_method(problem, "pycaputo-pece", n, repeats=1)
+        ratio = peer_row.seconds / fode_row.seconds
+        result["pycaputo_pece"] = {"seconds": peer_row.seconds, "error": peer_row.error}
+        result["ratio"] = ratio
+        print(f"| N = 2^{args.peer_log2n} | seconds | error at T |\n|---|---:|---:|")
+        print(f"| fode pece | {fode_row.seconds:.4g} | {fode_row.error:.3e} |")
+        print(f"| pycaputo PECE | {peer_row.seconds:.4g} | {peer_row.error:.3e} |")
+        verdict = "meets" if ratio >= 20 else "MISSES"
+        print(f"\nfode is {ratio:.1f}x faster than pycaputo at equal N ({verdict} the 20x target).\n")
+    else:
+        print(f"fode pece N = {n}: {fode_row.seconds:.4g} s, error {fode_row.error:.3e}; "
+              "pycaputo not installed, no ratio.\n")
+    table = scaling(args.min_log2n, args.max_log2n)
+    result["scaling"] = table
+    print(scaling_markdown(table))
+    exps = [d["local_exponent"] for d in table if d["local_exponent"] is not None]
+    overall = math.log(table[-1]["seconds"] / table[0]["seconds"]) / math.log(table[-1]["N"] / table[0]["N"])
+    nlogn = math.log((table[-1]["N"] * math.log2(table[-1]["N"])) / (table[0]["N"] * math.log2(table[0]["N"])))
+    nlogn /= math.log(table[-1]["N"] / table[0]["N"])
+    result["overall_exponent"] = overall
+    print(f"\nOverall exponent d log t / d log N from 2^{args.min_log2n} to 2^{args.max_log2n}: {overall:.3f} "
+          f"(N log2 N alone gives {nlogn:.3f}, N^2 gives 2); mean local exponent {sum(exps) / len(exps):.3f}.")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(result, fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
