@@ -216,31 +216,48 @@ def walton_braun_rebound(k: float, k_unload: float, mass: float, velocity: float
 
 # --------------------------------------------------------------- Mittag-Leffler (mpmath)
 
+_COEF_DPS = 60  # working digits of the cached series coefficients
+
+
+@lru_cache(maxsize=64)
+def _series_coefficients(alpha: float, beta: float, n_terms: int) -> tuple:
+    """``1 / Gamma(alpha n + beta)``, n = 0..n_terms-1, highest degree first (for polyval)."""
+    with mpmath.workdps(_COEF_DPS):
+        a, b = mpmath.mpf(alpha), mpmath.mpf(beta)
+        return tuple(mpmath.rgamma(a * n + b) for n in range(n_terms - 1, -1, -1))
+
+
 def mittag_leffler_series(z: float, alpha: float, beta: float = 1.0, digits: int = 20) -> float:
     """``E_{alpha,beta}(z) = sum_k z^k / Gamma(alpha k + beta)`` for real ``z``, summed in
     mpmath with working precision raised by the cancellation estimate ``|z|^(1/alpha)/ln 10``
-    (DESIGN.md pitfalls); accurate to about ``digits`` significant digits for |z| <~ 200."""
+    (DESIGN.md pitfalls); accurate to about ``digits`` significant digits (absolute, relative
+    to the O(1) scale) for moderate |z|. Coefficients are cached per (alpha, beta)."""
     if alpha <= 0:
         raise ValueError(f"alpha must be in (0, inf), got {alpha!r}")
     x = abs(float(z))
-    extra = int(x ** (1.0 / alpha) / math.log(10.0)) + 10 if x > 0 else 0
-    with mpmath.workdps(digits + extra + 10):
-        zz = mpmath.mpf(z)
-        a, b = mpmath.mpf(alpha), mpmath.mpf(beta)
-        total = mpmath.mpf(0)
+    r = x ** (1.0 / alpha) if x > 0 else 0.0
+    extra = int(r / math.log(10.0)) + 5
+    # terms x^n / Gamma(alpha n + beta) peak near n ~ r/alpha and then fall super-exponentially
+    n_needed = int(2.5 * r / alpha + 3 * digits + 40)
+    if digits + extra + 5 <= _COEF_DPS:
+        n_terms = 64
+        while n_terms < n_needed:
+            n_terms *= 2
+        coeffs = _series_coefficients(float(alpha), float(beta), n_terms)
+        with mpmath.workdps(_COEF_DPS):
+            return float(mpmath.polyval(list(coeffs), mpmath.mpf(z)))
+    with mpmath.workdps(digits + extra + 10):  # large |z|: direct summation, more digits
+        zz, a, b = mpmath.mpf(z), mpmath.mpf(alpha), mpmath.mpf(beta)
+        total, p = mpmath.mpf(0), mpmath.mpf(1)
         tol = mpmath.mpf(10) ** (-(digits + 15))
-        kmin = 2 * x ** (1.0 / alpha) + 5
         n = 0
-        p = mpmath.mpf(1)
         while True:
             term = p * mpmath.rgamma(a * n + b)
             total += term
-            if n > kmin and abs(term) < tol:
+            if n > n_needed and abs(term) < tol:
                 break
             n += 1
             p *= zz
-            if n > 100000:  # pragma: no cover - guarded by the precision estimate
-                raise ArithmeticError("Mittag-Leffler series did not converge")
         return float(total)
 
 
@@ -277,9 +294,9 @@ def _force_hat(tau: float, g: float, G: float) -> float:
     return val
 
 
-def _first_zero(fun, tau_max: float, n: int = 400, start: float = 1e-6):
+def _first_zero(fun, tau_max: float, spacing: float = 0.05, start: float = 1e-6):
     """First sign change (+ to -) of ``fun`` on (start, tau_max], refined by brentq."""
-    grid = np.linspace(start, tau_max, n)
+    grid = np.linspace(start, tau_max, max(int((tau_max - start) / spacing), 2) + 1)
     prev_t, prev_v = grid[0], fun(grid[0])
     for t in grid[1:]:
         v = fun(t)
@@ -350,7 +367,7 @@ def fractional_trajectory(k: float, c: float, alpha: float, mass: float, velocit
     return z, zd, p * m * velocity / T
 
 
-def _first_trough(alpha: float, tau_max: float = 40.0) -> float:
+def _first_trough(alpha: float, tau_max: float = 25.0) -> float:
     """Value of ``tau E_{g,2}(-tau^g)`` at its first local minimum after the peak (the
     second zero of ``E_{g,1}(-tau^g)``); +inf when there is no such minimum."""
     g = 2.0 - alpha
@@ -358,41 +375,38 @@ def _first_trough(alpha: float, tau_max: float = 40.0) -> float:
     t1 = _first_zero(dz, tau_max)
     if t1 is None:
         return math.inf
-    grid = np.linspace(t1 + 1e-9, tau_max, 600)
-    vals = [dz(t) for t in grid]
-    for i in range(1, len(grid)):
-        if vals[i - 1] < 0 <= vals[i]:
-            t2 = brentq(dz, grid[i - 1], grid[i], xtol=1e-15)
-            return _z_hat(t2, g, 0.0)
-    return math.inf
+    t2 = _first_zero(lambda t: -dz(t), tau_max, start=t1 + 1e-9)
+    return math.inf if t2 is None else _z_hat(t2, g, 0.0)
 
 
 @lru_cache(maxsize=4)
-def critical_alpha(xtol: float = 1e-10) -> float:
+def critical_alpha(xtol: float = 1e-12) -> float:
     """Order above which the unloaded fractional contact never releases (``release="overlap"``).
 
     At the critical order the first local minimum of ``tau E_{2-a,2}(-tau^(2-a))`` touches
-    zero (a tangential, double zero); the minimum value is bracketed on a grid of orders and
-    its root found by brentq.
+    zero (a tangential, double zero). Its value is negative below and positive above; the
+    order is bracketed on a grid and the root of the minimum value found by brentq.
     """
-    alphas = np.linspace(0.3, 0.98, 35)
+    grid = np.arange(0.30, 0.96, 0.05)
     prev_a, prev_v = None, None
-    for a in alphas:
+    for a in grid:
         v = _first_trough(float(a))
-        if prev_v is not None and prev_v < 0 <= v:
-            if math.isinf(v):  # refine towards the side where the trough still exists
+        if prev_v is not None and prev_v < 0 < v:
+            if math.isinf(v):  # the trough disappeared: shrink towards the side that has one
                 lo, hi = prev_a, float(a)
-                while hi - lo > 1e-3 and math.isinf(v):
+                while math.isinf(v):
                     mid = 0.5 * (lo + hi)
-                    vm = _first_trough(mid)
-                    if vm < 0:
-                        lo = mid
+                    v = _first_trough(mid)
+                    if v < 0:
+                        lo, v = mid, math.inf
+                    elif math.isinf(v):
+                        hi = mid
                     else:
-                        hi, v = mid, vm
+                        hi = mid
                 return brentq(_first_trough, lo, hi, xtol=xtol)
             return brentq(_first_trough, prev_a, float(a), xtol=xtol)
         prev_a, prev_v = float(a), v
-    raise ArithmeticError("no critical order found in [0.3, 0.98]")
+    raise ArithmeticError("no critical order found in [0.3, 0.95]")
 
 
 def analytic_rebound(law, mass: float, velocity: float, gravity: float = 0.0,
