@@ -112,11 +112,13 @@ def work_precision(
     min_seconds: float = 0.2,
     solver: Callable[..., Any] | None = None,
     progress: Callable[[WorkPrecisionRow], None] | None = None,
+    warmup: bool = True,
 ) -> list[WorkPrecisionRow]:
     """Rows ``(problem, method, N, error, seconds, nfev)`` for every problem, method and N.
 
     ``n_steps`` is one sequence for all methods, or a mapping ``method -> sequence`` (e.g. to
-    keep an O(N^2) peer to small N). ``progress(row)`` is called after each run.
+    keep an O(N^2) peer to small N). ``progress(row)`` is called after each run. With ``warmup``
+    every method first runs once, untimed, on a tiny grid (imports and caches are not timed).
     """
     if not problems:
         raise ValueError("problems must hold at least one BenchmarkProblem")
@@ -137,6 +139,9 @@ def work_precision(
     for m, steps in per_method.items():
         if any(isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1 for n in steps):
             raise ValueError(f"n_steps for {m!r} must be integers >= 1, got {steps}")
+    if warmup:
+        for m in methods:
+            _run_once(problems[0], m, 8, solver)
     rows = []
     for problem in problems:
         for m in methods:
@@ -151,7 +156,9 @@ def work_precision(
 def ratios_equal_n(rows: Iterable[WorkPrecisionRow],
                    pairs: Sequence[tuple[str, str]] = PEER_PAIRS) -> list[dict[str, Any]]:
     """``peer seconds / fode seconds`` for each (fode method, peer method) pair at equal N."""
+    rows = list(rows)
     table = {(r.problem, r.method, r.N): r for r in rows}
+    order = {p: i for i, p in enumerate(dict.fromkeys(r.problem for r in rows))}
     out = []
     for (problem, method, n), row in table.items():
         for fode_m, peer_m in pairs:
@@ -162,7 +169,7 @@ def ratios_equal_n(rows: Iterable[WorkPrecisionRow],
                         "fode_seconds": row.seconds, "peer_seconds": peer.seconds,
                         "fode_error": row.error, "peer_error": peer.error,
                         "ratio": peer.seconds / row.seconds})
-    out.sort(key=lambda d: (d["problem"], d["peer_method"], d["N"]))
+    out.sort(key=lambda d: (order[d["problem"]], d["peer_method"], d["N"]))
     return out
 
 
@@ -183,11 +190,12 @@ def ratios_equal_error(rows: Iterable[WorkPrecisionRow], peer_methods: Sequence[
     where fode's time is interpolated linearly in (log error, log seconds) on each fode method's
     envelope; ``None`` where the error lies outside that method's measured range."""
     rows = list(rows)
-    by = {}
+    order = {p: i for i, p in enumerate(dict.fromkeys(r.problem for r in rows))}
+    by: dict[tuple[str, str], list[tuple[float, float]]] = {}
     for r in rows:
         by.setdefault((r.problem, r.method), []).append((r.seconds, r.error))
     out = []
-    for r in sorted(rows, key=lambda r: (r.problem, r.method, r.N)):
+    for r in sorted(rows, key=lambda r: (order[r.problem], r.method, r.N)):
         if r.method not in peer_methods:
             continue
         entry: dict[str, Any] = {"problem": r.problem, "peer_method": r.method, "N": r.N,
