@@ -1,0 +1,97 @@
+"""Fast history sums on a uniform grid: ``H_n = sum_{j<n} K_{n-j} f_j`` filled online.
+
+The values ``f_j`` arrive one step at a time (each depends on ``H_j``), so the convolution
+cannot be taken in one FFT. The splitting of Hairer, Lubich and Schlichte (1985), used in
+Garrappa's FDE12, does it in ``O(N log^2 N)``: pairs ``(j, n)`` in the same small block of
+``block`` steps are summed directly as ``f_j`` arrives; a pair in the left and right halves
+of an aligned block of ``2s`` steps is added by one FFT convolution of the left half, at the
+moment the left half is complete (the step ``q = s * odd``). Every pair is summed exactly
+once, and ``H_n`` is complete when step ``n`` needs it.
+
+Several kernels can share one stream of ``f`` (PECE needs the rectangle and the trapezoid
+kernels of the same history), and every kernel has one column per component (orders may
+differ by component).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["OnlineConvolution"]
+
+_FFT_CACHE_MAX_LEVEL = 1 << 14  # cache kernel spectra of levels up to this size
+
+
+class OnlineConvolution:
+    """Online discrete convolution of several kernels with one growing sequence.
+
+    Parameters
+    ----------
+    kernels : array (n_kernels, N + 1, n)
+        ``kernels[k, m, i]`` is ``K_m`` of kernel ``k`` for component ``i``.
+    block : int
+        Size (a power of two) of the blocks summed directly.
+
+    Use: for ``n = 0, 1, ...``: ``h = conv.current(n)`` (complete once ``f_0..f_{n-1}`` are
+    pushed), then ``conv.push(n, f_n)``.
+    """
+
+    def __init__(self, kernels: np.ndarray, block: int = 32):
+        if block <= 0 or block & (block - 1):
+            raise ValueError("block must be a power of two")
+        K = np.ascontiguousarray(kernels, dtype=float)
+        nk, n_total, n = K.shape
+        self.K = K
+        self.N = n_total - 1
+        self.block = block
+        #: far part of the history, added level by level
+        self.H = np.zeros((nk, n_total, n))
+        #: the pushed values (zero where not pushed yet)
+        self.F = np.zeros((n_total + block, n))
+        self._spectra: dict[int, np.ndarray] = {}
+        # local Toeplitz blocks: local(n) = sum_i T[p, :, i] f_{b+i}, p = n - b, i < p
+        r = block
+        p_idx = np.arange(r)[:, None]
+        i_idx = np.arange(r)[None, :]
+        lag = p_idx - i_idx
+        mask = lag > 0
+        lag_c = np.where(mask, lag, 0).clip(max=self.N)
+        T = K[:, lag_c, :] * mask[None, :, :, None]  # (nk, r, r, n)
+        self._same_kernel = bool(n == 1 or np.all(K == K[:, :, :1]))
+        if self._same_kernel:
+            self._T = np.ascontiguousarray(T[..., 0].transpose(1, 0, 2))  # (r, nk, r)
+        else:
+            self._T = np.ascontiguousarray(T.transpose(1, 0, 2, 3))  # (r, nk, r, n)
+
+    def current(self, n: int) -> np.ndarray:
+        """``sum_{j<n} K_{n-j} f_j`` for every kernel: shape ``(n_kernels, n_components)``."""
+        b = n - n % self.block
+        Fb = self.F[b:b + self.block]
+        if self._same_kernel:
+            local = self._T[n - b] @ Fb
+        else:
+            local = np.einsum("kic,ic->kc", self._T[n - b], Fb)
+        return self.H[:, n] + local
+
+    def push(self, j: int, f_j: np.ndarray) -> None:
+        """Record ``f_j``; at the end of a block, add the completed blocks to the far history."""
+        self.F[j] = f_j
+        q = j + 1
+        if q % self.block == 0 and q <= self.N:
+            s = self.block
+            while (q // s) % 2 == 0:
+                s *= 2
+            self._add_level(q, s)
+
+    def _add_level(self, q: int, s: int) -> None:
+        """Add the block ``f[q-s:q]`` to ``H[q:q+s]`` by FFT convolution with ``K[0:2s]``."""
+        stop = min(q + s, self.N + 1)
+        nfft = 4 * s
+        spectrum = self._spectra.get(s)
+        if spectrum is None:
+            seg = self.K[:, : min(2 * s, self.N + 1)]
+            spectrum = np.fft.rfft(seg, n=nfft, axis=1)
+            if s <= _FFT_CACHE_MAX_LEVEL:
+                self._spectra[s] = spectrum
+        fs = np.fft.rfft(self.F[q - s:q], n=nfft, axis=0)
+        conv = np.fft.irfft(spectrum * fs[None], n=nfft, axis=1)
+        self.H[:, q:stop] += conv[:, s:s + (stop - q)]

@@ -1,0 +1,192 @@
+"""``fode.solve``: the one driver loop for Caputo systems on a uniform grid.
+
+It validates the problem, runs a scheme step by step, stops with ``status = -1`` (keeping
+every step computed) when the solution turns non-finite, and owns all event handling
+(detection on the grid values, location by re-taking the step, terminal stops).
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from .events import find_crossings, locate_root, prepare_events
+from .problem import check_fun_output, validate_problem
+from .result import FodeResult
+
+__all__ = ["solve", "METHODS"]
+
+
+def _schemes() -> dict[str, type]:
+    from .flmm import FLMMTrapezoid
+    from .pi_methods import PECE, PIRectangle, PITrapezoid
+
+    return {"pi-rect": PIRectangle, "pece": PECE, "pi-trap": PITrapezoid, "flmm-trap": FLMMTrapezoid}
+
+
+METHODS = ("pi-rect", "pece", "pi-trap", "flmm-trap")
+
+_OPTIONS = {
+    "pi-rect": set(),
+    "pece": {"corrector_iterations"},
+    "pi-trap": {"jac", "newton_tol"},
+    "flmm-trap": {"jac", "newton_tol"},
+}
+
+
+def _grid(t0: float, t_end: float, h, n_steps) -> tuple[float, int]:
+    if h is not None and n_steps is not None:
+        raise ValueError("give either h or n_steps, not both")
+    if h is None and n_steps is None:
+        n_steps = 1000
+    if n_steps is not None:
+        if isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 1:
+            raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
+        n = int(n_steps)
+        return (t_end - t0) / n, n
+    try:
+        h = float(h)
+    except (TypeError, ValueError):
+        raise ValueError(f"h must be a positive finite number, got {h!r}") from None
+    if not (math.isfinite(h) and h > 0):
+        raise ValueError(f"h must be a positive finite number, got {h!r}")
+    n = max(1, math.ceil((t_end - t0) / h * (1 - 1e-12)))
+    return (t_end - t0) / n, n
+
+
+def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: int | None = None,
+          method: str = "pece", events=None, block: int = 64, **options) -> FodeResult:
+    """Solve the Caputo system ``D^{alpha_i} y_i(t) = f_i(t, y(t))`` on ``t_span``.
+
+    Parameters
+    ----------
+    fun : callable ``fun(t, y) -> array (n,)``.
+    t_span : ``(t0, t_end)`` with ``t_end > t0``.
+    y0 : array ``(n,)`` of ``y(t0)``, or ``(m, n)`` holding ``y^{(k)}(t0)`` for ``k < m``; an
+        order above 1 needs ``y'(t0)`` (it is never assumed zero).
+    alpha : order(s) in ``(0, 2]``, a scalar or one per component.
+    h, n_steps : uniform step, or number of steps (default 1000). A step that does not divide
+        the span is shortened to ``(t_end - t0) / ceil((t_end - t0) / h)``.
+    method : ``"pece"`` (fractional Adams-Bashforth-Moulton, default), ``"pi-rect"``,
+        ``"pi-trap"`` (implicit, Newton; options ``jac``, ``newton_tol``) or ``"flmm-trap"``
+        (trapezoidal convolution quadrature with starting weights; ``jac``, ``newton_tol``).
+        ``pece`` takes ``corrector_iterations`` (``P(EC)^m E``, default 1).
+    events : callable or list of callables ``g(t, y)`` with optional ``terminal`` and
+        ``direction`` attributes, as in ``scipy.integrate.solve_ivp`` (see :mod:`.events`).
+    block : size of the directly summed history blocks (a power of two; tuning only).
+
+    Returns
+    -------
+    FodeResult with ``t``, ``y`` (``(n, len(t))``), ``status`` (0 done, 1 terminal event,
+    -1 failed), ``message``, ``success``, ``nfev``, ``njev``, ``nsteps``, ``t_events``, ``y_events``.
+    """
+    prob = validate_problem(fun, t_span, y0, alpha)
+    if not isinstance(method, str) or method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
+    unknown = set(options) - _OPTIONS[method]
+    if unknown:
+        allowed = ", ".join(sorted(_OPTIONS[method])) or "none"
+        raise ValueError(f"unknown option(s) {', '.join(sorted(unknown))} for method {method!r} (allowed: {allowed})")
+    h, N = _grid(prob.t0, prob.t_end, h, n_steps)
+    specs = prepare_events(events)
+
+    t0 = prob.t0
+    n = prob.n
+    f0 = check_fun_output(prob.fun(t0, prob.y0[0].copy()), n, t0)
+    scheme = _schemes()[method](prob, h, N, block=block, **options)
+    scheme.stats.nfev += 1
+    if not np.all(np.isfinite(f0)):
+        return FodeResult(t=np.array([t0]), y=prob.y0[0][:, None].copy(), status=-1,
+                          message=f"fun(t0, y0) is not finite at t = {t0:g}", nfev=1, method=method, h=h,
+                          alpha=prob.alpha)
+    scheme.start(f0)
+
+    Y = np.empty((N + 1, n))
+    Y[0] = prob.y0[0]
+    t_events = [[] for _ in specs]
+    y_events = [[] for _ in specs]
+    g_old = np.array([g(t0, Y[0]) for g in specs])
+    status, message = 0, "The solver successfully reached the end of the integration interval."
+    last = N
+    end_t, end_y = None, None
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(1, N + 1):
+            t = t0 + k * h
+            y, f, ok = scheme.step(k, t, Y[k - 1])
+            if not ok:
+                status, last = -1, k - 1
+                message = f"Newton iteration did not converge at t = {t:.10g}; steps before it are kept"
+                break
+            if not (np.all(np.isfinite(y)) and np.all(np.isfinite(f))):
+                status, last = -1, k - 1
+                message = (f"the solution became non-finite at t = {t:.10g} (diverging or finite-time "
+                           f"blow-up); the {k - 1} steps before it are kept")
+                break
+            Y[k] = y
+            if specs:
+                g_new = np.array([g(t, y) for g in specs])
+                hits = find_crossings(specs, g_old, g_new, first_step=(k == 1))
+                if hits:
+                    stop = _handle_events(scheme, specs, hits, k, t - h, h, Y[k - 1], y, g_old,
+                                          t_events, y_events)
+                    if stop is not None:
+                        end_t, end_y = stop
+                        status, last = 1, k - 1
+                        message = "A termination event occurred."
+                        break
+                g_old = g_new
+            scheme.commit(k, f)
+
+    t_grid = t0 + h * np.arange(last + 1)
+    y_out = Y[: last + 1]
+    if end_t is not None:
+        if end_t > t_grid[-1]:
+            t_grid = np.append(t_grid, end_t)
+            y_out = np.vstack([y_out, end_y])
+        else:  # the terminal event is at the last grid point itself
+            y_out = y_out.copy()
+    return FodeResult(
+        t=t_grid, y=np.ascontiguousarray(y_out.T), status=status, message=message,
+        nfev=scheme.stats.nfev, njev=scheme.stats.njev, nsteps=int(len(t_grid) - 1),
+        t_events=[np.array(v) for v in t_events] if specs else None,
+        y_events=[np.array(v).reshape(-1, n) for v in y_events] if specs else None,
+        method=method, h=h, alpha=prob.alpha,
+    )
+
+
+def _handle_events(scheme, specs, hits, k, t_old, h, y_old, y_new, g_old, t_events, y_events):
+    """Locate the roots of this step; record them in time order; return the terminal stop or None."""
+    located = []
+    for i, kind in hits:
+        if kind == "start":
+            located.append((0.0, i, y_old.copy()))
+            continue
+        if kind == "end":
+            located.append((h, i, None))
+            continue
+        g = specs[i]
+
+        def g_of_s(s, g=g):
+            if s <= 0.0:
+                return g_old[i]
+            return g(t_old + s, scheme.retake(k, t_old + s, y_old))
+
+        g_end = g_of_s(h)
+        if g_end == 0.0 or (g_end < 0) == (g_old[i] < 0):  # rounding moved the crossing to the end
+            s = h
+        else:
+            s = locate_root(g_of_s, h, g_old[i], g_end)
+        located.append((s, i, None))
+    located.sort(key=lambda item: item[0])
+    for s, i, y_at in located:
+        T = t_old + s
+        if y_at is None:
+            y_at = scheme.retake(k, T, y_old) if s < h else y_new
+        spec = specs[i]
+        t_events[i].append(T)
+        y_events[i].append(np.array(y_at, dtype=float))
+        spec.count += 1
+        if spec.max_count is not None and spec.count >= spec.max_count:
+            return T, y_at
+    return None

@@ -1,0 +1,187 @@
+"""Product-integration and convolution-quadrature weights for Caputo/Volterra problems.
+
+The Volterra form of ``D^a y = f`` is ``y(t) = T(t) + I^a f(t)`` with the Riemann-Liouville
+integral ``I^a f(t) = 1/Gamma(a) int_{t0}^t (t-s)^(a-1) f(s) ds``. Product-integration (PI)
+rules replace ``f`` by an interpolant on the grid and integrate the kernel exactly
+(Diethelm-Ford-Freed 2002, Garrappa 2010). On a uniform grid the weights are a convolution,
+scaled by ``h^a``:
+
+* rectangle (left endpoint, explicit):  ``b_k = ((k+1)^a - k^a) / Gamma(a+1)``
+* trapezoid (piecewise linear):        ``c_k = ((k+1)^(a+1) - 2 k^(a+1) + (k-1)^(a+1)) / Gamma(a+2)``,
+  ``c_0 = 1/Gamma(a+2)``, with the first-node correction
+  ``A_{n,0} = ((n-1)^(a+1) - (n-1-a) n^a) / Gamma(a+2)``.
+
+The differences cancel catastrophically for large ``k`` if taken literally (relative error of
+order ``eps * k`` and ``eps * k^2``); here they are evaluated through ``expm1``/``log1p`` and a
+binomial series, accurate to a few ulps for every ``k``.
+
+Non-uniform grids (events, the stepper) use :func:`interval_moments`, the exact integrals of
+the kernel against the two linear hat functions on one interval, evaluated stably.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import binom, gamma
+
+__all__ = [
+    "rectangle_weights",
+    "trapezoid_weights",
+    "trapezoid_first_correction",
+    "interval_moments",
+    "pi_weights_at",
+]
+
+
+def _forward_difference_power(k: np.ndarray, p: float) -> np.ndarray:
+    """``(k+1)^p - k^p`` for integers ``k >= 0`` without cancellation."""
+    k = np.asarray(k, dtype=float)
+    out = np.empty_like(k)
+    zero = k == 0
+    out[zero] = 1.0
+    kk = k[~zero]
+    out[~zero] = kk**p * np.expm1(p * np.log1p(1.0 / kk))
+    return out
+
+
+def _second_difference_power(k: np.ndarray, p: float) -> np.ndarray:
+    """``(k+1)^p - 2 k^p + (k-1)^p`` for integers ``k >= 1`` without cancellation.
+
+    For ``k >= 3`` it uses ``k^p * 2 * sum_m binom(p, 2m) k^(-2m)`` (the odd terms cancel).
+    """
+    k = np.asarray(k, dtype=float)
+    out = np.empty_like(k)
+    small = k < 3
+    ks = k[small]
+    # (k+1)^p - 2 k^p + (k-1)^p = k^p expm1(p log1p(1/k)) - (k-1)^p expm1(p log1p(1/(k-1)))
+    out[small] = (ks + 1) ** p - 2 * ks**p + (ks - 1) ** p
+    one = ks == 1
+    out[small] = np.where(one, 2.0 * np.expm1((p - 1.0) * np.log(2.0)), out[small])
+    kl = k[~small]
+    if kl.size:
+        x2 = kl ** (-2.0)
+        acc = np.zeros_like(kl)
+        term_power = np.ones_like(kl)
+        for m in range(1, 20):  # x^2 <= 1/9: 19 terms reach double precision
+            term_power = term_power * x2
+            acc += binom(p, 2 * m) * term_power
+        out[~small] = 2.0 * kl**p * acc
+    return out
+
+
+def rectangle_weights(alpha: float, n: int) -> np.ndarray:
+    """Explicit PI rectangle weights ``b_0..b_{n-1}`` (times ``h^alpha`` they integrate).
+
+    ``y_{m} = T_m + h^a sum_{j<m} b_{m-1-j} f_j``.
+    """
+    k = np.arange(n, dtype=float)
+    return _forward_difference_power(k, alpha) / gamma(alpha + 1.0)
+
+
+def trapezoid_weights(alpha: float, n: int) -> np.ndarray:
+    """PI trapezoid convolution weights ``c_0..c_{n-1}``.
+
+    ``y_m = T_m + h^a (sum_{j=0}^{m} c_{m-j} f_j + (A_{m,0} - c_m) f_0)``; see
+    :func:`trapezoid_first_correction` for the bracketed first-node term.
+    """
+    k = np.arange(n, dtype=float)
+    out = np.empty(n)
+    out[0] = 1.0
+    if n > 1:
+        out[1:] = _second_difference_power(k[1:], alpha + 1.0)
+    return out / gamma(alpha + 2.0)
+
+
+def trapezoid_first_correction(alpha: float, n: int) -> np.ndarray:
+    """``A_{m,0} - c_m`` for ``m = 0..n-1`` (zero at ``m = 0`` by convention).
+
+    ``A_{m,0} = ((m-1)^(a+1) - (m-1-a) m^a)/Gamma(a+2)`` is the weight of the first node.
+    With ``c_m = ((m+1)^(a+1) - 2 m^(a+1) + (m-1)^(a+1))/Gamma(a+2)`` the difference is
+    ``(2 m^(a+1) - (m+1)^(a+1) - (m-1-a) m^a) / Gamma(a+2)``, computed here as
+    ``m^(a+1) [1 + (1 + a)/m - (1+1/m)^(a+1)]`` with ``expm1``/``log1p``.
+    """
+    m = np.arange(n, dtype=float)
+    out = np.zeros(n)
+    mm = m[1:]
+    if mm.size:
+        p = alpha + 1.0
+        x = 1.0 / mm
+        # (1+x)^p - 1 - p x, stably: for small x use the series, else direct
+        val = np.empty_like(mm)
+        small = x < 0.125
+        xs = x[small]
+        acc = np.zeros_like(xs)
+        xp = xs.copy()
+        for j in range(2, 26):
+            xp = xp * xs
+            acc += binom(p, j) * xp
+        val[small] = acc
+        xl = x[~small]
+        val[~small] = np.expm1(p * np.log1p(xl)) - p * xl
+        out[1:] = -(mm**p) * val
+    return out / gamma(alpha + 2.0)
+
+
+# Gauss-Legendre nodes on [0, 1] for the smooth (far) intervals of interval_moments.
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
+_GL_X = 0.5 * (_GL_X + 1.0)
+_GL_W = 0.5 * _GL_W
+
+
+def interval_moments(far: np.ndarray, near: np.ndarray, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    """Kernel moments of one interval, for product integration on any grid.
+
+    For an interval ``[s_j, s_{j+1}]`` and evaluation time ``T`` put ``far = T - s_j`` and
+    ``near = T - s_{j+1}`` (``far > near >= 0``). Returns
+
+        M0 = 1/Gamma(a) int_{s_j}^{s_{j+1}} (T-s)^(a-1) ds
+        M1 = 1/Gamma(a) int_{s_j}^{s_{j+1}} (T-s)^(a-1) (s - s_j)/(s_{j+1}-s_j) ds
+
+    so that the hat-function weights are ``M0 - M1`` (left node) and ``M1`` (right node).
+    Intervals next to ``T`` (``near < length``) use the closed forms; far intervals, where the
+    closed forms cancel, use 16-point Gauss-Legendre on the smooth integrand (relative error
+    below 1e-15 since the singularity is at least one interval length away).
+    """
+    far = np.asarray(far, dtype=float)
+    near = np.asarray(near, dtype=float)
+    length = far - near
+    g1 = gamma(alpha + 1.0)
+    g2 = gamma(alpha + 2.0)
+    m0 = np.empty(np.broadcast(far, near).shape)
+    m1 = np.empty_like(m0)
+    close = near < length
+    # closed forms with u = T - s: M0 = (far^a - near^a)/Gamma(a+1) and
+    # M1 = [far (far^a - near^a)/Gamma(a+1) - a (far^(a+1) - near^(a+1))/Gamma(a+2)] / L
+    fc, nc, lc = far[close], near[close], length[close]
+    fa, na = fc**alpha, nc**alpha
+    m0[close] = (fa - na) / g1
+    m1[close] = (fc * (fa - na) / g1 - alpha * (fc * fa - nc * na) / g2) / lc
+    ff, nf, lf = far[~close], near[~close], length[~close]
+    if ff.size:
+        # u = near + L x, integrand u^(a-1) * {1, (1-x)}  (s - s_j)/L = (far-u)/L = 1 - x
+        u = nf[:, None] + lf[:, None] * _GL_X[None, :]
+        ua = u ** (alpha - 1.0)
+        ga = gamma(alpha)
+        m0[~close] = lf * (ua @ _GL_W) / ga
+        m1[~close] = lf * (ua @ (_GL_W * (1.0 - _GL_X))) / ga
+    return m0, m1
+
+
+def pi_weights_at(nodes: np.ndarray, T: float, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    """PI weights at time ``T`` for the grid ``nodes`` (increasing, ``nodes[-1] <= T``).
+
+    Returns ``(rect, trap)``: ``I^a f(T) ~ sum_j rect[j] f_j`` with ``f`` piecewise constant
+    (left endpoints) on ``[nodes[0], T]`` (the last piece ``[nodes[-1], T]`` takes
+    ``f(nodes[-1])``), and ``I^a f(T) ~ sum_j trap[j] f_j + trap_T f(T)`` with ``f`` piecewise
+    linear through the nodes and ``T``; ``trap`` has ``len(nodes) + 1`` entries, the last for
+    ``f(T)``.
+    """
+    nodes = np.asarray(nodes, dtype=float)
+    pts = np.append(nodes, T)
+    far = T - pts[:-1]
+    near = T - pts[1:]
+    m0, m1 = interval_moments(far, near, alpha)
+    rect = m0
+    trap = np.zeros(len(pts))
+    trap[:-1] += m0 - m1
+    trap[1:] += m1
+    return rect, trap
