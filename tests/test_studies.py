@@ -205,22 +205,48 @@ def test_pycaputo_adapter_converges_on_relaxation():
 
 # ---------------------------------------------------------------- the command
 
-def test_bench_command_quick_json(capsys, monkeypatch):
-    import importlib
-
+def test_bench_command_quick_json(capsys):
     from fode.commands import bench
 
-    wp = importlib.import_module("fode.studies.work_precision")  # the module, not the function
-
-    monkeypatch.setattr(wp, "_default_solver", lambda: fractional_euler)
     parser = argparse.ArgumentParser()
     bench.add_arguments(parser)
-    args = parser.parse_args(["--quick", "--max-log2n", "5", "--peer-max-log2n", "5", "--json"])
+    args = parser.parse_args(["--quick", "--max-log2n", "7", "--peer-max-log2n", "6", "--json"])
     assert bench.run(args) == 0
     payload = json.loads(capsys.readouterr().out)
     assert "final time T" in payload["norm"]
     methods = {r["method"] for r in payload["rows"]}
     assert {"pi-rect", "pece", "pi-trap", "flmm-trap"} <= methods
     assert len({r["problem"] for r in payload["rows"]}) == 4
+    assert {r["N"] for r in payload["rows"] if r["method"] == "pece"} == {64, 128}
     if payload["pycaputo"]:
         assert {"pycaputo-pece", "pycaputo-trap"} <= methods and payload["ratios_equal_n"]
+        assert {r["N"] for r in payload["rows"] if r["method"] == "pycaputo-pece"} == {64}
+    # every error is measured against the mpmath / closed-form reference and is small but nonzero
+    assert all(0 < r["error"] < 0.05 for r in payload["rows"])
+
+
+def test_bench_command_text_output(capsys):
+    from fode.cli import main
+
+    assert main(["bench", "--quick", "--max-log2n", "6", "--no-peers"]) == 0
+    out = capsys.readouterr().out
+    assert "final time T" in out and "**dff-a0.5**" in out and "flmm-trap error" in out
+
+
+def test_convergence_with_fode_solve_matches_theory():
+    # D^0.5 y = -y: product integration gives order 1 + a = 1.5 at T, flmm-trap order 2
+    p = relaxation_problem(0.5)
+    pece = convergence(p.fun, p.t_span, p.y0, p.alpha, p.exact_final, method="pece", n_steps=(128, 256, 512))
+    flmm = convergence(p.fun, p.t_span, p.y0, p.alpha, p.exact, method="flmm-trap", n_steps=(128, 256, 512))
+    assert np.all(np.abs(pece.eoc - 1.5) < 0.1), pece.to_markdown()
+    assert np.all(np.abs(flmm.eoc - 2.0) < 0.1), flmm.to_markdown()
+
+
+def test_report_section_quick(tmp_path):
+    from fode.studies.work_precision import report_section
+
+    md = report_section(tmp_path, quick=True)
+    assert "final time T" in md and "work_precision.png" in md
+    assert (tmp_path / "work_precision.png").read_bytes()[:4] == b"\x89PNG"
+    data = json.loads((tmp_path / "work_precision.json").read_text())
+    assert {r["method"] for r in data["rows"]} >= {"pi-rect", "pece", "pi-trap", "flmm-trap"}
