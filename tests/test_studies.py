@@ -162,7 +162,10 @@ def test_ratios_at_equal_n_and_equal_error():
     assert [(d["N"], d["ratio"]) for d in eq_n] == [(8, 20.0), (16, 20.0)]
     eq_e = ratios_equal_error(rows, ["pycaputo-pece"], ["pece"])
     assert eq_e[0]["pece"] == pytest.approx(10.0)  # error 1e-3: fode needed 2.0 s
-    assert eq_e[1]["pece"] is None  # 1e-6 lies outside fode's measured range
+    assert eq_e[1]["pece"] is None  # 1e-6: fode's most accurate run (1e-4) did not reach it
+    coarse = ratios_equal_error(rows + [WorkPrecisionRow("p", "pycaputo-pece", 2, 0.1, 3.0, 2)],
+                                ["pycaputo-pece"], ["pece"])
+    assert coarse[0]["N"] == 2 and coarse[0]["pece"] == pytest.approx(3.0) and coarse[0]["lower_bounds"] == ["pece"]
     # between points: log-linear interpolation, error 10^-2.5 -> sqrt(1*2) s
     mid = ratios_equal_error(rows + [WorkPrecisionRow("p", "pycaputo-pece", 4, 10**-2.5, 1.0, 4)],
                              ["pycaputo-pece"], ["pece"])

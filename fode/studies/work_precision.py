@@ -188,7 +188,9 @@ def ratios_equal_error(rows: Iterable[WorkPrecisionRow], peer_methods: Sequence[
                        fode_methods: Sequence[str] = FODE_METHODS) -> list[dict[str, Any]]:
     """At every error a peer reached: ``peer seconds / fode seconds to reach the same error``,
     where fode's time is interpolated linearly in (log error, log seconds) on each fode method's
-    envelope; ``None`` where the error lies outside that method's measured range."""
+    envelope. Where even fode's fastest run is more accurate than the peer, the ratio against
+    that run is a lower bound (the method is listed in ``lower_bounds``); ``None`` where fode's
+    most accurate run did not reach the peer's error."""
     rows = list(rows)
     order = {p: i for i, p in enumerate(dict.fromkeys(r.problem for r in rows))}
     by: dict[tuple[str, str], list[tuple[float, float]]] = {}
@@ -199,15 +201,20 @@ def ratios_equal_error(rows: Iterable[WorkPrecisionRow], peer_methods: Sequence[
         if r.method not in peer_methods:
             continue
         entry: dict[str, Any] = {"problem": r.problem, "peer_method": r.method, "N": r.N,
-                                 "peer_error": r.error, "peer_seconds": r.seconds}
+                                 "peer_error": r.error, "peer_seconds": r.seconds, "lower_bounds": []}
         for m in fode_methods:
             if (r.problem, m) not in by or r.error <= 0:
                 entry[m] = None
                 continue
             log_e, log_s = _envelope(by[(r.problem, m)])
             x = math.log(r.error)
-            if log_e.size == 0 or x < log_e[0] or x > log_e[-1]:
+            if log_e.size == 0 or x < log_e[0]:
                 entry[m] = None
+                continue
+            if x > log_e[-1]:
+                # fode's fastest run is already more accurate: its time bounds the ratio from below
+                entry[m] = r.seconds / math.exp(float(log_s[-1]))
+                entry["lower_bounds"].append(m)
                 continue
             fode_seconds = math.exp(float(np.interp(x, log_e, log_s)))
             entry[m] = r.seconds / fode_seconds
@@ -288,12 +295,15 @@ def ratios_markdown(rows: Sequence[WorkPrecisionRow], fode_methods: Sequence[str
                      f"{d['peer_method']} | {d['peer_seconds']:.3g} | {d['ratio']:.1f} |")
     present = [m for m in fode_methods if any(r.method == m for r in rows)]
     lines += ["", "Time ratio at equal error (peer seconds / seconds fode's method needs for the same "
-              "error, interpolated in log-log; '-' = error outside that method's measured range):", "",
+              "error, interpolated in log-log; '>=' = fode's fastest run is already more accurate, a lower "
+              "bound; '-' = fode's most accurate run did not reach that error):", "",
               "| problem | peer method | N | peer error | peer s | " + " | ".join(present) + " |",
               "|---|---|---:|---:|---:|" + "---:|" * len(present)]
     for d in ratios_equal_error(rows, peers, present):
         lines.append(f"| {d['problem']} | {d['peer_method']} | {d['N']} | {d['peer_error']:.2e} | "
-                     f"{d['peer_seconds']:.3g} | " + " | ".join(_fmt(d[m], ".1f") for m in present) + " |")
+                     f"{d['peer_seconds']:.3g} | "
+                     + " | ".join((">=" if m in d["lower_bounds"] else "") + _fmt(d[m], ".1f") for m in present)
+                     + " |")
     return "\n".join(lines)
 
 
