@@ -24,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-log2n", type=int, default=None, metavar="K",
                         help="largest N = 2^K for fode's methods (default 16; quick: 10)")
     parser.add_argument("--peer-max-log2n", type=int, default=None, metavar="K",
-                        help="largest N = 2^K for pycaputo (default 13; quick: 8)")
+                        help="largest N = 2^K for pycaputo (default 12; quick: 8)")
     parser.add_argument("--no-peers", action="store_true", help="skip pycaputo even where installed")
     parser.add_argument("--json", action="store_true", help="print the results as JSON instead of tables")
     parser.add_argument("--out", default=None, metavar="DIR",
@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
                                              tables_markdown, work_precision, write_rows)
 
     max_k = args.max_log2n if args.max_log2n is not None else (10 if args.quick else 16)
-    peer_k = args.peer_max_log2n if args.peer_max_log2n is not None else (8 if args.quick else 13)
+    peer_k = args.peer_max_log2n if args.peer_max_log2n is not None else (8 if args.quick else 12)
     low = 6
     if not (1 <= max_k <= 22):
         raise SystemExit("fode bench: error: --max-log2n must be an integer in [1, 22]")
