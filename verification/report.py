@@ -1,0 +1,318 @@
+"""The verification suite: Mittag-Leffler accuracy, sympy checks, exact-solution residuals and
+EOC tables of every solver method on every catalogue problem.
+
+``run_verification(quick)`` computes everything into one dict (with ``"passed"``);
+``format_text`` prints it for ``fode verify``; ``write_report`` writes Markdown, a PNG plot and
+JSON; ``report_section(out_dir, quick)`` is the section of ``fode report``.
+
+An EOC counts as failed when the order measured between the two finest grids is more than
+``EOC_TOLERANCE`` below the problem's theoretical order for that method (see
+:mod:`fode.verification.exact`).
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+__all__ = [
+    "EOC_TOLERANCE",
+    "eoc_passed",
+    "ml_accuracy_results",
+    "symbolic_results",
+    "exact_solution_results",
+    "eoc_results",
+    "run_verification",
+    "format_text",
+    "write_report",
+    "report_section",
+    "to_jsonable",
+]
+
+#: an EOC more than this below theory is a failure
+EOC_TOLERANCE = 0.1
+#: largest accepted |y(t) - Volterra form of y| for an exact solution (f is evaluated in float64)
+RESIDUAL_TOLERANCE = 1e-12
+
+
+def eoc_passed(expected: float, measured: float, tolerance: float = EOC_TOLERANCE) -> bool:
+    """True when ``measured`` is finite and at least ``expected - tolerance``."""
+    return bool(measured is not None and math.isfinite(measured) and measured >= expected - tolerance)
+
+
+def _timed(func, *args, **kwargs):
+    start = time.perf_counter()
+    out = func(*args, **kwargs)
+    return out, time.perf_counter() - start
+
+
+def ml_accuracy_results(quick: bool) -> dict:
+    """Worst error per alpha band of fode's Mittag-Leffler function against the mpmath reference
+    (:func:`fode.verification.ml_accuracy.accuracy_summary`)."""
+    start = time.perf_counter()
+    try:
+        from fode.verification.ml_accuracy import accuracy_summary
+
+        rows = [dict(r) for r in accuracy_summary(quick=quick)]
+        error = None if rows else "accuracy_summary returned no rows"
+    except Exception as exc:  # reported as a failed part, never skipped silently
+        rows, error = [], f"{type(exc).__name__}: {exc}"
+    passed = error is None and all(bool(r.get("passed")) for r in rows)
+    return {"rows": rows, "passed": passed, "error": error, "seconds": time.perf_counter() - start}
+
+
+def symbolic_results() -> dict:
+    """The sympy checks of :mod:`fode.verification.symbolic`."""
+    from fode.verification.symbolic import run_symbolic_checks
+
+    checks, seconds = _timed(run_symbolic_checks)
+    return {"checks": checks, "passed": bool(checks) and all(c["passed"] for c in checks), "seconds": seconds}
+
+
+def exact_solution_results(quick: bool, problems: Sequence | None = None) -> dict:
+    """Each catalogue solution against its own equation: the Volterra-form residual at ``T``
+    (and ``T/2`` in the full run), by mpmath quadrature."""
+    from fode.verification.exact import catalogue, volterra_residual
+
+    start = time.perf_counter()
+    rows = []
+    for p in problems if problems is not None else catalogue():
+        T = p.t_span[1]
+        times = [T] if quick else [T / 2, T]
+        try:
+            res = volterra_residual(p, times)
+            rows.append({"problem": p.name, "times": times, "residual": res,
+                         "passed": bool(res <= RESIDUAL_TOLERANCE), "error": None})
+        except Exception as exc:
+            rows.append({"problem": p.name, "times": times, "residual": None, "passed": False,
+                         "error": f"{type(exc).__name__}: {exc}"})
+    return {"rows": rows, "passed": all(r["passed"] for r in rows), "tolerance": RESIDUAL_TOLERANCE,
+            "seconds": time.perf_counter() - start}
+
+
+def eoc_results(quick: bool, problems: Sequence | None = None, methods: Iterable[str] | None = None) -> dict:
+    """Error at ``T`` and EOC of every method on every problem (``fode.studies.convergence``)."""
+    from fode.studies.convergence import convergence
+    from fode.verification.exact import METHODS, catalogue
+
+    start = time.perf_counter()
+    rows = []
+    for p in problems if problems is not None else catalogue():
+        steps = p.n_steps_quick if quick else p.n_steps
+        exact_final = p.exact_final
+        for m in methods if methods is not None else METHODS:
+            expected = float(p.expected_order[m])
+            opts = {"jac": p.jac} if (m in ("pi-trap", "flmm-trap") and p.jac is not None) else {}
+            row: dict[str, Any] = {"problem": p.name, "method": m, "expected": expected,
+                                   "n_steps": [int(n) for n in steps]}
+            try:
+                tab = convergence(p.fun, p.t_span, p.y0, p.alpha, exact_final, method=m,
+                                  n_steps=steps, problem=p.name, **opts)
+                eocs = [float(e) for e in tab.eoc]
+                final = eocs[-1]
+                row.update(errors=[float(e) for e in tab.errors], eocs=eocs, eoc=final,
+                           seconds=float(np.sum(tab.times)), passed=eoc_passed(expected, final), error=None)
+            except Exception as exc:
+                row.update(errors=None, eocs=None, eoc=None, seconds=None, passed=False,
+                           error=f"{type(exc).__name__}: {exc}")
+            rows.append(row)
+    notes = {p.name: p.note for p in (problems if problems is not None else catalogue())}
+    return {"rows": rows, "passed": bool(rows) and all(r["passed"] for r in rows), "notes": notes,
+            "tolerance": EOC_TOLERANCE, "seconds": time.perf_counter() - start}
+
+
+def run_verification(quick: bool = False) -> dict:
+    """Everything ``fode verify`` shows, as one dict; ``"passed"`` is True only if all parts pass."""
+    start = time.perf_counter()
+    out = {
+        "quick": bool(quick),
+        "ml_accuracy": ml_accuracy_results(quick),
+        "symbolic": symbolic_results(),
+        "exact_solutions": exact_solution_results(quick),
+        "eoc": eoc_results(quick),
+    }
+    out["passed"] = all(out[k]["passed"] for k in ("ml_accuracy", "symbolic", "exact_solutions", "eoc"))
+    out["seconds"] = time.perf_counter() - start
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# output
+# --------------------------------------------------------------------------------------------
+def to_jsonable(obj: Any) -> Any:
+    """Plain JSON types; non-finite floats become None (JSON has no NaN)."""
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if obj is None or isinstance(obj, str):
+        return obj
+    return str(obj)
+
+
+def _mark(ok: bool) -> str:
+    return "PASS" if ok else "FAIL"
+
+
+def _fmt(x, spec: str) -> str:
+    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
+
+
+def _ml_table(ml: dict) -> list[str]:
+    lines = ["| alpha band | points | worst abs error / (1+|E|) | worst point | result |",
+             "|---|---:|---:|---|---|"]
+    for r in ml["rows"]:
+        lines.append(f"| {r.get('alpha_band')} | {r.get('n_points')} | "
+                     f"{_fmt(r.get('worst_abs_error_scaled'), '.2e')} | {r.get('worst_point')} | "
+                     f"{_mark(bool(r.get('passed')))} |")
+    if ml["error"]:
+        lines.append(f"| (failed: {ml['error']}) | | | | FAIL |")
+    return lines
+
+
+def _symbolic_table(sym: dict) -> list[str]:
+    lines = ["| check | result | detail |", "|---|---|---|"]
+    for c in sym["checks"]:
+        lines.append(f"| {c['name']} | {_mark(c['passed'])} | {c['detail'].replace('|', '/')} |")
+    return lines
+
+
+def _residual_table(ex: dict) -> list[str]:
+    lines = ["| problem | times | max residual | result |", "|---|---|---:|---|"]
+    for r in ex["rows"]:
+        res = _fmt(r["residual"], ".1e") if r["error"] is None else r["error"]
+        lines.append(f"| {r['problem']} | {', '.join(f'{t:g}' for t in r['times'])} | {res} | {_mark(r['passed'])} |")
+    return lines
+
+
+def _eoc_table(eoc: dict) -> list[str]:
+    lines = ["| problem | method | N (finest) | error at T | EOC (finest pair) | theory | result |",
+             "|---|---|---:|---:|---:|---:|---|"]
+    for r in eoc["rows"]:
+        if r["error"] is not None:
+            lines.append(f"| {r['problem']} | {r['method']} | - | {r['error']} | - | {r['expected']:.2f} | FAIL |")
+            continue
+        lines.append(f"| {r['problem']} | {r['method']} | {r['n_steps'][-1]} | {r['errors'][-1]:.2e} | "
+                     f"{_fmt(r['eoc'], '.3f')} | {r['expected']:.2f} | {_mark(r['passed'])} |")
+    return lines
+
+
+def format_text(results: dict) -> str:
+    """Plain-text summary for the terminal (Markdown tables)."""
+    ml, sym, ex, eoc = (results[k] for k in ("ml_accuracy", "symbolic", "exact_solutions", "eoc"))
+    parts = [f"Mittag-Leffler accuracy against the mpmath reference: {_mark(ml['passed'])} ({ml['seconds']:.1f} s)"]
+    parts += _ml_table(ml)
+    parts += ["", f"sympy checks: {_mark(sym['passed'])} ({sum(c['passed'] for c in sym['checks'])}/"
+                  f"{len(sym['checks'])} passed, {sym['seconds']:.1f} s)"]
+    parts += _symbolic_table(sym)
+    parts += ["", f"Exact solutions against their Volterra form (mpmath quad, tol {ex['tolerance']:.0e}): "
+                  f"{_mark(ex['passed'])} ({ex['seconds']:.1f} s)"]
+    parts += _residual_table(ex)
+    parts += ["", f"EOC at T, every method on every catalogue problem (fail if > {eoc['tolerance']} below theory): "
+                  f"{_mark(eoc['passed'])} ({eoc['seconds']:.1f} s)"]
+    parts += _eoc_table(eoc)
+    parts += ["", f"verification {_mark(results['passed'])} in {results['seconds']:.1f} s"
+                  + (" (quick)" if results.get("quick") else "")]
+    return "\n".join(parts)
+
+
+def plot_eoc(eoc: dict, path: Path) -> Path:
+    """Error at T against N, one panel per problem, one line per method, on log-log axes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
+
+    problems = list(dict.fromkeys(r["problem"] for r in eoc["rows"]))
+    ncol = min(5, max(1, len(problems)))
+    nrow = math.ceil(len(problems) / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.8 * nrow), squeeze=False)
+    for ax, name in zip(axes.flat, problems):
+        for r in (r for r in eoc["rows"] if r["problem"] == name and r["errors"]):
+            err = np.asarray(r["errors"], dtype=float)
+            ok = err > 0
+            ax.loglog(np.asarray(r["n_steps"])[ok], err[ok], "o-", ms=3,
+                      label=f"{r['method']} ({_fmt(r['eoc'], '.2f')}/{r['expected']:.2f})")
+        ax.set_title(name, fontsize=8)
+        ax.set_xlabel("N", fontsize=7)
+        ax.set_ylabel("error at T", fontsize=7)
+        ax.tick_params(labelsize=6)
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.legend(fontsize=5)
+    for ax in list(axes.flat)[len(problems):]:
+        ax.set_visible(False)
+    fig.suptitle("fode: error at T vs N (legend: measured EOC / theory)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def write_report(results: dict, out_dir: Path) -> str:
+    """Write ``verification.json`` and ``verification_eoc.png`` into ``out_dir``; return Markdown."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "verification.json").write_text(json.dumps(to_jsonable(results), indent=1))
+    png = plot_eoc(results["eoc"], out_dir / "verification_eoc.png")
+    ml, sym, ex, eoc = (results[k] for k in ("ml_accuracy", "symbolic", "exact_solutions", "eoc"))
+    parts = [
+        f"**Overall: {_mark(results['passed'])}** ({'quick' if results.get('quick') else 'full'} run, "
+        f"{results['seconds']:.1f} s). Reproduce: `fode verify{' --quick' if results.get('quick') else ''}`.",
+        "",
+        f"### Mittag-Leffler accuracy ({_mark(ml['passed'])})",
+        "",
+        "fode's float64 Mittag-Leffler function against the mpmath reference (`fode.verification.reference`), "
+        "worst |E - E_ref| / (1 + |E_ref|) per alpha band.",
+        "",
+        *_ml_table(ml),
+        "",
+        f"### sympy checks ({_mark(sym['passed'])}, {sym['seconds']:.1f} s)",
+        "",
+        "Riemann-Liouville and Caputo derivatives from their definitions (Eqs. 11-12), the transition "
+        "formula Eq. (13), the power rule, and the Laplace derivation of the contact-phase solution. Each "
+        "check simplifies a difference to 0 and compares both sides numerically.",
+        "",
+        *_symbolic_table(sym),
+        "",
+        f"### Exact solutions against their equations ({_mark(ex['passed'])})",
+        "",
+        f"|y(t) - Taylor - I^a f(s, y(s))| with the fractional integral by mpmath quadrature "
+        f"(tolerance {ex['tolerance']:.0e}).",
+        "",
+        *_residual_table(ex),
+        "",
+        f"### EOC of every method on every catalogue problem ({_mark(eoc['passed'])}, {eoc['seconds']:.1f} s)",
+        "",
+        f"Error = max over components of |y_N - y(T)|; EOC between the two finest grids; a method fails "
+        f"when its EOC is more than {eoc['tolerance']} below theory.",
+        "",
+        f"![EOC]({png.name})",
+        "",
+        *_eoc_table(eoc),
+        "",
+        "Theory per problem:",
+        "",
+        *[f"- `{name}`: {note}" for name, note in eoc["notes"].items()],
+        "",
+        "Data: `verification.json`.",
+    ]
+    return "\n".join(parts)
+
+
+def report_section(out_dir: Path, quick: bool) -> str:
+    """The Verification section of ``fode report``."""
+    return write_report(run_verification(quick=quick), Path(out_dir))
