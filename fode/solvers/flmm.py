@@ -107,6 +107,7 @@ class FLMMTrapezoid(PITrapezoid):
         self.W = W * self.hpow
         self.s = min(s, self.N)
         self.conv.push(0, f0)
+        self._fold_taylor()
         if self.s > 0:
             self._solve_starting_block(f0)
         else:

@@ -74,12 +74,21 @@ class UniformScheme:
 
     # -- stepping ----------------------------------------------------------------------
     def start(self, f0: np.ndarray) -> None:
-        """Push ``f(t0, y0)``; the trapezoid kernel gets its first-node correction."""
+        """Push ``f(t0, y0)``; fold the initial-condition polynomial into every history row,
+        and give the trapezoid kernel its first-node correction."""
         self.conv.push(0, f0)
+        self._fold_taylor()
         if "trap" in self.kernels_needed:
             k = self.kernels_needed.index("trap")
             corr = _per_component(trapezoid_first_correction, self.alpha, self.N + 1) * self.hpow
             self.conv.H[k] += corr * f0
+
+    def _fold_taylor(self) -> None:
+        """``H[k, n] += T(t_n)`` so that a step reads ``T(t_n) + history`` in one value."""
+        H = self.conv.H
+        H += self.y00
+        if self.slope is not None:
+            H += (self.h * np.arange(self.N + 1))[:, None] * self.slope
 
     def step(self, n: int, t: float, y_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
         """Compute ``y_n``, ``f_n`` (not pushed). Returns ``(y, f, ok)``."""
@@ -114,7 +123,7 @@ class PIRectangle(UniformScheme):
     kernels_needed = ("rect",)
 
     def step(self, n, t, y_prev):
-        y = self.taylor(t) + self.conv.current(n)[0]
+        y = self.conv.current(n)[0]
         f = self.prob.fun(t, y)
         self.stats.nfev += 1
         return y, f, True
@@ -136,10 +145,7 @@ class PECE(UniformScheme):
 
     def step(self, n, t, y_prev):
         fun = self.prob.fun
-        hist = self.conv.current(n)
-        T = self.taylor(t)
-        yp = T + hist[0]
-        base = T + hist[1]
+        yp, base = self.conv.current(n)  # initial-condition polynomial already folded in
         y = base + self.c0 * fun(t, yp)
         for _ in range(self.mu - 1):
             y = base + self.c0 * fun(t, y)
@@ -178,7 +184,7 @@ class PITrapezoid(UniformScheme):
                                     tol=self.newton_tol, scale=self.scale)
 
     def step(self, n, t, y_prev):
-        base = self.taylor(t) + self.conv.current(n)[0]
+        base = self.conv.current(n)[0]
         return self._implicit(t, base, self.c0, y_prev)
 
     def retake(self, n, T, y_prev):
