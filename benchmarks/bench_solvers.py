@@ -16,10 +16,7 @@ import math
 import platform
 import sys
 
-from fode.commands.bench import scaling, scaling_markdown
-from fode.studies.peers import pycaputo_available
-from fode.studies.problems import relaxation_problem
-from fode.studies.work_precision import run_method
+from fode.commands.bench import headline, headline_markdown, scaling, scaling_markdown
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,25 +27,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", default=None, metavar="FILE", help="also write the results as JSON")
     args = parser.parse_args(argv)
 
-    problem = relaxation_problem(0.5)
-    n = 2**args.peer_log2n
-    result: dict = {"python": sys.version.split()[0], "machine": platform.machine(), "N_peer": n}
-    print(f"# fode solver speed (D^0.5 y = -y, T = 1, error at T)\n")
-    fode_row = run_method(problem, "pece", n, repeats=3, min_seconds=1.0)
-    result["fode_pece"] = {"seconds": fode_row.seconds, "error": fode_row.error}
-    if pycaputo_available():
-        peer_row = run_method(problem, "pycaputo-pece", n, repeats=1)
-        ratio = peer_row.seconds / fode_row.seconds
-        result["pycaputo_pece"] = {"seconds": peer_row.seconds, "error": peer_row.error}
-        result["ratio"] = ratio
-        print(f"| N = 2^{args.peer_log2n} | seconds | error at T |\n|---|---:|---:|")
-        print(f"| fode pece | {fode_row.seconds:.4g} | {fode_row.error:.3e} |")
-        print(f"| pycaputo PECE | {peer_row.seconds:.4g} | {peer_row.error:.3e} |")
-        verdict = "meets" if ratio >= 20 else "MISSES"
-        print(f"\nfode is {ratio:.1f}x faster than pycaputo at equal N ({verdict} the 20x target).\n")
-    else:
-        print(f"fode pece N = {n}: {fode_row.seconds:.4g} s, error {fode_row.error:.3e}; "
-              "pycaputo not installed, no ratio.\n")
+    result: dict = {"python": sys.version.split()[0], "machine": platform.machine()}
+    print("# fode solver speed (D^0.5 y = -y, T = 1, error at T)\n")
+    head = headline(args.peer_log2n)
+    result["headline"] = head
+    print(headline_markdown(head) + "\n")
     table = scaling(args.min_log2n, args.max_log2n)
     result["scaling"] = table
     print(scaling_markdown(table))

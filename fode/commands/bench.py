@@ -3,8 +3,8 @@
 Problems: ``D^a y = -y`` (a = 0.3, 0.5, 0.8; exact ``E_a(-t^a)`` from mpmath) and the
 Diethelm-Ford-Freed problem (a = 0.5), T = 1, N = 2^6 ... 2^K (K = 16; quick: 10). Error: at T.
 pycaputo's PECE and Trapezoidal run on the same problems in the same process (they are O(N^2),
-so only up to N = 2^``--peer-max-log2n``). Full mode adds the scaling of fode's PECE on
-``D^0.5 y = -y`` from 2^14 to 2^20 steps.
+so only up to N = 2^``--peer-max-log2n``). Full mode adds fode's PECE against pycaputo's PECE on
+``D^0.5 y = -y`` at N = 2^15 and the scaling of fode's PECE from 2^14 to 2^20 steps.
 """
 from __future__ import annotations
 
@@ -32,15 +32,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def scaling(log2n_low: int = 14, log2n_high: int = 20, alpha: float = 0.5) -> list[dict]:
-    """Wall time of fode's PECE on ``D^alpha y = -y`` (T = 1) for N = 2^low ... 2^high, with
+    """Wall time of fode's PECE on ``D^alpha y = -y`` (T = 1) for N = 2^low ... 2^high (best of up
+    to 3 runs while they total under 1 s), with
     ``time / (N log2 N)`` and the local exponent ``log2(t_2N / t_N)`` (1 for O(N), 2 for O(N^2))."""
     from fode.studies.problems import relaxation_problem
     from fode.studies.work_precision import powers_of_two, run_method
 
     problem = relaxation_problem(alpha)
+    run_method(problem, "pece", 256, repeats=1)  # untimed warm-up
     out: list[dict] = []
     for n in powers_of_two(log2n_low, log2n_high):
-        row = run_method(problem, "pece", n, repeats=1)
+        row = run_method(problem, "pece", n, repeats=3, min_seconds=1.0)
         entry = {"N": n, "seconds": row.seconds, "error": row.error,
                  "us_per_N_log2N": 1e6 * row.seconds / (n * math.log2(n)),
                  "local_exponent": None}
@@ -48,6 +50,40 @@ def scaling(log2n_low: int = 14, log2n_high: int = 20, alpha: float = 0.5) -> li
             entry["local_exponent"] = math.log2(row.seconds / out[-1]["seconds"])
         out.append(entry)
     return out
+
+
+def headline(log2n: int = 15, alpha: float = 0.5) -> dict:
+    """fode's PECE against pycaputo's PECE on ``D^alpha y = -y`` (T = 1) at N = 2^log2n, in this
+    process: fode best of 3 after an untimed warm-up, pycaputo once (it is O(N^2))."""
+    from fode.studies.peers import pycaputo_available
+    from fode.studies.problems import relaxation_problem
+    from fode.studies.work_precision import run_method
+
+    problem = relaxation_problem(alpha)
+    n = 2**log2n
+    run_method(problem, "pece", 256, repeats=1)
+    fode_row = run_method(problem, "pece", n, repeats=3, min_seconds=math.inf)
+    out = {"problem": problem.name, "N": n, "fode_seconds": fode_row.seconds, "fode_error": fode_row.error,
+           "peer_seconds": None, "peer_error": None, "ratio": None}
+    if pycaputo_available():
+        run_method(problem, "pycaputo-pece", 256, repeats=1)
+        peer_row = run_method(problem, "pycaputo-pece", n, repeats=1)
+        out.update(peer_seconds=peer_row.seconds, peer_error=peer_row.error,
+                   ratio=peer_row.seconds / fode_row.seconds)
+    return out
+
+
+def headline_markdown(d: dict, target: float = 20.0) -> str:
+    lines = [f"fode `pece` against pycaputo `PECE` on {d['problem']} at N = {d['N']} (error at T):", "",
+             "| solver | seconds | error at T |", "|---|---:|---:|",
+             f"| fode pece | {d['fode_seconds']:.4g} | {d['fode_error']:.3e} |"]
+    if d["ratio"] is None:
+        lines += ["", "pycaputo is not installed: no ratio."]
+    else:
+        verdict = "meets" if d["ratio"] >= target else "MISSES"
+        lines += [f"| pycaputo PECE | {d['peer_seconds']:.4g} | {d['peer_error']:.3e} |", "",
+                  f"fode is {d['ratio']:.1f}x faster at equal N ({verdict} the {target:g}x target)."]
+    return "\n".join(lines)
 
 
 def scaling_markdown(table: list[dict], alpha: float = 0.5) -> str:
@@ -92,6 +128,7 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     rows = work_precision(problems, methods, steps, progress=progress)
     scale = None if args.quick else scaling()
+    head = None if (args.quick or not peers) else headline()
     total = time.perf_counter() - start
 
     if args.out:
@@ -106,6 +143,7 @@ def run(args: argparse.Namespace) -> int:
             "ratios_equal_n": ratios_equal_n(rows),
             "ratios_equal_error": ratios_equal_error(rows, list(PEER_METHODS)) if peers else [],
             "scaling": scale,
+            "headline": head,
             "pycaputo": peers,
             "seconds": total,
         }
@@ -128,6 +166,9 @@ def run(args: argparse.Namespace) -> int:
         print("Peers skipped (--no-peers).")
     else:
         print("pycaputo is not installed (optional `bench` extra): no peer comparison.")
+    if head is not None:
+        print()
+        print(headline_markdown(head))
     if scale is not None:
         print()
         print(scaling_markdown(scale))
