@@ -48,6 +48,7 @@ __all__ = [
     "linear_rebound",
     "linear_parameters",
     "linear_trajectory",
+    "linear_loaded_rebound",
     "walton_braun_contact_time",
     "walton_braun_parameters",
     "walton_braun_rebound",
@@ -173,6 +174,27 @@ def linear_trajectory(k: float, c: float, mass: float, velocity: float, t,
         u = ex * (a * ch + b0 / kap * sh)
         du = ex * (-gamma * (a * ch + b0 / kap * sh) + (a * kap * sh + b0 * ch))
     return u + delta, du
+
+
+def linear_loaded_rebound(k: float, c: float, mass: float, velocity: float, gravity: float,
+                          release: str = "overlap") -> AnalyticRebound:
+    """Rebound of ``m z'' + c z' + k z = m gravity``: the first downward root of the exact
+    trajectory (:func:`linear_trajectory`) or of its force ``c z' + k z``, by brentq."""
+    gamma, w02 = _linear_consts(k, c, mass)
+    v0 = check_positive("velocity", velocity)
+    check_release(release)
+    def traj(t):
+        z, zd = linear_trajectory(k, c, mass, v0, t, gravity)
+        return float(z), float(zd)
+    g_fun = (lambda t: traj(t)[0]) if release == "overlap" else (lambda t: c * traj(t)[1] + k * traj(t)[0])
+    scale = math.pi / math.sqrt(w02)
+    tp = _first_zero(lambda t: traj(t)[1], 20.0 * scale, spacing=scale / 200, start=0.0)
+    zmax = traj(tp)[0] if tp is not None else None
+    start = 1e-9 * scale  # the force criterion starts at c v0 > 0, the overlap at 0 rising
+    tc = _first_zero(g_fun, 20.0 * scale, spacing=scale / 200, start=start)
+    if tc is None:
+        return AnalyticRebound(0.0, math.inf, False, zmax)
+    return AnalyticRebound(-traj(tc)[1] / v0, tc, True, zmax)
 
 
 # ---------------------------------------------------------------------- Walton-Braun law
@@ -417,11 +439,9 @@ def analytic_rebound(law, mass: float, velocity: float, gravity: float = 0.0,
 
     law = law.at_onset(velocity, 1)
     if isinstance(law, Fractional):
-        if law.alpha == 0.0 and gravity == 0.0:
-            return linear_rebound(law.k, 0.0, mass, velocity, release)
-        if law.alpha == 1.0:
-            return fractional_rebound(law.k, law.c, 1.0, mass, velocity, gravity, release)
         return fractional_rebound(law.k, law.c, law.alpha, mass, velocity, gravity, release)
+    if isinstance(law, LinearSpringDashpot) and gravity:
+        return linear_loaded_rebound(law.k, law.c, mass, velocity, gravity, release)
     if gravity:
         return None
     if isinstance(law, LinearSpringDashpot):

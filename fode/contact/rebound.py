@@ -36,7 +36,7 @@ from fode.contact.laws import (
 __all__ = ["ReboundResult", "rebound", "contact_time_scale", "DEFAULT_STEPS_PER_CONTACT"]
 
 #: default step: the contact-time scale divided by this
-DEFAULT_STEPS_PER_CONTACT = 2000
+DEFAULT_STEPS_PER_CONTACT = 8000
 
 
 @dataclass
@@ -161,8 +161,9 @@ def rebound(law: ContactLaw, mass: float, velocity: float, gravity: float = 0.0,
 
     ``mass``: the particle's mass on a plate, the reduced mass for two particles;
     ``velocity > 0``: the impact speed; ``h``: the step (default: the contact-time scale /
-    :data:`DEFAULT_STEPS_PER_CONTACT`); ``t_max``: the longest contact solved (default 20
-    contact-time scales); ``cluster_size``: passed to a variable-order law at the onset;
+    :data:`DEFAULT_STEPS_PER_CONTACT`, which gives e and t_c to about 3e-7 relative with
+    ``pece``); ``t_max``: the longest contact solved (default ``4 (1 + G)`` contact-time
+    scales, ``G = gravity * scale / velocity``); ``cluster_size``: passed to a variable-order law at the onset;
     further keywords go to :func:`fode.solve` (e.g. ``corrector_iterations``).
     """
     if not isinstance(law, ContactLaw):
@@ -174,7 +175,10 @@ def rebound(law: ContactLaw, mass: float, velocity: float, gravity: float = 0.0,
     law = law.at_onset(v0, cluster_size)
     scale = contact_time_scale(law, m, v0)
     h = scale / DEFAULT_STEPS_PER_CONTACT if h is None else check_positive("h (step)", h)
-    t_max = 20.0 * scale if t_max is None else check_positive("t_max", t_max)
+    if t_max is None:
+        t_max = 4.0 * scale * (1.0 + g * scale / v0)
+    else:
+        t_max = check_positive("t_max", t_max)
 
     if isinstance(law, WaltonBraun):
         return _rebound_walton_braun(law, m, v0, g, release, h, method, t_max, solve_kwargs)
