@@ -1,0 +1,564 @@
+"""Mittag-Leffler functions E^gamma_{alpha,beta}(z), numpy-vectorised.
+
+    E^gamma_{alpha,beta}(z) = sum_k (gamma)_k z^k / (k! Gamma(alpha k + beta)),
+    E_{alpha,beta} = E^1_{alpha,beta},  E_alpha = E_{alpha,1}.
+
+Three routes, chosen per point (all vectorised; points sharing the parameters are
+evaluated together):
+
+* power series (Horner) where R = |z|^(1/alpha) is small;
+* the asymptotic expansion (gamma = 1) where R is large: residues of the poles s_k of the
+  Laplace transform (s_k^alpha = z, |arg s_k| <= pi) plus -sum_{j=1}^M z^-j / Gamma(beta - alpha j),
+  used only where an explicit bound of the remainder (Hankel contour wrapped round the
+  negative axis) is below 1e-16 with M <= 64 terms;
+* everywhere else the optimal parabolic contour (OPC) inversion of the Laplace transform
+  t^(beta-1) E^gamma_{alpha,beta}(z t^alpha) <-> s^(alpha gamma - beta) / (s^alpha - z)^gamma at t = 1,
+  with the residues of the poles right of the contour: R. Garrappa, "Numerical evaluation
+  of two and three parameter Mittag-Leffler functions", SIAM J. Numer. Anal. 53 (2015)
+  1350-1369 (tolerance 1e-15, trapezoidal rule on the parabola s = mu (1 + i u)^2).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.special import gammaln, poch, rgamma
+
+__all__ = ["mittag_leffler", "mittag_leffler_derivative"]
+
+_LOG_EPS = math.log(np.finfo(float).eps)  # log of the round-off unit, -36.04...
+_LOG_TOL = math.log(1e-15)  # Garrappa's target tolerance
+_SERIES_R = 1.0  # series where |z|^(1/alpha) <= this
+_ASYM_R = 20.0  # asymptotic expansion tried where |z|^(1/alpha) >= this
+_ASYM_M = 64  # at most this many algebraic terms
+_ASYM_LOG_TOL = math.log(1e-16)  # required bound of the asymptotic remainder
+_CHUNK_NODES = 1 << 17  # quadrature nodes evaluated per numpy pass
+
+
+# ----------------------------------------------------------------------------- validation
+
+def _real_param(name: str, value, lo: float | None = None, lo_open: bool = True) -> np.ndarray:
+    arr = np.asarray(value)
+    if arr.dtype.kind == "c":
+        if np.any(arr.imag != 0):
+            raise ValueError(f"{name} must be real, got complex values")
+        arr = arr.real
+    if arr.dtype.kind not in "biuf":
+        raise ValueError(f"{name} must be a real number or array of them, got dtype {arr.dtype}")
+    arr = arr.astype(float)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite")
+    if lo is not None:
+        bad = arr <= lo if lo_open else arr < lo
+        if np.any(bad):
+            op = ">" if lo_open else ">="
+            raise ValueError(f"{name} must be {op} {lo:g}, got {arr[bad].ravel()[0]!r}")
+    return arr
+
+
+def _z_array(z) -> np.ndarray:
+    arr = np.asarray(z)
+    if arr.dtype.kind not in "biufc":
+        raise ValueError(f"z must be a real or complex number or array, got dtype {arr.dtype}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("z must be finite (no nan or inf)")
+    return arr
+
+
+def _groups(*params: np.ndarray):
+    """Yield (values, flat index array or slice) for each distinct parameter tuple."""
+    flat = [p.ravel() for p in params]
+    if all(p.size == 0 or np.all(p == p[0]) for p in flat):
+        yield tuple(float(p[0]) for p in flat) if flat[0].size else None, slice(None)
+        return
+    keys = np.stack(flat, axis=1)
+    uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    order = np.argsort(inverse, kind="stable")
+    bounds = np.searchsorted(inverse[order], np.arange(len(uniq) + 1))
+    for i, row in enumerate(uniq):
+        yield tuple(float(v) for v in row), order[bounds[i]:bounds[i + 1]]
+
+
+# ----------------------------------------------------------------------------- power series
+
+def _series_terms(rmax: float, alpha: float, beta: float, gamma: float, k_extra: int = 0) -> int:
+    """Number of series terms so that the tail is below 1e-17 of the largest term for |z| <= rmax."""
+    if rmax == 0:
+        return 1
+    k = np.arange(0, 4000)
+    logt = k * math.log(rmax) - gammaln(np.maximum(alpha * k + beta, 1e-300))
+    if gamma != 1 or k_extra:
+        logt = logt + gammaln(k + gamma + 1e-300) - gammaln(k + 1.0) + k_extra * np.log1p(k)
+    peak = np.max(logt)
+    below = np.nonzero((logt < peak + math.log(1e-17)) & (k > np.argmax(logt)))[0]
+    return int(below[0]) + 2 if below.size else 4000
+
+
+def _horner(z: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
+    acc = np.full(z.shape, coeffs[-1], dtype=np.result_type(z, coeffs))
+    for c in coeffs[-2::-1]:
+        acc *= z
+        acc += c
+    return acc
+
+
+def _series(z: np.ndarray, alpha: float, beta: float, gamma: float) -> np.ndarray:
+    K = _series_terms(float(np.max(np.abs(z))), alpha, beta, gamma)
+    k = np.arange(K, dtype=float)
+    c = rgamma(alpha * k + beta)
+    if gamma != 1:
+        c = c * poch(gamma, k) * rgamma(k + 1.0)
+    return _horner(z, c)
+
+
+# ----------------------------------------------------------------------------- poles
+
+def _poles(z: np.ndarray, alpha: float, closed: bool):
+    """Poles s_k^alpha = z of the Laplace transform, arg s_k in (-pi, pi] ([-pi, pi] if closed).
+
+    Returns (s, log s, valid), each of shape (n, P); |s| = |z|^(1/alpha) is taken from one
+    pow (not exp(log|z|/alpha)) so that e^s carries only the unavoidable error |s| eps.
+    """
+    theta = np.angle(z)
+    absz = np.abs(z)
+    R = absz ** (1.0 / alpha)
+    with np.errstate(divide="ignore"):
+        logR = np.log(absz) / alpha
+    lo = (-alpha * np.pi - theta) / (2 * np.pi)
+    hi = (alpha * np.pi - theta) / (2 * np.pi)
+    kmin = np.ceil(lo) if closed else np.floor(lo) + 1
+    kmax = np.floor(hi)
+    P = int(math.floor(alpha)) + 2
+    j = np.arange(P)
+    k = kmin[:, None] + j[None, :]
+    valid = k <= kmax[:, None]
+    ang = (theta[:, None] + 2 * np.pi * k) / alpha
+    valid &= (ang > -np.pi - 1e-15 * closed) & (ang <= np.pi + 1e-15 * closed)
+    ang = np.where(valid, ang, 0.0)
+    s = R[:, None] * (np.cos(ang) + 1j * np.sin(ang))
+    logs = logR[:, None] + 1j * ang
+    return s, logs, valid
+
+
+def _residues(s: np.ndarray, logs: np.ndarray, valid: np.ndarray, alpha: float, beta: float) -> np.ndarray:
+    """sum of (1/alpha) s^(1-beta) e^s over the valid poles (gamma = 1)."""
+    r = _cexp(s + (1.0 - beta) * logs - math.log(alpha))
+    return np.where(valid, r, 0.0).sum(axis=1)
+
+
+def _cexp(x: np.ndarray) -> np.ndarray:
+    """exp of complex x that overflows to (+-inf, +-inf or 0), never to nan."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        mag = np.exp(x.real)
+        c, s = np.cos(x.imag), np.sin(x.imag)
+        re = np.where(c == 0, 0.0, mag * c)
+        im = np.where(s == 0, 0.0, mag * s)
+    return re + 1j * im
+
+
+# ----------------------------------------------------------------------------- asymptotics
+
+def _asymptotic_mask(z: np.ndarray, alpha: float, beta: float):
+    """Points where the remainder bound after M <= _ASYM_M terms is below 1e-16; (mask, M)."""
+    absz = np.abs(z)
+    theta = np.angle(z)
+    # distance of z from the rays r^alpha e^{+-i alpha pi} (images of the two lips of the cut)
+    d_ang = np.full(z.shape, np.pi)
+    for ray in (alpha * np.pi, -alpha * np.pi):
+        diff = np.abs(np.mod(theta - ray + np.pi, 2 * np.pi) - np.pi)
+        d_ang = np.minimum(d_ang, diff)
+    d = np.where(d_ang >= np.pi / 2, absz, absz * np.sin(d_ang))
+    M = np.arange(_ASYM_M + 1, dtype=float)
+    x = alpha * (M + 1) - beta + 1.0
+    lg = np.where(x > 0, gammaln(np.maximum(x, 1e-300)), np.inf)
+    with np.errstate(divide="ignore"):
+        logb = lg[None, :] - M[None, :] * np.log(absz)[:, None] - np.log(np.pi * d)[:, None]
+    ok = logb <= _ASYM_LOG_TOL
+    mask = ok.any(axis=1)
+    Mi = np.argmax(ok, axis=1)
+    return mask, Mi
+
+
+def _asymptotic(z: np.ndarray, alpha: float, beta: float, Mi: np.ndarray) -> np.ndarray:
+    s, logs, valid = _poles(z, alpha, closed=False)
+    res = _residues(s, logs, valid, alpha, beta)
+    Mmax = int(Mi.max()) if Mi.size else 0
+    if Mmax == 0:
+        return res
+    j = np.arange(Mmax + 1, dtype=float)
+    c = -rgamma(beta - alpha * j)
+    c[0] = 0.0
+    w = 1.0 / z
+    acc = np.zeros(z.shape, dtype=complex)
+    for jj in range(Mmax, 0, -1):
+        acc = acc * w + np.where(Mi >= jj, c[jj], 0.0)
+    return res + acc * w
+
+
+# ----------------------------------------------------------------------------- OPC (Garrappa)
+
+def _param_rb(phi_j, phi_j1, p_j, q_j, L):
+    """Optimal parabola in a right-bounded region (Garrappa 2015, OptimalParam_RB), vectorised."""
+    fac = 1.01
+    f_max = np.exp(L - _LOG_EPS)
+    sq_j = np.sqrt(phi_j)
+    thr = 2 * np.sqrt(L - _LOG_EPS)
+    sq_j1 = np.minimum(np.sqrt(phi_j1), thr - sq_j)
+    case_b = p_j < 1e-14
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        fmin_b = np.where(sq_j > 0, fac * (sq_j / (sq_j1 - sq_j)) ** q_j, fac)
+        fmin_d = fac * (sq_j + sq_j1) / (sq_j1 - sq_j) ** np.maximum(p_j, q_j)
+        fmin = np.where(case_b, fmin_b, fmin_d)
+        adm = fmin < f_max
+        f = np.where(case_b, fmin, np.maximum(fmin, 1.5))
+        fbar = f + f / f_max * (f_max - f)
+        fq = fbar ** (-1.0 / q_j)
+        fp = np.where(case_b, 0.0, fbar ** (-1.0 / np.where(case_b, 1.0, p_j)))
+        w = -phi_j1 / L
+        den = 2 + w - (1 + w) * fp + fq
+        sqb_j = np.where(case_b, sq_j, ((2 + w + fq) * sq_j + fp * sq_j1) / den)
+        sqb_j1 = np.where(case_b, (2 * sq_j1 - fq * sq_j) / (2 + fq),
+                          (-(1 + w) * fq * sq_j + (2 + w - (1 + w) * fp) * sq_j1) / den)
+        L2 = L - np.log(fbar)
+        w = -sqb_j1 ** 2 / L2
+        mu = (((1 + w) * sqb_j + sqb_j1) / (2 + w)) ** 2
+        h = -2 * np.pi / L2 * (sqb_j1 - sqb_j) / ((1 + w) * sqb_j + sqb_j1)
+        N = np.ceil(np.sqrt(1 - L2 / mu) / h)
+    ok = adm & np.isfinite(N) & (N > 0) & (mu > 0) & (h > 0)
+    return np.where(ok, mu, 0.0), np.where(ok, h, 0.0), np.where(ok, N, np.inf)
+
+
+def _param_ru(phi_j, p_j, L):
+    """Optimal parabola in the right-unbounded region (Garrappa 2015, OptimalParam_RU)."""
+    sq_phi = np.sqrt(phi_j)
+    phibar = np.where(phi_j > 0, phi_j * 1.01, 0.01)
+    sqb = np.sqrt(phibar)
+    f_tar = 5.0
+    p_safe = np.where(p_j < 1e-14, 1.0, p_j)
+    active = np.ones(phi_j.shape, dtype=bool)
+    N = A = sq_mu = np.zeros(phi_j.shape)
+    for _ in range(100):
+        lept = L / phibar
+        N_new = np.ceil(phibar / np.pi * (1 - 1.5 * lept + np.sqrt(1 - 2 * lept)))
+        A_new = np.pi * N_new / phibar
+        sq_mu_new = sqb * np.abs(4 - A_new) / np.abs(7 - np.sqrt(1 + 12 * A_new))
+        N = np.where(active, N_new, N)
+        A = np.where(active, A_new, A)
+        sq_mu = np.where(active, sq_mu_new, sq_mu)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            fbar = ((sqb - sq_phi) / sq_mu) ** (-p_j)
+        stop = (p_j < 1e-14) | ((fbar > 1.0) & (fbar < 10.0))
+        active &= ~stop
+        if not active.any():
+            break
+        sqb = np.where(active, f_tar ** (-1.0 / p_safe) * sq_mu + sq_phi, sqb)
+        phibar = sqb ** 2
+    mu = sq_mu ** 2
+    h = (-3 * A - 2 + 2 * np.sqrt(1 + 12 * A)) / (4 - A) / N
+    thr = L - _LOG_EPS
+    big = mu > thr
+    if np.any(big):
+        Q = np.where(p_j < 1e-14, 0.0, f_tar ** (-1.0 / p_safe) * np.sqrt(mu))
+        phib = (Q + sq_phi) ** 2
+        ok = phib < thr
+        w = np.sqrt(_LOG_EPS / (_LOG_EPS - L))
+        u = np.sqrt(-phib / _LOG_EPS)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            N2 = np.ceil(w * L / 2 / np.pi / (u * w - 1))
+            h2 = w / N2
+        mu = np.where(big, np.where(ok, thr, 0.0), mu)
+        N = np.where(big, np.where(ok, N2, np.inf), N)
+        h = np.where(big, np.where(ok, h2, 0.0), h)
+    return mu, h, N
+
+
+def _opc_parameters(z: np.ndarray, alpha: float, beta: float, gamma: float):
+    """Contour (mu, h, N) per point and the residue sum of the poles right of it."""
+    n = z.size
+    if gamma == 1:
+        s, logs, valid = _poles(z, alpha, closed=True)
+        # phi(s) = (Re s + |s|)/2 = |s| cos^2(arg s / 2): the parabola through s
+        phi = np.abs(s) * np.cos(logs.imag / 2) ** 2
+        valid &= phi > 1e-15
+        phi = np.where(valid, phi, np.inf)
+        order = np.argsort(phi, axis=1)
+        phi = np.take_along_axis(phi, order, axis=1)
+        s = np.take_along_axis(s, order, axis=1)
+        logs = np.take_along_axis(logs, order, axis=1)
+        valid = np.take_along_axis(valid, order, axis=1)
+    else:  # only used where no pole lies in the principal sheet
+        phi = np.zeros((n, 0))
+        s = np.zeros((n, 0), dtype=complex)
+        logs = np.zeros((n, 0), dtype=complex)
+        valid = np.zeros((n, 0), dtype=bool)
+    P = phi.shape[1]
+    Phi = np.concatenate([np.zeros((n, 1)), phi, np.full((n, 1), np.inf)], axis=1)
+    p0 = max(0.0, -2.0 * (alpha * gamma - beta + 1.0))
+    L = np.full(n, _LOG_TOL)
+    todo = np.arange(n)
+    mu_sel = np.zeros(n)
+    h_sel = np.zeros(n)
+    N_sel = np.zeros(n)
+    reg_sel = np.zeros(n, dtype=int)
+    for _relax in range(12):
+        Ph = Phi[todo]
+        Lt = L[todo]
+        best_N = np.full(todo.size, np.inf)
+        best = (np.zeros(todo.size), np.zeros(todo.size), np.zeros(todo.size, dtype=int))
+        for j in range(P + 1):
+            pj_ = np.full(todo.size, p0 if j == 0 else gamma)
+            lo, hi = Ph[:, j], Ph[:, j + 1]
+            adm = (lo < (Lt - _LOG_EPS)) & (lo < hi)
+            if not adm.any():
+                continue
+            bounded = np.isfinite(hi)
+            mu = np.zeros(todo.size)
+            h = np.zeros(todo.size)
+            N = np.full(todo.size, np.inf)
+            sel = adm & bounded
+            if sel.any():
+                m_, h_, N_ = _param_rb(lo[sel], hi[sel], pj_[sel], np.full(sel.sum(), gamma), Lt[sel])
+                mu[sel], h[sel], N[sel] = m_, h_, N_
+            sel = adm & ~bounded
+            if sel.any():
+                m_, h_, N_ = _param_ru(lo[sel], pj_[sel], Lt[sel])
+                mu[sel], h[sel], N[sel] = m_, h_, N_
+            better = N < best_N
+            best_N = np.where(better, N, best_N)
+            best[0][better] = mu[better]
+            best[1][better] = h[better]
+            best[2][better] = j
+        done = best_N <= 200
+        idx = todo[done]
+        mu_sel[idx], h_sel[idx], N_sel[idx], reg_sel[idx] = (
+            best[0][done], best[1][done], best_N[done], best[2][done])
+        todo = todo[~done]
+        if todo.size == 0:
+            break
+        L[todo] += math.log(10.0)
+    else:
+        raise FloatingPointError("Mittag-Leffler: no admissible integration contour found")
+    # residues of the poles beyond the selected region (pole m sits at Phi column m)
+    if P and gamma == 1:
+        m = np.arange(1, P + 1)
+        right = valid & (m[None, :] > reg_sel[:, None])
+        res = _residues(s, logs, right, alpha, beta)
+    else:
+        res = np.zeros(n, dtype=complex)
+    return mu_sel, h_sel, N_sel.astype(np.int64), res
+
+
+def _opc_sum(z, alpha, beta, gamma, mu, h, N, real: bool):
+    """Trapezoidal sum on the parabolas s = mu (1 + i u)^2, u = h k; vectorised over points."""
+    out = np.empty(z.size, dtype=float if real else complex)
+    counts = N + 1 if real else 2 * N + 1
+    ends = np.cumsum(counts)
+    start_pt = 0
+    total_pts = z.size
+    ag_b = alpha * gamma - beta
+    while start_pt < total_pts:
+        base = ends[start_pt - 1] if start_pt else 0
+        stop_pt = int(np.searchsorted(ends, base + _CHUNK_NODES, side="right"))
+        stop_pt = max(stop_pt, start_pt + 1)
+        sl = slice(start_pt, stop_pt)
+        cnt = counts[sl]
+        offs = np.concatenate([[0], np.cumsum(cnt)[:-1]])
+        tot = int(cnt.sum())
+        pt = np.repeat(np.arange(stop_pt - start_pt), cnt)
+        k = np.arange(tot) - np.repeat(offs, cnt)
+        if not real:
+            k = k - np.repeat(N[sl], cnt)
+        mu_p = mu[sl][pt]
+        w = 1.0 + 1j * (h[sl][pt] * k)
+        s = mu_p * w * w
+        ls = np.log(s)
+        zp = z[sl][pt]
+        with np.errstate(over="ignore", invalid="ignore"):
+            if gamma == 1:
+                g = np.exp(s + ag_b * ls) / (np.exp(alpha * ls) - zp)
+            else:
+                g = np.exp(s + ag_b * ls - gamma * np.log(np.exp(alpha * ls) - zp))
+        g *= w * (2j * mu_p)  # ds/du = 2 i mu (1 + i u)
+        if real:
+            g[offs] *= 0.5
+            sums = np.add.reduceat(g.imag, offs)
+            out[sl] = h[sl] / np.pi * sums
+        else:
+            sums = np.add.reduceat(g, offs)
+            out[sl] = h[sl] * sums / (2j * np.pi)
+        start_pt = stop_pt
+    return out
+
+
+def _opc(z: np.ndarray, alpha: float, beta: float, gamma: float) -> np.ndarray:
+    mu, h, N, res = _opc_parameters(z, alpha, beta, gamma)
+    out = np.array(res, dtype=complex)
+    real = z.imag == 0
+    for mask, is_real in ((real, True), (~real, False)):
+        if mask.any():
+            idx = np.nonzero(mask)[0]
+            out[idx] += _opc_sum(z[idx], alpha, beta, gamma, mu[idx], h[idx], N[idx], is_real)
+    return out
+
+
+# ----------------------------------------------------------------------------- one parameter set
+
+def _ml_group(z: np.ndarray, alpha: float, beta: float, gamma: float) -> np.ndarray:
+    """E^gamma_{alpha,beta} at the complex points z (1-d) for one parameter set."""
+    out = np.empty(z.size, dtype=complex)
+    if z.size == 0:
+        return out
+    if gamma != 1 and float(gamma).is_integer():
+        m = int(gamma) - 1  # E^{m+1}_{a,b}(z) = (1/m!) d^m/dz^m E_{a,b-a m}(z)
+        return _derivative_group(z, alpha, beta - alpha * m, m) / math.factorial(m)
+    absz = np.abs(z)
+    with np.errstate(divide="ignore"):
+        R = np.exp(np.log(absz) / alpha)
+    todo = np.ones(z.size, dtype=bool)
+    ser = R <= _SERIES_R
+    if ser.any():
+        zs = z[ser]
+        out[ser] = _series(zs.real, alpha, beta, gamma) if np.all(zs.imag == 0) else \
+            _series(zs, alpha, beta, gamma)
+        todo &= ~ser
+    if gamma == 1:
+        cand = todo & (R >= _ASYM_R)
+        if cand.any():
+            idx = np.nonzero(cand)[0]
+            ok, Mi = _asymptotic_mask(z[idx], alpha, beta)
+            if ok.any():
+                out[idx[ok]] = _asymptotic(z[idx[ok]], alpha, beta, Mi[ok])
+                todo[idx[ok]] = False
+    else:
+        rest = z[todo]
+        if rest.size and (alpha >= 1 or np.any(np.abs(np.angle(rest)) <= alpha * np.pi)):
+            raise ValueError(
+                "gamma: a non-integer gamma != 1 is supported only for |z|^(1/alpha) <= "
+                f"{_SERIES_R:g}, or for 0 < alpha < 1 with |arg z| > alpha*pi (got alpha={alpha:g}, "
+                f"gamma={gamma:g})")
+    if todo.any():
+        out[todo] = _opc(z[todo], alpha, beta, gamma)
+    return out
+
+
+# ----------------------------------------------------------------------------- derivative
+
+def _derivative_coefficients(alpha: float, beta: float, k: int) -> np.ndarray:
+    """c_j with d^k/dz^k E_{a,b}(z) = z^-k sum_{j=0}^k c_j E_{a,b-j}(z).
+
+    From d/dz E_{a,b}(z) = (E_{a,b-1}(z) - (b-1) E_{a,b}(z)) / (a z).
+    """
+    c = np.zeros(k + 1)
+    c[0] = 1.0
+    for m in range(k):
+        new = np.zeros(k + 1)
+        for j in range(m + 1):
+            new[j] += c[j] * (-m - (beta - j - 1.0) / alpha)
+            new[j + 1] += c[j] / alpha
+        c = new
+    return c
+
+
+def _derivative_group(z: np.ndarray, alpha: float, beta: float, k: int) -> np.ndarray:
+    out = np.empty(z.size, dtype=complex)
+    if k == 0:
+        return _ml_group(z, alpha, beta, 1.0)
+    absz = np.abs(z)
+    with np.errstate(divide="ignore"):
+        R = np.exp(np.log(absz) / alpha)
+    ser = R <= _DERIV_SERIES_R
+    if ser.any():
+        zs = z[ser]
+        K = _series_terms(float(np.max(np.abs(zs))), alpha, beta, 1.0, k_extra=k)
+        n = np.arange(K, dtype=float)
+        c = poch(n + 1.0, k) * rgamma(alpha * (n + k) + beta)
+        out[ser] = _horner(zs.real, c) if np.all(zs.imag == 0) else _horner(zs, c)
+    rest = ~ser
+    if rest.any():
+        zr = z[rest]
+        c = _derivative_coefficients(alpha, beta, k)
+        acc = np.zeros(zr.size, dtype=complex)
+        for j in range(k + 1):
+            if c[j] != 0:
+                acc += c[j] * _ml_group(zr, alpha, beta - j, 1.0)
+        out[rest] = acc / zr ** k
+    return out
+
+
+_DERIV_SERIES_R = 3.0
+
+
+# ----------------------------------------------------------------------------- public API
+
+def _finish(out: np.ndarray, shape, complex_in: bool):
+    if np.isnan(out.real).any() or (complex_in and np.isnan(out.imag).any()):
+        raise FloatingPointError("Mittag-Leffler evaluation produced nan (overflow of e^(z^(1/alpha))?)")
+    res = out.reshape(shape)
+    if not complex_in:
+        res = res.real.copy()
+    return res[()] if res.ndim == 0 else res
+
+
+def mittag_leffler(z, alpha, beta=1.0, gamma=1.0):
+    """Mittag-Leffler function E^gamma_{alpha,beta}(z), broadcast over all four arguments.
+
+    z: real or complex array-like; alpha > 0, beta, gamma > 0 real (array-like). Real z
+    gives a float result, complex z a complex one. Method: power series for small
+    |z|^(1/alpha), the asymptotic expansion (with a remainder bound) for large, and
+    otherwise Garrappa's (2015) optimal parabolic contour inversion of the Laplace
+    transform with residues.
+
+    Accuracy (measured against the mpmath reference, see verification/ml_accuracy.py):
+    |E - E_ref| <= 1e-14 (1 + |E|) for alpha in [0.1, 1.9], beta in [0.1, 3], |z| <= 100,
+    every arg z, except where |E| is large: E grows like exp(|z|^(1/alpha)) in the sector
+    |arg z| < alpha pi/2, and its condition number |z E'/E| ~ |z|^(1/alpha)/alpha limits any
+    double-precision evaluation to a relative error of about |z|^(1/alpha)/alpha * 1e-16 there.
+    Overflow (|E| > 1.8e308) gives inf.
+
+    gamma != 1 (Prabhakar): integer gamma anywhere, through
+    E^{m+1}_{a,b}(z) = (1/m!) d^m/dz^m E_{a,b-a m}(z); non-integer gamma only for
+    |z|^(1/alpha) <= 1 (series) or for 0 < alpha < 1 and |arg z| > alpha pi (where the
+    Laplace transform has no branch point off the negative axis, as in Garrappa 2015);
+    elsewhere a ValueError.
+    """
+    zarr = _z_array(z)
+    a = _real_param("alpha", alpha, 0.0)
+    b = _real_param("beta", beta)
+    g = _real_param("gamma", gamma, 0.0)
+    complex_in = zarr.dtype.kind == "c"
+    zb, ab, bb, gb = np.broadcast_arrays(zarr.astype(complex), a, b, g)
+    shape = zb.shape
+    zf = zb.ravel()
+    out = np.empty(zf.size, dtype=complex)
+    for key, idx in _groups(ab, bb, gb):
+        if key is None:
+            break
+        out[idx] = _ml_group(zf[idx], *key)
+    return _finish(out, shape, complex_in)
+
+
+def mittag_leffler_derivative(z, alpha, beta=1.0, k: int = 1):
+    """k-th derivative d^k/dz^k E_{alpha,beta}(z) = k! E^{k+1}_{alpha,beta+alpha k}(z).
+
+    Power series sum_n (n+1)...(n+k) z^n / Gamma(alpha (n+k) + beta) where |z|^(1/alpha) <= 3,
+    else z^-k sum_j c_j E_{alpha,beta-j}(z) from d/dz E_{a,b} = (E_{a,b-1} - (b-1) E_{a,b})/(a z).
+    For the contact release: d/ds [s E_{g,2}(-s^g)] = E_{g,2}(z) + g z E'_{g,2}(z) = E_{g,1}(z),
+    z = -s^g.
+    """
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
+        raise ValueError(f"k must be an integer >= 0, got {k!r}")
+    k = int(k)
+    zarr = _z_array(z)
+    a = _real_param("alpha", alpha, 0.0)
+    b = _real_param("beta", beta)
+    complex_in = zarr.dtype.kind == "c"
+    zb, ab, bb = np.broadcast_arrays(zarr.astype(complex), a, b)
+    shape = zb.shape
+    zf = zb.ravel()
+    out = np.empty(zf.size, dtype=complex)
+    for key, idx in _groups(ab, bb):
+        if key is None:
+            break
+        out[idx] = _derivative_group(zf[idx], key[0], key[1], k)
+    return _finish(out, shape, complex_in)
