@@ -423,7 +423,7 @@ def _laplace_numeric_check() -> dict:
         for g, b, lam, p in ((1.5, 2, 1.0, 3.0), (1.5, 3, 1.0, 3.0), (1.2, 1, 2.0, 4.0)):
             f = lambda x, g=g, b=b, lam=lam, p=p: (mp.exp(-p * x) * x ** (b - 1)
                                                   * mittag_leffler_mp(-lam * x**g, g, b, dps=20))
-            num = mp.quad(f, [0, 1, 4, 12])
+            num = mp.quad(f, [0, 1, 4, 12, 40])
             ex = mp.mpf(p) ** (g - b) / (mp.mpf(p) ** g + lam)
             worst = max(worst, float(abs(num - ex) / abs(ex)))
     return {"name": name, "passed": worst < 1e-10,
