@@ -4,7 +4,6 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from fode.verification import symbolic
 from fode.verification.symbolic import (caputo, check_identity, fractional_integral, is_zero,
                                         riemann_liouville, run_symbolic_checks, s, t, transition_sum,
                                         tstar)
