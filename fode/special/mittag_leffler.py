@@ -273,10 +273,14 @@ def _param_ru(phi_j, p_j, L):
     return mu, h, N
 
 
-def _opc_parameters(z: np.ndarray, alpha: float, beta: float, gamma: float):
-    """Contour (mu, h, N) per point and the residue sum of the poles right of it."""
+def _opc_parameters(z: np.ndarray, alpha: float, beta: float, gamma: float, enclose_all: bool = False):
+    """Contour (mu, h, N) per point and the residue sum of the poles right of it.
+
+    enclose_all: use only the region right of every pole (no residues), which is valid for
+    any integer gamma (poles of order gamma).
+    """
     n = z.size
-    if gamma == 1:
+    if gamma == 1 or enclose_all:
         s, logs, valid = _poles(z, alpha, closed=True)
         # phi(s) = (Re s + |s|)/2 = |s| cos^2(arg s / 2): the parabola through s
         phi = np.abs(s) * np.cos(logs.imag / 2) ** 2
@@ -310,6 +314,8 @@ def _opc_parameters(z: np.ndarray, alpha: float, beta: float, gamma: float):
             pj_ = np.full(todo.size, p0 if j == 0 else gamma)
             lo, hi = Ph[:, j], Ph[:, j + 1]
             adm = (lo < (Lt - _LOG_EPS)) & (lo < hi)
+            if enclose_all:
+                adm &= ~np.isfinite(hi)
             if not adm.any():
                 continue
             bounded = np.isfinite(hi)
@@ -340,7 +346,7 @@ def _opc_parameters(z: np.ndarray, alpha: float, beta: float, gamma: float):
     else:
         raise FloatingPointError("Mittag-Leffler: no admissible integration contour found")
     # residues of the poles beyond the selected region (pole m sits at Phi column m)
-    if P and gamma == 1:
+    if P and gamma == 1 and not enclose_all:
         m = np.arange(1, P + 1)
         right = valid & (m[None, :] > reg_sel[:, None])
         res = _residues(s, logs, right, alpha, beta)
@@ -391,8 +397,8 @@ def _opc_sum(z, alpha, beta, gamma, mu, h, N, real: bool):
     return out
 
 
-def _opc(z: np.ndarray, alpha: float, beta: float, gamma: float) -> np.ndarray:
-    mu, h, N, res = _opc_parameters(z, alpha, beta, gamma)
+def _opc(z: np.ndarray, alpha: float, beta: float, gamma: float, enclose_all: bool = False) -> np.ndarray:
+    mu, h, N, res = _opc_parameters(z, alpha, beta, gamma, enclose_all)
     out = np.array(res, dtype=complex)
     real = z.imag == 0
     for mask, is_real in ((real, True), (~real, False)):
@@ -461,20 +467,29 @@ def _derivative_coefficients(alpha: float, beta: float, k: int) -> np.ndarray:
 
 
 def _derivative_group(z: np.ndarray, alpha: float, beta: float, k: int) -> np.ndarray:
+    """d^k/dz^k E_{alpha,beta} = k! E^{k+1}_{alpha,beta+alpha k}: series, contour, recurrence."""
     out = np.empty(z.size, dtype=complex)
     if k == 0:
         return _ml_group(z, alpha, beta, 1.0)
     absz = np.abs(z)
     with np.errstate(divide="ignore"):
         R = np.exp(np.log(absz) / alpha)
-    ser = R <= _DERIV_SERIES_R
+    ser = R <= _SERIES_R
     if ser.any():
         zs = z[ser]
         K = _series_terms(float(np.max(np.abs(zs))), alpha, beta, 1.0, k_extra=k)
         n = np.arange(K, dtype=float)
         c = poch(n + 1.0, k) * rgamma(alpha * (n + k) + beta)
         out[ser] = _horner(zs.real, c) if np.all(zs.imag == 0) else _horner(zs, c)
-    rest = ~ser
+    # moderate |z|: the contour right of all poles (order k+1), no cancellation
+    mid = ~ser & (absz < _DERIV_CONTOUR_Z)
+    if mid.any():
+        ps, pl, pv = _poles(z, alpha, closed=True)
+        phimax = np.max(np.where(pv, np.abs(ps) * np.cos(pl.imag / 2) ** 2, 0.0), axis=1)
+        mid &= phimax <= _DERIV_CONTOUR_PHI
+    if mid.any():
+        out[mid] = math.factorial(k) * _opc(z[mid], alpha, beta + alpha * k, float(k + 1), enclose_all=True)
+    rest = ~ser & ~mid
     if rest.any():
         zr = z[rest]
         c = _derivative_coefficients(alpha, beta, k)
@@ -486,7 +501,8 @@ def _derivative_group(z: np.ndarray, alpha: float, beta: float, k: int) -> np.nd
     return out
 
 
-_DERIV_SERIES_R = 3.0
+_DERIV_CONTOUR_Z = 4.0  # below this |z| the recurrence's z^-k amplifies round-off
+_DERIV_CONTOUR_PHI = 3.0  # enclose poles only this far right: e^mu amplifies round-off
 
 
 # ----------------------------------------------------------------------------- public API
@@ -541,8 +557,10 @@ def mittag_leffler(z, alpha, beta=1.0, gamma=1.0):
 def mittag_leffler_derivative(z, alpha, beta=1.0, k: int = 1):
     """k-th derivative d^k/dz^k E_{alpha,beta}(z) = k! E^{k+1}_{alpha,beta+alpha k}(z).
 
-    Power series sum_n (n+1)...(n+k) z^n / Gamma(alpha (n+k) + beta) where |z|^(1/alpha) <= 3,
-    else z^-k sum_j c_j E_{alpha,beta-j}(z) from d/dz E_{a,b} = (E_{a,b-1} - (b-1) E_{a,b})/(a z).
+    Power series sum_n (n+1)...(n+k) z^n / Gamma(alpha (n+k) + beta) where |z|^(1/alpha) <= 1;
+    the OPC contour for E^{k+1} right of all poles (order k+1) where |z| < 4 and the poles
+    lie left of the parabola through 3;
+    beyond, z^-k sum_j c_j E_{alpha,beta-j}(z) from d/dz E_{a,b} = (E_{a,b-1} - (b-1) E_{a,b})/(a z).
     For the contact release: d/ds [s E_{g,2}(-s^g)] = E_{g,2}(z) + g z E'_{g,2}(z) = E_{g,1}(z),
     z = -s^g.
     """
