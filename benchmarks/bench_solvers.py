@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import platform
 import sys
 
@@ -24,15 +25,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--peer-log2n", type=int, default=15, help="N = 2^K for the pycaputo comparison")
     parser.add_argument("--min-log2n", type=int, default=14)
     parser.add_argument("--max-log2n", type=int, default=20)
+    parser.add_argument("--repeats", type=int, default=3, help="best of this many runs per N in the scaling table")
     parser.add_argument("--json", default=None, metavar="FILE", help="also write the results as JSON")
     args = parser.parse_args(argv)
 
-    result: dict = {"python": sys.version.split()[0], "machine": platform.machine()}
+    result: dict = {"python": sys.version.split()[0], "machine": platform.machine(),
+                    "load_average_before": os.getloadavg()}
     print("# fode solver speed (D^0.5 y = -y, T = 1, error at T)\n")
     head = headline(args.peer_log2n)
     result["headline"] = head
     print(headline_markdown(head) + "\n")
-    table = scaling(args.min_log2n, args.max_log2n)
+    table = scaling(args.min_log2n, args.max_log2n, repeats=args.repeats, min_seconds=math.inf)
     result["scaling"] = table
     print(scaling_markdown(table))
     exps = [d["local_exponent"] for d in table if d["local_exponent"] is not None]
@@ -42,6 +45,9 @@ def main(argv: list[str] | None = None) -> int:
     result["overall_exponent"] = overall
     print(f"\nOverall exponent d log t / d log N from 2^{args.min_log2n} to 2^{args.max_log2n}: {overall:.3f} "
           f"(N log2 N alone gives {nlogn:.3f}, N^2 gives 2); mean local exponent {sum(exps) / len(exps):.3f}.")
+    result["load_average_after"] = os.getloadavg()
+    print(f"\nLoad average (1, 5, 15 min) before {result['load_average_before']}, after {result['load_average_after']} "
+          f"({os.cpu_count()} CPUs; other jobs on a shared machine inflate single timings).")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(result, fh, indent=1)

@@ -31,9 +31,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also write CSV, JSON and a work-precision PNG into DIR")
 
 
-def scaling(log2n_low: int = 14, log2n_high: int = 20, alpha: float = 0.5) -> list[dict]:
+def scaling(log2n_low: int = 14, log2n_high: int = 20, alpha: float = 0.5, *, repeats: int = 3,
+            min_seconds: float = 1.0) -> list[dict]:
     """Wall time of fode's PECE on ``D^alpha y = -y`` (T = 1) for N = 2^low ... 2^high (best of up
-    to 3 runs while they total under 1 s), with
+    to ``repeats`` runs while they total under ``min_seconds``), with
     ``time / (N log2 N)`` and the local exponent ``log2(t_2N / t_N)`` (1 for O(N), 2 for O(N^2))."""
     from fode.studies.problems import relaxation_problem
     from fode.studies.work_precision import powers_of_two, run_method
@@ -42,7 +43,7 @@ def scaling(log2n_low: int = 14, log2n_high: int = 20, alpha: float = 0.5) -> li
     run_method(problem, "pece", 256, repeats=1)  # untimed warm-up
     out: list[dict] = []
     for n in powers_of_two(log2n_low, log2n_high):
-        row = run_method(problem, "pece", n, repeats=3, min_seconds=1.0)
+        row = run_method(problem, "pece", n, repeats=repeats, min_seconds=min_seconds)
         entry = {"N": n, "seconds": row.seconds, "error": row.error,
                  "us_per_N_log2N": 1e6 * row.seconds / (n * math.log2(n)),
                  "local_exponent": None}

@@ -258,6 +258,10 @@ def _fmt(x: float | None, spec: str = ".2e") -> str:
     return "-" if x is None else format(x, spec)
 
 
+def _fmt_ratio(x: float | None) -> str:
+    return "-" if x is None else (f"{x:.1f}" if x >= 10 else f"{x:.2g}")
+
+
 def tables_markdown(rows: Sequence[WorkPrecisionRow], problems: Sequence[BenchmarkProblem] = ()) -> str:
     """Per problem, a wide Markdown table: N, then error at T and seconds for each method."""
     described = {p.name: p.description for p in problems}
@@ -292,7 +296,7 @@ def ratios_markdown(rows: Sequence[WorkPrecisionRow], fode_methods: Sequence[str
              "|---|---:|---|---:|---|---:|---:|"]
     for d in ratios_equal_n(rows):
         lines.append(f"| {d['problem']} | {d['N']} | {d['fode_method']} | {d['fode_seconds']:.3g} | "
-                     f"{d['peer_method']} | {d['peer_seconds']:.3g} | {d['ratio']:.1f} |")
+                     f"{d['peer_method']} | {d['peer_seconds']:.3g} | {_fmt_ratio(d['ratio'])} |")
     present = [m for m in fode_methods if any(r.method == m for r in rows)]
     lines += ["", "Time ratio at equal error (peer seconds / seconds fode's method needs for the same "
               "error, interpolated in log-log; '>=' = fode's fastest run is already more accurate, a lower "
@@ -302,7 +306,7 @@ def ratios_markdown(rows: Sequence[WorkPrecisionRow], fode_methods: Sequence[str
     for d in ratios_equal_error(rows, peers, present):
         lines.append(f"| {d['problem']} | {d['peer_method']} | {d['N']} | {d['peer_error']:.2e} | "
                      f"{d['peer_seconds']:.3g} | "
-                     + " | ".join((">=" if m in d["lower_bounds"] else "") + _fmt(d[m], ".1f") for m in present)
+                     + " | ".join((">=" if m in d["lower_bounds"] else "") + _fmt_ratio(d[m]) for m in present)
                      + " |")
     return "\n".join(lines)
 
