@@ -22,7 +22,8 @@ from scipy.optimize import brentq
 from fode.contact.analytic import AnalyticRebound
 from fode.contact.laws import KuwabaraKono, check_positive, check_release
 
-__all__ = ["kuwabara_kono_dimensionless", "kuwabara_kono_rebound", "calibrate_kuwabara_kono"]
+__all__ = ["kuwabara_kono_dimensionless", "kuwabara_kono_rebound", "calibrate_kuwabara_kono",
+           "fit_alpha_to_linear"]
 
 
 @lru_cache(maxsize=4096)
@@ -109,3 +110,40 @@ def calibrate_kuwabara_kono(e: float, contact_time: float, mass: float, velocity
     k = m * v0 ** 2 / Z ** 2.5
     c = beta * k * Z / v0
     return KuwabaraKono(k, c)
+
+
+def fit_alpha_to_linear(k: float, c: float, mass: float, gap0: float, velocity0: float = 0.0,
+                        gravity: float = 9.81, t_end: float = 0.5, steps: int = 300,
+                        alphas=None, xtol: float = 1e-3, max_steps: int = 5000) -> dict:
+    """Fractional order whose falling-particle trajectory (paper Eq. 15) best matches the
+    linear law's (Eq. 14) with the same k, c (paper Fig. 2): RMS of the height difference on
+    [0, t_end], minimised over a grid of orders and refined by bounded Brent search.
+
+    Returns ``{"alpha", "rms", "scan": [(alpha, rms), ...], "linear": trajectory}``.
+    """
+    from scipy.optimize import minimize_scalar
+
+    from fode.contact.laws import Fractional, LinearSpringDashpot
+    from fode.contact.rebound import bouncing_trajectory
+
+    kw = dict(mass=mass, gap0=gap0, velocity0=velocity0, gravity=gravity, t_end=t_end,
+              steps=steps, max_steps=max_steps)
+    lin = bouncing_trajectory(LinearSpringDashpot(k, c), **kw)
+    grid = np.linspace(0.0, t_end, 4000)
+    ref = lin.gap_at(grid)
+
+    def rms(a: float) -> float:
+        tr = bouncing_trajectory(Fractional(k, c, float(a)), **kw)
+        return float(np.sqrt(np.mean((tr.gap_at(grid) - ref) ** 2)))
+
+    alphas = np.linspace(0.0, 0.95, 20) if alphas is None else np.asarray(alphas, dtype=float)
+    scan = [(float(a), rms(a)) for a in alphas]
+    i = int(np.argmin([s[1] for s in scan]))
+    lo = scan[max(i - 1, 0)][0]
+    hi = scan[min(i + 1, len(scan) - 1)][0]
+    best_a, best = scan[i]
+    if hi > lo:
+        opt = minimize_scalar(rms, bounds=(lo, hi), method="bounded", options={"xatol": xtol})
+        if opt.fun < best:
+            best_a, best = float(opt.x), float(opt.fun)
+    return {"alpha": best_a, "rms": best, "scan": scan, "linear": lin}

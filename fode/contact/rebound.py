@@ -33,7 +33,8 @@ from fode.contact.laws import (
     check_release,
 )
 
-__all__ = ["ReboundResult", "rebound", "contact_time_scale", "DEFAULT_STEPS_PER_CONTACT"]
+__all__ = ["ReboundResult", "rebound", "contact_time_scale", "DEFAULT_STEPS_PER_CONTACT",
+           "BouncingTrajectory", "bouncing_trajectory"]
 
 #: default step: the contact-time scale divided by this
 DEFAULT_STEPS_PER_CONTACT = 8000
@@ -262,3 +263,70 @@ def _rebound_walton_braun(law: WaltonBraun, m, v0, g, release, h, method, t_max,
         status=status, message=msg, law=law, mass=m, velocity=v0, gravity=g, release=release,
         h=h, method=method, nsteps=n1 + n2,
     )
+
+
+@dataclass
+class BouncingTrajectory:
+    """A particle dropped on a plate: ``gap = x - r`` (negative = overlap) against time, with the
+    :class:`ReboundResult` of every contact (each contact's memory starts at its own onset)."""
+
+    t: np.ndarray
+    gap: np.ndarray
+    contacts: list
+
+    def gap_at(self, t) -> np.ndarray:
+        return np.interp(t, self.t, self.gap)
+
+
+def bouncing_trajectory(law: ContactLaw, mass: float, gap0: float, velocity0: float = 0.0,
+                        gravity: float = 9.81, t_end: float = 0.5, steps: int | None = None,
+                        max_contacts: int = 40, flight_points: int = 60,
+                        max_steps: int = 20000) -> BouncingTrajectory:
+    """Paper Eqs. 14-15: free flights in closed form, every contact by :func:`rebound` with
+    gravity (``steps`` per contact-time scale; default as in :func:`rebound`). ``velocity0 >= 0``
+    is the initial downward speed, ``gap0 > 0`` the initial height of the particle's lowest point.
+    A contact that does not release before ``t_end`` ends the trajectory resting on the plate;
+    its step is coarsened to at most ``max_steps`` steps over the remaining time."""
+    m = check_positive("mass", mass)
+    gap0 = check_positive("gap0", gap0)
+    v = check_positive("velocity0", velocity0, allow_zero=True)
+    g = check_positive("gravity", gravity)
+    t_end = check_positive("t_end", t_end)
+    ts, gaps, contacts = [np.array([0.0])], [np.array([gap0])], []
+    t, gap = 0.0, gap0
+    while t < t_end and len(contacts) < max_contacts:
+        # flight down from the height gap with downward speed v: gap - v s - g s^2/2 = 0
+        s = (-v + math.sqrt(v * v + 2.0 * g * gap)) / g if gap > 0 else 0.0
+        ss = np.linspace(0.0, s, flight_points)[1:]
+        ts.append(t + ss)
+        gaps.append(gap - v * ss - 0.5 * g * ss ** 2)
+        t += s
+        v_imp = v + g * s
+        if t >= t_end or v_imp <= 0:
+            break
+        contact_law = law.at_onset(v_imp, 1)
+        scale = contact_time_scale(contact_law, m, v_imp)
+        h = scale / (DEFAULT_STEPS_PER_CONTACT if steps is None else steps)
+        h = max(h, (t_end - t) / max_steps)
+        r = rebound(contact_law, m, v_imp, gravity=g, h=h, t_max=max(t_end - t, 2 * scale))
+        contacts.append(r)
+        ts.append(t + r.t[1:])
+        gaps.append(-r.overlap[1:])
+        t += float(r.t[-1])
+        if not r.released:
+            break
+        u = -float(r.overlap_rate[-1])  # upward speed leaving the plate
+        if u <= 0:
+            break
+        # flight up and back down to the plate: closed form, next impact at speed u
+        s = 2.0 * u / g
+        ss = np.linspace(0.0, s, 2 * flight_points)[1:-1]
+        ts.append(t + ss)
+        gaps.append(u * ss - 0.5 * g * ss ** 2)
+        t += s
+        gap, v = 0.0, u
+        # next contact starts at the plate with impact speed u (loop: zero flight, then contact)
+    tt = np.concatenate(ts)
+    gg = np.concatenate(gaps)
+    keep = tt <= t_end
+    return BouncingTrajectory(tt[keep], gg[keep], contacts)
