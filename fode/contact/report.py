@@ -106,7 +106,7 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
     from fode.contact.rebound import bouncing_trajectory
 
     t_end = 0.6
-    steps = 150 if quick else 300
+    steps = 100 if quick else 300
     info = {}
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
@@ -114,11 +114,17 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
         ("a", K, C, np.linspace(0.0, 0.3, 4 if quick else 7)),
         ("b", K_B, C_B, np.linspace(0.3, 0.95, 3 if quick else 6)),
     ]):
-        fit = fit_alpha_to_linear(k, c, MASS, GAP0, V0, GRAVITY, t_end=t_end, steps=steps, alphas=alphas)
+        e_lin = LinearSpringDashpot(k, c).restitution(MASS) if (c / (2 * MASS)) ** 2 < k / MASS else 0.0
+        if quick:  # no trajectory fit: restitution-matched order for (a), the paper's 0.7 for (b)
+            a_q = restitution_matched_alpha(e_lin) if e_lin > 0 else 0.7
+            lin = bouncing_trajectory(LinearSpringDashpot(k, c), MASS, GAP0, V0, GRAVITY, t_end=t_end,
+                                      steps=steps, max_steps=3000)
+            fit = {"alpha": a_q, "rms": float("nan"), "scan": [(a_q, float("nan"))], "linear": lin}
+        else:
+            fit = fit_alpha_to_linear(k, c, MASS, GAP0, V0, GRAVITY, t_end=t_end, steps=steps, alphas=alphas)
         lin = fit["linear"]
         frac = bouncing_trajectory(Fractional(k, c, fit["alpha"]), MASS, GAP0, V0, GRAVITY, t_end=t_end,
-                                   steps=steps, max_steps=5000)
-        e_lin = LinearSpringDashpot(k, c).restitution(MASS) if (c / (2 * MASS)) ** 2 < k / MASS else 0.0
+                                   steps=steps, max_steps=3000 if quick else 5000)
         entry = {"k": k, "c": c, "alpha_fit": fit["alpha"], "rms_m": fit["rms"],
                  "scan": fit["scan"], "e_linear_unloaded": e_lin,
                  "linear_contacts": len(lin.contacts), "fractional_contacts": len(frac.contacts)}
@@ -137,6 +143,11 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
     plt.close(fig)
     (out_dir / "fig2_fit.json").write_text(json.dumps(info, indent=2))
     a, b = info["a"], info["b"]
+    if quick:
+        return (f"Quick mode: no trajectory fit. (a) k = {K:g}, c = {C:g}: the restitution-matched order "
+                f"a = {a['alpha_fit']:.4f} (paper: 0.065); (b) k = {K_B:g}, c = {C_B:g} drawn at the paper's "
+                "a = 0.7. Run the full report for the fitted orders.\n\n"
+                "![Fig. 2](fig2_falling_particle.png)"), info
     text = (
         f"Particle (m = {MASS} kg) released {GAP0} m above the plate with downward speed {V0} m/s, "
         f"g = {GRAVITY} m/s^2, window {t_end} s; every contact solved by `rebound` with gravity "
@@ -163,8 +174,8 @@ def report_section(out_dir: Path, quick: bool) -> str:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    alphas = [0.0, 0.1, 0.2, 0.3] if quick else [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5, 0.6]
-    steps = 400 if quick else 2000
+    alphas = [0.1, 0.3] if quick else [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5, 0.6]
+    steps = 300 if quick else 2000
     rows = alpha_table(alphas, steps)
     with open(out_dir / "rebound_alpha.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -173,7 +184,7 @@ def report_section(out_dir: Path, quick: bool) -> str:
     ac = critical_alpha()
     plt = _plt()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
-    fine = np.linspace(0.0, 0.6, 25 if quick else 61)
+    fine = np.linspace(0.0, 0.6, 7 if quick else 61)
     from fode.contact.analytic import fractional_rebound
 
     for release, style in (("overlap", "-"), ("force", "--")):
@@ -203,7 +214,7 @@ def report_section(out_dir: Path, quick: bool) -> str:
         table.append(f"| {r['alpha']:.2f} | {r['release']} | {r['e']:.7f} | {r['e_analytic']:.7f} | "
                      f"{f(r['e_rel_err'], '.1e')} | {f(r['t_c'] and r['t_c'] * 1e3, '.6f')} | "
                      f"{f(r['t_c_analytic'] and r['t_c_analytic'] * 1e3, '.6f')} | {f(r['t_c_rel_err'], '.1e')} |")
-    loops = _loops(out_dir, 500 if quick else 2000)
+    loops = _loops(out_dir, 300 if quick else 2000)
     fig2_text, _ = fig2(out_dir, quick)
     elapsed = time.perf_counter() - start
     return "\n".join([
