@@ -133,7 +133,7 @@ def test_variable_order_and_series():
 def test_fractional_never_restitutes_more_than_one(alpha, release):
     law = Fractional(K, C, alpha)
     scale = contact_time_scale(law, M, V)
-    r = rebound(law, M, V, release=release, h=scale / 1000, t_max=3 * scale)
+    r = rebound(law, M, V, release=release, h=scale / 2000, t_max=3 * scale)
     # e <= 1 up to the solver's energy error (Heun-type growth ~ (h w)^4 per step at a = 0)
     assert 0.0 <= r.restitution <= 1.0 + 1e-8
 
