@@ -125,9 +125,10 @@ def _series(z, alpha, beta, gamma, dps: int):
             err = abs_total * tiny * (10 + k) * 4
             if err <= mp.mpf(10) ** (-(dps + 2)) * abs(total) or total == 0 and abs_total == 0:
                 return total, wp
-            # not enough digits: add what cancellation took, and try again
-            lost = float(mp.log10(err / max(abs(total), tiny * abs_total))) if total != 0 else 20.0
-            wp = wp + int(lost) + dps // 2 + 10
+            # not enough digits: add what is missing (cancellation was underestimated), retry
+            target = mp.mpf(10) ** (-(dps + 2)) * max(abs(total), tiny * abs_total)
+            missing = float(mp.log10(err / target))
+            wp = wp + int(math.ceil(missing)) + 10
     return total, wp  # near a zero of E: accurate in absolute terms (10^-dps * sum|terms|)
 
 

@@ -152,9 +152,10 @@ def _cexp(x: np.ndarray) -> np.ndarray:
     with np.errstate(over="ignore", invalid="ignore"):
         mag = np.exp(x.real)
         c, s = np.cos(x.imag), np.sin(x.imag)
-        re = np.where(c == 0, 0.0, mag * c)
-        im = np.where(s == 0, 0.0, mag * s)
-    return re + 1j * im
+        out = np.empty(np.shape(x), dtype=complex)
+        out.real = np.where(c == 0, 0.0, mag * c)
+        out.imag = np.where(s == 0, 0.0, mag * s)
+    return out
 
 
 # ----------------------------------------------------------------------------- asymptotics
