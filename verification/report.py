@@ -172,14 +172,16 @@ def _fmt(x, spec: str) -> str:
 
 
 def _ml_table(ml: dict) -> list[str]:
-    lines = ["| alpha band | points | worst abs error / (1+|E|) | worst point | result |",
-             "|---|---:|---:|---|---|"]
+    lines = ["| alpha band | points | worst abs error / (1+|E|) | worst point | worst error / tolerance "
+             "| condition-limited points | result |",
+             "|---|---:|---:|---|---:|---:|---|"]
     for r in ml["rows"]:
         lines.append(f"| {r.get('alpha_band')} | {r.get('n_points')} | "
                      f"{_fmt(r.get('worst_abs_error_scaled'), '.2e')} | {r.get('worst_point')} | "
+                     f"{_fmt(r.get('worst_ratio_to_tolerance'), '.2f')} | {r.get('n_condition_limited', '-')} | "
                      f"{_mark(bool(r.get('passed')))} |")
     if ml["error"]:
-        lines.append(f"| (failed: {ml['error']}) | | | | FAIL |")
+        lines.append(f"| (failed: {ml['error']}) | | | | | | FAIL |")
     return lines
 
 
@@ -276,7 +278,8 @@ def write_report(results: dict, out_dir: Path) -> str:
         f"### Mittag-Leffler accuracy ({_mark(ml['passed'])})",
         "",
         "fode's float64 Mittag-Leffler function against the mpmath reference (`fode.verification.reference`), "
-        "worst |E - E_ref| / (1 + |E_ref|) per alpha band.",
+        "worst |E - E_ref| / (1 + |E_ref|) per alpha band; the tolerance is 1e-14, or the float64 "
+        "condition limit where that is larger (see `fode.verification.ml_accuracy`).",
         "",
         *_ml_table(ml),
         "",
