@@ -27,8 +27,9 @@ def main() -> None:
         text, info = fig2(Path(tmp), args.quick)
         Path(args.out).write_bytes((Path(tmp) / "fig2_falling_particle.png").read_bytes())
     for label, entry in info.items():
+        rms = "not fitted (--quick)" if entry["rms_m"] is None else f"{entry['rms_m'] * 1e3:.4f} mm"
         print(f"({label}) k = {entry['k']:g} N/m, c = {entry['c']:g} kg/s: alpha = {entry['alpha_fit']:.4f}, "
-              f"RMS height difference {entry['rms_m'] * 1e3:.4f} mm, "
+              f"RMS height difference {rms}, "
               f"contacts linear/fractional {entry['linear_contacts']}/{entry['fractional_contacts']}")
         if "alpha_restitution_matched" in entry:
             print(f"    restitution-matched alpha (Mittag-Leffler, unloaded): {entry['alpha_restitution_matched']:.4f}")

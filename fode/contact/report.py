@@ -119,7 +119,7 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
             a_q = restitution_matched_alpha(e_lin) if e_lin > 0 else 0.7
             lin = bouncing_trajectory(LinearSpringDashpot(k, c), MASS, GAP0, V0, GRAVITY, t_end=t_end,
                                       steps=steps, max_steps=3000)
-            fit = {"alpha": a_q, "rms": float("nan"), "scan": [(a_q, float("nan"))], "linear": lin}
+            fit = {"alpha": a_q, "rms": None, "scan": [], "linear": lin}  # not fitted
         else:
             fit = fit_alpha_to_linear(k, c, MASS, GAP0, V0, GRAVITY, t_end=t_end, steps=steps, alphas=alphas)
         lin = fit["linear"]
