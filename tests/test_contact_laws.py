@@ -264,3 +264,11 @@ def test_fractional_rebound_scaling():
     assert r.contact_time == pytest.approx(d.contact_time * T, rel=1e-14)
     assert r.restitution == d.restitution
     assert r.max_overlap == pytest.approx(d.max_overlap * v0 * T, rel=1e-14)
+
+
+def test_mittag_leffler_series_against_verification_reference():
+    ref_mod = pytest.importorskip("fode.verification.reference")
+    for g, b in ((1.7, 2.0), (1.3, 1.0), (1.6, 1.6), (1.9, 3.0)):
+        for x in (0.5, 4.0, 15.0, 30.0):
+            ref = float(ref_mod.mittag_leffler_mp(-x, g, b, dps=30))
+            assert mittag_leffler_series(-x, g, b) == pytest.approx(ref, rel=1e-13, abs=1e-16)
