@@ -163,6 +163,11 @@ def to_jsonable(obj: Any) -> Any:
     return str(obj)
 
 
+def _cell(x: Any) -> str:
+    """Text for a Markdown table cell (a literal '|' is escaped)."""
+    return str(x).replace("|", "\\|")
+
+
 def _mark(ok: bool) -> str:
     return "PASS" if ok else "FAIL"
 
@@ -172,30 +177,30 @@ def _fmt(x, spec: str) -> str:
 
 
 def _ml_table(ml: dict) -> list[str]:
-    lines = ["| alpha band | points | worst abs error / (1+|E|) | worst point | worst error / tolerance "
+    lines = ["| alpha band | points | worst abs error / (1 + abs(E)) | worst point | worst error / tolerance "
              "| condition-limited points | result |",
              "|---|---:|---:|---|---:|---:|---|"]
     for r in ml["rows"]:
         lines.append(f"| {r.get('alpha_band')} | {r.get('n_points')} | "
-                     f"{_fmt(r.get('worst_abs_error_scaled'), '.2e')} | {r.get('worst_point')} | "
+                     f"{_fmt(r.get('worst_abs_error_scaled'), '.2e')} | {_cell(r.get('worst_point'))} | "
                      f"{_fmt(r.get('worst_ratio_to_tolerance'), '.2f')} | {r.get('n_condition_limited', '-')} | "
                      f"{_mark(bool(r.get('passed')))} |")
     if ml["error"]:
-        lines.append(f"| (failed: {ml['error']}) | | | | | | FAIL |")
+        lines.append(f"| (failed: {_cell(ml['error'])}) | | | | | | FAIL |")
     return lines
 
 
 def _symbolic_table(sym: dict) -> list[str]:
     lines = ["| check | result | detail |", "|---|---|---|"]
     for c in sym["checks"]:
-        lines.append(f"| {c['name']} | {_mark(c['passed'])} | {c['detail'].replace('|', '/')} |")
+        lines.append(f"| {_cell(c['name'])} | {_mark(c['passed'])} | {_cell(c['detail'])} |")
     return lines
 
 
 def _residual_table(ex: dict) -> list[str]:
     lines = ["| problem | times | max residual | result |", "|---|---|---:|---|"]
     for r in ex["rows"]:
-        res = _fmt(r["residual"], ".1e") if r["error"] is None else r["error"]
+        res = _fmt(r["residual"], ".1e") if r["error"] is None else _cell(r["error"])
         lines.append(f"| {r['problem']} | {', '.join(f'{t:g}' for t in r['times'])} | {res} | {_mark(r['passed'])} |")
     return lines
 
@@ -205,7 +210,7 @@ def _eoc_table(eoc: dict) -> list[str]:
              "|---|---|---:|---:|---:|---:|---|"]
     for r in eoc["rows"]:
         if r["error"] is not None:
-            lines.append(f"| {r['problem']} | {r['method']} | - | {r['error']} | - | {r['expected']:.2f} | FAIL |")
+            lines.append(f"| {r['problem']} | {r['method']} | - | {_cell(r['error'])} | - | {r['expected']:.2f} | FAIL |")
             continue
         lines.append(f"| {r['problem']} | {r['method']} | {r['n_steps'][-1]} | {r['errors'][-1]:.2e} | "
                      f"{_fmt(r['eoc'], '.3f')} | {r['expected']:.2f} | {_mark(r['passed'])} |")
