@@ -482,23 +482,32 @@ def _derivative_group(z: np.ndarray, alpha: float, beta: float, k: int) -> np.nd
         n = np.arange(K, dtype=float)
         c = poch(n + 1.0, k) * rgamma(alpha * (n + k) + beta)
         out[ser] = _horner(zs.real, c) if np.all(zs.imag == 0) else _horner(zs, c)
-    # moderate |z|: the contour right of all poles (order k+1), no cancellation
-    mid = ~ser & (absz < _DERIV_CONTOUR_Z)
-    if mid.any():
-        ps, pl, pv = _poles(z, alpha, closed=True)
-        phimax = np.max(np.where(pv, np.abs(ps) * np.cos(pl.imag / 2) ** 2, 0.0), axis=1)
-        mid &= phimax <= _DERIV_CONTOUR_PHI
-    if mid.any():
-        out[mid] = math.factorial(k) * _opc(z[mid], alpha, beta + alpha * k, float(k + 1), enclose_all=True)
-    rest = ~ser & ~mid
+    rest = ~ser
     if rest.any():
         zr = z[rest]
         c = _derivative_coefficients(alpha, beta, k)
         acc = np.zeros(zr.size, dtype=complex)
+        size = np.zeros(zr.size)
         for j in range(k + 1):
             if c[j] != 0:
-                acc += c[j] * _ml_group(zr, alpha, beta - j, 1.0)
-        out[rest] = acc / zr ** k
+                ej = c[j] * _ml_group(zr, alpha, beta - j, 1.0)
+                acc += ej
+                size += np.abs(ej)
+        with np.errstate(invalid="ignore", over="ignore"):
+            val = acc / zr ** k
+            est = 4 * np.finfo(float).eps * size / np.abs(zr) ** k  # round-off of the combination
+        out[rest] = val
+        # where the combination cancels (|z| ~ 1), the contour right of all poles (of order
+        # k+1) instead, if they lie close to the origin (e^mu amplifies its round-off)
+        bad = (est > 2.5e-15 * (1.0 + np.abs(val))) & (np.abs(zr) < _DERIV_CONTOUR_Z)
+        if bad.any():
+            ps, pl, pv = _poles(zr[bad], alpha, closed=True)
+            phimax = np.max(np.where(pv, np.abs(ps) * np.cos(pl.imag / 2) ** 2, 0.0), axis=1)
+            use = np.nonzero(bad)[0][phimax <= _DERIV_CONTOUR_PHI]
+            if use.size:
+                idx = np.nonzero(rest)[0][use]
+                out[idx] = math.factorial(k) * _opc(z[idx], alpha, beta + alpha * k, float(k + 1),
+                                                    enclose_all=True)
     return out
 
 
@@ -559,9 +568,11 @@ def mittag_leffler_derivative(z, alpha, beta=1.0, k: int = 1):
     """k-th derivative d^k/dz^k E_{alpha,beta}(z) = k! E^{k+1}_{alpha,beta+alpha k}(z).
 
     Power series sum_n (n+1)...(n+k) z^n / Gamma(alpha (n+k) + beta) where |z|^(1/alpha) <= 1;
-    the OPC contour for E^{k+1} right of all poles (order k+1) where |z| < 4 and the poles
-    lie left of the parabola through 3;
-    beyond, z^-k sum_j c_j E_{alpha,beta-j}(z) from d/dz E_{a,b} = (E_{a,b-1} - (b-1) E_{a,b})/(a z).
+    elsewhere z^-k sum_j c_j E_{alpha,beta-j}(z), from d/dz E_{a,b} = (E_{a,b-1} - (b-1) E_{a,b})/(a z),
+    except where that combination cancels (|z| < 4, estimated round-off > 2.5e-15) and the poles
+    lie left of the parabola through 3: there the OPC contour for k! E^{k+1}_{a,b+ak} right of
+    all poles (of order k+1). Measured against k! E^{k+1} from the mpmath series: scaled
+    error < 3e-13 for alpha in [0.1, 1.9], k <= 3, worst near |z| ~ 1-2 (tests/test_mittag_leffler.py).
     For the contact release: d/ds [s E_{g,2}(-s^g)] = E_{g,2}(z) + g z E'_{g,2}(z) = E_{g,1}(z),
     z = -s^g.
     """
