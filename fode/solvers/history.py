@@ -15,6 +15,7 @@ differ by component).
 from __future__ import annotations
 
 import numpy as np
+import scipy.fft
 
 __all__ = ["OnlineConvolution"]
 
@@ -47,7 +48,7 @@ class OnlineConvolution:
         self.H = np.zeros((nk, n_total, n))
         #: the pushed values (zero where not pushed yet)
         self.F = np.zeros((n_total + block, n))
-        self._spectra: dict[int, np.ndarray] = {}
+        self._spectra: dict[tuple[int, int], np.ndarray] = {}
         # local Toeplitz blocks: local(n) = sum_i T[p, :, i] f_{b+i}, p = n - b, i < p
         r = block
         p_idx = np.arange(r)[:, None]
@@ -83,15 +84,31 @@ class OnlineConvolution:
             self._add_level(q, s)
 
     def _add_level(self, q: int, s: int) -> None:
-        """Add the block ``f[q-s:q]`` to ``H[q:q+s]`` by FFT convolution with ``K[0:2s]``."""
+        """Add the block ``f[q-s:q]`` to ``H[q:q+m]`` (``m <= s``) by FFT convolution.
+
+        Only the middle ``m`` values of the linear convolution with ``K[0:s+m]`` are needed, so
+        a circular convolution of length ``s + m`` is enough (no wrap-around reaches them).
+        Kernels are convolved one at a time and the spectra of large levels are not kept, so
+        temporary memory stays near ``4 s`` floats per component.
+        """
         stop = min(q + s, self.N + 1)
-        nfft = 4 * s
-        spectrum = self._spectra.get(s)
-        if spectrum is None:
-            seg = self.K[:, : min(2 * s, self.N + 1)]
-            spectrum = np.fft.rfft(seg, n=nfft, axis=1)
-            if s <= _FFT_CACHE_MAX_LEVEL:
-                self._spectra[s] = spectrum
-        fs = np.fft.rfft(self.F[q - s:q], n=nfft, axis=0)
-        conv = np.fft.irfft(spectrum * fs[None], n=nfft, axis=1)
-        self.H[:, q:stop] += conv[:, s:s + (stop - q)]
+        m = stop - q
+        if m * s <= 4096 or m <= 8:  # a few outputs: direct sums are cheaper than an FFT
+            lags = np.arange(q, stop)[:, None] - np.arange(q - s, q)[None, :]  # (m, s)
+            block = self.F[q - s:q]
+            for k in range(self.K.shape[0]):
+                self.H[k, q:stop] += np.einsum("msc,sc->mc", self.K[k][lags], block)
+            return
+        nfft = scipy.fft.next_fast_len(s + m, real=True)
+        fs = scipy.fft.rfft(self.F[q - s:q], n=nfft, axis=0)
+        key = (s, nfft)
+        cached = self._spectra.get(key)
+        for k in range(self.K.shape[0]):
+            if cached is not None:
+                spectrum = cached[k]
+            else:
+                spectrum = scipy.fft.rfft(self.K[k, : s + m], n=nfft, axis=0)
+            conv = scipy.fft.irfft(spectrum * fs, n=nfft, axis=0)
+            self.H[k, q:stop] += conv[s:s + m]
+        if cached is None and s <= _FFT_CACHE_MAX_LEVEL:
+            self._spectra[key] = scipy.fft.rfft(self.K[:, : s + m], n=nfft, axis=1)

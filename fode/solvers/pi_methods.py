@@ -49,8 +49,10 @@ class UniformScheme:
         self.stats = NewtonStats()
         self.options = options
         self.hpow = h ** prob.alpha
-        kernels = [self._kernel(name) for name in self.kernels_needed]
-        self.conv = OnlineConvolution(np.stack(kernels), block=block)
+        kernels = np.empty((len(self.kernels_needed), n_steps + 1, prob.alpha.size))
+        for i, name in enumerate(self.kernels_needed):  # filled in place: no stacked copy
+            kernels[i] = self._kernel(name)
+        self.conv = OnlineConvolution(kernels, block=block)
         self.y00 = prob.y0[0].copy()
         self.slope = prob.slope
         self.c0 = self.hpow * _per_component(trapezoid_weights, self.alpha, 1)[0]
@@ -65,7 +67,8 @@ class UniformScheme:
             K = _per_component(trapezoid_weights, self.alpha, N1)
         else:  # pragma: no cover - programming error
             raise KeyError(name)
-        return K * self.hpow
+        K *= self.hpow
+        return K
 
     def taylor(self, t: float) -> np.ndarray:
         if self.slope is None:
@@ -80,8 +83,9 @@ class UniformScheme:
         self._fold_taylor()
         if "trap" in self.kernels_needed:
             k = self.kernels_needed.index("trap")
-            corr = _per_component(trapezoid_first_correction, self.alpha, self.N + 1) * self.hpow
-            self.conv.H[k] += corr * f0
+            corr = _per_component(trapezoid_first_correction, self.alpha, self.N + 1)
+            corr *= self.hpow * f0
+            self.conv.H[k] += corr
 
     def _fold_taylor(self) -> None:
         """``H[k, n] += T(t_n)`` so that a step reads ``T(t_n) + history`` in one value."""
@@ -141,6 +145,9 @@ class PECE(UniformScheme):
         if int(corrector_iterations) != corrector_iterations or corrector_iterations < 1:
             raise ValueError(f"corrector_iterations must be an integer >= 1, got {corrector_iterations!r}")
         self.mu = int(corrector_iterations)
+        # a re-taken (event) step iterates its corrector to convergence: with one correction the
+        # located state's error constant would depend on where the event falls in the step
+        self.retake_iterations = max(self.mu, 12)
         super().__init__(prob, h, n_steps, **options)
 
     def step(self, n, t, y_prev):
@@ -160,7 +167,7 @@ class PECE(UniformScheme):
         yp = tay + np.einsum("jc,jc->c", rect, Fp)
         base = tay + np.einsum("jc,jc->c", trap[:-1], Fp)
         y = base + trap[-1] * self.prob.fun(T, yp)
-        for _ in range(self.mu - 1):
+        for _ in range(self.retake_iterations - 1):
             y = base + trap[-1] * self.prob.fun(T, y)
         return y
 

@@ -159,6 +159,14 @@ def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: 
 
 def _handle_events(scheme, specs, hits, k, t_old, h, y_old, y_new, g_old, t_events, y_events):
     """Locate the roots of this step; record them in time order; return the terminal stop or None."""
+    # The state at ``t_old + s`` is the scheme's own solution on the grid whose last step has
+    # length ``s`` (weights of that exact step). For PECE and the FLMM it can differ from the
+    # previous node by the scheme's local defect (order 1 + a) as s -> 0: their stored f
+    # values are not the ones their last step used. It converges smoothly at the scheme's
+    # order, which a blend towards ``y_old`` would spoil.
+    def state(s):
+        return scheme.retake(k, t_old + s, y_old)
+
     located = []
     for i, kind in hits:
         if kind == "start":
@@ -172,7 +180,7 @@ def _handle_events(scheme, specs, hits, k, t_old, h, y_old, y_new, g_old, t_even
         def g_of_s(s, g=g):
             if s <= 0.0:
                 return g_old[i]
-            return g(t_old + s, scheme.retake(k, t_old + s, y_old))
+            return g(t_old + s, state(s))
 
         g_end = g_of_s(h)
         if g_end == 0.0 or (g_end < 0) == (g_old[i] < 0):  # rounding moved the crossing to the end
@@ -184,7 +192,7 @@ def _handle_events(scheme, specs, hits, k, t_old, h, y_old, y_new, g_old, t_even
     for s, i, y_at in located:
         T = t_old + s
         if y_at is None:
-            y_at = scheme.retake(k, T, y_old) if s < h else y_new
+            y_at = state(s) if s < h else y_new
         spec = specs[i]
         t_events[i].append(T)
         y_events[i].append(np.array(y_at, dtype=float))

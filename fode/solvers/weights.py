@@ -68,13 +68,26 @@ def _second_difference_power(k: np.ndarray, p: float) -> np.ndarray:
     return out
 
 
+_CHUNK = 1 << 15
+
+
+def _chunked(func, k: np.ndarray, *args) -> np.ndarray:
+    """Apply an elementwise ``func(k, *args)`` in chunks (bounded temporary memory)."""
+    out = np.empty(k.shape)
+    for i in range(0, k.size, _CHUNK):
+        out[i:i + _CHUNK] = func(k[i:i + _CHUNK], *args)
+    return out
+
+
 def rectangle_weights(alpha: float, n: int) -> np.ndarray:
     """Explicit PI rectangle weights ``b_0..b_{n-1}`` (times ``h^alpha`` they integrate).
 
     ``y_{m} = T_m + h^a sum_{j<m} b_{m-1-j} f_j``.
     """
     k = np.arange(n, dtype=float)
-    return _forward_difference_power(k, alpha) / gamma(alpha + 1.0)
+    out = _chunked(_forward_difference_power, k, alpha)
+    out /= gamma(alpha + 1.0)
+    return out
 
 
 def trapezoid_weights(alpha: float, n: int) -> np.ndarray:
@@ -87,8 +100,9 @@ def trapezoid_weights(alpha: float, n: int) -> np.ndarray:
     out = np.empty(n)
     out[0] = 1.0
     if n > 1:
-        out[1:] = _second_difference_power(k[1:], alpha + 1.0)
-    return out / gamma(alpha + 2.0)
+        out[1:] = _chunked(_second_difference_power, k[1:], alpha + 1.0)
+    out /= gamma(alpha + 2.0)
+    return out
 
 
 def trapezoid_first_correction(alpha: float, n: int) -> np.ndarray:
@@ -101,24 +115,27 @@ def trapezoid_first_correction(alpha: float, n: int) -> np.ndarray:
     """
     m = np.arange(n, dtype=float)
     out = np.zeros(n)
-    mm = m[1:]
-    if mm.size:
-        p = alpha + 1.0
-        x = 1.0 / mm
-        # (1+x)^p - 1 - p x, stably: for small x use the series, else direct
-        val = np.empty_like(mm)
-        small = x < 0.125
-        xs = x[small]
-        acc = np.zeros_like(xs)
-        xp = xs.copy()
-        for j in range(2, 26):
-            xp = xp * xs
-            acc += binom(p, j) * xp
-        val[small] = acc
-        xl = x[~small]
-        val[~small] = np.expm1(p * np.log1p(xl)) - p * xl
-        out[1:] = -(mm**p) * val
-    return out / gamma(alpha + 2.0)
+    if n > 1:
+        out[1:] = _chunked(_first_correction_unscaled, m[1:], alpha + 1.0)
+    out /= gamma(alpha + 2.0)
+    return out
+
+
+def _first_correction_unscaled(mm: np.ndarray, p: float) -> np.ndarray:
+    """``-m^p [(1+x)^p - 1 - p x]`` with ``x = 1/m``: series for small ``x``, else direct."""
+    x = 1.0 / mm
+    val = np.empty_like(mm)
+    small = x < 0.125
+    xs = x[small]
+    acc = np.zeros_like(xs)
+    xp = xs.copy()
+    for j in range(2, 26):
+        xp *= xs
+        acc += binom(p, j) * xp
+    val[small] = acc
+    xl = x[~small]
+    val[~small] = np.expm1(p * np.log1p(xl)) - p * xl
+    return -(mm**p) * val
 
 
 # Gauss-Legendre nodes on [0, 1] for the smooth (far) intervals of interval_moments.
@@ -141,20 +158,21 @@ def interval_moments(far: np.ndarray, near: np.ndarray, alpha: float) -> tuple[n
     closed forms cancel, use 16-point Gauss-Legendre on the smooth integrand (relative error
     below 1e-15 since the singularity is at least one interval length away).
     """
-    far = np.asarray(far, dtype=float)
-    near = np.asarray(near, dtype=float)
+    far = np.atleast_1d(np.asarray(far, dtype=float))
+    near = np.atleast_1d(np.asarray(near, dtype=float))
     length = far - near
     g1 = gamma(alpha + 1.0)
     g2 = gamma(alpha + 2.0)
     m0 = np.empty(np.broadcast(far, near).shape)
     m1 = np.empty_like(m0)
-    close = near < length
+    close = (near < length) | (length <= 0)
     # closed forms with u = T - s: M0 = (far^a - near^a)/Gamma(a+1) and
     # M1 = [far (far^a - near^a)/Gamma(a+1) - a (far^(a+1) - near^(a+1))/Gamma(a+2)] / L
     fc, nc, lc = far[close], near[close], length[close]
     fa, na = fc**alpha, nc**alpha
     m0[close] = (fa - na) / g1
-    m1[close] = (fc * (fa - na) / g1 - alpha * (fc * fa - nc * na) / g2) / lc
+    with np.errstate(invalid="ignore", divide="ignore"):  # a zero-length interval has no weight
+        m1[close] = np.where(lc > 0, (fc * (fa - na) / g1 - alpha * (fc * fa - nc * na) / g2) / lc, 0.0)
     ff, nf, lf = far[~close], near[~close], length[~close]
     if ff.size:
         # u = near + L x, integrand u^(a-1) * {1, (1-x)}  (s - s_j)/L = (far-u)/L = 1 - x

@@ -1,0 +1,133 @@
+"""Hard cases and bad input for fode.solve."""
+from __future__ import annotations
+
+import math
+import tracemalloc
+
+import numpy as np
+import pytest
+
+import fode
+from conftest import eoc, ml_ref
+
+
+@pytest.mark.parametrize("a", [0.01, 0.99])
+@pytest.mark.parametrize("method", ["pece", "pi-trap"])
+def test_extreme_fractional_orders_converge(a, method):
+    # order 1 + a; at a = 0.01 PECE approaches it from above (1.17 at N = 512, 1.14 at 4096)
+    errs = []
+    for N in [128, 256, 512]:
+        r = fode.solve(lambda t, y: -y, (0, 1), [1.0], a, n_steps=N, method=method)
+        errs.append(abs(r.y[0, -1] - ml_ref(-1.0, a)))
+    assert errs[-1] < 5e-5
+    order = eoc(errs)[-1]
+    if method == "pece" and a < 0.1:
+        assert 1 + a - 0.05 < order < 1 + a + 0.3
+    else:
+        assert order == pytest.approx(1 + a, abs=0.1)
+
+
+def test_order_one_is_plain_heun_exactly():
+    # PECE with alpha = 1 is Heun's method: y_{n+1} = y_n (1 - h + h^2/2) for y' = -y
+    h = 0.01
+    r = fode.solve(lambda t, y: -y, (0, 1), [1.0], 1.0, h=h, method="pece")
+    assert r.y[0, -1] == pytest.approx((1 - h + h * h / 2) ** 100, rel=1e-13)
+
+
+def test_nearly_undamped_oscillator_alpha_199_long_time():
+    # D^1.99 y = -y, y(0) = 1, y'(0) = 0 over T = 50: y = E_1.99(-t^1.99)
+    T = 50.0
+    exact = ml_ref(-(T**1.99), 1.99, dps=40)
+    errs = []
+    for N in [2**13, 2**14]:
+        r = fode.solve(lambda t, y: -y, (0, T), [[1.0], [0.0]], 1.99, n_steps=N, method="pi-trap",
+                       jac=lambda t, y: np.array([[-1.0]]))
+        assert r.status == 0
+        errs.append(abs(r.y[0, -1] - exact))
+    assert errs[-1] < 1e-3
+    assert eoc(errs)[-1] == pytest.approx(2.0, abs=0.15)
+
+
+def test_finite_time_blow_up_stops_with_status_and_message():
+    # D^0.5 y = y^2, y(0) = 1 blows up in finite time (near t = 0.6)
+    with np.errstate(all="raise"):  # no floating-point warning may escape
+        r = fode.solve(lambda t, y: y**2, (0, 2), [1.0], 0.5, n_steps=4000)
+    assert r.status == -1 and not r.success
+    assert "non-finite" in r.message and "t =" in r.message
+    assert np.all(np.isfinite(r.y)) and r.y.shape[1] == r.t.size > 100
+    assert r.t[-1] < 2.0
+
+
+def _peak_memory_ratio(N: int) -> float:
+    fode.solve(lambda t, y: -y, (0, 1), [1.0], 0.5, n_steps=8)  # lazy imports are not the run's memory
+    tracemalloc.start()
+    r = fode.solve(lambda t, y: -y, (0, 100), [1.0], 0.5, n_steps=N, method="pece")
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert r.status == 0
+    assert abs(r.y[0, -1] - ml_ref(-10.0, 0.5)) < 1e-5
+    return peak / (r.y.nbytes + r.t.nbytes)
+
+
+def test_memory_stays_a_few_times_the_solution():
+    # the kernels, the history and the values are a few arrays of the solution's length;
+    # nothing of size N^2 or N x levels
+    assert _peak_memory_ratio(2**15) < 8
+
+
+@pytest.mark.slow
+def test_long_run_memory_stays_a_few_times_the_solution():
+    assert _peak_memory_ratio(2**18) < 8  # T = 100, N = 2^18 (measured: about 5.8)
+
+
+# ------------------------------------------------------------------------- bad input ---
+f = lambda t, y: -y  # noqa: E731
+
+
+@pytest.mark.parametrize("alpha,match", [(0.0, "alpha must be in"), (-0.5, "alpha must be in"),
+                                         (2.5, "alpha must be in"), (math.nan, "alpha must be finite"),
+                                         (math.inf, "alpha must be finite")])
+def test_bad_orders(alpha, match):
+    with pytest.raises(ValueError, match=match):
+        fode.solve(f, (0, 1), [1.0], alpha)
+
+
+@pytest.mark.parametrize("kw,match", [(dict(h=0.0), "h must be a positive"), (dict(h=-1e-3), "h must be a positive"),
+                                      (dict(h=math.nan), "h must be a positive"), (dict(h=math.inf), "h must be a positive"),
+                                      (dict(n_steps=0), "n_steps must be an integer >= 1"),
+                                      (dict(n_steps=2.5), "n_steps must be an integer"),
+                                      (dict(h=0.1, n_steps=10), "either h or n_steps")])
+def test_bad_steps(kw, match):
+    with pytest.raises(ValueError, match=match):
+        fode.solve(f, (0, 1), [1.0], 0.5, **kw)
+
+
+@pytest.mark.parametrize("span", [(1, 0), (0, 0), (0, math.nan), (0, math.inf), (0,), "ab"])
+def test_bad_t_span(span):
+    with pytest.raises(ValueError, match="t_span"):
+        fode.solve(f, span, [1.0], 0.5)
+
+
+def test_bad_y0():
+    with pytest.raises(ValueError, match="y0 must be finite"):
+        fode.solve(f, (0, 1), [math.nan], 0.5)
+    with pytest.raises(ValueError, match=r"y'\(t0\)"):
+        fode.solve(f, (0, 1), [1.0], 1.5)  # order above 1 without the initial slope
+    with pytest.raises(ValueError, match="one order per component"):
+        fode.solve(f, (0, 1), [1.0, 2.0], [0.5, 0.6, 0.7])
+
+
+def test_fun_with_wrong_shape():
+    with pytest.raises(ValueError, match=r"fun\(t, y\) must return an array of shape \(2,\)"):
+        fode.solve(lambda t, y: np.zeros(3), (0, 1), [1.0, 1.0], 0.5)
+
+
+def test_unknown_method_and_options():
+    with pytest.raises(ValueError, match="method must be one of"):
+        fode.solve(f, (0, 1), [1.0], 0.5, method="rk4")
+    with pytest.raises(ValueError, match="unknown option"):
+        fode.solve(f, (0, 1), [1.0], 0.5, method="pece", jac=None)
+    with pytest.raises(ValueError, match="corrector_iterations"):
+        fode.solve(f, (0, 1), [1.0], 0.5, method="pece", corrector_iterations=0)
+    with pytest.raises(ValueError, match="newton_tol"):
+        fode.solve(f, (0, 1), [1.0], 0.5, method="pi-trap", newton_tol=0.5)
