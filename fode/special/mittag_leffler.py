@@ -377,16 +377,38 @@ def _opc_sum(z, alpha, beta, gamma, mu, h, N, real: bool):
         if not real:
             k = k - np.repeat(N[sl], cnt)
         mu_p = mu[sl][pt]
-        w = 1.0 + 1j * (h[sl][pt] * k)
-        s = mu_p * w * w
-        ls = np.log(s)
+        u = h[sl][pt] * k
+        # log s = log mu + log(1 + u^2) + 2 i atan(u): no complex log needed
+        lr = np.log(mu_p) + np.log1p(u * u)
+        th = 2.0 * np.arctan(u)
+        if real and gamma == 1:
+            # Im of e^s s^(a-b) / (s^a - z) * ds/du in real arithmetic (z real)
+            zp = z.real[sl][pt]
+            with np.errstate(over="ignore", invalid="ignore"):
+                eA = np.exp(mu_p * (1.0 - u * u) + ag_b * lr)
+                B = 2.0 * mu_p * u + ag_b * th
+                cB, sB = np.cos(B), np.sin(B)
+                C = np.exp(alpha * lr)
+                D = alpha * th
+                dr = C * np.cos(D) - zp
+                di = C * np.sin(D)
+                # ds/du = 2 mu (i - u): numerator e^{A+iB} (i - u)
+                nr = -u * cB - sB
+                ni = cB - u * sB
+                gi = (2.0 * mu_p) * eA * (ni * dr - nr * di) / (dr * dr + di * di)
+            gi[offs] *= 0.5
+            out[sl] = h[sl] / np.pi * np.add.reduceat(gi, offs)
+            start_pt = stop_pt
+            continue
+        ls = lr + 1j * th
+        s = mu_p * (1.0 - u * u) + 2j * mu_p * u
         zp = z[sl][pt]
         with np.errstate(over="ignore", invalid="ignore"):
             if gamma == 1:
                 g = np.exp(s + ag_b * ls) / (np.exp(alpha * ls) - zp)
             else:
                 g = np.exp(s + ag_b * ls - gamma * np.log(np.exp(alpha * ls) - zp))
-        g *= w * (2j * mu_p)  # ds/du = 2 i mu (1 + i u)
+        g *= (2.0 * mu_p) * (1j - u)  # ds/du = 2 i mu (1 + i u)
         if real:
             g[offs] *= 0.5
             sums = np.add.reduceat(g.imag, offs)
