@@ -131,6 +131,8 @@ def event_driven_column(positions, velocities, radii, masses, e: float, *,
     scale = max(float(np.max(np.abs(u))), math.sqrt(2.0 * abs(g) * abs(height)), 1e-300)
     if collapse_speed is None:
         collapse_speed = 1e-10 * scale
+    # relative speeds below `rest` count as resting (round-off of stuck pairs)
+    rest = 1e-3 * float(collapse_speed)
     gaps = x[1:] - x[:-1] - r[1:] - r[:-1]
     tol = 1e-9 * float(np.min(r))
     if np.any(gaps < -tol):
@@ -157,7 +159,7 @@ def event_driven_column(positions, velocities, radii, masses, e: float, *,
         nonlocal count, collapse_time
         while True:
             hit = False
-            if has_plate and wall_gap == 0.0 and u[0] < 0.0:
+            if has_plate and wall_gap == 0.0 and u[0] < -rest:
                 if -u[0] < collapse_speed:
                     collapse_time = t if collapse_time is None else collapse_time
                     collapse_pairs.append((0, -1))
@@ -170,9 +172,9 @@ def event_driven_column(positions, velocities, radii, masses, e: float, *,
                 hit = True
                 if record:
                     log.append((t, 0, -1))
-            touching = np.nonzero((gaps == 0.0) & (u[:-1] > u[1:]))[0]
+            touching = np.nonzero((gaps == 0.0) & (u[:-1] - u[1:] > rest))[0]
             for k in touching:
-                if not u[k] > u[k + 1]:  # changed by the previous pair of this sweep
+                if not u[k] - u[k + 1] > rest:  # changed by the previous pair of this sweep
                     continue
                 if u[k] - u[k + 1] < collapse_speed:
                     collapse_time = t if collapse_time is None else collapse_time
@@ -202,13 +204,20 @@ def event_driven_column(positions, velocities, radii, masses, e: float, *,
         # next collision: pairs close linearly (equal accelerations), the plate gap quadratically
         du = u[:-1] - u[1:]
         with np.errstate(divide="ignore", invalid="ignore"):
-            dt_pairs = np.where(du > 0.0, gaps / du, math.inf)
+            dt_pairs = np.where(du > rest, gaps / du, math.inf)
         dt = float(np.min(dt_pairs)) if dt_pairs.size else math.inf
         dt_wall = math.inf
         if has_plate:
             a, b, c = 0.5 * g, u[0], wall_gap  # c + b s + a s^2 = 0, smallest s > 0
+            if c == 0.0 and abs(b) <= rest and a < 0.0:
+                # resting on the plate under gravity: the end of an inelastic collapse
+                collapse_time = t if collapse_time is None else collapse_time
+                collapse_pairs.append((0, -1))
+                status = "collapse"
+                message = f"inelastic collapse: particle 0 comes to rest on the plate at t = {t:.6g}"
+                break
             if a == 0.0:
-                dt_wall = c / -b if b < 0.0 else math.inf
+                dt_wall = c / -b if b < -rest else math.inf
             else:
                 disc = b * b - 4.0 * a * c
                 if disc >= 0.0:
@@ -225,10 +234,10 @@ def event_driven_column(positions, velocities, radii, masses, e: float, *,
         else:
             final = False
         # advance
-        gaps -= du * dt
+        gaps = np.maximum(gaps - du * dt, 0.0)
         x0 += u[0] * dt + 0.5 * g * dt * dt
         if has_plate:
-            wall_gap += u[0] * dt + 0.5 * g * dt * dt
+            wall_gap = max(wall_gap + u[0] * dt + 0.5 * g * dt * dt, 0.0)
         u += g * dt
         t += dt
         if final:

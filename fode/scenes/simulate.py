@@ -234,40 +234,110 @@ def default_step(scene: Scene, steps_per_contact: int = 50) -> float:
 
 
 # --------------------------------------------------------------------------- simulation
-class _Contacts:
-    """The active contacts and their component slots in the stepper's state."""
+class _Geometry:
+    """Fixed data of a scene and the overlap/normal of contacts given as index arrays."""
 
-    def __init__(self) -> None:
-        self.items: list[dict] = []  # per active contact: i, j, plate, law, w, W, zmax, record
+    def __init__(self, scene: Scene) -> None:
+        self.n, self.d = scene.n_particles, scene.dim
+        self.r = scene.radii
+        self.m = scene.masses
+        self.pts, self.nrm = scene.plate_points, scene.plate_normals
+        self.offset = np.einsum("pk,pk->p", self.pts, self.nrm) if len(scene.plates) else np.zeros(0)
+
+    def pair_gap(self, x: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        if self.d == 1:
+            return np.abs(x[j, 0] - x[i, 0]) - self.r[i] - self.r[j]
+        dx = x[j] - x[i]
+        return np.sqrt(np.einsum("ck,ck->c", dx, dx)) - self.r[i] - self.r[j]
+
+    def plate_gap(self, x: np.ndarray, i: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return np.einsum("ck,ck->c", x[i], self.nrm[p]) - self.offset[p] - self.r[i]
+
+
+class _Contacts:
+    """The active contacts: index arrays, law groups and component slots in the state."""
+
+    def __init__(self, geo: _Geometry) -> None:
+        self.geo = geo
+        self.items: list[dict] = []  # i, j, plate, law, w, W, rec; zmax lives in self.zmax
+        self.zmax = np.zeros(0)
         self.rebuild()
 
-    def rebuild(self) -> None:
-        it = self.items
+    def rebuild(self, zmax: np.ndarray | None = None) -> None:
+        it, geo = self.items, self.geo
         self.n = len(it)
+        if zmax is not None:
+            self.zmax = zmax
         self.i = np.array([c["i"] for c in it], dtype=int)
         self.j = np.array([c["j"] for c in it], dtype=int)
         self.plate = np.array([c["plate"] for c in it], dtype=bool)
         self.W = np.array([c["W"] for c in it], dtype=int)
-        self.pp = np.nonzero(~self.plate)[0]
-        self.pw = np.nonzero(self.plate)[0]
+        self.pp = np.flatnonzero(~self.plate)
+        self.pw = np.flatnonzero(self.plate)
+        self.pp_i, self.pp_j = self.i[self.pp], self.j[self.pp]
+        self.pw_i, self.pw_p = self.i[self.pw], self.j[self.pw]
+        self.pw_n = geo.nrm[self.pw_p] if self.pw.size else np.zeros((0, geo.d))
+        rj = np.zeros(self.n)
+        rj[self.pp] = geo.r[self.pp_j]
+        self.eps = RELEASE_EPS * (geo.r[self.i] + rj)
+        self.rsum = geo.r[self.pp_i] + geo.r[self.pp_j]
         groups: dict[Any, list[int]] = {}
         for k, c in enumerate(it):
             groups.setdefault(c["law"], []).append(k)
         self.groups = []
         for law, idx in groups.items():
             idx = np.array(idx, dtype=int)
-            mem = law.memory_order is not None
-            w = np.array([it[k]["w"] for k in idx], dtype=int) if mem else None
+            w = np.array([it[k]["w"] for k in idx], dtype=int) if law.memory_order is not None else None
             self.groups.append((law, idx, w, law.tracks_max_overlap))
         self.wb = np.array([k for k, c in enumerate(it) if c["law"].tracks_max_overlap], dtype=int)
         self.mem_slots = np.array([c["w"] for c in it if c["w"] >= 0], dtype=int)
         self.mem_of = np.array([k for k, c in enumerate(it) if c["w"] >= 0], dtype=int)
+        n = geo.n
+        self.keys_pp = self.pp_i * n + self.pp_j
+        self.keys_pw = self.pw_i * max(len(geo.offset), 1) + self.pw_p
 
-    def zmax(self) -> np.ndarray:
-        return np.array([c["zmax"] for c in self.items], dtype=float)
+    def geometry(self, x: np.ndarray, v: np.ndarray):
+        """Overlap z, rate zdot and unit normal (from i towards j; the plate normal)."""
+        geo = self.geo
+        z = np.empty(self.n)
+        zd = np.empty(self.n)
+        nv = np.empty((self.n, geo.d))
+        if self.pp.size:
+            i, j = self.pp_i, self.pp_j
+            if geo.d == 1:
+                dx = x[j, 0] - x[i, 0]
+                e = np.sign(dx)
+                z[self.pp] = self.rsum - np.abs(dx)
+                zd[self.pp] = -(v[j, 0] - v[i, 0]) * e
+                nv[self.pp, 0] = e
+            else:
+                dx = x[j] - x[i]
+                dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
+                e = dx / dist[:, None]
+                z[self.pp] = self.rsum - dist
+                zd[self.pp] = -np.einsum("ck,ck->c", v[j] - v[i], e)
+                nv[self.pp] = e
+        if self.pw.size:
+            i, p = self.pw_i, self.pw_p
+            z[self.pw] = geo.r[i] - (np.einsum("ck,ck->c", x[i], self.pw_n) - geo.offset[p])
+            zd[self.pw] = -np.einsum("ck,ck->c", v[i], self.pw_n)
+            nv[self.pw] = self.pw_n
+        return z, zd, nv
 
-    def pair_set(self) -> set:
-        return {(c["i"], c["j"], c["plate"]) for c in self.items}
+    def forces(self, y: np.ndarray, z: np.ndarray, zd: np.ndarray) -> np.ndarray:
+        P = np.empty(self.n)
+        for law, idx, wslots, tracks in self.groups:
+            P[idx] = law.force(z[idx], zd[idx], w=None if wslots is None else y[wslots],
+                               max_overlap=self.zmax[idx] if tracks else None)
+        return P
+
+    def plastic_release(self, z: np.ndarray) -> np.ndarray:
+        """``z - z_p`` of the Walton-Braun contacts (the unloading line reaches zero there)."""
+        out = np.empty(self.wb.size)
+        for pos, k in enumerate(self.wb):
+            law = self.items[k]["law"]
+            out[pos] = z[k] - float(law.plastic_overlap(max(self.zmax[k], z[k])))
+        return out
 
 
 def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_contact: int = 50,
@@ -280,7 +350,8 @@ def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_co
     ``record_every``: keep every k-th step (and every step with an event, and the last).
     ``stop_when_separated``: stop (status 1) once no contact is active, gravity is zero and
     every pair of particles (and every particle and plate) moves apart, so that no contact
-    can ever happen again (free motion on straight lines). Returns a :class:`SceneResult`.
+    can ever happen again (free motion on straight lines). ``history``/``soe_tol`` go to the
+    stepper. Returns a :class:`SceneResult`.
     """
     from fode.solvers.stepper import CaputoStepper
 
@@ -300,65 +371,37 @@ def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_co
         raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
     start_clock = time.perf_counter()
 
-    n, d = scene.n_particles, scene.dim
+    geo = _Geometry(scene)
+    n, d = geo.n, geo.d
     nd = n * d
-    r = scene.radii
-    m = scene.masses
+    r, m = geo.r, geo.m
     grav = np.asarray(scene.gravity, dtype=float)
-    pts, nrm = scene.plate_points, scene.plate_normals
-    plate_offset = np.sum(pts * nrm, axis=1) if len(scene.plates) else np.zeros(0)
+    g_norm = float(np.linalg.norm(grav))
+    n_plates = len(scene.plates)
+    pts, nrm = geo.pts, geo.nrm
     release_force = scene.release == "force"
-    contacts = _Contacts()
+    C = _Contacts(geo)
     records: list[ContactInterval] = []
     events: list[SceneEvent] = []
     released_work = [0.0]
 
-    def geometry(x, v, C: _Contacts):
-        """Overlap z, rate zdot and unit normal (from i towards j; the plate's normal) per contact."""
-        z = np.empty(C.n)
-        zd = np.empty(C.n)
-        nv = np.empty((C.n, d))
-        if C.pp.size:
-            i, j = C.i[C.pp], C.j[C.pp]
-            dx = x[j] - x[i]
-            dist = np.sqrt(np.sum(dx * dx, axis=1))
-            e = dx / dist[:, None]
-            z[C.pp] = r[i] + r[j] - dist
-            zd[C.pp] = -np.sum((v[j] - v[i]) * e, axis=1)
-            nv[C.pp] = e
-        if C.pw.size:
-            i, p = C.i[C.pw], C.j[C.pw]
-            z[C.pw] = r[i] - (np.sum(x[i] * nrm[p], axis=1) - plate_offset[p])
-            zd[C.pw] = -np.sum(v[i] * nrm[p], axis=1)
-            nv[C.pw] = nrm[p]
-        return z, zd, nv
-
-    def forces(y, z, zd, C: _Contacts) -> np.ndarray:
-        P = np.empty(C.n)
-        zmax = C.zmax() if C.wb.size else None
-        for law, idx, wslots, tracks in C.groups:
-            P[idx] = law.force(z[idx], zd[idx], w=None if wslots is None else y[wslots],
-                               max_overlap=zmax[idx] if tracks else None)
-        return P
-
     def rhs(t, y):
-        C = contacts
         x = y[:nd].reshape(n, d)
         v = y[nd:2 * nd].reshape(n, d)
         dy = np.empty_like(y)
         dy[:nd] = y[nd:2 * nd]
         acc = np.broadcast_to(grav, (n, d)).copy()
         if C.n:
-            z, zd, nv = geometry(x, v, C)
-            P = forces(y, z, zd, C)
+            z, zd, nv = C.geometry(x, v)
+            P = C.forces(y, z, zd)
             Fv = P[:, None] * nv
             for k in range(d):
                 fk = np.zeros(n)
                 if C.pp.size:  # -P e on i, +P e on j (e points from i to j)
-                    fk -= np.bincount(C.i[C.pp], weights=Fv[C.pp, k], minlength=n)
-                    fk += np.bincount(C.j[C.pp], weights=Fv[C.pp, k], minlength=n)
+                    fk -= np.bincount(C.pp_i, weights=Fv[C.pp, k], minlength=n)
+                    fk += np.bincount(C.pp_j, weights=Fv[C.pp, k], minlength=n)
                 if C.pw.size:  # a plate pushes along its normal
-                    fk += np.bincount(C.i[C.pw], weights=Fv[C.pw, k], minlength=n)
+                    fk += np.bincount(C.pw_i, weights=Fv[C.pw, k], minlength=n)
                 acc[:, k] += fk / m
             if C.mem_slots.size:
                 dy[C.mem_slots] = zd[C.mem_of]
@@ -366,39 +409,40 @@ def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_co
         dy[nd:2 * nd] = acc.ravel()
         return dy
 
-    # ------------------------------------------------------------ contacts at t = 0
     x0, v0 = scene.positions, scene.velocities
     y0 = np.concatenate([x0.ravel(), v0.ravel()])
+    if history == "auto" and not any(_may_have_memory(law) for law in
+                                     (scene.particle_law, scene.plate_law) if law is not None):
+        history = "direct"  # only order-1 components: no memory to compress
     st = CaputoStepper(rhs, 0.0, y0, np.ones(2 * nd), method=method, history=history,
                        soe_tol=soe_tol)
 
-    def clusters_with(new_pairs: list[tuple[int, int, bool]]) -> np.ndarray:
-        """Cluster size (particles touching through active contacts) of every particle."""
-        ii = [c["i"] for c in contacts.items if not c["plate"]] + [p[0] for p in new_pairs if not p[2]]
-        jj = [c["j"] for c in contacts.items if not c["plate"]] + [p[1] for p in new_pairs if not p[2]]
+    def cluster_sizes(new_pairs: list[tuple[int, int, bool, float]]) -> np.ndarray:
+        """Number of particles in the touching cluster (active contacts) of every particle."""
+        ii = list(C.pp_i) + [p[0] for p in new_pairs if not p[2]]
+        jj = list(C.pp_j) + [p[1] for p in new_pairs if not p[2]]
         if not ii:
             return np.ones(n, dtype=int)
-        g = coo_matrix((np.ones(len(ii)), (ii, jj)), shape=(n, n))
-        _, labels = connected_components(g, directed=False)
+        graph = coo_matrix((np.ones(len(ii)), (ii, jj)), shape=(n, n))
+        _, labels = connected_components(graph, directed=False)
         return np.bincount(labels)[labels]
 
     def start_contacts(new: list[tuple[int, int, bool, float]], kind: str) -> None:
-        """Open contacts (i, j, plate, impact_velocity) at st.t: add their components."""
+        """Open contacts (i, j, plate, impact_velocity) at st.t and add their components."""
         if not new:
             return
-        sizes = clusters_with([(a, b, p) for a, b, p, _ in new])
+        sizes = cluster_sizes(new)
         y0s, orders, owners = [], [], []
         for a, b, p, vimp in new:
             base = scene.plate_law if p else scene.particle_law
             law = base.at_onset(float(vimp), int(sizes[a]))
-            order = law.alpha if isinstance(law, Fractional) else None
-            rec = ContactInterval(a, b, p, float(st.t), None, float(vimp), int(sizes[a]),
-                                  law.name or type(law).__name__, order)
-            records.append(rec)
+            order = float(law.alpha) if isinstance(law, Fractional) else None
+            records.append(ContactInterval(a, b, p, float(st.t), None, float(vimp), int(sizes[a]),
+                                           law.name or type(law).__name__, order))
             events.append(SceneEvent(float(st.t), kind, len(records) - 1))
-            item = {"i": a, "j": b, "plate": p, "law": law, "w": -1, "W": -1, "zmax": 0.0,
+            item = {"i": a, "j": b, "plate": p, "law": law, "w": -1, "W": -1,
                     "rec": len(records) - 1}
-            contacts.items.append(item)
+            C.items.append(item)
             if law.memory_order is not None:
                 y0s.append(0.0)
                 orders.append(law.memory_order)
@@ -409,84 +453,96 @@ def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_co
         idx = st.add_components(np.array(y0s), np.array(orders))
         for (item, key), k in zip(owners, np.atleast_1d(idx)):
             item[key] = int(k)
-        contacts.rebuild()
+        C.rebuild(np.concatenate([C.zmax, np.zeros(len(new))]))
 
-    def stop_contacts(ks: list[int], kind: str) -> None:
+    def close_record(k: int, z: np.ndarray, y: np.ndarray, t_off: float | None) -> None:
+        c = C.items[k]
+        rec = records[c["rec"]]
+        rec.t_off = t_off
+        rec.work = float(y[c["W"]])
+        rec.elastic = float(elastic_energy(c["law"], z[k:k + 1], C.zmax[k:k + 1])[0])
+        rec.max_overlap = max(rec.max_overlap, float(C.zmax[k]), float(z[k]))
+
+    def stop_contacts(ks, z: np.ndarray, kind: str) -> None:
+        ks = sorted(set(int(k) for k in ks))
         if not ks:
             return
         y = st.y
-        x = y[:nd].reshape(n, d)
-        v = y[nd:2 * nd].reshape(n, d)
-        z, _, _ = geometry(x, v, contacts)
-        zmax = contacts.zmax()
         drop = []
-        for k in sorted(set(ks)):
-            c = contacts.items[k]
-            rec = records[c["rec"]]
-            rec.t_off = float(st.t)
-            rec.work = float(y[c["W"]])
-            rec.elastic = float(elastic_energy(c["law"], z[k:k + 1], zmax[k:k + 1])[0])
-            rec.max_overlap = max(rec.max_overlap, c["zmax"], float(z[k]))
-            released_work[0] += rec.work
+        for k in ks:
+            close_record(k, z, y, float(st.t))
+            c = C.items[k]
+            released_work[0] += records[c["rec"]].work
             events.append(SceneEvent(float(st.t), kind, c["rec"]))
             drop += [c["W"]] + ([c["w"]] if c["w"] >= 0 else [])
         drop_arr = np.array(sorted(drop), dtype=int)
         st.remove_components(drop_arr)
-        keep = [c for k, c in enumerate(contacts.items) if k not in set(ks)]
-        for c in keep:
+        gone = set(ks)
+        keep = [k for k in range(C.n) if k not in gone]
+        for k in keep:
+            c = C.items[k]
             for key in ("w", "W"):
                 if c[key] >= 0:
                     c[key] -= int(np.searchsorted(drop_arr, c[key]))
-        contacts.items = keep
-        contacts.rebuild()
+        C.items = [C.items[k] for k in keep]
+        C.rebuild(C.zmax[keep])
 
-    # touching pairs at t = 0 start their contacts unless they separate
-    tol_pairs = particle_pairs(x0, r, margin=0.0)
+    # touching pairs at t = 0 start their contacts unless they are separating
+    touch = 2.0 * TOUCH_TOL * float(np.max(r))
     start: list[tuple[int, int, bool, float]] = []
-    for a, b, gap in zip(*tol_pairs):
+    for a, b, gap in zip(*particle_pairs(x0, r, margin=touch)):
         if gap <= TOUCH_TOL * (r[a] + r[b]):
             dx = x0[b] - x0[a]
-            vrel = -float(np.dot(v0[b] - v0[a], dx / np.linalg.norm(dx)))
+            vrel = 0.0 - float(np.dot(v0[b] - v0[a], dx / np.linalg.norm(dx)))
             if vrel >= 0.0:
                 start.append((int(a), int(b), False, vrel))
-    if scene.plates:
-        for a, p, gap in zip(*plate_pairs(x0, r, pts, nrm, margin=0.0)):
+    if n_plates:
+        for a, p, gap in zip(*plate_pairs(x0, r, pts, nrm, margin=touch)):
             if gap <= TOUCH_TOL * r[a]:
-                vrel = -float(np.dot(v0[a], nrm[p]))
+                vrel = 0.0 - float(np.dot(v0[a], nrm[p]))
                 if vrel >= 0.0:
                     start.append((int(a), int(p), True, vrel))
     start_contacts(start, "start")
 
     # ------------------------------------------------------------ recording
-    ts, xs, vs = [0.0], [x0.copy()], [v0.copy()]
+    ts, xs, vs = [], [], []
     en: dict[str, list[float]] = {k: [] for k in ("kinetic", "gravity", "elastic", "work")}
 
-    def energies_now():
-        y = st.y
-        x = y[:nd].reshape(n, d)
-        v = y[nd:2 * nd].reshape(n, d)
-        en["kinetic"].append(float(0.5 * np.sum(m * np.sum(v * v, axis=1))))
+    def record(x, v, y, z) -> None:
+        ts.append(float(st.t))
+        xs.append(x.copy())
+        vs.append(v.copy())
+        en["kinetic"].append(float(0.5 * np.sum(m * np.einsum("ik,ik->i", v, v))))
         en["gravity"].append(float(-np.sum(m * (x @ grav))))
         el = 0.0
         work = released_work[0]
-        if contacts.n:
-            z, _, _ = geometry(x, v, contacts)
-            zmax = contacts.zmax()
-            for law, idx, _, _ in contacts.groups:
-                el += float(np.sum(elastic_energy(law, z[idx], zmax[idx])))
-            work += float(np.sum(y[contacts.W]))
+        if C.n:
+            for law, idx, _, _ in C.groups:
+                el += float(np.sum(elastic_energy(law, z[idx], C.zmax[idx])))
+            work += float(np.sum(y[C.W]))
         en["elastic"].append(el)
         en["work"].append(work)
 
-    energies_now()
+    def state():
+        y = st.y
+        x = y[:nd].reshape(n, d)
+        v = y[nd:2 * nd].reshape(n, d)
+        z = C.geometry(x, v)[0] if C.n else np.zeros(0)
+        return y, x, v, z
+
+    y, x, v, z = state()
+    record(x, v, y, z)
 
     # ------------------------------------------------------------ time loop
     status, message = 0, f"reached t_end = {t_end}"
-    eps_pp = RELEASE_EPS * 2.0 * float(np.max(r))
-    v_prev = v0.copy()
-    acc_est = float(np.linalg.norm(grav))
+    v_prev = v.copy()
+    acc_est = g_norm
     contact_steps = 0
     step_no = 0
+    budget = -1.0  # distance the near-pair lists stay valid for (Verlet-list style)
+    near_pp = (np.zeros(0, int), np.zeros(0, int))
+    near_pw = (np.zeros(0, int), np.zeros(0, int))
+    changed = True
     bar = None
     if progress:
         from tqdm import tqdm
@@ -497,142 +553,121 @@ def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_co
             status, message = -1, f"max_steps = {max_steps} reached at t = {st.t}"
             break
         step = min(h, t_end - st.t)
-        y = st.y
-        x = y[:nd].reshape(n, d)
-        v = y[nd:2 * nd].reshape(n, d)
-        vmax = float(np.max(np.sqrt(np.sum(v * v, axis=1))))
-        margin = 4.0 * (vmax * step + acc_est * step * step) + eps_pp
-        active = contacts.pair_set()
-        ci, cj, cgap = particle_pairs(x, r, margin)
-        cand = [(int(a), int(b)) for a, b in zip(ci, cj) if (a, b, False) not in active]
-        if scene.plates:
-            qi, qp, qgap = plate_pairs(x, r, pts, nrm, margin)
-            cand_w = [(int(a), int(p)) for a, p in zip(qi, qp) if (a, p, True) not in active]
-        else:
-            qgap = np.zeros(0)
-            cand_w = []
-        ca = np.array([c[0] for c in cand], dtype=int)
-        cb = np.array([c[1] for c in cand], dtype=int)
-        wa = np.array([c[0] for c in cand_w], dtype=int)
-        wp = np.array([c[1] for c in cand_w], dtype=int)
-        # a non-active pair already overlapping means an onset was missed
-        if ca.size:
-            g_now = np.sqrt(np.sum((x[cb] - x[ca]) ** 2, axis=1)) - r[ca] - r[cb]
-            bad = g_now < -1e-6 * (r[ca] + r[cb])
-            if bad.any():
-                k = int(np.argmax(bad))
-                status, message = -1, (f"missed the onset of contact {ca[k]}-{cb[k]} before "
-                                       f"t = {st.t}; reduce h")
-                break
-        C = contacts
-        eps_c = _release_eps(C, r)
+        vmax = float(np.sqrt(np.max(np.einsum("ik,ik->i", v, v))))
+        if budget <= 0.0:
+            # pairs that can close within the next ~8 steps (relative speed <= 2 vmax)
+            span = 8.0 * h
+            margin = 2.0 * (2.0 * vmax * span + acc_est * span * span) + touch
+            ci, cj, _ = particle_pairs(x, r, margin)
+            near_pp = (ci, cj)
+            if n_plates:
+                qi, qp, _ = plate_pairs(x, r, pts, nrm, margin)
+                near_pw = (qi, qp)
+            budget = margin - touch
+            changed = True
+        if changed:
+            keys = near_pp[0] * n + near_pp[1]
+            free = ~np.isin(keys, C.keys_pp)
+            ca, cb = near_pp[0][free], near_pp[1][free]
+            if n_plates:
+                keys = near_pw[0] * max(n_plates, 1) + near_pw[1]
+                free = ~np.isin(keys, C.keys_pw)
+                wa, wp = near_pw[0][free], near_pw[1][free]
+            else:
+                wa = wp = np.zeros(0, int)
+            changed = False
+            # a free pair that already overlaps means an onset was missed
+            if ca.size:
+                bad = geo.pair_gap(x, ca, cb) < -1e-6 * (r[ca] + r[cb])
+                if bad.any():
+                    k = int(np.argmax(bad))
+                    status, message = -1, (f"missed the onset of contact {ca[k]}-{cb[k]} "
+                                           f"before t = {st.t}; reduce h")
+                    break
         n_on = ca.size + wa.size
         n_rel = C.n
         n_wb = C.wb.size
 
-        def g(t, yy, C=C, ca=ca, cb=cb, wa=wa, wp=wp, eps_c=eps_c):
+        def g(t, yy, ca=ca, cb=cb, wa=wa, wp=wp):
             xx = yy[:nd].reshape(n, d)
             out = np.empty(n_on + n_rel + n_wb)
             if ca.size:
-                out[:ca.size] = np.sqrt(np.sum((xx[cb] - xx[ca]) ** 2, axis=1)) - r[ca] - r[cb]
+                out[:ca.size] = geo.pair_gap(xx, ca, cb)
             if wa.size:
-                out[ca.size:n_on] = (np.sum(xx[wa] * nrm[wp], axis=1) - plate_offset[wp]) - r[wa]
-            if C.n:
+                out[ca.size:n_on] = geo.plate_gap(xx, wa, wp)
+            if n_rel:
                 vv = yy[nd:2 * nd].reshape(n, d)
-                z, zd, _ = geometry(xx, vv, C)
+                zz, zd, _ = C.geometry(xx, vv)
                 if release_force:
-                    rel = forces(yy, z, zd, C) + eps_c
-                    if C.wb.size:  # clipped law: release where the unloading line reaches 0
-                        zmax = C.zmax()[C.wb]
-                        lw = [C.items[k]["law"] for k in C.wb]
-                        zp = np.array([law.plastic_overlap(max(zm, zz)) for law, zm, zz in
-                                       zip(lw, zmax, z[C.wb])])
-                        rel[C.wb] = z[C.wb] - zp + eps_c[C.wb]
+                    rel = C.forces(yy, zz, zd) + C.eps
+                    if n_wb:  # clipped law: release where the unloading line reaches zero
+                        rel[C.wb] = C.plastic_release(zz) + C.eps[C.wb]
                 else:
-                    rel = z + eps_c
+                    rel = zz + C.eps
                 out[n_on:n_on + n_rel] = rel
                 if n_wb:
                     out[n_on + n_rel:] = zd[C.wb]
             return out
 
         n_ev = n_on + n_rel + n_wb
-        if n_ev:
-            rep = st.step(step, events=g, direction=-1.0)
-        else:
-            rep = st.step(step)
+        rep = st.step(step, events=g, direction=-1.0) if n_ev else st.step(step)
         step_no += 1
         contact_steps += C.n
-        if getattr(rep, "status", 0) != 0 or st.status != 0:
+        if rep.status != 0 or st.status != 0:
             status, message = -1, f"stepper failed at t = {st.t}: {st.message}"
             break
-        y = st.y
-        x = y[:nd].reshape(n, d)
-        v = y[nd:2 * nd].reshape(n, d)
+        y, x, v, z = state()
         taken = float(rep.h)
         if taken > 0:
-            acc_est = max(float(np.max(np.sqrt(np.sum((v - v_prev) ** 2, axis=1)))) / taken,
-                          float(np.linalg.norm(grav)))
+            dv = v - v_prev
+            acc_est = max(float(np.sqrt(np.max(np.einsum("ik,ik->i", dv, dv)))) / taken, g_norm)
         v_prev = v.copy()
-        # running maximum overlap (Walton-Braun) and per-contact peak overlap
+        budget -= 2.0 * (vmax * taken + acc_est * taken * taken)
         if C.n:
-            z, _, _ = geometry(x, v, C)
-            for k, c in enumerate(C.items):
-                if z[k] > c["zmax"]:
-                    c["zmax"] = float(z[k])
+            np.maximum(C.zmax, z, out=C.zmax)
         fired = np.atleast_1d(np.asarray(rep.fired, dtype=int)) if n_ev else np.zeros(0, int)
         had_event = fired.size > 0
         releases = [int(k - n_on) for k in fired if n_on <= k < n_on + n_rel]
-        stop_contacts(releases, "release")
-        if contacts.n:  # an overlap below -eps that no event caught: release it now
-            z, _, _ = geometry(x, v, contacts)
-            late = np.nonzero(z < -100.0 * _release_eps(contacts, r))[0]
+        if releases:
+            stop_contacts(releases, z, "release")
+            changed = True
+            y, x, v, z = state()
+        if C.n:  # an overlap below -eps that no event caught: release it now
+            late = np.flatnonzero(z < -100.0 * C.eps)
             if late.size:
-                had_event = True
-                stop_contacts([int(k) for k in late], "late-release")
+                had_event = changed = True
+                stop_contacts(late, z, "late-release")
+                y, x, v, z = state()
         new = []
         for k in fired:
             if k < ca.size:
                 a, b = int(ca[k]), int(cb[k])
                 e = (x[b] - x[a]) / np.linalg.norm(x[b] - x[a])
-                new.append((a, b, False, -float(np.dot(v[b] - v[a], e))))
+                new.append((a, b, False, 0.0 - float(np.dot(v[b] - v[a], e))))
             elif k < n_on:
                 a, p = int(wa[k - ca.size]), int(wp[k - ca.size])
-                new.append((a, p, True, -float(np.dot(v[a], nrm[p]))))
-        start_contacts(new, "onset")
+                new.append((a, p, True, 0.0 - float(np.dot(v[a], nrm[p]))))
+        if new:
+            start_contacts(new, "onset")
+            changed = True
+            y, x, v, z = state()
         if bar is not None:
             bar.update(taken)
         last = st.t >= t_end * (1 - 1e-14)
-        separated = False
-        if stop_when_separated and contacts.n == 0 and not np.any(grav):
-            separated = _separating(x, v, nrm)
+        separated = (stop_when_separated and C.n == 0 and g_norm == 0.0
+                     and _separating(x, v, nrm))
         if had_event or last or separated or step_no % int(record_every) == 0:
-            ts.append(float(st.t))
-            xs.append(x.copy())
-            vs.append(v.copy())
-            energies_now()
+            record(x, v, y, z)
         if separated:
             status, message = 1, f"all particles separate for good at t = {st.t:.6g}"
             break
     if bar is not None:
         bar.close()
+    y, x, v, z = state()
     if ts[-1] != st.t:
-        y = st.y
-        ts.append(float(st.t))
-        xs.append(y[:nd].reshape(n, d).copy())
-        vs.append(y[nd:2 * nd].reshape(n, d).copy())
-        energies_now()
-    # contacts still active at the end
-    if contacts.n:
-        y = st.y
-        x = y[:nd].reshape(n, d)
-        v = y[nd:2 * nd].reshape(n, d)
-        z, _, _ = geometry(x, v, contacts)
-        zmax = contacts.zmax()
-        for k, c in enumerate(contacts.items):
-            rec = records[c["rec"]]
-            rec.work = float(y[c["W"]])
-            rec.elastic = float(elastic_energy(c["law"], z[k:k + 1], zmax[k:k + 1])[0])
-            rec.max_overlap = max(rec.max_overlap, c["zmax"])
+        record(x, v, y, z)
+    for k in range(C.n):  # contacts still active at the end
+        close_record(k, z, y, None)
     E = {k: np.array(vals) for k, vals in en.items()}
     E["potential"] = E["gravity"] + E["elastic"]
     E["dissipated"] = E["work"] - E["elastic"]
@@ -642,10 +677,11 @@ def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_co
                        time.perf_counter() - start_clock)
 
 
-def _release_eps(C: _Contacts, r: np.ndarray) -> np.ndarray:
-    """Release tolerance per active contact: RELEASE_EPS times the sum of the radii."""
-    rj = np.where(C.plate, 0.0, r[np.where(C.plate, 0, C.j)]) if C.n else np.zeros(0)
-    return RELEASE_EPS * (r[C.i] + rj)
+def _may_have_memory(law: ContactLaw) -> bool:
+    """True for a fractional law whose contacts may carry a memory variable (0 < alpha < 1)."""
+    if not isinstance(law, Fractional):
+        return False
+    return callable(law.alpha) or 0.0 < law.alpha < 1.0
 
 
 def _separating(x: np.ndarray, v: np.ndarray, normals: np.ndarray) -> bool:

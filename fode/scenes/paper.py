@@ -1,0 +1,138 @@
+"""The multiparticle scenes of the seed paper (Leszczynski, Figs. 3-7), as functions.
+
+Parameters from the paper; where it leaves a choice open the choice is made here and stated
+in the docstring (and in the report):
+
+* Figs. 3/4 :func:`stack_scene`: four beads (r = 0.01 m, m = 0.0042 kg) stacked over a plate,
+  the lowest ``l_1 = 0.03 m`` above it, neighbours ``l_j`` apart (5e-4 m or 0), all falling
+  at 0.2 m/s under gravity; k = 5000 N/m, c = 0.4 kg/s for bead-bead and bead-plate.
+* Fig. 5 :func:`switching_scene`: three beads falling in one line under gravity (no plate);
+  alpha chosen at each contact's onset from its impact velocity, 0.45 below 0.5 m/s (the
+  slow first contact: above the critical order 0.4009, the pair coheres) and 0.05 from 0.5 m/s
+  on (the fast third bead).
+* Fig. 6 :func:`planar_scene`: four discs in 2-D (radii, masses, k = 5000 N/m, c = 0.1 kg/s
+  from the paper), the largest moving at (0, -0.4) m/s onto the three at rest; positions
+  chosen here (:data:`PLANAR_POSITIONS`) so that it strikes the second off-centre, which
+  drives the third and fourth; no gravity, no plate.
+* Fig. 7 :func:`column_scene`: ``np`` touching beads (r = 1.5 mm, m = 1.414e-5 kg) moving at
+  -0.5 m/s onto a plate that the lowest already touches, no gravity; coefficients for
+  t_c = 1e-4 s, e = 0.949 from the reduced mass of each pair type (m/2 bead-bead, m
+  bead-plate; Pournin et al. 2001), for the linear, Kuwabara-Kono (calibrated at the impact
+  speed 0.5 m/s), Walton-Braun and fractional (alpha = 0.026, the linear k and c) laws.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+
+from fode.contact.laws import ContactLaw, Fractional, LinearSpringDashpot, WaltonBraun
+from fode.scenes.model import Particle, Plate, PowerLawOrder, Scene, StepOrder
+
+__all__ = ["stack_scene", "switching_scene", "planar_scene", "column_scene", "column_laws",
+           "column_time", "FIG7", "PLANAR_POSITIONS", "FIG7_LAWS"]
+
+G = 9.81
+
+#: Fig. 7 constants (paper; Luding et al. 1994)
+FIG7 = {"radius": 1.5e-3, "mass": 1.414e-5, "velocity": -0.5, "contact_time": 1e-4,
+        "e": 0.949, "alpha": 0.026}
+#: the laws of Fig. 7 (plus "event-driven" in the sweep)
+FIG7_LAWS = ("linear", "kuwabara-kono", "walton-braun", "fractional")
+
+#: Fig. 6 initial centres (m), chosen here: disc 1 above disc 2, offset 6 mm to the right so
+#: the impact is oblique; discs 3 and 4 below-left and below-right of disc 2
+PLANAR_POSITIONS = ((0.0, 0.075), (0.006, 0.04), (-0.006, 0.012), (0.021, 0.018))
+PLANAR_RADII = (0.012, 0.01, 0.007, 0.005)
+PLANAR_MASSES = (7.24e-3, 4.19e-3, 1.44e-3, 0.52e-3)
+
+
+def stack_scene(alpha: float, gap: float = 5e-4, *, n: int = 4, law: ContactLaw | None = None,
+                first_gap: float = 0.03, velocity: float = -0.2) -> Scene:
+    """Figs. 3 (``gap = 5e-4``) and 4 (``gap = 0``): ``n`` beads over a plate under gravity."""
+    r, m = 0.01, 0.0042
+    if law is None:
+        law = Fractional(5000.0, 0.4, alpha)
+    parts = []
+    x = first_gap + r
+    for j in range(n):
+        parts.append(Particle([x], [velocity], r, m, f"bead{j + 1}"))
+        x += 2 * r + gap
+    return Scene(parts, law, plates=[Plate([0.0], [1.0], "bottom")], plate_law=law,
+                 gravity=[-G], name=f"stack l={gap:g} alpha={alpha:g}",
+                 meta={"figure": 4 if gap == 0 else 3, "alpha": alpha, "gap": gap})
+
+
+def switching_scene(*, v_switch: float = 0.5, alpha_slow: float = 0.45,
+                    alpha_fast: float = 0.05) -> Scene:
+    """Fig. 5: three beads in one line under gravity, order by impact velocity.
+
+    Bead 1 (lowest) starts at rest, bead 2 1 cm above it falls 0.3 m/s faster, bead 3 starts
+    7 cm higher at -1.2 m/s; all accelerate equally, so the contacts are set by the relative
+    motion only: 2 meets 1 at 0.3 m/s (alpha_slow), 3 meets the pair at about 1 m/s
+    (alpha_fast)."""
+    r, m = 0.01, 0.0042
+    law = Fractional(5000.0, 0.4, StepOrder((v_switch,), (alpha_slow, alpha_fast)))
+    parts = [Particle([0.0], [0.0], r, m, "bead1"),
+             Particle([0.03], [-0.3], r, m, "bead2"),
+             Particle([0.10], [-1.2], r, m, "bead3")]
+    return Scene(parts, law, gravity=[-G], name="order switching with impact velocity",
+                 meta={"figure": 5, "v_switch": v_switch, "alpha_slow": alpha_slow,
+                       "alpha_fast": alpha_fast})
+
+
+def planar_scene(alpha: float, *, law: ContactLaw | None = None) -> Scene:
+    """Fig. 6: four discs in 2-D, disc 1 at (0, -0.4) m/s onto the others at rest."""
+    if law is None:
+        law = Fractional(5000.0, 0.1, alpha)
+    parts = [Particle(p, (0.0, -0.4) if k == 0 else (0.0, 0.0), r, m, f"disc{k + 1}")
+             for k, (p, r, m) in enumerate(zip(PLANAR_POSITIONS, PLANAR_RADII, PLANAR_MASSES))]
+    return Scene(parts, law, name=f"four discs alpha={alpha:g}",
+                 meta={"figure": 6, "alpha": alpha})
+
+
+@lru_cache(maxsize=None)
+def column_laws(law: str, alpha: float | None = None, A: float | None = None,
+                b: float | None = None) -> tuple[ContactLaw, ContactLaw]:
+    """(bead-bead, bead-plate) laws of Fig. 7: coefficients from t_c and e with the reduced
+    mass m/2 (two beads) and m (bead on the plate). ``law="fractional"`` takes the linear k and
+    c with ``alpha`` (default 0.026), or the order ``A np^b`` when ``A`` and ``b`` are given."""
+    from fode.contact.calibration import calibrate_kuwabara_kono
+
+    m, tc, e = FIG7["mass"], FIG7["contact_time"], FIG7["e"]
+    out = []
+    for mass in (m / 2.0, m):
+        if law == "linear":
+            out.append(LinearSpringDashpot.from_restitution(e, tc, mass))
+        elif law == "walton-braun":
+            out.append(WaltonBraun.from_restitution(e, tc, mass))
+        elif law == "kuwabara-kono":
+            out.append(calibrate_kuwabara_kono(e, tc, mass, abs(FIG7["velocity"])))
+        elif law == "fractional":
+            lin = LinearSpringDashpot.from_restitution(e, tc, mass)
+            if A is not None and b is not None:
+                order = PowerLawOrder(float(A), float(b))
+            else:
+                order = FIG7["alpha"] if alpha is None else float(alpha)
+            out.append(Fractional(lin.k, lin.c, order))
+        else:
+            raise ValueError(f"law must be one of {FIG7_LAWS}, got {law!r}")
+    return out[0], out[1]
+
+
+def column_scene(n_particles: int, law: str = "fractional", *, alpha: float | None = None,
+                 A: float | None = None, b: float | None = None) -> Scene:
+    """Fig. 7: ``n_particles`` touching beads at -0.5 m/s, the lowest touching the plate."""
+    if int(n_particles) != n_particles or n_particles < 1:
+        raise ValueError(f"n_particles must be an integer >= 1, got {n_particles!r}")
+    r, m, v = FIG7["radius"], FIG7["mass"], FIG7["velocity"]
+    pp, pw = column_laws(law, alpha, A, b)
+    parts = [Particle([r * (2 * k + 1)], [v], r, m, f"bead{k + 1}") for k in range(int(n_particles))]
+    return Scene(parts, pp, plates=[Plate([0.0], [1.0], "bottom")], plate_law=pw,
+                 name=f"column np={n_particles} {law}",
+                 meta={"figure": 7, "law": law, "np": int(n_particles), "alpha": alpha, "A": A,
+                       "b": b})
+
+
+def column_time(n_particles: int) -> float:
+    """A generous end time for the Fig. 7 column: the compression wave crosses the column and
+    back (about 2 np contact times) plus margin; runs stop earlier once all separate."""
+    return FIG7["contact_time"] * (4.0 * n_particles + 10.0)
