@@ -55,35 +55,48 @@ def scaling(log2n_low: int = 14, log2n_high: int = 20, alpha: float = 0.5, *, re
 
 def headline(log2n: int = 15, alpha: float = 0.5) -> dict:
     """fode's PECE against pycaputo's PECE on ``D^alpha y = -y`` (T = 1) at N = 2^log2n, in this
-    process: fode best of 3 after an untimed warm-up, pycaputo once (it is O(N^2))."""
+    process: fode best of 3 after an untimed warm-up, pycaputo once (it is O(N^2)); wall and CPU
+    time (CPU time of this process is less disturbed by other jobs on a shared machine)."""
     from fode.studies.peers import pycaputo_available
     from fode.studies.problems import relaxation_problem
     from fode.studies.work_precision import run_method
 
     problem = relaxation_problem(alpha)
     n = 2**log2n
-    run_method(problem, "pece", 256, repeats=1)
-    fode_row = run_method(problem, "pece", n, repeats=3, min_seconds=math.inf)
-    out = {"problem": problem.name, "N": n, "fode_seconds": fode_row.seconds, "fode_error": fode_row.error,
-           "peer_seconds": None, "peer_error": None, "ratio": None}
+
+    def timed(method: str, runs: int) -> tuple[float, float, float]:
+        """(best wall seconds, best CPU seconds of this process, error at T) over ``runs`` runs."""
+        run_method(problem, method, 256, repeats=1)  # untimed warm-up
+        wall, cpu, error = math.inf, math.inf, math.nan
+        for _ in range(runs):
+            c0 = time.process_time()
+            row = run_method(problem, method, n, repeats=1)
+            cpu = min(cpu, time.process_time() - c0)
+            wall, error = min(wall, row.seconds), row.error
+        return wall, cpu, error
+
+    fode_wall, fode_cpu, fode_error = timed("pece", 3)
+    out = {"problem": problem.name, "N": n, "fode_seconds": fode_wall, "fode_cpu_seconds": fode_cpu,
+           "fode_error": fode_error, "peer_seconds": None, "peer_cpu_seconds": None, "peer_error": None,
+           "ratio": None, "cpu_ratio": None}
     if pycaputo_available():
-        run_method(problem, "pycaputo-pece", 256, repeats=1)
-        peer_row = run_method(problem, "pycaputo-pece", n, repeats=1)
-        out.update(peer_seconds=peer_row.seconds, peer_error=peer_row.error,
-                   ratio=peer_row.seconds / fode_row.seconds)
+        peer_wall, peer_cpu, peer_error = timed("pycaputo-pece", 1)
+        out.update(peer_seconds=peer_wall, peer_cpu_seconds=peer_cpu, peer_error=peer_error,
+                   ratio=peer_wall / fode_wall, cpu_ratio=peer_cpu / fode_cpu)
     return out
 
 
 def headline_markdown(d: dict, target: float = 20.0) -> str:
     lines = [f"fode `pece` against pycaputo `PECE` on {d['problem']} at N = {d['N']} (error at T):", "",
-             "| solver | seconds | error at T |", "|---|---:|---:|",
-             f"| fode pece | {d['fode_seconds']:.4g} | {d['fode_error']:.3e} |"]
+             "| solver | wall s | CPU s | error at T |", "|---|---:|---:|---:|",
+             f"| fode pece | {d['fode_seconds']:.4g} | {d['fode_cpu_seconds']:.4g} | {d['fode_error']:.3e} |"]
     if d["ratio"] is None:
         lines += ["", "pycaputo is not installed: no ratio."]
     else:
         verdict = "meets" if d["ratio"] >= target else "MISSES"
-        lines += [f"| pycaputo PECE | {d['peer_seconds']:.4g} | {d['peer_error']:.3e} |", "",
-                  f"fode is {d['ratio']:.1f}x faster at equal N ({verdict} the {target:g}x target)."]
+        lines += [f"| pycaputo PECE | {d['peer_seconds']:.4g} | {d['peer_cpu_seconds']:.4g} | {d['peer_error']:.3e} |",
+                  "", f"fode is {d['ratio']:.1f}x faster at equal N in wall time ({verdict} the {target:g}x "
+                  f"target), {d['cpu_ratio']:.1f}x in CPU time."]
     return "\n".join(lines)
 
 
