@@ -143,12 +143,16 @@ class CaputoStepper:
         self._FL = _Buffer(y.size)
         self._FR = _Buffer(y.size)
         self._f = None  # f at the current node (computed lazily)
-        self._WU = None  # cached W * U
+        self._WU = None  # cached W * U (fractional columns)
+        self._lengths: tuple[float, ...] = ()  # lengths of the window's intervals
+        self._wcache: dict = {}
+        self._acache: dict = {}
         self._y_init = y.copy()  # value at each component's lower terminal
         self._U = None  # SOE moments (L, n)
         self._W = None  # SOE weights (L, n) (zero columns for order-1 components)
         if self.history == "soe":
             self._U = np.zeros((0, y.size))
+        self._layout_changed()
 
     # ----------------------------------------------------------------- components ---
     @property
@@ -182,6 +186,7 @@ class CaputoStepper:
             self._U = np.hstack([self._U, np.zeros((self._U.shape[0], k))])
             if self._W is not None:
                 self._W = np.hstack([self._W, self._soe_weight_columns(a)])
+        self._layout_changed()
         return np.arange(first, first + k)
 
     def remove_components(self, indices) -> None:
@@ -206,6 +211,7 @@ class CaputoStepper:
             self._U = np.delete(self._U, idx, axis=1)
             if self._W is not None:
                 self._W = np.delete(self._W, idx, axis=1)
+        self._layout_changed()
 
     # -------------------------------------------------------------------- helpers ---
     def _soe_weight_columns(self, a: np.ndarray) -> np.ndarray:
@@ -238,56 +244,81 @@ class CaputoStepper:
         L = self._kernel.lam.size
         self._U = np.zeros((L, self.y.size))
         self._W = self._soe_weight_columns(self.alpha)
+        self._layout_changed()
 
     # ------------------------------------------------------------------ the scheme ---
+    def _window_weights(self, h: float):
+        """Kernel moments of the window's intervals and the new one, per fractional order,
+        and the SOE decay factors; cached by the interval lengths (uniform steps repeat them
+        bit for bit, so a steady run computes them once)."""
+        key = (self._lengths, h)
+        hit = self._wcache.get(key)
+        if hit is None:
+            L = np.append(self._lengths, h)
+            near = np.append(np.cumsum(L[::-1])[::-1][1:], 0.0)  # T - right end of each interval
+            far = near + L
+            moments = {order: interval_moments(far, near, order) for order in self._frac_orders}
+            decay = np.exp(-self._kernel.lam * far[0]) if self._kernel is not None else None
+            hit = (moments, decay)
+            if len(self._wcache) > 256:
+                self._wcache.clear()
+            self._wcache[key] = hit
+        return hit
+
     def _attempt(self, h: float):
         """Predictor-corrector step of length ``h`` from the current node (not committed)."""
         T = self.t + h
-        y, f, a = self.y, self._f, self.alpha
-        ode = a == 1.0
-        frac = ~ode
-        yP = y + h * f
+        y, f = self.y, self._f
+        yP = y + h * f  # order-1 components: Heun
         yC_known = y + 0.5 * h * f
         c_new = np.full(y.size, 0.5 * h)
-        if np.any(frac):
-            times = np.asarray(self._times)
+        fi = self._frac_idx
+        if fi.size:
+            moments, decay = self._window_weights(h)
+            n_int = len(self._lengths) + 1
+            if len(self._frac_orders) == 1:
+                m0, m1 = moments[self._frac_orders[0]]
+                left = np.repeat((m0 - m1)[:, None], fi.size, axis=1)
+                right = np.repeat(m1[:, None], fi.size, axis=1)
+            else:
+                left = np.empty((n_int, fi.size))
+                right = np.empty((n_int, fi.size))
+                a = self.alpha[fi]
+                for order, (m0, m1) in moments.items():
+                    cols = a == order
+                    left[:, cols] = (m0 - m1)[:, None]
+                    right[:, cols] = m1[:, None]
+            start = self._start_node[fi]
+            if np.any(start > self._p):  # a lower terminal inside the window
+                mask = (self._p + np.arange(n_int))[:, None] >= start[None, :]
+                left *= mask
+                right *= mask
             FL, FR = self._FL.view, self._FR.view  # window values, rows p..n
-            far_all = T - times  # for window nodes
-            # intervals of the window: j = p..n-1 (rows 0..W-1), plus the new one [t_n, T]
-            far = np.append(far_all[:-1], h)
-            near = np.append(far_all[1:], 0.0)
-            n_int = far.size
-            left = np.zeros((n_int, y.size))
-            right = np.zeros((n_int, y.size))
-            for order in np.unique(a[frac]):
-                cols = a == order
-                m0, m1 = interval_moments(far, near, float(order))
-                left[:, cols] = (m0 - m1)[:, None]
-                right[:, cols] = m1[:, None]
-            # interval j (global p + j) counts for a component iff it starts at or after its terminal
-            glob = self._p + np.arange(n_int)
-            mask = glob[:, None] >= self._start_node[None, :]
-            left *= mask
-            right *= mask
-            known = np.einsum("jc,jc->c", left[:-1], FL[:-1]) + np.einsum("jc,jc->c", right[:-1], FR[1:])
-            base = self._y_init + known
-            if self._U is not None:
-                lag = T - times[0]
+            known = (left[:-1] * FL[:-1, fi]).sum(axis=0) + (right[:-1] * FR[1:, fi]).sum(axis=0)
+            base = self._y_init[fi] + known
+            if decay is not None:
                 if self._WU is None:
-                    self._WU = self._W * self._U
-                hist = np.exp(-self._kernel.lam * lag) @ self._WU
-                base = base + hist
-            rect_last = left[-1] + right[-1]
-            yP = np.where(frac, base + rect_last * f, yP)
-            yC_known = np.where(frac, base + left[-1] * f, yC_known)
-            c_new = np.where(frac, right[-1], c_new)
+                    self._WU = self._W[:, fi] * self._U[:, fi]
+                base = base + decay @ self._WU
+            ff = f[fi]
+            yP[fi] = base + (left[-1] + right[-1]) * ff
+            yC_known[fi] = base + left[-1] * ff
+            c_new[fi] = right[-1]
         fP = np.asarray(self.fun(T, yP), dtype=float)
         yC = yC_known + c_new * fP
         fC = np.asarray(self.fun(T, yC), dtype=float)
         self.nfev += 2
         return T, yC, fC
 
+    def _layout_changed(self) -> None:
+        """Refresh the index of fractional components and the caches after add/remove."""
+        self._frac_idx = np.flatnonzero(self.alpha < 1.0)
+        self._frac_orders = tuple(float(v) for v in np.unique(self.alpha[self._frac_idx]))
+        self._wcache = {}
+        self._WU = None
+
     def _commit(self, T: float, yC: np.ndarray, fC: np.ndarray) -> None:
+        self._lengths = self._lengths + (T - self.t,)
         self.t = T
         self.y = yC
         self._f = fC
@@ -303,24 +334,37 @@ class CaputoStepper:
     def _advance_history(self) -> None:
         """Move window nodes older than ``min_lag`` into the exponential moments."""
         times = self._times
-        lam = self._kernel.lam
         drop = 0
         FL, FR = self._FL.view, self._FR.view
+        fi = self._frac_idx
         # keep t_now - t_p >= min_lag and at least one interval in the window
         while len(times) - drop >= 3 and times[-1] - times[drop + 1] >= self.min_lag:
-            hj = times[drop + 1] - times[drop]
-            A0, A1 = phi_moments(lam, hj)
+            hj = self._lengths[drop]
+            A0, A1, E = self._absorb_factors(hj)
+            contrib = A0[:, None] * FL[drop][None, fi] + A1[:, None] * FR[drop + 1][None, fi]
             g = self._p + drop  # global index of the interval's left node
-            active = (g >= self._start_node)[None, :]
-            contrib = A0[:, None] * FL[drop][None, :] + A1[:, None] * FR[drop + 1][None, :]
-            self._U = np.exp(-lam * hj)[:, None] * self._U + np.where(active, contrib, 0.0)
+            late = self._start_node[fi] > g
+            if np.any(late):
+                contrib[:, late] = 0.0
+            self._U[:, fi] = E[:, None] * self._U[:, fi] + contrib
             drop += 1
         if drop:
             del times[:drop]
+            self._lengths = self._lengths[drop:]
             self._FL.drop_first(drop)
             self._FR.drop_first(drop)
             self._p += drop
             self._WU = None
+
+    def _absorb_factors(self, hj: float):
+        hit = self._acache.get(hj)
+        if hit is None:
+            A0, A1 = phi_moments(self._kernel.lam, hj)
+            hit = (A0, A1, np.exp(-self._kernel.lam * hj))
+            if len(self._acache) > 256:
+                self._acache.clear()
+            self._acache[hj] = hit
+        return hit
 
     # ------------------------------------------------------------------- stepping ---
     def step(self, h: float, events: Callable | None = None, direction=0) -> StepReport:
