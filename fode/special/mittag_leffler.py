@@ -16,6 +16,9 @@ evaluated together):
   with the residues of the poles right of the contour: R. Garrappa, "Numerical evaluation
   of two and three parameter Mittag-Leffler functions", SIAM J. Numer. Anal. 53 (2015)
   1350-1369 (tolerance 1e-15, trapezoidal rule on the parabola s = mu (1 + i u)^2).
+
+The derivatives d^k/dz^k E_{alpha,beta} combine E_{alpha,beta-j}, j <= k (see
+``mittag_leffler_derivative``).
 """
 from __future__ import annotations
 
@@ -33,6 +36,7 @@ _ASYM_R = 20.0  # asymptotic expansion tried where |z|^(1/alpha) >= this
 _ASYM_M = 64  # at most this many algebraic terms
 _ASYM_LOG_TOL = math.log(1e-16)  # required bound of the asymptotic remainder
 _CHUNK_NODES = 1 << 17  # quadrature nodes evaluated per numpy pass
+_CHUNK_POINTS = 1 << 16  # points per group pass
 
 
 # ----------------------------------------------------------------------------- validation
@@ -438,6 +442,10 @@ def _ml_group(z: np.ndarray, alpha: float, beta: float, gamma: float) -> np.ndar
     out = np.empty(z.size, dtype=complex)
     if z.size == 0:
         return out
+    if z.size > _CHUNK_POINTS:  # bounded temporaries (the asymptotic bound table is n x 65)
+        for i in range(0, z.size, _CHUNK_POINTS):
+            out[i:i + _CHUNK_POINTS] = _ml_group(z[i:i + _CHUNK_POINTS], alpha, beta, gamma)
+        return out
     if gamma != 1 and float(gamma).is_integer():
         m = int(gamma) - 1  # E^{m+1}_{a,b}(z) = (1/m!) d^m/dz^m E_{a,b-a m}(z)
         return _derivative_group(z, alpha, beta - alpha * m, m) / math.factorial(m)
@@ -552,23 +560,28 @@ def mittag_leffler(z, alpha, beta=1.0, gamma=1.0):
     """Mittag-Leffler function E^gamma_{alpha,beta}(z), broadcast over all four arguments.
 
     z: real or complex array-like; alpha > 0, beta, gamma > 0 real (array-like). Real z
-    gives a float result, complex z a complex one. Method: power series for small
-    |z|^(1/alpha), the asymptotic expansion (with a remainder bound) for large, and
-    otherwise Garrappa's (2015) optimal parabolic contour inversion of the Laplace
-    transform with residues.
+    gives a float result (a Python float for scalar input), complex z a complex one.
+    Method: power series for small |z|^(1/alpha), the asymptotic expansion (with a
+    remainder bound) for large, and otherwise Garrappa's (2015) optimal parabolic contour
+    inversion of the Laplace transform with residues.
 
-    Accuracy (measured against the mpmath reference, see verification/ml_accuracy.py):
-    |E - E_ref| <= 1e-14 (1 + |E|) for alpha in [0.1, 1.9], beta in [0.1, 3], |z| <= 100,
-    every arg z, except where |E| is large: E grows like exp(|z|^(1/alpha)) in the sector
-    |arg z| < alpha pi/2, and its condition number |z E'/E| ~ |z|^(1/alpha)/alpha limits any
-    double-precision evaluation to a relative error of about |z|^(1/alpha)/alpha * 1e-16 there.
-    Overflow (|E| > 1.8e308) gives inf.
+    Accuracy, measured against the mpmath reference (``python -m
+    fode.verification.ml_accuracy``: 7824 points, alpha in [0.1, 1.9], beta in [0.1, 3],
+    |z| <= 100, 12 arguments of z and the real axis):
+    |E - E_ref| <= 1e-14 (1 + |E|) wherever E does not grow or oscillate exponentially,
+    in particular on the whole negative real axis. Where it does (|arg z| <= alpha pi/2 and
+    near it: E ~ exp(z^(1/alpha))/alpha), the error is bounded by 8 eps |z E'(z)| / (1 + |E|),
+    8 round-off units times the condition number of E, which is about |z|^(1/alpha)/alpha and
+    limits every float64 evaluation (measured: at most 0.6 of that bound; e.g. 8e-13 at
+    alpha = 0.65, |z| = 100, 6e-8 at alpha = 0.25, |z| = 100 where |z|^(1/alpha) = 1e8).
+    Overflow (|E| > 1.8e308) gives inf. alpha > 2 works the same way (spot checks up to
+    alpha = 5: within 5e-14).
 
     gamma != 1 (Prabhakar): integer gamma anywhere, through
-    E^{m+1}_{a,b}(z) = (1/m!) d^m/dz^m E_{a,b-a m}(z); non-integer gamma only for
-    |z|^(1/alpha) <= 1 (series) or for 0 < alpha < 1 and |arg z| > alpha pi (where the
-    Laplace transform has no branch point off the negative axis, as in Garrappa 2015);
-    elsewhere a ValueError.
+    E^{m+1}_{a,b}(z) = (1/m!) d^m/dz^m E_{a,b-a m}(z) (accuracy as for the derivative);
+    non-integer gamma only for |z|^(1/alpha) <= 1 (series) or for 0 < alpha < 1 and
+    |arg z| > alpha pi (where the Laplace transform has no branch point off the negative
+    axis, as in Garrappa 2015; measured within 1e-14 there); elsewhere a ValueError.
     """
     zarr = _z_array(z)
     a = _real_param("alpha", alpha, 0.0)
