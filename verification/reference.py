@@ -12,7 +12,7 @@ is evaluated by one of three independent routes, whichever is reliable at the po
   transform s^(alpha-beta)/(s^alpha - z) (s_k^alpha = z, |arg s_k| <= pi) plus the
   algebraic asymptotic series -sum_{j=1}^M z^-j / Gamma(beta - alpha j), accepted only when
   an explicit bound of the remainder (Hankel contour at angle phi, see
-  ``_asymptotic_bound``) is below 10^-(dps+2) |E|;
+  ``_log_remainder_bounds``) is below 10^-(dps+2) |E|;
 * otherwise mpmath.quad on a Hankel contour (rays arg s = +-phi, an arc |s| = rho) plus the
   residues of the poles to its right (for gamma != 1 only where the contour encloses no
   branch point: 0 < alpha < 1 and |arg z| > alpha pi, as in Garrappa 2015).
