@@ -27,12 +27,10 @@ def half(t, y):
 half.terminal = True
 
 
-@pytest.mark.parametrize("a", [0.5, 0.8])
-@pytest.mark.parametrize("method", ["pece", "pi-trap"])
-def test_event_time_converges_at_the_method_order(a, method):
+def _event_time_errors(a, method, Ns):
     te = exact_half_time(a)
     errs = []
-    for N in [256, 512, 1024]:
+    for N in Ns:
         h = 4.0 / N
         r = fode.solve(lambda t, y: -y, (0, 4), [1.0], a, h=h, method=method, events=half)
         assert r.status == 1 and "termination" in r.message
@@ -41,7 +39,30 @@ def test_event_time_converges_at_the_method_order(a, method):
         k = t_ev / h
         assert abs(k - round(k)) > 1e-6, "the located time must not be a grid point"
         errs.append(abs(t_ev - te))
-    assert eoc(errs)[-1] == pytest.approx(1 + a, abs=0.15)
+    return np.array(errs)
+
+
+@pytest.mark.parametrize("a", [0.5, 0.8])
+def test_event_time_converges_at_the_method_order_pi_trap(a):
+    errs = _event_time_errors(a, "pi-trap", [256, 512, 1024])
+    assert eoc(errs)[-1] == pytest.approx(1 + a, abs=0.1)
+
+
+@pytest.mark.parametrize("a", [0.5, 0.8])
+@pytest.mark.parametrize("method", ["pece", "flmm-trap"])
+def test_event_time_converges_at_the_method_order_fitted(a, method):
+    # PECE's located state carries its last step's predictor-corrector defect, whose size
+    # depends on where the root falls in the step: the EOC of successive halvings scatters
+    # (e.g. 1.4, 1.2, 1.1, 2.2, 1.2 at a = 0.5), so the order is the least-squares slope of
+    # log(error) against log(h) over six halvings
+    Ns = [128, 256, 512, 1024, 2048, 4096]
+    errs = _event_time_errors(a, method, Ns)
+    slope = -np.polyfit(np.log(Ns), np.log(errs), 1)[0]
+    print(f"{method} a={a}: errors {errs}, EOC {eoc(errs).round(2)}, fitted order {slope:.2f}")
+    if method == "pece":
+        assert slope == pytest.approx(1 + a, abs=0.15)
+    else:  # the FLMM's event step is a product-integration step: order 1 + a at the event
+        assert slope > 1 + a - 0.25
 
 
 def test_direction_filters_downward_zero_crossings_of_oscillator():

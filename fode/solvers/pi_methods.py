@@ -105,6 +105,7 @@ class UniformScheme:
     def _nonuniform_weights(self, n: int, T: float) -> tuple[np.ndarray, np.ndarray]:
         """Weights at ``T`` for nodes ``t_0 .. t_{n-1}`` (rect: ``(n, ncomp)``, trap: ``(n+1, ncomp)``)."""
         nodes = self.prob.t0 + self.h * np.arange(n)
+        T = max(T, nodes[-1])  # rounding must not make the last interval negative
         rect = np.empty((n, self.alpha.size))
         trap = np.empty((n + 1, self.alpha.size))
         for a in np.unique(self.alpha):
@@ -145,9 +146,9 @@ class PECE(UniformScheme):
         if int(corrector_iterations) != corrector_iterations or corrector_iterations < 1:
             raise ValueError(f"corrector_iterations must be an integer >= 1, got {corrector_iterations!r}")
         self.mu = int(corrector_iterations)
-        # a re-taken (event) step iterates its corrector to convergence: with one correction the
-        # located state's error constant would depend on where the event falls in the step
-        self.retake_iterations = max(self.mu, 12)
+        # a re-taken (event) step uses the same corrections as a grid step, so that re-taking
+        # the full step reproduces the grid value exactly
+        self.retake_iterations = self.mu
         super().__init__(prob, h, n_steps, **options)
 
     def step(self, n, t, y_prev):

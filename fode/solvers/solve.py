@@ -130,7 +130,7 @@ def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: 
                 g_new = np.array([g(t, y) for g in specs])
                 hits = find_crossings(specs, g_old, g_new, first_step=(k == 1))
                 if hits:
-                    stop = _handle_events(scheme, specs, hits, k, t - h, h, Y[k - 1], y, g_old,
+                    stop = _handle_events(scheme, specs, hits, k, t0 + (k - 1) * h, h, Y[k - 1], y, g_old,
                                           t_events, y_events)
                     if stop is not None:
                         end_t, end_y = stop
@@ -159,13 +159,19 @@ def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: 
 
 def _handle_events(scheme, specs, hits, k, t_old, h, y_old, y_new, g_old, t_events, y_events):
     """Locate the roots of this step; record them in time order; return the terminal stop or None."""
-    # The state at ``t_old + s`` is the scheme's own solution on the grid whose last step has
-    # length ``s`` (weights of that exact step). For PECE and the FLMM it can differ from the
-    # previous node by the scheme's local defect (order 1 + a) as s -> 0: their stored f
-    # values are not the ones their last step used. It converges smoothly at the scheme's
-    # order, which a blend towards ``y_old`` would spoil.
+    # The state at ``t_old + s`` is the scheme's step of length ``s`` (the weights of that exact
+    # step), made continuous with the grid at both ends. PECE (whose stored f values are the
+    # final evaluations, not those its corrector used) and the FLMM (re-taken with product-
+    # integration weights) leave defects of the scheme's order, ``d0 = y_old - retake(0+)`` and
+    # ``d1 = y_new - retake(h)`` (zero for PECE and the PI rules), blended out linearly:
+    # ``y(s) = retake(s) + (1 - s/h) d0 + (s/h) d1``. So y(0) = y_old, y(h) = y_new, and a
+    # located root is a root of the solution the grid carries.
+    d0 = y_old - scheme.retake(k, t_old, y_old)
+    d1 = y_new - scheme.retake(k, t_old + h, y_old)
+
     def state(s):
-        return scheme.retake(k, t_old + s, y_old)
+        theta = s / h
+        return scheme.retake(k, t_old + s, y_old) + (1.0 - theta) * d0 + theta * d1
 
     located = []
     for i, kind in hits:
