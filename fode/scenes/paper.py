@@ -40,7 +40,7 @@ FIG7_LAWS = ("linear", "kuwabara-kono", "walton-braun", "fractional")
 
 #: Fig. 6 initial centres (m), chosen here: disc 1 above disc 2, offset 6 mm to the right so
 #: the impact is oblique; discs 3 and 4 below-left and below-right of disc 2
-PLANAR_POSITIONS = ((0.0, 0.075), (0.006, 0.04), (-0.006, 0.012), (0.021, 0.018))
+PLANAR_POSITIONS = ((0.0, 0.075), (0.006, 0.04), (-0.022, 0.018), (0.021, 0.018))
 PLANAR_RADII = (0.012, 0.01, 0.007, 0.005)
 PLANAR_MASSES = (7.24e-3, 4.19e-3, 1.44e-3, 0.52e-3)
 
@@ -136,3 +136,61 @@ def column_time(n_particles: int) -> float:
     """A generous end time for the Fig. 7 column: the compression wave crosses the column and
     back (about 2 np contact times) plus margin; runs stop earlier once all separate."""
     return FIG7["contact_time"] * (4.0 * n_particles + 10.0)
+
+
+# --------------------------------------------------------------------------- Fig. 7 points
+def fig7_point(law: str, n_particles: int, alpha: float | None = None, A: float | None = None,
+               b: float | None = None, steps_per_contact: int = 50) -> dict:
+    """One point of Fig. 7: the energy ratio (final / initial kinetic energy) of the column
+    of ``n_particles`` for ``law`` in :data:`FIG7_LAWS` or ``"event-driven"``. Module-level
+    (picklable) so that :func:`fode.scenes.sweep.run_sweep` can farm it out."""
+    import time
+
+    from fode.scenes.event_driven import event_driven_column
+    from fode.scenes.simulate import simulate
+
+    n = int(n_particles)
+    start = time.perf_counter()
+    if law == "event-driven":
+        r, m, v = FIG7["radius"], FIG7["mass"], FIG7["velocity"]
+        x = [r * (2 * k + 1) for k in range(n)]
+        res = event_driven_column(x, [v] * n, r, m, FIG7["e"], plate=0.0)
+        return {"energy_ratio": res.energy_ratio, "status": res.status,
+                "n_collisions": res.n_collisions, "collapse": res.collapse_time is not None,
+                "wall_time_s": time.perf_counter() - start}
+    scene = column_scene(n, law, alpha=alpha, A=A, b=b)
+    res = simulate(scene, column_time(n), steps_per_contact=steps_per_contact,
+                   stop_when_separated=True, record_every=10 ** 9)
+    orders = sorted({c.order for c in res.contacts if c.order is not None})
+    return {"energy_ratio": res.energy_ratio, "status": res.status, "n_steps": res.n_steps,
+            "contact_steps": res.contact_steps, "energy_error": res.energy_error,
+            "order": orders[0] if len(orders) == 1 else (orders or None),
+            "wall_time_s": time.perf_counter() - start}
+
+
+def matching_order(n_particles: int, target_ratio: float, *, lo: float = 1e-3, hi: float = 0.4,
+                   xtol: float = 2e-4, steps_per_contact: int = 40) -> float:
+    """The fixed order alpha' for which the fractional column of ``n_particles`` has the
+    energy ratio ``target_ratio`` (Brent's method on alpha in [lo, hi]; the ratio falls as
+    alpha grows). Raises ValueError when the target is outside the bracket."""
+    from scipy.optimize import brentq
+
+    def f(a: float) -> float:
+        return fig7_point("fractional", n_particles, alpha=a,
+                          steps_per_contact=steps_per_contact)["energy_ratio"] - target_ratio
+
+    f_lo, f_hi = f(lo), f(hi)
+    if f_lo * f_hi > 0:
+        raise ValueError(f"target ratio {target_ratio:.4g} for np = {n_particles} is not between "
+                         f"the ratios at alpha = {lo} and {hi} ({f_lo + target_ratio:.4g}, "
+                         f"{f_hi + target_ratio:.4g})")
+    return float(brentq(f, lo, hi, xtol=xtol))
+
+
+def fit_power_law(n_values, orders) -> tuple[float, float]:
+    """Least-squares fit of ``log alpha' = log A + b log np``; returns ``(A, b)``."""
+    import numpy as np
+
+    ln, la = np.log(np.asarray(n_values, float)), np.log(np.asarray(orders, float))
+    b, log_a = np.polyfit(ln, la, 1)
+    return float(np.exp(log_a)), float(b)

@@ -1,0 +1,315 @@
+"""Report section "Multiparticle scenes (paper Figs. 3-7)": PNGs, CSV/JSON and Markdown.
+
+Every figure function writes its PNG and data into ``out_dir`` and returns a Markdown
+paragraph; :func:`report_section` runs them all (``quick``: small grids, a few seconds;
+full: the paper's grids, about a minute or two on 2 cores). The simulations go through
+:func:`fode.scenes.sweep.run_sweep` (a local process pool, or Dask with ``scheduler``).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from fode.scenes import paper
+from fode.scenes.sweep import run_sweep, write_results
+
+__all__ = ["report_section", "trajectory_task", "fig3_4", "fig5", "fig6", "fig7"]
+
+STACK_ALPHAS = (0.01, 0.3, 0.6, 0.9)
+PLANAR_ALPHAS = (0.01, 0.3, 0.6, 0.9)
+FIG7_NPS = (1, 2, 3, 5, 8, 12, 18, 25, 35, 50)
+FIG7_FIT_NPS = (1, 2, 4, 8, 16)
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def trajectory_task(kind: str, alpha: float = 0.3, gap: float = 0.0, t_end: float = 0.25,
+                    steps_per_contact: int = 50, record_every: int = 4) -> dict:
+    """Simulate one paper scene (``kind``: "stack", "switching", "planar"); picklable."""
+    from fode.scenes.simulate import binary_contact_time, simulate
+
+    if kind == "stack":
+        scene = paper.stack_scene(alpha, gap)
+    elif kind == "switching":
+        scene = paper.switching_scene()
+    elif kind == "planar":
+        scene = paper.planar_scene(alpha)
+    else:
+        raise ValueError(f"kind must be 'stack', 'switching' or 'planar', got {kind!r}")
+    res = simulate(scene, t_end, steps_per_contact=steps_per_contact, record_every=record_every)
+    # a contact "moves as one body" when it lasts well beyond a binary contact
+    m = scene.masses
+    speed = float(np.max(np.linalg.norm(scene.velocities, axis=1))) + 0.5
+    contacts = []
+    for c in res.contacts:
+        law = scene.plate_law if c.plate else scene.particle_law
+        mred = m[c.i] if c.plate else m[c.i] * m[c.j] / (m[c.i] + m[c.j])
+        tc = binary_contact_time(law.at_onset(c.impact_velocity, c.cluster_size), mred, speed)
+        row = c.as_dict()
+        row["binary_time"] = tc
+        row["one_body"] = c.duration(float(res.t[-1])) > 2.0 * tc
+        contacts.append(row)
+    return {"t": res.t.tolist(), "x": res.x.tolist(), "v_final": res.v[-1].tolist(),
+            "contacts": contacts,
+            "radii": scene.radii.tolist(), **res.summary()}
+
+
+def _sweep(tasks: list[dict], func, workers, scheduler, desc) -> list[dict]:
+    return run_sweep(func, tasks, workers=workers, scheduler=scheduler, progress=True, desc=desc)
+
+
+def _bold_segments(ax, t, y, contacts, particle, t_end, **kw):
+    for c in contacts:
+        if c["one_body"] and particle in ((c["i"],) if c["plate"] else (c["i"], c["j"])):
+            t_off = c["t_off"] if c["t_off"] is not None else t_end
+            sel = (t >= c["t_on"]) & (t <= t_off)
+            ax.plot(t[sel], y[sel], lw=3.2, solid_capstyle="butt", **kw)
+
+
+def _plot_1d(rows, title, path, labels):
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(rows), figsize=(3.6 * len(rows), 3.4), sharey=True,
+                             squeeze=False)
+    for ax, row, lab in zip(axes[0], rows, labels):
+        t = np.asarray(row["t"])
+        x = np.asarray(row["x"])[:, :, 0]
+        for p in range(x.shape[1]):
+            line, = ax.plot(t, x[:, p], lw=0.9)
+            _bold_segments(ax, t, x[:, p], row["contacts"], p, t[-1], color=line.get_color())
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_title(lab, fontsize=9)
+        ax.set_xlabel("t [s]")
+    axes[0][0].set_ylabel("x (centre) [m]")
+    fig.suptitle(title + "  (thick: in a contact lasting > 2 binary contact times)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig3_4(out_dir: Path, alphas=STACK_ALPHAS, t_end: float = 0.25, steps_per_contact: int = 50,
+           workers: int | None = None, scheduler: str | None = None) -> str:
+    """Figs. 3 and 4: the four-bead stack for each alpha, l_j = 5e-4 m and l_j = 0."""
+    out_dir = Path(out_dir)
+    tasks = [{"kind": "stack", "alpha": a, "gap": g, "t_end": t_end,
+              "steps_per_contact": steps_per_contact} for g in (5e-4, 0.0) for a in alphas]
+    rows = _sweep(tasks, trajectory_task, workers, scheduler, "Figs. 3/4")
+    lines = []
+    for fig_no, gap, name in ((3, 5e-4, "fig3_stack.png"), (4, 0.0, "fig4_stack_touching.png")):
+        sel = [r for r in rows if r["gap"] == gap]
+        _plot_1d(sel, f"Fig. {fig_no}: four beads over a plate, l_j = {gap:g} m", out_dir / name,
+                 [f"alpha = {r['alpha']:g}" for r in sel])
+        lines.append(f"![Fig. {fig_no}]({name})")
+    summary = [{k: v for k, v in r.items() if k not in ("t", "x", "contacts", "radii", "v_final")}
+               | {"n_releases": sum(c["t_off"] is not None for c in r["contacts"])} for r in rows]
+    write_results(summary, out_dir, "fig3_4_stack")
+    worst = max(r["energy_error"] for r in rows)
+    hi = [r for r in rows if r["alpha"] == max(alphas)]
+    note = ""
+    for r in hi:
+        v = np.asarray(r["v_final"])[:, 0]
+        released_after = [c for c in r["contacts"] if c["t_off"] is not None]
+        rel = float(np.max(np.abs(v - v.mean())))
+        note += (f" At alpha = {r['alpha']:g}, l_j = {r['gap']:g} m: {len(released_after)} "
+                 f"contact(s) release, the beads end clustered (largest velocity relative to "
+                 f"the cluster {rel:.2g} m/s) but the cluster still moves at {v.mean():.3g} m/s: "
+                 "under the constant load of the stack the fractional plate contact creeps "
+                 "(z ~ t^alpha, the springpot's creep), so the cluster sinks slowly into the "
+                 "plate instead of coming to rest.")
+    return ("### Figs. 3 and 4: four beads stacked over a plate\n\n"
+            "r = 0.01 m, m = 0.0042 kg, k = 5000 N/m, c = 0.4 kg/s, u(0) = -0.2 m/s, gravity, "
+            f"l_1 = 0.03 m; l_j = 5e-4 m (Fig. 3) and 0 (Fig. 4, contacts start at t = 0); "
+            f"alpha = {', '.join(f'{a:g}' for a in alphas)}; t_end = {t_end} s. Largest energy-"
+            f"balance residual {worst:.2g} (relative).{note}\n\n" + "\n".join(lines) +
+            "\n\nData: `fig3_4_stack.csv`, `fig3_4_stack.json`.\n")
+
+
+def fig5(out_dir: Path, t_end: float = 0.12, steps_per_contact: int = 50,
+         workers: int | None = None, scheduler: str | None = None) -> str:
+    """Fig. 5: three beads, alpha chosen at each onset from the impact velocity."""
+    out_dir = Path(out_dir)
+    (row,) = _sweep([{"kind": "switching", "t_end": t_end, "steps_per_contact": steps_per_contact}],
+                    trajectory_task, 1, None, "Fig. 5")
+    _plot_1d([row], "Fig. 5: alpha by impact velocity (0.45 below 0.5 m/s, 0.05 above)",
+             out_dir / "fig5_switching.png", ["three beads under gravity"])
+    write_results(row["contacts"], out_dir, "fig5_contacts")
+    desc = "; ".join(f"{c['pair']}: onset {c['t_on']:.4f} s at {c['impact_velocity']:.3f} m/s, "
+                     f"alpha {c['order']:g}, "
+                     + ("never releases" if c["t_off"] is None else f"releases {c['t_off']:.4f} s")
+                     for c in row["contacts"])
+    broke = any(c["order"] == 0.45 and c["t_off"] is not None for c in row["contacts"])
+    verdict = ("the cohesive pair breaks when the third bead arrives" if broke else
+               "the cohesive 0.45 pair does not break when the third bead strikes it: the third "
+               "bead rebounds off the pair (a contact keeps the order chosen at its onset, and "
+               "its memory from that onset; the paper's switching of an active contact's order "
+               "is not modelled)")
+    return ("### Fig. 5: order switching with the impact energy\n\n"
+            "Three beads (r = 0.01 m, m = 0.0042 kg, k = 5000 N/m, c = 0.4 kg/s) fall in one "
+            "line under gravity (initial heights and speeds in `fode.scenes.paper.switching_scene`)."
+            f" Contacts: {desc}. Here {verdict}.\n\n![Fig. 5](fig5_switching.png)\n\n"
+            "Data: `fig5_contacts.csv`.\n")
+
+
+def fig6(out_dir: Path, alphas=PLANAR_ALPHAS, t_end: float = 0.25, steps_per_contact: int = 50,
+         workers: int | None = None, scheduler: str | None = None) -> str:
+    """Fig. 6: four discs in 2-D; thick lines where particles move as one body."""
+    out_dir = Path(out_dir)
+    tasks = [{"kind": "planar", "alpha": a, "t_end": t_end, "steps_per_contact": steps_per_contact}
+             for a in alphas]
+    rows = _sweep(tasks, trajectory_task, workers, scheduler, "Fig. 6")
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(rows), figsize=(3.3 * len(rows), 3.8), squeeze=False)
+    for ax, row in zip(axes[0], rows):
+        t = np.asarray(row["t"])
+        x = np.asarray(row["x"])
+        for p in range(x.shape[1]):
+            line, = ax.plot(x[:, p, 0], x[:, p, 1], lw=0.8)
+            col = line.get_color()
+            ax.add_patch(plt.Circle(x[0, p], row["radii"][p], fill=False, color=col, lw=0.6))
+            for c in row["contacts"]:
+                if c["one_body"] and p in (c["i"], c["j"]):
+                    t_off = c["t_off"] if c["t_off"] is not None else t[-1]
+                    sel = (t >= c["t_on"]) & (t <= t_off)
+                    ax.plot(x[sel, p, 0], x[sel, p, 1], lw=3.2, color=col)
+        ax.set_aspect("equal")
+        n_body = sum(c["one_body"] for c in row["contacts"])
+        ax.set_title(f"alpha = {row['alpha']:g} ({len(row['contacts'])} contacts, "
+                     f"{n_body} as one body)", fontsize=8)
+        ax.set_xlabel("x [m]")
+    axes[0][0].set_ylabel("y [m]")
+    fig.suptitle("Fig. 6: four discs in 2-D (thin: moving separately; thick: moving as one body)",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig6_planar.png", dpi=110)
+    plt.close(fig)
+    summary = [{k: v for k, v in r.items() if k not in ("t", "x", "contacts", "radii", "v_final")}
+               | {"n_one_body": sum(c["one_body"] for c in r["contacts"])} for r in rows]
+    write_results(summary, out_dir, "fig6_planar")
+    counts = ", ".join(f"alpha {r['alpha']:g}: {s['n_one_body']} of {len(r['contacts'])}"
+                       for r, s in zip(rows, summary))
+    return ("### Fig. 6: four discs in 2-D\n\n"
+            "Radii (0.012, 0.01, 0.007, 0.005) m, masses (7.24, 4.19, 1.44, 0.52) g, k = 5000 N/m, "
+            "c = 0.1 kg/s, disc 1 at (0, -0.4) m/s; initial centres chosen here "
+            f"{paper.PLANAR_POSITIONS} m (disc 1 strikes disc 2 off-centre, which drives discs 3 "
+            "and 4), no gravity. A contact counts as 'one body' when it lasts more than twice "
+            f"the binary contact time of its pair. Contacts moving as one body: {counts}.\n\n"
+            "![Fig. 6](fig6_planar.png)\n\nData: `fig6_planar.csv`.\n")
+
+
+def _fit_task(n_particles: int, target: float) -> dict:
+    return {"alpha_match": paper.matching_order(n_particles, target)}
+
+
+def fig7(out_dir: Path, nps=FIG7_NPS, fit_nps=FIG7_FIT_NPS, laws=paper.FIG7_LAWS,
+         steps_per_contact: int = 50, workers: int | None = None,
+         scheduler: str | None = None) -> str:
+    """Fig. 7: energy ratio vs np for every law, the event-driven reference, and the
+    fractional law with the fitted order alpha' = A np^b."""
+    out_dir = Path(out_dir)
+    ed = {n: paper.fig7_point("event-driven", n) for n in sorted(set(nps) | set(fit_nps))}
+    tasks = [{"law": law, "n_particles": n, "steps_per_contact": steps_per_contact}
+             for n in sorted(nps, reverse=True) for law in laws]
+    rows = _sweep(tasks, paper.fig7_point, workers, scheduler, "Fig. 7 laws")
+    fit_rows = _sweep([{"n_particles": n, "target": ed[n]["energy_ratio"]}
+                       for n in sorted(fit_nps, reverse=True)], _fit_task, workers, scheduler,
+                      "Fig. 7 fit")
+    fit_rows.sort(key=lambda r: r["n_particles"])
+    A, b = paper.fit_power_law([r["n_particles"] for r in fit_rows],
+                               [r["alpha_match"] for r in fit_rows])
+    fitted = _sweep([{"law": "fractional", "n_particles": n, "A": A, "b": b,
+                      "steps_per_contact": steps_per_contact} for n in sorted(nps, reverse=True)],
+                    paper.fig7_point, workers, scheduler, "Fig. 7 fitted")
+    for r in fitted:
+        r["law"] = "fractional A np^b"
+    all_rows = ([{"law": "event-driven", "n_particles": n, **ed[n]} for n in sorted(nps)]
+                + sorted(rows + fitted, key=lambda r: (r["law"], r["n_particles"])))
+    meta = {"mass_note": "coefficients from t_c = 1e-4 s, e = 0.949 with the reduced mass of each "
+                         "pair type: m/2 for two beads, m for a bead on the plate",
+            "fit": {"A": A, "b": b, "paper_b": 0.468, "points": fit_rows}}
+    write_results(all_rows, out_dir, "fig7_energy_ratio", meta=meta)
+    write_results(fit_rows, out_dir, "fig7_order_fit", meta={"A": A, "b": b})
+    plt = _plt()
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(9.5, 3.8))
+    markers = {"event-driven": "s", "linear": "o", "kuwabara-kono": "^", "walton-braun": "v",
+               "fractional": "D", "fractional A np^b": "*"}
+    for law in ["event-driven", *laws, "fractional A np^b"]:
+        sel = sorted((r for r in all_rows if r["law"] == law), key=lambda r: r["n_particles"])
+        if sel:
+            label = law if law != "fractional" else f"fractional alpha = {paper.FIG7['alpha']}"
+            if law == "fractional A np^b":
+                label = f"fractional alpha' = {A:.3g} np^{b:.3f}"
+            ax.plot([r["n_particles"] for r in sel], [r["energy_ratio"] for r in sel],
+                    marker=markers.get(law, "."), ms=4, lw=1, label=label)
+    ax.set_xlabel("np")
+    ax.set_ylabel("energy ratio E_kin(end) / E_kin(0)")
+    ax.set_ylim(0, 1.02)
+    ax.legend(fontsize=7)
+    ax.set_title("Fig. 7: touching column on a plate", fontsize=9)
+    nn = np.array([r["n_particles"] for r in fit_rows], float)
+    ax2.loglog(nn, [r["alpha_match"] for r in fit_rows], "o", label="alpha' matching event-driven")
+    grid = np.geomspace(nn.min(), max(nn.max(), max(nps)), 50)
+    ax2.loglog(grid, A * grid ** b, "-", label=f"fit {A:.3g} np^{b:.3f} (paper: ~np^0.468)")
+    ax2.set_xlabel("np")
+    ax2.set_ylabel("alpha'")
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig7_energy_ratio.png", dpi=110)
+    plt.close(fig)
+    sims = rows + fitted
+    cost = sum(r["wall_time_s"] for r in sims)
+    csteps = sum(r["contact_steps"] for r in sims)
+    table = ["| np | event-driven | " + " | ".join(laws) + f" | fractional A np^b |",
+             "|---|---|" + "---|" * (len(laws) + 1)]
+    for n in sorted(nps):
+        vals = [ed[n]["energy_ratio"]]
+        for law in [*laws, "fractional A np^b"]:
+            hit = [r["energy_ratio"] for r in all_rows if r["law"] == law and r["n_particles"] == n]
+            vals.append(hit[0] if hit else math.nan)
+        table.append(f"| {n} | " + " | ".join(f"{v:.4f}" for v in vals) + " |")
+    collapse = [n for n in sorted(nps) if ed[n]["collapse"]]
+    return ("### Fig. 7: energy ratio of a touching column against np\n\n"
+            "r = 1.5 mm, m = 1.414e-5 kg, -0.5 m/s, touching beads (the lowest touching the plate), "
+            "no gravity. **Coefficients** for t_c = 1e-4 s and e = 0.949 from the reduced mass of "
+            "each contact type: m/2 for two beads, m for a bead on the plate (Pournin et al. 2001); "
+            "Kuwabara-Kono calibrated at 0.5 m/s; the fractional law (alpha = 0.026) uses the "
+            "linear k and c. Event-driven reference: sequential binary collisions from the plate "
+            "upwards (`fode.scenes.event_driven`)"
+            + (f"; inelastic collapse detected for np = {collapse}" if collapse else "") + ". "
+            f"Runs end when all beads separate for good, else at 4 np + 10 contact times.\n\n"
+            f"**Fitted order**: alpha'(np) matching the event-driven ratio at np = "
+            f"{list(fit_nps)}: " + ", ".join(f"{r['alpha_match']:.4f}" for r in fit_rows)
+            + f"; least squares gives alpha' = {A:.4g} np^{b:.3f}, **b = {b:.3f}** "
+            "(the paper reports b ~ 0.468).\n\n" + "\n".join(table) +
+            f"\n\n![Fig. 7](fig7_energy_ratio.png)\n\nMD cost: {len(sims)} runs, "
+            f"{csteps} contact-steps, {cost:.1f} s of worker time "
+            f"({1e6 * cost / max(csteps, 1):.1f} us per contact-step). "
+            "Data: `fig7_energy_ratio.csv/json`, `fig7_order_fit.csv/json`.\n")
+
+
+def report_section(out_dir: Path, quick: bool) -> str:
+    """All of Figs. 3-7 into ``out_dir``; returns the Markdown of the section."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    workers = 2
+    if quick:
+        parts = [
+            fig3_4(out_dir, alphas=(0.01, 0.9), t_end=0.12, steps_per_contact=20, workers=workers),
+            fig5(out_dir, t_end=0.08, steps_per_contact=20),
+            fig6(out_dir, alphas=(0.01, 0.9), t_end=0.15, steps_per_contact=20, workers=workers),
+            fig7(out_dir, nps=(1, 2, 3, 5), fit_nps=(1, 2, 4), steps_per_contact=20,
+                 workers=workers),
+        ]
+        head = "_Quick mode: two orders per figure, short runs, np <= 5, coarse steps (t_c/20)._\n\n"
+    else:
+        parts = [fig3_4(out_dir, workers=workers), fig5(out_dir), fig6(out_dir, workers=workers),
+                 fig7(out_dir, workers=workers)]
+        head = ""
+    return head + "\n".join(parts)
