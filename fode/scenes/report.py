@@ -275,6 +275,14 @@ def fig7(out_dir: Path, nps=FIG7_NPS, fit_nps=FIG7_FIT_NPS, laws=paper.FIG7_LAWS
             vals.append(hit[0] if hit else math.nan)
         table.append(f"| {n} | " + " | ".join(f"{v:.4f}" for v in vals) + " |")
     collapse = [n for n in sorted(nps) if ed[n]["collapse"]]
+    from fode.contact.analytic import critical_alpha
+
+    a_crit = critical_alpha()
+    n_crit = (a_crit / A) ** (1.0 / b) if A > 0 and b > 0 else math.inf
+    crit_note = (f" Beyond np = {n_crit:.1f} the fitted order exceeds the critical order "
+                 f"{a_crit:.4f} above which an unloaded fractional contact never releases "
+                 "(cohesion), so there the fitted column sticks instead of rebounding."
+                 if n_crit < max(nps) else "")
     return ("### Fig. 7: energy ratio of a touching column against np\n\n"
             "r = 1.5 mm, m = 1.414e-5 kg, -0.5 m/s, touching beads (the lowest touching the plate), "
             "no gravity. **Coefficients** for t_c = 1e-4 s and e = 0.949 from the reduced mass of "
@@ -287,7 +295,7 @@ def fig7(out_dir: Path, nps=FIG7_NPS, fit_nps=FIG7_FIT_NPS, laws=paper.FIG7_LAWS
             f"**Fitted order**: alpha'(np) matching the event-driven ratio at np = "
             f"{list(fit_nps)}: " + ", ".join(f"{r['alpha_match']:.4f}" for r in fit_rows)
             + f"; least squares gives alpha' = {A:.4g} np^{b:.3f}, **b = {b:.3f}** "
-            "(the paper reports b ~ 0.468).\n\n" + "\n".join(table) +
+            "(the paper reports b ~ 0.468)." + crit_note + "\n\n" + "\n".join(table) +
             f"\n\n![Fig. 7](fig7_energy_ratio.png)\n\nMD cost: {len(sims)} runs, "
             f"{csteps} contact-steps, {cost:.1f} s of worker time "
             f"({1e6 * cost / max(csteps, 1):.1f} us per contact-step). "

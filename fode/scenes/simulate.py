@@ -12,8 +12,9 @@ Contacts come and go: the onset of a contact (a gap reaching 0) and its release 
 returning to 0, or the force to 0 with ``release="force"``) are event components of every
 step, located by the stepper (the step is re-taken with the exact shortened length); the
 contact's components are added at its onset and removed at its release. Candidate pairs for
-the onset events come from a neighbour search with a margin (twice the distance the fastest
-pair can close in one step). Walton-Braun contacts also get a turning-point event
+the onset events come from a neighbour search (:mod:`fode.scenes.neighbours`) with a margin
+of twice the distance the fastest pair can close in 8 steps, reused (Verlet-list style) until
+the particles may have used up that margin; a free pair found overlapping is an error. Walton-Braun contacts also get a turning-point event
 (``zdot = 0``) so that the running maximum overlap is exact.
 
 Energy bookkeeping (checked by the tests): ``E_kin + E_grav + sum_c W_c = E(0)`` up to the
@@ -136,9 +137,10 @@ class SceneResult:
 
     @property
     def energy_error(self) -> float:
-        """max |E_total(t) - E_total(0)| relative to the largest of the initial energies."""
+        """max |E_total(t) - E_total(0)| relative to the largest kinetic energy of the run
+        (the gravitational potential has an arbitrary zero, so it does not set the scale)."""
         e = self.energies
-        scale = max(abs(e["kinetic"][0]), abs(e["gravity"][0]), abs(e["total"][0]), 1e-300)
+        scale = max(float(np.max(e["kinetic"])), float(np.max(np.abs(e["work"]))), 1e-300)
         return float(np.max(np.abs(e["total"] - e["total"][0])) / scale)
 
     @property
