@@ -69,7 +69,6 @@ def _plot(res, path: str) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     fig, ax = plt.subplots(figsize=(6, 4))
     if res.scene.dim == 1:
@@ -88,7 +87,6 @@ def _plot(res, path: str) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-    _ = np
 
 
 def run(args: argparse.Namespace) -> int:
