@@ -12,7 +12,7 @@ from scipy.special import gamma
 import fode
 from conftest import eoc, ml_ref
 
-METHODS = ["pi-rect", "pece", "pi-trap", "flmm-trap"]
+METHODS = ["pi-rect", "pece", "pi-trap", "flmm-trap", "flmm-bdf2"]
 
 
 def relax_final_error(method, a, N, T=1.0):
@@ -25,7 +25,8 @@ def relax_final_error(method, a, N, T=1.0):
 # the FLMM with starting weights 2
 @pytest.mark.parametrize("a", [0.3, 0.5, 0.8])
 @pytest.mark.parametrize("method,order", [("pi-rect", lambda a: 1.0), ("pece", lambda a: 1 + a),
-                                          ("pi-trap", lambda a: 1 + a), ("flmm-trap", lambda a: 2.0)])
+                                          ("pi-trap", lambda a: 1 + a), ("flmm-trap", lambda a: 2.0),
+                                          ("flmm-bdf2", lambda a: 2.0)])
 def test_eoc_relaxation(method, order, a):
     Ns = [1024, 2048, 4096] if method in ("pece",) and a < 0.5 else [256, 512, 1024]
     errs = [relax_final_error(method, a, N) for N in Ns]
@@ -46,7 +47,8 @@ def dff_fun(a):
 @pytest.mark.parametrize("method,order,Ns", [("pi-rect", 1.0, [256, 512, 1024]),
                                              ("pece", 1.5, [4096, 8192, 16384]),
                                              ("pi-trap", 2.0, [256, 512, 1024]),
-                                             ("flmm-trap", 2.0, [256, 512, 1024])])
+                                             ("flmm-trap", 2.0, [256, 512, 1024]),
+                                             ("flmm-bdf2", 2.0, [256, 512, 1024])])
 def test_eoc_diethelm_ford_freed(method, order, Ns):
     a = 0.5
     exact = 1 - 3 + 9 / 4
@@ -75,7 +77,7 @@ def test_alpha_one_reproduces_solve_ivp(method):
     assert errs[-1] < (1e-3 if method == "pi-rect" else 1e-6)
 
 
-@pytest.mark.parametrize("method", ["pece", "pi-trap", "flmm-trap"])
+@pytest.mark.parametrize("method", ["pece", "pi-trap", "flmm-trap", "flmm-bdf2"])
 def test_order_between_one_and_two_converges(method):
     # D^1.5 y = -y, y(0) = 1, y'(0) = 0: y = E_1.5(-t^1.5)
     errs = []
@@ -106,7 +108,7 @@ def test_multi_order_system_converges_per_component(method):
     errs = np.array(errs)
     # both components carry t^a terms: PI trapezoid rules 1 + a, the FLMM (starting weights
     # built from all the system's orders) 2
-    expected = {"pi-rect": 1.0, "pece": 1 + a, "pi-trap": 1 + a, "flmm-trap": 2.0}[method]
+    expected = {"pi-rect": 1.0, "pece": 1 + a, "pi-trap": 1 + a, "flmm-trap": 2.0, "flmm-bdf2": 2.0}[method]
     for comp in range(2):
         order = eoc(errs[:, comp])[-1]
         assert order == pytest.approx(expected, abs=0.15), (comp, order)
@@ -125,6 +127,11 @@ def test_stiff_problem_implicit_methods_stay_bounded_and_pece_never_silently_nan
     assert r.status == 0 and np.all(np.isfinite(r.y))
     amp = np.abs(r.y[0])
     assert amp[-1] < amp[1] and np.max(amp[1:]) <= 1.0
+    # the BDF2 quadrature damps the stiff mode: after the first step (fixed by the starting
+    # weights, the same for both FLMMs: y_1 = -0.504) a positive monotone decay
+    r = fode.solve(lambda t, y: lam * y, (0, 1), [1.0], a, h=h, method="flmm-bdf2", jac=jac)
+    assert r.status == 0 and np.all(np.diff(r.y[0, 2:]) <= 0) and np.all(r.y[0, 2:] > 0)
+    assert abs(r.y[0, -1] - exact) < 3e-4
     r = fode.solve(lambda t, y: lam * y, (0, 1), [1.0], a, h=h, method="pece")
     assert np.all(np.isfinite(r.y)), "kept steps must be finite"
     if r.status == 0:

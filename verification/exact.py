@@ -36,7 +36,7 @@ import numpy as np
 __all__ = ["Problem", "catalogue", "get_problem", "volterra_residual", "METHODS"]
 
 #: the fode methods the expected orders refer to
-METHODS = ("pi-rect", "pece", "pi-trap", "flmm-trap")
+METHODS = ("pi-rect", "pece", "pi-trap", "flmm-trap", "flmm-bdf2")
 
 ArrayFunction = Callable[[float, np.ndarray], np.ndarray]
 
@@ -72,6 +72,12 @@ class Problem:
     n_steps: tuple[int, ...] = (64, 128, 256, 512, 1024, 2048, 4096)
     n_steps_quick: tuple[int, ...] = (128, 256, 512, 1024)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self):
+        # the BDF2 convolution quadrature shares the trapezoidal FLMM's starting weights and
+        # hence its order on every problem here
+        if "flmm-trap" in self.expected_order:
+            self.expected_order.setdefault("flmm-bdf2", self.expected_order["flmm-trap"])
 
     @property
     def orders(self) -> np.ndarray:

@@ -20,7 +20,8 @@ with the product trapezoid rule on the stored values (order ``min(2, 1 + a)`` at
 Stiffness: the trapezoidal rule is A-stable but not L-stable. On a stiff problem whose initial
 layer the step does not resolve (``D^0.7 y = -1e5 y`` with ``h = 0.01``) the solution stays
 bounded but carries a slowly decaying ``(-1)^n`` oscillation (amplitude about 0.1 there);
-``pi-trap``, whose weights are positive, damps it. Use ``pi-trap`` for such problems.
+``pi-trap``, whose weights are positive, and ``flmm-bdf2`` (:class:`FLMMBDF2`, the BDF2
+generating function) damp it. Use one of those for such problems.
 """
 from __future__ import annotations
 
@@ -32,7 +33,8 @@ from scipy.special import gamma
 
 from .pi_methods import PITrapezoid, _per_component
 
-__all__ = ["FLMMTrapezoid", "cq_trapezoid_weights", "starting_exponents", "starting_weights"]
+__all__ = ["FLMMTrapezoid", "FLMMBDF2", "cq_trapezoid_weights", "cq_bdf2_weights", "starting_exponents",
+           "starting_weights"]
 
 MAX_STARTING_EXPONENTS = 4
 
@@ -43,6 +45,19 @@ def cq_trapezoid_weights(alpha: float, n: int) -> np.ndarray:
     u = np.concatenate([[1.0], np.cumprod((k - 1 + alpha) / k)])  # (1-z)^(-a)
     v = np.concatenate([[1.0], np.cumprod((alpha - k + 1) / k)])  # (1+z)^a
     return scipy.signal.fftconvolve(u, v)[:n] / 2.0**alpha
+
+
+def cq_bdf2_weights(alpha: float, n: int) -> np.ndarray:
+    """``omega_0 .. omega_{n-1}``: coefficients of ``(3/2 - 2z + z^2/2)^(-alpha)``.
+
+    ``3/2 - 2z + z^2/2 = (3/2)(1 - z)(1 - z/3)``, so the weights are the convolution of the
+    coefficients of ``(1-z)^(-a)`` and ``(1-z/3)^(-a)``, scaled by ``(3/2)^(-a)``.
+    """
+    k = np.arange(1, n, dtype=float)
+    u = np.concatenate([[1.0], np.cumprod((k - 1 + alpha) / k)])  # (1-z)^(-a)
+    v = u * 3.0 ** -np.arange(n, dtype=float)  # (1-z/3)^(-a)
+    cut = min(n, 80)  # 3^-k u_k is below 1e-36 beyond: a short direct convolution
+    return np.convolve(u, v[:cut])[:n] * 1.5**-alpha
 
 
 def starting_exponents(orders) -> np.ndarray:
@@ -94,11 +109,14 @@ class FLMMTrapezoid(PITrapezoid):
 
     name = "flmm-trap"
     kernels_needed = ("cq",)
+    cq_weights = staticmethod(cq_trapezoid_weights)
 
     def _kernel(self, name):
         if name != "cq":
             return super()._kernel(name)
-        return _per_component(cq_trapezoid_weights, self.alpha, self.N + 1) * self.hpow
+        K = _per_component(self.cq_weights, self.alpha, self.N + 1)
+        K *= self.hpow
+        return K
 
     def __init__(self, prob, h, n_steps, **options):
         super().__init__(prob, h, n_steps, **options)
@@ -114,7 +132,7 @@ class FLMMTrapezoid(PITrapezoid):
         s = 0
         exponents = starting_exponents(self.alpha)
         for a in np.unique(self.alpha):
-            omega = cq_trapezoid_weights(float(a), N1)
+            omega = self.cq_weights(float(a), N1)
             per_order[a] = starting_weights(float(a), omega, exponents)
             s = max(s, per_order[a].shape[1] - 1)
         W = np.zeros((N1, s + 1, n))
@@ -172,3 +190,15 @@ class FLMMTrapezoid(PITrapezoid):
         super().commit(n, f)
         if n == self.s:
             self._add_starting_terms()
+
+
+class FLMMBDF2(FLMMTrapezoid):
+    """Second-order BDF convolution quadrature (Lubich 1986) with the same starting weights.
+
+    Order 2 like ``flmm-trap``, but its generating function ``(3/2 - 2z + z^2/2)^(-a)`` has no
+    zero on the unit circle: the stiff components are damped (L-stable behaviour), so an
+    unresolved initial layer (``D^0.7 y = -1e5 y`` at ``h = 0.01``) leaves no oscillation.
+    """
+
+    name = "flmm-bdf2"
+    cq_weights = staticmethod(cq_bdf2_weights)

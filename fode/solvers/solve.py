@@ -19,19 +19,21 @@ __all__ = ["solve", "METHODS"]
 
 
 def _schemes() -> dict[str, type]:
-    from .flmm import FLMMTrapezoid
+    from .flmm import FLMMBDF2, FLMMTrapezoid
     from .pi_methods import PECE, PIRectangle, PITrapezoid
 
-    return {"pi-rect": PIRectangle, "pece": PECE, "pi-trap": PITrapezoid, "flmm-trap": FLMMTrapezoid}
+    return {"pi-rect": PIRectangle, "pece": PECE, "pi-trap": PITrapezoid, "flmm-trap": FLMMTrapezoid,
+            "flmm-bdf2": FLMMBDF2}
 
 
-METHODS = ("pi-rect", "pece", "pi-trap", "flmm-trap")
+METHODS = ("pi-rect", "pece", "pi-trap", "flmm-trap", "flmm-bdf2")
 
 _OPTIONS = {
     "pi-rect": set(),
     "pece": {"corrector_iterations"},
     "pi-trap": {"jac", "newton_tol"},
     "flmm-trap": {"jac", "newton_tol"},
+    "flmm-bdf2": {"jac", "newton_tol"},
 }
 
 
@@ -69,8 +71,10 @@ def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: 
     h, n_steps : uniform step, or number of steps (default 1000). A step that does not divide
         the span is shortened to ``(t_end - t0) / ceil((t_end - t0) / h)``.
     method : ``"pece"`` (fractional Adams-Bashforth-Moulton, default), ``"pi-rect"``,
-        ``"pi-trap"`` (implicit, Newton; options ``jac``, ``newton_tol``) or ``"flmm-trap"``
-        (trapezoidal convolution quadrature with starting weights; ``jac``, ``newton_tol``).
+        ``"pi-trap"`` (implicit, Newton; options ``jac``, ``newton_tol``), ``"flmm-trap"``
+        (trapezoidal convolution quadrature with starting weights; ``jac``, ``newton_tol``) or
+        ``"flmm-bdf2"`` (the BDF2 convolution quadrature, same options; damps stiff modes that
+        the trapezoidal rule leaves oscillating).
         ``pece`` takes ``corrector_iterations`` (``P(EC)^m E``, default 1).
     events : callable or list of callables ``g(t, y)`` with optional ``terminal`` and
         ``direction`` attributes, as in ``scipy.integrate.solve_ivp`` (see :mod:`.events`).

@@ -37,9 +37,9 @@ __all__ = [
     "report_section",
 ]
 
-FODE_METHODS: tuple[str, ...] = ("pi-rect", "pece", "pi-trap", "flmm-trap")
+FODE_METHODS: tuple[str, ...] = ("pi-rect", "pece", "pi-trap", "flmm-trap", "flmm-bdf2")
 #: methods of fode that take the problem's Jacobian
-_IMPLICIT = ("pi-trap", "flmm-trap")
+_IMPLICIT = ("pi-trap", "flmm-trap", "flmm-bdf2")
 #: (fode method, peer method) pairs compared at equal N
 PEER_PAIRS: tuple[tuple[str, str], ...] = (("pece", "pycaputo-pece"), ("pi-trap", "pycaputo-trap"))
 NORM_TEXT = "error = max over components of |y_N - y(T)| at the final time T (absolute)"
