@@ -339,6 +339,9 @@ class CaputoStepper:
         fi = self._frac_idx
         # keep t_now - t_p >= min_lag and at least one interval in the window
         while len(times) - drop >= 3 and times[-1] - times[drop + 1] >= self.min_lag:
+            if fi.size == 0:  # no memory to keep: just forget the node
+                drop += 1
+                continue
             hj = self._lengths[drop]
             A0, A1, E = self._absorb_factors(hj)
             contrib = A0[:, None] * FL[drop][None, fi] + A1[:, None] * FR[drop + 1][None, fi]
