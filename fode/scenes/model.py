@@ -145,7 +145,8 @@ class Scene:
     (required when there are plates; coefficients are per pair type because they come from
     the reduced mass of the pair, m/2 for two equal beads, m on a plate). ``release`` is the
     end-of-contact criterion: ``"overlap"`` (the overlap returns to 0) or ``"force"`` (the
-    normal force returns to 0).
+    normal force returns to 0). ``order_scope`` says whether an order chosen at an onset stays
+    with that contact or applies to its whole cluster (see the field).
     """
 
     particles: Sequence[Particle]
@@ -156,6 +157,11 @@ class Scene:
     release: str = "overlap"
     name: str = ""
     meta: dict = field(default_factory=dict, compare=False, hash=False)
+    #: ``"contact"``: a fractional contact keeps the order chosen at its onset; ``"cluster"``:
+    #: the order chosen at a new onset applies to every active contact of the touching cluster,
+    #: each keeping its own lower terminal and history (paper Fig. 5: the harder third impact
+    #: lowers the order of the cohesive pair and breaks it)
+    order_scope: str = "contact"
 
     def __post_init__(self) -> None:
         if isinstance(self.particles, Particle) or len(self.particles) == 0:
@@ -180,6 +186,8 @@ class Scene:
             raise ValueError("plate_law must be a fode.contact law when the scene has plates, "
                              f"got {self.plate_law!r}")
         check_release(self.release)
+        if self.order_scope not in ("contact", "cluster"):
+            raise ValueError(f"order_scope must be 'contact' or 'cluster', got {self.order_scope!r}")
         object.__setattr__(self, "particles", tuple(parts))
         object.__setattr__(self, "plates", tuple(plates))
         object.__setattr__(self, "gravity", gravity)

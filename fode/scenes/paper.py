@@ -62,8 +62,12 @@ def stack_scene(alpha: float, gap: float = 5e-4, *, n: int = 4, law: ContactLaw 
 
 
 def switching_scene(*, v_switch: float = 0.5, alpha_slow: float = 0.45,
-                    alpha_fast: float = 0.05) -> Scene:
+                    alpha_fast: float = 0.05, order_scope: str = "cluster") -> Scene:
     """Fig. 5: three beads in one line under gravity, order by impact velocity.
+
+    With ``order_scope="cluster"`` (the paper's reading) the order set by the third bead's
+    impact applies to the cohesive pair too, which then separates; with ``"contact"`` every
+    contact keeps its onset order and the pair stays bonded.
 
     Bead 1 (lowest) starts at rest, bead 2 1 cm above it falls 0.3 m/s faster, bead 3 starts
     7 cm higher at -1.2 m/s; all accelerate equally, so the contacts are set by the relative
@@ -75,8 +79,9 @@ def switching_scene(*, v_switch: float = 0.5, alpha_slow: float = 0.45,
              Particle([0.03], [-0.3], r, m, "bead2"),
              Particle([0.10], [-1.2], r, m, "bead3")]
     return Scene(parts, law, gravity=[-G], name="order switching with impact velocity",
+                 order_scope=order_scope,
                  meta={"figure": 5, "v_switch": v_switch, "alpha_slow": alpha_slow,
-                       "alpha_fast": alpha_fast})
+                       "alpha_fast": alpha_fast, "order_scope": order_scope})
 
 
 def planar_scene(alpha: float, *, law: ContactLaw | None = None) -> Scene:

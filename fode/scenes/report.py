@@ -141,16 +141,20 @@ def fig5(out_dir: Path, t_end: float = 0.12, steps_per_contact: int = 50,
     _plot_1d([row], "Fig. 5: alpha by impact velocity (0.45 below 0.5 m/s, 0.05 above)",
              out_dir / "fig5_switching.png", ["three beads under gravity"])
     write_results(row["contacts"], out_dir, "fig5_contacts")
+    def changes(c):
+        ch = c.get("order_changes") or []
+        return "".join(f", switched to alpha {a:g} at {t:.4f} s" for t, a in ch)
+
     desc = "; ".join(f"{c['pair']}: onset {c['t_on']:.4f} s at {c['impact_velocity']:.3f} m/s, "
-                     f"alpha {c['order']:g}, "
+                     f"alpha {c['order']:g}{changes(c)}, "
                      + ("never releases" if c["t_off"] is None else f"releases {c['t_off']:.4f} s")
                      for c in row["contacts"])
     broke = any(c["order"] == 0.45 and c["t_off"] is not None for c in row["contacts"])
-    verdict = ("the cohesive pair breaks when the third bead arrives" if broke else
-               "the cohesive 0.45 pair does not break when the third bead strikes it: the third "
-               "bead rebounds off the pair (a contact keeps the order chosen at its onset, and "
-               "its memory from that onset; the paper's switching of an active contact's order "
-               "is not modelled)")
+    verdict = ("the order set by the third bead's impact (0.05) applies to the whole touching "
+               "cluster (`order_scope = \"cluster\"`): the cohesive pair's contact keeps its "
+               "memory from its own onset, re-read at the new order, and the pair breaks, as "
+               "in the paper" if broke else
+               "the cohesive 0.45 pair does not break when the third bead strikes it")
     return ("### Fig. 5: order switching with the impact energy\n\n"
             "Three beads (r = 0.01 m, m = 0.0042 kg, k = 5000 N/m, c = 0.4 kg/s) fall in one "
             "line under gravity (initial heights and speeds in `fode.scenes.paper.switching_scene`)."

@@ -71,6 +71,8 @@ class ContactInterval:
     max_overlap: float = 0.0
     work: float = 0.0
     elastic: float = 0.0
+    #: ``(t, order)`` for every change of order after the onset (``order_scope="cluster"``)
+    order_changes: list = field(default_factory=list)
 
     @property
     def dissipated(self) -> float:
@@ -92,13 +94,14 @@ class ContactInterval:
                 "t_on": self.t_on, "t_off": self.t_off, "impact_velocity": self.impact_velocity,
                 "cluster_size": self.cluster_size, "law": self.law, "order": self.order,
                 "max_overlap": self.max_overlap, "work": self.work, "elastic": self.elastic,
-                "dissipated": self.dissipated}
+                "dissipated": self.dissipated, "order_changes": [list(c) for c in self.order_changes]}
 
 
 @dataclass
 class SceneEvent:
-    """``kind``: "start" (touching at t0), "onset", "release", or "late-release" (an overlap
-    found below -eps after a step whose event missed it; the release is recorded then)."""
+    """``kind``: "start" (touching at t0), "onset", "release", "late-release" (an overlap
+    found below -eps after a step whose event missed it; the release is recorded then), or
+    "order-change" (``order_scope="cluster"``: a new onset changed this contact's order)."""
 
     t: float
     kind: str
@@ -452,10 +455,39 @@ def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_co
             y0s.append(0.0)
             orders.append(1.0)
             owners.append((item, "W"))
+        n_old = C.n
         idx = st.add_components(np.array(y0s), np.array(orders))
         for (item, key), k in zip(owners, np.atleast_1d(idx)):
             item[key] = int(k)
+        if scene.order_scope == "cluster":
+            _apply_order_to_clusters(C.items[:n_old], C.items[n_old:], new, sizes)
         C.rebuild(np.concatenate([C.zmax, np.zeros(len(new))]))
+
+    def _apply_order_to_clusters(old_items, new_items, new, sizes) -> None:
+        """The newest onset's fractional order replaces the order of every active contact of
+        its touching cluster (memory kept, reinterpreted at the new order from each onset)."""
+        ii = [c["i"] for c in old_items + new_items if not c["plate"]]
+        jj = [c["j"] for c in old_items + new_items if not c["plate"]]
+        if ii:
+            graph = coo_matrix((np.ones(len(ii)), (ii, jj)), shape=(n, n))
+            labels = connected_components(graph, directed=False)[1]
+        else:
+            labels = np.arange(n)
+        for item in new_items:
+            law = item["law"]
+            if not (isinstance(law, Fractional) and law.memory_order is not None):
+                continue
+            cluster = labels[item["i"]]
+            for c in old_items:
+                old = c["law"]
+                if (labels[c["i"]] != cluster or not isinstance(old, Fractional)
+                        or old.memory_order is None or old == law or c["w"] < 0):
+                    continue
+                st.set_orders([c["w"]], [law.memory_order])
+                c["law"] = law
+                rec = records[c["rec"]]
+                rec.order_changes.append((float(st.t), float(law.alpha)))
+                events.append(SceneEvent(float(st.t), "order-change", c["rec"]))
 
     def close_record(k: int, z: np.ndarray, y: np.ndarray, t_off: float | None) -> None:
         c = C.items[k]

@@ -213,6 +213,56 @@ class CaputoStepper:
                 self._W = np.delete(self._W, idx, axis=1)
         self._layout_changed()
 
+    def set_orders(self, indices, alpha) -> None:
+        """Change the order of fractional components, keeping their lower terminals and history.
+
+        Component ``i`` becomes ``y_i(t) = y_i(tau_i) + I^{a_new} f_i (t)`` over its *whole*
+        history from ``tau_i`` (the stored values of ``f_i`` and the exponential moments do not
+        depend on the order), and its current value is recomputed at the new order. Both the
+        old and the new orders must lie in (0, 1): order-1 components carry no history.
+        """
+        idx = np.atleast_1d(np.asarray(indices, dtype=int))
+        if idx.size == 0:
+            return
+        if np.any(idx < 0) or np.any(idx >= self.y.size):
+            raise ValueError(f"component indices must be in [0, {self.y.size}), got {idx.tolist()}")
+        a = validate_orders(alpha, idx.size, high=1.0)
+        if np.any(a >= 1.0) or np.any(self.alpha[idx] >= 1.0):
+            raise ValueError("set_orders changes fractional orders only: old and new alpha must be in (0, 1)")
+        self._ensure_f()
+        self.alpha = self.alpha.copy()
+        self.alpha[idx] = a
+        if self._W is not None:
+            self._W[:, idx] = self._soe_weight_columns(a)
+        self._layout_changed()
+        self.y = self.y.copy()
+        self.y[idx] = self._fractional_values_now()[np.searchsorted(self._frac_idx, idx)]
+        self._f_stale = True
+
+    def _fractional_values_now(self) -> np.ndarray:
+        """``y_init + I^a f`` at the current node for the fractional components (in ``_frac_idx`` order)."""
+        fi = self._frac_idx
+        if not self._lengths:
+            base = self._y_init[fi].copy()
+        else:
+            moments, decay = self._window_weights(0.0)  # a zero-length new interval weighs nothing
+            left = np.empty((len(self._lengths) + 1, fi.size))
+            right = np.empty_like(left)
+            a = self.alpha[fi]
+            for order, (m0, m1) in moments.items():
+                cols = a == order
+                left[:, cols] = (m0 - m1)[:, None]
+                right[:, cols] = m1[:, None]
+            start = self._start_node[fi]
+            mask = (self._p + np.arange(left.shape[0]))[:, None] >= start[None, :]
+            left *= mask
+            right *= mask
+            FL, FR = self._FL.view, self._FR.view
+            base = self._y_init[fi] + (left[:-1] * FL[:-1, fi]).sum(axis=0) + (right[:-1] * FR[1:, fi]).sum(axis=0)
+            if decay is not None:
+                base = base + decay @ (self._W[:, fi] * self._U[:, fi])
+        return base
+
     # -------------------------------------------------------------------- helpers ---
     def _soe_weight_columns(self, a: np.ndarray) -> np.ndarray:
         L = self._kernel.lam.size
