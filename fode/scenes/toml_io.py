@@ -5,6 +5,7 @@ Layout (SI units; every key is checked, unknown keys are errors naming the entry
     name = "two beads on a plate"
     gravity = [-9.81]              # optional, default zero; one entry per dimension
     release = "overlap"            # or "force"
+    order_scope = "contact"        # or "cluster": a new onset's order applies to its cluster
 
     [simulation]                   # optional defaults for `fode run`
     t_end = 0.2
@@ -64,7 +65,8 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 
 __all__ = ["read_scene", "scene_from_dict", "load_scene_file", "law_from_table"]
 
-_TOP = {"name", "gravity", "release", "simulation", "laws", "particles", "plates", "columns"}
+_TOP = {"name", "gravity", "release", "order_scope", "simulation", "laws", "particles", "plates",
+        "columns"}
 _SIM = {"t_end", "h", "stop_when_separated", "steps_per_contact", "record_every", "method"}
 _PARTICLE = {"position", "velocity", "radius", "mass", "name"}
 _PLATE = {"point", "normal", "name"}
@@ -229,6 +231,7 @@ def scene_from_dict(data: dict, source: str = "scene") -> tuple[Scene, dict]:
     try:
         scene = Scene(particles, particle_law, plates=plates, plate_law=plate_law,
                       gravity=data.get("gravity"), release=release,
+                      order_scope=data.get("order_scope", "contact"),
                       name=str(data.get("name", source)))
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
