@@ -55,3 +55,13 @@ def test_order_scope_is_validated():
     scene = switching_scene()
     with pytest.raises(ValueError, match="order_scope"):
         Scene(scene.particles, scene.particle_law, gravity=scene.gravity, order_scope="pair")
+
+
+def test_overlaps_beyond_the_model_range_are_reported():
+    from fode.scenes.paper import stack_scene
+
+    creeping = simulate(stack_scene(0.9, 0.0), 0.25)
+    assert creeping.warnings and all("x the radius" in w for w in creeping.warnings)
+    assert creeping.summary()["warnings"] == creeping.warnings
+    bouncing = simulate(stack_scene(0.3, 5e-4), 0.25)
+    assert bouncing.warnings == []

@@ -150,4 +150,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"kinetic energy {e['kinetic'][0]:.6g} J -> {e['kinetic'][-1]:.6g} J "
               f"(ratio {res.energy_ratio:.6g}); dissipated {e['dissipated'][-1]:.6g} J; "
               f"energy-balance residual {res.energy_error:.2g} (relative)")
+    for w in res.warnings:
+        print(f"warning: {w}", file=sys.stderr)
     return 0 if res.success else 1

@@ -160,14 +160,15 @@ def fig7_point(law: str, n_particles: int, alpha: float | None = None, A: float 
         r, m, v = FIG7["radius"], FIG7["mass"], FIG7["velocity"]
         x = [r * (2 * k + 1) for k in range(n)]
         res = event_driven_column(x, [v] * n, r, m, FIG7["e"], plate=0.0)
-        return {"energy_ratio": res.energy_ratio, "status": res.status,
+        return {"energy_ratio": res.energy_ratio, "status": res.status, "separated": True,
                 "n_collisions": res.n_collisions, "collapse": res.collapse_time is not None,
                 "wall_time_s": time.perf_counter() - start}
     scene = column_scene(n, law, alpha=alpha, A=A, b=b)
     res = simulate(scene, column_time(n), steps_per_contact=steps_per_contact,
                    stop_when_separated=True, record_every=10 ** 9)
     orders = sorted({c.order for c in res.contacts if c.order is not None})
-    return {"energy_ratio": res.energy_ratio, "status": res.status, "n_steps": res.n_steps,
+    return {"energy_ratio": res.energy_ratio, "status": res.status, "separated": res.status == 1,
+            "n_steps": res.n_steps,
             "contact_steps": res.contact_steps, "energy_error": res.energy_error,
             "order": orders[0] if len(orders) == 1 else (orders or None),
             "wall_time_s": time.perf_counter() - start}

@@ -124,6 +124,14 @@ def fig3_4(out_dir: Path, alphas=STACK_ALPHAS, t_end: float = 0.25, steps_per_co
                  "under the constant load of the stack the fractional plate contact creeps "
                  "(z ~ t^alpha, the springpot's creep), so the cluster sinks slowly into the "
                  "plate instead of coming to rest.")
+        if r["warnings"]:
+            worst_ratio = max(c["max_overlap"] / 0.01 for c in r["contacts"])
+            note += (f" **Outside the model's range:** overlaps grow to {worst_ratio:.2g} x the "
+                     f"radius ({len(r["warnings"])} contacts above half the radius; "
+                     "`SceneResult.warnings`), so beads interpenetrate and non-neighbours touch. "
+                     "The paper's trajectories 'tend to constant values'; with this law under a "
+                     "steady load no equilibrium exists for alpha > 0, and the paper's shorter "
+                     "window hides the creep.")
     return ("### Figs. 3 and 4: four beads stacked over a plate\n\n"
             "r = 0.01 m, m = 0.0042 kg, k = 5000 N/m, c = 0.4 kg/s, u(0) = -0.2 m/s, gravity, "
             f"l_1 = 0.03 m; l_j = 5e-4 m (Fig. 3) and 0 (Fig. 4, contacts start at t = 0); "
@@ -245,7 +253,9 @@ def fig7(out_dir: Path, nps=FIG7_NPS, fit_nps=FIG7_FIT_NPS, laws=paper.FIG7_LAWS
     markers = {"event-driven": "s", "linear": "o", "kuwabara-kono": "^", "walton-braun": "v",
                "fractional": "D", "fractional A np^b": "*"}
     for law in ["event-driven", *laws, "fractional A np^b"]:
-        sel = sorted((r for r in all_rows if r["law"] == law), key=lambda r: r["n_particles"])
+        # columns that had not separated at the cut-off have no final energy ratio: not drawn
+        sel = sorted((r for r in all_rows if r["law"] == law and r.get("separated", True)),
+                     key=lambda r: r["n_particles"])
         if sel:
             label = law if law != "fractional" else f"fractional alpha = {paper.FIG7['alpha']}"
             if law == "fractional A np^b":
@@ -273,11 +283,14 @@ def fig7(out_dir: Path, nps=FIG7_NPS, fit_nps=FIG7_FIT_NPS, laws=paper.FIG7_LAWS
     table = ["| np | event-driven | " + " | ".join(laws) + f" | fractional A np^b |",
              "|---|---|" + "---|" * (len(laws) + 1)]
     for n in sorted(nps):
-        vals = [ed[n]["energy_ratio"]]
+        vals = [f"{ed[n]['energy_ratio']:.4f}"]
         for law in [*laws, "fractional A np^b"]:
-            hit = [r["energy_ratio"] for r in all_rows if r["law"] == law and r["n_particles"] == n]
-            vals.append(hit[0] if hit else math.nan)
-        table.append(f"| {n} | " + " | ".join(f"{v:.4f}" for v in vals) + " |")
+            hit = [r for r in all_rows if r["law"] == law and r["n_particles"] == n]
+            if not hit:
+                vals.append("-")
+            else:  # a dagger: the column had not separated at the cut-off
+                vals.append(f"{hit[0]['energy_ratio']:.4f}" + ("" if hit[0]["separated"] else " †"))
+        table.append(f"| {n} | " + " | ".join(vals) + " |")
     collapse = [n for n in sorted(nps) if ed[n]["collapse"]]
     from fode.contact.analytic import critical_alpha
 
@@ -285,8 +298,11 @@ def fig7(out_dir: Path, nps=FIG7_NPS, fit_nps=FIG7_FIT_NPS, laws=paper.FIG7_LAWS
     n_crit = (a_crit / A) ** (1.0 / b) if A > 0 and b > 0 else math.inf
     crit_note = (f" Beyond np = {n_crit:.1f} the fitted order exceeds the critical order "
                  f"{a_crit:.4f} above which an unloaded fractional contact never releases "
-                 "(cohesion), so there the fitted column sticks instead of rebounding."
+                 "(cohesion): there the column creeps into the plate and never separates."
                  if n_crit < max(nps) else "")
+    crit_note += (" **†**: the column had not separated when the run was cut off (4 np + 10 "
+                  "contact times); the value is the kinetic energy left at the cut-off, not a "
+                  "final ratio, and is not drawn.")
     return ("### Fig. 7: energy ratio of a touching column against np\n\n"
             "r = 1.5 mm, m = 1.414e-5 kg, -0.5 m/s, touching beads (the lowest touching the plate), "
             "no gravity. **Coefficients** for t_c = 1e-4 s and e = 0.949 from the reduced mass of "

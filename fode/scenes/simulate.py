@@ -133,6 +133,9 @@ class SceneResult:
     contact_steps: int
     wall_time: float
     extra: dict[str, Any] = field(default_factory=dict)
+    #: conditions under which the result leaves the contact models' range of validity, e.g.
+    #: overlaps comparable to the radii (a creeping fractional contact under a steady load)
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def success(self) -> bool:
@@ -164,7 +167,7 @@ class SceneResult:
                 "wall_time_s": self.wall_time, "n_contacts": len(self.contacts),
                 "energy_initial": float(e["total"][0]), "kinetic_final": float(e["kinetic"][-1]),
                 "energy_ratio": self.energy_ratio, "energy_error": self.energy_error,
-                "dissipated_total": float(e["dissipated"][-1])}
+                "dissipated_total": float(e["dissipated"][-1]), "warnings": list(self.warnings)}
 
     def as_dict(self, trajectories: bool = False) -> dict:
         out = {"summary": self.summary(),
@@ -708,7 +711,25 @@ def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_co
     E["total"] = E["kinetic"] + E["gravity"] + E["work"]
     return SceneResult(scene, np.array(ts), np.array(xs), np.array(vs), E, records, events,
                        status, message, h, int(st.n_steps), int(st.nfev), contact_steps,
-                       time.perf_counter() - start_clock)
+                       time.perf_counter() - start_clock, warnings=_validity_warnings(records, r))
+
+
+#: overlaps beyond this fraction of the smaller radius are outside the contact models' range
+LARGE_OVERLAP = 0.5
+
+
+def _validity_warnings(records: list[ContactInterval], r: np.ndarray) -> list[str]:
+    """Contacts whose overlap grew comparable to the radii (the laws assume z << r)."""
+    out = []
+    for c in records:
+        r_min = float(r[c.i]) if c.plate else float(min(r[c.i], r[c.j]))
+        ratio = c.max_overlap / r_min
+        if ratio > LARGE_OVERLAP:
+            why = (" (a fractional contact under a steady load creeps, z ~ t^alpha, without "
+                   "bound)" if c.order is not None and c.order > 0 else "")
+            out.append(f"contact {c.label}: overlap reached {ratio:.3g} x the radius; the contact "
+                       f"laws assume overlaps much smaller than the radii{why}")
+    return out
 
 
 def _may_have_memory(law: ContactLaw) -> bool:
