@@ -127,7 +127,7 @@ def fig3_4(out_dir: Path, alphas=STACK_ALPHAS, t_end: float = 0.25, steps_per_co
         if r["warnings"]:
             worst_ratio = max(c["max_overlap"] / 0.01 for c in r["contacts"])
             note += (f" **Outside the model's range:** overlaps grow to {worst_ratio:.2g} x the "
-                     f"radius ({len(r["warnings"])} contacts above half the radius; "
+                     f"radius ({len(r['warnings'])} contacts above half the radius; "
                      "`SceneResult.warnings`), so beads interpenetrate and non-neighbours touch. "
                      "The paper's trajectories 'tend to constant values'; with this law under a "
                      "steady load no equilibrium exists for alpha > 0, and the paper's shorter "
