@@ -131,3 +131,35 @@ def test_unknown_method_and_options():
         fode.solve(f, (0, 1), [1.0], 0.5, method="pece", corrector_iterations=0)
     with pytest.raises(ValueError, match="newton_tol"):
         fode.solve(f, (0, 1), [1.0], 0.5, method="pi-trap", newton_tol=0.5)
+
+
+# ------------------------------------------------------- regressions found in review ---
+@pytest.mark.parametrize("method", ["flmm-trap", "flmm-bdf2"])
+@pytest.mark.parametrize("N", [1, 2, 3])
+def test_flmm_with_fewer_steps_than_starting_exponents(method, N):
+    # D^0.3 y = 1: y(1) = 1/Gamma(1.3); the starting set {0, .3, .6, .9} must shrink to N + 1
+    from scipy.special import gamma
+
+    r = fode.solve(lambda t, y: np.ones(1), (0, 1), [0.0], 0.3, n_steps=N, method=method)
+    assert r.y[0, -1] == pytest.approx(1 / gamma(1.3), rel=1e-12)
+
+
+@pytest.mark.parametrize("S", [1e-6, 1e-12])
+def test_implicit_methods_are_scale_invariant(S):
+    # D^0.6 y = -y^2 / S, y(0) = S is S times D^0.6 u = -u^2, u(0) = 1
+    ref = fode.solve(lambda t, y: -(y**2), (0, 1), [1.0], 0.6, n_steps=200, method="pi-trap")
+    r = fode.solve(lambda t, y: -(y**2) / S, (0, 1), [S], 0.6, n_steps=200, method="pi-trap")
+    assert np.max(np.abs(r.y[0] / S - ref.y[0])) < 1e-12
+
+
+def test_flmm_leaves_the_users_mpmath_precision_alone():
+    import mpmath
+
+    with mpmath.workdps(80):
+        fode.solve(lambda t, y: -y, (0, 1), [1.0], 0.3, n_steps=16, method="flmm-trap")
+        assert mpmath.mp.dps == 80
+
+
+def test_huge_but_finite_values_are_not_a_failure():
+    r = fode.solve(lambda t, y: np.zeros(2), (0, 1), [1e308, 1e308], 0.5, n_steps=4)
+    assert r.status == 0 and r.t.size == 5

@@ -169,3 +169,16 @@ def test_bad_input():
         st.remove_components([3])
     with pytest.raises(ValueError, match="alpha must be in"):
         st.add_component(0.0, 0.0)
+
+
+def test_components_added_before_the_first_step_see_the_full_layout():
+    sizes = []
+
+    def fun(t, y):
+        sizes.append(y.size)
+        return np.array([1.0, -y[0]])  # needs both components
+
+    st = CaputoStepper(fun, 0.0, np.zeros(0), 0.5)
+    st.add_components([0.0, 1.0], [0.5, 1.0])
+    st.step(0.1)
+    assert set(sizes) == {2}

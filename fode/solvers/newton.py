@@ -1,7 +1,9 @@
 """Newton iteration for the implicit stage ``y = base + c * f(t, y)`` of the implicit rules.
 
-The tolerance is relative to the solution's scale (``tol * (|y| + scale)``), not an absolute
-1e-6 as in Garrappa's codes, whose default stalls the error of the implicit methods near 1e-6.
+The tolerance is relative to the solution's own size (``tol * max(|y|, scale)``, ``scale``
+the size of the initial data), not an absolute 1e-6 as in Garrappa's codes, whose default
+stalls the error of the implicit methods near 1e-6; a problem posed in small units (overlaps
+of micrometres) converges as tightly as the same problem in units of one.
 """
 from __future__ import annotations
 
@@ -21,11 +23,18 @@ class NewtonStats:
         self.njev = 0
 
 
-def numerical_jacobian(fun: Callable, t: float, y: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """Forward-difference Jacobian ``df/dy`` at ``(t, y)`` given ``f = fun(t, y)``."""
+def numerical_jacobian(fun: Callable, t: float, y: np.ndarray, f: np.ndarray,
+                       scale: float = 1.0) -> np.ndarray:
+    """Forward-difference Jacobian ``df/dy`` at ``(t, y)`` given ``f = fun(t, y)``.
+
+    The increment is ``sqrt(eps)`` relative to each component, with a floor of ``1e-6`` of
+    the solution's scale, so problems posed in small units keep an accurate Jacobian."""
     n = y.size
     J = np.empty((n, n))
-    delta = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(y))
+    floor = 1e-6 * max(float(np.max(np.abs(y))), scale)
+    if floor == 0.0:
+        floor = 1.0
+    delta = np.sqrt(np.finfo(float).eps) * np.maximum(np.abs(y), floor)
     for i in range(n):
         yi = y.copy()
         yi[i] += delta[i]
@@ -49,7 +58,7 @@ def solve_implicit_stage(fun: Callable, t: float, base: np.ndarray, c: np.ndarra
 
     def factor(y, f):
         if jac is None:
-            Jf = numerical_jacobian(fun, t, y, f)
+            Jf = numerical_jacobian(fun, t, y, f, scale)
             stats.nfev += n
         else:
             Jf = np.atleast_2d(np.asarray(jac(t, y), dtype=float))
@@ -72,7 +81,7 @@ def solve_implicit_stage(fun: Callable, t: float, base: np.ndarray, c: np.ndarra
         size = np.max(np.abs(delta))
         if not np.isfinite(size):
             return y, f, False
-        if size <= tol * (np.max(np.abs(y)) + scale):
+        if size <= tol * max(float(np.max(np.abs(y))), scale, 1e-300):
             return y, f, True
         if size > 0.5 * last:  # not contracting: refresh the Jacobian
             lu = factor(y, f)

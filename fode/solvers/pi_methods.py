@@ -185,7 +185,7 @@ class PITrapezoid(UniformScheme):
         self.jac = jac
         self.newton_tol = float(newton_tol)
         super().__init__(prob, h, n_steps, **options)
-        self.scale = max(1.0, float(np.max(np.abs(prob.y0))))
+        self.scale = float(np.max(np.abs(prob.y0)))  # the size of the initial data (may be 0)
 
     def _implicit(self, t, base, c, guess):
         return solve_implicit_stage(self.prob.fun, t, base, c, guess, self.jac, self.stats,

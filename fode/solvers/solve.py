@@ -124,7 +124,7 @@ def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: 
                 break
             # one reduction: a NaN or infinity anywhere in y makes the sum non-finite (a
             # non-finite f_k shows in y_{k+1}, whose step then stops)
-            if not math.isfinite(y.sum()):
+            if not math.isfinite(y.sum()) and not np.all(np.isfinite(y)):  # (huge finite values can overflow the sum)
                 status, last = -1, k - 1
                 message = (f"the solution became non-finite at t = {t:.10g} (diverging or finite-time "
                            f"blow-up); the {k - 1} steps before it are kept")

@@ -169,7 +169,9 @@ class CaputoStepper:
         if y0.ndim != 1 or not np.all(np.isfinite(y0)):
             raise ValueError("y0 of new components must be a finite 1-D array")
         a = validate_orders(alpha, y0.size, high=1.0)
-        self._ensure_f()
+        if self._f is None:  # before the first step: f is first evaluated on the full layout
+            self._f = np.zeros(self.y.size)
+            self._f_stale = True
         k = y0.size
         first = self.y.size
         self.y = np.concatenate([self.y, y0])
@@ -229,7 +231,6 @@ class CaputoStepper:
         a = validate_orders(alpha, idx.size, high=1.0)
         if np.any(a >= 1.0) or np.any(self.alpha[idx] >= 1.0):
             raise ValueError("set_orders changes fractional orders only: old and new alpha must be in (0, 1)")
-        self._ensure_f()
         self.alpha = self.alpha.copy()
         self.alpha[idx] = a
         if self._W is not None:
