@@ -33,7 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, default=None,
                         help="steps per contact-time scale (default 8000, with --sweep 2000)")
     parser.add_argument("--sweep", default=None, metavar="NAME=START:STOP:COUNT",
-                        help=f"sweep one parameter ({', '.join(_SWEEPABLE)}) over a linspace")
+                        help=f"sweep one parameter ({', '.join(_SWEEPABLE)}) over a linspace; "
+                             "writes a plot of e and t_c (--plot FILE, default "
+                             "rebound-sweep-NAME.png)")
     parser.add_argument("--json", action="store_true", help="print one JSON object (a list for --sweep)")
     parser.add_argument("--plot", default=None, metavar="FILE",
                         help="PNG: force-overlap loop and overlap history (sweep: e and t_c vs the parameter)")
@@ -68,7 +70,7 @@ def analyse(law_name: str, params: dict, release: str = "overlap", method: str =
     and the :class:`~fode.contact.rebound.ReboundResult`."""
     from fode.contact.analytic import analytic_rebound
     from fode.contact.calibration import kuwabara_kono_rebound
-    from fode.contact.laws import KuwabaraKono, law_from_name
+    from fode.contact.laws import Fractional, KuwabaraKono, law_from_name
     from fode.contact.rebound import contact_time_scale, rebound
 
     law = law_from_name(law_name, k=params["k"], c=params["c"], k_unload=params["k_unload"],
@@ -90,7 +92,8 @@ def analyse(law_name: str, params: dict, release: str = "overlap", method: str =
         "h": res.h, "method": res.method, "nsteps": res.nsteps, "message": res.message,
     }
     ref = analytic_rebound(law, m, v, gravity=g, release=release)
-    source = "Mittag-Leffler / closed form"
+    fractional = isinstance(law, Fractional) and 0.0 < float(law.alpha) < 1.0
+    source = "Mittag-Leffler solution (mpmath)" if fractional else "closed form"
     if ref is None and isinstance(law, KuwabaraKono) and g == 0:
         ref, source = kuwabara_kono_rebound(law.k, law.c, m, v, release), "solve_ivp (DOP853)"
     if ref is not None:
