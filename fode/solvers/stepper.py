@@ -242,27 +242,43 @@ class CaputoStepper:
 
     def _fractional_values_now(self) -> np.ndarray:
         """``y_init + I^a f`` at the current node for the fractional components (in ``_frac_idx`` order)."""
-        fi = self._frac_idx
         if not self._lengths:
-            base = self._y_init[fi].copy()
+            return self._y_init[self._frac_idx].copy()
+        base, _, _ = self._fractional_known(0.0)  # a zero-length new interval weighs nothing
+        return base
+
+    def _fractional_known(self, h: float):
+        """For a step of length ``h``: the known part of the fractional components' Volterra sum
+        (initial value, exact window intervals, SOE history) and the weights ``(left, right)``
+        of the new interval's two ends, masked by each component's lower terminal."""
+        fi = self._frac_idx
+        moments, decay = self._window_weights(h)
+        n_int = len(self._lengths) + 1
+        if len(self._frac_orders) == 1:
+            m0, m1 = moments[self._frac_orders[0]]
+            left = np.repeat((m0 - m1)[:, None], fi.size, axis=1)
+            right = np.repeat(m1[:, None], fi.size, axis=1)
         else:
-            moments, decay = self._window_weights(0.0)  # a zero-length new interval weighs nothing
-            left = np.empty((len(self._lengths) + 1, fi.size))
-            right = np.empty_like(left)
+            left = np.empty((n_int, fi.size))
+            right = np.empty((n_int, fi.size))
             a = self.alpha[fi]
             for order, (m0, m1) in moments.items():
                 cols = a == order
                 left[:, cols] = (m0 - m1)[:, None]
                 right[:, cols] = m1[:, None]
-            start = self._start_node[fi]
-            mask = (self._p + np.arange(left.shape[0]))[:, None] >= start[None, :]
+        start = self._start_node[fi]
+        if np.any(start > self._p):  # a lower terminal inside the window
+            mask = (self._p + np.arange(n_int))[:, None] >= start[None, :]
             left *= mask
             right *= mask
-            FL, FR = self._FL.view, self._FR.view
-            base = self._y_init[fi] + (left[:-1] * FL[:-1, fi]).sum(axis=0) + (right[:-1] * FR[1:, fi]).sum(axis=0)
-            if decay is not None:
-                base = base + decay @ (self._W[:, fi] * self._U[:, fi])
-        return base
+        FL, FR = self._FL.view, self._FR.view  # window values, rows p..n
+        known = (left[:-1] * FL[:-1, fi]).sum(axis=0) + (right[:-1] * FR[1:, fi]).sum(axis=0)
+        base = self._y_init[fi] + known
+        if decay is not None:
+            if self._WU is None:
+                self._WU = self._W[:, fi] * self._U[:, fi]
+            base = base + decay @ self._WU
+        return base, left[-1], right[-1]
 
     # -------------------------------------------------------------------- helpers ---
     def _soe_weight_columns(self, a: np.ndarray) -> np.ndarray:
@@ -325,36 +341,11 @@ class CaputoStepper:
         c_new = np.full(y.size, 0.5 * h)
         fi = self._frac_idx
         if fi.size:
-            moments, decay = self._window_weights(h)
-            n_int = len(self._lengths) + 1
-            if len(self._frac_orders) == 1:
-                m0, m1 = moments[self._frac_orders[0]]
-                left = np.repeat((m0 - m1)[:, None], fi.size, axis=1)
-                right = np.repeat(m1[:, None], fi.size, axis=1)
-            else:
-                left = np.empty((n_int, fi.size))
-                right = np.empty((n_int, fi.size))
-                a = self.alpha[fi]
-                for order, (m0, m1) in moments.items():
-                    cols = a == order
-                    left[:, cols] = (m0 - m1)[:, None]
-                    right[:, cols] = m1[:, None]
-            start = self._start_node[fi]
-            if np.any(start > self._p):  # a lower terminal inside the window
-                mask = (self._p + np.arange(n_int))[:, None] >= start[None, :]
-                left *= mask
-                right *= mask
-            FL, FR = self._FL.view, self._FR.view  # window values, rows p..n
-            known = (left[:-1] * FL[:-1, fi]).sum(axis=0) + (right[:-1] * FR[1:, fi]).sum(axis=0)
-            base = self._y_init[fi] + known
-            if decay is not None:
-                if self._WU is None:
-                    self._WU = self._W[:, fi] * self._U[:, fi]
-                base = base + decay @ self._WU
+            base, left_new, right_new = self._fractional_known(h)
             ff = f[fi]
-            yP[fi] = base + (left[-1] + right[-1]) * ff
-            yC_known[fi] = base + left[-1] * ff
-            c_new[fi] = right[-1]
+            yP[fi] = base + (left_new + right_new) * ff
+            yC_known[fi] = base + left_new * ff
+            c_new[fi] = right_new
         fP = np.asarray(self.fun(T, yP), dtype=float)
         yC = yC_known + c_new * fP
         fC = np.asarray(self.fun(T, yC), dtype=float)
