@@ -146,9 +146,6 @@ class PECE(UniformScheme):
         if int(corrector_iterations) != corrector_iterations or corrector_iterations < 1:
             raise ValueError(f"corrector_iterations must be an integer >= 1, got {corrector_iterations!r}")
         self.mu = int(corrector_iterations)
-        # a re-taken (event) step uses the same corrections as a grid step, so that re-taking
-        # the full step reproduces the grid value exactly
-        self.retake_iterations = self.mu
         super().__init__(prob, h, n_steps, **options)
 
     def step(self, n, t, y_prev):
@@ -168,7 +165,7 @@ class PECE(UniformScheme):
         yp = tay + np.einsum("jc,jc->c", rect, Fp)
         base = tay + np.einsum("jc,jc->c", trap[:-1], Fp)
         y = base + trap[-1] * self.prob.fun(T, yp)
-        for _ in range(self.retake_iterations - 1):
+        for _ in range(self.mu - 1):  # the grid step's corrections: a full-length re-take is the grid value
             y = base + trap[-1] * self.prob.fun(T, y)
         return y
 
