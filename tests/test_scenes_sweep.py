@@ -88,3 +88,19 @@ def test_report_section_quick(tmp_path):
         if name.endswith(".png"):
             assert f"]({name})" in md
     assert "b = " in md and "m/2 for two beads" in md
+
+
+def test_sweep_on_a_dask_scheduler_when_dask_is_installed():
+    distributed = pytest.importorskip("distributed")
+    from fode.scenes.sweep import run_sweep
+
+    # an in-process cluster: scheduler and worker in this process, no network beyond it
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        tasks = [{"x": float(x)} for x in range(5)]
+        rows = run_sweep(_square, tasks, scheduler=cluster.scheduler_address, progress=False)
+    assert [r["y"] for r in rows] == [x * x for x in range(5)]
+
+
+def _square(x: float) -> dict:
+    return {"y": x * x}
