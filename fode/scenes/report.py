@@ -77,7 +77,7 @@ def _bold_segments(ax, t, y, contacts, particle, t_end, **kw):
 
 def _plot_1d(rows, title, path, labels):
     plt = _plt()
-    fig, axes = plt.subplots(1, len(rows), figsize=(3.6 * len(rows), 3.4), sharey=True,
+    fig, axes = plt.subplots(1, len(rows), figsize=(max(3.6 * len(rows), 6.0), 3.6), sharey=True,
                              squeeze=False)
     for ax, row, lab in zip(axes[0], rows, labels):
         t = np.asarray(row["t"])
@@ -89,7 +89,7 @@ def _plot_1d(rows, title, path, labels):
         ax.set_title(lab, fontsize=9)
         ax.set_xlabel("t [s]")
     axes[0][0].set_ylabel("x (centre) [m]")
-    fig.suptitle(title + "  (thick: in a contact lasting > 2 binary contact times)", fontsize=9)
+    fig.suptitle(title + "\n(thick: in a contact lasting > 2 binary contact times)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
