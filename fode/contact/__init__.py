@@ -12,6 +12,9 @@ from fode.contact.laws import (
     WaltonBraun,
     law_from_name,
 )
+# imported eagerly: a lazy attribute would be shadowed by the submodule of the same name once
+# that is imported (``from fode.contact import rebound`` must give the function)
+from fode.contact.rebound import ReboundResult, rebound
 
 __all__ = [
     "LAW_NAMES", "RELEASE_CRITERIA", "ContactLaw", "Fractional", "KuwabaraKono",
@@ -21,11 +24,7 @@ __all__ = [
 
 
 def __getattr__(name: str):
-    # rebound/calibration/analytic import the solver and mpmath: load them on first use
-    if name in ("rebound", "ReboundResult"):
-        import importlib
-
-        return getattr(importlib.import_module("fode.contact.rebound"), name)
+    # calibration/analytic import scipy.optimize and mpmath: load them on first use
     if name == "calibrate_kuwabara_kono":
         from fode.contact.calibration import calibrate_kuwabara_kono
 
