@@ -122,16 +122,22 @@ def linear_rebound(k: float, c: float, mass: float, velocity: float = 1.0,
     return AnalyticRebound(math.exp(-gamma * tc), tc, True, zmax)
 
 
-def linear_parameters(e: float, contact_time: float, mass: float,
-                      release: str = "overlap") -> tuple[float, float]:
-    """Inverse of :func:`linear_rebound`: ``(k, c)`` for restitution ``e`` in (0, 1] and
-    ``contact_time`` (closed form for ``"overlap"``, a root search for ``"force"``)."""
+def _target_inputs(e, contact_time, mass, release) -> tuple[float, float, float]:
+    """Validated ``(e, t_c, mass)`` of a calibration target (e in (0, 1], t_c and mass > 0)."""
     e = float(e)
     if not (0.0 < e <= 1.0):
         raise ValueError(f"e (restitution) must be in (0, 1], got {e!r}")
     tc = check_positive("contact_time", contact_time)
     m = check_positive("mass", mass)
     check_release(release)
+    return e, tc, m
+
+
+def linear_parameters(e: float, contact_time: float, mass: float,
+                      release: str = "overlap") -> tuple[float, float]:
+    """Inverse of :func:`linear_rebound`: ``(k, c)`` for restitution ``e`` in (0, 1] and
+    ``contact_time`` (closed form for ``"overlap"``, a root search for ``"force"``)."""
+    e, tc, m = _target_inputs(e, contact_time, mass, release)
     gamma = -math.log(e) / tc
     if release == "overlap":
         w = math.pi / tc
@@ -217,12 +223,7 @@ def walton_braun_contact_time(k: float, k_unload: float, mass: float,
 def walton_braun_parameters(e: float, contact_time: float, mass: float,
                             release: str = "overlap") -> tuple[float, float]:
     """Inverse of :func:`walton_braun_contact_time`: ``(k, k_unload)``, ``k_unload = k/e^2``."""
-    e = float(e)
-    if not (0.0 < e <= 1.0):
-        raise ValueError(f"e (restitution) must be in (0, 1], got {e!r}")
-    tc = check_positive("contact_time", contact_time)
-    m = check_positive("mass", mass)
-    check_release(release)
+    e, tc, m = _target_inputs(e, contact_time, mass, release)
     factor = 0.5 * math.pi * (1.0 + e) + ((1.0 - e * e) / e if release == "overlap" else 0.0)
     tau = tc / factor
     k = m / tau ** 2
