@@ -85,6 +85,16 @@ def _unknown(where: str, table: dict, allowed: set) -> None:
         raise ValueError(f"{where}: unknown key(s) {extra}; allowed: {sorted(allowed)}")
 
 
+def _entry(where: str, value: Any, allowed: set, required: set) -> dict:
+    """One [[array]] entry: a table with only ``allowed`` keys and every ``required`` one."""
+    table = _table(where, value)
+    _unknown(where, table, allowed)
+    missing = sorted(required - set(table))
+    if missing:
+        raise ValueError(f"{where}: missing key(s) {missing}")
+    return table
+
+
 def _table(where: str, value: Any) -> dict:
     if not isinstance(value, dict):
         raise ValueError(f"{where} must be a table, got {type(value).__name__}: {value!r}")
@@ -182,20 +192,12 @@ def scene_from_dict(data: dict, source: str = "scene") -> tuple[Scene, dict]:
         raise ValueError(f"{source}: particles must be an array of tables ([[particles]])")
     for i, p in enumerate(raw):
         where = f"{source}: particles[{i}]"
-        p = _table(where, p)
-        _unknown(where, p, _PARTICLE)
-        missing = sorted({"position", "velocity", "radius", "mass"} - set(p))
-        if missing:
-            raise ValueError(f"{where}: missing key(s) {missing}")
+        p = _entry(where, p, _PARTICLE, {"position", "velocity", "radius", "mass"})
         particles.append(Particle(p["position"], p["velocity"], p["radius"], p["mass"],
                                   str(p.get("name", ""))))
     for c_i, col in enumerate(data.get("columns", [])):
         where = f"{source}: columns[{c_i}]"
-        col = _table(where, col)
-        _unknown(where, col, _COLUMN)
-        missing = sorted({"n", "radius", "mass", "velocity"} - set(col))
-        if missing:
-            raise ValueError(f"{where}: missing key(s) {missing}")
+        col = _entry(where, col, _COLUMN, {"n", "radius", "mass", "velocity"})
         n = col["n"]
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             raise ValueError(f"{where}.n must be an integer >= 1, got {n!r}")
@@ -214,11 +216,7 @@ def scene_from_dict(data: dict, source: str = "scene") -> tuple[Scene, dict]:
     plates = []
     for i, pl in enumerate(data.get("plates", [])):
         where = f"{source}: plates[{i}]"
-        pl = _table(where, pl)
-        _unknown(where, pl, _PLATE)
-        missing = sorted({"point", "normal"} - set(pl))
-        if missing:
-            raise ValueError(f"{where}: missing key(s) {missing}")
+        pl = _entry(where, pl, _PLATE, {"point", "normal"})
         plates.append(Plate(pl["point"], pl["normal"], str(pl.get("name", ""))))
     if "particle" not in laws:
         raise ValueError(f"{source}: [laws.particle] is required (the particle-particle law)")

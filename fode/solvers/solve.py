@@ -146,12 +146,9 @@ def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: 
 
     t_grid = t0 + h * np.arange(last + 1)
     y_out = Y[: last + 1]
-    if end_t is not None:
-        if end_t > t_grid[-1]:
-            t_grid = np.append(t_grid, end_t)
-            y_out = np.vstack([y_out, end_y])
-        else:  # the terminal event is at the last grid point itself
-            y_out = y_out.copy()
+    if end_t is not None and end_t > t_grid[-1]:  # (a terminal event at t_old ends on the grid)
+        t_grid = np.append(t_grid, end_t)
+        y_out = np.vstack([y_out, end_y])
     return FodeResult(
         t=t_grid, y=np.ascontiguousarray(y_out.T), status=status, message=message,
         nfev=scheme.stats.nfev, njev=scheme.stats.njev, nsteps=int(len(t_grid) - 1),

@@ -143,6 +143,7 @@ class CaputoStepper:
         self._FL = _Buffer(y.size)
         self._FR = _Buffer(y.size)
         self._f = None  # f at the current node (computed lazily)
+        self._f_stale = False  # True after the components changed: f must be re-evaluated
         self._WU = None  # cached W * U (fractional columns)
         self._lengths: tuple[float, ...] = ()  # lengths of the window's intervals
         self._wcache: dict = {}
@@ -291,7 +292,7 @@ class CaputoStepper:
 
     def _ensure_f(self) -> None:
         """``f`` at the current node, re-evaluated after the components changed."""
-        if self._f is None or getattr(self, "_f_stale", False):
+        if self._f is None or self._f_stale:
             f = np.asarray(self.fun(self.t, self.y), dtype=float)
             self.nfev += 1
             if f.shape != self.y.shape:
