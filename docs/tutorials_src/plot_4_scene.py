@@ -1,0 +1,114 @@
+"""
+A multiparticle scene from a TOML file
+======================================
+
+A scene is particles, plates, gravity and one contact law per pair type. Contacts are normal
+and central (paper Eq. 2): no friction, no rotation. This tutorial writes a small scene file,
+simulates it, and reads the trajectories, the contacts and the energy balance.
+"""
+
+# %%
+# The scene file
+# --------------
+# Three beads above a plate under gravity, the fractional law of the paper (Eq. 10) between
+# the beads and for the plate. Every key of the format is listed in :mod:`fode.scenes.toml_io`;
+# ``fode run scene.toml`` runs the same file from the command line.
+import tempfile
+from pathlib import Path
+
+SCENE = """
+name = "three beads on a plate"
+gravity = [-9.81]
+
+[simulation]
+t_end = 0.2
+
+[laws.particle]
+type = "fractional"
+k = 5000.0
+c = 0.4
+alpha = 0.1
+
+[laws.plate]
+type = "fractional"
+k = 5000.0
+c = 0.4
+alpha = 0.1
+
+[[plates]]
+name = "floor"
+point = [0.0]
+normal = [1.0]
+
+[[particles]]
+name = "bottom"
+position = [0.015]
+velocity = [-0.2]
+radius = 0.01
+mass = 0.0042
+
+[[particles]]
+name = "middle"
+position = [0.0355]
+velocity = [-0.2]
+radius = 0.01
+mass = 0.0042
+
+[[particles]]
+name = "top"
+position = [0.056]
+velocity = [-0.2]
+radius = 0.01
+mass = 0.0042
+"""
+path = Path(tempfile.mkdtemp()) / "three_beads.toml"
+path.write_text(SCENE)
+
+# %%
+# Read and simulate
+# -----------------
+# :func:`fode.scenes.read_scene` checks every entry; :func:`fode.scenes.simulate` integrates the
+# equations of motion with every contact onset and release located as an event. A fractional
+# contact's memory starts at its own onset and is dropped at its release.
+from fode.scenes import read_scene, simulate
+
+scene = read_scene(path)
+res = simulate(scene, t_end=0.2)
+print(res.status, res.message)
+print(f"{len(res.t)} recorded times, {res.n_steps} steps, {len(res.contacts)} contacts")
+
+# %%
+# The contacts
+# ------------
+# Each contact interval records its onset and release, the peak overlap and the work the
+# contact dissipated.
+for c in res.contacts[:8]:
+    d = c.as_dict()
+    print({k: d[k] for k in list(d)[:6]})
+
+# %%
+# Trajectories
+# ------------
+# ``res.x`` has shape ``(len(t), n_particles, dim)``. The dashed line is the lowest possible
+# centre of the bottom bead (one radius above the plate).
+import matplotlib.pyplot as plt
+
+fig, ax = plt.subplots(figsize=(6.5, 4))
+for i, p in enumerate(scene.particles):
+    ax.plot(res.t, res.x[:, i, 0] * 1e3, label=p.name or f"bead {i + 1}")
+ax.axhline(scene.particles[0].radius * 1e3, ls="--", color="0.4", lw=1, label="x = r")
+ax.axhline(0.0, color="k", lw=2, label="plate")
+ax.set_xlabel("time t [s]")
+ax.set_ylabel("centre height x [mm]")
+ax.set_title(r"Three beads on a plate, fractional law $\alpha = 0.1$")
+ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+fig.tight_layout()
+
+# %%
+# Energy balance
+# --------------
+# Kinetic plus gravitational plus stored elastic energy, plus the work the contacts dissipated,
+# is conserved up to the integration error: the residual measures the run's accuracy.
+e = res.energies
+print(f"energy-balance residual {res.energy_error:.2e} (relative to the largest kinetic energy)")
+print(f"dissipated by the contacts: {e['dissipated'][-1]:.3e} J")
