@@ -19,6 +19,7 @@ COMMANDS: dict[str, str] = {
     "verify": "verify",
     "rebound": "rebound",
     "run": "run_scene",
+    "convergence": "convergence",
 }
 
 _HELP = {
@@ -27,6 +28,7 @@ _HELP = {
     "verify": "Mittag-Leffler accuracy, sympy checks and EOC tables against exact solutions",
     "rebound": "single-contact rebound analysis for one contact law",
     "run": "simulate a multiparticle scene read from a TOML file",
+    "convergence": "EOC study of fode's methods on a problem from your own Python file (FILE.py:FUNCTION)",
 }
 
 

@@ -197,7 +197,7 @@ class ConvergenceStudy:
         lines = ["| method | reference | measured | N | finest EOC |", "|---|---|---|---|---:|"]
         for t in self.tables:
             eoc = "-" if math.isnan(t.final_order) else f"{t.final_order:.3f}"
-            quantity = {"exact": "error vs exact", "successive": "|y_N - y_rN|",
+            quantity = {"exact": "error vs exact", "successive": "difference y_N - y_rN",
                         "richardson": "error vs Richardson", "finest": "error vs finer run"}[t.reference]
             norm = "at T" if t.norm == "final" else "max on coarse grid"
             lines.append(f"| {t.method} | {t.reference} | {quantity} {norm} | "

@@ -1,0 +1,98 @@
+"""Log-log plot of convergence tables: error (or successive difference) against N, slopes annotated."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from fode.studies.convergence import ConvergenceTable
+
+__all__ = ["plot_convergence"]
+
+_STYLE = {"exact": ("-", "o"), "successive": ("--", "s"), "richardson": ("-.", "^"), "finest": (":", "D")}
+_LEGEND = {"exact": "error vs exact", "successive": "|y_N - y_2N|", "richardson": "error vs Richardson",
+           "finest": "error vs finer run"}
+
+
+def _ratio(t: ConvergenceTable) -> int:
+    """The refinement factor r of a successive-differences table (row N is compared with rN)."""
+    return int(t.against[0].split("=")[1]) // int(t.n_steps[0])
+
+
+def _quantity(tables: list[ConvergenceTable]) -> str:
+    norms = {t.norm for t in tables}
+    where = "at T" if norms == {"final"} else ("max over the grid" if norms == {"max"} else "")
+    refs = {t.reference for t in tables}
+    ratios = {_ratio(t) for t in tables if t.reference == "successive"}
+    rn = f"y_{ratios.pop()}N" if len(ratios) == 1 else "y_rN"
+    if refs == {"successive"}:
+        what = f"difference |y_N - {rn}|"
+    elif "successive" in refs:
+        what = f"error |y_N - y_ref| or difference |y_N - {rn}|"
+    else:
+        what = "error |y_N - y_ref|"
+    return f"{what} {where}".strip()
+
+
+def plot_convergence(tables: Iterable[ConvergenceTable], path: str | Path, title: str | None = None) -> Path:
+    """Write a log-log PNG of every table's error against N; each line is labelled with its
+    method, reference and the EOC of its two finest rows, also written beside its last segment."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import matplotlib.ticker
+
+    tables = list(tables)
+    if not tables:
+        raise ValueError("tables must hold at least one ConvergenceTable")
+    path = Path(path)
+    methods = list(dict.fromkeys(t.method for t in tables))
+    colors = {m: plt.cm.tab10(i % 10) for i, m in enumerate(methods)}
+    fig, ax = plt.subplots(figsize=(8.6, 5.0))
+    several = len({t.problem for t in tables}) > 1
+    labels = []  # (log10 y of the last point, text, colour): slope labels right of each line
+    for t in tables:
+        ls, marker = _STYLE[t.reference]
+        n = t.n_steps.astype(float)
+        e = t.errors
+        keep = e > 0
+        p = t.final_order
+        slope = "n/a" if math.isnan(p) else f"{p:.2f}"
+        legend = _LEGEND[t.reference]
+        if t.reference == "successive":
+            legend = f"|y_N - y_{_ratio(t)}N|"
+        prefix = f"{t.problem}: " if several else ""
+        ax.loglog(n[keep], e[keep], ls=ls, marker=marker, color=colors[t.method], lw=1.6, ms=5,
+                  label=f"{prefix}{t.method}, {legend}: EOC {slope}")
+        if keep.sum() >= 2 and not math.isnan(p):
+            labels.append((math.log10(e[keep][-1]), f"{slope}", colors[t.method]))
+    n_all = np.unique(np.concatenate([t.n_steps for t in tables])).astype(float)
+    ax.set_xlim(n_all[0] / 1.25, n_all[-1] * 1.9)
+    if labels:
+        lo, hi = (math.log10(v) for v in ax.get_ylim())
+        gap = 0.045 * (hi - lo)
+        labels.sort()
+        placed: list[float] = []
+        for y, _, _ in labels:
+            placed.append(max(y, placed[-1] + gap) if placed else y)
+        for (_, text, colour), y in zip(labels, placed):
+            ax.text(n_all[-1] * 1.12, 10**y, text, color=colour, fontsize=8.5, va="center")
+    ax.set_xlabel("N, number of steps on [t0, T] (h = (T - t0) / N)")
+    ax.set_ylabel(_quantity(tables))
+    norm_text = {"final": "at the final time T", "max": "max norm on the coarse grid"}
+    head = title or (tables[0].problem or "convergence study")
+    ax.set_title(f"{head}\n{norm_text.get(tables[0].norm, '')}; numbers at the right: EOC of the two finest rows",
+                 fontsize=10)
+    ax.grid(True, which="major", alpha=0.4)
+    ax.grid(True, which="minor", axis="y", alpha=0.12)
+    ax.set_xticks(n_all)
+    ax.set_xticklabels([str(int(v)) for v in n_all])
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
