@@ -38,6 +38,9 @@ _NORM_TEXT = {
     "final": "absolute error at the final time T",
     "max": "maximum absolute error over the grid",
 }
+#: the clock of the timed runs (a module attribute so that tests can substitute a fake one)
+_clock = time.perf_counter
+
 _QUANTITY_HEADER = {"exact": "error", "successive": "difference", "richardson": "error (est.)",
                     "finest": "error"}
 
@@ -475,9 +478,9 @@ def convergence(
         if prob.jac is not None and m in _JAC_METHODS:
             opts["jac"] = prob.jac
         opts.update(solver_options)
-        start = time.perf_counter()
+        start = _clock()
         result = solver(prob.fun, (t0, t1), prob.y0, prob.alpha, n_steps=int(n), method=m, **opts)
-        seconds = time.perf_counter() - start
+        seconds = _clock() - start
         if getattr(result, "status", 0) != 0:
             raise RuntimeError(f"method {m!r} with n_steps={n} stopped: status {result.status}, "
                                f"{result.message}")
