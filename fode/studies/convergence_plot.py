@@ -51,7 +51,7 @@ def plot_convergence(tables: Iterable[ConvergenceTable], path: str | Path, title
     path = Path(path)
     methods = list(dict.fromkeys(t.method for t in tables))
     colors = {m: plt.cm.tab10(i % 10) for i, m in enumerate(methods)}
-    fig, ax = plt.subplots(figsize=(8.6, 5.0))
+    fig, ax = plt.subplots(figsize=(10.0, 5.4))
     several = len({t.problem for t in tables}) > 1
     labels = []  # (log10 y of the last point, text, colour): slope labels right of each line
     for t in tables:
@@ -68,23 +68,25 @@ def plot_convergence(tables: Iterable[ConvergenceTable], path: str | Path, title
         ax.loglog(n[keep], e[keep], ls=ls, marker=marker, color=colors[t.method], lw=1.6, ms=5,
                   label=f"{prefix}{t.method}, {legend}: EOC {slope}")
         if keep.sum() >= 2 and not math.isnan(p):
-            labels.append((math.log10(e[keep][-1]), f"{slope}", colors[t.method]))
+            labels.append((float(n[keep][-1]), math.log10(e[keep][-1]), slope, colors[t.method]))
     n_all = np.unique(np.concatenate([t.n_steps for t in tables])).astype(float)
     ax.set_xlim(n_all[0] / 1.25, n_all[-1] * 1.9)
-    if labels:
+    if labels:  # beside each line's last point, spread vertically where they would overlap
         lo, hi = (math.log10(v) for v in ax.get_ylim())
         gap = 0.045 * (hi - lo)
-        labels.sort()
-        placed: list[float] = []
-        for y, _, _ in labels:
-            placed.append(max(y, placed[-1] + gap) if placed else y)
-        for (_, text, colour), y in zip(labels, placed):
-            ax.text(n_all[-1] * 1.12, 10**y, text, color=colour, fontsize=8.5, va="center")
+        for x_end in sorted({x for x, *_ in labels}):
+            column = sorted(lab[1:] for lab in labels if lab[0] == x_end)
+            placed: list[float] = []
+            for y, _, _ in column:
+                placed.append(max(y, placed[-1] + gap) if placed else y)
+            for (_, text, colour), y in zip(column, placed):
+                ax.text(x_end * 1.12, 10**y, text, color=colour, fontsize=8.5, va="center",
+                        bbox={"fc": "white", "ec": "none", "pad": 0.6, "alpha": 0.85})
     ax.set_xlabel("N, number of steps on [t0, T] (h = (T - t0) / N)")
     ax.set_ylabel(_quantity(tables))
     norm_text = {"final": "at the final time T", "max": "max norm on the coarse grid"}
     head = title or (tables[0].problem or "convergence study")
-    ax.set_title(f"{head}\n{norm_text.get(tables[0].norm, '')}; numbers at the right: EOC of the two finest rows",
+    ax.set_title(f"{head}\n{norm_text.get(tables[0].norm, '')}; numbers beside the last points: EOC of the two finest rows",
                  fontsize=10)
     ax.grid(True, which="major", alpha=0.4)
     ax.grid(True, which="minor", axis="y", alpha=0.12)
