@@ -241,3 +241,11 @@ def test_cli_bad_flags_name_the_flag(tmp_path, capsys):
     assert "--methods" in capsys.readouterr().err
     assert main(["convergence", str(user), "--n-min", "64", "--n-max", "100", "--out", str(tmp_path)]) == 2
     assert "--n-max" in capsys.readouterr().err
+    assert main(["convergence", str(user), "--reference", "best", "--out", str(tmp_path)]) == 2
+    assert "--reference: reference must be one of" in capsys.readouterr().err
+    assert main(["convergence", str(user), "--component", "4", "--out", str(tmp_path)]) == 2
+    assert "--component: component must be in [0, 1)" in capsys.readouterr().err
+    assert main(["convergence", str(user), "--n-steps", "64,128,512", "--reference", "successive",
+                 "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "--n-steps" in err and "constant integer factor" in err

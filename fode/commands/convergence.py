@@ -29,6 +29,11 @@ _FORMAT = ("FUNCTION must take no arguments and return a dict with fun, t_span, 
            "(optional: exact, options, jac, name)")
 
 
+#: parameter of fode.studies.convergence -> the flag that sets it (longest names first)
+_FLAGS = (("reference_n_steps", "--reference-n"), ("reference", "--reference"),
+          ("n_steps", "--n-steps (or --n-min/--n-max)"), ("component", "--component"))
+
+
 class UserProblemError(ValueError):
     """The user's problem file or function is missing or returns the wrong thing."""
 
@@ -44,22 +49,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("problem", metavar="FILE.py:FUNCTION",
                         help="a Python file (or importable module) and the function in it that returns "
                              "the problem; FUNCTION defaults to 'problem'")
-    parser.add_argument("--methods", default="pece",
+    parser.add_argument("--methods", default="pece", metavar="LIST",
                         help=f"comma-separated fode methods ({', '.join(METHODS)}) or 'all'; default pece")
-    parser.add_argument("--n-min", type=int, default=64, help="smallest number of steps N (default 64)")
-    parser.add_argument("--n-max", type=int, default=1024,
+    parser.add_argument("--n-min", type=int, default=64, metavar="N", help="smallest number of steps N (default 64)")
+    parser.add_argument("--n-max", type=int, default=1024, metavar="N",
                         help="largest N (default 1024); N doubles from --n-min up to it")
     parser.add_argument("--n-steps", default=None, metavar="N1,N2,...",
                         help="explicit step counts instead of --n-min/--n-max (a constant factor apart "
                              "for the reference-free modes)")
-    parser.add_argument("--reference", default="auto",
+    parser.add_argument("--reference", default="auto", metavar="LIST",
                         help=f"comma-separated, from {', '.join(REFERENCES)}; 'auto' (default): exact "
                              "where the problem gives 'exact', else successive")
     parser.add_argument("--norm", default="final", choices=("final", "max"),
                         help="final: |.| at T (default); max: maximum over the (coarse) grid")
-    parser.add_argument("--component", type=int, default=None,
+    parser.add_argument("--component", type=int, default=None, metavar="K",
                         help="measure only this component (default: max over components)")
-    parser.add_argument("--reference-n", type=int, default=None,
+    parser.add_argument("--reference-n", type=int, default=None, metavar="N",
                         help="N of the fine run of --reference finest (default 16 x the largest N)")
     parser.add_argument("--out", default="fode-convergence", metavar="DIR",
                         help="folder for NAME.csv, NAME.png, NAME.md (default fode-convergence/)")
@@ -170,7 +175,9 @@ def run(args: argparse.Namespace) -> int:
         study = convergence(prob, methods=methods, n_steps=steps, norm=args.norm, reference=reference,
                             reference_n_steps=args.reference_n, component=args.component, problem=name)
     except ValueError as exc:
-        return fail(str(exc))
+        message = str(exc)
+        flag = next((f for name, f in _FLAGS if message.startswith(name)), None)
+        return fail(f"{flag}: {message}" if flag else message)
     except RuntimeError as exc:
         return fail(f"a run failed: {exc}", status=1)
     assert isinstance(study, ConvergenceStudy) and all(isinstance(t, ConvergenceTable) for t in study)

@@ -51,7 +51,8 @@ def plot_convergence(tables: Iterable[ConvergenceTable], path: str | Path, title
     path = Path(path)
     methods = list(dict.fromkeys(t.method for t in tables))
     colors = {m: plt.cm.tab10(i % 10) for i, m in enumerate(methods)}
-    fig, ax = plt.subplots(figsize=(10.0, 5.4))
+    rows = math.ceil(len(tables) / (2 if len(tables) > 3 else 1))
+    fig, ax = plt.subplots(figsize=(9.0, 5.2 + 0.2 * rows))
     several = len({t.problem for t in tables}) > 1
     labels = []  # (log10 y of the last point, text, colour): slope labels right of each line
     for t in tables:
@@ -93,7 +94,8 @@ def plot_convergence(tables: Iterable[ConvergenceTable], path: str | Path, title
     ax.set_xticks(n_all)
     ax.set_xticklabels([str(int(v)) for v in n_all])
     ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=8, frameon=False,
+              ncol=2 if len(tables) > 3 else 1)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
