@@ -59,7 +59,7 @@ def test_fode_run_cli(tmp_path, capsys):
     rc = main(["run", str(DATA / "fig7_column.toml"), "--t-end", "0.002", "--out", str(out),
                "--plot", str(tmp_path / "p.png")])
     text = capsys.readouterr().out
-    assert rc == 0 and "0-plate0" in text and "energy-balance residual" in text
+    assert rc == 0 and "column0-plates[0]" in text and "energy-balance residual" in text
     assert (out / "fig7_column.json").exists() and (out / "fig7_column_contacts.csv").exists()
     assert (tmp_path / "p.png").stat().st_size > 1000
     rc = main(["run", str(DATA / "fig7_column.toml"), "--t-end", "0.002", "--json"])

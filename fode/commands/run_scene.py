@@ -1,54 +1,203 @@
-"""``fode run scene.toml``: simulate a multiparticle scene read from a TOML file.
+"""``fode run SCENE``: simulate a multiparticle scene read from a TOML file.
 
-Prints a summary (contacts with onset/release times, energies); ``--json`` prints the whole
-result as JSON instead, ``--out DIR`` writes ``<name>.json`` and ``<name>_contacts.csv`` there,
+Prints a summary: the contacts (named by the bodies' names in the file) with onset and
+release times, the mechanical energy (kinetic + gravity + elastic) at start and end, the
+work dissipated by the contacts and the energy-balance residual (see
+:mod:`fode.scenes.summary`). ``--json`` prints the result as strict JSON instead; ``--out
+DIR`` writes ``<name>.json``, ``<name>_contacts.csv`` and ``<name>_trajectories.csv`` there;
 ``--plot FILE`` a PNG of the trajectories. ``--sweep alpha=0.1,0.3,0.6`` runs the scene once
-per value of the fractional order of both laws (``--workers N`` processes or a Dask
-``--scheduler ADDRESS``) and writes ``<name>_sweep.csv/json``.
+per fractional order of both laws (``--workers N`` processes or a Dask ``--scheduler
+ADDRESS``) and writes ``<name>_sweep.csv/json``. ``--list`` names the shipped scenes, which
+run by name (``fode run fig6_planar``); ``--keys`` prints every TOML key.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import math
 import sys
 from pathlib import Path
 
 HELP = "simulate a multiparticle scene read from a TOML file"
 
+DATA_DIR = Path(__file__).resolve().parents[1] / "scenes" / "data"
+
+SCOPE = """\
+The model: particles are spheres (discs in 2-D, segments in 1-D) with normal, central
+contact forces only: no friction, no tangential force, no rotation. Particles knocked
+sideways on a floor therefore slide forever unless walls (more [[plates]]) stop them.
+Plates are fixed half-spaces. Units are SI.
+
+A minimal complete scene file (one bead dropped on a plate):
+
+    name = "one bead"
+    gravity = [-9.81]
+    [simulation]
+    t_end = 0.1
+    [laws.particle]
+    type = "linear"
+    k = 5000.0
+    c = 0.4
+    [laws.plate]
+    type = "fractional"
+    k = 5000.0
+    c = 0.4
+    alpha = 0.3
+    [[plates]]
+    point = [0.0]
+    normal = [1.0]
+    [[particles]]
+    position = [0.02]
+    velocity = [0.0]
+    radius = 0.01
+    mass = 0.0042
+
+Every TOML key, with its meaning: `fode run --keys` (the docstring of fode.scenes.toml_io).
+Shipped scenes: `fode run --list`; run one by name: `fode run fig6_planar`.
+The energy-balance residual is relative to the largest kinetic energy or absorbed work of
+the run; above {warn:g} a warning says to decrease --h. Ctrl-C stops the run and keeps what
+was computed (marked interrupted)."""
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from fode.scenes.summary import ENERGY_RESIDUAL_WARN
     from fode.scenes.sweep import add_executor_arguments
 
-    parser.add_argument("scene", help="scene file (TOML; see fode.scenes.toml_io)")
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = SCOPE.format(warn=ENERGY_RESIDUAL_WARN)
+    parser.add_argument("scene", nargs="?", default=None,
+                        help="scene file (TOML), or the name of a shipped scene (see --list)")
+    parser.add_argument("--list", action="store_true", help="list the shipped scenes and exit")
+    parser.add_argument("--keys", action="store_true",
+                        help="print every TOML key of a scene file and exit")
     parser.add_argument("--t-end", type=float, default=None, help="end time [s] (default: the "
                         "file's [simulation] t_end)")
-    parser.add_argument("--h", type=float, default=None, help="step size [s] (default: t_c/50)")
-    parser.add_argument("--out", default=None, metavar="DIR", help="write JSON/CSV results here")
+    parser.add_argument("--h", type=float, default=None,
+                        help="step size [s] (default: the file's h, else t_c / steps_per_contact)")
+    parser.add_argument("--out", default=None, metavar="DIR",
+                        help="write <name>.json, <name>_contacts.csv and <name>_trajectories.csv "
+                             "(x(t), v(t) per body) here")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("--plot", default=None, metavar="FILE", help="PNG of the trajectories")
+    parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                        help="progress bar in simulated time on stderr (default: on when "
+                             "stderr is a terminal)")
     parser.add_argument("--sweep", default=None, metavar="alpha=V1,V2,...",
                         help="run once per fractional order (both laws must be fractional)")
     add_executor_arguments(parser)
+
+
+# --------------------------------------------------------------------------- scene files
+def shipped_scenes() -> dict[str, tuple[Path, str]]:
+    """``name -> (path, one-line description)`` of ``fode/scenes/data/*.toml``."""
+    out = {}
+    for path in sorted(DATA_DIR.glob("*.toml")):
+        desc = ""
+        for line in path.read_text().splitlines():
+            if line.startswith("#"):
+                desc = line.lstrip("# ").strip()
+                break
+        out[path.stem] = (path, desc)
+    return out
+
+
+def resolve_scene(name: str) -> Path:
+    """A scene file path, or a shipped scene's name (with or without ``.toml``)."""
+    path = Path(name)
+    if path.exists():
+        return path
+    ships = shipped_scenes()
+    stem = path.name[:-5] if path.name.endswith(".toml") else path.name
+    if stem in ships and path.parent == Path("."):
+        return ships[stem][0]
+    raise ValueError(f"no scene file {name!r}; shipped scenes (run by name): "
+                     f"{', '.join(ships)} (fode run --list)")
 
 
 def _options(args, sim: dict) -> tuple[float, dict]:
     t_end = args.t_end if args.t_end is not None else sim.get("t_end")
     if t_end is None:
         raise ValueError("no end time: pass --t-end or set [simulation] t_end in the file")
-    kw = {k: sim[k] for k in ("stop_when_separated", "steps_per_contact", "record_every")
-          if k in sim}
+    if not (math.isfinite(float(t_end)) and float(t_end) > 0):
+        raise ValueError(f"the end time (--t-end or [simulation] t_end) must be finite and > 0, "
+                         f"got {t_end!r}")
+    if args.h is not None and not (math.isfinite(args.h) and args.h > 0):
+        raise ValueError(f"--h must be a finite step size > 0 [s], got {args.h!r}")
+    kw = {k: sim[k] for k in ("stop_when_separated", "steps_per_contact", "record_every",
+                              "method") if k in sim}
     h = args.h if args.h is not None else sim.get("h")
     if h is not None:
         kw["h"] = h
     return float(t_end), kw
 
 
+# --------------------------------------------------------------------------- progress
+def format_time(t: float, scale: float | None = None) -> str:
+    """A simulated time with a readable unit (s, ms or us, chosen from ``scale``)."""
+    scale = abs(t) if scale is None else abs(scale)
+    if scale >= 1.0:
+        return f"{t:.3f} s"
+    if scale >= 1e-3:
+        return f"{t * 1e3:.2f} ms"
+    return f"{t * 1e6:.2f} us"
+
+
+class _Null:
+    def write(self, s: str) -> int:
+        return len(s)
+
+    def flush(self) -> None:
+        pass
+
+
+@contextlib.contextmanager
+def _progress(show: bool, tracker: dict):
+    """Make the engine's tqdm bar count in readable simulated time (``t = 12.30 ms of 250.00
+    ms``); hidden when ``show`` is False. ``tracker["t"]`` follows the simulated time reached
+    (what an interrupted run reports when the engine cannot return a partial result)."""
+    import tqdm as tqdm_module
+
+    base = tqdm_module.tqdm
+
+    class SimTimeBar(base):  # type: ignore[misc, valid-type]
+        def __init__(self, *a, **kw):
+            kw.setdefault("bar_format", "{desc}: {percentage:3.0f}%|{bar}| t = {n_fmt} of "
+                                        "{total_fmt} simulated [{elapsed} elapsed, {remaining} "
+                                        "left]")
+            if not show:
+                kw["file"] = _Null()
+                kw["mininterval"] = 1e9
+            super().__init__(*a, **kw)
+
+        @property
+        def format_dict(self):
+            d = super().format_dict
+            d["n_fmt"] = format_time(float(d["n"]), d["total"] or d["n"])
+            d["total_fmt"] = format_time(float(d["total"] or 0.0), d["total"] or d["n"])
+            return d
+
+        def update(self, n=1):
+            out = super().update(n)
+            tracker["t"] = float(self.n)
+            return out
+
+    tqdm_module.tqdm = SimTimeBar
+    try:
+        yield
+    finally:
+        tqdm_module.tqdm = base
+
+
+# --------------------------------------------------------------------------- sweep
 def sweep_point(path: str, alpha: float, t_end: float, options: dict) -> dict:
-    """One run of a ``--sweep``: the scene of ``path`` with every fractional law at ``alpha``."""
+    """One run of a ``--sweep``: the scene of ``path`` with every fractional law at ``alpha``;
+    returns the scalar entries of :func:`fode.scenes.summary.scene_summary`."""
     import dataclasses
 
     from fode.contact import Fractional
     from fode.scenes.simulate import simulate
+    from fode.scenes.summary import flat_summary, scene_summary
     from fode.scenes.toml_io import load_scene_file
 
     scene, _ = load_scene_file(path)
@@ -61,95 +210,297 @@ def sweep_point(path: str, alpha: float, t_end: float, options: dict) -> dict:
             laws[key] = Fractional(law.k, law.c, alpha)
     scene = dataclasses.replace(scene, **laws)
     res = simulate(scene, t_end, **options)
-    return res.summary()
+    return flat_summary(scene_summary(res))
 
 
-def _plot(res, path: str) -> None:
+def _g(x, fmt: str = ".4g") -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def _print_sweep(rows: list[dict]) -> None:
+    print(f"{'alpha':>6} {'status':>6} {'E_mech(0) [J]':>14} {'E_mech(end) [J]':>16} "
+          f"{'dissipated [J]':>15} {'KE ratio':>9} {'residual':>9} {'contacts':>8} "
+          f"{'active':>6} {'steps':>7} {'wall [s]':>8}")
+    for r in rows:
+        print(f"{r['alpha']:>6g} {r['status']:>6} {r['mechanical_start']:>14.6g} "
+              f"{r['mechanical_end']:>16.6g} {r['dissipated']:>15.6g} "
+              f"{_g(r['kinetic_ratio']):>9} {r['residual_relative']:>9.2g} "
+              f"{r['n_contacts']:>8} {r['n_active_at_end']:>6} {r['n_steps']:>7} "
+              f"{r['wall_time_s']:>8.2f}")
+    no_ratio = [r for r in rows if r["kinetic_ratio"] is None]
+    if no_ratio:
+        print(f"KE ratio -: {no_ratio[0]['kinetic_ratio_reason']}")
+    print("residual: largest |E_mech(t) + dissipated(t) - E_mech(0)| over the energy scale")
+
+
+def _run_sweep(args, scene_path: Path, t_end: float, options: dict, stem: str) -> int:
+    from fode.scenes.summary import json_safe
+    from fode.scenes.sweep import run_sweep, write_results
+
+    name, _, values = args.sweep.partition("=")
+    if name.strip() != "alpha" or not values:
+        raise ValueError(f"--sweep must look like alpha=0.1,0.5, got {args.sweep!r}")
+    try:
+        alphas = [float(v) for v in values.split(",")]
+    except ValueError:
+        raise ValueError(f"--sweep values must be numbers, got {values!r}") from None
+    rows = run_sweep(sweep_point, [{"path": str(scene_path), "alpha": a, "t_end": t_end,
+                                    "options": options} for a in alphas],
+                     workers=args.workers, scheduler=args.scheduler, desc=stem,
+                     progress=_show_progress(args))
+    for r in rows:
+        r.pop("options", None)
+    rows = [json_safe(r) for r in rows]
+    out = Path(args.out or ".")
+    csv_path, json_path = write_results(rows, out, f"{stem}_sweep")
+    if args.json:
+        print(json.dumps(rows, indent=1, allow_nan=False))
+    else:
+        _print_sweep(rows)
+        print(f"written {csv_path} and {json_path}")
+    return 0
+
+
+# --------------------------------------------------------------------------- output
+def write_trajectories(res, path: Path) -> None:
+    """CSV: ``t`` then ``x``, (``y``, ``z``), ``vx``... of every body, one row per recorded
+    time (every ``record_every``-th step, every event step and the last)."""
+    import csv
+
+    from fode.scenes.summary import body_label
+
+    scene = res.scene
+    axes = "xyz"[:scene.dim]
+    head = ["t"]
+    for p in range(scene.n_particles):
+        name = body_label(scene, p)
+        head += [f"{a}[{name}]" for a in axes] + [f"v{a}[{name}]" for a in axes]
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(head)
+        for k in range(len(res.t)):
+            row = [repr(float(res.t[k]))]
+            for p in range(scene.n_particles):
+                row += [repr(float(v)) for v in res.x[k, p]] + [repr(float(v)) for v in res.v[k, p]]
+            w.writerow(row)
+
+
+def result_dict(res) -> dict:
+    """The result as strict-JSON-ready data: summary, named contacts, events, final state."""
+    from fode.scenes.summary import contact_rows, json_safe, scene_summary
+
+    data = res.as_dict()
+    data["summary"] = scene_summary(res)
+    data["contacts"] = contact_rows(res)
+    return json_safe(data)
+
+
+def _write_out(res, data: dict, out: Path, stem: str) -> list[Path]:
+    from fode.scenes.sweep import write_results
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / f"{stem}.json"]
+    paths[0].write_text(json.dumps(data, indent=1, allow_nan=False))
+    paths.append(write_results(data["contacts"], out, f"{stem}_contacts")[0])
+    paths.append(out / f"{stem}_trajectories.csv")
+    write_trajectories(res, paths[-1])
+    return paths
+
+
+def print_summary(res, data: dict) -> None:
+    scene = res.scene
+    s = data["summary"]
+    plates = ", ".join(pl.name or f"plates[{j}]" for j, pl in enumerate(scene.plates))
+    print(f"{scene.name}: {scene.n_particles} particles, {len(scene.plates)} plates"
+          + (f" ({plates})" if plates else "") + f", {scene.dim}-D, release on {scene.release}")
+    state = "INTERRUPTED (Ctrl-C): partial result; " if s["interrupted"] else ""
+    print(f"{state}{res.message}; {s['n_steps']} steps of h = {res.h:.3g} s, {s['nfev']} "
+          f"evaluations, {s['wall_time_s']:.2f} s wall")
+    width = max([14] + [len(c["pair"]) + 2 for c in data["contacts"]])
+    print(f"{'contact':<{width}}{'t_on [s]':>12}{'t_off [s]':>12}{'v_imp [m/s]':>13}"
+          f"{'alpha':>8}{'dissipated [J]':>16}")
+    for c in data["contacts"]:
+        t_off = "active" if c["t_off"] is None else f"{c['t_off']:.6f}"
+        order = "-" if c["order"] is None else f"{c['order']:g}"
+        print(f"{c['pair']:<{width}}{c['t_on']:>12.6f}{t_off:>12}{c['impact_velocity']:>13.4f}"
+              f"{order:>8}{c['dissipated']:>16.4e}")
+    print(f"{'energy [J]':<22}{'start':>14}{'end':>14}")
+    for key, label in (("kinetic", "kinetic"), ("gravity", "gravity potential"),
+                       ("elastic", "elastic (in contacts)"), ("mechanical", "mechanical (sum)")):
+        print(f"{label:<22}{s[key + '_start']:>14.6g}{s[key + '_end']:>14.6g}")
+    print(f"dissipated by the contacts {s['dissipated']:.6g} J; energy-balance residual "
+          f"{s['residual_max_abs']:.3g} J = {s['residual_relative']:.2g} of the energy scale "
+          f"{s['energy_scale']:.3g} J (warning above {s['residual_warn_threshold']:g})")
+    if s["kinetic_ratio"] is None:
+        print(f"kinetic-energy ratio: none; {s['kinetic_ratio_reason']}")
+    else:
+        print(f"kinetic-energy ratio E_kin(end)/E_kin(0) = {s['kinetic_ratio']:.6g}")
+    for note in s["notes"]:
+        print(f"note: {note}")
+
+
+def _show_progress(args) -> bool:
+    if args.progress is not None:
+        return bool(args.progress)
+    return bool(getattr(sys.stderr, "isatty", lambda: False)())
+
+
+def _interrupted_stub(scene, stem: str, t_reached: float | None, t_end: float) -> dict:
+    where = "an unknown time" if t_reached is None else format_time(t_reached, t_end)
+    return {"summary": {"scene": scene.name, "interrupted": True, "status": -1,
+                        "t_reached": t_reached, "t_end_requested": t_end,
+                        "message": f"interrupted by Ctrl-C at t = {where} of "
+                                   f"{format_time(t_end, t_end)}; this engine version did not "
+                                   "return the partial trajectories"}}
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.list:
+        for name, (_, desc) in shipped_scenes().items():
+            print(f"{name:<22}{desc}")
+        print("run one with: fode run NAME (e.g. fode run fig6_planar)")
+        return 0
+    if args.keys:
+        import fode.scenes.toml_io as toml_io
+
+        print(toml_io.__doc__)
+        return 0
+    if args.scene is None:
+        print("fode run: error: give a scene file or a shipped scene's name (fode run --list)",
+              file=sys.stderr)
+        return 2
+    from fode.scenes.simulate import simulate
+    from fode.scenes.toml_io import load_scene_file
+
+    try:
+        scene_path = resolve_scene(args.scene)
+        scene, sim = load_scene_file(scene_path)
+        t_end, options = _options(args, sim)
+        stem = scene_path.stem
+        if args.sweep:
+            return _run_sweep(args, scene_path, t_end, options, stem)
+        tracker: dict = {"t": None}
+        print(f"fode run: simulating {scene.name} to t = {format_time(t_end)} "
+              "(Ctrl-C stops and keeps what was computed)", file=sys.stderr, flush=True)
+        try:
+            with _progress(_show_progress(args), tracker):
+                res = simulate(scene, t_end, progress=True, **options)
+        except KeyboardInterrupt:
+            res = None
+    except (ValueError, RuntimeError) as exc:
+        print(f"fode run: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("fode run: interrupted", file=sys.stderr)
+        return 130
+    if res is None:  # the engine gave nothing back: say how far it got
+        data = _interrupted_stub(scene, stem, tracker["t"], t_end)
+        if args.out:
+            out = Path(args.out)
+            out.mkdir(parents=True, exist_ok=True)
+            (out / f"{stem}.json").write_text(json.dumps(data, indent=1, allow_nan=False))
+        print(json.dumps(data, indent=1) if args.json else data["summary"]["message"])
+        print(f"fode run: {data['summary']['message']}", file=sys.stderr)
+        return 130
+    data = result_dict(res)
+    if args.out:
+        paths = _write_out(res, data, Path(args.out), stem)
+        if not args.json:
+            print(f"written {', '.join(str(p) for p in paths)}", file=sys.stderr)
+    if args.plot:
+        plot_scene(res, args.plot)
+    if args.json:
+        print(json.dumps(data, indent=1, allow_nan=False))
+    else:
+        print_summary(res, data)
+    for w in data["summary"]["warnings"]:
+        print(f"warning: {w}", file=sys.stderr)
+    if data["summary"]["interrupted"]:
+        print("fode run: interrupted (Ctrl-C); the output holds the partial result",
+              file=sys.stderr)
+        return 130
+    return 0 if res.success else 1
+
+
+# --------------------------------------------------------------------------- plot
+def plot_scene(res, path: str) -> None:
+    """Trajectories (2-D/3-D: the x-y plane; 1-D: x(t)), initial and final particles, the
+    plates, the law in the title and the legend outside the data."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import numpy as np
 
-    fig, ax = plt.subplots(figsize=(6, 4))
-    if res.scene.dim == 1:
-        for p in range(res.x.shape[1]):
-            ax.plot(res.t, res.x[:, p, 0], lw=1, label=res.scene.label(p))
+    from fode.scenes.summary import body_label
+
+    scene = res.scene
+    n = scene.n_particles
+    legend = n <= 12
+    laws = f"particle law {scene.particle_law.name}"
+    if scene.plate_law is not None:
+        laws += f", plate law {scene.plate_law.name}"
+    alphas = sorted({c.order for c in res.contacts if c.order is not None})
+    if alphas:
+        laws += ", alpha " + ", ".join(f"{a:g}" for a in alphas[:5])
+    title = f"{scene.name}\n{laws}; t = 0 to {format_time(float(res.t[-1]))}"
+    if scene.dim == 1:
+        fig, ax = plt.subplots(figsize=(8.5 if legend else 7, 4.5))
+        for p in range(n):
+            ax.plot(res.t, res.x[:, p, 0] * 1e3, lw=1, label=body_label(scene, p))
+        for j, pl in enumerate(scene.plates):
+            ax.axhline(pl.point[0] * 1e3, color="k", lw=2)
+            ax.annotate(body_label(scene, j, True), (res.t[-1], pl.point[0] * 1e3),
+                        xytext=(-4, 3), textcoords="offset points", ha="right", fontsize=7)
         ax.set_xlabel("t [s]")
-        ax.set_ylabel("x [m]")
+        ax.set_ylabel("centre position x [mm]")
     else:
-        for p in range(res.x.shape[1]):
-            ax.plot(res.x[:, p, 0], res.x[:, p, 1], lw=1, label=res.scene.label(p))
+        x = res.x[:, :, :2] * 1e3
+        r = scene.radii * 1e3
+        lo = np.min(x.reshape(-1, 2) - r.max(), axis=0)
+        hi = np.max(x.reshape(-1, 2) + r.max(), axis=0)
+        pts = scene.plate_points[:, :2] * 1e3 if scene.plates else np.zeros((0, 2))
+        if len(pts):
+            lo = np.minimum(lo, pts.min(axis=0))
+            hi = np.maximum(hi, pts.max(axis=0))
+        pad = 0.08 * max(hi - lo)
+        lo, hi = lo - pad, hi + pad
+        span = hi - lo
+        aspect = span[1] / max(span[0], 1e-300)
+        width = 6.5
+        height = float(np.clip(width * aspect, 3.0, 8.0))
+        fig, ax = plt.subplots(figsize=(width + (2.2 if legend else 0.0), height + 1.0))
+        for p in range(n):
+            line, = ax.plot(x[:, p, 0], x[:, p, 1], lw=0.9, label=body_label(scene, p))
+            col = line.get_color()
+            ax.add_patch(plt.Circle(x[0, p], r[p], fill=False, ls=":", color=col, lw=0.8))
+            ax.add_patch(plt.Circle(x[-1, p], r[p], fill=False, color=col, lw=1.2))
+        for j, pl in enumerate(scene.plates):
+            p0 = np.asarray(pl.point[:2]) * 1e3
+            nv = np.asarray(pl.normal[:2], float)
+            tv = np.array([-nv[1], nv[0]])
+            L = 2.0 * float(np.hypot(*span))
+            seg = np.array([p0 - L * tv, p0 + L * tv])
+            ax.plot(seg[:, 0], seg[:, 1], color="k", lw=2.2)
+            back = seg - 0.015 * float(max(span)) * nv  # the solid side of the plate
+            ax.fill([seg[0, 0], seg[1, 0], back[1, 0], back[0, 0]],
+                    [seg[0, 1], seg[1, 1], back[1, 1], back[0, 1]], color="0.6", lw=0)
+            centre = 0.5 * (lo + hi)  # label where the plate passes closest to the centre
+            q = centre - float(np.dot(centre - p0, nv)) * nv + 0.025 * float(max(span)) * nv
+            angle = float(np.degrees(np.arctan2(tv[1], tv[0])))
+            angle = angle - 180.0 if angle > 90.0 else (angle + 180.0 if angle < -90.0 else angle)
+            ax.annotate(body_label(scene, j, True), q, fontsize=7, ha="center", va="center",
+                        rotation=angle, color="0.2")
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-    ax.legend(fontsize=7)
-    ax.set_title(res.scene.name, fontsize=9)
+        ax.set_xlabel("x [mm]")
+        ax.set_ylabel("y [mm]")
+        title += " (dotted: start, solid: end)"
+    if legend:
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
+                  title="bodies", title_fontsize=7)
+    ax.set_title(title, fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def run(args: argparse.Namespace) -> int:
-    from fode.scenes.simulate import simulate
-    from fode.scenes.sweep import run_sweep, write_results
-    from fode.scenes.toml_io import load_scene_file
-
-    try:
-        scene, sim = load_scene_file(args.scene)
-        t_end, options = _options(args, sim)
-        stem = Path(args.scene).stem
-        if args.sweep:
-            name, _, values = args.sweep.partition("=")
-            if name.strip() != "alpha" or not values:
-                raise ValueError(f"--sweep must look like alpha=0.1,0.5, got {args.sweep!r}")
-            alphas = [float(v) for v in values.split(",")]
-            rows = run_sweep(sweep_point, [{"path": args.scene, "alpha": a, "t_end": t_end,
-                                            "options": options} for a in alphas],
-                             workers=args.workers, scheduler=args.scheduler, desc=stem)
-            for r in rows:
-                r.pop("options", None)
-            out = Path(args.out or ".")
-            csv_path, json_path = write_results(rows, out, f"{stem}_sweep")
-            if args.json:
-                print(json.dumps(rows, indent=1, default=str))
-            else:
-                for r in rows:
-                    print(f"alpha = {r['alpha']:<8g} energy ratio {r['energy_ratio']:.6g}  "
-                          f"contacts {r['n_contacts']}  steps {r['n_steps']}  "
-                          f"energy residual {r['energy_error']:.2g}  {r['wall_time_s']:.2f} s")
-                print(f"written {csv_path} and {json_path}")
-            return 0
-        res = simulate(scene, t_end, **options)
-    except (ValueError, RuntimeError) as exc:
-        print(f"fode run: error: {exc}", file=sys.stderr)
-        return 2
-    data = res.as_dict()
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / f"{stem}.json").write_text(json.dumps(data, indent=1, default=str))
-        write_results([c.as_dict() for c in res.contacts], out, f"{stem}_contacts")
-    if args.plot:
-        _plot(res, args.plot)
-    if args.json:
-        print(json.dumps(data, indent=1, default=str))
-    else:
-        s = res.summary()
-        print(f"{scene.name}: {scene.n_particles} particles, {len(scene.plates)} plates, "
-              f"dim {scene.dim}, release on {scene.release}")
-        print(f"{res.message}; {s['n_steps']} steps of h = {res.h:.3g} s, {s['nfev']} evaluations, "
-              f"{s['wall_time_s']:.2f} s")
-        print(f"{'contact':<14}{'t_on [s]':>12}{'t_off [s]':>12}{'v_imp [m/s]':>13}{'alpha':>8}"
-              f"{'dissipated [J]':>16}")
-        for c in res.contacts:
-            t_off = "active" if c.t_off is None else f"{c.t_off:.6f}"
-            order = "-" if c.order is None else f"{c.order:g}"
-            print(f"{c.label:<14}{c.t_on:>12.6f}{t_off:>12}{c.impact_velocity:>13.4f}{order:>8}"
-                  f"{c.dissipated:>16.4e}")
-        e = res.energies
-        print(f"kinetic energy {e['kinetic'][0]:.6g} J -> {e['kinetic'][-1]:.6g} J "
-              f"(ratio {res.energy_ratio:.6g}); dissipated {e['dissipated'][-1]:.6g} J; "
-              f"energy-balance residual {res.energy_error:.2g} (relative)")
-    for w in res.warnings:
-        print(f"warning: {w}", file=sys.stderr)
-    return 0 if res.success else 1

@@ -1,52 +1,73 @@
 """Read a :class:`~fode.scenes.model.Scene` from a TOML file (``fode run scene.toml``).
 
-Layout (SI units; every key is checked, unknown keys are errors naming the entry)::
+The scope of the model: spheres (discs in 2-D, segments in 1-D) with normal, central contact
+forces only (no friction, no tangential force, no rotation); plates are fixed half-spaces.
+Particles knocked sideways on a floor slide forever unless walls (more plates) stop them.
 
-    name = "two beads on a plate"
-    gravity = [-9.81]              # optional, default zero; one entry per dimension
-    release = "overlap"            # or "force"
-    order_scope = "contact"        # or "cluster": a new onset's order applies to its cluster
+Every key of a scene file (SI units; unknown keys are errors naming the entry; vectors have
+one entry per dimension, 1, 2 or 3, the same for every vector of the scene)::
 
-    [simulation]                   # optional defaults for `fode run`
-    t_end = 0.2
-    h = 2e-5                       # optional, default t_c / 50
-    stop_when_separated = false
+    name = "two beads on a plate"  # optional; shown in the output (default: the file name)
+    gravity = [-9.81]              # optional, default zero; acceleration vector [m/s^2]
+    release = "overlap"            # optional: a contact ends when its overlap returns to 0
+                                   # ("overlap", the default) or its force does ("force")
+    order_scope = "contact"        # optional: "contact" (a fractional contact keeps the order
+                                   # chosen at its onset) or "cluster" (a new onset's order
+                                   # applies to every active contact of its touching cluster)
 
-    [laws.particle]                # particle-particle contacts
+    [simulation]                   # optional defaults for `fode run` (flags override them)
+    t_end = 0.2                    # end time [s] (--t-end)
+    h = 2e-5                       # step [s] (--h); default t_c / steps_per_contact for the
+                                   # shortest binary contact of the scene
+    steps_per_contact = 50         # steps per binary contact time when h is not given
+    record_every = 1               # keep every k-th step in the output (and every step with
+                                   # an event, and the last): decimates the trajectories
+    method = "pece"                # fode.CaputoStepper method: "pece" (default), "pi-rect",
+                                   # "pi-trap", "flmm-trap", "flmm-bdf2"
+    stop_when_separated = false    # stop once no contact can ever happen again (no gravity,
+                                   # every pair moving apart)
+
+    [laws.particle]                # required: particle-particle contacts
     type = "fractional"            # linear | kuwabara-kono | walton-braun | fractional
-    k = 5000.0
-    c = 0.4
-    alpha = 0.3                    # or a table, see below
+    k = 5000.0                     # stiffness [N/m] (kuwabara-kono: N/m^1.5)
+    c = 0.4                        # damping [kg/s] (linear, kuwabara-kono, fractional)
+    alpha = 0.3                    # fractional only: order in [0, 1], or a table (below)
+    # walton-braun: k and k_unload [N/m] (loading and unloading stiffness) instead of k, c
 
-    [laws.plate]                   # particle-plate contacts (needed when there are plates)
+    [laws.plate]                   # particle-plate contacts (required when there are plates)
     type = "linear"
-    e = 0.949                      # instead of k, c: restitution, contact time and the
-    contact_time = 1e-4            # (reduced) mass of the pair (m/2 for two equal beads,
-    mass = 1.414e-5                # m on a plate); Kuwabara-Kono also needs `velocity`
+    e = 0.949                      # instead of k, c (or k, k_unload): the restitution e,
+    contact_time = 1e-4            # the contact time [s] and the (reduced) mass [kg] of
+    mass = 1.414e-5                # the pair (m/2 for two equal beads, m on a plate);
+                                   # kuwabara-kono also needs velocity [m/s] (calibration)
 
-    [[particles]]
-    position = [0.04]
-    velocity = [-0.2]
-    radius = 0.01
-    mass = 0.0042
-    name = "bottom"                # optional
+    [[particles]]                  # one table per particle
+    position = [0.04]              # centre [m]
+    velocity = [-0.2]              # [m/s]
+    radius = 0.01                  # [m]
+    mass = 0.0042                  # [kg]
+    name = "bottom"                # optional: names the particle in every output
 
-    [[plates]]
-    point = [0.0]
-    normal = [1.0]
+    [[plates]]                     # fixed plates (walls): free space on the normal's side
+    point = [0.0]                  # a point of the plate's surface [m]
+    normal = [1.0]                 # pointing into the free space (normalised on reading)
+    name = "floor"                 # optional: names the plate in every output
 
-    [[columns]]                    # optional, 1-D: n touching/spaced equal particles upwards
-    n = 10
-    radius = 1.5e-3
-    mass = 1.414e-5
-    velocity = -0.5
-    bottom = 0.0                   # gap between the plate (at 0) and the lowest particle
-    gap = 0.0                      # gap between neighbours
+    [[columns]]                    # optional, 1-D scenes only: n touching/spaced equal
+    n = 10                         # particles stacked upwards from the plate at 0
+    radius = 1.5e-3                # [m]
+    mass = 1.414e-5                # [kg]
+    velocity = -0.5                # one number [m/s], the same for the whole column
+    bottom = 0.0                   # gap between the plate (at 0) and the lowest particle [m]
+    gap = 0.0                      # gap between neighbours [m]
+    name = "column"                # optional: particles are named column0, column1, ...
 
 A variable order: ``alpha = {by = "impact_velocity", thresholds = [0.5], values = [0.45, 0.05]}``
-(:class:`~fode.scenes.model.StepOrder`) or ``alpha = {by = "cluster_size", A = 0.026, b = 0.468}``
-(:class:`~fode.scenes.model.PowerLawOrder`). TOML is read with :mod:`tomllib` (Python 3.11+) or
-``tomli`` (3.10).
+(:class:`~fode.scenes.model.StepOrder`: values[i] on the i-th interval of the impact speed)
+or ``alpha = {by = "cluster_size", A = 0.026, b = 0.468, cap = 0.99}``
+(:class:`~fode.scenes.model.PowerLawOrder`: ``min(cap, A np^b)`` with np the size of the
+touching cluster at the onset). TOML is read with :mod:`tomllib` (Python 3.11+) or ``tomli``
+(3.10). ``fode run --keys`` prints this text; ``fode run --list`` lists the shipped scenes.
 """
 from __future__ import annotations
 
@@ -105,6 +126,49 @@ def _number(where: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ValueError(f"{where} must be a number, got {value!r}")
     return float(value)
+
+
+def _length(value: Any) -> int | None:
+    """Number of components of a TOML vector (None: not a list)."""
+    return len(value) if isinstance(value, list) else None
+
+
+def _scene_dim(source: str, data: dict, particles: list, plates: list) -> tuple[int | None, str]:
+    """The scene's dimension by majority over every vector of the file (positions,
+    velocities, plate points and normals, gravity), and what set it; None when there is none."""
+    from collections import Counter
+
+    votes: Counter = Counter()
+    for p in particles:
+        for key in ("position", "velocity"):
+            n = _length(p.get(key)) if isinstance(p, dict) else None
+            if n:
+                votes[n] += 1
+    for pl in plates:
+        for key in ("point", "normal"):
+            n = _length(pl.get(key)) if isinstance(pl, dict) else None
+            if n:
+                votes[n] += 1
+    n = _length(data.get("gravity"))
+    if n:
+        votes[n] += 1
+    if not votes:
+        return None, ""
+    dim, count = max(votes.items(), key=lambda kv: (kv[1], -kv[0]))
+    return dim, f"{count} of the file's {sum(votes.values())} vectors have {dim} component(s)"
+
+
+def _check_particle_dims(where: str, p: dict, dim: int | None, why: str) -> None:
+    """Position and velocity of one particle: as many components as each other and the scene."""
+    npos, nvel = _length(p["position"]), _length(p["velocity"])
+    if npos is None or nvel is None:
+        return  # the Scene's validation names a non-list value
+    if dim is not None and npos != dim:
+        raise ValueError(f"{where}.position must have {dim} component(s) (the scene is "
+                         f"{dim}-D: {why}), got {npos}: {p['position']!r}")
+    if nvel != npos:
+        raise ValueError(f"{where}.velocity must have {npos} component(s) (as its position), "
+                         f"got {nvel}: {p['velocity']!r}")
 
 
 def _order(where: str, spec: Any):
@@ -190,12 +254,26 @@ def scene_from_dict(data: dict, source: str = "scene") -> tuple[Scene, dict]:
     raw = data.get("particles", [])
     if not isinstance(raw, list):
         raise ValueError(f"{source}: particles must be an array of tables ([[particles]])")
+    raw_plates = data.get("plates", [])
+    if not isinstance(raw_plates, list):
+        raise ValueError(f"{source}: plates must be an array of tables ([[plates]])")
+    columns = data.get("columns", [])
+    if not isinstance(columns, list):
+        raise ValueError(f"{source}: columns must be an array of tables ([[columns]])")
+    dim, why = _scene_dim(source, data, raw, raw_plates)
+    if columns and dim is not None and dim != 1:
+        raise ValueError(f"{source}: columns[0]: [[columns]] builds a 1-D column (positions "
+                         f"along one axis), but this scene is {dim}-D ({why}); in 2-D and 3-D "
+                         "give each particle as a [[particles]] table")
     for i, p in enumerate(raw):
         where = f"{source}: particles[{i}]"
         p = _entry(where, p, _PARTICLE, {"position", "velocity", "radius", "mass"})
+        if p.get("name"):
+            where += f" ({p['name']})"
+        _check_particle_dims(where, p, dim, why)
         particles.append(Particle(p["position"], p["velocity"], p["radius"], p["mass"],
                                   str(p.get("name", ""))))
-    for c_i, col in enumerate(data.get("columns", [])):
+    for c_i, col in enumerate(columns):
         where = f"{source}: columns[{c_i}]"
         col = _entry(where, col, _COLUMN, {"n", "radius", "mass", "velocity"})
         n = col["n"]
@@ -214,7 +292,7 @@ def scene_from_dict(data: dict, source: str = "scene") -> tuple[Scene, dict]:
     if not particles:
         raise ValueError(f"{source}: the scene has no particles ([[particles]] or [[columns]])")
     plates = []
-    for i, pl in enumerate(data.get("plates", [])):
+    for i, pl in enumerate(raw_plates):
         where = f"{source}: plates[{i}]"
         pl = _entry(where, pl, _PLATE, {"point", "normal"})
         plates.append(Plate(pl["point"], pl["normal"], str(pl.get("name", ""))))
