@@ -15,15 +15,43 @@ HELP = "single-contact rebound analysis for one contact law"
 
 _SWEEPABLE = ("alpha", "velocity", "k", "c", "k_unload", "mass", "gravity")
 
+#: the axis label (with its unit) of each parameter
+UNITS = {"alpha": "fractional order alpha [-]", "velocity": "impact speed [m/s]",
+         "k": "stiffness k [N/m]", "c": "damping c [kg/s]",
+         "k_unload": "unloading stiffness k_unload [N/m]", "mass": "mass [kg]",
+         "gravity": "gravity (acceleration into the contact) [m/s^2]"}
+
+#: the parameters (flags) each law needs; any other law parameter given is an error
+LAW_FLAGS = {"linear": ("c",), "kuwabara-kono": ("c",), "walton-braun": ("k_unload",),
+             "fractional": ("c", "alpha")}
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def check_law_flags(law: str, params: dict, sweep: str | None = None) -> None:
+    """Every flag the law needs is given (or swept) and no law parameter it ignores is."""
+    swept = parse_sweep(sweep)[0] if sweep else None
+    for name in LAW_FLAGS[law]:
+        if params.get(name) is None and swept != name:
+            raise ValueError(f"--law {law} needs {_flag(name)} (the parameter {name})")
+    for name in ("c", "k_unload", "alpha"):
+        if name not in LAW_FLAGS[law] and (params.get(name) is not None or swept == name):
+            users = [f"--law {n}" for n, f in LAW_FLAGS.items() if name in f]
+            how = f"--sweep {swept}=..." if swept == name else _flag(name)
+            raise ValueError(f"{how} is not used by --law {law} (only by {', '.join(users)}); "
+                             f"drop it or choose another --law")
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from fode.contact.laws import LAW_NAMES, RELEASE_CRITERIA
 
     parser.add_argument("--law", required=True, choices=LAW_NAMES, help="contact law")
     parser.add_argument("--k", type=float, required=True, help="stiffness k (N/m; N/m^1.5 for Kuwabara-Kono)")
-    parser.add_argument("--c", type=float, default=None, help="damping c (kg/s)")
-    parser.add_argument("--k-unload", type=float, default=None, help="Walton-Braun unloading stiffness")
-    parser.add_argument("--alpha", type=float, default=None, help="fractional order in [0, 1]")
+    parser.add_argument("--c", type=float, default=None, help="damping c (kg/s; linear, kuwabara-kono, fractional)")
+    parser.add_argument("--k-unload", type=float, default=None, help="unloading stiffness (N/m; --law walton-braun only)")
+    parser.add_argument("--alpha", type=float, default=None, help="fractional order alpha in [0, 1] (--law fractional only)")
     parser.add_argument("--mass", type=float, required=True, help="particle (or reduced) mass, kg")
     parser.add_argument("--velocity", type=float, required=True, help="impact speed > 0, m/s")
     parser.add_argument("--gravity", type=float, default=0.0, help="acceleration into the contact (9.81 on a plate)")
@@ -90,6 +118,8 @@ def analyse(law_name: str, params: dict, release: str = "overlap", method: str =
         "released": res.released,
         "energy_dissipated": res.energy_dissipated,
         "h": res.h, "method": res.method, "nsteps": res.nsteps, "message": res.message,
+        "trapped": res.trapped, "reason": res.reason or None,
+        "critical_order": res.critical_order,
     }
     ref = analytic_rebound(law, m, v, gravity=g, release=release)
     fractional = isinstance(law, Fractional) and 0.0 < float(law.alpha) < 1.0
@@ -120,6 +150,20 @@ def _fmt(x) -> str:
     return f"{x:.10g}"
 
 
+def law_title(law: str, params: dict, release: str) -> str:
+    """``fractional law: alpha = 0.3, k = 5000 N/m, c = 0.4 kg/s; m = ..., v0 = ...``."""
+    units = {"k": "N/m", "c": "kg/s", "k_unload": "N/m", "alpha": ""}
+    if law == "kuwabara-kono":
+        units["k"] = "N/m^1.5"
+    parts = [f"{n} = {params[n]:g}" + (f" {u}" if u else "") for n, u in
+             (("alpha", ""), ("k", units["k"]), ("c", "kg/s"), ("k_unload", "N/m"))
+             if params.get(n) is not None]
+    rest = [f"{lab} = {params[n]:g} {u}" for n, lab, u in
+            (("mass", "m", "kg"), ("velocity", "v0", "m/s"), ("gravity", "g", "m/s^2"))
+            if params.get(n) is not None and (n != "gravity" or params[n])]
+    return f"{law} law: {', '.join(parts)}; {', '.join(rest)}; release on {release}"
+
+
 def plot_loop(res, path: str, title: str = "") -> None:
     import matplotlib
 
@@ -136,7 +180,10 @@ def plot_loop(res, path: str, title: str = "") -> None:
     a2.set_xlabel("t - t* (ms)")
     a2.set_ylabel("overlap z (mm)")
     a2.axhline(0, color="0.7", lw=0.8)
-    fig.suptitle(title)
+    if not res.released:
+        a2.set_title("no release: " + ("stopped once trapped" if res.trapped else "t_max reached"),
+                     fontsize=9)
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -158,9 +205,9 @@ def plot_sweep(rows: list[dict], name: str, path: str, title: str = "") -> None:
         a1.plot([r[name] for r in ra], [r["analytic"]["restitution"] for r in ra], "-", label="analytic")
         a2.plot([r[name] for r in ra], [r["analytic"]["contact_time"] * 1e3 if r["analytic"]["contact_time"]
                                         else float("nan") for r in ra], "-", label="analytic")
-    a1.set_xlabel(name)
-    a1.set_ylabel("restitution e")
-    a2.set_xlabel(name)
+    a1.set_xlabel(UNITS.get(name, name))
+    a1.set_ylabel("restitution e [-]")
+    a2.set_xlabel(UNITS.get(name, name))
     a2.set_ylabel("contact time (ms)")
     a1.legend()
     a2.legend()
@@ -173,6 +220,7 @@ def plot_sweep(rows: list[dict], name: str, path: str, title: str = "") -> None:
 def run(args: argparse.Namespace) -> int:
     try:
         params = _params(args)
+        check_law_flags(args.law, params, args.sweep)
         if args.sweep:
             return _run_sweep(args, params)
         out, res = analyse(args.law, params, args.release, args.method, args.steps)
@@ -180,7 +228,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"fode rebound: error: {exc}", file=sys.stderr)
         return 2
     if args.plot:
-        plot_loop(res, args.plot, f"{args.law}, release={args.release}")
+        plot_loop(res, args.plot, law_title(args.law, params, args.release))
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
@@ -197,7 +245,9 @@ def run(args: argparse.Namespace) -> int:
     if a:
         print(f"analytic reference: {a['source']}")
     if not res.released:
-        print(f"not released: {res.message}")
+        print(f"not released: {res.reason or res.message}")
+    if args.plot:
+        print(f"plot written to {args.plot}")
     return 0
 
 
@@ -223,7 +273,8 @@ def _run_sweep(args, params: dict) -> int:
             print(f"{r[name]:>10.4g} {_fmt(r['restitution']):>16} {_fmt(a.get('restitution')):>16} "
                   f"{_fmt(r['contact_time']):>16} {_fmt(a.get('contact_time')):>16} {str(r['released']):>9}")
     path = args.plot or f"rebound-sweep-{name}.png"
-    plot_sweep(rows, name, path, f"{args.law}, release={args.release}")
+    title = law_title(args.law, {k: v for k, v in params.items() if k != name}, args.release)
+    plot_sweep(rows, name, path, f"{title}; {name} swept")
     if not args.json:
         print(f"plot written to {path}")
     return 0

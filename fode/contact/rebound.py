@@ -1,20 +1,10 @@
 """Single-contact rebound: one particle on a plate (or two particles through the reduced mass).
 
-The contact phase starts at the impact (``t* = 0``, ``z = 0``, ``z' = velocity > 0``) and is
-solved with :func:`fode.solve` as a multi-order Caputo system (DESIGN.md)::
-
-    z'  = zdot                                  (order 1)
-    zdot' = gravity - P / m                     (order 1)
-    E'  = P zdot                                (order 1: the work of the contact force)
-    D^(1-a) w = zdot,  w(0) = 0                 (fractional law with 0 < a < 1 only)
-
-with ``P = law.force(z, zdot, w)`` and a terminal release event: the overlap returns to zero
-(``release="overlap"``, the paper's criterion) or the force reaches zero (``release="force"``,
-Schwager & Poschel 2007). ``gravity >= 0`` is the acceleration pressing the particle into the
-contact (9.81 for a particle resting on a plate). A peak event (``zdot = 0``) locates the
-maximum overlap. Walton-Braun runs in two phases, loading until ``zdot = 0`` and unloading
-from the located maximum down to the plastic overlap; with ``release="overlap"`` the free
-flight across the plastic dent (no force there) is added in closed form.
+:func:`rebound` solves one contact from the impact to the release; its docstring holds the
+formulation (``help(fode.contact.rebound)`` shows it, since ``fode.contact.rebound`` is the
+function). :func:`critical_order` is the fractional order above which a contact under a
+given load never releases, from the Mittag-Leffler solution of the contact;
+:func:`bouncing_trajectory` chains contacts and free flights (paper Eqs. 14-15).
 """
 from __future__ import annotations
 
@@ -34,7 +24,7 @@ from fode.contact.laws import (
 )
 
 __all__ = ["ReboundResult", "rebound", "contact_time_scale", "DEFAULT_STEPS_PER_CONTACT",
-           "BouncingTrajectory", "bouncing_trajectory"]
+           "BouncingTrajectory", "bouncing_trajectory", "critical_order", "trough_overlap"]
 
 #: default step: the contact-time scale divided by this
 DEFAULT_STEPS_PER_CONTACT = 8000
@@ -65,6 +55,12 @@ class ReboundResult:
     method: str
     nsteps: int = 0
     memory: np.ndarray | None = field(default=None, repr=False)
+    #: why the contact did not release ("" when it did); see :func:`rebound`
+    reason: str = ""
+    #: True when the run stopped early because the contact can provably never release
+    trapped: bool = False
+    #: fractional law: the order above which this load never releases (None otherwise)
+    critical_order: float | None = None
 
     @property
     def release_velocity(self) -> float:
@@ -91,6 +87,9 @@ class ReboundResult:
             "h": self.h,
             "method": self.method,
             "nsteps": self.nsteps,
+            "trapped": self.trapped,
+            "reason": self.reason or None,
+            "critical_order": self.critical_order,
         }
 
 
@@ -123,8 +122,11 @@ def _event(fun, terminal: bool, direction: float):
 
 
 def _solve_phase(law: ContactLaw, mass: float, gravity: float, y0: np.ndarray, t0: float,
-                 t_end: float, h: float, method: str, release_fun, max_overlap, solve_kwargs):
-    """One phase of a contact; returns (t, Y, status, message, nsteps, peak (t, z) or None)."""
+                 t_end: float, h: float, method: str, release_fun, max_overlap, solve_kwargs,
+                 trapped=None):
+    """One phase of a contact; returns (t, Y, status, message, nsteps, peak (t, z) or None,
+    trapped (t, z) or None). ``trapped``: ``(function of y, direction)`` of a terminal event
+    that proves the contact never releases (see :func:`rebound`)."""
     import fode
 
     order = law.memory_order
@@ -144,28 +146,154 @@ def _solve_phase(law: ContactLaw, mass: float, gravity: float, y0: np.ndarray, t
     alpha = [1.0, 1.0, 1.0] + ([order] if order is not None else [])
     release = _event(lambda t, y: release_fun(y, contact_force), True, -1.0)
     peak = _event(lambda t, y: y[1], False, -1.0)
+    events = [release, peak]
+    if trapped is not None:
+        events.append(_event(lambda t, y: trapped[0](y), True, trapped[1]))
     res = fode.solve(fun, (t0, t_end), np.asarray(y0[:n], dtype=float), alpha, h=h,
-                     method=method, events=[release, peak], **solve_kwargs)
+                     method=method, events=events, **solve_kwargs)
     if res.status < 0:
-        return res.t, res.y, res.status, res.message, res.nsteps, None
-    peak_at = None
+        return res.t, res.y, res.status, res.message, res.nsteps, None, None
+    peak_at = trough_at = None
     if res.t_events is not None and len(res.t_events) > 1 and len(res.t_events[1]):
         peak_at = (float(res.t_events[1][0]), float(res.y_events[1][0][0]))
-    return res.t, res.y, res.status, res.message, res.nsteps, peak_at
+    if (trapped is not None and res.t_events is not None and len(res.t_events[2])
+            and not len(res.t_events[0])):
+        trough_at = (float(res.t_events[2][0]), float(res.y_events[2][0][0]))
+    return res.t, res.y, res.status, res.message, res.nsteps, peak_at, trough_at
+
+
+# --------------------------------------------------------------------------- cohesion
+def _fractional_scales(law: Fractional, mass: float, velocity: float, gravity: float, a: float):
+    """``(T, G)``: the time scale ``(K/m)^(-1/(2-a))`` and the dimensionless load ``g T / v0``
+    of the fractional law at order ``a`` (same k, c)."""
+    K = law.c ** a * law.k ** (1.0 - a)
+    T = (K / mass) ** (-1.0 / (2.0 - a))
+    return T, gravity * T / velocity
+
+
+def trough_overlap(alpha: float, load: float = 0.0, tau_max: float | None = None) -> float:
+    """Dimensionless overlap ``z / (v0 T)`` of the unconstrained fractional contact
+    ``z'' + D^a z = load`` (``z(0) = 0``, ``z'(0) = 1``) at its first local minimum after the
+    peak; ``+inf`` where the overlap has no such minimum within ``tau_max`` (it decays
+    monotonically or never peaks).
+
+    The solution is ``z = tau E_{g,2}(-tau^g) + load tau^2 E_{g,3}(-tau^g)`` with ``g = 2 - a``
+    (the Mittag-Leffler solution of :mod:`fode.contact.analytic`); a negative value means the
+    overlap crossed zero before it (the contact releases with ``release="overlap"``), a
+    positive one that it turned back before reaching zero (it never releases). Evaluated with
+    the fast :func:`fode.special.mittag_leffler.mittag_leffler` on a grid of spacing 0.05 and
+    refined by brentq on the overlap rate.
+    """
+    from scipy.optimize import brentq
+
+    from fode.special.mittag_leffler import mittag_leffler as ml
+
+    a, G = float(alpha), float(load)
+    g = 2.0 - a
+    if a >= 1.0:
+        return math.inf
+    tau_max = 12.0 + 6.0 * G if tau_max is None else float(tau_max)
+
+    def zd(tau):
+        x = -np.asarray(tau, float) ** g
+        return ml(x, g, 1.0) + G * tau * ml(x, g, 2.0)
+
+    def z(tau):
+        x = -np.asarray(tau, float) ** g
+        return tau * ml(x, g, 2.0) + G * tau * tau * ml(x, g, 3.0)
+
+    tau = np.linspace(1e-6, tau_max, int(tau_max / 0.05) + 1)
+    rate = np.asarray(zd(tau), float)
+    down = np.flatnonzero((rate[:-1] > 0) & (rate[1:] <= 0))
+    if not down.size:
+        return math.inf
+    up = np.flatnonzero((rate[:-1] < 0) & (rate[1:] >= 0))
+    up = up[up > down[0]]
+    if not up.size:
+        return math.inf
+    k = int(up[0])
+    t_min = brentq(lambda t: float(zd(t)), tau[k], tau[k + 1], xtol=1e-13)
+    return float(z(t_min))
+
+
+def critical_order(law: Fractional, mass: float, velocity: float, gravity: float = 0.0,
+                   xtol: float = 1e-6) -> float:
+    """Order above which the fractional contact of ``law`` (its ``k``, ``c``), hit at
+    ``velocity`` under ``gravity``, never releases (``release="overlap"``).
+
+    At the critical order the first minimum of the Mittag-Leffler overlap touches zero
+    (:func:`trough_overlap` changes sign); the dimensionless load ``g T / v0`` depends on the
+    order through ``T``, so the root is found in the order itself, by bisection on the sign
+    over [0, 1] (a pure spring, order 0, always releases; a dashpot, order 1, never does).
+    Unloaded this is about 0.4009 (:func:`fode.contact.analytic.critical_alpha`)."""
+    m = check_positive("mass", mass)
+    v0 = check_positive("velocity", velocity)
+    g = check_positive("gravity", gravity, allow_zero=True)
+    lo, hi = 0.0, 1.0
+    while hi - lo > xtol:
+        mid = 0.5 * (lo + hi)
+        if trough_overlap(mid, _fractional_scales(law, m, v0, g, mid)[1]) > 0:
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
 
 
 def rebound(law: ContactLaw, mass: float, velocity: float, gravity: float = 0.0,
             release: str = "overlap", h: float | None = None, method: str = "pece",
-            t_max: float | None = None, cluster_size: int = 1,
+            t_max: float | None = None, cluster_size: int = 1, stop_when_trapped: bool = True,
             **solve_kwargs) -> ReboundResult:
-    """Solve one contact from the impact to the release (see the module doc).
+    """Solve one contact from the impact to the release.
 
-    ``mass``: the particle's mass on a plate, the reduced mass for two particles;
-    ``velocity > 0``: the impact speed; ``h``: the step (default: the contact-time scale /
-    :data:`DEFAULT_STEPS_PER_CONTACT`, which gives e and t_c to about 3e-7 relative with
-    ``pece``); ``t_max``: the longest contact solved (default ``4 (1 + G)`` contact-time
-    scales, ``G = gravity * scale / velocity``); ``cluster_size``: passed to a variable-order law at the onset;
-    further keywords go to :func:`fode.solve` (e.g. ``corrector_iterations``).
+    The contact phase starts at the impact (``t* = 0``, ``z = 0``, ``z' = velocity > 0``) and
+    is solved with :func:`fode.solve` as a multi-order Caputo system::
+
+        z'  = zdot                                  (order 1)
+        zdot' = gravity - P / m                     (order 1)
+        E'  = P zdot                                (order 1: the work of the contact force)
+        D^(1-a) w = zdot,  w(0) = 0                 (fractional law with 0 < a < 1 only)
+
+    with ``P = law.force(z, zdot, w)`` and a terminal release event: the overlap returns to
+    zero (``release="overlap"``, the paper's criterion) or the force reaches zero
+    (``release="force"``, Schwager & Poschel 2007). A peak event (``zdot = 0``) locates the
+    maximum overlap. Walton-Braun runs in two phases, loading until ``zdot = 0`` and unloading
+    from the located maximum down to the plastic overlap; with ``release="overlap"`` the free
+    flight across the plastic dent (no force there) is added in closed form.
+
+    Parameters
+    ----------
+    law : a :mod:`fode.contact` law (a variable order is fixed at the onset).
+    mass : the particle's mass on a plate, the reduced mass for two particles [kg].
+    velocity : the impact speed, > 0 [m/s].
+    gravity : the acceleration pressing the particle into the contact, >= 0 (9.81 for a
+        particle on a plate) [m/s^2].
+    h : the step (default: the contact-time scale / :data:`DEFAULT_STEPS_PER_CONTACT`, which
+        gives e and t_c to about 3e-7 relative with ``pece``).
+    t_max : the longest contact solved (default ``4 (1 + G)`` contact-time scales,
+        ``G = gravity * scale / velocity``).
+    cluster_size : passed to a variable-order law at the onset.
+    stop_when_trapped : stop as soon as the contact provably never releases (below).
+    **solve_kwargs : passed to :func:`fode.solve` (e.g. ``corrector_iterations``).
+
+    No release (cohesion)
+    ---------------------
+    ``released=False`` comes with ``reason``: the overlap at the end and, for a fractional
+    law, whether its order is above :func:`critical_order` for this load (``critical_order``).
+    With ``release="overlap"`` and ``stop_when_trapped`` (linear, Kuwabara-Kono and fractional
+    laws) the run stops (``trapped=True``) at the first local minimum of the overlap after
+    the peak when it is still positive:
+
+    * linear and Kuwabara-Kono: ``V(z) = U(z) - m g z`` (``U`` the spring's energy) plus
+      ``m zdot^2 / 2`` never grows (its rate is ``-c zdot^2`` or ``-c sqrt(z) zdot^2``);
+      at the minimum ``zdot = 0``, so afterwards ``V(z) <= V(z_min)`` and, ``V`` being convex,
+      ``z`` stays in ``[z_min, z_max]`` with ``z_min > 0``: it never reaches 0;
+    * fractional: the overlap is the Mittag-Leffler solution (see :func:`trough_overlap`);
+      the critical order is where its first minimum touches zero, and a positive first
+      minimum is the analysis's criterion of no release (the oscillating part of the
+      solution decays while the load's creep ``~ tau^a`` grows). Under a load so large that
+      the overlap never turns back, the fractional run stops after the window the analysis
+      examines, ``tau = t / T <= 12 + 6 G`` (``G = gravity T / velocity``), when the analysis
+      predicts no release.
     """
     if not isinstance(law, ContactLaw):
         raise ValueError(f"law must be one of the fode.contact laws, got {type(law).__name__}")
@@ -176,8 +304,15 @@ def rebound(law: ContactLaw, mass: float, velocity: float, gravity: float = 0.0,
     law = law.at_onset(v0, cluster_size)
     scale = contact_time_scale(law, m, v0)
     h = scale / DEFAULT_STEPS_PER_CONTACT if h is None else check_positive("h (step)", h)
+    fractional = isinstance(law, Fractional) and law.memory_order is not None
+    window = None
     if t_max is None:
         t_max = 4.0 * scale * (1.0 + g * scale / v0)
+        if stop_when_trapped and fractional and release == "overlap" and g > 0:
+            T, G = _fractional_scales(law, m, v0, g, float(law.alpha))
+            if (12.0 + 6.0 * G) * T < t_max and trough_overlap(float(law.alpha), G) > 0:
+                window = (12.0 + 6.0 * G) * T  # the analysis predicts no release
+                t_max = window
     else:
         t_max = check_positive("t_max", t_max)
 
@@ -190,17 +325,74 @@ def rebound(law: ContactLaw, mass: float, velocity: float, gravity: float = 0.0,
         release_fun = lambda y, force: force(y)
     y0 = np.zeros(4)
     y0[1] = v0
-    t, Y, status, message, nsteps, peak = _solve_phase(
-        law, m, g, y0, 0.0, t_max, h, method, release_fun, None, solve_kwargs)
-    return _finish(law, m, v0, g, release, h, method, t, Y, status, message, nsteps, peak, None)
+    trapped = _trapped_event(law, m, g) if stop_when_trapped and release == "overlap" else None
+    t, Y, status, message, nsteps, peak, trapped_at = _solve_phase(
+        law, m, g, y0, 0.0, t_max, h, method, release_fun, None, solve_kwargs, trapped=trapped)
+    res = _finish(law, m, v0, g, release, h, method, t, Y, status, message, nsteps, peak, None,
+                  trapped_at)
+    if not res.released:
+        _explain_no_release(res, t_max, window)
+    return res
+
+
+def _trapped_event(law: ContactLaw, m: float, g: float):
+    """The event proving that a contact never releases with ``release="overlap"``: the
+    energy ``m zdot^2/2 + U(z) - m g z`` falling below 0 (linear, Kuwabara-Kono) or a
+    positive minimum of the overlap (fractional); None for the other laws."""
+    if isinstance(law, LinearSpringDashpot):
+        k = law.k
+        return (lambda y: 0.5 * m * y[1] ** 2 + 0.5 * k * y[0] ** 2 - m * g * y[0], -1.0)
+    if isinstance(law, KuwabaraKono):
+        k = law.k
+        return (lambda y: 0.5 * m * y[1] ** 2 + 0.4 * k * max(y[0], 0.0) ** 2.5 - m * g * y[0],
+                -1.0)
+    if isinstance(law, Fractional) and law.memory_order is not None:
+        return (lambda y: y[1], 1.0)  # the overlap rate turning positive: a minimum
+    return None
+
+
+def _explain_no_release(res: ReboundResult, t_max: float, window: float | None = None) -> None:
+    """Fill ``reason`` (and ``critical_order`` for a fractional law) of a contact that did not
+    release: trapped at a positive minimum of the overlap, or still overlapping at t_max."""
+    z_end = float(res.overlap[-1])
+    if res.trapped and isinstance(res.law, Fractional):
+        why = (f"the overlap passed a minimum z = {z_end:.4g} m > 0 at t = {res.t[-1]:.4g} s "
+               "without reaching 0: the contact never releases (stopped there)")
+    elif res.trapped:
+        why = (f"at t = {res.t[-1]:.4g} s (z = {z_end:.4g} m) the energy m zdot^2/2 + U(z) - m g z "
+               "fell below its value at z = 0, which it can never regain: the contact never "
+               "releases (stopped there)")
+    elif window is not None:
+        res.trapped = True
+        why = (f"the overlap grows under the load without turning back (z = {z_end:.4g} m at "
+               f"t = {res.t[-1]:.4g} s); stopped at the end of the window t <= (12 + 6 G) T that "
+               "the Mittag-Leffler analysis examines, which predicts no release")
+    else:
+        why = (f"the overlap is still positive (z = {z_end:.4g} m) at t_max = {t_max:.4g} s")
+    law = res.law
+    if isinstance(law, Fractional) and res.release == "overlap":
+        a = float(law.alpha)
+        a_c = critical_order(law, res.mass, res.velocity, res.gravity)
+        res.critical_order = a_c
+        load = (f"gravity {res.gravity:g} m/s^2 at impact speed {res.velocity:g} m/s"
+                if res.gravity else "no load")
+        if a > a_c:
+            why += (f"; alpha = {a:g} is above the critical order {a_c:.4f} for this load "
+                    f"({load}): the contact is cohesive")
+        else:
+            why += (f"; alpha = {a:g} is below the critical order {a_c:.4f} for this load "
+                    f"({load}), so it should release later: raise t_max")
+    res.reason = why
+    res.message = why
 
 
 def _finish(law, m, v0, g, release, h, method, t, Y, status, message, nsteps, peak,
-            max_overlap) -> ReboundResult:
+            max_overlap, trough_at=None) -> ReboundResult:
     z, zd, E = Y[0], Y[1], Y[2]
     w = Y[3] if Y.shape[0] > 3 else None
     force = np.asarray(law.force(z, zd, w=w, max_overlap=max_overlap), dtype=float)
-    released = status == 1
+    trapped = trough_at is not None
+    released = status == 1 and not trapped
     if status < 0:
         raise RuntimeError(f"fode.solve failed during the contact: {message}")
     zmax = peak[1] if peak is not None else float(np.max(z))
@@ -213,7 +405,7 @@ def _finish(law, m, v0, g, release, h, method, t, Y, status, message, nsteps, pe
         t=np.asarray(t), overlap=np.asarray(z), overlap_rate=np.asarray(zd), force=force,
         status=status, message=message if released else (message or "no release before t_max"),
         law=law, mass=m, velocity=v0, gravity=g, release=release, h=h, method=method,
-        nsteps=nsteps, memory=w,
+        nsteps=nsteps, memory=w, trapped=trapped,
     )
 
 
@@ -221,14 +413,14 @@ def _rebound_walton_braun(law: WaltonBraun, m, v0, g, release, h, method, t_max,
     """Loading until zdot = 0, unloading to the plastic overlap, free flight (overlap release)."""
     y0 = np.array([0.0, v0, 0.0])
     peak_fun = lambda y, force: y[1]
-    t1, Y1, status, msg, n1, _ = _solve_phase(law, m, g, y0, 0.0, t_max, h, method,
+    t1, Y1, status, msg, n1, _, _ = _solve_phase(law, m, g, y0, 0.0, t_max, h, method,
                                               peak_fun, None, solve_kwargs)
     if status != 1:
         raise RuntimeError(f"Walton-Braun loading phase did not reach the peak: {msg}")
     zmax = float(Y1[0, -1])
     zp = float(law.plastic_overlap(zmax))
     # unloading: force k_u (z - z_p) > 0 down to z_p (the force release)
-    t2, Y2, status, msg, n2, _ = _solve_phase(
+    t2, Y2, status, msg, n2, _, _ = _solve_phase(
         law, m, g, Y1[:, -1], float(t1[-1]), t_max, h, method,
         lambda y, force: y[0] - zp, zmax, solve_kwargs)
     t = np.concatenate([t1, t2[1:]])
