@@ -62,3 +62,83 @@ def test_unknown_law_and_release_rejected(capsys):
         main(BASE + ["--law", "linear", "--release", "gap"])
     assert main(["rebound", "--law", "linear", "--k", "1", "--c", "1", "--mass", "-1", "--velocity", "1"]) == 2
     assert "mass" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- messages, no-release reasons
+def test_missing_law_parameter_names_the_flag(capsys):
+    assert main(BASE[:3] + ["--mass", "0.0042", "--velocity", "0.2", "--law", "fractional",
+                            "--alpha", "0.3"]) == 2
+    assert "--c" in capsys.readouterr().err
+    assert main(BASE + ["--law", "walton-braun"]) == 2
+    assert "--k-unload" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["--law", "linear", "--alpha", "0.3"], "--alpha"),
+    (["--law", "fractional", "--alpha", "0.3", "--k-unload", "8000"], "--k-unload"),
+    (["--law", "linear", "--sweep", "alpha=0:0.5:3"], "--sweep alpha"),
+])
+def test_ignored_options_are_errors(argv, flag, capsys):
+    assert main(BASE + argv) == 2
+    err = capsys.readouterr().err
+    assert flag in err and "not used" in err
+
+
+def test_titles_and_axis_units():
+    from fode.commands.rebound import UNITS, law_title
+
+    title = law_title("fractional", {"k": 5000.0, "c": 0.4, "alpha": 0.3, "mass": 0.0042,
+                                     "velocity": 0.2, "gravity": 9.81}, "overlap")
+    for part in ("alpha = 0.3", "k = 5000 N/m", "c = 0.4 kg/s", "g = 9.81 m/s^2"):
+        assert part in title
+    assert "[m/s^2]" in UNITS["gravity"] and "[-]" in UNITS["alpha"]
+
+
+def test_help_of_rebound_shows_the_explanation():
+    import pydoc
+
+    import fode.contact
+
+    text = pydoc.render_doc(fode.contact.rebound)
+    assert "multi-order Caputo system" in text and "No release" in text
+    assert "DESIGN" not in text
+
+
+def test_critical_order_unloaded_matches_the_mpmath_analysis():
+    from fode.contact import Fractional
+    from fode.contact.analytic import critical_alpha
+    from fode.contact.rebound import critical_order
+
+    # fast Mittag-Leffler + bisection on the order against the mpmath series + brentq
+    assert critical_order(Fractional(5000.0, 0.4, 0.5), 0.0042, 0.2) == pytest.approx(
+        critical_alpha(), abs=2e-6)
+
+
+def test_cohesive_contact_stops_early_and_says_why(capsys):
+    assert main(BASE + ["--law", "fractional", "--alpha", "0.45", "--steps", "500", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["released"] is False and out["trapped"] is True
+    assert "above the critical order 0.40" in out["reason"]
+    assert out["critical_order"] == pytest.approx(0.4009, abs=1e-4)
+
+
+@pytest.mark.parametrize("law, gravity, v0", [
+    ("fractional", 9.81, 0.2),   # trough with a positive overlap
+    ("linear", 9.81, 0.02),      # overdamped under load: the energy criterion
+])
+def test_early_stop_agrees_with_the_full_run(law, gravity, v0):
+    from fode.contact import Fractional, LinearSpringDashpot
+    from fode.contact.rebound import contact_time_scale, rebound
+
+    c = Fractional(5000.0, 0.4, 0.6) if law == "fractional" else LinearSpringDashpot(5000.0, 40.0)
+    h = contact_time_scale(c, 0.0042, v0) / 600
+    short = rebound(c, 0.0042, v0, gravity=gravity, h=h)
+    full = rebound(c, 0.0042, v0, gravity=gravity, h=h, stop_when_trapped=False)
+    assert short.trapped and not short.released and not full.released
+    assert short.nsteps < full.nsteps / 2
+    after = full.t >= short.t[-1]
+    assert float(full.overlap[after].min()) > 0  # it indeed never came back to zero
+    if law == "fractional":  # the stop is at the overlap's minimum over the whole run after it
+        assert float(full.overlap[after].min()) >= short.overlap[-1] * (1 - 1e-3)
+    if law == "fractional":
+        assert "above the critical order" in short.reason
