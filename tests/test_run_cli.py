@@ -146,3 +146,21 @@ def test_interrupted_run_keeps_a_marked_partial_output(tmp_path):
     data = json.loads((out / "six_beads.json").read_text())
     assert data["summary"]["interrupted"] is True
     assert "interrupted" in stdout.lower()
+
+
+@pytest.mark.parametrize("source", ["readme", "help"])
+def test_minimal_examples_run(source, tmp_path, capsys):
+    import re
+
+    from fode.commands.run_scene import SCOPE
+
+    if source == "readme":
+        text = re.findall(r"```toml\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)[0]
+    else:
+        block = SCOPE.split("one bead dropped on a plate):\n\n")[1].split("\n\n")[0]
+        text = "\n".join(line[4:] for line in block.splitlines())
+    path = tmp_path / "one.toml"
+    path.write_text(text)
+    assert main(["run", str(path), "--t-end", "0.08", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "one bead" in out and "dissipated by the contacts" in out
