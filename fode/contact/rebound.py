@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -229,6 +230,12 @@ def critical_order(law: Fractional, mass: float, velocity: float, gravity: float
     m = check_positive("mass", mass)
     v0 = check_positive("velocity", velocity)
     g = check_positive("gravity", gravity, allow_zero=True)
+    return _critical_order(float(law.k), float(law.c), m, v0, g, float(xtol))
+
+
+@lru_cache(maxsize=256)
+def _critical_order(k: float, c: float, m: float, v0: float, g: float, xtol: float) -> float:
+    law = Fractional(k, c, 0.5)
     lo, hi = 0.0, 1.0
     while hi - lo > xtol:
         mid = 0.5 * (lo + hi)
@@ -500,7 +507,9 @@ def bouncing_trajectory(law: ContactLaw, mass: float, gap0: float, velocity0: fl
         scale = contact_time_scale(contact_law, m, v_imp)
         h = scale / (DEFAULT_STEPS_PER_CONTACT if steps is None else steps)
         h = max(h, (t_end - t) / max_steps)
-        r = rebound(contact_law, m, v_imp, gravity=g, h=h, t_max=max(t_end - t, 2 * scale))
+        # the trajectory goes on to t_end while resting: no early stop of a trapped contact
+        r = rebound(contact_law, m, v_imp, gravity=g, h=h, t_max=max(t_end - t, 2 * scale),
+                    stop_when_trapped=False)
         contacts.append(r)
         ts.append(t + r.t[1:])
         gaps.append(-r.overlap[1:])
