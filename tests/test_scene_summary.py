@@ -95,6 +95,7 @@ def test_json_safe_replaces_non_finite_with_null_and_says_where():
 def test_run_json_is_strict_and_has_the_summary(scene, t_end, capsys):
     assert main(["run", scene, "--t-end", t_end, "--json", "--no-progress"]) == 0
     data = strict_loads(capsys.readouterr().out)
+    assert "non_finite" not in data  # every value was finite or a deliberate null
     s = data["summary"]
     for key in ("mechanical_start", "mechanical_end", "dissipated", "residual_relative",
                 "kinetic_ratio", "kinetic_ratio_reason"):
