@@ -83,6 +83,11 @@ def test_bad_step_names_the_flag(capsys):
     assert "--h" in capsys.readouterr().err
 
 
+def test_ignored_plot_with_sweep_is_an_error(capsys):
+    assert main(["run", "six_beads", "--sweep", "alpha=0.1", "--plot", "x.png"]) == 2
+    assert "--plot is not used with --sweep" in capsys.readouterr().err
+
+
 def test_out_writes_decimated_trajectories(tmp_path, capsys):
     scene = (ROOT / "fode/scenes/data/fig5_switching.toml").read_text()
     rows = {}

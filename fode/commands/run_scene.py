@@ -378,6 +378,8 @@ def run(args: argparse.Namespace) -> int:
         t_end, options = _options(args, sim)
         stem = scene_path.stem
         if args.sweep:
+            if args.plot:
+                raise ValueError("--plot is not used with --sweep (it draws one run); drop one")
             return _run_sweep(args, scene_path, t_end, options, stem)
         tracker: dict = {"t": None}
         print(f"fode run: simulating {scene.name} to t = {format_time(t_end)} "
