@@ -19,6 +19,7 @@ Rules (documented so they can be tested):
 """
 from __future__ import annotations
 
+import math
 from typing import Callable, Sequence
 
 import numpy as np
@@ -34,6 +35,8 @@ class EventSpec:
         if not callable(fun):
             raise ValueError(f"events[{index}] must be a callable g(t, y)")
         self.fun = fun
+        self.index = index
+        self.label = f"events[{index}] ({getattr(fun, '__name__', type(fun).__name__)})"
         terminal = getattr(fun, "terminal", False)
         if isinstance(terminal, (bool, np.bool_)):
             self.max_count = 1 if terminal else None
@@ -48,7 +51,27 @@ class EventSpec:
         self.count = 0
 
     def __call__(self, t: float, y: np.ndarray) -> float:
-        return float(self.fun(t, y))
+        value = self.fun(t, y)
+        if type(value) is float and value == value:  # the common case (not NaN), no array round trip
+            return value
+        return _as_event_value(value, self.label, t)
+
+
+def _as_event_value(value, label: str, t: float) -> float:
+    """The real number an event function returned: a scalar, or any array that squeezes to one
+    element (``y - 0.5`` on a 1-component ``y``, the common ``solve_ivp`` idiom). Anything else
+    (several elements, a non-numeric or complex value, NaN) is a ``ValueError`` naming the event."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "biuf":
+        raise ValueError(f"{label} must return a real number, got {value!r} of type "
+                         f"{type(value).__name__} at t = {t:g}")
+    if arr.size != 1:
+        raise ValueError(f"{label} must return a real number (or an array of one element), "
+                         f"got an array of shape {arr.shape} at t = {t:g}")
+    out = float(arr.reshape(()))
+    if math.isnan(out):
+        raise ValueError(f"{label} returned NaN at t = {t:g}")
+    return out
 
 
 def prepare_events(events) -> list[EventSpec]:

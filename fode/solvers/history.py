@@ -34,50 +34,61 @@ class OnlineConvolution:
 
     Use: for ``n = 0, 1, ...``: ``h = conv.current(n)`` (complete once ``f_0..f_{n-1}`` are
     pushed), then ``conv.push(n, f_n)``.
+
+    The history is kept *complete*: when ``f_j`` is pushed it is folded at once into the rows
+    ``j+1 ..`` of its own block (``H[n] += K_{n-j} f_j``), and a finished block into the later
+    blocks by the level sums. So ``H[:, n]`` is the whole sum ``sum_{j<n} K_{n-j} f_j`` as soon
+    as ``f_{n-1}`` is pushed, and stays so for every earlier ``n`` (:meth:`total`); a step reads
+    one row and does no reduction. Storage is step-major (``H[:, n]`` is one contiguous row of
+    all kernels and components); :attr:`H` and :attr:`K` are kernel-major views of it.
     """
 
     def __init__(self, kernels: np.ndarray, block: int = 32):
         if block <= 0 or block & (block - 1):
             raise ValueError("block must be a power of two")
-        K = np.ascontiguousarray(kernels, dtype=float)
-        nk, n_total, n = K.shape
-        self.K = K
+        kernels = np.asarray(kernels, dtype=float)
+        nk, n_total, n = kernels.shape
+        # step-major storage (N + 1, n_kernels, n); no copy when the caller built it that way
+        self.K_rows = np.ascontiguousarray(kernels.transpose(1, 0, 2))
+        #: kernel-major view ``(n_kernels, N + 1, n)`` of the kernels
+        self.K = self.K_rows.transpose(1, 0, 2)
         self.N = n_total - 1
         self.block = block
-        #: far part of the history, added level by level
-        self.H = np.zeros((nk, n_total, n))
+        #: step-major history ``(N + 1, n_kernels, n)``; ``H`` is its kernel-major view
+        self.H_rows = np.zeros((n_total, nk, n))
         #: the pushed values (zero where not pushed yet)
         self.F = np.zeros((n_total + block, n))
         self._spectra: dict[tuple[int, int], np.ndarray] = {}
-        # local Toeplitz blocks: local(n) = sum_i T[p, :, i] f_{b+i}, p = n - b, i < p
-        r = block
-        p_idx = np.arange(r)[:, None]
-        i_idx = np.arange(r)[None, :]
-        lag = p_idx - i_idx
-        mask = lag > 0
-        lag_c = np.where(mask, lag, 0).clip(max=self.N)
-        T = K[:, lag_c, :] * mask[None, :, :, None]  # (nk, r, r, n)
-        self._same_kernel = bool(n == 1 or np.all(K == K[:, :, :1]))
-        if self._same_kernel:
-            self._T = np.ascontiguousarray(T[..., 0].transpose(1, 0, 2))  # (r, nk, r)
-        else:
-            self._T = np.ascontiguousarray(T.transpose(1, 0, 2, 3))  # (r, nk, r, n)
+
+    @property
+    def H(self) -> np.ndarray:
+        """History ``(n_kernels, N + 1, n)`` (a view: adding to it changes the history)."""
+        return self.H_rows.transpose(1, 0, 2)
 
     def current(self, n: int) -> np.ndarray:
-        """``sum_{j<n} K_{n-j} f_j`` for every kernel: shape ``(n_kernels, n_components)``."""
-        b = n - n % self.block
-        Fb = self.F[b:b + self.block]
-        if self._same_kernel:
-            local = self._T[n - b] @ Fb
-        else:
-            local = np.einsum("kic,ic->kc", self._T[n - b], Fb)
-        return self.H[:, n] + local
+        """``sum_{j<n} K_{n-j} f_j`` for every kernel: shape ``(n_kernels, n_components)`` (a copy)."""
+        return self.H_rows[n].copy()
+
+    def total(self, n: int) -> np.ndarray:
+        """The complete sum at any ``n <= (last pushed) + 1`` (a read-only view of the history)."""
+        out = self.H_rows[n].view()
+        out.flags.writeable = False
+        return out
 
     def push(self, j: int, f_j: np.ndarray) -> None:
-        """Record ``f_j``; at the end of a block, add the completed blocks to the far history."""
+        """Record ``f_j`` and fold it into the history of the later steps of its block; at the
+        end of a block, add the completed blocks to the far history."""
         self.F[j] = f_j
         q = j + 1
-        if q % self.block == 0 and q <= self.N:
+        end = min(j - j % self.block + self.block, self.N + 1)
+        if q < end:
+            self.H_rows[q:end] += self.K_rows[1:end - j] * f_j
+        if q % self.block == 0:
+            self.close_block(q)
+
+    def close_block(self, q: int) -> None:
+        """``f_0 .. f_{q-1}`` are in ``F`` and ``q`` ends a block: add the level this completes."""
+        if q <= self.N:
             s = self.block
             while (q // s) % 2 == 0:
                 s *= 2
@@ -96,19 +107,21 @@ class OnlineConvolution:
         if m * s <= 4096 or m <= 8:  # a few outputs: direct sums are cheaper than an FFT
             lags = np.arange(q, stop)[:, None] - np.arange(q - s, q)[None, :]  # (m, s)
             block = self.F[q - s:q]
+            H = self.H
             for k in range(self.K.shape[0]):
-                self.H[k, q:stop] += np.einsum("msc,sc->mc", self.K[k][lags], block)
+                H[k, q:stop] += np.einsum("msc,sc->mc", self.K[k][lags], block)
             return
         nfft = scipy.fft.next_fast_len(s + m, real=True)
         fs = scipy.fft.rfft(self.F[q - s:q], n=nfft, axis=0)
         key = (s, nfft)
         cached = self._spectra.get(key)
+        H = self.H
         for k in range(self.K.shape[0]):
             if cached is not None:
                 spectrum = cached[k]
             else:
                 spectrum = scipy.fft.rfft(self.K[k, : s + m], n=nfft, axis=0)
             conv = scipy.fft.irfft(spectrum * fs, n=nfft, axis=0)
-            self.H[k, q:stop] += conv[s:s + m]
+            H[k, q:stop] += conv[s:s + m]
         if cached is None and s <= _FFT_CACHE_MAX_LEVEL:
             self._spectra[key] = scipy.fft.rfft(self.K[:, : s + m], n=nfft, axis=1)

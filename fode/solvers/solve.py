@@ -57,6 +57,14 @@ def _grid(t0: float, t_end: float, h, n_steps) -> tuple[float, int]:
     return (t_end - t0) / n, n
 
 
+def grid_times(t0: float, t_end: float, h: float, N: int) -> np.ndarray:
+    """The uniform grid ``t_k = t0 + k h``, ``k = 0..N``, whose last node is exactly ``t_end``
+    (``t0 + N h`` can miss it by an ulp, e.g. ``(-0.7, 0.3)`` with ``h = 0.003``)."""
+    times = t0 + h * np.arange(N + 1)
+    times[-1] = t_end
+    return times
+
+
 def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: int | None = None,
           method: str = "pece", events=None, block: int = 64, **options) -> FodeResult:
     """Solve the Caputo system ``D^{alpha_i} y_i(t) = f_i(t, y(t))`` on ``t_span``.
@@ -108,47 +116,18 @@ def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: 
 
     Y = np.empty((N + 1, n))
     Y[0] = prob.y0[0]
-    t_events = [[] for _ in specs]
-    y_events = [[] for _ in specs]
-    g_old = np.array([g(t0, Y[0]) for g in specs])
-    status, message = 0, "The solver successfully reached the end of the integration interval."
-    last = N
-    end_t, end_y = None, None
+    times = grid_times(t0, prob.t_end, h, N)
     with np.errstate(over="ignore", invalid="ignore"):
-        for k in range(1, N + 1):
-            t = t0 + k * h
-            y, f, ok = scheme.step(k, t, Y[k - 1])
-            if not ok:
-                status, last = -1, k - 1
-                message = f"Newton iteration did not converge at t = {t:.10g}; steps before it are kept"
-                break
-            # one reduction: a NaN or infinity anywhere in y makes the sum non-finite (a
-            # non-finite f_k shows in y_{k+1}, whose step then stops)
-            if not math.isfinite(y.sum()) and not np.all(np.isfinite(y)):  # (huge finite values can overflow the sum)
-                status, last = -1, k - 1
-                message = (f"the solution became non-finite at t = {t:.10g} (diverging or finite-time "
-                           f"blow-up); the {k - 1} steps before it are kept")
-                break
-            Y[k] = y
-            if specs:
-                g_new = np.array([g(t, y) for g in specs])
-                hits = find_crossings(specs, g_old, g_new, first_step=(k == 1))
-                if hits:
-                    stop = _handle_events(scheme, specs, hits, k, t0 + (k - 1) * h, h, Y[k - 1], y, g_old,
-                                          t_events, y_events)
-                    if stop is not None:
-                        end_t, end_y = stop
-                        status, last = 1, k - 1
-                        message = "A termination event occurred."
-                        break
-                g_old = g_new
-            scheme.commit(k, f)
+        if specs:
+            last, status, message, stop, t_events, y_events = _march_with_events(scheme, specs, Y, times)
+        else:
+            (last, status, message), stop, t_events, y_events = scheme.advance(1, N + 1, Y, times), None, [], []
 
-    t_grid = t0 + h * np.arange(last + 1)
+    t_grid = times[: last + 1]
     y_out = Y[: last + 1]
-    if end_t is not None and end_t > t_grid[-1]:  # (a terminal event at t_old ends on the grid)
-        t_grid = np.append(t_grid, end_t)
-        y_out = np.vstack([y_out, end_y])
+    if stop is not None and stop[0] > t_grid[-1]:  # (a terminal event at t_old ends on the grid)
+        t_grid = np.append(t_grid, stop[0])
+        y_out = np.vstack([y_out, stop[1]])
     return FodeResult(
         t=t_grid, y=np.ascontiguousarray(y_out.T), status=status, message=message,
         nfev=scheme.stats.nfev, njev=scheme.stats.njev, nsteps=int(len(t_grid) - 1),
@@ -156,6 +135,40 @@ def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: 
         y_events=[np.array(v).reshape(-1, n) for v in y_events] if specs else None,
         method=method, h=h, alpha=prob.alpha,
     )
+
+
+def _march_with_events(scheme, specs, Y, times):
+    """The step loop when events are watched: after each step the event functions are evaluated
+    on the new grid value (the scheme stops at a non-finite value before they see it), and a
+    sign change is located by :func:`_handle_events`.
+
+    Returns ``(last, status, message, stop, t_events, y_events)``: the last grid index kept,
+    the status and message, ``(t, y)`` of a terminal event (or ``None``), and the located events.
+    """
+    N = len(times) - 1
+    t_events = [[] for _ in specs]
+    y_events = [[] for _ in specs]
+    g_old = [g(float(times[0]), Y[0]) for g in specs]
+    stop = None
+
+    def monitor(k: int) -> bool:
+        nonlocal g_old, stop
+        y = Y[k]
+        g_new = [g(float(times[k]), y) for g in specs]
+        hits = find_crossings(specs, g_old, g_new, first_step=(k == 1))
+        if hits:
+            stop = _handle_events(scheme, specs, hits, k, float(times[k - 1]), float(times[k] - times[k - 1]),
+                                  Y[k - 1], y.copy(),
+                                  g_old, t_events, y_events)
+            if stop is not None:
+                return True
+        g_old = g_new
+        return False
+
+    last, status, message = scheme.advance(1, N + 1, Y, times, monitor)
+    if status == 1:
+        last, message = last - 1, "A termination event occurred."
+    return last, status, message, stop, t_events, y_events
 
 
 def _handle_events(scheme, specs, hits, k, t_old, h, y_old, y_new, g_old, t_events, y_events):
@@ -167,6 +180,7 @@ def _handle_events(scheme, specs, hits, k, t_old, h, y_old, y_new, g_old, t_even
     # ``d1 = y_new - retake(h)`` (zero for PECE and the PI rules), blended out linearly:
     # ``y(s) = retake(s) + (1 - s/h) d0 + (s/h) d1``. So y(0) = y_old, y(h) = y_new, and a
     # located root is a root of the solution the grid carries.
+    scheme.sync()
     d0 = y_old - scheme.retake(k, t_old, y_old)
     d1 = y_new - scheme.retake(k, t_old + h, y_old)
 
