@@ -52,7 +52,7 @@ class EventSpec:
 
     def __call__(self, t: float, y: np.ndarray) -> float:
         value = self.fun(t, y)
-        if type(value) is float and value == value:  # the common case (not NaN), no array round trip
+        if isinstance(value, float) and value == value:  # the common case (not NaN), no array round trip
             return value
         return _as_event_value(value, self.label, t)
 

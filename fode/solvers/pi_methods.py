@@ -23,6 +23,8 @@ import numpy as np
 from .history import OnlineConvolution
 from .newton import NewtonStats, solve_implicit_stage
 from .problem import CaputoProblem
+from scipy.special import gamma
+
 from .weights import pi_weights_at, rectangle_weights, trapezoid_first_correction, trapezoid_weights
 
 __all__ = ["UniformScheme", "PIRectangle", "PECE", "PITrapezoid"]
@@ -49,6 +51,8 @@ class UniformScheme:
 
     name = ""
     kernels_needed: tuple[str, ...] = ()
+    #: the product-integration sums a re-taken step needs
+    retake_kinds: tuple[str, ...] = ("rect", "trap")
 
     def __init__(self, prob: CaputoProblem, h: float, n_steps: int, *, block: int = 64, **options):
         self.prob = prob
@@ -138,17 +142,193 @@ class UniformScheme:
         return stop - 1, 0, _DONE
 
     # -- re-taking the last step with another length -------------------------------------
-    def _nonuniform_weights(self, n: int, T: float) -> tuple[np.ndarray, np.ndarray]:
-        """Weights at ``T`` for nodes ``t_0 .. t_{n-1}`` (rect: ``(n, ncomp)``, trap: ``(n+1, ncomp)``)."""
-        nodes = self.prob.t0 + self.h * np.arange(n)
+    #: intervals next to a re-taken step whose weights are recomputed exactly at each ``T``
+    NEAR = 64
+    #: grid nodes ``t_{n-FAR_POINTS+1} .. t_n`` at which the far part is sampled
+    FAR_POINTS = 10
+
+    def _nonuniform_weights(self, n: int, T: float, first: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Weights at ``T`` for nodes ``t_first .. t_{n-1}`` (``t_first`` taken as a first node:
+        only the intervals after it count). rect: ``(n - first, ncomp)``, trap: ``(n - first + 1, ncomp)``."""
+        nodes = self.prob.t0 + self.h * np.arange(first, n)
         T = max(T, nodes[-1])  # rounding must not make the last interval negative
-        rect = np.empty((n, self.alpha.size))
-        trap = np.empty((n + 1, self.alpha.size))
+        rect = np.empty((n - first, self.alpha.size))
+        trap = np.empty((n - first + 1, self.alpha.size))
         for a in np.unique(self.alpha):
             r, tr = pi_weights_at(nodes, T, float(a))
             rect[:, self.alpha == a] = r[:, None]
             trap[:, self.alpha == a] = tr[:, None]
         return rect, trap
+
+    def _retake_sums(self, n: int, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """History sums of a last step from ``t_{n-1}`` to ``T``: ``(S_rect, S_trap, w_T)`` with
+        ``S_rect = sum_{j<n} rect_j(T) f_j``, ``S_trap = sum_{j<n} trap_j(T) f_j`` and ``w_T`` the
+        trapezoid weight of ``f(T)`` (product-integration weights of the non-uniform grid
+        ``t_0 .. t_{n-1}, T``).
+
+        Near/far split. Intervals ``[t_j, t_{j+1}]`` with ``j >= m = n - 1 - W`` (``W = NEAR``)
+        and the last one ``[t_{n-1}, T]`` get their exact weights at ``T`` (``O(W)`` work). The
+        far part ``G(theta) = 1/Gamma(a) int_{t_0}^{t_m} (T - u)^(a-1) p(u) du`` (``p`` the
+        piecewise constant or linear interpolant of ``f``; ``T = t_{n-1} + theta h``) is smooth
+        in ``theta``: it is the polynomial of degree ``P + 1`` (``P + 2 = FAR_POINTS``) through
+        its values at the grid nodes ``theta = 1, 0, -1, .., -P``, each read from the uniform
+        history (:meth:`_far_samples`, once per re-taken step), so a root-finder evaluation
+        costs ``O(W + P)`` whatever the length of the history.
+
+        Accuracy: with ``|k^(q)(x)| <= q! x^(a-1-q) / Gamma(a)`` for ``k(x) = x^(a-1)/Gamma(a)``,
+        ``0 < a <= 2``, and the far intervals at least ``(W - P) h`` away from every sample,
+        ``|G^(q)| <= |f|_inf h^a q! (W - P)^(a-q) / (Gamma(a) (q - a))``; with
+        ``|prod_i (theta - theta_i)| <= (P + 1)!/4`` on ``[0, 1]`` the interpolation error is
+
+            |G - p| <= (P + 1)! |f|_inf h^a (W - P)^(a - P - 2) / (4 Gamma(a) (P + 2 - a)),
+
+        for ``W = 64, P = 8``: ``1.4e-13 |f|_inf h^a`` at ``a = 0.5``, ``5e-15`` at ``a = 0.1``
+        and ``0`` at ``a = 1`` or ``2`` (``G`` is then linear in ``T``), below the scheme's own
+        local error ``O(h^(1+a))`` for every step ``h > 1e-12``. Rounding: the samples are
+        differences of history values (absolute error ``~ eps max|y|``), amplified by the
+        Lebesgue constant of the ten equispaced nodes on ``[0, 1]`` (below 10).
+        """
+        W, Q = self.NEAR, self.FAR_POINTS
+        m = n - 1 - W
+        if m < Q:  # a short history: every weight exactly
+            rect, trap = self._nonuniform_weights(n, T)
+            Fp = self.F[:n]
+            return (np.einsum("jc,jc->c", rect, Fp), np.einsum("jc,jc->c", trap[:-1], Fp), trap[-1])
+        theta = min(max((T - (self.prob.t0 + self.h * (n - 1))) / self.h, 0.0), 1.0)
+        rect, trap, w_T = self._near_weights(theta)
+        Fn = self.F[m:n]
+        far = self._far_at(n, theta)
+        return far[0] + np.einsum("jc,jc->c", rect, Fn), far[1] + np.einsum("jc,jc->c", trap, Fn), w_T
+
+    def _near_weights(self, theta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact PI weights at ``T = t_{n-1} + theta h`` of the nodes ``t_m .. t_{n-1}``
+        (``m = n - 1 - NEAR``, ``t_m`` a first node) and of ``f(T)``: ``(rect, trap, w_T)``,
+        nodes in increasing order.
+
+        Node ``t_{n-1-k}`` is ``x_k = k + theta`` steps from ``T``. Interval ``k >= 1`` (from
+        ``x_k`` to ``x_{k-1}``, one step long) has ``M0 = h^a D_a / Gamma(a+1)`` and
+        ``M1 = h^a (x_k D_a / Gamma(a+1) - a D_{a+1} / Gamma(a+2))`` with
+        ``D_p = x_k^p - x_{k-1}^p = -x_k^p expm1(p log1p(-1/x_k))`` (no cancellation in ``D``;
+        the difference in ``M1`` loses a factor ``x_k <= NEAR + 1`` at most, i.e. relative
+        error ``< 1e-13``); the last interval ``[t_{n-1}, T]`` has ``M0 = h^a theta^a/Gamma(a+1)``
+        and ``M1 = h^a theta^a / Gamma(a+2)``. These are the moments of
+        :func:`.weights.interval_moments` on this uniform window.
+        """
+        W = self.NEAR
+        nc = self.alpha.size
+        rect = np.empty((W + 1, nc))
+        trap = np.empty((W + 1, nc))
+        w_T = np.empty(nc)
+        x = np.arange(W + 1) + theta  # x_k, k = 0..W
+        with np.errstate(divide="ignore"):
+            lg = np.log1p(-1.0 / x[1:])  # -inf where x_{k-1} = 0
+        for a, mask, g1, g2, hpow in self._order_groups():
+            xa = x[1:] ** a
+            Da = -xa * np.expm1(a * lg)
+            Da1 = -(xa * x[1:]) * np.expm1((a + 1.0) * lg)
+            m0 = np.empty(W + 1)
+            m1 = np.empty(W + 1)
+            ta = theta**a
+            m0[0], m1[0] = ta / g1, ta / g2
+            m0[1:] = Da / g1
+            m1[1:] = x[1:] * Da / g1 - a * Da1 / g2
+            tr = m0 - m1
+            tr[:-1] += m1[1:]
+            rect[:, mask] = (hpow * m0[::-1])[:, None]
+            trap[:, mask] = (hpow * tr[::-1])[:, None]
+            w_T[mask] = hpow * m1[0]
+        return rect, trap, w_T
+
+    def _order_groups(self) -> list:
+        """``(a, mask, Gamma(a+1), Gamma(a+2), h^a)`` for each distinct order (cached)."""
+        groups = getattr(self, "_groups", None)
+        if groups is None:
+            groups = [(float(a), self.alpha == a, float(gamma(a + 1.0)), float(gamma(a + 2.0)),
+                       float(self.h ** a)) for a in np.unique(self.alpha)]
+            self._groups = groups
+        return groups
+
+    def _far_at(self, n: int, theta: float) -> np.ndarray:
+        """The far part ``(rect, trap)`` at ``T = t_{n-1} + theta h`` (barycentric interpolation
+        through the samples of :meth:`_far_samples`, cached for the current ``n``)."""
+        cache = getattr(self, "_far_cache", None)
+        if cache is None or cache[0] != n:
+            samples = self._far_samples(n)
+            cache = (n, samples.reshape(samples.shape[0], -1))
+            self._far_cache = cache
+        G = cache[1]  # (Q, 2 * ncomp) at theta_i = 1 - i
+        if theta == 1.0 or theta == 0.0:
+            return G[int(1.0 - theta)].reshape(2, -1)
+        nodes, bw = self._bary
+        c = bw / (theta - nodes)
+        return ((c @ G) / c.sum()).reshape(2, -1)
+
+    @property
+    def _bary(self) -> tuple[np.ndarray, np.ndarray]:
+        """Nodes ``theta_i = 1 - i`` and barycentric weights ``(-1)^i binom(Q-1, i)`` (equispaced)."""
+        Q = self.FAR_POINTS
+        nodes = 1.0 - np.arange(Q)
+        return nodes, np.array([(-1.0) ** i * math.comb(Q - 1, i) for i in range(Q)])
+
+    def _far_samples(self, n: int) -> np.ndarray:
+        """Far part ``(rect, trap)`` of the uniform sums at ``t_q``, ``q = n, n-1, .., n-Q+1``:
+        the sums over the intervals before ``t_m`` (``m = n - 1 - NEAR``). Where the scheme keeps
+        that kernel's uniform history it is the complete sum (one row of the history) minus the
+        initial-condition polynomial minus the near nodes' uniform weights (``O(NEAR)``);
+        otherwise (the FLMMs keep a convolution-quadrature history) the far trapezoid sum is
+        taken directly (``O(n)`` multiply-adds, once per re-taken step)."""
+        W, Q, h = self.NEAR, self.FAR_POINTS, self.h
+        m = n - 1 - W
+        nc = self.alpha.size
+        qs = n - np.arange(Q)
+        out = np.zeros((Q, 2, nc))
+        Fn = self.F[m:n]  # nodes m .. n-1
+        lag = qs[:, None] - np.arange(m, n)[None, :]  # (Q, W + 1), q - j
+        valid = lag >= 1
+        lagc = np.where(valid, lag, 0)
+        tay = self.y00 + (h * qs)[:, None] * (self.slope if self.slope is not None else 0.0)
+        corr = self._first_corrections(W + 2)  # (W + 2, nc): h^a (A_{k,0} - c_k)
+        for kind, col in (("rect", 0), ("trap", 1)):
+            if kind not in self.retake_kinds:
+                continue
+            if kind in self.kernels_needed:
+                kidx = self.kernels_needed.index(kind)
+                K = self.conv.K[kidx]  # (N + 1, nc), K[lag]
+                Kw = K[lagc] * valid[:, :, None]  # (Q, W + 1, nc)
+                if kind == "trap":  # node m is a first node of the near part: right half-hat only
+                    Kw[:, 0] += corr[qs - m]
+                hist = np.stack([self.conv.total(int(q))[kidx] for q in qs])
+                out[:, col] = hist - tay - np.einsum("qjc,jc->qc", Kw, Fn)
+            elif kind == "trap":
+                out[:, col] = self._far_trap_direct(qs, m)
+        return out
+
+    def _first_corrections(self, length: int) -> np.ndarray:
+        """``h^a (A_{k,0} - c_k)`` for lags ``k < length`` (cached)."""
+        cache = getattr(self, "_corr_cache", None)
+        if cache is None or cache.shape[0] < length:
+            cache = self.hpow * _per_component(trapezoid_first_correction, self.alpha, length)
+            self._corr_cache = cache
+        return cache[:length]
+
+    def _far_trap_direct(self, qs: np.ndarray, m: int) -> np.ndarray:
+        """``sum_{j<=m}`` of the uniform trapezoid weights at ``t_q`` over the intervals before
+        ``t_m``: ``A_{q,0}`` for node 0, full hats ``c_{q-j}`` inside, the left half-hat
+        ``-(A_{q-m,0} - c_{q-m})`` for node m (all times ``h^a``)."""
+        cache = getattr(self, "_trap_cache", None)
+        if cache is None:
+            c = self.hpow * _per_component(trapezoid_weights, self.alpha, self.N + 1)
+            cache = (c, self._first_corrections(self.N + 1))
+            self._trap_cache = cache
+        c, corr = cache
+        F = self.F
+        out = np.empty((qs.size, self.alpha.size))
+        for i, q in enumerate(qs):
+            w = c[q - m:q + 1][::-1].copy()  # lags q-j for j = 0..m
+            w[0] += corr[q]
+            w[m] = -corr[q - m]
+            out[i] = np.einsum("jc,jc->c", w, F[: m + 1])
+        return out
 
     def retake(self, n: int, T: float, y_prev: np.ndarray) -> np.ndarray:
         """``y(T)`` by the scheme for a last step from ``t_{n-1}`` to ``T`` (exact weights)."""
@@ -162,6 +342,7 @@ class UniformScheme:
 class PIRectangle(UniformScheme):
     name = "pi-rect"
     kernels_needed = ("rect",)
+    retake_kinds = ("rect",)
 
     def step(self, n, t, y_prev):
         y = self.conv.current(n)[0]
@@ -170,8 +351,7 @@ class PIRectangle(UniformScheme):
         return y, f, True
 
     def retake(self, n, T, y_prev):
-        rect, _ = self._nonuniform_weights(n, T)
-        return self.taylor(T) + np.einsum("jc,jc->c", rect, self.F[:n])
+        return self.taylor(T) + self._retake_sums(n, T)[0]
 
 
 class PECE(UniformScheme):
@@ -269,10 +449,10 @@ class PECE(UniformScheme):
             pend.append(fv)
             q = n + 1
             if q % G == 0:
-                if len(pend) == G:  # a whole group: one product into the rest of its block
+                if len(pend) == G:  # a whole group: one product into its own later rows and the rest of its block
                     end = min(q - (q - 1) % r + r - 1, N + 1)  # the end of n's block
-                    if end > q:
-                        Hf[2 * q:2 * end] += M[: 2 * (end - q)] @ arr(pend)
+                    g0 = q - G
+                    Hf[2 * g0:2 * end] += M[: 2 * (end - g0)] @ arr(pend)
                 else:
                     self._gs = gs
                     self._fold_pending(n)
@@ -296,17 +476,20 @@ class PECE(UniformScheme):
         return last, status, message
 
     def _group_matrix(self, G: int) -> np.ndarray:
-        """``M[2 d + c, i] = K_c[d + G - i]``: row ``g + G + d`` of kernel ``c`` gains ``M @ f[g:g+G]``."""
+        """``M[2 e + c, i] = K_c[e - i]`` (zero for ``e <= i``): row ``g + e`` of kernel ``c`` gains
+        ``(M @ f[g:g+G])[2 e + c]``, for the group's own later rows and the rest of its block."""
         key = ("group", G)
         cached = getattr(self, "_group_cache", None)
         if cached is not None and cached[0] == key:
             return cached[1]
         r = self.conv.block
-        lags = np.arange(r)[:, None] + G - np.arange(G)[None, :]  # (r, G), >= 1
-        Kpad = np.zeros((r + G + 1, 2))
-        m = min(r + G + 1, self.N + 1)
+        lags = np.arange(r)[:, None] - np.arange(G)[None, :]  # (r, G)
+        Kpad = np.zeros((r + 1, 2))
+        m = min(r + 1, self.N + 1)
         Kpad[:m] = self.conv.K[:2, :m, 0].T
-        M = np.ascontiguousarray(Kpad[lags].transpose(0, 2, 1).reshape(2 * r, G))
+        Kpad[0] = 0.0  # lag 0 is the step's own value: not history
+        M = Kpad[np.clip(lags, 0, None)] * (lags >= 1)[:, :, None]  # (r, G, 2)
+        M = np.ascontiguousarray(M.transpose(0, 2, 1).reshape(2 * r, G))
         self._group_cache = (key, M)
         return M
 
@@ -325,20 +508,20 @@ class PECE(UniformScheme):
             self._fold_pending(done)
 
     def retake(self, n, T, y_prev):
-        rect, trap = self._nonuniform_weights(n, T)
-        Fp = self.F[:n]
+        s_rect, s_trap, w_T = self._retake_sums(n, T)
         tay = self.taylor(T)
-        yp = tay + np.einsum("jc,jc->c", rect, Fp)
-        base = tay + np.einsum("jc,jc->c", trap[:-1], Fp)
-        y = base + trap[-1] * self.prob.fun(T, yp)
+        yp = tay + s_rect
+        base = tay + s_trap
+        y = base + w_T * self.prob.fun(T, yp)
         for _ in range(self.mu - 1):  # the grid step's corrections: a full-length re-take is the grid value
-            y = base + trap[-1] * self.prob.fun(T, y)
+            y = base + w_T * self.prob.fun(T, y)
         return y
 
 
 class PITrapezoid(UniformScheme):
     name = "pi-trap"
     kernels_needed = ("trap",)
+    retake_kinds = ("trap",)
 
     def __init__(self, prob, h, n_steps, *, jac=None, newton_tol: float = 1e-12, **options):
         if jac is not None and not callable(jac):
@@ -359,7 +542,6 @@ class PITrapezoid(UniformScheme):
         return self._implicit(t, base, self.c0, y_prev)
 
     def retake(self, n, T, y_prev):
-        _, trap = self._nonuniform_weights(n, T)
-        base = self.taylor(T) + np.einsum("jc,jc->c", trap[:-1], self.F[:n])
-        y, _, _ = self._implicit(T, base, trap[-1], y_prev)
+        _, s_trap, w_T = self._retake_sums(n, T)
+        y, _, _ = self._implicit(T, self.taylor(T) + s_trap, w_T, y_prev)
         return y

@@ -154,7 +154,14 @@ def _march_with_events(scheme, specs, Y, times):
     def monitor(k: int) -> bool:
         nonlocal g_old, stop
         y = Y[k]
-        g_new = [g(float(times[k]), y) for g in specs]
+        t = float(times[k])
+        g_new = [g(t, y) for g in specs]
+        for a, b in zip(g_old, g_new):  # the common case: no zero and no sign change
+            if a == 0.0 or b == 0.0 or (a < 0.0) != (b < 0.0):
+                break
+        else:
+            g_old = g_new
+            return False
         hits = find_crossings(specs, g_old, g_new, first_step=(k == 1))
         if hits:
             stop = _handle_events(scheme, specs, hits, k, float(times[k - 1]), float(times[k] - times[k - 1]),
