@@ -164,7 +164,7 @@ class UniformScheme:
         """History sums of a last step from ``t_{n-1}`` to ``T``: ``(S_rect, S_trap, w_T)`` with
         ``S_rect = sum_{j<n} rect_j(T) f_j``, ``S_trap = sum_{j<n} trap_j(T) f_j`` and ``w_T`` the
         trapezoid weight of ``f(T)`` (product-integration weights of the non-uniform grid
-        ``t_0 .. t_{n-1}, T``).
+        ``t_0 .. t_{n-1}, T``). Only the sums named in ``retake_kinds`` are meaningful.
 
         Near/far split. Intervals ``[t_j, t_{j+1}]`` with ``j >= m = n - 1 - W`` (``W = NEAR``)
         and the last one ``[t_{n-1}, T]`` get their exact weights at ``T`` (``O(W)`` work). The
@@ -208,7 +208,8 @@ class UniformScheme:
         Node ``t_{n-1-k}`` is ``x_k = k + theta`` steps from ``T``. Interval ``k >= 1`` (from
         ``x_k`` to ``x_{k-1}``, one step long) has ``M0 = h^a D_a / Gamma(a+1)`` and
         ``M1 = h^a (x_k D_a / Gamma(a+1) - a D_{a+1} / Gamma(a+2))`` with
-        ``D_p = x_k^p - x_{k-1}^p = -x_k^p expm1(p log1p(-1/x_k))`` (no cancellation in ``D``;
+        ``D_p = x_k^p - x_{k-1}^p = -x_k^p expm1(p log1p(-1/x_k))`` for ``k >= 2`` and by direct
+        powers for ``k = 1`` (no cancellation in ``D``;
         the difference in ``M1`` loses a factor ``x_k <= NEAR + 1`` at most, i.e. relative
         error ``< 1e-13``); the last interval ``[t_{n-1}, T]`` has ``M0 = h^a theta^a/Gamma(a+1)``
         and ``M1 = h^a theta^a / Gamma(a+2)``. These are the moments of
@@ -226,6 +227,10 @@ class UniformScheme:
             xa = x[1:] ** a
             Da = -xa * np.expm1(a * lg)
             Da1 = -(xa * x[1:]) * np.expm1((a + 1.0) * lg)
+            # interval 1 ends theta from T: 1 - 1/x_1 would cancel for small theta; direct powers
+            # do not (x_1^p is near 1, theta^p below it)
+            Da[0] = xa[0] - theta**a
+            Da1[0] = xa[0] * x[1] - theta ** (a + 1.0)
             m0 = np.empty(W + 1)
             m1 = np.empty(W + 1)
             ta = theta**a
