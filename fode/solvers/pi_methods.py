@@ -9,9 +9,13 @@ All three discretise the Volterra form ``y(t) = T(t) + I^a f(t)`` (see :mod:`.we
 * ``pi-trap``  implicit trapezoid rule solved by Newton's method (Garrappa 2010), for stiff
                problems; same order as ``pece``.
 
-History sums use :class:`.history.OnlineConvolution` (``O(N log^2 N)``). Each scheme also
-re-takes its last step with a shortened length (``retake``), with the weights of that exact
-non-uniform step, which is how events are located.
+History sums use :class:`.history.OnlineConvolution` (``O(N log^2 N)``); a scheme runs its
+steps in :meth:`UniformScheme.advance` (PECE on one component has a Python-float fast path).
+Each scheme also re-takes its last step with a shortened length (``retake``), with the weights
+of that exact non-uniform step, which is how events are located; the history far from the
+re-taken step enters through an interpolant in the step length
+(:meth:`UniformScheme._retake_sums`), so one root-finder evaluation costs ``O(1)`` in the
+length of the history.
 """
 from __future__ import annotations
 

@@ -77,7 +77,8 @@ def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: 
         order above 1 needs ``y'(t0)`` (it is never assumed zero).
     alpha : order(s) in ``(0, 2]``, a scalar or one per component.
     h, n_steps : uniform step, or number of steps (default 1000). A step that does not divide
-        the span is shortened to ``(t_end - t0) / ceil((t_end - t0) / h)``.
+        the span is shortened to ``(t_end - t0) / ceil((t_end - t0) / h)``. The last grid
+        point is ``t_end`` exactly.
     method : ``"pece"`` (fractional Adams-Bashforth-Moulton, default), ``"pi-rect"``,
         ``"pi-trap"`` (implicit, Newton; options ``jac``, ``newton_tol``), ``"flmm-trap"``
         (trapezoidal convolution quadrature with starting weights; ``jac``, ``newton_tol``) or
@@ -85,7 +86,8 @@ def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: 
         the trapezoidal rule leaves oscillating).
         ``pece`` takes ``corrector_iterations`` (``P(EC)^m E``, default 1).
     events : callable or list of callables ``g(t, y)`` with optional ``terminal`` and
-        ``direction`` attributes, as in ``scipy.integrate.solve_ivp`` (see :mod:`.events`).
+        ``direction`` attributes, as in ``scipy.integrate.solve_ivp`` (see :mod:`.events`);
+        ``g`` returns a real number or an array of one element.
     block : size of the directly summed history blocks (a power of two; tuning only).
 
     Returns
