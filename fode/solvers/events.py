@@ -51,7 +51,10 @@ class EventSpec:
         self.count = 0
 
     def __call__(self, t: float, y: np.ndarray) -> float:
-        value = self.fun(t, y)
+        return self.value(self.fun(t, y), t)
+
+    def value(self, value, t: float) -> float:
+        """The checked real number of a value returned by ``fun`` at ``t``."""
         if isinstance(value, float) and value == value:  # the common case (not NaN), no array round trip
             return value
         return _as_event_value(value, self.label, t)

@@ -125,7 +125,7 @@ class UniformScheme:
                 monitor: Callable[[int], bool] | None = None) -> tuple[int, int, str]:
         """Take steps ``k .. stop-1`` into ``Y`` (rows ``< k`` hold the values so far).
 
-        After each accepted step ``monitor(n)`` (if given) may return ``True`` to stop. Returns
+        After each accepted step ``monitor(n, t_n)`` (if given) may return ``True`` to stop. Returns
         ``(last, status, message)``: the last row computed, and ``status`` 0 (done), 1 (stopped
         by ``monitor`` after row ``last``) or -1 (failed: ``last`` is the last good row).
         """
@@ -141,7 +141,7 @@ class UniformScheme:
                 return n - 1, -1, _nonfinite_message(t, n)
             Y[n] = y
             self.commit(n, f)
-            if monitor is not None and monitor(n):
+            if monitor is not None and monitor(n, t):
                 return n, 1, ""
         return stop - 1, 0, _DONE
 
@@ -473,7 +473,7 @@ class PECE(UniformScheme):
                 r0 = q
             if monitor is not None:
                 self._gs, self._done = gs, n
-                if monitor(n):
+                if monitor(n, t):
                     status, message, last = 1, "", n
                     break
                 if self._gs != gs:  # the monitor synchronised the history: re-read this group

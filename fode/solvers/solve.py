@@ -153,11 +153,15 @@ def _march_with_events(scheme, specs, Y, times):
     g_old = [g(float(times[0]), Y[0]) for g in specs]
     stop = None
 
-    def monitor(k: int) -> bool:
+    funs = [(g.fun, g) for g in specs]
+
+    def monitor(k: int, t: float) -> bool:
         nonlocal g_old, stop
         y = Y[k]
-        t = float(times[k])
-        g_new = [g(t, y) for g in specs]
+        g_new = []
+        for fun, spec in funs:  # (EventSpec.__call__ inlined: this runs after every step)
+            v = fun(t, y)
+            g_new.append(v if isinstance(v, float) and v == v else spec.value(v, t))
         for a, b in zip(g_old, g_new):  # the common case: no zero and no sign change
             if a == 0.0 or b == 0.0 or (a < 0.0) != (b < 0.0):
                 break
