@@ -5,21 +5,56 @@ Each component ``i`` has its own order ``a_i`` in ``(0, 1]`` and its own lower t
 
     y_i(t) = y_i(tau_i) + 1/Gamma(a_i) int_{tau_i}^t (t-s)^(a_i-1) f_i(s, y(s)) ds.
 
-This is what contact mechanics needs: a fractional contact's memory starts at its own
-onset, not at ``t0`` (see DESIGN.md), and contacts come and go while the others keep their
-memory. Components are added and removed between steps; a step may be any length, and a
-step that crosses a root of an event function is re-taken with the exact shortened length
-(the product-integration weights of that step are recomputed, nothing is interpolated).
+This is what contact mechanics needs: a fractional contact's memory starts at its own onset,
+not at ``t0``, and contacts come and go while the others keep their memory. Components are
+added and removed between steps; a step may be any length, and a step that crosses a root of an
+event function is re-taken with the exact shortened length (the product-integration weights of
+that step are recomputed, nothing is interpolated).
 
 Scheme (a predictor-corrector of fractional Adams-Bashforth-Moulton type, one correction):
-``f`` is piecewise linear through the grid values; the predictor takes ``f`` constant
-(``f_n``) on the new interval, the corrector linear through ``f_n`` and ``f(T, y^P)``. Order-1
-components reduce to Heun's method. Intervals near ``T`` are integrated exactly
-(:func:`.weights.interval_moments`); older history is either summed directly
-(``history="direct"``, ``O(n)`` per step) or compressed by a sum of exponentials
-(``history="soe"``, :mod:`.soe`, cost per step independent of the memory length; relative
-kernel error ``soe_tol``). The split point keeps at least ``min_lag`` of exact history
-behind ``T`` so the SOE is only used where it is accurate.
+``f`` is piecewise linear through the grid values; the predictor takes ``f`` constant (``f_n``)
+on the new interval, the corrector linear through ``f_n`` and ``f(T, y^P)``:
+
+    y^P = K + (c_L + c_R) f_n,    y^C = K + c_L f_n + c_R f(T, y^P),
+
+with ``K`` the known part (initial value and all past intervals) and ``c_L``, ``c_R`` the
+kernel's moments against the two hat functions of ``[t_n, T]``; order-1 components reduce to
+Heun's method (``K = y_n``, ``c_L = c_R = h/2``). The history is kept by
+:class:`.caputo_memory.CaputoMemory`: recent intervals exactly, older ones compressed by a sum of
+exponentials (``history="soe"``, relative kernel error ``soe_tol``, cost per step independent of
+the memory length) or every interval summed directly (``history="direct"``, ``O(n)`` per step).
+
+Stepping is split into :meth:`CaputoStepper.attempt` (a proposed step with a local error
+estimate, nothing committed) and :meth:`CaputoStepper.accept`; :meth:`CaputoStepper.step` is
+an attempt, the event search, and the accept.
+
+Local error estimate (``StepAttempt.error = y^C - y^P = c_R (f(T, y^P) - f_n)``,
+``c_R = h^a / Gamma(a + 2)``). Write ``I_h[g]`` for the kernel integral of ``g`` over the new
+interval. With the past taken as it is stored, the predictor's local error is
+``d^P = I_h[f - f_n]`` and the corrector's ``d^C = I_h[f - f_lin] + c_R (f(T, y^P) - f(T))``.
+
+* Smooth ``f`` near ``t_n`` (``f = f_n + f' (s - t_n) + ...``): ``I_h[s - t_n] = h c_R``, so
+  ``d^P = c_R f' h + O(h^(a+2))`` and ``y^C - y^P = c_R f' h (1 + O(h^a))``: the estimate is the
+  predictor's (product rectangle rule's) local error, ``O(h^(1+a))``, while the corrector's is
+  ``O(h^(1+2a))`` (its ``c_R f_y d^P`` term) or ``O(h^(2+a))``. It is the error of the lower-order
+  rule of the pair, an upper bound of the corrector's for small ``h`` (order-1 components: the
+  Heun-Euler pair, ``O(h^2)``).
+* The first step after a lower terminal ``tau`` (``t0``, or a contact onset where the component
+  is added): the solution starts like ``(t - tau)^a``, so ``f = f_0 + f_1 (s - tau)^b + ...``
+  with ``b = a`` when ``f`` depends on that component (``D^a y = -y``: ``f_1 = 1/Gamma(1+a)``).
+  On ``[tau, tau + h]``, ``I_h[(s - tau)^b] = h^(a+b) Gamma(b+1)/Gamma(a+b+1)`` and
+  ``I_h[s - tau] h^(b-1) = h^(a+b)/Gamma(a+2)``, so
+
+      d^P     = f_1 h^(a+b) Gamma(b+1)/Gamma(a+b+1),
+      d^C     = f_1 h^(a+b) [Gamma(b+1)/Gamma(a+b+1) - 1/Gamma(a+2)] + O(h^(2a+b)),
+      y^C-y^P = f_1 h^(a+b) / Gamma(a+2) + O(h^(2a+b)).
+
+  The estimate has the true error's power ``h^(a+b)`` (not ``h^(1+a)``): a controller that
+  assumes ``h^(1+a)`` sees it shrink more slowly than predicted and takes smaller steps there,
+  which is what the ``t^a`` start needs. It overestimates ``d^C`` by
+  ``[1/Gamma(a+2)] / [Gamma(b+1)/Gamma(a+b+1) - 1/Gamma(a+2)]`` (5.8 for ``a = b = 0.3``, 7.7
+  for ``a = b = 0.7``) and is ``Gamma(a+b+1)/(Gamma(b+1) Gamma(a+2))`` times ``d^P`` (0.85,
+  0.88).
 """
 from __future__ import annotations
 
@@ -30,11 +65,10 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import brentq
 
+from .caputo_memory import CaputoMemory
 from .problem import validate_orders
-from .soe import phi_moments, soe_nodes, soe_weights
-from .weights import interval_moments
 
-__all__ = ["CaputoStepper", "StepReport"]
+__all__ = ["CaputoStepper", "StepAttempt", "StepReport"]
 
 
 @dataclass
@@ -48,35 +82,28 @@ class StepReport:
     message: str = ""
 
 
-class _Buffer:
-    """Growable 2-D array (rows appended, columns inserted/deleted)."""
+class StepAttempt:
+    """A proposed step from ``t_start`` to ``t`` (see :meth:`CaputoStepper.attempt`).
 
-    def __init__(self, ncols: int, capacity: int = 64):
-        self.data = np.zeros((capacity, ncols))
-        self.n = 0
+    Attributes: ``t_start``, ``t``, ``h``, ``y`` (the corrector ``y^C``), ``f`` (``f(t, y)``),
+    ``y_pred`` (the predictor ``y^P``), ``finite`` (``y`` and ``f`` are finite) and the property
+    ``error`` (``y^C - y^P``, the local error estimate derived in the module docstring).
+    """
+
+    __slots__ = ("t_start", "t", "h", "y", "f", "y_pred", "finite", "_owner", "_version")
+
+    def __init__(self, t_start, t, h, y, f, y_pred, finite, owner, version):
+        self.t_start, self.t, self.h = t_start, t, h
+        self.y, self.f, self.y_pred, self.finite = y, f, y_pred, finite
+        self._owner, self._version = owner, version
 
     @property
-    def view(self) -> np.ndarray:
-        return self.data[: self.n]
+    def error(self) -> np.ndarray:
+        """Local error estimate ``y^C - y^P`` per component."""
+        return self.y - self.y_pred
 
-    def append(self, row: np.ndarray) -> None:
-        if self.n == self.data.shape[0]:
-            new = np.zeros((2 * self.data.shape[0], self.data.shape[1]))
-            new[: self.n] = self.data[: self.n]
-            self.data = new
-        self.data[self.n] = row
-        self.n += 1
-
-    def drop_first(self, k: int) -> None:
-        if k:
-            self.data[: self.n - k] = self.data[k: self.n]
-            self.n -= k
-
-    def add_columns(self, k: int) -> None:
-        self.data = np.hstack([self.data, np.zeros((self.data.shape[0], k))])
-
-    def delete_columns(self, idx) -> None:
-        self.data = np.delete(self.data, idx, axis=1)
+    def __repr__(self) -> str:
+        return f"StepAttempt(t_start={self.t_start!r}, t={self.t!r}, h={self.h!r}, finite={self.finite})"
 
 
 class CaputoStepper:
@@ -90,11 +117,14 @@ class CaputoStepper:
     alpha : orders in ``(0, 1]``, scalar or one per component.
     history : ``"soe"`` (compressed, default for long runs), ``"direct"`` (exact sums), or
         ``"auto"`` (= ``"soe"``).
-    soe_tol : relative accuracy of the exponential-sum kernel (default 1e-10).
-    min_lag : history closer than this to the evaluation time is integrated exactly
-        (default: half of the first step).
+    soe_tol : relative accuracy of the exponential-sum kernel, in ``[1e-15, 1e-2)``
+        (default 1e-10).
+    min_lag : history closer than this to the current time is integrated exactly. Default
+        ``None``: the split follows the steps (about one step is kept exact, whatever the first
+        step was; see :mod:`.caputo_memory`).
     max_lag : longest memory the SOE must represent to ``soe_tol`` (default 1e3 time units;
-        longer memories stay accurate to about ``soe_tol * (lag / max_lag)``).
+        the range grows with the run up to it; longer memories stay accurate to about
+        ``soe_tol * (lag / max_lag)``).
     """
 
     def __init__(self, fun: Callable, t0: float, y0, alpha, *, history: str = "auto",
@@ -115,6 +145,8 @@ class CaputoStepper:
         if not np.all(np.isfinite(y)):
             raise ValueError("y0 must be finite")
         a = validate_orders(alpha, y.size, high=1.0) if y.size else np.empty(0)
+        if not (isinstance(soe_tol, (int, float)) and 1e-15 <= soe_tol < 1e-2):
+            raise ValueError(f"soe_tol must be in [1e-15, 1e-2), got {soe_tol!r}")
         if not (math.isfinite(max_lag) and max_lag > 0):
             raise ValueError(f"max_lag must be a positive finite number, got {max_lag!r}")
         if min_lag is not None and not (math.isfinite(min_lag) and 0 < min_lag < max_lag):
@@ -124,7 +156,6 @@ class CaputoStepper:
         self.soe_tol = float(soe_tol)
         self.max_lag = float(max_lag)
         self.min_lag = None if min_lag is None else float(min_lag)
-        self._kernel = None
         self.t = t0
         self.y = y
         self.alpha = a
@@ -133,32 +164,25 @@ class CaputoStepper:
         self.nfev = 0
         self.status = 0
         self.message = ""
-        # window of recent grid nodes (global indices p..n) and their f values
-        self._times: list[float] = [t0]
-        self._p = 0  # global index of the first window node
-        self._node = 0  # global index of the current node
-        self._start_node = np.zeros(y.size, dtype=np.int64)
-        # f at the window nodes, as the left end of the next interval (FL) and as the right end
-        # of the previous one (FR): they differ only where f jumps at an event
-        self._FL = _Buffer(y.size)
-        self._FR = _Buffer(y.size)
         self._f = None  # f at the current node (computed lazily)
         self._f_stale = False  # True after the components changed: f must be re-evaluated
-        self._WU = None  # cached W * U (fractional columns)
-        self._lengths: tuple[float, ...] = ()  # lengths of the window's intervals
-        self._wcache: dict = {}
-        self._acache: dict = {}
-        self._y_init = y.copy()  # value at each component's lower terminal
-        self._U = None  # SOE moments (L, n)
-        self._W = None  # SOE weights (L, n) (zero columns for order-1 components)
-        if self.history == "soe":
-            self._U = np.zeros((0, y.size))
+        self._version = 0  # changes with every commit and layout change
+        self._last: StepAttempt | None = None
+        self._mem = CaputoMemory(self.history, self.soe_tol, self.min_lag, self.max_lag)
         self._layout_changed()
+        frac = self._fi if self._fi is not None else slice(None)
+        self._mem.add_columns(y[frac], a[frac])
 
     # ----------------------------------------------------------------- components ---
     @property
     def n_components(self) -> int:
         return self.y.size
+
+    @property
+    def n_history_terms(self) -> int:
+        """Exponential terms plus exact intervals each fractional component carries: the
+        work of one step is proportional to this times the number of fractional components."""
+        return self._mem.n_terms
 
     def add_component(self, y0: float, alpha: float) -> int:
         """Append a component whose lower terminal is the current time; returns its index."""
@@ -172,23 +196,16 @@ class CaputoStepper:
         a = validate_orders(alpha, y0.size, high=1.0)
         if self._f is None:  # before the first step: f is first evaluated on the full layout
             self._f = np.zeros(self.y.size)
-            self._f_stale = True
         k = y0.size
         first = self.y.size
         self.y = np.concatenate([self.y, y0])
         self.alpha = np.concatenate([self.alpha, a])
         self.lower_terminal = np.concatenate([self.lower_terminal, np.full(k, self.t)])
-        self._start_node = np.concatenate([self._start_node, np.full(k, self._node, dtype=np.int64)])
-        self._y_init = np.concatenate([self._y_init, y0])
-        self._FL.add_columns(k)
-        self._FR.add_columns(k)
         self._f = np.concatenate([self._f, np.zeros(k)])
-        self._WU = None
         self._f_stale = True
-        if self._U is not None:
-            self._U = np.hstack([self._U, np.zeros((self._U.shape[0], k))])
-            if self._W is not None:
-                self._W = np.hstack([self._W, self._soe_weight_columns(a)])
+        frac = a < 1.0
+        if np.any(frac):
+            self._mem.add_columns(y0[frac], a[frac])
         self._layout_changed()
         return np.arange(first, first + k)
 
@@ -199,21 +216,16 @@ class CaputoStepper:
             return
         if np.any(idx < 0) or np.any(idx >= self.y.size):
             raise ValueError(f"component indices must be in [0, {self.y.size}), got {idx.tolist()}")
+        idx = np.unique(idx)
+        cols = self._columns_of(idx[self.alpha[idx] < 1.0])
+        if cols.size:
+            self._mem.delete_columns(cols)
         self.y = np.delete(self.y, idx)
         self.alpha = np.delete(self.alpha, idx)
         self.lower_terminal = np.delete(self.lower_terminal, idx)
-        self._start_node = np.delete(self._start_node, idx)
-        self._y_init = np.delete(self._y_init, idx)
-        self._FL.delete_columns(idx)
-        self._FR.delete_columns(idx)
-        self._WU = None
         if self._f is not None:
             self._f = np.delete(self._f, idx)
             self._f_stale = True
-        if self._U is not None:
-            self._U = np.delete(self._U, idx, axis=1)
-            if self._W is not None:
-                self._W = np.delete(self._W, idx, axis=1)
         self._layout_changed()
 
     def set_orders(self, indices, alpha) -> None:
@@ -234,61 +246,25 @@ class CaputoStepper:
             raise ValueError("set_orders changes fractional orders only: old and new alpha must be in (0, 1)")
         self.alpha = self.alpha.copy()
         self.alpha[idx] = a
-        if self._W is not None:
-            self._W[:, idx] = self._soe_weight_columns(a)
+        cols = self._columns_of(idx)
+        self._mem.set_column_orders(cols, a)
         self._layout_changed()
         self.y = self.y.copy()
-        self.y[idx] = self._fractional_values_now()[np.searchsorted(self._frac_idx, idx)]
+        self.y[idx] = self._mem.values_now()[cols]
         self._f_stale = True
 
-    def _fractional_values_now(self) -> np.ndarray:
-        """``y_init + I^a f`` at the current node for the fractional components (in ``_frac_idx`` order)."""
-        if not self._lengths:
-            return self._y_init[self._frac_idx].copy()
-        base, _, _ = self._fractional_known(0.0)  # a zero-length new interval weighs nothing
-        return base
+    def _columns_of(self, idx: np.ndarray) -> np.ndarray:
+        """Memory columns of fractional components ``idx``."""
+        return np.searchsorted(np.flatnonzero(self.alpha < 1.0), idx)
 
-    def _fractional_known(self, h: float):
-        """For a step of length ``h``: the known part of the fractional components' Volterra sum
-        (initial value, exact window intervals, SOE history) and the weights ``(left, right)``
-        of the new interval's two ends, masked by each component's lower terminal."""
-        fi = self._frac_idx
-        moments, decay = self._window_weights(h)
-        n_int = len(self._lengths) + 1
-        if len(self._frac_orders) == 1:
-            m0, m1 = moments[self._frac_orders[0]]
-            left = np.repeat((m0 - m1)[:, None], fi.size, axis=1)
-            right = np.repeat(m1[:, None], fi.size, axis=1)
-        else:
-            left = np.empty((n_int, fi.size))
-            right = np.empty((n_int, fi.size))
-            a = self.alpha[fi]
-            for order, (m0, m1) in moments.items():
-                cols = a == order
-                left[:, cols] = (m0 - m1)[:, None]
-                right[:, cols] = m1[:, None]
-        start = self._start_node[fi]
-        if np.any(start > self._p):  # a lower terminal inside the window
-            mask = (self._p + np.arange(n_int))[:, None] >= start[None, :]
-            left *= mask
-            right *= mask
-        FL, FR = self._FL.view, self._FR.view  # window values, rows p..n
-        known = (left[:-1] * FL[:-1, fi]).sum(axis=0) + (right[:-1] * FR[1:, fi]).sum(axis=0)
-        base = self._y_init[fi] + known
-        if decay is not None:
-            if self._WU is None:
-                self._WU = self._W[:, fi] * self._U[:, fi]
-            base = base + decay @ self._WU
-        return base, left[-1], right[-1]
-
-    # -------------------------------------------------------------------- helpers ---
-    def _soe_weight_columns(self, a: np.ndarray) -> np.ndarray:
-        L = self._kernel.lam.size
-        cols = np.zeros((L, a.size))
-        for order in np.unique(a):
-            if order < 1:
-                cols[:, a == order] = soe_weights(self._kernel, float(order))[:, None]
-        return cols
+    def _layout_changed(self) -> None:
+        """Refresh the index of the fractional components after add/remove/set_orders."""
+        frac = np.flatnonzero(self.alpha < 1.0)
+        self._nf = frac.size
+        # None: every component is fractional (no gather/scatter needed)
+        self._fi = None if frac.size == self.alpha.size else frac
+        self._version += 1
+        self._last = None
 
     def _ensure_f(self) -> None:
         """``f`` at the current node, re-evaluated after the components changed."""
@@ -299,118 +275,95 @@ class CaputoStepper:
                 raise ValueError(f"fun(t, y) must return an array of shape {self.y.shape}, got {f.shape} at t = {self.t:g}")
             self._f = f
             self._f_stale = False
-            if self._FL.n == 0:
-                self._FL.append(f)
-                self._FR.append(f)
+            ff = f if self._fi is None else f[self._fi]
+            if self._mem.nw < 0:
+                self._mem.start(ff)
             else:  # the value going forward; the previous interval keeps its right value
-                self._FL.data[self._FL.n - 1] = f
-
-    def _init_soe(self, h: float) -> None:
-        if self.min_lag is None:
-            self.min_lag = 0.5 * h
-        self._kernel = soe_nodes(self.min_lag, self.max_lag, self.soe_tol)
-        L = self._kernel.lam.size
-        self._U = np.zeros((L, self.y.size))
-        self._W = self._soe_weight_columns(self.alpha)
-        self._layout_changed()
+                self._mem.set_current_left(ff)
 
     # ------------------------------------------------------------------ the scheme ---
-    def _window_weights(self, h: float):
-        """Kernel moments of the window's intervals and the new one, per fractional order,
-        and the SOE decay factors; cached by the interval lengths (uniform steps repeat them
-        bit for bit, so a steady run computes them once)."""
-        key = (self._lengths, h)
-        hit = self._wcache.get(key)
-        if hit is None:
-            L = np.append(self._lengths, h)
-            near = np.append(np.cumsum(L[::-1])[::-1][1:], 0.0)  # T - right end of each interval
-            far = near + L
-            moments = {order: interval_moments(far, near, order) for order in self._frac_orders}
-            decay = np.exp(-self._kernel.lam * far[0]) if self._kernel is not None else None
-            hit = (moments, decay)
-            if len(self._wcache) > 256:
-                self._wcache.clear()
-            self._wcache[key] = hit
-        return hit
+    def attempt(self, h: float) -> StepAttempt:
+        """Propose a step of length ``h`` from the current time, with its error estimate.
 
-    def _attempt(self, h: float):
-        """Predictor-corrector step of length ``h`` from the current node (not committed)."""
+        Nothing is committed: :meth:`accept` commits the attempt; otherwise a new attempt (e.g.
+        with a smaller ``h`` after a rejection) recomputes only what depends on ``h``: the
+        weights of the exact window and the new interval, one exponential per SOE term, and the
+        product with the stored history (the moments are not recomputed). ``StepAttempt.error``
+        is ``y^C - y^P`` (see the module docstring for what it estimates).
+        """
+        h = float(h)
+        if not (math.isfinite(h) and h > 0):
+            raise ValueError(f"h must be a positive finite number, got {h!r}")
+        self._ensure_f()
+        with np.errstate(over="ignore", invalid="ignore"):
+            att = self._propose(h)
+        self._last = att
+        return att
+
+    def _propose(self, h: float) -> StepAttempt:
         T = self.t + h
-        y, f = self.y, self._f
-        yP = y + h * f  # order-1 components: Heun
-        yC_known = y + 0.5 * h * f
-        c_new = np.full(y.size, 0.5 * h)
-        fi = self._frac_idx
-        if fi.size:
-            base, left_new, right_new = self._fractional_known(h)
-            ff = f[fi]
-            yP[fi] = base + (left_new + right_new) * ff
-            yC_known[fi] = base + left_new * ff
-            c_new[fi] = right_new
-        fP = np.asarray(self.fun(T, yP), dtype=float)
-        yC = yC_known + c_new * fP
-        fC = np.asarray(self.fun(T, yC), dtype=float)
+        y, f, fi, fun = self.y, self._f, self._fi, self.fun
+        if self._nf and fi is None:  # every component fractional
+            base, w = self._mem.known(h)
+            yP = base + w.cP * f
+            yC = base + w.cL * f
+            fP = np.asarray(fun(T, yP), dtype=float)
+            self._check_shape(fP, T)
+            yC += w.cR * fP
+        else:
+            hf = h * f
+            yP = y + hf
+            yC = y + 0.5 * hf
+            if self._nf:
+                base, w = self._mem.known(h)
+                ff = f[fi]
+                yP[fi] = base + w.cP * ff
+                yC[fi] = base + w.cL * ff
+            fP = np.asarray(fun(T, yP), dtype=float)
+            self._check_shape(fP, T)
+            corr = (0.5 * h) * fP
+            if self._nf:
+                corr[fi] = w.cR * fP[fi]
+            yC += corr
+        fC = np.asarray(fun(T, yC), dtype=float)
+        self._check_shape(fC, T)
         self.nfev += 2
-        return T, yC, fC
+        # any inf or nan in yC or fC makes the dot non-finite (inf * 0 = nan)
+        finite = math.isfinite(yC @ fC)
+        if not finite:  # the dot can overflow with finite terms: look closer
+            finite = bool(np.all(np.isfinite(yC)) and np.all(np.isfinite(fC)))
+        return StepAttempt(self.t, T, h, yC, fC, yP, finite, self, self._version)
 
-    def _layout_changed(self) -> None:
-        """Refresh the index of fractional components and the caches after add/remove."""
-        self._frac_idx = np.flatnonzero(self.alpha < 1.0)
-        self._frac_orders = tuple(float(v) for v in np.unique(self.alpha[self._frac_idx]))
-        self._wcache = {}
-        self._WU = None
+    def _check_shape(self, v: np.ndarray, T: float) -> None:
+        if v.shape != self.y.shape:
+            raise ValueError(f"fun(t, y) must return an array of shape {self.y.shape}, got {v.shape} at t = {T:g}")
 
-    def _commit(self, T: float, yC: np.ndarray, fC: np.ndarray) -> None:
-        self._lengths = self._lengths + (T - self.t,)
-        self.t = T
-        self.y = yC
-        self._f = fC
+    def accept(self, attempt: StepAttempt | None = None) -> None:
+        """Commit ``attempt`` (default: the latest one), made from the current state.
+
+        Raises ValueError for an attempt from another state (a step was committed or the
+        components changed since) or with non-finite values.
+        """
+        att = self._last if attempt is None else attempt
+        if att is None or att._owner is not self or att._version != self._version:
+            raise ValueError("attempt must be made from the current state (no step committed "
+                             "and no component changed since)")
+        if not att.finite:
+            raise ValueError(f"cannot accept a non-finite step (from t = {att.t_start:.10g} to {att.t:.10g})")
+        self._commit(att)
+
+    def _commit(self, att: StepAttempt) -> None:
+        self.t = att.t
+        self.y = att.y
+        self._f = att.f
         self._f_stale = False
-        self._times.append(T)
-        self._FL.append(fC)
-        self._FR.append(fC)
-        self._node += 1
+        if self._nf:
+            self._mem.push(att.h, att.f if self._fi is None else att.f[self._fi])
+        else:
+            self._mem.push(att.h, att.f[:0])
         self.n_steps += 1
-        if self._U is not None:
-            self._advance_history()
-
-    def _advance_history(self) -> None:
-        """Move window nodes older than ``min_lag`` into the exponential moments."""
-        times = self._times
-        drop = 0
-        FL, FR = self._FL.view, self._FR.view
-        fi = self._frac_idx
-        # keep t_now - t_p >= min_lag and at least one interval in the window
-        while len(times) - drop >= 3 and times[-1] - times[drop + 1] >= self.min_lag:
-            if fi.size == 0:  # no memory to keep: just forget the node
-                drop += 1
-                continue
-            hj = self._lengths[drop]
-            A0, A1, E = self._absorb_factors(hj)
-            contrib = A0[:, None] * FL[drop][None, fi] + A1[:, None] * FR[drop + 1][None, fi]
-            g = self._p + drop  # global index of the interval's left node
-            late = self._start_node[fi] > g
-            if np.any(late):
-                contrib[:, late] = 0.0
-            self._U[:, fi] = E[:, None] * self._U[:, fi] + contrib
-            drop += 1
-        if drop:
-            del times[:drop]
-            self._lengths = self._lengths[drop:]
-            self._FL.drop_first(drop)
-            self._FR.drop_first(drop)
-            self._p += drop
-            self._WU = None
-
-    def _absorb_factors(self, hj: float):
-        hit = self._acache.get(hj)
-        if hit is None:
-            A0, A1 = phi_moments(self._kernel.lam, hj)
-            hit = (A0, A1, np.exp(-self._kernel.lam * hj))
-            if len(self._acache) > 256:
-                self._acache.clear()
-            self._acache[hj] = hit
-        return hit
+        self._version += 1
+        self._last = None
 
     # ------------------------------------------------------------------- stepping ---
     def step(self, h: float, events: Callable | None = None, direction=0) -> StepReport:
@@ -427,28 +380,26 @@ class CaputoStepper:
             raise ValueError(f"h must be a positive finite number, got {h!r}")
         if self.status < 0:
             return StepReport(self.t, 0.0, status=self.status, message=self.message)
-        if self.history == "soe" and self._kernel is None:
-            self._init_soe(h)
         self._ensure_f()
         with np.errstate(over="ignore", invalid="ignore"):
-            T, yC, fC = self._attempt(h)
-        if not (np.all(np.isfinite(yC)) and np.all(np.isfinite(fC))):
+            att = self._propose(h)
+        if not att.finite:
             self.status = -1
-            self.message = f"the solution became non-finite in the step from t = {self.t:.10g} to {T:.10g}; state before it kept"
+            self.message = f"the solution became non-finite in the step from t = {self.t:.10g} to {att.t:.10g}; state before it kept"
             return StepReport(self.t, 0.0, status=-1, message=self.message)
         fired = np.empty(0, dtype=int)
         if events is not None:
             g0 = np.atleast_1d(np.asarray(events(self.t, self.y), dtype=float))
-            g1 = np.atleast_1d(np.asarray(events(T, yC), dtype=float))
+            g1 = np.atleast_1d(np.asarray(events(att.t, att.y), dtype=float))
             if g0.shape != g1.shape:
                 raise ValueError("events(t, y) must return an array of one fixed length during a step")
             d = np.broadcast_to(np.sign(np.asarray(direction, dtype=float)), g0.shape)
             cand = self._crossed(g0, g1, d)
             if cand.size:
-                T, yC, fC, fired = self._locate(h, events, g0, g1, d, cand, T, yC, fC)
+                att, fired = self._locate(h, events, g0, g1, d, cand, att)
         t_old = self.t
-        self._commit(T, yC, fC)
-        return StepReport(T, T - t_old, fired=fired)
+        self._commit(att)
+        return StepReport(att.t, att.t - t_old, fired=fired)
 
     @staticmethod
     def _crossed(g0, g1, d) -> np.ndarray:
@@ -457,18 +408,19 @@ class CaputoStepper:
         ok = (up & (d >= 0)) | (down & (d <= 0))
         return np.flatnonzero(ok)
 
-    def _locate(self, h, events, g0, g1, d, cand, T, yC, fC):
+    def _locate(self, h, events, g0, g1, d, cand, att):
         """Earliest root among the candidates; the step ends just past it."""
-        cache = {h: (T, yC, fC)}
+        cache = {h: att}
 
         def state(s):
             if s not in cache:
-                cache[s] = self._attempt(s)
+                with np.errstate(over="ignore", invalid="ignore"):
+                    cache[s] = self._propose(s)
             return cache[s]
 
         def g_at(s, i):
-            Ts, ys, _ = state(s)
-            return float(np.atleast_1d(events(Ts, ys))[i])
+            a = state(s)
+            return float(np.atleast_1d(events(a.t, a.y))[i])
 
         s_hi = h  # the earliest known point where some candidate has crossed
         # order the candidates by the linear-interpolation estimate, earliest first
@@ -493,7 +445,7 @@ class CaputoStepper:
                     s_root = min(s_hi, s_root + step_right)
                     step_right *= 2
             s_hi = s_root
-        Ts, ys, fs = state(s_hi) if s_hi < h else (T, yC, fC)
-        g_end = np.atleast_1d(np.asarray(events(Ts, ys), dtype=float))
+        end = state(s_hi)
+        g_end = np.atleast_1d(np.asarray(events(end.t, end.y), dtype=float))
         fired = cand[self._crossed(g0[cand], g_end[cand], d[cand]).astype(int)]
-        return Ts, ys, fs, fired
+        return end, fired

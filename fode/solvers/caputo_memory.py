@@ -1,0 +1,385 @@
+"""The stored memory of fractional components on a non-uniform grid, for :class:`.CaputoStepper`.
+
+Component ``j`` (order ``a_j`` in ``(0, 1)``, lower terminal ``tau_j``) needs, at each new time
+``T = t_n + h``,
+
+    y_j(tau_j) + 1/Gamma(a_j) int_{tau_j}^{t_n} (T - s)^(a_j - 1) f_j(s) ds,
+
+with ``f`` piecewise linear through the grid values (its value just right of a node, ``FL``,
+and just left of it, ``FR``, differ only where ``f`` jumps). The grid is split at a window
+start ``t_p``:
+
+* the *window* ``[t_p, t_n]`` (a few recent intervals) is integrated exactly against the kernel
+  (:func:`.weights.interval_moments`);
+* the older past ``[tau, t_p]`` is compressed by the sum of exponentials of :mod:`.soe`:
+  ``sum_k w_k(a) e^{-lam_k (T - t_p)} U_k`` with the exponential moments
+  ``U_k = int e^{-lam_k (t_p - s)} f(s) ds``. Moving the interval ``[t_p, t_{p+1}]`` from the
+  window into the moments is the rank-2 update ``U <- E U + A0 FL_p^T + A1 FR_{p+1}^T`` with
+  ``E = e^{-lam h_p}`` and ``(A0, A1)`` from :func:`.soe.phi_moments`.
+
+Everything is stored in one array ``H`` (one column per component): row 0 the initial values,
+then the moments (the SOE tail first), then the window nodes (``FL_j``, ``FR_j`` interleaved).
+The whole known part of the Volterra sum at ``T`` is then a single product ``C @ H`` with a
+weight vector ``C`` per order that depends only on the window's interval lengths and ``h``, so
+it is cached: uniform steps (which repeat bit for bit) compute it once. A retried step with a
+new ``h`` recomputes only ``C`` (a few interval moments and one exponential per node) and the
+product; the moments are not touched.
+
+A component added at ``t_n`` gets a zero column: its ``f`` values before its lower terminal
+are zero, so every interval before ``tau_j`` weighs nothing without any mask.
+
+Range of the exponential sum. The SOE is accurate for lags in ``[min_lag, max_lag]``. The
+invariant kept is: all compressed history lies at least ``kernel.min_lag`` behind the current
+node (``t_n - t_p >= min_lag``), and the kernel reaches the longest lag of the next evaluation.
+Both ends follow the run (unless ``min_lag`` is fixed by the caller):
+
+* the window keeps ``K_MIN`` intervals; an older interval is compressed once it lies
+  ``min_lag`` behind ``t_n``. If the steps shrink so that the window exceeds ``K_MAX`` intervals,
+  ``min_lag`` is lowered and nodes are added above the lattice with *zero* moments: those
+  nodes have ``lam >= (log(1/tol) + 8) / min_lag_old`` and all compressed history lies at least
+  ``min_lag_old`` behind every future evaluation time, so their true contribution is below
+  ``tol e^-8`` for good. If the steps grow (the window span exceeds ``SHRINK * min_lag``) the
+  top nodes are dropped by the same argument.
+* when an evaluation lag would exceed ``max_lag``, nodes are added below the lattice; their
+  moments equal the tail's (to a relative ``tol e^-2``: ``lam x`` is that small for them).
+
+So the number of terms is ``(log(max lag / min lag) + log(1/tol) + O(1)) / du`` for the lags of
+the run itself, whatever the first step was.
+
+``history="direct"`` keeps every interval in the window (exact ``O(n)`` sums per step); its
+weights are cached only for the current node (a retried step), so the cache holds at most
+``_DIRECT_CACHE`` history-length vectors.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.linalg import blas
+
+from .soe import SOEKernel, phi_moments, soe_nodes, soe_weights
+from .weights import interval_moments
+
+__all__ = ["CaputoMemory"]
+
+K_MIN = 1  # window intervals kept exact after compression
+K_MAX = 8  # window intervals allowed before min_lag is lowered
+SHRINK = 64.0  # window span (in units of min_lag) above which min_lag is raised
+_CACHE = 64  # cached weight vectors (SOE)
+_DIRECT_CACHE = 4  # cached weight vectors (direct history, current node only)
+_BLAS_COLS = 32  # rank-2 update in place through BLAS from this many columns on
+
+
+class _Weights:
+    """Weights of one evaluation ``T = t_n + h``: ``known = C @ H[:R]`` and the new interval's
+    coefficients (per order, or per column when several orders are present)."""
+
+    __slots__ = ("C", "R", "cP", "cL", "cR")
+
+    def __init__(self, C, R, cP, cL, cR):
+        self.C, self.R, self.cP, self.cL, self.cR = C, R, cP, cL, cR
+
+
+class CaputoMemory:
+    """Memory of ``ncols`` fractional components (see the module docstring).
+
+    Parameters
+    ----------
+    history : ``"soe"`` or ``"direct"``.
+    tol : relative accuracy of the exponential sum.
+    min_lag : fixed shortest compressed lag, or ``None`` to follow the steps.
+    max_lag : longest lag the exponential sum represents to ``tol``.
+    """
+
+    def __init__(self, history: str, tol: float, min_lag: float | None, max_lag: float):
+        self.soe = history == "soe"
+        self.tol = tol
+        self.fixed_min_lag = min_lag
+        self.max_lag = max_lag
+        self.kernel: SOEKernel | None = None
+        self.H = np.zeros((8, 0))
+        self.L = 0  # rows 1..L: exponential moments (row 1 the tail)
+        self.nw = -1  # window intervals (-1: no node yet)
+        self.wlen: tuple[float, ...] = ()  # window interval lengths (SOE)
+        self._wspan = 0.0  # their sum
+        self._dlen = np.zeros(64)  # interval lengths (direct)
+        self.absorbed_span = 0.0  # t_p - (first compressed node)
+        self.node = 0  # global index of the current node
+        self.col_start = np.zeros(0, dtype=np.int64)
+        self.orders: tuple[float, ...] = ()
+        self.oi = np.zeros(0, dtype=np.intp)
+        self._ar = np.zeros(0, dtype=np.intp)
+        self._Wo = None  # (L, k) SOE weights per order
+        self._cache: dict = {}
+        self._acache: dict = {}
+
+    # ------------------------------------------------------------------ layout ---
+    @property
+    def ncols(self) -> int:
+        return self.H.shape[1]
+
+    @property
+    def n_terms(self) -> int:
+        """Exponential terms plus window intervals: the per-step work per component."""
+        return self.L + max(self.nw, 0)
+
+    @property
+    def _w0(self) -> int:
+        return 1 + self.L
+
+    def _rows_used(self) -> int:
+        return 1 + self.L + 2 * (self.nw + 1)
+
+    def add_columns(self, y0: np.ndarray, alpha: np.ndarray) -> None:
+        """New components with value ``y0`` now and no history."""
+        k = y0.size
+        orders = np.concatenate([self._column_orders(), alpha])
+        new = np.zeros((self.H.shape[0], k))
+        new[0] = y0
+        self.H = np.hstack([self.H, new])
+        self.col_start = np.concatenate([self.col_start, np.full(k, self.node, dtype=np.int64)])
+        self._set_orders(orders)
+
+    def delete_columns(self, idx: np.ndarray) -> None:
+        keep_orders = np.delete(self._column_orders(), idx)
+        self.H = np.delete(self.H, idx, axis=1)
+        self.col_start = np.delete(self.col_start, idx)
+        if self.ncols == 0:
+            self._reset_compression()
+        elif not self.soe:
+            self._trim_direct()
+        self._set_orders(keep_orders)
+
+    def set_column_orders(self, idx: np.ndarray, alpha: np.ndarray) -> None:
+        a = self._column_orders()
+        a[idx] = alpha
+        self._set_orders(a)
+
+    def _column_orders(self) -> np.ndarray:
+        return np.asarray(self.orders, dtype=float)[self.oi] if self.orders else np.zeros(self.ncols)
+
+    def _set_orders(self, a: np.ndarray) -> None:
+        orders, oi = np.unique(a, return_inverse=True)
+        self.orders = tuple(float(o) for o in orders)
+        self.oi = oi.astype(np.intp).reshape(-1)
+        self._ar = np.arange(self.oi.size)
+        self._refresh_weights()
+
+    def _refresh_weights(self) -> None:
+        self._cache.clear()
+        if self.kernel is not None and self.orders:
+            self._Wo = np.column_stack([soe_weights(self.kernel, o) for o in self.orders])
+        else:
+            self._Wo = None
+
+    def _reset_compression(self) -> None:
+        """No column left: forget the compressed past (its moments are gone with the columns)."""
+        if self.L:
+            w0 = self._w0
+            rows = 2 * (self.nw + 1)
+            self.H[1:1 + rows] = self.H[w0:w0 + rows]
+        self.L = 0
+        self.kernel = None
+        self.absorbed_span = 0.0
+        self._acache.clear()
+        if not self.soe:
+            self._trim_direct()
+
+    # ------------------------------------------------------------------- nodes ---
+    def _reserve(self, rows: int) -> None:
+        if rows > self.H.shape[0]:
+            new = np.zeros((max(rows, 2 * self.H.shape[0]), self.H.shape[1]))
+            used = self._rows_used() if self.nw >= 0 else 1 + self.L
+            new[:used] = self.H[:used]
+            self.H = new
+
+    def start(self, f: np.ndarray) -> None:
+        """The first node (the initial time) with ``f`` values ``f``."""
+        self.nw = 0
+        self._reserve(self._w0 + 2)
+        self.H[self._w0:self._w0 + 2] = f
+
+    def set_current_left(self, f: np.ndarray) -> None:
+        """``f`` jumped at the current node: the value going forward."""
+        self.H[self._w0 + 2 * self.nw] = f
+
+    def push(self, h: float, f: np.ndarray) -> None:
+        """A new node ``h`` after the current one, with ``f`` values ``f`` (no jump)."""
+        r = self._w0 + 2 * (self.nw + 1)
+        if r + 2 > self.H.shape[0]:
+            self._reserve(r + 2)
+        self.H[r:r + 2] = f
+        self.nw += 1
+        self.node += 1
+        if self.soe:
+            self.wlen = self.wlen + (h,)
+            self._wspan = sum(self.wlen)
+            if self.nw > K_MIN:
+                self._compress()
+        else:
+            n = self.nw
+            if n > self._dlen.size:
+                self._dlen = np.concatenate([self._dlen, np.zeros(self._dlen.size)])
+            self._dlen[n - 1] = h
+            self._cache.clear()
+            if self.ncols == 0:
+                self._trim_direct()
+
+    def _trim_direct(self) -> None:
+        """Direct history: drop the nodes before every present component's lower terminal."""
+        if self.nw <= 0:
+            return
+        first_node = self.node - self.nw
+        start = int(self.col_start.min()) if self.ncols else self.node
+        drop = min(max(start - first_node, 0), self.nw)
+        if drop:
+            w0 = self._w0
+            rows = 2 * (self.nw + 1 - drop)
+            self.H[w0:w0 + rows] = self.H[w0 + 2 * drop:w0 + 2 * drop + rows]
+            self._dlen[:self.nw - drop] = self._dlen[drop:self.nw]
+            self.nw -= drop
+            self._cache.clear()
+
+    # ------------------------------------------------------------- compression ---
+    def _compress(self) -> None:
+        """Move window intervals into the exponential moments (see the module docstring)."""
+        if self.ncols == 0:  # nothing to remember: just forget the oldest intervals
+            drop = self.nw - K_MIN
+            w0 = self._w0
+            self.H[w0:w0 + 2 * (K_MIN + 1)] = self.H[w0 + 2 * drop:w0 + 2 * (self.nw + 1)]
+            self.wlen = self.wlen[drop:]
+            self._wspan = sum(self.wlen)
+            self.nw = K_MIN
+            return
+        fixed = self.fixed_min_lag
+        while self.nw > K_MIN:
+            lag = sum(self.wlen[1:])  # t_n - t_{p+1}: lag of the next window start
+            if self.kernel is None:
+                if fixed is None:
+                    self._init_kernel(0.5 * lag)
+                elif lag >= fixed:
+                    self._init_kernel(fixed)
+                else:
+                    break
+            elif lag < self.kernel.min_lag:
+                if fixed is not None or self.nw <= K_MAX:
+                    break
+                self._set_kernel(self.kernel.covering(min_lag=0.5 * lag))
+            self._absorb_first()
+        if fixed is None and self.kernel is not None and self._wspan > SHRINK * self.kernel.min_lag:
+            self._set_kernel(self.kernel.covering(min_lag=0.5 * self._wspan))
+
+    def _init_kernel(self, min_lag: float) -> None:
+        span = self._wspan  # from the first node to be compressed to t_n
+        max_lag = max(min(self.max_lag, 8.0 * span), 4.0 * min_lag)
+        self.absorbed_span = 0.0
+        self._set_kernel(soe_nodes(min_lag, max_lag, self.tol))
+
+    def _set_kernel(self, new: SOEKernel) -> None:
+        """Change the node range; moments of the nodes kept are kept (same lattice)."""
+        old = self.kernel
+        L_new = new.size
+        w0_old, w0_new = self._w0, 1 + L_new
+        rows_w = 2 * (self.nw + 1)
+        H = np.zeros((max(self.H.shape[0], w0_new + rows_w + 2), self.ncols))
+        H[0] = self.H[0]
+        if old is not None:
+            U = self.H[1:1 + self.L]
+            H[1] = U[0]  # tail
+            lo = max(old.k_lo, new.k_lo)
+            hi = min(old.k_hi, new.k_hi)
+            if hi >= lo:
+                H[2 + lo - new.k_lo:2 + hi - new.k_lo + 1] = U[1 + lo - old.k_lo:1 + hi - old.k_lo + 1]
+            if new.k_lo < old.k_lo:  # nodes below the old range: lam x was negligible, like the tail
+                H[2:2 + old.k_lo - new.k_lo] = U[0]
+            # nodes above the old range start at zero (their contribution is below tol e^-8)
+        H[w0_new:w0_new + rows_w] = self.H[w0_old:w0_old + rows_w]
+        self.H = H
+        self.kernel = new
+        self.L = L_new
+        self._acache.clear()
+        self._refresh_weights()
+
+    def _absorb_first(self) -> None:
+        h0 = self.wlen[0]
+        E2, A2 = self._absorb_factors(h0)
+        w0 = self._w0
+        U = self.H[1:w0]
+        F2 = self.H[w0:w0 + 4:3]  # FL_p and FR_{p+1}
+        U *= E2
+        if self.ncols >= _BLAS_COLS:  # U^T += F2^T A2^T in place (U^T is Fortran-ordered)
+            out = blas.dgemm(1.0, F2.T, A2.T, beta=1.0, c=U.T, overwrite_c=True)
+            if not np.may_share_memory(out, U):
+                U[...] = out.T
+        else:
+            U += A2 @ F2
+        rows = 2 * self.nw
+        self.H[w0:w0 + rows] = self.H[w0 + 2:w0 + 2 + rows]
+        self.nw -= 1
+        self.wlen = self.wlen[1:]
+        self._wspan = sum(self.wlen)
+        self.absorbed_span += h0
+
+    def _absorb_factors(self, h: float):
+        hit = self._acache.get(h)
+        if hit is None:
+            lam = self.kernel.lam
+            A0, A1 = phi_moments(lam, h)
+            hit = (np.exp(-lam * h)[:, None], np.column_stack([A0, A1]))
+            if len(self._acache) >= _CACHE:
+                self._acache.clear()
+            self._acache[h] = hit
+        return hit
+
+    # -------------------------------------------------------------- evaluation ---
+    def known(self, h: float):
+        """``(y_init + known part of I^a f at t_n + h, weights)`` per column."""
+        if self.soe:
+            if self.kernel is not None and self.absorbed_span + self._wspan + h > self.kernel.max_lag \
+                    and self.kernel.max_lag < self.max_lag:
+                need = self.absorbed_span + self._wspan + h
+                self._set_kernel(self.kernel.covering(max_lag=min(self.max_lag, 4.0 * need)))
+            key = (self.wlen, h)
+        else:
+            key = h
+        w = self._cache.get(key)
+        if w is None:
+            w = self._build(h)
+            if len(self._cache) >= (_CACHE if self.soe else _DIRECT_CACHE):
+                self._cache.clear()
+            self._cache[key] = w
+        P = w.C @ self.H[:w.R]
+        if len(self.orders) > 1:
+            P = P[self.oi, self._ar]
+        return P, w
+
+    def values_now(self) -> np.ndarray:
+        """``y_init + I^a f`` at the current node."""
+        if self.nw < 0:
+            return self.H[0].copy()
+        return self.known(0.0)[0]
+
+    def _build(self, h: float) -> _Weights:
+        nw = self.nw
+        if self.soe:
+            lens = np.array(self.wlen + (h,))
+        else:
+            lens = np.append(self._dlen[:nw], h)
+        far = np.cumsum(lens[::-1])[::-1]  # T - left end of each interval
+        near = np.append(far[1:], 0.0)  # T - right end
+        w0 = self._w0
+        R = w0 + 2 * (nw + 1)
+        k = len(self.orders)
+        C = np.zeros((k, R))
+        C[:, 0] = 1.0
+        cP, cL, cR = np.empty(k), np.empty(k), np.empty(k)
+        if self.L:
+            C[:, 1:w0] = (self._Wo * np.exp(-self.kernel.lam * far[0])[:, None]).T
+        for q, order in enumerate(self.orders):
+            m0, m1 = interval_moments(far, near, order)
+            C[q, w0:w0 + 2 * nw:2] = (m0 - m1)[:nw]  # FL_j: left node of interval j
+            C[q, w0 + 3:w0 + 2 * nw + 2:2] = m1[:nw]  # FR_j: right node of interval j - 1
+            cP[q], cL[q], cR[q] = m0[nw], m0[nw] - m1[nw], m1[nw]
+        if k == 1:
+            return _Weights(C[0], R, float(cP[0]), float(cL[0]), float(cR[0]))
+        return _Weights(C, R, cP[self.oi], cL[self.oi], cR[self.oi])
