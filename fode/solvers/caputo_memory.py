@@ -55,7 +55,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import blas
 
 from .soe import SOEKernel, phi_moments, soe_nodes, soe_weights
 from .weights import interval_moments
@@ -63,21 +62,33 @@ from .weights import interval_moments
 __all__ = ["CaputoMemory"]
 
 K_MIN = 1  # window intervals kept exact after compression
-K_MAX = 8  # window intervals allowed before min_lag is lowered
-SHRINK = 64.0  # window span (in units of min_lag) above which min_lag is raised
+BATCH = 16  # intervals compressed together (one rank-2*BATCH product every BATCH steps)
+K_MAX = K_MIN + 2 * BATCH  # window intervals allowed before min_lag is lowered
+SHRINK = 16.0  # window span (in units of min_lag) above which min_lag is raised
 _CACHE = 64  # cached weight vectors (SOE)
 _DIRECT_CACHE = 4  # cached weight vectors (direct history, current node only)
-_BLAS_COLS = 32  # rank-2 update in place through BLAS from this many columns on
+_GEMM_SIZE = 1 << 18  # rows * inner * columns of one product in the update: OpenBLAS runs
+# products up to this size on one thread; larger ones start threads, which on busy cores made the
+# update 10-40x slower than single-threaded (measured on 2 loaded cores)
+
+
+def _exp_neg(x: np.ndarray) -> np.ndarray:
+    """``e^-x`` with values below 1e-290 set to zero (no subnormal numbers in the products)."""
+    with np.errstate(under="ignore"):
+        e = np.exp(-x)
+    e[e < 1e-290] = 0.0
+    return e
 
 
 class _Weights:
     """Weights of one evaluation ``T = t_n + h``: ``known = C @ H[:R]`` and the new interval's
     coefficients (per order, or per column when several orders are present)."""
 
-    __slots__ = ("C", "R", "cP", "cL", "cR")
+    __slots__ = ("C", "R", "cP", "cL", "cR", "ext")
 
     def __init__(self, C, R, cP, cL, cR):
         self.C, self.R, self.cP, self.cL, self.cR = C, R, cP, cL, cR
+        self.ext = None  # the caller's own data derived from these weights
 
 
 class CaputoMemory:
@@ -112,6 +123,7 @@ class CaputoMemory:
         self._Wo = None  # (L, k) SOE weights per order
         self._cache: dict = {}
         self._acache: dict = {}
+        self._jumps: set[int] = set()  # global indices of window nodes where f jumps (FL != FR)
 
     # ------------------------------------------------------------------ layout ---
     @property
@@ -202,6 +214,7 @@ class CaputoMemory:
     def set_current_left(self, f: np.ndarray) -> None:
         """``f`` jumped at the current node: the value going forward."""
         self.H[self._w0 + 2 * self.nw] = f
+        self._jumps.add(self.node)
 
     def push(self, h: float, f: np.ndarray) -> None:
         """A new node ``h`` after the current one, with ``f`` values ``f`` (no jump)."""
@@ -214,7 +227,7 @@ class CaputoMemory:
         if self.soe:
             self.wlen = self.wlen + (h,)
             self._wspan = sum(self.wlen)
-            if self.nw > K_MIN:
+            if self.nw >= K_MIN + BATCH:
                 self._compress()
         else:
             n = self.nw
@@ -242,32 +255,46 @@ class CaputoMemory:
 
     # ------------------------------------------------------------- compression ---
     def _compress(self) -> None:
-        """Move window intervals into the exponential moments (see the module docstring)."""
+        """Move the oldest window intervals into the exponential moments, ``BATCH`` at a time
+        (see the module docstring)."""
+        nw = self.nw
         if self.ncols == 0:  # nothing to remember: just forget the oldest intervals
-            drop = self.nw - K_MIN
-            w0 = self._w0
-            self.H[w0:w0 + 2 * (K_MIN + 1)] = self.H[w0 + 2 * drop:w0 + 2 * (self.nw + 1)]
-            self.wlen = self.wlen[drop:]
-            self._wspan = sum(self.wlen)
-            self.nw = K_MIN
+            self._drop_window(nw - K_MIN)
             return
+        # lag_j = t_n - t_{p+j}: how far behind t_n the right end of the j-th oldest interval is
+        lags = np.cumsum(self.wlen[:0:-1])[::-1]  # lags[j - 1] = lag_j, j = 1 .. nw - 1
+        n_max = nw - K_MIN  # at most this many intervals leave the window
         fixed = self.fixed_min_lag
-        while self.nw > K_MIN:
-            lag = sum(self.wlen[1:])  # t_n - t_{p+1}: lag of the next window start
-            if self.kernel is None:
-                if fixed is None:
-                    self._init_kernel(0.5 * lag)
-                elif lag >= fixed:
-                    self._init_kernel(fixed)
-                else:
-                    break
-            elif lag < self.kernel.min_lag:
-                if fixed is not None or self.nw <= K_MAX:
-                    break
-                self._set_kernel(self.kernel.covering(min_lag=0.5 * lag))
-            self._absorb_first()
-        if fixed is None and self.kernel is not None and self._wspan > SHRINK * self.kernel.min_lag:
+        if self.kernel is None:
+            if fixed is not None:
+                if lags[n_max - 1] < fixed:
+                    return
+                self._init_kernel(fixed)
+            else:
+                self._init_kernel(0.5 * float(lags[min(BATCH, n_max) - 1]))
+        m = int(np.count_nonzero(lags[:n_max] >= self.kernel.min_lag))
+        if m < BATCH and fixed is None and nw >= K_MAX:  # the steps shrank: reach shorter lags
+            self._set_kernel(self.kernel.covering(min_lag=0.5 * float(lags[n_max - 1])))
+            m = n_max
+        if m == 0:
+            return
+        self._absorb(m)
+        if fixed is None and self._wspan > SHRINK * self.kernel.min_lag:  # the steps grew
             self._set_kernel(self.kernel.covering(min_lag=0.5 * self._wspan))
+
+    def _drop_window(self, m: int) -> None:
+        """Forget the ``m`` oldest window intervals (no column to remember them)."""
+        if m <= 0:
+            return
+        w0 = self._w0
+        rows = 2 * (self.nw - m + 1)
+        self.H[w0:w0 + rows] = self.H[w0 + 2 * m:w0 + 2 * m + rows]
+        self.wlen = self.wlen[m:]
+        self._wspan = sum(self.wlen)
+        self.nw -= m
+        if self._jumps:
+            first = self.node - self.nw
+            self._jumps = {g for g in self._jumps if g > first}
 
     def _init_kernel(self, min_lag: float) -> None:
         span = self._wspan  # from the first node to be compressed to t_n
@@ -300,35 +327,59 @@ class CaputoMemory:
         self._acache.clear()
         self._refresh_weights()
 
-    def _absorb_first(self) -> None:
-        h0 = self.wlen[0]
-        E2, A2 = self._absorb_factors(h0)
+    def _absorb(self, m: int) -> None:
+        """Compress the ``m`` oldest window intervals: ``U <- E U + A F`` with ``F`` the window
+        rows of nodes ``0 .. m`` (one product for the whole batch)."""
+        lens = self.wlen[:m]
+        first = self.node - self.nw  # global index of the window's first node
+        jump = bool(self._jumps) and any(first < g <= first + m for g in self._jumps)
+        E2, A = self._absorb_factors(lens, jump)
         w0 = self._w0
         U = self.H[1:w0]
-        F2 = self.H[w0:w0 + 4:3]  # FL_p and FR_{p+1}
+        if jump:  # every FL_j and FR_j row
+            F = self.H[w0:w0 + 2 * m + 2]
+        else:  # FL_j = FR_j for j >= 1: the FL rows of nodes 0 .. m carry everything
+            F = self.H[w0:w0 + 2 * m + 1:2]
         U *= E2
-        if self.ncols >= _BLAS_COLS:  # U^T += F2^T A2^T in place (U^T is Fortran-ordered)
-            out = blas.dgemm(1.0, F2.T, A2.T, beta=1.0, c=U.T, overwrite_c=True)
-            if not np.may_share_memory(out, U):
-                U[...] = out.T
+        nf = self.ncols
+        step = max(16, _GEMM_SIZE // (U.shape[0] * F.shape[0]))
+        if step >= nf:
+            U += A @ F
         else:
-            U += A2 @ F2
-        rows = 2 * self.nw
-        self.H[w0:w0 + rows] = self.H[w0 + 2:w0 + 2 + rows]
-        self.nw -= 1
-        self.wlen = self.wlen[1:]
-        self._wspan = sum(self.wlen)
-        self.absorbed_span += h0
+            tmp = np.empty((U.shape[0], step))
+            for c0 in range(0, nf, step):
+                c1 = min(c0 + step, nf)
+                out = tmp[:, :c1 - c0]
+                np.matmul(A, F[:, c0:c1], out=out)
+                U[:, c0:c1] += out
+        self.absorbed_span += sum(lens)
+        self._drop_window(m)
 
-    def _absorb_factors(self, h: float):
-        hit = self._acache.get(h)
+    def _absorb_factors(self, lens: tuple[float, ...], jump: bool):
+        """``E = e^{-lam (t_{p+m} - t_p)}`` and the coefficients ``A`` of the window rows:
+        interval ``j`` adds ``e^{-lam r_j} (A0(h_j) FL_j + A1(h_j) FR_{j+1})``, ``r_j`` the time
+        from its right end to ``t_{p+m}``. Without a jump the two rows of a node are merged."""
+        key = (lens, jump)
+        hit = self._acache.get(key)
         if hit is None:
             lam = self.kernel.lam
-            A0, A1 = phi_moments(lam, h)
-            hit = (np.exp(-lam * h)[:, None], np.column_stack([A0, A1]))
+            m = len(lens)
+            hs = np.array(lens)
+            r = np.append(np.cumsum(hs[:0:-1])[::-1], 0.0)  # r_j = sum(lens[j+1:])
+            A0, A1 = phi_moments(lam[:, None] * np.ones(m), hs)  # (L, m)
+            decay = _exp_neg(lam[:, None] * r)
+            if jump:
+                A = np.zeros((lam.size, 2 * m + 2))
+                A[:, 0:2 * m:2] = A0 * decay  # FL_j, j = 0 .. m-1
+                A[:, 3:2 * m + 2:2] = A1 * decay  # FR_{j+1}
+            else:
+                A = np.zeros((lam.size, m + 1))
+                A[:, :m] = A0 * decay
+                A[:, 1:] += A1 * decay
+            hit = (_exp_neg(lam * float(hs.sum()))[:, None], A)
             if len(self._acache) >= _CACHE:
                 self._acache.clear()
-            self._acache[h] = hit
+            self._acache[key] = hit
         return hit
 
     # -------------------------------------------------------------- evaluation ---
@@ -374,7 +425,7 @@ class CaputoMemory:
         C[:, 0] = 1.0
         cP, cL, cR = np.empty(k), np.empty(k), np.empty(k)
         if self.L:
-            C[:, 1:w0] = (self._Wo * np.exp(-self.kernel.lam * far[0])[:, None]).T
+            C[:, 1:w0] = (self._Wo * _exp_neg(self.kernel.lam * far[0])[:, None]).T
         for q, order in enumerate(self.orders):
             m0, m1 = interval_moments(far, near, order)
             C[q, w0:w0 + 2 * nw:2] = (m0 - m1)[:nw]  # FL_j: left node of interval j

@@ -167,6 +167,7 @@ class CaputoStepper:
         self._f = None  # f at the current node (computed lazily)
         self._f_stale = False  # True after the components changed: f must be re-evaluated
         self._version = 0  # changes with every commit and layout change
+        self._layout = 0  # changes with every layout change
         self._last: StepAttempt | None = None
         self._mem = CaputoMemory(self.history, self.soe_tol, self.min_lag, self.max_lag)
         self._layout_changed()
@@ -264,6 +265,7 @@ class CaputoStepper:
         # None: every component is fractional (no gather/scatter needed)
         self._fi = None if frac.size == self.alpha.size else frac
         self._version += 1
+        self._layout += 1
         self._last = None
 
     def _ensure_f(self) -> None:
@@ -302,29 +304,25 @@ class CaputoStepper:
 
     def _propose(self, h: float) -> StepAttempt:
         T = self.t + h
-        y, f, fi, fun = self.y, self._f, self._fi, self.fun
-        if self._nf and fi is None:  # every component fractional
+        f, fun = self._f, self.fun
+        if self._nf:
             base, w = self._mem.known(h)
-            yP = base + w.cP * f
-            yC = base + w.cL * f
-            fP = np.asarray(fun(T, yP), dtype=float)
-            self._check_shape(fP, T)
-            yC += w.cR * fP
+            if self._fi is None:  # every component fractional
+                yK = base
+                cP, cL, cR = w.cP, w.cL, w.cR
+            else:
+                yK = self.y.copy()
+                yK[self._fi] = base
+                cP, cL, cR = self._coefficients(w, h)
         else:
-            hf = h * f
-            yP = y + hf
-            yC = y + 0.5 * hf
-            if self._nf:
-                base, w = self._mem.known(h)
-                ff = f[fi]
-                yP[fi] = base + w.cP * ff
-                yC[fi] = base + w.cL * ff
-            fP = np.asarray(fun(T, yP), dtype=float)
-            self._check_shape(fP, T)
-            corr = (0.5 * h) * fP
-            if self._nf:
-                corr[fi] = w.cR * fP[fi]
-            yC += corr
+            yK = self.y.copy()
+            cP, cL, cR = h, 0.5 * h, 0.5 * h
+        yP = yK + cP * f
+        yK += cL * f
+        fP = np.asarray(fun(T, yP), dtype=float)
+        self._check_shape(fP, T)
+        yK += cR * fP
+        yC = yK
         fC = np.asarray(fun(T, yC), dtype=float)
         self._check_shape(fC, T)
         self.nfev += 2
@@ -333,6 +331,20 @@ class CaputoStepper:
         if not finite:  # the dot can overflow with finite terms: look closer
             finite = bool(np.all(np.isfinite(yC)) and np.all(np.isfinite(fC)))
         return StepAttempt(self.t, T, h, yC, fC, yP, finite, self, self._version)
+
+    def _coefficients(self, w, h: float):
+        """Per-component coefficients of ``f_n`` (predictor, corrector) and ``f(T, y^P)``:
+        Heun's ``h, h/2, h/2`` for order 1, the kernel moments for the fractional components;
+        kept with the (cached) weights until the components change."""
+        ext = w.ext
+        if ext is None or ext[0] != self._layout:
+            fi, n = self._fi, self.y.size
+            cP = np.full(n, h)
+            cL = np.full(n, 0.5 * h)
+            cR = np.full(n, 0.5 * h)
+            cP[fi], cL[fi], cR[fi] = w.cP, w.cL, w.cR
+            ext = w.ext = (self._layout, cP, cL, cR)
+        return ext[1], ext[2], ext[3]
 
     def _check_shape(self, v: np.ndarray, T: float) -> None:
         if v.shape != self.y.shape:
