@@ -72,6 +72,13 @@ _GEMM_SIZE = 1 << 18  # rows * inner * columns of one product in the update: Ope
 # update 10-40x slower than single-threaded (measured on 2 loaded cores)
 
 
+def _aligned(kernel: SOEKernel) -> SOEKernel:
+    """The lower end moved down to a multiple of 4 lattice points (a factor ``e^(4 du)`` in
+    ``max_lag``), so that runs whose memories grow alike get the same nodes."""
+    k_lo = 4 * (kernel.k_lo // 4)
+    return kernel if k_lo == kernel.k_lo else SOEKernel(kernel.tol, kernel.du, k_lo, kernel.k_hi)
+
+
 def _exp_neg(x: np.ndarray) -> np.ndarray:
     """``e^-x`` with values below 1e-290 set to zero (no subnormal numbers in the products)."""
     with np.errstate(under="ignore"):
@@ -300,7 +307,7 @@ class CaputoMemory:
         span = self._wspan  # from the first node to be compressed to t_n
         max_lag = max(min(self.max_lag, 8.0 * span), 4.0 * min_lag)
         self.absorbed_span = 0.0
-        self._set_kernel(soe_nodes(min_lag, max_lag, self.tol))
+        self._set_kernel(_aligned(soe_nodes(min_lag, max_lag, self.tol)))
 
     def _set_kernel(self, new: SOEKernel) -> None:
         """Change the node range; moments of the nodes kept are kept (same lattice)."""
@@ -389,7 +396,7 @@ class CaputoMemory:
             if self.kernel is not None and self.absorbed_span + self._wspan + h > self.kernel.max_lag \
                     and self.kernel.max_lag < self.max_lag:
                 need = self.absorbed_span + self._wspan + h
-                self._set_kernel(self.kernel.covering(max_lag=min(self.max_lag, 4.0 * need)))
+                self._set_kernel(_aligned(self.kernel.covering(max_lag=min(self.max_lag, 4.0 * need))))
             key = (self.wlen, h)
         else:
             key = h
