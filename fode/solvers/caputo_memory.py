@@ -15,7 +15,8 @@ start ``t_p``:
   ``sum_k w_k(a) e^{-lam_k (T - t_p)} U_k`` with the exponential moments
   ``U_k = int e^{-lam_k (t_p - s)} f(s) ds``. Moving the interval ``[t_p, t_{p+1}]`` from the
   window into the moments is the rank-2 update ``U <- E U + A0 FL_p^T + A1 FR_{p+1}^T`` with
-  ``E = e^{-lam h_p}`` and ``(A0, A1)`` from :func:`.soe.phi_moments`.
+  ``E = e^{-lam h_p}`` and ``(A0, A1)`` from :func:`.soe.phi_moments` (several intervals at
+  once: one product with the window rows).
 
 Everything is stored in one array ``H`` (one column per component): row 0 the initial values,
 then the moments (the SOE tail first), then the window nodes (``FL_j``, ``FR_j`` interleaved).
@@ -33,10 +34,11 @@ invariant kept is: all compressed history lies at least ``kernel.min_lag`` behin
 node (``t_n - t_p >= min_lag``), and the kernel reaches the longest lag of the next evaluation.
 Both ends follow the run (unless ``min_lag`` is fixed by the caller):
 
-* the window keeps ``K_MIN`` intervals; an older interval is compressed once it lies
-  ``min_lag`` behind ``t_n``. If the steps shrink so that the window exceeds ``K_MAX`` intervals,
-  ``min_lag`` is lowered and nodes are added above the lattice with *zero* moments: those
-  nodes have ``lam >= (log(1/tol) + 8) / min_lag_old`` and all compressed history lies at least
+* intervals are compressed ``BATCH`` at a time (one rank-``2 BATCH`` product, so each step
+  makes about one pass over the moments: the evaluation), once the window holds
+  ``K_MIN + BATCH`` intervals and those lie ``min_lag`` behind ``t_n``; ``K_MIN`` stay exact.
+  If the steps shrink so that the window reaches ``K_MAX`` intervals, ``min_lag`` is lowered
+  and nodes are added above the lattice with *zero* moments: those nodes have ``lam >= (log(1/tol) + 8) / min_lag_old`` and all compressed history lies at least
   ``min_lag_old`` behind every future evaluation time, so their true contribution is below
   ``tol e^-8`` for good. If the steps grow (the window span exceeds ``SHRINK * min_lag``) the
   top nodes are dropped by the same argument.
