@@ -2,7 +2,8 @@
 
 Prints, for D^a y = sin(3t) - y/2 stepped with h = 1e-3 up to N steps:
 the relative difference SOE vs direct at N (the SOE's stated kernel tolerance is soe_tol),
-and the wall time per step of the last 1000 steps, as the memory grows.
+the wall time per step of the last 1000 steps, as the memory grows, and the number of history
+terms (exponentials plus exact intervals) each SOE step works with.
 
     python benchmarks/bench_stepper_history.py [--max-steps 32000]
 """
@@ -29,7 +30,7 @@ def run(history: str, n_steps: int, checkpoints, a: float, tol: float):
         st.step(h)
         if k in checkpoints:
             now = time.perf_counter()
-            out[k] = (st.y[0], (now - t_last) / 1000)
+            out[k] = (st.y[0], (now - t_last) / 1000, st.n_history_terms)
         if k + 1000 in checkpoints:
             t_last = time.perf_counter()
     return out
@@ -45,11 +46,13 @@ def main() -> None:
     soe = run("soe", args.max_steps, set(checkpoints), args.alpha, args.soe_tol)
     direct = run("direct", args.max_steps, set(checkpoints), args.alpha, args.soe_tol)
     print(f"D^{args.alpha} y = sin(3t) - y/2, h = 1e-3, soe_tol = {args.soe_tol:g}")
-    print(f"{'steps':>8} {'rel. diff SOE/direct':>22} {'us/step SOE':>12} {'us/step direct':>15} {'ratio':>7}")
+    print(f"{'steps':>8} {'rel. diff SOE/direct':>22} {'us/step SOE':>12} {'us/step direct':>15} {'ratio':>7}"
+          f" {'SOE terms':>10}")
     for c in checkpoints:
-        ys, ts = soe[c]
-        yd, td = direct[c]
-        print(f"{c:>8d} {abs(ys - yd) / abs(yd):>22.2e} {ts * 1e6:>12.1f} {td * 1e6:>15.1f} {td / ts:>7.1f}")
+        ys, ts, terms = soe[c]
+        yd, td, _ = direct[c]
+        print(f"{c:>8d} {abs(ys - yd) / abs(yd):>22.2e} {ts * 1e6:>12.1f} {td * 1e6:>15.1f} {td / ts:>7.1f}"
+              f" {terms:>10d}")
 
 
 if __name__ == "__main__":
