@@ -1,24 +1,30 @@
-"""Mittag-Leffler functions E^gamma_{alpha,beta}(z), numpy-vectorised.
+r"""Mittag-Leffler functions :math:`E^{\gamma}_{\alpha,\beta}(z)`, numpy-vectorised.
 
-    E^gamma_{alpha,beta}(z) = sum_k (gamma)_k z^k / (k! Gamma(alpha k + beta)),
-    E_{alpha,beta} = E^1_{alpha,beta},  E_alpha = E_{alpha,1}.
+.. math::
+
+    E^{\gamma}_{\alpha,\beta}(z) = \sum_{k=0}^{\infty}
+        \frac{(\gamma)_k\, z^k}{k!\, \Gamma(\alpha k + \beta)}, \qquad
+    E_{\alpha,\beta} = E^{1}_{\alpha,\beta}, \qquad E_{\alpha} = E_{\alpha,1}.
 
 Three routes, chosen per point (all vectorised; points sharing the parameters are
 evaluated together):
 
-* power series (Horner) where R = |z|^(1/alpha) is small;
-* the asymptotic expansion (gamma = 1) where R is large: residues of the poles s_k of the
-  Laplace transform (s_k^alpha = z, |arg s_k| <= pi) plus -sum_{j=1}^M z^-j / Gamma(beta - alpha j),
-  used only where an explicit bound of the remainder (Hankel contour wrapped round the
-  negative axis) is below 1e-16 with M <= 64 terms;
+* power series (Horner) where :math:`R = |z|^{1/\alpha}` is small;
+* the asymptotic expansion (:math:`\gamma = 1`) where :math:`R` is large: residues of the
+  poles :math:`s_k` of the Laplace transform (:math:`s_k^{\alpha} = z`,
+  :math:`|\arg s_k| \le \pi`) plus
+  :math:`-\sum_{j=1}^{M} z^{-j} / \Gamma(\beta - \alpha j)`, used only where an explicit
+  bound of the remainder (Hankel contour wrapped round the negative axis) is below 1e-16
+  with :math:`M \le 64` terms;
 * everywhere else the optimal parabolic contour (OPC) inversion of the Laplace transform
-  t^(beta-1) E^gamma_{alpha,beta}(z t^alpha) <-> s^(alpha gamma - beta) / (s^alpha - z)^gamma at t = 1,
-  with the residues of the poles right of the contour: R. Garrappa, "Numerical evaluation
-  of two and three parameter Mittag-Leffler functions", SIAM J. Numer. Anal. 53 (2015)
-  1350-1369 (tolerance 1e-15, trapezoidal rule on the parabola s = mu (1 + i u)^2).
+  :math:`t^{\beta-1} E^{\gamma}_{\alpha,\beta}(z t^{\alpha}) \leftrightarrow
+  s^{\alpha\gamma - \beta} / (s^{\alpha} - z)^{\gamma}` at :math:`t = 1`, with the
+  residues of the poles right of the contour: R. Garrappa, "Numerical evaluation of two and
+  three parameter Mittag-Leffler functions", SIAM J. Numer. Anal. 53 (2015) 1350-1369
+  (tolerance 1e-15, trapezoidal rule on the parabola :math:`s = \mu (1 + i u)^2`).
 
-The derivatives d^k/dz^k E_{alpha,beta} combine E_{alpha,beta-j}, j <= k (see
-``mittag_leffler_derivative``).
+The derivatives :math:`d^k E_{\alpha,\beta} / dz^k` combine :math:`E_{\alpha,\beta-j}`,
+:math:`j \le k` (see :func:`mittag_leffler_derivative`).
 """
 from __future__ import annotations
 
@@ -557,31 +563,100 @@ def _finish(out: np.ndarray, shape, complex_in: bool):
 
 
 def mittag_leffler(z, alpha, beta=1.0, gamma=1.0):
-    """Mittag-Leffler function E^gamma_{alpha,beta}(z), broadcast over all four arguments.
+    r"""Mittag-Leffler function :math:`E^{\gamma}_{\alpha,\beta}(z)`, broadcast over all four arguments.
 
-    z: real or complex array-like; alpha > 0, beta, gamma > 0 real (array-like). Real z
-    gives a float result (a Python float for scalar input), complex z a complex one.
-    Method: power series for small |z|^(1/alpha), the asymptotic expansion (with a
+    .. math::
+
+        E^{\gamma}_{\alpha,\beta}(z) = \sum_{k=0}^{\infty}
+            \frac{(\gamma)_k\, z^k}{k!\, \Gamma(\alpha k + \beta)}
+
+    Method: power series for small :math:`|z|^{1/\alpha}`, the asymptotic expansion (with a
     remainder bound) for large, and otherwise Garrappa's (2015) optimal parabolic contour
     inversion of the Laplace transform with residues.
 
-    Accuracy, measured against the mpmath reference (``python -m
-    fode.verification.ml_accuracy``: 7824 points, alpha in [0.1, 1.9], beta in [0.1, 3],
-    |z| <= 100, 12 arguments of z and the real axis):
-    |E - E_ref| <= 1e-14 (1 + |E|) wherever E does not grow or oscillate exponentially,
-    in particular on the whole negative real axis. Where it does (|arg z| <= alpha pi/2 and
-    near it: E ~ exp(z^(1/alpha))/alpha), the error is bounded by 8 eps |z E'(z)| / (1 + |E|),
-    8 round-off units times the condition number of E, which is about |z|^(1/alpha)/alpha and
-    limits every float64 evaluation (measured: at most 0.6 of that bound; e.g. 8e-13 at
-    alpha = 0.65, |z| = 100, 6e-8 at alpha = 0.25, |z| = 100 where |z|^(1/alpha) = 1e8).
-    Overflow (|E| > 1.8e308) gives inf. alpha > 2 works the same way (spot checks up to
-    alpha = 5: within 5e-14).
+    Parameters
+    ----------
+    z : array_like, real or complex
+        Argument(s); finite.
+    alpha : array_like, real
+        Order :math:`\alpha > 0`.
+    beta : array_like, real, optional
+        Second parameter :math:`\beta` (any finite real), default 1.
+    gamma : array_like, real, optional
+        Prabhakar parameter :math:`\gamma > 0`, default 1 (see the notes for
+        :math:`\gamma \ne 1`).
 
-    gamma != 1 (Prabhakar): integer gamma anywhere, through
-    E^{m+1}_{a,b}(z) = (1/m!) d^m/dz^m E_{a,b-a m}(z) (accuracy as for the derivative);
-    non-integer gamma only for |z|^(1/alpha) <= 1 (series) or for 0 < alpha < 1 and
-    |arg z| > alpha pi (where the Laplace transform has no branch point off the negative
-    axis, as in Garrappa 2015; measured within 1e-14 there); elsewhere a ValueError.
+    Returns
+    -------
+    float or complex or ndarray
+        :math:`E^{\gamma}_{\alpha,\beta}(z)` with the broadcast shape of the arguments. Real
+        ``z`` gives a real result (a ``numpy.float64`` scalar for scalar input), complex ``z``
+        a complex one. Overflow (``|E| > 1.8e308``) gives ``inf``.
+
+    Raises
+    ------
+    ValueError
+        If ``z`` is not numeric or not finite; if ``alpha`` or ``gamma`` is not a finite real
+        ``> 0`` or ``beta`` not a finite real; if ``gamma`` is a non-integer other than 1
+        outside the region where it is supported (see the notes).
+    FloatingPointError
+        If the evaluation produced NaN (overflow inside the contour sum), or no admissible
+        integration contour was found.
+
+    Notes
+    -----
+    Accuracy, measured against the mpmath reference (``python -m
+    fode.verification.ml_accuracy``: 7824 points, :math:`\alpha \in [0.1, 1.9]`,
+    :math:`\beta \in [0.1, 3]`, :math:`|z| \le 100`, 12 arguments of ``z`` and the real axis):
+    :math:`|E - E_\mathrm{ref}| \le 10^{-14} (1 + |E|)` wherever ``E`` does not grow or
+    oscillate exponentially, in particular on the whole negative real axis. Where it does
+    (:math:`|\arg z| \le \alpha\pi/2` and near it: :math:`E \sim \exp(z^{1/\alpha})/\alpha`),
+    the error is bounded by :math:`8 \varepsilon |z E'(z)| / (1 + |E|)`, 8 round-off units
+    times the condition number of ``E``, which is about :math:`|z|^{1/\alpha}/\alpha` and limits
+    every float64 evaluation (measured: at most 0.6 of that bound; e.g. 8e-13 at
+    :math:`\alpha = 0.65, |z| = 100`, 6e-8 at :math:`\alpha = 0.25, |z| = 100` where
+    :math:`|z|^{1/\alpha} = 10^8`). :math:`\alpha > 2` works the same way (spot checks up to
+    :math:`\alpha = 5`: within 5e-14).
+
+    :math:`\gamma \ne 1` (Prabhakar): integer :math:`\gamma` anywhere, through
+    :math:`E^{m+1}_{a,b}(z) = \frac{1}{m!} \frac{d^m}{dz^m} E_{a,b-am}(z)` (accuracy as for
+    the derivative); non-integer :math:`\gamma` only for :math:`|z|^{1/\alpha} \le 1`
+    (series) or for :math:`0 < \alpha < 1` and :math:`|\arg z| > \alpha\pi` (where the Laplace
+    transform has no branch point off the negative axis, as in Garrappa 2015; measured within
+    1e-14 there); elsewhere a ValueError.
+
+    Examples
+    --------
+    Closed forms: :math:`E_1(z) = e^z`, :math:`E_2(-x^2) = \cos x`,
+    :math:`E_{1/2}(-x) = e^{x^2} \operatorname{erfc}(x)` and
+    :math:`E^{2}_{1,1}(z) = (1 + z) e^z`:
+
+    >>> import math
+    >>> from fode.special.mittag_leffler import mittag_leffler
+    >>> print(f"{mittag_leffler(1.0, 1.0):.12f}  {math.e:.12f}")
+    2.718281828459  2.718281828459
+    >>> print(f"{mittag_leffler(-1.0, 2.0):.12f}  {math.cos(1.0):.12f}")
+    0.540302305868  0.540302305868
+    >>> print(f"{mittag_leffler(-1.0, 0.5):.12f}  {math.e * math.erfc(1.0):.12f}")
+    0.427583576156  0.427583576156
+    >>> print(f"{mittag_leffler(1.0, 1.0, gamma=2.0):.12f}  {2 * math.e:.12f}")
+    5.436563656918  5.436563656918
+
+    Arrays broadcast; complex input gives complex output (:math:`E_1(i\pi) = -1`):
+
+    >>> import numpy as np
+    >>> print(np.round(mittag_leffler(np.array([0.0, -1.0, -2.0]), 0.5), 6))
+    [1.       0.427584 0.255396]
+    >>> w = mittag_leffler(1j * np.pi, 1.0)
+    >>> print(f"{w.real:.12f} {abs(w.imag) < 1e-14}")
+    -1.000000000000 True
+
+    Invalid parameters raise a ValueError naming them:
+
+    >>> mittag_leffler(1.0, 0.0)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+        ...
+    ValueError: alpha must be > 0, got ...0.0...
     """
     zarr = _z_array(z)
     a = _real_param("alpha", alpha, 0.0)
@@ -600,16 +675,76 @@ def mittag_leffler(z, alpha, beta=1.0, gamma=1.0):
 
 
 def mittag_leffler_derivative(z, alpha, beta=1.0, k: int = 1):
-    """k-th derivative d^k/dz^k E_{alpha,beta}(z) = k! E^{k+1}_{alpha,beta+alpha k}(z).
+    r"""k-th derivative :math:`\frac{d^k}{dz^k} E_{\alpha,\beta}(z) = k!\, E^{k+1}_{\alpha,\beta+\alpha k}(z)`.
 
-    Power series sum_n (n+1)...(n+k) z^n / Gamma(alpha (n+k) + beta) where |z|^(1/alpha) <= 1;
-    elsewhere z^-k sum_j c_j E_{alpha,beta-j}(z), from d/dz E_{a,b} = (E_{a,b-1} - (b-1) E_{a,b})/(a z),
-    except where that combination cancels (|z| < 4, estimated round-off > 2.5e-15) and the poles
-    lie left of the parabola through 3: there the OPC contour for k! E^{k+1}_{a,b+ak} right of
-    all poles (of order k+1). Measured against k! E^{k+1} from the mpmath series: scaled
-    error < 3e-13 for alpha in [0.1, 1.9], k <= 3, worst near |z| ~ 1-2 (tests/test_mittag_leffler.py).
-    For the contact release: d/ds [s E_{g,2}(-s^g)] = E_{g,2}(z) + g z E'_{g,2}(z) = E_{g,1}(z),
-    z = -s^g.
+    Power series :math:`\sum_n (n+1)\cdots(n+k)\, z^n / \Gamma(\alpha (n+k) + \beta)` where
+    :math:`|z|^{1/\alpha} \le 1`; elsewhere :math:`z^{-k} \sum_j c_j E_{\alpha,\beta-j}(z)`,
+    from :math:`\frac{d}{dz} E_{a,b} = (E_{a,b-1} - (b-1) E_{a,b})/(a z)`, except where that
+    combination cancels (:math:`|z| < 4`, estimated round-off > 2.5e-15) and the poles lie left
+    of the parabola through 3: there the OPC contour for :math:`k!\, E^{k+1}_{a,b+ak}` right of
+    all poles (of order :math:`k+1`).
+
+    Parameters
+    ----------
+    z : array_like, real or complex
+        Argument(s); finite.
+    alpha : array_like, real
+        Order :math:`\alpha > 0`.
+    beta : array_like, real, optional
+        Second parameter :math:`\beta`, default 1.
+    k : int, optional
+        Order of the derivative, an integer ``>= 0`` (default 1; ``k = 0`` gives
+        :math:`E_{\alpha,\beta}` itself).
+
+    Returns
+    -------
+    float or complex or ndarray
+        The derivative, with the broadcast shape of ``z``, ``alpha``, ``beta``; real for real
+        ``z``, complex for complex ``z``.
+
+    Raises
+    ------
+    ValueError
+        If ``k`` is not an integer ``>= 0`` (``bool`` is refused), ``z`` is not finite and
+        numeric, ``alpha`` is not a finite real ``> 0`` or ``beta`` not a finite real.
+    FloatingPointError
+        If the evaluation produced NaN.
+
+    Notes
+    -----
+    Measured against :math:`k!\, E^{k+1}` from the mpmath series: scaled error < 3e-13 for
+    :math:`\alpha \in [0.1, 1.9]`, :math:`k \le 3`, worst near :math:`|z| \sim 1`-2
+    (``tests/test_mittag_leffler.py``). For the contact release:
+    :math:`\frac{d}{ds}[s E_{g,2}(-s^g)] = E_{g,2}(z) + g z E'_{g,2}(z) = E_{g,1}(z)`,
+    :math:`z = -s^g`.
+
+    Examples
+    --------
+    :math:`\frac{d}{dz} e^z = e^z` and, from :math:`E_2(z) = \cos\sqrt{-z}` for
+    :math:`z < 0`, :math:`E_2'(-1) = \sin(1)/2`:
+
+    >>> import math
+    >>> from fode.special.mittag_leffler import mittag_leffler_derivative
+    >>> print(f"{mittag_leffler_derivative(0.5, 1.0):.12f}  {math.exp(0.5):.12f}")
+    1.648721270700  1.648721270700
+    >>> print(f"{mittag_leffler_derivative(0.5, 1.0, k=2):.12f}")
+    1.648721270700
+    >>> print(f"{mittag_leffler_derivative(-1.0, 2.0):.12f}  {math.sin(1.0) / 2:.12f}")
+    0.420735492404  0.420735492404
+
+    The contact-release identity at :math:`g = 1.5`, :math:`s = 1.2`, :math:`z = -s^g`
+    (the value checked against the mpmath series of :math:`E_{1.5}(z)`):
+
+    >>> from fode.special.mittag_leffler import mittag_leffler
+    >>> g, z = 1.5, -(1.2 ** 1.5)
+    >>> lhs = mittag_leffler(z, g, 2.0) + g * z * mittag_leffler_derivative(z, g, 2.0)
+    >>> print(f"{lhs:.10f}  {mittag_leffler(z, g):.10f}")
+    0.2596223141  0.2596223141
+
+    >>> mittag_leffler_derivative(1.0, 0.5, k=-1)
+    Traceback (most recent call last):
+        ...
+    ValueError: k must be an integer >= 0, got -1
     """
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
         raise ValueError(f"k must be an integer >= 0, got {k!r}")
