@@ -50,12 +50,49 @@ def _ml(z, alpha, beta=1, dps: int = 30):
 
 @dataclass
 class Problem:
-    """A Caputo problem with its exact solution.
+    r"""A Caputo problem :math:`D^{\alpha_i} y_i = f_i(t, y)` with its exact solution.
 
-    ``exact_point(t)`` returns the exact solution at one time as a list of mpmath numbers;
-    ``exact(t)`` evaluates it on an array (shape ``(n, len(t))``, float64, cached).
-    ``alpha`` is a float or one order per component; ``expected_order`` maps each method to
-    its theoretical EOC at ``T``; ``note`` says how smooth the solution is and why.
+    Parameters
+    ----------
+    name : str
+        Short identifier (``"relax-a0.5"``).
+    fun : callable
+        ``fun(t, y)`` returning :math:`f(t, y)`, shape ``(n,)``.
+    t_span : tuple of float
+        ``(t0, T)``.
+    y0 : numpy.ndarray
+        Initial values in the convention of :func:`fode.solve`: shape ``(n,)``, or ``(m, n)``
+        with :math:`y^{(k)}(t_0)` for ``k < m`` when an order exceeds 1.
+    alpha : float or tuple of float
+        One order, or one per component.
+    exact_point : callable
+        ``exact_point(t)`` with ``t`` an ``mpmath.mpf``: the exact solution at one time as a
+        list of mpmath numbers (evaluated at ``dps + 10`` digits).
+    expected_order : dict
+        Theoretical EOC at ``T`` per method of :data:`METHODS` (``"flmm-bdf2"`` defaults to
+        the ``"flmm-trap"`` value).
+    note : str
+        How smooth the solution is, and why the orders are what they are.
+    jac : callable, optional
+        ``jac(t, y)``, :math:`\partial f/\partial y`, shape ``(n, n)``.
+    dps : int, optional
+        Digits of the mpmath evaluation of the exact solution (default 30).
+    n_steps, n_steps_quick : tuple of int, optional
+        Step counts of the full and the quick convergence study.
+
+    Examples
+    --------
+    :math:`D^{1/2} y = \Gamma(2)/\Gamma(3/2)\, t^{1/2}`, :math:`y(0) = 0`, exact :math:`y = t`:
+
+    >>> import math
+    >>> import numpy as np
+    >>> from fode.verification.exact import Problem
+    >>> c = 1 / math.gamma(1.5)
+    >>> p = Problem(name="linear", fun=lambda t, y: c * np.sqrt(t) + 0 * y, t_span=(0.0, 2.0),
+    ...             y0=np.array([0.0]), alpha=0.5, exact_point=lambda t: [t],
+    ...             expected_order={"flmm-trap": 2.0}, note="y = t")
+    >>> print(p.n, p.orders, p.exact([0.5, 2.0]), p.expected_order["flmm-bdf2"])
+    1 [0.5] [[0.5 2. ]] 2.0
     """
 
     name: str
@@ -81,16 +118,65 @@ class Problem:
 
     @property
     def orders(self) -> np.ndarray:
-        """One order per component (float array)."""
+        """One order per component (float array of shape ``(n,)``).
+
+        Examples
+        --------
+        >>> from fode.verification.exact import contact_system
+        >>> print(contact_system(0.5).orders)
+        [1.  1.  0.5]
+        """
         a = np.atleast_1d(np.asarray(self.alpha, dtype=float))
         return np.full(self.n, a[0]) if a.size == 1 else a
 
     @property
     def n(self) -> int:
+        """Number of components ``n`` (the last axis of ``y0``).
+
+        Examples
+        --------
+        >>> from fode.verification.exact import contact_oscillator, contact_system
+        >>> print(contact_system(0.5).n, contact_oscillator(0.5).n)
+        3 1
+        """
         return int(np.atleast_2d(self.y0).shape[1]) if np.ndim(self.y0) == 2 else int(np.size(self.y0))
 
     def exact(self, t) -> np.ndarray:
-        """Exact solution at the times ``t`` (array-like), shape ``(n, len(t))``."""
+        r"""Exact solution at the times ``t``, float64, cached per time.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Finite times in ``t_span`` (a scalar or a 1-d array).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(n, len(t))``.
+
+        Raises
+        ------
+        ValueError
+            If ``t`` is not a finite scalar or 1-d array, or lies outside ``t_span``.
+
+        Examples
+        --------
+        :math:`E_{1/2}(-t^{1/2}) = \operatorname{erfcx}(\sqrt{t})` (scipy's closed form):
+
+        >>> import numpy as np
+        >>> import scipy.special
+        >>> from fode.verification.exact import relaxation
+        >>> p = relaxation(0.5)
+        >>> y = p.exact([0.25, 1.0])
+        >>> print(y.shape, " ".join(f"{v:.12f}" for v in y[0]))
+        (1, 2) 0.615690344193 0.427583576156
+        >>> print(" ".join(f"{v:.12f}" for v in scipy.special.erfcx(np.sqrt([0.25, 1.0]))))
+        0.615690344193 0.427583576156
+        >>> p.exact([2.0])
+        Traceback (most recent call last):
+            ...
+        ValueError: t must lie in t_span = [0, 1]
+        """
         tt = np.atleast_1d(np.asarray(t, dtype=float))
         if tt.ndim != 1 or not np.all(np.isfinite(tt)):
             raise ValueError("t must be a finite scalar or 1-D array")
@@ -109,7 +195,16 @@ class Problem:
 
     @property
     def exact_final(self) -> np.ndarray:
-        """``y(T)``, shape ``(n,)``."""
+        """:math:`y(T)`, shape ``(n,)``.
+
+        Examples
+        --------
+        Diethelm-Ford-Freed at :math:`T = 1`: :math:`1 - 3 + 9/4 = 1/4`:
+
+        >>> from fode.verification.exact import diethelm_ford_freed
+        >>> print(diethelm_ford_freed(0.5).exact_final)
+        [0.25]
+        """
         return self.exact(np.array([self.t_span[1]]))[:, 0]
 
 
@@ -117,7 +212,40 @@ class Problem:
 # the problems
 # --------------------------------------------------------------------------------------------
 def relaxation(alpha: float, lam: float = -1.0, T: float = 1.0) -> Problem:
-    """``D^a y = lam y``, ``y(0) = 1`` (and ``y'(0) = 0`` for ``a > 1``); exact ``E_a(lam t^a)``."""
+    r"""Relaxation :math:`D^a y = \lambda y`, :math:`y(0) = 1` (and :math:`y'(0) = 0` for
+    :math:`a > 1`); exact :math:`y = E_a(\lambda t^a)`.
+
+    Parameters
+    ----------
+    alpha : float
+        Order in (0, 1) or (1, 2).
+    lam : float, optional
+        Rate :math:`\lambda` (default -1).
+    T : float, optional
+        Final time (default 1).
+
+    Returns
+    -------
+    Problem
+
+    Raises
+    ------
+    ValueError
+        If ``alpha`` is not in (0, 1) or (1, 2).
+
+    Examples
+    --------
+    :math:`E_{1.5}(-1) = 0.396629365318...` (mpmath ``nsum`` of the series):
+
+    >>> from fode.verification.exact import relaxation
+    >>> p = relaxation(1.5)
+    >>> print(p.name, p.y0.shape, f"{p.exact_final[0]:.12f}", p.expected_order["pece"])
+    relax-a1.5 (2, 1) 0.396629365318 2.0
+    >>> relaxation(1.0)
+    Traceback (most recent call last):
+        ...
+    ValueError: alpha must be in (0, 1) or (1, 2), got 1.0
+    """
     if not (0.0 < alpha < 2.0) or alpha == 1.0:
         raise ValueError(f"alpha must be in (0, 1) or (1, 2), got {alpha!r}")
     a = float(alpha)
@@ -148,8 +276,38 @@ def relaxation(alpha: float, lam: float = -1.0, T: float = 1.0) -> Problem:
 
 def forced_ml(alpha: float = 0.7, lam: float = -2.0, c: float = 1.0, y_init: float = 1.0,
               T: float = 1.0) -> Problem:
-    """``D^a y = lam y + c``, ``y(0) = y_init``, 0 < a < 1; exact
-    ``y = y_init E_a(lam t^a) + c t^a E_{a,a+1}(lam t^a)`` (Laplace: (y_init p^(a-1) + c/p)/(p^a - lam))."""
+    r"""Forced relaxation :math:`D^a y = \lambda y + c`, :math:`y(0) = y_\mathrm{init}`,
+    :math:`0 < a < 1`.
+
+    Exact :math:`y = y_\mathrm{init} E_a(\lambda t^a) + c\, t^a E_{a,a+1}(\lambda t^a)`
+    (Laplace: :math:`(y_\mathrm{init} p^{a-1} + c/p)/(p^a - \lambda)`).
+
+    Parameters
+    ----------
+    alpha : float
+        Order in (0, 1) (default 0.7).
+    lam, c, y_init : float, optional
+        :math:`\lambda` (default -2), :math:`c` (default 1), :math:`y(0)` (default 1).
+    T : float, optional
+        Final time (default 1).
+
+    Returns
+    -------
+    Problem
+
+    Raises
+    ------
+    ValueError
+        If ``alpha`` is not in (0, 1).
+
+    Examples
+    --------
+    :math:`E_{0.7}(-2) + E_{0.7,1.7}(-2) = 0.606893363508...` (mpmath ``nsum``):
+
+    >>> from fode.verification.exact import forced_ml
+    >>> print(f"{forced_ml(0.7).exact_final[0]:.12f}")
+    0.606893363508
+    """
     if not 0.0 < alpha < 1.0:
         raise ValueError(f"alpha must be in (0, 1), got {alpha!r}")
     a = float(alpha)
@@ -171,8 +329,37 @@ def forced_ml(alpha: float = 0.7, lam: float = -2.0, c: float = 1.0, y_init: flo
 
 
 def forced_polynomial(alpha: float = 0.4, T: float = 1.0) -> Problem:
-    """``D^a y = -y + 6 t^(3-a)/Gamma(4-a) + t^3``, ``y(0) = 0``; exact ``y = t^3``
-    (the forcing is ``D^a t^3 + t^3``, power rule checked in :mod:`fode.verification.symbolic`)."""
+    r""":math:`D^a y = -y + 6 t^{3-a}/\Gamma(4-a) + t^3`, :math:`y(0) = 0`; exact :math:`y = t^3`.
+
+    The forcing is :math:`D^a t^3 + t^3` (power rule checked in
+    :mod:`fode.verification.symbolic`).
+
+    Parameters
+    ----------
+    alpha : float
+        Order in (0, 1) (default 0.4).
+    T : float, optional
+        Final time (default 1).
+
+    Returns
+    -------
+    Problem
+
+    Raises
+    ------
+    ValueError
+        If ``alpha`` is not in (0, 1).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from fode.verification.exact import forced_polynomial
+    >>> p = forced_polynomial(0.4)
+    >>> print(p.exact([0.5, 1.0]), p.expected_order["pece"], p.expected_order["pi-trap"])
+    [[0.125 1.   ]] 1.4 2.0
+    >>> print(f"{p.fun(0.0, np.array([0.0]))[0]:.1f}")
+    0.0
+    """
     if not 0.0 < alpha < 1.0:
         raise ValueError(f"alpha must be in (0, 1), got {alpha!r}")
     a = float(alpha)
@@ -195,12 +382,43 @@ def forced_polynomial(alpha: float = 0.4, T: float = 1.0) -> Problem:
 
 
 def diethelm_ford_freed(alpha: float = 0.5, T: float = 1.0) -> Problem:
-    """Diethelm-Ford-Freed (Numer. Algorithms 36, 2004, Example 1):
-    ``D^a y = 40320/Gamma(9-a) t^(8-a) - 3 Gamma(5+a/2)/Gamma(5-a/2) t^(4-a/2) + 9/4 Gamma(a+1)
-    + (3/2 t^(a/2) - t^4)^3 - y^(3/2)``, ``y(0) = 0``; exact ``t^8 - 3 t^(4+a/2) + 9/4 t^a``.
+    r"""Diethelm-Ford-Freed test problem (Numer. Algorithms 36, 2004, Example 1).
 
-    ``y^(3/2)`` is taken as ``y |y|^(1/2)``: equal on the exact solution, which is the square
-    ``(t^4 - 3/2 t^(a/2))^2``, and finite if a numerical value dips below 0.
+    .. math::
+
+        D^a y = \frac{40320}{\Gamma(9-a)} t^{8-a}
+            - 3 \frac{\Gamma(5+a/2)}{\Gamma(5-a/2)} t^{4-a/2} + \frac{9}{4}\Gamma(a+1)
+            + \left(\tfrac{3}{2} t^{a/2} - t^4\right)^3 - y^{3/2},
+
+    :math:`y(0) = 0`; exact :math:`y = t^8 - 3 t^{4+a/2} + \frac{9}{4} t^a`.
+
+    :math:`y^{3/2}` is taken as :math:`y |y|^{1/2}`: equal on the exact solution, which is the
+    square :math:`(t^4 - \frac{3}{2} t^{a/2})^2`, and finite if a numerical value dips below 0.
+
+    Parameters
+    ----------
+    alpha : float
+        Order in (0, 1) (default 0.5).
+    T : float, optional
+        Final time (default 1).
+
+    Returns
+    -------
+    Problem
+
+    Raises
+    ------
+    ValueError
+        If ``alpha`` is not in (0, 1).
+
+    Examples
+    --------
+    At :math:`t = 1/4`, :math:`a = 1/2`: :math:`4^{-8} - 3 \cdot 4^{-17/4} + \frac{9}{4} \cdot 4^{-1/2}`:
+
+    >>> from fode.verification.exact import diethelm_ford_freed
+    >>> p = diethelm_ford_freed(0.5)
+    >>> print(f"{p.exact([0.25])[0, 0]:.12f}", f"{4**-8 - 3 * 4**-4.25 + 2.25 / 2:.12f}")
+    1.116728851197 1.116728851197
     """
     if not 0.0 < alpha < 1.0:
         raise ValueError(f"alpha must be in (0, 1), got {alpha!r}")
@@ -229,14 +447,40 @@ def diethelm_ford_freed(alpha: float = 0.5, T: float = 1.0) -> Problem:
 
 
 def multi_order_system(a: float = 0.6, T: float = 1.0) -> Problem:
-    """Triangular multi-order system, orders ``(a, 1)``::
+    r"""Triangular multi-order system, orders ``(a, 1)``::
 
         D^a y1 = -y1,       y1(0) = 1   ->  y1 = E_a(-t^a)
         y2'    = y1 - y2,   y2(0) = 0   ->  y2 = int_0^t e^-(t-s) y1(s) ds
                                                = sum_k (-1)^k t^(ak+1) E_{1,ak+2}(-t)
 
-    (Laplace: Y2 = Y1/(p+1), and p^(-ak-1)/(p+1) is the transform of t^(ak+1) E_{1,ak+2}(-t));
-    the double series ``sum_{k,j} (-1)^(k+j) t^(ak+j+1)/Gamma(ak+j+2)`` is summed in mpmath.
+    (Laplace: :math:`Y_2 = Y_1/(p+1)`, and :math:`p^{-ak-1}/(p+1)` is the transform of
+    :math:`t^{ak+1} E_{1,ak+2}(-t)`); the double series
+    :math:`\sum_{k,j} (-1)^{k+j} t^{ak+j+1}/\Gamma(ak+j+2)` is summed in mpmath.
+
+    Parameters
+    ----------
+    a : float
+        Order of the first equation, in (0, 1) (default 0.6).
+    T : float, optional
+        Final time (default 1).
+
+    Returns
+    -------
+    Problem
+
+    Raises
+    ------
+    ValueError
+        If ``a`` is not in (0, 1).
+
+    Examples
+    --------
+    Checked against mpmath: ``nsum`` of the series of :math:`E_{0.6}(-1)`, and ``quad`` of
+    :math:`\int_0^1 e^{-(1-s)} E_{0.6}(-s^{0.6})\, ds` for :math:`y_2(1)`:
+
+    >>> from fode.verification.exact import multi_order_system
+    >>> print(" ".join(f"{v:.12f}" for v in multi_order_system(0.6).exact_final))
+    0.413327340943 0.338277630260
     """
     if not 0.0 < a < 1.0:
         raise ValueError(f"a must be in (0, 1), got {a!r}")
@@ -314,8 +558,53 @@ def _contact_exact(a: float, m: float, K: float, F: float, v0: float):
 
 def contact_system(a: float = 0.5, m: float = 1.0, K: float = 1.0, F: float = 0.5, v0: float = 1.0,
                    T: float = 1.0) -> Problem:
-    """Contact phase ``m z'' + K D^a z = F`` as the multi-order system of DESIGN.md, orders
-    ``(1, 1, 1-a)``: ``z' = v``, ``v' = (F - K w)/m``, ``D^(1-a) w = v``, ``w(0) = 0``."""
+    r"""Contact phase :math:`m z'' + K D^a z = F` as a multi-order system, orders ``(1, 1, 1-a)``.
+
+    Unknowns :math:`(z, v, w)` with the contact memory :math:`w = D^a z`:
+    :math:`z' = v`, :math:`v' = (F - K w)/m`, :math:`D^{1-a} w = v`, :math:`w(0) = 0`.
+    Exact, with :math:`g = 2 - a`, :math:`\lambda = K/m`, :math:`x = -\lambda s^g`:
+
+    .. math::
+
+        z &= v_0 s E_{g,2}(x) + (F/m) s^2 E_{g,3}(x), \\
+        z' &= v_0 E_{g,1}(x) + (F/m) s E_{g,2}(x), \\
+        w &= (F/K)(1 - E_{g,1}(x)) + v_0 s^{g-1} E_{g,g}(x).
+
+    Parameters
+    ----------
+    a : float
+        Order of the contact law, in (0, 1) (default 0.5).
+    m, K : float, optional
+        Mass and stiffness, both > 0 (default 1).
+    F, v0 : float, optional
+        Constant force (default 0.5) and impact velocity (default 1).
+    T : float, optional
+        Final time (default 1).
+
+    Returns
+    -------
+    Problem
+
+    Raises
+    ------
+    ValueError
+        If ``a`` is not in (0, 1), or ``m`` or ``K`` is not > 0.
+
+    Examples
+    --------
+    At :math:`s = 1` (defaults), checked against mpmath ``nsum`` of the series of
+    :math:`E_{1.5,b}(-1)`:
+
+    >>> import numpy as np
+    >>> from fode.verification.exact import contact_system
+    >>> p = contact_system(0.5)
+    >>> print(" ".join(f"{v:.12f}" for v in p.exact_final), p.y0)
+    0.948407812918 0.765370489269 1.008213354405 [0. 1. 0.]
+    >>> contact_system(0.5, m=0.0)
+    Traceback (most recent call last):
+        ...
+    ValueError: m and K must be > 0, got m=0.0, K=1.0
+    """
     a, g, lam = _contact_parameters(a, m, K, F, v0)
     point = _contact_exact(a, m, K, F, v0)
 
@@ -336,9 +625,34 @@ def contact_system(a: float = 0.5, m: float = 1.0, K: float = 1.0, F: float = 0.
 
 def contact_oscillator(a: float = 0.5, m: float = 1.0, K: float = 1.0, F: float = 0.5, v0: float = 1.0,
                        T: float = 1.0) -> Problem:
-    """The same contact phase as the single-term oscillator
-    ``D^(2-a) z = -lam z + (F/m) t^a/Gamma(1+a)``, ``z(0) = 0``, ``z'(0) = v0`` (lam = K/m;
-    the Laplace transforms agree, see :mod:`fode.verification.symbolic`)."""
+    r"""The contact phase of :func:`contact_system` as a single-term oscillator of order :math:`2-a`.
+
+    :math:`D^{2-a} z = -\lambda z + (F/m)\, t^a/\Gamma(1+a)`, :math:`z(0) = 0`,
+    :math:`z'(0) = v_0`, :math:`\lambda = K/m` (the Laplace transforms agree, see
+    :mod:`fode.verification.symbolic`); the exact solution is :math:`z` of
+    :func:`contact_system`.
+
+    Parameters
+    ----------
+    a, m, K, F, v0, T : float
+        As in :func:`contact_system`.
+
+    Returns
+    -------
+    Problem
+
+    Raises
+    ------
+    ValueError
+        If ``a`` is not in (0, 1), or ``m`` or ``K`` is not > 0.
+
+    Examples
+    --------
+    >>> from fode.verification.exact import contact_oscillator
+    >>> p = contact_oscillator(0.5)
+    >>> print(p.alpha, f"{p.exact_final[0]:.12f}", p.expected_order["flmm-trap"])
+    1.5 0.948407812918 1.5
+    """
     a, g, lam = _contact_parameters(a, m, K, F, v0)
     point = _contact_exact(a, m, K, F, v0)
     cf = F / m / math.gamma(1.0 + a)
@@ -358,7 +672,20 @@ def contact_oscillator(a: float = 0.5, m: float = 1.0, K: float = 1.0, F: float 
 
 
 def catalogue() -> list[Problem]:
-    """Every problem of the catalogue (fresh objects; each caches its own exact values)."""
+    """Every problem of the catalogue (fresh objects; each caches its own exact values).
+
+    Returns
+    -------
+    list of Problem
+
+    Examples
+    --------
+    >>> from fode.verification.exact import catalogue
+    >>> print([p.name for p in catalogue()][:5])
+    ['relax-a0.3', 'relax-a0.5', 'relax-a0.8', 'relax-a1.5', 'forced-ml-a0.7']
+    >>> len(catalogue())
+    10
+    """
     return [
         relaxation(0.3), relaxation(0.5), relaxation(0.8), relaxation(1.5),
         forced_ml(0.7), forced_polynomial(0.4), diethelm_ford_freed(0.5),
@@ -367,7 +694,32 @@ def catalogue() -> list[Problem]:
 
 
 def get_problem(name: str) -> Problem:
-    """The catalogue problem called ``name``."""
+    """The catalogue problem called ``name``.
+
+    Parameters
+    ----------
+    name : str
+        One of the names of :func:`catalogue`.
+
+    Returns
+    -------
+    Problem
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not in the catalogue (the message lists the names).
+
+    Examples
+    --------
+    >>> from fode.verification.exact import get_problem
+    >>> print(get_problem("dff-a0.5").expected_order)
+    {'pi-rect': 1.0, 'pece': 1.5, 'pi-trap': 2.0, 'flmm-trap': 2.0, 'flmm-bdf2': 2.0}
+    >>> get_problem("nope")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+        ...
+    ValueError: name must be one of [...], got 'nope'
+    """
     probs = {p.name: p for p in catalogue()}
     if name not in probs:
         raise ValueError(f"name must be one of {sorted(probs)}, got {name!r}")
@@ -378,10 +730,41 @@ def get_problem(name: str) -> Problem:
 # independent check: the Volterra integral form by mpmath quadrature
 # --------------------------------------------------------------------------------------------
 def volterra_residual(problem: Problem, times: Sequence[float], dps: int = 20) -> float:
-    """Largest ``|y_i(t) - taylor_i(t) - I^{a_i}[f_i(s, y(s))](t)|`` over components and ``times``,
-    with the exact ``y`` and the fractional integral by mpmath quadrature (substitution
-    ``s = t (1 - u^(1/a))`` removes the kernel singularity); ``f`` is evaluated in float64,
-    so the residual is at best ~1e-15."""
+    r"""Residual of a problem's exact solution in the Volterra integral form.
+
+    .. math::
+
+        \max_{i,\,t} \left| y_i(t) - \sum_{k < m_i} \frac{y_i^{(k)}(t_0)}{k!} (t - t_0)^k
+            - I^{a_i}\left[f_i(s, y(s))\right](t) \right|
+
+    over the components and ``times``, with the exact ``y`` and the fractional integral by
+    mpmath quadrature (substitution :math:`s = t (1 - u^{1/a})` removes the kernel
+    singularity); ``f`` is evaluated in float64, so the residual is at best ~1e-15.
+
+    Parameters
+    ----------
+    problem : Problem
+    times : sequence of float
+        Times in ``t_span``.
+    dps : int, optional
+        Working digits of the quadrature (default 20).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValueError
+        If a time lies outside ``t_span`` (from :meth:`Problem.exact`).
+
+    Examples
+    --------
+    >>> from fode.verification.exact import forced_polynomial, volterra_residual
+    >>> r = volterra_residual(forced_polynomial(0.4), [0.5], dps=15)
+    >>> print(r < 1e-14)
+    True
+    """
     t0 = float(problem.t_span[0])
     orders = problem.orders
     y0 = np.atleast_2d(problem.y0) if np.ndim(problem.y0) == 2 else np.asarray(problem.y0)[None, :]

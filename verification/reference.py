@@ -1,21 +1,26 @@
-"""Arbitrary-precision Mittag-Leffler reference values (mpmath).
+r"""Arbitrary-precision Mittag-Leffler reference values (mpmath).
 
-    E^gamma_{alpha,beta}(z) = sum_k (gamma)_k z^k / (k! Gamma(alpha k + beta))
+.. math::
+
+    E^{\gamma}_{\alpha,\beta}(z) = \sum_{k=0}^{\infty}
+        \frac{(\gamma)_k\, z^k}{k!\, \Gamma(\alpha k + \beta)}
 
 is evaluated by one of three independent routes, whichever is reliable at the point:
 
 * the power series, at a working precision chosen from the size of its terms (they grow
-  like exp(|z|^(1/alpha)) before they decay) and checked a posteriori against the
-  accumulated rounding error (sum of |terms| * 10^-wp) -- raised until the result has
-  ``dps`` correct digits;
-* for gamma = 1 and large R = |z|^(1/alpha): the residues of the poles s_k of the Laplace
-  transform s^(alpha-beta)/(s^alpha - z) (s_k^alpha = z, |arg s_k| <= pi) plus the
-  algebraic asymptotic series -sum_{j=1}^M z^-j / Gamma(beta - alpha j), accepted only when
-  an explicit bound of the remainder (Hankel contour at angle phi, see
-  ``_log_remainder_bounds``) is below 10^-(dps+2) |E|;
-* otherwise mpmath.quad on a Hankel contour (rays arg s = +-phi, an arc |s| = rho) plus the
-  residues of the poles to its right (for gamma != 1 only where the contour encloses no
-  branch point: 0 < alpha < 1 and |arg z| > alpha pi, as in Garrappa 2015).
+  like :math:`\exp(|z|^{1/\alpha})` before they decay) and checked a posteriori against the
+  accumulated rounding error (:math:`\sum |\text{terms}| \cdot 10^{-wp}`) -- raised until
+  the result has ``dps`` correct digits;
+* for :math:`\gamma = 1` and large :math:`R = |z|^{1/\alpha}`: the residues of the poles
+  :math:`s_k` of the Laplace transform :math:`s^{\alpha-\beta}/(s^\alpha - z)`
+  (:math:`s_k^\alpha = z`, :math:`|\arg s_k| \le \pi`) plus the algebraic asymptotic series
+  :math:`-\sum_{j=1}^{M} z^{-j} / \Gamma(\beta - \alpha j)`, accepted only when an explicit
+  bound of the remainder (Hankel contour at angle :math:`\phi`, see
+  ``_log_remainder_bounds``) is below :math:`10^{-(dps+2)} |E|`;
+* otherwise ``mpmath.quad`` on a Hankel contour (rays :math:`\arg s = \pm\phi`, an arc
+  :math:`|s| = \rho`) plus the residues of the poles to its right (for :math:`\gamma \ne 1`
+  only where the contour encloses no branch point: :math:`0 < \alpha < 1` and
+  :math:`|\arg z| > \alpha\pi`, as in Garrappa 2015).
 
 mpmath has no Mittag-Leffler function of its own; this module is the project's
 independent reference (solver tests, exact-solution catalogue, contact analytics).
@@ -282,12 +287,73 @@ def _quad(z, alpha, beta, gamma, dps: int):
 
 
 def mittag_leffler_mp(z, alpha, beta=1, gamma=1, dps: int = 30):
-    """Mittag-Leffler function E^gamma_{alpha,beta}(z) to ``dps`` significant digits (mpmath).
+    r"""Mittag-Leffler function :math:`E^{\gamma}_{\alpha,\beta}(z)` to ``dps`` significant digits (mpmath).
 
-    ``z`` real or complex (float, complex, mpf, mpc or a string), ``alpha > 0`` real, ``beta``
-    real, ``gamma`` real (Prabhakar); floats are taken as the exact binary numbers they are.
-    Returns an mpf for real z (the function is then real) and an mpc otherwise. Near a zero
-    of E the result is accurate to 10^-dps times the size of the series terms.
+    Parameters
+    ----------
+    z : float, complex, mpf, mpc or str
+        Real or complex finite argument; floats are taken as the exact binary numbers they are.
+    alpha : real
+        Order :math:`\alpha > 0`.
+    beta : real, optional
+        Second parameter, default 1.
+    gamma : real, optional
+        Prabhakar parameter, default 1. Where the power series is too costly
+        (:math:`|z|^{1/\alpha} >` :data:`SERIES_R_MAX`), :math:`\gamma \ne 1` needs
+        :math:`0 < \alpha < 1` and :math:`|\arg z| > \alpha\pi`.
+    dps : int, optional
+        Number of correct significant digits wanted, an integer ``>= 5`` (default 30).
+
+    Returns
+    -------
+    mpmath.mpf or mpmath.mpc
+        An ``mpf`` for real ``z`` (the function is then real) and an ``mpc`` otherwise,
+        rounded to ``dps`` digits. Near a zero of ``E`` the result is accurate to
+        :math:`10^{-dps}` times the size of the series terms.
+
+    Raises
+    ------
+    ValueError
+        If ``dps`` is not an integer ``>= 5``; if ``z`` is not a finite number; if ``alpha``
+        is not a finite real ``> 0``, or ``beta`` or ``gamma`` not finite reals; if
+        :math:`\gamma \ne 1` at a point that neither the series nor the contour can take.
+    RuntimeError
+        If the power series did not converge or the quadrature missed its tolerance (and no
+        other route applies).
+
+    Examples
+    --------
+    :math:`E_{1/2}(-x) = e^{x^2} \operatorname{erfc}(x)` (closed form, evaluated by mpmath):
+
+    >>> import mpmath as mp
+    >>> from fode.verification.reference import mittag_leffler_mp
+    >>> v = mittag_leffler_mp(-1, 0.5, dps=25)
+    >>> print(mp.nstr(v, 20))
+    0.42758357615580700441
+    >>> with mp.workdps(25):
+    ...     print(mp.nstr(mp.e * mp.erfc(1), 20))
+    0.42758357615580700441
+
+    Large negative argument (asymptotic route), against the same closed form at ``x = 30``:
+
+    >>> print(mp.nstr(mittag_leffler_mp(-30.0, 0.5, dps=20), 15))
+    0.0187958888614168
+    >>> with mp.workdps(40):
+    ...     print(mp.nstr(mp.exp(900) * mp.erfc(30), 15))
+    0.0187958888614168
+
+    Complex argument, :math:`E_1(i\pi) = e^{i\pi} = -1`; the float ``math.pi`` is taken
+    exactly, so the imaginary part is :math:`\sin(\texttt{math.pi})`, not 0:
+
+    >>> import math
+    >>> w = mittag_leffler_mp(1j * math.pi, 1)
+    >>> print(mp.nstr(w.real, 15), mp.nstr(w.imag, 8), f"{math.sin(math.pi):.7e}")
+    -1.0 1.2246468e-16 1.2246468e-16
+
+    >>> mittag_leffler_mp(1.0, -0.5)
+    Traceback (most recent call last):
+        ...
+    ValueError: alpha must be a finite real number > 0, got -0.5
     """
     if not isinstance(dps, (int, np.integer)) or dps < 5:
         raise ValueError(f"dps must be an integer >= 5, got {dps!r}")
@@ -336,9 +402,41 @@ def _evaluate(z, a, b, g, dps: int):
 
 
 def mittag_leffler_ref(z_array, alpha, beta=1, dps: int = 30, *, gamma=1) -> np.ndarray:
-    """``mittag_leffler_mp`` on every element of ``z_array``, rounded to a numpy array.
+    r""":func:`mittag_leffler_mp` on every element of ``z_array``, rounded to a numpy array.
 
-    Real input (and real parameters) gives a float64 array, complex input complex128.
+    Parameters
+    ----------
+    z_array : array_like
+        Real or complex numbers (any shape).
+    alpha, beta : real
+        Parameters of :math:`E_{\alpha,\beta}`, as in :func:`mittag_leffler_mp`.
+    dps : int, optional
+        Significant digits of each mpmath evaluation (default 30), before rounding to float64.
+    gamma : real, optional (keyword only)
+        Prabhakar parameter, default 1.
+
+    Returns
+    -------
+    numpy.ndarray
+        Same shape as ``z_array``: float64 for real input, complex128 for complex input.
+
+    Raises
+    ------
+    ValueError
+        If ``z_array`` is not numeric, or as :func:`mittag_leffler_mp`.
+
+    Examples
+    --------
+    :math:`E_2(-x^2) = \cos x`:
+
+    >>> import numpy as np
+    >>> from fode.verification.reference import mittag_leffler_ref
+    >>> x = np.array([1.0, 2.0, 3.0])
+    >>> e = mittag_leffler_ref(-x**2, 2.0, dps=20)
+    >>> print(e.dtype, " ".join(f"{v:.12f}" for v in e))
+    float64 0.540302305868 -0.416146836547 -0.989992496600
+    >>> print(" ".join(f"{v:.12f}" for v in np.cos(x)))
+    0.540302305868 -0.416146836547 -0.989992496600
     """
     z = np.asarray(z_array)
     if z.dtype.kind not in "biufc":
