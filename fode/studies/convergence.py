@@ -1,23 +1,30 @@
-"""Convergence studies: the empirical order of convergence (EOC) of a method on a problem.
+r"""Convergence studies: the empirical order of convergence (EOC) of a method on a problem.
 
-The EOC between two runs with steps ``h1 > h2`` and errors ``e1, e2`` is
-``log(e1/e2) / log(h1/h2)`` (``log2(e_N / e_2N)`` when the step count doubles).
+The EOC between two runs with steps :math:`h_1 > h_2` and errors :math:`e_1, e_2` is
+
+.. math::
+
+    p = \frac{\log(e_1/e_2)}{\log(h_1/h_2)}
+
+(:math:`\log_2(e_N / e_{2N})` when the step count doubles).
 
 What "error" means is the study's *reference*:
 
-* ``"exact"``: ``|y_N - y|`` against a given exact solution.
-* ``"successive"`` (no reference solution): ``d_N = |y_N - y_rN|`` between successive runs whose
-  step counts grow by a constant factor ``r``. If ``y_N - y = C h^p + o(h^p)`` then
-  ``d_N = |C| h^p (1 - r^-p) + ...``, so ``log(d_N / d_rN) / log r -> p``: the same EOC formula
-  applied to the differences. The max norm compares the runs on the coarse grid ``t_0..t_N``.
-* ``"richardson"``: error against ``y_R = y_M + (y_M - y_{M/r}) / (r^p - 1)`` built from the two
-  finest runs, ``p`` the EOC of the three finest runs' differences (or ``order=``). Its last EOC
-  equals the successive one by construction; its errors are estimates of the true error.
+* ``"exact"``: :math:`|y_N - y|` against a given exact solution.
+* ``"successive"`` (no reference solution): :math:`d_N = |y_N - y_{rN}|` between successive
+  runs whose step counts grow by a constant factor :math:`r`. If
+  :math:`y_N - y = C h^p + o(h^p)` then :math:`d_N = |C| h^p (1 - r^{-p}) + \dots`, so
+  :math:`\log(d_N / d_{rN}) / \log r \to p`: the same EOC formula applied to the
+  differences. The max norm compares the runs on the coarse grid :math:`t_0, \dots, t_N`.
+* ``"richardson"``: error against :math:`y_R = y_M + (y_M - y_{M/r}) / (r^p - 1)` built from
+  the two finest runs, :math:`p` the EOC of the three finest runs' differences (or
+  ``order=``). Its last EOC equals the successive one by construction; its errors are
+  estimates of the true error.
 * ``"finest"``: error against one much finer run (``reference_n_steps``, default 16 times the
   finest ``N``; optionally another ``reference_method``). Its own error biases the finest rows.
 
-Wall times exclude one untimed warm-up run at the smallest ``N`` (imports, caches, first-call
-costs), unless ``warmup=False``.
+Wall times exclude one untimed warm-up run at the smallest ``N`` (imports, caches,
+first-call costs), unless ``warmup=False``.
 """
 from __future__ import annotations
 
@@ -46,10 +53,41 @@ _QUANTITY_HEADER = {"exact": "error", "successive": "difference", "richardson": 
 
 
 def empirical_order(h: Sequence[float], errors: Sequence[float]) -> np.ndarray:
-    """EOC between consecutive runs: ``log(e_i / e_{i+1}) / log(h_i / h_{i+1})``.
+    r"""EOC between consecutive runs: :math:`\log(e_i / e_{i+1}) / \log(h_i / h_{i+1})`.
 
-    Returns an array one shorter than ``errors``. An entry is NaN only where one of the two
-    errors is exactly zero (no order can be measured); ``ConvergenceTable`` prints it as ``-``.
+    Parameters
+    ----------
+    h : sequence of float
+        Positive, finite, distinct step sizes (at least 2).
+    errors : sequence of float
+        Finite, non-negative errors, one per step size.
+
+    Returns
+    -------
+    numpy.ndarray
+        One entry fewer than ``errors``. An entry is NaN only where one of the two errors is
+        exactly zero (no order can be measured); :class:`ConvergenceTable` prints it as ``-``.
+
+    Raises
+    ------
+    ValueError
+        If ``h`` and ``errors`` are not 1-d of equal length, ``h`` has fewer than 2 entries or
+        entries that are not positive, finite and distinct, or an error is negative or not
+        finite.
+
+    Examples
+    --------
+    Errors :math:`e = h^2` give order 2; a zero error gives NaN:
+
+    >>> from fode.studies.convergence import empirical_order
+    >>> print(empirical_order([0.1, 0.05, 0.025], [1e-2, 2.5e-3, 6.25e-4]))
+    [2. 2.]
+    >>> print(empirical_order([0.2, 0.1], [1e-3, 0.0]))
+    [nan]
+    >>> empirical_order([0.1, 0.1], [1e-2, 1e-3])
+    Traceback (most recent call last):
+        ...
+    ValueError: h must hold distinct steps
     """
     h = np.asarray(h, dtype=float)
     e = np.asarray(errors, dtype=float)
@@ -73,11 +111,47 @@ def empirical_order(h: Sequence[float], errors: Sequence[float]) -> np.ndarray:
 class ConvergenceTable:
     """Errors, EOC and wall times of one method over a sequence of step counts.
 
-    ``eoc[i]`` is the order measured between rows ``i`` and ``i + 1`` (one entry fewer than the
-    rows); ``times[i]`` is the wall time of run ``i`` in seconds. ``reference`` is one of
-    :data:`REFERENCES`; ``against[i]`` says what row ``i`` was compared with (``"exact"``,
-    ``"N=128"``, ...); ``reference_note`` describes the reference in words; ``warmup_n`` is the
-    step count of the untimed warm-up run (``None``: the first row's time includes warm-up).
+    Parameters
+    ----------
+    method : str
+        Method name.
+    norm : str
+        One of :data:`NORMS`: ``"final"`` (error at ``T``) or ``"max"`` (over the grid).
+    n_steps, h, errors, times : array_like
+        Step counts, step sizes, errors and wall times (seconds) per run.
+    problem : str, optional
+        Problem name (used in captions).
+    reference : str, optional
+        One of :data:`REFERENCES` (default ``"exact"``).
+    against : list of str, optional
+        What each row was compared with (``"exact"``, ``"N=128"``, ...).
+    reference_note : str, optional
+        The reference in words.
+    component : int, optional
+        The single component measured (``None``: max over components).
+    warmup_n : int, optional
+        Step count of the untimed warm-up run (``None``: the first row's time includes warm-up).
+
+    Attributes
+    ----------
+    eoc : numpy.ndarray
+        ``eoc[i]`` is the order measured between rows ``i`` and ``i + 1`` (one entry fewer than
+        the rows; see :func:`empirical_order`).
+
+    Raises
+    ------
+    ValueError
+        If ``reference`` is not in :data:`REFERENCES`, or as :func:`empirical_order`.
+
+    Examples
+    --------
+    >>> from fode.studies.convergence import ConvergenceTable
+    >>> t = ConvergenceTable(method="demo", norm="final", n_steps=[10, 20, 40], h=[0.1, 0.05, 0.025],
+    ...                      errors=[4e-3, 1e-3, 2.5e-4], times=[0.0, 0.0, 0.0])
+    >>> print(t.eoc, t.final_order)
+    [2. 2.] 2.0
+    >>> print(t.to_markdown().splitlines()[-1])
+    | 40 | 2.500e-02 | 2.500e-04 | 2.000 | 0 |
     """
 
     method: str
@@ -107,7 +181,16 @@ class ConvergenceTable:
 
     @property
     def norm_description(self) -> str:
-        """What the error column measures, including the reference, in words."""
+        """What the error column measures, including the reference, in words.
+
+        Examples
+        --------
+        >>> from fode.studies.convergence import ConvergenceTable
+        >>> t = ConvergenceTable(method="demo", norm="max", n_steps=[10, 20], h=[0.1, 0.05],
+        ...                      errors=[4e-3, 1e-3], times=[0.0, 0.0])
+        >>> t.norm_description
+        'maximum absolute error over the grid against the exact solution (max over components)'
+        """
         comp = "max over components" if self.component is None else f"component {self.component}"
         if self.reference == "exact":
             return f"{_NORM_TEXT[self.norm]} against the exact solution ({comp})"
@@ -121,18 +204,52 @@ class ConvergenceTable:
 
     @property
     def final_order(self) -> float:
-        """The EOC between the two finest runs (NaN only if one of their errors is zero)."""
+        """The EOC between the two finest runs (NaN only if one of their errors is zero).
+
+        Examples
+        --------
+        >>> from fode.studies.convergence import ConvergenceTable
+        >>> t = ConvergenceTable(method="demo", norm="final", n_steps=[10, 20], h=[0.1, 0.05],
+        ...                      errors=[8e-3, 1e-3], times=[0.0, 0.0])
+        >>> print(f"{t.final_order:.6f}")
+        3.000000
+        """
         return float(self.eoc[-1])
 
     @property
     def timing_note(self) -> str:
+        """What the ``seconds`` column means (with or without the untimed warm-up run).
+
+        Examples
+        --------
+        >>> from fode.studies.convergence import ConvergenceTable
+        >>> t = ConvergenceTable(method="demo", norm="final", n_steps=[10, 20], h=[0.1, 0.05],
+        ...                      errors=[8e-3, 1e-3], times=[0.0, 0.0])
+        >>> t.timing_note
+        'seconds: wall time of each run; the first row includes one-time warm-up'
+        """
         if self.warmup_n is None:
             return "seconds: wall time of each run; the first row includes one-time warm-up"
         return (f"seconds: wall time of each run, excluding one untimed warm-up run at N = "
                 f"{self.warmup_n} (imports, caches)")
 
     def to_rows(self) -> list[dict[str, Any]]:
-        """One dict per run; ``eoc`` is ``None`` for the first run (no coarser run to compare)."""
+        """One dict per run; ``eoc`` is ``None`` for the first run (no coarser run to compare).
+
+        Returns
+        -------
+        list of dict
+            Keys ``problem``, ``method``, ``reference``, ``norm``, ``N``, ``against``, ``h``,
+            ``error``, ``eoc``, ``seconds``.
+
+        Examples
+        --------
+        >>> from fode.studies.convergence import ConvergenceTable
+        >>> t = ConvergenceTable(method="demo", norm="final", n_steps=[10, 20], h=[0.1, 0.05],
+        ...                      errors=[4e-3, 1e-3], times=[0.0, 0.0])
+        >>> [(r["N"], r["eoc"]) for r in t.to_rows()]
+        [(10, None), (20, 2.0)]
+        """
         rows = []
         for i in range(len(self.n_steps)):
             eoc = None if i == 0 or math.isnan(self.eoc[i - 1]) else float(self.eoc[i - 1])
@@ -151,7 +268,23 @@ class ConvergenceTable:
         return rows
 
     def to_markdown(self) -> str:
-        """A Markdown table; the caption names the method, the reference and the norm."""
+        r"""A Markdown table; the caption names the method, the reference and the norm.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> from fode.studies.convergence import ConvergenceTable
+        >>> t = ConvergenceTable(method="demo", norm="final", n_steps=[10, 20], h=[0.1, 0.05],
+        ...                      errors=[4e-3, 1e-3], times=[0.5, 1.0])
+        >>> print("\n".join(t.to_markdown().splitlines()[2:]))
+        | N | h | error | EOC | seconds |
+        |---:|---:|---:|---:|---:|
+        | 10 | 1.000e-01 | 4.000e-03 | - | 0.5 |
+        | 20 | 5.000e-02 | 1.000e-03 | 2.000 | 1 |
+        """
         title = f"{self.problem}, " if self.problem else ""
         exact = self.reference == "exact"
         head = "| N | h | error | EOC | seconds |" if exact else \
@@ -174,7 +307,28 @@ class ConvergenceTable:
 
 @dataclass
 class ConvergenceStudy:
-    """Several :class:`ConvergenceTable` s of one problem (methods x references), same runs."""
+    """Several :class:`ConvergenceTable` objects of one problem (methods x references), same runs.
+
+    Returned by :func:`convergence` for several methods or references; iterable over its
+    tables.
+
+    Parameters
+    ----------
+    tables : list of ConvergenceTable
+    problem : str, optional
+        Problem name.
+
+    Examples
+    --------
+    >>> from fode.studies.convergence import ConvergenceStudy, ConvergenceTable
+    >>> a = ConvergenceTable(method="m1", norm="final", n_steps=[10, 20], h=[0.1, 0.05],
+    ...                      errors=[4e-3, 1e-3], times=[0.0, 0.0])
+    >>> b = ConvergenceTable(method="m2", norm="final", n_steps=[10, 20], h=[0.1, 0.05],
+    ...                      errors=[2e-3, 1e-3], times=[0.0, 0.0])
+    >>> study = ConvergenceStudy([a, b], problem="demo")
+    >>> print(len(study), study.table("m2").final_order)
+    2 1.0
+    """
 
     tables: list[ConvergenceTable]
     problem: str = ""
@@ -186,17 +340,61 @@ class ConvergenceStudy:
         return len(self.tables)
 
     def table(self, method: str, reference: str | None = None) -> ConvergenceTable:
-        """The table of ``method`` (and ``reference``, needed when the study has several)."""
+        """The table of ``method`` (and ``reference``, needed when the study has several).
+
+        Parameters
+        ----------
+        method : str
+        reference : str, optional
+
+        Returns
+        -------
+        ConvergenceTable
+
+        Raises
+        ------
+        KeyError
+            If not exactly one table matches.
+
+        Examples
+        --------
+        >>> from fode.studies.convergence import ConvergenceStudy, ConvergenceTable
+        >>> a = ConvergenceTable(method="m1", norm="final", n_steps=[10, 20], h=[0.1, 0.05],
+        ...                      errors=[4e-3, 1e-3], times=[0.0, 0.0])
+        >>> ConvergenceStudy([a]).table("m3")
+        Traceback (most recent call last):
+            ...
+        KeyError: "0 tables for method='m3', reference=None"
+        """
         hits = [t for t in self.tables if t.method == method and reference in (None, t.reference)]
         if len(hits) != 1:
             raise KeyError(f"{len(hits)} tables for method={method!r}, reference={reference!r}")
         return hits[0]
 
     def to_rows(self) -> list[dict[str, Any]]:
+        """Every row of every table (see :meth:`ConvergenceTable.to_rows`).
+
+        Returns
+        -------
+        list of dict
+        """
         return [row for t in self.tables for row in t.to_rows()]
 
     def summary_markdown(self) -> str:
-        """One line per table: method, reference, norm, N range, EOC of the two finest rows."""
+        """One line per table: method, reference, norm, N range, EOC of the two finest rows.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> from fode.studies.convergence import ConvergenceStudy, ConvergenceTable
+        >>> a = ConvergenceTable(method="m1", norm="final", n_steps=[10, 20], h=[0.1, 0.05],
+        ...                      errors=[4e-3, 1e-3], times=[0.0, 0.0])
+        >>> print(ConvergenceStudy([a]).summary_markdown().splitlines()[-1])
+        | m1 | exact | error vs exact at T | 10..20 | 2.000 |
+        """
         lines = ["| method | reference | measured | N | finest EOC |", "|---|---|---|---|---:|"]
         for t in self.tables:
             eoc = "-" if math.isnan(t.final_order) else f"{t.final_order:.3f}"
@@ -208,10 +406,38 @@ class ConvergenceStudy:
         return "\n".join(lines)
 
     def to_markdown(self) -> str:
+        """Every table as Markdown (see :meth:`ConvergenceTable.to_markdown`), separated by blank lines.
+
+        Returns
+        -------
+        str
+        """
         return "\n\n".join(t.to_markdown() for t in self.tables)
 
     def write_csv(self, path: str | Path) -> Path:
-        """Every row of every table as CSV (header: the keys of :meth:`ConvergenceTable.to_rows`)."""
+        """Every row of every table as CSV (header: the keys of :meth:`ConvergenceTable.to_rows`).
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            File to write (overwritten).
+
+        Returns
+        -------
+        pathlib.Path
+            ``path``.
+
+        Examples
+        --------
+        >>> import os, tempfile
+        >>> from fode.studies.convergence import ConvergenceStudy, ConvergenceTable
+        >>> a = ConvergenceTable(method="m1", norm="final", n_steps=[10, 20], h=[0.1, 0.05],
+        ...                      errors=[4e-3, 1e-3], times=[0.0, 0.0])
+        >>> with tempfile.TemporaryDirectory() as d:
+        ...     p = ConvergenceStudy([a]).write_csv(os.path.join(d, "eoc.csv"))
+        ...     print(p.read_text().splitlines()[0])
+        problem,method,reference,norm,N,against,h,error,eoc,seconds
+        """
         import csv
 
         path = Path(path)
@@ -228,11 +454,34 @@ class ConvergenceStudy:
 
 @dataclass
 class StudyProblem:
-    """A Caputo problem ``D^alpha y = fun(t, y)`` as a convergence study needs it.
+    r"""A Caputo problem :math:`D^\alpha y = f(t, y)` as a convergence study needs it.
 
-    ``exact(t)`` (optional) returns ``y`` at the times ``t``: shape ``(n, len(t))`` for an array,
-    or ``(n,)`` / a scalar for one time; ``exact_final`` is ``y(T)``. ``options`` go to the
-    solver for every method; ``jac`` only to the methods that use a Jacobian.
+    Parameters
+    ----------
+    fun : callable
+        ``fun(t, y)``.
+    t_span : tuple of float
+        ``(t0, T)``.
+    y0, alpha
+        Initial values and order(s) in the convention of :func:`fode.solve`.
+    exact : callable, optional
+        ``exact(t)`` returns ``y`` at the times ``t``: shape ``(n, len(t))`` for an array, or
+        ``(n,)`` / a scalar for one time.
+    exact_final : numpy.ndarray, optional
+        :math:`y(T)`.
+    options : dict, optional
+        Solver options for every method.
+    jac : callable, optional
+        Passed only to the methods that use a Jacobian (``pi-trap``, ``flmm-trap``,
+        ``flmm-bdf2``).
+    name : str, optional
+
+    Examples
+    --------
+    >>> from fode.studies.convergence import StudyProblem
+    >>> p = StudyProblem(fun=lambda t, y: -y, t_span=(0.0, 1.0), y0=[1.0], alpha=0.5, name="relax")
+    >>> print(p.name, p.exact is None, p.options)
+    relax True {}
     """
 
     fun: Callable[[float, np.ndarray], np.ndarray]
@@ -252,10 +501,40 @@ _JAC_METHODS = ("pi-trap", "flmm-trap", "flmm-bdf2")
 
 
 def as_study_problem(obj: Any, where: str = "the problem") -> StudyProblem:
-    """A :class:`StudyProblem` from a mapping or an object with attributes ``fun``, ``t_span``,
-    ``y0``, ``alpha`` and optionally ``exact``, ``exact_final``, ``options``, ``jac``, ``name``.
+    """A :class:`StudyProblem` from a mapping or an object with the problem's attributes.
 
-    Raises ValueError naming ``where`` and the missing or malformed entry.
+    Parameters
+    ----------
+    obj : mapping or object
+        With ``fun``, ``t_span``, ``y0``, ``alpha`` and optionally ``exact``, ``exact_final``,
+        ``options``, ``jac``, ``name`` (a mapping may also have ``description``). On an object
+        a non-callable ``exact`` is taken as ``exact_final``. A :class:`StudyProblem` is
+        returned as it is.
+    where : str, optional
+        How the error messages name the problem (default ``"the problem"``).
+
+    Returns
+    -------
+    StudyProblem
+
+    Raises
+    ------
+    ValueError
+        Naming ``where`` and the missing, unknown or malformed entry: unknown keys of a
+        mapping, a missing required entry, a non-callable ``fun`` or ``jac``, a ``t_span`` that
+        is not a finite pair with ``T > t0``, a non-callable ``exact`` in a mapping, or
+        ``options`` that is not a mapping.
+
+    Examples
+    --------
+    >>> from fode.studies.convergence import as_study_problem
+    >>> p = as_study_problem({"fun": lambda t, y: -y, "t_span": (0, 2), "y0": [1.0], "alpha": 0.5})
+    >>> print(p.t_span)
+    (0.0, 2.0)
+    >>> as_study_problem({"fun": lambda t, y: -y, "t_span": (0, 2)}, where="problem 'p'")
+    Traceback (most recent call last):
+        ...
+    ValueError: problem 'p' (dict) lacks 'y0', 'alpha': a problem needs fun, t_span, y0, alpha (optional: exact, options, jac, name)
     """
     if isinstance(obj, StudyProblem):
         return obj
@@ -379,32 +658,103 @@ def convergence(
     warmup: bool = True,
     **solver_options: Any,
 ) -> ConvergenceTable | ConvergenceStudy:
-    """Solve ``D^alpha y = fun(t, y)`` with each step count in ``n_steps`` and tabulate the EOC.
+    r"""Solve :math:`D^\alpha y = f(t, y)` with each step count in ``n_steps`` and tabulate the EOC.
 
     Parameters
     ----------
-    fun : ``fun(t, y)``, or a problem (a dict or object with ``fun``, ``t_span``, ``y0``,
+    fun : callable or problem
+        ``fun(t, y)``, or a problem (a dict or object with ``fun``, ``t_span``, ``y0``,
         ``alpha`` and optionally ``exact``, ``exact_final``, ``options``, ``jac``, ``name``;
         see :func:`as_study_problem`), in which case ``t_span`` ... ``exact`` are not given.
-    exact : ``y(T)`` (shape ``(n,)``; only with ``norm="final"``) or a callable ``exact(t)``
+    t_span : tuple of float
+        ``(t0, T)`` with ``T > t0``, finite.
+    y0, alpha
+        Initial values and order(s), as for :func:`fode.solve`.
+    exact : array_like or callable, optional
+        :math:`y(T)` (shape ``(n,)``; only with ``norm="final"``) or a callable ``exact(t)``
         returning shape ``(n, len(t))`` (or ``(n,)`` for one time).
-    method, methods : one method (returns a :class:`ConvergenceTable`) or several (returns a
-        :class:`ConvergenceStudy`).
-    norm : ``"final"`` (``|.|`` at ``T``) or ``"max"`` (maximum over the grid; for the
-        reference-free modes, over the coarse grid ``t_0..t_N`` shared with the finer run).
-        Both take the maximum over components, or the single component ``component``.
-    reference : ``"exact"``, ``"successive"``, ``"richardson"``, ``"finest"`` or several of
-        them (returns a :class:`ConvergenceStudy` computed from the same runs). Default:
+    method, methods : str or list of str, optional
+        One method (returns a :class:`ConvergenceTable`; default ``"pece"``) or several
+        (returns a :class:`ConvergenceStudy`).
+    n_steps : sequence of int, optional
+        At least 2 strictly increasing step counts ``>= 1`` (default 64 ... 1024).
+    norm : str, optional
+        ``"final"`` (``|.|`` at ``T``) or ``"max"`` (maximum over the grid; for the
+        reference-free modes, over the coarse grid :math:`t_0, \dots, t_N` shared with the
+        finer run). Both take the maximum over components, or the single component
+        ``component``.
+    reference : str or list of str, optional
+        ``"exact"``, ``"successive"``, ``"richardson"``, ``"finest"`` or several of them
+        (returns a :class:`ConvergenceStudy` computed from the same runs). Default:
         ``"exact"`` where an exact solution is given, else ``"successive"``. The module doc
         gives the formulas; the reference-free modes need ``n_steps`` growing by a constant
         integer factor.
-    reference_n_steps, reference_method : the fine run of ``reference="finest"`` (default
-        ``16 * max(n_steps)``, the studied method).
-    order : the order ``p`` of ``reference="richardson"`` (default: estimated from the three
-        finest runs).
-    solver : defaults to :func:`fode.solve`; ``solver_options`` (and the problem's ``options``)
-        are passed to it.
-    warmup : run the smallest ``N`` once untimed before timing (default True).
+    reference_n_steps, reference_method : int, str, optional
+        The fine run of ``reference="finest"`` (default ``16 * max(n_steps)``, the studied
+        method).
+    order : float, optional
+        The order ``p`` of ``reference="richardson"`` (default: estimated from the three finest
+        runs).
+    component : int, optional
+        Measure only this component (default: max over components).
+    problem : str, optional
+        Name shown in the tables (default: the problem's ``name``).
+    solver : callable, optional
+        Defaults to :func:`fode.solve`; ``solver_options`` (and the problem's ``options``) are
+        passed to it.
+    warmup : bool, optional
+        Run the smallest ``N`` once untimed before timing (default True).
+    **solver_options
+        Passed to ``solver``.
+
+    Returns
+    -------
+    ConvergenceTable or ConvergenceStudy
+        A table for one method and one reference; otherwise a study with one table per
+        (method, reference).
+
+    Raises
+    ------
+    ValueError
+        If an argument is malformed (each message names it): ``fun`` not callable or a
+        problem given together with ``t_span`` ... ``exact``; ``norm``, ``reference`` or a
+        method name not allowed; ``n_steps`` not strictly increasing integers ``>= 1`` (or,
+        for the reference-free modes, not growing by one integer factor); ``reference="exact"``
+        without an exact solution, or ``norm="max"`` with only :math:`y(T)`; ``component``,
+        ``order``, ``reference_n_steps``, ``solver`` or ``warmup`` invalid; ``exact`` of the
+        wrong shape.
+    RuntimeError
+        If a run stops with a non-zero status, ends off ``T``, returns the wrong number of
+        grid points or non-finite values, or (``"richardson"``) the order cannot be estimated.
+
+    Examples
+    --------
+    :math:`D^{1/2} y = -y`, :math:`y(0) = 1`, exact :math:`y(1) = E_{1/2}(-1) =
+    \operatorname{erfcx}(1)`; the product trapezoid PECE reaches its theoretical order
+    :math:`1 + \alpha = 1.5` (the solution is not smooth at 0), the rectangle rule order 1:
+
+    >>> import numpy as np
+    >>> import scipy.special
+    >>> from fode.studies.convergence import convergence
+    >>> tab = convergence(lambda t, y: -y, (0.0, 1.0), [1.0], 0.5, exact=[scipy.special.erfcx(1.0)],
+    ...                   method="pece", n_steps=(64, 128, 256, 512))
+    >>> print(tab.n_steps, np.round(tab.eoc, 1))
+    [ 64 128 256 512] [1.6 1.5 1.5]
+
+    Without an exact solution, from the differences of successive runs (the finest EOC still
+    approaching 1 and 1.5):
+
+    >>> study = convergence(lambda t, y: -y, (0.0, 1.0), [1.0], 0.5, methods=["pi-rect", "pece"],
+    ...                     n_steps=(64, 128, 256, 512))
+    >>> for t in study:
+    ...     print(t.method, t.reference, f"{t.final_order:.2f}")
+    pi-rect successive 1.02
+    pece successive 1.56
+
+    >>> convergence(lambda t, y: -y, (0.0, 1.0), [1.0], 0.5, norm="l2")
+    Traceback (most recent call last):
+        ...
+    ValueError: norm must be one of ('final', 'max'), got 'l2'
     """
     if callable(fun) and not isinstance(fun, StudyProblem):
         prob = StudyProblem(fun=fun, t_span=t_span, y0=y0, alpha=alpha, name=problem)

@@ -37,8 +37,46 @@ def _quantity(tables: list[ConvergenceTable]) -> str:
 
 
 def plot_convergence(tables: Iterable[ConvergenceTable], path: str | Path, title: str | None = None) -> Path:
-    """Write a log-log PNG of every table's error against N; each line is labelled with its
-    method, reference and the EOC of its two finest rows, also written beside its last segment."""
+    r"""Write a log-log PNG of every table's error against N, with the slopes annotated.
+
+    Each line is labelled with its method, reference and the EOC of its two finest rows, also
+    written beside its last point.
+
+    Parameters
+    ----------
+    tables : iterable of ConvergenceTable
+        At least one table (a :class:`~fode.studies.convergence.ConvergenceStudy` works too).
+    path : str or pathlib.Path
+        PNG file to write (overwritten).
+    title : str, optional
+        First title line (default: the first table's problem name).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    ValueError
+        If ``tables`` is empty.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from fode.studies.convergence import ConvergenceTable
+    >>> from fode.studies.convergence_plot import plot_convergence
+    >>> t = ConvergenceTable(method="demo", norm="final", n_steps=[10, 20, 40], h=[0.1, 0.05, 0.025],
+    ...                      errors=[4e-3, 1e-3, 2.5e-4], times=[0.0, 0.0, 0.0])
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = plot_convergence([t], os.path.join(d, "eoc.png"))
+    ...     print(p.name, p.read_bytes()[:4] == b"\x89PNG")
+    eoc.png True
+    >>> plot_convergence([], "unused.png")
+    Traceback (most recent call last):
+        ...
+    ValueError: tables must hold at least one ConvergenceTable
+    """
     import matplotlib
 
     matplotlib.use("Agg")

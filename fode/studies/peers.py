@@ -22,7 +22,25 @@ PEER_METHODS: dict[str, str] = {"pycaputo-pece": "PECE", "pycaputo-trap": "Trape
 
 
 class PeerSolution(NamedTuple):
-    """``y(T)`` from the peer, the wall time of its time loop in seconds, and its ``fun`` calls."""
+    """Result of :func:`solve_pycaputo`.
+
+    Attributes
+    ----------
+    y_final : numpy.ndarray
+        :math:`y(T)` from the peer, shape ``(n,)``.
+    seconds : float
+        Wall time of its time loop in seconds.
+    nfev : int
+        Number of calls of the problem's ``fun``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from fode.studies.peers import PeerSolution
+    >>> s = PeerSolution(np.array([0.5]), 0.01, 128)
+    >>> print(s.y_final, s.nfev)
+    [0.5] 128
+    """
 
     y_final: np.ndarray
     seconds: float
@@ -30,7 +48,18 @@ class PeerSolution(NamedTuple):
 
 
 def pycaputo_available() -> bool:
-    """True when pycaputo can be imported."""
+    """True when pycaputo can be imported.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from fode.studies.peers import pycaputo_available
+    >>> isinstance(pycaputo_available(), bool)
+    True
+    """
     try:
         import pycaputo  # noqa: F401
     except ImportError:
@@ -39,9 +68,50 @@ def pycaputo_available() -> bool:
 
 
 def solve_pycaputo(problem: BenchmarkProblem, n_steps: int, method: str = "pycaputo-pece") -> PeerSolution:
-    """Solve ``problem`` with ``n_steps`` uniform steps by pycaputo's ``method``
-    (``"pycaputo-pece"``: PECE with one corrector iteration; ``"pycaputo-trap"``: Trapezoidal
-    with the problem's Jacobian). Raises ImportError when pycaputo is not installed."""
+    r"""Solve ``problem`` with ``n_steps`` uniform steps by pycaputo's ``method``.
+
+    Parameters
+    ----------
+    problem : BenchmarkProblem
+        The problem (see :mod:`fode.studies.problems`).
+    n_steps : int
+        Number of uniform steps, an integer ``>= 1``.
+    method : str, optional
+        ``"pycaputo-pece"`` (default): PECE with one corrector iteration;
+        ``"pycaputo-trap"``: Trapezoidal with the problem's Jacobian (see
+        :data:`PEER_METHODS`).
+
+    Returns
+    -------
+    PeerSolution
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is not in :data:`PEER_METHODS` or ``n_steps`` is not an integer ``>= 1``
+        (checked before pycaputo is imported).
+    ImportError
+        If pycaputo is not installed.
+    RuntimeError
+        If a pycaputo step fails or it takes a number of steps other than ``n_steps``.
+
+    Examples
+    --------
+    >>> from fode.studies.peers import solve_pycaputo
+    >>> from fode.studies.problems import relaxation_problem
+    >>> solve_pycaputo(relaxation_problem(0.5), 64, method="pycaputo-bdf")
+    Traceback (most recent call last):
+        ...
+    ValueError: method must be one of ['pycaputo-pece', 'pycaputo-trap'], got 'pycaputo-bdf'
+
+    With pycaputo installed (the ``bench`` extra; skipped here, as pycaputo is optional), PECE
+    on :math:`D^{1/2} y = -y` with 256 steps lands within 1e-4 of
+    :math:`y(1) = \operatorname{erfcx}(1)` (fode's own PECE, the same scheme, is 6.9e-6 off):
+
+    >>> sol = solve_pycaputo(relaxation_problem(0.5), 256)  # doctest: +SKIP
+    >>> print(abs(sol.y_final[0] - 0.427583576156) < 1e-4)  # doctest: +SKIP
+    True
+    """
     if method not in PEER_METHODS:
         raise ValueError(f"method must be one of {sorted(PEER_METHODS)}, got {method!r}")
     if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
