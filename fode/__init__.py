@@ -1,8 +1,26 @@
-"""fode: fractional differential equations for particle contacts.
+r"""fode: fractional differential equations for particle contacts.
 
 Caputo solvers (product integration, fractional Adams-Bashforth-Moulton, FLMM),
 Mittag-Leffler functions, the fractional contact law of Leszczynski
-(``P = c^a k^(1-a) D^a z``) beside the classical laws, and multiparticle scenes.
+(:math:`P = c^a k^{1-a} D^a z`) beside the classical laws, and multiparticle scenes.
+
+The top-level names are imported lazily (``fode --help`` stays fast):
+
+* :func:`fode.solve` -- solve :math:`D^\alpha y = f(t, y)` on a uniform grid
+  (``fode.solvers.solve``);
+* :class:`fode.CaputoStepper` -- the same methods step by step (``fode.solvers.stepper``);
+* :func:`fode.mittag_leffler`, :func:`fode.mittag_leffler_derivative` --
+  :math:`E^{\gamma}_{\alpha,\beta}(z)` and its derivatives (:mod:`fode.special.mittag_leffler`).
+
+Subpackages: ``fode.solvers``, ``fode.special``, ``fode.contact``, ``fode.scenes``,
+:mod:`fode.studies` (convergence and work-precision studies) and :mod:`fode.verification`
+(mpmath references, exact solutions, sympy checks).
+
+Examples
+--------
+>>> import fode
+>>> print(f"{fode.mittag_leffler(-1.0, 2.0):.12f}")  # E_2(-1) = cos(1)
+0.540302305868
 """
 from __future__ import annotations
 

@@ -1,17 +1,23 @@
-"""Accuracy of fode's float64 Mittag-Leffler function against the mpmath reference.
+r"""Accuracy of fode's float64 Mittag-Leffler function against the mpmath reference.
 
-For each alpha band the worst scaled error max |E - E_ref| / (1 + |E_ref|) over a grid of
-beta in [0.1, 3] and |z| <= 100 at several arguments of z (plus the real axis). A point
-passes when its error is at most
+For each alpha band the worst scaled error :math:`\max |E - E_\mathrm{ref}| / (1 + |E_\mathrm{ref}|)`
+over a grid of :math:`\beta \in [0.1, 3]` and :math:`|z| \le 100` at several arguments of
+``z`` (plus the real axis). A point passes when its error is at most
 
-    tol(z) = max(1e-14, 8 eps |z E'(z)| / (1 + |E|)),
+.. math::
 
-the 1e-14 target, or 8 round-off units times the condition number of E with respect to a
-relative perturbation of z where that is larger (where E grows or oscillates like
-exp(|z|^(1/alpha)): |z E'(z)| ~ sum_k |s_k| |r_k| / alpha over the poles s_k = z^(1/alpha) with
-residues r_k = s_k^(1-beta) e^(s_k) / alpha; no float64 algorithm can do better, since the
-input z itself carries a relative error eps). Points where |E_ref| overflows float64 are
-left out and counted.
+    \mathrm{tol}(z) = \max\left(10^{-14},\ 8 \varepsilon \frac{|z E'(z)|}{1 + |E|}\right),
+
+the 1e-14 target, or 8 round-off units times the condition number of ``E`` with respect to
+a relative perturbation of ``z`` where that is larger (where ``E`` grows or oscillates like
+:math:`\exp(|z|^{1/\alpha})`:
+:math:`|z E'(z)| \approx \sum_k |s_k| |r_k| / \alpha` over the poles
+:math:`s_k = z^{1/\alpha}` with residues :math:`r_k = s_k^{1-\beta} e^{s_k} / \alpha`; no
+float64 algorithm can do better, since the input ``z`` itself carries a relative error
+:math:`\varepsilon`). Points where :math:`|E_\mathrm{ref}|` overflows float64 are left out
+and counted.
+
+Run ``python -m fode.verification.ml_accuracy [--quick]`` to print the table.
 """
 from __future__ import annotations
 
@@ -48,7 +54,37 @@ def _condition_scale(z: np.ndarray, alpha: float, beta: float) -> np.ndarray:
 
 
 def error_tolerance(z, alpha: float, beta: float, e_ref) -> np.ndarray:
-    """max(1e-14, 8 eps |z E'(z)| / (1 + |E|)): the documented bound of the scaled error."""
+    r"""The documented bound of the scaled error, :math:`\max(10^{-14}, 8 \varepsilon |z E'(z)| / (1 + |E|))`.
+
+    Parameters
+    ----------
+    z : array_like
+        Points (real or complex).
+    alpha, beta : float
+        Parameters of :math:`E_{\alpha,\beta}`.
+    e_ref : array_like
+        Reference values :math:`E_{\alpha,\beta}(z)` (same shape as ``z``).
+
+    Returns
+    -------
+    numpy.ndarray
+        The tolerance per point.
+
+    Examples
+    --------
+    On the negative axis the target 1e-14 applies; at :math:`z = 10`, :math:`\alpha = 1/2` the
+    single pole :math:`s = 100` gives :math:`|z E'| \approx 400 e^{100}` against
+    :math:`E = e^{100} \operatorname{erfc}(-10) \approx 2 e^{100}`, so
+    :math:`8 \varepsilon \cdot 200 = 3.55 \times 10^{-13}`:
+
+    >>> import math
+    >>> import numpy as np
+    >>> from fode.verification.ml_accuracy import error_tolerance
+    >>> e_ref = np.array([math.e * math.erfc(1.0), math.exp(100.0) * math.erfc(-10.0)])
+    >>> tol = error_tolerance(np.array([-1.0, 10.0]), 0.5, 1.0, e_ref)
+    >>> print(" ".join(f"{v:.3e}" for v in tol), f"{8 * np.finfo(float).eps * 200:.3e}")
+    1.000e-14 3.553e-13 3.553e-13
+    """
     cond = _condition_scale(z, alpha, beta) / (1.0 + np.abs(np.asarray(e_ref)))
     return np.maximum(TARGET, 8.0 * _EPS * cond)
 
@@ -76,9 +112,31 @@ def _fmt_point(z, alpha: float, beta: float) -> str:
 
 
 def accuracy_summary(quick: bool = False) -> list[dict]:
-    """One row per alpha band: alpha_band, n_points, worst_abs_error_scaled, worst_point,
-    passed (every point within ``error_tolerance``), plus worst_ratio_to_tolerance,
-    n_condition_limited (points whose tolerance exceeds 1e-14) and n_overflow (left out)."""
+    """Worst scaled error of :func:`~fode.special.mittag_leffler.mittag_leffler` per alpha band.
+
+    Parameters
+    ----------
+    quick : bool, optional
+        A smaller grid (one alpha per band, 3 betas, 4 radii, 5 arguments; mpmath at 20
+        digits) instead of the full one (7824 points, 25 digits).
+
+    Returns
+    -------
+    list of dict
+        One row per band of :data:`ALPHA_BANDS`: ``alpha_band``, ``n_points``,
+        ``worst_abs_error_scaled``, ``worst_point``, ``passed`` (every point within
+        :func:`error_tolerance`), ``worst_ratio_to_tolerance``, ``n_condition_limited`` (points
+        whose tolerance exceeds 1e-14) and ``n_overflow`` (left out).
+
+    Examples
+    --------
+    Slow (thousands of mpmath evaluations), hence skipped here:
+
+    >>> from fode.verification.ml_accuracy import accuracy_summary
+    >>> rows = accuracy_summary(quick=True)  # doctest: +SKIP
+    >>> [r["passed"] for r in rows]  # doctest: +SKIP
+    [True, True, True, True]
+    """
     alphas, betas, zc, zr = _grid(quick)
     rows = []
     dps = 20 if quick else 25

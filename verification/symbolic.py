@@ -1,21 +1,23 @@
-"""Symbolic (sympy) checks of the fractional calculus fode is built on.
+r"""Symbolic (sympy) checks of the fractional calculus fode is built on.
 
-* Riemann-Liouville and Caputo derivatives with lower terminal ``t*`` computed from their
-  definitions (Leszczynski, Eqs. 11-12): ``RL = d^n/dt^n I^(n-a) f`` and ``C = I^(n-a) f^(n)``
-  with ``n = floor(a) + 1``, where the fractional integral ``I^b`` of a term is obtained from an
-  integral that sympy itself evaluates (the Beta integral for powers, the lower incomplete gamma
-  integral for exponentials).
-* The transition formula Eq. (13), ``RL = sum_l (t-t*)^(l-a)/Gamma(l-a+1) f^(l)(t*) + C``, exactly
-  for n = 1 and n = 2 on powers ``(t-t*)^p`` (rational p), polynomials and ``exp``.
-* The power rule ``D^a t^b = Gamma(b+1)/Gamma(b+1-a) t^(b-a)`` for symbolic ``a`` and ``b``.
-* The Laplace-transform derivation of the contact-phase solution of ``m z'' + K D^a z = F``
-  (DESIGN.md), its velocity ``z'`` and the equivalent single-term oscillator
-  ``D^(2-a) z = -lam z + (F/m) t^a/Gamma(1+a)``.
+* Riemann-Liouville and Caputo derivatives with lower terminal :math:`t_*` computed from
+  their definitions (Leszczynski, Eqs. 11-12): :math:`RL = \frac{d^n}{dt^n} I^{n-a} f` and
+  :math:`C = I^{n-a} f^{(n)}` with :math:`n = \lfloor a \rfloor + 1`, where the fractional
+  integral :math:`I^b` of a term is obtained from an integral that sympy itself evaluates
+  (the Beta integral for powers, the lower incomplete gamma integral for exponentials).
+* The transition formula Eq. (13),
+  :math:`RL = \sum_{l<n} \frac{(t-t_*)^{l-a}}{\Gamma(l-a+1)} f^{(l)}(t_*) + C`, exactly for
+  n = 1 and n = 2 on powers :math:`(t-t_*)^p` (rational p), polynomials and ``exp``.
+* The power rule :math:`D^a t^b = \frac{\Gamma(b+1)}{\Gamma(b+1-a)} t^{b-a}` for symbolic
+  ``a`` and ``b``.
+* The Laplace-transform derivation of the contact-phase solution of
+  :math:`m z'' + K D^a z = F`, its velocity :math:`z'` and the equivalent single-term
+  oscillator :math:`D^{2-a} z = -\lambda z + (F/m)\, t^a/\Gamma(1+a)`.
 
 Every check compares two sympy expressions by simplifying their difference to zero, and then
 evaluates both at sample points as a second line of defence; the numeric points of the
 fractional derivatives are computed independently with mpmath quadrature of the definitions.
-``run_symbolic_checks()`` returns one dict (``name``, ``passed``, ``detail``) per check.
+:func:`run_symbolic_checks` returns one dict (``name``, ``passed``, ``detail``) per check.
 """
 from __future__ import annotations
 
@@ -79,12 +81,51 @@ def _split_term(term: sp.Expr, var: sp.Symbol) -> tuple[sp.Expr, str, sp.Expr]:
 
 
 def fractional_integral(expr: sp.Expr, var: sp.Symbol, order: sp.Expr) -> sp.Expr:
-    """Riemann-Liouville integral ``I^order expr`` from ``var = 0``:
-    ``1/Gamma(b) int_0^var (var - x)^(b-1) expr(x) dx``, term by term.
+    r"""Riemann-Liouville integral :math:`I^b f` from ``var = 0``, term by term.
 
-    Powers use the Beta integral (substitution x = var*u); exponentials ``exp(k x)`` use
-    ``exp(k var) int_0^var y^(b-1) exp(-k y) dy`` (substitution y = var - x). Both integrals
-    are evaluated by sympy for symbolic parameters.
+    .. math::
+
+        I^b f(x) = \frac{1}{\Gamma(b)} \int_0^x (x - \xi)^{b-1} f(\xi)\, d\xi
+
+    Powers use the Beta integral (substitution :math:`\xi = x u`); exponentials
+    :math:`e^{k\xi}` use :math:`e^{kx} \int_0^x y^{b-1} e^{-ky}\, dy` (substitution
+    :math:`y = x - \xi`). Both integrals are evaluated by sympy for symbolic parameters (once,
+    then cached: the first call takes seconds).
+
+    Parameters
+    ----------
+    expr : sympy.Expr
+        A sum of terms ``c*var**p`` (:math:`p > -1`) and ``c*exp(k*var)`` (:math:`k > 0`).
+    var : sympy.Symbol
+        The integration variable (positive).
+    order : sympy.Expr
+        The order :math:`b > 0` (may be symbolic).
+
+    Returns
+    -------
+    sympy.Expr
+
+    Raises
+    ------
+    ValueError
+        If a numeric ``order`` is not > 0, a power exponent is not > -1, a numeric ``k`` is
+        not > 0, or a term is of another kind.
+
+    Examples
+    --------
+    :math:`I^{1/2} x^2 = \frac{\Gamma(3)}{\Gamma(7/2)} x^{5/2} = \frac{16}{15\sqrt\pi} x^{5/2}`:
+
+    >>> import sympy as sp
+    >>> from fode.verification.symbolic import fractional_integral
+    >>> x = sp.symbols("x", positive=True)
+    >>> fractional_integral(x**2, x, sp.Rational(1, 2))
+    16*x**(5/2)/(15*sqrt(pi))
+    >>> fractional_integral(x, x, 1)
+    x**2/2
+    >>> fractional_integral(x**2, x, -1)
+    Traceback (most recent call last):
+        ...
+    ValueError: order must be > 0, got -1
     """
     order = sp.sympify(order)
     if order.is_number and not order.is_positive:
@@ -116,8 +157,46 @@ def _n_of(alpha: sp.Expr) -> int:
 
 def riemann_liouville(f: sp.Expr, alpha: sp.Expr, var: sp.Symbol = t,
                       lower: sp.Expr = tstar) -> sp.Expr:
-    """Riemann-Liouville derivative with lower terminal ``lower`` (paper Eq. 11):
-    ``d^n/dt^n [1/Gamma(n-a) int_{t*}^t (t-tau)^(n-a-1) f(tau) dtau]``, n = floor(a)+1."""
+    r"""Riemann-Liouville derivative with lower terminal ``lower`` (Leszczynski, Eq. 11).
+
+    .. math::
+
+        {}^{RL}D^a f(t) = \frac{d^n}{dt^n} \frac{1}{\Gamma(n-a)}
+            \int_{t_*}^t (t-\tau)^{n-a-1} f(\tau)\, d\tau, \qquad n = \lfloor a \rfloor + 1
+
+    Parameters
+    ----------
+    f : sympy.Expr
+        Function of ``var`` (powers of ``var - lower``, polynomials, exponentials).
+    alpha : sympy.Expr
+        Positive non-integer order (a number).
+    var : sympy.Symbol, optional
+        Time variable (default :data:`t`).
+    lower : sympy.Expr, optional
+        Lower terminal :math:`t_*` (default the symbol ``t_star``).
+
+    Returns
+    -------
+    sympy.Expr
+
+    Raises
+    ------
+    ValueError
+        If ``alpha`` is not a positive non-integer number, or as :func:`fractional_integral`.
+
+    Examples
+    --------
+    :math:`{}^{RL}D^{1/2}_0 1 = t^{-1/2}/\Gamma(1/2)` (not 0, unlike Caputo):
+
+    >>> import sympy as sp
+    >>> from fode.verification.symbolic import riemann_liouville, t
+    >>> riemann_liouville(sp.Integer(1), sp.Rational(1, 2), lower=0)
+    1/(sqrt(pi)*sqrt(t))
+    >>> riemann_liouville(t, 1, lower=0)
+    Traceback (most recent call last):
+        ...
+    ValueError: alpha must be a positive non-integer number, got 1
+    """
     n = _n_of(alpha)
     g = sp.expand(f.subs(var, lower + s))
     res = sp.diff(fractional_integral(g, s, n - alpha), s, n)
@@ -125,15 +204,74 @@ def riemann_liouville(f: sp.Expr, alpha: sp.Expr, var: sp.Symbol = t,
 
 
 def caputo(f: sp.Expr, alpha: sp.Expr, var: sp.Symbol = t, lower: sp.Expr = tstar) -> sp.Expr:
-    """Caputo derivative with lower terminal ``lower`` (paper Eq. 12):
-    ``1/Gamma(n-a) int_{t*}^t (t-tau)^(n-a-1) f^(n)(tau) dtau``, n = floor(a)+1."""
+    r"""Caputo derivative with lower terminal ``lower`` (Leszczynski, Eq. 12).
+
+    .. math::
+
+        {}^{C}D^a f(t) = \frac{1}{\Gamma(n-a)}
+            \int_{t_*}^t (t-\tau)^{n-a-1} f^{(n)}(\tau)\, d\tau, \qquad n = \lfloor a \rfloor + 1
+
+    Parameters
+    ----------
+    f, alpha, var, lower
+        As in :func:`riemann_liouville`.
+
+    Returns
+    -------
+    sympy.Expr
+
+    Raises
+    ------
+    ValueError
+        As :func:`riemann_liouville`.
+
+    Examples
+    --------
+    Power rule :math:`D^{1/2} t^2 = \frac{\Gamma(3)}{\Gamma(5/2)} t^{3/2} = \frac{8}{3\sqrt\pi} t^{3/2}`:
+
+    >>> import sympy as sp
+    >>> from fode.verification.symbolic import caputo, t
+    >>> caputo(t**2, sp.Rational(1, 2), lower=0)
+    8*t**(3/2)/(3*sqrt(pi))
+    >>> caputo(sp.Integer(1), sp.Rational(1, 2), lower=0)
+    0
+    """
     n = _n_of(alpha)
     g = sp.expand(sp.diff(f, var, n).subs(var, lower + s))
     return fractional_integral(g, s, n - alpha).subs(s, var - lower)
 
 
 def transition_sum(f: sp.Expr, alpha: sp.Expr, var: sp.Symbol = t, lower: sp.Expr = tstar) -> sp.Expr:
-    """The initial-condition sum of Eq. (13): sum_{l<n} (t-t*)^(l-a)/Gamma(l-a+1) f^(l)(t*)."""
+    r"""The initial-condition sum of Eq. (13): :math:`\sum_{l<n} \frac{(t-t_*)^{l-a}}{\Gamma(l-a+1)} f^{(l)}(t_*)`.
+
+    It is the difference :math:`{}^{RL}D^a f - {}^{C}D^a f`.
+
+    Parameters
+    ----------
+    f, alpha, var, lower
+        As in :func:`riemann_liouville`.
+
+    Returns
+    -------
+    sympy.Expr
+
+    Raises
+    ------
+    ValueError
+        If ``alpha`` is not a positive non-integer number.
+
+    Examples
+    --------
+    For :math:`f = t^2 + 1`, :math:`a = 1/2`, :math:`t_* = 0` only :math:`f(0) = 1` enters:
+
+    >>> import sympy as sp
+    >>> from fode.verification.symbolic import caputo, riemann_liouville, t, transition_sum
+    >>> f, a = t**2 + 1, sp.Rational(1, 2)
+    >>> transition_sum(f, a, lower=0)
+    1/(sqrt(pi)*sqrt(t))
+    >>> sp.simplify(riemann_liouville(f, a, lower=0) - caputo(f, a, lower=0) - transition_sum(f, a, lower=0))
+    0
+    """
     n = _n_of(alpha)
     return sum(((var - lower) ** (l - alpha) / sp.gamma(l - alpha + 1)
                 * sp.diff(f, var, l).subs(var, lower)) for l in range(n))
@@ -164,7 +302,28 @@ def _canonical_gamma(expr: sp.Expr) -> sp.Expr:
 
 
 def is_zero(expr: sp.Expr) -> bool:
-    """True when sympy simplifies ``expr`` to exactly zero (a chain of cheap to costly steps)."""
+    r"""True when sympy simplifies ``expr`` to exactly zero (a chain of cheap to costly steps).
+
+    Parameters
+    ----------
+    expr : sympy.Expr
+
+    Returns
+    -------
+    bool
+        False means "not shown to be zero", not "non-zero".
+
+    Examples
+    --------
+    :math:`\Gamma(-1/3) = -3\,\Gamma(2/3)` (from :math:`\Gamma(x+1) = x\Gamma(x)`):
+
+    >>> import sympy as sp
+    >>> from fode.verification.symbolic import is_zero
+    >>> is_zero(sp.gamma(sp.Rational(-1, 3)) + 3 * sp.gamma(sp.Rational(2, 3)))
+    True
+    >>> is_zero(sp.gamma(sp.Rational(1, 3)) - 3 * sp.gamma(sp.Rational(2, 3)))
+    False
+    """
     steps: Sequence[Callable[[sp.Expr], sp.Expr]] = (
         sp.expand,
         lambda e: sp.expand(_canonical_gamma(e)),
@@ -192,8 +351,37 @@ def _numeric_mismatch(lhs: sp.Expr, rhs: sp.Expr, points: Iterable[dict], dps: i
 
 def check_identity(name: str, lhs: sp.Expr, rhs: sp.Expr, points: Iterable[dict],
                    tol: float = 1e-20) -> dict:
-    """Check ``lhs == rhs``: simplification of the difference to zero AND agreement to ``tol``
-    at the sample ``points`` (substitution dicts). Returns {name, passed, detail}."""
+    """Check ``lhs == rhs`` symbolically and numerically.
+
+    Passes when the difference simplifies to zero (:func:`is_zero`) AND the two sides agree to
+    ``tol`` (relative, :math:`|l - r|/(1 + |l|)`) at the sample ``points`` (substitution dicts,
+    evaluated at 30 digits).
+
+    Parameters
+    ----------
+    name : str
+    lhs, rhs : sympy.Expr
+    points : iterable of dict
+        At least one point is needed for the check to pass.
+    tol : float, optional
+        Numeric tolerance (default 1e-20).
+
+    Returns
+    -------
+    dict
+        ``{"name": str, "passed": bool, "detail": str}``.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from fode.verification.symbolic import check_identity
+    >>> x = sp.symbols("x", positive=True)
+    >>> r = check_identity("Gamma recurrence", sp.gamma(x + 1), x * sp.gamma(x), [{x: sp.Rational(5, 2)}])
+    >>> print(r["passed"], "|", r["detail"])
+    True | symbolic difference simplifies to 0; numeric max rel. diff 0.0e+00 at 1 points (tol 1e-20)
+    >>> check_identity("wrong", sp.gamma(x + 1), sp.gamma(x), [{x: sp.Rational(5, 2)}])["passed"]
+    False
+    """
     symbolic = is_zero(lhs - rhs)
     pts = list(points)
     mismatch = _numeric_mismatch(lhs, rhs, pts) if pts else float("nan")
@@ -322,7 +510,8 @@ def _power_rule_checks() -> list[dict]:
 
 
 def _laplace_checks() -> list[dict]:
-    """Laplace-transform derivation of the contact-phase solution (DESIGN.md)."""
+    """Laplace-transform derivation of the contact-phase solution of m z'' + K D^a z = F.
+    """
     out = []
     p = _p
     a, m, K, F, v0, lam = sp.symbols("a m K F v0 lambda", positive=True)
@@ -431,7 +620,23 @@ def _laplace_numeric_check() -> dict:
 
 
 def run_symbolic_checks() -> list[dict]:
-    """Run every symbolic check; each dict has ``name``, ``passed`` (bool) and ``detail``."""
+    """Run every symbolic check of the module.
+
+    Returns
+    -------
+    list of dict
+        One dict per check, with ``name``, ``passed`` (bool) and ``detail``; a check group that
+        raises is recorded as a failed check, never a silent pass.
+
+    Examples
+    --------
+    Slow (sympy integrals and Laplace transforms: minutes), hence skipped here:
+
+    >>> from fode.verification.symbolic import run_symbolic_checks
+    >>> results = run_symbolic_checks()  # doctest: +SKIP
+    >>> all(r["passed"] for r in results)  # doctest: +SKIP
+    True
+    """
     results: list[dict] = []
     for group in (_power_rule_checks, lambda: _transition_checks(1), lambda: _transition_checks(2),
                   _laplace_checks, lambda: [_laplace_numeric_check()]):

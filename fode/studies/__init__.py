@@ -1,4 +1,19 @@
-"""fode.studies: convergence (EOC) and work-precision studies, benchmark problems, peers."""
+"""fode.studies: convergence (EOC) and work-precision studies, benchmark problems, peers.
+
+* :mod:`fode.studies.convergence` -- :func:`~fode.studies.convergence.convergence`,
+  :class:`~fode.studies.convergence.ConvergenceTable`,
+  :func:`~fode.studies.convergence.empirical_order`;
+* :mod:`fode.studies.convergence_plot` -- log-log plots of convergence tables;
+* ``fode.studies.work_precision`` -- :func:`work_precision`, error against wall time;
+* :mod:`fode.studies.problems` -- benchmark problems with exact references;
+* :mod:`fode.studies.peers` -- the same problems solved by pycaputo (optional).
+
+Examples
+--------
+>>> from fode.studies import empirical_order
+>>> print(empirical_order([0.1, 0.05], [1e-2, 2.5e-3]))
+[2.]
+"""
 from __future__ import annotations
 
 from fode.studies.convergence import ConvergenceTable, convergence, empirical_order

@@ -24,7 +24,7 @@ PEER_METHODS: dict[str, str] = {"pycaputo-pece": "PECE", "pycaputo-trap": "Trape
 class PeerSolution(NamedTuple):
     """Result of :func:`solve_pycaputo`.
 
-    Attributes
+    Parameters
     ----------
     y_final : numpy.ndarray
         :math:`y(T)` from the peer, shape ``(n,)``.
