@@ -16,7 +16,7 @@
   the plastic dent adds ``z_p / (e v0) = sqrt(m/k) (1 - e^2)/e``.
 
 * Fractional law ``m z'' + K D^a z = F`` (``K = c^a k^(1-a)``, ``lam = K/m``, ``g = 2-a``,
-  time scale ``T = lam^(-1/g)``, ``tau = t/T``; DESIGN.md, by Laplace transform)::
+  time scale ``T = lam^(-1/g)``, ``tau = t/T``; by Laplace transform)::
 
       z(t)  = v0 T tau E_{g,2}(-tau^g) + (F/m) T^2 tau^2 E_{g,3}(-tau^g)
       z'(t) = v0 E_{g,1}(-tau^g)       + (F/m) T   tau  E_{g,2}(-tau^g)
@@ -40,7 +40,7 @@ import mpmath
 import numpy as np
 from scipy.optimize import brentq
 
-from fode.contact.laws import check_alpha, check_positive, check_release
+from fode.contact.checks import check_alpha, check_positive, check_release
 
 __all__ = [
     "AnalyticRebound",
@@ -253,7 +253,7 @@ def _series_coefficients(alpha: float, beta: float, n_terms: int) -> tuple:
 def mittag_leffler_series(z: float, alpha: float, beta: float = 1.0, digits: int = 20) -> float:
     """``E_{alpha,beta}(z) = sum_k z^k / Gamma(alpha k + beta)`` for real ``z``, summed in
     mpmath with working precision raised by the cancellation estimate ``|z|^(1/alpha)/ln 10``
-    (DESIGN.md pitfalls); accurate to about ``digits`` significant digits (absolute, relative
+    (the terms of an alternating series cancel to that many digits); accurate to about ``digits`` significant digits (absolute, relative
     to the O(1) scale) for moderate |z|. Coefficients are cached per (alpha, beta)."""
     if alpha <= 0:
         raise ValueError(f"alpha must be in (0, inf), got {alpha!r}")
@@ -435,18 +435,18 @@ def critical_alpha(xtol: float = 1e-12) -> float:
 def analytic_rebound(law, mass: float, velocity: float, gravity: float = 0.0,
                      release: str = "overlap") -> AnalyticRebound | None:
     """The analytic reference for ``law`` where one exists, else None (Kuwabara-Kono,
-    linear or Walton-Braun under gravity)."""
-    from fode.contact.laws import Fractional, LinearSpringDashpot, WaltonBraun
-
+    linear or Walton-Braun under gravity). The law is recognised by its ``name``
+    ("fractional", "linear", "walton-braun"), so this module needs no import of the laws."""
     law = law.at_onset(velocity, 1)
-    if isinstance(law, Fractional):
+    name = getattr(law, "name", "")
+    if name == "fractional":
         return fractional_rebound(law.k, law.c, law.alpha, mass, velocity, gravity, release)
-    if isinstance(law, LinearSpringDashpot) and gravity:
+    if name == "linear" and gravity:
         return linear_loaded_rebound(law.k, law.c, mass, velocity, gravity, release)
     if gravity:
         return None
-    if isinstance(law, LinearSpringDashpot):
+    if name == "linear":
         return linear_rebound(law.k, law.c, mass, velocity, release)
-    if isinstance(law, WaltonBraun):
+    if name == "walton-braun":
         return walton_braun_rebound(law.k, law.k_unload, mass, velocity, release)
     return None

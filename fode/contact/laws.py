@@ -17,6 +17,10 @@ in. The common protocol, used by :mod:`fode.contact.rebound` and :mod:`fode.scen
     the fixed-order law to use for one contact (identity except for a fractional law whose
     order is a function of the contact).
 
+Parameter checks live in :mod:`fode.contact.checks` (re-exported here); the closed-form
+helpers of the laws (``from_restitution``, ``restitution``, ``contact_time``) call
+:mod:`fode.contact.analytic`, which does not import this module.
+
 Tensile forces: the linear, Kuwabara-Kono and fractional laws return the formula unclipped
 (the force may become attractive, negative, before the overlap closes: for the fractional law
 that is the paper's cohesion); the release criterion of the caller (``release="overlap"`` or
@@ -30,6 +34,8 @@ from dataclasses import dataclass
 from typing import Callable, Union
 
 import numpy as np
+
+from fode.contact.checks import RELEASE_CRITERIA, check_alpha, check_positive, check_release
 
 __all__ = [
     "ContactLaw",
@@ -46,40 +52,8 @@ __all__ = [
 
 #: names accepted by :func:`law_from_name` and the ``fode rebound --law`` option
 LAW_NAMES = ("linear", "kuwabara-kono", "walton-braun", "fractional")
-#: release criteria: the overlap returns to zero, or the normal force reaches zero
-RELEASE_CRITERIA = ("overlap", "force")
 
 AlphaSpec = Union[float, Callable[..., float]]
-
-
-def check_positive(name: str, value: float, *, allow_zero: bool = False) -> float:
-    """Return ``value`` as a float, or raise ValueError naming ``name`` and the allowed range."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        rng = "[0, inf)" if allow_zero else "(0, inf)"
-        raise ValueError(f"{name} must be finite and in {rng}, got {value!r}")
-    return v
-
-
-def check_release(release: str) -> str:
-    """Validate a release criterion name ('overlap' or 'force')."""
-    if release not in RELEASE_CRITERIA:
-        raise ValueError(f"release must be one of {RELEASE_CRITERIA}, got {release!r}")
-    return release
-
-
-def check_alpha(alpha: float, name: str = "alpha") -> float:
-    """Validate a fractional order in [0, 1]."""
-    try:
-        a = float(alpha)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number in [0, 1], got {alpha!r}") from None
-    if not (0.0 <= a <= 1.0):  # also rejects NaN
-        raise ValueError(f"{name} must be in [0, 1], got {alpha!r}")
-    return a
 
 
 def _arr(x) -> np.ndarray:

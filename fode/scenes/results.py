@@ -1,0 +1,172 @@
+"""What :func:`fode.scenes.simulate` returns: trajectories, energies, contacts and events.
+
+:class:`SceneResult` holds the recorded trajectories ``x``, ``v`` (shape (len(t), n, dim)), the
+energy ledger (kinetic, gravity, elastic, work absorbed by the contacts, dissipated, total), one
+:class:`ContactInterval` per contact from its onset to its release, and the located
+:class:`SceneEvent` list. ``status`` follows :func:`scipy.integrate.solve_ivp` where it can:
+
+* ``0``: reached ``t_end``;
+* ``1``: stopped early because every particle separates for good (``stop_when_separated``);
+* ``2``: interrupted by the user (Ctrl-C, ``KeyboardInterrupt``): everything computed up to the
+  last completed step is kept, and ``message`` says when it stopped;
+* ``-1``: failed (``message`` says why); the result holds what was computed before.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from fode.scenes.model import Scene
+
+__all__ = ["ContactInterval", "SceneEvent", "SceneResult", "STATUS_END", "STATUS_SEPARATED",
+           "STATUS_INTERRUPTED", "STATUS_FAILED"]
+
+#: status codes of :class:`SceneResult`
+STATUS_END, STATUS_SEPARATED, STATUS_INTERRUPTED, STATUS_FAILED = 0, 1, 2, -1
+
+
+@dataclass
+class ContactInterval:
+    """One contact from onset ``t_on`` to release ``t_off`` (None: still active at the end).
+
+    ``j`` is a particle index, or a plate index when ``plate`` is True. ``order`` is the
+    fractional order alpha of the contact (None for the other laws); ``work`` the energy the
+    contact absorbed (at release, or at the end), ``dissipated = work - elastic``.
+    ``start_overlap`` is the overlap the contact started from: 0 for a contact that starts
+    touching, the residual overlap for a pair that re-approaches after a force release
+    (``release="force"``); the law acts on ``z - start_overlap``."""
+
+    i: int
+    j: int
+    plate: bool
+    t_on: float
+    t_off: float | None
+    impact_velocity: float
+    cluster_size: int
+    law: str
+    order: float | None
+    max_overlap: float = 0.0
+    work: float = 0.0
+    elastic: float = 0.0
+    #: ``(t, order)`` for every change of order after the onset (``order_scope="cluster"``)
+    order_changes: list = field(default_factory=list)
+    start_overlap: float = 0.0
+
+    @property
+    def dissipated(self) -> float:
+        return self.work - self.elastic
+
+    @property
+    def label(self) -> str:
+        return f"{self.i}-plate{self.j}" if self.plate else f"{self.i}-{self.j}"
+
+    @property
+    def pair(self) -> tuple[int, int | str]:
+        return (self.i, f"plate{self.j}") if self.plate else (self.i, self.j)
+
+    def duration(self, t_end: float) -> float:
+        return (self.t_off if self.t_off is not None else t_end) - self.t_on
+
+    def as_dict(self) -> dict:
+        return {"pair": self.label, "i": self.i, "j": self.j, "plate": self.plate,
+                "t_on": self.t_on, "t_off": self.t_off, "impact_velocity": self.impact_velocity,
+                "cluster_size": self.cluster_size, "law": self.law, "order": self.order,
+                "max_overlap": self.max_overlap, "work": self.work, "elastic": self.elastic,
+                "dissipated": self.dissipated, "order_changes": [list(c) for c in self.order_changes],
+                "start_overlap": self.start_overlap}
+
+
+@dataclass
+class SceneEvent:
+    """``kind``: "start" (touching at t0), "onset", "release", "late-release" (an overlap
+    found below -eps after a step whose event missed it; the release is recorded then),
+    "order-change" (``order_scope="cluster"``: a new onset changed this contact's order), or
+    "re-onset" (``release="force"``: a force-free overlapping pair approaches again)."""
+
+    t: float
+    kind: str
+    contact: int  # index into SceneResult.contacts
+
+    def as_dict(self) -> dict:
+        return {"t": self.t, "kind": self.kind, "contact": self.contact}
+
+
+@dataclass
+class SceneResult:
+    """Trajectories ``x``, ``v`` (shape (len(t), n, dim)), ``energies`` (arrays over ``t``:
+    kinetic, gravity, elastic, work, dissipated, total), the contact intervals and the
+    located events. ``status``: 0 reached t_end, 1 stopped because all particles separate for
+    good (``stop_when_separated``), 2 interrupted by the user (Ctrl-C; what was computed up to
+    the last completed step is kept), -1 failed (``message`` says why)."""
+
+    scene: Scene
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    energies: dict[str, np.ndarray]
+    contacts: list[ContactInterval]
+    events: list[SceneEvent]
+    status: int
+    message: str
+    h: float
+    n_steps: int
+    nfev: int
+    contact_steps: int
+    wall_time: float
+    extra: dict[str, Any] = field(default_factory=dict)
+    #: conditions under which the result leaves the contact models' range of validity, e.g.
+    #: overlaps comparable to the radii (a creeping fractional contact under a steady load)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def success(self) -> bool:
+        """True when the run ended as asked: reached ``t_end`` or separated for good."""
+        return self.status in (STATUS_END, STATUS_SEPARATED)
+
+    @property
+    def interrupted(self) -> bool:
+        """True when the user stopped the run (Ctrl-C); the result is partial."""
+        return self.status == STATUS_INTERRUPTED
+
+    @property
+    def energy_error(self) -> float:
+        """max |E_total(t) - E_total(0)| relative to the largest kinetic energy of the run
+        (the gravitational potential has an arbitrary zero, so it does not set the scale)."""
+        e = self.energies
+        scale = max(float(np.max(e["kinetic"])), float(np.max(np.abs(e["work"]))), 1e-300)
+        return float(np.max(np.abs(e["total"] - e["total"][0])) / scale)
+
+    @property
+    def energy_ratio(self) -> float:
+        """Final over initial kinetic energy (paper Fig. 7)."""
+        k = self.energies["kinetic"]
+        return float(k[-1] / k[0]) if k[0] > 0 else math.inf
+
+    def active_at(self, t: float) -> list[ContactInterval]:
+        return [c for c in self.contacts
+                if c.t_on <= t and (c.t_off is None or c.t_off > t)]
+
+    def summary(self) -> dict:
+        e = self.energies
+        return {"scene": self.scene.name, "status": self.status, "message": self.message,
+                "t_end": float(self.t[-1]), "h": self.h, "n_steps": self.n_steps,
+                "nfev": self.nfev, "contact_steps": self.contact_steps,
+                "wall_time_s": self.wall_time, "n_contacts": len(self.contacts),
+                "energy_initial": float(e["total"][0]), "kinetic_final": float(e["kinetic"][-1]),
+                "energy_ratio": self.energy_ratio, "energy_error": self.energy_error,
+                "dissipated_total": float(e["dissipated"][-1]), "warnings": list(self.warnings)}
+
+    def as_dict(self, trajectories: bool = False) -> dict:
+        out = {"summary": self.summary(),
+               "contacts": [c.as_dict() for c in self.contacts],
+               "events": [ev.as_dict() for ev in self.events],
+               "final_positions": self.x[-1].tolist(), "final_velocities": self.v[-1].tolist()}
+        if trajectories:
+            out["t"] = self.t.tolist()
+            out["x"] = self.x.tolist()
+            out["v"] = self.v.tolist()
+            out["energies"] = {k: v.tolist() for k, v in self.energies.items()}
+        return out
