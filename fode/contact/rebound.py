@@ -187,7 +187,11 @@ def rebound(law: ContactLaw, mass: float, velocity: float, gravity: float = 0.0,
     if release == "overlap":
         release_fun = lambda y, force: y[0]
     else:
-        release_fun = lambda y, force: force(y)
+        # release="force": the contact ends where its force reaches zero, or its overlap if that
+        # comes first; the particle leaves force-free from the residual overlap overlap[-1] (the
+        # force would turn tensile). A later re-approach is a new contact with its own lower
+        # terminal, starting from the overlap it has then (the rule of fode.scenes.simulate).
+        release_fun = lambda y, force: min(force(y), y[0])
     y0 = np.zeros(4)
     y0[1] = v0
     t, Y, status, message, nsteps, peak = _solve_phase(

@@ -195,8 +195,9 @@ class _Progress:
                         " / {total:.3g} " + unit + " [{elapsed}<{remaining}]")
 
     def update_to(self, t: float) -> None:
-        self.bar.n = min(t / self.scale, self.bar.total)
-        self.bar.refresh()
+        delta = min(t / self.scale, self.bar.total) - self.bar.n
+        if delta > 0:
+            self.bar.update(delta)  # redraws at most every tqdm mininterval
 
     def close(self) -> None:
         self.bar.close()
@@ -252,6 +253,9 @@ class SceneEngine:
         self.near_pw = (np.zeros(0, int), np.zeros(0, int))
         self.changed = True
         self.ca = self.cb = self.wa = self.wp = np.zeros(0, int)
+        #: force-free overlapping pairs (``release="force"``): key -> (i, j, plate)
+        self.free_overlaps: dict[tuple, tuple[int, int, bool]] = {}
+        self._free_arrays()
         y, x, v, z = self.state()
         self.x, self.v = x, v  # positions and velocities after the last step
         self.v_prev = v.copy()
@@ -397,7 +401,7 @@ class SceneEngine:
         rec.t_off = t_off
         rec.work = float(y[c["W"]])
         rec.elastic = float(elastic_energy(c["law"], zl[k:k + 1], C.zmax[k:k + 1])[0])
-        rec.max_overlap = max(rec.max_overlap, float(C.zmax[k]), float(zl[k]))
+        rec.max_overlap = max(rec.max_overlap, float(C.z0[k] + C.zmax[k]), float(z[k]))
 
     def close_contacts(self, ks, z: np.ndarray, kind: str) -> None:
         """End contacts ``ks`` now: book their work as released, drop their components."""
@@ -410,6 +414,9 @@ class SceneEngine:
         for k in ks:
             self.close_record(k, z, y, float(st.t))
             c = C.items[k]
+            if self.release_force and z[k] > C.eps[k]:  # force-free, still overlapping
+                self.free_overlaps[_pair_key(c["i"], c["j"], c["plate"])] = (
+                    c["i"], c["j"], c["plate"])
             self.recorder.released_work += self.records[c["rec"]].work
             self.events.append(SceneEvent(float(st.t), kind, c["rec"]))
             drop += [c["W"]] + ([c["w"]] if c["w"] >= 0 else [])
@@ -424,6 +431,53 @@ class SceneEngine:
                     c[key] -= int(np.searchsorted(drop_arr, c[key]))
         C.items = [C.items[k] for k in keep]
         C.rebuild(C.zmax[keep])
+        self._free_arrays()
+
+    # ------------------------------------------------------------ force-free overlapping pairs
+    def _free_arrays(self) -> None:
+        vals = list(self.free_overlaps.values())
+        self.fo_i = np.array([a for a, _, _ in vals], dtype=int)
+        self.fo_j = np.array([b for _, b, _ in vals], dtype=int)
+        self.fo_plate = np.array([p for _, _, p in vals], dtype=bool)
+        self.fo_keys = list(self.free_overlaps)
+
+    def free_overlap(self, x: np.ndarray) -> np.ndarray:
+        """Overlap of the force-free overlapping pairs."""
+        out = np.empty(self.fo_i.size)
+        pp, pw = ~self.fo_plate, self.fo_plate
+        if pp.any():
+            out[pp] = -self.geo.pair_gap(x, self.fo_i[pp], self.fo_j[pp])
+        if pw.any():
+            out[pw] = -self.geo.plate_gap(x, self.fo_i[pw], self.fo_j[pw])
+        return out
+
+    def update_free_overlaps(self, fired_approach: set, fired_clear: set,
+                             x: np.ndarray, v: np.ndarray) -> list[tuple]:
+        """Force-free overlapping pairs whose events fired: an overlap that reached 0 makes
+        an ordinary free pair again; a pair approaching again (``zdot > 0``) while
+        overlapping starts a new contact from its present overlap (returned as onsets
+        ``(i, j, plate, zdot, z0)``). Pairs approaching at the moment of their release
+        restart at once."""
+        if not self.free_overlaps:
+            return []
+        zr = self.free_overlap(x)
+        rate = self.geo.pair_rate(x, v, self.fo_i, self.fo_j, self.fo_plate)
+        keys = self.fo_keys
+        approach = ({k for k in range(len(keys)) if keys[k] in fired_approach}
+                    | set(np.flatnonzero((rate > 0.0) & (zr > 0.0)).tolist()))
+        new, drop = [], {k for k in range(len(keys)) if keys[k] in fired_clear}
+        for k in sorted(approach - drop):
+            if zr[k] > 0.0:
+                new.append((int(self.fo_i[k]), int(self.fo_j[k]), bool(self.fo_plate[k]),
+                            float(max(rate[k], 0.0)), float(zr[k])))
+            drop.add(k)
+        drop |= set(np.flatnonzero(zr <= 0.0).tolist())
+        if drop:
+            for k in drop:
+                self.free_overlaps.pop(self.fo_keys[k], None)
+            self._free_arrays()
+            self.changed = True
+        return new
 
     # ------------------------------------------------------------ candidates
     def refresh_candidates(self, x: np.ndarray, v: np.ndarray, vmax: float) -> str | None:
@@ -445,12 +499,14 @@ class SceneEngine:
         if not self.changed:
             return None
         near_pp, near_pw = self.near_pp, self.near_pw
+        fo_pp = [k[1] * n + k[2] for k in self.fo_keys if not k[0]]
+        fo_pw = [k[1] * max(n_plates, 1) + k[2] for k in self.fo_keys if k[0]]
         keys = near_pp[0] * n + near_pp[1]
-        free = ~np.isin(keys, C.keys_pp)
+        free = ~np.isin(keys, C.keys_pp) & ~np.isin(keys, fo_pp)
         self.ca, self.cb = near_pp[0][free], near_pp[1][free]
         if n_plates:
             keys = near_pw[0] * max(n_plates, 1) + near_pw[1]
-            free = ~np.isin(keys, C.keys_pw)
+            free = ~np.isin(keys, C.keys_pw) & ~np.isin(keys, fo_pw)
             self.wa, self.wp = near_pw[0][free], near_pw[1][free]
         else:
             self.wa = self.wp = np.zeros(0, int)
@@ -465,19 +521,23 @@ class SceneEngine:
 
     # ------------------------------------------------------------ events
     def event_function(self):
-        """``(g, n_on, n_rel)``: the event components of the next step, all downward
-        crossings: onset gaps of the candidates, then one release value per active contact
-        (overlap + eps, or force + eps), then ``zdot`` of Walton-Braun contacts (peak)."""
+        """``(g, n_on, n_rel, n_ev)``: the event components of the next step, all downward
+        crossings: onset gaps of the candidates; one release value per active contact
+        (overlap + eps; with ``release="force"`` the smaller of force + eps and overlap + eps);
+        ``zdot`` of Walton-Braun contacts (peak); for each force-free overlapping pair
+        ``-zdot`` (it approaches again) and then its overlap (it has come apart)."""
         ca, cb, wa, wp = self.ca, self.cb, self.wa, self.wp
         geo, C, n, d, nd = self.geo, self.C, self.n, self.d, self.nd
         n_on = ca.size + wa.size
         n_rel = C.n
         n_wb = C.wb.size
+        n_fo = self.fo_i.size
         release_force = self.release_force
+        base = n_on + n_rel + n_wb
 
         def g(t, yy):
             xx = yy[:nd].reshape(n, d)
-            out = np.empty(n_on + n_rel + n_wb)
+            out = np.empty(base + 2 * n_fo)
             if ca.size:
                 out[:ca.size] = geo.pair_gap(xx, ca, cb)
             if wa.size:
@@ -489,14 +549,19 @@ class SceneEngine:
                     rel = C.forces(yy, zz, zd) + C.eps
                     if n_wb:  # clipped law: release where the unloading line reaches zero
                         rel[C.wb] = C.plastic_release(zz) + C.eps[C.wb]
+                    rel = np.minimum(rel, zz + C.eps)
                 else:
                     rel = zz + C.eps
                 out[n_on:n_on + n_rel] = rel
                 if n_wb:
-                    out[n_on + n_rel:] = zd[C.wb]
+                    out[n_on + n_rel:base] = zd[C.wb]
+            if n_fo:
+                vv = yy[nd:2 * nd].reshape(n, d)
+                out[base:base + n_fo] = -geo.pair_rate(xx, vv, self.fo_i, self.fo_j, self.fo_plate)
+                out[base + n_fo:] = self.free_overlap(xx)
             return out
 
-        return g, n_on, n_rel, n_on + n_rel + n_wb
+        return g, n_on, n_rel, base + 2 * n_fo
 
     # ------------------------------------------------------------ one step
     def step(self, t_end: float) -> tuple[int, str] | None:
@@ -512,6 +577,7 @@ class SceneEngine:
         if error:
             return STATUS_FAILED, error
         g, n_on, n_rel, n_ev = self.event_function()
+        n_fo, fo_keys = self.fo_i.size, list(self.fo_keys)
         rep = st.step(step, events=g, direction=-1.0) if n_ev else st.step(step)
         self.step_no += 1
         self.contact_steps += C.n
@@ -545,6 +611,15 @@ class SceneEngine:
             self.open_contacts(new, "onset")
             self.changed = True
             y, x, v, z = self.state()
+        if self.free_overlaps:
+            base = n_ev - 2 * n_fo
+            again = self.update_free_overlaps(
+                {fo_keys[k - base] for k in fired if base <= k < base + n_fo},
+                {fo_keys[k - base - n_fo] for k in fired if k >= base + n_fo}, x, v)
+            if again:
+                had_event = True
+                self.open_contacts(again, "re-onset")
+                y, x, v, z = self.state()
         last = st.t >= t_end * (1 - 1e-14)
         separated = (self.stop_when_separated and C.n == 0 and self.g_norm == 0.0
                      and _separating(x, v, self.geo.nrm))
@@ -660,6 +735,10 @@ def _validity_warnings(records: list[ContactInterval], r: np.ndarray) -> list[st
             out.append(f"contact {c.label}: overlap reached {ratio:.3g} x the radius; the contact "
                        f"laws assume overlaps much smaller than the radii{why}")
     return out
+
+
+def _pair_key(i: int, j: int, plate: bool) -> tuple[bool, int, int]:
+    return (bool(plate), int(i), int(j))
 
 
 def _may_have_memory(law: ContactLaw) -> bool:
