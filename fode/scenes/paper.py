@@ -144,11 +144,62 @@ def column_time(n_particles: int) -> float:
 
 
 # --------------------------------------------------------------------------- Fig. 7 points
+#: a Fig. 7 energy ratio counts as final when it cannot change by more than this any more
+RATIO_TOL = 1e-4
+#: cap of a Fig. 7 run, in contact times: ``FINAL_CAP_A np + FINAL_CAP_B``
+FINAL_CAP = (40.0, 100.0)
+
+
+class SettledRatio:
+    """``stop_when`` test of :func:`fode.scenes.simulate` for the Fig. 7 energy ratio.
+
+    Finality criterion: a column is *final* when every pair has separated and recedes (status
+    1: the kinetic energy can never change again), or when it is *settled*: after the
+    compression wave has crossed the column and back (``t >= t_min``), the ratio
+    ``E_kin(t) / E_kin(0)`` has changed by at most ``tol / 4`` over the last doubling of the
+    run time (``[t/2, t]``). For a tail that decays at least like ``t^(-1/2)`` (the fractional
+    memory's creep) the sum of all later doublings is below ``tol / (4 (1 - 2^(-1/2))) < tol``,
+    so the ratio is final to ``tol``. Picklable (a class, not a closure)."""
+
+    def __init__(self, kinetic0: float, masses, t_min: float, tol: float = RATIO_TOL,
+                 check_every: int = 20) -> None:
+        import numpy as np
+
+        self.k0, self.m = float(kinetic0), np.asarray(masses, float)
+        self.t_min, self.tol, self.every = float(t_min), float(tol), int(check_every)
+        self.t: list[float] = [0.0]
+        self.r: list[float] = [1.0]
+
+    def __call__(self, t: float, x, v, n_active: int) -> str | None:
+        import bisect
+
+        import numpy as np
+
+        ratio = float(0.5 * np.sum(self.m * np.sum(v * v, axis=1))) / self.k0
+        self.t.append(t)
+        self.r.append(ratio)
+        if t < self.t_min or len(self.t) % self.every:
+            return None
+        k = bisect.bisect_left(self.t, 0.5 * t)
+        change = float(np.max(self.r[k:]) - np.min(self.r[k:]))
+        if change <= 0.25 * self.tol:
+            return (f"energy ratio settled at t = {t:.6g}: it changed by {change:.2g} over "
+                    f"[t/2, t] with {n_active} contacts still active (final to {self.tol:g})")
+        return None
+
+
 def fig7_point(law: str, n_particles: int, alpha: float | None = None, A: float | None = None,
-               b: float | None = None, steps_per_contact: int = 50) -> dict:
+               b: float | None = None, steps_per_contact: int = 50,
+               tol: float = RATIO_TOL) -> dict:
     """One point of Fig. 7: the energy ratio (final / initial kinetic energy) of the column
-    of ``n_particles`` for ``law`` in :data:`FIG7_LAWS` or ``"event-driven"``. Module-level
-    (picklable) so that :func:`fode.scenes.sweep.run_sweep` can farm it out."""
+    of ``n_particles`` for ``law`` in :data:`FIG7_LAWS` or ``"event-driven"``.
+
+    The run goes on until the ratio is final (:class:`SettledRatio`: every pair separated
+    and receding, or a bonded cluster whose ratio can no longer change by ``tol``), at most
+    ``40 np + 100`` contact times. ``final`` says whether it was reached and ``finality``
+    how ("separated", "settled", or why not); a ratio that is not final must not be used as
+    a Fig. 7 value. Module-level (picklable) so that :func:`fode.scenes.sweep.run_sweep` can
+    farm it out."""
     import time
 
     from fode.scenes.event_driven import event_driven_column
@@ -161,31 +212,68 @@ def fig7_point(law: str, n_particles: int, alpha: float | None = None, A: float 
         x = [r * (2 * k + 1) for k in range(n)]
         res = event_driven_column(x, [v] * n, r, m, FIG7["e"], plate=0.0)
         return {"energy_ratio": res.energy_ratio, "status": res.status, "separated": True,
+                "final": res.status >= 0, "finality": "separated",
                 "n_collisions": res.n_collisions, "collapse": res.collapse_time is not None,
                 "wall_time_s": time.perf_counter() - start}
     scene = column_scene(n, law, alpha=alpha, A=A, b=b)
-    res = simulate(scene, column_time(n), steps_per_contact=steps_per_contact,
-                   stop_when_separated=True, record_every=10 ** 9)
+    tc = FIG7["contact_time"]
+    settle = SettledRatio(scene.kinetic_energy(), scene.masses, column_time(n), tol)
+    res = simulate(scene, tc * (FINAL_CAP[0] * n + FINAL_CAP[1]),
+                   steps_per_contact=steps_per_contact, stop_when_separated=True,
+                   record_every=10 ** 9, stop_when=settle)
+    if res.status == 1:
+        finality = "separated"
+    elif res.status == 3:
+        finality = "settled"
+    elif res.status == 0:
+        finality = (f"not final: still changing at the cap t = {res.t[-1]:.4g} s "
+                    f"({FINAL_CAP[0]:g} np + {FINAL_CAP[1]:g} contact times)")
+    else:
+        finality = f"not final: run stopped (status {res.status}): {res.message}"
     orders = sorted({c.order for c in res.contacts if c.order is not None})
     return {"energy_ratio": res.energy_ratio, "status": res.status, "separated": res.status == 1,
-            "n_steps": res.n_steps,
+            "final": res.status in (1, 3), "finality": finality, "message": res.message,
+            "t_end": float(res.t[-1]), "n_steps": res.n_steps,
             "contact_steps": res.contact_steps, "energy_error": res.energy_error,
             "order": orders[0] if len(orders) == 1 else (orders or None),
             "wall_time_s": time.perf_counter() - start}
 
 
+class NotFinal(RuntimeError):
+    """A Fig. 7 run whose energy ratio is not final (see :class:`SettledRatio`)."""
+
+
 def matching_order(n_particles: int, target_ratio: float, *, lo: float = 1e-3, hi: float = 0.4,
-                   xtol: float = 2e-4, steps_per_contact: int = 40) -> float:
+                   xtol: float = 2e-4, steps_per_contact: int = 40,
+                   guess: float | None = None) -> float:
     """The fixed order alpha' for which the fractional column of ``n_particles`` has the
     energy ratio ``target_ratio`` (Brent's method on alpha in [lo, hi]; the ratio falls as
-    alpha grows). Raises ValueError when the target is outside the bracket."""
+    alpha grows). ``guess``: start from a bracket around it (e.g. the neighbour's match).
+    Raises ValueError when the target is outside the bracket, :class:`NotFinal` when a run
+    on the way is not final (failed, or still changing at its cap)."""
     from scipy.optimize import brentq
 
     def f(a: float) -> float:
-        return fig7_point("fractional", n_particles, alpha=a,
-                          steps_per_contact=steps_per_contact)["energy_ratio"] - target_ratio
+        row = fig7_point("fractional", n_particles, alpha=a, steps_per_contact=steps_per_contact)
+        if not row["final"]:
+            raise NotFinal(f"np = {n_particles}, alpha = {a:.6g}: {row['finality']}")
+        return row["energy_ratio"] - target_ratio
 
-    f_lo, f_hi = f(lo), f(hi)
+    if guess is not None:
+        a0, a1 = max(lo, guess * 0.9), min(hi, guess * 1.1)
+        f0, f1 = f(a0), f(a1)
+        while f0 * f1 > 0 and (a0 > lo or a1 < hi):
+            if f0 < 0:  # ratio too low already at a0: go lower
+                a1, f1 = a0, f0
+                a0 = max(lo, a0 * 0.8)
+                f0 = f(a0)
+            else:
+                a0, f0 = a1, f1
+                a1 = min(hi, a1 * 1.2)
+                f1 = f(a1)
+        lo, hi, f_lo, f_hi = a0, a1, f0, f1
+    else:
+        f_lo, f_hi = f(lo), f(hi)
     if f_lo * f_hi > 0:
         raise ValueError(f"target ratio {target_ratio:.4g} for np = {n_particles} is not between "
                          f"the ratios at alpha = {lo} and {hi} ({f_lo + target_ratio:.4g}, "

@@ -9,6 +9,8 @@ energy ledger (kinetic, gravity, elastic, work absorbed by the contacts, dissipa
 * ``1``: stopped early because every particle separates for good (``stop_when_separated``);
 * ``2``: interrupted by the user (Ctrl-C, ``KeyboardInterrupt``): everything computed up to the
   last completed step is kept, and ``message`` says when it stopped;
+* ``3``: stopped by the caller's ``stop_when`` test (e.g. a Fig. 7 energy ratio that has
+  settled); ``message`` says why;
 * ``-1``: failed (``message`` says why); the result holds what was computed before.
 """
 from __future__ import annotations
@@ -22,10 +24,10 @@ import numpy as np
 from fode.scenes.model import Scene
 
 __all__ = ["ContactInterval", "SceneEvent", "SceneResult", "STATUS_END", "STATUS_SEPARATED",
-           "STATUS_INTERRUPTED", "STATUS_FAILED"]
+           "STATUS_INTERRUPTED", "STATUS_STOPPED", "STATUS_FAILED"]
 
 #: status codes of :class:`SceneResult`
-STATUS_END, STATUS_SEPARATED, STATUS_INTERRUPTED, STATUS_FAILED = 0, 1, 2, -1
+STATUS_END, STATUS_SEPARATED, STATUS_INTERRUPTED, STATUS_STOPPED, STATUS_FAILED = 0, 1, 2, 3, -1
 
 
 @dataclass
@@ -100,7 +102,8 @@ class SceneResult:
     kinetic, gravity, elastic, work, dissipated, total), the contact intervals and the
     located events. ``status``: 0 reached t_end, 1 stopped because all particles separate for
     good (``stop_when_separated``), 2 interrupted by the user (Ctrl-C; what was computed up to
-    the last completed step is kept), -1 failed (``message`` says why)."""
+    the last completed step is kept), 3 stopped by ``stop_when``, -1 failed (``message`` says
+    why)."""
 
     scene: Scene
     t: np.ndarray
@@ -123,8 +126,9 @@ class SceneResult:
 
     @property
     def success(self) -> bool:
-        """True when the run ended as asked: reached ``t_end`` or separated for good."""
-        return self.status in (STATUS_END, STATUS_SEPARATED)
+        """True when the run ended as asked: reached ``t_end``, separated for good, or was
+        stopped by ``stop_when``."""
+        return self.status in (STATUS_END, STATUS_SEPARATED, STATUS_STOPPED)
 
     @property
     def interrupted(self) -> bool:

@@ -65,7 +65,7 @@ from fode.scenes.contacts import RELEASE_EPS, ActiveContacts, Geometry, elastic_
 from fode.scenes.model import TOUCH_TOL, Scene
 from fode.scenes.neighbours import particle_pairs, plate_pairs
 from fode.scenes.results import (STATUS_END, STATUS_FAILED, STATUS_INTERRUPTED, STATUS_SEPARATED,
-                                 ContactInterval, SceneEvent, SceneResult)
+                                 STATUS_STOPPED, ContactInterval, SceneEvent, SceneResult)
 
 __all__ = ["simulate", "SceneEngine", "SceneResult", "ContactInterval", "SceneEvent",
            "default_step", "binary_contact_time", "elastic_energy", "RELEASE_EPS"]
@@ -215,12 +215,14 @@ class SceneEngine:
 
     def __init__(self, scene: Scene, h: float, *, method: str = "pece", history: str = "auto",
                  soe_tol: float = 1e-10, record_every: int = 1,
-                 stop_when_separated: bool = False, max_steps: int = 10_000_000) -> None:
+                 stop_when_separated: bool = False, max_steps: int = 10_000_000,
+                 stop_when=None) -> None:
         from fode.solvers.stepper import CaputoStepper
 
         self.scene, self.h = scene, float(h)
         self.record_every, self.max_steps = int(record_every), int(max_steps)
         self.stop_when_separated = bool(stop_when_separated)
+        self.stop_when = stop_when
         self.geo = geo = Geometry(scene)
         self.n, self.d = geo.n, geo.d
         self.nd = self.n * self.d
@@ -628,6 +630,11 @@ class SceneEngine:
         self.x, self.v = x, v
         if separated:
             return STATUS_SEPARATED, f"all particles separate for good at t = {st.t:.6g}"
+        if self.stop_when is not None:
+            why = self.stop_when(float(st.t), x, v, C.n)
+            if why:
+                self.recorder.record(st.t, x, v, y, z, C)
+                return STATUS_STOPPED, str(why)
         return None
 
     def onsets(self, fired: np.ndarray, x: np.ndarray, v: np.ndarray) -> list[tuple]:
@@ -685,7 +692,7 @@ class SceneEngine:
 def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_contact: int = 50,
              method: str = "pece", record_every: int = 1, stop_when_separated: bool = False,
              max_steps: int = 10_000_000, soe_tol: float = 1e-10, history: str = "auto",
-             progress: bool = False) -> SceneResult:
+             progress: bool = False, stop_when=None) -> SceneResult:
     """Integrate ``scene`` from t = 0 to ``t_end`` with step ``h`` (default
     :func:`default_step`), every contact onset and release a located event.
 
@@ -693,7 +700,9 @@ def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_co
     ``stop_when_separated``: stop (status 1) once no contact is active, gravity is zero and
     every pair of particles (and every particle and plate) moves apart, so that no contact
     can ever happen again (free motion on straight lines). ``history``/``soe_tol`` go to the
-    stepper. ``progress``: a progress bar over simulated time. Ctrl-C (in the main thread)
+    stepper. ``progress``: a progress bar over simulated time. ``stop_when(t, x, v, n_active)``:
+    called after every step; a non-empty string it returns ends the run with status 3 and that
+    message (e.g. :func:`fode.scenes.paper.settled_ratio`). Ctrl-C (in the main thread)
     stops after the current step and returns the partial result with status 2. Returns a
     :class:`SceneResult`.
     """
@@ -714,7 +723,7 @@ def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_co
     start_clock = time.perf_counter()
     engine = SceneEngine(scene, h, method=method, history=history, soe_tol=soe_tol,
                          record_every=record_every, stop_when_separated=stop_when_separated,
-                         max_steps=max_steps)
+                         max_steps=max_steps, stop_when=stop_when)
     status, message = engine.run(t_end, progress)
     return engine.result(status, message, time.perf_counter() - start_clock)
 
