@@ -212,7 +212,7 @@ def fig7_point(law: str, n_particles: int, alpha: float | None = None, A: float 
         x = [r * (2 * k + 1) for k in range(n)]
         res = event_driven_column(x, [v] * n, r, m, FIG7["e"], plate=0.0)
         return {"energy_ratio": res.energy_ratio, "status": res.status, "separated": True,
-                "final": res.status >= 0, "finality": "separated",
+                "final": res.status == "separated", "finality": res.status,
                 "n_collisions": res.n_collisions, "collapse": res.collapse_time is not None,
                 "wall_time_s": time.perf_counter() - start}
     scene = column_scene(n, law, alpha=alpha, A=A, b=b)

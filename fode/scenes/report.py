@@ -18,6 +18,8 @@ from fode.scenes.sweep import run_sweep, write_results
 __all__ = ["report_section", "trajectory_task", "fig3_4", "fig5", "fig6", "fig7"]
 
 STACK_ALPHAS = (0.01, 0.3, 0.6, 0.9)
+#: the paper's exponent of alpha' ~ np^b
+PAPER_B = 0.468
 PLANAR_ALPHAS = (0.01, 0.3, 0.6, 0.9)
 FIG7_NPS = (1, 2, 3, 5, 8, 12, 18, 25, 35, 50)
 FIG7_FIT_NPS = (1, 2, 4, 8, 16)
@@ -61,6 +63,19 @@ def trajectory_task(kind: str, alpha: float = 0.3, gap: float = 0.0, t_end: floa
     return {"t": res.t.tolist(), "x": res.x.tolist(), "v_final": res.v[-1].tolist(),
             "contacts": contacts,
             "radii": scene.radii.tolist(), **res.summary()}
+
+
+def _plain_log_ticks(*axes) -> None:
+    """Log axes labelled 0.5, 0.6, ... instead of 5 x 10^-1."""
+    from matplotlib.ticker import FuncFormatter
+
+    fmt = FuncFormatter(lambda v, _: f"{v:g}")
+    for ax in axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if axis.get_scale() == "log":
+                axis.set_major_formatter(fmt)
+                axis.set_minor_formatter(fmt)
+                axis.set_tick_params(which="minor", labelsize=7)
 
 
 def _sweep(tasks: list[dict], func, workers, scheduler, desc) -> list[dict]:
@@ -217,7 +232,71 @@ def fig6(out_dir: Path, alphas=PLANAR_ALPHAS, t_end: float = 0.25, steps_per_con
 
 
 def _fit_task(n_particles: int, target: float) -> dict:
-    return {"alpha_match": paper.matching_order(n_particles, target)}
+    try:
+        return {"alpha_match": paper.matching_order(n_particles, target), "why": ""}
+    except (paper.NotFinal, ValueError) as exc:  # no match, or a run on the way not final
+        return {"alpha_match": None, "why": str(exc)}
+
+
+def _match_task(n_particles: int, target: float, steps_per_contact: int = 25,
+                check_steps: int | None = None) -> dict:
+    """alpha'(np) by :func:`paper.matching_order`, then the ratio at alpha' with the matching
+    step and with ``check_steps`` (step convergence). Picklable."""
+    try:
+        a = paper.matching_order(n_particles, target, steps_per_contact=steps_per_contact,
+                                 xtol=2e-4)
+    except paper.NotFinal as exc:
+        return {"alpha_match": None, "why": f"a run was not final: {exc}"}
+    except ValueError:
+        hi = paper.fig7_point("fractional", n_particles, alpha=0.4,
+                              steps_per_contact=steps_per_contact)
+        return {"alpha_match": None, "ratio_at_0.4": hi["energy_ratio"],
+                "why": (f"no order below 0.4 gives the target: at alpha = 0.4 the ratio is "
+                        f"{hi['energy_ratio']:.4g} > {target:.4g}")}
+    r1 = paper.fig7_point("fractional", n_particles, alpha=a, steps_per_contact=steps_per_contact)
+    out = {"alpha_match": a, "ratio": r1["energy_ratio"], "finality": r1["finality"]}
+    if check_steps:
+        r2 = paper.fig7_point("fractional", n_particles, alpha=a, steps_per_contact=check_steps)
+        out.update(ratio_check=r2["energy_ratio"], check_steps=check_steps,
+                   step_difference=abs(r2["energy_ratio"] - r1["energy_ratio"]))
+    return out
+
+
+def order_matching(out_dir: Path, nps, steps_per_contact: int = 25, workers=None,
+                   scheduler=None) -> tuple[list[dict], str]:
+    """The alpha'(np) table: matches, local slopes, b over several fit ranges and the ratios
+    of the paper's exponent; writes ``fig7_order_matching.csv/json``."""
+    out_dir = Path(out_dir)
+    ed = {n: paper.fig7_point("event-driven", n)["energy_ratio"] for n in nps}
+    tasks = [{"n_particles": n, "target": ed[n], "steps_per_contact": steps_per_contact,
+              "check_steps": 2 * steps_per_contact} for n in sorted(nps, reverse=True)]
+    rows = sorted(_sweep(tasks, _match_task, workers, scheduler, "alpha'(np)"),
+                  key=lambda r: r["n_particles"])
+    ok = [r for r in rows if r["alpha_match"] is not None]
+    for a, b in zip(ok, ok[1:]):
+        b["local_slope"] = (math.log(b["alpha_match"] / a["alpha_match"])
+                            / math.log(b["n_particles"] / a["n_particles"]))
+    fits = {}
+    for lo, hi in ((1, 4), (1, 8), (1, 16), (4, 16), (8, 50), (1, 50)):
+        sel = [r for r in ok if lo <= r["n_particles"] <= hi]
+        if len(sel) >= 2:
+            A, b = paper.fit_power_law([r["n_particles"] for r in sel],
+                                       [r["alpha_match"] for r in sel])
+            fits[f"{lo}-{hi}"] = {"A": A, "b": b, "points": len(sel)}
+    write_results(rows, out_dir, "fig7_order_matching", meta={"fits": fits, "targets": ed})
+    lines = ["| np | event-driven ratio | alpha' | ratio at alpha' (h) | ratio (h/2) | local slope |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["alpha_match"] is None:
+            lines.append(f"| {r['n_particles']} | {r['target']:.4f} | none | {r['why']} | | |")
+        else:
+            lines.append(f"| {r['n_particles']} | {r['target']:.4f} | {r['alpha_match']:.4f} | "
+                         f"{r['ratio']:.5f} | {r.get('ratio_check', float('nan')):.5f} | "
+                         f"{r.get('local_slope', float('nan')):.3f} |")
+    lines.append("")
+    lines.append("Fit ranges: " + "; ".join(f"np {k}: b = {v['b']:.3f} (A = {v['A']:.4g}, "
+                                             f"{v['points']} points)" for k, v in fits.items()))
+    return rows, "\n".join(lines)
 
 
 def fig7(out_dir: Path, nps=FIG7_NPS, fit_nps=FIG7_FIT_NPS, laws=paper.FIG7_LAWS,
@@ -234,13 +313,18 @@ def fig7(out_dir: Path, nps=FIG7_NPS, fit_nps=FIG7_FIT_NPS, laws=paper.FIG7_LAWS
                        for n in sorted(fit_nps, reverse=True)], _fit_task, workers, scheduler,
                       "Fig. 7 fit")
     fit_rows.sort(key=lambda r: r["n_particles"])
-    A, b = paper.fit_power_law([r["n_particles"] for r in fit_rows],
-                               [r["alpha_match"] for r in fit_rows])
+    matched = [r for r in fit_rows if r["alpha_match"] is not None]
+    A, b = paper.fit_power_law([r["n_particles"] for r in matched],
+                               [r["alpha_match"] for r in matched])
+    # the paper's exponent through the np = 1 match (alpha'(1) fixes A)
+    A_paper = next((r["alpha_match"] for r in matched if r["n_particles"] == 1), A)
     fitted = _sweep([{"law": "fractional", "n_particles": n, "A": A, "b": b,
-                      "steps_per_contact": steps_per_contact} for n in sorted(nps, reverse=True)],
+                      "steps_per_contact": steps_per_contact} for n in sorted(nps, reverse=True)]
+                    + [{"law": "fractional", "n_particles": n, "A": A_paper, "b": PAPER_B,
+                        "steps_per_contact": steps_per_contact} for n in sorted(nps, reverse=True)],
                     paper.fig7_point, workers, scheduler, "Fig. 7 fitted")
     for r in fitted:
-        r["law"] = "fractional A np^b"
+        r["law"] = "fractional A np^b" if r["b"] == b else "fractional paper b"
     all_rows = ([{"law": "event-driven", "n_particles": n, **ed[n]} for n in sorted(nps)]
                 + sorted(rows + fitted, key=lambda r: (r["law"], r["n_particles"])))
     meta = {"mass_note": "coefficients from t_c = 1e-4 s, e = 0.949 with the reduced mass of each "
@@ -248,61 +332,81 @@ def fig7(out_dir: Path, nps=FIG7_NPS, fit_nps=FIG7_FIT_NPS, laws=paper.FIG7_LAWS
             "fit": {"A": A, "b": b, "paper_b": 0.468, "points": fit_rows}}
     write_results(all_rows, out_dir, "fig7_energy_ratio", meta=meta)
     write_results(fit_rows, out_dir, "fig7_order_fit", meta={"A": A, "b": b})
+    from fode.contact.analytic import critical_alpha
+
+    a_crit = critical_alpha()
     plt = _plt()
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(9.5, 3.8))
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11.5, 4.4))
     markers = {"event-driven": "s", "linear": "o", "kuwabara-kono": "^", "walton-braun": "v",
-               "fractional": "D", "fractional A np^b": "*"}
-    for law in ["event-driven", *laws, "fractional A np^b"]:
-        # columns that had not separated at the cut-off have no final energy ratio: not drawn
-        sel = sorted((r for r in all_rows if r["law"] == law and r.get("separated", True)),
+               "fractional": "D", "fractional A np^b": "*", "fractional paper b": "P"}
+    for law in ["event-driven", *laws, "fractional A np^b", "fractional paper b"]:
+        # columns whose ratio is not final (see paper.SettledRatio) are not drawn
+        sel = sorted((r for r in all_rows if r["law"] == law and r.get("final", True)),
                      key=lambda r: r["n_particles"])
         if sel:
             label = law if law != "fractional" else f"fractional alpha = {paper.FIG7['alpha']}"
             if law == "fractional A np^b":
-                label = f"fractional alpha' = {A:.3g} np^{b:.3f}"
-            ax.plot([r["n_particles"] for r in sel], [r["energy_ratio"] for r in sel],
-                    marker=markers.get(law, "."), ms=4, lw=1, label=label)
-    ax.set_xlabel("np")
-    ax.set_ylabel("energy ratio E_kin(end) / E_kin(0)")
-    ax.set_ylim(0, 1.02)
-    ax.legend(fontsize=7)
-    ax.set_title("Fig. 7: touching column on a plate", fontsize=9)
-    nn = np.array([r["n_particles"] for r in fit_rows], float)
-    ax2.loglog(nn, [r["alpha_match"] for r in fit_rows], "o", label="alpha' matching event-driven")
-    grid = np.geomspace(nn.min(), max(nn.max(), max(nps)), 50)
-    ax2.loglog(grid, A * grid ** b, "-", label=f"fit {A:.3g} np^{b:.3f} (paper: ~np^0.468)")
-    ax2.set_xlabel("np")
-    ax2.set_ylabel("alpha'")
-    ax2.legend(fontsize=7)
+                label = f"fractional, fitted alpha' = {A:.3g} np^{b:.3f}"
+            if law == "fractional paper b":
+                label = f"fractional, paper's alpha' = {A_paper:.3g} np^{PAPER_B}"
+            ax.semilogy([r["n_particles"] for r in sel], [r["energy_ratio"] for r in sel],
+                        marker=markers.get(law, "."), ms=4, lw=1, label=label,
+                        color="k" if law == "event-driven" else None)
+    ax.set_xlabel("number of beads np")
+    ax.set_ylabel("energy ratio E_kin(final) / E_kin(0)")
+    ax.grid(True, which="both", lw=0.3, alpha=0.5)
+    ax.legend(fontsize=7, loc="lower left")
+    ax.set_title("(a) energy ratio of a touching column hitting a plate (final values)", fontsize=9)
+    nn = np.array([r["n_particles"] for r in matched], float)
+    ax2.loglog(nn, [r["alpha_match"] for r in matched], "o", color="C3",
+               label="alpha' matching the event-driven ratio")
+    grid = np.geomspace(nn.min(), nn.max(), 50)  # the fit over its own data only
+    ax2.loglog(grid, A * grid ** b, "-", color="C3", lw=1, label=f"least squares {A:.3g} np^{b:.3f}")
+    grid2 = np.geomspace(1, max(nps), 50)
+    ax2.loglog(grid2, A_paper * grid2 ** PAPER_B, "--", color="C7", lw=1,
+               label=f"paper's exponent: {A_paper:.3g} np^{PAPER_B}")
+    ax2.axhline(a_crit, color="k", lw=0.8, ls=":")
+    ax2.text(1.05, a_crit * 1.05, f"critical order {a_crit:.4f} (no release above)", fontsize=7)
+    ax2.set_xlabel("number of beads np")
+    ax2.set_ylabel("fractional order alpha'")
+    ax2.set_ylim(top=0.6)
+    ax2.grid(True, which="both", lw=0.3, alpha=0.5)
+    ax2.legend(fontsize=7, loc="lower right")
+    ax2.set_title("(b) order alpha'(np) giving the event-driven ratio", fontsize=9)
+    _plain_log_ticks(ax, ax2)
     fig.tight_layout()
     fig.savefig(out_dir / "fig7_energy_ratio.png", dpi=110)
     plt.close(fig)
     sims = rows + fitted
     cost = sum(r["wall_time_s"] for r in sims)
     csteps = sum(r["contact_steps"] for r in sims)
-    table = ["| np | event-driven | " + " | ".join(laws) + f" | fractional A np^b |",
-             "|---|---|" + "---|" * (len(laws) + 1)]
+    table = ["| np | event-driven | " + " | ".join(laws) + " | fractional A np^b | paper's np^0.468 |",
+             "|---|---|" + "---|" * (len(laws) + 2)]
     for n in sorted(nps):
         vals = [f"{ed[n]['energy_ratio']:.4f}"]
-        for law in [*laws, "fractional A np^b"]:
+        for law in [*laws, "fractional A np^b", "fractional paper b"]:
             hit = [r for r in all_rows if r["law"] == law and r["n_particles"] == n]
             if not hit:
                 vals.append("-")
-            else:  # a dagger: the column had not separated at the cut-off
-                vals.append(f"{hit[0]['energy_ratio']:.4f}" + ("" if hit[0]["separated"] else " †"))
+            else:  # a dagger: the ratio is not final
+                vals.append(f"{hit[0]['energy_ratio']:.4f}" + ("" if hit[0]["final"] else " †"))
         table.append(f"| {n} | " + " | ".join(vals) + " |")
     collapse = [n for n in sorted(nps) if ed[n]["collapse"]]
-    from fode.contact.analytic import critical_alpha
-
-    a_crit = critical_alpha()
     n_crit = (a_crit / A) ** (1.0 / b) if A > 0 and b > 0 else math.inf
-    crit_note = (f" Beyond np = {n_crit:.1f} the fitted order exceeds the critical order "
-                 f"{a_crit:.4f} above which an unloaded fractional contact never releases "
-                 "(cohesion): there the column creeps into the plate and never separates."
-                 if n_crit < max(nps) else "")
-    crit_note += (" **†**: the column had not separated when the run was cut off (4 np + 10 "
-                  "contact times); the value is the kinetic energy left at the cut-off, not a "
-                  "final ratio, and is not drawn.")
+    crit_note = (f" The fitted line would pass the critical order {a_crit:.4f} at np = "
+                 f"{n_crit:.1f}; that is an extrapolation beyond the matched points, not a "
+                 "measured match (see `examples/fig7_order_matching.py` for alpha'(np) to np = 50)."
+                 if n_crit < max(nps) and n_crit > max(nn) else "")
+    no_match = [f"np = {r['n_particles']}: {r['why']}" for r in fit_rows if r["alpha_match"] is None]
+    crit_note += (" No match: " + "; ".join(no_match) + "." if no_match else "")
+    crit_note += (" **†**: the ratio is not final (the run reached its cap, 40 np + 100 "
+                  "contact times, still changing, or stopped); it is not drawn.")
+    paper_rows = sorted((r for r in fitted if r["law"] == "fractional paper b"),
+                        key=lambda r: r["n_particles"])
+    paper_note = (f" With the paper's exponent, alpha' = {A_paper:.4g} np^{PAPER_B} (through the "
+                  "np = 1 match), the ratios are " + ", ".join(
+                      f"np = {r['n_particles']}: {r['energy_ratio']:.4f} (event-driven "
+                      f"{ed[r['n_particles']]['energy_ratio']:.4f})" for r in paper_rows) + ".")
     return ("### Fig. 7: energy ratio of a touching column against np\n\n"
             "r = 1.5 mm, m = 1.414e-5 kg, -0.5 m/s, touching beads (the lowest touching the plate), "
             "no gravity. **Coefficients** for t_c = 1e-4 s and e = 0.949 from the reduced mass of "
@@ -311,11 +415,15 @@ def fig7(out_dir: Path, nps=FIG7_NPS, fit_nps=FIG7_FIT_NPS, laws=paper.FIG7_LAWS
             "linear k and c. Event-driven reference: sequential binary collisions from the plate "
             "upwards (`fode.scenes.event_driven`)"
             + (f"; inelastic collapse detected for np = {collapse}" if collapse else "") + ". "
-            f"Runs end when all beads separate for good, else at 4 np + 10 contact times.\n\n"
+            "**Finality**: a run ends when every bead separates for good, or when its ratio has "
+            f"settled (changed by at most {paper.RATIO_TOL / 4:g} over the last doubling of the "
+            f"run time: final to {paper.RATIO_TOL:g} for tails decaying at least like t^-1/2), "
+            "at most 40 np + 100 contact times.\n\n"
             f"**Fitted order**: alpha'(np) matching the event-driven ratio at np = "
-            f"{list(fit_nps)}: " + ", ".join(f"{r['alpha_match']:.4f}" for r in fit_rows)
+            f"{list(fit_nps)}: " + ", ".join(f"{r['alpha_match']:.4f}" if r["alpha_match"] else "none"
+                                             for r in fit_rows)
             + f"; least squares gives alpha' = {A:.4g} np^{b:.3f}, **b = {b:.3f}** "
-            "(the paper reports b ~ 0.468)." + crit_note + "\n\n" + "\n".join(table) +
+            "(the paper reports b ~ 0.468)." + crit_note + paper_note + "\n\n" + "\n".join(table) +
             f"\n\n![Fig. 7](fig7_energy_ratio.png)\n\nMD cost: {len(sims)} runs, "
             f"{csteps} contact-steps, {cost:.1f} s of worker time "
             f"({1e6 * cost / max(csteps, 1):.1f} us per contact-step). "

@@ -1,0 +1,44 @@
+"""Paper Fig. 7, the fitted order: alpha'(np), the fixed fractional order for which the column
+of np beads has the event-driven energy ratio, with local slopes, the exponent b for several
+fit ranges, and the ratios that the paper's alpha' = A np^0.468 would give.
+
+    python examples/fig7_order_matching.py [--nps 1,2,3,5,8,12,16,20,25,30,40,50]
+                                           [--steps-per-contact 25] [--out DIR] [--workers N]
+
+Each match is Brent's method on alpha in [0.001, 0.4] (below the critical order 0.4009, above
+which a binary contact never releases); every run goes on until its energy ratio is final
+(fode.scenes.paper.SettledRatio) and a match that needs a run that is not final is reported
+as such. Each matched order is re-run at twice the steps per contact: the two ratios show the
+step convergence. Writes fig7_order_matching.csv/json into DIR (default fode-examples/).
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from fode.scenes.report import order_matching
+from fode.scenes.sweep import add_executor_arguments
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--nps", default="1,2,3,5,8,12,16,20,25,30,40,50",
+                   help="comma-separated column lengths np to match (default: %(default)s)")
+    p.add_argument("--steps-per-contact", type=int, default=25,
+                   help="steps per binary contact time of the matching runs; the check runs "
+                        "use twice as many (default: %(default)s)")
+    p.add_argument("--out", default="fode-examples",
+                   help="output folder for the CSV/JSON (default: %(default)s/)")
+    add_executor_arguments(p)
+    args = p.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows, summary = order_matching(out, [int(n) for n in args.nps.split(",")],
+                                   steps_per_contact=args.steps_per_contact,
+                                   workers=args.workers, scheduler=args.scheduler)
+    print(summary)
+    print(f"data written to {out / 'fig7_order_matching.csv'}")
+
+
+if __name__ == "__main__":
+    main()
