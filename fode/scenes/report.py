@@ -82,32 +82,74 @@ def _sweep(tasks: list[dict], func, workers, scheduler, desc) -> list[dict]:
     return run_sweep(func, tasks, workers=workers, scheduler=scheduler, progress=True, desc=desc)
 
 
-def _bold_segments(ax, t, y, contacts, particle, t_end, **kw):
-    for c in contacts:
-        if c["one_body"] and particle in ((c["i"],) if c["plate"] else (c["i"], c["j"])):
-            t_off = c["t_off"] if c["t_off"] is not None else t_end
-            sel = (t >= c["t_on"]) & (t <= t_off)
-            ax.plot(t[sel], y[sel], lw=3.2, solid_capstyle="butt", **kw)
+#: overlap (m) above which a contact counts as loaded in the plots (thick line)
+LOADED_OVERLAP = 1e-6
 
 
-def _plot_1d(rows, title, path, labels):
+def _overlaps_1d(x: np.ndarray, radii: np.ndarray, plate: bool) -> dict:
+    """Overlap against time of neighbouring beads (and of the lowest bead on the plate at
+    x = 0) of a 1-D column: ``{(i, j): z(t)}``, ``j = "plate"`` for the plate."""
+    order = np.argsort(x[0])
+    out = {}
+    for a, b in zip(order, order[1:]):
+        out[(int(a), int(b))] = radii[a] + radii[b] - np.abs(x[:, b] - x[:, a])
+    if plate:
+        out[(int(order[0]), "plate")] = radii[order[0]] - x[:, order[0]]
+    return out
+
+
+def _plot_1d(rows, title, path, labels, plate: bool = True):
+    """Bead centres against time, one panel per row (shared axes), the plate and the line
+    x = r where a bead touches it, thick where the bead is in a loaded contact (overlap above
+    LOADED_OVERLAP), red crosses where an overlap exceeds half a radius."""
     plt = _plt()
-    fig, axes = plt.subplots(1, len(rows), figsize=(max(3.6 * len(rows), 6.0), 3.6), sharey=True,
-                             squeeze=False)
+    fig, axes = plt.subplots(1, len(rows), figsize=(max(3.3 * len(rows) + 1.6, 6.0), 3.9),
+                             sharey=True, sharex=True, squeeze=False)
     for ax, row, lab in zip(axes[0], rows, labels):
         t = np.asarray(row["t"])
         x = np.asarray(row["x"])[:, :, 0]
+        radii = np.asarray(row["radii"])
+        ov = _overlaps_1d(x, radii, plate)
         for p in range(x.shape[1]):
-            line, = ax.plot(t, x[:, p], lw=0.9)
-            _bold_segments(ax, t, x[:, p], row["contacts"], p, t[-1], color=line.get_color())
-        ax.axhline(0.0, color="k", lw=0.6)
+            line, = ax.plot(t, x[:, p], lw=0.9, label=f"bead {p + 1}")
+            loaded = np.zeros(len(t), bool)
+            for (i, j), z in ov.items():
+                if p in (i, j):
+                    loaded |= z > LOADED_OVERLAP
+            ax.plot(t, np.where(loaded, x[:, p], np.nan), lw=3.0, color=line.get_color(),
+                    solid_capstyle="butt")
+        big = np.zeros(len(t), bool)
+        for (i, j), z in ov.items():
+            big_ij = z > LARGE_FRACTION * radii[i]
+            if big_ij.any():
+                ax.plot(t[big_ij], x[big_ij, i], "x", color="red", ms=3, mew=0.6)
+                big |= big_ij
+        if plate:
+            ax.axhspan(-0.004, 0.0, color="0.75", lw=0)
+            ax.axhline(0.0, color="0.3", lw=0.8)
+            ax.axhline(float(radii.min()), color="0.3", lw=0.6, ls="--")
         ax.set_title(lab, fontsize=9)
-        ax.set_xlabel("t [s]")
-    axes[0][0].set_ylabel("x (centre) [m]")
-    fig.suptitle(title + "\n(thick: in a contact lasting > 2 binary contact times)", fontsize=9)
-    fig.tight_layout()
+        ax.set_xlabel("time t [s]")
+        ax.grid(True, lw=0.3, alpha=0.5)
+    axes[0][0].set_ylabel("bead centre x [m]")
+    handles, names = axes[0][0].get_legend_handles_labels()
+    from matplotlib.lines import Line2D
+
+    extra = [Line2D([], [], color="0.4", lw=3.0, label="thick: loaded contact (z > 1 um)"),
+             Line2D([], [], color="red", marker="x", ls="", label="overlap > r/2")]
+    if plate:
+        extra += [Line2D([], [], color="0.3", lw=0.8, label="plate (x = 0)"),
+                  Line2D([], [], color="0.3", lw=0.6, ls="--", label="x = r: touching the plate")]
+    fig.legend(handles + extra, names + [h.get_label() for h in extra], loc="center right",
+               fontsize=7, frameon=False)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1 - 1.5 / fig.get_figwidth(), 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+#: overlaps above this fraction of the radius are outside the contact laws' range (marked)
+LARGE_FRACTION = 0.5
 
 
 def fig3_4(out_dir: Path, alphas=STACK_ALPHAS, t_end: float = 0.25, steps_per_contact: int = 50,
@@ -155,14 +197,58 @@ def fig3_4(out_dir: Path, alphas=STACK_ALPHAS, t_end: float = 0.25, steps_per_co
             "\n\nData: `fig3_4_stack.csv`, `fig3_4_stack.json`.\n")
 
 
+def _plot_fig5(row: dict, path: Path) -> None:
+    """(a) centres in the free-falling frame (x + g t^2 / 2: free flight is a straight line),
+    (b) the gaps of the two pairs (negative: overlap) with the onsets and the order switch."""
+    plt = _plt()
+    t = np.asarray(row["t"])
+    x = np.asarray(row["x"])[:, :, 0]
+    radii = np.asarray(row["radii"])
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11.0, 4.2))
+    xf = x + 0.5 * paper.G * t[:, None] ** 2
+    for p in range(x.shape[1]):
+        ax.plot(t, xf[:, p], lw=1.0, label=f"bead {p + 1}")
+    ax.set_ylabel("x + g t^2/2 [m]  (centre in the free-falling frame)")
+    ax.set_xlabel("time t [s]")
+    ax.set_title("(a) centres; gravity removed: free flight is a straight line", fontsize=9)
+    ax.legend(fontsize=7, loc="upper right")
+    ax.grid(True, lw=0.3, alpha=0.5)
+    for (i, j), z in _overlaps_1d(x, radii, plate=False).items():
+        ax2.plot(t, -z * 1e3, lw=1.0, label=f"gap bead {i + 1} - bead {j + 1}")
+    ax2.axhline(0.0, color="0.3", lw=0.6)
+    for c in row["contacts"]:
+        ax2.axvline(c["t_on"], color="0.5", lw=0.7, ls=":",
+                    label=f"onset {c['i'] + 1}-{c['j'] + 1} at {c['t_on']:.4f} s: "
+                          f"{c['impact_velocity']:.2f} m/s, alpha = {c['order']:g}")
+        for t_sw, a_new in c.get("order_changes") or []:
+            ax2.axvline(t_sw, color="C3", lw=1.0,
+                        label=f"order switch of pair {c['i'] + 1}-{c['j'] + 1} at {t_sw:.4f} s: "
+                              f"alpha {c['order']:g} -> {a_new:g}")
+        if c["t_off"] is not None:
+            ax2.plot([c["t_off"]], [0.0], "o", ms=4, color="k")
+    z_all = np.concatenate([z for z in _overlaps_1d(x, radii, plate=False).values()])
+    first = min(c["t_on"] for c in row["contacts"]) if row["contacts"] else 0.0
+    ax2.set_xlim(max(0.0, first - 0.006), t[-1])
+    ax2.set_ylim(-1.25e3 * float(np.max(z_all)), 1.5)
+    ax2.set_ylabel("gap [mm]  (negative: overlap)")
+    ax2.set_xlabel("time t [s]")
+    ax2.set_title("(b) pair gaps; black dots: releases", fontsize=9)
+    ax2.legend(fontsize=6.5, loc="upper left")
+    ax2.grid(True, lw=0.3, alpha=0.5)
+    fig.suptitle("Fig. 5: order by impact velocity (0.45 below 0.5 m/s, 0.05 above), "
+                 "three beads under gravity, no plate", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def fig5(out_dir: Path, t_end: float = 0.12, steps_per_contact: int = 50,
          workers: int | None = None, scheduler: str | None = None) -> str:
     """Fig. 5: three beads, alpha chosen at each onset from the impact velocity."""
     out_dir = Path(out_dir)
     (row,) = _sweep([{"kind": "switching", "t_end": t_end, "steps_per_contact": steps_per_contact}],
                     trajectory_task, 1, None, "Fig. 5")
-    _plot_1d([row], "Fig. 5: alpha by impact velocity (0.45 below 0.5 m/s, 0.05 above)",
-             out_dir / "fig5_switching.png", ["three beads under gravity"])
+    _plot_fig5(row, out_dir / "fig5_switching.png")
     write_results(row["contacts"], out_dir, "fig5_contacts")
     def changes(c):
         ch = c.get("order_changes") or []
@@ -193,28 +279,46 @@ def fig6(out_dir: Path, alphas=PLANAR_ALPHAS, t_end: float = 0.25, steps_per_con
              for a in alphas]
     rows = _sweep(tasks, trajectory_task, workers, scheduler, "Fig. 6")
     plt = _plt()
-    fig, axes = plt.subplots(1, len(rows), figsize=(3.3 * len(rows), 3.8), squeeze=False)
+    fig, axes = plt.subplots(1, len(rows), figsize=(3.2 * len(rows) + 1.4, 3.9), squeeze=False,
+                             sharex=True, sharey=True)
+    marks = np.arange(0.05, t_end + 1e-12, 0.05)
     for ax, row in zip(axes[0], rows):
         t = np.asarray(row["t"])
         x = np.asarray(row["x"])
         for p in range(x.shape[1]):
-            line, = ax.plot(x[:, p, 0], x[:, p, 1], lw=0.8)
+            line, = ax.plot(x[:, p, 0], x[:, p, 1], lw=0.8, label=f"disc {p + 1}")
             col = line.get_color()
-            ax.add_patch(plt.Circle(x[0, p], row["radii"][p], fill=False, color=col, lw=0.6))
+            ax.add_patch(plt.Circle(x[0, p], row["radii"][p], fill=False, color=col, lw=0.6,
+                                    ls="--"))
+            ax.add_patch(plt.Circle(x[-1, p], row["radii"][p], fill=True, color=col, alpha=0.35,
+                                    lw=0))
             for c in row["contacts"]:
                 if c["one_body"] and p in (c["i"], c["j"]):
                     t_off = c["t_off"] if c["t_off"] is not None else t[-1]
                     sel = (t >= c["t_on"]) & (t <= t_off)
                     ax.plot(x[sel, p, 0], x[sel, p, 1], lw=3.2, color=col)
+            k = np.searchsorted(t, marks)
+            k = k[k < len(t)]
+            ax.plot(x[k, p, 0], x[k, p, 1], "o", ms=2.2, color=col)
         ax.set_aspect("equal")
         n_body = sum(c["one_body"] for c in row["contacts"])
-        ax.set_title(f"alpha = {row['alpha']:g} ({len(row['contacts'])} contacts, "
-                     f"{n_body} as one body)", fontsize=8)
+        ax.set_title(f"alpha = {row['alpha']:g}: {len(row['contacts'])} contacts, "
+                     f"{n_body} as one body", fontsize=8)
         ax.set_xlabel("x [m]")
+        ax.grid(True, lw=0.3, alpha=0.5)
     axes[0][0].set_ylabel("y [m]")
-    fig.suptitle("Fig. 6: four discs in 2-D (thin: moving separately; thick: moving as one body)",
-                 fontsize=9)
-    fig.tight_layout()
+    from matplotlib.lines import Line2D
+
+    handles, names = axes[0][0].get_legend_handles_labels()
+    extra = [Line2D([], [], color="0.4", ls="--", lw=0.6, label="dashed circle: start"),
+             Line2D([], [], color="0.4", marker="o", ls="", alpha=0.4, ms=8, label=f"filled: t = {t_end:g} s"),
+             Line2D([], [], color="0.4", marker="o", ls="", ms=2.2, label="dots: every 0.05 s"),
+             Line2D([], [], color="0.4", lw=3.2, label="thick: moving as one body")]
+    fig.legend(handles + extra, names + [h.get_label() for h in extra], loc="center right",
+               fontsize=7, frameon=False)
+    fig.suptitle("Fig. 6: four discs in 2-D, disc 1 at (0, -0.4) m/s onto three at rest, "
+                 "no gravity", fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1 - 1.5 / fig.get_figwidth(), 1))
     fig.savefig(out_dir / "fig6_planar.png", dpi=110)
     plt.close(fig)
     summary = [{k: v for k, v in r.items() if k not in ("t", "x", "contacts", "radii", "v_final")}
