@@ -1,23 +1,33 @@
-"""Paper Figs. 3 and 4: four beads stacked over a plate, for several fractional orders.
+"""Paper Figs. 3 and 4: four beads stacked over a plate under gravity, for several fractional
+orders, with gaps of 5e-4 m between the beads (Fig. 3) and touching beads (Fig. 4).
 
     python examples/fig3_4_stack.py [--alphas 0.01,0.3,0.6,0.9] [--t-end 0.25] [--out DIR]
                                     [--workers N | --scheduler ADDRESS]
 
 Writes fig3_stack.png, fig4_stack_touching.png and fig3_4_stack.csv/json into DIR.
 """
-import argparse
-from pathlib import Path
+import csv
 
-from fode.scenes.report import fig3_4
+from _common import add_out, out_dir, parser, report_written
+
+from fode.scenes.report import STACK_ALPHAS, fig3_4
 from fode.scenes.sweep import add_executor_arguments
 
-parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-parser.add_argument("--alphas", default="0.01,0.3,0.6,0.9")
-parser.add_argument("--t-end", type=float, default=0.25)
-parser.add_argument("--out", default="fode-examples")
-add_executor_arguments(parser)
-args = parser.parse_args()
-out = Path(args.out)
-out.mkdir(parents=True, exist_ok=True)
-print(fig3_4(out, alphas=[float(a) for a in args.alphas.split(",")], t_end=args.t_end,
-             workers=args.workers, scheduler=args.scheduler))
+p = parser(__doc__)
+p.add_argument("--alphas", default=",".join(map(str, STACK_ALPHAS)),
+               help="comma-separated fractional orders, one panel each")
+p.add_argument("--t-end", type=float, default=0.25, help="simulated time in seconds")
+add_out(p)
+add_executor_arguments(p)
+args = p.parse_args()
+out = out_dir(args)
+fig3_4(out, alphas=[float(a) for a in args.alphas.split(",")], t_end=args.t_end,
+       workers=args.workers, scheduler=args.scheduler)
+print("Figs. 3/4: four beads over a plate")
+with open(out / "fig3_4_stack.csv") as fh:
+    for row in csv.DictReader(fh):
+        print(f"  l_j = {float(row['gap']):g} m, alpha = {float(row['alpha']):g}: "
+              f"{row['n_contacts']} contacts, {row['n_releases']} releases, energy residual "
+              f"{float(row['energy_error']):.2g}")
+report_written(out, ["fig3_stack.png", "fig4_stack_touching.png", "fig3_4_stack.csv",
+                     "fig3_4_stack.json"])

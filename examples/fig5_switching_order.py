@@ -1,17 +1,27 @@
 """Paper Fig. 5: three beads under gravity, the order of each contact chosen at its onset from
-the impact velocity (0.45 below 0.5 m/s, 0.05 above).
+the impact velocity (0.45 below 0.5 m/s, 0.05 above); the third bead's order applies to the
+touching cluster and breaks the cohesive pair.
 
     python examples/fig5_switching_order.py [--t-end 0.12] [--out DIR]
+
+Writes fig5_switching.png and fig5_contacts.csv/json into DIR.
 """
-import argparse
-from pathlib import Path
+import csv
+
+from _common import add_out, out_dir, parser, report_written
 
 from fode.scenes.report import fig5
 
-parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-parser.add_argument("--t-end", type=float, default=0.12)
-parser.add_argument("--out", default="fode-examples")
-args = parser.parse_args()
-out = Path(args.out)
-out.mkdir(parents=True, exist_ok=True)
-print(fig5(out, t_end=args.t_end))
+p = parser(__doc__)
+p.add_argument("--t-end", type=float, default=0.12, help="simulated time in seconds")
+add_out(p)
+args = p.parse_args()
+out = out_dir(args)
+fig5(out, t_end=args.t_end)
+print("Fig. 5: order switching with the impact velocity")
+with open(out / "fig5_contacts.csv") as fh:
+    for c in csv.DictReader(fh):
+        off = "never releases" if not c["t_off"] else f"releases at {float(c['t_off']):.4f} s"
+        print(f"  contact {c['pair']}: onset {float(c['t_on']):.4f} s at "
+              f"{float(c['impact_velocity']):.3f} m/s, alpha {float(c['order']):g}, {off}")
+report_written(out, ["fig5_switching.png", "fig5_contacts.csv", "fig5_contacts.json"])

@@ -13,31 +13,29 @@ step convergence. Writes fig7_order_matching.csv/json into DIR (default fode-exa
 """
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
+from _common import add_out, out_dir, parser, report_written
 
 from fode.scenes.report import order_matching
 from fode.scenes.sweep import add_executor_arguments
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__)
     p.add_argument("--nps", default="1,2,3,5,8,12,16,20,25,30,40,50",
-                   help="comma-separated column lengths np to match (default: %(default)s)")
+                   help="comma-separated column lengths np to match ")
     p.add_argument("--steps-per-contact", type=int, default=25,
                    help="steps per binary contact time of the matching runs; the check runs "
-                        "use twice as many (default: %(default)s)")
-    p.add_argument("--out", default="fode-examples",
-                   help="output folder for the CSV/JSON (default: %(default)s/)")
+                        "use twice as many ")
+    add_out(p)
     add_executor_arguments(p)
     args = p.parse_args()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = out_dir(args)
     rows, summary = order_matching(out, [int(n) for n in args.nps.split(",")],
                                    steps_per_contact=args.steps_per_contact,
                                    workers=args.workers, scheduler=args.scheduler)
+    print("alpha'(np) matching the event-driven energy ratio")
     print(summary)
-    print(f"data written to {out / 'fig7_order_matching.csv'}")
+    report_written(out, ["fig7_order_matching.csv", "fig7_order_matching.json"])
 
 
 if __name__ == "__main__":

@@ -1,28 +1,30 @@
 """Restitution coefficient and contact time of the fractional law against its order alpha,
 numerical (fode.contact.rebound on fode.solve) against the exact Mittag-Leffler solution, for
-both release criteria; the critical order above which the contact never releases.
+both release criteria, and the critical order above which the contact never releases.
 
-    python examples/rebound_sweep.py [--steps 2000] [--count 13] [--out rebound_sweep.png]
+    python examples/rebound_sweep.py [--steps 2000] [--count 13] [--out DIR]
+
+Writes rebound_sweep.png into DIR.
 
 (The same sweep from the command line: ``fode rebound --law fractional --k 5000 --c 0.4
 --mass 0.0042 --velocity 0.2 --sweep alpha=0:0.6:61``.)
 """
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
+from _common import add_out, out_dir, parser, report_written
 
 from fode.contact.analytic import critical_alpha
 from fode.contact.report import alpha_table
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__)
     p.add_argument("--steps", type=int, default=2000, help="steps per contact-time scale")
     p.add_argument("--count", type=int, default=13, help="number of orders in [0, 0.6]")
-    p.add_argument("--out", default="rebound_sweep.png")
+    add_out(p)
     args = p.parse_args()
+    out = out_dir(args)
     rows = alpha_table(np.linspace(0.0, 0.6, args.count), args.steps)
     print(f"critical order (release='overlap'): {critical_alpha():.10f}")
     print(f"{'alpha':>6} {'release':>8} {'e fode':>12} {'e exact':>12} {'rel.err':>9} {'t_c fode':>12} {'t_c exact':>12} {'rel.err':>9}")
@@ -46,8 +48,8 @@ def main() -> None:
     a1.set_xlabel("alpha"); a1.set_ylabel("restitution e"); a1.legend(fontsize=8)
     a2.set_xlabel("alpha"); a2.set_ylabel("contact time (ms)"); a2.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(args.out, dpi=110)
-    print(f"figure written to {args.out}")
+    fig.savefig(out / "rebound_sweep.png", dpi=110)
+    report_written(out, ["rebound_sweep.png"])
 
 
 if __name__ == "__main__":

@@ -534,6 +534,70 @@ def fig7(out_dir: Path, nps=FIG7_NPS, fit_nps=FIG7_FIT_NPS, laws=paper.FIG7_LAWS
             "Data: `fig7_energy_ratio.csv/json`, `fig7_order_fit.csv/json`.\n")
 
 
+def _json_rows(path: Path) -> tuple[list[dict], dict]:
+    import json
+
+    if not path.exists():
+        return [], {}
+    data = json.loads(path.read_text())
+    return data.get("rows", []), data.get("meta", {})
+
+
+def reproduction_table(out_dir: Path) -> str:
+    """Claim-by-claim table (claim, paper, fode, verdict, command) from the data files that
+    the figure functions wrote into ``out_dir``."""
+    out_dir = Path(out_dir)
+    rows = []
+    st, _ = _json_rows(out_dir / "fig3_4_stack.json")
+    hi = [r for r in st if r["alpha"] == max((q["alpha"] for q in st), default=None)]
+    if hi:
+        warned = any(r.get("warnings") for r in hi)
+        rows.append(("Figs. 3/4: at alpha = 0.9 the trajectories tend to constant values",
+                     "beads come to rest", "the stack creeps into the plate (z ~ t^alpha); "
+                     + ("overlaps exceed r/2" if warned else "no rest within t_end"),
+                     "differs", "python examples/fig3_4_stack.py"))
+    c5, _ = _json_rows(out_dir / "fig5_contacts.json")
+    if c5:
+        broke = any(c["order"] == 0.45 and c["t_off"] is not None for c in c5)
+        rows.append(("Fig. 5: the third, faster impact (low order) breaks the cohesive pair",
+                     "pair separates", "pair separates" if broke else "pair stays bonded",
+                     "reproduced" if broke else "differs",
+                     "python examples/fig5_switching_order.py"))
+    f6, _ = _json_rows(out_dir / "fig6_planar.json")
+    if f6:
+        lo = min(f6, key=lambda r: r["alpha"])
+        top = max(f6, key=lambda r: r["alpha"])
+        ok = top["n_one_body"] > lo["n_one_body"]
+        rows.append(("Fig. 6: at high alpha discs move as one body",
+                     "clusters at high alpha", f"one-body contacts: {lo['n_one_body']} at alpha "
+                     f"{lo['alpha']:g}, {top['n_one_body']} at {top['alpha']:g}",
+                     "reproduced" if ok else "differs", "python examples/fig6_2d.py"))
+    f7, meta = _json_rows(out_dir / "fig7_energy_ratio.json")
+    if f7:
+        nmax = max(r["n_particles"] for r in f7)
+        get = {(r["law"], r["n_particles"]): r for r in f7}
+        fr, wb = get.get(("fractional", nmax)), get.get(("walton-braun", nmax))
+        if fr and wb:
+            d = abs(fr["energy_ratio"] - wb["energy_ratio"])
+            rows.append(("Fig. 7: fractional alpha = 0.026 behaves like the hysteretic law",
+                         "curves close", f"np = {nmax}: {fr['energy_ratio']:.4f} vs Walton-Braun "
+                         f"{wb['energy_ratio']:.4f}", "reproduced" if d < 0.02 else "differs",
+                         "python examples/fig7_energy_ratio.py"))
+        fit = meta.get("fit", {})
+        if fit:
+            b = fit["b"]
+            rows.append(("Fig. 7: alpha' ~ np^0.468", "b = 0.468",
+                         f"b = {b:.3f} over np = {[q['n_particles'] for q in fit['points']]}; "
+                         "local slope not constant (see examples/fig7_order_matching.py)",
+                         "reproduced" if abs(b - 0.468) < 0.05 else "differs",
+                         "python examples/fig7_order_matching.py"))
+    if not rows:
+        return ""
+    lines = ["| claim | paper | fode | verdict | command |", "|---|---|---|---|---|"]
+    lines += [f"| {a} | {b} | {c} | **{d}** | `{e}` |" for a, b, c, d, e in rows]
+    return "### Reproducing the paper (from the runs above)\n\n" + "\n".join(lines) + "\n"
+
+
 def report_section(out_dir: Path, quick: bool) -> str:
     """All of Figs. 3-7 into ``out_dir``; returns the Markdown of the section."""
     out_dir = Path(out_dir)
@@ -552,4 +616,4 @@ def report_section(out_dir: Path, quick: bool) -> str:
         parts = [fig3_4(out_dir, workers=workers), fig5(out_dir), fig6(out_dir, workers=workers),
                  fig7(out_dir, workers=workers)]
         head = ""
-    return head + "\n".join(parts)
+    return head + "\n".join(parts) + "\n" + reproduction_table(out_dir)
