@@ -103,7 +103,7 @@ def _plot_1d(rows, title, path, labels, plate: bool = True):
     x = r where a bead touches it, thick where the bead is in a loaded contact (overlap above
     LOADED_OVERLAP), red crosses where an overlap exceeds half a radius."""
     plt = _plt()
-    fig, axes = plt.subplots(1, len(rows), figsize=(max(3.3 * len(rows) + 1.6, 6.0), 3.9),
+    fig, axes = plt.subplots(1, len(rows), figsize=(max(3.3 * len(rows) + 2.2, 6.0), 3.9),
                              sharey=True, sharex=True, squeeze=False)
     for ax, row, lab in zip(axes[0], rows, labels):
         t = np.asarray(row["t"])
@@ -143,7 +143,7 @@ def _plot_1d(rows, title, path, labels, plate: bool = True):
     fig.legend(handles + extra, names + [h.get_label() for h in extra], loc="center right",
                fontsize=7, frameon=False)
     fig.suptitle(title, fontsize=9)
-    fig.tight_layout(rect=(0, 0, 1 - 1.5 / fig.get_figwidth(), 1))
+    fig.tight_layout(rect=(0, 0, 1 - 2.1 / fig.get_figwidth(), 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -162,7 +162,8 @@ def fig3_4(out_dir: Path, alphas=STACK_ALPHAS, t_end: float = 0.25, steps_per_co
     lines = []
     for fig_no, gap, name in ((3, 5e-4, "fig3_stack.png"), (4, 0.0, "fig4_stack_touching.png")):
         sel = [r for r in rows if r["gap"] == gap]
-        _plot_1d(sel, f"Fig. {fig_no}: four beads over a plate, l_j = {gap:g} m", out_dir / name,
+        _plot_1d(sel, f"Fig. {fig_no}: four beads (r = 0.01 m) falling onto a plate under gravity, "
+                      f"gaps l_j = {gap:g} m", out_dir / name,
                  [f"alpha = {r['alpha']:g}" for r in sel])
         lines.append(f"![Fig. {fig_no}]({name})")
     summary = [{k: v for k, v in r.items() if k not in ("t", "x", "contacts", "radii", "v_final")}
@@ -279,7 +280,7 @@ def fig6(out_dir: Path, alphas=PLANAR_ALPHAS, t_end: float = 0.25, steps_per_con
              for a in alphas]
     rows = _sweep(tasks, trajectory_task, workers, scheduler, "Fig. 6")
     plt = _plt()
-    fig, axes = plt.subplots(1, len(rows), figsize=(3.2 * len(rows) + 1.4, 3.9), squeeze=False,
+    fig, axes = plt.subplots(1, len(rows), figsize=(3.2 * len(rows) + 2.0, 3.9), squeeze=False,
                              sharex=True, sharey=True)
     marks = np.arange(0.05, t_end + 1e-12, 0.05)
     for ax, row in zip(axes[0], rows):
@@ -318,7 +319,7 @@ def fig6(out_dir: Path, alphas=PLANAR_ALPHAS, t_end: float = 0.25, steps_per_con
                fontsize=7, frameon=False)
     fig.suptitle("Fig. 6: four discs in 2-D, disc 1 at (0, -0.4) m/s onto three at rest, "
                  "no gravity", fontsize=9)
-    fig.tight_layout(rect=(0, 0, 1 - 1.5 / fig.get_figwidth(), 1))
+    fig.tight_layout(rect=(0, 0, 1 - 1.9 / fig.get_figwidth(), 1))
     fig.savefig(out_dir / "fig6_planar.png", dpi=110)
     plt.close(fig)
     summary = [{k: v for k, v in r.items() if k not in ("t", "x", "contacts", "radii", "v_final")}
@@ -422,23 +423,32 @@ def fig7(out_dir: Path, nps=FIG7_NPS, fit_nps=FIG7_FIT_NPS, laws=paper.FIG7_LAWS
                                [r["alpha_match"] for r in matched])
     # the paper's exponent through the np = 1 match (alpha'(1) fixes A)
     A_paper = next((r["alpha_match"] for r in matched if r["n_particles"] == 1), A)
-    fitted = _sweep([{"law": "fractional", "n_particles": n, "A": A, "b": b,
-                      "steps_per_contact": steps_per_contact} for n in sorted(nps, reverse=True)]
-                    + [{"law": "fractional", "n_particles": n, "A": A_paper, "b": PAPER_B,
-                        "steps_per_contact": steps_per_contact} for n in sorted(nps, reverse=True)],
+    from fode.contact.analytic import critical_alpha
+
+    a_crit = critical_alpha()
+    curves = [(A, b, "fractional A np^b"), (A_paper, PAPER_B, "fractional paper b")]
+    # at an order above the critical one no contact releases (cohesion): such a column has no
+    # separated final state, and settling takes far longer than the sweep allows: not run
+    above = [{"law": name, "n_particles": n, "A": a_, "b": b_, "final": False,
+              "energy_ratio": float("nan"), "separated": False,
+              "finality": f"not run: alpha' = {a_ * n ** b_:.3f} is above the critical order "
+                          f"{a_crit:.4f} (cohesive contacts)"}
+             for a_, b_, name in curves for n in nps if a_ * n ** b_ >= a_crit]
+    fitted = _sweep([{"law": "fractional", "n_particles": n, "A": a_, "b": b_,
+                      "steps_per_contact": steps_per_contact}
+                     for a_, b_, _ in curves for n in sorted(nps, reverse=True)
+                     if a_ * n ** b_ < a_crit],
                     paper.fig7_point, workers, scheduler, "Fig. 7 fitted")
     for r in fitted:
         r["law"] = "fractional A np^b" if r["b"] == b else "fractional paper b"
+    fitted_all = fitted + above
     all_rows = ([{"law": "event-driven", "n_particles": n, **ed[n]} for n in sorted(nps)]
-                + sorted(rows + fitted, key=lambda r: (r["law"], r["n_particles"])))
+                + sorted(rows + fitted_all, key=lambda r: (r["law"], r["n_particles"])))
     meta = {"mass_note": "coefficients from t_c = 1e-4 s, e = 0.949 with the reduced mass of each "
                          "pair type: m/2 for two beads, m for a bead on the plate",
             "fit": {"A": A, "b": b, "paper_b": 0.468, "points": fit_rows}}
     write_results(all_rows, out_dir, "fig7_energy_ratio", meta=meta)
     write_results(fit_rows, out_dir, "fig7_order_fit", meta={"A": A, "b": b})
-    from fode.contact.analytic import critical_alpha
-
-    a_crit = critical_alpha()
     plt = _plt()
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11.5, 4.4))
     markers = {"event-driven": "s", "linear": "o", "kuwabara-kono": "^", "walton-braun": "v",
@@ -492,6 +502,8 @@ def fig7(out_dir: Path, nps=FIG7_NPS, fit_nps=FIG7_FIT_NPS, laws=paper.FIG7_LAWS
             hit = [r for r in all_rows if r["law"] == law and r["n_particles"] == n]
             if not hit:
                 vals.append("-")
+            elif "not run" in str(hit[0].get("finality", "")):
+                vals.append("cohesive, not run")
             else:  # a dagger: the ratio is not final
                 vals.append(f"{hit[0]['energy_ratio']:.4f}" + ("" if hit[0]["final"] else " †"))
         table.append(f"| {n} | " + " | ".join(vals) + " |")
