@@ -1,44 +1,50 @@
-"""Helpers for sphinx-gallery: arguments for the example scripts and a scraper for their PNGs.
+"""Helpers for sphinx-gallery: run an example script of ``examples/`` and show its PNGs.
 
-Every script in ``examples/`` takes ``--quick`` (the gallery's short settings) and ``--out DIR``
-(its output folder) and writes its figures there as PNG files; the scraper below puts the
-files a code block wrote into the gallery page.
+The gallery pages (``docs/gallery_src/plot_*.py``) call :func:`run_example` with the script's
+command-line arguments (short settings, so that the documentation builds in minutes). The
+script writes its figures into an output folder; :func:`output_folder_scraper` puts the PNG
+files that a code block wrote into the page.
 """
 from __future__ import annotations
 
+import runpy
 import shutil
+import sys
 from pathlib import Path
 
-OUTPUT_ROOT = Path(__file__).resolve().parent / "_build" / "example-output"
-_seen: dict[str, set[Path]] = {}
+DOCS = Path(__file__).resolve().parent
+EXAMPLES = DOCS.parent / "examples"
+OUTPUT_ROOT = DOCS / "_build" / "example-output"
+_current: dict[str, Path] = {}
+_seen: set[Path] = set()
 
 
-def _output_folder(src_file: str) -> Path:
-    return OUTPUT_ROOT / Path(src_file).stem
-
-
-def example_argv(script_name: str, gallery_conf: dict) -> list[str]:
-    """Command-line arguments for one gallery script (tutorials take none)."""
-    path = Path(script_name)
-    if path.parent.name == "tutorials_src" or path.name.startswith("plot_"):
-        return []
-    out = _output_folder(script_name)
+def run_example(script: str, *args: str) -> Path:
+    """Run ``python examples/<script> <args> --out <folder>`` in this process; return the folder."""
+    out = OUTPUT_ROOT / Path(script).stem
     shutil.rmtree(out, ignore_errors=True)
-    out.mkdir(parents=True, exist_ok=True)
-    return ["--quick", "--out", str(out)]
+    out.mkdir(parents=True)
+    _current["out"] = out
+    argv = [str(EXAMPLES / script), *args, "--out", str(out)]
+    saved, saved_path = sys.argv, list(sys.path)
+    sys.argv = argv
+    sys.path.insert(0, str(EXAMPLES))  # the scripts import their shared helpers (_common)
+    try:
+        runpy.run_path(argv[0], run_name="__main__")
+    finally:
+        sys.argv, sys.path[:] = saved, saved_path
+    return out
 
 
 def output_folder_scraper(block, block_vars: dict, gallery_conf: dict) -> str:
-    """Embed the PNGs an example wrote into its output folder since the last code block."""
+    """Embed the PNGs the last :func:`run_example` wrote that no earlier block showed."""
     from sphinx_gallery.scrapers import figure_rst
 
-    src = block_vars["src_file"]
-    folder = _output_folder(src)
-    if not folder.is_dir():
+    out = _current.get("out")
+    if out is None or not out.is_dir():
         return ""
-    seen = _seen.setdefault(src, set())
-    new = sorted(p for p in folder.rglob("*.png") if p not in seen)
-    seen.update(new)
+    new = sorted(p for p in out.rglob("*.png") if p not in _seen)
+    _seen.update(new)
     image_paths = []
     for png, target in zip(new, block_vars["image_path_iterator"]):
         shutil.copyfile(png, target)

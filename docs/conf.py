@@ -16,7 +16,7 @@ DOCS = Path(__file__).resolve().parent
 ROOT = DOCS.parent
 sys.path.insert(0, str(DOCS))  # the local gallery helpers (_gallery_support)
 
-from _gallery_support import example_argv, output_folder_scraper  # noqa: E402
+from _gallery_support import output_folder_scraper  # noqa: E402
 from _readme_sections import write_pages  # noqa: E402
 
 # the reproduction table and the measured figures live in the README; show the same text here
@@ -58,14 +58,14 @@ autodoc_member_order = "bysource"
 
 doctest_global_setup = "import numpy as np\nimport fode"
 
-# Executed tutorials (docs/tutorials) and the gallery of the paper's figures (examples/). The
-# examples take ``--quick`` and ``--out``; the scraper collects the PNGs they write.
+# Executed tutorials (docs/tutorials_src) and the gallery of the paper's figures
+# (docs/gallery_src, which runs the scripts of examples/ with short settings); the scraper
+# collects the PNGs the scripts write.
 sphinx_gallery_conf = {
-    "examples_dirs": [str(DOCS / "tutorials_src"), str(ROOT / "examples")],
+    "examples_dirs": [str(DOCS / "tutorials_src"), str(DOCS / "gallery_src")],
     "gallery_dirs": ["tutorials", "gallery"],
     "filename_pattern": r".*\.py$",
-    "ignore_pattern": r"(__init__|my_problem)\.py$",
-    "reset_argv": example_argv,
+    "ignore_pattern": r"__init__\.py$",
     "image_scrapers": ("matplotlib", output_folder_scraper),
     "within_subsection_order": "FileNameSortKey",
     "download_all_examples": False,
@@ -76,7 +76,7 @@ sphinx_gallery_conf = {
 }
 
 templates_path = ["_templates"]
-exclude_patterns = ["_build", "Thumbs.db", ".DS_Store", "tutorials_src"]
+exclude_patterns = ["_build", "Thumbs.db", ".DS_Store", "tutorials_src", "gallery_src"]
 
 html_theme = "furo"
 html_title = f"fode {release}"
