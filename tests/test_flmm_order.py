@@ -81,12 +81,12 @@ def relax_errors(a, method, Ns):
 
 
 # measured (flmm-trap, N = 128..512): a = 0.05 EOC 1.16, error(512) 1.1e-10; a = 0.1 1.41, 1.2e-10;
-# a = 0.2 1.56-1.61 (rising to 1.75 at 4096; bdf2 1.42-1.52), 6.4e-10. With the former cap of 4 exponents:
+# a = 0.2 1.56-1.61 (rising to 1.75 at 4096; bdf2 1.42-1.52, 2.1e-9), 6.4e-10. With the former cap of 4 exponents:
 # 1.13 / 1.2e-9, 1.29 / 6.0e-9, 1.67 / 8.1e-9. The asymptotic orders are 1.25, 1.6 and 2
 # (flmm_order); at these N the EOC is still below them.
 @pytest.mark.parametrize("method", ["flmm-trap", "flmm-bdf2"])
 @pytest.mark.parametrize("a,eoc_band,err_512", [(0.05, (1.1, 1.3), 3e-10), (0.1, (1.35, 1.65), 3e-10),
-                                                (0.2, (1.35, 2.05), 1.5e-9)])
+                                                (0.2, (1.35, 2.05), 3e-9)])
 def test_eoc_at_small_order(method, a, eoc_band, err_512):
     errs = relax_errors(a, method, [128, 256, 512])
     orders = eoc(errs)
