@@ -15,8 +15,9 @@ class FodeResult:
     Attributes follow ``scipy.integrate.solve_ivp``: ``t`` (grid), ``y`` (shape
     ``(n, len(t))``), ``status`` (0: reached the end, 1: a terminal event, -1: failed),
     ``message``, ``success`` (``status >= 0``), ``nfev`` (right-hand side evaluations),
-    ``njev`` (Jacobian evaluations), ``nsteps``, ``t_events``/``y_events`` (one array per event
-    function), plus ``method`` and the step ``h``.
+    ``njev`` (Jacobian evaluations), ``nsteps`` (accepted steps), ``nrejected`` (rejected
+    steps of an adaptive run, 0 on a uniform grid), ``t_events``/``y_events`` (one array per
+    event function), plus ``method`` and the step ``h`` (NaN for an adaptive run).
     """
 
     t: np.ndarray
@@ -26,6 +27,7 @@ class FodeResult:
     nfev: int = 0
     njev: int = 0
     nsteps: int = 0
+    nrejected: int = 0
     t_events: list | None = None
     y_events: list | None = None
     method: str = ""
@@ -38,5 +40,5 @@ class FodeResult:
 
     def __repr__(self) -> str:  # short: the arrays can be long
         return (f"FodeResult(method={self.method!r}, status={self.status}, message={self.message!r}, "
-                f"nsteps={self.nsteps}, nfev={self.nfev}, t=[{self.t[0]:g} .. {self.t[-1]:g}], "
+                f"nsteps={self.nsteps}, nrejected={self.nrejected}, nfev={self.nfev}, t=[{self.t[0]:g} .. {self.t[-1]:g}], "
                 f"y.shape={self.y.shape})")

@@ -58,7 +58,8 @@ def _grid(t0: float, t_end: float, h, n_steps) -> tuple[float, int]:
 
 
 def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: int | None = None,
-          method: str = "pece", events=None, block: int = 64, **options) -> FodeResult:
+          method: str = "pece", events=None, block: int = 64, rtol: float | None = None, atol=None,
+          first_step: float | None = None, max_step: float = math.inf, t_eval=None, **options) -> FodeResult:
     """Solve the Caputo system ``D^{alpha_i} y_i(t) = f_i(t, y(t))`` on ``t_span``.
 
     Parameters
@@ -68,8 +69,17 @@ def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: 
     y0 : array ``(n,)`` of ``y(t0)``, or ``(m, n)`` holding ``y^{(k)}(t0)`` for ``k < m``; an
         order above 1 needs ``y'(t0)`` (it is never assumed zero).
     alpha : order(s) in ``(0, 2]``, a scalar or one per component.
-    h, n_steps : uniform step, or number of steps (default 1000). A step that does not divide
-        the span is shortened to ``(t_end - t0) / ceil((t_end - t0) / h)``.
+    h, n_steps : uniform step, or number of steps. A step that does not divide the span is
+        shortened to ``(t_end - t0) / ceil((t_end - t0) / h)``. Without both the run is
+        adaptive (``pece``, ``pi-trap``, ``pi-rect``), or 1000 uniform steps for the FLMMs.
+    rtol, atol : tolerances of an adaptive run (defaults 1e-6 and 1e-9): the local error of
+        each component is kept below ``atol + rtol * |y|`` (``atol`` a scalar or one per
+        component); see :mod:`fode.solvers.adaptive`. Not with ``h``/``n_steps``, nor with the
+        FLMMs, which are convolution quadratures on uniform grids.
+    first_step, max_step : initial step (default: chosen by trial steps) and largest step
+        (default: the span) of an adaptive run.
+    t_eval : times at which an adaptive run reports the solution; the steps land on them
+        (nothing is interpolated).
     method : ``"pece"`` (fractional Adams-Bashforth-Moulton, default), ``"pi-rect"``,
         ``"pi-trap"`` (implicit, Newton; options ``jac``, ``newton_tol``), ``"flmm-trap"``
         (trapezoidal convolution quadrature with starting weights; ``jac``, ``newton_tol``) or
@@ -83,7 +93,8 @@ def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: 
     Returns
     -------
     FodeResult with ``t``, ``y`` (``(n, len(t))``), ``status`` (0 done, 1 terminal event,
-    -1 failed), ``message``, ``success``, ``nfev``, ``njev``, ``nsteps``, ``t_events``, ``y_events``.
+    -1 failed), ``message``, ``success``, ``nfev``, ``njev``, ``nsteps``, ``nrejected``,
+    ``t_events``, ``y_events``.
     """
     prob = validate_problem(fun, t_span, y0, alpha)
     if not isinstance(method, str) or method not in METHODS:
@@ -92,6 +103,11 @@ def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: 
     if unknown:
         allowed = ", ".join(sorted(_OPTIONS[method])) or "none"
         raise ValueError(f"unknown option(s) {', '.join(sorted(unknown))} for method {method!r} (allowed: {allowed})")
+    from .adaptive import adaptive_requested, solve_adaptive
+
+    if adaptive_requested(method, h, n_steps, rtol, atol, first_step, max_step, t_eval):
+        return solve_adaptive(prob, method, rtol=rtol, atol=atol, first_step=first_step, max_step=max_step,
+                              t_eval=t_eval, events=events, **options)
     h, N = _grid(prob.t0, prob.t_end, h, n_steps)
     specs = prepare_events(events)
 

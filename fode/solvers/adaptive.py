@@ -1,0 +1,631 @@
+"""Error-controlled adaptive product integration for Caputo systems (``fode.solve`` without ``h``).
+
+Orders
+------
+Every order in ``(0, 2]`` is served by product integration for orders in ``(0, 1]``: a component
+of order ``a`` in ``(1, 2]`` is split exactly into ``y' = v`` (order 1) and ``D^(a-1) v = f``
+(order ``a - 1``, ``v(t0) = y'(t0)``), since the Caputo derivative satisfies
+``D^a y = D^(a-1) (y')``. Each component of order ``a < 1`` is
+
+    y_i(T) = y_i(t0) + 1/Gamma(a) int_{t0}^T (T-s)^(a-1) f_i(s, y(s)) ds,
+
+integrated on the non-uniform grid with ``f`` interpolated on each interval (the kernel is
+integrated exactly, :func:`fode.solvers.weights.interval_moments`); order-1 components use the
+same rules in their local (memoryless) form.
+
+Methods and their local error estimates
+---------------------------------------
+Let the new step be ``[t_n, T]``, ``h = T - t_n``, ``h' = t_n - t_(n-1)``, and ``M1`` the weight of
+``f(T)`` in the trapezoid rule of the last interval (``h/2`` for order 1).
+
+* ``pece``: predictor = ``f`` constant (``f_n``) on the new interval, corrector = ``f`` linear
+  through ``f_n`` and ``f(T, y^P)``; then ``f(T, y^C)`` is evaluated (P E C E). Its error is
+  the product-trapezoid interpolation error of the new interval plus the predictor's defect
+  ``y^C - y^trap = M1 (f(T, y^P) - f(T, y^trap))``. For the first term, the quadratic through
+  ``f_(n-1), f_n, f(T)`` differs from the line through the last two by
+  ``f[t_(n-1), t_n, T] (s - t_n)(s - T)``, whose kernel integral over the new interval is
+  ``-f[t_(n-1), t_n, T] h^(a+2) a / Gamma(a+3)`` (with ``u = T - s``:
+  ``int_0^h u^a (h-u) du / Gamma(a) = h^(a+2) B(a+1, 2) / Gamma(a)``; for ``a = 1`` it is the
+  trapezoid rule's ``h^3 f''/12``). So
+
+      est = f[t_(n-1), t_n, T] h^(a+2) a / Gamma(a+3) + M1 (f(T, y^P) - f(T, y^C)),
+
+  of order ``h^(a+2)`` where ``f`` is smooth. On the first step there is no ``f_(n-1)``: the
+  estimate is ``y^C - y^P = M1 (f(T, y^P) - f_0)``, the embedded rectangle rule inside the
+  trapezoid. On the Caputo start ``y ~ y0 + c t^a``, ``f(t) - f_0 ~ t^a``, so the first step's
+  error and its estimate both behave like ``h^(2a)`` (the estimate overstates the trapezoid's
+  error by a bounded factor, ``Gamma(a+1)/Gamma(2a+1)`` against
+  ``Gamma(a+1)/Gamma(2a+1) - 1/Gamma(a+2)`` for ``f = t^a``: about 7x for ``a = 0.5``); later
+  steps on the graded start see ``f'' ~ t^(a-2)``, which the divided difference measures.
+* ``pi-trap``: the implicit product trapezoid rule (Newton). ``est`` is the first term above
+  (first step: ``M1 (f(T, y) - f_0)``).
+* ``pi-rect``: the explicit product rectangle rule (``f`` constant, left end, on every
+  interval); ``est = M1 (f(T, y) - f_n)``, the difference to the trapezoid on the new interval,
+  of order ``h^(a+1)`` (``h^(2a)`` on the first step).
+
+The FLMMs (``flmm-trap``, ``flmm-bdf2``) are convolution quadratures: their weights come from
+the generating function of a multistep method on a *uniform* grid, so they have no adaptive
+form and ask for ``h`` or ``n_steps``.
+
+Controller
+----------
+The estimate is measured in the scaled max norm ``max_i |est_i| / (atol_i + rtol max(|y_i|))``
+(:func:`.step_control.error_norm`) and the next step proposed by a PI controller
+(:class:`.step_control.PIController`, power ``k = a_min + 2``; ``a_min + 1`` for ``pi-rect``);
+rejected steps are retaken with the shorter length (every history weight depends on the new
+time, so they are recomputed; the history values ``f_j`` are not). The first step is found
+by trial steps with the ``h^(2 a_min)`` start law (:func:`.step_control.select_first_step`).
+A step below 16 ulps of ``t`` (:func:`.step_control.min_step`) stops the run with
+``status = -1`` and a message naming the time: a blow-up or a non-integrable singularity.
+
+History
+-------
+Intervals within ``min_lag = 1e-6 (t_end - t0)`` of the current time form an exact window
+(kernel moments in closed form, or Gauss-Legendre: 4 points for intervals more than 32 lengths
+away from ``T``, where the rule's relative error is below 1e-16). Older intervals are absorbed
+into a sum of exponentials (:mod:`.soe`, relative kernel error 1e-12 on
+``[min_lag, t_end - t0]``): ``x^(a-1)/Gamma(a) ~ sum_l w_l e^(-lam_l x)``, so their
+contribution at ``T`` is ``sum_l w_l e^(-lam_l (T - t_p)) U_l`` with moments ``U_l`` updated
+once per absorbed interval (Jiang, Zhang, Zhang, Zhang 2017). A step costs ``O(L)`` with
+``L ~ 180`` exponentials, independent of the run's length; a retaken (rejected or shortened)
+step recomputes only what depends on its end time: the window's moments and the decay
+factors ``e^(-lam_l (T - t_p))``.
+
+Events and output times
+-----------------------
+Steps land exactly on ``t_eval`` times and ``t_end``. Events are detected on the accepted
+grid values and located by Brent's method on the step re-taken with its shortened length:
+the state at ``t_n + s`` is the scheme's own step of length ``s``, never an interpolant.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+from scipy.special import gamma
+
+from .events import find_crossings, locate_root, prepare_events
+from .newton import NewtonStats, solve_implicit_stage
+from .problem import CaputoProblem, check_fun_output
+from .result import FodeResult
+from .soe import phi_moments, soe_nodes, soe_weights
+from .step_control import PIController, error_norm, min_step, select_first_step, validate_tolerances
+from .weights import interval_moments
+
+__all__ = ["ADAPTIVE_METHODS", "DEFAULT_RTOL", "DEFAULT_ATOL", "adaptive_requested", "solve_adaptive"]
+
+ADAPTIVE_METHODS = ("pece", "pi-trap", "pi-rect")
+UNIFORM_ONLY = ("flmm-trap", "flmm-bdf2")
+#: defaults of ``fode.solve`` without ``h``/``n_steps``
+DEFAULT_RTOL = 1e-6
+DEFAULT_ATOL = 1e-9
+
+_GL4_X, _GL4_W = np.polynomial.legendre.leggauss(4)
+_GL4_X = 0.5 * (_GL4_X + 1.0)
+_GL4_W = 0.5 * _GL4_W
+_GL4_W1 = _GL4_W * (1.0 - _GL4_X)
+_FAR = 32.0
+
+
+def adaptive_requested(method: str, h, n_steps, rtol, atol, first_step, max_step, t_eval) -> bool:
+    """Whether ``fode.solve`` runs adaptively; ValueError for contradictory arguments."""
+    uniform = h is not None or n_steps is not None
+    tol_given = rtol is not None or atol is not None
+    adaptive_only = [name for name, v in (("first_step", first_step), ("t_eval", t_eval)) if v is not None]
+    if max_step is not None and max_step != math.inf:
+        adaptive_only.append("max_step")
+    if uniform and tol_given:
+        raise ValueError("give either a uniform grid (h or n_steps) or tolerances (rtol/atol), not both: "
+                         "h/n_steps fix the steps, rtol/atol ask for error-controlled steps")
+    if uniform and adaptive_only:
+        raise ValueError(f"{', '.join(adaptive_only)} apply to adaptive runs only (without h or n_steps)")
+    if method in UNIFORM_ONLY:
+        if tol_given or adaptive_only:
+            what = ", ".join((["rtol/atol"] if tol_given else []) + adaptive_only)
+            raise ValueError(
+                f"method {method!r} takes no {what}: the FLMMs are convolution quadratures, whose weights "
+                f"exist on uniform grids only; give h or n_steps, or use an adaptive method "
+                f"({', '.join(ADAPTIVE_METHODS)})")
+        return False
+    return not uniform
+
+
+# ----------------------------------------------------------------------------- weights ---
+def _moments(far: np.ndarray, near: np.ndarray, length: np.ndarray, a: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`interval_moments`, with 4-point Gauss-Legendre on intervals far from ``T``
+    (``near >= 32 length``: the integrand's singularity lies 64 half-lengths away, so the rule's
+    error is below ``130^-8``)."""
+    m0 = np.empty(far.shape)
+    m1 = np.empty(far.shape)
+    vf = near >= _FAR * length
+    if np.any(vf):
+        L = length[vf]
+        u = near[vf][:, None] + L[:, None] * _GL4_X[None, :]
+        ua = u ** (a - 1.0)
+        ga = gamma(a)
+        m0[vf] = L * (ua @ _GL4_W) / ga
+        m1[vf] = L * (ua @ _GL4_W1) / ga
+    rest = ~vf
+    if np.any(rest):
+        m0[rest], m1[rest] = interval_moments(far[rest], near[rest], a)
+    return m0, m1
+
+
+# -------------------------------------------------------------------- reduced system ---
+class _Reduced:
+    """The system with every order in (0, 1]: components of order in (1, 2] split into
+    ``y' = v`` and ``D^(a-1) v = f``."""
+
+    def __init__(self, prob: CaputoProblem, jac: Callable | None):
+        n = prob.n
+        self.n = n
+        self.high = np.flatnonzero(prob.alpha > 1.0)
+        m = n + self.high.size
+        self.m = m
+        alpha = np.where(prob.alpha > 1.0, 1.0, prob.alpha)
+        self.alpha = np.concatenate([alpha, prob.alpha[self.high] - 1.0])
+        z0 = np.empty(m)
+        z0[:n] = prob.y0[0]
+        if self.high.size:
+            z0[n:] = prob.y0[1][self.high]
+        self.z0 = z0
+        self.user_fun = prob.fun
+        self.user_jac = jac
+
+    def fun(self, t: float, z: np.ndarray) -> np.ndarray:
+        f = np.asarray(self.user_fun(t, z[: self.n].copy()), dtype=float).reshape(self.n)
+        if not self.high.size:
+            return f
+        out = np.empty(self.m)
+        out[: self.n] = f
+        out[self.high] = z[self.n:]
+        out[self.n:] = f[self.high]
+        return out
+
+    def lift(self, f: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """The reduced right-hand side from the user's ``f`` at the state ``z``."""
+        if not self.high.size:
+            return f
+        out = np.empty(self.m)
+        out[: self.n] = f
+        out[self.high] = z[self.n:]
+        out[self.n:] = f[self.high]
+        return out
+
+    def jac(self, t: float, z: np.ndarray) -> np.ndarray:
+        J = np.atleast_2d(np.asarray(self.user_jac(t, z[: self.n].copy()), dtype=float))
+        if J.shape != (self.n, self.n):
+            raise ValueError(f"jac(t, y) must return an array of shape ({self.n}, {self.n}), got {J.shape}")
+        if not self.high.size:
+            return J
+        n = self.n
+        out = np.zeros((self.m, self.m))
+        out[:n, :n] = J
+        out[self.high, :] = 0.0
+        out[self.high, n + np.arange(self.high.size)] = 1.0
+        out[n:, :n] = J[self.high]
+        return out
+
+
+class _Step:
+    """One attempted step (not committed)."""
+
+    __slots__ = ("T", "h", "y", "f", "est", "ok")
+
+    def __init__(self, T, h, y, f, est, ok):
+        self.T, self.h, self.y, self.f, self.est, self.ok = T, h, y, f, est, ok
+
+
+# ---------------------------------------------------------------------------- engine ---
+class _Engine:
+    """Product integration on a growing non-uniform grid (direct history sums)."""
+
+    def __init__(self, system: _Reduced, method: str, f0: np.ndarray, *, newton_tol: float = 1e-12,
+                 corrector_iterations: int = 1, history: str = "soe", span: float = 1.0,
+                 min_lag: float | None = None, soe_tol: float = 1e-12):
+        if history not in ("soe", "direct"):
+            raise ValueError(f"history must be 'soe' or 'direct', got {history!r}")
+        self.sys = system
+        self.method = method
+        self.alpha = system.alpha
+        m = system.m
+        self.one = np.flatnonzero(self.alpha >= 1.0)
+        frac = np.flatnonzero(self.alpha < 1.0)
+        self.groups = [(float(a), frac[self.alpha[frac] == a]) for a in np.unique(self.alpha[frac])]
+        # est = f[t_(n-1), t_n, T] * h^(a+2) * q_a, q_a = a / Gamma(a+3)
+        self.q = self.alpha / gamma(self.alpha + 3.0)
+        self.q_pow = self.alpha + 2.0
+        self.stats = NewtonStats()
+        self.newton_tol = newton_tol
+        self.mu = corrector_iterations
+        self.scale = float(np.max(np.abs(system.z0)))
+        self.jac = system.jac if system.user_jac is not None else None
+        cap = 256
+        self.t = np.empty(cap)
+        self.L = np.empty(cap)  # L[j] = t[j+1] - t[j]
+        self.Z = np.empty((cap, m))
+        self.F = np.empty((cap, m))
+        self.t[0] = 0.0
+        self.n = 0
+        self.p = 0  # first node of the exact window (older intervals live in the SOE moments)
+        self.t0 = None
+        self.Z[0] = system.z0
+        self.F[0] = f0
+        self.kernel = None
+        if history == "soe" and self.groups:
+            self.min_lag = 1e-6 * span if min_lag is None else float(min_lag)
+            self.kernel = soe_nodes(self.min_lag, span * (1.0 + 1e-12) + self.min_lag, soe_tol)
+            self.soe_w = [soe_weights(self.kernel, a) for a, _ in self.groups]
+            self.U = np.zeros((self.kernel.lam.size, m))
+
+    def set_start(self, t0: float) -> None:
+        self.t[0] = t0
+        self.t0 = t0
+
+    @property
+    def t_now(self) -> float:
+        return float(self.t[self.n])
+
+    @property
+    def y_now(self) -> np.ndarray:
+        return self.Z[self.n]
+
+    def attempt(self, T: float) -> _Step:
+        """Step from ``t_n`` to ``T`` (not committed) with the exact weights of that step."""
+        n = self.n
+        tn = self.t[n]
+        h = T - tn
+        yn, fn = self.Z[n], self.F[n]
+        m = yn.size
+        base = np.empty(m)
+        c1 = np.empty(m)  # weight of f(T) in the trapezoid rule of the new interval
+        pred = np.empty(m)  # f constant (f_n) on the new interval
+        one = self.one
+        if one.size:
+            c1[one] = 0.5 * h
+            pred[one] = yn[one] + h * fn[one]
+            base[one] = yn[one] + 0.5 * h * fn[one]
+        if self.groups:
+            p = self.p
+            k = n - p  # window intervals before the new one
+            tt = self.t[p: n + 1]
+            far = T - tt
+            near = np.empty(k + 1)
+            near[:k] = T - tt[1:]
+            near[k] = 0.0
+            length = np.empty(k + 1)
+            length[:k] = self.L[p:n]
+            length[k] = h
+            z0 = self.sys.z0
+            Fh = self.F[p: n + 1]
+            decay = None if self.kernel is None else np.exp(-self.kernel.lam * (T - self.t[p]))
+            for g, (a, idx) in enumerate(self.groups):
+                m0, m1 = _moments(far, near, length, a)
+                known = z0[idx]
+                if decay is not None:
+                    known = known + (self.soe_w[g] * decay) @ self.U[:, idx]
+                if self.method == "pi-rect":
+                    pred[idx] = known + m0 @ Fh[:, idx]
+                else:
+                    w = m0 - m1
+                    w[1:] += m1[:k]
+                    base[idx] = known + w @ Fh[:, idx]
+                    pred[idx] = base[idx] + m1[k] * fn[idx]
+                c1[idx] = m1[k]
+        fun = self.sys.fun
+        ok = True
+        with np.errstate(over="ignore", invalid="ignore"):
+            if self.method == "pece":
+                fP = fun(T, pred)
+                y = base + c1 * fP
+                for _ in range(self.mu - 1):
+                    y = base + c1 * fun(T, y)
+                f = fun(T, y)
+                self.stats.nfev += self.mu + 1
+            elif self.method == "pi-trap":
+                guess = pred if np.all(np.isfinite(pred)) else yn
+                y, f, ok = solve_implicit_stage(fun, T, base, c1, guess, self.jac, self.stats,
+                                                tol=self.newton_tol, scale=self.scale)
+            else:  # pi-rect
+                y = pred
+                f = fun(T, y)
+                self.stats.nfev += 1
+            if n == 0 or self.method == "pi-rect":
+                est = c1 * ((fP if self.method == "pece" else f) - fn)
+            else:
+                hp = self.L[n - 1]
+                dd = ((f - fn) / h - (fn - self.F[n - 1]) / hp) / (h + hp)
+                est = dd * h ** self.q_pow * self.q
+                if self.method == "pece":
+                    est = est + c1 * (fP - f)
+            # error per unit step in the fractional sense: see the module docstring
+            if n > 0:
+                est = est * ((T - self.t0) / h) ** self.alpha
+        ok = ok and bool(np.all(np.isfinite(y)) and np.all(np.isfinite(f)))
+        return _Step(T, h, y, f, est, ok)
+
+    def commit(self, step: _Step) -> None:
+        n = self.n + 1
+        if n == self.t.size:
+            cap = 2 * n
+            for name in ("t", "L"):
+                new = np.empty(cap)
+                new[:n] = getattr(self, name)[:n]
+                setattr(self, name, new)
+            for name in ("Z", "F"):
+                old = getattr(self, name)
+                new = np.empty((cap, old.shape[1]))
+                new[:n] = old[:n]
+                setattr(self, name, new)
+        self.t[n] = step.T
+        self.L[n - 1] = step.T - self.t[n - 1]
+        self.Z[n] = step.y
+        self.F[n] = step.f
+        self.n = n
+        if self.kernel is not None:
+            self._absorb()
+
+    def _absorb(self) -> None:
+        """Move intervals older than ``min_lag`` into the exponential moments
+        ``U_l = sum_j int_j e^(-lam_l (t_p - s)) f(s) ds`` (f linear on each interval; constant
+        at its left end for ``pi-rect``)."""
+        lam = self.kernel.lam
+        t_now = self.t[self.n]
+        while self.n - self.p >= 2 and t_now - self.t[self.p + 1] >= self.min_lag:
+            p = self.p
+            hj = self.L[p]
+            A0, A1 = phi_moments(lam, hj)
+            E = np.exp(-lam * hj)
+            if self.method == "pi-rect":
+                self.U = E[:, None] * self.U + (A0 + A1)[:, None] * self.F[p][None, :]
+            else:
+                self.U = E[:, None] * self.U + A0[:, None] * self.F[p][None, :] + A1[:, None] * self.F[p + 1][None, :]
+            self.p = p + 1
+
+
+# ---------------------------------------------------------------------------- driver ---
+def _check_t_eval(t_eval, t0: float, t_end: float) -> np.ndarray | None:
+    if t_eval is None:
+        return None
+    try:
+        te = np.asarray(t_eval, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"t_eval must be a 1-D array of times in t_span, got {t_eval!r}") from None
+    if te.ndim != 1 or te.size == 0:
+        raise ValueError(f"t_eval must be a non-empty 1-D array of times, got shape {te.shape}")
+    if not np.all(np.isfinite(te)):
+        raise ValueError("t_eval must hold finite times")
+    if te[0] < t0 or te[-1] > t_end or np.any(te < t0) or np.any(te > t_end):
+        raise ValueError(f"t_eval must lie within t_span = ({t0:g}, {t_end:g}), got values in "
+                         f"[{te.min():g}, {te.max():g}]")
+    if np.any(np.diff(te) <= 0):
+        raise ValueError("t_eval must be sorted in strictly increasing order")
+    return te
+
+
+def _check_step_arg(value, name: str, span: float, allow_inf: bool) -> float | None:
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
+    if not (v > 0) or (not allow_inf and not math.isfinite(v)) or math.isnan(v):
+        raise ValueError(f"{name} must be a positive {'number' if allow_inf else 'finite number'}, got {value!r}")
+    if name == "first_step" and v > span:
+        raise ValueError(f"first_step must not exceed the span t_end - t0 = {span:g}, got {v!r}")
+    return v
+
+
+def solve_adaptive(prob: CaputoProblem, method: str, *, rtol=None, atol=None, first_step=None,
+                   max_step=math.inf, t_eval=None, events=None, history: str = "soe", **options) -> FodeResult:
+    """Adaptive run of ``method`` (see the module docstring); called by :func:`fode.solve`.
+
+    ``history`` is ``"soe"`` (default: exact window plus exponential sums) or ``"direct"``
+    (exact sums over every interval, ``O(n)`` per step; for checks)."""
+    if method not in ADAPTIVE_METHODS:  # pragma: no cover - fode.solve checks first
+        raise ValueError(f"method must be one of {', '.join(ADAPTIVE_METHODS)} for an adaptive run, got {method!r}")
+    t0, t_end = prob.t0, prob.t_end
+    span = t_end - t0
+    rtol = DEFAULT_RTOL if rtol is None else rtol
+    atol = DEFAULT_ATOL if atol is None else atol
+    rtol, atol_n = validate_tolerances(rtol, atol, prob.n)
+    first_step = _check_step_arg(first_step, "first_step", span, allow_inf=False)
+    max_step = _check_step_arg(math.inf if max_step is None else max_step, "max_step", span, allow_inf=True)
+    te = _check_t_eval(t_eval, t0, t_end)
+    jac = options.pop("jac", None)
+    if jac is not None and not callable(jac):
+        raise ValueError("jac must be a callable jac(t, y) returning an (n, n) array, or None")
+    newton_tol = float(options.pop("newton_tol", 1e-12))
+    if not (0 < newton_tol < 1e-2):
+        raise ValueError(f"newton_tol must be in (0, 1e-2), got {newton_tol!r}")
+    mu = options.pop("corrector_iterations", 1)
+    if isinstance(mu, bool) or int(mu) != mu or mu < 1:
+        raise ValueError(f"corrector_iterations must be an integer >= 1, got {mu!r}")
+    if options:  # pragma: no cover - fode.solve checks the option names
+        raise ValueError(f"unknown option(s) {', '.join(sorted(options))}")
+
+    system = _Reduced(prob, jac)
+    atol_z = np.concatenate([atol_n, atol_n[system.high]])
+    specs = prepare_events(events)
+    n = prob.n
+    f0u = check_fun_output(prob.fun(t0, prob.y0[0].copy()), n, t0)
+    if not np.all(np.isfinite(f0u)):
+        return FodeResult(t=np.array([t0]), y=prob.y0[0][:, None].copy(), status=-1,
+                          message=f"fun(t0, y0) is not finite at t = {t0:g}", nfev=1, method=method,
+                          alpha=prob.alpha, t_events=[np.empty(0) for _ in specs] if specs else None,
+                          y_events=[np.empty((0, n)) for _ in specs] if specs else None)
+    eng = _Engine(system, method, system.lift(f0u, system.z0), newton_tol=newton_tol, corrector_iterations=int(mu),
+                  history=history, span=span)
+    eng.set_start(t0)
+    eng.stats.nfev += 1
+    a_min = float(np.min(system.alpha))
+    k_order = 1.0 if method == "pi-rect" else 2.0
+    ctrl = PIController(k_order)
+
+    # landing times: t_eval (after t0) and t_end
+    stops = [t_end] if te is None else sorted(set(float(v) for v in te[te > t0]) | {t_end})
+    si = 0
+    out_t: list[float] = []
+    out_y: list[np.ndarray] = []
+    if te is not None and te[0] == t0:
+        out_t.append(t0)
+        out_y.append(prob.y0[0].copy())
+    t_events = [[] for _ in specs]
+    y_events = [[] for _ in specs]
+    g_old = np.array([g(t0, prob.y0[0].copy()) for g in specs])
+    h_max = min(max_step, span)
+
+    def norm(step: _Step) -> float:
+        if not step.ok:
+            return math.inf
+        return error_norm(step.est, eng.y_now, step.y, rtol, atol_z)
+
+    def target(h: float) -> float:
+        """The end time of a step of proposed length ``h``: the next landing time if within 5 %."""
+        t = eng.t_now
+        stop = stops[si]
+        if t + 1.05 * h >= stop:
+            return stop
+        return t + h
+
+    status, message = 0, "The solver successfully reached the end of the integration interval."
+    nrejected = 0
+    # ---- first step: trial steps with the h^(2 a) start law
+    if first_step is not None:
+        h_guess = first_step
+    else:
+        sc = atol_z + rtol * np.abs(system.z0)
+        d1 = float(np.max(np.abs(eng.F[0]) / sc))
+        a_start = max(a_min, 1e-3)
+        # the first step changes y by about f0 h^a / Gamma(1+a): start where that is 1 % of the tolerance scale
+        h_guess = span * 1e-6 if d1 == 0 else (0.01 * math.gamma(1 + a_start) / d1) ** (1.0 / a_start)
+        h_guess = min(max(h_guess, min_step(t0) * 4), h_max)
+
+    def trial(h):
+        step = eng.attempt(target(h))
+        return norm(step), step
+
+    if first_step is not None:
+        err, step = trial(first_step)
+        pending = (step, err) if err <= 1 else None
+        if pending is None:
+            nrejected += 1
+            h, step, rej, err = select_first_step(trial, ctrl.reject(first_step, err), exponent=2 * a_min,
+                                                  h_max=h_max, h_min=min_step(t0))
+            nrejected += rej
+            pending = None if h is None else (step, err)
+    else:
+        h, step, rej, err = select_first_step(trial, h_guess, exponent=2 * a_min, h_max=h_max, h_min=min_step(t0))
+        nrejected += rej
+        pending = None if h is None else (step, err)
+    if pending is None:
+        status = -1
+        message = (f"no first step could meet the tolerance: the step fell below the minimum "
+                   f"{min_step(t0):.3g} at t = {t0:.10g}")
+    h_next = None
+    with np.errstate(over="ignore", invalid="ignore"):
+        while status == 0:
+            if pending is not None:
+                step, err = pending
+                pending = None
+            else:
+                t = eng.t_now
+                step = eng.attempt(target(h_next))
+                err = norm(step)
+                if err > 1.0:
+                    nrejected += 1
+                    h_next = ctrl.reject(step.h, err)
+                    if h_next < min_step(t):
+                        status = -1
+                        why = ("the solution or its error estimate is not finite" if not math.isfinite(err)
+                               else "the error estimate stays above the tolerance")
+                        message = (f"step size fell below the minimum {min_step(t):.3g} at t = {t:.10g} ({why}: "
+                                   f"a finite-time blow-up or a singularity); the {eng.n} steps before it are kept")
+                    continue
+            # accepted
+            t_old = eng.t_now
+            y_old = eng.y_now.copy()
+            first = eng.n == 0
+            if specs:
+                yu = step.y[:n]
+                g_new = np.array([g(step.T, yu) for g in specs])
+                hits = find_crossings(specs, g_old, g_new, first_step=first)
+                if hits:
+                    stop = _events_in_step(eng, specs, hits, t_old, step, y_old, g_old, n, t_events, y_events)
+                    if stop is not None:
+                        s_stop, step_stop = stop
+                        if step_stop is not None:
+                            eng.commit(step_stop)
+                        status, message = 1, "A termination event occurred."
+                        break
+                g_old = g_new
+            eng.commit(step)
+            h_next = ctrl.accept(step.h, err)
+            if step.T == stops[si]:
+                if te is not None and (si < len(stops) - 1 or step.T in te):
+                    out_t.append(step.T)
+                    out_y.append(step.y[:n].copy())
+                si += 1
+                if si == len(stops):
+                    break
+    if te is None:
+        t_out = eng.t[: eng.n + 1].copy()
+        y_out = np.ascontiguousarray(eng.Z[: eng.n + 1, :n].T)
+    else:
+        t_out = np.array(out_t)
+        y_out = np.array(out_y).reshape(-1, n).T.copy()
+    return FodeResult(
+        t=t_out, y=y_out, status=status, message=message, nfev=eng.stats.nfev, njev=eng.stats.njev,
+        nsteps=eng.n, nrejected=nrejected,
+        t_events=[np.array(v) for v in t_events] if specs else None,
+        y_events=[np.array(v).reshape(-1, n) for v in y_events] if specs else None,
+        method=method, alpha=prob.alpha,
+    )
+
+
+def _events_in_step(eng: _Engine, specs, hits, t_old: float, step: _Step, y_old: np.ndarray, g_old,
+                    n: int, t_events, y_events):
+    """Locate this step's roots by re-taking it with shortened lengths; record them in time order.
+    Returns ``(s, step_to_commit)`` for a terminal event (``None`` for a stop at ``t_old``), else None."""
+    h = step.h
+    cache: dict[float, _Step] = {h: step}
+
+    def state(s: float) -> _Step:
+        if s not in cache:
+            cache[s] = eng.attempt(t_old + s) if s < h else step
+        return cache[s]
+
+    located = []
+    for i, kind in hits:
+        if kind == "start":
+            located.append((0.0, i))
+            continue
+        if kind == "end":
+            located.append((h, i))
+            continue
+        g = specs[i]
+
+        def g_of_s(s, g=g, i=i):
+            if s <= 0.0:
+                return g_old[i]
+            st = state(s)
+            return g(st.T, st.y[:n])
+
+        s = locate_root(g_of_s, h, g_old[i], g_of_s(h))
+        located.append((s, i))
+    located.sort(key=lambda item: item[0])
+    for s, i in located:
+        if s == 0.0:
+            T, y_at, st = t_old, y_old[:n].copy(), None
+        else:
+            st = state(s)
+            T, y_at = st.T, st.y[:n].copy()
+        spec = specs[i]
+        t_events[i].append(T)
+        y_events[i].append(np.array(y_at, dtype=float))
+        spec.count += 1
+        if spec.max_count is not None and spec.count >= spec.max_count:
+            return s, st
+    return None

@@ -1,0 +1,151 @@
+"""Step-size control for error-controlled time stepping: tolerances, error norm, PI controller,
+first step.
+
+The pieces are independent of the integration scheme, so any stepper that produces a local
+error estimate can use them:
+
+* :func:`validate_tolerances` checks ``rtol``/``atol`` the way ``scipy.integrate.solve_ivp``
+  takes them (``atol`` scalar or one per component);
+* :func:`error_norm` is the scaled max norm ``max_i |est_i| / (atol_i + rtol * max(|y_i|, |y_new_i|))``
+  (a step is acceptable when it is at most 1);
+* :class:`PIController` proposes the next step from the last two error norms, with Gustafsson's
+  PI rule as in Hairer-Wanner II (IV.2) and Soderlind (2002):
+  ``h_new = h * safety * err_n^(-k1/k) * err_(n-1)^(k2/k)``, ``k`` the power of ``h`` in the
+  local error, growth and shrink bounded, no growth right after a rejected step;
+* :func:`select_first_step` finds the first step by trial steps. A Caputo solution behaves
+  like ``y0 + c t^a`` at the start, so the first step's error grows like ``h^(2a)`` (not
+  ``h^(p+1)``): for small ``a`` the first step must be tiny (``~ tol^(1/(2a))``) and the controller
+  then grows the steps geometrically (a graded mesh).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+import numpy as np
+
+__all__ = ["validate_tolerances", "error_norm", "PIController", "select_first_step", "min_step"]
+
+
+def validate_tolerances(rtol, atol, n: int) -> tuple[float, np.ndarray]:
+    """``(rtol, atol)`` as a float and an ``(n,)`` array; ValueError naming the bad parameter.
+
+    ``rtol`` is a finite number ``>= 0``; ``atol`` a finite number ``>= 0`` or one per component;
+    they may not both be zero (a zero tolerance cannot be met); ``rtol`` below ``100 eps`` is raised
+    to it (double precision cannot do better, as in solve_ivp).
+    """
+    try:
+        r = float(rtol)
+    except (TypeError, ValueError):
+        raise ValueError(f"rtol must be a finite number >= 0, got {rtol!r}") from None
+    if not (math.isfinite(r) and r >= 0):
+        raise ValueError(f"rtol must be a finite number >= 0, got {rtol!r}")
+    a = np.asarray(atol, dtype=float) if not isinstance(atol, str) else None
+    if a is None or a.ndim > 1 or (a.ndim == 1 and a.size != n):
+        shape = None if a is None else a.shape
+        raise ValueError(f"atol must be a number >= 0 or an array of shape ({n},), got shape {shape}")
+    if not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise ValueError(f"atol must be finite and >= 0, got {np.asarray(atol).tolist()!r}")
+    a = np.broadcast_to(a, (n,)).astype(float)
+    if r > 0:
+        r = max(r, 100 * np.finfo(float).eps)
+    if r == 0 and np.any(a == 0):
+        raise ValueError("rtol and atol must not both be zero (for any component)")
+    return r, a
+
+
+def error_norm(est: np.ndarray, y_old: np.ndarray, y_new: np.ndarray, rtol: float, atol: np.ndarray) -> float:
+    """Scaled max norm of a local error estimate; NaN/inf estimates give ``inf``."""
+    scale = atol + rtol * np.maximum(np.abs(y_old), np.abs(y_new))
+    with np.errstate(invalid="ignore", over="ignore"):
+        e = float(np.max(np.abs(est) / scale)) if est.size else 0.0
+    return e if math.isfinite(e) else math.inf
+
+
+def min_step(t: float) -> float:
+    """The smallest step the time ``t`` can resolve: 16 ulps of ``t`` (at least 1e-300)."""
+    return max(16.0 * np.spacing(abs(t)), 1e-300)
+
+
+class PIController:
+    """PI step-size controller.
+
+    Parameters
+    ----------
+    order : ``k``, the power of ``h`` in the local error estimate (``est ~ C h^k``).
+    safety : factor below the step the error model predicts (default 0.8).
+    fac_min, fac_max : bounds of one step's change (defaults 0.2 and 5).
+    k1, k2 : PI gains (defaults 0.7 and 0.4: Hairer-Wanner's choice; ``k2 = 0`` is the classical
+        I controller ``h (1/err)^(1/k)``).
+    """
+
+    def __init__(self, order: float, *, safety: float = 0.8, fac_min: float = 0.2, fac_max: float = 5.0,
+                 k1: float = 0.7, k2: float = 0.4):
+        if not (order > 0 and math.isfinite(order)):
+            raise ValueError(f"order must be a positive number, got {order!r}")
+        if not (0 < safety <= 1):
+            raise ValueError(f"safety must be in (0, 1], got {safety!r}")
+        if not (0 < fac_min < 1 < fac_max):
+            raise ValueError(f"need 0 < fac_min < 1 < fac_max, got {fac_min!r}, {fac_max!r}")
+        self.order = float(order)
+        self.safety = safety
+        self.fac_min = fac_min
+        self.fac_max = fac_max
+        self.k1 = k1
+        self.k2 = k2
+        self.err_prev = 1.0
+        self.rejected_last = False
+
+    def accept(self, h: float, err: float) -> float:
+        """The step after an accepted one of length ``h`` and error norm ``err <= 1``."""
+        err = max(err, 1e-10)
+        fac = self.safety * err ** (-self.k1 / self.order) * self.err_prev ** (self.k2 / self.order)
+        fac = min(self.fac_max, max(self.fac_min, fac))
+        if self.rejected_last:
+            fac = min(fac, 1.0)
+        self.err_prev = err
+        self.rejected_last = False
+        return h * fac
+
+    def reject(self, h: float, err: float) -> float:
+        """The retry length after a rejected step (``err > 1``; ``inf`` for a failed step)."""
+        self.rejected_last = True
+        if not math.isfinite(err):
+            return h * 0.25
+        fac = self.safety * err ** (-1.0 / self.order)
+        return h * min(0.9, max(self.fac_min, fac))
+
+
+def select_first_step(trial: Callable[[float], tuple[float, Any]], h_guess: float, *, exponent: float,
+                      h_max: float, h_min: float, safety: float = 0.8, max_tries: int = 60
+                      ) -> tuple[float | None, Any, int, float]:
+    """First step by trial steps, for an error that behaves like ``C h^exponent``.
+
+    ``trial(h)`` takes the step and returns ``(err, payload)`` (``err`` the error norm, ``inf``
+    when the step failed). Starting from ``h_guess`` the step is shrunk until ``err <= 1``, or
+    grown (at most 1e4 per trial) while ``err < 0.05`` and ``h < h_max``, so the result is
+    neither rejected nor needlessly timid. Returns ``(h, payload, n_rejected, err)``, with
+    ``h = None`` when the step would fall below ``h_min``.
+    """
+    h = min(h_guess, h_max)
+    good = None
+    rejected = 0
+    for _ in range(max_tries):
+        err, payload = trial(h)
+        if err <= 1.0:
+            good = (h, payload, err)
+            if err >= 0.05 or h >= h_max:
+                break
+            fac = min(1e4, safety * err ** (-1.0 / exponent)) if err > 0 else 1e4
+            h = min(h * fac, h_max)
+            continue
+        rejected += 1
+        if good is not None:  # the grown step failed: keep the last good one
+            break
+        fac = 0.25 if not math.isfinite(err) else max(1e-8, min(0.5, safety * err ** (-1.0 / exponent)))
+        h *= fac
+        if h < h_min:
+            return None, None, rejected, err
+    if good is None:
+        return None, None, rejected, math.inf
+    return good[0], good[1], rejected, good[2]
