@@ -19,9 +19,13 @@ Let the new step be ``[t_n, T]``, ``h = T - t_n``, ``h' = t_n - t_(n-1)``, and `
 ``f(T)`` in the trapezoid rule of the last interval (``h/2`` for order 1).
 
 * ``pece``: predictor = ``f`` constant (``f_n``) on the new interval, corrector = ``f`` linear
-  through ``f_n`` and ``f(T, y^P)``; then ``f(T, y^C)`` is evaluated (P E C E). Its error is
-  the product-trapezoid interpolation error of the new interval plus the predictor's defect
-  ``y^C - y^trap = M1 (f(T, y^P) - f(T, y^trap))``. For the first term, the quadratic through
+  through ``f_n`` and ``f(T, y^P)``; then ``f(T, y^C)`` is evaluated (P E C E). The corrector
+  is repeated (P (EC)^m E, ``m <= corrector_iterations``, default 8 in adaptive runs) while the
+  next correction would still move ``y`` by more than a tenth of the tolerance and the
+  corrections contract: for small orders ``M1 ~ h^a/Gamma(a+2)`` is close to 1 and a single
+  correction leaves a defect of order ``h^(1+2a)``, which would dominate the step count. Its
+  error is the product-trapezoid interpolation error of the new interval plus the corrector's
+  defect ``y^C - y^trap ~ M1 (f(T, y^(m-1)) - f(T, y^C))``, ``y^(m-1)`` the last corrector input. For the first term, the quadratic through
   ``f_(n-1), f_n, f(T)`` differs from the line through the last two by
   ``f[t_(n-1), t_n, T] (s - t_n)(s - T)``, whose kernel integral over the new interval is
   ``-f[t_(n-1), t_n, T] h^(a+2) a / Gamma(a+3)`` (with ``u = T - s``:
@@ -223,7 +227,8 @@ class _Engine:
 
     def __init__(self, system: _Reduced, method: str, f0: np.ndarray, *, newton_tol: float = 1e-12,
                  corrector_iterations: int = 1, history: str = "soe", span: float = 1.0,
-                 min_lag: float | None = None, soe_tol: float = 1e-12):
+                 min_lag: float | None = None, soe_tol: float = 1e-12, rtol: float = 1e-6,
+                 atol: np.ndarray | float = 1e-9):
         if history not in ("soe", "direct"):
             raise ValueError(f"history must be 'soe' or 'direct', got {history!r}")
         self.sys = system
@@ -239,6 +244,7 @@ class _Engine:
         self.stats = NewtonStats()
         self.newton_tol = newton_tol
         self.mu = corrector_iterations
+        self.rtol, self.atol = rtol, atol
         self.scale = float(np.max(np.abs(system.z0)))
         self.jac = system.jac if system.user_jac is not None else None
         cap = 256
@@ -315,14 +321,31 @@ class _Engine:
                 c1[idx] = m1[k]
         fun = self.sys.fun
         ok = True
+        # error per unit step in the fractional sense (see the module docstring)
+        wgt = ((T - self.t0) / h) ** self.alpha if n > 0 else 1.0
         with np.errstate(over="ignore", invalid="ignore"):
             if self.method == "pece":
-                fP = fun(T, pred)
-                y = base + c1 * fP
-                for _ in range(self.mu - 1):
-                    y = base + c1 * fun(T, y)
+                # P (EC)^m E: correct until the next correction would move y by less than a tenth
+                # of the tolerance (or m = mu, or the corrections stop contracting)
+                f_used = fun(T, pred)
+                y = base + c1 * f_used
                 f = fun(T, y)
-                self.stats.nfev += self.mu + 1
+                self.stats.nfev += 2
+                scale = (self.atol + self.rtol * np.abs(yn)) / wgt
+                size = np.max(np.abs(c1 * (f - f_used)) / scale)
+                for _ in range(self.mu - 1):
+                    if not size > 0.1:
+                        break
+                    f_used = f
+                    y = base + c1 * f_used
+                    f = fun(T, y)
+                    self.stats.nfev += 1
+                    new = np.max(np.abs(c1 * (f - f_used)) / scale)
+                    if not new < 0.5 * size:
+                        size = new
+                        break
+                    size = new
+                fP = f_used
             elif self.method == "pi-trap":
                 guess = pred if np.all(np.isfinite(pred)) else yn
                 y, f, ok = solve_implicit_stage(fun, T, base, c1, guess, self.jac, self.stats,
@@ -339,9 +362,7 @@ class _Engine:
                 est = dd * h ** self.q_pow * self.q
                 if self.method == "pece":
                     est = est + c1 * (fP - f)
-            # error per unit step in the fractional sense: see the module docstring
-            if n > 0:
-                est = est * ((T - self.t0) / h) ** self.alpha
+            est = est * wgt
         ok = ok and bool(np.all(np.isfinite(y)) and np.all(np.isfinite(f)))
         return _Step(T, h, y, f, est, ok)
 
@@ -440,7 +461,7 @@ def solve_adaptive(prob: CaputoProblem, method: str, *, rtol=None, atol=None, fi
     newton_tol = float(options.pop("newton_tol", 1e-12))
     if not (0 < newton_tol < 1e-2):
         raise ValueError(f"newton_tol must be in (0, 1e-2), got {newton_tol!r}")
-    mu = options.pop("corrector_iterations", 1)
+    mu = options.pop("corrector_iterations", 8)
     if isinstance(mu, bool) or int(mu) != mu or mu < 1:
         raise ValueError(f"corrector_iterations must be an integer >= 1, got {mu!r}")
     if options:  # pragma: no cover - fode.solve checks the option names
@@ -457,7 +478,7 @@ def solve_adaptive(prob: CaputoProblem, method: str, *, rtol=None, atol=None, fi
                           alpha=prob.alpha, t_events=[np.empty(0) for _ in specs] if specs else None,
                           y_events=[np.empty((0, n)) for _ in specs] if specs else None)
     eng = _Engine(system, method, system.lift(f0u, system.z0), newton_tol=newton_tol, corrector_iterations=int(mu),
-                  history=history, span=span)
+                  history=history, span=span, rtol=rtol, atol=atol_z)
     eng.set_start(t0)
     eng.stats.nfev += 1
     a_min = float(np.min(system.alpha))

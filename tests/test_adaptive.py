@@ -1,0 +1,269 @@
+"""Adaptive ``fode.solve`` (no h/n_steps): tolerances, controller, events, t_eval, bad input.
+
+Exact values come from the catalogue's mpmath closed forms (``fode.verification.exact``) or
+from scipy's solve_ivp for order 1; none from fode's own float64 code.
+"""
+from __future__ import annotations
+
+import math
+
+import mpmath as mp
+import numpy as np
+import pytest
+import scipy.integrate
+
+import fode
+from fode.solvers.adaptive import _Engine, _Reduced, solve_adaptive
+from fode.solvers.problem import validate_problem
+from fode.verification import exact as ex
+
+
+def decay(t, y):
+    return -y
+
+
+def max_err(problem, res):
+    return float(np.max(np.abs(res.y - problem.exact(res.t))))
+
+
+# ------------------------------------------------------------------------- bad input ---
+@pytest.mark.parametrize("kw, word", [
+    (dict(rtol=-1e-6), "rtol"),
+    (dict(rtol=math.nan), "rtol"),
+    (dict(rtol="x"), "rtol"),
+    (dict(atol=-1.0), "atol"),
+    (dict(atol=[math.nan]), "atol"),
+    (dict(atol=[1e-6, 1e-6, 1e-6]), "atol"),
+    (dict(rtol=0.0, atol=0.0), "both be zero"),
+    (dict(rtol=1e-6, h=0.01), "h or n_steps"),
+    (dict(atol=1e-6, n_steps=100), "rtol/atol"),
+    (dict(method="flmm-trap", rtol=1e-6), "convolution quadratures"),
+    (dict(method="flmm-bdf2", atol=1e-6), "uniform grids"),
+    (dict(t_eval=[0.5, 1.5]), "t_eval"),
+    (dict(t_eval=[-0.1, 0.5]), "t_eval"),
+    (dict(t_eval=[0.5, 0.2]), "t_eval must be sorted"),
+    (dict(t_eval=[[0.5]]), "t_eval"),
+    (dict(first_step=-1.0), "first_step"),
+    (dict(first_step=2.0), "first_step"),
+    (dict(max_step=0.0), "max_step"),
+    (dict(max_step=math.nan), "max_step"),
+    (dict(h=0.1, t_eval=[0.5]), "t_eval"),
+])
+def test_bad_input_names_the_parameter(kw, word):
+    with pytest.raises(ValueError, match=word):
+        fode.solve(decay, (0, 1), [1.0, 2.0], 0.5, **kw)
+
+
+def test_flmm_without_step_keeps_the_uniform_default():
+    r = fode.solve(decay, (0, 1), [1.0], 0.5, method="flmm-trap")
+    assert r.nsteps == 1000 and r.nrejected == 0
+
+
+# --------------------------------------------------------------------------- defaults ---
+def test_default_is_adaptive_and_lands_on_t_end():
+    p = ex.relaxation(0.5)
+    r = fode.solve(p.fun, p.t_span, p.y0, p.alpha)
+    assert r.status == 0 and r.t[-1] == 1.0 and r.t[0] == 0.0
+    assert math.isnan(r.h)
+    h = np.diff(r.t)
+    assert h.max() / h.min() > 100  # a graded start, not a uniform grid
+    assert max_err(p, r) < 1e-5  # default rtol = 1e-6, atol = 1e-9
+    assert r.nsteps < 2000
+
+
+# ------------------------------------------------------------------ proportionality ---
+@pytest.mark.parametrize("method", ["pece", "pi-trap"])
+@pytest.mark.parametrize("make", [lambda: ex.relaxation(0.3), lambda: ex.relaxation(0.8),
+                                  lambda: ex.multi_order_system(0.6), lambda: ex.relaxation(1.5)])
+def test_tolerance_proportionality(make, method):
+    p = make()
+    tols = [1e-3, 1e-4, 1e-5, 1e-6]
+    errs = []
+    for tol in tols:
+        r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=tol, atol=tol, method=method)
+        assert r.status == 0
+        errs.append(max_err(p, r))
+    slope = np.polyfit(np.log10(tols), np.log10(errs), 1)[0]
+    assert 0.7 <= slope <= 1.3, (errs, slope)
+    assert all(0.01 * t < e < 10 * t for e, t in zip(errs, tols)), errs
+
+
+def test_pi_rect_adaptive_converges():
+    p = ex.relaxation(0.5)
+    errs = [max_err(p, fode.solve(p.fun, p.t_span, p.y0, 0.5, rtol=tol, atol=tol, method="pi-rect"))
+            for tol in (1e-2, 1e-3, 1e-4)]
+    assert errs[0] > errs[1] > errs[2] and errs[2] < 1e-3
+
+
+def test_per_component_atol():
+    p = ex.multi_order_system(0.6)
+    loose = fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=0.0, atol=[1e-3, 1e-3])
+    tight = fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=0.0, atol=[1e-3, 1e-7])
+    e_loose = np.max(np.abs(loose.y - p.exact(loose.t)), axis=1)
+    e_tight = np.max(np.abs(tight.y - p.exact(tight.t)), axis=1)
+    assert e_tight[1] < 1e-6 < e_loose[1]
+    assert tight.nsteps > loose.nsteps
+
+
+def test_soe_history_matches_direct_sums():
+    p = ex.forced_ml(0.7)
+    prob = validate_problem(p.fun, p.t_span, p.y0, p.alpha)
+    a = solve_adaptive(prob, "pece", rtol=1e-8, atol=1e-8, history="soe")
+    b = solve_adaptive(prob, "pece", rtol=1e-8, atol=1e-8, history="direct")
+    assert a.nsteps == b.nsteps
+    assert np.max(np.abs(a.y - b.y)) < 1e-10
+
+
+# -------------------------------------------------------------- the error estimate ---
+@pytest.mark.parametrize("method", ["pece", "pi-trap"])
+@pytest.mark.parametrize("a", [0.3, 0.7])
+def test_first_step_estimate_follows_the_h_2a_law(method, a):
+    """On the t^a start both the first step's error and its estimate scale like h^(2a), and the
+    estimate overstates the error by the derived factor for f ~ t^a (rectangle against trapezoid:
+    ``G(a+1)/G(2a+1)`` against ``G(a+1)/G(2a+1) - 1/G(a+2)``), within a factor 1.5."""
+    p = ex.relaxation(a)
+    prob = validate_problem(p.fun, p.t_span, p.y0, p.alpha)
+    sys_ = _Reduced(prob, None)
+    errs, ests = [], []
+    for h in (1e-6, 1e-7, 1e-8):
+        eng = _Engine(sys_, method, sys_.fun(0.0, sys_.z0), rtol=1e-14, atol=1e-14)
+        eng.set_start(0.0)
+        st = eng.attempt(h)
+        errs.append(abs(st.y[0] - float(p.exact(np.array([h]))[0, 0])))
+        ests.append(abs(st.est[0]))
+    g = math.gamma
+    derived = (g(a + 1) / g(2 * a + 1)) / (g(a + 1) / g(2 * a + 1) - 1 / g(a + 2))
+    for e, est in zip(errs, ests):
+        assert derived / 1.5 <= est / e <= 1.5 * derived
+    for seq in (errs, ests):
+        slope = math.log10(seq[0] / seq[2]) / 2
+        assert abs(slope - 2 * a) < 0.05
+
+
+# ------------------------------------------------------------------------ long run ---
+def test_long_relaxation_beats_uniform_pece():
+    p = ex.relaxation(0.3, T=10.0)
+    r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=1e-6)
+    assert r.status == 0 and r.nsteps <= 2000
+    assert max_err(p, r) < 1e-5
+
+
+# ---------------------------------------------------------------------- hard cases ---
+def test_stiff_pi_trap_bounded_steps():
+    p = ex.relaxation(0.7, lam=-1e5)
+    r = fode.solve(p.fun, p.t_span, p.y0, 0.7, rtol=1e-6, atol=1e-9, method="pi-trap", jac=p.jac)
+    assert r.status == 0 and r.nsteps < 1500
+    idx = np.linspace(0, r.t.size - 1, 60).astype(int)
+    Y = p.exact(r.t[idx])
+    assert np.max(np.abs(r.y[:, idx] - Y) / (1e-9 + 1e-6 * np.abs(Y))) < 10
+
+
+def test_blow_up_stops_near_the_blow_up_time():
+    def f(t, y):
+        return y**2
+
+    stops = []
+    for tol in (1e-6, 1e-8):
+        r = fode.solve(f, (0, 3), [1.0], 0.5, rtol=tol, atol=tol)
+        assert r.status == -1 and "t = " in r.message
+        assert np.all(np.isfinite(r.y)) and r.y[0, -1] > 1e6
+        stops.append(r.t[-1])
+    assert abs(stops[0] - stops[1]) < 1e-4
+    assert 0.5 < stops[1] < 3
+
+
+def test_order_one_agrees_with_solve_ivp():
+    def osc(t, y):
+        return np.array([y[1], -y[0] - 0.1 * y[1] + np.sin(3 * t)])
+
+    ref = scipy.integrate.solve_ivp(osc, (0, 10), [1.0, 0.0], method="DOP853", rtol=1e-13, atol=1e-13,
+                                    dense_output=True)
+    for method in ("pece", "pi-trap"):
+        r = fode.solve(osc, (0, 10), [1.0, 0.0], 1.0, rtol=1e-9, atol=1e-9, method=method)
+        assert r.status == 0
+        assert np.max(np.abs(r.y - ref.sol(r.t))) < 1e-7
+
+
+def test_order_two_against_cosine():
+    r = fode.solve(decay, (0, 5), [[1.0], [0.0]], 2.0, rtol=1e-8, atol=1e-8)
+    assert np.max(np.abs(r.y[0] - np.cos(r.t))) < 1e-6
+
+
+@pytest.mark.parametrize("a, tol", [(0.01, 1e-4), (0.99, 1e-6)])
+def test_extreme_orders(a, tol):
+    p = ex.relaxation(a)
+    r = fode.solve(p.fun, p.t_span, p.y0, a, rtol=tol, atol=tol, method="pi-trap", jac=p.jac)
+    assert r.status == 0
+    assert max_err(p, r) < 10 * tol
+
+
+def _exact_jump(t, a=0.6):
+    from fode.verification.reference import mittag_leffler_mp
+
+    v = mittag_leffler_mp(-(mp.mpf(t) ** a), a, 1, 1, dps=25)
+    if t > 0.5:
+        s = mp.mpf(t) - mp.mpf("0.5")
+        v += s**a * mittag_leffler_mp(-(s**a), a, 1 + a, 1, dps=25)
+    return float(v)
+
+
+def test_jump_in_forcing_rejects_then_recovers():
+    def f(t, y):
+        return -y + (1.0 if t >= 0.5 else 0.0)
+
+    r = fode.solve(f, (0, 2), [1.0], 0.6, rtol=1e-6, atol=1e-6)
+    assert r.status == 0 and r.nrejected > 0
+    h = np.diff(r.t)
+    k = int(np.searchsorted(r.t, 0.5))
+    assert h[k - 3:k + 2].min() < 1e-3 * h[k - 6]  # the jump is resolved by short steps
+    assert h[-1] > 100 * h[k - 3:k + 2].min()  # and the steps grow again afterwards
+    for i in list(range(k - 3, k + 4)) + [r.t.size - 1]:
+        assert abs(r.y[0, i] - _exact_jump(r.t[i])) < 1e-5
+
+
+# ---------------------------------------------------------------- events, t_eval ---
+def test_event_at_t0_and_two_events_in_one_step():
+    def g0(t, y):
+        return t - 0.0
+
+    def g1(t, y):
+        return t - 0.6000
+
+    def g2(t, y):
+        return t - 0.6001
+
+    r = fode.solve(decay, (0, 1), [1.0], 0.5, rtol=1e-3, max_step=0.5, events=[g0, g1, g2])
+    assert list(r.t_events[0]) == [0.0]
+    steps_containing = [int(np.searchsorted(r.t, v)) for v in (0.6000, 0.6001)]
+    assert steps_containing[0] == steps_containing[1]  # both roots lie in one step
+    assert abs(r.t_events[1][0] - 0.6) < 1e-12 and abs(r.t_events[2][0] - 0.6001) < 1e-12
+
+
+def test_state_event_located_on_the_retaken_step():
+    p = ex.relaxation(0.5)
+    target = mp.findroot(lambda t: p.exact_point(t)[0] - mp.mpf("0.5"), 0.5)
+
+    def g(t, y):
+        return y[0] - 0.5
+
+    g.terminal = True
+    r = fode.solve(p.fun, p.t_span, p.y0, 0.5, rtol=1e-8, atol=1e-8, events=g)
+    assert r.status == 1 and r.t[-1] == r.t_events[0][0]
+    assert abs(r.t_events[0][0] - float(target)) < 1e-6
+    assert abs(r.y_events[0][0, 0] - 0.5) < 1e-12
+
+
+def test_t_eval_is_landed_on():
+    p = ex.relaxation(0.5)
+    te = np.array([0.0, 0.1, 0.25, 0.7, 1.0])
+    r = fode.solve(p.fun, p.t_span, p.y0, 0.5, rtol=1e-7, atol=1e-7, t_eval=te)
+    assert np.array_equal(r.t, te)
+    assert np.max(np.abs(r.y - p.exact(te))) < 1e-6
+    # the same run without t_eval does not pass through 0.25: the steps moved to land there
+    free = fode.solve(p.fun, p.t_span, p.y0, 0.5, rtol=1e-7, atol=1e-7)
+    assert 0.25 not in free.t
+
+
+def test_nonfinite_rhs_at_start_stops():
+    r = fode.solve(lambda t, y: y / 0.0 * 0.0, (0, 1), [1.0], 0.5)
+    assert r.status == -1 and r.nsteps == 0
