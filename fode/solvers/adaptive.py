@@ -42,7 +42,9 @@ Let the new step be ``[t_n, T]``, ``h = T - t_n``, ``h' = t_n - t_(n-1)``, and `
   ``Gamma(a+1)/Gamma(2a+1) - 1/Gamma(a+2)`` for ``f = t^a``: about 7x for ``a = 0.5``); later
   steps on the graded start see ``f'' ~ t^(a-2)``, which the divided difference measures.
 * ``pi-trap``: the implicit product trapezoid rule (Newton). ``est`` is the first term above
-  (first step: ``M1 (f(T, y) - f_0)``).
+  (first step: ``M1 (f(T, y) - f_0)``), a defect of the stage equation ``y = base + M1 f(T, y)``;
+  the error it causes in ``y`` is ``(I - M1 J)^(-1) est`` (``J = df/dy``; Shampine's filter as in
+  Radau5), which is what is controlled: stiff decaying modes then do not hold the step down.
 * ``pi-rect``: the explicit product rectangle rule (``f`` constant, left end, on every
   interval); ``est = M1 (f(T, y) - f_n)``, the difference to the trapezoid on the new interval,
   of order ``h^(a+1)`` (``h^(2a)`` on the first step).
@@ -90,7 +92,7 @@ import numpy as np
 from scipy.special import gamma
 
 from .events import find_crossings, locate_root, prepare_events
-from .newton import NewtonStats, solve_implicit_stage
+from .newton import NewtonStats, numerical_jacobian, solve_implicit_stage
 from .problem import CaputoProblem, check_fun_output
 from .result import FodeResult
 from .soe import phi_moments, soe_nodes, soe_weights
@@ -362,9 +364,27 @@ class _Engine:
                 est = dd * h ** self.q_pow * self.q
                 if self.method == "pece":
                     est = est + c1 * (fP - f)
+            if self.method == "pi-trap" and ok and np.all(np.isfinite(est)):
+                est = self._stiff_filter(T, y, f, c1, est)
             est = est * wgt
         ok = ok and bool(np.all(np.isfinite(y)) and np.all(np.isfinite(f)))
         return _Step(T, h, y, f, est, ok)
+
+    def _stiff_filter(self, T, y, f, c1, est):
+        """The error in ``y`` caused by a defect ``est`` of the implicit stage
+        ``y = base + c1 f(T, y)``: ``(I - diag(c1) J)^(-1) est`` (Shampine's filter, as in
+        Radau5); without it a stiff decaying mode would be resolved as if it were active."""
+        if self.jac is not None:
+            J = np.atleast_2d(self.jac(T, y))
+            self.stats.njev += 1
+        else:
+            J = numerical_jacobian(self.sys.fun, T, y, f, self.scale)
+            self.stats.nfev += y.size
+            self.stats.njev += 1
+        M = np.eye(y.size) - c1[:, None] * J
+        if y.size == 1:
+            return est / M[0, 0]
+        return np.linalg.solve(M, est)
 
     def commit(self, step: _Step) -> None:
         n = self.n + 1
