@@ -61,8 +61,13 @@ def test_event_time_converges_at_the_method_order_fitted(a, method):
     print(f"{method} a={a}: errors {errs}, EOC {eoc(errs).round(2)}, fitted order {slope:.2f}")
     if method == "pece":
         assert slope == pytest.approx(1 + a, abs=0.15)
-    else:  # the FLMM's event step is a product-integration step: order 1 + a at the event
-        assert slope > 1 + a - 0.25
+    else:
+        # the FLMM's event state is a product-integration re-take of the step, blended into
+        # the grid values at both ends (fode.solvers.solve._handle_events): the re-take's own
+        # O(h^(1+a)) defect varies smoothly across the step and is blended out to O(h^(2+a)),
+        # leaving the FLMM's order 2. Measured 2.01 (a = 0.8) and 2.30 (a = 0.5, whose errors
+        # change sign between N = 512 and 2048, tilting the fit up): band [2 - 0.15, 2 + 0.35]
+        assert 2.0 - 0.15 <= slope <= 2.0 + 0.35
 
 
 def test_direction_filters_downward_zero_crossings_of_oscillator():

@@ -4,6 +4,8 @@ from __future__ import annotations
 import math
 import tracemalloc
 
+import mpmath as mp
+
 import numpy as np
 import pytest
 
@@ -48,14 +50,44 @@ def test_nearly_undamped_oscillator_alpha_199_long_time():
     assert eoc(errs)[-1] == pytest.approx(2.0, abs=0.15)
 
 
-def test_finite_time_blow_up_stops_with_status_and_message():
-    # D^0.5 y = y^2, y(0) = 1 blows up in finite time (near t = 0.6)
-    with np.errstate(all="raise"):  # no floating-point warning may escape
-        r = fode.solve(lambda t, y: y**2, (0, 2), [1.0], 0.5, n_steps=4000)
-    assert r.status == -1 and not r.success
-    assert "non-finite" in r.message and "t =" in r.message
-    assert np.all(np.isfinite(r.y)) and r.y.shape[1] == r.t.size > 100
-    assert r.t[-1] < 2.0
+def blow_up_time(K: int = 400, m: int = 6, dps: int = 30) -> float:
+    """Blow-up time of D^(1/2) y = y^2, y(0) = 1, independently of fode.
+
+    y = sum_k c_k s^k with s = t^(1/2): D^(1/2) t^(k/2) = Gamma(k/2 + 1)/Gamma(k/2 + 1/2) t^((k-1)/2)
+    gives c_0 = 1, c_{k+1} = Gamma(k/2 + 1)/Gamma(k/2 + 3/2) sum_{i<=k} c_i c_{k-i} (mpmath).
+    All c_k > 0, so by Pringsheim's theorem the series' radius R is a singularity on the
+    positive axis, where y -> infinity: t* = R^2. R from the ratios c_{k+1}/c_k = 1/R + b_1/k
+    + ... (Domb-Sykes), the b's fitted through m + 1 ratios near k = K. K = 400 agrees with
+    K = 3000 (t* = 0.17625265891) to 1e-9.
+    """
+    with mp.workdps(dps):
+        half = mp.mpf(1) / 2
+        g = [mp.gamma(k * half + 1) for k in range(K + 2)]
+        c = [mp.mpf(1)]
+        for k in range(K):
+            c.append(mp.fsum(c[i] * c[k - i] for i in range(k + 1)) * g[k] / g[k + 1])
+        ks = [K - 1 - 10 * j for j in range(m + 1)]
+        A = mp.matrix([[mp.mpf(k) ** -p for p in range(m + 1)] for k in ks])
+        x = mp.lu_solve(A, mp.matrix([c[k + 1] / c[k] for k in ks]))
+        return float(1 / x[0] ** 2)
+
+
+def test_finite_time_blow_up_stops_with_status_and_message_at_the_blow_up_time():
+    # D^0.5 y = y^2, y(0) = 1 blows up in finite time at t* = 0.1762526589
+    t_star = blow_up_time()
+    assert t_star == pytest.approx(0.17625265891, abs=1e-8)
+    offsets = []
+    for N in (4000, 8000):
+        with np.errstate(all="raise"):  # no floating-point warning may escape
+            r = fode.solve(lambda t, y: y**2, (0, 2), [1.0], 0.5, n_steps=N)
+        assert r.status == -1 and not r.success
+        assert "non-finite" in r.message and "t =" in r.message
+        assert np.all(np.isfinite(r.y)) and r.y.shape[1] == r.t.size > 100
+        offsets.append(r.t[-1] - t_star)
+        # the explicit method overshoots t* by a few steps: measured 6.5 h and 7.0 h
+        assert 0 < offsets[-1] < 10 * r.h, (offsets[-1], r.h)
+    # and the last kept time converges to t* at first order in h
+    assert offsets[0] / offsets[1] == pytest.approx(2.0, abs=0.4)
 
 
 def _peak_memory_ratio(N: int) -> float:

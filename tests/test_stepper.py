@@ -1,12 +1,14 @@
 """CaputoStepper: per-component lower terminals, add/remove, SOE history, vector events."""
 from __future__ import annotations
 
+import mpmath as mp
 import numpy as np
 import pytest
 from scipy.special import gamma
 
 from conftest import eoc, ml_ref
 from fode import CaputoStepper
+from fode.verification.reference import mittag_leffler_mp
 
 
 def run_to(st, T, h, events=None, direction=0):
@@ -64,21 +66,39 @@ def test_component_added_between_grid_points_converges_at_scheme_order(history):
     assert eoc(errs)[-1] == pytest.approx(1 + a, abs=0.1)
 
 
-def test_removing_a_component_keeps_the_memory_of_the_others():
-    # the same fractional component with and without a companion added and removed mid-run
-    def fun(t, y):
-        return np.concatenate([[np.cos(t) - y[0]], -y[1:]])
+@pytest.mark.parametrize("history", ["direct", "soe"])
+def test_removing_components_keeps_the_memory_they_left_in_the_others(history):
+    # D^a y0 = y1 + y2 while the companions exist (added at t1 = 0.3 from 0: y1' = 1, so
+    # y1 = t - t1, and D^0.8 y2 = 1, so y2 = (t - t1)^0.8 / Gamma(1.8)), D^a y0 = 0 after their
+    # removal at t2 = 0.6 (a jump of the kept component's f). The kept component carries the
+    # coupled window in its memory: y0(1) = I^a[y1 + y2 on (t1, t2)](1), an mpmath quadrature
+    a, t1, t2, T = 0.5, 0.3, 0.6, 1.0
 
-    ref = CaputoStepper(fun, 0.0, [0.0], 0.5, history="soe")
-    run_to(ref, 1.0, 0.01)
-    st = CaputoStepper(fun, 0.0, [0.0], 0.5, history="soe")
-    run_to(st, 0.3, 0.01)
-    st.add_components([1.0, 2.0], [0.8, 1.0])
-    run_to(st, 0.6, 0.01)
-    st.remove_components([1, 2])
-    run_to(st, 1.0, 0.01)
-    assert st.n_components == 1
-    assert st.y[0] == pytest.approx(ref.y[0], rel=1e-12)
+    def fun(t, y):
+        out = np.zeros(y.size)
+        if y.size > 1:
+            out[:] = [y[1] + y[2], 1.0, 1.0]
+        return out
+
+    with mp.workdps(30):
+        g = lambda s: (s - t1) + (s - t1) ** 0.8 / mp.gamma(1.8)  # noqa: E731
+        exact = float(mp.quad(lambda s: (T - s) ** (a - 1) * g(s), [t1, t2]) / mp.gamma(a))
+    errs = []
+    for h in (0.01, 0.005):
+        st = CaputoStepper(fun, 0.0, [0.0], a, history=history)
+        run_to(st, t1, h)
+        st.add_components([0.0, 0.0], [1.0, 0.8])
+        run_to(st, t2, h)
+        # the rule is exact for constant f: the companions are exact at removal
+        assert st.y[1] == pytest.approx(t2 - t1, rel=1e-13)
+        assert st.y[2] == pytest.approx((t2 - t1) ** 0.8 / gamma(1.8), rel=1e-12)
+        st.remove_components([1, 2])
+        run_to(st, T, h)
+        assert st.n_components == 1
+        errs.append(abs(st.y[0] - exact))
+    # the product trapezoid on f ~ (t - t1)^0.8: measured 1.6e-5 and 4.9e-6 (EOC 1.74)
+    assert errs[-1] < 6e-6
+    assert eoc(errs)[-1] == pytest.approx(1.75, abs=0.15)
 
 
 @pytest.mark.parametrize("a", [0.05, 0.5, 0.95])
@@ -86,14 +106,23 @@ def test_soe_history_agrees_with_direct_sum_to_its_tolerance(a):
     def fun(t, y):
         return np.array([np.sin(3 * t) - 0.5 * y[0]])
 
-    out = {}
-    for history in ["direct", "soe"]:
-        st = CaputoStepper(fun, 0.0, [1.0], a, history=history, soe_tol=1e-10)
-        h = 0.004
+    # A relative kernel error eps changes the memory integral by at most eps I^a|f|(t); the
+    # stable equation (D^a e = -e/2 + that change) passes it on amplified by at most
+    # 1 + int |resolvent| <= 2. So |y_soe - y_direct| <= 2 eps max|f| T^a / Gamma(1 + a) at T,
+    # the promise of soe_tol (measured: 5e-4 to 5e-3 of it, for eps = 1e-10 and 1e-6)
+    def run(history, tol):
+        st = CaputoStepper(fun, 0.0, [1.0], a, history=history, soe_tol=tol)
+        h, fmax = 0.004, 0.0
         for k in range(2000):  # irregular steps
             st.step(h * (1 + 0.5 * np.sin(k)))
-        out[history] = st.y[0]
-    assert out["soe"] == pytest.approx(out["direct"], rel=1e-8, abs=1e-9)
+            fmax = max(fmax, abs(fun(st.t, st.y)[0]))
+        return st.y[0], st.t, fmax
+
+    y_direct, T, fmax = run("direct", 1e-10)
+    for tol in (1e-10, 1e-6):
+        y_soe, _, _ = run("soe", tol)
+        bound = 2 * tol * fmax * T**a / gamma(1 + a)
+        assert abs(y_soe - y_direct) <= bound, (tol, abs(y_soe - y_direct), bound)
 
 
 def test_vector_events_fire_at_the_earliest_root_with_direction():
@@ -131,19 +160,23 @@ def test_event_at_step_start_does_not_fire_and_upward_only_filter():
 
 
 def test_located_event_time_converges_for_fractional_component():
-    # D^a y = -y from 1: event y = 1/2 located in the stepper, against fode.solve's pi-trap
-    # event at a fine step (which converges at 1 + a, tests/test_events.py)
+    # D^a y = -y from 1: the event y = 1/2 located in the stepper, against the exact time
+    # t_e with E_a(-t_e^a) = 1/2 (mpmath root); order 1 + a like the scheme (measured 1.77)
     a = 0.7
-    times = []
+    with mp.workdps(30):
+        t_exact = float(mp.findroot(lambda t: mittag_leffler_mp(-(t**a), a, 1, 1, dps=30) - mp.mpf(1) / 2,
+                                    (mp.mpf("0.05"), mp.mpf("3.0")), solver="anderson"))
+    errs = []
     for N in [64, 128, 256, 512]:
         st = CaputoStepper(lambda t, y: -y, 0.0, [1.0], a)
         while True:
             rep = st.step(1.0 / N, events=lambda t, y: y - 0.5, direction=-1)
             if rep.fired.size:
                 break
-        times.append(rep.t)
-    diffs = np.abs(np.diff(times))
-    assert np.log2(diffs[:-1] / diffs[1:])[-1] == pytest.approx(1 + a, abs=0.15)
+        assert st.y[0] == pytest.approx(0.5, abs=1e-12)
+        errs.append(abs(rep.t - t_exact))
+    assert eoc(errs)[-1] == pytest.approx(1 + a, abs=0.15)
+    assert errs[-1] < 6e-6  # measured 4.1e-6
 
 
 def test_non_finite_solution_stops_with_status():
