@@ -5,9 +5,9 @@ EOC tables of every solver method on every catalogue problem.
 ``format_text`` prints it for ``fode verify``; ``write_report`` writes Markdown, a PNG plot and
 JSON; ``report_section(out_dir, quick)`` is the section of ``fode report``.
 
-An EOC counts as failed when the order measured between the two finest grids is more than
-``EOC_TOLERANCE`` below the problem's theoretical order for that method (see
-:mod:`fode.verification.exact`).
+An EOC counts as failed when the order measured between the two finest grids lies outside
+``[theory - EOC_TOLERANCE, theory + EOC_UPPER_TOLERANCE]``, theory being the problem's
+theoretical order for that method (see :mod:`fode.verification.exact`).
 """
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ import numpy as np
 
 __all__ = [
     "EOC_TOLERANCE",
+    "EOC_UPPER_TOLERANCE",
     "eoc_passed",
     "ml_accuracy_results",
     "symbolic_results",
@@ -35,13 +36,20 @@ __all__ = [
 
 #: an EOC more than this below theory is a failure
 EOC_TOLERANCE = 0.1
+#: an EOC more than this above theory is a failure too (a claimed order that is too low, or an
+#: error cancellation). Wider than the lower band: pre-asymptotic EOCs approach theory from
+#: above; the largest excursion on the catalogue is flmm-trap on contact-system-a0.5, +0.26 on
+#: the quick grids and +0.18 on the full ones (forced-ml-a0.7: +0.17 and +0.12)
+EOC_UPPER_TOLERANCE = 0.3
 #: largest accepted |y(t) - Volterra form of y| for an exact solution (f is evaluated in float64)
 RESIDUAL_TOLERANCE = 1e-12
 
 
-def eoc_passed(expected: float, measured: float, tolerance: float = EOC_TOLERANCE) -> bool:
-    """True when ``measured`` is finite and at least ``expected - tolerance``."""
-    return bool(measured is not None and math.isfinite(measured) and measured >= expected - tolerance)
+def eoc_passed(expected: float, measured: float, tolerance: float = EOC_TOLERANCE,
+               upper: float = EOC_UPPER_TOLERANCE) -> bool:
+    """True when ``measured`` is finite and in ``[expected - tolerance, expected + upper]``."""
+    return bool(measured is not None and math.isfinite(measured)
+                and expected - tolerance <= measured <= expected + upper)
 
 
 def _timed(func, *args, **kwargs):
@@ -122,7 +130,7 @@ def eoc_results(quick: bool, problems: Sequence | None = None, methods: Iterable
             rows.append(row)
     notes = {p.name: p.note for p in (problems if problems is not None else catalogue())}
     return {"rows": rows, "passed": bool(rows) and all(r["passed"] for r in rows), "notes": notes,
-            "tolerance": EOC_TOLERANCE, "seconds": time.perf_counter() - start}
+            "tolerance": EOC_TOLERANCE, "upper_tolerance": EOC_UPPER_TOLERANCE, "seconds": time.perf_counter() - start}
 
 
 def run_verification(quick: bool = False) -> dict:
@@ -228,7 +236,8 @@ def format_text(results: dict) -> str:
     parts += ["", f"Exact solutions against their Volterra form (mpmath quad, tol {ex['tolerance']:.0e}): "
                   f"{_mark(ex['passed'])} ({ex['seconds']:.1f} s)"]
     parts += _residual_table(ex)
-    parts += ["", f"EOC at T, every method on every catalogue problem (fail if > {eoc['tolerance']} below theory): "
+    parts += ["", f"EOC at T, every method on every catalogue problem (fail if > {eoc['tolerance']} below "
+                  f"or > {eoc.get('upper_tolerance', EOC_UPPER_TOLERANCE)} above theory): "
                   f"{_mark(eoc['passed'])} ({eoc['seconds']:.1f} s)"]
     parts += _eoc_table(eoc)
     parts += ["", f"verification {_mark(results['passed'])} in {results['seconds']:.1f} s"
@@ -306,7 +315,8 @@ def write_report(results: dict, out_dir: Path) -> str:
         f"### EOC of every method on every catalogue problem ({_mark(eoc['passed'])}, {eoc['seconds']:.1f} s)",
         "",
         f"Error = max over components of |y_N - y(T)|; EOC between the two finest grids; a method fails "
-        f"when its EOC is more than {eoc['tolerance']} below theory.",
+        f"when its EOC is more than {eoc['tolerance']} below or "
+        f"{eoc.get('upper_tolerance', EOC_UPPER_TOLERANCE)} above theory.",
         "",
         f"![EOC]({png.name})",
         "",
