@@ -33,15 +33,39 @@ def test_accuracy_summary_quick_passes():
         assert r["worst_ratio_to_tolerance"] <= 1.0
 
 
-@pytest.mark.parametrize("alpha", [0.1, 0.35, 0.6, 0.95, 1.0, 1.3, 1.6, 1.9])
-@pytest.mark.parametrize("beta", [0.1, 1.0, 2.2, 3.0])
+def _relative_condition(z, alpha, beta, E):
+    """|z E'(z) / E(z)| from the mpmath reference, by z E'_{a,b} = (E_{a,b-1} - (b-1) E_{a,b}) / a."""
+    Em1 = mittag_leffler_ref(z, alpha, beta - 1.0, dps=20)
+    return np.abs((Em1 - (beta - 1.0) * E) / (alpha * E))
+
+
+_E_AA_XFAIL = pytest.mark.xfail(strict=True, reason=(
+    "known defect of fode.special.mittag_leffler, reported, not fixed here: E_{a,a}(-x) and exp = E_1(-x) "
+    "lose relative accuracy in their decaying tails (E_{0.1,0.1}(-100): 2.5e-12; E_{0.5,0.5}(-77.7): 4.5e-14; "
+    "E_1(-50) = 8.0e-18 for 1.9e-22)"))
+_NEG_AXIS = [pytest.param(a, b, marks=_E_AA_XFAIL) if a == b else (a, b)
+             for a in (0.1, 0.35, 0.6, 0.95, 1.0, 1.3, 1.6, 1.9) for b in (0.1, 1.0, 2.2, 3.0)]
+_NEG_AXIS += [pytest.param(a, a, marks=_E_AA_XFAIL) for a in (0.2, 0.5, 0.8)]
+
+
+@pytest.mark.parametrize("alpha,beta", _NEG_AXIS)
 def test_negative_real_axis_meets_target(alpha, beta):
-    """Relaxation arguments z in [-100, 0): no growth, so the plain 1e-14 target applies."""
-    z = -np.array([1e-3, 0.2, 0.9, 1.7, 4.0, 11.0, 27.0, 50.0, 77.7, 100.0])
+    """Relaxation arguments z in [-100, 0). For 0 < a <= 1 and b >= a, E_{a,b}(-x) is completely
+    monotone (positive: Schneider 1996), so its small tail values (E_{0.5,0.5}(-80) = 4.4e-5)
+    are meaningful and the error is relative: at most 1e-14 (1 + kappa), kappa = |z E'/E| the
+    relative condition number. Elsewhere E has zeros on the axis: the scaled error
+    |E - E_ref| / (1 + |E_ref|) <= 1e-14."""
+    z = -np.array([1e-3, 0.2, 0.9, 1.7, 4.0, 11.0, 27.0, 50.0, 77.7, 80.0, 100.0])
     ref = mittag_leffler_ref(z, alpha, beta, dps=20)
     val = mittag_leffler(z, alpha, beta)
     assert val.dtype == np.float64
-    assert np.max(_scaled(val, ref)) <= TARGET
+    if alpha <= 1.0 and beta >= alpha:
+        assert np.all(ref > 0)
+        rel = np.abs(val - ref) / ref
+        tol = TARGET * (1.0 + _relative_condition(z, alpha, beta, ref))
+        assert np.all(rel <= tol), (z[np.argmax(rel / tol)], np.max(rel / tol))
+    else:
+        assert np.max(_scaled(val, ref)) <= TARGET
 
 
 @pytest.mark.parametrize("alpha", [0.2, 0.7, 1.2, 1.8])
