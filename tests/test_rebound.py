@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from fode.contact import Fractional, KuwabaraKono, LinearSpringDashpot, WaltonBraun
@@ -140,13 +140,24 @@ def test_fractional_never_restitutes_more_than_one(alpha, release):
 
 @settings(max_examples=6, deadline=None)
 @given(e=st.floats(0.05, 1.0), law_kind=st.sampled_from(["linear", "walton-braun"]))
+@example(e=1.0, law_kind="linear")  # the undamped spring: the largest energy error, always run
+@example(e=1.0, law_kind="walton-braun")
 def test_classical_laws_never_restitute_more_than_one(e, law_kind):
     if law_kind == "linear":
         law = LinearSpringDashpot.from_restitution(e, 1e-3, M)
     else:
         law = WaltonBraun.from_restitution(e, 1e-3, M)
-    r = rebound(law, M, V, h=1e-3 / 1000)
-    assert 0.0 <= r.restitution <= 1.0 + 1e-8
+    h = 1e-3 / 1000
+    r = rebound(law, M, V, h=h)
+    # Classical laws are integer-order ODEs: PECE is Heun's method, whose amplification on the
+    # oscillator z'' = -w^2 z has |G|^2 = 1 + (h w)^4 / 4 per step. Over the t_c / h steps of
+    # the contact the energy grows by at most (t_c / h) (h w)^4 / 4, and e = sqrt(energy ratio)
+    # by half that. At e = 1 (c = 0, t_c = pi / w) this is pi (h w)^3 / 8 = 1.2176e-8 at
+    # h w = pi 1e-3, and PECE returns e - 1 = 1.2176e-8: the bound is its leading term, so the
+    # margin is 5% for the higher-order terms (relative size h w = 3e-3)
+    w = math.sqrt((law.k if law_kind == "linear" else law.k_unload) / M)
+    tol = 1.05 * (r.contact_time / h) * (h * w) ** 4 / 8
+    assert 0.0 <= r.restitution <= 1.0 + tol, (r.restitution - 1.0, tol)
 
 
 @pytest.mark.parametrize("kwargs, word", [
