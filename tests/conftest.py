@@ -1,9 +1,36 @@
-"""Shared test helpers: independent references (mpmath) for the solver tests."""
+"""Shared test helpers: independent references (mpmath) for the solver tests, and the
+hypothesis profiles.
+
+Hypothesis profiles (no deadline in any: no test may pass or fail on timing):
+
+* ``ci``: derandomized (the same examples on every run), no example database, loaded when
+  the environment variable ``CI`` is set (``.ci/run`` sets it);
+* ``dev`` (default otherwise): random exploration, a new draw on every run;
+* ``explore``: random, 20 times the examples: ``pytest --hypothesis-profile=explore``.
+
+Each property test states its budget as ``n_examples(n)``: ``n`` in ``ci`` and ``dev``, 20 n in
+``explore``. Cases that must always run are ``@example``s.
+"""
 from __future__ import annotations
 
 import functools
+import os
 
 import numpy as np
+from hypothesis import settings
+
+_BASE = 100  # a profile's max_examples relative to this scales every test's budget
+settings.register_profile("ci", derandomize=True, database=None, max_examples=_BASE, deadline=None,
+                          print_blob=True)
+settings.register_profile("dev", max_examples=_BASE, deadline=None)
+settings.register_profile("explore", max_examples=20 * _BASE, deadline=None)
+# --hypothesis-profile (applied by hypothesis' plugin after this import) overrides this choice
+settings.load_profile("ci" if os.environ.get("CI") else "dev")
+
+
+def n_examples(n: int) -> int:
+    """A property test's number of examples, ``n`` scaled by the loaded profile."""
+    return max(1, n * settings.default.max_examples // _BASE)
 
 
 @functools.lru_cache(maxsize=None)

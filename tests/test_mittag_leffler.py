@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.special import erfcx, rgamma, wofz
 
+from conftest import n_examples
 from fode.special.mittag_leffler import mittag_leffler, mittag_leffler_derivative
 from fode.verification.ml_accuracy import TARGET, accuracy_summary, error_tolerance
 from fode.verification.reference import mittag_leffler_mp, mittag_leffler_ref
@@ -127,7 +128,7 @@ def _identity_tol(z, alpha, *values):
     return 64 * EPS * (1.0 + R / alpha) * (1.0 + sum(abs(v) for v in values))
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=n_examples(60))
 @given(alphas, betas, moduli, angles)
 def test_recurrence(alpha, beta, r, phi):
     """E_{a,b}(z) = 1/Gamma(b) + z E_{a,a+b}(z)."""
@@ -139,7 +140,7 @@ def test_recurrence(alpha, beta, r, phi):
     assert abs(e1 - (rgamma(beta) + z * e2)) <= _identity_tol(z, alpha, e1, z * e2)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=n_examples(40))
 @given(st.floats(0.1, 0.95), betas, moduli, angles)
 def test_duplication(alpha, beta, r, phi):
     """E_{2a,b}(z^2) = (E_{a,b}(z) + E_{a,b}(-z)) / 2."""
@@ -151,7 +152,7 @@ def test_duplication(alpha, beta, r, phi):
     assert abs(lhs - (ep + em) / 2) <= _identity_tol(z, alpha, ep, em)
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=n_examples(30))
 @given(alphas, betas, moduli, angles)
 def test_conjugate_symmetry_and_real_axis(alpha, beta, r, phi):
     z = r * complex(math.cos(phi), math.sin(phi))

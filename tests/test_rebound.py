@@ -13,6 +13,7 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+from conftest import n_examples
 from fode.contact import Fractional, KuwabaraKono, LinearSpringDashpot, WaltonBraun
 from fode.contact.analytic import analytic_rebound, linear_loaded_rebound
 from fode.contact.calibration import kuwabara_kono_rebound
@@ -128,7 +129,7 @@ def test_variable_order_and_series():
     assert np.all(np.diff(r.t) > 0) and r.overlap[0] == 0.0 and r.overlap_rate[0] == V
 
 
-@settings(max_examples=10, deadline=None)
+@settings(max_examples=n_examples(10))
 @given(alpha=st.floats(0.0, 1.0), release=st.sampled_from(["overlap", "force"]))
 def test_fractional_never_restitutes_more_than_one(alpha, release):
     law = Fractional(K, C, alpha)
@@ -138,7 +139,7 @@ def test_fractional_never_restitutes_more_than_one(alpha, release):
     assert 0.0 <= r.restitution <= 1.0 + 1e-8
 
 
-@settings(max_examples=6, deadline=None)
+@settings(max_examples=n_examples(6))
 @given(e=st.floats(0.05, 1.0), law_kind=st.sampled_from(["linear", "walton-braun"]))
 @example(e=1.0, law_kind="linear")  # the undamped spring: the largest energy error, always run
 @example(e=1.0, law_kind="walton-braun")
