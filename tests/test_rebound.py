@@ -10,9 +10,10 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+from conftest import n_examples
 from fode.contact import Fractional, KuwabaraKono, LinearSpringDashpot, WaltonBraun
 from fode.contact.analytic import analytic_rebound, linear_loaded_rebound
 from fode.contact.calibration import kuwabara_kono_rebound
@@ -128,7 +129,7 @@ def test_variable_order_and_series():
     assert np.all(np.diff(r.t) > 0) and r.overlap[0] == 0.0 and r.overlap_rate[0] == V
 
 
-@settings(max_examples=10, deadline=None)
+@settings(max_examples=n_examples(10))
 @given(alpha=st.floats(0.0, 1.0), release=st.sampled_from(["overlap", "force"]))
 def test_fractional_never_restitutes_more_than_one(alpha, release):
     law = Fractional(K, C, alpha)
@@ -138,15 +139,26 @@ def test_fractional_never_restitutes_more_than_one(alpha, release):
     assert 0.0 <= r.restitution <= 1.0 + 1e-8
 
 
-@settings(max_examples=6, deadline=None)
+@settings(max_examples=n_examples(6))
 @given(e=st.floats(0.05, 1.0), law_kind=st.sampled_from(["linear", "walton-braun"]))
+@example(e=1.0, law_kind="linear")  # the undamped spring: the largest energy error, always run
+@example(e=1.0, law_kind="walton-braun")
 def test_classical_laws_never_restitute_more_than_one(e, law_kind):
     if law_kind == "linear":
         law = LinearSpringDashpot.from_restitution(e, 1e-3, M)
     else:
         law = WaltonBraun.from_restitution(e, 1e-3, M)
-    r = rebound(law, M, V, h=1e-3 / 1000)
-    assert 0.0 <= r.restitution <= 1.0 + 1e-8
+    h = 1e-3 / 1000
+    r = rebound(law, M, V, h=h)
+    # Classical laws are integer-order ODEs: PECE is Heun's method, whose amplification on the
+    # oscillator z'' = -w^2 z has |G|^2 = 1 + (h w)^4 / 4 per step. Over the t_c / h steps of
+    # the contact the energy grows by at most (t_c / h) (h w)^4 / 4, and e = sqrt(energy ratio)
+    # by half that. At e = 1 (c = 0, t_c = pi / w) this is pi (h w)^3 / 8 = 1.2176e-8 at
+    # h w = pi 1e-3, and PECE returns e - 1 = 1.2176e-8: the bound is its leading term, so the
+    # margin is 5% for the higher-order terms (relative size h w = 3e-3)
+    w = math.sqrt((law.k if law_kind == "linear" else law.k_unload) / M)
+    tol = 1.05 * (r.contact_time / h) * (h * w) ** 4 / 8
+    assert 0.0 <= r.restitution <= 1.0 + tol, (r.restitution - 1.0, tol)
 
 
 @pytest.mark.parametrize("kwargs, word", [
