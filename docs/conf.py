@@ -47,6 +47,7 @@ extensions = [
 napoleon_google_docstring = False
 napoleon_numpy_docstring = True
 napoleon_use_rtype = False
+napoleon_use_ivar = True  # an Attributes section as a field list: no duplicate of autodoc's members
 napoleon_preprocess_types = False
 
 autosummary_generate = True
