@@ -535,7 +535,7 @@ def _contact_parameters(a: float, m: float, K: float, F: float, v0: float):
 
 
 def _contact_exact(a: float, m: float, K: float, F: float, v0: float):
-    """(z, z', w) at s from DESIGN.md, with w = D^a z = (F - m z'')/K:
+    """(z, z', w) at s = t - t* of m z'' + K D^a z = F (Laplace transform), with w = D^a z = (F - m z'')/K:
     z = v0 s E_{g,2}(-lam s^g) + (F/m) s^2 E_{g,3}(-lam s^g)
     z' = v0 E_{g,1}(-lam s^g) + (F/m) s E_{g,2}(-lam s^g)
     w = (F/K) (1 - E_{g,1}(-lam s^g)) + v0 s^(g-1) E_{g,g}(-lam s^g)
