@@ -19,8 +19,6 @@ import numpy as np
 MASS, K, C, V = 0.0042, 5000.0, 0.4, 0.2
 #: Fig. 2: drop from 0.03 m above the plate with downward speed 0.2 m/s, g = 9.81 m/s^2
 GAP0, V0, GRAVITY = 0.03, 0.2, 9.81
-#: Fig. 2b: k and c of similar magnitude (our choice; the paper does not state its values)
-K_B, C_B = 50.0, 20.0
 
 
 def _plt():
@@ -99,71 +97,212 @@ def restitution_matched_alpha(e_target: float) -> float:
                   critical_alpha() - 1e-6, xtol=1e-10)
 
 
-def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
-    """Paper Fig. 2: linear (Eq. 14) against fractional (Eq. 15), alpha fitted to the trajectory."""
-    from fode.contact.calibration import fit_alpha_to_linear
-    from fode.contact.laws import Fractional, LinearSpringDashpot
+def linear_drop_gap(k: float, c: float, mass: float, gap0: float, velocity0: float, gravity: float,
+                    t) -> np.ndarray:
+    """Closed-form height ``x - r`` of a particle dropped on a plate with the linear law (Eq. 14).
+
+    Flights are parabolas; every contact solves ``m z'' + c z' + k z = m g`` exactly
+    (matrix exponential of the affine system, so ``k = 0`` (pure dashpot) and ``c = 0`` (pure
+    spring) are included) from ``z = 0`` at the impact speed, and releases where ``z`` returns to
+    zero (the paper's criterion). A contact that cannot return to zero (overdamped, or an
+    underdamped one that does not reach ``z = 0`` within two damped periods) rests to the end.
+    ``t`` : sorted array of times >= 0 [s]. Returns the height at ``t`` [m] (negative = overlap).
+    """
+    from scipy.linalg import expm
+    from scipy.optimize import brentq
+
+    t = np.asarray(t, dtype=float)
+    m, g = float(mass), float(gravity)
+    M = np.array([[0.0, 1.0, 0.0], [-k / m, -c / m, g], [0.0, 0.0, 0.0]])
+
+    def state(v: float, s) -> np.ndarray:  # (z, z') at times s after an impact at speed v
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        return expm(M[None] * s[:, None, None]) @ np.array([0.0, v, 1.0])
+
+    gap = np.empty_like(t)
+    s_fall = (-velocity0 + math.sqrt(velocity0 ** 2 + 2 * g * gap0)) / g
+    sel = t <= s_fall
+    gap[sel] = gap0 - velocity0 * t[sel] - 0.5 * g * t[sel] ** 2
+    t_imp, v = s_fall, velocity0 + g * s_fall
+    beta, w0sq = c / (2 * m), k / m
+    for _ in range(10000):
+        if t_imp >= t[-1]:
+            break
+        t_rel = math.inf
+        if w0sq > beta ** 2:  # underdamped: the return to z = 0 lies within two damped periods
+            period = 2 * math.pi / math.sqrt(w0sq - beta ** 2)
+            s = np.linspace(0.0, 2 * period, 2001)[1:]
+            z = state(v, s)[:, 0]
+            i = np.flatnonzero(z <= 0.0)
+            if i.size:
+                lo = s[i[0] - 1] if i[0] > 0 else 0.5 * s[0]
+                t_rel = t_imp + brentq(lambda x: state(v, x)[0, 0], lo, s[i[0]], xtol=1e-15, rtol=1e-14)
+        sel = (t > t_imp) & (t <= t_rel)
+        gap[sel] = -state(v, t[sel] - t_imp)[:, 0]
+        if not math.isfinite(t_rel):
+            break
+        u = -float(state(v, t_rel - t_imp)[0, 1])  # upward speed leaving the plate
+        t_imp = t_rel + 2 * u / g
+        sel = (t > t_rel) & (t <= t_imp)
+        s = t[sel] - t_rel
+        gap[sel] = u * s - 0.5 * g * s ** 2
+        v = u
+    else:  # pragma: no cover - Zeno cascade
+        raise RuntimeError("linear_drop_gap: more than 10000 contacts")
+    return gap
+
+
+#: Fig. 2(b): k and c of almost equal magnitude (N/m and kg/s; the paper states no values)
+PAIRS_B = ((10.0, 10.0), (20.0, 20.0), (50.0, 50.0))
+
+
+def fig2b_misfit(pairs, alphas, *, t_end: float = 0.6, steps: int = 100, max_steps: int = 1000,
+                 n_grid: int = 3000) -> dict:
+    """Misfit of the fractional trajectory (Eq. 15) against the linear one (Eq. 14) vs the order.
+
+    For each ``(k, c)`` the particle of :data:`MASS` is dropped from :data:`GAP0` with downward
+    speed :data:`V0`; the misfit is ``RMS(gap_frac - gap_lin) / GAP0`` on ``n_grid`` equally
+    spaced times in ``[0, t_end]``. The linear trajectory is :func:`linear_drop_gap` (closed
+    form); the fractional one is :func:`fode.contact.rebound.bouncing_trajectory` for
+    ``0 <= alpha < 1`` and the closed-form pure dashpot ``c z'`` at ``alpha = 1``.
+
+    A fractional run that stops before ``t_end`` (its contact released spuriously at a step too
+    coarse for the stiff law) gets misfit ``None`` and is listed in ``"failed"``.
+
+    Returns ``{(k, c): {"alpha": [...], "misfit": [...], "failed", "alpha_min", "misfit_min"}}``.
+    """
+    from fode.contact.laws import Fractional
     from fode.contact.rebound import bouncing_trajectory
 
-    t_end = 0.6
-    steps = 100 if quick else 300
-    info = {}
+    grid = np.linspace(0.0, t_end, n_grid)
+    out = {}
+    for k, c in pairs:
+        ref = linear_drop_gap(k, c, MASS, GAP0, V0, GRAVITY, grid)
+        mis, failed = [], []
+        for a in alphas:
+            if a >= 1.0:
+                fr = linear_drop_gap(0.0, c, MASS, GAP0, V0, GRAVITY, grid)
+            else:
+                tr = bouncing_trajectory(Fractional(k, c, float(a)), MASS, GAP0, V0, GRAVITY,
+                                         t_end=t_end, steps=steps, max_steps=max_steps)
+                # flights are sampled: the last point may fall a little short of t_end
+                if tr.t[-1] < 0.99 * t_end:  # a contact stopped early (step too coarse): no value
+                    mis.append(None)
+                    failed.append((float(a), f"trajectory ended at t = {tr.t[-1]:.4g} s"))
+                    continue
+                fr = tr.gap_at(grid)
+            mis.append(float(np.sqrt(np.mean((fr - ref) ** 2)) / GAP0))
+        ok = [i for i, v in enumerate(mis) if v is not None]
+        i = min(ok, key=lambda j: mis[j])
+        out[(k, c)] = {"alpha": [float(a) for a in alphas], "misfit": mis, "failed": failed,
+                       "alpha_min": float(alphas[i]), "misfit_min": mis[i]}
+    return out
+
+
+def _fig2_verdict(res: dict) -> str:
+    """What the misfit curves do and do not identify (text for the report)."""
+    a = res[(K, C)]
+    near = [(k, c) for (k, c) in res if (k, c) != (K, C)]
+    mins = ", ".join(f"{res[p]['alpha_min']:g}" for p in near)
+    at07 = ", ".join(f"{dict(zip(res[p]['alpha'], res[p]['misfit']))[0.7]:.2g}" for p in near)
+    return (
+        f"**Verdict.** For the Fig. 2(a) pair the misfit has one sharp minimum, at alpha = "
+        f"{a['alpha_min']:g} (paper: 0.065): the order is identifiable there. For k = c (almost equal "
+        f"magnitude in SI units) the linear contact of this particle is strongly overdamped "
+        f"(zeta = c / (2 sqrt(k m)) >> 1), the particle does not rebound, and the fractional misfit "
+        f"falls monotonically with alpha to its minimum at alpha = {mins} (the pure dashpot); at the "
+        f"paper's 0.7 it is {at07} of the drop height, with no minimum or kink there. alpha = 0.7 is "
+        "therefore not identifiable from a trajectory: any order above about 0.3 agrees to a few per "
+        "cent, the best order is the dashpot end, and the level of agreement depends on the pair "
+        "(the paper gives no k, c)."
+    )
+
+
+def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
+    """Paper Fig. 2: (a) trajectories, linear (Eq. 14) against fractional (Eq. 15) at the paper's
+    alpha = 0.065; (b) the misfit of the fractional trajectory against the linear one as a
+    function of alpha for k, c of almost equal magnitude (and the Fig. 2(a) pair as contrast)."""
+    from fode.contact.laws import Fractional
+    from fode.contact.rebound import bouncing_trajectory
+
+    t_end = 0.3
+    steps, max_steps = (100, 500) if quick else (200, 2000)
+    if quick:
+        alphas = [0.0, 0.03, 0.065, 0.1, 0.2, 0.4, 0.6, 0.7, 0.8, 0.9, 1.0]
+    else:
+        alphas = sorted({round(x, 3) for x in np.linspace(0.0, 0.15, 16)} | {0.065}
+                        | {round(x, 3) for x in np.linspace(0.2, 1.0, 9)})
+    start = time.process_time()
+    pairs = [(K, C), *PAIRS_B]
+    res = fig2b_misfit(pairs, alphas, t_end=t_end, steps=steps, max_steps=max_steps)
+    cpu = time.process_time() - start
     plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for ax, (label, k, c, alphas) in zip(axes, [
-        ("a", K, C, np.linspace(0.0, 0.3, 4 if quick else 7)),
-        ("b", K_B, C_B, np.linspace(0.3, 0.95, 3 if quick else 6)),
-    ]):
-        e_lin = LinearSpringDashpot(k, c).restitution(MASS) if (c / (2 * MASS)) ** 2 < k / MASS else 0.0
-        if quick:  # no trajectory fit: restitution-matched order for (a), the paper's 0.7 for (b)
-            a_q = restitution_matched_alpha(e_lin) if e_lin > 0 else 0.7
-            lin = bouncing_trajectory(LinearSpringDashpot(k, c), MASS, GAP0, V0, GRAVITY, t_end=t_end,
-                                      steps=steps, max_steps=3000)
-            fit = {"alpha": a_q, "rms": None, "scan": [], "linear": lin}  # not fitted
-        else:
-            fit = fit_alpha_to_linear(k, c, MASS, GAP0, V0, GRAVITY, t_end=t_end, steps=steps, alphas=alphas)
-        lin = fit["linear"]
-        frac = bouncing_trajectory(Fractional(k, c, fit["alpha"]), MASS, GAP0, V0, GRAVITY, t_end=t_end,
-                                   steps=steps, max_steps=3000 if quick else 5000)
-        entry = {"k": k, "c": c, "alpha_fit": fit["alpha"], "rms_m": fit["rms"],
-                 "scan": fit["scan"], "e_linear_unloaded": e_lin,
-                 "linear_contacts": len(lin.contacts), "fractional_contacts": len(frac.contacts)}
-        if e_lin > 0:
-            entry["alpha_restitution_matched"] = restitution_matched_alpha(e_lin)
-        info[label] = entry
-        ax.plot(lin.t, lin.gap * 1e3, "s", ms=2.5, markevery=12, label="linear, Eq. 14")
-        ax.plot(frac.t, frac.gap * 1e3, "^", ms=2.5, markevery=12, label=f"fractional, Eq. 15, a = {fit['alpha']:.3f}")
-        ax.axhline(0, color="0.6", lw=0.8)
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel("height of the lowest point x - r (mm)")
-        ax.set_title(f"({label}) k = {k:g} N/m, c = {c:g} kg/s")
-        ax.legend(fontsize=8)
+    # (a) trajectories
+    grid = np.linspace(0.0, t_end, 3000)
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    ax.plot(grid, linear_drop_gap(K, C, MASS, GAP0, V0, GRAVITY, grid) * 1e3, "-", lw=1.6,
+            label="linear, Eq. 14 (closed form)")
+    a_min = res[(K, C)]["alpha_min"]
+    for a, st in sorted({0.065: "--", a_min: ":"}.items()):
+        tr = bouncing_trajectory(Fractional(K, C, a), MASS, GAP0, V0, GRAVITY, t_end=t_end, steps=steps,
+                                 max_steps=max_steps)
+        ax.plot(tr.t, tr.gap * 1e3, st, lw=1.3, label=f"fractional, Eq. 15, alpha = {a:g}"
+                + (" (paper)" if a == 0.065 else " (misfit minimum)"))
+    ax.axhline(0, color="0.5", lw=0.8, label="plate")
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("height of the lowest point x - r (mm)")
+    ax.set_title(f"Fig. 2(a): m = {MASS} kg dropped from {GAP0 * 1e3:g} mm at {V0} m/s,\n"
+                 f"k = {K:g} N/m, c = {C:g} kg/s")
+    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out_dir / "fig2_falling_particle.png", dpi=110)
     plt.close(fig)
+    # (b) misfit against alpha
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    for (k, c), r in res.items():
+        line, = ax.semilogy(r["alpha"], np.array(r["misfit"], dtype=float), "o-", ms=3.5,
+                            label=f"k = {k:g} N/m, c = {c:g} kg/s" + (" (Fig. 2a pair)" if k == K else ""))
+        ax.plot(r["alpha_min"], r["misfit_min"], "*", ms=13, color=line.get_color(), mec="k", mew=0.6)
+    ax.plot([], [], "*", ms=11, color="w", mec="k", label="minimum of each curve")
+    ax.axvline(0.065, color="0.4", ls="--", lw=1, label="paper, Fig. 2(a): alpha = 0.065")
+    ax.axvline(0.7, color="0.4", ls=":", lw=1.4, label="paper, Fig. 2(b): alpha = 0.7")
+    ax.set_xlabel("fractional order alpha of Eq. 15 (same k, c as the linear law)")
+    ax.set_ylabel("misfit = RMS(x_frac - x_lin) over [0, %g s] / drop height %g mm" % (t_end, GAP0 * 1e3))
+    ax.set_title(f"Fig. 2(b): which alpha reproduces the linear trajectory?\n"
+                 f"m = {MASS} kg dropped from {GAP0 * 1e3:g} mm at {V0} m/s, g = {GRAVITY} m/s^2")
+    ax.set_xlim(-0.02, 1.02)
+    ax.legend(fontsize=7.5, loc="lower left")
+    ax.grid(True, which="both", alpha=0.25)
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig2b_misfit.png", dpi=110)
+    plt.close(fig)
+
+    info = {"cpu_s": cpu, "t_end": t_end, "steps": steps, "max_steps": max_steps,
+            "pairs": [{"k": k, "c": c, **r} for (k, c), r in res.items()]}
     (out_dir / "fig2_fit.json").write_text(json.dumps(info, indent=2))
-    a, b = info["a"], info["b"]
-    if quick:
-        return (f"Quick mode: no trajectory fit. (a) k = {K:g}, c = {C:g}: the restitution-matched order "
-                f"a = {a['alpha_fit']:.4f} (paper: 0.065); (b) k = {K_B:g}, c = {C_B:g} drawn at the paper's "
-                "a = 0.7. Run the full report for the fitted orders.\n\n"
-                "![Fig. 2](fig2_falling_particle.png)"), info
-    text = (
-        f"Particle (m = {MASS} kg) released {GAP0} m above the plate with downward speed {V0} m/s, "
-        f"g = {GRAVITY} m/s^2, window {t_end} s; every contact solved by `rebound` with gravity "
-        f"({steps} steps per contact-time scale), flights in closed form. Alpha minimises the RMS "
-        "height difference to the linear trajectory (grid scan, then bounded Brent).\n\n"
-        f"- (a) k = {K:g}, c = {C:g} (four orders apart): fitted **alpha = {a['alpha_fit']:.4f}** "
-        f"(RMS {a['rms_m'] * 1e3:.3f} mm; paper: 0.065). The order whose unloaded Mittag-Leffler "
-        f"restitution equals the linear e = {a['e_linear_unloaded']:.4f} is "
-        f"{a.get('alpha_restitution_matched', float('nan')):.4f}: the fit is the restitution match.\n"
-        f"- (b) k = {K_B:g}, c = {C_B:g} (same magnitude, our choice: the paper gives no values; the "
-        f"linear contact is overdamped and the particle stays on the plate): fitted alpha = "
-        f"{b['alpha_fit']:.3f} (RMS {b['rms_m'] * 1e3:.3f} mm, best at the upper end of the scan "
-        f"{b['scan'][0][0]:.2f}..{b['scan'][-1][0]:.2f}); the paper reports 0.7 for its unstated values. "
-        "Not reproduced quantitatively.\n\n"
-        "![Fig. 2](fig2_falling_particle.png)"
-    )
+    rows = ["| k (N/m) | c (kg/s) | zeta = c / (2 sqrt(k m)) | alpha at minimum | misfit at minimum | "
+            "misfit at 0.065 | misfit at 0.7 | orders that failed |", "|---|---|---|---|---|---|---|---|"]
+    for (k, c), r in res.items():
+        at = dict(zip(r["alpha"], r["misfit"]))
+        f3 = lambda x: "failed" if x is None else f"{x:.3g}"
+        rows.append(f"| {k:g} | {c:g} | {c / (2 * math.sqrt(k * MASS)):.3g} | {r['alpha_min']:g} | "
+                    f"{r['misfit_min']:.3g} | {f3(at[0.065])} | {f3(at[0.7])} | "
+                    f"{', '.join(f'{a:g}' for a, _ in r['failed']) or '-'} |")
+    text = "\n".join([
+        f"Particle m = {MASS} kg released {GAP0} m above the plate with downward speed {V0} m/s, "
+        f"g = {GRAVITY} m/s^2, window {t_end} s. Linear law (Eq. 14) in closed form; fractional law "
+        f"(Eq. 15, same k, c) by `bouncing_trajectory` ({steps} steps per contact-time scale, at "
+        f"most {max_steps} steps for a resting contact). Misfit = RMS height difference / drop height, "
+        f"on {len(alphas)} orders ({'quick' if quick else 'full'} grid; {cpu:.1f} s CPU).",
+        "",
+        *rows,
+        "",
+        _fig2_verdict(res),
+        "",
+        "![Fig. 2(a)](fig2_falling_particle.png)",
+        "",
+        "![Fig. 2(b)](fig2b_misfit.png)",
+    ])
     return text, info
 
 
