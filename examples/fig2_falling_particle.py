@@ -6,7 +6,7 @@ a function of the fractional order.
 
 Parameters (the paper's particle; our choice of drop): m = 0.0042 kg, dropped 0.03 m above the
 plate with downward speed 0.2 m/s, g = 9.81 m/s^2, window 0.3 s. (a) k = 5000 N/m, c = 0.4
-kg/s (the paper reports alpha = 0.065). (b) k = c = 10, 20, 50 (N/m, kg/s; "of almost equal
+kg/s (the paper reports alpha = 0.065). (b) k = c = 10, 20, 50 (10 and 50 with --quick; N/m, kg/s; "of almost equal
 magnitude", the paper states no values and reports alpha = 0.7), with the Fig. 2(a) pair as the
 contrast. Misfit = RMS height difference over the window / drop height. Writes
 fig2_falling_particle.png, fig2b_misfit.png and fig2_fit.json into DIR.
@@ -26,7 +26,7 @@ FILES = ["fig2_falling_particle.png", "fig2b_misfit.png", "fig2_fit.json"]
 def main() -> None:
     p = parser(__doc__)
     p.add_argument("--quick", action="store_true",
-                   help="coarse order grid (15 orders) and coarser steps")
+                   help="11 orders, pairs k = c = 10 and 50 only, coarser steps")
     add_out(p)
     args = p.parse_args()
     out = out_dir(args)

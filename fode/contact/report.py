@@ -2,8 +2,10 @@
 
 Writes into ``out_dir``: ``rebound_alpha.csv`` / ``rebound_alpha.png`` (e and t_c against the
 fractional order, numerical against the Mittag-Leffler reference, both release criteria),
-``rebound_loops.png`` (force-overlap loop per law) and ``fig2_falling_particle.png`` /
-``fig2_fit.json`` (linear law against the fitted fractional law, particle dropped on a plate).
+``rebound_loops.png`` (force-overlap loop per law), ``fig2_falling_particle.png`` (Fig. 2(a):
+particle dropped on a plate, linear law against the fractional law at alpha = 0.065),
+``fig2b_misfit.png`` / ``fig2_fit.json`` (Fig. 2(b): misfit of the fractional trajectory against
+the linear one as a function of alpha, for k, c of almost equal magnitude and the Fig. 2(a) pair).
 """
 from __future__ import annotations
 
@@ -226,14 +228,16 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
     from fode.contact.rebound import bouncing_trajectory
 
     t_end = 0.3
-    steps, max_steps = (100, 500) if quick else (200, 2000)
+    # max_steps also floors the step of every contact: below ~1000 the Fig. 2(a) bounces are
+    # under-resolved (at 500 the misfit at 0.065 grows from 0.017 to 0.086)
+    steps, max_steps = (100, 1000) if quick else (200, 2000)
     if quick:
         alphas = [0.0, 0.03, 0.065, 0.1, 0.2, 0.4, 0.6, 0.7, 0.8, 0.9, 1.0]
     else:
         alphas = sorted({round(x, 3) for x in np.linspace(0.0, 0.15, 16)} | {0.065}
                         | {round(x, 3) for x in np.linspace(0.2, 1.0, 9)})
     start = time.process_time()
-    pairs = [(K, C), *PAIRS_B]
+    pairs = [(K, C), *(PAIRS_B[::2] if quick else PAIRS_B)]
     res = fig2b_misfit(pairs, alphas, t_end=t_end, steps=steps, max_steps=max_steps)
     cpu = time.process_time() - start
     plt = _plt()
@@ -384,5 +388,5 @@ def report_section(out_dir: Path, quick: bool) -> str:
         fig2_text,
         "",
         f"_Files: rebound_alpha.csv, rebound_alpha.png, rebound_loops.png, fig2_falling_particle.png, "
-        f"fig2_fit.json; computed in {elapsed:.1f} s ({'quick' if quick else 'full'})._",
+        f"fig2b_misfit.png, fig2_fit.json; computed in {elapsed:.1f} s ({'quick' if quick else 'full'})._",
     ])
