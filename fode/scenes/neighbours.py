@@ -20,10 +20,53 @@ def _gaps(x: np.ndarray, r: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndar
 
 def particle_pairs(positions: np.ndarray, radii: np.ndarray, margin: float
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pairs ``(i, j)`` (``i < j``) of particles with gap ``< margin``, and their gaps.
+    r"""Pairs ``(i, j)`` (``i < j``) of particles with gap below ``margin``, and their gaps.
 
-    ``positions`` has shape (n, d) with d in 1..3, ``radii`` shape (n,). Returns three arrays
-    (int, int, float), sorted by ``(i, j)``.
+    The gap is :math:`\lVert x_j - x_i \rVert - r_i - r_j` (negative: an overlap). In 1-D the
+    candidates come from the sorted left ends of the intervals :math:`[x - r, x + r]`, in 2-D
+    and 3-D from a :class:`scipy.spatial.cKDTree` query within :math:`2 r_\max` plus the margin;
+    both keep only the exact ``gap < margin``.
+
+    Parameters
+    ----------
+    positions : array_like, shape (n, d)
+        Particle centres, ``d`` in 1..3.
+    radii : array_like, shape (n,)
+        Particle radii.
+    margin : float
+        Pairs with a gap strictly below it are returned (0 gives the overlapping pairs).
+
+    Returns
+    -------
+    i, j : ndarray of int
+        The pairs, ``i < j``, sorted by ``(i, j)``.
+    gap : ndarray of float
+        Their gaps.
+
+    Raises
+    ------
+    ValueError
+        If ``positions`` is not 2-D or its row count differs from the length of ``radii``.
+
+    Examples
+    --------
+    Three unit spheres on a line at 0, 1.9 and 5: only the first two overlap (gap -0.1),
+    and with a margin of 1.2 the second and third (gap 1.1) count too:
+
+    >>> from fode.scenes.neighbours import particle_pairs
+    >>> x = [[0.0], [1.9], [5.0]]
+    >>> i, j, gap = particle_pairs(x, [1.0, 1.0, 1.0], 0.0)
+    >>> i.tolist(), j.tolist(), gap.round(12).tolist()
+    ([0], [1], [-0.1])
+    >>> i, j, gap = particle_pairs(x, [1.0, 1.0, 1.0], 1.2)
+    >>> i.tolist(), j.tolist(), gap.round(12).tolist()
+    ([0, 1], [1, 2], [-0.1, 1.1])
+
+    In 2-D the gap is the distance of the centres (3-4-5 triangle) less the radii:
+
+    >>> i, j, gap = particle_pairs([[0.0, 0.0], [3.0, 4.0]], [2.0, 2.5], 1.0)
+    >>> i.tolist(), j.tolist(), gap.round(12).tolist()
+    ([0], [1], [0.5])
     """
     x = np.asarray(positions, dtype=float)
     r = np.asarray(radii, dtype=float)
@@ -66,8 +109,47 @@ def particle_pairs(positions: np.ndarray, radii: np.ndarray, margin: float
 
 def plate_pairs(positions: np.ndarray, radii: np.ndarray, points: np.ndarray,
                 normals: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pairs ``(i, p)`` of particle ``i`` and plate ``p`` with gap
-    ``(x_i - point_p) . normal_p - r_i < margin`` (plates are few: a dense (n, plates) test)."""
+    r"""Pairs ``(i, p)`` of particle ``i`` and plate ``p`` with gap below ``margin``, and the gaps.
+
+    A plate is the plane through ``point_p`` with unit normal ``normal_p`` (the side the
+    particles are on); the gap is :math:`(x_i - \mathrm{point}_p) \cdot \mathrm{normal}_p - r_i`.
+    Plates are few, so every particle is tested against every plate (a dense ``(n, plates)``
+    array).
+
+    Parameters
+    ----------
+    positions : array_like, shape (n, d)
+        Particle centres.
+    radii : array_like, shape (n,)
+        Particle radii.
+    points : array_like, shape (n_plates, d)
+        A point on each plate.
+    normals : array_like, shape (n_plates, d)
+        Each plate's unit normal (not normalised here).
+    margin : float
+        Pairs with a gap strictly below it are returned.
+
+    Returns
+    -------
+    i, p : ndarray of int
+        Particle and plate indices, sorted by ``(i, p)``.
+    gap : ndarray of float
+        Their gaps.
+
+    Raises
+    ------
+    ValueError
+        If ``points`` or ``normals`` cannot be reshaped to rows of the particles' dimension.
+
+    Examples
+    --------
+    A floor at height 0 (normal up) and two unit spheres at heights 0.9 and 3:
+
+    >>> from fode.scenes.neighbours import plate_pairs
+    >>> i, p, gap = plate_pairs([[0.0, 0.9], [2.0, 3.0]], [1.0, 1.0], [[0.0, 0.0]], [[0.0, 1.0]], 0.5)
+    >>> i.tolist(), p.tolist(), gap.round(12).tolist()
+    ([0], [0], [-0.1])
+    """
     x = np.asarray(positions, dtype=float)
     r = np.asarray(radii, dtype=float)
     pts = np.asarray(points, dtype=float).reshape(-1, x.shape[1])
