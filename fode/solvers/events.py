@@ -29,7 +29,47 @@ __all__ = ["EventSpec", "prepare_events", "find_crossings", "locate_root"]
 
 
 class EventSpec:
-    """One event function with its terminal count and direction."""
+    """One event function with its terminal count and direction, as the solvers use it.
+
+    Parameters
+    ----------
+    fun : callable
+        ``g(t, y)`` returning a real number (or an array of one element). Its optional
+        attributes ``terminal`` (bool, or a positive integer: the count of occurrences after
+        which the run stops) and ``direction`` (> 0: upward crossings only, < 0: downward
+        only, 0: both) are read here, once.
+    index : int
+        Its position in the ``events`` list (named in error messages).
+
+    Attributes
+    ----------
+    max_count : int or None
+        Occurrences after which to stop; ``None`` for a non-terminal event.
+    direction : float
+        The sign of ``fun.direction``: -1.0, 0.0 or 1.0.
+    count : int
+        Occurrences found so far (the solver increments it).
+    label : str
+        ``"events[index] (name)"``, for messages.
+
+    Raises
+    ------
+    ValueError
+        If ``fun`` is not callable, ``terminal`` is neither a bool nor a positive integer, or
+        ``direction`` is not finite.
+
+    Examples
+    --------
+    >>> from fode.solvers.events import EventSpec
+    >>> def hit(t, y):
+    ...     return y[0] - 0.5
+    >>> hit.terminal, hit.direction = 2, -3.0
+    >>> spec = EventSpec(hit, 0)
+    >>> spec.label, spec.max_count, float(spec.direction)
+    ('events[0] (hit)', 2, -1.0)
+    >>> spec(0.0, [0.75])
+    0.25
+    """
 
     def __init__(self, fun: Callable, index: int):
         if not callable(fun):
@@ -54,7 +94,37 @@ class EventSpec:
         return self.value(self.fun(t, y), t)
 
     def value(self, value, t: float) -> float:
-        """The checked real number of a value returned by ``fun`` at ``t``."""
+        """The checked real number of a value returned by ``fun`` at ``t``.
+
+        Parameters
+        ----------
+        value : float or array_like
+            What ``fun`` returned: a real scalar, or an array of exactly one element.
+        t : float
+            The time it was evaluated at (named in error messages).
+
+        Returns
+        -------
+        float
+            The value as a Python float.
+
+        Raises
+        ------
+        ValueError
+            If ``value`` is not real (complex, non-numeric), has several elements, or is NaN.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from fode.solvers.events import EventSpec
+        >>> spec = EventSpec(lambda t, y: y[0], 3)
+        >>> spec.value(np.array([[2.5]]), 0.0)
+        2.5
+        >>> spec.value(np.array([1.0, 2.0]), 0.5)
+        Traceback (most recent call last):
+        ...
+        ValueError: events[3] (<lambda>) must return a real number (or an array of one element), got an array of shape (2,) at t = 0.5
+        """
         if isinstance(value, float) and value == value:  # the common case (not NaN), no array round trip
             return value
         return _as_event_value(value, self.label, t)
@@ -78,6 +148,32 @@ def _as_event_value(value, label: str, t: float) -> float:
 
 
 def prepare_events(events) -> list[EventSpec]:
+    """The :class:`EventSpec` of each event function, in order.
+
+    Parameters
+    ----------
+    events : callable, sequence of callables, or None
+        The ``events`` argument of a solver: one function ``g(t, y)``, a list of them, or
+        ``None`` for none.
+
+    Returns
+    -------
+    list of EventSpec
+        One per function (empty for ``None``).
+
+    Raises
+    ------
+    ValueError
+        As :class:`EventSpec`, for the first invalid function.
+
+    Examples
+    --------
+    >>> from fode.solvers.events import prepare_events
+    >>> prepare_events(None)
+    []
+    >>> [s.label for s in prepare_events([lambda t, y: t - 1.0, abs])]
+    ['events[0] (<lambda>)', 'events[1] (abs)']
+    """
     if events is None:
         return []
     if callable(events):
@@ -91,7 +187,44 @@ def _allowed(direction: float, going_up: bool) -> bool:
 
 def find_crossings(specs: Sequence[EventSpec], g_old: np.ndarray, g_new: np.ndarray,
                    first_step: bool) -> list[tuple[int, str]]:
-    """Events with a root in the step: ``(index, kind)``, kind ``"start"``, ``"end"`` or ``"inside"``."""
+    """Events with a root in the step ``(t_old, t_new]``, by the rules of the module docstring.
+
+    Parameters
+    ----------
+    specs : sequence of EventSpec
+        The events (their ``direction`` is used).
+    g_old, g_new : ndarray
+        The event values at the step's start and end, one per event.
+    first_step : bool
+        Whether this is the run's first step (a zero at ``t0`` then counts as a root when
+        ``g`` leaves zero in an allowed direction).
+
+    Returns
+    -------
+    list of tuple (int, str)
+        ``(index, kind)`` per event with a root: kind ``"start"`` (a root at ``t_old``, first
+        step only), ``"end"`` (a root at ``t_new``) or ``"inside"`` (a sign change).
+
+    Examples
+    --------
+    Event 0 crosses upward, event 1 downward (but counts only upward crossings), event 2
+    ends the step at zero coming from below:
+
+    >>> import numpy as np
+    >>> from fode.solvers.events import EventSpec, find_crossings
+    >>> def up(t, y): return 0.0
+    >>> up.direction = 1
+    >>> specs = [EventSpec(lambda t, y: 0.0, 0), EventSpec(up, 1), EventSpec(lambda t, y: 0.0, 2)]
+    >>> find_crossings(specs, np.array([-1.0, 1.0, -2.0]), np.array([1.0, -1.0, 0.0]), False)
+    [(0, 'inside'), (2, 'end')]
+
+    A zero at the first node counts when ``g`` leaves it (first step only):
+
+    >>> find_crossings(specs[:1], np.array([0.0]), np.array([0.5]), True)
+    [(0, 'start')]
+    >>> find_crossings(specs[:1], np.array([0.0]), np.array([0.5]), False)
+    []
+    """
     out = []
     for i, spec in enumerate(specs):
         a, b = g_old[i], g_new[i]
@@ -108,7 +241,44 @@ def find_crossings(specs: Sequence[EventSpec], g_old: np.ndarray, g_new: np.ndar
 
 
 def locate_root(g_of_s: Callable[[float], float], length: float, g_start: float, g_end: float) -> float:
-    """Offset ``s`` in ``(0, length)`` with ``g_of_s(s) = 0`` (Brent's method, near-machine tolerance)."""
+    r"""Offset ``s`` in ``[0, length]`` with ``g_of_s(s) = 0`` (Brent's method).
+
+    The tolerance is near machine precision: ``4 eps length`` in ``s`` and ``4 eps``
+    relative, at most 200 iterations.
+
+    Parameters
+    ----------
+    g_of_s : callable
+        ``s -> g(t_old + s, y(t_old + s))``, the event on the re-taken step.
+    length : float
+        The step length; the root is searched in ``[0, length]``.
+    g_start, g_end : float
+        ``g_of_s(0)`` and ``g_of_s(length)``, of opposite signs or one of them zero (a zero
+        end is returned without iterating).
+
+    Returns
+    -------
+    float
+        The root's offset ``s``.
+
+    Raises
+    ------
+    ValueError
+        From :func:`scipy.optimize.brentq` if ``g_start`` and ``g_end`` are nonzero with the
+        same sign.
+
+    Examples
+    --------
+    The root of :math:`s^2 - 2` in ``[0, 2]`` is :math:`\sqrt 2`:
+
+    >>> import math
+    >>> from fode.solvers.events import locate_root
+    >>> s = locate_root(lambda s: s * s - 2.0, 2.0, -2.0, 2.0)
+    >>> abs(s - math.sqrt(2.0)) < 1e-15
+    True
+    >>> locate_root(lambda s: s - 1.0, 1.0, -1.0, 0.0)
+    1.0
+    """
     if g_start == 0.0:
         return 0.0
     if g_end == 0.0:
