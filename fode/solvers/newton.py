@@ -16,7 +16,22 @@ __all__ = ["NewtonStats", "numerical_jacobian", "solve_implicit_stage"]
 
 
 class NewtonStats:
-    """Counters shared by a run: right-hand side and Jacobian evaluations."""
+    """Counters shared by a run: right-hand side and Jacobian evaluations.
+
+    Attributes
+    ----------
+    nfev : int
+        Evaluations of ``fun`` (those of a finite-difference Jacobian included).
+    njev : int
+        Jacobians formed (analytic or by differences).
+
+    Examples
+    --------
+    >>> from fode.solvers.newton import NewtonStats
+    >>> stats = NewtonStats()
+    >>> stats.nfev, stats.njev
+    (0, 0)
+    """
 
     def __init__(self) -> None:
         self.nfev = 0
@@ -25,10 +40,45 @@ class NewtonStats:
 
 def numerical_jacobian(fun: Callable, t: float, y: np.ndarray, f: np.ndarray,
                        scale: float = 1.0) -> np.ndarray:
-    """Forward-difference Jacobian ``df/dy`` at ``(t, y)`` given ``f = fun(t, y)``.
+    r"""Forward-difference Jacobian :math:`\partial f / \partial y` at ``(t, y)``.
 
-    The increment is ``sqrt(eps)`` relative to each component, with a floor of ``1e-6`` of
-    the solution's scale, so problems posed in small units keep an accurate Jacobian."""
+    Column ``i`` is :math:`(f(t, y + \delta_i e_i) - f) / \delta_i` with
+    :math:`\delta_i = \sqrt{\varepsilon} \max(|y_i|, 10^{-6} s)` and
+    :math:`s = \max(\max_i |y_i|, \mathrm{scale})` (1 where that is zero), so problems posed
+    in small units keep an accurate Jacobian.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(t, y)`` returning an array of shape ``(n,)``.
+    t : float
+        Time.
+    y : ndarray, shape (n,)
+        Point of differentiation.
+    f : ndarray, shape (n,)
+        ``fun(t, y)``, already computed.
+    scale : float, optional
+        Size of the initial data (floor of the increments), default 1.
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+        ``J[k, i]`` approximates :math:`\partial f_k / \partial y_i` (error of order
+        :math:`\sqrt{\varepsilon}` relative; ``n`` evaluations of ``fun``).
+
+    Examples
+    --------
+    :math:`f(y) = (y_0^2, y_0 y_1)` at :math:`y = (1, 2)` has Jacobian
+    :math:`[[2, 0], [2, 1]]`:
+
+    >>> import numpy as np
+    >>> from fode.solvers.newton import numerical_jacobian
+    >>> fun = lambda t, y: np.array([y[0] ** 2, y[0] * y[1]])
+    >>> y = np.array([1.0, 2.0])
+    >>> J = numerical_jacobian(fun, 0.0, y, fun(0.0, y))
+    >>> np.round(J, 6).tolist()
+    [[2.0, 0.0], [2.0, 1.0]]
+    """
     n = y.size
     J = np.empty((n, n))
     floor = 1e-6 * max(float(np.max(np.abs(y))), scale)
@@ -46,10 +96,68 @@ def solve_implicit_stage(fun: Callable, t: float, base: np.ndarray, c: np.ndarra
                          y_guess: np.ndarray, jac: Callable | None, stats: NewtonStats, *,
                          tol: float = 1e-12, scale: float = 1.0, max_iter: int = 30
                          ) -> tuple[np.ndarray, np.ndarray, bool]:
-    """Solve ``G(y) = y - base - c * f(t, y) = 0`` by Newton's method.
+    r"""Solve :math:`G(y) = y - \mathrm{base} - c \odot f(t, y) = 0` by simplified Newton.
 
-    The Jacobian ``I - diag(c) J_f`` is formed once (at the guess) and reused (simplified
-    Newton); it is refreshed if the iteration stops contracting. Returns ``(y, f(t, y), converged)``.
+    The Jacobian :math:`I - \mathrm{diag}(c) J_f` is formed once (at the guess) and reused;
+    it is refreshed whenever a correction is more than half the previous one (the iteration
+    stops contracting). Converged when the last correction is at most
+    :math:`\mathrm{tol} \cdot \max(\max_i |y_i|, \mathrm{scale})`.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(t, y)`` returning an array of shape ``(n,)``.
+    t : float
+        Time of the stage.
+    base : ndarray, shape (n,)
+        The explicit part of the stage.
+    c : ndarray, shape (n,)
+        Coefficient of ``f`` per component (e.g. the scheme's weight times :math:`h^\alpha`).
+    y_guess : ndarray, shape (n,)
+        Starting point (the predictor).
+    jac : callable or None
+        ``jac(t, y)`` returning :math:`J_f` of shape ``(n, n)``; ``None``: forward differences
+        (:func:`numerical_jacobian`).
+    stats : NewtonStats
+        Counters, incremented in place.
+    tol : float, optional
+        Relative tolerance of the correction, default 1e-12.
+    scale : float, optional
+        Size of the initial data (floor of the tolerance's scale), default 1.
+    max_iter : int, optional
+        Most corrections, default 30.
+
+    Returns
+    -------
+    y : ndarray, shape (n,)
+        The last iterate.
+    f : ndarray, shape (n,)
+        ``fun(t, y)`` at it.
+    converged : bool
+        False if the tolerance was not met in ``max_iter`` corrections or an iterate is not
+        finite (the caller reports the failure).
+
+    Raises
+    ------
+    ValueError
+        If ``jac`` returns an array not of shape ``(n, n)``.
+
+    Examples
+    --------
+    The stage :math:`y = 1 + 0.2 y^2` has the root :math:`(1 - \sqrt{0.2}) / 0.4` nearest the
+    guess 1 (simplified Newton converges linearly, so the error is a few times the last
+    correction, below 1e-12 relative here):
+
+    >>> import math
+    >>> import numpy as np
+    >>> from fode.solvers.newton import NewtonStats, solve_implicit_stage
+    >>> stats = NewtonStats()
+    >>> y, f, ok = solve_implicit_stage(lambda t, y: y ** 2, 0.0, np.array([1.0]), np.array([0.2]),
+    ...                                 np.array([1.0]), None, stats)
+    >>> bool(ok), round(float(y[0]), 11), round((1 - math.sqrt(0.2)) / 0.4, 11)
+    (True, 1.38196601125, 1.38196601125)
+    >>> stats.njev  # one Jacobian (by differences) served every correction
+    1
     """
     n = y_guess.size
     y = y_guess.copy()
