@@ -16,10 +16,32 @@ __all__ = ["CaputoProblem", "validate_orders", "validate_problem", "check_fun_ou
 
 @dataclass
 class CaputoProblem:
-    """A validated Caputo initial-value problem.
+    r"""A validated Caputo initial-value problem
+    :math:`D^{\alpha_i} y_i = f_i(t, y)`, :math:`t_0 < t \le t_\mathrm{end}`.
 
-    ``y0`` has shape ``(m, n)``: ``y0[k, i] = y_i^{(k)}(t0)`` for ``k < m``, where
-    ``m = max_i ceil(alpha_i)``; components of order at most 1 use ``y0[0]`` only.
+    Built by :func:`validate_problem`; the fields are not checked again here.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(t, y)`` returning an array of shape ``(n,)``.
+    t0, t_end : float
+        The span, ``t0 < t_end``.
+    y0 : ndarray, shape (m, n)
+        ``y0[k, i]`` is :math:`y_i^{(k)}(t_0)` for ``k < m``, where
+        :math:`m = \max_i \lceil \alpha_i \rceil`; components of order at most 1 use
+        ``y0[0]`` only.
+    alpha : ndarray, shape (n,)
+        The orders, in :math:`(0, 2]`.
+
+    Examples
+    --------
+    >>> from fode.solvers.problem import validate_problem
+    >>> p = validate_problem(lambda t, y: -y, (0.0, 2.0), [[1.0, 3.0], [0.0, 0.5]], [0.5, 1.5])
+    >>> p.n, p.slope.tolist()
+    (2, [0.0, 0.5])
+    >>> p.taylor(2.0).tolist()
+    [1.0, 4.0]
     """
 
     fun: Callable
@@ -30,17 +52,31 @@ class CaputoProblem:
 
     @property
     def n(self) -> int:
+        """Number of components."""
         return self.alpha.size
 
     @property
     def slope(self) -> np.ndarray | None:
-        """``y'(t0)`` for the components of order above 1 (zero elsewhere), or ``None``."""
+        """:math:`y'(t_0)` for the components of order above 1 (zero elsewhere), or ``None``
+        when no component has an order above 1."""
         if self.y0.shape[0] < 2:
             return None
         return np.where(self.alpha > 1.0, self.y0[1], 0.0)
 
     def taylor(self, t: float | np.ndarray) -> np.ndarray:
-        """Initial-condition polynomial ``sum_{k<ceil(alpha)} y^{(k)}(t0) (t-t0)^k / k!``."""
+        r"""Initial-condition polynomial
+        :math:`T_i(t) = \sum_{k < \lceil \alpha_i \rceil} y_i^{(k)}(t_0) (t - t_0)^k / k!`.
+
+        Parameters
+        ----------
+        t : float or ndarray
+            Time(s).
+
+        Returns
+        -------
+        ndarray, shape ``t.shape + (n,)``
+            :math:`T(t)` per component.
+        """
         t = np.asarray(t, dtype=float)
         out = np.broadcast_to(self.y0[0], t.shape + (self.n,)).copy()
         slope = self.slope
@@ -51,7 +87,43 @@ class CaputoProblem:
 
 def validate_orders(alpha, n: int | None = None, *, low_open: float = 0.0, high: float = 2.0,
                     name: str = "alpha") -> np.ndarray:
-    """Orders as a float array in ``(low_open, high]``; a scalar is broadcast to ``n``."""
+    """Orders as a float array in ``(low_open, high]``; a scalar is broadcast to ``n``.
+
+    Parameters
+    ----------
+    alpha : float or array_like
+        One order, or one per component.
+    n : int, optional
+        Number of components; a single order is repeated ``n`` times, and otherwise the
+        length must be ``n``. ``None``: any length.
+    low_open : float, optional
+        Exclusive lower bound, default 0.
+    high : float, optional
+        Inclusive upper bound, default 2.
+    name : str, optional
+        Name of the parameter in error messages, default ``"alpha"``.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The orders as floats.
+
+    Raises
+    ------
+    ValueError
+        If ``alpha`` is not a scalar or 1-D, has the wrong length, is not finite or has an
+        order outside ``(low_open, high]`` (the message names the first such component).
+
+    Examples
+    --------
+    >>> from fode.solvers.problem import validate_orders
+    >>> validate_orders(0.5, 3).tolist()
+    [0.5, 0.5, 0.5]
+    >>> validate_orders([0.5, 2.5])
+    Traceback (most recent call last):
+    ...
+    ValueError: alpha must be in (0, 2], got [2.5] (component 1)
+    """
     a = np.atleast_1d(np.asarray(alpha, dtype=float))
     if a.ndim != 1:
         raise ValueError(f"{name} must be a scalar or a 1-D sequence of orders, got shape {a.shape}")
@@ -72,7 +144,45 @@ def validate_orders(alpha, n: int | None = None, *, low_open: float = 0.0, high:
 
 
 def validate_problem(fun: Callable, t_span, y0, alpha) -> CaputoProblem:
-    """Check every argument of a Caputo problem and return it normalised."""
+    """Check every argument of a Caputo problem and return it normalised.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(t, y)`` returning an array of shape ``(n,)`` (checked later, on its first
+        value, by :func:`check_fun_output`).
+    t_span : pair of float
+        ``(t0, t_end)``, finite, with ``t_end > t0``.
+    y0 : array_like, shape (n,) or (m, n)
+        Initial values; a second row holds :math:`y'(t_0)`, required when an order exceeds 1
+        (never assumed zero). A scalar is one component.
+    alpha : float or array_like
+        Order(s) in :math:`(0, 2]`, one or one per component.
+
+    Returns
+    -------
+    CaputoProblem
+        With ``y0`` of shape ``(max(1, max ceil(alpha)), n)``.
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter and its allowed range: ``fun`` not callable; ``t_span`` not two
+        finite numbers with ``t_end > t0``; ``y0`` empty, not finite, of more than 2 dims or
+        rows, or missing the derivative row an order above 1 needs; ``alpha`` as in
+        :func:`validate_orders`.
+
+    Examples
+    --------
+    >>> from fode.solvers.problem import validate_problem
+    >>> p = validate_problem(lambda t, y: -y, (0, 1), 1.0, 0.8)
+    >>> p.y0.shape, p.alpha.tolist(), (p.t0, p.t_end)
+    ((1, 1), [0.8], (0.0, 1.0))
+    >>> validate_problem(lambda t, y: -y, (0, 1), [1.0], 1.5)
+    Traceback (most recent call last):
+    ...
+    ValueError: y0 must have shape (2, 1) holding y(t0) and y'(t0): alpha[0] = 1.5 > 1 needs the initial derivative (it is never assumed zero)
+    """
     if not callable(fun):
         raise ValueError("fun must be a callable fun(t, y) returning an array of shape (n,)")
     try:
@@ -109,7 +219,37 @@ def validate_problem(fun: Callable, t_span, y0, alpha) -> CaputoProblem:
 
 
 def check_fun_output(value, n: int, t: float) -> np.ndarray:
-    """The first value of ``fun``: a float array of shape ``(n,)`` (a scalar is accepted for n = 1)."""
+    """The first value of ``fun``: a float array of shape ``(n,)`` (a scalar is accepted for n = 1).
+
+    Parameters
+    ----------
+    value : array_like
+        What ``fun(t, y)`` returned.
+    n : int
+        Number of components.
+    t : float
+        Time of the evaluation (named in the message).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        ``value`` as floats.
+
+    Raises
+    ------
+    ValueError
+        If the shape is not ``(n,)`` (nor a scalar for ``n = 1``).
+
+    Examples
+    --------
+    >>> from fode.solvers.problem import check_fun_output
+    >>> check_fun_output(2, 1, 0.0).tolist()
+    [2.0]
+    >>> check_fun_output([1.0, 2.0], 3, 0.5)
+    Traceback (most recent call last):
+    ...
+    ValueError: fun(t, y) must return an array of shape (3,), got shape (2,) at t = 0.5
+    """
     v = np.asarray(value, dtype=float)
     if v.shape == () and n == 1:
         v = v.reshape(1)
