@@ -37,15 +37,68 @@ __all__ = ["SOEKernel", "soe_lattice_step", "soe_nodes", "soe_weights", "phi_mom
 
 
 def soe_lattice_step(tol: float) -> float:
-    """Lattice step ``du = pi^2 / (log(1/tol) + 4)`` (discretisation error near ``tol e^-4``)."""
+    r"""Lattice step :math:`\Delta u = \pi^2 / (\log(1/\mathrm{tol}) + 4)`.
+
+    The trapezoidal rule's discretisation error is then near :math:`\mathrm{tol}\, e^{-4}`
+    (the integrand is analytic in a strip of half-width :math:`\pi/2`).
+
+    Parameters
+    ----------
+    tol : float
+        Target relative accuracy, in ``(0, 1)``.
+
+    Returns
+    -------
+    float
+        The step :math:`\Delta u`.
+
+    Examples
+    --------
+    >>> import math
+    >>> from fode.solvers.soe import soe_lattice_step
+    >>> round(soe_lattice_step(1e-10), 12), round(math.pi ** 2 / (10 * math.log(10) + 4), 12)
+    (0.365191254354, 0.365191254354)
+    """
     return math.pi**2 / (-math.log(tol) + 4.0)
 
 
 @dataclass(frozen=True)
 class SOEKernel:
-    """Nodes ``lambda = (0, e^(k du) for k_lo <= k <= k_hi)``: the tail first, then ascending.
+    r"""Nodes :math:`\lambda = (0, e^{k \Delta u}` for :math:`k_{lo} \le k \le k_{hi})`: the
+    tail first, then ascending.
 
-    ``min_lag`` and ``max_lag`` are the ends of the range of lags represented to ``tol``.
+    Usually built by :func:`soe_nodes`; :meth:`covering` widens or narrows it on the same
+    lattice.
+
+    Parameters
+    ----------
+    tol : float
+        Target relative accuracy of the kernel.
+    du : float
+        Lattice step (:func:`soe_lattice_step`).
+    k_lo, k_hi : int
+        The first and last lattice index of the explicit nodes, ``k_lo <= k_hi``.
+
+    Attributes
+    ----------
+    lam : ndarray, shape (k_hi - k_lo + 2,)
+        The nodes, the tail's :math:`\lambda = 0` first.
+    min_lag, max_lag : float
+        The ends of the range of lags represented to ``tol``:
+        :math:`(\log(1/\mathrm{tol}) + 8) e^{-u_{k_{hi}}}` and
+        :math:`\mathrm{tol}\, e^{-2} e^{-u_{k_{lo} - 1}}`.
+
+    Raises
+    ------
+    ValueError
+        If ``k_hi < k_lo``.
+
+    Examples
+    --------
+    >>> from fode.solvers.soe import SOEKernel
+    >>> k = SOEKernel(1e-10, 0.5, -2, 1)
+    >>> k.size, k.lam.round(6).tolist()
+    (5, [0.0, 0.367879, 0.606531, 1.0, 1.648721])
     """
 
     tol: float
@@ -76,8 +129,28 @@ class SOEKernel:
         return self.du * np.arange(self.k_lo, self.k_hi + 1)
 
     def covering(self, min_lag: float | None = None, max_lag: float | None = None) -> "SOEKernel":
-        """The kernel on the same lattice whose range is ``[min_lag, max_lag]`` (either end
-        kept where ``None``)."""
+        """The kernel on the same lattice whose range is ``[min_lag, max_lag]``.
+
+        Parameters
+        ----------
+        min_lag, max_lag : float or None, optional
+            The new ends of the range; ``None`` keeps that end.
+
+        Returns
+        -------
+        SOEKernel
+            Same ``tol`` and ``du``; the nodes it shares with ``self`` are the same numbers,
+            so exponential moments accumulated with ``self`` stay valid for them.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from fode.solvers.soe import soe_nodes
+        >>> k = soe_nodes(1e-3, 10.0)
+        >>> wide = k.covering(min_lag=1e-4)
+        >>> wide.size > k.size, wide.min_lag <= 1e-4, np.array_equal(wide.lam[:k.size], k.lam)
+        (True, True, True)
+        """
         k_hi = self.k_hi if min_lag is None else _k_hi(min_lag, self.tol, self.du)
         k_lo = self.k_lo if max_lag is None else _k_lo(max_lag, self.tol, self.du)
         return SOEKernel(self.tol, self.du, k_lo, max(k_hi, k_lo))
@@ -92,7 +165,45 @@ def _k_lo(max_lag: float, tol: float, du: float) -> int:
 
 
 def soe_nodes(min_lag: float, max_lag: float, tol: float = 1e-10) -> SOEKernel:
-    """Nodes for a relative kernel error near ``tol`` on ``[min_lag, max_lag]``."""
+    r"""Nodes for a relative kernel error near ``tol`` on ``[min_lag, max_lag]``.
+
+    The lattice indices are the smallest range with
+    :math:`u_{k_{hi}} \ge \log((\log(1/\mathrm{tol}) + 8) / \mathrm{min\_lag})` and
+    :math:`u_{k_{lo} - 1} \le \log(\mathrm{tol} / \mathrm{max\_lag}) - 2` (see the module
+    docstring); the kernel's own range contains ``[min_lag, max_lag]``.
+
+    Parameters
+    ----------
+    min_lag, max_lag : float
+        The range of lags, ``0 < min_lag < max_lag < inf``.
+    tol : float, optional
+        Target relative accuracy in ``[1e-15, 1e-2)``, default 1e-10.
+
+    Returns
+    -------
+    SOEKernel
+
+    Raises
+    ------
+    ValueError
+        If the lags or ``tol`` are outside those ranges.
+
+    Examples
+    --------
+    The sum of exponentials against the kernel :math:`x^{-0.6} / \Gamma(0.4)` itself, over
+    four decades of lags:
+
+    >>> import math
+    >>> import numpy as np
+    >>> from fode.solvers.soe import soe_nodes, soe_weights
+    >>> k = soe_nodes(1e-3, 10.0, tol=1e-10)
+    >>> k.min_lag <= 1e-3, k.max_lag >= 10.0
+    (True, True)
+    >>> x = np.array([1e-3, 0.1, 1.0, 10.0])
+    >>> approx = np.exp(-np.outer(x, k.lam)) @ soe_weights(k, 0.4)
+    >>> bool(np.max(np.abs(approx / (x ** -0.6 / math.gamma(0.4)) - 1)) < 1e-10)
+    True
+    """
     if not (0 < min_lag < max_lag and math.isfinite(max_lag)):
         raise ValueError(f"need 0 < min_lag < max_lag < inf, got min_lag={min_lag!r}, max_lag={max_lag!r}")
     if not (1e-15 <= tol < 1e-2):
@@ -102,7 +213,38 @@ def soe_nodes(min_lag: float, max_lag: float, tol: float = 1e-10) -> SOEKernel:
 
 
 def soe_weights(kernel: SOEKernel, alpha: float) -> np.ndarray:
-    """Weights (one per node of ``kernel.lam``, the tail first) for ``x^(alpha-1)/Gamma(alpha)``."""
+    r"""Weights for :math:`x^{\alpha - 1} / \Gamma(\alpha)`, one per node of ``kernel.lam``.
+
+    :math:`w_k = \Delta u\, e^{\mu u_k} / (\Gamma(\alpha) \Gamma(\mu))`,
+    :math:`\mu = 1 - \alpha`; the tail's weight (first) is the geometric sum of the lattice
+    below :math:`k_{lo}`.
+
+    Parameters
+    ----------
+    kernel : SOEKernel
+        The nodes.
+    alpha : float
+        Order in ``(0, 1)``.
+
+    Returns
+    -------
+    ndarray, shape (kernel.size,)
+        The weights, the tail first.
+
+    Raises
+    ------
+    ValueError
+        If ``alpha`` is not in ``(0, 1)``.
+
+    Examples
+    --------
+    See :func:`soe_nodes` for the accuracy; the weights are positive:
+
+    >>> from fode.solvers.soe import soe_nodes, soe_weights
+    >>> w = soe_weights(soe_nodes(0.01, 1.0), 0.5)
+    >>> bool(w.min() > 0), w.shape == (soe_nodes(0.01, 1.0).size,)
+    (True, True)
+    """
     if not 0 < alpha < 1:
         raise ValueError(f"alpha must be in (0, 1) for the SOE kernel, got {alpha!r}")
     mu = 1.0 - alpha
@@ -115,10 +257,39 @@ def soe_weights(kernel: SOEKernel, alpha: float) -> np.ndarray:
 
 
 def phi_moments(lam: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(A0, A1)`` with ``int_0^h e^{-lam (h-u)} (1-u/h, u/h) du``, stable for small ``lam h``.
+    r"""Moments :math:`A_0, A_1 = \int_0^h e^{-\lambda (h - u)} (1 - u/h,\ u/h)\, du`.
 
-    ``A1 = h phi2(z)`` and ``A0 = h (phi1(z) - phi2(z))`` with ``z = lam h``,
-    ``phi1 = (1 - e^-z)/z`` and ``phi2 = (z - 1 + e^-z)/z^2``.
+    :math:`A_1 = h \varphi_2(z)` and :math:`A_0 = h (\varphi_1(z) - \varphi_2(z))` with
+    :math:`z = \lambda h`, :math:`\varphi_1 = (1 - e^{-z})/z` and
+    :math:`\varphi_2 = (z - 1 + e^{-z})/z^2` (Taylor series below :math:`z = 10^{-3}`, so
+    stable for small :math:`\lambda h`, and exact 1/2, 1/2 at :math:`\lambda = 0`).
+
+    Parameters
+    ----------
+    lam : ndarray
+        Nodes, :math:`\lambda \ge 0`.
+    h : float
+        Interval length, > 0.
+
+    Returns
+    -------
+    A0, A1 : ndarray
+        The moments against the left and right hat functions, shaped like ``lam``.
+
+    Examples
+    --------
+    Against adaptive quadrature:
+
+    >>> import math
+    >>> import numpy as np
+    >>> from scipy.integrate import quad
+    >>> from fode.solvers.soe import phi_moments
+    >>> A0, A1 = phi_moments(np.array([0.0, 2.0]), 0.5)
+    >>> A0.round(12).tolist(), A1.round(12).tolist()
+    ([0.25, 0.132120558829], [0.25, 0.183939720586])
+    >>> [round(quad(lambda u, s=s: math.exp(-2.0 * (0.5 - u)) * s(u), 0, 0.5)[0], 12)
+    ...  for s in (lambda u: 1 - u / 0.5, lambda u: u / 0.5)]
+    [0.132120558829, 0.183939720586]
     """
     z = lam * h
     phi1 = np.empty_like(z)
