@@ -80,9 +80,43 @@ def _chunked(func, k: np.ndarray, *args) -> np.ndarray:
 
 
 def rectangle_weights(alpha: float, n: int) -> np.ndarray:
-    """Explicit PI rectangle weights ``b_0..b_{n-1}`` (times ``h^alpha`` they integrate).
+    r"""Explicit PI rectangle weights :math:`b_0, \dots, b_{n-1}` (times :math:`h^\alpha`
+    they integrate).
 
-    ``y_{m} = T_m + h^a sum_{j<m} b_{m-1-j} f_j``.
+    :math:`b_k = ((k+1)^\alpha - k^\alpha) / \Gamma(\alpha + 1)`, used as
+    :math:`y_m = T_m + h^\alpha \sum_{j<m} b_{m-1-j} f_j`; evaluated as
+    :math:`k^\alpha \operatorname{expm1}(\alpha \operatorname{log1p}(1/k))`, without the
+    cancellation of the literal difference at large ``k``.
+
+    Parameters
+    ----------
+    alpha : float
+        Order, > 0.
+    n : int
+        Number of weights.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+
+    Examples
+    --------
+    Small ``k`` against the formula, and :math:`k = 10^6` against mpmath at 40 digits:
+
+    >>> import math
+    >>> import mpmath
+    >>> from fode.solvers.weights import rectangle_weights
+    >>> a = 0.3
+    >>> rectangle_weights(a, 3).round(12).tolist()
+    [1.114242508547, 0.257550930962, 0.17743727748]
+    >>> [round(((k + 1) ** a - k ** a) / math.gamma(a + 1), 12) for k in range(3)]
+    [1.114242508547, 0.257550930962, 0.17743727748]
+    >>> mpmath.mp.dps = 40
+    >>> k = mpmath.mpf(10) ** 6
+    >>> ref = float(((k + 1) ** a - k ** a) / mpmath.gamma(a + 1))
+    >>> bool(abs(rectangle_weights(a, 10 ** 6 + 1)[-1] / ref - 1) < 1e-14)
+    True
+    >>> mpmath.mp.dps = 15
     """
     k = np.arange(n, dtype=float)
     out = _chunked(_forward_difference_power, k, alpha)
@@ -91,10 +125,36 @@ def rectangle_weights(alpha: float, n: int) -> np.ndarray:
 
 
 def trapezoid_weights(alpha: float, n: int) -> np.ndarray:
-    """PI trapezoid convolution weights ``c_0..c_{n-1}``.
+    r"""PI trapezoid convolution weights :math:`c_0, \dots, c_{n-1}`.
 
-    ``y_m = T_m + h^a (sum_{j=0}^{m} c_{m-j} f_j + (A_{m,0} - c_m) f_0)``; see
-    :func:`trapezoid_first_correction` for the bracketed first-node term.
+    :math:`c_0 = 1/\Gamma(\alpha+2)`,
+    :math:`c_k = ((k+1)^{\alpha+1} - 2 k^{\alpha+1} + (k-1)^{\alpha+1}) / \Gamma(\alpha+2)`,
+    used as :math:`y_m = T_m + h^\alpha (\sum_{j=0}^{m} c_{m-j} f_j + (A_{m,0} - c_m) f_0)`
+    (see :func:`trapezoid_first_correction` for the first-node term). For :math:`k \ge 3` the
+    second difference is a binomial series in :math:`k^{-2}`, free of cancellation.
+
+    Parameters
+    ----------
+    alpha : float
+        Order, > 0.
+    n : int
+        Number of weights.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+
+    Examples
+    --------
+    >>> import math
+    >>> from fode.solvers.weights import trapezoid_weights
+    >>> a = 0.3
+    >>> trapezoid_weights(a, 4).round(12).tolist()
+    [0.857109621959, 0.39623220148, 0.211354539599, 0.156696841801]
+    >>> g = math.gamma(a + 2)
+    >>> [round(1 / g, 12)] + [round(((k + 1) ** (a + 1) - 2 * k ** (a + 1) + (k - 1) ** (a + 1)) / g, 12)
+    ...                       for k in range(1, 4)]
+    [0.857109621959, 0.39623220148, 0.211354539599, 0.156696841801]
     """
     k = np.arange(n, dtype=float)
     out = np.empty(n)
@@ -106,12 +166,36 @@ def trapezoid_weights(alpha: float, n: int) -> np.ndarray:
 
 
 def trapezoid_first_correction(alpha: float, n: int) -> np.ndarray:
-    """``A_{m,0} - c_m`` for ``m = 0..n-1`` (zero at ``m = 0`` by convention).
+    r"""First-node corrections :math:`A_{m,0} - c_m` for :math:`m = 0, \dots, n-1`.
 
-    ``A_{m,0} = ((m-1)^(a+1) - (m-1-a) m^a)/Gamma(a+2)`` is the weight of the first node.
-    With ``c_m = ((m+1)^(a+1) - 2 m^(a+1) + (m-1)^(a+1))/Gamma(a+2)`` the difference is
-    ``(2 m^(a+1) - (m+1)^(a+1) - (m-1-a) m^a) / Gamma(a+2)``, computed here as
-    ``m^(a+1) [1 + (1 + a)/m - (1+1/m)^(a+1)]`` with ``expm1``/``log1p``.
+    :math:`A_{m,0} = ((m-1)^{\alpha+1} - (m-1-\alpha) m^\alpha)/\Gamma(\alpha+2)` is the
+    weight of the first node; with :math:`c_m` of :func:`trapezoid_weights` the difference
+    is :math:`(2 m^{\alpha+1} - (m+1)^{\alpha+1} - (m-1-\alpha) m^\alpha) / \Gamma(\alpha+2)`,
+    computed as :math:`m^{\alpha+1} [1 + (1 + \alpha)/m - (1+1/m)^{\alpha+1}]` (a series in
+    :math:`1/m` for :math:`m > 8`). Zero at :math:`m = 0` by convention.
+
+    Parameters
+    ----------
+    alpha : float
+        Order, > 0.
+    n : int
+        Number of values.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+
+    Examples
+    --------
+    >>> import math
+    >>> from fode.solvers.weights import trapezoid_first_correction
+    >>> a = 0.3
+    >>> trapezoid_first_correction(a, 4).round(12).tolist()
+    [0.0, -0.139099314892, -0.092902923529, -0.07216248785]
+    >>> g = math.gamma(a + 2)
+    >>> [round(((m - 1) ** (a + 1) - (m - 1 - a) * m ** a) / g
+    ...        - ((m + 1) ** (a + 1) - 2 * m ** (a + 1) + (m - 1) ** (a + 1)) / g, 12) for m in range(1, 4)]
+    [-0.139099314892, -0.092902923529, -0.07216248785]
     """
     m = np.arange(n, dtype=float)
     out = np.zeros(n)
@@ -145,18 +229,51 @@ _GL_W = 0.5 * _GL_W
 
 
 def interval_moments(far: np.ndarray, near: np.ndarray, alpha: float) -> tuple[np.ndarray, np.ndarray]:
-    """Kernel moments of one interval, for product integration on any grid.
+    r"""Kernel moments of intervals, for product integration on any grid.
 
-    For an interval ``[s_j, s_{j+1}]`` and evaluation time ``T`` put ``far = T - s_j`` and
-    ``near = T - s_{j+1}`` (``far > near >= 0``). Returns
+    For an interval :math:`[s_j, s_{j+1}]` and evaluation time :math:`T` put
+    ``far`` :math:`= T - s_j` and ``near`` :math:`= T - s_{j+1}` (``far > near >= 0``):
 
-        M0 = 1/Gamma(a) int_{s_j}^{s_{j+1}} (T-s)^(a-1) ds
-        M1 = 1/Gamma(a) int_{s_j}^{s_{j+1}} (T-s)^(a-1) (s - s_j)/(s_{j+1}-s_j) ds
+    .. math::
 
-    so that the hat-function weights are ``M0 - M1`` (left node) and ``M1`` (right node).
-    Intervals next to ``T`` (``near < length``) use the closed forms; far intervals, where the
-    closed forms cancel, use 16-point Gauss-Legendre on the smooth integrand (relative error
-    below 1e-15 since the singularity is at least one interval length away).
+        M_0 = \frac{1}{\Gamma(\alpha)} \int_{s_j}^{s_{j+1}} (T-s)^{\alpha-1}\, ds, \qquad
+        M_1 = \frac{1}{\Gamma(\alpha)} \int_{s_j}^{s_{j+1}} (T-s)^{\alpha-1}
+              \frac{s - s_j}{s_{j+1} - s_j}\, ds,
+
+    so that the hat-function weights are :math:`M_0 - M_1` (left node) and :math:`M_1` (right
+    node). Intervals next to :math:`T` (``near < length``) use the closed forms; far
+    intervals, where the closed forms cancel, use 16-point Gauss-Legendre on the smooth
+    integrand (relative error below 1e-15 since the singularity is at least one interval
+    length away). A zero-length interval has zero moments.
+
+    Parameters
+    ----------
+    far, near : array_like
+        Distances of the intervals' ends from :math:`T` (broadcast together).
+    alpha : float
+        Order, > 0.
+
+    Returns
+    -------
+    M0, M1 : ndarray
+        The moments, 1-D.
+
+    Examples
+    --------
+    A near interval (closed form) and a far one (Gauss-Legendre), against adaptive quadrature:
+
+    >>> import math
+    >>> import numpy as np
+    >>> from scipy.integrate import quad
+    >>> from fode.solvers.weights import interval_moments
+    >>> a = 0.3
+    >>> m0, m1 = interval_moments(np.array([1.0, 5.0]), np.array([0.5, 4.0]), a)
+    >>> m0.round(12).tolist(), m1.round(12).tolist()
+    ([0.209196360858, 0.116928642477], [0.112983751853, 0.059984971994])
+    >>> [(round(quad(lambda u: u ** (a - 1), n, f)[0] / math.gamma(a), 12),
+    ...   round(quad(lambda u: u ** (a - 1) * (f - u) / (f - n), n, f)[0] / math.gamma(a), 12))
+    ...  for f, n in [(1.0, 0.5), (5.0, 4.0)]]
+    [(0.209196360858, 0.112983751853), (0.116928642477, 0.059984971994)]
     """
     far = np.atleast_1d(np.asarray(far, dtype=float))
     near = np.atleast_1d(np.asarray(near, dtype=float))
@@ -185,13 +302,45 @@ def interval_moments(far: np.ndarray, near: np.ndarray, alpha: float) -> tuple[n
 
 
 def pi_weights_at(nodes: np.ndarray, T: float, alpha: float) -> tuple[np.ndarray, np.ndarray]:
-    """PI weights at time ``T`` for the grid ``nodes`` (increasing, ``nodes[-1] <= T``).
+    r"""PI weights at time ``T`` for the grid ``nodes`` (increasing, ``nodes[-1] <= T``).
 
-    Returns ``(rect, trap)``: ``I^a f(T) ~ sum_j rect[j] f_j`` with ``f`` piecewise constant
-    (left endpoints) on ``[nodes[0], T]`` (the last piece ``[nodes[-1], T]`` takes
-    ``f(nodes[-1])``), and ``I^a f(T) ~ sum_j trap[j] f_j + trap_T f(T)`` with ``f`` piecewise
-    linear through the nodes and ``T``; ``trap`` has ``len(nodes) + 1`` entries, the last for
-    ``f(T)``.
+    Rectangle: :math:`I^\alpha f(T) \approx \sum_j \mathrm{rect}_j f_j` with ``f``
+    piecewise constant (left endpoints) on ``[nodes[0], T]``, the last piece
+    ``[nodes[-1], T]`` taking ``f(nodes[-1])``. Trapezoid:
+    :math:`I^\alpha f(T) \approx \sum_j \mathrm{trap}_j f_j + \mathrm{trap}_T f(T)` with
+    ``f`` piecewise linear through the nodes and ``T``.
+
+    Parameters
+    ----------
+    nodes : array_like, shape (n,)
+        The grid, increasing; its first node is the lower terminal.
+    T : float
+        Evaluation time, ``T >= nodes[-1]``.
+    alpha : float
+        Order, > 0.
+
+    Returns
+    -------
+    rect : ndarray, shape (n,)
+        Rectangle weights, one per node.
+    trap : ndarray, shape (n + 1,)
+        Trapezoid weights, the last one for ``f(T)``.
+
+    Examples
+    --------
+    Both rules integrate a constant exactly, :math:`I^\alpha 1 (T) = T^\alpha / \Gamma(\alpha+1)`,
+    and the trapezoid also :math:`f(s) = s`, :math:`I^\alpha s (T) = T^{\alpha+1} / \Gamma(\alpha+2)`:
+
+    >>> import math
+    >>> import numpy as np
+    >>> from fode.solvers.weights import pi_weights_at
+    >>> a, T = 0.3, 1.5
+    >>> nodes = np.array([0.0, 0.3, 1.0])
+    >>> rect, trap = pi_weights_at(nodes, T, a)
+    >>> round(float(rect.sum()), 12), round(T ** a / math.gamma(a + 1), 12)
+    (1.258366362384, 1.258366362384)
+    >>> round(float(trap @ np.append(nodes, T)), 12), round(T ** (a + 1) / math.gamma(a + 2), 12)
+    (1.451961187366, 1.451961187366)
     """
     nodes = np.asarray(nodes, dtype=float)
     pts = np.append(nodes, T)
