@@ -23,24 +23,49 @@ _FFT_CACHE_MAX_LEVEL = 1 << 14  # cache kernel spectra of levels up to this size
 
 
 class OnlineConvolution:
-    """Online discrete convolution of several kernels with one growing sequence.
+    r"""Online discrete convolution :math:`H_n = \sum_{j<n} K_{n-j} f_j` of several kernels
+    with one growing sequence.
+
+    Use: for ``n = 0, 1, ...``: ``h = conv.current(n)`` (complete once
+    :math:`f_0, \dots, f_{n-1}` are pushed), then ``conv.push(n, f_n)``.
+
+    The history is kept *complete*: when :math:`f_j` is pushed it is folded at once into the
+    rows :math:`j+1, \dots` of its own block (:math:`H_n \mathrel{+}= K_{n-j} f_j`), and a
+    finished block into the later blocks by the level sums. So ``H[:, n]`` is the whole sum as
+    soon as :math:`f_{n-1}` is pushed, and stays so for every earlier ``n`` (:meth:`total`); a
+    step reads one row and does no reduction. Storage is step-major (``H_rows[n]`` is one
+    contiguous row of all kernels and components); :attr:`H` and :attr:`K` are kernel-major
+    views of it.
 
     Parameters
     ----------
-    kernels : array (n_kernels, N + 1, n)
-        ``kernels[k, m, i]`` is ``K_m`` of kernel ``k`` for component ``i``.
-    block : int
-        Size (a power of two) of the blocks summed directly.
+    kernels : array_like, shape (n_kernels, N + 1, n)
+        ``kernels[k, m, i]`` is :math:`K_m` of kernel ``k`` for component ``i``.
+    block : int, optional
+        Size (a power of two) of the blocks summed directly, default 32.
 
-    Use: for ``n = 0, 1, ...``: ``h = conv.current(n)`` (complete once ``f_0..f_{n-1}`` are
-    pushed), then ``conv.push(n, f_n)``.
+    Raises
+    ------
+    ValueError
+        If ``block`` is not a positive power of two.
 
-    The history is kept *complete*: when ``f_j`` is pushed it is folded at once into the rows
-    ``j+1 ..`` of its own block (``H[n] += K_{n-j} f_j``), and a finished block into the later
-    blocks by the level sums. So ``H[:, n]`` is the whole sum ``sum_{j<n} K_{n-j} f_j`` as soon
-    as ``f_{n-1}`` is pushed, and stays so for every earlier ``n`` (:meth:`total`); a step reads
-    one row and does no reduction. Storage is step-major (``H[:, n]`` is one contiguous row of
-    all kernels and components); :attr:`H` and :attr:`K` are kernel-major views of it.
+    Examples
+    --------
+    Two random kernels against the direct sums (the FFT levels start at ``block = 4``):
+
+    >>> import numpy as np
+    >>> from fode.solvers.history import OnlineConvolution
+    >>> rng = np.random.default_rng(0)
+    >>> N = 100
+    >>> K, f = rng.random((2, N + 1, 1)), rng.random((N + 1, 1))
+    >>> conv = OnlineConvolution(K, block=4)
+    >>> out = []
+    >>> for n in range(N + 1):
+    ...     out.append(conv.current(n)[:, 0])
+    ...     conv.push(n, f[n])
+    >>> ref = [[sum(K[k, n - j, 0] * f[j, 0] for j in range(n)) for k in range(2)] for n in range(N + 1)]
+    >>> bool(np.max(np.abs(np.array(out) - ref)) < 1e-12)
+    True
     """
 
     def __init__(self, kernels: np.ndarray, block: int = 32):
@@ -66,18 +91,47 @@ class OnlineConvolution:
         return self.H_rows.transpose(1, 0, 2)
 
     def current(self, n: int) -> np.ndarray:
-        """``sum_{j<n} K_{n-j} f_j`` for every kernel: shape ``(n_kernels, n_components)`` (a copy)."""
+        """:math:`H_n` for every kernel, shape ``(n_kernels, n_components)`` (a copy).
+
+        Parameters
+        ----------
+        n : int
+            Step; complete once :math:`f_0, \\dots, f_{n-1}` are pushed.
+
+        Returns
+        -------
+        ndarray
+        """
         return self.H_rows[n].copy()
 
     def total(self, n: int) -> np.ndarray:
-        """The complete sum at any ``n <= (last pushed) + 1`` (a read-only view of the history)."""
+        """The complete sum at any ``n <= (last pushed) + 1`` (a read-only view of the history).
+
+        Parameters
+        ----------
+        n : int
+            Step.
+
+        Returns
+        -------
+        ndarray, shape (n_kernels, n_components)
+            Read-only.
+        """
         out = self.H_rows[n].view()
         out.flags.writeable = False
         return out
 
     def push(self, j: int, f_j: np.ndarray) -> None:
         """Record ``f_j`` and fold it into the history of the later steps of its block; at the
-        end of a block, add the completed blocks to the far history."""
+        end of a block, add the completed blocks to the far history.
+
+        Parameters
+        ----------
+        j : int
+            Its step (pushed in order, ``0, 1, ...``).
+        f_j : ndarray, shape (n_components,)
+            The value.
+        """
         self.F[j] = f_j
         q = j + 1
         end = min(j - j % self.block + self.block, self.N + 1)
@@ -87,7 +141,13 @@ class OnlineConvolution:
             self.close_block(q)
 
     def close_block(self, q: int) -> None:
-        """``f_0 .. f_{q-1}`` are in ``F`` and ``q`` ends a block: add the level this completes."""
+        """``f_0 .. f_{q-1}`` are in ``F`` and ``q`` ends a block: add the level this completes.
+
+        Parameters
+        ----------
+        q : int
+            A multiple of ``block``.
+        """
         if q <= self.N:
             s = self.block
             while (q // s) % 2 == 0:
