@@ -51,7 +51,28 @@ def _nonfinite_message(t: float, n: int) -> str:
 
 
 class UniformScheme:
-    """Common machinery: grid, kernels, history, step and re-take."""
+    r"""Common machinery of the uniform-grid schemes: grid, kernels, history, step and re-take.
+
+    On the grid :math:`t_n = t_0 + n h` each scheme discretises the Volterra form
+    :math:`y(t) = T(t) + I^\alpha f(t)`, :math:`T` the initial-condition polynomial, with the
+    convolution weights of :mod:`.weights` times :math:`h^\alpha`; the history sums
+    :math:`\sum_j K_{n-j} f_j` come from one :class:`.history.OnlineConvolution` holding the
+    kernels ``kernels_needed`` (with :math:`T(t_n)` folded into every row).
+
+    Parameters
+    ----------
+    prob : CaputoProblem
+        The validated problem (:func:`.problem.validate_problem`).
+    h : float
+        Step, > 0.
+    n_steps : int
+        Number of steps ``N`` (the grid has ``N + 1`` nodes).
+    block : int, optional
+        Block size of the online convolution (a power of two), default 64.
+    **options
+        Kept in ``self.options`` (scheme-specific options are keyword arguments of the
+        subclasses).
+    """
 
     name = ""
     kernels_needed: tuple[str, ...] = ()
@@ -349,6 +370,19 @@ class UniformScheme:
 
 
 class PIRectangle(UniformScheme):
+    r"""Explicit product-integration rectangle rule (``"pi-rect"``), order 1.
+
+    .. math::
+
+        y_n = T(t_n) + h^\alpha \sum_{j=0}^{n-1} b_{n-1-j} f(t_j, y_j), \qquad
+        b_k = \frac{(k+1)^\alpha - k^\alpha}{\Gamma(\alpha + 1)}.
+
+    Parameters
+    ----------
+    prob, h, n_steps, block, **options
+        As :class:`UniformScheme`.
+    """
+
     name = "pi-rect"
     kernels_needed = ("rect",)
     retake_kinds = ("rect",)
@@ -364,6 +398,34 @@ class PIRectangle(UniformScheme):
 
 
 class PECE(UniformScheme):
+    r"""Fractional Adams-Bashforth-Moulton predictor-corrector (``"pece"``), Diethelm, Ford and
+    Freed (2002): P(EC)\ :sup:`m` E, order :math:`\min(2, 1 + \alpha)` on smooth solutions.
+
+    The rectangle predictor :math:`y^P_n` (as :class:`PIRectangle`), then ``m`` corrections by
+    the trapezoid rule
+
+    .. math::
+
+        y_n = T(t_n) + h^\alpha \Big( \sum_{j=0}^{n-1} c_{n-j} f_j
+              + (A_{n,0} - c_n) f_0 + c_0 f(t_n, y_n^{\mathrm{prev}}) \Big),
+
+    :math:`c_k` and :math:`A_{n,0}` of :func:`.weights.trapezoid_weights` and
+    :func:`.weights.trapezoid_first_correction`, :math:`y_n^{\mathrm{prev}}` the predictor
+    or the previous correction.
+
+    Parameters
+    ----------
+    prob, h, n_steps, block, **options
+        As :class:`UniformScheme`.
+    corrector_iterations : int, optional
+        Number ``m`` of corrections, an integer >= 1, default 1.
+
+    Raises
+    ------
+    ValueError
+        If ``corrector_iterations`` is not an integer >= 1.
+    """
+
     name = "pece"
     kernels_needed = ("rect", "trap")
 
@@ -528,6 +590,33 @@ class PECE(UniformScheme):
 
 
 class PITrapezoid(UniformScheme):
+    r"""Implicit product-integration trapezoid rule (``"pi-trap"``), Garrappa (2010), for stiff
+    problems; order :math:`\min(2, 1 + \alpha)` on smooth solutions.
+
+    Each step solves
+
+    .. math::
+
+        y_n = T(t_n) + h^\alpha \Big( \sum_{j=0}^{n-1} c_{n-j} f_j
+              + (A_{n,0} - c_n) f_0 \Big) + h^\alpha c_0 f(t_n, y_n)
+
+    by :func:`.newton.solve_implicit_stage` from the previous value.
+
+    Parameters
+    ----------
+    prob, h, n_steps, block, **options
+        As :class:`UniformScheme`.
+    jac : callable or None, optional
+        ``jac(t, y)`` returning the ``(n, n)`` Jacobian of ``f``; ``None``: forward differences.
+    newton_tol : float, optional
+        Relative tolerance of the Newton correction, in ``(0, 1e-2)``, default 1e-12.
+
+    Raises
+    ------
+    ValueError
+        If ``jac`` is neither callable nor ``None``, or ``newton_tol`` is out of range.
+    """
+
     name = "pi-trap"
     kernels_needed = ("trap",)
     retake_kinds = ("trap",)
