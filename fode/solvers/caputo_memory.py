@@ -101,14 +101,44 @@ class _Weights:
 
 
 class CaputoMemory:
-    """Memory of ``ncols`` fractional components (see the module docstring).
+    r"""Memory of ``ncols`` fractional components (see the module docstring).
+
+    For column ``j`` (order :math:`a_j \in (0, 1)`, lower terminal :math:`\tau_j` the node
+    where it was added) it evaluates
+    :math:`y_j(\tau_j) + \frac{1}{\Gamma(a_j)} \int_{\tau_j}^{t_n} (T - s)^{a_j - 1} f_j(s)\, ds`
+    at :math:`T = t_n + h` (:meth:`known`), ``f`` piecewise linear through the pushed values.
 
     Parameters
     ----------
-    history : ``"soe"`` or ``"direct"``.
-    tol : relative accuracy of the exponential sum.
-    min_lag : fixed shortest compressed lag, or ``None`` to follow the steps.
-    max_lag : longest lag the exponential sum represents to ``tol``.
+    history : {"soe", "direct"}
+        ``"soe"``: the older past compressed by a sum of exponentials; ``"direct"``: every
+        interval kept (exact ``O(n)`` sums per step).
+    tol : float
+        Relative accuracy of the exponential sum (see :func:`.soe.soe_nodes`).
+    min_lag : float or None
+        Fixed shortest compressed lag, or ``None`` to follow the steps.
+    max_lag : float
+        Longest lag the exponential sum needs to represent to ``tol`` (the run's length).
+
+    Examples
+    --------
+    Two columns, :math:`y_0 = 2` with :math:`f = 1` (order 0.5) and :math:`y_0 = 0` with
+    :math:`f = 1 + t` (order 0.8), 200 steps of 0.01; ``f`` is linear, so the only error is
+    the exponential sum's, against
+    :math:`I^{a} 1 = t^{a}/\Gamma(a+1)` and :math:`I^{a} t = t^{a+1}/\Gamma(a+2)`:
+
+    >>> import math
+    >>> import numpy as np
+    >>> from fode.solvers.caputo_memory import CaputoMemory
+    >>> mem = CaputoMemory("soe", 1e-10, None, 100.0)
+    >>> mem.add_columns(np.array([2.0, 0.0]), np.array([0.5, 0.8]))
+    >>> mem.start(np.array([1.0, 1.0]))
+    >>> for n in range(1, 201):
+    ...     mem.push(0.01, np.array([1.0, 1.0 + 0.01 * n]))
+    >>> t = 2.0
+    >>> exact = [2 + t ** 0.5 / math.gamma(1.5), t ** 0.8 / math.gamma(1.8) + t ** 1.8 / math.gamma(2.8)]
+    >>> bool(np.max(np.abs(mem.values_now() - exact)) < 1e-11), mem.n_terms < 200
+    (True, True)
     """
 
     def __init__(self, history: str, tol: float, min_lag: float | None, max_lag: float):
@@ -137,6 +167,7 @@ class CaputoMemory:
     # ------------------------------------------------------------------ layout ---
     @property
     def ncols(self) -> int:
+        """Number of components (columns)."""
         return self.H.shape[1]
 
     @property
@@ -152,7 +183,15 @@ class CaputoMemory:
         return 1 + self.L + 2 * (self.nw + 1)
 
     def add_columns(self, y0: np.ndarray, alpha: np.ndarray) -> None:
-        """New components with value ``y0`` now and no history."""
+        """New components with value ``y0`` at the current node and no history.
+
+        Parameters
+        ----------
+        y0 : ndarray, shape (k,)
+            Their values now (the Caputo initial values at their lower terminal).
+        alpha : ndarray, shape (k,)
+            Their orders, in ``(0, 1)``.
+        """
         k = y0.size
         orders = np.concatenate([self._column_orders(), alpha])
         new = np.zeros((self.H.shape[0], k))
@@ -162,6 +201,13 @@ class CaputoMemory:
         self._set_orders(orders)
 
     def delete_columns(self, idx: np.ndarray) -> None:
+        """Remove components (their history goes with them).
+
+        Parameters
+        ----------
+        idx : array_like of int
+            Column indices, as for :func:`numpy.delete`.
+        """
         keep_orders = np.delete(self._column_orders(), idx)
         self.H = np.delete(self.H, idx, axis=1)
         self.col_start = np.delete(self.col_start, idx)
@@ -172,6 +218,15 @@ class CaputoMemory:
         self._set_orders(keep_orders)
 
     def set_column_orders(self, idx: np.ndarray, alpha: np.ndarray) -> None:
+        """Change the orders of some components (their stored history is kept).
+
+        Parameters
+        ----------
+        idx : array_like of int
+            Column indices.
+        alpha : array_like
+            The new orders, in ``(0, 1)``.
+        """
         a = self._column_orders()
         a[idx] = alpha
         self._set_orders(a)
@@ -215,18 +270,38 @@ class CaputoMemory:
             self.H = new
 
     def start(self, f: np.ndarray) -> None:
-        """The first node (the initial time) with ``f`` values ``f``."""
+        """The first node (the initial time).
+
+        Parameters
+        ----------
+        f : ndarray, shape (ncols,)
+            The ``f`` values there.
+        """
         self.nw = 0
         self._reserve(self._w0 + 2)
         self.H[self._w0:self._w0 + 2] = f
 
     def set_current_left(self, f: np.ndarray) -> None:
-        """``f`` jumped at the current node: the value going forward."""
+        """``f`` jumped at the current node: set the value going forward.
+
+        Parameters
+        ----------
+        f : ndarray, shape (ncols,)
+            The value just right of the node (the one left of it is kept).
+        """
         self.H[self._w0 + 2 * self.nw] = f
         self._jumps.add(self.node)
 
     def push(self, h: float, f: np.ndarray) -> None:
-        """A new node ``h`` after the current one, with ``f`` values ``f`` (no jump)."""
+        """A new node ``h`` after the current one (no jump there).
+
+        Parameters
+        ----------
+        h : float
+            Its distance from the current node, > 0.
+        f : ndarray, shape (ncols,)
+            The ``f`` values at it.
+        """
         r = self._w0 + 2 * (self.nw + 1)
         if r + 2 > self.H.shape[0]:
             self._reserve(r + 2)
@@ -393,7 +468,22 @@ class CaputoMemory:
 
     # -------------------------------------------------------------- evaluation ---
     def known(self, h: float):
-        """``(y_init + known part of I^a f at t_n + h, weights)`` per column."""
+        """The known part of the Volterra sum at ``T = t_n + h``, per column.
+
+        Parameters
+        ----------
+        h : float
+            Length of the new interval, >= 0.
+
+        Returns
+        -------
+        P : ndarray, shape (ncols,)
+            :math:`y(\\tau) + I^a f(T)` over the stored past (the new interval excluded).
+        weights : object
+            The cached weights; ``weights.cL`` and ``weights.cR`` are the coefficients of
+            ``f`` at the new interval's left and right ends (``cP = cL + cR`` its moment), per
+            column (scalars when all orders are equal).
+        """
         if self.soe:
             if self.kernel is not None and self.absorbed_span + self._wspan + h > self.kernel.max_lag \
                     and self.kernel.max_lag < self.max_lag:
@@ -414,7 +504,7 @@ class CaputoMemory:
         return P, w
 
     def values_now(self) -> np.ndarray:
-        """``y_init + I^a f`` at the current node."""
+        """:math:`y(\\tau) + I^a f` at the current node, per column (a new array)."""
         if self.nw < 0:
             return self.H[0].copy()
         return self.known(0.0)[0]
