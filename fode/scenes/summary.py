@@ -38,7 +38,33 @@ NEGATIVE_DISSIPATION_TOL = 1e-6
 
 
 def body_label(scene, index: int, plate: bool = False) -> str:
-    """Name of particle ``index`` (or plate ``index``) from the scene, else its entry."""
+    """Name of particle ``index`` (or plate ``index``) from the scene, else its entry.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    index : int
+        Particle (or plate) index.
+    plate : bool, optional
+        Whether ``index`` is a plate's, default False.
+
+    Returns
+    -------
+    str
+        The body's ``name``, else ``"particles[i]"`` / ``"plates[j]"``.
+
+    Examples
+    --------
+    >>> from fode.contact import LinearSpringDashpot
+    >>> from fode.scenes.model import Particle, Plate, Scene
+    >>> law = LinearSpringDashpot(5000.0, 0.4)
+    >>> scene = Scene([Particle([0.011], [-0.2], 0.01, 0.0042, name="bead")], law,
+    ...               plates=[Plate([0.0], [1.0])], plate_law=law)
+    >>> from fode.scenes.summary import body_label
+    >>> body_label(scene, 0), body_label(scene, 0, plate=True)
+    ('bead', 'plates[0]')
+    """
     if plate:
         name = scene.plates[index].name
         return name or f"plates[{index}]"
@@ -46,12 +72,56 @@ def body_label(scene, index: int, plate: bool = False) -> str:
 
 
 def contact_label(scene, contact) -> str:
-    """``"<body i>-<body j>"`` with the bodies' names (a plate for ``contact.plate``)."""
+    """``"<body i>-<body j>"`` with the bodies' names (a plate for ``contact.plate``).
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    contact : object
+        A contact record with ``i``, ``j`` and ``plate`` (as in ``SceneResult.contacts``).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> from fode.contact import LinearSpringDashpot
+    >>> from fode.scenes.model import Particle, Plate, Scene
+    >>> law = LinearSpringDashpot(5000.0, 0.4)
+    >>> scene = Scene([Particle([0.011], [-0.2], 0.01, 0.0042, name="bead")], law,
+    ...               plates=[Plate([0.0], [1.0])], plate_law=law)
+    >>> from fode.scenes.summary import contact_label
+    >>> contact_label(scene, SimpleNamespace(i=0, j=0, plate=True))
+    'bead-plates[0]'
+    """
     return f"{body_label(scene, contact.i)}-{body_label(scene, contact.j, contact.plate)}"
 
 
 def is_interrupted(res) -> bool:
-    """True for a result cut short by Ctrl-C (the engine's partial result)."""
+    """True for a result cut short by Ctrl-C (the engine's partial result).
+
+    Parameters
+    ----------
+    res : SceneResult
+        Read through ``interrupted``, ``extra["interrupted"]`` or a ``message`` naming an
+        interrupt, whichever it has.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> from fode.scenes.summary import is_interrupted
+    >>> is_interrupted(SimpleNamespace(message="KeyboardInterrupt: run interrupted at t = 0.2"))
+    True
+    >>> is_interrupted(SimpleNamespace(message="done", extra={}))
+    False
+    """
     extra = getattr(res, "extra", None) or {}
     return bool(getattr(res, "interrupted", False) or extra.get("interrupted")
                 or "interrupt" in str(getattr(res, "message", "")).lower())
@@ -62,7 +132,32 @@ def _energy_scale(e: dict) -> float:
 
 
 def contact_rows(res) -> list[dict]:
-    """One dict per contact, with the bodies' names (``pair``, ``body_i``, ``body_j``)."""
+    """One dict per contact (its ``as_dict()``), with the bodies' names added.
+
+    Parameters
+    ----------
+    res : SceneResult
+        A finished (or partial) run.
+
+    Returns
+    -------
+    list of dict
+        Each with ``pair`` (:func:`contact_label`), ``body_i`` and ``body_j`` besides the
+        contact's own fields (``t_on``, ``t_off``, ``work``, ``dissipated``, ...).
+
+    Examples
+    --------
+    >>> from fode.contact import LinearSpringDashpot
+    >>> from fode.scenes.model import Particle, Plate, Scene
+    >>> law = LinearSpringDashpot(5000.0, 0.4)
+    >>> scene = Scene([Particle([0.011], [-0.2], 0.01, 0.0042, name="bead")], law,
+    ...               plates=[Plate([0.0], [1.0])], plate_law=law)
+    >>> from fode.scenes.simulate import simulate
+    >>> from fode.scenes.summary import contact_rows
+    >>> rows = contact_rows(simulate(scene, 0.01, h=2e-5))
+    >>> [(r["pair"], r["body_i"], r["body_j"]) for r in rows]
+    [('bead-plates[0]', 'bead', 'plates[0]')]
+    """
     scene = res.scene
     rows = []
     for c in res.contacts:
@@ -75,9 +170,45 @@ def contact_rows(res) -> list[dict]:
 
 
 def scene_summary(res) -> dict:
-    """Energies, residual, ratio and run statistics of ``res`` (see the module doc).
+    r"""Energies, residual, ratio and run statistics of ``res`` (see the module docstring).
 
-    Every value is finite or ``None``; a ``None`` has its reason under ``<key>_reason``."""
+    Parameters
+    ----------
+    res : SceneResult
+        A finished (or partial) run, with its ``energies``.
+
+    Returns
+    -------
+    dict
+        Run statistics (``status``, ``t_end``, ``h``, ``n_steps``, ``nfev``, ...), energies at
+        the start and end (``kinetic_*``, ``gravity_*``, ``elastic_*``, ``mechanical_*``),
+        ``dissipated``, the residual (``residual_end``, ``residual_max_abs``,
+        ``residual_relative``, ``energy_scale``), ``kinetic_ratio`` (``None`` when the initial
+        kinetic energy is zero, with the reason under ``kinetic_ratio_reason``), ``notes``
+        and ``warnings`` (:func:`summary_warnings`).
+
+    Examples
+    --------
+    A linear spring-dashpot bead on a plate, no gravity: the kinetic ratio is
+    :math:`e^2` with :math:`e = \exp(-\gamma \pi / \omega)`, :math:`\gamma = c / (2m)`,
+    :math:`\omega = \sqrt{k/m - \gamma^2}` (to the step's error, 400 steps per contact):
+
+    >>> import math
+    >>> from fode.contact import LinearSpringDashpot
+    >>> from fode.scenes.model import Particle, Plate, Scene
+    >>> law = LinearSpringDashpot(5000.0, 0.4)
+    >>> scene = Scene([Particle([0.011], [-0.2], 0.01, 0.0042, name="bead")], law,
+    ...               plates=[Plate([0.0], [1.0])], plate_law=law)
+    >>> from fode.scenes.simulate import simulate
+    >>> from fode.scenes.summary import scene_summary
+    >>> s = scene_summary(simulate(scene, 0.01, h=7e-6))
+    >>> gam = 0.4 / (2 * 0.0042)
+    >>> e = math.exp(-gam * math.pi / math.sqrt(5000.0 / 0.0042 - gam ** 2))
+    >>> round(s["kinetic_ratio"], 4), round(e ** 2, 4)
+    (0.76, 0.76)
+    >>> s["n_contacts"], s["warnings"], s["residual_relative"] < 1e-6
+    (1, [], True)
+    """
     scene = res.scene
     e = res.energies
     mech = np.asarray(e["kinetic"]) + np.asarray(e["gravity"]) + np.asarray(e["elastic"])
@@ -128,7 +259,34 @@ def scene_summary(res) -> dict:
 
 def summary_warnings(res, summary: dict | None = None) -> list[str]:
     """The result's own warnings plus an energy residual above :data:`ENERGY_RESIDUAL_WARN`
-    and negative dissipation (per contact and in total), each with what to change."""
+    and negative dissipation (per contact and in total), each with what to change.
+
+    Parameters
+    ----------
+    res : SceneResult
+        The run (its ``warnings``, ``energies``, ``contacts``, ``h`` and ``scene``).
+    summary : dict, optional
+        Its :func:`scene_summary`, if already computed (the residual is then read from it).
+
+    Returns
+    -------
+    list of str
+
+    Examples
+    --------
+    A record whose energy balance is off by 0.05 J, the largest kinetic energy (the scale)
+    being 1.05 J: 0.05 / 1.05 = 0.048 of the scale:
+
+    >>> import numpy as np
+    >>> from types import SimpleNamespace
+    >>> from fode.scenes.summary import summary_warnings
+    >>> zero = np.zeros(2)
+    >>> res = SimpleNamespace(warnings=[], contacts=[], h=1e-4, scene=None,
+    ...                       energies={"kinetic": np.array([1.0, 1.05]), "gravity": zero,
+    ...                                 "elastic": zero, "dissipated": zero, "work": zero})
+    >>> print(summary_warnings(res)[0])
+    energy-balance residual 0.048 of the energy scale exceeds 0.01: the step h = 0.0001 s is too coarse for the contacts; decrease --h (or raise steps_per_contact)
+    """
     s = summary
     e = res.energies
     scale = _energy_scale(e)
@@ -155,7 +313,24 @@ def summary_warnings(res, summary: dict | None = None) -> list[str]:
 
 
 def flat_summary(summary: dict) -> dict:
-    """The scalar entries of a summary, for a table row (``notes``/``warnings`` counted)."""
+    """The scalar entries of a summary, for a table row (``notes``/``warnings`` counted).
+
+    Parameters
+    ----------
+    summary : dict
+        A :func:`scene_summary`.
+
+    Returns
+    -------
+    dict
+        Its entries that are not lists or dicts, plus ``n_warnings``.
+
+    Examples
+    --------
+    >>> from fode.scenes.summary import flat_summary
+    >>> flat_summary({"scene": "drop", "dissipated": 0.5, "notes": ["x"], "warnings": ["a", "b"]})
+    {'scene': 'drop', 'dissipated': 0.5, 'n_warnings': 2}
+    """
     row = {k: v for k, v in summary.items() if not isinstance(v, (list, dict))}
     row["n_warnings"] = len(summary.get("warnings", []))
     return row
@@ -163,7 +338,27 @@ def flat_summary(summary: dict) -> dict:
 
 def json_safe(value: Any, _path: str = "", _bad: list | None = None) -> Any:
     """``value`` with numpy scalars/arrays as Python objects and every non-finite float as
-    ``None``; a top-level dict gets ``non_finite``: the paths of those values (strict JSON)."""
+    ``None``; a top-level dict gets ``non_finite``: the paths of those values (strict JSON).
+
+    Parameters
+    ----------
+    value : object
+        Nested dicts, lists, tuples, numpy arrays and scalars.
+
+    Returns
+    -------
+    object
+        The same structure with lists for arrays and tuples, Python scalars, ``str`` keys.
+
+    Examples
+    --------
+    >>> import json
+    >>> import numpy as np
+    >>> from fode.scenes.summary import json_safe
+    >>> out = json_safe({"t": np.float64(1.5), "e": [1.0, float("inf")], "y": np.array([np.nan])})
+    >>> json.dumps(out)
+    '{"t": 1.5, "e": [1.0, null], "y": [null], "non_finite": ["e[1] (inf) was not finite", "y[0] (nan) was not finite"]}'
+    """
     top = _bad is None
     bad: list = [] if top else _bad
     if isinstance(value, np.ndarray):
