@@ -109,6 +109,8 @@ class UniformScheme:
         return K
 
     def taylor(self, t: float) -> np.ndarray:
+        """The initial-condition polynomial :math:`T(t) = y(t_0) + (t - t_0) y'(t_0)` (the slope
+        term only for orders above 1)."""
         if self.slope is None:
             return self.y00
         return self.y00 + (t - self.prob.t0) * self.slope
@@ -137,6 +139,7 @@ class UniformScheme:
         raise NotImplementedError
 
     def commit(self, n: int, f: np.ndarray) -> None:
+        """Accept step ``n``: push its ``f`` value into the history."""
         self.conv.push(n, f)
 
     def sync(self) -> None:
