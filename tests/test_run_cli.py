@@ -121,7 +121,8 @@ def test_progress_bar_counts_simulated_time_in_readable_units(capsys):
     with _progress(True, tracker):
         simulate(scene, 0.01, progress=True)
     err = capsys.readouterr().err
-    assert "of 10.00 ms simulated" in err
+    # the engine's bar counts simulated time in a unit chosen from t_end (here ms)
+    assert "t = " in err and "/ 10 ms" in err, err[-300:]
     assert tracker["t"] == pytest.approx(0.01)
 
 

@@ -179,7 +179,7 @@ def _progress(show: bool, tracker: dict):
 
         def update(self, n=1):
             out = super().update(n)
-            tracker["t"] = float(self.n)
+            tracker["t"] = float(self.n) * getattr(self, "seconds_per_count", 1.0)
             return out
 
     tqdm_module.tqdm = SimTimeBar

@@ -193,6 +193,7 @@ class _Progress:
         self.bar = tqdm(total=total, desc=desc, leave=False,
                         bar_format="{desc}: {percentage:3.0f}%|{bar}| t = " + fmt + f" {unit}"
                         " / {total:.3g} " + unit + " [{elapsed}<{remaining}]")
+        self.bar.seconds_per_count = self.scale  # lets a caller read the bar in seconds
 
     def update_to(self, t: float) -> None:
         delta = min(t / self.scale, self.bar.total) - self.bar.n
