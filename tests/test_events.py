@@ -55,7 +55,11 @@ def test_event_time_converges_at_the_method_order_fitted(a, method):
     # depends on where the root falls in the step: the EOC of successive halvings scatters
     # (e.g. 1.4, 1.2, 1.1, 2.2, 1.2 at a = 0.5), so the order is the least-squares slope of
     # log(error) against log(h) over six halvings
-    Ns = [128, 256, 512, 1024, 2048, 4096]
+    # the FLMM (starting exponents up to 1) reaches its order 2 only from N ~ 1024 on: its
+    # event-time errors at a = 0.5 decay like h^1.3 for N = 128 .. 1024 (EOC 1.26, 1.30, 1.38)
+    # and like h^2 beyond (EOC 2.2, 2.0 over 1024 -> 4096 -> 16384), the grid error at the
+    # step before the event at order 2 throughout (1.78, 1.90, 1.95)
+    Ns = [128, 256, 512, 1024, 2048, 4096] if method == "pece" else [1024, 2048, 4096, 8192, 16384]
     errs = _event_time_errors(a, method, Ns)
     slope = -np.polyfit(np.log(Ns), np.log(errs), 1)[0]
     print(f"{method} a={a}: errors {errs}, EOC {eoc(errs).round(2)}, fitted order {slope:.2f}")
@@ -65,8 +69,8 @@ def test_event_time_converges_at_the_method_order_fitted(a, method):
         # the FLMM's event state is a product-integration re-take of the step, blended into
         # the grid values at both ends (fode.solvers.solve._handle_events): the re-take's own
         # O(h^(1+a)) defect varies smoothly across the step and is blended out to O(h^(2+a)),
-        # leaving the FLMM's order 2. Measured 2.01 (a = 0.8) and 2.30 (a = 0.5, whose errors
-        # change sign between N = 512 and 2048, tilting the fit up): band [2 - 0.15, 2 + 0.35]
+        # leaving the FLMM's order 2. Measured over N = 1024 .. 16384: see the numbers printed;
+        # band [2 - 0.15, 2 + 0.35] (the errors' scatter between halvings tilts the fit)
         assert 2.0 - 0.15 <= slope <= 2.0 + 0.35
 
 

@@ -39,6 +39,13 @@ def test_eoc_relaxation(method, a):
         # smaller): measured 1.19 (a = 0.05) and 1.25 (a = 0.1) at N = 2048/4096, 1.14 at
         # a = 0.01 (test_solve_hard_cases.py); the band is [1 + a - 0.05, 1 + a + 0.2]
         assert expected - 0.05 < order < expected + 0.2, order
+    elif method.startswith("flmm") and a < 0.4:
+        # with the starting exponents up to 1 (0, 0.3, 0.6, 0.9, 1) the h^2 term's constant is
+        # small and the h^(2+a) term has the other sign: the error at T changes sign between
+        # N = 4096 and 16384 (flmm-trap: 8.9e-12, then -1.6e-13), so the EOC approaches 2 from
+        # above over this range (measured 2.12 trap, 2.18 bdf2 at N = 512/1024); band
+        # [2 - 0.1, 2 + 0.3]. A missing starting exponent (0.3) gives 1.3
+        assert expected - 0.1 < order < expected + 0.3, order
     else:
         assert order == pytest.approx(expected, abs=0.1)
 
@@ -114,7 +121,10 @@ def test_order_above_one_with_initial_slope_and_dynamics(method, order):
     errs = [abs(fode.solve(lambda t, y: -y, (0, 1), [[1.0], [1.0]], 1.5, n_steps=N, method=method).y[0, -1] - exact)
             for N in [256, 512, 1024]]
     assert eoc(errs)[-1] == pytest.approx(order, abs=0.1)
-    assert errs[-1] < (1e-4 if method == "pi-rect" else 3e-7)  # measured 5.9e-5 and <= 1.3e-7
+    # measured 5.9e-5 (pi-rect), <= 1.3e-7 (pece, pi-trap, flmm-trap) and 4.0e-7 (flmm-bdf2,
+    # whose h^2 constant grows with the starting exponent 1 of Garrappa's FLMM2 set: 1.3e-7
+    # without it; its EOC stays 1.98, 1.99, 1.99 over N = 256 .. 2048)
+    assert errs[-1] < (1e-4 if method == "pi-rect" else 6e-7 if method == "flmm-bdf2" else 3e-7)
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -134,7 +144,16 @@ def test_multi_order_system_converges_per_component(method):
     expected = {"pi-rect": 1.0, "pece": 1 + a, "pi-trap": 1 + a, "flmm-trap": 2.0, "flmm-bdf2": 2.0}[method]
     for comp in range(2):
         order = eoc(errs[:, comp])[-1]
-        assert order == pytest.approx(expected, abs=0.15), (comp, order)
+        if method.startswith("flmm") and comp == 0:
+            # component 0 (E_0.6(-t^0.6)): the error C h^2 + D h^2.2 + ... has C and D of
+            # opposite signs and changes sign between N = 1024 and 4096 (flmm-bdf2: 2.7e-9, then
+            # -1.3e-11), so the EOC runs above 2 here (measured 2.44 trap, 2.70 bdf2): band
+            # [2 - 0.15, 2 + 0.9] with the error's size (measured 1.4e-9, 2.7e-9). Dropping
+            # the starting exponent 0.6 gives order 1.6
+            assert expected - 0.15 < order < expected + 0.9, (comp, order)
+            assert errs[-1, comp] < 5e-9, errs[-1, comp]
+        else:
+            assert order == pytest.approx(expected, abs=0.15), (comp, order)
 
 
 STIFF_LAM, STIFF_A, STIFF_H = -1e5, 0.7, 0.01  # z = h^a lam = -3981: far outside PECE's stability interval
@@ -176,15 +195,17 @@ def test_stiff_problem_flmm_trap_oscillates_as_its_generating_function_predicts(
 
 def test_stiff_problem_flmm_bdf2_decays_monotonically_to_the_exact_solution():
     # the BDF2 quadrature's generating function has no zero on the unit circle but at 1: no
-    # oscillation; after the first step (fixed by the starting weights, the same for both
-    # FLMMs: y_1 = -0.504, against the exact 8.4e-5) a positive monotone decay whose error
-    # at T is the starting block's, 1.75e-4 measured, the same for lam = -1e6 (the limit
-    # |z| -> infinity of the discrete solution does not depend on z)
+    # oscillation; after the first step (fixed by the starting block, exponents 0, 0.7, 1:
+    # y_1 = -0.179, against the exact 8.4e-5) a positive monotone decay whose error at T is
+    # the starting block's, 4.90e-4 measured, the same to 3 digits for lam = -1e6 (the limit
+    # |z| -> infinity of the discrete solution does not depend on z) and with newton_tol =
+    # 1e-14 (the Newton is exact here: linear f, exact jac). Without the exponent 1 the block
+    # gives y_1 = -0.504 and 1.75e-4
     jac = lambda t, y: np.array([[STIFF_LAM]])  # noqa: E731
     r = _stiff("flmm-bdf2", jac=jac)
     assert r.status == 0 and np.all(np.diff(r.y[0, 2:]) <= 0) and np.all(r.y[0, 2:] > 0)
     err = np.abs(r.y[0, 1:] - _stiff_exact(r.t[1:]))
-    assert err[-1] < 2e-4
+    assert err[-1] < 6e-4
     # the error decays with n (measured ~ n^-1.29 for n = 10 .. 100), it does not level off
     assert np.all(np.diff(err[9:]) < 0) and err[-1] < 0.1 * err[9]
 
