@@ -78,7 +78,9 @@ def test_richardson_and_finer_reference_recover_a_known_error():
 @pytest.mark.parametrize("method, theory", [("pi-rect", 1.0), ("pece", 1.5), ("flmm-trap", 2.0)])
 def test_reference_free_eoc_agrees_with_exact_eoc(method, theory):
     p = relaxation_problem(0.5)
-    steps = (64, 128, 256, 512)
+    # the FLMM (starting exponents 0, 0.5, 1) approaches order 2 slowly: EOC 1.90 (exact) and
+    # 1.84 (successive) at N = 256 -> 512, 1.95 and 1.93 at 1024 -> 2048
+    steps = (256, 512, 1024, 2048) if method.startswith("flmm") else (64, 128, 256, 512)
     study = convergence(p, method=method, n_steps=steps, reference=["exact", "successive", "richardson"])
     exact, succ, rich = (study.table(method, r) for r in ("exact", "successive", "richardson"))
     assert abs(succ.final_order - exact.final_order) < 0.05, study.to_markdown()
