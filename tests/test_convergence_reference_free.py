@@ -87,7 +87,8 @@ def test_reference_free_eoc_agrees_with_exact_eoc(method, theory):
     assert abs(exact.final_order - theory) < 0.1 and abs(succ.final_order - theory) < 0.1
     # the differences are |y_N(T) - y_2N(T)| of independent fode.solve runs
     y = [fode.solve(p.fun, p.t_span, p.y0, p.alpha, n_steps=n, method=method).y[0, -1] for n in steps]
-    np.testing.assert_allclose(succ.errors, np.abs(np.diff(y)), rtol=1e-12)
+    # (to rounding of y ~ 0.4: the FLMM's cached starting weights may round differently per call)
+    np.testing.assert_allclose(succ.errors, np.abs(np.diff(y)), rtol=1e-12, atol=1e-14)
     # Richardson estimates the true error of the coarser runs to within 10 %
     np.testing.assert_allclose(rich.errors, exact.errors[:-1], rtol=0.1)
 
