@@ -78,14 +78,17 @@ def test_richardson_and_finer_reference_recover_a_known_error():
 @pytest.mark.parametrize("method, theory", [("pi-rect", 1.0), ("pece", 1.5), ("flmm-trap", 2.0)])
 def test_reference_free_eoc_agrees_with_exact_eoc(method, theory):
     p = relaxation_problem(0.5)
-    steps = (64, 128, 256, 512)
+    # the FLMM (starting exponents 0, 0.5, 1) approaches order 2 slowly: EOC 1.90 (exact) and
+    # 1.84 (successive) at N = 256 -> 512, 1.95 and 1.93 at 1024 -> 2048
+    steps = (256, 512, 1024, 2048) if method.startswith("flmm") else (64, 128, 256, 512)
     study = convergence(p, method=method, n_steps=steps, reference=["exact", "successive", "richardson"])
     exact, succ, rich = (study.table(method, r) for r in ("exact", "successive", "richardson"))
     assert abs(succ.final_order - exact.final_order) < 0.05, study.to_markdown()
     assert abs(exact.final_order - theory) < 0.1 and abs(succ.final_order - theory) < 0.1
     # the differences are |y_N(T) - y_2N(T)| of independent fode.solve runs
     y = [fode.solve(p.fun, p.t_span, p.y0, p.alpha, n_steps=n, method=method).y[0, -1] for n in steps]
-    np.testing.assert_allclose(succ.errors, np.abs(np.diff(y)), rtol=1e-12)
+    # (to rounding of y ~ 0.4: the FLMM's cached starting weights may round differently per call)
+    np.testing.assert_allclose(succ.errors, np.abs(np.diff(y)), rtol=1e-12, atol=1e-14)
     # Richardson estimates the true error of the coarser runs to within 10 %
     np.testing.assert_allclose(rich.errors, exact.errors[:-1], rtol=0.1)
 
