@@ -26,7 +26,10 @@ the memory length) or every interval summed directly (``history="direct"``, ``O(
 
 Stepping is split into :meth:`CaputoStepper.attempt` (a proposed step with a local error
 estimate, nothing committed) and :meth:`CaputoStepper.accept`; :meth:`CaputoStepper.step` is
-an attempt, the event search, and the accept.
+an attempt, the event search, and the accept. :meth:`CaputoStepper.advance` steps to a target
+time with error control (the estimate below, scaled by ``atol + rtol |y|`` as in solve_ivp, and
+the PI controller of :mod:`.step_control`); after components are added the step is chosen
+afresh by trial steps, so a contact onset restarts small steps for its ``(t - tau)^a`` start.
 
 Local error estimate (``StepAttempt.error = y^C - y^P = c_R (f(T, y^P) - f_n)``,
 ``c_R = h^a / Gamma(a + 2)``). Write ``I_h[g]`` for the kernel integral of ``g`` over the new
@@ -67,6 +70,7 @@ from scipy.optimize import brentq
 
 from .caputo_memory import CaputoMemory
 from .problem import validate_orders
+from .step_control import PIController, error_norm, min_step, select_first_step, validate_tolerances
 
 __all__ = ["CaputoStepper", "StepAttempt", "StepReport"]
 
@@ -80,6 +84,8 @@ class StepReport:
     fired: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=int))
     status: int = 0
     message: str = ""
+    n_steps: int = 0
+    n_rejected: int = 0
 
 
 class StepAttempt:
@@ -169,6 +175,9 @@ class CaputoStepper:
         self._version = 0  # changes with every commit and layout change
         self._layout = 0  # changes with every layout change
         self._last: StepAttempt | None = None
+        self._ctrl: PIController | None = None  # step control of advance(); None: choose afresh
+        self._h_next: float | None = None
+        self._h_last: float | None = None
         self._mem = CaputoMemory(self.history, self.soe_tol, self.min_lag, self.max_lag)
         self._layout_changed()
         frac = self._fi if self._fi is not None else slice(None)
@@ -208,6 +217,7 @@ class CaputoStepper:
         if np.any(frac):
             self._mem.add_columns(y0[frac], a[frac])
         self._layout_changed()
+        self._h_next = None  # advance(): new components start like (t - tau)^a, restart small steps
         return np.arange(first, first + k)
 
     def remove_components(self, indices) -> None:
@@ -302,8 +312,9 @@ class CaputoStepper:
         self._last = att
         return att
 
-    def _propose(self, h: float) -> StepAttempt:
-        T = self.t + h
+    def _propose(self, h: float, T: float | None = None) -> StepAttempt:
+        if T is None:
+            T = self.t + h
         f, fun = self._f, self.fun
         if self._nf:
             base, w = self._mem.known(h)
@@ -461,3 +472,164 @@ class CaputoStepper:
         g_end = np.atleast_1d(np.asarray(events(end.t, end.y), dtype=float))
         fired = cand[self._crossed(g0[cand], g_end[cand], d[cand]).astype(int)]
         return end, fired
+
+    # ------------------------------------------------------------ adaptive stepping ---
+    def advance(self, t_target: float, *, rtol: float = 1e-6, atol=1e-9, events: Callable | None = None,
+                direction=0, first_step: float | None = None, max_step: float = math.inf,
+                max_steps: int | None = None) -> StepReport:
+        """Step with error control to ``t_target`` exactly, or to the earliest event root.
+
+        Each step's local error estimate (``StepAttempt.error``, the predictor-corrector
+        difference, see the module docstring) is kept below ``atol + rtol * max(|y_n|, |y_n+1|)``
+        per component (:func:`.step_control.error_norm`; ``atol`` a scalar or one per current
+        component); rejected steps are retried shorter and the next step is proposed by a
+        :class:`.step_control.PIController` for an error ``~ h^(1 + a_min)``. The first step, and
+        the first after :meth:`add_components`, is found by trial steps for the
+        ``h^(2 a)`` start law (:func:`.step_control.select_first_step`); ``first_step`` is its
+        initial guess. A step that would end within 5 % of ``t_target`` ends on it (the last
+        step lands on ``t_target`` bit for bit). ``events``/``direction`` as in :meth:`step`:
+        the run stops just past the earliest root (report ``status = 1``, ``fired`` the events).
+        A step below 16 ulps of ``t`` (:func:`.step_control.min_step`) or ``max_steps`` steps
+        stop the run with ``status = -1`` (the stepper's too) and a message naming the time;
+        what was computed is kept.
+
+        Returns a :class:`StepReport` with ``t``, ``h`` (the time advanced), ``fired``,
+        ``status`` (0: ``t_target`` reached), ``message``, ``n_steps`` and ``n_rejected``.
+        """
+        t_target = float(t_target)
+        if not math.isfinite(t_target) or t_target < self.t:
+            raise ValueError(f"t_target must be finite and >= the current time {self.t!r}, got {t_target!r}")
+        if not (max_step > 0):
+            raise ValueError(f"max_step must be > 0, got {max_step!r}")
+        if first_step is not None and not (math.isfinite(first_step) and first_step > 0):
+            raise ValueError(f"first_step must be a positive finite number, got {first_step!r}")
+        if max_steps is not None and not (int(max_steps) == max_steps and max_steps >= 1):
+            raise ValueError(f"max_steps must be an integer >= 1, got {max_steps!r}")
+        rtol_f, atol_a = validate_tolerances(rtol, atol, self.y.size)
+        t_start = self.t
+        n0, nrej = self.n_steps, 0
+        fired = np.empty(0, dtype=int)
+        if self.status < 0:
+            return StepReport(self.t, 0.0, status=self.status, message=self.message)
+        if first_step is not None:
+            self._h_next = None
+        while self.t < t_target:
+            if max_steps is not None and self.n_steps - n0 >= max_steps:
+                self.status = -1
+                self.message = f"max_steps = {max_steps} steps taken before t_target, at t = {self.t:.10g}"
+                break
+            if atol_a.size != self.y.size:  # components changed during the run (only via events)
+                atol_a = np.broadcast_to(atol_a[:1] if atol_a.size else np.array([1e-9]), self.y.size)
+            fired, rej = self._adaptive_step(t_target, rtol_f, atol_a, events, direction, first_step, max_step)
+            first_step = None
+            nrej += rej
+            if self.status < 0 or fired.size:
+                break
+        status = self.status if self.status < 0 else (1 if fired.size else 0)
+        message = self.message if status < 0 else ("an event occurred" if status == 1 else "t_target reached")
+        return StepReport(self.t, self.t - t_start, fired=fired, status=status, message=message,
+                          n_steps=self.n_steps - n0, n_rejected=nrej)
+
+    def adaptive_step(self, t_limit: float, *, rtol: float = 1e-6, atol=1e-9, events: Callable | None = None,
+                      direction=0, max_step: float = math.inf) -> StepReport:
+        """One error-controlled step (at most to ``t_limit``), as one step of :meth:`advance`.
+
+        For drivers that act between steps (a scene engine); the step-size state is kept on
+        the stepper between calls.
+        """
+        t_limit = float(t_limit)
+        if not math.isfinite(t_limit) or t_limit <= self.t:
+            raise ValueError(f"t_limit must be finite and > the current time {self.t!r}, got {t_limit!r}")
+        rtol_f, atol_a = validate_tolerances(rtol, atol, self.y.size)
+        if self.status < 0:
+            return StepReport(self.t, 0.0, status=self.status, message=self.message)
+        t_old = self.t
+        fired, rej = self._adaptive_step(t_limit, rtol_f, atol_a, events, direction, None, max_step)
+        return StepReport(self.t, self.t - t_old, fired=fired, status=self.status, message=self.message,
+                          n_steps=int(self.t > t_old), n_rejected=rej)
+
+    def _orders(self) -> tuple[float, float]:
+        """Controller order (error ~ h^(1 + a_min)) and the start-law exponent ``2 a`` of
+        components that start now (their lower terminal is the current time)."""
+        frac = self.alpha < 1.0
+        a_min = float(np.min(self.alpha[frac])) if np.any(frac) else 1.0
+        fresh = frac & (self.lower_terminal == self.t)
+        start = 2.0 * float(np.min(self.alpha[fresh])) if np.any(fresh) else 1.0 + a_min
+        return 1.0 + a_min, start
+
+    def _adaptive_step(self, t_limit, rtol, atol, events, direction, first_step, max_step):
+        """One accepted step (or a failure, status -1); returns ``(fired, n_rejected)``."""
+        self._ensure_f()
+        t = self.t
+        h_max = min(max_step, t_limit - t)
+        h_min = min_step(t)
+
+        def land(h):
+            # a step ending within 5 % of t_limit ends on it, exactly
+            return (t_limit - t, t_limit) if t + 1.05 * h >= t_limit else (h, None)
+
+        def trial(h):
+            hh, T = land(h)
+            with np.errstate(over="ignore", invalid="ignore"):
+                att = self._propose(hh, T)
+            err = error_norm(att.error, self.y, att.y, rtol, atol) if att.finite else math.inf
+            return err, att
+
+        order, start = self._orders()
+        rejected = 0
+        if self._h_next is None or self._ctrl is None:
+            self._ctrl = PIController(order)
+            if first_step is not None:
+                guess = first_step
+            elif self._h_last is not None:
+                guess = self._h_last
+            else:
+                sc = atol + rtol * np.abs(self.y)
+                d1 = float(np.max(np.abs(self._f) / sc)) if self.y.size else 0.0
+                a0 = max(start / 2.0, 1e-3)
+                guess = (t_limit - t) * 1e-6 if d1 == 0 else (0.01 * math.gamma(1 + a0) / d1) ** (1.0 / a0)
+            guess = min(max(guess, 4 * h_min), h_max)
+            h, att, rejected, err = select_first_step(trial, guess, exponent=start, h_max=h_max, h_min=h_min)
+            if h is None:
+                self.status = -1
+                self.message = (f"no step could meet the tolerance: the step fell below the minimum "
+                                f"{h_min:.3g} at t = {t:.10g}; the state there is kept")
+                return np.empty(0, dtype=int), rejected
+        else:
+            self._ctrl.order = order
+            h = min(self._h_next, h_max)
+            while True:
+                err, att = trial(h)
+                if err <= 1.0:
+                    break
+                rejected += 1
+                h = self._ctrl.reject(att.h, err)
+                if h < h_min:
+                    self.status = -1
+                    why = ("the solution or its error estimate is not finite" if not math.isfinite(err)
+                           else "the error estimate stays above the tolerance")
+                    self.message = (f"step size fell below the minimum {h_min:.3g} at t = {t:.10g} ({why}); "
+                                    f"the state there is kept")
+                    return np.empty(0, dtype=int), rejected
+        h_prop = h  # the step the controller asked for (before landing on t_limit)
+        fired = np.empty(0, dtype=int)
+        if events is not None:
+            g0 = np.atleast_1d(np.asarray(events(self.t, self.y), dtype=float))
+            g1 = np.atleast_1d(np.asarray(events(att.t, att.y), dtype=float))
+            if g0.shape != g1.shape:
+                raise ValueError("events(t, y) must return an array of one fixed length during a step")
+            d = np.broadcast_to(np.sign(np.asarray(direction, dtype=float)), g0.shape)
+            cand = self._crossed(g0, g1, d)
+            if cand.size:
+                full = att
+                att, fired = self._locate(att.h, events, g0, g1, d, cand, att)
+                if att is not full:  # the shortened step's error, for the controller
+                    err = (error_norm(att.error, self.y, att.y, rtol, atol) if att.finite else err)
+        h_used = att.h
+        self._commit(att)
+        h_next = self._ctrl.accept(h_used, err)
+        if h_used < h_prop:  # cut to land or at an event root: do not let that shrink the steps
+            h_next = max(h_next, min(h_prop, h_used * self._ctrl.fac_max))
+        self._h_next = h_next
+        self._h_last = h_used
+        return fired, rejected
