@@ -60,6 +60,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--method", default="pece", help="fode.solve method (default pece)")
     parser.add_argument("--steps", type=int, default=None,
                         help="steps per contact-time scale (default 8000, with --sweep 2000)")
+    parser.add_argument("--rtol", type=float, default=None,
+                        help="error control instead of fixed steps: relative tolerance (> 0; "
+                             "1e-8 gives e, t_c to about 1e-8; not with --steps)")
+    parser.add_argument("--atol", type=float, default=None,
+                        help="absolute tolerance (>= 0; default rtol times each component's scale)")
     parser.add_argument("--sweep", default=None, metavar="NAME=START:STOP:COUNT",
                         help=f"sweep one parameter ({', '.join(_SWEEPABLE)}) over a linspace; "
                              "writes a plot of e and t_c (--plot FILE, default "
@@ -93,7 +98,8 @@ def _params(args) -> dict:
 
 
 def analyse(law_name: str, params: dict, release: str = "overlap", method: str = "pece",
-            steps: int | None = None) -> tuple[dict, object]:
+            steps: int | None = None, rtol: float | None = None,
+            atol: float | None = None) -> tuple[dict, object]:
     """One rebound: a JSON-ready dict (numerical, ``analytic`` where one exists, ``difference``)
     and the :class:`~fode.contact.rebound.ReboundResult`."""
     from fode.contact.analytic import analytic_rebound
@@ -105,11 +111,17 @@ def analyse(law_name: str, params: dict, release: str = "overlap", method: str =
                         alpha=params["alpha"])
     m, v, g = params["mass"], params["velocity"], params["gravity"]
     h = None
+    if steps is not None and (rtol is not None or atol is not None):
+        raise ValueError("give either --steps (fixed steps) or --rtol/--atol (error control), not both")
+    if rtol is not None and not (rtol > 0 and rtol < 1):
+        raise ValueError(f"--rtol must be in (0, 1), got {rtol}")
+    if atol is not None and not (atol >= 0 and atol < float("inf")):
+        raise ValueError(f"--atol must be a finite number >= 0, got {atol}")
     if steps is not None:
         if steps < 10:
             raise ValueError(f"--steps must be >= 10, got {steps}")
         h = contact_time_scale(law.at_onset(v, 1), m, v) / steps
-    res = rebound(law, m, v, gravity=g, release=release, h=h, method=method)
+    res = rebound(law, m, v, gravity=g, release=release, h=h, method=method, rtol=rtol, atol=atol)
     out = {
         "law": law_name, "release": release, **{k: val for k, val in params.items() if val is not None},
         "restitution": res.restitution,
@@ -117,7 +129,7 @@ def analyse(law_name: str, params: dict, release: str = "overlap", method: str =
         "max_overlap": res.max_overlap,
         "released": res.released,
         "energy_dissipated": res.energy_dissipated,
-        "h": res.h, "method": res.method, "nsteps": res.nsteps, "message": res.message,
+        "h": res.h, "rtol": res.rtol, "method": res.method, "nsteps": res.nsteps, "message": res.message,
         "trapped": res.trapped, "reason": res.reason or None,
         "critical_order": res.critical_order,
     }
@@ -223,7 +235,7 @@ def run(args: argparse.Namespace) -> int:
         check_law_flags(args.law, params, args.sweep)
         if args.sweep:
             return _run_sweep(args, params)
-        out, res = analyse(args.law, params, args.release, args.method, args.steps)
+        out, res = analyse(args.law, params, args.release, args.method, args.steps, args.rtol, args.atol)
     except ValueError as exc:
         print(f"fode rebound: error: {exc}", file=sys.stderr)
         return 2
@@ -234,7 +246,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     a = out.get("analytic")
     d = out.get("difference", {})
-    print(f"{args.law} law, release={args.release}, h={res.h:.4g} s, {res.nsteps} steps ({res.method})")
+    grid = f"rtol={res.rtol:.3g}" if res.rtol is not None else f"h={res.h:.4g} s"
+    print(f"{args.law} law, release={args.release}, {grid}, {res.nsteps} steps ({res.method})")
     print(f"{'quantity':<14} {'numerical':>18} {'analytic':>18} {'difference':>12}")
     for key in ("restitution", "contact_time", "max_overlap", "released"):
         av = a.get(key) if a else None
@@ -257,12 +270,13 @@ SWEEP_STEPS = 2000
 
 def _run_sweep(args, params: dict) -> int:
     name, values = parse_sweep(args.sweep)
-    steps = SWEEP_STEPS if args.steps is None else args.steps
+    tol = args.rtol is not None or args.atol is not None
+    steps = SWEEP_STEPS if args.steps is None and not tol else args.steps
     rows = []
     for val in values:
         p = dict(params)
         p[name] = float(val)
-        out, _ = analyse(args.law, p, args.release, args.method, steps)
+        out, _ = analyse(args.law, p, args.release, args.method, steps, args.rtol, args.atol)
         rows.append(out)
     if args.json:
         print(json.dumps(rows, indent=2))

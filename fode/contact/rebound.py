@@ -55,6 +55,8 @@ class ReboundResult:
     h: float
     method: str
     nsteps: int = 0
+    #: tolerances of an error-controlled run (None: fixed step ``h``)
+    rtol: float | None = None
     memory: np.ndarray | None = field(default=None, repr=False)
     #: why the contact did not release ("" when it did); see :func:`rebound`
     reason: str = ""
@@ -249,7 +251,7 @@ def _critical_order(k: float, c: float, m: float, v0: float, g: float, xtol: flo
 def rebound(law: ContactLaw, mass: float, velocity: float, gravity: float = 0.0,
             release: str = "overlap", h: float | None = None, method: str = "pece",
             t_max: float | None = None, cluster_size: int = 1, stop_when_trapped: bool = True,
-            **solve_kwargs) -> ReboundResult:
+            rtol: float | None = None, atol=None, **solve_kwargs) -> ReboundResult:
     """Solve one contact from the impact to the release.
 
     The contact phase starts at the impact (``t* = 0``, ``z = 0``, ``z' = velocity > 0``) and
@@ -275,7 +277,14 @@ def rebound(law: ContactLaw, mass: float, velocity: float, gravity: float = 0.0,
     gravity : the acceleration pressing the particle into the contact, >= 0 (9.81 for a
         particle on a plate) [m/s^2].
     h : the step (default: the contact-time scale / :data:`DEFAULT_STEPS_PER_CONTACT`, which
-        gives e and t_c to about 3e-7 relative with ``pece``).
+        gives e and t_c to about 3e-7 relative with ``pece``). Not with ``rtol``/``atol``.
+    rtol, atol : error control instead of a fixed step: :func:`fode.solve` runs adaptive
+        (``pece``, ``pi-trap``, ``pi-rect``), the local error of each component below
+        ``atol + rtol |y|``. ``atol`` defaults to ``rtol`` times the scale of each component
+        (overlap ``v T``, rate ``v``, work ``m v^2``, memory ``v T^(1-a)``, ``T`` the
+        contact-time scale), or is a scalar or one value per component (3, or 4 with a
+        fractional law's memory). ``rtol = 1e-8`` gives e and t_c to about 1e-8 relative.
+        Then ``ReboundResult.h`` is 0 and ``rtol`` is recorded.
     t_max : the longest contact solved (default ``4 (1 + G)`` contact-time scales,
         ``G = gravity * scale / velocity``).
     cluster_size : passed to a variable-order law at the onset.
@@ -310,7 +319,15 @@ def rebound(law: ContactLaw, mass: float, velocity: float, gravity: float = 0.0,
     check_release(release)
     law = law.at_onset(v0, cluster_size)
     scale = contact_time_scale(law, m, v0)
-    h = scale / DEFAULT_STEPS_PER_CONTACT if h is None else check_positive("h (step)", h)
+    adaptive = rtol is not None or atol is not None
+    if adaptive:
+        if h is not None:
+            raise ValueError("give either h (a fixed step) or rtol/atol (error control), not both")
+        solve_kwargs = dict(solve_kwargs)
+        solve_kwargs.update(_tolerances(law, m, v0, scale, rtol, atol))
+        h = None
+    else:
+        h = scale / DEFAULT_STEPS_PER_CONTACT if h is None else check_positive("h (step)", h)
     fractional = isinstance(law, Fractional) and law.memory_order is not None
     window = None
     if t_max is None:
@@ -324,7 +341,10 @@ def rebound(law: ContactLaw, mass: float, velocity: float, gravity: float = 0.0,
         t_max = check_positive("t_max", t_max)
 
     if isinstance(law, WaltonBraun):
-        return _rebound_walton_braun(law, m, v0, g, release, h, method, t_max, solve_kwargs)
+        res = _rebound_walton_braun(law, m, v0, g, release, h, method, t_max, solve_kwargs)
+        if adaptive:
+            res.h, res.rtol = 0.0, solve_kwargs["rtol"]
+        return res
 
     if release == "overlap":
         release_fun = lambda y, force: y[0]
@@ -339,11 +359,34 @@ def rebound(law: ContactLaw, mass: float, velocity: float, gravity: float = 0.0,
     trapped = _trapped_event(law, m, g) if stop_when_trapped and release == "overlap" else None
     t, Y, status, message, nsteps, peak, trapped_at = _solve_phase(
         law, m, g, y0, 0.0, t_max, h, method, release_fun, None, solve_kwargs, trapped=trapped)
-    res = _finish(law, m, v0, g, release, h, method, t, Y, status, message, nsteps, peak, None,
-                  trapped_at)
+    res = _finish(law, m, v0, g, release, 0.0 if h is None else h, method, t, Y, status, message,
+                  nsteps, peak, None, trapped_at)
+    res.rtol = solve_kwargs.get("rtol") if adaptive else None
     if not res.released:
         _explain_no_release(res, t_max, window)
     return res
+
+
+def _tolerances(law: ContactLaw, m: float, v0: float, scale: float, rtol, atol) -> dict:
+    """``rtol``/``atol`` for :func:`fode.solve`; ``atol`` scaled per component by default."""
+    order = law.memory_order
+    n = 4 if order is not None else 3
+    r = 1e-6 if rtol is None else rtol
+    try:
+        r = float(r)
+    except (TypeError, ValueError):
+        raise ValueError(f"rtol must be a finite number > 0, got {rtol!r}") from None
+    if not (math.isfinite(r) and r > 0):
+        raise ValueError(f"rtol must be a finite number > 0, got {rtol!r}")
+    if atol is None:
+        scales = [v0 * scale, v0, m * v0 * v0] + ([v0 * scale ** order] if order is not None else [])
+        a = r * np.asarray(scales)
+    else:
+        a = np.asarray(atol, dtype=float)
+        if a.ndim > 1 or (a.ndim == 1 and a.size != n) or not np.all(np.isfinite(a)) or np.any(a < 0):
+            raise ValueError(f"atol must be a number >= 0 or {n} values >= 0 (one per component), got {atol!r}")
+        a = np.broadcast_to(a, (n,)).copy()
+    return {"rtol": r, "atol": a}
 
 
 def _trapped_event(law: ContactLaw, m: float, g: float):

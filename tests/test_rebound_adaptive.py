@@ -1,0 +1,93 @@
+"""rebound(..., rtol=, atol=): error-controlled contacts against the Mittag-Leffler and
+closed-form values."""
+import numpy as np
+import pytest
+
+from fode.contact import Fractional, LinearSpringDashpot
+from fode.contact.analytic import analytic_rebound
+from fode.contact.rebound import rebound
+
+M, V = 0.0042, 0.2  # the paper's particle mass (kg) and impact speed (m/s)
+K, C = 5000.0, 0.4  # the paper's k (N/m) and c (kg/s)
+
+
+def rel(a, b):
+    return abs(a / b - 1.0)
+
+
+@pytest.mark.parametrize("law", [Fractional(K, C, 0.1), Fractional(K, C, 0.3)], ids=["a0.1", "a0.3"])
+def test_loose_tolerance_is_met(law):
+    ref = analytic_rebound(law, M, V)
+    res = rebound(law, M, V, rtol=1e-4)
+    assert res.released and res.rtol == 1e-4 and res.h == 0.0
+    assert rel(res.restitution, ref.restitution) < 1e-3
+    assert rel(res.contact_time, ref.contact_time) < 1e-3
+    assert res.nsteps < 2000  # the fixed default takes about 8000
+
+
+def test_tighter_tolerance_is_more_accurate():
+    law = Fractional(K, C, 0.38)
+    ref = analytic_rebound(law, M, V)
+    e4 = rebound(law, M, V, rtol=1e-4)
+    e6 = rebound(law, M, V, rtol=1e-6)
+    err4 = rel(e4.contact_time, ref.contact_time)
+    err6 = rel(e6.contact_time, ref.contact_time)
+    assert err6 < 1e-5 and err6 < err4
+    assert rel(e6.restitution, ref.restitution) < 1e-4
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("law, g", [(Fractional(K, C, 0.1), 0.0), (Fractional(K, C, 0.3), 0.0),
+                                    (Fractional(K, C, 0.38), 0.0), (Fractional(K, C, 0.3), 9.81),
+                                    (LinearSpringDashpot(K, C), 0.0)])
+def test_rtol_1e8_agrees_to_1e7(law, g):
+    ref = analytic_rebound(law, M, V, gravity=g)
+    res = rebound(law, M, V, gravity=g, rtol=1e-8)
+    assert rel(res.restitution, ref.restitution) < 1e-7
+    assert rel(res.contact_time, ref.contact_time) < 1e-7
+
+
+def test_h_and_rtol_together_is_an_error():
+    with pytest.raises(ValueError, match="h.*rtol"):
+        rebound(Fractional(K, C, 0.3), M, V, h=1e-6, rtol=1e-6)
+
+
+@pytest.mark.parametrize("kw, name", [(dict(rtol=-1.0), "rtol"), (dict(rtol=float("nan")), "rtol"),
+                                      (dict(rtol=1e-6, atol=[1e-9, 1e-9]), "atol"),
+                                      (dict(rtol=1e-6, atol=-1.0), "atol")])
+def test_bad_tolerances_name_the_parameter(kw, name):
+    with pytest.raises(ValueError, match=name):
+        rebound(Fractional(K, C, 0.3), M, V, **kw)
+
+
+def test_atol_alone_turns_on_error_control():
+    res = rebound(LinearSpringDashpot(K, C), M, V, atol=1e-9)
+    ref = analytic_rebound(LinearSpringDashpot(K, C), M, V)
+    assert res.rtol == 1e-6 and res.h == 0.0
+    assert rel(res.contact_time, ref.contact_time) < 1e-4
+
+
+BASE = ["rebound", "--law", "fractional", "--k", "5000", "--c", "0.4", "--alpha", "0.3",
+        "--mass", "0.0042", "--velocity", "0.2"]
+
+
+def test_cli_rtol(capsys):
+    import json
+
+    from fode.cli import main
+
+    assert main(BASE + ["--rtol", "1e-5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ref = analytic_rebound(Fractional(K, C, 0.3), M, V)
+    assert out["rtol"] == 1e-5 and out["h"] == 0.0
+    assert rel(out["contact_time"], ref.contact_time) < 1e-4
+
+
+@pytest.mark.parametrize("extra, words", [(["--rtol", "1e-5", "--steps", "100"], ["--steps", "--rtol"]),
+                                          (["--rtol", "-1"], ["--rtol"]), (["--atol", "-1"], ["--atol"])])
+def test_cli_bad_tolerance_flags(capsys, extra, words):
+    from fode.cli import main
+
+    assert main(BASE + extra) == 2
+    err = capsys.readouterr().err
+    assert all(w in err for w in words)
