@@ -75,6 +75,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "file's [simulation] t_end)")
     parser.add_argument("--h", type=float, default=None,
                         help="step size [s] (default: the file's h, else t_c / steps_per_contact)")
+    parser.add_argument("--rtol", type=float, default=None,
+                        help="error control instead of fixed steps: relative tolerance in (0, 1) "
+                             "(default: the file's rtol, else fixed steps; not with --h)")
+    parser.add_argument("--atol", type=float, default=None,
+                        help="absolute tolerance > 0 with --rtol (default: rtol times radius and speed scales)")
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="write <name>.json, <name>_contacts.csv and <name>_trajectories.csv "
                              "(x(t), v(t) per body) here")
@@ -126,9 +131,30 @@ def _options(args, sim: dict) -> tuple[float, dict]:
         raise ValueError(f"--h must be a finite step size > 0 [s], got {args.h!r}")
     kw = {k: sim[k] for k in ("stop_when_separated", "steps_per_contact", "record_every",
                               "method") if k in sim}
-    h = args.h if args.h is not None else sim.get("h")
+    if args.rtol is not None and not (0 < args.rtol < 1):
+        raise ValueError(f"--rtol must be in (0, 1), got {args.rtol!r}")
+    if args.atol is not None and not (math.isfinite(args.atol) and args.atol > 0):
+        raise ValueError(f"--atol must be a finite number > 0, got {args.atol!r}")
+    if args.h is not None and (args.rtol is not None or args.atol is not None):
+        raise ValueError("give either --h (fixed steps) or --rtol/--atol (error control), not both")
+    if args.h is not None:
+        h, rtol, atol = args.h, None, None
+    elif args.rtol is not None or args.atol is not None:
+        h = None
+        rtol = args.rtol if args.rtol is not None else sim.get("rtol")
+        atol = args.atol if args.atol is not None else sim.get("atol")
+    else:
+        h, rtol, atol = sim.get("h"), sim.get("rtol"), sim.get("atol")
+        if h is not None and (rtol is not None or atol is not None):
+            raise ValueError("[simulation] sets both h and rtol/atol: keep one")
+    if atol is not None and rtol is None:
+        raise ValueError("--atol (or [simulation] atol) needs --rtol (or [simulation] rtol)")
     if h is not None:
         kw["h"] = h
+    if rtol is not None:
+        kw["rtol"] = float(rtol)
+        if atol is not None:
+            kw["atol"] = float(atol)
     return float(t_end), kw
 
 

@@ -216,9 +216,12 @@ class SceneEngine:
     def __init__(self, scene: Scene, h: float, *, method: str = "pece", history: str = "auto",
                  soe_tol: float = 1e-10, record_every: int = 1,
                  stop_when_separated: bool = False, max_steps: int = 10_000_000,
-                 stop_when=None) -> None:
+                 stop_when=None, rtol: float | None = None, atol: float | None = None) -> None:
         from fode.solvers.stepper import CaputoStepper
 
+        #: error control (None: fixed step h); h is then the free-flight step's reference
+        self.rtol = rtol
+        self.atol = atol
         self.scene, self.h = scene, float(h)
         self.record_every, self.max_steps = int(record_every), int(max_steps)
         self.stop_when_separated = bool(stop_when_separated)
@@ -580,7 +583,10 @@ class SceneEngine:
             return STATUS_FAILED, error
         g, n_on, n_rel, n_ev = self.event_function()
         n_fo, fo_keys = self.fo_i.size, list(self.fo_keys)
-        rep = st.step(step, events=g, direction=-1.0) if n_ev else st.step(step)
+        if self.rtol is not None:
+            rep = self._controlled_step(t_end, g if n_ev else None, vmax)
+        else:
+            rep = st.step(step, events=g, direction=-1.0) if n_ev else st.step(step)
         self.step_no += 1
         self.contact_steps += C.n
         if rep.status != 0 or st.status != 0:
@@ -637,6 +643,33 @@ class SceneEngine:
                 return STATUS_STOPPED, str(why)
         return None
 
+    def _controlled_step(self, t_end: float, events, vmax: float):
+        """One step with error control (``rtol``): in free flight (no active contact, no
+        force-free overlap) the motion is gravity only, which the stepper's Heun scheme
+        integrates exactly, so the step is as long as the candidate lists stay valid (the
+        closing distance ``2 (v_max s + a s^2)`` within the remaining budget, at most 8 h);
+        with contacts :meth:`CaputoStepper.adaptive_step` chooses it, capped the same way."""
+        st = self.st
+        b = max(self.budget, 0.0) / 2.0
+        a = max(self.acc_est, 1e-300)
+        s_max = (2.0 * b / (vmax + math.sqrt(vmax * vmax + 4.0 * a * b))) if b > 0 else self.h
+        s_max = max(min(s_max, 8.0 * self.h), 1e-3 * self.h)
+        if self.C.n == 0 and not self.free_overlaps:
+            step = min(s_max, t_end - st.t)
+            return st.step(step, events=events, direction=-1.0) if events is not None else st.step(step)
+        atol = self.atol if self.atol is not None else self.rtol * self._atol_scale()
+        return st.adaptive_step(t_end, rtol=self.rtol, atol=atol, events=events, direction=-1.0,
+                                max_step=s_max)
+
+    def _atol_scale(self) -> np.ndarray:
+        """Per-component scales for the default ``atol``: the smallest radius for positions
+        and contact components, the largest speed seen (at least sqrt(g r)) for velocities."""
+        r = float(np.min(self.geo.r))
+        vs = max(float(np.max(np.abs(self.v))), math.sqrt(max(self.g_norm, 1e-300) * r), 1e-12)
+        out = np.full(self.st.y.size, r)
+        out[self.nd:2 * self.nd] = vs
+        return out
+
     def onsets(self, fired: np.ndarray, x: np.ndarray, v: np.ndarray) -> list[tuple]:
         """The contacts opened by the onset events that fired: ``(i, j, plate, v_impact)``."""
         ca, cb, wa, wp, nrm = self.ca, self.cb, self.wa, self.wp, self.geo.nrm
@@ -692,7 +725,8 @@ class SceneEngine:
 def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_contact: int = 50,
              method: str = "pece", record_every: int = 1, stop_when_separated: bool = False,
              max_steps: int = 10_000_000, soe_tol: float = 1e-10, history: str = "auto",
-             progress: bool = False, stop_when=None) -> SceneResult:
+             progress: bool = False, stop_when=None, rtol: float | None = None,
+             atol: float | None = None) -> SceneResult:
     """Integrate ``scene`` from t = 0 to ``t_end`` with step ``h`` (default
     :func:`default_step`), every contact onset and release a located event.
 
@@ -702,7 +736,11 @@ def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_co
     can ever happen again (free motion on straight lines). ``history``/``soe_tol`` go to the
     stepper. ``progress``: a progress bar over simulated time. ``stop_when(t, x, v, n_active)``:
     called after every step; a non-empty string it returns ends the run with status 3 and that
-    message (e.g. :func:`fode.scenes.paper.settled_ratio`). Ctrl-C (in the main thread)
+    message (e.g. :func:`fode.scenes.paper.settled_ratio`). ``rtol``/``atol``: error control
+    instead of the fixed step (``h`` then only sets the free-flight reference, free flight
+    being integrated exactly with long steps; a contact onset restarts small steps; ``atol``
+    defaults to ``rtol`` times the smallest radius for positions and contact components and
+    a speed scale for velocities). Ctrl-C (in the main thread)
     stops after the current step and returns the partial result with status 2. Returns a
     :class:`SceneResult`.
     """
@@ -720,10 +758,19 @@ def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_co
         raise ValueError(f"h must be finite and in (0, inf), got {h!r}")
     if int(record_every) < 1:
         raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
+    if rtol is not None and not (isinstance(rtol, (int, float)) and 0 < rtol < 1):
+        raise ValueError(f"rtol must be a number in (0, 1), got {rtol!r}")
+    if atol is not None:
+        if rtol is None:
+            raise ValueError("atol needs rtol (error control)")
+        if not (isinstance(atol, (int, float)) and math.isfinite(atol) and atol > 0):
+            raise ValueError(f"atol must be a finite number > 0, got {atol!r}")
     start_clock = time.perf_counter()
     engine = SceneEngine(scene, h, method=method, history=history, soe_tol=soe_tol,
                          record_every=record_every, stop_when_separated=stop_when_separated,
-                         max_steps=max_steps, stop_when=stop_when)
+                         max_steps=max_steps, stop_when=stop_when,
+                         rtol=None if rtol is None else float(rtol),
+                         atol=None if atol is None else float(atol))
     status, message = engine.run(t_end, progress)
     return engine.result(status, message, time.perf_counter() - start_clock)
 

@@ -20,6 +20,8 @@ one entry per dimension, 1, 2 or 3, the same for every vector of the scene)::
     h = 2e-5                       # step [s] (--h); default t_c / steps_per_contact for the
                                    # shortest binary contact of the scene
     steps_per_contact = 50         # steps per binary contact time when h is not given
+    rtol = 1e-5                    # error control instead of fixed steps (--rtol; not with h);
+    atol = 1e-9                    # atol (--atol) defaults to rtol times radius/speed scales
     record_every = 1               # keep every k-th step in the output (and every step with
                                    # an event, and the last): decimates the trajectories
     method = "pece"                # fode.CaputoStepper method: "pece" (default), "pi-rect",
@@ -88,7 +90,7 @@ __all__ = ["read_scene", "scene_from_dict", "load_scene_file", "law_from_table"]
 
 _TOP = {"name", "gravity", "release", "order_scope", "simulation", "laws", "particles", "plates",
         "columns"}
-_SIM = {"t_end", "h", "stop_when_separated", "steps_per_contact", "record_every", "method"}
+_SIM = {"t_end", "h", "stop_when_separated", "steps_per_contact", "record_every", "method", "rtol", "atol"}
 _PARTICLE = {"position", "velocity", "radius", "mass", "name"}
 _PLATE = {"point", "normal", "name"}
 _COLUMN = {"n", "radius", "mass", "velocity", "bottom", "gap", "name"}
