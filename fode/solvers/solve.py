@@ -78,8 +78,8 @@ def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: 
         order above 1 needs ``y'(t0)`` (it is never assumed zero).
     alpha : order(s) in ``(0, 2]``, a scalar or one per component.
     h, n_steps : uniform step, or number of steps. A step that does not divide the span is
-        shortened to ``(t_end - t0) / ceil((t_end - t0) / h)``; the last grid point is ``t_end``
-        exactly. Without both the run is
+        shortened to ``(t_end - t0) / ceil((t_end - t0) / h)``; the last grid point is
+        ``t_end`` exactly. Without both the run is
         adaptive (``pece``, ``pi-trap``, ``pi-rect``), or 1000 uniform steps for the FLMMs.
     rtol, atol : tolerances of an adaptive run (defaults 1e-6 and 1e-9): the local error of
         each component is kept below ``atol + rtol * |y|`` (``atol`` a scalar or one per
