@@ -291,9 +291,9 @@ def rebound(law: ContactLaw, mass: float, velocity: float, gravity: float = 0.0,
     stop_when_trapped : stop as soon as the contact provably never releases (below).
     **solve_kwargs : passed to :func:`fode.solve` (e.g. ``corrector_iterations``).
 
-    No release (cohesion)
-    ---------------------
-    ``released=False`` comes with ``reason``: the overlap at the end and, for a fractional
+    Notes
+    -----
+    **No release (cohesion).** ``released=False`` comes with ``reason``: the overlap at the end and, for a fractional
     law, whether its order is above :func:`critical_order` for this load (``critical_order``).
     With ``release="overlap"`` and ``stop_when_trapped`` (linear, Kuwabara-Kono and fractional
     laws) the run stops (``trapped=True``) at the first local minimum of the overlap after
