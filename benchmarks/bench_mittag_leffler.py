@@ -41,13 +41,13 @@ def run(n: int = 100_000, repeat: int = 5, sample: int = 200, seed: int = 0) -> 
     for alpha, beta in CASES:
         ref = mittag_leffler_ref(x[sub], alpha, beta, dps=25)
         mittag_leffler(x[:1000], alpha, beta)  # warm-up
-        t_f, y_f = _best_time(lambda: mittag_leffler(x, alpha, beta), repeat)
+        t_f, y_f = _best_time(lambda alpha=alpha, beta=beta: mittag_leffler(x, alpha, beta), repeat)
         row = {"alpha": alpha, "beta": beta, "n": n,
                "fode_evals_per_s": n / t_f,
                "fode_err": float(np.max(np.abs(y_f[sub] - ref) / (1 + np.abs(ref))))}
         if pymittagleffler is not None:
             pymittagleffler.mittag_leffler(x[:1000], alpha, beta)
-            t_p, y_p = _best_time(lambda: pymittagleffler.mittag_leffler(x, alpha, beta), repeat)
+            t_p, y_p = _best_time(lambda alpha=alpha, beta=beta: pymittagleffler.mittag_leffler(x, alpha, beta), repeat)
             y_p = np.asarray(y_p)
             row.update({"pyml_evals_per_s": n / t_p,
                         "pyml_err": float(np.max(np.abs(y_p[sub] - ref) / (1 + np.abs(ref)))),

@@ -65,7 +65,7 @@ def per_step(solve_new, solve_old, N: int = 2**15, repeats: int = 5) -> dict:
     ys = {}
     for _ in range(repeats):
         for name, s in (("old", solve_old), ("new", solve_new)):
-            cpu, wall, r = _cpu(lambda: s(fun, (0, 1), [1.0], 0.5, n_steps=N))
+            cpu, wall, r = _cpu(lambda s=s: s(fun, (0, 1), [1.0], 0.5, n_steps=N))
             best[name] = [min(best[name][0], cpu), min(best[name][1], wall)]
             ys[name] = r.y
     return {"N": N, "us_per_step_new_cpu": 1e6 * best["new"][0] / N, "us_per_step_old_cpu": 1e6 * best["old"][0] / N,
@@ -93,7 +93,7 @@ def event_cost(solve, N: int = 2**15, repeats: int = 2) -> dict:
     for label, ev, reps in (("none", None, repeats), ("never", never, repeats), ("64 events", crossing, repeats)):
         best = math.inf
         for _ in range(reps):
-            cpu, _, r = _cpu(lambda: solve(fun, (0, 1), [1.0], 0.5, n_steps=N, events=ev))
+            cpu, _, r = _cpu(lambda ev=ev: solve(fun, (0, 1), [1.0], 0.5, n_steps=N, events=ev))
             best = min(best, cpu)
         out[label] = best
         if ev is crossing:

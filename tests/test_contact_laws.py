@@ -233,7 +233,7 @@ def test_fractional_solution_satisfies_volterra_identity():
     g = 2 - a
     dz = lambda s: mittag_leffler_series(-float(s) ** g, g, 1.0)
     for t in (0.7, 2.5):
-        integral = mpmath.quad(lambda s: (t - s) ** (1 - a) * dz(s), [0, t]) / mpmath.gamma(2 - a)
+        integral = mpmath.quad(lambda s, t=t: (t - s) ** (1 - a) * dz(s), [0, t]) / mpmath.gamma(2 - a)
         assert dz(t) + float(integral) == pytest.approx(1.0, abs=1e-12)
 
 

@@ -777,7 +777,7 @@ def volterra_residual(problem: Problem, times: Sequence[float], dps: int = 20) -
             for i, a in enumerate(orders):
                 am = mp.mpf(float(a))
 
-                def integrand(u, i=i, am=am):
+                def integrand(u, i=i, am=am, tv=tv, h=h):
                     sv = float(tv - h * u ** (1 / am))
                     ys = problem.exact(np.array([min(max(sv, t0), tv)]))[:, 0]
                     return mp.mpf(float(problem.fun(sv, ys)[i]))

@@ -138,7 +138,7 @@ def linear_drop_gap(k: float, c: float, mass: float, gap0: float, velocity0: flo
             i = np.flatnonzero(z <= 0.0)
             if i.size:
                 lo = s[i[0] - 1] if i[0] > 0 else 0.5 * s[0]
-                t_rel = t_imp + brentq(lambda x: state(v, x)[0, 0], lo, s[i[0]], xtol=1e-15, rtol=1e-14)
+                t_rel = t_imp + brentq(lambda x, v=v: state(v, x)[0, 0], lo, s[i[0]], xtol=1e-15, rtol=1e-14)
         sel = (t > t_imp) & (t <= t_rel)
         gap[sel] = -state(v, t[sel] - t_imp)[:, 0]
         if not math.isfinite(t_rel):
