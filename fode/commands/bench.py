@@ -5,6 +5,9 @@ Diethelm-Ford-Freed problem (a = 0.5), T = 1, N = 2^6 ... 2^K (K = 16; quick: 10
 pycaputo's PECE and Trapezoidal run on the same problems in the same process (they are O(N^2),
 so only up to N = 2^``--peer-max-log2n``). Full mode adds fode's PECE against pycaputo's PECE on
 ``D^0.5 y = -y`` at N = 2^15 and the scaling of fode's PECE from 2^14 to 2^20 steps.
+Unless ``--no-adaptive``: adaptive (rtol/atol) runs beside uniform ones with both norms (error at T
+and max-norm over the run's own grid) and the tolerance-proportionality table against exact
+solutions (quick: ``D^0.5 y = -y``, rtol 1e-3..1e-5; full: the exact catalogue, rtol 1e-3..1e-7).
 """
 from __future__ import annotations
 
@@ -26,6 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--peer-max-log2n", type=int, default=None, metavar="K",
                         help="largest N = 2^K for pycaputo (default 12; quick: 8)")
     parser.add_argument("--no-peers", action="store_true", help="skip pycaputo even where installed")
+    parser.add_argument("--no-adaptive", action="store_true",
+                        help="skip the adaptive (rtol/atol) runs and the tolerance-proportionality table")
     parser.add_argument("--json", action="store_true", help="print the results as JSON instead of tables")
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="also write CSV, JSON and a work-precision PNG into DIR")
@@ -141,6 +146,18 @@ def run(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     rows = work_precision(problems, methods, steps, progress=progress)
+    adaptive_md = None
+    if not args.no_adaptive:
+        from fode.studies.work_precision import adaptive_section
+
+        def adaptive_progress(row) -> None:
+            if not args.json:
+                kind = "N=%d" % row.N if row.rtol is None else f"rtol={row.rtol:.0e} steps={row.N}"
+                print(f"  {row.problem:12s} {row.method:8s} {kind:24s} max-norm={row.error_max:.2e} "
+                      f"{row.seconds:.3g} s", file=sys.stderr, flush=True)
+
+        adaptive_md = adaptive_section(Path(args.out) if args.out else None, args.quick,
+                                       progress=adaptive_progress)
     scale = None if args.quick else scaling()
     head = None if (args.quick or not peers) else headline()
     total = time.perf_counter() - start
@@ -159,6 +176,7 @@ def run(args: argparse.Namespace) -> int:
             "scaling": scale,
             "headline": head,
             "pycaputo": peers,
+            "adaptive_markdown": adaptive_md,
             "seconds": total,
         }
         if args.out:
@@ -180,6 +198,9 @@ def run(args: argparse.Namespace) -> int:
         print("Peers skipped (--no-peers).")
     else:
         print("pycaputo is not installed (optional `bench` extra): no peer comparison.")
+    if adaptive_md is not None:
+        print()
+        print(adaptive_md)
     if head is not None:
         print()
         print(headline_markdown(head))

@@ -35,6 +35,14 @@ __all__ = [
     "write_rows",
     "powers_of_two",
     "report_section",
+    "ADAPTIVE_METHODS",
+    "AdaptiveRow",
+    "run_adaptive",
+    "adaptive_sweep",
+    "proportionality",
+    "proportionality_markdown",
+    "plot_adaptive",
+    "adaptive_section",
 ]
 
 FODE_METHODS: tuple[str, ...] = ("pi-rect", "pece", "pi-trap", "flmm-trap", "flmm-bdf2")
@@ -367,4 +375,290 @@ def report_section(out_dir: Path, quick: bool) -> str:
     else:
         parts += ["", "_pycaputo is not installed (optional `bench` extra): no peer comparison._"]
     parts += ["", f"Data: `work_precision.csv`, `work_precision.json`."]
+    parts += ["", adaptive_section(out_dir, quick)]
+    return "\n".join(parts)
+
+
+# --------------------------------------------------------------------------------------------
+# adaptive (error-controlled) runs beside the fixed-step ones
+# --------------------------------------------------------------------------------------------
+#: fode methods with an error-controlled adaptive form (``fode.solve`` with rtol/atol)
+ADAPTIVE_METHODS: tuple[str, ...] = ("pece", "pi-trap", "pi-rect")
+#: ``atol = ATOL_FACTOR * rtol`` in the sweeps: every solution here is O(1) over most of the run,
+#: so the relative part governs and the absolute part only guards zero crossings
+ATOL_FACTOR = 1e-3
+ADAPTIVE_NORM_TEXT = ("max-norm error = max over the run's own grid points t_i and components of "
+                      "|y_i - y(t_i)|; error at T = max over components of |y_N - y(T)| (absolute)")
+
+
+@dataclass(frozen=True)
+class AdaptiveRow:
+    """One run on a grid of ``N`` steps, adaptive (``rtol`` set) or uniform (``rtol`` None):
+    its errors at ``T`` and in the max norm over its own grid, seconds, rejected steps, calls."""
+
+    problem: str
+    method: str
+    rtol: float | None
+    atol: float | None
+    N: int
+    nrejected: int
+    error_final: float
+    error_max: float
+    seconds: float
+    nfev: int
+
+
+def closed_form_exact(name: str) -> Callable[[np.ndarray], np.ndarray] | None:
+    r"""A vectorised float64 closed form for a few problems, independent of fode's code, so the
+    max-norm error over thousands of grid points costs no mpmath: ``relax-a0.5``
+    (:math:`E_{1/2}(-\sqrt t) = \operatorname{erfcx}(\sqrt t)`, scipy) and ``dff-a<a>``
+    (:math:`t^8 - 3 t^{4+a/2} + \frac94 t^a`). ``None`` for every other name."""
+    if name == "relax-a0.5":
+        import scipy.special
+
+        return lambda t: scipy.special.erfcx(np.sqrt(np.asarray(t, dtype=float)))[None, :]
+    if name.startswith("dff-a"):
+        a = float(name[len("dff-a"):])
+        return lambda t: (np.asarray(t, float) ** 8 - 3 * np.asarray(t, float) ** (4 + a / 2)
+                          + 2.25 * np.asarray(t, float) ** a)[None, :]
+    return None
+
+
+def run_adaptive(problem: Any, method: str, rtol: float | None = None, *, n_steps: int | None = None,
+                 atol_factor: float = ATOL_FACTOR, solver: Callable[..., Any] | None = None,
+                 exact: Callable[[np.ndarray], np.ndarray] | None = None, repeats: int = 3,
+                 min_seconds: float = 0.2) -> AdaptiveRow:
+    """Run ``method`` on ``problem`` (a :class:`BenchmarkProblem` or a catalogue
+    ``fode.verification.exact.Problem``: anything with ``fun, t_span, y0, alpha, jac, exact``)
+    adaptively with ``rtol`` and ``atol = atol_factor * rtol``, or on a uniform grid of
+    ``n_steps``; time it best of up to ``repeats`` runs while they total under ``min_seconds``
+    and measure both errors against ``exact`` (default:
+    :func:`closed_form_exact`, else ``problem.exact``)."""
+    if (rtol is None) == (n_steps is None):
+        raise ValueError("give exactly one of rtol (adaptive) and n_steps (uniform)")
+    if rtol is not None and not (isinstance(rtol, (int, float)) and 0 < rtol < 1):
+        raise ValueError(f"rtol must be a number in (0, 1), got {rtol!r}")
+    if method not in ADAPTIVE_METHODS:
+        raise ValueError(f"method must be one of {ADAPTIVE_METHODS}, got {method!r}")
+    solve = _default_solver() if solver is None else solver
+    options: dict[str, Any] = {}
+    if method in _IMPLICIT and getattr(problem, "jac", None) is not None:
+        options["jac"] = problem.jac
+    if rtol is not None:
+        options.update(rtol=float(rtol), atol=float(rtol) * atol_factor)
+    else:
+        options["n_steps"] = int(n_steps)
+    seconds, total, runs = math.inf, 0.0, 0
+    while runs < repeats and (runs == 0 or total < min_seconds):
+        start = time.perf_counter()
+        result = solve(problem.fun, problem.t_span, problem.y0, problem.alpha, method=method, **options)
+        elapsed = time.perf_counter() - start
+        seconds, total, runs = min(seconds, elapsed), total + elapsed, runs + 1
+    if result.status != 0:
+        raise RuntimeError(f"{method} on {problem.name} ({options}) stopped: {result.message}")
+    exact = exact or closed_form_exact(problem.name) or problem.exact
+    t = np.asarray(result.t, dtype=float)
+    y = np.asarray(result.y, dtype=float)
+    ref = np.asarray(exact(t), dtype=float)
+    err = np.abs(y[: ref.shape[0]] - ref)
+    error_max, error_final = float(np.max(err)), float(np.max(err[:, -1]))
+    if not (math.isfinite(error_max) and math.isfinite(error_final)):
+        raise RuntimeError(f"{method} on {problem.name} ({options}) gave a non-finite error")
+    return AdaptiveRow(problem.name, method, None if rtol is None else float(rtol),
+                       None if rtol is None else float(rtol) * atol_factor, len(t) - 1,
+                       int(getattr(result, "nrejected", 0)), error_final, error_max, float(seconds),
+                       int(getattr(result, "nfev", -1)))
+
+
+def adaptive_sweep(problems: Sequence[Any], methods: Sequence[str] = ADAPTIVE_METHODS,
+                   rtols: Sequence[float] = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9), *,
+                   n_steps: Sequence[int] = (), atol_factor: float = ATOL_FACTOR,
+                   solver: Callable[..., Any] | None = None,
+                   progress: Callable[[AdaptiveRow], None] | None = None) -> list[AdaptiveRow]:
+    """Adaptive rows for every problem, method and ``rtol`` (``atol = atol_factor * rtol``),
+    and uniform rows (``rtol = None``) for every ``N`` in ``n_steps``, with both norms."""
+    if not problems:
+        raise ValueError("problems must hold at least one problem")
+    for m in methods:  # untimed warm-up: imports and caches
+        run_adaptive(problems[0], m, 1e-2, solver=solver)
+    rows = []
+    for problem in problems:
+        for m in methods:
+            for n in n_steps:
+                rows.append(run_adaptive(problem, m, n_steps=int(n), solver=solver))
+                if progress is not None:
+                    progress(rows[-1])
+            for rtol in rtols:
+                rows.append(run_adaptive(problem, m, rtol, atol_factor=atol_factor, solver=solver))
+                if progress is not None:
+                    progress(rows[-1])
+    return rows
+
+
+def proportionality(rows: Iterable[AdaptiveRow]) -> list[dict[str, Any]]:
+    """Per problem, method and rtol (adaptive rows only): the achieved max-norm error,
+    ``error / rtol`` and the local log-log slope ``log(e_k/e_(k-1)) / log(rtol_k/rtol_(k-1))``
+    against the previous (larger) tolerance (1 = proportional)."""
+    out: list[dict[str, Any]] = []
+    last: dict[tuple[str, str], AdaptiveRow] = {}
+    adaptive = [r for r in rows if r.rtol is not None]
+    order = {p: i for i, p in enumerate(dict.fromkeys(r.problem for r in adaptive))}
+    for r in sorted(adaptive, key=lambda r: (order[r.problem], r.method, -r.rtol)):
+        prev = last.get((r.problem, r.method))
+        slope = None
+        if prev is not None and prev.error_max > 0 and r.error_max > 0:
+            slope = math.log(r.error_max / prev.error_max) / math.log(r.rtol / prev.rtol)
+        out.append({"problem": r.problem, "method": r.method, "rtol": r.rtol, "atol": r.atol,
+                    "N": r.N, "nrejected": r.nrejected, "error_max": r.error_max,
+                    "error_final": r.error_final, "ratio": r.error_max / r.rtol, "slope": slope,
+                    "seconds": r.seconds})
+        last[(r.problem, r.method)] = r
+    return out
+
+
+def proportionality_markdown(rows: Iterable[AdaptiveRow]) -> str:
+    """The tolerance-proportionality table in Markdown, with the fitted slope per problem and
+    method (least squares in log-log over all its tolerances)."""
+    table = proportionality(rows)
+    lines = ["Tolerance proportionality (atol = rtol * %g; error = max-norm over the run's own grid "
+             "against the exact solution; slope = local log-log slope against the previous rtol):"
+             % ATOL_FACTOR, "",
+             "| problem | method | rtol | steps | rejected | max-norm error | error/rtol | local slope | error at T |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for d in table:
+        slope = "-" if d["slope"] is None else f"{d['slope']:.2f}"
+        lines.append(f"| {d['problem']} | {d['method']} | {d['rtol']:.0e} | {d['N']} | {d['nrejected']} | "
+                     f"{d['error_max']:.2e} | {d['ratio']:.2f} | {slope} | {d['error_final']:.2e} |")
+    fits = []
+    for key in dict.fromkeys((d["problem"], d["method"]) for d in table):
+        pts = [(d["rtol"], d["error_max"]) for d in table if (d["problem"], d["method"]) == key]
+        if len(pts) >= 2 and all(e > 0 for _, e in pts):
+            slope = float(np.polyfit(np.log10([p[0] for p in pts]), np.log10([p[1] for p in pts]), 1)[0])
+            worst = max(e / r for r, e in pts)
+            fits.append(f"| {key[0]} | {key[1]} | {pts[0][0]:.0e} .. {pts[-1][0]:.0e} | {slope:.2f} | {worst:.2f} |")
+    if fits:
+        lines += ["", "| problem | method | rtol range | fitted slope | max error/rtol |",
+                  "|---|---|---|---:|---:|"] + fits
+    return "\n".join(lines)
+
+
+def plot_adaptive(rows: Sequence[AdaptiveRow], path: Path | str) -> Path:
+    """Work-precision of uniform and adaptive runs (PNG): one row of panels per problem, columns
+    error-at-T vs seconds, error-at-T vs steps, max-norm vs seconds, max-norm vs steps; uniform
+    runs solid circles, adaptive runs dashed diamonds, each adaptive point labelled with its
+    requested rtol (as ``-log10 rtol``) and the requested rtol drawn as a grey cross at
+    (work, rtol)."""
+    import matplotlib
+    import matplotlib.ticker
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    problems = list(dict.fromkeys(r.problem for r in rows))
+    if not problems:
+        raise ValueError("rows must hold at least one row to plot")
+    methods = list(dict.fromkeys(r.method for r in rows))
+    colours = {m: f"C{i}" for i, m in enumerate(methods)}
+    panels = [("seconds", "error_final", "wall time [s]", "error at T"),
+              ("N", "error_final", "steps", "error at T"),
+              ("seconds", "error_max", "wall time [s]", "max-norm error over the grid"),
+              ("N", "error_max", "steps", "max-norm error over the grid")]
+    fig, axes = plt.subplots(len(problems), 4, figsize=(18, 3.9 * len(problems)), squeeze=False)
+    for i, problem in enumerate(problems):
+        for j, (xk, yk, xl, yl) in enumerate(panels):
+            ax = axes[i, j]
+            for m in methods:
+                for adaptive in (False, True):
+                    pts = [(getattr(r, xk), max(getattr(r, yk), 1e-17), r.rtol) for r in
+                           sorted((r for r in rows if r.problem == problem and r.method == m
+                                   and (r.rtol is not None) == adaptive), key=lambda r: r.N)]
+                    if not pts:
+                        continue
+                    xs, ys = [p[0] for p in pts], [p[1] for p in pts]
+                    if adaptive:
+                        ax.loglog(xs, ys, "--D", color=colours[m], ms=4, label=f"{m} adaptive")
+                        ax.loglog(xs, [p[2] for p in pts], "x", color="0.45", ms=5,
+                                  label="requested rtol" if m == methods[0] else None)
+                        for x, y, rt in pts:
+                            ax.annotate(f"{-math.log10(rt):.0f}", (x, y), fontsize=6, color=colours[m],
+                                        xytext=(3, 3), textcoords="offset points")
+                    else:
+                        ax.loglog(xs, ys, "-o", color=colours[m], ms=3, label=f"{m} uniform")
+            ax.set_xlabel(xl)
+            ax.set_ylabel(yl)
+            ax.set_title(f"{problem}: {yl} vs {'time' if xk == 'seconds' else 'steps'}", fontsize=9)
+            ax.grid(True, which="both", alpha=0.3)
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    for ax in axes.flat:
+        h, l = ax.get_legend_handles_labels()
+        for hh, ll in zip(h, l):
+            if ll not in labels:
+                handles.append(hh)
+                labels.append(ll)
+    fig.legend(handles, labels, loc="center right", fontsize=8, title="numbers: -log10(rtol)",
+               title_fontsize=8)
+    fig.tight_layout(rect=(0, 0, 0.9, 1))
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def write_adaptive_rows(rows: Sequence[AdaptiveRow], out_dir: Path, stem: str = "work_precision_adaptive") -> Path:
+    """Write the rows as CSV into ``out_dir``; return the path."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{stem}.csv"
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(AdaptiveRow.__dataclass_fields__))
+        writer.writeheader()
+        for r in rows:
+            writer.writerow(asdict(r))
+    return path
+
+
+def plot_problems() -> list[BenchmarkProblem]:
+    """The benchmark problems with a vectorised closed form (``relax-a0.5``, ``dff-a0.5``): the
+    max-norm error of a fixed-step run needs the exact value at every one of its grid points."""
+    return [p for p in benchmark_problems() if closed_form_exact(p.name) is not None]
+
+
+def proportionality_problems(quick: bool) -> list[Any]:
+    """Exact-catalogue problems of the proportionality table (quick: ``D^0.5 y = -y`` only)."""
+    from fode.verification import exact as ex
+
+    if quick:
+        return [ex.relaxation(0.5)]
+    return [ex.relaxation(0.1), ex.relaxation(0.3), ex.relaxation(0.5), ex.relaxation(0.8),
+            ex.forced_ml(0.7), ex.multi_order_system(0.6), ex.relaxation(1.5)]
+
+
+def adaptive_section(out_dir: Path | None, quick: bool,
+                     progress: Callable[[AdaptiveRow], None] | None = None) -> str:
+    """Markdown: adaptive against uniform work-precision (plot and CSV into ``out_dir`` when
+    given) and the tolerance-proportionality table. Quick: relax-a0.5, pece and pi-trap only,
+    rtol 1e-3..1e-5, N = 2^5..2^9 (seconds); full: rtol 1e-3..1e-9 (pi-rect to 1e-4, the
+    catalogue table to 1e-7)."""
+    rtols = (1e-3, 1e-4, 1e-5) if quick else (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
+    steps = powers_of_two(5, 9) if quick else powers_of_two(5, 14)
+    problems = [p for p in plot_problems() if not quick or p.name == "relax-a0.5"]
+    rows = adaptive_sweep(problems, ("pece", "pi-trap"), rtols, n_steps=steps, progress=progress)
+    if not quick:
+        # pi-rect is first order: its step count grows like 1/rtol, so it stops at 1e-4
+        rows += adaptive_sweep(problems, ("pi-rect",), (1e-3, 1e-4), n_steps=steps, progress=progress)
+    prop_rtols = rtols if quick else (1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
+    prop = adaptive_sweep(proportionality_problems(quick), ("pece", "pi-trap"), prop_rtols,
+                          progress=progress) if not quick else \
+        [r for r in rows if r.rtol is not None and r.method in ("pece", "pi-trap")]
+    parts = [f"Adaptive (error-controlled) runs beside uniform ones. Norms: {ADAPTIVE_NORM_TEXT}. "
+             f"atol = rtol * {ATOL_FACTOR:g}. Wall time best of up to 3 runs for runs under 0.2 s.", ""]
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        png = plot_adaptive(rows, out_dir / "work_precision_adaptive.png")
+        write_adaptive_rows(rows + [r for r in prop if r not in rows], out_dir)
+        parts += [f"![adaptive work-precision]({png.name})", "",
+                  "Data: `work_precision_adaptive.csv`.", ""]
+    parts.append(proportionality_markdown(prop))
     return "\n".join(parts)
