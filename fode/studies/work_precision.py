@@ -479,8 +479,9 @@ def adaptive_sweep(problems: Sequence[Any], methods: Sequence[str] = ADAPTIVE_ME
     and uniform rows (``rtol = None``) for every ``N`` in ``n_steps``, with both norms."""
     if not problems:
         raise ValueError("problems must hold at least one problem")
-    for m in methods:  # untimed warm-up: imports and caches
-        run_adaptive(problems[0], m, 1e-2, solver=solver)
+    for m in methods:  # untimed warm-up of both paths: imports and caches
+        run_adaptive(problems[0], m, 1e-2, solver=solver, repeats=1)
+        run_adaptive(problems[0], m, n_steps=16, solver=solver, repeats=1)
     rows = []
     for problem in problems:
         for m in methods:
