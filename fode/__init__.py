@@ -24,12 +24,19 @@ Examples
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # the names __getattr__ below imports lazily, for the type checker
+    from fode.solvers.solve import solve
+    from fode.solvers.stepper import CaputoStepper
+    from fode.special.mittag_leffler import mittag_leffler, mittag_leffler_derivative
+
 __version__ = "0.1.0"
 
 __all__ = ["__version__", "solve", "mittag_leffler", "mittag_leffler_derivative", "CaputoStepper"]
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> Any:
     # Lazy imports keep `fode --help` fast and let sub-packages import each other freely.
     if name == "solve":
         from fode.solvers.solve import solve

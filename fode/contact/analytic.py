@@ -35,9 +35,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any, Callable
 
 import mpmath
 import numpy as np
+import numpy.typing as npt
 from scipy.optimize import brentq
 
 from fode.contact.checks import check_alpha, check_positive, check_release
@@ -122,7 +124,7 @@ def linear_rebound(k: float, c: float, mass: float, velocity: float = 1.0,
     return AnalyticRebound(math.exp(-gamma * tc), tc, True, zmax)
 
 
-def _target_inputs(e, contact_time, mass, release) -> tuple[float, float, float]:
+def _target_inputs(e: float, contact_time: float, mass: float, release: str) -> tuple[float, float, float]:
     """Validated ``(e, t_c, mass)`` of a calibration target (e in (0, 1], t_c and mass > 0)."""
     e = float(e)
     if not (0.0 < e <= 1.0):
@@ -155,7 +157,7 @@ def linear_parameters(e: float, contact_time: float, mass: float,
     return m * w02, 2.0 * m * gamma
 
 
-def linear_trajectory(k: float, c: float, mass: float, velocity: float, t,
+def linear_trajectory(k: float, c: float, mass: float, velocity: float, t: npt.ArrayLike,
                       gravity: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Exact ``z(t), z'(t)`` of ``m z'' + c z' + k z = m gravity``, ``z(0) = 0``,
     ``z'(0) = velocity`` (any damping)."""
@@ -189,7 +191,7 @@ def linear_loaded_rebound(k: float, c: float, mass: float, velocity: float, grav
     gamma, w02 = _linear_consts(k, c, mass)
     v0 = check_positive("velocity", velocity)
     check_release(release)
-    def traj(t):
+    def traj(t: float) -> tuple[float, float]:
         z, zd = linear_trajectory(k, c, mass, v0, t, gravity)
         return float(z), float(zd)
     g_fun = (lambda t: traj(t)[0]) if release == "overlap" else (lambda t: c * traj(t)[1] + k * traj(t)[0])
@@ -317,7 +319,8 @@ def _force_hat(tau: float, g: float, G: float) -> float:
     return val
 
 
-def _first_zero(fun, tau_max: float, spacing: float = 0.05, start: float = 1e-6):
+def _first_zero(fun: Callable[[float], float], tau_max: float, spacing: float = 0.05,
+                start: float = 1e-6) -> float | None:
     """First sign change (+ to -) of ``fun`` on (start, tau_max], refined by brentq."""
     grid = np.linspace(start, tau_max, max(int((tau_max - start) / spacing), 2) + 1)
     prev_t, prev_v = grid[0], fun(grid[0])
@@ -375,7 +378,7 @@ def fractional_rebound(k: float, c: float, alpha: float, mass: float, velocity: 
 
 
 def fractional_trajectory(k: float, c: float, alpha: float, mass: float, velocity: float,
-                          t, gravity: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                          t: npt.ArrayLike, gravity: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exact ``z(t), z'(t), P(t)`` of the fractional contact from the onset (mpmath; slow)."""
     a = check_alpha(alpha)
     m = check_positive("mass", mass)
@@ -411,10 +414,11 @@ def critical_alpha(xtol: float = 1e-12) -> float:
     order is bracketed on a grid and the root of the minimum value found by brentq.
     """
     grid = np.arange(0.30, 0.96, 0.05)
-    prev_a, prev_v = None, None
+    prev_a: float | None = None
+    prev_v: float | None = None
     for a in grid:
         v = _first_trough(float(a))
-        if prev_v is not None and prev_v < 0 < v:
+        if prev_a is not None and prev_v is not None and prev_v < 0 < v:  # (set together)
             if math.isinf(v):  # the trough disappeared: shrink towards the side that has one
                 lo, hi = prev_a, float(a)
                 while math.isinf(v):
@@ -432,7 +436,7 @@ def critical_alpha(xtol: float = 1e-12) -> float:
     raise ArithmeticError("no critical order found in [0.3, 0.95]")
 
 
-def analytic_rebound(law, mass: float, velocity: float, gravity: float = 0.0,
+def analytic_rebound(law: Any, mass: float, velocity: float, gravity: float = 0.0,
                      release: str = "overlap") -> AnalyticRebound | None:
     """The analytic reference for ``law`` where one exists, else None (Kuwabara-Kono,
     linear or Walton-Braun under gravity). The law is recognised by its ``name``

@@ -31,9 +31,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Union
+from typing import Callable, TypeVar, Union
 
 import numpy as np
+import numpy.typing as npt
 
 from fode.contact.checks import RELEASE_CRITERIA, check_alpha, check_positive, check_release
 
@@ -54,9 +55,10 @@ __all__ = [
 LAW_NAMES = ("linear", "kuwabara-kono", "walton-braun", "fractional")
 
 AlphaSpec = Union[float, Callable[..., float]]
+_T = TypeVar("_T")
 
 
-def _arr(x) -> np.ndarray:
+def _arr(x: npt.ArrayLike) -> np.ndarray:
     return np.asarray(x, dtype=float)
 
 
@@ -77,7 +79,8 @@ class ContactLaw:
         """The fixed-parameter law for one contact (identity for laws without variable order)."""
         return self
 
-    def force(self, z, zdot, w=None, max_overlap=None) -> np.ndarray:  # pragma: no cover
+    def force(self, z: npt.ArrayLike, zdot: npt.ArrayLike, w: npt.ArrayLike | None = None,
+              max_overlap: npt.ArrayLike | None = None) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
 
 
@@ -97,7 +100,8 @@ class LinearSpringDashpot(ContactLaw):
         object.__setattr__(self, "k", check_positive("k (stiffness)", self.k))
         object.__setattr__(self, "c", check_positive("c (damping)", self.c, allow_zero=True))
 
-    def force(self, z, zdot, w=None, max_overlap=None) -> np.ndarray:
+    def force(self, z: npt.ArrayLike, zdot: npt.ArrayLike, w: npt.ArrayLike | None = None,
+              max_overlap: npt.ArrayLike | None = None) -> np.ndarray:
         return self.c * _arr(zdot) + self.k * _arr(z)
 
     @classmethod
@@ -145,7 +149,8 @@ class KuwabaraKono(ContactLaw):
         object.__setattr__(self, "k", check_positive("k (stiffness)", self.k))
         object.__setattr__(self, "c", check_positive("c (damping)", self.c, allow_zero=True))
 
-    def force(self, z, zdot, w=None, max_overlap=None) -> np.ndarray:
+    def force(self, z: npt.ArrayLike, zdot: npt.ArrayLike, w: npt.ArrayLike | None = None,
+              max_overlap: npt.ArrayLike | None = None) -> np.ndarray:
         z = _arr(z)
         root = np.sqrt(np.abs(z))
         return np.sign(z) * root * (self.c * _arr(zdot) + self.k * np.abs(z))
@@ -182,11 +187,12 @@ class WaltonBraun(ContactLaw):
         """Restitution coefficient ``sqrt(k / k_unload)`` (independent of mass and velocity)."""
         return math.sqrt(self.k / self.k_unload)
 
-    def plastic_overlap(self, max_overlap) -> np.ndarray:
+    def plastic_overlap(self, max_overlap: npt.ArrayLike) -> np.ndarray:
         """``z_p = max_overlap (1 - k / k_unload)``."""
         return _arr(max_overlap) * (1.0 - self.k / self.k_unload)
 
-    def force(self, z, zdot=None, w=None, max_overlap=None) -> np.ndarray:
+    def force(self, z: npt.ArrayLike, zdot: npt.ArrayLike | None = None, w: npt.ArrayLike | None = None,
+              max_overlap: npt.ArrayLike | None = None) -> np.ndarray:
         z = _arr(z)
         if max_overlap is None:
             return self.k * z
@@ -267,7 +273,8 @@ class Fractional(ContactLaw):
             return None
         return 1.0 - a
 
-    def force(self, z, zdot, w=None, max_overlap=None) -> np.ndarray:
+    def force(self, z: npt.ArrayLike, zdot: npt.ArrayLike, w: npt.ArrayLike | None = None,
+              max_overlap: npt.ArrayLike | None = None) -> np.ndarray:
         a = self._fixed_alpha()
         if a == 0.0:
             return self.k * _arr(z) + 0.0 * _arr(zdot)
@@ -282,7 +289,7 @@ class Fractional(ContactLaw):
 def law_from_name(name: str, *, k: float, c: float | None = None, k_unload: float | None = None,
                   alpha: AlphaSpec | None = None) -> ContactLaw:
     """Build a law from its name in :data:`LAW_NAMES` (used by the CLI)."""
-    def need(pname, value):
+    def need(pname: str, value: _T | None) -> _T:
         if value is None:
             raise ValueError(f"law {name!r} needs the parameter {pname}")
         return value
@@ -294,5 +301,8 @@ def law_from_name(name: str, *, k: float, c: float | None = None, k_unload: floa
     if name == "walton-braun":
         return WaltonBraun(k, need("k_unload", k_unload))
     if name == "fractional":
-        return Fractional(k, need("c", c), need("alpha", alpha))
+        c_f = need("c", c)
+        if alpha is None:  # (as need(), spelled out: mypy joins float | Callable to object in need)
+            raise ValueError(f"law {name!r} needs the parameter alpha")
+        return Fractional(k, c_f, alpha)
     raise ValueError(f"law must be one of {LAW_NAMES}, got {name!r}")

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -31,7 +31,7 @@ __all__ = ["Particle", "Plate", "Scene", "StepOrder", "PowerLawOrder", "TOUCH_TO
 TOUCH_TOL = 1e-9
 
 
-def _vector(name: str, value, dim: int | None = None) -> tuple[float, ...]:
+def _vector(name: str, value: object, dim: int | None = None) -> tuple[float, ...]:
     try:
         arr = np.atleast_1d(np.asarray(value, dtype=float))
     except (TypeError, ValueError):
@@ -46,7 +46,7 @@ def _vector(name: str, value, dim: int | None = None) -> tuple[float, ...]:
     return tuple(float(v) for v in arr)
 
 
-def _positive(name: str, value) -> float:
+def _positive(name: str, value: Any) -> float:  # (any user input: float() sorts it)
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -167,13 +167,14 @@ class Scene:
         if isinstance(self.particles, Particle) or len(self.particles) == 0:
             raise ValueError("particles must be a non-empty list of Particle")
         parts = []
-        dim = None
+        first_dim: int | None = None  # the first particle sets the scene's dimension
         for i, p in enumerate(self.particles):
             if not isinstance(p, Particle):
                 raise ValueError(f"particles[{i}] must be a Particle, got {type(p).__name__}")
-            q = p.validated(f"particles[{i}]" + (f" ({p.name})" if p.name else ""), dim)
-            dim = len(q.position)
+            q = p.validated(f"particles[{i}]" + (f" ({p.name})" if p.name else ""), first_dim)
+            first_dim = len(q.position)
             parts.append(q)
+        dim = len(parts[0].position)  # (particles is non-empty, checked above)
         plates = []
         for i, pl in enumerate(self.plates):
             if not isinstance(pl, Plate):

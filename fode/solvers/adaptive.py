@@ -86,16 +86,17 @@ the state at ``t_n + s`` is the scheme's own step of length ``s``, never an inte
 from __future__ import annotations
 
 import math
-from typing import Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
+import numpy.typing as npt
 from scipy.special import gamma
 
-from .events import find_crossings, locate_root, prepare_events
+from .events import EventSpec, find_crossings, locate_root, prepare_events
 from .newton import NewtonStats, numerical_jacobian, solve_implicit_stage
 from .problem import CaputoProblem, check_fun_output
 from .result import FodeResult
-from .soe import phi_moments, soe_nodes, soe_weights
+from .soe import SOEKernel, phi_moments, soe_nodes, soe_weights
 from .step_control import PIController, error_norm, min_step, select_first_step, validate_tolerances
 from .weights import interval_moments
 
@@ -114,7 +115,9 @@ _GL4_W1 = _GL4_W * (1.0 - _GL4_X)
 _FAR = 32.0
 
 
-def adaptive_requested(method: str, h, n_steps, rtol, atol, first_step, max_step, t_eval) -> bool:
+def adaptive_requested(method: str, h: float | None, n_steps: int | None, rtol: float | None,
+                       atol: npt.ArrayLike | None, first_step: float | None, max_step: float | None,
+                       t_eval: npt.ArrayLike | None) -> bool:
     """Whether ``fode.solve`` runs adaptively; ValueError for contradictory arguments."""
     uniform = h is not None or n_steps is not None
     tol_given = rtol is not None or atol is not None
@@ -200,7 +203,9 @@ class _Reduced:
         return out
 
     def jac(self, t: float, z: np.ndarray) -> np.ndarray:
-        J = np.atleast_2d(np.asarray(self.user_jac(t, z[: self.n].copy()), dtype=float))
+        user_jac = self.user_jac
+        assert user_jac is not None  # _Engine calls this method only when the user gave jac
+        J = np.atleast_2d(np.asarray(user_jac(t, z[: self.n].copy()), dtype=float))
         if J.shape != (self.n, self.n):
             raise ValueError(f"jac(t, y) must return an array of shape ({self.n}, {self.n}), got {J.shape}")
         if not self.high.size:
@@ -219,7 +224,7 @@ class _Step:
 
     __slots__ = ("T", "h", "y", "f", "est", "ok")
 
-    def __init__(self, T, h, y, f, est, ok):
+    def __init__(self, T: float, h: float, y: np.ndarray, f: np.ndarray, est: np.ndarray, ok: bool) -> None:
         self.T, self.h, self.y, self.f, self.est, self.ok = T, h, y, f, est, ok
 
 
@@ -257,10 +262,10 @@ class _Engine:
         self.t[0] = 0.0
         self.n = 0
         self.p = 0  # first node of the exact window (older intervals live in the SOE moments)
-        self.t0 = None
+        self.t0 = 0.0  # the start time t[0]; set_start moves both
         self.Z[0] = system.z0
         self.F[0] = f0
-        self.kernel = None
+        self.kernel: SOEKernel | None = None
         if history == "soe" and self.groups:
             self.min_lag = 1e-6 * span if min_lag is None else float(min_lag)
             self.kernel = soe_nodes(self.min_lag, span * (1.0 + 1e-12) + self.min_lag, soe_tol)
@@ -370,7 +375,8 @@ class _Engine:
         ok = ok and bool(np.all(np.isfinite(y)) and np.all(np.isfinite(f)))
         return _Step(T, h, y, f, est, ok)
 
-    def _stiff_filter(self, T, y, f, c1, est):
+    def _stiff_filter(self, T: float, y: np.ndarray, f: np.ndarray, c1: np.ndarray, est: np.ndarray
+                      ) -> np.ndarray:
         """The error in ``y`` caused by a defect ``est`` of the implicit stage
         ``y = base + c1 f(T, y)``: ``(I - diag(c1) J)^(-1) est`` (Shampine's filter, as in
         Radau5); without it a stiff decaying mode would be resolved as if it were active."""
@@ -411,7 +417,9 @@ class _Engine:
         """Move intervals older than ``min_lag`` into the exponential moments
         ``U_l = sum_j int_j e^(-lam_l (t_p - s)) f(s) ds`` (f linear on each interval; constant
         at its left end for ``pi-rect``)."""
-        lam = self.kernel.lam
+        kernel = self.kernel
+        assert kernel is not None  # commit calls this only when the SOE history is in use
+        lam = kernel.lam
         t_now = self.t[self.n]
         while self.n - self.p >= 2 and t_now - self.t[self.p + 1] >= self.min_lag:
             p = self.p
@@ -426,7 +434,7 @@ class _Engine:
 
 
 # ---------------------------------------------------------------------------- driver ---
-def _check_t_eval(t_eval, t0: float, t_end: float) -> np.ndarray | None:
+def _check_t_eval(t_eval: npt.ArrayLike | None, t0: float, t_end: float) -> np.ndarray | None:
     if t_eval is None:
         return None
     try:
@@ -445,7 +453,7 @@ def _check_t_eval(t_eval, t0: float, t_end: float) -> np.ndarray | None:
     return te
 
 
-def _check_step_arg(value, name: str, span: float, allow_inf: bool) -> float | None:
+def _check_step_arg(value: Any, name: str, span: float, allow_inf: bool) -> float | None:
     if value is None:
         return None
     try:
@@ -459,8 +467,11 @@ def _check_step_arg(value, name: str, span: float, allow_inf: bool) -> float | N
     return v
 
 
-def solve_adaptive(prob: CaputoProblem, method: str, *, rtol=None, atol=None, first_step=None,
-                   max_step=math.inf, t_eval=None, events=None, history: str = "soe", **options) -> FodeResult:
+def solve_adaptive(prob: CaputoProblem, method: str, *, rtol: float | None = None,
+                   atol: npt.ArrayLike | None = None, first_step: float | None = None,
+                   max_step: float | None = math.inf, t_eval: npt.ArrayLike | None = None,
+                   events: Callable[..., Any] | Sequence[Callable[..., Any]] | None = None,
+                   history: str = "soe", **options: Any) -> FodeResult:
     """Adaptive run of ``method`` (see the module docstring); called by :func:`fode.solve`.
 
     ``history`` is ``"soe"`` (default: exact window plus exponential sums) or ``"direct"``
@@ -473,7 +484,8 @@ def solve_adaptive(prob: CaputoProblem, method: str, *, rtol=None, atol=None, fi
     atol = DEFAULT_ATOL if atol is None else atol
     rtol, atol_n = validate_tolerances(rtol, atol, prob.n)
     first_step = _check_step_arg(first_step, "first_step", span, allow_inf=False)
-    max_step = _check_step_arg(math.inf if max_step is None else max_step, "max_step", span, allow_inf=True)
+    step_cap = _check_step_arg(math.inf if max_step is None else max_step, "max_step", span, allow_inf=True)
+    assert step_cap is not None  # (given a number, _check_step_arg returns a float or raises)
     te = _check_t_eval(t_eval, t0, t_end)
     jac = options.pop("jac", None)
     if jac is not None and not callable(jac):
@@ -513,10 +525,10 @@ def solve_adaptive(prob: CaputoProblem, method: str, *, rtol=None, atol=None, fi
     if te is not None and te[0] == t0:
         out_t.append(t0)
         out_y.append(prob.y0[0].copy())
-    t_events = [[] for _ in specs]
-    y_events = [[] for _ in specs]
+    t_events: list[list[float]] = [[] for _ in specs]
+    y_events: list[list[np.ndarray]] = [[] for _ in specs]
     g_old = np.array([g(t0, prob.y0[0].copy()) for g in specs])
-    h_max = min(max_step, span)
+    h_max = min(step_cap, span)
 
     def norm(step: _Step) -> float:
         if not step.ok:
@@ -544,7 +556,7 @@ def solve_adaptive(prob: CaputoProblem, method: str, *, rtol=None, atol=None, fi
         h_guess = span * 1e-6 if d1 == 0 else (0.01 * math.gamma(1 + a_start) / d1) ** (1.0 / a_start)
         h_guess = min(max(h_guess, min_step(t0) * 4), h_max)
 
-    def trial(h):
+    def trial(h: float) -> tuple[float, _Step]:
         step = eng.attempt(target(h))
         return norm(step), step
 
@@ -565,7 +577,7 @@ def solve_adaptive(prob: CaputoProblem, method: str, *, rtol=None, atol=None, fi
         status = -1
         message = (f"no first step could meet the tolerance: the step fell below the minimum "
                    f"{min_step(t0):.3g} at t = {t0:.10g}")
-    h_next = None
+    h_next: float | None = None  # set by the controller after the first (pending) step
     with np.errstate(over="ignore", invalid="ignore"):
         while status == 0:
             if pending is not None:
@@ -573,6 +585,8 @@ def solve_adaptive(prob: CaputoProblem, method: str, *, rtol=None, atol=None, fi
                 pending = None
             else:
                 t = eng.t_now
+                # the first pass always takes the pending first step, which sets h_next
+                assert h_next is not None
                 step = eng.attempt(target(h_next))
                 err = norm(step)
                 if err > 1.0:
@@ -626,8 +640,9 @@ def solve_adaptive(prob: CaputoProblem, method: str, *, rtol=None, atol=None, fi
     )
 
 
-def _events_in_step(eng: _Engine, specs, hits, t_old: float, step: _Step, y_old: np.ndarray, g_old,
-                    n: int, t_events, y_events):
+def _events_in_step(eng: _Engine, specs: list[EventSpec], hits: list[tuple[int, str]], t_old: float,
+                    step: _Step, y_old: np.ndarray, g_old: np.ndarray, n: int, t_events: list[list[float]],
+                    y_events: list[list[np.ndarray]]) -> tuple[float, _Step | None] | None:
     """Locate this step's roots by re-taking it with shortened lengths; record them in time order.
     Returns ``(s, step_to_commit)`` for a terminal event (``None`` for a stop at ``t_old``), else None."""
     h = step.h
@@ -648,7 +663,7 @@ def _events_in_step(eng: _Engine, specs, hits, t_old: float, step: _Step, y_old:
             continue
         g = specs[i]
 
-        def g_of_s(s, g=g, i=i):
+        def g_of_s(s: float, g: EventSpec = g, i: int = i) -> float:
             if s <= 0.0:
                 return g_old[i]
             st = state(s)

@@ -7,18 +7,22 @@ every step computed) when the solution turns non-finite, and owns all event hand
 from __future__ import annotations
 
 import math
-from typing import Callable
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
+import numpy.typing as npt
 
-from .events import find_crossings, locate_root, prepare_events
+from .events import EventSpec, find_crossings, locate_root, prepare_events
 from .problem import check_fun_output, validate_problem
 from .result import FodeResult
+
+if TYPE_CHECKING:  # (imported lazily at run time: the scheme modules are heavy)
+    from .pi_methods import UniformScheme
 
 __all__ = ["solve", "METHODS"]
 
 
-def _schemes() -> dict[str, type]:
+def _schemes() -> dict[str, type[UniformScheme]]:
     from .flmm import FLMMBDF2, FLMMTrapezoid
     from .pi_methods import PECE, PIRectangle, PITrapezoid
 
@@ -37,7 +41,7 @@ _OPTIONS = {
 }
 
 
-def _grid(t0: float, t_end: float, h, n_steps) -> tuple[float, int]:
+def _grid(t0: float, t_end: float, h: float | None, n_steps: int | None) -> tuple[float, int]:
     if h is not None and n_steps is not None:
         raise ValueError("give either h or n_steps, not both")
     if h is None and n_steps is None:
@@ -47,6 +51,7 @@ def _grid(t0: float, t_end: float, h, n_steps) -> tuple[float, int]:
             raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
         n = int(n_steps)
         return (t_end - t0) / n, n
+    assert h is not None  # (h and n_steps both None gave n_steps = 1000 above)
     try:
         h = float(h)
     except (TypeError, ValueError):
@@ -65,9 +70,11 @@ def grid_times(t0: float, t_end: float, h: float, N: int) -> np.ndarray:
     return times
 
 
-def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: int | None = None,
-          method: str = "pece", events=None, block: int = 64, rtol: float | None = None, atol=None,
-          first_step: float | None = None, max_step: float = math.inf, t_eval=None, **options) -> FodeResult:
+def solve(fun: Callable[..., Any], t_span: Sequence[float], y0: npt.ArrayLike, alpha: npt.ArrayLike, *,
+          h: float | None = None, n_steps: int | None = None, method: str = "pece",
+          events: Callable[..., Any] | Sequence[Callable[..., Any]] | None = None, block: int = 64,
+          rtol: float | None = None, atol: npt.ArrayLike | None = None, first_step: float | None = None,
+          max_step: float = math.inf, t_eval: npt.ArrayLike | None = None, **options: Any) -> FodeResult:
     """Solve the Caputo system ``D^{alpha_i} y_i(t) = f_i(t, y(t))`` on ``t_span``.
 
     Parameters
@@ -155,7 +162,11 @@ def solve(fun: Callable, t_span, y0, alpha, *, h: float | None = None, n_steps: 
     )
 
 
-def _march_with_events(scheme, specs, Y, times):
+_Stop = tuple[float, np.ndarray]  # (t, y) of a terminal event
+
+
+def _march_with_events(scheme: UniformScheme, specs: list[EventSpec], Y: np.ndarray, times: np.ndarray
+                       ) -> tuple[int, int, str, _Stop | None, list[list[float]], list[list[np.ndarray]]]:
     """The step loop when events are watched: after each step the event functions are evaluated
     on the new grid value (the scheme stops at a non-finite value before they see it), and a
     sign change is located by :func:`_handle_events`.
@@ -164,10 +175,10 @@ def _march_with_events(scheme, specs, Y, times):
     the status and message, ``(t, y)`` of a terminal event (or ``None``), and the located events.
     """
     N = len(times) - 1
-    t_events = [[] for _ in specs]
-    y_events = [[] for _ in specs]
+    t_events: list[list[float]] = [[] for _ in specs]
+    y_events: list[list[np.ndarray]] = [[] for _ in specs]
     g_old = [g(float(times[0]), Y[0]) for g in specs]
-    stop = None
+    stop: _Stop | None = None
 
     funs = [(g.fun, g) for g in specs]
 
@@ -184,7 +195,9 @@ def _march_with_events(scheme, specs, Y, times):
         else:
             g_old = g_new
             return False
-        hits = find_crossings(specs, g_old, g_new, first_step=(k == 1))
+        # (find_crossings only indexes g_old and g_new: its ndarray annotation in events.py is
+        # narrower than its use; lists are what this hot loop builds)
+        hits = find_crossings(specs, g_old, g_new, first_step=(k == 1))  # type: ignore[arg-type]
         if hits:
             stop = _handle_events(scheme, specs, hits, k, float(times[k - 1]), float(times[k] - times[k - 1]),
                                   Y[k - 1], y.copy(),
@@ -194,13 +207,17 @@ def _march_with_events(scheme, specs, Y, times):
         g_old = g_new
         return False
 
-    last, status, message = scheme.advance(1, N + 1, Y, times, monitor)
+    # (advance calls monitor(n, t_n), as its docstring says; its annotation in pi_methods.py,
+    # Callable[[int], bool], drops the time argument)
+    last, status, message = scheme.advance(1, N + 1, Y, times, monitor)  # type: ignore[arg-type]
     if status == 1:
         last, message = last - 1, "A termination event occurred."
     return last, status, message, stop, t_events, y_events
 
 
-def _handle_events(scheme, specs, hits, k, t_old, h, y_old, y_new, g_old, t_events, y_events):
+def _handle_events(scheme: UniformScheme, specs: list[EventSpec], hits: list[tuple[int, str]], k: int,
+                   t_old: float, h: float, y_old: np.ndarray, y_new: np.ndarray, g_old: list[float],
+                   t_events: list[list[float]], y_events: list[list[np.ndarray]]) -> _Stop | None:
     """Locate the roots of this step; record them in time order; return the terminal stop or None."""
     # The state at ``t_old + s`` is the scheme's step of length ``s`` (the weights of that exact
     # step), made continuous with the grid at both ends. PECE (whose stored f values are the
@@ -213,7 +230,7 @@ def _handle_events(scheme, specs, hits, k, t_old, h, y_old, y_new, g_old, t_even
     d0 = y_old - scheme.retake(k, t_old, y_old)
     d1 = y_new - scheme.retake(k, t_old + h, y_old)
 
-    def state(s):
+    def state(s: float) -> np.ndarray:
         theta = s / h
         return scheme.retake(k, t_old + s, y_old) + (1.0 - theta) * d0 + theta * d1
 
@@ -227,7 +244,7 @@ def _handle_events(scheme, specs, hits, k, t_old, h, y_old, y_new, g_old, t_even
             continue
         g = specs[i]
 
-        def g_of_s(s, g=g):
+        def g_of_s(s: float, g: EventSpec = g) -> float:
             if s <= 0.0:
                 return g_old[i]
             return g(t_old + s, state(s))

@@ -23,11 +23,12 @@ import math
 from typing import Any, Callable
 
 import numpy as np
+import numpy.typing as npt
 
 __all__ = ["validate_tolerances", "error_norm", "PIController", "select_first_step", "min_step"]
 
 
-def validate_tolerances(rtol, atol, n: int) -> tuple[float, np.ndarray]:
+def validate_tolerances(rtol: float, atol: npt.ArrayLike, n: int) -> tuple[float, np.ndarray]:
     """``(rtol, atol)`` as a float and an ``(n,)`` array; ValueError naming the bad parameter.
 
     ``rtol`` is a finite number ``>= 0``; ``atol`` a finite number ``>= 0`` or one per component;

@@ -29,11 +29,18 @@ The derivatives :math:`d^k E_{\alpha,\beta} / dz^k` combine :math:`E_{\alpha,\be
 from __future__ import annotations
 
 import math
+from typing import Iterator, Union
 
 import numpy as np
+import numpy.typing as npt
 from scipy.special import gammaln, poch, rgamma
 
 __all__ = ["mittag_leffler", "mittag_leffler_derivative"]
+
+#: what the public functions return: a numpy scalar (``float64``/``complex128``, subclasses
+#: of ``float``/``complex``) for scalar input, else an array
+MLValue = Union[float, complex, np.ndarray]
+_Arrays3 = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 _LOG_EPS = math.log(np.finfo(float).eps)  # log of the round-off unit, -36.04...
 _LOG_TOL = math.log(1e-15)  # Garrappa's target tolerance
@@ -47,7 +54,7 @@ _CHUNK_POINTS = 1 << 16  # points per group pass
 
 # ----------------------------------------------------------------------------- validation
 
-def _real_param(name: str, value, lo: float | None = None, lo_open: bool = True) -> np.ndarray:
+def _real_param(name: str, value: npt.ArrayLike, lo: float | None = None, lo_open: bool = True) -> np.ndarray:
     arr = np.asarray(value)
     if arr.dtype.kind == "c":
         if np.any(arr.imag != 0):
@@ -66,7 +73,7 @@ def _real_param(name: str, value, lo: float | None = None, lo_open: bool = True)
     return arr
 
 
-def _z_array(z) -> np.ndarray:
+def _z_array(z: npt.ArrayLike) -> np.ndarray:
     arr = np.asarray(z)
     if arr.dtype.kind not in "biufc":
         raise ValueError(f"z must be a real or complex number or array, got dtype {arr.dtype}")
@@ -75,7 +82,7 @@ def _z_array(z) -> np.ndarray:
     return arr
 
 
-def _groups(*params: np.ndarray):
+def _groups(*params: np.ndarray) -> Iterator[tuple[tuple[float, ...] | None, slice | np.ndarray]]:
     """Yield (values, flat index array or slice) for each distinct parameter tuple."""
     flat = [p.ravel() for p in params]
     if all(p.size == 0 or np.all(p == p[0]) for p in flat):
@@ -124,7 +131,7 @@ def _series(z: np.ndarray, alpha: float, beta: float, gamma: float) -> np.ndarra
 
 # ----------------------------------------------------------------------------- poles
 
-def _poles(z: np.ndarray, alpha: float, closed: bool):
+def _poles(z: np.ndarray, alpha: float, closed: bool) -> _Arrays3:
     """Poles s_k^alpha = z of the Laplace transform, arg s_k in (-pi, pi] ([-pi, pi] if closed).
 
     Returns (s, log s, valid), each of shape (n, P); |s| = |z|^(1/alpha) is taken from one
@@ -170,7 +177,7 @@ def _cexp(x: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- asymptotics
 
-def _asymptotic_mask(z: np.ndarray, alpha: float, beta: float):
+def _asymptotic_mask(z: np.ndarray, alpha: float, beta: float) -> tuple[np.ndarray, np.ndarray]:
     """Points where the remainder bound after M <= _ASYM_M terms is below 1e-16; (mask, M)."""
     absz = np.abs(z)
     theta = np.angle(z)
@@ -209,7 +216,8 @@ def _asymptotic(z: np.ndarray, alpha: float, beta: float, Mi: np.ndarray) -> np.
 
 # ----------------------------------------------------------------------------- OPC (Garrappa)
 
-def _param_rb(phi_j, phi_j1, p_j, q_j, L):
+def _param_rb(phi_j: np.ndarray, phi_j1: np.ndarray, p_j: np.ndarray, q_j: np.ndarray,
+              L: np.ndarray) -> _Arrays3:
     """Optimal parabola in a right-bounded region (Garrappa 2015, OptimalParam_RB), vectorised."""
     fac = 1.01
     f_max = np.exp(L - _LOG_EPS)
@@ -240,7 +248,7 @@ def _param_rb(phi_j, phi_j1, p_j, q_j, L):
     return np.where(ok, mu, 0.0), np.where(ok, h, 0.0), np.where(ok, N, np.inf)
 
 
-def _param_ru(phi_j, p_j, L):
+def _param_ru(phi_j: np.ndarray, p_j: np.ndarray, L: np.ndarray) -> _Arrays3:
     """Optimal parabola in the right-unbounded region (Garrappa 2015, OptimalParam_RU)."""
     sq_phi = np.sqrt(phi_j)
     phibar = np.where(phi_j > 0, phi_j * 1.01, 0.01)
@@ -284,7 +292,8 @@ def _param_ru(phi_j, p_j, L):
     return mu, h, N
 
 
-def _opc_parameters(z: np.ndarray, alpha: float, beta: float, gamma: float, enclose_all: bool = False):
+def _opc_parameters(z: np.ndarray, alpha: float, beta: float, gamma: float, enclose_all: bool = False
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Contour (mu, h, N) per point and the residue sum of the poles right of it.
 
     enclose_all: use only the region right of every pole (no residues), which is valid for
@@ -366,7 +375,8 @@ def _opc_parameters(z: np.ndarray, alpha: float, beta: float, gamma: float, encl
     return mu_sel, h_sel, N_sel.astype(np.int64), res
 
 
-def _opc_sum(z, alpha, beta, gamma, mu, h, N, real: bool):
+def _opc_sum(z: np.ndarray, alpha: float, beta: float, gamma: float, mu: np.ndarray, h: np.ndarray,
+             N: np.ndarray, real: bool) -> np.ndarray:
     """Trapezoidal sum on the parabolas s = mu (1 + i u)^2, u = h k; vectorised over points."""
     out = np.empty(z.size, dtype=float if real else complex)
     counts = N + 1 if real else 2 * N + 1
@@ -553,7 +563,7 @@ _DERIV_CONTOUR_PHI = 3.0  # enclose poles only this far right: e^mu amplifies ro
 
 # ----------------------------------------------------------------------------- public API
 
-def _finish(out: np.ndarray, shape, complex_in: bool):
+def _finish(out: np.ndarray, shape: tuple[int, ...], complex_in: bool) -> MLValue:
     if np.isnan(out.real).any() or (complex_in and np.isnan(out.imag).any()):
         raise FloatingPointError("Mittag-Leffler evaluation produced nan (overflow of e^(z^(1/alpha))?)")
     res = out.reshape(shape)
@@ -562,7 +572,8 @@ def _finish(out: np.ndarray, shape, complex_in: bool):
     return res[()] if res.ndim == 0 else res
 
 
-def mittag_leffler(z, alpha, beta=1.0, gamma=1.0):
+def mittag_leffler(z: npt.ArrayLike, alpha: npt.ArrayLike, beta: npt.ArrayLike = 1.0,
+                   gamma: npt.ArrayLike = 1.0) -> MLValue:
     r"""Mittag-Leffler function :math:`E^{\gamma}_{\alpha,\beta}(z)`, broadcast over all four arguments.
 
     .. math::
@@ -674,7 +685,8 @@ def mittag_leffler(z, alpha, beta=1.0, gamma=1.0):
     return _finish(out, shape, complex_in)
 
 
-def mittag_leffler_derivative(z, alpha, beta=1.0, k: int = 1):
+def mittag_leffler_derivative(z: npt.ArrayLike, alpha: npt.ArrayLike, beta: npt.ArrayLike = 1.0,
+                              k: int = 1) -> MLValue:
     r"""k-th derivative :math:`\frac{d^k}{dz^k} E_{\alpha,\beta}(z) = k!\, E^{k+1}_{\alpha,\beta+\alpha k}(z)`.
 
     Power series :math:`\sum_n (n+1)\cdots(n+k)\, z^n / \Gamma(\alpha (n+k) + \beta)` where

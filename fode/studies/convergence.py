@@ -32,9 +32,10 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 __all__ = ["ConvergenceTable", "ConvergenceStudy", "StudyProblem", "as_study_problem", "convergence",
            "empirical_order", "NORMS", "REFERENCES"]
@@ -52,7 +53,7 @@ _QUANTITY_HEADER = {"exact": "error", "successive": "difference", "richardson": 
                     "finest": "error"}
 
 
-def empirical_order(h: Sequence[float], errors: Sequence[float]) -> np.ndarray:
+def empirical_order(h: npt.ArrayLike, errors: npt.ArrayLike) -> np.ndarray:
     r"""EOC between consecutive runs: :math:`\log(e_i / e_{i+1}) / \log(h_i / h_{i+1})`.
 
     Parameters
@@ -89,20 +90,20 @@ def empirical_order(h: Sequence[float], errors: Sequence[float]) -> np.ndarray:
         ...
     ValueError: h must hold distinct steps
     """
-    h = np.asarray(h, dtype=float)
+    hs = np.asarray(h, dtype=float)
     e = np.asarray(errors, dtype=float)
-    if h.ndim != 1 or e.shape != h.shape:
-        raise ValueError(f"h and errors must be 1-d of equal length, got shapes {h.shape} and {e.shape}")
-    if h.size < 2:
-        raise ValueError(f"h must hold at least 2 steps to measure an order, got {h.size}")
-    if not (np.all(np.isfinite(h)) and np.all(h > 0)):
+    if hs.ndim != 1 or e.shape != hs.shape:
+        raise ValueError(f"h and errors must be 1-d of equal length, got shapes {hs.shape} and {e.shape}")
+    if hs.size < 2:
+        raise ValueError(f"h must hold at least 2 steps to measure an order, got {hs.size}")
+    if not (np.all(np.isfinite(hs)) and np.all(hs > 0)):
         raise ValueError("h must hold positive finite steps")
-    if np.any(np.diff(h) == 0):
+    if np.any(np.diff(hs) == 0):
         raise ValueError("h must hold distinct steps")
     if not (np.all(np.isfinite(e)) and np.all(e >= 0)):
         raise ValueError("errors must be finite and non-negative")
     with np.errstate(divide="ignore", invalid="ignore"):
-        eoc = np.log(e[:-1] / e[1:]) / np.log(h[:-1] / h[1:])
+        eoc = np.log(e[:-1] / e[1:]) / np.log(hs[:-1] / hs[1:])
     eoc[(e[:-1] == 0) | (e[1:] == 0)] = np.nan
     return eoc
 
@@ -251,6 +252,7 @@ class ConvergenceTable:
         [(10, None), (20, 2.0)]
         """
         rows = []
+        assert self.against is not None  # filled in by __post_init__
         for i in range(len(self.n_steps)):
             eoc = None if i == 0 or math.isnan(self.eoc[i - 1]) else float(self.eoc[i - 1])
             rows.append({
@@ -333,7 +335,7 @@ class ConvergenceStudy:
     tables: list[ConvergenceTable]
     problem: str = ""
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[ConvergenceTable]:
         return iter(self.tables)
 
     def __len__(self) -> int:
@@ -544,7 +546,7 @@ def as_study_problem(obj: Any, where: str = "the problem") -> StudyProblem:
             raise ValueError(f"{where} has unknown key(s) {', '.join(map(repr, unknown))}; allowed: "
                              f"{', '.join(_PROBLEM_KEYS)} (required), {', '.join(_OPTIONAL_KEYS)}")
         missing = [k for k in _PROBLEM_KEYS if k not in obj]
-        get = obj.get
+        get: Callable[..., Any] = obj.get
     else:
         missing = [k for k in _PROBLEM_KEYS if not hasattr(obj, k)]
         get = lambda k, default=None: getattr(obj, k, default)  # noqa: E731
@@ -605,7 +607,9 @@ def _refinement_ratio(steps: np.ndarray, reference: str) -> int:
     if len(ratios) != 1 or None in ratios:
         raise ValueError(f"n_steps must grow by one constant integer factor for reference={reference!r} "
                          f"(e.g. 64, 128, 256), got {list(map(int, steps))}")
-    return ratios.pop()
+    ratio = ratios.pop()
+    assert ratio is not None  # (excluded just above)
+    return ratio
 
 
 def _exact_on(exact: Callable, t: np.ndarray, n: int) -> np.ndarray:
@@ -757,7 +761,8 @@ def convergence(
     ValueError: norm must be one of ('final', 'max'), got 'l2'
     """
     if callable(fun) and not isinstance(fun, StudyProblem):
-        prob = StudyProblem(fun=fun, t_span=t_span, y0=y0, alpha=alpha, name=problem)
+        # a missing t_span (None) is rejected below, with the check of a malformed pair
+        prob = StudyProblem(fun=fun, t_span=t_span, y0=y0, alpha=alpha, name=problem)  # type: ignore[arg-type]
         if exact is not None:
             if callable(exact):
                 prob.exact = exact
@@ -816,10 +821,13 @@ def convergence(
         n_ref = int(n_ref)
         if norm == "max" and any(n_ref % int(n) for n in steps):
             raise ValueError(f"reference_n_steps must be a multiple of every N for norm='max', got {n_ref}")
+    run_solver: Callable[..., Any]
     if solver is None:
-        from fode.solvers.solve import solve as solver
+        from fode.solvers.solve import solve as run_solver
     elif not callable(solver):
         raise ValueError("solver must be callable with the signature of fode.solve")
+    else:
+        run_solver = solver
     if not isinstance(warmup, bool):
         raise ValueError(f"warmup must be True or False, got {warmup!r}")
 
@@ -829,7 +837,7 @@ def convergence(
             opts["jac"] = prob.jac
         opts.update(solver_options)
         start = _clock()
-        result = solver(prob.fun, (t0, t1), prob.y0, prob.alpha, n_steps=int(n), method=m, **opts)
+        result = run_solver(prob.fun, (t0, t1), prob.y0, prob.alpha, n_steps=int(n), method=m, **opts)
         seconds = _clock() - start
         if getattr(result, "status", 0) != 0:
             raise RuntimeError(f"method {m!r} with n_steps={n} stopped: status {result.status}, "
@@ -859,16 +867,18 @@ def convergence(
         ys = [y for y, _ in runs]
         times = np.array([s for _, s in runs])
         h = (t1 - t0) / steps
-        common = dict(method=m, norm=norm, problem=name, component=component,
-                      warmup_n=int(steps[0]) if warmup else None)
+        common: dict[str, Any] = dict(method=m, norm=norm, problem=name, component=component,
+                                      warmup_n=int(steps[0]) if warmup else None)
         for ref in refs:
             if ref == "exact":
                 errors = []
                 for n, y in zip(steps, ys):
                     n_comp = y.shape[0]
+                    ex: np.ndarray | None
                     if norm == "final":
                         if prob.exact is None:
                             ex = prob.exact_final
+                            assert ex is not None  # has_exact: exact or exact_final is given
                         else:
                             ex = exact_cache.setdefault(0, _exact_on(prob.exact, np.array([t1]), n_comp))[:, 0]
                         if ex.shape != (n_comp,):
@@ -879,6 +889,7 @@ def convergence(
                         t[-1] = t1
                         ex = exact_cache.get(int(n))
                         if ex is None:
+                            assert prob.exact is not None  # norm="max" needs a callable exact (checked above)
                             ex = exact_cache.setdefault(int(n), _exact_on(prob.exact, t, n_comp))
                         if ex.shape != y.shape:
                             raise ValueError(f"exact(t) must return shape {y.shape}, got {ex.shape}")
@@ -921,6 +932,7 @@ def convergence(
                                     f"grid of N = {steps[-2]} and coarser"), **common))
             else:  # finest
                 rm = reference_method or m
+                assert n_ref is not None  # set above whenever "finest" is in refs
                 key = (rm, int(n_ref))
                 if key not in ref_runs:
                     ref_runs[key] = run(rm, n_ref)
