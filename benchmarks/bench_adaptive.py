@@ -12,10 +12,10 @@
 * ``hard``: stiff ``lambda = -1e5``, a = 0.7 (pi-trap); blow-up ``D^0.5 y = y^2``; a = 0.01,
   0.99 and 1 (against solve_ivp); a forcing with a jump.
 """
+
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import mpmath as mp
@@ -32,8 +32,12 @@ def max_error(problem, res) -> float:
 
 def proportionality(method: str, tols, problems) -> list[dict]:
     rows = []
-    print(f"\n## Tolerance proportionality ({method}; rtol = atol = tol; max-norm error over the run's grid)\n")
-    print("| problem | " + " | ".join(f"{t:.0e}" for t in tols) + " | slope | max err/tol | steps at finest |")
+    print(
+        f"\n## Tolerance proportionality ({method}; rtol = atol = tol; max-norm error over the run's grid)\n"
+    )
+    print(
+        "| problem | " + " | ".join(f"{t:.0e}" for t in tols) + " | slope | max err/tol | steps at finest |"
+    )
     print("|---|" + "---|" * (len(tols) + 3))
     for p in problems:
         errs, steps = [], []
@@ -44,10 +48,14 @@ def proportionality(method: str, tols, problems) -> list[dict]:
             errs.append(max_error(p, r))
             steps.append(r.nsteps)
         slope = float(np.polyfit(np.log10(tols), np.log10(errs), 1)[0])
-        worst = max(e / t for e, t in zip(errs, tols))
+        worst = max(e / t for e, t in zip(errs, tols, strict=False))
         rows.append(dict(problem=p.name, errors=errs, steps=steps, slope=slope, worst=worst))
-        print(f"| {p.name} | " + " | ".join(f"{e:.1e} ({s})" for e, s in zip(errs, steps))
-              + f" | {slope:.2f} | {worst:.2f} | {steps[-1]} |", flush=True)
+        print(
+            f"| {p.name} | "
+            + " | ".join(f"{e:.1e} ({s})" for e, s in zip(errs, steps, strict=False))
+            + f" | {slope:.2f} | {worst:.2f} | {steps[-1]} |",
+            flush=True,
+        )
     return rows
 
 
@@ -65,9 +73,13 @@ def long_run() -> None:
     eu = float(np.max(np.abs(ru.y - Yu)))
     print("| run | steps | rejected | nfev | max-norm error | error at T | seconds |")
     print("|---|---|---|---|---|---|---|")
-    print(f"| adaptive pece rtol=1e-6 (atol=1e-9) | {ra.nsteps} | {ra.nrejected} | {ra.nfev} | {ea:.2e} | "
-          f"{abs(ra.y[0, -1] - p.exact(ra.t[-1:])[0, 0]):.2e} | {ta:.2f} |")
-    print(f"| uniform pece N=16384 | {ru.nsteps} | 0 | {ru.nfev} | {eu:.2e} | {abs(ru.y[0, -1] - Yu[0, -1]):.2e} | {tu:.2f} |")
+    print(
+        f"| adaptive pece rtol=1e-6 (atol=1e-9) | {ra.nsteps} | {ra.nrejected} | {ra.nfev} | {ea:.2e} | "
+        f"{abs(ra.y[0, -1] - p.exact(ra.t[-1:])[0, 0]):.2e} | {ta:.2f} |"
+    )
+    print(
+        f"| uniform pece N=16384 | {ru.nsteps} | 0 | {ru.nfev} | {eu:.2e} | {abs(ru.y[0, -1] - Yu[0, -1]):.2e} | {tu:.2f} |"
+    )
     print(f"time ratio adaptive/uniform: {ta / tu:.2f}")
 
 
@@ -82,7 +94,10 @@ def _blowup_time(alpha: float = 0.5, tols=(1e-4, 1e-6, 1e-8)) -> None:
     for tol in tols:
         r = fode.solve(f, (0, 3), [1.0], alpha, rtol=tol, atol=tol)
         last.append(r.t[-1])
-        print(f"| {tol:.0e} | {r.status} | {r.t[-1]:.10f} | {r.nsteps} | {r.nrejected} | {r.message[:70]}... |", flush=True)
+        print(
+            f"| {tol:.0e} | {r.status} | {r.t[-1]:.10f} | {r.nsteps} | {r.nrejected} | {r.message[:70]}... |",
+            flush=True,
+        )
     print(f"successive differences of the stop time: {np.abs(np.diff(last))}")
 
 
@@ -93,31 +108,46 @@ def hard_cases() -> None:
     p = ex.relaxation(a, lam=lam)
     for tol in (1e-4, 1e-6, 1e-8):
         r = fode.solve(p.fun, p.t_span, p.y0, a, rtol=tol, atol=tol * 1e-3, method="pi-trap", jac=p.jac)
-        idx = np.unique(np.concatenate([np.arange(min(400, r.t.size)), np.linspace(0, r.t.size - 1, 400).astype(int)]))
+        idx = np.unique(
+            np.concatenate([np.arange(min(400, r.t.size)), np.linspace(0, r.t.size - 1, 400).astype(int)])
+        )
         Y = p.exact(r.t[idx])
         err = np.max(np.abs(r.y[:, idx] - Y) / (tol * 1e-3 + tol * np.abs(Y)))
-        print(f"stiff lambda=-1e5 a=0.7 pi-trap rtol={tol:.0e} atol={tol * 1e-3:.0e}: status {r.status}, steps {r.nsteps}, "
-              f"rejected {r.nrejected}, max |err|/(atol+rtol|y|) over {idx.size} grid points = {err:.2f}", flush=True)
+        print(
+            f"stiff lambda=-1e5 a=0.7 pi-trap rtol={tol:.0e} atol={tol * 1e-3:.0e}: status {r.status}, steps {r.nsteps}, "
+            f"rejected {r.nrejected}, max |err|/(atol+rtol|y|) over {idx.size} grid points = {err:.2f}",
+            flush=True,
+        )
     _blowup_time()
     # small and near-one orders; order 1 against solve_ivp
     import scipy.integrate
+
     for a, tol in ((0.01, 1e-5), (0.99, 1e-7)):
         p = ex.relaxation(a)
         r = fode.solve(p.fun, p.t_span, p.y0, a, rtol=tol, atol=tol, method="pi-trap", jac=p.jac)
         e = max_error(p, r)
-        print(f"a={a} pi-trap rtol=atol={tol:.0e}: status {r.status}, steps {r.nsteps}, rejected {r.nrejected}, "
-              f"max err {e:.2e}, first step {r.t[1]:.2e}", flush=True)
+        print(
+            f"a={a} pi-trap rtol=atol={tol:.0e}: status {r.status}, steps {r.nsteps}, rejected {r.nrejected}, "
+            f"max err {e:.2e}, first step {r.t[1]:.2e}",
+            flush=True,
+        )
 
     def osc(t, y):
         return np.array([y[1], -y[0] - 0.1 * y[1] + np.sin(3 * t)])
 
-    ref = scipy.integrate.solve_ivp(osc, (0, 10), [1.0, 0.0], method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True)
+    ref = scipy.integrate.solve_ivp(
+        osc, (0, 10), [1.0, 0.0], method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True
+    )
     for method in ("pece", "pi-trap"):
         for tol in (1e-6, 1e-8, 1e-10):
             r = fode.solve(osc, (0, 10), [1.0, 0.0], 1.0, rtol=tol, atol=tol, method=method)
             e = np.max(np.abs(r.y - ref.sol(r.t)))
-            print(f"a=1 forced oscillator {method} rtol=atol={tol:.0e}: steps {r.nsteps}, rejected {r.nrejected}, "
-                  f"max err vs DOP853(1e-13) {e:.2e}", flush=True)
+            print(
+                f"a=1 forced oscillator {method} rtol=atol={tol:.0e}: steps {r.nsteps}, rejected {r.nrejected}, "
+                f"max err vs DOP853(1e-13) {e:.2e}",
+                flush=True,
+            )
+
     # forcing with a jump at t = 0.5
     def jump(t, y):
         return -y + (1.0 if t >= 0.5 else 0.0)
@@ -125,22 +155,29 @@ def hard_cases() -> None:
     r = fode.solve(jump, (0, 2), [1.0], 0.6, rtol=1e-7, atol=1e-7)
     h = np.diff(r.t)
     k = int(np.searchsorted(r.t, 0.5))
+
     # exact: y = E_a(-t^a) + (t-0.5)^a E_{a,a+1}(-(t-0.5)^a) for t > 0.5
     def exact_jump(t):
         with mp.workdps(30):
             from fode.verification.reference import mittag_leffler_mp
+
             v = mittag_leffler_mp(-(mp.mpf(t) ** 0.6), 0.6, 1, 1, dps=30)
             if t > 0.5:
                 s = mp.mpf(t) - mp.mpf(0.5)
                 v += s**0.6 * mittag_leffler_mp(-(s**0.6), 0.6, 1.6, 1, dps=30)
             return float(v)
 
-    idx = np.unique(np.linspace(0, r.t.size - 1, 300).astype(int).tolist() + list(range(max(0, k - 20), min(r.t.size, k + 40))))
+    idx = np.unique(
+        np.linspace(0, r.t.size - 1, 300).astype(int).tolist()
+        + list(range(max(0, k - 20), min(r.t.size, k + 40)))
+    )
     err = max(abs(r.y[0, i] - exact_jump(r.t[i])) for i in idx)
-    print(f"jump at t=0.5, a=0.6, pece rtol=atol=1e-7: status {r.status}, steps {r.nsteps}, rejected {r.nrejected}; "
-          f"step before the jump {h[k - 2]:.2e}, smallest step near it {h[k - 3:k + 3].min():.2e}, "
-          f"10 steps after {h[min(k + 10, h.size - 1)]:.2e}, 40 after {h[min(k + 40, h.size - 1)]:.2e}; "
-          f"max err over {len(idx)} grid points {err:.2e}")
+    print(
+        f"jump at t=0.5, a=0.6, pece rtol=atol=1e-7: status {r.status}, steps {r.nsteps}, rejected {r.nrejected}; "
+        f"step before the jump {h[k - 2]:.2e}, smallest step near it {h[k - 3 : k + 3].min():.2e}, "
+        f"10 steps after {h[min(k + 10, h.size - 1)]:.2e}, 40 after {h[min(k + 40, h.size - 1)]:.2e}; "
+        f"max err over {len(idx)} grid points {err:.2e}"
+    )
 
 
 def main() -> None:
@@ -150,11 +187,19 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="tolerances 1e-3 .. 1e-6 only")
     args = ap.parse_args()
     import os
+
     print(f"load average: {os.getloadavg()}")
     if args.part in ("prop", "all"):
-        tols = [10.0 ** -k for k in range(3, 7 if args.quick else 10)]
-        problems = [ex.relaxation(0.1), ex.relaxation(0.3), ex.relaxation(0.5), ex.relaxation(0.8),
-                    ex.forced_ml(0.7), ex.multi_order_system(0.6), ex.relaxation(1.5)]
+        tols = [10.0**-k for k in range(3, 7 if args.quick else 10)]
+        problems = [
+            ex.relaxation(0.1),
+            ex.relaxation(0.3),
+            ex.relaxation(0.5),
+            ex.relaxation(0.8),
+            ex.forced_ml(0.7),
+            ex.multi_order_system(0.6),
+            ex.relaxation(1.5),
+        ]
         proportionality(args.method, tols, problems)
     if args.part in ("long", "all"):
         long_run()

@@ -9,6 +9,7 @@ problem.
 
     python benchmarks/bench_flmm_order.py [--n 64,128,256,512,1024,2048,4096]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -29,14 +30,14 @@ def system_exact(a: float = 0.25, b: float = 0.4, T: float = 1.0, dps: int = 30)
         y2 = mp.mpf(0)
         k = 0
         while True:
-            row, l = mp.mpf(0), 0
+            row, ell = mp.mpf(0), 0
             while True:
-                e = am * k + bm * (l + 1)
+                e = am * k + bm * (ell + 1)
                 term = t**e * mp.rgamma(1 + e)
-                row += (-1) ** (k + l) * term
+                row += (-1) ** (k + ell) * term
                 if e > 3 and abs(term) < mp.mpf(10) ** (-dps - 5):
                     break
-                l += 1
+                ell += 1
             y2 += row
             if am * k > 3 and abs(row) < mp.mpf(10) ** (-dps - 5):
                 break
@@ -51,8 +52,12 @@ def table(label, fun, y0, alpha, exact, method, Ns):
         r = fode.solve(fun, (0.0, 1.0), y0, alpha, n_steps=N, method=method)
         errs.append(np.abs(r.y[:, -1] - exact))
     errs = np.array(errs)
-    lines = [f"**{label}, {method}**", "", "| N | " + " | ".join(f"error y{i + 1} | EOC" for i in range(errs.shape[1])) + " |",
-             "|---:|" + "---:|---:|" * errs.shape[1]]
+    lines = [
+        f"**{label}, {method}**",
+        "",
+        "| N | " + " | ".join(f"error y{i + 1} | EOC" for i in range(errs.shape[1])) + " |",
+        "|---:|" + "---:|---:|" * errs.shape[1],
+    ]
     for i, N in enumerate(Ns):
         cells = []
         for c in range(errs.shape[1]):
@@ -72,11 +77,25 @@ def main(argv=None):
         for a in (0.05, 0.1, 0.2, 0.5):
             e = starting_exponents(a, kind)
             ex = np.array([float(mittag_leffler_mp(-1, a, 1, 1, dps=30))])
-            table(f"D^{a:g} y = -y (exponents {[float(g) for g in e]}, order {flmm_order(a, e):g})",
-                  lambda t, y: -y, [1.0], a, ex, method, Ns)
+            table(
+                f"D^{a:g} y = -y (exponents {[float(g) for g in e]}, order {flmm_order(a, e):g})",
+                lambda t, y: -y,
+                [1.0],
+                a,
+                ex,
+                method,
+                Ns,
+            )
         e = starting_exponents([0.25, 0.4], kind)
-        table(f"(0.25, 0.4) system (exponents {[float(g) for g in e]}, order {flmm_order([0.25, 0.4], e):g})",
-              lambda t, y: np.array([-y[0], y[0] - y[1]]), [1.0, 0.0], [0.25, 0.4], system_exact(), method, Ns)
+        table(
+            f"(0.25, 0.4) system (exponents {[float(g) for g in e]}, order {flmm_order([0.25, 0.4], e):g})",
+            lambda t, y: np.array([-y[0], y[0] - y[1]]),
+            [1.0, 0.0],
+            [0.25, 0.4],
+            system_exact(),
+            method,
+            Ns,
+        )
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ subsample (max |E - E_ref| / (1 + |E_ref|)).
 
     /tmp/venv/bin/python benchmarks/bench_mittag_leffler.py [--n 100000] [--repeat 5] [--sample 200]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -42,16 +43,26 @@ def run(n: int = 100_000, repeat: int = 5, sample: int = 200, seed: int = 0) -> 
         ref = mittag_leffler_ref(x[sub], alpha, beta, dps=25)
         mittag_leffler(x[:1000], alpha, beta)  # warm-up
         t_f, y_f = _best_time(lambda alpha=alpha, beta=beta: mittag_leffler(x, alpha, beta), repeat)
-        row = {"alpha": alpha, "beta": beta, "n": n,
-               "fode_evals_per_s": n / t_f,
-               "fode_err": float(np.max(np.abs(y_f[sub] - ref) / (1 + np.abs(ref))))}
+        row = {
+            "alpha": alpha,
+            "beta": beta,
+            "n": n,
+            "fode_evals_per_s": n / t_f,
+            "fode_err": float(np.max(np.abs(y_f[sub] - ref) / (1 + np.abs(ref)))),
+        }
         if pymittagleffler is not None:
             pymittagleffler.mittag_leffler(x[:1000], alpha, beta)
-            t_p, y_p = _best_time(lambda alpha=alpha, beta=beta: pymittagleffler.mittag_leffler(x, alpha, beta), repeat)
+            t_p, y_p = _best_time(
+                lambda alpha=alpha, beta=beta: pymittagleffler.mittag_leffler(x, alpha, beta), repeat
+            )
             y_p = np.asarray(y_p)
-            row.update({"pyml_evals_per_s": n / t_p,
-                        "pyml_err": float(np.max(np.abs(y_p[sub] - ref) / (1 + np.abs(ref)))),
-                        "throughput_ratio": t_p / t_f})
+            row.update(
+                {
+                    "pyml_evals_per_s": n / t_p,
+                    "pyml_err": float(np.max(np.abs(y_p[sub] - ref) / (1 + np.abs(ref)))),
+                    "throughput_ratio": t_p / t_f,
+                }
+            )
         rows.append(row)
     return rows
 
@@ -63,8 +74,10 @@ def main() -> int:
     ap.add_argument("--sample", type=int, default=200)
     args = ap.parse_args()
     rows = run(args.n, args.repeat, args.sample)
-    print(f"{'alpha':>5} {'beta':>4} | {'fode eval/s':>12} {'fode err':>9} | "
-          f"{'pyml eval/s':>12} {'pyml err':>9} | fode/pyml throughput")
+    print(
+        f"{'alpha':>5} {'beta':>4} | {'fode eval/s':>12} {'fode err':>9} | "
+        f"{'pyml eval/s':>12} {'pyml err':>9} | fode/pyml throughput"
+    )
     for r in rows:
         if "pyml_evals_per_s" in r:
             tail = f"{r['pyml_evals_per_s']:12.4g} {r['pyml_err']:9.2e} | {r['throughput_ratio']:.2f}"

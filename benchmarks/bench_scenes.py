@@ -13,6 +13,7 @@
    against the same column with the linear law (no memory) as the baseline of the same run;
    cost per contact-step and the ratio.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -20,8 +21,6 @@ import json
 import os
 import time
 from pathlib import Path
-
-import numpy as np
 
 from fode.contact import Fractional, LinearSpringDashpot
 from fode.scenes import Particle, Plate, Scene, simulate
@@ -31,8 +30,11 @@ from fode.scenes.sweep import run_sweep, write_results
 
 
 def fig7_sweep(nps, workers: int) -> dict:
-    tasks = [{"law": law, "n_particles": n} for n in sorted(nps, reverse=True)
-             for law in (*FIG7_LAWS, "event-driven")]
+    tasks = [
+        {"law": law, "n_particles": n}
+        for n in sorted(nps, reverse=True)
+        for law in (*FIG7_LAWS, "event-driven")
+    ]
     start = time.perf_counter()
     rows = run_sweep(fig7_point, tasks, workers=workers, desc="Fig. 7 sweep")
     wall = time.perf_counter() - start
@@ -45,14 +47,26 @@ def fig7_sweep(nps, workers: int) -> dict:
         sel = [r for r in md if r["law"] == law]
         t = sum(r["wall_time_s"] for r in sel)
         cs = sum(r["contact_steps"] for r in sel)
-        per_law[law] = {"worker_s": t, "contact_steps": cs, "us_per_contact_step": 1e6 * t / cs,
-                        "max_energy_error": max(r["energy_error"] for r in sel)}
-    return {"runs": len(rows), "np_max": max(nps), "n_np": len(nps), "workers": workers,
-            "wall_s": wall, "worker_s": worker, "speedup": worker / wall,
-            "contact_steps": csteps,
-            "us_per_contact_step": 1e6 * sum(r["wall_time_s"] for r in md) / csteps,
-            "event_driven_s": sum(r["wall_time_s"] for r in ed), "per_law": per_law,
-            "rows": rows}
+        per_law[law] = {
+            "worker_s": t,
+            "contact_steps": cs,
+            "us_per_contact_step": 1e6 * t / cs,
+            "max_energy_error": max(r["energy_error"] for r in sel),
+        }
+    return {
+        "runs": len(rows),
+        "np_max": max(nps),
+        "n_np": len(nps),
+        "workers": workers,
+        "wall_s": wall,
+        "worker_s": worker,
+        "speedup": worker / wall,
+        "contact_steps": csteps,
+        "us_per_contact_step": 1e6 * sum(r["wall_time_s"] for r in md) / csteps,
+        "event_driven_s": sum(r["wall_time_s"] for r in ed),
+        "per_law": per_law,
+        "rows": rows,
+    }
 
 
 def column(n: int, law, steps: int) -> dict:
@@ -60,10 +74,16 @@ def column(n: int, law, steps: int) -> dict:
     parts = [Particle([r * (2 * k + 1)], [-0.5], r, m) for k in range(n)]
     scene = Scene(parts, law, plates=[Plate([0.0], [1.0])], plate_law=law)
     h = FIG7["contact_time"] / 50
-    res = simulate(scene, steps * h, h=h, record_every=10 ** 9)
-    return {"n": n, "law": law.name, "steps": res.n_steps, "contact_steps": res.contact_steps,
-            "wall_s": res.wall_time, "us_per_contact_step": 1e6 * res.wall_time / res.contact_steps,
-            "energy_error": res.energy_error}
+    res = simulate(scene, steps * h, h=h, record_every=10**9)
+    return {
+        "n": n,
+        "law": law.name,
+        "steps": res.n_steps,
+        "contact_steps": res.contact_steps,
+        "wall_s": res.wall_time,
+        "us_per_contact_step": 1e6 * res.wall_time / res.contact_steps,
+        "energy_error": res.energy_error,
+    }
 
 
 def main() -> None:
@@ -83,26 +103,35 @@ def main() -> None:
         sw = fig7_sweep(nps, args.workers)
         write_results(sw.pop("rows"), out, "bench_fig7_sweep")
         report["fig7_sweep"] = sw
-        print(f"Fig. 7 sweep: {sw['runs']} runs (np up to {sw['np_max']}, {sw['n_np']} values, "
-              f"4 laws + event-driven) on {sw['workers']} workers: {sw['wall_s']:.1f} s wall, "
-              f"{sw['worker_s']:.1f} s summed worker time (speed-up {sw['speedup']:.2f}); "
-              f"{sw['contact_steps']} contact-steps, {sw['us_per_contact_step']:.1f} us per "
-              f"contact-step; event-driven total {sw['event_driven_s']:.3f} s")
+        print(
+            f"Fig. 7 sweep: {sw['runs']} runs (np up to {sw['np_max']}, {sw['n_np']} values, "
+            f"4 laws + event-driven) on {sw['workers']} workers: {sw['wall_s']:.1f} s wall, "
+            f"{sw['worker_s']:.1f} s summed worker time (speed-up {sw['speedup']:.2f}); "
+            f"{sw['contact_steps']} contact-steps, {sw['us_per_contact_step']:.1f} us per "
+            f"contact-step; event-driven total {sw['event_driven_s']:.3f} s"
+        )
         for law, d in sw["per_law"].items():
-            print(f"  {law:<14} {d['worker_s']:7.1f} s  {d['contact_steps']:>9} contact-steps  "
-                  f"{d['us_per_contact_step']:6.1f} us/contact-step  max energy residual "
-                  f"{d['max_energy_error']:.1e}")
+            print(
+                f"  {law:<14} {d['worker_s']:7.1f} s  {d['contact_steps']:>9} contact-steps  "
+                f"{d['us_per_contact_step']:6.1f} us/contact-step  max energy residual "
+                f"{d['max_energy_error']:.1e}"
+            )
     base = column(args.column, LinearSpringDashpot(*_linear_kc()), args.steps)
     frac = column(args.column, Fractional(*_linear_kc(), 0.3), args.steps)
-    report["column"] = {"linear": base, "fractional": frac,
-                        "ratio_fractional_over_linear": frac["us_per_contact_step"]
-                        / base["us_per_contact_step"]}
+    report["column"] = {
+        "linear": base,
+        "fractional": frac,
+        "ratio_fractional_over_linear": frac["us_per_contact_step"] / base["us_per_contact_step"],
+    }
     for d in (base, frac):
-        print(f"column of {d['n']} ({d['law']}): {d['steps']} steps, {d['contact_steps']} "
-              f"contact-steps in {d['wall_s']:.2f} s = {d['us_per_contact_step']:.2f} us per "
-              f"contact-step (energy residual {d['energy_error']:.1e})")
-    print(f"fractional / linear cost per contact-step: "
-          f"{report['column']['ratio_fractional_over_linear']:.2f}")
+        print(
+            f"column of {d['n']} ({d['law']}): {d['steps']} steps, {d['contact_steps']} "
+            f"contact-steps in {d['wall_s']:.2f} s = {d['us_per_contact_step']:.2f} us per "
+            f"contact-step (energy residual {d['energy_error']:.1e})"
+        )
+    print(
+        f"fractional / linear cost per contact-step: {report['column']['ratio_fractional_over_linear']:.2f}"
+    )
     (out / "bench_scenes.json").write_text(json.dumps(report, indent=1, default=str))
 
 

@@ -16,6 +16,7 @@ Usage: ``python benchmarks/bench_solvers.py [--peer-log2n 15] [--max-log2n 20] [
 [--baseline-rev REV] [--no-scaling] [--no-baseline-events]`` (a few minutes on 2 shared cores,
 most of it pycaputo and the baseline's event location).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -68,10 +69,16 @@ def per_step(solve_new, solve_old, N: int = 2**15, repeats: int = 5) -> dict:
             cpu, wall, r = _cpu(lambda s=s: s(fun, (0, 1), [1.0], 0.5, n_steps=N))
             best[name] = [min(best[name][0], cpu), min(best[name][1], wall)]
             ys[name] = r.y
-    return {"N": N, "us_per_step_new_cpu": 1e6 * best["new"][0] / N, "us_per_step_old_cpu": 1e6 * best["old"][0] / N,
-            "us_per_step_new_wall": 1e6 * best["new"][1] / N, "us_per_step_old_wall": 1e6 * best["old"][1] / N,
-            "ratio_cpu": best["old"][0] / best["new"][0], "ratio_wall": best["old"][1] / best["new"][1],
-            "max_abs_difference": float(np.max(np.abs(ys["new"] - ys["old"])))}
+    return {
+        "N": N,
+        "us_per_step_new_cpu": 1e6 * best["new"][0] / N,
+        "us_per_step_old_cpu": 1e6 * best["old"][0] / N,
+        "us_per_step_new_wall": 1e6 * best["new"][1] / N,
+        "us_per_step_old_wall": 1e6 * best["old"][1] / N,
+        "ratio_cpu": best["old"][0] / best["new"][0],
+        "ratio_wall": best["old"][1] / best["new"][1],
+        "max_abs_difference": float(np.max(np.abs(ys["new"] - ys["old"]))),
+    }
 
 
 def event_cost(solve, N: int = 2**15, repeats: int = 2) -> dict:
@@ -90,7 +97,11 @@ def event_cost(solve, N: int = 2**15, repeats: int = 2) -> dict:
     fun = lambda t, y: -y  # noqa: E731
     solve(fun, (0, 1), [1.0], 0.5, n_steps=256, events=crossing)
     out = {}
-    for label, ev, reps in (("none", None, repeats), ("never", never, repeats), ("64 events", crossing, repeats)):
+    for label, ev, reps in (
+        ("none", None, repeats),
+        ("never", never, repeats),
+        ("64 events", crossing, repeats),
+    ):
         best = math.inf
         for _ in range(reps):
             cpu, _, r = _cpu(lambda ev=ev: solve(fun, (0, 1), [1.0], 0.5, n_steps=N, events=ev))
@@ -109,17 +120,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--peer-log2n", type=int, default=15, help="N = 2^K for the pycaputo comparison")
     parser.add_argument("--min-log2n", type=int, default=14)
     parser.add_argument("--max-log2n", type=int, default=20)
-    parser.add_argument("--repeats", type=int, default=3, help="best of this many runs per N in the scaling table")
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="best of this many runs per N in the scaling table"
+    )
     parser.add_argument("--json", default=None, metavar="FILE", help="also write the results as JSON")
-    parser.add_argument("--baseline-rev", default="3bc21ca",
-                        help="git revision whose fode/solvers is the 'before' of the per-step and event tables")
+    parser.add_argument(
+        "--baseline-rev",
+        default="3bc21ca",
+        help="git revision whose fode/solvers is the 'before' of the per-step and event tables",
+    )
     parser.add_argument("--no-scaling", action="store_true", help="skip the 2^14 .. 2^20 scaling table")
-    parser.add_argument("--no-baseline-events", action="store_true",
-                        help="skip the baseline's 64-event run (slow: it re-weights the whole history)")
+    parser.add_argument(
+        "--no-baseline-events",
+        action="store_true",
+        help="skip the baseline's 64-event run (slow: it re-weights the whole history)",
+    )
     args = parser.parse_args(argv)
 
-    result: dict = {"python": sys.version.split()[0], "machine": platform.machine(),
-                    "load_average_before": os.getloadavg()}
+    result: dict = {
+        "python": sys.version.split()[0],
+        "machine": platform.machine(),
+        "load_average_before": os.getloadavg(),
+    }
     print("# fode solver speed (D^0.5 y = -y, T = 1, error at T)\n")
     head = headline(args.peer_log2n)
     result["headline"] = head
@@ -130,12 +152,18 @@ def main(argv: list[str] | None = None) -> int:
         solve_old = load_baseline(args.baseline_rev, tmp)
         step = per_step(solve_new, solve_old)
         result["per_step"] = step
-        print(f"PECE per step at N = {step['N']} (best of 5, interleaved), this tree against {args.baseline_rev}:\n")
+        print(
+            f"PECE per step at N = {step['N']} (best of 5, interleaved), this tree against {args.baseline_rev}:\n"
+        )
         print("| code | us/step CPU | us/step wall |\n|---|---:|---:|")
-        print(f"| {args.baseline_rev} | {step['us_per_step_old_cpu']:.2f} | {step['us_per_step_old_wall']:.2f} |")
+        print(
+            f"| {args.baseline_rev} | {step['us_per_step_old_cpu']:.2f} | {step['us_per_step_old_wall']:.2f} |"
+        )
         print(f"| this tree | {step['us_per_step_new_cpu']:.2f} | {step['us_per_step_new_wall']:.2f} |")
-        print(f"\nratio before/after: {step['ratio_cpu']:.2f} (CPU), {step['ratio_wall']:.2f} (wall); "
-              f"max |y_new - y_old| = {step['max_abs_difference']:.1e}\n")
+        print(
+            f"\nratio before/after: {step['ratio_cpu']:.2f} (CPU), {step['ratio_wall']:.2f} (wall); "
+            f"max |y_new - y_old| = {step['max_abs_difference']:.1e}\n"
+        )
         ev_new = event_cost(solve_new)
         result["events_new"] = ev_new
         ev_old = None if args.no_baseline_events else event_cost(solve_old, repeats=1)
@@ -145,8 +173,10 @@ def main(argv: list[str] | None = None) -> int:
         print("|---|---:|---:|---:|---:|---:|")
         for name, ev in ((args.baseline_rev, ev_old), ("this tree", ev_new)):
             if ev is not None:
-                print(f"| {name} | {ev['none']:.3f} | {ev['never']:.3f} | {ev['64 events']:.3f} ({ev['found']} found) | "
-                      f"{ev['ratio_events_to_none']:.2f} | {ev['ratio_events_to_never']:.2f} |")
+                print(
+                    f"| {name} | {ev['none']:.3f} | {ev['never']:.3f} | {ev['64 events']:.3f} ({ev['found']} found) | "
+                    f"{ev['ratio_events_to_none']:.2f} | {ev['ratio_events_to_never']:.2f} |"
+                )
         if ev_old is not None:
             d = np.max(np.abs(np.array(ev_new["t_events"]) - np.array(ev_old["t_events"])))
             result["events_max_time_difference"] = float(d)
@@ -157,15 +187,23 @@ def main(argv: list[str] | None = None) -> int:
         result["scaling"] = table
         print(scaling_markdown(table))
         exps = [d["local_exponent"] for d in table if d["local_exponent"] is not None]
-        overall = math.log(table[-1]["seconds"] / table[0]["seconds"]) / math.log(table[-1]["N"] / table[0]["N"])
-        nlogn = math.log((table[-1]["N"] * math.log2(table[-1]["N"])) / (table[0]["N"] * math.log2(table[0]["N"])))
+        overall = math.log(table[-1]["seconds"] / table[0]["seconds"]) / math.log(
+            table[-1]["N"] / table[0]["N"]
+        )
+        nlogn = math.log(
+            (table[-1]["N"] * math.log2(table[-1]["N"])) / (table[0]["N"] * math.log2(table[0]["N"]))
+        )
         nlogn /= math.log(table[-1]["N"] / table[0]["N"])
         result["overall_exponent"] = overall
-        print(f"\nOverall exponent d log t / d log N from 2^{args.min_log2n} to 2^{args.max_log2n}: {overall:.3f} "
-              f"(N log2 N alone gives {nlogn:.3f}, N^2 gives 2); mean local exponent {sum(exps) / len(exps):.3f}.")
+        print(
+            f"\nOverall exponent d log t / d log N from 2^{args.min_log2n} to 2^{args.max_log2n}: {overall:.3f} "
+            f"(N log2 N alone gives {nlogn:.3f}, N^2 gives 2); mean local exponent {sum(exps) / len(exps):.3f}."
+        )
     result["load_average_after"] = os.getloadavg()
-    print(f"\nLoad average (1, 5, 15 min) before {result['load_average_before']}, after {result['load_average_after']} "
-          f"({os.cpu_count()} CPUs; other jobs on a shared machine inflate single timings).")
+    print(
+        f"\nLoad average (1, 5, 15 min) before {result['load_average_before']}, after {result['load_average_after']} "
+        f"({os.cpu_count()} CPUs; other jobs on a shared machine inflate single timings)."
+    )
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(result, fh, indent=1)

@@ -7,6 +7,7 @@ terms (exponentials plus exact intervals) each SOE step works with.
 
     python benchmarks/bench_stepper_history.py [--max-steps 32000]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -46,13 +47,17 @@ def main() -> None:
     soe = run("soe", args.max_steps, set(checkpoints), args.alpha, args.soe_tol)
     direct = run("direct", args.max_steps, set(checkpoints), args.alpha, args.soe_tol)
     print(f"D^{args.alpha} y = sin(3t) - y/2, h = 1e-3, soe_tol = {args.soe_tol:g}")
-    print(f"{'steps':>8} {'rel. diff SOE/direct':>22} {'us/step SOE':>12} {'us/step direct':>15} {'ratio':>7}"
-          f" {'SOE terms':>10}")
+    print(
+        f"{'steps':>8} {'rel. diff SOE/direct':>22} {'us/step SOE':>12} {'us/step direct':>15} {'ratio':>7}"
+        f" {'SOE terms':>10}"
+    )
     for c in checkpoints:
         ys, ts, terms = soe[c]
         yd, td, _ = direct[c]
-        print(f"{c:>8d} {abs(ys - yd) / abs(yd):>22.2e} {ts * 1e6:>12.1f} {td * 1e6:>15.1f} {td / ts:>7.1f}"
-              f" {terms:>10d}")
+        print(
+            f"{c:>8d} {abs(ys - yd) / abs(yd):>22.2e} {ts * 1e6:>12.1f} {td * 1e6:>15.1f} {td / ts:>7.1f}"
+            f" {terms:>10d}"
+        )
 
 
 if __name__ == "__main__":

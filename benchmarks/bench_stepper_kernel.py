@@ -16,6 +16,7 @@ another version of the ``fode`` package, e.g. ``git archive <rev> fode | tar -x 
 one also runs on that version, alternating with this tree's, and the ratios are printed.
 Check the machine load (``uptime``): only ratios from the same run are comparable.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -58,13 +59,13 @@ def _one(a: float, steps: int, repeats: int) -> dict:
         res = fode.solve(fun, (0.0, T), [1.0], a, n_steps=steps, method="pece")
         best_pece = min(best_pece, (time.perf_counter() - t0) / steps)
         y_st, y_pece = float(st.y[0]), float(res.y[0, -1])
-    return {"stepper_us": 1e6 * best_st, "pece_us": 1e6 * best_pece, "y_stepper": y_st,
-            "y_pece": y_pece}
+    return {"stepper_us": 1e6 * best_st, "pece_us": 1e6 * best_pece, "y_stepper": y_st, "y_pece": y_pece}
 
 
 def _column(n: int, steps: int, repeats: int) -> dict:
     sys.path.insert(0, str(HERE))
     from bench_scenes import _linear_kc, column
+
     from fode.contact import Fractional, LinearSpringDashpot
 
     lin = frac = None
@@ -73,8 +74,12 @@ def _column(n: int, steps: int, repeats: int) -> dict:
         f = column(n, Fractional(*_linear_kc(), 0.3), steps)
         lin = b if lin is None or b["us_per_contact_step"] < lin["us_per_contact_step"] else lin
         frac = f if frac is None or f["us_per_contact_step"] < frac["us_per_contact_step"] else frac
-    return {"linear_us": lin["us_per_contact_step"], "fractional_us": frac["us_per_contact_step"],
-            "energy_error_fractional": frac["energy_error"], "contact_steps": frac["contact_steps"]}
+    return {
+        "linear_us": lin["us_per_contact_step"],
+        "fractional_us": frac["us_per_contact_step"],
+        "energy_error_fractional": frac["energy_error"],
+        "contact_steps": frac["contact_steps"],
+    }
 
 
 def _direct_memory(steps: int) -> dict:
@@ -106,9 +111,22 @@ def _worker(kind: str, args) -> dict:
 # ------------------------------------------------------------------- driver ---
 def _run(kind: str, src: Path, args) -> dict:
     env = dict(os.environ, PYTHONPATH=str(src))
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", kind,
-           "--repeats", str(args.repeats), "--steps", str(args.steps), "--column", str(args.column),
-           "--column-steps", str(args.column_steps), "--direct-steps", str(args.direct_steps)]
+    cmd = [
+        sys.executable,
+        str(Path(__file__).resolve()),
+        "--worker",
+        kind,
+        "--repeats",
+        str(args.repeats),
+        "--steps",
+        str(args.steps),
+        "--column",
+        str(args.column),
+        "--column-steps",
+        str(args.column_steps),
+        "--direct-steps",
+        str(args.direct_steps),
+    ]
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True, cwd="/")
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -127,36 +145,50 @@ def main() -> None:
     if args.worker:
         print(json.dumps(_worker(args.worker, args)))
         return
-    print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} "
-          f"on {os.cpu_count()} cores")
+    print(
+        f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} "
+        f"on {os.cpu_count()} cores"
+    )
     trees = {"this": ROOT} | ({"baseline": args.baseline_src.resolve()} if args.baseline_src else {})
-    kinds = ([] if "one" in args.skip else ["one:0.3", "one:0.7"]) \
-        + ([] if "column" in args.skip else ["column"]) \
+    kinds = (
+        ([] if "one" in args.skip else ["one:0.3", "one:0.7"])
+        + ([] if "column" in args.skip else ["column"])
         + ([] if "memory" in args.skip else ["memory"])
+    )
     for kind in kinds:
         res = {name: _run(kind, src, args) for name, src in trees.items()}
         if kind.startswith("one:"):
             for name, r in res.items():
-                print(f"one component a={kind[4:]} [{name}]: stepper {r['stepper_us']:.2f} us/step, "
-                      f"fode.solve PECE {r['pece_us']:.2f} us/step, ratio "
-                      f"{r['stepper_us'] / r['pece_us']:.2f} (y(20): {r['y_stepper']:.12g} vs "
-                      f"{r['y_pece']:.12g})")
+                print(
+                    f"one component a={kind[4:]} [{name}]: stepper {r['stepper_us']:.2f} us/step, "
+                    f"fode.solve PECE {r['pece_us']:.2f} us/step, ratio "
+                    f"{r['stepper_us'] / r['pece_us']:.2f} (y(20): {r['y_stepper']:.12g} vs "
+                    f"{r['y_pece']:.12g})"
+                )
             if "baseline" in res:
-                print(f"  stepper after/before: {res['this']['stepper_us'] / res['baseline']['stepper_us']:.3f}")
+                print(
+                    f"  stepper after/before: {res['this']['stepper_us'] / res['baseline']['stepper_us']:.3f}"
+                )
         elif kind == "column":
             for name, r in res.items():
-                print(f"column of {args.column} [{name}]: linear {r['linear_us']:.2f}, fractional "
-                      f"{r['fractional_us']:.2f} us/contact-step, ratio "
-                      f"{r['fractional_us'] / r['linear_us']:.2f} (energy residual "
-                      f"{r['energy_error_fractional']:.2e})")
+                print(
+                    f"column of {args.column} [{name}]: linear {r['linear_us']:.2f}, fractional "
+                    f"{r['fractional_us']:.2f} us/contact-step, ratio "
+                    f"{r['fractional_us'] / r['linear_us']:.2f} (energy residual "
+                    f"{r['energy_error_fractional']:.2e})"
+                )
             if "baseline" in res:
-                print(f"  fractional after/before: "
-                      f"{res['this']['fractional_us'] / res['baseline']['fractional_us']:.3f}")
+                print(
+                    f"  fractional after/before: "
+                    f"{res['this']['fractional_us'] / res['baseline']['fractional_us']:.3f}"
+                )
         else:
             for name, r in res.items():
-                print(f"direct history, {args.direct_steps} steps [{name}]: traced memory "
-                      f"{r['current_MB']:.2f} MB (peak {r['peak_MB']:.2f} MB), {r['wall_s']:.2f} s, "
-                      f"y = {r['y']:.15g}")
+                print(
+                    f"direct history, {args.direct_steps} steps [{name}]: traced memory "
+                    f"{r['current_MB']:.2f} MB (peak {r['peak_MB']:.2f} MB), {r['wall_s']:.2f} s, "
+                    f"y = {r['y']:.15g}"
+                )
 
 
 if __name__ == "__main__":

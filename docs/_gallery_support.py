@@ -5,6 +5,7 @@ command-line arguments (short settings, so that the documentation builds in minu
 script writes its figures into an output folder; :func:`output_folder_scraper` puts the PNG
 files that a code block wrote into the page.
 """
+
 from __future__ import annotations
 
 import runpy
@@ -46,7 +47,7 @@ def output_folder_scraper(block, block_vars: dict, gallery_conf: dict) -> str:
     new = sorted(p for p in out.rglob("*.png") if p not in _seen)
     _seen.update(new)
     image_paths = []
-    for png, target in zip(new, block_vars["image_path_iterator"]):
+    for png, target in zip(new, block_vars["image_path_iterator"], strict=False):
         shutil.copyfile(png, target)
         image_paths.append(target)
     return figure_rst(image_paths, gallery_conf["src_dir"])

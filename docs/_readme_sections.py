@@ -4,6 +4,7 @@ The README is the single source of the reproduction table and the measured figur
 show the same text. Only the Markdown the README uses is handled: paragraphs, ``-`` lists
 (nested by two spaces), pipe tables, inline code and fenced code blocks.
 """
+
 from __future__ import annotations
 
 import re
@@ -58,7 +59,7 @@ def markdown_to_rst(lines: list[str]) -> str:
             j = i + 1
             while j < len(lines) and not lines[j].strip().startswith("```"):
                 j += 1
-            out += ["", ".. code-block:: text", ""] + ["   " + s for s in lines[i + 1:j]] + [""]
+            out += ["", ".. code-block:: text", ""] + ["   " + s for s in lines[i + 1 : j]] + [""]
             i, prev_indent = j + 1, None
             continue
         if line.startswith("    ") and not line.lstrip().startswith("- "):

@@ -4,6 +4,7 @@ Build with ``sphinx-build -W -b html docs docs/_build/html`` after ``pip install
 The build needs no network: MathJax is served from the ``sphinx-mathjax-offline`` package, the
 tutorials and the gallery are executed locally by sphinx-gallery.
 """
+
 from __future__ import annotations
 
 import os
@@ -20,10 +21,14 @@ from _gallery_support import output_folder_scraper  # noqa: E402
 from _readme_sections import write_pages  # noqa: E402
 
 # the reproduction table and the measured figures live in the README; show the same text here
-write_pages(ROOT / "README.md", DOCS, {
-    "reproduction": ("Reproducing the paper", "Reproducing the paper"),
-    "performance": ("Measured performance", "What has been measured"),
-})
+write_pages(
+    ROOT / "README.md",
+    DOCS,
+    {
+        "reproduction": ("Reproducing the paper", "Reproducing the paper"),
+        "performance": ("Measured performance", "What has been measured"),
+    },
+)
 
 project = "fode"
 author = "the fode developers"

@@ -1,4 +1,5 @@
 """Shared bits of the example scripts: the output folder option and a short summary."""
+
 from __future__ import annotations
 
 import argparse
@@ -11,13 +12,13 @@ DEFAULT_OUT = "fode-examples"
 def parser(doc: str) -> argparse.ArgumentParser:
     """An argument parser whose description is the script docstring's first paragraph."""
     first = " ".join(doc.strip().split("\n\n")[0].split())
-    return argparse.ArgumentParser(description=first,
-                                   formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    return argparse.ArgumentParser(description=first, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
 
 
 def add_out(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", default=DEFAULT_OUT,
-                   help="output folder for the figures and data (created if missing)")
+    p.add_argument(
+        "--out", default=DEFAULT_OUT, help="output folder for the figures and data (created if missing)"
+    )
 
 
 def out_dir(args) -> Path:

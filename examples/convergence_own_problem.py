@@ -14,6 +14,7 @@ The exact problems are measured both against their exact solution and reference-
 (successive refinements), which shows that the two agree; the nonlinear ones only
 reference-free. Writes convergence_own_problem.md/.csv and one PNG per order into DIR.
 """
+
 import argparse
 import math
 from pathlib import Path
@@ -31,8 +32,14 @@ TOLERANCE = 0.1  # |EOC - theory| judged on the finest pair
 
 def sine_relaxation(a: float) -> dict:
     """``D^a y = -sin(y)``, ``y(0) = 1`` on [0, 1]: no closed form."""
-    return {"name": f"sin-relax-a{a:g}", "fun": lambda t, y: -np.sin(y),
-            "jac": lambda t, y: np.array([[-np.cos(y[0])]]), "t_span": (0.0, 1.0), "y0": [1.0], "alpha": a}
+    return {
+        "name": f"sin-relax-a{a:g}",
+        "fun": lambda t, y: -np.sin(y),
+        "jac": lambda t, y: np.array([[-np.cos(y[0])]]),
+        "t_span": (0.0, 1.0),
+        "y0": [1.0],
+        "alpha": a,
+    }
 
 
 def main() -> None:
@@ -51,15 +58,27 @@ def main() -> None:
         (0.5, relaxation(0.5), sine_relaxation(0.5)),
         (1.5, relaxation(1.5), pendulum),
     ]
-    summary = ["| a | equation | closed form | reference | method | theory | EOC, last 3 pairs | ok |",
-               "|---:|---|---|---|---|---:|---|---|"]
+    summary = [
+        "| a | equation | closed form | reference | method | theory | EOC, last 3 pairs | ok |",
+        "|---:|---|---|---|---|---:|---|---|",
+    ]
     tables, counts = [], {"yes": 0, "approaching": 0, "NO": 0}
     for a, exact_p, free_p in cases:
         theory = {m: float(exact_p.expected_order[m]) for m in METHODS}
-        with_exact = convergence(exact_p, methods=METHODS, n_steps=steps, reference=["exact", "successive"],
-                                 problem=f"D^{a:g} y = -y")
-        without = convergence(free_p, methods=METHODS, n_steps=steps, reference="successive",
-                              problem=("D^1.5 y = -sin y (pendulum, T = 4)" if a == 1.5 else f"D^{a:g} y = -sin y"))
+        with_exact = convergence(
+            exact_p,
+            methods=METHODS,
+            n_steps=steps,
+            reference=["exact", "successive"],
+            problem=f"D^{a:g} y = -y",
+        )
+        without = convergence(
+            free_p,
+            methods=METHODS,
+            n_steps=steps,
+            reference="successive",
+            problem=("D^1.5 y = -sin y (pendulum, T = 4)" if a == 1.5 else f"D^{a:g} y = -sin y"),
+        )
         assert isinstance(with_exact, ConvergenceStudy) and isinstance(without, ConvergenceStudy)
         for study, closed in ((with_exact, "yes (Mittag-Leffler)"), (without, "no")):
             for t in study:
@@ -68,25 +87,33 @@ def main() -> None:
                 approaching = not ok and bool(np.all(np.diff(dev) < 0)) and dev[-1] < 2.5 * TOLERANCE
                 verdict = "yes" if ok else ("approaching" if approaching else "NO")
                 counts[verdict] += 1
-                summary.append(f"| {a:g} | {t.problem} | {closed} | {t.reference} | {t.method} | "
-                               f"{theory[t.method]:g} | {', '.join(f'{v:.3f}' for v in t.eoc[-3:])} | "
-                               f"{verdict} |")
+                summary.append(
+                    f"| {a:g} | {t.problem} | {closed} | {t.reference} | {t.method} | "
+                    f"{theory[t.method]:g} | {', '.join(f'{v:.3f}' for v in t.eoc[-3:])} | "
+                    f"{verdict} |"
+                )
         tables += list(with_exact) + list(without)
-        plot_convergence([t for t in with_exact if t.reference == "exact"] + list(without),
-                         out / f"convergence_own_problem_a{a:g}.png",
-                         title=f"order a = {a:g}: D^a y = -y (exact) and D^a y = -sin y (reference-free)")
+        plot_convergence(
+            [t for t in with_exact if t.reference == "exact"] + list(without),
+            out / f"convergence_own_problem_a{a:g}.png",
+            title=f"order a = {a:g}: D^a y = -y (exact) and D^a y = -sin y (reference-free)",
+        )
     study = ConvergenceStudy(tables=tables)
     study.write_csv(out / "convergence_own_problem.csv")
-    text = ("# Reference-free EOC next to exact-solution EOC\n\n"
-            f"N = {', '.join(map(str, steps))}; error or difference at T; 'successive' rows measure "
-            "|y_N - y_2N| (no reference solution), 'exact' rows |y_N - y(T)|. ok: |EOC - theory| <= "
-            f"{TOLERANCE} on the finest pair; approaching: not yet, but |EOC - theory| shrinks over the "
-            "last three pairs.\n\n" + "\n".join(summary) + "\n\n" + study.to_markdown() + "\n")
+    text = (
+        "# Reference-free EOC next to exact-solution EOC\n\n"
+        f"N = {', '.join(map(str, steps))}; error or difference at T; 'successive' rows measure "
+        "|y_N - y_2N| (no reference solution), 'exact' rows |y_N - y(T)|. ok: |EOC - theory| <= "
+        f"{TOLERANCE} on the finest pair; approaching: not yet, but |EOC - theory| shrinks over the "
+        "last three pairs.\n\n" + "\n".join(summary) + "\n\n" + study.to_markdown() + "\n"
+    )
     (out / "convergence_own_problem.md").write_text(text)
     print("\n".join(summary))
-    print(f"\n{counts['yes']} EOCs within {TOLERANCE} of theory, {counts['approaching']} approaching it "
-          f"(|EOC - theory| shrinking over the last 3 pairs), {counts['NO']} off; tables in "
-          f"{out / 'convergence_own_problem.md'}, plots {out}/convergence_own_problem_a*.png")
+    print(
+        f"\n{counts['yes']} EOCs within {TOLERANCE} of theory, {counts['approaching']} approaching it "
+        f"(|EOC - theory| shrinking over the last 3 pairs), {counts['NO']} off; tables in "
+        f"{out / 'convergence_own_problem.md'}, plots {out}/convergence_own_problem_a*.png"
+    )
 
 
 if __name__ == "__main__":

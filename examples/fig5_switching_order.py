@@ -6,6 +6,7 @@ touching cluster and breaks the cohesive pair.
 
 Writes fig5_switching.png and fig5_contacts.csv/json into DIR.
 """
+
 import csv
 
 from _common import add_out, out_dir, parser, report_written
@@ -22,6 +23,8 @@ print("Fig. 5: order switching with the impact velocity")
 with open(out / "fig5_contacts.csv") as fh:
     for c in csv.DictReader(fh):
         off = "never releases" if not c["t_off"] else f"releases at {float(c['t_off']):.4f} s"
-        print(f"  contact {c['pair']}: onset {float(c['t_on']):.4f} s at "
-              f"{float(c['impact_velocity']):.3f} m/s, alpha {float(c['order']):g}, {off}")
+        print(
+            f"  contact {c['pair']}: onset {float(c['t_on']):.4f} s at "
+            f"{float(c['impact_velocity']):.3f} m/s, alpha {float(c['order']):g}, {off}"
+        )
 report_written(out, ["fig5_switching.png", "fig5_contacts.csv", "fig5_contacts.json"])

@@ -6,6 +6,7 @@ fractional orders; thick lines where discs move as one body.
 
 Writes fig6_planar.png and fig6_planar.csv/json into DIR.
 """
+
 import csv
 
 from _common import add_out, out_dir, parser, report_written
@@ -14,18 +15,28 @@ from fode.scenes.report import PLANAR_ALPHAS, fig6
 from fode.scenes.sweep import add_executor_arguments
 
 p = parser(__doc__)
-p.add_argument("--alphas", default=",".join(map(str, PLANAR_ALPHAS)),
-               help="comma-separated fractional orders, one panel each")
+p.add_argument(
+    "--alphas",
+    default=",".join(map(str, PLANAR_ALPHAS)),
+    help="comma-separated fractional orders, one panel each",
+)
 p.add_argument("--t-end", type=float, default=0.25, help="simulated time in seconds")
 add_out(p)
 add_executor_arguments(p)
 args = p.parse_args()
 out = out_dir(args)
-fig6(out, alphas=[float(a) for a in args.alphas.split(",")], t_end=args.t_end,
-     workers=args.workers, scheduler=args.scheduler)
+fig6(
+    out,
+    alphas=[float(a) for a in args.alphas.split(",")],
+    t_end=args.t_end,
+    workers=args.workers,
+    scheduler=args.scheduler,
+)
 print("Fig. 6: four discs in 2-D")
 with open(out / "fig6_planar.csv") as fh:
     for row in csv.DictReader(fh):
-        print(f"  alpha = {float(row['alpha']):g}: {row['n_contacts']} contacts, "
-              f"{row['n_one_body']} moving as one body")
+        print(
+            f"  alpha = {float(row['alpha']):g}: {row['n_contacts']} contacts, "
+            f"{row['n_one_body']} moving as one body"
+        )
 report_written(out, ["fig6_planar.png", "fig6_planar.csv", "fig6_planar.json"])

@@ -8,6 +8,7 @@ curve and with the paper's exponent b = 0.468.
 
 Writes fig7_energy_ratio.png, fig7_energy_ratio.csv/json and fig7_order_fit.csv/json into DIR.
 """
+
 import json
 
 from _common import add_out, out_dir, parser, report_written
@@ -16,19 +17,29 @@ from fode.scenes.report import FIG7_FIT_NPS, FIG7_NPS, fig7
 from fode.scenes.sweep import add_executor_arguments
 
 p = parser(__doc__)
-p.add_argument("--nps", default=",".join(map(str, FIG7_NPS)),
-               help="comma-separated column lengths np, one point per law each")
-p.add_argument("--fit-nps", default=",".join(map(str, FIG7_FIT_NPS)),
-               help="comma-separated np at which the order alpha' is matched and fitted")
-p.add_argument("--steps-per-contact", type=int, default=50,
-               help="steps per binary contact time")
+p.add_argument(
+    "--nps",
+    default=",".join(map(str, FIG7_NPS)),
+    help="comma-separated column lengths np, one point per law each",
+)
+p.add_argument(
+    "--fit-nps",
+    default=",".join(map(str, FIG7_FIT_NPS)),
+    help="comma-separated np at which the order alpha' is matched and fitted",
+)
+p.add_argument("--steps-per-contact", type=int, default=50, help="steps per binary contact time")
 add_out(p)
 add_executor_arguments(p)
 args = p.parse_args()
 out = out_dir(args)
-fig7(out, nps=[int(n) for n in args.nps.split(",")],
-     fit_nps=[int(n) for n in args.fit_nps.split(",")],
-     steps_per_contact=args.steps_per_contact, workers=args.workers, scheduler=args.scheduler)
+fig7(
+    out,
+    nps=[int(n) for n in args.nps.split(",")],
+    fit_nps=[int(n) for n in args.fit_nps.split(",")],
+    steps_per_contact=args.steps_per_contact,
+    workers=args.workers,
+    scheduler=args.scheduler,
+)
 meta = json.loads((out / "fig7_energy_ratio.json").read_text())
 rows = meta["rows"]
 fit = meta["meta"]["fit"]
@@ -37,7 +48,17 @@ for law in sorted({r["law"] for r in rows}):
     sel = sorted((r for r in rows if r["law"] == law), key=lambda r: r["n_particles"])
     last = sel[-1]
     not_final = sum(1 for r in sel if not r.get("final", True))
-    print(f"  {law}: np = {last['n_particles']}: ratio {last['energy_ratio']:.4f}"
-          + (f" ({not_final} points not final)" if not_final else ""))
-report_written(out, ["fig7_energy_ratio.png", "fig7_energy_ratio.csv", "fig7_energy_ratio.json",
-                     "fig7_order_fit.csv", "fig7_order_fit.json"])
+    print(
+        f"  {law}: np = {last['n_particles']}: ratio {last['energy_ratio']:.4f}"
+        + (f" ({not_final} points not final)" if not_final else "")
+    )
+report_written(
+    out,
+    [
+        "fig7_energy_ratio.png",
+        "fig7_energy_ratio.csv",
+        "fig7_energy_ratio.json",
+        "fig7_order_fit.csv",
+        "fig7_order_fit.json",
+    ],
+)

@@ -11,6 +11,7 @@ which a binary contact never releases); every run goes on until its energy ratio
 as such. Each matched order is re-run at twice the steps per contact: the two ratios show the
 step convergence. Writes fig7_order_matching.csv/json into DIR (default fode-examples/).
 """
+
 from __future__ import annotations
 
 from _common import add_out, out_dir, parser, report_written
@@ -21,18 +22,26 @@ from fode.scenes.sweep import add_executor_arguments
 
 def main() -> None:
     p = parser(__doc__)
-    p.add_argument("--nps", default="1,2,3,5,8,12,16,20,25,30,40,50",
-                   help="comma-separated column lengths np to match ")
-    p.add_argument("--steps-per-contact", type=int, default=25,
-                   help="steps per binary contact time of the matching runs; the check runs "
-                        "use twice as many ")
+    p.add_argument(
+        "--nps", default="1,2,3,5,8,12,16,20,25,30,40,50", help="comma-separated column lengths np to match "
+    )
+    p.add_argument(
+        "--steps-per-contact",
+        type=int,
+        default=25,
+        help="steps per binary contact time of the matching runs; the check runs use twice as many ",
+    )
     add_out(p)
     add_executor_arguments(p)
     args = p.parse_args()
     out = out_dir(args)
-    rows, summary = order_matching(out, [int(n) for n in args.nps.split(",")],
-                                   steps_per_contact=args.steps_per_contact,
-                                   workers=args.workers, scheduler=args.scheduler)
+    rows, summary = order_matching(
+        out,
+        [int(n) for n in args.nps.split(",")],
+        steps_per_contact=args.steps_per_contact,
+        workers=args.workers,
+        scheduler=args.scheduler,
+    )
     print("alpha'(np) matching the event-driven energy ratio")
     print(summary)
     report_written(out, ["fig7_order_matching.csv", "fig7_order_matching.json"])

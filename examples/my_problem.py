@@ -15,6 +15,7 @@ Each function takes no arguments and returns a dict with
 Without ``exact`` the study is reference-free: it measures |y_N - y_2N| between successive
 refinements, whose EOC tends to the method's order just as the error's does.
 """
+
 import numpy as np
 
 

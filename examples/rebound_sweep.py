@@ -9,6 +9,7 @@ Writes rebound_sweep.png into DIR.
 (The same sweep from the command line: ``fode rebound --law fractional --k 5000 --c 0.4
 --mass 0.0042 --velocity 0.2 --sweep alpha=0:0.6:61``.)
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -27,11 +28,18 @@ def main() -> None:
     out = out_dir(args)
     rows = alpha_table(np.linspace(0.0, 0.6, args.count), args.steps)
     print(f"critical order (release='overlap'): {critical_alpha():.10f}")
-    print(f"{'alpha':>6} {'release':>8} {'e fode':>12} {'e exact':>12} {'rel.err':>9} {'t_c fode':>12} {'t_c exact':>12} {'rel.err':>9}")
-    f = lambda x, spec: "-".rjust(int(spec.split(".")[0])) if x is None else format(x, spec)
+    print(
+        f"{'alpha':>6} {'release':>8} {'e fode':>12} {'e exact':>12} {'rel.err':>9} {'t_c fode':>12} {'t_c exact':>12} {'rel.err':>9}"
+    )
+
+    def f(x, spec):
+        return "-".rjust(int(spec.split(".")[0])) if x is None else format(x, spec)
+
     for r in rows:
-        print(f"{r['alpha']:6.3f} {r['release']:>8} {r['e']:12.8f} {r['e_analytic']:12.8f} {f(r['e_rel_err'], '9.1e')} "
-              f"{f(r['t_c'], '12.8f')} {f(r['t_c_analytic'], '12.8f')} {f(r['t_c_rel_err'], '9.1e')}")
+        print(
+            f"{r['alpha']:6.3f} {r['release']:>8} {r['e']:12.8f} {r['e_analytic']:12.8f} {f(r['e_rel_err'], '9.1e')} "
+            f"{f(r['t_c'], '12.8f')} {f(r['t_c_analytic'], '12.8f')} {f(r['t_c_rel_err'], '9.1e')}"
+        )
     import matplotlib
 
     matplotlib.use("Agg")
@@ -43,10 +51,19 @@ def main() -> None:
         x = [r["alpha"] for r in sel]
         a1.plot(x, [r["e_analytic"] for r in sel], "-", label=f"exact, {release}")
         a1.plot(x, [r["e"] for r in sel], mk, ms=4, label=f"fode, {release}")
-        a2.plot(x, [r["t_c_analytic"] * 1e3 if r["t_c_analytic"] else np.nan for r in sel], "-", label=f"exact, {release}")
+        a2.plot(
+            x,
+            [r["t_c_analytic"] * 1e3 if r["t_c_analytic"] else np.nan for r in sel],
+            "-",
+            label=f"exact, {release}",
+        )
         a2.plot(x, [r["t_c"] * 1e3 if r["t_c"] else np.nan for r in sel], mk, ms=4, label=f"fode, {release}")
-    a1.set_xlabel("alpha"); a1.set_ylabel("restitution e"); a1.legend(fontsize=8)
-    a2.set_xlabel("alpha"); a2.set_ylabel("contact time (ms)"); a2.legend(fontsize=8)
+    a1.set_xlabel("alpha")
+    a1.set_ylabel("restitution e")
+    a1.legend(fontsize=8)
+    a2.set_xlabel("alpha")
+    a2.set_ylabel("contact time (ms)")
+    a2.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "rebound_sweep.png", dpi=110)
     report_written(out, ["rebound_sweep.png"])

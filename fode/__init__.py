@@ -22,6 +22,7 @@ Examples
 >>> print(f"{fode.mittag_leffler(-1.0, 2.0):.12f}")  # E_2(-1) = cos(1)
 0.540302305868
 """
+
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any

@@ -11,6 +11,7 @@ Hypothesis profiles (no deadline in any: no test may pass or fail on timing):
 Each property test states its budget as ``n_examples(n)``: ``n`` in ``ci`` and ``dev``, 20 n in
 ``explore``. Cases that must always run are ``@example``s.
 """
+
 from __future__ import annotations
 
 import functools
@@ -20,8 +21,9 @@ import numpy as np
 from hypothesis import settings
 
 _BASE = 100  # a profile's max_examples relative to this scales every test's budget
-settings.register_profile("ci", derandomize=True, database=None, max_examples=_BASE, deadline=None,
-                          print_blob=True)
+settings.register_profile(
+    "ci", derandomize=True, database=None, max_examples=_BASE, deadline=None, print_blob=True
+)
 settings.register_profile("dev", max_examples=_BASE, deadline=None)
 settings.register_profile("explore", max_examples=20 * _BASE, deadline=None)
 # --hypothesis-profile (applied by hypothesis' plugin after this import) overrides this choice
@@ -33,7 +35,7 @@ def n_examples(n: int) -> int:
     return max(1, n * settings.default.max_examples // _BASE)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def ml_ref(z: float, alpha: float, beta: float = 1.0, dps: int = 30) -> float:
     """E_{alpha,beta}(z) from the mpmath reference (independent of fode's fast code)."""
     from fode.verification.reference import mittag_leffler_mp

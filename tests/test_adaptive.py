@@ -3,6 +3,7 @@
 Exact values come from the catalogue's mpmath closed forms (``fode.verification.exact``) or
 from scipy's solve_ivp for order 1; none from fode's own float64 code.
 """
+
 from __future__ import annotations
 
 import math
@@ -27,28 +28,31 @@ def max_err(problem, res):
 
 
 # ------------------------------------------------------------------------- bad input ---
-@pytest.mark.parametrize("kw, word", [
-    (dict(rtol=-1e-6), "rtol"),
-    (dict(rtol=math.nan), "rtol"),
-    (dict(rtol="x"), "rtol"),
-    (dict(atol=-1.0), "atol"),
-    (dict(atol=[math.nan]), "atol"),
-    (dict(atol=[1e-6, 1e-6, 1e-6]), "atol"),
-    (dict(rtol=0.0, atol=0.0), "both be zero"),
-    (dict(rtol=1e-6, h=0.01), "h or n_steps"),
-    (dict(atol=1e-6, n_steps=100), "rtol/atol"),
-    (dict(method="flmm-trap", rtol=1e-6), "convolution quadratures"),
-    (dict(method="flmm-bdf2", atol=1e-6), "uniform grids"),
-    (dict(t_eval=[0.5, 1.5]), "t_eval"),
-    (dict(t_eval=[-0.1, 0.5]), "t_eval"),
-    (dict(t_eval=[0.5, 0.2]), "t_eval must be sorted"),
-    (dict(t_eval=[[0.5]]), "t_eval"),
-    (dict(first_step=-1.0), "first_step"),
-    (dict(first_step=2.0), "first_step"),
-    (dict(max_step=0.0), "max_step"),
-    (dict(max_step=math.nan), "max_step"),
-    (dict(h=0.1, t_eval=[0.5]), "t_eval"),
-])
+@pytest.mark.parametrize(
+    "kw, word",
+    [
+        (dict(rtol=-1e-6), "rtol"),
+        (dict(rtol=math.nan), "rtol"),
+        (dict(rtol="x"), "rtol"),
+        (dict(atol=-1.0), "atol"),
+        (dict(atol=[math.nan]), "atol"),
+        (dict(atol=[1e-6, 1e-6, 1e-6]), "atol"),
+        (dict(rtol=0.0, atol=0.0), "both be zero"),
+        (dict(rtol=1e-6, h=0.01), "h or n_steps"),
+        (dict(atol=1e-6, n_steps=100), "rtol/atol"),
+        (dict(method="flmm-trap", rtol=1e-6), "convolution quadratures"),
+        (dict(method="flmm-bdf2", atol=1e-6), "uniform grids"),
+        (dict(t_eval=[0.5, 1.5]), "t_eval"),
+        (dict(t_eval=[-0.1, 0.5]), "t_eval"),
+        (dict(t_eval=[0.5, 0.2]), "t_eval must be sorted"),
+        (dict(t_eval=[[0.5]]), "t_eval"),
+        (dict(first_step=-1.0), "first_step"),
+        (dict(first_step=2.0), "first_step"),
+        (dict(max_step=0.0), "max_step"),
+        (dict(max_step=math.nan), "max_step"),
+        (dict(h=0.1, t_eval=[0.5]), "t_eval"),
+    ],
+)
 def test_bad_input_names_the_parameter(kw, word):
     with pytest.raises(ValueError, match=word):
         fode.solve(decay, (0, 1), [1.0, 2.0], 0.5, **kw)
@@ -74,8 +78,15 @@ def test_default_is_adaptive_and_lands_on_t_end():
 @pytest.mark.slow
 # ------------------------------------------------------------------ proportionality ---
 @pytest.mark.parametrize("method", ["pece", "pi-trap"])
-@pytest.mark.parametrize("make", [lambda: ex.relaxation(0.3), lambda: ex.relaxation(0.8),
-                                  lambda: ex.multi_order_system(0.6), lambda: ex.relaxation(1.5)])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: ex.relaxation(0.3),
+        lambda: ex.relaxation(0.8),
+        lambda: ex.multi_order_system(0.6),
+        lambda: ex.relaxation(1.5),
+    ],
+)
 def test_tolerance_proportionality(make, method):
     p = make()
     tols = [1e-3, 1e-4, 1e-5, 1e-6]
@@ -86,7 +97,7 @@ def test_tolerance_proportionality(make, method):
         errs.append(max_err(p, r))
     slope = np.polyfit(np.log10(tols), np.log10(errs), 1)[0]
     assert 0.7 <= slope <= 1.3, (errs, slope)
-    assert all(0.01 * t < e < 10 * t for e, t in zip(errs, tols)), errs
+    assert all(0.01 * t < e < 10 * t for e, t in zip(errs, tols, strict=False)), errs
 
 
 def test_proportionality_quick():
@@ -94,13 +105,15 @@ def test_proportionality_quick():
     tols = [1e-3, 1e-4, 1e-5]
     errs = [max_err(p, fode.solve(p.fun, p.t_span, p.y0, 0.5, rtol=t, atol=t)) for t in tols]
     slope = np.polyfit(np.log10(tols), np.log10(errs), 1)[0]
-    assert 0.7 <= slope <= 1.3 and all(0.01 * t < e < 10 * t for e, t in zip(errs, tols)), errs
+    assert 0.7 <= slope <= 1.3 and all(0.01 * t < e < 10 * t for e, t in zip(errs, tols, strict=False)), errs
 
 
 def test_pi_rect_adaptive_converges():
     p = ex.relaxation(0.5)
-    errs = [max_err(p, fode.solve(p.fun, p.t_span, p.y0, 0.5, rtol=tol, atol=tol, method="pi-rect"))
-            for tol in (1e-2, 1e-3, 1e-4)]
+    errs = [
+        max_err(p, fode.solve(p.fun, p.t_span, p.y0, 0.5, rtol=tol, atol=tol, method="pi-rect"))
+        for tol in (1e-2, 1e-3, 1e-4)
+    ]
     assert errs[0] > errs[1] > errs[2] and errs[2] < 1e-3
 
 
@@ -143,7 +156,7 @@ def test_first_step_estimate_follows_the_h_2a_law(method, a):
         ests.append(abs(st.est[0]))
     g = math.gamma
     derived = (g(a + 1) / g(2 * a + 1)) / (g(a + 1) / g(2 * a + 1) - 1 / g(a + 2))
-    for e, est in zip(errs, ests):
+    for e, est in zip(errs, ests, strict=False):
         assert derived / 1.5 <= est / e <= 1.5 * derived
     for seq in (errs, ests):
         slope = math.log10(seq[0] / seq[2]) / 2
@@ -190,8 +203,9 @@ def test_order_one_agrees_with_solve_ivp():
     def osc(t, y):
         return np.array([y[1], -y[0] - 0.1 * y[1] + np.sin(3 * t)])
 
-    ref = scipy.integrate.solve_ivp(osc, (0, 10), [1.0, 0.0], method="DOP853", rtol=1e-13, atol=1e-13,
-                                    dense_output=True)
+    ref = scipy.integrate.solve_ivp(
+        osc, (0, 10), [1.0, 0.0], method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True
+    )
     for method in ("pece", "pi-trap"):
         r = fode.solve(osc, (0, 10), [1.0, 0.0], 1.0, rtol=1e-9, atol=1e-9, method=method)
         assert r.status == 0
@@ -232,8 +246,8 @@ def test_jump_in_forcing_rejects_then_recovers():
     assert r.status == 0 and r.nrejected > 0
     h = np.diff(r.t)
     k = int(np.searchsorted(r.t, 0.5))
-    assert h[k - 3:k + 2].min() < 1e-3 * h[k - 6]  # the jump is resolved by short steps
-    assert h[-1] > 100 * h[k - 3:k + 2].min()  # and the steps grow again afterwards
+    assert h[k - 3 : k + 2].min() < 1e-3 * h[k - 6]  # the jump is resolved by short steps
+    assert h[-1] > 100 * h[k - 3 : k + 2].min()  # and the steps grow again afterwards
     for i in list(range(k - 3, k + 4)) + [r.t.size - 1]:
         assert abs(r.y[0, i] - _exact_jump(r.t[i])) < 1e-5
 

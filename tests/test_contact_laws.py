@@ -4,6 +4,7 @@ References are independent of the code under test: scipy's solve_ivp on the ordi
 contact ODEs, closed forms (sin, cos, exp, Hertz's Gamma-function contact time) and the
 Volterra identity of the Mittag-Leffler solution evaluated by mpmath quadrature.
 """
+
 from __future__ import annotations
 
 import math
@@ -24,7 +25,6 @@ from fode.contact.analytic import (
     critical_alpha,
     fractional_dimensionless,
     fractional_rebound,
-    linear_parameters,
     linear_rebound,
     linear_trajectory,
     mittag_leffler_series,
@@ -41,13 +41,14 @@ M = 0.0042  # the paper's particle mass (kg)
 
 # ----------------------------------------------------------------------------- forces
 
+
 def test_force_formulas_vectorised():
     z = np.array([0.0, 1e-4, 2e-4, 3e-4])
     zd = np.array([0.2, 0.1, -0.1, -0.3])
     lin = LinearSpringDashpot(5000.0, 0.4)
     np.testing.assert_allclose(lin.force(z, zd), 0.4 * zd + 5000.0 * z, rtol=1e-15)
     kk = KuwabaraKono(1e6, 30.0)
-    np.testing.assert_allclose(kk.force(z, zd), 30.0 * zd * z ** 0.5 + 1e6 * z ** 1.5, rtol=1e-14)
+    np.testing.assert_allclose(kk.force(z, zd), 30.0 * zd * z**0.5 + 1e6 * z**1.5, rtol=1e-14)
     assert kk.force(-1e-4, 0.0) < 0  # Eq. 8 keeps sign(z)
     assert lin.memory_order is None and kk.memory_order is None
     assert not lin.tracks_max_overlap and lin.at_onset(0.2, 3) is lin
@@ -78,14 +79,16 @@ def test_fractional_limits_and_memory():
     np.testing.assert_array_equal(dashpot.force(z, zd), c * zd)
     f = Fractional(k, c, 0.3)
     assert f.memory_order == pytest.approx(0.7)
-    assert f.stiffness_factor == pytest.approx(c ** 0.3 * k ** 0.7, rel=1e-15)
-    np.testing.assert_allclose(f.force(z, zd, w=w), c ** 0.3 * k ** 0.7 * w, rtol=1e-15)
+    assert f.stiffness_factor == pytest.approx(c**0.3 * k**0.7, rel=1e-15)
+    np.testing.assert_allclose(f.force(z, zd, w=w), c**0.3 * k**0.7 * w, rtol=1e-15)
     with pytest.raises(ValueError, match="w"):
         f.force(z, zd)
 
 
 def test_variable_order_resolved_at_onset():
-    law = Fractional(5000.0, 0.4, lambda impact_velocity, cluster_size: min(0.9, 0.1 * cluster_size + impact_velocity))
+    law = Fractional(
+        5000.0, 0.4, lambda impact_velocity, cluster_size: min(0.9, 0.1 * cluster_size + impact_velocity)
+    )
     with pytest.raises(ValueError, match="at_onset"):
         _ = law.memory_order
     fixed = law.at_onset(0.2, 3)
@@ -94,23 +97,26 @@ def test_variable_order_resolved_at_onset():
         Fractional(1.0, 1.0, lambda **kw: 1.5).at_onset(0.2, 1)
 
 
-@pytest.mark.parametrize("make, word", [
-    (lambda: LinearSpringDashpot(-1.0, 0.1), "k"),
-    (lambda: LinearSpringDashpot(1.0, -0.1), "c"),
-    (lambda: KuwabaraKono(0.0, 0.1), "k"),
-    (lambda: WaltonBraun(1.0, 0.5), "k_unload"),
-    (lambda: Fractional(1.0, 1.0, 1.2), "alpha"),
-    (lambda: Fractional(1.0, 1.0, -0.1), "alpha"),
-    (lambda: Fractional(1.0, 1.0, float("nan")), "alpha"),
-    (lambda: Fractional(1.0, 0.0, 0.5), "c"),
-    (lambda: law_from_name("hertz", k=1.0, c=1.0), "law"),
-    (lambda: law_from_name("walton-braun", k=1.0), "k_unload"),
-    (lambda: LinearSpringDashpot.from_restitution(0.8, 1e-3, -M), "mass"),
-    (lambda: LinearSpringDashpot.from_restitution(1.5, 1e-3, M), "e"),
-    (lambda: LinearSpringDashpot(1.0, 0.1).restitution(M, release="gap"), "release"),
-    (lambda: linear_rebound(1.0, 0.1, M, velocity=0.0), "velocity"),
-    (lambda: calibrate_kuwabara_kono(0.8, 1e-3, M, velocity=-0.2), "velocity"),
-])
+@pytest.mark.parametrize(
+    "make, word",
+    [
+        (lambda: LinearSpringDashpot(-1.0, 0.1), "k"),
+        (lambda: LinearSpringDashpot(1.0, -0.1), "c"),
+        (lambda: KuwabaraKono(0.0, 0.1), "k"),
+        (lambda: WaltonBraun(1.0, 0.5), "k_unload"),
+        (lambda: Fractional(1.0, 1.0, 1.2), "alpha"),
+        (lambda: Fractional(1.0, 1.0, -0.1), "alpha"),
+        (lambda: Fractional(1.0, 1.0, float("nan")), "alpha"),
+        (lambda: Fractional(1.0, 0.0, 0.5), "c"),
+        (lambda: law_from_name("hertz", k=1.0, c=1.0), "law"),
+        (lambda: law_from_name("walton-braun", k=1.0), "k_unload"),
+        (lambda: LinearSpringDashpot.from_restitution(0.8, 1e-3, -M), "mass"),
+        (lambda: LinearSpringDashpot.from_restitution(1.5, 1e-3, M), "e"),
+        (lambda: LinearSpringDashpot(1.0, 0.1).restitution(M, release="gap"), "release"),
+        (lambda: linear_rebound(1.0, 0.1, M, velocity=0.0), "velocity"),
+        (lambda: calibrate_kuwabara_kono(0.8, 1e-3, M, velocity=-0.2), "velocity"),
+    ],
+)
 def test_bad_input_names_the_parameter(make, word):
     with pytest.raises(ValueError, match=word):
         make()
@@ -118,9 +124,13 @@ def test_bad_input_names_the_parameter(make, word):
 
 # ------------------------------------------------------------------------ linear law
 
+
 def _ode_rebound(force, mass, v0, release, t_end):
     """Independent reference: solve_ivp (DOP853, rtol 1e-12) with a located release event."""
-    rhs = lambda t, y: [y[1], -force(y[0], y[1]) / mass]
+
+    def rhs(t, y):
+        return [y[1], -force(y[0], y[1]) / mass]
+
     ev = (lambda t, y: y[0]) if release == "overlap" else (lambda t, y: force(y[0], y[1]))
     ev.terminal, ev.direction = True, -1
     s = solve_ivp(rhs, (0.0, t_end), [0.0, v0], method="DOP853", rtol=1e-12, atol=1e-20, events=ev)
@@ -141,7 +151,9 @@ def test_linear_force_release_overdamped_and_overlap_never():
     k, c, m = 1.0, 5.0, 1.0  # gamma = 2.5 > omega0 = 1
     r = linear_rebound(k, c, m, 1.0, "force")
     ref_e, ref_t = _ode_rebound(lambda z, v: c * v + k * z, m, 1.0, "force", 100.0)
-    assert r.restitution == pytest.approx(ref_e, rel=1e-9) and r.contact_time == pytest.approx(ref_t, rel=1e-9)
+    assert r.restitution == pytest.approx(ref_e, rel=1e-9) and r.contact_time == pytest.approx(
+        ref_t, rel=1e-9
+    )
     never = linear_rebound(k, c, m, 1.0, "overlap")
     assert not never.released and never.restitution == 0.0 and math.isinf(never.contact_time)
 
@@ -157,8 +169,15 @@ def test_linear_from_restitution_round_trip(e, release):
 def test_linear_trajectory_with_gravity_matches_ode():
     k, c, m, v0, g = 50.0, 0.05, M, 0.3, 9.81
     t = np.linspace(0.0, 0.05, 7)
-    s = solve_ivp(lambda t, y: [y[1], g - (c * y[1] + k * y[0]) / m], (0, 0.05), [0, v0],
-                  t_eval=t, rtol=1e-12, atol=1e-16, method="DOP853")
+    s = solve_ivp(
+        lambda t, y: [y[1], g - (c * y[1] + k * y[0]) / m],
+        (0, 0.05),
+        [0, v0],
+        t_eval=t,
+        rtol=1e-12,
+        atol=1e-16,
+        method="DOP853",
+    )
     z, zd = linear_trajectory(k, c, m, v0, t, gravity=g)
     np.testing.assert_allclose(z, s.y[0], rtol=1e-8, atol=1e-14)
     np.testing.assert_allclose(zd, s.y[1], rtol=1e-8, atol=1e-12)
@@ -166,19 +185,37 @@ def test_linear_trajectory_with_gravity_matches_ode():
 
 # --------------------------------------------------------------------- Walton-Braun law
 
+
 @pytest.mark.parametrize("release", ["overlap", "force"])
 def test_walton_braun_time_and_inverse(release):
     k, ku = 1000.0, 2500.0
     e = math.sqrt(k / ku)
     # reference: piecewise solve_ivp (loading to the peak, unloading to z_p, free flight)
-    s1 = solve_ivp(lambda t, y: [y[1], -k * y[0] / M], (0, 1), [0, 0.2], rtol=1e-12, atol=1e-18,
-                   method="DOP853", events=lambda t, y: y[1])
+    s1 = solve_ivp(
+        lambda t, y: [y[1], -k * y[0] / M],
+        (0, 1),
+        [0, 0.2],
+        rtol=1e-12,
+        atol=1e-18,
+        method="DOP853",
+        events=lambda t, y: y[1],
+    )
     zm = s1.y_events[0][0][0]
     zp = zm * (1 - k / ku)
-    ev = lambda t, y: y[0] - zp
+
+    def ev(t, y):
+        return y[0] - zp
+
     ev.terminal = True
-    s2 = solve_ivp(lambda t, y: [y[1], -ku * (y[0] - zp) / M], (0, 1), [zm, 0.0], rtol=1e-12,
-                   atol=1e-18, method="DOP853", events=ev)
+    s2 = solve_ivp(
+        lambda t, y: [y[1], -ku * (y[0] - zp) / M],
+        (0, 1),
+        [zm, 0.0],
+        rtol=1e-12,
+        atol=1e-18,
+        method="DOP853",
+        events=ev,
+    )
     v = s2.y_events[0][0][1]
     t_ref = s1.t_events[0][0] + s2.t_events[0][0] + (zp / -v if release == "overlap" else 0.0)
     assert -v / 0.2 == pytest.approx(e, rel=1e-9)
@@ -189,9 +226,10 @@ def test_walton_braun_time_and_inverse(release):
 
 # ------------------------------------------------------------------ Kuwabara-Kono law
 
+
 def test_kuwabara_kono_hertz_limit():
     # undamped Hertz: s_c = 2 zeta_max sqrt(pi) Gamma(7/5) / Gamma(9/10), zeta_max = (5/4)^(2/5)
-    zmax = 1.25 ** 0.4
+    zmax = 1.25**0.4
     s_c = 2 * zmax * math.sqrt(math.pi) * math.gamma(1.4) / math.gamma(0.9)
     r = kuwabara_kono_dimensionless(0.0)
     assert r.contact_time == pytest.approx(s_c, rel=1e-9)
@@ -210,6 +248,7 @@ def test_kuwabara_kono_calibration(release):
 
 
 # ------------------------------------------------------------------- fractional law
+
 
 def test_mittag_leffler_series_exact_cases():
     for x in (0.3, 2.0, 7.5, 20.0):
@@ -231,7 +270,10 @@ def test_fractional_solution_satisfies_volterra_identity():
     """z'' = -D^a z with z(0)=0, z'(0)=1 gives z'(t) + I^(2-a)[z'](t) = 1 (mpmath quadrature)."""
     a = 0.35
     g = 2 - a
-    dz = lambda s: mittag_leffler_series(-float(s) ** g, g, 1.0)
+
+    def dz(s):
+        return mittag_leffler_series(-(float(s) ** g), g, 1.0)
+
     for t in (0.7, 2.5):
         integral = mpmath.quad(lambda s, t=t: (t - s) ** (1 - a) * dz(s), [0, t]) / mpmath.gamma(2 - a)
         assert dz(t) + float(integral) == pytest.approx(1.0, abs=1e-12)
@@ -239,9 +281,11 @@ def test_fractional_solution_satisfies_volterra_identity():
 
 def test_fractional_limits_and_monotone_restitution():
     spring = fractional_dimensionless(0.0)
-    assert spring.contact_time == pytest.approx(math.pi, rel=1e-14) and spring.restitution == pytest.approx(1.0, rel=1e-14)
+    assert spring.contact_time == pytest.approx(math.pi, rel=1e-14) and spring.restitution == pytest.approx(
+        1.0, rel=1e-14
+    )
     es = [fractional_dimensionless(a).restitution for a in (0.0, 0.1, 0.2, 0.3)]
-    assert all(x > y for x, y in zip(es, es[1:])) and all(0 < x <= 1 for x in es)
+    assert all(x > y for x, y in zip(es, es[1:], strict=False)) and all(0 < x <= 1 for x in es)
     assert not fractional_dimensionless(1.0).released
     # force release: contact ends at the first zero of E_{g,g}; it exists beyond the critical order
     f = fractional_dimensionless(0.6, release="force")
@@ -260,7 +304,7 @@ def test_fractional_rebound_scaling():
     k, c, a, v0 = 5000.0, 0.4, 0.3, 0.2
     r = fractional_rebound(k, c, a, M, v0)
     d = fractional_dimensionless(a)
-    T = (c ** a * k ** (1 - a) / M) ** (-1 / (2 - a))
+    T = (c**a * k ** (1 - a) / M) ** (-1 / (2 - a))
     assert r.contact_time == pytest.approx(d.contact_time * T, rel=1e-14)
     assert r.restitution == d.restitution
     assert r.max_overlap == pytest.approx(d.max_overlap * v0 * T, rel=1e-14)

@@ -1,5 +1,6 @@
 """Reference-free convergence studies (successive, Richardson, finer run), the untimed warm-up,
 and ``fode convergence FILE.py:FUNCTION`` on a user's problem file."""
+
 from __future__ import annotations
 
 import csv
@@ -30,7 +31,7 @@ def synthetic_solver(p=(1.5, 3.0), C=(1.0, 1.0)):
         t0, t1 = t_span
         h = (t1 - t0) / n_steps
         t = t0 + h * np.arange(n_steps + 1)
-        y = np.stack([np.sin(20 * t) + c * h**q * (1 + t) for q, c in zip(p, C)])
+        y = np.stack([np.sin(20 * t) + c * h**q * (1 + t) for q, c in zip(p, C, strict=False)])
         return SimpleNamespace(t=t, y=y, status=0, message="done")
 
     solver.calls = calls
@@ -43,19 +44,39 @@ def _fun(t, y):
 
 # ---------------------------------------------------------------- the arithmetic, exactly
 
+
 def test_successive_differences_give_the_exact_order_of_a_known_error():
     solver = synthetic_solver()
     steps = (8, 16, 32, 64)
     for norm in ("final", "max"):
-        tab = convergence(_fun, (0.0, T), [1.0, 1.0], 0.5, method="x", n_steps=steps, norm=norm,
-                          reference="successive", solver=solver)
+        tab = convergence(
+            _fun,
+            (0.0, T),
+            [1.0, 1.0],
+            0.5,
+            method="x",
+            n_steps=steps,
+            norm=norm,
+            reference="successive",
+            solver=solver,
+        )
         # component 0 (order 1.5) dominates the max over components
         np.testing.assert_allclose(tab.eoc, 1.5, rtol=0, atol=1e-9)
         h = T / np.array(steps[:-1])
         np.testing.assert_allclose(tab.errors, h**1.5 * (1 - 2**-1.5) * (1 + T), rtol=1e-9)
         assert tab.against == ["N=16", "N=32", "N=64"] and list(tab.n_steps) == [8, 16, 32]
-        only1 = convergence(_fun, (0.0, T), [1.0, 1.0], 0.5, method="x", n_steps=steps, norm=norm,
-                            reference="successive", component=1, solver=solver)
+        only1 = convergence(
+            _fun,
+            (0.0, T),
+            [1.0, 1.0],
+            0.5,
+            method="x",
+            n_steps=steps,
+            norm=norm,
+            reference="successive",
+            component=1,
+            solver=solver,
+        )
         np.testing.assert_allclose(only1.eoc, 3.0, rtol=0, atol=1e-9)
 
 
@@ -63,8 +84,18 @@ def test_richardson_and_finer_reference_recover_a_known_error():
     solver = synthetic_solver(p=(2.0,), C=(0.3,))
     steps = (8, 16, 32, 64)
     h = T / np.array(steps)
-    study = convergence(_fun, (0.0, T), [1.0], 0.5, method="x", n_steps=steps, norm="max",
-                        reference=["richardson", "finest"], reference_n_steps=512, solver=solver)
+    study = convergence(
+        _fun,
+        (0.0, T),
+        [1.0],
+        0.5,
+        method="x",
+        n_steps=steps,
+        norm="max",
+        reference=["richardson", "finest"],
+        reference_n_steps=512,
+        solver=solver,
+    )
     rich, fine = study.table("x", "richardson"), study.table("x", "finest")
     # a pure h^2 error: the extrapolation is the exact solution, errors are exactly 0.3 h^2 (1 + T)
     np.testing.assert_allclose(rich.errors, 0.3 * h[:-1] ** 2 * (1 + T), rtol=1e-9)
@@ -74,6 +105,7 @@ def test_richardson_and_finer_reference_recover_a_known_error():
 
 
 # ---------------------------------------------------------------- against an exact solution
+
 
 @pytest.mark.parametrize("method, theory", [("pi-rect", 1.0), ("pece", 1.5), ("flmm-trap", 2.0)])
 def test_reference_free_eoc_agrees_with_exact_eoc(method, theory):
@@ -95,8 +127,14 @@ def test_reference_free_eoc_agrees_with_exact_eoc(method, theory):
 
 def test_problem_objects_dicts_and_reference_choice():
     p = relaxation_problem(0.5)
-    as_dict = {"fun": p.fun, "t_span": p.t_span, "y0": p.y0, "alpha": p.alpha,
-               "exact": lambda t: erfcx(np.sqrt(t)), "name": "relax"}
+    as_dict = {
+        "fun": p.fun,
+        "t_span": p.t_span,
+        "y0": p.y0,
+        "alpha": p.alpha,
+        "exact": lambda t: erfcx(np.sqrt(t)),
+        "name": "relax",
+    }
     tab = convergence(as_dict, n_steps=(32, 64))
     assert isinstance(tab, ConvergenceTable) and tab.reference == "exact" and tab.problem == "relax"
     ref = abs(fode.solve(p.fun, p.t_span, p.y0, 0.5, n_steps=32).y[0, -1] - erfcx(1.0))
@@ -108,15 +146,18 @@ def test_problem_objects_dicts_and_reference_choice():
     assert isinstance(both, ConvergenceStudy) and [t.method for t in both] == ["pece", "pi-rect"]
 
 
-@pytest.mark.parametrize("kwargs, word", [
-    ({"reference": "exact"}, "exact solution"),
-    ({"reference": "bogus"}, "reference"),
-    ({"n_steps": (64, 128)}, "at least 3"),
-    ({"n_steps": (64, 128, 512)}, "constant integer factor"),
-    ({"reference": "finest", "reference_n_steps": 100}, "reference_n_steps"),
-    ({"reference": "finest", "reference_n_steps": 1000, "norm": "max"}, "multiple"),
-    ({"reference": "richardson", "order": -1.0}, "order"),
-])
+@pytest.mark.parametrize(
+    "kwargs, word",
+    [
+        ({"reference": "exact"}, "exact solution"),
+        ({"reference": "bogus"}, "reference"),
+        ({"n_steps": (64, 128)}, "at least 3"),
+        ({"n_steps": (64, 128, 512)}, "constant integer factor"),
+        ({"reference": "finest", "reference_n_steps": 100}, "reference_n_steps"),
+        ({"reference": "finest", "reference_n_steps": 1000, "norm": "max"}, "multiple"),
+        ({"reference": "richardson", "order": -1.0}, "order"),
+    ],
+)
 def test_reference_free_rejects_bad_arguments(kwargs, word):
     args = {"n_steps": (64, 128, 256), "solver": synthetic_solver(), "method": "x", **kwargs}
     with pytest.raises(ValueError, match=word):
@@ -132,6 +173,7 @@ def test_problem_and_loose_arguments_together_is_an_error():
 
 # ---------------------------------------------------------------- warm-up excluded from the times
 
+
 def test_warmup_run_is_untimed_and_stated(monkeypatch):
     clock = [0.0]
     monkeypatch.setattr(conv_module, "_clock", lambda: clock[0])
@@ -141,21 +183,38 @@ def test_warmup_run_is_untimed_and_stated(monkeypatch):
         clock[0] += 100.0 if not inner.calls else n_steps / 8
         return inner(*args, n_steps=n_steps, **kw)
 
-    tab = convergence(_fun, (0.0, T), [1.0, 1.0], 0.5, method="x", n_steps=(8, 16, 32),
-                      reference="successive", solver=solver)
+    tab = convergence(
+        _fun,
+        (0.0, T),
+        [1.0, 1.0],
+        0.5,
+        method="x",
+        n_steps=(8, 16, 32),
+        reference="successive",
+        solver=solver,
+    )
     assert inner.calls == [8, 8, 16, 32]
     np.testing.assert_array_equal(tab.times, [1.0, 2.0])
     assert "excluding one untimed warm-up run at N = 8" in tab.to_markdown()
     inner.calls.clear()
-    cold = convergence(_fun, (0.0, T), [1.0, 1.0], 0.5, method="x", n_steps=(8, 16, 32),
-                       reference="successive", solver=solver, warmup=False)
+    cold = convergence(
+        _fun,
+        (0.0, T),
+        [1.0, 1.0],
+        0.5,
+        method="x",
+        n_steps=(8, 16, 32),
+        reference="successive",
+        solver=solver,
+        warmup=False,
+    )
     np.testing.assert_array_equal(cold.times, [100.0, 2.0])
     assert "first row includes one-time warm-up" in cold.to_markdown()
 
 
 # ---------------------------------------------------------------- the command on a user's file
 
-USER_FILE = '''
+USER_FILE = """
 import numpy as np
 from scipy.special import erfcx
 
@@ -168,7 +227,7 @@ def no_exact():
     del d["exact"]
     d["name"] = "free"
     return d
-'''
+"""
 
 
 def _read_csv(path):
@@ -180,16 +239,35 @@ def test_cli_runs_a_user_file_and_writes_csv_png_md(tmp_path, capsys):
     user = tmp_path / "user_problem.py"
     user.write_text(USER_FILE)
     out = tmp_path / "out"
-    rc = main(["convergence", f"{user}:problem", "--methods", "pece,pi-rect", "--n-min", "64",
-               "--n-max", "512", "--reference", "exact,successive", "--out", str(out)])
+    rc = main(
+        [
+            "convergence",
+            f"{user}:problem",
+            "--methods",
+            "pece,pi-rect",
+            "--n-min",
+            "64",
+            "--n-max",
+            "512",
+            "--reference",
+            "exact,successive",
+            "--out",
+            str(out),
+        ]
+    )
     text = capsys.readouterr().out
     assert rc == 0, text
     assert "reference `successive`" in text and "against the exact solution" in text and "warm-up" in text
     rows = _read_csv(out / "relax-user.csv")
     assert {(r["method"], r["reference"]) for r in rows} == {
-        ("pece", "exact"), ("pece", "successive"), ("pi-rect", "exact"), ("pi-rect", "successive")}
-    last = {(r["method"], r["reference"]): float(r["eoc"]) for r in rows if r["N"] in ("256", "512")
-            and r["eoc"]}
+        ("pece", "exact"),
+        ("pece", "successive"),
+        ("pi-rect", "exact"),
+        ("pi-rect", "successive"),
+    }
+    last = {
+        (r["method"], r["reference"]): float(r["eoc"]) for r in rows if r["N"] in ("256", "512") and r["eoc"]
+    }
     assert abs(last[("pece", "exact")] - 1.5) < 0.1 and abs(last[("pece", "successive")] - 1.5) < 0.1
     assert abs(last[("pi-rect", "successive")] - 1.0) < 0.1
     exact_err = [float(r["error"]) for r in rows if r["reference"] == "exact" and r["method"] == "pece"]
@@ -215,12 +293,21 @@ BAD_FILES = [
     ("def problem():\n    return [1, 2]\n", "{file}", "returned list, not a dict"),
     ("def problem():\n    return None\n", "{file}:problem", "returned NoneType"),
     ("def problem():\n    return {'fun': abs, 't_span': (0, 1), 'y0': [1.0]}\n", "{file}", "lacks 'alpha'"),
-    ("def problem():\n    return {'fun': abs, 't_span': (0, 1), 'y0': [1.0], 'alpha': 0.5, 'exact': 2}\n",
-     "{file}", "'exact' must be a callable"),
-    ("def problem():\n    return {'fun': abs, 't_span': (0, 1), 'y0': [1.0], 'alpha': 0.5, 'y_exact': 2}\n",
-     "{file}", "unknown key(s) 'y_exact'"),
-    ("def problem():\n    return {'fun': 3, 't_span': (0, 1), 'y0': [1.0], 'alpha': 0.5}\n", "{file}",
-     "'fun' must be callable"),
+    (
+        "def problem():\n    return {'fun': abs, 't_span': (0, 1), 'y0': [1.0], 'alpha': 0.5, 'exact': 2}\n",
+        "{file}",
+        "'exact' must be a callable",
+    ),
+    (
+        "def problem():\n    return {'fun': abs, 't_span': (0, 1), 'y0': [1.0], 'alpha': 0.5, 'y_exact': 2}\n",
+        "{file}",
+        "unknown key(s) 'y_exact'",
+    ),
+    (
+        "def problem():\n    return {'fun': 3, 't_span': (0, 1), 'y0': [1.0], 'alpha': 0.5}\n",
+        "{file}",
+        "'fun' must be callable",
+    ),
     ("def problem(a):\n    return {}\n", "{file}", "calling"),
     ("import numpy as np\n\nx = 1 / 0\n", "{file}", "ZeroDivisionError: division by zero (line 3)"),
     ("problem = 3\n", "{file}", "is a int, not a function"),
@@ -248,7 +335,20 @@ def test_cli_bad_flags_name_the_flag(tmp_path, capsys):
     assert "--reference: reference must be one of" in capsys.readouterr().err
     assert main(["convergence", str(user), "--component", "4", "--out", str(tmp_path)]) == 2
     assert "--component: component must be in [0, 1)" in capsys.readouterr().err
-    assert main(["convergence", str(user), "--n-steps", "64,128,512", "--reference", "successive",
-                 "--out", str(tmp_path)]) == 2
+    assert (
+        main(
+            [
+                "convergence",
+                str(user),
+                "--n-steps",
+                "64,128,512",
+                "--reference",
+                "successive",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert "--n-steps" in err and "constant integer factor" in err

@@ -1,10 +1,8 @@
 """Solver-core review items: event values of any scalar shape, an exact final time, the PECE
 fast path against an independent O(N^2) sum, and event location whose cost does not grow with
 the history (near/far split) against exact weights and an exact event time."""
-from __future__ import annotations
 
-import functools
-import math
+from __future__ import annotations
 
 import mpmath as mp
 import numpy as np
@@ -27,6 +25,7 @@ def decay(t, y):
 
 # -- event functions: any value that squeezes to one real number ---------------------------
 
+
 def test_event_returning_a_one_element_array_is_located_like_a_scalar():
     def as_array(t, y):
         return y - 0.5  # shape (1,): the solve_ivp idiom
@@ -44,13 +43,16 @@ def test_event_returning_a_one_element_array_is_located_like_a_scalar():
     assert 0.5 < t_arr[0] < 0.7  # E_0.5(-t^0.5) = 1/2 near t = 0.59
 
 
-@pytest.mark.parametrize("value, words", [
-    (lambda y: np.array([y[0], y[0]]), "shape (2,)"),
-    (lambda y: "up", "real number"),
-    (lambda y: None, "real number"),
-    (lambda y: 1.0 + 2.0j, "real number"),
-    (lambda y: float("nan"), "NaN"),
-])
+@pytest.mark.parametrize(
+    "value, words",
+    [
+        (lambda y: np.array([y[0], y[0]]), "shape (2,)"),
+        (lambda y: "up", "real number"),
+        (lambda y: None, "real number"),
+        (lambda y: 1.0 + 2.0j, "real number"),
+        (lambda y: float("nan"), "NaN"),
+    ],
+)
 def test_bad_event_values_raise_naming_the_event(value, words):
     def ok(t, y):
         return y[0] - 0.5
@@ -66,10 +68,18 @@ def test_bad_event_values_raise_naming_the_event(value, words):
 
 # -- the last grid point is t_span[1] exactly ---------------------------------------------
 
+
 @pytest.mark.parametrize("method", METHODS)
-@pytest.mark.parametrize("t_span, grid", [((-0.7, 0.3), {"h": 0.003}), ((0.1, 0.7), {"h": 0.003}),
-                                          ((-0.7, 0.3), {"n_steps": 333}), ((0.1, 0.7), {"n_steps": 7}),
-                                          ((-3.3, -1.1), {"h": 0.01})])
+@pytest.mark.parametrize(
+    "t_span, grid",
+    [
+        ((-0.7, 0.3), {"h": 0.003}),
+        ((0.1, 0.7), {"h": 0.003}),
+        ((-0.7, 0.3), {"n_steps": 333}),
+        ((0.1, 0.7), {"n_steps": 7}),
+        ((-3.3, -1.1), {"h": 0.01}),
+    ],
+)
 def test_final_time_is_exactly_t_end(method, t_span, grid):
     r = fode.solve(decay, t_span, [1.0], 0.6, method=method, **grid)
     assert r.status == 0
@@ -88,6 +98,7 @@ def test_final_time_is_exact_with_events_watched():
 
 
 # -- PECE: the fast paths against an independent O(N^2) evaluation -------------------------
+
 
 def pece_direct(fun, t0, T, y0, a, N, mu=1):
     """Fractional Adams-Bashforth-Moulton (Diethelm, Ford, Freed 2002) summed directly, for one
@@ -116,12 +127,15 @@ def pece_direct(fun, t0, T, y0, a, N, mu=1):
     return t, y
 
 
-@pytest.mark.parametrize("a, fun, mu", [
-    (0.5, lambda t, y: -y, 1),
-    (0.3, lambda t, y: -y + np.sin(3 * t), 1),
-    (0.8, lambda t, y: 1 - y**2, 2),
-    (1.0, lambda t, y: -2 * y, 1),
-])
+@pytest.mark.parametrize(
+    "a, fun, mu",
+    [
+        (0.5, lambda t, y: -y, 1),
+        (0.3, lambda t, y: -y + np.sin(3 * t), 1),
+        (0.8, lambda t, y: 1 - y**2, 2),
+        (1.0, lambda t, y: -2 * y, 1),
+    ],
+)
 def test_pece_one_component_fast_path_equals_direct_sum(a, fun, mu):
     N = 300  # several blocks of 64 and groups, and FFT levels
     t, y_ref = pece_direct(fun, 0.2, 2.2, 0.7, a, N, mu)
@@ -161,6 +175,7 @@ def test_non_finite_pece_fast_path_stops_like_the_generic_loop():
 
 
 # -- event location: near/far split ---------------------------------------------------------
+
 
 def _scheme(cls, alpha, N=3000, T=3.0, **kw):
     y0 = [[1.0], [0.2]] if alpha > 1 else [1.0]

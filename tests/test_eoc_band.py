@@ -1,4 +1,5 @@
 """The verification suite's EOC check is two-sided: [theory - 0.1, theory + 0.3]."""
+
 from __future__ import annotations
 
 import math

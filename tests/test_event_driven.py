@@ -1,4 +1,5 @@
 """Event-driven 1-D column against hand-checkable cases (closed-form binary collisions)."""
+
 import math
 
 import numpy as np
@@ -16,8 +17,7 @@ def test_binary_collision_closed_form():
 
 def test_two_free_particles_time_and_velocities():
     # gap 0.1 - 0.01 - 0.02 = 0.07 closing at 1.5 m/s: collision at t = 0.07 / 1.5
-    res = event_driven_column([0.0, 0.1], [1.0, -0.5], [0.01, 0.02], [1.0, 2.0], 0.8,
-                              plate=None, record=True)
+    res = event_driven_column([0.0, 0.1], [1.0, -0.5], [0.01, 0.02], [1.0, 2.0], 0.8, plate=None, record=True)
     assert res.status == "separated" and res.n_collisions == 1
     assert res.collisions[0][0] == pytest.approx(0.07 / 1.5, rel=1e-14)
     np.testing.assert_allclose(res.velocities, [-0.8, 0.4], atol=1e-15)
@@ -28,16 +28,14 @@ def test_three_particles_hit_touching_pair_sequential_order():
     # bead 1 at v = 1 onto the touching pair (2, 3) at rest, equal masses, e = 1/2.
     # 1-2: (0.25, 0.75, 0); 2-3: (0.25, 0.1875, 0.5625); 1-2 again: rel 0.0625 ->
     # (0.203125, 0.234375, 0.5625); then everything separates (3 collisions).
-    res = event_driven_column([0.0, 0.5, 0.7], [1.0, 0.0, 0.0], 0.1, 1.0, 0.5, plate=None,
-                              record=True)
+    res = event_driven_column([0.0, 0.5, 0.7], [1.0, 0.0, 0.0], 0.1, 1.0, 0.5, plate=None, record=True)
     assert res.n_collisions == 3
     assert [c[1:] for c in res.collisions] == [(0, 1), (1, 2), (0, 1)]
     np.testing.assert_allclose(res.velocities, [0.203125, 0.234375, 0.5625], atol=1e-15)
 
 
 def test_newtons_cradle_elastic():
-    res = event_driven_column([0.0, 0.5, 0.7, 0.9], [1.0, 0.0, 0.0, 0.0], 0.1, 1.0, 1.0,
-                              plate=None)
+    res = event_driven_column([0.0, 0.5, 0.7, 0.9], [1.0, 0.0, 0.0, 0.0], 0.1, 1.0, 1.0, plate=None)
     np.testing.assert_allclose(res.velocities, [0.0, 0.0, 0.0, 1.0], atol=1e-15)
     assert res.energy_ratio == pytest.approx(1.0, rel=1e-14)
 
@@ -94,7 +92,7 @@ def test_zero_time_collapse_in_long_touching_column_is_reported():
 
 def test_single_bead_ratio_is_e_squared():
     res = event_driven_column([0.0015], [-0.5], 0.0015, 1.414e-5, 0.949, plate=0.0)
-    assert res.energy_ratio == pytest.approx(0.949 ** 2, rel=1e-14)
+    assert res.energy_ratio == pytest.approx(0.949**2, rel=1e-14)
 
 
 def test_bouncing_ball_inelastic_collapse_time():

@@ -1,4 +1,5 @@
 """Events in fode.solve: located by re-taking the step with the exact shortened length."""
+
 from __future__ import annotations
 
 import functools
@@ -6,13 +7,13 @@ import functools
 import mpmath as mp
 import numpy as np
 import pytest
+from conftest import eoc
 
 import fode
-from conftest import eoc
 from fode.verification.reference import mittag_leffler_mp
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def exact_half_time(a: float) -> float:
     """t with E_a(-t^a) = 1/2, from mpmath (independent of fode)."""
     with mp.workdps(30):
@@ -89,8 +90,12 @@ def test_direction_filters_downward_zero_crossings_of_oscillator():
         vals = [float(mittag_leffler_mp(-(t**1.5), 1.5, 1, 1, dps=25)) for t in ts]
         brackets = [(ts[i], ts[i + 1]) for i in range(len(ts) - 1) if vals[i] > 0 >= vals[i + 1]]
         ups = [i for i in range(len(ts) - 1) if vals[i] < 0 <= vals[i + 1]]
-        exact = [float(mp.findroot(lambda t: mittag_leffler_mp(-(t**1.5), 1.5, 1, 1, dps=25), b, solver="anderson"))
-                 for b in brackets]
+        exact = [
+            float(
+                mp.findroot(lambda t: mittag_leffler_mp(-(t**1.5), 1.5, 1, 1, dps=25), b, solver="anderson")
+            )
+            for b in brackets
+        ]
     assert len(ups) >= 1, "the problem has upward crossings to filter out"
     assert len(found) == len(exact) >= 2
     assert np.max(np.abs(found - np.array(exact))) < 1e-4
@@ -124,7 +129,7 @@ def test_touching_zero_without_sign_change_is_not_an_event():
 
 def test_touching_zero_exactly_at_a_grid_point_is_reported_once():
     def g(t, y):
-        return -(t - 0.5) ** 2  # zero exactly at the grid point t = 0.5, negative elsewhere
+        return -((t - 0.5) ** 2)  # zero exactly at the grid point t = 0.5, negative elsewhere
 
     r = fode.solve(lambda t, y: -y, (0, 1), [1.0], 0.5, n_steps=10, events=g)
     assert r.t_events[0].tolist() == [0.5]

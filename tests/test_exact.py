@@ -1,4 +1,5 @@
 """The exact-solution catalogue: every exact solution satisfies its own equation."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -25,8 +26,15 @@ def _ml_series(z, alpha, beta=1, dps=40):
 def test_catalogue_covers_the_issue():
     names = [p.name for p in CATALOGUE]
     assert len(set(names)) == len(names)
-    for prefix in ("relax-a0.3", "relax-a1.5", "forced-", "dff-a0.5", "multi-order", "contact-system",
-                   "contact-oscillator"):
+    for prefix in (
+        "relax-a0.3",
+        "relax-a1.5",
+        "forced-",
+        "dff-a0.5",
+        "multi-order",
+        "contact-system",
+        "contact-oscillator",
+    ):
         assert any(n.startswith(prefix) for n in names), prefix
     for p in CATALOGUE:
         assert set(p.expected_order) == set(METHODS)
@@ -51,7 +59,9 @@ def test_volterra_residual_detects_a_wrong_equation():
     wrong = dataclasses.replace(p, fun=lambda t, y: p.fun(t, y) + np.array([0.0, 0.0, 1e-3]), _cache={})
     assert volterra_residual(wrong, [1.0]) > 1e-4
     q = ex.relaxation(0.8)
-    wrong = dataclasses.replace(q, exact_point=lambda t: [q.exact_point(t)[0] * (1 + mp.mpf("1e-6"))], _cache={})
+    wrong = dataclasses.replace(
+        q, exact_point=lambda t: [q.exact_point(t)[0] * (1 + mp.mpf("1e-6"))], _cache={}
+    )
     assert volterra_residual(wrong, [1.0]) > 1e-8
 
 
@@ -75,9 +85,19 @@ def test_reference_values_against_a_private_series():
 def test_multi_order_second_component_by_solve_ivp():
     """y2' = y1 - y2 with the exact y1: an order-1 problem for scipy's solve_ivp."""
     p = ex.multi_order_system(0.6)
-    y1 = lambda t: float(ex._ml(-(mp.mpf(t) ** 0.6), 0.6, 1))
-    sol = scipy.integrate.solve_ivp(lambda t, y: [y1(t) - y[0]], (0.0, 1.0), [0.0], method="DOP853",
-                                    rtol=1e-12, atol=1e-14, t_eval=[0.5, 1.0])
+
+    def y1(t):
+        return float(ex._ml(-(mp.mpf(t) ** 0.6), 0.6, 1))
+
+    sol = scipy.integrate.solve_ivp(
+        lambda t, y: [y1(t) - y[0]],
+        (0.0, 1.0),
+        [0.0],
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-14,
+        t_eval=[0.5, 1.0],
+    )
     np.testing.assert_allclose(sol.y[0], p.exact(np.array([0.5, 1.0]))[1], rtol=1e-9)
 
 

@@ -6,6 +6,7 @@ is the closed form ``Gamma(gamma+1)/Gamma(gamma+1+a) t^(gamma+a)``, and the solu
 mpmath Mittag-Leffler values or a double series (checked against a Talbot Laplace inversion:
 0.269568237880359 for y2(1)).
 """
+
 from __future__ import annotations
 
 import math
@@ -19,6 +20,7 @@ from fode.solvers.flmm import cq_bdf2_weights, cq_trapezoid_weights
 from fode.solvers.starting_weights import exponent_set, flmm_order, starting_exponents, starting_weights
 from fode.verification.reference import mittag_leffler_mp
 
+
 def mp_coefficients(kind, a, N):
     """Taylor coefficients of ``((1+z)/(2(1-z)))^a`` or ``(3/2 - 2z + z^2/2)^(-a) =
     (3/2)^(-a) (1-z)^(-a) (1-z/3)^(-a)``, products of mpmath binomial series."""
@@ -29,6 +31,8 @@ def mp_coefficients(kind, a, N):
     else:
         v, c = [u[k] / mp.mpf(3) ** k for k in range(N + 1)], mp.mpf(1.5) ** -a
     return [c * mp.fsum(u[i] * v[n - i] for i in range(n + 1)) for n in range(N + 1)]
+
+
 CQ = {"trap": cq_trapezoid_weights, "bdf2": cq_bdf2_weights}
 
 
@@ -48,7 +52,7 @@ def test_starting_weights_make_the_rule_exact_for_every_exponent(a, kind):
     W = starting_weights(a, CQ[kind](a, N + 1), exps, kind)
     with mp.workdps(40):
         om = mp_coefficients(kind, a, N)
-        for r, g in enumerate(exps):
+        for _r, g in enumerate(exps):
             gm = mp.mpf(float(g))
             pw = [mp.mpf(j) ** gm if j > 0 else mp.mpf(1 if g == 0 else 0) for j in range(N + 1)]
             exact_c = mp.gamma(gm + 1) / mp.gamma(gm + 1 + a)
@@ -77,7 +81,9 @@ def test_exponent_set_is_lubichs_and_the_order_follows_what_is_left_out():
 
 def relax_errors(a, method, Ns):
     ex = float(mittag_leffler_mp(-1, a, 1, 1, dps=30))
-    return [abs(fode.solve(lambda t, y: -y, (0, 1), [1.0], a, n_steps=N, method=method).y[0, -1] - ex) for N in Ns]
+    return [
+        abs(fode.solve(lambda t, y: -y, (0, 1), [1.0], a, n_steps=N, method=method).y[0, -1] - ex) for N in Ns
+    ]
 
 
 # measured (flmm-trap, N = 128..512): a = 0.05 EOC 1.16, error(512) 1.1e-10; a = 0.1 1.41, 1.2e-10;
@@ -85,8 +91,9 @@ def relax_errors(a, method, Ns):
 # 1.13 / 1.2e-9, 1.29 / 6.0e-9, 1.67 / 8.1e-9. The asymptotic orders are 1.25, 1.6 and 2
 # (flmm_order); at these N the EOC is still below them.
 @pytest.mark.parametrize("method", ["flmm-trap", "flmm-bdf2"])
-@pytest.mark.parametrize("a,eoc_band,err_512", [(0.05, (1.1, 1.3), 3e-10), (0.1, (1.35, 1.65), 3e-10),
-                                                (0.2, (1.35, 2.05), 3e-9)])
+@pytest.mark.parametrize(
+    "a,eoc_band,err_512", [(0.05, (1.1, 1.3), 3e-10), (0.1, (1.35, 1.65), 3e-10), (0.2, (1.35, 2.05), 3e-9)]
+)
 def test_eoc_at_small_order(method, a, eoc_band, err_512):
     errs = relax_errors(a, method, [128, 256, 512])
     orders = eoc(errs)
@@ -102,10 +109,10 @@ def system_exact(a=0.25, b=0.4, T=1.0):
         y2 = mp.mpf(0)
         for k in range(400):
             row = mp.mpf(0)
-            for l in range(400):
-                e = am * k + bm * (l + 1)
+            for ell in range(400):
+                e = am * k + bm * (ell + 1)
                 term = t**e * mp.rgamma(1 + e)
-                row += (-1) ** (k + l) * term
+                row += (-1) ** (k + ell) * term
                 if e > 3 and abs(term) < mp.mpf(10) ** -35:
                     break
             y2 += row
@@ -127,8 +134,14 @@ def test_two_order_system(method):
     ex = system_exact()
     errs = []
     for N in (128, 256, 512):
-        r = fode.solve(lambda t, y: np.array([-y[0], y[0] - y[1]]), (0, 1), [1.0, 0.0], [0.25, 0.4],
-                       n_steps=N, method=method)
+        r = fode.solve(
+            lambda t, y: np.array([-y[0], y[0] - y[1]]),
+            (0, 1),
+            [1.0, 0.0],
+            [0.25, 0.4],
+            n_steps=N,
+            method=method,
+        )
         errs.append(np.abs(r.y[:, -1] - ex))
     errs = np.array(errs)
     assert np.all(errs[1:, 0] < 2e-9), errs[:, 0]

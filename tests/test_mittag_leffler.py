@@ -1,4 +1,5 @@
 """fode.special.mittag_leffler against the mpmath reference, closed forms and identities."""
+
 from __future__ import annotations
 
 import math
@@ -6,11 +7,11 @@ import math
 import mpmath as mp
 import numpy as np
 import pytest
+from conftest import n_examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.special import erfcx, rgamma, wofz
 
-from conftest import n_examples
 from fode.special.mittag_leffler import mittag_leffler, mittag_leffler_derivative
 from fode.verification.ml_accuracy import TARGET, accuracy_summary, error_tolerance
 from fode.verification.reference import mittag_leffler_mp, mittag_leffler_ref
@@ -24,6 +25,7 @@ def _scaled(e, ref):
 
 
 # ------------------------------------------------------------------ against the reference
+
 
 def test_accuracy_summary_quick_passes():
     rows = accuracy_summary(quick=True)
@@ -40,12 +42,19 @@ def _relative_condition(z, alpha, beta, E):
     return np.abs((Em1 - (beta - 1.0) * E) / (alpha * E))
 
 
-_E_AA_XFAIL = pytest.mark.xfail(strict=True, reason=(
-    "known defect of fode.special.mittag_leffler, reported, not fixed here: E_{a,a}(-x) and exp = E_1(-x) "
-    "lose relative accuracy in their decaying tails (E_{0.1,0.1}(-100): 2.5e-12; E_{0.5,0.5}(-77.7): 4.5e-14; "
-    "E_1(-50) = 8.0e-18 for 1.9e-22)"))
-_NEG_AXIS = [pytest.param(a, b, marks=_E_AA_XFAIL) if a == b else (a, b)
-             for a in (0.1, 0.35, 0.6, 0.95, 1.0, 1.3, 1.6, 1.9) for b in (0.1, 1.0, 2.2, 3.0)]
+_E_AA_XFAIL = pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "known defect of fode.special.mittag_leffler, reported, not fixed here: E_{a,a}(-x) and exp = E_1(-x) "
+        "lose relative accuracy in their decaying tails (E_{0.1,0.1}(-100): 2.5e-12; E_{0.5,0.5}(-77.7): 4.5e-14; "
+        "E_1(-50) = 8.0e-18 for 1.9e-22)"
+    ),
+)
+_NEG_AXIS = [
+    pytest.param(a, b, marks=_E_AA_XFAIL) if a == b else (a, b)
+    for a in (0.1, 0.35, 0.6, 0.95, 1.0, 1.3, 1.6, 1.9)
+    for b in (0.1, 1.0, 2.2, 3.0)
+]
 _NEG_AXIS += [pytest.param(a, a, marks=_E_AA_XFAIL) for a in (0.2, 0.5, 0.8)]
 
 
@@ -91,14 +100,15 @@ def test_orders_above_two(alpha, beta):
 
 # ------------------------------------------------------------------ closed forms
 
+
 def test_closed_forms():
     x = np.linspace(-60, 30, 301)
     assert np.max(np.abs(mittag_leffler(x, 1.0) - np.exp(x)) / (1 + np.exp(x))) < 2e-14
     t = np.linspace(0, 10, 201)
-    assert np.max(np.abs(mittag_leffler(-t ** 2, 2.0) - np.cos(t))) < 1e-14
-    assert np.max(np.abs(mittag_leffler(t ** 2, 2.0) - np.cosh(t)) / np.cosh(t)) < 1e-14
+    assert np.max(np.abs(mittag_leffler(-(t**2), 2.0) - np.cos(t))) < 1e-14
+    assert np.max(np.abs(mittag_leffler(t**2, 2.0) - np.cosh(t)) / np.cosh(t)) < 1e-14
     sinc = np.where(t > 0, np.sin(t) / np.where(t > 0, t, 1.0), 1.0)
-    assert np.max(np.abs(mittag_leffler(-t ** 2, 2.0, 2.0) - sinc)) < 1e-14
+    assert np.max(np.abs(mittag_leffler(-(t**2), 2.0, 2.0) - sinc)) < 1e-14
     # E_{1/2}(z) = exp(z^2) erfc(-z) = erfcx(-z) (real) = w(-i z) (complex, Faddeeva)
     xr = np.linspace(-50, 5, 221)
     ref = erfcx(-xr)
@@ -161,11 +171,13 @@ def test_conjugate_symmetry_and_real_axis(alpha, beta, r, phi):
     e, ec = mittag_leffler(np.array([z, z.conjugate()]), alpha, beta)
     assert abs(ec - e.conjugate()) <= _identity_tol(z, alpha, e)
     x = -r
-    assert mittag_leffler(x, alpha, beta) == pytest.approx(mittag_leffler(complex(x), alpha, beta).real,
-                                                           rel=1e-13, abs=1e-15)
+    assert mittag_leffler(x, alpha, beta) == pytest.approx(
+        mittag_leffler(complex(x), alpha, beta).real, rel=1e-13, abs=1e-15
+    )
 
 
 # ------------------------------------------------------------------ derivative
+
 
 @pytest.mark.parametrize("alpha", [0.1, 0.4, 0.8, 1.3, 1.9])
 @pytest.mark.parametrize("k", [1, 2, 3])
@@ -174,8 +186,14 @@ def test_derivative_is_prabhakar(alpha, k):
     beta = 1.3
     z = np.array([-0.3, 0.8, -2.0, -9.0, -40.0, -100.0, 3 + 4j, -1 + 0.2j, 20j])
     z = z[np.abs(z) ** (1 / alpha) < 150]
-    ref = np.array([complex(math.factorial(k) * mittag_leffler_mp(complex(zi), alpha, beta + alpha * k, k + 1,
-                                                                   dps=20)) for zi in z])
+    ref = np.array(
+        [
+            complex(
+                math.factorial(k) * mittag_leffler_mp(complex(zi), alpha, beta + alpha * k, k + 1, dps=20)
+            )
+            for zi in z
+        ]
+    )
     val = mittag_leffler_derivative(z, alpha, beta, k)
     assert np.max(_scaled(val, ref)) < 2e-13
     # the three-parameter function with integer gamma goes the same way
@@ -188,12 +206,12 @@ def test_contact_release_identity(g):
     """d/ds [s E_{g,2}(-s^g)] = E_{g,1}(-s^g): by the chain rule with the derivative, and by
     central differences of s E_{g,2}(-s^g) alone."""
     s = np.linspace(0.05, 12.0, 240)
-    z = -s ** g
+    z = -(s**g)
     e1 = mittag_leffler(z, g, 1.0)
     chain = mittag_leffler(z, g, 2.0) + g * z * mittag_leffler_derivative(z, g, 2.0)
     assert np.max(np.abs(chain - e1)) < 1e-14 * 10
     h = 1e-4
-    f = lambda t: t * mittag_leffler(-t ** g, g, 2.0)  # noqa: E731
+    f = lambda t: t * mittag_leffler(-(t**g), g, 2.0)  # noqa: E731
     fd = (f(s + h) - f(s - h)) / (2 * h)
     assert np.max(np.abs(fd - e1)) < 1e-8
 
@@ -204,10 +222,13 @@ def test_derivative_k0_and_first_derivative_of_exp():
     np.testing.assert_allclose(mittag_leffler_derivative(z, 1.0, 1.0, 2), np.exp(z), rtol=1e-14)
     # d/dz cos(sqrt(-z)) = sin(sqrt(-z)) / (2 sqrt(-z)) for z < 0
     x = np.linspace(0.5, 20, 40)
-    np.testing.assert_allclose(mittag_leffler_derivative(-x ** 2, 2.0), np.sin(x) / (2 * x), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(
+        mittag_leffler_derivative(-(x**2), 2.0), np.sin(x) / (2 * x), rtol=0, atol=1e-14
+    )
 
 
 # ------------------------------------------------------------------ Prabhakar, non-integer gamma
+
 
 @pytest.mark.parametrize("alpha,beta,gamma", [(0.5, 1.0, 0.5), (0.7, 2.0, 2.5), (0.3, 0.4, 1.7)])
 def test_prabhakar_noninteger_gamma(alpha, beta, gamma):
@@ -224,6 +245,7 @@ def test_prabhakar_noninteger_gamma_outside_region_raises():
 
 
 # ------------------------------------------------------------------ interface
+
 
 def test_dtypes_scalars_and_broadcasting():
     assert isinstance(mittag_leffler(-1.0, 0.5), float)
@@ -245,21 +267,24 @@ def test_overflow_is_inf_not_nan():
     assert not np.isnan(v.real).any()
 
 
-@pytest.mark.parametrize("call,name", [
-    (lambda: mittag_leffler(1.0, 0.0), "alpha"),
-    (lambda: mittag_leffler(1.0, -0.5), "alpha"),
-    (lambda: mittag_leffler(1.0, 1 + 1j), "alpha"),
-    (lambda: mittag_leffler(1.0, np.nan), "alpha"),
-    (lambda: mittag_leffler(1.0, 0.5, np.inf), "beta"),
-    (lambda: mittag_leffler(1.0, 0.5, 1.0, 0.0), "gamma"),
-    (lambda: mittag_leffler(1.0, 0.5, 1.0, -1.0), "gamma"),
-    (lambda: mittag_leffler(np.nan, 0.5), "z"),
-    (lambda: mittag_leffler(np.array([1.0, np.inf]), 0.5), "z"),
-    (lambda: mittag_leffler("x", 0.5), "z"),
-    (lambda: mittag_leffler_derivative(1.0, 0.5, 1.0, -1), "k"),
-    (lambda: mittag_leffler_derivative(1.0, 0.5, 1.0, 1.5), "k"),
-    (lambda: mittag_leffler_derivative(1.0, 0.0), "alpha"),
-])
+@pytest.mark.parametrize(
+    "call,name",
+    [
+        (lambda: mittag_leffler(1.0, 0.0), "alpha"),
+        (lambda: mittag_leffler(1.0, -0.5), "alpha"),
+        (lambda: mittag_leffler(1.0, 1 + 1j), "alpha"),
+        (lambda: mittag_leffler(1.0, np.nan), "alpha"),
+        (lambda: mittag_leffler(1.0, 0.5, np.inf), "beta"),
+        (lambda: mittag_leffler(1.0, 0.5, 1.0, 0.0), "gamma"),
+        (lambda: mittag_leffler(1.0, 0.5, 1.0, -1.0), "gamma"),
+        (lambda: mittag_leffler(np.nan, 0.5), "z"),
+        (lambda: mittag_leffler(np.array([1.0, np.inf]), 0.5), "z"),
+        (lambda: mittag_leffler("x", 0.5), "z"),
+        (lambda: mittag_leffler_derivative(1.0, 0.5, 1.0, -1), "k"),
+        (lambda: mittag_leffler_derivative(1.0, 0.5, 1.0, 1.5), "k"),
+        (lambda: mittag_leffler_derivative(1.0, 0.0), "alpha"),
+    ],
+)
 def test_bad_input(call, name):
     with pytest.raises(ValueError, match=name):
         call()

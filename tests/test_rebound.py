@@ -4,16 +4,17 @@ The references (fode.contact.analytic, fode.contact.calibration) are independent
 fractional solver: closed forms, the Mittag-Leffler solution summed in mpmath, and scipy's
 solve_ivp for the Kuwabara-Kono ODE (they are themselves checked in test_contact_laws.py).
 """
+
 from __future__ import annotations
 
 import math
 
 import numpy as np
 import pytest
+from conftest import n_examples
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from conftest import n_examples
 from fode.contact import Fractional, KuwabaraKono, LinearSpringDashpot, WaltonBraun
 from fode.contact.analytic import analytic_rebound, linear_loaded_rebound
 from fode.contact.calibration import kuwabara_kono_rebound
@@ -75,11 +76,14 @@ def _fit_order(hs, errs):
     return float(np.polyfit(np.log(hs), np.log(errs), 1)[0])
 
 
-@pytest.mark.parametrize("law, expected", [
-    (Fractional(K, C, 0.3), 1.7),  # PECE: order 1 + (memory order 1 - a) = 2 - a
-    (Fractional(K, C, 0.1), 1.9),
-    (LinearSpringDashpot(K, C), 2.0),
-])
+@pytest.mark.parametrize(
+    "law, expected",
+    [
+        (Fractional(K, C, 0.3), 1.7),  # PECE: order 1 + (memory order 1 - a) = 2 - a
+        (Fractional(K, C, 0.1), 1.9),
+        (LinearSpringDashpot(K, C), 2.0),
+    ],
+)
 def test_contact_time_converges_at_scheme_order(law, expected):
     ref = analytic_rebound(law, M, V)
     scale = contact_time_scale(law, M, V)
@@ -89,11 +93,18 @@ def test_contact_time_converges_at_scheme_order(law, expected):
     assert abs(eoc - expected) < 0.12, (eoc, errs)
 
 
-@pytest.mark.parametrize("law, g", [(Fractional(K, C, 0.3), 0.0), (Fractional(K, C, 0.2), 9.81),
-                                    (LinearSpringDashpot(K, C), 0.0), (WaltonBraun(K, 8000.0), 0.0),
-                                    (KuwabaraKono(5.87e6, 351.0), 0.0)])
+@pytest.mark.parametrize(
+    "law, g",
+    [
+        (Fractional(K, C, 0.3), 0.0),
+        (Fractional(K, C, 0.2), 9.81),
+        (LinearSpringDashpot(K, C), 0.0),
+        (WaltonBraun(K, 8000.0), 0.0),
+        (KuwabaraKono(5.87e6, 351.0), 0.0),
+    ],
+)
 def test_work_of_contact_force_equals_energy_lost(law, g):
-    e0 = 0.5 * M * V ** 2
+    e0 = 0.5 * M * V**2
     scale = contact_time_scale(law, M, V)
     gaps = []
     for n in (500, 4000):
@@ -161,11 +172,18 @@ def test_classical_laws_never_restitute_more_than_one(e, law_kind):
     assert 0.0 <= r.restitution <= 1.0 + tol, (r.restitution - 1.0, tol)
 
 
-@pytest.mark.parametrize("kwargs, word", [
-    (dict(mass=0.0), "mass"), (dict(mass=-1.0), "mass"), (dict(velocity=0.0), "velocity"),
-    (dict(velocity=-0.2), "velocity"), (dict(release="gap"), "release"),
-    (dict(gravity=-9.81), "gravity"), (dict(h=-1e-6), "h"),
-])
+@pytest.mark.parametrize(
+    "kwargs, word",
+    [
+        (dict(mass=0.0), "mass"),
+        (dict(mass=-1.0), "mass"),
+        (dict(velocity=0.0), "velocity"),
+        (dict(velocity=-0.2), "velocity"),
+        (dict(release="gap"), "release"),
+        (dict(gravity=-9.81), "gravity"),
+        (dict(h=-1e-6), "h"),
+    ],
+)
 def test_bad_input(kwargs, word):
     args = dict(mass=M, velocity=V)
     args.update(kwargs)

@@ -1,6 +1,6 @@
 """rebound(..., rtol=, atol=): error-controlled contacts against the Mittag-Leffler and
 closed-form values."""
-import numpy as np
+
 import pytest
 
 from fode.contact import Fractional, LinearSpringDashpot
@@ -37,9 +37,16 @@ def test_tighter_tolerance_is_more_accurate():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("law, g", [(Fractional(K, C, 0.1), 0.0), (Fractional(K, C, 0.3), 0.0),
-                                    (Fractional(K, C, 0.38), 0.0), (Fractional(K, C, 0.3), 9.81),
-                                    (LinearSpringDashpot(K, C), 0.0)])
+@pytest.mark.parametrize(
+    "law, g",
+    [
+        (Fractional(K, C, 0.1), 0.0),
+        (Fractional(K, C, 0.3), 0.0),
+        (Fractional(K, C, 0.38), 0.0),
+        (Fractional(K, C, 0.3), 9.81),
+        (LinearSpringDashpot(K, C), 0.0),
+    ],
+)
 def test_rtol_1e8_agrees_to_1e7(law, g):
     ref = analytic_rebound(law, M, V, gravity=g)
     res = rebound(law, M, V, gravity=g, rtol=1e-8)
@@ -52,9 +59,15 @@ def test_h_and_rtol_together_is_an_error():
         rebound(Fractional(K, C, 0.3), M, V, h=1e-6, rtol=1e-6)
 
 
-@pytest.mark.parametrize("kw, name", [(dict(rtol=-1.0), "rtol"), (dict(rtol=float("nan")), "rtol"),
-                                      (dict(rtol=1e-6, atol=[1e-9, 1e-9]), "atol"),
-                                      (dict(rtol=1e-6, atol=-1.0), "atol")])
+@pytest.mark.parametrize(
+    "kw, name",
+    [
+        (dict(rtol=-1.0), "rtol"),
+        (dict(rtol=float("nan")), "rtol"),
+        (dict(rtol=1e-6, atol=[1e-9, 1e-9]), "atol"),
+        (dict(rtol=1e-6, atol=-1.0), "atol"),
+    ],
+)
 def test_bad_tolerances_name_the_parameter(kw, name):
     with pytest.raises(ValueError, match=name):
         rebound(Fractional(K, C, 0.3), M, V, **kw)
@@ -67,8 +80,21 @@ def test_atol_alone_turns_on_error_control():
     assert rel(res.contact_time, ref.contact_time) < 1e-4
 
 
-BASE = ["rebound", "--law", "fractional", "--k", "5000", "--c", "0.4", "--alpha", "0.3",
-        "--mass", "0.0042", "--velocity", "0.2"]
+BASE = [
+    "rebound",
+    "--law",
+    "fractional",
+    "--k",
+    "5000",
+    "--c",
+    "0.4",
+    "--alpha",
+    "0.3",
+    "--mass",
+    "0.0042",
+    "--velocity",
+    "0.2",
+]
 
 
 def test_cli_rtol(capsys):
@@ -83,8 +109,14 @@ def test_cli_rtol(capsys):
     assert rel(out["contact_time"], ref.contact_time) < 1e-4
 
 
-@pytest.mark.parametrize("extra, words", [(["--rtol", "1e-5", "--steps", "100"], ["--steps", "--rtol"]),
-                                          (["--rtol", "-1"], ["--rtol"]), (["--atol", "-1"], ["--atol"])])
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        (["--rtol", "1e-5", "--steps", "100"], ["--steps", "--rtol"]),
+        (["--rtol", "-1"], ["--rtol"]),
+        (["--atol", "-1"], ["--atol"]),
+    ],
+)
 def test_cli_bad_tolerance_flags(capsys, extra, words):
     from fode.cli import main
 

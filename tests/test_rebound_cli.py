@@ -1,4 +1,5 @@
 """The ``fode rebound`` command: JSON keys, agreement with the analytic reference, sweeps, errors."""
+
 from __future__ import annotations
 
 import json
@@ -26,8 +27,30 @@ def test_json_single_fractional(capsys):
 
 def test_text_output_and_loop_plot(capsys, tmp_path):
     png = tmp_path / "loop.png"
-    assert main(["rebound", "--law", "walton-braun", "--k", "5000", "--k-unload", "8000", "--mass", "0.0042",
-                 "--velocity", "0.2", "--release", "force", "--steps", "1000", "--plot", str(png)]) == 0
+    assert (
+        main(
+            [
+                "rebound",
+                "--law",
+                "walton-braun",
+                "--k",
+                "5000",
+                "--k-unload",
+                "8000",
+                "--mass",
+                "0.0042",
+                "--velocity",
+                "0.2",
+                "--release",
+                "force",
+                "--steps",
+                "1000",
+                "--plot",
+                str(png),
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "restitution" in text and "0.79056" in text  # sqrt(5000/8000) = 0.790569...
     assert png.stat().st_size > 1000
@@ -35,8 +58,23 @@ def test_text_output_and_loop_plot(capsys, tmp_path):
 
 def test_sweep_tabulates_and_plots(capsys, tmp_path):
     png = tmp_path / "sweep.png"
-    assert main(BASE + ["--law", "fractional", "--sweep", "alpha=0:0.6:4", "--steps", "500",
-                        "--plot", str(png), "--json"]) == 0
+    assert (
+        main(
+            BASE
+            + [
+                "--law",
+                "fractional",
+                "--sweep",
+                "alpha=0:0.6:4",
+                "--steps",
+                "500",
+                "--plot",
+                str(png),
+                "--json",
+            ]
+        )
+        == 0
+    )
     rows = json.loads(capsys.readouterr().out)
     assert [r["alpha"] for r in rows] == pytest.approx([0.0, 0.2, 0.4, 0.6])
     assert [r["released"] for r in rows] == [True, True, True, False]  # critical order ~ 0.4009
@@ -45,11 +83,14 @@ def test_sweep_tabulates_and_plots(capsys, tmp_path):
     assert png.stat().st_size > 1000
 
 
-@pytest.mark.parametrize("argv, word", [
-    (["--law", "fractional", "--alpha", "1.5"], "alpha"),
-    (["--law", "walton-braun"], "k_unload"),
-    (["--law", "fractional", "--alpha", "0.3", "--sweep", "beta=0:1:3"], "sweep"),
-])
+@pytest.mark.parametrize(
+    "argv, word",
+    [
+        (["--law", "fractional", "--alpha", "1.5"], "alpha"),
+        (["--law", "walton-braun"], "k_unload"),
+        (["--law", "fractional", "--alpha", "0.3", "--sweep", "beta=0:1:3"], "sweep"),
+    ],
+)
 def test_bad_input_exit_status(argv, word, capsys):
     assert main(BASE + argv) == 2
     assert word in capsys.readouterr().err
@@ -60,24 +101,31 @@ def test_unknown_law_and_release_rejected(capsys):
         main(BASE + ["--law", "hertz"])
     with pytest.raises(SystemExit):
         main(BASE + ["--law", "linear", "--release", "gap"])
-    assert main(["rebound", "--law", "linear", "--k", "1", "--c", "1", "--mass", "-1", "--velocity", "1"]) == 2
+    assert (
+        main(["rebound", "--law", "linear", "--k", "1", "--c", "1", "--mass", "-1", "--velocity", "1"]) == 2
+    )
     assert "mass" in capsys.readouterr().err
 
 
 # ---------------------------------------------------------------- messages, no-release reasons
 def test_missing_law_parameter_names_the_flag(capsys):
-    assert main(BASE[:3] + ["--mass", "0.0042", "--velocity", "0.2", "--law", "fractional",
-                            "--alpha", "0.3"]) == 2
+    assert (
+        main(BASE[:3] + ["--mass", "0.0042", "--velocity", "0.2", "--law", "fractional", "--alpha", "0.3"])
+        == 2
+    )
     assert "--c" in capsys.readouterr().err
     assert main(BASE + ["--law", "walton-braun"]) == 2
     assert "--k-unload" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("argv, flag", [
-    (["--law", "linear", "--alpha", "0.3"], "--alpha"),
-    (["--law", "fractional", "--alpha", "0.3", "--k-unload", "8000"], "--k-unload"),
-    (["--law", "linear", "--sweep", "alpha=0:0.5:3"], "--sweep alpha"),
-])
+@pytest.mark.parametrize(
+    "argv, flag",
+    [
+        (["--law", "linear", "--alpha", "0.3"], "--alpha"),
+        (["--law", "fractional", "--alpha", "0.3", "--k-unload", "8000"], "--k-unload"),
+        (["--law", "linear", "--sweep", "alpha=0:0.5:3"], "--sweep alpha"),
+    ],
+)
 def test_ignored_options_are_errors(argv, flag, capsys):
     assert main(BASE + argv) == 2
     err = capsys.readouterr().err
@@ -87,8 +135,11 @@ def test_ignored_options_are_errors(argv, flag, capsys):
 def test_titles_and_axis_units():
     from fode.commands.rebound import UNITS, law_title
 
-    title = law_title("fractional", {"k": 5000.0, "c": 0.4, "alpha": 0.3, "mass": 0.0042,
-                                     "velocity": 0.2, "gravity": 9.81}, "overlap")
+    title = law_title(
+        "fractional",
+        {"k": 5000.0, "c": 0.4, "alpha": 0.3, "mass": 0.0042, "velocity": 0.2, "gravity": 9.81},
+        "overlap",
+    )
     for part in ("alpha = 0.3", "k = 5000 N/m", "c = 0.4 kg/s", "g = 9.81 m/s^2"):
         assert part in title
     assert "[m/s^2]" in UNITS["gravity"] and "[-]" in UNITS["alpha"]
@@ -111,7 +162,8 @@ def test_critical_order_unloaded_matches_the_mpmath_analysis():
 
     # fast Mittag-Leffler + bisection on the order against the mpmath series + brentq
     assert critical_order(Fractional(5000.0, 0.4, 0.5), 0.0042, 0.2) == pytest.approx(
-        critical_alpha(), abs=2e-6)
+        critical_alpha(), abs=2e-6
+    )
 
 
 def test_cohesive_contact_stops_early_and_says_why(capsys):
@@ -122,10 +174,13 @@ def test_cohesive_contact_stops_early_and_says_why(capsys):
     assert out["critical_order"] == pytest.approx(0.4009, abs=1e-4)
 
 
-@pytest.mark.parametrize("law, gravity, v0", [
-    ("fractional", 9.81, 0.2),   # trough with a positive overlap
-    ("linear", 9.81, 0.02),      # overdamped under load: the energy criterion
-])
+@pytest.mark.parametrize(
+    "law, gravity, v0",
+    [
+        ("fractional", 9.81, 0.2),  # trough with a positive overlap
+        ("linear", 9.81, 0.02),  # overdamped under load: the energy criterion
+    ],
+)
 def test_early_stop_agrees_with_the_full_run(law, gravity, v0):
     from fode.contact import Fractional, LinearSpringDashpot
     from fode.contact.rebound import contact_time_scale, rebound

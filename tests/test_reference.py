@@ -1,4 +1,5 @@
 """The mpmath Mittag-Leffler reference: closed forms, agreement of its three routes, inputs."""
+
 from __future__ import annotations
 
 import mpmath as mp
@@ -34,7 +35,7 @@ def test_e2_cos_cosh_sinc(x):
 def test_e_half_is_exp_erfc(z):
     with mp.workdps(40):
         zz = mp.mpmathify(z)
-        assert _rel(mittag_leffler_mp(z, 0.5), mp.exp(zz ** 2) * mp.erfc(-zz)) < 1e-29
+        assert _rel(mittag_leffler_mp(z, 0.5), mp.exp(zz**2) * mp.erfc(-zz)) < 1e-29
 
 
 def test_dps_is_honoured():
@@ -43,9 +44,14 @@ def test_dps_is_honoured():
         assert _rel(v, mp.exp(-50)) < 1e-59
 
 
-@pytest.mark.parametrize("z,alpha,beta", [
-    (-100.0, 0.9, 2.9), (30 + 40j, 0.8, 0.1), (-4.0, 0.3, 1.0),
-])
+@pytest.mark.parametrize(
+    "z,alpha,beta",
+    [
+        (-100.0, 0.9, 2.9),
+        (30 + 40j, 0.8, 0.1),
+        (-4.0, 0.3, 1.0),
+    ],
+)
 def test_asymptotic_and_quadrature_agree_with_series(z, alpha, beta):
     """Three independent routes at points where each of them applies (R = |z|^(1/alpha) ~ 100-170)."""
     with mp.workdps(50):
@@ -94,11 +100,17 @@ def test_vectorised_ref_dtypes_and_values():
     assert mittag_leffler_ref(np.zeros((2, 3)), 0.5, 3.0).shape == (2, 3)
 
 
-@pytest.mark.parametrize("kwargs,name", [
-    ({"alpha": 0}, "alpha"), ({"alpha": -1}, "alpha"), ({"alpha": 1j}, "alpha"),
-    ({"alpha": 1, "beta": float("nan")}, "beta"), ({"alpha": 1, "gamma": 1 + 1j}, "gamma"),
-    ({"alpha": 1, "dps": 2}, "dps"),
-])
+@pytest.mark.parametrize(
+    "kwargs,name",
+    [
+        ({"alpha": 0}, "alpha"),
+        ({"alpha": -1}, "alpha"),
+        ({"alpha": 1j}, "alpha"),
+        ({"alpha": 1, "beta": float("nan")}, "beta"),
+        ({"alpha": 1, "gamma": 1 + 1j}, "gamma"),
+        ({"alpha": 1, "dps": 2}, "dps"),
+    ],
+)
 def test_bad_input(kwargs, name):
     with pytest.raises(ValueError, match=name):
         mittag_leffler_mp(0.5, **kwargs)

@@ -1,5 +1,6 @@
 """`fode run`: shipped scenes by name, --keys, scope in --help, body names, TOML messages,
 trajectories CSV, progress in simulated time, the interrupted run (SIGINT)."""
+
 from __future__ import annotations
 
 import csv
@@ -31,7 +32,7 @@ def test_list_and_run_by_name(capsys):
 def test_keys_document_every_simulation_key(capsys):
     assert main(["run", "--keys"]) == 0
     text = capsys.readouterr().out
-    from fode.scenes.toml_io import _SIM, _TOP, _PARTICLE, _PLATE, _COLUMN
+    from fode.scenes.toml_io import _COLUMN, _PARTICLE, _PLATE, _SIM, _TOP
 
     for key in _SIM | _TOP | _PARTICLE | _PLATE | _COLUMN:
         assert f"{key} =" in text or f"[{key}" in text or f"[[{key}" in text, key
@@ -61,18 +62,23 @@ LAWS = '[laws.particle]\ntype = "linear"\nk = 1.0\nc = 0.1\n'
 
 
 def test_columns_in_a_2d_scene_say_columns_are_1d(tmp_path, capsys):
-    path = _write(tmp_path, 'gravity = [0.0, -9.81]\n' + LAWS + '[laws.plate]\ntype = "linear"\n'
-                  'k = 1.0\nc = 0.1\n[[plates]]\npoint = [0.0, 0.0]\nnormal = [0.0, 1.0]\n'
-                  '[[columns]]\nn = 3\nradius = 0.01\nmass = 0.001\nvelocity = -0.1\n')
+    path = _write(
+        tmp_path,
+        "gravity = [0.0, -9.81]\n" + LAWS + '[laws.plate]\ntype = "linear"\n'
+        "k = 1.0\nc = 0.1\n[[plates]]\npoint = [0.0, 0.0]\nnormal = [0.0, 1.0]\n"
+        "[[columns]]\nn = 3\nradius = 0.01\nmass = 0.001\nvelocity = -0.1\n",
+    )
     assert main(["run", path, "--t-end", "1"]) == 2
     err = capsys.readouterr().err
     assert "columns[0]" in err and "1-D" in err and "2-D" in err and "[[particles]]" in err
 
 
 def test_three_component_position_is_a_position_error(tmp_path, capsys):
-    part = '[[particles]]\nposition = {}\nvelocity = [0.0, 0.0]\nradius = 0.01\nmass = 0.001\n'
-    path = _write(tmp_path, 'gravity = [0.0, -9.81]\n' + LAWS + part.format("[0.0, 0.1, 0.0]")
-                  + part.format("[0.1, 0.1]"))
+    part = "[[particles]]\nposition = {}\nvelocity = [0.0, 0.0]\nradius = 0.01\nmass = 0.001\n"
+    path = _write(
+        tmp_path,
+        "gravity = [0.0, -9.81]\n" + LAWS + part.format("[0.0, 0.1, 0.0]") + part.format("[0.1, 0.1]"),
+    )
     assert main(["run", path, "--t-end", "1"]) == 2
     err = capsys.readouterr().err
     assert "particles[0].position must have 2 component" in err and "velocity" not in err
@@ -99,11 +105,11 @@ def test_out_writes_decimated_trajectories(tmp_path, capsys):
         data = json.loads(capsys.readouterr().out)
         with (out / f"f{every}_trajectories.csv").open() as fh:
             table = list(csv.reader(fh))
-        assert table[0] == ["t", "x[bead1]", "vx[bead1]", "x[bead2]", "vx[bead2]",
-                            "x[bead3]", "vx[bead3]"]
+        assert table[0] == ["t", "x[bead1]", "vx[bead1]", "x[bead2]", "vx[bead2]", "x[bead3]", "vx[bead3]"]
         assert float(table[-1][0]) == pytest.approx(0.02)
         assert [float(v) for v in table[-1][1::2]] == pytest.approx(
-            [p[0] for p in data["final_positions"]], rel=1e-15)
+            [p[0] for p in data["final_positions"]], rel=1e-15
+        )
         assert (out / f"f{every}_contacts.csv").exists() and (out / f"f{every}.json").exists()
         rows[every] = len(table) - 1
     assert rows[10] < rows[1] / 5  # about one row in 10 is kept (plus events and the last)
@@ -135,9 +141,25 @@ def test_plot_of_the_six_bead_scene(tmp_path, capsys):
 def test_interrupted_run_keeps_a_marked_partial_output(tmp_path):
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-m", "fode.cli", "run", "six_beads", "--t-end", "20",
-                             "--out", str(out), "--no-progress"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "fode.cli",
+            "run",
+            "six_beads",
+            "--t-end",
+            "20",
+            "--out",
+            str(out),
+            "--no-progress",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+    )
     try:
         line = proc.stderr.readline()  # printed just before the simulation starts
         assert "simulating" in line

@@ -1,5 +1,6 @@
 """Scene summaries: energies against closed forms, the KE ratio only where defined, strict
 JSON (no Infinity/NaN) for the 6-bead drop and Fig. 5, warnings, the sweep table."""
+
 from __future__ import annotations
 
 import json
@@ -13,13 +14,13 @@ from fode.cli import main
 from fode.contact import LinearSpringDashpot
 from fode.scenes.model import Particle, Plate, Scene
 from fode.scenes.simulate import simulate
-from fode.scenes.summary import (ENERGY_RESIDUAL_WARN, json_safe, scene_summary,
-                                 summary_warnings)
+from fode.scenes.summary import ENERGY_RESIDUAL_WARN, json_safe, scene_summary, summary_warnings
 
 
 def strict_loads(text: str):
     def reject(name):
         raise ValueError(f"not strict JSON: {name}")
+
     return json.loads(text, parse_constant=reject)
 
 
@@ -27,13 +28,12 @@ def test_strict_parser_rejects_infinity():
     with pytest.raises(ValueError):
         strict_loads('{"a": Infinity}')
     with pytest.raises(ValueError):
-        strict_loads('[NaN]')
+        strict_loads("[NaN]")
 
 
 def test_free_fall_energies_against_closed_form():
     g, m, t = 9.81, 0.003, 0.05
-    scene = Scene([Particle([0.5], [0.0], 0.01, m)], LinearSpringDashpot(5000.0, 0.4),
-                  gravity=[-g])
+    scene = Scene([Particle([0.5], [0.0], 0.01, m)], LinearSpringDashpot(5000.0, 0.4), gravity=[-g])
     s = scene_summary(simulate(scene, t, h=1e-3))
     assert s["kinetic_start"] == 0.0
     assert s["kinetic_end"] == pytest.approx(0.5 * m * (g * t) ** 2, rel=1e-10)
@@ -52,21 +52,29 @@ def test_kinetic_ratio_where_defined():
 def test_bead_on_plate_dissipation_matches_the_lost_mechanical_energy():
     # one linear rebound, no gravity: dissipated = m v0^2 (1 - e^2) / 2 with e = exp(-gamma pi/w)
     m, v0, k, c = 0.0042, 0.2, 5000.0, 0.4
-    scene = Scene([Particle([0.011], [-v0], 0.01, m)], LinearSpringDashpot(k, c),
-                  plates=[Plate([0.0], [1.0])], plate_law=LinearSpringDashpot(k, c))
+    scene = Scene(
+        [Particle([0.011], [-v0], 0.01, m)],
+        LinearSpringDashpot(k, c),
+        plates=[Plate([0.0], [1.0])],
+        plate_law=LinearSpringDashpot(k, c),
+    )
     res = simulate(scene, 0.01, h=7e-6)  # 400 steps per contact
     s = scene_summary(res)
     gam, w = c / (2 * m), math.sqrt(k / m - (c / (2 * m)) ** 2)
     e = math.exp(-gam * math.pi / w)
-    assert s["dissipated"] == pytest.approx(0.5 * m * v0 ** 2 * (1 - e * e), rel=1e-4)
+    assert s["dissipated"] == pytest.approx(0.5 * m * v0**2 * (1 - e * e), rel=1e-4)
     assert s["kinetic_ratio"] == pytest.approx(e * e, rel=1e-4)
     assert s["residual_relative"] < 1e-4 and not summary_warnings(res)
 
 
 def test_coarse_step_warns_about_the_residual():
     m, k, c = 0.0042, 5000.0, 0.4
-    scene = Scene([Particle([0.011], [-0.2], 0.01, m)], LinearSpringDashpot(k, c),
-                  plates=[Plate([0.0], [1.0])], plate_law=LinearSpringDashpot(k, c))
+    scene = Scene(
+        [Particle([0.011], [-0.2], 0.01, m)],
+        LinearSpringDashpot(k, c),
+        plates=[Plate([0.0], [1.0])],
+        plate_law=LinearSpringDashpot(k, c),
+    )
     res = simulate(scene, 0.02, h=1.5e-3)  # about 2 steps per contact
     s = scene_summary(res)
     assert s["residual_relative"] > ENERGY_RESIDUAL_WARN
@@ -97,8 +105,14 @@ def test_run_json_is_strict_and_has_the_summary(scene, t_end, capsys):
     data = strict_loads(capsys.readouterr().out)
     assert "non_finite" not in data  # every value was finite or a deliberate null
     s = data["summary"]
-    for key in ("mechanical_start", "mechanical_end", "dissipated", "residual_relative",
-                "kinetic_ratio", "kinetic_ratio_reason"):
+    for key in (
+        "mechanical_start",
+        "mechanical_end",
+        "dissipated",
+        "residual_relative",
+        "kinetic_ratio",
+        "kinetic_ratio_reason",
+    ):
         assert key in s
     if scene == "six_beads":
         # at rest at t = 0: E_mech(0) = sum m g y_i from the file's positions
@@ -107,14 +121,30 @@ def test_run_json_is_strict_and_has_the_summary(scene, t_end, capsys):
         assert s["kinetic_ratio"] is None and s["kinetic_ratio_reason"]
         assert {c["body_j"] for c in data["contacts"]} == {"floor"}
     else:
-        k0 = 0.5 * 0.0042 * (0.3 ** 2 + 1.2 ** 2)
+        k0 = 0.5 * 0.0042 * (0.3**2 + 1.2**2)
         assert s["kinetic_start"] == pytest.approx(k0, rel=1e-12)
         assert s["kinetic_ratio"] == pytest.approx(s["kinetic_end"] / k0, rel=1e-12)
 
 
 def test_sweep_table_has_meaningful_columns(tmp_path, capsys):
-    assert main(["run", "six_beads", "--t-end", "0.066", "--sweep", "alpha=0.1,0.5",
-                 "--workers", "1", "--out", str(tmp_path), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "six_beads",
+                "--t-end",
+                "0.066",
+                "--sweep",
+                "alpha=0.1,0.5",
+                "--workers",
+                "1",
+                "--out",
+                str(tmp_path),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     head = text.splitlines()[0]
     for col in ("E_mech(0) [J]", "E_mech(end) [J]", "dissipated [J]", "KE ratio", "residual"):

@@ -1,4 +1,5 @@
 """simulate(scene, t_end, rtol=): error-controlled scene stepping."""
+
 import pytest
 
 from fode.scenes.paper import column_scene, column_time
@@ -14,8 +15,15 @@ def test_rtol_reaches_the_fine_fixed_step_energy_ratio():
     assert abs(res.energy_ratio - fine.energy_ratio) < 1e-4
 
 
-@pytest.mark.parametrize("kw, name", [(dict(rtol=-1.0), "rtol"), (dict(rtol=2.0), "rtol"),
-                                      (dict(atol=1e-9), "rtol"), (dict(rtol=1e-5, atol=-1.0), "atol")])
+@pytest.mark.parametrize(
+    "kw, name",
+    [
+        (dict(rtol=-1.0), "rtol"),
+        (dict(rtol=2.0), "rtol"),
+        (dict(atol=1e-9), "rtol"),
+        (dict(rtol=1e-5, atol=-1.0), "atol"),
+    ],
+)
 def test_bad_tolerances_name_the_parameter(kw, name):
     with pytest.raises(ValueError, match=name):
         simulate(column_scene(2, "fractional", alpha=0.2), 1e-3, **kw)

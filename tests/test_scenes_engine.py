@@ -1,5 +1,6 @@
 """The scene engine's parts: Ctrl-C returns the partial result, readable progress, no import
 cycle between the contact laws and their analytic references."""
+
 from __future__ import annotations
 
 import ast
@@ -36,8 +37,11 @@ class _SigintAtOnset:
 
 def _three_beads(rule) -> Scene:
     law = Fractional(5000.0, 0.4, rule)
-    parts = [Particle([0.0], [0.0], 0.01, 0.0042, "a"), Particle([0.03], [-0.5], 0.01, 0.0042, "b"),
-             Particle([0.08], [-1.0], 0.01, 0.0042, "c")]
+    parts = [
+        Particle([0.0], [0.0], 0.01, 0.0042, "a"),
+        Particle([0.03], [-0.5], 0.01, 0.0042, "b"),
+        Particle([0.08], [-1.0], 0.01, 0.0042, "c"),
+    ]
     return Scene(parts, law, name="three")
 
 

@@ -1,6 +1,7 @@
 """release = "force" in scenes: a contact whose force reaches zero while its pair still overlaps
 ends there; the pair moves force-free at its residual overlap, and a re-approach starts a new
 contact from the overlap it has then (its own lower terminal)."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -21,8 +22,7 @@ def _column(n: int, alpha: float) -> Scene:
 @pytest.mark.parametrize("alpha", [0.001, 0.026, 0.2])
 @pytest.mark.parametrize("n", [2, 3, 5, 10])
 def test_force_release_columns_finish(n, alpha):
-    res = simulate(_column(n, alpha), paper.column_time(n), stop_when_separated=True,
-                   record_every=10 ** 9)
+    res = simulate(_column(n, alpha), paper.column_time(n), stop_when_separated=True, record_every=10**9)
     assert res.status == 1, res.message  # every bead separates for good; no missed onset
     assert res.energy_error < 2e-4  # the usual residual at 50 steps per contact
     assert 0.0 < res.energy_ratio < 1.0
@@ -36,8 +36,9 @@ def test_one_bead_column_equals_single_contact_rebound(alpha):
     res = simulate(scene, 5 * paper.column_time(1), stop_when_separated=True, steps_per_contact=400)
     (c,) = res.contacts
     ref = rebound(scene.plate_law, paper.FIG7["mass"], 0.5, release="force")
-    exact = fractional_rebound(scene.plate_law.k, scene.plate_law.c, alpha, paper.FIG7["mass"],
-                               0.5, 0.0, "force")
+    exact = fractional_rebound(
+        scene.plate_law.k, scene.plate_law.c, alpha, paper.FIG7["mass"], 0.5, 0.0, "force"
+    )
     e = math.sqrt(res.energy_ratio)
     assert e == pytest.approx(ref.restitution, rel=3e-4)
     assert c.t_off - c.t_on == pytest.approx(ref.contact_time, rel=3e-4)
@@ -60,8 +61,14 @@ def test_re_onset_from_the_residual_overlap():
     zero while it overlaps, gravity brings it back before the overlap closes, and a new
     contact starts from the overlap it has (its force starts at zero: no jump)."""
     law = Fractional(5000.0, 5.0, 0.3)
-    scene = Scene([Particle([0.0101], [-0.1], 0.01, 0.0042)], law, plates=[Plate([0.0], [1.0])],
-                  plate_law=law, gravity=[-9.81], release="force")
+    scene = Scene(
+        [Particle([0.0101], [-0.1], 0.01, 0.0042)],
+        law,
+        plates=[Plate([0.0], [1.0])],
+        plate_law=law,
+        gravity=[-9.81],
+        release="force",
+    )
     res = simulate(scene, 0.05, steps_per_contact=100)
     assert res.status == 0, res.message
     again = [e for e in res.events if e.kind == "re-onset"]

@@ -1,4 +1,5 @@
 """Scene model, TOML reading and validation messages, neighbour search against brute force."""
+
 import itertools
 from pathlib import Path
 
@@ -59,7 +60,7 @@ def test_good_file(tmp_path):
     assert scene.particle_law.at_onset(0.7, 1).alpha == 0.05
     # linear law from (e, t_c, m): closed form gamma = -ln e / t_c, omega = pi / t_c
     gamma, omega = -np.log(0.9) / 1e-3, np.pi / 1e-3
-    assert scene.plate_law.k == pytest.approx(0.0042 * (omega ** 2 + gamma ** 2), rel=1e-12)
+    assert scene.plate_law.k == pytest.approx(0.0042 * (omega**2 + gamma**2), rel=1e-12)
     assert scene.plate_law.c == pytest.approx(2 * 0.0042 * gamma, rel=1e-12)
 
 
@@ -69,35 +70,56 @@ def test_shipped_scenes_load(path):
     assert scene.n_particles >= 3
 
 
-@pytest.mark.parametrize("edit, message", [
-    (lambda t: t.replace("radius = 0.01\nmass = 0.0042\n[[particles]]",
-                         "radius = -0.01\nmass = 0.0042\n[[particles]]"),
-     r"particles\[0\]\.radius must be finite and in \(0, inf\)"),
-    (lambda t: t.replace("mass = 0.0042\n[[particles]]", "mas = 0.0042\n[[particles]]"),
-     r"particles\[0\]: unknown key\(s\) \['mas'\]"),
-    (lambda t: t.replace("position = [0.05]", "position = [0.025]"),
-     r"particles\[0\] and particles\[1\] overlap at t = 0 by 0.015"),
-    (lambda t: t.replace("position = [0.02]", "position = [0.005]"),
-     r"particles\[0\] overlaps plates\[0\]"),
-    (lambda t: t.replace('type = "linear"', 'type = "lineer"'),
-     r"laws.plate.type must be one of"),
-    (lambda t: t.replace("[laws.plate]\ntype", "[laws.plates]\ntype"),
-     r"\[laws\]: unknown key\(s\) \['plates'\]"),
-    (lambda t: t.replace("k = 5000.0\n", ""),
-     r"laws.particle: a 'fractional' law needs either"),
-    (lambda t: t.replace("values = [0.45, 0.05]", "values = [0.45, 1.5]"),
-     r"laws.particle.alpha: StepOrder values must be orders in \[0, 1\]"),
-    (lambda t: t.replace("position = [0.05]", "position = [0.05, 0.0]"),
-     r"particles\[1\]\.position must have 1 component"),
-    (lambda t: t.replace("normal = [2.0]", "normal = [0.0]"),
-     r"plates\[0\]\.normal must be a non-zero vector"),
-    (lambda t: t.replace("e = 0.9", "e = 1.9"), r"laws.plate: e \(restitution\) must be in"),
-    (lambda t: t.replace("gravity = [-9.81]", 'gravity = "down"'), r"gravity must be"),
-    (lambda t: t + "\ncolour = 'red'\n", r"unknown key\(s\) \['colour'\]"),
-    (lambda t: t.replace("[simulation]\nt_end", "[simulation]\nt_stop"), r"\[simulation\]: unknown"),
-    (lambda t: t.replace("velocity = [0.0]", "velocity = [nan]"), r"particles\[1\]\.velocity must be finite"),
-    (lambda t: t.replace("t_end = 0.1\n", "t_end = 0.1\n[[["), r"invalid TOML"),
-])
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (
+            lambda t: t.replace(
+                "radius = 0.01\nmass = 0.0042\n[[particles]]", "radius = -0.01\nmass = 0.0042\n[[particles]]"
+            ),
+            r"particles\[0\]\.radius must be finite and in \(0, inf\)",
+        ),
+        (
+            lambda t: t.replace("mass = 0.0042\n[[particles]]", "mas = 0.0042\n[[particles]]"),
+            r"particles\[0\]: unknown key\(s\) \['mas'\]",
+        ),
+        (
+            lambda t: t.replace("position = [0.05]", "position = [0.025]"),
+            r"particles\[0\] and particles\[1\] overlap at t = 0 by 0.015",
+        ),
+        (
+            lambda t: t.replace("position = [0.02]", "position = [0.005]"),
+            r"particles\[0\] overlaps plates\[0\]",
+        ),
+        (lambda t: t.replace('type = "linear"', 'type = "lineer"'), r"laws.plate.type must be one of"),
+        (
+            lambda t: t.replace("[laws.plate]\ntype", "[laws.plates]\ntype"),
+            r"\[laws\]: unknown key\(s\) \['plates'\]",
+        ),
+        (lambda t: t.replace("k = 5000.0\n", ""), r"laws.particle: a 'fractional' law needs either"),
+        (
+            lambda t: t.replace("values = [0.45, 0.05]", "values = [0.45, 1.5]"),
+            r"laws.particle.alpha: StepOrder values must be orders in \[0, 1\]",
+        ),
+        (
+            lambda t: t.replace("position = [0.05]", "position = [0.05, 0.0]"),
+            r"particles\[1\]\.position must have 1 component",
+        ),
+        (
+            lambda t: t.replace("normal = [2.0]", "normal = [0.0]"),
+            r"plates\[0\]\.normal must be a non-zero vector",
+        ),
+        (lambda t: t.replace("e = 0.9", "e = 1.9"), r"laws.plate: e \(restitution\) must be in"),
+        (lambda t: t.replace("gravity = [-9.81]", 'gravity = "down"'), r"gravity must be"),
+        (lambda t: t + "\ncolour = 'red'\n", r"unknown key\(s\) \['colour'\]"),
+        (lambda t: t.replace("[simulation]\nt_end", "[simulation]\nt_stop"), r"\[simulation\]: unknown"),
+        (
+            lambda t: t.replace("velocity = [0.0]", "velocity = [nan]"),
+            r"particles\[1\]\.velocity must be finite",
+        ),
+        (lambda t: t.replace("t_end = 0.1\n", "t_end = 0.1\n[[["), r"invalid TOML"),
+    ],
+)
 def test_bad_files_rejected_with_clear_messages(tmp_path, edit, message):
     path = _write(tmp_path, edit(GOOD))
     with pytest.raises(ValueError, match=message) as info:
@@ -108,7 +130,7 @@ def test_bad_files_rejected_with_clear_messages(tmp_path, edit, message):
 def test_missing_laws_and_particles(tmp_path):
     with pytest.raises(ValueError, match=r"\[laws.plate\] is required"):
         start = GOOD.index("[laws.plate]")
-        load_scene_file(_write(tmp_path, GOOD[:start] + GOOD[GOOD.index("[[plates]]"):]))
+        load_scene_file(_write(tmp_path, GOOD[:start] + GOOD[GOOD.index("[[plates]]") :]))
     with pytest.raises(ValueError, match="no particles"):
         load_scene_file(_write(tmp_path, 'name = "x"\n[laws.particle]\ntype = "linear"\nk = 1.0\nc = 0.0\n'))
     with pytest.raises(ValueError, match="cannot read scene file"):
@@ -159,7 +181,7 @@ def test_order_rules():
     rule = StepOrder((0.5, 1.0), (0.4, 0.2, 0.1))
     assert [rule(impact_velocity=v) for v in (0.1, 0.5, -0.7, 2.0)] == [0.4, 0.2, 0.2, 0.1]
     pw = PowerLawOrder(0.026, 0.468)
-    assert pw(cluster_size=10) == pytest.approx(0.026 * 10 ** 0.468, rel=1e-15)
+    assert pw(cluster_size=10) == pytest.approx(0.026 * 10**0.468, rel=1e-15)
     assert PowerLawOrder(0.5, 2.0, cap=0.9)(cluster_size=10) == 0.9
     with pytest.raises(ValueError, match="ascending"):
         StepOrder((1.0, 0.5), (0.1, 0.2, 0.3))
@@ -186,7 +208,7 @@ def test_neighbour_search_equals_brute_force(dim, seed):
     for margin in (0.0, 0.01, 0.1):
         i, j, gap = particle_pairs(x, r, margin)
         ref = _brute(x, r, margin)
-        assert list(zip(i.tolist(), j.tolist())) == [(a, b) for a, b, _ in ref]
+        assert list(zip(i.tolist(), j.tolist(), strict=False)) == [(a, b) for a, b, _ in ref]
         np.testing.assert_allclose(gap, [g for _, _, g in ref], rtol=0, atol=1e-15)
 
 
@@ -194,5 +216,5 @@ def test_plate_pairs():
     x = np.array([[0.0, 0.05], [0.3, 0.011], [0.5, 0.5]])
     r = np.array([0.01, 0.01, 0.01])
     i, p, gap = plate_pairs(x, r, [[0.0, 0.0], [1.0, 0.0]], [[0.0, 1.0], [-1.0, 0.0]], 0.5)
-    assert list(zip(i.tolist(), p.tolist())) == [(0, 0), (1, 0), (2, 0), (2, 1)]
+    assert list(zip(i.tolist(), p.tolist(), strict=False)) == [(0, 0), (1, 0), (2, 0), (2, 1)]
     np.testing.assert_allclose(gap, [0.04, 0.001, 0.49, 0.49], atol=1e-15)

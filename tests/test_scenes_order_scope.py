@@ -1,5 +1,6 @@
 """Order switching of active contacts (Scene.order_scope = "cluster", paper Fig. 5) and the
 stepper's set_orders underneath it."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -1,5 +1,6 @@
 """Multiparticle simulation: closed-form rebounds, energy balance per law, touching starts,
 contact intervals against located events, the alpha = 0.9 stack, 2-D/3-D against 1-D."""
+
 import math
 
 import numpy as np
@@ -15,13 +16,14 @@ M, R, K, C = 0.0042, 0.01, 5000.0, 0.4
 
 
 def _drop(law, gap=1e-4, v=-0.2, gravity=None):
-    return Scene([Particle([R + gap], [v], R, M)], law, plates=[Plate([0.0], [1.0])],
-                 plate_law=law, gravity=gravity)
+    return Scene(
+        [Particle([R + gap], [v], R, M)], law, plates=[Plate([0.0], [1.0])], plate_law=law, gravity=gravity
+    )
 
 
 def _linear_closed_form(k, c, m):
     gamma = c / (2 * m)
-    omega = math.sqrt(k / m - gamma ** 2)
+    omega = math.sqrt(k / m - gamma**2)
     return math.exp(-gamma * math.pi / omega), math.pi / omega
 
 
@@ -48,8 +50,9 @@ def test_fractional_rebound_matches_mittag_leffler(alpha):
     for nh in (100, 200):
         res = simulate(_drop(law), 0.5e-3 + 1.05 * ref.contact_time, h=ref.contact_time / nh)
         (c,) = res.contacts
-        errs.append((abs((c.t_off - c.t_on) / ref.contact_time - 1),
-                     abs(res.v[-1, 0, 0] / 0.2 - ref.restitution)))
+        errs.append(
+            (abs((c.t_off - c.t_on) / ref.contact_time - 1), abs(res.v[-1, 0, 0] / 0.2 - ref.restitution))
+        )
     assert errs[1][0] < 3e-4 and errs[1][1] < 2e-4
     assert errs[0][0] / errs[1][0] > 2.8 and errs[0][1] / errs[1][1] > 2.8
 
@@ -80,8 +83,7 @@ def test_touching_column_starts_all_contacts_and_never_flickers():
 
 def _stack_two(law, plate_law=None):
     parts = [Particle([0.012], [-0.3], R, M), Particle([0.0325], [-0.6], R, M)]
-    return Scene(parts, law, plates=[Plate([0.0], [1.0])], plate_law=plate_law or law,
-                 gravity=[-9.81])
+    return Scene(parts, law, plates=[Plate([0.0], [1.0])], plate_law=plate_law or law, gravity=[-9.81])
 
 
 LAWS = {
@@ -129,7 +131,7 @@ def test_contact_intervals_match_located_events():
             assert gap == pytest.approx(eps, abs=1e-12 * r[c.i])
     # between onset and release the same pair never has a second open interval
     for k, c in enumerate(res.contacts):
-        for c2 in res.contacts[k + 1:]:
+        for c2 in res.contacts[k + 1 :]:
             if (c2.i, c2.j, c2.plate) == (c.i, c.j, c.plate):
                 assert c.t_off is not None and c2.t_on >= c.t_off
 
@@ -141,8 +143,12 @@ def test_alpha_09_stack_ends_clustered():
     res = simulate(sc, 0.3)
     assert res.status == 0
     assert all(c.t_off is None for c in res.contacts)
-    assert {(c.i, c.j, c.plate) for c in res.contacts} >= {(0, 0, True), (0, 1, False),
-                                                           (1, 2, False), (2, 3, False)}
+    assert {(c.i, c.j, c.plate) for c in res.contacts} >= {
+        (0, 0, True),
+        (0, 1, False),
+        (1, 2, False),
+        (2, 3, False),
+    }
     v = res.v[-1, :, 0]
     m = sc.masses
     rel_ke = 0.5 * np.sum(m * (v - np.average(v, weights=m)) ** 2)
@@ -157,16 +163,22 @@ def test_energy_ratio_single_bead_column():
     """np = 1 of Fig. 7 with the linear law: the ratio is e^2 of the bead-plate law."""
     res = simulate(column_scene(1, "linear"), 1e-3, stop_when_separated=True)
     assert res.status == 1
-    assert res.energy_ratio == pytest.approx(0.949 ** 2, rel=1e-4)
+    assert res.energy_ratio == pytest.approx(0.949**2, rel=1e-4)
 
 
 def _embed(scene1d, axis):
     axis = np.asarray(axis, float) / np.linalg.norm(axis)
-    parts = [Particle(p.position[0] * axis, p.velocity[0] * axis, p.radius, p.mass)
-             for p in scene1d.particles]
+    parts = [
+        Particle(p.position[0] * axis, p.velocity[0] * axis, p.radius, p.mass) for p in scene1d.particles
+    ]
     plates = [Plate(pl.point[0] * axis, pl.normal[0] * axis) for pl in scene1d.plates]
-    return Scene(parts, scene1d.particle_law, plates=plates, plate_law=scene1d.plate_law,
-                 gravity=scene1d.gravity[0] * axis), axis
+    return Scene(
+        parts,
+        scene1d.particle_law,
+        plates=plates,
+        plate_law=scene1d.plate_law,
+        gravity=scene1d.gravity[0] * axis,
+    ), axis
 
 
 @pytest.mark.parametrize("axis", [(0.0, 1.0), (1.0, 2.0, 2.0)])
@@ -176,7 +188,7 @@ def test_2d_3d_scene_along_one_axis_equals_1d(axis):
     r1 = simulate(s1, 0.09, h=4e-5)
     r2 = simulate(s2, 0.09, h=4e-5)
     assert [c.label for c in r1.contacts] == [c.label for c in r2.contacts]
-    for c1, c2 in zip(r1.contacts, r2.contacts):
+    for c1, c2 in zip(r1.contacts, r2.contacts, strict=False):
         assert c2.t_on == pytest.approx(c1.t_on, abs=1e-12)
         assert (c1.t_off is None) == (c2.t_off is None)
     proj = r2.x[-1] @ ax

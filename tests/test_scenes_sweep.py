@@ -1,4 +1,5 @@
 """Sweep runner (in-process, process pool, guarded Dask), result files, `fode run`, report."""
+
 import csv
 import json
 from concurrent.futures import ThreadPoolExecutor
@@ -10,8 +11,9 @@ from fode.scenes.paper import fig7_point
 from fode.scenes.sweep import make_executor, run_sweep, write_results
 
 DATA = Path(__file__).resolve().parents[1] / "fode" / "scenes" / "data"
-TASKS = [{"law": "event-driven", "n_particles": n} for n in (1, 2, 3)] + \
-        [{"law": "walton-braun", "n_particles": 2, "steps_per_contact": 20}]
+TASKS = [{"law": "event-driven", "n_particles": n} for n in (1, 2, 3)] + [
+    {"law": "walton-braun", "n_particles": 2, "steps_per_contact": 20}
+]
 
 
 def _strip(rows):
@@ -25,7 +27,7 @@ def test_same_rows_in_process_pool_and_any_executor():
         threaded = run_sweep(fig7_point, TASKS, executor=ex, progress=False)
     assert _strip(serial) == _strip(pooled) == _strip(threaded)
     assert [r["n_particles"] for r in serial] == [1, 2, 3, 2]  # task order kept
-    assert serial[0]["energy_ratio"] == pytest.approx(0.949 ** 2, rel=1e-14)
+    assert serial[0]["energy_ratio"] == pytest.approx(0.949**2, rel=1e-14)
 
 
 def test_dask_scheduler_without_dask_is_a_clear_error():
@@ -56,8 +58,18 @@ def test_fode_run_cli(tmp_path, capsys):
     from fode.cli import main
 
     out = tmp_path / "out"
-    rc = main(["run", str(DATA / "fig7_column.toml"), "--t-end", "0.002", "--out", str(out),
-               "--plot", str(tmp_path / "p.png")])
+    rc = main(
+        [
+            "run",
+            str(DATA / "fig7_column.toml"),
+            "--t-end",
+            "0.002",
+            "--out",
+            str(out),
+            "--plot",
+            str(tmp_path / "p.png"),
+        ]
+    )
     text = capsys.readouterr().out
     assert rc == 0 and "column0-plates[0]" in text and "energy-balance residual" in text
     assert (out / "fig7_column.json").exists() and (out / "fig7_column_contacts.csv").exists()
@@ -82,8 +94,14 @@ def test_report_section_quick(tmp_path):
     from fode.scenes.report import report_section
 
     md = report_section(tmp_path, quick=True)
-    for name in ("fig3_stack.png", "fig4_stack_touching.png", "fig5_switching.png",
-                 "fig6_planar.png", "fig7_energy_ratio.png", "fig7_energy_ratio.csv"):
+    for name in (
+        "fig3_stack.png",
+        "fig4_stack_touching.png",
+        "fig5_switching.png",
+        "fig6_planar.png",
+        "fig7_energy_ratio.png",
+        "fig7_energy_ratio.csv",
+    ):
         assert (tmp_path / name).stat().st_size > 0
         if name.endswith(".png"):
             assert f"]({name})" in md
@@ -95,8 +113,9 @@ def test_sweep_on_a_dask_scheduler_when_dask_is_installed():
     from fode.scenes.sweep import run_sweep
 
     # an in-process cluster: scheduler and worker in this process, no network beyond it
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
+    ) as cluster:
         tasks = [{"x": float(x)} for x in range(5)]
         rows = run_sweep(_square, tasks, scheduler=cluster.scheduler_address, progress=False)
     assert [r["y"] for r in rows] == [x * x for x in range(5)]

@@ -2,15 +2,16 @@
 orders in (1, 2), multi-order systems, stiffness. The error is measured at T (|y_N - y(T)|).
 References come from mpmath (verification.reference) or closed forms, never from fode.
 """
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import eoc, ml_ref
 from scipy.integrate import solve_ivp
 from scipy.special import gamma
 
 import fode
-from conftest import eoc, ml_ref
 
 METHODS = ["pi-rect", "pece", "pi-trap", "flmm-trap", "flmm-bdf2"]
 
@@ -23,10 +24,16 @@ def relax_final_error(method, a, N, T=1.0):
 
 # theory at T on y = E_a(-t^a) ~ 1 - t^a/Gamma(1+a): PI rules 1 (rect) and 1 + a (trapezoid),
 # the FLMM with starting weights 2 (its small orders are tested with the FLMM's own tests)
-RELAX_CASES = ([(m, a) for m in ("pi-rect", "pece", "pi-trap") for a in (0.05, 0.1, 0.3, 0.5, 0.8)]
-               + [(m, a) for m in ("flmm-trap", "flmm-bdf2") for a in (0.3, 0.5, 0.8)])
-RELAX_ORDER = {"pi-rect": lambda a: 1.0, "pece": lambda a: 1 + a, "pi-trap": lambda a: 1 + a,
-               "flmm-trap": lambda a: 2.0, "flmm-bdf2": lambda a: 2.0}
+RELAX_CASES = [(m, a) for m in ("pi-rect", "pece", "pi-trap") for a in (0.05, 0.1, 0.3, 0.5, 0.8)] + [
+    (m, a) for m in ("flmm-trap", "flmm-bdf2") for a in (0.3, 0.5, 0.8)
+]
+RELAX_ORDER = {
+    "pi-rect": lambda a: 1.0,
+    "pece": lambda a: 1 + a,
+    "pi-trap": lambda a: 1 + a,
+    "flmm-trap": lambda a: 2.0,
+    "flmm-bdf2": lambda a: 2.0,
+}
 
 
 @pytest.mark.parametrize("method,a", RELAX_CASES)
@@ -54,22 +61,35 @@ def dff_fun(a):
     c1, c2, c3 = 40320 / gamma(9 - a), 3 * gamma(5 + a / 2) / gamma(5 - a / 2), 9 / 4 * gamma(a + 1)
 
     def f(t, y):
-        return c1 * t ** (8 - a) - c2 * t ** (4 - a / 2) + c3 + (1.5 * t ** (a / 2) - t**4) ** 3 - np.abs(y) ** 1.5
+        return (
+            c1 * t ** (8 - a)
+            - c2 * t ** (4 - a / 2)
+            + c3
+            + (1.5 * t ** (a / 2) - t**4) ** 3
+            - np.abs(y) ** 1.5
+        )
 
     return f
 
 
 # Diethelm-Ford-Freed: y = t^8 - 3 t^(4+a/2) + 9/4 t^a, f along y is smooth (const + t^3.75 +
 # t^7.5): the implicit trapezoid rules reach 2; PECE's predictor limits it to 1 + a.
-@pytest.mark.parametrize("method,order,Ns", [("pi-rect", 1.0, [256, 512, 1024]),
-                                             ("pece", 1.5, [4096, 8192, 16384]),
-                                             ("pi-trap", 2.0, [256, 512, 1024]),
-                                             ("flmm-trap", 2.0, [256, 512, 1024]),
-                                             ("flmm-bdf2", 2.0, [256, 512, 1024])])
+@pytest.mark.parametrize(
+    "method,order,Ns",
+    [
+        ("pi-rect", 1.0, [256, 512, 1024]),
+        ("pece", 1.5, [4096, 8192, 16384]),
+        ("pi-trap", 2.0, [256, 512, 1024]),
+        ("flmm-trap", 2.0, [256, 512, 1024]),
+        ("flmm-bdf2", 2.0, [256, 512, 1024]),
+    ],
+)
 def test_eoc_diethelm_ford_freed(method, order, Ns):
     a = 0.5
     exact = 1 - 3 + 9 / 4
-    errs = [abs(fode.solve(dff_fun(a), (0, 1), [0.0], a, n_steps=N, method=method).y[0, -1] - exact) for N in Ns]
+    errs = [
+        abs(fode.solve(dff_fun(a), (0, 1), [0.0], a, n_steps=N, method=method).y[0, -1] - exact) for N in Ns
+    ]
     assert eoc(errs)[-1] == pytest.approx(order, abs=0.1)
 
 
@@ -111,15 +131,22 @@ def test_order_above_one_uses_initial_slope():
     assert np.allclose(r.y[0], 1 + 2 * r.t, atol=1e-14)
 
 
-@pytest.mark.parametrize("method,order", [("pi-rect", 1.0), ("pece", 2.0), ("pi-trap", 2.0), ("flmm-trap", 2.0),
-                                          ("flmm-bdf2", 2.0)])
+@pytest.mark.parametrize(
+    "method,order",
+    [("pi-rect", 1.0), ("pece", 2.0), ("pi-trap", 2.0), ("flmm-trap", 2.0), ("flmm-bdf2", 2.0)],
+)
 def test_order_above_one_with_initial_slope_and_dynamics(method, order):
     # D^1.5 y = -y, y(0) = 1, y'(0) = 1: y = E_1.5(-t^1.5) + t E_1.5,2(-t^1.5) (mpmath); the
     # slope term t y'(0) enters every f evaluation. D^1.5 y = -y is smooth in t^1.5 (exponents
     # 1.5, 2.5, 3, ...): the trapezoid rules reach 2
     exact = ml_ref(-1.0, 1.5) + ml_ref(-1.0, 1.5, 2.0)
-    errs = [abs(fode.solve(lambda t, y: -y, (0, 1), [[1.0], [1.0]], 1.5, n_steps=N, method=method).y[0, -1] - exact)
-            for N in [256, 512, 1024]]
+    errs = [
+        abs(
+            fode.solve(lambda t, y: -y, (0, 1), [[1.0], [1.0]], 1.5, n_steps=N, method=method).y[0, -1]
+            - exact
+        )
+        for N in [256, 512, 1024]
+    ]
     assert eoc(errs)[-1] == pytest.approx(order, abs=0.1)
     # measured 5.9e-5 (pi-rect), <= 1.3e-7 (pece, pi-trap, flmm-trap) and 4.0e-7 (flmm-bdf2,
     # whose h^2 constant grows with the starting exponent 1 of Garrappa's FLMM2 set: 1.3e-7
@@ -247,13 +274,23 @@ def test_corrector_iterations_raise_the_order_as_theory_predicts():
     # from m = 2 on; and as m grows the iterates approach the implicit product trapezoid's
     # fixed point (pi-trap), each correction contracting the gap by about h^a L / Gamma(2 + a)
     a, exact, Ns = 0.5, 0.25, [256, 512, 1024]
-    errs = {m: [fode.solve(dff_fun(a), (0, 1), [0.0], a, n_steps=N, method="pece", corrector_iterations=m).y[0, -1]
-                - exact for N in Ns] for m in (2, 3)}
+    errs = {
+        m: [
+            fode.solve(dff_fun(a), (0, 1), [0.0], a, n_steps=N, method="pece", corrector_iterations=m).y[
+                0, -1
+            ]
+            - exact
+            for N in Ns
+        ]
+        for m in (2, 3)
+    }
     for m in (2, 3):
         assert eoc(np.abs(errs[m]))[-1] == pytest.approx(2.0, abs=0.1), (m, eoc(np.abs(errs[m])))
     y_trap = fode.solve(dff_fun(a), (0, 1), [0.0], a, n_steps=Ns[0], method="pi-trap").y[0, -1]
-    gaps = [abs(fode.solve(dff_fun(a), (0, 1), [0.0], a, n_steps=Ns[0], corrector_iterations=m).y[0, -1] - y_trap)
-            for m in (1, 2, 3, 4)]
-    assert all(g1 < 0.2 * g0 for g0, g1 in zip(gaps, gaps[1:])), gaps
+    gaps = [
+        abs(fode.solve(dff_fun(a), (0, 1), [0.0], a, n_steps=Ns[0], corrector_iterations=m).y[0, -1] - y_trap)
+        for m in (1, 2, 3, 4)
+    ]
+    assert all(g1 < 0.2 * g0 for g0, g1 in zip(gaps, gaps[1:], strict=False)), gaps
     r = fode.solve(lambda t, y: -y, (0, 1), [1.0], 0.8, n_steps=256, corrector_iterations=3)
     assert r.nfev == 1 + 4 * 256

@@ -1,16 +1,16 @@
 """Hard cases and bad input for fode.solve."""
+
 from __future__ import annotations
 
 import math
 import tracemalloc
 
 import mpmath as mp
-
 import numpy as np
 import pytest
+from conftest import eoc, ml_ref
 
 import fode
-from conftest import eoc, ml_ref
 
 
 @pytest.mark.parametrize("a", [0.01, 0.99])
@@ -42,8 +42,15 @@ def test_nearly_undamped_oscillator_alpha_199_long_time():
     exact = ml_ref(-(T**1.99), 1.99, dps=40)
     errs = []
     for N in [2**13, 2**14]:
-        r = fode.solve(lambda t, y: -y, (0, T), [[1.0], [0.0]], 1.99, n_steps=N, method="pi-trap",
-                       jac=lambda t, y: np.array([[-1.0]]))
+        r = fode.solve(
+            lambda t, y: -y,
+            (0, T),
+            [[1.0], [0.0]],
+            1.99,
+            n_steps=N,
+            method="pi-trap",
+            jac=lambda t, y: np.array([[-1.0]]),
+        )
         assert r.status == 0
         errs.append(abs(r.y[0, -1] - exact))
     assert errs[-1] < 1e-3
@@ -116,19 +123,33 @@ def test_long_run_memory_stays_a_few_times_the_solution():
 f = lambda t, y: -y  # noqa: E731
 
 
-@pytest.mark.parametrize("alpha,match", [(0.0, "alpha must be in"), (-0.5, "alpha must be in"),
-                                         (2.5, "alpha must be in"), (math.nan, "alpha must be finite"),
-                                         (math.inf, "alpha must be finite")])
+@pytest.mark.parametrize(
+    "alpha,match",
+    [
+        (0.0, "alpha must be in"),
+        (-0.5, "alpha must be in"),
+        (2.5, "alpha must be in"),
+        (math.nan, "alpha must be finite"),
+        (math.inf, "alpha must be finite"),
+    ],
+)
 def test_bad_orders(alpha, match):
     with pytest.raises(ValueError, match=match):
         fode.solve(f, (0, 1), [1.0], alpha)
 
 
-@pytest.mark.parametrize("kw,match", [(dict(h=0.0), "h must be a positive"), (dict(h=-1e-3), "h must be a positive"),
-                                      (dict(h=math.nan), "h must be a positive"), (dict(h=math.inf), "h must be a positive"),
-                                      (dict(n_steps=0), "n_steps must be an integer >= 1"),
-                                      (dict(n_steps=2.5), "n_steps must be an integer"),
-                                      (dict(h=0.1, n_steps=10), "either h or n_steps")])
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        (dict(h=0.0), "h must be a positive"),
+        (dict(h=-1e-3), "h must be a positive"),
+        (dict(h=math.nan), "h must be a positive"),
+        (dict(h=math.inf), "h must be a positive"),
+        (dict(n_steps=0), "n_steps must be an integer >= 1"),
+        (dict(n_steps=2.5), "n_steps must be an integer"),
+        (dict(h=0.1, n_steps=10), "either h or n_steps"),
+    ],
+)
 def test_bad_steps(kw, match):
     with pytest.raises(ValueError, match=match):
         fode.solve(f, (0, 1), [1.0], 0.5, **kw)

@@ -1,12 +1,13 @@
 """CaputoStepper: per-component lower terminals, add/remove, SOE history, vector events."""
+
 from __future__ import annotations
 
 import mpmath as mp
 import numpy as np
 import pytest
+from conftest import eoc, ml_ref
 from scipy.special import gamma
 
-from conftest import eoc, ml_ref
 from fode import CaputoStepper
 from fode.verification.reference import mittag_leffler_mp
 
@@ -31,6 +32,7 @@ def test_relaxation_converges_at_order_one_plus_a(history, a):
 
 def _added_at(tstar, h, a, rhs, history="direct"):
     """Order-1 component from 0; at t* (not a grid point) add D^a w = rhs(w) from t*."""
+
     def fun(t, y):
         out = [-y[0]]
         if y.size > 1:
@@ -164,8 +166,13 @@ def test_located_event_time_converges_for_fractional_component():
     # t_e with E_a(-t_e^a) = 1/2 (mpmath root); order 1 + a like the scheme (measured 1.77)
     a = 0.7
     with mp.workdps(30):
-        t_exact = float(mp.findroot(lambda t: mittag_leffler_mp(-(t**a), a, 1, 1, dps=30) - mp.mpf(1) / 2,
-                                    (mp.mpf("0.05"), mp.mpf("3.0")), solver="anderson"))
+        t_exact = float(
+            mp.findroot(
+                lambda t: mittag_leffler_mp(-(t**a), a, 1, 1, dps=30) - mp.mpf(1) / 2,
+                (mp.mpf("0.05"), mp.mpf("3.0")),
+                solver="anderson",
+            )
+        )
     errs = []
     for N in [64, 128, 256, 512]:
         st = CaputoStepper(lambda t, y: -y, 0.0, [1.0], a)

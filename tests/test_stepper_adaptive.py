@@ -1,4 +1,5 @@
 """CaputoStepper.advance: error-controlled stepping against exact Mittag-Leffler solutions."""
+
 import math
 
 import numpy as np
@@ -10,7 +11,7 @@ from fode import CaputoStepper, mittag_leffler
 
 def relax_exact(t, a, t0=0.0):
     """``D^a y = -y``, ``y(t0) = 1``: ``y = E_a(-(t - t0)^a)``."""
-    return np.real(mittag_leffler(-(np.asarray(t) - t0) ** a, a))
+    return np.real(mittag_leffler(-((np.asarray(t) - t0) ** a), a))
 
 
 def run_to(st, t_end, **kw):
@@ -95,10 +96,17 @@ def test_unresolvable_step_stops_with_status_and_time():
     assert rep.status == -1 and rep.n_steps == 0
 
 
-@pytest.mark.parametrize("kw, name", [
-    (dict(rtol=-1.0), "rtol"), (dict(rtol=0.0, atol=0.0), "rtol"), (dict(atol=[1e-6, 1e-6]), "atol"),
-    (dict(rtol=float("nan")), "rtol"), (dict(max_step=0.0), "max_step"), (dict(first_step=-1.0), "first_step"),
-])
+@pytest.mark.parametrize(
+    "kw, name",
+    [
+        (dict(rtol=-1.0), "rtol"),
+        (dict(rtol=0.0, atol=0.0), "rtol"),
+        (dict(atol=[1e-6, 1e-6]), "atol"),
+        (dict(rtol=float("nan")), "rtol"),
+        (dict(max_step=0.0), "max_step"),
+        (dict(first_step=-1.0), "first_step"),
+    ],
+)
 def test_bad_input_names_parameter(kw, name):
     st = CaputoStepper(lambda t, y: -y, 0.0, [1.0], 0.5)
     with pytest.raises(ValueError, match=name):

@@ -1,5 +1,6 @@
 """CaputoStepper kernel: SOE range, equivalence with the direct sum and exact solutions, the
 bounded weight cache, first-step independence, and the attempt/accept error estimate."""
+
 from __future__ import annotations
 
 import copy
@@ -7,9 +8,9 @@ import tracemalloc
 
 import numpy as np
 import pytest
+from conftest import ml_ref
 from scipy.special import gamma
 
-from conftest import ml_ref
 from fode import CaputoStepper
 from fode.solvers.soe import soe_nodes, soe_weights
 
@@ -31,12 +32,13 @@ def test_widening_keeps_the_lattice_nodes():
     w = k.covering(min_lag=1e-7, max_lag=1e3)
     assert w.k_lo < k.k_lo and w.k_hi > k.k_hi
     off = k.k_lo - w.k_lo
-    assert np.array_equal(w.lam[1 + off:1 + off + k.size - 1], k.lam[1:])
+    assert np.array_equal(w.lam[1 + off : 1 + off + k.size - 1], k.lam[1:])
 
 
 # ------------------------------------------------ equivalence with the direct sum ---
 def _multi_order_run(history, steps):
     """Mixed orders, a component added mid-run, one removed, an order changed."""
+
     def fun(t, y):
         out = -y.copy()
         out[0] += np.sin(3 * t)

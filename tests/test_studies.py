@@ -1,4 +1,5 @@
 """Tests of fode.studies (convergence, work-precision, problems, peers) and `fode bench`."""
+
 from __future__ import annotations
 
 import argparse
@@ -13,8 +14,14 @@ from scipy.special import erfcx, gamma
 from fode.studies import ConvergenceTable, convergence, empirical_order, work_precision
 from fode.studies.peers import pycaputo_available, solve_pycaputo
 from fode.studies.problems import benchmark_problems, dff_problem, relaxation_problem
-from fode.studies.work_precision import (WorkPrecisionRow, plot_work_precision, ratios_equal_error,
-                                         ratios_equal_n, ratios_markdown, tables_markdown)
+from fode.studies.work_precision import (
+    WorkPrecisionRow,
+    plot_work_precision,
+    ratios_equal_error,
+    ratios_equal_n,
+    ratios_markdown,
+    tables_markdown,
+)
 
 
 def fractional_euler(fun, t_span, y0, alpha, *, n_steps, method="pi-rect", **_):
@@ -36,6 +43,7 @@ def fractional_euler(fun, t_span, y0, alpha, *, n_steps, method="pi-rect", **_):
 
 # ---------------------------------------------------------------- EOC arithmetic
 
+
 def test_eoc_recovers_known_order_for_doubling_and_irregular_steps():
     h = 2.0 ** -np.arange(3, 9)
     np.testing.assert_allclose(empirical_order(h, 3.0 * h**1.5), 1.5, rtol=0, atol=1e-12)
@@ -56,8 +64,15 @@ def test_eoc_zero_error_is_nan_and_bad_input_raises():
 
 
 def test_table_rows_and_markdown():
-    table = ConvergenceTable(method="x", norm="final", n_steps=[8, 16, 32], h=[1 / 8, 1 / 16, 1 / 32],
-                             errors=[4e-2, 1e-2, 2.5e-3], times=[0.1, 0.2, 0.4], problem="p")
+    table = ConvergenceTable(
+        method="x",
+        norm="final",
+        n_steps=[8, 16, 32],
+        h=[1 / 8, 1 / 16, 1 / 32],
+        errors=[4e-2, 1e-2, 2.5e-3],
+        times=[0.1, 0.2, 0.4],
+        problem="p",
+    )
     np.testing.assert_allclose(table.eoc, [2.0, 2.0])
     assert table.final_order == pytest.approx(2.0)
     rows = table.to_rows()
@@ -67,6 +82,7 @@ def test_table_rows_and_markdown():
 
 
 # ---------------------------------------------------------------- problems (exact references)
+
 
 def test_relaxation_reference_matches_closed_form_for_half_order():
     # E_{1/2}(-sqrt t) = exp(t) erfc(sqrt t) = erfcx(sqrt t): independent of mpmath
@@ -89,7 +105,7 @@ def test_dff_source_is_the_caputo_derivative_of_the_exact_solution():
         return gamma(b + 1) / gamma(b + 1 - a) * t ** (b - a)
 
     lhs = caputo_power(8.0) - 3 * caputo_power(4 + a / 2) + 2.25 * caputo_power(a)
-    rhs = np.array([p.fun(s, np.array([v]))[0] for s, v in zip(t, y)])
+    rhs = np.array([p.fun(s, np.array([v]))[0] for s, v in zip(t, y, strict=False)])
     np.testing.assert_allclose(rhs, lhs, rtol=1e-12, atol=1e-12)
 
 
@@ -105,34 +121,48 @@ def test_problem_arguments_are_validated():
 
 # ---------------------------------------------------------------- convergence()
 
+
 def test_convergence_final_and_max_norm_with_stand_in_solver():
     p = relaxation_problem(0.5)
     steps = (64, 128, 256)
-    table = convergence(p.fun, p.t_span, p.y0, p.alpha, p.exact_final, method="pi-rect",
-                        n_steps=steps, solver=fractional_euler, problem=p.name)
+    table = convergence(
+        p.fun,
+        p.t_span,
+        p.y0,
+        p.alpha,
+        p.exact_final,
+        method="pi-rect",
+        n_steps=steps,
+        solver=fractional_euler,
+        problem=p.name,
+    )
     # the rectangle rule is first order at T
     assert np.all(np.abs(table.eoc - 1.0) < 0.1), table.to_markdown()
     assert table.times.shape == (3,) and np.all(table.times > 0)
     sol = fractional_euler(p.fun, p.t_span, p.y0, p.alpha, n_steps=64)
     assert table.errors[0] == pytest.approx(abs(sol.y[0, -1] - erfcx(1.0)), rel=1e-12)
-    tmax = convergence(p.fun, p.t_span, p.y0, p.alpha, p.exact, norm="max", n_steps=(16, 32),
-                       solver=fractional_euler)
+    tmax = convergence(
+        p.fun, p.t_span, p.y0, p.alpha, p.exact, norm="max", n_steps=(16, 32), solver=fractional_euler
+    )
     grid = np.linspace(0, 1, 17)
     sol16 = fractional_euler(p.fun, p.t_span, p.y0, p.alpha, n_steps=16)
     assert tmax.errors[0] == pytest.approx(np.max(np.abs(sol16.y[0] - erfcx(np.sqrt(grid)))), rel=1e-12)
     assert "maximum absolute error over the grid" in tmax.to_markdown()
 
 
-@pytest.mark.parametrize("kwargs, word", [
-    ({"norm": "l2"}, "norm"),
-    ({"n_steps": (64, 32)}, "n_steps"),
-    ({"n_steps": (64,)}, "n_steps"),
-    ({"n_steps": (64, 128.5)}, "n_steps"),
-    ({"method": 3}, "method"),
-    ({"component": 1.5}, "component"),
-    ({"component": 3}, "component"),
-    ({"t_span": (1.0, 0.0)}, "t_span"),
-])
+@pytest.mark.parametrize(
+    "kwargs, word",
+    [
+        ({"norm": "l2"}, "norm"),
+        ({"n_steps": (64, 32)}, "n_steps"),
+        ({"n_steps": (64,)}, "n_steps"),
+        ({"n_steps": (64, 128.5)}, "n_steps"),
+        ({"method": 3}, "method"),
+        ({"component": 1.5}, "component"),
+        ({"component": 3}, "component"),
+        ({"t_span": (1.0, 0.0)}, "t_span"),
+    ],
+)
 def test_convergence_rejects_bad_arguments(kwargs, word):
     p = relaxation_problem(0.5)
     args = {"n_steps": (8, 16), "solver": fractional_euler, **kwargs}
@@ -144,15 +174,30 @@ def test_convergence_rejects_bad_arguments(kwargs, word):
 def test_convergence_max_norm_needs_callable_exact():
     p = relaxation_problem(0.5)
     with pytest.raises(ValueError, match="exact"):
-        convergence(p.fun, p.t_span, p.y0, p.alpha, p.exact_final, norm="max", n_steps=(8, 16),
-                    solver=fractional_euler)
+        convergence(
+            p.fun,
+            p.t_span,
+            p.y0,
+            p.alpha,
+            p.exact_final,
+            norm="max",
+            n_steps=(8, 16),
+            solver=fractional_euler,
+        )
 
 
 # ---------------------------------------------------------------- work-precision helpers
 
+
 def _rows():
-    r = [WorkPrecisionRow("p", "pece", n, e, s, n) for n, e, s in [(8, 1e-2, 1.0), (16, 1e-3, 2.0), (32, 1e-4, 4.0)]]
-    r += [WorkPrecisionRow("p", "pycaputo-pece", 8, 1e-3, 20.0, 8), WorkPrecisionRow("p", "pycaputo-pece", 16, 1e-6, 40.0, 16)]
+    r = [
+        WorkPrecisionRow("p", "pece", n, e, s, n)
+        for n, e, s in [(8, 1e-2, 1.0), (16, 1e-3, 2.0), (32, 1e-4, 4.0)]
+    ]
+    r += [
+        WorkPrecisionRow("p", "pycaputo-pece", 8, 1e-3, 20.0, 8),
+        WorkPrecisionRow("p", "pycaputo-pece", 16, 1e-6, 40.0, 16),
+    ]
     return r
 
 
@@ -163,12 +208,18 @@ def test_ratios_at_equal_n_and_equal_error():
     eq_e = ratios_equal_error(rows, ["pycaputo-pece"], ["pece"])
     assert eq_e[0]["pece"] == pytest.approx(10.0)  # error 1e-3: fode needed 2.0 s
     assert eq_e[1]["pece"] is None  # 1e-6: fode's most accurate run (1e-4) did not reach it
-    coarse = ratios_equal_error(rows + [WorkPrecisionRow("p", "pycaputo-pece", 2, 0.1, 3.0, 2)],
-                                ["pycaputo-pece"], ["pece"])
-    assert coarse[0]["N"] == 2 and coarse[0]["pece"] == pytest.approx(3.0) and coarse[0]["lower_bounds"] == ["pece"]
+    coarse = ratios_equal_error(
+        rows + [WorkPrecisionRow("p", "pycaputo-pece", 2, 0.1, 3.0, 2)], ["pycaputo-pece"], ["pece"]
+    )
+    assert (
+        coarse[0]["N"] == 2
+        and coarse[0]["pece"] == pytest.approx(3.0)
+        and coarse[0]["lower_bounds"] == ["pece"]
+    )
     # between points: log-linear interpolation, error 10^-2.5 -> sqrt(1*2) s
-    mid = ratios_equal_error(rows + [WorkPrecisionRow("p", "pycaputo-pece", 4, 10**-2.5, 1.0, 4)],
-                             ["pycaputo-pece"], ["pece"])
+    mid = ratios_equal_error(
+        rows + [WorkPrecisionRow("p", "pycaputo-pece", 4, 10**-2.5, 1.0, 4)], ["pycaputo-pece"], ["pece"]
+    )
     assert mid[0]["pece"] == pytest.approx(1.0 / math.sqrt(2.0))
     md = ratios_markdown(rows)
     assert "equal N" in md and "equal error" in md and "10.0" in md
@@ -177,8 +228,12 @@ def test_ratios_at_equal_n_and_equal_error():
 def test_work_precision_rows_tables_and_plot(tmp_path):
     problems = [relaxation_problem(0.5), dff_problem(0.5)]
     rows = work_precision(problems, ["pi-rect"], [16, 32], solver=fractional_euler, repeats=2)
-    assert [(r.problem, r.N) for r in rows] == [("relax-a0.5", 16), ("relax-a0.5", 32),
-                                                 ("dff-a0.5", 16), ("dff-a0.5", 32)]
+    assert [(r.problem, r.N) for r in rows] == [
+        ("relax-a0.5", 16),
+        ("relax-a0.5", 32),
+        ("dff-a0.5", 16),
+        ("dff-a0.5", 32),
+    ]
     sol = fractional_euler(problems[1].fun, (0, 1), [0.0], 0.5, n_steps=32)
     assert rows[3].error == pytest.approx(abs(sol.y[0, -1] - 0.25), rel=1e-12)
     assert all(r.seconds > 0 and r.nfev == r.N + 1 for r in rows)
@@ -194,6 +249,7 @@ def test_work_precision_rows_tables_and_plot(tmp_path):
 
 # ---------------------------------------------------------------- peers
 
+
 @pytest.mark.skipif(not pycaputo_available(), reason="pycaputo (bench extra) not installed")
 def test_pycaputo_adapter_converges_on_relaxation():
     p = relaxation_problem(0.5)
@@ -207,6 +263,7 @@ def test_pycaputo_adapter_converges_on_relaxation():
 
 
 # ---------------------------------------------------------------- the command
+
 
 def test_bench_command_quick_json(capsys):
     from fode.commands import bench

@@ -1,12 +1,22 @@
 """sympy checks of fode.verification.symbolic: they pass, and a wrong identity fails."""
+
 from __future__ import annotations
 
 import pytest
 import sympy as sp
 
-from fode.verification.symbolic import (caputo, check_identity, fractional_integral, is_zero,
-                                        riemann_liouville, run_symbolic_checks, s, t, transition_sum,
-                                        tstar)
+from fode.verification.symbolic import (
+    caputo,
+    check_identity,
+    fractional_integral,
+    is_zero,
+    riemann_liouville,
+    run_symbolic_checks,
+    s,
+    t,
+    transition_sum,
+    tstar,
+)
 
 
 @pytest.fixture(scope="module")

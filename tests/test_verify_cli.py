@@ -1,4 +1,5 @@
 """`fode verify`: exit status, JSON output, report files, and that failures are reported."""
+
 from __future__ import annotations
 
 import io

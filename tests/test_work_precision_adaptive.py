@@ -3,6 +3,7 @@
 Errors are measured against exact solutions (scipy's ``erfcx`` closed form of E_{1/2}(-sqrt t),
 checked here against the catalogue's mpmath values), never against the solver's own estimate.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -32,10 +33,10 @@ def test_proportionality_quick_range_against_exact():
     table = wp.proportionality(rows)
     assert [d["rtol"] for d in table] == list(rtols)
     errs = [d["error_max"] for d in table]
-    assert all(b < a for a, b in zip(errs, errs[1:])), errs
+    assert all(b < a for a, b in zip(errs, errs[1:], strict=False)), errs
     slope = np.polyfit(np.log10(rtols), np.log10(errs), 1)[0]
     assert 0.7 <= slope <= 1.3, (errs, slope)
-    assert all(e < 10 * r for e, r in zip(errs, rtols)), errs
+    assert all(e < 10 * r for e, r in zip(errs, rtols, strict=False)), errs
     # the grid max-norm includes the final point
     assert all(d["error_final"] <= d["error_max"] for d in table)
     md = wp.proportionality_markdown(rows)
@@ -61,8 +62,15 @@ def test_plot_writes_png(tmp_path):
     assert path.stat().st_size > 1000
 
 
-@pytest.mark.parametrize("kw, word", [(dict(), "exactly one"), (dict(rtol=1e-3, n_steps=8), "exactly one"),
-                                      (dict(rtol=2.0), "rtol"), (dict(rtol=1e-3, method="flmm-trap"), "method")])
+@pytest.mark.parametrize(
+    "kw, word",
+    [
+        (dict(), "exactly one"),
+        (dict(rtol=1e-3, n_steps=8), "exactly one"),
+        (dict(rtol=2.0), "rtol"),
+        (dict(rtol=1e-3, method="flmm-trap"), "method"),
+    ],
+)
 def test_bad_input(kw, word):
     kw.setdefault("method", "pece")
     with pytest.raises(ValueError, match=word):

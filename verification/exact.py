@@ -24,11 +24,12 @@ the integrand ``f(t, y(t))`` of the Volterra form:
 :func:`volterra_residual` checks a problem's exact solution against its equation
 independently, by mpmath quadrature of the Volterra integral form.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
 
 import mpmath as mp
 import numpy as np
@@ -262,20 +263,34 @@ def relaxation(alpha: float, lam: float = -1.0, T: float = 1.0) -> Problem:
     if a < 1:
         y0 = np.array([1.0])
         orders = {"pi-rect": 1.0, "pece": 1 + a, "pi-trap": 1 + a, "flmm-trap": 2.0}
-        note = (f"y = 1 + lam t^{a:g}/Gamma(1+{a:g}) + ...: not smooth at 0; the integrand lam*y ~ t^{a:g} "
-                f"gives the product trapezoid rules order 1+a = {1 + a:g} at T; FLMM starting weights "
-                f"cover {{k + l a < 1}}, order 2")
+        note = (
+            f"y = 1 + lam t^{a:g}/Gamma(1+{a:g}) + ...: not smooth at 0; the integrand lam*y ~ t^{a:g} "
+            f"gives the product trapezoid rules order 1+a = {1 + a:g} at T; FLMM starting weights "
+            f"cover {{k + l a < 1}}, order 2"
+        )
     else:
         y0 = np.array([[1.0], [0.0]])
         orders = {"pi-rect": 1.0, "pece": 2.0, "pi-trap": 2.0, "flmm-trap": 2.0}
-        note = (f"y'(0) = 0; y = 1 + lam t^{a:g}/Gamma(1+{a:g}) + ...: integrand ~ t^{a:g} with a > 1, "
-                "product trapezoid and FLMM order 2")
-    return Problem(name=f"relax-a{a:g}", fun=fun, t_span=(0.0, float(T)), y0=y0, alpha=a,
-                   exact_point=exact_point, expected_order=orders, note=note, jac=jac)
+        note = (
+            f"y'(0) = 0; y = 1 + lam t^{a:g}/Gamma(1+{a:g}) + ...: integrand ~ t^{a:g} with a > 1, "
+            "product trapezoid and FLMM order 2"
+        )
+    return Problem(
+        name=f"relax-a{a:g}",
+        fun=fun,
+        t_span=(0.0, float(T)),
+        y0=y0,
+        alpha=a,
+        exact_point=exact_point,
+        expected_order=orders,
+        note=note,
+        jac=jac,
+    )
 
 
-def forced_ml(alpha: float = 0.7, lam: float = -2.0, c: float = 1.0, y_init: float = 1.0,
-              T: float = 1.0) -> Problem:
+def forced_ml(
+    alpha: float = 0.7, lam: float = -2.0, c: float = 1.0, y_init: float = 1.0, T: float = 1.0
+) -> Problem:
     r"""Forced relaxation :math:`D^a y = \lambda y + c`, :math:`y(0) = y_\mathrm{init}`,
     :math:`0 < a < 1`.
 
@@ -322,10 +337,17 @@ def forced_ml(alpha: float = 0.7, lam: float = -2.0, c: float = 1.0, y_init: flo
         z = lam * t**a
         return [y_init * _ml(z, a, 1) + c * t**a * _ml(z, a, a + 1)]
 
-    return Problem(name=f"forced-ml-a{a:g}", fun=fun, t_span=(0.0, float(T)), y0=np.array([y_init]),
-                   alpha=a, exact_point=exact_point,
-                   expected_order={"pi-rect": 1.0, "pece": 1 + a, "pi-trap": 1 + a, "flmm-trap": 2.0},
-                   note=f"y ~ y0 + (lam y0 + c) t^{a:g}/Gamma(1+a): not smooth, as relaxation", jac=jac)
+    return Problem(
+        name=f"forced-ml-a{a:g}",
+        fun=fun,
+        t_span=(0.0, float(T)),
+        y0=np.array([y_init]),
+        alpha=a,
+        exact_point=exact_point,
+        expected_order={"pi-rect": 1.0, "pece": 1 + a, "pi-trap": 1 + a, "flmm-trap": 2.0},
+        note=f"y ~ y0 + (lam y0 + c) t^{a:g}/Gamma(1+a): not smooth, as relaxation",
+        jac=jac,
+    )
 
 
 def forced_polynomial(alpha: float = 0.4, T: float = 1.0) -> Problem:
@@ -374,11 +396,20 @@ def forced_polynomial(alpha: float = 0.4, T: float = 1.0) -> Problem:
     def exact_point(t):
         return [t**3]
 
-    return Problem(name=f"forced-poly-a{a:g}", fun=fun, t_span=(0.0, float(T)), y0=np.array([0.0]),
-                   alpha=a, exact_point=exact_point,
-                   expected_order={"pi-rect": 1.0, "pece": 1 + a, "pi-trap": 2.0, "flmm-trap": 2.0},
-                   note=(f"smooth solution t^3; integrand D^a y = 6 t^(3-a)/Gamma(4-a) is C^2: PECE "
-                         f"min(2, 1+a) = {1 + a:g} (DFF 2004), implicit trapezoid and FLMM 2"), jac=jac)
+    return Problem(
+        name=f"forced-poly-a{a:g}",
+        fun=fun,
+        t_span=(0.0, float(T)),
+        y0=np.array([0.0]),
+        alpha=a,
+        exact_point=exact_point,
+        expected_order={"pi-rect": 1.0, "pece": 1 + a, "pi-trap": 2.0, "flmm-trap": 2.0},
+        note=(
+            f"smooth solution t^3; integrand D^a y = 6 t^(3-a)/Gamma(4-a) is C^2: PECE "
+            f"min(2, 1+a) = {1 + a:g} (DFF 2004), implicit trapezoid and FLMM 2"
+        ),
+        jac=jac,
+    )
 
 
 def diethelm_ford_freed(alpha: float = 0.5, T: float = 1.0) -> Problem:
@@ -437,13 +468,23 @@ def diethelm_ford_freed(alpha: float = 0.5, T: float = 1.0) -> Problem:
     def exact_point(t):
         return [t**8 - 3 * t ** (4 + mp.mpf(a) / 2) + mp.mpf(9) / 4 * t ** mp.mpf(a)]
 
-    return Problem(name=f"dff-a{a:g}", fun=fun, t_span=(0.0, float(T)), y0=np.array([0.0]), alpha=a,
-                   exact_point=exact_point,
-                   expected_order={"pi-rect": 1.0, "pece": min(2.0, 1 + a), "pi-trap": 2.0, "flmm-trap": 2.0},
-                   note=("y ~ 9/4 t^a is not smooth, but the integrand D^a y (powers t^(8-a), t^(4-a/2), 1) "
-                         "is C^3: PECE min(2, 1+a) (DFF 2004), implicit trapezoid and FLMM 2; PECE reaches "
-                         "its order late (competing h^1.5 and h^2 terms: EOC 1.29 at N=512, 1.43 at 4096)"),
-                   jac=jac, n_steps=(256, 512, 1024, 2048, 4096, 8192), n_steps_quick=(512, 1024, 2048, 4096))
+    return Problem(
+        name=f"dff-a{a:g}",
+        fun=fun,
+        t_span=(0.0, float(T)),
+        y0=np.array([0.0]),
+        alpha=a,
+        exact_point=exact_point,
+        expected_order={"pi-rect": 1.0, "pece": min(2.0, 1 + a), "pi-trap": 2.0, "flmm-trap": 2.0},
+        note=(
+            "y ~ 9/4 t^a is not smooth, but the integrand D^a y (powers t^(8-a), t^(4-a/2), 1) "
+            "is C^3: PECE min(2, 1+a) (DFF 2004), implicit trapezoid and FLMM 2; PECE reaches "
+            "its order late (competing h^1.5 and h^2 terms: EOC 1.29 at N=512, 1.43 at 4096)"
+        ),
+        jac=jac,
+        n_steps=(256, 512, 1024, 2048, 4096, 8192),
+        n_steps_quick=(512, 1024, 2048, 4096),
+    )
 
 
 def multi_order_system(a: float = 0.6, T: float = 1.0) -> Problem:
@@ -500,7 +541,9 @@ def multi_order_system(a: float = 0.6, T: float = 1.0) -> Problem:
             rows, k = [], 0
             tmax = mp.mpf(T)
             while True:
-                rows.append([(-1) ** (k + j) * mp.rgamma(am * k + j + 2) for j in range(int(3 * T) + dps + 10)])
+                rows.append(
+                    [(-1) ** (k + j) * mp.rgamma(am * k + j + 2) for j in range(int(3 * T) + dps + 10)]
+                )
                 if k > 3 and tmax ** (am * k + 1) * mp.rgamma(am * k + 2) < mp.mpf(10) ** (-dps - 5):
                     break
                 k += 1
@@ -517,13 +560,22 @@ def multi_order_system(a: float = 0.6, T: float = 1.0) -> Problem:
     def exact_point(t):
         return [_ml(-(t**a), a, 1), y2_series(t)]
 
-    return Problem(name=f"multi-order-({a:g},1)", fun=fun, t_span=(0.0, float(T)), y0=np.array([1.0, 0.0]),
-                   alpha=(a, 1.0), exact_point=exact_point,
-                   expected_order={"pi-rect": 1.0, "pece": 1 + a, "pi-trap": 1 + a, "flmm-trap": 2.0},
-                   note=(f"y1 ~ 1 - t^{a:g}/Gamma(1+a) drives y2: integrands ~ t^{a:g} in both components; "
-                         f"product trapezoid rules 1+a = {1 + a:g}; FLMM 2 because its starting exponents "
-                         f"are built from all the system's orders (they cover t^{a:g} in the order-1 "
-                         f"component too)"), jac=jac)
+    return Problem(
+        name=f"multi-order-({a:g},1)",
+        fun=fun,
+        t_span=(0.0, float(T)),
+        y0=np.array([1.0, 0.0]),
+        alpha=(a, 1.0),
+        exact_point=exact_point,
+        expected_order={"pi-rect": 1.0, "pece": 1 + a, "pi-trap": 1 + a, "flmm-trap": 2.0},
+        note=(
+            f"y1 ~ 1 - t^{a:g}/Gamma(1+a) drives y2: integrands ~ t^{a:g} in both components; "
+            f"product trapezoid rules 1+a = {1 + a:g}; FLMM 2 because its starting exponents "
+            f"are built from all the system's orders (they cover t^{a:g} in the order-1 "
+            f"component too)"
+        ),
+        jac=jac,
+    )
 
 
 def _contact_parameters(a: float, m: float, K: float, F: float, v0: float):
@@ -556,8 +608,9 @@ def _contact_exact(a: float, m: float, K: float, F: float, v0: float):
     return point
 
 
-def contact_system(a: float = 0.5, m: float = 1.0, K: float = 1.0, F: float = 0.5, v0: float = 1.0,
-                   T: float = 1.0) -> Problem:
+def contact_system(
+    a: float = 0.5, m: float = 1.0, K: float = 1.0, F: float = 0.5, v0: float = 1.0, T: float = 1.0
+) -> Problem:
     r"""Contact phase :math:`m z'' + K D^a z = F` as a multi-order system, orders ``(1, 1, 1-a)``.
 
     Unknowns :math:`(z, v, w)` with the contact memory :math:`w = D^a z`:
@@ -615,16 +668,26 @@ def contact_system(a: float = 0.5, m: float = 1.0, K: float = 1.0, F: float = 0.
         return np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -K / m], [0.0, 1.0, 0.0]])
 
     b = 1.0 - a
-    return Problem(name=f"contact-system-a{a:g}", fun=fun, t_span=(0.0, float(T)),
-                   y0=np.array([0.0, v0, 0.0]), alpha=(1.0, 1.0, b), exact_point=point,
-                   expected_order={"pi-rect": 1.0, "pece": 1 + b, "pi-trap": 1 + b, "flmm-trap": 2.0},
-                   note=(f"w ~ v0 s^{b:g}/Gamma({2 - a:g}) drives v' = (F - K w)/m: integrand ~ s^(1-a) in the "
-                         f"order-1 equation: product trapezoid rules 1 + (1-a) = {1 + b:g}; FLMM 2, its "
-                         f"starting exponents come from all orders (s^{b:g} included)"), jac=jac)
+    return Problem(
+        name=f"contact-system-a{a:g}",
+        fun=fun,
+        t_span=(0.0, float(T)),
+        y0=np.array([0.0, v0, 0.0]),
+        alpha=(1.0, 1.0, b),
+        exact_point=point,
+        expected_order={"pi-rect": 1.0, "pece": 1 + b, "pi-trap": 1 + b, "flmm-trap": 2.0},
+        note=(
+            f"w ~ v0 s^{b:g}/Gamma({2 - a:g}) drives v' = (F - K w)/m: integrand ~ s^(1-a) in the "
+            f"order-1 equation: product trapezoid rules 1 + (1-a) = {1 + b:g}; FLMM 2, its "
+            f"starting exponents come from all orders (s^{b:g} included)"
+        ),
+        jac=jac,
+    )
 
 
-def contact_oscillator(a: float = 0.5, m: float = 1.0, K: float = 1.0, F: float = 0.5, v0: float = 1.0,
-                       T: float = 1.0) -> Problem:
+def contact_oscillator(
+    a: float = 0.5, m: float = 1.0, K: float = 1.0, F: float = 0.5, v0: float = 1.0, T: float = 1.0
+) -> Problem:
     r"""The contact phase of :func:`contact_system` as a single-term oscillator of order :math:`2-a`.
 
     :math:`D^{2-a} z = -\lambda z + (F/m)\, t^a/\Gamma(1+a)`, :math:`z(0) = 0`,
@@ -663,12 +726,20 @@ def contact_oscillator(a: float = 0.5, m: float = 1.0, K: float = 1.0, F: float 
     def jac(t, y):
         return np.array([[-lam]])
 
-    return Problem(name=f"contact-oscillator-a{a:g}", fun=fun, t_span=(0.0, float(T)),
-                   y0=np.array([[0.0], [v0]]), alpha=g, exact_point=lambda s: point(s)[:1],
-                   expected_order={"pi-rect": 1.0, "pece": 1 + a, "pi-trap": 1 + a, "flmm-trap": 1 + a},
-                   note=(f"order 2-a = {g:g}; the forcing t^{a:g} is in the integrand and outside the starting "
-                         f"exponents {{0}} of order {g:g}: order 1 + a = {1 + a:g} for all trapezoid rules"),
-                   jac=jac)
+    return Problem(
+        name=f"contact-oscillator-a{a:g}",
+        fun=fun,
+        t_span=(0.0, float(T)),
+        y0=np.array([[0.0], [v0]]),
+        alpha=g,
+        exact_point=lambda s: point(s)[:1],
+        expected_order={"pi-rect": 1.0, "pece": 1 + a, "pi-trap": 1 + a, "flmm-trap": 1 + a},
+        note=(
+            f"order 2-a = {g:g}; the forcing t^{a:g} is in the integrand and outside the starting "
+            f"exponents {{0}} of order {g:g}: order 1 + a = {1 + a:g} for all trapezoid rules"
+        ),
+        jac=jac,
+    )
 
 
 def catalogue() -> list[Problem]:
@@ -687,9 +758,16 @@ def catalogue() -> list[Problem]:
     10
     """
     return [
-        relaxation(0.3), relaxation(0.5), relaxation(0.8), relaxation(1.5),
-        forced_ml(0.7), forced_polynomial(0.4), diethelm_ford_freed(0.5),
-        multi_order_system(0.6), contact_system(0.5), contact_oscillator(0.5),
+        relaxation(0.3),
+        relaxation(0.5),
+        relaxation(0.8),
+        relaxation(1.5),
+        forced_ml(0.7),
+        forced_polynomial(0.4),
+        diethelm_ford_freed(0.5),
+        multi_order_system(0.6),
+        contact_system(0.5),
+        contact_oscillator(0.5),
     ]
 
 

@@ -19,6 +19,7 @@ and counted.
 
 Run ``python -m fode.verification.ml_accuracy [--quick]`` to print the table.
 """
+
 from __future__ import annotations
 
 import math
@@ -164,16 +165,18 @@ def accuracy_summary(quick: bool = False) -> list[dict]:
                         worst = (float(err[i]), _fmt_point(z[i], a, b))
                     worst_ratio = max(worst_ratio, float(np.max(np.where(fin, err / tol, 0.0))))
         band_name = f"[{lo}, {hi}]" if band == len(ALPHA_BANDS) - 1 else f"[{lo}, {hi})"
-        rows.append({
-            "alpha_band": band_name,
-            "n_points": n,
-            "worst_abs_error_scaled": worst[0],
-            "worst_point": worst[1],
-            "passed": bool(worst_ratio <= 1.0),
-            "worst_ratio_to_tolerance": worst_ratio,
-            "n_condition_limited": n_cond,
-            "n_overflow": n_over,
-        })
+        rows.append(
+            {
+                "alpha_band": band_name,
+                "n_points": n,
+                "worst_abs_error_scaled": worst[0],
+                "worst_point": worst[1],
+                "passed": bool(worst_ratio <= 1.0),
+                "worst_ratio_to_tolerance": worst_ratio,
+                "n_condition_limited": n_cond,
+                "n_overflow": n_over,
+            }
+        )
     return rows
 
 

@@ -25,6 +25,7 @@ is evaluated by one of three independent routes, whichever is reliable at the po
 mpmath has no Mittag-Leffler function of its own; this module is the project's
 independent reference (solver tests, exact-solution catalogue, contact analytics).
 """
+
 from __future__ import annotations
 
 import math
@@ -160,8 +161,9 @@ def _angle_distance(x, y) -> float:
     return min(d, 2 * math.pi - d)
 
 
-def _log_remainder_bounds(absz: float, theta: float, alpha: float, beta: float, phi: float,
-                          log_target: float) -> tuple[float, int]:
+def _log_remainder_bounds(
+    absz: float, theta: float, alpha: float, beta: float, phi: float, log_target: float
+) -> tuple[float, int]:
     """(log bound, M): the first M whose remainder bound is below exp(log_target), else the best.
 
     R_M = (1/2 pi i) int_H e^s s^(alpha-beta) (s^alpha/z)^M / (s^alpha - z) ds on the rays

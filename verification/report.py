@@ -9,13 +9,15 @@ An EOC counts as failed when the order measured between the two finest grids lie
 ``[theory - EOC_TOLERANCE, theory + EOC_UPPER_TOLERANCE]``, theory being the problem's
 theoretical order for that method (see :mod:`fode.verification.exact`).
 """
+
 from __future__ import annotations
 
 import json
 import math
 import time
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -45,11 +47,15 @@ EOC_UPPER_TOLERANCE = 0.3
 RESIDUAL_TOLERANCE = 1e-12
 
 
-def eoc_passed(expected: float, measured: float, tolerance: float = EOC_TOLERANCE,
-               upper: float = EOC_UPPER_TOLERANCE) -> bool:
+def eoc_passed(
+    expected: float, measured: float, tolerance: float = EOC_TOLERANCE, upper: float = EOC_UPPER_TOLERANCE
+) -> bool:
     """True when ``measured`` is finite and in ``[expected - tolerance, expected + upper]``."""
-    return bool(measured is not None and math.isfinite(measured)
-                and expected - tolerance <= measured <= expected + upper)
+    return bool(
+        measured is not None
+        and math.isfinite(measured)
+        and expected - tolerance <= measured <= expected + upper
+    )
 
 
 def _timed(func, *args, **kwargs):
@@ -93,13 +99,31 @@ def exact_solution_results(quick: bool, problems: Sequence | None = None) -> dic
         times = [T] if quick else [T / 2, T]
         try:
             res = volterra_residual(p, times)
-            rows.append({"problem": p.name, "times": times, "residual": res,
-                         "passed": bool(res <= RESIDUAL_TOLERANCE), "error": None})
+            rows.append(
+                {
+                    "problem": p.name,
+                    "times": times,
+                    "residual": res,
+                    "passed": bool(res <= RESIDUAL_TOLERANCE),
+                    "error": None,
+                }
+            )
         except Exception as exc:
-            rows.append({"problem": p.name, "times": times, "residual": None, "passed": False,
-                         "error": f"{type(exc).__name__}: {exc}"})
-    return {"rows": rows, "passed": all(r["passed"] for r in rows), "tolerance": RESIDUAL_TOLERANCE,
-            "seconds": time.perf_counter() - start}
+            rows.append(
+                {
+                    "problem": p.name,
+                    "times": times,
+                    "residual": None,
+                    "passed": False,
+                    "error": f"{type(exc).__name__}: {exc}",
+                }
+            )
+    return {
+        "rows": rows,
+        "passed": all(r["passed"] for r in rows),
+        "tolerance": RESIDUAL_TOLERANCE,
+        "seconds": time.perf_counter() - start,
+    }
 
 
 def eoc_results(quick: bool, problems: Sequence | None = None, methods: Iterable[str] | None = None) -> dict:
@@ -115,22 +139,53 @@ def eoc_results(quick: bool, problems: Sequence | None = None, methods: Iterable
         for m in methods if methods is not None else METHODS:
             expected = float(p.expected_order[m])
             opts = {"jac": p.jac} if (m in ("pi-trap", "flmm-trap") and p.jac is not None) else {}
-            row: dict[str, Any] = {"problem": p.name, "method": m, "expected": expected,
-                                   "n_steps": [int(n) for n in steps]}
+            row: dict[str, Any] = {
+                "problem": p.name,
+                "method": m,
+                "expected": expected,
+                "n_steps": [int(n) for n in steps],
+            }
             try:
-                tab = convergence(p.fun, p.t_span, p.y0, p.alpha, exact_final, method=m,
-                                  n_steps=steps, problem=p.name, **opts)
+                tab = convergence(
+                    p.fun,
+                    p.t_span,
+                    p.y0,
+                    p.alpha,
+                    exact_final,
+                    method=m,
+                    n_steps=steps,
+                    problem=p.name,
+                    **opts,
+                )
                 eocs = [float(e) for e in tab.eoc]
                 final = eocs[-1]
-                row.update(errors=[float(e) for e in tab.errors], eocs=eocs, eoc=final,
-                           seconds=float(np.sum(tab.times)), passed=eoc_passed(expected, final), error=None)
+                row.update(
+                    errors=[float(e) for e in tab.errors],
+                    eocs=eocs,
+                    eoc=final,
+                    seconds=float(np.sum(tab.times)),
+                    passed=eoc_passed(expected, final),
+                    error=None,
+                )
             except Exception as exc:
-                row.update(errors=None, eocs=None, eoc=None, seconds=None, passed=False,
-                           error=f"{type(exc).__name__}: {exc}")
+                row.update(
+                    errors=None,
+                    eocs=None,
+                    eoc=None,
+                    seconds=None,
+                    passed=False,
+                    error=f"{type(exc).__name__}: {exc}",
+                )
             rows.append(row)
     notes = {p.name: p.note for p in (problems if problems is not None else catalogue())}
-    return {"rows": rows, "passed": bool(rows) and all(r["passed"] for r in rows), "notes": notes,
-            "tolerance": EOC_TOLERANCE, "upper_tolerance": EOC_UPPER_TOLERANCE, "seconds": time.perf_counter() - start}
+    return {
+        "rows": rows,
+        "passed": bool(rows) and all(r["passed"] for r in rows),
+        "notes": notes,
+        "tolerance": EOC_TOLERANCE,
+        "upper_tolerance": EOC_UPPER_TOLERANCE,
+        "seconds": time.perf_counter() - start,
+    }
 
 
 def run_verification(quick: bool = False) -> dict:
@@ -185,14 +240,18 @@ def _fmt(x, spec: str) -> str:
 
 
 def _ml_table(ml: dict) -> list[str]:
-    lines = ["| alpha band | points | worst abs error / (1 + abs(E)) | worst point | worst error / tolerance "
-             "| condition-limited points | result |",
-             "|---|---:|---:|---|---:|---:|---|"]
+    lines = [
+        "| alpha band | points | worst abs error / (1 + abs(E)) | worst point | worst error / tolerance "
+        "| condition-limited points | result |",
+        "|---|---:|---:|---|---:|---:|---|",
+    ]
     for r in ml["rows"]:
-        lines.append(f"| {r.get('alpha_band')} | {r.get('n_points')} | "
-                     f"{_fmt(r.get('worst_abs_error_scaled'), '.2e')} | {_cell(r.get('worst_point'))} | "
-                     f"{_fmt(r.get('worst_ratio_to_tolerance'), '.2f')} | {r.get('n_condition_limited', '-')} | "
-                     f"{_mark(bool(r.get('passed')))} |")
+        lines.append(
+            f"| {r.get('alpha_band')} | {r.get('n_points')} | "
+            f"{_fmt(r.get('worst_abs_error_scaled'), '.2e')} | {_cell(r.get('worst_point'))} | "
+            f"{_fmt(r.get('worst_ratio_to_tolerance'), '.2f')} | {r.get('n_condition_limited', '-')} | "
+            f"{_mark(bool(r.get('passed')))} |"
+        )
     if ml["error"]:
         lines.append(f"| (failed: {_cell(ml['error'])}) | | | | | | FAIL |")
     return lines
@@ -209,39 +268,61 @@ def _residual_table(ex: dict) -> list[str]:
     lines = ["| problem | times | max residual | result |", "|---|---|---:|---|"]
     for r in ex["rows"]:
         res = _fmt(r["residual"], ".1e") if r["error"] is None else _cell(r["error"])
-        lines.append(f"| {r['problem']} | {', '.join(f'{t:g}' for t in r['times'])} | {res} | {_mark(r['passed'])} |")
+        lines.append(
+            f"| {r['problem']} | {', '.join(f'{t:g}' for t in r['times'])} | {res} | {_mark(r['passed'])} |"
+        )
     return lines
 
 
 def _eoc_table(eoc: dict) -> list[str]:
-    lines = ["| problem | method | N (finest) | error at T | EOC (finest pair) | theory | result |",
-             "|---|---|---:|---:|---:|---:|---|"]
+    lines = [
+        "| problem | method | N (finest) | error at T | EOC (finest pair) | theory | result |",
+        "|---|---|---:|---:|---:|---:|---|",
+    ]
     for r in eoc["rows"]:
         if r["error"] is not None:
-            lines.append(f"| {r['problem']} | {r['method']} | - | {_cell(r['error'])} | - | {r['expected']:.2f} | FAIL |")
+            lines.append(
+                f"| {r['problem']} | {r['method']} | - | {_cell(r['error'])} | - | {r['expected']:.2f} | FAIL |"
+            )
             continue
-        lines.append(f"| {r['problem']} | {r['method']} | {r['n_steps'][-1]} | {r['errors'][-1]:.2e} | "
-                     f"{_fmt(r['eoc'], '.3f')} | {r['expected']:.2f} | {_mark(r['passed'])} |")
+        lines.append(
+            f"| {r['problem']} | {r['method']} | {r['n_steps'][-1]} | {r['errors'][-1]:.2e} | "
+            f"{_fmt(r['eoc'], '.3f')} | {r['expected']:.2f} | {_mark(r['passed'])} |"
+        )
     return lines
 
 
 def format_text(results: dict) -> str:
     """Plain-text summary for the terminal (Markdown tables)."""
     ml, sym, ex, eoc = (results[k] for k in ("ml_accuracy", "symbolic", "exact_solutions", "eoc"))
-    parts = [f"Mittag-Leffler accuracy against the mpmath reference: {_mark(ml['passed'])} ({ml['seconds']:.1f} s)"]
+    parts = [
+        f"Mittag-Leffler accuracy against the mpmath reference: {_mark(ml['passed'])} ({ml['seconds']:.1f} s)"
+    ]
     parts += _ml_table(ml)
-    parts += ["", f"sympy checks: {_mark(sym['passed'])} ({sum(c['passed'] for c in sym['checks'])}/"
-                  f"{len(sym['checks'])} passed, {sym['seconds']:.1f} s)"]
+    parts += [
+        "",
+        f"sympy checks: {_mark(sym['passed'])} ({sum(c['passed'] for c in sym['checks'])}/"
+        f"{len(sym['checks'])} passed, {sym['seconds']:.1f} s)",
+    ]
     parts += _symbolic_table(sym)
-    parts += ["", f"Exact solutions against their Volterra form (mpmath quad, tol {ex['tolerance']:.0e}): "
-                  f"{_mark(ex['passed'])} ({ex['seconds']:.1f} s)"]
+    parts += [
+        "",
+        f"Exact solutions against their Volterra form (mpmath quad, tol {ex['tolerance']:.0e}): "
+        f"{_mark(ex['passed'])} ({ex['seconds']:.1f} s)",
+    ]
     parts += _residual_table(ex)
-    parts += ["", f"EOC at T, every method on every catalogue problem (fail if > {eoc['tolerance']} below "
-                  f"or > {eoc.get('upper_tolerance', EOC_UPPER_TOLERANCE)} above theory): "
-                  f"{_mark(eoc['passed'])} ({eoc['seconds']:.1f} s)"]
+    parts += [
+        "",
+        f"EOC at T, every method on every catalogue problem (fail if > {eoc['tolerance']} below "
+        f"or > {eoc.get('upper_tolerance', EOC_UPPER_TOLERANCE)} above theory): "
+        f"{_mark(eoc['passed'])} ({eoc['seconds']:.1f} s)",
+    ]
     parts += _eoc_table(eoc)
-    parts += ["", f"verification {_mark(results['passed'])} in {results['seconds']:.1f} s"
-                  + (" (quick)" if results.get("quick") else "")]
+    parts += [
+        "",
+        f"verification {_mark(results['passed'])} in {results['seconds']:.1f} s"
+        + (" (quick)" if results.get("quick") else ""),
+    ]
     return "\n".join(parts)
 
 
@@ -257,19 +338,24 @@ def plot_eoc(eoc: dict, path: Path) -> Path:
     ncol = min(5, max(1, len(problems)))
     nrow = math.ceil(len(problems) / ncol)
     fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.8 * nrow), squeeze=False)
-    for ax, name in zip(axes.flat, problems):
+    for ax, name in zip(axes.flat, problems, strict=False):
         for r in (r for r in eoc["rows"] if r["problem"] == name and r["errors"]):
             err = np.asarray(r["errors"], dtype=float)
             ok = err > 0
-            ax.loglog(np.asarray(r["n_steps"])[ok], err[ok], "o-", ms=3,
-                      label=f"{r['method']} ({_fmt(r['eoc'], '.2f')}/{r['expected']:.2f})")
+            ax.loglog(
+                np.asarray(r["n_steps"])[ok],
+                err[ok],
+                "o-",
+                ms=3,
+                label=f"{r['method']} ({_fmt(r['eoc'], '.2f')}/{r['expected']:.2f})",
+            )
         ax.set_title(name, fontsize=8)
         ax.set_xlabel("N", fontsize=7)
         ax.set_ylabel("error at T", fontsize=7)
         ax.tick_params(labelsize=6)
         ax.xaxis.set_minor_formatter(NullFormatter())
         ax.legend(fontsize=5)
-    for ax in list(axes.flat)[len(problems):]:
+    for ax in list(axes.flat)[len(problems) :]:
         ax.set_visible(False)
     fig.suptitle("fode: error at T vs N (legend: measured EOC / theory)", fontsize=9)
     fig.tight_layout()

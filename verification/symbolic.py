@@ -19,10 +19,11 @@ evaluates both at sample points as a second line of defence; the numeric points 
 fractional derivatives are computed independently with mpmath quadrature of the definitions.
 :func:`run_symbolic_checks` returns one dict (``name``, ``passed``, ``detail``) per check.
 """
+
 from __future__ import annotations
 
 import functools
-from typing import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import mpmath as mp
 import sympy as sp
@@ -49,14 +50,14 @@ _p = sp.symbols("p", positive=True)  # Laplace variable
 _b, _beta, _k, _x, _u = sp.symbols("b beta k x u", positive=True)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _beta_integral() -> sp.Expr:
     """int_0^1 u^b (1-u)^(beta-1) du, as evaluated by sympy (symbolic b, beta > 0)."""
     val = sp.integrate(_u**_b * (1 - _u) ** (_beta - 1), (_u, 0, 1), conds="none", meijerg=True)
     return sp.gammasimp(sp.hyperexpand(val))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _exp_integral() -> sp.Expr:
     """int_0^s x^(beta-1) exp(-k x) dx, as evaluated by sympy (symbolic beta, k, s > 0)."""
     return sp.integrate(_x ** (_beta - 1) * sp.exp(-_k * _x), (_x, 0, s), conds="none", meijerg=True)
@@ -76,8 +77,10 @@ def _split_term(term: sp.Expr, var: sp.Symbol) -> tuple[sp.Expr, str, sp.Expr]:
         k = sp.simplify(dep.args[0] / var)
         if not k.has(var):
             return coeff, "exp", k
-    raise ValueError(f"fractional_integral: unsupported term {term!r}; "
-                     "allowed terms are c*s**p (p > -1) and c*exp(k*s) (k > 0)")
+    raise ValueError(
+        f"fractional_integral: unsupported term {term!r}; "
+        "allowed terms are c*s**p (p > -1) and c*exp(k*s) (k > 0)"
+    )
 
 
 def fractional_integral(expr: sp.Expr, var: sp.Symbol, order: sp.Expr) -> sp.Expr:
@@ -142,8 +145,11 @@ def fractional_integral(expr: sp.Expr, var: sp.Symbol, order: sp.Expr) -> sp.Exp
         else:
             if par.is_number and not par.is_positive:
                 raise ValueError(f"exp(k*s) needs k > 0 in this engine, got k = {par}")
-            val = (sp.exp(par * var) * _exp_integral().subs({_beta: order, _k: par}).subs(s, var)
-                   / sp.gamma(order))
+            val = (
+                sp.exp(par * var)
+                * _exp_integral().subs({_beta: order, _k: par}).subs(s, var)
+                / sp.gamma(order)
+            )
         out += coeff * val
     return out
 
@@ -155,8 +161,7 @@ def _n_of(alpha: sp.Expr) -> int:
     return int(sp.floor(alpha)) + 1
 
 
-def riemann_liouville(f: sp.Expr, alpha: sp.Expr, var: sp.Symbol = t,
-                      lower: sp.Expr = tstar) -> sp.Expr:
+def riemann_liouville(f: sp.Expr, alpha: sp.Expr, var: sp.Symbol = t, lower: sp.Expr = tstar) -> sp.Expr:
     r"""Riemann-Liouville derivative with lower terminal ``lower`` (Leszczynski, Eq. 11).
 
     .. math::
@@ -273,8 +278,10 @@ def transition_sum(f: sp.Expr, alpha: sp.Expr, var: sp.Symbol = t, lower: sp.Exp
     0
     """
     n = _n_of(alpha)
-    return sum(((var - lower) ** (l - alpha) / sp.gamma(l - alpha + 1)
-                * sp.diff(f, var, l).subs(var, lower)) for l in range(n))
+    return sum(
+        ((var - lower) ** (k - alpha) / sp.gamma(k - alpha + 1) * sp.diff(f, var, k).subs(var, lower))
+        for k in range(n)
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -283,6 +290,7 @@ def transition_sum(f: sp.Expr, alpha: sp.Expr, var: sp.Symbol = t, lower: sp.Exp
 def _canonical_gamma(expr: sp.Expr) -> sp.Expr:
     """Rewrite gamma(q), q rational, as gamma(frac(q)) times the rational factor of the
     recurrence Gamma(x+1) = x Gamma(x), so that sympy sees e.g. Gamma(-1/3) = -3 Gamma(2/3)."""
+
     def canon(g):
         q = g.args[0]
         m = sp.floor(q)
@@ -349,8 +357,7 @@ def _numeric_mismatch(lhs: sp.Expr, rhs: sp.Expr, points: Iterable[dict], dps: i
     return worst
 
 
-def check_identity(name: str, lhs: sp.Expr, rhs: sp.Expr, points: Iterable[dict],
-                   tol: float = 1e-20) -> dict:
+def check_identity(name: str, lhs: sp.Expr, rhs: sp.Expr, points: Iterable[dict], tol: float = 1e-20) -> dict:
     """Check ``lhs == rhs`` symbolically and numerically.
 
     Passes when the difference simplifies to zero (:func:`is_zero`) AND the two sides agree to
@@ -386,8 +393,10 @@ def check_identity(name: str, lhs: sp.Expr, rhs: sp.Expr, points: Iterable[dict]
     pts = list(points)
     mismatch = _numeric_mismatch(lhs, rhs, pts) if pts else float("nan")
     numeric = bool(pts) and mismatch <= tol
-    detail = (f"symbolic difference {'simplifies to 0' if symbolic else 'does NOT simplify to 0'}; "
-              f"numeric max rel. diff {mismatch:.1e} at {len(pts)} points (tol {tol:.0e})")
+    detail = (
+        f"symbolic difference {'simplifies to 0' if symbolic else 'does NOT simplify to 0'}; "
+        f"numeric max rel. diff {mismatch:.1e} at {len(pts)} points (tol {tol:.0e})"
+    )
     return {"name": name, "passed": bool(symbolic and numeric), "detail": detail}
 
 
@@ -416,19 +425,27 @@ def _caputo_numeric(dnf: Callable, alpha: float, t0: float, t1: float) -> mp.mpf
 # --------------------------------------------------------------------------------------------
 # the checks
 # --------------------------------------------------------------------------------------------
-_ORDERS = {1: [sp.Rational(1, 3), sp.Rational(1, 2), sp.Rational(3, 4)],
-           2: [sp.Rational(4, 3), sp.Rational(3, 2), sp.Rational(7, 4)]}
+_ORDERS = {
+    1: [sp.Rational(1, 3), sp.Rational(1, 2), sp.Rational(3, 4)],
+    2: [sp.Rational(4, 3), sp.Rational(3, 2), sp.Rational(7, 4)],
+}
 #: exponents p with f = (t-t*)^p in C^(n-1) near t* and f^(n) integrable (p integer < n or p > n-1)
-_POWERS = {1: [sp.Integer(0), sp.Integer(1), sp.Integer(2), sp.Rational(1, 2), sp.Rational(5, 3)],
-           2: [sp.Integer(0), sp.Integer(1), sp.Integer(3), sp.Rational(3, 2), sp.Rational(7, 3)]}
+_POWERS = {
+    1: [sp.Integer(0), sp.Integer(1), sp.Integer(2), sp.Rational(1, 2), sp.Rational(5, 3)],
+    2: [sp.Integer(0), sp.Integer(1), sp.Integer(3), sp.Rational(3, 2), sp.Rational(7, 3)],
+}
 _TSTAR = sp.Rational(3, 10)
 _T_POINTS = [sp.Rational(9, 10), sp.Rational(17, 10)]
 
 
 def _families(n: int) -> list[tuple[str, sp.Expr]]:
     fams = [(f"(t-t*)^{p}", (t - tstar) ** p) for p in _POWERS[n]]
-    fams += [("3t^3 - 2t + 5", 3 * t**3 - 2 * t + 5), ("t^2 - t^4/7", t**2 - t**4 / 7),
-             ("exp(t)", sp.exp(t)), ("exp(2t)", sp.exp(2 * t))]
+    fams += [
+        ("3t^3 - 2t + 5", 3 * t**3 - 2 * t + 5),
+        ("t^2 - t^4/7", t**2 - t**4 / 7),
+        ("exp(t)", sp.exp(t)),
+        ("exp(2t)", sp.exp(2 * t)),
+    ]
     return fams
 
 
@@ -448,7 +465,7 @@ def _transition_checks(n: int, spot: bool = True) -> list[dict]:
         if spot:
             t0, t1 = float(_TSTAR), float(_T_POINTS[0])
             fams = _families(n)
-            for label, f in ((fams[4], fams[-2]) if alpha == _ORDERS[n][0] else (fams[-1],)):
+            for label, f in (fams[4], fams[-2]) if alpha == _ORDERS[n][0] else (fams[-1],):
                 fl = sp.lambdify(t, f.subs(tstar, _TSTAR), "mpmath")
                 dnf = sp.lambdify(t, sp.diff(f, t, n).subs(tstar, _TSTAR), "mpmath")
                 with mp.workdps(20):
@@ -456,19 +473,25 @@ def _transition_checks(n: int, spot: bool = True) -> list[dict]:
                     c_num = _caputo_numeric(dnf, mp.mpf(alpha.p) / alpha.q, t0, t1)
                 rl_sym = complex(sp.N(riemann_liouville(f, alpha).subs({tstar: _TSTAR, t: _T_POINTS[0]}), 20))
                 c_sym = complex(sp.N(caputo(f, alpha).subs({tstar: _TSTAR, t: _T_POINTS[0]}), 20))
-                err = max(abs(complex(rl_num) - rl_sym) / (1 + abs(rl_sym)),
-                          abs(complex(c_num) - c_sym) / (1 + abs(c_sym)))
+                err = max(
+                    abs(complex(rl_num) - rl_sym) / (1 + abs(rl_sym)),
+                    abs(complex(c_num) - c_sym) / (1 + abs(c_sym)),
+                )
                 worst_num = max(worst_num, err)
                 if err > 1e-10:
                     failures.append(f"{label}: sympy vs mpmath-quad definitions differ by {err:.1e}")
         nf = len(_families(n))
-        out.append({
-            "name": f"Eq. (13) RL = IC sum + Caputo, n={n}, alpha={alpha}",
-            "passed": not failures,
-            "detail": (f"{nf} functions (powers, polynomials, exp), t*={_TSTAR}; "
-                       f"definitions vs mpmath quad: max rel. diff {worst_num:.1e}"
-                       + ("" if not failures else "; FAILED: " + " | ".join(failures))),
-        })
+        out.append(
+            {
+                "name": f"Eq. (13) RL = IC sum + Caputo, n={n}, alpha={alpha}",
+                "passed": not failures,
+                "detail": (
+                    f"{nf} functions (powers, polynomials, exp), t*={_TSTAR}; "
+                    f"definitions vs mpmath quad: max rel. diff {worst_num:.1e}"
+                    + ("" if not failures else "; FAILED: " + " | ".join(failures))
+                ),
+            }
+        )
     return out
 
 
@@ -483,8 +506,10 @@ def _power_rule_checks() -> list[dict]:
         alpha = n - 1 + theta
         expected = sp.gamma(b + 1) / sp.gamma(b + 1 - alpha) * s ** (b - alpha)
         rl = sp.diff(fractional_integral(s**b, s, n - alpha), s, n)
-        pts = [{b: sp.Rational(7, 3), theta: sp.Rational(2, 5), s: sp.Rational(6, 5)},
-               {b: sp.Rational(13, 4), theta: sp.Rational(5, 7), s: sp.Rational(1, 3)}]
+        pts = [
+            {b: sp.Rational(7, 3), theta: sp.Rational(2, 5), s: sp.Rational(6, 5)},
+            {b: sp.Rational(13, 4), theta: sp.Rational(5, 7), s: sp.Rational(1, 3)},
+        ]
         r = check_identity(f"power rule RL D^a s^b, n={n} (symbolic a, b)", rl, expected, pts)
         out.append(r)
         # Caputo: needs b > n - 1; write b = n - 1 + c with c > 0
@@ -492,10 +517,15 @@ def _power_rule_checks() -> list[dict]:
         bb = n - 1 + c
         expected_c = sp.gamma(bb + 1) / sp.gamma(bb + 1 - alpha) * s ** (bb - alpha)
         cap = fractional_integral(sp.diff(s**bb, s, n), s, n - alpha)
-        pts_c = [{c: sp.Rational(4, 3), theta: sp.Rational(2, 5), s: sp.Rational(6, 5)},
-                 {c: sp.Rational(1, 4), theta: sp.Rational(5, 7), s: sp.Rational(9, 4)}]
-        out.append(check_identity(f"power rule Caputo D^a s^b, n={n}, b > n-1 (symbolic a, b)",
-                                  cap, expected_c, pts_c))
+        pts_c = [
+            {c: sp.Rational(4, 3), theta: sp.Rational(2, 5), s: sp.Rational(6, 5)},
+            {c: sp.Rational(1, 4), theta: sp.Rational(5, 7), s: sp.Rational(9, 4)},
+        ]
+        out.append(
+            check_identity(
+                f"power rule Caputo D^a s^b, n={n}, b > n-1 (symbolic a, b)", cap, expected_c, pts_c
+            )
+        )
         del a
     # independent numeric check of the power rule against mpmath quadrature of Eq. (11)
     worst = 0.0
@@ -504,42 +534,71 @@ def _power_rule_checks() -> list[dict]:
             num = _rl_numeric(lambda x, bv=bval: x**bv, alpha, 0, mp.mpf(4) / 5)
             ex = mp.gamma(bval + 1) / mp.gamma(bval + 1 - alpha) * (mp.mpf(4) / 5) ** (bval - alpha)
             worst = max(worst, float(abs(num - ex) / abs(ex)))
-    out.append({"name": "power rule vs mpmath quadrature of Eq. (11)", "passed": worst < 1e-10,
-                "detail": f"(a, b) = (0.4, 1.7), (1.6, 2.5) at t = 0.8: max rel. diff {worst:.1e}"})
+    out.append(
+        {
+            "name": "power rule vs mpmath quadrature of Eq. (11)",
+            "passed": worst < 1e-10,
+            "detail": f"(a, b) = (0.4, 1.7), (1.6, 2.5) at t = 0.8: max rel. diff {worst:.1e}",
+        }
+    )
     return out
 
 
 def _laplace_checks() -> list[dict]:
-    """Laplace-transform derivation of the contact-phase solution of m z'' + K D^a z = F.
-    """
+    """Laplace-transform derivation of the contact-phase solution of m z'' + K D^a z = F."""
     out = []
     p = _p
     a, m, K, F, v0, lam = sp.symbols("a m K F v0 lambda", positive=True)
     bsym, gsym = sp.symbols("b g", positive=True)
     k = sp.symbols("k", integer=True, nonnegative=True)
     c = sp.symbols("c", positive=True)
-    pts_p = [{p: sp.Rational(7, 3), a: sp.Rational(2, 5), m: sp.Rational(3, 2), K: sp.Rational(5, 4),
-              F: sp.Rational(-2, 3), v0: sp.Rational(4, 5), lam: sp.Rational(5, 6)},
-             {p: sp.Rational(11, 2), a: sp.Rational(4, 5), m: sp.Rational(1, 3), K: 3,
-              F: sp.Rational(7, 5), v0: sp.Rational(3, 7), lam: sp.Rational(9, 4)}]
+    pts_p = [
+        {
+            p: sp.Rational(7, 3),
+            a: sp.Rational(2, 5),
+            m: sp.Rational(3, 2),
+            K: sp.Rational(5, 4),
+            F: sp.Rational(-2, 3),
+            v0: sp.Rational(4, 5),
+            lam: sp.Rational(5, 6),
+        },
+        {
+            p: sp.Rational(11, 2),
+            a: sp.Rational(4, 5),
+            m: sp.Rational(1, 3),
+            K: 3,
+            F: sp.Rational(7, 5),
+            v0: sp.Rational(3, 7),
+            lam: sp.Rational(9, 4),
+        },
+    ]
 
     # (1) L[s^(c-1)/Gamma(c)] = p^(-c), from sympy's laplace_transform
     lt_pow = sp.laplace_transform(s ** (c - 1) / sp.gamma(c), s, p, noconds=True)
-    out.append(check_identity("Laplace L[s^(c-1)/Gamma(c)] = p^(-c)", lt_pow, p ** (-c),
-                              [{c: sp.Rational(5, 3), p: sp.Rational(7, 3)}, {c: sp.Rational(1, 4), p: 5}]))
+    out.append(
+        check_identity(
+            "Laplace L[s^(c-1)/Gamma(c)] = p^(-c)",
+            lt_pow,
+            p ** (-c),
+            [{c: sp.Rational(5, 3), p: sp.Rational(7, 3)}, {c: sp.Rational(1, 4), p: 5}],
+        )
+    )
 
     # (2) L[s^(b-1) E_{g,b}(-lam s^g)] = p^(g-b)/(p^g + lam), term by term + geometric sum
     term_k = lt_pow.subs(c, gsym * k + bsym) * (-lam) ** k  # L of (-lam)^k s^(gk+b-1)/Gamma(gk+b)
-    ratio = sp.simplify(term_k.subs(k, k + 1) / term_k)     # common ratio q = -lam p^(-g)
+    ratio = sp.simplify(term_k.subs(k, k + 1) / term_k)  # common ratio q = -lam p^(-g)
     q = sp.symbols("q")
     geo = sp.summation(q**k, (k, 0, sp.oo))
     geo = geo.args[0][0] if isinstance(geo, sp.Piecewise) else geo
     lt_ml = term_k.subs(k, 0) * geo.subs(q, ratio)
     known = p ** (gsym - bsym) / (p**gsym + lam)
-    pts_ml = [{p: sp.Rational(7, 3), gsym: sp.Rational(3, 2), bsym: 2, lam: sp.Rational(5, 6)},
-              {p: 4, gsym: sp.Rational(8, 5), bsym: 3, lam: sp.Rational(9, 4)}]
-    r = check_identity("Laplace L[s^(b-1) E_{g,b}(-lam s^g)] = p^(g-b)/(p^g+lam) (|lam p^-g| < 1)",
-                       lt_ml, known, pts_ml)
+    pts_ml = [
+        {p: sp.Rational(7, 3), gsym: sp.Rational(3, 2), bsym: 2, lam: sp.Rational(5, 6)},
+        {p: 4, gsym: sp.Rational(8, 5), bsym: 3, lam: sp.Rational(9, 4)},
+    ]
+    r = check_identity(
+        "Laplace L[s^(b-1) E_{g,b}(-lam s^g)] = p^(g-b)/(p^g+lam) (|lam p^-g| < 1)", lt_ml, known, pts_ml
+    )
     r["detail"] += f"; common ratio of the term series: {ratio}"
     out.append(r)
 
@@ -557,9 +616,14 @@ def _laplace_checks() -> list[dict]:
         return e.subs(fz(0), z0)
 
     lt_caputo = sp.expand(lt_kernel * _plain(lt_d1))
-    out.append(check_identity("Laplace of the Caputo derivative, 0<a<1: p^a Z - p^(a-1) z(0)",
-                              lt_caputo, p**a * Zs - p ** (a - 1) * z0,
-                              [{**pt, Zs: sp.Rational(1, 7), z0: sp.Rational(2, 9)} for pt in pts_p]))
+    out.append(
+        check_identity(
+            "Laplace of the Caputo derivative, 0<a<1: p^a Z - p^(a-1) z(0)",
+            lt_caputo,
+            p**a * Zs - p ** (a - 1) * z0,
+            [{**pt, Zs: sp.Rational(1, 7), z0: sp.Rational(2, 9)} for pt in pts_p],
+        )
+    )
 
     # (4) contact phase m z'' + K D^a z = F, z(0) = 0, z'(0) = v0, solved in Laplace space
     lt_F = sp.laplace_transform(F, s, p, noconds=True)
@@ -571,21 +635,41 @@ def _laplace_checks() -> list[dict]:
         return known.subs({gsym: g, bsym: bv, lam: K / m})
 
     Z_claim = v0 * known_b(2) + F / m * known_b(3)
-    out.append(check_identity("contact phase: L[v0 s E_{g,2} + (F/m) s^2 E_{g,3}] solves "
-                              "m z'' + K D^a z = F (g = 2-a, lam = K/m)", Z_eq, Z_claim, pts_p))
+    out.append(
+        check_identity(
+            "contact phase: L[v0 s E_{g,2} + (F/m) s^2 E_{g,3}] solves "
+            "m z'' + K D^a z = F (g = 2-a, lam = K/m)",
+            Z_eq,
+            Z_claim,
+            pts_p,
+        )
+    )
 
     # (5) z'(s) = v0 E_{g,1}(-lam s^g) + (F/m) s E_{g,2}(-lam s^g)
     #     (a) termwise: d/ds s^(gk+b-1)/Gamma(gk+b) = s^(gk+b-2)/Gamma(gk+b-1), symbolic k
     kk = sp.symbols("kk", positive=True)
     termd = sp.diff(s ** (gsym * kk + bsym - 1) / sp.gamma(gsym * kk + bsym), s)
-    out.append(check_identity("termwise d/ds [s^(b-1) E_{g,b}(-lam s^g)] = s^(b-2) E_{g,b-1}(-lam s^g)",
-                              termd, s ** (gsym * kk + bsym - 2) / sp.gamma(gsym * kk + bsym - 1),
-                              [{gsym: sp.Rational(3, 2), bsym: 2, kk: 3, s: sp.Rational(5, 7)},
-                               {gsym: sp.Rational(6, 5), bsym: 3, kk: 2, s: sp.Rational(9, 4)}]))
+    out.append(
+        check_identity(
+            "termwise d/ds [s^(b-1) E_{g,b}(-lam s^g)] = s^(b-2) E_{g,b-1}(-lam s^g)",
+            termd,
+            s ** (gsym * kk + bsym - 2) / sp.gamma(gsym * kk + bsym - 1),
+            [
+                {gsym: sp.Rational(3, 2), bsym: 2, kk: 3, s: sp.Rational(5, 7)},
+                {gsym: sp.Rational(6, 5), bsym: 3, kk: 2, s: sp.Rational(9, 4)},
+            ],
+        )
+    )
     #     (b) in Laplace space: p Z - z(0) equals the transform of the claimed z'
     Zd_claim = v0 * known_b(1) + F / m * known_b(2)
-    out.append(check_identity("contact phase velocity: p Z - z(0) = L[v0 E_{g,1} + (F/m) s E_{g,2}]",
-                              p * Z_eq - 0, Zd_claim, pts_p))
+    out.append(
+        check_identity(
+            "contact phase velocity: p Z - z(0) = L[v0 E_{g,1} + (F/m) s E_{g,2}]",
+            p * Z_eq - 0,
+            Zd_claim,
+            pts_p,
+        )
+    )
 
     # (6) the single-term oscillator D^(2-a) z = -lam z + (F/m) s^a/Gamma(1+a), 1 < 2-a < 2:
     #     Caputo rule for n = 2 from the convolution theorem, then the same Z
@@ -593,8 +677,15 @@ def _laplace_checks() -> list[dict]:
     lt_caputo2 = sp.expand(lt_kernel2 * _plain(lt_d2)).subs({z0: 0, z1: v0})
     lt_force = sp.laplace_transform(s**a / sp.gamma(1 + a), s, p, noconds=True)
     Z_osc = sp.solve(sp.Eq(lt_caputo2, -(K / m) * Zs + F / m * lt_force), Zs)[0]
-    out.append(check_identity("single-term oscillator D^(2-a) z = -lam z + (F/m) t^a/Gamma(1+a) "
-                              "has the contact-phase transform", Z_osc, Z_eq, pts_p))
+    out.append(
+        check_identity(
+            "single-term oscillator D^(2-a) z = -lam z + (F/m) t^a/Gamma(1+a) "
+            "has the contact-phase transform",
+            Z_osc,
+            Z_eq,
+            pts_p,
+        )
+    )
     return out
 
 
@@ -610,13 +701,18 @@ def _laplace_numeric_check() -> dict:
     worst = 0.0
     with mp.workdps(20):
         for g, b, lam, p in ((1.5, 2, 1.0, 3.0), (1.5, 3, 1.0, 3.0), (1.2, 1, 2.0, 4.0)):
-            f = lambda x, g=g, b=b, lam=lam, p=p: (mp.exp(-p * x) * x ** (b - 1)
-                                                  * mittag_leffler_mp(-lam * x**g, g, b, dps=20))
+
+            def f(x, g=g, b=b, lam=lam, p=p):
+                return mp.exp(-p * x) * x ** (b - 1) * mittag_leffler_mp(-lam * x**g, g, b, dps=20)
+
             num = mp.quad(f, [0, 1, 4, 12, 40])
             ex = mp.mpf(p) ** (g - b) / (mp.mpf(p) ** g + lam)
             worst = max(worst, float(abs(num - ex) / abs(ex)))
-    return {"name": name, "passed": worst < 1e-10,
-            "detail": f"(g,b,lam,p) = (1.5,2,1,3), (1.5,3,1,3), (1.2,1,2,4): max rel. diff {worst:.1e}"}
+    return {
+        "name": name,
+        "passed": worst < 1e-10,
+        "detail": f"(g,b,lam,p) = (1.5,2,1,3), (1.5,3,1,3), (1.2,1,2,4): max rel. diff {worst:.1e}",
+    }
 
 
 def run_symbolic_checks() -> list[dict]:
@@ -638,13 +734,23 @@ def run_symbolic_checks() -> list[dict]:
     True
     """
     results: list[dict] = []
-    for group in (_power_rule_checks, lambda: _transition_checks(1), lambda: _transition_checks(2),
-                  _laplace_checks, lambda: [_laplace_numeric_check()]):
+    for group in (
+        _power_rule_checks,
+        lambda: _transition_checks(1),
+        lambda: _transition_checks(2),
+        _laplace_checks,
+        lambda: [_laplace_numeric_check()],
+    ):
         try:
             results.extend(group())
         except Exception as exc:  # an exception is a failed check, never a silent pass
-            results.append({"name": getattr(group, "__name__", "check group"), "passed": False,
-                            "detail": f"raised {type(exc).__name__}: {exc}"})
+            results.append(
+                {
+                    "name": getattr(group, "__name__", "check group"),
+                    "passed": False,
+                    "detail": f"raised {type(exc).__name__}: {exc}",
+                }
+            )
     for r in results:
         r["passed"] = bool(r["passed"])
     return results

@@ -7,6 +7,7 @@ gravity onto a plate, and whether the fractional order can be identified from th
 
 Full figure: ``python examples/fig2_falling_particle.py``; here with ``--quick``.
 """
+
 from _gallery_support import run_example
 
 run_example("fig2_falling_particle.py", "--quick")

@@ -9,6 +9,7 @@ touching (Fig. 4), for a low and a high fractional order. At the high order the 
 Full figure: ``python examples/fig3_4_stack.py`` (orders 0.01, 0.3, 0.6, 0.9 over 0.25 s); here
 two orders over 0.15 s.
 """
+
 from _gallery_support import run_example
 
 run_example("fig3_4_stack.py", "--alphas", "0.01,0.9", "--t-end", "0.15")

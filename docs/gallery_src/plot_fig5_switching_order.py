@@ -8,6 +8,7 @@ the cluster's order and breaks the bond.
 
 Command: ``python examples/fig5_switching_order.py`` (the full figure; it is short).
 """
+
 from _gallery_support import run_example
 
 run_example("fig5_switching_order.py")

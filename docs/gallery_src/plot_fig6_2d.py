@@ -7,6 +7,7 @@ high orders discs move as one body for a while (thick lines).
 
 Full figure: ``python examples/fig6_2d.py`` (orders 0.01, 0.3, 0.6, 0.9); here two orders.
 """
+
 from _gallery_support import run_example
 
 run_example("fig6_2d.py", "--alphas", "0.01,0.9")

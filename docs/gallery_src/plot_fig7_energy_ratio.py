@@ -8,7 +8,7 @@ reference, and the fractional law with the order fitted to the event-driven curv
 
 Full figure: ``python examples/fig7_energy_ratio.py``; here np up to 6 and a coarser step.
 """
+
 from _gallery_support import run_example
 
-run_example("fig7_energy_ratio.py", "--nps", "1,2,3,4,6", "--fit-nps", "1,2,3",
-            "--steps-per-contact", "30")
+run_example("fig7_energy_ratio.py", "--nps", "1,2,3,4,6", "--fit-nps", "1,2,3", "--steps-per-contact", "30")

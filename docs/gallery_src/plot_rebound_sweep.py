@@ -8,6 +8,7 @@ order above which the contact never releases.
 
 Full figure: ``python examples/rebound_sweep.py``; here 7 orders and 1000 steps per contact.
 """
+
 from _gallery_support import run_example
 
 run_example("rebound_sweep.py", "--count", "7", "--steps", "1000")

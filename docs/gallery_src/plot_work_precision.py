@@ -8,6 +8,7 @@ known in closed form, on uniform grids and, for the product-integration rules, w
 control (``rtol``). ``fode bench`` and ``fode report`` print the full study (more problems, the
 max-norm error, pycaputo beside fode where it is installed).
 """
+
 import time
 
 import matplotlib.pyplot as plt
@@ -34,9 +35,14 @@ for method, marker in [("pi-rect", "v"), ("pece", "o"), ("pi-trap", "s"), ("flmm
     ax.loglog([p[0] for p in pts], [p[1] for p in pts], marker + "-", label=f"{method}, uniform N")
 for method, marker in [("pece", "o"), ("pi-trap", "s")]:
     pts = [timed(1, method=method, rtol=r, atol=r * 1e-3) for r in (1e-3, 1e-4, 1e-5, 1e-6)]
-    ax.loglog([p[0] for p in pts], [p[1] for p in pts], marker + "--", mfc="none",
-              label=f"{method}, adaptive rtol 1e-3..1e-6")
-    for (t, e, n), r in zip(pts, (1e-3, 1e-4, 1e-5, 1e-6)):
+    ax.loglog(
+        [p[0] for p in pts],
+        [p[1] for p in pts],
+        marker + "--",
+        mfc="none",
+        label=f"{method}, adaptive rtol 1e-3..1e-6",
+    )
+    for (t, e, n), r in zip(pts, (1e-3, 1e-4, 1e-5, 1e-6), strict=False):
         print(f"{method:8s} rtol = {r:.0e}: {n:5d} steps, error at T {e:.2e}, {t * 1e3:.1f} ms")
 ax.set_xlabel("wall time [s] (uniform: best of 3; adaptive: one run)")
 ax.set_ylabel(r"error at $T$, $|y_N - y(1)|$")

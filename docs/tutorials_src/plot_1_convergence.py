@@ -25,8 +25,7 @@ problem = {
     "y0": [1.0],
     "alpha": 0.5,
 }
-study = convergence(problem, methods=["pi-rect", "pece", "pi-trap"],
-                    n_steps=(64, 128, 256, 512, 1024, 2048))
+study = convergence(problem, methods=["pi-rect", "pece", "pi-trap"], n_steps=(64, 128, 256, 512, 1024, 2048))
 print(study.summary_markdown())
 
 # %%
@@ -52,8 +51,9 @@ relaxation = {
     "alpha": 0.5,
     "exact": lambda t: erfcx(np.sqrt(t)),
 }
-both = convergence(relaxation, methods=["pece"], reference=["exact", "successive"],
-                   n_steps=(64, 128, 256, 512, 1024, 2048))
+both = convergence(
+    relaxation, methods=["pece"], reference=["exact", "successive"], n_steps=(64, 128, 256, 512, 1024, 2048)
+)
 print(both.summary_markdown())
 
 # %%

@@ -35,8 +35,10 @@ for a, b in [(0.5, 1.0), (0.5, 0.5), (1.5, 2.0)]:
 a = 0.5
 exact_T = float(mittag_leffler_ref(np.array([-1.0]), a, 1.0, dps=40)[0])
 res = fode.solve(lambda t, y: -y, (0.0, 1.0), [1.0], a, n_steps=1024, method="pece")
-print(f"pece, N = 1024: y(1) = {res.y[0, -1]:.12f}, exact {exact_T:.12f}, "
-      f"error {abs(res.y[0, -1] - exact_T):.2e}")
+print(
+    f"pece, N = 1024: y(1) = {res.y[0, -1]:.12f}, exact {exact_T:.12f}, "
+    f"error {abs(res.y[0, -1] - exact_T):.2e}"
+)
 
 # %%
 # Empirical order of convergence
@@ -52,8 +54,9 @@ from fode.studies import convergence
 steps = (64, 128, 256, 512, 1024)
 fig, ax = plt.subplots(figsize=(6, 4))
 for method in ("pi-rect", "pece", "pi-trap", "flmm-trap"):
-    table = convergence(lambda t, y: -y, (0.0, 1.0), [1.0], a, np.array([exact_T]),
-                        method=method, n_steps=steps)
+    table = convergence(
+        lambda t, y: -y, (0.0, 1.0), [1.0], a, np.array([exact_T]), method=method, n_steps=steps
+    )
     print(f"{method:10s} EOC", np.round(table.eoc[1:], 2))
     ax.loglog(table.n_steps, table.errors, "o-", label=method)
 ax.set_xlabel("steps N")
@@ -71,8 +74,10 @@ fig.tight_layout()
 from fode.verification.exact import catalogue
 
 for problem in catalogue()[:6]:
-    print(f"{problem.name:32s} alpha = {problem.alpha}  expected pece order "
-          f"{problem.expected_order.get('pece', float('nan')):.2f}")
+    print(
+        f"{problem.name:32s} alpha = {problem.alpha}  expected pece order "
+        f"{problem.expected_order.get('pece', float('nan')):.2f}"
+    )
 
 # %%
 # Your own problem
@@ -98,6 +103,7 @@ mine = Problem(
 )
 print("Volterra residual of the exact solution:", f"{volterra_residual(mine, [0.25, 0.5, 1.0]):.1e}")
 for method, expected in mine.expected_order.items():
-    table = convergence(mine.fun, mine.t_span, mine.y0, mine.alpha, mine.exact,
-                        method=method, n_steps=(128, 256, 512, 1024))
+    table = convergence(
+        mine.fun, mine.t_span, mine.y0, mine.alpha, mine.exact, method=method, n_steps=(128, 256, 512, 1024)
+    )
     print(f"{method:8s} EOC {table.eoc[-1]:.2f} (theory {expected})")

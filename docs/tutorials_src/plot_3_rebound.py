@@ -26,8 +26,10 @@ laws = {
 }
 for name, law in laws.items():
     r = rebound(law, mass=m, velocity=v)
-    print(f"{name:28s} e = {r.restitution:.6f}  t_c = {r.contact_time * 1e3:.4f} ms  "
-          f"peak overlap = {r.max_overlap * 1e6:.2f} um")
+    print(
+        f"{name:28s} e = {r.restitution:.6f}  t_c = {r.contact_time * 1e3:.4f} ms  "
+        f"peak overlap = {r.max_overlap * 1e6:.2f} um"
+    )
 
 # %%
 # The analytic reference

@@ -9,6 +9,7 @@ Unless ``--no-adaptive``: adaptive (rtol/atol) runs beside uniform ones with bot
 and max-norm over the run's own grid) and the tolerance-proportionality table against exact
 solutions (quick: ``D^0.5 y = -y``, rtol 1e-3..1e-5; full: the exact catalogue, rtol 1e-3..1e-7).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -23,21 +24,43 @@ HELP = "work-precision table of every solver method (and pycaputo where installe
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--quick", action="store_true", help="N up to 2^10, peers up to 2^8, no scaling table")
-    parser.add_argument("--max-log2n", type=int, default=None, metavar="K",
-                        help="largest N = 2^K for fode's methods (default 16; quick: 10)")
-    parser.add_argument("--peer-max-log2n", type=int, default=None, metavar="K",
-                        help="largest N = 2^K for pycaputo (default 12; quick: 8)")
+    parser.add_argument(
+        "--quick", action="store_true", help="N up to 2^10, peers up to 2^8, no scaling table"
+    )
+    parser.add_argument(
+        "--max-log2n",
+        type=int,
+        default=None,
+        metavar="K",
+        help="largest N = 2^K for fode's methods (default 16; quick: 10)",
+    )
+    parser.add_argument(
+        "--peer-max-log2n",
+        type=int,
+        default=None,
+        metavar="K",
+        help="largest N = 2^K for pycaputo (default 12; quick: 8)",
+    )
     parser.add_argument("--no-peers", action="store_true", help="skip pycaputo even where installed")
-    parser.add_argument("--no-adaptive", action="store_true",
-                        help="skip the adaptive (rtol/atol) runs and the tolerance-proportionality table")
+    parser.add_argument(
+        "--no-adaptive",
+        action="store_true",
+        help="skip the adaptive (rtol/atol) runs and the tolerance-proportionality table",
+    )
     parser.add_argument("--json", action="store_true", help="print the results as JSON instead of tables")
-    parser.add_argument("--out", default=None, metavar="DIR",
-                        help="also write CSV, JSON and a work-precision PNG into DIR")
+    parser.add_argument(
+        "--out", default=None, metavar="DIR", help="also write CSV, JSON and a work-precision PNG into DIR"
+    )
 
 
-def scaling(log2n_low: int = 14, log2n_high: int = 20, alpha: float = 0.5, *, repeats: int = 3,
-            min_seconds: float = 1.0) -> list[dict]:
+def scaling(
+    log2n_low: int = 14,
+    log2n_high: int = 20,
+    alpha: float = 0.5,
+    *,
+    repeats: int = 3,
+    min_seconds: float = 1.0,
+) -> list[dict]:
     """Wall time of fode's PECE on ``D^alpha y = -y`` (T = 1) for N = 2^low ... 2^high (best of up
     to ``repeats`` runs while they total under ``min_seconds``), with
     ``time / (N log2 N)`` and the local exponent ``log2(t_2N / t_N)`` (1 for O(N), 2 for O(N^2))."""
@@ -49,9 +72,13 @@ def scaling(log2n_low: int = 14, log2n_high: int = 20, alpha: float = 0.5, *, re
     out: list[dict] = []
     for n in powers_of_two(log2n_low, log2n_high):
         row = run_method(problem, "pece", n, repeats=repeats, min_seconds=min_seconds)
-        entry = {"N": n, "seconds": row.seconds, "error": row.error,
-                 "us_per_N_log2N": 1e6 * row.seconds / (n * math.log2(n)),
-                 "local_exponent": None}
+        entry = {
+            "N": n,
+            "seconds": row.seconds,
+            "error": row.error,
+            "us_per_N_log2N": 1e6 * row.seconds / (n * math.log2(n)),
+            "local_exponent": None,
+        }
         if out:
             entry["local_exponent"] = math.log2(row.seconds / out[-1]["seconds"])
         out.append(entry)
@@ -81,46 +108,82 @@ def headline(log2n: int = 15, alpha: float = 0.5) -> dict:
         return wall, cpu, error
 
     fode_wall, fode_cpu, fode_error = timed("pece", 3)
-    out = {"problem": problem.name, "N": n, "fode_seconds": fode_wall, "fode_cpu_seconds": fode_cpu,
-           "fode_error": fode_error, "peer_seconds": None, "peer_cpu_seconds": None, "peer_error": None,
-           "ratio": None, "cpu_ratio": None}
+    out = {
+        "problem": problem.name,
+        "N": n,
+        "fode_seconds": fode_wall,
+        "fode_cpu_seconds": fode_cpu,
+        "fode_error": fode_error,
+        "peer_seconds": None,
+        "peer_cpu_seconds": None,
+        "peer_error": None,
+        "ratio": None,
+        "cpu_ratio": None,
+    }
     if pycaputo_available():
         peer_wall, peer_cpu, peer_error = timed("pycaputo-pece", 1)
-        out.update(peer_seconds=peer_wall, peer_cpu_seconds=peer_cpu, peer_error=peer_error,
-                   ratio=peer_wall / fode_wall, cpu_ratio=peer_cpu / fode_cpu)
+        out.update(
+            peer_seconds=peer_wall,
+            peer_cpu_seconds=peer_cpu,
+            peer_error=peer_error,
+            ratio=peer_wall / fode_wall,
+            cpu_ratio=peer_cpu / fode_cpu,
+        )
     return out
 
 
 def headline_markdown(d: dict, target: float = 20.0) -> str:
-    lines = [f"fode `pece` against pycaputo `PECE` on {d['problem']} at N = {d['N']} (error at T):", "",
-             "| solver | wall s | CPU s | error at T |", "|---|---:|---:|---:|",
-             f"| fode pece | {d['fode_seconds']:.4g} | {d['fode_cpu_seconds']:.4g} | {d['fode_error']:.3e} |"]
+    lines = [
+        f"fode `pece` against pycaputo `PECE` on {d['problem']} at N = {d['N']} (error at T):",
+        "",
+        "| solver | wall s | CPU s | error at T |",
+        "|---|---:|---:|---:|",
+        f"| fode pece | {d['fode_seconds']:.4g} | {d['fode_cpu_seconds']:.4g} | {d['fode_error']:.3e} |",
+    ]
     if d["ratio"] is None:
         lines += ["", "pycaputo is not installed: no ratio."]
     else:
         verdict = "meets" if d["ratio"] >= target else "MISSES"
-        lines += [f"| pycaputo PECE | {d['peer_seconds']:.4g} | {d['peer_cpu_seconds']:.4g} | {d['peer_error']:.3e} |",
-                  "", f"fode is {d['ratio']:.1f}x faster at equal N in wall time ({verdict} the {target:g}x "
-                  f"target), {d['cpu_ratio']:.1f}x in CPU time."]
+        lines += [
+            f"| pycaputo PECE | {d['peer_seconds']:.4g} | {d['peer_cpu_seconds']:.4g} | {d['peer_error']:.3e} |",
+            "",
+            f"fode is {d['ratio']:.1f}x faster at equal N in wall time ({verdict} the {target:g}x "
+            f"target), {d['cpu_ratio']:.1f}x in CPU time.",
+        ]
     return "\n".join(lines)
 
 
 def scaling_markdown(table: list[dict], alpha: float = 0.5) -> str:
-    lines = [f"Scaling of fode `pece` on D^{alpha:g} y = -y, T = 1 (error at T; "
-             "local exponent = log2(t_2N / t_N): 1 = linear, 2 = quadratic):", "",
-             "| N | seconds | error | t/(N log2 N) [us] | local exponent |", "|---:|---:|---:|---:|---:|"]
+    lines = [
+        f"Scaling of fode `pece` on D^{alpha:g} y = -y, T = 1 (error at T; "
+        "local exponent = log2(t_2N / t_N): 1 = linear, 2 = quadratic):",
+        "",
+        "| N | seconds | error | t/(N log2 N) [us] | local exponent |",
+        "|---:|---:|---:|---:|---:|",
+    ]
     for d in table:
         exp = "-" if d["local_exponent"] is None else f"{d['local_exponent']:.2f}"
-        lines.append(f"| {d['N']} | {d['seconds']:.3g} | {d['error']:.2e} | {d['us_per_N_log2N']:.4f} | {exp} |")
+        lines.append(
+            f"| {d['N']} | {d['seconds']:.3g} | {d['error']:.2e} | {d['us_per_N_log2N']:.4f} | {exp} |"
+        )
     return "\n".join(lines)
 
 
 def run(args: argparse.Namespace) -> int:
     from fode.studies.peers import PEER_METHODS, pycaputo_available
     from fode.studies.problems import benchmark_problems
-    from fode.studies.work_precision import (FODE_METHODS, NORM_TEXT, plot_work_precision, powers_of_two,
-                                             ratios_equal_error, ratios_equal_n, ratios_markdown,
-                                             tables_markdown, work_precision, write_rows)
+    from fode.studies.work_precision import (
+        FODE_METHODS,
+        NORM_TEXT,
+        plot_work_precision,
+        powers_of_two,
+        ratios_equal_error,
+        ratios_equal_n,
+        ratios_markdown,
+        tables_markdown,
+        work_precision,
+        write_rows,
+    )
 
     max_k = args.max_log2n if args.max_log2n is not None else (10 if args.quick else 16)
     peer_k = args.peer_max_log2n if args.peer_max_log2n is not None else (8 if args.quick else 12)
@@ -141,8 +204,12 @@ def run(args: argparse.Namespace) -> int:
 
     def progress(row) -> None:
         if not args.json:
-            print(f"  {row.problem:12s} {row.method:14s} N={row.N:<7d} error={row.error:.2e} "
-                  f"{row.seconds:.3g} s", file=sys.stderr, flush=True)
+            print(
+                f"  {row.problem:12s} {row.method:14s} N={row.N:<7d} error={row.error:.2e} "
+                f"{row.seconds:.3g} s",
+                file=sys.stderr,
+                flush=True,
+            )
 
     start = time.perf_counter()
     rows = work_precision(problems, methods, steps, progress=progress)
@@ -152,12 +219,17 @@ def run(args: argparse.Namespace) -> int:
 
         def adaptive_progress(row) -> None:
             if not args.json:
-                kind = "N=%d" % row.N if row.rtol is None else f"rtol={row.rtol:.0e} steps={row.N}"
-                print(f"  {row.problem:12s} {row.method:8s} {kind:24s} max-norm={row.error_max:.2e} "
-                      f"{row.seconds:.3g} s", file=sys.stderr, flush=True)
+                kind = f"N={row.N}" if row.rtol is None else f"rtol={row.rtol:.0e} steps={row.N}"
+                print(
+                    f"  {row.problem:12s} {row.method:8s} {kind:24s} max-norm={row.error_max:.2e} "
+                    f"{row.seconds:.3g} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
 
-        adaptive_md = adaptive_section(Path(args.out) if args.out else None, args.quick,
-                                       progress=adaptive_progress)
+        adaptive_md = adaptive_section(
+            Path(args.out) if args.out else None, args.quick, progress=adaptive_progress
+        )
     scale = None if args.quick else scaling()
     head = None if (args.quick or not peers) else headline()
     total = time.perf_counter() - start
@@ -191,7 +263,9 @@ def run(args: argparse.Namespace) -> int:
     print(tables_markdown(rows, problems))
     print()
     if peers:
-        print(f"Peer: pycaputo PECE and Trapezoidal, same problems and grids, N up to 2^{min(peer_k, max_k)}.")
+        print(
+            f"Peer: pycaputo PECE and Trapezoidal, same problems and grids, N up to 2^{min(peer_k, max_k)}."
+        )
         print()
         print(ratios_markdown(rows))
     elif args.no_peers:

@@ -12,6 +12,7 @@ taking no arguments that returns a dict (or an object with these attributes)::
 Without ``exact`` the study is reference-free (successive refinements). Prints the EOC tables and
 writes NAME.csv, NAME.png (log-log error against N) and NAME.md into ``--out``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -25,13 +26,19 @@ from typing import Any
 
 HELP = "EOC study of fode's methods on a problem from your own Python file (FILE.py:FUNCTION)"
 
-_FORMAT = ("FUNCTION must take no arguments and return a dict with fun, t_span, y0, alpha "
-           "(optional: exact, options, jac, name)")
+_FORMAT = (
+    "FUNCTION must take no arguments and return a dict with fun, t_span, y0, alpha "
+    "(optional: exact, options, jac, name)"
+)
 
 
 #: parameter of fode.studies.convergence -> the flag that sets it (longest names first)
-_FLAGS = (("reference_n_steps", "--reference-n"), ("reference", "--reference"),
-          ("n_steps", "--n-steps (or --n-min/--n-max)"), ("component", "--component"))
+_FLAGS = (
+    ("reference_n_steps", "--reference-n"),
+    ("reference", "--reference"),
+    ("n_steps", "--n-steps (or --n-min/--n-max)"),
+    ("component", "--component"),
+)
 
 
 class UserProblemError(ValueError):
@@ -43,31 +50,73 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from fode.studies.convergence import REFERENCES
 
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
-    parser.epilog = ("The function returns a dict: {'fun': f(t, y), 't_span': (t0, T), 'y0': [...], "
-                     "'alpha': a, 'exact': y(t) (optional), 'options': {...} (optional)}.\n"
-                     "Example: examples/my_problem.py.")
-    parser.add_argument("problem", metavar="FILE.py:FUNCTION",
-                        help="a Python file (or importable module) and the function in it that returns "
-                             "the problem; FUNCTION defaults to 'problem'")
-    parser.add_argument("--methods", default="pece", metavar="LIST",
-                        help=f"comma-separated fode methods ({', '.join(METHODS)}) or 'all'; default pece")
-    parser.add_argument("--n-min", type=int, default=64, metavar="N", help="smallest number of steps N (default 64)")
-    parser.add_argument("--n-max", type=int, default=1024, metavar="N",
-                        help="largest N (default 1024); N doubles from --n-min up to it")
-    parser.add_argument("--n-steps", default=None, metavar="N1,N2,...",
-                        help="explicit step counts instead of --n-min/--n-max (a constant factor apart "
-                             "for the reference-free modes)")
-    parser.add_argument("--reference", default="auto", metavar="LIST",
-                        help=f"comma-separated, from {', '.join(REFERENCES)}; 'auto' (default): exact "
-                             "where the problem gives 'exact', else successive")
-    parser.add_argument("--norm", default="final", choices=("final", "max"),
-                        help="final: |.| at T (default); max: maximum over the (coarse) grid")
-    parser.add_argument("--component", type=int, default=None, metavar="K",
-                        help="measure only this component (default: max over components)")
-    parser.add_argument("--reference-n", type=int, default=None, metavar="N",
-                        help="N of the fine run of --reference finest (default 16 x the largest N)")
-    parser.add_argument("--out", default="fode-convergence", metavar="DIR",
-                        help="folder for NAME.csv, NAME.png, NAME.md (default fode-convergence/)")
+    parser.epilog = (
+        "The function returns a dict: {'fun': f(t, y), 't_span': (t0, T), 'y0': [...], "
+        "'alpha': a, 'exact': y(t) (optional), 'options': {...} (optional)}.\n"
+        "Example: examples/my_problem.py."
+    )
+    parser.add_argument(
+        "problem",
+        metavar="FILE.py:FUNCTION",
+        help="a Python file (or importable module) and the function in it that returns "
+        "the problem; FUNCTION defaults to 'problem'",
+    )
+    parser.add_argument(
+        "--methods",
+        default="pece",
+        metavar="LIST",
+        help=f"comma-separated fode methods ({', '.join(METHODS)}) or 'all'; default pece",
+    )
+    parser.add_argument(
+        "--n-min", type=int, default=64, metavar="N", help="smallest number of steps N (default 64)"
+    )
+    parser.add_argument(
+        "--n-max",
+        type=int,
+        default=1024,
+        metavar="N",
+        help="largest N (default 1024); N doubles from --n-min up to it",
+    )
+    parser.add_argument(
+        "--n-steps",
+        default=None,
+        metavar="N1,N2,...",
+        help="explicit step counts instead of --n-min/--n-max (a constant factor apart "
+        "for the reference-free modes)",
+    )
+    parser.add_argument(
+        "--reference",
+        default="auto",
+        metavar="LIST",
+        help=f"comma-separated, from {', '.join(REFERENCES)}; 'auto' (default): exact "
+        "where the problem gives 'exact', else successive",
+    )
+    parser.add_argument(
+        "--norm",
+        default="final",
+        choices=("final", "max"),
+        help="final: |.| at T (default); max: maximum over the (coarse) grid",
+    )
+    parser.add_argument(
+        "--component",
+        type=int,
+        default=None,
+        metavar="K",
+        help="measure only this component (default: max over components)",
+    )
+    parser.add_argument(
+        "--reference-n",
+        type=int,
+        default=None,
+        metavar="N",
+        help="N of the fine run of --reference finest (default 16 x the largest N)",
+    )
+    parser.add_argument(
+        "--out",
+        default="fode-convergence",
+        metavar="DIR",
+        help="folder for NAME.csv, NAME.png, NAME.md (default fode-convergence/)",
+    )
 
 
 def _last_user_line(exc: BaseException, filename: str) -> str:
@@ -101,8 +150,9 @@ def load_problem(spec: str) -> tuple[Any, str]:
         try:
             module_spec.loader.exec_module(module)
         except Exception as exc:  # noqa: BLE001 - the user's code; report it with its line
-            raise UserProblemError(f"importing {where} raised {type(exc).__name__}: {exc}"
-                                   f"{_last_user_line(exc, str(path))}") from exc
+            raise UserProblemError(
+                f"importing {where} raised {type(exc).__name__}: {exc}{_last_user_line(exc, str(path))}"
+            ) from exc
         finally:
             sys.path.remove(str(path.resolve().parent))
     else:
@@ -114,8 +164,11 @@ def load_problem(spec: str) -> tuple[Any, str]:
         except Exception as exc:  # noqa: BLE001
             raise UserProblemError(f"importing module {target!r} raised {type(exc).__name__}: {exc}") from exc
     if not hasattr(module, func):
-        defined = sorted(k for k, v in vars(module).items()
-                         if callable(v) and not k.startswith("_") and getattr(v, "__module__", None) == module.__name__)
+        defined = sorted(
+            k
+            for k, v in vars(module).items()
+            if callable(v) and not k.startswith("_") and getattr(v, "__module__", None) == module.__name__
+        )
         hint = f"; it defines {', '.join(defined)}" if defined else ""
         raise UserProblemError(f"{where} has no function {func!r}{hint}")
     fn = getattr(module, func)
@@ -126,8 +179,10 @@ def load_problem(spec: str) -> tuple[Any, str]:
     except TypeError as exc:
         raise UserProblemError(f"calling {where}:{func}() failed: {exc}; {_FORMAT}") from exc
     except Exception as exc:  # noqa: BLE001
-        raise UserProblemError(f"{where}:{func}() raised {type(exc).__name__}: {exc}"
-                               f"{_last_user_line(exc, str(path) if where == str(path) else '')}") from exc
+        raise UserProblemError(
+            f"{where}:{func}() raised {type(exc).__name__}: {exc}"
+            f"{_last_user_line(exc, str(path) if where == str(path) else '')}"
+        ) from exc
     if obj is None or isinstance(obj, (list, tuple, str, int, float)):
         raise UserProblemError(f"{where}:{func}() returned {type(obj).__name__}, not a dict; {_FORMAT}")
     try:
@@ -168,12 +223,22 @@ def run(args: argparse.Namespace) -> int:
     methods = list(METHODS) if args.methods.strip() == "all" else [m.strip() for m in args.methods.split(",")]
     bad = [m for m in methods if m not in METHODS]
     if bad:
-        return fail(f"--methods: unknown method(s) {', '.join(bad)}; choose from {', '.join(METHODS)} or 'all'")
+        return fail(
+            f"--methods: unknown method(s) {', '.join(bad)}; choose from {', '.join(METHODS)} or 'all'"
+        )
     reference = None if args.reference.strip() == "auto" else [r.strip() for r in args.reference.split(",")]
     try:
         steps = _steps(args)
-        study = convergence(prob, methods=methods, n_steps=steps, norm=args.norm, reference=reference,
-                            reference_n_steps=args.reference_n, component=args.component, problem=name)
+        study = convergence(
+            prob,
+            methods=methods,
+            n_steps=steps,
+            norm=args.norm,
+            reference=reference,
+            reference_n_steps=args.reference_n,
+            component=args.component,
+            problem=name,
+        )
     except ValueError as exc:
         message = str(exc)
         flag = next((f for name, f in _FLAGS if message.startswith(name)), None)
@@ -186,9 +251,11 @@ def run(args: argparse.Namespace) -> int:
     stem = re.sub(r"[^\w.-]+", "_", name) or "convergence"
     csv_path = study.write_csv(out / f"{stem}.csv")
     png_path = plot_convergence(study.tables, out / f"{stem}.png", title=name)
-    text = (f"# Convergence study: {name}\n\n"
-            f"Problem from `{args.problem}`; N = {', '.join(map(str, steps))}.\n\n"
-            f"{study.summary_markdown()}\n\n{study.to_markdown()}\n")
+    text = (
+        f"# Convergence study: {name}\n\n"
+        f"Problem from `{args.problem}`; N = {', '.join(map(str, steps))}.\n\n"
+        f"{study.summary_markdown()}\n\n{study.to_markdown()}\n"
+    )
     md_path = out / f"{stem}.md"
     md_path.write_text(text)
     print(text)

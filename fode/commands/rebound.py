@@ -4,11 +4,11 @@
     fode rebound --law fractional --k 5000 --c 0.4 --mass 0.0042 --velocity 0.2 \\
         --sweep alpha=0:0.6:61 --plot sweep.png
 """
+
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 
 HELP = "single-contact rebound analysis for one contact law"
@@ -16,14 +16,23 @@ HELP = "single-contact rebound analysis for one contact law"
 _SWEEPABLE = ("alpha", "velocity", "k", "c", "k_unload", "mass", "gravity")
 
 #: the axis label (with its unit) of each parameter
-UNITS = {"alpha": "fractional order alpha [-]", "velocity": "impact speed [m/s]",
-         "k": "stiffness k [N/m]", "c": "damping c [kg/s]",
-         "k_unload": "unloading stiffness k_unload [N/m]", "mass": "mass [kg]",
-         "gravity": "gravity (acceleration into the contact) [m/s^2]"}
+UNITS = {
+    "alpha": "fractional order alpha [-]",
+    "velocity": "impact speed [m/s]",
+    "k": "stiffness k [N/m]",
+    "c": "damping c [kg/s]",
+    "k_unload": "unloading stiffness k_unload [N/m]",
+    "mass": "mass [kg]",
+    "gravity": "gravity (acceleration into the contact) [m/s^2]",
+}
 
 #: the parameters (flags) each law needs; any other law parameter given is an error
-LAW_FLAGS = {"linear": ("c",), "kuwabara-kono": ("c",), "walton-braun": ("k_unload",),
-             "fractional": ("c", "alpha")}
+LAW_FLAGS = {
+    "linear": ("c",),
+    "kuwabara-kono": ("c",),
+    "walton-braun": ("k_unload",),
+    "fractional": ("c", "alpha"),
+}
 
 
 def _flag(name: str) -> str:
@@ -40,8 +49,10 @@ def check_law_flags(law: str, params: dict, sweep: str | None = None) -> None:
         if name not in LAW_FLAGS[law] and (params.get(name) is not None or swept == name):
             users = [f"--law {n}" for n, f in LAW_FLAGS.items() if name in f]
             how = f"--sweep {swept}=..." if swept == name else _flag(name)
-            raise ValueError(f"{how} is not used by --law {law} (only by {', '.join(users)}); "
-                             f"drop it or choose another --law")
+            raise ValueError(
+                f"{how} is not used by --law {law} (only by {', '.join(users)}); "
+                f"drop it or choose another --law"
+            )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -49,29 +60,61 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--law", required=True, choices=LAW_NAMES, help="contact law")
     parser.add_argument("--k", type=float, required=True, help="stiffness k (N/m; N/m^1.5 for Kuwabara-Kono)")
-    parser.add_argument("--c", type=float, default=None, help="damping c (kg/s; linear, kuwabara-kono, fractional)")
-    parser.add_argument("--k-unload", type=float, default=None, help="unloading stiffness (N/m; --law walton-braun only)")
-    parser.add_argument("--alpha", type=float, default=None, help="fractional order alpha in [0, 1] (--law fractional only)")
+    parser.add_argument(
+        "--c", type=float, default=None, help="damping c (kg/s; linear, kuwabara-kono, fractional)"
+    )
+    parser.add_argument(
+        "--k-unload", type=float, default=None, help="unloading stiffness (N/m; --law walton-braun only)"
+    )
+    parser.add_argument(
+        "--alpha", type=float, default=None, help="fractional order alpha in [0, 1] (--law fractional only)"
+    )
     parser.add_argument("--mass", type=float, required=True, help="particle (or reduced) mass, kg")
     parser.add_argument("--velocity", type=float, required=True, help="impact speed > 0, m/s")
-    parser.add_argument("--gravity", type=float, default=0.0, help="acceleration into the contact (9.81 on a plate)")
-    parser.add_argument("--release", default="overlap", choices=RELEASE_CRITERIA,
-                        help="the contact ends when the overlap (default) or the force reaches zero")
+    parser.add_argument(
+        "--gravity", type=float, default=0.0, help="acceleration into the contact (9.81 on a plate)"
+    )
+    parser.add_argument(
+        "--release",
+        default="overlap",
+        choices=RELEASE_CRITERIA,
+        help="the contact ends when the overlap (default) or the force reaches zero",
+    )
     parser.add_argument("--method", default="pece", help="fode.solve method (default pece)")
-    parser.add_argument("--steps", type=int, default=None,
-                        help="steps per contact-time scale (default 8000, with --sweep 2000)")
-    parser.add_argument("--rtol", type=float, default=None,
-                        help="error control instead of fixed steps: relative tolerance (> 0; "
-                             "1e-8 gives e, t_c to about 1e-8; not with --steps)")
-    parser.add_argument("--atol", type=float, default=None,
-                        help="absolute tolerance (>= 0; default rtol times each component's scale)")
-    parser.add_argument("--sweep", default=None, metavar="NAME=START:STOP:COUNT",
-                        help=f"sweep one parameter ({', '.join(_SWEEPABLE)}) over a linspace; "
-                             "writes a plot of e and t_c (--plot FILE, default "
-                             "rebound-sweep-NAME.png)")
+    parser.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help="steps per contact-time scale (default 8000, with --sweep 2000)",
+    )
+    parser.add_argument(
+        "--rtol",
+        type=float,
+        default=None,
+        help="error control instead of fixed steps: relative tolerance (> 0; "
+        "1e-8 gives e, t_c to about 1e-8; not with --steps)",
+    )
+    parser.add_argument(
+        "--atol",
+        type=float,
+        default=None,
+        help="absolute tolerance (>= 0; default rtol times each component's scale)",
+    )
+    parser.add_argument(
+        "--sweep",
+        default=None,
+        metavar="NAME=START:STOP:COUNT",
+        help=f"sweep one parameter ({', '.join(_SWEEPABLE)}) over a linspace; "
+        "writes a plot of e and t_c (--plot FILE, default "
+        "rebound-sweep-NAME.png)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object (a list for --sweep)")
-    parser.add_argument("--plot", default=None, metavar="FILE",
-                        help="PNG: force-overlap loop and overlap history (sweep: e and t_c vs the parameter)")
+    parser.add_argument(
+        "--plot",
+        default=None,
+        metavar="FILE",
+        help="PNG: force-overlap loop and overlap history (sweep: e and t_c vs the parameter)",
+    )
 
 
 def parse_sweep(text: str):
@@ -93,13 +136,26 @@ def parse_sweep(text: str):
 
 
 def _params(args) -> dict:
-    return {"k": args.k, "c": args.c, "k_unload": args.k_unload, "alpha": args.alpha,
-            "mass": args.mass, "velocity": args.velocity, "gravity": args.gravity}
+    return {
+        "k": args.k,
+        "c": args.c,
+        "k_unload": args.k_unload,
+        "alpha": args.alpha,
+        "mass": args.mass,
+        "velocity": args.velocity,
+        "gravity": args.gravity,
+    }
 
 
-def analyse(law_name: str, params: dict, release: str = "overlap", method: str = "pece",
-            steps: int | None = None, rtol: float | None = None,
-            atol: float | None = None) -> tuple[dict, object]:
+def analyse(
+    law_name: str,
+    params: dict,
+    release: str = "overlap",
+    method: str = "pece",
+    steps: int | None = None,
+    rtol: float | None = None,
+    atol: float | None = None,
+) -> tuple[dict, object]:
     """One rebound: a JSON-ready dict (numerical, ``analytic`` where one exists, ``difference``)
     and the :class:`~fode.contact.rebound.ReboundResult`."""
     from fode.contact.analytic import analytic_rebound
@@ -107,8 +163,9 @@ def analyse(law_name: str, params: dict, release: str = "overlap", method: str =
     from fode.contact.laws import Fractional, KuwabaraKono, law_from_name
     from fode.contact.rebound import contact_time_scale, rebound
 
-    law = law_from_name(law_name, k=params["k"], c=params["c"], k_unload=params["k_unload"],
-                        alpha=params["alpha"])
+    law = law_from_name(
+        law_name, k=params["k"], c=params["c"], k_unload=params["k_unload"], alpha=params["alpha"]
+    )
     m, v, g = params["mass"], params["velocity"], params["gravity"]
     h = None
     if steps is not None and (rtol is not None or atol is not None):
@@ -123,14 +180,21 @@ def analyse(law_name: str, params: dict, release: str = "overlap", method: str =
         h = contact_time_scale(law.at_onset(v, 1), m, v) / steps
     res = rebound(law, m, v, gravity=g, release=release, h=h, method=method, rtol=rtol, atol=atol)
     out = {
-        "law": law_name, "release": release, **{k: val for k, val in params.items() if val is not None},
+        "law": law_name,
+        "release": release,
+        **{k: val for k, val in params.items() if val is not None},
         "restitution": res.restitution,
         "contact_time": res.contact_time if res.released else None,
         "max_overlap": res.max_overlap,
         "released": res.released,
         "energy_dissipated": res.energy_dissipated,
-        "h": res.h, "rtol": res.rtol, "method": res.method, "nsteps": res.nsteps, "message": res.message,
-        "trapped": res.trapped, "reason": res.reason or None,
+        "h": res.h,
+        "rtol": res.rtol,
+        "method": res.method,
+        "nsteps": res.nsteps,
+        "message": res.message,
+        "trapped": res.trapped,
+        "reason": res.reason or None,
         "critical_order": res.critical_order,
     }
     ref = analytic_rebound(law, m, v, gravity=g, release=release)
@@ -146,8 +210,10 @@ def analyse(law_name: str, params: dict, release: str = "overlap", method: str =
         out["analytic"] = a
         diff = {"released": res.released == ref.released}
         if ref.released and res.released:
-            diff.update(restitution=res.restitution - ref.restitution,
-                        contact_time=res.contact_time - ref.contact_time)
+            diff.update(
+                restitution=res.restitution - ref.restitution,
+                contact_time=res.contact_time - ref.contact_time,
+            )
             if ref.max_overlap:
                 diff["max_overlap"] = res.max_overlap - ref.max_overlap
         out["difference"] = diff
@@ -167,12 +233,16 @@ def law_title(law: str, params: dict, release: str) -> str:
     units = {"k": "N/m", "c": "kg/s", "k_unload": "N/m", "alpha": ""}
     if law == "kuwabara-kono":
         units["k"] = "N/m^1.5"
-    parts = [f"{n} = {params[n]:g}" + (f" {u}" if u else "") for n, u in
-             (("alpha", ""), ("k", units["k"]), ("c", "kg/s"), ("k_unload", "N/m"))
-             if params.get(n) is not None]
-    rest = [f"{lab} = {params[n]:g} {u}" for n, lab, u in
-            (("mass", "m", "kg"), ("velocity", "v0", "m/s"), ("gravity", "g", "m/s^2"))
-            if params.get(n) is not None and (n != "gravity" or params[n])]
+    parts = [
+        f"{n} = {params[n]:g}" + (f" {u}" if u else "")
+        for n, u in (("alpha", ""), ("k", units["k"]), ("c", "kg/s"), ("k_unload", "N/m"))
+        if params.get(n) is not None
+    ]
+    rest = [
+        f"{lab} = {params[n]:g} {u}"
+        for n, lab, u in (("mass", "m", "kg"), ("velocity", "v0", "m/s"), ("gravity", "g", "m/s^2"))
+        if params.get(n) is not None and (n != "gravity" or params[n])
+    ]
     return f"{law} law: {', '.join(parts)}; {', '.join(rest)}; release on {release}"
 
 
@@ -193,8 +263,9 @@ def plot_loop(res, path: str, title: str = "") -> None:
     a2.set_ylabel("overlap z (mm)")
     a2.axhline(0, color="0.7", lw=0.8)
     if not res.released:
-        a2.set_title("no release: " + ("stopped once trapped" if res.trapped else "t_max reached"),
-                     fontsize=9)
+        a2.set_title(
+            "no release: " + ("stopped once trapped" if res.trapped else "t_max reached"), fontsize=9
+        )
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -210,13 +281,25 @@ def plot_sweep(rows: list[dict], name: str, path: str, title: str = "") -> None:
     x = [r[name] for r in rows]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     a1.plot(x, [r["restitution"] for r in rows], "o", ms=3, label="fode.solve")
-    a2.plot(x, [r["contact_time"] * 1e3 if r["contact_time"] else float("nan") for r in rows], "o", ms=3,
-            label="fode.solve")
+    a2.plot(
+        x,
+        [r["contact_time"] * 1e3 if r["contact_time"] else float("nan") for r in rows],
+        "o",
+        ms=3,
+        label="fode.solve",
+    )
     if any("analytic" in r for r in rows):
         ra = [r for r in rows if "analytic" in r]
         a1.plot([r[name] for r in ra], [r["analytic"]["restitution"] for r in ra], "-", label="analytic")
-        a2.plot([r[name] for r in ra], [r["analytic"]["contact_time"] * 1e3 if r["analytic"]["contact_time"]
-                                        else float("nan") for r in ra], "-", label="analytic")
+        a2.plot(
+            [r[name] for r in ra],
+            [
+                r["analytic"]["contact_time"] * 1e3 if r["analytic"]["contact_time"] else float("nan")
+                for r in ra
+            ],
+            "-",
+            label="analytic",
+        )
     a1.set_xlabel(UNITS.get(name, name))
     a1.set_ylabel("restitution e [-]")
     a2.set_xlabel(UNITS.get(name, name))
@@ -284,8 +367,10 @@ def _run_sweep(args, params: dict) -> int:
         print(f"{name:>10} {'e':>16} {'e analytic':>16} {'t_c (s)':>16} {'t_c analytic':>16} {'released':>9}")
         for r in rows:
             a = r.get("analytic", {})
-            print(f"{r[name]:>10.4g} {_fmt(r['restitution']):>16} {_fmt(a.get('restitution')):>16} "
-                  f"{_fmt(r['contact_time']):>16} {_fmt(a.get('contact_time')):>16} {str(r['released']):>9}")
+            print(
+                f"{r[name]:>10.4g} {_fmt(r['restitution']):>16} {_fmt(a.get('restitution')):>16} "
+                f"{_fmt(r['contact_time']):>16} {_fmt(a.get('contact_time')):>16} {str(r['released']):>9}"
+            )
     path = args.plot or f"rebound-sweep-{name}.png"
     title = law_title(args.law, {k: v for k, v in params.items() if k != name}, args.release)
     plot_sweep(rows, name, path, f"{title}; {name} swept")

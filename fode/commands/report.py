@@ -3,6 +3,7 @@
 Each section is a function ``report_section(out_dir: Path, quick: bool) -> str`` returning
 Markdown (it writes its own PNG/CSV/JSON files into ``out_dir``).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -22,8 +23,13 @@ SECTIONS: list[tuple[str, str]] = [
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="fode-report", help="output folder (default: fode-report/)")
     parser.add_argument("--quick", action="store_true", help="small grids: well under a minute")
-    parser.add_argument("--only", action="append", default=None, metavar="WORD",
-                        help="run only the sections whose title contains WORD (repeatable)")
+    parser.add_argument(
+        "--only",
+        action="append",
+        default=None,
+        metavar="WORD",
+        help="run only the sections whose title contains WORD (repeatable)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

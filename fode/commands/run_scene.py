@@ -10,6 +10,7 @@ per fractional order of both laws (``--workers N`` processes or a Dask ``--sched
 ADDRESS``) and writes ``<name>_sweep.csv/json``. ``--list`` names the shipped scenes, which
 run by name (``fode run fig6_planar``); ``--keys`` prints every TOML key.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -66,30 +67,56 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = SCOPE.format(warn=ENERGY_RESIDUAL_WARN)
-    parser.add_argument("scene", nargs="?", default=None,
-                        help="scene file (TOML), or the name of a shipped scene (see --list)")
+    parser.add_argument(
+        "scene",
+        nargs="?",
+        default=None,
+        help="scene file (TOML), or the name of a shipped scene (see --list)",
+    )
     parser.add_argument("--list", action="store_true", help="list the shipped scenes and exit")
-    parser.add_argument("--keys", action="store_true",
-                        help="print every TOML key of a scene file and exit")
-    parser.add_argument("--t-end", type=float, default=None, help="end time [s] (default: the "
-                        "file's [simulation] t_end)")
-    parser.add_argument("--h", type=float, default=None,
-                        help="step size [s] (default: the file's h, else t_c / steps_per_contact)")
-    parser.add_argument("--rtol", type=float, default=None,
-                        help="error control instead of fixed steps: relative tolerance in (0, 1) "
-                             "(default: the file's rtol, else fixed steps; not with --h)")
-    parser.add_argument("--atol", type=float, default=None,
-                        help="absolute tolerance > 0 with --rtol (default: rtol times radius and speed scales)")
-    parser.add_argument("--out", default=None, metavar="DIR",
-                        help="write <name>.json, <name>_contacts.csv and <name>_trajectories.csv "
-                             "(x(t), v(t) per body) here")
+    parser.add_argument("--keys", action="store_true", help="print every TOML key of a scene file and exit")
+    parser.add_argument(
+        "--t-end", type=float, default=None, help="end time [s] (default: the file's [simulation] t_end)"
+    )
+    parser.add_argument(
+        "--h",
+        type=float,
+        default=None,
+        help="step size [s] (default: the file's h, else t_c / steps_per_contact)",
+    )
+    parser.add_argument(
+        "--rtol",
+        type=float,
+        default=None,
+        help="error control instead of fixed steps: relative tolerance in (0, 1) "
+        "(default: the file's rtol, else fixed steps; not with --h)",
+    )
+    parser.add_argument(
+        "--atol",
+        type=float,
+        default=None,
+        help="absolute tolerance > 0 with --rtol (default: rtol times radius and speed scales)",
+    )
+    parser.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="write <name>.json, <name>_contacts.csv and <name>_trajectories.csv (x(t), v(t) per body) here",
+    )
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("--plot", default=None, metavar="FILE", help="PNG of the trajectories")
-    parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                        help="progress bar in simulated time on stderr (default: on when "
-                             "stderr is a terminal)")
-    parser.add_argument("--sweep", default=None, metavar="alpha=V1,V2,...",
-                        help="run once per fractional order (both laws must be fractional)")
+    parser.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress bar in simulated time on stderr (default: on when stderr is a terminal)",
+    )
+    parser.add_argument(
+        "--sweep",
+        default=None,
+        metavar="alpha=V1,V2,...",
+        help="run once per fractional order (both laws must be fractional)",
+    )
     add_executor_arguments(parser)
 
 
@@ -116,8 +143,9 @@ def resolve_scene(name: str) -> Path:
     stem = path.name[:-5] if path.name.endswith(".toml") else path.name
     if stem in ships and path.parent == Path("."):
         return ships[stem][0]
-    raise ValueError(f"no scene file {name!r}; shipped scenes (run by name): "
-                     f"{', '.join(ships)} (fode run --list)")
+    raise ValueError(
+        f"no scene file {name!r}; shipped scenes (run by name): {', '.join(ships)} (fode run --list)"
+    )
 
 
 def _options(args, sim: dict) -> tuple[float, dict]:
@@ -125,12 +153,14 @@ def _options(args, sim: dict) -> tuple[float, dict]:
     if t_end is None:
         raise ValueError("no end time: pass --t-end or set [simulation] t_end in the file")
     if not (math.isfinite(float(t_end)) and float(t_end) > 0):
-        raise ValueError(f"the end time (--t-end or [simulation] t_end) must be finite and > 0, "
-                         f"got {t_end!r}")
+        raise ValueError(
+            f"the end time (--t-end or [simulation] t_end) must be finite and > 0, got {t_end!r}"
+        )
     if args.h is not None and not (math.isfinite(args.h) and args.h > 0):
         raise ValueError(f"--h must be a finite step size > 0 [s], got {args.h!r}")
-    kw = {k: sim[k] for k in ("stop_when_separated", "steps_per_contact", "record_every",
-                              "method") if k in sim}
+    kw = {
+        k: sim[k] for k in ("stop_when_separated", "steps_per_contact", "record_every", "method") if k in sim
+    }
     if args.rtol is not None and not (0 < args.rtol < 1):
         raise ValueError(f"--rtol must be in (0, 1), got {args.rtol!r}")
     if args.atol is not None and not (math.isfinite(args.atol) and args.atol > 0):
@@ -188,9 +218,12 @@ def _progress(show: bool, tracker: dict):
 
     class SimTimeBar(base):  # type: ignore[misc, valid-type]
         def __init__(self, *a, **kw):
-            kw.setdefault("bar_format", "{desc}: {percentage:3.0f}%|{bar}| t = {n_fmt} of "
-                                        "{total_fmt} simulated [{elapsed} elapsed, {remaining} "
-                                        "left]")
+            kw.setdefault(
+                "bar_format",
+                "{desc}: {percentage:3.0f}%|{bar}| t = {n_fmt} of "
+                "{total_fmt} simulated [{elapsed} elapsed, {remaining} "
+                "left]",
+            )
             if not show:
                 kw["file"] = _Null()
                 kw["mininterval"] = 1e9
@@ -244,15 +277,19 @@ def _g(x, fmt: str = ".4g") -> str:
 
 
 def _print_sweep(rows: list[dict]) -> None:
-    print(f"{'alpha':>6} {'status':>6} {'E_mech(0) [J]':>14} {'E_mech(end) [J]':>16} "
-          f"{'dissipated [J]':>15} {'KE ratio':>9} {'residual':>9} {'contacts':>8} "
-          f"{'active':>6} {'steps':>7} {'wall [s]':>8}")
+    print(
+        f"{'alpha':>6} {'status':>6} {'E_mech(0) [J]':>14} {'E_mech(end) [J]':>16} "
+        f"{'dissipated [J]':>15} {'KE ratio':>9} {'residual':>9} {'contacts':>8} "
+        f"{'active':>6} {'steps':>7} {'wall [s]':>8}"
+    )
     for r in rows:
-        print(f"{r['alpha']:>6g} {r['status']:>6} {r['mechanical_start']:>14.6g} "
-              f"{r['mechanical_end']:>16.6g} {r['dissipated']:>15.6g} "
-              f"{_g(r['kinetic_ratio']):>9} {r['residual_relative']:>9.2g} "
-              f"{r['n_contacts']:>8} {r['n_active_at_end']:>6} {r['n_steps']:>7} "
-              f"{r['wall_time_s']:>8.2f}")
+        print(
+            f"{r['alpha']:>6g} {r['status']:>6} {r['mechanical_start']:>14.6g} "
+            f"{r['mechanical_end']:>16.6g} {r['dissipated']:>15.6g} "
+            f"{_g(r['kinetic_ratio']):>9} {r['residual_relative']:>9.2g} "
+            f"{r['n_contacts']:>8} {r['n_active_at_end']:>6} {r['n_steps']:>7} "
+            f"{r['wall_time_s']:>8.2f}"
+        )
     no_ratio = [r for r in rows if r["kinetic_ratio"] is None]
     if no_ratio:
         print(f"KE ratio -: {no_ratio[0]['kinetic_ratio_reason']}")
@@ -270,10 +307,14 @@ def _run_sweep(args, scene_path: Path, t_end: float, options: dict, stem: str) -
         alphas = [float(v) for v in values.split(",")]
     except ValueError:
         raise ValueError(f"--sweep values must be numbers, got {values!r}") from None
-    rows = run_sweep(sweep_point, [{"path": str(scene_path), "alpha": a, "t_end": t_end,
-                                    "options": options} for a in alphas],
-                     workers=args.workers, scheduler=args.scheduler, desc=stem,
-                     progress=_show_progress(args))
+    rows = run_sweep(
+        sweep_point,
+        [{"path": str(scene_path), "alpha": a, "t_end": t_end, "options": options} for a in alphas],
+        workers=args.workers,
+        scheduler=args.scheduler,
+        desc=stem,
+        progress=_show_progress(args),
+    )
     for r in rows:
         r.pop("options", None)
     rows = [json_safe(r) for r in rows]
@@ -296,7 +337,7 @@ def write_trajectories(res, path: Path) -> None:
     from fode.scenes.summary import body_label
 
     scene = res.scene
-    axes = "xyz"[:scene.dim]
+    axes = "xyz"[: scene.dim]
     head = ["t"]
     for p in range(scene.n_particles):
         name = body_label(scene, p)
@@ -337,26 +378,41 @@ def print_summary(res, data: dict) -> None:
     scene = res.scene
     s = data["summary"]
     plates = ", ".join(pl.name or f"plates[{j}]" for j, pl in enumerate(scene.plates))
-    print(f"{scene.name}: {scene.n_particles} particles, {len(scene.plates)} plates"
-          + (f" ({plates})" if plates else "") + f", {scene.dim}-D, release on {scene.release}")
+    print(
+        f"{scene.name}: {scene.n_particles} particles, {len(scene.plates)} plates"
+        + (f" ({plates})" if plates else "")
+        + f", {scene.dim}-D, release on {scene.release}"
+    )
     state = "INTERRUPTED (Ctrl-C): partial result; " if s["interrupted"] else ""
-    print(f"{state}{res.message}; {s['n_steps']} steps of h = {res.h:.3g} s, {s['nfev']} "
-          f"evaluations, {s['wall_time_s']:.2f} s wall")
+    print(
+        f"{state}{res.message}; {s['n_steps']} steps of h = {res.h:.3g} s, {s['nfev']} "
+        f"evaluations, {s['wall_time_s']:.2f} s wall"
+    )
     width = max([14] + [len(c["pair"]) + 2 for c in data["contacts"]])
-    print(f"{'contact':<{width}}{'t_on [s]':>12}{'t_off [s]':>12}{'v_imp [m/s]':>13}"
-          f"{'alpha':>8}{'dissipated [J]':>16}")
+    print(
+        f"{'contact':<{width}}{'t_on [s]':>12}{'t_off [s]':>12}{'v_imp [m/s]':>13}"
+        f"{'alpha':>8}{'dissipated [J]':>16}"
+    )
     for c in data["contacts"]:
         t_off = "active" if c["t_off"] is None else f"{c['t_off']:.6f}"
         order = "-" if c["order"] is None else f"{c['order']:g}"
-        print(f"{c['pair']:<{width}}{c['t_on']:>12.6f}{t_off:>12}{c['impact_velocity']:>13.4f}"
-              f"{order:>8}{c['dissipated']:>16.4e}")
+        print(
+            f"{c['pair']:<{width}}{c['t_on']:>12.6f}{t_off:>12}{c['impact_velocity']:>13.4f}"
+            f"{order:>8}{c['dissipated']:>16.4e}"
+        )
     print(f"{'energy [J]':<22}{'start':>14}{'end':>14}")
-    for key, label in (("kinetic", "kinetic"), ("gravity", "gravity potential"),
-                       ("elastic", "elastic (in contacts)"), ("mechanical", "mechanical (sum)")):
+    for key, label in (
+        ("kinetic", "kinetic"),
+        ("gravity", "gravity potential"),
+        ("elastic", "elastic (in contacts)"),
+        ("mechanical", "mechanical (sum)"),
+    ):
         print(f"{label:<22}{s[key + '_start']:>14.6g}{s[key + '_end']:>14.6g}")
-    print(f"dissipated by the contacts {s['dissipated']:.6g} J; energy-balance residual "
-          f"{s['residual_max_abs']:.3g} J = {s['residual_relative']:.2g} of the energy scale "
-          f"{s['energy_scale']:.3g} J (warning above {s['residual_warn_threshold']:g})")
+    print(
+        f"dissipated by the contacts {s['dissipated']:.6g} J; energy-balance residual "
+        f"{s['residual_max_abs']:.3g} J = {s['residual_relative']:.2g} of the energy scale "
+        f"{s['energy_scale']:.3g} J (warning above {s['residual_warn_threshold']:g})"
+    )
     if s["kinetic_ratio"] is None:
         print(f"kinetic-energy ratio: none; {s['kinetic_ratio_reason']}")
     else:
@@ -373,11 +429,18 @@ def _show_progress(args) -> bool:
 
 def _interrupted_stub(scene, stem: str, t_reached: float | None, t_end: float) -> dict:
     where = "an unknown time" if t_reached is None else format_time(t_reached, t_end)
-    return {"summary": {"scene": scene.name, "interrupted": True, "status": -1,
-                        "t_reached": t_reached, "t_end_requested": t_end,
-                        "message": f"interrupted by Ctrl-C at t = {where} of "
-                                   f"{format_time(t_end, t_end)}; this engine version did not "
-                                   "return the partial trajectories"}}
+    return {
+        "summary": {
+            "scene": scene.name,
+            "interrupted": True,
+            "status": -1,
+            "t_reached": t_reached,
+            "t_end_requested": t_end,
+            "message": f"interrupted by Ctrl-C at t = {where} of "
+            f"{format_time(t_end, t_end)}; this engine version did not "
+            "return the partial trajectories",
+        }
+    }
 
 
 def run(args: argparse.Namespace) -> int:
@@ -392,8 +455,9 @@ def run(args: argparse.Namespace) -> int:
         print(toml_io.__doc__)
         return 0
     if args.scene is None:
-        print("fode run: error: give a scene file or a shipped scene's name (fode run --list)",
-              file=sys.stderr)
+        print(
+            "fode run: error: give a scene file or a shipped scene's name (fode run --list)", file=sys.stderr
+        )
         return 2
     from fode.scenes.simulate import simulate
     from fode.scenes.toml_io import load_scene_file
@@ -408,8 +472,12 @@ def run(args: argparse.Namespace) -> int:
                 raise ValueError("--plot is not used with --sweep (it draws one run); drop one")
             return _run_sweep(args, scene_path, t_end, options, stem)
         tracker: dict = {"t": None}
-        print(f"fode run: simulating {scene.name} to t = {format_time(t_end)} "
-              "(Ctrl-C stops and keeps what was computed)", file=sys.stderr, flush=True)
+        print(
+            f"fode run: simulating {scene.name} to t = {format_time(t_end)} "
+            "(Ctrl-C stops and keeps what was computed)",
+            file=sys.stderr,
+            flush=True,
+        )
         try:
             with _progress(_show_progress(args), tracker):
                 res = simulate(scene, t_end, progress=True, **options)
@@ -444,8 +512,7 @@ def run(args: argparse.Namespace) -> int:
     for w in data["summary"]["warnings"]:
         print(f"warning: {w}", file=sys.stderr)
     if data["summary"]["interrupted"]:
-        print("fode run: interrupted (Ctrl-C); the output holds the partial result",
-              file=sys.stderr)
+        print("fode run: interrupted (Ctrl-C); the output holds the partial result", file=sys.stderr)
         return 130
     return 0 if res.success else 1
 
@@ -478,8 +545,14 @@ def plot_scene(res, path: str) -> None:
             ax.plot(res.t, res.x[:, p, 0] * 1e3, lw=1, label=body_label(scene, p))
         for j, pl in enumerate(scene.plates):
             ax.axhline(pl.point[0] * 1e3, color="k", lw=2)
-            ax.annotate(body_label(scene, j, True), (res.t[-1], pl.point[0] * 1e3),
-                        xytext=(-4, 3), textcoords="offset points", ha="right", fontsize=7)
+            ax.annotate(
+                body_label(scene, j, True),
+                (res.t[-1], pl.point[0] * 1e3),
+                xytext=(-4, 3),
+                textcoords="offset points",
+                ha="right",
+                fontsize=7,
+            )
         ax.set_xlabel("t [s]")
         ax.set_ylabel("centre position x [mm]")
     else:
@@ -499,7 +572,7 @@ def plot_scene(res, path: str) -> None:
         height = float(np.clip(width * aspect, 3.0, 8.0))
         fig, ax = plt.subplots(figsize=(width + (2.2 if legend else 0.0), height + 1.0))
         for p in range(n):
-            line, = ax.plot(x[:, p, 0], x[:, p, 1], lw=0.9, label=body_label(scene, p))
+            (line,) = ax.plot(x[:, p, 0], x[:, p, 1], lw=0.9, label=body_label(scene, p))
             col = line.get_color()
             ax.add_patch(plt.Circle(x[0, p], r[p], fill=False, ls=":", color=col, lw=0.8))
             ax.add_patch(plt.Circle(x[-1, p], r[p], fill=False, color=col, lw=1.2))
@@ -511,14 +584,25 @@ def plot_scene(res, path: str) -> None:
             seg = np.array([p0 - L * tv, p0 + L * tv])
             ax.plot(seg[:, 0], seg[:, 1], color="k", lw=2.2)
             back = seg - 0.015 * float(max(span)) * nv  # the solid side of the plate
-            ax.fill([seg[0, 0], seg[1, 0], back[1, 0], back[0, 0]],
-                    [seg[0, 1], seg[1, 1], back[1, 1], back[0, 1]], color="0.6", lw=0)
+            ax.fill(
+                [seg[0, 0], seg[1, 0], back[1, 0], back[0, 0]],
+                [seg[0, 1], seg[1, 1], back[1, 1], back[0, 1]],
+                color="0.6",
+                lw=0,
+            )
             centre = 0.5 * (lo + hi)  # label where the plate passes closest to the centre
             q = centre - float(np.dot(centre - p0, nv)) * nv + 0.025 * float(max(span)) * nv
             angle = float(np.degrees(np.arctan2(tv[1], tv[0])))
             angle = angle - 180.0 if angle > 90.0 else (angle + 180.0 if angle < -90.0 else angle)
-            ax.annotate(body_label(scene, j, True), q, fontsize=7, ha="center", va="center",
-                        rotation=angle, color="0.2")
+            ax.annotate(
+                body_label(scene, j, True),
+                q,
+                fontsize=7,
+                ha="center",
+                va="center",
+                rotation=angle,
+                color="0.2",
+            )
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")
@@ -526,8 +610,14 @@ def plot_scene(res, path: str) -> None:
         ax.set_ylabel("y [mm]")
         title += " (dotted: start, solid: end)"
     if legend:
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
-                  title="bodies", title_fontsize=7)
+        ax.legend(
+            fontsize=7,
+            loc="upper left",
+            bbox_to_anchor=(1.02, 1.0),
+            borderaxespad=0.0,
+            title="bodies",
+            title_fontsize=7,
+        )
     ax.set_title(title, fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

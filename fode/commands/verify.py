@@ -2,6 +2,7 @@
 
 Exit status 0 only when every check passes (an EOC more than 0.1 below theory is a failure).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -14,8 +15,12 @@ HELP = "Mittag-Leffler accuracy, sympy checks and EOC tables against exact solut
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="coarser grids and fewer points (seconds)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
-    parser.add_argument("--out", default=None, metavar="DIR",
-                        help="also write verification.md, verification.json and the EOC plot into DIR")
+    parser.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="also write verification.md, verification.json and the EOC plot into DIR",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

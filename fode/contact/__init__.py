@@ -1,5 +1,6 @@
 """fode.contact: normal contact laws (paper Eqs. 7-10), their calibration, analytic
 references and the single-contact rebound analysis."""
+
 from __future__ import annotations
 
 from fode.contact.laws import (
@@ -12,14 +13,24 @@ from fode.contact.laws import (
     WaltonBraun,
     law_from_name,
 )
+
 # imported eagerly: a lazy attribute would be shadowed by the submodule of the same name once
 # that is imported (``from fode.contact import rebound`` must give the function)
 from fode.contact.rebound import ReboundResult, rebound
 
 __all__ = [
-    "LAW_NAMES", "RELEASE_CRITERIA", "ContactLaw", "Fractional", "KuwabaraKono",
-    "LinearSpringDashpot", "WaltonBraun", "law_from_name",
-    "rebound", "ReboundResult", "calibrate_kuwabara_kono", "analytic_rebound",
+    "LAW_NAMES",
+    "RELEASE_CRITERIA",
+    "ContactLaw",
+    "Fractional",
+    "KuwabaraKono",
+    "LinearSpringDashpot",
+    "WaltonBraun",
+    "law_from_name",
+    "rebound",
+    "ReboundResult",
+    "calibrate_kuwabara_kono",
+    "analytic_rebound",
 ]
 
 

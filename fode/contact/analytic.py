@@ -30,12 +30,14 @@
 Mittag-Leffler values come from an mpmath power series with working precision raised for
 the cancellation on the negative axis; it is independent of the fast solver functions.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any, Callable
+from typing import Any
 
 import mpmath
 import numpy as np
@@ -73,11 +75,16 @@ class AnalyticRebound:
     max_overlap: float | None = None
 
     def as_dict(self) -> dict:
-        return {"restitution": self.restitution, "contact_time": self.contact_time,
-                "released": self.released, "max_overlap": self.max_overlap}
+        return {
+            "restitution": self.restitution,
+            "contact_time": self.contact_time,
+            "released": self.released,
+            "max_overlap": self.max_overlap,
+        }
 
 
 # --------------------------------------------------------------------------- linear law
+
 
 def _linear_consts(k: float, c: float, mass: float) -> tuple[float, float]:
     k = check_positive("k (stiffness)", k)
@@ -97,8 +104,9 @@ def _linear_force_time(gamma: float, w02: float) -> float:
     return math.atanh(2.0 * gamma * kap / (gamma * gamma + kap * kap)) / kap
 
 
-def linear_rebound(k: float, c: float, mass: float, velocity: float = 1.0,
-                   release: str = "overlap") -> AnalyticRebound:
+def linear_rebound(
+    k: float, c: float, mass: float, velocity: float = 1.0, release: str = "overlap"
+) -> AnalyticRebound:
     """Closed-form rebound of the linear spring-dashpot (no gravity); see the module doc."""
     gamma, w02 = _linear_consts(k, c, mass)
     v0 = check_positive("velocity", velocity)
@@ -135,8 +143,9 @@ def _target_inputs(e: float, contact_time: float, mass: float, release: str) -> 
     return e, tc, m
 
 
-def linear_parameters(e: float, contact_time: float, mass: float,
-                      release: str = "overlap") -> tuple[float, float]:
+def linear_parameters(
+    e: float, contact_time: float, mass: float, release: str = "overlap"
+) -> tuple[float, float]:
     """Inverse of :func:`linear_rebound`: ``(k, c)`` for restitution ``e`` in (0, 1] and
     ``contact_time`` (closed form for ``"overlap"``, a root search for ``"force"``)."""
     e, tc, m = _target_inputs(e, contact_time, mass, release)
@@ -148,7 +157,9 @@ def linear_parameters(e: float, contact_time: float, mass: float,
         w02 = (math.pi / tc) ** 2
     else:
         # t_force(omega0) falls monotonically from inf (omega0 -> 0) to 0 (omega0 -> inf)
-        f = lambda lw: math.log(_linear_force_time(gamma, math.exp(2 * lw))) - math.log(tc)
+        def f(lw: float) -> float:
+            return math.log(_linear_force_time(gamma, math.exp(2 * lw))) - math.log(tc)
+
         lo, hi = math.log(gamma) - 1.0, math.log(max(gamma, math.pi / tc)) + 5.0
         while f(lo) < 0:
             lo -= 2.0
@@ -157,8 +168,9 @@ def linear_parameters(e: float, contact_time: float, mass: float,
     return m * w02, 2.0 * m * gamma
 
 
-def linear_trajectory(k: float, c: float, mass: float, velocity: float, t: npt.ArrayLike,
-                      gravity: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def linear_trajectory(
+    k: float, c: float, mass: float, velocity: float, t: npt.ArrayLike, gravity: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Exact ``z(t), z'(t)`` of ``m z'' + c z' + k z = m gravity``, ``z(0) = 0``,
     ``z'(0) = velocity`` (any damping)."""
     gamma, w02 = _linear_consts(k, c, mass)
@@ -184,16 +196,19 @@ def linear_trajectory(k: float, c: float, mass: float, velocity: float, t: npt.A
     return u + delta, du
 
 
-def linear_loaded_rebound(k: float, c: float, mass: float, velocity: float, gravity: float,
-                          release: str = "overlap") -> AnalyticRebound:
+def linear_loaded_rebound(
+    k: float, c: float, mass: float, velocity: float, gravity: float, release: str = "overlap"
+) -> AnalyticRebound:
     """Rebound of ``m z'' + c z' + k z = m gravity``: the first downward root of the exact
     trajectory (:func:`linear_trajectory`) or of its force ``c z' + k z``, by brentq."""
     gamma, w02 = _linear_consts(k, c, mass)
     v0 = check_positive("velocity", velocity)
     check_release(release)
+
     def traj(t: float) -> tuple[float, float]:
         z, zd = linear_trajectory(k, c, mass, v0, t, gravity)
         return float(z), float(zd)
+
     g_fun = (lambda t: traj(t)[0]) if release == "overlap" else (lambda t: c * traj(t)[1] + k * traj(t)[0])
     scale = math.pi / math.sqrt(w02)
     tp = _first_zero(lambda t: traj(t)[1], 20.0 * scale, spacing=scale / 200, start=0.0)
@@ -207,8 +222,8 @@ def linear_loaded_rebound(k: float, c: float, mass: float, velocity: float, grav
 
 # ---------------------------------------------------------------------- Walton-Braun law
 
-def walton_braun_contact_time(k: float, k_unload: float, mass: float,
-                              release: str = "overlap") -> float:
+
+def walton_braun_contact_time(k: float, k_unload: float, mass: float, release: str = "overlap") -> float:
     """Contact time of the Walton-Braun law (no gravity), independent of the impact speed."""
     k = check_positive("k (loading stiffness)", k)
     ku = check_positive("k_unload (unloading stiffness)", k_unload)
@@ -222,18 +237,20 @@ def walton_braun_contact_time(k: float, k_unload: float, mass: float,
     return t
 
 
-def walton_braun_parameters(e: float, contact_time: float, mass: float,
-                            release: str = "overlap") -> tuple[float, float]:
+def walton_braun_parameters(
+    e: float, contact_time: float, mass: float, release: str = "overlap"
+) -> tuple[float, float]:
     """Inverse of :func:`walton_braun_contact_time`: ``(k, k_unload)``, ``k_unload = k/e^2``."""
     e, tc, m = _target_inputs(e, contact_time, mass, release)
     factor = 0.5 * math.pi * (1.0 + e) + ((1.0 - e * e) / e if release == "overlap" else 0.0)
     tau = tc / factor
-    k = m / tau ** 2
+    k = m / tau**2
     return k, k / (e * e)
 
 
-def walton_braun_rebound(k: float, k_unload: float, mass: float, velocity: float = 1.0,
-                         release: str = "overlap") -> AnalyticRebound:
+def walton_braun_rebound(
+    k: float, k_unload: float, mass: float, velocity: float = 1.0, release: str = "overlap"
+) -> AnalyticRebound:
     v0 = check_positive("velocity", velocity)
     tc = walton_braun_contact_time(k, k_unload, mass, release)
     return AnalyticRebound(math.sqrt(k / k_unload), tc, True, v0 * math.sqrt(mass / k))
@@ -294,7 +311,7 @@ def _ml(x: float, g: float, b: float) -> float:
 
 def _z_hat(tau: float, g: float, G: float) -> float:
     """Dimensionless overlap z / (v0 T)."""
-    x = tau ** g
+    x = tau**g
     val = tau * _ml(x, g, 2.0)
     if G:
         val += G * tau * tau * _ml(x, g, 3.0)
@@ -303,7 +320,7 @@ def _z_hat(tau: float, g: float, G: float) -> float:
 
 def _zdot_hat(tau: float, g: float, G: float) -> float:
     """Dimensionless overlap rate z' / v0."""
-    x = tau ** g
+    x = tau**g
     val = _ml(x, g, 1.0)
     if G:
         val += G * tau * _ml(x, g, 2.0)
@@ -312,15 +329,16 @@ def _zdot_hat(tau: float, g: float, G: float) -> float:
 
 def _force_hat(tau: float, g: float, G: float) -> float:
     """Dimensionless force P T / (m v0)."""
-    x = tau ** g
+    x = tau**g
     val = tau ** (g - 1.0) * _ml(x, g, g)
     if G:
         val += G * (1.0 - _ml(x, g, 1.0))
     return val
 
 
-def _first_zero(fun: Callable[[float], float], tau_max: float, spacing: float = 0.05,
-                start: float = 1e-6) -> float | None:
+def _first_zero(
+    fun: Callable[[float], float], tau_max: float, spacing: float = 0.05, start: float = 1e-6
+) -> float | None:
     """First sign change (+ to -) of ``fun`` on (start, tau_max], refined by brentq."""
     grid = np.linspace(start, tau_max, max(int((tau_max - start) / spacing), 2) + 1)
     prev_t, prev_v = grid[0], fun(grid[0])
@@ -332,8 +350,9 @@ def _first_zero(fun: Callable[[float], float], tau_max: float, spacing: float = 
     return None
 
 
-def fractional_dimensionless(alpha: float, release: str = "overlap", load: float = 0.0,
-                             tau_max: float | None = None) -> AnalyticRebound:
+def fractional_dimensionless(
+    alpha: float, release: str = "overlap", load: float = 0.0, tau_max: float | None = None
+) -> AnalyticRebound:
     """Dimensionless rebound of ``z'' + D^a z = load`` with ``z(0) = 0``, ``z'(0) = 1``.
 
     ``contact_time`` is ``tau_c`` (multiply by ``T = (K/m)^(-1/(2-a))``), ``max_overlap`` is
@@ -360,8 +379,15 @@ def fractional_dimensionless(alpha: float, release: str = "overlap", load: float
     return AnalyticRebound(-_zdot_hat(tc, g, G), tc, True, zmax)
 
 
-def fractional_rebound(k: float, c: float, alpha: float, mass: float, velocity: float,
-                       gravity: float = 0.0, release: str = "overlap") -> AnalyticRebound:
+def fractional_rebound(
+    k: float,
+    c: float,
+    alpha: float,
+    mass: float,
+    velocity: float,
+    gravity: float = 0.0,
+    release: str = "overlap",
+) -> AnalyticRebound:
     """Physical rebound of the fractional law (Mittag-Leffler solution; see module doc)."""
     k = check_positive("k (stiffness)", k)
     c = check_positive("c (damping)", c)
@@ -370,20 +396,21 @@ def fractional_rebound(k: float, c: float, alpha: float, mass: float, velocity: 
     v0 = check_positive("velocity", velocity)
     gravity = check_positive("gravity", gravity, allow_zero=True)
     g = 2.0 - a
-    K = c ** a * k ** (1.0 - a)
+    K = c**a * k ** (1.0 - a)
     T = (K / m) ** (-1.0 / g)
     r = fractional_dimensionless(a, release, load=gravity * T / v0)
     zmax = None if r.max_overlap is None else r.max_overlap * v0 * T
     return AnalyticRebound(r.restitution, r.contact_time * T, r.released, zmax)
 
 
-def fractional_trajectory(k: float, c: float, alpha: float, mass: float, velocity: float,
-                          t: npt.ArrayLike, gravity: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def fractional_trajectory(
+    k: float, c: float, alpha: float, mass: float, velocity: float, t: npt.ArrayLike, gravity: float = 0.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exact ``z(t), z'(t), P(t)`` of the fractional contact from the onset (mpmath; slow)."""
     a = check_alpha(alpha)
     m = check_positive("mass", mass)
     g = 2.0 - a
-    K = c ** a * k ** (1.0 - a)
+    K = c**a * k ** (1.0 - a)
     T = (K / m) ** (-1.0 / g)
     G = gravity * T / velocity
     tau = np.asarray(t, dtype=float) / T
@@ -397,7 +424,10 @@ def _first_trough(alpha: float, tau_max: float = 25.0) -> float:
     """Value of ``tau E_{g,2}(-tau^g)`` at its first local minimum after the peak (the
     second zero of ``E_{g,1}(-tau^g)``); +inf when there is no such minimum."""
     g = 2.0 - alpha
-    dz = lambda t: _zdot_hat(t, g, 0.0)
+
+    def dz(t: float) -> float:
+        return _zdot_hat(t, g, 0.0)
+
     t1 = _first_zero(dz, tau_max)
     if t1 is None:
         return math.inf
@@ -436,8 +466,9 @@ def critical_alpha(xtol: float = 1e-12) -> float:
     raise ArithmeticError("no critical order found in [0.3, 0.95]")
 
 
-def analytic_rebound(law: Any, mass: float, velocity: float, gravity: float = 0.0,
-                     release: str = "overlap") -> AnalyticRebound | None:
+def analytic_rebound(
+    law: Any, mass: float, velocity: float, gravity: float = 0.0, release: str = "overlap"
+) -> AnalyticRebound | None:
     """The analytic reference for ``law`` where one exists, else None (Kuwabara-Kono,
     linear or Walton-Braun under gravity). The law is recognised by its ``name``
     ("fractional", "linear", "walton-braun"), so this module needs no import of the laws."""

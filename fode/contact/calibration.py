@@ -10,6 +10,7 @@ time and returns ``k = m v0^2 / Z^(5/2)``, ``c = beta k Z / v0``. The dimensionl
 solved with ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-12) and a located release event,
 so it is independent of fode's fractional solvers.
 """
+
 from __future__ import annotations
 
 import math
@@ -22,13 +23,18 @@ from scipy.optimize import brentq
 from fode.contact.analytic import AnalyticRebound
 from fode.contact.laws import KuwabaraKono, check_positive, check_release
 
-__all__ = ["kuwabara_kono_dimensionless", "kuwabara_kono_rebound", "calibrate_kuwabara_kono",
-           "fit_alpha_to_linear"]
+__all__ = [
+    "kuwabara_kono_dimensionless",
+    "kuwabara_kono_rebound",
+    "calibrate_kuwabara_kono",
+    "fit_alpha_to_linear",
+]
 
 
 @lru_cache(maxsize=4096)
-def kuwabara_kono_dimensionless(beta: float, release: str = "overlap",
-                                rtol: float = 1e-12) -> AnalyticRebound:
+def kuwabara_kono_dimensionless(
+    beta: float, release: str = "overlap", rtol: float = 1e-12
+) -> AnalyticRebound:
     r"""Rebound of :math:`\zeta'' = -(\beta \zeta' + \zeta) \sqrt{\zeta}`,
     :math:`\zeta(0) = 0`, :math:`\zeta'(0) = 1` (the dimensionless Kuwabara-Kono contact).
 
@@ -94,8 +100,16 @@ def kuwabara_kono_dimensionless(beta: float, release: str = "overlap",
     peak.direction = -1
     release_event = overlap if release == "overlap" else force
     # both event functions start at 0 and rise: a downward crossing is the first release
-    sol = solve_ivp(rhs, (0.0, 1e3), [0.0, 1.0], method="DOP853", rtol=rtol, atol=1e-14,
-                    events=[release_event, peak], dense_output=False)
+    sol = solve_ivp(
+        rhs,
+        (0.0, 1e3),
+        [0.0, 1.0],
+        method="DOP853",
+        rtol=rtol,
+        atol=1e-14,
+        events=[release_event, peak],
+        dense_output=False,
+    )
     zmax = float(sol.y_events[1][0][0]) if len(sol.t_events[1]) else None
     if sol.status != 1 or not len(sol.t_events[0]):
         return AnalyticRebound(0.0, math.inf, False, zmax)
@@ -105,11 +119,12 @@ def kuwabara_kono_dimensionless(beta: float, release: str = "overlap",
 
 
 def _hertz_length(k: float, mass: float, velocity: float) -> float:
-    return (mass * velocity ** 2 / k) ** 0.4
+    return (mass * velocity**2 / k) ** 0.4
 
 
-def kuwabara_kono_rebound(k: float, c: float, mass: float, velocity: float,
-                          release: str = "overlap") -> AnalyticRebound:
+def kuwabara_kono_rebound(
+    k: float, c: float, mass: float, velocity: float, release: str = "overlap"
+) -> AnalyticRebound:
     r"""Restitution, contact time and peak overlap of a Kuwabara-Kono contact (solve_ivp).
 
     The contact :math:`m z'' = -(c z' + k z) \sqrt{z}` scaled by the Hertz length
@@ -159,8 +174,9 @@ def kuwabara_kono_rebound(k: float, c: float, mass: float, velocity: float,
     return AnalyticRebound(r.restitution, r.contact_time * Z / v0, r.released, zmax)
 
 
-def calibrate_kuwabara_kono(e: float, contact_time: float, mass: float, velocity: float,
-                            release: str = "overlap") -> KuwabaraKono:
+def calibrate_kuwabara_kono(
+    e: float, contact_time: float, mass: float, velocity: float, release: str = "overlap"
+) -> KuwabaraKono:
     r"""The ``KuwabaraKono(k, c)`` law with restitution ``e`` and ``contact_time`` at impact
     speed ``velocity`` (paper Eq. 8).
 
@@ -221,7 +237,10 @@ def calibrate_kuwabara_kono(e: float, contact_time: float, mass: float, velocity
     if e == 1.0:
         beta = 0.0
     else:
-        f = lambda lb: kuwabara_kono_dimensionless(math.exp(lb), release).restitution - e
+
+        def f(lb):
+            return kuwabara_kono_dimensionless(math.exp(lb), release).restitution - e
+
         lo, hi = math.log(1e-6), math.log(1.0)
         while f(hi) > 0:
             hi += 1.0
@@ -232,14 +251,24 @@ def calibrate_kuwabara_kono(e: float, contact_time: float, mass: float, velocity
         beta = math.exp(brentq(f, lo, hi, xtol=1e-13, rtol=4 * np.finfo(float).eps))
     s_c = kuwabara_kono_dimensionless(beta, release).contact_time
     Z = tc * v0 / s_c
-    k = m * v0 ** 2 / Z ** 2.5
+    k = m * v0**2 / Z**2.5
     c = beta * k * Z / v0
     return KuwabaraKono(k, c)
 
 
-def fit_alpha_to_linear(k: float, c: float, mass: float, gap0: float, velocity0: float = 0.0,
-                        gravity: float = 9.81, t_end: float = 0.5, steps: int = 300,
-                        alphas=None, xtol: float = 1e-3, max_steps: int = 5000) -> dict:
+def fit_alpha_to_linear(
+    k: float,
+    c: float,
+    mass: float,
+    gap0: float,
+    velocity0: float = 0.0,
+    gravity: float = 9.81,
+    t_end: float = 0.5,
+    steps: int = 300,
+    alphas=None,
+    xtol: float = 1e-3,
+    max_steps: int = 5000,
+) -> dict:
     """Fractional order whose falling-particle trajectory (paper Eq. 15) best matches the
     linear law's (Eq. 14) with the same k, c (paper Fig. 2).
 
@@ -296,8 +325,15 @@ def fit_alpha_to_linear(k: float, c: float, mass: float, gap0: float, velocity0:
     from fode.contact.laws import Fractional, LinearSpringDashpot
     from fode.contact.rebound import bouncing_trajectory
 
-    kw = dict(mass=mass, gap0=gap0, velocity0=velocity0, gravity=gravity, t_end=t_end,
-              steps=steps, max_steps=max_steps)
+    kw = dict(
+        mass=mass,
+        gap0=gap0,
+        velocity0=velocity0,
+        gravity=gravity,
+        t_end=t_end,
+        steps=steps,
+        max_steps=max_steps,
+    )
     lin = bouncing_trajectory(LinearSpringDashpot(k, c), **kw)
     grid = np.linspace(0.0, t_end, 4000)
     ref = lin.gap_at(grid)

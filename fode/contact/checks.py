@@ -4,6 +4,7 @@ Each returns the validated value or raises ValueError naming the parameter and i
 range. A module of its own so that :mod:`fode.contact.laws` and :mod:`fode.contact.analytic`
 both use it without importing each other.
 """
+
 from __future__ import annotations
 
 import math

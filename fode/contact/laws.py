@@ -27,11 +27,13 @@ that is the paper's cohesion); the release criterion of the caller (``release="o
 ``"force"``) decides when the contact ends. The Walton-Braun law is clipped at zero: on
 unloading below the plastic overlap ``z_p`` it returns 0, never a tensile force.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, TypeVar, Union
+from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -54,7 +56,7 @@ __all__ = [
 #: names accepted by :func:`law_from_name` and the ``fode rebound --law`` option
 LAW_NAMES = ("linear", "kuwabara-kono", "walton-braun", "fractional")
 
-AlphaSpec = Union[float, Callable[..., float]]
+AlphaSpec = float | Callable[..., float]
 _T = TypeVar("_T")
 
 
@@ -75,12 +77,17 @@ class ContactLaw:
     def tracks_max_overlap(self) -> bool:
         return False
 
-    def at_onset(self, impact_velocity: float, cluster_size: int = 1) -> "ContactLaw":
+    def at_onset(self, impact_velocity: float, cluster_size: int = 1) -> ContactLaw:
         """The fixed-parameter law for one contact (identity for laws without variable order)."""
         return self
 
-    def force(self, z: npt.ArrayLike, zdot: npt.ArrayLike, w: npt.ArrayLike | None = None,
-              max_overlap: npt.ArrayLike | None = None) -> np.ndarray:  # pragma: no cover
+    def force(
+        self,
+        z: npt.ArrayLike,
+        zdot: npt.ArrayLike,
+        w: npt.ArrayLike | None = None,
+        max_overlap: npt.ArrayLike | None = None,
+    ) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
 
 
@@ -100,13 +107,19 @@ class LinearSpringDashpot(ContactLaw):
         object.__setattr__(self, "k", check_positive("k (stiffness)", self.k))
         object.__setattr__(self, "c", check_positive("c (damping)", self.c, allow_zero=True))
 
-    def force(self, z: npt.ArrayLike, zdot: npt.ArrayLike, w: npt.ArrayLike | None = None,
-              max_overlap: npt.ArrayLike | None = None) -> np.ndarray:
+    def force(
+        self,
+        z: npt.ArrayLike,
+        zdot: npt.ArrayLike,
+        w: npt.ArrayLike | None = None,
+        max_overlap: npt.ArrayLike | None = None,
+    ) -> np.ndarray:
         return self.c * _arr(zdot) + self.k * _arr(z)
 
     @classmethod
-    def from_restitution(cls, e: float, contact_time: float, mass: float,
-                         release: str = "overlap") -> "LinearSpringDashpot":
+    def from_restitution(
+        cls, e: float, contact_time: float, mass: float, release: str = "overlap"
+    ) -> LinearSpringDashpot:
         """k, c giving restitution ``e`` and contact time ``contact_time`` for ``mass``.
 
         ``mass`` is the reduced mass ``m1 m2 / (m1 + m2)`` for two particles, the particle's
@@ -149,8 +162,13 @@ class KuwabaraKono(ContactLaw):
         object.__setattr__(self, "k", check_positive("k (stiffness)", self.k))
         object.__setattr__(self, "c", check_positive("c (damping)", self.c, allow_zero=True))
 
-    def force(self, z: npt.ArrayLike, zdot: npt.ArrayLike, w: npt.ArrayLike | None = None,
-              max_overlap: npt.ArrayLike | None = None) -> np.ndarray:
+    def force(
+        self,
+        z: npt.ArrayLike,
+        zdot: npt.ArrayLike,
+        w: npt.ArrayLike | None = None,
+        max_overlap: npt.ArrayLike | None = None,
+    ) -> np.ndarray:
         z = _arr(z)
         root = np.sqrt(np.abs(z))
         return np.sign(z) * root * (self.c * _arr(zdot) + self.k * np.abs(z))
@@ -191,8 +209,13 @@ class WaltonBraun(ContactLaw):
         """``z_p = max_overlap (1 - k / k_unload)``."""
         return _arr(max_overlap) * (1.0 - self.k / self.k_unload)
 
-    def force(self, z: npt.ArrayLike, zdot: npt.ArrayLike | None = None, w: npt.ArrayLike | None = None,
-              max_overlap: npt.ArrayLike | None = None) -> np.ndarray:
+    def force(
+        self,
+        z: npt.ArrayLike,
+        zdot: npt.ArrayLike | None = None,
+        w: npt.ArrayLike | None = None,
+        max_overlap: npt.ArrayLike | None = None,
+    ) -> np.ndarray:
         z = _arr(z)
         if max_overlap is None:
             return self.k * z
@@ -201,8 +224,9 @@ class WaltonBraun(ContactLaw):
         return np.where(z >= zm, self.k * z, unload)
 
     @classmethod
-    def from_restitution(cls, e: float, contact_time: float, mass: float,
-                         release: str = "overlap") -> "WaltonBraun":
+    def from_restitution(
+        cls, e: float, contact_time: float, mass: float, release: str = "overlap"
+    ) -> WaltonBraun:
         """k, k_unload giving ``e`` and the contact time (closed form, see analytic.py)."""
         from fode.contact.analytic import walton_braun_parameters
 
@@ -250,11 +274,13 @@ class Fractional(ContactLaw):
 
     def _fixed_alpha(self) -> float:
         if callable(self.alpha):
-            raise ValueError("alpha is a function of the contact: call law.at_onset("
-                             "impact_velocity, cluster_size) to get the fixed-order law first")
+            raise ValueError(
+                "alpha is a function of the contact: call law.at_onset("
+                "impact_velocity, cluster_size) to get the fixed-order law first"
+            )
         return self.alpha
 
-    def at_onset(self, impact_velocity: float, cluster_size: int = 1) -> "Fractional":
+    def at_onset(self, impact_velocity: float, cluster_size: int = 1) -> Fractional:
         if not callable(self.alpha):
             return self
         a = self.alpha(impact_velocity=impact_velocity, cluster_size=cluster_size)
@@ -264,7 +290,7 @@ class Fractional(ContactLaw):
     def stiffness_factor(self) -> float:
         """``K = c^alpha k^(1-alpha)``."""
         a = self._fixed_alpha()
-        return self.c ** a * self.k ** (1.0 - a)
+        return self.c**a * self.k ** (1.0 - a)
 
     @property
     def memory_order(self) -> float | None:
@@ -273,22 +299,35 @@ class Fractional(ContactLaw):
             return None
         return 1.0 - a
 
-    def force(self, z: npt.ArrayLike, zdot: npt.ArrayLike, w: npt.ArrayLike | None = None,
-              max_overlap: npt.ArrayLike | None = None) -> np.ndarray:
+    def force(
+        self,
+        z: npt.ArrayLike,
+        zdot: npt.ArrayLike,
+        w: npt.ArrayLike | None = None,
+        max_overlap: npt.ArrayLike | None = None,
+    ) -> np.ndarray:
         a = self._fixed_alpha()
         if a == 0.0:
             return self.k * _arr(z) + 0.0 * _arr(zdot)
         if a == 1.0:
             return self.c * _arr(zdot) + 0.0 * _arr(z)
         if w is None:
-            raise ValueError("w (the memory variable) is required by a fractional law with "
-                             f"0 < alpha < 1 (alpha = {a})")
+            raise ValueError(
+                f"w (the memory variable) is required by a fractional law with 0 < alpha < 1 (alpha = {a})"
+            )
         return self.stiffness_factor * _arr(w)
 
 
-def law_from_name(name: str, *, k: float, c: float | None = None, k_unload: float | None = None,
-                  alpha: AlphaSpec | None = None) -> ContactLaw:
+def law_from_name(
+    name: str,
+    *,
+    k: float,
+    c: float | None = None,
+    k_unload: float | None = None,
+    alpha: AlphaSpec | None = None,
+) -> ContactLaw:
     """Build a law from its name in :data:`LAW_NAMES` (used by the CLI)."""
+
     def need(pname: str, value: _T | None) -> _T:
         if value is None:
             raise ValueError(f"law {name!r} needs the parameter {pname}")

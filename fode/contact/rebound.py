@@ -6,6 +6,7 @@ function). :func:`critical_order` is the fractional order above which a contact 
 given load never releases, from the Mittag-Leffler solution of the contact;
 :func:`bouncing_trajectory` chains contacts and free flights (paper Eqs. 14-15).
 """
+
 from __future__ import annotations
 
 import math
@@ -24,8 +25,16 @@ from fode.contact.laws import (
     check_release,
 )
 
-__all__ = ["ReboundResult", "rebound", "contact_time_scale", "DEFAULT_STEPS_PER_CONTACT",
-           "BouncingTrajectory", "bouncing_trajectory", "critical_order", "trough_overlap"]
+__all__ = [
+    "ReboundResult",
+    "rebound",
+    "contact_time_scale",
+    "DEFAULT_STEPS_PER_CONTACT",
+    "BouncingTrajectory",
+    "bouncing_trajectory",
+    "critical_order",
+    "trough_overlap",
+]
 
 #: default step: the contact-time scale divided by this
 DEFAULT_STEPS_PER_CONTACT = 8000
@@ -76,7 +85,7 @@ class ReboundResult:
         the end): equals the work of the contact force by the energy balance."""
         zc = float(self.overlap[-1])
         v_end = float(self.overlap_rate[-1])
-        return 0.5 * self.mass * (self.velocity ** 2 - v_end ** 2) + self.mass * self.gravity * zc
+        return 0.5 * self.mass * (self.velocity**2 - v_end**2) + self.mass * self.gravity * zc
 
     def as_dict(self) -> dict:
         return {
@@ -109,7 +118,7 @@ def contact_time_scale(law: ContactLaw, mass: float, velocity: float) -> float:
             return math.pi / math.sqrt(w0 * w0 - gamma * gamma)
         return max(math.pi / w0, 2.0 / gamma)
     if isinstance(law, KuwabaraKono):
-        Z = (mass * velocity ** 2 / law.k) ** 0.4
+        Z = (mass * velocity**2 / law.k) ** 0.4
         return 3.2 * Z / velocity
     if isinstance(law, WaltonBraun):
         from fode.contact.analytic import walton_braun_contact_time
@@ -124,9 +133,20 @@ def _event(fun, terminal: bool, direction: float):
     return fun
 
 
-def _solve_phase(law: ContactLaw, mass: float, gravity: float, y0: np.ndarray, t0: float,
-                 t_end: float, h: float, method: str, release_fun, max_overlap, solve_kwargs,
-                 trapped=None):
+def _solve_phase(
+    law: ContactLaw,
+    mass: float,
+    gravity: float,
+    y0: np.ndarray,
+    t0: float,
+    t_end: float,
+    h: float,
+    method: str,
+    release_fun,
+    max_overlap,
+    solve_kwargs,
+    trapped=None,
+):
     """One phase of a contact; returns (t, Y, status, message, nsteps, peak (t, z) or None,
     trapped (t, z) or None). ``trapped``: ``(function of y, direction)`` of a terminal event
     that proves the contact never releases (see :func:`rebound`)."""
@@ -152,15 +172,22 @@ def _solve_phase(law: ContactLaw, mass: float, gravity: float, y0: np.ndarray, t
     events = [release, peak]
     if trapped is not None:
         events.append(_event(lambda t, y: trapped[0](y), True, trapped[1]))
-    res = fode.solve(fun, (t0, t_end), np.asarray(y0[:n], dtype=float), alpha, h=h,
-                     method=method, events=events, **solve_kwargs)
+    res = fode.solve(
+        fun,
+        (t0, t_end),
+        np.asarray(y0[:n], dtype=float),
+        alpha,
+        h=h,
+        method=method,
+        events=events,
+        **solve_kwargs,
+    )
     if res.status < 0:
         return res.t, res.y, res.status, res.message, res.nsteps, None, None
     peak_at = trough_at = None
     if res.t_events is not None and len(res.t_events) > 1 and len(res.t_events[1]):
         peak_at = (float(res.t_events[1][0]), float(res.y_events[1][0][0]))
-    if (trapped is not None and res.t_events is not None and len(res.t_events[2])
-            and not len(res.t_events[0])):
+    if trapped is not None and res.t_events is not None and len(res.t_events[2]) and not len(res.t_events[0]):
         trough_at = (float(res.t_events[2][0]), float(res.y_events[2][0][0]))
     return res.t, res.y, res.status, res.message, res.nsteps, peak_at, trough_at
 
@@ -169,7 +196,7 @@ def _solve_phase(law: ContactLaw, mass: float, gravity: float, y0: np.ndarray, t
 def _fractional_scales(law: Fractional, mass: float, velocity: float, gravity: float, a: float):
     """``(T, G)``: the time scale ``(K/m)^(-1/(2-a))`` and the dimensionless load ``g T / v0``
     of the fractional law at order ``a`` (same k, c)."""
-    K = law.c ** a * law.k ** (1.0 - a)
+    K = law.c**a * law.k ** (1.0 - a)
     T = (K / mass) ** (-1.0 / (2.0 - a))
     return T, gravity * T / velocity
 
@@ -198,11 +225,11 @@ def trough_overlap(alpha: float, load: float = 0.0, tau_max: float | None = None
     tau_max = 12.0 + 6.0 * G if tau_max is None else float(tau_max)
 
     def zd(tau):
-        x = -np.asarray(tau, float) ** g
+        x = -(np.asarray(tau, float) ** g)
         return ml(x, g, 1.0) + G * tau * ml(x, g, 2.0)
 
     def z(tau):
-        x = -np.asarray(tau, float) ** g
+        x = -(np.asarray(tau, float) ** g)
         return tau * ml(x, g, 2.0) + G * tau * tau * ml(x, g, 3.0)
 
     tau = np.linspace(1e-6, tau_max, int(tau_max / 0.05) + 1)
@@ -219,8 +246,9 @@ def trough_overlap(alpha: float, load: float = 0.0, tau_max: float | None = None
     return float(z(t_min))
 
 
-def critical_order(law: Fractional, mass: float, velocity: float, gravity: float = 0.0,
-                   xtol: float = 1e-6) -> float:
+def critical_order(
+    law: Fractional, mass: float, velocity: float, gravity: float = 0.0, xtol: float = 1e-6
+) -> float:
     """Order above which the fractional contact of ``law`` (its ``k``, ``c``), hit at
     ``velocity`` under ``gravity``, never releases (``release="overlap"``).
 
@@ -248,10 +276,21 @@ def _critical_order(k: float, c: float, m: float, v0: float, g: float, xtol: flo
     return 0.5 * (lo + hi)
 
 
-def rebound(law: ContactLaw, mass: float, velocity: float, gravity: float = 0.0,
-            release: str = "overlap", h: float | None = None, method: str = "pece",
-            t_max: float | None = None, cluster_size: int = 1, stop_when_trapped: bool = True,
-            rtol: float | None = None, atol=None, **solve_kwargs) -> ReboundResult:
+def rebound(
+    law: ContactLaw,
+    mass: float,
+    velocity: float,
+    gravity: float = 0.0,
+    release: str = "overlap",
+    h: float | None = None,
+    method: str = "pece",
+    t_max: float | None = None,
+    cluster_size: int = 1,
+    stop_when_trapped: bool = True,
+    rtol: float | None = None,
+    atol=None,
+    **solve_kwargs,
+) -> ReboundResult:
     """Solve one contact from the impact to the release.
 
     The contact phase starts at the impact (``t* = 0``, ``z = 0``, ``z' = velocity > 0``) and
@@ -347,20 +386,40 @@ def rebound(law: ContactLaw, mass: float, velocity: float, gravity: float = 0.0,
         return res
 
     if release == "overlap":
-        release_fun = lambda y, force: y[0]
+
+        def release_fun(y, force):
+            return y[0]
     else:
         # release="force": the contact ends where its force reaches zero, or its overlap if that
         # comes first; the particle leaves force-free from the residual overlap overlap[-1] (the
         # force would turn tensile). A later re-approach is a new contact with its own lower
         # terminal, starting from the overlap it has then (the rule of fode.scenes.simulate).
-        release_fun = lambda y, force: min(force(y), y[0])
+        def release_fun(y, force):
+            return min(force(y), y[0])
+
     y0 = np.zeros(4)
     y0[1] = v0
     trapped = _trapped_event(law, m, g) if stop_when_trapped and release == "overlap" else None
     t, Y, status, message, nsteps, peak, trapped_at = _solve_phase(
-        law, m, g, y0, 0.0, t_max, h, method, release_fun, None, solve_kwargs, trapped=trapped)
-    res = _finish(law, m, v0, g, release, 0.0 if h is None else h, method, t, Y, status, message,
-                  nsteps, peak, None, trapped_at)
+        law, m, g, y0, 0.0, t_max, h, method, release_fun, None, solve_kwargs, trapped=trapped
+    )
+    res = _finish(
+        law,
+        m,
+        v0,
+        g,
+        release,
+        0.0 if h is None else h,
+        method,
+        t,
+        Y,
+        status,
+        message,
+        nsteps,
+        peak,
+        None,
+        trapped_at,
+    )
     res.rtol = solve_kwargs.get("rtol") if adaptive else None
     if not res.released:
         _explain_no_release(res, t_max, window)
@@ -379,12 +438,14 @@ def _tolerances(law: ContactLaw, m: float, v0: float, scale: float, rtol, atol) 
     if not (math.isfinite(r) and r > 0):
         raise ValueError(f"rtol must be a finite number > 0, got {rtol!r}")
     if atol is None:
-        scales = [v0 * scale, v0, m * v0 * v0] + ([v0 * scale ** order] if order is not None else [])
+        scales = [v0 * scale, v0, m * v0 * v0] + ([v0 * scale**order] if order is not None else [])
         a = r * np.asarray(scales)
     else:
         a = np.asarray(atol, dtype=float)
         if a.ndim > 1 or (a.ndim == 1 and a.size != n) or not np.all(np.isfinite(a)) or np.any(a < 0):
-            raise ValueError(f"atol must be a number >= 0 or {n} values >= 0 (one per component), got {atol!r}")
+            raise ValueError(
+                f"atol must be a number >= 0 or {n} values >= 0 (one per component), got {atol!r}"
+            )
         a = np.broadcast_to(a, (n,)).copy()
     return {"rtol": r, "atol": a}
 
@@ -398,8 +459,7 @@ def _trapped_event(law: ContactLaw, m: float, g: float):
         return (lambda y: 0.5 * m * y[1] ** 2 + 0.5 * k * y[0] ** 2 - m * g * y[0], -1.0)
     if isinstance(law, KuwabaraKono):
         k = law.k
-        return (lambda y: 0.5 * m * y[1] ** 2 + 0.4 * k * max(y[0], 0.0) ** 2.5 - m * g * y[0],
-                -1.0)
+        return (lambda y: 0.5 * m * y[1] ** 2 + 0.4 * k * max(y[0], 0.0) ** 2.5 - m * g * y[0], -1.0)
     if isinstance(law, Fractional) and law.memory_order is not None:
         return (lambda y: y[1], 1.0)  # the overlap rate turning positive: a minimum
     return None
@@ -410,38 +470,52 @@ def _explain_no_release(res: ReboundResult, t_max: float, window: float | None =
     release: trapped at a positive minimum of the overlap, or still overlapping at t_max."""
     z_end = float(res.overlap[-1])
     if res.trapped and isinstance(res.law, Fractional):
-        why = (f"the overlap passed a minimum z = {z_end:.4g} m > 0 at t = {res.t[-1]:.4g} s "
-               "without reaching 0: the contact never releases (stopped there)")
+        why = (
+            f"the overlap passed a minimum z = {z_end:.4g} m > 0 at t = {res.t[-1]:.4g} s "
+            "without reaching 0: the contact never releases (stopped there)"
+        )
     elif res.trapped:
-        why = (f"at t = {res.t[-1]:.4g} s (z = {z_end:.4g} m) the energy m zdot^2/2 + U(z) - m g z "
-               "fell below its value at z = 0, which it can never regain: the contact never "
-               "releases (stopped there)")
+        why = (
+            f"at t = {res.t[-1]:.4g} s (z = {z_end:.4g} m) the energy m zdot^2/2 + U(z) - m g z "
+            "fell below its value at z = 0, which it can never regain: the contact never "
+            "releases (stopped there)"
+        )
     elif window is not None:
         res.trapped = True
-        why = (f"the overlap grows under the load without turning back (z = {z_end:.4g} m at "
-               f"t = {res.t[-1]:.4g} s); stopped at the end of the window t <= (12 + 6 G) T that "
-               "the Mittag-Leffler analysis examines, which predicts no release")
+        why = (
+            f"the overlap grows under the load without turning back (z = {z_end:.4g} m at "
+            f"t = {res.t[-1]:.4g} s); stopped at the end of the window t <= (12 + 6 G) T that "
+            "the Mittag-Leffler analysis examines, which predicts no release"
+        )
     else:
-        why = (f"the overlap is still positive (z = {z_end:.4g} m) at t_max = {t_max:.4g} s")
+        why = f"the overlap is still positive (z = {z_end:.4g} m) at t_max = {t_max:.4g} s"
     law = res.law
     if isinstance(law, Fractional) and res.release == "overlap":
         a = float(law.alpha)
         a_c = critical_order(law, res.mass, res.velocity, res.gravity)
         res.critical_order = a_c
-        load = (f"gravity {res.gravity:g} m/s^2 at impact speed {res.velocity:g} m/s"
-                if res.gravity else "no load")
+        load = (
+            f"gravity {res.gravity:g} m/s^2 at impact speed {res.velocity:g} m/s"
+            if res.gravity
+            else "no load"
+        )
         if a > a_c:
-            why += (f"; alpha = {a:g} is above the critical order {a_c:.4f} for this load "
-                    f"({load}): the contact is cohesive")
+            why += (
+                f"; alpha = {a:g} is above the critical order {a_c:.4f} for this load "
+                f"({load}): the contact is cohesive"
+            )
         else:
-            why += (f"; alpha = {a:g} is below the critical order {a_c:.4f} for this load "
-                    f"({load}), so it should release later: raise t_max")
+            why += (
+                f"; alpha = {a:g} is below the critical order {a_c:.4f} for this load "
+                f"({load}), so it should release later: raise t_max"
+            )
     res.reason = why
     res.message = why
 
 
-def _finish(law, m, v0, g, release, h, method, t, Y, status, message, nsteps, peak,
-            max_overlap, trough_at=None) -> ReboundResult:
+def _finish(
+    law, m, v0, g, release, h, method, t, Y, status, message, nsteps, peak, max_overlap, trough_at=None
+) -> ReboundResult:
     z, zd, E = Y[0], Y[1], Y[2]
     w = Y[3] if Y.shape[0] > 3 else None
     force = np.asarray(law.force(z, zd, w=w, max_overlap=max_overlap), dtype=float)
@@ -456,27 +530,43 @@ def _finish(law, m, v0, g, release, h, method, t, Y, status, message, nsteps, pe
         max_overlap=float(zmax),
         released=released,
         energy_dissipated=float(E[-1]),
-        t=np.asarray(t), overlap=np.asarray(z), overlap_rate=np.asarray(zd), force=force,
-        status=status, message=message if released else (message or "no release before t_max"),
-        law=law, mass=m, velocity=v0, gravity=g, release=release, h=h, method=method,
-        nsteps=nsteps, memory=w, trapped=trapped,
+        t=np.asarray(t),
+        overlap=np.asarray(z),
+        overlap_rate=np.asarray(zd),
+        force=force,
+        status=status,
+        message=message if released else (message or "no release before t_max"),
+        law=law,
+        mass=m,
+        velocity=v0,
+        gravity=g,
+        release=release,
+        h=h,
+        method=method,
+        nsteps=nsteps,
+        memory=w,
+        trapped=trapped,
     )
 
 
 def _rebound_walton_braun(law: WaltonBraun, m, v0, g, release, h, method, t_max, solve_kwargs):
     """Loading until zdot = 0, unloading to the plastic overlap, free flight (overlap release)."""
     y0 = np.array([0.0, v0, 0.0])
-    peak_fun = lambda y, force: y[1]
-    t1, Y1, status, msg, n1, _, _ = _solve_phase(law, m, g, y0, 0.0, t_max, h, method,
-                                              peak_fun, None, solve_kwargs)
+
+    def peak_fun(y, force):
+        return y[1]
+
+    t1, Y1, status, msg, n1, _, _ = _solve_phase(
+        law, m, g, y0, 0.0, t_max, h, method, peak_fun, None, solve_kwargs
+    )
     if status != 1:
         raise RuntimeError(f"Walton-Braun loading phase did not reach the peak: {msg}")
     zmax = float(Y1[0, -1])
     zp = float(law.plastic_overlap(zmax))
     # unloading: force k_u (z - z_p) > 0 down to z_p (the force release)
     t2, Y2, status, msg, n2, _, _ = _solve_phase(
-        law, m, g, Y1[:, -1], float(t1[-1]), t_max, h, method,
-        lambda y, force: y[0] - zp, zmax, solve_kwargs)
+        law, m, g, Y1[:, -1], float(t1[-1]), t_max, h, method, lambda y, force: y[0] - zp, zmax, solve_kwargs
+    )
     t = np.concatenate([t1, t2[1:]])
     Y = np.concatenate([Y1, Y2[:, 1:]], axis=1)
     force = np.concatenate([law.force(Y1[0], Y1[1]), law.force(Y2[0, 1:], Y2[1, 1:], max_overlap=zmax)])
@@ -494,7 +584,7 @@ def _rebound_walton_braun(law: WaltonBraun, m, v0, g, release, h, method, t_max,
         if status == 1:
             ts = float(t[-1]) + np.linspace(0.0, s, 21)[1:]
             ss = ts - float(t[-1])
-            zs = zp + v * ss + 0.5 * g * ss ** 2
+            zs = zp + v * ss + 0.5 * g * ss**2
             vs = v + g * ss
             t = np.concatenate([t, ts])
             Y = np.concatenate([Y, np.vstack([zs, vs, np.full_like(ss, Y[2, -1])])], axis=1)
@@ -504,10 +594,23 @@ def _rebound_walton_braun(law: WaltonBraun, m, v0, g, release, h, method, t_max,
     return ReboundResult(
         restitution=float(-Y[1, -1] / v0) if released else 0.0,
         contact_time=float(t[-1]) if released else math.inf,
-        max_overlap=zmax, released=released, energy_dissipated=float(Y[2, -1]),
-        t=t, overlap=Y[0], overlap_rate=Y[1], force=np.asarray(force, dtype=float),
-        status=status, message=msg, law=law, mass=m, velocity=v0, gravity=g, release=release,
-        h=h, method=method, nsteps=n1 + n2,
+        max_overlap=zmax,
+        released=released,
+        energy_dissipated=float(Y[2, -1]),
+        t=t,
+        overlap=Y[0],
+        overlap_rate=Y[1],
+        force=np.asarray(force, dtype=float),
+        status=status,
+        message=msg,
+        law=law,
+        mass=m,
+        velocity=v0,
+        gravity=g,
+        release=release,
+        h=h,
+        method=method,
+        nsteps=n1 + n2,
     )
 
 
@@ -524,10 +627,18 @@ class BouncingTrajectory:
         return np.interp(t, self.t, self.gap)
 
 
-def bouncing_trajectory(law: ContactLaw, mass: float, gap0: float, velocity0: float = 0.0,
-                        gravity: float = 9.81, t_end: float = 0.5, steps: int | None = None,
-                        max_contacts: int = 40, flight_points: int = 60,
-                        max_steps: int = 20000) -> BouncingTrajectory:
+def bouncing_trajectory(
+    law: ContactLaw,
+    mass: float,
+    gap0: float,
+    velocity0: float = 0.0,
+    gravity: float = 9.81,
+    t_end: float = 0.5,
+    steps: int | None = None,
+    max_contacts: int = 40,
+    flight_points: int = 60,
+    max_steps: int = 20000,
+) -> BouncingTrajectory:
     """Paper Eqs. 14-15: free flights in closed form, every contact by :func:`rebound` with
     gravity (``steps`` per contact-time scale; default as in :func:`rebound`). ``velocity0 >= 0``
     is the initial downward speed, ``gap0 > 0`` the initial height of the particle's lowest point.
@@ -545,7 +656,7 @@ def bouncing_trajectory(law: ContactLaw, mass: float, gap0: float, velocity0: fl
         s = (-v + math.sqrt(v * v + 2.0 * g * gap)) / g if gap > 0 else 0.0
         ss = np.linspace(0.0, s, flight_points)[1:]
         ts.append(t + ss)
-        gaps.append(gap - v * ss - 0.5 * g * ss ** 2)
+        gaps.append(gap - v * ss - 0.5 * g * ss**2)
         t += s
         v_imp = v + g * s
         if t >= t_end or v_imp <= 0:
@@ -555,8 +666,9 @@ def bouncing_trajectory(law: ContactLaw, mass: float, gap0: float, velocity0: fl
         h = scale / (DEFAULT_STEPS_PER_CONTACT if steps is None else steps)
         h = max(h, (t_end - t) / max_steps)
         # the trajectory goes on to t_end while resting: no early stop of a trapped contact
-        r = rebound(contact_law, m, v_imp, gravity=g, h=h, t_max=max(t_end - t, 2 * scale),
-                    stop_when_trapped=False)
+        r = rebound(
+            contact_law, m, v_imp, gravity=g, h=h, t_max=max(t_end - t, 2 * scale), stop_when_trapped=False
+        )
         contacts.append(r)
         ts.append(t + r.t[1:])
         gaps.append(-r.overlap[1:])
@@ -570,7 +682,7 @@ def bouncing_trajectory(law: ContactLaw, mass: float, gap0: float, velocity0: fl
         s = 2.0 * u / g
         ss = np.linspace(0.0, s, 2 * flight_points)[1:-1]
         ts.append(t + ss)
-        gaps.append(u * ss - 0.5 * g * ss ** 2)
+        gaps.append(u * ss - 0.5 * g * ss**2)
         t += s
         gap, v = 0.0, u
         # next contact starts at the plate with impact speed u (loop: zero flight, then contact)

@@ -7,6 +7,7 @@ particle dropped on a plate, linear law against the fractional law at alpha = 0.
 ``fig2b_misfit.png`` / ``fig2_fit.json`` (Fig. 2(b): misfit of the fractional trajectory against
 the linear one as a function of alpha, for k, c of almost equal magnitude and the Fig. 2(a) pair).
 """
+
 from __future__ import annotations
 
 import csv
@@ -45,13 +46,22 @@ def alpha_table(alphas, steps: int) -> list[dict]:
         for release in ("overlap", "force"):
             ref = fractional_rebound(K, C, float(a), MASS, V, release=release)
             num = rebound(law, MASS, V, release=release, h=h, t_max=3 * contact_time_scale(law, MASS, V))
-            row = {"alpha": float(a), "release": release, "released": num.released,
-                   "released_analytic": ref.released, "e": num.restitution, "e_analytic": ref.restitution,
-                   "t_c": num.contact_time if num.released else None,
-                   "t_c_analytic": ref.contact_time if ref.released else None}
-            row["e_rel_err"] = abs(num.restitution / ref.restitution - 1) if ref.released and num.released else None
-            row["t_c_rel_err"] = (abs(num.contact_time / ref.contact_time - 1)
-                                  if ref.released and num.released else None)
+            row = {
+                "alpha": float(a),
+                "release": release,
+                "released": num.released,
+                "released_analytic": ref.released,
+                "e": num.restitution,
+                "e_analytic": ref.restitution,
+                "t_c": num.contact_time if num.released else None,
+                "t_c_analytic": ref.contact_time if ref.released else None,
+            }
+            row["e_rel_err"] = (
+                abs(num.restitution / ref.restitution - 1) if ref.released and num.released else None
+            )
+            row["t_c_rel_err"] = (
+                abs(num.contact_time / ref.contact_time - 1) if ref.released and num.released else None
+            )
             rows.append(row)
     return rows
 
@@ -77,7 +87,9 @@ def _loops(out_dir: Path, steps: int) -> str:
     for name, law in laws.items():
         r = rebound(law, MASS, V, h=contact_time_scale(law, MASS, V) / steps)
         ax.plot(r.overlap * 1e3, r.force, label=name)
-        lines.append(f"| {name} | {r.restitution:.5f} | {r.contact_time * 1e3:.5f} | {r.max_overlap * 1e3:.5f} |")
+        lines.append(
+            f"| {name} | {r.restitution:.5f} | {r.contact_time * 1e3:.5f} | {r.max_overlap * 1e3:.5f} |"
+        )
     ax.axhline(0, color="0.7", lw=0.8)
     ax.set_xlabel("overlap z (mm)")
     ax.set_ylabel("normal force P (N)")
@@ -95,12 +107,14 @@ def restitution_matched_alpha(e_target: float) -> float:
 
     from fode.contact.analytic import critical_alpha, fractional_dimensionless
 
-    return brentq(lambda a: fractional_dimensionless(a).restitution - e_target, 0.0,
-                  critical_alpha() - 1e-6, xtol=1e-10)
+    return brentq(
+        lambda a: fractional_dimensionless(a).restitution - e_target, 0.0, critical_alpha() - 1e-6, xtol=1e-10
+    )
 
 
-def linear_drop_gap(k: float, c: float, mass: float, gap0: float, velocity0: float, gravity: float,
-                    t) -> np.ndarray:
+def linear_drop_gap(
+    k: float, c: float, mass: float, gap0: float, velocity0: float, gravity: float, t
+) -> np.ndarray:
     """Closed-form height ``x - r`` of a particle dropped on a plate with the linear law (Eq. 14).
 
     Flights are parabolas; every contact solves ``m z'' + c z' + k z = m g`` exactly
@@ -122,7 +136,7 @@ def linear_drop_gap(k: float, c: float, mass: float, gap0: float, velocity0: flo
         return expm(M[None] * s[:, None, None]) @ np.array([0.0, v, 1.0])
 
     gap = np.empty_like(t)
-    s_fall = (-velocity0 + math.sqrt(velocity0 ** 2 + 2 * g * gap0)) / g
+    s_fall = (-velocity0 + math.sqrt(velocity0**2 + 2 * g * gap0)) / g
     sel = t <= s_fall
     gap[sel] = gap0 - velocity0 * t[sel] - 0.5 * g * t[sel] ** 2
     t_imp, v = s_fall, velocity0 + g * s_fall
@@ -131,8 +145,8 @@ def linear_drop_gap(k: float, c: float, mass: float, gap0: float, velocity0: flo
         if t_imp >= t[-1]:
             break
         t_rel = math.inf
-        if w0sq > beta ** 2:  # underdamped: the return to z = 0 lies within two damped periods
-            period = 2 * math.pi / math.sqrt(w0sq - beta ** 2)
+        if w0sq > beta**2:  # underdamped: the return to z = 0 lies within two damped periods
+            period = 2 * math.pi / math.sqrt(w0sq - beta**2)
             s = np.linspace(0.0, 2 * period, 2001)[1:]
             z = state(v, s)[:, 0]
             i = np.flatnonzero(z <= 0.0)
@@ -147,7 +161,7 @@ def linear_drop_gap(k: float, c: float, mass: float, gap0: float, velocity0: flo
         t_imp = t_rel + 2 * u / g
         sel = (t > t_rel) & (t <= t_imp)
         s = t[sel] - t_rel
-        gap[sel] = u * s - 0.5 * g * s ** 2
+        gap[sel] = u * s - 0.5 * g * s**2
         v = u
     else:  # pragma: no cover - Zeno cascade
         raise RuntimeError("linear_drop_gap: more than 10000 contacts")
@@ -158,8 +172,9 @@ def linear_drop_gap(k: float, c: float, mass: float, gap0: float, velocity0: flo
 PAIRS_B = ((10.0, 10.0), (20.0, 20.0), (50.0, 50.0))
 
 
-def fig2b_misfit(pairs, alphas, *, t_end: float = 0.6, steps: int = 100, max_steps: int = 1000,
-                 n_grid: int = 3000) -> dict:
+def fig2b_misfit(
+    pairs, alphas, *, t_end: float = 0.6, steps: int = 100, max_steps: int = 1000, n_grid: int = 3000
+) -> dict:
     """Misfit of the fractional trajectory (Eq. 15) against the linear one (Eq. 14) vs the order.
 
     For each ``(k, c)`` the particle of :data:`MASS` is dropped from :data:`GAP0` with downward
@@ -185,8 +200,16 @@ def fig2b_misfit(pairs, alphas, *, t_end: float = 0.6, steps: int = 100, max_ste
             if a >= 1.0:
                 fr = linear_drop_gap(0.0, c, MASS, GAP0, V0, GRAVITY, grid)
             else:
-                tr = bouncing_trajectory(Fractional(k, c, float(a)), MASS, GAP0, V0, GRAVITY,
-                                         t_end=t_end, steps=steps, max_steps=max_steps)
+                tr = bouncing_trajectory(
+                    Fractional(k, c, float(a)),
+                    MASS,
+                    GAP0,
+                    V0,
+                    GRAVITY,
+                    t_end=t_end,
+                    steps=steps,
+                    max_steps=max_steps,
+                )
                 # flights are sampled: the last point may fall a little short of t_end
                 if tr.t[-1] < 0.99 * t_end:  # a contact stopped early (step too coarse): no value
                     mis.append(None)
@@ -196,8 +219,13 @@ def fig2b_misfit(pairs, alphas, *, t_end: float = 0.6, steps: int = 100, max_ste
             mis.append(float(np.sqrt(np.mean((fr - ref) ** 2)) / GAP0))
         ok = [i for i, v in enumerate(mis) if v is not None]
         i = min(ok, key=lambda j: mis[j])
-        out[(k, c)] = {"alpha": [float(a) for a in alphas], "misfit": mis, "failed": failed,
-                       "alpha_min": float(alphas[i]), "misfit_min": mis[i]}
+        out[(k, c)] = {
+            "alpha": [float(a) for a in alphas],
+            "misfit": mis,
+            "failed": failed,
+            "alpha_min": float(alphas[i]),
+            "misfit_min": mis[i],
+        }
     return out
 
 
@@ -206,7 +234,7 @@ def _fig2_verdict(res: dict) -> str:
     a = res[(K, C)]
     near = [(k, c) for (k, c) in res if (k, c) != (K, C)]
     mins = ", ".join(f"{res[p]['alpha_min']:g}" for p in near)
-    at07 = ", ".join(f"{dict(zip(res[p]['alpha'], res[p]['misfit']))[0.7]:.2g}" for p in near)
+    at07 = ", ".join(f"{dict(zip(res[p]['alpha'], res[p]['misfit'], strict=False))[0.7]:.2g}" for p in near)
     return (
         f"**Verdict.** For the Fig. 2(a) pair the misfit has one sharp minimum, at alpha = "
         f"{a['alpha_min']:g} (paper: 0.065): the order is identifiable there. For k = c (almost equal "
@@ -234,8 +262,11 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
     if quick:
         alphas = [0.0, 0.03, 0.065, 0.1, 0.2, 0.4, 0.6, 0.7, 0.8, 0.9, 1.0]
     else:
-        alphas = sorted({round(x, 3) for x in np.linspace(0.0, 0.15, 16)} | {0.065}
-                        | {round(x, 3) for x in np.linspace(0.2, 1.0, 9)})
+        alphas = sorted(
+            {round(x, 3) for x in np.linspace(0.0, 0.15, 16)}
+            | {0.065}
+            | {round(x, 3) for x in np.linspace(0.2, 1.0, 9)}
+        )
     start = time.process_time()
     pairs = [(K, C), *(PAIRS_B[::2] if quick else PAIRS_B)]
     res = fig2b_misfit(pairs, alphas, t_end=t_end, steps=steps, max_steps=max_steps)
@@ -244,19 +275,31 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
     # (a) trajectories
     grid = np.linspace(0.0, t_end, 3000)
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
-    ax.plot(grid, linear_drop_gap(K, C, MASS, GAP0, V0, GRAVITY, grid) * 1e3, "-", lw=1.6,
-            label="linear, Eq. 14 (closed form)")
+    ax.plot(
+        grid,
+        linear_drop_gap(K, C, MASS, GAP0, V0, GRAVITY, grid) * 1e3,
+        "-",
+        lw=1.6,
+        label="linear, Eq. 14 (closed form)",
+    )
     a_min = res[(K, C)]["alpha_min"]
     for a, st in sorted({0.065: "--", a_min: ":"}.items()):
-        tr = bouncing_trajectory(Fractional(K, C, a), MASS, GAP0, V0, GRAVITY, t_end=t_end, steps=steps,
-                                 max_steps=max_steps)
-        ax.plot(tr.t, tr.gap * 1e3, st, lw=1.3, label=f"fractional, Eq. 15, alpha = {a:g}"
-                + (" (paper)" if a == 0.065 else " (misfit minimum)"))
+        tr = bouncing_trajectory(
+            Fractional(K, C, a), MASS, GAP0, V0, GRAVITY, t_end=t_end, steps=steps, max_steps=max_steps
+        )
+        ax.plot(
+            tr.t,
+            tr.gap * 1e3,
+            st,
+            lw=1.3,
+            label=f"fractional, Eq. 15, alpha = {a:g}" + (" (paper)" if a == 0.065 else " (misfit minimum)"),
+        )
     ax.axhline(0, color="0.5", lw=0.8, label="plate")
     ax.set_xlabel("time t (s)")
     ax.set_ylabel("height of the lowest point x - r (mm)")
-    ax.set_title(f"Fig. 2(a): m = {MASS} kg dropped from {GAP0 * 1e3:g} mm at {V0} m/s,\n"
-                 f"k = {K:g} N/m, c = {C:g} kg/s")
+    ax.set_title(
+        f"Fig. 2(a): m = {MASS} kg dropped from {GAP0 * 1e3:g} mm at {V0} m/s,\nk = {K:g} N/m, c = {C:g} kg/s"
+    )
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out_dir / "fig2_falling_particle.png", dpi=110)
@@ -264,16 +307,23 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
     # (b) misfit against alpha
     fig, ax = plt.subplots(figsize=(7.5, 5))
     for (k, c), r in res.items():
-        line, = ax.semilogy(r["alpha"], np.array(r["misfit"], dtype=float), "o-", ms=3.5,
-                            label=f"k = {k:g} N/m, c = {c:g} kg/s" + (" (Fig. 2a pair)" if k == K else ""))
+        (line,) = ax.semilogy(
+            r["alpha"],
+            np.array(r["misfit"], dtype=float),
+            "o-",
+            ms=3.5,
+            label=f"k = {k:g} N/m, c = {c:g} kg/s" + (" (Fig. 2a pair)" if k == K else ""),
+        )
         ax.plot(r["alpha_min"], r["misfit_min"], "*", ms=13, color=line.get_color(), mec="k", mew=0.6)
     ax.plot([], [], "*", ms=11, color="w", mec="k", label="minimum of each curve")
     ax.axvline(0.065, color="0.4", ls="--", lw=1, label="paper, Fig. 2(a): alpha = 0.065")
     ax.axvline(0.7, color="0.4", ls=":", lw=1.4, label="paper, Fig. 2(b): alpha = 0.7")
     ax.set_xlabel("fractional order alpha of Eq. 15 (same k, c as the linear law)")
-    ax.set_ylabel("misfit = RMS(x_frac - x_lin) over [0, %g s] / drop height %g mm" % (t_end, GAP0 * 1e3))
-    ax.set_title(f"Fig. 2(b): which alpha reproduces the linear trajectory?\n"
-                 f"m = {MASS} kg dropped from {GAP0 * 1e3:g} mm at {V0} m/s, g = {GRAVITY} m/s^2")
+    ax.set_ylabel(f"misfit = RMS(x_frac - x_lin) over [0, {t_end:g} s] / drop height {GAP0 * 1e3:g} mm")
+    ax.set_title(
+        f"Fig. 2(b): which alpha reproduces the linear trajectory?\n"
+        f"m = {MASS} kg dropped from {GAP0 * 1e3:g} mm at {V0} m/s, g = {GRAVITY} m/s^2"
+    )
     ax.set_xlim(-0.02, 1.02)
     ax.legend(fontsize=7.5, loc="lower left")
     ax.grid(True, which="both", alpha=0.25)
@@ -281,32 +331,47 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
     fig.savefig(out_dir / "fig2b_misfit.png", dpi=110)
     plt.close(fig)
 
-    info = {"cpu_s": cpu, "t_end": t_end, "steps": steps, "max_steps": max_steps,
-            "pairs": [{"k": k, "c": c, **r} for (k, c), r in res.items()]}
+    info = {
+        "cpu_s": cpu,
+        "t_end": t_end,
+        "steps": steps,
+        "max_steps": max_steps,
+        "pairs": [{"k": k, "c": c, **r} for (k, c), r in res.items()],
+    }
     (out_dir / "fig2_fit.json").write_text(json.dumps(info, indent=2))
-    rows = ["| k (N/m) | c (kg/s) | zeta = c / (2 sqrt(k m)) | alpha at minimum | misfit at minimum | "
-            "misfit at 0.065 | misfit at 0.7 | orders that failed |", "|---|---|---|---|---|---|---|---|"]
+    rows = [
+        "| k (N/m) | c (kg/s) | zeta = c / (2 sqrt(k m)) | alpha at minimum | misfit at minimum | "
+        "misfit at 0.065 | misfit at 0.7 | orders that failed |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for (k, c), r in res.items():
-        at = dict(zip(r["alpha"], r["misfit"]))
-        f3 = lambda x: "failed" if x is None else f"{x:.3g}"
-        rows.append(f"| {k:g} | {c:g} | {c / (2 * math.sqrt(k * MASS)):.3g} | {r['alpha_min']:g} | "
-                    f"{r['misfit_min']:.3g} | {f3(at[0.065])} | {f3(at[0.7])} | "
-                    f"{', '.join(f'{a:g}' for a, _ in r['failed']) or '-'} |")
-    text = "\n".join([
-        f"Particle m = {MASS} kg released {GAP0} m above the plate with downward speed {V0} m/s, "
-        f"g = {GRAVITY} m/s^2, window {t_end} s. Linear law (Eq. 14) in closed form; fractional law "
-        f"(Eq. 15, same k, c) by `bouncing_trajectory` ({steps} steps per contact-time scale, at "
-        f"most {max_steps} steps for a resting contact). Misfit = RMS height difference / drop height, "
-        f"on {len(alphas)} orders ({'quick' if quick else 'full'} grid; {cpu:.1f} s CPU).",
-        "",
-        *rows,
-        "",
-        _fig2_verdict(res),
-        "",
-        "![Fig. 2(a)](fig2_falling_particle.png)",
-        "",
-        "![Fig. 2(b)](fig2b_misfit.png)",
-    ])
+        at = dict(zip(r["alpha"], r["misfit"], strict=False))
+
+        def f3(x):
+            return "failed" if x is None else f"{x:.3g}"
+
+        rows.append(
+            f"| {k:g} | {c:g} | {c / (2 * math.sqrt(k * MASS)):.3g} | {r['alpha_min']:g} | "
+            f"{r['misfit_min']:.3g} | {f3(at[0.065])} | {f3(at[0.7])} | "
+            f"{', '.join(f'{a:g}' for a, _ in r['failed']) or '-'} |"
+        )
+    text = "\n".join(
+        [
+            f"Particle m = {MASS} kg released {GAP0} m above the plate with downward speed {V0} m/s, "
+            f"g = {GRAVITY} m/s^2, window {t_end} s. Linear law (Eq. 14) in closed form; fractional law "
+            f"(Eq. 15, same k, c) by `bouncing_trajectory` ({steps} steps per contact-time scale, at "
+            f"most {max_steps} steps for a resting contact). Misfit = RMS height difference / drop height, "
+            f"on {len(alphas)} orders ({'quick' if quick else 'full'} grid; {cpu:.1f} s CPU).",
+            "",
+            *rows,
+            "",
+            _fig2_verdict(res),
+            "",
+            "![Fig. 2(a)](fig2_falling_particle.png)",
+            "",
+            "![Fig. 2(b)](fig2b_misfit.png)",
+        ]
+    )
     return text, info
 
 
@@ -333,12 +398,21 @@ def report_section(out_dir: Path, quick: bool) -> str:
     for release, style in (("overlap", "-"), ("force", "--")):
         refs = [fractional_rebound(K, C, float(a), MASS, V, release=release) for a in fine]
         a1.plot(fine, [r.restitution for r in refs], style, label=f"Mittag-Leffler, release={release}")
-        a2.plot(fine, [r.contact_time * 1e3 if r.released else np.nan for r in refs], style,
-                label=f"Mittag-Leffler, release={release}")
+        a2.plot(
+            fine,
+            [r.contact_time * 1e3 if r.released else np.nan for r in refs],
+            style,
+            label=f"Mittag-Leffler, release={release}",
+        )
         sel = [r for r in rows if r["release"] == release]
         a1.plot([r["alpha"] for r in sel], [r["e"] for r in sel], "o", ms=4, label=f"fode.solve, {release}")
-        a2.plot([r["alpha"] for r in sel], [r["t_c"] * 1e3 if r["t_c"] else np.nan for r in sel], "o", ms=4,
-                label=f"fode.solve, {release}")
+        a2.plot(
+            [r["alpha"] for r in sel],
+            [r["t_c"] * 1e3 if r["t_c"] else np.nan for r in sel],
+            "o",
+            ms=4,
+            label=f"fode.solve, {release}",
+        )
     for ax in (a1, a2):
         ax.axvline(ac, color="0.6", lw=0.8)
         ax.set_xlabel("fractional order alpha")
@@ -350,43 +424,52 @@ def report_section(out_dir: Path, quick: bool) -> str:
     fig.savefig(out_dir / "rebound_alpha.png", dpi=110)
     plt.close(fig)
 
-    table = ["| alpha | release | e (fode) | e (ML) | rel. err | t_c ms (fode) | t_c ms (ML) | rel. err |",
-             "|---|---|---|---|---|---|---|---|"]
-    f = lambda x, fmt: "-" if x is None else format(x, fmt)
+    table = [
+        "| alpha | release | e (fode) | e (ML) | rel. err | t_c ms (fode) | t_c ms (ML) | rel. err |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+
+    def f(x, fmt):
+        return "-" if x is None else format(x, fmt)
+
     for r in rows:
-        table.append(f"| {r['alpha']:.2f} | {r['release']} | {r['e']:.7f} | {r['e_analytic']:.7f} | "
-                     f"{f(r['e_rel_err'], '.1e')} | {f(r['t_c'] and r['t_c'] * 1e3, '.6f')} | "
-                     f"{f(r['t_c_analytic'] and r['t_c_analytic'] * 1e3, '.6f')} | {f(r['t_c_rel_err'], '.1e')} |")
+        table.append(
+            f"| {r['alpha']:.2f} | {r['release']} | {r['e']:.7f} | {r['e_analytic']:.7f} | "
+            f"{f(r['e_rel_err'], '.1e')} | {f(r['t_c'] and r['t_c'] * 1e3, '.6f')} | "
+            f"{f(r['t_c_analytic'] and r['t_c_analytic'] * 1e3, '.6f')} | {f(r['t_c_rel_err'], '.1e')} |"
+        )
     loops = _loops(out_dir, 300 if quick else 2000)
     fig2_text, _ = fig2(out_dir, quick)
     elapsed = time.perf_counter() - start
-    return "\n".join([
-        f"Fractional law `P = c^a k^(1-a) D^a z` (paper Eq. 10) for one particle on a plate, "
-        f"k = {K:g} N/m, c = {C:g} kg/s, m = {MASS} kg, impact speed {V} m/s, no gravity. "
-        f"Numerical: `fode.contact.rebound` (PECE, {steps} steps per contact-time scale "
-        "`pi (K/m)^(-1/(2-a))`, release located as a terminal event); reference: the Mittag-Leffler "
-        "solution summed in mpmath (`fode.contact.analytic`). At the default 8000 steps the "
-        "tests (`tests/test_rebound.py`) hold e and t_c to 1e-6 relative; t_c converges at "
-        "order 2 - a (EOC test).",
-        "",
-        f"Critical order (no release with `release=\"overlap\"`: cohesion): **a_c = {ac:.10f}** "
-        "(first trough of `tau E_(2-a,2)(-tau^(2-a))` touches zero, bracketed + brentq). "
-        "With `release=\"force\"` the contact releases for every a < 1.",
-        "",
-        *table,
-        "",
-        "![e and t_c vs alpha](rebound_alpha.png)",
-        "",
-        "Force-overlap loops (Kuwabara-Kono and Walton-Braun calibrated to the linear law's e and t_c):",
-        "",
-        loops,
-        "",
-        "![loops](rebound_loops.png)",
-        "",
-        "### Paper Fig. 2: falling particle, linear against fractional",
-        "",
-        fig2_text,
-        "",
-        f"_Files: rebound_alpha.csv, rebound_alpha.png, rebound_loops.png, fig2_falling_particle.png, "
-        f"fig2b_misfit.png, fig2_fit.json; computed in {elapsed:.1f} s ({'quick' if quick else 'full'})._",
-    ])
+    return "\n".join(
+        [
+            f"Fractional law `P = c^a k^(1-a) D^a z` (paper Eq. 10) for one particle on a plate, "
+            f"k = {K:g} N/m, c = {C:g} kg/s, m = {MASS} kg, impact speed {V} m/s, no gravity. "
+            f"Numerical: `fode.contact.rebound` (PECE, {steps} steps per contact-time scale "
+            "`pi (K/m)^(-1/(2-a))`, release located as a terminal event); reference: the Mittag-Leffler "
+            "solution summed in mpmath (`fode.contact.analytic`). At the default 8000 steps the "
+            "tests (`tests/test_rebound.py`) hold e and t_c to 1e-6 relative; t_c converges at "
+            "order 2 - a (EOC test).",
+            "",
+            f'Critical order (no release with `release="overlap"`: cohesion): **a_c = {ac:.10f}** '
+            "(first trough of `tau E_(2-a,2)(-tau^(2-a))` touches zero, bracketed + brentq). "
+            'With `release="force"` the contact releases for every a < 1.',
+            "",
+            *table,
+            "",
+            "![e and t_c vs alpha](rebound_alpha.png)",
+            "",
+            "Force-overlap loops (Kuwabara-Kono and Walton-Braun calibrated to the linear law's e and t_c):",
+            "",
+            loops,
+            "",
+            "![loops](rebound_loops.png)",
+            "",
+            "### Paper Fig. 2: falling particle, linear against fractional",
+            "",
+            fig2_text,
+            "",
+            f"_Files: rebound_alpha.csv, rebound_alpha.png, rebound_loops.png, fig2_falling_particle.png, "
+            f"fig2b_misfit.png, fig2_fit.json; computed in {elapsed:.1f} s ({'quick' if quick else 'full'})._",
+        ]
+    )

@@ -10,6 +10,7 @@
 * :mod:`~fode.scenes.paper`: the scenes of the paper's Figs. 3-7;
 * :mod:`~fode.scenes.sweep`: parameter studies on any ``concurrent.futures.Executor``.
 """
+
 from __future__ import annotations
 
 from fode.scenes.event_driven import EventDrivenResult, binary_collision, event_driven_column
@@ -18,11 +19,23 @@ from fode.scenes.neighbours import particle_pairs, plate_pairs
 from fode.scenes.simulate import ContactInterval, SceneEvent, SceneResult, simulate
 
 __all__ = [
-    "Particle", "Plate", "Scene", "StepOrder", "PowerLawOrder",
-    "particle_pairs", "plate_pairs",
-    "simulate", "SceneResult", "ContactInterval", "SceneEvent",
-    "event_driven_column", "EventDrivenResult", "binary_collision",
-    "read_scene", "scene_from_dict", "run_sweep",
+    "Particle",
+    "Plate",
+    "Scene",
+    "StepOrder",
+    "PowerLawOrder",
+    "particle_pairs",
+    "plate_pairs",
+    "simulate",
+    "SceneResult",
+    "ContactInterval",
+    "SceneEvent",
+    "event_driven_column",
+    "EventDrivenResult",
+    "binary_collision",
+    "read_scene",
+    "scene_from_dict",
+    "run_sweep",
 ]
 
 

@@ -15,6 +15,7 @@ unloading would return). For a fractional contact with 0 < alpha <= 1 the split 
 absorbed work into stored and dissipated energy is not unique: 0 is reported, so its
 ``dissipated`` is the whole absorbed work (exact once it has released).
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -31,8 +32,7 @@ __all__ = ["Geometry", "ActiveContacts", "elastic_energy", "RELEASE_EPS"]
 RELEASE_EPS = 1e-12
 
 
-def elastic_energy(law: ContactLaw, z: np.ndarray, max_overlap: np.ndarray | None = None
-                   ) -> np.ndarray:
+def elastic_energy(law: ContactLaw, z: np.ndarray, max_overlap: np.ndarray | None = None) -> np.ndarray:
     """Stored elastic energy of contacts of ``law`` at overlap ``z`` (see the module doc)."""
     z = np.asarray(z, dtype=float)
     if isinstance(law, LinearSpringDashpot):
@@ -69,8 +69,9 @@ class Geometry:
         """``(x_i - point_p) . normal_p - r_i`` for the particle-plate pairs ``(i[c], p[c])``."""
         return np.einsum("ck,ck->c", x[i], self.nrm[p]) - self.offset[p] - self.r[i]
 
-    def pair_rate(self, x: np.ndarray, v: np.ndarray, i: np.ndarray, j: np.ndarray,
-                  plate: np.ndarray) -> np.ndarray:
+    def pair_rate(
+        self, x: np.ndarray, v: np.ndarray, i: np.ndarray, j: np.ndarray, plate: np.ndarray
+    ) -> np.ndarray:
         """Overlap rate ``zdot`` of pairs (a plate index in ``j`` where ``plate``)."""
         out = np.empty(len(i))
         pp, pw = ~plate, plate
@@ -173,8 +174,12 @@ class ActiveContacts:
         zl = self.law_overlap(z)
         P = np.empty(self.n)
         for law, idx, wslots, tracks in self.groups:
-            P[idx] = law.force(zl[idx], zd[idx], w=None if wslots is None else y[wslots],
-                               max_overlap=self.zmax[idx] if tracks else None)
+            P[idx] = law.force(
+                zl[idx],
+                zd[idx],
+                w=None if wslots is None else y[wslots],
+                max_overlap=self.zmax[idx] if tracks else None,
+            )
         return P
 
     def plastic_release(self, z: np.ndarray) -> np.ndarray:
@@ -189,5 +194,6 @@ class ActiveContacts:
     def elastic(self, z: np.ndarray) -> float:
         """Total stored elastic energy of the active contacts."""
         zl = self.law_overlap(z)
-        return sum(float(np.sum(elastic_energy(law, zl[idx], self.zmax[idx])))
-                   for law, idx, _, _ in self.groups)
+        return sum(
+            float(np.sum(elastic_energy(law, zl[idx], self.zmax[idx]))) for law, idx, _, _ in self.groups
+        )

@@ -25,6 +25,7 @@ pair leaves with its common velocity, or at rest on the plate), which is the lim
 infinite sequence; ``on_collapse="stop"`` ends the run there with status ``"collapse"``.
 ``max_collisions`` bounds the work in every case.
 """
+
 from __future__ import annotations
 
 import math
@@ -69,10 +70,16 @@ class EventDrivenResult:
         return self.kinetic_final / self.kinetic_initial if self.kinetic_initial > 0 else math.inf
 
     def as_dict(self) -> dict:
-        return {"t": self.t, "energy_ratio": self.energy_ratio, "n_collisions": self.n_collisions,
-                "status": self.status, "message": self.message,
-                "collapse_time": self.collapse_time, "n_collapse_pairs": len(self.collapse_pairs),
-                "velocities": self.velocities.tolist()}
+        return {
+            "t": self.t,
+            "energy_ratio": self.energy_ratio,
+            "n_collisions": self.n_collisions,
+            "status": self.status,
+            "message": self.message,
+            "collapse_time": self.collapse_time,
+            "n_collapse_pairs": len(self.collapse_pairs),
+            "velocities": self.velocities.tolist(),
+        }
 
 
 def _check(name: str, arr: np.ndarray, positive: bool) -> None:
@@ -80,12 +87,22 @@ def _check(name: str, arr: np.ndarray, positive: bool) -> None:
         raise ValueError(f"{name} must be finite{' and > 0' if positive else ''}, got {arr}")
 
 
-def event_driven_column(positions, velocities, radii, masses, e: float, *,
-                        plate: float | None = 0.0, e_plate: float | None = None,
-                        gravity: float = 0.0, t_end: float = math.inf,
-                        max_collisions: int = 1_000_000, collapse_speed: float | None = None,
-                        on_collapse: str | None = None, record: bool = False
-                        ) -> EventDrivenResult:
+def event_driven_column(
+    positions,
+    velocities,
+    radii,
+    masses,
+    e: float,
+    *,
+    plate: float | None = 0.0,
+    e_plate: float | None = None,
+    gravity: float = 0.0,
+    t_end: float = math.inf,
+    max_collisions: int = 1_000_000,
+    collapse_speed: float | None = None,
+    on_collapse: str | None = None,
+    record: bool = False,
+) -> EventDrivenResult:
     """Event-driven simulation of particles on a line, ``positions`` ascending, above an
     optional plate at ``plate`` (None: no plate). See the module doc for the model.
 
@@ -100,8 +117,9 @@ def event_driven_column(positions, velocities, radii, masses, e: float, *,
     m = np.broadcast_to(np.asarray(masses, dtype=float), x.shape).copy()
     n = x.size
     if n == 0 or u.size != n:
-        raise ValueError(f"positions and velocities must be non-empty of equal length, got "
-                         f"{x.size} and {u.size}")
+        raise ValueError(
+            f"positions and velocities must be non-empty of equal length, got {x.size} and {u.size}"
+        )
     _check("positions", x, False)
     _check("velocities", u, False)
     _check("radii", r, True)
@@ -115,15 +133,18 @@ def event_driven_column(positions, velocities, radii, masses, e: float, *,
     if not math.isfinite(g):
         raise ValueError(f"gravity must be finite, got {gravity!r}")
     if g != 0.0 and not math.isfinite(t_end):
-        raise ValueError("t_end must be finite when gravity is non-zero (the column never "
-                         "separates for good)")
+        raise ValueError(
+            "t_end must be finite when gravity is non-zero (the column never separates for good)"
+        )
     if on_collapse is None:
         on_collapse = "stick" if g == 0.0 else "stop"
     if on_collapse not in ("stick", "stop"):
         raise ValueError(f"on_collapse must be 'stick' or 'stop', got {on_collapse!r}")
     if on_collapse == "stick" and g != 0.0:
-        raise ValueError("on_collapse='stick' needs gravity = 0 (a particle resting on the "
-                         "plate under gravity is a collapse that event-driven cannot go past)")
+        raise ValueError(
+            "on_collapse='stick' needs gravity = 0 (a particle resting on the "
+            "plate under gravity is a collapse that event-driven cannot go past)"
+        )
     if int(max_collisions) < 1:
         raise ValueError(f"max_collisions must be >= 1, got {max_collisions!r}")
     # speed scale of the run: the largest speed, or the speed gained falling across the column
@@ -137,8 +158,9 @@ def event_driven_column(positions, velocities, radii, masses, e: float, *,
     tol = 1e-9 * float(np.min(r))
     if np.any(gaps < -tol):
         k = int(np.argmin(gaps))
-        raise ValueError(f"particles {k} and {k + 1} overlap (gap {gaps[k]:.3g} m) or the "
-                         "positions are not ascending")
+        raise ValueError(
+            f"particles {k} and {k + 1} overlap (gap {gaps[k]:.3g} m) or the positions are not ascending"
+        )
     gaps = np.maximum(gaps, 0.0)
     has_plate = plate is not None
     wall_gap = float(x[0] - r[0] - plate) if has_plate else math.inf
@@ -197,9 +219,11 @@ def event_driven_column(positions, velocities, radii, masses, e: float, *,
         stop = resolve()
         if stop:
             status = stop
-            message = (f"inelastic collapse at t = {collapse_time:.6g} between "
-                       f"{collapse_pairs[-1]}" if stop == "collapse"
-                       else f"max_collisions = {max_collisions} reached at t = {t:.6g}")
+            message = (
+                f"inelastic collapse at t = {collapse_time:.6g} between {collapse_pairs[-1]}"
+                if stop == "collapse"
+                else f"max_collisions = {max_collisions} reached at t = {t:.6g}"
+            )
             break
         # next collision: pairs close linearly (equal accelerations), the plate gap quadratically
         du = u[:-1] - u[1:]
@@ -249,5 +273,6 @@ def event_driven_column(positions, velocities, radii, masses, e: float, *,
             wall_gap = 0.0
     pos = x0 + np.concatenate([[0.0], np.cumsum(gaps + r[:-1] + r[1:])])
     ke = float(0.5 * np.sum(m * u * u))
-    return EventDrivenResult(t, pos, u.copy(), m, ke0, ke, count, status, message, log,
-                             collapse_time, collapse_pairs)
+    return EventDrivenResult(
+        t, pos, u.copy(), m, ke0, ke, count, status, message, log, collapse_time, collapse_pairs
+    )

@@ -15,11 +15,13 @@ Order rules (:class:`StepOrder`, :class:`PowerLawOrder`) are picklable callables
 ``alpha`` of a :class:`fode.contact.Fractional` law whose order is chosen per contact at its
 onset (paper Fig. 5: by impact velocity; Fig. 7: by the size of the touching cluster).
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -41,8 +43,9 @@ def _vector(name: str, value: object, dim: int | None = None) -> tuple[float, ..
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {value!r}")
     if dim is not None and arr.size != dim:
-        raise ValueError(f"{name} must have {dim} component(s) (the scene's dimension), "
-                         f"got {arr.size}: {value!r}")
+        raise ValueError(
+            f"{name} must have {dim} component(s) (the scene's dimension), got {arr.size}: {value!r}"
+        )
     return tuple(float(v) for v in arr)
 
 
@@ -66,22 +69,27 @@ class Particle:
     mass: float
     name: str = ""
 
-    def validated(self, label: str, dim: int | None = None) -> "Particle":
+    def validated(self, label: str, dim: int | None = None) -> Particle:
         pos = _vector(f"{label}.position", self.position, dim)
         vel = _vector(f"{label}.velocity", self.velocity, len(pos))
-        return Particle(pos, vel, _positive(f"{label}.radius", self.radius),
-                        _positive(f"{label}.mass", self.mass), str(self.name))
+        return Particle(
+            pos,
+            vel,
+            _positive(f"{label}.radius", self.radius),
+            _positive(f"{label}.mass", self.mass),
+            str(self.name),
+        )
 
 
 @dataclass(frozen=True)
 class Plate:
-    """A fixed plate (wall): the half-space ``(x - point) . normal >= 0`` is free space."""
+    """A fixed plate (wall): the half-space ``dot(x - point, normal) >= 0`` is free space."""
 
     point: Sequence[float]
     normal: Sequence[float]
     name: str = ""
 
-    def validated(self, label: str, dim: int) -> "Plate":
+    def validated(self, label: str, dim: int) -> Plate:
         point = _vector(f"{label}.point", self.point, dim)
         normal = np.asarray(_vector(f"{label}.normal", self.normal, dim))
         norm = float(np.linalg.norm(normal))
@@ -103,9 +111,11 @@ class StepOrder:
         th = tuple(float(t) for t in self.thresholds)
         vals = tuple(float(v) for v in self.values)
         if len(vals) != len(th) + 1:
-            raise ValueError(f"StepOrder needs len(values) = len(thresholds) + 1, got "
-                             f"{len(vals)} values for {len(th)} thresholds")
-        if any(b <= a for a, b in zip(th, th[1:])) or any(not math.isfinite(t) for t in th):
+            raise ValueError(
+                f"StepOrder needs len(values) = len(thresholds) + 1, got "
+                f"{len(vals)} values for {len(th)} thresholds"
+            )
+        if any(b <= a for a, b in zip(th, th[1:], strict=False)) or any(not math.isfinite(t) for t in th):
             raise ValueError(f"StepOrder thresholds must be finite and ascending, got {th}")
         if any(not (0.0 <= v <= 1.0) for v in vals):
             raise ValueError(f"StepOrder values must be orders in [0, 1], got {vals}")
@@ -184,8 +194,9 @@ class Scene:
         if not isinstance(self.particle_law, ContactLaw):
             raise ValueError(f"particle_law must be a fode.contact law, got {self.particle_law!r}")
         if plates and not isinstance(self.plate_law, ContactLaw):
-            raise ValueError("plate_law must be a fode.contact law when the scene has plates, "
-                             f"got {self.plate_law!r}")
+            raise ValueError(
+                f"plate_law must be a fode.contact law when the scene has plates, got {self.plate_law!r}"
+            )
         check_release(self.release)
         if self.order_scope not in ("contact", "cluster"):
             raise ValueError(f"order_scope must be 'contact' or 'cluster', got {self.order_scope!r}")
@@ -228,7 +239,7 @@ class Scene:
         return np.array([p.normal for p in self.plates], dtype=float).reshape(-1, self.dim)
 
     def kinetic_energy(self) -> float:
-        return float(0.5 * np.sum(self.masses * np.sum(self.velocities ** 2, axis=1)))
+        return float(0.5 * np.sum(self.masses * np.sum(self.velocities**2, axis=1)))
 
     def label(self, i: int) -> str:
         p = self.particles[i]
@@ -243,14 +254,18 @@ class Scene:
         bad = np.nonzero(gap < -tol)[0]
         if bad.size:
             a, b = int(i[bad[0]]), int(j[bad[0]])
-            raise ValueError(f"{self.label(a)} and {self.label(b)} overlap at t = 0 by "
-                             f"{-gap[bad[0]]:.6g} m (gap {gap[bad[0]]:.6g} m); particles may "
-                             "touch (gap 0) but not overlap")
+            raise ValueError(
+                f"{self.label(a)} and {self.label(b)} overlap at t = 0 by "
+                f"{-gap[bad[0]]:.6g} m (gap {gap[bad[0]]:.6g} m); particles may "
+                "touch (gap 0) but not overlap"
+            )
         if self.plates:
             i, p, gap = plate_pairs(x, r, self.plate_points, self.plate_normals, margin=0.0)
             bad = np.nonzero(gap < -TOUCH_TOL * r[i])[0]
             if bad.size:
                 a, q = int(i[bad[0]]), int(p[bad[0]])
-                raise ValueError(f"{self.label(a)} overlaps plates[{q}] at t = 0 by "
-                                 f"{-gap[bad[0]]:.6g} m; a particle may touch a plate but not "
-                                 "overlap it")
+                raise ValueError(
+                    f"{self.label(a)} overlaps plates[{q}] at t = 0 by "
+                    f"{-gap[bad[0]]:.6g} m; a particle may touch a plate but not "
+                    "overlap it"
+                )

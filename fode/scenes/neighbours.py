@@ -6,6 +6,7 @@ of ``i`` are the particles whose left end lies below ``x_i + r_i + margin``
 (``numpy.searchsorted``; O(n log n + pairs)). In 2-D and 3-D :class:`scipy.spatial.cKDTree`
 finds the centre pairs within ``2 r_max + margin``; both then keep the exact ``gap < margin``.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -18,8 +19,9 @@ def _gaps(x: np.ndarray, r: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndar
     return np.linalg.norm(x[j] - x[i], axis=1) - r[i] - r[j]
 
 
-def particle_pairs(positions: np.ndarray, radii: np.ndarray, margin: float
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def particle_pairs(
+    positions: np.ndarray, radii: np.ndarray, margin: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r"""Pairs ``(i, j)`` (``i < j``) of particles with gap below ``margin``, and their gaps.
 
     The gap is :math:`\lVert x_j - x_i \rVert - r_i - r_j` (negative: an overlap). In 1-D the
@@ -71,8 +73,9 @@ def particle_pairs(positions: np.ndarray, radii: np.ndarray, margin: float
     x = np.asarray(positions, dtype=float)
     r = np.asarray(radii, dtype=float)
     if x.ndim != 2 or x.shape[0] != r.shape[0]:
-        raise ValueError(f"positions must have shape (n, d) and radii shape (n,), got "
-                         f"{x.shape} and {r.shape}")
+        raise ValueError(
+            f"positions must have shape (n, d) and radii shape (n,), got {x.shape} and {r.shape}"
+        )
     n = x.shape[0]
     empty = (np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.zeros(0))
     if n < 2:
@@ -94,8 +97,7 @@ def particle_pairs(positions: np.ndarray, radii: np.ndarray, margin: float
         i, j = order[a], order[b]
     else:
         tree = cKDTree(x)
-        pairs = tree.query_pairs(2.0 * float(r.max()) + max(float(margin), 0.0),
-                                 output_type="ndarray")
+        pairs = tree.query_pairs(2.0 * float(r.max()) + max(float(margin), 0.0), output_type="ndarray")
         if pairs.size == 0:
             return empty
         i, j = pairs[:, 0], pairs[:, 1]
@@ -107,8 +109,9 @@ def particle_pairs(positions: np.ndarray, radii: np.ndarray, margin: float
     return i[order].astype(int), j[order].astype(int), gap[order]
 
 
-def plate_pairs(positions: np.ndarray, radii: np.ndarray, points: np.ndarray,
-                normals: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def plate_pairs(
+    positions: np.ndarray, radii: np.ndarray, points: np.ndarray, normals: np.ndarray, margin: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r"""Pairs ``(i, p)`` of particle ``i`` and plate ``p`` with gap below ``margin``, and the gaps.
 
     A plate is the plane through ``point_p`` with unit normal ``normal_p`` (the side the

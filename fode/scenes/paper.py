@@ -20,21 +20,37 @@ in the docstring (and in the report):
   bead-plate; Pournin et al. 2001), for the linear, Kuwabara-Kono (calibrated at the impact
   speed 0.5 m/s), Walton-Braun and fractional (alpha = 0.026, the linear k and c) laws.
 """
+
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 from fode.contact.laws import ContactLaw, Fractional, LinearSpringDashpot, WaltonBraun
 from fode.scenes.model import Particle, Plate, PowerLawOrder, Scene, StepOrder
 
-__all__ = ["stack_scene", "switching_scene", "planar_scene", "column_scene", "column_laws",
-           "column_time", "FIG7", "PLANAR_POSITIONS", "FIG7_LAWS"]
+__all__ = [
+    "stack_scene",
+    "switching_scene",
+    "planar_scene",
+    "column_scene",
+    "column_laws",
+    "column_time",
+    "FIG7",
+    "PLANAR_POSITIONS",
+    "FIG7_LAWS",
+]
 
 G = 9.81
 
 #: Fig. 7 constants (paper; Luding et al. 1994)
-FIG7 = {"radius": 1.5e-3, "mass": 1.414e-5, "velocity": -0.5, "contact_time": 1e-4,
-        "e": 0.949, "alpha": 0.026}
+FIG7 = {
+    "radius": 1.5e-3,
+    "mass": 1.414e-5,
+    "velocity": -0.5,
+    "contact_time": 1e-4,
+    "e": 0.949,
+    "alpha": 0.026,
+}
 #: the laws of Fig. 7 (plus "event-driven" in the sweep)
 FIG7_LAWS = ("linear", "kuwabara-kono", "walton-braun", "fractional")
 
@@ -45,8 +61,15 @@ PLANAR_RADII = (0.012, 0.01, 0.007, 0.005)
 PLANAR_MASSES = (7.24e-3, 4.19e-3, 1.44e-3, 0.52e-3)
 
 
-def stack_scene(alpha: float, gap: float = 5e-4, *, n: int = 4, law: ContactLaw | None = None,
-                first_gap: float = 0.03, velocity: float = -0.2) -> Scene:
+def stack_scene(
+    alpha: float,
+    gap: float = 5e-4,
+    *,
+    n: int = 4,
+    law: ContactLaw | None = None,
+    first_gap: float = 0.03,
+    velocity: float = -0.2,
+) -> Scene:
     """Figs. 3 (``gap = 5e-4``) and 4 (``gap = 0``): ``n`` beads over a plate under gravity."""
     r, m = 0.01, 0.0042
     if law is None:
@@ -56,13 +79,20 @@ def stack_scene(alpha: float, gap: float = 5e-4, *, n: int = 4, law: ContactLaw 
     for j in range(n):
         parts.append(Particle([x], [velocity], r, m, f"bead{j + 1}"))
         x += 2 * r + gap
-    return Scene(parts, law, plates=[Plate([0.0], [1.0], "bottom")], plate_law=law,
-                 gravity=[-G], name=f"stack l={gap:g} alpha={alpha:g}",
-                 meta={"figure": 4 if gap == 0 else 3, "alpha": alpha, "gap": gap})
+    return Scene(
+        parts,
+        law,
+        plates=[Plate([0.0], [1.0], "bottom")],
+        plate_law=law,
+        gravity=[-G],
+        name=f"stack l={gap:g} alpha={alpha:g}",
+        meta={"figure": 4 if gap == 0 else 3, "alpha": alpha, "gap": gap},
+    )
 
 
-def switching_scene(*, v_switch: float = 0.5, alpha_slow: float = 0.45,
-                    alpha_fast: float = 0.05, order_scope: str = "cluster") -> Scene:
+def switching_scene(
+    *, v_switch: float = 0.5, alpha_slow: float = 0.45, alpha_fast: float = 0.05, order_scope: str = "cluster"
+) -> Scene:
     """Fig. 5: three beads in one line under gravity, order by impact velocity.
 
     With ``order_scope="cluster"`` (the paper's reading) the order set by the third bead's
@@ -75,28 +105,42 @@ def switching_scene(*, v_switch: float = 0.5, alpha_slow: float = 0.45,
     (alpha_fast)."""
     r, m = 0.01, 0.0042
     law = Fractional(5000.0, 0.4, StepOrder((v_switch,), (alpha_slow, alpha_fast)))
-    parts = [Particle([0.0], [0.0], r, m, "bead1"),
-             Particle([0.03], [-0.3], r, m, "bead2"),
-             Particle([0.10], [-1.2], r, m, "bead3")]
-    return Scene(parts, law, gravity=[-G], name="order switching with impact velocity",
-                 order_scope=order_scope,
-                 meta={"figure": 5, "v_switch": v_switch, "alpha_slow": alpha_slow,
-                       "alpha_fast": alpha_fast, "order_scope": order_scope})
+    parts = [
+        Particle([0.0], [0.0], r, m, "bead1"),
+        Particle([0.03], [-0.3], r, m, "bead2"),
+        Particle([0.10], [-1.2], r, m, "bead3"),
+    ]
+    return Scene(
+        parts,
+        law,
+        gravity=[-G],
+        name="order switching with impact velocity",
+        order_scope=order_scope,
+        meta={
+            "figure": 5,
+            "v_switch": v_switch,
+            "alpha_slow": alpha_slow,
+            "alpha_fast": alpha_fast,
+            "order_scope": order_scope,
+        },
+    )
 
 
 def planar_scene(alpha: float, *, law: ContactLaw | None = None) -> Scene:
     """Fig. 6: four discs in 2-D, disc 1 at (0, -0.4) m/s onto the others at rest."""
     if law is None:
         law = Fractional(5000.0, 0.1, alpha)
-    parts = [Particle(p, (0.0, -0.4) if k == 0 else (0.0, 0.0), r, m, f"disc{k + 1}")
-             for k, (p, r, m) in enumerate(zip(PLANAR_POSITIONS, PLANAR_RADII, PLANAR_MASSES))]
-    return Scene(parts, law, name=f"four discs alpha={alpha:g}",
-                 meta={"figure": 6, "alpha": alpha})
+    parts = [
+        Particle(p, (0.0, -0.4) if k == 0 else (0.0, 0.0), r, m, f"disc{k + 1}")
+        for k, (p, r, m) in enumerate(zip(PLANAR_POSITIONS, PLANAR_RADII, PLANAR_MASSES, strict=False))
+    ]
+    return Scene(parts, law, name=f"four discs alpha={alpha:g}", meta={"figure": 6, "alpha": alpha})
 
 
-@lru_cache(maxsize=None)
-def column_laws(law: str, alpha: float | None = None, A: float | None = None,
-                b: float | None = None) -> tuple[ContactLaw, ContactLaw]:
+@cache
+def column_laws(
+    law: str, alpha: float | None = None, A: float | None = None, b: float | None = None
+) -> tuple[ContactLaw, ContactLaw]:
     """(bead-bead, bead-plate) laws of Fig. 7: coefficients from t_c and e with the reduced
     mass m/2 (two beads) and m (bead on the plate). ``law="fractional"`` takes the linear k and
     c with ``alpha`` (default 0.026), or the order ``A np^b`` when ``A`` and ``b`` are given."""
@@ -123,18 +167,28 @@ def column_laws(law: str, alpha: float | None = None, A: float | None = None,
     return out[0], out[1]
 
 
-def column_scene(n_particles: int, law: str = "fractional", *, alpha: float | None = None,
-                 A: float | None = None, b: float | None = None) -> Scene:
+def column_scene(
+    n_particles: int,
+    law: str = "fractional",
+    *,
+    alpha: float | None = None,
+    A: float | None = None,
+    b: float | None = None,
+) -> Scene:
     """Fig. 7: ``n_particles`` touching beads at -0.5 m/s, the lowest touching the plate."""
     if int(n_particles) != n_particles or n_particles < 1:
         raise ValueError(f"n_particles must be an integer >= 1, got {n_particles!r}")
     r, m, v = FIG7["radius"], FIG7["mass"], FIG7["velocity"]
     pp, pw = column_laws(law, alpha, A, b)
     parts = [Particle([r * (2 * k + 1)], [v], r, m, f"bead{k + 1}") for k in range(int(n_particles))]
-    return Scene(parts, pp, plates=[Plate([0.0], [1.0], "bottom")], plate_law=pw,
-                 name=f"column np={n_particles} {law}",
-                 meta={"figure": 7, "law": law, "np": int(n_particles), "alpha": alpha, "A": A,
-                       "b": b})
+    return Scene(
+        parts,
+        pp,
+        plates=[Plate([0.0], [1.0], "bottom")],
+        plate_law=pw,
+        name=f"column np={n_particles} {law}",
+        meta={"figure": 7, "law": law, "np": int(n_particles), "alpha": alpha, "A": A, "b": b},
+    )
 
 
 def column_time(n_particles: int) -> float:
@@ -161,8 +215,9 @@ class SettledRatio:
     memory's creep) the sum of all later doublings is below ``tol / (4 (1 - 2^(-1/2))) < tol``,
     so the ratio is final to ``tol``. Picklable (a class, not a closure)."""
 
-    def __init__(self, kinetic0: float, masses, t_min: float, tol: float = RATIO_TOL,
-                 check_every: int = 20) -> None:
+    def __init__(
+        self, kinetic0: float, masses, t_min: float, tol: float = RATIO_TOL, check_every: int = 20
+    ) -> None:
         import numpy as np
 
         self.k0, self.m = float(kinetic0), np.asarray(masses, float)
@@ -183,14 +238,22 @@ class SettledRatio:
         k = bisect.bisect_left(self.t, 0.5 * t)
         change = float(np.max(self.r[k:]) - np.min(self.r[k:]))
         if change <= 0.25 * self.tol:
-            return (f"energy ratio settled at t = {t:.6g}: it changed by {change:.2g} over "
-                    f"[t/2, t] with {n_active} contacts still active (final to {self.tol:g})")
+            return (
+                f"energy ratio settled at t = {t:.6g}: it changed by {change:.2g} over "
+                f"[t/2, t] with {n_active} contacts still active (final to {self.tol:g})"
+            )
         return None
 
 
-def fig7_point(law: str, n_particles: int, alpha: float | None = None, A: float | None = None,
-               b: float | None = None, steps_per_contact: int = 50,
-               tol: float = RATIO_TOL) -> dict:
+def fig7_point(
+    law: str,
+    n_particles: int,
+    alpha: float | None = None,
+    A: float | None = None,
+    b: float | None = None,
+    steps_per_contact: int = 50,
+    tol: float = RATIO_TOL,
+) -> dict:
     """One point of Fig. 7: the energy ratio (final / initial kinetic energy) of the column
     of ``n_particles`` for ``law`` in :data:`FIG7_LAWS` or ``"event-driven"``.
 
@@ -211,41 +274,69 @@ def fig7_point(law: str, n_particles: int, alpha: float | None = None, A: float 
         r, m, v = FIG7["radius"], FIG7["mass"], FIG7["velocity"]
         x = [r * (2 * k + 1) for k in range(n)]
         res = event_driven_column(x, [v] * n, r, m, FIG7["e"], plate=0.0)
-        return {"energy_ratio": res.energy_ratio, "status": res.status, "separated": True,
-                "final": res.status == "separated", "finality": res.status,
-                "n_collisions": res.n_collisions, "collapse": res.collapse_time is not None,
-                "wall_time_s": time.perf_counter() - start}
+        return {
+            "energy_ratio": res.energy_ratio,
+            "status": res.status,
+            "separated": True,
+            "final": res.status == "separated",
+            "finality": res.status,
+            "n_collisions": res.n_collisions,
+            "collapse": res.collapse_time is not None,
+            "wall_time_s": time.perf_counter() - start,
+        }
     scene = column_scene(n, law, alpha=alpha, A=A, b=b)
     tc = FIG7["contact_time"]
     settle = SettledRatio(scene.kinetic_energy(), scene.masses, column_time(n), tol)
-    res = simulate(scene, tc * (FINAL_CAP[0] * n + FINAL_CAP[1]),
-                   steps_per_contact=steps_per_contact, stop_when_separated=True,
-                   record_every=10 ** 9, stop_when=settle)
+    res = simulate(
+        scene,
+        tc * (FINAL_CAP[0] * n + FINAL_CAP[1]),
+        steps_per_contact=steps_per_contact,
+        stop_when_separated=True,
+        record_every=10**9,
+        stop_when=settle,
+    )
     if res.status == 1:
         finality = "separated"
     elif res.status == 3:
         finality = "settled"
     elif res.status == 0:
-        finality = (f"not final: still changing at the cap t = {res.t[-1]:.4g} s "
-                    f"({FINAL_CAP[0]:g} np + {FINAL_CAP[1]:g} contact times)")
+        finality = (
+            f"not final: still changing at the cap t = {res.t[-1]:.4g} s "
+            f"({FINAL_CAP[0]:g} np + {FINAL_CAP[1]:g} contact times)"
+        )
     else:
         finality = f"not final: run stopped (status {res.status}): {res.message}"
     orders = sorted({c.order for c in res.contacts if c.order is not None})
-    return {"energy_ratio": res.energy_ratio, "status": res.status, "separated": res.status == 1,
-            "final": res.status in (1, 3), "finality": finality, "message": res.message,
-            "t_end": float(res.t[-1]), "n_steps": res.n_steps,
-            "contact_steps": res.contact_steps, "energy_error": res.energy_error,
-            "order": orders[0] if len(orders) == 1 else (orders or None),
-            "wall_time_s": time.perf_counter() - start}
+    return {
+        "energy_ratio": res.energy_ratio,
+        "status": res.status,
+        "separated": res.status == 1,
+        "final": res.status in (1, 3),
+        "finality": finality,
+        "message": res.message,
+        "t_end": float(res.t[-1]),
+        "n_steps": res.n_steps,
+        "contact_steps": res.contact_steps,
+        "energy_error": res.energy_error,
+        "order": orders[0] if len(orders) == 1 else (orders or None),
+        "wall_time_s": time.perf_counter() - start,
+    }
 
 
 class NotFinal(RuntimeError):
     """A Fig. 7 run whose energy ratio is not final (see :class:`SettledRatio`)."""
 
 
-def matching_order(n_particles: int, target_ratio: float, *, lo: float = 1e-3, hi: float = 0.4,
-                   xtol: float = 2e-4, steps_per_contact: int = 40,
-                   guess: float | None = None) -> float:
+def matching_order(
+    n_particles: int,
+    target_ratio: float,
+    *,
+    lo: float = 1e-3,
+    hi: float = 0.4,
+    xtol: float = 2e-4,
+    steps_per_contact: int = 40,
+    guess: float | None = None,
+) -> float:
     """The fixed order alpha' for which the fractional column of ``n_particles`` has the
     energy ratio ``target_ratio`` (Brent's method on alpha in [lo, hi]; the ratio falls as
     alpha grows). ``guess``: start from a bracket around it (e.g. the neighbour's match).
@@ -275,9 +366,11 @@ def matching_order(n_particles: int, target_ratio: float, *, lo: float = 1e-3, h
     else:
         f_lo, f_hi = f(lo), f(hi)
     if f_lo * f_hi > 0:
-        raise ValueError(f"target ratio {target_ratio:.4g} for np = {n_particles} is not between "
-                         f"the ratios at alpha = {lo} and {hi} ({f_lo + target_ratio:.4g}, "
-                         f"{f_hi + target_ratio:.4g})")
+        raise ValueError(
+            f"target ratio {target_ratio:.4g} for np = {n_particles} is not between "
+            f"the ratios at alpha = {lo} and {hi} ({f_lo + target_ratio:.4g}, "
+            f"{f_hi + target_ratio:.4g})"
+        )
     return float(brentq(f, lo, hi, xtol=xtol))
 
 

@@ -13,6 +13,7 @@ energy ledger (kinetic, gravity, elastic, work absorbed by the contacts, dissipa
   settled); ``message`` says why;
 * ``-1``: failed (``message`` says why); the result holds what was computed before.
 """
+
 from __future__ import annotations
 
 import math
@@ -23,8 +24,16 @@ import numpy as np
 
 from fode.scenes.model import Scene
 
-__all__ = ["ContactInterval", "SceneEvent", "SceneResult", "STATUS_END", "STATUS_SEPARATED",
-           "STATUS_INTERRUPTED", "STATUS_STOPPED", "STATUS_FAILED"]
+__all__ = [
+    "ContactInterval",
+    "SceneEvent",
+    "SceneResult",
+    "STATUS_END",
+    "STATUS_SEPARATED",
+    "STATUS_INTERRUPTED",
+    "STATUS_STOPPED",
+    "STATUS_FAILED",
+]
 
 #: status codes of :class:`SceneResult`
 STATUS_END, STATUS_SEPARATED, STATUS_INTERRUPTED, STATUS_STOPPED, STATUS_FAILED = 0, 1, 2, 3, -1
@@ -73,12 +82,24 @@ class ContactInterval:
         return (self.t_off if self.t_off is not None else t_end) - self.t_on
 
     def as_dict(self) -> dict:
-        return {"pair": self.label, "i": self.i, "j": self.j, "plate": self.plate,
-                "t_on": self.t_on, "t_off": self.t_off, "impact_velocity": self.impact_velocity,
-                "cluster_size": self.cluster_size, "law": self.law, "order": self.order,
-                "max_overlap": self.max_overlap, "work": self.work, "elastic": self.elastic,
-                "dissipated": self.dissipated, "order_changes": [list(c) for c in self.order_changes],
-                "start_overlap": self.start_overlap}
+        return {
+            "pair": self.label,
+            "i": self.i,
+            "j": self.j,
+            "plate": self.plate,
+            "t_on": self.t_on,
+            "t_off": self.t_off,
+            "impact_velocity": self.impact_velocity,
+            "cluster_size": self.cluster_size,
+            "law": self.law,
+            "order": self.order,
+            "max_overlap": self.max_overlap,
+            "work": self.work,
+            "elastic": self.elastic,
+            "dissipated": self.dissipated,
+            "order_changes": [list(c) for c in self.order_changes],
+            "start_overlap": self.start_overlap,
+        }
 
 
 @dataclass
@@ -137,7 +158,7 @@ class SceneResult:
 
     @property
     def energy_error(self) -> float:
-        """max |E_total(t) - E_total(0)| relative to the largest kinetic energy of the run
+        """``max |E_total(t) - E_total(0)|`` relative to the largest kinetic energy of the run
         (the gravitational potential has an arbitrary zero, so it does not set the scale)."""
         e = self.energies
         scale = max(float(np.max(e["kinetic"])), float(np.max(np.abs(e["work"]))), 1e-300)
@@ -150,24 +171,37 @@ class SceneResult:
         return float(k[-1] / k[0]) if k[0] > 0 else math.inf
 
     def active_at(self, t: float) -> list[ContactInterval]:
-        return [c for c in self.contacts
-                if c.t_on <= t and (c.t_off is None or c.t_off > t)]
+        return [c for c in self.contacts if c.t_on <= t and (c.t_off is None or c.t_off > t)]
 
     def summary(self) -> dict:
         e = self.energies
-        return {"scene": self.scene.name, "status": self.status, "message": self.message,
-                "t_end": float(self.t[-1]), "h": self.h, "n_steps": self.n_steps,
-                "nfev": self.nfev, "contact_steps": self.contact_steps,
-                "wall_time_s": self.wall_time, "n_contacts": len(self.contacts),
-                "energy_initial": float(e["total"][0]), "kinetic_final": float(e["kinetic"][-1]),
-                "energy_ratio": self.energy_ratio, "energy_error": self.energy_error,
-                "dissipated_total": float(e["dissipated"][-1]), "warnings": list(self.warnings)}
+        return {
+            "scene": self.scene.name,
+            "status": self.status,
+            "message": self.message,
+            "t_end": float(self.t[-1]),
+            "h": self.h,
+            "n_steps": self.n_steps,
+            "nfev": self.nfev,
+            "contact_steps": self.contact_steps,
+            "wall_time_s": self.wall_time,
+            "n_contacts": len(self.contacts),
+            "energy_initial": float(e["total"][0]),
+            "kinetic_final": float(e["kinetic"][-1]),
+            "energy_ratio": self.energy_ratio,
+            "energy_error": self.energy_error,
+            "dissipated_total": float(e["dissipated"][-1]),
+            "warnings": list(self.warnings),
+        }
 
     def as_dict(self, trajectories: bool = False) -> dict:
-        out = {"summary": self.summary(),
-               "contacts": [c.as_dict() for c in self.contacts],
-               "events": [ev.as_dict() for ev in self.events],
-               "final_positions": self.x[-1].tolist(), "final_velocities": self.v[-1].tolist()}
+        out = {
+            "summary": self.summary(),
+            "contacts": [c.as_dict() for c in self.contacts],
+            "events": [ev.as_dict() for ev in self.events],
+            "final_positions": self.x[-1].tolist(),
+            "final_velocities": self.v[-1].tolist(),
+        }
         if trajectories:
             out["t"] = self.t.tolist()
             out["x"] = self.x.tolist()

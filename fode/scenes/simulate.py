@@ -48,6 +48,7 @@ Ctrl-C: while :func:`simulate` runs in the main thread a first Ctrl-C ends the r
 step in progress and returns the partial :class:`SceneResult` with status 2 (interrupted); a
 second Ctrl-C raises ``KeyboardInterrupt`` at once.
 """
+
 from __future__ import annotations
 
 import math
@@ -64,11 +65,28 @@ from fode.contact.laws import ContactLaw, Fractional, KuwabaraKono, LinearSpring
 from fode.scenes.contacts import RELEASE_EPS, ActiveContacts, Geometry, elastic_energy
 from fode.scenes.model import TOUCH_TOL, Scene
 from fode.scenes.neighbours import particle_pairs, plate_pairs
-from fode.scenes.results import (STATUS_END, STATUS_FAILED, STATUS_INTERRUPTED, STATUS_SEPARATED,
-                                 STATUS_STOPPED, ContactInterval, SceneEvent, SceneResult)
+from fode.scenes.results import (
+    STATUS_END,
+    STATUS_FAILED,
+    STATUS_INTERRUPTED,
+    STATUS_SEPARATED,
+    STATUS_STOPPED,
+    ContactInterval,
+    SceneEvent,
+    SceneResult,
+)
 
-__all__ = ["simulate", "SceneEngine", "SceneResult", "ContactInterval", "SceneEvent",
-           "default_step", "binary_contact_time", "elastic_energy", "RELEASE_EPS"]
+__all__ = [
+    "simulate",
+    "SceneEngine",
+    "SceneResult",
+    "ContactInterval",
+    "SceneEvent",
+    "default_step",
+    "binary_contact_time",
+    "elastic_energy",
+    "RELEASE_EPS",
+]
 
 
 # --------------------------------------------------------------------------- step size
@@ -81,11 +99,11 @@ def binary_contact_time(law: ContactLaw, mass: float, speed: float) -> float:
     if isinstance(law, Fractional):
         a = law.alpha(impact_velocity=speed, cluster_size=1) if callable(law.alpha) else law.alpha
         law = Fractional(law.k, law.c, a)
-        K = law.c ** a * law.k ** (1.0 - a)
+        K = law.c**a * law.k ** (1.0 - a)
         return math.pi * (K / mass) ** (-1.0 / (2.0 - a))
     if isinstance(law, LinearSpringDashpot):
         gamma = law.c / (2 * mass)
-        w2 = law.k / mass - gamma ** 2
+        w2 = law.k / mass - gamma**2
         return math.pi / math.sqrt(w2) if w2 > 0 else math.pi * math.sqrt(mass / law.k)
     if isinstance(law, WaltonBraun):
         return 0.5 * math.pi * (math.sqrt(mass / law.k) + math.sqrt(mass / law.k_unload))
@@ -130,8 +148,9 @@ class Recorder:
     def last_t(self) -> float:
         return self.rows[-1][0]
 
-    def record(self, t: float, x: np.ndarray, v: np.ndarray, y: np.ndarray, z: np.ndarray,
-               contacts: ActiveContacts) -> None:
+    def record(
+        self, t: float, x: np.ndarray, v: np.ndarray, y: np.ndarray, z: np.ndarray, contacts: ActiveContacts
+    ) -> None:
         kinetic = float(0.5 * np.sum(self.m * np.einsum("ik,ik->i", v, v)))
         gravity = float(-np.sum(self.m * (x @ self.grav)))
         elastic = 0.0
@@ -143,8 +162,8 @@ class Recorder:
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """``t``, ``x``, ``v`` and the energies (see :class:`SceneResult`)."""
-        t, x, v, *cols = zip(*self.rows)
-        E = {k: np.array(c) for k, c in zip(("kinetic", "gravity", "elastic", "work"), cols)}
+        t, x, v, *cols = zip(*self.rows, strict=False)
+        E = {k: np.array(c) for k, c in zip(("kinetic", "gravity", "elastic", "work"), cols, strict=False)}
         E["potential"] = E["gravity"] + E["elastic"]
         E["dissipated"] = E["work"] - E["elastic"]
         E["total"] = E["kinetic"] + E["gravity"] + E["work"]
@@ -165,7 +184,7 @@ class _InterruptFlag:
         self.requested = True
         signal.signal(signal.SIGINT, self._previous)  # a second Ctrl-C stops at once
 
-    def __enter__(self) -> "_InterruptFlag":
+    def __enter__(self) -> _InterruptFlag:
         if threading.current_thread() is threading.main_thread():
             try:
                 self._previous = signal.signal(signal.SIGINT, self._handler)
@@ -186,13 +205,18 @@ class _Progress:
     def __init__(self, t_end: float, desc: str) -> None:
         from tqdm import tqdm
 
-        self.scale, unit = next((s, u) for s, u in ((1.0, "s"), (1e-3, "ms"), (1e-6, "us"))
-                                if t_end >= s or s == 1e-6)
+        self.scale, unit = next(
+            (s, u) for s, u in ((1.0, "s"), (1e-3, "ms"), (1e-6, "us")) if t_end >= s or s == 1e-6
+        )
         total = t_end / self.scale
         fmt = "{n:.3g}" if total < 100 else "{n:.4g}"
-        self.bar = tqdm(total=total, desc=desc, leave=False,
-                        bar_format="{desc}: {percentage:3.0f}%|{bar}| t = " + fmt + f" {unit}"
-                        " / {total:.3g} " + unit + " [{elapsed}<{remaining}]")
+        self.bar = tqdm(
+            total=total,
+            desc=desc,
+            leave=False,
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| t = " + fmt + f" {unit}"
+            " / {total:.3g} " + unit + " [{elapsed}<{remaining}]",
+        )
         self.bar.seconds_per_count = self.scale  # lets a caller read the bar in seconds
 
     def update_to(self, t: float) -> None:
@@ -214,10 +238,21 @@ class SceneEngine:
     its release.
     """
 
-    def __init__(self, scene: Scene, h: float, *, method: str = "pece", history: str = "auto",
-                 soe_tol: float = 1e-10, record_every: int = 1,
-                 stop_when_separated: bool = False, max_steps: int = 10_000_000,
-                 stop_when=None, rtol: float | None = None, atol: float | None = None) -> None:
+    def __init__(
+        self,
+        scene: Scene,
+        h: float,
+        *,
+        method: str = "pece",
+        history: str = "auto",
+        soe_tol: float = 1e-10,
+        record_every: int = 1,
+        stop_when_separated: bool = False,
+        max_steps: int = 10_000_000,
+        stop_when=None,
+        rtol: float | None = None,
+        atol: float | None = None,
+    ) -> None:
         from fode.solvers.stepper import CaputoStepper
 
         #: error control (None: fixed step h); h is then the free-flight step's reference
@@ -243,11 +278,13 @@ class SceneEngine:
 
         x0, v0 = scene.positions, scene.velocities
         y0 = np.concatenate([x0.ravel(), v0.ravel()])
-        if history == "auto" and not any(_may_have_memory(law) for law in
-                                         (scene.particle_law, scene.plate_law) if law is not None):
+        if history == "auto" and not any(
+            _may_have_memory(law) for law in (scene.particle_law, scene.plate_law) if law is not None
+        ):
             history = "direct"  # only order-1 components: no memory to compress
-        self.st = CaputoStepper(self.rhs, 0.0, y0, np.ones(2 * self.nd), method=method,
-                                history=history, soe_tol=soe_tol)
+        self.st = CaputoStepper(
+            self.rhs, 0.0, y0, np.ones(2 * self.nd), method=method, history=history, soe_tol=soe_tol
+        )
         self.open_contacts(self.touching_at_start(x0, v0), "start")
 
         # step-loop state: speed/acceleration bounds and the candidate lists
@@ -272,9 +309,9 @@ class SceneEngine:
         """Right-hand side: velocities, accelerations, memory rates, contact power."""
         n, d, nd, C = self.n, self.d, self.nd, self.C
         x = y[:nd].reshape(n, d)
-        v = y[nd:2 * nd].reshape(n, d)
+        v = y[nd : 2 * nd].reshape(n, d)
         dy = np.empty_like(y)
-        dy[:nd] = y[nd:2 * nd]
+        dy[:nd] = y[nd : 2 * nd]
         acc = np.broadcast_to(self.grav, (n, d)).copy()
         if C.n:
             z, zd, nv = C.geometry(x, v)
@@ -291,14 +328,14 @@ class SceneEngine:
             if C.mem_slots.size:
                 dy[C.mem_slots] = zd[C.mem_of]
             dy[C.W] = P * zd
-        dy[nd:2 * nd] = acc.ravel()
+        dy[nd : 2 * nd] = acc.ravel()
         return dy
 
     def state(self):
         """``(y, x, v, z)`` now: the stepper state, positions, velocities, contact overlaps."""
         y = self.st.y
-        x = y[:self.nd].reshape(self.n, self.d)
-        v = y[self.nd:2 * self.nd].reshape(self.n, self.d)
+        x = y[: self.nd].reshape(self.n, self.d)
+        v = y[self.nd : 2 * self.nd].reshape(self.n, self.d)
         z = self.C.geometry(x, v)[0] if self.C.n else np.zeros(0)
         return y, x, v, z
 
@@ -307,14 +344,14 @@ class SceneEngine:
         """Pairs touching at t = 0 that are not separating: their contacts start at t = 0."""
         r, nrm = self.geo.r, self.geo.nrm
         start: list[tuple[int, int, bool, float]] = []
-        for a, b, gap in zip(*particle_pairs(x0, r, margin=self.touch)):
+        for a, b, gap in zip(*particle_pairs(x0, r, margin=self.touch), strict=False):
             if gap <= TOUCH_TOL * (r[a] + r[b]):
                 dx = x0[b] - x0[a]
                 vrel = 0.0 - float(np.dot(v0[b] - v0[a], dx / np.linalg.norm(dx)))
                 if vrel >= 0.0:
                     start.append((int(a), int(b), False, vrel))
         if self.n_plates:
-            for a, p, gap in zip(*plate_pairs(x0, r, self.geo.pts, nrm, margin=self.touch)):
+            for a, p, gap in zip(*plate_pairs(x0, r, self.geo.pts, nrm, margin=self.touch), strict=False):
                 if gap <= TOUCH_TOL * r[a]:
                     vrel = 0.0 - float(np.dot(v0[a], nrm[p]))
                     if vrel >= 0.0:
@@ -353,12 +390,31 @@ class SceneEngine:
             base = scene.plate_law if p else scene.particle_law
             law = base.at_onset(float(vimp), int(sizes[a]))
             order = float(law.alpha) if isinstance(law, Fractional) else None
-            self.records.append(ContactInterval(a, b, p, float(st.t), None, float(vimp),
-                                                int(sizes[a]), law.name or type(law).__name__,
-                                                order, start_overlap=z0))
+            self.records.append(
+                ContactInterval(
+                    a,
+                    b,
+                    p,
+                    float(st.t),
+                    None,
+                    float(vimp),
+                    int(sizes[a]),
+                    law.name or type(law).__name__,
+                    order,
+                    start_overlap=z0,
+                )
+            )
             self.events.append(SceneEvent(float(st.t), kind, len(self.records) - 1))
-            item = {"i": a, "j": b, "plate": p, "law": law, "w": -1, "W": -1,
-                    "rec": len(self.records) - 1, "z0": z0}
+            item = {
+                "i": a,
+                "j": b,
+                "plate": p,
+                "law": law,
+                "w": -1,
+                "W": -1,
+                "rec": len(self.records) - 1,
+                "z0": z0,
+            }
             C.items.append(item)
             if law.memory_order is not None:
                 y0s.append(0.0)
@@ -369,7 +425,7 @@ class SceneEngine:
             owners.append((item, "W"))
         n_old = C.n
         idx = st.add_components(np.array(y0s), np.array(orders))
-        for (item, key), k in zip(owners, np.atleast_1d(idx)):
+        for (item, key), k in zip(owners, np.atleast_1d(idx), strict=False):
             item[key] = int(k)
         if scene.order_scope == "cluster":
             self.switch_cluster_orders(C.items[:n_old], C.items[n_old:])
@@ -380,8 +436,9 @@ class SceneEngine:
         """The newest onset's fractional order replaces the order of every active contact of
         its touching cluster (memory kept, reinterpreted at the new order from each onset)."""
         both = old_items + new_items
-        labels = self.cluster_labels([c["i"] for c in both if not c["plate"]],
-                                     [c["j"] for c in both if not c["plate"]])
+        labels = self.cluster_labels(
+            [c["i"] for c in both if not c["plate"]], [c["j"] for c in both if not c["plate"]]
+        )
         for item in new_items:
             law = item["law"]
             if not (isinstance(law, Fractional) and law.memory_order is not None):
@@ -389,8 +446,13 @@ class SceneEngine:
             cluster = labels[item["i"]]
             for c in old_items:
                 old = c["law"]
-                if (labels[c["i"]] != cluster or not isinstance(old, Fractional)
-                        or old.memory_order is None or old == law or c["w"] < 0):
+                if (
+                    labels[c["i"]] != cluster
+                    or not isinstance(old, Fractional)
+                    or old.memory_order is None
+                    or old == law
+                    or c["w"] < 0
+                ):
                     continue
                 self.st.set_orders([c["w"]], [law.memory_order])
                 c["law"] = law
@@ -406,7 +468,7 @@ class SceneEngine:
         zl = C.law_overlap(z)
         rec.t_off = t_off
         rec.work = float(y[c["W"]])
-        rec.elastic = float(elastic_energy(c["law"], zl[k:k + 1], C.zmax[k:k + 1])[0])
+        rec.elastic = float(elastic_energy(c["law"], zl[k : k + 1], C.zmax[k : k + 1])[0])
         rec.max_overlap = max(rec.max_overlap, float(C.z0[k] + C.zmax[k]), float(z[k]))
 
     def close_contacts(self, ks, z: np.ndarray, kind: str) -> None:
@@ -421,8 +483,7 @@ class SceneEngine:
             self.close_record(k, z, y, float(st.t))
             c = C.items[k]
             if self.release_force and z[k] > C.eps[k]:  # force-free, still overlapping
-                self.free_overlaps[_pair_key(c["i"], c["j"], c["plate"])] = (
-                    c["i"], c["j"], c["plate"])
+                self.free_overlaps[_pair_key(c["i"], c["j"], c["plate"])] = (c["i"], c["j"], c["plate"])
             self.recorder.released_work += self.records[c["rec"]].work
             self.events.append(SceneEvent(float(st.t), kind, c["rec"]))
             drop += [c["W"]] + ([c["w"]] if c["w"] >= 0 else [])
@@ -457,8 +518,9 @@ class SceneEngine:
             out[pw] = -self.geo.plate_gap(x, self.fo_i[pw], self.fo_j[pw])
         return out
 
-    def update_free_overlaps(self, fired_approach: set, fired_clear: set,
-                             x: np.ndarray, v: np.ndarray) -> list[tuple]:
+    def update_free_overlaps(
+        self, fired_approach: set, fired_clear: set, x: np.ndarray, v: np.ndarray
+    ) -> list[tuple]:
         """Force-free overlapping pairs whose events fired: an overlap that reached 0 makes
         an ordinary free pair again; a pair approaching again (``zdot > 0``) while
         overlapping starts a new contact from its present overlap (returned as onsets
@@ -469,13 +531,21 @@ class SceneEngine:
         zr = self.free_overlap(x)
         rate = self.geo.pair_rate(x, v, self.fo_i, self.fo_j, self.fo_plate)
         keys = self.fo_keys
-        approach = ({k for k in range(len(keys)) if keys[k] in fired_approach}
-                    | set(np.flatnonzero((rate > 0.0) & (zr > 0.0)).tolist()))
+        approach = {k for k in range(len(keys)) if keys[k] in fired_approach} | set(
+            np.flatnonzero((rate > 0.0) & (zr > 0.0)).tolist()
+        )
         new, drop = [], {k for k in range(len(keys)) if keys[k] in fired_clear}
         for k in sorted(approach - drop):
             if zr[k] > 0.0:
-                new.append((int(self.fo_i[k]), int(self.fo_j[k]), bool(self.fo_plate[k]),
-                            float(max(rate[k], 0.0)), float(zr[k])))
+                new.append(
+                    (
+                        int(self.fo_i[k]),
+                        int(self.fo_j[k]),
+                        bool(self.fo_plate[k]),
+                        float(max(rate[k], 0.0)),
+                        float(zr[k]),
+                    )
+                )
             drop.add(k)
         drop |= set(np.flatnonzero(zr <= 0.0).tolist())
         if drop:
@@ -545,11 +615,11 @@ class SceneEngine:
             xx = yy[:nd].reshape(n, d)
             out = np.empty(base + 2 * n_fo)
             if ca.size:
-                out[:ca.size] = geo.pair_gap(xx, ca, cb)
+                out[: ca.size] = geo.pair_gap(xx, ca, cb)
             if wa.size:
-                out[ca.size:n_on] = geo.plate_gap(xx, wa, wp)
+                out[ca.size : n_on] = geo.plate_gap(xx, wa, wp)
             if n_rel:
-                vv = yy[nd:2 * nd].reshape(n, d)
+                vv = yy[nd : 2 * nd].reshape(n, d)
                 zz, zd, _ = C.geometry(xx, vv)
                 if release_force:
                     rel = C.forces(yy, zz, zd) + C.eps
@@ -558,13 +628,13 @@ class SceneEngine:
                     rel = np.minimum(rel, zz + C.eps)
                 else:
                     rel = zz + C.eps
-                out[n_on:n_on + n_rel] = rel
+                out[n_on : n_on + n_rel] = rel
                 if n_wb:
-                    out[n_on + n_rel:base] = zd[C.wb]
+                    out[n_on + n_rel : base] = zd[C.wb]
             if n_fo:
-                vv = yy[nd:2 * nd].reshape(n, d)
-                out[base:base + n_fo] = -geo.pair_rate(xx, vv, self.fo_i, self.fo_j, self.fo_plate)
-                out[base + n_fo:] = self.free_overlap(xx)
+                vv = yy[nd : 2 * nd].reshape(n, d)
+                out[base : base + n_fo] = -geo.pair_rate(xx, vv, self.fo_i, self.fo_j, self.fo_plate)
+                out[base + n_fo :] = self.free_overlap(xx)
             return out
 
         return g, n_on, n_rel, base + 2 * n_fo
@@ -596,8 +666,7 @@ class SceneEngine:
         taken = float(rep.h)
         if taken > 0:
             dv = v - self.v_prev
-            self.acc_est = max(float(np.sqrt(np.max(np.einsum("ik,ik->i", dv, dv)))) / taken,
-                               self.g_norm)
+            self.acc_est = max(float(np.sqrt(np.max(np.einsum("ik,ik->i", dv, dv)))) / taken, self.g_norm)
         self.v_prev = v.copy()
         self.budget -= 2.0 * (vmax * taken + self.acc_est * taken * taken)
         if C.n:
@@ -624,14 +693,18 @@ class SceneEngine:
             base = n_ev - 2 * n_fo
             again = self.update_free_overlaps(
                 {fo_keys[k - base] for k in fired if base <= k < base + n_fo},
-                {fo_keys[k - base - n_fo] for k in fired if k >= base + n_fo}, x, v)
+                {fo_keys[k - base - n_fo] for k in fired if k >= base + n_fo},
+                x,
+                v,
+            )
             if again:
                 had_event = True
                 self.open_contacts(again, "re-onset")
                 y, x, v, z = self.state()
         last = st.t >= t_end * (1 - 1e-14)
-        separated = (self.stop_when_separated and C.n == 0 and self.g_norm == 0.0
-                     and _separating(x, v, self.geo.nrm))
+        separated = (
+            self.stop_when_separated and C.n == 0 and self.g_norm == 0.0 and _separating(x, v, self.geo.nrm)
+        )
         if had_event or last or separated or self.step_no % self.record_every == 0:
             self.recorder.record(st.t, x, v, y, z, C)
         self.x, self.v = x, v
@@ -659,8 +732,9 @@ class SceneEngine:
             step = min(s_max, t_end - st.t)
             return st.step(step, events=events, direction=-1.0) if events is not None else st.step(step)
         atol = self.atol if self.atol is not None else self.rtol * self._atol_scale()
-        return st.adaptive_step(t_end, rtol=self.rtol, atol=atol, events=events, direction=-1.0,
-                                max_step=s_max)
+        return st.adaptive_step(
+            t_end, rtol=self.rtol, atol=atol, events=events, direction=-1.0, max_step=s_max
+        )
 
     def _atol_scale(self) -> np.ndarray:
         """Per-component scales for the default ``atol``: the smallest radius for positions
@@ -668,7 +742,7 @@ class SceneEngine:
         r = float(np.min(self.geo.r))
         vs = max(float(np.max(np.abs(self.v))), math.sqrt(max(self.g_norm, 1e-300) * r), 1e-12)
         out = np.full(self.st.y.size, r)
-        out[self.nd:2 * self.nd] = vs
+        out[self.nd : 2 * self.nd] = vs
         return out
 
     def onsets(self, fired: np.ndarray, x: np.ndarray, v: np.ndarray) -> list[tuple]:
@@ -701,9 +775,13 @@ class SceneEngine:
                         status, message = stop
                         break
                     if interrupt.requested:
-                        status, message = STATUS_INTERRUPTED, (
-                            f"interrupted by the user (Ctrl-C) at t = {self.st.t:.6g} of "
-                            f"{t_end:g}; the result holds everything computed up to there")
+                        status, message = (
+                            STATUS_INTERRUPTED,
+                            (
+                                f"interrupted by the user (Ctrl-C) at t = {self.st.t:.6g} of "
+                                f"{t_end:g}; the result holds everything computed up to there"
+                            ),
+                        )
                         break
         finally:
             if bar is not None:
@@ -718,16 +796,42 @@ class SceneEngine:
         for k in range(self.C.n):  # contacts still active at the end
             self.close_record(k, z, y, None)
         t, xs, vs, E = self.recorder.arrays()
-        return SceneResult(self.scene, t, xs, vs, E, self.records, self.events, status, message,
-                           self.h, int(self.st.n_steps), int(self.st.nfev), self.contact_steps,
-                           wall_time, warnings=_validity_warnings(self.records, self.geo.r))
+        return SceneResult(
+            self.scene,
+            t,
+            xs,
+            vs,
+            E,
+            self.records,
+            self.events,
+            status,
+            message,
+            self.h,
+            int(self.st.n_steps),
+            int(self.st.nfev),
+            self.contact_steps,
+            wall_time,
+            warnings=_validity_warnings(self.records, self.geo.r),
+        )
 
 
-def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_contact: int = 50,
-             method: str = "pece", record_every: int = 1, stop_when_separated: bool = False,
-             max_steps: int = 10_000_000, soe_tol: float = 1e-10, history: str = "auto",
-             progress: bool = False, stop_when=None, rtol: float | None = None,
-             atol: float | None = None) -> SceneResult:
+def simulate(
+    scene: Scene,
+    t_end: float,
+    *,
+    h: float | None = None,
+    steps_per_contact: int = 50,
+    method: str = "pece",
+    record_every: int = 1,
+    stop_when_separated: bool = False,
+    max_steps: int = 10_000_000,
+    soe_tol: float = 1e-10,
+    history: str = "auto",
+    progress: bool = False,
+    stop_when=None,
+    rtol: float | None = None,
+    atol: float | None = None,
+) -> SceneResult:
     """Integrate ``scene`` from t = 0 to ``t_end`` with step ``h`` (default
     :func:`default_step`), every contact onset and release a located event.
 
@@ -767,11 +871,19 @@ def simulate(scene: Scene, t_end: float, *, h: float | None = None, steps_per_co
         if not (isinstance(atol, (int, float)) and math.isfinite(atol) and atol > 0):
             raise ValueError(f"atol must be a finite number > 0, got {atol!r}")
     start_clock = time.perf_counter()
-    engine = SceneEngine(scene, h, method=method, history=history, soe_tol=soe_tol,
-                         record_every=record_every, stop_when_separated=stop_when_separated,
-                         max_steps=max_steps, stop_when=stop_when,
-                         rtol=None if rtol is None else float(rtol),
-                         atol=None if atol is None else float(atol))
+    engine = SceneEngine(
+        scene,
+        h,
+        method=method,
+        history=history,
+        soe_tol=soe_tol,
+        record_every=record_every,
+        stop_when_separated=stop_when_separated,
+        max_steps=max_steps,
+        stop_when=stop_when,
+        rtol=None if rtol is None else float(rtol),
+        atol=None if atol is None else float(atol),
+    )
     status, message = engine.run(t_end, progress)
     return engine.result(status, message, time.perf_counter() - start_clock)
 
@@ -787,10 +899,15 @@ def _validity_warnings(records: list[ContactInterval], r: np.ndarray) -> list[st
         r_min = float(r[c.i]) if c.plate else float(min(r[c.i], r[c.j]))
         ratio = c.max_overlap / r_min
         if ratio > LARGE_OVERLAP:
-            why = (" (a fractional contact under a steady load creeps, z ~ t^alpha, without "
-                   "bound)" if c.order is not None and c.order > 0 else "")
-            out.append(f"contact {c.label}: overlap reached {ratio:.3g} x the radius; the contact "
-                       f"laws assume overlaps much smaller than the radii{why}")
+            why = (
+                " (a fractional contact under a steady load creeps, z ~ t^alpha, without bound)"
+                if c.order is not None and c.order > 0
+                else ""
+            )
+            out.append(
+                f"contact {c.label}: overlap reached {ratio:.3g} x the radius; the contact "
+                f"laws assume overlaps much smaller than the radii{why}"
+            )
     return out
 
 

@@ -21,6 +21,7 @@ Contacts are named by their bodies' names (``b1-floor``), the particle's or plat
 from the scene, else ``particles[i]`` / ``plates[j]``. :func:`json_safe` turns any value
 into strict JSON (no Infinity or NaN: ``None``, with the path listed under ``non_finite``).
 """
+
 from __future__ import annotations
 
 import math
@@ -28,8 +29,17 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["scene_summary", "contact_rows", "body_label", "contact_label", "summary_warnings",
-           "json_safe", "flat_summary", "ENERGY_RESIDUAL_WARN", "is_interrupted"]
+__all__ = [
+    "scene_summary",
+    "contact_rows",
+    "body_label",
+    "contact_label",
+    "summary_warnings",
+    "json_safe",
+    "flat_summary",
+    "ENERGY_RESIDUAL_WARN",
+    "is_interrupted",
+]
 
 #: relative energy-balance residual above which a run is reported as inaccurate
 ENERGY_RESIDUAL_WARN = 1e-2
@@ -123,8 +133,11 @@ def is_interrupted(res) -> bool:
     False
     """
     extra = getattr(res, "extra", None) or {}
-    return bool(getattr(res, "interrupted", False) or extra.get("interrupted")
-                or "interrupt" in str(getattr(res, "message", "")).lower())
+    return bool(
+        getattr(res, "interrupted", False)
+        or extra.get("interrupted")
+        or "interrupt" in str(getattr(res, "message", "")).lower()
+    )
 
 
 def _energy_scale(e: dict) -> float:
@@ -217,17 +230,27 @@ def scene_summary(res) -> dict:
     scale = _energy_scale(e)
     k0, k1 = float(e["kinetic"][0]), float(e["kinetic"][-1])
     out: dict[str, Any] = {
-        "scene": scene.name, "status": int(res.status), "message": res.message,
+        "scene": scene.name,
+        "status": int(res.status),
+        "message": res.message,
         "interrupted": is_interrupted(res),
-        "t_end": float(res.t[-1]), "h": float(res.h), "n_steps": int(res.n_steps),
-        "nfev": int(res.nfev), "wall_time_s": float(res.wall_time),
-        "n_particles": scene.n_particles, "n_plates": len(scene.plates),
+        "t_end": float(res.t[-1]),
+        "h": float(res.h),
+        "n_steps": int(res.n_steps),
+        "nfev": int(res.nfev),
+        "wall_time_s": float(res.wall_time),
+        "n_particles": scene.n_particles,
+        "n_plates": len(scene.plates),
         "n_contacts": len(res.contacts),
         "n_active_at_end": sum(c.t_off is None for c in res.contacts),
-        "kinetic_start": k0, "kinetic_end": k1,
-        "gravity_start": float(e["gravity"][0]), "gravity_end": float(e["gravity"][-1]),
-        "elastic_start": float(e["elastic"][0]), "elastic_end": float(e["elastic"][-1]),
-        "mechanical_start": float(mech[0]), "mechanical_end": float(mech[-1]),
+        "kinetic_start": k0,
+        "kinetic_end": k1,
+        "gravity_start": float(e["gravity"][0]),
+        "gravity_end": float(e["gravity"][-1]),
+        "elastic_start": float(e["elastic"][0]),
+        "elastic_end": float(e["elastic"][-1]),
+        "mechanical_start": float(mech[0]),
+        "mechanical_end": float(mech[-1]),
         "dissipated": float(diss[-1]),
         "residual_end": float(resid[-1]),
         "residual_max_abs": float(np.max(np.abs(resid))),
@@ -240,18 +263,27 @@ def scene_summary(res) -> dict:
         out["kinetic_ratio_reason"] = None
     else:
         out["kinetic_ratio"] = None
-        out["kinetic_ratio_reason"] = ("the initial kinetic energy is zero (every particle starts "
-                                       "at rest), so E_kin(end) / E_kin(0) is undefined")
+        out["kinetic_ratio_reason"] = (
+            "the initial kinetic energy is zero (every particle starts "
+            "at rest), so E_kin(end) / E_kin(0) is undefined"
+        )
     notes = []
     if float(np.linalg.norm(scene.gravity)) > 0:
-        notes.append("gravity does work: kinetic energy can grow (potential energy converted), "
-                     "so compare mechanical energies, not kinetic ones")
-    held = [contact_label(scene, c) for c in res.contacts
-            if c.t_off is None and c.order is not None and 0.0 < c.order < 1.0]
+        notes.append(
+            "gravity does work: kinetic energy can grow (potential energy converted), "
+            "so compare mechanical energies, not kinetic ones"
+        )
+    held = [
+        contact_label(scene, c)
+        for c in res.contacts
+        if c.t_off is None and c.order is not None and 0.0 < c.order < 1.0
+    ]
     if held:
-        notes.append(f"{len(held)} fractional contact(s) still active at the end "
-                     f"({', '.join(held[:4])}{', ...' if len(held) > 4 else ''}): their stored "
-                     "energy is not separable from the dissipated one and counts as dissipated")
+        notes.append(
+            f"{len(held)} fractional contact(s) still active at the end "
+            f"({', '.join(held[:4])}{', ...' if len(held) > 4 else ''}): their stored "
+            "energy is not separable from the dissipated one and counts as dissipated"
+        )
     out["notes"] = notes
     out["warnings"] = summary_warnings(res, out)
     return out
@@ -298,15 +330,19 @@ def summary_warnings(res, summary: dict | None = None) -> list[str]:
     else:
         rel, total_diss = s["residual_relative"], s["dissipated"]
     if rel > ENERGY_RESIDUAL_WARN:
-        out.append(f"energy-balance residual {rel:.2g} of the energy scale exceeds "
-                   f"{ENERGY_RESIDUAL_WARN:g}: the step h = {res.h:.3g} s is too coarse for the "
-                   "contacts; decrease --h (or raise steps_per_contact)")
+        out.append(
+            f"energy-balance residual {rel:.2g} of the energy scale exceeds "
+            f"{ENERGY_RESIDUAL_WARN:g}: the step h = {res.h:.3g} s is too coarse for the "
+            "contacts; decrease --h (or raise steps_per_contact)"
+        )
     tol = NEGATIVE_DISSIPATION_TOL * scale
     for c in res.contacts:
         if c.dissipated < -tol:
-            out.append(f"contact {contact_label(res.scene, c)} dissipated {c.dissipated:.3g} J < 0 "
-                       "(a contact cannot create energy): the step is too coarse for it; "
-                       "decrease --h")
+            out.append(
+                f"contact {contact_label(res.scene, c)} dissipated {c.dissipated:.3g} J < 0 "
+                "(a contact cannot create energy): the step is too coarse for it; "
+                "decrease --h"
+            )
     if total_diss < -tol:
         out.append(f"total dissipated work {total_diss:.3g} J < 0: decrease --h")
     return out
@@ -371,8 +407,7 @@ def json_safe(value: Any, _path: str = "", _bad: list | None = None) -> Any:
             return None
         return value
     if isinstance(value, dict):
-        out = {str(k): json_safe(v, f"{_path}.{k}" if _path else str(k), bad)
-               for k, v in value.items()}
+        out = {str(k): json_safe(v, f"{_path}.{k}" if _path else str(k), bad) for k, v in value.items()}
         if top and bad:
             out["non_finite"] = [f"{p} was not finite" for p in bad]
         return out

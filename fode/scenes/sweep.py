@@ -15,6 +15,7 @@ runs:
 A tqdm progress bar follows the completed tasks. :func:`write_results` writes the rows as CSV
 and JSON side by side (``<stem>.csv``, ``<stem>.json``).
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -22,24 +23,26 @@ import csv
 import json
 import math
 import os
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any
 
 __all__ = ["run_sweep", "make_executor", "write_results", "add_executor_arguments"]
 
 
 @contextlib.contextmanager
-def make_executor(workers: int | None = None, scheduler: str | None = None
-                  ) -> Iterator[Executor | None]:
+def make_executor(workers: int | None = None, scheduler: str | None = None) -> Iterator[Executor | None]:
     """Yield a Dask executor (``scheduler`` given), a process pool (``workers`` > 1), or None
     (run in this process)."""
     if scheduler:
         try:
             from dask.distributed import Client
         except ImportError:
-            raise RuntimeError("a --scheduler needs dask.distributed, which is not installed: "
-                               "pip install 'fode[dask]' (or 'dask[distributed]')") from None
+            raise RuntimeError(
+                "a --scheduler needs dask.distributed, which is not installed: "
+                "pip install 'fode[dask]' (or 'dask[distributed]')"
+            ) from None
         client = Client(scheduler)
         try:
             yield client.get_executor()
@@ -57,9 +60,16 @@ def make_executor(workers: int | None = None, scheduler: str | None = None
         yield pool
 
 
-def run_sweep(func: Callable[..., dict], tasks: Sequence[dict], *, executor: Executor | None = None,
-              workers: int | None = None, scheduler: str | None = None, progress: bool = True,
-              desc: str = "sweep") -> list[dict]:
+def run_sweep(
+    func: Callable[..., dict],
+    tasks: Sequence[dict],
+    *,
+    executor: Executor | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+    desc: str = "sweep",
+) -> list[dict]:
     """Run ``func(**task)`` for every task; return ``[{**task, **result}, ...]`` in task order."""
     tasks = [dict(t) for t in tasks]
     results: list[dict | None] = [None] * len(tasks)
@@ -112,8 +122,9 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def write_results(rows: Sequence[dict], out_dir: str | Path, stem: str,
-                  meta: dict | None = None) -> tuple[Path, Path]:
+def write_results(
+    rows: Sequence[dict], out_dir: str | Path, stem: str, meta: dict | None = None
+) -> tuple[Path, Path]:
     """Write ``rows`` to ``out_dir/stem.csv`` (scalar columns) and ``out_dir/stem.json``
     (everything, plus ``meta``); returns both paths."""
     out = Path(out_dir)
@@ -136,7 +147,15 @@ def write_results(rows: Sequence[dict], out_dir: str | Path, stem: str,
 
 def add_executor_arguments(parser) -> None:
     """``--workers N`` and ``--scheduler ADDRESS`` for command lines that run sweeps."""
-    parser.add_argument("--workers", type=int, default=None,
-                        help="local worker processes (default: CPU count; 1 = in-process)")
-    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                        help="Dask scheduler address, e.g. tcp://host:8786 (needs fode[dask])")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local worker processes (default: CPU count; 1 = in-process)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="Dask scheduler address, e.g. tcp://host:8786 (needs fode[dask])",
+    )

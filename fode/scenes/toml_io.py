@@ -71,14 +71,21 @@ or ``alpha = {by = "cluster_size", A = 0.026, b = 0.468, cap = 0.99}``
 touching cluster at the onset). TOML is read with :mod:`tomllib` (Python 3.11+) or ``tomli``
 (3.10). ``fode run --keys`` prints this text; ``fode run --list`` lists the shipped scenes.
 """
+
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 from typing import Any
 
-from fode.contact.laws import (LAW_NAMES, ContactLaw, Fractional, KuwabaraKono,
-                               LinearSpringDashpot, WaltonBraun)
+from fode.contact.laws import (
+    LAW_NAMES,
+    ContactLaw,
+    Fractional,
+    KuwabaraKono,
+    LinearSpringDashpot,
+    WaltonBraun,
+)
 from fode.scenes.model import Particle, Plate, PowerLawOrder, Scene, StepOrder
 
 if sys.version_info >= (3, 11):
@@ -88,8 +95,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 
 __all__ = ["read_scene", "scene_from_dict", "load_scene_file", "law_from_table"]
 
-_TOP = {"name", "gravity", "release", "order_scope", "simulation", "laws", "particles", "plates",
-        "columns"}
+_TOP = {"name", "gravity", "release", "order_scope", "simulation", "laws", "particles", "plates", "columns"}
 _SIM = {"t_end", "h", "stop_when_separated", "steps_per_contact", "record_every", "method", "rtol", "atol"}
 _PARTICLE = {"position", "velocity", "radius", "mass", "name"}
 _PLATE = {"point", "normal", "name"}
@@ -166,11 +172,14 @@ def _check_particle_dims(where: str, p: dict, dim: int | None, why: str) -> None
     if npos is None or nvel is None:
         return  # the Scene's validation names a non-list value
     if dim is not None and npos != dim:
-        raise ValueError(f"{where}.position must have {dim} component(s) (the scene is "
-                         f"{dim}-D: {why}), got {npos}: {p['position']!r}")
+        raise ValueError(
+            f"{where}.position must have {dim} component(s) (the scene is "
+            f"{dim}-D: {why}), got {npos}: {p['position']!r}"
+        )
     if nvel != npos:
-        raise ValueError(f"{where}.velocity must have {npos} component(s) (as its position), "
-                         f"got {nvel}: {p['velocity']!r}")
+        raise ValueError(
+            f"{where}.velocity must have {npos} component(s) (as its position), got {nvel}: {p['velocity']!r}"
+        )
 
 
 def _order(where: str, spec: Any):
@@ -185,9 +194,11 @@ def _order(where: str, spec: Any):
         if by == "cluster_size":
             _unknown(where, spec, {"by", "A", "b", "cap"})
             try:
-                return PowerLawOrder(_number(f"{where}.A", spec.get("A")),
-                                     _number(f"{where}.b", spec.get("b")),
-                                     _number(f"{where}.cap", spec.get("cap", 0.99)))
+                return PowerLawOrder(
+                    _number(f"{where}.A", spec.get("A")),
+                    _number(f"{where}.b", spec.get("b")),
+                    _number(f"{where}.cap", spec.get("cap", 0.99)),
+                )
             except ValueError as exc:
                 raise ValueError(f"{where}: {exc}") from None
         raise ValueError(f"{where}.by must be 'impact_velocity' or 'cluster_size', got {by!r}")
@@ -219,26 +230,27 @@ def law_from_table(where: str, table: dict, release: str = "overlap") -> Contact
         if given == calib:
             p = {key: _number(f"{where}.{key}", table[key]) for key in calib}
             if kind == "linear":
-                return LinearSpringDashpot.from_restitution(p["e"], p["contact_time"], p["mass"],
-                                                            release=release)
+                return LinearSpringDashpot.from_restitution(
+                    p["e"], p["contact_time"], p["mass"], release=release
+                )
             if kind == "kuwabara-kono":
                 from fode.contact.calibration import calibrate_kuwabara_kono
 
-                return calibrate_kuwabara_kono(p["e"], p["contact_time"], p["mass"],
-                                               p["velocity"], release=release)
+                return calibrate_kuwabara_kono(
+                    p["e"], p["contact_time"], p["mass"], p["velocity"], release=release
+                )
             if kind == "walton-braun":
-                return WaltonBraun.from_restitution(p["e"], p["contact_time"], p["mass"],
-                                                    release=release)
+                return WaltonBraun.from_restitution(p["e"], p["contact_time"], p["mass"], release=release)
             if "alpha" not in table:
                 raise ValueError(f"{where}.alpha is required for a fractional law")
-            lin = LinearSpringDashpot.from_restitution(p["e"], p["contact_time"], p["mass"],
-                                                       release=release)
+            lin = LinearSpringDashpot.from_restitution(p["e"], p["contact_time"], p["mass"], release=release)
             return Fractional(lin.k, lin.c, _order(f"{where}.alpha", table["alpha"]))
     except ValueError as exc:
         msg = str(exc)
         raise ValueError(msg if msg.startswith(where) else f"{where}: {msg}") from None
-    raise ValueError(f"{where}: a {kind!r} law needs either {sorted(direct)} or "
-                     f"{sorted(calib)}, got {sorted(given)}")
+    raise ValueError(
+        f"{where}: a {kind!r} law needs either {sorted(direct)} or {sorted(calib)}, got {sorted(given)}"
+    )
 
 
 def scene_from_dict(data: dict, source: str = "scene") -> tuple[Scene, dict]:
@@ -264,17 +276,20 @@ def scene_from_dict(data: dict, source: str = "scene") -> tuple[Scene, dict]:
         raise ValueError(f"{source}: columns must be an array of tables ([[columns]])")
     dim, why = _scene_dim(source, data, raw, raw_plates)
     if columns and dim is not None and dim != 1:
-        raise ValueError(f"{source}: columns[0]: [[columns]] builds a 1-D column (positions "
-                         f"along one axis), but this scene is {dim}-D ({why}); in 2-D and 3-D "
-                         "give each particle as a [[particles]] table")
+        raise ValueError(
+            f"{source}: columns[0]: [[columns]] builds a 1-D column (positions "
+            f"along one axis), but this scene is {dim}-D ({why}); in 2-D and 3-D "
+            "give each particle as a [[particles]] table"
+        )
     for i, p in enumerate(raw):
         where = f"{source}: particles[{i}]"
         p = _entry(where, p, _PARTICLE, {"position", "velocity", "radius", "mass"})
         if p.get("name"):
             where += f" ({p['name']})"
         _check_particle_dims(where, p, dim, why)
-        particles.append(Particle(p["position"], p["velocity"], p["radius"], p["mass"],
-                                  str(p.get("name", ""))))
+        particles.append(
+            Particle(p["position"], p["velocity"], p["radius"], p["mass"], str(p.get("name", "")))
+        )
     for c_i, col in enumerate(columns):
         where = f"{source}: columns[{c_i}]"
         col = _entry(where, col, _COLUMN, {"n", "radius", "mass", "velocity"})
@@ -289,8 +304,15 @@ def scene_from_dict(data: dict, source: str = "scene") -> tuple[Scene, dict]:
         top = max((p.position[0] + p.radius for p in particles), default=0.0) if particles else 0.0
         base = top + bottom + r
         for k in range(n):
-            particles.append(Particle([base + k * (2 * r + gap)], [col["velocity"]], r,
-                                      col["mass"], f"{col.get('name', 'column')}{k}"))
+            particles.append(
+                Particle(
+                    [base + k * (2 * r + gap)],
+                    [col["velocity"]],
+                    r,
+                    col["mass"],
+                    f"{col.get('name', 'column')}{k}",
+                )
+            )
     if not particles:
         raise ValueError(f"{source}: the scene has no particles ([[particles]] or [[columns]])")
     plates = []
@@ -307,10 +329,16 @@ def scene_from_dict(data: dict, source: str = "scene") -> tuple[Scene, dict]:
     elif plates:
         raise ValueError(f"{source}: [laws.plate] is required when the scene has plates")
     try:
-        scene = Scene(particles, particle_law, plates=plates, plate_law=plate_law,
-                      gravity=data.get("gravity"), release=release,
-                      order_scope=data.get("order_scope", "contact"),
-                      name=str(data.get("name", source)))
+        scene = Scene(
+            particles,
+            particle_law,
+            plates=plates,
+            plate_law=plate_law,
+            gravity=data.get("gravity"),
+            release=release,
+            order_scope=data.get("order_scope", "contact"),
+            name=str(data.get("name", source)),
+        )
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
     return scene, dict(sim)

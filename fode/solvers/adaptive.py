@@ -83,10 +83,12 @@ Steps land exactly on ``t_eval`` times and ``t_end``. Events are detected on the
 grid values and located by Brent's method on the step re-taken with its shortened length:
 the state at ``t_n + s`` is the scheme's own step of length ``s``, never an interpolant.
 """
+
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -115,9 +117,16 @@ _GL4_W1 = _GL4_W * (1.0 - _GL4_X)
 _FAR = 32.0
 
 
-def adaptive_requested(method: str, h: float | None, n_steps: int | None, rtol: float | None,
-                       atol: npt.ArrayLike | None, first_step: float | None, max_step: float | None,
-                       t_eval: npt.ArrayLike | None) -> bool:
+def adaptive_requested(
+    method: str,
+    h: float | None,
+    n_steps: int | None,
+    rtol: float | None,
+    atol: npt.ArrayLike | None,
+    first_step: float | None,
+    max_step: float | None,
+    t_eval: npt.ArrayLike | None,
+) -> bool:
     """Whether ``fode.solve`` runs adaptively; ValueError for contradictory arguments."""
     uniform = h is not None or n_steps is not None
     tol_given = rtol is not None or atol is not None
@@ -125,8 +134,10 @@ def adaptive_requested(method: str, h: float | None, n_steps: int | None, rtol: 
     if max_step is not None and max_step != math.inf:
         adaptive_only.append("max_step")
     if uniform and tol_given:
-        raise ValueError("give either a uniform grid (h or n_steps) or tolerances (rtol/atol), not both: "
-                         "h/n_steps fix the steps, rtol/atol ask for error-controlled steps")
+        raise ValueError(
+            "give either a uniform grid (h or n_steps) or tolerances (rtol/atol), not both: "
+            "h/n_steps fix the steps, rtol/atol ask for error-controlled steps"
+        )
     if uniform and adaptive_only:
         raise ValueError(f"{', '.join(adaptive_only)} apply to adaptive runs only (without h or n_steps)")
     if method in UNIFORM_ONLY:
@@ -135,13 +146,16 @@ def adaptive_requested(method: str, h: float | None, n_steps: int | None, rtol: 
             raise ValueError(
                 f"method {method!r} takes no {what}: the FLMMs are convolution quadratures, whose weights "
                 f"exist on uniform grids only; give h or n_steps, or use an adaptive method "
-                f"({', '.join(ADAPTIVE_METHODS)})")
+                f"({', '.join(ADAPTIVE_METHODS)})"
+            )
         return False
     return not uniform
 
 
 # ----------------------------------------------------------------------------- weights ---
-def _moments(far: np.ndarray, near: np.ndarray, length: np.ndarray, a: float) -> tuple[np.ndarray, np.ndarray]:
+def _moments(
+    far: np.ndarray, near: np.ndarray, length: np.ndarray, a: float
+) -> tuple[np.ndarray, np.ndarray]:
     """:func:`interval_moments`, with 4-point Gauss-Legendre on intervals far from ``T``
     (``near >= 32 length``: the integrand's singularity lies 64 half-lengths away, so the rule's
     error is below ``130^-8``)."""
@@ -188,8 +202,8 @@ class _Reduced:
             return f
         out = np.empty(self.m)
         out[: self.n] = f
-        out[self.high] = z[self.n:]
-        out[self.n:] = f[self.high]
+        out[self.high] = z[self.n :]
+        out[self.n :] = f[self.high]
         return out
 
     def lift(self, f: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -198,8 +212,8 @@ class _Reduced:
             return f
         out = np.empty(self.m)
         out[: self.n] = f
-        out[self.high] = z[self.n:]
-        out[self.n:] = f[self.high]
+        out[self.high] = z[self.n :]
+        out[self.n :] = f[self.high]
         return out
 
     def jac(self, t: float, z: np.ndarray) -> np.ndarray:
@@ -232,10 +246,21 @@ class _Step:
 class _Engine:
     """Product integration on a growing non-uniform grid (direct history sums)."""
 
-    def __init__(self, system: _Reduced, method: str, f0: np.ndarray, *, newton_tol: float = 1e-12,
-                 corrector_iterations: int = 1, history: str = "soe", span: float = 1.0,
-                 min_lag: float | None = None, soe_tol: float = 1e-12, rtol: float = 1e-6,
-                 atol: np.ndarray | float = 1e-9):
+    def __init__(
+        self,
+        system: _Reduced,
+        method: str,
+        f0: np.ndarray,
+        *,
+        newton_tol: float = 1e-12,
+        corrector_iterations: int = 1,
+        history: str = "soe",
+        span: float = 1.0,
+        min_lag: float | None = None,
+        soe_tol: float = 1e-12,
+        rtol: float = 1e-6,
+        atol: np.ndarray | float = 1e-9,
+    ):
         if history not in ("soe", "direct"):
             raise ValueError(f"history must be 'soe' or 'direct', got {history!r}")
         self.sys = system
@@ -302,7 +327,7 @@ class _Engine:
         if self.groups:
             p = self.p
             k = n - p  # window intervals before the new one
-            tt = self.t[p: n + 1]
+            tt = self.t[p : n + 1]
             far = T - tt
             near = np.empty(k + 1)
             near[:k] = T - tt[1:]
@@ -311,7 +336,7 @@ class _Engine:
             length[:k] = self.L[p:n]
             length[k] = h
             z0 = self.sys.z0
-            Fh = self.F[p: n + 1]
+            Fh = self.F[p : n + 1]
             decay = None if self.kernel is None else np.exp(-self.kernel.lam * (T - self.t[p]))
             for g, (a, idx) in enumerate(self.groups):
                 m0, m1 = _moments(far, near, length, a)
@@ -355,8 +380,9 @@ class _Engine:
                 fP = f_used
             elif self.method == "pi-trap":
                 guess = pred if np.all(np.isfinite(pred)) else yn
-                y, f, ok = solve_implicit_stage(fun, T, base, c1, guess, self.jac, self.stats,
-                                                tol=self.newton_tol, scale=self.scale)
+                y, f, ok = solve_implicit_stage(
+                    fun, T, base, c1, guess, self.jac, self.stats, tol=self.newton_tol, scale=self.scale
+                )
             else:  # pi-rect
                 y = pred
                 f = fun(T, y)
@@ -366,7 +392,7 @@ class _Engine:
             else:
                 hp = self.L[n - 1]
                 dd = ((f - fn) / h - (fn - self.F[n - 1]) / hp) / (h + hp)
-                est = dd * h ** self.q_pow * self.q
+                est = dd * h**self.q_pow * self.q
                 if self.method == "pece":
                     est = est + c1 * (fP - f)
             if self.method == "pi-trap" and ok and np.all(np.isfinite(est)):
@@ -375,8 +401,9 @@ class _Engine:
         ok = ok and bool(np.all(np.isfinite(y)) and np.all(np.isfinite(f)))
         return _Step(T, h, y, f, est, ok)
 
-    def _stiff_filter(self, T: float, y: np.ndarray, f: np.ndarray, c1: np.ndarray, est: np.ndarray
-                      ) -> np.ndarray:
+    def _stiff_filter(
+        self, T: float, y: np.ndarray, f: np.ndarray, c1: np.ndarray, est: np.ndarray
+    ) -> np.ndarray:
         """The error in ``y`` caused by a defect ``est`` of the implicit stage
         ``y = base + c1 f(T, y)``: ``(I - diag(c1) J)^(-1) est`` (Shampine's filter, as in
         Radau5); without it a stiff decaying mode would be resolved as if it were active."""
@@ -429,7 +456,11 @@ class _Engine:
             if self.method == "pi-rect":
                 self.U = E[:, None] * self.U + (A0 + A1)[:, None] * self.F[p][None, :]
             else:
-                self.U = E[:, None] * self.U + A0[:, None] * self.F[p][None, :] + A1[:, None] * self.F[p + 1][None, :]
+                self.U = (
+                    E[:, None] * self.U
+                    + A0[:, None] * self.F[p][None, :]
+                    + A1[:, None] * self.F[p + 1][None, :]
+                )
             self.p = p + 1
 
 
@@ -446,8 +477,9 @@ def _check_t_eval(t_eval: npt.ArrayLike | None, t0: float, t_end: float) -> np.n
     if not np.all(np.isfinite(te)):
         raise ValueError("t_eval must hold finite times")
     if te[0] < t0 or te[-1] > t_end or np.any(te < t0) or np.any(te > t_end):
-        raise ValueError(f"t_eval must lie within t_span = ({t0:g}, {t_end:g}), got values in "
-                         f"[{te.min():g}, {te.max():g}]")
+        raise ValueError(
+            f"t_eval must lie within t_span = ({t0:g}, {t_end:g}), got values in [{te.min():g}, {te.max():g}]"
+        )
     if np.any(np.diff(te) <= 0):
         raise ValueError("t_eval must be sorted in strictly increasing order")
     return te
@@ -461,23 +493,35 @@ def _check_step_arg(value: Any, name: str, span: float, allow_inf: bool) -> floa
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a positive number, got {value!r}") from None
     if not (v > 0) or (not allow_inf and not math.isfinite(v)) or math.isnan(v):
-        raise ValueError(f"{name} must be a positive {'number' if allow_inf else 'finite number'}, got {value!r}")
+        raise ValueError(
+            f"{name} must be a positive {'number' if allow_inf else 'finite number'}, got {value!r}"
+        )
     if name == "first_step" and v > span:
         raise ValueError(f"first_step must not exceed the span t_end - t0 = {span:g}, got {v!r}")
     return v
 
 
-def solve_adaptive(prob: CaputoProblem, method: str, *, rtol: float | None = None,
-                   atol: npt.ArrayLike | None = None, first_step: float | None = None,
-                   max_step: float | None = math.inf, t_eval: npt.ArrayLike | None = None,
-                   events: Callable[..., Any] | Sequence[Callable[..., Any]] | None = None,
-                   history: str = "soe", **options: Any) -> FodeResult:
+def solve_adaptive(
+    prob: CaputoProblem,
+    method: str,
+    *,
+    rtol: float | None = None,
+    atol: npt.ArrayLike | None = None,
+    first_step: float | None = None,
+    max_step: float | None = math.inf,
+    t_eval: npt.ArrayLike | None = None,
+    events: Callable[..., Any] | Sequence[Callable[..., Any]] | None = None,
+    history: str = "soe",
+    **options: Any,
+) -> FodeResult:
     """Adaptive run of ``method`` (see the module docstring); called by :func:`fode.solve`.
 
     ``history`` is ``"soe"`` (default: exact window plus exponential sums) or ``"direct"``
     (exact sums over every interval, ``O(n)`` per step; for checks)."""
     if method not in ADAPTIVE_METHODS:  # pragma: no cover - fode.solve checks first
-        raise ValueError(f"method must be one of {', '.join(ADAPTIVE_METHODS)} for an adaptive run, got {method!r}")
+        raise ValueError(
+            f"method must be one of {', '.join(ADAPTIVE_METHODS)} for an adaptive run, got {method!r}"
+        )
     t0, t_end = prob.t0, prob.t_end
     span = t_end - t0
     rtol = DEFAULT_RTOL if rtol is None else rtol
@@ -505,12 +549,28 @@ def solve_adaptive(prob: CaputoProblem, method: str, *, rtol: float | None = Non
     n = prob.n
     f0u = check_fun_output(prob.fun(t0, prob.y0[0].copy()), n, t0)
     if not np.all(np.isfinite(f0u)):
-        return FodeResult(t=np.array([t0]), y=prob.y0[0][:, None].copy(), status=-1,
-                          message=f"fun(t0, y0) is not finite at t = {t0:g}", nfev=1, method=method,
-                          alpha=prob.alpha, t_events=[np.empty(0) for _ in specs] if specs else None,
-                          y_events=[np.empty((0, n)) for _ in specs] if specs else None)
-    eng = _Engine(system, method, system.lift(f0u, system.z0), newton_tol=newton_tol, corrector_iterations=int(mu),
-                  history=history, span=span, rtol=rtol, atol=atol_z)
+        return FodeResult(
+            t=np.array([t0]),
+            y=prob.y0[0][:, None].copy(),
+            status=-1,
+            message=f"fun(t0, y0) is not finite at t = {t0:g}",
+            nfev=1,
+            method=method,
+            alpha=prob.alpha,
+            t_events=[np.empty(0) for _ in specs] if specs else None,
+            y_events=[np.empty((0, n)) for _ in specs] if specs else None,
+        )
+    eng = _Engine(
+        system,
+        method,
+        system.lift(f0u, system.z0),
+        newton_tol=newton_tol,
+        corrector_iterations=int(mu),
+        history=history,
+        span=span,
+        rtol=rtol,
+        atol=atol_z,
+    )
     eng.set_start(t0)
     eng.stats.nfev += 1
     a_min = float(np.min(system.alpha))
@@ -565,18 +625,23 @@ def solve_adaptive(prob: CaputoProblem, method: str, *, rtol: float | None = Non
         pending = (step, err) if err <= 1 else None
         if pending is None:
             nrejected += 1
-            h, step, rej, err = select_first_step(trial, ctrl.reject(first_step, err), exponent=2 * a_min,
-                                                  h_max=h_max, h_min=min_step(t0))
+            h, step, rej, err = select_first_step(
+                trial, ctrl.reject(first_step, err), exponent=2 * a_min, h_max=h_max, h_min=min_step(t0)
+            )
             nrejected += rej
             pending = None if h is None else (step, err)
     else:
-        h, step, rej, err = select_first_step(trial, h_guess, exponent=2 * a_min, h_max=h_max, h_min=min_step(t0))
+        h, step, rej, err = select_first_step(
+            trial, h_guess, exponent=2 * a_min, h_max=h_max, h_min=min_step(t0)
+        )
         nrejected += rej
         pending = None if h is None else (step, err)
     if pending is None:
         status = -1
-        message = (f"no first step could meet the tolerance: the step fell below the minimum "
-                   f"{min_step(t0):.3g} at t = {t0:.10g}")
+        message = (
+            f"no first step could meet the tolerance: the step fell below the minimum "
+            f"{min_step(t0):.3g} at t = {t0:.10g}"
+        )
     h_next: float | None = None  # set by the controller after the first (pending) step
     with np.errstate(over="ignore", invalid="ignore"):
         while status == 0:
@@ -594,10 +659,15 @@ def solve_adaptive(prob: CaputoProblem, method: str, *, rtol: float | None = Non
                     h_next = ctrl.reject(step.h, err)
                     if h_next < min_step(t):
                         status = -1
-                        why = ("the solution or its error estimate is not finite" if not math.isfinite(err)
-                               else "the error estimate stays above the tolerance")
-                        message = (f"step size fell below the minimum {min_step(t):.3g} at t = {t:.10g} ({why}: "
-                                   f"a finite-time blow-up or a singularity); the {eng.n} steps before it are kept")
+                        why = (
+                            "the solution or its error estimate is not finite"
+                            if not math.isfinite(err)
+                            else "the error estimate stays above the tolerance"
+                        )
+                        message = (
+                            f"step size fell below the minimum {min_step(t):.3g} at t = {t:.10g} ({why}: "
+                            f"a finite-time blow-up or a singularity); the {eng.n} steps before it are kept"
+                        )
                     continue
             # accepted
             t_old = eng.t_now
@@ -632,17 +702,33 @@ def solve_adaptive(prob: CaputoProblem, method: str, *, rtol: float | None = Non
         t_out = np.array(out_t)
         y_out = np.array(out_y).reshape(-1, n).T.copy()
     return FodeResult(
-        t=t_out, y=y_out, status=status, message=message, nfev=eng.stats.nfev, njev=eng.stats.njev,
-        nsteps=eng.n, nrejected=nrejected,
+        t=t_out,
+        y=y_out,
+        status=status,
+        message=message,
+        nfev=eng.stats.nfev,
+        njev=eng.stats.njev,
+        nsteps=eng.n,
+        nrejected=nrejected,
         t_events=[np.array(v) for v in t_events] if specs else None,
         y_events=[np.array(v).reshape(-1, n) for v in y_events] if specs else None,
-        method=method, alpha=prob.alpha,
+        method=method,
+        alpha=prob.alpha,
     )
 
 
-def _events_in_step(eng: _Engine, specs: list[EventSpec], hits: list[tuple[int, str]], t_old: float,
-                    step: _Step, y_old: np.ndarray, g_old: np.ndarray, n: int, t_events: list[list[float]],
-                    y_events: list[list[np.ndarray]]) -> tuple[float, _Step | None] | None:
+def _events_in_step(
+    eng: _Engine,
+    specs: list[EventSpec],
+    hits: list[tuple[int, str]],
+    t_old: float,
+    step: _Step,
+    y_old: np.ndarray,
+    g_old: np.ndarray,
+    n: int,
+    t_events: list[list[float]],
+    y_events: list[list[np.ndarray]],
+) -> tuple[float, _Step | None] | None:
     """Locate this step's roots by re-taking it with shortened lengths; record them in time order.
     Returns ``(s, step_to_commit)`` for a terminal event (``None`` for a stop at ``t_old``), else None."""
     h = step.h

@@ -52,9 +52,8 @@ the run itself, whatever the first step was.
 weights are cached only for the current node (a retried step), so the cache holds at most
 ``_DIRECT_CACHE`` history-length vectors.
 """
-from __future__ import annotations
 
-import math
+from __future__ import annotations
 
 import numpy as np
 
@@ -253,7 +252,7 @@ class CaputoMemory:
         if self.L:
             w0 = self._w0
             rows = 2 * (self.nw + 1)
-            self.H[1:1 + rows] = self.H[w0:w0 + rows]
+            self.H[1 : 1 + rows] = self.H[w0 : w0 + rows]
         self.L = 0
         self.kernel = None
         self.absorbed_span = 0.0
@@ -279,7 +278,7 @@ class CaputoMemory:
         """
         self.nw = 0
         self._reserve(self._w0 + 2)
-        self.H[self._w0:self._w0 + 2] = f
+        self.H[self._w0 : self._w0 + 2] = f
 
     def set_current_left(self, f: np.ndarray) -> None:
         """``f`` jumped at the current node: set the value going forward.
@@ -305,7 +304,7 @@ class CaputoMemory:
         r = self._w0 + 2 * (self.nw + 1)
         if r + 2 > self.H.shape[0]:
             self._reserve(r + 2)
-        self.H[r:r + 2] = f
+        self.H[r : r + 2] = f
         self.nw += 1
         self.node += 1
         if self.soe:
@@ -332,8 +331,8 @@ class CaputoMemory:
         if drop:
             w0 = self._w0
             rows = 2 * (self.nw + 1 - drop)
-            self.H[w0:w0 + rows] = self.H[w0 + 2 * drop:w0 + 2 * drop + rows]
-            self._dlen[:self.nw - drop] = self._dlen[drop:self.nw]
+            self.H[w0 : w0 + rows] = self.H[w0 + 2 * drop : w0 + 2 * drop + rows]
+            self._dlen[: self.nw - drop] = self._dlen[drop : self.nw]
             self.nw -= drop
             self._cache.clear()
 
@@ -372,7 +371,7 @@ class CaputoMemory:
             return
         w0 = self._w0
         rows = 2 * (self.nw - m + 1)
-        self.H[w0:w0 + rows] = self.H[w0 + 2 * m:w0 + 2 * m + rows]
+        self.H[w0 : w0 + rows] = self.H[w0 + 2 * m : w0 + 2 * m + rows]
         self.wlen = self.wlen[m:]
         self._wspan = sum(self.wlen)
         self.nw -= m
@@ -395,16 +394,16 @@ class CaputoMemory:
         H = np.zeros((max(self.H.shape[0], w0_new + rows_w + 2), self.ncols))
         H[0] = self.H[0]
         if old is not None:
-            U = self.H[1:1 + self.L]
+            U = self.H[1 : 1 + self.L]
             H[1] = U[0]  # tail
             lo = max(old.k_lo, new.k_lo)
             hi = min(old.k_hi, new.k_hi)
             if hi >= lo:
-                H[2 + lo - new.k_lo:2 + hi - new.k_lo + 1] = U[1 + lo - old.k_lo:1 + hi - old.k_lo + 1]
+                H[2 + lo - new.k_lo : 2 + hi - new.k_lo + 1] = U[1 + lo - old.k_lo : 1 + hi - old.k_lo + 1]
             if new.k_lo < old.k_lo:  # nodes below the old range: lam x was negligible, like the tail
-                H[2:2 + old.k_lo - new.k_lo] = U[0]
+                H[2 : 2 + old.k_lo - new.k_lo] = U[0]
             # nodes above the old range start at zero (their contribution is below tol e^-8)
-        H[w0_new:w0_new + rows_w] = self.H[w0_old:w0_old + rows_w]
+        H[w0_new : w0_new + rows_w] = self.H[w0_old : w0_old + rows_w]
         self.H = H
         self.kernel = new
         self.L = L_new
@@ -421,9 +420,9 @@ class CaputoMemory:
         w0 = self._w0
         U = self.H[1:w0]
         if jump:  # every FL_j and FR_j row
-            F = self.H[w0:w0 + 2 * m + 2]
+            F = self.H[w0 : w0 + 2 * m + 2]
         else:  # FL_j = FR_j for j >= 1: the FL rows of nodes 0 .. m carry everything
-            F = self.H[w0:w0 + 2 * m + 1:2]
+            F = self.H[w0 : w0 + 2 * m + 1 : 2]
         U *= E2
         nf = self.ncols
         step = max(16, _GEMM_SIZE // (U.shape[0] * F.shape[0]))
@@ -433,7 +432,7 @@ class CaputoMemory:
             tmp = np.empty((U.shape[0], step))
             for c0 in range(0, nf, step):
                 c1 = min(c0 + step, nf)
-                out = tmp[:, :c1 - c0]
+                out = tmp[:, : c1 - c0]
                 np.matmul(A, F[:, c0:c1], out=out)
                 U[:, c0:c1] += out
         self.absorbed_span += sum(lens)
@@ -454,8 +453,8 @@ class CaputoMemory:
             decay = _exp_neg(lam[:, None] * r)
             if jump:
                 A = np.zeros((lam.size, 2 * m + 2))
-                A[:, 0:2 * m:2] = A0 * decay  # FL_j, j = 0 .. m-1
-                A[:, 3:2 * m + 2:2] = A1 * decay  # FR_{j+1}
+                A[:, 0 : 2 * m : 2] = A0 * decay  # FL_j, j = 0 .. m-1
+                A[:, 3 : 2 * m + 2 : 2] = A1 * decay  # FR_{j+1}
             else:
                 A = np.zeros((lam.size, m + 1))
                 A[:, :m] = A0 * decay
@@ -485,8 +484,11 @@ class CaputoMemory:
             column (scalars when all orders are equal).
         """
         if self.soe:
-            if self.kernel is not None and self.absorbed_span + self._wspan + h > self.kernel.max_lag \
-                    and self.kernel.max_lag < self.max_lag:
+            if (
+                self.kernel is not None
+                and self.absorbed_span + self._wspan + h > self.kernel.max_lag
+                and self.kernel.max_lag < self.max_lag
+            ):
                 need = self.absorbed_span + self._wspan + h
                 self._set_kernel(_aligned(self.kernel.covering(max_lag=min(self.max_lag, 4.0 * need))))
             key = (self.wlen, h)
@@ -498,7 +500,7 @@ class CaputoMemory:
             if len(self._cache) >= (_CACHE if self.soe else _DIRECT_CACHE):
                 self._cache.clear()
             self._cache[key] = w
-        P = w.C @ self.H[:w.R]
+        P = w.C @ self.H[: w.R]
         if len(self.orders) > 1:
             P = P[self.oi, self._ar]
         return P, w
@@ -527,8 +529,8 @@ class CaputoMemory:
             C[:, 1:w0] = (self._Wo * _exp_neg(self.kernel.lam * far[0])[:, None]).T
         for q, order in enumerate(self.orders):
             m0, m1 = interval_moments(far, near, order)
-            C[q, w0:w0 + 2 * nw:2] = (m0 - m1)[:nw]  # FL_j: left node of interval j
-            C[q, w0 + 3:w0 + 2 * nw + 2:2] = m1[:nw]  # FR_j: right node of interval j - 1
+            C[q, w0 : w0 + 2 * nw : 2] = (m0 - m1)[:nw]  # FL_j: left node of interval j
+            C[q, w0 + 3 : w0 + 2 * nw + 2 : 2] = m1[:nw]  # FR_j: right node of interval j - 1
             cP[q], cL[q], cR[q] = m0[nw], m0[nw] - m1[nw], m1[nw]
         if k == 1:
             return _Weights(C[0], R, float(cP[0]), float(cL[0]), float(cR[0]))

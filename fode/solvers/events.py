@@ -17,10 +17,11 @@ Rules (documented so they can be tested):
 * roots are located with Brent's method on the re-taken step: the solution at ``t_old + s``
   is recomputed by the scheme with the exact shortened step, never interpolated.
 """
+
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy.optimize import brentq
@@ -83,7 +84,9 @@ class EventSpec:
         elif isinstance(terminal, (int, np.integer)) and terminal > 0:
             self.max_count = int(terminal)
         else:
-            raise ValueError(f"events[{index}].terminal must be a bool or a positive integer, got {terminal!r}")
+            raise ValueError(
+                f"events[{index}].terminal must be a bool or a positive integer, got {terminal!r}"
+            )
         direction = float(getattr(fun, "direction", 0.0))
         if not np.isfinite(direction):
             raise ValueError(f"events[{index}].direction must be a finite number, got {direction!r}")
@@ -136,11 +139,14 @@ def _as_event_value(value, label: str, t: float) -> float:
     (several elements, a non-numeric or complex value, NaN) is a ``ValueError`` naming the event."""
     arr = np.asarray(value)
     if arr.dtype.kind not in "biuf":
-        raise ValueError(f"{label} must return a real number, got {value!r} of type "
-                         f"{type(value).__name__} at t = {t:g}")
+        raise ValueError(
+            f"{label} must return a real number, got {value!r} of type {type(value).__name__} at t = {t:g}"
+        )
     if arr.size != 1:
-        raise ValueError(f"{label} must return a real number (or an array of one element), "
-                         f"got an array of shape {arr.shape} at t = {t:g}")
+        raise ValueError(
+            f"{label} must return a real number (or an array of one element), "
+            f"got an array of shape {arr.shape} at t = {t:g}"
+        )
     out = float(arr.reshape(()))
     if math.isnan(out):
         raise ValueError(f"{label} returned NaN at t = {t:g}")
@@ -185,8 +191,9 @@ def _allowed(direction: float, going_up: bool) -> bool:
     return direction == 0 or (direction > 0 and going_up) or (direction < 0 and not going_up)
 
 
-def find_crossings(specs: Sequence[EventSpec], g_old: np.ndarray, g_new: np.ndarray,
-                   first_step: bool) -> list[tuple[int, str]]:
+def find_crossings(
+    specs: Sequence[EventSpec], g_old: np.ndarray, g_new: np.ndarray, first_step: bool
+) -> list[tuple[int, str]]:
     """Events with a root in the step ``(t_old, t_new]``, by the rules of the module docstring.
 
     Parameters
@@ -283,5 +290,6 @@ def locate_root(g_of_s: Callable[[float], float], length: float, g_start: float,
         return 0.0
     if g_end == 0.0:
         return length
-    return brentq(g_of_s, 0.0, length, xtol=4 * np.finfo(float).eps * length, rtol=4 * np.finfo(float).eps,
-                  maxiter=200)
+    return brentq(
+        g_of_s, 0.0, length, xtol=4 * np.finfo(float).eps * length, rtol=4 * np.finfo(float).eps, maxiter=200
+    )

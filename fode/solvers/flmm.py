@@ -37,6 +37,7 @@ bounded but carries a slowly decaying ``(-1)^n`` oscillation; ``pi-trap``, whose
 positive, and ``flmm-bdf2`` (:class:`FLMMBDF2`, the BDF2 generating function) damp it. Use one
 of those for such problems.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -48,8 +49,17 @@ from .newton import numerical_jacobian
 from .pi_methods import PITrapezoid, _per_component
 from .starting_weights import MAX_INVERSE_NORM, exponent_set, flmm_order
 
-__all__ = ["FLMMTrapezoid", "FLMMBDF2", "cq_trapezoid_weights", "cq_bdf2_weights", "starting_exponents",
-           "starting_weights", "exponent_set", "flmm_order", "MAX_INVERSE_NORM"]
+__all__ = [
+    "FLMMTrapezoid",
+    "FLMMBDF2",
+    "cq_trapezoid_weights",
+    "cq_bdf2_weights",
+    "starting_exponents",
+    "starting_weights",
+    "exponent_set",
+    "flmm_order",
+    "MAX_INVERSE_NORM",
+]
 
 
 def cq_trapezoid_weights(alpha: float, n: int) -> np.ndarray:
@@ -140,7 +150,9 @@ class FLMMTrapezoid(PITrapezoid):
         else:
             J = np.atleast_2d(np.asarray(self.jac(t, y), dtype=float))
             if J.shape != (y.size, y.size):
-                raise ValueError(f"jac(t, y) must return an array of shape ({y.size}, {y.size}), got {J.shape}")
+                raise ValueError(
+                    f"jac(t, y) must return an array of shape ({y.size}, {y.size}), got {J.shape}"
+                )
         self.stats.njev += 1
         return J
 
@@ -169,7 +181,7 @@ class FLMMTrapezoid(PITrapezoid):
             M = np.eye(s * n)
             for m in range(s):
                 for j in range(s):
-                    M[m * n:(m + 1) * n, j * n:(j + 1) * n] -= C[m, j + 1][:, None] * J[j]
+                    M[m * n : (m + 1) * n, j * n : (j + 1) * n] -= C[m, j + 1][:, None] * J[j]
             delta = -scipy.linalg.solve(M, G.ravel(), check_finite=False).reshape(s, n)
             Y = Y + delta
             F = np.array([np.asarray(fun(t[i + 1], Y[i]), dtype=float) for i in range(s)])

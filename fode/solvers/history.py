@@ -12,6 +12,7 @@ Several kernels can share one stream of ``f`` (PECE needs the rectangle and the 
 kernels of the same history), and every kernel has one column per component (orders may
 differ by component).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -136,7 +137,7 @@ class OnlineConvolution:
         q = j + 1
         end = min(j - j % self.block + self.block, self.N + 1)
         if q < end:
-            self.H_rows[q:end] += self.K_rows[1:end - j] * f_j
+            self.H_rows[q:end] += self.K_rows[1 : end - j] * f_j
         if q % self.block == 0:
             self.close_block(q)
 
@@ -166,13 +167,13 @@ class OnlineConvolution:
         m = stop - q
         if m * s <= 4096 or m <= 8:  # a few outputs: direct sums are cheaper than an FFT
             lags = np.arange(q, stop)[:, None] - np.arange(q - s, q)[None, :]  # (m, s)
-            block = self.F[q - s:q]
+            block = self.F[q - s : q]
             H = self.H
             for k in range(self.K.shape[0]):
                 H[k, q:stop] += np.einsum("msc,sc->mc", self.K[k][lags], block)
             return
         nfft = scipy.fft.next_fast_len(s + m, real=True)
-        fs = scipy.fft.rfft(self.F[q - s:q], n=nfft, axis=0)
+        fs = scipy.fft.rfft(self.F[q - s : q], n=nfft, axis=0)
         key = (s, nfft)
         cached = self._spectra.get(key)
         H = self.H
@@ -182,6 +183,6 @@ class OnlineConvolution:
             else:
                 spectrum = scipy.fft.rfft(self.K[k, : s + m], n=nfft, axis=0)
             conv = scipy.fft.irfft(spectrum * fs, n=nfft, axis=0)
-            H[k, q:stop] += conv[s:s + m]
+            H[k, q:stop] += conv[s : s + m]
         if cached is None and s <= _FFT_CACHE_MAX_LEVEL:
             self._spectra[key] = scipy.fft.rfft(self.K[:, : s + m], n=nfft, axis=1)

@@ -5,9 +5,10 @@ the size of the initial data), not an absolute 1e-6 as in Garrappa's codes, whos
 stalls the error of the implicit methods near 1e-6; a problem posed in small units (overlaps
 of micrometres) converges as tightly as the same problem in units of one.
 """
+
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import scipy.linalg
@@ -38,8 +39,9 @@ class NewtonStats:
         self.njev = 0
 
 
-def numerical_jacobian(fun: Callable, t: float, y: np.ndarray, f: np.ndarray,
-                       scale: float = 1.0) -> np.ndarray:
+def numerical_jacobian(
+    fun: Callable, t: float, y: np.ndarray, f: np.ndarray, scale: float = 1.0
+) -> np.ndarray:
     r"""Forward-difference Jacobian :math:`\partial f / \partial y` at ``(t, y)``.
 
     Column ``i`` is :math:`(f(t, y + \delta_i e_i) - f) / \delta_i` with
@@ -92,10 +94,19 @@ def numerical_jacobian(fun: Callable, t: float, y: np.ndarray, f: np.ndarray,
     return J
 
 
-def solve_implicit_stage(fun: Callable, t: float, base: np.ndarray, c: np.ndarray,
-                         y_guess: np.ndarray, jac: Callable | None, stats: NewtonStats, *,
-                         tol: float = 1e-12, scale: float = 1.0, max_iter: int = 30
-                         ) -> tuple[np.ndarray, np.ndarray, bool]:
+def solve_implicit_stage(
+    fun: Callable,
+    t: float,
+    base: np.ndarray,
+    c: np.ndarray,
+    y_guess: np.ndarray,
+    jac: Callable | None,
+    stats: NewtonStats,
+    *,
+    tol: float = 1e-12,
+    scale: float = 1.0,
+    max_iter: int = 30,
+) -> tuple[np.ndarray, np.ndarray, bool]:
     r"""Solve :math:`G(y) = y - \mathrm{base} - c \odot f(t, y) = 0` by simplified Newton.
 
     The Jacobian :math:`I - \mathrm{diag}(c) J_f` is formed once (at the guess) and reused;

@@ -17,18 +17,18 @@ re-taken step enters through an interpolant in the step length
 (:meth:`UniformScheme._retake_sums`), so one root-finder evaluation costs ``O(1)`` in the
 length of the history.
 """
+
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
+from scipy.special import gamma
 
 from .history import OnlineConvolution
 from .newton import NewtonStats, solve_implicit_stage
 from .problem import CaputoProblem
-from scipy.special import gamma
-
 from .weights import pi_weights_at, rectangle_weights, trapezoid_first_correction, trapezoid_weights
 
 __all__ = ["UniformScheme", "PIRectangle", "PECE", "PITrapezoid"]
@@ -46,8 +46,10 @@ _DONE = "The solver successfully reached the end of the integration interval."
 
 
 def _nonfinite_message(t: float, n: int) -> str:
-    return (f"the solution became non-finite at t = {t:.10g} (diverging or finite-time blow-up); "
-            f"the {n - 1} steps before it are kept")
+    return (
+        f"the solution became non-finite at t = {t:.10g} (diverging or finite-time blow-up); "
+        f"the {n - 1} steps before it are kept"
+    )
 
 
 class UniformScheme:
@@ -86,7 +88,7 @@ class UniformScheme:
         self.alpha = prob.alpha
         self.stats = NewtonStats()
         self.options = options
-        self.hpow = h ** prob.alpha
+        self.hpow = h**prob.alpha
         rows = np.empty((n_steps + 1, len(self.kernels_needed), prob.alpha.size))  # the history's layout
         for i, name in enumerate(self.kernels_needed):  # filled in place: no stacked copy
             rows[:, i] = self._kernel(name)
@@ -145,8 +147,14 @@ class UniformScheme:
     def sync(self) -> None:
         """Make the history complete for every step taken (a fast path may defer folds)."""
 
-    def advance(self, k: int, stop: int, Y: np.ndarray, times: np.ndarray,
-                monitor: Callable[[int], bool] | None = None) -> tuple[int, int, str]:
+    def advance(
+        self,
+        k: int,
+        stop: int,
+        Y: np.ndarray,
+        times: np.ndarray,
+        monitor: Callable[[int], bool] | None = None,
+    ) -> tuple[int, int, str]:
         """Take steps ``k .. stop-1`` into ``Y`` (rows ``< k`` hold the values so far).
 
         After each accepted step ``monitor(n, t_n)`` (if given) may return ``True`` to stop. Returns
@@ -158,10 +166,16 @@ class UniformScheme:
             t = t0 + h * n if n != N else t_end  # = times[n] (no list of the grid: memory)
             y, f, ok = self.step(n, t, Y[n - 1])
             if not ok:
-                return n - 1, -1, f"Newton iteration did not converge at t = {t:.10g}; steps before it are kept"
+                return (
+                    n - 1,
+                    -1,
+                    f"Newton iteration did not converge at t = {t:.10g}; steps before it are kept",
+                )
             # one reduction: a NaN or infinity anywhere in y makes the sum non-finite (a
             # non-finite f_n shows in y_{n+1}, whose step then stops)
-            if not math.isfinite(y.sum()) and not np.all(np.isfinite(y)):  # (huge finite values can overflow the sum)
+            if not math.isfinite(y.sum()) and not np.all(
+                np.isfinite(y)
+            ):  # (huge finite values can overflow the sum)
                 return n - 1, -1, _nonfinite_message(t, n)
             Y[n] = y
             self.commit(n, f)
@@ -276,8 +290,10 @@ class UniformScheme:
         """``(a, mask, Gamma(a+1), Gamma(a+2), h^a)`` for each distinct order (cached)."""
         groups = getattr(self, "_groups", None)
         if groups is None:
-            groups = [(float(a), self.alpha == a, float(gamma(a + 1.0)), float(gamma(a + 2.0)),
-                       float(self.h ** a)) for a in np.unique(self.alpha)]
+            groups = [
+                (float(a), self.alpha == a, float(gamma(a + 1.0)), float(gamma(a + 2.0)), float(self.h**a))
+                for a in np.unique(self.alpha)
+            ]
             self._groups = groups
         return groups
 
@@ -357,7 +373,7 @@ class UniformScheme:
         F = self.F
         out = np.empty((qs.size, self.alpha.size))
         for i, q in enumerate(qs):
-            w = c[q - m:q + 1][::-1].copy()  # lags q-j for j = 0..m
+            w = c[q - m : q + 1][::-1].copy()  # lags q-j for j = 0..m
             w[0] += corr[q]
             w[m] = -corr[q - m]
             out[i] = np.einsum("jc,jc->c", w, F[: m + 1])
@@ -482,7 +498,7 @@ class PECE(UniformScheme):
         gs = k  # first step whose f is not folded yet (the history is complete before it)
         pend: list[float] = []
         r0 = k - k % G
-        rows = Hf[2 * r0:2 * (r0 + G)].tolist()  # this group's history rows, as floats
+        rows = Hf[2 * r0 : 2 * (r0 + G)].tolist()  # this group's history rows, as floats
         status, message, last = 0, _DONE, stop - 1
         nfev = 0
         for n in range(k, stop):
@@ -523,10 +539,12 @@ class PECE(UniformScheme):
             pend.append(fv)
             q = n + 1
             if q % G == 0:
-                if len(pend) == G:  # a whole group: one product into its own later rows and the rest of its block
+                if (
+                    len(pend) == G
+                ):  # a whole group: one product into its own later rows and the rest of its block
                     end = min(q - (q - 1) % r + r - 1, N + 1)  # the end of n's block
                     g0 = q - G
-                    Hf[2 * g0:2 * end] += M[: 2 * (end - g0)] @ arr(pend)
+                    Hf[2 * g0 : 2 * end] += M[: 2 * (end - g0)] @ arr(pend)
                 else:
                     self._gs = gs
                     self._fold_pending(n)
@@ -534,7 +552,7 @@ class PECE(UniformScheme):
                 gs = q
                 if q % r == 0:
                     conv.close_block(q)
-                rows = Hf[2 * q:2 * (q + G)].tolist()
+                rows = Hf[2 * q : 2 * (q + G)].tolist()
                 r0 = q
             if monitor is not None:
                 self._gs, self._done = gs, n
@@ -543,7 +561,7 @@ class PECE(UniformScheme):
                     break
                 if self._gs != gs:  # the monitor synchronised the history: re-read this group
                     gs, pend = self._gs, []
-                    rows = Hf[2 * r0:2 * (r0 + G)].tolist()
+                    rows = Hf[2 * r0 : 2 * (r0 + G)].tolist()
         self.stats.nfev += nfev
         self._gs = gs
         self._fold_pending(last)
@@ -573,7 +591,7 @@ class PECE(UniformScheme):
         for j in range(getattr(self, "_gs", upto + 1), upto + 1):
             end = min(j - j % conv.block + conv.block, self.N + 1)
             if j + 1 < end:
-                conv.H_rows[j + 1:end] += conv.K_rows[1:end - j] * conv.F[j]
+                conv.H_rows[j + 1 : end] += conv.K_rows[1 : end - j] * conv.F[j]
         self._gs = upto + 1
 
     def sync(self):
@@ -635,8 +653,9 @@ class PITrapezoid(UniformScheme):
         self.scale = float(np.max(np.abs(prob.y0)))  # the size of the initial data (may be 0)
 
     def _implicit(self, t, base, c, guess):
-        return solve_implicit_stage(self.prob.fun, t, base, c, guess, self.jac, self.stats,
-                                    tol=self.newton_tol, scale=self.scale)
+        return solve_implicit_stage(
+            self.prob.fun, t, base, c, guess, self.jac, self.stats, tol=self.newton_tol, scale=self.scale
+        )
 
     def step(self, n, t, y_prev):
         base = self.conv.current(n)[0]

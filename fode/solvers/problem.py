@@ -3,11 +3,12 @@
 Every check raises a ``ValueError`` that names the parameter and its allowed range, so a
 user never meets a silent NaN or a silently assumed zero derivative.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -85,8 +86,9 @@ class CaputoProblem:
         return out
 
 
-def validate_orders(alpha, n: int | None = None, *, low_open: float = 0.0, high: float = 2.0,
-                    name: str = "alpha") -> np.ndarray:
+def validate_orders(
+    alpha, n: int | None = None, *, low_open: float = 0.0, high: float = 2.0, name: str = "alpha"
+) -> np.ndarray:
     """Orders as a float array in ``(low_open, high]``; a scalar is broadcast to ``n``.
 
     Parameters
@@ -192,7 +194,9 @@ def validate_problem(fun: Callable, t_span, y0, alpha) -> CaputoProblem:
     if not (math.isfinite(t0) and math.isfinite(t_end)):
         raise ValueError(f"t_span must be finite, got ({t0}, {t_end})")
     if not t_end > t0:
-        raise ValueError(f"t_span must satisfy t_end > t0 (reversed or empty spans are not allowed), got ({t0}, {t_end})")
+        raise ValueError(
+            f"t_span must satisfy t_end > t0 (reversed or empty spans are not allowed), got ({t0}, {t_end})"
+        )
     y = np.asarray(y0, dtype=float)
     if y.ndim == 0:
         y = y.reshape(1, 1)
@@ -214,8 +218,10 @@ def validate_problem(fun: Callable, t_span, y0, alpha) -> CaputoProblem:
             f"needs the initial derivative (it is never assumed zero)"
         )
     if y.shape[0] > 2:
-        raise ValueError(f"y0 may hold at most y(t0) and y'(t0) (orders are at most 2), got {y.shape[0]} rows")
-    return CaputoProblem(fun=fun, t0=t0, t_end=t_end, y0=y[:max(need, 1)].copy(), alpha=a)
+        raise ValueError(
+            f"y0 may hold at most y(t0) and y'(t0) (orders are at most 2), got {y.shape[0]} rows"
+        )
+    return CaputoProblem(fun=fun, t0=t0, t_end=t_end, y0=y[: max(need, 1)].copy(), alpha=a)
 
 
 def check_fun_output(value, n: int, t: float) -> np.ndarray:

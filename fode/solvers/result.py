@@ -1,4 +1,5 @@
 """The result of :func:`fode.solve`, shaped like ``scipy.integrate.solve_ivp``'s."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -39,6 +40,8 @@ class FodeResult:
         return self.status >= 0
 
     def __repr__(self) -> str:  # short: the arrays can be long
-        return (f"FodeResult(method={self.method!r}, status={self.status}, message={self.message!r}, "
-                f"nsteps={self.nsteps}, nrejected={self.nrejected}, nfev={self.nfev}, t=[{self.t[0]:g} .. {self.t[-1]:g}], "
-                f"y.shape={self.y.shape})")
+        return (
+            f"FodeResult(method={self.method!r}, status={self.status}, message={self.message!r}, "
+            f"nsteps={self.nsteps}, nrejected={self.nrejected}, nfev={self.nfev}, t=[{self.t[0]:g} .. {self.t[-1]:g}], "
+            f"y.shape={self.y.shape})"
+        )

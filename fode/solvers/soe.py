@@ -25,6 +25,7 @@ moments serves components of different orders. Because the lattice is fixed, a k
 widened or narrowed (:meth:`SOEKernel.covering`) by adding or dropping whole nodes; the nodes
 kept are the same numbers, so exponential moments accumulated with the old range stay valid.
 """
+
 from __future__ import annotations
 
 import math
@@ -128,7 +129,7 @@ class SOEKernel:
         """Lattice points ``u_k`` of the explicit nodes."""
         return self.du * np.arange(self.k_lo, self.k_hi + 1)
 
-    def covering(self, min_lag: float | None = None, max_lag: float | None = None) -> "SOEKernel":
+    def covering(self, min_lag: float | None = None, max_lag: float | None = None) -> SOEKernel:
         """The kernel on the same lattice whose range is ``[min_lag, max_lag]``.
 
         Parameters

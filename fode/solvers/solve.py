@@ -4,10 +4,12 @@ It validates the problem, runs a scheme step by step, stops with ``status = -1``
 every step computed) when the solution turns non-finite, and owns all event handling
 (detection on the grid values, location by re-taking the step, terminal stops).
 """
+
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -26,8 +28,13 @@ def _schemes() -> dict[str, type[UniformScheme]]:
     from .flmm import FLMMBDF2, FLMMTrapezoid
     from .pi_methods import PECE, PIRectangle, PITrapezoid
 
-    return {"pi-rect": PIRectangle, "pece": PECE, "pi-trap": PITrapezoid, "flmm-trap": FLMMTrapezoid,
-            "flmm-bdf2": FLMMBDF2}
+    return {
+        "pi-rect": PIRectangle,
+        "pece": PECE,
+        "pi-trap": PITrapezoid,
+        "flmm-trap": FLMMTrapezoid,
+        "flmm-bdf2": FLMMBDF2,
+    }
 
 
 METHODS = ("pi-rect", "pece", "pi-trap", "flmm-trap", "flmm-bdf2")
@@ -70,11 +77,24 @@ def grid_times(t0: float, t_end: float, h: float, N: int) -> np.ndarray:
     return times
 
 
-def solve(fun: Callable[..., Any], t_span: Sequence[float], y0: npt.ArrayLike, alpha: npt.ArrayLike, *,
-          h: float | None = None, n_steps: int | None = None, method: str = "pece",
-          events: Callable[..., Any] | Sequence[Callable[..., Any]] | None = None, block: int = 64,
-          rtol: float | None = None, atol: npt.ArrayLike | None = None, first_step: float | None = None,
-          max_step: float = math.inf, t_eval: npt.ArrayLike | None = None, **options: Any) -> FodeResult:
+def solve(
+    fun: Callable[..., Any],
+    t_span: Sequence[float],
+    y0: npt.ArrayLike,
+    alpha: npt.ArrayLike,
+    *,
+    h: float | None = None,
+    n_steps: int | None = None,
+    method: str = "pece",
+    events: Callable[..., Any] | Sequence[Callable[..., Any]] | None = None,
+    block: int = 64,
+    rtol: float | None = None,
+    atol: npt.ArrayLike | None = None,
+    first_step: float | None = None,
+    max_step: float = math.inf,
+    t_eval: npt.ArrayLike | None = None,
+    **options: Any,
+) -> FodeResult:
     """Solve the Caputo system ``D^{alpha_i} y_i(t) = f_i(t, y(t))`` on ``t_span``.
 
     Parameters
@@ -119,12 +139,23 @@ def solve(fun: Callable[..., Any], t_span: Sequence[float], y0: npt.ArrayLike, a
     unknown = set(options) - _OPTIONS[method]
     if unknown:
         allowed = ", ".join(sorted(_OPTIONS[method])) or "none"
-        raise ValueError(f"unknown option(s) {', '.join(sorted(unknown))} for method {method!r} (allowed: {allowed})")
+        raise ValueError(
+            f"unknown option(s) {', '.join(sorted(unknown))} for method {method!r} (allowed: {allowed})"
+        )
     from .adaptive import adaptive_requested, solve_adaptive
 
     if adaptive_requested(method, h, n_steps, rtol, atol, first_step, max_step, t_eval):
-        return solve_adaptive(prob, method, rtol=rtol, atol=atol, first_step=first_step, max_step=max_step,
-                              t_eval=t_eval, events=events, **options)
+        return solve_adaptive(
+            prob,
+            method,
+            rtol=rtol,
+            atol=atol,
+            first_step=first_step,
+            max_step=max_step,
+            t_eval=t_eval,
+            events=events,
+            **options,
+        )
     h, N = _grid(prob.t0, prob.t_end, h, n_steps)
     specs = prepare_events(events)
 
@@ -134,9 +165,16 @@ def solve(fun: Callable[..., Any], t_span: Sequence[float], y0: npt.ArrayLike, a
     scheme = _schemes()[method](prob, h, N, block=block, **options)
     scheme.stats.nfev += 1
     if not np.all(np.isfinite(f0)):
-        return FodeResult(t=np.array([t0]), y=prob.y0[0][:, None].copy(), status=-1,
-                          message=f"fun(t0, y0) is not finite at t = {t0:g}", nfev=1, method=method, h=h,
-                          alpha=prob.alpha)
+        return FodeResult(
+            t=np.array([t0]),
+            y=prob.y0[0][:, None].copy(),
+            status=-1,
+            message=f"fun(t0, y0) is not finite at t = {t0:g}",
+            nfev=1,
+            method=method,
+            h=h,
+            alpha=prob.alpha,
+        )
     scheme.start(f0)
 
     Y = np.empty((N + 1, n))
@@ -146,7 +184,12 @@ def solve(fun: Callable[..., Any], t_span: Sequence[float], y0: npt.ArrayLike, a
         if specs:
             last, status, message, stop, t_events, y_events = _march_with_events(scheme, specs, Y, times)
         else:
-            (last, status, message), stop, t_events, y_events = scheme.advance(1, N + 1, Y, times), None, [], []
+            (last, status, message), stop, t_events, y_events = (
+                scheme.advance(1, N + 1, Y, times),
+                None,
+                [],
+                [],
+            )
 
     t_grid = times[: last + 1]
     y_out = Y[: last + 1]
@@ -154,19 +197,27 @@ def solve(fun: Callable[..., Any], t_span: Sequence[float], y0: npt.ArrayLike, a
         t_grid = np.append(t_grid, stop[0])
         y_out = np.vstack([y_out, stop[1]])
     return FodeResult(
-        t=t_grid, y=np.ascontiguousarray(y_out.T), status=status, message=message,
-        nfev=scheme.stats.nfev, njev=scheme.stats.njev, nsteps=int(len(t_grid) - 1),
+        t=t_grid,
+        y=np.ascontiguousarray(y_out.T),
+        status=status,
+        message=message,
+        nfev=scheme.stats.nfev,
+        njev=scheme.stats.njev,
+        nsteps=int(len(t_grid) - 1),
         t_events=[np.array(v) for v in t_events] if specs else None,
         y_events=[np.array(v).reshape(-1, n) for v in y_events] if specs else None,
-        method=method, h=h, alpha=prob.alpha,
+        method=method,
+        h=h,
+        alpha=prob.alpha,
     )
 
 
 _Stop = tuple[float, np.ndarray]  # (t, y) of a terminal event
 
 
-def _march_with_events(scheme: UniformScheme, specs: list[EventSpec], Y: np.ndarray, times: np.ndarray
-                       ) -> tuple[int, int, str, _Stop | None, list[list[float]], list[list[np.ndarray]]]:
+def _march_with_events(
+    scheme: UniformScheme, specs: list[EventSpec], Y: np.ndarray, times: np.ndarray
+) -> tuple[int, int, str, _Stop | None, list[list[float]], list[list[np.ndarray]]]:
     """The step loop when events are watched: after each step the event functions are evaluated
     on the new grid value (the scheme stops at a non-finite value before they see it), and a
     sign change is located by :func:`_handle_events`.
@@ -189,7 +240,7 @@ def _march_with_events(scheme: UniformScheme, specs: list[EventSpec], Y: np.ndar
         for fun, spec in funs:  # (EventSpec.__call__ inlined: this runs after every step)
             v = fun(t, y)
             g_new.append(v if isinstance(v, float) and v == v else spec.value(v, t))
-        for a, b in zip(g_old, g_new):  # the common case: no zero and no sign change
+        for a, b in zip(g_old, g_new, strict=False):  # the common case: no zero and no sign change
             if a == 0.0 or b == 0.0 or (a < 0.0) != (b < 0.0):
                 break
         else:
@@ -199,9 +250,19 @@ def _march_with_events(scheme: UniformScheme, specs: list[EventSpec], Y: np.ndar
         # narrower than its use; lists are what this hot loop builds)
         hits = find_crossings(specs, g_old, g_new, first_step=(k == 1))  # type: ignore[arg-type]
         if hits:
-            stop = _handle_events(scheme, specs, hits, k, float(times[k - 1]), float(times[k] - times[k - 1]),
-                                  Y[k - 1], y.copy(),
-                                  g_old, t_events, y_events)
+            stop = _handle_events(
+                scheme,
+                specs,
+                hits,
+                k,
+                float(times[k - 1]),
+                float(times[k] - times[k - 1]),
+                Y[k - 1],
+                y.copy(),
+                g_old,
+                t_events,
+                y_events,
+            )
             if stop is not None:
                 return True
         g_old = g_new
@@ -215,9 +276,19 @@ def _march_with_events(scheme: UniformScheme, specs: list[EventSpec], Y: np.ndar
     return last, status, message, stop, t_events, y_events
 
 
-def _handle_events(scheme: UniformScheme, specs: list[EventSpec], hits: list[tuple[int, str]], k: int,
-                   t_old: float, h: float, y_old: np.ndarray, y_new: np.ndarray, g_old: list[float],
-                   t_events: list[list[float]], y_events: list[list[np.ndarray]]) -> _Stop | None:
+def _handle_events(
+    scheme: UniformScheme,
+    specs: list[EventSpec],
+    hits: list[tuple[int, str]],
+    k: int,
+    t_old: float,
+    h: float,
+    y_old: np.ndarray,
+    y_new: np.ndarray,
+    g_old: list[float],
+    t_events: list[list[float]],
+    y_events: list[list[np.ndarray]],
+) -> _Stop | None:
     """Locate the roots of this step; record them in time order; return the terminal stop or None."""
     # The state at ``t_old + s`` is the scheme's step of length ``s`` (the weights of that exact
     # step), made continuous with the grid at both ends. PECE (whose stored f values are the
@@ -244,7 +315,7 @@ def _handle_events(scheme: UniformScheme, specs: list[EventSpec], hits: list[tup
             continue
         g = specs[i]
 
-        def g_of_s(s: float, g: EventSpec = g) -> float:
+        def g_of_s(s: float, g: EventSpec = g, i: int = i) -> float:
             if s <= 0.0:
                 return g_old[i]
             return g(t_old + s, state(s))

@@ -26,6 +26,7 @@ fractional differential equations", J. Comput. Appl. Math. 186, 2006):
   of ``A`` while ``||V^{-1}||_1 <= MAX_INVERSE_NORM``; the exponents it drops bound the order
   (see :func:`flmm_order`).
 """
+
 from __future__ import annotations
 
 import functools
@@ -35,8 +36,15 @@ import numpy as np
 import scipy.signal
 from scipy.special import gamma as gamma_fn
 
-__all__ = ["MAX_INVERSE_NORM", "inverse_norm", "exponent_set", "starting_exponents", "starting_weights", "amplification",
-           "flmm_order"]
+__all__ = [
+    "MAX_INVERSE_NORM",
+    "inverse_norm",
+    "exponent_set",
+    "starting_exponents",
+    "starting_weights",
+    "amplification",
+    "flmm_order",
+]
 
 #: largest accepted ``||V^{-1}||_1``: the float64 rows (``n >= _EXACT_ROWS``) and the rounding
 #: of ``f_0..f_s`` then stay near rounding level in the starting sums

@@ -17,10 +17,12 @@ error estimate can use them:
   ``h^(p+1)``): for small ``a`` the first step must be tiny (``~ tol^(1/(2a))``) and the controller
   then grows the steps geometrically (a graded mesh).
 """
+
 from __future__ import annotations
 
 import math
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -80,8 +82,16 @@ class PIController:
         I controller ``h (1/err)^(1/k)``).
     """
 
-    def __init__(self, order: float, *, safety: float = 0.8, fac_min: float = 0.2, fac_max: float = 5.0,
-                 k1: float = 0.7, k2: float = 0.4):
+    def __init__(
+        self,
+        order: float,
+        *,
+        safety: float = 0.8,
+        fac_min: float = 0.2,
+        fac_max: float = 5.0,
+        k1: float = 0.7,
+        k2: float = 0.4,
+    ):
         if not (order > 0 and math.isfinite(order)):
             raise ValueError(f"order must be a positive number, got {order!r}")
         if not (0 < safety <= 1):
@@ -117,9 +127,16 @@ class PIController:
         return h * min(0.9, max(self.fac_min, fac))
 
 
-def select_first_step(trial: Callable[[float], tuple[float, Any]], h_guess: float, *, exponent: float,
-                      h_max: float, h_min: float, safety: float = 0.8, max_tries: int = 60
-                      ) -> tuple[float | None, Any, int, float]:
+def select_first_step(
+    trial: Callable[[float], tuple[float, Any]],
+    h_guess: float,
+    *,
+    exponent: float,
+    h_max: float,
+    h_min: float,
+    safety: float = 0.8,
+    max_tries: int = 60,
+) -> tuple[float | None, Any, int, float]:
     """First step by trial steps, for an error that behaves like ``C h^exponent``.
 
     ``trial(h)`` takes the step and returns ``(err, payload)`` (``err`` the error norm, ``inf``

@@ -59,11 +59,12 @@ interval. With the past taken as it is stored, the predictor's local error is
   for ``a = b = 0.7``) and is ``Gamma(a+b+1)/(Gamma(b+1) Gamma(a+2))`` times ``d^P`` (0.85,
   0.88).
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 from scipy.optimize import brentq
@@ -133,9 +134,19 @@ class CaputoStepper:
         ``soe_tol * (lag / max_lag)``).
     """
 
-    def __init__(self, fun: Callable, t0: float, y0, alpha, *, history: str = "auto",
-                 soe_tol: float = 1e-10, min_lag: float | None = None, max_lag: float = 1e3,
-                 method: str = "pece"):
+    def __init__(
+        self,
+        fun: Callable,
+        t0: float,
+        y0,
+        alpha,
+        *,
+        history: str = "auto",
+        soe_tol: float = 1e-10,
+        min_lag: float | None = None,
+        max_lag: float = 1e3,
+        method: str = "pece",
+    ):
         if not callable(fun):
             raise ValueError("fun must be a callable fun(t, y)")
         if method != "pece":
@@ -284,7 +295,9 @@ class CaputoStepper:
             f = np.asarray(self.fun(self.t, self.y), dtype=float)
             self.nfev += 1
             if f.shape != self.y.shape:
-                raise ValueError(f"fun(t, y) must return an array of shape {self.y.shape}, got {f.shape} at t = {self.t:g}")
+                raise ValueError(
+                    f"fun(t, y) must return an array of shape {self.y.shape}, got {f.shape} at t = {self.t:g}"
+                )
             self._f = f
             self._f_stale = False
             ff = f if self._fi is None else f[self._fi]
@@ -359,7 +372,9 @@ class CaputoStepper:
 
     def _check_shape(self, v: np.ndarray, T: float) -> None:
         if v.shape != self.y.shape:
-            raise ValueError(f"fun(t, y) must return an array of shape {self.y.shape}, got {v.shape} at t = {T:g}")
+            raise ValueError(
+                f"fun(t, y) must return an array of shape {self.y.shape}, got {v.shape} at t = {T:g}"
+            )
 
     def accept(self, attempt: StepAttempt | None = None) -> None:
         """Commit ``attempt`` (default: the latest one), made from the current state.
@@ -369,8 +384,10 @@ class CaputoStepper:
         """
         att = self._last if attempt is None else attempt
         if att is None or att._owner is not self or att._version != self._version:
-            raise ValueError("attempt must be made from the current state (no step committed "
-                             "and no component changed since)")
+            raise ValueError(
+                "attempt must be made from the current state (no step committed "
+                "and no component changed since)"
+            )
         if not att.finite:
             raise ValueError(f"cannot accept a non-finite step (from t = {att.t_start:.10g} to {att.t:.10g})")
         self._commit(att)
@@ -457,8 +474,14 @@ class CaputoStepper:
                 s_root = s_hi
             else:
                 tol = 4 * np.finfo(float).eps * max(h, abs(self.t))
-                s_root = brentq(lambda s: g_at(s, i) if s > 0 else g0[i], 0.0, s_hi, xtol=tol,
-                                rtol=4 * np.finfo(float).eps, maxiter=200)
+                s_root = brentq(
+                    lambda s, i=i: g_at(s, i) if s > 0 else g0[i],
+                    0.0,
+                    s_hi,
+                    xtol=tol,
+                    rtol=4 * np.finfo(float).eps,
+                    maxiter=200,
+                )
                 # end just past the root: move right until the sign has changed
                 step_right = tol
                 while s_root < s_hi:
@@ -474,9 +497,18 @@ class CaputoStepper:
         return end, fired
 
     # ------------------------------------------------------------ adaptive stepping ---
-    def advance(self, t_target: float, *, rtol: float = 1e-6, atol=1e-9, events: Callable | None = None,
-                direction=0, first_step: float | None = None, max_step: float = math.inf,
-                max_steps: int | None = None) -> StepReport:
+    def advance(
+        self,
+        t_target: float,
+        *,
+        rtol: float = 1e-6,
+        atol=1e-9,
+        events: Callable | None = None,
+        direction=0,
+        first_step: float | None = None,
+        max_step: float = math.inf,
+        max_steps: int | None = None,
+    ) -> StepReport:
         """Step with error control to ``t_target`` exactly, or to the earliest event root.
 
         Each step's local error estimate (``StepAttempt.error``, the predictor-corrector
@@ -520,18 +552,35 @@ class CaputoStepper:
                 break
             if atol_a.size != self.y.size:  # components changed during the run (only via events)
                 atol_a = np.broadcast_to(atol_a[:1] if atol_a.size else np.array([1e-9]), self.y.size)
-            fired, rej = self._adaptive_step(t_target, rtol_f, atol_a, events, direction, first_step, max_step)
+            fired, rej = self._adaptive_step(
+                t_target, rtol_f, atol_a, events, direction, first_step, max_step
+            )
             first_step = None
             nrej += rej
             if self.status < 0 or fired.size:
                 break
         status = self.status if self.status < 0 else (1 if fired.size else 0)
         message = self.message if status < 0 else ("an event occurred" if status == 1 else "t_target reached")
-        return StepReport(self.t, self.t - t_start, fired=fired, status=status, message=message,
-                          n_steps=self.n_steps - n0, n_rejected=nrej)
+        return StepReport(
+            self.t,
+            self.t - t_start,
+            fired=fired,
+            status=status,
+            message=message,
+            n_steps=self.n_steps - n0,
+            n_rejected=nrej,
+        )
 
-    def adaptive_step(self, t_limit: float, *, rtol: float = 1e-6, atol=1e-9, events: Callable | None = None,
-                      direction=0, max_step: float = math.inf) -> StepReport:
+    def adaptive_step(
+        self,
+        t_limit: float,
+        *,
+        rtol: float = 1e-6,
+        atol=1e-9,
+        events: Callable | None = None,
+        direction=0,
+        max_step: float = math.inf,
+    ) -> StepReport:
         """One error-controlled step (at most to ``t_limit``), as one step of :meth:`advance`.
 
         For drivers that act between steps (a scene engine); the step-size state is kept on
@@ -545,8 +594,15 @@ class CaputoStepper:
             return StepReport(self.t, 0.0, status=self.status, message=self.message)
         t_old = self.t
         fired, rej = self._adaptive_step(t_limit, rtol_f, atol_a, events, direction, None, max_step)
-        return StepReport(self.t, self.t - t_old, fired=fired, status=self.status, message=self.message,
-                          n_steps=int(self.t > t_old), n_rejected=rej)
+        return StepReport(
+            self.t,
+            self.t - t_old,
+            fired=fired,
+            status=self.status,
+            message=self.message,
+            n_steps=int(self.t > t_old),
+            n_rejected=rej,
+        )
 
     def _orders(self) -> tuple[float, float]:
         """Controller order (error ~ h^(1 + a_min)) and the start-law exponent ``2 a`` of
@@ -592,8 +648,10 @@ class CaputoStepper:
             h, att, rejected, err = select_first_step(trial, guess, exponent=start, h_max=h_max, h_min=h_min)
             if h is None:
                 self.status = -1
-                self.message = (f"no step could meet the tolerance: the step fell below the minimum "
-                                f"{h_min:.3g} at t = {t:.10g}; the state there is kept")
+                self.message = (
+                    f"no step could meet the tolerance: the step fell below the minimum "
+                    f"{h_min:.3g} at t = {t:.10g}; the state there is kept"
+                )
                 return np.empty(0, dtype=int), rejected
         else:
             self._ctrl.order = order
@@ -606,10 +664,15 @@ class CaputoStepper:
                 h = self._ctrl.reject(att.h, err)
                 if h < h_min:
                     self.status = -1
-                    why = ("the solution or its error estimate is not finite" if not math.isfinite(err)
-                           else "the error estimate stays above the tolerance")
-                    self.message = (f"step size fell below the minimum {h_min:.3g} at t = {t:.10g} ({why}); "
-                                    f"the state there is kept")
+                    why = (
+                        "the solution or its error estimate is not finite"
+                        if not math.isfinite(err)
+                        else "the error estimate stays above the tolerance"
+                    )
+                    self.message = (
+                        f"step size fell below the minimum {h_min:.3g} at t = {t:.10g} ({why}); "
+                        f"the state there is kept"
+                    )
                     return np.empty(0, dtype=int), rejected
         h_prop = h  # the step the controller asked for (before landing on t_limit)
         fired = np.empty(0, dtype=int)
@@ -624,7 +687,7 @@ class CaputoStepper:
                 full = att
                 att, fired = self._locate(att.h, events, g0, g1, d, cand, att)
                 if att is not full:  # the shortened step's error, for the controller
-                    err = (error_norm(att.error, self.y, att.y, rtol, atol) if att.finite else err)
+                    err = error_norm(att.error, self.y, att.y, rtol, atol) if att.finite else err
         h_used = att.h
         self._commit(att)
         h_next = self._ctrl.accept(h_used, err)

@@ -18,6 +18,7 @@ binomial series, accurate to a few ulps for every ``k``.
 Non-uniform grids (events, the stepper) use :func:`interval_moments`, the exact integrals of
 the kernel against the two linear hat functions on one interval, evaluated stably.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -75,7 +76,7 @@ def _chunked(func, k: np.ndarray, *args) -> np.ndarray:
     """Apply an elementwise ``func(k, *args)`` in chunks (bounded temporary memory)."""
     out = np.empty(k.shape)
     for i in range(0, k.size, _CHUNK):
-        out[i:i + _CHUNK] = func(k[i:i + _CHUNK], *args)
+        out[i : i + _CHUNK] = func(k[i : i + _CHUNK], *args)
     return out
 
 

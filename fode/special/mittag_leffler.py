@@ -26,10 +26,11 @@ evaluated together):
 The derivatives :math:`d^k E_{\alpha,\beta} / dz^k` combine :math:`E_{\alpha,\beta-j}`,
 :math:`j \le k` (see :func:`mittag_leffler_derivative`).
 """
+
 from __future__ import annotations
 
 import math
-from typing import Iterator, Union
+from collections.abc import Iterator
 
 import numpy as np
 import numpy.typing as npt
@@ -39,7 +40,7 @@ __all__ = ["mittag_leffler", "mittag_leffler_derivative"]
 
 #: what the public functions return: a numpy scalar (``float64``/``complex128``, subclasses
 #: of ``float``/``complex``) for scalar input, else an array
-MLValue = Union[float, complex, np.ndarray]
+MLValue = float | complex | np.ndarray
 _Arrays3 = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 _LOG_EPS = math.log(np.finfo(float).eps)  # log of the round-off unit, -36.04...
@@ -53,6 +54,7 @@ _CHUNK_POINTS = 1 << 16  # points per group pass
 
 
 # ----------------------------------------------------------------------------- validation
+
 
 def _real_param(name: str, value: npt.ArrayLike, lo: float | None = None, lo_open: bool = True) -> np.ndarray:
     arr = np.asarray(value)
@@ -94,10 +96,11 @@ def _groups(*params: np.ndarray) -> Iterator[tuple[tuple[float, ...] | None, sli
     order = np.argsort(inverse, kind="stable")
     bounds = np.searchsorted(inverse[order], np.arange(len(uniq) + 1))
     for i, row in enumerate(uniq):
-        yield tuple(float(v) for v in row), order[bounds[i]:bounds[i + 1]]
+        yield tuple(float(v) for v in row), order[bounds[i] : bounds[i + 1]]
 
 
 # ----------------------------------------------------------------------------- power series
+
 
 def _series_terms(rmax: float, alpha: float, beta: float, gamma: float, k_extra: int = 0) -> int:
     """Number of series terms so that the tail is below 1e-17 of the largest term for |z| <= rmax."""
@@ -130,6 +133,7 @@ def _series(z: np.ndarray, alpha: float, beta: float, gamma: float) -> np.ndarra
 
 
 # ----------------------------------------------------------------------------- poles
+
 
 def _poles(z: np.ndarray, alpha: float, closed: bool) -> _Arrays3:
     """Poles s_k^alpha = z of the Laplace transform, arg s_k in (-pi, pi] ([-pi, pi] if closed).
@@ -177,6 +181,7 @@ def _cexp(x: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- asymptotics
 
+
 def _asymptotic_mask(z: np.ndarray, alpha: float, beta: float) -> tuple[np.ndarray, np.ndarray]:
     """Points where the remainder bound after M <= _ASYM_M terms is below 1e-16; (mask, M)."""
     absz = np.abs(z)
@@ -216,8 +221,10 @@ def _asymptotic(z: np.ndarray, alpha: float, beta: float, Mi: np.ndarray) -> np.
 
 # ----------------------------------------------------------------------------- OPC (Garrappa)
 
-def _param_rb(phi_j: np.ndarray, phi_j1: np.ndarray, p_j: np.ndarray, q_j: np.ndarray,
-              L: np.ndarray) -> _Arrays3:
+
+def _param_rb(
+    phi_j: np.ndarray, phi_j1: np.ndarray, p_j: np.ndarray, q_j: np.ndarray, L: np.ndarray
+) -> _Arrays3:
     """Optimal parabola in a right-bounded region (Garrappa 2015, OptimalParam_RB), vectorised."""
     fac = 1.01
     f_max = np.exp(L - _LOG_EPS)
@@ -237,10 +244,13 @@ def _param_rb(phi_j: np.ndarray, phi_j1: np.ndarray, p_j: np.ndarray, q_j: np.nd
         w = -phi_j1 / L
         den = 2 + w - (1 + w) * fp + fq
         sqb_j = np.where(case_b, sq_j, ((2 + w + fq) * sq_j + fp * sq_j1) / den)
-        sqb_j1 = np.where(case_b, (2 * sq_j1 - fq * sq_j) / (2 + fq),
-                          (-(1 + w) * fq * sq_j + (2 + w - (1 + w) * fp) * sq_j1) / den)
+        sqb_j1 = np.where(
+            case_b,
+            (2 * sq_j1 - fq * sq_j) / (2 + fq),
+            (-(1 + w) * fq * sq_j + (2 + w - (1 + w) * fp) * sq_j1) / den,
+        )
         L2 = L - np.log(fbar)
-        w = -sqb_j1 ** 2 / L2
+        w = -(sqb_j1**2) / L2
         mu = (((1 + w) * sqb_j + sqb_j1) / (2 + w)) ** 2
         h = -2 * np.pi / L2 * (sqb_j1 - sqb_j) / ((1 + w) * sqb_j + sqb_j1)
         N = np.ceil(np.sqrt(1 - L2 / mu) / h)
@@ -272,8 +282,8 @@ def _param_ru(phi_j: np.ndarray, p_j: np.ndarray, L: np.ndarray) -> _Arrays3:
         if not active.any():
             break
         sqb = np.where(active, f_tar ** (-1.0 / p_safe) * sq_mu + sq_phi, sqb)
-        phibar = sqb ** 2
-    mu = sq_mu ** 2
+        phibar = sqb**2
+    mu = sq_mu**2
     h = (-3 * A - 2 + 2 * np.sqrt(1 + 12 * A)) / (4 - A) / N
     thr = L - _LOG_EPS
     big = mu > thr
@@ -292,8 +302,9 @@ def _param_ru(phi_j: np.ndarray, p_j: np.ndarray, L: np.ndarray) -> _Arrays3:
     return mu, h, N
 
 
-def _opc_parameters(z: np.ndarray, alpha: float, beta: float, gamma: float, enclose_all: bool = False
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _opc_parameters(
+    z: np.ndarray, alpha: float, beta: float, gamma: float, enclose_all: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Contour (mu, h, N) per point and the residue sum of the poles right of it.
 
     enclose_all: use only the region right of every pole (no residues), which is valid for
@@ -358,7 +369,11 @@ def _opc_parameters(z: np.ndarray, alpha: float, beta: float, gamma: float, encl
         done = best_N <= 200
         idx = todo[done]
         mu_sel[idx], h_sel[idx], N_sel[idx], reg_sel[idx] = (
-            best[0][done], best[1][done], best_N[done], best[2][done])
+            best[0][done],
+            best[1][done],
+            best_N[done],
+            best[2][done],
+        )
         todo = todo[~done]
         if todo.size == 0:
             break
@@ -375,8 +390,16 @@ def _opc_parameters(z: np.ndarray, alpha: float, beta: float, gamma: float, encl
     return mu_sel, h_sel, N_sel.astype(np.int64), res
 
 
-def _opc_sum(z: np.ndarray, alpha: float, beta: float, gamma: float, mu: np.ndarray, h: np.ndarray,
-             N: np.ndarray, real: bool) -> np.ndarray:
+def _opc_sum(
+    z: np.ndarray,
+    alpha: float,
+    beta: float,
+    gamma: float,
+    mu: np.ndarray,
+    h: np.ndarray,
+    N: np.ndarray,
+    real: bool,
+) -> np.ndarray:
     """Trapezoidal sum on the parabolas s = mu (1 + i u)^2, u = h k; vectorised over points."""
     out = np.empty(z.size, dtype=float if real else complex)
     counts = N + 1 if real else 2 * N + 1
@@ -453,6 +476,7 @@ def _opc(z: np.ndarray, alpha: float, beta: float, gamma: float, enclose_all: bo
 
 # ----------------------------------------------------------------------------- one parameter set
 
+
 def _ml_group(z: np.ndarray, alpha: float, beta: float, gamma: float) -> np.ndarray:
     """E^gamma_{alpha,beta} at the complex points z (1-d) for one parameter set."""
     out = np.empty(z.size, dtype=complex)
@@ -460,7 +484,7 @@ def _ml_group(z: np.ndarray, alpha: float, beta: float, gamma: float) -> np.ndar
         return out
     if z.size > _CHUNK_POINTS:  # bounded temporaries (the asymptotic bound table is n x 65)
         for i in range(0, z.size, _CHUNK_POINTS):
-            out[i:i + _CHUNK_POINTS] = _ml_group(z[i:i + _CHUNK_POINTS], alpha, beta, gamma)
+            out[i : i + _CHUNK_POINTS] = _ml_group(z[i : i + _CHUNK_POINTS], alpha, beta, gamma)
         return out
     if gamma != 1 and float(gamma).is_integer():
         m = int(gamma) - 1  # E^{m+1}_{a,b}(z) = (1/m!) d^m/dz^m E_{a,b-a m}(z)
@@ -472,8 +496,9 @@ def _ml_group(z: np.ndarray, alpha: float, beta: float, gamma: float) -> np.ndar
     ser = R <= _SERIES_R
     if ser.any():
         zs = z[ser]
-        out[ser] = _series(zs.real, alpha, beta, gamma) if np.all(zs.imag == 0) else \
-            _series(zs, alpha, beta, gamma)
+        out[ser] = (
+            _series(zs.real, alpha, beta, gamma) if np.all(zs.imag == 0) else _series(zs, alpha, beta, gamma)
+        )
         todo &= ~ser
     if gamma == 1:
         cand = todo & (R >= _ASYM_R)
@@ -489,13 +514,15 @@ def _ml_group(z: np.ndarray, alpha: float, beta: float, gamma: float) -> np.ndar
             raise ValueError(
                 "gamma: a non-integer gamma != 1 is supported only for |z|^(1/alpha) <= "
                 f"{_SERIES_R:g}, or for 0 < alpha < 1 with |arg z| > alpha*pi (got alpha={alpha:g}, "
-                f"gamma={gamma:g})")
+                f"gamma={gamma:g})"
+            )
     if todo.any():
         out[todo] = _opc(z[todo], alpha, beta, gamma)
     return out
 
 
 # ----------------------------------------------------------------------------- derivative
+
 
 def _derivative_coefficients(alpha: float, beta: float, k: int) -> np.ndarray:
     """c_j with d^k/dz^k E_{a,b}(z) = z^-k sum_{j=0}^k c_j E_{a,b-j}(z).
@@ -540,7 +567,7 @@ def _derivative_group(z: np.ndarray, alpha: float, beta: float, k: int) -> np.nd
                 acc += ej
                 size += np.abs(ej)
         with np.errstate(invalid="ignore", over="ignore"):
-            val = acc / zr ** k
+            val = acc / zr**k
             est = 4 * np.finfo(float).eps * size / np.abs(zr) ** k  # round-off of the combination
         out[rest] = val
         # where the combination cancels (|z| ~ 1), the contour right of all poles (of order
@@ -552,8 +579,9 @@ def _derivative_group(z: np.ndarray, alpha: float, beta: float, k: int) -> np.nd
             use = np.nonzero(bad)[0][phimax <= _DERIV_CONTOUR_PHI]
             if use.size:
                 idx = np.nonzero(rest)[0][use]
-                out[idx] = math.factorial(k) * _opc(z[idx], alpha, beta + alpha * k, float(k + 1),
-                                                    enclose_all=True)
+                out[idx] = math.factorial(k) * _opc(
+                    z[idx], alpha, beta + alpha * k, float(k + 1), enclose_all=True
+                )
     return out
 
 
@@ -562,6 +590,7 @@ _DERIV_CONTOUR_PHI = 3.0  # enclose poles only this far right: e^mu amplifies ro
 
 
 # ----------------------------------------------------------------------------- public API
+
 
 def _finish(out: np.ndarray, shape: tuple[int, ...], complex_in: bool) -> MLValue:
     if np.isnan(out.real).any() or (complex_in and np.isnan(out.imag).any()):
@@ -572,8 +601,9 @@ def _finish(out: np.ndarray, shape: tuple[int, ...], complex_in: bool) -> MLValu
     return res[()] if res.ndim == 0 else res
 
 
-def mittag_leffler(z: npt.ArrayLike, alpha: npt.ArrayLike, beta: npt.ArrayLike = 1.0,
-                   gamma: npt.ArrayLike = 1.0) -> MLValue:
+def mittag_leffler(
+    z: npt.ArrayLike, alpha: npt.ArrayLike, beta: npt.ArrayLike = 1.0, gamma: npt.ArrayLike = 1.0
+) -> MLValue:
     r"""Mittag-Leffler function :math:`E^{\gamma}_{\alpha,\beta}(z)`, broadcast over all four arguments.
 
     .. math::
@@ -685,8 +715,9 @@ def mittag_leffler(z: npt.ArrayLike, alpha: npt.ArrayLike, beta: npt.ArrayLike =
     return _finish(out, shape, complex_in)
 
 
-def mittag_leffler_derivative(z: npt.ArrayLike, alpha: npt.ArrayLike, beta: npt.ArrayLike = 1.0,
-                              k: int = 1) -> MLValue:
+def mittag_leffler_derivative(
+    z: npt.ArrayLike, alpha: npt.ArrayLike, beta: npt.ArrayLike = 1.0, k: int = 1
+) -> MLValue:
     r"""k-th derivative :math:`\frac{d^k}{dz^k} E_{\alpha,\beta}(z) = k!\, E^{k+1}_{\alpha,\beta+\alpha k}(z)`.
 
     Power series :math:`\sum_n (n+1)\cdots(n+k)\, z^n / \Gamma(\alpha (n+k) + \beta)` where

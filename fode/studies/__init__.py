@@ -14,6 +14,7 @@ Examples
 >>> print(empirical_order([0.1, 0.05], [1e-2, 2.5e-3]))
 [2.]
 """
+
 from __future__ import annotations
 
 from fode.studies.convergence import ConvergenceTable, convergence, empirical_order

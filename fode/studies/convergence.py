@@ -26,19 +26,29 @@ What "error" means is the study's *reference*:
 Wall times exclude one untimed warm-up run at the smallest ``N`` (imports, caches,
 first-call costs), unless ``warmup=False``.
 """
+
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["ConvergenceTable", "ConvergenceStudy", "StudyProblem", "as_study_problem", "convergence",
-           "empirical_order", "NORMS", "REFERENCES"]
+__all__ = [
+    "ConvergenceTable",
+    "ConvergenceStudy",
+    "StudyProblem",
+    "as_study_problem",
+    "convergence",
+    "empirical_order",
+    "NORMS",
+    "REFERENCES",
+]
 
 NORMS = ("final", "max")
 REFERENCES = ("exact", "successive", "richardson", "finest")
@@ -49,8 +59,12 @@ _NORM_TEXT = {
 #: the clock of the timed runs (a module attribute so that tests can substitute a fake one)
 _clock = time.perf_counter
 
-_QUANTITY_HEADER = {"exact": "error", "successive": "difference", "richardson": "error (est.)",
-                    "finest": "error"}
+_QUANTITY_HEADER = {
+    "exact": "error",
+    "successive": "difference",
+    "richardson": "error (est.)",
+    "finest": "error",
+}
 
 
 def empirical_order(h: npt.ArrayLike, errors: npt.ArrayLike) -> np.ndarray:
@@ -196,10 +210,13 @@ class ConvergenceTable:
         if self.reference == "exact":
             return f"{_NORM_TEXT[self.norm]} against the exact solution ({comp})"
         if self.reference == "successive":
-            where = ("at the final time T" if self.norm == "final"
-                     else "maximised over the coarse grid t_0..t_N")
-            return (f"difference |y_N - y_rN| between successive refinements {where}, "
-                    f"no reference solution ({comp})")
+            where = (
+                "at the final time T" if self.norm == "final" else "maximised over the coarse grid t_0..t_N"
+            )
+            return (
+                f"difference |y_N - y_rN| between successive refinements {where}, "
+                f"no reference solution ({comp})"
+            )
         where = "at the final time T" if self.norm == "final" else "maximised over the coarse grid t_0..t_N"
         return f"absolute error {where} against {self.reference_note} ({comp})"
 
@@ -231,8 +248,10 @@ class ConvergenceTable:
         """
         if self.warmup_n is None:
             return "seconds: wall time of each run; the first row includes one-time warm-up"
-        return (f"seconds: wall time of each run, excluding one untimed warm-up run at N = "
-                f"{self.warmup_n} (imports, caches)")
+        return (
+            f"seconds: wall time of each run, excluding one untimed warm-up run at N = "
+            f"{self.warmup_n} (imports, caches)"
+        )
 
     def to_rows(self) -> list[dict[str, Any]]:
         """One dict per run; ``eoc`` is ``None`` for the first run (no coarser run to compare).
@@ -255,18 +274,20 @@ class ConvergenceTable:
         assert self.against is not None  # filled in by __post_init__
         for i in range(len(self.n_steps)):
             eoc = None if i == 0 or math.isnan(self.eoc[i - 1]) else float(self.eoc[i - 1])
-            rows.append({
-                "problem": self.problem,
-                "method": self.method,
-                "reference": self.reference,
-                "norm": self.norm,
-                "N": int(self.n_steps[i]),
-                "against": self.against[i],
-                "h": float(self.h[i]),
-                "error": float(self.errors[i]),
-                "eoc": eoc,
-                "seconds": float(self.times[i]),
-            })
+            rows.append(
+                {
+                    "problem": self.problem,
+                    "method": self.method,
+                    "reference": self.reference,
+                    "norm": self.norm,
+                    "N": int(self.n_steps[i]),
+                    "against": self.against[i],
+                    "h": float(self.h[i]),
+                    "error": float(self.errors[i]),
+                    "eoc": eoc,
+                    "seconds": float(self.times[i]),
+                }
+            )
         return rows
 
     def to_markdown(self) -> str:
@@ -289,8 +310,11 @@ class ConvergenceTable:
         """
         title = f"{self.problem}, " if self.problem else ""
         exact = self.reference == "exact"
-        head = "| N | h | error | EOC | seconds |" if exact else \
-            f"| N | against | h | {_QUANTITY_HEADER[self.reference]} | EOC | seconds |"
+        head = (
+            "| N | h | error | EOC | seconds |"
+            if exact
+            else f"| N | against | h | {_QUANTITY_HEADER[self.reference]} | EOC | seconds |"
+        )
         lines = [
             f"{title}method `{self.method}`, reference `{self.reference}`: {self.norm_description} "
             "(EOC = log(e_i/e_(i+1))/log(h_i/h_(i+1)); '-' on the first row); "
@@ -400,11 +424,17 @@ class ConvergenceStudy:
         lines = ["| method | reference | measured | N | finest EOC |", "|---|---|---|---|---:|"]
         for t in self.tables:
             eoc = "-" if math.isnan(t.final_order) else f"{t.final_order:.3f}"
-            quantity = {"exact": "error vs exact", "successive": "difference y_N - y_rN",
-                        "richardson": "error vs Richardson", "finest": "error vs finer run"}[t.reference]
+            quantity = {
+                "exact": "error vs exact",
+                "successive": "difference y_N - y_rN",
+                "richardson": "error vs Richardson",
+                "finest": "error vs finer run",
+            }[t.reference]
             norm = "at T" if t.norm == "final" else "max on coarse grid"
-            lines.append(f"| {t.method} | {t.reference} | {quantity} {norm} | "
-                         f"{t.n_steps[0]}..{t.n_steps[-1]} | {eoc} |")
+            lines.append(
+                f"| {t.method} | {t.reference} | {quantity} {norm} | "
+                f"{t.n_steps[0]}..{t.n_steps[-1]} | {eoc} |"
+            )
         return "\n".join(lines)
 
     def to_markdown(self) -> str:
@@ -444,8 +474,11 @@ class ConvergenceStudy:
 
         path = Path(path)
         rows = self.to_rows()
-        keys = list(rows[0]) if rows else ["problem", "method", "reference", "norm", "N", "against",
-                                           "h", "error", "eoc", "seconds"]
+        keys = (
+            list(rows[0])
+            if rows
+            else ["problem", "method", "reference", "norm", "N", "against", "h", "error", "eoc", "seconds"]
+        )
         with path.open("w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=keys)
             writer.writeheader()
@@ -543,8 +576,10 @@ def as_study_problem(obj: Any, where: str = "the problem") -> StudyProblem:
     if isinstance(obj, Mapping):
         unknown = sorted(str(k) for k in obj if k not in _PROBLEM_KEYS + _OPTIONAL_KEYS)
         if unknown:
-            raise ValueError(f"{where} has unknown key(s) {', '.join(map(repr, unknown))}; allowed: "
-                             f"{', '.join(_PROBLEM_KEYS)} (required), {', '.join(_OPTIONAL_KEYS)}")
+            raise ValueError(
+                f"{where} has unknown key(s) {', '.join(map(repr, unknown))}; allowed: "
+                f"{', '.join(_PROBLEM_KEYS)} (required), {', '.join(_OPTIONAL_KEYS)}"
+            )
         missing = [k for k in _PROBLEM_KEYS if k not in obj]
         get: Callable[..., Any] = obj.get
     else:
@@ -552,8 +587,10 @@ def as_study_problem(obj: Any, where: str = "the problem") -> StudyProblem:
         get = lambda k, default=None: getattr(obj, k, default)  # noqa: E731
     if missing:
         kind = "dict" if isinstance(obj, Mapping) else type(obj).__name__
-        raise ValueError(f"{where} ({kind}) lacks {', '.join(map(repr, missing))}: a problem needs "
-                         f"fun, t_span, y0, alpha (optional: exact, options, jac, name)")
+        raise ValueError(
+            f"{where} ({kind}) lacks {', '.join(map(repr, missing))}: a problem needs "
+            f"fun, t_span, y0, alpha (optional: exact, options, jac, name)"
+        )
     fun = get("fun")
     if not callable(fun):
         raise ValueError(f"{where}: 'fun' must be callable as fun(t, y), got {type(fun).__name__}")
@@ -568,8 +605,10 @@ def as_study_problem(obj: Any, where: str = "the problem") -> StudyProblem:
     exact_final = get("exact_final", None)
     if exact is not None and not callable(exact):
         if isinstance(obj, Mapping):
-            raise ValueError(f"{where}: 'exact' must be a callable exact(t) returning y at t "
-                             f"(or leave it out), got {type(exact).__name__}")
+            raise ValueError(
+                f"{where}: 'exact' must be a callable exact(t) returning y at t "
+                f"(or leave it out), got {type(exact).__name__}"
+            )
         exact_final, exact = exact, None
     if exact_final is not None:
         exact_final = np.atleast_1d(np.asarray(exact_final, dtype=float))
@@ -580,8 +619,17 @@ def as_study_problem(obj: Any, where: str = "the problem") -> StudyProblem:
     if jac is not None and not callable(jac):
         raise ValueError(f"{where}: 'jac' must be callable as jac(t, y), got {type(jac).__name__}")
     name = get("name", "") or ""
-    return StudyProblem(fun=fun, t_span=(t0, t1), y0=get("y0"), alpha=get("alpha"), exact=exact,
-                        exact_final=exact_final, options=dict(options), jac=jac, name=str(name))
+    return StudyProblem(
+        fun=fun,
+        t_span=(t0, t1),
+        y0=get("y0"),
+        alpha=get("alpha"),
+        exact=exact,
+        exact_final=exact_final,
+        options=dict(options),
+        jac=jac,
+        name=str(name),
+    )
 
 
 def _check_n_steps(n_steps: Sequence[int]) -> np.ndarray:
@@ -589,11 +637,11 @@ def _check_n_steps(n_steps: Sequence[int]) -> np.ndarray:
         values = [int(n) for n in n_steps]
     except (TypeError, ValueError):
         raise ValueError(f"n_steps must be a sequence of integers >= 1, got {n_steps!r}") from None
-    if any(v != n for v, n in zip(values, n_steps)) or any(v < 1 for v in values):
+    if any(v != n for v, n in zip(values, n_steps, strict=False)) or any(v < 1 for v in values):
         raise ValueError(f"n_steps must be a sequence of integers >= 1, got {n_steps!r}")
     if len(values) < 2:
         raise ValueError(f"n_steps must hold at least 2 step counts, got {len(values)}")
-    if any(b <= a for a, b in zip(values, values[1:])):
+    if any(b <= a for a, b in zip(values, values[1:], strict=False)):
         raise ValueError(f"n_steps must be strictly increasing, got {values}")
     return np.asarray(values, dtype=int)
 
@@ -601,12 +649,16 @@ def _check_n_steps(n_steps: Sequence[int]) -> np.ndarray:
 def _refinement_ratio(steps: np.ndarray, reference: str) -> int:
     """The constant integer factor between successive step counts (needed without an exact y)."""
     if len(steps) < 3:
-        raise ValueError(f"n_steps must hold at least 3 step counts for reference={reference!r} "
-                         f"(two differences give one EOC), got {list(map(int, steps))}")
-    ratios = {int(b) // int(a) if b % a == 0 else None for a, b in zip(steps, steps[1:])}
+        raise ValueError(
+            f"n_steps must hold at least 3 step counts for reference={reference!r} "
+            f"(two differences give one EOC), got {list(map(int, steps))}"
+        )
+    ratios = {int(b) // int(a) if b % a == 0 else None for a, b in zip(steps, steps[1:], strict=False)}
     if len(ratios) != 1 or None in ratios:
-        raise ValueError(f"n_steps must grow by one constant integer factor for reference={reference!r} "
-                         f"(e.g. 64, 128, 256), got {list(map(int, steps))}")
+        raise ValueError(
+            f"n_steps must grow by one constant integer factor for reference={reference!r} "
+            f"(e.g. 64, 128, 256), got {list(map(int, steps))}"
+        )
     ratio = ratios.pop()
     assert ratio is not None  # (excluded just above)
     return ratio
@@ -630,8 +682,10 @@ def _exact_on(exact: Callable, t: np.ndarray, n: int) -> np.ndarray:
     for s in t:
         v = np.atleast_1d(np.asarray(exact(float(s)), dtype=float)).ravel()
         if v.shape != (n,):
-            raise ValueError(f"exact(t) must return {n} value(s) per time (shape (n, len(t)) for an "
-                             f"array t, or (n,) for one time), got shape {v.shape}")
+            raise ValueError(
+                f"exact(t) must return {n} value(s) per time (shape (n, len(t)) for an "
+                f"array t, or (n,) for one time), got shape {v.shape}"
+            )
         cols.append(v)
     return np.stack(cols, axis=1)
 
@@ -769,13 +823,16 @@ def convergence(
             else:
                 prob.exact_final = np.atleast_1d(np.asarray(exact, dtype=float))
                 if prob.exact_final.ndim != 1 or not np.all(np.isfinite(prob.exact_final)):
-                    raise ValueError(f"exact must be a finite array of shape (n,), got shape "
-                                     f"{prob.exact_final.shape}")
+                    raise ValueError(
+                        f"exact must be a finite array of shape (n,), got shape {prob.exact_final.shape}"
+                    )
     elif fun is None or isinstance(fun, (str, bytes, int, float)):
         raise ValueError("fun must be callable as fun(t, y), or a problem with fun, t_span, y0, alpha")
     else:
         if any(v is not None for v in (t_span, y0, alpha, exact)):
-            raise ValueError("give either a problem (dict or object) or fun, t_span, y0, alpha, exact; not both")
+            raise ValueError(
+                "give either a problem (dict or object) or fun, t_span, y0, alpha, exact; not both"
+            )
         prob = as_study_problem(fun)
     if norm not in NORMS:
         raise ValueError(f"norm must be one of {NORMS}, got {norm!r}")
@@ -802,13 +859,17 @@ def convergence(
             raise ValueError(f"reference must be one of {REFERENCES} (or a list of them), got {reference!r}")
     if "exact" in refs:
         if not has_exact:
-            raise ValueError("reference='exact' needs an exact solution (exact=...); without one use "
-                             "reference='successive', 'richardson' or 'finest'")
+            raise ValueError(
+                "reference='exact' needs an exact solution (exact=...); without one use "
+                "reference='successive', 'richardson' or 'finest'"
+            )
         if norm == "max" and prob.exact is None:
             raise ValueError("exact must be a callable exact(t) -> (n, len(t)) for norm='max'")
     if any(r != "exact" for r in refs):
         ratio = _refinement_ratio(steps, next(r for r in refs if r != "exact"))
-    if component is not None and (isinstance(component, bool) or not isinstance(component, (int, np.integer))):
+    if component is not None and (
+        isinstance(component, bool) or not isinstance(component, (int, np.integer))
+    ):
         raise ValueError(f"component must be None or an integer index, got {component!r}")
     if order is not None and not (isinstance(order, (int, float)) and math.isfinite(order) and order > 0):
         raise ValueError(f"order must be a positive number (the Richardson exponent p), got {order!r}")
@@ -816,8 +877,10 @@ def convergence(
     if "finest" in refs:
         n_ref = 16 * int(steps[-1]) if reference_n_steps is None else reference_n_steps
         if isinstance(n_ref, bool) or int(n_ref) != n_ref or n_ref <= steps[-1]:
-            raise ValueError(f"reference_n_steps must be an integer > max(n_steps) = {steps[-1]}, "
-                             f"got {reference_n_steps!r}")
+            raise ValueError(
+                f"reference_n_steps must be an integer > max(n_steps) = {steps[-1]}, "
+                f"got {reference_n_steps!r}"
+            )
         n_ref = int(n_ref)
         if norm == "max" and any(n_ref % int(n) for n in steps):
             raise ValueError(f"reference_n_steps must be a multiple of every N for norm='max', got {n_ref}")
@@ -840,15 +903,17 @@ def convergence(
         result = run_solver(prob.fun, (t0, t1), prob.y0, prob.alpha, n_steps=int(n), method=m, **opts)
         seconds = _clock() - start
         if getattr(result, "status", 0) != 0:
-            raise RuntimeError(f"method {m!r} with n_steps={n} stopped: status {result.status}, "
-                               f"{result.message}")
+            raise RuntimeError(
+                f"method {m!r} with n_steps={n} stopped: status {result.status}, {result.message}"
+            )
         y = np.asarray(result.y, dtype=float)
         t = np.asarray(result.t, dtype=float)
         if not math.isclose(t[-1], t1, rel_tol=1e-12, abs_tol=1e-12 * max(1.0, abs(t1))):
             raise RuntimeError(f"method {m!r} with n_steps={n} ended at t={t[-1]!r}, not T={t1!r}")
         if y.shape[1] != int(n) + 1:
-            raise RuntimeError(f"method {m!r} with n_steps={n} returned {y.shape[1]} grid points, "
-                               f"not {int(n) + 1}")
+            raise RuntimeError(
+                f"method {m!r} with n_steps={n} returned {y.shape[1]} grid points, not {int(n) + 1}"
+            )
         if not np.all(np.isfinite(y)):
             raise RuntimeError(f"method {m!r} with n_steps={n} gave a non-finite solution")
         n_comp = y.shape[0]
@@ -867,12 +932,13 @@ def convergence(
         ys = [y for y, _ in runs]
         times = np.array([s for _, s in runs])
         h = (t1 - t0) / steps
-        common: dict[str, Any] = dict(method=m, norm=norm, problem=name, component=component,
-                                      warmup_n=int(steps[0]) if warmup else None)
+        common: dict[str, Any] = dict(
+            method=m, norm=norm, problem=name, component=component, warmup_n=int(steps[0]) if warmup else None
+        )
         for ref in refs:
             if ref == "exact":
                 errors = []
-                for n, y in zip(steps, ys):
+                for n, y in zip(steps, ys, strict=False):
                     n_comp = y.shape[0]
                     ex: np.ndarray | None
                     if norm == "final":
@@ -880,7 +946,9 @@ def convergence(
                             ex = prob.exact_final
                             assert ex is not None  # has_exact: exact or exact_final is given
                         else:
-                            ex = exact_cache.setdefault(0, _exact_on(prob.exact, np.array([t1]), n_comp))[:, 0]
+                            ex = exact_cache.setdefault(0, _exact_on(prob.exact, np.array([t1]), n_comp))[
+                                :, 0
+                            ]
                         if ex.shape != (n_comp,):
                             raise ValueError(f"exact must have shape ({n_comp},), got {ex.shape}")
                         err = _distance(y, ex[:, None], "final", component)
@@ -897,39 +965,66 @@ def convergence(
                     if not math.isfinite(err):
                         raise RuntimeError(f"method {m!r} with n_steps={n} gave a non-finite error")
                     errors.append(err)
-                tables.append(ConvergenceTable(n_steps=steps, h=h, errors=np.array(errors), times=times,
-                                               reference="exact", **common))
+                tables.append(
+                    ConvergenceTable(
+                        n_steps=steps, h=h, errors=np.array(errors), times=times, reference="exact", **common
+                    )
+                )
             elif ref == "successive":
                 d = [_distance(ys[i], ys[i + 1][:, ::ratio], norm, component) for i in range(len(ys) - 1)]
-                tables.append(ConvergenceTable(
-                    n_steps=steps[:-1], h=h[:-1], errors=np.array(d), times=times[:-1], reference="successive",
-                    against=[f"N={int(n)}" for n in steps[1:]],
-                    reference_note=f"the next run (N x {ratio})", **common))
+                tables.append(
+                    ConvergenceTable(
+                        n_steps=steps[:-1],
+                        h=h[:-1],
+                        errors=np.array(d),
+                        times=times[:-1],
+                        reference="successive",
+                        against=[f"N={int(n)}" for n in steps[1:]],
+                        reference_note=f"the next run (N x {ratio})",
+                        **common,
+                    )
+                )
             elif ref == "richardson":
                 coarse, fine = ys[-2], ys[-1][:, ::ratio]
                 if order is None:
                     d2 = _distance(ys[-3], coarse[:, ::ratio], norm, component)
                     d1 = _distance(coarse, fine, norm, component)
                     if d1 == 0 or d2 == 0:
-                        raise RuntimeError(f"method {m!r}: the finest runs agree exactly; the Richardson "
-                                           "order cannot be estimated (give order=)")
+                        raise RuntimeError(
+                            f"method {m!r}: the finest runs agree exactly; the Richardson "
+                            "order cannot be estimated (give order=)"
+                        )
                     p = math.log(d2 / d1) / math.log(ratio)
-                    how = (f"p = {p:.3f} estimated from N = {steps[-3]}, {steps[-2]}, {steps[-1]}")
+                    how = f"p = {p:.3f} estimated from N = {steps[-3]}, {steps[-2]}, {steps[-1]}"
                 else:
                     p, how = float(order), f"p = {float(order):g} given"
                 if p <= 0:
-                    raise RuntimeError(f"method {m!r}: estimated Richardson order p = {p:.3g} <= 0; the "
-                                       "runs are not in the asymptotic range (increase n_steps)")
+                    raise RuntimeError(
+                        f"method {m!r}: estimated Richardson order p = {p:.3g} <= 0; the "
+                        "runs are not in the asymptotic range (increase n_steps)"
+                    )
                 y_r = fine + (fine - coarse) / (ratio**p - 1.0)
                 n_c = int(steps[-2])
-                errs = [_distance(ys[i], y_r[:, :: n_c // int(steps[i])], norm, component)
-                        for i in range(len(ys) - 1)]
-                tables.append(ConvergenceTable(
-                    n_steps=steps[:-1], h=h[:-1], errors=np.array(errs), times=times[:-1],
-                    reference="richardson", against=["Richardson"] * (len(ys) - 1),
-                    reference_note=(f"the Richardson extrapolation y_M + (y_M - y_(M/{ratio}))/({ratio}^p - 1) "
-                                    f"of the two finest runs (M = {steps[-1]}, {how}), compared on the "
-                                    f"grid of N = {steps[-2]} and coarser"), **common))
+                errs = [
+                    _distance(ys[i], y_r[:, :: n_c // int(steps[i])], norm, component)
+                    for i in range(len(ys) - 1)
+                ]
+                tables.append(
+                    ConvergenceTable(
+                        n_steps=steps[:-1],
+                        h=h[:-1],
+                        errors=np.array(errs),
+                        times=times[:-1],
+                        reference="richardson",
+                        against=["Richardson"] * (len(ys) - 1),
+                        reference_note=(
+                            f"the Richardson extrapolation y_M + (y_M - y_(M/{ratio}))/({ratio}^p - 1) "
+                            f"of the two finest runs (M = {steps[-1]}, {how}), compared on the "
+                            f"grid of N = {steps[-2]} and coarser"
+                        ),
+                        **common,
+                    )
+                )
             else:  # finest
                 rm = reference_method or m
                 assert n_ref is not None  # set above whenever "finest" is in refs
@@ -937,14 +1032,25 @@ def convergence(
                 if key not in ref_runs:
                     ref_runs[key] = run(rm, n_ref)
                 y_ref, ref_seconds = ref_runs[key]
-                errs = [_distance(y, y_ref[:, :: n_ref // int(n)] if norm == "max" else y_ref, norm, component)
-                        for n, y in zip(steps, ys)]
-                tables.append(ConvergenceTable(
-                    n_steps=steps, h=h, errors=np.array(errs), times=times, reference="finest",
-                    against=[f"N={n_ref}"] * len(steps),
-                    reference_note=(f"a reference run of method `{rm}` with N = {n_ref} "
-                                    f"({ref_seconds:.3g} s; its own error biases the finest rows)"),
-                    **common))
+                errs = [
+                    _distance(y, y_ref[:, :: n_ref // int(n)] if norm == "max" else y_ref, norm, component)
+                    for n, y in zip(steps, ys, strict=False)
+                ]
+                tables.append(
+                    ConvergenceTable(
+                        n_steps=steps,
+                        h=h,
+                        errors=np.array(errs),
+                        times=times,
+                        reference="finest",
+                        against=[f"N={n_ref}"] * len(steps),
+                        reference_note=(
+                            f"a reference run of method `{rm}` with N = {n_ref} "
+                            f"({ref_seconds:.3g} s; its own error biases the finest rows)"
+                        ),
+                        **common,
+                    )
+                )
     if methods is None and len(refs) == 1:
         return tables[0]
     return ConvergenceStudy(tables=tables, problem=name)

@@ -1,9 +1,10 @@
 """Log-log plot of convergence tables: error (or successive difference) against N, slopes annotated."""
+
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 import numpy as np
 
@@ -12,8 +13,12 @@ from fode.studies.convergence import ConvergenceTable
 __all__ = ["plot_convergence"]
 
 _STYLE = {"exact": ("-", "o"), "successive": ("--", "s"), "richardson": ("-.", "^"), "finest": (":", "D")}
-_LEGEND = {"exact": "error vs exact", "successive": "|y_N - y_2N|", "richardson": "error vs Richardson",
-           "finest": "error vs finer run"}
+_LEGEND = {
+    "exact": "error vs exact",
+    "successive": "|y_N - y_2N|",
+    "richardson": "error vs Richardson",
+    "finest": "error vs finer run",
+}
 
 
 def _ratio(t: ConvergenceTable) -> int:
@@ -104,8 +109,16 @@ def plot_convergence(tables: Iterable[ConvergenceTable], path: str | Path, title
         if t.reference == "successive":
             legend = f"|y_N - y_{_ratio(t)}N|"
         prefix = f"{t.problem}: " if several else ""
-        ax.loglog(n[keep], e[keep], ls=ls, marker=marker, color=colors[t.method], lw=1.6, ms=5,
-                  label=f"{prefix}{t.method}, {legend}: EOC {slope}")
+        ax.loglog(
+            n[keep],
+            e[keep],
+            ls=ls,
+            marker=marker,
+            color=colors[t.method],
+            lw=1.6,
+            ms=5,
+            label=f"{prefix}{t.method}, {legend}: EOC {slope}",
+        )
         if keep.sum() >= 2 and not math.isnan(p):
             labels.append((float(n[keep][-1]), math.log10(e[keep][-1]), slope, colors[t.method]))
     n_all = np.unique(np.concatenate([t.n_steps for t in tables])).astype(float)
@@ -118,22 +131,36 @@ def plot_convergence(tables: Iterable[ConvergenceTable], path: str | Path, title
             placed: list[float] = []
             for y, _, _ in column:
                 placed.append(max(y, placed[-1] + gap) if placed else y)
-            for (_, text, colour), y in zip(column, placed):
-                ax.text(x_end * 1.12, 10**y, text, color=colour, fontsize=8.5, va="center",
-                        bbox={"fc": "white", "ec": "none", "pad": 0.6, "alpha": 0.85})
+            for (_, text, colour), y in zip(column, placed, strict=False):
+                ax.text(
+                    x_end * 1.12,
+                    10**y,
+                    text,
+                    color=colour,
+                    fontsize=8.5,
+                    va="center",
+                    bbox={"fc": "white", "ec": "none", "pad": 0.6, "alpha": 0.85},
+                )
     ax.set_xlabel("N, number of steps on [t0, T] (h = (T - t0) / N)")
     ax.set_ylabel(_quantity(tables))
     norm_text = {"final": "at the final time T", "max": "max norm on the coarse grid"}
     head = title or (tables[0].problem or "convergence study")
-    ax.set_title(f"{head}\n{norm_text.get(tables[0].norm, '')}; numbers beside the last points: EOC of the two finest rows",
-                 fontsize=10)
+    ax.set_title(
+        f"{head}\n{norm_text.get(tables[0].norm, '')}; numbers beside the last points: EOC of the two finest rows",
+        fontsize=10,
+    )
     ax.grid(True, which="major", alpha=0.4)
     ax.grid(True, which="minor", axis="y", alpha=0.12)
     ax.set_xticks(n_all)
     ax.set_xticklabels([str(int(v)) for v in n_all])
     ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=8, frameon=False,
-              ncol=2 if len(tables) > 3 else 1)
+    ax.legend(
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.13),
+        fontsize=8,
+        frameon=False,
+        ncol=2 if len(tables) > 3 else 1,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)

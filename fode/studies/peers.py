@@ -6,6 +6,7 @@ Its ``PECE`` (fractional Adams-Bashforth-Moulton, Diethelm-Ford-Freed) and ``Tra
 same uniform grid ``t_k = t0 + k h`` as fode, driven by ``pycaputo.stepping.evolve`` with a
 fixed-step controller.
 """
+
 from __future__ import annotations
 
 import time

@@ -13,11 +13,12 @@ r"""Benchmark problems with exact references from an independent source.
 
 The exact values never use fode's own (fast, float64) Mittag-Leffler code.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import mpmath
 import numpy as np

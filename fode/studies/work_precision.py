@@ -7,15 +7,17 @@ machine does not dominate. Peers (pycaputo, see :mod:`fode.studies.peers`) are t
 run and compared at equal ``N`` and at equal error (log-time interpolated against log-error on
 each method's work-precision envelope).
 """
+
 from __future__ import annotations
 
 import csv
 import json
 import math
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -71,8 +73,9 @@ def _default_solver() -> Callable[..., Any]:
     return solve
 
 
-def _run_once(problem: BenchmarkProblem, method: str, n_steps: int,
-              solver: Callable[..., Any] | None) -> tuple[np.ndarray, float, int]:
+def _run_once(
+    problem: BenchmarkProblem, method: str, n_steps: int, solver: Callable[..., Any] | None
+) -> tuple[np.ndarray, float, int]:
     if method.startswith("pycaputo"):
         from fode.studies.peers import solve_pycaputo
 
@@ -83,16 +86,24 @@ def _run_once(problem: BenchmarkProblem, method: str, n_steps: int,
     if method in _IMPLICIT and problem.jac is not None:
         options["jac"] = problem.jac
     start = time.perf_counter()
-    result = solve(problem.fun, problem.t_span, problem.y0, problem.alpha,
-                   n_steps=int(n_steps), method=method, **options)
+    result = solve(
+        problem.fun, problem.t_span, problem.y0, problem.alpha, n_steps=int(n_steps), method=method, **options
+    )
     seconds = time.perf_counter() - start
     if result.status != 0:
         raise RuntimeError(f"{method} on {problem.name} with N={n_steps} stopped: {result.message}")
     return np.asarray(result.y, dtype=float)[:, -1], seconds, int(getattr(result, "nfev", -1))
 
 
-def run_method(problem: BenchmarkProblem, method: str, n_steps: int, *, repeats: int = 5,
-               min_seconds: float = 0.2, solver: Callable[..., Any] | None = None) -> WorkPrecisionRow:
+def run_method(
+    problem: BenchmarkProblem,
+    method: str,
+    n_steps: int,
+    *,
+    repeats: int = 5,
+    min_seconds: float = 0.2,
+    solver: Callable[..., Any] | None = None,
+) -> WorkPrecisionRow:
     """Run ``method`` (a fode method name or a key of ``fode.studies.peers.PEER_METHODS``) on
     ``problem`` with ``n_steps`` steps; time it best-of-k, repeating (up to ``repeats`` runs)
     while the runs so far took less than ``min_seconds`` in total."""
@@ -161,8 +172,9 @@ def work_precision(
     return rows
 
 
-def ratios_equal_n(rows: Iterable[WorkPrecisionRow],
-                   pairs: Sequence[tuple[str, str]] = PEER_PAIRS) -> list[dict[str, Any]]:
+def ratios_equal_n(
+    rows: Iterable[WorkPrecisionRow], pairs: Sequence[tuple[str, str]] = PEER_PAIRS
+) -> list[dict[str, Any]]:
     """``peer seconds / fode seconds`` for each (fode method, peer method) pair at equal N."""
     rows = list(rows)
     table = {(r.problem, r.method, r.N): r for r in rows}
@@ -173,10 +185,19 @@ def ratios_equal_n(rows: Iterable[WorkPrecisionRow],
             if method != fode_m or (problem, peer_m, n) not in table:
                 continue
             peer = table[(problem, peer_m, n)]
-            out.append({"problem": problem, "N": n, "fode_method": fode_m, "peer_method": peer_m,
-                        "fode_seconds": row.seconds, "peer_seconds": peer.seconds,
-                        "fode_error": row.error, "peer_error": peer.error,
-                        "ratio": peer.seconds / row.seconds})
+            out.append(
+                {
+                    "problem": problem,
+                    "N": n,
+                    "fode_method": fode_m,
+                    "peer_method": peer_m,
+                    "fode_seconds": row.seconds,
+                    "peer_seconds": peer.seconds,
+                    "fode_error": row.error,
+                    "peer_error": peer.error,
+                    "ratio": peer.seconds / row.seconds,
+                }
+            )
     out.sort(key=lambda d: (order[d["problem"]], d["peer_method"], d["N"]))
     return out
 
@@ -192,8 +213,9 @@ def _envelope(points: list[tuple[float, float]]) -> tuple[np.ndarray, np.ndarray
     return (np.log(np.array([e for _, e in kept])), np.log(np.array([s for s, _ in kept])))
 
 
-def ratios_equal_error(rows: Iterable[WorkPrecisionRow], peer_methods: Sequence[str],
-                       fode_methods: Sequence[str] = FODE_METHODS) -> list[dict[str, Any]]:
+def ratios_equal_error(
+    rows: Iterable[WorkPrecisionRow], peer_methods: Sequence[str], fode_methods: Sequence[str] = FODE_METHODS
+) -> list[dict[str, Any]]:
     """At every error a peer reached: ``peer seconds / fode seconds to reach the same error``,
     where fode's time is interpolated linearly in (log error, log seconds) on each fode method's
     envelope. Where even fode's fastest run is more accurate than the peer, the ratio against
@@ -208,8 +230,14 @@ def ratios_equal_error(rows: Iterable[WorkPrecisionRow], peer_methods: Sequence[
     for r in sorted(rows, key=lambda r: (order[r.problem], r.method, r.N)):
         if r.method not in peer_methods:
             continue
-        entry: dict[str, Any] = {"problem": r.problem, "peer_method": r.method, "N": r.N,
-                                 "peer_error": r.error, "peer_seconds": r.seconds, "lower_bounds": []}
+        entry: dict[str, Any] = {
+            "problem": r.problem,
+            "peer_method": r.method,
+            "N": r.N,
+            "peer_error": r.error,
+            "peer_seconds": r.seconds,
+            "lower_bounds": [],
+        }
         for m in fode_methods:
             if (r.problem, m) not in by or r.error <= 0:
                 entry[m] = None
@@ -243,9 +271,11 @@ def plot_work_precision(rows: Sequence[WorkPrecisionRow], path: Path | str) -> P
     ncols = min(2, len(problems))
     nrows = math.ceil(len(problems) / ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(6 * ncols, 4.2 * nrows), squeeze=False)
-    for ax, problem in zip(axes.flat, problems):
+    for ax, problem in zip(axes.flat, problems, strict=False):
         for method in dict.fromkeys(r.method for r in rows if r.problem == problem):
-            pts = sorted((r.N, r.seconds, r.error) for r in rows if r.problem == problem and r.method == method)
+            pts = sorted(
+                (r.N, r.seconds, r.error) for r in rows if r.problem == problem and r.method == method
+            )
             style = "--s" if method.startswith("pycaputo") else "-o"
             ax.loglog([p[1] for p in pts], [max(p[2], 1e-17) for p in pts], style, ms=3, label=method)
         ax.set_title(problem)
@@ -253,7 +283,7 @@ def plot_work_precision(rows: Sequence[WorkPrecisionRow], path: Path | str) -> P
         ax.set_ylabel("|y_N - y(T)|")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
-    for ax in list(axes.flat)[len(problems):]:
+    for ax in list(axes.flat)[len(problems) :]:
         ax.set_visible(False)
     fig.tight_layout()
     path = Path(path)
@@ -280,8 +310,12 @@ def tables_markdown(rows: Sequence[WorkPrecisionRow], problems: Sequence[Benchma
         ns = sorted({r.N for r in rows if r.problem == problem})
         header = "| N | " + " | ".join(f"{m} error | {m} s" for m in methods) + " |"
         rule = "|---:|" + "---:|---:|" * len(methods)
-        lines = [f"**{problem}**" + (f": {described[problem]}" if problem in described else ""), "",
-                 header, rule]
+        lines = [
+            f"**{problem}**" + (f": {described[problem]}" if problem in described else ""),
+            "",
+            header,
+            rule,
+        ]
         for n in ns:
             cells = []
             for m in methods:
@@ -299,27 +333,40 @@ def ratios_markdown(rows: Sequence[WorkPrecisionRow], fode_methods: Sequence[str
     peers = [m for m in PEER_METHODS if any(r.method == m for r in rows)]
     if not peers:
         return ""
-    lines = ["Time ratio at equal N (peer seconds / fode seconds; > 1 means fode is faster):", "",
-             "| problem | N | fode method | fode s | peer method | peer s | ratio |",
-             "|---|---:|---|---:|---|---:|---:|"]
+    lines = [
+        "Time ratio at equal N (peer seconds / fode seconds; > 1 means fode is faster):",
+        "",
+        "| problem | N | fode method | fode s | peer method | peer s | ratio |",
+        "|---|---:|---|---:|---|---:|---:|",
+    ]
     for d in ratios_equal_n(rows):
-        lines.append(f"| {d['problem']} | {d['N']} | {d['fode_method']} | {d['fode_seconds']:.3g} | "
-                     f"{d['peer_method']} | {d['peer_seconds']:.3g} | {_fmt_ratio(d['ratio'])} |")
+        lines.append(
+            f"| {d['problem']} | {d['N']} | {d['fode_method']} | {d['fode_seconds']:.3g} | "
+            f"{d['peer_method']} | {d['peer_seconds']:.3g} | {_fmt_ratio(d['ratio'])} |"
+        )
     present = [m for m in fode_methods if any(r.method == m for r in rows)]
-    lines += ["", "Time ratio at equal error (peer seconds / seconds fode's method needs for the same "
-              "error, interpolated in log-log; '>=' = fode's fastest run is already more accurate, a lower "
-              "bound; '-' = fode's most accurate run did not reach that error):", "",
-              "| problem | peer method | N | peer error | peer s | " + " | ".join(present) + " |",
-              "|---|---|---:|---:|---:|" + "---:|" * len(present)]
+    lines += [
+        "",
+        "Time ratio at equal error (peer seconds / seconds fode's method needs for the same "
+        "error, interpolated in log-log; '>=' = fode's fastest run is already more accurate, a lower "
+        "bound; '-' = fode's most accurate run did not reach that error):",
+        "",
+        "| problem | peer method | N | peer error | peer s | " + " | ".join(present) + " |",
+        "|---|---|---:|---:|---:|" + "---:|" * len(present),
+    ]
     for d in ratios_equal_error(rows, peers, present):
-        lines.append(f"| {d['problem']} | {d['peer_method']} | {d['N']} | {d['peer_error']:.2e} | "
-                     f"{d['peer_seconds']:.3g} | "
-                     + " | ".join((">=" if m in d["lower_bounds"] else "") + _fmt_ratio(d[m]) for m in present)
-                     + " |")
+        lines.append(
+            f"| {d['problem']} | {d['peer_method']} | {d['N']} | {d['peer_error']:.2e} | "
+            f"{d['peer_seconds']:.3g} | "
+            + " | ".join((">=" if m in d["lower_bounds"] else "") + _fmt_ratio(d[m]) for m in present)
+            + " |"
+        )
     return "\n".join(lines)
 
 
-def write_rows(rows: Sequence[WorkPrecisionRow], out_dir: Path, stem: str = "work_precision") -> tuple[Path, Path]:
+def write_rows(
+    rows: Sequence[WorkPrecisionRow], out_dir: Path, stem: str = "work_precision"
+) -> tuple[Path, Path]:
     """Write the rows as CSV and JSON into ``out_dir``; return both paths."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -358,8 +405,9 @@ def report_section(out_dir: Path, quick: bool) -> str:
         for m in PEER_METHODS:
             methods.append(m)
             steps[m] = peer_steps
-    rows = work_precision(problems, methods, steps, repeats=3 if quick else 5,
-                          min_seconds=0.05 if quick else 0.2)
+    rows = work_precision(
+        problems, methods, steps, repeats=3 if quick else 5, min_seconds=0.05 if quick else 0.2
+    )
     write_rows(rows, out_dir)
     png = plot_work_precision(rows, out_dir / "work_precision.png")
     parts = [
@@ -374,7 +422,7 @@ def report_section(out_dir: Path, quick: bool) -> str:
         parts += ["", "Peer: pycaputo (same problems, same grids, same process).", "", ratios]
     else:
         parts += ["", "_pycaputo is not installed (optional `bench` extra): no peer comparison._"]
-    parts += ["", f"Data: `work_precision.csv`, `work_precision.json`."]
+    parts += ["", "Data: `work_precision.csv`, `work_precision.json`."]
     parts += ["", adaptive_section(out_dir, quick)]
     return "\n".join(parts)
 
@@ -387,8 +435,10 @@ ADAPTIVE_METHODS: tuple[str, ...] = ("pece", "pi-trap", "pi-rect")
 #: ``atol = ATOL_FACTOR * rtol`` in the sweeps: every solution here is O(1) over most of the run,
 #: so the relative part governs and the absolute part only guards zero crossings
 ATOL_FACTOR = 1e-3
-ADAPTIVE_NORM_TEXT = ("max-norm error = max over the run's own grid points t_i and components of "
-                      "|y_i - y(t_i)|; error at T = max over components of |y_N - y(T)| (absolute)")
+ADAPTIVE_NORM_TEXT = (
+    "max-norm error = max over the run's own grid points t_i and components of "
+    "|y_i - y(t_i)|; error at T = max over components of |y_N - y(T)| (absolute)"
+)
 
 
 @dataclass(frozen=True)
@@ -418,16 +468,27 @@ def closed_form_exact(name: str) -> Callable[[np.ndarray], np.ndarray] | None:
 
         return lambda t: scipy.special.erfcx(np.sqrt(np.asarray(t, dtype=float)))[None, :]
     if name.startswith("dff-a"):
-        a = float(name[len("dff-a"):])
-        return lambda t: (np.asarray(t, float) ** 8 - 3 * np.asarray(t, float) ** (4 + a / 2)
-                          + 2.25 * np.asarray(t, float) ** a)[None, :]
+        a = float(name[len("dff-a") :])
+        return lambda t: (
+            np.asarray(t, float) ** 8
+            - 3 * np.asarray(t, float) ** (4 + a / 2)
+            + 2.25 * np.asarray(t, float) ** a
+        )[None, :]
     return None
 
 
-def run_adaptive(problem: Any, method: str, rtol: float | None = None, *, n_steps: int | None = None,
-                 atol_factor: float = ATOL_FACTOR, solver: Callable[..., Any] | None = None,
-                 exact: Callable[[np.ndarray], np.ndarray] | None = None, repeats: int = 3,
-                 min_seconds: float = 0.2) -> AdaptiveRow:
+def run_adaptive(
+    problem: Any,
+    method: str,
+    rtol: float | None = None,
+    *,
+    n_steps: int | None = None,
+    atol_factor: float = ATOL_FACTOR,
+    solver: Callable[..., Any] | None = None,
+    exact: Callable[[np.ndarray], np.ndarray] | None = None,
+    repeats: int = 3,
+    min_seconds: float = 0.2,
+) -> AdaptiveRow:
     """Run ``method`` on ``problem`` (a :class:`BenchmarkProblem` or a catalogue
     ``fode.verification.exact.Problem``: anything with ``fun, t_span, y0, alpha, jac, exact``)
     adaptively with ``rtol`` and ``atol = atol_factor * rtol``, or on a uniform grid of
@@ -464,17 +525,30 @@ def run_adaptive(problem: Any, method: str, rtol: float | None = None, *, n_step
     error_max, error_final = float(np.max(err)), float(np.max(err[:, -1]))
     if not (math.isfinite(error_max) and math.isfinite(error_final)):
         raise RuntimeError(f"{method} on {problem.name} ({options}) gave a non-finite error")
-    return AdaptiveRow(problem.name, method, None if rtol is None else float(rtol),
-                       None if rtol is None else float(rtol) * atol_factor, len(t) - 1,
-                       int(getattr(result, "nrejected", 0)), error_final, error_max, float(seconds),
-                       int(getattr(result, "nfev", -1)))
+    return AdaptiveRow(
+        problem.name,
+        method,
+        None if rtol is None else float(rtol),
+        None if rtol is None else float(rtol) * atol_factor,
+        len(t) - 1,
+        int(getattr(result, "nrejected", 0)),
+        error_final,
+        error_max,
+        float(seconds),
+        int(getattr(result, "nfev", -1)),
+    )
 
 
-def adaptive_sweep(problems: Sequence[Any], methods: Sequence[str] = ADAPTIVE_METHODS,
-                   rtols: Sequence[float] = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9), *,
-                   n_steps: Sequence[int] = (), atol_factor: float = ATOL_FACTOR,
-                   solver: Callable[..., Any] | None = None,
-                   progress: Callable[[AdaptiveRow], None] | None = None) -> list[AdaptiveRow]:
+def adaptive_sweep(
+    problems: Sequence[Any],
+    methods: Sequence[str] = ADAPTIVE_METHODS,
+    rtols: Sequence[float] = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9),
+    *,
+    n_steps: Sequence[int] = (),
+    atol_factor: float = ATOL_FACTOR,
+    solver: Callable[..., Any] | None = None,
+    progress: Callable[[AdaptiveRow], None] | None = None,
+) -> list[AdaptiveRow]:
     """Adaptive rows for every problem, method and ``rtol`` (``atol = atol_factor * rtol``),
     and uniform rows (``rtol = None``) for every ``N`` in ``n_steps``, with both norms."""
     if not problems:
@@ -509,10 +583,21 @@ def proportionality(rows: Iterable[AdaptiveRow]) -> list[dict[str, Any]]:
         slope = None
         if prev is not None and prev.error_max > 0 and r.error_max > 0:
             slope = math.log(r.error_max / prev.error_max) / math.log(r.rtol / prev.rtol)
-        out.append({"problem": r.problem, "method": r.method, "rtol": r.rtol, "atol": r.atol,
-                    "N": r.N, "nrejected": r.nrejected, "error_max": r.error_max,
-                    "error_final": r.error_final, "ratio": r.error_max / r.rtol, "slope": slope,
-                    "seconds": r.seconds})
+        out.append(
+            {
+                "problem": r.problem,
+                "method": r.method,
+                "rtol": r.rtol,
+                "atol": r.atol,
+                "N": r.N,
+                "nrejected": r.nrejected,
+                "error_max": r.error_max,
+                "error_final": r.error_final,
+                "ratio": r.error_max / r.rtol,
+                "slope": slope,
+                "seconds": r.seconds,
+            }
+        )
         last[(r.problem, r.method)] = r
     return out
 
@@ -521,25 +606,34 @@ def proportionality_markdown(rows: Iterable[AdaptiveRow]) -> str:
     """The tolerance-proportionality table in Markdown, with the fitted slope per problem and
     method (least squares in log-log over all its tolerances)."""
     table = proportionality(rows)
-    lines = ["Tolerance proportionality (atol = rtol * %g; error = max-norm over the run's own grid "
-             "against the exact solution; slope = local log-log slope against the previous rtol):"
-             % ATOL_FACTOR, "",
-             "| problem | method | rtol | steps | rejected | max-norm error | error/rtol | local slope | error at T |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        f"Tolerance proportionality (atol = rtol * {ATOL_FACTOR:g}; error = max-norm over the run's own grid "
+        "against the exact solution; slope = local log-log slope against the previous rtol):",
+        "",
+        "| problem | method | rtol | steps | rejected | max-norm error | error/rtol | local slope | error at T |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for d in table:
         slope = "-" if d["slope"] is None else f"{d['slope']:.2f}"
-        lines.append(f"| {d['problem']} | {d['method']} | {d['rtol']:.0e} | {d['N']} | {d['nrejected']} | "
-                     f"{d['error_max']:.2e} | {d['ratio']:.2f} | {slope} | {d['error_final']:.2e} |")
+        lines.append(
+            f"| {d['problem']} | {d['method']} | {d['rtol']:.0e} | {d['N']} | {d['nrejected']} | "
+            f"{d['error_max']:.2e} | {d['ratio']:.2f} | {slope} | {d['error_final']:.2e} |"
+        )
     fits = []
     for key in dict.fromkeys((d["problem"], d["method"]) for d in table):
         pts = [(d["rtol"], d["error_max"]) for d in table if (d["problem"], d["method"]) == key]
         if len(pts) >= 2 and all(e > 0 for _, e in pts):
             slope = float(np.polyfit(np.log10([p[0] for p in pts]), np.log10([p[1] for p in pts]), 1)[0])
             worst = max(e / r for r, e in pts)
-            fits.append(f"| {key[0]} | {key[1]} | {pts[0][0]:.0e} .. {pts[-1][0]:.0e} | {slope:.2f} | {worst:.2f} |")
+            fits.append(
+                f"| {key[0]} | {key[1]} | {pts[0][0]:.0e} .. {pts[-1][0]:.0e} | {slope:.2f} | {worst:.2f} |"
+            )
     if fits:
-        lines += ["", "| problem | method | rtol range | fitted slope | max error/rtol |",
-                  "|---|---|---|---:|---:|"] + fits
+        lines += [
+            "",
+            "| problem | method | rtol range | fitted slope | max error/rtol |",
+            "|---|---|---|---:|---:|",
+        ] + fits
     return "\n".join(lines)
 
 
@@ -560,29 +654,51 @@ def plot_adaptive(rows: Sequence[AdaptiveRow], path: Path | str) -> Path:
         raise ValueError("rows must hold at least one row to plot")
     methods = list(dict.fromkeys(r.method for r in rows))
     colours = {m: f"C{i}" for i, m in enumerate(methods)}
-    panels = [("seconds", "error_final", "wall time [s]", "error at T"),
-              ("N", "error_final", "steps", "error at T"),
-              ("seconds", "error_max", "wall time [s]", "max-norm error over the grid"),
-              ("N", "error_max", "steps", "max-norm error over the grid")]
+    panels = [
+        ("seconds", "error_final", "wall time [s]", "error at T"),
+        ("N", "error_final", "steps", "error at T"),
+        ("seconds", "error_max", "wall time [s]", "max-norm error over the grid"),
+        ("N", "error_max", "steps", "max-norm error over the grid"),
+    ]
     fig, axes = plt.subplots(len(problems), 4, figsize=(18, 3.9 * len(problems)), squeeze=False)
     for i, problem in enumerate(problems):
         for j, (xk, yk, xl, yl) in enumerate(panels):
             ax = axes[i, j]
             for m in methods:
                 for adaptive in (False, True):
-                    pts = [(getattr(r, xk), max(getattr(r, yk), 1e-17), r.rtol) for r in
-                           sorted((r for r in rows if r.problem == problem and r.method == m
-                                   and (r.rtol is not None) == adaptive), key=lambda r: r.N)]
+                    pts = [
+                        (getattr(r, xk), max(getattr(r, yk), 1e-17), r.rtol)
+                        for r in sorted(
+                            (
+                                r
+                                for r in rows
+                                if r.problem == problem and r.method == m and (r.rtol is not None) == adaptive
+                            ),
+                            key=lambda r: r.N,
+                        )
+                    ]
                     if not pts:
                         continue
                     xs, ys = [p[0] for p in pts], [p[1] for p in pts]
                     if adaptive:
                         ax.loglog(xs, ys, "--D", color=colours[m], ms=4, label=f"{m} adaptive")
-                        ax.loglog(xs, [p[2] for p in pts], "x", color="0.45", ms=5,
-                                  label="requested rtol" if m == methods[0] else None)
+                        ax.loglog(
+                            xs,
+                            [p[2] for p in pts],
+                            "x",
+                            color="0.45",
+                            ms=5,
+                            label="requested rtol" if m == methods[0] else None,
+                        )
                         for x, y, rt in pts:
-                            ax.annotate(f"{-math.log10(rt):.0f}", (x, y), fontsize=6, color=colours[m],
-                                        xytext=(3, 3), textcoords="offset points")
+                            ax.annotate(
+                                f"{-math.log10(rt):.0f}",
+                                (x, y),
+                                fontsize=6,
+                                color=colours[m],
+                                xytext=(3, 3),
+                                textcoords="offset points",
+                            )
                     else:
                         ax.loglog(xs, ys, "-o", color=colours[m], ms=3, label=f"{m} uniform")
             ax.set_xlabel(xl)
@@ -592,13 +708,14 @@ def plot_adaptive(rows: Sequence[AdaptiveRow], path: Path | str) -> Path:
             ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     handles, labels = axes[0, 0].get_legend_handles_labels()
     for ax in axes.flat:
-        h, l = ax.get_legend_handles_labels()
-        for hh, ll in zip(h, l):
+        h, lab = ax.get_legend_handles_labels()
+        for hh, ll in zip(h, lab, strict=False):
             if ll not in labels:
                 handles.append(hh)
                 labels.append(ll)
-    fig.legend(handles, labels, loc="center right", fontsize=8, title="numbers: -log10(rtol)",
-               title_fontsize=8)
+    fig.legend(
+        handles, labels, loc="center right", fontsize=8, title="numbers: -log10(rtol)", title_fontsize=8
+    )
     fig.tight_layout(rect=(0, 0, 0.9, 1))
     path = Path(path)
     fig.savefig(path, dpi=100)
@@ -606,7 +723,9 @@ def plot_adaptive(rows: Sequence[AdaptiveRow], path: Path | str) -> Path:
     return path
 
 
-def write_adaptive_rows(rows: Sequence[AdaptiveRow], out_dir: Path, stem: str = "work_precision_adaptive") -> Path:
+def write_adaptive_rows(
+    rows: Sequence[AdaptiveRow], out_dir: Path, stem: str = "work_precision_adaptive"
+) -> Path:
     """Write the rows as CSV into ``out_dir``; return the path."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -631,12 +750,20 @@ def proportionality_problems(quick: bool) -> list[Any]:
 
     if quick:
         return [ex.relaxation(0.5)]
-    return [ex.relaxation(0.1), ex.relaxation(0.3), ex.relaxation(0.5), ex.relaxation(0.8),
-            ex.forced_ml(0.7), ex.multi_order_system(0.6), ex.relaxation(1.5)]
+    return [
+        ex.relaxation(0.1),
+        ex.relaxation(0.3),
+        ex.relaxation(0.5),
+        ex.relaxation(0.8),
+        ex.forced_ml(0.7),
+        ex.multi_order_system(0.6),
+        ex.relaxation(1.5),
+    ]
 
 
-def adaptive_section(out_dir: Path | None, quick: bool,
-                     progress: Callable[[AdaptiveRow], None] | None = None) -> str:
+def adaptive_section(
+    out_dir: Path | None, quick: bool, progress: Callable[[AdaptiveRow], None] | None = None
+) -> str:
     """Markdown: adaptive against uniform work-precision (plot and CSV into ``out_dir`` when
     given) and the tolerance-proportionality table. Quick: relax-a0.5, pece and pi-trap only,
     rtol 1e-3..1e-5, N = 2^5..2^9 (seconds); full: rtol 1e-3..1e-9 (pi-rect to 1e-4, the
@@ -649,17 +776,21 @@ def adaptive_section(out_dir: Path | None, quick: bool,
         # pi-rect is first order: its step count grows like 1/rtol, so it stops at 1e-4
         rows += adaptive_sweep(problems, ("pi-rect",), (1e-3, 1e-4), n_steps=steps, progress=progress)
     prop_rtols = rtols if quick else (1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
-    prop = adaptive_sweep(proportionality_problems(quick), ("pece", "pi-trap"), prop_rtols,
-                          progress=progress) if not quick else \
-        [r for r in rows if r.rtol is not None and r.method in ("pece", "pi-trap")]
-    parts = [f"Adaptive (error-controlled) runs beside uniform ones. Norms: {ADAPTIVE_NORM_TEXT}. "
-             f"atol = rtol * {ATOL_FACTOR:g}. Wall time best of up to 3 runs for runs under 0.2 s.", ""]
+    prop = (
+        adaptive_sweep(proportionality_problems(quick), ("pece", "pi-trap"), prop_rtols, progress=progress)
+        if not quick
+        else [r for r in rows if r.rtol is not None and r.method in ("pece", "pi-trap")]
+    )
+    parts = [
+        f"Adaptive (error-controlled) runs beside uniform ones. Norms: {ADAPTIVE_NORM_TEXT}. "
+        f"atol = rtol * {ATOL_FACTOR:g}. Wall time best of up to 3 runs for runs under 0.2 s.",
+        "",
+    ]
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         png = plot_adaptive(rows, out_dir / "work_precision_adaptive.png")
         write_adaptive_rows(rows + [r for r in prop if r not in rows], out_dir)
-        parts += [f"![adaptive work-precision]({png.name})", "",
-                  "Data: `work_precision_adaptive.csv`.", ""]
+        parts += [f"![adaptive work-precision]({png.name})", "", "Data: `work_precision_adaptive.csv`.", ""]
     parts.append(proportionality_markdown(prop))
     return "\n".join(parts)
