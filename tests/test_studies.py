@@ -297,7 +297,8 @@ def test_convergence_with_fode_solve_matches_theory():
     # D^0.5 y = -y: product integration gives order 1 + a = 1.5 at T, flmm-trap order 2
     p = relaxation_problem(0.5)
     pece = convergence(p.fun, p.t_span, p.y0, p.alpha, p.exact_final, method="pece", n_steps=(128, 256, 512))
-    flmm = convergence(p.fun, p.t_span, p.y0, p.alpha, p.exact, method="flmm-trap", n_steps=(128, 256, 512))
+    # the FLMM approaches order 2 from below (EOC 1.86 at N = 256, 1.93 at 1024, 1.97 at 4096)
+    flmm = convergence(p.fun, p.t_span, p.y0, p.alpha, p.exact, method="flmm-trap", n_steps=(512, 1024, 2048))
     assert np.all(np.abs(pece.eoc - 1.5) < 0.1), pece.to_markdown()
     assert np.all(np.abs(flmm.eoc - 2.0) < 0.1), flmm.to_markdown()
 
