@@ -109,6 +109,9 @@ class Problem:
     #: step counts of the convergence study (full and quick); the EOC judged is the finest pair's
     n_steps: tuple[int, ...] = (64, 128, 256, 512, 1024, 2048, 4096)
     n_steps_quick: tuple[int, ...] = (128, 256, 512, 1024)
+    #: per-method upper EOC tolerance where the measured EOC stays above theory over the
+    #: studied grids for a stated reason (default: the report's ``EOC_UPPER_TOLERANCE``)
+    eoc_upper: dict[str, float] = field(default_factory=dict)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self):
@@ -347,6 +350,11 @@ def forced_ml(
         expected_order={"pi-rect": 1.0, "pece": 1 + a, "pi-trap": 1 + a, "flmm-trap": 2.0},
         note=f"y ~ y0 + (lam y0 + c) t^{a:g}/Gamma(1+a): not smooth, as relaxation",
         jac=jac,
+        # with the starting exponents {0, a, 1, ...} the FLMMs' h^2 error constant nearly
+        # cancels here: measured EOC 2.6, 2.9, 3.5 (flmm-trap; flmm-bdf2 up to 5.5, N = 128..1024)
+        # down to errors of 3e-10 to 5e-10, where the starting weights' rounding floor (~1e-10)
+        # takes over; accepted up to theory + 3.6, the lower band (theory - 0.1) still applies
+        eoc_upper={"flmm-trap": 3.6, "flmm-bdf2": 3.6},
     )
 
 

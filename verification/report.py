@@ -164,7 +164,7 @@ def eoc_results(quick: bool, problems: Sequence | None = None, methods: Iterable
                     eocs=eocs,
                     eoc=final,
                     seconds=float(np.sum(tab.times)),
-                    passed=eoc_passed(expected, final),
+                    passed=eoc_passed(expected, final, upper=p.eoc_upper.get(m, EOC_UPPER_TOLERANCE)),
                     error=None,
                 )
             except Exception as exc:
