@@ -106,7 +106,7 @@ def hard_cases() -> None:
     # stiff
     lam, a = -1e5, 0.7
     p = ex.relaxation(a, lam=lam)
-    for tol in (1e-4, 1e-6, 1e-8):
+    for tol in (1e-4, 1e-5, 1e-6):
         r = fode.solve(p.fun, p.t_span, p.y0, a, rtol=tol, atol=tol * 1e-3, method="pi-trap", jac=p.jac)
         idx = np.unique(
             np.concatenate([np.arange(min(400, r.t.size)), np.linspace(0, r.t.size - 1, 400).astype(int)])

@@ -3,13 +3,14 @@ of np beads has the event-driven energy ratio, with local slopes, the exponent b
 fit ranges, and the ratios that the paper's alpha' = A np^0.468 would give.
 
     python examples/fig7_order_matching.py [--nps 1,2,3,5,8,12,16,20,25,30,40,50]
-                                           [--steps-per-contact 25] [--out DIR] [--workers N]
+                                           [--steps-per-contact 25 | --rtol 1e-4]
+                                           [--out DIR] [--workers N]
 
 Each match is Brent's method on alpha in [0.001, 0.4] (below the critical order 0.4009, above
 which a binary contact never releases); every run goes on until its energy ratio is final
 (fode.scenes.paper.SettledRatio) and a match that needs a run that is not final is reported
-as such. Each matched order is re-run at twice the steps per contact: the two ratios show the
-step convergence. Writes fig7_order_matching.csv/json into DIR (default fode-examples/).
+as such. Each matched order is re-run at twice the steps per contact (or at rtol/10 with
+--rtol): the two ratios show the step convergence. Writes fig7_order_matching.csv/json into DIR (default fode-examples/).
 """
 
 from __future__ import annotations
@@ -31,6 +32,12 @@ def main() -> None:
         default=25,
         help="steps per binary contact time of the matching runs; the check runs use twice as many ",
     )
+    p.add_argument(
+        "--rtol",
+        type=float,
+        default=None,
+        help="error-controlled runs at this tolerance instead of fixed steps (check runs at rtol/10)",
+    )
     add_out(p)
     add_executor_arguments(p)
     args = p.parse_args()
@@ -39,6 +46,7 @@ def main() -> None:
         out,
         [int(n) for n in args.nps.split(",")],
         steps_per_contact=args.steps_per_contact,
+        rtol=args.rtol,
         workers=args.workers,
         scheduler=args.scheduler,
     )

@@ -217,10 +217,14 @@ def test_error_estimate_after_a_contact_onset(a, h):
     assert att.error[1] / (exact - att.y_pred[1]) == pytest.approx(to_predictor, rel=0.02)
 
 
-@pytest.mark.parametrize("a, tol", [(0.3, 0.1), (0.7, 0.01)])
-def test_error_estimate_in_the_smooth_part_is_the_predictor_error(a, tol):
+@pytest.mark.parametrize("a, low, high", [(0.3, 0.8, 3.0), (0.7, 0.8, 1.5), (1.0, 0.98, 1.02)])
+def test_error_estimate_in_the_smooth_part_is_the_corrector_error(a, low, high):
     # after t = 0.5 on D^a y = -y: the true local error of a step of h = 1e-4 from the stored
-    # history, by 200 sub-steps from a copy; est -> d^P (1 + O(h^a)), |d^C| << |est|
+    # history, by 200 sub-steps from a copy (converged: 10 ... 640 sub-steps agree to 4 %); the
+    # estimate (divided difference + corrector defect) is the corrector's error y^C - y, and
+    # far below the predictor's. For a < 1 it overstates it (2.6x at a = 0.3, 1.2x at 0.7): the
+    # stored past is piecewise linear, and its kink at t_n adds a (t - t_n)^(1+a) part to the
+    # local solution that the divided difference does not see but the defect term covers.
     for history in ["direct", "soe"]:
         st = CaputoStepper(lambda t, y: -y, 0.0, [1.0], a, history=history)
         for _ in range(500):
@@ -230,7 +234,7 @@ def test_error_estimate_in_the_smooth_part_is_the_predictor_error(a, tol):
         att = st.attempt(h)
         for _ in range(200):
             ref.step(h / 200)
-        d_pred = ref.y[0] - att.y_pred[0]
-        d_corr = ref.y[0] - att.y[0]
-        assert att.error[0] / d_pred == pytest.approx(1.0, abs=tol)
-        assert abs(d_corr) < tol * abs(att.error[0])
+        d_pred = att.y_pred[0] - ref.y[0]
+        d_corr = att.y[0] - ref.y[0]
+        assert low < att.error[0] / d_corr < high
+        assert abs(att.error[0]) < 0.1 * abs(d_pred)

@@ -253,6 +253,7 @@ def fig7_point(
     b: float | None = None,
     steps_per_contact: int = 50,
     tol: float = RATIO_TOL,
+    rtol: float | None = None,
 ) -> dict:
     """One point of Fig. 7: the energy ratio (final / initial kinetic energy) of the column
     of ``n_particles`` for ``law`` in :data:`FIG7_LAWS` or ``"event-driven"``.
@@ -261,7 +262,8 @@ def fig7_point(
     and receding, or a bonded cluster whose ratio can no longer change by ``tol``), at most
     ``40 np + 100`` contact times. ``final`` says whether it was reached and ``finality``
     how ("separated", "settled", or why not); a ratio that is not final must not be used as
-    a Fig. 7 value. Module-level (picklable) so that :func:`fode.scenes.sweep.run_sweep` can
+    a Fig. 7 value. ``rtol``: error-controlled steps (:func:`fode.scenes.simulate.simulate`)
+    instead of ``steps_per_contact``. Module-level (picklable) so that :func:`fode.scenes.sweep.run_sweep` can
     farm it out."""
     import time
 
@@ -294,6 +296,7 @@ def fig7_point(
         stop_when_separated=True,
         record_every=10**9,
         stop_when=settle,
+        rtol=rtol,
     )
     if res.status == 1:
         finality = "separated"
@@ -336,16 +339,18 @@ def matching_order(
     xtol: float = 2e-4,
     steps_per_contact: int = 40,
     guess: float | None = None,
+    rtol: float | None = None,
 ) -> float:
     """The fixed order alpha' for which the fractional column of ``n_particles`` has the
     energy ratio ``target_ratio`` (Brent's method on alpha in [lo, hi]; the ratio falls as
     alpha grows). ``guess``: start from a bracket around it (e.g. the neighbour's match).
+    ``rtol``: error-controlled runs instead of ``steps_per_contact`` (:func:`fig7_point`).
     Raises ValueError when the target is outside the bracket, :class:`NotFinal` when a run
     on the way is not final (failed, or still changing at its cap)."""
     from scipy.optimize import brentq
 
     def f(a: float) -> float:
-        row = fig7_point("fractional", n_particles, alpha=a, steps_per_contact=steps_per_contact)
+        row = fig7_point("fractional", n_particles, alpha=a, steps_per_contact=steps_per_contact, rtol=rtol)
         if not row["final"]:
             raise NotFinal(f"np = {n_particles}, alpha = {a:.6g}: {row['finality']}")
         return row["energy_ratio"] - target_ratio

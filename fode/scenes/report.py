@@ -434,16 +434,23 @@ def _fit_task(n_particles: int, target: float) -> dict:
 
 
 def _match_task(
-    n_particles: int, target: float, steps_per_contact: int = 25, check_steps: int | None = None
+    n_particles: int,
+    target: float,
+    steps_per_contact: int = 25,
+    check_steps: int | None = None,
+    rtol: float | None = None,
+    guess: float | None = None,
 ) -> dict:
     """alpha'(np) by :func:`paper.matching_order`, then the ratio at alpha' with the matching
-    step and with ``check_steps`` (step convergence). Picklable."""
+    step and with ``check_steps`` (step convergence); with ``rtol`` the runs are
+    error-controlled and the check run uses ``rtol / 10``. Picklable."""
+    kw = {"steps_per_contact": steps_per_contact, "rtol": rtol}
     try:
-        a = paper.matching_order(n_particles, target, steps_per_contact=steps_per_contact, xtol=2e-4)
+        a = paper.matching_order(n_particles, target, xtol=2e-4, guess=guess, **kw)
     except paper.NotFinal as exc:
         return {"alpha_match": None, "why": f"a run was not final: {exc}"}
     except ValueError:
-        hi = paper.fig7_point("fractional", n_particles, alpha=0.4, steps_per_contact=steps_per_contact)
+        hi = paper.fig7_point("fractional", n_particles, alpha=0.4, **kw)
         return {
             "alpha_match": None,
             "ratio_at_0.4": hi["energy_ratio"],
@@ -452,23 +459,40 @@ def _match_task(
                 f"{hi['energy_ratio']:.4g} > {target:.4g}"
             ),
         }
-    r1 = paper.fig7_point("fractional", n_particles, alpha=a, steps_per_contact=steps_per_contact)
-    out = {"alpha_match": a, "ratio": r1["energy_ratio"], "finality": r1["finality"]}
-    if check_steps:
-        r2 = paper.fig7_point("fractional", n_particles, alpha=a, steps_per_contact=check_steps)
+    r1 = paper.fig7_point("fractional", n_particles, alpha=a, **kw)
+    out = {
+        "alpha_match": a,
+        "ratio": r1["energy_ratio"],
+        "finality": r1["finality"],
+        "n_steps": r1.get("n_steps"),
+        "wall_time_s": r1.get("wall_time_s"),
+    }
+    if check_steps or rtol is not None:
+        check = {"steps_per_contact": check_steps or 2 * steps_per_contact}
+        check["rtol"] = None if rtol is None else rtol / 10
+        r2 = paper.fig7_point("fractional", n_particles, alpha=a, **check)
         out.update(
             ratio_check=r2["energy_ratio"],
-            check_steps=check_steps,
+            check_steps=check["steps_per_contact"] if rtol is None else None,
+            check_rtol=check["rtol"],
             step_difference=abs(r2["energy_ratio"] - r1["energy_ratio"]),
         )
     return out
 
 
 def order_matching(
-    out_dir: Path, nps, steps_per_contact: int = 25, workers=None, scheduler=None
+    out_dir: Path,
+    nps,
+    steps_per_contact: int = 25,
+    workers=None,
+    scheduler=None,
+    rtol: float | None = None,
+    guesses: dict | None = None,
 ) -> tuple[list[dict], str]:
     """The alpha'(np) table: matches, local slopes, b over several fit ranges and the ratios
-    of the paper's exponent; writes ``fig7_order_matching.csv/json``."""
+    of the paper's exponent; writes ``fig7_order_matching.csv/json``. ``rtol``:
+    error-controlled runs (the check at ``rtol / 10``); ``guesses``: ``{np: alpha}`` starting
+    brackets for :func:`paper.matching_order`."""
     out_dir = Path(out_dir)
     ed = {n: paper.fig7_point("event-driven", n)["energy_ratio"] for n in nps}
     tasks = [
@@ -477,6 +501,8 @@ def order_matching(
             "target": ed[n],
             "steps_per_contact": steps_per_contact,
             "check_steps": 2 * steps_per_contact,
+            "rtol": rtol,
+            "guess": (guesses or {}).get(n),
         }
         for n in sorted(nps, reverse=True)
     ]
@@ -496,7 +522,7 @@ def order_matching(
             fits[f"{lo}-{hi}"] = {"A": A, "b": b, "points": len(sel)}
     write_results(rows, out_dir, "fig7_order_matching", meta={"fits": fits, "targets": ed})
     lines = [
-        "| np | event-driven ratio | alpha' | ratio at alpha' (h) | ratio (h/2) | local slope |",
+        "| np | event-driven ratio | alpha' | ratio at alpha' | ratio, check run | local slope |",
         "|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -509,6 +535,14 @@ def order_matching(
                 f"{r.get('local_slope', float('nan')):.3f} |"
             )
     lines.append("")
+    lines.append(
+        "Check run: "
+        + (
+            f"rtol = {rtol / 10:g} (matching runs rtol = {rtol:g})."
+            if rtol is not None
+            else f"{2 * steps_per_contact} steps per contact time (matching runs {steps_per_contact})."
+        )
+    )
     lines.append(
         "Fit ranges: "
         + "; ".join(

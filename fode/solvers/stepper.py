@@ -31,33 +31,50 @@ time with error control (the estimate below, scaled by ``atol + rtol |y|`` as in
 the PI controller of :mod:`.step_control`); after components are added the step is chosen
 afresh by trial steps, so a contact onset restarts small steps for its ``(t - tau)^a`` start.
 
-Local error estimate (``StepAttempt.error = y^C - y^P = c_R (f(T, y^P) - f_n)``,
-``c_R = h^a / Gamma(a + 2)``). Write ``I_h[g]`` for the kernel integral of ``g`` over the new
-interval. With the past taken as it is stored, the predictor's local error is
-``d^P = I_h[f - f_n]`` and the corrector's ``d^C = I_h[f - f_lin] + c_R (f(T, y^P) - f(T))``.
+Local error estimate (``StepAttempt.error``). Write ``I_h[g]`` for the kernel integral of ``g``
+over the new interval ``[t_n, T]``, ``h = T - t_n``, ``h' = t_n - t_(n-1)``. With the past taken as
+it is stored, the predictor's local error is ``d^P = I_h[f - f_n]`` and the corrector's
 
-* Smooth ``f`` near ``t_n`` (``f = f_n + f' (s - t_n) + ...``): ``I_h[s - t_n] = h c_R``, so
-  ``d^P = c_R f' h + O(h^(a+2))`` and ``y^C - y^P = c_R f' h (1 + O(h^a))``: the estimate is the
-  predictor's (product rectangle rule's) local error, ``O(h^(1+a))``, while the corrector's is
-  ``O(h^(1+2a))`` (its ``c_R f_y d^P`` term) or ``O(h^(2+a))``. It is the error of the lower-order
-  rule of the pair, an upper bound of the corrector's for small ``h`` (order-1 components: the
-  Heun-Euler pair, ``O(h^2)``).
-* The first step after a lower terminal ``tau`` (``t0``, or a contact onset where the component
-  is added): the solution starts like ``(t - tau)^a``, so ``f = f_0 + f_1 (s - tau)^b + ...``
-  with ``b = a`` when ``f`` depends on that component (``D^a y = -y``: ``f_1 = 1/Gamma(1+a)``).
-  On ``[tau, tau + h]``, ``I_h[(s - tau)^b] = h^(a+b) Gamma(b+1)/Gamma(a+b+1)`` and
+    d^C = I_h[f - f_lin] + c_R (f(T, y^P) - f(T, y)),
+
+an interpolation term plus the corrector's defect (one correction only).
+
+* **Where the previous interval is known** (the usual step) the estimate is that of the
+  corrector, as in :mod:`.adaptive`'s PECE: the quadratic through ``f_(n-1), f_n, f(T)`` differs
+  from the line through the last two by ``f[t_(n-1), t_n, T] (s - t_n)(s - T)``, whose kernel
+  integral over the new interval is ``-f[t_(n-1), t_n, T] h^(a+2) a / Gamma(a+3)``, and the
+  defect is ``c_R (f(T, y^P) - f(T, y^C))`` (``f(T, y^C)`` is the scheme's final evaluation, so
+  the estimate costs no call of ``fun``):
+
+      error = f[t_(n-1), t_n, T] h^(a+2) a / Gamma(a+3) + c_R (f(T, y^P) - f(T, y^C))  ~ y^C - y.
+
+  The divided difference uses the slope of the previous interval as it was stored, so a
+  component whose ``f`` jumped at ``t_n`` (a contact released) is still measured on the new
+  interval. Its powers: ``h^(2+a)`` for the first term, ``h^(1+2a)`` for the defect
+  (``c_R ~ h^a`` times ``d^P ~ h^(1+a)``), so the controller assumes ``h^(1 + 2 a_min)``. For
+  order 1 it is Heun's ``h^3 f''/12`` plus the defect. Checked against the true local error
+  (``tests/test_stepper_kernel.py``): within 2 % for ``a = 1``; for ``a < 1`` it overstates it
+  (2.6x at ``a = 0.3``, 1.2x at ``a = 0.7`` for ``D^a y = -y`` after ``t = 0.5``): the stored past
+  is piecewise linear, its kink at ``t_n`` adds a ``(t - t_n)^(1+a)`` part to the local solution
+  that the divided difference does not resolve and the defect term covers.
+* **The first step after a lower terminal** (``t0``, or a contact onset where the component is
+  added; likewise after :meth:`CaputoStepper.set_orders`) has no previous interval: its estimate
+  is ``y^C - y^P = c_R (f(T, y^P) - f_n)``, the embedded rectangle rule, for the components
+  concerned (the others keep the estimate above). The solution starts like
+  ``(t - tau)^a``, so ``f = f_0 + f_1 (s - tau)^b + ...`` with ``b = a`` when ``f`` depends on
+  that component (``D^a y = -y``: ``f_1 = 1/Gamma(1+a)``). On ``[tau, tau + h]``,
+  ``I_h[(s - tau)^b] = h^(a+b) Gamma(b+1)/Gamma(a+b+1)`` and
   ``I_h[s - tau] h^(b-1) = h^(a+b)/Gamma(a+2)``, so
 
       d^P     = f_1 h^(a+b) Gamma(b+1)/Gamma(a+b+1),
       d^C     = f_1 h^(a+b) [Gamma(b+1)/Gamma(a+b+1) - 1/Gamma(a+2)] + O(h^(2a+b)),
       y^C-y^P = f_1 h^(a+b) / Gamma(a+2) + O(h^(2a+b)).
 
-  The estimate has the true error's power ``h^(a+b)`` (not ``h^(1+a)``): a controller that
-  assumes ``h^(1+a)`` sees it shrink more slowly than predicted and takes smaller steps there,
-  which is what the ``t^a`` start needs. It overestimates ``d^C`` by
-  ``[1/Gamma(a+2)] / [Gamma(b+1)/Gamma(a+b+1) - 1/Gamma(a+2)]`` (5.8 for ``a = b = 0.3``, 7.7
-  for ``a = b = 0.7``) and is ``Gamma(a+b+1)/(Gamma(b+1) Gamma(a+2))`` times ``d^P`` (0.85,
-  0.88).
+  The estimate has the true error's power ``h^(a+b)``, which the first-step search
+  (:func:`.step_control.select_first_step`, start law ``h^(2a)``) uses. It overestimates
+  ``d^C`` by ``[1/Gamma(a+2)] / [Gamma(b+1)/Gamma(a+b+1) - 1/Gamma(a+2)]`` (5.8 for
+  ``a = b = 0.3``, 7.7 for ``a = b = 0.7``) and is ``Gamma(a+b+1)/(Gamma(b+1) Gamma(a+2))``
+  times ``d^P`` (0.85, 0.88).
 """
 
 from __future__ import annotations
@@ -68,6 +85,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import brentq
+from scipy.special import gamma as _gamma
 
 from .caputo_memory import CaputoMemory
 from .problem import validate_orders
@@ -93,21 +111,19 @@ class StepAttempt:
     """A proposed step from ``t_start`` to ``t`` (see :meth:`CaputoStepper.attempt`).
 
     Attributes: ``t_start``, ``t``, ``h``, ``y`` (the corrector ``y^C``), ``f`` (``f(t, y)``),
-    ``y_pred`` (the predictor ``y^P``), ``finite`` (``y`` and ``f`` are finite) and the property
-    ``error`` (``y^C - y^P``, the local error estimate derived in the module docstring).
+    ``y_pred`` (the predictor ``y^P``), ``finite`` (``y`` and ``f`` are finite) and ``error``
+    (the local error estimate of ``y`` per component, derived in the module docstring: the
+    corrector's error where the previous interval is known, ``y^C - y^P`` on the first step
+    after a lower terminal or a change of the components).
     """
 
-    __slots__ = ("t_start", "t", "h", "y", "f", "y_pred", "finite", "_owner", "_version")
+    __slots__ = ("t_start", "t", "h", "y", "f", "y_pred", "finite", "error", "_owner", "_version")
 
-    def __init__(self, t_start, t, h, y, f, y_pred, finite, owner, version):
+    def __init__(self, t_start, t, h, y, f, y_pred, finite, error, owner, version):
         self.t_start, self.t, self.h = t_start, t, h
         self.y, self.f, self.y_pred, self.finite = y, f, y_pred, finite
+        self.error = error
         self._owner, self._version = owner, version
-
-    @property
-    def error(self) -> np.ndarray:
-        """Local error estimate ``y^C - y^P`` per component."""
-        return self.y - self.y_pred
 
     def __repr__(self) -> str:
         return f"StepAttempt(t_start={self.t_start!r}, t={self.t!r}, h={self.h!r}, finite={self.finite})"
@@ -182,6 +198,11 @@ class CaputoStepper:
         self.status = 0
         self.message = ""
         self._f = None  # f at the current node (computed lazily)
+        # error estimate: the slope of f on the previous interval per component (NaN where the
+        # component is new or its order changed; None before the first step) and its length
+        self._slope: np.ndarray | None = None
+        self._slope_gaps = False  # some slope is NaN
+        self._h_prev = 0.0
         self._f_stale = False  # True after the components changed: f must be re-evaluated
         self._version = 0  # changes with every commit and layout change
         self._layout = 0  # changes with every layout change
@@ -224,6 +245,8 @@ class CaputoStepper:
         self.lower_terminal = np.concatenate([self.lower_terminal, np.full(k, self.t)])
         self._f = np.concatenate([self._f, np.zeros(k)])
         self._f_stale = True
+        if self._slope is not None:
+            self._slope = np.concatenate([self._slope, np.full(k, np.nan)])
         frac = a < 1.0
         if np.any(frac):
             self._mem.add_columns(y0[frac], a[frac])
@@ -248,6 +271,8 @@ class CaputoStepper:
         if self._f is not None:
             self._f = np.delete(self._f, idx)
             self._f_stale = True
+        if self._slope is not None:
+            self._slope = np.delete(self._slope, idx)
         self._layout_changed()
 
     def set_orders(self, indices, alpha) -> None:
@@ -268,6 +293,9 @@ class CaputoStepper:
             raise ValueError("set_orders changes fractional orders only: old and new alpha must be in (0, 1)")
         self.alpha = self.alpha.copy()
         self.alpha[idx] = a
+        if self._slope is not None:
+            self._slope = self._slope.copy()
+            self._slope[idx] = np.nan
         cols = self._columns_of(idx)
         self._mem.set_column_orders(cols, a)
         self._layout_changed()
@@ -285,6 +313,11 @@ class CaputoStepper:
         self._nf = frac.size
         # None: every component is fractional (no gather/scatter needed)
         self._fi = None if frac.size == self.alpha.size else frac
+        # error estimate: f[t_(n-1), t_n, T] h^(a+2) a / Gamma(a+3) (module docstring)
+        self._est_pow = self.alpha + 2.0
+        self._est_q = self.alpha / _gamma(self.alpha + 3.0)
+        if self._slope is not None:
+            self._slope_gaps = bool(np.isnan(self._slope).any())
         self._version += 1
         self._layout += 1
         self._last = None
@@ -314,7 +347,7 @@ class CaputoStepper:
         with a smaller ``h`` after a rejection) recomputes only what depends on ``h``: the
         weights of the exact window and the new interval, one exponential per SOE term, and the
         product with the stored history (the moments are not recomputed). ``StepAttempt.error``
-        is ``y^C - y^P`` (see the module docstring for what it estimates).
+        is the local error estimate derived in the module docstring.
         """
         h = float(h)
         if not (math.isfinite(h) and h > 0):
@@ -354,7 +387,15 @@ class CaputoStepper:
         finite = math.isfinite(yC @ fC)
         if not finite:  # the dot can overflow with finite terms: look closer
             finite = bool(np.all(np.isfinite(yC)) and np.all(np.isfinite(fC)))
-        return StepAttempt(self.t, T, h, yC, fC, yP, finite, self, self._version)
+        slope = self._slope
+        if slope is None:  # the first step
+            est = yC - yP
+        else:  # the corrector's error: interpolation term plus the corrector's defect
+            dd = ((fC - f) / h - slope) / (h + self._h_prev)
+            est = dd * (self._est_q * h**self._est_pow) + cR * (fP - fC)
+            if self._slope_gaps:  # components new since the last step (or with a new order)
+                est = np.where(np.isnan(slope), yC - yP, est)
+        return StepAttempt(self.t, T, h, yC, fC, yP, finite, est, self, self._version)
 
     def _coefficients(self, w, h: float):
         """Per-component coefficients of ``f_n`` (predictor, corrector) and ``f(T, y^P)``:
@@ -393,6 +434,9 @@ class CaputoStepper:
         self._commit(att)
 
     def _commit(self, att: StepAttempt) -> None:
+        self._slope = (att.f - self._f) / att.h
+        self._slope_gaps = False
+        self._h_prev = att.h
         self.t = att.t
         self.y = att.y
         self._f = att.f
@@ -511,11 +555,11 @@ class CaputoStepper:
     ) -> StepReport:
         """Step with error control to ``t_target`` exactly, or to the earliest event root.
 
-        Each step's local error estimate (``StepAttempt.error``, the predictor-corrector
-        difference, see the module docstring) is kept below ``atol + rtol * max(|y_n|, |y_n+1|)``
+        Each step's local error estimate (``StepAttempt.error``, the corrector's error, see the
+        module docstring) is kept below ``atol + rtol * max(|y_n|, |y_n+1|)``
         per component (:func:`.step_control.error_norm`; ``atol`` a scalar or one per current
         component); rejected steps are retried shorter and the next step is proposed by a
-        :class:`.step_control.PIController` for an error ``~ h^(1 + a_min)``. The first step, and
+        :class:`.step_control.PIController` for an error ``~ h^(1 + 2 a_min)``. The first step, and
         the first after :meth:`add_components`, is found by trial steps for the
         ``h^(2 a)`` start law (:func:`.step_control.select_first_step`); ``first_step`` is its
         initial guess. A step that would end within 5 % of ``t_target`` ends on it (the last
@@ -605,13 +649,13 @@ class CaputoStepper:
         )
 
     def _orders(self) -> tuple[float, float]:
-        """Controller order (error ~ h^(1 + a_min)) and the start-law exponent ``2 a`` of
-        components that start now (their lower terminal is the current time)."""
+        """Controller order (the estimate ~ h^(1 + 2 a_min), the corrector's defect) and the
+        start-law exponent ``2 a`` of components that start now (lower terminal = now)."""
         frac = self.alpha < 1.0
         a_min = float(np.min(self.alpha[frac])) if np.any(frac) else 1.0
         fresh = frac & (self.lower_terminal == self.t)
         start = 2.0 * float(np.min(self.alpha[fresh])) if np.any(fresh) else 1.0 + a_min
-        return 1.0 + a_min, start
+        return 1.0 + 2.0 * a_min, start
 
     def _adaptive_step(self, t_limit, rtol, atol, events, direction, first_step, max_step):
         """One accepted step (or a failure, status -1); returns ``(fired, n_rejected)``."""
