@@ -83,25 +83,32 @@ def long_run() -> None:
     print(f"time ratio adaptive/uniform: {ta / tu:.2f}")
 
 
-def _blowup_time(alpha: float = 0.5, tols=(1e-4, 1e-6, 1e-8)) -> None:
+#: blow-up time of D^0.5 y = y^2, y(0) = 1, from the series y = sum c_k t^(k/2) in mpmath and
+#: Domb-Sykes ratios (tests/test_solve_hard_cases.py::blow_up_time), independent of fode
+BLOW_UP_TIME = 0.17625265891
+
+
+def _blowup_time(alpha: float = 0.5, tols=(1e-4, 1e-5, 1e-6)) -> None:
     def f(t, y):
         return y**2
 
     print("\n### blow-up D^0.5 y = y^2, y(0) = 1 (pece); the run stops with status -1\n")
-    print("| rtol | status | last t | steps | rejected | message |")
-    print("|---|---|---|---|---|---|")
-    last = []
+    print(f"blow-up time t* = {BLOW_UP_TIME} (mpmath series, independent of fode)\n")
+    print("| rtol | status | last t | t* - last t | steps | rejected | wall s |")
+    print("|---|---|---|---|---|---|---|")
     for tol in tols:
+        t0 = time.perf_counter()
         r = fode.solve(f, (0, 3), [1.0], alpha, rtol=tol, atol=tol)
-        last.append(r.t[-1])
+        wall = time.perf_counter() - t0
         print(
-            f"| {tol:.0e} | {r.status} | {r.t[-1]:.10f} | {r.nsteps} | {r.nrejected} | {r.message[:70]}... |",
+            f"| {tol:.0e} | {r.status} | {r.t[-1]:.10f} | {BLOW_UP_TIME - r.t[-1]:.2e} | {r.nsteps} | "
+            f"{r.nrejected} | {wall:.1f} |",
             flush=True,
         )
-    print(f"successive differences of the stop time: {np.abs(np.diff(last))}")
+    print(f"message at the last tolerance: {r.message}")
 
 
-def hard_cases() -> None:
+def hard_cases(blow_up: bool = True) -> None:
     print("\n## Hard cases\n")
     # stiff
     lam, a = -1e5, 0.7
@@ -118,7 +125,8 @@ def hard_cases() -> None:
             f"rejected {r.nrejected}, max |err|/(atol+rtol|y|) over {idx.size} grid points = {err:.2f}",
             flush=True,
         )
-    _blowup_time()
+    if blow_up:
+        _blowup_time()
     # small and near-one orders; order 1 against solve_ivp
     import scipy.integrate
 
@@ -185,6 +193,7 @@ def main() -> None:
     ap.add_argument("--part", default="all", choices=("prop", "long", "hard", "all"))
     ap.add_argument("--method", default="pece")
     ap.add_argument("--quick", action="store_true", help="tolerances 1e-3 .. 1e-6 only")
+    ap.add_argument("--skip-blow-up", action="store_true", help="hard cases without the blow-up runs")
     args = ap.parse_args()
     import os
 
@@ -204,7 +213,7 @@ def main() -> None:
     if args.part in ("long", "all"):
         long_run()
     if args.part in ("hard", "all"):
-        hard_cases()
+        hard_cases(blow_up=not args.skip_blow_up)
 
 
 if __name__ == "__main__":

@@ -185,17 +185,23 @@ def test_stiff_pi_trap_bounded_steps():
 
 @pytest.mark.slow
 def test_blow_up_stops_near_the_blow_up_time():
+    # t* = 0.17625265891 from the mpmath series (test_solve_hard_cases.py::blow_up_time); the
+    # run stops just before it, with a gap of first order in the tolerance (measured 2.6e-5
+    # at 1e-4, 2.6e-6 at 1e-5) and in a bounded number of steps (the capped error-per-unit-step
+    # weight: 9964 and 25610 steps)
     def f(t, y):
         return y**2
 
-    stops = []
-    for tol in (1e-6, 1e-8):
+    t_star = 0.17625265891
+    gaps = []
+    for tol in (1e-4, 1e-5):
         r = fode.solve(f, (0, 3), [1.0], 0.5, rtol=tol, atol=tol)
         assert r.status == -1 and "t = " in r.message
-        assert np.all(np.isfinite(r.y)) and r.y[0, -1] > 1e6
-        stops.append(r.t[-1])
-    assert abs(stops[0] - stops[1]) < 1e-4
-    assert 0.5 < stops[1] < 3
+        assert np.all(np.isfinite(r.y)) and r.y[0, -1] > 1e5
+        assert r.nsteps < 100_000
+        gaps.append(t_star - r.t[-1])
+        assert 0 < gaps[-1] < tol
+    assert 5 < gaps[0] / gaps[1] < 20
 
 
 @pytest.mark.slow

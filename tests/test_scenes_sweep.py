@@ -123,3 +123,24 @@ def test_sweep_on_a_dask_scheduler_when_dask_is_installed():
 
 def _square(x: float) -> dict:
     return {"y": x * x}
+
+
+def test_matching_order_from_a_guess_brackets_and_stops_at_the_bound(monkeypatch):
+    # a stand-in for the column (ratio 1 - alpha, monotone like the real one): the bracket
+    # search from a guess must find the match when it lies far from the guess, and stop with
+    # a ValueError (never loop) when the target needs an order above the upper bound
+    from fode.scenes import paper
+
+    calls = []
+
+    def fake_point(law, n, alpha=None, **kw):
+        calls.append(alpha)
+        return {"final": True, "energy_ratio": 1.0 - alpha, "finality": "settled"}
+
+    monkeypatch.setattr(paper, "fig7_point", fake_point)
+    a = paper.matching_order(5, 1.0 - 0.3, guess=0.05, xtol=1e-8)
+    assert a == pytest.approx(0.3, abs=1e-7)
+    calls.clear()
+    with pytest.raises(ValueError, match="not between"):
+        paper.matching_order(5, 1.0 - 0.7, guess=0.39)
+    assert len(calls) <= 4

@@ -358,12 +358,16 @@ def matching_order(
     if guess is not None:
         a0, a1 = max(lo, guess * 0.9), min(hi, guess * 1.1)
         f0, f1 = f(a0), f(a1)
-        while f0 * f1 > 0 and (a0 > lo or a1 < hi):
+        while f0 * f1 > 0:
             if f0 < 0:  # ratio too low already at a0: go lower
+                if a0 <= lo:
+                    break
                 a1, f1 = a0, f0
                 a0 = max(lo, a0 * 0.8)
                 f0 = f(a0)
-            else:
+            else:  # ratio too high still at a1: go higher
+                if a1 >= hi:
+                    break
                 a0, f0 = a1, f1
                 a1 = min(hi, a1 * 1.2)
                 f1 = f(a1)

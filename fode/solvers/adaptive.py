@@ -56,7 +56,13 @@ form and ask for ``h`` or ``n_steps``.
 Controller
 ----------
 The estimate is measured in the scaled max norm ``max_i |est_i| / (atol_i + rtol max(|y_i|))``
-(:func:`.step_control.error_norm`) and the next step proposed by a PI controller
+(:func:`.step_control.error_norm`) after weighting it per unit step in the fractional sense:
+``est * ((T - t0) / h)^a`` per component, so that the sum of the weighted local errors over
+the ``(T - t0) / h`` steps, which the memory carries forward, follows the tolerance (this is
+what makes the achieved error proportional to ``rtol``); the ratio ``(T - t0) / h`` is capped
+at 1e6, so that a singularity that the steps chase (a blow-up, where ``h`` shrinks
+geometrically towards the blow-up time) meets the minimum step after a bounded number of
+steps instead of an ever tighter effective tolerance. The next step is proposed by a PI controller
 (:class:`.step_control.PIController`, power ``k = a_min + 2``; ``a_min + 1`` for ``pi-rect``);
 rejected steps are retaken with the shorter length (every history weight depends on the new
 time, so they are recomputed; the history values ``f_j`` are not). The first step is found
@@ -115,6 +121,8 @@ _GL4_X = 0.5 * (_GL4_X + 1.0)
 _GL4_W = 0.5 * _GL4_W
 _GL4_W1 = _GL4_W * (1.0 - _GL4_X)
 _FAR = 32.0
+#: largest (elapsed time / step) ratio of the error-per-unit-step weight (module docstring)
+_EPUS_CAP = 1e6
 
 
 def adaptive_requested(
@@ -353,8 +361,8 @@ class _Engine:
                 c1[idx] = m1[k]
         fun = self.sys.fun
         ok = True
-        # error per unit step in the fractional sense (see the module docstring)
-        wgt = ((T - self.t0) / h) ** self.alpha if n > 0 else 1.0
+        # error per unit step in the fractional sense, capped (see the module docstring)
+        wgt = min((T - self.t0) / h, _EPUS_CAP) ** self.alpha if n > 0 else 1.0
         with np.errstate(over="ignore", invalid="ignore"):
             if self.method == "pece":
                 # P (EC)^m E: correct until the next correction would move y by less than a tenth
@@ -390,9 +398,13 @@ class _Engine:
             if n == 0 or self.method == "pi-rect":
                 est = c1 * ((fP if self.method == "pece" else f) - fn)
             else:
+                # f[t_(n-1), t_n, T] h^(a+2) q written without dividing by h: no overflow on
+                # the tiny steps of a t^a start (h ~ 1e-300 at a = 0.01)
                 hp = self.L[n - 1]
-                dd = ((f - fn) / h - (fn - self.F[n - 1]) / hp) / (h + hp)
-                est = dd * h**self.q_pow * self.q
+                r = h / hp
+                est = ((f - fn) - (fn - self.F[n - 1]) * r) * (
+                    self.q * h ** (self.q_pow - 2.0) * (r / (1.0 + r))
+                )
                 if self.method == "pece":
                     est = est + c1 * (fP - f)
             if self.method == "pi-trap" and ok and np.all(np.isfinite(est)):

@@ -99,39 +99,55 @@ def solve(
 
     Parameters
     ----------
-    fun : callable ``fun(t, y) -> array (n,)``.
-    t_span : ``(t0, t_end)`` with ``t_end > t0``.
-    y0 : array ``(n,)`` of ``y(t0)``, or ``(m, n)`` holding ``y^{(k)}(t0)`` for ``k < m``; an
-        order above 1 needs ``y'(t0)`` (it is never assumed zero).
-    alpha : order(s) in ``(0, 2]``, a scalar or one per component.
-    h, n_steps : uniform step, or number of steps. A step that does not divide the span is
-        shortened to ``(t_end - t0) / ceil((t_end - t0) / h)``; the last grid point is
-        ``t_end`` exactly. Without both the run is
+    fun : callable
+        ``fun(t, y) -> array (n,)``, the right-hand side.
+    t_span : (float, float)
+        ``(t0, t_end)`` with ``t_end > t0``.
+    y0 : array_like
+        Shape ``(n,)``: ``y(t0)``; or ``(m, n)``: ``y^{(k)}(t0)`` for ``k < m``. An order above 1
+        needs ``y'(t0)`` (it is never assumed zero).
+    alpha : float or array_like
+        Order(s) in ``(0, 2]``, a scalar or one per component.
+    h : float, optional
+        Uniform step. A step that does not divide the span is shortened to
+        ``(t_end - t0) / ceil((t_end - t0) / h)``; the last grid point is ``t_end`` exactly.
+    n_steps : int, optional
+        Number of uniform steps, instead of ``h``. Without ``h`` and ``n_steps`` the run is
         adaptive (``pece``, ``pi-trap``, ``pi-rect``), or 1000 uniform steps for the FLMMs.
-    rtol, atol : tolerances of an adaptive run (defaults 1e-6 and 1e-9): the local error of
-        each component is kept below ``atol + rtol * |y|`` (``atol`` a scalar or one per
-        component); see :mod:`fode.solvers.adaptive`. Not with ``h``/``n_steps``, nor with the
-        FLMMs, which are convolution quadratures on uniform grids.
-    first_step, max_step : initial step (default: chosen by trial steps) and largest step
-        (default: the span) of an adaptive run.
-    t_eval : times at which an adaptive run reports the solution; the steps land on them
-        (nothing is interpolated).
-    method : ``"pece"`` (fractional Adams-Bashforth-Moulton, default), ``"pi-rect"``,
+    method : str
+        ``"pece"`` (fractional Adams-Bashforth-Moulton, default; option
+        ``corrector_iterations``, ``P(EC)^m E``, default 1 on uniform grids, up to 8 while they contract in adaptive runs), ``"pi-rect"``,
         ``"pi-trap"`` (implicit, Newton; options ``jac``, ``newton_tol``), ``"flmm-trap"``
         (trapezoidal convolution quadrature with starting weights; ``jac``, ``newton_tol``) or
         ``"flmm-bdf2"`` (the BDF2 convolution quadrature, same options; damps stiff modes that
         the trapezoidal rule leaves oscillating).
-        ``pece`` takes ``corrector_iterations`` (``P(EC)^m E``, default 1).
-    events : callable or list of callables ``g(t, y)`` with optional ``terminal`` and
-        ``direction`` attributes, as in ``scipy.integrate.solve_ivp`` (see :mod:`.events`);
-        ``g`` returns a real number or an array of one element.
-    block : size of the directly summed history blocks (a power of two; tuning only).
+    events : callable or list of callables, optional
+        ``g(t, y)`` with optional ``terminal`` and ``direction`` attributes, as in
+        ``scipy.integrate.solve_ivp`` (see :mod:`fode.solvers.events`); ``g`` returns a real
+        number or an array of one element.
+    block : int
+        Size of the directly summed history blocks (a power of two; tuning only).
+    rtol, atol : float, optional
+        Tolerances of an adaptive run (defaults 1e-6 and 1e-9): the local error of each
+        component is kept below ``atol + rtol * |y|`` (``atol`` a scalar or one per
+        component); see :mod:`fode.solvers.adaptive`. Not with ``h``/``n_steps``, nor with the
+        FLMMs, which are convolution quadratures on uniform grids.
+    first_step : float, optional
+        Initial step of an adaptive run (default: chosen by trial steps).
+    max_step : float
+        Largest step of an adaptive run (default: the span).
+    t_eval : array_like, optional
+        Times at which an adaptive run reports the solution; the steps land on them (nothing
+        is interpolated).
+    **options
+        Method options (``jac``, ``newton_tol``, ``corrector_iterations``, ...).
 
     Returns
     -------
-    FodeResult with ``t``, ``y`` (``(n, len(t))``), ``status`` (0 done, 1 terminal event,
-    -1 failed), ``message``, ``success``, ``nfev``, ``njev``, ``nsteps``, ``nrejected``,
-    ``t_events``, ``y_events``.
+    FodeResult
+        With ``t``, ``y`` (``(n, len(t))``), ``status`` (0 done, 1 terminal event, -1 failed),
+        ``message``, ``success``, ``nfev``, ``njev``, ``nsteps``, ``nrejected``, ``t_events``,
+        ``y_events``.
     """
     prob = validate_problem(fun, t_span, y0, alpha)
     if not isinstance(method, str) or method not in METHODS:

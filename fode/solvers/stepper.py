@@ -198,8 +198,8 @@ class CaputoStepper:
         self.status = 0
         self.message = ""
         self._f = None  # f at the current node (computed lazily)
-        # error estimate: the slope of f on the previous interval per component (NaN where the
-        # component is new or its order changed; None before the first step) and its length
+        # error estimate: the change of f over the previous interval per component (NaN where
+        # the component is new or its order changed; None before the first step) and its length
         self._slope: np.ndarray | None = None
         self._slope_gaps = False  # some slope is NaN
         self._h_prev = 0.0
@@ -391,8 +391,11 @@ class CaputoStepper:
         if slope is None:  # the first step
             est = yC - yP
         else:  # the corrector's error: interpolation term plus the corrector's defect
-            dd = ((fC - f) / h - slope) / (h + self._h_prev)
-            est = dd * (self._est_q * h**self._est_pow) + cR * (fP - fC)
+            # f[t_(n-1), t_n, T] h^(a+2) q, written without dividing by h (no overflow on
+            # tiny steps)
+            r = h / self._h_prev
+            est = ((fC - f) - slope * r) * (self._est_q * h ** (self._est_pow - 2.0) * (r / (1.0 + r)))
+            est += cR * (fP - fC)
             if self._slope_gaps:  # components new since the last step (or with a new order)
                 est = np.where(np.isnan(slope), yC - yP, est)
         return StepAttempt(self.t, T, h, yC, fC, yP, finite, est, self, self._version)
@@ -434,7 +437,7 @@ class CaputoStepper:
         self._commit(att)
 
     def _commit(self, att: StepAttempt) -> None:
-        self._slope = (att.f - self._f) / att.h
+        self._slope = att.f - self._f
         self._slope_gaps = False
         self._h_prev = att.h
         self.t = att.t
