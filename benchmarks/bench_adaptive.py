@@ -1,6 +1,7 @@
 """Adaptive ``fode.solve``: tolerance proportionality, the [0, 10] comparison, hard cases.
 
     python benchmarks/bench_adaptive.py [--part prop|long|hard|all] [--method pece] [--quick]
+                                         [--cases stiff,blow-up,orders,order-one,jump]
 
 * ``prop``: on the exact catalogue (relaxation a = 0.1, 0.3, 0.5, 0.8; forced Mittag-Leffler
   a = 0.7; the (0.6, 1) multi-order system; ``D^1.5 y = -y``, ``y'(0) = 0``) the achieved
@@ -108,9 +109,24 @@ def _blowup_time(alpha: float = 0.5, tols=(1e-4, 1e-5, 1e-6)) -> None:
     print(f"message at the last tolerance: {r.message}")
 
 
-def hard_cases(blow_up: bool = True) -> None:
+HARD_CASES = ("stiff", "blow-up", "orders", "order-one", "jump")
+
+
+def hard_cases(cases=HARD_CASES) -> None:
     print("\n## Hard cases\n")
-    # stiff
+    if "stiff" in cases:
+        _stiff()
+    if "blow-up" in cases:
+        _blowup_time()
+    if "orders" in cases:
+        _small_and_near_one_orders()
+    if "order-one" in cases:
+        _order_one()
+    if "jump" in cases:
+        _jump()
+
+
+def _stiff() -> None:
     lam, a = -1e5, 0.7
     p = ex.relaxation(a, lam=lam)
     for tol in (1e-4, 1e-5, 1e-6):
@@ -125,11 +141,9 @@ def hard_cases(blow_up: bool = True) -> None:
             f"rejected {r.nrejected}, max |err|/(atol+rtol|y|) over {idx.size} grid points = {err:.2f}",
             flush=True,
         )
-    if blow_up:
-        _blowup_time()
-    # small and near-one orders; order 1 against solve_ivp
-    import scipy.integrate
 
+
+def _small_and_near_one_orders() -> None:
     for a, tol in ((0.01, 1e-5), (0.99, 1e-7)):
         p = ex.relaxation(a)
         r = fode.solve(p.fun, p.t_span, p.y0, a, rtol=tol, atol=tol, method="pi-trap", jac=p.jac)
@@ -140,6 +154,13 @@ def hard_cases(blow_up: bool = True) -> None:
             flush=True,
         )
 
+
+def _order_one() -> None:
+    """Order exactly 1 against solve_ivp (DOP853 at 1e-13). The error-per-unit-step control
+    makes the error global, so Heun's second order needs ~10x the steps per 100x tolerance
+    (2.7e4 steps at 1e-6, 2.7e5 at 1e-8 for pece): use solve_ivp for order-1 systems."""
+    import scipy.integrate
+
     def osc(t, y):
         return np.array([y[1], -y[0] - 0.1 * y[1] + np.sin(3 * t)])
 
@@ -147,7 +168,7 @@ def hard_cases(blow_up: bool = True) -> None:
         osc, (0, 10), [1.0, 0.0], method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True
     )
     for method in ("pece", "pi-trap"):
-        for tol in (1e-6, 1e-8, 1e-10):
+        for tol in (1e-6, 1e-8):
             r = fode.solve(osc, (0, 10), [1.0, 0.0], 1.0, rtol=tol, atol=tol, method=method)
             e = np.max(np.abs(r.y - ref.sol(r.t)))
             print(
@@ -156,6 +177,8 @@ def hard_cases(blow_up: bool = True) -> None:
                 flush=True,
             )
 
+
+def _jump() -> None:
     # forcing with a jump at t = 0.5
     def jump(t, y):
         return -y + (1.0 if t >= 0.5 else 0.0)
@@ -193,7 +216,11 @@ def main() -> None:
     ap.add_argument("--part", default="all", choices=("prop", "long", "hard", "all"))
     ap.add_argument("--method", default="pece")
     ap.add_argument("--quick", action="store_true", help="tolerances 1e-3 .. 1e-6 only")
-    ap.add_argument("--skip-blow-up", action="store_true", help="hard cases without the blow-up runs")
+    ap.add_argument(
+        "--cases",
+        default=",".join(HARD_CASES),
+        help=f"hard cases to run (comma-separated: {','.join(HARD_CASES)})",
+    )
     args = ap.parse_args()
     import os
 
@@ -213,7 +240,7 @@ def main() -> None:
     if args.part in ("long", "all"):
         long_run()
     if args.part in ("hard", "all"):
-        hard_cases(blow_up=not args.skip_blow_up)
+        hard_cases(args.cases.split(","))
 
 
 if __name__ == "__main__":

@@ -304,3 +304,44 @@ def test_t_eval_is_landed_on():
 def test_nonfinite_rhs_at_start_stops():
     r = fode.solve(lambda t, y: y / 0.0 * 0.0, (0, 1), [1.0], 0.5)
     assert r.status == -1 and r.nsteps == 0
+
+
+def test_order_0p01_starts_on_a_1e_300_step_and_meets_the_tolerance():
+    # y = E_0.01(-t^0.01) changes by 1e-3 already at t = 1e-300: the first step sits at the
+    # smallest representable scale, and the next estimate's divided difference must not
+    # overflow there (it did: status -1 at t = 4e-300)
+    from fode.verification import exact as ex
+
+    p = ex.relaxation(0.01)
+    r = fode.solve(p.fun, p.t_span, p.y0, 0.01, rtol=1e-5, atol=1e-5, method="pi-trap", jac=p.jac)
+    assert r.status == 0, r.message
+    assert r.t[1] < 1e-290
+    idx = np.unique(np.r_[0:20, 0 : r.t.size : 16, r.t.size - 1])  # the start, then every 16th
+    assert np.max(np.abs(r.y[0, idx] - p.exact(r.t[idx])[0])) < 1e-5
+
+
+def test_forcing_with_a_jump_is_stepped_over_and_recovers():
+    # D^0.6 y = -y + H(t - 0.5), y(0) = 1: y = E_a(-t^a) + s^a E_{a,a+1}(-s^a), s = t - 0.5.
+    # At the jump the weighted estimate Delta f h^a ((T-t0)/h)^a does not fall with h: the
+    # step must be recognised as non-smooth and controlled per step (it stopped at t = 0.5)
+    from fode.verification.reference import mittag_leffler_mp
+
+    a = 0.6
+
+    def exact(t):
+        with mp.workdps(30):
+            v = mittag_leffler_mp(-(mp.mpf(t) ** a), a, 1, 1, dps=30)
+            if t > 0.5:
+                s = mp.mpf(t) - mp.mpf("0.5")
+                v += s**a * mittag_leffler_mp(-(s**a), a, a + 1, 1, dps=30)
+            return float(v)
+
+    r = fode.solve(lambda t, y: -y + (1.0 if t >= 0.5 else 0.0), (0, 2), [1.0], a, rtol=1e-7, atol=1e-7)
+    assert r.status == 0, r.message
+    assert r.nrejected > 0
+    k = int(np.searchsorted(r.t, 0.5))
+    h = np.diff(r.t)
+    assert h[k - 3 : k + 3].min() < 1e-9 < h[min(k + 40, h.size - 1)]  # small at the jump, then grows
+    idx = np.unique(np.r_[np.linspace(0, r.t.size - 1, 40).astype(int), k - 5 : k + 20])
+    err = max(abs(r.y[0, i] - exact(r.t[i])) for i in idx)
+    assert err < 1e-6, err

@@ -62,7 +62,11 @@ the ``(T - t0) / h`` steps, which the memory carries forward, follows the tolera
 what makes the achieved error proportional to ``rtol``); the ratio ``(T - t0) / h`` is capped
 at 1e6, so that a singularity that the steps chase (a blow-up, where ``h`` shrinks
 geometrically towards the blow-up time) meets the minimum step after a bounded number of
-steps instead of an ever tighter effective tolerance. The next step is proposed by a PI controller
+steps instead of an ever tighter effective tolerance. A step whose rejections show an
+estimate that falls more slowly than ``h`` (two rejections in a row; smooth steps give
+``h^2``, or ``h^(1+a)``) straddles a jump of ``f``, where the weighted estimate
+``Delta f h^a ((T-t0)/h)^a`` does not fall at all: that step is controlled per step
+(unweighted, ``Delta f h^a`` against the tolerance) until it is accepted. The next step is proposed by a PI controller
 (:class:`.step_control.PIController`, power ``k = a_min + 2``; ``a_min + 1`` for ``pi-rect``);
 rejected steps are retaken with the shorter length (every history weight depends on the new
 time, so they are recomputed; the history values ``f_j`` are not). The first step is found
@@ -123,6 +127,19 @@ _GL4_W1 = _GL4_W * (1.0 - _GL4_X)
 _FAR = 32.0
 #: largest (elapsed time / step) ratio of the error-per-unit-step weight (module docstring)
 _EPUS_CAP = 1e6
+
+
+def _not_smooth(streak: list[tuple[float, float]]) -> bool:
+    """Whether two rejections in a row of one step show a weighted estimate that falls more
+    slowly than ``h`` as the step shrinks (a smooth step: ``h^2``, or ``h^(1+a)`` where the
+    corrector's defect dominates): ``f`` jumps inside the step, where the weighted estimate
+    ``~ Delta f h^a min((T - t0)/h, cap)^a`` falls like ``h^0`` or ``h^a``."""
+    if len(streak) < 2:
+        return False
+    (h1, e1), (h2, e2) = streak[-2], streak[-1]
+    if not (math.isfinite(e1) and math.isfinite(e2) and e2 > 0 and h2 < h1):
+        return False
+    return math.log(e1 / e2) / math.log(h1 / h2) < 1.0
 
 
 def adaptive_requested(
@@ -285,6 +302,7 @@ class _Engine:
         self.newton_tol = newton_tol
         self.mu = corrector_iterations
         self.rtol, self.atol = rtol, atol
+        self.per_unit_step = True  # weight the estimate per unit step (module docstring)
         self.scale = float(np.max(np.abs(system.z0)))
         self.jac = system.jac if system.user_jac is not None else None
         cap = 256
@@ -362,7 +380,7 @@ class _Engine:
         fun = self.sys.fun
         ok = True
         # error per unit step in the fractional sense, capped (see the module docstring)
-        wgt = min((T - self.t0) / h, _EPUS_CAP) ** self.alpha if n > 0 else 1.0
+        wgt = min((T - self.t0) / h, _EPUS_CAP) ** self.alpha if n > 0 and self.per_unit_step else 1.0
         with np.errstate(over="ignore", invalid="ignore"):
             if self.method == "pece":
                 # P (EC)^m E: correct until the next correction would move y by less than a tenth
@@ -655,6 +673,7 @@ def solve_adaptive(
             f"{min_step(t0):.3g} at t = {t0:.10g}"
         )
     h_next: float | None = None  # set by the controller after the first (pending) step
+    streak: list[tuple[float, float]] = []  # (h, err) of the rejections of the current step
     with np.errstate(over="ignore", invalid="ignore"):
         while status == 0:
             if pending is not None:
@@ -668,6 +687,9 @@ def solve_adaptive(
                 err = norm(step)
                 if err > 1.0:
                     nrejected += 1
+                    streak.append((step.h, err))
+                    if eng.per_unit_step and _not_smooth(streak):
+                        eng.per_unit_step = False  # a jump inside the step: error per step
                     h_next = ctrl.reject(step.h, err)
                     if h_next < min_step(t):
                         status = -1
@@ -682,6 +704,8 @@ def solve_adaptive(
                         )
                     continue
             # accepted
+            streak.clear()
+            eng.per_unit_step = True
             t_old = eng.t_now
             y_old = eng.y_now.copy()
             first = eng.n == 0
