@@ -27,8 +27,12 @@ from fode.verification import exact as ex
 
 
 def max_error(problem, res) -> float:
-    Y = problem.exact(res.t)
-    return float(np.max(np.abs(res.y - Y)))
+    """Max-norm error over the run's own grid: every point of the first 400 (where the t^a start
+    puts the error) and 1600 spread over the rest (the mpmath exact values cost ~1 ms each)."""
+    n = res.t.size
+    idx = np.unique(np.r_[0 : min(n, 400), np.linspace(0, n - 1, 1600).astype(int)])
+    Y = problem.exact(res.t[idx])
+    return float(np.max(np.abs(res.y[:, idx] - Y)))
 
 
 def proportionality(method: str, tols, problems) -> list[dict]:
@@ -216,6 +220,10 @@ def main() -> None:
     ap.add_argument("--part", default="all", choices=("prop", "long", "hard", "all"))
     ap.add_argument("--method", default="pece")
     ap.add_argument("--quick", action="store_true", help="tolerances 1e-3 .. 1e-6 only")
+    ap.add_argument("--finest", type=int, default=9, help="finest tolerance 10^-FINEST of the prop part")
+    ap.add_argument(
+        "--problems", default=None, help="prop part: comma-separated indices into the catalogue list"
+    )
     ap.add_argument(
         "--cases",
         default=",".join(HARD_CASES),
@@ -226,7 +234,7 @@ def main() -> None:
 
     print(f"load average: {os.getloadavg()}")
     if args.part in ("prop", "all"):
-        tols = [10.0**-k for k in range(3, 7 if args.quick else 10)]
+        tols = [10.0**-k for k in range(3, 7 if args.quick else args.finest + 1)]
         problems = [
             ex.relaxation(0.1),
             ex.relaxation(0.3),
@@ -236,6 +244,8 @@ def main() -> None:
             ex.multi_order_system(0.6),
             ex.relaxation(1.5),
         ]
+        if args.problems:
+            problems = [problems[int(i)] for i in args.problems.split(",")]
         proportionality(args.method, tols, problems)
     if args.part in ("long", "all"):
         long_run()
