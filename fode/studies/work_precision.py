@@ -437,8 +437,12 @@ ADAPTIVE_METHODS: tuple[str, ...] = ("pece", "pi-trap", "pi-rect")
 ATOL_FACTOR = 1e-3
 ADAPTIVE_NORM_TEXT = (
     "max-norm error = max over the run's own grid points t_i and components of "
-    "|y_i - y(t_i)|; error at T = max over components of |y_N - y(T)| (absolute)"
+    "|y_i - y(t_i)| (every point where a vectorised closed form exists; otherwise, the mpmath "
+    "reference costing 1-25 ms a point, the first 200 points, where the t^a start puts the error, "
+    "and 400 spread over the rest); error at T = max over components of |y_N - y(T)| (absolute)"
 )
+#: grid points of a run whose mpmath reference is evaluated: the first, and spread over the rest
+MPMATH_SAMPLE = (200, 400)
 
 
 @dataclass(frozen=True)
@@ -517,9 +521,15 @@ def run_adaptive(
         seconds, total, runs = min(seconds, elapsed), total + elapsed, runs + 1
     if result.status != 0:
         raise RuntimeError(f"{method} on {problem.name} ({options}) stopped: {result.message}")
-    exact = exact or closed_form_exact(problem.name) or problem.exact
+    n_grid = len(result.t) - 1
+    closed = exact or closed_form_exact(problem.name)
+    exact = closed or problem.exact
     t = np.asarray(result.t, dtype=float)
     y = np.asarray(result.y, dtype=float)
+    if closed is None and t.size > sum(MPMATH_SAMPLE):  # mpmath reference: a sample of the grid
+        first, spread = MPMATH_SAMPLE
+        idx = np.unique(np.r_[0:first, np.linspace(0, t.size - 1, spread).astype(int)])
+        t, y = t[idx], y[:, idx]
     ref = np.asarray(exact(t), dtype=float)
     err = np.abs(y[: ref.shape[0]] - ref)
     error_max, error_final = float(np.max(err)), float(np.max(err[:, -1]))
@@ -530,7 +540,7 @@ def run_adaptive(
         method,
         None if rtol is None else float(rtol),
         None if rtol is None else float(rtol) * atol_factor,
-        len(t) - 1,
+        n_grid,
         int(getattr(result, "nrejected", 0)),
         error_final,
         error_max,
@@ -766,16 +776,16 @@ def adaptive_section(
 ) -> str:
     """Markdown: adaptive against uniform work-precision (plot and CSV into ``out_dir`` when
     given) and the tolerance-proportionality table. Quick: relax-a0.5, pece and pi-trap only,
-    rtol 1e-3..1e-5, N = 2^5..2^9 (seconds); full: rtol 1e-3..1e-9 (pi-rect to 1e-4, the
-    catalogue table to 1e-7)."""
-    rtols = (1e-3, 1e-4, 1e-5) if quick else (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
+    rtol 1e-3..1e-5, N = 2^5..2^9 (seconds); full: rtol 1e-3..1e-8 (pi-rect to 1e-4, the
+    catalogue table to 1e-6; ``python benchmarks/bench_adaptive.py --part prop`` goes to 1e-9)."""
+    rtols = (1e-3, 1e-4, 1e-5) if quick else (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
     steps = powers_of_two(5, 9) if quick else powers_of_two(5, 14)
     problems = [p for p in plot_problems() if not quick or p.name == "relax-a0.5"]
     rows = adaptive_sweep(problems, ("pece", "pi-trap"), rtols, n_steps=steps, progress=progress)
     if not quick:
         # pi-rect is first order: its step count grows like 1/rtol, so it stops at 1e-4
         rows += adaptive_sweep(problems, ("pi-rect",), (1e-3, 1e-4), n_steps=steps, progress=progress)
-    prop_rtols = rtols if quick else (1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
+    prop_rtols = rtols if quick else (1e-3, 1e-4, 1e-5, 1e-6)
     prop = (
         adaptive_sweep(proportionality_problems(quick), ("pece", "pi-trap"), prop_rtols, progress=progress)
         if not quick
