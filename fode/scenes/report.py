@@ -834,13 +834,29 @@ def reproduction_table(out_dir: Path) -> str:
         get = {(r["law"], r["n_particles"]): r for r in f7}
         fr, wb = get.get(("fractional", nmax)), get.get(("walton-braun", nmax))
         if fr and wb:
-            d = abs(fr["energy_ratio"] - wb["energy_ratio"])
+            nps = sorted(
+                n
+                for (law, n) in get
+                if law == "fractional" and ("walton-braun", n) in get and get[(law, n)].get("final", True)
+            )
+            diff = {
+                n: abs(get[("fractional", n)]["energy_ratio"] - get[("walton-braun", n)]["energy_ratio"])
+                for n in nps
+            }
+            close = [n for n in nps if all(diff[m] < 0.02 for m in nps if m <= n)]
+            n_close = close[-1] if close else None
+            verdict = (
+                "reproduced"
+                if n_close == nps[-1]
+                else (f"reproduced to np = {n_close}, differs beyond" if n_close else "differs")
+            )
             rows.append(
                 (
                     "Fig. 7: fractional alpha = 0.026 behaves like the hysteretic law",
                     "curves close",
-                    f"np = {nmax}: {fr['energy_ratio']:.4f} vs Walton-Braun {wb['energy_ratio']:.4f}",
-                    "reproduced" if d < 0.02 else "differs",
+                    (f"within 0.02 to np = {n_close}; " if n_close else "")
+                    + f"np = {nmax}: {fr['energy_ratio']:.4f} vs Walton-Braun {wb['energy_ratio']:.4f}",
+                    verdict,
                     "python examples/fig7_energy_ratio.py",
                 )
             )
