@@ -22,7 +22,11 @@ SECTIONS: list[tuple[str, str]] = [
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="fode-report", help="output folder (default: fode-report/)")
-    parser.add_argument("--quick", action="store_true", help="small grids: well under a minute")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="small grids: about a minute and a quarter on 2 cores (the full report: about 9 minutes)",
+    )
     parser.add_argument(
         "--only",
         action="append",
