@@ -240,7 +240,7 @@ def _fig2_verdict(res: dict) -> str:
         f"{a['alpha_min']:g} (paper: 0.065): the order is identifiable there. For k = c (almost equal "
         f"magnitude in SI units) the linear contact of this particle is strongly overdamped "
         f"(zeta = c / (2 sqrt(k m)) >> 1), the particle does not rebound, and the fractional misfit "
-        f"falls monotonically with alpha to its minimum at alpha = {mins} (the pure dashpot); at the "
+        f"falls with alpha towards the dashpot end (alpha = 1): its minimum is at alpha = {mins}; at the "
         f"paper's 0.7 it is {at07} of the drop height, with no minimum or kink there. alpha = 0.7 is "
         "therefore not identifiable from a trajectory: any order above about 0.3 agrees to a few per "
         "cent, the best order is the dashpot end, and the level of agreement depends on the pair "
