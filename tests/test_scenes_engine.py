@@ -45,6 +45,17 @@ def _three_beads(rule) -> Scene:
     return Scene(parts, law, name="three")
 
 
+@pytest.fixture
+def terminal_sigint():
+    """SIGINT as on a terminal: a run started as a background job of a non-interactive shell
+    (``cmd &``) inherits SIGINT ignored, so the handler simulate gives back is SIG_IGN there;
+    these tests are about Ctrl-C from a terminal."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+@pytest.mark.usefixtures("terminal_sigint")
 def test_ctrl_c_returns_the_partial_result_marked_interrupted():
     rule = _SigintAtOnset(at=2, calls=[])
     res = simulate(_three_beads(rule), 1.0, h=2e-5)
@@ -62,6 +73,7 @@ def test_ctrl_c_returns_the_partial_result_marked_interrupted():
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+@pytest.mark.usefixtures("terminal_sigint")
 def test_a_second_ctrl_c_raises_at_once():
     rule = _SigintAtOnset(at=1, times=2, calls=[])
     with pytest.raises(KeyboardInterrupt):
