@@ -23,14 +23,14 @@ import mpmath as mp
 import numpy as np
 
 import fode
+from fode.studies.work_precision import reference_sample
 from fode.verification import exact as ex
 
 
 def max_error(problem, res) -> float:
     """Max-norm error over the run's own grid: every point of the first 400 (where the t^a start
     puts the error) and 1600 spread over the rest (the mpmath exact values cost ~1 ms each)."""
-    n = res.t.size
-    idx = np.unique(np.r_[0 : min(n, 400), np.linspace(0, n - 1, 1600).astype(int)])
+    idx = reference_sample(res.t.size, 400, 1600)
     Y = problem.exact(res.t[idx])
     return float(np.max(np.abs(res.y[:, idx] - Y)))
 

@@ -330,6 +330,15 @@ class NotFinal(RuntimeError):
     """A Fig. 7 run whose energy ratio is not final (see :class:`SettledRatio`)."""
 
 
+class NoMatch(ValueError):
+    """No order in the bracket gives the target ratio; ``ratios`` holds the ratios at the
+    bracket's ends, ``{alpha: ratio}``."""
+
+    def __init__(self, message: str, ratios: dict[float, float]) -> None:
+        super().__init__(message)
+        self.ratios = ratios
+
+
 def matching_order(
     n_particles: int,
     target_ratio: float,
@@ -375,10 +384,11 @@ def matching_order(
     else:
         f_lo, f_hi = f(lo), f(hi)
     if f_lo * f_hi > 0:
-        raise ValueError(
+        raise NoMatch(
             f"target ratio {target_ratio:.4g} for np = {n_particles} is not between "
             f"the ratios at alpha = {lo} and {hi} ({f_lo + target_ratio:.4g}, "
-            f"{f_hi + target_ratio:.4g})"
+            f"{f_hi + target_ratio:.4g})",
+            {lo: f_lo + target_ratio, hi: f_hi + target_ratio},
         )
     return float(brentq(f, lo, hi, xtol=xtol))
 

@@ -455,14 +455,15 @@ def _match_task(
         a = paper.matching_order(n_particles, target, xtol=2e-4, guess=guess, **kw)
     except paper.NotFinal as exc:
         return {"alpha_match": None, "why": f"a run was not final: {exc}"}
-    except ValueError:
-        hi = paper.fig7_point("fractional", n_particles, alpha=0.4, **kw)
+    except paper.NoMatch as exc:  # the search has already run alpha = 0.4 when it ended there
+        at_hi = exc.ratios.get(0.4)
+        if at_hi is None:
+            at_hi = paper.fig7_point("fractional", n_particles, alpha=0.4, **kw)["energy_ratio"]
         return {
             "alpha_match": None,
-            "ratio_at_0.4": hi["energy_ratio"],
+            "ratio_at_0.4": at_hi,
             "why": (
-                f"no order below 0.4 gives the target: at alpha = 0.4 the ratio is "
-                f"{hi['energy_ratio']:.4g} > {target:.4g}"
+                f"no order below 0.4 gives the target: at alpha = 0.4 the ratio is {at_hi:.4g} > {target:.4g}"
             ),
         }
     r1 = paper.fig7_point("fractional", n_particles, alpha=a, **kw)

@@ -109,7 +109,14 @@ from .newton import NewtonStats, numerical_jacobian, solve_implicit_stage
 from .problem import CaputoProblem, check_fun_output
 from .result import FodeResult
 from .soe import SOEKernel, phi_moments, soe_nodes, soe_weights
-from .step_control import PIController, error_norm, min_step, select_first_step, validate_tolerances
+from .step_control import (
+    PIController,
+    error_norm,
+    interpolation_error,
+    min_step,
+    select_first_step,
+    validate_tolerances,
+)
 from .weights import interval_moments
 
 __all__ = ["ADAPTIVE_METHODS", "DEFAULT_RTOL", "DEFAULT_ATOL", "adaptive_requested", "solve_adaptive"]
@@ -416,13 +423,7 @@ class _Engine:
             if n == 0 or self.method == "pi-rect":
                 est = c1 * ((fP if self.method == "pece" else f) - fn)
             else:
-                # f[t_(n-1), t_n, T] h^(a+2) q written without dividing by h: no overflow on
-                # the tiny steps of a t^a start (h ~ 1e-300 at a = 0.01)
-                hp = self.L[n - 1]
-                r = h / hp
-                est = ((f - fn) - (fn - self.F[n - 1]) * r) * (
-                    self.q * h ** (self.q_pow - 2.0) * (r / (1.0 + r))
-                )
+                est = interpolation_error(f - fn, fn - self.F[n - 1], h, self.L[n - 1], self.q, self.q_pow)
                 if self.method == "pece":
                     est = est + c1 * (fP - f)
             if self.method == "pi-trap" and ok and np.all(np.isfinite(est)):

@@ -65,6 +65,17 @@ def error_norm(est: np.ndarray, y_old: np.ndarray, y_new: np.ndarray, rtol: floa
     return e if math.isfinite(e) else math.inf
 
 
+def interpolation_error(df_new, df_prev, h: float, h_prev: float, q, power):
+    """Kernel integral over the new interval ``[t_n, t_n + h]`` of the quadratic through
+    ``f_(n-1), f_n, f(T)`` minus the line through the last two:
+    ``f[t_(n-1), t_n, T] h^power q`` (``power = a + 2``, ``q = a / Gamma(a + 3)``; derivation in
+    :mod:`.adaptive`), from the changes ``df_new = f(T) - f_n`` and ``df_prev = f_n - f_(n-1)``.
+    Written without dividing by ``h``, so it does not overflow on the tiny steps of a ``t^a``
+    start (``h ~ 1e-300`` at ``a = 0.01``)."""
+    r = h / h_prev
+    return (df_new - df_prev * r) * (q * h ** (power - 2.0) * (r / (1.0 + r)))
+
+
 def min_step(t: float) -> float:
     """The smallest step the time ``t`` can resolve: 16 ulps of ``t`` (at least 1e-300)."""
     return max(16.0 * np.spacing(abs(t)), 1e-300)

@@ -89,7 +89,14 @@ from scipy.special import gamma as _gamma
 
 from .caputo_memory import CaputoMemory
 from .problem import validate_orders
-from .step_control import PIController, error_norm, min_step, select_first_step, validate_tolerances
+from .step_control import (
+    PIController,
+    error_norm,
+    interpolation_error,
+    min_step,
+    select_first_step,
+    validate_tolerances,
+)
 
 __all__ = ["CaputoStepper", "StepAttempt", "StepReport"]
 
@@ -391,10 +398,7 @@ class CaputoStepper:
         if slope is None:  # the first step
             est = yC - yP
         else:  # the corrector's error: interpolation term plus the corrector's defect
-            # f[t_(n-1), t_n, T] h^(a+2) q, written without dividing by h (no overflow on
-            # tiny steps)
-            r = h / self._h_prev
-            est = ((fC - f) - slope * r) * (self._est_q * h ** (self._est_pow - 2.0) * (r / (1.0 + r)))
+            est = interpolation_error(fC - f, slope, h, self._h_prev, self._est_q, self._est_pow)
             est += cR * (fP - fC)
             if self._slope_gaps:  # components new since the last step (or with a new order)
                 est = np.where(np.isnan(slope), yC - yP, est)

@@ -445,6 +445,15 @@ ADAPTIVE_NORM_TEXT = (
 MPMATH_SAMPLE = (200, 400)
 
 
+def reference_sample(n: int, first: int = MPMATH_SAMPLE[0], spread: int = MPMATH_SAMPLE[1]) -> np.ndarray:
+    """Indices of a grid of ``n`` points where an expensive reference is evaluated: the first
+    ``first`` (where the ``t^a`` start puts the error) and ``spread`` spread over the rest,
+    the last included; every index when ``n <= first + spread``."""
+    if n <= first + spread:
+        return np.arange(n)
+    return np.unique(np.r_[0:first, np.linspace(0, n - 1, spread).astype(int)])
+
+
 @dataclass(frozen=True)
 class AdaptiveRow:
     """One run on a grid of ``N`` steps, adaptive (``rtol`` set) or uniform (``rtol`` None):
@@ -526,9 +535,8 @@ def run_adaptive(
     exact = closed or problem.exact
     t = np.asarray(result.t, dtype=float)
     y = np.asarray(result.y, dtype=float)
-    if closed is None and t.size > sum(MPMATH_SAMPLE):  # mpmath reference: a sample of the grid
-        first, spread = MPMATH_SAMPLE
-        idx = np.unique(np.r_[0:first, np.linspace(0, t.size - 1, spread).astype(int)])
+    if closed is None:  # mpmath reference: a sample of the grid
+        idx = reference_sample(t.size)
         t, y = t[idx], y[:, idx]
     ref = np.asarray(exact(t), dtype=float)
     err = np.abs(y[: ref.shape[0]] - ref)
