@@ -65,7 +65,9 @@ def error_norm(est: np.ndarray, y_old: np.ndarray, y_new: np.ndarray, rtol: floa
     return e if math.isfinite(e) else math.inf
 
 
-def interpolation_error(df_new, df_prev, h: float, h_prev: float, q, power):
+def interpolation_error(
+    df_new: np.ndarray, df_prev: np.ndarray, h: float, h_prev: float, q: np.ndarray, power: np.ndarray
+) -> np.ndarray:
     """Kernel integral over the new interval ``[t_n, t_n + h]`` of the quadratic through
     ``f_(n-1), f_n, f(T)`` minus the line through the last two:
     ``f[t_(n-1), t_n, T] h^power q`` (``power = a + 2``, ``q = a / Gamma(a + 3)``; derivation in
