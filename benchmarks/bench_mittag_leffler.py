@@ -1,10 +1,10 @@
 """Throughput of fode.mittag_leffler beside pymittagleffler (Rust, optional `bench` extra).
 
 10^5 real points in [-50, 0] for (alpha, beta) = (0.5, 1) and (1.5, 2); best of a few
-repeats, both libraries in the same run; accuracy of both against the mpmath reference on a
+repeats, both libraries in the same run (pymittagleffler from ``pip install '.[bench]'``); accuracy of both against the mpmath reference on a
 subsample (max |E - E_ref| / (1 + |E_ref|)).
 
-    /tmp/venv/bin/python benchmarks/bench_mittag_leffler.py [--n 100000] [--repeat 5] [--sample 200]
+    python benchmarks/bench_mittag_leffler.py [--n 100000] [--repeat 5] [--sample 200]
 """
 
 from __future__ import annotations

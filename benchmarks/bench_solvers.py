@@ -1,14 +1,14 @@
-"""Speed claims of fode's solver, measured in one run (issue 2).
+"""Speed claims of fode's solver, measured in one run.
 
 1. fode PECE against pycaputo PECE on ``D^0.5 y = -y``, y(0) = 1, T = 1, N = 2^15 (same grid,
    same process; target: fode at least 20x faster). Both errors at T against E_0.5(-1) (mpmath).
 2. fode PECE from N = 2^14 to 2^20: every run finishes; wall time against N log2 N (local
    exponent log2(t_2N/t_N) close to 1, i.e. far from the O(N^2) of direct summation).
-3. (issue 9) PECE microseconds per step of this tree against a baseline revision of
+3. PECE microseconds per step of this tree against a baseline revision of
    ``fode/solvers`` (``--baseline-rev``, extracted with ``git archive`` into a temporary package
    and imported beside the current one), interleaved in this process, with the largest
    difference of their solutions.
-4. (issue 10) the cost of locating events: ``D^0.5 y = -y`` at N = 2^15 without events, with
+4. The cost of locating events: ``D^0.5 y = -y`` at N = 2^15 without events, with
    one event function that never fires (the detection cost) and with one that crosses zero 64
    times (``cos(K (1 - y))``), for this tree and the baseline.
 

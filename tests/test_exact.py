@@ -23,7 +23,7 @@ def _ml_series(z, alpha, beta=1, dps=40):
         return mp.nsum(lambda k: z**k * mp.rgamma(alpha * k + beta), [0, mp.inf])
 
 
-def test_catalogue_covers_the_issue():
+def test_catalogue_has_every_problem_family_with_unique_names():
     names = [p.name for p in CATALOGUE]
     assert len(set(names)) == len(names)
     for prefix in (

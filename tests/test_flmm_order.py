@@ -1,4 +1,4 @@
-"""FLMM starting weights and the order they give at small orders (issue 9).
+"""FLMM starting weights and the order they give at small orders.
 
 References are independent of the code under test: the convolution weights are the
 generating function's coefficients from mpmath binomial series, the exact integral of ``t^gamma``

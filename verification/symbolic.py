@@ -162,7 +162,7 @@ def _n_of(alpha: sp.Expr) -> int:
 
 
 def riemann_liouville(f: sp.Expr, alpha: sp.Expr, var: sp.Symbol = t, lower: sp.Expr = tstar) -> sp.Expr:
-    r"""Riemann-Liouville derivative with lower terminal ``lower`` (Leszczynski, Eq. 11).
+    r"""Riemann-Liouville derivative with lower terminal ``lower`` (equation 11 of Leszczynski's paper).
 
     .. math::
 
@@ -209,7 +209,7 @@ def riemann_liouville(f: sp.Expr, alpha: sp.Expr, var: sp.Symbol = t, lower: sp.
 
 
 def caputo(f: sp.Expr, alpha: sp.Expr, var: sp.Symbol = t, lower: sp.Expr = tstar) -> sp.Expr:
-    r"""Caputo derivative with lower terminal ``lower`` (Leszczynski, Eq. 12).
+    r"""Caputo derivative with lower terminal ``lower`` (equation 12 of Leszczynski's paper).
 
     .. math::
 
@@ -247,7 +247,7 @@ def caputo(f: sp.Expr, alpha: sp.Expr, var: sp.Symbol = t, lower: sp.Expr = tsta
 
 
 def transition_sum(f: sp.Expr, alpha: sp.Expr, var: sp.Symbol = t, lower: sp.Expr = tstar) -> sp.Expr:
-    r"""The initial-condition sum of Eq. (13): :math:`\sum_{l<n} \frac{(t-t_*)^{l-a}}{\Gamma(l-a+1)} f^{(l)}(t_*)`.
+    r"""The initial-condition sum of the transition formula (13), :math:`\sum_{l<n} \frac{(t-t_*)^{l-a}}{\Gamma(l-a+1)} f^{(l)}(t_*)`.
 
     It is the difference :math:`{}^{RL}D^a f - {}^{C}D^a f`.
 

@@ -178,7 +178,7 @@ def calibrate_kuwabara_kono(
     e: float, contact_time: float, mass: float, velocity: float, release: str = "overlap"
 ) -> KuwabaraKono:
     r"""The ``KuwabaraKono(k, c)`` law with restitution ``e`` and ``contact_time`` at impact
-    speed ``velocity`` (paper Eq. 8).
+    speed ``velocity`` (the law of equation 8 of the paper).
 
     :math:`\beta` is found by ``brentq`` on :math:`e(\beta)` (monotone, searched in
     :math:`\log \beta`), then :math:`Z = t_c v_0 / s_c(\beta)`,

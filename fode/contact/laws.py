@@ -93,7 +93,7 @@ class ContactLaw:
 
 @dataclass(frozen=True)
 class LinearSpringDashpot(ContactLaw):
-    """Cundall-Strack linear spring-dashpot, ``P = c zdot + k z`` (paper Eq. 7).
+    """Cundall-Strack linear spring-dashpot ``P = c zdot + k z`` (equation 7 of the paper).
 
     The force is returned unclipped: it turns tensile near the end of the contact
     (``zdot < 0``); ``release="force"`` ends the contact there (Schwager & Poschel 2007).
@@ -148,7 +148,7 @@ class LinearSpringDashpot(ContactLaw):
 
 @dataclass(frozen=True)
 class KuwabaraKono(ContactLaw):
-    """Kuwabara-Kono, ``P = c zdot |z|^(1/2) sign z + k |z|^(3/2) sign z`` (paper Eq. 8).
+    """Kuwabara-Kono law ``P = c zdot |z|^(1/2) sign z + k |z|^(3/2) sign z`` (equation 8 of the paper).
 
     Unclipped, like the linear law. k, c for a target (e, t_c) at a given impact velocity:
     :func:`fode.contact.calibration.calibrate_kuwabara_kono`.
@@ -176,7 +176,7 @@ class KuwabaraKono(ContactLaw):
 
 @dataclass(frozen=True)
 class WaltonBraun(ContactLaw):
-    """Walton-Braun hysteretic law (paper Eq. 9), ``e = sqrt(k / k_unload)``.
+    """Walton-Braun hysteretic law (equation 9 of the paper), with ``e = sqrt(k / k_unload)``.
 
     Loading ``k z`` while ``z >= max_overlap`` (the running maximum before the current step);
     unloading and reloading ``k_unload (z - z_p)`` with the plastic overlap
@@ -245,7 +245,7 @@ class WaltonBraun(ContactLaw):
 
 @dataclass(frozen=True)
 class Fractional(ContactLaw):
-    """Leszczynski's fractional law ``P = c^a k^(1-a) D^a z`` from the onset t* (paper Eq. 10).
+    """Leszczynski's fractional law ``P = c^a k^(1-a) D^a z`` from the onset t* (equation 10 of the paper).
 
     Solved through the memory variable ``w = I^(1-a) zdot`` (``D^(1-a) w = zdot``,
     ``w(t*) = 0``): force ``K w`` with ``K = c^a k^(1-a)`` (:attr:`stiffness_factor`),

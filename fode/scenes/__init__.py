@@ -1,4 +1,4 @@
-"""fode.scenes: multiparticle scenes (paper Eq. 1, central contacts, no rotation).
+"""fode.scenes: multiparticle scenes (equation 1 of the paper; central contacts, no rotation).
 
 * :mod:`~fode.scenes.model`: :class:`Particle`, :class:`Plate`, :class:`Scene` (validated),
   order rules :class:`StepOrder`, :class:`PowerLawOrder` for variable-order fractional laws;

@@ -66,7 +66,7 @@ class EventDrivenResult:
 
     @property
     def energy_ratio(self) -> float:
-        """Final over initial kinetic energy (paper Fig. 7)."""
+        """Final over initial kinetic energy, the quantity of figure 7 of the paper."""
         return self.kinetic_final / self.kinetic_initial if self.kinetic_initial > 0 else math.inf
 
     def as_dict(self) -> dict:

@@ -102,7 +102,7 @@ class Plate:
 class StepOrder:
     """Order chosen at onset from the impact velocity: ``values[i]`` for the i-th interval of
     ``thresholds`` (ascending), e.g. ``StepOrder((0.5,), (0.45, 0.05))``: 0.45 below 0.5 m/s,
-    0.05 from 0.5 m/s on (paper Fig. 5)."""
+    0.05 from 0.5 m/s on, as in figure 5 of the paper."""
 
     thresholds: tuple[float, ...]
     values: tuple[float, ...]
@@ -129,7 +129,7 @@ class StepOrder:
 @dataclass(frozen=True)
 class PowerLawOrder:
     """Order growing with the touching cluster at onset, ``alpha' = A * np^b`` capped at
-    ``cap`` (paper Fig. 7, where the paper finds b ~ 0.468)."""
+    ``cap``, as in figure 7 of the paper (which finds b ~ 0.468)."""
 
     A: float
     b: float

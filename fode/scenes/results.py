@@ -166,7 +166,7 @@ class SceneResult:
 
     @property
     def energy_ratio(self) -> float:
-        """Final over initial kinetic energy (paper Fig. 7)."""
+        """Final over initial kinetic energy, the quantity of figure 7 of the paper."""
         k = self.energies["kinetic"]
         return float(k[-1] / k[0]) if k[0] > 0 else math.inf
 

@@ -1,4 +1,4 @@
-"""Multiparticle simulation of a :class:`~fode.scenes.model.Scene` (paper Eq. 1, no rotation).
+"""Multiparticle simulation of a :class:`~fode.scenes.model.Scene` (equation 1 of the paper; no rotation).
 
 The state integrated by :class:`fode.CaputoStepper` is a multi-order Caputo system::
 
