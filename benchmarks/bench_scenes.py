@@ -23,9 +23,9 @@ import time
 from pathlib import Path
 
 from fode.contact import Fractional, LinearSpringDashpot
+from fode.reproduce.scenes import FIG7_NPS
 from fode.scenes import Particle, Plate, Scene, simulate
 from fode.scenes.paper import FIG7, FIG7_LAWS, fig7_point
-from fode.scenes.report import FIG7_NPS
 from fode.scenes.sweep import run_sweep, write_results
 
 

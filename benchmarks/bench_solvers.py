@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fode.commands.bench import headline, headline_markdown, scaling, scaling_markdown
+from fode.reproduce.bench import headline, headline_markdown, scaling, scaling_markdown
 
 
 def load_baseline(rev: str, where: str):

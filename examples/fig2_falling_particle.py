@@ -19,7 +19,7 @@ from pathlib import Path
 
 from _common import add_out, out_dir, parser, report_written
 
-from fode.contact.report import fig2
+from fode.reproduce.rebound import fig2
 
 FILES = ["fig2_falling_particle.png", "fig2b_misfit.png", "fig2_fit.json"]
 

@@ -11,7 +11,7 @@ import csv
 
 from _common import add_out, out_dir, parser, report_written
 
-from fode.scenes.report import STACK_ALPHAS, fig3_4
+from fode.reproduce.scenes import STACK_ALPHAS, fig3_4
 from fode.scenes.sweep import add_executor_arguments
 
 p = parser(__doc__)

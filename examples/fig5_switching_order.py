@@ -11,7 +11,7 @@ import csv
 
 from _common import add_out, out_dir, parser, report_written
 
-from fode.scenes.report import fig5
+from fode.reproduce.scenes import fig5
 
 p = parser(__doc__)
 p.add_argument("--t-end", type=float, default=0.12, help="simulated time in seconds")

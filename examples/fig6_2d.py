@@ -11,7 +11,7 @@ import csv
 
 from _common import add_out, out_dir, parser, report_written
 
-from fode.scenes.report import PLANAR_ALPHAS, fig6
+from fode.reproduce.scenes import PLANAR_ALPHAS, fig6
 from fode.scenes.sweep import add_executor_arguments
 
 p = parser(__doc__)

@@ -13,7 +13,7 @@ import json
 
 from _common import add_out, out_dir, parser, report_written
 
-from fode.scenes.report import FIG7_FIT_NPS, FIG7_NPS, fig7
+from fode.reproduce.scenes import FIG7_FIT_NPS, FIG7_NPS, fig7
 from fode.scenes.sweep import add_executor_arguments
 
 p = parser(__doc__)

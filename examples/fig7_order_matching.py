@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from _common import add_out, out_dir, parser, report_written
 
-from fode.scenes.report import order_matching
+from fode.reproduce.scenes import order_matching
 from fode.scenes.sweep import add_executor_arguments
 
 

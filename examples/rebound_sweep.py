@@ -16,7 +16,7 @@ import numpy as np
 from _common import add_out, out_dir, parser, report_written
 
 from fode.contact.analytic import critical_alpha
-from fode.contact.report import alpha_table
+from fode.reproduce.rebound import alpha_table
 
 
 def main() -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from fode.verification import report
+from fode.reproduce import verification as report
 
 
 def test_eoc_check_is_two_sided_with_the_stated_band():

@@ -6,7 +6,7 @@ import numpy as np
 
 from fode.contact.laws import LinearSpringDashpot
 from fode.contact.rebound import bouncing_trajectory
-from fode.contact.report import GAP0, GRAVITY, MASS, V0, fig2b_misfit, linear_drop_gap
+from fode.reproduce.rebound import GAP0, GRAVITY, MASS, V0, fig2b_misfit, linear_drop_gap
 
 K, C, T_END = 5000.0, 0.4, 0.3
 

@@ -116,7 +116,8 @@ def test_out_writes_decimated_trajectories(tmp_path, capsys):
 
 
 def test_progress_bar_counts_simulated_time_in_readable_units(capsys):
-    from fode.commands.run_scene import _progress, format_time
+    from fode.commands.run_scene import _progress
+    from fode.scenes.plot import format_time
     from fode.scenes.toml_io import load_scene_file
 
     assert format_time(0.0123, 0.25) == "12.30 ms" and format_time(2.5) == "2.500 s"

@@ -91,7 +91,7 @@ def test_fode_run_cli_errors(tmp_path, capsys):
 
 
 def test_report_section_quick(tmp_path):
-    from fode.scenes.report import report_section
+    from fode.reproduce.scenes import report_section
 
     md = report_section(tmp_path, quick=True)
     for name in (
@@ -158,7 +158,7 @@ def test_reproduction_row_fig7_hysteretic_claim(tmp_path, wb, verdict):
     # the verdict follows the largest np up to which every |fractional - Walton-Braun| < 0.02
     import json
 
-    from fode.scenes.report import reproduction_table
+    from fode.reproduce.scenes import reproduction_table
 
     fr = [0.85, 0.84, 0.83]
     rows = [

@@ -10,8 +10,8 @@ from contextlib import redirect_stdout
 import pytest
 
 from fode.cli import main
+from fode.reproduce import verification as report
 from fode.verification import exact as ex
-from fode.verification import report
 
 
 def _run(argv):

@@ -1,1 +1,1 @@
-"""fode.verification: mpmath references, sympy checks, exact-solution catalogue, reports."""
+"""fode.verification: mpmath references, sympy checks, exact-solution catalogue (the report of `fode verify` is fode.reproduce.verification)."""

@@ -14,9 +14,9 @@ from pathlib import Path
 #: (title, "module:function"), in report order
 SECTIONS: list[tuple[str, str]] = [
     ("Solvers: work-precision", "fode.studies.work_precision:report_section"),
-    ("Verification", "fode.verification.report:report_section"),
-    ("Single-contact rebound", "fode.contact.report:report_section"),
-    ("Multiparticle scenes (paper Figs. 3-7)", "fode.scenes.report:report_section"),
+    ("Verification", "fode.reproduce.verification:report_section"),
+    ("Single-contact rebound", "fode.reproduce.rebound:report_section"),
+    ("Multiparticle scenes (paper Figs. 3-7)", "fode.reproduce.scenes:report_section"),
 ]
 
 

@@ -24,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fode.verification.report import format_text, run_verification, to_jsonable, write_report
+    from fode.reproduce.verification import format_text, run_verification, to_jsonable, write_report
 
     results = run_verification(quick=bool(args.quick))
     if args.out:

@@ -1,0 +1,10 @@
+"""fode.reproduce: the paper's figures and tables and the sections of ``fode report``.
+
+Not library API: these modules run the studies behind the README's reproduction table and
+write PNG/CSV/JSON/Markdown into a folder.
+
+* :mod:`~fode.reproduce.rebound`: single-contact rebounds and the paper's Fig. 2;
+* :mod:`~fode.reproduce.scenes`: the multiparticle scenes of the paper's Figs. 3-7;
+* :mod:`~fode.reproduce.verification`: the verification suite behind ``fode verify``;
+* :mod:`~fode.reproduce.bench`: the headline speed ratio and scaling of ``fode bench``.
+"""
