@@ -38,6 +38,6 @@ with open(out / "fig3_4_stack.csv") as fh:
         print(
             f"  l_j = {float(row['gap']):g} m, alpha = {float(row['alpha']):g}: "
             f"{row['n_contacts']} contacts, {row['n_releases']} releases, energy residual "
-            f"{float(row['energy_error']):.2g}"
+            f"{float(row['residual_relative']):.2g}"
         )
 report_written(out, ["fig3_stack.png", "fig4_stack_touching.png", "fig3_4_stack.csv", "fig3_4_stack.json"])

@@ -11,6 +11,7 @@ from fode.contact.analytic import fractional_rebound
 from fode.scenes import Particle, Plate, Scene, simulate
 from fode.scenes.paper import column_scene, stack_scene
 from fode.scenes.simulate import RELEASE_EPS
+from fode.scenes.summary import contact_label
 
 M, R, K, C = 0.0042, 0.01, 5000.0, 0.4
 
@@ -76,7 +77,11 @@ def test_touching_start_memory_starts_at_zero():
 def test_touching_column_starts_all_contacts_and_never_flickers():
     # Fig. 4 stack: beads touching (l = 0), falling together under gravity onto the plate
     res = simulate(stack_scene(0.3, 0.0), 0.05)  # before the impact (t ~ 0.062 s)
-    assert [c.label for c in res.contacts] == ["0-1", "1-2", "2-3"]
+    assert [contact_label(res.scene, c) for c in res.contacts] == [
+        "bead1-bead2",
+        "bead2-bead3",
+        "bead3-bead4",
+    ]
     assert all(c.t_on == 0.0 and c.t_off is None and c.cluster_size == 4 for c in res.contacts)
     assert all(ev.kind == "start" for ev in res.events)
 
@@ -187,7 +192,7 @@ def test_2d_3d_scene_along_one_axis_equals_1d(axis):
     s2, ax = _embed(s1, axis)
     r1 = simulate(s1, 0.09, h=4e-5)
     r2 = simulate(s2, 0.09, h=4e-5)
-    assert [c.label for c in r1.contacts] == [c.label for c in r2.contacts]
+    assert [(c.i, c.j, c.plate) for c in r1.contacts] == [(c.i, c.j, c.plate) for c in r2.contacts]
     for c1, c2 in zip(r1.contacts, r2.contacts, strict=False):
         assert c2.t_on == pytest.approx(c1.t_on, abs=1e-12)
         assert (c1.t_off is None) == (c2.t_off is None)

@@ -80,11 +80,10 @@ print(f"{len(res.t)} recorded times, {res.n_steps} steps, {len(res.contacts)} co
 # %%
 # The contacts
 # ------------
-# Each contact interval records its onset and release, the peak overlap and the work the
-# contact dissipated.
-for c in res.contacts[:8]:
-    d = c.as_dict()
-    print({k: d[k] for k in list(d)[:6]})
+# Each contact interval records its onset and release, the peak overlap and the work of its
+# force; ``res.contact_rows()`` names each contact by its bodies' names, as ``fode run`` does.
+for row in res.contact_rows()[:8]:
+    print({k: row[k] for k in ("pair", "t_on", "t_off", "max_overlap", "absorbed")})
 
 # %%
 # Trajectories
@@ -107,8 +106,12 @@ fig.tight_layout()
 # %%
 # Energy balance
 # --------------
-# Kinetic plus gravitational plus stored elastic energy, plus the work the contacts dissipated,
-# is conserved up to the integration error: the residual measures the run's accuracy.
-e = res.energies
-print(f"energy-balance residual {res.energy_error:.2e} (relative to the largest kinetic energy)")
-print(f"dissipated by the contacts: {e['dissipated'][-1]:.3e} J")
+# Kinetic plus gravitational plus stored elastic energy, plus the work the contact forces
+# absorbed (``W - E_el``), is conserved up to the integration error: the residual measures
+# the run's accuracy. ``res.summary()`` is the summary ``fode run`` prints. It splits the
+# absorbed work into the energy dissipated (contacts that have released) and the work of the
+# fractional contacts still active, which also holds the energy stored in their memory.
+s = res.summary()
+print(f"energy-balance residual {s['residual_relative']:.2e} of the energy scale")
+print(f"dissipated by the contacts: {s['dissipated']:.3e} J")
+print(f"work of the active fractional contacts: {s['work_active_fractional']:.3e} J")

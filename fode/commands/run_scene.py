@@ -271,13 +271,13 @@ def _g(x, fmt: str = ".4g") -> str:
 def _print_sweep(rows: list[dict]) -> None:
     print(
         f"{'alpha':>6} {'status':>6} {'E_mech(0) [J]':>14} {'E_mech(end) [J]':>16} "
-        f"{'dissipated [J]':>15} {'KE ratio':>9} {'residual':>9} {'contacts':>8} "
+        f"{'dissipated [J]':>15} {'frac. work [J]':>15} {'KE ratio':>9} {'residual':>9} {'contacts':>8} "
         f"{'active':>6} {'steps':>7} {'wall [s]':>8}"
     )
     for r in rows:
         print(
             f"{r['alpha']:>6g} {r['status']:>6} {r['mechanical_start']:>14.6g} "
-            f"{r['mechanical_end']:>16.6g} {r['dissipated']:>15.6g} "
+            f"{r['mechanical_end']:>16.6g} {r['dissipated']:>15.6g} {r['work_active_fractional']:>15.6g} "
             f"{_g(r['kinetic_ratio']):>9} {r['residual_relative']:>9.2g} "
             f"{r['n_contacts']:>8} {r['n_active_at_end']:>6} {r['n_steps']:>7} "
             f"{r['wall_time_s']:>8.2f}"
@@ -285,7 +285,13 @@ def _print_sweep(rows: list[dict]) -> None:
     no_ratio = [r for r in rows if r["kinetic_ratio"] is None]
     if no_ratio:
         print(f"KE ratio -: {no_ratio[0]['kinetic_ratio_reason']}")
-    print("residual: largest |E_mech(t) + dissipated(t) - E_mech(0)| over the energy scale")
+    print(
+        "frac. work: work of the fractional contacts still active at the end (dissipated + "
+        "stored in the fractional memory)"
+    )
+    print(
+        "residual: largest |E_mech(t) + absorbed(t) - E_mech(0)| over the energy scale, absorbed = W - E_el"
+    )
 
 
 def _run_sweep(args, scene_path: Path, t_end: float, options: dict, stem: str) -> int:
@@ -345,13 +351,11 @@ def write_trajectories(res, path: Path) -> None:
 
 
 def result_dict(res) -> dict:
-    """The result as strict-JSON-ready data: summary, named contacts, events, final state."""
-    from fode.scenes.summary import contact_rows, json_safe, scene_summary
+    """The result as strict JSON data (:meth:`SceneResult.as_dict`): the summary of
+    ``res.summary()``, the contacts named by the bodies' names, the events, the final state."""
+    from fode.scenes.summary import json_safe
 
-    data = res.as_dict()
-    data["summary"] = scene_summary(res)
-    data["contacts"] = contact_rows(res)
-    return json_safe(data)
+    return json_safe(res.as_dict())
 
 
 def _write_out(res, data: dict, out: Path, stem: str) -> list[Path]:
@@ -367,6 +371,9 @@ def _write_out(res, data: dict, out: Path, stem: str) -> list[Path]:
 
 
 def print_summary(res, data: dict) -> None:
+    """The summary of :func:`result_dict` as text (the same fields as ``--json``)."""
+    from fode.scenes.summary import MEMORY_WORK_NOTE
+
     scene = res.scene
     s = data["summary"]
     plates = ", ".join(pl.name or f"plates[{j}]" for j, pl in enumerate(scene.plates))
@@ -383,27 +390,41 @@ def print_summary(res, data: dict) -> None:
     width = max([14] + [len(c["pair"]) + 2 for c in data["contacts"]])
     print(
         f"{'contact':<{width}}{'t_on [s]':>12}{'t_off [s]':>12}{'v_imp [m/s]':>13}"
-        f"{'alpha':>8}{'dissipated [J]':>16}"
+        f"{'alpha':>8}{'W - E_el [J]':>16}"
     )
     for c in data["contacts"]:
         t_off = "active" if c["t_off"] is None else f"{c['t_off']:.6f}"
         order = "-" if c["order"] is None else f"{c['order']:g}"
+        mark = " *" if c["dissipated"] is None else ""
         print(
             f"{c['pair']:<{width}}{c['t_on']:>12.6f}{t_off:>12}{c['impact_velocity']:>13.4f}"
-            f"{order:>8}{c['dissipated']:>16.4e}"
+            f"{order:>8}{c['absorbed']:>16.4e}{mark}"
+        )
+    if data["contacts"]:
+        print(
+            "W - E_el: work of the contact force less the elastic energy it holds; dissipated"
+            + (
+                f", except * (active fractional contact: {MEMORY_WORK_NOTE})"
+                if s["work_active_fractional"]
+                else ""
+            )
         )
     print(f"{'energy [J]':<22}{'start':>14}{'end':>14}")
-    for key, label in (
-        ("kinetic", "kinetic"),
-        ("gravity", "gravity potential"),
-        ("elastic", "elastic (in contacts)"),
-        ("mechanical", "mechanical (sum)"),
-    ):
+    rows = [("kinetic", "kinetic")]
+    if any(scene.gravity):  # without gravity the potential is 0 throughout: no row
+        rows.append(("gravity", "gravity potential"))
+    rows += [("elastic", "elastic (in contacts)"), ("mechanical", "mechanical (sum)")]
+    for key, label in rows:
         print(f"{label:<22}{s[key + '_start']:>14.6g}{s[key + '_end']:>14.6g}")
+    print(f"dissipated by the contacts {s['dissipated']:.6g} J")
+    if s["n_active_fractional_at_end"]:
+        print(
+            f"work of the {s['n_active_fractional_at_end']} fractional contact(s) still active "
+            f"{s['work_active_fractional']:.6g} J (dissipated + stored in the fractional memory)"
+        )
     print(
-        f"dissipated by the contacts {s['dissipated']:.6g} J; energy-balance residual "
-        f"{s['residual_max_abs']:.3g} J = {s['residual_relative']:.2g} of the energy scale "
-        f"{s['energy_scale']:.3g} J (warning above {s['residual_warn_threshold']:g})"
+        f"energy-balance residual {s['residual_max_abs']:.3g} J = {s['residual_relative']:.2g} of "
+        f"the energy scale {s['energy_scale']:.3g} J (warning above {s['residual_warn_threshold']:g})"
     )
     if s["kinetic_ratio"] is None:
         print(f"kinetic-energy ratio: none; {s['kinetic_ratio_reason']}")

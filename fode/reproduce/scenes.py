@@ -59,11 +59,10 @@ def trajectory_task(
     m = scene.masses
     speed = float(np.max(np.linalg.norm(scene.velocities, axis=1))) + 0.5
     contacts = []
-    for c in res.contacts:
+    for c, row in zip(res.contacts, res.contact_rows(), strict=True):
         law = scene.plate_law if c.plate else scene.particle_law
         mred = m[c.i] if c.plate else m[c.i] * m[c.j] / (m[c.i] + m[c.j])
         tc = binary_contact_time(law.at_onset(c.impact_velocity, c.cluster_size), mred, speed)
-        row = c.as_dict()
         row["binary_time"] = tc
         row["one_body"] = c.duration(float(res.t[-1])) > 2.0 * tc
         contacts.append(row)
@@ -210,7 +209,7 @@ def fig3_4(
         for r in rows
     ]
     write_results(summary, out_dir, "fig3_4_stack")
-    worst = max(r["energy_error"] for r in rows)
+    worst = max(r["residual_relative"] for r in rows)
     hi = [r for r in rows if r["alpha"] == max(alphas)]
     note = ""
     for r in hi:

@@ -1,7 +1,8 @@
 """What :func:`fode.scenes.simulate` returns: trajectories, energies, contacts and events.
 
 :class:`SceneResult` holds the recorded trajectories ``x``, ``v`` (shape (len(t), n, dim)), the
-energy ledger (kinetic, gravity, elastic, work absorbed by the contacts, dissipated, total), one
+energy ledger (kinetic, gravity, elastic, work of the contact forces ``work``, ``absorbed = work -
+elastic``, total), one
 :class:`ContactInterval` per contact from its onset to its release, and the located
 :class:`SceneEvent` list. ``status`` follows :func:`scipy.integrate.solve_ivp` where it can:
 
@@ -16,7 +17,6 @@ energy ledger (kinetic, gravity, elastic, work absorbed by the contacts, dissipa
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -68,22 +68,18 @@ class ContactInterval:
 
     @property
     def dissipated(self) -> float:
+        """``work - elastic``: the energy dissipated, except for a fractional contact
+        (0 < alpha < 1) still active, whose stored energy (held in its memory) counts as 0
+        in ``elastic`` and is therefore included (see :func:`fode.scenes.summary.contact_rows`)."""
         return self.work - self.elastic
-
-    @property
-    def label(self) -> str:
-        return f"{self.i}-plate{self.j}" if self.plate else f"{self.i}-{self.j}"
-
-    @property
-    def pair(self) -> tuple[int, int | str]:
-        return (self.i, f"plate{self.j}") if self.plate else (self.i, self.j)
 
     def duration(self, t_end: float) -> float:
         return (self.t_off if self.t_off is not None else t_end) - self.t_on
 
     def as_dict(self) -> dict:
+        """The record's fields (by body index; :func:`fode.scenes.summary.contact_rows` adds
+        the bodies' names)."""
         return {
-            "pair": self.label,
             "i": self.i,
             "j": self.j,
             "plate": self.plate,
@@ -119,9 +115,13 @@ class SceneEvent:
 
 @dataclass
 class SceneResult:
-    """Trajectories ``x``, ``v`` (shape (len(t), n, dim)), ``energies`` (arrays over ``t``:
-    kinetic, gravity, elastic, work, dissipated, total), the contact intervals and the
-    located events. ``status``: 0 reached t_end, 1 stopped because all particles separate for
+    """Trajectories ``x``, ``v`` (shape (len(t), n, dim)), ``energies``, contacts and events.
+
+    ``energies`` holds arrays over ``t``: kinetic, gravity, elastic, ``work`` (of the contact
+    forces), ``absorbed = work - elastic`` (dissipated energy plus what active fractional
+    contacts store in their memory, so it can fall with time; ``dissipated`` is its older
+    name) and total; :meth:`summary` splits ``absorbed`` at the end into dissipated and
+    fractional-memory parts. Then the contact intervals and the located events. ``status``: 0 reached t_end, 1 stopped because all particles separate for
     good (``stop_when_separated``), 2 interrupted by the user (Ctrl-C; what was computed up to
     the last completed step is kept), 3 stopped by ``stop_when``, -1 failed (``message`` says
     why)."""
@@ -165,39 +165,34 @@ class SceneResult:
         return float(np.max(np.abs(e["total"] - e["total"][0])) / scale)
 
     @property
-    def energy_ratio(self) -> float:
-        """Final over initial kinetic energy, the quantity of figure 7 of the paper."""
+    def energy_ratio(self) -> float | None:
+        """Final over initial kinetic energy, the quantity of figure 7 of the paper; None when
+        the initial kinetic energy is zero (``summary()["kinetic_ratio_reason"]`` says so)."""
         k = self.energies["kinetic"]
-        return float(k[-1] / k[0]) if k[0] > 0 else math.inf
+        return float(k[-1] / k[0]) if k[0] > 0 else None
 
     def active_at(self, t: float) -> list[ContactInterval]:
         return [c for c in self.contacts if c.t_on <= t and (c.t_off is None or c.t_off > t)]
 
     def summary(self) -> dict:
-        e = self.energies
-        return {
-            "scene": self.scene.name,
-            "status": self.status,
-            "message": self.message,
-            "t_end": float(self.t[-1]),
-            "h": self.h,
-            "n_steps": self.n_steps,
-            "nfev": self.nfev,
-            "contact_steps": self.contact_steps,
-            "wall_time_s": self.wall_time,
-            "n_contacts": len(self.contacts),
-            "energy_initial": float(e["total"][0]),
-            "kinetic_final": float(e["kinetic"][-1]),
-            "energy_ratio": self.energy_ratio,
-            "energy_error": self.energy_error,
-            "dissipated_total": float(e["dissipated"][-1]),
-            "warnings": list(self.warnings),
-        }
+        """The run's summary, the one ``fode run`` prints and ``fode run --json`` writes:
+        :func:`fode.scenes.summary.scene_summary` (energies, residual, kinetic ratio or None
+        with the reason, run statistics, notes and warnings)."""
+        from fode.scenes.summary import scene_summary
+
+        return scene_summary(self)
+
+    def contact_rows(self) -> list[dict]:
+        """One dict per contact, named by the bodies' names
+        (:func:`fode.scenes.summary.contact_rows`)."""
+        from fode.scenes.summary import contact_rows
+
+        return contact_rows(self)
 
     def as_dict(self, trajectories: bool = False) -> dict:
         out = {
             "summary": self.summary(),
-            "contacts": [c.as_dict() for c in self.contacts],
+            "contacts": self.contact_rows(),
             "events": [ev.as_dict() for ev in self.events],
             "final_positions": self.x[-1].tolist(),
             "final_velocities": self.v[-1].tolist(),

@@ -165,7 +165,10 @@ class Recorder:
         t, x, v, *cols = zip(*self.rows, strict=False)
         E = {k: np.array(c) for k, c in zip(("kinetic", "gravity", "elastic", "work"), cols, strict=False)}
         E["potential"] = E["gravity"] + E["elastic"]
-        E["dissipated"] = E["work"] - E["elastic"]
+        # W - E_el: dissipated, plus what active fractional contacts store in their memory
+        # ("dissipated" is its older name; fode.scenes.summary splits the two at the end)
+        E["absorbed"] = E["work"] - E["elastic"]
+        E["dissipated"] = E["absorbed"]
         E["total"] = E["kinetic"] + E["gravity"] + E["work"]
         return np.array(t), np.array(x), np.array(v), E
 
@@ -811,7 +814,7 @@ class SceneEngine:
             int(self.st.nfev),
             self.contact_steps,
             wall_time,
-            warnings=_validity_warnings(self.records, self.geo.r),
+            warnings=_validity_warnings(self.scene, self.records, self.geo.r),
         )
 
 
@@ -892,8 +895,10 @@ def simulate(
 LARGE_OVERLAP = 0.5
 
 
-def _validity_warnings(records: list[ContactInterval], r: np.ndarray) -> list[str]:
+def _validity_warnings(scene: Scene, records: list[ContactInterval], r: np.ndarray) -> list[str]:
     """Contacts whose overlap grew comparable to the radii (the laws assume z << r)."""
+    from fode.scenes.summary import contact_label
+
     out = []
     for c in records:
         r_min = float(r[c.i]) if c.plate else float(min(r[c.i], r[c.j]))
@@ -905,7 +910,7 @@ def _validity_warnings(records: list[ContactInterval], r: np.ndarray) -> list[st
                 else ""
             )
             out.append(
-                f"contact {c.label}: overlap reached {ratio:.3g} x the radius; the contact "
+                f"contact {contact_label(scene, c)}: overlap reached {ratio:.3g} x the radius; the contact "
                 f"laws assume overlaps much smaller than the radii{why}"
             )
     return out

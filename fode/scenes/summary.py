@@ -1,25 +1,30 @@
-"""A summary of a :class:`~fode.scenes.simulate.SceneResult` that means something for any scene.
+"""The one summary of a :class:`~fode.scenes.simulate.SceneResult`: what
+``SceneResult.summary()`` returns, what ``fode run`` prints and what ``fode run --json`` writes.
 
 Energies (J), from the arrays of the result:
 
 * mechanical energy ``E_mech = E_kin + E_grav + E_el``: kinetic, gravity potential
   ``-sum_i m_i g . x_i`` (zero at the origin, so only its changes matter) and the elastic
   energy stored in the contacts active at that time;
-* dissipated work ``D = W - E_el``: the work absorbed by the contacts that is not stored;
-* energy-balance residual ``E_mech(t) + D(t) - E_mech(0)``, zero for the exact solution; its
-  largest magnitude is reported absolute and relative to the largest kinetic energy or
-  absorbed work of the run (the scale of the energy that moved), and above
+* ``absorbed = W - E_el``: the work of the contact forces less the elastic energy they hold.
+  It splits into ``dissipated`` (the contacts that have released, and the non-fractional ones
+  still active: energy lost for good) and ``work_active_fractional``, the work of the
+  fractional contacts (0 < alpha < 1) still active at the end: energy dissipated **plus**
+  energy stored in the fractional memory, which the contact can give back (so this part, and
+  ``absorbed``, can fall with time). A fractional law has no unique split of that work into
+  stored and dissipated energy, so fode does not invent one;
+* energy-balance residual ``E_mech(t) + absorbed(t) - E_mech(0)``, zero for the exact
+  solution; its largest magnitude is reported absolute and relative to the largest kinetic
+  energy or absorbed work of the run (the scale of the energy that moved), and above
   :data:`ENERGY_RESIDUAL_WARN` the summary warns (a step too coarse for the contacts);
 * the kinetic-energy ratio ``E_kin(end) / E_kin(0)`` (paper Fig. 7's quantity), only where the
-  initial kinetic energy is non-zero; otherwise it is ``None`` with the reason.
-
-A fractional contact with ``0 < alpha < 1`` has no unique split of its absorbed work into
-stored and dissipated energy: its stored energy counts as 0, so for contacts of that kind
-still active at the end, ``D`` includes energy they still hold (said in ``notes``).
+  initial kinetic energy is non-zero; otherwise it is ``None`` with the reason
+  (:data:`NO_KINETIC_RATIO`).
 
 Contacts are named by their bodies' names (``b1-floor``), the particle's or plate's ``name``
-from the scene, else ``particles[i]`` / ``plates[j]``. :func:`json_safe` turns any value
-into strict JSON (no Infinity or NaN: ``None``, with the path listed under ``non_finite``).
+from the scene, else ``particles[i]`` / ``plates[j]``: :func:`contact_label` is the one naming
+function. :func:`json_safe` turns any value into strict JSON (no Infinity or NaN: ``None``,
+with the path listed under ``non_finite``).
 """
 
 from __future__ import annotations
@@ -39,12 +44,25 @@ __all__ = [
     "flat_summary",
     "ENERGY_RESIDUAL_WARN",
     "is_interrupted",
+    "holds_memory",
+    "NO_KINETIC_RATIO",
+    "MEMORY_WORK_NOTE",
 ]
 
 #: relative energy-balance residual above which a run is reported as inaccurate
 ENERGY_RESIDUAL_WARN = 1e-2
 #: a contact's dissipation below -NEGATIVE_DISSIPATION_TOL * (energy scale) is reported
 NEGATIVE_DISSIPATION_TOL = 1e-6
+#: why the kinetic-energy ratio is None for a scene that starts at rest
+NO_KINETIC_RATIO = (
+    "the initial kinetic energy is zero (every particle starts at rest), so "
+    "E_kin(end) / E_kin(0) is undefined"
+)
+#: what the work of an active fractional contact holds
+MEMORY_WORK_NOTE = (
+    "dissipated + stored in the fractional memory; a fractional contact has no unique split "
+    "of the two, and can give the stored part back"
+)
 
 
 def body_label(scene, index: int, plate: bool = False) -> str:
@@ -144,6 +162,20 @@ def _energy_scale(e: dict) -> float:
     return max(float(np.max(e["kinetic"])), float(np.max(np.abs(e["work"]))), 1e-300)
 
 
+def holds_memory(contact) -> bool:
+    """True for a fractional contact (0 < alpha < 1) still active: part of its work is stored
+    in its memory, not separable from the dissipated part.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> from fode.scenes.summary import holds_memory
+    >>> holds_memory(SimpleNamespace(t_off=None, order=0.3)), holds_memory(SimpleNamespace(t_off=0.1, order=0.3))
+    (True, False)
+    """
+    return contact.t_off is None and contact.order is not None and 0.0 < contact.order < 1.0
+
+
 def contact_rows(res) -> list[dict]:
     """One dict per contact (its ``as_dict()``), with the bodies' names added.
 
@@ -156,7 +188,10 @@ def contact_rows(res) -> list[dict]:
     -------
     list of dict
         Each with ``pair`` (:func:`contact_label`), ``body_i`` and ``body_j`` besides the
-        contact's own fields (``t_on``, ``t_off``, ``work``, ``dissipated``, ...).
+        contact's own fields (``t_on``, ``t_off``, ``work``, ``elastic``, ...); ``absorbed``
+        (``work - elastic``) and ``dissipated``: the same number, or ``None`` for a
+        fractional contact still active (its work also holds what its memory stores), with
+        the reason under ``dissipated_reason``.
 
     Examples
     --------
@@ -174,10 +209,15 @@ def contact_rows(res) -> list[dict]:
     scene = res.scene
     rows = []
     for c in res.contacts:
-        d = c.as_dict()
-        d["pair"] = contact_label(scene, c)
-        d["body_i"] = body_label(scene, c.i)
+        d = {"pair": contact_label(scene, c), "body_i": body_label(scene, c.i)}
         d["body_j"] = body_label(scene, c.j, c.plate)
+        d.update(c.as_dict())
+        d["absorbed"] = c.work - c.elastic
+        memory = holds_memory(c)
+        d["dissipated"] = None if memory else d["absorbed"]
+        d["dissipated_reason"] = (
+            f"active fractional contact: its work is {MEMORY_WORK_NOTE}" if memory else None
+        )
         rows.append(d)
     return rows
 
@@ -225,10 +265,13 @@ def scene_summary(res) -> dict:
     scene = res.scene
     e = res.energies
     mech = np.asarray(e["kinetic"]) + np.asarray(e["gravity"]) + np.asarray(e["elastic"])
-    diss = np.asarray(e["dissipated"])
-    resid = mech + diss - mech[0]
+    absorbed = np.asarray(e["work"]) - np.asarray(e["elastic"])
+    resid = mech + absorbed - mech[0]
     scale = _energy_scale(e)
     k0, k1 = float(e["kinetic"][0]), float(e["kinetic"][-1])
+    held = [c for c in res.contacts if holds_memory(c)]
+    in_memory = float(sum(c.work - c.elastic for c in held))
+    gravity = float(np.linalg.norm(scene.gravity)) > 0
     out: dict[str, Any] = {
         "scene": scene.name,
         "status": int(res.status),
@@ -238,51 +281,44 @@ def scene_summary(res) -> dict:
         "h": float(res.h),
         "n_steps": int(res.n_steps),
         "nfev": int(res.nfev),
+        "contact_steps": int(res.contact_steps),
         "wall_time_s": float(res.wall_time),
         "n_particles": scene.n_particles,
         "n_plates": len(scene.plates),
         "n_contacts": len(res.contacts),
         "n_active_at_end": sum(c.t_off is None for c in res.contacts),
+        "n_active_fractional_at_end": len(held),
         "kinetic_start": k0,
         "kinetic_end": k1,
-        "gravity_start": float(e["gravity"][0]),
-        "gravity_end": float(e["gravity"][-1]),
+        "gravity_start": float(e["gravity"][0]) + 0.0,  # + 0.0: no -0 without gravity
+        "gravity_end": float(e["gravity"][-1]) + 0.0,
         "elastic_start": float(e["elastic"][0]),
         "elastic_end": float(e["elastic"][-1]),
-        "mechanical_start": float(mech[0]),
-        "mechanical_end": float(mech[-1]),
-        "dissipated": float(diss[-1]),
+        "mechanical_start": float(mech[0]) + 0.0,
+        "mechanical_end": float(mech[-1]) + 0.0,
+        "absorbed": float(absorbed[-1]),
+        "dissipated": float(absorbed[-1]) - in_memory,
+        "work_active_fractional": in_memory,
         "residual_end": float(resid[-1]),
         "residual_max_abs": float(np.max(np.abs(resid))),
         "residual_relative": float(np.max(np.abs(resid)) / scale),
         "energy_scale": scale,
         "residual_warn_threshold": ENERGY_RESIDUAL_WARN,
+        "kinetic_ratio": k1 / k0 if k0 > 0 else None,
+        "kinetic_ratio_reason": None if k0 > 0 else NO_KINETIC_RATIO,
     }
-    if k0 > 0:
-        out["kinetic_ratio"] = k1 / k0
-        out["kinetic_ratio_reason"] = None
-    else:
-        out["kinetic_ratio"] = None
-        out["kinetic_ratio_reason"] = (
-            "the initial kinetic energy is zero (every particle starts "
-            "at rest), so E_kin(end) / E_kin(0) is undefined"
-        )
     notes = []
-    if float(np.linalg.norm(scene.gravity)) > 0:
+    if gravity:
         notes.append(
             "gravity does work: kinetic energy can grow (potential energy converted), "
             "so compare mechanical energies, not kinetic ones"
         )
-    held = [
-        contact_label(scene, c)
-        for c in res.contacts
-        if c.t_off is None and c.order is not None and 0.0 < c.order < 1.0
-    ]
     if held:
+        names = [contact_label(scene, c) for c in held]
         notes.append(
             f"{len(held)} fractional contact(s) still active at the end "
-            f"({', '.join(held[:4])}{', ...' if len(held) > 4 else ''}): their stored "
-            "energy is not separable from the dissipated one and counts as dissipated"
+            f"({', '.join(names[:4])}{', ...' if len(names) > 4 else ''}): their work "
+            f"{in_memory:.3g} J is {MEMORY_WORK_NOTE}"
         )
     out["notes"] = notes
     out["warnings"] = summary_warnings(res, out)
@@ -325,10 +361,10 @@ def summary_warnings(res, summary: dict | None = None) -> list[str]:
     out = list(res.warnings)
     if s is None:
         mech = e["kinetic"] + e["gravity"] + e["elastic"]
-        rel = float(np.max(np.abs(mech + e["dissipated"] - mech[0])) / scale)
-        total_diss = float(e["dissipated"][-1])
+        rel = float(np.max(np.abs(mech + e["work"] - e["elastic"] - mech[0])) / scale)
+        total_diss = float(e["work"][-1] - e["elastic"][-1])
     else:
-        rel, total_diss = s["residual_relative"], s["dissipated"]
+        rel, total_diss = s["residual_relative"], s["absorbed"]
     if rel > ENERGY_RESIDUAL_WARN:
         out.append(
             f"energy-balance residual {rel:.2g} of the energy scale exceeds "
@@ -339,12 +375,15 @@ def summary_warnings(res, summary: dict | None = None) -> list[str]:
     for c in res.contacts:
         if c.dissipated < -tol:
             out.append(
-                f"contact {contact_label(res.scene, c)} dissipated {c.dissipated:.3g} J < 0 "
+                f"contact {contact_label(res.scene, c)} absorbed {c.dissipated:.3g} J < 0 "
                 "(a contact cannot create energy): the step is too coarse for it; "
                 "decrease --h"
             )
     if total_diss < -tol:
-        out.append(f"total dissipated work {total_diss:.3g} J < 0: decrease --h")
+        out.append(
+            f"total work of the contact forces less their elastic energy {total_diss:.3g} J < 0 "
+            "(the contacts cannot create energy): decrease --h"
+        )
     return out
 
 
