@@ -29,15 +29,20 @@ def main() -> None:
     rows = alpha_table(np.linspace(0.0, 0.6, args.count), args.steps)
     print(f"critical order (release='overlap'): {critical_alpha():.10f}")
     print(
-        f"{'alpha':>6} {'release':>8} {'e fode':>12} {'e exact':>12} {'rel.err':>9} {'t_c fode':>12} {'t_c exact':>12} {'rel.err':>9}"
+        f"{'alpha':>6} {'release':>8} {'e fode':>14} {'e exact':>14} {'rel.err':>9} "
+        f"{'t_c fode':>12} {'t_c exact':>12} {'rel.err':>9}"
     )
 
     def f(x, spec):
         return "-".rjust(int(spec.split(".")[0])) if x is None else format(x, spec)
 
+    def e_text(e, released):  # a contact that never releases has no restitution
+        return format(e, "14.8f") if released else "none (trapped)"
+
     for r in rows:
         print(
-            f"{r['alpha']:6.3f} {r['release']:>8} {r['e']:12.8f} {r['e_analytic']:12.8f} {f(r['e_rel_err'], '9.1e')} "
+            f"{r['alpha']:6.3f} {r['release']:>8} {e_text(r['e'], r['released'])} "
+            f"{e_text(r['e_analytic'], r['released_analytic'])} {f(r['e_rel_err'], '9.1e')} "
             f"{f(r['t_c'], '12.8f')} {f(r['t_c_analytic'], '12.8f')} {f(r['t_c_rel_err'], '9.1e')}"
         )
     import matplotlib
@@ -45,25 +50,36 @@ def main() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from fode.commands.rebound import draw_critical_order, draw_sweep
+
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
-    for release, mk in (("overlap", "o"), ("force", "s")):
+    for release, mk, col in (("overlap", "o", "tab:blue"), ("force", "s", "tab:green")):
         sel = [r for r in rows if r["release"] == release]
         x = [r["alpha"] for r in sel]
-        a1.plot(x, [r["e_analytic"] for r in sel], "-", label=f"exact, {release}")
-        a1.plot(x, [r["e"] for r in sel], mk, ms=4, label=f"fode, {release}")
-        a2.plot(
+        exact = ([r["e_analytic"] for r in sel], [r["t_c_analytic"] for r in sel])
+        released = [r["released_analytic"] for r in sel]
+        draw_sweep(a1, a2, x, *exact, released, label=f"exact, {release}", exact=True, color=col)
+        draw_sweep(
+            a1,
+            a2,
             x,
-            [r["t_c_analytic"] * 1e3 if r["t_c_analytic"] else np.nan for r in sel],
-            "-",
-            label=f"exact, {release}",
+            [r["e"] for r in sel],
+            [r["t_c"] for r in sel],
+            [r["released"] for r in sel],
+            label=f"fode, {release}",
+            marker=mk,
+            ms=4,
+            color=col,
+            mfc="none",
         )
-        a2.plot(x, [r["t_c"] * 1e3 if r["t_c"] else np.nan for r in sel], mk, ms=4, label=f"fode, {release}")
+    if args.count > 1:
+        draw_critical_order((a1, a2), critical_alpha(), release="overlap")
     a1.set_xlabel("alpha")
     a1.set_ylabel("restitution e")
-    a1.legend(fontsize=8)
+    a1.legend(fontsize=7)
     a2.set_xlabel("alpha")
     a2.set_ylabel("contact time (ms)")
-    a2.legend(fontsize=8)
+    a2.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "rebound_sweep.png", dpi=110)
     report_written(out, ["rebound_sweep.png"])

@@ -197,3 +197,64 @@ def test_early_stop_agrees_with_the_full_run(law, gravity, v0):
         assert float(full.overlap[after].min()) >= short.overlap[-1] * (1 - 1e-3)
     if law == "fractional":
         assert "above the critical order" in short.reason
+
+
+# ---------------------------------------------------------------- trapped contacts, energy names
+def test_sweep_shows_trapped_contacts_as_trapped(capsys):
+    # no load: above the critical order 0.4009 the contact never releases, so it has no e
+    assert main(BASE + ["--law", "fractional", "--sweep", "alpha=0.3:0.6:2", "--steps", "300"]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()]
+    released = next(r for r in rows if r and r[0] == "0.3")
+    trapped = next(r for r in rows if r and r[0] == "0.6")
+    assert float(released[1]) == pytest.approx(
+        fractional_rebound(5000.0, 0.4, 0.3, 0.0042, 0.2).restitution, rel=1e-3
+    )
+    assert trapped[1:5] == ["none", "(trapped)", "none", "(trapped)"] and trapped[-1] == "False"
+    assert any(r[:2] == ["critical", "order"] and r[2] == "0.400885:" for r in rows)
+
+
+def test_sweep_json_has_no_restitution_for_a_trapped_contact(capsys):
+    assert main(BASE + ["--law", "fractional", "--sweep", "alpha=0.3:0.6:2", "--steps", "300", "--json"]) == 0
+    low, high = json.loads(capsys.readouterr().out)
+    assert low["restitution"] > 0 and low["restitution_reason"] is None
+    assert high["restitution"] is None and high["restitution_reason"] == "none (trapped)"
+    assert high["analytic"]["restitution"] is None and high["energy_dissipated"] is None
+    assert high["contact_work"] > 0
+
+
+def test_sweep_plot_marks_trapped_points_and_the_critical_order():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from fode.commands.rebound import TRAPPED_STYLE, draw_critical_order, draw_sweep
+
+    fig, (a1, a2) = plt.subplots(1, 2)
+    x, e, tc = [0.2, 0.4, 0.5, 0.6], [0.59, 0.02, None, None], [4e-3, 8e-3, None, None]
+    released = [True, True, False, False]
+    draw_sweep(a1, a2, x, e, tc, released, label="exact", exact=True)
+    draw_sweep(a1, a2, x, e, tc, released, label="fode")
+    draw_critical_order((a1, a2), 0.4009)
+    curve, points, trapped = a1.get_lines()[:3]
+    assert np.isnan(curve.get_ydata()[2:]).all()  # the curve stops where the contact is trapped
+    assert list(points.get_xdata()) == [0.2, 0.4]
+    assert trapped.get_marker() == TRAPPED_STYLE["marker"] and trapped.get_linestyle() == "None"
+    assert list(trapped.get_xdata()) == [0.5, 0.6] and "never releases" in trapped.get_label()
+    assert any(list(ln.get_xdata()) == [0.4009, 0.4009] for ln in a2.get_lines())
+    plt.close(fig)
+
+
+def test_single_run_names_the_energy_for_what_it_is(capsys):
+    assert main(BASE + ["--law", "fractional", "--alpha", "0.3", "--steps", "2000"]) == 0
+    text = capsys.readouterr().out
+    row = next(line.split() for line in text.splitlines() if line.startswith("dissipated (J)"))
+    e = fractional_rebound(5000.0, 0.4, 0.3, 0.0042, 0.2).restitution
+    lost = 0.5 * 0.0042 * 0.2**2 * (1 - e * e)  # the kinetic energy the rebound lost
+    assert float(row[2]) == pytest.approx(lost, rel=1e-5) and float(row[3]) == pytest.approx(lost, rel=1e-12)
+    assert "(work of the contact force)" not in text
+    assert main(BASE + ["--law", "fractional", "--alpha", "0.6", "--steps", "300"]) == 0
+    text = capsys.readouterr().out
+    assert "work (J)" in text and "dissipated + stored in the fractional memory" in text
+    assert "dissipated (J)" not in text

@@ -183,11 +183,15 @@ def analyse(
         "law": law_name,
         "release": release,
         **{k: val for k, val in params.items() if val is not None},
-        "restitution": res.restitution,
+        "restitution": res.restitution if res.released else None,
+        "restitution_reason": None if res.released else no_release_text(res.trapped, res.critical_order, law),
         "contact_time": res.contact_time if res.released else None,
         "max_overlap": res.max_overlap,
         "released": res.released,
-        "energy_dissipated": res.energy_dissipated,
+        # W = int P dz: all dissipated once the contact has released; before, part of it is
+        # stored (elastically, or in a fractional law's memory)
+        "contact_work": res.energy_dissipated,
+        "energy_dissipated": res.energy_dissipated if res.released else None,
         "h": res.h,
         "rtol": res.rtol,
         "method": res.method,
@@ -206,6 +210,7 @@ def analyse(
         a = ref.as_dict()
         if not ref.released:
             a["contact_time"] = None
+            a["restitution"] = None
         a["source"] = source
         out["analytic"] = a
         diff = {"released": res.released == ref.released}
@@ -218,6 +223,20 @@ def analyse(
                 diff["max_overlap"] = res.max_overlap - ref.max_overlap
         out["difference"] = diff
     return out, res
+
+
+def never_releases(trapped: bool, critical_order: float | None, law) -> bool:
+    """True when a contact that has not released provably never will: the run stopped it as
+    trapped, or its order is above the critical order for its load."""
+    alpha = getattr(law, "alpha", None)
+    above = critical_order is not None and alpha is not None and float(alpha) > critical_order
+    return bool(trapped or above)
+
+
+def no_release_text(trapped: bool, critical_order: float | None, law) -> str:
+    """``"none (trapped)"`` for a contact that never releases, else ``"none (no release by
+    t_max)"``: what the table prints for e."""
+    return "none (trapped)" if never_releases(trapped, critical_order, law) else "none (no release by t_max)"
 
 
 def _fmt(x) -> str:
@@ -272,7 +291,58 @@ def plot_loop(res, path: str, title: str = "") -> None:
     plt.close(fig)
 
 
+#: how a contact that never releases is drawn in a sweep (e and t_c are undefined there)
+TRAPPED_STYLE = {"marker": "x", "ls": "none", "color": "tab:red", "ms": 6, "mew": 1.5}
+
+
+def draw_sweep(ax_e, ax_t, x, e, t_c, released, *, label: str, exact: bool = False, **style) -> None:
+    """Draw one sweep of ``e`` and ``t_c`` (s) against ``x`` on two axes.
+
+    Released points (``released[i]``) are drawn as points, or for ``exact`` as a line broken
+    wherever the contact does not release; a contact that never releases has no e and no
+    t_c, so it gets its own marker (:data:`TRAPPED_STYLE`) on the bottom edge of the e axes
+    and the top edge of the t_c axes (t_c is infinite), never joined to the curve.
+    """
+    import numpy as np
+
+    x = np.asarray(x, float)
+    ok = np.asarray(released, bool)
+    e_ok = np.where(ok, np.asarray([np.nan if v is None else v for v in e], float), np.nan)
+    t_ok = np.where(ok, np.asarray([np.nan if v is None else v for v in t_c], float) * 1e3, np.nan)
+    if exact:
+        ax_e.plot(x, e_ok, "-", label=label, **style)
+        ax_t.plot(x, t_ok, "-", label=label, **style)
+    else:
+        style = {"marker": "o", "ms": 3, "ls": "none", **style}
+        ax_e.plot(x[ok], e_ok[ok], label=label, **style)
+        ax_t.plot(x[ok], t_ok[ok], label=label, **style)
+    if not exact and not ok.all():
+        text = "never releases (trapped): no e, no t_c"
+        for ax, y in ((ax_e, 0.0), (ax_t, 1.0)):  # on the axes' edges: off the value scale
+            ax.plot(
+                x[~ok],
+                np.full(int((~ok).sum()), y),
+                transform=ax.get_xaxis_transform(),
+                label=text if text not in ax.get_legend_handles_labels()[1] else None,
+                clip_on=False,
+                **TRAPPED_STYLE,
+            )
+
+
+def draw_critical_order(axes, alpha_c: float, release: str = "") -> None:
+    """A dashed vertical line at the critical order, the orders above it shaded (there the
+    contact never releases; ``release`` names the criterion it holds for, if several are drawn)."""
+    on = f" on {release}" if release else ""
+    for ax in axes:
+        ax.axvline(alpha_c, color="0.4", ls="--", lw=1, label=f"critical order {alpha_c:.4f}")
+        ax.axvspan(alpha_c, ax.get_xlim()[1], color="0.9", zorder=0, label=f"orders without release{on}")
+        ax.set_xlim(right=ax.get_xlim()[1])
+
+
 def plot_sweep(rows: list[dict], name: str, path: str, title: str = "") -> None:
+    """PNG of e and t_c against the swept parameter: fode.solve's points, the analytic curve
+    where one exists, trapped contacts marked as such and, for an order sweep, the critical
+    order."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -280,32 +350,38 @@ def plot_sweep(rows: list[dict], name: str, path: str, title: str = "") -> None:
 
     x = [r[name] for r in rows]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
-    a1.plot(x, [r["restitution"] for r in rows], "o", ms=3, label="fode.solve")
-    a2.plot(
-        x,
-        [r["contact_time"] * 1e3 if r["contact_time"] else float("nan") for r in rows],
-        "o",
-        ms=3,
-        label="fode.solve",
-    )
     if any("analytic" in r for r in rows):
         ra = [r for r in rows if "analytic" in r]
-        a1.plot([r[name] for r in ra], [r["analytic"]["restitution"] for r in ra], "-", label="analytic")
-        a2.plot(
+        draw_sweep(
+            a1,
+            a2,
             [r[name] for r in ra],
-            [
-                r["analytic"]["contact_time"] * 1e3 if r["analytic"]["contact_time"] else float("nan")
-                for r in ra
-            ],
-            "-",
+            [r["analytic"]["restitution"] for r in ra],
+            [r["analytic"]["contact_time"] for r in ra],
+            [r["analytic"]["released"] for r in ra],
             label="analytic",
+            exact=True,
+            color="tab:orange",
         )
+    draw_sweep(
+        a1,
+        a2,
+        x,
+        [r["restitution"] for r in rows],
+        [r["contact_time"] for r in rows],
+        [r["released"] for r in rows],
+        label="fode.solve",
+        color="tab:blue",
+    )
+    crit = {r["critical_order"] for r in rows if r.get("critical_order") is not None}
+    if name == "alpha" and len(crit) == 1 and min(x) <= min(crit) <= max(x):
+        draw_critical_order((a1, a2), crit.pop())
     a1.set_xlabel(UNITS.get(name, name))
     a1.set_ylabel("restitution e [-]")
     a2.set_xlabel(UNITS.get(name, name))
     a2.set_ylabel("contact time (ms)")
-    a1.legend()
-    a2.legend()
+    a1.legend(fontsize=8)
+    a2.legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -336,8 +412,26 @@ def run(args: argparse.Namespace) -> int:
         av = a.get(key) if a else None
         dv = d.get(key) if key != "released" else None
         dv = f"{dv:.3g}" if isinstance(dv, float) else "-"
-        print(f"{key:<14} {_fmt(out[key]):>18} {_fmt(av):>18} {dv:>12}")
-    print(f"{'energy (J)':<14} {_fmt(out['energy_dissipated']):>18}   (work of the contact force)")
+        num = _fmt(out[key])
+        if key == "restitution" and out[key] is None:
+            num = out["restitution_reason"]
+            if a and av is None:
+                av = num if a.get("released") is False else None
+        print(f"{key:<14} {num:>18} {_fmt(av) if not isinstance(av, str) else av:>18} {dv:>12}")
+    if res.released:
+        lost = None
+        if a and a.get("restitution") is not None and not args.gravity:
+            lost = 0.5 * args.mass * args.velocity**2 * (1.0 - a["restitution"] ** 2)
+        diff = f"{out['energy_dissipated'] - lost:.3g}" if lost is not None else "-"
+        print(f"{'dissipated (J)':<14} {_fmt(out['energy_dissipated']):>18} {_fmt(lost):>18} {diff:>12}")
+        print(
+            "dissipated: the work of the contact force over the contact, lost for good at the "
+            "release" + ("; analytic m v0^2 (1 - e^2) / 2" if lost is not None else "")
+        )
+    else:
+        stored = "in the fractional memory" if args.law == "fractional" else "elastically"
+        print(f"{'work (J)':<14} {_fmt(out['contact_work']):>18}")
+        print(f"work: of the contact force so far (not released: dissipated + stored {stored})")
     if a:
         print(f"analytic reference: {a['source']}")
     if not res.released:
@@ -364,13 +458,20 @@ def _run_sweep(args, params: dict) -> int:
     if args.json:
         print(json.dumps(rows, indent=2))
     else:
-        print(f"{name:>10} {'e':>16} {'e analytic':>16} {'t_c (s)':>16} {'t_c analytic':>16} {'released':>9}")
+        print(f"{name:>10} {'e':>26} {'e analytic':>26} {'t_c (s)':>16} {'t_c analytic':>16} {'released':>9}")
         for r in rows:
             a = r.get("analytic", {})
+            e = _fmt(r["restitution"]) if r["released"] else r["restitution_reason"]
+            ea = _fmt(a.get("restitution"))
+            if a and not a["released"]:
+                ea = "none (trapped)"
             print(
-                f"{r[name]:>10.4g} {_fmt(r['restitution']):>16} {_fmt(a.get('restitution')):>16} "
+                f"{r[name]:>10.4g} {e:>26} {ea:>26} "
                 f"{_fmt(r['contact_time']):>16} {_fmt(a.get('contact_time')):>16} {str(r['released']):>9}"
             )
+        crit = {r["critical_order"] for r in rows if r.get("critical_order") is not None}
+        if len(crit) == 1:
+            print(f"critical order {crit.pop():.6g}: above it the contact never releases (trapped)")
     path = args.plot or f"rebound-sweep-{name}.png"
     title = law_title(args.law, {k: v for k, v in params.items() if k != name}, args.release)
     plot_sweep(rows, name, path, f"{title}; {name} swept")
