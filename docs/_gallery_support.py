@@ -1,9 +1,9 @@
 """Helpers for sphinx-gallery: run an example script of ``examples/`` and show its PNGs.
 
-The gallery pages (``docs/gallery_src/plot_*.py``) call :func:`run_example` with the script's
-command-line arguments (short settings, so that the documentation builds in minutes). The
-script writes its figures into an output folder; :func:`output_folder_scraper` puts the PNG
-files that a code block wrote into the page.
+The gallery pages (``docs/gallery_src/plot_*.py``) call :func:`run_example` with the
+script's command-line arguments (short settings, so that the documentation builds in
+minutes). The script writes its figures into an output folder;
+:func:`output_folder_scraper` puts the PNG files that a code block wrote into the page.
 """
 
 from __future__ import annotations
@@ -21,7 +21,9 @@ _seen: set[Path] = set()
 
 
 def run_example(script: str, *args: str) -> Path:
-    """Run ``python examples/<script> <args> --out <folder>`` in this process; return the folder."""
+    """Run ``python examples/<script> <args> --out <folder>`` in this process.
+
+    Returns the output folder."""
     out = OUTPUT_ROOT / Path(script).stem
     shutil.rmtree(out, ignore_errors=True)
     out.mkdir(parents=True)
@@ -29,7 +31,9 @@ def run_example(script: str, *args: str) -> Path:
     argv = [str(EXAMPLES / script), *args, "--out", str(out)]
     saved, saved_path = sys.argv, list(sys.path)
     sys.argv = argv
-    sys.path.insert(0, str(EXAMPLES))  # the scripts import their shared helpers (_common)
+    sys.path.insert(
+        0, str(EXAMPLES)
+    )  # the scripts import their shared helpers (_common)
     try:
         runpy.run_path(argv[0], run_name="__main__")
     finally:
@@ -38,7 +42,7 @@ def run_example(script: str, *args: str) -> Path:
 
 
 def output_folder_scraper(block, block_vars: dict, gallery_conf: dict) -> str:
-    """Embed the PNGs the last :func:`run_example` wrote that no earlier block showed."""
+    """Embed the PNGs that the last :func:`run_example` wrote and no block showed."""
     from sphinx_gallery.scrapers import figure_rst
 
     out = _current.get("out")

@@ -1,8 +1,8 @@
 """Turn sections of the README (Markdown) into reStructuredText pages at build time.
 
-The README is the single source of the reproduction table and the measured figures; the docs
-show the same text. Only the Markdown the README uses is handled: paragraphs, ``-`` lists
-(nested by two spaces), pipe tables, inline code and fenced code blocks.
+The README is the single source of the reproduction table and the measured figures; the
+docs show the same text. Only the Markdown the README uses is handled: paragraphs, ``-``
+lists (nested by two spaces), pipe tables, inline code and fenced code blocks.
 """
 
 from __future__ import annotations
@@ -34,7 +34,9 @@ def _inline(text: str) -> str:
 
 
 def _table(rows: list[str]) -> list[str]:
-    cells = [[_inline(c.strip()) for c in r.strip().strip("|").split("|")] for r in rows]
+    cells = [
+        [_inline(c.strip()) for c in r.strip().strip("|").split("|")] for r in rows
+    ]
     header, body = cells[0], [r for r in cells[2:]]
     out = [".. list-table::", "   :header-rows: 1", ""]
     for row in [header] + body:
@@ -59,13 +61,19 @@ def markdown_to_rst(lines: list[str]) -> str:
             j = i + 1
             while j < len(lines) and not lines[j].strip().startswith("```"):
                 j += 1
-            out += ["", ".. code-block:: text", ""] + ["   " + s for s in lines[i + 1 : j]] + [""]
+            out += (
+                ["", ".. code-block:: text", ""]
+                + ["   " + s for s in lines[i + 1 : j]]
+                + [""]
+            )
             i, prev_indent = j + 1, None
             continue
         if line.startswith("    ") and not line.lstrip().startswith("- "):
             # an indented code block
             j = i
-            while j < len(lines) and (lines[j].startswith("    ") or not lines[j].strip()):
+            while j < len(lines) and (
+                lines[j].startswith("    ") or not lines[j].strip()
+            ):
                 j += 1
             out += ["", "::", ""] + ["   " + s[4:] for s in lines[i:j]] + [""]
             i, prev_indent = j, None

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.special import erfcx, gamma
 
-from fode.studies import ConvergenceTable, convergence, empirical_order, work_precision
+from fode.studies import ConvergenceTable, convergence, empirical_order, measure_work_precision
 from fode.studies.peers import pycaputo_available, solve_pycaputo
 from fode.studies.problems import benchmark_problems, dff_problem, relaxation_problem
 from fode.studies.work_precision import (
@@ -227,7 +227,7 @@ def test_ratios_at_equal_n_and_equal_error():
 
 def test_work_precision_rows_tables_and_plot(tmp_path):
     problems = [relaxation_problem(0.5), dff_problem(0.5)]
-    rows = work_precision(problems, ["pi-rect"], [16, 32], solver=fractional_euler, repeats=2)
+    rows = measure_work_precision(problems, ["pi-rect"], [16, 32], solver=fractional_euler, repeats=2)
     assert [(r.problem, r.N) for r in rows] == [
         ("relax-a0.5", 16),
         ("relax-a0.5", 32),
@@ -242,9 +242,27 @@ def test_work_precision_rows_tables_and_plot(tmp_path):
     png = plot_work_precision(rows, tmp_path / "wp.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ValueError, match="methods"):
-        work_precision(problems, ["nope"], [16])
+        measure_work_precision(problems, ["nope"], [16])
     with pytest.raises(ValueError, match="n_steps"):
-        work_precision(problems, ["pi-rect"], {"pece": [16]})
+        measure_work_precision(problems, ["pi-rect"], {"pece": [16]})
+
+
+def test_work_precision_module_is_not_hidden_and_the_old_name_warns():
+    import types
+
+    import fode.studies
+    from fode.studies import work_precision as wp_module
+
+    # fode.studies.work_precision is the module again; the function has its own name
+    assert isinstance(fode.studies.work_precision, types.ModuleType)
+    assert wp_module.report_section is not None and "work_precision" not in fode.studies.__all__
+    problems = [relaxation_problem(0.5)]
+    kw = {"solver": fractional_euler, "repeats": 1, "warmup": False}
+    new = measure_work_precision(problems, ["pi-rect"], [16], **kw)
+    for old in (fode.studies.work_precision, wp_module.work_precision):
+        with pytest.warns(DeprecationWarning, match="measure_work_precision"):
+            rows = old(problems, ["pi-rect"], [16], **kw)
+        assert [(r.problem, r.N, r.error) for r in rows] == [(r.problem, r.N, r.error) for r in new]
 
 
 # ---------------------------------------------------------------- peers

@@ -14,7 +14,6 @@ import pytest
 
 from fode.verification import exact as ex
 
-# the package ``fode.studies`` re-exports a *function* called work_precision: import the module
 wp = importlib.import_module("fode.studies.work_precision")
 
 

@@ -2,18 +2,18 @@
 A single-contact rebound analysis
 =================================
 
-A bead of mass :math:`m` hits a plate at speed :math:`v`. For each contact law fode solves the
-contact from the onset to the release, locating both as events, and reports the coefficient of
-restitution, the contact time and the peak overlap. For the fractional law the exact
-Mittag-Leffler solution gives an independent reference.
+A bead of mass :math:`m` hits a plate at speed :math:`v`. For each contact law fode
+solves the contact from the onset to the release, locating both as events, and reports
+the coefficient of restitution, the contact time and the peak overlap. For the
+fractional law the exact Mittag-Leffler solution gives an independent reference.
 """
 
 # %%
 # The laws, with the paper's parameters
 # -------------------------------------
-# :math:`k = 5000` N/m, :math:`c = 0.4` kg/s, :math:`m = 4.2` g, :math:`v = 0.2` m/s (paper
-# Figs. 3-4). The linear law gets its :math:`k, c`; the fractional law the same two
-# coefficients and an order.
+# :math:`k = 5000` N/m, :math:`c = 0.4` kg/s, :math:`m = 4.2` g, :math:`v = 0.2` m/s
+# (paper Figs. 3-4). The linear law gets its :math:`k, c`; the fractional law the same
+# two coefficients and an order.
 from fode.contact import Fractional, LinearSpringDashpot, WaltonBraun, rebound
 from fode.contact.analytic import analytic_rebound
 
@@ -40,14 +40,20 @@ for name, law in laws.items():
 law = Fractional(k=5000.0, c=0.4, alpha=0.3)
 num = rebound(law, mass=m, velocity=v)
 ref = analytic_rebound(law, m, v)
-print(f"restitution: numerical {num.restitution:.9f}, Mittag-Leffler {ref.restitution:.9f}")
-print(f"contact time: numerical {num.contact_time:.9e} s, Mittag-Leffler {ref.contact_time:.9e} s")
+print(
+    f"restitution: numerical {num.restitution:.9f}, "
+    f"Mittag-Leffler {ref.restitution:.9f}"
+)
+print(
+    f"contact time: numerical {num.contact_time:.9e} s, "
+    f"Mittag-Leffler {ref.contact_time:.9e} s"
+)
 
 # %%
 # Restitution against the order, and the critical order
 # -----------------------------------------------------
-# Above a critical order (about 0.40 without load) the overlap never returns to zero: the
-# contact does not release, the cohesion of the paper.
+# Above a critical order (about 0.40 without load) the overlap never returns to zero:
+# the contact does not release, the cohesion of the paper.
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -71,9 +77,14 @@ fig.tight_layout()
 # %%
 # Release criteria
 # ----------------
-# ``release="overlap"`` (the paper's) ends the contact when the overlap returns to zero; the
-# fractional force is then already attractive. ``release="force"`` ends it when the force
-# returns to zero.
+# ``release="overlap"`` (the paper's) ends the contact when the overlap returns to zero;
+# the fractional force is then already attractive. ``release="force"`` ends it when the
+# force returns to zero.
 for release in ("overlap", "force"):
-    r = rebound(Fractional(k=5000.0, c=0.4, alpha=0.3), mass=m, velocity=v, release=release)
-    print(f"release={release!r:10s} e = {r.restitution:.6f}, t_c = {r.contact_time * 1e3:.4f} ms")
+    r = rebound(
+        Fractional(k=5000.0, c=0.4, alpha=0.3), mass=m, velocity=v, release=release
+    )
+    print(
+        f"release={release!r:10s} e = {r.restitution:.6f}, "
+        f"t_c = {r.contact_time * 1e3:.4f} ms"
+    )

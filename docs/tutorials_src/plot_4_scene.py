@@ -2,17 +2,19 @@
 A multiparticle scene from a TOML file
 ======================================
 
-A scene is particles, plates, gravity and one contact law per pair type. Contacts are normal
-and central (paper Eq. 2): no friction, no rotation. This tutorial writes a small scene file,
-simulates it, and reads the trajectories, the contacts and the energy balance.
+A scene is particles, plates, gravity and one contact law per pair type. Contacts are
+normal and central (paper Eq. 2): no friction, no rotation. This tutorial writes a small
+scene file, simulates it, and reads the trajectories, the contacts and the energy
+balance.
 """
 
 # %%
 # The scene file
 # --------------
-# Three beads above a plate under gravity, the fractional law of the paper (Eq. 10) between
-# the beads and for the plate. Every key of the format is listed in :mod:`fode.scenes.toml_io`;
-# ``fode run scene.toml`` runs the same file from the command line.
+# Three beads above a plate under gravity, the fractional law of the paper (Eq. 10)
+# between the beads and for the plate. Every key of the format is listed in
+# :mod:`fode.scenes.toml_io`; ``fode run scene.toml`` runs the same file from the
+# command line.
 import tempfile
 from pathlib import Path
 
@@ -63,13 +65,15 @@ mass = 0.0042
 """
 path = Path(tempfile.mkdtemp()) / "three_beads.toml"
 path.write_text(SCENE)
+print(f"wrote {path.name}")
 
 # %%
 # Read and simulate
 # -----------------
-# :func:`fode.scenes.read_scene` checks every entry; :func:`fode.scenes.simulate` integrates the
-# equations of motion with every contact onset and release located as an event. A fractional
-# contact's memory starts at its own onset and is dropped at its release.
+# :func:`fode.scenes.read_scene` checks every entry; :func:`fode.scenes.simulate`
+# integrates the equations of motion with every contact onset and release located as an
+# event. A fractional contact's memory starts at its own onset and is dropped at its
+# release.
 from fode.scenes import read_scene, simulate
 
 scene = read_scene(path)
@@ -80,16 +84,17 @@ print(f"{len(res.t)} recorded times, {res.n_steps} steps, {len(res.contacts)} co
 # %%
 # The contacts
 # ------------
-# Each contact interval records its onset and release, the peak overlap and the work of its
-# force; ``res.contact_rows()`` names each contact by its bodies' names, as ``fode run`` does.
+# Each contact interval records its onset and release, the peak overlap and the work of
+# its force; ``res.contact_rows()`` names each contact by its bodies' names, as
+# ``fode run`` does.
 for row in res.contact_rows()[:8]:
     print({k: row[k] for k in ("pair", "t_on", "t_off", "max_overlap", "absorbed")})
 
 # %%
 # Trajectories
 # ------------
-# ``res.x`` has shape ``(len(t), n_particles, dim)``. The dashed line is the lowest possible
-# centre of the bottom bead (one radius above the plate).
+# ``res.x`` has shape ``(len(t), n_particles, dim)``. The dashed line is the lowest
+# possible centre of the bottom bead (one radius above the plate).
 import matplotlib.pyplot as plt
 
 fig, ax = plt.subplots(figsize=(6.5, 4))
@@ -106,11 +111,12 @@ fig.tight_layout()
 # %%
 # Energy balance
 # --------------
-# Kinetic plus gravitational plus stored elastic energy, plus the work the contact forces
-# absorbed (``W - E_el``), is conserved up to the integration error: the residual measures
-# the run's accuracy. ``res.summary()`` is the summary ``fode run`` prints. It splits the
-# absorbed work into the energy dissipated (contacts that have released) and the work of the
-# fractional contacts still active, which also holds the energy stored in their memory.
+# Kinetic plus gravitational plus stored elastic energy, plus the work the contact
+# forces absorbed (``W - E_el``), is conserved up to the integration error: the residual
+# measures the run's accuracy. ``res.summary()`` is the summary ``fode run`` prints. It
+# splits the absorbed work into the energy dissipated (contacts that have released) and
+# the work of the fractional contacts still active, which also holds the energy stored
+# in their memory.
 s = res.summary()
 print(f"energy-balance residual {s['residual_relative']:.2e} of the energy scale")
 print(f"dissipated by the contacts: {s['dissipated']:.3e} J")

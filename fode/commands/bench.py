@@ -58,13 +58,13 @@ def run(args: argparse.Namespace) -> int:
     from fode.studies.work_precision import (
         FODE_METHODS,
         NORM_TEXT,
+        measure_work_precision,
         plot_work_precision,
         powers_of_two,
         ratios_equal_error,
         ratios_equal_n,
         ratios_markdown,
         tables_markdown,
-        work_precision,
         write_rows,
     )
 
@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
             )
 
     start = time.perf_counter()
-    rows = work_precision(problems, methods, steps, progress=progress)
+    rows = measure_work_precision(problems, methods, steps, progress=progress)
     adaptive_md = None
     if not args.no_adaptive:
         from fode.studies.work_precision import adaptive_section

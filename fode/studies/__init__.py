@@ -4,7 +4,8 @@
   :class:`~fode.studies.convergence.ConvergenceTable`,
   :func:`~fode.studies.convergence.empirical_order`;
 * :mod:`fode.studies.convergence_plot` -- log-log plots of convergence tables;
-* ``fode.studies.work_precision`` -- :func:`work_precision`, error against wall time;
+* :mod:`fode.studies.work_precision` -- :func:`measure_work_precision`, error against
+  wall time;
 * :mod:`fode.studies.problems` -- benchmark problems with exact references;
 * :mod:`fode.studies.peers` -- the same problems solved by pycaputo (optional).
 
@@ -18,6 +19,6 @@ Examples
 from __future__ import annotations
 
 from fode.studies.convergence import ConvergenceTable, convergence, empirical_order
-from fode.studies.work_precision import work_precision
+from fode.studies.work_precision import measure_work_precision
 
-__all__ = ["ConvergenceTable", "convergence", "empirical_order", "work_precision"]
+__all__ = ["ConvergenceTable", "convergence", "empirical_order", "measure_work_precision"]

@@ -13,7 +13,10 @@ from __future__ import annotations
 import csv
 import json
 import math
+import sys
 import time
+import types
+import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -28,7 +31,7 @@ __all__ = [
     "NORM_TEXT",
     "WorkPrecisionRow",
     "run_method",
-    "work_precision",
+    "measure_work_precision",
     "ratios_equal_n",
     "ratios_equal_error",
     "plot_work_precision",
@@ -122,7 +125,7 @@ def run_method(
     return WorkPrecisionRow(problem.name, method, int(n_steps), error, float(best), nfev)
 
 
-def work_precision(
+def measure_work_precision(
     problems: Sequence[BenchmarkProblem],
     methods: Sequence[str],
     n_steps: Sequence[int] | Mapping[str, Sequence[int]],
@@ -405,7 +408,7 @@ def report_section(out_dir: Path, quick: bool) -> str:
         for m in PEER_METHODS:
             methods.append(m)
             steps[m] = peer_steps
-    rows = work_precision(
+    rows = measure_work_precision(
         problems, methods, steps, repeats=3 if quick else 5, min_seconds=0.05 if quick else 0.2
     )
     write_rows(rows, out_dir)
@@ -812,3 +815,30 @@ def adaptive_section(
         parts += [f"![adaptive work-precision]({png.name})", "", "Data: `work_precision_adaptive.csv`.", ""]
     parts.append(proportionality_markdown(prop))
     return "\n".join(parts)
+
+
+# ---------------------------------------------------------------------------- old name
+# This function was called ``work_precision``, the name of this module: exported from
+# ``fode.studies`` it hid the module (``fode.studies.work_precision`` was the function).
+# The function is now ``measure_work_precision``; the old spellings still work for now.
+_RENAMED = (
+    "fode.studies.work_precision(...) is now fode.studies.measure_work_precision(...) "
+    "(fode.studies.work_precision is the module); the old name will be removed"
+)
+
+
+def work_precision(*args: Any, **kwargs: Any) -> list[WorkPrecisionRow]:
+    """Deprecated name of :func:`measure_work_precision`."""
+    warnings.warn(_RENAMED, DeprecationWarning, stacklevel=2)
+    return measure_work_precision(*args, **kwargs)
+
+
+class _CallableModule(types.ModuleType):
+    """The module, callable as the deprecated function ``fode.studies.work_precision(...)``."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> list[WorkPrecisionRow]:
+        warnings.warn(_RENAMED, DeprecationWarning, stacklevel=2)
+        return measure_work_precision(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
