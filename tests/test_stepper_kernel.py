@@ -18,10 +18,16 @@ from fode.solvers.soe import soe_nodes, soe_weights
 # ------------------------------------------------------------------ the kernel ---
 @pytest.mark.parametrize("tol", [1e-6, 1e-10])
 @pytest.mark.parametrize("a", [0.05, 0.5, 0.95])
-def test_soe_kernel_is_within_tol_on_its_range_also_after_widening(tol, a):
+def test_soe_kernel_is_within_tol_on_the_requested_lags_also_after_widening(tol, a):
+    # the lags are the ones asked for, not the range the kernel reports for its own nodes, so
+    # a kernel with nodes missing at either end fails (three nodes fewer: error 300x tol)
     k = soe_nodes(1e-6, 1e2, tol)
-    for kern in (k, k.covering(min_lag=1e-9, max_lag=1e4), k.covering(min_lag=1e-3)):
-        x = np.logspace(np.log10(kern.min_lag), np.log10(kern.max_lag), 300)
+    for kern, lo, hi in (
+        (k, 1e-6, 1e2),
+        (k.covering(min_lag=1e-9, max_lag=1e4), 1e-9, 1e4),
+        (k.covering(min_lag=1e-3), 1e-3, 1e2),
+    ):
+        x = np.logspace(np.log10(lo), np.log10(hi), 400)
         approx = np.exp(-np.outer(x, kern.lam)) @ soe_weights(kern, a)
         exact = x ** (a - 1) / gamma(a)
         assert np.max(np.abs(approx / exact - 1)) < tol

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import io
 import json
-import math
 from contextlib import redirect_stdout
 
 import pytest
@@ -50,8 +49,6 @@ def test_failure_gives_nonzero_exit(monkeypatch):
 
 
 def test_eoc_below_theory_fails():
-    assert report.eoc_passed(1.5, 1.41) and not report.eoc_passed(1.5, 1.39)
-    assert not report.eoc_passed(1.0, math.nan) and not report.eoc_passed(1.0, None)
     # a real run judged against a too-high theory: pi-rect is order 1, claim 2
     p = ex.relaxation(0.5)
     p.expected_order = dict(p.expected_order, **{"pi-rect": 2.0})

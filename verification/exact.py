@@ -109,9 +109,13 @@ class Problem:
     #: step counts of the convergence study (full and quick); the EOC judged is the finest pair's
     n_steps: tuple[int, ...] = (64, 128, 256, 512, 1024, 2048, 4096)
     n_steps_quick: tuple[int, ...] = (128, 256, 512, 1024)
-    #: per-method upper EOC tolerance where the measured EOC stays above theory over the
-    #: studied grids for a stated reason (default: the report's ``EOC_UPPER_TOLERANCE``)
+    #: per-method upper EOC band where the measured EOC stays above theory over the studied
+    #: grids for a stated reason (default: :data:`fode.verification.eoc_rule.UPPER_BAND`)
     eoc_upper: dict[str, float] = field(default_factory=dict)
+    #: per method, why its local EOC is no estimate of the order on this problem (its two
+    #: leading error terms cancel inside the studied range); such a row is judged by the
+    #: grid-average EOC (:func:`fode.verification.eoc_rule.judge_eoc`)
+    eoc_exemptions: dict[str, str] = field(default_factory=dict)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self):
@@ -350,11 +354,6 @@ def forced_ml(
         expected_order={"pi-rect": 1.0, "pece": 1 + a, "pi-trap": 1 + a, "flmm-trap": 2.0},
         note=f"y ~ y0 + (lam y0 + c) t^{a:g}/Gamma(1+a): not smooth, as relaxation",
         jac=jac,
-        # with the starting exponents {0, a, 1, ...} the FLMMs' h^2 error constant nearly
-        # cancels here: measured EOC 2.6, 2.9, 3.5 (flmm-trap; flmm-bdf2 up to 5.5, N = 128..1024)
-        # down to errors of 3e-10 to 5e-10, where the starting weights' rounding floor (~1e-10)
-        # takes over; accepted up to theory + 3.6, the lower band (theory - 0.1) still applies
-        eoc_upper={"flmm-trap": 3.6, "flmm-bdf2": 3.6},
     )
 
 
@@ -750,6 +749,16 @@ def contact_oscillator(
     )
 
 
+def _flmm_cancellation(where: str) -> str:
+    """Why an FLMM row is judged by the grid-average EOC (relax-a0.3, forced-ml-a0.7)."""
+    return (
+        "error-constant cancellation: the FLMMs' h^2 term and their next terms (h^(2+a), "
+        f"h^(1+gamma*)) have opposite signs here; the signed error at T changes sign {where}, and "
+        "the local EOC near a crossing is no order estimate. The starting weights are not the "
+        "cause: weights exact to 200 bits in every row give the same errors"
+    )
+
+
 def catalogue() -> list[Problem]:
     """Every problem of the catalogue (fresh objects; each caches its own exact values).
 
@@ -765,12 +774,18 @@ def catalogue() -> list[Problem]:
     >>> len(catalogue())
     10
     """
+    relax_03, forced_07 = relaxation(0.3), forced_ml(0.7)
+    flmms = ("flmm-trap", "flmm-bdf2")
+    relax_03.eoc_exemptions.update(dict.fromkeys(flmms, _flmm_cancellation("just beyond the finest grid")))
+    forced_07.eoc_exemptions.update(
+        dict.fromkeys(flmms, _flmm_cancellation("inside the grid (signed errors)"))
+    )
     return [
-        relaxation(0.3),
+        relax_03,
         relaxation(0.5),
         relaxation(0.8),
         relaxation(1.5),
-        forced_ml(0.7),
+        forced_07,
         forced_polynomial(0.4),
         diethelm_ford_freed(0.5),
         multi_order_system(0.6),

@@ -1,7 +1,8 @@
 """``fode report``: run every study section into one folder with a Markdown index.
 
-Each section is a function ``report_section(out_dir: Path, quick: bool) -> str`` returning
-Markdown (it writes its own PNG/CSV/JSON files into ``out_dir``).
+Each section is a function ``report_section(out_dir: Path, quick: bool)`` returning Markdown,
+or ``(markdown, passed)`` where the section runs checks (it writes its own PNG/CSV/JSON files
+into ``out_dir``). The exit status is 1 when a section raised or its checks did not pass.
 """
 
 from __future__ import annotations
@@ -51,6 +52,11 @@ def run(args: argparse.Namespace) -> int:
         try:
             func = getattr(importlib.import_module(module_name), func_name)
             body = func(out, args.quick)
+            if isinstance(body, tuple):  # (markdown, passed): a section with checks
+                body, passed = body
+                if not passed:
+                    failed += 1
+                    print("    FAILED: some of its checks did not pass", flush=True)
         except Exception as exc:  # a failed section is reported, and the exit status says so
             failed += 1
             body = f"**This section failed:** `{type(exc).__name__}: {exc}`"
@@ -58,6 +64,8 @@ def run(args: argparse.Namespace) -> int:
         elapsed = time.perf_counter() - start
         print(f"    done in {elapsed:.1f} s", flush=True)
         parts += [f"## {title}", "", body.strip(), "", f"_Section time: {elapsed:.1f} s._", ""]
+    if failed:
+        parts.insert(2, f"**{failed} section(s) failed; see each section.**\n")
     index = out / "index.md"
     index.write_text("\n".join(parts))
     print(f"report written to {index}")

@@ -5,9 +5,9 @@ EOC tables of every solver method on every catalogue problem.
 ``format_text`` prints it for ``fode verify``; ``write_report`` writes Markdown, a PNG plot and
 JSON; ``report_section(out_dir, quick)`` is the section of ``fode report``.
 
-An EOC counts as failed when the order measured between the two finest grids lies outside
-``[theory - EOC_TOLERANCE, theory + EOC_UPPER_TOLERANCE]``, theory being the problem's
-theoretical order for that method (see :mod:`fode.verification.exact`).
+The EOC rule (floor, judged points, bands per method, cancellation exemptions) is
+:mod:`fode.verification.eoc_rule`; theory is the problem's theoretical order for that method
+(see :mod:`fode.verification.exact`).
 """
 
 from __future__ import annotations
@@ -21,10 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from fode.verification.eoc_rule import ERROR_FLOOR, LOWER_BAND, UPPER_BAND, judge_eoc
+
 __all__ = [
-    "EOC_TOLERANCE",
-    "EOC_UPPER_TOLERANCE",
-    "eoc_passed",
     "ml_accuracy_results",
     "symbolic_results",
     "exact_solution_results",
@@ -36,26 +35,8 @@ __all__ = [
     "to_jsonable",
 ]
 
-#: an EOC more than this below theory is a failure
-EOC_TOLERANCE = 0.1
-#: an EOC more than this above theory is a failure too (a claimed order that is too low, or an
-#: error cancellation). Wider than the lower band: pre-asymptotic EOCs approach theory from
-#: above; the largest excursion on the catalogue is flmm-trap on contact-system-a0.5, +0.26 on
-#: the quick grids and +0.18 on the full ones (forced-ml-a0.7: +0.17 and +0.12)
-EOC_UPPER_TOLERANCE = 0.3
 #: largest accepted |y(t) - Volterra form of y| for an exact solution (f is evaluated in float64)
 RESIDUAL_TOLERANCE = 1e-12
-
-
-def eoc_passed(
-    expected: float, measured: float, tolerance: float = EOC_TOLERANCE, upper: float = EOC_UPPER_TOLERANCE
-) -> bool:
-    """True when ``measured`` is finite and in ``[expected - tolerance, expected + upper]``."""
-    return bool(
-        measured is not None
-        and math.isfinite(measured)
-        and expected - tolerance <= measured <= expected + upper
-    )
 
 
 def _timed(func, *args, **kwargs):
@@ -126,8 +107,16 @@ def exact_solution_results(quick: bool, problems: Sequence | None = None) -> dic
     }
 
 
+def _signed_error(y: np.ndarray, exact: np.ndarray) -> float:
+    """``y_N - y(T)`` at the component of the largest error (its sign shows a crossing)."""
+    d = np.asarray(y, dtype=float) - np.asarray(exact, dtype=float)
+    return float(d[int(np.argmax(np.abs(d)))])
+
+
 def eoc_results(quick: bool, problems: Sequence | None = None, methods: Iterable[str] | None = None) -> dict:
-    """Error at ``T`` and EOC of every method on every problem (``fode.studies.convergence``)."""
+    """Error at ``T`` and EOC of every method on every problem (``fode.studies.convergence``),
+    judged by :func:`fode.verification.eoc_rule.judge_eoc`."""
+    import fode
     from fode.studies.convergence import convergence
     from fode.verification.exact import METHODS, catalogue
 
@@ -145,6 +134,13 @@ def eoc_results(quick: bool, problems: Sequence | None = None, methods: Iterable
                 "expected": expected,
                 "n_steps": [int(n) for n in steps],
             }
+            finals: dict[int, np.ndarray] = {}
+
+            def solver(*args, _finals=finals, **kwargs):
+                res = fode.solve(*args, **kwargs)
+                _finals[int(kwargs["n_steps"])] = np.atleast_2d(res.y)[:, -1].copy()
+                return res
+
             try:
                 tab = convergence(
                     p.fun,
@@ -155,16 +151,31 @@ def eoc_results(quick: bool, problems: Sequence | None = None, methods: Iterable
                     method=m,
                     n_steps=steps,
                     problem=p.name,
+                    solver=solver,
                     **opts,
                 )
-                eocs = [float(e) for e in tab.eoc]
-                final = eocs[-1]
+                errors = [float(e) for e in tab.errors]
+                verdict = judge_eoc(
+                    steps,
+                    errors,
+                    expected,
+                    m,
+                    scale=float(np.max(np.abs(exact_final))),
+                    exemption=p.eoc_exemptions.get(m),
+                    upper=p.eoc_upper.get(m),
+                )
                 row.update(
-                    errors=[float(e) for e in tab.errors],
-                    eocs=eocs,
-                    eoc=final,
+                    errors=errors,
+                    signed_errors=[_signed_error(finals[int(n)], exact_final) for n in steps],
+                    eocs=[float(e) for e in tab.eoc],
+                    eoc=verdict["eoc"],
+                    rule=verdict["rule"],
+                    band=verdict["band"],
+                    floor=verdict["floor"],
+                    judged=verdict["judged"],
+                    exemption=verdict["exemption"],
                     seconds=float(np.sum(tab.times)),
-                    passed=eoc_passed(expected, final, upper=p.eoc_upper.get(m, EOC_UPPER_TOLERANCE)),
+                    passed=verdict["passed"],
                     error=None,
                 )
             except Exception as exc:
@@ -182,8 +193,9 @@ def eoc_results(quick: bool, problems: Sequence | None = None, methods: Iterable
         "rows": rows,
         "passed": bool(rows) and all(r["passed"] for r in rows),
         "notes": notes,
-        "tolerance": EOC_TOLERANCE,
-        "upper_tolerance": EOC_UPPER_TOLERANCE,
+        "tolerance": LOWER_BAND,
+        "upper_band": dict(UPPER_BAND),
+        "floor": ERROR_FLOOR,
         "seconds": time.perf_counter() - start,
     }
 
@@ -274,21 +286,54 @@ def _residual_table(ex: dict) -> list[str]:
     return lines
 
 
+def _band_text(band) -> str:
+    low, high = band
+    return f"[{low:.2f}, {high:.2f}]" if high is not None else f">= {low:.2f}"
+
+
 def _eoc_table(eoc: dict) -> list[str]:
     lines = [
-        "| problem | method | N (finest) | error at T | EOC (finest pair) | theory | result |",
-        "|---|---|---:|---:|---:|---:|---|",
+        "| problem | method | N (finest judged) | error at T | judged EOC | rule | theory | band | result |",
+        "|---|---|---:|---:|---:|---|---:|---|---|",
     ]
     for r in eoc["rows"]:
         if r["error"] is not None:
             lines.append(
-                f"| {r['problem']} | {r['method']} | - | {_cell(r['error'])} | - | {r['expected']:.2f} | FAIL |"
+                f"| {r['problem']} | {r['method']} | - | {_cell(r['error'])} | - | - | {r['expected']:.2f} "
+                "| - | FAIL |"
             )
             continue
+        judged = r.get("judged") or []
+        last = judged[-1] if judged else len(r["errors"]) - 1
+        mark = _mark(r["passed"]) + (" (exempt)" if r.get("exemption") else "")
         lines.append(
-            f"| {r['problem']} | {r['method']} | {r['n_steps'][-1]} | {r['errors'][-1]:.2e} | "
-            f"{_fmt(r['eoc'], '.3f')} | {r['expected']:.2f} | {_mark(r['passed'])} |"
+            f"| {r['problem']} | {r['method']} | {r['n_steps'][last]} | {r['errors'][last]:.2e} | "
+            f"{_fmt(r['eoc'], '.3f')} | {r.get('rule', '-')} | {r['expected']:.2f} | "
+            f"{_band_text(r['band']) if r.get('band') else '-'} | {mark} |"
         )
+    return lines
+
+
+def _rule_text(eoc: dict) -> str:
+    bands = ", ".join(f"{m} +{b:g}" for m, b in eoc.get("upper_band", UPPER_BAND).items())
+    return (
+        f"Errors at most {eoc.get('floor', ERROR_FLOOR):.0e} x max(1, |y(T)|) are at rounding level and "
+        f"not judged. The judged EOC is the one between the two finest grids above that floor; it fails "
+        f"more than {eoc['tolerance']} below theory or above theory + the method's upper band ({bands}): "
+        "a method's EOC reaches theory from above where its next error term has the sign of the "
+        "leading one (pre-asymptotic superconvergence). Exempt rows (reason below) are judged by the "
+        "grid-average EOC between the coarsest and the finest grid above the floor, lower band only."
+    )
+
+
+def _exemption_lines(eoc: dict) -> list[str]:
+    lines = []
+    for r in eoc["rows"]:
+        if r.get("exemption") and r.get("signed_errors"):
+            signed = ", ".join(
+                f"{n}: {e:+.2e}" for n, e in zip(r["n_steps"], r["signed_errors"], strict=True)
+            )
+            lines.append(f"- `{r['problem']}` / `{r['method']}`: {r['exemption']}. Signed errors: {signed}.")
     return lines
 
 
@@ -313,11 +358,13 @@ def format_text(results: dict) -> str:
     parts += _residual_table(ex)
     parts += [
         "",
-        f"EOC at T, every method on every catalogue problem (fail if > {eoc['tolerance']} below "
-        f"or > {eoc.get('upper_tolerance', EOC_UPPER_TOLERANCE)} above theory): "
-        f"{_mark(eoc['passed'])} ({eoc['seconds']:.1f} s)",
+        f"EOC at T, every method on every catalogue problem: {_mark(eoc['passed'])} ({eoc['seconds']:.1f} s)",
+        _rule_text(eoc),
     ]
     parts += _eoc_table(eoc)
+    exempt = _exemption_lines(eoc)
+    if exempt:
+        parts += ["Exemptions:", *exempt]
     parts += [
         "",
         f"verification {_mark(results['passed'])} in {results['seconds']:.1f} s"
@@ -400,14 +447,14 @@ def write_report(results: dict, out_dir: Path) -> str:
         "",
         f"### EOC of every method on every catalogue problem ({_mark(eoc['passed'])}, {eoc['seconds']:.1f} s)",
         "",
-        f"Error = max over components of |y_N - y(T)|; EOC between the two finest grids; a method fails "
-        f"when its EOC is more than {eoc['tolerance']} below or "
-        f"{eoc.get('upper_tolerance', EOC_UPPER_TOLERANCE)} above theory.",
+        f"Error = max over components of |y_N - y(T)|. {_rule_text(eoc)} "
+        "The rule: `fode.verification.eoc_rule`.",
         "",
         f"![EOC]({png.name})",
         "",
         *_eoc_table(eoc),
         "",
+        *(["Exemptions:", "", *_exemption_lines(eoc), ""] if _exemption_lines(eoc) else []),
         "Theory per problem:",
         "",
         *[f"- `{name}`: {note}" for name, note in eoc["notes"].items()],
@@ -417,6 +464,8 @@ def write_report(results: dict, out_dir: Path) -> str:
     return "\n".join(parts)
 
 
-def report_section(out_dir: Path, quick: bool) -> str:
-    """The Verification section of ``fode report``."""
-    return write_report(run_verification(quick=quick), Path(out_dir))
+def report_section(out_dir: Path, quick: bool) -> tuple[str, bool]:
+    """The Verification section of ``fode report``: its Markdown and whether every check passed
+    (``fode report`` exits non-zero when not)."""
+    results = run_verification(quick=quick)
+    return write_report(results, Path(out_dir)), bool(results["passed"])
