@@ -49,10 +49,10 @@ def main() -> None:
         rows = []
         for spc in (50, 100, 200):
             r = simulate(scene, t_end, steps_per_contact=spc)
-            rows.append((f"fixed {spc}/t_c", abs(r.energy_ratio - ref), r.n_steps, r.wall_time, r.status))
+            rows.append((f"fixed {spc}/t_c", abs(r.energy_ratio - ref), r.nsteps, r.wall_time, r.status))
         for rt in (1e-3, 1e-4, 1e-5, 1e-6):
             r = simulate(scene, t_end, rtol=rt)
-            rows.append((f"rtol {rt:.0e}", abs(r.energy_ratio - ref), r.n_steps, r.wall_time, r.status))
+            rows.append((f"rtol {rt:.0e}", abs(r.energy_ratio - ref), r.nsteps, r.wall_time, r.status))
         for run, err, n, wall, status in rows:
             flag = "" if status >= 0 else f" (status {status})"
             print(

@@ -78,7 +78,7 @@ def column(n: int, law, steps: int) -> dict:
     return {
         "n": n,
         "law": law.name,
-        "steps": res.n_steps,
+        "steps": res.nsteps,
         "contact_steps": res.contact_steps,
         "wall_s": res.wall_time,
         "us_per_contact_step": 1e6 * res.wall_time / res.contact_steps,

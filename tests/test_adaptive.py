@@ -68,7 +68,7 @@ def test_default_is_adaptive_and_lands_on_t_end():
     p = ex.relaxation(0.5)
     r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, atol=1e-6)
     assert r.status == 0 and r.t[-1] == 1.0 and r.t[0] == 0.0
-    assert math.isnan(r.h)
+    assert r.h is None  # no uniform step (issue 17: was NaN)
     h = np.diff(r.t)
     assert h.max() / h.min() > 100  # a graded start, not a uniform grid
     assert max_err(p, r) < 1e-5  # default rtol = 1e-6

@@ -19,7 +19,7 @@ def rel(a, b):
 def test_loose_tolerance_is_met(law):
     ref = analytic_rebound(law, M, V)
     res = rebound(law, M, V, rtol=1e-4)
-    assert res.released and res.rtol == 1e-4 and res.h == 0.0
+    assert res.released and res.rtol == 1e-4 and res.h is None
     assert rel(res.restitution, ref.restitution) < 1e-3
     assert rel(res.contact_time, ref.contact_time) < 1e-3
     assert res.nsteps < 2000  # the fixed default takes about 8000
@@ -76,7 +76,7 @@ def test_bad_tolerances_name_the_parameter(kw, name):
 def test_atol_alone_turns_on_error_control():
     res = rebound(LinearSpringDashpot(K, C), M, V, atol=1e-9)
     ref = analytic_rebound(LinearSpringDashpot(K, C), M, V)
-    assert res.rtol == 1e-6 and res.h == 0.0
+    assert res.rtol == 1e-6 and res.h is None
     assert rel(res.contact_time, ref.contact_time) < 1e-4
 
 
@@ -105,7 +105,7 @@ def test_cli_rtol(capsys):
     assert main(BASE + ["--rtol", "1e-5", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     ref = analytic_rebound(Fractional(K, C, 0.3), M, V)
-    assert out["rtol"] == 1e-5 and out["h"] == 0.0
+    assert out["rtol"] == 1e-5 and out["h"] is None
     assert rel(out["contact_time"], ref.contact_time) < 1e-4
 
 

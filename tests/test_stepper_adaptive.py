@@ -51,7 +51,7 @@ def test_order_one_steps_follow_the_correctors_error():
         assert rep.status == 0
         # the global error: a phase error of about N times the local one (4.8e-6 at 1e-8)
         assert max(abs(st.y[0] - 1.0), abs(st.y[1])) < 1e3 * tol
-        steps.append(st.n_steps)
+        steps.append(st.nsteps)
     assert 3.5 < steps[1] / steps[0] < 6.0, steps
     assert steps[1] < 6000, steps
 
@@ -61,10 +61,10 @@ def test_advance_lands_exactly_and_counts():
     for target in (0.1, 0.3, 1.0 / 3.0, 1.7):
         rep = st.advance(target, rtol=1e-5, atol=1e-8)
         assert rep.status == 0 and st.t == target and rep.t == target
-        assert rep.n_steps >= 1
+        assert rep.nsteps >= 1
     assert abs(st.y[0] - relax_exact(1.7, 0.5)) < 1e-4
     rep = st.advance(1.7, rtol=1e-5)  # already there: nothing to do
-    assert rep.n_steps == 0 and rep.h == 0.0
+    assert rep.nsteps == 0 and rep.h == 0.0
 
 
 def test_component_added_mid_run_restarts_small_steps():
@@ -109,7 +109,7 @@ def test_unresolvable_step_stops_with_status_and_time():
     assert 0.3 - 1e-9 < st.t <= 0.3 and np.all(np.isfinite(st.y))
     assert abs(st.y[0] - relax_exact(st.t, 0.5)) < 1e-3
     rep = st.advance(1.0)  # a stopped stepper stays stopped
-    assert rep.status == -1 and rep.n_steps == 0
+    assert rep.status == -1 and rep.nsteps == 0
 
 
 @pytest.mark.parametrize(

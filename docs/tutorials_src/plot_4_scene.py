@@ -79,7 +79,7 @@ from fode.scenes import read_scene, simulate
 scene = read_scene(path)
 res = simulate(scene, t_end=0.2)
 print(res.status, res.message)
-print(f"{len(res.t)} recorded times, {res.n_steps} steps, {len(res.contacts)} contacts")
+print(f"{len(res.t)} recorded times, {res.nsteps} steps, {len(res.contacts)} contacts")
 
 # %%
 # The contacts

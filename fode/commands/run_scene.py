@@ -279,7 +279,7 @@ def _print_sweep(rows: list[dict]) -> None:
             f"{r['alpha']:>6g} {r['status']:>6} {r['mechanical_start']:>14.6g} "
             f"{r['mechanical_end']:>16.6g} {r['dissipated']:>15.6g} {r['work_active_fractional']:>15.6g} "
             f"{_g(r['kinetic_ratio']):>9} {r['residual_relative']:>9.2g} "
-            f"{r['n_contacts']:>8} {r['n_active_at_end']:>6} {r['n_steps']:>7} "
+            f"{r['n_contacts']:>8} {r['n_active_at_end']:>6} {r['nsteps']:>7} "
             f"{r['wall_time_s']:>8.2f}"
         )
     no_ratio = [r for r in rows if r["kinetic_ratio"] is None]
@@ -384,7 +384,7 @@ def print_summary(res, data: dict) -> None:
     )
     state = "INTERRUPTED (Ctrl-C): partial result; " if s["interrupted"] else ""
     print(
-        f"{state}{res.message}; {s['n_steps']} steps of h = {res.h:.3g} s, {s['nfev']} "
+        f"{state}{res.message}; {s['nsteps']} steps of h = {res.h:.3g} s, {s['nfev']} "
         f"evaluations, {s['wall_time_s']:.2f} s wall"
     )
     width = max([14] + [len(c["pair"]) + 2 for c in data["contacts"]])

@@ -43,7 +43,15 @@ DEFAULT_STEPS_PER_CONTACT = 8000
 @dataclass
 class ReboundResult:
     """Outcome of one contact. ``restitution`` is ``-zdot(t_c) / velocity`` (0 and
-    ``contact_time = inf`` when the contact never released before ``t_max``)."""
+    ``contact_time = inf`` when the contact never released before ``t_max``).
+
+    The run's record uses the names of :class:`fode.solvers.result.FodeResult`: ``status``
+    (1: stopped at a terminal event, the release or the proof that the contact never releases
+    (``trapped``); 0: reached ``t_max``; a failed solve raises ``RuntimeError``), ``success``
+    (``status >= 0``), ``message``, ``nsteps``, ``nrejected`` (rejected steps of an
+    error-controlled run) and ``nfev``; ``h`` is the fixed step, ``None`` for an
+    error-controlled run (then ``rtol`` is recorded). Whether the particle left the contact is
+    ``released``."""
 
     restitution: float
     contact_time: float
@@ -61,9 +69,11 @@ class ReboundResult:
     velocity: float
     gravity: float
     release: str
-    h: float
+    h: float | None
     method: str
     nsteps: int = 0
+    nrejected: int = 0
+    nfev: int = 0
     #: tolerances of an error-controlled run (None: fixed step ``h``)
     rtol: float | None = None
     memory: np.ndarray | None = field(default=None, repr=False)
@@ -73,6 +83,11 @@ class ReboundResult:
     trapped: bool = False
     #: fractional law: the order above which this load never releases (None otherwise)
     critical_order: float | None = None
+
+    @property
+    def success(self) -> bool:
+        """The solve ran to a terminal event or to ``t_max`` (``status >= 0``)."""
+        return self.status >= 0
 
     @property
     def release_velocity(self) -> float:
@@ -95,10 +110,13 @@ class ReboundResult:
             "released": self.released,
             "energy_dissipated": self.energy_dissipated,
             "status": self.status,
+            "success": self.success,
             "message": self.message,
             "h": self.h,
             "method": self.method,
             "nsteps": self.nsteps,
+            "nrejected": self.nrejected,
+            "nfev": self.nfev,
             "trapped": self.trapped,
             "reason": self.reason or None,
             "critical_order": self.critical_order,
@@ -127,6 +145,22 @@ def contact_time_scale(law: ContactLaw, mass: float, velocity: float) -> float:
     raise ValueError(f"law must be one of the fode.contact laws, got {type(law).__name__}")
 
 
+@dataclass(frozen=True)
+class _Counts:
+    """``nsteps``, ``nrejected``, ``nfev`` of one or more solves."""
+
+    nsteps: int = 0
+    nrejected: int = 0
+    nfev: int = 0
+
+    @classmethod
+    def of(cls, res) -> _Counts:
+        return cls(int(res.nsteps), int(res.nrejected), int(res.nfev))
+
+    def __add__(self, other: _Counts) -> _Counts:
+        return _Counts(self.nsteps + other.nsteps, self.nrejected + other.nrejected, self.nfev + other.nfev)
+
+
 def _event(fun, terminal: bool, direction: float):
     fun.terminal = terminal
     fun.direction = direction
@@ -147,8 +181,8 @@ def _solve_phase(
     solve_kwargs,
     trapped=None,
 ):
-    """One phase of a contact; returns (t, Y, status, message, nsteps, peak (t, z) or None,
-    trapped (t, z) or None). ``trapped``: ``(function of y, direction)`` of a terminal event
+    """One phase of a contact; returns (t, Y, status, message, counts, peak (t, z) or None,
+    trapped (t, z) or None), ``counts`` the :class:`_Counts` of the solve. ``trapped``: ``(function of y, direction)`` of a terminal event
     that proves the contact never releases (see :func:`rebound`)."""
     import fode
 
@@ -183,13 +217,13 @@ def _solve_phase(
         **solve_kwargs,
     )
     if res.status < 0:
-        return res.t, res.y, res.status, res.message, res.nsteps, None, None
+        return res.t, res.y, res.status, res.message, _Counts.of(res), None, None
     peak_at = trough_at = None
     if res.t_events is not None and len(res.t_events) > 1 and len(res.t_events[1]):
         peak_at = (float(res.t_events[1][0]), float(res.y_events[1][0][0]))
     if trapped is not None and res.t_events is not None and len(res.t_events[2]) and not len(res.t_events[0]):
         trough_at = (float(res.t_events[2][0]), float(res.y_events[2][0][0]))
-    return res.t, res.y, res.status, res.message, res.nsteps, peak_at, trough_at
+    return res.t, res.y, res.status, res.message, _Counts.of(res), peak_at, trough_at
 
 
 # --------------------------------------------------------------------------- cohesion
@@ -323,7 +357,7 @@ def rebound(
         (overlap ``v T``, rate ``v``, work ``m v^2``, memory ``v T^(1-a)``, ``T`` the
         contact-time scale), or is a scalar or one value per component (3, or 4 with a
         fractional law's memory). ``rtol = 1e-8`` gives e and t_c to about 1e-8 relative.
-        Then ``ReboundResult.h`` is 0 and ``rtol`` is recorded.
+        Then ``ReboundResult.h`` is ``None`` and ``rtol`` is recorded.
     t_max : the longest contact solved (default ``4 (1 + G)`` contact-time scales,
         ``G = gravity * scale / velocity``).
     cluster_size : passed to a variable-order law at the onset.
@@ -382,7 +416,7 @@ def rebound(
     if isinstance(law, WaltonBraun):
         res = _rebound_walton_braun(law, m, v0, g, release, h, method, t_max, solve_kwargs)
         if adaptive:
-            res.h, res.rtol = 0.0, solve_kwargs["rtol"]
+            res.h, res.rtol = None, solve_kwargs["rtol"]
         return res
 
     if release == "overlap":
@@ -400,7 +434,7 @@ def rebound(
     y0 = np.zeros(4)
     y0[1] = v0
     trapped = _trapped_event(law, m, g) if stop_when_trapped and release == "overlap" else None
-    t, Y, status, message, nsteps, peak, trapped_at = _solve_phase(
+    t, Y, status, message, counts, peak, trapped_at = _solve_phase(
         law, m, g, y0, 0.0, t_max, h, method, release_fun, None, solve_kwargs, trapped=trapped
     )
     res = _finish(
@@ -409,13 +443,13 @@ def rebound(
         v0,
         g,
         release,
-        0.0 if h is None else h,
+        h,
         method,
         t,
         Y,
         status,
         message,
-        nsteps,
+        counts,
         peak,
         None,
         trapped_at,
@@ -427,26 +461,19 @@ def rebound(
 
 
 def _tolerances(law: ContactLaw, m: float, v0: float, scale: float, rtol, atol) -> dict:
-    """``rtol``/``atol`` for :func:`fode.solve`; ``atol`` scaled per component by default."""
+    """``rtol``/``atol`` for :func:`fode.solve`, by the rules of :mod:`fode.solvers.tolerances`;
+    ``atol`` scaled per component by default (``rtol`` times each component's scale)."""
+    from fode.solvers.tolerances import validate_rtol, validate_tolerances
+
     order = law.memory_order
     n = 4 if order is not None else 3
     r = 1e-6 if rtol is None else rtol
-    try:
-        r = float(r)
-    except (TypeError, ValueError):
-        raise ValueError(f"rtol must be a finite number > 0, got {rtol!r}") from None
-    if not (math.isfinite(r) and r > 0):
-        raise ValueError(f"rtol must be a finite number > 0, got {rtol!r}")
     if atol is None:
         scales = [v0 * scale, v0, m * v0 * v0] + ([v0 * scale**order] if order is not None else [])
-        a = r * np.asarray(scales)
-    else:
-        a = np.asarray(atol, dtype=float)
-        if a.ndim > 1 or (a.ndim == 1 and a.size != n) or not np.all(np.isfinite(a)) or np.any(a < 0):
-            raise ValueError(
-                f"atol must be a number >= 0 or {n} values >= 0 (one per component), got {atol!r}"
-            )
-        a = np.broadcast_to(a, (n,)).copy()
+        atol = validate_rtol(r) * np.asarray(scales)
+    y0 = np.zeros(n)
+    y0[1] = v0
+    r, a = validate_tolerances(r, atol, n, y_scale=y0)
     return {"rtol": r, "atol": a}
 
 
@@ -514,7 +541,7 @@ def _explain_no_release(res: ReboundResult, t_max: float, window: float | None =
 
 
 def _finish(
-    law, m, v0, g, release, h, method, t, Y, status, message, nsteps, peak, max_overlap, trough_at=None
+    law, m, v0, g, release, h, method, t, Y, status, message, counts, peak, max_overlap, trough_at=None
 ) -> ReboundResult:
     z, zd, E = Y[0], Y[1], Y[2]
     w = Y[3] if Y.shape[0] > 3 else None
@@ -543,7 +570,9 @@ def _finish(
         release=release,
         h=h,
         method=method,
-        nsteps=nsteps,
+        nsteps=counts.nsteps,
+        nrejected=counts.nrejected,
+        nfev=counts.nfev,
         memory=w,
         trapped=trapped,
     )
@@ -556,7 +585,7 @@ def _rebound_walton_braun(law: WaltonBraun, m, v0, g, release, h, method, t_max,
     def peak_fun(y, force):
         return y[1]
 
-    t1, Y1, status, msg, n1, _, _ = _solve_phase(
+    t1, Y1, status, msg, c1, _, _ = _solve_phase(
         law, m, g, y0, 0.0, t_max, h, method, peak_fun, None, solve_kwargs
     )
     if status != 1:
@@ -564,7 +593,7 @@ def _rebound_walton_braun(law: WaltonBraun, m, v0, g, release, h, method, t_max,
     zmax = float(Y1[0, -1])
     zp = float(law.plastic_overlap(zmax))
     # unloading: force k_u (z - z_p) > 0 down to z_p (the force release)
-    t2, Y2, status, msg, n2, _, _ = _solve_phase(
+    t2, Y2, status, msg, c2, _, _ = _solve_phase(
         law, m, g, Y1[:, -1], float(t1[-1]), t_max, h, method, lambda y, force: y[0] - zp, zmax, solve_kwargs
     )
     t = np.concatenate([t1, t2[1:]])
@@ -610,7 +639,9 @@ def _rebound_walton_braun(law: WaltonBraun, m, v0, g, release, h, method, t_max,
         release=release,
         h=h,
         method=method,
-        nsteps=n1 + n2,
+        nsteps=(c1 + c2).nsteps,
+        nrejected=(c1 + c2).nrejected,
+        nfev=(c1 + c2).nfev,
     )
 
 

@@ -318,7 +318,7 @@ def fig7_point(
         "finality": finality,
         "message": res.message,
         "t_end": float(res.t[-1]),
-        "n_steps": res.n_steps,
+        "n_steps": res.nsteps,
         "contact_steps": res.contact_steps,
         "energy_error": res.energy_error,
         "order": orders[0] if len(orders) == 1 else (orders or None),

@@ -17,6 +17,7 @@ elastic``, total), one
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -136,7 +137,7 @@ class SceneResult:
     status: int
     message: str
     h: float
-    n_steps: int
+    nsteps: int
     nfev: int
     contact_steps: int
     wall_time: float
@@ -144,6 +145,18 @@ class SceneResult:
     #: conditions under which the result leaves the contact models' range of validity, e.g.
     #: overlaps comparable to the radii (a creeping fractional contact under a steady load)
     warnings: list[str] = field(default_factory=list)
+    #: rejected trial steps of an error-controlled run (``rtol``); 0 with a fixed step
+    nrejected: int = 0
+
+    @property
+    def n_steps(self) -> int:
+        """Deprecated alias of :attr:`nsteps` (the name every fode result uses)."""
+        warnings.warn(
+            "SceneResult.n_steps is deprecated and will be removed in the next release; use SceneResult.nsteps",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.nsteps
 
     @property
     def success(self) -> bool:

@@ -75,6 +75,7 @@ from fode.scenes.results import (
     SceneEvent,
     SceneResult,
 )
+from fode.solvers.tolerances import validate_tolerances
 
 __all__ = [
     "simulate",
@@ -293,6 +294,7 @@ class SceneEngine:
         # step-loop state: speed/acceleration bounds and the candidate lists
         self.step_no = 0
         self.contact_steps = 0
+        self.nrejected = 0  # rejected trial steps of error-controlled steps
         self.acc_est = self.g_norm
         self.budget = -1.0  # distance the near-pair lists stay valid for (Verlet-list style)
         self.near_pp = (np.zeros(0, int), np.zeros(0, int))
@@ -663,7 +665,8 @@ class SceneEngine:
             rep = st.step(step, events=g, direction=-1.0) if n_ev else st.step(step)
         self.step_no += 1
         self.contact_steps += C.n
-        if rep.status != 0 or st.status != 0:
+        self.nrejected += rep.nrejected
+        if rep.status < 0 or st.status < 0:
             return STATUS_FAILED, f"stepper failed at t = {st.t}: {st.message}"
         y, x, v, z = self.state()
         taken = float(rep.h)
@@ -810,11 +813,12 @@ class SceneEngine:
             status,
             message,
             self.h,
-            int(self.st.n_steps),
+            int(self.st.nsteps),
             int(self.st.nfev),
             self.contact_steps,
             wall_time,
             warnings=_validity_warnings(self.scene, self.records, self.geo.r),
+            nrejected=self.nrejected,
         )
 
 
@@ -848,7 +852,9 @@ def simulate(
     instead of the fixed step (``h`` then only sets the free-flight reference, free flight
     being integrated exactly with long steps; a contact onset restarts small steps; ``atol``
     defaults to ``rtol`` times the smallest radius for positions and contact components and
-    a speed scale for velocities). Ctrl-C (in the main thread)
+    a speed scale for velocities; the rules of :mod:`fode.solvers.tolerances`, ``atol`` a
+    scalar). ``method``: one of :data:`fode.solvers.stepper.STEPPER_METHODS` (``pece``,
+    ``pi-trap``, ``pi-rect``). Ctrl-C (in the main thread)
     stops after the current step and returns the partial result with status 2. Returns a
     :class:`SceneResult`.
     """
@@ -866,13 +872,12 @@ def simulate(
         raise ValueError(f"h must be finite and in (0, inf), got {h!r}")
     if int(record_every) < 1:
         raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
-    if rtol is not None and not (isinstance(rtol, (int, float)) and 0 < rtol < 1):
-        raise ValueError(f"rtol must be a number in (0, 1), got {rtol!r}")
-    if atol is not None:
-        if rtol is None:
-            raise ValueError("atol needs rtol (error control)")
-        if not (isinstance(atol, (int, float)) and math.isfinite(atol) and atol > 0):
-            raise ValueError(f"atol must be a finite number > 0, got {atol!r}")
+    if atol is not None and rtol is None:
+        raise ValueError("atol needs rtol (error control; without rtol the step h is fixed)")
+    if rtol is not None:  # the rules of every face (fode.solvers.tolerances); atol a scalar here
+        # (a scene's components come and go with its contacts); by default rtol times the scales
+        rtol, atol_a = validate_tolerances(rtol, rtol if atol is None else atol, 1, per_component=False)
+        atol = None if atol is None else float(atol_a[0])
     start_clock = time.perf_counter()
     engine = SceneEngine(
         scene,

@@ -233,7 +233,7 @@ def scene_summary(res) -> dict:
     Returns
     -------
     dict
-        Run statistics (``status``, ``t_end``, ``h``, ``n_steps``, ``nfev``, ...), energies at
+        Run statistics (``status``, ``t_end``, ``h``, ``nsteps``, ``nrejected``, ``nfev``, ...), energies at
         the start and end (``kinetic_*``, ``gravity_*``, ``elastic_*``, ``mechanical_*``),
         ``dissipated``, the residual (``residual_end``, ``residual_max_abs``,
         ``residual_relative``, ``energy_scale``), ``kinetic_ratio`` (``None`` when the initial
@@ -279,7 +279,8 @@ def scene_summary(res) -> dict:
         "interrupted": is_interrupted(res),
         "t_end": float(res.t[-1]),
         "h": float(res.h),
-        "n_steps": int(res.n_steps),
+        "nsteps": int(res.nsteps),
+        "nrejected": int(res.nrejected),
         "nfev": int(res.nfev),
         "contact_steps": int(res.contact_steps),
         "wall_time_s": float(res.wall_time),

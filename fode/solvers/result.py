@@ -18,7 +18,13 @@ class FodeResult:
     ``message``, ``success`` (``status >= 0``), ``nfev`` (right-hand side evaluations),
     ``njev`` (Jacobian evaluations), ``nsteps`` (accepted steps), ``nrejected`` (rejected
     steps of an adaptive run, 0 on a uniform grid), ``t_events``/``y_events`` (one array per
-    event function), plus ``method`` and the step ``h`` (NaN for an adaptive run).
+    event function), plus ``method`` and the uniform step ``h`` (``None`` for an adaptive run,
+    whose steps are ``numpy.diff(t)`` when ``t_eval`` is not given).
+
+    The same names mean the same on every fode result (:class:`fode.solvers.stepper.StepReport`,
+    :class:`fode.contact.ReboundResult`, :class:`fode.scenes.SceneResult`): ``nsteps``,
+    ``nrejected``, ``nfev``, ``status`` (0 finished, 1 a terminal event, other positive codes
+    as each result documents, -1 failed), ``success`` and ``message``.
     """
 
     t: np.ndarray
@@ -32,7 +38,7 @@ class FodeResult:
     t_events: list | None = None
     y_events: list | None = None
     method: str = ""
-    h: float = float("nan")
+    h: float | None = None
     alpha: np.ndarray = field(default_factory=lambda: np.empty(0))
 
     @property

@@ -17,6 +17,7 @@ import numpy.typing as npt
 from .events import EventSpec, find_crossings, locate_root, prepare_events
 from .problem import check_fun_output, validate_problem
 from .result import FodeResult
+from .tolerances import check_adaptive_span, validate_tolerances
 
 if TYPE_CHECKING:  # (imported lazily at run time: the scheme modules are heavy)
     from .pi_methods import UniformScheme
@@ -87,7 +88,7 @@ def solve(
     n_steps: int | None = None,
     method: str = "pece",
     events: Callable[..., Any] | Sequence[Callable[..., Any]] | None = None,
-    block: int = 64,
+    block: int | None = None,
     rtol: float | None = None,
     atol: npt.ArrayLike | None = None,
     first_step: float | None = None,
@@ -125,13 +126,17 @@ def solve(
         ``g(t, y)`` with optional ``terminal`` and ``direction`` attributes, as in
         ``scipy.integrate.solve_ivp`` (see :mod:`fode.solvers.events`); ``g`` returns a real
         number or an array of one element.
-    block : int
-        Size of the directly summed history blocks (a power of two; tuning only).
+    block : int, optional
+        Size of the directly summed history blocks of a uniform run (a power of two, default
+        64; tuning only). An adaptive run has no such blocks: ``block`` with it is an error.
     rtol, atol : float, optional
         Tolerances of an adaptive run (defaults 1e-6 and 1e-9): the local error of each
         component is kept below ``atol + rtol * |y|`` (``atol`` a scalar or one per
-        component); see :mod:`fode.solvers.adaptive`. Not with ``h``/``n_steps``, nor with the
-        FLMMs, which are convolution quadratures on uniform grids.
+        component); see :mod:`fode.solvers.adaptive`. The rules (``0 <= rtol < 1``, a nonzero
+        ``rtol`` at least 1e-12, ``atol >= 0``, not both zero) are those of every fode face,
+        :mod:`fode.solvers.tolerances`; a refusal is a ``ToleranceError``. Not with
+        ``h``/``n_steps``, nor with the FLMMs, which are convolution quadratures on uniform
+        grids.
     first_step : float, optional
         Initial step of an adaptive run (default: chosen by trial steps).
     max_step : float
@@ -158,9 +163,20 @@ def solve(
         raise ValueError(
             f"unknown option(s) {', '.join(sorted(unknown))} for method {method!r} (allowed: {allowed})"
         )
-    from .adaptive import adaptive_requested, solve_adaptive
+    from .adaptive import DEFAULT_ATOL, DEFAULT_RTOL, adaptive_requested, solve_adaptive
 
     if adaptive_requested(method, h, n_steps, rtol, atol, first_step, max_step, t_eval):
+        if block is not None:
+            raise ValueError(
+                "block applies to uniform runs only (h or n_steps): an adaptive run has no history blocks"
+            )
+        validate_tolerances(
+            DEFAULT_RTOL if rtol is None else rtol,
+            DEFAULT_ATOL if atol is None else atol,
+            prob.n,
+            y_scale=prob.y0[0],
+        )
+        check_adaptive_span(prob.t0, prob.t_end)
         return solve_adaptive(
             prob,
             method,
@@ -178,7 +194,7 @@ def solve(
     t0 = prob.t0
     n = prob.n
     f0 = check_fun_output(prob.fun(t0, prob.y0[0].copy()), n, t0)
-    scheme = _schemes()[method](prob, h, N, block=block, **options)
+    scheme = _schemes()[method](prob, h, N, block=64 if block is None else block, **options)
     scheme.stats.nfev += 1
     if not np.all(np.isfinite(f0)):
         return FodeResult(

@@ -4,8 +4,8 @@ first step.
 The pieces are independent of the integration scheme, so any stepper that produces a local
 error estimate can use them:
 
-* :func:`validate_tolerances` checks ``rtol``/``atol`` the way ``scipy.integrate.solve_ivp``
-  takes them (``atol`` scalar or one per component);
+* :func:`validate_tolerances` (from :mod:`.tolerances`, the one rule set of every face) checks
+  ``rtol``/``atol``;
 * :func:`error_norm` is the scaled max norm ``max_i |est_i| / (atol_i + rtol * max(|y_i|, |y_new_i|))``
   (a step is acceptable when it is at most 1);
 * :class:`PIController` proposes the next step from the last two error norms, with Gustafsson's
@@ -25,36 +25,10 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
+
+from .tolerances import validate_tolerances
 
 __all__ = ["validate_tolerances", "error_norm", "PIController", "select_first_step", "min_step"]
-
-
-def validate_tolerances(rtol: float, atol: npt.ArrayLike, n: int) -> tuple[float, np.ndarray]:
-    """``(rtol, atol)`` as a float and an ``(n,)`` array; ValueError naming the bad parameter.
-
-    ``rtol`` is a finite number ``>= 0``; ``atol`` a finite number ``>= 0`` or one per component;
-    they may not both be zero (a zero tolerance cannot be met); ``rtol`` below ``100 eps`` is raised
-    to it (double precision cannot do better, as in solve_ivp).
-    """
-    try:
-        r = float(rtol)
-    except (TypeError, ValueError):
-        raise ValueError(f"rtol must be a finite number >= 0, got {rtol!r}") from None
-    if not (math.isfinite(r) and r >= 0):
-        raise ValueError(f"rtol must be a finite number >= 0, got {rtol!r}")
-    a = np.asarray(atol, dtype=float) if not isinstance(atol, str) else None
-    if a is None or a.ndim > 1 or (a.ndim == 1 and a.size != n):
-        shape = None if a is None else a.shape
-        raise ValueError(f"atol must be a number >= 0 or an array of shape ({n},), got shape {shape}")
-    if not np.all(np.isfinite(a)) or np.any(a < 0):
-        raise ValueError(f"atol must be finite and >= 0, got {np.asarray(atol).tolist()!r}")
-    a = np.broadcast_to(a, (n,)).astype(float)
-    if r > 0:
-        r = max(r, 100 * np.finfo(float).eps)
-    if r == 0 and np.any(a == 0):
-        raise ValueError("rtol and atol must not both be zero (for any component)")
-    return r, a
 
 
 def error_norm(est: np.ndarray, y_old: np.ndarray, y_new: np.ndarray, rtol: float, atol: np.ndarray) -> float:

@@ -24,6 +24,22 @@ Heun's method (``K = y_n``, ``c_L = c_R = h/2``). The history is kept by
 exponentials (``history="soe"``, relative kernel error ``soe_tol``, cost per step independent of
 the memory length) or every interval summed directly (``history="direct"``, ``O(n)`` per step).
 
+Other schemes (``method``, :data:`STEPPER_METHODS`), on the same history and with the same
+``K``, ``c_L``, ``c_R``:
+
+* ``pi-trap``: the implicit product trapezoid rule ``y = K + c_L f_n + c_R f(T, y)``, solved by
+  simplified Newton (:func:`.newton.solve_implicit_stage`, from the predictor ``y^P``;
+  options ``jac`` and ``newton_tol``); a step whose Newton iteration does not converge counts as
+  non-finite (rejected and retried shorter under error control). Its error estimate is the
+  interpolation term below (the stage is solved to ``newton_tol``), ``c_R (f(T, y) - f_n)`` on
+  the first step after a lower terminal; no stiff filter is applied.
+* ``pi-rect``: the explicit product rectangle rule, ``f`` constant (its left value) on every
+  interval: ``y = K + c_P f_n`` with the past stored piecewise constant (each node is a jump of
+  the stored ``f``); estimate ``c_R (f(T, y) - f_n)``, the trapezoid's difference, ``~ h^(1+a)``.
+
+On a uniform grid both give the results of :func:`fode.solve` with the same ``method`` (up to
+rounding with ``history="direct"``).
+
 Stepping is split into :meth:`CaputoStepper.attempt` (a proposed step with a local error
 estimate, nothing committed) and :meth:`CaputoStepper.accept`; :meth:`CaputoStepper.step` is
 an attempt, the event search, and the accept. :meth:`CaputoStepper.advance` steps to a target
@@ -80,6 +96,7 @@ an interpolation term plus the corrector's defect (one correction only).
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -88,6 +105,7 @@ from scipy.optimize import brentq
 from scipy.special import gamma as _gamma
 
 from .caputo_memory import CaputoMemory
+from .newton import NewtonStats, solve_implicit_stage
 from .problem import validate_orders
 from .step_control import (
     PIController,
@@ -98,20 +116,58 @@ from .step_control import (
     validate_tolerances,
 )
 
-__all__ = ["CaputoStepper", "StepAttempt", "StepReport"]
+__all__ = ["CaputoStepper", "StepAttempt", "StepReport", "STEPPER_METHODS"]
+
+#: the product-integration schemes of the stepper (and so of :func:`fode.scenes.simulate` and a
+#: scene file's ``[simulation] method``): one place to read them from
+STEPPER_METHODS = ("pece", "pi-trap", "pi-rect")
+
+
+def _deprecated(old: str, new: str) -> None:
+    warnings.warn(
+        f"{old} is deprecated and will be removed in the next release; use {new}",
+        DeprecationWarning,
+        stacklevel=3,
+    )
 
 
 @dataclass
 class StepReport:
-    """What one call of :meth:`CaputoStepper.step` did."""
+    """What one call of :meth:`CaputoStepper.step`, :meth:`~CaputoStepper.advance` or
+    :meth:`~CaputoStepper.adaptive_step` did, in the names of :class:`.result.FodeResult`.
+
+    ``t`` the time reached, ``h`` the time advanced (``t`` minus the time before the call; 0
+    when nothing was committed), ``fired`` the indices of the events that stopped it,
+    ``status`` (0: the target reached, 1: an event stopped it, -1: failed), ``success``
+    (``status >= 0``), ``message``, ``nsteps`` (accepted steps), ``nrejected`` (rejected
+    trial steps) and ``nfev`` (evaluations of ``fun``) during the call. ``n_steps`` and
+    ``n_rejected`` are deprecated aliases of ``nsteps`` and ``nrejected``.
+    """
 
     t: float
     h: float
     fired: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=int))
     status: int = 0
     message: str = ""
-    n_steps: int = 0
-    n_rejected: int = 0
+    nsteps: int = 0
+    nrejected: int = 0
+    nfev: int = 0
+
+    @property
+    def success(self) -> bool:
+        return self.status >= 0
+
+    @property
+    def n_steps(self) -> int:
+        """Deprecated alias of :attr:`nsteps`."""
+        _deprecated("StepReport.n_steps", "StepReport.nsteps")
+        return self.nsteps
+
+    @property
+    def n_rejected(self) -> int:
+        """Deprecated alias of :attr:`nrejected`."""
+        _deprecated("StepReport.n_rejected", "StepReport.nrejected")
+        return self.nrejected
 
 
 class StepAttempt:
@@ -155,6 +211,10 @@ class CaputoStepper:
     max_lag : longest memory the SOE must represent to ``soe_tol`` (default 1e3 time units;
         the range grows with the run up to it; longer memories stay accurate to about
         ``soe_tol * (lag / max_lag)``).
+    method : ``"pece"`` (default), ``"pi-trap"`` or ``"pi-rect"`` (:data:`STEPPER_METHODS`; see
+        the module docstring).
+    jac, newton_tol : ``pi-trap`` only: ``jac(t, y) -> (n, n)`` (default: forward differences)
+        and the Newton tolerance relative to the solution's size (default 1e-12).
     """
 
     def __init__(
@@ -169,11 +229,20 @@ class CaputoStepper:
         min_lag: float | None = None,
         max_lag: float = 1e3,
         method: str = "pece",
+        jac: Callable | None = None,
+        newton_tol: float | None = None,
     ):
         if not callable(fun):
             raise ValueError("fun must be a callable fun(t, y)")
-        if method != "pece":
-            raise ValueError(f"method must be 'pece' (the stepper's scheme), got {method!r}")
+        if not isinstance(method, str) or method not in STEPPER_METHODS:
+            raise ValueError(f"method must be one of {', '.join(STEPPER_METHODS)}, got {method!r}")
+        if method != "pi-trap" and (jac is not None or newton_tol is not None):
+            raise ValueError(f"jac and newton_tol apply to method 'pi-trap' only, got method {method!r}")
+        if jac is not None and not callable(jac):
+            raise ValueError("jac must be a callable jac(t, y) returning an (n, n) array, or None")
+        newton_tol = 1e-12 if newton_tol is None else newton_tol
+        if not (isinstance(newton_tol, (int, float)) and 0 < newton_tol < 1e-2):
+            raise ValueError(f"newton_tol must be in (0, 1e-2), got {newton_tol!r}")
         if history not in ("auto", "soe", "direct"):
             raise ValueError(f"history must be 'auto', 'soe' or 'direct', got {history!r}")
         t0 = float(t0)
@@ -192,6 +261,12 @@ class CaputoStepper:
         if min_lag is not None and not (math.isfinite(min_lag) and 0 < min_lag < max_lag):
             raise ValueError(f"min_lag must be in (0, max_lag), got {min_lag!r}")
         self.fun = fun
+        self.method = method
+        self.jac = jac
+        self.newton_tol = float(newton_tol)
+        self.njev = 0
+        # floor of the Newton tolerance's scale (as fode.solve's implicit rules)
+        self._scale = float(np.max(np.abs(y))) if y.size and np.any(y) else 1.0
         self.history = "soe" if history == "auto" else history
         self.soe_tol = float(soe_tol)
         self.max_lag = float(max_lag)
@@ -200,7 +275,7 @@ class CaputoStepper:
         self.y = y
         self.alpha = a
         self.lower_terminal = np.full(y.size, t0)
-        self.n_steps = 0
+        self.nsteps = 0
         self.nfev = 0
         self.status = 0
         self.message = ""
@@ -223,6 +298,12 @@ class CaputoStepper:
         self._mem.add_columns(y[frac], a[frac])
 
     # ----------------------------------------------------------------- components ---
+    @property
+    def n_steps(self) -> int:
+        """Deprecated alias of ``nsteps`` (accepted steps so far)."""
+        _deprecated("CaputoStepper.n_steps", "CaputoStepper.nsteps")
+        return self.nsteps
+
     @property
     def n_components(self) -> int:
         return self.y.size
@@ -381,6 +462,8 @@ class CaputoStepper:
         else:
             yK = self.y.copy()
             cP, cL, cR = h, 0.5 * h, 0.5 * h
+        if self.method != "pece":
+            return self._propose_pi(h, T, yK, cP, cL, cR)
         yP = yK + cP * f
         yK += cL * f
         fP = np.asarray(fun(T, yP), dtype=float)
@@ -403,6 +486,43 @@ class CaputoStepper:
             if self._slope_gaps:  # components new since the last step (or with a new order)
                 est = np.where(np.isnan(slope), yC - yP, est)
         return StepAttempt(self.t, T, h, yC, fC, yP, finite, est, self, self._version)
+
+    def _propose_pi(self, h: float, T: float, yK: np.ndarray, cP, cL, cR) -> StepAttempt:
+        """The step of ``pi-rect`` (``y = K + c_P f_n``) or ``pi-trap`` (``y = K + c_L f_n +
+        c_R f(T, y)``, simplified Newton from the predictor ``K + c_P f_n``), with the error
+        estimates of the module docstring."""
+        f = self._f
+        yP = yK + cP * f
+        if self.method == "pi-rect":
+            y = yP
+            fT = np.asarray(self.fun(T, y), dtype=float)
+            self._check_shape(fT, T)
+            self.nfev += 1
+            converged = True
+        else:
+            stats = NewtonStats()
+
+            def checked(t, z):
+                v = np.asarray(self.fun(t, z), dtype=float)
+                self._check_shape(v, t)
+                return v
+
+            c = np.broadcast_to(np.asarray(cR, dtype=float), f.shape)
+            y, fT, converged = solve_implicit_stage(
+                checked, T, yK + cL * f, c, yP, self.jac, stats, tol=self.newton_tol, scale=self._scale
+            )
+            self.nfev += stats.nfev
+            self.njev += stats.njev
+        finite = converged and bool(np.all(np.isfinite(y)) and np.all(np.isfinite(fT)))
+        rect = cR * (fT - f)  # the embedded rectangle rule inside the trapezoid
+        slope = self._slope
+        if self.method == "pi-rect" or slope is None:
+            est = rect
+        else:  # the product trapezoid's interpolation error (its stage is solved to newton_tol)
+            est = interpolation_error(fT - f, slope, h, self._h_prev, self._est_q, self._est_pow)
+            if self._slope_gaps:
+                est = np.where(np.isnan(slope), rect, est)
+        return StepAttempt(self.t, T, h, y, fT, yP, finite, est, self, self._version)
 
     def _coefficients(self, w, h: float):
         """Per-component coefficients of ``f_n`` (predictor, corrector) and ``f(T, y^P)``:
@@ -441,6 +561,7 @@ class CaputoStepper:
         self._commit(att)
 
     def _commit(self, att: StepAttempt) -> None:
+        f_old = self._f
         self._slope = att.f - self._f
         self._slope_gaps = False
         self._h_prev = att.h
@@ -448,11 +569,15 @@ class CaputoStepper:
         self.y = att.y
         self._f = att.f
         self._f_stale = False
-        if self._nf:
+        if self._nf and self.method == "pi-rect":  # f constant (f_n) on the interval: a jump at T
+            fi = self._fi
+            self._mem.push(att.h, f_old if fi is None else f_old[fi])
+            self._mem.set_current_left(att.f if fi is None else att.f[fi])
+        elif self._nf:
             self._mem.push(att.h, att.f if self._fi is None else att.f[self._fi])
         else:
             self._mem.push(att.h, att.f[:0])
-        self.n_steps += 1
+        self.nsteps += 1
         self._version += 1
         self._last = None
 
@@ -471,13 +596,14 @@ class CaputoStepper:
             raise ValueError(f"h must be a positive finite number, got {h!r}")
         if self.status < 0:
             return StepReport(self.t, 0.0, status=self.status, message=self.message)
+        nfev0 = self.nfev
         self._ensure_f()
         with np.errstate(over="ignore", invalid="ignore"):
             att = self._propose(h)
         if not att.finite:
             self.status = -1
             self.message = f"the solution became non-finite in the step from t = {self.t:.10g} to {att.t:.10g}; state before it kept"
-            return StepReport(self.t, 0.0, status=-1, message=self.message)
+            return StepReport(self.t, 0.0, status=-1, message=self.message, nfev=self.nfev - nfev0)
         fired = np.empty(0, dtype=int)
         if events is not None:
             g0 = np.atleast_1d(np.asarray(events(self.t, self.y), dtype=float))
@@ -490,7 +616,8 @@ class CaputoStepper:
                 att, fired = self._locate(h, events, g0, g1, d, cand, att)
         t_old = self.t
         self._commit(att)
-        return StepReport(att.t, att.t - t_old, fired=fired)
+        status = 1 if fired.size else 0
+        return StepReport(att.t, att.t - t_old, fired=fired, status=status, nsteps=1, nfev=self.nfev - nfev0)
 
     @staticmethod
     def _crossed(g0, g1, d) -> np.ndarray:
@@ -577,7 +704,8 @@ class CaputoStepper:
         what was computed is kept.
 
         Returns a :class:`StepReport` with ``t``, ``h`` (the time advanced), ``fired``,
-        ``status`` (0: ``t_target`` reached), ``message``, ``n_steps`` and ``n_rejected``.
+        ``status`` (0: ``t_target`` reached, 1: an event, -1: failed), ``message``, ``nsteps``,
+        ``nrejected`` and ``nfev``.
         """
         t_target = float(t_target)
         if not math.isfinite(t_target) or t_target < self.t:
@@ -590,14 +718,14 @@ class CaputoStepper:
             raise ValueError(f"max_steps must be an integer >= 1, got {max_steps!r}")
         rtol_f, atol_a = validate_tolerances(rtol, atol, self.y.size)
         t_start = self.t
-        n0, nrej = self.n_steps, 0
+        n0, nrej, nfev0 = self.nsteps, 0, self.nfev
         fired = np.empty(0, dtype=int)
         if self.status < 0:
             return StepReport(self.t, 0.0, status=self.status, message=self.message)
         if first_step is not None:
             self._h_next = None
         while self.t < t_target:
-            if max_steps is not None and self.n_steps - n0 >= max_steps:
+            if max_steps is not None and self.nsteps - n0 >= max_steps:
                 self.status = -1
                 self.message = f"max_steps = {max_steps} steps taken before t_target, at t = {self.t:.10g}"
                 break
@@ -618,8 +746,9 @@ class CaputoStepper:
             fired=fired,
             status=status,
             message=message,
-            n_steps=self.n_steps - n0,
-            n_rejected=nrej,
+            nsteps=self.nsteps - n0,
+            nrejected=nrej,
+            nfev=self.nfev - nfev0,
         )
 
     def adaptive_step(
@@ -643,26 +772,30 @@ class CaputoStepper:
         rtol_f, atol_a = validate_tolerances(rtol, atol, self.y.size)
         if self.status < 0:
             return StepReport(self.t, 0.0, status=self.status, message=self.message)
-        t_old = self.t
+        t_old, nfev0 = self.t, self.nfev
         fired, rej = self._adaptive_step(t_limit, rtol_f, atol_a, events, direction, None, max_step)
         return StepReport(
             self.t,
             self.t - t_old,
             fired=fired,
-            status=self.status,
+            status=self.status if self.status < 0 else (1 if fired.size else 0),
             message=self.message,
-            n_steps=int(self.t > t_old),
-            n_rejected=rej,
+            nsteps=int(self.t > t_old),
+            nrejected=rej,
+            nfev=self.nfev - nfev0,
         )
 
     def _orders(self) -> tuple[float, float]:
-        """Controller order (the estimate ~ h^(1 + 2 a_min), the corrector's defect) and the
-        start-law exponent ``2 a`` of components that start now (lower terminal = now)."""
+        """Controller order (the power of ``h`` in the estimate: ``1 + 2 a_min`` for pece, the
+        corrector's defect; ``2 + a_min`` for pi-trap, the interpolation term; ``1 + a_min``
+        for pi-rect) and the start-law exponent ``2 a`` of components that start now (lower
+        terminal = now)."""
         frac = self.alpha < 1.0
         a_min = float(np.min(self.alpha[frac])) if np.any(frac) else 1.0
         fresh = frac & (self.lower_terminal == self.t)
         start = 2.0 * float(np.min(self.alpha[fresh])) if np.any(fresh) else 1.0 + a_min
-        return 1.0 + 2.0 * a_min, start
+        order = {"pece": 1.0 + 2.0 * a_min, "pi-trap": 2.0 + a_min, "pi-rect": 1.0 + a_min}[self.method]
+        return order, start
 
     def _adaptive_step(self, t_limit, rtol, atol, events, direction, first_step, max_step):
         """One accepted step (or a failure, status -1); returns ``(fired, n_rejected)``."""
