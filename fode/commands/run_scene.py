@@ -241,14 +241,11 @@ def _progress(show: bool, tracker: dict):
 
 
 # --------------------------------------------------------------------------- sweep
-def sweep_point(path: str, alpha: float, t_end: float, options: dict) -> dict:
-    """One run of a ``--sweep``: the scene of ``path`` with every fractional law at ``alpha``;
-    returns the scalar entries of :func:`fode.scenes.summary.scene_summary`."""
+def _swept_scene(path: str, alpha: float):
+    """The scene of ``path`` with every fractional law at order ``alpha`` (validated)."""
     import dataclasses
 
     from fode.contact import Fractional
-    from fode.scenes.simulate import simulate
-    from fode.scenes.summary import flat_summary, scene_summary
     from fode.scenes.toml_io import load_scene_file
 
     scene, _ = load_scene_file(path)
@@ -259,8 +256,21 @@ def sweep_point(path: str, alpha: float, t_end: float, options: dict) -> dict:
             if not isinstance(law, Fractional):
                 raise ValueError(f"--sweep alpha needs fractional laws; {key} is {law.name}")
             laws[key] = Fractional(law.k, law.c, alpha)
-    scene = dataclasses.replace(scene, **laws)
-    res = simulate(scene, t_end, **options)
+    return dataclasses.replace(scene, **laws)
+
+
+def check_sweep_point(path: str, alpha: float, t_end: float, options: dict) -> None:
+    """Raise ValueError when one ``--sweep`` point is invalid (checked before any is run)."""
+    _swept_scene(path, alpha)
+
+
+def sweep_point(path: str, alpha: float, t_end: float, options: dict) -> dict:
+    """One run of a ``--sweep``: the scene of ``path`` with every fractional law at ``alpha``;
+    returns the scalar entries of :func:`fode.scenes.summary.scene_summary`."""
+    from fode.scenes.simulate import simulate
+    from fode.scenes.summary import flat_summary, scene_summary
+
+    res = simulate(_swept_scene(path, alpha), t_end, **options)
     return flat_summary(scene_summary(res))
 
 
@@ -275,6 +285,9 @@ def _print_sweep(rows: list[dict]) -> None:
         f"{'active':>6} {'steps':>7} {'wall [s]':>8}"
     )
     for r in rows:
+        if r.get("error"):
+            print(f"{r['alpha']:>6g} {'FAILED':>6} {r['error']}")
+            continue
         print(
             f"{r['alpha']:>6g} {r['status']:>6} {r['mechanical_start']:>14.6g} "
             f"{r['mechanical_end']:>16.6g} {r['dissipated']:>15.6g} {r['work_active_fractional']:>15.6g} "
@@ -282,7 +295,7 @@ def _print_sweep(rows: list[dict]) -> None:
             f"{r['n_contacts']:>8} {r['n_active_at_end']:>6} {r['nsteps']:>7} "
             f"{r['wall_time_s']:>8.2f}"
         )
-    no_ratio = [r for r in rows if r["kinetic_ratio"] is None]
+    no_ratio = [r for r in rows if not r.get("error") and r["kinetic_ratio"] is None]
     if no_ratio:
         print(f"KE ratio -: {no_ratio[0]['kinetic_ratio_reason']}")
     print(
@@ -294,44 +307,72 @@ def _print_sweep(rows: list[dict]) -> None:
     )
 
 
-def _run_sweep(args, scene_path: Path, t_end: float, options: dict, stem: str) -> int:
+def parse_alpha_sweep(text: str) -> list[float]:
+    """``alpha=V1,V2,...`` -> the orders (ValueError naming --sweep otherwise)."""
+    name, _, values = text.partition("=")
+    if name.strip() != "alpha" or not values:
+        raise ValueError(f"--sweep must look like alpha=0.1,0.5, got {text!r}")
+    try:
+        return [float(v) for v in values.split(",")]
+    except ValueError:
+        raise ValueError(f"--sweep values must be numbers, got {values!r}") from None
+
+
+def _run_sweep(args, scene_path: Path, t_end: float, options: dict, stem: str, out: Path) -> int:
+    from fode.outputs import OutputSet, announce
     from fode.scenes.summary import json_safe
     from fode.scenes.sweep import run_sweep, write_results
 
-    name, _, values = args.sweep.partition("=")
-    if name.strip() != "alpha" or not values:
-        raise ValueError(f"--sweep must look like alpha=0.1,0.5, got {args.sweep!r}")
-    try:
-        alphas = [float(v) for v in values.split(",")]
-    except ValueError:
-        raise ValueError(f"--sweep values must be numbers, got {values!r}") from None
+    alphas = parse_alpha_sweep(args.sweep)
+    tasks = [{"path": str(scene_path), "alpha": a, "t_end": t_end, "options": options} for a in alphas]
+    name = f"{stem}_sweep"
+    outputs = OutputSet(out, name, expected=[f"{name}.csv", f"{name}.json"])
     rows = run_sweep(
         sweep_point,
-        [{"path": str(scene_path), "alpha": a, "t_end": t_end, "options": options} for a in alphas],
+        tasks,
         workers=args.workers,
         scheduler=args.scheduler,
         desc=stem,
         progress=_show_progress(args),
+        validate=check_sweep_point,
+        on_error="record",
     )
     for r in rows:
         r.pop("options", None)
     rows = [json_safe(r) for r in rows]
-    out = Path(args.out or ".")
-    csv_path, json_path = write_results(rows, out, f"{stem}_sweep")
+    failed = [r for r in rows if r.get("error")]
     if args.json:
         print(json.dumps(rows, indent=1, allow_nan=False))
     else:
         _print_sweep(rows)
-        print(f"written {csv_path} and {json_path}")
+    outputs.begin()
+    try:
+        with outputs:
+            paths = write_results(rows, out, name)
+    except OSError as exc:
+        print(f"fode run: error: the sweep table was not written ({exc})", file=sys.stderr)
+        _finish_quietly(outputs, False, "write-failed", str(exc))
+        return 1
+    reason = f"{len(failed)} of {len(rows)} points failed" if failed else None
+    manifest = outputs.finish(complete=True, status="complete", reason=reason)
+    announce("fode run", [*paths, manifest], args.json)
+    if failed:
+        print(
+            f"fode run: {len(failed)} of {len(rows)} sweep points failed (their rows carry the error); "
+            "the others are kept",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
 # --------------------------------------------------------------------------- output
-def write_trajectories(res, path: Path) -> None:
+def write_trajectories(res, path: Path) -> Path:
     """CSV: ``t`` then ``x``, (``y``, ``z``), ``vx``... of every body, one row per recorded
-    time (every ``record_every``-th step, every event step and the last)."""
+    time (every ``record_every``-th step, every event step and the last); written atomically."""
     import csv
 
+    from fode.outputs import atomic_write
     from fode.scenes.summary import body_label
 
     scene = res.scene
@@ -340,7 +381,7 @@ def write_trajectories(res, path: Path) -> None:
     for p in range(scene.n_particles):
         name = body_label(scene, p)
         head += [f"{a}[{name}]" for a in axes] + [f"v{a}[{name}]" for a in axes]
-    with path.open("w", newline="") as fh:
+    with atomic_write(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(head)
         for k in range(len(res.t)):
@@ -348,6 +389,7 @@ def write_trajectories(res, path: Path) -> None:
             for p in range(scene.n_particles):
                 row += [repr(float(v)) for v in res.x[k, p]] + [repr(float(v)) for v in res.v[k, p]]
             w.writerow(row)
+    return Path(path)
 
 
 def result_dict(res) -> dict:
@@ -358,16 +400,71 @@ def result_dict(res) -> dict:
     return json_safe(res.as_dict())
 
 
-def _write_out(res, data: dict, out: Path, stem: str) -> list[Path]:
+def output_names(stem: str) -> list[str]:
+    """The files ``fode run --out DIR`` writes for the scene file ``<stem>.toml`` (the manifest
+    ``<stem>.manifest.json`` comes last)."""
+    return [f"{stem}.json", f"{stem}_contacts.csv", f"{stem}_contacts.json", f"{stem}_trajectories.csv"]
+
+
+def _write_jobs(res, data: dict, out: Path | None, stem: str, plot: Path | None) -> list:
+    """``(path, write)`` for every file of this run, in writing order."""
+    from fode.outputs import write_json
+    from fode.scenes.plot import plot_scene
     from fode.scenes.sweep import write_results
 
-    out.mkdir(parents=True, exist_ok=True)
-    paths = [out / f"{stem}.json"]
-    paths[0].write_text(json.dumps(data, indent=1, allow_nan=False))
-    paths.append(write_results(data["contacts"], out, f"{stem}_contacts")[0])
-    paths.append(out / f"{stem}_trajectories.csv")
-    write_trajectories(res, paths[-1])
-    return paths
+    jobs: list = []
+    if out is not None:
+        jobs.append(
+            (out / f"{stem}.json", lambda: write_json(out / f"{stem}.json", data, indent=1, allow_nan=False))
+        )
+        if res is not None:
+            jobs.append(
+                (
+                    out / f"{stem}_contacts.csv",
+                    lambda: write_results(data["contacts"], out, f"{stem}_contacts"),
+                )
+            )
+            jobs.append(
+                (
+                    out / f"{stem}_trajectories.csv",
+                    lambda: write_trajectories(res, out / f"{stem}_trajectories.csv"),
+                )
+            )
+    if plot is not None and res is not None:
+        jobs.append((plot, lambda: plot_scene(res, str(plot))))
+    return jobs
+
+
+def _finish_quietly(outputs, complete: bool, status: str, reason: str | None) -> Path | None:
+    """Write the manifest; None (and a line on stderr) when even that fails (a full disk)."""
+    try:
+        return outputs.finish(complete=complete, status=status, reason=reason)
+    except OSError as exc:
+        print(
+            f"fode run: the manifest {outputs.manifest} could not be updated ({exc}); it still says "
+            "the run is running, so no reader takes these files for a complete set",
+            file=sys.stderr,
+        )
+        return None
+
+
+def _write_all(jobs: list) -> tuple[list[Path], list[str], bool]:
+    """Run the write jobs; ``(written, failures, interrupted)``. A failed file (a full disk) is
+    named and the others are still tried; Ctrl-C/SIGTERM stops the writing (each file is
+    atomic: none is left half written)."""
+    written: list[Path] = []
+    failures: list[str] = []
+    for k, (path, job) in enumerate(jobs):
+        try:
+            got = job()
+        except KeyboardInterrupt:
+            failures += [f"{p} (interrupted)" for p, _ in jobs[k:]]
+            return written, failures, True
+        except OSError as exc:
+            failures.append(f"{path} ({exc.strerror or exc})")
+            continue
+        written += list(got) if isinstance(got, tuple) else [path]
+    return written, failures, False
 
 
 def print_summary(res, data: dict) -> None:
@@ -451,7 +548,7 @@ def _interrupted_stub(scene, stem: str, t_reached: float | None, t_end: float) -
             "status": -1,
             "t_reached": t_reached,
             "t_end_requested": t_end,
-            "message": f"interrupted by Ctrl-C at t = {where} of "
+            "message": f"interrupted (Ctrl-C or SIGTERM) at t = {where} of "
             f"{format_time(t_end, t_end)}; this engine version did not "
             "return the partial trajectories",
         }
@@ -459,8 +556,6 @@ def _interrupted_stub(scene, stem: str, t_reached: float | None, t_end: float) -
 
 
 def run(args: argparse.Namespace) -> int:
-    from fode.scenes.plot import format_time, plot_scene
-
     if args.list:
         for name, (_, desc) in shipped_scenes().items():
             print(f"{name:<22}{desc}")
@@ -476,59 +571,121 @@ def run(args: argparse.Namespace) -> int:
             "fode run: error: give a scene file or a shipped scene's name (fode run --list)", file=sys.stderr
         )
         return 2
-    from fode.scenes.simulate import simulate
+    from fode.outputs import check_output_dir, check_output_file, sigterm_as_sigint
     from fode.scenes.toml_io import load_scene_file
 
+    with sigterm_as_sigint():  # SIGTERM stops the run as Ctrl-C does
+        try:
+            scene_path = resolve_scene(args.scene)
+            scene, sim = load_scene_file(scene_path)
+            t_end, options = _options(args, sim)
+            stem = scene_path.stem
+            out = check_output_dir(args.out, "--out") if args.out is not None else None
+            plot = check_output_file(args.plot, "--plot") if args.plot is not None else None
+            if args.sweep:
+                if args.plot:
+                    raise ValueError("--plot is not used with --sweep (it draws one run); drop one")
+                return _run_sweep(args, scene_path, t_end, options, stem, out or Path("."))
+        except (ValueError, RuntimeError) as exc:
+            print(f"fode run: error: {exc}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print("fode run: interrupted before the run started; nothing was written", file=sys.stderr)
+            return 130
+        return _run_one(args, scene, t_end, options, stem, out, plot)
+
+
+def _run_one(args, scene, t_end: float, options: dict, stem: str, out: Path | None, plot: Path | None) -> int:
+    """Simulate, write the files (manifest last), print the summary and the paths written."""
+    from fode.outputs import OutputSet
+    from fode.scenes.plot import format_time
+    from fode.scenes.simulate import simulate
+
+    outputs = OutputSet(out, stem, expected=output_names(stem)) if out is not None else None
+    tracker: dict = {"t": None}
+    res = None
     try:
-        scene_path = resolve_scene(args.scene)
-        scene, sim = load_scene_file(scene_path)
-        t_end, options = _options(args, sim)
-        stem = scene_path.stem
-        if args.sweep:
-            if args.plot:
-                raise ValueError("--plot is not used with --sweep (it draws one run); drop one")
-            return _run_sweep(args, scene_path, t_end, options, stem)
-        tracker: dict = {"t": None}
+        if outputs is not None:
+            outputs.begin()  # an earlier run's files are gone before this one starts
         print(
             f"fode run: simulating {scene.name} to t = {format_time(t_end)} "
-            "(Ctrl-C stops and keeps what was computed)",
+            "(Ctrl-C or SIGTERM stops and keeps what was computed)",
             file=sys.stderr,
             flush=True,
         )
         try:
             with _progress(_show_progress(args), tracker):
                 res = simulate(scene, t_end, progress=True, **options)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:  # a second Ctrl-C: the engine gave nothing back
             res = None
-    except (ValueError, RuntimeError) as exc:
+    except (ValueError, RuntimeError, OSError) as exc:
         print(f"fode run: error: {exc}", file=sys.stderr)
+        if outputs is not None:
+            _finish_quietly(outputs, False, "failed", str(exc))
         return 2
     except KeyboardInterrupt:
-        print("fode run: interrupted", file=sys.stderr)
+        print("fode run: interrupted before the run started", file=sys.stderr)
+        if outputs is not None:
+            _finish_quietly(outputs, False, "interrupted", "interrupted before the run started")
         return 130
+    try:
+        return _report(args, res, scene, t_end, stem, out, plot, outputs, tracker)
+    except KeyboardInterrupt:  # yet another Ctrl-C while printing: the manifest still says so
+        if outputs is not None:
+            _finish_quietly(outputs, False, "interrupted", "interrupted (Ctrl-C) while writing the output")
+        print("fode run: interrupted while writing; the manifest marks the output partial", file=sys.stderr)
+        return 130
+
+
+def _report(args, res, scene, t_end, stem, out, plot, outputs, tracker) -> int:
+    from fode.outputs import announce
+
     if res is None:  # the engine gave nothing back: say how far it got
         data = _interrupted_stub(scene, stem, tracker["t"], t_end)
-        if args.out:
-            out = Path(args.out)
-            out.mkdir(parents=True, exist_ok=True)
-            (out / f"{stem}.json").write_text(json.dumps(data, indent=1, allow_nan=False))
+        interrupted = True
+    else:
+        data = result_dict(res)
+        interrupted = bool(data["summary"]["interrupted"])
+    written, failures, stopped = [], [], False
+    jobs = _write_jobs(res, data, out, stem, plot)
+    if outputs is not None:
+        with outputs:
+            written, failures, stopped = _write_all(jobs)
+    else:
+        written, failures, stopped = _write_all(jobs)
+    manifest = None
+    if outputs is not None:
+        if stopped or interrupted:
+            status = "interrupted"
+            where = "while writing the output" if stopped and not interrupted else "before the end time"
+            reason = f"interrupted (Ctrl-C or SIGTERM) {where}; " + (data["summary"].get("message") or "")
+            if failures:
+                reason += "; not written: " + ", ".join(failures)
+        elif failures:
+            status, reason = "write-failed", "not written: " + ", ".join(failures)
+        else:
+            status, reason = "complete", None
+        manifest = _finish_quietly(outputs, status == "complete", status, reason)
+    if res is None:
         print(json.dumps(data, indent=1) if args.json else data["summary"]["message"])
         print(f"fode run: {data['summary']['message']}", file=sys.stderr)
-        return 130
-    data = result_dict(res)
-    if args.out:
-        paths = _write_out(res, data, Path(args.out), stem)
-        if not args.json:
-            print(f"written {', '.join(str(p) for p in paths)}", file=sys.stderr)
-    if args.plot:
-        plot_scene(res, args.plot)
-    if args.json:
+    elif args.json:
         print(json.dumps(data, indent=1, allow_nan=False))
     else:
         print_summary(res, data)
-    for w in data["summary"]["warnings"]:
-        print(f"warning: {w}", file=sys.stderr)
-    if data["summary"]["interrupted"]:
-        print("fode run: interrupted (Ctrl-C); the output holds the partial result", file=sys.stderr)
+    announce("fode run", written + ([manifest] if manifest else []), args.json)
+    if res is not None:
+        for w in data["summary"]["warnings"]:
+            print(f"warning: {w}", file=sys.stderr)
+    if failures:
+        print(f"fode run: error: not written: {', '.join(failures)}", file=sys.stderr)
+    if interrupted or stopped:
+        print(
+            "fode run: interrupted (Ctrl-C or SIGTERM); the output holds the partial result"
+            + (f", marked partial in {manifest}" if manifest else ""),
+            file=sys.stderr,
+        )
         return 130
+    if failures:
+        return 1
     return 0 if res.success else 1

@@ -20,15 +20,17 @@ def format_time(t: float, scale: float | None = None) -> str:
     return f"{t * 1e6:.2f} us"
 
 
-def plot_scene(res, path: str | Path) -> None:
+def plot_scene(res, path: str | Path) -> Path:
     """Trajectories (2-D/3-D: the x-y plane; 1-D: x(t)), initial and final particles, the
-    plates, the law in the title and the legend outside the data."""
+    plates, the law in the title and the legend outside the data. The file is written
+    atomically (:func:`fode.outputs.save_figure`); returns its path."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from fode.outputs import save_figure
     from fode.scenes.summary import body_label
 
     scene = res.scene
@@ -122,5 +124,6 @@ def plot_scene(res, path: str | Path) -> None:
         )
     ax.set_title(title, fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
+    return Path(path)

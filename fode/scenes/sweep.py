@@ -12,29 +12,79 @@ runs:
 * otherwise a local :class:`~concurrent.futures.ProcessPoolExecutor` with ``workers``
   processes (default: the CPU count); ``workers=1`` runs in this process.
 
-A tqdm progress bar follows the completed tasks. :func:`write_results` writes the rows as CSV
-and JSON side by side (``<stem>.csv``, ``<stem>.json``).
+Every point can be validated before any is run (``validate=``); with ``on_error="record"`` a
+failed point becomes a row with its ``error`` while the others are kept; a process pool whose
+worker dies is rebuilt once for the unfinished points. A tqdm progress bar follows the
+completed tasks (by default only when stderr is a terminal). :func:`write_results` writes the
+rows as CSV and JSON side by side (``<stem>.csv``, ``<stem>.json``), each file atomically.
 """
 
 from __future__ import annotations
 
 import contextlib
 import csv
-import json
 import math
 import os
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
-__all__ = ["run_sweep", "make_executor", "write_results", "add_executor_arguments"]
+from fode.outputs import atomic_write, write_json
+
+__all__ = [
+    "run_sweep",
+    "validate_points",
+    "make_executor",
+    "check_scheduler",
+    "SchedulerUnreachable",
+    "write_results",
+    "add_executor_arguments",
+]
+
+
+class SchedulerUnreachable(RuntimeError):
+    """A ``--scheduler`` address where no Dask scheduler answers."""
+
+
+#: seconds to wait for a Dask scheduler to answer before :class:`SchedulerUnreachable`
+SCHEDULER_TIMEOUT = 5.0
+
+
+def check_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> None:
+    """Fail fast when nothing listens at a ``tcp://host:port`` scheduler address (one TCP
+    connection attempt of at most ``timeout`` seconds); other address forms are left to Dask."""
+    import socket
+    from urllib.parse import urlsplit
+
+    if not isinstance(address, str) or not address.strip():
+        raise ValueError(f"--scheduler must be an address such as tcp://host:8786, got {address!r}")
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    if parts.scheme not in ("tcp", "tls"):
+        return
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        raise ValueError(f"--scheduler {address!r}: the port must be a number (tcp://host:8786)") from None
+    if not host or port is None:
+        raise ValueError(f"--scheduler {address!r} needs a host and a port, e.g. tcp://host:8786")
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise SchedulerUnreachable(
+            f"cannot reach the Dask scheduler at {address} ({why}); start one "
+            "(dask scheduler) or check the address, or drop --scheduler to run locally"
+        ) from None
 
 
 @contextlib.contextmanager
 def make_executor(workers: int | None = None, scheduler: str | None = None) -> Iterator[Executor | None]:
     """Yield a Dask executor (``scheduler`` given), a process pool (``workers`` > 1), or None
-    (run in this process)."""
+    (run in this process). An unreachable ``tcp://`` scheduler raises
+    :class:`SchedulerUnreachable` within :data:`SCHEDULER_TIMEOUT` seconds."""
     if scheduler:
         try:
             from dask.distributed import Client
@@ -43,7 +93,11 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> I
                 "a --scheduler needs dask.distributed, which is not installed: "
                 "pip install 'fode[dask]' (or 'dask[distributed]')"
             ) from None
-        client = Client(scheduler)
+        check_scheduler(scheduler)
+        try:
+            client = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT}s")
+        except OSError as exc:
+            raise SchedulerUnreachable(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         try:
             yield client.get_executor()
         finally:
@@ -60,6 +114,26 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> I
         yield pool
 
 
+def _reason(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}"
+
+
+def validate_points(validate: Callable[..., Any], tasks: Sequence[dict]) -> None:
+    """Call ``validate(**task)`` for every task before any is run; one ``ValueError`` lists
+    every bad point (its index, parameters and reason)."""
+    bad = []
+    for k, t in enumerate(tasks):
+        try:
+            validate(**t)
+        except (ValueError, TypeError, ArithmeticError) as exc:
+            shown = ", ".join(f"{key}={val!r}" for key, val in t.items() if not isinstance(val, dict))
+            bad.append(f"point {k} ({shown}): {exc}")
+    if bad:
+        raise ValueError(
+            f"{len(bad)} of {len(tasks)} sweep points are invalid (nothing was run): " + "; ".join(bad)
+        )
+
+
 def run_sweep(
     func: Callable[..., dict],
     tasks: Sequence[dict],
@@ -67,12 +141,28 @@ def run_sweep(
     executor: Executor | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
-    progress: bool = True,
+    progress: bool | None = None,
     desc: str = "sweep",
+    validate: Callable[..., Any] | None = None,
+    on_error: str = "raise",
 ) -> list[dict]:
-    """Run ``func(**task)`` for every task; return ``[{**task, **result}, ...]`` in task order."""
+    """Run ``func(**task)`` for every task; return ``[{**task, **result}, ...]`` in task order.
+
+    ``validate(**task)``, when given, checks every task before any is run (see
+    :func:`validate_points`). ``on_error="raise"`` stops at the first failed point;
+    ``"record"`` keeps going and gives a failed point the row ``{**task, "error": "Type:
+    reason"}``. A local process pool whose worker dies (killed, out of memory) is rebuilt and
+    the unfinished points are run once more; a point whose worker dies again fails with that
+    reason. ``progress=None`` shows a bar only when stderr is a terminal.
+    """
+    if on_error not in ("raise", "record"):
+        raise ValueError(f"on_error must be 'raise' or 'record', got {on_error!r}")
     tasks = [dict(t) for t in tasks]
+    if validate is not None:
+        validate_points(validate, tasks)
     results: list[dict | None] = [None] * len(tasks)
+    if progress is None:
+        progress = bool(getattr(sys.stderr, "isatty", lambda: False)())
     bar = None
     if progress:
         from tqdm import tqdm
@@ -86,20 +176,58 @@ def run_sweep(
         if bar is not None:
             bar.update(1)
 
+    def failed(k: int, exc: BaseException) -> None:
+        if on_error == "raise":
+            raise exc
+        results[k] = {**tasks[k], "error": _reason(exc)}
+        if bar is not None:
+            bar.update(1)
+
+    def collect(futures: dict, broken: list[int]) -> None:
+        for fut in as_completed(futures):
+            k = futures[fut]
+            try:
+                out = fut.result()
+            except BrokenProcessPool:
+                broken.append(k)
+                continue
+            except Exception as exc:  # noqa: BLE001 - one point's failure, kept with its reason
+                failed(k, exc)
+                continue
+            finish(k, out)
+
     try:
         if executor is not None:
-            futures = {executor.submit(func, **t): k for k, t in enumerate(tasks)}
-            for fut in as_completed(futures):
-                finish(futures[fut], fut.result())
+            broken: list[int] = []
+            collect({executor.submit(func, **t): k for k, t in enumerate(tasks)}, broken)
+            for k in broken:
+                failed(k, BrokenProcessPool("the executor's worker process died"))
         else:
-            with make_executor(workers, scheduler) as ex:
-                if ex is None:
-                    for k, t in enumerate(tasks):
-                        finish(k, func(**t))
-                else:
-                    futures = {ex.submit(func, **t): k for k, t in enumerate(tasks)}
-                    for fut in as_completed(futures):
-                        finish(futures[fut], fut.result())
+            pending = list(range(len(tasks)))
+            for attempt in (1, 2):
+                broken = []  # points whose worker process died
+                with make_executor(workers, scheduler) as ex:
+                    if ex is None:
+                        for k in pending:
+                            try:
+                                out = func(**tasks[k])
+                            except Exception as exc:  # noqa: BLE001
+                                failed(k, exc)
+                                continue
+                            finish(k, out)
+                    else:
+                        collect({ex.submit(func, **tasks[k]): k for k in pending}, broken)
+                if not broken:
+                    break
+                pending = sorted(broken)
+                if attempt == 2:
+                    for k in pending:
+                        failed(
+                            k,
+                            BrokenProcessPool(
+                                "the worker process running this point died twice (killed, or out of memory?)"
+                            ),
+                        )
     finally:
         if bar is not None:
             bar.close()
@@ -136,12 +264,11 @@ def write_results(
             if key not in columns and not isinstance(val, (list, dict)):
                 columns.append(key)
     csv_path = out / f"{stem}.csv"
-    with csv_path.open("w", newline="") as fh:
+    with atomic_write(csv_path, "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore")
         writer.writeheader()
         writer.writerows(rows)
-    json_path = out / f"{stem}.json"
-    json_path.write_text(json.dumps({"meta": _plain(meta or {}), "rows": rows}, indent=1))
+    json_path = write_json(out / f"{stem}.json", {"meta": _plain(meta or {}), "rows": rows}, indent=1)
     return csv_path, json_path
 
 
