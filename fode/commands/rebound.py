@@ -147,6 +147,18 @@ def _params(args) -> dict:
     }
 
 
+def check_point(law_name: str, params: dict) -> None:
+    """Raise ValueError naming the parameter when one rebound's parameters are invalid (the
+    law's, mass > 0, velocity > 0, gravity >= 0); a sweep checks every point before any runs."""
+    from fode.contact.checks import check_positive
+    from fode.contact.laws import law_from_name
+
+    law_from_name(law_name, k=params["k"], c=params["c"], k_unload=params["k_unload"], alpha=params["alpha"])
+    check_positive("mass", params["mass"])
+    check_positive("velocity", params["velocity"])
+    check_positive("gravity", params["gravity"], allow_zero=True)
+
+
 def analyse(
     law_name: str,
     params: dict,
@@ -271,6 +283,8 @@ def plot_loop(res, path: str, title: str = "") -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from fode.outputs import save_figure
+
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     a1.plot(res.overlap * 1e3, res.force)
     a1.set_xlabel("overlap z (mm)")
@@ -287,7 +301,7 @@ def plot_loop(res, path: str, title: str = "") -> None:
         )
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -348,6 +362,9 @@ def plot_sweep(rows: list[dict], name: str, path: str, title: str = "") -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from fode.outputs import save_figure
+
+    rows = [r for r in rows if not r.get("error")]  # failed points have no e or t_c
     x = [r[name] for r in rows]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     if any("analytic" in r for r in rows):
@@ -384,60 +401,71 @@ def plot_sweep(rows: list[dict], name: str, path: str, title: str = "") -> None:
     a2.legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
 def run(args: argparse.Namespace) -> int:
+    from fode.outputs import announce, check_output_file
+
     try:
         params = _params(args)
         check_law_flags(args.law, params, args.sweep)
+        if args.plot is not None:
+            check_output_file(args.plot, "--plot")
         if args.sweep:
             return _run_sweep(args, params)
         out, res = analyse(args.law, params, args.release, args.method, args.steps, args.rtol, args.atol)
     except ValueError as exc:
         print(f"fode rebound: error: {exc}", file=sys.stderr)
         return 2
+    plot_error = None
     if args.plot:
-        plot_loop(res, args.plot, law_title(args.law, params, args.release))
+        try:
+            plot_loop(res, args.plot, law_title(args.law, params, args.release))
+        except OSError as exc:
+            plot_error = f"fode rebound: error: the plot {args.plot} was not written ({exc})"
     if args.json:
         print(json.dumps(out, indent=2))
-        return 0
-    a = out.get("analytic")
-    d = out.get("difference", {})
-    grid = f"rtol={res.rtol:.3g}" if res.rtol is not None else f"h={res.h:.4g} s"
-    print(f"{args.law} law, release={args.release}, {grid}, {res.nsteps} steps ({res.method})")
-    print(f"{'quantity':<14} {'numerical':>18} {'analytic':>18} {'difference':>12}")
-    for key in ("restitution", "contact_time", "max_overlap", "released"):
-        av = a.get(key) if a else None
-        dv = d.get(key) if key != "released" else None
-        dv = f"{dv:.3g}" if isinstance(dv, float) else "-"
-        num = _fmt(out[key])
-        if key == "restitution" and out[key] is None:
-            num = out["restitution_reason"]
-            if a and av is None:
-                av = num if a.get("released") is False else None
-        print(f"{key:<14} {num:>18} {_fmt(av) if not isinstance(av, str) else av:>18} {dv:>12}")
-    if res.released:
-        lost = None
-        if a and a.get("restitution") is not None and not args.gravity:
-            lost = 0.5 * args.mass * args.velocity**2 * (1.0 - a["restitution"] ** 2)
-        diff = f"{out['energy_dissipated'] - lost:.3g}" if lost is not None else "-"
-        print(f"{'dissipated (J)':<14} {_fmt(out['energy_dissipated']):>18} {_fmt(lost):>18} {diff:>12}")
-        print(
-            "dissipated: the work of the contact force over the contact, lost for good at the "
-            "release" + ("; analytic m v0^2 (1 - e^2) / 2" if lost is not None else "")
-        )
     else:
-        stored = "in the fractional memory" if args.law == "fractional" else "elastically"
-        print(f"{'work (J)':<14} {_fmt(out['contact_work']):>18}")
-        print(f"work: of the contact force so far (not released: dissipated + stored {stored})")
-    if a:
-        print(f"analytic reference: {a['source']}")
-    if not res.released:
-        print(f"not released: {res.reason or res.message}")
+        a = out.get("analytic")
+        d = out.get("difference", {})
+        grid = f"rtol={res.rtol:.3g}" if res.rtol is not None else f"h={res.h:.4g} s"
+        print(f"{args.law} law, release={args.release}, {grid}, {res.nsteps} steps ({res.method})")
+        print(f"{'quantity':<14} {'numerical':>18} {'analytic':>18} {'difference':>12}")
+        for key in ("restitution", "contact_time", "max_overlap", "released"):
+            av = a.get(key) if a else None
+            dv = d.get(key) if key != "released" else None
+            dv = f"{dv:.3g}" if isinstance(dv, float) else "-"
+            num = _fmt(out[key])
+            if key == "restitution" and out[key] is None:
+                num = out["restitution_reason"]
+                if a and av is None:
+                    av = num if a.get("released") is False else None
+            print(f"{key:<14} {num:>18} {_fmt(av) if not isinstance(av, str) else av:>18} {dv:>12}")
+        if res.released:
+            lost = None
+            if a and a.get("restitution") is not None and not args.gravity:
+                lost = 0.5 * args.mass * args.velocity**2 * (1.0 - a["restitution"] ** 2)
+            diff = f"{out['energy_dissipated'] - lost:.3g}" if lost is not None else "-"
+            print(f"{'dissipated (J)':<14} {_fmt(out['energy_dissipated']):>18} {_fmt(lost):>18} {diff:>12}")
+            print(
+                "dissipated: the work of the contact force over the contact, lost for good at the "
+                "release" + ("; analytic m v0^2 (1 - e^2) / 2" if lost is not None else "")
+            )
+        else:
+            stored = "in the fractional memory" if args.law == "fractional" else "elastically"
+            print(f"{'work (J)':<14} {_fmt(out['contact_work']):>18}")
+            print(f"work: of the contact force so far (not released: dissipated + stored {stored})")
+        if a:
+            print(f"analytic reference: {a['source']}")
+        if not res.released:
+            print(f"not released: {res.reason or res.message}")
+    if plot_error:
+        print(plot_error, file=sys.stderr)
+        return 1
     if args.plot:
-        print(f"plot written to {args.plot}")
+        announce("fode rebound", [args.plot], args.json)
     return 0
 
 
@@ -446,20 +474,35 @@ SWEEP_STEPS = 2000
 
 
 def _run_sweep(args, params: dict) -> int:
+    from fode.outputs import announce, check_output_file
+    from fode.scenes.sweep import validate_points
+
     name, values = parse_sweep(args.sweep)
+    path = args.plot or f"rebound-sweep-{name}.png"
+    check_output_file(path, "--plot")
     tol = args.rtol is not None or args.atol is not None
     steps = SWEEP_STEPS if args.steps is None and not tol else args.steps
+    points = [{**params, name: float(val)} for val in values]
+    try:
+        validate_points(lambda **t: check_point(args.law, {**params, **t}), [{name: p[name]} for p in points])
+    except ValueError as exc:
+        raise ValueError(f"--sweep {args.sweep}: {exc}") from None
     rows = []
-    for val in values:
-        p = dict(params)
-        p[name] = float(val)
-        out, _ = analyse(args.law, p, args.release, args.method, steps, args.rtol, args.atol)
+    for p in points:
+        try:
+            out, _ = analyse(args.law, p, args.release, args.method, steps, args.rtol, args.atol)
+        except (ValueError, ArithmeticError, RuntimeError) as exc:  # one point fails, the others are kept
+            out = {"law": args.law, name: p[name], "error": f"{type(exc).__name__}: {exc}"}
         rows.append(out)
+    failed = [r for r in rows if r.get("error")]
     if args.json:
         print(json.dumps(rows, indent=2))
     else:
         print(f"{name:>10} {'e':>26} {'e analytic':>26} {'t_c (s)':>16} {'t_c analytic':>16} {'released':>9}")
         for r in rows:
+            if r.get("error"):
+                print(f"{r[name]:>10.4g} FAILED: {r['error']}")
+                continue
             a = r.get("analytic", {})
             e = _fmt(r["restitution"]) if r["released"] else r["restitution_reason"]
             ea = _fmt(a.get("restitution"))
@@ -472,9 +515,17 @@ def _run_sweep(args, params: dict) -> int:
         crit = {r["critical_order"] for r in rows if r.get("critical_order") is not None}
         if len(crit) == 1:
             print(f"critical order {crit.pop():.6g}: above it the contact never releases (trapped)")
-    path = args.plot or f"rebound-sweep-{name}.png"
     title = law_title(args.law, {k: v for k, v in params.items() if k != name}, args.release)
-    plot_sweep(rows, name, path, f"{title}; {name} swept")
-    if not args.json:
-        print(f"plot written to {path}")
-    return 0
+    status = 0
+    try:
+        plot_sweep(rows, name, path, f"{title}; {name} swept")
+        announce("fode rebound", [path], args.json)
+    except OSError as exc:
+        print(f"fode rebound: error: the plot {path} was not written ({exc})", file=sys.stderr)
+        status = 1
+    if failed:
+        print(
+            f"fode rebound: {len(failed)} of {len(rows)} sweep points failed (marked FAILED)", file=sys.stderr
+        )
+        status = 1
+    return status
