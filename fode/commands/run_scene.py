@@ -241,6 +241,20 @@ def _progress(show: bool, tracker: dict):
 
 
 # --------------------------------------------------------------------------- sweep
+def _fractional_law_keys(scene) -> list[str]:
+    """The scene's law slots to sweep; ValueError unless every law is fractional."""
+    from fode.contact import Fractional
+
+    keys = []
+    for key in ("particle_law", "plate_law"):
+        law = getattr(scene, key)
+        if law is not None:
+            if not isinstance(law, Fractional):
+                raise ValueError(f"--sweep alpha needs fractional laws; {key} is {law.name}")
+            keys.append(key)
+    return keys
+
+
 def _swept_scene(path: str, alpha: float):
     """The scene of ``path`` with every fractional law at order ``alpha`` (validated)."""
     import dataclasses
@@ -250,16 +264,13 @@ def _swept_scene(path: str, alpha: float):
 
     scene, _ = load_scene_file(path)
     laws = {}
-    for key in ("particle_law", "plate_law"):
+    for key in _fractional_law_keys(scene):
         law = getattr(scene, key)
-        if law is not None:
-            if not isinstance(law, Fractional):
-                raise ValueError(f"--sweep alpha needs fractional laws; {key} is {law.name}")
-            laws[key] = Fractional(law.k, law.c, alpha)
+        laws[key] = Fractional(law.k, law.c, alpha)
     return dataclasses.replace(scene, **laws)
 
 
-def check_sweep_point(path: str, alpha: float, t_end: float, options: dict) -> None:
+def check_sweep_point(path: str, alpha: float, **_: object) -> None:
     """Raise ValueError when one ``--sweep`` point is invalid (checked before any is run)."""
     _swept_scene(path, alpha)
 
@@ -318,25 +329,35 @@ def parse_alpha_sweep(text: str) -> list[float]:
         raise ValueError(f"--sweep values must be numbers, got {values!r}") from None
 
 
-def _run_sweep(args, scene_path: Path, t_end: float, options: dict, stem: str, out: Path) -> int:
-    from fode.outputs import OutputSet, announce
+def _run_sweep(args, scene, scene_path: Path, t_end: float, options: dict, stem: str, out: Path) -> int:
+    from fode.outputs import OutputSet, announce, signals_held
     from fode.scenes.summary import json_safe
-    from fode.scenes.sweep import run_sweep, write_results
+    from fode.scenes.sweep import SweepInterrupted, run_sweep, validate_points, write_results
 
     alphas = parse_alpha_sweep(args.sweep)
     tasks = [{"path": str(scene_path), "alpha": a, "t_end": t_end, "options": options} for a in alphas]
     name = f"{stem}_sweep"
     outputs = OutputSet(out, name, expected=[f"{name}.csv", f"{name}.json"])
-    rows = run_sweep(
-        sweep_point,
-        tasks,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        desc=stem,
-        progress=_show_progress(args),
-        validate=check_sweep_point,
-        on_error="record",
-    )
+    _fractional_law_keys(scene)
+    # every point before any is run
+    validate_points(lambda alpha: check_sweep_point(str(scene_path), alpha), [{"alpha": a} for a in alphas])
+    outputs.begin()  # an earlier sweep's table is gone before this one starts
+    interrupted = False
+    try:
+        rows = run_sweep(
+            sweep_point,
+            tasks,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            desc=stem,
+            progress=_show_progress(args),
+            on_error="record",
+        )
+    except (ValueError, RuntimeError) as exc:  # e.g. an unreachable --scheduler
+        _finish_quietly(outputs, False, "failed", str(exc))
+        raise
+    except SweepInterrupted as stop:  # keep the finished points, mark the set partial
+        rows, interrupted = stop.rows, True
     for r in rows:
         r.pop("options", None)
     rows = [json_safe(r) for r in rows]
@@ -345,17 +366,25 @@ def _run_sweep(args, scene_path: Path, t_end: float, options: dict, stem: str, o
         print(json.dumps(rows, indent=1, allow_nan=False))
     else:
         _print_sweep(rows)
-    outputs.begin()
-    try:
-        with outputs:
-            paths = write_results(rows, out, name)
-    except OSError as exc:
-        print(f"fode run: error: the sweep table was not written ({exc})", file=sys.stderr)
-        _finish_quietly(outputs, False, "write-failed", str(exc))
-        return 1
-    reason = f"{len(failed)} of {len(rows)} points failed" if failed else None
-    manifest = outputs.finish(complete=True, status="complete", reason=reason)
+    with signals_held():  # the table is written whole, manifest last, even on a second Ctrl-C
+        try:
+            with outputs:
+                paths = write_results(rows, out, name)
+        except OSError as exc:
+            print(f"fode run: error: the sweep table was not written ({exc})", file=sys.stderr)
+            _finish_quietly(outputs, False, "write-failed", str(exc))
+            return 1
+        if interrupted:
+            manifest = outputs.finish(
+                False, "interrupted", "interrupted (Ctrl-C or SIGTERM) during the sweep"
+            )
+        else:
+            reason = f"{len(failed)} of {len(rows)} points failed" if failed else None
+            manifest = outputs.finish(complete=True, status="complete", reason=reason)
     announce("fode run", [*paths, manifest], args.json)
+    if interrupted:
+        print("fode run: sweep interrupted; the points not run are marked in the table", file=sys.stderr)
+        return 130
     if failed:
         print(
             f"fode run: {len(failed)} of {len(rows)} sweep points failed (their rows carry the error); "
@@ -585,7 +614,7 @@ def run(args: argparse.Namespace) -> int:
             if args.sweep:
                 if args.plot:
                     raise ValueError("--plot is not used with --sweep (it draws one run); drop one")
-                return _run_sweep(args, scene_path, t_end, options, stem, out or Path("."))
+                return _run_sweep(args, scene, scene_path, t_end, options, stem, out or Path("."))
         except (ValueError, RuntimeError) as exc:
             print(f"fode run: error: {exc}", file=sys.stderr)
             return 2

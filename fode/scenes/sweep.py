@@ -40,9 +40,20 @@ __all__ = [
     "make_executor",
     "check_scheduler",
     "SchedulerUnreachable",
+    "SweepInterrupted",
     "write_results",
     "add_executor_arguments",
 ]
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C (or SIGTERM where the command maps it so) during a sweep; ``rows`` holds the
+    points finished so far (task order) and, with ``on_error="record"``, the unfinished ones
+    with ``error = "not run: interrupted"``."""
+
+    def __init__(self, rows: list[dict]) -> None:
+        super().__init__("sweep interrupted")
+        self.rows = rows
 
 
 class SchedulerUnreachable(RuntimeError):
@@ -110,8 +121,13 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> I
     if int(workers) == 1:
         yield None
         return
-    with ProcessPoolExecutor(max_workers=int(workers)) as pool:
+    pool = ProcessPoolExecutor(max_workers=int(workers))
+    try:
         yield pool
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)  # queued points are not started
+        raise
+    pool.shutdown()
 
 
 def _reason(exc: BaseException) -> str:
@@ -153,7 +169,8 @@ def run_sweep(
     ``"record"`` keeps going and gives a failed point the row ``{**task, "error": "Type:
     reason"}``. A local process pool whose worker dies (killed, out of memory) is rebuilt and
     the unfinished points are run once more; a point whose worker dies again fails with that
-    reason. ``progress=None`` shows a bar only when stderr is a terminal.
+    reason. Ctrl-C raises :class:`SweepInterrupted` holding the rows finished so far.
+    ``progress=None`` shows a bar only when stderr is a terminal.
     """
     if on_error not in ("raise", "record"):
         raise ValueError(f"on_error must be 'raise' or 'record', got {on_error!r}")
@@ -228,6 +245,12 @@ def run_sweep(
                                 "the worker process running this point died twice (killed, or out of memory?)"
                             ),
                         )
+    except KeyboardInterrupt:
+        if on_error == "record":
+            for k, r in enumerate(results):
+                if r is None:
+                    results[k] = {**tasks[k], "error": "not run: interrupted"}
+        raise SweepInterrupted([r for r in results if r is not None]) from None
     finally:
         if bar is not None:
             bar.close()
