@@ -51,6 +51,7 @@ __all__ = [
     "check_output_dir",
     "check_output_file",
     "OutputSet",
+    "output_set",
     "ManifestCheck",
     "check_manifest",
     "manifest_path",
@@ -307,6 +308,7 @@ class OutputSet:
         self.command = command if command is not None else " ".join(["fode", *sys.argv[1:]])
         self.files: list[Path] = []
         self.started = _now()
+        self.finished = False
         self._token: contextvars.Token | None = None
 
     @property
@@ -379,8 +381,38 @@ class OutputSet:
             complete, status = False, status if status not in (None, "complete") else "incomplete"
             reason = reason or f"not written: {', '.join(missing)}"
         status = status or ("complete" if complete else "incomplete")
+        self.finished = True
         with signals_held():
             return self._write_manifest(status, complete, reason, missing)
+
+
+@contextlib.contextmanager
+def output_set(
+    folder: str | os.PathLike | None, name: str, expected: Iterable[str] = ()
+) -> Iterator[OutputSet | None]:
+    """``OutputSet(folder, name, expected)``, begun, active for the block and finished when it
+    ends: "complete" on a normal exit (unless the block called :meth:`OutputSet.finish`
+    itself), "interrupted" on Ctrl-C/SIGTERM, "write-failed" on an ``OSError``, "failed" on
+    any other exception (which then propagates). ``folder=None`` yields None (no files)."""
+    if folder is None:
+        yield None
+        return
+    outputs = OutputSet(folder, name, expected)
+    outputs.begin()
+    try:
+        with outputs:
+            yield outputs
+    except KeyboardInterrupt:
+        outputs.finish(False, "interrupted", "interrupted (Ctrl-C or SIGTERM)")
+        raise
+    except OSError as exc:
+        outputs.finish(False, "write-failed", f"{exc}")
+        raise
+    except BaseException as exc:
+        outputs.finish(False, "failed", f"{type(exc).__name__}: {exc}")
+        raise
+    if not outputs.finished:
+        outputs.finish(complete=True)
 
 
 @dataclass

@@ -52,7 +52,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+#: the files ``fode bench --out DIR`` writes (``--json`` adds bench_full.json; without
+#: --no-adaptive also work_precision_adaptive.csv/.png); bench.manifest.json comes last
+EXPECTED = ("bench.csv", "bench.json", "bench.png")
+
+
 def run(args: argparse.Namespace) -> int:
+    from fode.outputs import announce, check_output_dir, output_set, sigterm_as_sigint
+
+    try:
+        out = check_output_dir(args.out, "--out") if args.out is not None else None
+    except ValueError as exc:
+        print(f"fode bench: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        with sigterm_as_sigint(), output_set(out, "bench", EXPECTED) as outputs:
+            status = _bench(args, out, outputs)
+    except KeyboardInterrupt:
+        print("fode bench: interrupted" + (f"; {out} is marked partial" if out else ""), file=sys.stderr)
+        return 130
+    if outputs is not None:
+        announce("fode bench", [*outputs.files, outputs.manifest], args.json)
+    return status
+
+
+def _bench(args: argparse.Namespace, out: Path | None, outputs) -> int:
+    from fode.outputs import write_json
     from fode.studies.peers import PEER_METHODS, pycaputo_available
     from fode.studies.problems import benchmark_problems
     from fode.studies.work_precision import (
@@ -95,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
             )
 
     start = time.perf_counter()
+    not_written: list[str] = []  # files that could not be written (a full disk...)
     rows = measure_work_precision(problems, methods, steps, progress=progress)
     adaptive_md = None
     if not args.no_adaptive:
@@ -110,19 +136,22 @@ def run(args: argparse.Namespace) -> int:
                     flush=True,
                 )
 
-        adaptive_md = adaptive_section(
-            Path(args.out) if args.out else None, args.quick, progress=adaptive_progress
-        )
+        try:
+            adaptive_md = adaptive_section(out, args.quick, progress=adaptive_progress)
+        except OSError as exc:
+            not_written.append(f"the adaptive section's files ({exc})")
     from fode.reproduce.bench import headline, headline_markdown, scaling, scaling_markdown
 
     scale = None if args.quick else scaling()
     head = None if (args.quick or not peers) else headline()
     total = time.perf_counter() - start
 
-    if args.out:
-        out = Path(args.out)
-        write_rows(rows, out, "bench")
-        plot_work_precision(rows, out / "bench.png")
+    if out is not None:
+        try:
+            write_rows(rows, out, "bench")
+            plot_work_precision(rows, out / "bench.png")
+        except OSError as exc:
+            not_written.append(f"bench.csv/json/png ({exc})")
 
     if args.json:
         payload = {
@@ -136,10 +165,13 @@ def run(args: argparse.Namespace) -> int:
             "adaptive_markdown": adaptive_md,
             "seconds": total,
         }
-        if args.out:
-            (Path(args.out) / "bench_full.json").write_text(json.dumps(payload, indent=1))
+        if out is not None:
+            try:
+                write_json(out / "bench_full.json", payload, indent=1)
+            except OSError as exc:
+                not_written.append(f"bench_full.json ({exc})")
         print(json.dumps(payload, indent=1))
-        return 0
+        return _not_written(not_written, outputs)
 
     print(f"# fode bench ({'quick' if args.quick else 'full'}): N = 2^{low} ... 2^{max_k}")
     print()
@@ -168,4 +200,14 @@ def run(args: argparse.Namespace) -> int:
         print(scaling_markdown(scale))
     print()
     print(f"Total time: {total:.1f} s.")
-    return 0
+    return _not_written(not_written, outputs)
+
+
+def _not_written(not_written: list[str], outputs) -> int:
+    """0, or 1 with the files that were not written named (and the manifest marked so)."""
+    if not not_written:
+        return 0
+    print(f"fode bench: error: not written: {'; '.join(not_written)}", file=sys.stderr)
+    if outputs is not None:
+        outputs.finish(False, "write-failed", "not written: " + "; ".join(not_written))
+    return 1

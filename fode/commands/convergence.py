@@ -216,6 +216,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"fode convergence: error: {message}", file=sys.stderr)
         return status
 
+    from fode.outputs import OutputPathError, OutputSet, announce, check_output_dir, write_text
+
+    try:
+        out = check_output_dir(args.out, "--out")
+    except OutputPathError as exc:
+        return fail(str(exc))
     try:
         prob, name = load_problem(args.problem)
     except UserProblemError as exc:
@@ -227,8 +233,11 @@ def run(args: argparse.Namespace) -> int:
             f"--methods: unknown method(s) {', '.join(bad)}; choose from {', '.join(METHODS)} or 'all'"
         )
     reference = None if args.reference.strip() == "auto" else [r.strip() for r in args.reference.split(",")]
+    stem = re.sub(r"[^\w.-]+", "_", name) or "convergence"
+    outputs = OutputSet(out, stem, [f"{stem}.csv", f"{stem}.png", f"{stem}.md"])
     try:
         steps = _steps(args)
+        outputs.begin()  # an earlier study's files of this name are gone before this one runs
         study = convergence(
             prob,
             methods=methods,
@@ -242,22 +251,40 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         message = str(exc)
         flag = next((f for name, f in _FLAGS if message.startswith(name)), None)
+        _finish(outputs, "failed", message)
         return fail(f"{flag}: {message}" if flag else message)
     except RuntimeError as exc:
+        _finish(outputs, "failed", str(exc))
         return fail(f"a run failed: {exc}", status=1)
+    except OSError as exc:
+        return fail(f"{out}: {exc}", status=1)
+    except KeyboardInterrupt:
+        _finish(outputs, "interrupted", "interrupted (Ctrl-C) during the study")
+        return fail("interrupted before the study finished; nothing but the manifest was written", 130)
     assert isinstance(study, ConvergenceStudy) and all(isinstance(t, ConvergenceTable) for t in study)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    stem = re.sub(r"[^\w.-]+", "_", name) or "convergence"
-    csv_path = study.write_csv(out / f"{stem}.csv")
-    png_path = plot_convergence(study.tables, out / f"{stem}.png", title=name)
     text = (
         f"# Convergence study: {name}\n\n"
         f"Problem from `{args.problem}`; N = {', '.join(map(str, steps))}.\n\n"
         f"{study.summary_markdown()}\n\n{study.to_markdown()}\n"
     )
-    md_path = out / f"{stem}.md"
-    md_path.write_text(text)
     print(text)
-    print(f"wrote {csv_path}, {png_path}, {md_path}")
+    try:
+        with outputs:
+            study.write_csv(out / f"{stem}.csv")
+            plot_convergence(study.tables, out / f"{stem}.png", title=name)
+            write_text(out / f"{stem}.md", text)
+    except OSError as exc:
+        _finish(outputs, "write-failed", str(exc))
+        written = ", ".join(str(p) for p in outputs.files) or "nothing"
+        return fail(f"the study's files were not all written ({exc}); written: {written}", status=1)
+    outputs.finish(complete=True)
+    announce("fode convergence", [*outputs.files, outputs.manifest])
     return 0
+
+
+def _finish(outputs, status: str, reason: str) -> None:
+    """Mark the output set partial (quietly: on a full disk even the manifest may fail)."""
+    try:
+        outputs.finish(False, status, reason)
+    except OSError:
+        pass

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import sys
 import time
-from pathlib import Path
 
 #: (title, "module:function"), in report order
 SECTIONS: list[tuple[str, str]] = [
@@ -38,35 +38,56 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    from fode.outputs import announce, check_output_dir, output_set, sigterm_as_sigint, write_text
+
+    try:
+        out = check_output_dir(args.out, "--out")
+    except ValueError as exc:
+        print(f"fode report: error: {exc}", file=sys.stderr)
+        return 2
     parts = ["# fode report", ""]
-    failed = 0
+    failed: list[str] = []
     sections = SECTIONS
     if args.only:
         sections = [s for s in SECTIONS if any(w.lower() in s[0].lower() for w in args.only)]
-    for i, (title, target) in enumerate(sections, 1):
-        print(f"[{i}/{len(sections)}] {title} ...", flush=True)
-        start = time.perf_counter()
-        module_name, func_name = target.split(":")
-        try:
-            func = getattr(importlib.import_module(module_name), func_name)
-            body = func(out, args.quick)
-            if isinstance(body, tuple):  # (markdown, passed): a section with checks
-                body, passed = body
-                if not passed:
-                    failed += 1
-                    print("    FAILED: some of its checks did not pass", flush=True)
-        except Exception as exc:  # a failed section is reported, and the exit status says so
-            failed += 1
-            body = f"**This section failed:** `{type(exc).__name__}: {exc}`"
-            print(f"    FAILED: {type(exc).__name__}: {exc}", flush=True)
-        elapsed = time.perf_counter() - start
-        print(f"    done in {elapsed:.1f} s", flush=True)
-        parts += [f"## {title}", "", body.strip(), "", f"_Section time: {elapsed:.1f} s._", ""]
-    if failed:
-        parts.insert(2, f"**{failed} section(s) failed; see each section.**\n")
-    index = out / "index.md"
-    index.write_text("\n".join(parts))
-    print(f"report written to {index}")
+    try:
+        # index.manifest.json is written last: every file of the report with its SHA-256
+        with sigterm_as_sigint(), output_set(out, "index", ["index.md"]) as outputs:
+            assert outputs is not None
+            for i, (title, target) in enumerate(sections, 1):
+                print(f"[{i}/{len(sections)}] {title} ...", flush=True)
+                start = time.perf_counter()
+                module_name, func_name = target.split(":")
+                try:
+                    func = getattr(importlib.import_module(module_name), func_name)
+                    body = func(out, args.quick)
+                    if isinstance(body, tuple):  # (markdown, passed): a section with checks
+                        body, passed = body
+                        if not passed:
+                            failed.append(title)
+                            print("    FAILED: some of its checks did not pass", flush=True)
+                except Exception as exc:  # a failed section is reported, and the exit status says so
+                    failed.append(title)
+                    body = f"**This section failed:** `{type(exc).__name__}: {exc}`"
+                    print(f"    FAILED: {type(exc).__name__}: {exc}", flush=True)
+                elapsed = time.perf_counter() - start
+                print(f"    done in {elapsed:.1f} s", flush=True)
+                parts += [f"## {title}", "", body.strip(), "", f"_Section time: {elapsed:.1f} s._", ""]
+            if failed:
+                parts.insert(2, f"**{len(failed)} section(s) failed; see each section.**\n")
+            index = out / "index.md"
+            try:
+                write_text(index, "\n".join(parts))
+            except OSError as exc:
+                print(f"fode report: error: {index} was not written ({exc})", file=sys.stderr)
+                failed.append("index.md")
+            if failed:
+                outputs.finish(False, "incomplete", f"failed: {', '.join(failed)}")
+    except KeyboardInterrupt:
+        print(
+            f"fode report: interrupted; {out / 'index.manifest.json'} marks the report partial",
+            file=sys.stderr,
+        )
+        return 130
+    announce("fode report", [*outputs.files, outputs.manifest])
     return 1 if failed else 0

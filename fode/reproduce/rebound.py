@@ -11,12 +11,13 @@ the linear one as a function of alpha, for k, c of almost equal magnitude and th
 from __future__ import annotations
 
 import csv
-import json
 import math
 import time
 from pathlib import Path
 
 import numpy as np
+
+from fode.outputs import atomic_write, save_figure, write_json
 
 #: the paper's particle and contact (Figs. 3-4): m = 0.0042 kg, k = 5000 N/m, c = 0.4 kg/s
 MASS, K, C, V = 0.0042, 5000.0, 0.4, 0.2
@@ -96,7 +97,7 @@ def _loops(out_dir: Path, steps: int) -> str:
     ax.set_title(f"force-overlap loops, m = {MASS} kg, v = {V} m/s")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out_dir / "rebound_loops.png", dpi=110)
+    save_figure(fig, out_dir / "rebound_loops.png", dpi=110)
     plt.close(fig)
     return "\n".join(lines)
 
@@ -302,7 +303,7 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
     )
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out_dir / "fig2_falling_particle.png", dpi=110)
+    save_figure(fig, out_dir / "fig2_falling_particle.png", dpi=110)
     plt.close(fig)
     # (b) misfit against alpha
     fig, ax = plt.subplots(figsize=(7.5, 5))
@@ -328,7 +329,7 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
     ax.legend(fontsize=7.5, loc="lower left")
     ax.grid(True, which="both", alpha=0.25)
     fig.tight_layout()
-    fig.savefig(out_dir / "fig2b_misfit.png", dpi=110)
+    save_figure(fig, out_dir / "fig2b_misfit.png", dpi=110)
     plt.close(fig)
 
     info = {
@@ -338,7 +339,7 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
         "max_steps": max_steps,
         "pairs": [{"k": k, "c": c, **r} for (k, c), r in res.items()],
     }
-    (out_dir / "fig2_fit.json").write_text(json.dumps(info, indent=2))
+    write_json(out_dir / "fig2_fit.json", info, indent=2)
     rows = [
         "| k (N/m) | c (kg/s) | zeta = c / (2 sqrt(k m)) | alpha at minimum | misfit at minimum | "
         "misfit at 0.065 | misfit at 0.7 | orders that failed |",
@@ -385,7 +386,7 @@ def report_section(out_dir: Path, quick: bool) -> str:
     alphas = [0.1, 0.3] if quick else [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5, 0.6]
     steps = 300 if quick else 2000
     rows = alpha_table(alphas, steps)
-    with open(out_dir / "rebound_alpha.csv", "w", newline="") as fh:
+    with atomic_write(out_dir / "rebound_alpha.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
@@ -421,7 +422,7 @@ def report_section(out_dir: Path, quick: bool) -> str:
     a2.set_ylabel("contact time (ms)")
     fig.suptitle(f"fractional contact, k = {K:g} N/m, c = {C:g} kg/s, m = {MASS} kg, v = {V} m/s")
     fig.tight_layout()
-    fig.savefig(out_dir / "rebound_alpha.png", dpi=110)
+    save_figure(fig, out_dir / "rebound_alpha.png", dpi=110)
     plt.close(fig)
 
     table = [

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fode.outputs import save_figure
 from fode.scenes import paper
 from fode.scenes.sweep import run_sweep, write_results
 
@@ -168,7 +169,7 @@ def _plot_1d(rows, title, path, labels, plate: bool = True):
     )
     fig.suptitle(title, fontsize=9)
     fig.tight_layout(rect=(0, 0, 1 - 2.1 / fig.get_figwidth(), 1))
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -298,7 +299,7 @@ def _plot_fig5(row: dict, path: Path) -> None:
         fontsize=9,
     )
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -408,7 +409,7 @@ def fig6(
         "Fig. 6: four discs in 2-D, disc 1 at (0, -0.4) m/s onto three at rest, no gravity", fontsize=9
     )
     fig.tight_layout(rect=(0, 0, 1 - 1.9 / fig.get_figwidth(), 1))
-    fig.savefig(out_dir / "fig6_planar.png", dpi=110)
+    save_figure(fig, out_dir / "fig6_planar.png", dpi=110)
     plt.close(fig)
     summary = [
         {k: v for k, v in r.items() if k not in ("t", "x", "contacts", "radii", "v_final")}
@@ -701,7 +702,7 @@ def fig7(
     ax2.set_title("(b) order alpha'(np) giving the event-driven ratio", fontsize=9)
     _plain_log_ticks(ax, ax2)
     fig.tight_layout()
-    fig.savefig(out_dir / "fig7_energy_ratio.png", dpi=110)
+    save_figure(fig, out_dir / "fig7_energy_ratio.png", dpi=110)
     plt.close(fig)
     sims = rows + fitted
     cost = sum(r["wall_time_s"] for r in sims)

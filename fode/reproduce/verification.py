@@ -12,7 +12,6 @@ The EOC rule (floor, judged points, bands per method, cancellation exemptions) i
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Iterable, Sequence
@@ -21,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from fode.outputs import save_figure, write_json
 from fode.verification.eoc_rule import ERROR_FLOOR, LOWER_BAND, UPPER_BAND, judge_eoc
 
 __all__ = [
@@ -406,7 +406,7 @@ def plot_eoc(eoc: dict, path: Path) -> Path:
         ax.set_visible(False)
     fig.suptitle("fode: error at T vs N (legend: measured EOC / theory)", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
     return path
 
@@ -415,7 +415,7 @@ def write_report(results: dict, out_dir: Path) -> str:
     """Write ``verification.json`` and ``verification_eoc.png`` into ``out_dir``; return Markdown."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "verification.json").write_text(json.dumps(to_jsonable(results), indent=1))
+    write_json(out_dir / "verification.json", to_jsonable(results), indent=1)
     png = plot_eoc(results["eoc"], out_dir / "verification_eoc.png")
     ml, sym, ex, eoc = (results[k] for k in ("ml_accuracy", "symbolic", "exact_solutions", "eoc"))
     parts = [

@@ -39,6 +39,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from fode.outputs import atomic_write
+
 __all__ = [
     "ConvergenceTable",
     "ConvergenceStudy",
@@ -479,7 +481,7 @@ class ConvergenceStudy:
             if rows
             else ["problem", "method", "reference", "norm", "N", "against", "h", "error", "eoc", "seconds"]
         )
-        with path.open("w", newline="") as fh:
+        with atomic_write(path, "w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=keys)
             writer.writeheader()
             for row in rows:

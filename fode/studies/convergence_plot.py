@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fode.outputs import save_figure
 from fode.studies.convergence import ConvergenceTable
 
 __all__ = ["plot_convergence"]
@@ -162,6 +163,6 @@ def plot_convergence(tables: Iterable[ConvergenceTable], path: str | Path, title
         ncol=2 if len(tables) > 3 else 1,
     )
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    save_figure(fig, path, dpi=130)
     plt.close(fig)
     return path

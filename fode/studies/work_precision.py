@@ -11,7 +11,6 @@ each method's work-precision envelope).
 from __future__ import annotations
 
 import csv
-import json
 import math
 import sys
 import time
@@ -24,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from fode.outputs import atomic_write, save_figure, write_json
 from fode.studies.problems import BenchmarkProblem, benchmark_problems
 
 __all__ = [
@@ -290,7 +290,7 @@ def plot_work_precision(rows: Sequence[WorkPrecisionRow], path: Path | str) -> P
         ax.set_visible(False)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -375,12 +375,12 @@ def write_rows(
     out_dir.mkdir(parents=True, exist_ok=True)
     csv_path, json_path = out_dir / f"{stem}.csv", out_dir / f"{stem}.json"
     fields = list(WorkPrecisionRow.__dataclass_fields__)
-    with csv_path.open("w", newline="") as fh:
+    with atomic_write(csv_path, "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=fields)
         writer.writeheader()
         for r in rows:
             writer.writerow(asdict(r))
-    json_path.write_text(json.dumps({"norm": NORM_TEXT, "rows": [asdict(r) for r in rows]}, indent=1))
+    write_json(json_path, {"norm": NORM_TEXT, "rows": [asdict(r) for r in rows]}, indent=1)
     return csv_path, json_path
 
 
@@ -739,7 +739,7 @@ def plot_adaptive(rows: Sequence[AdaptiveRow], path: Path | str) -> Path:
     )
     fig.tight_layout(rect=(0, 0, 0.9, 1))
     path = Path(path)
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)
     return path
 
@@ -751,7 +751,7 @@ def write_adaptive_rows(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{stem}.csv"
-    with path.open("w", newline="") as fh:
+    with atomic_write(path, "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(AdaptiveRow.__dataclass_fields__))
         writer.writeheader()
         for r in rows:
