@@ -97,7 +97,9 @@ def _plain_log_ticks(*axes) -> None:
 
 
 def _sweep(tasks: list[dict], func, workers, scheduler, desc) -> list[dict]:
-    return run_sweep(func, tasks, workers=workers, scheduler=scheduler, progress=True, desc=desc)
+    return run_sweep(
+        func, tasks, workers=workers, scheduler=scheduler, progress=None, desc=desc
+    )  # a bar on a terminal only
 
 
 #: overlap (m) above which a contact counts as loaded in the plots (thick line)
