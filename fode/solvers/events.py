@@ -4,6 +4,18 @@ An event is a callable ``g(t, y)`` with optional attributes ``terminal`` (bool, 
 of occurrences after which to stop) and ``direction`` (> 0: only upward zero crossings,
 < 0: only downward, 0: both).
 
+One specification for every face (:func:`normalize_events`, :class:`EventSet`):
+:func:`fode.solve` and :class:`fode.CaputoStepper` both take ``events`` as
+
+* a scalar function or a list of them, each with its ``terminal``/``direction`` attributes, or
+* one function returning an array of ``k`` values (``k`` events), whose ``direction`` (and
+  ``terminal``) attributes are a scalar or one per value; the stepper also takes the
+  directions as its ``direction=`` argument.
+
+The stepper ends its step at the earliest root of any event (its caller acts there), so it
+reads ``direction`` but not ``terminal``; :meth:`fode.CaputoStepper.advance` stops at every
+event.
+
 Rules (documented so they can be tested):
 
 * a step ``(t_old, t_new]`` holds a root when ``g`` changes sign across it in an allowed
@@ -26,7 +38,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy.optimize import brentq
 
-__all__ = ["EventSpec", "prepare_events", "find_crossings", "locate_root"]
+__all__ = ["EventSpec", "EventSet", "normalize_events", "prepare_events", "find_crossings", "locate_root"]
 
 
 class EventSpec:
@@ -293,3 +305,141 @@ def locate_root(g_of_s: Callable[[float], float], length: float, g_start: float,
     return brentq(
         g_of_s, 0.0, length, xtol=4 * np.finfo(float).eps * length, rtol=4 * np.finfo(float).eps, maxiter=200
     )
+
+
+# ------------------------------------------------------------ one event specification ---
+class EventSet:
+    """Any event specification of fode, in the two forms the drivers use.
+
+    An event specification is either
+
+    * a callable ``g(t, y)`` or a list of them, each returning one real number, with optional
+      ``terminal``/``direction`` attributes (the ``scipy.integrate.solve_ivp`` form), or
+    * one callable ``g(t, y)`` returning an array of ``k`` values (``k`` events), with
+      ``direction`` (and ``terminal``) given as attributes of ``g`` (a scalar or one per
+      value) or, for the stepper, as its ``direction=`` argument.
+
+    :func:`fode.solve` reads it as a list of scalar functions (:meth:`scalar_functions`); the
+    :class:`fode.CaputoStepper` as one vector function with one direction per value
+    (:meth:`vector_function`). Build it with :func:`normalize_events`.
+    """
+
+    def __init__(self, functions: list[Callable] | None, vector: Callable | None, direction) -> None:
+        self._functions = functions
+        self._vector = vector
+        self._direction = direction
+
+    def vector_function(self) -> tuple[Callable, np.ndarray | float]:
+        """``(G, direction)``: ``G(t, y)`` returns every event's value (a 1-D array) and
+        ``direction`` is a scalar or one sign per value (> 0 upward, < 0 downward, 0 both)."""
+        if self._vector is not None:
+            return self._vector, self._direction
+        assert self._functions is not None
+        specs = [EventSpec(g, i) for i, g in enumerate(self._functions)]
+
+        def G(t, y):
+            return np.array([spec(t, y) for spec in specs])
+
+        return G, np.array([spec.direction for spec in specs])
+
+    def scalar_functions(self, t0: float, y0: np.ndarray) -> list[Callable]:
+        """The events as a list of scalar functions with ``terminal``/``direction`` attributes;
+        a vector function is evaluated once at ``(t0, y0)`` to count its values and split into
+        one function per value (they share each evaluation)."""
+        if self._functions is not None:
+            return self._functions
+        g = self._vector
+        assert g is not None
+        try:
+            k = np.atleast_1d(np.asarray(g(t0, np.array(y0, dtype=float)), dtype=float)).size
+        except (TypeError, ValueError):  # not real numbers: EventSpec names the problem
+            return [g]
+        name = getattr(g, "__name__", type(g).__name__)
+        if k == 1 and (self._direction is None or self._direction is getattr(g, "direction", None)):
+            return [g]  # one scalar event: it carries its own attributes
+        d = np.broadcast_to(
+            np.asarray(0.0 if self._direction is None else self._direction, dtype=float), (k,)
+        )
+        term = np.broadcast_to(np.asarray(getattr(g, "terminal", False), dtype=object), (k,))
+        cache: dict = {}
+
+        def values(t, y):
+            key = (t, y.tobytes())
+            if cache.get("key") != key:
+                v = np.atleast_1d(np.asarray(g(t, y), dtype=float))
+                if v.shape != (k,):
+                    raise ValueError(
+                        f"events {name}(t, y) must return {k} values, got shape {v.shape} at t = {t:g}"
+                    )
+                cache["key"], cache["v"] = key, v
+            return cache["v"]
+
+        out = []
+        for i in range(k):
+
+            def gi(t, y, i=i):
+                return float(values(t, y)[i])
+
+            gi.__name__ = f"{name}[{i}]"
+            gi.terminal = term[i].item() if hasattr(term[i], "item") else term[i]  # type: ignore[attr-defined]
+            gi.direction = float(d[i])  # type: ignore[attr-defined]
+            out.append(gi)
+        return out
+
+
+def normalize_events(events, direction=None) -> EventSet | None:
+    """The :class:`EventSet` of an event specification (``None`` for none).
+
+    Parameters
+    ----------
+    events : callable, list of callables, or None
+        Scalar functions with ``terminal``/``direction`` attributes, or one function returning
+        an array of values (see :class:`EventSet`).
+    direction : float or array_like, optional
+        The directions of a single (vector) function, instead of its ``direction`` attribute;
+        not with a list (each function there carries its own).
+
+    Raises
+    ------
+    ValueError
+        If ``events`` is neither a callable nor a list of callables (naming the first bad
+        entry), or ``direction`` is given with a list or is not finite.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from fode.solvers.events import normalize_events
+    >>> def low(t, y): return y[0] - 0.5
+    >>> low.direction = -1
+    >>> G, d = normalize_events([low, lambda t, y: t - 2.0]).vector_function()
+    >>> G(0.0, np.array([1.0])).tolist(), d.tolist()
+    ([0.5, -2.0], [-1.0, 0.0])
+    >>> gs = normalize_events(lambda t, y: y - 0.5, direction=[1, -1]).scalar_functions(0.0, np.array([1.0, 0.0]))
+    >>> [(g.__name__, g.direction, g(0.0, np.array([1.0, 0.0]))) for g in gs]
+    [('<lambda>[0]', 1.0, 0.5), ('<lambda>[1]', -1.0, -0.5)]
+    """
+    if events is None:
+        return None
+    if direction is not None:
+        d = np.asarray(direction, dtype=float)
+        if not np.all(np.isfinite(d)) or d.ndim > 1:
+            raise ValueError(f"direction must be a finite number or a 1-D array of them, got {direction!r}")
+    if callable(events):
+        if direction is None:
+            direction = getattr(events, "direction", None)
+        return EventSet(None, events, direction)
+    try:
+        functions = list(events)
+    except TypeError:
+        raise ValueError(
+            f"events must be a callable g(t, y) or a list of them, got {type(events).__name__}"
+        ) from None
+    if direction is not None:
+        raise ValueError(
+            "direction= is for one vector event function; a list of event functions carries "
+            "each function's direction as its attribute"
+        )
+    for i, g in enumerate(functions):
+        if not callable(g):
+            raise ValueError(f"events[{i}] must be a callable g(t, y)")
+    return EventSet(functions, None, None)

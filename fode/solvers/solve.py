@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from .events import EventSpec, find_crossings, locate_root, prepare_events
+from .events import EventSpec, find_crossings, locate_root, normalize_events, prepare_events
 from .problem import check_fun_output, validate_problem
 from .result import FodeResult
 from .tolerances import check_adaptive_span, validate_tolerances
@@ -124,8 +124,10 @@ def solve(
         the trapezoidal rule leaves oscillating).
     events : callable or list of callables, optional
         ``g(t, y)`` with optional ``terminal`` and ``direction`` attributes, as in
-        ``scipy.integrate.solve_ivp`` (see :mod:`fode.solvers.events`); ``g`` returns a real
-        number or an array of one element.
+        ``scipy.integrate.solve_ivp``, returning a real number (or an array of one element);
+        or one function returning an array of ``k`` values (``k`` events, ``terminal`` and
+        ``direction`` attributes a scalar or one per value), the stepper's form. One
+        specification for both faces: :func:`fode.solvers.events.normalize_events`.
     block : int, optional
         Size of the directly summed history blocks of a uniform run (a power of two, default
         64; tuning only). An adaptive run has no such blocks: ``block`` with it is an error.
@@ -164,6 +166,10 @@ def solve(
             f"unknown option(s) {', '.join(sorted(unknown))} for method {method!r} (allowed: {allowed})"
         )
     from .adaptive import DEFAULT_ATOL, DEFAULT_RTOL, adaptive_requested, solve_adaptive
+
+    event_set = normalize_events(events)
+    if event_set is not None:  # a vector function becomes one scalar function per value
+        events = event_set.scalar_functions(prob.t0, prob.y0[0].copy())
 
     if adaptive_requested(method, h, n_steps, rtol, atol, first_step, max_step, t_eval):
         if block is not None:

@@ -105,6 +105,7 @@ from scipy.optimize import brentq
 from scipy.special import gamma as _gamma
 
 from .caputo_memory import CaputoMemory
+from .events import normalize_events
 from .newton import NewtonStats, solve_implicit_stage
 from .problem import validate_orders
 from .step_control import (
@@ -168,6 +169,17 @@ class StepReport:
         """Deprecated alias of :attr:`nrejected`."""
         _deprecated("StepReport.n_rejected", "StepReport.nrejected")
         return self.nrejected
+
+
+def _vector_events(events, direction):
+    """``(G, direction)``: the stepper's form of any event specification (``(None, 0)`` for
+    none), by :func:`.events.normalize_events`."""
+    if events is None:
+        return None, 0
+    spec = normalize_events(events, direction)
+    assert spec is not None
+    G, d = spec.vector_function()
+    return G, 0 if d is None else d
 
 
 class StepAttempt:
@@ -582,11 +594,15 @@ class CaputoStepper:
         self._last = None
 
     # ------------------------------------------------------------------- stepping ---
-    def step(self, h: float, events: Callable | None = None, direction=0) -> StepReport:
+    def step(self, h: float, events=None, direction=None) -> StepReport:
         """Advance by ``h``, or to the earliest root of ``events(t, y)`` inside the step.
 
-        ``events`` returns a 1-D array (any length, fixed during the step); ``direction``
-        (scalar or per event) keeps only upward (> 0) or downward (< 0) crossings. A root is
+        ``events`` is any fode event specification (:func:`.events.normalize_events`): one
+        function returning a 1-D array (any length, fixed during the step), or scalar functions
+        ``g(t, y)`` (one or a list) with ``direction`` attributes as for :func:`fode.solve`
+        (``terminal`` is not read: every event ends the step). ``direction`` (scalar or per
+        value of a vector function; default its ``direction`` attribute, else 0) keeps only
+        upward (> 0) or downward (< 0) crossings. A root is
         located with Brent's method on re-taken steps and the step ends just past it (the
         event function has changed sign, or is zero, at the new time). Events whose value is
         exactly zero at the start of the step do not fire.
@@ -597,6 +613,7 @@ class CaputoStepper:
         if self.status < 0:
             return StepReport(self.t, 0.0, status=self.status, message=self.message)
         nfev0 = self.nfev
+        events, direction = _vector_events(events, direction)
         self._ensure_f()
         with np.errstate(over="ignore", invalid="ignore"):
             att = self._propose(h)
@@ -681,8 +698,8 @@ class CaputoStepper:
         *,
         rtol: float = 1e-6,
         atol=1e-9,
-        events: Callable | None = None,
-        direction=0,
+        events=None,
+        direction=None,
         first_step: float | None = None,
         max_step: float = math.inf,
         max_steps: int | None = None,
@@ -717,6 +734,7 @@ class CaputoStepper:
         if max_steps is not None and not (int(max_steps) == max_steps and max_steps >= 1):
             raise ValueError(f"max_steps must be an integer >= 1, got {max_steps!r}")
         rtol_f, atol_a = validate_tolerances(rtol, atol, self.y.size)
+        events, direction = _vector_events(events, direction)
         t_start = self.t
         n0, nrej, nfev0 = self.nsteps, 0, self.nfev
         fired = np.empty(0, dtype=int)
@@ -757,8 +775,8 @@ class CaputoStepper:
         *,
         rtol: float = 1e-6,
         atol=1e-9,
-        events: Callable | None = None,
-        direction=0,
+        events=None,
+        direction=None,
         max_step: float = math.inf,
     ) -> StepReport:
         """One error-controlled step (at most to ``t_limit``), as one step of :meth:`advance`.
@@ -770,6 +788,7 @@ class CaputoStepper:
         if not math.isfinite(t_limit) or t_limit <= self.t:
             raise ValueError(f"t_limit must be finite and > the current time {self.t!r}, got {t_limit!r}")
         rtol_f, atol_a = validate_tolerances(rtol, atol, self.y.size)
+        events, direction = _vector_events(events, direction)
         if self.status < 0:
             return StepReport(self.t, 0.0, status=self.status, message=self.message)
         t_old, nfev0 = self.t, self.nfev
