@@ -149,9 +149,11 @@ def test_manifest_tells_complete_from_partial_and_stale(tmp_path):
     (out / "run.csv").write_text("a\n2\n")  # changed afterwards: no longer this run's file
     check = check_manifest(first.manifest)
     assert not check.complete and "differs" in check.problems[0]
+    (out / ".run.csv.x1y2z3.tmp").write_text("a\n")  # what a SIGKILL mid-write leaves
     second = OutputSet(out, "run", expected=["run.json", "run.csv"])
     second.begin()  # the earlier run's files can no longer pass for this run's
     assert not (out / "run.json").exists() and not (out / "run.csv").exists()
+    assert _no_temporaries(out)
     with second:
         write_text(out / "run.json", "{}")
     second.finish(complete=True)  # run.csv was never written: not complete

@@ -680,13 +680,20 @@ def _report(args, res, scene, t_end, stem, out, plot, outputs, tracker) -> int:
     if outputs is not None:
         with outputs:
             written, failures, stopped = _write_all(jobs)
+        if stopped:  # name the files actually missing (a job may write two files)
+            failures = [str(out / n) for n in output_names(stem) if out / n not in outputs.files]
+            failures += [str(plot)] if plot is not None and plot not in written else []
     else:
         written, failures, stopped = _write_all(jobs)
     manifest = None
     if outputs is not None:
         if stopped or interrupted:
             status = "interrupted"
-            where = "while writing the output" if stopped and not interrupted else "before the end time"
+            where = {
+                (True, False): "while writing the output",
+                (False, True): "before the end time",
+                (True, True): "before the end time, and again while writing the output",
+            }[(stopped, interrupted)]
             reason = f"interrupted (Ctrl-C or SIGTERM) {where}; " + (data["summary"].get("message") or "")
             if failures:
                 reason += "; not written: " + ", ".join(failures)
