@@ -2,7 +2,8 @@
 
 The README is the single source of the reproduction table and the measured figures; the
 docs show the same text. Only the Markdown the README uses is handled: paragraphs, ``-``
-lists (nested by two spaces), pipe tables, inline code and fenced code blocks.
+lists (nested by two spaces), pipe tables, inline code, fenced code blocks and one-line
+HTML comments (dropped).
 """
 
 from __future__ import annotations
@@ -50,6 +51,10 @@ def markdown_to_rst(lines: list[str]) -> str:
     i, prev_indent = 0, None
     while i < len(lines):
         line = lines[i]
+        # a one-line HTML comment (the reproduction table's markers): not shown
+        if line.strip().startswith("<!--") and line.strip().endswith("-->"):
+            i += 1
+            continue
         if line.startswith("|"):
             j = i
             while j < len(lines) and lines[j].startswith("|"):

@@ -7,7 +7,8 @@ fit ranges, and the ratios that the paper's alpha' = A np^0.468 would give.
                                            [--out DIR] [--workers N]
 
 Each match is Brent's method on alpha in [0.001, 0.4] (below the critical order 0.4009, above
-which a binary contact never releases); every run goes on until its energy ratio is final
+which one unloaded contact never releases under overlap release; with --release force the
+search goes to 0.9); every run goes on until its energy ratio is final
 (fode.scenes.paper.SettledRatio) and a match that needs a run that is not final is reported
 as such. Each matched order is re-run at twice the steps per contact (or at rtol/10 with
 --rtol): the two ratios show the step convergence. Writes fig7_order_matching.csv/json into DIR (default fode-examples/).
@@ -38,6 +39,12 @@ def main() -> None:
         default=None,
         help="error-controlled runs at this tolerance instead of fixed steps (check runs at rtol/10)",
     )
+    p.add_argument(
+        "--release",
+        choices=("overlap", "force"),
+        default="overlap",
+        help="contact release criterion: overlap (the paper's; orders searched up to 0.4) or force (up to 0.9)",
+    )
     add_out(p)
     add_executor_arguments(p)
     args = p.parse_args()
@@ -49,10 +56,12 @@ def main() -> None:
         rtol=args.rtol,
         workers=args.workers,
         scheduler=args.scheduler,
+        release=args.release,
     )
     print("alpha'(np) matching the event-driven energy ratio")
     print(summary)
-    report_written(out, ["fig7_order_matching.csv", "fig7_order_matching.json"])
+    stem = "fig7_order_matching" + ("" if args.release == "overlap" else f"_{args.release}")
+    report_written(out, [f"{stem}.csv", f"{stem}.json"])
 
 
 if __name__ == "__main__":

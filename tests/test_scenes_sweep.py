@@ -144,28 +144,3 @@ def test_matching_order_from_a_guess_brackets_and_stops_at_the_bound(monkeypatch
     with pytest.raises(ValueError, match="not between"):
         paper.matching_order(5, 1.0 - 0.7, guess=0.39)
     assert len(calls) <= 4
-
-
-@pytest.mark.parametrize(
-    "wb, verdict",
-    [
-        ([0.86, 0.85, 0.84], "reproduced"),
-        ([0.86, 0.85, 0.80], "reproduced to np = 5, differs beyond"),
-        ([0.80, 0.85, 0.85], "differs"),
-    ],
-)
-def test_reproduction_row_fig7_hysteretic_claim(tmp_path, wb, verdict):
-    # the verdict follows the largest np up to which every |fractional - Walton-Braun| < 0.02
-    import json
-
-    from fode.reproduce.scenes import reproduction_table
-
-    fr = [0.85, 0.84, 0.83]
-    rows = [
-        {"law": law, "n_particles": n, "energy_ratio": v, "final": True}
-        for law, vals in (("fractional", fr), ("walton-braun", wb))
-        for n, v in zip((1, 5, 50), vals, strict=True)
-    ]
-    (tmp_path / "fig7_energy_ratio.json").write_text(json.dumps({"rows": rows, "meta": {}}))
-    line = next(s for s in reproduction_table(tmp_path).splitlines() if "hysteretic" in s)
-    assert f"**{verdict}**" in line

@@ -149,7 +149,7 @@ def _bench(args: argparse.Namespace, out: Path | None, outputs) -> int:
     if out is not None:
         try:
             write_rows(rows, out, "bench")
-            plot_work_precision(rows, out / "bench.png")
+            plot_work_precision(rows, out / "bench.png", {p.name: p.description for p in problems})
         except OSError as exc:
             not_written.append(f"bench.csv/json/png ({exc})")
 

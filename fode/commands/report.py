@@ -18,6 +18,7 @@ SECTIONS: list[tuple[str, str]] = [
     ("Verification", "fode.reproduce.verification:report_section"),
     ("Single-contact rebound", "fode.reproduce.rebound:report_section"),
     ("Multiparticle scenes (paper Figs. 3-7)", "fode.reproduce.scenes:report_section"),
+    ("Reproducing the paper", "fode.reproduce.table:report_section"),
 ]
 
 

@@ -242,10 +242,10 @@ def _fig2_verdict(res: dict) -> str:
         f"magnitude in SI units) the linear contact of this particle is strongly overdamped "
         f"(zeta = c / (2 sqrt(k m)) >> 1), the particle does not rebound, and the fractional misfit "
         f"falls with alpha towards the dashpot end (alpha = 1): its minimum is at alpha = {mins}; at the "
-        f"paper's 0.7 it is {at07} of the drop height, with no minimum or kink there. alpha = 0.7 is "
-        "therefore not identifiable from a trajectory: any order above about 0.3 agrees to a few per "
-        "cent, the best order is the dashpot end, and the level of agreement depends on the pair "
-        "(the paper gives no k, c)."
+        f"paper's 0.7 it is {at07} of the drop height, with no minimum or kink there. For the pairs "
+        "tried (k = c = " + ", ".join(f"{k:g}" for k, _ in near) + f" at m = {MASS} kg, all overdamped) "
+        "alpha = 0.7 is therefore not found: the best order is the dashpot end. The paper gives no k, c "
+        "for Fig. 2(b); an underdamped pair of almost equal magnitude at another mass is not covered here."
     )
 
 
@@ -305,8 +305,8 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
     fig.tight_layout()
     save_figure(fig, out_dir / "fig2_falling_particle.png", dpi=110)
     plt.close(fig)
-    # (b) misfit against alpha
-    fig, ax = plt.subplots(figsize=(7.5, 5))
+    # (b) misfit against alpha, and the trajectories at the paper's 0.7 for one k = c pair
+    fig, (ax, axt) = plt.subplots(1, 2, figsize=(13.0, 5.0), gridspec_kw={"width_ratios": [1.1, 1.0]})
     for (k, c), r in res.items():
         (line,) = ax.semilogy(
             r["alpha"],
@@ -328,12 +328,47 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
     ax.set_xlim(-0.02, 1.02)
     ax.legend(fontsize=7.5, loc="lower left")
     ax.grid(True, which="both", alpha=0.25)
+    near = [p for p in res if p != (K, C)]
+    kb, cb = near[len(near) // 2]
+    axt.plot(
+        grid,
+        linear_drop_gap(kb, cb, MASS, GAP0, V0, GRAVITY, grid) * 1e3,
+        "-",
+        lw=1.6,
+        label="linear, Eq. 14",
+    )
+    for a, st in sorted({0.7: "--", res[(kb, cb)]["alpha_min"]: ":"}.items()):
+        if a >= 1.0:
+            gap_a = linear_drop_gap(0.0, cb, MASS, GAP0, V0, GRAVITY, grid)
+            t_a = grid
+        else:
+            tr = bouncing_trajectory(
+                Fractional(kb, cb, a), MASS, GAP0, V0, GRAVITY, t_end=t_end, steps=steps, max_steps=max_steps
+            )
+            t_a, gap_a = tr.t, tr.gap
+        axt.plot(
+            t_a,
+            np.asarray(gap_a) * 1e3,
+            st,
+            lw=1.3,
+            label=f"fractional, Eq. 15, alpha = {a:g}" + (" (paper)" if a == 0.7 else " (misfit minimum)"),
+        )
+    axt.axhline(0, color="0.5", lw=0.8, label="plate")
+    axt.set_xlabel("time t (s)")
+    axt.set_ylabel("height of the lowest point x - r (mm)")
+    axt.set_title(f"trajectories for k = {kb:g} N/m, c = {cb:g} kg/s (overdamped: no rebound)", fontsize=10)
+    axt.legend(fontsize=7.5)
+    axt.grid(True, alpha=0.25)
     fig.tight_layout()
     save_figure(fig, out_dir / "fig2b_misfit.png", dpi=110)
     plt.close(fig)
 
+    from fode.contact.laws import LinearSpringDashpot
+
     info = {
         "cpu_s": cpu,
+        "mass": MASS,
+        "restitution_matched_alpha": restitution_matched_alpha(LinearSpringDashpot(K, C).restitution(MASS)),
         "t_end": t_end,
         "steps": steps,
         "max_steps": max_steps,

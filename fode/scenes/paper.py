@@ -174,8 +174,10 @@ def column_scene(
     alpha: float | None = None,
     A: float | None = None,
     b: float | None = None,
+    release: str = "overlap",
 ) -> Scene:
-    """Fig. 7: ``n_particles`` touching beads at -0.5 m/s, the lowest touching the plate."""
+    """Fig. 7: ``n_particles`` touching beads at -0.5 m/s, the lowest touching the plate;
+    ``release``: the contacts' release criterion (:class:`fode.scenes.Scene`)."""
     if int(n_particles) != n_particles or n_particles < 1:
         raise ValueError(f"n_particles must be an integer >= 1, got {n_particles!r}")
     r, m, v = FIG7["radius"], FIG7["mass"], FIG7["velocity"]
@@ -187,6 +189,7 @@ def column_scene(
         plates=[Plate([0.0], [1.0], "bottom")],
         plate_law=pw,
         name=f"column np={n_particles} {law}",
+        release=release,
         meta={"figure": 7, "law": law, "np": int(n_particles), "alpha": alpha, "A": A, "b": b},
     )
 
@@ -254,6 +257,7 @@ def fig7_point(
     steps_per_contact: int = 50,
     tol: float = RATIO_TOL,
     rtol: float | None = None,
+    release: str = "overlap",
 ) -> dict:
     """One point of Fig. 7: the energy ratio (final / initial kinetic energy) of the column
     of ``n_particles`` for ``law`` in :data:`FIG7_LAWS` or ``"event-driven"``.
@@ -263,7 +267,8 @@ def fig7_point(
     ``40 np + 100`` contact times. ``final`` says whether it was reached and ``finality``
     how ("separated", "settled", or why not); a ratio that is not final must not be used as
     a Fig. 7 value. ``rtol``: error-controlled steps (:func:`fode.scenes.simulate.simulate`)
-    instead of ``steps_per_contact``. Module-level (picklable) so that :func:`fode.scenes.sweep.run_sweep` can
+    instead of ``steps_per_contact``. ``release``: the contacts' release criterion ("overlap",
+    the paper's, or "force"; the event-driven reference has none). Module-level (picklable) so that :func:`fode.scenes.sweep.run_sweep` can
     farm it out."""
     import time
 
@@ -286,7 +291,7 @@ def fig7_point(
             "collapse": res.collapse_time is not None,
             "wall_time_s": time.perf_counter() - start,
         }
-    scene = column_scene(n, law, alpha=alpha, A=A, b=b)
+    scene = column_scene(n, law, alpha=alpha, A=A, b=b, release=release)
     tc = FIG7["contact_time"]
     settle = SettledRatio(scene.kinetic_energy(), scene.masses, column_time(n), tol)
     res = simulate(
@@ -349,17 +354,27 @@ def matching_order(
     steps_per_contact: int = 40,
     guess: float | None = None,
     rtol: float | None = None,
+    release: str = "overlap",
 ) -> float:
     """The fixed order alpha' for which the fractional column of ``n_particles`` has the
     energy ratio ``target_ratio`` (Brent's method on alpha in [lo, hi]; the ratio falls as
     alpha grows). ``guess``: start from a bracket around it (e.g. the neighbour's match).
-    ``rtol``: error-controlled runs instead of ``steps_per_contact`` (:func:`fig7_point`).
+    ``rtol``: error-controlled runs instead of ``steps_per_contact``; ``release``: the
+    contacts' release criterion (:func:`fig7_point`; with "force" orders above the critical
+    order 0.4009 release too, so ``hi`` may go up to 1).
     Raises ValueError when the target is outside the bracket, :class:`NotFinal` when a run
     on the way is not final (failed, or still changing at its cap)."""
     from scipy.optimize import brentq
 
     def f(a: float) -> float:
-        row = fig7_point("fractional", n_particles, alpha=a, steps_per_contact=steps_per_contact, rtol=rtol)
+        row = fig7_point(
+            "fractional",
+            n_particles,
+            alpha=a,
+            steps_per_contact=steps_per_contact,
+            rtol=rtol,
+            release=release,
+        )
         if not row["final"]:
             raise NotFinal(f"np = {n_particles}, alpha = {a:.6g}: {row['finality']}")
         return row["energy_ratio"] - target_ratio

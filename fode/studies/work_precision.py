@@ -261,8 +261,11 @@ def ratios_equal_error(
     return out
 
 
-def plot_work_precision(rows: Sequence[WorkPrecisionRow], path: Path | str) -> Path:
-    """Log-log error at T against seconds, one line per method, one panel per problem (PNG)."""
+def plot_work_precision(
+    rows: Sequence[WorkPrecisionRow], path: Path | str, descriptions: dict[str, str] | None = None
+) -> Path:
+    """Log-log error at T against seconds, one line per method, one panel per problem (PNG);
+    ``descriptions``: ``{problem name: equation}`` for the panel titles."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -281,7 +284,7 @@ def plot_work_precision(rows: Sequence[WorkPrecisionRow], path: Path | str) -> P
             )
             style = "--s" if method.startswith("pycaputo") else "-o"
             ax.loglog([p[1] for p in pts], [max(p[2], 1e-17) for p in pts], style, ms=3, label=method)
-        ax.set_title(problem)
+        ax.set_title(_panel_title(problem, descriptions), fontsize=9)
         ax.set_xlabel("wall time [s]")
         ax.set_ylabel("|y_N - y(T)|")
         ax.grid(True, which="both", alpha=0.3)
@@ -412,7 +415,7 @@ def report_section(out_dir: Path, quick: bool) -> str:
         problems, methods, steps, repeats=3 if quick else 5, min_seconds=0.05 if quick else 0.2
     )
     write_rows(rows, out_dir)
-    png = plot_work_precision(rows, out_dir / "work_precision.png")
+    png = plot_work_precision(rows, out_dir / "work_precision.png", {p.name: p.description for p in problems})
     parts = [
         f"Norm: {NORM_TEXT}. Uniform steps h = T/N; wall time best of up to 3-5 runs for short runs.",
         "",
@@ -658,12 +661,20 @@ def proportionality_markdown(rows: Iterable[AdaptiveRow]) -> str:
     return "\n".join(lines)
 
 
-def plot_adaptive(rows: Sequence[AdaptiveRow], path: Path | str) -> Path:
+def _panel_title(problem: str, descriptions: dict[str, str] | None) -> str:
+    """``name: equation`` where the equation is known."""
+    text = (descriptions or {}).get(problem)
+    return f"{problem}: {text}" if text else problem
+
+
+def plot_adaptive(
+    rows: Sequence[AdaptiveRow], path: Path | str, descriptions: dict[str, str] | None = None
+) -> Path:
     """Work-precision of uniform and adaptive runs (PNG): one row of panels per problem, columns
     error-at-T vs seconds, error-at-T vs steps, max-norm vs seconds, max-norm vs steps; uniform
     runs solid circles, adaptive runs dashed diamonds, each adaptive point labelled with its
     requested rtol (as ``-log10 rtol``) and the requested rtol drawn as a grey cross at
-    (work, rtol)."""
+    (work, rtol); ``descriptions``: ``{problem name: equation}`` for the row titles."""
     import matplotlib
     import matplotlib.ticker
 
@@ -724,7 +735,11 @@ def plot_adaptive(rows: Sequence[AdaptiveRow], path: Path | str) -> Path:
                         ax.loglog(xs, ys, "-o", color=colours[m], ms=3, label=f"{m} uniform")
             ax.set_xlabel(xl)
             ax.set_ylabel(yl)
-            ax.set_title(f"{problem}: {yl} vs {'time' if xk == 'seconds' else 'steps'}", fontsize=9)
+            what = f"{yl} vs {'time' if xk == 'seconds' else 'steps'}"
+            ax.set_title(
+                f"{_panel_title(problem, descriptions)}\n{what}" if j == 0 else what,
+                fontsize=8,
+            )
             ax.grid(True, which="both", alpha=0.3)
             ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     handles, labels = axes[0, 0].get_legend_handles_labels()
@@ -810,7 +825,9 @@ def adaptive_section(
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
-        png = plot_adaptive(rows, out_dir / "work_precision_adaptive.png")
+        png = plot_adaptive(
+            rows, out_dir / "work_precision_adaptive.png", {p.name: p.description for p in problems}
+        )
         write_adaptive_rows(rows + [r for r in prop if r not in rows], out_dir)
         parts += [f"![adaptive work-precision]({png.name})", "", "Data: `work_precision_adaptive.csv`.", ""]
     parts.append(proportionality_markdown(prop))
