@@ -50,7 +50,7 @@ def main() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from fode.commands.rebound import draw_critical_order, draw_sweep
+    from fode.contact.rebound_plot import draw_critical_order, draw_sweep
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     for release, mk, col in (("overlap", "o", "tab:blue"), ("force", "s", "tab:green")):

@@ -229,7 +229,7 @@ def test_sweep_plot_marks_trapped_points_and_the_critical_order():
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from fode.commands.rebound import TRAPPED_STYLE, draw_critical_order, draw_sweep
+    from fode.contact.rebound_plot import TRAPPED_STYLE, draw_critical_order, draw_sweep
 
     fig, (a1, a2) = plt.subplots(1, 2)
     x, e, tc = [0.2, 0.4, 0.5, 0.6], [0.59, 0.02, None, None], [4e-3, 8e-3, None, None]

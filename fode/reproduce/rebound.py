@@ -430,27 +430,37 @@ def report_section(out_dir: Path, quick: bool) -> str:
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     fine = np.linspace(0.0, 0.6, 7 if quick else 61)
     from fode.contact.analytic import fractional_rebound
+    from fode.contact.rebound_plot import draw_critical_order, draw_sweep
 
-    for release, style in (("overlap", "-"), ("force", "--")):
+    for release, style, col in (("overlap", "-", "tab:blue"), ("force", "--", "tab:green")):
         refs = [fractional_rebound(K, C, float(a), MASS, V, release=release) for a in fine]
-        a1.plot(fine, [r.restitution for r in refs], style, label=f"Mittag-Leffler, release={release}")
-        a2.plot(
+        draw_sweep(
+            a1,
+            a2,
             fine,
-            [r.contact_time * 1e3 if r.released else np.nan for r in refs],
-            style,
+            [r.restitution for r in refs],
+            [r.contact_time for r in refs],
+            [r.released for r in refs],
             label=f"Mittag-Leffler, release={release}",
+            exact=True,
+            ls=style,
+            color=col,
         )
         sel = [r for r in rows if r["release"] == release]
-        a1.plot([r["alpha"] for r in sel], [r["e"] for r in sel], "o", ms=4, label=f"fode.solve, {release}")
-        a2.plot(
+        draw_sweep(
+            a1,
+            a2,
             [r["alpha"] for r in sel],
-            [r["t_c"] * 1e3 if r["t_c"] else np.nan for r in sel],
-            "o",
-            ms=4,
+            [r["e"] for r in sel],
+            [r["t_c"] for r in sel],
+            [r["released"] for r in sel],
             label=f"fode.solve, {release}",
+            ms=4,
+            color=col,
+            mfc="none",
         )
+    draw_critical_order((a1, a2), ac, release="overlap")
     for ax in (a1, a2):
-        ax.axvline(ac, color="0.6", lw=0.8)
         ax.set_xlabel("fractional order alpha")
         ax.legend(fontsize=7)
     a1.set_ylabel("restitution e")
@@ -468,9 +478,13 @@ def report_section(out_dir: Path, quick: bool) -> str:
     def f(x, fmt):
         return "-" if x is None else format(x, fmt)
 
+    def e_text(e, released):  # a contact that never releases has no restitution
+        return format(e, ".7f") if released else "none (trapped)"
+
     for r in rows:
         table.append(
-            f"| {r['alpha']:.2f} | {r['release']} | {r['e']:.7f} | {r['e_analytic']:.7f} | "
+            f"| {r['alpha']:.2f} | {r['release']} | {e_text(r['e'], r['released'])} | "
+            f"{e_text(r['e_analytic'], r['released_analytic'])} | "
             f"{f(r['e_rel_err'], '.1e')} | {f(r['t_c'] and r['t_c'] * 1e3, '.6f')} | "
             f"{f(r['t_c_analytic'] and r['t_c_analytic'] * 1e3, '.6f')} | {f(r['t_c_rel_err'], '.1e')} |"
         )
