@@ -14,7 +14,7 @@ from scipy.special import erfcx
 import fode
 from fode.cli import main
 from fode.studies.convergence import ConvergenceStudy, ConvergenceTable, convergence
-from fode.studies.problems import relaxation_problem
+from fode.verification.exact import relaxation as relaxation_problem
 
 T = 1.0
 conv_module = importlib.import_module("fode.studies.convergence")  # the module, not the function

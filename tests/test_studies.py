@@ -13,15 +13,17 @@ from scipy.special import erfcx, gamma
 
 from fode.studies import ConvergenceTable, convergence, empirical_order, measure_work_precision
 from fode.studies.peers import pycaputo_available, solve_pycaputo
-from fode.studies.problems import benchmark_problems, dff_problem, relaxation_problem
 from fode.studies.work_precision import (
     WorkPrecisionRow,
+    benchmark_problems,
     plot_work_precision,
     ratios_equal_error,
     ratios_equal_n,
     ratios_markdown,
     tables_markdown,
 )
+from fode.verification.exact import diethelm_ford_freed as dff_problem
+from fode.verification.exact import relaxation as relaxation_problem
 
 
 def fractional_euler(fun, t_span, y0, alpha, *, n_steps, method="pi-rect", **_):
@@ -90,8 +92,6 @@ def test_relaxation_reference_matches_closed_form_for_half_order():
     assert p.exact_final[0] == pytest.approx(erfcx(1.0), rel=1e-14)
     t = np.array([0.0, 0.25, 0.7])
     np.testing.assert_allclose(p.exact(t)[0], erfcx(np.sqrt(t)), rtol=1e-14)
-    # alpha = 1 is exp(-t)
-    assert relaxation_problem(1.0).exact_final[0] == pytest.approx(math.exp(-1.0), rel=1e-15)
 
 
 def test_dff_source_is_the_caputo_derivative_of_the_exact_solution():
@@ -112,8 +112,6 @@ def test_dff_source_is_the_caputo_derivative_of_the_exact_solution():
 def test_problem_arguments_are_validated():
     with pytest.raises(ValueError, match="alpha"):
         relaxation_problem(0.0)
-    with pytest.raises(ValueError, match="t_final"):
-        relaxation_problem(0.5, t_final=10.0)
     with pytest.raises(ValueError, match="alpha"):
         dff_problem(1.5)
     assert [p.name for p in benchmark_problems()] == ["relax-a0.3", "relax-a0.5", "relax-a0.8", "dff-a0.5"]
@@ -329,3 +327,29 @@ def test_report_section_quick(tmp_path):
     assert (tmp_path / "work_precision.png").read_bytes()[:4] == b"\x89PNG"
     data = json.loads((tmp_path / "work_precision.json").read_text())
     assert {r["method"] for r in data["rows"]} >= {"pi-rect", "pece", "pi-trap", "flmm-trap"}
+
+
+def test_one_catalogue_and_no_import_cycle_between_studies_and_verification():
+    # fode.studies uses the catalogue of fode.verification; nothing in fode.verification imports
+    # fode.studies (read from the sources, so a late import inside a function counts too)
+    import ast
+    import importlib.util
+    from pathlib import Path
+
+    def imported(package):
+        root = Path(importlib.util.find_spec(package).submodule_search_locations[0])
+        names = set()
+        for path in root.glob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.ImportFrom) and node.module:
+                    names.add(node.module)
+                elif isinstance(node, ast.Import):
+                    names.update(a.name for a in node.names)
+        return names
+
+    assert not any(n.startswith("fode.studies") for n in imported("fode.verification"))
+    assert "fode.verification.exact" in imported("fode.studies")
+    assert importlib.util.find_spec("fode.studies.problems") is None
+    from fode.verification.exact import Problem
+
+    assert all(isinstance(p, Problem) for p in benchmark_problems())

@@ -19,10 +19,9 @@ wp = importlib.import_module("fode.studies.work_precision")
 
 def test_closed_forms_match_the_mpmath_catalogue():
     t = np.array([0.0, 0.01, 0.37, 1.0])
-    for name, problem in (("relax-a0.5", ex.relaxation(0.5)), ("dff-a0.5", ex.diethelm_ford_freed(0.5))):
-        fast = wp.closed_form_exact(name)
-        assert np.max(np.abs(fast(t) - problem.exact(t))) < 1e-14
-    assert wp.closed_form_exact("relax-a0.3") is None
+    for problem in (ex.relaxation(0.5), ex.diethelm_ford_freed(0.5), ex.diethelm_ford_freed(0.3)):
+        assert np.max(np.abs(problem.closed_form(t) - problem.exact(t))) < 1e-14
+    assert ex.relaxation(0.3).closed_form is None and ex.relaxation(0.5, lam=-2.0).closed_form is None
 
 
 def test_proportionality_quick_range_against_exact():

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import mpmath as mp
 import numpy as np
+import scipy.special
 
 __all__ = ["Problem", "catalogue", "get_problem", "volterra_residual", "METHODS"]
 
@@ -80,6 +81,12 @@ class Problem:
         Digits of the mpmath evaluation of the exact solution (default 30).
     n_steps, n_steps_quick : tuple of int, optional
         Step counts of the full and the quick convergence study.
+    description : str, optional
+        The equation in one line (table captions).
+    closed_form : callable, optional
+        ``closed_form(t)``: a vectorised float64 closed form of the exact solution, shape
+        ``(n, len(t))``, independent of fode's code (``relax-a0.5``: scipy's ``erfcx``; DFF:
+        its polynomial), for errors over thousands of grid points without mpmath.
 
     Examples
     --------
@@ -116,6 +123,8 @@ class Problem:
     #: leading error terms cancel inside the studied range); such a row is judged by the
     #: grid-average EOC (:func:`fode.verification.eoc_rule.judge_eoc`)
     eoc_exemptions: dict[str, str] = field(default_factory=dict)
+    description: str = ""
+    closed_form: Callable[[np.ndarray], np.ndarray] | None = None
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self):
@@ -282,6 +291,12 @@ def relaxation(alpha: float, lam: float = -1.0, T: float = 1.0) -> Problem:
             f"y'(0) = 0; y = 1 + lam t^{a:g}/Gamma(1+{a:g}) + ...: integrand ~ t^{a:g} with a > 1, "
             "product trapezoid and FLMM order 2"
         )
+    closed_form = None
+    if a == 0.5 and lam == -1.0:  # E_1/2(-sqrt t) = erfcx(sqrt t)
+
+        def closed_form(t):
+            return scipy.special.erfcx(np.sqrt(np.asarray(t, dtype=float)))[None, :]
+
     return Problem(
         name=f"relax-a{a:g}",
         fun=fun,
@@ -292,6 +307,8 @@ def relaxation(alpha: float, lam: float = -1.0, T: float = 1.0) -> Problem:
         expected_order=orders,
         note=note,
         jac=jac,
+        description=f"D^{a:g} y = {lam:g} y, y(0) = 1, exact E_{a:g}({lam:g} t^{a:g}) (mpmath)",
+        closed_form=closed_form,
     )
 
 
@@ -475,6 +492,10 @@ def diethelm_ford_freed(alpha: float = 0.5, T: float = 1.0) -> Problem:
     def exact_point(t):
         return [t**8 - 3 * t ** (4 + mp.mpf(a) / 2) + mp.mpf(9) / 4 * t ** mp.mpf(a)]
 
+    def closed_form(t):
+        t = np.asarray(t, dtype=float)
+        return (t**8 - 3 * t ** (4 + a / 2) + 2.25 * t**a)[None, :]
+
     return Problem(
         name=f"dff-a{a:g}",
         fun=fun,
@@ -491,6 +512,8 @@ def diethelm_ford_freed(alpha: float = 0.5, T: float = 1.0) -> Problem:
         jac=jac,
         n_steps=(256, 512, 1024, 2048, 4096, 8192),
         n_steps_quick=(512, 1024, 2048, 4096),
+        description=f"Diethelm-Ford-Freed, a = {a:g}, exact t^8 - 3 t^(4+a/2) + 9/4 t^a",
+        closed_form=closed_form,
     )
 
 

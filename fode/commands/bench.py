@@ -79,10 +79,10 @@ def run(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace, out: Path | None, outputs) -> int:
     from fode.outputs import write_json
     from fode.studies.peers import PEER_METHODS, pycaputo_available
-    from fode.studies.problems import benchmark_problems
     from fode.studies.work_precision import (
         FODE_METHODS,
         NORM_TEXT,
+        benchmark_problems,
         measure_work_precision,
         plot_work_precision,
         powers_of_two,

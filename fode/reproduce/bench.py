@@ -23,10 +23,10 @@ def scaling(
     """Wall time of fode's PECE on ``D^alpha y = -y`` (T = 1) for N = 2^low ... 2^high (best of up
     to ``repeats`` runs while they total under ``min_seconds``), with
     ``time / (N log2 N)`` and the local exponent ``log2(t_2N / t_N)`` (1 for O(N), 2 for O(N^2))."""
-    from fode.studies.problems import relaxation_problem
     from fode.studies.work_precision import powers_of_two, run_method
+    from fode.verification.exact import relaxation
 
-    problem = relaxation_problem(alpha)
+    problem = relaxation(alpha)
     run_method(problem, "pece", 256, repeats=1)  # untimed warm-up
     out: list[dict] = []
     for n in powers_of_two(log2n_low, log2n_high):
@@ -49,10 +49,10 @@ def headline(log2n: int = 15, alpha: float = 0.5) -> dict:
     process: fode best of 3 after an untimed warm-up, pycaputo once (it is O(N^2)); wall and CPU
     time (CPU time of this process is less disturbed by other jobs on a shared machine)."""
     from fode.studies.peers import pycaputo_available
-    from fode.studies.problems import relaxation_problem
     from fode.studies.work_precision import run_method
+    from fode.verification.exact import relaxation
 
-    problem = relaxation_problem(alpha)
+    problem = relaxation(alpha)
     n = 2**log2n
 
     def timed(method: str, runs: int) -> tuple[float, float, float]:

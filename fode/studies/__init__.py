@@ -6,7 +6,7 @@
 * :mod:`fode.studies.convergence_plot` -- log-log plots of convergence tables;
 * :mod:`fode.studies.work_precision` -- :func:`measure_work_precision`, error against
   wall time;
-* :mod:`fode.studies.problems` -- benchmark problems with exact references;
+* the problems with exact references are the one catalogue, :mod:`fode.verification.exact`;
 * :mod:`fode.studies.peers` -- the same problems solved by pycaputo (optional).
 
 Examples

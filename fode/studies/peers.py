@@ -1,4 +1,4 @@
-"""Adapters that solve a :class:`~fode.studies.problems.BenchmarkProblem` with pycaputo.
+"""Adapters that solve a catalogue problem (:class:`fode.verification.exact.Problem`) with pycaputo.
 
 pycaputo (Fikl, MIT) is an optional peer (the ``bench`` extra), imported only when used.
 Its ``PECE`` (fractional Adams-Bashforth-Moulton, Diethelm-Ford-Freed) and ``Trapezoidal``
@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fode.studies.problems import BenchmarkProblem
+from fode.verification.exact import Problem
 
 __all__ = ["PEER_METHODS", "PeerSolution", "pycaputo_available", "solve_pycaputo"]
 
@@ -68,13 +68,13 @@ def pycaputo_available() -> bool:
     return True
 
 
-def solve_pycaputo(problem: BenchmarkProblem, n_steps: int, method: str = "pycaputo-pece") -> PeerSolution:
+def solve_pycaputo(problem: Problem, n_steps: int, method: str = "pycaputo-pece") -> PeerSolution:
     r"""Solve ``problem`` with ``n_steps`` uniform steps by pycaputo's ``method``.
 
     Parameters
     ----------
-    problem : BenchmarkProblem
-        The problem (see :mod:`fode.studies.problems`).
+    problem : Problem
+        The problem (see :mod:`fode.verification.exact`).
     n_steps : int
         Number of uniform steps, an integer ``>= 1``.
     method : str, optional
@@ -99,8 +99,8 @@ def solve_pycaputo(problem: BenchmarkProblem, n_steps: int, method: str = "pycap
     Examples
     --------
     >>> from fode.studies.peers import solve_pycaputo
-    >>> from fode.studies.problems import relaxation_problem
-    >>> solve_pycaputo(relaxation_problem(0.5), 64, method="pycaputo-bdf")
+    >>> from fode.verification.exact import relaxation
+    >>> solve_pycaputo(relaxation(0.5), 64, method="pycaputo-bdf")
     Traceback (most recent call last):
         ...
     ValueError: method must be one of ['pycaputo-pece', 'pycaputo-trap'], got 'pycaputo-bdf'
@@ -109,7 +109,7 @@ def solve_pycaputo(problem: BenchmarkProblem, n_steps: int, method: str = "pycap
     on :math:`D^{1/2} y = -y` with 256 steps lands within 1e-4 of
     :math:`y(1) = \operatorname{erfcx}(1)` (fode's own PECE, the same scheme, is 6.9e-6 off):
 
-    >>> sol = solve_pycaputo(relaxation_problem(0.5), 256)  # doctest: +SKIP
+    >>> sol = solve_pycaputo(relaxation(0.5), 256)  # doctest: +SKIP
     >>> print(abs(sol.y_final[0] - 0.427583576156) < 1e-4)  # doctest: +SKIP
     True
     """

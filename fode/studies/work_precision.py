@@ -2,7 +2,7 @@
 
 Every row is one run ``(problem, method, N, error, seconds, nfev)`` on a uniform grid of ``N``
 steps; the error is ``max_i |y_i(N) - y_i(T)|`` against the problem's exact solution (see
-:mod:`fode.studies.problems`). Short runs are timed best-of-k so that timer noise on a shared
+:func:`benchmark_problems`, from the one catalogue :mod:`fode.verification.exact`). Short runs are timed best-of-k so that timer noise on a shared
 machine does not dominate. Peers (pycaputo, see :mod:`fode.studies.peers`) are timed in the same
 run and compared at equal ``N`` and at equal error (log-time interpolated against log-error on
 each method's work-precision envelope).
@@ -24,9 +24,10 @@ from typing import Any
 import numpy as np
 
 from fode.outputs import atomic_write, save_figure, write_json
-from fode.studies.problems import BenchmarkProblem, benchmark_problems
+from fode.verification.exact import Problem, diethelm_ford_freed, relaxation
 
 __all__ = [
+    "benchmark_problems",
     "FODE_METHODS",
     "NORM_TEXT",
     "WorkPrecisionRow",
@@ -77,7 +78,7 @@ def _default_solver() -> Callable[..., Any]:
 
 
 def _run_once(
-    problem: BenchmarkProblem, method: str, n_steps: int, solver: Callable[..., Any] | None
+    problem: Problem, method: str, n_steps: int, solver: Callable[..., Any] | None
 ) -> tuple[np.ndarray, float, int]:
     if method.startswith("pycaputo"):
         from fode.studies.peers import solve_pycaputo
@@ -99,7 +100,7 @@ def _run_once(
 
 
 def run_method(
-    problem: BenchmarkProblem,
+    problem: Problem,
     method: str,
     n_steps: int,
     *,
@@ -126,7 +127,7 @@ def run_method(
 
 
 def measure_work_precision(
-    problems: Sequence[BenchmarkProblem],
+    problems: Sequence[Problem],
     methods: Sequence[str],
     n_steps: Sequence[int] | Mapping[str, Sequence[int]],
     *,
@@ -143,7 +144,7 @@ def measure_work_precision(
     every method first runs once, untimed, on a tiny grid (imports and caches are not timed).
     """
     if not problems:
-        raise ValueError("problems must hold at least one BenchmarkProblem")
+        raise ValueError("problems must hold at least one Problem")
     if not methods:
         raise ValueError("methods must hold at least one method name")
     from fode.studies.peers import PEER_METHODS
@@ -306,9 +307,9 @@ def _fmt_ratio(x: float | None) -> str:
     return "-" if x is None else (f"{x:.1f}" if x >= 10 else f"{x:.2g}")
 
 
-def tables_markdown(rows: Sequence[WorkPrecisionRow], problems: Sequence[BenchmarkProblem] = ()) -> str:
+def tables_markdown(rows: Sequence[WorkPrecisionRow], problems: Sequence[Problem] = ()) -> str:
     """Per problem, a wide Markdown table: N, then error at T and seconds for each method."""
-    described = {p.name: p.description for p in problems}
+    described = {p.name: p.description for p in problems if p.description}
     parts = []
     for problem in dict.fromkeys(r.problem for r in rows):
         methods = list(dict.fromkeys(r.method for r in rows if r.problem == problem))
@@ -477,23 +478,17 @@ class AdaptiveRow:
     nfev: int
 
 
-def closed_form_exact(name: str) -> Callable[[np.ndarray], np.ndarray] | None:
-    r"""A vectorised float64 closed form for a few problems, independent of fode's code, so the
-    max-norm error over thousands of grid points costs no mpmath: ``relax-a0.5``
-    (:math:`E_{1/2}(-\sqrt t) = \operatorname{erfcx}(\sqrt t)`, scipy) and ``dff-a<a>``
-    (:math:`t^8 - 3 t^{4+a/2} + \frac94 t^a`). ``None`` for every other name."""
-    if name == "relax-a0.5":
-        import scipy.special
+def benchmark_problems() -> list[Problem]:
+    """The benchmark set of ``fode bench``, from the one catalogue (:mod:`fode.verification.exact`):
+    :math:`D^a y = -y` (a = 0.3, 0.5, 0.8) and Diethelm-Ford-Freed (a = 0.5).
 
-        return lambda t: scipy.special.erfcx(np.sqrt(np.asarray(t, dtype=float)))[None, :]
-    if name.startswith("dff-a"):
-        a = float(name[len("dff-a") :])
-        return lambda t: (
-            np.asarray(t, float) ** 8
-            - 3 * np.asarray(t, float) ** (4 + a / 2)
-            + 2.25 * np.asarray(t, float) ** a
-        )[None, :]
-    return None
+    Examples
+    --------
+    >>> from fode.studies.work_precision import benchmark_problems
+    >>> [p.name for p in benchmark_problems()]
+    ['relax-a0.3', 'relax-a0.5', 'relax-a0.8', 'dff-a0.5']
+    """
+    return [relaxation(0.3), relaxation(0.5), relaxation(0.8), diethelm_ford_freed(0.5)]
 
 
 def run_adaptive(
@@ -508,12 +503,12 @@ def run_adaptive(
     repeats: int = 3,
     min_seconds: float = 0.2,
 ) -> AdaptiveRow:
-    """Run ``method`` on ``problem`` (a :class:`BenchmarkProblem` or a catalogue
-    ``fode.verification.exact.Problem``: anything with ``fun, t_span, y0, alpha, jac, exact``)
+    """Run ``method`` on ``problem`` (a catalogue ``fode.verification.exact.Problem``, or
+    anything with ``fun, t_span, y0, alpha, jac, exact``)
     adaptively with ``rtol`` and ``atol = atol_factor * rtol``, or on a uniform grid of
     ``n_steps``; time it best of up to ``repeats`` runs while they total under ``min_seconds``
     and measure both errors against ``exact`` (default:
-    :func:`closed_form_exact`, else ``problem.exact``)."""
+    the problem's ``closed_form`` where it has one, else ``problem.exact``)."""
     if (rtol is None) == (n_steps is None):
         raise ValueError("give exactly one of rtol (adaptive) and n_steps (uniform)")
     if rtol is not None and not (isinstance(rtol, (int, float)) and 0 < rtol < 1):
@@ -537,7 +532,7 @@ def run_adaptive(
     if result.status != 0:
         raise RuntimeError(f"{method} on {problem.name} ({options}) stopped: {result.message}")
     n_grid = len(result.t) - 1
-    closed = exact or closed_form_exact(problem.name)
+    closed = exact or getattr(problem, "closed_form", None)
     exact = closed or problem.exact
     t = np.asarray(result.t, dtype=float)
     y = np.asarray(result.y, dtype=float)
@@ -774,10 +769,10 @@ def write_adaptive_rows(
     return path
 
 
-def plot_problems() -> list[BenchmarkProblem]:
+def plot_problems() -> list[Problem]:
     """The benchmark problems with a vectorised closed form (``relax-a0.5``, ``dff-a0.5``): the
     max-norm error of a fixed-step run needs the exact value at every one of its grid points."""
-    return [p for p in benchmark_problems() if closed_form_exact(p.name) is not None]
+    return [p for p in benchmark_problems() if p.closed_form is not None]
 
 
 def proportionality_problems(quick: bool) -> list[Any]:
