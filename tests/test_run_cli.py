@@ -151,6 +151,7 @@ def test_interrupted_run_keeps_a_marked_partial_output(tmp_path):
             "six_beads",
             "--t-end",
             "20",
+            "--yes",  # a long run (beyond the work limit), interrupted below
             "--out",
             str(out),
             "--no-progress",

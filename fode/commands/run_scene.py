@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -104,6 +103,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write <name>.json, <name>_contacts.csv and <name>_trajectories.csv (x(t), v(t) per body) here",
     )
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    parser.add_argument(
+        "--yes",
+        action="store_true",
+        help="run even when the work estimate (steps x bodies and contacts) is beyond the limit",
+    )
     parser.add_argument("--plot", default=None, metavar="FILE", help="PNG of the trajectories")
     parser.add_argument(
         "--progress",
@@ -148,44 +152,29 @@ def resolve_scene(name: str) -> Path:
     )
 
 
-def _options(args, sim: dict) -> tuple[float, dict]:
-    t_end = args.t_end if args.t_end is not None else sim.get("t_end")
-    if t_end is None:
-        raise ValueError("no end time: pass --t-end or set [simulation] t_end in the file")
-    if not (math.isfinite(float(t_end)) and float(t_end) > 0):
-        raise ValueError(
-            f"the end time (--t-end or [simulation] t_end) must be finite and > 0, got {t_end!r}"
-        )
-    if args.h is not None and not (math.isfinite(args.h) and args.h > 0):
-        raise ValueError(f"--h must be a finite step size > 0 [s], got {args.h!r}")
-    kw = {
-        k: sim[k] for k in ("stop_when_separated", "steps_per_contact", "record_every", "method") if k in sim
-    }
-    if args.rtol is not None and not (0 < args.rtol < 1):
-        raise ValueError(f"--rtol must be in (0, 1), got {args.rtol!r}")
-    if args.atol is not None and not (math.isfinite(args.atol) and args.atol > 0):
-        raise ValueError(f"--atol must be a finite number > 0, got {args.atol!r}")
+def _options(args, scene) -> tuple[float, dict]:
+    """``(t_end, simulate's keyword arguments)`` from the flags; the file's ``[simulation]``
+    settings travel on the scene (``scene.settings``) and :func:`simulate` resolves both the
+    same way for Python and for ``fode run``."""
+    from fode.scenes.settings import SETTING_RULES, check_setting
+
     if args.h is not None and (args.rtol is not None or args.atol is not None):
         raise ValueError("give either --h (fixed steps) or --rtol/--atol (error control), not both")
-    if args.h is not None:
-        h, rtol, atol = args.h, None, None
-    elif args.rtol is not None or args.atol is not None:
-        h = None
-        rtol = args.rtol if args.rtol is not None else sim.get("rtol")
-        atol = args.atol if args.atol is not None else sim.get("atol")
-    else:
-        h, rtol, atol = sim.get("h"), sim.get("rtol"), sim.get("atol")
-        if h is not None and (rtol is not None or atol is not None):
-            raise ValueError("[simulation] sets both h and rtol/atol: keep one")
-    if atol is not None and rtol is None:
-        raise ValueError("--atol (or [simulation] atol) needs --rtol (or [simulation] rtol)")
-    if h is not None:
-        kw["h"] = h
-    if rtol is not None:
-        kw["rtol"] = float(rtol)
-        if atol is not None:
-            kw["atol"] = float(atol)
-    return float(t_end), kw
+    given = {"t_end": args.t_end, "h": args.h, "rtol": args.rtol, "atol": args.atol}
+    for key, value in given.items():
+        if value is not None:
+            try:
+                check_setting(key, value)
+            except ValueError:
+                flag = "--" + key.replace("_", "-")
+                raise ValueError(f"{flag} must be {SETTING_RULES[key]}, got {value!r}") from None
+    from fode.scenes.simulate import plan_run
+
+    kw = {key: value for key, value in given.items() if value is not None and key != "t_end"}
+    if args.yes:
+        kw["max_work"] = None
+    run, _ = plan_run(scene, args.t_end, **kw)  # every refusal (work estimate too) before any output
+    return run["t_end"], kw
 
 
 # --------------------------------------------------------------------------- progress
@@ -606,8 +595,8 @@ def run(args: argparse.Namespace) -> int:
     with sigterm_as_sigint():  # SIGTERM stops the run as Ctrl-C does
         try:
             scene_path = resolve_scene(args.scene)
-            scene, sim = load_scene_file(scene_path)
-            t_end, options = _options(args, sim)
+            scene, _ = load_scene_file(scene_path)
+            t_end, options = _options(args, scene)
             stem = scene_path.stem
             out = check_output_dir(args.out, "--out") if args.out is not None else None
             plot = check_output_file(args.plot, "--plot") if args.plot is not None else None

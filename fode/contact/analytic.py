@@ -143,6 +143,23 @@ def _target_inputs(e: float, contact_time: float, mass: float, release: str) -> 
     return e, tc, m
 
 
+def _calibrated(law: str, e: float, tc: float, m: float, **coefficients: float) -> tuple[float, ...]:
+    """The coefficients of a calibration if each is finite and > 0 (a damping may be 0), else
+    a ValueError naming the target (e, contact_time, mass) that cannot be represented."""
+    bad = [
+        f"{name} = {value:.3g}"
+        for name, value in coefficients.items()
+        if not (math.isfinite(value) and (value > 0 or (name == "c" and value == 0)))
+    ]
+    if bad:
+        raise ValueError(
+            f"the {law} calibration target e = {e:g}, contact_time = {tc:g} s, mass = {m:g} kg "
+            f"gives {', '.join(bad)}, not a finite positive float: choose a contact_time, e "
+            "and mass whose coefficients are representable"
+        )
+    return tuple(coefficients.values())
+
+
 def linear_parameters(
     e: float, contact_time: float, mass: float, release: str = "overlap"
 ) -> tuple[float, float]:
@@ -150,11 +167,9 @@ def linear_parameters(
     ``contact_time`` (closed form for ``"overlap"``, a root search for ``"force"``)."""
     e, tc, m = _target_inputs(e, contact_time, mass, release)
     gamma = -math.log(e) / tc
-    if release == "overlap":
-        w = math.pi / tc
-        w02 = w * w + gamma * gamma
-    elif gamma == 0.0:
-        w02 = (math.pi / tc) ** 2
+    w = math.pi / tc
+    if release == "overlap" or gamma == 0.0 or not math.isfinite(w * w + gamma * gamma):
+        w02 = w * w + gamma * gamma  # (an overflow is refused by _calibrated below)
     else:
         # t_force(omega0) falls monotonically from inf (omega0 -> 0) to 0 (omega0 -> inf)
         def f(lw: float) -> float:
@@ -163,9 +178,12 @@ def linear_parameters(
         lo, hi = math.log(gamma) - 1.0, math.log(max(gamma, math.pi / tc)) + 5.0
         while f(lo) < 0:
             lo -= 2.0
-        lw = brentq(f, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps)
-        w02 = math.exp(2 * lw)
-    return m * w02, 2.0 * m * gamma
+        try:
+            w02 = math.exp(2 * brentq(f, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps))
+        except (ValueError, OverflowError, ZeroDivisionError):  # no bracket: out of range
+            w02 = math.inf
+    k, c = _calibrated("linear", e, tc, m, k=m * w02, c=2.0 * m * gamma)
+    return k, c
 
 
 def linear_trajectory(
@@ -244,8 +262,10 @@ def walton_braun_parameters(
     e, tc, m = _target_inputs(e, contact_time, mass, release)
     factor = 0.5 * math.pi * (1.0 + e) + ((1.0 - e * e) / e if release == "overlap" else 0.0)
     tau = tc / factor
-    k = m / tau**2
-    return k, k / (e * e)
+    k = m / (tau * tau) if tau * tau > 0 else math.inf
+    k_unload = k / (e * e) if e * e > 0 else math.inf
+    k, k_unload = _calibrated("walton-braun", e, tc, m, k=k, k_unload=k_unload)
+    return k, k_unload
 
 
 def walton_braun_rebound(

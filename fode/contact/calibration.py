@@ -248,11 +248,29 @@ def calibrate_kuwabara_kono(
                 raise ValueError(f"e = {e} is below the reachable Kuwabara-Kono range")
         if f(lo) < 0:
             raise ValueError(f"e = {e} is too close to 1 for the calibration (beta < 1e-6)")
+        if not kuwabara_kono_dimensionless(math.exp(hi), release).released:  # e(beta) jumps to 0
+            reach = kuwabara_kono_dimensionless(math.exp(hi - 1.0), release).restitution
+            raise ValueError(
+                f"e = {e} is below the reachable Kuwabara-Kono range (down to about {reach:.3g}; "
+                "with more damping the contact does not release)"
+            )
         beta = math.exp(brentq(f, lo, hi, xtol=1e-13, rtol=4 * np.finfo(float).eps))
     s_c = kuwabara_kono_dimensionless(beta, release).contact_time
+    if not math.isfinite(s_c):
+        raise ValueError(f"e = {e} is below the reachable Kuwabara-Kono range (the contact never releases)")
     Z = tc * v0 / s_c
-    k = m * v0**2 / Z**2.5
-    c = beta * k * Z / v0
+    try:
+        k = m * v0 * v0 / Z**2.5
+        c = beta * k * Z / v0
+    except (OverflowError, ZeroDivisionError):
+        k = c = math.inf
+    if not (math.isfinite(k) and k > 0 and math.isfinite(c) and c >= 0):
+        raise ValueError(
+            f"the kuwabara-kono calibration target e = {e:g}, contact_time = {tc:g} s, "
+            f"mass = {m:g} kg, velocity = {v0:g} m/s gives k = {k:.3g}, c = {c:.3g}, not finite "
+            "positive floats: choose a contact_time, mass and velocity whose coefficients are "
+            "representable"
+        )
     return KuwabaraKono(k, c)
 
 

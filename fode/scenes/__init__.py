@@ -3,6 +3,9 @@
 * :mod:`~fode.scenes.model`: :class:`Particle`, :class:`Plate`, :class:`Scene` (validated),
   order rules :class:`StepOrder`, :class:`PowerLawOrder` for variable-order fractional laws;
 * :mod:`~fode.scenes.toml_io`: :func:`read_scene` / :func:`scene_from_dict` (TOML files);
+* :mod:`~fode.scenes.settings`: :class:`~fode.scenes.settings.SimulationSettings`, a scene
+  file's ``[simulation]`` table (``scene.settings``, used by :func:`simulate`);
+* :mod:`~fode.scenes.work_estimate`: the work of a run, estimated before it starts;
 * :mod:`~fode.scenes.neighbours`: sorted (1-D) and k-d tree (2-D/3-D) neighbour search;
 * :mod:`~fode.scenes.simulate`: :func:`simulate` -> :class:`SceneResult` on
   :class:`fode.CaputoStepper`, every contact onset/release a located event;

@@ -19,6 +19,7 @@ onset (paper Fig. 5: by impact velocity; Fig. 7: by the size of the touching clu
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -26,14 +27,30 @@ from typing import Any
 import numpy as np
 
 from fode.contact.laws import ContactLaw, check_release
+from fode.scenes.settings import SimulationSettings
 
-__all__ = ["Particle", "Plate", "Scene", "StepOrder", "PowerLawOrder", "TOUCH_TOL"]
+__all__ = ["Particle", "Plate", "Scene", "StepOrder", "PowerLawOrder", "TOUCH_TOL", "SPEED_OF_LIGHT"]
+
+#: initial speeds (and the speed of a fall across the scene) must stay below it [m/s]
+SPEED_OF_LIGHT = 299_792_458.0
 
 #: particles whose gap is below TOUCH_TOL * (sum of radii) count as touching (gap 0)
 TOUCH_TOL = 1e-9
 
 
+def _real(value: object) -> bool:
+    """A real number: int or float (numpy's too), never a boolean or a string."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
 def _vector(name: str, value: object, dim: int | None = None) -> tuple[float, ...]:
+    items = value.tolist() if isinstance(value, np.ndarray) else value
+    items = items if isinstance(items, (list, tuple)) else [items]
+    if not all(_real(v) for v in items):
+        raise ValueError(
+            f"{name} must be a list of 1 to 3 real numbers (int or float; not booleans or "
+            f"strings), got {value!r}"
+        )
     try:
         arr = np.atleast_1d(np.asarray(value, dtype=float))
     except (TypeError, ValueError):
@@ -49,11 +66,13 @@ def _vector(name: str, value: object, dim: int | None = None) -> tuple[float, ..
     return tuple(float(v) for v in arr)
 
 
-def _positive(name: str, value: Any) -> float:  # (any user input: float() sorts it)
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number in (0, inf), got {value!r}") from None
+def _positive(name: str, value: Any) -> float:
+    if not _real(value):
+        raise ValueError(
+            f"{name} must be a real number (int or float; not a boolean or a string) in "
+            f"(0, inf), got {value!r}"
+        )
+    v = float(value)
     if not (math.isfinite(v) and v > 0):
         raise ValueError(f"{name} must be finite and in (0, inf), got {value!r}")
     return v
@@ -167,6 +186,10 @@ class Scene:
     release: str = "overlap"
     name: str = ""
     meta: dict = field(default_factory=dict, compare=False, hash=False)
+    #: the run's settings from the scene file's ``[simulation]`` table (``t_end``, ``h``, ...;
+    #: :class:`fode.scenes.settings.SimulationSettings`), used by :func:`fode.scenes.simulate`
+    #: wherever an argument is not given; a dict is checked and converted
+    settings: SimulationSettings = field(default_factory=SimulationSettings, compare=False, hash=False)
     #: ``"contact"``: a fractional contact keeps the order chosen at its onset; ``"cluster"``:
     #: the order chosen at a new onset applies to every active contact of the touching cluster,
     #: each keeping its own lower terminal and history (paper Fig. 5: the harder third impact
@@ -203,6 +226,8 @@ class Scene:
         object.__setattr__(self, "particles", tuple(parts))
         object.__setattr__(self, "plates", tuple(plates))
         object.__setattr__(self, "gravity", gravity)
+        object.__setattr__(self, "settings", SimulationSettings.from_table(self.settings, "settings"))
+        self._check_speeds()
         self._check_overlaps()
 
     # ----------------------------------------------------------------- arrays
@@ -244,6 +269,39 @@ class Scene:
     def label(self, i: int) -> str:
         p = self.particles[i]
         return p.name or f"particles[{i}]"
+
+    def _check_speeds(self) -> None:
+        """Initial speeds, and the speed of a fall across the scene under gravity, below the
+        speed of light: the model is Newtonian (this also keeps every energy finite)."""
+        v = self.velocities
+        # the largest component first: squaring a component beyond 1e154 would overflow
+        speed = np.max(np.abs(v), axis=1)
+        if np.all(speed < SPEED_OF_LIGHT):
+            speed = np.linalg.norm(v, axis=1)
+        i = int(np.argmax(speed))
+        if speed[i] >= SPEED_OF_LIGHT:
+            name = self.particles[i].name
+            raise ValueError(
+                f"particles[{i}]{f' ({name})' if name else ''}.velocity "
+                f"{list(self.particles[i].velocity)!r}: speed {speed[i]:.6g} m/s is not below the "
+                f"speed of light ({SPEED_OF_LIGHT:.6g} m/s); fode's contact model is Newtonian"
+            )
+        grav = np.asarray(self.gravity, dtype=float)
+        g = float(np.max(np.abs(grav)))
+        if g > 0:
+            points = np.vstack([self.positions, self.plate_points])
+            size = float(np.linalg.norm(np.ptp(points, axis=0))) + 2.0 * float(np.max(self.radii))
+            limit = (SPEED_OF_LIGHT - speed[i]) ** 2 / (2.0 * size)
+            if g < limit:
+                g = float(np.linalg.norm(grav))
+            if g >= limit:
+                fall = float(speed[i]) + math.sqrt(2.0 * min(g, 1e300) * size)
+                raise ValueError(
+                    f"gravity {list(grav)!r}: a body falling across the scene "
+                    f"({size:.3g} m) would reach {fall:.3g} m/s, not below the speed of light "
+                    f"({SPEED_OF_LIGHT:.6g} m/s); fode's contact model is Newtonian: |gravity| "
+                    f"must be below {limit:.3g} m/s^2 for this scene"
+                )
 
     def _check_overlaps(self) -> None:
         from fode.scenes.neighbours import particle_pairs, plate_pairs

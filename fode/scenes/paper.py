@@ -302,6 +302,7 @@ def fig7_point(
         record_every=10**9,
         stop_when=settle,
         rtol=rtol,
+        max_work=None,  # t_end is a cap: the settled/separated stop ends the run long before
     )
     if res.status == 1:
         finality = "separated"

@@ -75,6 +75,7 @@ from fode.scenes.results import (
     SceneEvent,
     SceneResult,
 )
+from fode.scenes.work_estimate import WORK_LIMIT, WorkEstimate, check_work, estimate_work
 from fode.solvers.tolerances import validate_tolerances
 
 __all__ = [
@@ -104,7 +105,7 @@ def binary_contact_time(law: ContactLaw, mass: float, speed: float) -> float:
         return math.pi * (K / mass) ** (-1.0 / (2.0 - a))
     if isinstance(law, LinearSpringDashpot):
         gamma = law.c / (2 * mass)
-        w2 = law.k / mass - gamma**2
+        w2 = law.k / mass - gamma * gamma  # (inf, not OverflowError, for a huge c)
         return math.pi / math.sqrt(w2) if w2 > 0 else math.pi * math.sqrt(mass / law.k)
     if isinstance(law, WaltonBraun):
         return 0.5 * math.pi * (math.sqrt(mass / law.k) + math.sqrt(mass / law.k_unload))
@@ -114,22 +115,38 @@ def binary_contact_time(law: ContactLaw, mass: float, speed: float) -> float:
     raise ValueError(f"no contact-time estimate for law {law!r}; pass h explicitly")
 
 
+def damping_time(law: ContactLaw, mass: float, speed: float) -> float:
+    """``m / c`` of a dashpot term (linear; Kuwabara-Kono: ``m / (c sqrt(Z))`` with the Hertz
+    length ``Z``), half the step beyond which an explicit step of the damping is unstable
+    (Heun: ``h c / m <= 2``); ``inf`` for laws without one (the fractional law's time scale
+    is in its contact time)."""
+    if isinstance(law, LinearSpringDashpot) and law.c > 0:
+        return mass / law.c
+    if isinstance(law, KuwabaraKono) and law.c > 0:
+        v = max(speed, 1e-6)
+        return mass / (law.c * math.sqrt((mass * v * v / law.k) ** 0.4))
+    return math.inf
+
+
 def default_step(scene: Scene, steps_per_contact: int = 50) -> float:
-    """``h = t_c / steps_per_contact`` for the shortest binary contact of the scene."""
+    """``h = t_c / steps_per_contact`` for the shortest binary contact of the scene, at most
+    the shortest :func:`damping_time` (a strongly overdamped dashpot needs the shorter step)."""
     m = scene.masses
     v = scene.velocities
     g = float(np.linalg.norm(scene.gravity))
     speed = 2.0 * float(np.max(np.linalg.norm(v, axis=1))) + math.sqrt(2 * g * 0.1)
     speed = max(speed, 1e-3)
-    times = []
+    times, damping = [], [math.inf]
     if scene.n_particles > 1:
         m_red = float(np.min(m)) / 2.0
         times.append(binary_contact_time(scene.particle_law, m_red, speed))
+        damping.append(damping_time(scene.particle_law, m_red, speed))
     if scene.plates:
         times.append(binary_contact_time(scene.plate_law, float(np.min(m)), speed))
+        damping.append(damping_time(scene.plate_law, float(np.min(m)), speed))
     if not times:
         return math.inf
-    return min(times) / steps_per_contact
+    return min(min(times) / steps_per_contact, min(damping))
 
 
 # --------------------------------------------------------------------------- recording
@@ -822,15 +839,45 @@ class SceneEngine:
         )
 
 
+def plan_run(
+    scene: Scene,
+    t_end: float | None = None,
+    *,
+    max_work: float | None = WORK_LIMIT,
+    max_steps: int = 10_000_000,
+    **settings: Any,
+) -> tuple[dict[str, Any], WorkEstimate]:
+    """The settings of a :func:`simulate` run (its arguments over ``scene.settings`` over the
+    defaults, checked) and its work estimate, or the error that :func:`simulate` would raise
+    before starting (``fode run`` calls it before it touches any output)."""
+    if not isinstance(scene, Scene):
+        raise ValueError(f"scene must be a fode.scenes.Scene, got {type(scene).__name__}")
+    if max_work is not None and not (
+        isinstance(max_work, (int, float)) and not isinstance(max_work, bool) and max_work > 0
+    ):
+        raise ValueError(f"max_work must be a number > 0 (body-steps) or None (no limit), got {max_work!r}")
+    run = scene.settings.resolve("simulate", t_end=t_end, **settings)
+    if run["rtol"] is not None:  # the rules of every face (fode.solvers.tolerances); atol a
+        # scalar here (a scene's components come and go with its contacts)
+        atol = run["atol"]
+        run["rtol"], atol_a = validate_tolerances(
+            run["rtol"], run["rtol"] if atol is None else atol, 1, per_component=False
+        )
+        run["atol"] = None if atol is None else float(atol_a[0])
+    estimate = estimate_work(scene, run["t_end"], run["h"], run["steps_per_contact"])
+    check_work(estimate, max_work, max_steps if run["rtol"] is None else None)
+    return run, estimate
+
+
 def simulate(
     scene: Scene,
-    t_end: float,
+    t_end: float | None = None,
     *,
     h: float | None = None,
-    steps_per_contact: int = 50,
-    method: str = "pece",
-    record_every: int = 1,
-    stop_when_separated: bool = False,
+    steps_per_contact: int | None = None,
+    method: str | None = None,
+    record_every: int | None = None,
+    stop_when_separated: bool | None = None,
     max_steps: int = 10_000_000,
     soe_tol: float = 1e-10,
     history: str = "auto",
@@ -838,9 +885,18 @@ def simulate(
     stop_when=None,
     rtol: float | None = None,
     atol: float | None = None,
+    max_work: float | None = WORK_LIMIT,
 ) -> SceneResult:
     """Integrate ``scene`` from t = 0 to ``t_end`` with step ``h`` (default
     :func:`default_step`), every contact onset and release a located event.
+
+    Settings not given here come from the scene (``scene.settings``: the ``[simulation]``
+    table of its file, see :func:`fode.scenes.read_scene`), else the defaults
+    (``steps_per_contact=50``, ``method="pece"``, ``record_every=1``,
+    ``stop_when_separated=False``); ``t_end`` must come from one of them. An ``h`` given here
+    drops the scene's ``rtol``/``atol``, an ``rtol``/``atol`` given here drops its ``h``
+    (:meth:`fode.scenes.settings.SimulationSettings.resolve`): ``simulate(read_scene(f))``
+    takes the steps ``fode run f`` takes.
 
     ``record_every``: keep every k-th step (and every step with an event, and the last).
     ``stop_when_separated``: stop (status 1) once no contact is active, gravity is zero and
@@ -854,45 +910,43 @@ def simulate(
     defaults to ``rtol`` times the smallest radius for positions and contact components and
     a speed scale for velocities; the rules of :mod:`fode.solvers.tolerances`, ``atol`` a
     scalar). ``method``: one of :data:`fode.solvers.stepper.STEPPER_METHODS` (``pece``,
-    ``pi-trap``, ``pi-rect``). Ctrl-C (in the main thread)
-    stops after the current step and returns the partial result with status 2. Returns a
-    :class:`SceneResult`.
+    ``pi-trap``, ``pi-rect``). ``max_work``: the run's work is estimated before it
+    starts (:mod:`fode.scenes.work_estimate`); beyond ``max_work`` body-steps, or beyond
+    ``max_steps`` steps with fixed steps, it is refused (a
+    :class:`~fode.scenes.work_estimate.WorkLimitError` with the estimate); ``None`` allows
+    any. Ctrl-C (in the main thread) stops after the current step and returns the partial
+    result with status 2. Returns a :class:`SceneResult`.
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a fode.scenes.Scene, got {type(scene).__name__}")
-    t_end = float(t_end)
-    if not (math.isfinite(t_end) and t_end > 0):
-        raise ValueError(f"t_end must be finite and in (0, inf), got {t_end!r}")
-    if h is None:
-        h = default_step(scene, steps_per_contact)
-        if not math.isfinite(h):
-            h = t_end / 100.0
-    h = float(h)
-    if not (math.isfinite(h) and h > 0):
-        raise ValueError(f"h must be finite and in (0, inf), got {h!r}")
-    if int(record_every) < 1:
-        raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
-    if atol is not None and rtol is None:
-        raise ValueError("atol needs rtol (error control; without rtol the step h is fixed)")
-    if rtol is not None:  # the rules of every face (fode.solvers.tolerances); atol a scalar here
-        # (a scene's components come and go with its contacts); by default rtol times the scales
-        rtol, atol_a = validate_tolerances(rtol, rtol if atol is None else atol, 1, per_component=False)
-        atol = None if atol is None else float(atol_a[0])
+    run, estimate = plan_run(
+        scene,
+        t_end,
+        h=h,
+        steps_per_contact=steps_per_contact,
+        method=method,
+        record_every=record_every,
+        stop_when_separated=stop_when_separated,
+        rtol=rtol,
+        atol=atol,
+        max_work=max_work,
+        max_steps=max_steps,
+    )
     start_clock = time.perf_counter()
     engine = SceneEngine(
         scene,
-        h,
-        method=method,
+        estimate.h,
+        method=run["method"],
         history=history,
         soe_tol=soe_tol,
-        record_every=record_every,
-        stop_when_separated=stop_when_separated,
+        record_every=run["record_every"],
+        stop_when_separated=run["stop_when_separated"],
         max_steps=max_steps,
         stop_when=stop_when,
-        rtol=None if rtol is None else float(rtol),
-        atol=None if atol is None else float(atol),
+        rtol=run["rtol"],
+        atol=run["atol"],
     )
-    status, message = engine.run(t_end, progress)
+    status, message = engine.run(run["t_end"], progress)
     return engine.result(status, message, time.perf_counter() - start_clock)
 
 

@@ -15,19 +15,21 @@ one entry per dimension, 1, 2 or 3, the same for every vector of the scene)::
                                    # chosen at its onset) or "cluster" (a new onset's order
                                    # applies to every active contact of its touching cluster)
 
-    [simulation]                   # optional defaults for `fode run` (flags override them)
+    [simulation]                   # optional settings of the run, for `fode run` and for
+                                   # simulate(read_scene(file)) alike (flags and simulate's
+                                   # arguments override them); checked when the file is read
     t_end = 0.2                    # end time [s] (--t-end)
     h = 2e-5                       # step [s] (--h); default t_c / steps_per_contact for the
                                    # shortest binary contact of the scene
     steps_per_contact = 50         # steps per binary contact time when h is not given
+                                   # (an integer in [1, <MAX_STEPS_PER_CONTACT>])
     rtol = 1e-5                    # error control instead of fixed steps (--rtol; not with h);
     atol = 1e-9                    # atol (--atol) defaults to rtol times radius/speed scales
     record_every = 1               # keep every k-th step in the output (and every step with
                                    # an event, and the last): decimates the trajectories
-    method = "pece"                # fode.CaputoStepper method: "pece" (default), "pi-rect",
-                                   # "pi-trap", "flmm-trap", "flmm-bdf2"
-    stop_when_separated = false    # stop once no contact can ever happen again (no gravity,
-                                   # every pair moving apart)
+    method = "pece"                # fode.CaputoStepper scheme, one of: <METHODS>
+    stop_when_separated = false    # true or false: stop once no contact can ever happen again
+                                   # (no gravity, every pair moving apart)
 
     [laws.particle]                # required: particle-particle contacts
     type = "fractional"            # linear | kuwabara-kono | walton-braun | fractional
@@ -68,12 +70,22 @@ A variable order: ``alpha = {by = "impact_velocity", thresholds = [0.5], values 
 (:class:`~fode.scenes.model.StepOrder`: values[i] on the i-th interval of the impact speed)
 or ``alpha = {by = "cluster_size", A = 0.026, b = 0.468, cap = 0.99}``
 (:class:`~fode.scenes.model.PowerLawOrder`: ``min(cap, A np^b)`` with np the size of the
-touching cluster at the onset). TOML is read with :mod:`tomllib` (Python 3.11+) or ``tomli``
+touching cluster at the onset).
+
+Types are strict: a number is an int or a float (``true`` or ``"0.01"`` is never a number), a
+name is a string, ``stop_when_separated`` a boolean. A file may start with a UTF-8 byte-order
+mark. Bounds: at most <MAX_PARTICLES> particles ([[particles]] plus every [[columns]] ``n``),
+<MAX_PLATES> plates, arrays and inline tables nested <MAX_NESTING> deep, <MAX_FILE_BYTES> bytes. Before a run starts its work is
+estimated (:mod:`fode.scenes.work_estimate`: steps from ``h`` and ``t_end``, bodies,
+contacts); a run beyond the limit is refused with the estimate unless allowed (``fode run
+--yes``, ``simulate(..., max_work=None)``). TOML is read with :mod:`tomllib` (Python 3.11+) or ``tomli``
 (3.10). ``fode run --keys`` prints this text; ``fode run --list`` lists the shipped scenes.
 """
 
 from __future__ import annotations
 
+import math
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -87,16 +99,36 @@ from fode.contact.laws import (
     WaltonBraun,
 )
 from fode.scenes.model import Particle, Plate, PowerLawOrder, Scene, StepOrder
+from fode.scenes.settings import MAX_STEPS_PER_CONTACT, SETTING_RULES, SimulationSettings
+from fode.solvers.stepper import STEPPER_METHODS as METHODS
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
+
 __all__ = ["read_scene", "scene_from_dict", "load_scene_file", "law_from_table"]
 
 _TOP = {"name", "gravity", "release", "order_scope", "simulation", "laws", "particles", "plates", "columns"}
-_SIM = {"t_end", "h", "stop_when_separated", "steps_per_contact", "record_every", "method", "rtol", "atol"}
+_SIM = set(SETTING_RULES)
+
+#: bounds of a scene file: bytes, particles ([[particles]] plus every [[columns]] n), plates,
+#: and how deep arrays and inline tables may nest
+MAX_FILE_BYTES = 16 * 2**20
+MAX_PARTICLES = 10_000
+MAX_PLATES = 1_000
+MAX_NESTING = 8
+
+for _key, _value in {
+    "<METHODS>": ", ".join(f'"{m}"' for m in METHODS),
+    "<MAX_PARTICLES>": MAX_PARTICLES,
+    "<MAX_PLATES>": MAX_PLATES,
+    "<MAX_NESTING>": MAX_NESTING,
+    "<MAX_FILE_BYTES>": MAX_FILE_BYTES,
+    "<MAX_STEPS_PER_CONTACT>": MAX_STEPS_PER_CONTACT,
+}.items():  # the limits and methods are stated once, in the code; --keys prints them
+    __doc__ = (__doc__ or "").replace(_key, str(_value))
 _PARTICLE = {"position", "velocity", "radius", "mass", "name"}
 _PLATE = {"point", "normal", "name"}
 _COLUMN = {"n", "radius", "mass", "velocity", "bottom", "gap", "name"}
@@ -130,10 +162,28 @@ def _table(where: str, value: Any) -> dict:
     return value
 
 
+def _describe(value: Any) -> str:
+    kind = {bool: "a boolean", str: "a string", list: "an array", dict: "a table"}.get(type(value))
+    return f"{value!r} ({kind or type(value).__name__})"
+
+
 def _number(where: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{where} must be a number, got {value!r}")
+        raise ValueError(f"{where} must be a number (int or float), got {_describe(value)}")
     return float(value)
+
+
+def _name(where: str, value: Any) -> str:
+    if not isinstance(value, str):
+        raise ValueError(f"{where} must be a string, got {_describe(value)}")
+    return value
+
+
+def _numbers(where: str, value: Any) -> tuple[float, ...]:
+    """A TOML array of numbers (never booleans or strings)."""
+    if not isinstance(value, list):
+        raise ValueError(f"{where} must be an array of numbers, got {_describe(value)}")
+    return tuple(_number(f"{where}[{i}]", v) for i, v in enumerate(value))
 
 
 def _length(value: Any) -> int | None:
@@ -188,7 +238,10 @@ def _order(where: str, spec: Any):
         if by == "impact_velocity":
             _unknown(where, spec, {"by", "thresholds", "values"})
             try:
-                return StepOrder(tuple(spec.get("thresholds", ())), tuple(spec.get("values", ())))
+                return StepOrder(
+                    _numbers(f"{where}.thresholds", spec.get("thresholds", [])),
+                    _numbers(f"{where}.values", spec.get("values", [])),
+                )
             except (TypeError, ValueError) as exc:
                 raise ValueError(f"{where}: {exc}") from None
         if by == "cluster_size":
@@ -253,15 +306,66 @@ def law_from_table(where: str, table: dict, release: str = "overlap") -> Contact
     )
 
 
+def _real_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and 0 < value < float("inf")
+
+
+#: a calibration mass may differ from the scene's pair masses by at most this factor
+CALIBRATION_MASS_FACTOR = 1e3
+
+
+def _check_calibration_mass(where: str, table: Any, lo: float, hi: float) -> None:
+    """A law calibrated from (e, contact_time, mass) must be calibrated with a mass near the
+    reduced masses of the pairs it acts on (within :data:`CALIBRATION_MASS_FACTOR`)."""
+    if not isinstance(table, dict) or not _real_number(table.get("mass")):
+        return
+    m = float(table["mass"])
+    if not lo / CALIBRATION_MASS_FACTOR <= m <= hi * CALIBRATION_MASS_FACTOR:
+        raise ValueError(
+            f"{where}.mass = {m:g} kg is not near the (reduced) masses of the pairs the law acts "
+            f"on ({lo:.4g} to {hi:.4g} kg: m/2 for two equal beads, m on a plate); it must be "
+            f"within a factor {CALIBRATION_MASS_FACTOR:g} of them"
+        )
+
+
+def _count_particles(source: str, raw: list, columns: list) -> int:
+    """The number of particles the file asks for, bounded by :data:`MAX_PARTICLES` (checked
+    before any particle is built)."""
+    total = len(raw)
+    for c_i, col in enumerate(columns):
+        if isinstance(col, dict) and "n" in col:
+            n = col["n"]
+            if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_PARTICLES:
+                raise ValueError(
+                    f"{source}: columns[{c_i}].n must be an integer in [1, {MAX_PARTICLES}], "
+                    f"got {_describe(n)}"
+                )
+            total += n
+    if total > MAX_PARTICLES:
+        raise ValueError(
+            f"{source}: the scene has {total} particles ([[particles]] and [[columns]] n); "
+            f"at most {MAX_PARTICLES} are allowed"
+        )
+    return total
+
+
 def scene_from_dict(data: dict, source: str = "scene") -> tuple[Scene, dict]:
-    """Build a Scene from parsed TOML data; returns ``(scene, simulation_options)``."""
+    """Build a Scene from parsed TOML data; returns ``(scene, simulation_options)``.
+
+    The scene carries its checked ``[simulation]`` settings (``scene.settings``);
+    ``simulation_options`` is the same as a dict of the keys the file sets."""
     data = _table(source, data)
     _unknown(source, data, _TOP)
     release = data.get("release", "overlap")
     if release not in ("overlap", "force"):
-        raise ValueError(f"{source}: release must be 'overlap' or 'force', got {release!r}")
-    sim = _table(f"{source}: [simulation]", data.get("simulation", {}))
-    _unknown(f"{source}: [simulation]", sim, _SIM)
+        raise ValueError(f"{source}: release must be 'overlap' or 'force', got {_describe(release)}")
+    order_scope = data.get("order_scope", "contact")
+    if order_scope not in ("contact", "cluster"):
+        raise ValueError(
+            f"{source}: order_scope must be 'contact' or 'cluster', got {_describe(order_scope)}"
+        )
+    name = _name(f"{source}: name", data.get("name", source))
+    settings = SimulationSettings.from_table(data.get("simulation", {}), f"{source}: [simulation]")
     laws = _table(f"{source}: [laws]", data.get("laws", {}))
     _unknown(f"{source}: [laws]", laws, {"particle", "plate"})
     particles: list[Particle] = []
@@ -274,6 +378,11 @@ def scene_from_dict(data: dict, source: str = "scene") -> tuple[Scene, dict]:
     columns = data.get("columns", [])
     if not isinstance(columns, list):
         raise ValueError(f"{source}: columns must be an array of tables ([[columns]])")
+    if len(raw_plates) > MAX_PLATES:
+        raise ValueError(
+            f"{source}: the scene has {len(raw_plates)} plates; at most {MAX_PLATES} are allowed"
+        )
+    _count_particles(source, raw, columns)
     dim, why = _scene_dim(source, data, raw, raw_plates)
     if columns and dim is not None and dim != 1:
         raise ValueError(
@@ -284,44 +393,52 @@ def scene_from_dict(data: dict, source: str = "scene") -> tuple[Scene, dict]:
     for i, p in enumerate(raw):
         where = f"{source}: particles[{i}]"
         p = _entry(where, p, _PARTICLE, {"position", "velocity", "radius", "mass"})
-        if p.get("name"):
-            where += f" ({p['name']})"
+        label = _name(f"{where}.name", p.get("name", ""))
+        if label:
+            where += f" ({label})"
         _check_particle_dims(where, p, dim, why)
         particles.append(
-            Particle(p["position"], p["velocity"], p["radius"], p["mass"], str(p.get("name", "")))
+            Particle(
+                p["position"],
+                p["velocity"],
+                _number(f"{where}.radius", p["radius"]),
+                _number(f"{where}.mass", p["mass"]),
+                label,
+            )
         )
     for c_i, col in enumerate(columns):
         where = f"{source}: columns[{c_i}]"
         col = _entry(where, col, _COLUMN, {"n", "radius", "mass", "velocity"})
-        n = col["n"]
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise ValueError(f"{where}.n must be an integer >= 1, got {n!r}")
+        n = col["n"]  # (checked by _count_particles)
         r = _number(f"{where}.radius", col["radius"])
+        mass = _number(f"{where}.mass", col["mass"])
+        velocity = _number(f"{where}.velocity", col["velocity"])
         gap = _number(f"{where}.gap", col.get("gap", 0.0))
         bottom = _number(f"{where}.bottom", col.get("bottom", 0.0))
-        if gap < 0 or bottom < 0:
-            raise ValueError(f"{where}: gap and bottom must be >= 0, got {gap}, {bottom}")
+        label = _name(f"{where}.name", col.get("name", "column"))
+        if not (0 < r < math.inf):
+            raise ValueError(f"{where}.radius must be finite and > 0 [m], got {r!r}")
+        if not (0 <= gap < math.inf and 0 <= bottom < math.inf):
+            raise ValueError(f"{where}: gap and bottom must be finite and >= 0 [m], got {gap}, {bottom}")
         top = max((p.position[0] + p.radius for p in particles), default=0.0) if particles else 0.0
         base = top + bottom + r
         for k in range(n):
-            particles.append(
-                Particle(
-                    [base + k * (2 * r + gap)],
-                    [col["velocity"]],
-                    r,
-                    col["mass"],
-                    f"{col.get('name', 'column')}{k}",
-                )
-            )
+            particles.append(Particle([base + k * (2 * r + gap)], [velocity], r, mass, f"{label}{k}"))
     if not particles:
         raise ValueError(f"{source}: the scene has no particles ([[particles]] or [[columns]])")
     plates = []
     for i, pl in enumerate(raw_plates):
         where = f"{source}: plates[{i}]"
         pl = _entry(where, pl, _PLATE, {"point", "normal"})
-        plates.append(Plate(pl["point"], pl["normal"], str(pl.get("name", ""))))
+        plates.append(Plate(pl["point"], pl["normal"], _name(f"{where}.name", pl.get("name", ""))))
     if "particle" not in laws:
         raise ValueError(f"{source}: [laws.particle] is required (the particle-particle law)")
+    masses = [p.mass for p in particles if _real_number(p.mass)]
+    if masses:  # the calibration mass is the pair's: m/2 for two equal beads, m on a plate
+        _check_calibration_mass(
+            f"{source}: laws.particle", laws["particle"], min(masses) / 2, max(masses) / 2
+        )
+        _check_calibration_mass(f"{source}: laws.plate", laws.get("plate"), min(masses), max(masses))
     particle_law = law_from_table(f"{source}: laws.particle", laws["particle"], release)
     plate_law = None
     if "plate" in laws:
@@ -336,28 +453,72 @@ def scene_from_dict(data: dict, source: str = "scene") -> tuple[Scene, dict]:
             plate_law=plate_law,
             gravity=data.get("gravity"),
             release=release,
-            order_scope=data.get("order_scope", "contact"),
-            name=str(data.get("name", source)),
+            order_scope=order_scope,
+            name=name,
+            meta={"source": source},
+            settings=settings,
         )
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
-    return scene, dict(sim)
+    return scene, settings.as_dict()
+
+
+def _check_nesting(text: str, source: str) -> None:
+    """Arrays and inline tables nested at most :data:`MAX_NESTING` deep (``tomllib`` would
+    otherwise exhaust Python's recursion limit on a deeply nested value, naming no line)."""
+    depth = 0
+    for m in _TOKENS.finditer(text):
+        tok = m.group()
+        if tok in "[{":
+            depth += 1
+            if depth > MAX_NESTING:
+                raise ValueError(
+                    f"{source}: line {text.count(chr(10), 0, m.start()) + 1}: arrays and inline "
+                    f"tables nested more than {MAX_NESTING} deep (a scene file needs at most 3)"
+                )
+        elif tok in "]}":
+            depth = max(depth - 1, 0)
+
+
+#: strings and comments (skipped whole) and the brackets of arrays and inline tables
+_TOKENS = re.compile(
+    r'"""(?:[^\\]|\\.)*?"""|\'\'\'.*?\'\'\'|"(?:[^"\\\n]|\\.)*"|\'[^\'\n]*\'|#[^\n]*|[\[\]{}]',
+    re.DOTALL,
+)
 
 
 def load_scene_file(path: str | Path) -> tuple[Scene, dict]:
-    """Read ``path`` and return ``(scene, simulation_options)``."""
+    """Read ``path`` and return ``(scene, simulation_options)``: the scene (with its
+    ``[simulation]`` settings on ``scene.settings``) and those settings as a dict of the keys
+    the file sets. A UTF-8 byte-order mark is accepted; files larger than
+    :data:`MAX_FILE_BYTES` and values nested deeper than :data:`MAX_NESTING` are refused."""
     path = Path(path)
     try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ValueError(f"{path}: the scene file has {size} bytes; at most {MAX_FILE_BYTES} are allowed")
         text = path.read_bytes()
     except OSError as exc:
         raise ValueError(f"cannot read scene file {path}: {exc.strerror}") from None
     try:
-        data = tomllib.loads(text.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        decoded = text.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: invalid TOML: not UTF-8 text ({exc})") from None
+    _check_nesting(decoded, str(path))
+    try:
+        data = tomllib.loads(decoded)
+    except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: invalid TOML: {exc}") from None
+    except RecursionError:
+        raise ValueError(f"{path}: invalid TOML: values nested too deep") from None
     return scene_from_dict(data, source=str(path))
 
 
 def read_scene(path: str | Path) -> Scene:
-    """Read a Scene from a TOML file (see the module doc for the layout)."""
+    """Read a Scene from a TOML file (see the module doc for the layout).
+
+    The file's ``[simulation]`` table comes with it as ``scene.settings``, so
+    ``simulate(read_scene(path))`` runs to the file's ``t_end`` with its ``h``,
+    ``steps_per_contact``, ... (arguments of :func:`~fode.scenes.simulate` override them), as
+    ``fode run path`` does."""
     return load_scene_file(path)[0]
