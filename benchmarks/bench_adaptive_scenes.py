@@ -45,13 +45,13 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for name, scene, t_end in cases:
         t_c = 50 * default_step(scene, 50)
-        ref = simulate(scene, t_end, rtol=1e-9).energy_ratio
+        ref = simulate(scene, t_end, rtol=1e-9, max_work=None).energy_ratio
         rows = []
         for spc in (50, 100, 200):
-            r = simulate(scene, t_end, steps_per_contact=spc)
+            r = simulate(scene, t_end, steps_per_contact=spc, max_work=None)
             rows.append((f"fixed {spc}/t_c", abs(r.energy_ratio - ref), r.nsteps, r.wall_time, r.status))
         for rt in (1e-3, 1e-4, 1e-5, 1e-6):
-            r = simulate(scene, t_end, rtol=rt)
+            r = simulate(scene, t_end, rtol=rt, max_work=None)
             rows.append((f"rtol {rt:.0e}", abs(r.energy_ratio - ref), r.nsteps, r.wall_time, r.status))
         for run, err, n, wall, status in rows:
             flag = "" if status >= 0 else f" (status {status})"

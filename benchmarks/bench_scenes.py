@@ -74,7 +74,7 @@ def column(n: int, law, steps: int) -> dict:
     parts = [Particle([r * (2 * k + 1)], [-0.5], r, m) for k in range(n)]
     scene = Scene(parts, law, plates=[Plate([0.0], [1.0])], plate_law=law)
     h = FIG7["contact_time"] / 50
-    res = simulate(scene, steps * h, h=h, record_every=10**9)
+    res = simulate(scene, steps * h, h=h, record_every=10**9, max_work=None)  # a measured run
     return {
         "n": n,
         "law": law.name,

@@ -184,7 +184,7 @@ def mutate(rng: random.Random, base: dict) -> tuple[dict, str, str]:
                 ("record_every", True),
                 ("stop_when_separated", "false"),
                 ("stop_when_separated", 1),
-                ("method", "pi-trap"),
+                ("method", "flmm-trap"),
                 ("method", "nope"),
                 ("method", 1),
                 ("rtol", 2.0),
@@ -300,7 +300,7 @@ def issue_cases(bases: dict[str, dict]) -> list[tuple[str, str, str]]:
     case("fig7_column", plate_law("contact_time", 1e300), "issue: contact_time = 1e300", "contact_time")
     case("fig3_stack", p0("velocity", [-1e300]), "issue: velocity 1e300", "velocity")
     case("fig3_stack", top("gravity", [-1e300]), "issue: gravity 1e300", "gravity")
-    case("fig3_stack", sim("method", "pi-trap"), 'issue: method = "pi-trap"', "method")
+    case("fig3_stack", sim("method", "flmm-trap"), 'method = "flmm-trap" (fode.solve only)', "method")
     case("fig3_stack", plate_law("k", 1e300), "issue: k = 1e300", "k")
     case("fig3_stack", plate_law("c", 1e300), "issue: c = 1e300", "c")
     case("fig3_stack", p0("mass", 1e-300), "issue: mass = 1e-300", "mass")

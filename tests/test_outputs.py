@@ -232,7 +232,7 @@ def _start_run(tmp_path: Path, out: Path) -> subprocess.Popen:
         signal.signal(signal.SIGINT, signal.SIG_DFL)
 
     proc = subprocess.Popen(
-        [sys.executable, "-m", "fode.cli", "run", "six_beads", "--t-end", "20", "--out", str(out)]
+        [sys.executable, "-m", "fode.cli", "run", "six_beads", "--t-end", "20", "--yes", "--out", str(out)]
         + ["--no-progress"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

@@ -20,7 +20,8 @@ from fode.scenes import Particle, Plate, Scene, read_scene, simulate
 from fode.scenes.simulate import default_step
 from fode.scenes.toml_io import MAX_PARTICLES, load_scene_file
 from fode.scenes.work_estimate import WorkLimitError, estimate_work
-from fode.solvers.stepper import METHODS, CaputoStepper
+from fode.solvers.stepper import STEPPER_METHODS as METHODS
+from fode.solvers.stepper import CaputoStepper
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "fode" / "scenes" / "data"
@@ -108,9 +109,10 @@ def test_booleans_and_strings_never_become_numbers(tmp_path, old, new, words):
         ("steps_per_contact = 1e9", ["steps_per_contact", "integer"]),
         ("record_every = 0", ["record_every", "integer >= 1"]),
         ("record_every = 1.5", ["record_every", "integer"]),
-        ('method = "pi-trap"', ["method", "one of"]),
+        ('method = "flmm-trap"', ["method", "one of"]),
         ('method = "nope"', ["method", "one of"]),
-        ("rtol = 2.0", ["rtol", "(0, 1)"]),
+        ("rtol = 2.0", ["rtol", "1)"]),
+        ("rtol = 1e-300", ["rtol", "1e-12"]),
         ('rtol = "1e-4"', ["rtol", "string"]),
         ("atol = 1e-9", ["atol needs rtol"]),
         ("h = 1e-5\nrtol = 1e-4", ["both h", "rtol"]),
@@ -136,6 +138,12 @@ def test_the_allowed_methods_are_the_steppers_and_keys_document_them(capsys):
     line = next(ln for ln in capsys.readouterr().out.splitlines() if ln.strip().startswith("method ="))
     listed = set(line.split("one of:")[1].replace('"', "").replace(",", " ").split())
     assert listed == set(METHODS)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_documented_method_runs_from_a_file(tmp_path, method):
+    p = _file(tmp_path, BASE.replace("t_end = 0.01", f't_end = 0.002\nmethod = "{method}"', 1))
+    assert simulate(read_scene(p)).status == 0
 
 
 def test_a_utf8_byte_order_mark_is_accepted(tmp_path):
@@ -297,12 +305,12 @@ def test_fode_run_and_simulate_read_scene_take_the_same_steps(tmp_path, capsys):
     res = simulate(read_scene(p))
     assert main(["run", str(p), "--json", "--no-progress"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["summary"]["n_steps"] == res.n_steps
+    assert data["summary"]["nsteps"] == res.nsteps
     assert data["summary"]["h"] == res.h == pytest.approx(default_step(read_scene(p), 200), rel=1e-15)
     assert res.t[-1] == pytest.approx(0.004)
     # the file's steps_per_contact is used: 200 per contact time, not the default 50
     fifty = simulate(read_scene(p), steps_per_contact=50)
-    assert fifty.h == pytest.approx(4 * res.h) and fifty.n_steps < res.n_steps
+    assert fifty.h == pytest.approx(4 * res.h) and fifty.nsteps < res.nsteps
 
 
 def test_arguments_override_the_files_settings(tmp_path):

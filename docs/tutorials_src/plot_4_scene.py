@@ -70,12 +70,12 @@ print(f"wrote {path.name}")
 # %%
 # Read and simulate
 # -----------------
-# :func:`fode.scenes.read_scene` checks every entry; the file's ``[simulation]`` table
-# comes with the scene as ``scene.settings``. :func:`fode.scenes.simulate` integrates the
-# equations of motion to the file's ``t_end`` with its settings (arguments override them:
-# ``simulate(scene, 0.05)``), every contact onset and release located as an event, exactly
-# as ``fode run`` does. A fractional contact's memory starts at its own onset and is
-# dropped at its release.
+# :func:`fode.scenes.read_scene` checks every entry; the file's ``[simulation]``
+# table comes with the scene as ``scene.settings``. :func:`fode.scenes.simulate`
+# integrates the equations of motion to the file's ``t_end`` with its settings
+# (arguments override them: ``simulate(scene, 0.05)``), every contact onset and
+# release located as an event, exactly as ``fode run`` does. A fractional contact's
+# memory starts at its own onset and is dropped at its release.
 from fode.scenes import read_scene, simulate
 
 scene = read_scene(path)
