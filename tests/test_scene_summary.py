@@ -126,7 +126,7 @@ def test_negative_dissipation_warns():
     e = {k: np.zeros(2) for k in ("kinetic", "gravity", "elastic", "work", "dissipated")}
     e["kinetic"] = np.array([1.0, 1.0])
     contact = SimpleNamespace(i=0, j=0, plate=True, dissipated=-1e-3)
-    scene = SimpleNamespace(label=lambda i: "b1", plates=[SimpleNamespace(name="floor")])
+    scene = SimpleNamespace(label=lambda i, plate=False: "floor" if plate else "b1")
     res = SimpleNamespace(energies=e, contacts=[contact], warnings=[], h=1e-3, scene=scene)
     warns = summary_warnings(res)
     assert any("b1-floor" in w and "< 0" in w for w in warns)
@@ -264,3 +264,27 @@ def test_one_d_output_without_gravity_has_no_gravity_row(capsys, tmp_path):
     text = capsys.readouterr().out
     assert "gravity potential" not in text and " -0 " not in text
     assert "work of the 20 fractional contact(s) still active" in text
+
+
+def test_bodies_and_contacts_have_one_naming():
+    from fode.scenes.summary import body_label, contact_label
+
+    law = LinearSpringDashpot(5000.0, 0.4)
+    plates = [Plate([0.0], [1.0], name="floor"), Plate([0.1], [-1.0])]
+    scene = Scene(
+        [Particle([0.05], [0.0], 0.01, 0.0042, name="bead"), Particle([0.08], [0.0], 0.01, 0.0042)],
+        law,
+        plates=plates,
+        plate_law=law,
+    )
+    assert [scene.label(0), scene.label(1), scene.label(0, plate=True), scene.label(1, plate=True)] == [
+        "bead",
+        "particles[1]",
+        "floor",
+        "plates[1]",
+    ]
+    assert body_label(scene, 1, plate=True) == "plates[1]"
+    assert contact_label(scene, SimpleNamespace(i=0, j=0, plate=True)) == "bead-floor"
+    assert contact_label(scene, SimpleNamespace(i=0, j=1, plate=False)) == "bead-particles[1]"
+    with pytest.raises(ValueError, match="bead overlaps floor at t = 0"):
+        Scene([Particle([0.005], [0.0], 0.01, 0.0042, name="bead")], law, plates=plates[:1], plate_law=law)

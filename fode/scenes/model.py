@@ -266,9 +266,12 @@ class Scene:
     def kinetic_energy(self) -> float:
         return float(0.5 * np.sum(self.masses * np.sum(self.velocities**2, axis=1)))
 
-    def label(self, i: int) -> str:
-        p = self.particles[i]
-        return p.name or f"particles[{i}]"
+    def label(self, i: int, plate: bool = False) -> str:
+        """Particle ``i``'s name (plate ``i``'s with ``plate``), else ``particles[i]`` /
+        ``plates[i]``: the one naming of bodies, which names contacts too
+        (:func:`fode.scenes.summary.contact_label`)."""
+        body = self.plates[i] if plate else self.particles[i]
+        return body.name or (f"plates[{i}]" if plate else f"particles[{i}]")
 
     def _check_speeds(self) -> None:
         """Initial speeds, and the speed of a fall across the scene under gravity, below the
@@ -323,7 +326,7 @@ class Scene:
             if bad.size:
                 a, q = int(i[bad[0]]), int(p[bad[0]])
                 raise ValueError(
-                    f"{self.label(a)} overlaps plates[{q}] at t = 0 by "
+                    f"{self.label(a)} overlaps {self.label(q, plate=True)} at t = 0 by "
                     f"{-gap[bad[0]]:.6g} m; a particle may touch a plate but not "
                     "overlap it"
                 )

@@ -93,10 +93,7 @@ def body_label(scene, index: int, plate: bool = False) -> str:
     >>> body_label(scene, 0), body_label(scene, 0, plate=True)
     ('bead', 'plates[0]')
     """
-    if plate:
-        name = scene.plates[index].name
-        return name or f"plates[{index}]"
-    return scene.label(index)
+    return scene.label(index, plate)
 
 
 def contact_label(scene, contact) -> str:
