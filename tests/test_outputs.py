@@ -440,3 +440,36 @@ def test_readme_lists_every_output_file():
         assert f"`{name}`" in readme, name
     for name in ("index.md", "bench.csv", "bench.png", "verification.md", "verification.json"):
         assert name in readme, name
+
+
+def test_an_interrupted_rebound_sweep_keeps_its_finished_points(tmp_path, monkeypatch, capsys):
+    from fode.commands import rebound
+
+    real, calls = rebound.analyse, []
+
+    def analyse(*a, **k):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # Ctrl-C (or SIGTERM) during the second point
+        return real(*a, **k)
+
+    monkeypatch.setattr(rebound, "analyse", analyse)
+    png = tmp_path / "s.png"
+    argv = [
+        "rebound",
+        "--law",
+        "linear",
+        "--k",
+        "5000",
+        "--c",
+        "0.4",
+        "--mass",
+        "0.0042",
+        "--velocity",
+        "0.2",
+    ]
+    assert main([*argv, "--sweep", "c=0.2:0.6:3", "--steps", "200", "--plot", str(png), "--json"]) == 130
+    cap = capsys.readouterr()
+    rows = json.loads(cap.out)
+    assert rows[0]["restitution"] > 0 and [r.get("error") for r in rows[1:]] == ["not run: interrupted"] * 2
+    assert len(calls) == 2 and png.stat().st_size > 1000 and "Traceback" not in cap.err

@@ -216,7 +216,14 @@ def run(args: argparse.Namespace) -> int:
         print(f"fode convergence: error: {message}", file=sys.stderr)
         return status
 
-    from fode.outputs import OutputPathError, OutputSet, announce, check_output_dir, write_text
+    from fode.outputs import (
+        OutputPathError,
+        OutputSet,
+        announce,
+        check_output_dir,
+        sigterm_as_sigint,
+        write_text,
+    )
 
     try:
         out = check_output_dir(args.out, "--out")
@@ -238,16 +245,17 @@ def run(args: argparse.Namespace) -> int:
     try:
         steps = _steps(args)
         outputs.begin()  # an earlier study's files of this name are gone before this one runs
-        study = convergence(
-            prob,
-            methods=methods,
-            n_steps=steps,
-            norm=args.norm,
-            reference=reference,
-            reference_n_steps=args.reference_n,
-            component=args.component,
-            problem=name,
-        )
+        with sigterm_as_sigint():  # SIGTERM stops the study as Ctrl-C does
+            study = convergence(
+                prob,
+                methods=methods,
+                n_steps=steps,
+                norm=args.norm,
+                reference=reference,
+                reference_n_steps=args.reference_n,
+                component=args.component,
+                problem=name,
+            )
     except ValueError as exc:
         message = str(exc)
         flag = next((f for name, f in _FLAGS if message.startswith(name)), None)

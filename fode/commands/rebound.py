@@ -428,7 +428,7 @@ SWEEP_STEPS = 2000
 
 
 def _run_sweep(args, params: dict) -> int:
-    from fode.outputs import announce, check_output_file
+    from fode.outputs import announce, check_output_file, sigterm_as_sigint
     from fode.scenes.sweep import validate_points
 
     name, values = parse_sweep(args.sweep)
@@ -442,12 +442,19 @@ def _run_sweep(args, params: dict) -> int:
     except ValueError as exc:
         raise ValueError(f"--sweep {args.sweep}: {exc}") from None
     rows = []
-    for p in points:
-        try:
-            out, _ = analyse(args.law, p, args.release, args.method, steps, args.rtol, args.atol)
-        except (ValueError, ArithmeticError, RuntimeError) as exc:  # one point fails, the others are kept
-            out = {"law": args.law, name: p[name], "error": f"{type(exc).__name__}: {exc}"}
-        rows.append(out)
+    interrupted = False
+    with sigterm_as_sigint():
+        for p in points:
+            try:
+                if interrupted:
+                    raise KeyboardInterrupt
+                out, _ = analyse(args.law, p, args.release, args.method, steps, args.rtol, args.atol)
+            except (ValueError, ArithmeticError, RuntimeError) as exc:  # one point fails, the others are kept
+                out = {"law": args.law, name: p[name], "error": f"{type(exc).__name__}: {exc}"}
+            except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the finished points are kept
+                interrupted = True
+                out = {"law": args.law, name: p[name], "error": "not run: interrupted"}
+            rows.append(out)
     failed = [r for r in rows if r.get("error")]
     if args.json:
         print(json.dumps(rows, indent=2))
@@ -477,6 +484,9 @@ def _run_sweep(args, params: dict) -> int:
     except OSError as exc:
         print(f"fode rebound: error: the plot {path} was not written ({exc})", file=sys.stderr)
         status = 1
+    if interrupted:
+        print("fode rebound: interrupted; the points not run are marked FAILED (not run)", file=sys.stderr)
+        return 130
     if failed:
         print(
             f"fode rebound: {len(failed)} of {len(rows)} sweep points failed (marked FAILED)", file=sys.stderr
