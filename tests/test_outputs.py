@@ -116,7 +116,18 @@ def test_fode_run_refuses_bad_out_before_the_work(tmp_path, capsys):
     assert "--plot" in capsys.readouterr().err
 
 
-def test_other_commands_check_out_before_the_work(tmp_path, capsys):
+def test_other_commands_check_out_before_the_work(tmp_path, capsys, monkeypatch):
+    import importlib
+
+    def no_work(*a, **k):
+        raise AssertionError("the study ran before the output path was checked")
+
+    for module, name in (
+        ("fode.reproduce.verification", "run_verification"),
+        ("fode.studies.work_precision", "measure_work_precision"),
+        ("fode.studies.convergence", "convergence"),
+    ):
+        monkeypatch.setattr(importlib.import_module(module), name, no_work)
     a_file = tmp_path / "file"
     a_file.write_text("x")
     problem = ROOT / "examples" / "my_problem.py"
@@ -128,11 +139,10 @@ def test_other_commands_check_out_before_the_work(tmp_path, capsys):
         ["rebound", "--law", "linear", "--k", "5000", "--c", "0.4", "--mass", "0.0042"]
         + ["--velocity", "0.2", "--plot", str(tmp_path)],
     ):
-        t0 = time.process_time()
         assert main(argv) == 2, argv
-        assert time.process_time() - t0 < 5.0  # no study ran (CPU seconds; a study takes far more)
-        err = capsys.readouterr().err
-        assert "--out" in err or "--plot" in err, err
+        cap = capsys.readouterr()
+        assert "--out" in cap.err or "--plot" in cap.err, cap.err
+        assert "[1/" not in cap.out  # no report section started
 
 
 # --------------------------------------------------------------------------- manifests
@@ -364,11 +374,23 @@ def test_a_killed_pool_worker_is_retried_once_then_reported_per_point(tmp_path):
     assert "died twice" in rows[1]["error"]
 
 
-def test_an_unreachable_scheduler_fails_fast_with_a_named_error():
-    t0 = time.perf_counter()
+def test_an_unreachable_scheduler_fails_fast_with_a_named_error(monkeypatch):
     with pytest.raises(SchedulerUnreachable, match="cannot reach the Dask scheduler at tcp://127.0.0.1:1"):
-        check_scheduler("tcp://127.0.0.1:1")
-    assert time.perf_counter() - t0 < 20  # a refused connection, not a 30 s connect timeout
+        check_scheduler("tcp://127.0.0.1:1")  # nothing listens on port 1: refused at once
+    import socket
+
+    asked = []
+
+    def silent_host(address, timeout):  # a host that never answers: the connect times out
+        asked.append(timeout)
+        raise TimeoutError("timed out")
+
+    monkeypatch.setattr(socket, "create_connection", silent_host)
+    with pytest.raises(SchedulerUnreachable, match="timed out"):
+        check_scheduler("tcp://10.255.255.1:8786")
+    from fode.scenes.sweep import SCHEDULER_TIMEOUT
+
+    assert asked == [SCHEDULER_TIMEOUT] and SCHEDULER_TIMEOUT <= 10  # not Dask's 30 s
     with pytest.raises(ValueError, match="port"):
         check_scheduler("tcp://localhost:notaport")
 
@@ -473,3 +495,37 @@ def test_an_interrupted_rebound_sweep_keeps_its_finished_points(tmp_path, monkey
     rows = json.loads(cap.out)
     assert rows[0]["restitution"] > 0 and [r.get("error") for r in rows[1:]] == ["not run: interrupted"] * 2
     assert len(calls) == 2 and png.stat().st_size > 1000 and "Traceback" not in cap.err
+
+
+def _sleeps(x: float) -> dict:
+    if x > 0:
+        time.sleep(120)
+    return {"y": x}
+
+
+def test_an_interrupted_pool_sweep_stops_its_workers_and_keeps_finished_points():
+    import multiprocessing
+
+    from fode.scenes.sweep import SweepInterrupted
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    signal.setitimer(signal.ITIMER_REAL, 2.0)  # "Ctrl-C" while the pool runs the slow points
+    try:
+        with pytest.raises(SweepInterrupted) as stop:
+            run_sweep(
+                _sleeps, [{"x": 0.0}, {"x": 1.0}, {"x": 2.0}], workers=2, on_error="record", progress=False
+            )
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    rows = stop.value.rows
+    assert rows[0] == {"x": 0.0, "y": 0.0}
+    assert [r["error"] for r in rows[1:]] == ["not run: interrupted"] * 2
+    for _ in range(100):  # the killed workers are reaped (they do not sleep on for 120 s)
+        if not multiprocessing.active_children():
+            break
+        time.sleep(0.05)
+    assert not multiprocessing.active_children()

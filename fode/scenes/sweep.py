@@ -84,7 +84,10 @@ def check_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> None:
     try:
         socket.create_connection((host, port), timeout=timeout).close()
     except OSError as exc:
-        why = exc.strerror or type(exc).__name__
+        if isinstance(exc, TimeoutError):
+            why = f"no answer within {timeout:g} s: timed out"
+        else:
+            why = exc.strerror or str(exc) or type(exc).__name__
         raise SchedulerUnreachable(
             f"cannot reach the Dask scheduler at {address} ({why}); start one "
             "(dask scheduler) or check the address, or drop --scheduler to run locally"
@@ -125,7 +128,14 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> I
     try:
         yield pool
     except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)  # queued points are not started
+        # queued points are not started and running ones are stopped (a Ctrl-C reaches the
+        # workers too, a SIGTERM only this process); no public API ends the workers, hence
+        # the executor's process table
+        running = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in running:
+            with contextlib.suppress(Exception):
+                proc.kill()
         raise
     pool.shutdown()
 
