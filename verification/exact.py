@@ -772,14 +772,13 @@ def contact_oscillator(
     )
 
 
-def _flmm_cancellation(where: str) -> str:
-    """Why an FLMM row is judged by the grid-average EOC (relax-a0.3, forced-ml-a0.7)."""
-    return (
-        "error-constant cancellation: the FLMMs' h^2 term and their next terms (h^(2+a), "
-        f"h^(1+gamma*)) have opposite signs here; the signed error at T changes sign {where}, and "
-        "the local EOC near a crossing is no order estimate. The starting weights are not the "
-        "cause: weights exact to 200 bits in every row give the same errors"
-    )
+#: why the FLMM rows of relax-a0.3 and forced-ml-a0.7 are judged by the grid-average EOC
+_FLMM_CANCELLATION = (
+    "error-constant cancellation: the FLMMs' h^2 term and their next terms (h^(2+a), "
+    "h^(1+gamma*)) have opposite signs here; the signed error at T changes sign on the grid "
+    "(signed errors below), and the local EOC near a crossing is no order estimate. The "
+    "starting weights are not the cause: weights exact to 200 bits in every row give the same errors"
+)
 
 
 def catalogue() -> list[Problem]:
@@ -799,10 +798,10 @@ def catalogue() -> list[Problem]:
     """
     relax_03, forced_07 = relaxation(0.3), forced_ml(0.7)
     flmms = ("flmm-trap", "flmm-bdf2")
-    relax_03.eoc_exemptions.update(dict.fromkeys(flmms, _flmm_cancellation("just beyond the finest grid")))
-    forced_07.eoc_exemptions.update(
-        dict.fromkeys(flmms, _flmm_cancellation("inside the grid (signed errors)"))
-    )
+    # to N = 16384, where the FLMM errors cross zero (below the floor for flmm-trap)
+    relax_03.n_steps = (*relax_03.n_steps, 8192, 16384)
+    for p in (relax_03, forced_07):
+        p.eoc_exemptions.update(dict.fromkeys(flmms, _FLMM_CANCELLATION))
     return [
         relax_03,
         relaxation(0.5),
