@@ -30,6 +30,9 @@ def readme_section(readme: Path, heading: str) -> list[str]:
 
 
 def _inline(text: str) -> str:
+    # outside code spans a "|" is text (|y(T)|), not the start of an rst substitution
+    parts = re.split(r"((?<!`)`[^`]+`(?!`))", text)
+    text = "".join(p if p.startswith("`") else p.replace("|", "\\|") for p in parts)
     text = re.sub(r"(?<!`)`([^`]+)`(?!`)", r"``\1``", text)
     return re.sub(r"\[([^\]]+)\]\(([^)]+)\)", r"`\1 <\2>`_", text)
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 BUILD = "sphinx-build -W -b html docs docs/_build/html"
 
@@ -40,3 +42,30 @@ def test_no_stray_output_of_a_blocks_last_expression():
     # turns that off
     conf = (ROOT / "docs" / "conf.py").read_text()
     assert re.search(r'"capture_repr":\s*\(\)', conf)
+
+
+def test_readme_pages_of_the_docs_are_valid_rst():
+    # the docs show two README sections converted to rst; a "|y(T)|" in the text was taken
+    # for an rst substitution and failed the -W build
+    import sys
+
+    docutils_core = pytest.importorskip("docutils.core")
+    from docutils import nodes
+
+    sys.path.insert(0, str(ROOT / "docs"))
+    try:
+        from _readme_sections import _inline, markdown_to_rst, readme_section
+    finally:
+        sys.path.remove(str(ROOT / "docs"))
+    assert _inline("at most 1e-12 max(1, |y(T)|), `atol + rtol*|y|`") == (
+        "at most 1e-12 max(1, \\|y(T)\\|), ``atol + rtol*|y|``"
+    )
+    for heading in ("Reproducing the paper", "What has been measured"):
+        rst = markdown_to_rst(readme_section(ROOT / "README.md", heading))
+        tree = docutils_core.publish_doctree(
+            rst,
+            settings_overrides={"report_level": 2, "halt_level": 5, "warning_stream": False},
+        )
+        found = [*tree.findall(nodes.system_message), *tree.parse_messages, *tree.transform_messages]
+        errors = [m.astext()[:200] for m in found if m["level"] >= 2]
+        assert not errors, f"{heading}: {errors}"
