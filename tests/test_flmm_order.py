@@ -147,3 +147,23 @@ def test_two_order_system(method):
     assert np.all(errs[1:, 0] < 2e-9), errs[:, 0]
     assert np.all(eoc(errs[:, 1]) > 1.7), eoc(errs[:, 1])
     assert math.isclose(flmm_order([0.25, 0.4], starting_exponents([0.25, 0.4])), 1.8)
+
+
+@pytest.mark.parametrize("method", ["flmm-trap", "flmm-bdf2"])
+def test_float64_far_rows_of_the_starting_weights_leave_the_solution_at_rounding_level(method, monkeypatch):
+    # rows n >= 128 of the weights are float64 (their defects lose digits to cancellation);
+    # computing every row exactly (200-bit integers, mpmath) changes the solution only at the
+    # rounding level, so the FLMMs' error on forced-ml-a0.7 is no starting-weight floor
+    import fode.solvers.starting_weights as sw
+    from fode.verification.exact import forced_ml
+
+    p = forced_ml(0.7)
+    N = 512
+
+    def run():
+        return fode.solve(p.fun, p.t_span, p.y0, p.alpha, method=method, n_steps=N).y[0]
+
+    default = run()
+    monkeypatch.setattr(sw, "_EXACT_ROWS", N + 1)
+    exact_rows = run()
+    assert np.max(np.abs(default - exact_rows)) < 1e-13
