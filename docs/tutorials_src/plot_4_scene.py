@@ -91,7 +91,12 @@ print(f"{len(res.t)} recorded times, {res.nsteps} steps, {len(res.contacts)} con
 # its force; ``res.contact_rows()`` names each contact by its bodies' names, as
 # ``fode run`` does.
 for row in res.contact_rows()[:8]:
-    print({k: row[k] for k in ("pair", "t_on", "t_off", "max_overlap", "absorbed")})
+    t_off = "active" if row["t_off"] is None else f"{row['t_off']:.4f} s"
+    print(
+        f"{row['pair']:<14} {row['t_on']:.4f} s to {t_off}, "
+        f"peak overlap {row['max_overlap'] * 1e3:.3f} mm, "
+        f"W - E_el {row['absorbed']:.2e} J"
+    )
 
 # %%
 # Trajectories
