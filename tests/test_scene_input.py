@@ -352,3 +352,15 @@ def test_fuzzed_scene_files_give_named_errors_only(tmp_path):
         outcomes.append(fuzz.run_one(p, 20.0))
     bad = [(mutants[i], o) for i, o in enumerate(outcomes) if o[0] != "named error"]
     assert not bad, bad[:3]
+
+
+def test_a_fixed_step_beyond_the_damping_stability_limit_is_refused(tmp_path):
+    # m = 0.0042 kg on a plate, c = 1e6 kg/s: Heun is stable for h <= 2 m / c = 8.4e-9 s;
+    # h = 1e-5 s made the contact chatter (onset, release, ...) for minutes
+    text = BASE.replace("k = 5000.0\nc = 0.4\n\n[[plates]]", "k = 5000.0\nc = 1e6\n\n[[plates]]")
+    scene = read_scene(_file(tmp_path, text))
+    with pytest.raises(
+        ValueError, match=r"h = 1e-05 s is beyond the explicit stability limit 2 m / c = 8.4e-09 s"
+    ):
+        simulate(scene, 0.001, h=1e-5)
+    assert default_step(scene) <= 0.0042 / 1e6  # the default stays within it

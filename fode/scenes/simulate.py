@@ -128,6 +128,27 @@ def damping_time(law: ContactLaw, mass: float, speed: float) -> float:
     return math.inf
 
 
+def check_step_stability(scene: Scene, h: float) -> None:
+    """A fixed step ``h`` within the explicit stability limit ``2 m / c`` of every dashpot of
+    the scene (:func:`damping_time`, for the lightest pair), else a ValueError: beyond it a
+    contact's damping term oscillates with growing amplitude and the contact chatters (onset,
+    release, onset, ... every step)."""
+    m = float(np.min(scene.masses))
+    speed = max(2.0 * float(np.max(np.linalg.norm(scene.velocities, axis=1))), 1e-3)
+    pairs = [("laws.particle", scene.particle_law, m / 2.0)] if scene.n_particles > 1 else []
+    if scene.plates:
+        pairs.append(("laws.plate", scene.plate_law, m))
+    for where, law, mass in pairs:
+        limit = 2.0 * damping_time(law, mass, speed)
+        if h > limit:
+            raise ValueError(
+                f"h = {h:.3g} s is beyond the explicit stability limit 2 m / c = {limit:.3g} s of "
+                f"the damping of {where} (c = {law.c:g}, pair mass {mass:.3g} kg): the contacts "
+                f"would chatter; give h <= {limit:.3g} s, or leave h out (the default step "
+                "stays within the limit)"
+            )
+
+
 def default_step(scene: Scene, steps_per_contact: int = 50) -> float:
     """``h = t_c / steps_per_contact`` for the shortest binary contact of the scene, at most
     the shortest :func:`damping_time` (a strongly overdamped dashpot needs the shorter step)."""
@@ -864,6 +885,8 @@ def plan_run(
             run["rtol"], run["rtol"] if atol is None else atol, 1, per_component=False
         )
         run["atol"] = None if atol is None else float(atol_a[0])
+    if run["h"] is not None and run["rtol"] is None:
+        check_step_stability(scene, run["h"])
     estimate = estimate_work(scene, run["t_end"], run["h"], run["steps_per_contact"])
     check_work(estimate, max_work, max_steps if run["rtol"] is None else None)
     return run, estimate
