@@ -199,6 +199,8 @@ def test_non_finite_solution_stops_with_status():
 
 def test_bad_input():
     with pytest.raises(ValueError, match="alpha must be in"):
+        CaputoStepper(lambda t, y: -y, 0.0, [[1.0], [0.0]], 2.5)
+    with pytest.raises(ValueError, match=r"orders above 1 need y'\(t0\)"):  # (orders in (1, 2]: give y')
         CaputoStepper(lambda t, y: -y, 0.0, [1.0], 1.5)
     with pytest.raises(ValueError, match="history"):
         CaputoStepper(lambda t, y: -y, 0.0, [1.0], 0.5, history="fft")

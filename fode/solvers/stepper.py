@@ -5,6 +5,13 @@ Each component ``i`` has its own order ``a_i`` in ``(0, 1]`` and its own lower t
 
     y_i(t) = y_i(tau_i) + 1/Gamma(a_i) int_{tau_i}^t (t-s)^(a_i-1) f_i(s, y(s)) ds.
 
+Orders in ``(1, 2]`` are reduced exactly, as in :mod:`.adaptive`: ``D^a y = D^(a-1) (y')``, so
+such a component is stepped as ``y' = v`` (order 1) and ``D^(a-1) v = f`` (order ``a - 1``,
+``v(tau) = y'(tau)``, given as the second row of ``y0`` or as ``dy0`` of
+:meth:`CaputoStepper.add_components`). The derivative components are internal: ``y``,
+``alpha``, ``fun``, events, ``atol`` and component indices are those of the components given
+(``dy`` shows the derivatives); a :class:`StepAttempt` holds the internal state.
+
 This is what contact mechanics needs: a fractional contact's memory starts at its own onset,
 not at ``t0``, and contacts come and go while the others keep their memory. Components are
 added and removed between steps; a step may be any length, and a step that crosses a root of an
@@ -211,8 +218,9 @@ class CaputoStepper:
     ----------
     fun : ``fun(t, y) -> array`` of the current length of ``y``.
     t0 : start time (the lower terminal of the initial components).
-    y0 : initial values, shape ``(n,)`` (``n`` may be 0: components can be added later).
-    alpha : orders in ``(0, 1]``, scalar or one per component.
+    y0 : initial values, shape ``(n,)`` (``n`` may be 0: components can be added later), or
+        ``(2, n)``: rows ``y(t0)`` and ``y'(t0)`` (needed for orders above 1).
+    alpha : orders in ``(0, 2]``, scalar or one per component.
     history : ``"soe"`` (compressed, default for long runs), ``"direct"`` (exact sums), or
         ``"auto"`` (= ``"soe"``).
     soe_tol : relative accuracy of the exponential-sum kernel, in ``[1e-15, 1e-2)``
@@ -260,19 +268,33 @@ class CaputoStepper:
         t0 = float(t0)
         if not math.isfinite(t0):
             raise ValueError(f"t0 must be finite, got {t0!r}")
-        y = np.atleast_1d(np.asarray(y0, dtype=float)).copy()
-        if y.ndim != 1:
-            raise ValueError(f"y0 must be 1-D, got shape {y.shape}")
-        if not np.all(np.isfinite(y)):
+        y_in = np.asarray(y0, dtype=float)
+        if y_in.ndim == 2 and y_in.shape[0] == 2:  # rows y(t0), y'(t0)
+            y, dy = y_in[0].copy(), y_in[1].copy()
+        elif y_in.ndim <= 1:
+            y, dy = np.atleast_1d(y_in).copy(), None
+        else:
+            raise ValueError(
+                f"y0 must have shape (n,) or (2, n) (rows y(t0), y'(t0)), got shape {y_in.shape}"
+            )
+        if not np.all(np.isfinite(y)) or (dy is not None and not np.all(np.isfinite(dy))):
             raise ValueError("y0 must be finite")
-        a = validate_orders(alpha, y.size, high=1.0) if y.size else np.empty(0)
+        a_user = validate_orders(alpha, y.size, high=2.0) if y.size else np.empty(0)
+        if np.any(a_user > 1.0) and dy is None:
+            raise ValueError(
+                "orders above 1 need y'(t0) (it is never assumed zero): give y0 of shape (2, n), "
+                "rows y(t0) and y'(t0)"
+            )
+        y, a, self._uix, self._vix = self._split(y, dy, a_user, 0)
+        self._ua = a_user
         if not (isinstance(soe_tol, (int, float)) and 1e-15 <= soe_tol < 1e-2):
             raise ValueError(f"soe_tol must be in [1e-15, 1e-2), got {soe_tol!r}")
         if not (math.isfinite(max_lag) and max_lag > 0):
             raise ValueError(f"max_lag must be a positive finite number, got {max_lag!r}")
         if min_lag is not None and not (math.isfinite(min_lag) and 0 < min_lag < max_lag):
             raise ValueError(f"min_lag must be in (0, max_lag), got {min_lag!r}")
-        self.fun = fun
+        self.fun = fun  # the user's right-hand side; self._fun is the one of the internal system
+        self._fun = fun
         self.method = method
         self.jac = jac
         self.newton_tol = float(newton_tol)
@@ -284,9 +306,9 @@ class CaputoStepper:
         self.max_lag = float(max_lag)
         self.min_lag = None if min_lag is None else float(min_lag)
         self.t = t0
-        self.y = y
-        self.alpha = a
-        self.lower_terminal = np.full(y.size, t0)
+        self._z = y
+        self._a = a
+        self._tau = np.full(y.size, t0)
         self.nsteps = 0
         self.nfev = 0
         self.status = 0
@@ -308,6 +330,86 @@ class CaputoStepper:
         self._layout_changed()
         frac = self._fi if self._fi is not None else slice(None)
         self._mem.add_columns(y[frac], a[frac])
+        self._set_reduced()
+
+    # ---------------------------------------------------- orders in (1, 2]: the reduction ---
+    @staticmethod
+    def _split(y, dy, a, first: int):
+        """The internal components of new components ``y`` (orders ``a`` in (0, 2]) appended at
+        internal index ``first``: ``y`` itself (order ``min(a, 1)``), then ``v = y'`` of each
+        component of order ``a > 1`` (order ``a - 1``, value ``dy``): ``D^a y = D^(a-1) y'``.
+        Returns ``(z, orders, user_index, derivative_index)`` (-1: no derivative component)."""
+        high = np.flatnonzero(a > 1.0)
+        z = np.concatenate([y, dy[high]]) if high.size else y
+        orders = np.concatenate([np.minimum(a, 1.0), a[high] - 1.0])
+        uix = first + np.arange(y.size)
+        vix = np.full(y.size, -1, dtype=np.intp)
+        vix[high] = first + y.size + np.arange(high.size)
+        return z, orders, uix, vix
+
+    def _set_reduced(self) -> None:
+        self._reduced = bool(np.any(self._vix >= 0))
+        self._fun = self._reduced_fun if self._reduced else self.fun
+
+    def _reduced_fun(self, t: float, z: np.ndarray) -> np.ndarray:
+        """The internal right-hand side: the user's ``f`` for the components, ``v`` for the
+        components of order above 1 (``y' = v``) and ``f`` for their derivatives."""
+        uix, vix = self._uix, self._vix
+        f = np.asarray(self.fun(t, z[uix]), dtype=float)
+        if f.shape != uix.shape:
+            raise ValueError(
+                f"fun(t, y) must return an array of shape {uix.shape}, got {f.shape} at t = {t:g}"
+            )
+        out = np.empty(z.size)
+        out[uix] = f
+        hi = vix >= 0
+        out[uix[hi]] = z[vix[hi]]
+        out[vix[hi]] = f[hi]
+        return out
+
+    def _internal_atol(self, atol: np.ndarray) -> np.ndarray:
+        """Per-component ``atol`` on the internal components (a derivative takes its component's)."""
+        if not self._reduced:
+            return atol
+        out = np.empty(self._z.size)
+        out[self._uix] = atol
+        hi = self._vix >= 0
+        out[self._vix[hi]] = atol[hi]
+        return out
+
+    def _events(self, events, direction):
+        """The stepper's vector form of an event specification, on the internal state."""
+        G, d = _vector_events(events, direction)
+        if G is not None and self._reduced:
+            uix, user_G = self._uix, G
+
+            def G(t, z):
+                return user_G(t, z[uix])
+
+        return G, d
+
+    @property
+    def y(self) -> np.ndarray:
+        """The current values of the components (in the order they were given and added)."""
+        return self._z[self._uix] if self._reduced else self._z
+
+    @property
+    def dy(self) -> np.ndarray:
+        """``y'`` of the components of order above 1 (NaN for the others)."""
+        out = np.full(self._uix.size, np.nan)
+        hi = self._vix >= 0
+        out[hi] = self._z[self._vix[hi]]
+        return out
+
+    @property
+    def alpha(self) -> np.ndarray:
+        """The orders of the components, each in the interval from 0 (excluded) to 2."""
+        return self._ua
+
+    @property
+    def lower_terminal(self) -> np.ndarray:
+        """Each component's lower terminal (the time it was added)."""
+        return self._tau[self._uix] if self._reduced else self._tau
 
     # ----------------------------------------------------------------- components ---
     @property
@@ -318,7 +420,7 @@ class CaputoStepper:
 
     @property
     def n_components(self) -> int:
-        return self.y.size
+        return self._uix.size
 
     @property
     def n_history_terms(self) -> int:
@@ -326,23 +428,44 @@ class CaputoStepper:
         work of one step is proportional to this times the number of fractional components."""
         return self._mem.n_terms
 
-    def add_component(self, y0: float, alpha: float) -> int:
+    def add_component(self, y0: float, alpha: float, dy0: float | None = None) -> int:
         """Append a component whose lower terminal is the current time; returns its index."""
-        return int(self.add_components([y0], [alpha])[0])
+        return int(self.add_components([y0], [alpha], None if dy0 is None else [dy0])[0])
 
-    def add_components(self, y0, alpha) -> np.ndarray:
-        """Append components (lower terminal: now, zero history before it); returns indices."""
+    def add_components(self, y0, alpha, dy0=None) -> np.ndarray:
+        """Append components (lower terminal: now, zero history before it); returns indices.
+
+        Orders in ``(0, 2]``; a component of order above 1 needs its derivative now, ``dy0``
+        (one value per new component, read where the order is above 1)."""
         y0 = np.atleast_1d(np.asarray(y0, dtype=float))
         if y0.ndim != 1 or not np.all(np.isfinite(y0)):
             raise ValueError("y0 of new components must be a finite 1-D array")
-        a = validate_orders(alpha, y0.size, high=1.0)
+        a_user = validate_orders(alpha, y0.size, high=2.0)
+        dy = np.zeros(y0.size)
+        if np.any(a_user > 1.0):
+            if dy0 is None:
+                raise ValueError(
+                    "components of order above 1 need dy0, their derivative now (never assumed zero)"
+                )
+            dy = np.atleast_1d(np.asarray(dy0, dtype=float))
+            if dy.shape != y0.shape or not np.all(np.isfinite(dy)):
+                raise ValueError(f"dy0 must be finite with the shape of y0 {y0.shape}, got {dy.shape}")
+        first_user = self._uix.size
+        y0, a, uix, vix = self._split(y0, dy, a_user, self._z.size)
+        self._add_internal(y0, a)
+        self._uix = np.concatenate([self._uix, uix])
+        self._vix = np.concatenate([self._vix, vix])
+        self._ua = np.concatenate([self._ua, a_user])
+        self._set_reduced()
+        return np.arange(first_user, first_user + a_user.size)
+
+    def _add_internal(self, y0: np.ndarray, a: np.ndarray) -> None:
         if self._f is None:  # before the first step: f is first evaluated on the full layout
-            self._f = np.zeros(self.y.size)
+            self._f = np.zeros(self._z.size)
         k = y0.size
-        first = self.y.size
-        self.y = np.concatenate([self.y, y0])
-        self.alpha = np.concatenate([self.alpha, a])
-        self.lower_terminal = np.concatenate([self.lower_terminal, np.full(k, self.t)])
+        self._z = np.concatenate([self._z, y0])
+        self._a = np.concatenate([self._a, a])
+        self._tau = np.concatenate([self._tau, np.full(k, self.t)])
         self._f = np.concatenate([self._f, np.zeros(k)])
         self._f_stale = True
         if self._slope is not None:
@@ -352,22 +475,41 @@ class CaputoStepper:
             self._mem.add_columns(y0[frac], a[frac])
         self._layout_changed()
         self._h_next = None  # advance(): new components start like (t - tau)^a, restart small steps
-        return np.arange(first, first + k)
 
     def remove_components(self, indices) -> None:
         """Remove components; the others keep their memory (indices shift as ``np.delete``)."""
         idx = np.atleast_1d(np.asarray(indices, dtype=int))
         if idx.size == 0:
             return
-        if np.any(idx < 0) or np.any(idx >= self.y.size):
-            raise ValueError(f"component indices must be in [0, {self.y.size}), got {idx.tolist()}")
+        n = self._uix.size
+        if np.any(idx < 0) or np.any(idx >= n):
+            raise ValueError(f"component indices must be in [0, {n}), got {idx.tolist()}")
         idx = np.unique(idx)
-        cols = self._columns_of(idx[self.alpha[idx] < 1.0])
+        if not self._reduced:
+            self._remove_internal(idx)
+            self._uix, self._vix, self._ua = (
+                np.arange(n - idx.size),
+                self._vix[: n - idx.size],
+                np.delete(self._ua, idx),
+            )
+            return
+        vix = self._vix[idx]
+        internal = np.unique(np.concatenate([self._uix[idx], vix[vix >= 0]]))
+        self._remove_internal(internal)
+        keep = np.setdiff1d(np.arange(n), idx)
+        uix, vix = self._uix[keep], self._vix[keep]
+        self._uix = uix - np.searchsorted(internal, uix)
+        self._vix = np.where(vix >= 0, vix - np.searchsorted(internal, vix), -1)
+        self._ua = self._ua[keep]
+        self._set_reduced()
+
+    def _remove_internal(self, idx: np.ndarray) -> None:
+        cols = self._columns_of(idx[self._a[idx] < 1.0])
         if cols.size:
             self._mem.delete_columns(cols)
-        self.y = np.delete(self.y, idx)
-        self.alpha = np.delete(self.alpha, idx)
-        self.lower_terminal = np.delete(self.lower_terminal, idx)
+        self._z = np.delete(self._z, idx)
+        self._a = np.delete(self._a, idx)
+        self._tau = np.delete(self._tau, idx)
         if self._f is not None:
             self._f = np.delete(self._f, idx)
             self._f_stale = True
@@ -386,36 +528,40 @@ class CaputoStepper:
         idx = np.atleast_1d(np.asarray(indices, dtype=int))
         if idx.size == 0:
             return
-        if np.any(idx < 0) or np.any(idx >= self.y.size):
-            raise ValueError(f"component indices must be in [0, {self.y.size}), got {idx.tolist()}")
+        n = self._uix.size
+        if np.any(idx < 0) or np.any(idx >= n):
+            raise ValueError(f"component indices must be in [0, {n}), got {idx.tolist()}")
         a = validate_orders(alpha, idx.size, high=1.0)
-        if np.any(a >= 1.0) or np.any(self.alpha[idx] >= 1.0):
+        if np.any(a >= 1.0) or np.any(self._ua[idx] >= 1.0):
             raise ValueError("set_orders changes fractional orders only: old and new alpha must be in (0, 1)")
-        self.alpha = self.alpha.copy()
-        self.alpha[idx] = a
+        self._ua = self._ua.copy()
+        self._ua[idx] = a
+        idx = self._uix[idx]
+        self._a = self._a.copy()
+        self._a[idx] = a
         if self._slope is not None:
             self._slope = self._slope.copy()
             self._slope[idx] = np.nan
         cols = self._columns_of(idx)
         self._mem.set_column_orders(cols, a)
         self._layout_changed()
-        self.y = self.y.copy()
-        self.y[idx] = self._mem.values_now()[cols]
+        self._z = self._z.copy()
+        self._z[idx] = self._mem.values_now()[cols]
         self._f_stale = True
 
     def _columns_of(self, idx: np.ndarray) -> np.ndarray:
         """Memory columns of fractional components ``idx``."""
-        return np.searchsorted(np.flatnonzero(self.alpha < 1.0), idx)
+        return np.searchsorted(np.flatnonzero(self._a < 1.0), idx)
 
     def _layout_changed(self) -> None:
         """Refresh the index of the fractional components after add/remove/set_orders."""
-        frac = np.flatnonzero(self.alpha < 1.0)
+        frac = np.flatnonzero(self._a < 1.0)
         self._nf = frac.size
         # None: every component is fractional (no gather/scatter needed)
-        self._fi = None if frac.size == self.alpha.size else frac
+        self._fi = None if frac.size == self._a.size else frac
         # error estimate: f[t_(n-1), t_n, T] h^(a+2) a / Gamma(a+3) (module docstring)
-        self._est_pow = self.alpha + 2.0
-        self._est_q = self.alpha / _gamma(self.alpha + 3.0)
+        self._est_pow = self._a + 2.0
+        self._est_q = self._a / _gamma(self._a + 3.0)
         if self._slope is not None:
             self._slope_gaps = bool(np.isnan(self._slope).any())
         self._version += 1
@@ -425,11 +571,11 @@ class CaputoStepper:
     def _ensure_f(self) -> None:
         """``f`` at the current node, re-evaluated after the components changed."""
         if self._f is None or self._f_stale:
-            f = np.asarray(self.fun(self.t, self.y), dtype=float)
+            f = np.asarray(self._fun(self.t, self._z), dtype=float)
             self.nfev += 1
-            if f.shape != self.y.shape:
+            if f.shape != self._z.shape:
                 raise ValueError(
-                    f"fun(t, y) must return an array of shape {self.y.shape}, got {f.shape} at t = {self.t:g}"
+                    f"fun(t, y) must return an array of shape {self._z.shape}, got {f.shape} at t = {self.t:g}"
                 )
             self._f = f
             self._f_stale = False
@@ -461,18 +607,18 @@ class CaputoStepper:
     def _propose(self, h: float, T: float | None = None) -> StepAttempt:
         if T is None:
             T = self.t + h
-        f, fun = self._f, self.fun
+        f, fun = self._f, self._fun
         if self._nf:
             base, w = self._mem.known(h)
             if self._fi is None:  # every component fractional
                 yK = base
                 cP, cL, cR = w.cP, w.cL, w.cR
             else:
-                yK = self.y.copy()
+                yK = self._z.copy()
                 yK[self._fi] = base
                 cP, cL, cR = self._coefficients(w, h)
         else:
-            yK = self.y.copy()
+            yK = self._z.copy()
             cP, cL, cR = h, 0.5 * h, 0.5 * h
         if self.method != "pece":
             return self._propose_pi(h, T, yK, cP, cL, cR)
@@ -507,7 +653,7 @@ class CaputoStepper:
         yP = yK + cP * f
         if self.method == "pi-rect":
             y = yP
-            fT = np.asarray(self.fun(T, y), dtype=float)
+            fT = np.asarray(self._fun(T, y), dtype=float)
             self._check_shape(fT, T)
             self.nfev += 1
             converged = True
@@ -515,7 +661,7 @@ class CaputoStepper:
             stats = NewtonStats()
 
             def checked(t, z):
-                v = np.asarray(self.fun(t, z), dtype=float)
+                v = np.asarray(self._fun(t, z), dtype=float)
                 self._check_shape(v, t)
                 return v
 
@@ -542,7 +688,7 @@ class CaputoStepper:
         kept with the (cached) weights until the components change."""
         ext = w.ext
         if ext is None or ext[0] != self._layout:
-            fi, n = self._fi, self.y.size
+            fi, n = self._fi, self._z.size
             cP = np.full(n, h)
             cL = np.full(n, 0.5 * h)
             cR = np.full(n, 0.5 * h)
@@ -551,9 +697,9 @@ class CaputoStepper:
         return ext[1], ext[2], ext[3]
 
     def _check_shape(self, v: np.ndarray, T: float) -> None:
-        if v.shape != self.y.shape:
+        if v.shape != self._z.shape:
             raise ValueError(
-                f"fun(t, y) must return an array of shape {self.y.shape}, got {v.shape} at t = {T:g}"
+                f"fun(t, y) must return an array of shape {self._z.shape}, got {v.shape} at t = {T:g}"
             )
 
     def accept(self, attempt: StepAttempt | None = None) -> None:
@@ -578,7 +724,7 @@ class CaputoStepper:
         self._slope_gaps = False
         self._h_prev = att.h
         self.t = att.t
-        self.y = att.y
+        self._z = att.y
         self._f = att.f
         self._f_stale = False
         if self._nf and self.method == "pi-rect":  # f constant (f_n) on the interval: a jump at T
@@ -613,7 +759,7 @@ class CaputoStepper:
         if self.status < 0:
             return StepReport(self.t, 0.0, status=self.status, message=self.message)
         nfev0 = self.nfev
-        events, direction = _vector_events(events, direction)
+        events, direction = self._events(events, direction)
         self._ensure_f()
         with np.errstate(over="ignore", invalid="ignore"):
             att = self._propose(h)
@@ -623,7 +769,7 @@ class CaputoStepper:
             return StepReport(self.t, 0.0, status=-1, message=self.message, nfev=self.nfev - nfev0)
         fired = np.empty(0, dtype=int)
         if events is not None:
-            g0 = np.atleast_1d(np.asarray(events(self.t, self.y), dtype=float))
+            g0 = np.atleast_1d(np.asarray(events(self.t, self._z), dtype=float))
             g1 = np.atleast_1d(np.asarray(events(att.t, att.y), dtype=float))
             if g0.shape != g1.shape:
                 raise ValueError("events(t, y) must return an array of one fixed length during a step")
@@ -733,8 +879,9 @@ class CaputoStepper:
             raise ValueError(f"first_step must be a positive finite number, got {first_step!r}")
         if max_steps is not None and not (int(max_steps) == max_steps and max_steps >= 1):
             raise ValueError(f"max_steps must be an integer >= 1, got {max_steps!r}")
-        rtol_f, atol_a = validate_tolerances(rtol, atol, self.y.size)
-        events, direction = _vector_events(events, direction)
+        rtol_f, atol_a = validate_tolerances(rtol, atol, self.n_components)
+        atol_a = self._internal_atol(atol_a)
+        events, direction = self._events(events, direction)
         t_start = self.t
         n0, nrej, nfev0 = self.nsteps, 0, self.nfev
         fired = np.empty(0, dtype=int)
@@ -747,8 +894,8 @@ class CaputoStepper:
                 self.status = -1
                 self.message = f"max_steps = {max_steps} steps taken before t_target, at t = {self.t:.10g}"
                 break
-            if atol_a.size != self.y.size:  # components changed during the run (only via events)
-                atol_a = np.broadcast_to(atol_a[:1] if atol_a.size else np.array([1e-9]), self.y.size)
+            if atol_a.size != self._z.size:  # components changed during the run (only via events)
+                atol_a = np.broadcast_to(atol_a[:1] if atol_a.size else np.array([1e-9]), self._z.size)
             fired, rej = self._adaptive_step(
                 t_target, rtol_f, atol_a, events, direction, first_step, max_step
             )
@@ -787,8 +934,9 @@ class CaputoStepper:
         t_limit = float(t_limit)
         if not math.isfinite(t_limit) or t_limit <= self.t:
             raise ValueError(f"t_limit must be finite and > the current time {self.t!r}, got {t_limit!r}")
-        rtol_f, atol_a = validate_tolerances(rtol, atol, self.y.size)
-        events, direction = _vector_events(events, direction)
+        rtol_f, atol_a = validate_tolerances(rtol, atol, self.n_components)
+        atol_a = self._internal_atol(atol_a)
+        events, direction = self._events(events, direction)
         if self.status < 0:
             return StepReport(self.t, 0.0, status=self.status, message=self.message)
         t_old, nfev0 = self.t, self.nfev
@@ -809,10 +957,10 @@ class CaputoStepper:
         corrector's defect; ``2 + a_min`` for pi-trap, the interpolation term; ``1 + a_min``
         for pi-rect) and the start-law exponent ``2 a`` of components that start now (lower
         terminal = now)."""
-        frac = self.alpha < 1.0
-        a_min = float(np.min(self.alpha[frac])) if np.any(frac) else 1.0
-        fresh = frac & (self.lower_terminal == self.t)
-        start = 2.0 * float(np.min(self.alpha[fresh])) if np.any(fresh) else 1.0 + a_min
+        frac = self._a < 1.0
+        a_min = float(np.min(self._a[frac])) if np.any(frac) else 1.0
+        fresh = frac & (self._tau == self.t)
+        start = 2.0 * float(np.min(self._a[fresh])) if np.any(fresh) else 1.0 + a_min
         order = {"pece": 1.0 + 2.0 * a_min, "pi-trap": 2.0 + a_min, "pi-rect": 1.0 + a_min}[self.method]
         return order, start
 
@@ -831,7 +979,7 @@ class CaputoStepper:
             hh, T = land(h)
             with np.errstate(over="ignore", invalid="ignore"):
                 att = self._propose(hh, T)
-            err = error_norm(att.error, self.y, att.y, rtol, atol) if att.finite else math.inf
+            err = error_norm(att.error, self._z, att.y, rtol, atol) if att.finite else math.inf
             return err, att
 
         order, start = self._orders()
@@ -843,8 +991,8 @@ class CaputoStepper:
             elif self._h_last is not None:
                 guess = self._h_last
             else:
-                sc = atol + rtol * np.abs(self.y)
-                d1 = float(np.max(np.abs(self._f) / sc)) if self.y.size else 0.0
+                sc = atol + rtol * np.abs(self._z)
+                d1 = float(np.max(np.abs(self._f) / sc)) if self._z.size else 0.0
                 a0 = max(start / 2.0, 1e-3)
                 guess = (t_limit - t) * 1e-6 if d1 == 0 else (0.01 * math.gamma(1 + a0) / d1) ** (1.0 / a0)
             guess = min(max(guess, 4 * h_min), h_max)
@@ -880,7 +1028,7 @@ class CaputoStepper:
         h_prop = h  # the step the controller asked for (before landing on t_limit)
         fired = np.empty(0, dtype=int)
         if events is not None:
-            g0 = np.atleast_1d(np.asarray(events(self.t, self.y), dtype=float))
+            g0 = np.atleast_1d(np.asarray(events(self.t, self._z), dtype=float))
             g1 = np.atleast_1d(np.asarray(events(att.t, att.y), dtype=float))
             if g0.shape != g1.shape:
                 raise ValueError("events(t, y) must return an array of one fixed length during a step")
@@ -890,7 +1038,7 @@ class CaputoStepper:
                 full = att
                 att, fired = self._locate(att.h, events, g0, g1, d, cand, att)
                 if att is not full:  # the shortened step's error, for the controller
-                    err = error_norm(att.error, self.y, att.y, rtol, atol) if att.finite else err
+                    err = error_norm(att.error, self._z, att.y, rtol, atol) if att.finite else err
         h_used = att.h
         self._commit(att)
         h_next = self._ctrl.accept(h_used, err)
