@@ -64,7 +64,9 @@ BAD = [
 @pytest.mark.parametrize("face", FACES, ids=FACE_IDS)
 @pytest.mark.parametrize("kw, word", BAD)
 def test_every_face_refuses_the_same_tolerances(face, kw, word):
-    with pytest.raises(ToleranceError, match=word):
+    # (simulate's settings check, fode.scenes.settings, re-raises the rule's message as a
+    # ValueError naming the setting)
+    with pytest.raises(ValueError if face is via_simulate else ToleranceError, match=word):
         face(**kw)
 
 
@@ -90,7 +92,7 @@ def test_rebound_takes_one_atol_per_component():
 
 def test_scene_atol_is_a_scalar():
     # a scene's components come and go with its contacts: one atol for all
-    with pytest.raises(ToleranceError, match=r"atol must be a finite number >= 0, got"):
+    with pytest.raises(ValueError, match=r"atol must be a finite number >= 0"):
         via_simulate(rtol=1e-3, atol=[1e-6, 1e-6])
 
 
