@@ -356,7 +356,8 @@ def rebound(
         ``atol + rtol |y|``. ``atol`` defaults to ``rtol`` times the scale of each component
         (overlap ``v T``, rate ``v``, work ``m v^2``, memory ``v T^(1-a)``, ``T`` the
         contact-time scale), or is a scalar or one value per component (3, or 4 with a
-        fractional law's memory). ``rtol = 1e-8`` gives e and t_c to about 1e-8 relative.
+        fractional law's memory); the rules of :mod:`fode.solvers.tolerances` (a
+        ``ToleranceError`` otherwise). ``rtol = 1e-8`` gives e and t_c to about 1e-8 relative.
         Then ``ReboundResult.h`` is ``None`` and ``rtol`` is recorded.
     t_max : the longest contact solved (default ``4 (1 + G)`` contact-time scales,
         ``G = gravity * scale / velocity``).

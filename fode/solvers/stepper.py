@@ -855,8 +855,10 @@ class CaputoStepper:
         Each step's local error estimate (``StepAttempt.error``, the corrector's error, see the
         module docstring) is kept below ``atol + rtol * max(|y_n|, |y_n+1|)``
         per component (:func:`.step_control.error_norm`; ``atol`` a scalar or one per current
-        component); rejected steps are retried shorter and the next step is proposed by a
-        :class:`.step_control.PIController` for an error ``~ h^(1 + 2 a_min)``. The first step, and
+        component, by the rules of :mod:`.tolerances`); rejected steps are retried shorter and
+        the next step is proposed by a :class:`.step_control.PIController` for an error
+        ``~ h^k`` (``k = 1 + 2 a_min`` for pece, ``2 + a_min`` for pi-trap, ``1 + a_min`` for
+        pi-rect). The first step, and
         the first after :meth:`add_components`, is found by trial steps for the
         ``h^(2 a)`` start law (:func:`.step_control.select_first_step`); ``first_step`` is its
         initial guess. A step that would end within 5 % of ``t_target`` ends on it (the last
