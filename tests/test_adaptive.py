@@ -97,7 +97,9 @@ def test_tolerance_proportionality(make, method):
         errs.append(max_err(p, r))
     slope = np.polyfit(np.log10(tols), np.log10(errs), 1)[0]
     assert 0.7 <= slope <= 1.3, (errs, slope)
-    assert all(0.01 * t < e < 10 * t for e, t in zip(errs, tols, strict=False)), errs
+    # achieved error within [0.1, 3] x tol (measured 0.21 - 1.9); the estimate constant itself is
+    # pinned by tests/test_adaptive_proportionality.py
+    assert all(0.1 * t < e < 3 * t for e, t in zip(errs, tols, strict=False)), errs
 
 
 def test_proportionality_quick():
@@ -105,7 +107,7 @@ def test_proportionality_quick():
     tols = [1e-3, 1e-4, 1e-5]
     errs = [max_err(p, fode.solve(p.fun, p.t_span, p.y0, 0.5, rtol=t, atol=t)) for t in tols]
     slope = np.polyfit(np.log10(tols), np.log10(errs), 1)[0]
-    assert 0.7 <= slope <= 1.3 and all(0.01 * t < e < 10 * t for e, t in zip(errs, tols, strict=False)), errs
+    assert 0.7 <= slope <= 1.3 and all(0.1 * t < e < 3 * t for e, t in zip(errs, tols, strict=False)), errs
 
 
 def test_pi_rect_adaptive_converges():
