@@ -239,10 +239,11 @@ def test_stiff_problem_flmm_bdf2_decays_monotonically_to_the_exact_solution():
 
 def test_stiff_problem_pece_stops_outside_its_stability_interval_and_is_accurate_inside():
     # explicit: y_n is stable only for z = h^a |lam| below about 1.5 - 2 at a = 0.7 (measured:
-    # 1.5 runs, 2 diverges); at z = 3981 it must stop with a status, keeping finite steps
+    # 1.5 runs, 2 diverges); at z = 3981 it must stop with a status, keeping finite steps,
+    # by the growth test (long before the values overflow)
     r = _stiff("pece")
     assert r.status == -1 and not r.success
-    assert "non-finite" in r.message and "t =" in r.message
+    assert "unstable" in r.message and "t =" in r.message
     assert np.all(np.isfinite(r.y)) and r.t.size == r.y.shape[1] and r.t[-1] < 1.0
     # inside (z = 0.5), over 4000 steps (T = 1.07e-4, lam T^a = -166): relative error 6.4e-5 measured
     h = (0.5 / -STIFF_LAM) ** (1 / STIFF_A)

@@ -52,6 +52,24 @@ def _nonfinite_message(t: float, n: int) -> str:
     )
 
 
+#: growth test of the explicit schemes (see :meth:`UniformScheme.advance`): a step is flagged
+#: when |y| grows by more than GROWTH_FACTOR and the step's own amplification of a
+#: perturbation, in a direction along which ``fun`` contracts, exceeds GROWTH_FACTOR; the run
+#: stops after GROWTH_STEPS flagged steps in a row
+GROWTH_FACTOR = 2.0
+GROWTH_STEPS = 3
+
+
+def _unstable_message(name: str, t: float, growth: float, A: float, h_max: float, last: int) -> str:
+    return (
+        f"explicit {name} is unstable with this step: |y| grew by a factor {growth:.3g} over the last "
+        f"{GROWTH_STEPS} steps up to t = {t:.10g}, which fun does not explain (the step amplifies "
+        f"perturbations by about {A:.3g} > {GROWTH_FACTOR:g}, beyond the method's stability limit); "
+        f"use a step below about {h_max:.3g} or the implicit method 'pi-trap'; the {last} steps "
+        f"before the growth are kept"
+    )
+
+
 class UniformScheme:
     r"""Common machinery of the uniform-grid schemes: grid, kernels, history, step and re-take.
 
@@ -160,8 +178,33 @@ class UniformScheme:
         After each accepted step ``monitor(n, t_n)`` (if given) may return ``True`` to stop. Returns
         ``(last, status, message)``: the last row computed, and ``status`` 0 (done), 1 (stopped
         by ``monitor`` after row ``last``) or -1 (failed: ``last`` is the last good row).
+
+        **Growth test** (explicit schemes, ``explicit = True``): a run past the method's
+        stability limit grows geometrically long before it overflows, so it is stopped with
+        status -1 when ``GROWTH_STEPS`` (3) steps in a row are each flagged by all of
+
+        1. ``|y_n| > 2 |y_{n-1}|`` (Euclidean norm): the solution doubles in one step;
+        2. ``fun`` does not explain the doubling: with ``df, dy`` the differences between two
+           evaluations of the step (:meth:`_step_amplification`) and ``mu = <df, dy> / |dy|^2``
+           the rate of ``fun`` along the change, one explicit step grows ``|y|`` by at most
+           ``1 + b_0 mu`` along it (``b_0 = h^a / Gamma(a+1)``, the weight of the last
+           interval), and ``b_0 mu < 1``;
+        3. the step amplifies perturbations by more than 2: with the secant norm
+           ``L = |df| / |dy|``, ``A = b_0 L`` for ``pi-rect`` and ``A = b_0 L (c_0 L)^m`` for
+           ``pece`` with ``m`` corrections (``c_0 = h^a / Gamma(a+2)``), the leading term of
+           the amplification of ``D^a y = J y`` for large ``h^a |J|``. For ``a = 1`` and real
+           ``J < 0``, ``A = 2`` is exactly the stability limit of explicit Euler (``h J = -2``)
+           and of Heun's method (``m = 1``); for ``a < 1`` the limit lies below it, so every
+           flagged step is an unstable one.
+
+        Genuinely growing solutions that the grid resolves fail (1) or (3) (``D^a y = y``), and
+        a finite-time blow-up fails (2) (``mu = 2 y`` for ``y' = y^2``: its non-finite stop and
+        message are unchanged). The rows before the flagged steps are kept.
         """
         t0, h, N, t_end = float(times[0]), self.h, len(times) - 1, float(times[-1])
+        explicit = self.explicit
+        s_prev = float(Y[k - 1] @ Y[k - 1]) if explicit else 0.0
+        flagged = 0
         for n in range(k, stop):
             t = t0 + h * n if n != N else t_end  # = times[n] (no list of the grid: memory)
             y, f, ok = self.step(n, t, Y[n - 1])
@@ -173,15 +216,60 @@ class UniformScheme:
                 )
             # one reduction: a NaN or infinity anywhere in y makes the sum non-finite (a
             # non-finite f_n shows in y_{n+1}, whose step then stops)
-            if not math.isfinite(y.sum()) and not np.all(
-                np.isfinite(y)
-            ):  # (huge finite values can overflow the sum)
+            s = float(y @ y) if explicit else y.sum()
+            if not math.isfinite(s) and not np.all(np.isfinite(y)):  # (huge finite values can overflow)
                 return n - 1, -1, _nonfinite_message(t, n)
+            if explicit:
+                if s > 4.0 * s_prev:  # |y_n| > 2 |y_{n-1}|: test (1); (2) and (3) only then
+                    b0mu, A = self._step_amplification(n, y, f, Y[n - 1])
+                    flagged = flagged + 1 if (b0mu < 1.0 and A > GROWTH_FACTOR) else 0
+                    if flagged == GROWTH_STEPS:
+                        return self._unstable_stop(n, t, y, Y, A)
+                else:
+                    flagged = 0
+                s_prev = s
             Y[n] = y
             self.commit(n, f)
             if monitor is not None and monitor(n, t):
                 return n, 1, ""
         return stop - 1, 0, _DONE
+
+    #: explicit schemes run the growth test of :meth:`advance`
+    explicit = False
+
+    def _step_amplification(
+        self, n: int, y: np.ndarray, f: np.ndarray, y_prev: np.ndarray
+    ) -> tuple[float, float]:
+        """``(b_0 mu, A)`` of step ``n`` for the growth test of :meth:`advance` (explicit schemes)."""
+        raise NotImplementedError
+
+    def _b0(self) -> float:
+        """The largest weight ``h^a / Gamma(a + 1)`` of a last interval (over the orders)."""
+        return float(np.max(self.hpow / gamma(self.alpha + 1.0)))
+
+    @staticmethod
+    def _secant(dy: np.ndarray, df: np.ndarray) -> tuple[float, float]:
+        """``(mu, L)``: the rate ``<df, dy> / |dy|^2`` of ``fun`` along ``dy`` and the secant norm
+        ``|df| / |dy|`` (0 and 0 where ``dy = 0``)."""
+        d2 = float(dy @ dy)
+        if not d2 > 0.0:
+            return 0.0, 0.0
+        return float(df @ dy) / d2, math.sqrt(float(df @ df) / d2)
+
+    def _unstable_stop(
+        self, n: int, t: float, y: np.ndarray, Y: np.ndarray, A: float
+    ) -> tuple[int, int, str]:
+        """``(last, -1, message)`` of the growth test: the rows before the flagged steps are kept.
+        The suggested step is the one at which ``A`` falls to 1 (``A`` grows like ``h^(a (m+1))``)."""
+        last = n - GROWTH_STEPS
+        base = float(np.linalg.norm(Y[last]))
+        growth = float(np.linalg.norm(y)) / base if base > 0 else math.inf
+        a = float(np.max(self.alpha))
+        h_max = self.h * A ** (-1.0 / (a * self.amplification_power))
+        return last, -1, _unstable_message(self.name, t, growth, A, h_max, last)
+
+    #: ``A`` of the growth test is proportional to ``(h^a)^amplification_power``
+    amplification_power = 1
 
     # -- re-taking the last step with another length -------------------------------------
     #: intervals next to a re-taken step whose weights are recomputed exactly at each ``T``
@@ -405,12 +493,19 @@ class PIRectangle(UniformScheme):
     name = "pi-rect"
     kernels_needed = ("rect",)
     retake_kinds = ("rect",)
+    explicit = True
 
     def step(self, n, t, y_prev):
         y = self.conv.current(n)[0]
         f = self.prob.fun(t, y)
         self.stats.nfev += 1
         return y, f, True
+
+    def _step_amplification(self, n, y, f, y_prev):
+        # the secant between this step's evaluation and the previous one; A = b_0 L
+        mu, L = self._secant(y - y_prev, f - self.F[n - 1])
+        b0 = self._b0()
+        return b0 * mu, b0 * L
 
     def retake(self, n, T, y_prev):
         return self.taylor(T) + self._retake_sums(n, T)[0]
@@ -454,15 +549,31 @@ class PECE(UniformScheme):
         self.mu = int(corrector_iterations)
         super().__init__(prob, h, n_steps, **options)
 
+    explicit = True
+
     def step(self, n, t, y_prev):
         fun = self.prob.fun
         yp, base = self.conv.current(n)  # initial-condition polynomial already folded in
-        y = base + self.c0 * fun(t, yp)
+        fp = fun(t, yp)
+        y = base + self.c0 * fp
         for _ in range(self.mu - 1):
             y = base + self.c0 * fun(t, y)
         f = fun(t, y)
         self.stats.nfev += self.mu + 1
+        self._predicted = (yp, fp)
         return y, f, True
+
+    def _step_amplification(self, n, y, f, y_prev):
+        # the secant between the predictor's and the last evaluation of the step, both at t_n;
+        # A = b_0 L (c_0 L)^m
+        yp, fp = self._predicted
+        mu, L = self._secant(y - yp, f - fp)
+        b0 = self._b0()
+        return b0 * mu, b0 * L * (float(np.max(self.c0)) * L) ** self.mu
+
+    @property
+    def amplification_power(self) -> int:  # type: ignore[override]
+        return self.mu + 1
 
     # -- the one-component fast path -----------------------------------------------------
     #: steps whose ``f`` values are folded into the history together (one small matrix
@@ -501,6 +612,9 @@ class PECE(UniformScheme):
         rows = Hf[2 * r0 : 2 * (r0 + G)].tolist()  # this group's history rows, as floats
         status, message, last = 0, _DONE, stop - 1
         nfev = 0
+        ay_prev = abs(float(Yc[k - 1]))  # the growth test of UniformScheme.advance, on floats
+        flagged = 0
+        b0 = float(self.hpow[0]) / math.gamma(float(self.alpha[0]) + 1.0)
         for n in range(k, stop):
             t = t0 + h * n if n != N else t_end  # = times[n]
             i = 2 * (n - r0)
@@ -534,6 +648,17 @@ class PECE(UniformScheme):
                 fv = float(fv[0])
             except (TypeError, IndexError):
                 fv = float(fv)
+            ay = abs(y)
+            if ay > 2.0 * ay_prev:  # test (1); the secant of (2) and (3): predictor to last value
+                J = (fv - fp) / (y - hr) if y != hr else 0.0
+                A = b0 * abs(J) * (c0 * abs(J)) ** self.mu
+                flagged = flagged + 1 if (b0 * J < 1.0 and A > GROWTH_FACTOR) else 0
+                if flagged == GROWTH_STEPS:
+                    last, status, message = self._unstable_stop(n, t, arr((y,)), Y, A)
+                    break
+            else:
+                flagged = 0
+            ay_prev = ay
             Yc[n] = y
             F1[n] = fv
             pend.append(fv)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CaputoProblem", "validate_orders", "validate_problem", "check_fun_output"]
+__all__ = ["CaputoProblem", "validate_orders", "validate_problem", "check_fun_output", "checked_rhs"]
 
 
 @dataclass
@@ -225,7 +225,7 @@ def validate_problem(fun: Callable, t_span, y0, alpha) -> CaputoProblem:
 
 
 def check_fun_output(value, n: int, t: float) -> np.ndarray:
-    """The first value of ``fun``: a float array of shape ``(n,)`` (a scalar is accepted for n = 1).
+    """One value of ``fun``: a float array of shape ``(n,)`` (a scalar is accepted for n = 1).
 
     Parameters
     ----------
@@ -244,7 +244,8 @@ def check_fun_output(value, n: int, t: float) -> np.ndarray:
     Raises
     ------
     ValueError
-        If the shape is not ``(n,)`` (nor a scalar for ``n = 1``).
+        If the value is ``None``, complex (never cut to its real part), not numeric, or of a
+        shape other than ``(n,)`` (nor a scalar for ``n = 1``).
 
     Examples
     --------
@@ -256,9 +257,56 @@ def check_fun_output(value, n: int, t: float) -> np.ndarray:
     ...
     ValueError: fun(t, y) must return an array of shape (3,), got shape (2,) at t = 0.5
     """
-    v = np.asarray(value, dtype=float)
+    if value is None:
+        raise ValueError(
+            f"fun(t, y) returned None at t = {t:g} (a missing return?); it must return an array of shape ({n},)"
+        )
+    v = np.asarray(value)
+    if v.dtype.kind == "c":
+        raise ValueError(
+            f"fun(t, y) returned complex values at t = {t:g}; fode solves real systems: write the real "
+            f"and imaginary parts as separate components"
+        )
+    if v.dtype.kind not in "biuf":
+        raise ValueError(
+            f"fun(t, y) must return real numbers (an array of shape ({n},)), got dtype {v.dtype} at t = {t:g}"
+        )
+    v = v.astype(float, copy=False)
     if v.shape == () and n == 1:
         v = v.reshape(1)
     if v.shape != (n,):
         raise ValueError(f"fun(t, y) must return an array of shape ({n},), got shape {v.shape} at t = {t:g}")
     return v
+
+
+def checked_rhs(fun: Callable, n: int) -> Callable[[float, np.ndarray], np.ndarray]:
+    """``fun`` with its value checked at every evaluation by :func:`check_fun_output`.
+
+    A wrong shape part-way through a run (which numpy would broadcast), a complex value
+    (which a float array would silently cut to its real part) or ``None`` raises a
+    ``ValueError`` naming the time. The common case, a float64 array of shape ``(n,)``, is
+    recognised by three identity/equality tests per evaluation (no per-component work).
+
+    Examples
+    --------
+    >>> from fode.solvers.problem import checked_rhs
+    >>> f = checked_rhs(lambda t, y: -y if t < 1 else (-y)[:1], 2)
+    >>> f(0.0, np.ones(2)).tolist()
+    [-1.0, -1.0]
+    >>> f(1.5, np.ones(2))
+    Traceback (most recent call last):
+    ...
+    ValueError: fun(t, y) must return an array of shape (2,), got shape (1,) at t = 1.5
+    """
+    shape = (n,)
+    f64 = np.dtype(float)
+    ndarray = np.ndarray
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        v = fun(t, y)
+        if v.__class__ is ndarray and v.shape == shape and v.dtype is f64:
+            return v
+        return check_fun_output(v, n, t)
+
+    rhs.__wrapped__ = fun  # type: ignore[attr-defined]
+    return rhs

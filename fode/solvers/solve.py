@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .events import EventSpec, find_crossings, locate_root, normalize_events, prepare_events
-from .problem import check_fun_output, validate_problem
+from .problem import check_fun_output, checked_rhs, validate_problem
 from .result import FodeResult
 from .tolerances import check_adaptive_span, validate_tolerances
 
@@ -157,6 +157,8 @@ def solve(
         ``y_events``.
     """
     prob = validate_problem(fun, t_span, y0, alpha)
+    # every evaluation, on every path (uniform, adaptive, event location, Newton), is checked
+    prob.fun = checked_rhs(prob.fun, prob.n)
     if not isinstance(method, str) or method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
     unknown = set(options) - _OPTIONS[method]
