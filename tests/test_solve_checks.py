@@ -4,6 +4,9 @@ stability limit (stopped by the growth test long before overflow). References: m
 
 from __future__ import annotations
 
+import math
+import warnings
+
 import numpy as np
 import pytest
 from conftest import ml_ref
@@ -89,7 +92,9 @@ def test_explicit_run_inside_its_stability_limit_is_not_stopped():
 def test_a_genuinely_growing_solution_is_not_stopped(method, N):
     # D^0.5 y = y grows like exp(t): y(5) = E_0.5(sqrt 5) = 299.1 (mpmath); the coarse grid
     # (N = 10, h^a = 0.71) is inaccurate, but its growth is the solution's, not the scheme's
-    r = fode.solve(lambda t, y: y, (0, 5), [1.0], 0.5, method=method, n_steps=N)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fode.solvers.solve.AccuracyWarning)  # (N = 10 is coarse)
+        r = fode.solve(lambda t, y: y, (0, 5), [1.0], 0.5, method=method, n_steps=N)
     assert r.status == 0 and r.t[-1] == 5.0
     if N == 200:
         assert r.y[0, -1] == pytest.approx(ml_ref(5**0.5, 0.5), rel=0.15)
@@ -102,3 +107,55 @@ def test_blow_up_keeps_its_non_finite_status_and_message(method):
     r = fode.solve(lambda t, y: y**2, (0, 2), [1.0], 0.5, method=method, n_steps=4000)
     assert r.status == -1 and "non-finite" in r.message and "blow-up" in r.message
     assert 0.17625 < r.t[-1] < 0.17625 + 20 * r.h
+
+
+# ----------------------------------------------------------------------- small orders ---
+def ml_negative_quad(x: float, a: float) -> float:
+    """E_a(-x) for 0 < a <= 0.1, x > 0, by mpmath quadrature of the integral representation
+    E_a(-x) = sin(a pi)/(a pi) int_0^inf exp(-(u x)^(1/a)) / (u^2 + 2 u cos(a pi) + 1) du
+    (from E_a(-t^a) = int_0^inf e^(-r t) K_a(r) dr, K_a(r) = r^(a-1) sin(a pi) / (pi (r^(2a) +
+    2 r^a cos(a pi) + 1)), with u = r^a): independent of fode. The factor exp(-(u x)^(1/a)) is a
+    step of width ~ a at u = 1/x, resolved by breakpoints there; beyond (1 + 60 a)/x it is below
+    exp(-e^50) for a <= 0.1, so the integral stops there."""
+    import mpmath as mp
+
+    # (u x)^(1/a) amplifies the working precision's relative error by 1/a: 20 digits beyond it
+    with mp.workdps(20 + math.ceil(-math.log10(a))):
+        x, a = mp.mpf(x), mp.mpf(a)
+        c, inv, uc = mp.cos(a * mp.pi), 1 / a, 1 / x
+        pts = [0, uc * (1 - 8 * a), uc * (1 - a), uc, uc * (1 + a), uc * (1 + 8 * a), uc * (1 + 60 * a)]
+        val = mp.quad(lambda u: mp.exp(-((u * x) ** inv)) / (u * u + 2 * u * c + 1), pts)
+        return float(mp.sin(a * mp.pi) / (a * mp.pi) * val)
+
+
+def test_reference_quadrature_matches_a_closed_form():
+    # E_a(-x) -> 1/(1 + x) as a -> 0 (the series sum_k (-x)^k for x < 1), within O(a)
+    assert ml_negative_quad(0.5, 1e-8) == pytest.approx(2 / 3, abs=1e-7)
+    assert ml_negative_quad(2.0, 1e-8) == pytest.approx(1 / 3, abs=1e-7)
+
+
+@pytest.mark.parametrize("method", ["pece", "pi-rect"])
+def test_explicit_scheme_at_a_tiny_order_warns_that_it_is_not_accurate(method):
+    # alpha = 1e-4, 200 steps: y(1) was 0.898 (pece) / 0.951 (pi-rect) against E_1e-4(-1) =
+    # 0.49999 with status 0 and no word
+    exact = ml_negative_quad(1.0, 1e-4)
+    with pytest.warns(fode.solvers.solve.AccuracyWarning, match="not accurate on this grid"):
+        r = fode.solve(lambda t, y: -y, (0, 1), [1.0], 1e-4, method=method, n_steps=200)
+    assert abs(r.y[0, -1] - exact) > 0.3  # the inaccuracy that the warning reports
+    assert "not accurate" in r.message and "pi-trap" in r.message
+
+
+@pytest.mark.parametrize("method", ["pi-trap", "flmm-trap"])
+def test_implicit_schemes_are_accurate_at_a_tiny_order_without_warning(method, recwarn):
+    r = fode.solve(lambda t, y: -y, (0, 1), [1.0], 1e-4, method=method, n_steps=200)
+    assert r.status == 0 and abs(r.y[0, -1] - ml_negative_quad(1.0, 1e-4)) < 1e-6
+    assert not [w for w in recwarn if issubclass(w.category, fode.solvers.solve.AccuracyWarning)]
+
+
+@pytest.mark.parametrize("a,N", [(1e-3, 4096), (0.05, 1024), (0.1, 200)])
+def test_no_warning_where_the_explicit_result_is_accurate(a, N, recwarn):
+    # the first step's error is damped below 1e-3 over the grid: the result is within 1e-4
+    for method in ("pece", "pi-rect"):
+        r = fode.solve(lambda t, y: -y, (0, 1), [1.0], a, method=method, n_steps=N)
+        assert r.status == 0 and abs(r.y[0, -1] - ml_negative_quad(1.0, a)) < 1e-4
+    assert not [w for w in recwarn if issubclass(w.category, fode.solvers.solve.AccuracyWarning)]

@@ -134,7 +134,10 @@ def contact_time_scale(law: ContactLaw, mass: float, velocity: float) -> float:
         gamma = law.c / (2.0 * mass)
         if gamma < w0:
             return math.pi / math.sqrt(w0 * w0 - gamma * gamma)
-        return max(math.pi / w0, 2.0 / gamma)
+        # overdamped (gamma >= w0): twice the time of the peak, where the force c z' + k z
+        # reaches 0 (the overlap itself never returns to 0, see _overdamped)
+        slow, fast = _overdamped_rates(law, mass)
+        return 2.0 * (math.log(fast / slow) / (fast - slow) if fast > slow else 1.0 / slow)
     if isinstance(law, KuwabaraKono):
         Z = (mass * velocity**2 / law.k) ** 0.4
         return 3.2 * Z / velocity
@@ -159,6 +162,38 @@ class _Counts:
 
     def __add__(self, other: _Counts) -> _Counts:
         return _Counts(self.nsteps + other.nsteps, self.nrejected + other.nrejected, self.nfev + other.nfev)
+
+
+def _overdamped_rates(law: LinearSpringDashpot, mass: float) -> tuple[float, float]:
+    """``(slow, fast)``: the decay rates ``gamma -+ sqrt(gamma^2 - w0^2)`` of an overdamped or
+    critically damped linear contact (``gamma = c / 2m >= w0 = sqrt(k/m)``), the slow one
+    from ``w0^2 / fast`` (no cancellation)."""
+    w0sq = law.k / mass
+    gamma = law.c / (2.0 * mass)
+    fast = gamma + math.sqrt(max(gamma * gamma - w0sq, 0.0))
+    return w0sq / fast, fast
+
+
+def _overdamped(law: ContactLaw, mass: float) -> bool:
+    """A linear contact with damping ratio ``c / (2 sqrt(k m)) >= 1``. Its overlap never returns
+    to 0 under a load ``g >= 0``: with the rates ``s, f`` of :func:`_overdamped_rates`,
+    ``m z'' + c z' + k z = m g`` is ``(D + s)(D + f) z = g``; ``v = z' + f z`` obeys
+    ``v' + s v = g >= 0`` with ``v(0) = v0 > 0``, so ``v > 0`` for all ``t``, and then
+    ``z(t) = int_0^t e^(-f (t - u)) v(u) du > 0``."""
+    return isinstance(law, LinearSpringDashpot) and law.c * law.c >= 4.0 * law.k * mass
+
+
+def _default_step(law: ContactLaw, mass: float, scale: float) -> float:
+    """The default step: ``scale / DEFAULT_STEPS_PER_CONTACT``, and for a linear law at most
+    ``0.05 / r`` with ``r`` its fastest rate (``sqrt(k/m)`` underdamped, the fast decay rate
+    overdamped), so that the explicit default method stays well inside its stability limit
+    (``h r`` about 2) even where the contact time is long against ``1/r`` (damping ratio near 1;
+    this bound binds only for ratios above 0.99997 or overdamped ones)."""
+    h = scale / DEFAULT_STEPS_PER_CONTACT
+    if isinstance(law, LinearSpringDashpot):
+        rate = _overdamped_rates(law, mass)[1] if _overdamped(law, mass) else math.sqrt(law.k / mass)
+        h = min(h, 0.05 / rate)
+    return h
 
 
 def _event(fun, terminal: bool, direction: float):
@@ -401,7 +436,7 @@ def rebound(
         solve_kwargs.update(_tolerances(law, m, v0, scale, rtol, atol))
         h = None
     else:
-        h = scale / DEFAULT_STEPS_PER_CONTACT if h is None else check_positive("h (step)", h)
+        h = _default_step(law, m, scale) if h is None else check_positive("h (step)", h)
     fractional = isinstance(law, Fractional) and law.memory_order is not None
     window = None
     if t_max is None:
@@ -482,6 +517,8 @@ def _trapped_event(law: ContactLaw, m: float, g: float):
     """The event proving that a contact never releases with ``release="overlap"``: the
     energy ``m zdot^2/2 + U(z) - m g z`` falling below 0 (linear, Kuwabara-Kono) or a
     positive minimum of the overlap (fractional); None for the other laws."""
+    if _overdamped(law, m):
+        return (lambda y: y[1], -1.0)  # never releases (_overdamped): stop at the peak
     if isinstance(law, LinearSpringDashpot):
         k = law.k
         return (lambda y: 0.5 * m * y[1] ** 2 + 0.5 * k * y[0] ** 2 - m * g * y[0], -1.0)
@@ -497,7 +534,17 @@ def _explain_no_release(res: ReboundResult, t_max: float, window: float | None =
     """Fill ``reason`` (and ``critical_order`` for a fractional law) of a contact that did not
     release: trapped at a positive minimum of the overlap, or still overlapping at t_max."""
     z_end = float(res.overlap[-1])
-    if res.trapped and isinstance(res.law, Fractional):
+    if _overdamped(res.law, res.mass):
+        law = res.law
+        ratio = law.c / (2.0 * math.sqrt(law.k * res.mass))
+        why = (
+            f"the contact is overdamped (damping ratio c/(2 sqrt(k m)) = {ratio:.4g} >= 1): the overlap "
+            f"stays positive for all t and decays to 0 without reaching it, so it never releases with "
+            f"release='overlap' (z = {z_end:.4g} m at t = {res.t[-1]:.4g} s"
+            + ("; stopped at the peak)" if res.trapped else ")")
+            + "; release='force' ends it where the force reaches 0"
+        )
+    elif res.trapped and isinstance(res.law, Fractional):
         why = (
             f"the overlap passed a minimum z = {z_end:.4g} m > 0 at t = {res.t[-1]:.4g} s "
             "without reaching 0: the contact never releases (stopped there)"
@@ -551,6 +598,21 @@ def _finish(
     released = status == 1 and not trapped
     if status < 0:
         raise RuntimeError(f"fode.solve failed during the contact: {message}")
+    if released and not (zd[-1] < 0.0 and t[-1] > t[0]):
+        # a release needs the overlap to be shrinking: a release located at the impact, or with
+        # z' >= 0, is a step that does not resolve the contact (it would give e <= 0)
+        raise RuntimeError(
+            f"the release was located at t = {t[-1] - t[0]:.4g} s with the overlap rate "
+            f"{zd[-1]:.4g} m/s >= 0 (not separating): the step h = {h:.4g} s does not resolve the "
+            "contact; use a smaller h"
+        )
+    if released and -zd[-1] / v0 > 1.0 + 1e-3:
+        # every law of fode.contact is passive: a release faster than the impact gained energy
+        raise RuntimeError(
+            f"the release speed {-zd[-1]:.4g} m/s exceeds the impact speed {v0:.4g} m/s (restitution "
+            f"{-zd[-1] / v0:.4g} > 1, energy gained, impossible for a passive contact law): the step "
+            f"h = {h:.4g} s does not resolve the contact; use a smaller h"
+        )
     zmax = peak[1] if peak is not None else float(np.max(z))
     return ReboundResult(
         restitution=float(-zd[-1] / v0) if released else 0.0,

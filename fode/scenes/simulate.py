@@ -942,6 +942,11 @@ def simulate(
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a fode.scenes.Scene, got {type(scene).__name__}")
+    from fode.scenes.resolution import unresolved_contacts
+
+    unresolved = unresolved_contacts(scene)  # (before the work estimate: no step can fix this)
+    if unresolved:
+        raise ValueError("; ".join(unresolved))
     run, estimate = plan_run(
         scene,
         t_end,

@@ -236,6 +236,8 @@ class UniformScheme:
 
     #: explicit schemes run the growth test of :meth:`advance`
     explicit = False
+    #: ``(mu, L)`` of the first step (:meth:`_secant`), where the scheme records it (``pece``)
+    first_secant: tuple[float, float] | None = None
 
     def _step_amplification(
         self, n: int, y: np.ndarray, f: np.ndarray, y_prev: np.ndarray
@@ -561,6 +563,8 @@ class PECE(UniformScheme):
         f = fun(t, y)
         self.stats.nfev += self.mu + 1
         self._predicted = (yp, fp)
+        if n == 1:  # the secant of the first step (fode.solve's small-order check)
+            self.first_secant = self._secant(y - yp, f - fp)
         return y, f, True
 
     def _step_amplification(self, n, y, f, y_prev):
@@ -649,6 +653,8 @@ class PECE(UniformScheme):
             except (TypeError, IndexError):
                 fv = float(fv)
             ay = abs(y)
+            if n == 1:  # the secant of the first step (fode.solve's small-order check)
+                self.first_secant = (0.0, abs((fv - fp) / (y - hr)) if y != hr else 0.0)
             if ay > 2.0 * ay_prev:  # test (1); the secant of (2) and (3): predictor to last value
                 J = (fv - fp) / (y - hr) if y != hr else 0.0
                 A = b0 * abs(J) * (c0 * abs(J)) ** self.mu

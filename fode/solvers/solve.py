@@ -8,6 +8,7 @@ every step computed) when the solution turns non-finite, and owns all event hand
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -22,7 +23,12 @@ from .tolerances import check_adaptive_span, validate_tolerances
 if TYPE_CHECKING:  # (imported lazily at run time: the scheme modules are heavy)
     from .pi_methods import UniformScheme
 
-__all__ = ["solve", "METHODS"]
+__all__ = ["solve", "METHODS", "AccuracyWarning"]
+
+
+class AccuracyWarning(RuntimeWarning):
+    """A run finished, but its result is not accurate on the grid it was given (see
+    :func:`first_step_damping`); the message says why and what to change."""
 
 
 def _schemes() -> dict[str, type[UniformScheme]]:
@@ -231,6 +237,11 @@ def solve(
                 [],
             )
 
+    if status >= 0 and last >= 1 and scheme.explicit:
+        warning = _small_order_warning(scheme, Y, times, N)
+        if warning:
+            message = f"{message} Warning: {warning}"
+            warnings.warn(warning, AccuracyWarning, stacklevel=2)
     t_grid = times[: last + 1]
     y_out = Y[: last + 1]
     if stop is not None and stop[0] > t_grid[-1]:  # (a terminal event at t_old ends on the grid)
@@ -378,3 +389,70 @@ def _handle_events(
         if spec.max_count is not None and spec.count >= spec.max_count:
             return T, y_at
     return None
+
+
+#: an explicit run warns when the first step's error is damped by less than this over the grid
+DAMPING_LIMIT = 1e-3
+
+
+def first_step_damping(scheme: UniformScheme, Y: np.ndarray, times: np.ndarray) -> tuple[float, float] | None:
+    r"""``(A, A^(N-1))``: how much an explicit scheme damps an error of its first step per step
+    and over the grid (``N`` steps); ``None`` outside the regime where this describes the
+    scheme (below).
+
+    The product-integration weights at ``t_N`` total ``N^a h^a / Gamma(1 + a)``, of which the
+    last interval carries ``b_0 = h^a / Gamma(1 + a)``: the memory (all other intervals) is
+    ``N^a - 1`` times the last interval. Where ``N^a - 1 < 1`` (``N < 2^(1/a)``: every grid of
+    a small order, e.g. ``N < 10^3010`` at ``a = 1e-4``) the memory is weak and the explicit
+    schemes are close to the maps ``y_n = T(t_n) + b_0 f(y_{n-1})`` (``pi-rect``) and
+    ``y_n = T(t_n) + c_0 f(T + b_0 f(y_{n-1}))`` (``pece``, ``c_0 = h^a / Gamma(2 + a)``),
+    which multiply a perturbation by ``A = b_0 L`` or ``A = b_0 L (c_0 L)^m`` per step, ``L``
+    the secant norm of ``fun`` (the growth test's ``A``, :meth:`.pi_methods.UniformScheme.advance`).
+    For a small order ``b_0`` is close to 1 for every practical step (the kernel
+    ``(t - s)^(a-1) / Gamma(a)`` is nearly non-integrable: the fraction ``N^-a`` of its mass
+    lies on the last step; ``h^a <= 1/2`` needs ``h <= 2^(-1/a)``). The first step cannot
+    resolve the solution's initial layer (for ``D^a y = -y`` it is ``~ e^(-1/a)`` wide: ``y``
+    falls from 1 to about 1/2 inside it) and makes an error of the size of the solution's
+    change, which survives to ``t_N`` as ``~ A^(N-1)`` of itself (``D^1e-4 y = -y``, 200 steps:
+    ``pece`` ``A^(N-1) = 0.81``, error 0.40; ``pi-rect`` 0.91 and 0.45). ``L`` is taken from
+    the first step: the secant between ``y_0`` and ``y_1`` (``pi-rect``) or between the
+    predictor and ``y_1`` (``pece``).
+    """
+    from .pi_methods import PECE
+
+    N = len(times) - 1
+    if not float(N) ** float(np.max(scheme.alpha)) - 1.0 < 1.0:  # strong memory: not this model
+        return None
+    b0 = scheme._b0()
+    if isinstance(scheme, PECE):
+        if scheme.first_secant is None:
+            return None
+        L = scheme.first_secant[1]
+        A = b0 * L * (float(np.max(scheme.c0)) * L) ** scheme.mu
+    else:
+        _, L = scheme._secant(Y[1] - Y[0], scheme.F[1] - scheme.F[0])
+        A = b0 * L
+    with np.errstate(over="ignore", under="ignore"):
+        return A, float(np.float64(A) ** (N - 1))
+
+
+def _small_order_warning(scheme: UniformScheme, Y: np.ndarray, times: np.ndarray, N: int) -> str:
+    """The warning of an explicit run whose first-step error survives (:func:`first_step_damping`),
+    or ``""``."""
+    found = first_step_damping(scheme, Y, times)
+    if found is None or not found[1] > DAMPING_LIMIT:
+        return ""
+    A, damping = found
+    a = float(np.min(scheme.alpha))
+    why = (
+        f" (with alpha = {a:g}, h^alpha is close to 1 for every practical step: the kernel "
+        f"(t-s)^(alpha-1) is nearly non-integrable)"
+        if a < 0.1
+        else ""
+    )
+    return (
+        f"{scheme.name} is not accurate on this grid: its first step's error is damped only by a "
+        f"factor A = {A:.4g} per step, A^(N-1) = {damping:.3g} over the {N} steps (above "
+        f"{DAMPING_LIMIT:g}); the weight h^alpha/Gamma(1+alpha) = {scheme._b0():.4g} of the last "
+        f"interval is not small{why}; use the implicit method 'pi-trap' or 'flmm-trap', or more steps"
+    )

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
@@ -115,6 +116,31 @@ def _series_terms(rmax: float, alpha: float, beta: float, gamma: float, k_extra:
     return int(below[0]) + 2 if below.size else 4000
 
 
+@lru_cache(maxsize=256)
+def _series_reach(alpha: float, beta: float, gamma: float, k_extra: int = 0) -> float:
+    """The largest ``|z| <= 1`` whose series tail falls below 1e-17 of the largest term within
+    the terms :func:`_series_terms` sums (4000). For small ``alpha`` the terms
+    ``|z|^k / Gamma(alpha k + beta)`` decay only once ``alpha k`` is large, i.e. after
+    ``~ 20 / alpha`` terms at ``|z| = 1`` (E_1e-3(-1) summed to 4000 terms was 0.479 instead of
+    0.49986): points beyond the reach go to the contour instead. Found by bisection (the number
+    of terms grows with ``|z|``)."""
+    cap = 4000
+
+    def fits(r: float) -> bool:
+        return _series_terms(r, alpha, beta, gamma, k_extra) < cap
+
+    if fits(_SERIES_R):
+        return _SERIES_R
+    lo, hi = 0.0, _SERIES_R
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        if fits(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
 def _horner(z: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
     acc = np.full(z.shape, coeffs[-1], dtype=np.result_type(z, coeffs))
     for c in coeffs[-2::-1]:
@@ -143,8 +169,8 @@ def _poles(z: np.ndarray, alpha: float, closed: bool) -> _Arrays3:
     """
     theta = np.angle(z)
     absz = np.abs(z)
-    R = absz ** (1.0 / alpha)
-    with np.errstate(divide="ignore"):
+    with np.errstate(over="ignore", divide="ignore", under="ignore"):  # (tiny alpha: inf, no valid pole)
+        R = absz ** (1.0 / alpha)
         logR = np.log(absz) / alpha
     lo = (-alpha * np.pi - theta) / (2 * np.pi)
     hi = (alpha * np.pi - theta) / (2 * np.pi)
@@ -157,7 +183,8 @@ def _poles(z: np.ndarray, alpha: float, closed: bool) -> _Arrays3:
     ang = (theta[:, None] + 2 * np.pi * k) / alpha
     valid &= (ang > -np.pi - 1e-15 * closed) & (ang <= np.pi + 1e-15 * closed)
     ang = np.where(valid, ang, 0.0)
-    s = R[:, None] * (np.cos(ang) + 1j * np.sin(ang))
+    with np.errstate(invalid="ignore"):
+        s = R[:, None] * (np.cos(ang) + 1j * np.sin(ang))
     logs = logR[:, None] + 1j * ang
     return s, logs, valid
 
@@ -490,10 +517,10 @@ def _ml_group(z: np.ndarray, alpha: float, beta: float, gamma: float) -> np.ndar
         m = int(gamma) - 1  # E^{m+1}_{a,b}(z) = (1/m!) d^m/dz^m E_{a,b-a m}(z)
         return _derivative_group(z, alpha, beta - alpha * m, m) / math.factorial(m)
     absz = np.abs(z)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore", under="ignore"):
         R = np.exp(np.log(absz) / alpha)
     todo = np.ones(z.size, dtype=bool)
-    ser = R <= _SERIES_R
+    ser = (R <= _SERIES_R) & (absz <= _series_reach(alpha, beta, gamma))
     if ser.any():
         zs = z[ser]
         out[ser] = (
@@ -512,9 +539,9 @@ def _ml_group(z: np.ndarray, alpha: float, beta: float, gamma: float) -> np.ndar
         rest = z[todo]
         if rest.size and (alpha >= 1 or np.any(np.abs(np.angle(rest)) <= alpha * np.pi)):
             raise ValueError(
-                "gamma: a non-integer gamma != 1 is supported only for |z|^(1/alpha) <= "
-                f"{_SERIES_R:g}, or for 0 < alpha < 1 with |arg z| > alpha*pi (got alpha={alpha:g}, "
-                f"gamma={gamma:g})"
+                "gamma: a non-integer gamma != 1 is supported only where the power series converges "
+                f"within 4000 terms (here |z| <= {_series_reach(alpha, beta, gamma):.6g}), or for "
+                f"0 < alpha < 1 with |arg z| > alpha*pi (got alpha={alpha:g}, gamma={gamma:g})"
             )
     if todo.any():
         out[todo] = _opc(z[todo], alpha, beta, gamma)
@@ -546,9 +573,9 @@ def _derivative_group(z: np.ndarray, alpha: float, beta: float, k: int) -> np.nd
     if k == 0:
         return _ml_group(z, alpha, beta, 1.0)
     absz = np.abs(z)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore", under="ignore"):
         R = np.exp(np.log(absz) / alpha)
-    ser = R <= _SERIES_R
+    ser = (R <= _SERIES_R) & (absz <= _series_reach(alpha, beta, 1.0, k))
     if ser.any():
         zs = z[ser]
         K = _series_terms(float(np.max(np.abs(zs))), alpha, beta, 1.0, k_extra=k)
