@@ -517,8 +517,10 @@ def _trapped_event(law: ContactLaw, m: float, g: float):
     """The event proving that a contact never releases with ``release="overlap"``: the
     energy ``m zdot^2/2 + U(z) - m g z`` falling below 0 (linear, Kuwabara-Kono) or a
     positive minimum of the overlap (fractional); None for the other laws."""
-    if _overdamped(law, m):
-        return (lambda y: y[1], -1.0)  # never releases (_overdamped): stop at the peak
+    if _overdamped(law, m) and g == 0.0:
+        # never releases (_overdamped); without a load the energy below never falls below 0,
+        # so the run stops at the peak (under a load the energy criterion comes first)
+        return (lambda y: y[1], -1.0)
     if isinstance(law, LinearSpringDashpot):
         k = law.k
         return (lambda y: 0.5 * m * y[1] ** 2 + 0.5 * k * y[0] ** 2 - m * g * y[0], -1.0)
@@ -541,7 +543,7 @@ def _explain_no_release(res: ReboundResult, t_max: float, window: float | None =
             f"the contact is overdamped (damping ratio c/(2 sqrt(k m)) = {ratio:.4g} >= 1): the overlap "
             f"stays positive for all t and decays to 0 without reaching it, so it never releases with "
             f"release='overlap' (z = {z_end:.4g} m at t = {res.t[-1]:.4g} s"
-            + ("; stopped at the peak)" if res.trapped else ")")
+            + ("; stopped there)" if res.trapped else ")")
             + "; release='force' ends it where the force reaches 0"
         )
     elif res.trapped and isinstance(res.law, Fractional):
@@ -606,8 +608,10 @@ def _finish(
             f"{zd[-1]:.4g} m/s >= 0 (not separating): the step h = {h:.4g} s does not resolve the "
             "contact; use a smaller h"
         )
-    if released and -zd[-1] / v0 > 1.0 + 1e-3:
+    if released and -zd[-1] / v0 > 1.05:
         # every law of fode.contact is passive: a release faster than the impact gained energy
+        # (5% is beyond the discretisation error of any resolved contact: 0.7% for a spring
+        # with 100 steps per contact)
         raise RuntimeError(
             f"the release speed {-zd[-1]:.4g} m/s exceeds the impact speed {v0:.4g} m/s (restitution "
             f"{-zd[-1] / v0:.4g} > 1, energy gained, impossible for a passive contact law): the step "

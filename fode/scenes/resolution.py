@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from fode.contact.laws import ContactLaw
+from fode.contact.laws import ContactLaw, Fractional
 from fode.scenes.contacts import RELEASE_EPS
 from fode.scenes.model import Scene
 
@@ -44,6 +44,13 @@ def expected_peak_overlap(law: ContactLaw, mass: float, speed: float) -> float:
 
     if speed <= 0.0:
         return 0.0
+    if isinstance(law, Fractional) and callable(law.alpha):
+        # an order chosen at each onset: the largest estimate over the orders [0, 1] (the rule
+        # itself is not called: it may count its calls)
+        return max(
+            expected_peak_overlap(Fractional(law.k, law.c, float(a)), mass, speed)
+            for a in np.linspace(0, 1, 101)
+        )
     return speed * binary_contact_time(law, mass, speed) / math.pi
 
 

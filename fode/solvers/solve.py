@@ -158,9 +158,24 @@ def solve(
     Returns
     -------
     FodeResult
-        With ``t``, ``y`` (``(n, len(t))``), ``status`` (0 done, 1 terminal event, -1 failed),
-        ``message``, ``success``, ``nfev``, ``njev``, ``nsteps``, ``nrejected``, ``t_events``,
-        ``y_events``.
+        With ``t``, ``y`` (``(n, len(t))``), ``status`` (0 done, 1 terminal event, -1 failed:
+        a non-finite solution, a Newton failure, or an explicit run past its stability limit,
+        stopped by the growth test of :meth:`.pi_methods.UniformScheme.advance` with the steps
+        before it kept), ``message``, ``success``, ``nfev``, ``njev``, ``nsteps``,
+        ``nrejected``, ``t_events``, ``y_events``.
+
+    Raises
+    ------
+    ValueError
+        For invalid arguments, and when ``fun`` returns ``None``, complex values or an array
+        of a shape other than ``(n,)`` at any evaluation (checked on every path).
+
+    Warns
+    -----
+    AccuracyWarning
+        When an explicit uniform run (``pece``, ``pi-rect``) finished but its first step's
+        error survives to the end of the grid (small orders, where ``h^alpha`` is close to 1:
+        :func:`first_step_damping`); the message of the result says so too.
     """
     prob = validate_problem(fun, t_span, y0, alpha)
     # every evaluation, on every path (uniform, adaptive, event location, Newton), is checked

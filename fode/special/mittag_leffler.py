@@ -684,7 +684,11 @@ def mittag_leffler(
     every float64 evaluation (measured: at most 0.6 of that bound; e.g. 8e-13 at
     :math:`\alpha = 0.65, |z| = 100`, 6e-8 at :math:`\alpha = 0.25, |z| = 100` where
     :math:`|z|^{1/\alpha} = 10^8`). :math:`\alpha > 2` works the same way (spot checks up to
-    :math:`\alpha = 5`: within 5e-14).
+    :math:`\alpha = 5`: within 5e-14). Small orders: the power series is used only where it
+    converges within 4000 terms (for :math:`\alpha = 10^{-4}` up to :math:`|z| \approx 0.99`),
+    the contour beyond; on the negative real axis near :math:`z = -1` (:math:`0.5 \le -z \le 2`,
+    :math:`10^{-6} \le \alpha \le 0.1`) within 1e-14 of an mpmath quadrature of the integral
+    representation (``tests/test_mittag_leffler_small_order.py``).
 
     :math:`\gamma \ne 1` (Prabhakar): integer :math:`\gamma` anywhere, through
     :math:`E^{m+1}_{a,b}(z) = \frac{1}{m!} \frac{d^m}{dz^m} E_{a,b-am}(z)` (accuracy as for
