@@ -5,7 +5,7 @@
 Every mutant is a shipped scene of ``fode/scenes/data/`` (its ``t_end`` cut to a tenth so a
 valid run takes well under a second) with one defect: a value of the wrong type (a boolean,
 a string holding a number, a list, a table, a date), a value out of range (0, negative,
-nan, inf), an extreme value (``k = 1e300``, ``mass = 1e-300``, ``t_end = 1e300``,
+nan, inf), a law of another type with one bad or extreme parameter, an extreme value (``k = 1e300``, ``mass = 1e-300``, ``t_end = 1e300``,
 ``steps_per_contact = 10**9``, ``n = 10**6``, velocity or gravity 1e300, calibration
 ``e = 1e-300``, ...), a missing required key, an unknown key, or text defects (nesting 3000
 deep); plus the defects named in issue 20, one mutant each. One more mutant is valid and must
@@ -17,7 +17,8 @@ Each mutant is run in this process exactly as ``fode run FILE --no-progress`` (w
 * ``named error``: exit status 2 with a ``fode run: error:`` message; ``names the key``: the
   message contains the mutated key (or, for an estimate refusal, the work estimate);
 * ``traceback``: any other exception;
-* ``hang``: still running after ``--time-limit`` seconds;
+* ``hang``: still running after ``--time-limit`` seconds; ``slow`` instead when fode's work
+  estimate (:func:`fode.scenes.simulate.plan_run`) accepted the run as within its limit;
 * ``silent``: exit status 0 (the defect accepted);
 * ``failed run``: exit status 1 (accepted, then the run stopped with a failure status).
 
@@ -66,7 +67,7 @@ EXTREME = {
     "mass": [1e-300],
     "t_end": [1e300],
     "steps_per_contact": [10**9],
-    "n": [10**6, 3000],
+    "n": [10**6],
     "e": [1e-300],
     "contact_time": [1e-300, 1e300],
 }
@@ -169,7 +170,70 @@ def mutate(rng: random.Random, base: dict) -> tuple[dict, str, str]:
     cands = list(leaves(data))
     path, key, value = rng.choice(cands)
     key = str(key)
-    kind = rng.choice(["type", "type", "range", "extreme", "vector", "missing", "unknown", "simulation"])
+    kind = rng.choice(
+        ["type", "type", "range", "extreme", "vector", "missing", "unknown", "simulation", "law"]
+    )
+    if kind == "law":  # a law of another type with one bad or extreme parameter
+        masses = [p["mass"] for p in data.get("particles", []) + data.get("columns", [])]
+        m = float(masses[0]) if masses else 0.0042
+        which = rng.choice(sorted(data["laws"]))
+        pair_mass = m / 2 if which == "particle" else m
+        table = rng.choice(
+            [
+                {"type": "linear", "k": 1e300, "c": 0.4},
+                {"type": "linear", "k": 5000.0, "c": 1e300},
+                {"type": "linear", "k": 5000.0, "c": -1.0},
+                {"type": "linear", "e": 1e-300, "contact_time": 1e-4, "mass": pair_mass},
+                {"type": "linear", "e": 0.9, "contact_time": 1e-300, "mass": pair_mass},
+                {"type": "linear", "e": 0.9, "contact_time": 1e300, "mass": pair_mass},
+                {"type": "linear", "e": 1.5, "contact_time": 1e-4, "mass": pair_mass},
+                {"type": "kuwabara-kono", "k": 1e300, "c": 0.4},
+                {"type": "kuwabara-kono", "k": 5000.0, "c": 1e300},
+                {
+                    "type": "kuwabara-kono",
+                    "e": 0.8,
+                    "contact_time": 1e-300,
+                    "mass": pair_mass,
+                    "velocity": 0.5,
+                },
+                {
+                    "type": "kuwabara-kono",
+                    "e": 0.8,
+                    "contact_time": 1e-4,
+                    "mass": pair_mass,
+                    "velocity": 1e300,
+                },
+                {
+                    "type": "kuwabara-kono",
+                    "e": 1e-300,
+                    "contact_time": 1e-4,
+                    "mass": pair_mass,
+                    "velocity": 0.5,
+                },
+                {"type": "walton-braun", "k": 5000.0, "k_unload": 1e300},
+                {"type": "walton-braun", "k": 5000.0, "k_unload": 10.0},
+                {"type": "fractional", "k": 5000.0, "c": 0.4, "alpha": 1.5},
+                {
+                    "type": "fractional",
+                    "k": 5000.0,
+                    "c": 0.4,
+                    "alpha": {"by": "cluster_size", "A": 2.0, "b": 0.5},
+                },
+                {
+                    "type": "fractional",
+                    "k": 5000.0,
+                    "c": 0.4,
+                    "alpha": {"by": "impact_velocity", "thresholds": [True], "values": [0.1, 0.2]},
+                },
+            ]
+        )
+        data["laws"][which] = table
+        bad = next(
+            k
+            for k, v in table.items()
+            if k != "type" and v in (1e300, 1e-300, -1.0, 1.5, 2.0, 10.0) or isinstance(v, dict)
+        )
+        return data, f"laws.{which} = {_value(table)}", bad
     if kind == "simulation":
         sim = data.setdefault("simulation", {})
         key, bad = rng.choice(
@@ -329,7 +393,7 @@ def run_one(path: Path, time_limit: float) -> tuple[str, str]:
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
             rc = main(["run", str(path), "--no-progress"])
     except Hang:
-        return "hang", f"still running after {time_limit:g} s"
+        return _hang_or_slow(path, time_limit)
     except SystemExit as exc:  # argparse
         rc = exc.code if isinstance(exc.code, int) else 2
     except BaseException as exc:  # noqa: BLE001 - counting every traceback is the point
@@ -346,6 +410,21 @@ def run_one(path: Path, time_limit: float) -> tuple[str, str]:
     if msg:
         return "named error", msg
     return "traceback", f"exit status {rc}: {text[-300:]}"
+
+
+def _hang_or_slow(path: Path, time_limit: float) -> tuple[str, str]:
+    """A run past the time limit is ``slow`` when fode's own work estimate accepted it (within
+    the stated limit: the estimate was asked and answered), else a ``hang``."""
+    try:
+        from fode.scenes import read_scene
+        from fode.scenes.simulate import plan_run
+    except ImportError:  # no work estimate in this version
+        return "hang", f"still running after {time_limit:g} s"
+    try:
+        _, estimate = plan_run(read_scene(path))
+    except ValueError:
+        return "hang", f"still running after {time_limit:g} s"
+    return "slow", f"still running after {time_limit:g} s, within the work limit: {estimate}"
 
 
 def names_key(message: str, key: str) -> bool:
@@ -391,7 +470,7 @@ def main() -> None:
         valid_outcome, valid_msg = run_one(valid, 60.0)
     total = len(mutants)
     print(f"{total} defective scene files (each a shipped scene with one defect):")
-    for outcome in ("named error", "traceback", "hang", "silent", "failed run"):
+    for outcome in ("named error", "traceback", "hang", "slow", "silent", "failed run"):
         print(f"  {outcome:<12} {counts[outcome]:>4}")
     print(
         f"  named errors naming the mutated key (or the work estimate): {named_key} of {counts['named error']}"

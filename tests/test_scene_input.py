@@ -364,3 +364,17 @@ def test_a_fixed_step_beyond_the_damping_stability_limit_is_refused(tmp_path):
     ):
         simulate(scene, 0.001, h=1e-5)
     assert default_step(scene) <= 0.0042 / 1e6  # the default stays within it
+
+
+def test_a_very_stiff_walton_braun_unloading_is_resolved_or_refused(tmp_path):
+    # k_unload = 1e300: the unloading lasts ~sqrt(m / k_unload); the default step resolves it
+    # (so the estimate refuses the run), a given h beyond 2 sqrt(m / k_unload) is refused
+    text = BASE.replace(
+        'type = "linear"\nk = 5000.0\nc = 0.4\n\n[[plates]]',
+        'type = "walton-braun"\nk = 5000.0\nk_unload = 1e300\n\n[[plates]]',
+    )
+    scene = read_scene(_file(tmp_path, text))
+    with pytest.raises(WorkLimitError, match="work estimate"):
+        simulate(scene)
+    with pytest.raises(ValueError, match=r"2 sqrt\(m / k_unload\).*laws.plate"):
+        simulate(scene, h=1e-5)

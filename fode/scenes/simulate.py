@@ -115,43 +115,51 @@ def binary_contact_time(law: ContactLaw, mass: float, speed: float) -> float:
     raise ValueError(f"no contact-time estimate for law {law!r}; pass h explicitly")
 
 
-def damping_time(law: ContactLaw, mass: float, speed: float) -> float:
-    """``m / c`` of a dashpot term (linear; Kuwabara-Kono: ``m / (c sqrt(Z))`` with the Hertz
-    length ``Z``), half the step beyond which an explicit step of the damping is unstable
-    (Heun: ``h c / m <= 2``); ``inf`` for laws without one (the fractional law's time scale
-    is in its contact time)."""
+def fastest_time(law: ContactLaw, mass: float, speed: float) -> float:
+    """The shortest time scale of a contact besides its duration, which an explicit step must
+    resolve: ``m / c`` of a dashpot (linear; Kuwabara-Kono: ``m / (c sqrt(Z))`` with the Hertz
+    length ``Z``), half the step beyond which Heun's step of the damping is unstable
+    (``h c / m <= 2``); ``sqrt(m / k_unload)`` of a Walton-Braun unloading (``1 / omega``); ``inf``
+    for the fractional law (its time scale is in its contact time)."""
     if isinstance(law, LinearSpringDashpot) and law.c > 0:
         return mass / law.c
     if isinstance(law, KuwabaraKono) and law.c > 0:
         v = max(speed, 1e-6)
         return mass / (law.c * math.sqrt((mass * v * v / law.k) ** 0.4))
+    if isinstance(law, WaltonBraun):
+        return math.sqrt(mass / law.k_unload)
     return math.inf
 
 
 def check_step_stability(scene: Scene, h: float) -> None:
-    """A fixed step ``h`` within the explicit stability limit ``2 m / c`` of every dashpot of
-    the scene (:func:`damping_time`, for the lightest pair), else a ValueError: beyond it a
-    contact's damping term oscillates with growing amplitude and the contact chatters (onset,
-    release, onset, ... every step)."""
+    """A fixed step ``h`` within twice the :func:`fastest_time` of every law of the scene (for
+    the lightest pair): the explicit stability limit ``2 m / c`` of a dashpot, ``2 / omega``
+    of a Walton-Braun unloading; else a ValueError. Beyond it a contact's damping term
+    oscillates with growing amplitude and the contact chatters (onset, release, onset, ...)."""
     m = float(np.min(scene.masses))
     speed = max(2.0 * float(np.max(np.linalg.norm(scene.velocities, axis=1))), 1e-3)
     pairs = [("laws.particle", scene.particle_law, m / 2.0)] if scene.n_particles > 1 else []
     if scene.plates:
         pairs.append(("laws.plate", scene.plate_law, m))
     for where, law, mass in pairs:
-        limit = 2.0 * damping_time(law, mass, speed)
+        limit = 2.0 * fastest_time(law, mass, speed)
         if h > limit:
+            what = (
+                f"2 sqrt(m / k_unload) = {limit:.3g} s of the unloading of {where} (k_unload = {law.k_unload:g}"
+                if isinstance(law, WaltonBraun)
+                else f"2 m / c = {limit:.3g} s of the damping of {where} (c = {law.c:g}"
+            )
             raise ValueError(
-                f"h = {h:.3g} s is beyond the explicit stability limit 2 m / c = {limit:.3g} s of "
-                f"the damping of {where} (c = {law.c:g}, pair mass {mass:.3g} kg): the contacts "
-                f"would chatter; give h <= {limit:.3g} s, or leave h out (the default step "
-                "stays within the limit)"
+                f"h = {h:.3g} s is beyond the explicit stability limit {what}, pair mass "
+                f"{mass:.3g} kg): the contacts would chatter; give h <= {limit:.3g} s, or leave h "
+                "out (the default step stays within the limit)"
             )
 
 
 def default_step(scene: Scene, steps_per_contact: int = 50) -> float:
     """``h = t_c / steps_per_contact`` for the shortest binary contact of the scene, at most
-    the shortest :func:`damping_time` (a strongly overdamped dashpot needs the shorter step)."""
+    the shortest :func:`fastest_time` (a strongly overdamped dashpot, or a very stiff
+    Walton-Braun unloading, needs the shorter step)."""
     m = scene.masses
     v = scene.velocities
     g = float(np.linalg.norm(scene.gravity))
@@ -161,10 +169,10 @@ def default_step(scene: Scene, steps_per_contact: int = 50) -> float:
     if scene.n_particles > 1:
         m_red = float(np.min(m)) / 2.0
         times.append(binary_contact_time(scene.particle_law, m_red, speed))
-        damping.append(damping_time(scene.particle_law, m_red, speed))
+        damping.append(fastest_time(scene.particle_law, m_red, speed))
     if scene.plates:
         times.append(binary_contact_time(scene.plate_law, float(np.min(m)), speed))
-        damping.append(damping_time(scene.plate_law, float(np.min(m)), speed))
+        damping.append(fastest_time(scene.plate_law, float(np.min(m)), speed))
     if not times:
         return math.inf
     return min(min(times) / steps_per_contact, min(damping))
