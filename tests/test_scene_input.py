@@ -256,9 +256,12 @@ def test_huge_runs_are_refused_fast_with_the_estimate(tmp_path, capsys, old, new
     assert old in BASE
     p = _file(tmp_path, BASE.replace(old, new, 1))
     start = time.perf_counter()
-    with pytest.raises(WorkLimitError, match="work estimate") as info:
+    with pytest.raises(ValueError) as info:
         simulate(read_scene(p))
-    assert "steps of h =" in str(info.value) and "--yes" in str(info.value)
+    if "cannot be resolved" not in str(info.value):  # (k = 1e300, mass = 1e-300: the overlap
+        # resolution check of fode.scenes.resolution comes first in simulate)
+        assert isinstance(info.value, WorkLimitError)
+        assert "steps of h =" in str(info.value) and "--yes" in str(info.value)
     assert main(["run", str(p), "--no-progress"]) == 2
     assert "work estimate" in capsys.readouterr().err
     assert time.perf_counter() - start < 30  # refused, not run (generous on a loaded machine)
