@@ -27,7 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--quick",
         action="store_true",
-        help="small grids: about a minute and a quarter on 2 cores (the full report: about 9 minutes)",
+        help="small grids: 72 s CPU (the full report: about 470 s CPU); the wall time grows "
+        "with the machine's load (README: Quick start)",
     )
     parser.add_argument(
         "--only",
