@@ -330,13 +330,9 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
     ax.grid(True, which="both", alpha=0.25)
     near = [p for p in res if p != (K, C)]
     kb, cb = near[len(near) // 2]
-    axt.plot(
-        grid,
-        linear_drop_gap(kb, cb, MASS, GAP0, V0, GRAVITY, grid) * 1e3,
-        "-",
-        lw=1.6,
-        label="linear, Eq. 14",
-    )
+    # inset: the resting phase after the impact, where the curves differ (sub-millimetre)
+    inset = axt.inset_axes((0.42, 0.3, 0.55, 0.38))
+    curves = [(grid, linear_drop_gap(kb, cb, MASS, GAP0, V0, GRAVITY, grid), "-", 1.6, "linear, Eq. 14")]
     for a, st in sorted({0.7: "--", res[(kb, cb)]["alpha_min"]: ":"}.items()):
         if a >= 1.0:
             gap_a = linear_drop_gap(0.0, cb, MASS, GAP0, V0, GRAVITY, grid)
@@ -346,18 +342,26 @@ def fig2(out_dir: Path, quick: bool) -> tuple[str, dict]:
                 Fractional(kb, cb, a), MASS, GAP0, V0, GRAVITY, t_end=t_end, steps=steps, max_steps=max_steps
             )
             t_a, gap_a = tr.t, tr.gap
-        axt.plot(
-            t_a,
-            np.asarray(gap_a) * 1e3,
-            st,
-            lw=1.3,
-            label=f"fractional, Eq. 15, alpha = {a:g}" + (" (paper)" if a == 0.7 else " (misfit minimum)"),
-        )
+        label = f"fractional, Eq. 15, alpha = {a:g}" + (" (paper)" if a == 0.7 else " (misfit minimum)")
+        curves.append((np.asarray(t_a), np.asarray(gap_a), st, 1.3, label))
+    for t_c, gap_c, st, lw, label in curves:
+        axt.plot(t_c, gap_c * 1e3, st, lw=lw, label=label)
+        inset.plot(t_c, gap_c * 1e3, st, lw=lw)
+    impact = float(next(t[np.argmax(g <= 0)] for t, g, *_ in curves[:1]))
+    late = np.concatenate([g[t > impact + 0.02 * t_end] for t, g, *_ in curves]) * 1e3
+    inset.set_xlim(impact, t_end)
+    if late.size:
+        span = float(late.max() - late.min()) or 1.0
+        inset.set_ylim(float(late.min()) - 0.3 * span, min(float(late.max()) + 0.3 * span, 1.0))
+    inset.axhline(0, color="0.5", lw=0.8)
+    inset.set_title("zoom: after the impact (mm)", fontsize=7)
+    inset.tick_params(labelsize=6)
+    inset.grid(True, alpha=0.25)
     axt.axhline(0, color="0.5", lw=0.8, label="plate")
     axt.set_xlabel("time t (s)")
     axt.set_ylabel("height of the lowest point x - r (mm)")
     axt.set_title(f"trajectories for k = {kb:g} N/m, c = {cb:g} kg/s (overdamped: no rebound)", fontsize=10)
-    axt.legend(fontsize=7.5)
+    axt.legend(fontsize=7.5, loc="upper right")
     axt.grid(True, alpha=0.25)
     fig.tight_layout()
     save_figure(fig, out_dir / "fig2b_misfit.png", dpi=110)

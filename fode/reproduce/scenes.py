@@ -992,12 +992,15 @@ def fig7(
     check_steps=(25, 50, 100, 200),
     workers: int | None = None,
     scheduler: str | None = None,
+    match_guesses: dict | None = None,
 ) -> str:
     """Fig. 7: energy ratio vs np for every law and the event-driven reference; alpha'(np)
     matched with overlap release (``match_nps``) and force release (``force_nps``) with local
     slopes, no-match columns and step check; the fractional law with the fitted order
     alpha' = A np^b and with the paper's exponent; the fractional column at several orders
-    (``sweep_alphas`` at ``sweep_np``); the step error on the one-bead column (:func:`step_check`)."""
+    (``sweep_alphas`` at ``sweep_np``); the step error on the one-bead column (:func:`step_check`).
+    ``match_guesses``: ``{np: alpha}`` starting brackets of the overlap-release matches (a
+    bracket that misses is widened: the match does not depend on it)."""
     out_dir = Path(out_dir)
     from fode.contact.analytic import critical_alpha
 
@@ -1009,7 +1012,9 @@ def fig7(
         for law in laws
     ]
     rows = _sweep(tasks, paper.fig7_point, workers, scheduler, "Fig. 7 laws")
-    match, match_text = order_matching(out_dir, match_nps, match_steps, workers, scheduler)
+    match, match_text = order_matching(
+        out_dir, match_nps, match_steps, workers, scheduler, guesses=match_guesses
+    )
     force, force_text = (
         order_matching(out_dir, force_nps, match_steps, workers, scheduler, release="force")
         if force_nps
