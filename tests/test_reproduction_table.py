@@ -35,7 +35,7 @@ def test_replace_readme_table_keeps_the_text_around_it():
 # --------------------------------------------------------------------------- verdict rules
 def _fig7_evidence(fractional, walton_braun, others=(0.95, 0.90)):
     rows = []
-    for n, fr, wb in zip((1, 5, 50), fractional, walton_braun, strict=True):
+    for n, fr, wb in zip((2, 5, 50), fractional, walton_braun, strict=True):
         rows += [
             {"law": "fractional", "n_particles": n, "energy_ratio": fr},
             {"law": "walton-braun", "n_particles": n, "energy_ratio": wb},
@@ -53,6 +53,8 @@ def _fig7_evidence(fractional, walton_braun, others=(0.95, 0.90)):
         # at np = 50 Kuwabara-Kono (0.90) is nearer to the fractional 0.88 than Walton-Braun 0.80
         ([0.86, 0.85, 0.80], "reproduced to np = 5, differs beyond"),
         ([0.70, 0.85, 0.85], "differs"),
+        # np = 1 does not count: every law has the calibrated e there
+        ([0.70, 0.85, 0.87], "differs"),
     ],
 )
 def test_hysteretic_verdict_is_the_nearest_basic_law(wb, verdict):

@@ -841,7 +841,17 @@ def _plot_fig7(
             continue
         mk, col = styles[release]
         ok = [r for r in rows if r["alpha_match"] is not None]
-        none = [r for r in rows if r["alpha_match"] is None]
+        unfinal = [r for r in rows if r["alpha_match"] is None and "not final" in (r.get("why") or "")]
+        none = [r for r in rows if r["alpha_match"] is None and r not in unfinal]
+        if unfinal:
+            ax2.plot(
+                [r["n_particles"] for r in unfinal],
+                [MATCH_HI[release]] * len(unfinal),
+                "x",
+                color=col,
+                ms=7,
+                label=f"no final ratio on the way ({release} release; a run still changing at its cap)",
+            )
         ax2.plot(
             [r["n_particles"] for r in ok],
             [r["alpha_match"] for r in ok],
@@ -1015,8 +1025,24 @@ def fig7(
     match, match_text = order_matching(
         out_dir, match_nps, match_steps, workers, scheduler, guesses=match_guesses
     )
+
+    # the force-release search starts from the overlap-release match of the nearest column
+    # (or the overlap bound where none matched): runs at high orders settle slowly and may not
+    # be final within the cap, so the bracket grows from there only as far as needed
+    def force_guess(n: int) -> float:
+        near = min(match, key=lambda r: abs(math.log(r["n_particles"] / n)))
+        return near["alpha_match"] or MATCH_HI["overlap"]
+
     force, force_text = (
-        order_matching(out_dir, force_nps, match_steps, workers, scheduler, release="force")
+        order_matching(
+            out_dir,
+            force_nps,
+            match_steps,
+            workers,
+            scheduler,
+            release="force",
+            guesses={n: force_guess(n) for n in force_nps},
+        )
         if force_nps
         else ([], "")
     )

@@ -253,6 +253,7 @@ def collect_evidence(out_dir: str | Path) -> dict[str, Any]:
                             "ratio_check",
                             "local_slope",
                             "ratio_at_hi",
+                            "why",
                         )
                     }
                     for r in rows
@@ -536,38 +537,39 @@ def _fig7_alpha(ev: dict) -> tuple[str, str, str] | None:
 
 def _fig7_hysteretic(ev: dict) -> tuple[str, str, str] | None:
     get = _fig7_rows(ev)
-    nps = sorted(n for law, n in get if law == "fractional" and all((b, n) in get for b in _BASIC))
+    # np = 1 is left out: one bead on the plate has the restitution e = 0.949 that every
+    # law is calibrated to, so all laws agree there by construction
+    nps = sorted(n for law, n in get if law == "fractional" and n > 1 and all((b, n) in get for b in _BASIC))
     if not nps:
         return None
 
-    def nearest(n: int) -> str:
-        return min(_BASIC, key=lambda b: abs(get[(b, n)] - get[("fractional", n)]))
+    def dist(law: str, n: int) -> float:
+        return abs(get[(law, n)] - get[("fractional", n)])
 
-    near = {n: nearest(n) for n in nps}
+    near = {n: min(_BASIC, key=lambda b, n=n: dist(b, n)) for n in nps}
     upto = None
     for n in nps:
         if near[n] != "walton-braun":
             break
         upto = n
-    diff = {n: abs(get[("fractional", n)] - get[("walton-braun", n)]) for n in nps}
-    nmax = nps[-1]
-    fr, wb = get[("fractional", nmax)], get[("walton-braun", nmax)]
     fode = "fractional / Walton-Braun: " + ", ".join(
         f"{get[('fractional', n)]:.4f} / {get[('walton-braun', n)]:.4f} at np = {n}" for n in nps
     )
-    if upto:
-        fode += f"; Walton-Braun nearest up to np = {upto} (largest difference {max(diff[n] for n in nps if n <= upto):.3f})"
-    if upto != nmax:
-        fode += f"; at np = {nmax} ({fr:.4f} / {wb:.4f}) the nearest law is {near[nmax]}"
-    if upto == nmax:
+    other = [n for n in nps if near[n] != "walton-braun"]
+    if other:
+        fode += "; nearer basic law: " + ", ".join(
+            f"{near[n]} at np = {n} ({dist(near[n], n):.4f} against {dist('walton-braun', n):.4f})"
+            for n in other
+        )
+    if upto == nps[-1]:
         verdict = "reproduced"
     elif upto:
         verdict = f"reproduced to np = {upto}, differs beyond"
     else:
         verdict = "differs"
     scope = (
-        "'similar': Walton-Braun is the basic law nearest to the fractional curve at every np "
-        "(a criterion without a tolerance: the paper gives none)"
+        "'similar': Walton-Braun is the basic law nearest to the fractional curve at every np >= 2 "
+        "(no tolerance needed; the paper gives none; at np = 1 every law has e = 0.949 by calibration)"
     )
     return fode, verdict, scope
 
@@ -607,9 +609,16 @@ def _fig7_power(ev: dict) -> tuple[str, str, str] | None:
         fode += "; force release: alpha' = " + ", ".join(
             f"{r['alpha_match']:.3f} (np {r['n_particles']})" for r in fok
         )
-        fnone = [r["n_particles"] for r in f["rows"] if r["alpha_match"] is None]
-        if fnone:
-            fode += f", no match below {f['hi']:g} at np = " + ", ".join(map(str, fnone))
+        fnone = [r for r in f["rows"] if r["alpha_match"] is None]
+        unfinal = [r["n_particles"] for r in fnone if "not final" in (r.get("why") or "")]
+        nomatch = [r["n_particles"] for r in fnone if r["n_particles"] not in unfinal]
+        if nomatch:
+            fode += f", no match below {f['hi']:g} at np = " + ", ".join(map(str, nomatch))
+        if unfinal:
+            fode += (
+                ", no final ratio on the way (a run at a high order still changing at its cap) at np = "
+                + ", ".join(map(str, unfinal))
+            )
     power = (
         b_all is not None and abs(b_all - PAPER_B) <= 0.05 and all(abs(s - PAPER_B) <= 0.1 for s in slopes)
     )
