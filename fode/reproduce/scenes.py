@@ -1030,6 +1030,8 @@ def fig7(
     # (or the overlap bound where none matched): runs at high orders settle slowly and may not
     # be final within the cap, so the bracket grows from there only as far as needed
     def force_guess(n: int) -> float:
+        if not match:
+            return MATCH_HI["overlap"]
         near = min(match, key=lambda r: abs(math.log(r["n_particles"] / n)))
         return near["alpha_match"] or MATCH_HI["overlap"]
 
