@@ -24,6 +24,8 @@ def test_readme_table_is_generated_from_the_saved_evidence():
     evidence = json.loads(table.EVIDENCE_FILE.read_text())
     readme = (ROOT / "README.md").read_text()
     assert table.readme_table(evidence) in readme
+    # every claim of the paper has a row in the README
+    assert {r.claim.key for r in table.table_rows(evidence)} == {c.key for c in table.CLAIMS}
 
 
 def test_replace_readme_table_keeps_the_text_around_it():
