@@ -43,8 +43,9 @@ Let the new step be ``[t_n, T]``, ``h = T - t_n``, ``h' = t_n - t_(n-1)``, and `
   steps on the graded start see ``f'' ~ t^(a-2)``, which the divided difference measures.
 * ``pi-trap``: the implicit product trapezoid rule (Newton). ``est`` is the first term above
   (first step: ``M1 (f(T, y) - f_0)``), a defect of the stage equation ``y = base + M1 f(T, y)``;
-  the error it causes in ``y`` is ``(I - M1 J)^(-1) est`` (``J = df/dy``; Shampine's filter as in
-  Radau5), which is what is controlled: stiff decaying modes then do not hold the step down.
+  what is controlled is the error it leaves in ``y`` once the memory has carried it, filtered
+  by ``J = df/dy`` (see "Stiff modes" below): stiff decaying modes then do not hold the step
+  down.
 * ``pi-rect``: the explicit product rectangle rule (``f`` constant, left end, on every
   interval); ``est = M1 (f(T, y) - f_n)``, the difference to the trapezoid on the new interval,
   of order ``h^(a+1)`` (``h^(2a)`` on the first step).
@@ -52,6 +53,40 @@ Let the new step be ``[t_n, T]``, ``h = T - t_n``, ``h' = t_n - t_(n-1)``, and `
 The FLMMs (``flmm-trap``, ``flmm-bdf2``) are convolution quadratures: their weights come from
 the generating function of a multistep method on a *uniform* grid, so they have no adaptive
 form and ask for ``h`` or ``n_steps``.
+
+Stiff modes
+-----------
+For ``pi-trap`` the weighted estimate ``W est`` (``W = ((T - t0)/h)^a``, the per-unit-step
+weight of "Controller") is filtered to ``(I - diag(g_a W M1) J)^(-1) W est``, never larger than
+``|W est|`` per component (with the gain ``g_a`` derived below). Derivation, for one mode
+``f = lam y`` of order ``a``: the defects ``d_j`` of all steps reach ``y(t)`` through the kernel, ``tau(t) ~ sum_j d_j ((t - t_j)/h_j)^(a-1)``,
+and the error ``e`` solves the linearised integral equation ``e = lam I^a e + tau``. Lump the
+carried defects into one interval that spans the run, as the weight does (``W d`` has the size
+of ``tau`` on the graded mesh): its stage weight is ``W M1 ~ (T - t0)^a / Gamma(a+2)``, and the
+lumped stage equation ``e = W d + lam W M1 e`` gives ``e = W d / (1 - lam W M1)``. Where
+``|lam| (T - t0)^a`` is small (times shorter than the mode's own scale ``|lam|^(-1/a)``) this is
+the per-unit-step weight ``W d``; where it is large (the stiff regime), ``e -> -d / (lam M1)``:
+the step's own defect through its own stage (Shampine's filter, as in Radau5), independent of
+``W``, so the step follows the accuracy of the slow solution, not the stiff mode (the memory of a
+damped mode does not accumulate the defects). The cap at ``|W est|`` keeps a growing mode
+(``1 - lam W M1`` near 0) from being amplified.
+
+The stiff limit itself is exact: for ``lam -> -inf`` the error solves the discrete Abel
+equation ``Q_n[e] = -I^a[P y - y](t_n)`` (``Q_n`` the product trapezoid rule, ``P y`` the
+piecewise-linear interpolant), whose right side is the Abel integral of the interpolation
+bubbles of mean ``y'' h^2 / 12``; on a locally uniform mesh its solution is
+``e_n = -y'' h^2/12 (1 + O((h/t)^a))``, for every order (for ``a = 1`` the trapezoid rule's
+``h^2 y''/12``). The filtered estimate tends to ``-d/(lam M1) = -y'' h^2 a/(2 (a + 2))``
+(``d = lam y'' h^(a+2) a/Gamma(a+3)``, ``M1 = h^a/Gamma(a+2)``), off by ``6a/(a+2)``; so the
+stiff limit of ``(I - diag(6a/(a+2) W M1) J)^(-1) W est`` is the exact ``-(a+2) d/(6a lam M1)``.
+One more factor puts both limits in the same units: in the non-stiff regime the controller holds
+``W d`` near a level ``c`` of the tolerance, and the carried defects add up to
+``tau ~ c sum_j h_j t_j^(-a) (t - t_j)^(a-1) ~ B(a, 1-a) c`` (``B(a, 1-a) = pi/sin(pi a)``), while in
+the stiff regime the error is the local one. So the filter is applied with
+``g_a = 6a/(a+2) B(a, 1-a)``: the stiff regime then reaches the same true error as the non-stiff
+one (``B`` grows like ``1/(1-a)``, the logarithm of the mesh's range for ``a = 1``; it is
+capped at 10). The first step and steps across a jump, whose estimate is the rectangle rule's
+``M1 (f(T) - f_n)``, are filtered with ``M1`` alone (``W = 1`` there).
 
 Controller
 ----------
@@ -66,8 +101,14 @@ steps instead of an ever tighter effective tolerance. A step whose rejections sh
 estimate that falls more slowly than ``h`` (two rejections in a row; smooth steps give
 ``h^2``, or ``h^(1+a)``) straddles a jump of ``f``, where the weighted estimate
 ``Delta f h^a ((T-t0)/h)^a`` does not fall at all: that step is controlled per step
-(unweighted, ``Delta f h^a`` against the tolerance) until it is accepted. The next step is proposed by a PI controller
-(:class:`.step_control.PIController`, power ``k = a_min + 2``; ``a_min + 1`` for ``pi-rect``);
+(unweighted, ``Delta f h^a`` against the tolerance), with the rectangle-against-trapezoid
+estimate ``M1 (f(T) - f_n)`` of the first step (the divided difference assumes a smooth ``f``;
+across a jump it would understate the error) and a retry length for an error ``~ h^a``,
+until the run has passed the shortest step seen to straddle the jump. The next step is
+proposed by a PI controller (:class:`.step_control.PIController`, power ``k = 2`` of the
+weighted estimate, ``est ~ h^(a+2)`` times ``W ~ h^(-a)``; ``1`` for ``pi-rect``; its steps
+settle where the error norm is ``0.8^(k/0.3)``, 0.23 for ``k = 2``, the margin that keeps the
+accumulated error of the order-1.5 start below the tolerance);
 rejected steps are retaken with the shorter length (every history weight depends on the new
 time, so they are recomputed; the history values ``f_j`` are not). The first step is found
 by trial steps with the ``h^(2 a_min)`` start law (:func:`.step_control.select_first_step`).
@@ -83,7 +124,12 @@ into a sum of exponentials (:mod:`.soe`, relative kernel error 1e-12 on
 ``[min_lag, t_end - t0]``): ``x^(a-1)/Gamma(a) ~ sum_l w_l e^(-lam_l x)``, so their
 contribution at ``T`` is ``sum_l w_l e^(-lam_l (T - t_p)) U_l`` with moments ``U_l`` updated
 once per absorbed interval (Jiang, Zhang, Zhang, Zhang 2017). A step costs ``O(L)`` with
-``L ~ 180`` exponentials, independent of the run's length; a retaken (rejected or shortened)
+``L ~ 180`` exponentials, independent of the run's length. When steps fall far below ``min_lag``
+(a blow-up, a jump), the window would fill with intervals and each step cost ``O(window)``:
+once it holds more than 4, ``min_lag`` is shortened to the span of its newest 2 and the kernel
+gains nodes on the same lattice (:meth:`.SOEKernel.covering`; their moments start at zero, exact
+to the kernel's tolerance since every absorbed interval lies at least the old ``min_lag``
+behind). Windows of at most 4 intervals take their moments in scalar arithmetic; a retaken (rejected or shortened)
 step recomputes only what depends on its end time: the window's moments and the decay
 factors ``e^(-lam_l (T - t_p))``.
 
@@ -108,7 +154,7 @@ from .events import EventSpec, find_crossings, locate_root, prepare_events
 from .newton import NewtonStats, numerical_jacobian, solve_implicit_stage
 from .problem import CaputoProblem, check_fun_output
 from .result import FodeResult
-from .soe import SOEKernel, phi_moments, soe_nodes, soe_weights
+from .soe import SOEKernel, absorb_factors, soe_nodes, soe_weights
 from .step_control import (
     PIController,
     error_norm,
@@ -134,6 +180,12 @@ _GL4_W1 = _GL4_W * (1.0 - _GL4_X)
 _FAR = 32.0
 #: largest (elapsed time / step) ratio of the error-per-unit-step weight (module docstring)
 _EPUS_CAP = 1e6
+#: most intervals in the exact window before ``min_lag`` is shortened (module docstring, "History")
+_WINDOW_MAX = 4
+#: windows of at most this many older intervals take their moments in scalar arithmetic
+_SCALAR_WINDOW = 4
+#: largest accumulation factor B(a, 1-a) of the stiff filter (module docstring, "Stiff modes")
+_ACCUMULATION_CAP = 10.0
 
 
 def _not_smooth(streak: list[tuple[float, float]]) -> bool:
@@ -186,7 +238,7 @@ def adaptive_requested(
 
 # ----------------------------------------------------------------------------- weights ---
 def _moments(
-    far: np.ndarray, near: np.ndarray, length: np.ndarray, a: float
+    far: np.ndarray, near: np.ndarray, length: np.ndarray, a: float, gamma_a: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`interval_moments`, with 4-point Gauss-Legendre on intervals far from ``T``
     (``near >= 32 length``: the integrand's singularity lies 64 half-lengths away, so the rule's
@@ -198,13 +250,40 @@ def _moments(
         L = length[vf]
         u = near[vf][:, None] + L[:, None] * _GL4_X[None, :]
         ua = u ** (a - 1.0)
-        ga = gamma(a)
-        m0[vf] = L * (ua @ _GL4_W) / ga
-        m1[vf] = L * (ua @ _GL4_W1) / ga
+        m0[vf] = L * (ua @ _GL4_W) / gamma_a
+        m1[vf] = L * (ua @ _GL4_W1) / gamma_a
     rest = ~vf
     if np.any(rest):
         m0[rest], m1[rest] = interval_moments(far[rest], near[rest], a)
     return m0, m1
+
+
+_GL16_X, _GL16_W = np.polynomial.legendre.leggauss(16)
+_GL16 = [
+    (0.5 * (x + 1.0), 0.5 * w, 0.5 * w * (1.0 - 0.5 * (x + 1.0)))
+    for x, w in zip(_GL16_X, _GL16_W, strict=True)
+]
+_GL4 = list(zip(_GL4_X.tolist(), _GL4_W.tolist(), _GL4_W1.tolist(), strict=True))
+
+
+def _moment_pair(
+    far: float, near: float, length: float, a: float, ga: float, g1: float, g2: float
+) -> tuple[float, float]:
+    """:func:`_moments` of one interval in scalar arithmetic (the same three rules: closed forms
+    next to ``T``, 16-point Gauss-Legendre up to 32 lengths away, 4 points beyond); for the short
+    windows of most steps, where array calls would cost more than the arithmetic."""
+    if near < length or length <= 0.0:
+        fa, na = far**a, near**a
+        m1 = (far * (fa - na) / g1 - a * (far * fa - near * na) / g2) / length if length > 0 else 0.0
+        return (fa - na) / g1, m1
+    rule = _GL4 if near >= _FAR * length else _GL16
+    s0 = s1 = 0.0
+    am1 = a - 1.0
+    for x, w, w1 in rule:
+        ua = (near + length * x) ** am1
+        s0 += w * ua
+        s1 += w1 * ua
+    return length * s0 / ga, length * s1 / ga
 
 
 # -------------------------------------------------------------------- reduced system ---
@@ -301,10 +380,23 @@ class _Engine:
         m = system.m
         self.one = np.flatnonzero(self.alpha >= 1.0)
         frac = np.flatnonzero(self.alpha < 1.0)
-        self.groups = [(float(a), frac[self.alpha[frac] == a]) for a in np.unique(self.alpha[frac])]
+        # one group per fractional order: (a, component indices, Gamma(a+1), Gamma(a+2)); a group
+        # that holds every component is indexed by a slice (no gather/scatter per step)
+        self.groups: list[tuple[float, Any, float, float]] = []
+        for a in np.unique(self.alpha[frac]):
+            idx: Any = frac[self.alpha[frac] == a]
+            if idx.size == m:
+                idx = slice(None)
+            self.groups.append((float(a), idx, math.gamma(a + 1.0), math.gamma(a + 2.0)))
+        self.whole_group = 0 if len(self.groups) == 1 and not self.one.size else None
+        self.gamma_a = [math.gamma(a) for a, *_ in self.groups]
+        self.z0_groups = [system.z0[idx].copy() for _, idx, *_ in self.groups]
         # est = f[t_(n-1), t_n, T] * h^(a+2) * q_a, q_a = a / Gamma(a+3)
         self.q = self.alpha / gamma(self.alpha + 3.0)
         self.q_pow = self.alpha + 2.0
+        # stiff-limit gain of the filter on the divided-difference estimate (module docstring)
+        accumulation = np.minimum(np.pi / np.sin(np.pi * np.minimum(self.alpha, 0.99)), _ACCUMULATION_CAP)
+        self.stiff_gain = 6.0 * self.alpha / (self.alpha + 2.0) * accumulation
         self.stats = NewtonStats()
         self.newton_tol = newton_tol
         self.mu = corrector_iterations
@@ -327,7 +419,7 @@ class _Engine:
         if history == "soe" and self.groups:
             self.min_lag = 1e-6 * span if min_lag is None else float(min_lag)
             self.kernel = soe_nodes(self.min_lag, span * (1.0 + 1e-12) + self.min_lag, soe_tol)
-            self.soe_w = [soe_weights(self.kernel, a) for a, _ in self.groups]
+            self.soe_w = [soe_weights(self.kernel, a) for a, *_ in self.groups]
             self.U = np.zeros((self.kernel.lam.size, m))
 
     def set_start(self, t0: float) -> None:
@@ -345,49 +437,15 @@ class _Engine:
     def attempt(self, T: float) -> _Step:
         """Step from ``t_n`` to ``T`` (not committed) with the exact weights of that step."""
         n = self.n
-        tn = self.t[n]
+        tn = float(self.t[n])
         h = T - tn
         yn, fn = self.Z[n], self.F[n]
-        m = yn.size
-        base = np.empty(m)
-        c1 = np.empty(m)  # weight of f(T) in the trapezoid rule of the new interval
-        pred = np.empty(m)  # f constant (f_n) on the new interval
-        one = self.one
-        if one.size:
-            c1[one] = 0.5 * h
-            pred[one] = yn[one] + h * fn[one]
-            base[one] = yn[one] + 0.5 * h * fn[one]
-        if self.groups:
-            p = self.p
-            k = n - p  # window intervals before the new one
-            tt = self.t[p : n + 1]
-            far = T - tt
-            near = np.empty(k + 1)
-            near[:k] = T - tt[1:]
-            near[k] = 0.0
-            length = np.empty(k + 1)
-            length[:k] = self.L[p:n]
-            length[k] = h
-            z0 = self.sys.z0
-            Fh = self.F[p : n + 1]
-            decay = None if self.kernel is None else np.exp(-self.kernel.lam * (T - self.t[p]))
-            for g, (a, idx) in enumerate(self.groups):
-                m0, m1 = _moments(far, near, length, a)
-                known = z0[idx]
-                if decay is not None:
-                    known = known + (self.soe_w[g] * decay) @ self.U[:, idx]
-                if self.method == "pi-rect":
-                    pred[idx] = known + m0 @ Fh[:, idx]
-                else:
-                    w = m0 - m1
-                    w[1:] += m1[:k]
-                    base[idx] = known + w @ Fh[:, idx]
-                    pred[idx] = base[idx] + m1[k] * fn[idx]
-                c1[idx] = m1[k]
+        base, pred, c1 = self._history(n, T, h, yn, fn)
         fun = self.sys.fun
         ok = True
         # error per unit step in the fractional sense, capped (see the module docstring)
         wgt = min((T - self.t0) / h, _EPUS_CAP) ** self.alpha if n > 0 and self.per_unit_step else 1.0
+        stats = self.stats
         with np.errstate(over="ignore", invalid="ignore"):
             if self.method == "pece":
                 # P (EC)^m E: correct until the next correction would move y by less than a tenth
@@ -395,49 +453,134 @@ class _Engine:
                 f_used = fun(T, pred)
                 y = base + c1 * f_used
                 f = fun(T, y)
-                self.stats.nfev += 2
-                scale = (self.atol + self.rtol * np.abs(yn)) / wgt
-                size = np.max(np.abs(c1 * (f - f_used)) / scale)
-                for _ in range(self.mu - 1):
-                    if not size > 0.1:
-                        break
-                    f_used = f
-                    y = base + c1 * f_used
-                    f = fun(T, y)
-                    self.stats.nfev += 1
-                    new = np.max(np.abs(c1 * (f - f_used)) / scale)
-                    if not new < 0.5 * size:
+                stats.nfev += 2
+                if self.mu > 1:
+                    inv_scale = wgt / (self.atol + self.rtol * np.abs(yn))
+                    size = float(np.max(np.abs(c1 * (f - f_used)) * inv_scale))
+                    for _ in range(self.mu - 1):
+                        if not size > 0.1:
+                            break
+                        f_used = f
+                        y = base + c1 * f_used
+                        f = fun(T, y)
+                        stats.nfev += 1
+                        new = float(np.max(np.abs(c1 * (f - f_used)) * inv_scale))
+                        if not new < 0.5 * size:
+                            break
                         size = new
-                        break
-                    size = new
                 fP = f_used
             elif self.method == "pi-trap":
                 guess = pred if np.all(np.isfinite(pred)) else yn
                 y, f, ok = solve_implicit_stage(
-                    fun, T, base, c1, guess, self.jac, self.stats, tol=self.newton_tol, scale=self.scale
+                    fun, T, base, c1, guess, self.jac, stats, tol=self.newton_tol, scale=self.scale
                 )
             else:  # pi-rect
                 y = pred
                 f = fun(T, y)
-                self.stats.nfev += 1
-            if n == 0 or self.method == "pi-rect":
+                stats.nfev += 1
+            smooth = not (n == 0 or self.method == "pi-rect" or not self.per_unit_step)
+            if not smooth:
                 est = c1 * ((fP if self.method == "pece" else f) - fn)
             else:
-                est = interpolation_error(f - fn, fn - self.F[n - 1], h, self.L[n - 1], self.q, self.q_pow)
+                est = interpolation_error(
+                    f - fn, fn - self.F[n - 1], h, float(self.L[n - 1]), self.q, self.q_pow
+                )
                 if self.method == "pece":
-                    est = est + c1 * (fP - f)
-            if self.method == "pi-trap" and ok and np.all(np.isfinite(est)):
-                est = self._stiff_filter(T, y, f, c1, est)
-            est = est * wgt
-        ok = ok and bool(np.all(np.isfinite(y)) and np.all(np.isfinite(f)))
+                    est += c1 * (fP - f)
+            est *= wgt
+            if self.method == "pi-trap" and ok and math.isfinite(float(np.sum(est))):
+                est = self._stiff_filter(T, y, f, c1 * wgt * self.stiff_gain if smooth else c1, est)
+        ok = ok and math.isfinite(float(np.sum(y)) + float(np.sum(f)))
         return _Step(T, h, y, f, est, ok)
+
+    def _history(
+        self, n: int, T: float, h: float, yn: np.ndarray, fn: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What the step to ``T`` knows before ``f(T)``: ``base`` (the trapezoid rule without the
+        ``f(T)`` term), ``pred`` (``f`` constant, ``f_n``, on the new interval) and ``c1`` (the
+        weight of ``f(T)``). The newest interval's moments are the closed forms
+        ``h^a/Gamma(a+1)`` and ``h^a/Gamma(a+2)``; older window intervals go through
+        :func:`_moments`."""
+        one = self.one
+        if not self.groups:  # every component of order 1
+            return yn + (0.5 * h) * fn, yn + h * fn, np.full(yn.size, 0.5 * h)
+        whole = self.whole_group
+        if whole is None:
+            m = yn.size
+            base = np.empty(m)
+            c1 = np.empty(m)
+            pred = np.empty(m)
+            if one.size:
+                c1[one] = 0.5 * h
+                pred[one] = yn[one] + h * fn[one]
+                base[one] = yn[one] + 0.5 * h * fn[one]
+        p = self.p
+        k = n - p  # window intervals before the new one
+        decay = None if self.kernel is None else np.exp(self.kernel.lam * (self.t[p] - T))
+        if k:
+            Fh = self.F[p : n + 1]
+            far: Any
+            near: Any
+            length: Any
+            if k <= _SCALAR_WINDOW:
+                tt = self.t[p : n + 1].tolist()
+                far = [T - v for v in tt[:k]]
+                near = [T - v for v in tt[1:]]
+                length = self.L[p:n].tolist()
+            else:
+                far = T - self.t[p:n]
+                near = T - self.t[p + 1 : n + 1]
+                length = self.L[p:n]
+        rect = self.method == "pi-rect"
+        for g, (a, idx, g1, g2) in enumerate(self.groups):
+            ha = h**a
+            m0_new = ha / g1
+            m1_new = ha / g2
+            known = self.z0_groups[g]
+            if decay is not None:
+                known = known + (self.soe_w[g] * decay) @ self.U[:, idx]
+            if 0 < k <= _SCALAR_WINDOW:
+                ga = self.gamma_a[g]
+                m1_prev = 0.0
+                for j in range(k):
+                    m0j, m1j = _moment_pair(float(far[j]), float(near[j]), float(length[j]), a, ga, g1, g2)
+                    if rect:
+                        known = known + m0j * Fh[j, idx]
+                    else:
+                        known = known + (m0j - m1j + m1_prev) * Fh[j, idx]
+                    m1_prev = m1j
+                if not rect:
+                    known = known + m1_prev * Fh[k, idx]
+            elif k:
+                m0, m1 = _moments(far, near, length, a, self.gamma_a[g])
+                if rect:
+                    known = known + m0 @ Fh[:k, idx]
+                else:
+                    w = m0 - m1
+                    w[1:] += m1[:-1]
+                    # the left node of the new interval: M0 - M1 of it plus M1 of the one before
+                    known = known + w @ Fh[:k, idx] + m1[-1] * Fh[k, idx]
+            fi = fn[idx]
+            if rect:
+                b = known
+                pr = known + m0_new * fi
+            else:
+                b = known + (m0_new - m1_new) * fi
+                pr = b + m1_new * fi
+            if whole is not None:
+                return b, pr, np.full(yn.size, m1_new)
+            base[idx] = b
+            pred[idx] = pr
+            c1[idx] = m1_new
+        return base, pred, c1
 
     def _stiff_filter(
         self, T: float, y: np.ndarray, f: np.ndarray, c1: np.ndarray, est: np.ndarray
     ) -> np.ndarray:
-        """The error in ``y`` caused by a defect ``est`` of the implicit stage
-        ``y = base + c1 f(T, y)``: ``(I - diag(c1) J)^(-1) est`` (Shampine's filter, as in
-        Radau5); without it a stiff decaying mode would be resolved as if it were active."""
+        """The error that a (weighted) defect ``est`` leaves in ``y``: ``(I - diag(c1) J)^(-1) est``
+        with ``c1`` the weighted stage weight ``W M1`` (module docstring, "Stiff modes"); never
+        more than ``|est|`` per component, so a growing mode (``1 - c1 J`` near 0) is not
+        amplified."""
         if self.jac is not None:
             J = np.atleast_2d(self.jac(T, y))
             self.stats.njev += 1
@@ -445,10 +588,11 @@ class _Engine:
             J = numerical_jacobian(self.sys.fun, T, y, f, self.scale)
             self.stats.nfev += y.size
             self.stats.njev += 1
-        M = np.eye(y.size) - c1[:, None] * J
         if y.size == 1:
-            return est / M[0, 0]
-        return np.linalg.solve(M, est)
+            filtered = est / (1.0 - c1 * J[0, 0])
+        else:
+            filtered = np.linalg.solve(np.eye(y.size) - c1[:, None] * J, est)
+        return np.where(np.abs(filtered) < np.abs(est), filtered, est)
 
     def commit(self, step: _Step) -> None:
         n = self.n + 1
@@ -470,6 +614,28 @@ class _Engine:
         self.n = n
         if self.kernel is not None:
             self._absorb()
+            if self.n - self.p > _WINDOW_MAX:
+                self._narrow_window()
+
+    def _narrow_window(self) -> None:
+        """Shorten ``min_lag`` so that the exact window keeps about ``_WINDOW_MAX / 2`` intervals
+        (steps far below ``min_lag``, as towards a blow-up, would otherwise make every step cost
+        ``O(window)``). The kernel gains nodes on the same lattice above its old range
+        (:meth:`.SOEKernel.covering`); their moments start at zero, which is exact to the kernel's
+        tolerance: every absorbed interval lies at least the old ``min_lag`` behind, where the new
+        nodes' terms are below ``tol e^-8`` (:mod:`.soe`)."""
+        kernel = self.kernel
+        assert kernel is not None
+        n = self.n
+        self.min_lag = float(self.t[n] - self.t[n - _WINDOW_MAX // 2])
+        wider = kernel.covering(min_lag=self.min_lag)
+        if wider.size > kernel.size:
+            U = np.zeros((wider.size, self.U.shape[1]))
+            U[: kernel.size] = self.U
+            self.U = U
+            self.kernel = wider
+            self.soe_w = [soe_weights(wider, a) for a, *_ in self.groups]
+        self._absorb()
 
     def _absorb(self) -> None:
         """Move intervals older than ``min_lag`` into the exponential moments
@@ -482,16 +648,14 @@ class _Engine:
         while self.n - self.p >= 2 and t_now - self.t[self.p + 1] >= self.min_lag:
             p = self.p
             hj = self.L[p]
-            A0, A1 = phi_moments(lam, hj)
-            E = np.exp(-lam * hj)
+            E, A0, A1 = absorb_factors(lam, float(hj))
+            U = self.U
+            U *= E[:, None]
             if self.method == "pi-rect":
-                self.U = E[:, None] * self.U + (A0 + A1)[:, None] * self.F[p][None, :]
+                U += (A0 + A1)[:, None] * self.F[p]
             else:
-                self.U = (
-                    E[:, None] * self.U
-                    + A0[:, None] * self.F[p][None, :]
-                    + A1[:, None] * self.F[p + 1][None, :]
-                )
+                U += A0[:, None] * self.F[p]
+                U += A1[:, None] * self.F[p + 1]
             self.p = p + 1
 
 
@@ -675,6 +839,7 @@ def solve_adaptive(
         )
     h_next: float | None = None  # set by the controller after the first (pending) step
     streak: list[tuple[float, float]] = []  # (h, err) of the rejections of the current step
+    jump_by = -math.inf  # end of the shortest step seen to straddle a jump (controlled per step up to it)
     with np.errstate(over="ignore", invalid="ignore"):
         while status == 0:
             if pending is not None:
@@ -689,9 +854,12 @@ def solve_adaptive(
                 if err > 1.0:
                     nrejected += 1
                     streak.append((step.h, err))
-                    if eng.per_unit_step and _not_smooth(streak):
-                        eng.per_unit_step = False  # a jump inside the step: error per step
-                    h_next = ctrl.reject(step.h, err)
+                    if _not_smooth(streak):
+                        # a jump inside [t, t + h]: error per step until the run has passed it
+                        eng.per_unit_step = False
+                        jump_by = t + step.h
+                    # across a jump the per-step estimate falls like h^a_min only
+                    h_next = ctrl.reject(step.h, err, None if eng.per_unit_step else a_min)
                     if h_next < min_step(t):
                         status = -1
                         why = (
@@ -706,7 +874,8 @@ def solve_adaptive(
                     continue
             # accepted
             streak.clear()
-            eng.per_unit_step = True
+            if step.T >= jump_by:
+                eng.per_unit_step = True
             t_old = eng.t_now
             y_old = eng.y_now.copy()
             first = eng.n == 0

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.special import gamma
 
-__all__ = ["SOEKernel", "soe_lattice_step", "soe_nodes", "soe_weights", "phi_moments"]
+__all__ = ["SOEKernel", "soe_lattice_step", "soe_nodes", "soe_weights", "phi_moments", "absorb_factors"]
 
 
 def soe_lattice_step(tol: float) -> float:
@@ -304,3 +304,37 @@ def phi_moments(lam: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     phi1[~small] = em / zl
     phi2[~small] = (zl - em) / zl**2
     return h * (phi1 - phi2), h * phi2
+
+
+def absorb_factors(lam: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r"""``(e^{-lam h}, A0, A1)`` for ascending 1-D nodes ``lam`` (a kernel's ``lam``): what one
+    interval of length ``h`` contributes to the exponential moments,
+    ``U <- e^{-lam h} U + A0 f_left + A1 f_right``.
+
+    The same moments as :func:`phi_moments`, computed for one interval per call (a step's
+    absorb): since ``lam`` ascends, the Taylor branch (``lam h < 1e-3``) is a leading slice,
+    found by bisection, not a mask; Horner's form of the same series.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from fode.solvers.soe import absorb_factors, phi_moments
+    >>> lam = np.array([0.0, 1e-4, 0.5, 2.0, 40.0])
+    >>> E, A0, A1 = absorb_factors(lam, 0.5)
+    >>> B0, B1 = phi_moments(lam, 0.5)
+    >>> bool(np.allclose(A0, B0, rtol=1e-15, atol=0) and np.allclose(A1, B1, rtol=1e-15, atol=0))
+    True
+    >>> bool(np.array_equal(E, np.exp(-lam * 0.5)))
+    True
+    """
+    z = lam * h
+    i = int(np.searchsorted(z, 1e-3))
+    zs = z[:i]
+    zl = z[i:]
+    em = -np.expm1(-zl)  # 1 - e^-z
+    phi1 = np.concatenate((1.0 - zs * (0.5 - zs * (1.0 / 6.0 - zs * (1.0 / 24.0))), em / zl))
+    phi2 = np.concatenate(
+        (0.5 - zs * (1.0 / 6.0 - zs * (1.0 / 24.0 - zs * (1.0 / 120.0))), (zl - em) / (zl * zl))
+    )
+    A1 = h * phi2
+    return np.exp(-z), h * phi1 - A1, A1

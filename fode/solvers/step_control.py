@@ -105,12 +105,16 @@ class PIController:
         self.rejected_last = False
         return h * fac
 
-    def reject(self, h: float, err: float) -> float:
-        """The retry length after a rejected step (``err > 1``; ``inf`` for a failed step)."""
+    def reject(self, h: float, err: float, order: float | None = None) -> float:
+        """The retry length after a rejected step (``err > 1``; ``inf`` for a failed step).
+
+        ``order`` overrides the power of ``h`` for this retry (a step across a jump of ``f``,
+        whose error falls like ``h^a`` only)."""
         self.rejected_last = True
         if not math.isfinite(err):
             return h * 0.25
-        fac = self.safety * err ** (-1.0 / self.order)
+        k = self.order if order is None else order
+        fac = self.safety * err ** (-1.0 / k)
         return h * min(0.9, max(self.fac_min, fac))
 
 
