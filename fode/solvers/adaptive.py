@@ -86,7 +86,10 @@ the stiff regime the error is the local one. So the filter is applied with
 ``g_a = 6a/(a+2) B(a, 1-a)``: the stiff regime then reaches the same true error as the non-stiff
 one (``B`` grows like ``1/(1-a)``, the logarithm of the mesh's range for ``a = 1``; it is
 capped at 10). The first step and steps across a jump, whose estimate is the rectangle rule's
-``M1 (f(T) - f_n)``, are filtered with ``M1`` alone (``W = 1`` there).
+``M1 (f(T) - f_n)``, are filtered with ``M1`` alone (``W = 1`` there). A scalar ``pece`` run
+uses the same filter with the corrector's secant ``df/dy`` in place of ``J``
+(:meth:`_Engine._secant_filter`); on a damped problem the late steps then follow the error
+that reaches the user instead of the per-unit-step budget.
 
 Controller
 ----------
@@ -450,6 +453,7 @@ class _Engine:
             if self.method == "pece":
                 # P (EC)^m E: correct until the next correction would move y by less than a tenth
                 # of the tolerance (or m = mu, or the corrections stop contracting)
+                y_used = pred  # the state at which f_used was evaluated
                 f_used = fun(T, pred)
                 y = base + c1 * f_used
                 f = fun(T, y)
@@ -460,7 +464,7 @@ class _Engine:
                     for _ in range(self.mu - 1):
                         if not size > 0.1:
                             break
-                        f_used = f
+                        f_used, y_used = f, y
                         y = base + c1 * f_used
                         f = fun(T, y)
                         stats.nfev += 1
@@ -490,6 +494,8 @@ class _Engine:
             est *= wgt
             if self.method == "pi-trap" and ok and math.isfinite(float(np.sum(est))):
                 est = self._stiff_filter(T, y, f, c1 * wgt * self.stiff_gain if smooth else c1, est)
+            elif self.method == "pece" and smooth and y.size == 1:
+                est = self._secant_filter(y - y_used, f - f_used, yn, c1 * wgt * self.stiff_gain, est)
         ok = ok and math.isfinite(float(np.sum(y)) + float(np.sum(f)))
         return _Step(T, h, y, f, est, ok)
 
@@ -593,6 +599,26 @@ class _Engine:
         else:
             filtered = np.linalg.solve(np.eye(y.size) - c1[:, None] * J, est)
         return np.where(np.abs(filtered) < np.abs(est), filtered, est)
+
+    def _secant_filter(
+        self, dy: np.ndarray, df: np.ndarray, yn: np.ndarray, c1: np.ndarray, est: np.ndarray
+    ) -> np.ndarray:
+        """The filter of ``pi-trap`` for a scalar ``pece`` run, which has no Jacobian: ``J`` is
+        replaced by the secant ``rho = df / dy`` of the last corrector pass,
+        ``df = f(T, y) - f(T, y_used)`` against ``dy = y - y_used`` (written as the Rayleigh
+        quotient in the tolerance-scaled norm). Only a damping ``rho < 0`` reduces the estimate,
+        by ``1 / (1 - c1 rho)``. Systems are not filtered: there the quotient of a non-normal
+        ``J`` (the reduced form of an order in (1, 2) is one) can be negative for an undamped
+        mode, which measured a larger error than the tolerance on ``D^1.5 y = -2 y``."""
+        scale = self.atol + self.rtol * np.abs(yn)
+        u = dy / scale
+        uu = float(u @ u)
+        if not (uu > 1e-24 * float(np.sum((yn / scale) ** 2)) and math.isfinite(uu)):
+            return est  # the corrector has converged to rounding: no secant information
+        rho = float(u @ (df / scale)) / uu
+        if not (rho < 0.0):
+            return est
+        return est / (1.0 - c1 * rho)
 
     def commit(self, step: _Step) -> None:
         n = self.n + 1
