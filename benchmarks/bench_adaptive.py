@@ -133,16 +133,19 @@ def hard_cases(cases=HARD_CASES) -> None:
 def _stiff() -> None:
     lam, a = -1e5, 0.7
     p = ex.relaxation(a, lam=lam)
-    for tol in (1e-4, 1e-5, 1e-6):
-        r = fode.solve(p.fun, p.t_span, p.y0, a, rtol=tol, atol=tol * 1e-3, method="pi-trap", jac=p.jac)
+    for tol, atol in ((1e-4, 1e-7), (1e-5, 1e-8), (1e-6, 1e-9), (1e-6, 1e-12)):
+        t0 = time.perf_counter()
+        r = fode.solve(p.fun, p.t_span, p.y0, a, rtol=tol, atol=atol, method="pi-trap", jac=p.jac)
+        wall = time.perf_counter() - t0
         idx = np.unique(
             np.concatenate([np.arange(min(400, r.t.size)), np.linspace(0, r.t.size - 1, 400).astype(int)])
         )
         Y = p.exact(r.t[idx])
-        err = np.max(np.abs(r.y[:, idx] - Y) / (tol * 1e-3 + tol * np.abs(Y)))
+        err = np.max(np.abs(r.y[:, idx] - Y) / (atol + tol * np.abs(Y)))
         print(
-            f"stiff lambda=-1e5 a=0.7 pi-trap rtol={tol:.0e} atol={tol * 1e-3:.0e}: status {r.status}, steps {r.nsteps}, "
-            f"rejected {r.nrejected}, max |err|/(atol+rtol|y|) over {idx.size} grid points = {err:.2f}",
+            f"stiff lambda=-1e5 a=0.7 pi-trap rtol={tol:.0e} atol={atol:.0e}: status {r.status}, steps {r.nsteps}, "
+            f"rejected {r.nrejected}, max |err|/(atol+rtol|y|) over {idx.size} grid points = {err:.2f}, "
+            f"{wall:.1f} s",
             flush=True,
         )
 

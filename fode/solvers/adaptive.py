@@ -57,7 +57,9 @@ form and ask for ``h`` or ``n_steps``.
 Stiff modes
 -----------
 For ``pi-trap`` the weighted estimate ``W est`` (``W = ((T - t0)/h)^a``, the per-unit-step
-weight of "Controller") is filtered to ``(I - diag(g_a W M1) J)^(-1) W est``, never larger than
+weight of "Controller") is filtered to ``(I - diag(g_a W M1) J)^(-1) W est`` where the
+eigenvalues of ``J`` are real and <= 0 (else with ``M1`` alone, the step's own filter), never
+larger than
 ``|W est|`` per component (with the gain ``g_a`` derived below). Derivation, for one mode
 ``f = lam y`` of order ``a``: the defects ``d_j`` of all steps reach ``y(t)`` through the kernel, ``tau(t) ~ sum_j d_j ((t - t_j)/h_j)^(a-1)``,
 and the error ``e`` solves the linearised integral equation ``e = lam I^a e + tau``. Lump the
@@ -493,7 +495,7 @@ class _Engine:
                     est += c1 * (fP - f)
             est *= wgt
             if self.method == "pi-trap" and ok and math.isfinite(float(np.sum(est))):
-                est = self._stiff_filter(T, y, f, c1 * wgt * self.stiff_gain if smooth else c1, est)
+                est = self._stiff_filter(T, y, f, c1, c1 * wgt * self.stiff_gain if smooth else None, est)
             elif self.method == "pece" and smooth and y.size == 1:
                 est = self._secant_filter(y - y_used, f - f_used, yn, c1 * wgt * self.stiff_gain, est)
         ok = ok and math.isfinite(float(np.sum(y)) + float(np.sum(f)))
@@ -581,12 +583,20 @@ class _Engine:
         return base, pred, c1
 
     def _stiff_filter(
-        self, T: float, y: np.ndarray, f: np.ndarray, c1: np.ndarray, est: np.ndarray
+        self,
+        T: float,
+        y: np.ndarray,
+        f: np.ndarray,
+        c1: np.ndarray,
+        c1_weighted: np.ndarray | None,
+        est: np.ndarray,
     ) -> np.ndarray:
-        """The error that a (weighted) defect ``est`` leaves in ``y``: ``(I - diag(c1) J)^(-1) est``
-        with ``c1`` the weighted stage weight ``W M1`` (module docstring, "Stiff modes"); never
-        more than ``|est|`` per component, so a growing mode (``1 - c1 J`` near 0) is not
-        amplified."""
+        """The error that a (weighted) defect ``est`` leaves in ``y``: ``(I - diag(c) J)^(-1) est``
+        with ``c = c1_weighted = g_a W M1`` where every eigenvalue of ``J`` is real and <= 0 (the
+        damped modes of the derivation, module docstring "Stiff modes"), else the step's own
+        ``c = M1`` (an oscillating mode, as in the reduced form of an order in (1, 2), carries
+        its errors on: measured 4x the tolerance on ``D^1.5 y = -y`` with the weighted filter);
+        never more than ``|est|`` per component, so a growing mode is not amplified."""
         if self.jac is not None:
             J = np.atleast_2d(self.jac(T, y))
             self.stats.njev += 1
@@ -594,6 +604,15 @@ class _Engine:
             J = numerical_jacobian(self.sys.fun, T, y, f, self.scale)
             self.stats.nfev += y.size
             self.stats.njev += 1
+        if c1_weighted is not None:
+            if y.size == 1:
+                c1 = c1_weighted
+            else:
+                ev = np.linalg.eigvals(J)
+                if np.all(np.abs(ev.imag) <= 1e-12 * np.max(np.abs(ev), initial=0.0)) and np.all(
+                    ev.real <= 0
+                ):
+                    c1 = c1_weighted
         if y.size == 1:
             filtered = est / (1.0 - c1 * J[0, 0])
         else:
