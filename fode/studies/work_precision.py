@@ -162,9 +162,11 @@ def measure_work_precision(
     for m, steps in per_method.items():
         if any(isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1 for n in steps):
             raise ValueError(f"n_steps for {m!r} must be integers >= 1, got {steps}")
-    if warmup:
-        for m in methods:
-            _run_once(problems[0], m, 8, solver)
+    if warmup:  # untimed and discarded: its accuracy warnings on 8 steps mean nothing
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for m in methods:
+                _run_once(problems[0], m, 8, solver)
     rows = []
     for problem in problems:
         for m in methods:
