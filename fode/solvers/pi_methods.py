@@ -28,7 +28,7 @@ from scipy.special import gamma
 
 from .history import OnlineConvolution
 from .newton import NewtonStats, solve_implicit_stage
-from .problem import CaputoProblem
+from .problem import CaputoProblem, check_fun_output
 from .weights import pi_weights_at, rectangle_weights, trapezoid_first_correction, trapezoid_weights
 
 __all__ = ["UniformScheme", "PIRectangle", "PECE", "PITrapezoid"]
@@ -604,7 +604,10 @@ class PECE(UniformScheme):
         Kr = conv.K[0, : G + 1, 0].tolist()
         Kt = conv.K[1, : G + 1, 0].tolist()
         M = self._group_matrix(G)
-        fun = self.prob.fun
+        # fun's value is checked here as by problem.checked_rhs (inlined: one call less per
+        # evaluation on this hot path)
+        fun = getattr(self.prob.fun, "__wrapped__", self.prob.fun)
+        check, ndarray, one, f64 = check_fun_output, np.ndarray, (1,), np.dtype(float)
         c0 = float(self.c0[0])
         mu1 = self.mu - 1
         t0, h, t_end = float(times[0]), self.h, float(times[-1])
@@ -630,28 +633,24 @@ class PECE(UniformScheme):
                 hr += Kr[p - j] * fj
                 ht += Kt[p - j] * fj
             fp = fun(t, arr((hr,)))
-            try:
-                fp = fp[0]
-            except (TypeError, IndexError):  # a scalar
-                pass
+            if fp.__class__ is not ndarray or fp.shape != one or fp.dtype is not f64:
+                fp = check(fp, 1, t)
+            fp = fp[0]
             y = ht + c0 * fp
             for _ in range(mu1):
                 fc = fun(t, arr((y,)))
-                try:
-                    fc = fc[0]
-                except (TypeError, IndexError):
-                    pass
-                y = ht + c0 * fc
+                if fc.__class__ is not ndarray or fc.shape != one or fc.dtype is not f64:
+                    fc = check(fc, 1, t)
+                y = ht + c0 * fc[0]
             nfev += 1 + mu1
             if y - y != 0.0:  # NaN or infinite (a non-finite f_{n-1} shows here)
                 status, message, last = -1, _nonfinite_message(t, n), n - 1
                 break
             fv = fun(t, arr((y,)))
             nfev += 1
-            try:
-                fv = float(fv[0])
-            except (TypeError, IndexError):
-                fv = float(fv)
+            if fv.__class__ is not ndarray or fv.shape != one or fv.dtype is not f64:
+                fv = check(fv, 1, t)
+            fv = float(fv[0])
             ay = abs(y)
             if n == 1:  # the secant of the first step (fode.solve's small-order check)
                 self.first_secant = (0.0, abs((fv - fp) / (y - hr)) if y != hr else 0.0)
