@@ -487,8 +487,6 @@ def _write_all(jobs: list) -> tuple[list[Path], list[str], bool]:
 
 def print_summary(res, data: dict) -> None:
     """The summary of :func:`result_dict` as text (the same fields as ``--json``)."""
-    from fode.scenes.summary import MEMORY_WORK_NOTE
-
     scene = res.scene
     s = data["summary"]
     plates = ", ".join(pl.name or f"plates[{j}]" for j, pl in enumerate(scene.plates))
@@ -519,7 +517,7 @@ def print_summary(res, data: dict) -> None:
         print(
             "W - E_el: work of the contact force less the elastic energy it holds; dissipated"
             + (
-                f", except * (active fractional contact: {MEMORY_WORK_NOTE})"
+                "; * active fractional contact: dissipated + stored in the fractional memory"
                 if s["work_active_fractional"]
                 else ""
             )
