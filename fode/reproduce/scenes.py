@@ -124,25 +124,6 @@ def trajectory_task(
     }
 
 
-def _plain_log_ticks(*axes) -> None:
-    """Log axes labelled 0.5, 0.6, ... instead of 5 x 10^-1."""
-    from matplotlib.ticker import FuncFormatter
-
-    fmt = FuncFormatter(lambda v, _: f"{v:g}")
-    for ax in axes:
-        for axis in (ax.xaxis, ax.yaxis):
-            if axis.get_scale() == "log":
-                axis.set_major_formatter(fmt)
-                lo, hi = sorted(axis.get_view_interval())
-                # minor labels (2, 3, ... x 10^k) only where the axis spans less than two
-                # decades; beyond that they crowd the decades
-                if lo > 0 and hi / lo < 100:
-                    axis.set_minor_formatter(fmt)
-                    axis.set_tick_params(which="minor", labelsize=7)
-                else:
-                    axis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
-
-
 def _sweep(tasks: list[dict], func, workers, scheduler, desc) -> list[dict]:
     return run_sweep(
         func, tasks, workers=workers, scheduler=scheduler, progress=None, desc=desc
