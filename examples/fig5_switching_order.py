@@ -27,4 +27,20 @@ with open(out / "fig5_contacts.csv") as fh:
             f"  contact {c['pair']}: onset {float(c['t_on']):.4f} s at "
             f"{float(c['impact_velocity']):.3f} m/s, alpha {float(c['order']):g}, {off}"
         )
-report_written(out, ["fig5_switching.png", "fig5_contacts.csv", "fig5_contacts.json"])
+with open(out / "fig5_contacts_contact_scope.csv") as fh:
+    rows = list(csv.DictReader(fh))
+broke = any(float(c["order"]) == 0.45 and c["t_off"] for c in rows)
+print(
+    '  with order_scope = "contact" (each contact keeps its onset order) the cohesive pair '
+    + ("separates too" if broke else "stays bonded")
+)
+report_written(
+    out,
+    [
+        "fig5_switching.png",
+        "fig5_contacts.csv",
+        "fig5_contacts.json",
+        "fig5_contacts_contact_scope.csv",
+        "fig5_contacts_contact_scope.json",
+    ],
+)
