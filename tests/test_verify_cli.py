@@ -62,3 +62,48 @@ def test_eoc_below_theory_fails():
 def test_to_jsonable_has_no_nan():
     out = json.dumps(report.to_jsonable({"a": float("nan"), "b": [1, 2.5, float("inf")]}), allow_nan=False)
     assert json.loads(out) == {"a": None, "b": [1, 2.5, None]}
+
+
+def _eoc_row(method, errors, *, passed=True, exemption=None, judged=None, error=None):
+    return {
+        "problem": "p",
+        "method": method,
+        "expected": 2.0,
+        "n_steps": [64, 128, 256, 512],
+        "errors": errors,
+        "signed_errors": errors,
+        "eoc": 2.0,
+        "judged": list(range(len(errors or []))) if judged is None else judged,
+        "exemption": exemption,
+        "passed": passed,
+        "error": error,
+    }
+
+
+def test_eoc_plot_names_exempt_failed_and_floor_rows(tmp_path):
+    import matplotlib.pyplot as plt
+
+    errors = [1e-4, 2.5e-5, 6.25e-6, 1.6e-6]
+    rows = [
+        _eoc_row("pece", errors),
+        _eoc_row("flmm-trap", errors, exemption="cancellation"),
+        _eoc_row("pi-rect", errors, passed=False),
+        _eoc_row("pi-trap", None, passed=False, error="RuntimeError: stopped"),
+        _eoc_row("flmm-bdf2", errors[:3] + [1e-13], judged=[0, 1, 2]),
+    ]
+    assert [report.row_status(r) for r in rows] == ["pass", "exempt", "fail", "no result", "pass"]
+    fig = report.draw_eoc({"rows": rows, "floor": 1e-12})
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels[0] == "pece  2.00 / 2.00"
+    assert labels[1].endswith("exempt") and labels[2].endswith("FAIL") and "no result" in labels[3]
+    assert "FAIL: pi-rect, pi-trap" in ax.get_title() and "3 of 5 rows pass" in fig._suptitle.get_text()
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    assert lines[labels[1]].get_markerfacecolor() == "none" and lines[labels[1]].get_linestyle() == "--"
+    assert lines[labels[0]].get_markerfacecolor() != "none"
+    # the failed row's points carry red crosses, the floor is drawn where a point reaches it
+    assert any(ln.get_marker() == "X" and ln.get_color() == "red" for ln in ax.get_lines())
+    assert any("floor 1e-12" in t.get_text() for t in ax.texts)
+    plt.close(fig)
+    path = report.plot_eoc({"rows": rows, "floor": 1e-12}, tmp_path / "eoc.png")
+    assert path.read_bytes()[:4] == b"\x89PNG"

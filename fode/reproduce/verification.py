@@ -31,6 +31,9 @@ __all__ = [
     "run_verification",
     "format_text",
     "write_report",
+    "row_status",
+    "draw_eoc",
+    "plot_eoc",
     "report_section",
     "to_jsonable",
 ]
@@ -373,40 +376,153 @@ def format_text(results: dict) -> str:
     return "\n".join(parts)
 
 
-def plot_eoc(eoc: dict, path: Path) -> Path:
-    """Error at T against N, one panel per problem, one line per method, on log-log axes."""
+def row_status(row: dict) -> str:
+    """How a row of :func:`eoc_results` is drawn and named: ``"pass"``, ``"exempt"`` (passed by
+    a stated cancellation exemption), ``"fail"`` or ``"no result"`` (the run raised)."""
+    if row.get("error") is not None or not row.get("errors"):
+        return "no result"
+    if not row.get("passed"):
+        return "fail"
+    return "exempt" if row.get("exemption") else "pass"
+
+
+def _legend_label(row: dict) -> str:
+    """``method  EOC measured / theory`` and the row's status where it is not a plain pass."""
+    status = row_status(row)
+    if status == "no result":
+        return f"{row['method']}: FAIL, no result"
+    label = f"{row['method']}  {_fmt(row.get('eoc'), '.2f')} / {row['expected']:.2f}"
+    if status == "exempt":
+        label += "  exempt"
+    elif status == "fail":
+        label += "  FAIL"
+    return label
+
+
+#: how each status is drawn: line style, marker face ("none": hollow), line width
+_STATUS_STYLE = {"pass": ("-", None, 1.4), "exempt": ("--", "none", 1.4), "fail": ("-", None, 2.6)}
+
+
+def draw_eoc(eoc: dict):
+    """The figure of :func:`plot_eoc` (a matplotlib Figure; the caller closes it)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import NullFormatter
+    from matplotlib.ticker import NullLocator
 
-    problems = list(dict.fromkeys(r["problem"] for r in eoc["rows"]))
-    ncol = min(5, max(1, len(problems)))
-    nrow = math.ceil(len(problems) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.8 * nrow), squeeze=False)
+    rows = eoc["rows"]
+    problems = list(dict.fromkeys(r["problem"] for r in rows))
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    colours = {m: f"C{i}" for i, m in enumerate(methods)}
+    floor = eoc.get("floor", ERROR_FLOOR)
+    ncol = 2 if len(problems) > 1 else 1
+    nrow = max(1, math.ceil(len(problems) / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(7.6 * ncol, 2.9 * nrow + 1.4), squeeze=False)
     for ax, name in zip(axes.flat, problems, strict=False):
-        for r in (r for r in eoc["rows"] if r["problem"] == name and r["errors"]):
+        mine = [r for r in rows if r["problem"] == name]
+        failed = [r for r in mine if row_status(r) in ("fail", "no result")]
+        lowest = math.inf
+        for r in mine:
+            status = row_status(r)
+            colour = colours[r["method"]]
+            if status == "no result":  # nothing to draw: a legend entry says so
+                ax.plot([], [], "x", color=colour, ms=8, mew=2, label=_legend_label(r))
+                continue
+            n = np.asarray(r["n_steps"], dtype=float)
             err = np.asarray(r["errors"], dtype=float)
-            ok = err > 0
+            positive = err > 0
+            judged = np.zeros(err.size, dtype=bool)
+            judged[[i for i in (r.get("judged") or []) if i < err.size]] = True
+            style, face, width = _STATUS_STYLE[status]
             ax.loglog(
-                np.asarray(r["n_steps"])[ok],
-                err[ok],
-                "o-",
-                ms=3,
-                label=f"{r['method']} ({_fmt(r['eoc'], '.2f')}/{r['expected']:.2f})",
+                n[positive],
+                err[positive],
+                style,
+                color=colour,
+                lw=width,
+                marker="o",
+                ms=5,
+                mfc=face or colour,
+                mew=1.3,
+                label=_legend_label(r),
             )
-        ax.set_title(name, fontsize=8)
-        ax.set_xlabel("N", fontsize=7)
-        ax.set_ylabel("error at T", fontsize=7)
-        ax.tick_params(labelsize=6)
-        ax.xaxis.set_minor_formatter(NullFormatter())
-        ax.legend(fontsize=5)
+            below = positive & ~judged  # at the floor: drawn, not judged
+            if below.any():
+                ax.loglog(n[below], err[below], "s", color="0.55", mfc="white", ms=7, mew=1.2, zorder=3)
+            signed = r.get("signed_errors")
+            if signed:  # the signed error y_N - y(T) has turned against the coarsest grid's sign
+                s = np.sign(np.asarray(signed, dtype=float))
+                turned = positive & (s != s[0]) & (s != 0)
+                if turned.any():
+                    ax.loglog(n[turned], err[turned], "v", color=colour, mfc="none", ms=11, mew=1.3)
+            if status == "fail":
+                ax.loglog(n[positive], err[positive], "X", color="red", ms=9, mec="black", mew=0.6, zorder=4)
+            lowest = min(lowest, float(err[positive].min(initial=math.inf)))
+        if lowest <= 100 * floor:  # the floor only where a point comes near it
+            ax.axhline(floor, color="0.4", ls=":", lw=1.2)
+            ax.annotate(
+                f"floor {floor:.0e} (not judged below)",
+                (0.99, floor),
+                xycoords=("axes fraction", "data"),
+                ha="right",
+                va="bottom",
+                fontsize=8,
+                color="0.3",
+            )
+        title = name + (f"  -  FAIL: {', '.join(r['method'] for r in failed)}" if failed else "")
+        ax.set_title(
+            title, fontsize=11, color="red" if failed else "black", fontweight="bold" if failed else None
+        )
+        ax.set_xlabel("N (steps)", fontsize=9)
+        ax.set_ylabel("error at T", fontsize=9)
+        ax.tick_params(labelsize=8)
+        grid = sorted({int(n) for r in mine if r.get("n_steps") for n in r["n_steps"]})
+        ax.set_xticks(grid, [str(n) for n in grid])
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.grid(True, which="major", alpha=0.3)
+        ax.legend(
+            fontsize=8.5,
+            loc="center left",
+            bbox_to_anchor=(1.01, 0.5),
+            frameon=False,
+            title="EOC measured / theory",
+            title_fontsize=8.5,
+        )
     for ax in list(axes.flat)[len(problems) :]:
         ax.set_visible(False)
-    fig.suptitle("fode: error at T vs N (legend: measured EOC / theory)", fontsize=9)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=120)
+    n_fail = sum(row_status(r) in ("fail", "no result") for r in rows)
+    n_exempt = sum(row_status(r) == "exempt" for r in rows)
+    fig.suptitle(
+        f"fode verify: error at T against N, every method on every catalogue problem "
+        f"({len(rows) - n_fail} of {len(rows)} rows pass, {n_exempt} of them by a stated exemption"
+        + (f", {n_fail} FAIL" if n_fail else "")
+        + ")",
+        fontsize=12,
+        color="red" if n_fail else "black",
+    )
+    fig.text(
+        0.01,
+        0.005,
+        "Filled markers, solid line: judged by the EOC of the two finest grids above the floor. "
+        "Hollow markers, dashed line: exempt (an error-constant cancellation stated by the problem): "
+        "judged by the grid-average EOC,\nlower band only; the report lists the reason and the signed errors. "
+        "Large triangles: the signed error y_N - y(T) has changed sign. Red X, thick line, red title: "
+        "the row FAILS. Grey squares: at the floor, not judged.",
+        fontsize=9,
+        va="bottom",
+    )
+    fig.tight_layout(rect=(0, 0.04, 1, 0.97))
+    return fig
+
+
+def plot_eoc(eoc: dict, path: Path) -> Path:
+    """Error at T against N, one panel per problem, one line per method, on log-log axes; exempt
+    rows hollow and dashed, failed rows marked red, points at the floor grey (PNG)."""
+    import matplotlib.pyplot as plt
+
+    fig = draw_eoc(eoc)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)
     return path
 
