@@ -38,6 +38,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy.optimize import brentq
 
+from .arguments import real_array, real_number
+
 __all__ = ["EventSpec", "EventSet", "normalize_events", "prepare_events", "find_crossings", "locate_root"]
 
 
@@ -99,7 +101,9 @@ class EventSpec:
             raise ValueError(
                 f"events[{index}].terminal must be a bool or a positive integer, got {terminal!r}"
             )
-        direction = float(getattr(fun, "direction", 0.0))
+        direction = real_number(
+            getattr(fun, "direction", 0.0), f"events[{index}].direction", "a finite number"
+        )
         if not np.isfinite(direction):
             raise ValueError(f"events[{index}].direction must be a finite number, got {direction!r}")
         self.direction = np.sign(direction)
@@ -421,7 +425,7 @@ def normalize_events(events, direction=None) -> EventSet | None:
     if events is None:
         return None
     if direction is not None:
-        d = np.asarray(direction, dtype=float)
+        d = real_array(direction, "direction", "a finite number or a 1-D array of them")
         if not np.all(np.isfinite(d)) or d.ndim > 1:
             raise ValueError(f"direction must be a finite number or a 1-D array of them, got {direction!r}")
     if callable(events):

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .arguments import real_array, real_number
+
 __all__ = ["CaputoProblem", "validate_orders", "validate_problem", "check_fun_output", "checked_rhs"]
 
 
@@ -126,7 +128,7 @@ def validate_orders(
     ...
     ValueError: alpha must be in (0, 2], got [2.5] (component 1)
     """
-    a = np.atleast_1d(np.asarray(alpha, dtype=float))
+    a = np.atleast_1d(real_array(alpha, name, f"an order in ({low_open:g}, {high:g}] or one per component"))
     if a.ndim != 1:
         raise ValueError(f"{name} must be a scalar or a 1-D sequence of orders, got shape {a.shape}")
     if n is not None:
@@ -187,17 +189,17 @@ def validate_problem(fun: Callable, t_span, y0, alpha) -> CaputoProblem:
     """
     if not callable(fun):
         raise ValueError("fun must be a callable fun(t, y) returning an array of shape (n,)")
-    try:
-        t0, t_end = (float(v) for v in t_span)
-    except (TypeError, ValueError):
-        raise ValueError(f"t_span must be a pair (t0, t_end) of numbers, got {t_span!r}") from None
+    pair = "a pair (t0, t_end) of real numbers"
+    if isinstance(t_span, (str, bytes, dict)) or not hasattr(t_span, "__len__") or len(t_span) != 2:
+        raise ValueError(f"t_span must be {pair}, got {t_span!r}")
+    t0, t_end = (real_number(v, "t_span", pair) for v in t_span)
     if not (math.isfinite(t0) and math.isfinite(t_end)):
         raise ValueError(f"t_span must be finite, got ({t0}, {t_end})")
     if not t_end > t0:
         raise ValueError(
             f"t_span must satisfy t_end > t0 (reversed or empty spans are not allowed), got ({t0}, {t_end})"
         )
-    y = np.asarray(y0, dtype=float)
+    y = real_array(y0, "y0", "real numbers, of shape (n,) or (m, n)")
     if y.ndim == 0:
         y = y.reshape(1, 1)
     elif y.ndim == 1:

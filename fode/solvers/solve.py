@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from .arguments import real_array, real_number, whole_number
 from .events import EventSpec, find_crossings, locate_root, normalize_events, prepare_events
 from .problem import check_fun_output, checked_rhs, validate_problem
 from .result import FodeResult
@@ -55,25 +56,99 @@ _OPTIONS = {
 }
 
 
-def _grid(t0: float, t_end: float, h: float | None, n_steps: int | None) -> tuple[float, int]:
+#: most values ``(N + 1) * n`` of a uniform run's solution array: each scheme keeps a few arrays
+#: of this size (8 bytes a value), so beyond it a run fails on memory or runs for hours
+MAX_UNIFORM_VALUES = 10**8
+
+
+def _grid(
+    t0: float, t_end: float, h: float | None, n_steps: int | None, n_comp: int = 1
+) -> tuple[float, int]:
     if h is not None and n_steps is not None:
         raise ValueError("give either h or n_steps, not both")
     if h is None and n_steps is None:
         n_steps = 1000
     if n_steps is not None:
-        if isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 1:
+        n = whole_number(n_steps, "n_steps", "an integer >= 1")
+        if n < 1:
             raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
-        n = int(n_steps)
+        _check_grid_size(n, "n_steps", n_steps, t0, t_end, n_comp)
         return (t_end - t0) / n, n
     assert h is not None  # (h and n_steps both None gave n_steps = 1000 above)
-    try:
-        h = float(h)
-    except (TypeError, ValueError):
-        raise ValueError(f"h must be a positive finite number, got {h!r}") from None
+    h = real_number(h, "h", "a positive finite number")
     if not (math.isfinite(h) and h > 0):
         raise ValueError(f"h must be a positive finite number, got {h!r}")
-    n = max(1, math.ceil((t_end - t0) / h * (1 - 1e-12)))
-    return (t_end - t0) / n, n
+    steps = (t_end - t0) / h * (1 - 1e-12)
+    _check_grid_size(steps, "h", h, t0, t_end, n_comp)
+    N = max(1, math.ceil(steps))
+    return (t_end - t0) / N, N
+
+
+def _check_grid_size(steps: float, name: str, value: Any, t0: float, t_end: float, n: int) -> None:
+    if steps * n > MAX_UNIFORM_VALUES:
+        raise ValueError(
+            f"{name} = {value!r} gives {steps:.3g} uniform steps on t_span = ({t0:g}, {t_end:g}); "
+            f"a uniform run holds at most {MAX_UNIFORM_VALUES:.0e} values (steps x components) in "
+            "memory: give a larger h (fewer n_steps), or tolerances for an adaptive run"
+        )
+
+
+def _check_run_arguments(
+    first_step: Any, max_step: Any, t_eval: Any, block: Any, options: dict[str, Any]
+) -> None:
+    """Types of the step, output and option arguments (bools and strings are not numbers)."""
+    if first_step is not None:
+        real_number(first_step, "first_step", "a positive number")
+    if max_step is not None:
+        real_number(max_step, "max_step", "a positive number")
+    if t_eval is not None:
+        real_array(t_eval, "t_eval", "a 1-D array of times in t_span")
+    if block is not None:
+        b = whole_number(block, "block", "a power of two from 1 to 2**20")
+        if b < 1 or b & (b - 1) or b > 2**20:
+            raise ValueError(f"block must be a power of two from 1 to 2**20, got {block!r}")
+    if "newton_tol" in options:
+        real_number(options["newton_tol"], "newton_tol", "a number in (0, 1e-2)")
+    if "corrector_iterations" in options:
+        mu = whole_number(
+            options["corrector_iterations"],
+            "corrector_iterations",
+            f"an integer in [1, {MAX_CORRECTOR_ITERATIONS}]",
+        )
+        if not 1 <= mu <= MAX_CORRECTOR_ITERATIONS:
+            raise ValueError(
+                f"corrector_iterations must be an integer in [1, {MAX_CORRECTOR_ITERATIONS}], got {mu!r} "
+                "(more corrections only approach the implicit corrector: use pi-trap for that)"
+            )
+    jac = options.get("jac")
+    if jac is not None and not callable(jac):
+        raise ValueError(f"jac must be a callable jac(t, y) returning an (n, n) array, or None; got {jac!r}")
+
+
+#: most corrections per step of ``pece`` (``P(EC)^m E``)
+MAX_CORRECTOR_ITERATIONS = 100
+
+
+def checked_jac(jac: Callable[..., Any], n: int) -> Callable[[float, np.ndarray], np.ndarray]:
+    """``jac`` with its value checked at every evaluation: a real array of shape ``(n, n)``
+    (``None``, complex values and other shapes raise a ``ValueError`` naming ``jac`` and ``t``)."""
+
+    def checked(t: float, y: np.ndarray) -> np.ndarray:
+        v = jac(t, y)
+        if v is None:
+            raise ValueError(
+                f"jac(t, y) returned None at t = {t:g}; it must return an array of shape ({n}, {n})"
+            )
+        J = real_array(v, "jac(t, y)", f"a real array of shape ({n}, {n})")
+        if n == 1 and J.size == 1:
+            J = J.reshape(1, 1)
+        if J.shape != (n, n):
+            raise ValueError(
+                f"jac(t, y) must return an array of shape ({n}, {n}), got shape {J.shape} at t = {t:g}"
+            )
+        return J
+
+    return checked
 
 
 def grid_times(t0: float, t_end: float, h: float, N: int) -> np.ndarray:
@@ -188,6 +263,9 @@ def solve(
         raise ValueError(
             f"unknown option(s) {', '.join(sorted(unknown))} for method {method!r} (allowed: {allowed})"
         )
+    _check_run_arguments(first_step, max_step, t_eval, block, options)
+    if options.get("jac") is not None:
+        options["jac"] = checked_jac(options["jac"], prob.n)
     from .adaptive import DEFAULT_ATOL, DEFAULT_RTOL, adaptive_requested, solve_adaptive
 
     event_set = normalize_events(events)
@@ -217,7 +295,7 @@ def solve(
             events=events,
             **options,
         )
-    h, N = _grid(prob.t0, prob.t_end, h, n_steps)
+    h, N = _grid(prob.t0, prob.t_end, h, n_steps, prob.n)
     specs = prepare_events(events)
 
     t0 = prob.t0
