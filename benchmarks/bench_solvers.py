@@ -34,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fode.reproduce.bench import headline, headline_markdown, scaling, scaling_markdown
+from fode.reproduce.work_precision import scaling_markdown, speed_ratio_markdown
+from fode.studies.speed import scaling, speed_ratio
 
 
 def load_baseline(rev: str, where: str):
@@ -143,9 +144,9 @@ def main(argv: list[str] | None = None) -> int:
         "load_average_before": os.getloadavg(),
     }
     print("# fode solver speed (D^0.5 y = -y, T = 1, error at T)\n")
-    head = headline(args.peer_log2n)
+    head = speed_ratio(args.peer_log2n)
     result["headline"] = head
-    print(headline_markdown(head) + "\n")
+    print(speed_ratio_markdown(head) + "\n")
     from fode.solvers.solve import solve as solve_new
 
     with tempfile.TemporaryDirectory() as tmp:

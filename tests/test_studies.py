@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy.special import erfcx, gamma
 
+from fode.reproduce.work_precision import ratios_markdown, tables_markdown
 from fode.studies import ConvergenceTable, convergence, empirical_order, measure_work_precision
 from fode.studies.peers import pycaputo_available, solve_pycaputo
 from fode.studies.work_precision import (
@@ -19,8 +20,6 @@ from fode.studies.work_precision import (
     plot_work_precision,
     ratios_equal_error,
     ratios_equal_n,
-    ratios_markdown,
-    tables_markdown,
 )
 from fode.verification.exact import diethelm_ford_freed as dff_problem
 from fode.verification.exact import relaxation as relaxation_problem
@@ -253,7 +252,7 @@ def test_work_precision_module_is_not_hidden_and_the_old_name_warns():
 
     # fode.studies.work_precision is the module again; the function has its own name
     assert isinstance(fode.studies.work_precision, types.ModuleType)
-    assert wp_module.report_section is not None and "work_precision" not in fode.studies.__all__
+    assert wp_module.measure_work_precision is not None and "work_precision" not in fode.studies.__all__
     problems = [relaxation_problem(0.5)]
     kw = {"solver": fractional_euler, "repeats": 1, "warmup": False}
     new = measure_work_precision(problems, ["pi-rect"], [16], **kw)
@@ -320,7 +319,7 @@ def test_convergence_with_fode_solve_matches_theory():
 
 
 def test_report_section_quick(tmp_path):
-    from fode.studies.work_precision import report_section
+    from fode.reproduce.work_precision import report_section
 
     md = report_section(tmp_path, quick=True)
     assert "final time T" in md and "work_precision.png" in md
@@ -353,3 +352,51 @@ def test_one_catalogue_and_no_import_cycle_between_studies_and_verification():
     from fode.verification.exact import Problem
 
     assert all(isinstance(p, Problem) for p in benchmark_problems())
+
+
+def test_no_library_module_imports_fode_reproduce():
+    # fode.reproduce (the paper's figures, report sections, Markdown of the benchmarks) uses the
+    # library, never the reverse: no module of a library package imports it, read from the
+    # sources (a late import inside a function counts too, and so does importlib by name).
+    # fode.commands and fode.cli are the command line, which runs the report.
+    import ast
+    import importlib.util
+    from pathlib import Path
+
+    library = [
+        "fode.special",
+        "fode.solvers",
+        "fode.contact",
+        "fode.scenes",
+        "fode.studies",
+        "fode.verification",
+    ]
+    fode_root = Path(importlib.util.find_spec("fode").submodule_search_locations[0])
+    paths = [fode_root / "__init__.py", fode_root / "outputs.py"]
+    for package in library:
+        root = Path(importlib.util.find_spec(package).submodule_search_locations[0])
+        paths += sorted(root.rglob("*.py"))
+    assert len(paths) > 30
+    offenders = []
+    for path in paths:
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = []
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+                names = [node.value] if node.value.startswith("fode.reproduce") else []
+            if any(n == "fode.reproduce" or n.startswith("fode.reproduce.") for n in names):
+                offenders.append(f"{path.relative_to(fode_root.parent)}:{node.lineno}")
+            if (
+                isinstance(node, ast.ImportFrom)
+                and node.module == "fode"
+                and any(a.name == "reproduce" for a in node.names)
+            ):
+                offenders.append(f"{path.relative_to(fode_root.parent)}:{node.lineno}")
+    assert not offenders, offenders
+    # the report code left fode.studies: no section writer remains there
+    import fode.studies.work_precision as wp
+
+    assert not hasattr(wp, "report_section") and not hasattr(wp, "adaptive_section")

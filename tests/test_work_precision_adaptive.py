@@ -37,7 +37,9 @@ def test_proportionality_quick_range_against_exact():
     assert all(e < 10 * r for e, r in zip(errs, rtols, strict=False)), errs
     # the grid max-norm includes the final point
     assert all(d["error_final"] <= d["error_max"] for d in table)
-    md = wp.proportionality_markdown(rows)
+    from fode.reproduce.work_precision import proportionality_markdown
+
+    md = proportionality_markdown(rows)
     assert "| relax-a0.5 | pi-trap | 1e-03 |" in md and "fitted slope" in md
 
 

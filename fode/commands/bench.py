@@ -78,7 +78,15 @@ def run(args: argparse.Namespace) -> int:
 
 def _bench(args: argparse.Namespace, out: Path | None, outputs) -> int:
     from fode.outputs import write_json
+    from fode.reproduce.work_precision import (
+        adaptive_section,
+        ratios_markdown,
+        scaling_markdown,
+        speed_ratio_markdown,
+        tables_markdown,
+    )
     from fode.studies.peers import PEER_METHODS, pycaputo_available
+    from fode.studies.speed import scaling, speed_ratio
     from fode.studies.work_precision import (
         FODE_METHODS,
         NORM_TEXT,
@@ -88,8 +96,6 @@ def _bench(args: argparse.Namespace, out: Path | None, outputs) -> int:
         powers_of_two,
         ratios_equal_error,
         ratios_equal_n,
-        ratios_markdown,
-        tables_markdown,
         write_rows,
     )
 
@@ -124,7 +130,6 @@ def _bench(args: argparse.Namespace, out: Path | None, outputs) -> int:
     rows = measure_work_precision(problems, methods, steps, progress=progress)
     adaptive_md = None
     if not args.no_adaptive:
-        from fode.studies.work_precision import adaptive_section
 
         def adaptive_progress(row) -> None:
             if not args.json:
@@ -140,10 +145,8 @@ def _bench(args: argparse.Namespace, out: Path | None, outputs) -> int:
             adaptive_md = adaptive_section(out, args.quick, progress=adaptive_progress)
         except OSError as exc:
             not_written.append(f"the adaptive section's files ({exc})")
-    from fode.reproduce.bench import headline, headline_markdown, scaling, scaling_markdown
-
     scale = None if args.quick else scaling()
-    head = None if (args.quick or not peers) else headline()
+    head = None if (args.quick or not peers) else speed_ratio()
     total = time.perf_counter() - start
 
     if out is not None:
@@ -194,7 +197,7 @@ def _bench(args: argparse.Namespace, out: Path | None, outputs) -> int:
         print(adaptive_md)
     if head is not None:
         print()
-        print(headline_markdown(head))
+        print(speed_ratio_markdown(head))
     if scale is not None:
         print()
         print(scaling_markdown(scale))

@@ -14,7 +14,7 @@ import time
 
 #: (title, "module:function"), in report order
 SECTIONS: list[tuple[str, str]] = [
-    ("Solvers: work-precision", "fode.studies.work_precision:report_section"),
+    ("Solvers: work-precision", "fode.reproduce.work_precision:report_section"),
     ("Verification", "fode.reproduce.verification:report_section"),
     ("Single-contact rebound", "fode.reproduce.rebound:report_section"),
     ("Multiparticle scenes (paper Figs. 3-7)", "fode.reproduce.scenes:report_section"),

@@ -5,7 +5,8 @@
   :func:`~fode.studies.convergence.empirical_order`;
 * :mod:`fode.studies.convergence_plot` -- log-log plots of convergence tables;
 * :mod:`fode.studies.work_precision` -- :func:`measure_work_precision`, error against
-  wall time;
+  wall time, and the adaptive-against-uniform study;
+* :mod:`fode.studies.speed` -- wall time of fode's PECE against N and against pycaputo;
 * the problems with exact references are the one catalogue, :mod:`fode.verification.exact`;
 * :mod:`fode.studies.peers` -- the same problems solved by pycaputo (optional).
 

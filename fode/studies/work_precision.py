@@ -36,19 +36,18 @@ __all__ = [
     "ratios_equal_n",
     "ratios_equal_error",
     "plot_work_precision",
-    "tables_markdown",
-    "ratios_markdown",
     "write_rows",
     "powers_of_two",
-    "report_section",
     "ADAPTIVE_METHODS",
     "AdaptiveRow",
     "run_adaptive",
     "adaptive_sweep",
     "proportionality",
-    "proportionality_markdown",
     "plot_adaptive",
-    "adaptive_section",
+    "write_adaptive_rows",
+    "plot_problems",
+    "proportionality_problems",
+    "adaptive_study",
 ]
 
 FODE_METHODS: tuple[str, ...] = ("pi-rect", "pece", "pi-trap", "flmm-trap", "flmm-bdf2")
@@ -301,78 +300,6 @@ def plot_work_precision(
     return path
 
 
-def _fmt(x: float | None, spec: str = ".2e") -> str:
-    return "-" if x is None else format(x, spec)
-
-
-def _fmt_ratio(x: float | None) -> str:
-    return "-" if x is None else (f"{x:.1f}" if x >= 10 else f"{x:.2g}")
-
-
-def tables_markdown(rows: Sequence[WorkPrecisionRow], problems: Sequence[Problem] = ()) -> str:
-    """Per problem, a wide Markdown table: N, then error at T and seconds for each method."""
-    described = {p.name: p.description for p in problems if p.description}
-    parts = []
-    for problem in dict.fromkeys(r.problem for r in rows):
-        methods = list(dict.fromkeys(r.method for r in rows if r.problem == problem))
-        cell = {(r.method, r.N): r for r in rows if r.problem == problem}
-        ns = sorted({r.N for r in rows if r.problem == problem})
-        header = "| N | " + " | ".join(f"{m} error | {m} s" for m in methods) + " |"
-        rule = "|---:|" + "---:|---:|" * len(methods)
-        lines = [
-            f"**{problem}**" + (f": {described[problem]}" if problem in described else ""),
-            "",
-            header,
-            rule,
-        ]
-        for n in ns:
-            cells = []
-            for m in methods:
-                r = cell.get((m, n))
-                cells += ["-", "-"] if r is None else [f"{r.error:.2e}", f"{r.seconds:.3g}"]
-            lines.append(f"| {n} | " + " | ".join(cells) + " |")
-        parts.append("\n".join(lines))
-    return "\n\n".join(parts)
-
-
-def ratios_markdown(rows: Sequence[WorkPrecisionRow], fode_methods: Sequence[str] = FODE_METHODS) -> str:
-    """Markdown tables of the peer/fode time ratios at equal N and at equal error."""
-    from fode.studies.peers import PEER_METHODS
-
-    peers = [m for m in PEER_METHODS if any(r.method == m for r in rows)]
-    if not peers:
-        return ""
-    lines = [
-        "Time ratio at equal N (peer seconds / fode seconds; > 1 means fode is faster):",
-        "",
-        "| problem | N | fode method | fode s | peer method | peer s | ratio |",
-        "|---|---:|---|---:|---|---:|---:|",
-    ]
-    for d in ratios_equal_n(rows):
-        lines.append(
-            f"| {d['problem']} | {d['N']} | {d['fode_method']} | {d['fode_seconds']:.3g} | "
-            f"{d['peer_method']} | {d['peer_seconds']:.3g} | {_fmt_ratio(d['ratio'])} |"
-        )
-    present = [m for m in fode_methods if any(r.method == m for r in rows)]
-    lines += [
-        "",
-        "Time ratio at equal error (peer seconds / seconds fode's method needs for the same "
-        "error, interpolated in log-log; '>=' = fode's fastest run is already more accurate, a lower "
-        "bound; '-' = fode's most accurate run did not reach that error):",
-        "",
-        "| problem | peer method | N | peer error | peer s | " + " | ".join(present) + " |",
-        "|---|---|---:|---:|---:|" + "---:|" * len(present),
-    ]
-    for d in ratios_equal_error(rows, peers, present):
-        lines.append(
-            f"| {d['problem']} | {d['peer_method']} | {d['N']} | {d['peer_error']:.2e} | "
-            f"{d['peer_seconds']:.3g} | "
-            + " | ".join((">=" if m in d["lower_bounds"] else "") + _fmt_ratio(d[m]) for m in present)
-            + " |"
-        )
-    return "\n".join(lines)
-
-
 def write_rows(
     rows: Sequence[WorkPrecisionRow], out_dir: Path, stem: str = "work_precision"
 ) -> tuple[Path, Path]:
@@ -395,45 +322,6 @@ def powers_of_two(low: int, high: int) -> list[int]:
     if not (isinstance(low, int) and isinstance(high, int) and 1 <= low <= high <= 24):
         raise ValueError(f"need integers 1 <= low <= high <= 24, got low={low!r}, high={high!r}")
     return [2**k for k in range(low, high + 1)]
-
-
-def report_section(out_dir: Path, quick: bool) -> str:
-    """The report's work-precision section: tables, peer ratios (when pycaputo is installed), a
-    PNG plot, CSV and JSON. Quick: N = 2^5..2^9 (peers to 2^8), a few seconds; full:
-    N = 2^6..2^14 (peers to 2^11)."""
-    from fode.studies.peers import PEER_METHODS, pycaputo_available
-
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    problems = benchmark_problems()
-    fode_steps = powers_of_two(5, 9) if quick else powers_of_two(6, 14)
-    peer_steps = powers_of_two(5, 8) if quick else powers_of_two(6, 11)
-    methods: list[str] = list(FODE_METHODS)
-    steps: dict[str, list[int]] = {m: fode_steps for m in methods}
-    if pycaputo_available():
-        for m in PEER_METHODS:
-            methods.append(m)
-            steps[m] = peer_steps
-    rows = measure_work_precision(
-        problems, methods, steps, repeats=3 if quick else 5, min_seconds=0.05 if quick else 0.2
-    )
-    write_rows(rows, out_dir)
-    png = plot_work_precision(rows, out_dir / "work_precision.png", {p.name: p.description for p in problems})
-    parts = [
-        f"Norm: {NORM_TEXT}. Uniform steps h = T/N; wall time best of up to 3-5 runs for short runs.",
-        "",
-        f"![work-precision]({png.name})",
-        "",
-        tables_markdown(rows, problems),
-    ]
-    ratios = ratios_markdown(rows)
-    if ratios:
-        parts += ["", "Peer: pycaputo (same problems, same grids, same process).", "", ratios]
-    else:
-        parts += ["", "_pycaputo is not installed (optional `bench` extra): no peer comparison._"]
-    parts += ["", "Data: `work_precision.csv`, `work_precision.json`."]
-    parts += ["", adaptive_section(out_dir, quick)]
-    return "\n".join(parts)
 
 
 # --------------------------------------------------------------------------------------------
@@ -623,41 +511,6 @@ def proportionality(rows: Iterable[AdaptiveRow]) -> list[dict[str, Any]]:
     return out
 
 
-def proportionality_markdown(rows: Iterable[AdaptiveRow]) -> str:
-    """The tolerance-proportionality table in Markdown, with the fitted slope per problem and
-    method (least squares in log-log over all its tolerances)."""
-    table = proportionality(rows)
-    lines = [
-        f"Tolerance proportionality (atol = rtol * {ATOL_FACTOR:g}; error = max-norm over the run's own grid "
-        "against the exact solution; slope = local log-log slope against the previous rtol):",
-        "",
-        "| problem | method | rtol | steps | rejected | max-norm error | error/rtol | local slope | error at T |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
-    ]
-    for d in table:
-        slope = "-" if d["slope"] is None else f"{d['slope']:.2f}"
-        lines.append(
-            f"| {d['problem']} | {d['method']} | {d['rtol']:.0e} | {d['N']} | {d['nrejected']} | "
-            f"{d['error_max']:.2e} | {d['ratio']:.2f} | {slope} | {d['error_final']:.2e} |"
-        )
-    fits = []
-    for key in dict.fromkeys((d["problem"], d["method"]) for d in table):
-        pts = [(d["rtol"], d["error_max"]) for d in table if (d["problem"], d["method"]) == key]
-        if len(pts) >= 2 and all(e > 0 for _, e in pts):
-            slope = float(np.polyfit(np.log10([p[0] for p in pts]), np.log10([p[1] for p in pts]), 1)[0])
-            worst = max(e / r for r, e in pts)
-            fits.append(
-                f"| {key[0]} | {key[1]} | {pts[0][0]:.0e} .. {pts[-1][0]:.0e} | {slope:.2f} | {worst:.2f} |"
-            )
-    if fits:
-        lines += [
-            "",
-            "| problem | method | rtol range | fitted slope | max error/rtol |",
-            "|---|---|---|---:|---:|",
-        ] + fits
-    return "\n".join(lines)
-
-
 def _panel_title(problem: str, descriptions: dict[str, str] | None) -> str:
     """``name: equation`` where the equation is known."""
     text = (descriptions or {}).get(problem)
@@ -794,13 +647,14 @@ def proportionality_problems(quick: bool) -> list[Any]:
     ]
 
 
-def adaptive_section(
-    out_dir: Path | None, quick: bool, progress: Callable[[AdaptiveRow], None] | None = None
-) -> str:
-    """Markdown: adaptive against uniform work-precision (plot and CSV into ``out_dir`` when
-    given) and the tolerance-proportionality table. Quick: relax-a0.5, pece and pi-trap only,
-    rtol 1e-3..1e-5, N = 2^5..2^9 (seconds); full: rtol 1e-3..1e-8 (pi-rect to 1e-4, the
-    catalogue table to 1e-6; ``python benchmarks/bench_adaptive.py --part prop`` goes to 1e-9)."""
+def adaptive_study(
+    quick: bool, progress: Callable[[AdaptiveRow], None] | None = None
+) -> tuple[list[AdaptiveRow], list[AdaptiveRow], list[Problem]]:
+    """The adaptive-against-uniform study of ``fode bench`` and ``fode report``: ``(rows, prop,
+    problems)``, the work-precision rows (uniform and adaptive, on ``problems``) and the
+    tolerance-proportionality rows. Quick: relax-a0.5, pece and pi-trap only, rtol 1e-3..1e-5,
+    N = 2^5..2^9 (seconds); full: rtol 1e-3..1e-8 (pi-rect to 1e-4), the proportionality rows on
+    the exact catalogue to 1e-6 (``python benchmarks/bench_adaptive.py --part prop`` goes to 1e-9)."""
     rtols = (1e-3, 1e-4, 1e-5) if quick else (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
     steps = powers_of_two(5, 9) if quick else powers_of_two(5, 14)
     problems = [p for p in plot_problems() if not quick or p.name == "relax-a0.5"]
@@ -814,21 +668,7 @@ def adaptive_section(
         if not quick
         else [r for r in rows if r.rtol is not None and r.method in ("pece", "pi-trap")]
     )
-    parts = [
-        f"Adaptive (error-controlled) runs beside uniform ones. Norms: {ADAPTIVE_NORM_TEXT}. "
-        f"atol = rtol * {ATOL_FACTOR:g}. Wall time best of up to 3 runs for runs under 0.2 s.",
-        "",
-    ]
-    if out_dir is not None:
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        png = plot_adaptive(
-            rows, out_dir / "work_precision_adaptive.png", {p.name: p.description for p in problems}
-        )
-        write_adaptive_rows(rows + [r for r in prop if r not in rows], out_dir)
-        parts += [f"![adaptive work-precision]({png.name})", "", "Data: `work_precision_adaptive.csv`.", ""]
-    parts.append(proportionality_markdown(prop))
-    return "\n".join(parts)
+    return rows, prop, problems
 
 
 # ---------------------------------------------------------------------------- old name

@@ -1,7 +1,9 @@
-"""Benchmark studies behind ``fode bench`` (full mode): fode's PECE against pycaputo's PECE at
-one N (the README's headline speed ratio) and the scaling of fode's PECE with N.
+"""Wall-time studies of fode's PECE: its scaling with the step count N, and its speed against
+pycaputo's PECE at one N (the README's speed ratio), on ``D^alpha y = -y``, T = 1.
 
-The work-precision tables themselves are :mod:`fode.studies.work_precision`.
+Both run in this process and time best-of-k after an untimed warm-up (see
+:func:`fode.studies.work_precision.run_method`); the Markdown of ``fode bench`` is
+``fode.reproduce.work_precision``.
 """
 
 from __future__ import annotations
@@ -9,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 
-__all__ = ["scaling", "headline", "headline_markdown", "scaling_markdown"]
+__all__ = ["scaling", "speed_ratio"]
 
 
 def scaling(
@@ -44,7 +46,7 @@ def scaling(
     return out
 
 
-def headline(log2n: int = 15, alpha: float = 0.5) -> dict:
+def speed_ratio(log2n: int = 15, alpha: float = 0.5) -> dict:
     """fode's PECE against pycaputo's PECE on ``D^alpha y = -y`` (T = 1) at N = 2^log2n, in this
     process: fode best of 3 after an untimed warm-up, pycaputo once (it is O(N^2)); wall and CPU
     time (CPU time of this process is less disturbed by other jobs on a shared machine)."""
@@ -89,40 +91,3 @@ def headline(log2n: int = 15, alpha: float = 0.5) -> dict:
             cpu_ratio=peer_cpu / fode_cpu,
         )
     return out
-
-
-def headline_markdown(d: dict, target: float = 20.0) -> str:
-    lines = [
-        f"fode `pece` against pycaputo `PECE` on {d['problem']} at N = {d['N']} (error at T):",
-        "",
-        "| solver | wall s | CPU s | error at T |",
-        "|---|---:|---:|---:|",
-        f"| fode pece | {d['fode_seconds']:.4g} | {d['fode_cpu_seconds']:.4g} | {d['fode_error']:.3e} |",
-    ]
-    if d["ratio"] is None:
-        lines += ["", "pycaputo is not installed: no ratio."]
-    else:
-        verdict = "meets" if d["ratio"] >= target else "MISSES"
-        lines += [
-            f"| pycaputo PECE | {d['peer_seconds']:.4g} | {d['peer_cpu_seconds']:.4g} | {d['peer_error']:.3e} |",
-            "",
-            f"fode is {d['ratio']:.1f}x faster at equal N in wall time ({verdict} the {target:g}x "
-            f"target), {d['cpu_ratio']:.1f}x in CPU time.",
-        ]
-    return "\n".join(lines)
-
-
-def scaling_markdown(table: list[dict], alpha: float = 0.5) -> str:
-    lines = [
-        f"Scaling of fode `pece` on D^{alpha:g} y = -y, T = 1 (error at T; "
-        "local exponent = log2(t_2N / t_N): 1 = linear, 2 = quadratic):",
-        "",
-        "| N | seconds | error | t/(N log2 N) [us] | local exponent |",
-        "|---:|---:|---:|---:|---:|",
-    ]
-    for d in table:
-        exp = "-" if d["local_exponent"] is None else f"{d['local_exponent']:.2f}"
-        lines.append(
-            f"| {d['N']} | {d['seconds']:.3g} | {d['error']:.2e} | {d['us_per_N_log2N']:.4f} | {exp} |"
-        )
-    return "\n".join(lines)
