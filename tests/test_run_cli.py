@@ -112,7 +112,7 @@ def test_out_writes_decimated_trajectories(tmp_path, capsys):
         )
         assert (out / f"f{every}_contacts.csv").exists() and (out / f"f{every}.json").exists()
         rows[every] = len(table) - 1
-    assert rows[10] < rows[1] / 5  # about one row in 10 is kept (plus events and the last)
+    assert rows[10] < rows[1] / 5  # about one row in 10 is kept (and the last)
 
 
 def test_progress_bar_counts_simulated_time_in_readable_units(capsys):

@@ -125,7 +125,7 @@ def test_contact_intervals_match_located_events():
     r = res.scene.radii
     for k, c in enumerate(res.contacts):
         assert t_of[(k, "onset")] == c.t_on
-        row = np.flatnonzero(res.t == c.t_on)[0]  # event steps are always recorded
+        row = np.flatnonzero(res.t == c.t_on)[0]  # record_every = 1 keeps every step
         gap = (x[row, c.i] - r[c.i]) if c.plate else (x[row, c.j] - x[row, c.i] - r[c.i] - r[c.j])
         assert abs(gap) < 1e-12 * r[c.i]  # onset located where the gap is zero
         if c.t_off is not None:

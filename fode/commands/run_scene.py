@@ -387,7 +387,7 @@ def _run_sweep(args, scene, scene_path: Path, t_end: float, options: dict, stem:
 # --------------------------------------------------------------------------- output
 def write_trajectories(res, path: Path) -> Path:
     """CSV: ``t`` then ``x``, (``y``, ``z``), ``vx``... of every body, one row per recorded
-    time (every ``record_every``-th step, every event step and the last); written atomically."""
+    time (every ``record_every``-th step and the last); written atomically."""
     import csv
 
     from fode.outputs import atomic_write

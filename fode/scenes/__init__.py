@@ -11,7 +11,10 @@
   :class:`fode.CaputoStepper`, every contact onset/release a located event;
 * :mod:`~fode.scenes.event_driven`: :func:`event_driven_column`, the hard-sphere reference;
 * :mod:`~fode.scenes.paper`: the scenes of the paper's Figs. 3-7;
-* :mod:`~fode.scenes.sweep`: parameter studies on any ``concurrent.futures.Executor``.
+* :mod:`~fode.scenes.sweep`: parameter studies on any ``concurrent.futures.Executor``;
+* :mod:`~fode.scenes.packing`: :func:`packing`, seeded random packings (lattice or poured) of
+  beads in a box with a floor and walls, 2-D and 3-D;
+* :mod:`~fode.scenes.toml_write`: :func:`write_scene` writes a scene as a file ``fode run`` reads.
 """
 
 from __future__ import annotations
@@ -39,6 +42,8 @@ __all__ = [
     "read_scene",
     "scene_from_dict",
     "run_sweep",
+    "packing",
+    "write_scene",
 ]
 
 
@@ -51,4 +56,12 @@ def __getattr__(name: str):
         from fode.scenes.sweep import run_sweep
 
         return run_sweep
+    if name == "packing":
+        from fode.scenes.packing import packing
+
+        return packing
+    if name == "write_scene":
+        from fode.scenes.toml_write import write_scene
+
+        return write_scene
     raise AttributeError(f"module 'fode.scenes' has no attribute {name!r}")

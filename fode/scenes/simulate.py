@@ -724,7 +724,6 @@ class SceneEngine:
         if C.n:
             np.maximum(C.zmax, C.law_overlap(z), out=C.zmax)
         fired = np.atleast_1d(np.asarray(rep.fired, dtype=int)) if n_ev else np.zeros(0, int)
-        had_event = fired.size > 0
         releases = [int(k - n_on) for k in fired if n_on <= k < n_on + n_rel]
         if releases:
             self.close_contacts(releases, z, "release")
@@ -733,7 +732,7 @@ class SceneEngine:
         if C.n:  # an overlap below -eps that no event caught: release it now
             late = np.flatnonzero(z < -100.0 * C.eps)
             if late.size:
-                had_event = self.changed = True
+                self.changed = True
                 self.close_contacts(late, z, "late-release")
                 y, x, v, z = self.state()
         new = self.onsets(fired, x, v)
@@ -750,14 +749,16 @@ class SceneEngine:
                 v,
             )
             if again:
-                had_event = True
                 self.open_contacts(again, "re-onset")
                 y, x, v, z = self.state()
         last = st.t >= t_end * (1 - 1e-14)
         separated = (
             self.stop_when_separated and C.n == 0 and self.g_norm == 0.0 and _separating(x, v, self.geo.nrm)
         )
-        if had_event or last or separated or self.step_no % self.record_every == 0:
+        # only what record_every asks for (and the last state): an event's time and its
+        # contact go to the contact table (self.records, self.events), not to stored states,
+        # so the memory of a decimated run does not grow with its events
+        if last or separated or self.step_no % self.record_every == 0:
             self.recorder.record(st.t, x, v, y, z, C)
         self.x, self.v = x, v
         if separated:
@@ -765,7 +766,8 @@ class SceneEngine:
         if self.stop_when is not None:
             why = self.stop_when(float(st.t), x, v, C.n)
             if why:
-                self.recorder.record(st.t, x, v, y, z, C)
+                if self.recorder.last_t != st.t:
+                    self.recorder.record(st.t, x, v, y, z, C)
                 return STATUS_STOPPED, str(why)
         return None
 
@@ -929,7 +931,9 @@ def simulate(
     (:meth:`fode.scenes.settings.SimulationSettings.resolve`): ``simulate(read_scene(f))``
     takes the steps ``fode run f`` takes.
 
-    ``record_every``: keep every k-th step (and every step with an event, and the last).
+    ``record_every``: keep every k-th step (and the first and the last): the stored states
+    are ``1 + nsteps // record_every`` or one more; events are in the contact table
+    (``contacts``, ``events``), not in the stored states.
     ``stop_when_separated``: stop (status 1) once no contact is active, gravity is zero and
     every pair of particles (and every particle and plate) moves apart, so that no contact
     can ever happen again (free motion on straight lines). ``history``/``soe_tol`` go to the

@@ -25,8 +25,8 @@ one entry per dimension, 1, 2 or 3, the same for every vector of the scene)::
                                    # (an integer in [1, <MAX_STEPS_PER_CONTACT>])
     rtol = 1e-5                    # error control instead of fixed steps (--rtol; not with h);
     atol = 1e-9                    # atol (--atol) defaults to rtol times radius/speed scales
-    record_every = 1               # keep every k-th step in the output (and every step with
-                                   # an event, and the last): decimates the trajectories
+    record_every = 1               # keep every k-th step in the output (and the last):
+                                   # decimates the trajectories (events: contacts table)
     method = "pece"                # fode.CaputoStepper scheme, one of: <METHODS>
     stop_when_separated = false    # true or false: stop once no contact can ever happen again
                                    # (no gravity, every pair moving apart)
