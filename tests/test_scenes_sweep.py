@@ -106,6 +106,9 @@ def test_report_section_quick(tmp_path):
         if name.endswith(".png"):
             assert f"]({name})" in md
     assert "b = " in md and "m/2 for two beads" in md
+    # Figs. 3/4: the note on the highest order is said once, with the numbers of both gaps in it
+    assert md.count("springpot's creep") == 1 and md.count("Outside the model's range") <= 1
+    assert md.count("At alpha = 0.9 ") == 1 and "l_j = 5e-4 m: " in md and "l_j = 0 m: " in md
 
 
 def test_sweep_on_a_dask_scheduler_when_dask_is_installed():

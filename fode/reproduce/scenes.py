@@ -207,6 +207,14 @@ def _plot_1d(rows, title, path, labels, plate: bool = True):
 LARGE_FRACTION = 0.5
 
 
+def _gap_text(gap: float) -> str:
+    """``5e-4 m`` / ``0 m``: a gap as the paper writes it."""
+    if gap == 0:
+        return "0 m"
+    mantissa, exponent = f"{gap:.0e}".split("e")
+    return f"{mantissa}e{int(exponent)} m"
+
+
 def fig3_4(
     out_dir: Path,
     alphas=STACK_ALPHAS,
@@ -249,26 +257,35 @@ def fig3_4(
     worst = max(r["residual_relative"] for r in rows)
     hi = [r for r in rows if r["alpha"] == max(alphas)]
     note = ""
-    for r in hi:
-        v = np.asarray(r["v_final"])[:, 0]
-        released_after = [c for c in r["contacts"] if c["t_off"] is not None]
-        rel = float(np.max(np.abs(v - v.mean())))
+    if hi:  # one note for the highest order, the numbers of each gap in it
+        per_gap = []
+        for r in hi:
+            v = np.asarray(r["v_final"])[:, 0]
+            n_released = sum(c["t_off"] is not None for c in r["contacts"])
+            spread = float(np.max(np.abs(v - v.mean())))
+            released = "no contact releases" if n_released == 0 else f"{n_released} contact(s) release"
+            per_gap.append(
+                f"l_j = {_gap_text(r['gap'])}: {released}, bead velocities within {spread:.2g} m/s "
+                f"of the cluster's {v.mean():.3g} m/s"
+            )
         note += (
-            f" At alpha = {r['alpha']:g}, l_j = {r['gap']:g} m: {len(released_after)} "
-            f"contact(s) release, the beads end clustered (largest velocity relative to "
-            f"the cluster {rel:.2g} m/s) but the cluster still moves at {v.mean():.3g} m/s: "
-            "under the constant load of the stack the fractional plate contact creeps "
-            "(z ~ t^alpha, the springpot's creep), so the cluster sinks slowly into the "
-            "plate instead of coming to rest."
+            f" At alpha = {hi[0]['alpha']:g} the beads end clustered but the cluster still moves "
+            f"({'; '.join(per_gap)}): under the constant load of the stack the fractional plate "
+            "contact creeps (z ~ t^alpha, the springpot's creep), so the cluster sinks slowly into "
+            "the plate instead of coming to rest."
         )
-        if r["warnings"]:
-            worst_ratio = max(c["max_overlap"] / 0.01 for c in r["contacts"])
+        outside = [r for r in hi if r["warnings"]]
+        if outside:
+            ratios = ", ".join(
+                f"{max(c['max_overlap'] / 0.01 for c in r['contacts']):.2g} x the radius "
+                f"({len(r['warnings'])} contacts above half the radius) with l_j = {_gap_text(r['gap'])}"
+                for r in outside
+            )
             note += (
-                f" **Outside the model's range:** overlaps grow to {worst_ratio:.2g} x the "
-                f"radius ({len(r['warnings'])} contacts above half the radius; "
-                "`SceneResult.warnings`), so beads interpenetrate and non-neighbours touch. "
-                "The paper's trajectories 'tend to constant values'; with this law under a "
-                "steady load no equilibrium exists for alpha > 0."
+                f" **Outside the model's range:** overlaps grow to {ratios} (`SceneResult.warnings`), "
+                "so beads interpenetrate and non-neighbours touch. The paper's trajectories 'tend "
+                "to constant values'; with this law under a steady load no equilibrium exists for "
+                "alpha > 0."
             )
     lo = min(alphas)
     gapped, touching = by.get((lo, 5e-4)), by.get((lo, 0.0))
