@@ -302,6 +302,9 @@ def test_sigterm_and_a_double_ctrl_c_leave_a_consistent_partial_set(tmp_path, si
     assert not check.complete and not [p for p in check.problems if "was not written" not in p]
     data = json.loads((out / "six_beads.json").read_text())
     assert data["summary"]["interrupted"] is True
+    # the engine gave its partial result back on the second signal too (not the stub JSON)
+    assert "did not return the partial trajectories" not in data["summary"]["message"]
+    assert "final_positions" in data
     if (out / "six_beads_trajectories.csv").exists():  # the CSV ends where the JSON's state is
         with (out / "six_beads_trajectories.csv").open() as fh:
             last = list(csv.reader(fh))[-1]

@@ -26,12 +26,13 @@ class _SigintAtOnset:
     at: int
     times: int = 1
     calls: list = None  # mutable counter shared by the frozen instance
+    signum: int = signal.SIGINT
 
     def __call__(self, impact_velocity: float = 0.0, cluster_size: int = 1) -> float:
         self.calls.append(impact_velocity)
         if len(self.calls) == self.at:
             for _ in range(self.times):
-                os.kill(os.getpid(), signal.SIGINT)
+                os.kill(os.getpid(), self.signum)
         return 0.2
 
 
@@ -74,8 +75,30 @@ def test_ctrl_c_returns_the_partial_result_marked_interrupted():
 
 
 @pytest.mark.usefixtures("terminal_sigint")
-def test_a_second_ctrl_c_raises_at_once():
+def test_a_second_ctrl_c_still_returns_the_partial_result():
+    # (two SIGINTs in the same step: the engine used to raise KeyboardInterrupt and return
+    # nothing, so fode run --out wrote only a stub JSON)
     rule = _SigintAtOnset(at=1, times=2, calls=[])
+    res = simulate(_three_beads(rule), 1.0, h=2e-5)
+    assert res.status == STATUS_INTERRUPTED and res.interrupted
+    assert "Ctrl-C (SIGINT) twice" in res.message, res.message
+    assert res.t[-1] < 0.5 and len(res.t) == res.x.shape[0] and len(res.contacts) == 1
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+@pytest.mark.usefixtures("terminal_sigint")
+def test_sigterm_is_named_in_the_message():
+    rule = _SigintAtOnset(at=1, calls=[], signum=signal.SIGTERM)
+    before = signal.getsignal(signal.SIGTERM)
+    res = simulate(_three_beads(rule), 1.0, h=2e-5)
+    assert res.status == STATUS_INTERRUPTED and "SIGTERM" in res.message
+    assert "Ctrl-C" not in res.message, res.message
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+@pytest.mark.usefixtures("terminal_sigint")
+def test_a_third_signal_raises_at_once():
+    rule = _SigintAtOnset(at=1, times=3, calls=[])
     with pytest.raises(KeyboardInterrupt):
         simulate(_three_beads(rule), 1.0, h=2e-5)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -632,7 +632,7 @@ def _run_one(args, scene, t_end: float, options: dict, stem: str, out: Path | No
         try:
             with _progress(_show_progress(args), tracker):
                 res = simulate(scene, t_end, progress=True, **options)
-        except KeyboardInterrupt:  # a second Ctrl-C: the engine gave nothing back
+        except KeyboardInterrupt:  # a third Ctrl-C/SIGTERM: the engine gave nothing back
             res = None
     except (ValueError, RuntimeError, OSError) as exc:
         print(f"fode run: error: {exc}", file=sys.stderr)

@@ -8,7 +8,7 @@ elastic``, total), one
 
 * ``0``: reached ``t_end``;
 * ``1``: stopped early because every particle separates for good (``stop_when_separated``);
-* ``2``: interrupted by the user (Ctrl-C, ``KeyboardInterrupt``): everything computed up to the
+* ``2``: interrupted by the user (Ctrl-C or SIGTERM, one or two): everything computed up to the
   last completed step is kept, and ``message`` says when it stopped;
 * ``3``: stopped by the caller's ``stop_when`` test (e.g. a Fig. 7 energy ratio that has
   settled); ``message`` says why;

@@ -44,13 +44,15 @@ of :func:`fode.scenes.contacts.elastic_energy`.
 Release tolerance: a contact releases when its overlap falls to ``-eps`` with
 ``eps = 1e-12 (r_i + r_j)``, so touching contacts at rest (round-off overlaps) do not flicker.
 
-Ctrl-C: while :func:`simulate` runs in the main thread a first Ctrl-C ends the run after the
-step in progress and returns the partial :class:`SceneResult` with status 2 (interrupted); a
-second Ctrl-C raises ``KeyboardInterrupt`` at once.
+Ctrl-C and SIGTERM: while :func:`simulate` runs in the main thread a first or second signal
+ends the run after the step in progress and returns the partial :class:`SceneResult` with
+status 2 (interrupted; the message names the signals); a third raises ``KeyboardInterrupt`` at
+once.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import signal
 import threading
@@ -222,30 +224,48 @@ class Recorder:
 
 # --------------------------------------------------------------------------- Ctrl-C
 class _InterruptFlag:
-    """First SIGINT sets ``requested`` (the run stops after the step in progress); the second
-    raises KeyboardInterrupt. Installed only in the main thread (signals go there)."""
+    """SIGINT (Ctrl-C) and SIGTERM set ``requested``: the run stops after the step in progress
+    and returns what it computed, on a second signal too (a second Ctrl-C while a slow step
+    finishes keeps the result as well); a third raises KeyboardInterrupt at once. Installed only
+    in the main thread (signals go there); ``received`` names the signals."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self) -> None:
         self.requested = False
-        self._previous: Any = None
-        self._installed = False
+        self.received: list[str] = []
+        self._previous: dict[int, Any] = {}
 
     def _handler(self, signum, frame) -> None:
+        self.received.append(signal.Signals(signum).name)
         self.requested = True
-        signal.signal(signal.SIGINT, self._previous)  # a second Ctrl-C stops at once
+        if len(self.received) >= 3:
+            self._restore()
+            raise KeyboardInterrupt(f"{self.names()}: the run stops at once, without a result")
+
+    def names(self) -> str:
+        """The signals received, e.g. ``"Ctrl-C (SIGINT)"``, ``"SIGTERM twice"``."""
+        spelled = ["Ctrl-C (SIGINT)" if n == "SIGINT" else n for n in self.received]
+        if len(set(spelled)) == 1 and len(spelled) > 1:
+            return f"{spelled[0]} {'twice' if len(spelled) == 2 else f'{len(spelled)} times'}"
+        return ", then ".join(spelled)
+
+    def _restore(self) -> None:
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+        self._previous = {}
 
     def __enter__(self) -> _InterruptFlag:
         if threading.current_thread() is threading.main_thread():
             try:
-                self._previous = signal.signal(signal.SIGINT, self._handler)
-                self._installed = True
+                for s in self.SIGNALS:
+                    self._previous[s] = signal.signal(s, self._handler)
             except (ValueError, OSError):  # not the main interpreter / no signal support
-                self._installed = False
+                self._restore()
         return self
 
     def __exit__(self, *exc) -> None:
-        if self._installed:
-            signal.signal(signal.SIGINT, self._previous)
+        self._restore()
 
 
 # --------------------------------------------------------------------------- progress
@@ -815,12 +835,18 @@ class SceneEngine:
         return new
 
     # ------------------------------------------------------------ the step loop
-    def run(self, t_end: float, progress: bool = False) -> tuple[int, str]:
-        """Step until ``t_end`` (or a stop); returns ``(status, message)``."""
+    def run(
+        self, t_end: float, progress: bool = False, interrupt: _InterruptFlag | None = None
+    ) -> tuple[int, str]:
+        """Step until ``t_end`` (or a stop); returns ``(status, message)``. ``interrupt``: the
+        caller's signal flag (default: one held for the run only)."""
         status, message = STATUS_END, f"reached t_end = {t_end}"
         bar = _Progress(t_end, self.scene.name or "scene") if progress else None
+        scope: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
+        if interrupt is None:  # (else the caller holds the signal handlers)
+            interrupt = scope = _InterruptFlag()
         try:
-            with _InterruptFlag() as interrupt:
+            with scope:
                 while self.st.t < t_end * (1 - 1e-14):
                     stop = self.step(t_end)
                     if bar is not None:
@@ -832,7 +858,7 @@ class SceneEngine:
                         status, message = (
                             STATUS_INTERRUPTED,
                             (
-                                f"interrupted by the user (Ctrl-C) at t = {self.st.t:.6g} of "
+                                f"interrupted by {interrupt.names()} at t = {self.st.t:.6g} of "
                                 f"{t_end:g}; the result holds everything computed up to there"
                             ),
                         )
@@ -949,8 +975,9 @@ def simulate(
     starts (:mod:`fode.scenes.work_estimate`); beyond ``max_work`` body-steps, or beyond
     ``max_steps`` steps with fixed steps, it is refused (a
     :class:`~fode.scenes.work_estimate.WorkLimitError` with the estimate); ``None`` allows
-    any. Ctrl-C (in the main thread) stops after the current step and returns the partial
-    result with status 2. Returns a :class:`SceneResult`.
+    any. Ctrl-C or SIGTERM (in the main thread; a first or a second one) stops after the
+    current step and returns the partial result with status 2, its message naming the
+    signals; a third raises ``KeyboardInterrupt``. Returns a :class:`SceneResult`.
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a fode.scenes.Scene, got {type(scene).__name__}")
@@ -986,8 +1013,12 @@ def simulate(
         rtol=run["rtol"],
         atol=run["atol"],
     )
-    status, message = engine.run(run["t_end"], progress)
-    return engine.result(status, message, time.perf_counter() - start_clock)
+    with _InterruptFlag() as interrupt:  # (a signal while the result is built is kept too)
+        status, message = engine.run(run["t_end"], progress, interrupt)
+        res = engine.result(status, message, time.perf_counter() - start_clock)
+    if interrupt.requested and status != STATUS_INTERRUPTED:
+        res.message += f"; {interrupt.names()} arrived as the run ended (the result is complete)"
+    return res
 
 
 #: overlaps beyond this fraction of the smaller radius are outside the contact models' range
