@@ -463,9 +463,9 @@ def draw_eoc(eoc: dict):
             ax.axhline(floor, color="0.4", ls=":", lw=1.2)
             ax.annotate(
                 f"floor {floor:.0e} (not judged below)",
-                (0.99, floor),
+                (0.01, floor),
                 xycoords=("axes fraction", "data"),
-                ha="right",
+                ha="left",
                 va="bottom",
                 fontsize=8,
                 color="0.3",
