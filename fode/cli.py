@@ -21,6 +21,7 @@ COMMANDS: dict[str, str] = {
     "rebound": "rebound",
     "run": "run_scene",
     "convergence": "convergence",
+    "export": "export",
 }
 
 _HELP = {
@@ -30,6 +31,7 @@ _HELP = {
     "rebound": "single-contact rebound analysis for one contact law",
     "run": "simulate a multiparticle scene read from a TOML file",
     "convergence": "EOC study of fode's methods on a problem from your own Python file (FILE.py:FUNCTION)",
+    "export": "write a scene as a LAMMPS input (linear spring-dashpot scenes; the DEM cross-check)",
 }
 
 

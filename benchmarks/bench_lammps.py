@@ -1,0 +1,109 @@
+"""fode against LAMMPS on the same scenes (not a test): per-step cost and the physics.
+
+    pip install '.[lammps]'
+    python benchmarks/bench_lammps.py [--np 10 50] [--box 100] [--box-t-end 0.05]
+
+Each scene is run by fode (:func:`fode.scenes.simulate`) and by LAMMPS on the input
+:func:`fode.scenes.lammps.export_lammps` writes (the same linear spring-dashpot laws, the same
+step ``h`` and end time; LAMMPS's ``lmp`` binary of the ``lammps`` wheel, one process, one
+thread), one after the other in this run. Cases: the Fig. 7 column of ``--np`` beads
+(h = t_c / 50, t_end = 4 np t_c + 10 t_c) and, with ``--box N``, a poured 3-D packing of N
+polydisperse beads settling in its box for ``--box-t-end`` s. Printed per case: the time per
+step of each (fode: its step loop; LAMMPS: its ``Loop time``) and their ratio, the kinetic
+energy ratio E_kin(end)/E_kin(0) of each and their relative difference, and the final centre
+of mass height of each.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from fode.scenes import simulate
+from fode.scenes.lammps import export_lammps
+from fode.scenes.packing import packing
+from fode.scenes.paper import FIG7, column_scene, column_time
+
+
+def lammps_binary() -> tuple[Path, dict]:
+    """The ``lmp`` of the lammps wheel and the environment it needs (its MPI library)."""
+    spec = importlib.util.find_spec("lammps")
+    if spec is None or spec.origin is None:
+        sys.exit("the lammps package is not installed: pip install '.[lammps]' (or 'lammps[mpi]')")
+    lmp = Path(spec.origin).parent / "lmp"
+    lib = Path(sys.prefix) / "lib"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    env["LD_LIBRARY_PATH"] = f"{lib}:{env['LD_LIBRARY_PATH']}" if env.get("LD_LIBRARY_PATH") else str(lib)
+    return lmp, env
+
+
+def run_lammps(scene, t_end: float, h: float, folder: Path) -> dict:
+    """Export, run ``lmp`` in ``folder``; thermo rows (step, time, E_kin, centre of mass), loop time."""
+    inp, _ = export_lammps(scene, folder / "scene.in", t_end=t_end, h=h)
+    lmp, env = lammps_binary()
+    out = subprocess.run(
+        [str(lmp), "-in", inp.name, "-log", "none"], cwd=folder, env=env, capture_output=True, text=True
+    )
+    if out.returncode != 0:
+        sys.exit(f"LAMMPS failed:\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}")
+    text = out.stdout
+    block = re.split(r"Step\s+Time\s+c_ke_trans\s+v_com", text, maxsplit=1)[1].split("Loop time", 1)[0]
+    rows = np.array([[float(v) for v in line.split()] for line in block.strip().splitlines()])
+    loop = re.search(r"Loop time of ([0-9.eE+-]+) on 1 procs for (\d+) steps", text)
+    assert loop is not None, text[-2000:]
+    return {"rows": rows, "loop_s": float(loop.group(1)), "steps": int(loop.group(2))}
+
+
+def compare(label: str, scene, t_end: float, h: float) -> None:
+    res = simulate(scene, t_end, h=h, record_every=10**9, max_work=None)
+    assert res.status == 0, res.message
+    m = scene.masses
+    axis = scene.dim - 1
+    fode_com = float(np.sum(m * res.x[-1, :, axis]) / np.sum(m))
+    fode_ratio = float(res.energies["kinetic"][-1] / res.energies["kinetic"][0])
+    with tempfile.TemporaryDirectory() as tmp:
+        lmp = run_lammps(scene, t_end, h, Path(tmp))
+    rows = lmp["rows"]
+    lmp_ratio = rows[-1, 2] / rows[0, 2]
+    fode_step = res.wall_time / res.nsteps
+    lmp_step = lmp["loop_s"] / lmp["steps"]
+    print(
+        f"{label:<26} h = {h:.3g} s, {res.nsteps} fode steps / {lmp['steps']} LAMMPS steps to "
+        f"t = {t_end:.4g} s (LAMMPS to {rows[-1, 1]:.6g} s)\n"
+        f"    per step: fode {1e6 * fode_step:9.1f} us  LAMMPS {1e6 * lmp_step:7.2f} us  ratio {fode_step / lmp_step:8.1f}\n"
+        f"    E_kin(end)/E_kin(0): fode {fode_ratio:.8f}  LAMMPS {lmp_ratio:.8f}  rel. difference "
+        f"{abs(fode_ratio - lmp_ratio) / abs(lmp_ratio):.2e}\n"
+        f"    centre of mass (axis {axis}): fode {fode_com:.8g} m  LAMMPS {rows[-1, 3]:.8g} m  rel. difference "
+        f"{abs(fode_com - rows[-1, 3]) / abs(rows[-1, 3]):.2e}"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--np", type=int, nargs="+", default=[10])
+    ap.add_argument("--box", type=int, default=0, help="beads of the 3-D box (0: none)")
+    ap.add_argument("--box-t-end", type=float, default=0.05)
+    args = ap.parse_args()
+    lammps_binary()
+    print(f"load: {os.getloadavg()[0]:.2f} (1-min average) on {os.cpu_count()} cores")
+    h = FIG7["contact_time"] / 50
+    for n in args.np:
+        t_end = column_time(n)
+        compare(f"column np = {n}", column_scene(n, "linear"), t_end, h)
+    if args.box:
+        scene = packing(args.box, dim=3, method="poured", polydispersity=0.2, volume_fraction=0.2, seed=1)
+        from fode.scenes.simulate import default_step
+
+        compare(f"3-D box N = {args.box}", scene, args.box_t_end, default_step(scene))
+
+
+if __name__ == "__main__":
+    main()
