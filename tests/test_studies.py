@@ -400,3 +400,18 @@ def test_no_library_module_imports_fode_reproduce():
     import fode.studies.work_precision as wp
 
     assert not hasattr(wp, "report_section") and not hasattr(wp, "adaptive_section")
+
+
+def test_speed_studies_and_their_tables():
+    from fode.reproduce.work_precision import scaling_markdown, speed_ratio_markdown
+    from fode.studies.speed import scaling, speed_ratio
+
+    table = scaling(6, 7, repeats=1, min_seconds=0.0)
+    assert [d["N"] for d in table] == [64, 128] and table[0]["local_exponent"] is None
+    # pece on D^0.5 y = -y is order 1.5 at T: the error falls by about 2^1.5 per halving
+    assert 2.0 < table[0]["error"] / table[1]["error"] < 3.5
+    assert "| 128 |" in scaling_markdown(table)
+    d = speed_ratio(log2n=7)
+    assert d["N"] == 128 and d["fode_error"] == pytest.approx(table[1]["error"], rel=1e-12)
+    assert (d["ratio"] is None) == (not pycaputo_available())
+    assert "fode pece" in speed_ratio_markdown(d)
