@@ -352,3 +352,7 @@ def test_cli_bad_flags_name_the_flag(tmp_path, capsys):
     )
     err = capsys.readouterr().err
     assert "--n-steps" in err and "constant integer factor" in err
+    assert main(["convergence", str(user), "--n-steps", "", "--out", str(tmp_path)]) == 2  # was ignored
+    assert "--n-steps" in capsys.readouterr().err
+    # every bad flag is refused before the output set is begun: no manifest, no file removed
+    assert not list(tmp_path.glob("*.manifest.json")), list(tmp_path.iterdir())

@@ -415,3 +415,25 @@ def test_speed_studies_and_their_tables():
     assert d["N"] == 128 and d["fode_error"] == pytest.approx(table[1]["error"], rel=1e-12)
     assert (d["ratio"] is None) == (not pycaputo_available())
     assert "fode pece" in speed_ratio_markdown(d)
+
+
+@pytest.mark.parametrize(
+    ("argv", "flag"),
+    [
+        (["bench", "--max-log2n", "40"], "--max-log2n"),  # was a 'failed' manifest after begin()
+        (["bench", "--max-log2n", "0"], "--max-log2n"),
+        (["bench", "--peer-max-log2n", "17"], "--peer-max-log2n"),
+        (["report", "--only", "nosuchsection"], "--only"),  # was an empty report, exit 0
+        (["report", "--only", ""], "--only"),  # was every section (the empty word matches all)
+    ],
+)
+def test_bad_flags_are_refused_before_any_output(tmp_path, capsys, argv, flag):
+    from fode.cli import main
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "earlier.txt").write_text("an earlier run's file\n")
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert flag in err and "error:" in err, err
+    assert [p.name for p in out.iterdir()] == ["earlier.txt"]  # no manifest begun, nothing removed

@@ -60,7 +60,8 @@ EXPECTED = ("bench.csv", "bench.json", "bench.png")
 def run(args: argparse.Namespace) -> int:
     from fode.outputs import announce, check_output_dir, output_set, sigterm_as_sigint
 
-    try:
+    try:  # every flag is checked before any output is begun (a bad value leaves no manifest)
+        _check_flags(args)
         out = check_output_dir(args.out, "--out") if args.out is not None else None
     except ValueError as exc:
         print(f"fode bench: error: {exc}", file=sys.stderr)
@@ -74,6 +75,21 @@ def run(args: argparse.Namespace) -> int:
     if outputs is not None:
         announce("fode bench", [*outputs.files, outputs.manifest], args.json)
     return status
+
+
+#: allowed ranges of --max-log2n and --peer-max-log2n
+MAX_LOG2N = (1, 22)
+PEER_MAX_LOG2N = (1, 16)
+
+
+def _check_flags(args: argparse.Namespace) -> None:
+    """ValueError naming the flag when --max-log2n or --peer-max-log2n is out of its range."""
+    for flag, value, (lo, hi) in (
+        ("--max-log2n", args.max_log2n, MAX_LOG2N),
+        ("--peer-max-log2n", args.peer_max_log2n, PEER_MAX_LOG2N),
+    ):
+        if value is not None and not lo <= value <= hi:
+            raise ValueError(f"{flag} must be an integer in [{lo}, {hi}], got {value}")
 
 
 def _bench(args: argparse.Namespace, out: Path | None, outputs) -> int:
@@ -102,10 +118,6 @@ def _bench(args: argparse.Namespace, out: Path | None, outputs) -> int:
     max_k = args.max_log2n if args.max_log2n is not None else (10 if args.quick else 16)
     peer_k = args.peer_max_log2n if args.peer_max_log2n is not None else (8 if args.quick else 12)
     low = 6
-    if not (1 <= max_k <= 22):
-        raise SystemExit("fode bench: error: --max-log2n must be an integer in [1, 22]")
-    if not (1 <= peer_k <= 16):
-        raise SystemExit("fode bench: error: --peer-max-log2n must be an integer in [1, 16]")
     low = min(low, max_k)
     problems = benchmark_problems()
     methods = list(FODE_METHODS)

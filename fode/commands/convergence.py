@@ -24,6 +24,8 @@ import traceback
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 HELP = "EOC study of fode's methods on a problem from your own Python file (FILE.py:FUNCTION)"
 
 _FORMAT = (
@@ -193,7 +195,7 @@ def load_problem(spec: str) -> tuple[Any, str]:
 
 
 def _steps(args: argparse.Namespace) -> list[int]:
-    if args.n_steps:
+    if args.n_steps is not None:
         try:
             return [int(v) for v in args.n_steps.split(",")]
         except ValueError:
@@ -241,10 +243,27 @@ def run(args: argparse.Namespace) -> int:
         )
     reference = None if args.reference.strip() == "auto" else [r.strip() for r in args.reference.split(",")]
     stem = re.sub(r"[^\w.-]+", "_", name) or "convergence"
+    n_comp = np.atleast_2d(np.asarray(prob.y0, dtype=float)).shape[1]
+    if args.component is not None and not -n_comp <= args.component < n_comp:
+        return fail(
+            f"--component: component must be in [0, {n_comp}) for this problem's {n_comp} component(s), got {args.component}"
+        )
     outputs = OutputSet(out, stem, [f"{stem}.csv", f"{stem}.png", f"{stem}.md"])
+    from fode.solvers.solve import solve
+
+    begun: list[bool] = []
+
+    def solver(*a: Any, **kw: Any) -> Any:
+        # the output set is begun (an earlier study's files of this name removed) only when the
+        # first run starts: convergence() checks every argument before it, so a bad flag leaves
+        # the earlier files and no manifest
+        if not begun:
+            outputs.begin()
+            begun.append(True)
+        return solve(*a, **kw)
+
     try:
         steps = _steps(args)
-        outputs.begin()  # an earlier study's files of this name are gone before this one runs
         with sigterm_as_sigint():  # SIGTERM stops the study as Ctrl-C does
             study = convergence(
                 prob,
@@ -255,19 +274,24 @@ def run(args: argparse.Namespace) -> int:
                 reference_n_steps=args.reference_n,
                 component=args.component,
                 problem=name,
+                solver=solver,
             )
     except ValueError as exc:
         message = str(exc)
         flag = next((f for name, f in _FLAGS if message.startswith(name)), None)
-        _finish(outputs, "failed", message)
+        if begun:
+            _finish(outputs, "failed", message)
         return fail(f"{flag}: {message}" if flag else message)
     except RuntimeError as exc:
-        _finish(outputs, "failed", str(exc))
+        if begun:
+            _finish(outputs, "failed", str(exc))
         return fail(f"a run failed: {exc}", status=1)
     except OSError as exc:
         return fail(f"{out}: {exc}", status=1)
     except KeyboardInterrupt:
-        _finish(outputs, "interrupted", "interrupted (Ctrl-C) during the study")
+        if not begun:
+            return fail("interrupted before the study started; nothing was written", 130)
+        _finish(outputs, "interrupted", "interrupted (Ctrl-C or SIGTERM) during the study")
         return fail("interrupted before the study finished; nothing but the manifest was written", 130)
     assert isinstance(study, ConvergenceStudy) and all(isinstance(t, ConvergenceTable) for t in study)
     text = (

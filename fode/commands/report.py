@@ -42,16 +42,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from fode.outputs import announce, check_output_dir, output_set, sigterm_as_sigint, write_text
 
-    try:
+    sections = SECTIONS
+    try:  # every flag is checked before any output is begun
+        if args.only:
+            if any(not w.strip() for w in args.only):
+                raise ValueError("--only needs a word of a section title, got an empty one")
+            sections = [s for s in SECTIONS if any(w.lower() in s[0].lower() for w in args.only)]
+            if not sections:
+                titles = "; ".join(s[0] for s in SECTIONS)
+                raise ValueError(f"--only {' '.join(args.only)} matches no section; the sections: {titles}")
         out = check_output_dir(args.out, "--out")
     except ValueError as exc:
         print(f"fode report: error: {exc}", file=sys.stderr)
         return 2
     parts = ["# fode report", ""]
     failed: list[str] = []
-    sections = SECTIONS
-    if args.only:
-        sections = [s for s in SECTIONS if any(w.lower() in s[0].lower() for w in args.only)]
     try:
         # index.manifest.json is written last: every file of the report with its SHA-256
         with sigterm_as_sigint(), output_set(out, "index", ["index.md"]) as outputs:
