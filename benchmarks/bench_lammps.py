@@ -9,9 +9,10 @@ step ``h`` and end time; LAMMPS's ``lmp`` binary of the ``lammps`` wheel, one pr
 thread), one after the other in this run. Cases: the Fig. 7 column of ``--np`` beads
 (h = t_c / 50, t_end = 4 np t_c + 10 t_c) and, with ``--box N``, a poured 3-D packing of N
 polydisperse beads settling in its box for ``--box-t-end`` s. Printed per case: the time per
-step of each (fode: its step loop; LAMMPS: its ``Loop time``) and their ratio, the kinetic
-energy ratio E_kin(end)/E_kin(0) of each and their relative difference, and the final centre
-of mass height of each.
+step of length h of each (fode: its step loop's wall time over t_end / h, event re-takes
+included; LAMMPS: its ``Loop time`` over its steps) and their ratio, the kinetic
+energy ratio E_kin(end)/E_kin(0) of each and their relative difference (the final kinetic
+energies for the box, which starts at rest), and the final centre of mass height of each.
 """
 
 from __future__ import annotations
@@ -68,19 +69,25 @@ def compare(label: str, scene, t_end: float, h: float) -> None:
     m = scene.masses
     axis = scene.dim - 1
     fode_com = float(np.sum(m * res.x[-1, :, axis]) / np.sum(m))
-    fode_ratio = float(res.energies["kinetic"][-1] / res.energies["kinetic"][0])
     with tempfile.TemporaryDirectory() as tmp:
         lmp = run_lammps(scene, t_end, h, Path(tmp))
     rows = lmp["rows"]
-    lmp_ratio = rows[-1, 2] / rows[0, 2]
-    fode_step = res.wall_time / res.nsteps
+    ke = res.energies["kinetic"]
+    if ke[0] > 0:  # Fig. 7's quantity
+        fode_ratio, lmp_ratio = float(ke[-1] / ke[0]), float(rows[-1, 2] / rows[0, 2])
+        energy = (
+            f"E_kin(end)/E_kin(0): fode {fode_ratio:.8f}  LAMMPS {lmp_ratio:.8f}  rel. difference "
+            f"{abs(fode_ratio - lmp_ratio) / abs(lmp_ratio):.2e}"
+        )
+    else:  # a packing that starts at rest
+        energy = f"E_kin(end): fode {ke[-1]:.4g} J  LAMMPS {rows[-1, 2]:.4g} J (both start at rest)"
+    fode_step = res.wall_time / lmp["steps"]  # per step of length h (fode re-takes steps at events)
     lmp_step = lmp["loop_s"] / lmp["steps"]
     print(
         f"{label:<26} h = {h:.3g} s, {res.nsteps} fode steps / {lmp['steps']} LAMMPS steps to "
         f"t = {t_end:.4g} s (LAMMPS to {rows[-1, 1]:.6g} s)\n"
         f"    per step: fode {1e6 * fode_step:9.1f} us  LAMMPS {1e6 * lmp_step:7.2f} us  ratio {fode_step / lmp_step:8.1f}\n"
-        f"    E_kin(end)/E_kin(0): fode {fode_ratio:.8f}  LAMMPS {lmp_ratio:.8f}  rel. difference "
-        f"{abs(fode_ratio - lmp_ratio) / abs(lmp_ratio):.2e}\n"
+        f"    {energy}\n"
         f"    centre of mass (axis {axis}): fode {fode_com:.8g} m  LAMMPS {rows[-1, 3]:.8g} m  rel. difference "
         f"{abs(fode_com - rows[-1, 3]) / abs(rows[-1, 3]):.2e}"
     )

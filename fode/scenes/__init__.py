@@ -12,7 +12,7 @@
 * :mod:`~fode.scenes.event_driven`: :func:`event_driven_column`, the hard-sphere reference;
 * :mod:`~fode.scenes.paper`: the scenes of the paper's Figs. 3-7;
 * :mod:`~fode.scenes.sweep`: parameter studies on any ``concurrent.futures.Executor``;
-* :mod:`~fode.scenes.packing`: :func:`packing`, seeded random packings (lattice or poured) of
+* :mod:`~fode.scenes.packing`: :func:`~fode.scenes.packing.packing`, seeded random packings (lattice or poured) of
   beads in a box with a floor and walls, 2-D and 3-D;
 * :mod:`~fode.scenes.toml_write`: :func:`write_scene` writes a scene as a file ``fode run`` reads.
 """
@@ -42,7 +42,6 @@ __all__ = [
     "read_scene",
     "scene_from_dict",
     "run_sweep",
-    "packing",
     "write_scene",
 ]
 
@@ -56,10 +55,6 @@ def __getattr__(name: str):
         from fode.scenes.sweep import run_sweep
 
         return run_sweep
-    if name == "packing":
-        from fode.scenes.packing import packing
-
-        return packing
     if name == "write_scene":
         from fode.scenes.toml_write import write_scene
 
