@@ -369,6 +369,27 @@ def test_a_fixed_step_beyond_the_damping_stability_limit_is_refused(tmp_path):
     assert default_step(scene) <= 0.0042 / 1e6  # the default stays within it
 
 
+def test_a_fixed_step_beyond_the_spring_stability_limit_is_refused(tmp_path):
+    # one bead, k = 1e12 N/m, m = 0.0042 kg: omega = sqrt(k / m) = 1.54e7 /s, and Heun's step of
+    # the spring is stable for h omega <= 2, h <= 2 sqrt(m / k) = 1.3e-7 s; h = 1e-5 s ran to the
+    # end with exit 0 and 1.5e8 times the kinetic energy (only a residual warning)
+    one_bead = BASE[: BASE.index("[[particles]]", BASE.index("[[particles]]") + 1)]
+    text = one_bead.replace("k = 5000.0\nc = 0.4\n\n[[plates]]", "k = 1e12\nc = 0.4\n\n[[plates]]")
+    scene = read_scene(_file(tmp_path, text))
+    limit = 2 * (0.0042 / 1e12) ** 0.5
+    with pytest.raises(
+        ValueError, match=r"h = 1e-05 s is beyond the explicit stability limit 2 sqrt\(m / k\)"
+    ) as err:
+        simulate(scene, 0.001, h=1e-5)
+    assert f"{limit:.3g} s" in str(err.value) and "laws.plate" in str(err.value)
+    assert default_step(scene) <= limit / 2  # the default stays within it
+    # a step well within it (h omega = 0.1) keeps the energy through the contact
+    near = read_scene(_file(tmp_path, text.replace("position = [0.0101]", "position = [0.0100001]")))
+    res = simulate(near, 1.5e-6, h=0.05 * limit)
+    assert res.status == 0 and len(res.contacts) == 1 and res.contacts[0].t_off is not None
+    assert abs(res.energy_error) < 1e-2
+
+
 def test_a_very_stiff_walton_braun_unloading_is_resolved_or_refused(tmp_path):
     # k_unload = 1e300: the unloading lasts ~sqrt(m / k_unload); the default step resolves it
     # (so the estimate refuses the run), a given h beyond 2 sqrt(m / k_unload) is refused

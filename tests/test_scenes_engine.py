@@ -113,7 +113,9 @@ def test_progress_bar_shows_simulated_time_with_units(capsys):
     simulate(_three_beads(lambda **kw: 0.2), 0.05, progress=True)
     err = capsys.readouterr().err
     assert "t = " in err and " ms / 50 ms" in err, err[-300:]
-    simulate(_three_beads(lambda **kw: 0.2), 1.0, h=0.01, progress=True)
+    simulate(
+        _three_beads(lambda **kw: 0.2), 1.0, h=1e-3, progress=True
+    )  # (0.01 is past the stability limit 1.3e-3 s)
     err = capsys.readouterr().err
     assert " s / 1 s" in err and "1.0/1" not in err, err[-300:]
 

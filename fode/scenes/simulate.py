@@ -117,44 +117,81 @@ def binary_contact_time(law: ContactLaw, mass: float, speed: float) -> float:
     raise ValueError(f"no contact-time estimate for law {law!r}; pass h explicitly")
 
 
+def _time_scales(law: ContactLaw, mass: float, speed: float) -> list[tuple[float, str, str]]:
+    """The time scales an explicit step must resolve, each with what sets it: the elastic one
+    ``1 / omega`` (linear ``sqrt(m/k)``; Walton-Braun unloading ``sqrt(m/k_unload)``;
+    Kuwabara-Kono ``Z / v`` with the Hertz length ``Z``; fractional ``(K/m)^(-1/(2-a))``)
+    and the damping one ``m / c`` (Kuwabara-Kono ``m / (c sqrt(Z))``)."""
+    if isinstance(law, LinearSpringDashpot):
+        out = [(math.sqrt(mass / law.k), "2 sqrt(m / k)", f"spring (k = {law.k:g}")]
+        if law.c > 0:
+            out.append((mass / law.c, "2 m / c", f"damping (c = {law.c:g}"))
+        return out
+    if isinstance(law, KuwabaraKono):
+        v = max(speed, 1e-6)
+        z = (mass * v * v / law.k) ** 0.4
+        out = [(z / v, "2 Z / v", f"Hertz spring (k = {law.k:g}, Hertz length Z = {z:.3g} m")]
+        if law.c > 0:
+            out.append((mass / (law.c * math.sqrt(z)), "2 m / (c sqrt(Z))", f"damping (c = {law.c:g}"))
+        return out
+    if isinstance(law, WaltonBraun):
+        return [
+            (
+                math.sqrt(mass / law.k_unload),
+                "2 sqrt(m / k_unload)",
+                f"unloading (k_unload = {law.k_unload:g}",
+            )
+        ]
+    if isinstance(law, Fractional):
+        # an order rule is not called here (it may be the caller's instrument): its scale is
+        # the shortest over the orders 0, 0.1, ..., 1
+        orders = np.linspace(0.0, 1.0, 11) if callable(law.alpha) else [law.alpha]
+        scales = []
+        for a in orders:
+            K = law.c**a * law.k ** (1.0 - a)
+            scales.append(
+                (
+                    (K / mass) ** (-1.0 / (2.0 - a)),
+                    "2 (K/m)^(-1/(2-a))",
+                    f"fractional law (K = {K:.3g}, a = {a:g}",
+                )
+            )
+        return [min(scales)]
+    return []
+
+
 def fastest_time(law: ContactLaw, mass: float, speed: float) -> float:
     """The shortest time scale of a contact besides its duration, which an explicit step must
-    resolve: ``m / c`` of a dashpot (linear; Kuwabara-Kono: ``m / (c sqrt(Z))`` with the Hertz
-    length ``Z``), half the step beyond which Heun's step of the damping is unstable
-    (``h c / m <= 2``); ``sqrt(m / k_unload)`` of a Walton-Braun unloading (``1 / omega``); ``inf``
-    for the fractional law (its time scale is in its contact time)."""
-    if isinstance(law, LinearSpringDashpot) and law.c > 0:
-        return mass / law.c
-    if isinstance(law, KuwabaraKono) and law.c > 0:
-        v = max(speed, 1e-6)
-        return mass / (law.c * math.sqrt((mass * v * v / law.k) ** 0.4))
-    if isinstance(law, WaltonBraun):
-        return math.sqrt(mass / law.k_unload)
-    return math.inf
+    resolve (:func:`_time_scales`): ``m / c`` of a dashpot, half the step beyond which Heun's
+    step of the damping is unstable (``h c / m <= 2``), or the elastic ``1 / omega`` (``h omega
+    <= 2``), whichever is shorter; ``inf`` for a law without either."""
+    return min((t for t, _, _ in _time_scales(law, mass, speed)), default=math.inf)
 
 
 def check_step_stability(scene: Scene, h: float) -> None:
     """A fixed step ``h`` within twice the :func:`fastest_time` of every law of the scene (for
-    the lightest pair): the explicit stability limit ``2 m / c`` of a dashpot, ``2 / omega``
-    of a Walton-Braun unloading; else a ValueError. Beyond it a contact's damping term
-    oscillates with growing amplitude and the contact chatters (onset, release, onset, ...)."""
+    the lightest pair): the explicit stability limits ``2 m / c`` of a dashpot and ``2 / omega``
+    of a spring (of a Walton-Braun unloading, a Hertz contact, the fractional law's time
+    scale); else a ValueError naming the step and the limit. Beyond it a contact's damping
+    term oscillates with growing amplitude and the contact chatters (onset, release, onset,
+    ...), or its spring gains energy every step (a k = 1e12 bead at h = 1e-5 s ended with
+    1.5e8 times its kinetic energy)."""
     m = float(np.min(scene.masses))
     speed = max(2.0 * float(np.max(np.linalg.norm(scene.velocities, axis=1))), 1e-3)
     pairs = [("laws.particle", scene.particle_law, m / 2.0)] if scene.n_particles > 1 else []
     if scene.plates:
         pairs.append(("laws.plate", scene.plate_law, m))
     for where, law, mass in pairs:
-        limit = 2.0 * fastest_time(law, mass, speed)
+        scales = _time_scales(law, mass, speed)
+        if not scales:
+            continue
+        fastest, formula, what = min(scales)
+        limit = 2.0 * fastest
         if h > limit:
-            what = (
-                f"2 sqrt(m / k_unload) = {limit:.3g} s of the unloading of {where} (k_unload = {law.k_unload:g}"
-                if isinstance(law, WaltonBraun)
-                else f"2 m / c = {limit:.3g} s of the damping of {where} (c = {law.c:g}"
-            )
             raise ValueError(
-                f"h = {h:.3g} s is beyond the explicit stability limit {what}, pair mass "
-                f"{mass:.3g} kg): the contacts would chatter; give h <= {limit:.3g} s, or leave h "
-                "out (the default step stays within the limit)"
+                f"h = {h:.3g} s is beyond the explicit stability limit {formula} = {limit:.3g} s of the "
+                f"{what}, pair mass {mass:.3g} kg) of {where}: the run would gain energy or its contacts chatter; "
+                f"give h <= {limit:.3g} s, or leave h out (the default step stays within the limit)"
             )
 
 
