@@ -354,5 +354,11 @@ def test_cli_bad_flags_name_the_flag(tmp_path, capsys):
     assert "--n-steps" in err and "constant integer factor" in err
     assert main(["convergence", str(user), "--n-steps", "", "--out", str(tmp_path)]) == 2  # was ignored
     assert "--n-steps" in capsys.readouterr().err
+    big = "99999999999999999999"
+    assert main(["convergence", str(user), "--n-max", big, "--out", str(tmp_path)]) == 2  # OverflowError
+    assert "--n-max must be at most" in capsys.readouterr().err
+    argv = ["convergence", str(user), "--reference", "finest", "--reference-n", big, "--out", str(tmp_path)]
+    assert main(argv) == 2  # was named as --n-steps
+    assert "--reference-n must be at most" in capsys.readouterr().err
     # every bad flag is refused before the output set is begun: no manifest, no file removed
     assert not list(tmp_path.glob("*.manifest.json")), list(tmp_path.iterdir())

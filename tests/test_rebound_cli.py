@@ -258,3 +258,31 @@ def test_single_run_names_the_energy_for_what_it_is(capsys):
     text = capsys.readouterr().out
     assert "work (J)" in text and "dissipated + stored in the fractional memory" in text
     assert "dissipated (J)" not in text
+
+
+LINEAR = ["rebound", "--law", "linear", "--k", "5000", "--c", "0.4", "--mass", "0.0042", "--velocity", "0.2"]
+
+
+@pytest.mark.parametrize(
+    "extra, word",
+    [
+        # found by benchmarks/fuzz_cli.py (seed 20); each was a traceback or a silent run
+        (["--steps", "200", "--mass", "0"], "mass"),  # ZeroDivisionError in the time scale
+        (["--steps", "200", "--mass", "inf"], "mass"),
+        (["--steps", "200", "--mass", "-1"], "mass"),  # 'math domain error'
+        (["--c", "1e300"], "damping ratio"),  # ZeroDivisionError: k / c underflows
+        (["--mass", "1e-300"], "damping ratio"),
+        (["--velocity", "1e300"], "velocity"),  # RuntimeError traceback: fun(t0, y0) not finite
+        (["--sweep", ""], "--sweep"),  # was a single run
+    ],
+)
+def test_bad_values_are_named_errors(extra, word, capsys):
+    argv = list(LINEAR)
+    for flag, value in zip(extra[::2], extra[1::2], strict=True):
+        if flag in argv:
+            argv[argv.index(flag) + 1] = value
+        else:
+            argv += [flag, value]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert word in err and "Traceback" not in err, err

@@ -194,3 +194,17 @@ def test_minimal_examples_run(source, tmp_path, capsys):
     assert main(["run", str(path), "--t-end", "0.08", "--no-progress"]) == 0
     out = capsys.readouterr().out
     assert "one bead" in out and "dissipated by the contacts" in out
+
+
+@pytest.mark.parametrize(
+    "argv, word",
+    [
+        # found by benchmarks/fuzz_cli.py (seed 20): each was accepted and ignored
+        (["--sweep", ""], "--sweep"),
+        (["--scheduler", "tcp://127.0.0.1:1"], "--sweep"),
+        (["--workers", "2"], "--sweep"),
+    ],
+)
+def test_flags_that_would_be_ignored_are_errors(argv, word, capsys):
+    assert main(["run", "six_beads", "--t-end", "0.001", *argv]) == 2
+    assert word in capsys.readouterr().err

@@ -200,6 +200,12 @@ def _steps(args: argparse.Namespace) -> list[int]:
             return [int(v) for v in args.n_steps.split(",")]
         except ValueError:
             raise ValueError(f"--n-steps must be comma-separated integers, got {args.n_steps!r}") from None
+    from fode.solvers.solve import MAX_UNIFORM_VALUES
+
+    if args.n_max > MAX_UNIFORM_VALUES:
+        raise ValueError(
+            f"--n-max must be at most {MAX_UNIFORM_VALUES:.0e} (a uniform run's size), got {args.n_max}"
+        )
     if args.n_min < 1 or args.n_max < 2 * args.n_min:
         raise ValueError(f"--n-min must be >= 1 and --n-max >= 2 x --n-min, got {args.n_min}, {args.n_max}")
     steps, n = [], args.n_min
@@ -248,8 +254,15 @@ def run(args: argparse.Namespace) -> int:
         return fail(
             f"--component: component must be in [0, {n_comp}) for this problem's {n_comp} component(s), got {args.component}"
         )
+    from fode.solvers.solve import MAX_UNIFORM_VALUES, solve
+
+    if args.reference_n is not None and args.reference_n * n_comp > MAX_UNIFORM_VALUES:
+        return fail(
+            f"--reference-n must be at most {MAX_UNIFORM_VALUES // n_comp:.0e} for this problem's "
+            f"{n_comp} component(s) (a uniform run holds at most {MAX_UNIFORM_VALUES:.0e} values), "
+            f"got {args.reference_n}"
+        )
     outputs = OutputSet(out, stem, [f"{stem}.csv", f"{stem}.png", f"{stem}.md"])
-    from fode.solvers.solve import solve
 
     begun: list[bool] = []
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 HELP = "single-contact rebound analysis for one contact law"
@@ -157,6 +158,11 @@ def check_point(law_name: str, params: dict) -> None:
     check_positive("mass", params["mass"])
     check_positive("velocity", params["velocity"])
     check_positive("gravity", params["gravity"], allow_zero=True)
+    if not math.isfinite(0.5 * params["mass"] * params["velocity"] * params["velocity"]):
+        raise ValueError(
+            f"velocity = {params['velocity']:g} with mass = {params['mass']:g}: the kinetic energy "
+            "m v^2 / 2 overflows double precision; give a smaller --velocity or --mass"
+        )
 
 
 def analyse(
@@ -178,6 +184,7 @@ def analyse(
     law = law_from_name(
         law_name, k=params["k"], c=params["c"], k_unload=params["k_unload"], alpha=params["alpha"]
     )
+    check_point(law_name, params)  # (before the step from the contact time scale)
     m, v, g = params["mass"], params["velocity"], params["gravity"]
     h = None
     if steps is not None and (rtol is not None or atol is not None):
@@ -367,12 +374,17 @@ def run(args: argparse.Namespace) -> int:
         check_law_flags(args.law, params, args.sweep)
         if args.plot is not None:
             check_output_file(args.plot, "--plot")
-        if args.sweep:
+        if args.sweep is not None:
+            if not args.sweep.strip():
+                raise ValueError("--sweep needs NAME=START:STOP:COUNT, got an empty value")
             return _run_sweep(args, params)
         out, res = analyse(args.law, params, args.release, args.method, args.steps, args.rtol, args.atol)
     except ValueError as exc:
         print(f"fode rebound: error: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:  # the run itself failed (a non-finite solution, ...)
+        print(f"fode rebound: error: the rebound run failed: {exc}", file=sys.stderr)
+        return 1
     plot_error = None
     if args.plot:
         try:

@@ -94,7 +94,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--atol",
         type=float,
         default=None,
-        help="absolute tolerance > 0 with --rtol (default: rtol times radius and speed scales)",
+        help="absolute tolerance >= 0 with --rtol (default: rtol times radius and speed scales)",
     )
     parser.add_argument(
         "--out",
@@ -598,6 +598,12 @@ def run(args: argparse.Namespace) -> int:
             stem = scene_path.stem
             out = check_output_dir(args.out, "--out") if args.out is not None else None
             plot = check_output_file(args.plot, "--plot") if args.plot is not None else None
+            if args.sweep is not None and not args.sweep.strip():
+                raise ValueError("--sweep needs alpha=V1,V2,..., got an empty value")
+            if not args.sweep and (args.scheduler is not None or args.workers is not None):
+                raise ValueError(
+                    "--workers and --scheduler apply to --sweep runs only; drop them or add --sweep"
+                )
             if args.sweep:
                 if args.plot:
                     raise ValueError("--plot is not used with --sweep (it draws one run); drop one")

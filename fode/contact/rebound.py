@@ -137,6 +137,12 @@ def contact_time_scale(law: ContactLaw, mass: float, velocity: float) -> float:
         # overdamped (gamma >= w0): twice the time of the peak, where the force c z' + k z
         # reaches 0 (the overlap itself never returns to 0, see _overdamped)
         slow, fast = _overdamped_rates(law, mass)
+        if not (slow > 0 and math.isfinite(fast)):
+            raise ValueError(
+                f"c = {law.c:g} with k = {law.k:g} and mass = {mass:g}: the damping ratio "
+                f"c / (2 sqrt(k m)) = {gamma / w0:.3g} is beyond double precision (the slow decay "
+                "rate k / c underflows); give a smaller c or a larger mass"
+            )
         return 2.0 * (math.log(fast / slow) / (fast - slow) if fast > slow else 1.0 / slow)
     if isinstance(law, KuwabaraKono):
         Z = (mass * velocity**2 / law.k) ** 0.4
