@@ -50,6 +50,7 @@ __all__ = [
     "announce",
     "check_output_dir",
     "check_output_file",
+    "check_png_name",
     "OutputSet",
     "output_set",
     "ManifestCheck",
@@ -224,6 +225,15 @@ def check_output_file(path: Any, flag: str = "--plot") -> Path:
         raise OutputPathError(f"{flag} {str(path)!r} exists and is not writable")
     check_output_dir(target.parent if str(target.parent) else ".", f"the folder of {flag}")
     return target
+
+
+def check_png_name(path: Any, flag: str = "--plot") -> None:
+    """ValueError naming ``flag`` unless ``path`` ends in ``.png`` (a plot is a PNG; ``x.txt``
+    would hold one under a misleading name)."""
+    if Path(str(path)).suffix.lower() != ".png":
+        raise OutputPathError(
+            f"{flag} writes a PNG image: give a file name ending in .png, got {str(path)!r}"
+        )
 
 
 # --------------------------------------------------------------------------- signals

@@ -274,6 +274,8 @@ LINEAR = ["rebound", "--law", "linear", "--k", "5000", "--c", "0.4", "--mass", "
         (["--mass", "1e-300"], "damping ratio"),
         (["--velocity", "1e300"], "velocity"),  # RuntimeError traceback: fun(t0, y0) not finite
         (["--sweep", ""], "--sweep"),  # was a single run
+        (["--gravity", "1e300"], "--gravity"),  # the message named only h and t_span
+        (["--plot", "loop.txt"], ".png"),
     ],
 )
 def test_bad_values_are_named_errors(extra, word, capsys):

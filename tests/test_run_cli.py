@@ -203,6 +203,7 @@ def test_minimal_examples_run(source, tmp_path, capsys):
         (["--sweep", ""], "--sweep"),
         (["--scheduler", "tcp://127.0.0.1:1"], "--sweep"),
         (["--workers", "2"], "--sweep"),
+        (["--plot", "x.txt"], ".png"),  # was a PNG written under a .txt name
     ],
 )
 def test_flags_that_would_be_ignored_are_errors(argv, word, capsys):

@@ -197,7 +197,15 @@ def analyse(
         if steps < 10:
             raise ValueError(f"--steps must be >= 10, got {steps}")
         h = contact_time_scale(law.at_onset(v, 1), m, v) / steps
-    res = rebound(law, m, v, gravity=g, release=release, h=h, method=method, rtol=rtol, atol=atol)
+    try:
+        res = rebound(law, m, v, gravity=g, release=release, h=h, method=method, rtol=rtol, atol=atol)
+    except ValueError as exc:
+        if "uniform steps" not in str(exc):
+            raise
+        raise ValueError(
+            f"--gravity {g:g} with --velocity {v:g}: the window solved, 4 (1 + g t_c / v) contact times "
+            f"t_c, is too long for uniform steps (--steps); give a smaller --gravity or --rtol ({exc})"
+        ) from None
     out = {
         "law": law_name,
         "release": release,
@@ -367,13 +375,14 @@ def plot_sweep(rows: list[dict], name: str, path: str, title: str = "") -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fode.outputs import announce, check_output_file
+    from fode.outputs import announce, check_output_file, check_png_name
 
     try:
         params = _params(args)
         check_law_flags(args.law, params, args.sweep)
         if args.plot is not None:
             check_output_file(args.plot, "--plot")
+            check_png_name(args.plot)
         if args.sweep is not None:
             if not args.sweep.strip():
                 raise ValueError("--sweep needs NAME=START:STOP:COUNT, got an empty value")

@@ -587,7 +587,7 @@ def run(args: argparse.Namespace) -> int:
             "fode run: error: give a scene file or a shipped scene's name (fode run --list)", file=sys.stderr
         )
         return 2
-    from fode.outputs import check_output_dir, check_output_file, sigterm_as_sigint
+    from fode.outputs import check_output_dir, check_output_file, check_png_name, sigterm_as_sigint
     from fode.scenes.toml_io import load_scene_file
 
     with sigterm_as_sigint():  # SIGTERM stops the run as Ctrl-C does
@@ -598,6 +598,8 @@ def run(args: argparse.Namespace) -> int:
             stem = scene_path.stem
             out = check_output_dir(args.out, "--out") if args.out is not None else None
             plot = check_output_file(args.plot, "--plot") if args.plot is not None else None
+            if plot is not None:
+                check_png_name(args.plot)
             if args.sweep is not None and not args.sweep.strip():
                 raise ValueError("--sweep needs alpha=V1,V2,..., got an empty value")
             if not args.sweep and (args.scheduler is not None or args.workers is not None):
