@@ -282,13 +282,18 @@ def test_yes_runs_beyond_the_limit(capsys):
 
 
 def test_a_strongly_overdamped_dashpot_gets_a_stable_default_step():
-    # Heun's step is stable for h c / m <= 2; the default keeps h <= m / c
+    # Heun's step is stable for h c / m <= 2; the default keeps h <= m / c, and an overdamped
+    # law's resolves its fast decay rate: pi / (50 fast)
     m, k = 0.004, 5000.0
-    for c, expected in ((0.4, None), (400.0, m / 400.0)):
+    for c in (0.4, 400.0):
         law = LinearSpringDashpot(k, c)
         scene = Scene([Particle([0.01], [-0.2], 0.01, m)], law, plates=[Plate([0.0], [1.0])], plate_law=law)
-        if expected is None:  # lightly damped: t_c / 50 with t_c = pi / omega_d (closed form)
-            expected = math.pi / math.sqrt(k / m - (c / (2 * m)) ** 2) / 50
+        gamma = c / (2 * m)
+        if gamma * gamma < k / m:  # lightly damped: t_c / 50 with t_c = pi / omega_d (closed form)
+            expected = math.pi / math.sqrt(k / m - gamma**2) / 50
+        else:
+            expected = math.pi / (gamma + math.sqrt(gamma**2 - k / m)) / 50
+            assert expected < m / c
         assert default_step(scene) == pytest.approx(expected, rel=1e-12)
 
 
@@ -388,6 +393,23 @@ def test_a_fixed_step_beyond_the_spring_stability_limit_is_refused(tmp_path):
     res = simulate(near, 1.5e-6, h=0.05 * limit)
     assert res.status == 0 and len(res.contacts) == 1 and res.contacts[0].t_off is not None
     assert abs(res.energy_error) < 1e-2
+
+
+def test_an_overdamped_linear_law_default_step_resolves_the_fast_rate(tmp_path):
+    # m = 1e-6 kg, k = 5000, c = 40: damping ratio 283, fast decay rate ~ c / m = 4e7 /s. The
+    # default step was the damping bound m / c (one step per fast decay time): the contact
+    # stayed stable but the energy balance was off by 25%; now pi / (50 fast), as in rebound
+    text = BASE[: BASE.index("[[particles]]", BASE.index("[[particles]]") + 1)]
+    text = text.replace("c = 0.4", "c = 40.0").replace("mass = 0.0042", "mass = 1e-6")
+    text = text.replace("position = [0.0101]", "position = [0.0100001]")
+    scene = read_scene(_file(tmp_path, text))
+    m, c, k = 1e-6, 40.0, 5000.0
+    gamma = c / (2 * m)
+    fast = gamma + (gamma**2 - k / m) ** 0.5
+    assert default_step(scene) == pytest.approx(math.pi / (50 * fast), rel=1e-12)
+    res = simulate(scene, 5e-6)
+    assert res.status == 0 and len(res.contacts) == 1
+    assert abs(res.energy_error) < 1e-3  # (0.25 at the old default step)
 
 
 def test_a_very_stiff_walton_braun_unloading_is_resolved_or_refused(tmp_path):

@@ -97,7 +97,8 @@ __all__ = [
 def binary_contact_time(law: ContactLaw, mass: float, speed: float) -> float:
     """Estimate of one binary contact's duration (sets the default step size).
 
-    Linear: ``pi / omega``; Walton-Braun: ``pi/2 (sqrt(m/k) + sqrt(m/k_u))``; fractional:
+    Linear: ``pi / omega`` (overdamped: ``pi`` over the fast decay rate); Walton-Braun:
+    ``pi/2 (sqrt(m/k) + sqrt(m/k_u))``; fractional:
     ``pi T`` with ``T = (K/m)^(-1/(2-a))`` (the exact time is 3.14..3.9 T for a < 0.4);
     Kuwabara-Kono: ``3.2 Z / v`` with the Hertz length ``Z = (m v^2 / k)^(2/5)``."""
     if isinstance(law, Fractional):
@@ -108,7 +109,12 @@ def binary_contact_time(law: ContactLaw, mass: float, speed: float) -> float:
     if isinstance(law, LinearSpringDashpot):
         gamma = law.c / (2 * mass)
         w2 = law.k / mass - gamma * gamma  # (inf, not OverflowError, for a huge c)
-        return math.pi / math.sqrt(w2) if w2 > 0 else math.pi * math.sqrt(mass / law.k)
+        if w2 > 0:
+            return math.pi / math.sqrt(w2)
+        # overdamped: pi / (the fast decay rate gamma + sqrt(gamma^2 - w0^2)), so that the default
+        # step resolves the fastest rate as fode.contact.rebound's does (pi sqrt(m/k) left the
+        # step at the damping bound m / c, one step per fast decay time: a 25% energy residual)
+        return math.pi / (gamma + math.sqrt(max(gamma * gamma - law.k / mass, 0.0)))
     if isinstance(law, WaltonBraun):
         return 0.5 * math.pi * (math.sqrt(mass / law.k) + math.sqrt(mass / law.k_unload))
     if isinstance(law, KuwabaraKono):
