@@ -17,8 +17,10 @@ run_example(
     "fig7_energy_ratio.py",
     "--nps",
     "1,2,3,4,6",
-    "--fit-nps",
+    "--match-nps",
     "1,2,3",
+    "--force-nps",
+    "",
     "--steps-per-contact",
     "30",
 )

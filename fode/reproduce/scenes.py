@@ -1084,7 +1084,8 @@ def fig7(
     for r in fitted:
         r["law"] = "fractional A np^b" if r["b"] == b else "fractional paper b"
     sweep = alpha_sweep(sweep_np, sweep_alphas, steps_per_contact, workers, scheduler)
-    steps_rows = step_check(check_steps)
+    # the figure's own step is always among the checked ones: its error bars and caption use it
+    steps_rows = step_check(tuple(sorted({*check_steps, steps_per_contact})))
     fitted_all = fitted + above
     all_rows = [{"law": "event-driven", "n_particles": n, **ed[n]} for n in sorted(nps)] + sorted(
         rows + fitted_all, key=lambda r: (r["law"], r["n_particles"])
