@@ -4,28 +4,11 @@ representation, independent of fode."""
 
 from __future__ import annotations
 
-import math
-
-import mpmath as mp
 import numpy as np
 import pytest
+from conftest import ml_negative_quad
 
 from fode.special.mittag_leffler import mittag_leffler, mittag_leffler_derivative
-
-
-def ml_negative_quad(x: float, a: float) -> float:
-    """E_a(-x), 0 < a <= 0.1, x > 0: mpmath quadrature of
-    E_a(-x) = sin(a pi)/(a pi) int_0^inf exp(-(u x)^(1/a)) / (u^2 + 2 u cos(a pi) + 1) du,
-    from E_a(-t^a) = int_0^inf e^(-r t) K_a(r) dr with K_a(r) = r^(a-1) sin(a pi) / (pi (r^(2a)
-    + 2 r^a cos(a pi) + 1)) (Gorenflo-Mainardi) and u = r^a. exp(-(u x)^(1/a)) is a step of
-    width ~ a at u = 1/x, resolved by breakpoints; beyond (1 + 60 a)/x it is below exp(-e^50)."""
-    # (u x)^(1/a) amplifies the working precision's relative error by 1/a: 20 digits beyond it
-    with mp.workdps(20 + math.ceil(-math.log10(a))):
-        x, a = mp.mpf(x), mp.mpf(a)
-        c, inv, uc = mp.cos(a * mp.pi), 1 / a, 1 / x
-        pts = [0, uc * (1 - 8 * a), uc * (1 - a), uc, uc * (1 + a), uc * (1 + 8 * a), uc * (1 + 60 * a)]
-        val = mp.quad(lambda u: mp.exp(-((u * x) ** inv)) / (u * u + 2 * u * c + 1), pts)
-        return float(mp.sin(a * mp.pi) / (a * mp.pi) * val)
 
 
 def test_the_reference_agrees_with_closed_forms():

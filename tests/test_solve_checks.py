@@ -4,12 +4,11 @@ stability limit (stopped by the growth test long before overflow). References: m
 
 from __future__ import annotations
 
-import math
 import warnings
 
 import numpy as np
 import pytest
-from conftest import ml_ref
+from conftest import ml_negative_quad, ml_ref
 
 import fode
 
@@ -110,24 +109,6 @@ def test_blow_up_keeps_its_non_finite_status_and_message(method):
 
 
 # ----------------------------------------------------------------------- small orders ---
-def ml_negative_quad(x: float, a: float) -> float:
-    """E_a(-x) for 0 < a <= 0.1, x > 0, by mpmath quadrature of the integral representation
-    E_a(-x) = sin(a pi)/(a pi) int_0^inf exp(-(u x)^(1/a)) / (u^2 + 2 u cos(a pi) + 1) du
-    (from E_a(-t^a) = int_0^inf e^(-r t) K_a(r) dr, K_a(r) = r^(a-1) sin(a pi) / (pi (r^(2a) +
-    2 r^a cos(a pi) + 1)), with u = r^a): independent of fode. The factor exp(-(u x)^(1/a)) is a
-    step of width ~ a at u = 1/x, resolved by breakpoints there; beyond (1 + 60 a)/x it is below
-    exp(-e^50) for a <= 0.1, so the integral stops there."""
-    import mpmath as mp
-
-    # (u x)^(1/a) amplifies the working precision's relative error by 1/a: 20 digits beyond it
-    with mp.workdps(20 + math.ceil(-math.log10(a))):
-        x, a = mp.mpf(x), mp.mpf(a)
-        c, inv, uc = mp.cos(a * mp.pi), 1 / a, 1 / x
-        pts = [0, uc * (1 - 8 * a), uc * (1 - a), uc, uc * (1 + a), uc * (1 + 8 * a), uc * (1 + 60 * a)]
-        val = mp.quad(lambda u: mp.exp(-((u * x) ** inv)) / (u * u + 2 * u * c + 1), pts)
-        return float(mp.sin(a * mp.pi) / (a * mp.pi) * val)
-
-
 def test_reference_quadrature_matches_a_closed_form():
     # E_a(-x) -> 1/(1 + x) as a -> 0 (the series sum_k (-x)^k for x < 1), within O(a)
     assert ml_negative_quad(0.5, 1e-8) == pytest.approx(2 / 3, abs=1e-7)
