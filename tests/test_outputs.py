@@ -32,6 +32,22 @@ from fode.scenes.sweep import SchedulerUnreachable, check_scheduler, run_sweep, 
 ROOT = Path(__file__).resolve().parents[1]
 
 
+# one linear rebound of the README (k = 5000, c = 0.4, m = 4.2 g, v = 0.2 m/s)
+REBOUND_LINEAR = (
+    "rebound",
+    "--law",
+    "linear",
+    "--k",
+    "5000",
+    "--c",
+    "0.4",
+    "--mass",
+    "0.0042",
+    "--velocity",
+    "0.2",
+)
+
+
 def _no_temporaries(folder: Path) -> bool:
     return not [p for p in folder.rglob("*") if p.name.endswith(".tmp")]
 
@@ -426,19 +442,7 @@ def test_fode_run_sweep_keeps_good_points_and_refuses_bad_ones(tmp_path, monkeyp
 
 
 def test_rebound_sweep_with_a_zero_mass_is_a_named_error(tmp_path, capsys):
-    argv = [
-        "rebound",
-        "--law",
-        "linear",
-        "--k",
-        "5000",
-        "--c",
-        "0.4",
-        "--mass",
-        "0.0042",
-        "--velocity",
-        "0.2",
-    ]
+    argv = list(REBOUND_LINEAR)
     assert main([*argv, "--sweep", "mass=0:1:3", "--plot", str(tmp_path / "s.png")]) == 2
     err = capsys.readouterr().err
     assert "point 0 (mass=0.0): mass must be finite and in (0, inf)" in err and "Traceback" not in err
@@ -480,19 +484,7 @@ def test_an_interrupted_rebound_sweep_keeps_its_finished_points(tmp_path, monkey
 
     monkeypatch.setattr(rebound, "analyse", analyse)
     png = tmp_path / "s.png"
-    argv = [
-        "rebound",
-        "--law",
-        "linear",
-        "--k",
-        "5000",
-        "--c",
-        "0.4",
-        "--mass",
-        "0.0042",
-        "--velocity",
-        "0.2",
-    ]
+    argv = list(REBOUND_LINEAR)
     assert main([*argv, "--sweep", "c=0.2:0.6:3", "--steps", "200", "--plot", str(png), "--json"]) == 130
     cap = capsys.readouterr()
     rows = json.loads(cap.out)
