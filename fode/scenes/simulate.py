@@ -26,7 +26,8 @@ they do (read them in this order):
   ``release="force"``, the force reaching 0) ends the contact and removes its components;
   Walton-Braun contacts also get a turning-point event (``zdot = 0``) so that the running
   maximum overlap is exact;
-* **recording and work accounting** (:class:`Recorder`): kept states and the energy ledger.
+* **recording and work accounting** (:class:`fode.scenes.recording.Recorder`): kept states and
+  the energy ledger.
 
 Force release (``release="force"``): a contact whose force reaches zero while the pair still
 overlaps ends there; the pair moves on force-free at its residual overlap (its surfaces have
@@ -67,6 +68,7 @@ from fode.contact.laws import ContactLaw, Fractional, KuwabaraKono, LinearSpring
 from fode.scenes.contacts import RELEASE_EPS, ActiveContacts, Geometry, elastic_energy
 from fode.scenes.model import TOUCH_TOL, Scene
 from fode.scenes.neighbours import particle_pairs, plate_pairs
+from fode.scenes.recording import Recorder
 from fode.scenes.results import (
     STATUS_END,
     STATUS_FAILED,
@@ -221,48 +223,6 @@ def default_step(scene: Scene, steps_per_contact: int = 50) -> float:
     if not times:
         return math.inf
     return min(min(times) / steps_per_contact, min(damping))
-
-
-# --------------------------------------------------------------------------- recording
-class Recorder:
-    """The kept states and the energy ledger (kinetic, gravity, elastic, absorbed work).
-
-    One row per kept state, appended in one operation (an interrupted run never holds a
-    half-written row). ``released_work`` is the work absorbed by contacts that have ended;
-    the work of the active ones is read from their ``W`` components."""
-
-    def __init__(self, m: np.ndarray, grav: np.ndarray) -> None:
-        self.m, self.grav = m, grav
-        self.rows: list[tuple] = []
-        self.released_work = 0.0
-
-    @property
-    def last_t(self) -> float:
-        return self.rows[-1][0]
-
-    def record(
-        self, t: float, x: np.ndarray, v: np.ndarray, y: np.ndarray, z: np.ndarray, contacts: ActiveContacts
-    ) -> None:
-        kinetic = float(0.5 * np.sum(self.m * np.einsum("ik,ik->i", v, v)))
-        gravity = float(-np.sum(self.m * (x @ self.grav)))
-        elastic = 0.0
-        work = self.released_work
-        if contacts.n:
-            elastic += contacts.elastic(z)
-            work += float(np.sum(y[contacts.W]))
-        self.rows.append((float(t), x.copy(), v.copy(), kinetic, gravity, elastic, work))
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        """``t``, ``x``, ``v`` and the energies (see :class:`SceneResult`)."""
-        t, x, v, *cols = zip(*self.rows, strict=False)
-        E = {k: np.array(c) for k, c in zip(("kinetic", "gravity", "elastic", "work"), cols, strict=False)}
-        E["potential"] = E["gravity"] + E["elastic"]
-        # W - E_el: dissipated, plus what active fractional contacts store in their memory
-        # ("dissipated" is its older name; fode.scenes.summary splits the two at the end)
-        E["absorbed"] = E["work"] - E["elastic"]
-        E["dissipated"] = E["absorbed"]
-        E["total"] = E["kinetic"] + E["gravity"] + E["work"]
-        return np.array(t), np.array(x), np.array(v), E
 
 
 # --------------------------------------------------------------------------- Ctrl-C
