@@ -155,7 +155,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.special import gamma
 
-from .events import EventSpec, find_crossings, locate_root, prepare_events
+from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
 from .newton import NewtonStats, numerical_jacobian, solve_implicit_stage
 from .problem import CaputoProblem, check_fun_output
 from .result import FodeResult
@@ -927,7 +927,7 @@ def solve_adaptive(
             if specs:
                 yu = step.y[:n]
                 g_new = np.array([g(step.T, yu) for g in specs])
-                hits = find_crossings(specs, g_old, g_new, first_step=first)
+                hits = find_crossings([g.direction for g in specs], g_old, g_new, first_step=first)
                 if hits:
                     stop = _events_in_step(eng, specs, hits, t_old, step, y_old, g_old, n, t_events, y_events)
                     if stop is not None:
@@ -990,35 +990,17 @@ def _events_in_step(
             cache[s] = eng.attempt(t_old + s) if s < h else step
         return cache[s]
 
-    located = []
-    for i, kind in hits:
-        if kind == "start":
-            located.append((0.0, i))
-            continue
-        if kind == "end":
-            located.append((h, i))
-            continue
-        g = specs[i]
+    def g_at(s: float, i: int) -> float:
+        st = state(s)
+        return specs[i](st.T, st.y[:n])
 
-        def g_of_s(s: float, g: EventSpec = g, i: int = i) -> float:
-            if s <= 0.0:
-                return g_old[i]
-            st = state(s)
-            return g(st.T, st.y[:n])
-
-        s = locate_root(g_of_s, h, g_old[i], g_of_s(h))
-        located.append((s, i))
-    located.sort(key=lambda item: item[0])
-    for s, i in located:
+    def at(s: float) -> tuple[float, np.ndarray]:
         if s == 0.0:
-            T, y_at, st = t_old, y_old[:n].copy(), None
-        else:
-            st = state(s)
-            T, y_at = st.T, st.y[:n].copy()
-        spec = specs[i]
-        t_events[i].append(T)
-        y_events[i].append(np.array(y_at, dtype=float))
-        spec.count += 1
-        if spec.max_count is not None and spec.count >= spec.max_count:
-            return s, st
-    return None
+            return t_old, y_old[:n].copy()
+        st = state(s)
+        return st.T, st.y[:n].copy()
+
+    found = record_events(locate_in_step(hits, g_old, g_at, h, t_old), specs, at, t_events, y_events)
+    if found is None:
+        return None
+    return found[0], (None if found[0] == 0.0 else state(found[0]))

@@ -27,7 +27,13 @@ Rules (documented so they can be tested):
 * a touch of zero without a sign change strictly inside a step cannot be seen from the grid
   values and is not reported (as in scipy);
 * roots are located with Brent's method on the re-taken step: the solution at ``t_old + s``
-  is recomputed by the scheme with the exact shortened step, never interpolated.
+  is recomputed by the scheme with the exact shortened step, never interpolated, to the one
+  tolerance :data:`LOCATE_TOL`.
+
+This module is the one event core: :func:`find_crossings` detects, :func:`locate_in_step`
+locates (every root in time order for a driver that records them, or the earliest root just
+past its crossing for the stepper) and :func:`record_events` applies the terminal rule. The
+faces only say how a step is re-taken shorter.
 """
 
 from __future__ import annotations
@@ -40,7 +46,17 @@ from scipy.optimize import brentq
 
 from .arguments import real_array, real_number
 
-__all__ = ["EventSpec", "EventSet", "normalize_events", "prepare_events", "find_crossings", "locate_root"]
+__all__ = [
+    "EventSpec",
+    "EventSet",
+    "LOCATE_TOL",
+    "normalize_events",
+    "prepare_events",
+    "find_crossings",
+    "locate_root",
+    "locate_in_step",
+    "record_events",
+]
 
 
 class EventSpec:
@@ -203,20 +219,27 @@ def prepare_events(events) -> list[EventSpec]:
     return [EventSpec(g, i) for i, g in enumerate(events)]
 
 
+#: event values or directions, one per event: a list (the hot loops build lists) or an array
+Values = Sequence[float] | np.ndarray
+
+
 def _allowed(direction: float, going_up: bool) -> bool:
     return direction == 0 or (direction > 0 and going_up) or (direction < 0 and not going_up)
 
 
 def find_crossings(
-    specs: Sequence[EventSpec], g_old: np.ndarray, g_new: np.ndarray, first_step: bool
+    directions: Values, g_old: Values, g_new: Values, first_step: bool
 ) -> list[tuple[int, str]]:
     """Events with a root in the step ``(t_old, t_new]``, by the rules of the module docstring.
 
+    The one detector of every face (:func:`fode.solve`'s uniform and adaptive loops and
+    :class:`fode.CaputoStepper`).
+
     Parameters
     ----------
-    specs : sequence of EventSpec
-        The events (their ``direction`` is used).
-    g_old, g_new : ndarray
+    directions : sequence of float
+        One direction per event (> 0 upward, < 0 downward, 0 both).
+    g_old, g_new : sequence of float
         The event values at the step's start and end, one per event.
     first_step : bool
         Whether this is the run's first step (a zero at ``t0`` then counts as a root when
@@ -233,41 +256,45 @@ def find_crossings(
     Event 0 crosses upward, event 1 downward (but counts only upward crossings), event 2
     ends the step at zero coming from below:
 
-    >>> import numpy as np
-    >>> from fode.solvers.events import EventSpec, find_crossings
-    >>> def up(t, y): return 0.0
-    >>> up.direction = 1
-    >>> specs = [EventSpec(lambda t, y: 0.0, 0), EventSpec(up, 1), EventSpec(lambda t, y: 0.0, 2)]
-    >>> find_crossings(specs, np.array([-1.0, 1.0, -2.0]), np.array([1.0, -1.0, 0.0]), False)
+    >>> from fode.solvers.events import find_crossings
+    >>> find_crossings([0, 1, 0], [-1.0, 1.0, -2.0], [1.0, -1.0, 0.0], False)
     [(0, 'inside'), (2, 'end')]
 
     A zero at the first node counts when ``g`` leaves it (first step only):
 
-    >>> find_crossings(specs[:1], np.array([0.0]), np.array([0.5]), True)
+    >>> find_crossings([0], [0.0], [0.5], True)
     [(0, 'start')]
-    >>> find_crossings(specs[:1], np.array([0.0]), np.array([0.5]), False)
+    >>> find_crossings([0], [0.0], [0.5], False)
     []
     """
     out = []
-    for i, spec in enumerate(specs):
+    for i, d in enumerate(directions):
         a, b = g_old[i], g_new[i]
         if a == 0.0:
-            if first_step and b != 0.0 and _allowed(spec.direction, b > 0):
+            if first_step and b != 0.0 and _allowed(d, b > 0):
                 out.append((i, "start"))
             continue
         if b == 0.0:
-            if _allowed(spec.direction, a < 0):
+            if _allowed(d, a < 0):
                 out.append((i, "end"))
-        elif (a < 0) != (b < 0) and _allowed(spec.direction, b > 0):
+        elif (a < 0) != (b < 0) and _allowed(d, b > 0):
             out.append((i, "inside"))
     return out
 
 
-def locate_root(g_of_s: Callable[[float], float], length: float, g_start: float, g_end: float) -> float:
+#: the one location tolerance of every face: a root's offset ``s`` in a step of length ``h``
+#: from ``t_old`` is located to ``LOCATE_TOL * max(h, |t_old|)`` (absolute, about the
+#: resolution of the time itself) plus ``LOCATE_TOL * s`` (relative), by Brent's method
+LOCATE_TOL = 4 * np.finfo(float).eps
+
+
+def locate_root(
+    g_of_s: Callable[[float], float], length: float, g_start: float, g_end: float, t_scale: float = 0.0
+) -> float:
     r"""Offset ``s`` in ``[0, length]`` with ``g_of_s(s) = 0`` (Brent's method).
 
-    The tolerance is near machine precision: ``4 eps length`` in ``s`` and ``4 eps``
-    relative, at most 200 iterations.
+    The tolerance is near machine precision: ``LOCATE_TOL * max(length, |t_scale|)`` in ``s``
+    and ``LOCATE_TOL`` relative (:data:`LOCATE_TOL`), at most 200 iterations.
 
     Parameters
     ----------
@@ -278,6 +305,8 @@ def locate_root(g_of_s: Callable[[float], float], length: float, g_start: float,
     g_start, g_end : float
         ``g_of_s(0)`` and ``g_of_s(length)``, of opposite signs or one of them zero (a zero
         end is returned without iterating).
+    t_scale : float
+        The step's start time ``t_old`` (a time is resolved to about ``eps |t|``, no finer).
 
     Returns
     -------
@@ -307,8 +336,168 @@ def locate_root(g_of_s: Callable[[float], float], length: float, g_start: float,
     if g_end == 0.0:
         return length
     return brentq(
-        g_of_s, 0.0, length, xtol=4 * np.finfo(float).eps * length, rtol=4 * np.finfo(float).eps, maxiter=200
+        g_of_s,
+        0.0,
+        length,
+        xtol=LOCATE_TOL * max(length, abs(t_scale)),
+        rtol=LOCATE_TOL,
+        maxiter=200,
     )
+
+
+def _has_crossed(g_start: float, v: float) -> bool:
+    """Whether ``g`` has reached zero or changed sign from ``g_start`` (nonzero) at value ``v``."""
+    return (g_start < 0 and v >= 0) or (g_start > 0 and v <= 0)
+
+
+def locate_in_step(
+    hits: Sequence[tuple[int, str]],
+    g_old: Values,
+    g_at: Callable[[float, int], float],
+    h: float,
+    t_old: float,
+    *,
+    cut: bool = False,
+) -> list[tuple[float, int]]:
+    """The roots of the events ``hits`` (from :func:`find_crossings`) in the step ``(t_old, t_old + h]``.
+
+    The one locator of every face. ``g_at(s, i)`` is event ``i`` at ``t_old + s`` on the step
+    re-taken with the shorter length ``s`` (``0 < s <= h``; the scheme recomputes the state
+    there, nothing is interpolated); roots are located by :func:`locate_root`.
+
+    Parameters
+    ----------
+    hits : sequence of (int, str)
+        The events with a root in the step and its kind (``"start"``, ``"end"``, ``"inside"``).
+    g_old : sequence of float
+        The event values at ``t_old``.
+    g_at : callable
+        ``(s, i) -> float``, as above.
+    h : float
+        The step's length.
+    t_old : float
+        The step's start.
+    cut : bool
+        ``False`` (a driver that records every root and stops at a terminal one): every
+        root, in time order. ``True`` (the stepper, which ends its step at the earliest root so
+        that its caller acts there): the earliest root only, moved right until the event has
+        changed sign (or is zero) there, with every event that has crossed by then.
+
+    Returns
+    -------
+    list of (float, int)
+        ``(s, i)``: offset of the root and index of the event, sorted by ``s``.
+
+    Examples
+    --------
+    Two events on the step ``(0, 1]`` of ``y = t``: ``y - 0.25`` and ``y - 0.75``:
+
+    >>> from fode.solvers.events import locate_in_step
+    >>> levels = [0.25, 0.75]
+    >>> g_at = lambda s, i: s - levels[i]
+    >>> [(round(s, 12), i) for s, i in locate_in_step([(1, "inside"), (0, "inside")], [-0.25, -0.75], g_at, 1.0, 0.0)]
+    [(0.25, 0), (0.75, 1)]
+    >>> [(round(s, 12), i) for s, i in locate_in_step([(0, "inside"), (1, "inside")], [-0.25, -0.75], g_at, 1.0, 0.0, cut=True)]
+    [(0.25, 0)]
+    """
+    if cut:
+        return _earliest_root(hits, g_old, g_at, h, t_old)
+    located = []
+    for i, kind in hits:
+        if kind == "start":
+            located.append((0.0, i))
+            continue
+        if kind == "end":
+            located.append((h, i))
+            continue
+        g_end = g_at(h, i)
+        if not _has_crossed(g_old[i], g_end):  # rounding moved the crossing to the end
+            located.append((h, i))
+            continue
+
+        def g_of_s(s: float, i: int = i) -> float:
+            return g_old[i] if s <= 0.0 else g_at(s, i)
+
+        located.append((locate_root(g_of_s, h, g_old[i], g_end, t_old), i))
+    located.sort(key=lambda item: item[0])
+    return located
+
+
+def _earliest_root(
+    hits: Sequence[tuple[int, str]],
+    g_old: Values,
+    g_at: Callable[[float, int], float],
+    h: float,
+    t_old: float,
+) -> list[tuple[float, int]]:
+    """``cut=True`` of :func:`locate_in_step`: the earliest root, just past its crossing."""
+    cand = [i for i, kind in hits if kind != "start"]
+    if not cand:
+        return []
+    s_hi = h  # the earliest known point where some candidate has crossed
+    # the candidates by the linear-interpolation estimate of their root, earliest first
+    g_end = {i: g_at(h, i) for i in cand}
+    cand.sort(key=lambda i: g_old[i] / (g_old[i] - g_end[i]) if g_old[i] != g_end[i] else 1.0)
+    for i in cand:
+        gi_hi = g_end[i] if s_hi == h else g_at(s_hi, i)
+        if not _has_crossed(g_old[i], gi_hi):
+            continue  # its root lies after s_hi
+        if gi_hi == 0.0:
+            s_root = s_hi
+        else:
+
+            def g_of_s(s: float, i: int = i) -> float:
+                return g_at(s, i) if s > 0 else g_old[i]
+
+            s_root = locate_root(g_of_s, s_hi, g_old[i], gi_hi, max(h, abs(t_old)))
+            # end just past the root: move right until the sign has changed
+            step_right = LOCATE_TOL * max(h, abs(t_old))
+            while s_root < s_hi:
+                if _has_crossed(g_old[i], g_at(s_root, i)):
+                    break
+                s_root = min(s_hi, s_root + step_right)
+                step_right *= 2
+        s_hi = s_root
+    return [(s_hi, i) for i in sorted(cand) if _has_crossed(g_old[i], g_at(s_hi, i))]
+
+
+def record_events(
+    located: Sequence[tuple[float, int]],
+    specs: Sequence[EventSpec],
+    at: Callable[[float], tuple[float, np.ndarray]],
+    t_events: list[list[float]],
+    y_events: list[list[np.ndarray]],
+) -> tuple[float, float, np.ndarray] | None:
+    """Record the located roots in time order and count them; stop at the first terminal one.
+
+    The one terminal rule of the drivers that record events (:func:`fode.solve`, uniform and
+    adaptive): an event with ``terminal = k`` stops the run at its ``k``-th root.
+
+    Parameters
+    ----------
+    located : sequence of (float, int)
+        ``(s, i)`` sorted by ``s`` (:func:`locate_in_step`).
+    specs : sequence of EventSpec
+        The events (their ``count`` is incremented).
+    at : callable
+        ``s -> (t, y)``: the time and state of the root at offset ``s``.
+    t_events, y_events : list of lists
+        Per event, the times and states recorded so far (appended to).
+
+    Returns
+    -------
+    (float, float, ndarray) or None
+        ``(s, t, y)`` of the terminal root that stops the run, else ``None``.
+    """
+    for s, i in located:
+        T, y_at = at(s)
+        spec = specs[i]
+        t_events[i].append(T)
+        y_events[i].append(np.array(y_at, dtype=float))
+        spec.count += 1
+        if spec.max_count is not None and spec.count >= spec.max_count:
+            return s, T, y_at
+    return None
 
 
 # ------------------------------------------------------------ one event specification ---

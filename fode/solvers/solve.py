@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .arguments import real_array, real_number, whole_number
-from .events import EventSpec, find_crossings, locate_root, normalize_events, prepare_events
+from .events import EventSpec, find_crossings, locate_in_step, normalize_events, prepare_events, record_events
 from .problem import check_fun_output, checked_rhs, validate_problem
 from .result import FodeResult
 from .tolerances import check_adaptive_span, validate_tolerances
@@ -376,6 +376,7 @@ def _march_with_events(
     stop: _Stop | None = None
 
     funs = [(g.fun, g) for g in specs]
+    directions = [g.direction for g in specs]
 
     def monitor(k: int, t: float) -> bool:
         nonlocal g_old, stop
@@ -390,9 +391,7 @@ def _march_with_events(
         else:
             g_old = g_new
             return False
-        # (find_crossings only indexes g_old and g_new: its ndarray annotation in events.py is
-        # narrower than its use; lists are what this hot loop builds)
-        hits = find_crossings(specs, g_old, g_new, first_step=(k == 1))  # type: ignore[arg-type]
+        hits = find_crossings(directions, g_old, g_new, first_step=(k == 1))
         if hits:
             stop = _handle_events(
                 scheme,
@@ -449,39 +448,17 @@ def _handle_events(
         theta = s / h
         return scheme.retake(k, t_old + s, y_old) + (1.0 - theta) * d0 + theta * d1
 
-    located = []
-    for i, kind in hits:
-        if kind == "start":
-            located.append((0.0, i, y_old.copy()))
-            continue
-        if kind == "end":
-            located.append((h, i, None))
-            continue
-        g = specs[i]
+    def g_at(s: float, i: int) -> float:
+        return specs[i](t_old + s, state(s))
 
-        def g_of_s(s: float, g: EventSpec = g, i: int = i) -> float:
-            if s <= 0.0:
-                return g_old[i]
-            return g(t_old + s, state(s))
+    def at(s: float) -> tuple[float, np.ndarray]:
+        if s <= 0.0:
+            return t_old, y_old.copy()
+        return t_old + s, (state(s) if s < h else y_new)
 
-        g_end = g_of_s(h)
-        if g_end == 0.0 or (g_end < 0) == (g_old[i] < 0):  # rounding moved the crossing to the end
-            s = h
-        else:
-            s = locate_root(g_of_s, h, g_old[i], g_end)
-        located.append((s, i, None))
-    located.sort(key=lambda item: item[0])
-    for s, i, y_at in located:
-        T = t_old + s
-        if y_at is None:
-            y_at = state(s) if s < h else y_new
-        spec = specs[i]
-        t_events[i].append(T)
-        y_events[i].append(np.array(y_at, dtype=float))
-        spec.count += 1
-        if spec.max_count is not None and spec.count >= spec.max_count:
-            return T, y_at
-    return None
+    located = locate_in_step(hits, g_old, g_at, h, t_old)
+    found = record_events(located, specs, at, t_events, y_events)
+    return None if found is None else (found[1], found[2])
 
 
 #: an explicit run warns when the first step's error is damped by less than this over the grid

@@ -108,11 +108,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq
 from scipy.special import gamma as _gamma
 
 from .caputo_memory import CaputoMemory
-from .events import normalize_events
+from .events import find_crossings, locate_in_step, normalize_events
 from .newton import NewtonStats, solve_implicit_stage
 from .problem import validate_orders
 from .step_control import (
@@ -769,73 +768,43 @@ class CaputoStepper:
             return StepReport(self.t, 0.0, status=-1, message=self.message, nfev=self.nfev - nfev0)
         fired = np.empty(0, dtype=int)
         if events is not None:
-            g0 = np.atleast_1d(np.asarray(events(self.t, self._z), dtype=float))
-            g1 = np.atleast_1d(np.asarray(events(att.t, att.y), dtype=float))
-            if g0.shape != g1.shape:
-                raise ValueError("events(t, y) must return an array of one fixed length during a step")
-            d = np.broadcast_to(np.sign(np.asarray(direction, dtype=float)), g0.shape)
-            cand = self._crossed(g0, g1, d)
-            if cand.size:
-                att, fired = self._locate(h, events, g0, g1, d, cand, att)
+            att, fired = self._cut_at_event(events, direction, att)
         t_old = self.t
         self._commit(att)
         status = 1 if fired.size else 0
         return StepReport(att.t, att.t - t_old, fired=fired, status=status, nsteps=1, nfev=self.nfev - nfev0)
 
-    @staticmethod
-    def _crossed(g0, g1, d) -> np.ndarray:
-        up = (g0 < 0) & (g1 >= 0)
-        down = (g0 > 0) & (g1 <= 0)
-        ok = (up & (d >= 0)) | (down & (d <= 0))
-        return np.flatnonzero(ok)
+    def _cut_at_event(self, events, direction, att: StepAttempt) -> tuple[StepAttempt, np.ndarray]:
+        """The attempt cut at the earliest event root in it (just past it) and the events that
+        fired there; ``att`` itself and no events when none crosses. Detection and location are
+        :func:`.events.find_crossings` and :func:`.events.locate_in_step` (``cut=True``) over
+        attempts re-taken shorter."""
+        g0 = np.atleast_1d(np.asarray(events(self.t, self._z), dtype=float))
+        g1 = np.atleast_1d(np.asarray(events(att.t, att.y), dtype=float))
+        if g0.shape != g1.shape:
+            raise ValueError("events(t, y) must return an array of one fixed length during a step")
+        d = np.broadcast_to(np.sign(np.asarray(direction, dtype=float)), g0.shape)
+        hits = find_crossings(d.tolist(), g0.tolist(), g1.tolist(), first_step=False)
+        if not hits:
+            return att, np.empty(0, dtype=int)
+        h = att.h
+        states = {h: att}
+        values = {h: g1}
 
-    def _locate(self, h, events, g0, g1, d, cand, att):
-        """Earliest root among the candidates; the step ends just past it."""
-        cache = {h: att}
-
-        def state(s):
-            if s not in cache:
+        def state(s: float) -> StepAttempt:
+            if s not in states:
                 with np.errstate(over="ignore", invalid="ignore"):
-                    cache[s] = self._propose(s)
-            return cache[s]
+                    states[s] = self._propose(s)
+            return states[s]
 
-        def g_at(s, i):
-            a = state(s)
-            return float(np.atleast_1d(events(a.t, a.y))[i])
+        def g_at(s: float, i: int) -> float:
+            if s not in values:
+                a = state(s)
+                values[s] = np.atleast_1d(np.asarray(events(a.t, a.y), dtype=float))
+            return float(values[s][i])
 
-        s_hi = h  # the earliest known point where some candidate has crossed
-        # order the candidates by the linear-interpolation estimate, earliest first
-        est = g0[cand] / (g0[cand] - g1[cand]) * h
-        for i in cand[np.argsort(est)]:
-            gi_hi = g_at(s_hi, i) if s_hi < h else g1[i]
-            crossed = (g0[i] < 0 and gi_hi >= 0) or (g0[i] > 0 and gi_hi <= 0)
-            if not crossed:
-                continue  # its root lies after s_hi
-            if gi_hi == 0.0:
-                s_root = s_hi
-            else:
-                tol = 4 * np.finfo(float).eps * max(h, abs(self.t))
-                s_root = brentq(
-                    lambda s, i=i: g_at(s, i) if s > 0 else g0[i],
-                    0.0,
-                    s_hi,
-                    xtol=tol,
-                    rtol=4 * np.finfo(float).eps,
-                    maxiter=200,
-                )
-                # end just past the root: move right until the sign has changed
-                step_right = tol
-                while s_root < s_hi:
-                    v = g_at(s_root, i)
-                    if (g0[i] < 0 and v >= 0) or (g0[i] > 0 and v <= 0):
-                        break
-                    s_root = min(s_hi, s_root + step_right)
-                    step_right *= 2
-            s_hi = s_root
-        end = state(s_hi)
-        g_end = np.atleast_1d(np.asarray(events(end.t, end.y), dtype=float))
-        fired = cand[self._crossed(g0[cand], g_end[cand], d[cand]).astype(int)]
-        return end, fired
+        located = locate_in_step(hits, g0.tolist(), g_at, h, self.t, cut=True)
+        return state(located[0][0]), np.array([i for _, i in located], dtype=int)
 
     # ------------------------------------------------------------ adaptive stepping ---
     def advance(
@@ -1030,17 +999,10 @@ class CaputoStepper:
         h_prop = h  # the step the controller asked for (before landing on t_limit)
         fired = np.empty(0, dtype=int)
         if events is not None:
-            g0 = np.atleast_1d(np.asarray(events(self.t, self._z), dtype=float))
-            g1 = np.atleast_1d(np.asarray(events(att.t, att.y), dtype=float))
-            if g0.shape != g1.shape:
-                raise ValueError("events(t, y) must return an array of one fixed length during a step")
-            d = np.broadcast_to(np.sign(np.asarray(direction, dtype=float)), g0.shape)
-            cand = self._crossed(g0, g1, d)
-            if cand.size:
-                full = att
-                att, fired = self._locate(att.h, events, g0, g1, d, cand, att)
-                if att is not full:  # the shortened step's error, for the controller
-                    err = error_norm(att.error, self._z, att.y, rtol, atol) if att.finite else err
+            full = att
+            att, fired = self._cut_at_event(events, direction, att)
+            if att is not full:  # the shortened step's error, for the controller
+                err = error_norm(att.error, self._z, att.y, rtol, atol) if att.finite else err
         h_used = att.h
         self._commit(att)
         h_next = self._ctrl.accept(h_used, err)
