@@ -12,7 +12,7 @@ from conftest import ml_ref
 from scipy.special import gamma
 
 from fode import CaputoStepper
-from fode.solvers.soe import soe_nodes, soe_weights
+from fode.solvers.history.soe import soe_nodes, soe_weights
 
 
 # ------------------------------------------------------------------ the kernel ---

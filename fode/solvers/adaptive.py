@@ -156,10 +156,10 @@ import numpy.typing as npt
 from scipy.special import gamma
 
 from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
+from .history.soe import SOEKernel, absorb_factors, soe_nodes, soe_weights
 from .newton import NewtonStats, numerical_jacobian, solve_implicit_stage
 from .problem import CaputoProblem, check_fun_output
 from .result import FodeResult
-from .soe import SOEKernel, absorb_factors, soe_nodes, soe_weights
 from .step_control import (
     PIController,
     error_norm,

@@ -9,7 +9,7 @@ All three discretise the Volterra form ``y(t) = T(t) + I^a f(t)`` (see :mod:`.we
 * ``pi-trap``  implicit trapezoid rule solved by Newton's method (Garrappa 2010), for stiff
                problems; same order as ``pece``.
 
-History sums use :class:`.history.OnlineConvolution` (``O(N log^2 N)``); a scheme runs its
+History sums use :class:`.history.fft.OnlineConvolution` (``O(N log^2 N)``); a scheme runs its
 steps in :meth:`UniformScheme.advance` (PECE on one component has a Python-float fast path).
 Each scheme also re-takes its last step with a shortened length (``retake``), with the weights
 of that exact non-uniform step, which is how events are located; the history far from the
@@ -26,7 +26,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.special import gamma
 
-from .history import OnlineConvolution
+from .history.fft import OnlineConvolution
 from .newton import NewtonStats, solve_implicit_stage
 from .problem import CaputoProblem, check_fun_output
 from .weights import pi_weights_at, rectangle_weights, trapezoid_first_correction, trapezoid_weights
@@ -76,7 +76,7 @@ class UniformScheme:
     On the grid :math:`t_n = t_0 + n h` each scheme discretises the Volterra form
     :math:`y(t) = T(t) + I^\alpha f(t)`, :math:`T` the initial-condition polynomial, with the
     convolution weights of :mod:`.weights` times :math:`h^\alpha`; the history sums
-    :math:`\sum_j K_{n-j} f_j` come from one :class:`.history.OnlineConvolution` holding the
+    :math:`\sum_j K_{n-j} f_j` come from one :class:`.history.fft.OnlineConvolution` holding the
     kernels ``kernels_needed`` (with :math:`T(t_n)` folded into every row).
 
     Parameters
@@ -591,7 +591,7 @@ class PECE(UniformScheme):
         Per step: read the complete history row ``(rect, trap)`` of step ``n``, add the pending
         terms of the current group, predict, correct, evaluate. The stored values ``f_j`` of a
         group are folded into the later rows of their block at the group's end; a finished
-        block goes to the level sums of :class:`.history.OnlineConvolution`. The arithmetic is
+        block goes to the level sums of :class:`.history.fft.OnlineConvolution`. The arithmetic is
         that of :meth:`step`/``push`` summed in another order (equal to rounding).
         """
         if self.alpha.size != 1:

@@ -27,7 +27,7 @@ on the new interval, the corrector linear through ``f_n`` and ``f(T, y^P)``:
 with ``K`` the known part (initial value and all past intervals) and ``c_L``, ``c_R`` the
 kernel's moments against the two hat functions of ``[t_n, T]``; order-1 components reduce to
 Heun's method (``K = y_n``, ``c_L = c_R = h/2``). The history is kept by
-:class:`.caputo_memory.CaputoMemory`: recent intervals exactly, older ones compressed by a sum of
+:class:`.history.memory.CaputoMemory`: recent intervals exactly, older ones compressed by a sum of
 exponentials (``history="soe"``, relative kernel error ``soe_tol``, cost per step independent of
 the memory length) or every interval summed directly (``history="direct"``, ``O(n)`` per step).
 
@@ -110,8 +110,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.special import gamma as _gamma
 
-from .caputo_memory import CaputoMemory
 from .events import find_crossings, locate_in_step, normalize_events
+from .history.memory import CaputoMemory
 from .newton import NewtonStats, solve_implicit_stage
 from .problem import validate_orders
 from .step_control import (
@@ -226,7 +226,7 @@ class CaputoStepper:
         (default 1e-10).
     min_lag : history closer than this to the current time is integrated exactly. Default
         ``None``: the split follows the steps (about one step is kept exact, whatever the first
-        step was; see :mod:`.caputo_memory`).
+        step was; see :mod:`.history.memory`).
     max_lag : longest memory the SOE must represent to ``soe_tol`` (default 1e3 time units;
         the range grows with the run up to it; longer memories stay accurate to about
         ``soe_tol * (lag / max_lag)``).

@@ -56,7 +56,7 @@ def soe_lattice_step(tol: float) -> float:
     Examples
     --------
     >>> import math
-    >>> from fode.solvers.soe import soe_lattice_step
+    >>> from fode.solvers.history.soe import soe_lattice_step
     >>> round(soe_lattice_step(1e-10), 12), round(math.pi ** 2 / (10 * math.log(10) + 4), 12)
     (0.365191254354, 0.365191254354)
     """
@@ -96,7 +96,7 @@ class SOEKernel:
 
     Examples
     --------
-    >>> from fode.solvers.soe import SOEKernel
+    >>> from fode.solvers.history.soe import SOEKernel
     >>> k = SOEKernel(1e-10, 0.5, -2, 1)
     >>> k.size, k.lam.round(6).tolist()
     (5, [0.0, 0.367879, 0.606531, 1.0, 1.648721])
@@ -146,7 +146,7 @@ class SOEKernel:
         Examples
         --------
         >>> import numpy as np
-        >>> from fode.solvers.soe import soe_nodes
+        >>> from fode.solvers.history.soe import soe_nodes
         >>> k = soe_nodes(1e-3, 10.0)
         >>> wide = k.covering(min_lag=1e-4)
         >>> wide.size > k.size, wide.min_lag <= 1e-4, np.array_equal(wide.lam[:k.size], k.lam)
@@ -196,7 +196,7 @@ def soe_nodes(min_lag: float, max_lag: float, tol: float = 1e-10) -> SOEKernel:
 
     >>> import math
     >>> import numpy as np
-    >>> from fode.solvers.soe import soe_nodes, soe_weights
+    >>> from fode.solvers.history.soe import soe_nodes, soe_weights
     >>> k = soe_nodes(1e-3, 10.0, tol=1e-10)
     >>> k.min_lag <= 1e-3, k.max_lag >= 10.0
     (True, True)
@@ -241,7 +241,7 @@ def soe_weights(kernel: SOEKernel, alpha: float) -> np.ndarray:
     --------
     See :func:`soe_nodes` for the accuracy; the weights are positive:
 
-    >>> from fode.solvers.soe import soe_nodes, soe_weights
+    >>> from fode.solvers.history.soe import soe_nodes, soe_weights
     >>> w = soe_weights(soe_nodes(0.01, 1.0), 0.5)
     >>> bool(w.min() > 0), w.shape == (soe_nodes(0.01, 1.0).size,)
     (True, True)
@@ -284,7 +284,7 @@ def phi_moments(lam: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     >>> import math
     >>> import numpy as np
     >>> from scipy.integrate import quad
-    >>> from fode.solvers.soe import phi_moments
+    >>> from fode.solvers.history.soe import phi_moments
     >>> A0, A1 = phi_moments(np.array([0.0, 2.0]), 0.5)
     >>> A0.round(12).tolist(), A1.round(12).tolist()
     ([0.25, 0.132120558829], [0.25, 0.183939720586])
@@ -318,7 +318,7 @@ def absorb_factors(lam: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, n
     Examples
     --------
     >>> import numpy as np
-    >>> from fode.solvers.soe import absorb_factors, phi_moments
+    >>> from fode.solvers.history.soe import absorb_factors, phi_moments
     >>> lam = np.array([0.0, 1e-4, 0.5, 2.0, 40.0])
     >>> E, A0, A1 = absorb_factors(lam, 0.5)
     >>> B0, B1 = phi_moments(lam, 0.5)

@@ -57,8 +57,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..weights import interval_moments
 from .soe import SOEKernel, phi_moments, soe_nodes, soe_weights
-from .weights import interval_moments
 
 __all__ = ["CaputoMemory"]
 
@@ -128,7 +128,7 @@ class CaputoMemory:
 
     >>> import math
     >>> import numpy as np
-    >>> from fode.solvers.caputo_memory import CaputoMemory
+    >>> from fode.solvers.history.memory import CaputoMemory
     >>> mem = CaputoMemory("soe", 1e-10, None, 100.0)
     >>> mem.add_columns(np.array([2.0, 0.0]), np.array([0.5, 0.8]))
     >>> mem.start(np.array([1.0, 1.0]))

@@ -55,7 +55,7 @@ class OnlineConvolution:
     Two random kernels against the direct sums (the FFT levels start at ``block = 4``):
 
     >>> import numpy as np
-    >>> from fode.solvers.history import OnlineConvolution
+    >>> from fode.solvers.history.fft import OnlineConvolution
     >>> rng = np.random.default_rng(0)
     >>> N = 100
     >>> K, f = rng.random((2, N + 1, 1)), rng.random((N + 1, 1))
