@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import signal
 import threading
 import time
@@ -68,7 +69,7 @@ from fode.contact.laws import ContactLaw, Fractional, KuwabaraKono, LinearSpring
 from fode.scenes.contacts import RELEASE_EPS, ActiveContacts, Geometry, elastic_energy
 from fode.scenes.model import TOUCH_TOL, Scene
 from fode.scenes.neighbours import particle_pairs, plate_pairs
-from fode.scenes.recording import Recorder
+from fode.scenes.recording import Recorder, TrajectoryWriter, streaming
 from fode.scenes.results import (
     STATUS_END,
     STATUS_FAILED,
@@ -325,6 +326,7 @@ class SceneEngine:
         stop_when=None,
         rtol: float | None = None,
         atol: float | None = None,
+        trajectory: TrajectoryWriter | None = None,
     ) -> None:
         from fode.solvers.stepper import CaputoStepper
 
@@ -345,7 +347,7 @@ class SceneEngine:
         self.C = ActiveContacts(geo)
         self.records: list[ContactInterval] = []
         self.events: list[SceneEvent] = []
-        self.recorder = Recorder(geo.m, self.grav)
+        self.recorder = Recorder(geo.m, self.grav, trajectory)
         #: a pair within this distance counts as touching (2 TOUCH_TOL r_max)
         self.touch = 2.0 * TOUCH_TOL * float(np.max(geo.r))
 
@@ -948,6 +950,7 @@ def simulate(
     rtol: float | None = None,
     atol: float | None = None,
     max_work: float | None = WORK_LIMIT,
+    trajectory_dir: str | os.PathLike | None = None,
 ) -> SceneResult:
     """Integrate ``scene`` from t = 0 to ``t_end`` with step ``h`` (default
     :func:`default_step`), every contact onset and release a located event.
@@ -963,6 +966,10 @@ def simulate(
     ``record_every``: keep every k-th step (and the first and the last): the stored states
     are ``1 + nsteps // record_every`` or one more; events are in the contact table
     (``contacts``, ``events``), not in the stored states.
+    ``trajectory_dir``: stream the kept states to this folder in chunks (see
+    :mod:`fode.scenes.recording`; :func:`fode.scenes.recording.read_trajectory` reads them
+    back); the result then keeps ``t`` and the energies of every kept state but ``x``, ``v``
+    of the last one only (shape (1, n, dim)), and ``extra["trajectory_dir"]`` names the folder.
     ``stop_when_separated``: stop (status 1) once no contact is active, gravity is zero and
     every pair of particles (and every particle and plate) moves apart, so that no contact
     can ever happen again (free motion on straight lines). ``history``/``soe_tol`` go to the
@@ -1002,6 +1009,12 @@ def simulate(
         max_work=max_work,
         max_steps=max_steps,
     )
+    writer = None
+    if trajectory_dir is not None:
+        from fode.scenes.summary import body_label
+
+        names = [body_label(scene, p) for p in range(scene.n_particles)]
+        writer = TrajectoryWriter(trajectory_dir, scene.n_particles, scene.dim, names=names)
     start_clock = time.perf_counter()
     engine = SceneEngine(
         scene,
@@ -1015,10 +1028,14 @@ def simulate(
         stop_when=stop_when,
         rtol=run["rtol"],
         atol=run["atol"],
+        trajectory=writer,
     )
-    with _InterruptFlag() as interrupt:  # (a signal while the result is built is kept too)
+    with _InterruptFlag() as interrupt, streaming(writer):  # (a signal while the result is built is kept too)
         status, message = engine.run(run["t_end"], progress, interrupt)
         res = engine.result(status, message, time.perf_counter() - start_clock)
+    if writer is not None:
+        writer.finish(res.status, res.message)
+        res.extra["trajectory_dir"] = str(writer.folder)
     if interrupt.requested and status != STATUS_INTERRUPTED:
         res.message += f"; {interrupt.names()} arrived as the run ended (the result is complete)"
     return res

@@ -1,0 +1,116 @@
+"""Streamed trajectories (``simulate(..., trajectory_dir=PATH)``, :mod:`fode.scenes.recording`):
+the chunks on disk hold exactly the states an in-memory run keeps, the manifest says complete
+only for a run that ended as asked, and the recorder holds at most one chunk."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import fode.scenes.recording as recording
+from fode.outputs import check_manifest
+from fode.scenes import simulate
+from fode.scenes.recording import Recorder, TrajectoryWriter, iter_trajectory, read_trajectory
+from tests.test_scene_recording import T_END, _scene
+
+N_BEADS = 30  # the beads of _scene(), 1-D
+ROW_BYTES = 2 * N_BEADS * 1 * 8  # x and v of one kept state
+
+
+@pytest.fixture
+def small_chunks(monkeypatch):
+    """Chunks of 40 kept states, so that a 3 ms run writes several."""
+    monkeypatch.setattr(recording, "CHUNK_BYTES", 40 * ROW_BYTES)
+
+
+def test_streamed_trajectory_equals_the_in_memory_one(tmp_path, small_chunks):
+    full = simulate(_scene(), T_END, record_every=7)
+    res = simulate(_scene(), T_END, record_every=7, trajectory_dir=tmp_path / "traj")
+    assert res.status == 0 and res.extra["trajectory_dir"] == str(tmp_path / "traj")
+    # the result keeps the ledger of every kept state and the last state only
+    assert np.array_equal(res.t, full.t) and res.x.shape == (1, N_BEADS, 1)
+    assert np.array_equal(res.x[0], full.x[-1]) and np.array_equal(res.v[0], full.v[-1])
+    assert all(np.array_equal(res.energies[k], full.energies[k]) for k in full.energies)
+    tr = read_trajectory(tmp_path / "traj")
+    assert tr.complete and tr.status == "complete" and "reached t_end" in tr.reason
+    assert np.array_equal(tr.t, full.t)
+    assert np.array_equal(tr.x, full.x) and np.array_equal(tr.v, full.v)
+    assert all(np.array_equal(tr.energies[k], full.energies[k]) for k in full.energies)
+    # several chunks of at most 40 rows, listed in order by the index
+    index = json.loads((tmp_path / "traj" / "trajectory.json").read_text())
+    rows = [c["rows"] for c in index["chunks"]]
+    assert len(rows) == -(-len(full.t) // 40) >= 4 and max(rows) == 40 and sum(rows) == len(full.t)
+    assert [c["t_first"] for c in index["chunks"]] == sorted(c["t_first"] for c in index["chunks"])
+    chunks = list(iter_trajectory(tmp_path / "traj"))
+    assert [c["t"].size for c in chunks] == rows
+    # the manifest lists every chunk and the index, with sizes and hashes that check
+    check = check_manifest(tmp_path / "traj" / "trajectory.manifest.json")
+    assert check.complete and len(check.files) == len(rows) + 1
+
+
+def test_a_failed_run_leaves_a_partial_stream_that_reads_only_when_asked(tmp_path, small_chunks):
+    res = simulate(
+        _scene(), T_END, record_every=1, max_steps=300, max_work=None, trajectory_dir=tmp_path / "traj"
+    )
+    assert res.status == -1 and "max_steps" in res.message
+    with pytest.raises(ValueError, match="not complete.*allow_partial=True"):
+        read_trajectory(tmp_path / "traj")
+    tr = read_trajectory(tmp_path / "traj", allow_partial=True)
+    assert not tr.complete and tr.status == "failed" and "max_steps" in tr.reason
+    assert len(tr.t) == len(res.t) == 301 and np.array_equal(tr.x[-1], res.x[0])
+
+
+def test_an_exception_during_the_run_marks_the_stream_failed(tmp_path, small_chunks):
+    def boom(t, x, v, n_active):
+        if t > 1e-3:
+            raise RuntimeError("stop here")
+
+    with pytest.raises(RuntimeError, match="stop here"):
+        simulate(_scene(), T_END, stop_when=boom, trajectory_dir=tmp_path / "traj")
+    check = check_manifest(tmp_path / "traj" / "trajectory.manifest.json")
+    assert not check.complete and check.status == "failed" and "stop here" in check.reason
+    tr = read_trajectory(tmp_path / "traj", allow_partial=True)
+    # whole chunks written before the exception, none cut: a multiple of 40 rows, t <= 1e-3 (+ one step)
+    assert len(tr.t) > 0 and len(tr.t) % 40 == 0 and tr.t[-1] <= 1e-3 + 1e-5
+
+
+def test_a_new_stream_replaces_an_earlier_one_in_the_same_folder(tmp_path, small_chunks):
+    simulate(_scene(), T_END, record_every=1, trajectory_dir=tmp_path / "traj")
+    many = len(list((tmp_path / "traj").glob("states_*.npz")))
+    simulate(_scene(), T_END / 3, record_every=1, trajectory_dir=tmp_path / "traj")
+    few = len(list((tmp_path / "traj").glob("states_*.npz")))
+    assert few < many
+    tr = read_trajectory(tmp_path / "traj")
+    assert tr.complete and tr.t[-1] == pytest.approx(T_END / 3, rel=1e-12)
+
+
+def test_the_recorder_holds_at_most_one_chunk(tmp_path):
+    class NoContacts:
+        n = 0
+
+    n, d, chunk_rows = 5, 3, 8
+    writer = TrajectoryWriter(tmp_path / "traj", n, d, chunk_bytes=chunk_rows * 2 * n * d * 8)
+    rec = Recorder(np.ones(n), np.array([0.0, 0.0, -9.81]), writer)
+    x = np.zeros((n, d))
+    held = []
+    for k in range(100):
+        x[:, 2] = k  # height k: gravity energy 9.81 k per bead
+        rec.record(0.1 * k, x, np.full((n, d), float(k)), np.zeros(0), np.zeros(0), NoContacts())
+        held.append(len(rec.states))
+    assert max(held) == chunk_rows - 1  # a full chunk goes to disk at once
+    t, xs, _, E = rec.arrays()
+    writer.finish(0, "done")
+    assert xs.shape == (1, n, d) and np.allclose(E["gravity"], 9.81 * n * np.arange(100))
+    tr = read_trajectory(tmp_path / "traj")
+    assert np.array_equal(tr.t, t) and np.array_equal(tr.x[:, 0, 2], np.arange(100.0))
+    assert np.allclose(tr.energies["kinetic"], 0.5 * n * d * np.arange(100.0) ** 2)
+
+
+def test_bad_trajectory_dir_is_refused(tmp_path):
+    (tmp_path / "file").write_text("")
+    with pytest.raises(ValueError, match="trajectory_dir"):
+        simulate(_scene(), T_END, trajectory_dir=tmp_path / "file")
+    with pytest.raises(ValueError, match="no streamed trajectory"):
+        read_trajectory(tmp_path)
