@@ -1,5 +1,5 @@
 """A fractional contact's memory is freed at its release: the stepper's memory
-(:class:`fode.solvers.caputo_memory.CaputoMemory`, read here through ``stepper._mem``, the one
+(:class:`fode.solvers.history.memory.CaputoMemory`, read here through ``stepper._mem``, the one
 private object these tests inspect) holds one column per active fractional contact and none
 once every contact has ended, so its size does not grow with the number of contacts a run
 has had."""
