@@ -45,6 +45,7 @@ import scipy.linalg
 import scipy.signal
 
 from . import starting_weights as _sw
+from .kernels import compiled_rhs, flmm_scalar_advance
 from .newton import numerical_jacobian
 from .pi_methods import PITrapezoid, _per_component
 from .starting_weights import MAX_INVERSE_NORM, exponent_set, flmm_order
@@ -256,6 +257,13 @@ class FLMMTrapezoid(PITrapezoid):
         self.stats.nfev += nfev
         self._eta = 1.0
         return y, f, False
+
+    def advance(self, k, stop, Y, times, monitor=None):
+        one = monitor is None and self.jac is None and self.alpha.size == 1
+        fast = compiled_rhs(self.prob.fun) if one else None  # a numba fun (fast extra)
+        if fast is None:
+            return super().advance(k, stop, Y, times, monitor)
+        return flmm_scalar_advance(self, fast, k, stop, Y, times, super().advance)
 
     def step(self, n, t, y_prev):
         if n <= self.s:

@@ -1,0 +1,210 @@
+r"""Compiled time loop of one-component ``flmm-trap`` / ``flmm-bdf2`` on a uniform grid (the
+``fast`` extra).
+
+The steps after the starting block of :class:`fode.solvers.flmm.FLMMTrapezoid`: the simplified
+Newton iteration of ``FLMMTrapezoid._newton`` on ``y = base + h^a omega_0 f(t, y)`` with the
+kept factor ``1 - h^a omega_0 J`` (refreshed by the forward-difference Jacobian of
+:func:`fode.solvers.newton.numerical_jacobian` when the iteration stops contracting), then
+``f_n`` folded into the later rows of its block of the online convolution. At each block end
+a small level is added by direct sums inside the loop (:mod:`.levels`), a larger one by FFT
+in Python (``close_block``). A step the kernel cannot finish
+(Newton fails, a non-finite value, a wrong shape from ``fun``) is handed back to the Python
+path from the state before it, which takes it again and stops with its own status and message.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .jit import Kernel
+from .levels import DIRECT_MAX, level_direct, level_direct_kernel
+from .pece import _rhs_type
+
+__all__ = ["flmm_scalar_steps", "flmm_scalar_advance"]
+
+DONE, BLOCK_END, HAND_BACK = 0, 1, 2
+
+_SQRT_EPS = math.sqrt(np.finfo(float).eps)
+
+
+def _flmm_scalar_steps(
+    fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, direct_max, tol, scale, sqrt_eps, state
+):  # fmt: skip
+    """Steps ``n .. stop-1`` until a block ends; returns ``(code, n)``. ``state`` carries
+    ``[factor (NaN: none yet), eta, nfev, njev]``; on ``HAND_BACK`` it holds the values from
+    before step ``n``."""
+    lu = state[0]
+    eta_prev = state[1]
+    nfev = 0
+    njev = 0
+    code = DONE
+    x = np.empty(1)  # the argument of fun, refilled for every call (fun's value is read at once)
+    while n < stop:
+        lu_start, eta_start, nfev_start, njev_start = lu, eta_prev, nfev, njev
+        t = t0 + h * n if n != N else t_end
+        base = H[n]
+        y = Y[n - 1]
+        x[0] = y
+        v = fun(t, x)
+        if v.shape[0] != 1:
+            code = HAND_BACK
+            break
+        f = v[0]
+        nfev += 1
+        bad = False
+        if lu != lu:  # no factor yet: the forward-difference Jacobian at the first value
+            floor = 1e-6 * max(abs(y), scale)
+            if floor == 0.0:
+                floor = 1.0
+            delta = sqrt_eps * max(abs(y), floor)
+            x[0] = y + delta
+            v = fun(t, x)
+            if v.shape[0] != 1:
+                bad = True
+            else:
+                lu = 1.0 - c0 * ((v[0] - f) / delta)
+                nfev += 1
+                njev += 1
+        eta = max(eta_prev, 1e-16) ** 0.8
+        last = 0.0
+        refreshed = False
+        ok = False
+        if not bad:
+            for _ in range(30):
+                d = -(y - base - c0 * f) / lu
+                y = y + d
+                size = abs(d)
+                ref = max(abs(y), scale, 1e-300)
+                x[0] = y
+                v = fun(t, x)
+                if v.shape[0] != 1:
+                    bad = True
+                    break
+                f = v[0]
+                nfev += 1
+                if not size < np.inf:
+                    break
+                if last > 0.0:
+                    theta = size / last
+                    if theta >= 0.5:  # not contracting: refresh the factor once
+                        if refreshed:
+                            break
+                        floor = 1e-6 * max(abs(y), scale)
+                        if floor == 0.0:
+                            floor = 1.0
+                        delta = sqrt_eps * max(abs(y), floor)
+                        x[0] = y + delta
+                        v = fun(t, x)
+                        if v.shape[0] != 1:
+                            bad = True
+                            break
+                        lu = 1.0 - c0 * ((v[0] - f) / delta)
+                        nfev += 1
+                        njev += 1
+                        refreshed = True
+                        last = 0.0
+                        eta = 1.0
+                        continue
+                    eta = theta / (1.0 - theta)
+                if eta * size <= tol * ref or size <= 1e-15 * ref:
+                    ok = True
+                    break
+                last = size
+        if bad or not ok or y - y != 0.0 or f - f != 0.0:
+            lu, eta_prev, nfev, njev = lu_start, eta_start, nfev_start, njev_start
+            code = HAND_BACK
+            break
+        eta_prev = eta
+        Y[n] = y
+        F[n] = f
+        end = min(n - n % block + block, N + 1)
+        for q in range(n + 1, end):
+            H[q] += K[q - n] * f
+        n += 1
+        if n % block == 0 and n < stop and not level_direct(n, H, K, F, 1, block, N, direct_max):
+            code = BLOCK_END  # an FFT level: Python adds it
+            break
+    state[0] = lu
+    state[1] = eta_prev
+    state[2] += nfev
+    state[3] += njev
+    return code, n
+
+
+flmm_scalar_steps = Kernel(
+    _flmm_scalar_steps,
+    lambda types: types.Tuple((types.int64, types.int64))(
+        _rhs_type(types),
+        types.int64,
+        types.int64,
+        types.float64[:],
+        types.float64[:],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64,
+        types.float64,
+        types.float64,
+        types.int64,
+        types.float64,
+        types.int64,
+        types.int64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64[::1],
+    ),
+    calls={"level_direct": level_direct_kernel},
+)
+
+
+def flmm_scalar_advance(
+    scheme: Any,
+    fun: Any,
+    k: int,
+    stop: int,
+    Y: np.ndarray,
+    times: np.ndarray,
+    python_advance: Callable[[int, int, np.ndarray, np.ndarray], tuple[int, int, str]],
+    *,
+    compiled: bool = True,
+) -> tuple[int, int, str]:
+    """``UniformScheme.advance`` (no monitor) of a one-component ``FLMMTrapezoid`` without ``jac``
+    by the kernel: the starting block (steps ``<= scheme.s``) and any step the kernel hands back
+    go to ``python_advance(k, stop, Y, times)`` (the scheme's Python loop); returns ``(last,
+    status, message)``. ``compiled=False`` runs the kernel's source as Python (the reference)."""
+    s = scheme.s
+    if k <= s:
+        last, status, message = python_advance(k, min(stop, s + 1), Y, times)
+        if status != 0 or last + 1 >= stop:
+            return last, status, message
+        k = last + 1
+    conv = scheme.conv
+    H = conv.H_rows.reshape(-1)
+    K = conv.K_rows.reshape(-1)
+    F = conv.F[:, 0]
+    N = scheme.N
+    t0, h, t_end = float(times[0]), float(scheme.h), float(times[-1])
+    lu = math.nan if scheme._lu is None else float(scheme._lu)
+    state = np.array([lu, float(scheme._eta), 0.0, 0.0])
+    run = flmm_scalar_steps if compiled else flmm_scalar_steps.py
+    c0 = float(scheme.c0[0])
+    n = k
+    while True:
+        code, n = run(
+            fun, n, stop, Y[:, 0], F, H, K, c0, t0, h, N, t_end, conv.block, DIRECT_MAX,
+            scheme.newton_tol, scheme.scale, _SQRT_EPS, state,
+        )  # fmt: skip
+        if code != BLOCK_END:
+            break
+        conv.close_block(n)
+    scheme.stats.nfev += int(state[2])
+    scheme.stats.njev += int(state[3])
+    scheme._lu = None if math.isnan(state[0]) else float(state[0])
+    scheme._eta = float(state[1])
+    # DONE: n == stop, and the Python loop over no step returns its own status and message;
+    # HAND_BACK: the Python loop takes step n again from the state before it
+    return python_advance(n, stop, Y, times)

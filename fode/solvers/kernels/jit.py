@@ -1,0 +1,139 @@
+"""One kernel source, two ways to run it: plain Python (the reference) or numba-compiled.
+
+:func:`compiled_rhs` decides whether a run may use the compiled kernels: numba is enabled (not
+switched off by ``FODE_NO_NUMBA``) and ``fun`` is a numba function that compiles for
+``float64[::1](float64, float64[::1])`` (a float64 array of the shape of ``y``).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import types
+from collections.abc import Callable
+from typing import Any
+
+__all__ = ["NO_NUMBA_VARIABLE", "Kernel", "compiled_rhs", "numba_enabled"]
+
+#: environment variable: set to anything but ``""`` or ``"0"`` to force the pure-numpy path
+NO_NUMBA_VARIABLE = "FODE_NO_NUMBA"
+
+#: signature of a compiled ``fun(t, y)``
+RHS_SIGNATURE = "float64[::1](float64, float64[::1])"
+
+
+def numba_enabled() -> bool:
+    """True when numba can be imported and ``FODE_NO_NUMBA`` does not switch it off."""
+    if os.environ.get(NO_NUMBA_VARIABLE, "") not in ("", "0"):
+        return False
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+# kept on the dispatcher: its _CompiledRhs, or False where it does not compile for RHS_SIGNATURE
+# (a failed compilation is not retried)
+_ATTRIBUTE = "_fode_compiled_rhs"
+
+
+def compiled_rhs(fun: Callable, n: int = 1) -> Any:
+    """The numba function behind ``fun`` (unwrapping ``__wrapped__``, e.g. the value check of
+    :func:`fode.solvers.problem.checked_rhs`) when the compiled kernels may run it, else ``None``.
+
+    ``None`` unless numba is already imported (fode never imports it for a plain ``fun``),
+    :func:`numba_enabled` holds, the function is a numba dispatcher and it compiles for
+    ``float64[::1](float64, float64[::1])``. ``n`` (the number of components) is checked by the
+    kernels at every evaluation; it is here for the callers' symmetry.
+    """
+    if "numba" not in sys.modules or not numba_enabled():
+        return None
+    from numba.core.dispatcher import Dispatcher
+    from numba.core.errors import NumbaError
+
+    # a numba dispatcher has a __wrapped__ of its own (its Python function): unwrap only others
+    inner = fun if isinstance(fun, Dispatcher) else getattr(fun, "__wrapped__", None)
+    if not isinstance(inner, Dispatcher):
+        return None
+    found = getattr(inner, _ATTRIBUTE, None)
+    if found is None:
+        try:
+            inner.compile(RHS_SIGNATURE)
+            found = _CompiledRhs(inner)
+        except (NumbaError, TypeError, ValueError):
+            found = False
+        setattr(inner, _ATTRIBUTE, found)
+    return found or None
+
+
+def _CompiledRhs(dispatcher: Any) -> Any:
+    """A numba ``fun`` compiled for ``RHS_SIGNATURE``, handed to the kernels by the address of its
+    compiled wrapper (numba's wrapper-address protocol: a kernel call then costs microseconds,
+    where passing the dispatcher itself makes numba look the function up at every call).
+    Calling it from Python calls the dispatcher (the reference kernels do)."""
+    from numba.core import types as nbtypes
+    from numba.experimental.function_type import WrapperAddressProtocol, _get_wrapper_address
+
+    class CompiledRhs(WrapperAddressProtocol):
+        def __init__(self, dispatcher: Any):
+            self.dispatcher = dispatcher
+            self._sig = nbtypes.float64[::1](nbtypes.float64, nbtypes.float64[::1])
+            self._address = _get_wrapper_address(dispatcher, self._sig)
+
+        def __wrapper_address__(self) -> int:
+            return self._address
+
+        def signature(self) -> Any:
+            return self._sig
+
+        def __call__(self, t: float, y: Any) -> Any:
+            return self.dispatcher(t, y)
+
+    return CompiledRhs(dispatcher)
+
+
+class Kernel:
+    """A kernel function written in the numba-compatible subset of Python.
+
+    ``kernel.py(...)`` runs the source as plain Python (the reference); ``kernel(...)`` runs it
+    compiled by ``numba.njit(signature, cache=True)``, built on the first call (the on-disk cache
+    makes later processes load it instead of compiling).
+
+    Parameters
+    ----------
+    py : callable
+        The source function.
+    signature : callable
+        ``signature(numba.types)`` returning the numba signature (built lazily: numba is
+        imported only when the compiled kernel is first wanted).
+    calls : dict, optional
+        Global names of ``py`` that are other kernels (plain functions in ``py``'s module):
+        the compiled version calls their compiled versions.
+    """
+
+    def __init__(self, py: Callable, signature: Callable[[Any], Any], calls: dict[str, Kernel] | None = None):
+        self.py = py
+        self._signature = signature
+        self._calls = calls or {}
+        self._compiled: Callable | None = None
+        self.__doc__ = py.__doc__
+        self.__name__ = py.__name__
+
+    def compiled(self) -> Callable:
+        """The numba-compiled function (compiled, or loaded from the cache, on first use)."""
+        if self._compiled is None:
+            import numba
+
+            source = self.py
+            if self._calls:  # the same code over globals in which the callees are compiled
+                scope = dict(source.__globals__)
+                scope.update({name: k.compiled() for name, k in self._calls.items()})
+                source = types.FunctionType(source.__code__, scope, source.__name__, source.__defaults__)
+                source.__qualname__ = self.py.__qualname__
+                source.__module__ = self.py.__module__
+            self._compiled = numba.njit(self._signature(numba.types), cache=True)(source)
+        return self._compiled
+
+    def __call__(self, *args: Any) -> Any:
+        return self.compiled()(*args)

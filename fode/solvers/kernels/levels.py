@@ -1,0 +1,55 @@
+"""Small levels of the online convolution, summed directly inside the compiled loops.
+
+:meth:`fode.solvers.history.fft.OnlineConvolution.close_block`: when step ``q`` ends a block, the
+block ``f[q-s:q]`` of the level that ``q`` completes (``s`` the largest ``block * 2^i``
+dividing ``q``) is added to ``H[q:q+m]``, ``m = min(s, N + 1 - q)``. The Python history adds
+it by FFT; a compiled loop adds a level of at most ``DIRECT_MAX`` products per kernel itself
+(about as fast as an FFT there, and no return to Python) and leaves the larger ones to
+``close_block``. Same sums, another order (equal to rounding).
+"""
+
+from __future__ import annotations
+
+from .jit import Kernel
+
+__all__ = ["DIRECT_MAX", "level_direct", "level_direct_kernel"]
+
+#: largest level (``s * m`` products per kernel) that a compiled loop sums directly (s <= 128
+#: with the default block of 64: the direct cost grows like s per step, an FFT's like log s)
+DIRECT_MAX = 1 << 14
+
+
+def level_direct(q, H, K, F, nk, block, N, direct_max):
+    """Add the level that ``q`` completes to the flattened history ``H`` (row ``i`` of kernel
+    ``c`` at ``nk * i + c``; ``K`` likewise) when it has at most ``direct_max`` products;
+    returns whether it did (``True`` also when ``q > N``: nothing to add)."""
+    if q > N:
+        return True
+    s = block
+    while (q // s) % 2 == 0:
+        s *= 2
+    stop = min(q + s, N + 1)
+    if s * (stop - q) > direct_max:
+        return False
+    for i in range(q, stop):
+        for c in range(nk):
+            acc = 0.0
+            for j in range(q - s, q):
+                acc += K[nk * (i - j) + c] * F[j]
+            H[nk * i + c] += acc
+    return True
+
+
+level_direct_kernel = Kernel(
+    level_direct,
+    lambda types: types.boolean(
+        types.int64,
+        types.float64[::1],
+        types.float64[::1],
+        types.float64[:],
+        types.int64,
+        types.int64,
+        types.int64,
+        types.int64,
+    ),
+)

@@ -1,0 +1,194 @@
+r"""Compiled time loop of one-component ``pece`` on a uniform grid (the ``fast`` extra).
+
+The same arithmetic as the Python fast path of :meth:`fode.solvers.pi_methods.PECE.advance`
+(Diethelm, Ford, Freed 2002: rectangle predictor, ``m`` trapezoid corrections), for a ``fun``
+compiled by numba: per step read the complete history row ``(rect, trap)`` of step ``n``,
+predict, correct, evaluate, and fold ``f_n`` into the later rows of its block of the online
+convolution (:class:`fode.solvers.history.fft.OnlineConvolution`: the direct part of the
+Hairer-Lubich-Schlichte splitting). At a block end the level that the block completes is
+added by direct sums inside the loop when it is small (:mod:`.levels`); for a larger one the
+loop returns to Python, which adds it by FFT (``close_block``) and calls the loop again. The growth test
+and the non-finite stop are those of ``PECE.advance``; sums are taken in another order (equal
+to rounding).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .jit import Kernel
+from .levels import DIRECT_MAX, level_direct, level_direct_kernel
+
+__all__ = ["pece_scalar_steps", "pece_scalar_advance"]
+
+# codes returned by the step kernels
+DONE, BLOCK_END, NONFINITE, UNSTABLE, BAD_OUTPUT = 0, 1, 2, 3, 4
+
+
+def _pece_scalar_steps(
+    fun, n, stop, Y, F, H, K, c0, mu, t0, h, N, t_end, b0, block, direct_max, growth, state
+):  # fmt: skip
+    """Steps ``n .. stop-1`` of one-component P(EC)^mu E until a block ends; returns
+    ``(code, n)``. ``H``, ``K``: the history and kernel rows flattened (row ``m`` is
+    ``[rect, trap]`` at ``2 m``, ``2 m + 1``); levels up to ``direct_max`` products are added
+    here (:func:`.levels.level_direct`); ``growth = (factor, steps)`` of the growth test;
+    ``state`` carries ``[|y_prev|, flagged, nfev, secant of step 1, A, y]`` between calls."""
+    ay_prev = state[0]
+    flagged = int(state[1])
+    nfev = 0
+    code = DONE
+    x = np.empty(1)  # the argument of fun, refilled for every call (fun's value is read at once)
+    y = 0.0
+    A = 0.0
+    while n < stop:
+        t = t0 + h * n if n != N else t_end
+        hr = H[2 * n]
+        ht = H[2 * n + 1]
+        x[0] = hr
+        v = fun(t, x)
+        if v.shape[0] != 1:
+            code = BAD_OUTPUT
+            y = hr
+            break
+        fp = v[0]
+        y = ht + c0 * fp
+        bad = False
+        for _ in range(mu - 1):
+            x[0] = y
+            v = fun(t, x)
+            if v.shape[0] != 1:
+                bad = True
+                break
+            y = ht + c0 * v[0]
+        if bad:
+            code = BAD_OUTPUT
+            break
+        nfev += mu
+        if y - y != 0.0:  # NaN or infinite
+            code = NONFINITE
+            break
+        x[0] = y
+        v = fun(t, x)
+        if v.shape[0] != 1:
+            code = BAD_OUTPUT
+            break
+        fv = v[0]
+        nfev += 1
+        ay = abs(y)
+        if n == 1:
+            state[3] = abs((fv - fp) / (y - hr)) if y != hr else 0.0
+        if ay > 2.0 * ay_prev:
+            J = (fv - fp) / (y - hr) if y != hr else 0.0
+            A = b0 * abs(J) * (c0 * abs(J)) ** mu
+            if b0 * J < 1.0 and A > growth[0]:
+                flagged += 1
+            else:
+                flagged = 0
+            if flagged == growth[1]:
+                code = UNSTABLE
+                break
+        else:
+            flagged = 0
+        ay_prev = ay
+        Y[n] = y
+        F[n] = fv
+        end = min(n - n % block + block, N + 1)
+        for q in range(n + 1, end):
+            H[2 * q] += K[2 * (q - n)] * fv
+            H[2 * q + 1] += K[2 * (q - n) + 1] * fv
+        n += 1
+        if n % block == 0 and n < stop and not level_direct(n, H, K, F, 2, block, N, direct_max):
+            code = BLOCK_END  # an FFT level: Python adds it
+            break
+    state[0] = ay_prev
+    state[1] = flagged
+    state[2] += nfev
+    state[4] = A
+    state[5] = y
+    return code, n
+
+
+def _rhs_type(types: Any) -> Any:
+    return types.FunctionType(types.float64[::1](types.float64, types.float64[::1]))
+
+
+pece_scalar_steps = Kernel(
+    _pece_scalar_steps,
+    lambda types: types.Tuple((types.int64, types.int64))(
+        _rhs_type(types),
+        types.int64,
+        types.int64,
+        types.float64[:],
+        types.float64[:],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64,
+        types.int64,
+        types.float64,
+        types.float64,
+        types.int64,
+        types.float64,
+        types.float64,
+        types.int64,
+        types.int64,
+        types.UniTuple(types.float64, 2),
+        types.float64[::1],
+    ),
+    calls={"level_direct": level_direct_kernel},
+)
+
+
+def pece_scalar_advance(
+    scheme: Any,
+    fun: Any,
+    k: int,
+    stop: int,
+    Y: np.ndarray,
+    times: np.ndarray,
+    done_message: str,
+    nonfinite_message: Callable[[float, int], str],
+    growth: tuple[float, int],
+    *,
+    compiled: bool = True,
+) -> tuple[int, int, str]:
+    """:meth:`PECE.advance <fode.solvers.pi_methods.PECE.advance>` (no monitor) by the kernel:
+    steps ``k .. stop-1`` of a one-component ``scheme`` into ``Y``; returns ``(last, status,
+    message)`` as that method does. ``fun`` is the numba function (:func:`.jit.compiled_rhs`);
+    ``compiled=False`` runs the kernel's source as Python (the reference)."""
+    conv = scheme.conv
+    H = conv.H_rows.reshape(-1)
+    K = conv.K_rows.reshape(-1)
+    F = conv.F[:, 0]
+    Yc = Y[:, 0]
+    N = scheme.N
+    t0, h, t_end = float(times[0]), float(scheme.h), float(times[-1])
+    c0 = float(scheme.c0[0])
+    b0 = float(scheme.hpow[0]) / math.gamma(float(scheme.alpha[0]) + 1.0)
+    state = np.array([abs(float(Yc[k - 1])), 0.0, 0.0, math.nan, 0.0, 0.0])
+    run = pece_scalar_steps if compiled else pece_scalar_steps.py
+    growth = (float(growth[0]), int(growth[1]))
+    n = k
+    while True:
+        code, n = run(
+            fun, n, stop, Yc, F, H, K, c0, scheme.mu, t0, h, N, t_end, b0, conv.block, DIRECT_MAX, growth, state
+        )  # fmt: skip
+        if code != BLOCK_END:
+            break
+        conv.close_block(n)
+    scheme.stats.nfev += int(state[2])
+    if not math.isnan(state[3]):
+        scheme.first_secant = (0.0, float(state[3]))
+    scheme._gs = n  # the history is complete: nothing pending to fold (PECE.sync)
+    t = t0 + h * n if n != N else t_end
+    if code == DONE:
+        return stop - 1, 0, done_message
+    if code == NONFINITE:
+        return n - 1, -1, nonfinite_message(t, n)
+    if code == UNSTABLE:
+        return scheme._unstable_stop(n, t, np.array([state[5]]), Y, float(state[4]))
+    scheme.prob.fun(t, np.array([state[5]]))  # BAD_OUTPUT: the checked fun raises the ValueError
+    raise RuntimeError(f"fun returned an array of the wrong shape at t = {t:.10g}")  # pragma: no cover
