@@ -2,7 +2,7 @@
 
 A :class:`SimulationSettings` holds what a scene file says about its run (``t_end``, ``h``,
 ``steps_per_contact``, ``record_every``, ``method``, ``rtol``, ``atol``,
-``stop_when_separated``; ``None`` where the file says nothing). :func:`fode.scenes.read_scene`
+``stop_when_separated``, ``events``; ``None`` where the file says nothing). :func:`fode.scenes.read_scene`
 puts it on the scene (``scene.settings``) and :func:`fode.scenes.simulate` uses it wherever an
 argument is not given, so ``simulate(read_scene(f))`` and ``fode run f`` take the same steps.
 
@@ -29,6 +29,7 @@ __all__ = [
     "DEFAULTS",
     "MAX_STEPS_PER_CONTACT",
     "check_setting",
+    "EVENT_MODES",
 ]
 
 #: the largest ``steps_per_contact`` accepted (a million steps per binary contact time)
@@ -40,7 +41,14 @@ DEFAULTS: dict[str, Any] = {
     "record_every": 1,
     "method": "pece",
     "stop_when_separated": False,
+    "events": "auto",
 }
+
+#: how contact events are located (:func:`fode.scenes.simulate`): ``"global"`` cuts and
+#: re-takes the whole system's step at each onset and release, ``"local"`` corrects the pair
+#: that has the event only (:mod:`fode.scenes.local_events`), ``"auto"`` picks local for
+#: fixed-step scenes of more than ``LOCAL_EVENTS_FROM`` particles that it can run
+EVENT_MODES = ("auto", "global", "local")
 
 #: key -> what it allows (the text of the error message)
 SETTING_RULES: dict[str, str] = {
@@ -52,6 +60,7 @@ SETTING_RULES: dict[str, str] = {
     "rtol": f"0 or a number in [{RTOL_MIN:g}, {RTOL_MAX:g}) (fode.solvers.tolerances)",
     "atol": "a finite number >= 0 (fode.solvers.tolerances)",
     "stop_when_separated": "a boolean (true or false)",
+    "events": "one of 'auto', 'global', 'local' (how contact events are located)",
 }
 
 
@@ -98,6 +107,8 @@ def check_setting(key: str, value: Any, where: str = "[simulation]") -> Any:
         value = int(value) if ok else value
     elif key == "method":
         ok = isinstance(value, str) and value in METHODS
+    elif key == "events":
+        ok = isinstance(value, str) and value in EVENT_MODES
     elif key == "stop_when_separated":
         ok = isinstance(value, bool) or type(value).__name__ == "bool_"
         value = bool(value) if ok else value
@@ -118,6 +129,7 @@ class SimulationSettings:
     rtol: float | None = None
     atol: float | None = None
     stop_when_separated: bool | None = None
+    events: str | None = None
 
     @classmethod
     def from_table(cls, table: Any, where: str = "[simulation]") -> SimulationSettings:

@@ -901,6 +901,25 @@ class SceneEngine:
         )
 
 
+#: ``events="auto"`` takes local events from this many particles on (fewer: the exact global
+#: re-take, whose cost is small there)
+LOCAL_EVENTS_FROM = 64
+
+
+def event_mode(scene: Scene, run: dict[str, Any]) -> str:
+    """``"local"`` or ``"global"`` for a run's settings (``run["events"]``, see :func:`simulate`);
+    a ValueError when ``"local"`` is asked for a run it cannot take."""
+    from fode.scenes.local_events import local_events_unsupported
+
+    mode = run.get("events", "auto")
+    why = local_events_unsupported(scene, run["method"], run["rtol"])
+    if mode == "local" and why:
+        raise ValueError(why)
+    if mode == "auto":
+        return "local" if why is None and scene.n_particles > LOCAL_EVENTS_FROM else "global"
+    return mode
+
+
 def plan_run(
     scene: Scene,
     t_end: float | None = None,
@@ -930,6 +949,7 @@ def plan_run(
         check_step_stability(scene, run["h"])
     estimate = estimate_work(scene, run["t_end"], run["h"], run["steps_per_contact"])
     check_work(estimate, max_work, max_steps if run["rtol"] is None else None)
+    event_mode(scene, run)  # (a local-events request it cannot take is refused here)
     return run, estimate
 
 
@@ -951,6 +971,7 @@ def simulate(
     atol: float | None = None,
     max_work: float | None = WORK_LIMIT,
     trajectory_dir: str | os.PathLike | None = None,
+    events: str | None = None,
 ) -> SceneResult:
     """Integrate ``scene`` from t = 0 to ``t_end`` with step ``h`` (default
     :func:`default_step`), every contact onset and release a located event.
@@ -987,7 +1008,13 @@ def simulate(
     :class:`~fode.scenes.work_estimate.WorkLimitError` with the estimate); ``None`` allows
     any. Ctrl-C or SIGTERM (in the main thread; a first or a second one) stops after the
     current step and returns the partial result with status 2, its message naming the
-    signals; a third raises ``KeyboardInterrupt``. Returns a :class:`SceneResult`.
+    signals; a third raises ``KeyboardInterrupt``. ``events``: ``"global"`` locates each
+    onset and release by cutting the whole system's step there and re-taking it (exact, cost
+    growing with the events of all pairs), ``"local"`` takes fixed steps of ``h`` and corrects
+    only the pair that has the event, from its own gap over the step
+    (:mod:`fode.scenes.local_events`; fixed steps, ``method="pece"``, ``release="overlap"``),
+    ``"auto"`` (default) local for such scenes of more than :data:`LOCAL_EVENTS_FROM`
+    particles, else global. Returns a :class:`SceneResult`.
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a fode.scenes.Scene, got {type(scene).__name__}")
@@ -1008,6 +1035,7 @@ def simulate(
         atol=atol,
         max_work=max_work,
         max_steps=max_steps,
+        events=events,
     )
     writer = None
     if trajectory_dir is not None:
@@ -1016,20 +1044,37 @@ def simulate(
         names = [body_label(scene, p) for p in range(scene.n_particles)]
         writer = TrajectoryWriter(trajectory_dir, scene.n_particles, scene.dim, names=names)
     start_clock = time.perf_counter()
-    engine = SceneEngine(
-        scene,
-        estimate.h,
-        method=run["method"],
-        history=history,
-        soe_tol=soe_tol,
-        record_every=run["record_every"],
-        stop_when_separated=run["stop_when_separated"],
-        max_steps=max_steps,
-        stop_when=stop_when,
-        rtol=run["rtol"],
-        atol=run["atol"],
-        trajectory=writer,
-    )
+    mode = event_mode(scene, run)
+    engine: Any
+    if mode == "local":
+        from fode.scenes.local_events import LocalEventEngine
+
+        engine = LocalEventEngine(
+            scene,
+            estimate.h,
+            history=history,
+            soe_tol=soe_tol,
+            record_every=run["record_every"],
+            stop_when_separated=run["stop_when_separated"],
+            max_steps=max_steps,
+            stop_when=stop_when,
+            trajectory=writer,
+        )
+    else:
+        engine = SceneEngine(
+            scene,
+            estimate.h,
+            method=run["method"],
+            history=history,
+            soe_tol=soe_tol,
+            record_every=run["record_every"],
+            stop_when_separated=run["stop_when_separated"],
+            max_steps=max_steps,
+            stop_when=stop_when,
+            rtol=run["rtol"],
+            atol=run["atol"],
+            trajectory=writer,
+        )
     with _InterruptFlag() as interrupt, streaming(writer):  # (a signal while the result is built is kept too)
         status, message = engine.run(run["t_end"], progress, interrupt)
         res = engine.result(status, message, time.perf_counter() - start_clock)

@@ -1,0 +1,848 @@
+"""A fixed-step scene integrator whose contact events are local to the pair that has them.
+
+:class:`fode.scenes.simulate.SceneEngine` (``events="global"``) cuts the *whole* system's step
+at every contact onset and release and re-takes it with the exact shortened length. Here
+(``events="local"``) every step has the fixed length ``h``, and an event changes only the two
+bodies of its pair:
+
+* **the step**: the scheme of :class:`fode.CaputoStepper` with ``method="pece"`` on the same
+  state (positions, velocities and contact work of order 1: Heun's method; the memory
+  ``w`` of each fractional contact, order ``1 - a``: the product-integration predictor-
+  corrector on :class:`fode.solvers.history.memory.CaputoMemory`), over the active contacts
+  only, with no error estimate;
+* **onset**: a free pair whose gap ``g`` falls below 0 in the step (or dips below 0 and comes
+  back: a graze) has its onset time ``t*`` at the first root of the cubic Hermite
+  interpolant of ``g`` through ``g, g'`` at both ends of the step (:func:`hermite_root`;
+  error ``O(h^4)``). The contact force over the rest of the step, ``[t*, t_n+1]``, is
+  added to that pair only, by the same predictor-corrector on the sub-interval of length
+  ``s = t_n+1 - t*`` (force ``P0`` at ``t*``: ``z = 0``, ``zdot`` the impact velocity; ``P1``
+  at the predicted end): ``dv = s/2 (a0 + a1)``, ``dx = s^2/6 (2 a0 + a1)`` per body;
+* **the contact's memory** starts at ``t*``, not at a grid node: with ``zdot`` linear on the
+  partial interval (through its values at ``t*`` and ``t_n+1``, the product trapezoid's
+  assumption),
+  ``w(t) = c(t) + w~(t)``, where ``c(t) = 1/Gamma(b) int_{t*}^{t_n+1} (t - u)^(b-1) zdot(u) du``
+  (``b = 1 - a``) is known in closed form (:func:`partial_interval_memory`) for every later
+  ``t``, and ``w~`` is an ordinary memory column added at the node ``t_n+1`` with value 0
+  (the decomposition is exact: ``w~`` is the Volterra integral from ``t_n+1`` on);
+* **release**: an active contact whose overlap ``z`` falls below ``-eps`` has its release
+  time ``t_off`` at the root of the cubic Hermite of ``z + eps``; the force that the step
+  applied over ``[t_off, t_n+1]`` is taken back from that pair only (the same trapezoid
+  with the force at ``t_off`` and at the end) and from its absorbed work; its memory column
+  is freed. A contact that opens and closes inside one step gets both corrections.
+
+Free pairs are found on a Verlet neighbour list with a skin (:mod:`fode.scenes.neighbours`),
+rebuilt when a body may have moved half the skin since the last build; the work per step is
+proportional to the bodies, the listed pairs and the active contacts.
+
+Scope: fixed steps of ``method="pece"`` and ``release="overlap"`` (other settings: the global
+engine). Walton-Braun's running maximum overlap is taken at the step ends and at the peak of
+the step's cubic Hermite (no step is cut at the peak).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from typing import Any
+
+import numpy as np
+from scipy.special import gamma as _gamma
+
+from fode.contact.laws import ContactLaw, Fractional
+from fode.scenes.contacts import RELEASE_EPS, Geometry, elastic_energy
+from fode.scenes.model import TOUCH_TOL, Scene
+from fode.scenes.neighbours import particle_pairs, plate_pairs
+from fode.scenes.recording import Recorder
+from fode.scenes.results import (
+    STATUS_END,
+    STATUS_FAILED,
+    STATUS_INTERRUPTED,
+    STATUS_SEPARATED,
+    STATUS_STOPPED,
+    ContactInterval,
+    SceneEvent,
+    SceneResult,
+)
+from fode.solvers.history.memory import CaputoMemory
+
+__all__ = ["LocalEventEngine", "hermite_root", "partial_interval_memory", "local_events_unsupported"]
+
+
+# --------------------------------------------------------------------------- the event time
+def _hermite(g0, d0, g1, d1, h, u):
+    """The cubic Hermite through ``g0, d0`` at 0 and ``g1, d1`` at ``h``, and its derivative,
+    at ``s = u h`` (``u`` in [0, 1])."""
+    u2 = u * u
+    u3 = u2 * u
+    val = (2 * u3 - 3 * u2 + 1) * g0 + (u3 - 2 * u2 + u) * h * d0 + (-2 * u3 + 3 * u2) * g1 + (u3 - u2) * h * d1
+    der = ((6 * u2 - 6 * u) * g0 + (3 * u2 - 4 * u + 1) * h * d0 + (-6 * u2 + 6 * u) * g1 + (3 * u2 - 2 * u) * h * d1) / h
+    return val, der
+
+
+def hermite_root(g0, d0, g1, d1, h) -> tuple[np.ndarray, np.ndarray]:
+    """First downward root in ``(0, h]`` of the cubic Hermite of each of several functions.
+
+    ``g0, d0`` (value, rate) at the step's start and ``g1, d1`` at its end, arrays of one
+    length; every entry must have ``g0 > 0`` and a minimum of the cubic at or below 0 on
+    ``[0, h]`` (``g1 <= 0``, or a dip: a graze). ``h``: a scalar or one length per entry.
+    The root is bracketed (from 0 to the end, or to the cubic's minimum for a dip) and found
+    by safeguarded Newton steps, vectorised, to a few ulps of ``h``. Returns ``(s, rate)``:
+    the root's distance from the start and the cubic's rate there. Interpolation error:
+    ``O(h^4)`` in the value, so the root is ``O(h^4 / |rate|)`` from the function's own.
+    """
+    g0, d0, g1, d1 = (np.asarray(a, dtype=float) for a in (g0, d0, g1, d1))
+    hh = np.broadcast_to(np.asarray(h, dtype=float), g0.shape)
+    lo = np.zeros(g0.shape)
+    hi = np.ones(g0.shape)
+    dip = g1 > 0  # both ends positive: bracket [0, argmin of the cubic]
+    if np.any(dip):
+        # the derivative is the quadratic A u^2 + B u + C (times 1/h)
+        a_, b_, c_ = (
+            6 * g0[dip] + 3 * hh[dip] * d0[dip] - 6 * g1[dip] + 3 * hh[dip] * d1[dip],
+            -6 * g0[dip] - 4 * hh[dip] * d0[dip] + 6 * g1[dip] - 2 * hh[dip] * d1[dip],
+            hh[dip] * d0[dip],
+        )
+        disc = np.sqrt(np.maximum(b_ * b_ - 4 * a_ * c_, 0.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r1 = np.where(a_ != 0, (-b_ - np.sign(a_) * disc) / (2 * np.where(a_ != 0, a_, 1.0)), -c_ / b_)
+        hi[dip] = np.clip(np.nan_to_num(r1, nan=1.0), 0.0, 1.0)
+    u = 0.5 * (lo + hi)
+    for _ in range(60):
+        val, der = _hermite(g0, d0, g1, d1, hh, u)
+        lo = np.where(val > 0, u, lo)
+        hi = np.where(val > 0, hi, u)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = u - val / (der * hh)
+        inside = (step > lo) & (step < hi) & np.isfinite(step)
+        new = np.where(inside, step, 0.5 * (lo + hi))
+        if np.all(np.abs(new - u) <= 4e-16) and np.all(hi - lo <= 1e-3):
+            u = new
+            break
+        u = new
+    _, der = _hermite(g0, d0, g1, d1, hh, u)
+    return u * hh, der
+
+
+def partial_interval_memory(A, B, b, p, q) -> np.ndarray:
+    """``1/Gamma(b) int_{t*}^{t1} (t - u)^(b-1) (A + B (u - t*)) du`` at ``p = t - t*``,
+    ``q = t - t1`` (``p >= q >= 0``): the memory a fractional contact took from the part of
+    its first step after its onset ``t*`` (``zdot`` linear there), seen at a later ``t``:
+
+        (A + B p)(p^b - q^b) / Gamma(b+1) - B b (p^(b+1) - q^(b+1)) / Gamma(b+2).
+    """
+    pb, qb = p**b, q**b
+    return (A + B * p) * (pb - qb) / _gamma(b + 1.0) - B * b * (pb * p - qb * q) / _gamma(b + 2.0)
+
+
+def local_events_unsupported(scene: Scene, method: str, rtol: float | None) -> str | None:
+    """Why ``events="local"`` cannot run this scene with these settings (None: it can)."""
+    if rtol is not None:
+        return "events='local' takes fixed steps (h); error control (rtol) needs events='global'"
+    if method != "pece":
+        return f"events='local' uses method 'pece', got method {method!r}; use events='global'"
+    if scene.release != "overlap":
+        return f"events='local' releases at zero overlap; release={scene.release!r} needs events='global'"
+    return None
+
+
+class _Ledger:
+    """What the recorder reads of the active contacts: their count, work slots and elastic energy."""
+
+    def __init__(self, engine: LocalEventEngine) -> None:
+        self.e = engine
+
+    @property
+    def n(self) -> int:
+        return self.e.nc
+
+    @property
+    def W(self) -> np.ndarray:
+        return np.arange(self.e.nc)
+
+    def elastic(self, z: np.ndarray) -> float:
+        e = self.e
+        return sum(
+            float(np.sum(elastic_energy(e.glaws[g], z[idx], e.zmax[idx]))) for g, idx in zip(e.gact, e.gidx, strict=True)
+        )
+
+
+# --------------------------------------------------------------------------- the engine
+class LocalEventEngine:
+    """One fixed-step run of a scene with local contact events (see the module doc).
+
+    The same interface as :class:`fode.scenes.simulate.SceneEngine` (``run``, ``result``);
+    built by :func:`fode.scenes.simulate` with ``events="local"``. ``skin``: the neighbour
+    list's skin (default ``0.2 r_max``)."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        h: float,
+        *,
+        history: str = "auto",
+        soe_tol: float = 1e-10,
+        record_every: int = 1,
+        stop_when_separated: bool = False,
+        max_steps: int = 10_000_000,
+        stop_when=None,
+        skin: float | None = None,
+        trajectory=None,
+    ) -> None:
+        import importlib
+
+        _sim = importlib.import_module("fode.scenes.simulate")
+
+        self.scene, self.h = scene, float(h)
+        self.record_every, self.max_steps = int(record_every), int(max_steps)
+        self.stop_when_separated = bool(stop_when_separated)
+        self.stop_when = stop_when
+        self.geo = geo = Geometry(scene)
+        self.n, self.d = geo.n, geo.d
+        self.r, self.m = geo.r, geo.m
+        self.grav = np.asarray(scene.gravity, dtype=float)
+        self.g_norm = float(np.linalg.norm(self.grav))
+        self.n_plates = len(scene.plates)
+        self.nrm, self.offset = geo.nrm, geo.offset
+        self.touch = 2.0 * TOUCH_TOL * float(np.max(self.r))
+        self.skin = float(skin) if skin is not None else 0.2 * float(np.max(self.r))
+        self.records: list[ContactInterval] = []
+        self.events: list[SceneEvent] = []
+        self.recorder = Recorder(self.m, self.grav, trajectory)
+        self.cluster_scope = scene.order_scope == "cluster"
+        self.order_rules = any(
+            isinstance(law, Fractional) and law.variable_order
+            for law in (scene.particle_law, scene.plate_law)
+            if law is not None
+        )
+        if history == "auto":
+            history = "soe" if any(_sim._may_have_memory(law) for law in (scene.particle_law, scene.plate_law) if law) else "direct"
+        self.mem = CaputoMemory(history, soe_tol, None, 1e3)
+        self.mem.start(np.zeros(0))
+        self.t = 0.0
+        self.nsteps = 0
+        self.nfev = 0
+        self.contact_steps = 0
+        self.x = np.array(scene.positions, dtype=float)
+        self.v = np.array(scene.velocities, dtype=float)
+        self._init_contacts()
+        self.ledger = _Ledger(self)
+        self.build_list()
+        self.open_at_start()
+        self.evaluate()
+        self.flush_pending()
+        self.recorder.record(self.t, self.x, self.v, self.W, self.z, self.ledger)
+
+    # ------------------------------------------------------------ contact arrays
+    def _init_contacts(self) -> None:
+        e0 = np.zeros(0)
+        i0 = np.zeros(0, dtype=int)
+        self.nc = 0
+        self.ci, self.cj, self.cplate = i0, i0.copy(), np.zeros(0, dtype=bool)
+        self.cgrp = i0.copy()  # law group of each contact (index into self.glaws)
+        self.glaws: list[ContactLaw] = []
+        self.law_ids: dict[Any, int] = {}
+        self.crec = i0.copy()
+        self.W = e0.copy()
+        self.zmax = e0.copy()
+        self.eps = e0.copy()
+        self.has_mem = np.zeros(0, dtype=bool)
+        self._pending_mem = i0.copy()  # contacts opened in this step whose columns wait
+        self._switch_recs = i0.copy()  # records of onsets whose order may switch their cluster
+        self.border = e0.copy()  # memory order b = 1 - a (0: none)
+        # the first partial interval of the memory (c(t) of the module doc)
+        self.c_ts, self.c_t1, self.c_A, self.c_B = e0.copy(), e0.copy(), e0.copy(), e0.copy()
+        self.wt = e0.copy()  # w~ of the memory contacts (column order), now
+        self.z, self.zd, self.P, self.wtot = e0.copy(), e0.copy(), e0.copy(), e0.copy()
+        self._groups()
+
+    def _groups(self) -> None:
+        """Law groups (one vectorised force call each) and the index arrays of the kernels."""
+        present = np.unique(self.cgrp)
+        self.gact = [int(g) for g in present]
+        self.gidx = [np.flatnonzero(self.cgrp == g) for g in self.gact]
+        self.gtrack = [self.glaws[g].tracks_max_overlap for g in self.gact]
+        self.gmem = [self.glaws[g].memory_order is not None for g in self.gact]
+        self.mem_idx = np.flatnonzero(self.has_mem)  # contacts in memory-column order
+        self.pp = np.flatnonzero(~self.cplate)
+        self.pw = np.flatnonzero(self.cplate)
+        self.pp_i, self.pp_j = self.ci[self.pp], self.cj[self.pp]
+        self.pw_i, self.pw_p = self.ci[self.pw], self.cj[self.pw]
+        self.pw_n = self.nrm[self.pw_p] if self.pw.size else np.zeros((0, self.d))
+        self.rsum = self.r[self.pp_i] + self.r[self.pp_j]
+        self.pw_off = self.offset[self.pw_p] + self.r[self.pw_i] if self.pw.size else np.zeros(0)
+        partial = self.has_mem & (self.c_t1 > self.c_ts)
+        self.partial = np.flatnonzero(partial)
+
+    # ------------------------------------------------------------ geometry and forces
+    def geometry(self, x, v):
+        """Overlap, overlap rate and unit normal (i towards j; plate normal) of the contacts."""
+        nc, d = self.nc, self.d
+        z, zd, nv = np.empty(nc), np.empty(nc), np.empty((nc, d))
+        if self.pp.size:
+            i, j = self.pp_i, self.pp_j
+            dx = x[j] - x[i]
+            if d == 1:
+                e = np.sign(dx)
+                z[self.pp] = self.rsum - np.abs(dx[:, 0])
+            else:
+                dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
+                e = dx / dist[:, None]
+                z[self.pp] = self.rsum - dist
+            zd[self.pp] = -np.einsum("ck,ck->c", v[j] - v[i], e)
+            nv[self.pp] = e
+        if self.pw.size:
+            i = self.pw_i
+            z[self.pw] = self.pw_off - np.einsum("ck,ck->c", x[i], self.pw_n)
+            zd[self.pw] = -np.einsum("ck,ck->c", v[i], self.pw_n)
+            nv[self.pw] = self.pw_n
+        return z, zd, nv
+
+    def memory_now(self, t: float, wt: np.ndarray) -> np.ndarray:
+        """``w = c(t) + w~`` of every contact (0 for contacts without memory; ``w~ = 0`` for
+        the contacts opened in this step, whose columns are added at its end)."""
+        w = np.zeros(self.nc)
+        if self.mem_idx.size:
+            w[self.mem_idx[: wt.size]] = wt
+            k = self.partial
+            if k.size:
+                w[k] += partial_interval_memory(
+                    self.c_A[k], self.c_B[k], self.border[k], t - self.c_ts[k], t - self.c_t1[k]
+                )
+        return w
+
+    def forces(self, z, zd, w) -> np.ndarray:
+        P = np.empty(self.nc)
+        for g, idx, track, has_w in zip(self.gact, self.gidx, self.gtrack, self.gmem, strict=True):
+            P[idx] = self.glaws[g].force(
+                z[idx], zd[idx], w=w[idx] if has_w else None, max_overlap=self.zmax[idx] if track else None
+            )
+        return P
+
+    def accelerations(self, P, nv) -> np.ndarray:
+        """Gravity plus the contact forces ``P`` along ``nv`` (-P e on i, +P e on j; a plate
+        pushes along its normal), per unit mass."""
+        n, d = self.n, self.d
+        F = np.zeros((n, d))
+        if self.nc:
+            Fv = P[:, None] * nv
+            for k in range(d):
+                col = np.zeros(n)
+                if self.pp.size:
+                    col -= np.bincount(self.pp_i, weights=Fv[self.pp, k], minlength=n)
+                    col += np.bincount(self.pp_j, weights=Fv[self.pp, k], minlength=n)
+                if self.pw.size:
+                    col += np.bincount(self.pw_i, weights=Fv[self.pw, k], minlength=n)
+                F[:, k] = col
+        return F / self.m[:, None] + self.grav
+
+    def evaluate(self) -> None:
+        """Geometry, memory, forces and accelerations at the current state (``f_n``)."""
+        self.z, self.zd, self.nv = self.geometry(self.x, self.v)
+        self.wtot = self.memory_now(self.t, self.wt)
+        self.P = self.forces(self.z, self.zd, self.wtot)
+        self.acc = self.accelerations(self.P, self.nv)
+        self.nfev += 1
+
+    # ------------------------------------------------------------ neighbour list
+    def build_list(self) -> None:
+        """Particle pairs and particle-plate pairs with a gap below the skin (the Verlet list),
+        their gaps and gap rates now, and which of them are active contacts."""
+        x, r = self.x, self.r
+        li, lj, _ = particle_pairs(x, r, self.skin)
+        self.li, self.lj = li, lj
+        if self.n_plates:
+            qi, qp, _ = plate_pairs(x, r, self.geo.pts, self.nrm, self.skin)
+        else:
+            qi = qp = np.zeros(0, dtype=int)
+        self.qi, self.qp = qi, qp
+        self.l_rsum = r[li] + r[lj]
+        self.q_off = self.offset[qp] + r[qi] if qp.size else np.zeros(0)
+        self.x_build = x.copy()
+        self.n_builds = getattr(self, "n_builds", 0) + 1
+        self.list_gaps()
+        self.mark_active()
+
+    def list_gaps(self) -> None:
+        """Gaps and gap rates of the listed pairs at the current state."""
+        self.lg, self.lgd = self.pair_gaps(self.x, self.v)
+
+    def pair_gaps(self, x, v):
+        li, lj, qi, qp = self.li, self.lj, self.qi, self.qp
+        dx = x[lj] - x[li]
+        dvv = v[lj] - v[li]
+        if self.d == 1:
+            e = np.sign(dx[:, 0])
+            g = np.abs(dx[:, 0]) - self.l_rsum
+            gd = e * dvv[:, 0]
+        else:
+            dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
+            g = dist - self.l_rsum
+            gd = np.einsum("ck,ck->c", dvv, dx) / dist
+        if qi.size:
+            nq = self.nrm[qp]
+            g = np.concatenate([g, np.einsum("ck,ck->c", x[qi], nq) - self.q_off])
+            gd = np.concatenate([gd, np.einsum("ck,ck->c", v[qi], nq)])
+        return g, gd
+
+    def list_keys(self) -> np.ndarray:
+        n, npl = self.n, max(self.n_plates, 1)
+        return np.concatenate([self.li * n + self.lj, self.n * self.n + self.qi * npl + self.qp])
+
+    def contact_keys(self) -> np.ndarray:
+        n, npl = self.n, max(self.n_plates, 1)
+        return np.where(self.cplate, n * n + self.ci * npl + self.cj, self.ci * n + self.cj)
+
+    def mark_active(self) -> None:
+        self.lactive = np.isin(self.list_keys(), self.contact_keys())
+
+    def list_pair(self, k: int) -> tuple[int, int, bool]:
+        nl = self.li.size
+        if k < nl:
+            return int(self.li[k]), int(self.lj[k]), False
+        return int(self.qi[k - nl]), int(self.qp[k - nl]), True
+
+    # ------------------------------------------------------------ onset
+    def open_at_start(self) -> None:
+        """Pairs touching at t = 0 that are not separating: their contacts start at t = 0."""
+        touching = (self.lg <= 0.0) | (
+            self.lg <= TOUCH_TOL * np.concatenate([self.l_rsum, self.r[self.qi]])
+        )
+        k = np.flatnonzero(touching & (self.lgd <= 0.0))
+        if k.size:
+            self.open_contacts(k, np.zeros(k.size), -self.lgd[k], at_start=True)
+
+    def cluster_sizes(self, new_i, new_j, new_plate) -> np.ndarray:
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        ii = np.concatenate([self.pp_i, np.asarray(new_i)[~np.asarray(new_plate, bool)]])
+        jj = np.concatenate([self.pp_j, np.asarray(new_j)[~np.asarray(new_plate, bool)]])
+        if not ii.size:
+            return np.ones(self.n, dtype=int)
+        graph = coo_matrix((np.ones(ii.size), (ii, jj)), shape=(self.n, self.n))
+        labels = connected_components(graph, directed=False)[1]
+        self._labels = labels
+        return np.bincount(labels)[labels]
+
+    def open_contacts(self, ks, s, vimp, at_start: bool = False) -> np.ndarray:
+        """Open contacts for list entries ``ks`` with onsets ``s`` before the current time and
+        impact velocities ``vimp``; returns their contact indices. Their law is fixed at the
+        onset; the partial-step correction is applied by the caller."""
+        pairs = [self.list_pair(int(k)) for k in ks]
+        ni = np.array([p[0] for p in pairs], dtype=int)
+        nj = np.array([p[1] for p in pairs], dtype=int)
+        npl = np.array([p[2] for p in pairs], dtype=bool)
+        sizes = (
+            self.cluster_sizes(ni, nj, npl) if (self.order_rules or self.cluster_scope) else np.ones(self.n, int)
+        )
+        gids, orders = [], []
+        for a, b, p, vi, sk in zip(ni, nj, npl, vimp, s, strict=True):
+            base = self.scene.plate_law if p else self.scene.particle_law
+            law = base.at_onset(float(vi), int(sizes[a]))
+            gids.append(self.law_id(law))
+            mo = law.memory_order
+            orders.append(0.0 if mo is None else float(mo))
+            order = float(law.alpha) if isinstance(law, Fractional) else None
+            t_on = self.t - float(sk)
+            self.records.append(
+                ContactInterval(
+                    int(a), int(b), bool(p), t_on, None, float(vi), int(sizes[a]), law.name or type(law).__name__, order
+                )
+            )
+            self.events.append(SceneEvent(t_on, "start" if at_start else "onset", len(self.records) - 1))
+        k0 = self.nc
+        m = ni.size
+        rj = np.where(npl, 0.0, self.r[np.where(npl, 0, nj)])
+        self.ci = np.concatenate([self.ci, ni])
+        self.cj = np.concatenate([self.cj, nj])
+        self.cplate = np.concatenate([self.cplate, npl])
+        self.cgrp = np.concatenate([self.cgrp, np.array(gids, dtype=int)])
+        self.crec = np.concatenate([self.crec, np.arange(len(self.records) - m, len(self.records))])
+        self.W = np.concatenate([self.W, np.zeros(m)])
+        self.zmax = np.concatenate([self.zmax, np.zeros(m)])
+        self.eps = np.concatenate([self.eps, RELEASE_EPS * (self.r[ni] + rj)])
+        border = np.array(orders)
+        self.has_mem = np.concatenate([self.has_mem, border > 0])
+        self.border = np.concatenate([self.border, border])
+        self.c_ts = np.concatenate([self.c_ts, self.t - np.asarray(s, float)])
+        self.c_t1 = np.concatenate([self.c_t1, np.full(m, self.t)])
+        self.c_A = np.concatenate([self.c_A, np.asarray(vimp, float)])
+        self.c_B = np.concatenate([self.c_B, np.zeros(m)])
+        for name in ("z", "zd", "P", "wtot"):
+            setattr(self, name, np.concatenate([getattr(self, name), np.zeros(m)]))
+        self.nv = np.concatenate([self.nv, np.zeros((m, self.d))]) if hasattr(self, "nv") else np.zeros((m, self.d))
+        self.nc += m
+        self.lactive[np.asarray(ks, dtype=int)] = True
+        self._pending_mem = np.concatenate([self._pending_mem, np.flatnonzero(border > 0) + k0])
+        if self.cluster_scope:  # (applied once the step's node is in the memory)
+            self._switch_recs = np.concatenate([self._switch_recs, self.crec[k0:]])
+        self._groups()
+        return np.arange(k0, self.nc)
+
+    def law_id(self, law: ContactLaw) -> int:
+        """The group of ``law`` (contacts of equal laws share one vectorised force call)."""
+        gid = self.law_ids.get(law)
+        if gid is None:
+            gid = self.law_ids[law] = len(self.glaws)
+            self.glaws.append(law)
+        return gid
+
+    def switch_cluster_orders(self) -> None:
+        """The newest onset's fractional order replaces the order of every active fractional
+        contact of its touching cluster (memory kept, re-read at the new order from each
+        onset), as :meth:`fode.scenes.simulate.SceneEngine.switch_cluster_orders`."""
+        recs, self._switch_recs = self._switch_recs, np.zeros(0, dtype=int)
+        labels = getattr(self, "_labels", None)
+        if labels is None or not recs.size:
+            return
+        is_new = np.isin(self.crec, recs)
+        new = np.flatnonzero(is_new)
+        cols = []
+        for k in new:
+            law = self.glaws[self.cgrp[k]]
+            if not (isinstance(law, Fractional) and law.memory_order is not None):
+                continue
+            cluster = labels[self.ci[k]]
+            for c in np.flatnonzero(~is_new & self.has_mem):
+                old = self.glaws[self.cgrp[c]]
+                if labels[self.ci[c]] != cluster or not isinstance(old, Fractional) or old == law:
+                    continue
+                col = int(np.searchsorted(self.mem_idx, c))
+                self.mem.set_column_orders(np.array([col]), np.array([law.memory_order]))
+                self.cgrp[c] = self.law_id(law)
+                self.border[c] = law.memory_order
+                self.records[self.crec[c]].order_changes.append((float(self.t), float(law.alpha)))
+                self.events.append(SceneEvent(float(self.t), "order-change", int(self.crec[c])))
+                cols.append(col)
+        if cols:
+            idx = np.array(cols)
+            self.wt[idx] = self.mem.values_now()[idx]
+            self._groups()
+            self.evaluate()
+
+    # ------------------------------------------------------------ release
+    def close_contacts(self, ks: np.ndarray, t_off: np.ndarray, kind: str = "release") -> None:
+        """End contacts ``ks`` (at ``t_off``): records, released work, memory columns freed."""
+        ks = np.asarray(ks, dtype=int)
+        for k, to in zip(ks, t_off, strict=True):
+            rec = self.records[self.crec[k]]
+            rec.t_off = float(to)
+            rec.work = float(self.W[k])
+            rec.elastic = 0.0
+            rec.max_overlap = max(rec.max_overlap, float(self.zmax[k]))
+            self.recorder.released_work += rec.work
+            self.events.append(SceneEvent(float(to), kind, int(self.crec[k])))
+        cols = np.searchsorted(self.mem_idx, ks[self.has_mem[ks]])
+        pending = self._pending_mem
+        old_cols = cols[~np.isin(ks[self.has_mem[ks]], pending)] if cols.size else cols
+        if old_cols.size:
+            self.mem.delete_columns(old_cols)
+            self.wt = np.delete(self.wt, old_cols)
+        keys = self.contact_keys()[ks]
+        self.lactive[np.isin(self.list_keys(), keys)] = False
+        keep = np.setdiff1d(np.arange(self.nc), ks)
+        remap = np.full(self.nc, -1)
+        remap[keep] = np.arange(keep.size)
+        for name in (
+            "ci", "cj", "cplate", "crec", "cgrp", "W", "zmax", "eps", "has_mem", "border",
+            "c_ts", "c_t1", "c_A", "c_B", "z", "zd", "P", "wtot", "nv",
+        ):  # fmt: skip
+            setattr(self, name, getattr(self, name)[keep])
+        self._pending_mem = remap[pending][remap[pending] >= 0] if pending.size else pending
+        self.nc = keep.size
+        self._groups()
+
+    # ------------------------------------------------------------ pair-local corrections
+    def pair_kick(self, ks, nv, a0, a1, s) -> None:
+        """Add to the bodies of contacts ``ks`` the effect of their force over the last ``s``
+        of the step: ``P0`` at its start, ``P1`` at the step's end (per unit pair force along
+        ``nv``): ``dv = s/2 (P0 + P1)``, ``dx = s^2/6 (2 P0 + P1)`` (trapezoid, and the
+        position's moment of the linear force), each body by its mass and side."""
+        dv = (0.5 * s * (a0 + a1))[:, None] * nv
+        dx = (s * s / 6.0 * (2.0 * a0 + a1))[:, None] * nv
+        i, j, plate = self.ci[ks], self.cj[ks], self.cplate[ks]
+        pp = ~plate
+        np.add.at(self.v, i[pp], -dv[pp] / self.m[i[pp], None])
+        np.add.at(self.x, i[pp], -dx[pp] / self.m[i[pp], None])
+        np.add.at(self.v, j[pp], dv[pp] / self.m[j[pp], None])
+        np.add.at(self.x, j[pp], dx[pp] / self.m[j[pp], None])
+        np.add.at(self.v, i[plate], dv[plate] / self.m[i[plate], None])
+        np.add.at(self.x, i[plate], dx[plate] / self.m[i[plate], None])
+
+    def _force_of(self, ks, z, zd, w) -> np.ndarray:
+        """Forces of contacts ``ks`` at overlaps ``z``, rates ``zd`` and memories ``w`` (one
+        call per law)."""
+        out = np.empty(len(ks))
+        grp = self.cgrp[ks]
+        for g in np.unique(grp):
+            law = self.glaws[g]
+            pos = np.flatnonzero(grp == g)
+            out[pos] = law.force(
+                z[pos],
+                zd[pos],
+                w=w[pos] if law.memory_order is not None else None,
+                max_overlap=self.zmax[ks[pos]] if law.tracks_max_overlap else None,
+            )
+        return out
+
+    def onset_corrections(self, new: np.ndarray, s: np.ndarray) -> None:
+        """The force of new contacts over the last ``s`` of the step (their onset to now), by
+        the predictor-corrector on that sub-interval, on their pairs only."""
+        z1, zd1, nv = self.geometry(self.x, self.v)
+        z1, zd1, nv = z1[new], zd1[new], nv[new]
+        A = self.c_A[new]
+        b = self.border[new]
+        P0 = self._force_of(new, np.zeros(new.size), A, np.zeros(new.size))
+        # predictor: the end velocity with P0 over s
+        mi = self.m[self.ci[new]]
+        mj = np.where(self.cplate[new], np.inf, self.m[np.where(self.cplate[new], 0, self.cj[new])])
+        zdP = zd1 - s * P0 * (1.0 / mi + 1.0 / mj)
+        with np.errstate(invalid="ignore"):
+            wP = np.where(b > 0, A * s**b / _gamma(b + 1.0), 0.0)
+        PP = self._force_of(new, z1, zdP, wP)
+        self.pair_kick(new, nv, P0, PP, s)
+        self.W[new] = 0.5 * s * (P0 * A + PP * zdP)
+
+    def release_corrections(self, ks, t_left, z0, zd0, w0) -> np.ndarray:
+        """Release contacts ``ks`` whose overlap fell below ``-eps`` in ``[t_left, now]``: locate
+        ``t_off``, take their force over ``[t_off, now]`` back from their pairs and their work;
+        returns ``t_off``."""
+        hs = np.maximum(self.t - t_left, 1e-300)
+        e = self.eps[ks]
+        s_root, rate = hermite_root(z0 + e, zd0, self.z[ks] + e, self.zd[ks], hs)
+        s = hs - s_root
+        u = s_root / hs
+        w_off = w0 + u * (self.wtot[ks] - w0)
+        P_off = self._force_of(ks, -e, rate, w_off)
+        P1 = self.P[ks]
+        self.pair_kick(ks, self.nv[ks], -P_off, -P1, s)
+        self.W[ks] -= 0.5 * s * (P_off * rate + P1 * self.zd[ks])
+        return t_left + s_root
+
+    # ------------------------------------------------------------ one step
+    def step(self) -> None:
+        """One step of length h (pece), then the local events of its pairs."""
+        h, t = self.h, self.t
+        T = t + h
+        x0, v0, W0, acc0 = self.x, self.v, self.W, self.acc
+        z0, zd0, P0, w0 = self.z, self.zd, self.P, self.wtot
+        nc = self.nc
+        # predictor
+        xP = x0 + h * v0
+        vP = v0 + h * acc0
+        if self.mem_idx.size:
+            K, wts = self.mem.known(h)
+            fm = zd0[self.mem_idx]
+            wtP = K + wts.cP * fm
+        else:
+            wtP = self.wt
+        if nc:
+            zP, zdP, nvP = self.geometry(xP, vP)
+            PP = self.forces(zP, zdP, self.memory_now(T, wtP))
+            accP = self.accelerations(PP, nvP)
+            self.W = W0 + 0.5 * h * (P0 * zd0 + PP * zdP)
+            if self.mem_idx.size:
+                self.wt = K + wts.cL * fm + wts.cR * zdP[self.mem_idx]
+        else:
+            accP = self.grav
+        self.nfev += 1
+        self.x = x0 + 0.5 * h * (v0 + vP)
+        self.v = v0 + 0.5 * h * (acc0 + accP)
+        self.t = T
+        self.nsteps += 1
+        self.contact_steps += nc
+        lg0, lgd0 = self.lg, self.lgd
+        self.evaluate()
+        if nc:
+            np.maximum(self.zmax, self.z, out=self.zmax)
+            for idx in (idx for idx, tr in zip(self.gidx, self.gtrack, strict=True) if tr):
+                rising = idx[(zd0[idx] > 0) & (self.zd[idx] <= 0)]
+                if rising.size:
+                    self.zmax[rising] = np.maximum(self.zmax[rising], self._peak(z0[rising], zd0[rising], rising))
+        self.list_gaps()
+        self.handle_events(t, lg0, lgd0, z0, zd0, w0)
+        # the memory: the new node, then the columns of the contacts opened in this step
+        self.mem.push(h, self.zd[self.mem_idx[: self.mem_idx.size - self._pending_mem.size]])
+        self.flush_pending()
+
+    def flush_pending(self) -> None:
+        """Memory columns (value 0, lower terminal now) for the contacts opened in the step
+        just taken, their rate now as the value going forward; then the order switches."""
+        pending = self._pending_mem
+        if pending.size:
+            self.mem.add_columns(np.zeros(pending.size), self.border[pending])
+            self.wt = np.concatenate([self.wt, np.zeros(pending.size)])
+            self.mem.set_current_left(self.zd[self.mem_idx])
+            self._pending_mem = np.zeros(0, dtype=int)
+        if self._switch_recs.size:
+            self.switch_cluster_orders()
+
+    def _peak(self, z0, zd0, ks) -> np.ndarray:
+        """Largest overlap on the step's cubic Hermite (contacts whose overlap turned in it)."""
+        h = self.h
+        g0, d0, g1, d1 = -z0, -zd0, -self.z[ks], -self.zd[ks]
+        # minimum of -z: the root of the derivative
+        a_ = 6 * g0 + 3 * h * d0 - 6 * g1 + 3 * h * d1
+        b_ = -6 * g0 - 4 * h * d0 + 6 * g1 - 2 * h * d1
+        c_ = h * d0
+        disc = np.sqrt(np.maximum(b_ * b_ - 4 * a_ * c_, 0.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.where(a_ != 0, (-b_ - np.sign(a_) * disc) / (2 * np.where(a_ != 0, a_, 1.0)), -c_ / b_)
+        u = np.clip(np.nan_to_num(u, nan=1.0), 0.0, 1.0)
+        return -_hermite(g0, d0, g1, d1, h, u)[0]
+
+    def handle_events(self, t, lg0, lgd0, z0, zd0, w0) -> None:
+        """Onsets (free listed pairs whose gap crossed or dipped below 0) and releases
+        (overlap below -eps) of the step just taken, each corrected on its pair only."""
+        lg1, lgd1 = self.lg, self.lgd
+        free = ~self.lactive
+        crossed = free & (lg1 < 0.0) & ((lg0 >= 0.0) | (lg1 < lg0))
+        dip = free & (lg1 >= 0.0) & (lgd0 < 0.0) & (lgd1 > 0.0) & (lg0 > 0.0)
+        if np.any(dip):
+            kd = np.flatnonzero(dip)
+            s_root, _ = hermite_root(lg0[kd], lgd0[kd], lg1[kd], lgd1[kd], self.h)
+            hit = _hermite(lg0[kd], lgd0[kd], lg1[kd], lgd1[kd], self.h, s_root / self.h)[0] <= 0.0
+            crossed[kd[hit]] = True
+        n_old = self.nc
+        t_left = np.full(n_old, t)
+        zl, zdl, wl = z0, zd0, w0
+        ks = np.flatnonzero(crossed)
+        if ks.size:
+            before = lg0[ks]
+            if np.any(before < -self.touch):
+                k = int(ks[np.argmin(before)])
+                a, b, p = self.list_pair(k)
+                self.failure = (
+                    f"missed the onset of contact {a}-{'plate ' if p else ''}{b} before t = {t}; reduce h"
+                )
+            s_root, rate = hermite_root(np.maximum(lg0[ks], 0.0), lgd0[ks], lg1[ks], lgd1[ks], self.h)
+            s = self.h - s_root
+            new = self.open_contacts(ks, s, -rate)
+            self.onset_corrections(new, s)
+            t_left = np.concatenate([t_left, self.t - s])
+            zl = np.concatenate([z0, np.zeros(new.size)])
+            zdl = np.concatenate([zd0, -rate])
+            wl = np.concatenate([w0, np.zeros(new.size)])
+            self.evaluate_after_kick(new, s)
+        # releases (the step's old contacts and the new ones)
+        if self.nc:
+            gone = np.flatnonzero(self.z < -self.eps)
+            if gone.size:
+                t_off = self.release_corrections(gone, t_left[gone], zl[gone], zdl[gone], wl[gone])
+                self.close_contacts(gone, t_off)
+                self.evaluate()
+                self.list_gaps()
+
+    def evaluate_after_kick(self, new: np.ndarray, s: np.ndarray) -> None:
+        """After onset corrections: the end rate of the new contacts sets their partial-interval
+        memory (``zdot`` linear from the onset), then the state is evaluated afresh."""
+        z, zd, _ = self.geometry(self.x, self.v)
+        self.c_B[new] = np.where(s > 0, (zd[new] - self.c_A[new]) / np.where(s > 0, s, 1.0), 0.0)
+        self._groups()
+        self.evaluate()
+        self.list_gaps()
+
+    # ------------------------------------------------------------ the step loop
+    def needs_rebuild(self) -> bool:
+        dx = self.x - self.x_build
+        disp = float(np.sqrt(np.max(np.einsum("ik,ik->i", dx, dx))))
+        vmax = float(np.sqrt(np.max(np.einsum("ik,ik->i", self.v, self.v))))
+        amax = float(np.sqrt(np.max(np.einsum("ik,ik->i", self.acc, self.acc))))
+        return disp + self.h * vmax + 0.5 * self.h * self.h * amax >= 0.5 * self.skin
+
+    def run(self, t_end: float, progress: bool = False, interrupt=None) -> tuple[int, str]:
+        """Step until ``t_end`` (or a stop); returns ``(status, message)``."""
+        import importlib
+
+        _sim = importlib.import_module("fode.scenes.simulate")
+
+        status, message = STATUS_END, f"reached t_end = {t_end}"
+        bar = _sim._Progress(t_end, self.scene.name or "scene") if progress else None
+        scope: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
+        if interrupt is None:
+            interrupt = scope = _sim._InterruptFlag()
+        self.failure: str | None = None
+        try:
+            with scope:
+                while self.t < t_end * (1 - 1e-14):
+                    if self.nsteps >= self.max_steps:
+                        status, message = STATUS_FAILED, f"max_steps = {self.max_steps} reached at t = {self.t}"
+                        break
+                    if self.needs_rebuild():
+                        self.build_list()
+                    h_full = self.h
+                    self.h = min(h_full, t_end - self.t)  # (the last step lands on t_end)
+                    self.step()
+                    self.h = h_full
+                    if not (np.all(np.isfinite(self.v)) and np.all(np.isfinite(self.x))):
+                        status, message = STATUS_FAILED, f"the solution became non-finite at t = {self.t:.10g}"
+                        break
+                    if self.failure:
+                        status, message = STATUS_FAILED, self.failure
+                        break
+                    last = self.t >= t_end * (1 - 1e-14)
+                    separated = (
+                        self.stop_when_separated
+                        and self.nc == 0
+                        and self.g_norm == 0.0
+                        and _sim._separating(self.x, self.v, self.nrm)
+                    )
+                    if last or separated or self.nsteps % self.record_every == 0:
+                        self.recorder.record(self.t, self.x, self.v, self.W, self.z, self.ledger)
+                    if bar is not None:
+                        bar.update_to(self.t)
+                    if separated:
+                        status, message = STATUS_SEPARATED, f"all particles separate for good at t = {self.t:.6g}"
+                        break
+                    if self.stop_when is not None:
+                        why = self.stop_when(float(self.t), self.x, self.v, self.nc)
+                        if why:
+                            if self.recorder.last_t != self.t:
+                                self.recorder.record(self.t, self.x, self.v, self.W, self.z, self.ledger)
+                            status, message = STATUS_STOPPED, str(why)
+                            break
+                    if interrupt.requested:
+                        status, message = (
+                            STATUS_INTERRUPTED,
+                            f"interrupted by {interrupt.names()} at t = {self.t:.6g} of {t_end:g}; "
+                            "the result holds everything computed up to there",
+                        )
+                        break
+        finally:
+            if bar is not None:
+                bar.close()
+        return status, message
+
+    def result(self, status: int, message: str, wall_time: float) -> SceneResult:
+        """Record the final state, close the active contacts' records, build the result."""
+        import importlib
+
+        _sim = importlib.import_module("fode.scenes.simulate")
+
+        if self.recorder.last_t != self.t:
+            self.recorder.record(self.t, self.x, self.v, self.W, self.z, self.ledger)
+        for k in range(self.nc):
+            rec = self.records[self.crec[k]]
+            law = self.glaws[self.cgrp[k]]
+            rec.work = float(self.W[k])
+            rec.elastic = float(elastic_energy(law, self.z[k : k + 1], self.zmax[k : k + 1])[0])
+            rec.max_overlap = max(rec.max_overlap, float(self.zmax[k]), float(self.z[k]))
+        t, xs, vs, E = self.recorder.arrays()
+        return SceneResult(
+            self.scene,
+            t,
+            xs,
+            vs,
+            E,
+            self.records,
+            self.events,
+            status,
+            message,
+            self.h,
+            int(self.nsteps),
+            int(self.nfev),
+            self.contact_steps,
+            wall_time,
+            warnings=_sim._validity_warnings(self.scene, self.records, self.r),
+            nrejected=0,
+        )
+
