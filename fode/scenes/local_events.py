@@ -73,9 +73,32 @@ def _hermite(g0, d0, g1, d1, h, u):
     at ``s = u h`` (``u`` in [0, 1])."""
     u2 = u * u
     u3 = u2 * u
-    val = (2 * u3 - 3 * u2 + 1) * g0 + (u3 - 2 * u2 + u) * h * d0 + (-2 * u3 + 3 * u2) * g1 + (u3 - u2) * h * d1
-    der = ((6 * u2 - 6 * u) * g0 + (3 * u2 - 4 * u + 1) * h * d0 + (-6 * u2 + 6 * u) * g1 + (3 * u2 - 2 * u) * h * d1) / h
+    val = (
+        (2 * u3 - 3 * u2 + 1) * g0 + (u3 - 2 * u2 + u) * h * d0 + (-2 * u3 + 3 * u2) * g1 + (u3 - u2) * h * d1
+    )
+    der = (
+        (6 * u2 - 6 * u) * g0
+        + (3 * u2 - 4 * u + 1) * h * d0
+        + (-6 * u2 + 6 * u) * g1
+        + (3 * u2 - 2 * u) * h * d1
+    ) / h
     return val, der
+
+
+def _cubic_argmin(g0, d0, g1, d1, h) -> np.ndarray:
+    """``u`` in [0, 1] of the interior minimum of the cubic Hermite (1 where there is none):
+    the root of its derivative ``a u^2 + b u + c`` with ``2 a u + b > 0``, by the stable
+    quadratic formula."""
+    a = 6 * g0 + 3 * h * d0 - 6 * g1 + 3 * h * d1
+    b = -6 * g0 - 4 * h * d0 + 6 * g1 - 2 * h * d1
+    c = h * d0
+    disc = np.sqrt(np.maximum(b * b - 4 * a * c, 0.0))
+    q = -0.5 * (b + np.where(b >= 0, disc, -disc))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cand = np.stack([q / a, c / q])
+        ok = np.isfinite(cand) & (cand >= 0) & (cand <= 1) & (2 * a * cand + b > 0)
+    u = np.where(ok, cand, np.inf).min(axis=0)
+    return np.where(np.isfinite(u), u, 1.0)
 
 
 def hermite_root(g0, d0, g1, d1, h) -> tuple[np.ndarray, np.ndarray]:
@@ -95,16 +118,7 @@ def hermite_root(g0, d0, g1, d1, h) -> tuple[np.ndarray, np.ndarray]:
     hi = np.ones(g0.shape)
     dip = g1 > 0  # both ends positive: bracket [0, argmin of the cubic]
     if np.any(dip):
-        # the derivative is the quadratic A u^2 + B u + C (times 1/h)
-        a_, b_, c_ = (
-            6 * g0[dip] + 3 * hh[dip] * d0[dip] - 6 * g1[dip] + 3 * hh[dip] * d1[dip],
-            -6 * g0[dip] - 4 * hh[dip] * d0[dip] + 6 * g1[dip] - 2 * hh[dip] * d1[dip],
-            hh[dip] * d0[dip],
-        )
-        disc = np.sqrt(np.maximum(b_ * b_ - 4 * a_ * c_, 0.0))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r1 = np.where(a_ != 0, (-b_ - np.sign(a_) * disc) / (2 * np.where(a_ != 0, a_, 1.0)), -c_ / b_)
-        hi[dip] = np.clip(np.nan_to_num(r1, nan=1.0), 0.0, 1.0)
+        hi[dip] = _cubic_argmin(g0[dip], d0[dip], g1[dip], d1[dip], hh[dip])
     u = 0.5 * (lo + hi)
     for _ in range(60):
         val, der = _hermite(g0, d0, g1, d1, hh, u)
@@ -161,7 +175,8 @@ class _Ledger:
     def elastic(self, z: np.ndarray) -> float:
         e = self.e
         return sum(
-            float(np.sum(elastic_energy(e.glaws[g], z[idx], e.zmax[idx]))) for g, idx in zip(e.gact, e.gidx, strict=True)
+            float(np.sum(elastic_energy(e.glaws[g], z[idx], e.zmax[idx])))
+            for g, idx in zip(e.gact, e.gidx, strict=True)
         )
 
 
@@ -214,7 +229,11 @@ class LocalEventEngine:
             if law is not None
         )
         if history == "auto":
-            history = "soe" if any(_sim._may_have_memory(law) for law in (scene.particle_law, scene.plate_law) if law) else "direct"
+            history = (
+                "soe"
+                if any(_sim._may_have_memory(law) for law in (scene.particle_law, scene.plate_law) if law)
+                else "direct"
+            )
         self.mem = CaputoMemory(history, soe_tol, None, 1e3)
         self.mem.start(np.zeros(0))
         self.t = 0.0
@@ -403,9 +422,7 @@ class LocalEventEngine:
     # ------------------------------------------------------------ onset
     def open_at_start(self) -> None:
         """Pairs touching at t = 0 that are not separating: their contacts start at t = 0."""
-        touching = (self.lg <= 0.0) | (
-            self.lg <= TOUCH_TOL * np.concatenate([self.l_rsum, self.r[self.qi]])
-        )
+        touching = (self.lg <= 0.0) | (self.lg <= TOUCH_TOL * np.concatenate([self.l_rsum, self.r[self.qi]]))
         k = np.flatnonzero(touching & (self.lgd <= 0.0))
         if k.size:
             self.open_contacts(k, np.zeros(k.size), -self.lgd[k], at_start=True)
@@ -432,7 +449,9 @@ class LocalEventEngine:
         nj = np.array([p[1] for p in pairs], dtype=int)
         npl = np.array([p[2] for p in pairs], dtype=bool)
         sizes = (
-            self.cluster_sizes(ni, nj, npl) if (self.order_rules or self.cluster_scope) else np.ones(self.n, int)
+            self.cluster_sizes(ni, nj, npl)
+            if (self.order_rules or self.cluster_scope)
+            else np.ones(self.n, int)
         )
         gids, orders = [], []
         for a, b, p, vi, sk in zip(ni, nj, npl, vimp, s, strict=True):
@@ -445,7 +464,15 @@ class LocalEventEngine:
             t_on = self.t - float(sk)
             self.records.append(
                 ContactInterval(
-                    int(a), int(b), bool(p), t_on, None, float(vi), int(sizes[a]), law.name or type(law).__name__, order
+                    int(a),
+                    int(b),
+                    bool(p),
+                    t_on,
+                    None,
+                    float(vi),
+                    int(sizes[a]),
+                    law.name or type(law).__name__,
+                    order,
                 )
             )
             self.events.append(SceneEvent(t_on, "start" if at_start else "onset", len(self.records) - 1))
@@ -469,7 +496,9 @@ class LocalEventEngine:
         self.c_B = np.concatenate([self.c_B, np.zeros(m)])
         for name in ("z", "zd", "P", "wtot"):
             setattr(self, name, np.concatenate([getattr(self, name), np.zeros(m)]))
-        self.nv = np.concatenate([self.nv, np.zeros((m, self.d))]) if hasattr(self, "nv") else np.zeros((m, self.d))
+        self.nv = (
+            np.concatenate([self.nv, np.zeros((m, self.d))]) if hasattr(self, "nv") else np.zeros((m, self.d))
+        )
         self.nc += m
         self.lactive[np.asarray(ks, dtype=int)] = True
         self._pending_mem = np.concatenate([self._pending_mem, np.flatnonzero(border > 0) + k0])
@@ -496,12 +525,13 @@ class LocalEventEngine:
             return
         is_new = np.isin(self.crec, recs)
         new = np.flatnonzero(is_new)
-        cols = []
+        cols, switched, since = [], [], []
         for k in new:
             law = self.glaws[self.cgrp[k]]
             if not (isinstance(law, Fractional) and law.memory_order is not None):
                 continue
             cluster = labels[self.ci[k]]
+            t_on = self.records[self.crec[k]].t_on
             for c in np.flatnonzero(~is_new & self.has_mem):
                 old = self.glaws[self.cgrp[c]]
                 if labels[self.ci[c]] != cluster or not isinstance(old, Fractional) or old == law:
@@ -510,14 +540,27 @@ class LocalEventEngine:
                 self.mem.set_column_orders(np.array([col]), np.array([law.memory_order]))
                 self.cgrp[c] = self.law_id(law)
                 self.border[c] = law.memory_order
-                self.records[self.crec[c]].order_changes.append((float(self.t), float(law.alpha)))
-                self.events.append(SceneEvent(float(self.t), "order-change", int(self.crec[c])))
+                self.records[self.crec[c]].order_changes.append((float(t_on), float(law.alpha)))
+                self.events.append(SceneEvent(float(t_on), "order-change", int(self.crec[c])))
                 cols.append(col)
+                switched.append(c)
+                since.append(self.t - t_on)
         if cols:
             idx = np.array(cols)
             self.wt[idx] = self.mem.values_now()[idx]
             self._groups()
+            P_old = self.P
             self.evaluate()
+            # the new order acts from the onset that set it: its force difference over the
+            # part of the step after that onset, on the switched contacts' pairs only
+            ks = np.array(switched)
+            dP = self.P[ks] - P_old[ks]
+            s = np.array(since)
+            self.pair_kick(ks, self.nv[ks], dP, dP, s)
+            self.W[ks] += s * dP * self.zd[ks]
+            self.evaluate()
+            self.list_gaps()
+            self.mem.set_current_left(self.zd[self.mem_idx])
 
     # ------------------------------------------------------------ release
     def close_contacts(self, ks: np.ndarray, t_off: np.ndarray, kind: str = "release") -> None:
@@ -657,7 +700,9 @@ class LocalEventEngine:
             for idx in (idx for idx, tr in zip(self.gidx, self.gtrack, strict=True) if tr):
                 rising = idx[(zd0[idx] > 0) & (self.zd[idx] <= 0)]
                 if rising.size:
-                    self.zmax[rising] = np.maximum(self.zmax[rising], self._peak(z0[rising], zd0[rising], rising))
+                    self.zmax[rising] = np.maximum(
+                        self.zmax[rising], self._peak(z0[rising], zd0[rising], rising)
+                    )
         self.list_gaps()
         self.handle_events(t, lg0, lgd0, z0, zd0, w0)
         # the memory: the new node, then the columns of the contacts opened in this step
@@ -680,14 +725,7 @@ class LocalEventEngine:
         """Largest overlap on the step's cubic Hermite (contacts whose overlap turned in it)."""
         h = self.h
         g0, d0, g1, d1 = -z0, -zd0, -self.z[ks], -self.zd[ks]
-        # minimum of -z: the root of the derivative
-        a_ = 6 * g0 + 3 * h * d0 - 6 * g1 + 3 * h * d1
-        b_ = -6 * g0 - 4 * h * d0 + 6 * g1 - 2 * h * d1
-        c_ = h * d0
-        disc = np.sqrt(np.maximum(b_ * b_ - 4 * a_ * c_, 0.0))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.where(a_ != 0, (-b_ - np.sign(a_) * disc) / (2 * np.where(a_ != 0, a_, 1.0)), -c_ / b_)
-        u = np.clip(np.nan_to_num(u, nan=1.0), 0.0, 1.0)
+        u = _cubic_argmin(g0, d0, g1, d1, h)
         return -_hermite(g0, d0, g1, d1, h, u)[0]
 
     def handle_events(self, t, lg0, lgd0, z0, zd0, w0) -> None:
@@ -765,7 +803,10 @@ class LocalEventEngine:
             with scope:
                 while self.t < t_end * (1 - 1e-14):
                     if self.nsteps >= self.max_steps:
-                        status, message = STATUS_FAILED, f"max_steps = {self.max_steps} reached at t = {self.t}"
+                        status, message = (
+                            STATUS_FAILED,
+                            f"max_steps = {self.max_steps} reached at t = {self.t}",
+                        )
                         break
                     if self.needs_rebuild():
                         self.build_list()
@@ -774,7 +815,10 @@ class LocalEventEngine:
                     self.step()
                     self.h = h_full
                     if not (np.all(np.isfinite(self.v)) and np.all(np.isfinite(self.x))):
-                        status, message = STATUS_FAILED, f"the solution became non-finite at t = {self.t:.10g}"
+                        status, message = (
+                            STATUS_FAILED,
+                            f"the solution became non-finite at t = {self.t:.10g}",
+                        )
                         break
                     if self.failure:
                         status, message = STATUS_FAILED, self.failure
@@ -791,7 +835,10 @@ class LocalEventEngine:
                     if bar is not None:
                         bar.update_to(self.t)
                     if separated:
-                        status, message = STATUS_SEPARATED, f"all particles separate for good at t = {self.t:.6g}"
+                        status, message = (
+                            STATUS_SEPARATED,
+                            f"all particles separate for good at t = {self.t:.6g}",
+                        )
                         break
                     if self.stop_when is not None:
                         why = self.stop_when(float(self.t), self.x, self.v, self.nc)
@@ -845,4 +892,3 @@ class LocalEventEngine:
             warnings=_sim._validity_warnings(self.scene, self.records, self.r),
             nrejected=0,
         )
-

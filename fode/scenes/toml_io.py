@@ -30,6 +30,9 @@ one entry per dimension, 1, 2 or 3, the same for every vector of the scene)::
     method = "pece"                # fode.CaputoStepper scheme, one of: <METHODS>
     stop_when_separated = false    # true or false: stop once no contact can ever happen again
                                    # (no gravity, every pair moving apart)
+    events = "auto"                # "global": cut and re-take the whole step at each onset
+                                   # and release; "local": correct only the pair that has it
+                                   # (fixed steps, pece); "auto": local beyond 64 particles
 
     [laws.particle]                # required: particle-particle contacts
     type = "fractional"            # linear | kuwabara-kono | walton-braun | fractional

@@ -1,0 +1,199 @@
+"""Local contact events (fode.scenes.local_events): event-time order of the pair-local location,
+a contact opening and closing inside one step, two contacts of one bead in one step, and local
+against global events on the paper's small scenes (Figs. 5 and 7)."""
+
+import importlib
+import math
+
+import numpy as np
+import pytest
+
+from fode.contact.laws import LinearSpringDashpot
+from fode.scenes.local_events import hermite_root, partial_interval_memory
+from fode.scenes.model import Particle, Scene
+from fode.scenes.paper import column_scene, switching_scene
+from fode.scenes.settings import SimulationSettings
+from fode.scenes.simulate import simulate
+
+sim_module = importlib.import_module("fode.scenes.simulate")
+
+
+def _approach(t, b, v, R):
+    """Gap ``sqrt(b^2 + (v t)^2) - R`` of two spheres passing at impact parameter ``b`` (closest
+    at t = 0) and its rate."""
+    d = np.sqrt(b * b + (v * t) ** 2)
+    return d - R, v * v * t / d
+
+
+def test_hermite_root_event_time_order_four():
+    # the gap of a 3-D oblique approach is not a polynomial; the cubic Hermite's root is
+    # O(h^4) from its exact root t* = -sqrt(R^2 - b^2) / v (closed form)
+    b, v, R = 0.6, 1.0, 1.0
+    t_star = -math.sqrt(R * R - b * b) / v
+    errors = []
+    hs = [0.4 / 2**k for k in range(5)]
+    for h in hs:
+        t0 = t_star - 0.37 * h  # the root at 37 % of the step
+        g0, d0 = _approach(t0, b, v, R)
+        g1, d1 = _approach(t0 + h, b, v, R)
+        s, _ = hermite_root(np.array([g0]), np.array([d0]), np.array([g1]), np.array([d1]), h)
+        errors.append(abs(t0 + s[0] - t_star))
+    eoc = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(eoc > 3.7), eoc
+
+
+def test_hermite_root_finds_a_dip_inside_the_step():
+    # both ends positive, the minimum below 0: the first root is the entry into the overlap
+    b, v, R, h = 0.999, 1.0, 1.0, 0.2
+    t_in = -math.sqrt(R * R - b * b) / v
+    g0, d0 = _approach(-0.1, b, v, R)
+    g1, d1 = _approach(0.1, b, v, R)
+    assert g0 > 0 and g1 > 0
+    s, rate = hermite_root(np.array([g0]), np.array([d0]), np.array([g1]), np.array([d1]), h)
+    # the cubic's own first root, from numpy.roots of its monomial coefficients in u = s / h
+    coeffs = [2 * g0 + h * d0 - 2 * g1 + h * d1, -3 * g0 - 2 * h * d0 + 3 * g1 - h * d1, h * d0, g0]
+    roots = np.roots(coeffs)
+    real = np.sort(roots[(np.abs(roots.imag) < 1e-12) & (roots.real > 0) & (roots.real < 1)].real)
+    assert abs(s[0] - h * real[0]) < 1e-14
+    assert abs(-0.1 + s[0] - t_in) < 1e-2 * abs(t_in)  # (the cubic's interpolation error)
+    assert rate[0] < 0
+
+
+def test_partial_interval_memory_closed_form():
+    # against a direct quadrature of the Riemann-Liouville integral (scipy.integrate.quad,
+    # with the algebraic weight of the kernel)
+    from scipy.integrate import quad
+
+    A, B, b, ts, t1, t = 0.7, -3.0, 0.35, 0.1, 0.13, 0.2
+    ref = quad(lambda u: A + B * (u - ts), ts, t1, weight="alg", wvar=(0.0, b - 1.0))
+    # quad's "alg" weight is (u - ts)^0 (t1 - u)^(b-1): shift to the kernel (t - u)^(b-1)
+    direct = quad(lambda u: (t - u) ** (b - 1.0) * (A + B * (u - ts)), ts, t1, epsabs=1e-14)[0] / math.gamma(
+        b
+    )
+    got = partial_interval_memory(A, B, b, t - ts, t - t1)
+    assert ref[0] != 0.0
+    assert abs(got - direct) < 1e-12
+
+
+def _head_on(events, h, gap=1e-4):
+    """Two beads 1-D, the second at rest; the first approaches at 0.5 m/s; exact onset gap/v."""
+    law = LinearSpringDashpot(5000.0, 0.4)
+    parts = [Particle([0.0], [0.5], 0.01, 0.0042), Particle([0.02 + gap], [0.0], 0.01, 0.0042)]
+    scene = Scene(parts, law, gravity=[0.0])
+    return simulate(scene, 0.012, h=h, events=events, record_every=10**9)
+
+
+def test_release_time_order_and_local_matches_global():
+    # release of a linear contact at t* + pi / omega_d (closed form, reduced mass m / 2)
+    m_red, k, c = 0.0021, 5000.0, 0.4
+    gamma = c / (2 * m_red)
+    t_release = 1e-4 / 0.5 + math.pi / math.sqrt(k / m_red - gamma * gamma)
+    err = {}
+    for events in ("local", "global"):
+        err[events] = []
+        for h in (4e-5, 2e-5, 1e-5):
+            res = _head_on(events, h)
+            (c0,) = res.contacts
+            assert abs(c0.t_on - 2e-4) < 1e-12  # free flight: exact in the step's cubic
+            err[events].append(abs(c0.t_off - t_release))
+    eoc = np.log2(np.array(err["local"][:-1]) / np.array(err["local"][1:]))
+    assert np.all(eoc > 1.7), (eoc, err)
+    assert err["local"][-1] < 3 * err["global"][-1] + 1e-9
+
+
+def test_contact_opening_and_closing_inside_one_step():
+    # two beads in 3-D passing so close that they touch for ~1/5 of a step: one contact,
+    # onset and release in the same step, at the free-flight times (the force of a 1e-10 m
+    # overlap changes them by far less than the tolerance); momentum conserved
+    R, v, h = 0.01, 1.0, 2e-5
+    b = 2 * R - 1e-10
+    half = math.sqrt((2 * R) ** 2 - b * b) / v  # the overlap lasts 2 half = ~2e-5 * 0.2
+    t_mid = 0.5 * h + 7 * h  # closest approach inside the 8th step
+    law = LinearSpringDashpot(5000.0, 0.4)
+    parts = [
+        Particle([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], R, 0.0042),
+        Particle([-v * t_mid, b, 0.0], [v, 0.0, 0.0], R, 0.0042),
+    ]
+    res = simulate(Scene(parts, law, gravity=[0.0, 0.0, 0.0]), 20 * h, h=h, events="local")
+    (c0,) = res.contacts
+    assert c0.t_off is not None
+    assert int(c0.t_on // h) == int(c0.t_off // h) == 7
+    assert abs(c0.t_on - (t_mid - half)) < 1e-3 * half
+    assert abs(c0.t_off - (t_mid + half)) < 1e-3 * half
+    p = np.einsum("i,tik->tk", [0.0042, 0.0042], res.v)
+    assert np.max(np.abs(p - p[0])) < 1e-15
+    assert c0.work != 0.0  # the contact acted: its force was applied to the pair
+
+
+def test_two_contacts_of_one_bead_in_one_step():
+    # a bead at rest hit from both sides at once: both onsets at the exact gap / speed (one
+    # step), the middle bead stays at rest by symmetry, and the run agrees with the global one
+    law = LinearSpringDashpot(5000.0, 0.4)
+    gap, v, R, h = 1.3e-4, 0.5, 0.01, 4e-5
+    parts = [
+        Particle([-2 * R - gap], [v], R, 0.0042),
+        Particle([0.0], [0.0], R, 0.0042),
+        Particle([2 * R + gap], [-v], R, 0.0042),
+    ]
+    scene = Scene(parts, law, gravity=[0.0])
+    loc = simulate(scene, 0.01, h=h, events="local")
+    glo = simulate(scene, 0.01, h=h, events="global")
+    first = sorted(loc.contacts, key=lambda c: c.t_on)[:2]
+    assert all(abs(c.t_on - gap / v) < 1e-13 for c in first)
+    assert int(first[0].t_on // h) == int(first[1].t_on // h)
+    assert np.max(np.abs(loc.v[:, 1, 0])) < 1e-12
+    assert np.allclose(loc.v[-1], glo.v[-1], rtol=0, atol=2e-3 * v)
+    assert abs(loc.energy_ratio - glo.energy_ratio) < 1e-3
+
+
+@pytest.mark.parametrize("law", ["linear", "kuwabara-kono", "walton-braun", "fractional"])
+def test_fig7_column_local_matches_global(law):
+    # the Fig. 7 column of 5 beads: the energy ratio of local events within 1e-4 of the
+    # global re-take at the same step (checked up to np = 50 in the report)
+    scene = column_scene(5, law)
+    ratios = {}
+    for events in ("global", "local"):
+        res = simulate(
+            scene, 2e-3, steps_per_contact=50, stop_when_separated=True, events=events, max_work=None
+        )
+        assert res.status == 1
+        ratios[events] = res.energy_ratio
+    assert abs(ratios["local"] - ratios["global"]) < 1e-4
+
+
+def test_fig5_event_times_local_matches_global():
+    # order switching in a cluster (Fig. 5): the same events, at times within 1e-6 s
+    scene = switching_scene()
+    glo = simulate(scene, 0.15, events="global")
+    loc = simulate(scene, 0.15, events="local")
+    assert [e.kind for e in glo.events] == [e.kind for e in loc.events]
+    assert "order-change" in [e.kind for e in loc.events]
+    dt = np.abs(np.array([e.t for e in glo.events]) - np.array([e.t for e in loc.events]))
+    assert np.max(dt) < 1e-6
+
+
+def test_events_setting_and_its_errors():
+    assert SimulationSettings.from_table({"events": "local"}).events == "local"
+    with pytest.raises(ValueError, match="events must be one of"):
+        SimulationSettings.from_table({"events": "fast"})
+    scene = column_scene(3, "linear")
+    with pytest.raises(ValueError, match="events='local' takes fixed steps"):
+        simulate(scene, 1e-3, rtol=1e-6, events="local")
+    with pytest.raises(ValueError, match="events must be one of"):
+        simulate(scene, 1e-3, events="nearest")
+    big = column_scene(sim_module.LOCAL_EVENTS_FROM + 1, "linear")
+    assert sim_module.event_mode(big, {"events": "auto", "method": "pece", "rtol": None}) == "local"
+    assert sim_module.event_mode(scene, {"events": "auto", "method": "pece", "rtol": None}) == "global"
+
+
+def test_plate_settling_box_energy_ledger_closes():
+    # beads poured in a 3-D box (neighbour list with skin, many onsets and releases per
+    # step): the ledger E_kin + E_grav + W stays at E(0) to the scheme's accuracy
+    from fode.scenes.packing import packing
+
+    scene = packing(40, dim=3, seed=3, polydispersity=0.2, method="poured")
+    res = simulate(scene, 0.05, events="local", record_every=50, max_work=None)
+    assert res.status == 0
+    assert len(res.contacts) > 10
+    E = res.energies["total"]
+    assert np.max(np.abs(E - E[0])) < 2e-3 * abs(res.energies["kinetic"].max() + 1e-12)
