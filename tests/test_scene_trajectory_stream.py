@@ -114,3 +114,38 @@ def test_bad_trajectory_dir_is_refused(tmp_path):
         simulate(_scene(), T_END, trajectory_dir=tmp_path / "file")
     with pytest.raises(ValueError, match="no streamed trajectory"):
         read_trajectory(tmp_path)
+
+
+def test_fode_run_stream_writes_the_trajectory_folder_instead_of_the_csv(tmp_path, capsys):
+    from pathlib import Path
+
+    from fode.cli import main
+
+    root = Path(__file__).resolve().parents[1]
+    scene = (root / "fode/scenes/data/fig5_switching.toml").read_text()
+    path = tmp_path / "f.toml"
+    path.write_text(scene.replace("t_end = 0.12", "t_end = 0.02\nrecord_every = 3"))
+    argv = ["run", str(path), "--no-progress", "--json"]
+    assert main([*argv, "--out", str(tmp_path / "csv")]) == 0
+    capsys.readouterr()
+    assert main([*argv, "--out", str(tmp_path / "npz"), "--stream"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert not (tmp_path / "npz" / "f_trajectories.csv").exists()
+    tr = read_trajectory(tmp_path / "npz" / "f_trajectory")
+    assert tr.names == ["bead1", "bead2", "bead3"]
+    assert tr.x[-1, :, 0].tolist() == [p[0] for p in data["final_positions"]]
+    # the same rows as the CSV of the run without --stream (repr of floats: exact)
+    table = (tmp_path / "csv" / "f_trajectories.csv").read_text().splitlines()[1:]
+    assert len(table) == len(tr.t)
+    assert [float(v) for v in table[-2].split(",")] == [tr.t[-2], *np.ravel(np.c_[tr.x[-2], tr.v[-2]])]
+    run_manifest = check_manifest(tmp_path / "npz" / "f.manifest.json")
+    assert run_manifest.complete and tmp_path / "npz" / "f_trajectory" / "trajectory.manifest.json" in (
+        run_manifest.files
+    )
+
+
+def test_fode_run_stream_needs_out(capsys):
+    from fode.cli import main
+
+    assert main(["run", "fig5_switching", "--stream", "--no-progress"]) == 2
+    assert "--stream needs --out" in capsys.readouterr().err

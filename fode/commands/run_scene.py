@@ -4,7 +4,9 @@ Prints a summary: the contacts (named by the bodies' names in the file) with ons
 release times, the mechanical energy (kinetic + gravity + elastic) at start and end, the
 work dissipated by the contacts and the energy-balance residual (see
 :mod:`fode.scenes.summary`). ``--json`` prints the result as strict JSON instead; ``--out
-DIR`` writes ``<name>.json``, ``<name>_contacts.csv`` and ``<name>_trajectories.csv`` there;
+DIR`` writes ``<name>.json``, ``<name>_contacts.csv`` and ``<name>_trajectories.csv`` there
+(``--stream``: the trajectories go to the folder ``<name>_trajectory/`` in chunks while the
+run goes, :mod:`fode.scenes.recording`, instead of the CSV at the end);
 ``--plot FILE`` a PNG of the trajectories. ``--sweep alpha=0.1,0.3,0.6`` runs the scene once
 per fractional order of both laws (``--workers N`` processes or a Dask ``--scheduler
 ADDRESS``) and writes ``<name>_sweep.csv/json``. ``--list`` names the shipped scenes, which
@@ -101,6 +103,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="DIR",
         help="write <name>.json, <name>_contacts.csv and <name>_trajectories.csv (x(t), v(t) per body) here",
+    )
+    parser.add_argument(
+        "--stream",
+        action="store_true",
+        help="with --out: stream the kept states to <name>_trajectory/ in chunks while the run goes "
+        "(bounded memory; read back with fode.scenes.recording.read_trajectory) instead of "
+        "writing <name>_trajectories.csv at the end",
     )
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument(
@@ -418,10 +427,17 @@ def result_dict(res) -> dict:
     return json_safe(res.as_dict())
 
 
-def output_names(stem: str) -> list[str]:
+def output_names(stem: str, stream: bool = False) -> list[str]:
     """The files ``fode run --out DIR`` writes for the scene file ``<stem>.toml`` (the manifest
-    ``<stem>.manifest.json`` comes last)."""
-    return [f"{stem}.json", f"{stem}_contacts.csv", f"{stem}_contacts.json", f"{stem}_trajectories.csv"]
+    ``<stem>.manifest.json`` comes last); with ``--stream`` the trajectory folder's manifest
+    (:func:`stream_dir`) instead of the trajectories' CSV."""
+    last = f"{stem}_trajectory/trajectory.manifest.json" if stream else f"{stem}_trajectories.csv"
+    return [f"{stem}.json", f"{stem}_contacts.csv", f"{stem}_contacts.json", last]
+
+
+def stream_dir(out: Path, stem: str) -> Path:
+    """The folder ``fode run --out DIR --stream`` streams the trajectories of ``<stem>`` to."""
+    return out / f"{stem}_trajectory"
 
 
 def _write_jobs(res, data: dict, out: Path | None, stem: str, plot: Path | None) -> list:
@@ -442,15 +458,28 @@ def _write_jobs(res, data: dict, out: Path | None, stem: str, plot: Path | None)
                     lambda: write_results(data["contacts"], out, f"{stem}_contacts"),
                 )
             )
-            jobs.append(
-                (
-                    out / f"{stem}_trajectories.csv",
-                    lambda: write_trajectories(res, out / f"{stem}_trajectories.csv"),
+            if "trajectory_dir" not in res.extra:  # (--stream: written during the run)
+                jobs.append(
+                    (
+                        out / f"{stem}_trajectories.csv",
+                        lambda: write_trajectories(res, out / f"{stem}_trajectories.csv"),
+                    )
                 )
-            )
     if plot is not None and res is not None:
-        jobs.append((plot, lambda: plot_scene(res, str(plot))))
+        jobs.append((plot, lambda: plot_scene(_with_trajectory(res), str(plot))))
     return jobs
+
+
+def _with_trajectory(res):
+    """``res`` with its trajectories: read back from the stream folder of a ``--stream`` run."""
+    import dataclasses
+
+    from fode.scenes.recording import read_trajectory
+
+    if "trajectory_dir" not in res.extra:
+        return res
+    tr = read_trajectory(res.extra["trajectory_dir"], allow_partial=True)
+    return dataclasses.replace(res, t=tr.t, x=tr.x, v=tr.v, energies=tr.energies)
 
 
 def _finish_quietly(outputs, complete: bool, status: str, reason: str | None) -> Path | None:
@@ -606,6 +635,8 @@ def run(args: argparse.Namespace) -> int:
                 raise ValueError(
                     "--workers and --scheduler apply to --sweep runs only; drop them or add --sweep"
                 )
+            if args.stream and (out is None or args.sweep):
+                raise ValueError("--stream needs --out DIR (the trajectory goes there) and no --sweep")
             if args.sweep:
                 if args.plot:
                     raise ValueError("--plot is not used with --sweep (it draws one run); drop one")
@@ -625,12 +656,16 @@ def _run_one(args, scene, t_end: float, options: dict, stem: str, out: Path | No
     from fode.scenes.plot import format_time
     from fode.scenes.simulate import simulate
 
-    outputs = OutputSet(out, stem, expected=output_names(stem)) if out is not None else None
+    stream = bool(getattr(args, "stream", False)) and out is not None
+    outputs = OutputSet(out, stem, expected=output_names(stem, stream)) if out is not None else None
     tracker: dict = {"t": None}
     res = None
     try:
         if outputs is not None:
             outputs.begin()  # an earlier run's files are gone before this one starts
+        if stream:
+            assert out is not None
+            options = {**options, "trajectory_dir": stream_dir(out, stem)}
         print(
             f"fode run: simulating {scene.name} to t = {format_time(t_end)} "
             "(Ctrl-C or SIGTERM stops and keeps what was computed)",
@@ -675,8 +710,12 @@ def _report(args, res, scene, t_end, stem, out, plot, outputs, tracker) -> int:
     if outputs is not None:
         with outputs:
             written, failures, stopped = _write_all(jobs)
+        if res is not None and "trajectory_dir" in res.extra:  # --stream: its manifest joins the set
+            written.append(Path(res.extra["trajectory_dir"]) / "trajectory.manifest.json")
+            outputs.record(written[-1])
         if stopped:  # name the files actually missing (a job may write two files)
-            failures = [str(out / n) for n in output_names(stem) if out / n not in outputs.files]
+            stream = "trajectory_dir" in (res.extra if res is not None else {})
+            failures = [str(out / n) for n in output_names(stem, stream) if out / n not in outputs.files]
             failures += [str(plot)] if plot is not None and plot not in written else []
     else:
         written, failures, stopped = _write_all(jobs)
