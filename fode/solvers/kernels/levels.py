@@ -31,12 +31,11 @@ def level_direct(q, H, K, F, nk, block, N, direct_max):
     stop = min(q + s, N + 1)
     if s * (stop - q) > direct_max:
         return False
-    for i in range(q, stop):
-        for c in range(nk):
-            acc = 0.0
-            for j in range(q - s, q):
-                acc += K[nk * (i - j) + c] * F[j]
-            H[nk * i + c] += acc
+    # one axpy per value f_j (independent updates: no chain of dependent additions)
+    for j in range(q - s, q):
+        fj = F[j]
+        for e in range(nk * q, nk * stop):
+            H[e] += K[e - nk * j] * fj
     return True
 
 
