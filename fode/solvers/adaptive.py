@@ -134,9 +134,22 @@ once per absorbed interval (Jiang, Zhang, Zhang, Zhang 2017). A step costs ``O(L
 once it holds more than 4, ``min_lag`` is shortened to the span of its newest 2 and the kernel
 gains nodes on the same lattice (:meth:`.SOEKernel.covering`; their moments start at zero, exact
 to the kernel's tolerance since every absorbed interval lies at least the old ``min_lag``
-behind). Windows of at most 4 intervals take their moments in scalar arithmetic; a retaken (rejected or shortened)
-step recomputes only what depends on its end time: the window's moments and the decay
-factors ``e^(-lam_l (T - t_p))``.
+behind). Windows of at most 4 intervals take their moments in scalar arithmetic.
+
+The step lattice. The moments ``U_l`` are held at the current time ``t_n``, so a step of length
+``h`` needs ``e^(-lam_l h)`` (to read them at ``T``, and to move them to ``T`` when the step is
+accepted) and, once its interval is absorbed, ``int_0^h e^(-lam_l (h - u)) (1 - u/h, u/h) du``
+(:func:`.soe.absorb_factors`): functions of ``lam_l h`` only. The nodes lie on the lattice
+``lam_l = e^(l du)``, so if ``h`` lies on the finer lattice ``h_j = e^(j du / 8)`` the products
+``lam_l h_j`` are ``e^((8 l + j) du / 8)``: every factor a step needs is fixed by ``j`` and is
+computed once per distinct ``j`` (a few hundred per run) and then looked up. The controller's
+proposal is therefore rounded to the nearest lattice step (a change of at most
+``e^(du/16) - 1``, 2 %, which the next proposal corrects); landing steps (``t_eval``, ``t_end``)
+and event re-takes are off the lattice and compute their factors. A re-taken (rejected or
+shortened) step recomputes only what depends on its end time: the window's moments and a
+product with the factors of its length. One-component ``pece`` and ``pi-rect`` runs take
+their steps in float arithmetic (:meth:`_Engine._attempt_scalar`, the same rules), numpy
+only for the sum over the exponentials.
 
 Events and output times
 -----------------------
@@ -156,9 +169,9 @@ import numpy.typing as npt
 from scipy.special import gamma
 
 from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
-from .history.soe import SOEKernel, absorb_factors, soe_nodes, soe_weights
+from .history.soe import SOEKernel, absorb_factors, soe_lattice_step, soe_nodes, soe_weights
 from .newton import NewtonStats, numerical_jacobian, solve_implicit_stage
-from .problem import CaputoProblem, check_fun_output
+from .problem import CaputoProblem, check_fun_output, checked_rhs
 from .result import FodeResult
 from .step_control import (
     PIController,
@@ -191,6 +204,12 @@ _WINDOW_MAX = 4
 _SCALAR_WINDOW = 4
 #: largest accumulation factor B(a, 1-a) of the stiff filter (module docstring, "Stiff modes")
 _ACCUMULATION_CAP = 10.0
+#: steps are drawn from the lattice exp(j du / _LATTICE_SPLIT) (module docstring, "History")
+_LATTICE_SPLIT = 8
+#: most lattice steps whose SOE factors are kept
+_FACTOR_CACHE = 2048
+#: the lattice index of an interval that is not a lattice step
+_OFF_LATTICE = np.iinfo(np.int64).min
 
 
 def _not_smooth(streak: list[tuple[float, float]]) -> bool:
@@ -247,7 +266,7 @@ def _moments(
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`interval_moments`, with 4-point Gauss-Legendre on intervals far from ``T``
     (``near >= 32 length``: the integrand's singularity lies 64 half-lengths away, so the rule's
-    error is below ``130^-8``)."""
+    error is below ``130^-8``); for the long windows of ``history="direct"``."""
     m0 = np.empty(far.shape)
     m1 = np.empty(far.shape)
     vf = near >= _FAR * length
@@ -269,18 +288,28 @@ _GL16 = [
     for x, w in zip(_GL16_X, _GL16_W, strict=True)
 ]
 _GL4 = list(zip(_GL4_X.tolist(), _GL4_W.tolist(), _GL4_W1.tolist(), strict=True))
+#: intervals nearer to ``T`` than this many of their lengths take the closed forms (:func:`_moment_pair`)
+_CLOSED = 4.0
 
 
-def _moment_pair(
-    far: float, near: float, length: float, a: float, ga: float, g1: float, g2: float
-) -> tuple[float, float]:
-    """:func:`_moments` of one interval in scalar arithmetic (the same three rules: closed forms
-    next to ``T``, 16-point Gauss-Legendre up to 32 lengths away, 4 points beyond); for the short
-    windows of most steps, where array calls would cost more than the arithmetic."""
-    if near < length or length <= 0.0:
-        fa, na = far**a, near**a
-        m1 = (far * (fa - na) / g1 - a * (far * fa - near * na) / g2) / length if length > 0 else 0.0
-        return (fa - na) / g1, m1
+def _moment_pair(near: float, length: float, a: float, ga: float) -> tuple[float, float]:
+    """The kernel moments ``m0 = int u^(a-1) du / Gamma(a)`` and
+    ``m1 = int u^(a-1) (far - u) / length du / Gamma(a)`` over ``u`` in ``[near, far]``,
+    ``far = near + length``, of one interval in scalar arithmetic (for the short windows of most
+    steps, where array calls would cost more than the arithmetic). Next to ``T``
+    (``near < 4 length``) the closed forms, written with ``expm1``/``log1p`` so that
+    ``far^b - near^b = near^b expm1(b log1p(length/near))`` keeps its digits (relative error
+    below 1e-14 for every order, against mpmath); 16-point Gauss-Legendre up to 32 lengths
+    away, 4 points beyond."""
+    if near < _CLOSED * length:
+        if near <= 0.0:
+            la = length**a / ga
+            return la / a, la / (a * (a + 1.0))
+        l1 = math.log1p(length / near)
+        na = near**a
+        d0 = na * math.expm1(a * l1)
+        d1 = near * na * math.expm1((a + 1.0) * l1)
+        return d0 / (a * ga), ((near + length) * d0 / a - d1 / (a + 1.0)) / (length * ga)
     rule = _GL4 if near >= _FAR * length else _GL16
     s0 = s1 = 0.0
     am1 = a - 1.0
@@ -309,18 +338,15 @@ class _Reduced:
         if self.high.size:
             z0[n:] = prob.y0[1][self.high]
         self.z0 = z0
-        self.user_fun = prob.fun
+        # fode.solve passes a checked rhs (a float array of shape (n,) at every evaluation)
+        self.user_fun = prob.fun if hasattr(prob.fun, "__wrapped__") else checked_rhs(prob.fun, n)
         self.user_jac = jac
 
     def fun(self, t: float, z: np.ndarray) -> np.ndarray:
-        f = np.asarray(self.user_fun(t, z[: self.n].copy()), dtype=float).reshape(self.n)
         if not self.high.size:
-            return f
-        out = np.empty(self.m)
-        out[: self.n] = f
-        out[self.high] = z[self.n :]
-        out[self.n :] = f[self.high]
-        return out
+            return self.user_fun(t, z.copy())
+        f = self.user_fun(t, z[: self.n].copy())
+        return self.lift(f, z)
 
     def lift(self, f: np.ndarray, z: np.ndarray) -> np.ndarray:
         """The reduced right-hand side from the user's ``f`` at the state ``z``."""
@@ -350,17 +376,20 @@ class _Reduced:
 
 
 class _Step:
-    """One attempted step (not committed)."""
+    """One attempted step (not committed); ``j`` its index on the step lattice (None off it)."""
 
-    __slots__ = ("T", "h", "y", "f", "est", "ok")
+    __slots__ = ("T", "h", "y", "f", "est", "ok", "j", "err")
 
-    def __init__(self, T: float, h: float, y: np.ndarray, f: np.ndarray, est: np.ndarray, ok: bool) -> None:
-        self.T, self.h, self.y, self.f, self.est, self.ok = T, h, y, f, est, ok
+    def __init__(
+        self, T: float, h: float, y: np.ndarray, f: np.ndarray, est: np.ndarray, ok: bool, j: int | None
+    ) -> None:
+        self.T, self.h, self.y, self.f, self.est, self.ok, self.j = T, h, y, f, est, ok, j
+        self.err: float | None = None  # the error norm, where the attempt computed it
 
 
 # ---------------------------------------------------------------------------- engine ---
 class _Engine:
-    """Product integration on a growing non-uniform grid (direct history sums)."""
+    """Product integration on a growing non-uniform grid (exact window + SOE history)."""
 
     def __init__(
         self,
@@ -381,6 +410,7 @@ class _Engine:
             raise ValueError(f"history must be 'soe' or 'direct', got {history!r}")
         self.sys = system
         self.method = method
+        self.rect = method == "pi-rect"
         self.alpha = system.alpha
         m = system.m
         self.one = np.flatnonzero(self.alpha >= 1.0)
@@ -399,6 +429,10 @@ class _Engine:
         # est = f[t_(n-1), t_n, T] * h^(a+2) * q_a, q_a = a / Gamma(a+3)
         self.q = self.alpha / gamma(self.alpha + 3.0)
         self.q_pow = self.alpha + 2.0
+        # one order for every component: the per-component factors as Python floats
+        self.a_single: float | None = float(self.alpha[0]) if np.all(self.alpha == self.alpha[0]) else None
+        if self.a_single is not None:
+            self.q, self.q_pow = float(self.q[0]), float(self.q_pow[0])
         # stiff-limit gain of the filter on the divided-difference estimate (module docstring)
         accumulation = np.minimum(np.pi / np.sin(np.pi * np.minimum(self.alpha, 0.99)), _ACCUMULATION_CAP)
         self.stiff_gain = 6.0 * self.alpha / (self.alpha + 2.0) * accumulation
@@ -409,9 +443,12 @@ class _Engine:
         self.per_unit_step = True  # weight the estimate per unit step (module docstring)
         self.scale = float(np.max(np.abs(system.z0)))
         self.jac = system.jac if system.user_jac is not None else None
+        # one component of pece or pi-rect: float arithmetic (:meth:`_attempt_scalar`)
+        self.scalar = m == 1 and method in ("pece", "pi-rect")
         cap = 256
         self.t = np.empty(cap)
         self.L = np.empty(cap)  # L[j] = t[j+1] - t[j]
+        self.J = np.empty(cap, dtype=np.int64)  # lattice index of interval j (_OFF_LATTICE: none)
         self.Z = np.empty((cap, m))
         self.F = np.empty((cap, m))
         self.t[0] = 0.0
@@ -420,11 +457,15 @@ class _Engine:
         self.t0 = 0.0  # the start time t[0]; set_start moves both
         self.Z[0] = system.z0
         self.F[0] = f0
+        # the step lattice h_j = exp(j q), q = du / _LATTICE_SPLIT (module docstring, "History")
+        self.lattice_q = soe_lattice_step(soe_tol) / _LATTICE_SPLIT if self.groups else None
         self.kernel: SOEKernel | None = None
+        self._factor_cache: dict[int, tuple[np.ndarray, np.ndarray, list[np.ndarray]]] = {}
         if history == "soe" and self.groups:
             self.min_lag = 1e-6 * span if min_lag is None else float(min_lag)
             self.kernel = soe_nodes(self.min_lag, span * (1.0 + 1e-12) + self.min_lag, soe_tol)
             self.soe_w = [soe_weights(self.kernel, a) for a, *_ in self.groups]
+            # exponential moments of the absorbed intervals, decayed to the current time t_n
             self.U = np.zeros((self.kernel.lam.size, m))
 
     def set_start(self, t0: float) -> None:
@@ -439,20 +480,57 @@ class _Engine:
     def y_now(self) -> np.ndarray:
         return self.Z[self.n]
 
-    def attempt(self, T: float) -> _Step:
-        """Step from ``t_n`` to ``T`` (not committed) with the exact weights of that step."""
+    def lattice_step(self, h: float) -> tuple[float, int | None]:
+        """The lattice step ``exp(j q)`` nearest to ``h`` (within ``exp(q/2)``, 2 %) and its index
+        ``j`` (``h`` itself and None where there is no lattice: every order is 1)."""
+        q = self.lattice_q
+        if q is None or not (h > 0.0 and math.isfinite(h)):
+            return h, None
+        j = round(math.log(h) / q)
+        return math.exp(j * q), j
+
+    def _factors(self, j: int | None, h: float) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+        """What a step of length ``h`` (``exp(j q)`` on the lattice) does to the exponential
+        moments: ``(E, A, wE)`` with ``E = e^(-lam h)`` as a column, ``A = [A0, A1]``
+        (:func:`.soe.absorb_factors`; ``[A0 + A1, 0]`` for ``pi-rect``) and ``wE`` the weights of
+        each order times ``E``. Cached per lattice index: a lattice step costs no exponentials."""
+        if j is not None:
+            hit = self._factor_cache.get(j)
+            if hit is not None:
+                return hit
+            assert self.lattice_q is not None
+            h = math.exp(j * self.lattice_q)
+        kernel = self.kernel
+        assert kernel is not None
+        E, A0, A1 = absorb_factors(kernel.lam, h)
+        A = np.stack([A0 + A1, np.zeros_like(A0)] if self.rect else [A0, A1], axis=1)
+        out = (E[:, None], A, [w * E for w in self.soe_w])
+        if j is not None and len(self._factor_cache) < _FACTOR_CACHE:
+            self._factor_cache[j] = out
+        return out
+
+    def attempt(self, T: float, j: int | None = None) -> _Step:
+        """Step from ``t_n`` to ``T`` (not committed) with the exact weights of that step; ``j``:
+        ``T - t_n`` is the lattice step ``exp(j q)`` (from :meth:`lattice_step`)."""
+        if self.scalar:
+            return self._attempt_scalar(T, j)
         n = self.n
         tn = float(self.t[n])
         h = T - tn
         yn, fn = self.Z[n], self.F[n]
-        base, pred, c1 = self._history(n, T, h, yn, fn)
+        base, pred, c1 = self._history(n, T, h, yn, fn, j)
         fun = self.sys.fun
         ok = True
         # error per unit step in the fractional sense, capped (see the module docstring)
-        wgt = min((T - self.t0) / h, _EPUS_CAP) ** self.alpha if n > 0 and self.per_unit_step else 1.0
+        if n > 0 and self.per_unit_step:
+            ratio = min((T - self.t0) / h, _EPUS_CAP)
+            wgt: Any = ratio**self.a_single if self.a_single is not None else ratio**self.alpha
+        else:
+            wgt = 1.0
         stats = self.stats
+        method = self.method
         with np.errstate(over="ignore", invalid="ignore"):
-            if self.method == "pece":
+            if method == "pece":
                 # P (EC)^m E: correct until the next correction would move y by less than a tenth
                 # of the tolerance (or m = mu, or the corrections stop contracting)
                 y_used = pred  # the state at which f_used was evaluated
@@ -475,43 +553,151 @@ class _Engine:
                             break
                         size = new
                 fP = f_used
-            elif self.method == "pi-trap":
+            elif method == "pi-trap":
                 guess = pred if np.all(np.isfinite(pred)) else yn
                 y, f, ok = solve_implicit_stage(
-                    fun, T, base, c1, guess, self.jac, stats, tol=self.newton_tol, scale=self.scale
+                    fun,
+                    T,
+                    base,
+                    np.broadcast_to(c1, yn.shape),
+                    guess,
+                    self.jac,
+                    stats,
+                    tol=self.newton_tol,
+                    scale=self.scale,
                 )
             else:  # pi-rect
                 y = pred
                 f = fun(T, y)
                 stats.nfev += 1
-            smooth = not (n == 0 or self.method == "pi-rect" or not self.per_unit_step)
+            smooth = not (n == 0 or self.rect or not self.per_unit_step)
             if not smooth:
-                est = c1 * ((fP if self.method == "pece" else f) - fn)
+                est = c1 * ((fP if method == "pece" else f) - fn)
             else:
                 est = interpolation_error(
                     f - fn, fn - self.F[n - 1], h, float(self.L[n - 1]), self.q, self.q_pow
                 )
-                if self.method == "pece":
+                if method == "pece":
                     est += c1 * (fP - f)
             est *= wgt
-            if self.method == "pi-trap" and ok and math.isfinite(float(np.sum(est))):
+            if method == "pi-trap" and ok and math.isfinite(float(np.sum(est))):
                 est = self._stiff_filter(T, y, f, c1, c1 * wgt * self.stiff_gain if smooth else None, est)
-            elif self.method == "pece" and smooth and y.size == 1:
+            elif method == "pece" and smooth and y.size == 1:
                 est = self._secant_filter(y - y_used, f - f_used, yn, c1 * wgt * self.stiff_gain, est)
         ok = ok and math.isfinite(float(np.sum(y)) + float(np.sum(f)))
-        return _Step(T, h, y, f, est, ok)
+        return _Step(T, h, y, f, est, ok, j)
+
+    def _attempt_scalar(self, T: float, j: int | None) -> _Step:
+        """:meth:`attempt` of a one-component ``pece`` or ``pi-rect`` run in float arithmetic:
+        the same rules (history, corrector passes, estimate, secant filter, error norm), with
+        numpy only for the exponential moments; the error norm is stored on the step."""
+        n = self.n
+        tn = float(self.t[n])
+        h = T - tn
+        yn = float(self.Z[n, 0])
+        fn = float(self.F[n, 0])
+        rect = self.rect
+        if self.groups:
+            a, _, g1, g2 = self.groups[0]
+            ha = h**a
+            m0_new = ha / g1
+            c1 = ha / g2
+            known = float(self.z0_groups[0][0])
+            if self.kernel is not None:
+                known += float(self._factors(j, h)[2][0] @ self.U[:, 0])
+            p = self.p
+            k = n - p
+            m1_prev = 0.0
+            if k:
+                ga = self.gamma_a[0]
+                near = (T - self.t[p + 1 : n + 1]).tolist()
+                length = self.L[p:n].tolist()
+                Fw = self.F[p:n, 0].tolist()
+                for i in range(k):
+                    m0i, m1i = _moment_pair(near[i], length[i], a, ga)
+                    known += (m0i if rect else m0i - m1i + m1_prev) * Fw[i]
+                    m1_prev = m1i
+            if rect:
+                base = known
+                pred = known + m0_new * fn
+            else:
+                base = known + (m0_new - c1 + m1_prev) * fn
+                pred = base + c1 * fn
+        else:  # order 1
+            c1 = 0.5 * h
+            base = yn + c1 * fn
+            pred = yn + h * fn
+        smooth = n > 0 and self.per_unit_step
+        a1 = self.a_single
+        assert a1 is not None  # (one component: one order)
+        wgt = min((T - self.t0) / h, _EPUS_CAP) ** a1 if smooth else 1.0
+        smooth = smooth and not rect
+        fun = self.sys.user_fun
+        stats = self.stats
+        atol = float(np.ravel(self.atol)[0])
+        rtol = self.rtol
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            f_used = float(fun(T, np.array([pred]))[0])
+            stats.nfev += 1
+            if rect:
+                y, f = pred, f_used
+                est = c1 * (f - fn)
+            else:
+                y_used = pred
+                y = base + c1 * f_used
+                f = float(fun(T, np.array([y]))[0])
+                stats.nfev += 1
+                scale = atol + rtol * abs(yn)
+                if self.mu > 1 and scale > 0.0:
+                    inv_scale = wgt / scale
+                    size = abs(c1 * (f - f_used)) * inv_scale
+                    for _ in range(self.mu - 1):
+                        if not size > 0.1:
+                            break
+                        f_used, y_used = f, y
+                        y = base + c1 * f_used
+                        f = float(fun(T, np.array([y]))[0])
+                        stats.nfev += 1
+                        new = abs(c1 * (f - f_used)) * inv_scale
+                        if not new < 0.5 * size:
+                            break
+                        size = new
+                if not smooth:
+                    est = c1 * (f_used - fn)
+                else:
+                    dd: Any = interpolation_error  # (float arithmetic as well as arrays)
+                    est = dd(
+                        f - fn, fn - float(self.F[n - 1, 0]), h, float(self.L[n - 1]), self.q, self.q_pow
+                    )
+                    est += c1 * (f_used - f)
+            est *= wgt
+            if smooth and scale > 0.0:  # the secant filter (:meth:`_secant_filter`)
+                u = (y - y_used) / scale
+                uu = u * u
+                if uu > 1e-24 * (yn / scale) ** 2 and math.isfinite(uu):
+                    rho = u * ((f - f_used) / scale) / uu
+                    if rho < 0.0:
+                        est /= 1.0 - c1 * wgt * float(self.stiff_gain[0]) * rho
+        ok = math.isfinite(y) and math.isfinite(f)
+        step = _Step(T, h, np.array([y]), np.array([f]), np.array([est]), ok, j)
+        # the error norm of :func:`.step_control.error_norm` for one component
+        scale = atol + rtol * max(abs(yn), abs(y))
+        err = abs(est) / scale if scale > 0.0 else (0.0 if est == 0.0 else math.inf)
+        step.err = err if math.isfinite(err) else math.inf
+        return step
 
     def _history(
-        self, n: int, T: float, h: float, yn: np.ndarray, fn: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        self, n: int, T: float, h: float, yn: np.ndarray, fn: np.ndarray, j: int | None
+    ) -> tuple[np.ndarray, np.ndarray, Any]:
         """What the step to ``T`` knows before ``f(T)``: ``base`` (the trapezoid rule without the
         ``f(T)`` term), ``pred`` (``f`` constant, ``f_n``, on the new interval) and ``c1`` (the
-        weight of ``f(T)``). The newest interval's moments are the closed forms
-        ``h^a/Gamma(a+1)`` and ``h^a/Gamma(a+2)``; older window intervals go through
-        :func:`_moments`."""
+        weight of ``f(T)``, a float where one order serves every component). Per order: the
+        exponential moments (one product with cached factors on a lattice step), the window's
+        weights in scalar arithmetic (:func:`_moment_pair`; arrays for long direct windows) and
+        one product with the window's ``f`` values."""
         one = self.one
         if not self.groups:  # every component of order 1
-            return yn + (0.5 * h) * fn, yn + h * fn, np.full(yn.size, 0.5 * h)
+            return yn + (0.5 * h) * fn, yn + h * fn, 0.5 * h
         whole = self.whole_group
         if whole is None:
             m = yn.size
@@ -524,61 +710,51 @@ class _Engine:
                 base[one] = yn[one] + 0.5 * h * fn[one]
         p = self.p
         k = n - p  # window intervals before the new one
-        decay = None if self.kernel is None else np.exp(self.kernel.lam * (self.t[p] - T))
-        if k:
-            Fh = self.F[p : n + 1]
-            far: Any
-            near: Any
-            length: Any
-            if k <= _SCALAR_WINDOW:
-                tt = self.t[p : n + 1].tolist()
-                far = [T - v for v in tt[:k]]
-                near = [T - v for v in tt[1:]]
-                length = self.L[p:n].tolist()
-            else:
-                far = T - self.t[p:n]
-                near = T - self.t[p + 1 : n + 1]
-                length = self.L[p:n]
-        rect = self.method == "pi-rect"
+        wE = None if self.kernel is None else self._factors(j, h)[2]
+        rect = self.rect
+        Fw = self.F[p : n + 1]
+        if 0 < k <= _SCALAR_WINDOW:
+            near_list = (T - self.t[p + 1 : n + 1]).tolist()
+            length_list = self.L[p:n].tolist()
+        elif k:
+            far = T - self.t[p:n]
+            near = T - self.t[p + 1 : n + 1]
+            length = self.L[p:n]
         for g, (a, idx, g1, g2) in enumerate(self.groups):
             ha = h**a
             m0_new = ha / g1
             m1_new = ha / g2
-            known = self.z0_groups[g]
-            if decay is not None:
-                known = known + (self.soe_w[g] * decay) @ self.U[:, idx]
-            if 0 < k <= _SCALAR_WINDOW:
+            # trapezoid weights of the window's nodes p..n (rectangle: m0 of each interval)
+            if k <= _SCALAR_WINDOW:
                 ga = self.gamma_a[g]
+                weights = []
                 m1_prev = 0.0
-                for j in range(k):
-                    m0j, m1j = _moment_pair(float(far[j]), float(near[j]), float(length[j]), a, ga, g1, g2)
-                    if rect:
-                        known = known + m0j * Fh[j, idx]
-                    else:
-                        known = known + (m0j - m1j + m1_prev) * Fh[j, idx]
-                    m1_prev = m1j
-                if not rect:
-                    known = known + m1_prev * Fh[k, idx]
-            elif k:
-                m0, m1 = _moments(far, near, length, a, self.gamma_a[g])
-                if rect:
-                    known = known + m0 @ Fh[:k, idx]
-                else:
-                    w = m0 - m1
-                    w[1:] += m1[:-1]
-                    # the left node of the new interval: M0 - M1 of it plus M1 of the one before
-                    known = known + w @ Fh[:k, idx] + m1[-1] * Fh[k, idx]
-            fi = fn[idx]
-            if rect:
-                b = known
-                pr = known + m0_new * fi
+                for i in range(k):
+                    m0i, m1i = _moment_pair(near_list[i], length_list[i], a, ga)
+                    weights.append(m0i if rect else m0i - m1i + m1_prev)
+                    m1_prev = m1i
+                weights.append(0.0 if rect else m0_new - m1_new + m1_prev)
+                w = np.array(weights)
             else:
-                b = known + (m0_new - m1_new) * fi
-                pr = b + m1_new * fi
+                m0, m1 = _moments(far, near, length, a, self.gamma_a[g])
+                w = np.empty(k + 1)
+                if rect:
+                    w[:k] = m0
+                    w[k] = 0.0
+                else:
+                    w[:k] = m0 - m1
+                    w[1:k] += m1[:-1]
+                    w[k] = m0_new - m1_new + m1[-1]
             if whole is not None:
-                return b, pr, np.full(yn.size, m1_new)
+                b = w @ Fw + self.z0_groups[g]
+                if wE is not None:
+                    b += wE[g] @ self.U
+                return b, b + (m0_new if rect else m1_new) * fn, m1_new
+            b = w @ Fw[:, idx] + self.z0_groups[g]
+            if wE is not None:
+                b += (wE[g] @ self.U)[idx]
             base[idx] = b
-            pred[idx] = pr
+            pred[idx] = b + (m0_new if rect else m1_new) * fn[idx]
             c1[idx] = m1_new
         return base, pred, c1
 
@@ -587,7 +763,7 @@ class _Engine:
         T: float,
         y: np.ndarray,
         f: np.ndarray,
-        c1: np.ndarray,
+        c1: Any,
         c1_weighted: np.ndarray | None,
         est: np.ndarray,
     ) -> np.ndarray:
@@ -604,19 +780,20 @@ class _Engine:
             J = numerical_jacobian(self.sys.fun, T, y, f, self.scale)
             self.stats.nfev += y.size
             self.stats.njev += 1
+        c = np.broadcast_to(c1, y.shape)
         if c1_weighted is not None:
             if y.size == 1:
-                c1 = c1_weighted
+                c = c1_weighted
             else:
                 ev = np.linalg.eigvals(J)
                 if np.all(np.abs(ev.imag) <= 1e-12 * np.max(np.abs(ev), initial=0.0)) and np.all(
                     ev.real <= 0
                 ):
-                    c1 = c1_weighted
+                    c = c1_weighted
         if y.size == 1:
-            filtered = est / (1.0 - c1 * J[0, 0])
+            filtered = est / (1.0 - c * J[0, 0])
         else:
-            filtered = np.linalg.solve(np.eye(y.size) - c1[:, None] * J, est)
+            filtered = np.linalg.solve(np.eye(y.size) - c[:, None] * J, est)
         return np.where(np.abs(filtered) < np.abs(est), filtered, est)
 
     def _secant_filter(
@@ -624,17 +801,17 @@ class _Engine:
     ) -> np.ndarray:
         """The filter of ``pi-trap`` for a scalar ``pece`` run, which has no Jacobian: ``J`` is
         replaced by the secant ``rho = df / dy`` of the last corrector pass,
-        ``df = f(T, y) - f(T, y_used)`` against ``dy = y - y_used`` (written as the Rayleigh
-        quotient in the tolerance-scaled norm). Only a damping ``rho < 0`` reduces the estimate,
+        ``df = f(T, y) - f(T, y_used)`` against ``dy = y - y_used`` (in scalar arithmetic: the
+        Rayleigh quotient of one component). Only a damping ``rho < 0`` reduces the estimate,
         by ``1 / (1 - c1 rho)``. Systems are not filtered: there the quotient of a non-normal
         ``J`` (the reduced form of an order in (1, 2) is one) can be negative for an undamped
         mode, which measured a larger error than the tolerance on ``D^1.5 y = -2 y``."""
-        scale = self.atol + self.rtol * np.abs(yn)
-        u = dy / scale
-        uu = float(u @ u)
-        if not (uu > 1e-24 * float(np.sum((yn / scale) ** 2)) and math.isfinite(uu)):
+        scale = float(np.ravel(self.atol)[0]) + self.rtol * abs(float(yn[0]))
+        u = float(dy[0]) / scale
+        uu = u * u
+        if not (uu > 1e-24 * (float(yn[0]) / scale) ** 2 and math.isfinite(uu)):
             return est  # the corrector has converged to rounding: no secant information
-        rho = float(u @ (df / scale)) / uu
+        rho = u * (float(df[0]) / scale) / uu
         if not (rho < 0.0):
             return est
         return est / (1.0 - c1 * rho)
@@ -643,9 +820,10 @@ class _Engine:
         n = self.n + 1
         if n == self.t.size:
             cap = 2 * n
-            for name in ("t", "L"):
-                new = np.empty(cap)
-                new[:n] = getattr(self, name)[:n]
+            for name in ("t", "L", "J"):
+                old = getattr(self, name)
+                new = np.empty(cap, dtype=old.dtype)
+                new[:n] = old[:n]
                 setattr(self, name, new)
             for name in ("Z", "F"):
                 old = getattr(self, name)
@@ -654,11 +832,14 @@ class _Engine:
                 setattr(self, name, new)
         self.t[n] = step.T
         self.L[n - 1] = step.T - self.t[n - 1]
+        self.J[n - 1] = _OFF_LATTICE if step.j is None else step.j
         self.Z[n] = step.y
         self.F[n] = step.f
         self.n = n
         if self.kernel is not None:
-            self._absorb()
+            E = self._factors(step.j, step.h)[0]
+            self.U *= E  # the moments now at t_n
+            self._absorb(E)
             if self.n - self.p > _WINDOW_MAX:
                 self._narrow_window()
 
@@ -680,28 +861,29 @@ class _Engine:
             self.U = U
             self.kernel = wider
             self.soe_w = [soe_weights(wider, a) for a, *_ in self.groups]
-        self._absorb()
+            self._factor_cache.clear()
+        self._absorb(None)
 
-    def _absorb(self) -> None:
-        """Move intervals older than ``min_lag`` into the exponential moments
-        ``U_l = sum_j int_j e^(-lam_l (t_p - s)) f(s) ds`` (f linear on each interval; constant
-        at its left end for ``pi-rect``)."""
+    def _absorb(self, E_last: np.ndarray | None) -> None:
+        """Move intervals older than ``min_lag`` into the exponential moments (held at ``t_n``):
+        ``U_l += e^(-lam_l (t_n - t_(p+1))) int_p e^(-lam_l (t_(p+1) - s)) f(s) ds`` (``f`` linear on
+        the interval; constant at its left end for ``pi-rect``), the decay of the usual one
+        (``p + 1 = n - 1``) being ``E_last``, the newest step's."""
         kernel = self.kernel
         assert kernel is not None  # commit calls this only when the SOE history is in use
-        lam = kernel.lam
-        t_now = self.t[self.n]
-        while self.n - self.p >= 2 and t_now - self.t[self.p + 1] >= self.min_lag:
-            p = self.p
-            hj = self.L[p]
-            E, A0, A1 = absorb_factors(lam, float(hj))
-            U = self.U
-            U *= E[:, None]
-            if self.method == "pi-rect":
-                U += (A0 + A1)[:, None] * self.F[p]
+        t, n, p = self.t, self.n, self.p
+        t_now = t[n]
+        while n - p >= 2 and t_now - t[p + 1] >= self.min_lag:
+            jp = int(self.J[p])
+            A = self._factors(None if jp == _OFF_LATTICE else jp, float(self.L[p]))[1]
+            add = A @ self.F[p : p + 2]
+            if p + 2 == n and E_last is not None:
+                add *= E_last
             else:
-                U += A0[:, None] * self.F[p]
-                U += A1[:, None] * self.F[p + 1]
-            self.p = p + 1
+                add *= np.exp(kernel.lam * (t[p + 1] - t_now))[:, None]
+            self.U += add
+            p += 1
+        self.p = p
 
 
 # ---------------------------------------------------------------------------- driver ---
@@ -833,15 +1015,22 @@ def solve_adaptive(
     def norm(step: _Step) -> float:
         if not step.ok:
             return math.inf
+        if step.err is not None:
+            return step.err
         return error_norm(step.est, eng.y_now, step.y, rtol, atol_z)
 
-    def target(h: float) -> float:
-        """The end time of a step of proposed length ``h``: the next landing time if within 5 %."""
+    def target(h: float, snap: bool = True) -> tuple[float, int | None]:
+        """The end time of a step of proposed length ``h``: the next landing time if within 5 %,
+        else ``t`` plus the lattice step nearest to ``h`` (module docstring, "History"), and the
+        step's lattice index (None off the lattice)."""
         t = eng.t_now
         stop = stops[si]
         if t + 1.05 * h >= stop:
-            return stop
-        return t + h
+            return stop, None
+        if not snap:
+            return t + h, None
+        hj, j = eng.lattice_step(h)
+        return t + hj, j
 
     status, message = 0, "The solver successfully reached the end of the integration interval."
     nrejected = 0
@@ -856,12 +1045,12 @@ def solve_adaptive(
         h_guess = span * 1e-6 if d1 == 0 else (0.01 * math.gamma(1 + a_start) / d1) ** (1.0 / a_start)
         h_guess = min(max(h_guess, min_step(t0) * 4), h_max)
 
-    def trial(h: float) -> tuple[float, _Step]:
-        step = eng.attempt(target(h))
+    def trial(h: float, snap: bool = True) -> tuple[float, _Step]:
+        step = eng.attempt(*target(h, snap))
         return norm(step), step
 
     if first_step is not None:
-        err, step = trial(first_step)
+        err, step = trial(first_step, snap=False)
         pending = (step, err) if err <= 1 else None
         if pending is None:
             nrejected += 1
@@ -894,7 +1083,7 @@ def solve_adaptive(
                 t = eng.t_now
                 # the first pass always takes the pending first step, which sets h_next
                 assert h_next is not None
-                step = eng.attempt(target(h_next))
+                step = eng.attempt(*target(h_next))
                 err = norm(step)
                 if err > 1.0:
                     nrejected += 1
