@@ -208,6 +208,9 @@ _ACCUMULATION_CAP = 10.0
 _LATTICE_SPLIT = 8
 #: most lattice steps whose SOE factors are kept
 _FACTOR_CACHE = 2048
+#: largest relative gap between a rounded step T - t and its lattice length that still takes
+#: the lattice's factors (a shift of the history's time by that fraction of the step)
+_LATTICE_SLACK = 1e-11
 #: the lattice index of an interval that is not a lattice step
 _OFF_LATTICE = np.iinfo(np.int64).min
 
@@ -1030,7 +1033,10 @@ def solve_adaptive(
         if not snap:
             return t + h, None
         hj, j = eng.lattice_step(h)
-        return t + hj, j
+        T = t + hj
+        if j is not None and abs((T - t) - hj) > _LATTICE_SLACK * hj:
+            j = None  # steps of a few ulps of t (a blow-up): T - t is not the lattice step
+        return T, j
 
     status, message = 0, "The solver successfully reached the end of the integration interval."
     nrejected = 0
