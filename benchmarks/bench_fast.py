@@ -131,6 +131,27 @@ def octave_rows(garrappa: Path, k: int) -> dict:
     return rows
 
 
+def soe_absorb_cost(ncols: int, repeats: int = 2000) -> dict:
+    """Microseconds per call of the SOE absorb (:mod:`fode.solvers.kernels.soe`): numpy
+    reference and compiled, 42 nodes (a kernel of the adaptive loop's size), ``ncols`` columns."""
+    from fode.solvers.kernels.soe import soe_absorb, soe_absorb_numpy
+
+    rng = np.random.default_rng(1)
+    lam = np.sort(np.concatenate([[0.0, 1e-5], np.exp(rng.uniform(-3.0, 12.0, 40))]))
+    U, fl, fr = rng.random((lam.size, ncols)), rng.random(ncols), rng.random(ncols)
+    out = {}
+    for name, f in (("numpy", soe_absorb_numpy), ("numba", soe_absorb)):
+        f(U, lam, 0.01, fl, fr)
+        best = math.inf
+        for _ in range(3):
+            c0 = time.process_time()
+            for _ in range(repeats):
+                f(U, lam, 0.01, fl, fr)
+            best = min(best, time.process_time() - c0)
+        out[name] = 1e6 * best / repeats
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
@@ -176,6 +197,7 @@ def main(argv: list[str] | None = None) -> int:
                         s(relax, (0.0, 1.0), [1.0], ALPHA, n_steps=N, method=method)
                         best[name] = min(best[name], time.process_time() - c0)
                 before[f"{method} {N}"] = best
+    soe = {nc: soe_absorb_cost(nc) for nc in (1, 50)}
     with tempfile.TemporaryDirectory() as empty_cache:
         first = {
             "compile": first_call("pece", 2**15, empty_cache),
@@ -233,6 +255,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| run | {args.baseline_rev} | this tree | before / after |\n|---|---:|---:|---:|")
         for key, b in before.items():
             print(f"| {key} | {b['old']:.4f} | {b['new']:.4f} | {b['old'] / b['new']:.2f} |")
+    print("\nSOE absorb of one interval (42 nodes; us per call, CPU, best of 3 x 2000):\n")
+    print("| columns | numpy | compiled | ratio |\n|---:|---:|---:|---:|")
+    for nc, d in soe.items():
+        print(f"| {nc} | {d['numpy']:.2f} | {d['numba']:.2f} | {d['numpy'] / d['numba']:.1f}x |")
     ratios = []
 
     def ratio(peer: str, row: str, what: str) -> None:
@@ -255,6 +281,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         out = {"rows": rows, "peers": peers, "first_call": first, "ratios": ratios, "octave": octave}
         out["numpy_path_before_after"] = before
+        out["soe_absorb_us"] = soe
         out["load_before"], out["load_after"] = load_before, load_after
         tmp = Path(args.json).with_suffix(".tmp")
         tmp.write_text(json.dumps(out, indent=1))

@@ -1,6 +1,8 @@
 """Compiled step kernels: the optional ``fast`` extra (numba).
 
-The uniform-grid time loops of the one-component ``pece`` and ``flmm-trap`` runs, written once
+The uniform-grid time loops of the one-component ``pece`` and ``flmm-trap`` runs
+(:mod:`.pece`, :mod:`.flmm`) and the sum-of-exponentials absorb of one interval (:mod:`.soe`,
+for the adaptive loop), written once
 in the numba-compatible subset of Python. :class:`Kernel` runs that source as plain Python
 (``kernel.py``, the reference the compiled version is tested against) or compiled by
 ``numba.njit(cache=True)`` on first use (calling the kernel).
@@ -18,6 +20,7 @@ from __future__ import annotations
 from .flmm import flmm_scalar_advance
 from .jit import NO_NUMBA_VARIABLE, Kernel, compiled_rhs, numba_enabled
 from .pece import pece_scalar_advance
+from .soe import soe_absorb
 
 __all__ = [
     "Kernel",
@@ -26,4 +29,5 @@ __all__ = [
     "numba_enabled",
     "pece_scalar_advance",
     "flmm_scalar_advance",
+    "soe_absorb",
 ]
