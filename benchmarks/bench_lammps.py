@@ -1,7 +1,7 @@
 """fode against LAMMPS on the same scenes (not a test): per-step cost and the physics.
 
     pip install '.[lammps]'
-    python benchmarks/bench_lammps.py [--np 10 50] [--box 100] [--box-t-end 0.05]
+    python benchmarks/bench_lammps.py [--np 10 50] [--box 100] [--box-t-end 0.05] [--events local global]
 
 Each scene is run by fode (:func:`fode.scenes.simulate`) and by LAMMPS on the input
 :func:`fode.scenes.lammps.export_lammps` writes (the same linear spring-dashpot laws, the same
@@ -13,6 +13,8 @@ step of length h of each (fode: its step loop's wall time over t_end / h, event 
 included; LAMMPS: its ``Loop time`` over its steps) and their ratio, the kinetic
 energy ratio E_kin(end)/E_kin(0) of each and their relative difference (the final kinetic
 energies for the box, which starts at rest), and the final centre of mass height of each.
+``--events``: fode's contact events, ``local`` (:mod:`fode.scenes.local_events`, default) and/or
+``global`` (the whole step cut and re-taken at each event), each run against the same LAMMPS run.
 """
 
 from __future__ import annotations
@@ -63,14 +65,19 @@ def run_lammps(scene, t_end: float, h: float, folder: Path) -> dict:
     return {"rows": rows, "loop_s": float(loop.group(1)), "steps": int(loop.group(2))}
 
 
-def compare(label: str, scene, t_end: float, h: float) -> None:
-    res = simulate(scene, t_end, h=h, record_every=10**9, max_work=None)
-    assert res.status == 0, res.message
+def compare(label: str, scene, t_end: float, h: float, events: tuple[str, ...] = ("local",)) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        lmp = run_lammps(scene, t_end, h, Path(tmp))
+    for mode in events:
+        res = simulate(scene, t_end, h=h, record_every=10**9, max_work=None, events=mode)
+        assert res.status == 0, res.message
+        report(f"{label} ({mode} events)", scene, res, lmp, t_end, h)
+
+
+def report(label: str, scene, res, lmp: dict, t_end: float, h: float) -> None:
     m = scene.masses
     axis = scene.dim - 1
     fode_com = float(np.sum(m * res.x[-1, :, axis]) / np.sum(m))
-    with tempfile.TemporaryDirectory() as tmp:
-        lmp = run_lammps(scene, t_end, h, Path(tmp))
     rows = lmp["rows"]
     ke = res.energies["kinetic"]
     if ke[0] > 0:  # Fig. 7's quantity
@@ -84,7 +91,7 @@ def compare(label: str, scene, t_end: float, h: float) -> None:
     fode_step = res.wall_time / lmp["steps"]  # per step of length h (fode re-takes steps at events)
     lmp_step = lmp["loop_s"] / lmp["steps"]
     print(
-        f"{label:<26} h = {h:.3g} s, {res.nsteps} fode steps / {lmp['steps']} LAMMPS steps to "
+        f"{label:<40} h = {h:.3g} s, {res.nsteps} fode steps / {lmp['steps']} LAMMPS steps to "
         f"t = {t_end:.4g} s (LAMMPS to {rows[-1, 1]:.6g} s)\n"
         f"    per step: fode {1e6 * fode_step:9.1f} us  LAMMPS {1e6 * lmp_step:7.2f} us  ratio {fode_step / lmp_step:8.1f}\n"
         f"    {energy}\n"
@@ -98,18 +105,20 @@ def main() -> None:
     ap.add_argument("--np", type=int, nargs="+", default=[10])
     ap.add_argument("--box", type=int, default=0, help="beads of the 3-D box (0: none)")
     ap.add_argument("--box-t-end", type=float, default=0.05)
+    ap.add_argument("--events", nargs="+", choices=("local", "global"), default=["local"])
     args = ap.parse_args()
+    events = tuple(args.events)
     lammps_binary()
     print(f"load: {os.getloadavg()[0]:.2f} (1-min average) on {os.cpu_count()} cores")
     h = FIG7["contact_time"] / 50
     for n in args.np:
         t_end = column_time(n)
-        compare(f"column np = {n}", column_scene(n, "linear"), t_end, h)
+        compare(f"column np = {n}", column_scene(n, "linear"), t_end, h, events)
     if args.box:
         scene = packing(args.box, dim=3, method="poured", polydispersity=0.2, volume_fraction=0.2, seed=1)
         from fode.scenes.simulate import default_step
 
-        compare(f"3-D box N = {args.box}", scene, args.box_t_end, default_step(scene))
+        compare(f"3-D box N = {args.box}", scene, args.box_t_end, default_step(scene), events)
 
 
 if __name__ == "__main__":

@@ -42,6 +42,7 @@ the step's cubic Hermite (no step is cut at the peak).
 from __future__ import annotations
 
 import contextlib
+import math
 from typing import Any
 
 import numpy as np
@@ -114,26 +115,34 @@ def hermite_root(g0, d0, g1, d1, h) -> tuple[np.ndarray, np.ndarray]:
     """
     g0, d0, g1, d1 = (np.asarray(a, dtype=float) for a in (g0, d0, g1, d1))
     hh = np.broadcast_to(np.asarray(h, dtype=float), g0.shape)
+    # monomial coefficients in u = s / h: c3 u^3 + c2 u^2 + c1 u + c0
+    c0, c1 = g0, hh * d0
+    c2 = -3 * g0 - 2 * hh * d0 + 3 * g1 - hh * d1
+    c3 = 2 * g0 + hh * d0 - 2 * g1 + hh * d1
     lo = np.zeros(g0.shape)
     hi = np.ones(g0.shape)
     dip = g1 > 0  # both ends positive: bracket [0, argmin of the cubic]
     if np.any(dip):
         hi[dip] = _cubic_argmin(g0[dip], d0[dip], g1[dip], d1[dip], hh[dip])
-    u = 0.5 * (lo + hi)
-    for _ in range(60):
-        val, der = _hermite(g0, d0, g1, d1, hh, u)
-        lo = np.where(val > 0, u, lo)
-        hi = np.where(val > 0, hi, u)
+    with np.errstate(divide="ignore", invalid="ignore"):  # the secant's root to start from
+        u = np.where(dip, 0.5 * hi, g0 / (g0 - g1))
+    u = np.clip(np.nan_to_num(u, nan=0.5), 0.0, hi)
+    for _ in range(80):
+        val = ((c3 * u + c2) * u + c1) * u + c0
+        der = (3 * c3 * u + 2 * c2) * u + c1
+        pos = val > 0
+        lo = np.where(pos, u, lo)
+        hi = np.where(pos, hi, u)
         with np.errstate(divide="ignore", invalid="ignore"):
-            step = u - val / (der * hh)
-        inside = (step > lo) & (step < hi) & np.isfinite(step)
+            step = u - val / der
+        inside = (step >= lo) & (step <= hi) & np.isfinite(step)
         new = np.where(inside, step, 0.5 * (lo + hi))
-        if np.all(np.abs(new - u) <= 4e-16) and np.all(hi - lo <= 1e-3):
-            u = new
-            break
+        moved = float(np.max(np.abs(new - u)))
         u = new
-    _, der = _hermite(g0, d0, g1, d1, hh, u)
-    return u * hh, der
+        if moved <= 1e-13:  # (Newton's last step was quadratic: u is at a few ulps)
+            break
+    der = (3 * c3 * u + 2 * c2) * u + c1
+    return u * hh, der / hh
 
 
 def partial_interval_memory(A, B, b, p, q) -> np.ndarray:
@@ -213,6 +222,7 @@ class LocalEventEngine:
         self.geo = geo = Geometry(scene)
         self.n, self.d = geo.n, geo.d
         self.r, self.m = geo.r, geo.m
+        self.inv_m = (1.0 / self.m)[:, None]
         self.grav = np.asarray(scene.gravity, dtype=float)
         self.g_norm = float(np.linalg.norm(self.grav))
         self.n_plates = len(scene.plates)
@@ -227,6 +237,10 @@ class LocalEventEngine:
             isinstance(law, Fractional) and law.variable_order
             for law in (scene.particle_law, scene.plate_law)
             if law is not None
+        )
+        #: some law of the scene may carry a memory variable (else no memory is kept)
+        self.memory_laws = any(
+            _sim._may_have_memory(law) for law in (scene.particle_law, scene.plate_law) if law is not None
         )
         if history == "auto":
             history = (
@@ -287,6 +301,10 @@ class LocalEventEngine:
         self.pw_i, self.pw_p = self.ci[self.pw], self.cj[self.pw]
         self.pw_n = self.nrm[self.pw_p] if self.pw.size else np.zeros((0, self.d))
         self.rsum = self.r[self.pp_i] + self.r[self.pp_j]
+        dims = np.arange(self.d)
+        self.pp_id = (self.pp_i[:, None] * self.d + dims).ravel()  # (flat force slots)
+        self.pp_jd = (self.pp_j[:, None] * self.d + dims).ravel()
+        self.pw_id = (self.pw_i[:, None] * self.d + dims).ravel()
         self.pw_off = self.offset[self.pw_p] + self.r[self.pw_i] if self.pw.size else np.zeros(0)
         partial = self.has_mem & (self.c_t1 > self.c_ts)
         self.partial = np.flatnonzero(partial)
@@ -315,6 +333,28 @@ class LocalEventEngine:
             nv[self.pw] = self.pw_n
         return z, zd, nv
 
+    def geometry_of(self, ks: np.ndarray, x, v):
+        """:meth:`geometry` of the contacts ``ks`` only."""
+        i, j, plate = self.ci[ks], self.cj[ks], self.cplate[ks]
+        d = self.d
+        z, zd, nv = np.empty(ks.size), np.empty(ks.size), np.empty((ks.size, d))
+        pp, pw = ~plate, plate
+        if pp.any():
+            a, b = i[pp], j[pp]
+            dx = x[b] - x[a]
+            dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
+            e = dx / dist[:, None]
+            z[pp] = self.r[a] + self.r[b] - dist
+            zd[pp] = -np.einsum("ck,ck->c", v[b] - v[a], e)
+            nv[pp] = e
+        if pw.any():
+            a, q = i[pw], j[pw]
+            n_ = self.nrm[q]
+            z[pw] = self.offset[q] + self.r[a] - np.einsum("ck,ck->c", x[a], n_)
+            zd[pw] = -np.einsum("ck,ck->c", v[a], n_)
+            nv[pw] = n_
+        return z, zd, nv
+
     def memory_now(self, t: float, wt: np.ndarray) -> np.ndarray:
         """``w = c(t) + w~`` of every contact (0 for contacts without memory; ``w~ = 0`` for
         the contacts opened in this step, whose columns are added at its end)."""
@@ -340,18 +380,17 @@ class LocalEventEngine:
         """Gravity plus the contact forces ``P`` along ``nv`` (-P e on i, +P e on j; a plate
         pushes along its normal), per unit mass."""
         n, d = self.n, self.d
-        F = np.zeros((n, d))
-        if self.nc:
-            Fv = P[:, None] * nv
-            for k in range(d):
-                col = np.zeros(n)
-                if self.pp.size:
-                    col -= np.bincount(self.pp_i, weights=Fv[self.pp, k], minlength=n)
-                    col += np.bincount(self.pp_j, weights=Fv[self.pp, k], minlength=n)
-                if self.pw.size:
-                    col += np.bincount(self.pw_i, weights=Fv[self.pw, k], minlength=n)
-                F[:, k] = col
-        return F / self.m[:, None] + self.grav
+        if not self.nc:
+            return np.broadcast_to(self.grav, (n, d))
+        Fv = P[:, None] * nv
+        F = np.zeros(n * d)
+        if self.pp.size:
+            Fp = Fv[self.pp].ravel()
+            F += np.bincount(self.pp_jd, weights=Fp, minlength=n * d)
+            F -= np.bincount(self.pp_id, weights=Fp, minlength=n * d)
+        if self.pw.size:
+            F += np.bincount(self.pw_id, weights=Fv[self.pw].ravel(), minlength=n * d)
+        return F.reshape(n, d) * self.inv_m + self.grav
 
     def evaluate(self) -> None:
         """Geometry, memory, forces and accelerations at the current state (``f_n``)."""
@@ -630,8 +669,7 @@ class LocalEventEngine:
     def onset_corrections(self, new: np.ndarray, s: np.ndarray) -> None:
         """The force of new contacts over the last ``s`` of the step (their onset to now), by
         the predictor-corrector on that sub-interval, on their pairs only."""
-        z1, zd1, nv = self.geometry(self.x, self.v)
-        z1, zd1, nv = z1[new], zd1[new], nv[new]
+        z1, zd1, nv = self.geometry_of(new, self.x, self.v)
         A = self.c_A[new]
         b = self.border[new]
         P0 = self._force_of(new, np.zeros(new.size), A, np.zeros(new.size))
@@ -706,8 +744,9 @@ class LocalEventEngine:
         self.list_gaps()
         self.handle_events(t, lg0, lgd0, z0, zd0, w0)
         # the memory: the new node, then the columns of the contacts opened in this step
-        self.mem.push(h, self.zd[self.mem_idx[: self.mem_idx.size - self._pending_mem.size]])
-        self.flush_pending()
+        if self.memory_laws:
+            self.mem.push(h, self.zd[self.mem_idx[: self.mem_idx.size - self._pending_mem.size]])
+            self.flush_pending()
 
     def flush_pending(self) -> None:
         """Memory columns (value 0, lower terminal now) for the contacts opened in the step
@@ -737,8 +776,8 @@ class LocalEventEngine:
         dip = free & (lg1 >= 0.0) & (lgd0 < 0.0) & (lgd1 > 0.0) & (lg0 > 0.0)
         if np.any(dip):
             kd = np.flatnonzero(dip)
-            s_root, _ = hermite_root(lg0[kd], lgd0[kd], lg1[kd], lgd1[kd], self.h)
-            hit = _hermite(lg0[kd], lgd0[kd], lg1[kd], lgd1[kd], self.h, s_root / self.h)[0] <= 0.0
+            u_min = _cubic_argmin(lg0[kd], lgd0[kd], lg1[kd], lgd1[kd], self.h)
+            hit = _hermite(lg0[kd], lgd0[kd], lg1[kd], lgd1[kd], self.h, u_min)[0] < 0.0
             crossed[kd[hit]] = True
         n_old = self.nc
         t_left = np.full(n_old, t)
@@ -760,31 +799,36 @@ class LocalEventEngine:
             zl = np.concatenate([z0, np.zeros(new.size)])
             zdl = np.concatenate([zd0, -rate])
             wl = np.concatenate([w0, np.zeros(new.size)])
-            self.evaluate_after_kick(new, s)
+            self.after_kick(new, s)
         # releases (the step's old contacts and the new ones)
-        if self.nc:
-            gone = np.flatnonzero(self.z < -self.eps)
-            if gone.size:
-                t_off = self.release_corrections(gone, t_left[gone], zl[gone], zdl[gone], wl[gone])
-                self.close_contacts(gone, t_off)
-                self.evaluate()
-                self.list_gaps()
+        gone = np.flatnonzero(self.z < -self.eps) if self.nc else ks[:0]
+        if gone.size:
+            t_off = self.release_corrections(gone, t_left[gone], zl[gone], zdl[gone], wl[gone])
+            self.close_contacts(gone, t_off)
+        if ks.size or gone.size:  # the kicked bodies moved: every contact and gap afresh
+            self.evaluate()
+            self.list_gaps()
 
-    def evaluate_after_kick(self, new: np.ndarray, s: np.ndarray) -> None:
-        """After onset corrections: the end rate of the new contacts sets their partial-interval
-        memory (``zdot`` linear from the onset), then the state is evaluated afresh."""
-        z, zd, _ = self.geometry(self.x, self.v)
-        self.c_B[new] = np.where(s > 0, (zd[new] - self.c_A[new]) / np.where(s > 0, s, 1.0), 0.0)
+    def after_kick(self, new: np.ndarray, s: np.ndarray) -> None:
+        """After the onset corrections: the new contacts' state now (overlap, rate, memory
+        ``c(t)`` with ``zdot`` linear from the onset to its rate now, force), for their
+        release test; the other contacts are evaluated afresh once all events are done."""
+        z, zd, nv = self.geometry_of(new, self.x, self.v)
+        self.c_B[new] = np.where(s > 0, (zd - self.c_A[new]) / np.where(s > 0, s, 1.0), 0.0)
         self._groups()
-        self.evaluate()
-        self.list_gaps()
+        b = self.border[new]
+        w = np.where(b > 0, partial_interval_memory(self.c_A[new], self.c_B[new], b, s, 0.0 * s), 0.0)
+        self.z[new], self.zd[new], self.nv[new], self.wtot[new] = z, zd, nv, w
+        self.P[new] = self._force_of(new, z, zd, w)
 
     # ------------------------------------------------------------ the step loop
     def needs_rebuild(self) -> bool:
-        dx = self.x - self.x_build
-        disp = float(np.sqrt(np.max(np.einsum("ik,ik->i", dx, dx))))
-        vmax = float(np.sqrt(np.max(np.einsum("ik,ik->i", self.v, self.v))))
-        amax = float(np.sqrt(np.max(np.einsum("ik,ik->i", self.acc, self.acc))))
+        """A body may have moved half the skin since the list was built, by the end of the next
+        step (a bound from the largest coordinate displacement, speed and acceleration)."""
+        root_d = math.sqrt(self.d)
+        disp = root_d * float(np.max(np.abs(self.x - self.x_build)))
+        vmax = root_d * float(np.max(np.abs(self.v)))
+        amax = root_d * float(np.max(np.abs(self.acc)))
         return disp + self.h * vmax + 0.5 * self.h * self.h * amax >= 0.5 * self.skin
 
     def run(self, t_end: float, progress: bool = False, interrupt=None) -> tuple[int, str]:
