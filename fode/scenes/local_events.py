@@ -103,7 +103,7 @@ def _cubic_argmin(g0, d0, g1, d1, h) -> np.ndarray:
 
 
 def hermite_root(g0, d0, g1, d1, h) -> tuple[np.ndarray, np.ndarray]:
-    """First downward root in ``(0, h]`` of the cubic Hermite of each of several functions.
+    """First downward root after the start of a step of the cubic Hermite of several functions.
 
     ``g0, d0`` (value, rate) at the step's start and ``g1, d1`` at its end, arrays of one
     length; every entry must have ``g0 > 0`` and a minimum of the cubic at or below 0 on
@@ -278,12 +278,17 @@ class LocalEventEngine:
         self.zmax = e0.copy()
         self.eps = e0.copy()
         self.has_mem = np.zeros(0, dtype=bool)
-        self._pending_mem = i0.copy()  # contacts opened in this step whose columns wait
         self._switch_recs = i0.copy()  # records of onsets whose order may switch their cluster
         self.border = e0.copy()  # memory order b = 1 - a (0: none)
         # the first partial interval of the memory (c(t) of the module doc)
         self.c_ts, self.c_t1, self.c_A, self.c_B = e0.copy(), e0.copy(), e0.copy(), e0.copy()
-        self.wt = e0.copy()  # w~ of the memory contacts (column order), now
+        self.ccol = i0.copy()  # memory column of each contact (-1: none, or not yet)
+        self.lc = i0.copy()  # contacts that have a column
+        # per memory column: w~ now, spare (zero history, free to take), released (to purge)
+        self.wt = e0.copy()
+        self.col_free = np.zeros(0, dtype=bool)
+        self.col_dead = np.zeros(0, dtype=bool)
+        self.col_order = e0.copy()
         self.z, self.zd, self.P, self.wtot = e0.copy(), e0.copy(), e0.copy(), e0.copy()
         self._groups()
 
@@ -294,7 +299,8 @@ class LocalEventEngine:
         self.gidx = [np.flatnonzero(self.cgrp == g) for g in self.gact]
         self.gtrack = [self.glaws[g].tracks_max_overlap for g in self.gact]
         self.gmem = [self.glaws[g].memory_order is not None for g in self.gact]
-        self.mem_idx = np.flatnonzero(self.has_mem)  # contacts in memory-column order
+        self.mem_idx = np.flatnonzero(self.has_mem)  # contacts with a memory variable
+        self.lc = np.flatnonzero(self.ccol >= 0)
         self.pp = np.flatnonzero(~self.cplate)
         self.pw = np.flatnonzero(self.cplate)
         self.pp_i, self.pp_j = self.ci[self.pp], self.cj[self.pp]
@@ -357,10 +363,12 @@ class LocalEventEngine:
 
     def memory_now(self, t: float, wt: np.ndarray) -> np.ndarray:
         """``w = c(t) + w~`` of every contact (0 for contacts without memory; ``w~ = 0`` for
-        the contacts opened in this step, whose columns are added at its end)."""
+        the contacts opened in this step, which get their columns at its end); ``wt`` per
+        memory column."""
         w = np.zeros(self.nc)
         if self.mem_idx.size:
-            w[self.mem_idx[: wt.size]] = wt
+            lc = self.lc
+            w[lc] = wt[self.ccol[lc]]
             k = self.partial
             if k.size:
                 w[k] += partial_interval_memory(
@@ -540,7 +548,7 @@ class LocalEventEngine:
         )
         self.nc += m
         self.lactive[np.asarray(ks, dtype=int)] = True
-        self._pending_mem = np.concatenate([self._pending_mem, np.flatnonzero(border > 0) + k0])
+        self.ccol = np.concatenate([self.ccol, np.full(m, -1)])
         if self.cluster_scope:  # (applied once the step's node is in the memory)
             self._switch_recs = np.concatenate([self._switch_recs, self.crec[k0:]])
         self._groups()
@@ -575,8 +583,9 @@ class LocalEventEngine:
                 old = self.glaws[self.cgrp[c]]
                 if labels[self.ci[c]] != cluster or not isinstance(old, Fractional) or old == law:
                     continue
-                col = int(np.searchsorted(self.mem_idx, c))
+                col = int(self.ccol[c])
                 self.mem.set_column_orders(np.array([col]), np.array([law.memory_order]))
+                self.col_order[col] = law.memory_order
                 self.cgrp[c] = self.law_id(law)
                 self.border[c] = law.memory_order
                 self.records[self.crec[c]].order_changes.append((float(t_on), float(law.alpha)))
@@ -599,7 +608,7 @@ class LocalEventEngine:
             self.W[ks] += s * dP * self.zd[ks]
             self.evaluate()
             self.list_gaps()
-            self.mem.set_current_left(self.zd[self.mem_idx])
+            self.mem.set_current_left(self.column_values(self.zd))
 
     # ------------------------------------------------------------ release
     def close_contacts(self, ks: np.ndarray, t_off: np.ndarray, kind: str = "release") -> None:
@@ -613,23 +622,16 @@ class LocalEventEngine:
             rec.max_overlap = max(rec.max_overlap, float(self.zmax[k]))
             self.recorder.released_work += rec.work
             self.events.append(SceneEvent(float(to), kind, int(self.crec[k])))
-        cols = np.searchsorted(self.mem_idx, ks[self.has_mem[ks]])
-        pending = self._pending_mem
-        old_cols = cols[~np.isin(ks[self.has_mem[ks]], pending)] if cols.size else cols
-        if old_cols.size:
-            self.mem.delete_columns(old_cols)
-            self.wt = np.delete(self.wt, old_cols)
+        cols = self.ccol[ks]
+        self.col_dead[cols[cols >= 0]] = True  # (freed in batches: purge_columns)
         keys = self.contact_keys()[ks]
         self.lactive[np.isin(self.list_keys(), keys)] = False
         keep = np.setdiff1d(np.arange(self.nc), ks)
-        remap = np.full(self.nc, -1)
-        remap[keep] = np.arange(keep.size)
         for name in (
-            "ci", "cj", "cplate", "crec", "cgrp", "W", "zmax", "eps", "has_mem", "border",
+            "ci", "cj", "cplate", "crec", "cgrp", "ccol", "W", "zmax", "eps", "has_mem", "border",
             "c_ts", "c_t1", "c_A", "c_B", "z", "zd", "P", "wtot", "nv",
         ):  # fmt: skip
             setattr(self, name, getattr(self, name)[keep])
-        self._pending_mem = remap[pending][remap[pending] >= 0] if pending.size else pending
         self.nc = keep.size
         self._groups()
 
@@ -710,9 +712,9 @@ class LocalEventEngine:
         # predictor
         xP = x0 + h * v0
         vP = v0 + h * acc0
-        if self.mem_idx.size:
+        if self.lc.size:
             K, wts = self.mem.known(h)
-            fm = zd0[self.mem_idx]
+            fm = self.column_values(zd0)
             wtP = K + wts.cP * fm
         else:
             wtP = self.wt
@@ -721,8 +723,8 @@ class LocalEventEngine:
             PP = self.forces(zP, zdP, self.memory_now(T, wtP))
             accP = self.accelerations(PP, nvP)
             self.W = W0 + 0.5 * h * (P0 * zd0 + PP * zdP)
-            if self.mem_idx.size:
-                self.wt = K + wts.cL * fm + wts.cR * zdP[self.mem_idx]
+            if self.lc.size:
+                self.wt = K + wts.cL * fm + wts.cR * self.column_values(zdP)
         else:
             accP = self.grav
         self.nfev += 1
@@ -745,20 +747,58 @@ class LocalEventEngine:
         self.handle_events(t, lg0, lgd0, z0, zd0, w0)
         # the memory: the new node, then the columns of the contacts opened in this step
         if self.memory_laws:
-            self.mem.push(h, self.zd[self.mem_idx[: self.mem_idx.size - self._pending_mem.size]])
+            self.mem.push(h, self.column_values(self.zd))
             self.flush_pending()
 
+    def column_values(self, f: np.ndarray) -> np.ndarray:
+        """Per memory column: the contact value ``f`` of its contact (0 for spare and released
+        columns, which so keep a zero history, or whose history no longer matters)."""
+        out = np.zeros(self.mem.ncols)
+        out[self.ccol[self.lc]] = f[self.lc]
+        return out
+
     def flush_pending(self) -> None:
-        """Memory columns (value 0, lower terminal now) for the contacts opened in the step
-        just taken, their rate now as the value going forward; then the order switches."""
-        pending = self._pending_mem
+        """Memory columns for the contacts opened in the step just taken: spare columns (whose
+        ``f`` was zero at every node, so the same as columns added now with value 0; a batch
+        is added when none is left), their rate now as the value going forward; then the
+        order switches, and released columns are freed once they are a tenth of them."""
+        pending = np.flatnonzero(self.has_mem & (self.ccol < 0))
         if pending.size:
-            self.mem.add_columns(np.zeros(pending.size), self.border[pending])
-            self.wt = np.concatenate([self.wt, np.zeros(pending.size)])
-            self.mem.set_current_left(self.zd[self.mem_idx])
-            self._pending_mem = np.zeros(0, dtype=int)
+            free = np.flatnonzero(self.col_free)
+            if free.size < pending.size:
+                k = max(pending.size - free.size, 16, self.mem.ncols // 4)
+                order = float(self.border[pending[0]])
+                self.mem.add_columns(np.zeros(k), np.full(k, order))
+                n0 = self.wt.size
+                self.wt = np.concatenate([self.wt, np.zeros(k)])
+                self.col_free = np.concatenate([self.col_free, np.ones(k, dtype=bool)])
+                self.col_dead = np.concatenate([self.col_dead, np.zeros(k, dtype=bool)])
+                self.col_order = np.concatenate([self.col_order, np.full(k, order)])
+                free = np.concatenate([free, n0 + np.arange(k)])
+            cols = free[: pending.size]
+            self.col_free[cols] = False
+            self.wt[cols] = 0.0
+            need = self.border[pending]
+            other = need != self.col_order[cols]
+            if np.any(other):
+                self.mem.set_column_orders(cols[other], need[other])
+                self.col_order[cols[other]] = need[other]
+            self.ccol[pending] = cols
+            self.lc = np.flatnonzero(self.ccol >= 0)
+            self.mem.set_current_left(self.column_values(self.zd))
         if self._switch_recs.size:
             self.switch_cluster_orders()
+        dead = np.flatnonzero(self.col_dead)
+        if dead.size and dead.size >= max(64, self.mem.ncols // 10):
+            self.purge_columns(dead)
+
+    def purge_columns(self, dead: np.ndarray) -> None:
+        """Free the memory columns of released contacts (their history goes with them)."""
+        self.mem.delete_columns(dead)
+        live = self.lc
+        self.ccol[live] -= np.searchsorted(dead, self.ccol[live])
+        for name in ("wt", "col_free", "col_dead", "col_order"):
+            setattr(self, name, np.delete(getattr(self, name), dead))
 
     def _peak(self, z0, zd0, ks) -> np.ndarray:
         """Largest overlap on the step's cubic Hermite (contacts whose overlap turned in it)."""
