@@ -75,3 +75,63 @@ def test_memory_columns_follow_the_active_contacts_of_a_column():
         most = max(most, engine.C.n)
     ended = sum(c.t_off is not None for c in engine.records)
     assert ended >= 20 and most >= 3
+
+
+def _run_local(scene, probe, t_end: float):
+    """Drive :class:`fode.scenes.local_events.LocalEventEngine` (the engine of large scenes)
+    with ``probe(engine, n_active)`` after every step; returns the engine."""
+    from fode.scenes.local_events import LocalEventEngine
+
+    holder: dict = {}
+
+    def stop_when(t, x, v, n_active):
+        return probe(holder["engine"], n_active)
+
+    holder["engine"] = engine = LocalEventEngine(
+        scene, default_step(scene), record_every=10**9, stop_when=stop_when
+    )
+    engine.run(t_end)
+    return engine
+
+
+def test_local_event_engine_frees_the_memory_at_every_release():
+    """The same bead between two plates with local contact events (the engine that
+    ``simulate`` takes for large scenes): after each of 30 releases the memory is empty."""
+    law = Fractional(5000.0, 0.4, 0.05)
+    scene = Scene(
+        [Particle([0.0105], [1.0], 0.01, 0.0042)],
+        law,
+        plates=[Plate([0.0], [1.0]), Plate([0.021], [-1.0])],
+        plate_law=law,
+    )
+    empty_checks = []
+
+    def probe(engine, n_active):
+        mem = engine.mem
+        assert mem.ncols <= int(np.sum(engine.has_mem)) == n_active
+        if n_active == 0:
+            empty_checks.append(mem.ncols == 0 and mem.H.nbytes == 0)
+        return "done" if sum(c.t_off is not None for c in engine.records) >= 30 else None
+
+    engine = _run_local(scene, probe, 10.0)
+    assert sum(c.t_off is not None for c in engine.records) == 30
+    assert len(empty_checks) > 1000 and all(empty_checks)
+
+
+def test_local_event_engine_memory_follows_the_active_contacts_of_a_column():
+    base = _scene()
+    pp, pw = column_laws("fractional", alpha=0.3)
+    scene = Scene(base.particles, pp, plates=base.plates, plate_law=pw)
+    seen = {"most": 0, "empty": 0}
+
+    def probe(engine, n_active):
+        mem = engine.mem
+        assert mem.ncols <= int(np.sum(engine.has_mem)) == n_active
+        seen["most"] = max(seen["most"], n_active)
+        if n_active == 0:
+            seen["empty"] += 1
+            assert mem.ncols == 0 and mem.H.nbytes == 0
+        return None
+
+    engine = _run_local(scene, probe, 3e-3)
+    assert sum(c.t_off is not None for c in engine.records) >= 20 and seen["most"] >= 3
