@@ -3,7 +3,8 @@
 Problem: ``D^0.5 y = -y``, y(0) = 1, T = 1, uniform steps; error at T against
 ``y(1) = erfcx(1)`` (closed form). Rows, all measured in this one run:
 
-* fode ``pece`` and ``flmm-trap`` on the numpy path (a plain Python ``fun``) and with the
+* fode ``pece`` (also on a two-component system of orders 0.5, 0.8, ``coupled``) and
+  ``flmm-trap`` on the numpy path (a plain Python ``fun``) and with the
   compiled kernels (the same ``fun`` compiled by ``numba.njit``): best of ``--repeats`` warm
   runs, wall and CPU seconds; the compiled path's first call is timed separately, in fresh
   processes: with an empty numba cache (the kernels compile) and with the cache this run left
@@ -47,16 +48,23 @@ def relax(t, y):
     return -y
 
 
-def fode_row(fun, method: str, N: int, repeats: int) -> dict:
+def coupled(t, y):
+    """A two-order system (orders 0.5, 0.8) with forcing, for the system rows (no exact value)."""
+    return np.array([-y[0] + 0.5 * y[1], -0.3 * y[0] - y[1] + np.cos(t)])
+
+
+def fode_row(fun, method: str, N: int, repeats: int, system: bool = False) -> dict:
     """Best wall and CPU seconds of ``repeats`` warm runs (after one untimed run)."""
-    fode.solve(fun, (0.0, 1.0), [1.0], ALPHA, n_steps=256, method=method)
+    y0, alpha = ([1.0, 0.0], [0.5, 0.8]) if system else ([1.0], ALPHA)
+    fode.solve(fun, (0.0, 1.0), y0, alpha, n_steps=256, method=method)
     wall, cpu = math.inf, math.inf
     for _ in range(repeats):
         c0, w0 = time.process_time(), time.perf_counter()
-        r = fode.solve(fun, (0.0, 1.0), [1.0], ALPHA, n_steps=N, method=method)
+        r = fode.solve(fun, (0.0, 1.0), y0, alpha, n_steps=N, method=method)
         wall, cpu = min(wall, time.perf_counter() - w0), min(cpu, time.process_time() - c0)
     assert r.status == 0, r.message
-    return {"wall": wall, "cpu": cpu, "error": abs(float(r.y[0, -1]) - EXACT), "y": r.y[0]}
+    error = math.nan if system else abs(float(r.y[0, -1]) - EXACT)
+    return {"wall": wall, "cpu": cpu, "error": error, "y": r.y}
 
 
 FIRST_CALL = """
@@ -180,6 +188,10 @@ def main(argv: list[str] | None = None) -> int:
         numba_row = fode_row(compiled, method, N, args.repeats)
         d = float(np.max(np.abs(numpy_row.pop("y") - numba_row.pop("y"))))
         rows[f"{method} {N}"] = {"numpy": numpy_row, "numba": numba_row, "max_difference": d}
+    numpy_row = fode_row(coupled, "pece", 2**14, args.repeats, system=True)
+    numba_row = fode_row(numba.njit(coupled), "pece", 2**14, args.repeats, system=True)
+    d = float(np.max(np.abs(numpy_row.pop("y") - numba_row.pop("y"))))
+    rows["pece-system 16384"] = {"numpy": numpy_row, "numba": numba_row, "max_difference": d}
     before: dict = {}
     if args.baseline_rev:  # the numpy path against the code before the kernels, interleaved
         sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -232,7 +244,10 @@ def main(argv: list[str] | None = None) -> int:
         for path in ("numpy", "numba"):
             x = r[path]
             label = f"fode {method} ({'numpy path' if path == 'numpy' else 'compiled, numba fun'})"
-            print(f"| {label} | {N} | {x['error']:.3e} | {x['wall']:.4f} | {x['cpu']:.4f} |")
+            if method == "pece-system":
+                label = label.replace("pece-system", "pece, 2-component system (orders 0.5, 0.8)")
+            err = "" if math.isnan(x["error"]) else f"{x['error']:.3e}"
+            print(f"| {label} | {N} | {err} | {x['wall']:.4f} | {x['cpu']:.4f} |")
     for key, x in peers.items():
         name, N = key.rsplit(" ", 1)
         cpu = "" if x["cpu"] is None else f"{x['cpu']:.3f}"

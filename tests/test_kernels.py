@@ -44,8 +44,18 @@ def rising(t, y):  # D^1.5 y = -y with y'(0) = 0: needs the initial slope term
     return -y
 
 
+def coupled(t, y):  # a two-order linear system with forcing
+    return np.array([-y[0] + 0.5 * y[1], -0.3 * y[0] - y[1] + np.cos(t)])
+
+
+def three(t, y):  # nonlinear, three components of one order
+    return np.array([-y[0] * y[1], y[0] - y[2], -(y[2] ** 3) + 0.1 * t])
+
+
 # (fun, y0, alpha, T)
 PROBLEMS = {
+    "coupled-0.5-0.8": (coupled, [1.0, 0.0], [0.5, 0.8], 2.0),
+    "three-0.7": (three, [1.0, 0.5, -0.2], 0.7, 1.5),
     "relax-0.5": (relax, [1.0], 0.5, 1.0),
     "relax-0.3": (relax, [1.0], 0.3, 2.0),
     "forced-0.8": (forced, [0.5], 0.8, 3.0),
@@ -67,6 +77,7 @@ def reference_kernels(monkeypatch):
     monkeypatch.setattr(pi_methods, "compiled_rhs", plain)
     monkeypatch.setattr(flmm_module, "compiled_rhs", plain)
     monkeypatch.setattr(kpece, "pece_scalar_steps", kpece.pece_scalar_steps.py)
+    monkeypatch.setattr(kpece, "pece_system_steps", kpece.pece_system_steps.py)
     monkeypatch.setattr(kflmm, "flmm_scalar_steps", kflmm.flmm_scalar_steps.py)
 
 
@@ -142,11 +153,14 @@ def test_reference_kernel_blow_up_stop(reference_kernels, monkeypatch):
 
 
 def test_reference_kernel_growth_test_stop(reference_kernels, monkeypatch):
-    """Explicit pece past its stability limit: the growth test's stop, same step and message."""
-    r = _run(lambda t, y: -3000.0 * y, "relax-0.5", "pece", 200)
-    assert r.status == -1 and "unstable" in r.message
-    monkeypatch.undo()
-    _same(_run(lambda t, y: -3000.0 * y, "relax-0.5", "pece", 200), r)
+    """Explicit pece past its stability limit: the growth test's stop, same step and message
+    (one component and a system)."""
+    for name in ("relax-0.5", "coupled-0.5-0.8"):
+        r = _run(lambda t, y: -3000.0 * y, name, "pece", 200)
+        assert r.status == -1 and "unstable" in r.message
+        with monkeypatch.context() as m:
+            m.setattr(pi_methods, "compiled_rhs", lambda fun, n=1: None)
+            _same(_run(lambda t, y: -3000.0 * y, name, "pece", 200), r)
 
 
 # -- the compiled kernels (numba) -----------------------------------------------------------
@@ -186,13 +200,13 @@ def test_compiled_matches_reference_kernel(reference_kernels, monkeypatch, metho
 def test_compiled_kernel_is_used_and_switched_off(monkeypatch):
     fun = _njit(relax)
     calls = []
-    advance = pi_methods.pece_scalar_advance
+    advance = pi_methods.pece_advance
 
     def counting(*args, **kwargs):
         calls.append(1)
         return advance(*args, **kwargs)
 
-    monkeypatch.setattr(pi_methods, "pece_scalar_advance", counting)
+    monkeypatch.setattr(pi_methods, "pece_advance", counting)
     r = fode.solve(fun, (0, 1), [1.0], 0.5, n_steps=4096)
     assert calls == [1]
     assert abs(r.y[0, -1] - erfcx(1.0)) < 1.2e-7  # 1.01e-7 on the numpy path (Garrappa's FDE12 too)
@@ -244,4 +258,18 @@ def test_compiled_stops_like_numpy_path():
             upto=1e3,
         )
     unstable = lambda t, y: -3000.0 * y  # noqa: E731
-    _same(_run(unstable, "relax-0.5", "pece", 200), _run(_njit(unstable), "relax-0.5", "pece", 200))
+    for name in ("relax-0.5", "coupled-0.5-0.8"):
+        _same(_run(unstable, name, "pece", 200), _run(_njit(unstable), name, "pece", 200))
+
+
+def test_reference_system_kernel_is_used(reference_kernels, monkeypatch):
+    calls = []
+    steps = kpece.pece_system_steps
+
+    def counting(*args):
+        calls.append(args[1])
+        return steps(*args)
+
+    monkeypatch.setattr(kpece, "pece_system_steps", counting)
+    r = _run(coupled, "coupled-0.5-0.8", "pece", 1000, block=16)
+    assert calls == [1, 256, 512, 768] and r.status == 0

@@ -27,7 +27,7 @@ import numpy as np
 from scipy.special import gamma
 
 from .history.fft import OnlineConvolution
-from .kernels import compiled_rhs, pece_scalar_advance
+from .kernels import compiled_rhs, pece_advance
 from .newton import NewtonStats, solve_implicit_stage
 from .problem import CaputoProblem, check_fun_output
 from .weights import pi_weights_at, rectangle_weights, trapezoid_first_correction, trapezoid_weights
@@ -595,12 +595,12 @@ class PECE(UniformScheme):
         block goes to the level sums of :class:`.history.fft.OnlineConvolution`. The arithmetic is
         that of :meth:`step`/``push`` summed in another order (equal to rounding).
         """
-        if self.alpha.size != 1:
-            return super().advance(k, stop, Y, times, monitor)
         fast = None if monitor is not None else compiled_rhs(self.prob.fun)  # a numba fun (fast extra)
         if fast is not None:
             growth = (GROWTH_FACTOR, GROWTH_STEPS)
-            return pece_scalar_advance(self, fast, k, stop, Y, times, _DONE, _nonfinite_message, growth)
+            return pece_advance(self, fast, k, stop, Y, times, _DONE, _nonfinite_message, growth)
+        if self.alpha.size != 1:
+            return super().advance(k, stop, Y, times, monitor)
         conv = self.conv
         N, r = self.N, conv.block
         G = min(self.GROUP, r)

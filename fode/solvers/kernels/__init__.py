@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from .flmm import flmm_scalar_advance
 from .jit import NO_NUMBA_VARIABLE, Kernel, compiled_rhs, numba_enabled
-from .pece import pece_scalar_advance
+from .pece import pece_advance, pece_scalar_advance, pece_system_advance
 from .soe import soe_absorb
 
 __all__ = [
@@ -27,7 +27,9 @@ __all__ = [
     "NO_NUMBA_VARIABLE",
     "compiled_rhs",
     "numba_enabled",
+    "pece_advance",
     "pece_scalar_advance",
+    "pece_system_advance",
     "flmm_scalar_advance",
     "soe_absorb",
 ]

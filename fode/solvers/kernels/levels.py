@@ -12,7 +12,13 @@ from __future__ import annotations
 
 from .jit import Kernel
 
-__all__ = ["DIRECT_MAX", "level_direct", "level_direct_kernel"]
+__all__ = [
+    "DIRECT_MAX",
+    "level_direct",
+    "level_direct_kernel",
+    "level_direct_rows",
+    "level_direct_rows_kernel",
+]
 
 #: largest level (``s * m`` products per kernel) that a compiled loop sums directly (s <= 128
 #: with the default block of 64: the direct cost grows like s per step, an FFT's like log s)
@@ -46,6 +52,41 @@ level_direct_kernel = Kernel(
         types.float64[::1],
         types.float64[::1],
         types.float64[:],
+        types.int64,
+        types.int64,
+        types.int64,
+        types.int64,
+    ),
+)
+
+
+def level_direct_rows(q, H, K, F, nk, block, N, direct_max):
+    """:func:`level_direct` for systems: ``F`` is ``(rows, ncomp)``, a history row holds
+    ``nk = n_kernels * ncomp`` values, entry ``e`` of a row belongs to component
+    ``e % ncomp``."""
+    if q > N:
+        return True
+    s = block
+    while (q // s) % 2 == 0:
+        s *= 2
+    stop = min(q + s, N + 1)
+    if s * (stop - q) > direct_max:
+        return False
+    nc = F.shape[1]
+    for j in range(q - s, q):
+        for e0 in range(nk * q, nk * stop, nc):  # one kernel's components of one row
+            for c in range(nc):
+                H[e0 + c] += K[e0 + c - nk * j] * F[j, c]
+    return True
+
+
+level_direct_rows_kernel = Kernel(
+    level_direct_rows,
+    lambda types: types.boolean(
+        types.int64,
+        types.float64[::1],
+        types.float64[::1],
+        types.float64[:, :],
         types.int64,
         types.int64,
         types.int64,

@@ -21,9 +21,15 @@ from typing import Any
 import numpy as np
 
 from .jit import Kernel
-from .levels import DIRECT_MAX, level_direct, level_direct_kernel
+from .levels import DIRECT_MAX, level_direct, level_direct_kernel, level_direct_rows, level_direct_rows_kernel
 
-__all__ = ["pece_scalar_steps", "pece_scalar_advance"]
+__all__ = [
+    "pece_advance",
+    "pece_scalar_steps",
+    "pece_scalar_advance",
+    "pece_system_steps",
+    "pece_system_advance",
+]
 
 # codes returned by the step kernels
 DONE, BLOCK_END, NONFINITE, UNSTABLE, BAD_OUTPUT = 0, 1, 2, 3, 4
@@ -192,3 +198,223 @@ def pece_scalar_advance(
         return scheme._unstable_stop(n, t, np.array([state[5]]), Y, float(state[4]))
     scheme.prob.fun(t, np.array([state[5]]))  # BAD_OUTPUT: the checked fun raises the ValueError
     raise RuntimeError(f"fun returned an array of the wrong shape at t = {t:.10g}")  # pragma: no cover
+
+
+def _secant_into(dy, df, out, at):
+    """``out[at], out[at + 1] = (mu, L)`` of ``PECE._secant``: ``<df, dy> / |dy|^2`` and
+    ``|df| / |dy|`` (0 and 0 where ``dy = 0``)."""
+    d2 = 0.0
+    dfdy = 0.0
+    ff = 0.0
+    for i in range(dy.size):
+        d2 += dy[i] * dy[i]
+        dfdy += df[i] * dy[i]
+        ff += df[i] * df[i]
+    if not d2 > 0.0:
+        out[at] = 0.0
+        out[at + 1] = 0.0
+    else:
+        out[at] = dfdy / d2
+        out[at + 1] = math.sqrt(ff / d2)
+
+
+def _pece_system_steps(
+    fun, n, stop, Y, F, H, K, c0, mu, t0, h, N, t_end, b0, c0max, block, direct_max, growth, state, ybuf
+):  # fmt: skip
+    """Steps ``n .. stop-1`` of P(EC)^mu E for ``nc`` components (as ``UniformScheme.advance``
+    with ``PECE.step``: ``f`` is evaluated before the non-finite test, the growth test uses the
+    Euclidean norm and the secant of predictor and last value) until a block ends; returns
+    ``(code, n)``. History rows flattened: row ``m`` is ``[rect_0..rect_{nc-1}, trap_0..]`` at
+    ``2 nc m``. ``state`` carries ``[|y_prev|^2, flagged, nfev, secant mu and L of step 1, A,
+    sq, sq]``; ``ybuf`` receives ``y`` of an unstable or failed step."""
+    nc = c0.size
+    w = 2 * nc
+    s_prev = state[0]
+    flagged = int(state[1])
+    nfev = 0
+    code = DONE
+    A = 0.0
+    x = np.empty(nc)
+    yp = np.empty(nc)
+    base = np.empty(nc)
+    fp = np.empty(nc)
+    y = np.empty(nc)
+    f = np.empty(nc)
+    sec = np.empty(2)
+    while n < stop:
+        t = t0 + h * n if n != N else t_end
+        for i in range(nc):
+            yp[i] = H[w * n + i]
+            base[i] = H[w * n + nc + i]
+            x[i] = yp[i]
+        v = fun(t, x)
+        if v.shape[0] != nc:
+            code = BAD_OUTPUT
+            ybuf[:] = yp
+            break
+        for i in range(nc):
+            fp[i] = v[i]
+            y[i] = base[i] + c0[i] * fp[i]
+        bad = False
+        for _ in range(mu - 1):
+            x[:] = y
+            v = fun(t, x)
+            if v.shape[0] != nc:
+                bad = True
+                break
+            for i in range(nc):
+                y[i] = base[i] + c0[i] * v[i]
+        if bad:
+            code = BAD_OUTPUT
+            ybuf[:] = x
+            break
+        x[:] = y
+        v = fun(t, x)
+        if v.shape[0] != nc:
+            code = BAD_OUTPUT
+            ybuf[:] = y
+            break
+        f[:] = v
+        nfev += mu + 1
+        if n == 1:
+            _secant_into(y - yp, f - fp, state, 3)
+        s = 0.0
+        finite = True
+        for i in range(nc):
+            s += y[i] * y[i]
+            if y[i] - y[i] != 0.0:
+                finite = False
+        if not (s - s == 0.0) and not finite:
+            code = NONFINITE
+            break
+        if s > 4.0 * s_prev:
+            _secant_into(y - yp, f - fp, sec, 0)
+            L = sec[1]
+            A = b0 * L * (c0max * L) ** mu
+            if b0 * sec[0] < 1.0 and A > growth[0]:
+                flagged += 1
+            else:
+                flagged = 0
+            if flagged == growth[1]:
+                code = UNSTABLE
+                ybuf[:] = y
+                break
+        else:
+            flagged = 0
+        s_prev = s
+        for i in range(nc):
+            Y[n, i] = y[i]
+            F[n, i] = f[i]
+        end = min(n - n % block + block, N + 1)
+        for q in range(n + 1, end):
+            lag = q - n
+            for i in range(nc):
+                H[w * q + i] += K[w * lag + i] * f[i]
+                H[w * q + nc + i] += K[w * lag + nc + i] * f[i]
+        n += 1
+        if n % block == 0 and n < stop and not level_direct_rows(n, H, K, F, w, block, N, direct_max):
+            code = BLOCK_END  # an FFT level: Python adds it
+            break
+    state[0] = s_prev
+    state[1] = flagged
+    state[2] += nfev
+    state[5] = A
+    return code, n
+
+
+secant_kernel = Kernel(
+    _secant_into,
+    lambda types: types.void(types.float64[::1], types.float64[::1], types.float64[::1], types.int64),
+)
+
+pece_system_steps = Kernel(
+    _pece_system_steps,
+    lambda types: types.Tuple((types.int64, types.int64))(
+        _rhs_type(types),
+        types.int64,
+        types.int64,
+        types.float64[:, :],
+        types.float64[:, :],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64[::1],
+        types.int64,
+        types.float64,
+        types.float64,
+        types.int64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.int64,
+        types.int64,
+        types.UniTuple(types.float64, 2),
+        types.float64[::1],
+        types.float64[::1],
+    ),
+    calls={"level_direct_rows": level_direct_rows_kernel, "_secant_into": secant_kernel},
+)
+
+
+def pece_system_advance(
+    scheme: Any,
+    fun: Any,
+    k: int,
+    stop: int,
+    Y: np.ndarray,
+    times: np.ndarray,
+    done_message: str,
+    nonfinite_message: Callable[[float, int], str],
+    growth: tuple[float, int],
+    *,
+    compiled: bool = True,
+) -> tuple[int, int, str]:
+    """``UniformScheme.advance`` of a ``PECE`` system (no monitor) by the kernel; arguments and
+    result as :func:`pece_scalar_advance`."""
+    conv = scheme.conv
+    H = conv.H_rows.reshape(-1)
+    K = conv.K_rows.reshape(-1)
+    N = scheme.N
+    t0, h, t_end = float(times[0]), float(scheme.h), float(times[-1])
+    c0 = np.ascontiguousarray(scheme.c0, dtype=float)
+    state = np.array([float(Y[k - 1] @ Y[k - 1]), 0.0, 0.0, math.nan, math.nan, 0.0])
+    ybuf = np.zeros(c0.size)
+    run = pece_system_steps if compiled else pece_system_steps.py
+    growth = (float(growth[0]), int(growth[1]))
+    b0, c0max = scheme._b0(), float(np.max(scheme.c0))
+    n = k
+    while True:
+        code, n = run(
+            fun, n, stop, Y, conv.F, H, K, c0, scheme.mu, t0, h, N, t_end, b0, c0max, conv.block, DIRECT_MAX,
+            growth, state, ybuf,
+        )  # fmt: skip
+        if code != BLOCK_END:
+            break
+        conv.close_block(n)
+    scheme.stats.nfev += int(state[2])
+    if not math.isnan(state[3]):
+        scheme.first_secant = (float(state[3]), float(state[4]))
+    t = t0 + h * n if n != N else t_end
+    if code == DONE:
+        return stop - 1, 0, done_message
+    if code == NONFINITE:
+        return n - 1, -1, nonfinite_message(t, n)
+    if code == UNSTABLE:
+        return scheme._unstable_stop(n, t, ybuf.copy(), Y, float(state[5]))
+    scheme.prob.fun(t, ybuf.copy())  # BAD_OUTPUT: the checked fun raises the ValueError
+    raise RuntimeError(f"fun returned an array of the wrong shape at t = {t:.10g}")  # pragma: no cover
+
+
+def pece_advance(
+    scheme: Any,
+    fun: Any,
+    k: int,
+    stop: int,
+    Y: np.ndarray,
+    times: np.ndarray,
+    done_message: str,
+    nonfinite_message: Callable[[float, int], str],
+    growth: tuple[float, int],
+) -> tuple[int, int, str]:
+    """:func:`pece_scalar_advance` for one component, :func:`pece_system_advance` for more."""
+    advance = pece_scalar_advance if scheme.alpha.size == 1 else pece_system_advance
+    return advance(scheme, fun, k, stop, Y, times, done_message, nonfinite_message, growth)
