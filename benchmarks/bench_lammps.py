@@ -17,11 +17,18 @@ energies for the box, which starts at rest), and the final centre of mass height
 ``global`` (the whole step cut and re-taken at each event), each run against the same LAMMPS run.
 """
 
+# ruff: noqa: E402  (the thread settings come before numpy is imported)
 from __future__ import annotations
+
+import os
+
+# one thread, as LAMMPS runs here: a multi-threaded BLAS product (the fractional memory's
+# known part at ~10^4 columns) on busy cores costs 2x the CPU time of one thread
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import argparse
 import importlib.util
-import os
 import re
 import subprocess
 import sys

@@ -15,11 +15,18 @@ the cost exponent between successive N (log cost ratio over log N ratio) and fro
 to the largest N, and the fractional/linear cost ratio per N. ``--big`` adds N = 10^4.
 """
 
+# ruff: noqa: E402  (the thread settings come before numpy is imported)
 from __future__ import annotations
+
+import os
+
+# one thread, as LAMMPS runs here: a multi-threaded BLAS product (the fractional memory's
+# known part at ~10^4 columns) on busy cores costs 2x the CPU time of one thread
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import argparse
 import math
-import os
 import time
 
 import numpy as np

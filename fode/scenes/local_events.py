@@ -254,6 +254,7 @@ class LocalEventEngine:
         self.nsteps = 0
         self.nfev = 0
         self.contact_steps = 0
+        self.kicked = np.zeros(self.n, dtype=bool)  # bodies moved by pair-local corrections
         self.x = np.array(scene.positions, dtype=float)
         self.v = np.array(scene.velocities, dtype=float)
         self._init_contacts()
@@ -645,12 +646,70 @@ class LocalEventEngine:
         dx = (s * s / 6.0 * (2.0 * a0 + a1))[:, None] * nv
         i, j, plate = self.ci[ks], self.cj[ks], self.cplate[ks]
         pp = ~plate
+        self.kicked[i] = True
+        self.kicked[j[pp]] = True
         np.add.at(self.v, i[pp], -dv[pp] / self.m[i[pp], None])
         np.add.at(self.x, i[pp], -dx[pp] / self.m[i[pp], None])
         np.add.at(self.v, j[pp], dv[pp] / self.m[j[pp], None])
         np.add.at(self.x, j[pp], dx[pp] / self.m[j[pp], None])
         np.add.at(self.v, i[plate], dv[plate] / self.m[i[plate], None])
         np.add.at(self.x, i[plate], dx[plate] / self.m[i[plate], None])
+
+    def add_forces(self, ks, dF) -> None:
+        """Add the pair forces ``dF`` (shape (len(ks), d), along i -> j) of contacts ``ks`` to
+        the accelerations now."""
+        if not self.acc.flags.writeable:
+            self.acc = self.acc.copy()
+        i, j, plate = self.ci[ks], self.cj[ks], self.cplate[ks]
+        pp = ~plate
+        np.add.at(self.acc, i[pp], -dF[pp] * self.inv_m[i[pp]])
+        np.add.at(self.acc, j[pp], dF[pp] * self.inv_m[j[pp]])
+        np.add.at(self.acc, i[plate], dF[plate] * self.inv_m[i[plate]])
+
+    def memory_of(self, ks, t: float) -> np.ndarray:
+        """:meth:`memory_now` of the contacts ``ks`` only."""
+        w = np.zeros(ks.size)
+        col = self.ccol[ks]
+        has = col >= 0
+        w[has] = self.wt[col[has]]
+        part = self.has_mem[ks] & (self.c_t1[ks] > self.c_ts[ks])
+        if part.any():
+            k = ks[part]
+            w[part] += partial_interval_memory(
+                self.c_A[k], self.c_B[k], self.border[k], t - self.c_ts[k], t - self.c_t1[k]
+            )
+        return w
+
+    def refresh_kicked(self, in_acc: np.ndarray) -> None:
+        """After the events of a step: the contacts and listed gaps of the bodies that the
+        pair-local corrections moved, afresh (the others are unchanged); the accelerations
+        take the change of those contacts' forces (``in_acc``: the contacts whose force they
+        hold)."""
+        kicked = self.kicked
+        aff = np.flatnonzero(kicked[self.ci] | (~self.cplate & kicked[self.cj]))
+        if aff.size:
+            z, zd, nv = self.geometry_of(aff, self.x, self.v)
+            w = self.memory_of(aff, self.t)
+            P = self._force_of(aff, z, zd, w)
+            F_old = np.where(in_acc[aff, None], self.P[aff, None] * self.nv[aff], 0.0)
+            self.add_forces(aff, P[:, None] * nv - F_old)
+            self.z[aff], self.zd[aff], self.nv[aff], self.wtot[aff], self.P[aff] = z, zd, nv, w, P
+            self.nfev += 1
+        nl = self.li.size
+        lk = np.flatnonzero(np.concatenate([kicked[self.li] | kicked[self.lj], kicked[self.qi]]))
+        if lk.size:
+            pk, qk = lk[lk < nl], lk[lk >= nl] - nl
+            x, v = self.x, self.v
+            a, b = self.li[pk], self.lj[pk]
+            dx = x[b] - x[a]
+            dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
+            self.lg[pk] = dist - self.l_rsum[pk]
+            self.lgd[pk] = np.einsum("ck,ck->c", v[b] - v[a], dx) / dist
+            if qk.size:
+                i, nq = self.qi[qk], self.nrm[self.qp[qk]]
+                self.lg[nl + qk] = np.einsum("ck,ck->c", x[i], nq) - self.q_off[qk]
+                self.lgd[nl + qk] = np.einsum("ck,ck->c", v[i], nq)
+        kicked[:] = False
 
     def _force_of(self, ks, z, zd, w) -> np.ndarray:
         """Forces of contacts ``ks`` at overlaps ``z``, rates ``zd`` and memories ``w`` (one
@@ -820,6 +879,7 @@ class LocalEventEngine:
             hit = _hermite(lg0[kd], lgd0[kd], lg1[kd], lgd1[kd], self.h, u_min)[0] < 0.0
             crossed[kd[hit]] = True
         n_old = self.nc
+        in_acc = np.ones(n_old, dtype=bool)  # (the contacts whose forces self.acc holds)
         t_left = np.full(n_old, t)
         zl, zdl, wl = z0, zd0, w0
         ks = np.flatnonzero(crossed)
@@ -839,15 +899,19 @@ class LocalEventEngine:
             zl = np.concatenate([z0, np.zeros(new.size)])
             zdl = np.concatenate([zd0, -rate])
             wl = np.concatenate([w0, np.zeros(new.size)])
+            in_acc = np.concatenate([in_acc, np.zeros(new.size, dtype=bool)])
             self.after_kick(new, s)
         # releases (the step's old contacts and the new ones)
         gone = np.flatnonzero(self.z < -self.eps) if self.nc else ks[:0]
         if gone.size:
             t_off = self.release_corrections(gone, t_left[gone], zl[gone], zdl[gone], wl[gone])
+            held = gone[in_acc[gone]]
+            if held.size:  # their forces leave the accelerations
+                self.add_forces(held, -self.P[held, None] * self.nv[held])
             self.close_contacts(gone, t_off)
-        if ks.size or gone.size:  # the kicked bodies moved: every contact and gap afresh
-            self.evaluate()
-            self.list_gaps()
+            in_acc = np.delete(in_acc, gone)
+        if ks.size or gone.size:  # the kicked bodies moved: their contacts and gaps afresh
+            self.refresh_kicked(in_acc)
 
     def after_kick(self, new: np.ndarray, s: np.ndarray) -> None:
         """After the onset corrections: the new contacts' state now (overlap, rate, memory
@@ -855,7 +919,6 @@ class LocalEventEngine:
         release test; the other contacts are evaluated afresh once all events are done."""
         z, zd, nv = self.geometry_of(new, self.x, self.v)
         self.c_B[new] = np.where(s > 0, (zd - self.c_A[new]) / np.where(s > 0, s, 1.0), 0.0)
-        self._groups()
         b = self.border[new]
         w = np.where(b > 0, partial_interval_memory(self.c_A[new], self.c_B[new], b, s, 0.0 * s), 0.0)
         self.z[new], self.zd[new], self.nv[new], self.wtot[new] = z, zd, nv, w
