@@ -9,7 +9,7 @@ from contextlib import redirect_stdout
 import numpy as np
 import pytest
 
-import fode.solvers.flmm as flmm
+import fode.solvers.schemes.flmm as flmm
 from fode.cli import main
 from fode.reproduce import verification as report
 from fode.verification import exact as ex

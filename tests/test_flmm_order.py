@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import fode
-from fode.solvers.flmm import cq_bdf2_weights, cq_trapezoid_weights
+from fode.solvers.schemes.flmm import cq_bdf2_weights, cq_trapezoid_weights
 from fode.solvers.starting_weights import exponent_set, flmm_order, starting_exponents, starting_weights
 from fode.verification.reference import mittag_leffler_mp
 

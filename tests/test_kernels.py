@@ -20,9 +20,9 @@ from scipy.special import erfcx
 import fode
 import fode.solvers.kernels.flmm as kflmm
 import fode.solvers.kernels.pece as kpece
-from fode.solvers import flmm as flmm_module
-from fode.solvers import pi_methods
 from fode.solvers.kernels import NO_NUMBA_VARIABLE, compiled_rhs, numba_enabled
+from fode.solvers.schemes import flmm as flmm_module
+from fode.solvers.schemes import pece as pece_module
 
 METHODS = ["pi-rect", "pece", "pi-trap", "flmm-trap", "flmm-bdf2"]
 KERNEL_METHODS = ["pece", "flmm-trap", "flmm-bdf2"]
@@ -74,7 +74,7 @@ def reference_kernels(monkeypatch):
     """Route one-component pece/flmm runs through the kernels' source run as Python: the
     'compiled' fun is the plain one, the kernel functions their ``.py``."""
     plain = lambda fun, n=1: getattr(fun, "__wrapped__", fun)  # noqa: E731
-    monkeypatch.setattr(pi_methods, "compiled_rhs", plain)
+    monkeypatch.setattr(pece_module, "compiled_rhs", plain)
     monkeypatch.setattr(flmm_module, "compiled_rhs", plain)
     monkeypatch.setattr(kpece, "pece_scalar_steps", kpece.pece_scalar_steps.py)
     monkeypatch.setattr(kpece, "pece_system_steps", kpece.pece_system_steps.py)
@@ -146,7 +146,7 @@ def test_reference_kernel_blow_up_stop(reference_kernels, monkeypatch):
         r = fode.solve(lambda t, y: y**2, (0, 1), [1.0], 0.5, n_steps=4000, method=method)
         assert r.status == -1 and r.t[-1] < 0.2
         with monkeypatch.context() as m:
-            m.setattr(pi_methods, "compiled_rhs", lambda fun, n=1: None)
+            m.setattr(pece_module, "compiled_rhs", lambda fun, n=1: None)
             m.setattr(flmm_module, "compiled_rhs", lambda fun, n=1: None)
             plain = fode.solve(lambda t, y: y**2, (0, 1), [1.0], 0.5, n_steps=4000, method=method)
         _same(plain, r, upto=1e3)
@@ -159,7 +159,7 @@ def test_reference_kernel_growth_test_stop(reference_kernels, monkeypatch):
         r = _run(lambda t, y: -3000.0 * y, name, "pece", 200)
         assert r.status == -1 and "unstable" in r.message
         with monkeypatch.context() as m:
-            m.setattr(pi_methods, "compiled_rhs", lambda fun, n=1: None)
+            m.setattr(pece_module, "compiled_rhs", lambda fun, n=1: None)
             _same(_run(lambda t, y: -3000.0 * y, name, "pece", 200), r)
 
 
@@ -200,13 +200,13 @@ def test_compiled_matches_reference_kernel(reference_kernels, monkeypatch, metho
 def test_compiled_kernel_is_used_and_switched_off(monkeypatch):
     fun = _njit(relax)
     calls = []
-    advance = pi_methods.pece_advance
+    advance = pece_module.pece_advance
 
     def counting(*args, **kwargs):
         calls.append(1)
         return advance(*args, **kwargs)
 
-    monkeypatch.setattr(pi_methods, "pece_advance", counting)
+    monkeypatch.setattr(pece_module, "pece_advance", counting)
     r = fode.solve(fun, (0, 1), [1.0], 0.5, n_steps=4096)
     assert calls == [1]
     assert abs(r.y[0, -1] - erfcx(1.0)) < 1.2e-7  # 1.01e-7 on the numpy path (Garrappa's FDE12 too)

@@ -10,9 +10,12 @@ import pytest
 from scipy.special import gamma
 
 import fode
-from fode.solvers import pi_methods, weights
-from fode.solvers.pi_methods import PECE, PITrapezoid, UniformScheme
+from fode.solvers import weights
 from fode.solvers.problem import validate_problem
+from fode.solvers.schemes import base as scheme_base
+from fode.solvers.schemes.base import UniformScheme
+from fode.solvers.schemes.pece import PECE
+from fode.solvers.schemes.pi_trap import PITrapezoid
 from fode.solvers.solve import grid_times
 from fode.verification.reference import mittag_leffler_mp
 
@@ -236,13 +239,13 @@ def test_event_location_never_weights_the_whole_history(monkeypatch):
     # a root-finder evaluation must cost O(NEAR), not O(n): no product-integration weights over
     # more than the near window are computed once the history is long
     calls = []
-    real = pi_methods.pi_weights_at
+    real = scheme_base.pi_weights_at
 
     def spy(nodes, T, alpha):
         calls.append(len(nodes))
         return real(nodes, T, alpha)
 
-    monkeypatch.setattr(pi_methods, "pi_weights_at", spy)
+    monkeypatch.setattr(scheme_base, "pi_weights_at", spy)
 
     def level(t, y):
         return y[0] - 0.3

@@ -166,21 +166,21 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy.special import gamma
 
-from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
-from .history.soe import SOEKernel, absorb_factors, soe_lattice_step, soe_nodes, soe_weights
-from .newton import NewtonStats, numerical_jacobian, solve_implicit_stage
-from .problem import CaputoProblem, check_fun_output, checked_rhs
-from .result import FodeResult
-from .step_control import (
+from .control import (
     PIController,
     error_norm,
+    estimate_constant,
     interpolation_error,
     min_step,
     select_first_step,
     validate_tolerances,
 )
+from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
+from .history.soe import SOEKernel, absorb_factors, soe_lattice_step, soe_nodes, soe_weights
+from .newton import NewtonStats, numerical_jacobian, solve_implicit_stage
+from .problem import CaputoProblem, check_fun_output, checked_rhs
+from .result import FodeResult
 from .weights import interval_moments
 
 __all__ = ["ADAPTIVE_METHODS", "DEFAULT_RTOL", "DEFAULT_ATOL", "adaptive_requested", "solve_adaptive"]
@@ -430,7 +430,7 @@ class _Engine:
         self.gamma_a = [math.gamma(a) for a, *_ in self.groups]
         self.z0_groups = [system.z0[idx].copy() for _, idx, *_ in self.groups]
         # est = f[t_(n-1), t_n, T] * h^(a+2) * q_a, q_a = a / Gamma(a+3)
-        self.q = self.alpha / gamma(self.alpha + 3.0)
+        self.q: np.ndarray | float = estimate_constant(self.alpha)
         self.q_pow = self.alpha + 2.0
         # one order for every component: the per-component factors as Python floats
         self.a_single: float | None = float(self.alpha[0]) if np.all(self.alpha == self.alpha[0]) else None

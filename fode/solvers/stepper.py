@@ -51,7 +51,7 @@ Stepping is split into :meth:`CaputoStepper.attempt` (a proposed step with a loc
 estimate, nothing committed) and :meth:`CaputoStepper.accept`; :meth:`CaputoStepper.step` is
 an attempt, the event search, and the accept. :meth:`CaputoStepper.advance` steps to a target
 time with error control (the estimate below, scaled by ``atol + rtol |y|`` as in solve_ivp, and
-the PI controller of :mod:`.step_control`); after components are added the step is chosen
+the PI controller of :mod:`.control`); after components are added the step is chosen
 afresh by trial steps, so a contact onset restarts small steps for its ``(t - tau)^a`` start.
 
 Local error estimate (``StepAttempt.error``). Write ``I_h[g]`` for the kernel integral of ``g``
@@ -94,7 +94,7 @@ an interpolation term plus the corrector's defect (one correction only).
       y^C-y^P = f_1 h^(a+b) / Gamma(a+2) + O(h^(2a+b)).
 
   The estimate has the true error's power ``h^(a+b)``, which the first-step search
-  (:func:`.step_control.select_first_step`, start law ``h^(2a)``) uses. It overestimates
+  (:func:`.control.select_first_step`, start law ``h^(2a)``) uses. It overestimates
   ``d^C`` by ``[1/Gamma(a+2)] / [Gamma(b+1)/Gamma(a+b+1) - 1/Gamma(a+2)]`` (5.8 for
   ``a = b = 0.3``, 7.7 for ``a = b = 0.7``) and is ``Gamma(a+b+1)/(Gamma(b+1) Gamma(a+2))``
   times ``d^P`` (0.85, 0.88).
@@ -108,20 +108,24 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.special import gamma as _gamma
 
-from .events import find_crossings, locate_in_step, normalize_events
-from .history.memory import CaputoMemory
-from .newton import NewtonStats, solve_implicit_stage
-from .problem import validate_orders
-from .step_control import (
+from .control import (
     PIController,
     error_norm,
+    estimate_constant,
+    first_step_guess,
     interpolation_error,
     min_step,
     select_first_step,
     validate_tolerances,
 )
+from .events import find_crossings, locate_in_step, normalize_events
+from .history.memory import CaputoMemory
+from .newton import NewtonStats
+from .problem import validate_orders
+from .schemes.pece import correct
+from .schemes.pi_rect import rectangle_value
+from .schemes.pi_trap import trapezoid_stage
 
 __all__ = ["CaputoStepper", "StepAttempt", "StepReport", "STEPPER_METHODS"]
 
@@ -560,7 +564,7 @@ class CaputoStepper:
         self._fi = None if frac.size == self._a.size else frac
         # error estimate: f[t_(n-1), t_n, T] h^(a+2) a / Gamma(a+3) (module docstring)
         self._est_pow = self._a + 2.0
-        self._est_q = self._a / _gamma(self._a + 3.0)
+        self._est_q = estimate_constant(self._a)
         if self._slope is not None:
             self._slope_gaps = bool(np.isnan(self._slope).any())
         self._version += 1
@@ -621,12 +625,9 @@ class CaputoStepper:
             cP, cL, cR = h, 0.5 * h, 0.5 * h
         if self.method != "pece":
             return self._propose_pi(h, T, yK, cP, cL, cR)
-        yP = yK + cP * f
+        yP = rectangle_value(yK, cP, f)
         yK += cL * f
-        fP = np.asarray(fun(T, yP), dtype=float)
-        self._check_shape(fP, T)
-        yK += cR * fP
-        yC = yK
+        yC, fP = correct(self._checked_fun, T, yP, yK, cR)
         fC = np.asarray(fun(T, yC), dtype=float)
         self._check_shape(fC, T)
         self.nfev += 2
@@ -649,7 +650,7 @@ class CaputoStepper:
         c_R f(T, y)``, simplified Newton from the predictor ``K + c_P f_n``), with the error
         estimates of the module docstring."""
         f = self._f
-        yP = yK + cP * f
+        yP = rectangle_value(yK, cP, f)
         if self.method == "pi-rect":
             y = yP
             fT = np.asarray(self._fun(T, y), dtype=float)
@@ -658,15 +659,9 @@ class CaputoStepper:
             converged = True
         else:
             stats = NewtonStats()
-
-            def checked(t, z):
-                v = np.asarray(self._fun(t, z), dtype=float)
-                self._check_shape(v, t)
-                return v
-
             c = np.broadcast_to(np.asarray(cR, dtype=float), f.shape)
-            y, fT, converged = solve_implicit_stage(
-                checked, T, yK + cL * f, c, yP, self.jac, stats, tol=self.newton_tol, scale=self._scale
+            y, fT, converged = trapezoid_stage(
+                self._checked_fun, T, yK + cL * f, c, yP, self.jac, stats, self.newton_tol, self._scale
             )
             self.nfev += stats.nfev
             self.njev += stats.njev
@@ -694,6 +689,12 @@ class CaputoStepper:
             cP[fi], cL[fi], cR[fi] = w.cP, w.cL, w.cR
             ext = w.ext = (self._layout, cP, cL, cR)
         return ext[1], ext[2], ext[3]
+
+    def _checked_fun(self, t: float, z: np.ndarray) -> np.ndarray:
+        """``fun(t, z)`` as a float array of the state's shape (else a ``ValueError``)."""
+        v = np.asarray(self._fun(t, z), dtype=float)
+        self._check_shape(v, t)
+        return v
 
     def _check_shape(self, v: np.ndarray, T: float) -> None:
         if v.shape != self._z.shape:
@@ -823,17 +824,17 @@ class CaputoStepper:
 
         Each step's local error estimate (``StepAttempt.error``, the corrector's error, see the
         module docstring) is kept below ``atol + rtol * max(|y_n|, |y_n+1|)``
-        per component (:func:`.step_control.error_norm`; ``atol`` a scalar or one per current
+        per component (:func:`.control.error_norm`; ``atol`` a scalar or one per current
         component, by the rules of :mod:`.tolerances`); rejected steps are retried shorter and
-        the next step is proposed by a :class:`.step_control.PIController` for an error
+        the next step is proposed by a :class:`.control.PIController` for an error
         ``~ h^k`` (``k = 1 + 2 a_min`` for pece, ``2 + a_min`` for pi-trap, ``1 + a_min`` for
         pi-rect). The first step, and
         the first after :meth:`add_components`, is found by trial steps for the
-        ``h^(2 a)`` start law (:func:`.step_control.select_first_step`); ``first_step`` is its
+        ``h^(2 a)`` start law (:func:`.control.select_first_step`); ``first_step`` is its
         initial guess. A step that would end within 5 % of ``t_target`` ends on it (the last
         step lands on ``t_target`` bit for bit). ``events``/``direction`` as in :meth:`step`:
         the run stops just past the earliest root (report ``status = 1``, ``fired`` the events).
-        A step below 16 ulps of ``t`` (:func:`.step_control.min_step`) or ``max_steps`` steps
+        A step below 16 ulps of ``t`` (:func:`.control.min_step`) or ``max_steps`` steps
         stop the run with ``status = -1`` (the stepper's too) and a message naming the time;
         what was computed is kept.
 
@@ -962,10 +963,7 @@ class CaputoStepper:
             elif self._h_last is not None:
                 guess = self._h_last
             else:
-                sc = atol + rtol * np.abs(self._z)
-                d1 = float(np.max(np.abs(self._f) / sc)) if self._z.size else 0.0
-                a0 = max(start / 2.0, 1e-3)
-                guess = (t_limit - t) * 1e-6 if d1 == 0 else (0.01 * math.gamma(1 + a0) / d1) ** (1.0 / a0)
+                guess = first_step_guess(self._f, atol + rtol * np.abs(self._z), start / 2.0, t_limit - t)
             guess = min(max(guess, 4 * h_min), h_max)
             h, att, rejected, err = select_first_step(trial, guess, exponent=start, h_max=h_max, h_min=h_min)
             if h is None:

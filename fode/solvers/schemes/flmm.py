@@ -44,11 +44,12 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from . import starting_weights as _sw
-from .kernels import compiled_rhs, flmm_scalar_advance
-from .newton import numerical_jacobian
-from .pi_methods import PITrapezoid, _per_component
-from .starting_weights import MAX_INVERSE_NORM, exponent_set, flmm_order
+from .. import starting_weights as _sw
+from ..kernels import compiled_rhs, flmm_scalar_advance
+from ..newton import numerical_jacobian
+from ..starting_weights import MAX_INVERSE_NORM, exponent_set, flmm_order
+from .base import _per_component
+from .pi_trap import PITrapezoid
 
 __all__ = [
     "FLMMTrapezoid",

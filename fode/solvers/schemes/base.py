@@ -1,21 +1,26 @@
-"""Product-integration schemes on a uniform grid: ``pi-rect``, ``pece``, ``pi-trap``.
+"""The uniform-grid machinery shared by the product-integration schemes, and the scheme protocol.
 
-All three discretise the Volterra form ``y(t) = T(t) + I^a f(t)`` (see :mod:`.weights`):
+Every scheme of fode discretises the Volterra form ``y(t) = T(t) + I^a f(t)`` (see
+:mod:`..weights`) and offers the same three operations, on a uniform grid
+(:class:`UniformScheme`, driven by :mod:`..drive`) as on the stepper's non-uniform one
+(:class:`fode.CaputoStepper`):
 
-* ``pi-rect``  explicit rectangle rule, order 1;
-* ``pece``     fractional Adams-Bashforth-Moulton (Diethelm, Ford, Freed 2002): rectangle
-               predictor, trapezoid corrector, ``corrector_iterations`` corrections
-               (P(EC)^m E); order ``min(2, 1 + a)`` on smooth solutions;
-* ``pi-trap``  implicit trapezoid rule solved by Newton's method (Garrappa 2010), for stiff
-               problems; same order as ``pece``.
+* **attempt** a step to ``T`` (``UniformScheme.step``; ``CaputoStepper.attempt``): the trial
+  value ``y(T)``, ``f(T, y)`` and, where it is controlled, an error estimate;
+* **accept** it (``UniformScheme.commit``; ``CaputoStepper.accept``): push ``f`` into the history;
+* **re-take** it shorter (``UniformScheme.retake``; the stepper's attempts from the same state):
+  the value at ``t_old + s`` with the weights of that exact step, which is how events are
+  located (:mod:`..events`).
 
-History sums use :class:`.history.fft.OnlineConvolution` (``O(N log^2 N)``); a scheme runs its
+The formula of each scheme (predictor, corrector, implicit stage) lives once, in its own module
+(:mod:`.pi_rect`, :mod:`.pece`, :mod:`.pi_trap`, :mod:`.flmm`), and is called by both faces.
+
+History sums use :class:`..history.fft.OnlineConvolution` (``O(N log^2 N)``); a scheme runs its
 steps in :meth:`UniformScheme.advance` (PECE on one component has a Python-float fast path).
 Each scheme also re-takes its last step with a shortened length (``retake``), with the weights
-of that exact non-uniform step, which is how events are located; the history far from the
-re-taken step enters through an interpolant in the step length
-(:meth:`UniformScheme._retake_sums`), so one root-finder evaluation costs ``O(1)`` in the
-length of the history.
+of that exact non-uniform step; the history far from the re-taken step enters through an
+interpolant in the step length (:meth:`UniformScheme._retake_sums`), so one root-finder
+evaluation costs ``O(1)`` in the length of the history.
 """
 
 from __future__ import annotations
@@ -26,13 +31,12 @@ from collections.abc import Callable
 import numpy as np
 from scipy.special import gamma
 
-from .history.fft import OnlineConvolution
-from .kernels import compiled_rhs, pece_advance
-from .newton import NewtonStats, solve_implicit_stage
-from .problem import CaputoProblem, check_fun_output
-from .weights import pi_weights_at, rectangle_weights, trapezoid_first_correction, trapezoid_weights
+from ..history.fft import OnlineConvolution
+from ..newton import NewtonStats
+from ..problem import CaputoProblem
+from ..weights import pi_weights_at, rectangle_weights, trapezoid_first_correction, trapezoid_weights
 
-__all__ = ["UniformScheme", "PIRectangle", "PECE", "PITrapezoid"]
+__all__ = ["UniformScheme", "GROWTH_FACTOR", "GROWTH_STEPS"]
 
 
 def _per_component(func: Callable[[float, int], np.ndarray], alpha: np.ndarray, n_total: int) -> np.ndarray:
@@ -477,326 +481,3 @@ class UniformScheme:
     @property
     def F(self) -> np.ndarray:
         return self.conv.F
-
-
-class PIRectangle(UniformScheme):
-    r"""Explicit product-integration rectangle rule (``"pi-rect"``), order 1.
-
-    .. math::
-
-        y_n = T(t_n) + h^\alpha \sum_{j=0}^{n-1} b_{n-1-j} f(t_j, y_j), \qquad
-        b_k = \frac{(k+1)^\alpha - k^\alpha}{\Gamma(\alpha + 1)}.
-
-    Parameters
-    ----------
-    prob, h, n_steps, block, **options
-        As :class:`UniformScheme`.
-    """
-
-    name = "pi-rect"
-    kernels_needed = ("rect",)
-    retake_kinds = ("rect",)
-    explicit = True
-
-    def step(self, n, t, y_prev):
-        y = self.conv.current(n)[0]
-        f = self.prob.fun(t, y)
-        self.stats.nfev += 1
-        return y, f, True
-
-    def _step_amplification(self, n, y, f, y_prev):
-        # the secant between this step's evaluation and the previous one; A = b_0 L
-        mu, L = self._secant(y - y_prev, f - self.F[n - 1])
-        b0 = self._b0()
-        return b0 * mu, b0 * L
-
-    def retake(self, n, T, y_prev):
-        return self.taylor(T) + self._retake_sums(n, T)[0]
-
-
-class PECE(UniformScheme):
-    r"""Fractional Adams-Bashforth-Moulton predictor-corrector (``"pece"``), Diethelm, Ford and
-    Freed (2002): P(EC)\ :sup:`m` E, order :math:`\min(2, 1 + \alpha)` on smooth solutions.
-
-    The rectangle predictor :math:`y^P_n` (as :class:`PIRectangle`), then ``m`` corrections by
-    the trapezoid rule
-
-    .. math::
-
-        y_n = T(t_n) + h^\alpha \Big( \sum_{j=0}^{n-1} c_{n-j} f_j
-              + (A_{n,0} - c_n) f_0 + c_0 f(t_n, y_n^{\mathrm{prev}}) \Big),
-
-    :math:`c_k` and :math:`A_{n,0}` of :func:`.weights.trapezoid_weights` and
-    :func:`.weights.trapezoid_first_correction`, :math:`y_n^{\mathrm{prev}}` the predictor
-    or the previous correction.
-
-    Parameters
-    ----------
-    prob, h, n_steps, block, **options
-        As :class:`UniformScheme`.
-    corrector_iterations : int, optional
-        Number ``m`` of corrections, an integer >= 1, default 1.
-
-    Raises
-    ------
-    ValueError
-        If ``corrector_iterations`` is not an integer >= 1.
-    """
-
-    name = "pece"
-    kernels_needed = ("rect", "trap")
-
-    def __init__(self, prob, h, n_steps, *, corrector_iterations: int = 1, **options):
-        if int(corrector_iterations) != corrector_iterations or corrector_iterations < 1:
-            raise ValueError(f"corrector_iterations must be an integer >= 1, got {corrector_iterations!r}")
-        self.mu = int(corrector_iterations)
-        super().__init__(prob, h, n_steps, **options)
-
-    explicit = True
-
-    def step(self, n, t, y_prev):
-        fun = self.prob.fun
-        yp, base = self.conv.current(n)  # initial-condition polynomial already folded in
-        fp = fun(t, yp)
-        y = base + self.c0 * fp
-        for _ in range(self.mu - 1):
-            y = base + self.c0 * fun(t, y)
-        f = fun(t, y)
-        self.stats.nfev += self.mu + 1
-        self._predicted = (yp, fp)
-        if n == 1:  # the secant of the first step (fode.solve's small-order check)
-            self.first_secant = self._secant(y - yp, f - fp)
-        return y, f, True
-
-    def _step_amplification(self, n, y, f, y_prev):
-        # the secant between the predictor's and the last evaluation of the step, both at t_n;
-        # A = b_0 L (c_0 L)^m
-        yp, fp = self._predicted
-        mu, L = self._secant(y - yp, f - fp)
-        b0 = self._b0()
-        return b0 * mu, b0 * L * (float(np.max(self.c0)) * L) ** self.mu
-
-    @property
-    def amplification_power(self) -> int:  # type: ignore[override]
-        return self.mu + 1
-
-    # -- the one-component fast path -----------------------------------------------------
-    #: steps whose ``f`` values are folded into the history together (one small matrix
-    #: product per group instead of one fold per step; inside a group the few pending terms
-    #: are added as Python floats)
-    GROUP = 4
-
-    def advance(self, k, stop, Y, times, monitor=None):
-        """As :meth:`UniformScheme.advance`; one component runs on Python floats.
-
-        Per step: read the complete history row ``(rect, trap)`` of step ``n``, add the pending
-        terms of the current group, predict, correct, evaluate. The stored values ``f_j`` of a
-        group are folded into the later rows of their block at the group's end; a finished
-        block goes to the level sums of :class:`.history.fft.OnlineConvolution`. The arithmetic is
-        that of :meth:`step`/``push`` summed in another order (equal to rounding).
-        """
-        fast = None if monitor is not None else compiled_rhs(self.prob.fun)  # a numba fun (fast extra)
-        if fast is not None:
-            growth = (GROWTH_FACTOR, GROWTH_STEPS)
-            return pece_advance(self, fast, k, stop, Y, times, _DONE, _nonfinite_message, growth)
-        if self.alpha.size != 1:
-            return super().advance(k, stop, Y, times, monitor)
-        conv = self.conv
-        N, r = self.N, conv.block
-        G = min(self.GROUP, r)
-        Hf = conv.H_rows.reshape(-1)  # row n: [rect, trap]
-        F1 = conv.F[:, 0]
-        Kr = conv.K[0, : G + 1, 0].tolist()
-        Kt = conv.K[1, : G + 1, 0].tolist()
-        M = self._group_matrix(G)
-        # fun's value is checked here as by problem.checked_rhs (inlined: one call less per
-        # evaluation on this hot path)
-        fun = getattr(self.prob.fun, "__wrapped__", self.prob.fun)
-        check, ndarray, one, f64 = check_fun_output, np.ndarray, (1,), np.dtype(float)
-        c0 = float(self.c0[0])
-        mu1 = self.mu - 1
-        t0, h, t_end = float(times[0]), self.h, float(times[-1])
-        Yc = Y[:, 0]
-        arr = np.array
-        gs = k  # first step whose f is not folded yet (the history is complete before it)
-        pend: list[float] = []
-        r0 = k - k % G
-        rows = Hf[2 * r0 : 2 * (r0 + G)].tolist()  # this group's history rows, as floats
-        status, message, last = 0, _DONE, stop - 1
-        nfev = 0
-        ay_prev = abs(float(Yc[k - 1]))  # the growth test of UniformScheme.advance, on floats
-        flagged = 0
-        b0 = float(self.hpow[0]) / math.gamma(float(self.alpha[0]) + 1.0)
-        for n in range(k, stop):
-            t = t0 + h * n if n != N else t_end  # = times[n]
-            i = 2 * (n - r0)
-            hr = rows[i]
-            ht = rows[i + 1]
-            p = n - gs
-            for j in range(p):  # the group's pending terms
-                fj = pend[j]
-                hr += Kr[p - j] * fj
-                ht += Kt[p - j] * fj
-            fp = fun(t, arr((hr,)))
-            if fp.__class__ is not ndarray or fp.shape != one or fp.dtype is not f64:
-                fp = check(fp, 1, t)
-            fp = fp[0]
-            y = ht + c0 * fp
-            for _ in range(mu1):
-                fc = fun(t, arr((y,)))
-                if fc.__class__ is not ndarray or fc.shape != one or fc.dtype is not f64:
-                    fc = check(fc, 1, t)
-                y = ht + c0 * fc[0]
-            nfev += 1 + mu1
-            if y - y != 0.0:  # NaN or infinite (a non-finite f_{n-1} shows here)
-                status, message, last = -1, _nonfinite_message(t, n), n - 1
-                break
-            fv = fun(t, arr((y,)))
-            nfev += 1
-            if fv.__class__ is not ndarray or fv.shape != one or fv.dtype is not f64:
-                fv = check(fv, 1, t)
-            fv = float(fv[0])
-            ay = abs(y)
-            if n == 1:  # the secant of the first step (fode.solve's small-order check)
-                self.first_secant = (0.0, abs((fv - fp) / (y - hr)) if y != hr else 0.0)
-            if ay > 2.0 * ay_prev:  # test (1); the secant of (2) and (3): predictor to last value
-                J = (fv - fp) / (y - hr) if y != hr else 0.0
-                A = b0 * abs(J) * (c0 * abs(J)) ** self.mu
-                flagged = flagged + 1 if (b0 * J < 1.0 and A > GROWTH_FACTOR) else 0
-                if flagged == GROWTH_STEPS:
-                    last, status, message = self._unstable_stop(n, t, arr((y,)), Y, A)
-                    break
-            else:
-                flagged = 0
-            ay_prev = ay
-            Yc[n] = y
-            F1[n] = fv
-            pend.append(fv)
-            q = n + 1
-            if q % G == 0:
-                if (
-                    len(pend) == G
-                ):  # a whole group: one product into its own later rows and the rest of its block
-                    end = min(q - (q - 1) % r + r - 1, N + 1)  # the end of n's block
-                    g0 = q - G
-                    Hf[2 * g0 : 2 * end] += M[: 2 * (end - g0)] @ arr(pend)
-                else:
-                    self._gs = gs
-                    self._fold_pending(n)
-                pend = []
-                gs = q
-                if q % r == 0:
-                    conv.close_block(q)
-                rows = Hf[2 * q : 2 * (q + G)].tolist()
-                r0 = q
-            if monitor is not None:
-                self._gs, self._done = gs, n
-                if monitor(n, t):
-                    status, message, last = 1, "", n
-                    break
-                if self._gs != gs:  # the monitor synchronised the history: re-read this group
-                    gs, pend = self._gs, []
-                    rows = Hf[2 * r0 : 2 * (r0 + G)].tolist()
-        self.stats.nfev += nfev
-        self._gs = gs
-        self._fold_pending(last)
-        return last, status, message
-
-    def _group_matrix(self, G: int) -> np.ndarray:
-        """``M[2 e + c, i] = K_c[e - i]`` (zero for ``e <= i``): row ``g + e`` of kernel ``c`` gains
-        ``(M @ f[g:g+G])[2 e + c]``, for the group's own later rows and the rest of its block."""
-        key = ("group", G)
-        cached = getattr(self, "_group_cache", None)
-        if cached is not None and cached[0] == key:
-            return cached[1]
-        r = self.conv.block
-        lags = np.arange(r)[:, None] - np.arange(G)[None, :]  # (r, G)
-        Kpad = np.zeros((r + 1, 2))
-        m = min(r + 1, self.N + 1)
-        Kpad[:m] = self.conv.K[:2, :m, 0].T
-        Kpad[0] = 0.0  # lag 0 is the step's own value: not history
-        M = Kpad[np.clip(lags, 0, None)] * (lags >= 1)[:, :, None]  # (r, G, 2)
-        M = np.ascontiguousarray(M.transpose(0, 2, 1).reshape(2 * r, G))
-        self._group_cache = (key, M)
-        return M
-
-    def _fold_pending(self, upto: int) -> None:
-        """Fold ``f_j`` for ``_gs <= j <= upto`` into the later rows of their block, one by one."""
-        conv = self.conv
-        for j in range(getattr(self, "_gs", upto + 1), upto + 1):
-            end = min(j - j % conv.block + conv.block, self.N + 1)
-            if j + 1 < end:
-                conv.H_rows[j + 1 : end] += conv.K_rows[1 : end - j] * conv.F[j]
-        self._gs = upto + 1
-
-    def sync(self):
-        done = getattr(self, "_done", None)
-        if done is not None and getattr(self, "_gs", done + 1) <= done:
-            self._fold_pending(done)
-
-    def retake(self, n, T, y_prev):
-        s_rect, s_trap, w_T = self._retake_sums(n, T)
-        tay = self.taylor(T)
-        yp = tay + s_rect
-        base = tay + s_trap
-        y = base + w_T * self.prob.fun(T, yp)
-        for _ in range(self.mu - 1):  # the grid step's corrections: a full-length re-take is the grid value
-            y = base + w_T * self.prob.fun(T, y)
-        return y
-
-
-class PITrapezoid(UniformScheme):
-    r"""Implicit product-integration trapezoid rule (``"pi-trap"``), Garrappa (2010), for stiff
-    problems; order :math:`\min(2, 1 + \alpha)` on smooth solutions.
-
-    Each step solves
-
-    .. math::
-
-        y_n = T(t_n) + h^\alpha \Big( \sum_{j=0}^{n-1} c_{n-j} f_j
-              + (A_{n,0} - c_n) f_0 \Big) + h^\alpha c_0 f(t_n, y_n)
-
-    by :func:`.newton.solve_implicit_stage` from the previous value.
-
-    Parameters
-    ----------
-    prob, h, n_steps, block, **options
-        As :class:`UniformScheme`.
-    jac : callable or None, optional
-        ``jac(t, y)`` returning the ``(n, n)`` Jacobian of ``f``; ``None``: forward differences.
-    newton_tol : float, optional
-        Relative tolerance of the Newton correction, in ``(0, 1e-2)``, default 1e-12.
-
-    Raises
-    ------
-    ValueError
-        If ``jac`` is neither callable nor ``None``, or ``newton_tol`` is out of range.
-    """
-
-    name = "pi-trap"
-    kernels_needed = ("trap",)
-    retake_kinds = ("trap",)
-
-    def __init__(self, prob, h, n_steps, *, jac=None, newton_tol: float = 1e-12, **options):
-        if jac is not None and not callable(jac):
-            raise ValueError("jac must be a callable jac(t, y) returning an (n, n) array, or None")
-        if not (0 < newton_tol < 1e-2):
-            raise ValueError(f"newton_tol must be in (0, 1e-2), got {newton_tol!r}")
-        self.jac = jac
-        self.newton_tol = float(newton_tol)
-        super().__init__(prob, h, n_steps, **options)
-        self.scale = float(np.max(np.abs(prob.y0)))  # the size of the initial data (may be 0)
-
-    def _implicit(self, t, base, c, guess):
-        return solve_implicit_stage(
-            self.prob.fun, t, base, c, guess, self.jac, self.stats, tol=self.newton_tol, scale=self.scale
-        )
-
-    def step(self, n, t, y_prev):
-        base = self.conv.current(n)[0]
-        return self._implicit(t, base, self.c0, y_prev)
-
-    def retake(self, n, T, y_prev):
-        _, s_trap, w_T = self._retake_sums(n, T)
-        y, _, _ = self._implicit(T, self.taylor(T) + s_trap, w_T, y_prev)
-        return y

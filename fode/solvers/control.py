@@ -1,5 +1,5 @@
-"""Step-size control for error-controlled time stepping: tolerances, error norm, PI controller,
-first step.
+"""Step-size control for error-controlled time stepping: tolerances, error norm, the error
+estimate's constant, PI controller, first step.
 
 The pieces are independent of the integration scheme, so any stepper that produces a local
 error estimate can use them:
@@ -8,6 +8,9 @@ error estimate can use them:
   ``rtol``/``atol``;
 * :func:`error_norm` is the scaled max norm ``max_i |est_i| / (atol_i + rtol * max(|y_i|, |y_new_i|))``
   (a step is acceptable when it is at most 1);
+* :func:`estimate_constant` is the one constant ``a / Gamma(a + 3)`` of the interpolation
+  error estimate :func:`interpolation_error` (the adaptive loop and the stepper read it here);
+* :func:`first_step_guess` is the one initial guess of a first step;
 * :class:`PIController` proposes the next step from the last two error norms, with Gustafsson's
   PI rule as in Hairer-Wanner II (IV.2) and Soderlind (2002):
   ``h_new = h * safety * err_n^(-k1/k) * err_(n-1)^(k2/k)``, ``k`` the power of ``h`` in the
@@ -25,10 +28,20 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from scipy.special import gamma
 
 from .tolerances import validate_tolerances
 
-__all__ = ["validate_tolerances", "error_norm", "PIController", "select_first_step", "min_step"]
+__all__ = [
+    "validate_tolerances",
+    "error_norm",
+    "estimate_constant",
+    "interpolation_error",
+    "first_step_guess",
+    "PIController",
+    "select_first_step",
+    "min_step",
+]
 
 
 def error_norm(est: np.ndarray, y_old: np.ndarray, y_new: np.ndarray, rtol: float, atol: np.ndarray) -> float:
@@ -39,8 +52,44 @@ def error_norm(est: np.ndarray, y_old: np.ndarray, y_new: np.ndarray, rtol: floa
     return e if math.isfinite(e) else math.inf
 
 
+def estimate_constant(a: np.ndarray | float) -> np.ndarray:
+    r"""The constant ``q = a / Gamma(a + 3)`` of the interpolation error estimate: the kernel
+    integral over the new interval of the quadratic term,
+    :math:`\frac{1}{\Gamma(a)} \int_0^h u^{a-1} (h - u)\, u\, du` over ``h^(a+2)`` with
+    ``u = T - s``, is ``B(a+1, 2) / Gamma(a) = a / Gamma(a + 3)`` (for ``a = 1``: ``1/6``,
+    Simpson's error term of the trapezoid). One per order, as an array.
+
+    Examples
+    --------
+    ``Gamma(3.5) = 15 sqrt(pi) / 8``, so ``q(1/2) = 4 / (15 sqrt(pi))``:
+
+    >>> import math
+    >>> from fode.solvers.control import estimate_constant
+    >>> q = estimate_constant([1.0, 0.5])
+    >>> bool(abs(q[0] - 1 / 6) < 1e-16), bool(abs(q[1] - 4 / (15 * math.sqrt(math.pi))) < 1e-16)
+    (True, True)
+    """
+    a = np.asarray(a, dtype=float)
+    return a / gamma(a + 3.0)
+
+
+def first_step_guess(f0: np.ndarray, scale: np.ndarray, a: float, span: float) -> float:
+    """The initial guess of a first step: the first step changes ``y`` by about
+    ``f0 h^a / Gamma(1 + a)``; start where that is 1 % of the tolerance scale
+    ``scale = atol + rtol |y0|`` (``span * 1e-6`` when ``f0 = 0``). ``a`` is the smallest order
+    of the components that start (at least 1e-3)."""
+    d1 = float(np.max(np.abs(f0) / scale)) if np.size(f0) else 0.0
+    a = max(a, 1e-3)
+    return span * 1e-6 if d1 == 0 else (0.01 * math.gamma(1 + a) / d1) ** (1.0 / a)
+
+
 def interpolation_error(
-    df_new: np.ndarray, df_prev: np.ndarray, h: float, h_prev: float, q: np.ndarray, power: np.ndarray
+    df_new: np.ndarray,
+    df_prev: np.ndarray,
+    h: float,
+    h_prev: float,
+    q: np.ndarray | float,
+    power: np.ndarray | float,
 ) -> np.ndarray:
     """Kernel integral over the new interval ``[t_n, t_n + h]`` of the quadratic through
     ``f_(n-1), f_n, f(T)`` minus the line through the last two:
