@@ -285,10 +285,8 @@ class LocalEventEngine:
         self.c_ts, self.c_t1, self.c_A, self.c_B = e0.copy(), e0.copy(), e0.copy(), e0.copy()
         self.ccol = i0.copy()  # memory column of each contact (-1: none, or not yet)
         self.lc = i0.copy()  # contacts that have a column
-        # per memory column: w~ now, spare (zero history, free to take), released (to purge)
+        # per memory column: w~ now and the order
         self.wt = e0.copy()
-        self.col_free = np.zeros(0, dtype=bool)
-        self.col_dead = np.zeros(0, dtype=bool)
         self.col_order = e0.copy()
         self.z, self.zd, self.P, self.wtot = e0.copy(), e0.copy(), e0.copy(), e0.copy()
         self._groups()
@@ -624,7 +622,13 @@ class LocalEventEngine:
             self.recorder.released_work += rec.work
             self.events.append(SceneEvent(float(to), kind, int(self.crec[k])))
         cols = self.ccol[ks]
-        self.col_dead[cols[cols >= 0]] = True  # (freed in batches: purge_columns)
+        cols = np.sort(cols[cols >= 0])
+        if cols.size:  # the memory of a released contact is freed at once
+            self.mem.delete_columns(cols)
+            live = self.ccol >= 0
+            self.ccol[live] -= np.searchsorted(cols, self.ccol[live])
+            self.wt = np.delete(self.wt, cols)
+            self.col_order = np.delete(self.col_order, cols)
         keys = self.contact_keys()[ks]
         self.lactive[np.isin(self.list_keys(), keys)] = False
         keep = np.setdiff1d(np.arange(self.nc), ks)
@@ -686,7 +690,7 @@ class LocalEventEngine:
         take the change of those contacts' forces (``in_acc``: the contacts whose force they
         hold)."""
         kicked = self.kicked
-        aff = np.flatnonzero(kicked[self.ci] | (~self.cplate & kicked[self.cj]))
+        aff = np.flatnonzero(kicked[self.ci] | (~self.cplate & kicked[np.where(self.cplate, 0, self.cj)]))
         if aff.size:
             z, zd, nv = self.geometry_of(aff, self.x, self.v)
             w = self.memory_of(aff, self.t)
@@ -810,54 +814,26 @@ class LocalEventEngine:
             self.flush_pending()
 
     def column_values(self, f: np.ndarray) -> np.ndarray:
-        """Per memory column: the contact value ``f`` of its contact (0 for spare and released
-        columns, which so keep a zero history, or whose history no longer matters)."""
+        """Per memory column: the value ``f`` of its contact."""
         out = np.zeros(self.mem.ncols)
         out[self.ccol[self.lc]] = f[self.lc]
         return out
 
     def flush_pending(self) -> None:
-        """Memory columns for the contacts opened in the step just taken: spare columns (whose
-        ``f`` was zero at every node, so the same as columns added now with value 0; a batch
-        is added when none is left), their rate now as the value going forward; then the
-        order switches, and released columns are freed once they are a tenth of them."""
+        """Memory columns (value 0, lower terminal now) for the contacts opened in the step
+        just taken, their rate now as the value going forward; then the order switches."""
         pending = np.flatnonzero(self.has_mem & (self.ccol < 0))
         if pending.size:
-            free = np.flatnonzero(self.col_free)
-            if free.size < pending.size:
-                k = max(pending.size - free.size, 16, self.mem.ncols // 4)
-                order = float(self.border[pending[0]])
-                self.mem.add_columns(np.zeros(k), np.full(k, order))
-                n0 = self.wt.size
-                self.wt = np.concatenate([self.wt, np.zeros(k)])
-                self.col_free = np.concatenate([self.col_free, np.ones(k, dtype=bool)])
-                self.col_dead = np.concatenate([self.col_dead, np.zeros(k, dtype=bool)])
-                self.col_order = np.concatenate([self.col_order, np.full(k, order)])
-                free = np.concatenate([free, n0 + np.arange(k)])
-            cols = free[: pending.size]
-            self.col_free[cols] = False
-            self.wt[cols] = 0.0
             need = self.border[pending]
-            other = need != self.col_order[cols]
-            if np.any(other):
-                self.mem.set_column_orders(cols[other], need[other])
-                self.col_order[cols[other]] = need[other]
-            self.ccol[pending] = cols
+            n0 = self.mem.ncols
+            self.mem.add_columns(np.zeros(pending.size), need)
+            self.wt = np.concatenate([self.wt, np.zeros(pending.size)])
+            self.col_order = np.concatenate([self.col_order, need])
+            self.ccol[pending] = n0 + np.arange(pending.size)
             self.lc = np.flatnonzero(self.ccol >= 0)
             self.mem.set_current_left(self.column_values(self.zd))
         if self._switch_recs.size:
             self.switch_cluster_orders()
-        dead = np.flatnonzero(self.col_dead)
-        if dead.size and dead.size >= max(64, self.mem.ncols // 10):
-            self.purge_columns(dead)
-
-    def purge_columns(self, dead: np.ndarray) -> None:
-        """Free the memory columns of released contacts (their history goes with them)."""
-        self.mem.delete_columns(dead)
-        live = self.lc
-        self.ccol[live] -= np.searchsorted(dead, self.ccol[live])
-        for name in ("wt", "col_free", "col_dead", "col_order"):
-            setattr(self, name, np.delete(getattr(self, name), dead))
 
     def _peak(self, z0, zd0, ks) -> np.ndarray:
         """Largest overlap on the step's cubic Hermite (contacts whose overlap turned in it)."""
