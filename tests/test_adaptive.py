@@ -352,3 +352,29 @@ def test_forcing_with_a_jump_is_stepped_over_and_recovers():
     idx = np.unique(np.r_[np.linspace(0, r.t.size - 1, 40).astype(int), k - 5 : k + 20])
     err = max(abs(r.y[0, i] - exact(r.t[i])) for i in idx)
     assert err < 1e-6, err
+
+
+# ------------------------------------------------------------------- start-up layer ---
+def test_start_layer_of_order_one_point_five_stays_within_the_tolerance():
+    """``D^1.5 y = -2 y``, ``y(0) = 1``, ``y'(0) = 0`` on [0, 0.5] (exact: E_1.5(-2 t^1.5), mpmath):
+    the order-1 part of the reduction sums its local errors; with the elapsed time floored at
+    span / 4 in its weight (adaptive.py, "Controller") the max error over the grid stays below
+    rtol (it was 1.7 rtol with the unfloored weight, whose sum grows like ln(T / h_1))."""
+    p = ex.relaxation(1.5, lam=-2.0, T=0.5)
+    tol = 1e-6
+    r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=tol, atol=tol, method="pece")
+    assert r.status == 0
+    idx = np.unique(np.r_[np.arange(min(150, r.t.size)), np.linspace(0, r.t.size - 1, 150).astype(int)])
+    err = float(np.max(np.abs(r.y[:, idx] - p.exact(r.t[idx]))))
+    assert 0.2 * tol < err <= tol
+
+
+def test_order_too_small_to_start_names_alpha_and_the_remedy():
+    # (1e-300)^(2 alpha) = 0.87 for alpha = 1e-4: no step in double precision meets rtol = 1e-6
+    r = fode.solve(decay, (0, 1), [1.0], 1e-4)
+    assert r.status == -1 and r.nsteps == 0
+    assert "alpha = 0.0001 is too small" in r.message and "uniform grid (h or n_steps)" in r.message
+    assert r.t.size == 1 and r.y[0, 0] == 1.0
+    # an order that can start says nothing of the kind
+    ok = fode.solve(decay, (0, 1), [1.0], 0.05, rtol=1e-4)
+    assert ok.status == 0 and "too small" not in ok.message

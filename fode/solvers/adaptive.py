@@ -102,7 +102,22 @@ the ``(T - t0) / h`` steps, which the memory carries forward, follows the tolera
 what makes the achieved error proportional to ``rtol``); the ratio ``(T - t0) / h`` is capped
 at 1e6, so that a singularity that the steps chase (a blow-up, where ``h`` shrinks
 geometrically towards the blow-up time) meets the minimum step after a bounded number of
-steps instead of an ever tighter effective tolerance. A step whose rejections show an
+steps instead of an ever tighter effective tolerance.
+
+Order-1 components (those of an order in (1, 2] after the reduction, and order-1 equations
+coupled to fractional ones) are weighted by ``max(T - t0, span / 4) / h`` instead. Their
+memory is a plain sum: ``y(T) = y0 + int v``, the trapezoid's local errors add up, and with the
+weight ``(T - t0) / h`` each is held below ``c tol h_i / (t_i - t0)``, whose sum is
+``c tol ln((T - t0) / h_1)``: it grows without bound as the first step shrinks, and the
+``h^(2 a)`` start of a fractional component makes ``h_1`` tiny (``ln`` = 10 to 19 at
+rtol = 1e-6 .. 1e-10: ``D^1.5 y = -2 y`` measured 1.7 to 3.9 tol, growing as rtol fell). With the
+elapsed time floored at ``s = span / 4`` the sum is at most
+``c tol (sum_(t_i < s) h_i / s + int_s^span dt / t) <= c tol (1 + ln 4) = 2.4 c tol``, for any first
+step (``c`` the level where the controller settles, below); ``span / 4`` rather than a shorter
+floor because the errors are carried on and amplified by the coupling (measured 1.45x that
+bound on ``D^1.5 y = -2 y``). Later steps are unchanged, earlier ones are held closer.
+
+A step whose rejections show an
 estimate that falls more slowly than ``h`` (two rejections in a row; smooth steps give
 ``h^2``, or ``h^(1+a)``) straddles a jump of ``f``, where the weighted estimate
 ``Delta f h^a ((T-t0)/h)^a`` does not fall at all: that step is controlled per step
@@ -204,6 +219,9 @@ _WINDOW_MAX = 4
 _SCALAR_WINDOW = 4
 #: largest accumulation factor B(a, 1-a) of the stiff filter (module docstring, "Stiff modes")
 _ACCUMULATION_CAP = 10.0
+#: floor of the elapsed time in the per-unit-step weight of order-1 components, as a fraction
+#: of the span (module docstring, "Controller")
+_ONE_FLOOR = 0.25
 #: steps are drawn from the lattice exp(j du / _LATTICE_SPLIT) (module docstring, "History")
 _LATTICE_SPLIT = 8
 #: most lattice steps whose SOE factors are kept
@@ -443,6 +461,7 @@ class _Engine:
         self.newton_tol = newton_tol
         self.mu = corrector_iterations
         self.rtol, self.atol = rtol, atol
+        self.one_floor = _ONE_FLOOR * span
         self.per_unit_step = True  # weight the estimate per unit step (module docstring)
         self.scale = float(np.max(np.abs(system.z0)))
         self.jac = system.jac if system.user_jac is not None else None
@@ -528,6 +547,12 @@ class _Engine:
         if n > 0 and self.per_unit_step:
             ratio = min((T - self.t0) / h, _EPUS_CAP)
             wgt: Any = ratio**self.a_single if self.a_single is not None else ratio**self.alpha
+            if self.one.size:  # order 1: the elapsed time floored at span / 4 ("Controller")
+                w1 = min(max(T - self.t0, self.one_floor) / h, _EPUS_CAP)
+                if self.a_single is not None:
+                    wgt = w1
+                else:
+                    wgt[self.one] = w1
         else:
             wgt = 1.0
         stats = self.stats
@@ -633,7 +658,8 @@ class _Engine:
         smooth = n > 0 and self.per_unit_step
         a1 = self.a_single
         assert a1 is not None  # (one component: one order)
-        wgt = min((T - self.t0) / h, _EPUS_CAP) ** a1 if smooth else 1.0
+        elapsed = T - self.t0 if self.groups else max(T - self.t0, self.one_floor)
+        wgt = min(elapsed / h, _EPUS_CAP) ** a1 if smooth else 1.0
         smooth = smooth and not rect
         fun = self.sys.user_fun
         stats = self.stats
@@ -1077,6 +1103,17 @@ def solve_adaptive(
             f"no first step could meet the tolerance: the step fell below the minimum "
             f"{min_step(t0):.3g} at t = {t0:.10g}"
         )
+        # the start law: the first step's error falls like (h / span)^(2 a) only
+        floor_err = (min_step(t0) / span) ** (2.0 * a_min)
+        if floor_err > 1e-2 * rtol:
+            message += (
+                f". alpha = {a_min:g} is too small for an adaptive run at rtol = {rtol:g}: the start of "
+                f"a Caputo solution behaves like (t - t0)^alpha, so the first step's relative error falls "
+                f"only like (h / span)^(2 alpha), which is still {floor_err:.2g} at the smallest step "
+                f"h = {min_step(t0):.3g} (orders need about alpha > log(1/rtol) / (2 log(span / h)) = "
+                f"{math.log(1.0 / rtol) / (2.0 * math.log(span / min_step(t0))):.2g} and more); use a "
+                f"uniform grid (h or n_steps) or a larger order"
+            )
     h_next: float | None = None  # set by the controller after the first (pending) step
     streak: list[tuple[float, float]] = []  # (h, err) of the rejections of the current step
     jump_by = -math.inf  # end of the shortest step seen to straddle a jump (controlled per step up to it)
