@@ -94,43 +94,49 @@ def _run_local(scene, probe, t_end: float):
     return engine
 
 
-def test_local_event_engine_frees_the_memory_at_every_release():
-    """The same bead between two plates with local contact events (the engine that
-    ``simulate`` takes for large scenes): after each of 30 releases the memory is empty."""
-    law = Fractional(5000.0, 0.4, 0.05)
+def test_local_event_engine_memory_stays_bounded_over_many_contacts():
+    """Local contact events (the engine ``simulate`` takes for large scenes) keep memory
+    columns in a pool: a contact takes a spare column (zero history) at its onset, and the
+    columns of released contacts are freed in batches. Three beads bouncing between two plates
+    (order 0.005, nearly elastic): over 120 releases the memory never holds many more columns
+    than a batch, far fewer than the contacts it has seen, and at every step one live column
+    per active contact."""
+    law = Fractional(5000.0, 0.4, 0.005)
+    r, gap = 0.01, 0.001
+    xs = [gap + r + k * (2 * r + gap) for k in range(3)]
     scene = Scene(
-        [Particle([0.0105], [1.0], 0.01, 0.0042)],
+        [Particle([x], [(-1.0) ** k], r, 0.0042) for k, x in enumerate(xs)],
         law,
-        plates=[Plate([0.0], [1.0]), Plate([0.021], [-1.0])],
+        plates=[Plate([0.0], [1.0]), Plate([xs[-1] + r + gap], [-1.0])],
         plate_law=law,
     )
-    empty_checks = []
+    ncols, nbytes = [], []
 
     def probe(engine, n_active):
-        mem = engine.mem
-        assert mem.ncols <= int(np.sum(engine.has_mem)) == n_active
-        if n_active == 0:
-            empty_checks.append(mem.ncols == 0 and mem.H.nbytes == 0)
-        return "done" if sum(c.t_off is not None for c in engine.records) >= 30 else None
+        assert int(np.sum(engine.ccol >= 0)) == n_active <= engine.mem.ncols
+        ncols.append(engine.mem.ncols)
+        nbytes.append(engine.mem.H.nbytes)
+        return "done" if sum(c.t_off is not None for c in engine.records) >= 120 else None
 
     engine = _run_local(scene, probe, 10.0)
-    assert sum(c.t_off is not None for c in engine.records) == 30
-    assert len(empty_checks) > 1000 and all(empty_checks)
+    released = sum(c.t_off is not None for c in engine.records)
+    assert released == 120
+    # without freeing, the memory would hold one column per contact seen (>= 120)
+    assert max(ncols) < 0.7 * released
+    assert any(b < a for a, b in zip(ncols, ncols[1:], strict=False))  # columns were freed
+    half = len(nbytes) // 2
+    assert max(nbytes[half:]) <= max(nbytes[:half])
 
 
 def test_local_event_engine_memory_follows_the_active_contacts_of_a_column():
     base = _scene()
     pp, pw = column_laws("fractional", alpha=0.3)
     scene = Scene(base.particles, pp, plates=base.plates, plate_law=pw)
-    seen = {"most": 0, "empty": 0}
+    seen = {"most": 0}
 
     def probe(engine, n_active):
-        mem = engine.mem
-        assert mem.ncols <= int(np.sum(engine.has_mem)) == n_active
+        assert int(np.sum(engine.ccol >= 0)) == n_active <= engine.mem.ncols
         seen["most"] = max(seen["most"], n_active)
-        if n_active == 0:
-            seen["empty"] += 1
-            assert mem.ncols == 0 and mem.H.nbytes == 0
         return None
 
     engine = _run_local(scene, probe, 3e-3)
