@@ -4,7 +4,7 @@ Problem: ``D^0.5 y = -y``, y(0) = 1, T = 1, uniform steps; error at T against
 ``y(1) = erfcx(1)`` (closed form). Rows, all measured in this one run:
 
 * fode ``pece`` (also on a two-component system of orders 0.5, 0.8, ``coupled``) and
-  ``flmm-trap`` on the numpy path (a plain Python ``fun``) and with the
+  ``flmm-trap`` and ``pi-trap`` on the numpy path (a plain Python ``fun``) and with the
   compiled kernels (the same ``fun`` compiled by ``numba.njit``): best of ``--repeats`` warm
   runs, wall and CPU seconds; the compiled path's first call is timed separately, in fresh
   processes: with an empty numba cache (the kernels compile) and with the cache this run left
@@ -183,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     load_before = os.getloadavg()
     compiled = numba.njit(relax)
     rows: dict = {}
-    for method, N in (("pece", 2**15), ("pece", 2**14), ("flmm-trap", 2**14)):
+    for method, N in (("pece", 2**15), ("pece", 2**14), ("flmm-trap", 2**14), ("pi-trap", 2**14)):
         numpy_row = fode_row(relax, method, N, args.repeats)
         numba_row = fode_row(compiled, method, N, args.repeats)
         d = float(np.max(np.abs(numpy_row.pop("y") - numba_row.pop("y"))))

@@ -1,7 +1,7 @@
 r"""Compiled time loop of one-component ``flmm-trap`` / ``flmm-bdf2`` on a uniform grid (the
 ``fast`` extra).
 
-The steps after the starting block of :class:`fode.solvers.flmm.FLMMTrapezoid`: the simplified
+The steps after the starting block of :class:`fode.solvers.schemes.flmm.FLMMTrapezoid`: the simplified
 Newton iteration of ``FLMMTrapezoid._newton`` on ``y = base + h^a omega_0 f(t, y)`` with the
 kept factor ``1 - h^a omega_0 J`` (refreshed by the forward-difference Jacobian of
 :func:`fode.solvers.newton.numerical_jacobian` when the iteration stops contracting), then

@@ -1,6 +1,6 @@
 r"""Compiled time loop of one-component ``pece`` on a uniform grid (the ``fast`` extra).
 
-The same arithmetic as the Python fast path of :meth:`fode.solvers.pi_methods.PECE.advance`
+The same arithmetic as the Python fast path of :meth:`fode.solvers.schemes.pece.PECE.advance`
 (Diethelm, Ford, Freed 2002: rectangle predictor, ``m`` trapezoid corrections), for a ``fun``
 compiled by numba: per step read the complete history row ``(rect, trap)`` of step ``n``,
 predict, correct, evaluate, and fold ``f_n`` into the later rows of its block of the online
@@ -161,7 +161,7 @@ def pece_scalar_advance(
     *,
     compiled: bool = True,
 ) -> tuple[int, int, str]:
-    """:meth:`PECE.advance <fode.solvers.pi_methods.PECE.advance>` (no monitor) by the kernel:
+    """:meth:`PECE.advance <fode.solvers.schemes.pece.PECE.advance>` (no monitor) by the kernel:
     steps ``k .. stop-1`` of a one-component ``scheme`` into ``Y``; returns ``(last, status,
     message)`` as that method does. ``fun`` is the numba function (:func:`.jit.compiled_rhs`);
     ``compiled=False`` runs the kernel's source as Python (the reference)."""

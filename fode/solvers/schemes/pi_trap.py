@@ -12,6 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..kernels import compiled_rhs, pitrap_scalar_advance
 from ..newton import NewtonStats, solve_implicit_stage
 from .base import UniformScheme
 
@@ -84,6 +85,14 @@ class PITrapezoid(UniformScheme):
     def step(self, n, t, y_prev):
         base = self.conv.current(n)[0]
         return self._implicit(t, base, self.c0, y_prev)
+
+    def advance(self, k, stop, Y, times, monitor=None):
+        one = monitor is None and self.jac is None and self.alpha.size == 1
+        own = type(self).step is PITrapezoid.step  # not the FLMMs (their steps are their own)
+        fast = compiled_rhs(self.prob.fun) if one and own else None  # a numba fun (fast extra)
+        if fast is None:
+            return super().advance(k, stop, Y, times, monitor)
+        return pitrap_scalar_advance(self, fast, k, stop, Y, times, super().advance)
 
     def retake(self, n, T, y_prev):
         _, s_trap, w_T = self._retake_sums(n, T)

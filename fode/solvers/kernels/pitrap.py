@@ -1,0 +1,183 @@
+r"""Compiled time loop of one-component ``pi-trap`` on a uniform grid (the ``fast`` extra).
+
+The steps of :class:`fode.solvers.schemes.pi_trap.PITrapezoid`: each solves
+``y_n = base_n + h^a c_0 f(t_n, y_n)`` by the simplified Newton iteration of
+:func:`fode.solvers.newton.solve_implicit_stage` from ``y_{n-1}`` (factor ``1 - h^a c_0 J``
+from the forward-difference Jacobian of :func:`fode.solvers.newton.numerical_jacobian` at the
+guess, refreshed when a correction is more than half the previous one), then ``f_n`` is folded
+into the later rows of its block (the trapezoid kernel of the online convolution); small
+levels inside the loop (:mod:`.levels`), larger ones by FFT in Python. A step the kernel cannot
+finish (Newton fails, a non-finite value, a wrong shape from ``fun``) is handed back to the
+Python loop, which takes it again and stops with its own status and message.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .flmm import _SQRT_EPS, BLOCK_END, DONE, HAND_BACK
+from .jit import Kernel
+from .levels import DIRECT_MAX, level_direct, level_direct_kernel
+from .pece import _rhs_type
+
+__all__ = ["pitrap_scalar_steps", "pitrap_scalar_advance"]
+
+
+def _factor(fun, t, y, f, c0, scale, sqrt_eps, x):
+    """``(1 - c0 J, bad)``: ``J`` by the forward difference of ``numerical_jacobian`` at
+    ``(t, y)``; ``bad`` when ``fun`` returns a wrong shape."""
+    floor = 1e-6 * max(abs(y), scale)
+    if floor == 0.0:
+        floor = 1.0
+    delta = sqrt_eps * max(abs(y), floor)
+    x[0] = y + delta
+    v = fun(t, x)
+    if v.shape[0] != 1:
+        return 1.0, True
+    return 1.0 - c0 * ((v[0] - f) / delta), False
+
+
+factor_kernel = Kernel(
+    _factor,
+    lambda types: types.Tuple((types.float64, types.boolean))(
+        _rhs_type(types),
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64[::1],
+    ),
+)
+
+
+def _pitrap_scalar_steps(fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, direct_max, tol, scale, sqrt_eps, state):  # fmt: skip
+    """Steps ``n .. stop-1`` until a block ends; returns ``(code, n)``; ``state`` carries
+    ``[nfev, njev]`` (on ``HAND_BACK`` the counts from before step ``n``)."""
+    nfev = 0
+    njev = 0
+    code = DONE
+    x = np.empty(1)  # the argument of fun, refilled for every call (fun's value is read at once)
+    while n < stop:
+        nfev_start, njev_start = nfev, njev
+        t = t0 + h * n if n != N else t_end
+        base = H[n]
+        y = Y[n - 1]
+        x[0] = y
+        v = fun(t, x)
+        if v.shape[0] != 1:
+            code = HAND_BACK
+            break
+        f = v[0]
+        nfev += 1
+        ok = False
+        lu, bad = _factor(fun, t, y, f, c0, scale, sqrt_eps, x)  # at the guess
+        nfev += 1
+        njev += 1
+        last = np.inf
+        if not bad:
+            for _ in range(30):
+                d = -((y - base - c0 * f) / lu)
+                y = y + d
+                x[0] = y
+                v = fun(t, x)
+                if v.shape[0] != 1:
+                    bad = True
+                    break
+                f = v[0]
+                nfev += 1
+                size = abs(d)
+                if not size < np.inf:
+                    break
+                if size <= tol * max(abs(y), scale, 1e-300):
+                    ok = True
+                    break
+                if size > 0.5 * last:  # not contracting: refresh the factor
+                    lu, bad = _factor(fun, t, y, f, c0, scale, sqrt_eps, x)
+                    nfev += 1
+                    njev += 1
+                    if bad:
+                        break
+                last = size
+        if bad or not ok or y - y != 0.0 or f - f != 0.0:
+            nfev, njev = nfev_start, njev_start
+            code = HAND_BACK
+            break
+        Y[n] = y
+        F[n] = f
+        end = min(n - n % block + block, N + 1)
+        for q in range(n + 1, end):
+            H[q] += K[q - n] * f
+        n += 1
+        if n % block == 0 and n < stop and not level_direct(n, H, K, F, 1, block, N, direct_max):
+            code = BLOCK_END  # an FFT level: Python adds it
+            break
+    state[0] += nfev
+    state[1] += njev
+    return code, n
+
+
+pitrap_scalar_steps = Kernel(
+    _pitrap_scalar_steps,
+    lambda types: types.Tuple((types.int64, types.int64))(
+        _rhs_type(types),
+        types.int64,
+        types.int64,
+        types.float64[:],
+        types.float64[:],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64,
+        types.float64,
+        types.float64,
+        types.int64,
+        types.float64,
+        types.int64,
+        types.int64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64[::1],
+    ),
+    calls={"level_direct": level_direct_kernel, "_factor": factor_kernel},
+)
+
+
+def pitrap_scalar_advance(
+    scheme: Any,
+    fun: Any,
+    k: int,
+    stop: int,
+    Y: np.ndarray,
+    times: np.ndarray,
+    python_advance: Callable[[int, int, np.ndarray, np.ndarray], tuple[int, int, str]],
+    *,
+    compiled: bool = True,
+) -> tuple[int, int, str]:
+    """``UniformScheme.advance`` (no monitor) of a one-component ``PITrapezoid`` without ``jac``
+    by the kernel; a step it hands back goes to ``python_advance(k, stop, Y, times)`` (the
+    scheme's Python loop), which also gives the status and message of a finished run."""
+    conv = scheme.conv
+    H = conv.H_rows.reshape(-1)
+    K = conv.K_rows.reshape(-1)
+    N = scheme.N
+    t0, h, t_end = float(times[0]), float(scheme.h), float(times[-1])
+    state = np.zeros(2)
+    run = pitrap_scalar_steps if compiled else pitrap_scalar_steps.py
+    c0 = float(scheme.c0[0])
+    n = k
+    while True:
+        code, n = run(
+            fun, n, stop, Y[:, 0], conv.F[:, 0], H, K, c0, t0, h, N, t_end, conv.block, DIRECT_MAX,
+            scheme.newton_tol, scheme.scale, _SQRT_EPS, state,
+        )  # fmt: skip
+        if code != BLOCK_END:
+            break
+        conv.close_block(n)
+    scheme.stats.nfev += int(state[0])
+    scheme.stats.njev += int(state[1])
+    return python_advance(n, stop, Y, times)  # DONE: n == stop (no step); HAND_BACK: step n again
