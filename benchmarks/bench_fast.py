@@ -3,8 +3,8 @@
 Problem: ``D^0.5 y = -y``, y(0) = 1, T = 1, uniform steps; error at T against
 ``y(1) = erfcx(1)`` (closed form). Rows, all measured in this one run:
 
-* fode ``pece`` (also on a two-component system of orders 0.5, 0.8, ``coupled``) and
-  ``flmm-trap`` and ``pi-trap`` on the numpy path (a plain Python ``fun``) and with the
+* fode ``pece``, ``flmm-trap`` and ``pi-trap`` (``pece`` and ``flmm-trap`` also on a
+  two-component system of orders 0.5, 0.8, ``coupled``) on the numpy path (a plain Python ``fun``) and with the
   compiled kernels (the same ``fun`` compiled by ``numba.njit``): best of ``--repeats`` warm
   runs, wall and CPU seconds; the compiled path's first call is timed separately, in fresh
   processes: with an empty numba cache (the kernels compile) and with the cache this run left
@@ -188,10 +188,11 @@ def main(argv: list[str] | None = None) -> int:
         numba_row = fode_row(compiled, method, N, args.repeats)
         d = float(np.max(np.abs(numpy_row.pop("y") - numba_row.pop("y"))))
         rows[f"{method} {N}"] = {"numpy": numpy_row, "numba": numba_row, "max_difference": d}
-    numpy_row = fode_row(coupled, "pece", 2**14, args.repeats, system=True)
-    numba_row = fode_row(numba.njit(coupled), "pece", 2**14, args.repeats, system=True)
-    d = float(np.max(np.abs(numpy_row.pop("y") - numba_row.pop("y"))))
-    rows["pece-system 16384"] = {"numpy": numpy_row, "numba": numba_row, "max_difference": d}
+    for method in ("pece", "flmm-trap"):
+        numpy_row = fode_row(coupled, method, 2**14, args.repeats, system=True)
+        numba_row = fode_row(numba.njit(coupled), method, 2**14, args.repeats, system=True)
+        d = float(np.max(np.abs(numpy_row.pop("y") - numba_row.pop("y"))))
+        rows[f"{method}-system 16384"] = {"numpy": numpy_row, "numba": numba_row, "max_difference": d}
     before: dict = {}
     if args.baseline_rev:  # the numpy path against the code before the kernels, interleaved
         sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -244,8 +245,8 @@ def main(argv: list[str] | None = None) -> int:
         for path in ("numpy", "numba"):
             x = r[path]
             label = f"fode {method} ({'numpy path' if path == 'numpy' else 'compiled, numba fun'})"
-            if method == "pece-system":
-                label = label.replace("pece-system", "pece, 2-component system (orders 0.5, 0.8)")
+            if method.endswith("-system"):
+                label = label.replace("-system", ", 2-component system (orders 0.5, 0.8)")
             err = "" if math.isnan(x["error"]) else f"{x['error']:.3e}"
             print(f"| {label} | {N} | {err} | {x['wall']:.4f} | {x['cpu']:.4f} |")
     for key, x in peers.items():

@@ -82,6 +82,7 @@ def reference_kernels(monkeypatch):
     monkeypatch.setattr(kpece, "pece_scalar_steps", kpece.pece_scalar_steps.py)
     monkeypatch.setattr(kpece, "pece_system_steps", kpece.pece_system_steps.py)
     monkeypatch.setattr(kflmm, "flmm_scalar_steps", kflmm.flmm_scalar_steps.py)
+    monkeypatch.setattr(kflmm, "flmm_system_steps", kflmm.flmm_system_steps.py)
     monkeypatch.setattr(kpitrap, "pitrap_scalar_steps", kpitrap.pitrap_scalar_steps.py)
 
 
@@ -289,3 +290,36 @@ def test_reference_system_kernel_is_used(reference_kernels, monkeypatch):
     monkeypatch.setattr(kpece, "pece_system_steps", counting)
     r = _run(coupled, "coupled-0.5-0.8", "pece", 1000, block=16)
     assert calls == [1, 256, 512, 768] and r.status == 0
+
+
+def test_reference_flmm_system_kernel_is_used(reference_kernels, monkeypatch):
+    calls = []
+    steps = kflmm.flmm_system_steps
+
+    def counting(*args):
+        calls.append(args[1])
+        return steps(*args)
+
+    monkeypatch.setattr(kflmm, "flmm_system_steps", counting)
+    r = _run(three, "three-0.7", "flmm-trap", 1000, block=16)
+    # after the starting block (steps 1..s, Python), then after each FFT level
+    assert len(calls) == 4 and calls[1:] == [256, 512, 768] and r.status == 0
+
+
+def test_lu_kernels_against_scipy():
+    """The kernels' LU (getrf layout) against scipy's, on a matrix that needs pivoting."""
+    import scipy.linalg
+
+    rng = np.random.default_rng(3)
+    M = rng.standard_normal((5, 5))
+    M[0, 0] = 1e-12
+    A = M.copy()
+    piv = np.zeros(5, dtype=np.int32)
+    assert kflmm._lu_factor(A, piv)
+    lu, piv_ref = scipy.linalg.lu_factor(M)
+    assert np.array_equal(piv, piv_ref) and np.allclose(A, lu, rtol=1e-13, atol=1e-13)
+    b = rng.standard_normal(5)
+    x = b.copy()
+    kflmm._lu_solve(A, piv, x)
+    assert np.allclose(M @ x, b, rtol=0, atol=1e-12)
+    assert not kflmm._lu_factor(np.zeros((2, 2)), np.zeros(2, dtype=np.int32))

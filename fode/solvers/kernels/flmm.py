@@ -21,10 +21,16 @@ from typing import Any
 import numpy as np
 
 from .jit import Kernel
-from .levels import DIRECT_MAX, level_direct, level_direct_kernel
+from .levels import DIRECT_MAX, level_direct, level_direct_kernel, level_direct_rows, level_direct_rows_kernel
 from .pece import _rhs_type
 
-__all__ = ["flmm_scalar_steps", "flmm_scalar_advance"]
+__all__ = [
+    "flmm_advance",
+    "flmm_scalar_steps",
+    "flmm_scalar_advance",
+    "flmm_system_steps",
+    "flmm_system_advance",
+]
 
 DONE, BLOCK_END, HAND_BACK = 0, 1, 2
 
@@ -208,3 +214,296 @@ def flmm_scalar_advance(
     # DONE: n == stop, and the Python loop over no step returns its own status and message;
     # HAND_BACK: the Python loop takes step n again from the state before it
     return python_advance(n, stop, Y, times)
+
+
+def _lu_factor(A, piv):
+    """LU factorisation with partial pivoting in place, LAPACK's ``getrf`` layout (unit lower
+    ``L`` below the diagonal, ``U`` on and above, ``piv[j]`` the row swapped with ``j``; as
+    ``scipy.linalg.lu_factor``). Returns False for an exactly singular matrix."""
+    n = A.shape[0]
+    for j in range(n):
+        p = j
+        big = abs(A[j, j])
+        for i in range(j + 1, n):
+            if abs(A[i, j]) > big:
+                big = abs(A[i, j])
+                p = i
+        piv[j] = p
+        if big == 0.0:
+            return False
+        if p != j:
+            for c in range(n):
+                A[j, c], A[p, c] = A[p, c], A[j, c]
+        for i in range(j + 1, n):
+            A[i, j] /= A[j, j]
+        for i in range(j + 1, n):
+            for c in range(j + 1, n):
+                A[i, c] -= A[i, j] * A[j, c]
+    return True
+
+
+def _lu_solve(A, piv, b):
+    """Solve with the factor of :func:`_lu_factor` (``scipy.linalg.lu_solve``); ``b`` in place."""
+    n = A.shape[0]
+    for j in range(n):
+        p = piv[j]
+        if p != j:
+            b[j], b[p] = b[p], b[j]
+    for i in range(n):
+        for c in range(i):
+            b[i] -= A[i, c] * b[c]
+    for i in range(n - 1, -1, -1):
+        for c in range(i + 1, n):
+            b[i] -= A[i, c] * b[c]
+        b[i] /= A[i, i]
+
+
+def _system_factor(fun, t, y, f, c0, scale, sqrt_eps, x, A, piv):
+    """``I - diag(c0) J`` factored into ``A, piv``, ``J`` the forward differences of
+    ``numerical_jacobian`` at ``(t, y)``; returns 0 (done), 1 (a wrong shape from ``fun``) or
+    2 (exactly singular)."""
+    nc = y.size
+    ymax = 0.0
+    for i in range(nc):
+        ymax = max(ymax, abs(y[i]))
+    floor = 1e-6 * max(ymax, scale)
+    if floor == 0.0:
+        floor = 1.0
+    for i in range(nc):
+        d = sqrt_eps * max(abs(y[i]), floor)
+        x[:] = y
+        x[i] += d
+        v = fun(t, x)
+        if v.shape[0] != nc:
+            return 1
+        for r in range(nc):
+            A[r, i] = -(c0[r] * ((v[r] - f[r]) / d))
+    for r in range(nc):
+        A[r, r] += 1.0
+    return 0 if _lu_factor(A, piv) else 2
+
+
+def _flmm_system_steps(
+    fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, direct_max, tol, scale, sqrt_eps, A, piv, state
+):  # fmt: skip
+    """:func:`_flmm_scalar_steps` for ``nc`` components: the kept factor in ``A, piv``
+    (``state[0]`` 1 when it holds one), ``state = [has factor, eta, nfev, njev]``; on
+    ``HAND_BACK`` the state (factor included) is the one from before step ``n``."""
+    nc = c0.size
+    has = state[0] != 0.0
+    eta_prev = state[1]
+    nfev = 0
+    njev = 0
+    code = DONE
+    x = np.empty(nc)
+    y = np.empty(nc)
+    f = np.empty(nc)
+    g = np.empty(nc)
+    A0 = np.empty_like(A)
+    piv0 = np.empty_like(piv)
+    while n < stop:
+        has_start, eta_start, nfev_start, njev_start = has, eta_prev, nfev, njev
+        A0[:, :] = A
+        piv0[:] = piv
+        t = t0 + h * n if n != N else t_end
+        y[:] = Y[n - 1]
+        x[:] = y
+        v = fun(t, x)
+        bad = v.shape[0] != nc
+        if not bad:
+            f[:] = v
+            nfev += 1
+            if not has:
+                status = _system_factor(fun, t, y, f, c0, scale, sqrt_eps, x, A, piv)
+                nfev += nc
+                njev += 1
+                bad = status != 0
+                has = True
+        eta = max(eta_prev, 1e-16) ** 0.8
+        last = 0.0
+        refreshed = False
+        ok = False
+        if not bad:
+            for _ in range(30):
+                for i in range(nc):
+                    g[i] = y[i] - H[nc * n + i] - c0[i] * f[i]
+                _lu_solve(A, piv, g)
+                size = 0.0
+                ref = 0.0
+                for i in range(nc):
+                    y[i] = y[i] + (-g[i])
+                    size = max(size, abs(g[i]))
+                    ref = max(ref, abs(y[i]))
+                ref = max(ref, scale, 1e-300)
+                x[:] = y
+                v = fun(t, x)
+                if v.shape[0] != nc:
+                    bad = True
+                    break
+                f[:] = v
+                nfev += 1
+                if not size < np.inf:
+                    break
+                if last > 0.0:
+                    theta = size / last
+                    if theta >= 0.5:  # not contracting: refresh the factor once
+                        if refreshed:
+                            break
+                        status = _system_factor(fun, t, y, f, c0, scale, sqrt_eps, x, A, piv)
+                        nfev += nc
+                        njev += 1
+                        if status != 0:
+                            bad = True
+                            break
+                        refreshed = True
+                        last = 0.0
+                        eta = 1.0
+                        continue
+                    eta = theta / (1.0 - theta)
+                if eta * size <= tol * ref or size <= 1e-15 * ref:
+                    ok = True
+                    break
+                last = size
+        finite = True
+        for i in range(nc):
+            if y[i] - y[i] != 0.0 or f[i] - f[i] != 0.0:
+                finite = False
+        if bad or not ok or not finite:
+            has, eta_prev, nfev, njev = has_start, eta_start, nfev_start, njev_start
+            A[:, :] = A0
+            piv[:] = piv0
+            code = HAND_BACK
+            break
+        eta_prev = eta
+        for i in range(nc):
+            Y[n, i] = y[i]
+            F[n, i] = f[i]
+        end = min(n - n % block + block, N + 1)
+        for q in range(n + 1, end):
+            for i in range(nc):
+                H[nc * q + i] += K[nc * (q - n) + i] * f[i]
+        n += 1
+        if n % block == 0 and n < stop and not level_direct_rows(n, H, K, F, nc, block, N, direct_max):
+            code = BLOCK_END  # an FFT level: Python adds it
+            break
+    state[0] = 1.0 if has else 0.0
+    state[1] = eta_prev
+    state[2] += nfev
+    state[3] += njev
+    return code, n
+
+
+lu_factor_kernel = Kernel(_lu_factor, lambda types: types.boolean(types.float64[:, ::1], types.int32[::1]))
+lu_solve_kernel = Kernel(
+    _lu_solve, lambda types: types.void(types.float64[:, ::1], types.int32[::1], types.float64[::1])
+)
+system_factor_kernel = Kernel(
+    _system_factor,
+    lambda types: types.int64(
+        _rhs_type(types),
+        types.float64,
+        types.float64[::1],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64,
+        types.float64,
+        types.float64[::1],
+        types.float64[:, ::1],
+        types.int32[::1],
+    ),
+    calls={"_lu_factor": lu_factor_kernel},
+)
+
+flmm_system_steps = Kernel(
+    _flmm_system_steps,
+    lambda types: types.Tuple((types.int64, types.int64))(
+        _rhs_type(types),
+        types.int64,
+        types.int64,
+        types.float64[:, :],
+        types.float64[:, :],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64,
+        types.float64,
+        types.int64,
+        types.float64,
+        types.int64,
+        types.int64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64[:, ::1],
+        types.int32[::1],
+        types.float64[::1],
+    ),
+    calls={
+        "level_direct_rows": level_direct_rows_kernel,
+        "_lu_solve": lu_solve_kernel,
+        "_system_factor": system_factor_kernel,
+    },
+)
+
+
+def flmm_system_advance(
+    scheme: Any,
+    fun: Any,
+    k: int,
+    stop: int,
+    Y: np.ndarray,
+    times: np.ndarray,
+    python_advance: Callable[[int, int, np.ndarray, np.ndarray], tuple[int, int, str]],
+    *,
+    compiled: bool = True,
+) -> tuple[int, int, str]:
+    """:func:`flmm_scalar_advance` for a system (no ``jac``): the kept factor travels as the
+    ``(lu, piv)`` pair of ``scipy.linalg.lu_factor``."""
+    s = scheme.s
+    if k <= s:
+        last, status, message = python_advance(k, min(stop, s + 1), Y, times)
+        if status != 0 or last + 1 >= stop:
+            return last, status, message
+        k = last + 1
+    conv = scheme.conv
+    nc = scheme.alpha.size
+    H = conv.H_rows.reshape(-1)
+    K = conv.K_rows.reshape(-1)
+    N = scheme.N
+    t0, h, t_end = float(times[0]), float(scheme.h), float(times[-1])
+    A = np.zeros((nc, nc))
+    piv = np.zeros(nc, dtype=np.int32)
+    if scheme._lu is not None:
+        A[:] = scheme._lu[0]
+        piv[:] = scheme._lu[1]
+    state = np.array([0.0 if scheme._lu is None else 1.0, float(scheme._eta), 0.0, 0.0])
+    run = flmm_system_steps if compiled else flmm_system_steps.py
+    c0 = np.ascontiguousarray(scheme.c0, dtype=float)
+    n = k
+    while True:
+        code, n = run(
+            fun, n, stop, Y, conv.F, H, K, c0, t0, h, N, t_end, conv.block, DIRECT_MAX,
+            scheme.newton_tol, scheme.scale, _SQRT_EPS, A, piv, state,
+        )  # fmt: skip
+        if code != BLOCK_END:
+            break
+        conv.close_block(n)
+    scheme.stats.nfev += int(state[2])
+    scheme.stats.njev += int(state[3])
+    scheme._lu = (A, piv) if state[0] else None
+    scheme._eta = float(state[1])
+    return python_advance(n, stop, Y, times)  # DONE: n == stop (no step); HAND_BACK: step n again
+
+
+def flmm_advance(
+    scheme: Any,
+    fun: Any,
+    k: int,
+    stop: int,
+    Y: np.ndarray,
+    times: np.ndarray,
+    python_advance: Callable[[int, int, np.ndarray, np.ndarray], tuple[int, int, str]],
+) -> tuple[int, int, str]:
+    """:func:`flmm_scalar_advance` for one component, :func:`flmm_system_advance` for more."""
+    advance = flmm_scalar_advance if scheme.alpha.size == 1 else flmm_system_advance
+    return advance(scheme, fun, k, stop, Y, times, python_advance)

@@ -45,7 +45,7 @@ import scipy.linalg
 import scipy.signal
 
 from .. import starting_weights as _sw
-from ..kernels import compiled_rhs, flmm_scalar_advance
+from ..kernels import compiled_rhs, flmm_advance
 from ..newton import numerical_jacobian
 from ..starting_weights import MAX_INVERSE_NORM, exponent_set, flmm_order
 from .base import _per_component
@@ -260,11 +260,11 @@ class FLMMTrapezoid(PITrapezoid):
         return y, f, False
 
     def advance(self, k, stop, Y, times, monitor=None):
-        one = monitor is None and self.jac is None and self.alpha.size == 1
-        fast = compiled_rhs(self.prob.fun) if one else None  # a numba fun (fast extra)
+        plain = monitor is None and self.jac is None
+        fast = compiled_rhs(self.prob.fun) if plain else None  # a numba fun (fast extra)
         if fast is None:
             return super().advance(k, stop, Y, times, monitor)
-        return flmm_scalar_advance(self, fast, k, stop, Y, times, super().advance)
+        return flmm_advance(self, fast, k, stop, Y, times, super().advance)
 
     def step(self, n, t, y_prev):
         if n <= self.s:
