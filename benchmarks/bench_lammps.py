@@ -10,7 +10,8 @@ thread), one after the other in this run. Cases: the Fig. 7 column of ``--np`` b
 (h = t_c / 50, t_end = 4 np t_c + 10 t_c) and, with ``--box N``, a poured 3-D packing of N
 polydisperse beads settling in its box for ``--box-t-end`` s. Printed per case: the time per
 step of length h of each (fode: its step loop's wall time over t_end / h, event re-takes
-included; LAMMPS: its ``Loop time`` over its steps) and their ratio, the kinetic
+included; LAMMPS: its ``Loop time`` over its steps) and their ratio, the same in CPU time (fode:
+the process time of the run; LAMMPS: its loop time times its reported CPU share), the kinetic
 energy ratio E_kin(end)/E_kin(0) of each and their relative difference (the final kinetic
 energies for the box, which starts at rest), and the final centre of mass height of each.
 ``--events``: fode's contact events, ``local`` (:mod:`fode.scenes.local_events`, default) and/or
@@ -33,6 +34,7 @@ import re
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -69,19 +71,23 @@ def run_lammps(scene, t_end: float, h: float, folder: Path) -> dict:
     rows = np.array([[float(v) for v in line.split()] for line in block.strip().splitlines()])
     loop = re.search(r"Loop time of ([0-9.eE+-]+) on 1 procs for (\d+) steps", text)
     assert loop is not None, text[-2000:]
-    return {"rows": rows, "loop_s": float(loop.group(1)), "steps": int(loop.group(2))}
+    cpu = re.search(r"([0-9.]+)% CPU use", text)
+    share = float(cpu.group(1)) / 100.0 if cpu else 1.0
+    return {"rows": rows, "loop_s": float(loop.group(1)), "steps": int(loop.group(2)), "cpu_share": share}
 
 
 def compare(label: str, scene, t_end: float, h: float, events: tuple[str, ...] = ("local",)) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         lmp = run_lammps(scene, t_end, h, Path(tmp))
     for mode in events:
+        cpu = time.process_time()
         res = simulate(scene, t_end, h=h, record_every=10**9, max_work=None, events=mode)
+        cpu = time.process_time() - cpu
         assert res.status == 0, res.message
-        report(f"{label} ({mode} events)", scene, res, lmp, t_end, h)
+        report(f"{label} ({mode} events)", scene, res, lmp, t_end, h, cpu)
 
 
-def report(label: str, scene, res, lmp: dict, t_end: float, h: float) -> None:
+def report(label: str, scene, res, lmp: dict, t_end: float, h: float, cpu: float) -> None:
     m = scene.masses
     axis = scene.dim - 1
     fode_com = float(np.sum(m * res.x[-1, :, axis]) / np.sum(m))
@@ -97,10 +103,16 @@ def report(label: str, scene, res, lmp: dict, t_end: float, h: float) -> None:
         energy = f"E_kin(end): fode {ke[-1]:.4g} J  LAMMPS {rows[-1, 2]:.4g} J (both start at rest)"
     fode_step = res.wall_time / lmp["steps"]  # per step of length h (fode re-takes steps at events)
     lmp_step = lmp["loop_s"] / lmp["steps"]
+    # CPU time: fode's process time of the whole simulate call (set-up included), LAMMPS's loop
+    # time times the CPU share it reports (on busy cores wall time counts the others' work)
+    fode_cpu = cpu / lmp["steps"]
+    lmp_cpu = lmp_step * lmp["cpu_share"]
     print(
         f"{label:<40} h = {h:.3g} s, {res.nsteps} fode steps / {lmp['steps']} LAMMPS steps to "
         f"t = {t_end:.4g} s (LAMMPS to {rows[-1, 1]:.6g} s)\n"
-        f"    per step: fode {1e6 * fode_step:9.1f} us  LAMMPS {1e6 * lmp_step:7.2f} us  ratio {fode_step / lmp_step:8.1f}\n"
+        f"    wall per step: fode {1e6 * fode_step:9.1f} us  LAMMPS {1e6 * lmp_step:7.2f} us  ratio {fode_step / lmp_step:8.1f}\n"
+        f"    CPU per step:  fode {1e6 * fode_cpu:9.1f} us  LAMMPS {1e6 * lmp_cpu:7.2f} us  ratio {fode_cpu / lmp_cpu:8.1f}"
+        f"  (LAMMPS {100 * lmp['cpu_share']:.1f}% CPU use)\n"
         f"    {energy}\n"
         f"    centre of mass (axis {axis}): fode {fode_com:.8g} m  LAMMPS {rows[-1, 3]:.8g} m  rel. difference "
         f"{abs(fode_com - rows[-1, 3]) / abs(rows[-1, 3]):.2e}"

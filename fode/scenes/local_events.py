@@ -550,7 +550,8 @@ class LocalEventEngine:
         self.ccol = np.concatenate([self.ccol, np.full(m, -1)])
         if self.cluster_scope:  # (applied once the step's node is in the memory)
             self._switch_recs = np.concatenate([self._switch_recs, self.crec[k0:]])
-        self._groups()
+        if at_start:
+            self._groups()
         return np.arange(k0, self.nc)
 
     def law_id(self, law: ContactLaw) -> int:
@@ -638,7 +639,7 @@ class LocalEventEngine:
         ):  # fmt: skip
             setattr(self, name, getattr(self, name)[keep])
         self.nc = keep.size
-        self._groups()
+        self.lc = np.flatnonzero(self.ccol >= 0)
 
     # ------------------------------------------------------------ pair-local corrections
     def pair_kick(self, ks, nv, a0, a1, s) -> None:
@@ -887,6 +888,7 @@ class LocalEventEngine:
             self.close_contacts(gone, t_off)
             in_acc = np.delete(in_acc, gone)
         if ks.size or gone.size:  # the kicked bodies moved: their contacts and gaps afresh
+            self._groups()
             self.refresh_kicked(in_acc)
 
     def after_kick(self, new: np.ndarray, s: np.ndarray) -> None:
