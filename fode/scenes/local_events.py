@@ -749,13 +749,16 @@ class LocalEventEngine:
         self.pair_kick(new, nv, P0, PP, s)
         self.W[new] = 0.5 * s * (P0 * A + PP * zdP)
 
-    def release_corrections(self, ks, t_left, z0, zd0, w0) -> np.ndarray:
+    def release_corrections(self, ks, t_left, z0, zd0, w0, root=None) -> np.ndarray:
         """Release contacts ``ks`` whose overlap fell below ``-eps`` in ``[t_left, now]``: locate
-        ``t_off``, take their force over ``[t_off, now]`` back from their pairs and their work;
-        returns ``t_off``."""
+        ``t_off`` (unless ``root``, its ``(s, rate)`` from :func:`hermite_root`, is given),
+        take their force over ``[t_off, now]`` back from their pairs and their work; returns
+        ``t_off``."""
         hs = np.maximum(self.t - t_left, 1e-300)
         e = self.eps[ks]
-        s_root, rate = hermite_root(z0 + e, zd0, self.z[ks] + e, self.zd[ks], hs)
+        if root is None:
+            root = hermite_root(z0 + e, zd0, self.z[ks] + e, self.zd[ks], hs)
+        s_root, rate = root
         s = hs - s_root
         u = s_root / hs
         w_off = w0 + u * (self.wtot[ks] - w0)
@@ -857,9 +860,25 @@ class LocalEventEngine:
             crossed[kd[hit]] = True
         n_old = self.nc
         in_acc = np.ones(n_old, dtype=bool)  # (the contacts whose forces self.acc holds)
-        t_left = np.full(n_old, t)
-        zl, zdl, wl = z0, zd0, w0
         ks = np.flatnonzero(crossed)
+        old_gone = np.flatnonzero(self.z < -self.eps) if n_old else ks[:0]
+        if not (ks.size or old_gone.size):
+            return
+        # one root solve for the onsets and the releases of the step's contacts
+        e = self.eps[old_gone]
+        roots, rates = hermite_root(
+            np.concatenate([np.maximum(lg0[ks], 0.0), z0[old_gone] + e]),
+            np.concatenate([lgd0[ks], zd0[old_gone]]),
+            np.concatenate([lg1[ks], self.z[old_gone] + e]),
+            np.concatenate([lgd1[ks], self.zd[old_gone]]),
+            self.h,
+        )
+        gone, t_off = old_gone, ks[:0] * 0.0
+        if old_gone.size:
+            root = (roots[ks.size :], rates[ks.size :])
+            t_off = self.release_corrections(
+                old_gone, np.full(old_gone.size, t), z0[old_gone], zd0[old_gone], w0[old_gone], root
+            )
         if ks.size:
             before = lg0[ks]
             if np.any(before < -self.touch):
@@ -868,20 +887,24 @@ class LocalEventEngine:
                 self.failure = (
                     f"missed the onset of contact {a}-{'plate ' if p else ''}{b} before t = {t}; reduce h"
                 )
-            s_root, rate = hermite_root(np.maximum(lg0[ks], 0.0), lgd0[ks], lg1[ks], lgd1[ks], self.h)
-            s = self.h - s_root
+            rate = rates[: ks.size]
+            s = self.h - roots[: ks.size]
             new = self.open_contacts(ks, s, -rate)
             self.onset_corrections(new, s)
-            t_left = np.concatenate([t_left, self.t - s])
-            zl = np.concatenate([z0, np.zeros(new.size)])
-            zdl = np.concatenate([zd0, -rate])
-            wl = np.concatenate([w0, np.zeros(new.size)])
             in_acc = np.concatenate([in_acc, np.zeros(new.size, dtype=bool)])
             self.after_kick(new, s)
-        # releases (the step's old contacts and the new ones)
-        gone = np.flatnonzero(self.z < -self.eps) if self.nc else ks[:0]
+            # a contact that opened and closed in this step (a graze)
+            graze = new[self.z[new] < -self.eps[new]]
+            if graze.size:
+                t_g = self.release_corrections(
+                    graze,
+                    self.t - s[graze - n_old],
+                    np.zeros(graze.size),
+                    -rate[graze - n_old],
+                    np.zeros(graze.size),
+                )
+                gone, t_off = np.concatenate([gone, graze]), np.concatenate([t_off, t_g])
         if gone.size:
-            t_off = self.release_corrections(gone, t_left[gone], zl[gone], zdl[gone], wl[gone])
             held = gone[in_acc[gone]]
             if held.size:  # their forces leave the accelerations
                 self.add_forces(held, -self.P[held, None] * self.nv[held])
