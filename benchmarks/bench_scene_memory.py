@@ -13,7 +13,7 @@ process and its growth over the RSS before the run (imports and scene loaded), a
 time. The scene goes to the child as a scene file, so that ``--python`` can point at another
 checkout's interpreter (``--pythonpath OLD_CHECKOUT``) for a before/after comparison.
 
-``--samples K``: one run to the (one) ``--t-end``, its resident memory (RSS, from
+``--samples K``: one run to the (one) ``--t-end`` (``--steps-per-contact``: its step), its resident memory (RSS, from
 ``/proc/self/statm``) sampled at K + 1 evenly spaced simulated times (a ``stop_when`` callback
 that never stops the run), printed as a table (simulated time, wall time, steps, contacts so
 far and active, RSS and its growth over the RSS before the run), written as JSON (``--json``)
@@ -57,6 +57,7 @@ import fode
 from fode.scenes import read_scene, simulate
 scene = read_scene(sys.argv[1])
 t_end, every, k, stream = float(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), sys.argv[5] == "1"
+spc = int(sys.argv[6]) if sys.argv[6] != "None" else None
 page = os.sysconf("SC_PAGE_SIZE")
 def rss_mb():
     with open("/proc/self/statm") as fh:
@@ -75,14 +76,15 @@ rows.append({"t": 0.0, "wall_s": 0.0, "steps": 0, "active": 0, "rss_MB": before}
 state["next"] = 1
 with tempfile.TemporaryDirectory() as tmp:
     res = simulate(scene, t_end, record_every=every, max_work=None, stop_when=sample,
-                   trajectory_dir=os.path.join(tmp, "traj") if stream else None)
+                   steps_per_contact=spc, trajectory_dir=os.path.join(tmp, "traj") if stream else None)
     for row in rows:  # contacts begun by then (the table holds every contact's onset)
         row["contacts"] = sum(c.t_on <= row["t"] for c in res.contacts)
 print(json.dumps({"t_end": t_end, "status": res.status, "message": res.message, "nsteps": res.nsteps,
                   "contacts": len(res.contacts), "stored_states": len(res.t), "rss_before_MB": before,
                   "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e6,
                   "wall_s": time.perf_counter() - start, "rows": rows, "fode": fode.__file__,
-                  "n": scene.n_particles, "dim": scene.dim, "record_every": every, "stream": stream}))
+                  "n": scene.n_particles, "dim": scene.dim, "record_every": every, "stream": stream,
+                  "h": res.h, "steps_per_contact": spc}))
 """
 
 
@@ -98,6 +100,7 @@ def _sampled(args, path: Path, env: dict) -> None:
             str(args.record_every),
             str(args.samples),
             "1" if args.stream else "0",
+            str(args.steps_per_contact),
         ],
         capture_output=True,
         text=True,
@@ -108,16 +111,22 @@ def _sampled(args, path: Path, env: dict) -> None:
     run = json.loads(out.stdout.strip().splitlines()[-1])
     print(
         f"{run['n']} beads, {run['dim']}-D, t_end = {run['t_end']:g} s, record_every = {run['record_every']}, "
-        f"stream = {run['stream']}; status {run['status']} ({run['message']}); fode from {run['fode']}"
+        f"stream = {run['stream']}, h = {run['h']:.3g} s; status {run['status']} ({run['message']}); "
+        f"fode from {run['fode']}"
     )
     print(
         f"{'t [s]':>10} {'wall [s]':>9} {'steps':>7} {'contacts':>9} {'active':>7} {'RSS [MB]':>9} "
-        f"{'growth [MB]':>12}"
+        f"{'growth [MB]':>12} {'per contact [kB]':>17}"
     )
     for r in run["rows"]:
         print(
             f"{r['t']:>10.4g} {r['wall_s']:>9.1f} {r['steps']:>7} {r['contacts']:>9} {r['active']:>7} "
-            f"{r['rss_MB']:>9.1f} {r['rss_MB'] - run['rss_before_MB']:>12.1f}"
+            f"{r['rss_MB']:>9.1f} {r['rss_MB'] - run['rss_before_MB']:>12.1f} "
+            + (
+                f"{(r['rss_MB'] - run['rss_before_MB']) * 1e3 / r['contacts']:>17.2f}"
+                if r["contacts"] >= 1000
+                else f"{'-':>17}"
+            )
         )
     print(
         f"peak RSS {run['peak_rss_MB']:.1f} MB (before the run {run['rss_before_MB']:.1f} MB); "
@@ -151,8 +160,9 @@ def _sampled(args, path: Path, env: dict) -> None:
         lines = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
         ax.legend(lines, [h.get_label() for h in lines], loc="lower right")
         ax.set_title(
-            f"{run['n']} beads ({run['dim']}-D poured packing), record_every = {run['record_every']:g}"
-            + (", streamed" if run["stream"] else "")
+            f"{run['n']} beads ({run['dim']}-D poured packing), h = {run['h']:.3g} s, "
+            f"record_every = {run['record_every']:g}" + (", streamed" if run["stream"] else ""),
+            fontsize=10,
         )
         save_figure(fig, args.plot, dpi=120)
         print(f"wrote {args.plot}")
@@ -169,6 +179,9 @@ def main() -> None:
     ap.add_argument("--pythonpath", help="PYTHONPATH of the runs (another checkout's fode)")
     ap.add_argument("--samples", type=int, help="one run, its RSS sampled at this many simulated times")
     ap.add_argument("--stream", action="store_true", help="with --samples: stream the kept states to disk")
+    ap.add_argument(
+        "--steps-per-contact", type=int, help="with --samples: h = t_c / this (default: the scene's, 50)"
+    )
     ap.add_argument("--plot", help="with --samples: PNG of RSS against simulated time")
     ap.add_argument("--json", help="with --samples: the samples as JSON")
     args = ap.parse_args()

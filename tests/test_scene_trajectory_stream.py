@@ -25,9 +25,10 @@ def small_chunks(monkeypatch):
     monkeypatch.setattr(recording, "CHUNK_BYTES", 40 * ROW_BYTES)
 
 
-def test_streamed_trajectory_equals_the_in_memory_one(tmp_path, small_chunks):
-    full = simulate(_scene(), T_END, record_every=7)
-    res = simulate(_scene(), T_END, record_every=7, trajectory_dir=tmp_path / "traj")
+@pytest.mark.parametrize("events", ["global", "local"])
+def test_streamed_trajectory_equals_the_in_memory_one(tmp_path, small_chunks, events):
+    full = simulate(_scene(), T_END, record_every=7, events=events)
+    res = simulate(_scene(), T_END, record_every=7, events=events, trajectory_dir=tmp_path / "traj")
     assert res.status == 0 and res.extra["trajectory_dir"] == str(tmp_path / "traj")
     # the result keeps the ledger of every kept state and the last state only
     assert np.array_equal(res.t, full.t) and res.x.shape == (1, N_BEADS, 1)
@@ -86,7 +87,7 @@ def test_a_new_stream_replaces_an_earlier_one_in_the_same_folder(tmp_path, small
     assert tr.complete and tr.t[-1] == pytest.approx(T_END / 3, rel=1e-12)
 
 
-def test_the_recorder_holds_at_most_one_chunk(tmp_path):
+def test_the_recorder_holds_one_chunk_buffer(tmp_path):
     class NoContacts:
         n = 0
 
@@ -98,8 +99,8 @@ def test_the_recorder_holds_at_most_one_chunk(tmp_path):
     for k in range(100):
         x[:, 2] = k  # height k: gravity energy 9.81 k per bead
         rec.record(0.1 * k, x, np.full((n, d), float(k)), np.zeros(0), np.zeros(0), NoContacts())
-        held.append(len(rec.states))
-    assert max(held) == chunk_rows - 1  # a full chunk goes to disk at once
+        held.append(rec.buffered)
+    assert max(held) == chunk_rows and rec._bx.shape == (chunk_rows, n, d)  # one buffer, reused
     t, xs, _, E = rec.arrays()
     writer.finish(0, "done")
     assert xs.shape == (1, n, d) and np.allclose(E["gravity"], 9.81 * n * np.arange(100))

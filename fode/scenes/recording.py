@@ -11,7 +11,7 @@ times of contact events go to the contact table, never to the stored states.
 
 **Streamed trajectories** (``simulate(..., trajectory_dir=PATH)``, ``fode run --stream``): the
 kept positions and velocities go to disk in chunks of about :data:`CHUNK_BYTES`, so a long run
-holds one chunk in memory, not its whole trajectory. The folder ``PATH`` holds
+holds one chunk buffer in memory, not its whole trajectory. The folder ``PATH`` holds
 
 * ``states_000000.npz``, ``states_000001.npz``...: the chunks, each with arrays ``t`` (rows),
   ``x`` and ``v`` (rows, n, dim) and the energy columns ``kinetic``, ``gravity``, ``elastic``,
@@ -54,7 +54,7 @@ __all__ = [
 ]
 
 #: a streamed trajectory is written in chunks of about this many bytes of ``x`` and ``v``
-CHUNK_BYTES = 32 * 2**20
+CHUNK_BYTES = 16 * 2**20
 TRAJECTORY_FORMAT = "fode-trajectory/1"
 #: the ledger's columns, as recorded (the others follow from them, :func:`energy_columns`)
 LEDGER = ("kinetic", "gravity", "elastic", "work")
@@ -182,18 +182,23 @@ class Recorder:
     One row per kept state, appended in one operation (an interrupted run never holds a
     half-written row). ``released_work`` is the work absorbed by contacts that have ended;
     the work of the active ones is read from their ``W`` components. With a ``writer``
-    (:class:`TrajectoryWriter`) the kept ``x`` and ``v`` go to disk in chunks; the ledger
-    (four numbers a row) stays in memory."""
+    (:class:`TrajectoryWriter`) the kept ``x`` and ``v`` go into one preallocated chunk
+    buffer, written to disk when it is full and then reused (the memory of the states is
+    that one buffer, whatever the length of the run); the ledger (four numbers a row) stays
+    in memory."""
 
     def __init__(self, m: np.ndarray, grav: np.ndarray, writer: TrajectoryWriter | None = None) -> None:
         self.m, self.grav = m, grav
         self.writer = writer
         self.times: list[float] = []
         self.ledger: list[tuple[float, float, float, float]] = []
-        self.states: list[tuple[np.ndarray, np.ndarray]] = []  # (with a writer: not yet written)
+        self.states: list[tuple[np.ndarray, np.ndarray]] = []  # (without a writer)
         self.released_work = 0.0
-        self._first_unwritten = 0  # row of self.states[0]
-        self._last: tuple[np.ndarray, np.ndarray] | None = None
+        # with a writer: the chunk buffer, its rows in use, the row of its first entry
+        self._bx = self._bv = np.zeros((0, 0, 0))
+        self.buffered = 0
+        self._first_unwritten = 0
+        self._last_row = -1
 
     @property
     def last_t(self) -> float:
@@ -209,38 +214,42 @@ class Recorder:
         if contacts.n:
             elastic += contacts.elastic(z)
             work += float(np.sum(y[contacts.W]))
-        state = (x.copy(), v.copy())
+        if self.writer is None:
+            self.states.append((x.copy(), v.copy()))
+        else:
+            if self._bx.shape[1:] != x.shape:  # (first state) one chunk of rows
+                rows = max(1, self.writer.chunk_bytes // (2 * x.nbytes))
+                self._bx, self._bv = np.empty((rows, *x.shape)), np.empty((rows, *v.shape))
+            elif self.buffered == self._bx.shape[0]:
+                self.flush()
+            self._bx[self.buffered], self._bv[self.buffered] = x, v
+            self._last_row = self.buffered
+            self.buffered += 1
         self.times.append(float(t))
         self.ledger.append((kinetic, gravity, elastic, work))
-        self.states.append(state)
-        self._last = state
-        if self.writer is not None and len(self.states) * 2 * x.nbytes >= self.writer.chunk_bytes:
-            self.flush()
 
     def flush(self) -> None:
-        """Hand the states not yet written to the writer (a no-op without one)."""
-        if self.writer is None or not self.states:
+        """Write the buffered states as one chunk (a no-op without a writer or states)."""
+        if self.writer is None or not self.buffered:
             return
-        a, b = self._first_unwritten, self._first_unwritten + len(self.states)
+        a, b = self._first_unwritten, self._first_unwritten + self.buffered
         cols = np.array(self.ledger[a:b]).T
+        k = self.buffered
         self.writer.write(
-            np.array(self.times[a:b]),
-            np.array([s[0] for s in self.states]),
-            np.array([s[1] for s in self.states]),
-            dict(zip(LEDGER, cols, strict=True)),
+            np.array(self.times[a:b]), self._bx[:k], self._bv[:k], dict(zip(LEDGER, cols, strict=True))
         )
-        self.states = []
+        self.buffered = 0
         self._first_unwritten = b
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """``t``, ``x``, ``v`` and the energies (see :class:`SceneResult`). With a writer the
-        remaining states are written first, and ``x``, ``v`` hold the last state only
+        buffered states are written first, and ``x``, ``v`` hold the last state only
         (shape (1, n, dim)); :func:`read_trajectory` gives them all back."""
         E = energy_columns(*np.array(self.ledger).reshape(-1, len(LEDGER)).T)
         if self.writer is not None:
+            k = self._last_row
+            x, v = self._bx[k][None].copy(), self._bv[k][None].copy()
             self.flush()
-            assert self._last is not None
-            x, v = self._last[0][None], self._last[1][None]
         else:
             x = np.array([s[0] for s in self.states])
             v = np.array([s[1] for s in self.states])
