@@ -20,14 +20,16 @@ from scipy.special import erfcx
 import fode
 import fode.solvers.kernels.flmm as kflmm
 import fode.solvers.kernels.pece as kpece
+import fode.solvers.kernels.pirect as kpirect
 import fode.solvers.kernels.pitrap as kpitrap
 from fode.solvers.kernels import NO_NUMBA_VARIABLE, compiled_rhs, numba_enabled
 from fode.solvers.schemes import flmm as flmm_module
 from fode.solvers.schemes import pece as pece_module
+from fode.solvers.schemes import pi_rect as pi_rect_module
 from fode.solvers.schemes import pi_trap as pi_trap_module
 
 METHODS = ["pi-rect", "pece", "pi-trap", "flmm-trap", "flmm-bdf2"]
-KERNEL_METHODS = ["pece", "pi-trap", "flmm-trap", "flmm-bdf2"]
+KERNEL_METHODS = ["pi-rect", "pece", "pi-trap", "flmm-trap", "flmm-bdf2"]
 
 
 def relax(t, y):
@@ -79,16 +81,20 @@ def reference_kernels(monkeypatch):
     monkeypatch.setattr(pece_module, "compiled_rhs", plain)
     monkeypatch.setattr(flmm_module, "compiled_rhs", plain)
     monkeypatch.setattr(pi_trap_module, "compiled_rhs", plain)
+    monkeypatch.setattr(pi_rect_module, "compiled_rhs", plain)
     monkeypatch.setattr(kpece, "pece_scalar_steps", kpece.pece_scalar_steps.py)
     monkeypatch.setattr(kpece, "pece_system_steps", kpece.pece_system_steps.py)
     monkeypatch.setattr(kflmm, "flmm_scalar_steps", kflmm.flmm_scalar_steps.py)
     monkeypatch.setattr(kflmm, "flmm_system_steps", kflmm.flmm_system_steps.py)
     monkeypatch.setattr(kpitrap, "pitrap_scalar_steps", kpitrap.pitrap_scalar_steps.py)
+    monkeypatch.setattr(kpitrap, "pitrap_system_steps", kpitrap.pitrap_system_steps.py)
+    monkeypatch.setattr(kpirect, "pirect_steps", kpirect.pirect_steps.py)
 
 
 def _same(r1, r2, tol=1e-13, upto=np.inf):
     """Same status, message and grid; values within ``tol`` relative (to max(1, |y|)) where
-    ``|y| <= upto`` (a blow-up doubles the relative rounding at every step of its last stage)."""
+    ``|y| <= upto`` (a blow-up doubles the relative rounding at every step of its last stage:
+    pi-rect on D^0.5 y = y^2 measured 7.8e-14 at y = 79, 1.3e-13 at 160, 2.3e-13 at 543)."""
     assert r1.status == r2.status and r1.message == r2.message
     assert r1.t.shape == r2.t.shape and r1.nsteps == r2.nsteps
     scale = np.maximum(1.0, np.abs(r1.y))
@@ -141,9 +147,13 @@ def test_reference_kernel_blocks_and_accuracy(reference_kernels, monkeypatch, me
     y(1) = erfcx(1) of D^0.5 y = -y as well as against the numpy path."""
     r = _run(relax, "relax-0.5", method, 2048, block=block)
     err = abs(r.y[0, -1] - erfcx(1.0))
-    # measured on the numpy path: pece 2.88e-7, pi-trap 3.48e-7 (order 1.5), flmm-trap 1.42e-9,
+    # measured on the numpy path: pi-rect 3.80e-5 (order 1), pece 2.88e-7, pi-trap 3.48e-7
+    # (order 1.5), flmm-trap 1.42e-9,
     # flmm-bdf2 5.86e-9 (order 2)
-    assert err < {"pece": 3e-7, "pi-trap": 3.6e-7, "flmm-trap": 1.5e-9, "flmm-bdf2": 6e-9}[method], err
+    assert (
+        err
+        < {"pi-rect": 4e-5, "pece": 3e-7, "pi-trap": 3.6e-7, "flmm-trap": 1.5e-9, "flmm-bdf2": 6e-9}[method]
+    ), err
     monkeypatch.undo()
     _same(_run(relax, "relax-0.5", method, 2048, block=block), r)
 
@@ -158,26 +168,28 @@ def test_reference_kernel_two_corrections(reference_kernels, monkeypatch):
 
 def test_reference_kernel_blow_up_stop(reference_kernels, monkeypatch):
     """D^0.5 y = y^2, y(0) = 1 blows up before t = 1: the same non-finite stop and message."""
-    for method in ("pece", "pi-trap", "flmm-trap"):
+    for method in ("pi-rect", "pece", "pi-trap", "flmm-trap"):
         r = fode.solve(lambda t, y: y**2, (0, 1), [1.0], 0.5, n_steps=4000, method=method)
         assert r.status == -1 and r.t[-1] < 0.2
         with monkeypatch.context() as m:
             m.setattr(pece_module, "compiled_rhs", lambda fun, n=1: None)
             m.setattr(flmm_module, "compiled_rhs", lambda fun, n=1: None)
             m.setattr(pi_trap_module, "compiled_rhs", lambda fun, n=1: None)
+            m.setattr(pi_rect_module, "compiled_rhs", lambda fun, n=1: None)
             plain = fode.solve(lambda t, y: y**2, (0, 1), [1.0], 0.5, n_steps=4000, method=method)
-        _same(plain, r, upto=1e3)
+        _same(plain, r, upto=1e2)
 
 
 def test_reference_kernel_growth_test_stop(reference_kernels, monkeypatch):
     """Explicit pece past its stability limit: the growth test's stop, same step and message
     (one component and a system)."""
-    for name in ("relax-0.5", "coupled-0.5-0.8"):
-        r = _run(lambda t, y: -3000.0 * y, name, "pece", 200)
+    for name, method in ((n, m) for n in ("relax-0.5", "coupled-0.5-0.8") for m in ("pece", "pi-rect")):
+        r = _run(lambda t, y: -3000.0 * y, name, method, 200)
         assert r.status == -1 and "unstable" in r.message
         with monkeypatch.context() as m:
             m.setattr(pece_module, "compiled_rhs", lambda fun, n=1: None)
-            _same(_run(lambda t, y: -3000.0 * y, name, "pece", 200), r)
+            m.setattr(pi_rect_module, "compiled_rhs", lambda fun, n=1: None)
+            _same(_run(lambda t, y: -3000.0 * y, name, method, 200), r)
 
 
 # -- the compiled kernels (numba) -----------------------------------------------------------
@@ -247,7 +259,7 @@ def test_compiled_fun_that_does_not_fit_falls_back():
 @needs_numba
 def test_compiled_wrong_shape_raises():
     bad = _njit(lambda t, y: np.zeros(2) if t > 0.5 else -y)
-    for method in ("pece", "pi-trap", "flmm-trap"):
+    for method in KERNEL_METHODS:
         with pytest.raises(ValueError, match="t = 0.5"):
             fode.solve(bad, (0, 1), [1.0], 0.5, n_steps=1000, method=method)
 
@@ -268,15 +280,15 @@ def test_compiled_with_events_uses_numpy_path_and_agrees():
 
 @needs_numba
 def test_compiled_stops_like_numpy_path():
-    for fun, method in ((lambda t, y: y**2, m) for m in ("pece", "pi-trap", "flmm-trap")):
+    for fun, method in ((lambda t, y: y**2, m) for m in ("pi-rect", "pece", "pi-trap", "flmm-trap")):
         _same(
             fode.solve(fun, (0, 1), [1.0], 0.5, n_steps=4000, method=method),
             fode.solve(_njit(fun), (0, 1), [1.0], 0.5, n_steps=4000, method=method),
-            upto=1e3,
+            upto=1e2,
         )
     unstable = lambda t, y: -3000.0 * y  # noqa: E731
-    for name in ("relax-0.5", "coupled-0.5-0.8"):
-        _same(_run(unstable, name, "pece", 200), _run(_njit(unstable), name, "pece", 200))
+    for name, method in ((n, m) for n in ("relax-0.5", "coupled-0.5-0.8") for m in ("pece", "pi-rect")):
+        _same(_run(unstable, name, method, 200), _run(_njit(unstable), name, method, 200))
 
 
 def test_reference_system_kernel_is_used(reference_kernels, monkeypatch):

@@ -1,7 +1,7 @@
 """Compiled step kernels: the optional ``fast`` extra (numba).
 
-The uniform-grid time loops of ``pece``, ``flmm-trap`` and ``flmm-bdf2`` (one component or a
-system) and of one-component ``pi-trap`` runs (:mod:`.pece`, :mod:`.pitrap`, :mod:`.flmm`) and the sum-of-exponentials absorb of one interval (:mod:`.soe`,
+The uniform-grid time loops of every fixed-step method, one component or a system
+(:mod:`.pirect`, :mod:`.pece`, :mod:`.pitrap`, :mod:`.flmm`) and the sum-of-exponentials absorb of one interval (:mod:`.soe`,
 for the adaptive loop), written once
 in the numba-compatible subset of Python. :class:`Kernel` runs that source as plain Python
 (``kernel.py``, the reference the compiled version is tested against) or compiled by
@@ -20,7 +20,8 @@ from __future__ import annotations
 from .flmm import flmm_advance, flmm_scalar_advance, flmm_system_advance
 from .jit import NO_NUMBA_VARIABLE, Kernel, compiled_rhs, numba_enabled
 from .pece import pece_advance, pece_scalar_advance, pece_system_advance
-from .pitrap import pitrap_scalar_advance
+from .pirect import pirect_advance
+from .pitrap import pitrap_advance, pitrap_scalar_advance
 from .soe import soe_absorb
 
 __all__ = [
@@ -34,6 +35,8 @@ __all__ = [
     "flmm_advance",
     "flmm_scalar_advance",
     "flmm_system_advance",
+    "pirect_advance",
+    "pitrap_advance",
     "pitrap_scalar_advance",
     "soe_absorb",
 ]

@@ -1,4 +1,5 @@
-r"""Compiled time loop of one-component ``pi-trap`` on a uniform grid (the ``fast`` extra).
+r"""Compiled time loop of ``pi-trap`` on a uniform grid, one component or a system (the
+``fast`` extra).
 
 The steps of :class:`fode.solvers.schemes.pi_trap.PITrapezoid`: each solves
 ``y_n = base_n + h^a c_0 f(t_n, y_n)`` by the simplified Newton iteration of
@@ -18,12 +19,21 @@ from typing import Any
 
 import numpy as np
 
-from .flmm import _SQRT_EPS, BLOCK_END, DONE, HAND_BACK
+from .flmm import (
+    _SQRT_EPS,
+    BLOCK_END,
+    DONE,
+    HAND_BACK,
+    _lu_solve,
+    _system_factor,
+    lu_solve_kernel,
+    system_factor_kernel,
+)
 from .jit import Kernel
-from .levels import DIRECT_MAX, level_direct, level_direct_kernel
+from .levels import DIRECT_MAX, level_direct, level_direct_kernel, level_direct_rows, level_direct_rows_kernel
 from .pece import _rhs_type
 
-__all__ = ["pitrap_scalar_steps", "pitrap_scalar_advance"]
+__all__ = ["pitrap_advance", "pitrap_scalar_steps", "pitrap_scalar_advance", "pitrap_system_steps"]
 
 
 def _factor(fun, t, y, f, c0, scale, sqrt_eps, x):
@@ -173,6 +183,157 @@ def pitrap_scalar_advance(
     while True:
         code, n = run(
             fun, n, stop, Y[:, 0], conv.F[:, 0], H, K, c0, t0, h, N, t_end, conv.block, DIRECT_MAX,
+            scheme.newton_tol, scheme.scale, _SQRT_EPS, state,
+        )  # fmt: skip
+        if code != BLOCK_END:
+            break
+        conv.close_block(n)
+    scheme.stats.nfev += int(state[0])
+    scheme.stats.njev += int(state[1])
+    return python_advance(n, stop, Y, times)  # DONE: n == stop (no step); HAND_BACK: step n again
+
+
+def _pitrap_system_steps(
+    fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, direct_max, tol, scale, sqrt_eps, state
+):  # fmt: skip
+    """:func:`_pitrap_scalar_steps` for ``nc`` components (``solve_implicit_stage`` with the LU
+    factor of ``I - diag(c0) J``); ``state`` carries ``[nfev, njev]``."""
+    nc = c0.size
+    nfev = 0
+    njev = 0
+    code = DONE
+    x = np.empty(nc)
+    y = np.empty(nc)
+    f = np.empty(nc)
+    g = np.empty(nc)
+    A = np.empty((nc, nc))
+    piv = np.empty(nc, dtype=np.int32)
+    while n < stop:
+        nfev_start, njev_start = nfev, njev
+        t = t0 + h * n if n != N else t_end
+        y[:] = Y[n - 1]
+        x[:] = y
+        v = fun(t, x)
+        bad = v.shape[0] != nc
+        ok = False
+        if not bad:
+            f[:] = v
+            nfev += 1
+            bad = _system_factor(fun, t, y, f, c0, scale, sqrt_eps, x, A, piv) != 0  # at the guess
+            nfev += nc
+            njev += 1
+        last = np.inf
+        if not bad:
+            for _ in range(30):
+                for i in range(nc):
+                    g[i] = y[i] - H[nc * n + i] - c0[i] * f[i]
+                _lu_solve(A, piv, g)
+                size = 0.0
+                ymax = 0.0
+                for i in range(nc):
+                    y[i] = y[i] + (-g[i])
+                    size = max(size, abs(g[i]))
+                    ymax = max(ymax, abs(y[i]))
+                x[:] = y
+                v = fun(t, x)
+                if v.shape[0] != nc:
+                    bad = True
+                    break
+                f[:] = v
+                nfev += 1
+                if not size < np.inf:
+                    break
+                if size <= tol * max(ymax, scale, 1e-300):
+                    ok = True
+                    break
+                if size > 0.5 * last:  # not contracting: refresh the factor
+                    bad = _system_factor(fun, t, y, f, c0, scale, sqrt_eps, x, A, piv) != 0
+                    nfev += nc
+                    njev += 1
+                    if bad:
+                        break
+                last = size
+        finite = True
+        for i in range(nc):
+            if y[i] - y[i] != 0.0 or f[i] - f[i] != 0.0:
+                finite = False
+        if bad or not ok or not finite:
+            nfev, njev = nfev_start, njev_start
+            code = HAND_BACK
+            break
+        for i in range(nc):
+            Y[n, i] = y[i]
+            F[n, i] = f[i]
+        end = min(n - n % block + block, N + 1)
+        for q in range(n + 1, end):
+            for i in range(nc):
+                H[nc * q + i] += K[nc * (q - n) + i] * f[i]
+        n += 1
+        if n % block == 0 and n < stop and not level_direct_rows(n, H, K, F, nc, block, N, direct_max):
+            code = BLOCK_END  # an FFT level: Python adds it
+            break
+    state[0] += nfev
+    state[1] += njev
+    return code, n
+
+
+pitrap_system_steps = Kernel(
+    _pitrap_system_steps,
+    lambda types: types.Tuple((types.int64, types.int64))(
+        _rhs_type(types),
+        types.int64,
+        types.int64,
+        types.float64[:, :],
+        types.float64[:, :],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64,
+        types.float64,
+        types.int64,
+        types.float64,
+        types.int64,
+        types.int64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64[::1],
+    ),
+    calls={
+        "level_direct_rows": level_direct_rows_kernel,
+        "_lu_solve": lu_solve_kernel,
+        "_system_factor": system_factor_kernel,
+    },
+)
+
+
+def pitrap_advance(
+    scheme: Any,
+    fun: Any,
+    k: int,
+    stop: int,
+    Y: np.ndarray,
+    times: np.ndarray,
+    python_advance: Callable[[int, int, np.ndarray, np.ndarray], tuple[int, int, str]],
+    *,
+    compiled: bool = True,
+) -> tuple[int, int, str]:
+    """:func:`pitrap_scalar_advance` for one component; for a system the same with the system
+    kernel."""
+    if scheme.alpha.size == 1:
+        return pitrap_scalar_advance(scheme, fun, k, stop, Y, times, python_advance, compiled=compiled)
+    conv = scheme.conv
+    H = conv.H_rows.reshape(-1)
+    K = conv.K_rows.reshape(-1)
+    N = scheme.N
+    t0, h, t_end = float(times[0]), float(scheme.h), float(times[-1])
+    state = np.zeros(2)
+    run = pitrap_system_steps if compiled else pitrap_system_steps.py
+    c0 = np.ascontiguousarray(scheme.c0, dtype=float)
+    n = k
+    while True:
+        code, n = run(
+            fun, n, stop, Y, conv.F, H, K, c0, t0, h, N, t_end, conv.block, DIRECT_MAX,
             scheme.newton_tol, scheme.scale, _SQRT_EPS, state,
         )  # fmt: skip
         if code != BLOCK_END:

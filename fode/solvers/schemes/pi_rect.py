@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import UniformScheme
+from ..kernels import compiled_rhs, pirect_advance
+from .base import _DONE, GROWTH_FACTOR, GROWTH_STEPS, UniformScheme, _nonfinite_message
 
 __all__ = ["PIRectangle", "rectangle_value"]
 
@@ -46,6 +47,13 @@ class PIRectangle(UniformScheme):
         f = self.prob.fun(t, y)
         self.stats.nfev += 1
         return y, f, True
+
+    def advance(self, k, stop, Y, times, monitor=None):
+        fast = None if monitor is not None else compiled_rhs(self.prob.fun)  # a numba fun (fast extra)
+        if fast is None:
+            return super().advance(k, stop, Y, times, monitor)
+        growth = (GROWTH_FACTOR, GROWTH_STEPS)
+        return pirect_advance(self, fast, k, stop, Y, times, _DONE, _nonfinite_message, growth)
 
     def _step_amplification(self, n, y, f, y_prev):
         # the secant between this step's evaluation and the previous one; A = b_0 L

@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..kernels import compiled_rhs, pitrap_scalar_advance
+from ..kernels import compiled_rhs, pitrap_advance
 from ..newton import NewtonStats, solve_implicit_stage
 from .base import UniformScheme
 
@@ -87,12 +87,12 @@ class PITrapezoid(UniformScheme):
         return self._implicit(t, base, self.c0, y_prev)
 
     def advance(self, k, stop, Y, times, monitor=None):
-        one = monitor is None and self.jac is None and self.alpha.size == 1
+        plain = monitor is None and self.jac is None
         own = type(self).step is PITrapezoid.step  # not the FLMMs (their steps are their own)
-        fast = compiled_rhs(self.prob.fun) if one and own else None  # a numba fun (fast extra)
+        fast = compiled_rhs(self.prob.fun) if plain and own else None  # a numba fun (fast extra)
         if fast is None:
             return super().advance(k, stop, Y, times, monitor)
-        return pitrap_scalar_advance(self, fast, k, stop, Y, times, super().advance)
+        return pitrap_advance(self, fast, k, stop, Y, times, super().advance)
 
     def retake(self, n, T, y_prev):
         _, s_trap, w_T = self._retake_sums(n, T)

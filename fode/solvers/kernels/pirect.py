@@ -1,0 +1,159 @@
+r"""Compiled time loop of ``pi-rect`` on a uniform grid (the ``fast`` extra).
+
+The explicit product-integration rectangle rule of
+:class:`fode.solvers.schemes.pi_rect.PIRectangle`, one component or a system: per step read
+the rectangle history row of step ``n`` (the initial-condition polynomial folded in), evaluate
+``f``, fold it into the later rows of its block; the non-finite stop and the growth test of
+``UniformScheme.advance`` (Euclidean norm, ``A = b_0 L`` from the secant between this step's
+and the previous step's evaluation). Small history levels inside the loop (:mod:`.levels`),
+larger ones by FFT in Python.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .jit import Kernel
+from .levels import DIRECT_MAX, level_direct_rows, level_direct_rows_kernel
+from .pece import BAD_OUTPUT, BLOCK_END, DONE, NONFINITE, UNSTABLE, _rhs_type, _secant_into, secant_kernel
+
+__all__ = ["pirect_steps", "pirect_advance"]
+
+
+def _pirect_steps(fun, n, stop, Y, F, H, K, t0, h, N, t_end, b0, block, direct_max, growth, state, ybuf):  # fmt: skip
+    """Steps ``n .. stop-1`` until a block ends; returns ``(code, n)``; ``state`` carries
+    ``[|y_prev|^2, flagged, nfev, A]``, ``ybuf`` the ``y`` of an unstable or failed step."""
+    nc = ybuf.size
+    s_prev = state[0]
+    flagged = int(state[1])
+    nfev = 0
+    code = DONE
+    A = 0.0
+    x = np.empty(nc)
+    y = np.empty(nc)
+    f = np.empty(nc)
+    sec = np.empty(2)
+    while n < stop:
+        t = t0 + h * n if n != N else t_end
+        for i in range(nc):
+            y[i] = H[nc * n + i]
+        x[:] = y
+        v = fun(t, x)
+        if v.shape[0] != nc:
+            code = BAD_OUTPUT
+            ybuf[:] = y
+            break
+        f[:] = v
+        nfev += 1
+        s = 0.0
+        finite = True
+        for i in range(nc):
+            s += y[i] * y[i]
+            if y[i] - y[i] != 0.0:
+                finite = False
+        if not (s - s == 0.0) and not finite:
+            code = NONFINITE
+            break
+        if s > 4.0 * s_prev:
+            _secant_into(y - Y[n - 1], f - F[n - 1], sec, 0)
+            A = b0 * sec[1]
+            if b0 * sec[0] < 1.0 and A > growth[0]:
+                flagged += 1
+            else:
+                flagged = 0
+            if flagged == growth[1]:
+                code = UNSTABLE
+                ybuf[:] = y
+                break
+        else:
+            flagged = 0
+        s_prev = s
+        for i in range(nc):
+            Y[n, i] = y[i]
+            F[n, i] = f[i]
+        end = min(n - n % block + block, N + 1)
+        for q in range(n + 1, end):
+            for i in range(nc):
+                H[nc * q + i] += K[nc * (q - n) + i] * f[i]
+        n += 1
+        if n % block == 0 and n < stop and not level_direct_rows(n, H, K, F, nc, block, N, direct_max):
+            code = BLOCK_END  # an FFT level: Python adds it
+            break
+    state[0] = s_prev
+    state[1] = flagged
+    state[2] += nfev
+    state[3] = A
+    return code, n
+
+
+pirect_steps = Kernel(
+    _pirect_steps,
+    lambda types: types.Tuple((types.int64, types.int64))(
+        _rhs_type(types),
+        types.int64,
+        types.int64,
+        types.float64[:, :],
+        types.float64[:, :],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64,
+        types.float64,
+        types.int64,
+        types.float64,
+        types.float64,
+        types.int64,
+        types.int64,
+        types.UniTuple(types.float64, 2),
+        types.float64[::1],
+        types.float64[::1],
+    ),
+    calls={"level_direct_rows": level_direct_rows_kernel, "_secant_into": secant_kernel},
+)
+
+
+def pirect_advance(
+    scheme: Any,
+    fun: Any,
+    k: int,
+    stop: int,
+    Y: np.ndarray,
+    times: np.ndarray,
+    done_message: str,
+    nonfinite_message: Callable[[float, int], str],
+    growth: tuple[float, int],
+    *,
+    compiled: bool = True,
+) -> tuple[int, int, str]:
+    """``UniformScheme.advance`` (no monitor) of a ``PIRectangle`` by the kernel; arguments and
+    result as :func:`.pece.pece_scalar_advance`."""
+    conv = scheme.conv
+    H = conv.H_rows.reshape(-1)
+    K = conv.K_rows.reshape(-1)
+    N = scheme.N
+    t0, h, t_end = float(times[0]), float(scheme.h), float(times[-1])
+    state = np.array([float(Y[k - 1] @ Y[k - 1]), 0.0, 0.0, 0.0])
+    ybuf = np.zeros(scheme.alpha.size)
+    run = pirect_steps if compiled else pirect_steps.py
+    growth = (float(growth[0]), int(growth[1]))
+    n = k
+    while True:
+        code, n = run(
+            fun, n, stop, Y, conv.F, H, K, t0, h, N, t_end, scheme._b0(), conv.block, DIRECT_MAX, growth,
+            state, ybuf,
+        )  # fmt: skip
+        if code != BLOCK_END:
+            break
+        conv.close_block(n)
+    scheme.stats.nfev += int(state[2])
+    t = t0 + h * n if n != N else t_end
+    if code == DONE:
+        return stop - 1, 0, done_message
+    if code == NONFINITE:
+        return n - 1, -1, nonfinite_message(t, n)
+    if code == UNSTABLE:
+        return scheme._unstable_stop(n, t, ybuf.copy(), Y, float(state[3]))
+    scheme.prob.fun(t, ybuf.copy())  # BAD_OUTPUT: the checked fun raises the ValueError
+    raise RuntimeError(f"fun returned an array of the wrong shape at t = {t:.10g}")  # pragma: no cover
