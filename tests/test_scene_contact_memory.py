@@ -13,7 +13,7 @@ from fode.contact import Fractional
 from fode.scenes import Particle, Plate, Scene
 from fode.scenes.paper import column_laws
 from fode.scenes.simulate import SceneEngine, default_step
-from tests.test_scene_recording import _scene
+from test_scene_recording import _scene
 
 
 def _memory(engine: SceneEngine):
