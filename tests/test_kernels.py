@@ -257,6 +257,22 @@ def test_compiled_fun_that_does_not_fit_falls_back():
 
 
 @needs_numba
+def test_compiled_fun_with_explicit_signatures():
+    """A numba fun declared with signatures: used where one is float64[::1](float64, float64[::1]),
+    otherwise (another layout, no compilation allowed) the numpy path, same results."""
+    numba = pytest.importorskip("numba")
+    fits = numba.njit("float64[::1](float64, float64[::1])")(relax)
+    other = numba.njit("float64[:](float64, float64[:])")(relax)
+    assert compiled_rhs(fits) is not None and compiled_rhs(other) is None
+    plain = fode.solve(relax, (0, 1), [1.0], 0.5, n_steps=512)
+    for fun in (fits, other):
+        _same(plain, fode.solve(fun, (0, 1), [1.0], 0.5, n_steps=512))
+    called = _njit(lambda t, y: -y[0])
+    called(0.0, np.ones(1))  # compiled from Python first, returning a float
+    assert compiled_rhs(called) is None
+
+
+@needs_numba
 def test_compiled_wrong_shape_raises():
     bad = _njit(lambda t, y: np.zeros(2) if t > 0.5 else -y)
     for method in KERNEL_METHODS:

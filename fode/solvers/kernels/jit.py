@@ -50,7 +50,6 @@ def compiled_rhs(fun: Callable, n: int = 1) -> Any:
     if "numba" not in sys.modules or not numba_enabled():
         return None
     from numba.core.dispatcher import Dispatcher
-    from numba.core.errors import NumbaError
 
     # a numba dispatcher has a __wrapped__ of its own (its Python function): unwrap only others
     inner = fun if isinstance(fun, Dispatcher) else getattr(fun, "__wrapped__", None)
@@ -58,13 +57,24 @@ def compiled_rhs(fun: Callable, n: int = 1) -> Any:
         return None
     found = getattr(inner, _ATTRIBUTE, None)
     if found is None:
-        try:
-            inner.compile(RHS_SIGNATURE)
-            found = _CompiledRhs(inner)
-        except (NumbaError, TypeError, ValueError):
-            found = False
+        found = _CompiledRhs(inner) if _fits(inner) else False
         setattr(inner, _ATTRIBUTE, found)
     return found or None
+
+
+def _fits(dispatcher: Any) -> bool:
+    """Whether ``dispatcher`` has (or compiles) the overload ``RHS_SIGNATURE``, its return type
+    included."""
+    from numba.core import types as nbtypes
+
+    try:
+        dispatcher.compile(RHS_SIGNATURE)
+    except Exception:  # noqa: BLE001 - a typing error, or explicit signatures that disable
+        # compilation: the overload below decides; a fun that does not fit takes the numpy path,
+        # which calls it from Python and shows its own errors there
+        pass
+    found = dispatcher.overloads.get((nbtypes.float64, nbtypes.float64[::1]))
+    return found is not None and found.signature.return_type == nbtypes.float64[::1]
 
 
 def _CompiledRhs(dispatcher: Any) -> Any:
