@@ -66,15 +66,17 @@ def laws(alpha: float) -> tuple[Fractional, Fractional]:
 
 def coordination(res, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Bead-bead contacts per bead (``2 N_bb / n``) and bead-plate contacts per bead, active at
-    each of ``times`` (from the contact table: onset ``t_on``, release ``t_off``)."""
+    each of ``times`` (from the contact table: begun by then, ``t_on <= t``, less ended by
+    then, ``t_off <= t``)."""
     n = res.scene.n_particles
-    on = np.array([c.t_on for c in res.contacts])
-    off = np.array([np.inf if c.t_off is None else c.t_off for c in res.contacts])
-    plate = np.array([c.plate for c in res.contacts], dtype=bool)
-    if not res.contacts:
-        return np.zeros(times.size), np.zeros(times.size)
-    active = (on[None, :] <= times[:, None]) & (off[None, :] > times[:, None])
-    return 2.0 * active[:, ~plate].sum(axis=1) / n, active[:, plate].sum(axis=1) / n
+    out = []
+    for plate in (False, True):
+        rows = [c for c in res.contacts if c.plate == plate]
+        on = np.sort([c.t_on for c in rows])
+        off = np.sort([c.t_off for c in rows if c.t_off is not None])
+        active = np.searchsorted(on, times, side="right") - np.searchsorted(off, times, side="right")
+        out.append(active / n)
+    return 2.0 * out[0], out[1]
 
 
 def run(alpha: float, args, tmp: Path) -> dict:
