@@ -22,9 +22,10 @@ def _scene():
     return Scene(beads, pp, plates=[Plate([0.0], [1.0])], plate_law=pw)
 
 
+@pytest.mark.parametrize("events", ["global", "local"])
 @pytest.mark.parametrize("every", [1, 7, 50, 10**9])
-def test_stored_states_follow_record_every(every):
-    res = simulate(_scene(), T_END, record_every=every)
+def test_stored_states_follow_record_every(every, events):
+    res = simulate(_scene(), T_END, record_every=every, events=events)
     assert res.status == 0
     n = res.nsteps
     # step 0 (the initial state), every k-th step, and the last step when k does not divide n
