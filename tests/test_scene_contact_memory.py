@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_scene_recording import _scene
 
 from fode.contact import Fractional
 from fode.scenes import Particle, Plate, Scene
 from fode.scenes.paper import column_laws
 from fode.scenes.simulate import SceneEngine, default_step
-from test_scene_recording import _scene
 
 
 def _memory(engine: SceneEngine):

@@ -8,12 +8,12 @@ import json
 
 import numpy as np
 import pytest
+from test_scene_recording import T_END, _scene
 
 import fode.scenes.recording as recording
 from fode.outputs import check_manifest
 from fode.scenes import simulate
 from fode.scenes.recording import Recorder, TrajectoryWriter, iter_trajectory, read_trajectory
-from test_scene_recording import T_END, _scene
 
 N_BEADS = 30  # the beads of _scene(), 1-D
 ROW_BYTES = 2 * N_BEADS * 1 * 8  # x and v of one kept state
