@@ -20,8 +20,8 @@ Mittag-Leffler rebound of :func:`fode.contact.analytic.analytic_rebound`.
 * ``stiff``: ``D^0.7 y = -1e5 y``, pi-trap with jac, rtol = 1e-6, atol = 1e-12: steps (target <= 5000)
   and max |error| / (atol + rtol |y|) (target <= 10);
 * ``small``: adaptive ``D^1e-4 y = -y``: status and message;
-* ``catalogue``: every catalogue problem, adaptive ``pece`` at rtol = 1e-4 .. 1e-8 against the
-  uniform methods at N = 2^5 .. 2^13: for each adaptive run, the wall time of the fastest uniform
+* ``catalogue``: every catalogue problem, adaptive ``pece`` at rtol = atol = 1e-4 .. 1e-8 against the
+  uniform methods (pece, pi-trap, flmm-trap, flmm-bdf2) at N = 2^5 .. 2^13: for each adaptive run, the wall time of the fastest uniform
   run reaching its max-norm error and its error at T (target: adaptive faster on the max norm,
   at most 1.5x at T).
 """
@@ -127,21 +127,35 @@ def work(part: str) -> dict:
         except Exception as exc:  # the named error is the result
             return dict(status="raised", steps=0, message=f"{type(exc).__name__}: {exc}")
     if part == "catalogue":
-        from fode.studies.work_precision import run_adaptive
+        from fode.studies.work_precision import reference_sample
+
+        def run(p, method, **kw):
+            jac = (
+                {"jac": p.jac}
+                if method in ("pi-trap", "flmm-trap", "flmm-bdf2") and p.jac is not None
+                else {}
+            )
+            r, s = _best(lambda: fode.solve(p.fun, p.t_span, p.y0, p.alpha, method=method, **kw, **jac))
+            closed = getattr(p, "closed_form", None)
+            t, y = r.t, r.y
+            if closed is None:
+                idx = reference_sample(t.size)
+                t, y = t[idx], y[:, idx]
+            ref = np.asarray((closed or p.exact)(t), dtype=float)
+            err = np.abs(y[: ref.shape[0]] - ref)
+            return r.t.size - 1, float(np.max(err)), float(np.max(err[:, -1])), s
 
         rows = []
         for p in ex.catalogue():
             uni = []
-            for method in ("pece", "pi-trap", "pi-rect", "flmm-trap", "flmm-bdf2"):
+            for method in ("pece", "pi-trap", "flmm-trap", "flmm-bdf2"):
                 for k in range(5, 14):
-                    if method == "pi-rect" and k < 8:
-                        continue
-                    u = run_adaptive(p, method, n_steps=2**k, repeats=3, min_seconds=0.05)
-                    uni.append((method, 2**k, u.error_max, u.error_final, u.seconds))
+                    N, em, ef, s = run(p, method, n_steps=2**k)
+                    uni.append((method, N, em, ef, s))
             ada = []
             for k in range(4, 9):
-                a = run_adaptive(p, "pece", 10.0**-k, repeats=3, min_seconds=0.05)
-                ada.append((10.0**-k, a.N, a.error_max, a.error_final, a.seconds))
+                N, em, ef, s = run(p, "pece", rtol=10.0**-k, atol=10.0**-k)
+                ada.append((10.0**-k, N, em, ef, s))
             rows.append(dict(problem=p.name, uniform=uni, adaptive=ada))
         return dict(rows=rows)
     raise ValueError(part)

@@ -557,61 +557,58 @@ class _Engine:
             wgt = 1.0
         stats = self.stats
         method = self.method
-        with np.errstate(over="ignore", invalid="ignore"):
+        if method == "pece":
+            # P (EC)^m E: correct until the next correction would move y by less than a tenth
+            # of the tolerance (or m = mu, or the corrections stop contracting)
+            y_used = pred  # the state at which f_used was evaluated
+            f_used = fun(T, pred)
+            y = base + c1 * f_used
+            f = fun(T, y)
+            stats.nfev += 2
+            if self.mu > 1:
+                inv_scale = wgt / (self.atol + self.rtol * np.abs(yn))
+                size = float(np.max(np.abs(c1 * (f - f_used)) * inv_scale))
+                for _ in range(self.mu - 1):
+                    if not size > 0.1:
+                        break
+                    f_used, y_used = f, y
+                    y = base + c1 * f_used
+                    f = fun(T, y)
+                    stats.nfev += 1
+                    new = float(np.max(np.abs(c1 * (f - f_used)) * inv_scale))
+                    if not new < 0.5 * size:
+                        break
+                    size = new
+            fP = f_used
+        elif method == "pi-trap":
+            guess = pred if np.all(np.isfinite(pred)) else yn
+            y, f, ok = solve_implicit_stage(
+                fun,
+                T,
+                base,
+                np.broadcast_to(c1, yn.shape),
+                guess,
+                self.jac,
+                stats,
+                tol=self.newton_tol,
+                scale=self.scale,
+            )
+        else:  # pi-rect
+            y = pred
+            f = fun(T, y)
+            stats.nfev += 1
+        smooth = not (n == 0 or self.rect or not self.per_unit_step)
+        if not smooth:
+            est = c1 * ((fP if method == "pece" else f) - fn)
+        else:
+            est = interpolation_error(f - fn, fn - self.F[n - 1], h, float(self.L[n - 1]), self.q, self.q_pow)
             if method == "pece":
-                # P (EC)^m E: correct until the next correction would move y by less than a tenth
-                # of the tolerance (or m = mu, or the corrections stop contracting)
-                y_used = pred  # the state at which f_used was evaluated
-                f_used = fun(T, pred)
-                y = base + c1 * f_used
-                f = fun(T, y)
-                stats.nfev += 2
-                if self.mu > 1:
-                    inv_scale = wgt / (self.atol + self.rtol * np.abs(yn))
-                    size = float(np.max(np.abs(c1 * (f - f_used)) * inv_scale))
-                    for _ in range(self.mu - 1):
-                        if not size > 0.1:
-                            break
-                        f_used, y_used = f, y
-                        y = base + c1 * f_used
-                        f = fun(T, y)
-                        stats.nfev += 1
-                        new = float(np.max(np.abs(c1 * (f - f_used)) * inv_scale))
-                        if not new < 0.5 * size:
-                            break
-                        size = new
-                fP = f_used
-            elif method == "pi-trap":
-                guess = pred if np.all(np.isfinite(pred)) else yn
-                y, f, ok = solve_implicit_stage(
-                    fun,
-                    T,
-                    base,
-                    np.broadcast_to(c1, yn.shape),
-                    guess,
-                    self.jac,
-                    stats,
-                    tol=self.newton_tol,
-                    scale=self.scale,
-                )
-            else:  # pi-rect
-                y = pred
-                f = fun(T, y)
-                stats.nfev += 1
-            smooth = not (n == 0 or self.rect or not self.per_unit_step)
-            if not smooth:
-                est = c1 * ((fP if method == "pece" else f) - fn)
-            else:
-                est = interpolation_error(
-                    f - fn, fn - self.F[n - 1], h, float(self.L[n - 1]), self.q, self.q_pow
-                )
-                if method == "pece":
-                    est += c1 * (fP - f)
-            est *= wgt
-            if method == "pi-trap" and ok and math.isfinite(float(np.sum(est))):
-                est = self._stiff_filter(T, y, f, c1, c1 * wgt * self.stiff_gain if smooth else None, est)
-            elif method == "pece" and smooth and y.size == 1:
-                est = self._secant_filter(y - y_used, f - f_used, yn, c1 * wgt * self.stiff_gain, est)
+                est += c1 * (fP - f)
+        est *= wgt
+        if method == "pi-trap" and ok and math.isfinite(float(np.sum(est))):
+            est = self._stiff_filter(T, y, f, c1, c1 * wgt * self.stiff_gain if smooth else None, est)
+        elif method == "pece" and smooth and y.size == 1:
+            est = self._secant_filter(y - y_used, f - f_used, yn, c1 * wgt * self.stiff_gain, est)
         ok = ok and math.isfinite(float(np.sum(y)) + float(np.sum(f)))
         return _Step(T, h, y, f, est, ok, j)
 
@@ -665,48 +662,45 @@ class _Engine:
         stats = self.stats
         atol = float(np.ravel(self.atol)[0])
         rtol = self.rtol
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            f_used = float(fun(T, np.array([pred]))[0])
+        f_used = float(fun(T, np.array([pred]))[0])
+        stats.nfev += 1
+        if rect:
+            y, f = pred, f_used
+            est = c1 * (f - fn)
+        else:
+            y_used = pred
+            y = base + c1 * f_used
+            f = float(fun(T, np.array([y]))[0])
             stats.nfev += 1
-            if rect:
-                y, f = pred, f_used
-                est = c1 * (f - fn)
+            scale = atol + rtol * abs(yn)
+            if self.mu > 1 and scale > 0.0:
+                inv_scale = wgt / scale
+                size = abs(c1 * (f - f_used)) * inv_scale
+                for _ in range(self.mu - 1):
+                    if not size > 0.1:
+                        break
+                    f_used, y_used = f, y
+                    y = base + c1 * f_used
+                    f = float(fun(T, np.array([y]))[0])
+                    stats.nfev += 1
+                    new = abs(c1 * (f - f_used)) * inv_scale
+                    if not new < 0.5 * size:
+                        break
+                    size = new
+            if not smooth:
+                est = c1 * (f_used - fn)
             else:
-                y_used = pred
-                y = base + c1 * f_used
-                f = float(fun(T, np.array([y]))[0])
-                stats.nfev += 1
-                scale = atol + rtol * abs(yn)
-                if self.mu > 1 and scale > 0.0:
-                    inv_scale = wgt / scale
-                    size = abs(c1 * (f - f_used)) * inv_scale
-                    for _ in range(self.mu - 1):
-                        if not size > 0.1:
-                            break
-                        f_used, y_used = f, y
-                        y = base + c1 * f_used
-                        f = float(fun(T, np.array([y]))[0])
-                        stats.nfev += 1
-                        new = abs(c1 * (f - f_used)) * inv_scale
-                        if not new < 0.5 * size:
-                            break
-                        size = new
-                if not smooth:
-                    est = c1 * (f_used - fn)
-                else:
-                    dd: Any = interpolation_error  # (float arithmetic as well as arrays)
-                    est = dd(
-                        f - fn, fn - float(self.F[n - 1, 0]), h, float(self.L[n - 1]), self.q, self.q_pow
-                    )
-                    est += c1 * (f_used - f)
-            est *= wgt
-            if smooth and scale > 0.0:  # the secant filter (:meth:`_secant_filter`)
-                u = (y - y_used) / scale
-                uu = u * u
-                if uu > 1e-24 * (yn / scale) ** 2 and math.isfinite(uu):
-                    rho = u * ((f - f_used) / scale) / uu
-                    if rho < 0.0:
-                        est /= 1.0 - c1 * wgt * float(self.stiff_gain[0]) * rho
+                dd: Any = interpolation_error  # (float arithmetic as well as arrays)
+                est = dd(f - fn, fn - float(self.F[n - 1, 0]), h, float(self.L[n - 1]), self.q, self.q_pow)
+                est += c1 * (f_used - f)
+        est *= wgt
+        if smooth and scale > 0.0:  # the secant filter (:meth:`_secant_filter`)
+            u = (y - y_used) / scale
+            uu = u * u
+            if uu > 1e-24 * (yn / scale) * (yn / scale) and math.isfinite(uu):
+                rho = u * ((f - f_used) / scale) / uu
+                if rho < 0.0:
+                    est /= 1.0 - c1 * wgt * float(self.stiff_gain[0]) * rho
         ok = math.isfinite(y) and math.isfinite(f)
         step = _Step(T, h, np.array([y]), np.array([f]), np.array([est]), ok, j)
         # the error norm of :func:`.step_control.error_norm` for one component
@@ -1078,7 +1072,8 @@ def solve_adaptive(
         h_guess = min(max(h_guess, min_step(t0) * 4), h_max)
 
     def trial(h: float, snap: bool = True) -> tuple[float, _Step]:
-        step = eng.attempt(*target(h, snap))
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            step = eng.attempt(*target(h, snap))
         return norm(step), step
 
     if first_step is not None:
@@ -1117,7 +1112,7 @@ def solve_adaptive(
     h_next: float | None = None  # set by the controller after the first (pending) step
     streak: list[tuple[float, float]] = []  # (h, err) of the rejections of the current step
     jump_by = -math.inf  # end of the shortest step seen to straddle a jump (controlled per step up to it)
-    with np.errstate(over="ignore", invalid="ignore"):
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # (attempt() sets none)
         while status == 0:
             if pending is not None:
                 step, err = pending
