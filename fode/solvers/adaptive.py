@@ -445,6 +445,8 @@ class _Engine:
                 idx = slice(None)
             self.groups.append((float(a), idx, math.gamma(a + 1.0), math.gamma(a + 2.0)))
         self.whole_group = 0 if len(self.groups) == 1 and not self.one.size else None
+        # one fractional order beside order-1 components: masks instead of index sets
+        self.one_mask = self.alpha >= 1.0 if len(self.groups) == 1 and self.one.size else None
         self.gamma_a = [math.gamma(a) for a, *_ in self.groups]
         self.z0_groups = [system.z0[idx].copy() for _, idx, *_ in self.groups]
         # est = f[t_(n-1), t_n, T] * h^(a+2) * q_a, q_a = a / Gamma(a+3)
@@ -721,6 +723,8 @@ class _Engine:
         one = self.one
         if not self.groups:  # every component of order 1
             return yn + (0.5 * h) * fn, yn + h * fn, 0.5 * h
+        if self.one_mask is not None:
+            return self._history_one_order_and_ones(n, T, h, yn, fn, j)
         whole = self.whole_group
         if whole is None:
             m = yn.size
@@ -780,6 +784,53 @@ class _Engine:
             pred[idx] = b + (m0_new if rect else m1_new) * fn[idx]
             c1[idx] = m1_new
         return base, pred, c1
+
+    def _history_one_order_and_ones(
+        self, n: int, T: float, h: float, yn: np.ndarray, fn: np.ndarray, j: int | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_history` of a system with one fractional order and order-1 components (the
+        reduction of an order in (1, 2), a rebound): the fractional rule is evaluated on every
+        component and the order-1 ones replaced by their local trapezoid (``np.where`` on a mask,
+        no gather/scatter)."""
+        a, _, g1, g2 = self.groups[0]
+        p = self.p
+        k = n - p
+        ha = h**a
+        m0_new = ha / g1
+        m1_new = ha / g2
+        rect = self.rect
+        if k <= _SCALAR_WINDOW:
+            ga = self.gamma_a[0]
+            near_list = (T - self.t[p + 1 : n + 1]).tolist()
+            length_list = self.L[p:n].tolist()
+            weights = []
+            m1_prev = 0.0
+            for i in range(k):
+                m0i, m1i = _moment_pair(near_list[i], length_list[i], a, ga)
+                weights.append(m0i if rect else m0i - m1i + m1_prev)
+                m1_prev = m1i
+            weights.append(0.0 if rect else m0_new - m1_new + m1_prev)
+            w = np.array(weights)
+        else:
+            m0, m1 = _moments(T - self.t[p:n], T - self.t[p + 1 : n + 1], self.L[p:n], a, self.gamma_a[0])
+            w = np.empty(k + 1)
+            if rect:
+                w[:k] = m0
+                w[k] = 0.0
+            else:
+                w[:k] = m0 - m1
+                w[1:k] += m1[:-1]
+                w[k] = m0_new - m1_new + m1[-1]
+        known = w @ self.F[p : n + 1] + self.sys.z0
+        if self.kernel is not None:
+            known += self._factors(j, h)[2][0] @ self.U
+        mask = self.one_mask
+        assert mask is not None  # (_history calls this only with the mask set)
+        half = 0.5 * h
+        base = np.where(mask, yn + half * fn, known)
+        c1 = np.where(mask, half, m1_new)
+        step = np.where(mask, half, m0_new) if rect else c1
+        return base, base + step * fn, c1
 
     def _stiff_filter(
         self,
