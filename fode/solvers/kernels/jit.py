@@ -108,7 +108,9 @@ class Kernel:
 
     ``kernel.py(...)`` runs the source as plain Python (the reference); ``kernel(...)`` runs it
     compiled by ``numba.njit(signature, cache=True)``, built on the first call (the on-disk cache
-    makes later processes load it instead of compiling).
+    makes later processes load it instead of compiling). numba's cache checks only the caller's
+    own source file: after editing a kernel that others call (``calls``), delete the ``*.nbi``
+    and ``*.nbc`` files in ``fode/solvers/kernels/__pycache__``.
 
     Parameters
     ----------
