@@ -12,19 +12,30 @@ over the catalogue: ``max_i max_t |y_new - y_old| / max_t |y_old|`` per componen
 difference against the solution's size; a pointwise ratio is meaningless where a solution
 crosses zero). Target: <= 1e-13 for every method.
 
-Usage: ``python benchmarks/bench_fixed_step_regression.py [--baseline-rev REV] [--log2n 12]``
-(about a minute on 2 shared cores).
+With ``--timing`` it also times (CPU time), for both trees, interleaved (new, old, new, old, ...
+in fresh processes, ``--repeats`` each; inside each the best of 5 uniform and 2 stepper runs;
+the best kept): uniform ``pece`` at ``N = 2^14`` on
+``D^0.5 y = -y`` (``fode.solve``); a :class:`fode.CaputoStepper` (``pece``, SOE history) of
+20,000 fixed steps of 1e-3 on the same equation with one vector event function watched
+(``step(h, events=...)``, two roots on the way); and the same stepper's error-controlled
+``advance`` to ``t = 20`` at ``rtol = 1e-6``. It prints each time and the ratio new/old.
+
+Usage: ``python benchmarks/bench_fixed_step_regression.py [--baseline-rev REV] [--log2n 12]
+[--timing] [--repeats 3]`` (about a minute on 2 shared cores; two more with ``--timing``).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
+import math
 import os
 import subprocess
 import sys
 import tarfile
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -62,6 +73,61 @@ def worker(out: str, n: int) -> None:
     os.replace(tmp, out)
 
 
+def time_worker() -> None:
+    """Print the timings of the ``--timing`` runs (JSON, seconds) with the ``fode`` on the path."""
+    import fode
+
+    def decay(t, y):
+        return -y
+
+    def uniform():
+        fode.solve(decay, (0.0, 1.0), [1.0], 0.5, n_steps=2**14, method="pece")
+
+    def events(t, y):
+        return np.array([y[0] - 0.5, y[0] - 0.25])
+
+    events.direction = -1.0  # type: ignore[attr-defined]
+
+    def stepper_fixed():
+        st = fode.CaputoStepper(decay, 0.0, [1.0], 0.5, method="pece")
+        for _ in range(20_000):
+            st.step(1e-3, events=events)
+
+    def stepper_adaptive():
+        st = fode.CaputoStepper(decay, 0.0, [1.0], 0.5, method="pece")
+        st.advance(20.0, rtol=1e-6, atol=1e-9)
+
+    out = {}
+    runs = (
+        ("uniform", uniform, 5),
+        ("stepper_fixed", stepper_fixed, 2),
+        ("stepper_adaptive", stepper_adaptive, 2),
+    )
+    uniform()  # warm-up (imports, caches)
+    for name, fn, k in runs:  # CPU time (steadier than wall time on shared cores), best of k
+        best = math.inf
+        for _ in range(k):
+            t0 = time.process_time()
+            fn()
+            best = min(best, time.process_time() - t0)
+        out[name] = best
+    print("TIMES " + json.dumps(out), flush=True)
+
+
+def _timings(tree: Path) -> dict[str, float]:
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    done = subprocess.run(
+        [sys.executable, str(Path(__file__).resolve()), "--time-worker"],
+        env=env,
+        check=True,
+        cwd=tree,
+        capture_output=True,
+        text=True,
+    )
+    line = [x for x in done.stdout.splitlines() if x.startswith("TIMES ")][-1]
+    return json.loads(line[len("TIMES ") :])
+
+
 def _run_side(tree: Path, out: Path, n: int) -> dict[str, np.ndarray]:
     env = dict(os.environ, PYTHONPATH=str(tree))
     subprocess.run(
@@ -85,11 +151,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--baseline-rev", default="a446996")
     parser.add_argument("--log2n", type=int, default=12)
+    parser.add_argument("--timing", action="store_true", help="also time both trees (interleaved)")
+    parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--worker", help=argparse.SUPPRESS)
+    parser.add_argument("--time-worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     n = 2**args.log2n
     if args.worker:
         worker(args.worker, n)
+        return
+    if args.time_worker:
+        time_worker()
         return
     with tempfile.TemporaryDirectory() as where:
         base = Path(where) / "baseline"
@@ -102,6 +174,11 @@ def main() -> None:
             tar.extractall(base, filter="data")
         new = _run_side(ROOT, Path(where) / "new.npz", n)
         old = _run_side(base, Path(where) / "old.npz", n)
+        times: dict[str, list[dict[str, float]]] = {"new": [], "old": []}
+        if args.timing:
+            for _ in range(args.repeats):
+                times["new"].append(_timings(ROOT))
+                times["old"].append(_timings(base))
     print(f"\nN = 2^{args.log2n}: this tree against {args.baseline_rev}, every catalogue problem")
     print("| method | max relative difference | problem | max absolute difference |")
     print("|---|---|---|---|")
@@ -118,13 +195,23 @@ def main() -> None:
             diff = np.max(np.abs(b - a), axis=1)
             rel = float(np.max(diff / np.maximum(np.max(np.abs(a), axis=1), 1e-300)))
             worst_abs = max(worst_abs, float(np.max(diff)))
-            if rel >= worst:
-                worst, where_worst = rel, name
+            if rel > worst or not where_worst:
+                worst, where_worst = rel, name if rel > 0 else "(all equal)"
         worst_all = max(worst_all, worst)
         print(f"| {m} | {worst:.3g} | {where_worst} | {worst_abs:.3g} |")
     print(
         f"\nlargest over all methods: {worst_all:.3g} ({'within' if worst_all <= 1e-13 else 'ABOVE'} 1e-13)"
     )
+    if args.timing:
+        print(
+            f"\nCPU time (process_time), best over {args.repeats} interleaved processes (load {os.getloadavg()[0]:.2f} at the end)"
+        )
+        print(f"| run | this tree (s) | {args.baseline_rev} (s) | ratio |")
+        print("|---|---|---|---|")
+        for key in times["new"][0]:
+            a = min(t[key] for t in times["new"])
+            b = min(t[key] for t in times["old"])
+            print(f"| {key} | {a:.3f} | {b:.3f} | {a / b:.3f} |")
 
 
 if __name__ == "__main__":
