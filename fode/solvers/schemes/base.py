@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
 from scipy.special import gamma
@@ -36,7 +37,7 @@ from ..newton import NewtonStats
 from ..problem import CaputoProblem
 from ..weights import pi_weights_at, rectangle_weights, trapezoid_first_correction, trapezoid_weights
 
-__all__ = ["UniformScheme", "GROWTH_FACTOR", "GROWTH_STEPS"]
+__all__ = ["Scheme", "UniformScheme", "GROWTH_FACTOR", "GROWTH_STEPS"]
 
 
 def _per_component(func: Callable[[float, int], np.ndarray], alpha: np.ndarray, n_total: int) -> np.ndarray:
@@ -73,6 +74,29 @@ def _unstable_message(name: str, t: float, growth: float, A: float, h_max: float
         f"use a step below about {h_max:.3g} or the implicit method 'pi-trap'; the {last} steps "
         f"before the growth are kept"
     )
+
+
+class Scheme(Protocol):
+    """The protocol of a uniform-grid scheme, as :mod:`..drive` and :mod:`..events` use it
+    (:class:`UniformScheme` implements it; the stepper's ``attempt``/``accept`` are the same
+    three operations on its non-uniform grid)."""
+
+    name: str
+    explicit: bool
+
+    def start(self, f0: np.ndarray) -> None:
+        """Push ``f(t0, y0)``: the history before the first step."""
+
+    def step(self, n: int, t: float, y_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Attempt step ``n`` to ``t``: ``(y, f, ok)``, nothing committed."""
+        ...
+
+    def commit(self, n: int, f: np.ndarray) -> None:
+        """Accept step ``n``: push its ``f`` into the history."""
+
+    def retake(self, n: int, T: float, y_prev: np.ndarray) -> np.ndarray:
+        """Re-take step ``n`` shorter, from ``t_(n-1)`` to ``T``: ``y(T)`` by the exact weights."""
+        ...
 
 
 class UniformScheme:
