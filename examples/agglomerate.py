@@ -24,7 +24,8 @@ The kept states stream to disk (``simulate(..., trajectory_dir=...)``, read back
   at rest).
 
 Also ``agglomerate.json`` (per order: steps, contacts, final height and coordination number,
-energy-balance residual, largest overlap over the mean radius, the run's warnings, wall time). The target size of the issue (about 10^4 beads, 0.1 s)
+energy-balance residual, largest overlap over the mean radius, the run's warnings, CPU and
+wall time). The target size of the issue (about 10^4 beads, 0.1 s)
 is ``--n 10000 --dim 3 --t-end 0.1``.
 """
 
@@ -99,7 +100,7 @@ def run(alpha: float, args, tmp: Path) -> dict:
     from fode.scenes.simulate import default_step
 
     every = max(1, round(args.t_end / default_step(scene) / args.frames))
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     res = simulate(
         scene,
         args.t_end,
@@ -108,7 +109,7 @@ def run(alpha: float, args, tmp: Path) -> dict:
         max_work=None,
         trajectory_dir=tmp / f"a{alpha:g}",
     )
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     tr = read_trajectory(res.extra["trajectory_dir"], allow_partial=True)
     r, m = scene.radii, scene.masses
     z = tr.x[:, :, -1]
@@ -135,6 +136,7 @@ def run(alpha: float, args, tmp: Path) -> dict:
         "max_overlap_over_radius": max((c.max_overlap for c in res.contacts), default=0.0) / RADIUS,
         "warnings": res.warnings,
         "wall_s": wall,
+        "cpu_s": cpu,
         "series": {
             "t": tr.t,
             "top": top,
@@ -233,7 +235,8 @@ def main() -> None:
             f"  alpha = {r['alpha']:g}: {r['nsteps']} steps, {r['contacts']} contacts ({r['released']} released), "
             f"height {r['height_start'] * 1e3:.2f} -> {r['height_end'] * 1e3:.2f} mm, coordination "
             f"{r['coordination_end']:.2f}, energy residual {r['energy_residual_relative']:.1e}, "
-            f"largest overlap {r['max_overlap_over_radius']:.2g} r, {r['wall_s']:.1f} s wall"
+            f"largest overlap {r['max_overlap_over_radius']:.2g} r, {r['cpu_s']:.1f} s CPU, "
+            f"{r['wall_s']:.1f} s wall"
         )
         for w in r["warnings"]:
             print(f"    warning: {w}")
