@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from fode.scenes.contacts import ActiveContacts
+from fode.scenes.results import STATUS_END, STATUS_INTERRUPTED, STATUS_SEPARATED, STATUS_STOPPED
 
 __all__ = [
     "Recorder",
@@ -61,7 +62,7 @@ LEDGER = ("kinetic", "gravity", "elastic", "work")
 INDEX_NAME = "trajectory.json"
 MANIFEST_NAME = "trajectory"  # -> trajectory.manifest.json
 #: statuses of :class:`fode.scenes.results.SceneResult` whose trajectory is complete
-_COMPLETE_STATUSES = (0, 1, 3)
+_COMPLETE_STATUSES = (STATUS_END, STATUS_SEPARATED, STATUS_STOPPED)
 
 
 def energy_columns(kinetic, gravity, elastic, work) -> dict[str, np.ndarray]:
@@ -151,7 +152,7 @@ class TrajectoryWriter:
         """The manifest, last: complete for the statuses of a run that ended as asked."""
         self.finished = True
         complete = status in _COMPLETE_STATUSES
-        kind = "complete" if complete else ("interrupted" if status == 2 else "failed")
+        kind = "complete" if complete else ("interrupted" if status == STATUS_INTERRUPTED else "failed")
         return self.outputs.finish(complete, kind, f"status {status}: {message}")
 
     def abort(self, exc: BaseException) -> None:
