@@ -258,18 +258,20 @@ def fig7_point(
     tol: float = RATIO_TOL,
     rtol: float | None = None,
     release: str = "overlap",
+    events: str | None = None,
 ) -> dict:
     """One point of Fig. 7: the energy ratio (final / initial kinetic energy) of the column
-    of ``n_particles`` for ``law`` in :data:`FIG7_LAWS` or ``"event-driven"``.
+        of ``n_particles`` for ``law`` in :data:`FIG7_LAWS` or ``"event-driven"``.
 
-    The run goes on until the ratio is final (:class:`SettledRatio`: every pair separated
-    and receding, or a bonded cluster whose ratio can no longer change by ``tol``), at most
-    ``40 np + 100`` contact times. ``final`` says whether it was reached and ``finality``
-    how ("separated", "settled", or why not); a ratio that is not final must not be used as
-    a Fig. 7 value. ``rtol``: error-controlled steps (:func:`fode.scenes.simulate.simulate`)
-    instead of ``steps_per_contact``. ``release``: the contacts' release criterion ("overlap",
-    the paper's, or "force"; the event-driven reference has none). Module-level (picklable) so that :func:`fode.scenes.sweep.run_sweep` can
-    farm it out."""
+        The run goes on until the ratio is final (:class:`SettledRatio`: every pair separated
+        and receding, or a bonded cluster whose ratio can no longer change by ``tol``), at most
+        ``40 np + 100`` contact times. ``final`` says whether it was reached and ``finality``
+        how ("separated", "settled", or why not); a ratio that is not final must not be used as
+        a Fig. 7 value. ``rtol``: error-controlled steps (:func:`fode.scenes.simulate.simulate`)
+        instead of ``steps_per_contact``. ``release``: the contacts' release criterion ("overlap",
+        the paper's, or "force"; the event-driven reference has none). ``events``: how contact
+    events are located (:func:`fode.scenes.simulate.simulate`; default ``"auto"``). Module-level (picklable) so that :func:`fode.scenes.sweep.run_sweep` can
+        farm it out."""
     import time
 
     from fode.scenes.event_driven import event_driven_column
@@ -302,6 +304,7 @@ def fig7_point(
         record_every=10**9,
         stop_when=settle,
         rtol=rtol,
+        events=events,
         max_work=None,  # t_end is a cap: the settled/separated stop ends the run long before
     )
     if res.status == 1:
