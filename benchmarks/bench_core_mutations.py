@@ -50,6 +50,7 @@ TEST_PATTERNS = (
     "test_flmm_order.py",
     "test_eoc_rule.py",
     "test_kernels*.py",
+    "test_soe*.py",
     "test_tolerances.py",
     "test_result_vocabulary.py",
     "test_exact.py",
