@@ -192,29 +192,60 @@ class CaputoMemory:
             Their orders, in ``(0, 1)``.
         """
         k = y0.size
-        orders = np.concatenate([self._column_orders(), alpha])
-        new = np.zeros((self.H.shape[0], k))
-        new[0] = y0
-        self.H = np.hstack([self.H, new])
+        n = self.ncols
+        alpha = np.asarray(alpha, dtype=float)
+        buf = self.H.base if self.H.base is not None and self.H.base.shape[0] == self.H.shape[0] else None
+        if buf is None or buf.shape[1] < n + k:  # grow the storage geometrically
+            buf = np.zeros((self.H.shape[0], max(2 * n, n + k, 8)))
+            used = min(self._used_rows(), self.H.shape[0])
+            buf[:used, :n] = self.H[:used]
+        buf[:, n : n + k] = 0.0
+        buf[0, n : n + k] = y0
+        self.H = buf[:, : n + k]
         self.col_start = np.concatenate([self.col_start, np.full(k, self.node, dtype=np.int64)])
-        self._set_orders(orders)
+        known = np.asarray(self.orders, dtype=float)
+        pos = np.minimum(np.searchsorted(known, alpha), max(known.size - 1, 0))
+        if known.size and np.array_equal(known[pos], alpha):  # no new order
+            self._set_oi(np.concatenate([self.oi, pos.astype(np.intp)]))
+        else:
+            self._set_orders(np.concatenate([self._column_orders()[:n], alpha]))
 
     def delete_columns(self, idx: np.ndarray) -> None:
         """Remove components (their history goes with them).
+
+        The later columns move down in place (the storage is kept for new columns), so the
+        column order is that of :func:`numpy.delete`.
 
         Parameters
         ----------
         idx : array_like of int
             Column indices, as for :func:`numpy.delete`.
         """
-        keep_orders = np.delete(self._column_orders(), idx)
-        self.H = np.delete(self.H, idx, axis=1)
-        self.col_start = np.delete(self.col_start, idx)
+        n = self.ncols
+        gone = np.zeros(n, dtype=bool)
+        gone[idx] = True
+        keep = np.flatnonzero(~gone)
+        if keep.size < n:
+            first = int(np.argmax(gone))
+            used = min(self._used_rows(), self.H.shape[0])
+            moved = keep[first:]
+            if moved.size:
+                self.H[:used, first : keep.size] = self.H[:used, moved]
+            self.H = self.H[:, : keep.size]
+        self.col_start = self.col_start[keep]
+        oi = self.oi[keep]
         if self.ncols == 0:
             self._reset_compression()
         elif not self.soe:
             self._trim_direct()
-        self._set_orders(keep_orders)
+        if self.orders and oi.size and np.all(np.bincount(oi, minlength=len(self.orders)) > 0):
+            self._set_oi(oi)  # every order still present
+        else:
+            self._set_orders(np.asarray(self.orders, dtype=float)[oi] if self.orders else np.zeros(oi.size))
+
+    def _used_rows(self) -> int:
+        """Rows of ``H`` that hold data (the rest is scratch space)."""
+        return self._rows_used() if self.nw >= 0 else 1 + self.L
 
     def set_column_orders(self, idx: np.ndarray, alpha: np.ndarray) -> None:
         """Change the orders of some components (their stored history is kept).
@@ -232,6 +263,13 @@ class CaputoMemory:
 
     def _column_orders(self) -> np.ndarray:
         return np.asarray(self.orders, dtype=float)[self.oi] if self.orders else np.zeros(self.ncols)
+
+    def _set_oi(self, oi: np.ndarray) -> None:
+        """New per-column order indices with the same set of orders (weights per order kept)."""
+        self.oi = oi
+        self._ar = np.arange(oi.size)
+        if len(self.orders) > 1:  # the cached per-column coefficients follow the columns
+            self._cache.clear()
 
     def _set_orders(self, a: np.ndarray) -> None:
         orders, oi = np.unique(a, return_inverse=True)
@@ -500,10 +538,22 @@ class CaputoMemory:
             if len(self._cache) >= (_CACHE if self.soe else _DIRECT_CACHE):
                 self._cache.clear()
             self._cache[key] = w
-        P = w.C @ self.H[: w.R]
+        P = self._product(w.C, self.H[: w.R])
         if len(self.orders) > 1:
             P = P[self.oi, self._ar]
         return P, w
+
+    @staticmethod
+    def _product(C: np.ndarray, H: np.ndarray) -> np.ndarray:
+        """``C @ H`` in column blocks of at most ``_GEMM_SIZE`` products each (one thread)."""
+        nf = H.shape[1]
+        step = max(16, _GEMM_SIZE // max(C.size, 1))  # C.size: products per column
+        if step >= nf:
+            return C @ H
+        out = np.empty(C.shape[:-1] + (nf,))
+        for c0 in range(0, nf, step):
+            np.matmul(C, H[:, c0 : c0 + step], out=out[..., c0 : c0 + step])
+        return out
 
     def values_now(self) -> np.ndarray:
         """:math:`y(\\tau) + I^a f` at the current node, per column (a new array)."""
