@@ -146,6 +146,31 @@ def test_two_contacts_of_one_bead_in_one_step():
     assert abs(loc.energy_ratio - glo.energy_ratio) < 1e-3
 
 
+def test_a_gap_closed_by_another_pairs_correction_opens_in_the_same_step():
+    # A hits B mid-step; the onset correction moves B (by ~k v s^3 / 6m ~ 8e-10 m over the rest
+    # of the step) into C, which rests 2e-10 m away (10x the touch tolerance): the B-C onset is
+    # found in the same step by the second pass, not left as an overlap that the next step
+    # took for a missed onset (the run stopped with status -1 before)
+    law = LinearSpringDashpot(5000.0, 0.4)
+    R, m, v, h = 0.01, 0.0042, 0.5, 4e-5
+    gap = 1.5 * h * v  # A-B onset in the middle of the second step
+    parts = [
+        Particle([-2 * R - gap], [v], R, m),
+        Particle([0.0], [0.0], R, m),
+        Particle([2 * R + 2e-10], [0.0], R, m),
+    ]
+    scene = Scene(parts, law, gravity=[0.0])
+    loc = simulate(scene, 0.004, h=h, events="local")
+    glo = simulate(scene, 0.004, h=h, events="global")
+    assert loc.status == glo.status == 0, loc.message
+    on_loc = {(c.i, c.j): c.t_on for c in loc.contacts if c.t_on < 2 * h}
+    on_glo = {(c.i, c.j): c.t_on for c in glo.contacts if c.t_on < 2 * h}
+    assert set(on_loc) == set(on_glo) == {(0, 1), (1, 2)}
+    assert int(on_loc[(0, 1)] // h) == int(on_loc[(1, 2)] // h) == 1
+    assert abs(on_loc[(1, 2)] - on_glo[(1, 2)]) < 0.1 * h
+    assert np.allclose(loc.v[-1], glo.v[-1], rtol=0, atol=5e-3 * v)
+
+
 @pytest.mark.parametrize("law", ["linear", "kuwabara-kono", "walton-braun", "fractional"])
 def test_fig7_column_local_matches_global(law):
     # the Fig. 7 column of 5 beads: the energy ratio of local events within 1e-4 of the

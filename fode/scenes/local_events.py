@@ -67,6 +67,13 @@ from fode.solvers.history.memory import CaputoMemory
 
 __all__ = ["LocalEventEngine", "hermite_root", "partial_interval_memory", "local_events_unsupported"]
 
+#: Further onset passes of one step (gaps closed by the corrections of the pass before).
+MAX_KICK_PASSES = 8
+#: Overlap (relative to the largest radius) that a free pair may start a step with and still
+#: open there: what the pair-local corrections of the step before can leave (a pair released
+#: in a step and pushed back by another pair's correction); deeper is a missed onset.
+KICK_TOL = 1e-6
+
 
 # --------------------------------------------------------------------------- the event time
 def _hermite(g0, d0, g1, d1, h, u):
@@ -228,6 +235,7 @@ class LocalEventEngine:
         self.n_plates = len(scene.plates)
         self.nrm, self.offset = geo.nrm, geo.offset
         self.touch = 2.0 * TOUCH_TOL * float(np.max(self.r))
+        self.kick_tol = KICK_TOL * float(np.max(self.r))
         self.skin = float(skin) if skin is not None else 0.2 * float(np.max(self.r))
         self.records: list[ContactInterval] = []
         self.events: list[SceneEvent] = []
@@ -848,10 +856,35 @@ class LocalEventEngine:
 
     def handle_events(self, t, lg0, lgd0, z0, zd0, w0) -> None:
         """Onsets (free listed pairs whose gap crossed or dipped below 0) and releases
-        (overlap below -eps) of the step just taken, each corrected on its pair only."""
+        (overlap below -eps) of the step just taken, each corrected on its pair only.
+
+        A correction moves the bodies of its pair, and can so close the gap of another listed
+        pair of one of them within the same step: such onsets are located in further passes
+        (on the pair's cubic from its gap at the step's start to its refreshed gap now), until
+        none is left. Releases the corrections cause are found in the next step."""
+        self._events_pass(t, lg0, lgd0, z0, zd0, w0, releases=True)
+        for _ in range(MAX_KICK_PASSES):
+            if not np.any(~self.lactive & (self.lg < 0.0) & (lg0 >= 0.0)):
+                return
+            self._events_pass(t, lg0, lgd0, z0, zd0, w0, releases=False)
+        late = ~self.lactive & (self.lg < -self.touch) & (lg0 >= 0.0)
+        if np.any(late):
+            k = int(np.flatnonzero(late)[0])
+            a, b, p = self.list_pair(k)
+            self.failure = (
+                f"the onset corrections of one step kept closing gaps (contact {a}-"
+                f"{'plate ' if p else ''}{b} at t = {self.t}) after {MAX_KICK_PASSES} passes; reduce h"
+            )
+
+    def _events_pass(self, t, lg0, lgd0, z0, zd0, w0, releases: bool) -> None:
+        """One pass of :meth:`handle_events` (``releases=False``: onsets only)."""
         lg1, lgd1 = self.lg, self.lgd
         free = ~self.lactive
-        crossed = free & (lg1 < 0.0) & ((lg0 >= 0.0) | (lg1 < lg0))
+        # (a free pair overlapping deeper than the touch tolerance is never passed over: it is
+        # an onset, or, if it overlapped at the step's start already, a missed one below)
+        crossed = free & (lg1 < 0.0) & ((lg0 >= 0.0) | (lg1 < lg0) | (lg1 < -self.touch))
+        if not releases:  # (a later pass: the gaps the corrections closed)
+            crossed &= lg0 >= 0.0
         dip = free & (lg1 >= 0.0) & (lgd0 < 0.0) & (lgd1 > 0.0) & (lg0 > 0.0)
         if np.any(dip):
             kd = np.flatnonzero(dip)
@@ -861,7 +894,7 @@ class LocalEventEngine:
         n_old = self.nc
         in_acc = np.ones(n_old, dtype=bool)  # (the contacts whose forces self.acc holds)
         ks = np.flatnonzero(crossed)
-        old_gone = np.flatnonzero(self.z < -self.eps) if n_old else ks[:0]
+        old_gone = np.flatnonzero(self.z < -self.eps) if n_old and releases else ks[:0]
         if not (ks.size or old_gone.size):
             return
         # one root solve for the onsets and the releases of the step's contacts
@@ -881,7 +914,7 @@ class LocalEventEngine:
             )
         if ks.size:
             before = lg0[ks]
-            if np.any(before < -self.touch):
+            if np.any(before < -self.kick_tol):
                 k = int(ks[np.argmin(before)])
                 a, b, p = self.list_pair(k)
                 self.failure = (
