@@ -124,8 +124,10 @@ def test_uniform_steps_converge_on_both_faces(name, method):
 def test_same_rule_on_both_faces_agrees_to_rounding_or_the_soe_tolerance(name, method):
     # orders below 1: the same product rule on the same uniform grid. With the exact history
     # only rounding differs; with the exponential-sum history the kernel's relative error
-    # soe_tol enters every history sum, so the difference is bounded by a small multiple of
-    # soe_tol and grows with it
+    # soe_tol enters the history sums, |dy| <= soe_tol max|f| t^a / Gamma(1 + a) ~ soe_tol
+    # here, and grows with it. Measured 3e-4 to 2.3e-3 soe_tol (soe_tol 1e-12 ... 1e-6): the
+    # sum's kernel error is well inside its nominal tolerance, so the bound is 1e-2 soe_tol
+    # (a kernel built to 1000 soe_tol fails it)
     p = PROBLEMS[name]
     n = 128
     ref = run_solve(p, method, n)[1]
@@ -135,7 +137,7 @@ def test_same_rule_on_both_faces_agrees_to_rounding_or_the_soe_tolerance(name, m
     for soe_tol in (1e-10, 1e-6):
         soe = run_stepper(p, method, n, history="soe", soe_tol=soe_tol)[1]
         diffs[soe_tol] = float(np.max(np.abs(soe - ref)))
-        assert diffs[soe_tol] < 10 * soe_tol, diffs
+        assert diffs[soe_tol] < 1e-2 * soe_tol, diffs
     assert diffs[1e-6] > 10 * diffs[1e-10], diffs  # the difference is the SOE's
 
 
