@@ -20,6 +20,12 @@ def _memory(engine: SceneEngine):
     return engine.st._mem
 
 
+def _storage_bytes(mem) -> int:
+    """Bytes of the memory's history storage (``H`` may be a view of a wider buffer kept
+    for new columns)."""
+    return int((mem.H.base if mem.H.base is not None else mem.H).nbytes)
+
+
 def _n_memory_contacts(engine: SceneEngine) -> int:
     return int(np.size(engine.C.mem_slots)) if engine.C.n else 0
 
@@ -38,7 +44,7 @@ def test_memory_is_empty_after_every_release_over_many_contacts(history):
         plate_law=law,
     )
     engine = SceneEngine(scene, default_step(scene), record_every=10**9, history=history)
-    released, sizes_in_contact = 0, []
+    released, sizes_in_contact, storage_at_release = 0, [], []
     while len(engine.records) < 30:
         assert engine.step(10.0) is None
         mem = _memory(engine)
@@ -48,9 +54,13 @@ def test_memory_is_empty_after_every_release_over_many_contacts(history):
         ended = sum(c.t_off is not None for c in engine.records)
         if ended > released and engine.C.n == 0:
             released = ended
-            assert mem.ncols == 0 and mem.H.nbytes == 0
+            assert mem.ncols == 0 and mem.H.nbytes == 0  # (no live column)
             assert engine.st.n_components == 2  # x and v of the bead, no contact component
+            storage_at_release.append(_storage_bytes(mem))
     assert released >= 29
+    # the storage kept for new columns does not grow from contact to contact either
+    third = len(storage_at_release) // 3
+    assert max(storage_at_release[-third:]) <= max(storage_at_release[:third])
     # the memory of one contact does not grow from contact to contact (it would hold the
     # earlier contacts' history otherwise): the largest in the last 10 contacts is no larger
     # than in the first 10, to the doubling of its reserved rows
@@ -115,7 +125,7 @@ def test_local_event_engine_memory_stays_bounded_over_many_contacts():
     def probe(engine, n_active):
         assert int(np.sum(engine.ccol >= 0)) == n_active <= engine.mem.ncols
         ncols.append(engine.mem.ncols)
-        nbytes.append(engine.mem.H.nbytes)
+        nbytes.append(_storage_bytes(engine.mem))
         return "done" if sum(c.t_off is not None for c in engine.records) >= 120 else None
 
     engine = _run_local(scene, probe, 10.0)
