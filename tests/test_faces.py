@@ -258,3 +258,21 @@ def test_stepper_at_order_1_5_against_mittag_leffler():
     rep = st.advance(1.0, rtol=1e-6, atol=1e-9)
     assert rep.status == 0 and st.t == 1.0
     assert abs(float(st.y[0]) - y_T) < 50 * 1e-6  # measured 2.8e-5 (the xfail above)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["pece", "pi-trap"])
+@pytest.mark.parametrize("a", [1.2, 1.5, 1.8])
+def test_adaptive_solve_at_orders_above_1_is_proportional_down_to_1e_8(a, method):
+    # the face the stepper's xfail above is measured against: D^a y = -y, y(0) = 1, y'(0) = 0,
+    # y = E_a(-t^a); fode.solve's error at T measured 0.11-0.15 rtol (a = 1.2), 0.27-0.33
+    # (1.5, 1.8) for rtol 1e-4 ... 1e-8 (the stepper: pece 10 -> 674, 4.3 -> 181, 1.5 -> 46)
+    y_T = float(_ml(-1.0, a))
+    ratios = []
+    for rtol in (1e-4, 1e-6, 1e-8):
+        r = fode.solve(
+            lambda t, y: -y, (0.0, 1.0), [[1.0], [0.0]], a, method=method, rtol=rtol, atol=1e-3 * rtol
+        )
+        assert r.status == 0, r.message
+        ratios.append(abs(r.y[0, -1] - y_T) / rtol)
+    assert max(ratios) < 1.0 and max(ratios) / min(ratios) < 3.0, ratios
