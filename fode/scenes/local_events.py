@@ -232,6 +232,7 @@ class LocalEventEngine:
         self.inv_m = (1.0 / self.m)[:, None]
         self.grav = np.asarray(scene.gravity, dtype=float)
         self.g_norm = float(np.linalg.norm(self.grav))
+        self.grav_only = np.broadcast_to(self.grav, (self.n, self.d))  # accelerations without contacts
         self.n_plates = len(scene.plates)
         self.nrm, self.offset = geo.nrm, geo.offset
         self.touch = 2.0 * TOUCH_TOL * float(np.max(self.r))
@@ -319,6 +320,10 @@ class LocalEventEngine:
         self.pp_jd = (self.pp_j[:, None] * self.d + dims).ravel()
         self.pw_id = (self.pw_i[:, None] * self.d + dims).ravel()
         self.pw_off = self.offset[self.pw_p] + self.r[self.pw_i] if self.pw.size else np.zeros(0)
+        # one scatter for all pair forces: +P e on j, -P e on i (particle pairs), +P n on i (plates)
+        self.f_rows = np.concatenate([self.pp, self.pp, self.pw])
+        self.f_sign = np.concatenate([np.ones(self.pp.size), -np.ones(self.pp.size), np.ones(self.pw.size)])
+        self.f_slot = np.concatenate([self.pp_jd, self.pp_id, self.pw_id])
         partial = self.has_mem & (self.c_t1 > self.c_ts)
         self.partial = np.flatnonzero(partial)
 
@@ -326,17 +331,15 @@ class LocalEventEngine:
     def geometry(self, x, v):
         """Overlap, overlap rate and unit normal (i towards j; plate normal) of the contacts."""
         nc, d = self.nc, self.d
+        if d == 1:
+            return self._geometry_1d(x, v)
         z, zd, nv = np.empty(nc), np.empty(nc), np.empty((nc, d))
         if self.pp.size:
             i, j = self.pp_i, self.pp_j
             dx = x[j] - x[i]
-            if d == 1:
-                e = np.sign(dx)
-                z[self.pp] = self.rsum - np.abs(dx[:, 0])
-            else:
-                dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
-                e = dx / dist[:, None]
-                z[self.pp] = self.rsum - dist
+            dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
+            e = dx / dist[:, None]
+            z[self.pp] = self.rsum - dist
             zd[self.pp] = -np.einsum("ck,ck->c", v[j] - v[i], e)
             nv[self.pp] = e
         if self.pw.size:
@@ -344,6 +347,25 @@ class LocalEventEngine:
             z[self.pw] = self.pw_off - np.einsum("ck,ck->c", x[i], self.pw_n)
             zd[self.pw] = -np.einsum("ck,ck->c", v[i], self.pw_n)
             nv[self.pw] = self.pw_n
+        return z, zd, nv
+
+    def _geometry_1d(self, x, v):
+        """:meth:`geometry` on a line (gathers of the coordinate vectors; normals are signs)."""
+        nc = self.nc
+        xs, vs = x[:, 0], v[:, 0]
+        z, zd, nv = np.empty(nc), np.empty(nc), np.empty((nc, 1))
+        if self.pp.size:
+            i, j = self.pp_i, self.pp_j
+            dx = xs[j] - xs[i]
+            e = np.sign(dx)
+            z[self.pp] = self.rsum - np.abs(dx)
+            zd[self.pp] = -((vs[j] - vs[i]) * e)
+            nv[self.pp, 0] = e
+        if self.pw.size:
+            i, n_ = self.pw_i, self.pw_n[:, 0]
+            z[self.pw] = self.pw_off - xs[i] * n_
+            zd[self.pw] = -(vs[i] * n_)
+            nv[self.pw, 0] = n_
         return z, zd, nv
 
     def geometry_of(self, ks: np.ndarray, x, v):
@@ -396,15 +418,10 @@ class LocalEventEngine:
         pushes along its normal), per unit mass."""
         n, d = self.n, self.d
         if not self.nc:
-            return np.broadcast_to(self.grav, (n, d))
-        Fv = P[:, None] * nv
-        F = np.zeros(n * d)
-        if self.pp.size:
-            Fp = Fv[self.pp].ravel()
-            F += np.bincount(self.pp_jd, weights=Fp, minlength=n * d)
-            F -= np.bincount(self.pp_id, weights=Fp, minlength=n * d)
-        if self.pw.size:
-            F += np.bincount(self.pw_id, weights=Fv[self.pw].ravel(), minlength=n * d)
+            return self.grav_only
+        rows = self.f_rows
+        Fv = (P[rows] * self.f_sign)[:, None] * nv[rows]
+        F = np.bincount(self.f_slot, weights=Fv.ravel(), minlength=n * d)
         return F.reshape(n, d) * self.inv_m + self.grav
 
     def evaluate(self) -> None:
@@ -429,6 +446,7 @@ class LocalEventEngine:
         self.qi, self.qp = qi, qp
         self.l_rsum = r[li] + r[lj]
         self.q_off = self.offset[qp] + r[qi] if qp.size else np.zeros(0)
+        self.q_n = self.nrm[qp]
         self.x_build = x.copy()
         self.n_builds = getattr(self, "n_builds", 0) + 1
         self.list_gaps()
@@ -439,19 +457,24 @@ class LocalEventEngine:
         self.lg, self.lgd = self.pair_gaps(self.x, self.v)
 
     def pair_gaps(self, x, v):
-        li, lj, qi, qp = self.li, self.lj, self.qi, self.qp
+        li, lj, qi = self.li, self.lj, self.qi
+        if self.d == 1:  # (gathers of the coordinate vectors: fewer, cheaper calls)
+            xs, vs = x[:, 0], v[:, 0]
+            dx = xs[lj] - xs[li]
+            g = np.abs(dx) - self.l_rsum
+            gd = np.sign(dx) * (vs[lj] - vs[li])
+            if qi.size:
+                nq = self.q_n[:, 0]
+                g = np.concatenate([g, xs[qi] * nq - self.q_off])
+                gd = np.concatenate([gd, vs[qi] * nq])
+            return g, gd
         dx = x[lj] - x[li]
         dvv = v[lj] - v[li]
-        if self.d == 1:
-            e = np.sign(dx[:, 0])
-            g = np.abs(dx[:, 0]) - self.l_rsum
-            gd = e * dvv[:, 0]
-        else:
-            dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
-            g = dist - self.l_rsum
-            gd = np.einsum("ck,ck->c", dvv, dx) / dist
+        dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
+        g = dist - self.l_rsum
+        gd = np.einsum("ck,ck->c", dvv, dx) / dist
         if qi.size:
-            nq = self.nrm[qp]
+            nq = self.q_n
             g = np.concatenate([g, np.einsum("ck,ck->c", x[qi], nq) - self.q_off])
             gd = np.concatenate([gd, np.einsum("ck,ck->c", v[qi], nq)])
         return g, gd
@@ -819,7 +842,8 @@ class LocalEventEngine:
                         self.zmax[rising], self._peak(z0[rising], zd0[rising], rising)
                     )
         self.list_gaps()
-        self.handle_events(t, lg0, lgd0, z0, zd0, w0)
+        if self.events_possible(lgd0):
+            self.handle_events(t, lg0, lgd0, z0, zd0, w0)
         # the memory: the new node, then the columns of the contacts opened in this step
         if self.memory_laws:
             self.mem.push(h, self.column_values(self.zd))
@@ -853,6 +877,13 @@ class LocalEventEngine:
         g0, d0, g1, d1 = -z0, -zd0, -self.z[ks], -self.zd[ks]
         u = _cubic_argmin(g0, d0, g1, d1, h)
         return -_hermite(g0, d0, g1, d1, h, u)[0]
+
+    def events_possible(self, lgd0) -> bool:
+        """Some free listed pair is below contact or turned towards it in the step, or some
+        contact is past its release (else the step has no event: a quick test of few calls)."""
+        maybe = (self.lg < 0.0) | ((lgd0 < 0.0) & (self.lgd > 0.0))
+        maybe &= ~self.lactive
+        return bool(maybe.any()) or bool(self.nc and (self.z < -self.eps).any())
 
     def handle_events(self, t, lg0, lgd0, z0, zd0, w0) -> None:
         """Onsets (free listed pairs whose gap crossed or dipped below 0) and releases
@@ -963,9 +994,9 @@ class LocalEventEngine:
         """A body may have moved half the skin since the list was built, by the end of the next
         step (a bound from the largest coordinate displacement, speed and acceleration)."""
         root_d = math.sqrt(self.d)
-        disp = root_d * float(np.max(np.abs(self.x - self.x_build)))
-        vmax = root_d * float(np.max(np.abs(self.v)))
-        amax = root_d * float(np.max(np.abs(self.acc)))
+        disp = root_d * float(np.abs(self.x - self.x_build).max())
+        vmax = root_d * float(np.abs(self.v).max())
+        amax = root_d * float(np.abs(self.acc).max())
         return disp + self.h * vmax + 0.5 * self.h * self.h * amax >= 0.5 * self.skin
 
     def run(self, t_end: float, progress: bool = False, interrupt=None) -> tuple[int, str]:
@@ -995,7 +1026,7 @@ class LocalEventEngine:
                     self.h = min(h_full, t_end - self.t)  # (the last step lands on t_end)
                     self.step()
                     self.h = h_full
-                    if not (np.all(np.isfinite(self.v)) and np.all(np.isfinite(self.x))):
+                    if not (np.isfinite(self.v).all() and np.isfinite(self.x).all()):
                         status, message = (
                             STATUS_FAILED,
                             f"the solution became non-finite at t = {self.t:.10g}",
