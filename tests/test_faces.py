@@ -107,9 +107,10 @@ def test_uniform_steps_converge_on_both_faces(name, method):
     }
     for face, (values, order) in faces.items():
         errs = [abs(v - y_T) for v in values]
-        # error bound at N = 256: 3e-3 for the first-order pi-rect, 3e-4 for the others
-        # (measured at most 1.9e-3 and 2.1e-4: pi-rect on solve at 0.8, the stepper at 1.5)
-        assert errs[-1] < (3e-3 if method == "pi-rect" else 3e-4), (face, errs)
+        # error bound at N = 256: 1.5e-3 for the first-order pi-rect, 5e-5 for the others
+        # (measured at most 6.9e-4 and 2.4e-5: pi-rect on solve at 1.5, pi-trap on the stepper
+        # at 1.5)
+        assert errs[-1] < (1.5e-3 if method == "pi-rect" else 5e-5), (face, errs)
         upper = None
         if face == "stepper" and method == "pi-rect" and p.orders.max() > 1:
             # the reduced system's rectangle rule reaches its order 1 from above (measured EOC
@@ -195,7 +196,7 @@ def test_adaptive_solve_error_at_T_follows_the_tolerance(name, method):
         assert r.status == 0 and r.t[-1] == p.t_span[1], r.message
         errs.append(abs(r.y[0, -1] - y_T) / rtol)
     # fode.solve weights the estimate per unit step (fode.solvers.adaptive): error at T
-    # measured 0.12-0.57 rtol, and proportional to it
+    # measured 0.032-0.53 rtol (the least: pi-rect at order 1.5), and proportional to it
     assert max(errs) < 1.0, errs
     assert 1 / 3 < errs[1] / errs[0] < 3, errs
 
@@ -213,7 +214,7 @@ def test_adaptive_stepper_error_at_T_within_a_stated_factor_of_the_tolerance(nam
         y, _ = run_advance(p, method, rtol)
         errs.append(abs(y - y_T) / rtol)
     # the stepper controls the error per step, not per unit step: the error at T grows
-    # relative to rtol as rtol falls (measured up to 2.4 rtol below order 1; 28 rtol at order
+    # relative to rtol as rtol falls (measured up to 5.7 rtol below order 1; 28 rtol at order
     # 1.5 and rtol 1e-6, where the reduction's order-1 component accumulates the local
     # errors of all steps; see the xfail below)
     factor = 50.0 if p.orders.max() > 1 else 10.0
