@@ -104,9 +104,9 @@ at 1e6, so that a singularity that the steps chase (a blow-up, where ``h`` shrin
 geometrically towards the blow-up time) meets the minimum step after a bounded number of
 steps instead of an ever tighter effective tolerance.
 
-Order-1 components (those of an order in (1, 2] after the reduction, and order-1 equations
-coupled to fractional ones) are weighted by ``max(T - t0, span / 4) / h`` instead. Their
-memory is a plain sum: ``y(T) = y0 + int v``, the trapezoid's local errors add up, and with the
+The order-1 half ``y`` of an order in (1, 2] (``y' = v``) is weighted by
+``max(T - t0, span / 4) / h`` instead. Its memory is a plain sum of the fractional
+component's solution: ``y(T) = y0 + int v``, the trapezoid's local errors add up, and with the
 weight ``(T - t0) / h`` each is held below ``c tol h_i / (t_i - t0)``, whose sum is
 ``c tol ln((T - t0) / h_1)``: it grows without bound as the first step shrinks, and the
 ``h^(2 a)`` start of a fractional component makes ``h_1`` tiny (``ln`` = 10 to 19 at
@@ -116,6 +116,10 @@ elapsed time floored at ``s = span / 4`` the sum is at most
 step (``c`` the level where the controller settles, below); ``span / 4`` rather than a shorter
 floor because the errors are carried on and amplified by the coupling (measured 1.45x that
 bound on ``D^1.5 y = -2 y``). Later steps are unchanged, earlier ones are held closer.
+Order-1 equations the user couples to fractional ones keep ``(T - t0) / h``: there the floored
+weight over-asked (the (0.6, 1) system at 0.25 tol with 1.4x the steps; a rebound, whose span
+is a bound of 4 contact times, at 0.12-0.24 tol with 1.8x the steps), and the unfloored one
+measured within the tolerance on both.
 
 A step whose rejections show an
 estimate that falls more slowly than ``h`` (two rejections in a row; smooth steps give
@@ -219,8 +223,8 @@ _WINDOW_MAX = 4
 _SCALAR_WINDOW = 4
 #: largest accumulation factor B(a, 1-a) of the stiff filter (module docstring, "Stiff modes")
 _ACCUMULATION_CAP = 10.0
-#: floor of the elapsed time in the per-unit-step weight of order-1 components, as a fraction
-#: of the span (module docstring, "Controller")
+#: floor of the elapsed time in the per-unit-step weight of the order-1 half of an order in (1, 2],
+#: as a fraction of the span (module docstring, "Controller")
 _ONE_FLOOR = 0.25
 #: steps are drawn from the lattice exp(j du / _LATTICE_SPLIT) (module docstring, "History")
 _LATTICE_SPLIT = 8
@@ -464,6 +468,8 @@ class _Engine:
         self.mu = corrector_iterations
         self.rtol, self.atol = rtol, atol
         self.one_floor = _ONE_FLOOR * span
+        # the order-1 halves y of the orders in (1, 2] (y' = v); a mixed system, so wgt is an array
+        self.floored = system.high
         self.per_unit_step = True  # weight the estimate per unit step (module docstring)
         self.scale = float(np.max(np.abs(system.z0)))
         self.jac = system.jac if system.user_jac is not None else None
@@ -549,12 +555,8 @@ class _Engine:
         if n > 0 and self.per_unit_step:
             ratio = min((T - self.t0) / h, _EPUS_CAP)
             wgt: Any = ratio**self.a_single if self.a_single is not None else ratio**self.alpha
-            if self.one.size:  # order 1: the elapsed time floored at span / 4 ("Controller")
-                w1 = min(max(T - self.t0, self.one_floor) / h, _EPUS_CAP)
-                if self.a_single is not None:
-                    wgt = w1
-                else:
-                    wgt[self.one] = w1
+            if self.floored.size:  # y of an order in (1, 2]: elapsed time floored ("Controller")
+                wgt[self.floored] = min(max(T - self.t0, self.one_floor) / h, _EPUS_CAP)
         else:
             wgt = 1.0
         stats = self.stats
@@ -657,8 +659,7 @@ class _Engine:
         smooth = n > 0 and self.per_unit_step
         a1 = self.a_single
         assert a1 is not None  # (one component: one order)
-        elapsed = T - self.t0 if self.groups else max(T - self.t0, self.one_floor)
-        wgt = min(elapsed / h, _EPUS_CAP) ** a1 if smooth else 1.0
+        wgt = min((T - self.t0) / h, _EPUS_CAP) ** a1 if smooth else 1.0
         smooth = smooth and not rect
         fun = self.sys.user_fun
         stats = self.stats
