@@ -468,7 +468,7 @@ class _Engine:
         self.mu = corrector_iterations
         self.rtol, self.atol = rtol, atol
         self.one_floor = _ONE_FLOOR * span
-        # the order-1 halves y of the orders in (1, 2] (y' = v); a mixed system, so wgt is an array
+        # the order-1 halves y of the orders in (1, 2] (y' = v)
         self.floored = system.high
         self.per_unit_step = True  # weight the estimate per unit step (module docstring)
         self.scale = float(np.max(np.abs(system.z0)))
@@ -556,6 +556,8 @@ class _Engine:
             ratio = min((T - self.t0) / h, _EPUS_CAP)
             wgt: Any = ratio**self.a_single if self.a_single is not None else ratio**self.alpha
             if self.floored.size:  # y of an order in (1, 2]: elapsed time floored ("Controller")
+                if not isinstance(wgt, np.ndarray):  # (order 2: every component of order 1)
+                    wgt = np.full(yn.size, wgt)
                 wgt[self.floored] = min(max(T - self.t0, self.one_floor) / h, _EPUS_CAP)
         else:
             wgt = 1.0
