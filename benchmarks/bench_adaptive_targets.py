@@ -5,7 +5,8 @@
 
 Each part runs once per code root, in a subprocess with ``PYTHONPATH`` set to that root (the base
 commit is extracted with ``git archive`` to a temporary folder), alternating base and now, so the
-ratios come from one run under one load (printed). The reference values are independent of fode's
+ratios come from one run under one load (printed). Times are CPU seconds of the run's process,
+best of 3 (``time.process_time``), which a shared machine's load disturbs far less than wall time. The reference values are independent of fode's
 float64 code: the catalogue's mpmath closed forms (:mod:`fode.verification.exact`) and the
 Mittag-Leffler rebound of :func:`fode.contact.analytic.analytic_rebound`.
 
@@ -42,11 +43,13 @@ PARTS = ("step", "rtol8", "rebound", "startup", "stiff", "small", "catalogue")
 
 # ------------------------------------------------------------------------ worker side ---
 def _best(fn, repeat=3):
+    """Best of ``repeat`` runs in CPU seconds of this process (``time.process_time``: the runs are
+    single-threaded, and on a shared machine their wall time measured 0.4-2.7 s for one 0.2 s run)."""
     best, out = float("inf"), None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return out, best
 
 
@@ -194,7 +197,7 @@ def report(part: str, base: dict, now: dict) -> None:
             )
     elif part == "rtol8":
         print("\n## Adaptive pece, rtol 1e-8, atol 1e-9, D^0.5 y = -y on [0, 1]\n")
-        print("| code | steps | rejected | max error | wall s |")
+        print("| code | steps | rejected | max error | CPU s |")
         print("|---|---|---|---|---|")
         for name, r in (("base", base), ("now", now)):
             print(f"| {name} | {r['steps']} | {r['rejected']} | {r['error']:.2e} | {r['seconds']:.3f} |")
@@ -205,7 +208,7 @@ def report(part: str, base: dict, now: dict) -> None:
     elif part == "rebound":
         print("\n## Rebound Fractional(1e5, 10, a), m = 0.01, v = 1: rtol 1e-8 against the fixed default\n")
         print(
-            "| a | code | fixed s | fixed steps | fixed e err | rtol s | rtol steps | rtol e err | rtol / fixed |"
+            "| a | code | fixed CPU s | fixed steps | fixed e err | rtol CPU s | rtol steps | rtol e err | rtol / fixed |"
         )
         print("|---|---|---|---|---|---|---|---|---|")
         for rb, rn in zip(base["rows"], now["rows"], strict=True):
@@ -225,7 +228,7 @@ def report(part: str, base: dict, now: dict) -> None:
             print(f"| {name} | " + " | ".join(f"{x['ratio']:.2f} ({x['steps']})" for x in r["rows"]) + " |")
     elif part == "stiff":
         print("\n## Stiff D^0.7 y = -1e5 y, pi-trap, rtol 1e-6, atol 1e-12 on [0, 1]\n")
-        print("| code | status | steps | rejected | max err / tol | wall s |")
+        print("| code | status | steps | rejected | max err / tol | CPU s |")
         print("|---|---|---|---|---|---|")
         for name, r in (("base", base), ("now", now)):
             print(
@@ -238,7 +241,7 @@ def report(part: str, base: dict, now: dict) -> None:
     elif part == "catalogue":
         print("\n## Catalogue: adaptive pece against the fastest uniform run at its error\n")
         print(
-            "| problem | rtol | code | steps | max err | err at T | s | fastest uniform at max err | ratio | "
+            "| problem | rtol | code | steps | max err | err at T | CPU s | fastest uniform at max err | ratio | "
             "fastest uniform at err at T | ratio |"
         )
         print("|---|---|---|---|---|---|---|---|---|---|---|")

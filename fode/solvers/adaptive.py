@@ -592,7 +592,7 @@ class _Engine:
                 fun,
                 T,
                 base,
-                np.broadcast_to(c1, yn.shape),
+                np.full(yn.size, c1) if isinstance(c1, float) else c1,
                 guess,
                 self.jac,
                 stats,
@@ -857,7 +857,7 @@ class _Engine:
             J = numerical_jacobian(self.sys.fun, T, y, f, self.scale)
             self.stats.nfev += y.size
             self.stats.njev += 1
-        c = np.broadcast_to(c1, y.shape)
+        c = c1
         if c1_weighted is not None:
             if y.size == 1:
                 c = c1_weighted
@@ -870,6 +870,7 @@ class _Engine:
         if y.size == 1:
             filtered = est / (1.0 - c * J[0, 0])
         else:
+            c = np.full(y.size, c) if isinstance(c, float) else c
             filtered = np.linalg.solve(np.eye(y.size) - c[:, None] * J, est)
         return np.where(np.abs(filtered) < np.abs(est), filtered, est)
 
