@@ -96,7 +96,7 @@ that reaches the user instead of the per-unit-step budget.
 Controller
 ----------
 The estimate is measured in the scaled max norm ``max_i |est_i| / (atol_i + rtol max(|y_i|))``
-(:func:`.step_control.error_norm`) after weighting it per unit step in the fractional sense:
+(:func:`.control.error_norm`) after weighting it per unit step in the fractional sense:
 ``est * ((T - t0) / h)^a`` per component, so that the sum of the weighted local errors over
 the ``(T - t0) / h`` steps, which the memory carries forward, follows the tolerance (this is
 what makes the achieved error proportional to ``rtol``); the ratio ``(T - t0) / h`` is capped
@@ -129,14 +129,14 @@ estimate that falls more slowly than ``h`` (two rejections in a row; smooth step
 estimate ``M1 (f(T) - f_n)`` of the first step (the divided difference assumes a smooth ``f``;
 across a jump it would understate the error) and a retry length for an error ``~ h^a``,
 until the run has passed the shortest step seen to straddle the jump. The next step is
-proposed by a PI controller (:class:`.step_control.PIController`, power ``k = 2`` of the
+proposed by a PI controller (:class:`.control.PIController`, power ``k = 2`` of the
 weighted estimate, ``est ~ h^(a+2)`` times ``W ~ h^(-a)``; ``1`` for ``pi-rect``; its steps
 settle where the error norm is ``0.8^(k/0.3)``, 0.23 for ``k = 2``, the margin that keeps the
 accumulated error of the order-1.5 start below the tolerance);
 rejected steps are retaken with the shorter length (every history weight depends on the new
 time, so they are recomputed; the history values ``f_j`` are not). The first step is found
-by trial steps with the ``h^(2 a_min)`` start law (:func:`.step_control.select_first_step`).
-A step below 16 ulps of ``t`` (:func:`.step_control.min_step`) stops the run with
+by trial steps with the ``h^(2 a_min)`` start law (:func:`.control.select_first_step`).
+A step below 16 ulps of ``t`` (:func:`.control.min_step`) stops the run with
 ``status = -1`` and a message naming the time: a blow-up or a non-integrable singularity.
 
 History
@@ -708,7 +708,7 @@ class _Engine:
                     est /= 1.0 - c1 * wgt * float(self.stiff_gain[0]) * rho
         ok = math.isfinite(y) and math.isfinite(f)
         step = _Step(T, h, np.array([y]), np.array([f]), np.array([est]), ok, j)
-        # the error norm of :func:`.step_control.error_norm` for one component
+        # the error norm of :func:`.control.error_norm` for one component
         scale = atol + rtol * max(abs(yn), abs(y))
         err = abs(est) / scale if scale > 0.0 else (0.0 if est == 0.0 else math.inf)
         step.err = err if math.isfinite(err) else math.inf
