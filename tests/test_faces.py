@@ -221,21 +221,21 @@ def test_adaptive_stepper_error_at_T_within_a_stated_factor_of_the_tolerance(nam
     assert max(errs) < factor, errs
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "CaputoStepper's error control is per step (no per-unit-step weight as in "
-        "fode.solvers.adaptive): at order 1.5 the reduction's order-1 component y' = v sums the "
-        "local errors of all N steps, so error/rtol grows ~ N (measured at T, pece: 4.3, 28, 71, "
-        "181 rtol at rtol 1e-4, 1e-6, 1e-7, 1e-8; fode.solve: 0.28-0.33)"
-    ),
-)
-def test_stepper_error_control_at_order_1_5_is_proportional_to_the_tolerance():
-    # D^1.5 y = -y, y(0) = 1, y'(0) = 0: y = E_1.5(-t^1.5)
+@pytest.mark.parametrize("method", ["pece", "pi-trap"])
+def test_stepper_error_control_at_order_1_5_is_proportional_to_the_tolerance(method):
+    # D^1.5 y = -y, y(0) = 1, y'(0) = 0: y = E_1.5(-t^1.5) (mpmath series). The stepper weights
+    # its estimate per unit step as fode.solvers.adaptive does, so the reduction's order-1
+    # component y' = v no longer sums the local errors of all steps: error at T measured
+    # 0.28, 0.33 rtol (pece and pi-trap, rtol 1e-4, 1e-6; per-step control gave 4.3, 28),
+    # with fode.solve's step counts (122 and 977 against 121 and 967 for pece)
     p = PROBLEMS["relax-a1.5"]
     y_T = private_reference("relax-a1.5")
-    ratios = [abs(run_advance(p, "pece", rtol)[0] - y_T) / rtol for rtol in (1e-4, 1e-6)]
-    assert ratios[1] / ratios[0] < 3.0, ratios
+    runs = [run_advance(p, method, rtol) for rtol in (1e-4, 1e-6)]
+    ratios = [abs(y - y_T) / rtol for (y, _), rtol in zip(runs, (1e-4, 1e-6), strict=True)]
+    assert max(ratios) < 1.0 and ratios[1] / ratios[0] < 3.0, ratios
+    for (_, n), rtol in zip(runs, (1e-4, 1e-6), strict=True):
+        r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, method=method, rtol=rtol, atol=1e-3 * rtol)
+        assert 0.5 * r.nsteps < n < 2.0 * r.nsteps, (n, r.nsteps)
 
 
 def test_stepper_at_order_1_5_against_mittag_leffler():

@@ -53,6 +53,18 @@ an attempt, the event search, and the accept. :meth:`CaputoStepper.advance` step
 time with error control (the estimate below, scaled by ``atol + rtol |y|`` as in solve_ivp, and
 the PI controller of :mod:`.control`); after components are added the step is chosen
 afresh by trial steps, so a contact onset restarts small steps for its ``(t - tau)^a`` start.
+Error control is that of :func:`fode.solve`'s adaptive loop (:mod:`.adaptive`, "Controller"):
+the estimate is weighted per unit step, ``((T - tau) / h)^a`` per component from its own lower
+terminal ``tau`` (order-1 components ``max(T - tau, (t_limit - tau) / 4) / h``, ``t_limit`` the
+target of the run), so that the local errors the memory carries forward sum to the tolerance
+(without it, the order-1 component of an order in (1, 2] sums the local errors of every step
+and the error at ``T`` grows with the step count); the controller's power of ``h`` is that of
+the weighted estimate (2; 1 for pi-rect), and an error-controlled ``pece`` step repeats its
+corrector while the next correction would still move ``y`` by more than a tenth of the
+(weighted) tolerance (at most 8 in all), so the corrector's defect does not set the steps.
+The stiff filters of :mod:`.adaptive` (pi-trap's ``J`` filter, scalar pece's secant filter) are
+not applied: on a damped mode the stepper holds the per-unit-step budget, so it takes more
+steps there than :func:`fode.solve` and ends further below the tolerance.
 
 Local error estimate (``StepAttempt.error``). Write ``I_h[g]`` for the kernel integral of ``g``
 over the new interval ``[t_n, T]``, ``h = T - t_n``, ``h' = t_n - t_(n-1)``. With the past taken as
@@ -133,6 +145,14 @@ __all__ = ["CaputoStepper", "StepAttempt", "StepReport", "STEPPER_METHODS"]
 #: scene file's ``[simulation] method``): one place to read them from
 STEPPER_METHODS = ("pece", "pi-trap", "pi-rect")
 
+#: most corrections of an error-controlled ``pece`` step (as :mod:`.adaptive`'s default)
+_CORRECTIONS = 8
+#: largest (elapsed time / step) ratio of the per-unit-step weight (as :mod:`.adaptive`)
+_EPUS_CAP = 1e6
+#: floor of the elapsed time in the per-unit-step weight of order-1 components, as a fraction
+#: of the time from the lower terminal to the target (as :mod:`.adaptive`'s ``span / 4``)
+_ONE_FLOOR = 0.25
+
 
 def _deprecated(old: str, new: str) -> None:
     warnings.warn(
@@ -202,13 +222,14 @@ class StepAttempt:
     after a lower terminal or a change of the components).
     """
 
-    __slots__ = ("t_start", "t", "h", "y", "f", "y_pred", "finite", "error", "_owner", "_version")
+    __slots__ = ("t_start", "t", "h", "y", "f", "y_pred", "finite", "error", "_owner", "_version", "_weight")
 
     def __init__(self, t_start, t, h, y, f, y_pred, finite, error, owner, version):
         self.t_start, self.t, self.h = t_start, t, h
         self.y, self.f, self.y_pred, self.finite = y, f, y_pred, finite
         self.error = error
         self._owner, self._version = owner, version
+        self._weight: np.ndarray | float = 1.0  # the per-unit-step weight of error control
 
     def __repr__(self) -> str:
         return f"StepAttempt(t_start={self.t_start!r}, t={self.t!r}, h={self.h!r}, finite={self.finite})"
@@ -607,7 +628,10 @@ class CaputoStepper:
         self._last = att
         return att
 
-    def _propose(self, h: float, T: float | None = None) -> StepAttempt:
+    def _propose(self, h: float, T: float | None = None, inv_scale: np.ndarray | None = None) -> StepAttempt:
+        """The step to ``T``; ``inv_scale`` (error-controlled steps only: the per-unit-step
+        weight over the tolerance scale) lets ``pece`` repeat its corrector as
+        :mod:`.adaptive` does (:meth:`_more_corrections`)."""
         if T is None:
             T = self.t + h
         f, fun = self._f, self._fun
@@ -631,6 +655,8 @@ class CaputoStepper:
         fC = np.asarray(fun(T, yC), dtype=float)
         self._check_shape(fC, T)
         self.nfev += 2
+        if inv_scale is not None:
+            yC, fC, fP = self._more_corrections(T, yK, cR, yC, fC, fP, inv_scale)
         # any inf or nan in yC or fC makes the dot non-finite (inf * 0 = nan)
         finite = math.isfinite(yC @ fC)
         if not finite:  # the dot can overflow with finite terms: look closer
@@ -644,6 +670,27 @@ class CaputoStepper:
             if self._slope_gaps:  # components new since the last step (or with a new order)
                 est = np.where(np.isnan(slope), yC - yP, est)
         return StepAttempt(self.t, T, h, yC, fC, yP, finite, est, self, self._version)
+
+    def _more_corrections(self, T, yK, cR, yC, fC, fP, inv_scale):
+        """P (EC)^m E, as :mod:`.adaptive`'s pece: correct again (at most
+        :data:`_CORRECTIONS` in all) while the next correction would still move ``y`` by more
+        than a tenth of the (weighted) tolerance and the corrections contract; returns
+        ``(y, f(T, y), f_used)``, ``f_used`` the last corrector input (the defect of the
+        estimate is ``c_R (f_used - f(T, y))``)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            size = float(np.max(np.abs(cR * (fC - fP)) * inv_scale))
+            for _ in range(_CORRECTIONS - 1):
+                if not size > 0.1:
+                    break
+                y = yK + cR * fC
+                f = self._checked_fun(T, y)
+                self.nfev += 1
+                fP, yC, fC = fC, y, f
+                new = float(np.max(np.abs(cR * (fC - fP)) * inv_scale))
+                if not new < 0.5 * size:
+                    break
+                size = new
+        return yC, fC, fP
 
     def _propose_pi(self, h: float, T: float, yK: np.ndarray, cP, cL, cR) -> StepAttempt:
         """The step of ``pi-rect`` (``y = K + c_P f_n``) or ``pi-trap`` (``y = K + c_L f_n +
@@ -823,12 +870,12 @@ class CaputoStepper:
         """Step with error control to ``t_target`` exactly, or to the earliest event root.
 
         Each step's local error estimate (``StepAttempt.error``, the corrector's error, see the
-        module docstring) is kept below ``atol + rtol * max(|y_n|, |y_n+1|)``
-        per component (:func:`.control.error_norm`; ``atol`` a scalar or one per current
+        module docstring), times the per-unit-step weight, is kept below
+        ``atol + rtol * max(|y_n|, |y_n+1|)`` per component (:func:`.control.error_norm`; ``atol`` a scalar or one per current
         component, by the rules of :mod:`.tolerances`); rejected steps are retried shorter and
         the next step is proposed by a :class:`.control.PIController` for an error
-        ``~ h^k`` (``k = 1 + 2 a_min`` for pece, ``2 + a_min`` for pi-trap, ``1 + a_min`` for
-        pi-rect). The first step, and
+        ``~ h^k`` (the estimate weighted per unit step as in :mod:`.adaptive`, see the module
+        docstring: ``k = 2`` for pece and pi-trap, ``1`` for pi-rect). The first step, and
         the first after :meth:`add_components`, is found by trial steps for the
         ``h^(2 a)`` start law (:func:`.control.select_first_step`); ``first_step`` is its
         initial guess. A step that would end within 5 % of ``t_target`` ends on it (the last
@@ -925,16 +972,36 @@ class CaputoStepper:
         )
 
     def _orders(self) -> tuple[float, float]:
-        """Controller order (the power of ``h`` in the estimate: ``1 + 2 a_min`` for pece, the
-        corrector's defect; ``2 + a_min`` for pi-trap, the interpolation term; ``1 + a_min``
-        for pi-rect) and the start-law exponent ``2 a`` of components that start now (lower
+        """Controller order (the power of ``h`` in the weighted estimate, as :mod:`.adaptive`:
+        ``2`` for pece and pi-trap, ``h^(a+2)`` times the weight ``~ h^(-a)``; ``1`` for
+        pi-rect) and the start-law exponent ``2 a`` of components that start now (lower
         terminal = now)."""
         frac = self._a < 1.0
         a_min = float(np.min(self._a[frac])) if np.any(frac) else 1.0
         fresh = frac & (self._tau == self.t)
         start = 2.0 * float(np.min(self._a[fresh])) if np.any(fresh) else 1.0 + a_min
-        order = {"pece": 1.0 + 2.0 * a_min, "pi-trap": 2.0 + a_min, "pi-rect": 1.0 + a_min}[self.method]
+        order = 1.0 if self.method == "pi-rect" else 2.0
         return order, start
+
+    def _unit_step_weight(self, h: float, T: float, t_limit: float) -> np.ndarray | float:
+        """The per-unit-step weight of :mod:`.adaptive` ("Controller"), per component from its
+        own lower terminal ``tau``: ``min((T - tau) / h, 1e6)^a`` for a fractional component,
+        ``min(max(T - tau, (t_limit - tau) / 4) / h, 1e6)`` for an order-1 one (its errors add
+        up: the floor bounds their sum for any first step), so that the local errors the
+        memory carries forward sum to the tolerance; ``1`` where the estimate is the first
+        step's rectangle difference (no previous interval: the ``h^(2a)`` start law)."""
+        slope = self._slope
+        if slope is None:
+            return 1.0
+        a, tau = self._a, self._tau
+        elapsed = T - tau
+        one = a >= 1.0
+        if np.any(one):
+            elapsed = np.where(one, np.maximum(elapsed, _ONE_FLOOR * (t_limit - tau)), elapsed)
+        w = np.minimum(elapsed / h, _EPUS_CAP) ** a
+        if self._slope_gaps:
+            w = np.where(np.isnan(slope), 1.0, w)
+        return w
 
     def _adaptive_step(self, t_limit, rtol, atol, events, direction, first_step, max_step):
         """One accepted step (or a failure, status -1); returns ``(fired, n_rejected)``."""
@@ -947,12 +1014,20 @@ class CaputoStepper:
             # a step ending within 5 % of t_limit ends on it, exactly
             return (t_limit - t, t_limit) if t + 1.05 * h >= t_limit else (h, None)
 
+        scale = atol + rtol * np.abs(self._z)
+
         def trial(h):
             hh, T = land(h)
-            with np.errstate(over="ignore", invalid="ignore"):
-                att = self._propose(hh, T)
-            err = error_norm(att.error, self._z, att.y, rtol, atol) if att.finite else math.inf
-            return err, att
+            wgt = self._unit_step_weight(hh, hh + t if T is None else T, t_limit)
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                att = self._propose(hh, T, wgt / scale if self.method == "pece" else None)
+            att._weight = wgt
+            return weighted_norm(att), att
+
+        def weighted_norm(att):
+            if not att.finite:
+                return math.inf
+            return error_norm(att.error * att._weight, self._z, att.y, rtol, atol)
 
         order, start = self._orders()
         rejected = 0
@@ -1000,7 +1075,8 @@ class CaputoStepper:
             full = att
             att, fired = self._cut_at_event(events, direction, att)
             if att is not full:  # the shortened step's error, for the controller
-                err = error_norm(att.error, self._z, att.y, rtol, atol) if att.finite else err
+                att._weight = self._unit_step_weight(att.h, att.t, t_limit)
+                err = weighted_norm(att) if att.finite else err
         h_used = att.h
         self._commit(att)
         h_next = self._ctrl.accept(h_used, err)
