@@ -207,18 +207,13 @@ def test_adaptive_stepper_error_at_T_within_a_stated_factor_of_the_tolerance(nam
     p = PROBLEMS[name]
     y_T = private_reference(name)
     rtols = rtols_for(p, method)
-    if name == "relax-a0.3" and method == "pece":
-        rtols = (1e-3, 1e-4)  # 6797 steps at 1e-6 (the stepper's pece over-asks at small a)
     errs = []
     for rtol in rtols:
         y, _ = run_advance(p, method, rtol)
         errs.append(abs(y - y_T) / rtol)
-    # the stepper controls the error per step, not per unit step: the error at T grows
-    # relative to rtol as rtol falls (measured up to 5.7 rtol below order 1; 28 rtol at order
-    # 1.5 and rtol 1e-6, where the reduction's order-1 component accumulates the local
-    # errors of all steps; see the xfail below)
-    factor = 50.0 if p.orders.max() > 1 else 10.0
-    assert max(errs) < factor, errs
+    # the stepper weights its estimate per unit step as fode.solve does: error at T measured
+    # 0.034-0.46 rtol (per-step control left up to 5.7 rtol below order 1, 28 at order 1.5)
+    assert max(errs) < 1.0, errs
 
 
 @pytest.mark.parametrize("method", ["pece", "pi-trap"])

@@ -55,11 +55,15 @@ the PI controller of :mod:`.control`); after components are added the step is ch
 afresh by trial steps, so a contact onset restarts small steps for its ``(t - tau)^a`` start.
 Error control is that of :func:`fode.solve`'s adaptive loop (:mod:`.adaptive`, "Controller"):
 the estimate is weighted per unit step, ``((T - tau) / h)^a`` per component from its own lower
-terminal ``tau`` (order-1 components ``max(T - tau, (t_limit - tau) / 4) / h``, ``t_limit`` the
-target of the run), so that the local errors the memory carries forward sum to the tolerance
-(without it, the order-1 component of an order in (1, 2] sums the local errors of every step
-and the error at ``T`` grows with the step count); the controller's power of ``h`` is that of
-the weighted estimate (2; 1 for pi-rect), and an error-controlled ``pece`` step repeats its
+terminal ``tau`` (the order-1 component ``y`` of an order in (1, 2):
+``max(T - tau, (t_limit - tau) / 4) / h``, ``t_limit`` the target of the run), so that the local
+errors the memory carries forward sum to the tolerance (without it, that order-1 component sums
+the local errors of every step and the error at ``T`` grows with the step count); the
+controller's power of ``h`` is that of the weighted estimate (2; 1 for pi-rect). Unlike
+:mod:`.adaptive`, native order-1 components (order 1 or 2 as given, a scene's positions and
+velocities) keep per-step control (weight 1; a system of only those: power 3, pi-rect 2): the
+per-unit-step weight on them costs ``tol^(-1/2)`` steps instead of ``tol^(-1/3)`` (a two-bead
+fractional column scene took 14x the steps at ``rtol = 1e-7``). An error-controlled ``pece`` step repeats its
 corrector while the next correction would still move ``y`` by more than a tenth of the
 (weighted) tolerance (at most 8 in all), so the corrector's defect does not set the steps.
 The stiff filters of :mod:`.adaptive` (pi-trap's ``J`` filter, scalar pece's secant filter) are
@@ -875,7 +879,8 @@ class CaputoStepper:
         component, by the rules of :mod:`.tolerances`); rejected steps are retried shorter and
         the next step is proposed by a :class:`.control.PIController` for an error
         ``~ h^k`` (the estimate weighted per unit step as in :mod:`.adaptive`, see the module
-        docstring: ``k = 2`` for pece and pi-trap, ``1`` for pi-rect). The first step, and
+        docstring: ``k = 2`` for pece and pi-trap, ``1`` for pi-rect; ``3`` and ``2`` when every
+        component is of order 1). The first step, and
         the first after :meth:`add_components`, is found by trial steps for the
         ``h^(2 a)`` start law (:func:`.control.select_first_step`); ``first_step`` is its
         initial guess. A step that would end within 5 % of ``t_target`` ends on it (the last
@@ -974,22 +979,26 @@ class CaputoStepper:
     def _orders(self) -> tuple[float, float]:
         """Controller order (the power of ``h`` in the weighted estimate, as :mod:`.adaptive`:
         ``2`` for pece and pi-trap, ``h^(a+2)`` times the weight ``~ h^(-a)``; ``1`` for
-        pi-rect) and the start-law exponent ``2 a`` of components that start now (lower
+        pi-rect; unweighted, only native order-1 components: ``3``, ``2``) and the start-law exponent ``2 a`` of components that start now (lower
         terminal = now)."""
         frac = self._a < 1.0
         a_min = float(np.min(self._a[frac])) if np.any(frac) else 1.0
         fresh = frac & (self._tau == self.t)
         start = 2.0 * float(np.min(self._a[fresh])) if np.any(fresh) else 1.0 + a_min
-        order = 1.0 if self.method == "pi-rect" else 2.0
+        if np.any(frac):  # a weighted estimate
+            order = 1.0 if self.method == "pi-rect" else 2.0
+        else:  # only native order-1 components (per-step control): Heun's h^3, the rectangle's h^2
+            order = {"pece": 3.0, "pi-trap": 3.0, "pi-rect": 2.0}[self.method]
         return order, start
 
     def _unit_step_weight(self, h: float, T: float, t_limit: float) -> np.ndarray | float:
         """The per-unit-step weight of :mod:`.adaptive` ("Controller"), per component from its
         own lower terminal ``tau``: ``min((T - tau) / h, 1e6)^a`` for a fractional component,
-        ``min(max(T - tau, (t_limit - tau) / 4) / h, 1e6)`` for an order-1 one (its errors add
-        up: the floor bounds their sum for any first step), so that the local errors the
-        memory carries forward sum to the tolerance; ``1`` where the estimate is the first
-        step's rectangle difference (no previous interval: the ``h^(2a)`` start law)."""
+        ``min(max(T - tau, (t_limit - tau) / 4) / h, 1e6)`` for the order-1 part of an order in
+        (1, 2) (its errors add up: the floor bounds their sum for any first step), so that the
+        local errors the memory carries forward sum to the tolerance; ``1`` for native order-1
+        components (module docstring) and where the estimate is the first step's rectangle
+        difference (no previous interval: the ``h^(2a)`` start law)."""
         slope = self._slope
         if slope is None:
             return 1.0
@@ -999,6 +1008,11 @@ class CaputoStepper:
         if np.any(one):
             elapsed = np.where(one, np.maximum(elapsed, _ONE_FLOOR * (t_limit - tau)), elapsed)
         w = np.minimum(elapsed / h, _EPUS_CAP) ** a
+        if np.any(one):  # only the order-1 part of an order in (1, 2) sums carried errors
+            carries = np.zeros(a.size, dtype=bool)
+            hi = self._vix >= 0
+            carries[self._uix[hi]] = a[self._vix[hi]] < 1.0
+            w = np.where(one & ~carries, 1.0, w)
         if self._slope_gaps:
             w = np.where(np.isnan(slope), 1.0, w)
         return w
