@@ -63,8 +63,8 @@ controller's power of ``h`` is that of the weighted estimate (2; 1 for pi-rect).
 :mod:`.adaptive`, native order-1 components (order 1 or 2 as given, a scene's positions and
 velocities) keep per-step control (weight 1; a system of only those: power 3, pi-rect 2): the
 per-unit-step weight on them costs ``tol^(-1/2)`` steps instead of ``tol^(-1/3)`` (a two-bead
-fractional column scene took 14x the steps at ``rtol = 1e-7``). An error-controlled ``pece`` step repeats its
-corrector while the next correction would still move ``y`` by more than a tenth of the
+fractional column scene took 14x the steps at ``rtol = 1e-7``). Where some component is
+fractional, an error-controlled ``pece`` step repeats its corrector while the next correction would still move ``y`` by more than a tenth of the
 (weighted) tolerance (at most 8 in all), so the corrector's defect does not set the steps.
 The stiff filters of :mod:`.adaptive` (pi-trap's ``J`` filter, scalar pece's secant filter) are
 not applied: on a damped mode the stepper holds the per-unit-step budget, so it takes more
@@ -354,6 +354,9 @@ class CaputoStepper:
         self._ctrl: PIController | None = None  # step control of advance(); None: choose afresh
         self._h_next: float | None = None
         self._h_last: float | None = None
+        # native order-1 components (per-step control) and the layout they were found for
+        self._native_one = np.zeros(0, dtype=bool)
+        self._native_key = -1
         self._mem = CaputoMemory(self.history, self.soe_tol, self.min_lag, self.max_lag)
         self._layout_changed()
         frac = self._fi if self._fi is not None else slice(None)
@@ -1009,10 +1012,13 @@ class CaputoStepper:
             elapsed = np.where(one, np.maximum(elapsed, _ONE_FLOOR * (t_limit - tau)), elapsed)
         w = np.minimum(elapsed / h, _EPUS_CAP) ** a
         if np.any(one):  # only the order-1 part of an order in (1, 2) sums carried errors
-            carries = np.zeros(a.size, dtype=bool)
-            hi = self._vix >= 0
-            carries[self._uix[hi]] = a[self._vix[hi]] < 1.0
-            w = np.where(one & ~carries, 1.0, w)
+            if self._native_key != self._layout:
+                carries = np.zeros(a.size, dtype=bool)
+                hi = self._vix >= 0
+                carries[self._uix[hi]] = a[self._vix[hi]] < 1.0
+                self._native_one = one & ~carries
+                self._native_key = self._layout
+            w = np.where(self._native_one, 1.0, w)
         if self._slope_gaps:
             w = np.where(np.isnan(slope), 1.0, w)
         return w
@@ -1029,12 +1035,14 @@ class CaputoStepper:
             return (t_limit - t, t_limit) if t + 1.05 * h >= t_limit else (h, None)
 
         scale = atol + rtol * np.abs(self._z)
+        # pece repeats its corrector where the estimate is weighted (a fractional component)
+        corrections = self.method == "pece" and self._nf > 0
 
         def trial(h):
             hh, T = land(h)
             wgt = self._unit_step_weight(hh, hh + t if T is None else T, t_limit)
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                att = self._propose(hh, T, wgt / scale if self.method == "pece" else None)
+                att = self._propose(hh, T, wgt / scale if corrections else None)
             att._weight = wgt
             return weighted_norm(att), att
 
