@@ -20,9 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from .jit import Kernel
+from .jit import Kernel, rhs_type, steps_signature
 from .levels import DIRECT_MAX, level_direct, level_direct_kernel, level_direct_rows, level_direct_rows_kernel
-from .pece import _rhs_type
 
 __all__ = [
     "flmm_advance",
@@ -143,26 +142,7 @@ def _flmm_scalar_steps(
 
 flmm_scalar_steps = Kernel(
     _flmm_scalar_steps,
-    lambda types: types.Tuple((types.int64, types.int64))(
-        _rhs_type(types),
-        types.int64,
-        types.int64,
-        types.float64[:],
-        types.float64[:],
-        types.float64[::1],
-        types.float64[::1],
-        types.float64,
-        types.float64,
-        types.float64,
-        types.int64,
-        types.float64,
-        types.int64,
-        types.int64,
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64[::1],
-    ),
+    steps_signature("f8[:] f8[:] f8[::1] f8[::1] f8 f8 f8 i8 f8 i8 i8 f8 f8 f8 f8[::1]"),
     calls={"level_direct": level_direct_kernel},
 )
 
@@ -400,7 +380,7 @@ lu_solve_kernel = Kernel(
 system_factor_kernel = Kernel(
     _system_factor,
     lambda types: types.int64(
-        _rhs_type(types),
+        rhs_type(types),
         types.float64,
         types.float64[::1],
         types.float64[::1],
@@ -416,27 +396,8 @@ system_factor_kernel = Kernel(
 
 flmm_system_steps = Kernel(
     _flmm_system_steps,
-    lambda types: types.Tuple((types.int64, types.int64))(
-        _rhs_type(types),
-        types.int64,
-        types.int64,
-        types.float64[:, :],
-        types.float64[:, :],
-        types.float64[::1],
-        types.float64[::1],
-        types.float64[::1],
-        types.float64,
-        types.float64,
-        types.int64,
-        types.float64,
-        types.int64,
-        types.int64,
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64[:, ::1],
-        types.int32[::1],
-        types.float64[::1],
+    steps_signature(
+        "f8[:,:] f8[:,:] f8[::1] f8[::1] f8[::1] f8 f8 i8 f8 i8 i8 f8 f8 f8 f8[:,::1] i4[::1] f8[::1]"
     ),
     calls={
         "level_direct_rows": level_direct_rows_kernel,

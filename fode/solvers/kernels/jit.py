@@ -13,7 +13,7 @@ import types
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["NO_NUMBA_VARIABLE", "Kernel", "compiled_rhs", "numba_enabled"]
+__all__ = ["NO_NUMBA_VARIABLE", "Kernel", "compiled_rhs", "numba_enabled", "rhs_type", "steps_signature"]
 
 #: environment variable: set to anything but ``""`` or ``"0"`` to force the pure-numpy path
 NO_NUMBA_VARIABLE = "FODE_NO_NUMBA"
@@ -31,6 +31,46 @@ def numba_enabled() -> bool:
     except ImportError:
         return False
     return True
+
+
+def rhs_type(types: Any) -> Any:
+    """The numba type of a compiled ``fun(t, y)`` (:data:`RHS_SIGNATURE`), as a kernel argument."""
+    return types.FunctionType(types.float64[::1](types.float64, types.float64[::1]))
+
+
+#: element types of :func:`steps_signature`'s codes, and the array layouts after them
+_SCALARS = {"i8": "int64", "i4": "int32", "f8": "float64", "b1": "boolean"}
+_LAYOUTS: dict[str, Callable[[Any], Any]] = {
+    "": lambda t: t,
+    "[:]": lambda t: t[:],
+    "[::1]": lambda t: t[::1],
+    "[:,:]": lambda t: t[:, :],
+    "[:,::1]": lambda t: t[:, ::1],
+}
+
+
+def steps_signature(spec: str) -> Callable[[Any], Any]:
+    """The numba signature (built from the ``types`` module on first compilation) of a time-loop
+    kernel ``(code, n) = kernel(fun, start, stop, *args)``: ``fun`` a compiled right-hand side,
+    ``start``/``stop`` int64, and ``args`` given by ``spec``, one code per argument: an element
+    type (``i8``, ``i4``, ``f8``, ``b1``) and a layout (none: a scalar; ``x2``: a pair;
+    ``[:]``, ``[::1]``, ``[:,:]``, ``[:,::1]``: arrays)."""
+    codes = spec.split()
+    for code in codes:
+        if code[:2] not in _SCALARS or (code[2:] not in _LAYOUTS and code[2:] != "x2"):
+            raise ValueError(f"steps_signature: unknown argument code {code!r}")
+
+    def build(types: Any) -> Any:
+        def arg(code: str) -> Any:
+            scalar = getattr(types, _SCALARS[code[:2]])
+            if code[2:] == "x2":
+                return types.UniTuple(scalar, 2)
+            return _LAYOUTS[code[2:]](scalar)
+
+        args = [arg(code) for code in codes]
+        return types.Tuple((types.int64, types.int64))(rhs_type(types), types.int64, types.int64, *args)
+
+    return build
 
 
 # kept on the dispatcher: its _CompiledRhs, or False where it does not compile for RHS_SIGNATURE

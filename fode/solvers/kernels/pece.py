@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .jit import Kernel
+from .jit import Kernel, steps_signature
 from .levels import DIRECT_MAX, level_direct, level_direct_kernel, level_direct_rows, level_direct_rows_kernel
 
 __all__ = [
@@ -118,32 +118,9 @@ def _pece_scalar_steps(
     return code, n
 
 
-def _rhs_type(types: Any) -> Any:
-    return types.FunctionType(types.float64[::1](types.float64, types.float64[::1]))
-
-
 pece_scalar_steps = Kernel(
     _pece_scalar_steps,
-    lambda types: types.Tuple((types.int64, types.int64))(
-        _rhs_type(types),
-        types.int64,
-        types.int64,
-        types.float64[:],
-        types.float64[:],
-        types.float64[::1],
-        types.float64[::1],
-        types.float64,
-        types.int64,
-        types.float64,
-        types.float64,
-        types.int64,
-        types.float64,
-        types.float64,
-        types.int64,
-        types.int64,
-        types.UniTuple(types.float64, 2),
-        types.float64[::1],
-    ),
+    steps_signature("f8[:] f8[:] f8[::1] f8[::1] f8 i8 f8 f8 i8 f8 f8 i8 i8 f8x2 f8[::1]"),
     calls={"level_direct": level_direct_kernel},
 )
 
@@ -329,27 +306,8 @@ secant_kernel = Kernel(
 
 pece_system_steps = Kernel(
     _pece_system_steps,
-    lambda types: types.Tuple((types.int64, types.int64))(
-        _rhs_type(types),
-        types.int64,
-        types.int64,
-        types.float64[:, :],
-        types.float64[:, :],
-        types.float64[::1],
-        types.float64[::1],
-        types.float64[::1],
-        types.int64,
-        types.float64,
-        types.float64,
-        types.int64,
-        types.float64,
-        types.float64,
-        types.float64,
-        types.int64,
-        types.int64,
-        types.UniTuple(types.float64, 2),
-        types.float64[::1],
-        types.float64[::1],
+    steps_signature(
+        "f8[:,:] f8[:,:] f8[::1] f8[::1] f8[::1] i8 f8 f8 i8 f8 f8 f8 i8 i8 f8x2 f8[::1] f8[::1]"
     ),
     calls={"level_direct_rows": level_direct_rows_kernel, "_secant_into": secant_kernel},
 )

@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from .jit import Kernel
+from .jit import Kernel, steps_signature
 from .levels import DIRECT_MAX, level_direct_rows, level_direct_rows_kernel
-from .pece import BAD_OUTPUT, BLOCK_END, DONE, NONFINITE, UNSTABLE, _rhs_type, _secant_into, secant_kernel
+from .pece import BAD_OUTPUT, BLOCK_END, DONE, NONFINITE, UNSTABLE, _secant_into, secant_kernel
 
 __all__ = ["pirect_steps", "pirect_advance"]
 
@@ -91,25 +91,7 @@ def _pirect_steps(fun, n, stop, Y, F, H, K, t0, h, N, t_end, b0, block, direct_m
 
 pirect_steps = Kernel(
     _pirect_steps,
-    lambda types: types.Tuple((types.int64, types.int64))(
-        _rhs_type(types),
-        types.int64,
-        types.int64,
-        types.float64[:, :],
-        types.float64[:, :],
-        types.float64[::1],
-        types.float64[::1],
-        types.float64,
-        types.float64,
-        types.int64,
-        types.float64,
-        types.float64,
-        types.int64,
-        types.int64,
-        types.UniTuple(types.float64, 2),
-        types.float64[::1],
-        types.float64[::1],
-    ),
+    steps_signature("f8[:,:] f8[:,:] f8[::1] f8[::1] f8 f8 i8 f8 f8 i8 i8 f8x2 f8[::1] f8[::1]"),
     calls={"level_direct_rows": level_direct_rows_kernel, "_secant_into": secant_kernel},
 )
 

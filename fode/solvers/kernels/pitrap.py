@@ -29,9 +29,8 @@ from .flmm import (
     lu_solve_kernel,
     system_factor_kernel,
 )
-from .jit import Kernel
+from .jit import Kernel, rhs_type, steps_signature
 from .levels import DIRECT_MAX, level_direct, level_direct_kernel, level_direct_rows, level_direct_rows_kernel
-from .pece import _rhs_type
 
 __all__ = ["pitrap_advance", "pitrap_scalar_steps", "pitrap_scalar_advance", "pitrap_system_steps"]
 
@@ -53,7 +52,7 @@ def _factor(fun, t, y, f, c0, scale, sqrt_eps, x):
 factor_kernel = Kernel(
     _factor,
     lambda types: types.Tuple((types.float64, types.boolean))(
-        _rhs_type(types),
+        rhs_type(types),
         types.float64,
         types.float64,
         types.float64,
@@ -133,26 +132,7 @@ def _pitrap_scalar_steps(fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, d
 
 pitrap_scalar_steps = Kernel(
     _pitrap_scalar_steps,
-    lambda types: types.Tuple((types.int64, types.int64))(
-        _rhs_type(types),
-        types.int64,
-        types.int64,
-        types.float64[:],
-        types.float64[:],
-        types.float64[::1],
-        types.float64[::1],
-        types.float64,
-        types.float64,
-        types.float64,
-        types.int64,
-        types.float64,
-        types.int64,
-        types.int64,
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64[::1],
-    ),
+    steps_signature("f8[:] f8[:] f8[::1] f8[::1] f8 f8 f8 i8 f8 i8 i8 f8 f8 f8 f8[::1]"),
     calls={"level_direct": level_direct_kernel, "_factor": factor_kernel},
 )
 
@@ -279,26 +259,7 @@ def _pitrap_system_steps(
 
 pitrap_system_steps = Kernel(
     _pitrap_system_steps,
-    lambda types: types.Tuple((types.int64, types.int64))(
-        _rhs_type(types),
-        types.int64,
-        types.int64,
-        types.float64[:, :],
-        types.float64[:, :],
-        types.float64[::1],
-        types.float64[::1],
-        types.float64[::1],
-        types.float64,
-        types.float64,
-        types.int64,
-        types.float64,
-        types.int64,
-        types.int64,
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64[::1],
-    ),
+    steps_signature("f8[:,:] f8[:,:] f8[::1] f8[::1] f8[::1] f8 f8 i8 f8 i8 i8 f8 f8 f8 f8[::1]"),
     calls={
         "level_direct_rows": level_direct_rows_kernel,
         "_lu_solve": lu_solve_kernel,
