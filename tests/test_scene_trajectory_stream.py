@@ -150,3 +150,62 @@ def test_fode_run_stream_needs_out(capsys):
 
     assert main(["run", "fig5_switching", "--stream", "--no-progress"]) == 2
     assert "--stream needs --out" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- a streamed result
+TRAJECTORY_KEYS = ("t", "x", "v", "energies", "final_positions", "final_velocities")
+
+
+@pytest.mark.parametrize("events", ["global", "local"])
+def test_a_streamed_result_as_dict_with_trajectories_reads_the_stream_back(tmp_path, small_chunks, events):
+    full = simulate(_scene(), T_END, record_every=7, events=events)
+    res = simulate(_scene(), T_END, record_every=7, events=events, trajectory_dir=tmp_path / "traj")
+    assert res.trajectory_dir == str(tmp_path / "traj") and res.streamed and not full.streamed
+    assert full.trajectory_dir is None and full.with_trajectory() is full
+    got, want = res.as_dict(trajectories=True), full.as_dict(trajectories=True)
+    assert got["trajectory_dir"] == str(tmp_path / "traj") and "trajectory_dir" not in want
+    assert len(got["x"]) == len(got["t"]) == len(full.t) > 40  # every kept row, several chunks
+    assert all(got[k] == want[k] for k in TRAJECTORY_KEYS)
+    # without trajectories: the final state, no read-back needed
+    assert res.as_dict()["final_positions"] == want["final_positions"] and "x" not in res.as_dict()
+    back = res.with_trajectory()
+    assert back.x.shape == full.x.shape and not back.streamed and back.with_trajectory() is back
+    assert res.x.shape == (1, N_BEADS, 1)  # (the result itself is left as it was)
+
+
+def test_a_streamed_failed_run_reads_back_what_it_kept(tmp_path, small_chunks):
+    kw = {"record_every": 1, "max_steps": 300, "max_work": None}
+    full = simulate(_scene(), T_END, **kw)
+    res = simulate(_scene(), T_END, **kw, trajectory_dir=tmp_path / "traj")
+    assert res.status == full.status == -1 and res.streamed
+    got = res.as_dict(trajectories=True)
+    assert len(got["t"]) == 301 and got["x"] == full.x.tolist() and got["v"] == full.v.tolist()
+
+
+def test_a_streamed_result_refuses_a_folder_that_no_longer_holds_its_states(tmp_path, small_chunks):
+    import shutil
+
+    res = simulate(_scene(), T_END, record_every=7, trajectory_dir=tmp_path / "traj")
+    simulate(_scene(), T_END / 3, record_every=7, trajectory_dir=tmp_path / "traj")  # same folder
+    with pytest.raises(ValueError, match=r"trajectory_dir .*traj no longer holds this run's states"):
+        res.as_dict(trajectories=True)
+    shutil.rmtree(tmp_path / "traj")
+    with pytest.raises(ValueError, match=r"cannot be read back from trajectory_dir .*no streamed trajectory"):
+        res.with_trajectory()
+
+
+def test_plot_scene_of_a_streamed_result_equals_the_in_memory_plot(tmp_path, small_chunks):
+    pytest.importorskip("matplotlib")
+    from fode.scenes.plot import plot_scene
+
+    full = simulate(_scene(), T_END, record_every=7)
+    res = simulate(_scene(), T_END, record_every=7, trajectory_dir=tmp_path / "traj")
+    plot_scene(full, tmp_path / "full.png")
+    plot_scene(res, tmp_path / "streamed.png")
+    # the same picture, byte for byte (a plot of the last state only would differ)
+    assert (tmp_path / "streamed.png").read_bytes() == (tmp_path / "full.png").read_bytes()
+    later = simulate(_scene(), T_END / 3, record_every=7, trajectory_dir=tmp_path / "traj")
+    assert later.status == 0
+    with pytest.raises(ValueError, match="no longer holds this run's states"):
+        plot_scene(res, tmp_path / "stale.png")
+    assert not (tmp_path / "stale.png").exists()

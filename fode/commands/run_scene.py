@@ -466,20 +466,9 @@ def _write_jobs(res, data: dict, out: Path | None, stem: str, plot: Path | None)
                     )
                 )
     if plot is not None and res is not None:
-        jobs.append((plot, lambda: plot_scene(_with_trajectory(res), str(plot))))
+        # (plot_scene reads a --stream run's states back from its folder)
+        jobs.append((plot, lambda: plot_scene(res, str(plot))))
     return jobs
-
-
-def _with_trajectory(res):
-    """``res`` with its trajectories: read back from the stream folder of a ``--stream`` run."""
-    import dataclasses
-
-    from fode.scenes.recording import read_trajectory
-
-    if "trajectory_dir" not in res.extra:
-        return res
-    tr = read_trajectory(res.extra["trajectory_dir"], allow_partial=True)
-    return dataclasses.replace(res, t=tr.t, x=tr.x, v=tr.v, energies=tr.energies)
 
 
 def _finish_quietly(outputs, complete: bool, status: str, reason: str | None) -> Path | None:

@@ -23,7 +23,9 @@ def format_time(t: float, scale: float | None = None) -> str:
 def plot_scene(res, path: str | Path) -> Path:
     """Trajectories (2-D/3-D: the x-y plane; 1-D: x(t)), initial and final particles, the
     plates, the law in the title and the legend outside the data. The file is written
-    atomically (:func:`fode.outputs.save_figure`); returns its path."""
+    atomically (:func:`fode.outputs.save_figure`); returns its path. A streamed run's
+    states (``simulate(..., trajectory_dir=...)``) are read back from its folder first
+    (:meth:`~fode.scenes.SceneResult.with_trajectory`, a ValueError if they cannot be)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -33,6 +35,7 @@ def plot_scene(res, path: str | Path) -> Path:
     from fode.outputs import save_figure
     from fode.scenes.summary import body_label
 
+    res = res.with_trajectory()
     scene = res.scene
     n = scene.n_particles
     legend = n <= 12

@@ -125,7 +125,14 @@ class SceneResult:
     fractional-memory parts. Then the contact intervals and the located events. ``status``: 0 reached t_end, 1 stopped because all particles separate for
     good (``stop_when_separated``), 2 interrupted by the user (Ctrl-C; what was computed up to
     the last completed step is kept), 3 stopped by ``stop_when``, -1 failed (``message`` says
-    why)."""
+    why).
+
+    **Streamed runs** (``simulate(..., trajectory_dir=PATH)``): ``trajectory_dir`` names the
+    folder the kept states went to, and ``x``, ``v`` hold the last kept state only (shape
+    (1, n, dim)) while ``t`` and ``energies`` hold every kept row. :meth:`with_trajectory`
+    reads the states back from that folder; :meth:`as_dict` with ``trajectories=True`` and
+    :func:`fode.scenes.plot.plot_scene` do so themselves, and raise a ValueError naming the
+    folder when it no longer holds this run's rows (never a mix of row counts)."""
 
     scene: Scene
     t: np.ndarray
@@ -147,6 +154,9 @@ class SceneResult:
     warnings: list[str] = field(default_factory=list)
     #: rejected trial steps of an error-controlled run (``rtol``); 0 with a fixed step
     nrejected: int = 0
+    #: the folder of a streamed run's states (``simulate(..., trajectory_dir=...)``); None when
+    #: ``x``, ``v`` hold every kept row in memory
+    trajectory_dir: str | None = None
 
     @property
     def n_steps(self) -> int:
@@ -202,7 +212,53 @@ class SceneResult:
 
         return contact_rows(self)
 
+    @property
+    def streamed(self) -> bool:
+        """True when ``x``, ``v`` hold fewer rows than ``t`` because the states were streamed
+        to :attr:`trajectory_dir` (:meth:`with_trajectory` reads them back)."""
+        return self.trajectory_dir is not None and self.x.shape[0] != self.t.size
+
+    def with_trajectory(self) -> SceneResult:
+        """This result with every kept state in ``x``, ``v``: itself when it holds them
+        already, else a copy whose states are read back from :attr:`trajectory_dir` with
+        :func:`fode.scenes.recording.read_trajectory` (the whole trajectory in memory; for
+        one larger than memory, :func:`fode.scenes.recording.iter_trajectory` reads it chunk
+        by chunk). A failed or interrupted run's stream is read as far as it was written.
+
+        A ValueError names the folder when it holds no stream, or not this run's rows (its
+        times differ from ``t``: a later run wrote to the same folder, or files are gone)."""
+        if not self.streamed:
+            return self
+        import dataclasses
+
+        from fode.scenes.recording import read_trajectory
+
+        folder = str(self.trajectory_dir)
+        try:
+            tr = read_trajectory(folder, allow_partial=True)
+        except ValueError as exc:
+            raise ValueError(
+                f"the states of this streamed run cannot be read back from trajectory_dir {folder}: {exc}"
+            ) from None
+        if tr.t.shape != self.t.shape or not np.array_equal(tr.t, self.t):
+            raise ValueError(
+                f"trajectory_dir {folder} no longer holds this run's states: it has {tr.t.size} "
+                f"kept rows (t up to {tr.t[-1] if tr.t.size else None!r}), the result {self.t.size} "
+                f"(t up to {self.t[-1] if self.t.size else None!r}); was a later run streamed to the "
+                "same folder?"
+            )
+        return dataclasses.replace(self, x=tr.x, v=tr.v)
+
     def as_dict(self, trajectories: bool = False) -> dict:
+        """The summary, contacts, events and final state; with ``trajectories=True`` also
+        ``t``, ``x``, ``v`` and the energies of every kept row. For a streamed run (see the
+        class doc) the states are read back from :attr:`trajectory_dir` first
+        (:meth:`with_trajectory`, a ValueError if they cannot be); the dict then names the
+        folder in ``trajectory_dir``."""
+        if trajectories:
+            full = self.with_trajectory()
+            if full is not self:
+                return {**full.as_dict(trajectories=True), "trajectory_dir": self.trajectory_dir}
         out = {
             "summary": self.summary(),
             "contacts": self.contact_rows(),

@@ -990,7 +990,10 @@ def simulate(
     ``trajectory_dir``: stream the kept states to this folder in chunks (see
     :mod:`fode.scenes.recording`; :func:`fode.scenes.recording.read_trajectory` reads them
     back); the result then keeps ``t`` and the energies of every kept state but ``x``, ``v``
-    of the last one only (shape (1, n, dim)), and ``extra["trajectory_dir"]`` names the folder.
+    of the last one only (shape (1, n, dim)), and ``trajectory_dir`` (also
+    ``extra["trajectory_dir"]``) names the folder; ``as_dict(trajectories=True)``,
+    :meth:`SceneResult.with_trajectory` and :func:`fode.scenes.plot.plot_scene` read the
+    states back from it.
     ``stop_when_separated``: stop (status 1) once no contact is active, gravity is zero and
     every pair of particles (and every particle and plate) moves apart, so that no contact
     can ever happen again (free motion on straight lines). ``history``/``soe_tol`` go to the
@@ -1080,7 +1083,7 @@ def simulate(
         res = engine.result(status, message, time.perf_counter() - start_clock)
     if writer is not None:
         writer.finish(res.status, res.message)
-        res.extra["trajectory_dir"] = str(writer.folder)
+        res.trajectory_dir = res.extra["trajectory_dir"] = str(writer.folder)
     if interrupt.requested and status != STATUS_INTERRUPTED:
         res.message += f"; {interrupt.names()} arrived as the run ended (the result is complete)"
     return res
