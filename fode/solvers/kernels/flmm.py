@@ -21,7 +21,17 @@ from typing import Any
 import numpy as np
 
 from .jit import Kernel, rhs_type, steps_signature
-from .levels import DIRECT_MAX, level_direct, level_direct_kernel, level_direct_rows, level_direct_rows_kernel
+from .levels import (
+    DIRECT_MAX,
+    level_direct,
+    level_direct_kernel,
+    level_direct_rows,
+    level_direct_rows_kernel,
+    store_fold,
+    store_fold_kernel,
+    store_fold_rows,
+    store_fold_rows_kernel,
+)
 
 __all__ = [
     "flmm_advance",
@@ -34,6 +44,35 @@ __all__ = [
 DONE, BLOCK_END, HAND_BACK = 0, 1, 2
 
 _SQRT_EPS = math.sqrt(np.finfo(float).eps)
+
+
+def _scalar_factor(fun, t, y, f, c0, scale, sqrt_eps, x):
+    """``(1 - c0 J, bad)``: ``J`` by the forward difference of ``numerical_jacobian`` at
+    ``(t, y)``; ``bad`` when ``fun`` returns a wrong shape."""
+    floor = 1e-6 * max(abs(y), scale)
+    if floor == 0.0:
+        floor = 1.0
+    delta = sqrt_eps * max(abs(y), floor)
+    x[0] = y + delta
+    v = fun(t, x)
+    if v.shape[0] != 1:
+        return 1.0, True
+    return 1.0 - c0 * ((v[0] - f) / delta), False
+
+
+scalar_factor_kernel = Kernel(
+    _scalar_factor,
+    lambda types: types.Tuple((types.float64, types.boolean))(
+        rhs_type(types),
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64[::1],
+    ),
+)
 
 
 def _flmm_scalar_steps(
@@ -62,16 +101,9 @@ def _flmm_scalar_steps(
         nfev += 1
         bad = False
         if lu != lu:  # no factor yet: the forward-difference Jacobian at the first value
-            floor = 1e-6 * max(abs(y), scale)
-            if floor == 0.0:
-                floor = 1.0
-            delta = sqrt_eps * max(abs(y), floor)
-            x[0] = y + delta
-            v = fun(t, x)
-            if v.shape[0] != 1:
-                bad = True
-            else:
-                lu = 1.0 - c0 * ((v[0] - f) / delta)
+            factor, bad = _scalar_factor(fun, t, y, f, c0, scale, sqrt_eps, x)
+            if not bad:
+                lu = factor
                 nfev += 1
                 njev += 1
         eta = max(eta_prev, 1e-16) ** 0.8
@@ -98,16 +130,9 @@ def _flmm_scalar_steps(
                     if theta >= 0.5:  # not contracting: refresh the factor once
                         if refreshed:
                             break
-                        floor = 1e-6 * max(abs(y), scale)
-                        if floor == 0.0:
-                            floor = 1.0
-                        delta = sqrt_eps * max(abs(y), floor)
-                        x[0] = y + delta
-                        v = fun(t, x)
-                        if v.shape[0] != 1:
-                            bad = True
+                        lu, bad = _scalar_factor(fun, t, y, f, c0, scale, sqrt_eps, x)
+                        if bad:
                             break
-                        lu = 1.0 - c0 * ((v[0] - f) / delta)
                         nfev += 1
                         njev += 1
                         refreshed = True
@@ -124,11 +149,7 @@ def _flmm_scalar_steps(
             code = HAND_BACK
             break
         eta_prev = eta
-        Y[n] = y
-        F[n] = f
-        end = min(n - n % block + block, N + 1)
-        for q in range(n + 1, end):
-            H[q] += K[q - n] * f
+        store_fold(n, y, f, Y, F, H, K, block, N)
         n += 1
         if n % block == 0 and n < stop and not level_direct(n, H, K, F, 1, block, N, direct_max):
             code = BLOCK_END  # an FFT level: Python adds it
@@ -143,7 +164,11 @@ def _flmm_scalar_steps(
 flmm_scalar_steps = Kernel(
     _flmm_scalar_steps,
     steps_signature("f8[:] f8[:] f8[::1] f8[::1] f8 f8 f8 i8 f8 i8 i8 f8 f8 f8 f8[::1]"),
-    calls={"level_direct": level_direct_kernel},
+    calls={
+        "level_direct": level_direct_kernel,
+        "store_fold": store_fold_kernel,
+        "_scalar_factor": scalar_factor_kernel,
+    },
 )
 
 
@@ -263,6 +288,18 @@ def _system_factor(fun, t, y, f, c0, scale, sqrt_eps, x, A, piv):
     return 0 if _lu_factor(A, piv) else 2
 
 
+def _all_finite(y, f):
+    """Whether every entry of ``y`` and ``f`` is finite (``x - x == 0``)."""
+    finite = True
+    for i in range(y.size):
+        if y[i] - y[i] != 0.0 or f[i] - f[i] != 0.0:
+            finite = False
+    return finite
+
+
+all_finite_kernel = Kernel(_all_finite, lambda types: types.boolean(types.float64[::1], types.float64[::1]))
+
+
 def _flmm_system_steps(
     fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, direct_max, tol, scale, sqrt_eps, A, piv, state
 ):  # fmt: skip
@@ -344,24 +381,14 @@ def _flmm_system_steps(
                     ok = True
                     break
                 last = size
-        finite = True
-        for i in range(nc):
-            if y[i] - y[i] != 0.0 or f[i] - f[i] != 0.0:
-                finite = False
-        if bad or not ok or not finite:
+        if bad or not ok or not _all_finite(y, f):
             has, eta_prev, nfev, njev = has_start, eta_start, nfev_start, njev_start
             A[:, :] = A0
             piv[:] = piv0
             code = HAND_BACK
             break
         eta_prev = eta
-        for i in range(nc):
-            Y[n, i] = y[i]
-            F[n, i] = f[i]
-        end = min(n - n % block + block, N + 1)
-        for q in range(n + 1, end):
-            for i in range(nc):
-                H[nc * q + i] += K[nc * (q - n) + i] * f[i]
+        store_fold_rows(n, y, f, Y, F, H, K, block, N)
         n += 1
         if n % block == 0 and n < stop and not level_direct_rows(n, H, K, F, nc, block, N, direct_max):
             code = BLOCK_END  # an FFT level: Python adds it
@@ -401,6 +428,8 @@ flmm_system_steps = Kernel(
     ),
     calls={
         "level_direct_rows": level_direct_rows_kernel,
+        "store_fold_rows": store_fold_rows_kernel,
+        "_all_finite": all_finite_kernel,
         "_lu_solve": lu_solve_kernel,
         "_system_factor": system_factor_kernel,
     },

@@ -5,7 +5,9 @@ block ``f[q-s:q]`` of the level that ``q`` completes (``s`` the largest ``block 
 dividing ``q``) is added to ``H[q:q+m]``, ``m = min(s, N + 1 - q)``. The Python history adds
 it by FFT; a compiled loop adds a level of at most ``DIRECT_MAX`` products per kernel itself
 (about as fast as an FFT there, and no return to Python) and leaves the larger ones to
-``close_block``. Same sums, another order (equal to rounding).
+``close_block``. Same sums, another order (equal to rounding). :func:`store_fold` (and
+:func:`store_fold_rows` for systems) keeps a step's ``y``, ``f`` and folds ``f`` into the later
+rows of its block (the direct part of the convolution).
 """
 
 from __future__ import annotations
@@ -18,6 +20,10 @@ __all__ = [
     "level_direct_kernel",
     "level_direct_rows",
     "level_direct_rows_kernel",
+    "store_fold",
+    "store_fold_kernel",
+    "store_fold_rows",
+    "store_fold_rows_kernel",
 ]
 
 #: largest level (``s * m`` products per kernel) that a compiled loop sums directly (s <= 128
@@ -89,6 +95,61 @@ level_direct_rows_kernel = Kernel(
         types.float64[:, :],
         types.int64,
         types.int64,
+        types.int64,
+        types.int64,
+    ),
+)
+
+
+def store_fold(n, y, f, Y, F, H, K, block, N):
+    """Keep step ``n`` (``Y[n] = y``, ``F[n] = f``) and fold ``f`` into the later rows of its
+    block of the one-component history ``H`` (``H[q] += K[q - n] f`` up to the block end)."""
+    Y[n] = y
+    F[n] = f
+    end = min(n - n % block + block, N + 1)
+    for q in range(n + 1, end):
+        H[q] += K[q - n] * f
+
+
+store_fold_kernel = Kernel(
+    store_fold,
+    lambda types: types.void(
+        types.int64,
+        types.float64,
+        types.float64,
+        types.float64[:],
+        types.float64[:],
+        types.float64[::1],
+        types.float64[::1],
+        types.int64,
+        types.int64,
+    ),
+)
+
+
+def store_fold_rows(n, y, f, Y, F, H, K, block, N):
+    """:func:`store_fold` for ``nc`` components: rows ``Y[n]``, ``F[n]`` and the history row
+    ``q`` at ``nc q`` of the flattened ``H`` (``K`` likewise)."""
+    nc = y.size
+    for i in range(nc):
+        Y[n, i] = y[i]
+        F[n, i] = f[i]
+    end = min(n - n % block + block, N + 1)
+    for q in range(n + 1, end):
+        for i in range(nc):
+            H[nc * q + i] += K[nc * (q - n) + i] * f[i]
+
+
+store_fold_rows_kernel = Kernel(
+    store_fold_rows,
+    lambda types: types.void(
+        types.int64,
+        types.float64[::1],
+        types.float64[::1],
+        types.float64[:, :],
+        types.float64[:, :],
+        types.float64[::1],
+        types.float64[::1],
         types.int64,
         types.int64,
     ),

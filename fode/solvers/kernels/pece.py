@@ -35,6 +35,60 @@ __all__ = [
 DONE, BLOCK_END, NONFINITE, UNSTABLE, BAD_OUTPUT = 0, 1, 2, 3, 4
 
 
+def _growth_count(flagged, b0_mu, A, factor):
+    """The counter of the growth test of ``UniformScheme.advance``: ``flagged + 1`` when the
+    step grows while ``b_0 mu < 1`` and ``A > factor``, else 0."""
+    if b0_mu < 1.0 and A > factor:
+        return flagged + 1
+    return 0
+
+
+growth_count_kernel = Kernel(
+    _growth_count, lambda types: types.int64(types.int64, types.float64, types.float64, types.float64)
+)
+
+
+def _squared_norm(y):
+    """``(|y|^2, every entry finite)``."""
+    s = 0.0
+    finite = True
+    for i in range(y.size):
+        s += y[i] * y[i]
+        if y[i] - y[i] != 0.0:
+            finite = False
+    return s, finite
+
+
+squared_norm_kernel = Kernel(
+    _squared_norm, lambda types: types.Tuple((types.float64, types.boolean))(types.float64[::1])
+)
+
+
+def finish(
+    scheme: Any,
+    code: int,
+    n: int,
+    stop: int,
+    t: float,
+    done_message: str,
+    nonfinite_message: Callable[[float, int], str],
+    Y: np.ndarray,
+    y: np.ndarray,
+    A: float,
+) -> tuple[int, int, str]:
+    """``(last, status, message)`` of ``UniformScheme.advance`` from a step kernel's ``code``
+    at step ``n`` (time ``t``); ``Y`` the solution so far, ``y`` the value of an unstable or failed step, ``A`` the last
+    growth estimate."""
+    if code == DONE:
+        return stop - 1, 0, done_message
+    if code == NONFINITE:
+        return n - 1, -1, nonfinite_message(t, n)
+    if code == UNSTABLE:
+        return scheme._unstable_stop(n, t, y, Y, A)
+    scheme.prob.fun(t, y)  # BAD_OUTPUT: the checked fun raises the ValueError
+    raise RuntimeError(f"fun returned an array of the wrong shape at t = {t:.10g}")  # pragma: no cover
+
+
 def _pece_scalar_steps(
     fun, n, stop, Y, F, H, K, c0, mu, t0, h, N, t_end, b0, block, direct_max, growth, state
 ):  # fmt: skip
@@ -90,10 +144,7 @@ def _pece_scalar_steps(
         if ay > 2.0 * ay_prev:
             J = (fv - fp) / (y - hr) if y != hr else 0.0
             A = b0 * abs(J) * (c0 * abs(J)) ** mu
-            if b0 * J < 1.0 and A > growth[0]:
-                flagged += 1
-            else:
-                flagged = 0
+            flagged = _growth_count(flagged, b0 * J, A, growth[0])
             if flagged == growth[1]:
                 code = UNSTABLE
                 break
@@ -121,7 +172,7 @@ def _pece_scalar_steps(
 pece_scalar_steps = Kernel(
     _pece_scalar_steps,
     steps_signature("f8[:] f8[:] f8[::1] f8[::1] f8 i8 f8 f8 i8 f8 f8 i8 i8 f8x2 f8[::1]"),
-    calls={"level_direct": level_direct_kernel},
+    calls={"level_direct": level_direct_kernel, "_growth_count": growth_count_kernel},
 )
 
 
@@ -167,14 +218,9 @@ def pece_scalar_advance(
         scheme.first_secant = (0.0, float(state[3]))
     scheme._gs = n  # the history is complete: nothing pending to fold (PECE.sync)
     t = t0 + h * n if n != N else t_end
-    if code == DONE:
-        return stop - 1, 0, done_message
-    if code == NONFINITE:
-        return n - 1, -1, nonfinite_message(t, n)
-    if code == UNSTABLE:
-        return scheme._unstable_stop(n, t, np.array([state[5]]), Y, float(state[4]))
-    scheme.prob.fun(t, np.array([state[5]]))  # BAD_OUTPUT: the checked fun raises the ValueError
-    raise RuntimeError(f"fun returned an array of the wrong shape at t = {t:.10g}")  # pragma: no cover
+    return finish(
+        scheme, code, n, stop, t, done_message, nonfinite_message, Y, np.array([state[5]]), float(state[4])
+    )
 
 
 def _secant_into(dy, df, out, at):
@@ -255,12 +301,7 @@ def _pece_system_steps(
         nfev += mu + 1
         if n == 1:
             _secant_into(y - yp, f - fp, state, 3)
-        s = 0.0
-        finite = True
-        for i in range(nc):
-            s += y[i] * y[i]
-            if y[i] - y[i] != 0.0:
-                finite = False
+        s, finite = _squared_norm(y)
         if not (s - s == 0.0) and not finite:
             code = NONFINITE
             break
@@ -268,10 +309,7 @@ def _pece_system_steps(
             _secant_into(y - yp, f - fp, sec, 0)
             L = sec[1]
             A = b0 * L * (c0max * L) ** mu
-            if b0 * sec[0] < 1.0 and A > growth[0]:
-                flagged += 1
-            else:
-                flagged = 0
+            flagged = _growth_count(flagged, b0 * sec[0], A, growth[0])
             if flagged == growth[1]:
                 code = UNSTABLE
                 ybuf[:] = y
@@ -309,7 +347,12 @@ pece_system_steps = Kernel(
     steps_signature(
         "f8[:,:] f8[:,:] f8[::1] f8[::1] f8[::1] i8 f8 f8 i8 f8 f8 f8 i8 i8 f8x2 f8[::1] f8[::1]"
     ),
-    calls={"level_direct_rows": level_direct_rows_kernel, "_secant_into": secant_kernel},
+    calls={
+        "level_direct_rows": level_direct_rows_kernel,
+        "_secant_into": secant_kernel,
+        "_growth_count": growth_count_kernel,
+        "_squared_norm": squared_norm_kernel,
+    },
 )
 
 
@@ -352,14 +395,7 @@ def pece_system_advance(
     if not math.isnan(state[3]):
         scheme.first_secant = (float(state[3]), float(state[4]))
     t = t0 + h * n if n != N else t_end
-    if code == DONE:
-        return stop - 1, 0, done_message
-    if code == NONFINITE:
-        return n - 1, -1, nonfinite_message(t, n)
-    if code == UNSTABLE:
-        return scheme._unstable_stop(n, t, ybuf.copy(), Y, float(state[5]))
-    scheme.prob.fun(t, ybuf.copy())  # BAD_OUTPUT: the checked fun raises the ValueError
-    raise RuntimeError(f"fun returned an array of the wrong shape at t = {t:.10g}")  # pragma: no cover
+    return finish(scheme, code, n, stop, t, done_message, nonfinite_message, Y, ybuf.copy(), float(state[5]))
 
 
 def pece_advance(

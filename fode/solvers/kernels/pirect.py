@@ -17,8 +17,27 @@ from typing import Any
 import numpy as np
 
 from .jit import Kernel, steps_signature
-from .levels import DIRECT_MAX, level_direct_rows, level_direct_rows_kernel
-from .pece import BAD_OUTPUT, BLOCK_END, DONE, NONFINITE, UNSTABLE, _secant_into, secant_kernel
+from .levels import (
+    DIRECT_MAX,
+    level_direct_rows,
+    level_direct_rows_kernel,
+    store_fold_rows,
+    store_fold_rows_kernel,
+)
+from .pece import (
+    BAD_OUTPUT,
+    BLOCK_END,
+    DONE,
+    NONFINITE,
+    UNSTABLE,
+    _growth_count,
+    _secant_into,
+    _squared_norm,
+    finish,
+    growth_count_kernel,
+    secant_kernel,
+    squared_norm_kernel,
+)
 
 __all__ = ["pirect_steps", "pirect_advance"]
 
@@ -48,22 +67,14 @@ def _pirect_steps(fun, n, stop, Y, F, H, K, t0, h, N, t_end, b0, block, direct_m
             break
         f[:] = v
         nfev += 1
-        s = 0.0
-        finite = True
-        for i in range(nc):
-            s += y[i] * y[i]
-            if y[i] - y[i] != 0.0:
-                finite = False
+        s, finite = _squared_norm(y)
         if not (s - s == 0.0) and not finite:
             code = NONFINITE
             break
         if s > 4.0 * s_prev:
             _secant_into(y - Y[n - 1], f - F[n - 1], sec, 0)
             A = b0 * sec[1]
-            if b0 * sec[0] < 1.0 and A > growth[0]:
-                flagged += 1
-            else:
-                flagged = 0
+            flagged = _growth_count(flagged, b0 * sec[0], A, growth[0])
             if flagged == growth[1]:
                 code = UNSTABLE
                 ybuf[:] = y
@@ -71,13 +82,7 @@ def _pirect_steps(fun, n, stop, Y, F, H, K, t0, h, N, t_end, b0, block, direct_m
         else:
             flagged = 0
         s_prev = s
-        for i in range(nc):
-            Y[n, i] = y[i]
-            F[n, i] = f[i]
-        end = min(n - n % block + block, N + 1)
-        for q in range(n + 1, end):
-            for i in range(nc):
-                H[nc * q + i] += K[nc * (q - n) + i] * f[i]
+        store_fold_rows(n, y, f, Y, F, H, K, block, N)
         n += 1
         if n % block == 0 and n < stop and not level_direct_rows(n, H, K, F, nc, block, N, direct_max):
             code = BLOCK_END  # an FFT level: Python adds it
@@ -92,7 +97,13 @@ def _pirect_steps(fun, n, stop, Y, F, H, K, t0, h, N, t_end, b0, block, direct_m
 pirect_steps = Kernel(
     _pirect_steps,
     steps_signature("f8[:,:] f8[:,:] f8[::1] f8[::1] f8 f8 i8 f8 f8 i8 i8 f8x2 f8[::1] f8[::1]"),
-    calls={"level_direct_rows": level_direct_rows_kernel, "_secant_into": secant_kernel},
+    calls={
+        "level_direct_rows": level_direct_rows_kernel,
+        "store_fold_rows": store_fold_rows_kernel,
+        "_secant_into": secant_kernel,
+        "_growth_count": growth_count_kernel,
+        "_squared_norm": squared_norm_kernel,
+    },
 )
 
 
@@ -131,11 +142,4 @@ def pirect_advance(
         conv.close_block(n)
     scheme.stats.nfev += int(state[2])
     t = t0 + h * n if n != N else t_end
-    if code == DONE:
-        return stop - 1, 0, done_message
-    if code == NONFINITE:
-        return n - 1, -1, nonfinite_message(t, n)
-    if code == UNSTABLE:
-        return scheme._unstable_stop(n, t, ybuf.copy(), Y, float(state[3]))
-    scheme.prob.fun(t, ybuf.copy())  # BAD_OUTPUT: the checked fun raises the ValueError
-    raise RuntimeError(f"fun returned an array of the wrong shape at t = {t:.10g}")  # pragma: no cover
+    return finish(scheme, code, n, stop, t, done_message, nonfinite_message, Y, ybuf.copy(), float(state[3]))

@@ -24,44 +24,29 @@ from .flmm import (
     BLOCK_END,
     DONE,
     HAND_BACK,
+    _all_finite,
     _lu_solve,
+    _scalar_factor,
     _system_factor,
+    all_finite_kernel,
     lu_solve_kernel,
+    scalar_factor_kernel,
     system_factor_kernel,
 )
-from .jit import Kernel, rhs_type, steps_signature
-from .levels import DIRECT_MAX, level_direct, level_direct_kernel, level_direct_rows, level_direct_rows_kernel
+from .jit import Kernel, steps_signature
+from .levels import (
+    DIRECT_MAX,
+    level_direct,
+    level_direct_kernel,
+    level_direct_rows,
+    level_direct_rows_kernel,
+    store_fold,
+    store_fold_kernel,
+    store_fold_rows,
+    store_fold_rows_kernel,
+)
 
 __all__ = ["pitrap_advance", "pitrap_scalar_steps", "pitrap_scalar_advance", "pitrap_system_steps"]
-
-
-def _factor(fun, t, y, f, c0, scale, sqrt_eps, x):
-    """``(1 - c0 J, bad)``: ``J`` by the forward difference of ``numerical_jacobian`` at
-    ``(t, y)``; ``bad`` when ``fun`` returns a wrong shape."""
-    floor = 1e-6 * max(abs(y), scale)
-    if floor == 0.0:
-        floor = 1.0
-    delta = sqrt_eps * max(abs(y), floor)
-    x[0] = y + delta
-    v = fun(t, x)
-    if v.shape[0] != 1:
-        return 1.0, True
-    return 1.0 - c0 * ((v[0] - f) / delta), False
-
-
-factor_kernel = Kernel(
-    _factor,
-    lambda types: types.Tuple((types.float64, types.boolean))(
-        rhs_type(types),
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64[::1],
-    ),
-)
 
 
 def _pitrap_scalar_steps(fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, direct_max, tol, scale, sqrt_eps, state):  # fmt: skip
@@ -84,7 +69,7 @@ def _pitrap_scalar_steps(fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, d
         f = v[0]
         nfev += 1
         ok = False
-        lu, bad = _factor(fun, t, y, f, c0, scale, sqrt_eps, x)  # at the guess
+        lu, bad = _scalar_factor(fun, t, y, f, c0, scale, sqrt_eps, x)  # at the guess
         nfev += 1
         njev += 1
         last = np.inf
@@ -106,7 +91,7 @@ def _pitrap_scalar_steps(fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, d
                     ok = True
                     break
                 if size > 0.5 * last:  # not contracting: refresh the factor
-                    lu, bad = _factor(fun, t, y, f, c0, scale, sqrt_eps, x)
+                    lu, bad = _scalar_factor(fun, t, y, f, c0, scale, sqrt_eps, x)
                     nfev += 1
                     njev += 1
                     if bad:
@@ -116,11 +101,7 @@ def _pitrap_scalar_steps(fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, d
             nfev, njev = nfev_start, njev_start
             code = HAND_BACK
             break
-        Y[n] = y
-        F[n] = f
-        end = min(n - n % block + block, N + 1)
-        for q in range(n + 1, end):
-            H[q] += K[q - n] * f
+        store_fold(n, y, f, Y, F, H, K, block, N)
         n += 1
         if n % block == 0 and n < stop and not level_direct(n, H, K, F, 1, block, N, direct_max):
             code = BLOCK_END  # an FFT level: Python adds it
@@ -133,7 +114,11 @@ def _pitrap_scalar_steps(fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, d
 pitrap_scalar_steps = Kernel(
     _pitrap_scalar_steps,
     steps_signature("f8[:] f8[:] f8[::1] f8[::1] f8 f8 f8 i8 f8 i8 i8 f8 f8 f8 f8[::1]"),
-    calls={"level_direct": level_direct_kernel, "_factor": factor_kernel},
+    calls={
+        "level_direct": level_direct_kernel,
+        "store_fold": store_fold_kernel,
+        "_scalar_factor": scalar_factor_kernel,
+    },
 )
 
 
@@ -233,21 +218,11 @@ def _pitrap_system_steps(
                     if bad:
                         break
                 last = size
-        finite = True
-        for i in range(nc):
-            if y[i] - y[i] != 0.0 or f[i] - f[i] != 0.0:
-                finite = False
-        if bad or not ok or not finite:
+        if bad or not ok or not _all_finite(y, f):
             nfev, njev = nfev_start, njev_start
             code = HAND_BACK
             break
-        for i in range(nc):
-            Y[n, i] = y[i]
-            F[n, i] = f[i]
-        end = min(n - n % block + block, N + 1)
-        for q in range(n + 1, end):
-            for i in range(nc):
-                H[nc * q + i] += K[nc * (q - n) + i] * f[i]
+        store_fold_rows(n, y, f, Y, F, H, K, block, N)
         n += 1
         if n % block == 0 and n < stop and not level_direct_rows(n, H, K, F, nc, block, N, direct_max):
             code = BLOCK_END  # an FFT level: Python adds it
@@ -262,6 +237,8 @@ pitrap_system_steps = Kernel(
     steps_signature("f8[:,:] f8[:,:] f8[::1] f8[::1] f8[::1] f8 f8 i8 f8 i8 i8 f8 f8 f8 f8[::1]"),
     calls={
         "level_direct_rows": level_direct_rows_kernel,
+        "store_fold_rows": store_fold_rows_kernel,
+        "_all_finite": all_finite_kernel,
         "_lu_solve": lu_solve_kernel,
         "_system_factor": system_factor_kernel,
     },
