@@ -22,11 +22,13 @@ import numpy as np
 
 from .jit import Kernel, rhs_type, steps_signature
 from .levels import (
+    BLOCK_END,
     DIRECT_MAX,
     level_direct,
     level_direct_kernel,
     level_direct_rows,
     level_direct_rows_kernel,
+    run_blocks,
     store_fold,
     store_fold_kernel,
     store_fold_rows,
@@ -41,7 +43,7 @@ __all__ = [
     "flmm_system_advance",
 ]
 
-DONE, BLOCK_END, HAND_BACK = 0, 1, 2
+DONE, HAND_BACK = 0, 2  # and levels.BLOCK_END (1)
 
 _SQRT_EPS = math.sqrt(np.finfo(float).eps)
 
@@ -204,14 +206,10 @@ def flmm_scalar_advance(
     run = flmm_scalar_steps if compiled else flmm_scalar_steps.py
     c0 = float(scheme.c0[0])
     n = k
-    while True:
-        code, n = run(
-            fun, n, stop, Y[:, 0], F, H, K, c0, t0, h, N, t_end, conv.block, DIRECT_MAX,
-            scheme.newton_tol, scheme.scale, _SQRT_EPS, state,
-        )  # fmt: skip
-        if code != BLOCK_END:
-            break
-        conv.close_block(n)
+    code, n = run_blocks(
+        run, conv, fun, n, stop, Y[:, 0], F, H, K, c0, t0, h, N, t_end, conv.block, DIRECT_MAX, scheme.newton_tol,
+        scheme.scale, _SQRT_EPS, state,
+    )  # fmt: skip
     scheme.stats.nfev += int(state[2])
     scheme.stats.njev += int(state[3])
     scheme._lu = None if math.isnan(state[0]) else float(state[0])
@@ -288,6 +286,23 @@ def _system_factor(fun, t, y, f, c0, scale, sqrt_eps, x, A, piv):
     return 0 if _lu_factor(A, piv) else 2
 
 
+def _newton_update(A, piv, g, y, f, H, n, c0):
+    """One simplified Newton correction of ``y = H_n + diag(c0) f(y)`` with the factor
+    ``A, piv``: ``y -= (I - diag(c0) J)^{-1} (y - H_n - c0 f)`` in place (``g`` a work array);
+    returns ``(max |correction|, max |y|)``."""
+    nc = y.size
+    for i in range(nc):
+        g[i] = y[i] - H[nc * n + i] - c0[i] * f[i]
+    _lu_solve(A, piv, g)
+    size = 0.0
+    ymax = 0.0
+    for i in range(nc):
+        y[i] = y[i] + (-g[i])
+        size = max(size, abs(g[i]))
+        ymax = max(ymax, abs(y[i]))
+    return size, ymax
+
+
 def _all_finite(y, f):
     """Whether every entry of ``y`` and ``f`` is finite (``x - x == 0``)."""
     finite = True
@@ -342,15 +357,7 @@ def _flmm_system_steps(
         ok = False
         if not bad:
             for _ in range(30):
-                for i in range(nc):
-                    g[i] = y[i] - H[nc * n + i] - c0[i] * f[i]
-                _lu_solve(A, piv, g)
-                size = 0.0
-                ref = 0.0
-                for i in range(nc):
-                    y[i] = y[i] + (-g[i])
-                    size = max(size, abs(g[i]))
-                    ref = max(ref, abs(y[i]))
+                size, ref = _newton_update(A, piv, g, y, f, H, n, c0)
                 ref = max(ref, scale, 1e-300)
                 x[:] = y
                 v = fun(t, x)
@@ -421,6 +428,21 @@ system_factor_kernel = Kernel(
     calls={"_lu_factor": lu_factor_kernel},
 )
 
+newton_update_kernel = Kernel(
+    _newton_update,
+    lambda types: types.UniTuple(types.float64, 2)(
+        types.float64[:, ::1],
+        types.int32[::1],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64[::1],
+        types.int64,
+        types.float64[::1],
+    ),
+    calls={"_lu_solve": lu_solve_kernel},
+)
+
 flmm_system_steps = Kernel(
     _flmm_system_steps,
     steps_signature(
@@ -430,7 +452,7 @@ flmm_system_steps = Kernel(
         "level_direct_rows": level_direct_rows_kernel,
         "store_fold_rows": store_fold_rows_kernel,
         "_all_finite": all_finite_kernel,
-        "_lu_solve": lu_solve_kernel,
+        "_newton_update": newton_update_kernel,
         "_system_factor": system_factor_kernel,
     },
 )
@@ -470,14 +492,10 @@ def flmm_system_advance(
     run = flmm_system_steps if compiled else flmm_system_steps.py
     c0 = np.ascontiguousarray(scheme.c0, dtype=float)
     n = k
-    while True:
-        code, n = run(
-            fun, n, stop, Y, conv.F, H, K, c0, t0, h, N, t_end, conv.block, DIRECT_MAX,
-            scheme.newton_tol, scheme.scale, _SQRT_EPS, A, piv, state,
-        )  # fmt: skip
-        if code != BLOCK_END:
-            break
-        conv.close_block(n)
+    code, n = run_blocks(
+        run, conv, fun, n, stop, Y, conv.F, H, K, c0, t0, h, N, t_end, conv.block, DIRECT_MAX, scheme.newton_tol,
+        scheme.scale, _SQRT_EPS, A, piv, state,
+    )  # fmt: skip
     scheme.stats.nfev += int(state[2])
     scheme.stats.njev += int(state[3])
     scheme._lu = (A, piv) if state[0] else None

@@ -12,9 +12,14 @@ rows of its block (the direct part of the convolution).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 from .jit import Kernel
 
 __all__ = [
+    "BLOCK_END",
+    "run_blocks",
     "DIRECT_MAX",
     "level_direct",
     "level_direct_kernel",
@@ -25,6 +30,9 @@ __all__ = [
     "store_fold_rows",
     "store_fold_rows_kernel",
 ]
+
+#: the code a step kernel returns when a block ends on a level too large for it (:func:`run_blocks`)
+BLOCK_END = 1
 
 #: largest level (``s * m`` products per kernel) that a compiled loop sums directly (s <= 128
 #: with the default block of 64: the direct cost grows like s per step, an FFT's like log s)
@@ -154,3 +162,13 @@ store_fold_rows_kernel = Kernel(
         types.int64,
     ),
 )
+
+
+def run_blocks(run: Callable, conv: Any, fun: Any, n: int, stop: int, *args: Any) -> tuple[int, int]:
+    """``code, n = run(fun, n, stop, *args)`` (a step kernel) again after each ``BLOCK_END``,
+    ``conv.close_block(n)`` (the FFT level) between the calls; returns the last ``(code, n)``."""
+    while True:
+        code, n = run(fun, n, stop, *args)
+        if code != BLOCK_END:
+            return code, n
+        conv.close_block(n)

@@ -21,7 +21,15 @@ from typing import Any
 import numpy as np
 
 from .jit import Kernel, steps_signature
-from .levels import DIRECT_MAX, level_direct, level_direct_kernel, level_direct_rows, level_direct_rows_kernel
+from .levels import (
+    BLOCK_END,
+    DIRECT_MAX,
+    level_direct,
+    level_direct_kernel,
+    level_direct_rows,
+    level_direct_rows_kernel,
+    run_blocks,
+)
 
 __all__ = [
     "pece_advance",
@@ -32,7 +40,7 @@ __all__ = [
 ]
 
 # codes returned by the step kernels
-DONE, BLOCK_END, NONFINITE, UNSTABLE, BAD_OUTPUT = 0, 1, 2, 3, 4
+DONE, NONFINITE, UNSTABLE, BAD_OUTPUT = 0, 2, 3, 4  # and levels.BLOCK_END (1)
 
 
 def _growth_count(flagged, b0_mu, A, factor):
@@ -206,13 +214,10 @@ def pece_scalar_advance(
     run = pece_scalar_steps if compiled else pece_scalar_steps.py
     growth = (float(growth[0]), int(growth[1]))
     n = k
-    while True:
-        code, n = run(
-            fun, n, stop, Yc, F, H, K, c0, scheme.mu, t0, h, N, t_end, b0, conv.block, DIRECT_MAX, growth, state
-        )  # fmt: skip
-        if code != BLOCK_END:
-            break
-        conv.close_block(n)
+    code, n = run_blocks(
+        run, conv, fun, n, stop, Yc, F, H, K, c0, scheme.mu, t0, h, N, t_end, b0, conv.block, DIRECT_MAX, growth,
+        state,
+    )  # fmt: skip
     scheme.stats.nfev += int(state[2])
     if not math.isnan(state[3]):
         scheme.first_secant = (0.0, float(state[3]))
@@ -383,14 +388,10 @@ def pece_system_advance(
     growth = (float(growth[0]), int(growth[1]))
     b0, c0max = scheme._b0(), float(np.max(scheme.c0))
     n = k
-    while True:
-        code, n = run(
-            fun, n, stop, Y, conv.F, H, K, c0, scheme.mu, t0, h, N, t_end, b0, c0max, conv.block, DIRECT_MAX,
-            growth, state, ybuf,
-        )  # fmt: skip
-        if code != BLOCK_END:
-            break
-        conv.close_block(n)
+    code, n = run_blocks(
+        run, conv, fun, n, stop, Y, conv.F, H, K, c0, scheme.mu, t0, h, N, t_end, b0, c0max, conv.block, DIRECT_MAX,
+        growth, state, ybuf,
+    )  # fmt: skip
     scheme.stats.nfev += int(state[2])
     if not math.isnan(state[3]):
         scheme.first_secant = (float(state[3]), float(state[4]))

@@ -21,6 +21,7 @@ from .levels import (
     DIRECT_MAX,
     level_direct_rows,
     level_direct_rows_kernel,
+    run_blocks,
     store_fold_rows,
     store_fold_rows_kernel,
 )
@@ -132,14 +133,10 @@ def pirect_advance(
     run = pirect_steps if compiled else pirect_steps.py
     growth = (float(growth[0]), int(growth[1]))
     n = k
-    while True:
-        code, n = run(
-            fun, n, stop, Y, conv.F, H, K, t0, h, N, t_end, scheme._b0(), conv.block, DIRECT_MAX, growth,
-            state, ybuf,
-        )  # fmt: skip
-        if code != BLOCK_END:
-            break
-        conv.close_block(n)
+    code, n = run_blocks(
+        run, conv, fun, n, stop, Y, conv.F, H, K, t0, h, N, t_end, scheme._b0(), conv.block, DIRECT_MAX, growth,
+        state, ybuf,
+    )  # fmt: skip
     scheme.stats.nfev += int(state[2])
     t = t0 + h * n if n != N else t_end
     return finish(scheme, code, n, stop, t, done_message, nonfinite_message, Y, ybuf.copy(), float(state[3]))

@@ -25,11 +25,11 @@ from .flmm import (
     DONE,
     HAND_BACK,
     _all_finite,
-    _lu_solve,
+    _newton_update,
     _scalar_factor,
     _system_factor,
     all_finite_kernel,
-    lu_solve_kernel,
+    newton_update_kernel,
     scalar_factor_kernel,
     system_factor_kernel,
 )
@@ -40,6 +40,7 @@ from .levels import (
     level_direct_kernel,
     level_direct_rows,
     level_direct_rows_kernel,
+    run_blocks,
     store_fold,
     store_fold_kernel,
     store_fold_rows,
@@ -145,14 +146,10 @@ def pitrap_scalar_advance(
     run = pitrap_scalar_steps if compiled else pitrap_scalar_steps.py
     c0 = float(scheme.c0[0])
     n = k
-    while True:
-        code, n = run(
-            fun, n, stop, Y[:, 0], conv.F[:, 0], H, K, c0, t0, h, N, t_end, conv.block, DIRECT_MAX,
-            scheme.newton_tol, scheme.scale, _SQRT_EPS, state,
-        )  # fmt: skip
-        if code != BLOCK_END:
-            break
-        conv.close_block(n)
+    code, n = run_blocks(
+        run, conv, fun, n, stop, Y[:, 0], conv.F[:, 0], H, K, c0, t0, h, N, t_end, conv.block, DIRECT_MAX,
+        scheme.newton_tol, scheme.scale, _SQRT_EPS, state,
+    )  # fmt: skip
     scheme.stats.nfev += int(state[0])
     scheme.stats.njev += int(state[1])
     return python_advance(n, stop, Y, times)  # DONE: n == stop (no step); HAND_BACK: step n again
@@ -190,15 +187,7 @@ def _pitrap_system_steps(
         last = np.inf
         if not bad:
             for _ in range(30):
-                for i in range(nc):
-                    g[i] = y[i] - H[nc * n + i] - c0[i] * f[i]
-                _lu_solve(A, piv, g)
-                size = 0.0
-                ymax = 0.0
-                for i in range(nc):
-                    y[i] = y[i] + (-g[i])
-                    size = max(size, abs(g[i]))
-                    ymax = max(ymax, abs(y[i]))
+                size, ymax = _newton_update(A, piv, g, y, f, H, n, c0)
                 x[:] = y
                 v = fun(t, x)
                 if v.shape[0] != nc:
@@ -239,7 +228,7 @@ pitrap_system_steps = Kernel(
         "level_direct_rows": level_direct_rows_kernel,
         "store_fold_rows": store_fold_rows_kernel,
         "_all_finite": all_finite_kernel,
-        "_lu_solve": lu_solve_kernel,
+        "_newton_update": newton_update_kernel,
         "_system_factor": system_factor_kernel,
     },
 )
@@ -269,14 +258,10 @@ def pitrap_advance(
     run = pitrap_system_steps if compiled else pitrap_system_steps.py
     c0 = np.ascontiguousarray(scheme.c0, dtype=float)
     n = k
-    while True:
-        code, n = run(
-            fun, n, stop, Y, conv.F, H, K, c0, t0, h, N, t_end, conv.block, DIRECT_MAX,
-            scheme.newton_tol, scheme.scale, _SQRT_EPS, state,
-        )  # fmt: skip
-        if code != BLOCK_END:
-            break
-        conv.close_block(n)
+    code, n = run_blocks(
+        run, conv, fun, n, stop, Y, conv.F, H, K, c0, t0, h, N, t_end, conv.block, DIRECT_MAX, scheme.newton_tol,
+        scheme.scale, _SQRT_EPS, state,
+    )  # fmt: skip
     scheme.stats.nfev += int(state[0])
     scheme.stats.njev += int(state[1])
     return python_advance(n, stop, Y, times)  # DONE: n == stop (no step); HAND_BACK: step n again
