@@ -20,7 +20,7 @@ Let the new step be ``[t_n, T]``, ``h = T - t_n``, ``h' = t_n - t_(n-1)``, and `
 
 * ``pece``: predictor = ``f`` constant (``f_n``) on the new interval, corrector = ``f`` linear
   through ``f_n`` and ``f(T, y^P)``; then ``f(T, y^C)`` is evaluated (P E C E). The corrector
-  is repeated (P (EC)^m E, ``m <= corrector_iterations``, default 8 in adaptive runs) while the
+  is repeated (P (EC)^m E, ``m <= corrector_iterations``, default :data:`.control.MAX_CORRECTIONS`) while the
   next correction would still move ``y`` by more than a tenth of the tolerance and the
   corrections contract: for small orders ``M1 ~ h^a/Gamma(a+2)`` is close to 1 and a single
   correction leaves a defect of order ``h^(1+2a)``, which would dominate the step count. Its
@@ -187,9 +187,13 @@ import numpy as np
 import numpy.typing as npt
 
 from .control import (
+    EPUS_CAP,
+    MAX_CORRECTIONS,
+    ONE_FLOOR,
     PIController,
     error_norm,
     estimate_constant,
+    first_step_guess,
     interpolation_error,
     min_step,
     select_first_step,
@@ -215,17 +219,12 @@ _GL4_X = 0.5 * (_GL4_X + 1.0)
 _GL4_W = 0.5 * _GL4_W
 _GL4_W1 = _GL4_W * (1.0 - _GL4_X)
 _FAR = 32.0
-#: largest (elapsed time / step) ratio of the error-per-unit-step weight (module docstring)
-_EPUS_CAP = 1e6
 #: most intervals in the exact window before ``min_lag`` is shortened (module docstring, "History")
 _WINDOW_MAX = 4
 #: windows of at most this many older intervals take their moments in scalar arithmetic
 _SCALAR_WINDOW = 4
 #: largest accumulation factor B(a, 1-a) of the stiff filter (module docstring, "Stiff modes")
 _ACCUMULATION_CAP = 10.0
-#: floor of the elapsed time in the per-unit-step weight of the order-1 half of an order in (1, 2],
-#: as a fraction of the span (module docstring, "Controller")
-_ONE_FLOOR = 0.25
 #: steps are drawn from the lattice exp(j du / _LATTICE_SPLIT) (module docstring, "History")
 _LATTICE_SPLIT = 8
 #: most lattice steps whose SOE factors are kept
@@ -467,7 +466,7 @@ class _Engine:
         self.newton_tol = newton_tol
         self.mu = corrector_iterations
         self.rtol, self.atol = rtol, atol
-        self.one_floor = _ONE_FLOOR * span
+        self.one_floor = ONE_FLOOR * span
         # the order-1 halves y of the orders in (1, 2] (y' = v)
         self.floored = system.high
         self.per_unit_step = True  # weight the estimate per unit step (module docstring)
@@ -553,12 +552,12 @@ class _Engine:
         ok = True
         # error per unit step in the fractional sense, capped (see the module docstring)
         if n > 0 and self.per_unit_step:
-            ratio = min((T - self.t0) / h, _EPUS_CAP)
+            ratio = min((T - self.t0) / h, EPUS_CAP)
             wgt: Any = ratio**self.a_single if self.a_single is not None else ratio**self.alpha
             if self.floored.size:  # y of an order in (1, 2]: elapsed time floored ("Controller")
                 if not isinstance(wgt, np.ndarray):  # (order 2: every component of order 1)
                     wgt = np.full(yn.size, wgt)
-                wgt[self.floored] = min(max(T - self.t0, self.one_floor) / h, _EPUS_CAP)
+                wgt[self.floored] = min(max(T - self.t0, self.one_floor) / h, EPUS_CAP)
         else:
             wgt = 1.0
         stats = self.stats
@@ -661,7 +660,7 @@ class _Engine:
         smooth = n > 0 and self.per_unit_step
         a1 = self.a_single
         assert a1 is not None  # (one component: one order)
-        wgt = min((T - self.t0) / h, _EPUS_CAP) ** a1 if smooth else 1.0
+        wgt = min((T - self.t0) / h, EPUS_CAP) ** a1 if smooth else 1.0
         smooth = smooth and not rect
         fun = self.sys.user_fun
         stats = self.stats
@@ -1037,7 +1036,7 @@ def solve_adaptive(
     newton_tol = float(options.pop("newton_tol", 1e-12))
     if not (0 < newton_tol < 1e-2):
         raise ValueError(f"newton_tol must be in (0, 1e-2), got {newton_tol!r}")
-    mu = options.pop("corrector_iterations", 8)
+    mu = options.pop("corrector_iterations", MAX_CORRECTIONS)
     if isinstance(mu, bool) or int(mu) != mu or mu < 1:
         raise ValueError(f"corrector_iterations must be an integer >= 1, got {mu!r}")
     if options:  # pragma: no cover - fode.solve checks the option names
@@ -1119,11 +1118,7 @@ def solve_adaptive(
     if first_step is not None:
         h_guess = first_step
     else:
-        sc = atol_z + rtol * np.abs(system.z0)
-        d1 = float(np.max(np.abs(eng.F[0]) / sc))
-        a_start = max(a_min, 1e-3)
-        # the first step changes y by about f0 h^a / Gamma(1+a): start where that is 1 % of the tolerance scale
-        h_guess = span * 1e-6 if d1 == 0 else (0.01 * math.gamma(1 + a_start) / d1) ** (1.0 / a_start)
+        h_guess = first_step_guess(eng.F[0], atol_z + rtol * np.abs(system.z0), a_min, span)
         h_guess = min(max(h_guess, min_step(t0) * 4), h_max)
 
     def trial(h: float, snap: bool = True) -> tuple[float, _Step]:

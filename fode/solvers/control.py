@@ -41,7 +41,21 @@ __all__ = [
     "PIController",
     "select_first_step",
     "min_step",
+    "MAX_CORRECTIONS",
+    "EPUS_CAP",
+    "ONE_FLOOR",
 ]
+
+#: most corrector passes of an error-controlled ``pece`` step (P (EC)^m E, ``m <= 8``): the
+#: adaptive loop's default ``corrector_iterations`` and the stepper's
+MAX_CORRECTIONS = 8
+#: largest (elapsed time / step) ratio of the per-unit-step weight ``((T - t0) / h)^a`` of the
+#: error estimate (:mod:`.adaptive`, "Controller": a singularity the steps chase then meets the
+#: minimum step after a bounded number of steps)
+EPUS_CAP = 1e6
+#: floor of the elapsed time in the per-unit-step weight of the order-1 half ``y`` of an order in
+#: (1, 2], as a fraction of the span (:mod:`.adaptive`, "Controller")
+ONE_FLOOR = 0.25
 
 
 def error_norm(est: np.ndarray, y_old: np.ndarray, y_new: np.ndarray, rtol: float, atol: np.ndarray) -> float:
