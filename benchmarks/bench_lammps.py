@@ -16,6 +16,11 @@ energy ratio E_kin(end)/E_kin(0) of each and their relative difference (the fina
 energies for the box, which starts at rest), and the final centre of mass height of each.
 ``--events``: fode's contact events, ``local`` (:mod:`fode.scenes.local_events`, default) and/or
 ``global`` (the whole step cut and re-taken at each event), each run against the same LAMMPS run.
+
+With numba installed (``pip install '.[fast]'``; ``FODE_NO_NUMBA=1`` switches it off) the local
+engine takes its quiet steps compiled (:mod:`fode.scenes.local_kernel`). The process's first
+simulate call pays numba's import and the kernel's load from its cache (or its compilation):
+a short warm-up run before the figures takes it, and its CPU time is printed on its own.
 """
 
 # ruff: noqa: E402  (the thread settings come before numpy is imported)
@@ -76,9 +81,44 @@ def run_lammps(scene, t_end: float, h: float, folder: Path) -> dict:
     return {"rows": rows, "loop_s": float(loop.group(1)), "steps": int(loop.group(2)), "cpu_share": share}
 
 
-def compare(label: str, scene, t_end: float, h: float, events: tuple[str, ...] = ("local",)) -> None:
+def lammps_run_cpu(folder: Path, repeats: int = 3) -> float | None:
+    """CPU seconds of the input's final ``run`` command (its set-up and loop), timed in this
+    process with the lammps Python module (the smallest of ``repeats`` fresh instances), or
+    None where the module does not load (it needs its MPI library: LD_LIBRARY_PATH=.venv/lib).
+
+    LAMMPS's own ``% CPU use`` comes from a clock of 10 ms ticks: over a loop of a few ms (a
+    short column) it reads 0 % or 300 %, so the column's figures take this one."""
+    try:
+        from lammps import lammps
+    except (ImportError, OSError):
+        return None
+    lines = [ln for ln in (folder / "scene.in").read_text().splitlines() if ln.strip() and ln[0] != "#"]
+    if not lines[-1].startswith("run "):
+        return None
+    here, best = os.getcwd(), float("inf")
+    os.chdir(folder)  # (the input reads its data file from its folder)
+    try:
+        for _ in range(repeats):
+            try:
+                lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+            except Exception:  # noqa: BLE001 - the shared library is missing its MPI
+                return None
+            lmp.commands_list(lines[:-1])
+            cpu = time.process_time()
+            lmp.command(lines[-1])
+            best = min(best, time.process_time() - cpu)
+            lmp.close()
+    finally:
+        os.chdir(here)
+    return best
+
+
+def compare(
+    label: str, scene, t_end: float, h: float, events: tuple[str, ...] = ("local",), inprocess: bool = False
+) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         lmp = run_lammps(scene, t_end, h, Path(tmp))
+        lmp["run_cpu"] = lammps_run_cpu(Path(tmp)) if inprocess else None
     for mode in events:
         cpu = time.process_time()
         res = simulate(scene, t_end, h=h, record_every=10**9, max_work=None, events=mode)
@@ -107,15 +147,39 @@ def report(label: str, scene, res, lmp: dict, t_end: float, h: float, cpu: float
     # time times the CPU share it reports (on busy cores wall time counts the others' work)
     fode_cpu = cpu / lmp["steps"]
     lmp_cpu = lmp_step * lmp["cpu_share"]
+    if lmp.get("run_cpu") is not None:
+        in_process = lmp["run_cpu"] / lmp["steps"]
+        own = (
+            f"\n    CPU per step:  fode {1e6 * fode_cpu:9.1f} us  LAMMPS {1e6 * in_process:7.2f} us  ratio "
+            f"{fode_cpu / in_process:8.1f}  (LAMMPS's run command in this process, best of 3)"
+        )
+    else:
+        own = ""
+    lmp_ratio = f"{fode_cpu / lmp_cpu:8.1f}" if lmp_cpu > 0 else "     n/a"
     print(
         f"{label:<40} h = {h:.3g} s, {res.nsteps} fode steps / {lmp['steps']} LAMMPS steps to "
         f"t = {t_end:.4g} s (LAMMPS to {rows[-1, 1]:.6g} s)\n"
         f"    wall per step: fode {1e6 * fode_step:9.1f} us  LAMMPS {1e6 * lmp_step:7.2f} us  ratio {fode_step / lmp_step:8.1f}\n"
-        f"    CPU per step:  fode {1e6 * fode_cpu:9.1f} us  LAMMPS {1e6 * lmp_cpu:7.2f} us  ratio {fode_cpu / lmp_cpu:8.1f}"
-        f"  (LAMMPS {100 * lmp['cpu_share']:.1f}% CPU use)\n"
+        f"    CPU per step:  fode {1e6 * fode_cpu:9.1f} us  LAMMPS {1e6 * lmp_cpu:7.2f} us  ratio {lmp_ratio}"
+        f"  (LAMMPS {100 * lmp['cpu_share']:.1f}% CPU use){own}\n"
         f"    {energy}\n"
         f"    centre of mass (axis {axis}): fode {fode_com:.8g} m  LAMMPS {rows[-1, 3]:.8g} m  rel. difference "
         f"{abs(fode_com - rows[-1, 3]) / abs(rows[-1, 3]):.2e}"
+    )
+
+
+def warm_up(events: tuple[str, ...], h: float) -> None:
+    """One short run per engine (the first call's one-time costs), its CPU time printed."""
+    from fode.solvers.kernels import numba_enabled
+
+    used = "used" if numba_enabled() else "not used (numba not installed, or FODE_NO_NUMBA set)"
+    cpu = time.process_time()
+    for mode in events:
+        simulate(column_scene(2, "linear"), 20 * h, h=h, record_every=10**9, max_work=None, events=mode)
+    cpu = time.process_time() - cpu
+    print(
+        f"compiled quiet steps (fode.scenes.local_kernel): {used}; first calls (warm-up, not in "
+        f"the figures below): {cpu:.3f} s CPU"
     )
 
 
@@ -130,9 +194,10 @@ def main() -> None:
     lammps_binary()
     print(f"load: {os.getloadavg()[0]:.2f} (1-min average) on {os.cpu_count()} cores")
     h = FIG7["contact_time"] / 50
+    warm_up(events, h)
     for n in args.np:
         t_end = column_time(n)
-        compare(f"column np = {n}", column_scene(n, "linear"), t_end, h, events)
+        compare(f"column np = {n}", column_scene(n, "linear"), t_end, h, events, inprocess=True)
     if args.box:
         scene = packing(args.box, dim=3, method="poured", polydispersity=0.2, volume_fraction=0.2, seed=1)
         from fode.scenes.simulate import default_step

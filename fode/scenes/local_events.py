@@ -50,6 +50,7 @@ from scipy.special import gamma as _gamma
 
 from fode.contact.laws import ContactLaw, Fractional
 from fode.scenes.contacts import RELEASE_EPS, Geometry, elastic_energy
+from fode.scenes.local_kernel import quiet_stepper
 from fode.scenes.model import TOUCH_TOL, Scene
 from fode.scenes.neighbours import particle_pairs, plate_pairs
 from fode.scenes.recording import Recorder
@@ -273,6 +274,8 @@ class LocalEventEngine:
         self.evaluate()
         self.flush_pending()
         self.recorder.record(self.t, self.x, self.v, self.W, self.z, self.ledger)
+        #: the compiled quiet steps (:mod:`fode.scenes.local_kernel`; None: every step by numpy)
+        self.quiet = quiet_stepper(self)
 
     # ------------------------------------------------------------ contact arrays
     def _init_contacts(self) -> None:
@@ -1024,7 +1027,8 @@ class LocalEventEngine:
                         self.build_list()
                     h_full = self.h
                     self.h = min(h_full, t_end - self.t)  # (the last step lands on t_end)
-                    self.step()
+                    if self.quiet is None or not self.quiet.advance(t_end):
+                        self.step()  # (a step that may have events, or the numpy path)
                     self.h = h_full
                     if not (np.isfinite(self.v).all() and np.isfinite(self.x).all()):
                         status, message = (

@@ -1,0 +1,363 @@
+"""Quiet steps of the local-event engine, compiled: the optional ``fast`` extra (numba).
+
+A *quiet* step of :class:`fode.scenes.local_events.LocalEventEngine` is one with no contact
+onset or release: the engine's pece step over the active contacts (Heun for x, v and the
+contact work ``W``, predictor at ``x + h v``, ``v + h a``), the forces and accelerations at the
+new state, the running maximum overlap, the gaps of the listed pairs, and the engine's test that
+no event is possible (no free listed gap below 0 or turned towards contact, no contact past its
+release overlap). :func:`_quiet_steps` takes such steps one after another in one compiled loop,
+with the same arithmetic in the same order as the engine's numpy step, and stops *before*
+committing a step that
+
+* may have an event (the engine then takes that step itself, numpy, and handles its events),
+* is not finite (the engine retakes it and reports),
+* would need the neighbour list rebuilt first, or would be the run's last (shortened) step;
+
+and after a step the engine must record (``record_every``), or after ``max_n`` steps.
+
+Scope (:func:`quiet_stepper` returns ``None`` otherwise and the engine takes every step by
+numpy): numba importable and not switched off (``FODE_NO_NUMBA``, as the solver kernels of
+:mod:`fode.solvers.kernels`), and laws without memory or plastic state, of the exact types
+:class:`~fode.contact.laws.LinearSpringDashpot`, :class:`~fode.contact.laws.KuwabaraKono`, or
+:class:`~fode.contact.laws.Fractional` of order 0 or 1 (a spring or a dashpot).
+``_quiet_steps.py`` runs the same source as plain Python: the reference of the tests.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from fode.contact.laws import ContactLaw, Fractional, KuwabaraKono, LinearSpringDashpot
+from fode.solvers.kernels.jit import Kernel, numba_enabled
+
+__all__ = ["QuietStepper", "law_code", "quiet_stepper"]
+
+#: force codes of the kernel: ``P = c zdot + k z`` and Kuwabara-Kono's
+#: ``P = sign(z) |z|^(1/2) (c zdot + k |z|)``
+LINEAR, KUWABARA_KONO = 0, 1
+#: most steps of one call (the engine checks interrupts and updates its progress in between)
+MAX_BATCH = 4096
+
+
+def law_code(law: ContactLaw) -> tuple[int, float, float] | None:
+    """``(code, k, c)`` of a law the kernel computes with the numpy law's own arithmetic, or
+    ``None``. A fractional law of order 0 (``k z + 0 zdot``) or 1 (``c zdot + 0 z``) is the
+    linear law with ``c = 0`` or ``k = 0``: the same floating-point values."""
+    kind = type(law)
+    if kind is LinearSpringDashpot:
+        return LINEAR, float(law.k), float(law.c)  # type: ignore[attr-defined]
+    if kind is KuwabaraKono:
+        return KUWABARA_KONO, float(law.k), float(law.c)  # type: ignore[attr-defined]
+    if kind is Fractional and not callable(law.alpha):  # type: ignore[attr-defined]
+        alpha = float(law.alpha)  # type: ignore[attr-defined]
+        if alpha == 0.0:
+            return LINEAR, float(law.k), 0.0  # type: ignore[attr-defined]
+        if alpha == 1.0:
+            return LINEAR, 0.0, float(law.c)  # type: ignore[attr-defined]
+    return None
+
+
+# --------------------------------------------------------------------------- the kernel
+def _geometry(x, v, pp, pp_i, pp_j, rsum, pw, pw_i, pw_n, pw_off, z, zd, nv):
+    """Overlap ``z``, rate ``zd`` and unit normal ``nv`` of the contacts, as
+    ``LocalEventEngine.geometry`` (on a line: the signs and absolute values of its 1-D path)."""
+    d = x.shape[1]
+    for c in range(pp.size):
+        k, i, j = pp[c], pp_i[c], pp_j[c]
+        if d == 1:
+            dx = x[j, 0] - x[i, 0]
+            e = 1.0 if dx > 0.0 else (-1.0 if dx < 0.0 else 0.0)
+            z[k] = rsum[c] - abs(dx)
+            zd[k] = -((v[j, 0] - v[i, 0]) * e)
+            nv[k, 0] = e
+        else:
+            s = 0.0
+            for a in range(d):
+                s += (x[j, a] - x[i, a]) * (x[j, a] - x[i, a])
+            dist = math.sqrt(s)
+            r = 0.0
+            for a in range(d):
+                e = (x[j, a] - x[i, a]) / dist
+                nv[k, a] = e
+                r += (v[j, a] - v[i, a]) * e
+            z[k] = rsum[c] - dist
+            zd[k] = -r
+    for c in range(pw.size):
+        k, i = pw[c], pw_i[c]
+        if d == 1:
+            z[k] = pw_off[c] - x[i, 0] * pw_n[c, 0]
+            zd[k] = -(v[i, 0] * pw_n[c, 0])
+            nv[k, 0] = pw_n[c, 0]
+        else:
+            s = 0.0
+            r = 0.0
+            for a in range(d):
+                s += x[i, a] * pw_n[c, a]
+                r += v[i, a] * pw_n[c, a]
+                nv[k, a] = pw_n[c, a]
+            z[k] = pw_off[c] - s
+            zd[k] = -r
+
+
+def _forces(z, zd, code, lk, lc, P):
+    """The contact forces ``P`` of the codes of :func:`law_code`."""
+    for k in range(z.size):
+        if code[k] == 0:
+            P[k] = lc[k] * zd[k] + lk[k] * z[k]
+        else:
+            az = abs(z[k])
+            sg = 1.0 if z[k] > 0.0 else (-1.0 if z[k] < 0.0 else 0.0)
+            P[k] = sg * math.sqrt(az) * (lc[k] * zd[k] + lk[k] * az)
+
+
+def _accelerations(P, nv, pp, pp_i, pp_j, pw, pw_i, inv_m, grav, F, acc):
+    """Gravity plus the pair forces per unit mass, summed in the order of the engine's one
+    scatter (``+P e`` on j for the particle pairs, then ``-P e`` on i, then ``+P n`` on the
+    plates' beads)."""
+    n, d = acc.shape
+    F[:, :] = 0.0
+    for c in range(pp.size):
+        k = pp[c]
+        for a in range(d):
+            F[pp_j[c], a] += P[k] * nv[k, a]
+    for c in range(pp.size):
+        k = pp[c]
+        for a in range(d):
+            F[pp_i[c], a] += -P[k] * nv[k, a]
+    for c in range(pw.size):
+        k = pw[c]
+        for a in range(d):
+            F[pw_i[c], a] += P[k] * nv[k, a]
+    for b in range(n):
+        for a in range(d):
+            acc[b, a] = F[b, a] * inv_m[b] + grav[a]
+
+
+def _gaps(x, v, li, lj, l_rsum, qi, q_n, q_off, g, gd):
+    """Gaps ``g`` and gap rates ``gd`` of the listed pairs (particle pairs, then plates), as
+    ``LocalEventEngine.pair_gaps``."""
+    d = x.shape[1]
+    nl = li.size
+    for c in range(nl):
+        i, j = li[c], lj[c]
+        if d == 1:
+            dx = x[j, 0] - x[i, 0]
+            e = 1.0 if dx > 0.0 else (-1.0 if dx < 0.0 else 0.0)
+            g[c] = abs(dx) - l_rsum[c]
+            gd[c] = e * (v[j, 0] - v[i, 0])
+        else:
+            s = 0.0
+            r = 0.0
+            for a in range(d):
+                s += (x[j, a] - x[i, a]) * (x[j, a] - x[i, a])
+                r += (v[j, a] - v[i, a]) * (x[j, a] - x[i, a])
+            dist = math.sqrt(s)
+            g[c] = dist - l_rsum[c]
+            gd[c] = r / dist
+    for c in range(qi.size):
+        i = qi[c]
+        if d == 1:
+            g[nl + c] = x[i, 0] * q_n[c, 0] - q_off[c]
+            gd[nl + c] = v[i, 0] * q_n[c, 0]
+        else:
+            s = 0.0
+            r = 0.0
+            for a in range(d):
+                s += x[i, a] * q_n[c, a]
+                r += v[i, a] * q_n[c, a]
+            g[nl + c] = s - q_off[c]
+            gd[nl + c] = r
+
+
+def _quiet_steps(
+    x, v, acc, W, z, zd, P, nv, zmax, lg, lgd,
+    pp, pp_i, pp_j, rsum, pw, pw_i, pw_n, pw_off, code, lk, lc, eps,
+    li, lj, l_rsum, qi, q_n, q_off, lactive,
+    inv_m, grav, x_build, skin, h, t, t_end, max_n, nsteps, record_every,
+):  # fmt: skip
+    """Quiet steps of length ``h`` from ``t`` (see the module doc); the state arrays are updated
+    in place after each step that is taken. Returns ``(steps taken, t)``."""
+    n, d = x.shape
+    nc = z.size
+    nlist = lg.size
+    x1, v1, acc1, F = np.empty((n, d)), np.empty((n, d)), np.empty((n, d)), np.empty((n, d))
+    xP, vP, accP, nvP = np.empty((n, d)), np.empty((n, d)), np.empty((n, d)), np.empty((nc, d))
+    zP, zdP, PP = np.empty(nc), np.empty(nc), np.empty(nc)
+    z1, zd1, P1, nv1 = np.empty(nc), np.empty(nc), np.empty(nc), np.empty((nc, d))
+    g1, gd1 = np.empty(nlist), np.empty(nlist)
+    root_d = math.sqrt(d)
+    hh = 0.5 * h
+    taken = 0
+    while taken < max_n:
+        T = t + h
+        if not t < t_end * (1 - 1e-14) or not T < t_end * (1 - 1e-14):
+            break  # (the run's last step is the engine's)
+        if taken:  # (the engine checked the list before the first step)
+            disp, vmax, amax = 0.0, 0.0, 0.0
+            for b in range(n):
+                for a in range(d):
+                    disp = max(disp, abs(x[b, a] - x_build[b, a]))
+                    vmax = max(vmax, abs(v[b, a]))
+                    amax = max(amax, abs(acc[b, a]))
+            if root_d * disp + h * (root_d * vmax) + 0.5 * h * h * (root_d * amax) >= 0.5 * skin:
+                break
+        # predictor, forces there, Heun
+        for b in range(n):
+            for a in range(d):
+                xP[b, a] = x[b, a] + h * v[b, a]
+                vP[b, a] = v[b, a] + h * acc[b, a]
+        _geometry(xP, vP, pp, pp_i, pp_j, rsum, pw, pw_i, pw_n, pw_off, zP, zdP, nvP)
+        _forces(zP, zdP, code, lk, lc, PP)
+        _accelerations(PP, nvP, pp, pp_i, pp_j, pw, pw_i, inv_m, grav, F, accP)
+        finite = True
+        for b in range(n):
+            for a in range(d):
+                x1[b, a] = x[b, a] + hh * (v[b, a] + vP[b, a])
+                v1[b, a] = v[b, a] + hh * (acc[b, a] + accP[b, a])
+                if not (math.isfinite(x1[b, a]) and math.isfinite(v1[b, a])):
+                    finite = False
+        if not finite:
+            break
+        # the new state: its contacts, gaps, and the engine's test for an event
+        _geometry(x1, v1, pp, pp_i, pp_j, rsum, pw, pw_i, pw_n, pw_off, z1, zd1, nv1)
+        _gaps(x1, v1, li, lj, l_rsum, qi, q_n, q_off, g1, gd1)
+        event = False
+        for c in range(nlist):
+            if not lactive[c] and (g1[c] < 0.0 or (lgd[c] < 0.0 and gd1[c] > 0.0)):
+                event = True
+        for k in range(nc):
+            if z1[k] < -eps[k]:
+                event = True
+        if event:
+            break
+        _forces(z1, zd1, code, lk, lc, P1)
+        _accelerations(P1, nv1, pp, pp_i, pp_j, pw, pw_i, inv_m, grav, F, acc1)
+        # commit
+        for k in range(nc):
+            W[k] = W[k] + hh * (P[k] * zd[k] + PP[k] * zdP[k])
+            z[k], zd[k], P[k] = z1[k], zd1[k], P1[k]
+            zmax[k] = max(zmax[k], z1[k])
+            for a in range(d):
+                nv[k, a] = nv1[k, a]
+        x[:, :] = x1
+        v[:, :] = v1
+        acc[:, :] = acc1
+        lg[:] = g1
+        lgd[:] = gd1
+        t = T
+        taken += 1
+        if (nsteps + taken) % record_every == 0:
+            break
+    return taken, t
+
+
+def _types(types: Any, spec: str) -> list[Any]:
+    """numba argument types, one letter each: ``F`` float64[:, ::1], ``f`` float64[::1],
+    ``i`` int64[::1], ``b`` boolean[::1], ``s`` a float64 scalar, ``n`` an int64 scalar."""
+    table = {
+        "F": types.float64[:, ::1],
+        "f": types.float64[::1],
+        "i": types.int64[::1],
+        "b": types.boolean[::1],
+        "s": types.float64,
+        "n": types.int64,
+    }
+    return [table[code] for code in spec]
+
+
+def _void(spec: str) -> Any:
+    return lambda types: types.void(*_types(types, spec))
+
+
+#: the arguments of _quiet_steps, by line of its signature
+_QUIET_ARGS = "FFFffffFfff" + "iiifiiFfifff" + "iifiFfb" + "ffFssssnnn"
+
+_SUBKERNELS = {
+    "_geometry": Kernel(_geometry, _void("FFiiifiiFfffF")),
+    "_forces": Kernel(_forces, _void("ffifff")),
+    "_accelerations": Kernel(_accelerations, _void("fFiiiiiffFF")),
+    "_gaps": Kernel(_gaps, _void("FFiifiFfff")),
+}
+
+quiet_steps_kernel = Kernel(
+    _quiet_steps,
+    lambda types: types.Tuple((types.int64, types.float64))(*_types(types, _QUIET_ARGS)),
+    calls=_SUBKERNELS,
+)
+
+
+# --------------------------------------------------------------------------- the engine's hook
+class QuietStepper:
+    """The compiled quiet steps of one :class:`~fode.scenes.local_events.LocalEventEngine`.
+
+    ``advance(t_end)`` takes as many quiet steps as it may (none when the next step may have an
+    event) and returns how many; ``compiled=False`` runs the kernel's source as plain Python
+    (the reference of the tests)."""
+
+    def __init__(self, engine: Any, compiled: bool = True) -> None:
+        self.e = engine
+        self.run = quiet_steps_kernel if compiled else quiet_steps_kernel.py
+        self._laws_of: Any = None  # (the contacts' law groups the law arrays below are for)
+
+    def _law_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        e = self.e
+        if self._laws_of is not e.cgrp:
+            table = np.array([law_code(law) for law in e.glaws] or np.zeros((0, 3)), dtype=float)
+            rows = table[e.cgrp] if e.nc else np.zeros((0, 3))
+            self._arrays = (rows[:, 0].astype(np.int64), rows[:, 1].copy(), rows[:, 2].copy())
+            self._laws_of = e.cgrp
+        return self._arrays
+
+    def _zmax(self) -> np.ndarray:
+        """The engine's running maximum overlaps, as a C-contiguous float64 array (the kernel
+        updates it in place, as the numpy step does)."""
+        e = self.e
+        if not (e.zmax.flags.c_contiguous and e.zmax.dtype == np.float64 and e.zmax.flags.writeable):
+            e.zmax = np.array(e.zmax, dtype=float, order="C")
+        return e.zmax
+
+    def advance(self, t_end: float) -> int:
+        """Quiet steps from the engine's state, its arrays replaced by the new state's."""
+        e = self.e
+        if e.stop_when is not None or (e.stop_when_separated and e.nc == 0 and e.g_norm == 0.0):
+            max_n = 1  # (the engine tests its stop after every step)
+        else:
+            max_n = min(MAX_BATCH, e.max_steps - e.nsteps)
+        code, lk, lc = self._law_arrays()
+        x, v, acc, W, z, zd, P, nv, lg, lgd = (
+            np.array(a, dtype=float, order="C")
+            for a in (e.x, e.v, e.acc, e.W, e.z, e.zd, e.P, e.nv, e.lg, e.lgd)
+        )  # (copies: the engine's arrays are never changed in place)
+        c = np.ascontiguousarray
+
+        def i8(a: np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(a, dtype=np.int64)
+
+        taken, t = self.run(
+            x, v, acc, W, z, zd, P, nv, self._zmax(), lg, lgd,
+            i8(e.pp), i8(e.pp_i), i8(e.pp_j), c(e.rsum, dtype=float), i8(e.pw), i8(e.pw_i),
+            c(e.pw_n, dtype=float), c(e.pw_off, dtype=float), code, lk, lc, c(e.eps, dtype=float),
+            i8(e.li), i8(e.lj), c(e.l_rsum, dtype=float), i8(e.qi), c(e.q_n, dtype=float),
+            c(e.q_off, dtype=float), c(e.lactive, dtype=bool),
+            c(e.inv_m[:, 0]), c(e.grav, dtype=float), c(e.x_build, dtype=float), e.skin, e.h, e.t, float(t_end), max_n,
+            e.nsteps, e.record_every,
+        )  # fmt: skip
+        if taken:
+            e.x, e.v, e.acc, e.W, e.z, e.zd, e.P, e.nv, e.lg, e.lgd = x, v, acc, W, z, zd, P, nv, lg, lgd
+            e.wtot = np.zeros(e.nc)
+            e.t = t
+            e.nsteps += taken
+            e.nfev += 2 * taken
+            e.contact_steps += taken * e.nc
+        return int(taken)
+
+
+def quiet_stepper(engine: Any) -> QuietStepper | None:
+    """The compiled quiet steps for ``engine`` where they apply (see the module doc), else None."""
+    laws = [law for law in (engine.scene.particle_law, engine.scene.plate_law) if law is not None]
+    if engine.memory_laws or any(law_code(law) is None for law in laws) or not numba_enabled():
+        return None
+    return QuietStepper(engine)

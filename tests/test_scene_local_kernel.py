@@ -1,0 +1,128 @@
+"""The compiled quiet steps of the local-event engine (fode.scenes.local_kernel) against its
+numpy steps: the same run, with events, to rounding; the scenes it declines."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fode.contact.laws import Fractional, KuwabaraKono, LinearSpringDashpot, WaltonBraun
+from fode.scenes import simulate
+from fode.scenes.local_events import LocalEventEngine
+from fode.scenes.local_kernel import KUWABARA_KONO, LINEAR, QuietStepper, _forces, law_code, quiet_stepper
+from fode.scenes.packing import packing
+from fode.scenes.paper import FIG7, column_scene
+
+numba = pytest.importorskip("numba")
+
+H = FIG7["contact_time"] / 50
+
+
+def _run(scene, t_end, monkeypatch, numba_on: bool, **kw):
+    monkeypatch.setenv("FODE_NO_NUMBA", "0" if numba_on else "1")
+    return simulate(scene, t_end, h=kw.pop("h", H), max_work=None, events="local", **kw)
+
+
+def _assert_same(a, b, rel: float) -> None:
+    """Two runs agree: step counts, the recorded times and states, energies, events."""
+    assert (a.status, a.nsteps, a.nfev, a.contact_steps) == (b.status, b.nsteps, b.nfev, b.contact_steps)
+    np.testing.assert_array_equal(a.t, b.t)
+    for p, q in ((a.x, b.x), (a.v, b.v)):
+        assert np.abs(p - q).max() <= rel * np.abs(p).max()
+    for key in ("kinetic", "elastic", "work", "total"):
+        assert np.abs(a.energies[key] - b.energies[key]).max() <= rel * np.abs(a.energies["total"]).max()
+    assert [(e.kind, e.contact) for e in a.events] == [(e.kind, e.contact) for e in b.events]
+    assert max(abs(e.t - f.t) for e, f in zip(a.events, b.events, strict=True)) <= rel * a.t[-1]
+
+
+def test_law_codes_and_forces_are_the_laws_own():
+    rng = np.random.default_rng(3)
+    z, zd = rng.normal(size=50) * 1e-4, rng.normal(size=50)
+    z[:3] = 0.0
+    for law, code in (
+        (LinearSpringDashpot(2e5, 3.0), LINEAR),
+        (KuwabaraKono(3e8, 40.0), KUWABARA_KONO),
+        (Fractional(2e5, 3.0, 0.0), LINEAR),
+        (Fractional(2e5, 3.0, 1.0), LINEAR),
+    ):
+        c, k, damp = law_code(law)
+        assert c == code
+        P = np.empty(z.size)
+        _forces(z, zd, np.full(z.size, c), np.full(z.size, k), np.full(z.size, damp), P)
+        np.testing.assert_array_equal(P, law.force(z, zd))  # the same floating-point values
+    for law in (Fractional(2e5, 3.0, 0.5), WaltonBraun(1e5, 2e5), Fractional(2e5, 3.0, lambda **kw: 0.3)):
+        assert law_code(law) is None
+
+
+@pytest.mark.parametrize("law", ["linear", "kuwabara-kono"])
+def test_column_compiled_equals_numpy(law, monkeypatch):
+    """Fig. 7's column of 5 beads to 30 contact times (every onset and release of the column):
+    the compiled quiet steps give the numpy run (on a line: the same arithmetic, bit for bit)."""
+    scene = column_scene(5, law)
+    t_end = 30 * FIG7["contact_time"]
+    a = _run(scene, t_end, monkeypatch, False, record_every=7)
+    b = _run(scene, t_end, monkeypatch, True, record_every=7)
+    assert len(a.events) >= 10
+    _assert_same(a, b, 1e-13)
+
+
+def test_box_3d_compiled_equals_numpy(monkeypatch):
+    """A poured 3-D box of 40 beads settling (onsets and releases against beads, floor and
+    walls): the compiled run agrees with the numpy run to rounding (the dot products sum in
+    another order than numpy's einsum)."""
+    scene = packing(40, dim=3, method="poured", polydispersity=0.2, volume_fraction=0.2, seed=2)
+    a = _run(scene, 0.02, monkeypatch, False, record_every=25, h=2e-5)
+    b = _run(scene, 0.02, monkeypatch, True, record_every=25, h=2e-5)
+    assert sum(e.kind == "onset" for e in a.events) >= 5
+    _assert_same(a, b, 1e-11)
+
+
+def test_stops_record_and_step_cap_are_kept(monkeypatch):
+    """``stop_when`` (tested after every step), ``max_steps`` and ``record_every = 1``: the
+    compiled run stops and records where the numpy run does."""
+    scene = column_scene(3, "linear")
+    seen: list[list[float]] = [[], []]
+
+    def stopper(k):
+        def stop(t, x, v, nc):
+            seen[k].append(t)
+            return "touching" if nc >= 2 else None
+
+        return stop
+
+    a = _run(scene, 1e-3, monkeypatch, False, stop_when=stopper(0))
+    b = _run(scene, 1e-3, monkeypatch, True, stop_when=stopper(1))
+    assert a.message == b.message and a.nsteps == b.nsteps
+    assert seen[0] == seen[1]
+    a = _run(scene, 1e-3, monkeypatch, False, max_steps=123)
+    b = _run(scene, 1e-3, monkeypatch, True, max_steps=123)
+    assert (a.status, a.message, a.nsteps) == (b.status, b.message, b.nsteps) and a.nsteps == 123
+    a = _run(scene, 200 * H, monkeypatch, False, record_every=1)
+    b = _run(scene, 200 * H, monkeypatch, True, record_every=1)
+    _assert_same(a, b, 1e-13)
+
+
+def test_python_source_equals_compiled(monkeypatch):
+    """The kernel's source run as plain Python (the reference) and compiled: the same steps."""
+    monkeypatch.setenv("FODE_NO_NUMBA", "0")
+    scene = column_scene(3, "linear")
+    runs = []
+    for compiled in (False, True):
+        eng = LocalEventEngine(scene, H, record_every=10**9)
+        eng.quiet = QuietStepper(eng, compiled=compiled)
+        eng.run(12 * FIG7["contact_time"])
+        runs.append(eng)
+    a, b = runs
+    assert a.nsteps == b.nsteps and len(a.events) == len(b.events) >= 4
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.v, b.v)
+    np.testing.assert_array_equal(a.W, b.W)
+
+
+def test_declined_scenes_take_the_numpy_steps(monkeypatch):
+    monkeypatch.setenv("FODE_NO_NUMBA", "0")
+    assert quiet_stepper(LocalEventEngine(column_scene(3, "linear"), H)) is not None
+    for law in ("fractional", "walton-braun"):
+        assert LocalEventEngine(column_scene(3, law), H).quiet is None
+    monkeypatch.setenv("FODE_NO_NUMBA", "1")
+    assert LocalEventEngine(column_scene(3, "linear"), H).quiet is None
