@@ -132,24 +132,24 @@ def hermite_root(g0, d0, g1, d1, h) -> tuple[np.ndarray, np.ndarray]:
     dip = g1 > 0  # both ends positive: bracket [0, argmin of the cubic]
     if np.any(dip):
         hi[dip] = _cubic_argmin(g0[dip], d0[dip], g1[dip], d1[dip], hh[dip])
-    with np.errstate(divide="ignore", invalid="ignore"):  # the secant's root to start from
-        u = np.where(dip, 0.5 * hi, g0 / (g0 - g1))
-    u = np.clip(np.nan_to_num(u, nan=0.5), 0.0, hi)
-    for _ in range(80):
-        val = ((c3 * u + c2) * u + c1) * u + c0
-        der = (3 * c3 * u + 2 * c2) * u + c1
-        pos = val > 0
-        lo = np.where(pos, u, lo)
-        hi = np.where(pos, hi, u)
-        with np.errstate(divide="ignore", invalid="ignore"):
+    c3x3, c2x2 = 3 * c3, 2 * c2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.where(dip, 0.5 * hi, g0 / (g0 - g1))  # the secant's root to start from
+        u = np.clip(np.where(np.isnan(u), 0.5, u), 0.0, hi)  # (+-inf: to the bracket's ends)
+        for _ in range(80):
+            val = ((c3 * u + c2) * u + c1) * u + c0
+            der = (c3x3 * u + c2x2) * u + c1
+            pos = val > 0
+            np.copyto(lo, u, where=pos)
+            np.copyto(hi, u, where=~pos)
             step = u - val / der
-        inside = (step >= lo) & (step <= hi) & np.isfinite(step)
-        new = np.where(inside, step, 0.5 * (lo + hi))
-        moved = float(np.max(np.abs(new - u)))
-        u = new
-        if moved <= 1e-13:  # (Newton's last step was quadratic: u is at a few ulps)
-            break
-    der = (3 * c3 * u + 2 * c2) * u + c1
+            # (a non-finite step fails one of the bounds)
+            new = np.where((step >= lo) & (step <= hi), step, 0.5 * (lo + hi))
+            moved = np.abs(new - u).max()
+            u = new
+            if moved <= 1e-13:  # (Newton's last step was quadratic: u is at a few ulps)
+                break
+    der = (c3x3 * u + c2x2) * u + c1
     return u * hh, der / hh
 
 
@@ -286,7 +286,10 @@ class LocalEventEngine:
         self.cgrp = i0.copy()  # law group of each contact (index into self.glaws)
         self.glaws: list[ContactLaw] = []
         self.law_ids: dict[Any, int] = {}
+        self.law_track: list[bool] = []  # per group: the law tracks the running maximum overlap
+        self.law_mem: list[bool] = []  # per group: the law has a memory variable
         self.crec = i0.copy()
+        self.clist = i0.copy()  # list entry of each contact (see mark_active)
         self.W = e0.copy()
         self.zmax = e0.copy()
         self.eps = e0.copy()
@@ -305,28 +308,28 @@ class LocalEventEngine:
 
     def _groups(self) -> None:
         """Law groups (one vectorised force call each) and the index arrays of the kernels."""
-        present = np.unique(self.cgrp)
-        self.gact = [int(g) for g in present]
-        self.gidx = [np.flatnonzero(self.cgrp == g) for g in self.gact]
-        self.gtrack = [self.glaws[g].tracks_max_overlap for g in self.gact]
-        self.gmem = [self.glaws[g].memory_order is not None for g in self.gact]
+        split = self._law_split(self.cgrp)
+        self.gact = [g for g, _ in split]
+        self.gidx = [np.arange(self.nc) if pos is None else pos for _, pos in split]
+        self.gtrack = [self.law_track[g] for g in self.gact]
+        self.gmem = [self.law_mem[g] for g in self.gact]
         self.mem_idx = np.flatnonzero(self.has_mem)  # contacts with a memory variable
         self.lc = np.flatnonzero(self.ccol >= 0)
         self.pp = np.flatnonzero(~self.cplate)
         self.pw = np.flatnonzero(self.cplate)
         self.pp_i, self.pp_j = self.ci[self.pp], self.cj[self.pp]
+        self.c_other = np.where(self.cplate, self.ci, self.cj)  # the other body (a plate's: i)
         self.pw_i, self.pw_p = self.ci[self.pw], self.cj[self.pw]
         self.pw_n = self.nrm[self.pw_p] if self.pw.size else np.zeros((0, self.d))
         self.rsum = self.r[self.pp_i] + self.r[self.pp_j]
-        dims = np.arange(self.d)
-        self.pp_id = (self.pp_i[:, None] * self.d + dims).ravel()  # (flat force slots)
-        self.pp_jd = (self.pp_j[:, None] * self.d + dims).ravel()
-        self.pw_id = (self.pw_i[:, None] * self.d + dims).ravel()
         self.pw_off = self.offset[self.pw_p] + self.r[self.pw_i] if self.pw.size else np.zeros(0)
         # one scatter for all pair forces: +P e on j, -P e on i (particle pairs), +P n on i (plates)
+        npp = self.pp.size
         self.f_rows = np.concatenate([self.pp, self.pp, self.pw])
-        self.f_sign = np.concatenate([np.ones(self.pp.size), -np.ones(self.pp.size), np.ones(self.pw.size)])
-        self.f_slot = np.concatenate([self.pp_jd, self.pp_id, self.pw_id])
+        self.f_sign = np.ones(self.f_rows.size)
+        self.f_sign[npp : 2 * npp] = -1.0
+        bodies = np.concatenate([self.pp_j, self.pp_i, self.pw_i])
+        self.f_slot = (bodies[:, None] * self.d + np.arange(self.d)).ravel()  # (flat force slots)
         partial = self.has_mem & (self.c_t1 > self.c_ts)
         self.partial = np.flatnonzero(partial)
 
@@ -491,13 +494,35 @@ class LocalEventEngine:
         return np.where(self.cplate, n * n + self.ci * npl + self.cj, self.ci * n + self.cj)
 
     def mark_active(self) -> None:
-        self.lactive = np.isin(self.list_keys(), self.contact_keys())
+        """Which listed pairs are active contacts, and each contact's list entry (``clist``;
+        -1 for a contact whose pair is not listed)."""
+        lk = self.list_keys()
+        self.lactive = np.zeros(lk.size, dtype=bool)
+        self.clist = np.full(self.nc, -1, dtype=int)
+        if not (self.nc and lk.size):
+            return
+        order = np.argsort(lk, kind="stable")
+        pos = np.minimum(np.searchsorted(lk, self.contact_keys(), sorter=order), lk.size - 1)
+        entry = order[pos]
+        found = lk[entry] == self.contact_keys()
+        self.clist[found] = entry[found]
+        self.lactive[entry[found]] = True
 
     def list_pair(self, k: int) -> tuple[int, int, bool]:
         nl = self.li.size
         if k < nl:
             return int(self.li[k]), int(self.lj[k]), False
         return int(self.qi[k - nl]), int(self.qp[k - nl]), True
+
+    def list_pairs(self, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`list_pair` of the list entries ``ks``: bodies ``i``, ``j`` (or plate) and
+        whether ``j`` is a plate."""
+        nl = self.li.size
+        plate = ks >= nl
+        kp, kq = np.where(plate, 0, ks), np.where(plate, ks - nl, 0)
+        i = np.where(plate, self.qi[kq] if self.qi.size else 0, self.li[kp] if nl else 0)
+        j = np.where(plate, self.qp[kq] if self.qi.size else 0, self.lj[kp] if nl else 0)
+        return i.astype(int), j.astype(int), plate
 
     # ------------------------------------------------------------ onset
     def open_at_start(self) -> None:
@@ -524,38 +549,29 @@ class LocalEventEngine:
         """Open contacts for list entries ``ks`` with onsets ``s`` before the current time and
         impact velocities ``vimp``; returns their contact indices. Their law is fixed at the
         onset; the partial-step correction is applied by the caller."""
-        pairs = [self.list_pair(int(k)) for k in ks]
-        ni = np.array([p[0] for p in pairs], dtype=int)
-        nj = np.array([p[1] for p in pairs], dtype=int)
-        npl = np.array([p[2] for p in pairs], dtype=bool)
-        sizes = (
-            self.cluster_sizes(ni, nj, npl)
-            if (self.order_rules or self.cluster_scope)
-            else np.ones(self.n, int)
-        )
+        ks = np.asarray(ks, dtype=int)
+        ni, nj, npl = self.list_pairs(ks)
+        if self.order_rules or self.cluster_scope:
+            sizes = self.cluster_sizes(ni, nj, npl)[ni].tolist()
+        else:
+            sizes = [1] * ks.size
         gids, orders = [], []
-        for a, b, p, vi, sk in zip(ni, nj, npl, vimp, s, strict=True):
+        kind = "start" if at_start else "onset"
+        vimp, s = np.asarray(vimp, dtype=float), np.asarray(s, dtype=float)
+        for a, b, p, vi, sk, size in zip(
+            ni.tolist(), nj.tolist(), npl.tolist(), vimp.tolist(), s.tolist(), sizes, strict=True
+        ):
             base = self.scene.plate_law if p else self.scene.particle_law
-            law = base.at_onset(float(vi), int(sizes[a]))
+            law = base.at_onset(vi, size)
             gids.append(self.law_id(law))
             mo = law.memory_order
             orders.append(0.0 if mo is None else float(mo))
             order = float(law.alpha) if isinstance(law, Fractional) else None
-            t_on = self.t - float(sk)
+            t_on = self.t - sk
             self.records.append(
-                ContactInterval(
-                    int(a),
-                    int(b),
-                    bool(p),
-                    t_on,
-                    None,
-                    float(vi),
-                    int(sizes[a]),
-                    law.name or type(law).__name__,
-                    order,
-                )
+                ContactInterval(a, b, p, t_on, None, vi, size, law.name or type(law).__name__, order)
             )
-            self.events.append(SceneEvent(t_on, "start" if at_start else "onset", len(self.records) - 1))
+            self.events.append(SceneEvent(t_on, kind, len(self.records) - 1))
         k0 = self.nc
         m = ni.size
         rj = np.where(npl, 0.0, self.r[np.where(npl, 0, nj)])
@@ -570,9 +586,9 @@ class LocalEventEngine:
         border = np.array(orders)
         self.has_mem = np.concatenate([self.has_mem, border > 0])
         self.border = np.concatenate([self.border, border])
-        self.c_ts = np.concatenate([self.c_ts, self.t - np.asarray(s, float)])
+        self.c_ts = np.concatenate([self.c_ts, self.t - s])
         self.c_t1 = np.concatenate([self.c_t1, np.full(m, self.t)])
-        self.c_A = np.concatenate([self.c_A, np.asarray(vimp, float)])
+        self.c_A = np.concatenate([self.c_A, vimp])
         self.c_B = np.concatenate([self.c_B, np.zeros(m)])
         for name in ("z", "zd", "P", "wtot"):
             setattr(self, name, np.concatenate([getattr(self, name), np.zeros(m)]))
@@ -580,7 +596,8 @@ class LocalEventEngine:
             np.concatenate([self.nv, np.zeros((m, self.d))]) if hasattr(self, "nv") else np.zeros((m, self.d))
         )
         self.nc += m
-        self.lactive[np.asarray(ks, dtype=int)] = True
+        self.lactive[ks] = True
+        self.clist = np.concatenate([self.clist, ks])
         self.ccol = np.concatenate([self.ccol, np.full(m, -1)])
         if self.cluster_scope:  # (applied once the step's node is in the memory)
             self._switch_recs = np.concatenate([self._switch_recs, self.crec[k0:]])
@@ -594,6 +611,8 @@ class LocalEventEngine:
         if gid is None:
             gid = self.law_ids[law] = len(self.glaws)
             self.glaws.append(law)
+            self.law_track.append(bool(law.tracks_max_overlap))
+            self.law_mem.append(law.memory_order is not None)
         return gid
 
     def switch_cluster_orders(self) -> None:
@@ -648,14 +667,20 @@ class LocalEventEngine:
     def close_contacts(self, ks: np.ndarray, t_off: np.ndarray, kind: str = "release") -> None:
         """End contacts ``ks`` (at ``t_off``): records, released work, memory columns freed."""
         ks = np.asarray(ks, dtype=int)
-        for k, to in zip(ks, t_off, strict=True):
-            rec = self.records[self.crec[k]]
-            rec.t_off = float(to)
-            rec.work = float(self.W[k])
+        for r, to, work, zm in zip(
+            self.crec[ks].tolist(),
+            np.asarray(t_off, dtype=float).tolist(),
+            self.W[ks].tolist(),
+            self.zmax[ks].tolist(),
+            strict=True,
+        ):
+            rec = self.records[r]
+            rec.t_off = to
+            rec.work = work
             rec.elastic = 0.0
-            rec.max_overlap = max(rec.max_overlap, float(self.zmax[k]))
-            self.recorder.released_work += rec.work
-            self.events.append(SceneEvent(float(to), kind, int(self.crec[k])))
+            rec.max_overlap = max(rec.max_overlap, zm)
+            self.recorder.released_work += work
+            self.events.append(SceneEvent(to, kind, r))
         cols = self.ccol[ks]
         cols = np.sort(cols[cols >= 0])
         if cols.size:  # the memory of a released contact is freed at once
@@ -664,15 +689,16 @@ class LocalEventEngine:
             self.ccol[live] -= np.searchsorted(cols, self.ccol[live])
             self.wt = np.delete(self.wt, cols)
             self.col_order = np.delete(self.col_order, cols)
-        keys = self.contact_keys()[ks]
-        self.lactive[np.isin(self.list_keys(), keys)] = False
-        keep = np.setdiff1d(np.arange(self.nc), ks)
+        entries = self.clist[ks]
+        self.lactive[entries[entries >= 0]] = False
+        keep = np.ones(self.nc, dtype=bool)
+        keep[ks] = False
         for name in (
-            "ci", "cj", "cplate", "crec", "cgrp", "ccol", "W", "zmax", "eps", "has_mem", "border",
-            "c_ts", "c_t1", "c_A", "c_B", "z", "zd", "P", "wtot", "nv",
+            "ci", "cj", "cplate", "crec", "cgrp", "ccol", "clist", "W", "zmax", "eps", "has_mem",
+            "border", "c_ts", "c_t1", "c_A", "c_B", "z", "zd", "P", "wtot", "nv",
         ):  # fmt: skip
             setattr(self, name, getattr(self, name)[keep])
-        self.nc = keep.size
+        self.nc = int(np.count_nonzero(keep))
         self.lc = np.flatnonzero(self.ccol >= 0)
 
     # ------------------------------------------------------------ pair-local corrections
@@ -683,27 +709,33 @@ class LocalEventEngine:
         position's moment of the linear force), each body by its mass and side."""
         dv = (0.5 * s * (a0 + a1))[:, None] * nv
         dx = (s * s / 6.0 * (2.0 * a0 + a1))[:, None] * nv
+        rows, sign = self._kick_rows(ks)
+        self.kicked[rows] = True
+        sel = np.concatenate([np.flatnonzero(~self.cplate[ks])] * 2 + [np.flatnonzero(self.cplate[ks])])
+        sm = (sign * self.m[rows])[:, None]  # (dv / -m on i: exactly -(dv / m))
+        np.add.at(self.v, rows, dv[sel] / sm)
+        np.add.at(self.x, rows, dx[sel] / sm)
+
+    def _kick_rows(self, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The bodies that the pair forces of contacts ``ks`` act on, in the order i of the
+        particle pairs, j of the particle pairs, the particles of plate contacts, and the sign
+        of the force on each (-1 on i of a particle pair)."""
         i, j, plate = self.ci[ks], self.cj[ks], self.cplate[ks]
         pp = ~plate
-        self.kicked[i] = True
-        self.kicked[j[pp]] = True
-        np.add.at(self.v, i[pp], -dv[pp] / self.m[i[pp], None])
-        np.add.at(self.x, i[pp], -dx[pp] / self.m[i[pp], None])
-        np.add.at(self.v, j[pp], dv[pp] / self.m[j[pp], None])
-        np.add.at(self.x, j[pp], dx[pp] / self.m[j[pp], None])
-        np.add.at(self.v, i[plate], dv[plate] / self.m[i[plate], None])
-        np.add.at(self.x, i[plate], dx[plate] / self.m[i[plate], None])
+        ipp = i[pp]
+        rows = np.concatenate([ipp, j[pp], i[plate]])
+        sign = np.ones(rows.size)
+        sign[: ipp.size] = -1.0
+        return rows, sign
 
     def add_forces(self, ks, dF) -> None:
         """Add the pair forces ``dF`` (shape (len(ks), d), along i -> j) of contacts ``ks`` to
         the accelerations now."""
         if not self.acc.flags.writeable:
             self.acc = self.acc.copy()
-        i, j, plate = self.ci[ks], self.cj[ks], self.cplate[ks]
-        pp = ~plate
-        np.add.at(self.acc, i[pp], -dF[pp] * self.inv_m[i[pp]])
-        np.add.at(self.acc, j[pp], dF[pp] * self.inv_m[j[pp]])
-        np.add.at(self.acc, i[plate], dF[plate] * self.inv_m[i[plate]])
+        rows, sign = self._kick_rows(ks)
+        sel = np.concatenate([np.flatnonzero(~self.cplate[ks])] * 2 + [np.flatnonzero(self.cplate[ks])])
+        np.add.at(self.acc, rows, dF[sel] * (sign[:, None] * self.inv_m[rows]))
 
     def memory_of(self, ks, t: float) -> np.ndarray:
         """:meth:`memory_now` of the contacts ``ks`` only."""
@@ -725,7 +757,7 @@ class LocalEventEngine:
         take the change of those contacts' forces (``in_acc``: the contacts whose force they
         hold)."""
         kicked = self.kicked
-        aff = np.flatnonzero(kicked[self.ci] | (~self.cplate & kicked[np.where(self.cplate, 0, self.cj)]))
+        aff = np.flatnonzero(kicked[self.ci] | kicked[self.c_other])
         if aff.size:
             z, zd, nv = self.geometry_of(aff, self.x, self.v)
             w = self.memory_of(aff, self.t)
@@ -750,36 +782,60 @@ class LocalEventEngine:
                 self.lgd[nl + qk] = np.einsum("ck,ck->c", v[i], nq)
         kicked[:] = False
 
-    def _force_of(self, ks, z, zd, w) -> np.ndarray:
+    def _law_split(self, grp: np.ndarray) -> list[tuple[int, np.ndarray | None]]:
+        """The law groups present in ``grp`` (ascending) and the positions of each (None: all)."""
+        if not grp.size:
+            return []
+        g0 = int(grp[0])
+        if len(self.glaws) == 1:
+            return [(g0, None)]
+        first = grp == g0
+        if first.all():
+            return [(g0, None)]
+        if len(self.glaws) == 2:  # (the two groups, ascending)
+            g1 = 1 - g0
+            split = [(g0, np.flatnonzero(first)), (g1, np.flatnonzero(~first))]
+            return split if g0 == 0 else split[::-1]
+        return [(int(g), np.flatnonzero(grp == g)) for g in np.flatnonzero(np.bincount(grp))]
+
+    def _force_of(self, ks, z, zd, w, split=None) -> np.ndarray:
         """Forces of contacts ``ks`` at overlaps ``z``, rates ``zd`` and memories ``w`` (one
-        call per law)."""
+        call per law; ``split``: :meth:`_law_split` of ``ks``, if known)."""
+        if split is None:
+            split = self._law_split(self.cgrp[ks])
+        if len(split) == 1:
+            g = split[0][0]
+            return self.glaws[g].force(
+                z,
+                zd,
+                w=w if self.law_mem[g] else None,
+                max_overlap=self.zmax[ks] if self.law_track[g] else None,
+            )
         out = np.empty(len(ks))
-        grp = self.cgrp[ks]
-        for g in np.unique(grp):
-            law = self.glaws[g]
-            pos = np.flatnonzero(grp == g)
-            out[pos] = law.force(
+        for g, pos in split:
+            out[pos] = self.glaws[g].force(
                 z[pos],
                 zd[pos],
-                w=w[pos] if law.memory_order is not None else None,
-                max_overlap=self.zmax[ks[pos]] if law.tracks_max_overlap else None,
+                w=w[pos] if self.law_mem[g] else None,
+                max_overlap=self.zmax[ks[pos]] if self.law_track[g] else None,
             )
         return out
 
-    def onset_corrections(self, new: np.ndarray, s: np.ndarray) -> None:
+    def onset_corrections(self, new: np.ndarray, s: np.ndarray, split=None) -> None:
         """The force of new contacts over the last ``s`` of the step (their onset to now), by
-        the predictor-corrector on that sub-interval, on their pairs only."""
+        the predictor-corrector on that sub-interval, on their pairs only (``split``: see
+        :meth:`_force_of`)."""
         z1, zd1, nv = self.geometry_of(new, self.x, self.v)
         A = self.c_A[new]
         b = self.border[new]
-        P0 = self._force_of(new, np.zeros(new.size), A, np.zeros(new.size))
+        P0 = self._force_of(new, np.zeros(new.size), A, np.zeros(new.size), split)
         # predictor: the end velocity with P0 over s
         mi = self.m[self.ci[new]]
         mj = np.where(self.cplate[new], np.inf, self.m[np.where(self.cplate[new], 0, self.cj[new])])
         zdP = zd1 - s * P0 * (1.0 / mi + 1.0 / mj)
         with np.errstate(invalid="ignore"):
             wP = np.where(b > 0, A * s**b / _gamma(b + 1.0), 0.0)
-        PP = self._force_of(new, z1, zdP, wP)
+        PP = self._force_of(new, z1, zdP, wP, split)
         self.pair_kick(new, nv, P0, PP, s)
         self.W[new] = 0.5 * s * (P0 * A + PP * zdP)
 
@@ -957,9 +1013,10 @@ class LocalEventEngine:
             rate = rates[: ks.size]
             s = self.h - roots[: ks.size]
             new = self.open_contacts(ks, s, -rate)
-            self.onset_corrections(new, s)
+            split = self._law_split(self.cgrp[new])
+            self.onset_corrections(new, s, split)
             in_acc = np.concatenate([in_acc, np.zeros(new.size, dtype=bool)])
-            self.after_kick(new, s)
+            self.after_kick(new, s, split)
             # a contact that opened and closed in this step (a graze)
             graze = new[self.z[new] < -self.eps[new]]
             if graze.size:
@@ -981,7 +1038,7 @@ class LocalEventEngine:
             self._groups()
             self.refresh_kicked(in_acc)
 
-    def after_kick(self, new: np.ndarray, s: np.ndarray) -> None:
+    def after_kick(self, new: np.ndarray, s: np.ndarray, split=None) -> None:
         """After the onset corrections: the new contacts' state now (overlap, rate, memory
         ``c(t)`` with ``zdot`` linear from the onset to its rate now, force), for their
         release test; the other contacts are evaluated afresh once all events are done."""
@@ -990,7 +1047,7 @@ class LocalEventEngine:
         b = self.border[new]
         w = np.where(b > 0, partial_interval_memory(self.c_A[new], self.c_B[new], b, s, 0.0 * s), 0.0)
         self.z[new], self.zd[new], self.nv[new], self.wtot[new] = z, zd, nv, w
-        self.P[new] = self._force_of(new, z, zd, w)
+        self.P[new] = self._force_of(new, z, zd, w, split)
 
     # ------------------------------------------------------------ the step loop
     def needs_rebuild(self) -> bool:
