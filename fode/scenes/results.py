@@ -40,7 +40,7 @@ __all__ = [
 STATUS_END, STATUS_SEPARATED, STATUS_INTERRUPTED, STATUS_STOPPED, STATUS_FAILED = 0, 1, 2, 3, -1
 
 
-@dataclass
+@dataclass(slots=True)
 class ContactInterval:
     """One contact from onset ``t_on`` to release ``t_off`` (None: still active at the end).
 
@@ -99,7 +99,7 @@ class ContactInterval:
         }
 
 
-@dataclass
+@dataclass(slots=True)
 class SceneEvent:
     """``kind``: "start" (touching at t0), "onset", "release", "late-release" (an overlap
     found below -eps after a step whose event missed it; the release is recorded then),
