@@ -222,3 +222,30 @@ def test_plate_settling_box_energy_ledger_closes():
     assert len(res.contacts) > 10
     E = res.energies["total"]
     assert np.max(np.abs(E - E[0])) < 2e-3 * abs(res.energies["kinetic"].max() + 1e-12)
+
+
+def test_fode_run_events_flag_agrees_with_simulate(capsys):
+    # `fode run --events MODE` runs the engine simulate(events=MODE) runs (final states equal),
+    # and a bad value is refused naming the flag and the allowed values, as simulate does
+    import json
+    from pathlib import Path
+
+    from fode.cli import main
+    from fode.scenes.toml_io import read_scene
+
+    f = str(Path(__file__).resolve().parents[1] / "fode/scenes/data/fig7_column.toml")
+    scene = read_scene(f)
+    final = {}
+    for mode in ("local", "global"):
+        assert main(["run", f, "--t-end", "2e-3", "--events", mode, "--json"]) == 0
+        final[mode] = np.array(json.loads(capsys.readouterr().out)["final_positions"], dtype=float)
+        res = simulate(scene, 2e-3, events=mode)
+        np.testing.assert_allclose(final[mode], res.x[-1], rtol=1e-12, atol=0)
+    assert not np.array_equal(final["local"], final["global"])  # (the two engines differ)
+    assert main(["run", f, "--t-end", "2e-3", "--events", "sideways"]) == 2
+    err = capsys.readouterr().err
+    assert "--events" in err and "'auto', 'global', 'local'" in err and "sideways" in err
+    with pytest.raises(ValueError, match="events must be one of 'auto', 'global', 'local'"):
+        simulate(scene, 2e-3, events="sideways")
+    assert main(["run", f, "--t-end", "2e-3", "--events", "local", "--rtol", "1e-4"]) == 2
+    assert "events='local'" in capsys.readouterr().err

@@ -63,6 +63,7 @@ was computed (marked interrupted)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from fode.scenes.simulate import LOCAL_EVENTS_FROM
     from fode.scenes.summary import ENERGY_RESIDUAL_WARN
     from fode.scenes.sweep import add_executor_arguments
 
@@ -97,6 +98,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         help="absolute tolerance >= 0 with --rtol (default: rtol times radius and speed scales)",
+    )
+    parser.add_argument(
+        "--events",
+        default=None,
+        metavar="{auto,global,local}",
+        help="how contact events are located: 'global' cuts and re-takes the whole step at each "
+        "onset and release, 'local' corrects the pair that has it (fixed steps, method pece, "
+        f"release overlap), 'auto' local for such scenes of more than {LOCAL_EVENTS_FROM} particles "
+        "(default: the file's [simulation] events, else auto)",
     )
     parser.add_argument(
         "--out",
@@ -169,7 +179,13 @@ def _options(args, scene) -> tuple[float, dict]:
 
     if args.h is not None and (args.rtol is not None or args.atol is not None):
         raise ValueError("give either --h (fixed steps) or --rtol/--atol (error control), not both")
-    given = {"t_end": args.t_end, "h": args.h, "rtol": args.rtol, "atol": args.atol}
+    given = {
+        "t_end": args.t_end,
+        "h": args.h,
+        "rtol": args.rtol,
+        "atol": args.atol,
+        "events": getattr(args, "events", None),
+    }
     for key, value in given.items():
         if value is not None:
             try:
