@@ -41,12 +41,12 @@ before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 start = time.perf_counter()
 res = simulate(scene, t_end, record_every=every, max_work=None)
 wall = time.perf_counter() - start
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # kB on Linux
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
 stored = res.x.nbytes + res.v.nbytes + sum(v.nbytes for v in res.energies.values())
 print(json.dumps({"t_end": t_end, "status": res.status, "nsteps": res.nsteps,
                   "events": len(res.events), "stored_states": len(res.t),
-                  "stored_MB": stored / 1e6, "peak_rss_MB": peak / 1e3,
-                  "rss_growth_MB": (peak - before) / 1e3, "wall_s": wall,
+                  "stored_MB": stored / 1e6, "peak_rss_MB": peak * 1024 / 1e6,
+                  "rss_growth_MB": (peak - before) * 1024 / 1e6, "wall_s": wall,
                   "fode": fode.__file__}))
 """
 
