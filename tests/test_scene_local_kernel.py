@@ -3,17 +3,19 @@ numpy steps: the same run, with events, to rounding; the scenes it declines."""
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
 import pytest
 
 from fode.contact.laws import Fractional, KuwabaraKono, LinearSpringDashpot, WaltonBraun
 from fode.scenes import simulate
 from fode.scenes.local_events import LocalEventEngine
-from fode.scenes.local_kernel import KUWABARA_KONO, LINEAR, QuietStepper, _forces, law_code, quiet_stepper
+from fode.scenes.local_kernel import KUWABARA_KONO, LINEAR, QuietStepper, _forces, law_code
 from fode.scenes.packing import packing
 from fode.scenes.paper import FIG7, column_scene
 
-numba = pytest.importorskip("numba")
+needs_numba = pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
 
 H = FIG7["contact_time"] / 50
 
@@ -54,18 +56,31 @@ def test_law_codes_and_forces_are_the_laws_own():
         assert law_code(law) is None
 
 
-@pytest.mark.parametrize("law", ["linear", "kuwabara-kono"])
+@needs_numba
+@pytest.mark.parametrize("law", ["linear", "kuwabara-kono", "fractional", "walton-braun"])
 def test_column_compiled_equals_numpy(law, monkeypatch):
     """Fig. 7's column of 5 beads to 30 contact times (every onset and release of the column):
-    the compiled quiet steps give the numpy run (on a line: the same arithmetic, bit for bit)."""
+    the compiled quiet steps give the numpy run (on a line: the same arithmetic, bit for bit).
+    Fractional (memory) and Walton-Braun (plastic state) contacts take numpy steps: those scenes
+    are compiled only between their contacts, and the memory's nodes still follow every step."""
     scene = column_scene(5, law)
     t_end = 30 * FIG7["contact_time"]
+    taken = []
+    advance = QuietStepper.advance
+
+    def counted(self, t_end):
+        taken.append(advance(self, t_end))
+        return taken[-1]
+
     a = _run(scene, t_end, monkeypatch, False, record_every=7)
+    monkeypatch.setattr(QuietStepper, "advance", counted)
     b = _run(scene, t_end, monkeypatch, True, record_every=7)
     assert len(a.events) >= 10
-    _assert_same(a, b, 1e-13)
+    assert sum(taken) > 0.2 * b.nsteps
+    _assert_same(a, b, 0.0 if law in ("fractional", "walton-braun") else 1e-13)
 
 
+@needs_numba
 def test_box_3d_compiled_equals_numpy(monkeypatch):
     """A poured 3-D box of 40 beads settling (onsets and releases against beads, floor and
     walls): the compiled run agrees with the numpy run to rounding (the dot products sum in
@@ -77,6 +92,7 @@ def test_box_3d_compiled_equals_numpy(monkeypatch):
     _assert_same(a, b, 1e-11)
 
 
+@needs_numba
 def test_stops_record_and_step_cap_are_kept(monkeypatch):
     """``stop_when`` (tested after every step), ``max_steps`` and ``record_every = 1``: the
     compiled run stops and records where the numpy run does."""
@@ -102,6 +118,7 @@ def test_stops_record_and_step_cap_are_kept(monkeypatch):
     _assert_same(a, b, 1e-13)
 
 
+@needs_numba
 def test_python_source_equals_compiled(monkeypatch):
     """The kernel's source run as plain Python (the reference) and compiled: the same steps."""
     monkeypatch.setenv("FODE_NO_NUMBA", "0")
@@ -119,10 +136,31 @@ def test_python_source_equals_compiled(monkeypatch):
     np.testing.assert_array_equal(a.W, b.W)
 
 
-def test_declined_scenes_take_the_numpy_steps(monkeypatch):
-    monkeypatch.setenv("FODE_NO_NUMBA", "0")
-    assert quiet_stepper(LocalEventEngine(column_scene(3, "linear"), H)) is not None
-    for law in ("fractional", "walton-braun"):
-        assert LocalEventEngine(column_scene(3, law), H).quiet is None
+def test_declined_contacts_take_the_numpy_steps(monkeypatch):
+    """The kernel declines contacts with memory or a plastic state, and FODE_NO_NUMBA=1
+    switches it off."""
     monkeypatch.setenv("FODE_NO_NUMBA", "1")
     assert LocalEventEngine(column_scene(3, "linear"), H).quiet is None
+    for law, declined in (("linear", False), ("fractional", True), ("walton-braun", True)):
+        eng = LocalEventEngine(column_scene(3, law), H)  # (touching at t = 0: 3 contacts)
+        assert eng.nc == 3
+        assert (QuietStepper(eng, compiled=False)._law_arrays() is None) == declined
+
+
+def test_python_source_equals_numpy_steps():
+    """The kernel's source run as plain Python (no numba needed) against the engine's numpy
+    steps, on Fig. 7's column of 4 beads through its onsets and releases: bit for bit."""
+    scene = column_scene(4, "linear")
+    runs = []
+    for python_source in (False, True):
+        eng = LocalEventEngine(scene, H, record_every=10**9)
+        eng.quiet = QuietStepper(eng, compiled=False) if python_source else None
+        eng.run(16 * FIG7["contact_time"])
+        runs.append(eng)
+    a, b = runs
+    assert (a.nsteps, a.nfev, a.contact_steps) == (b.nsteps, b.nfev, b.contact_steps)
+    assert [(e.t, e.kind) for e in a.events] == [(e.t, e.kind) for e in b.events]
+    assert len(a.events) >= 6
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.v, b.v)
+    np.testing.assert_array_equal(a.W, b.W)

@@ -15,11 +15,14 @@ committing a step that
 
 and after a step the engine must record (``record_every``), or after ``max_n`` steps.
 
-Scope (:func:`quiet_stepper` returns ``None`` otherwise and the engine takes every step by
-numpy): numba importable and not switched off (``FODE_NO_NUMBA``, as the solver kernels of
-:mod:`fode.solvers.kernels`), and laws without memory or plastic state, of the exact types
-:class:`~fode.contact.laws.LinearSpringDashpot`, :class:`~fode.contact.laws.KuwabaraKono`, or
-:class:`~fode.contact.laws.Fractional` of order 0 or 1 (a spring or a dashpot).
+Scope: numba importable and not switched off (``FODE_NO_NUMBA``, as the solver kernels of
+:mod:`fode.solvers.kernels`; else :func:`quiet_stepper` returns ``None`` and the engine takes
+every step by numpy), and active contacts whose laws have no memory variable or plastic state,
+of the exact types :class:`~fode.contact.laws.LinearSpringDashpot`,
+:class:`~fode.contact.laws.KuwabaraKono`, or :class:`~fode.contact.laws.Fractional` of order 0
+or 1 (a spring or a dashpot); other steps are numpy's. A scene whose fractional contacts carry
+memory thus takes its steps without such contacts (free flight, the spells between impacts)
+compiled, and the memory's nodes are pushed for them as the numpy step pushes them.
 ``_quiet_steps.py`` runs the same source as plain Python: the reference of the tests.
 """
 
@@ -302,13 +305,19 @@ class QuietStepper:
         self.run = quiet_steps_kernel if compiled else quiet_steps_kernel.py
         self._laws_of: Any = None  # (the contacts' law groups the law arrays below are for)
 
-    def _law_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _law_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """``(code, k, c)`` per active contact, or None when some contact's law is not the
+        kernel's (:func:`law_code`) or carries a memory variable (its steps are numpy's)."""
         e = self.e
-        if self._laws_of is not e.cgrp:
-            table = np.array([law_code(law) for law in e.glaws] or np.zeros((0, 3)), dtype=float)
+        key = (e.cgrp, len(e.glaws))
+        if self._laws_of is None or self._laws_of[0] is not key[0] or self._laws_of[1] != key[1]:
+            codes = [law_code(law) for law in e.glaws]
+            table = np.array([c if c is not None else (-1, 0.0, 0.0) for c in codes] or np.zeros((0, 3)))
             rows = table[e.cgrp] if e.nc else np.zeros((0, 3))
             self._arrays = (rows[:, 0].astype(np.int64), rows[:, 1].copy(), rows[:, 2].copy())
-            self._laws_of = e.cgrp
+            self._laws_of = key
+        if (self._arrays[0] < 0).any() or e.has_mem.any() or e.lc.size:
+            return None
         return self._arrays
 
     def _zmax(self) -> np.ndarray:
@@ -326,7 +335,10 @@ class QuietStepper:
             max_n = 1  # (the engine tests its stop after every step)
         else:
             max_n = min(MAX_BATCH, e.max_steps - e.nsteps)
-        code, lk, lc = self._law_arrays()
+        laws = self._law_arrays()
+        if laws is None:
+            return 0
+        code, lk, lc = laws
         x, v, acc, W, z, zd, P, nv, lg, lgd = (
             np.array(a, dtype=float, order="C")
             for a in (e.x, e.v, e.acc, e.W, e.z, e.zd, e.P, e.nv, e.lg, e.lgd)
@@ -352,12 +364,13 @@ class QuietStepper:
             e.nsteps += taken
             e.nfev += 2 * taken
             e.contact_steps += taken * e.nc
+            if e.memory_laws:  # (the memory's nodes go on: no column, nothing else to add)
+                none = np.zeros(0)
+                for _ in range(taken):
+                    e.mem.push(e.h, none)
         return int(taken)
 
 
 def quiet_stepper(engine: Any) -> QuietStepper | None:
     """The compiled quiet steps for ``engine`` where they apply (see the module doc), else None."""
-    laws = [law for law in (engine.scene.particle_law, engine.scene.plate_law) if law is not None]
-    if engine.memory_laws or any(law_code(law) is None for law in laws) or not numba_enabled():
-        return None
-    return QuietStepper(engine)
+    return QuietStepper(engine) if numba_enabled() else None
