@@ -43,6 +43,10 @@ __all__ = ["QuietStepper", "law_code", "quiet_stepper"]
 LINEAR, KUWABARA_KONO = 0, 1
 #: most steps of one call (the engine checks interrupts and updates its progress in between)
 MAX_BATCH = 4096
+#: after calls that took no step (an event in their first), the next 1, 3, 7, ... steps (at
+#: most this many) are the numpy steps' (the same steps: a scene with events in every step
+#: spends no compiled step in vain)
+MAX_BACKOFF = 63
 
 
 def law_code(law: ContactLaw) -> tuple[int, float, float] | None:
@@ -304,6 +308,7 @@ class QuietStepper:
         self.e = engine
         self.run = quiet_steps_kernel if compiled else quiet_steps_kernel.py
         self._laws_of: Any = None  # (the contacts' law groups the law arrays below are for)
+        self._skip = self._backoff = 0  # (steps left to the numpy steps after a refused call)
 
     def _law_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """``(code, k, c)`` per active contact, or None when some contact's law is not the
@@ -331,6 +336,9 @@ class QuietStepper:
     def advance(self, t_end: float) -> int:
         """Quiet steps from the engine's state, its arrays replaced by the new state's."""
         e = self.e
+        if self._skip:  # (events in step after step: the kernel is asked again later)
+            self._skip -= 1
+            return 0
         if e.stop_when is not None or (e.stop_when_separated and e.nc == 0 and e.g_norm == 0.0):
             max_n = 1  # (the engine tests its stop after every step)
         else:
@@ -357,17 +365,21 @@ class QuietStepper:
             c(e.inv_m[:, 0]), c(e.grav, dtype=float), c(e.x_build, dtype=float), e.skin, e.h, e.t, float(t_end), max_n,
             e.nsteps, e.record_every,
         )  # fmt: skip
-        if taken:
-            e.x, e.v, e.acc, e.W, e.z, e.zd, e.P, e.nv, e.lg, e.lgd = x, v, acc, W, z, zd, P, nv, lg, lgd
-            e.wtot = np.zeros(e.nc)
-            e.t = t
-            e.nsteps += taken
-            e.nfev += 2 * taken
-            e.contact_steps += taken * e.nc
-            if e.memory_laws:  # (the memory's nodes go on: no column, nothing else to add)
-                none = np.zeros(0)
-                for _ in range(taken):
-                    e.mem.push(e.h, none)
+        if not taken:  # the first step may have an event: leave the next few to numpy
+            self._backoff = min(2 * self._backoff + 1, MAX_BACKOFF)
+            self._skip = self._backoff
+            return 0
+        self._backoff = 0
+        e.x, e.v, e.acc, e.W, e.z, e.zd, e.P, e.nv, e.lg, e.lgd = x, v, acc, W, z, zd, P, nv, lg, lgd
+        e.wtot = np.zeros(e.nc)
+        e.t = t
+        e.nsteps += taken
+        e.nfev += 2 * taken
+        e.contact_steps += taken * e.nc
+        if e.memory_laws:  # (the memory's nodes go on: no column, nothing else to add)
+            none = np.zeros(0)
+            for _ in range(taken):
+                e.mem.push(e.h, none)
         return int(taken)
 
 
