@@ -155,7 +155,7 @@ def test_first_step_estimate_follows_the_h_2a_law(method, a):
         eng.set_start(0.0)
         st = eng.attempt(h)
         errs.append(abs(st.y[0] - float(p.exact(np.array([h]))[0, 0])))
-        ests.append(abs(st.est[0]))
+        ests.append(abs(float(np.ravel(st.est)[0])))
     g = math.gamma
     derived = (g(a + 1) / g(2 * a + 1)) / (g(a + 1) / g(2 * a + 1) - 1 / g(a + 2))
     for e, est in zip(errs, ests, strict=False):

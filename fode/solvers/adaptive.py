@@ -400,13 +400,12 @@ class _Reduced:
 
 
 class _Step:
-    """One attempted step (not committed); ``j`` its index on the step lattice (None off it)."""
+    """One attempted step (not committed); ``j`` its index on the step lattice (None off it).
+    ``f`` and ``est`` are floats on the scalar path (:meth:`_Engine._attempt_scalar`)."""
 
     __slots__ = ("T", "h", "y", "f", "est", "ok", "j", "err")
 
-    def __init__(
-        self, T: float, h: float, y: np.ndarray, f: np.ndarray, est: np.ndarray, ok: bool, j: int | None
-    ) -> None:
+    def __init__(self, T: float, h: float, y: np.ndarray, f: Any, est: Any, ok: bool, j: int | None) -> None:
         self.T, self.h, self.y, self.f, self.est, self.ok, self.j = T, h, y, f, est, ok, j
         self.err: float | None = None  # the error norm, where the attempt computed it
 
@@ -484,26 +483,42 @@ class _Engine:
         self.n = 0
         self.p = 0  # first node of the exact window (older intervals live in the SOE moments)
         self.t0 = 0.0  # the start time t[0]; set_start moves both
+        self._t_now = 0.0  # t[n] as a float
         self.Z[0] = system.z0
         self.F[0] = f0
         # the step lattice h_j = exp(j q), q = du / _LATTICE_SPLIT (module docstring, "History")
         self.lattice_q = soe_lattice_step(soe_tol) / _LATTICE_SPLIT if self.groups else None
         self.kernel: SOEKernel | None = None
-        self._factor_cache: dict[int, tuple[np.ndarray, np.ndarray, list[np.ndarray]]] = {}
+        self._factor_cache: dict[int, tuple[np.ndarray, np.ndarray, list[np.ndarray], tuple]] = {}
         if history == "soe" and self.groups:
             self.min_lag = 1e-6 * span if min_lag is None else float(min_lag)
             self.kernel = soe_nodes(self.min_lag, span * (1.0 + 1e-12) + self.min_lag, soe_tol)
             self.soe_w = [soe_weights(self.kernel, a) for a, *_ in self.groups]
             # exponential moments of the absorbed intervals, decayed to the current time t_n
             self.U = np.zeros((self.kernel.lam.size, m))
+        if self.scalar:  # the floats and views of the scalar path (:meth:`_attempt_scalar`)
+            self._s_fun = getattr(system.user_fun, "__wrapped__", system.user_fun)
+            self._s_f64 = np.dtype(float)
+            self._s_atol = float(np.ravel(atol)[0])
+            self._s_a = float(self.alpha[0])
+            self._s_q = float(self.q)
+            self._s_gain = float(self.stiff_gain[0])
+            self._s_ga = self.gamma_a[0] if self.groups else 1.0
+            self._s_z0 = float(system.z0[0])
+            self._s_U = self.U[:, 0] if self.kernel is not None else None
+            self._s_t, self._s_y, self._s_f = 0.0, float(system.z0[0]), float(f0[0])
+            self._s_h = self._s_fprev = math.nan  # the last interval's length and f at its left end
+            self._s_j: int | None = None  # and its lattice index
 
     def set_start(self, t0: float) -> None:
         self.t[0] = t0
         self.t0 = t0
+        self._t_now = t0
+        self._s_t = t0
 
     @property
     def t_now(self) -> float:
-        return float(self.t[self.n])
+        return self._t_now
 
     @property
     def y_now(self) -> np.ndarray:
@@ -518,11 +533,13 @@ class _Engine:
         j = round(math.log(h) / q)
         return math.exp(j * q), j
 
-    def _factors(self, j: int | None, h: float) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    def _factors(self, j: int | None, h: float) -> tuple[np.ndarray, np.ndarray, list[np.ndarray], tuple]:
         """What a step of length ``h`` (``exp(j q)`` on the lattice) does to the exponential
-        moments: ``(E, A, wE)`` with ``E = e^(-lam h)`` as a column, ``A = [A0, A1]``
-        (:func:`.soe.absorb_factors`; ``[A0 + A1, 0]`` for ``pi-rect``) and ``wE`` the weights of
-        each order times ``E``. Cached per lattice index: a lattice step costs no exponentials."""
+        moments: ``(E, A, wE, flat)`` with ``E = e^(-lam h)`` as a column, ``A = [A0, A1]``
+        (:func:`.soe.absorb_factors`; ``[A0 + A1, 0]`` for ``pi-rect``), ``wE`` the weights of
+        each order times ``E`` and ``flat = (E, A0, A1, wE[0])`` as contiguous 1-D arrays (the
+        scalar path's; ``A0 + A1`` and None for ``pi-rect``). Cached per lattice index: a lattice
+        step costs no exponentials."""
         if j is not None:
             hit = self._factor_cache.get(j)
             if hit is not None:
@@ -533,7 +550,9 @@ class _Engine:
         assert kernel is not None
         E, A0, A1 = absorb_factors(kernel.lam, h)
         A = np.stack([A0 + A1, np.zeros_like(A0)] if self.rect else [A0, A1], axis=1)
-        out = (E[:, None], A, [w * E for w in self.soe_w])
+        wE = [w * E for w in self.soe_w]
+        flat = (E, A0 + A1, None, wE[0]) if self.rect else (E, A0, A1, wE[0])
+        out = (E[:, None], A, wE, flat)
         if j is not None and len(self._factor_cache) < _FACTOR_CACHE:
             self._factor_cache[j] = out
         return out
@@ -620,26 +639,29 @@ class _Engine:
     def _attempt_scalar(self, T: float, j: int | None) -> _Step:
         """:meth:`attempt` of a one-component ``pece`` or ``pi-rect`` run in float arithmetic:
         the same rules (history, corrector passes, estimate, secant filter, error norm), with
-        numpy only for the exponential moments; the error norm is stored on the step."""
-        n = self.n
-        tn = float(self.t[n])
+        numpy only for the exponential moments (one dot product) and ``fun``'s argument. The last
+        step's values are read from the floats :meth:`commit` keeps (``_s``); ``f`` and the
+        estimate are floats on the step, and the error norm is stored on it."""
+        tn, yn, fn = self._s_t, self._s_y, self._s_f
         h = T - tn
-        yn = float(self.Z[n, 0])
-        fn = float(self.F[n, 0])
+        n = self.n
         rect = self.rect
         if self.groups:
             a, _, g1, g2 = self.groups[0]
             ha = h**a
             m0_new = ha / g1
             c1 = ha / g2
-            known = float(self.z0_groups[0][0])
+            known = self._s_z0
             if self.kernel is not None:
-                known += float(self._factors(j, h)[2][0] @ self.U[:, 0])
+                known += self._factors(j, h)[3][3].dot(self._s_U)
             p = self.p
             k = n - p
             m1_prev = 0.0
-            if k:
-                ga = self.gamma_a[0]
+            if k == 1:  # the usual window: the last interval alone
+                m0i, m1_prev = _moment_pair(h, self._s_h, a, self._s_ga)
+                known += (m0i if rect else m0i - m1_prev) * self._s_fprev
+            elif k:
+                ga = self._s_ga
                 near = (T - self.t[p + 1 : n + 1]).tolist()
                 length = self.L[p:n].tolist()
                 Fw = self.F[p:n, 0].tolist()
@@ -654,29 +676,34 @@ class _Engine:
                 base = known + (m0_new - c1 + m1_prev) * fn
                 pred = base + c1 * fn
         else:  # order 1
+            ha = h
             c1 = 0.5 * h
             base = yn + c1 * fn
             pred = yn + h * fn
         smooth = n > 0 and self.per_unit_step
-        a1 = self.a_single
-        assert a1 is not None  # (one component: one order)
-        wgt = min((T - self.t0) / h, EPUS_CAP) ** a1 if smooth else 1.0
+        wgt = min((T - self.t0) / h, EPUS_CAP) ** self._s_a if smooth else 1.0
         smooth = smooth and not rect
-        fun = self.sys.user_fun
-        stats = self.stats
-        atol = float(np.ravel(self.atol)[0])
-        rtol = self.rtol
-        f_used = float(fun(T, np.array([pred]))[0])
-        stats.nfev += 1
+        # fun's value checked as by problem.checked_rhs (inlined: one call less per evaluation)
+        fun, arr, check = self._s_fun, np.array, check_fun_output
+        ndarray, one, f64 = np.ndarray, (1,), self._s_f64
+        fv = fun(T, arr((pred,)))
+        if fv.__class__ is not ndarray or fv.shape != one or fv.dtype is not f64:
+            fv = check(fv, 1, T)
+        f_used = float(fv[0])
+        nfev = 1
+        atol, rtol = self._s_atol, self.rtol
+        scale = atol + rtol * abs(yn)
         if rect:
             y, f = pred, f_used
             est = c1 * (f - fn)
         else:
             y_used = pred
             y = base + c1 * f_used
-            f = float(fun(T, np.array([y]))[0])
-            stats.nfev += 1
-            scale = atol + rtol * abs(yn)
+            fv = fun(T, arr((y,)))
+            if fv.__class__ is not ndarray or fv.shape != one or fv.dtype is not f64:
+                fv = check(fv, 1, T)
+            f = float(fv[0])
+            nfev += 1
             if self.mu > 1 and scale > 0.0:
                 inv_scale = wgt / scale
                 size = abs(c1 * (f - f_used)) * inv_scale
@@ -685,18 +712,22 @@ class _Engine:
                         break
                     f_used, y_used = f, y
                     y = base + c1 * f_used
-                    f = float(fun(T, np.array([y]))[0])
-                    stats.nfev += 1
+                    fv = fun(T, arr((y,)))
+                    if fv.__class__ is not ndarray or fv.shape != one or fv.dtype is not f64:
+                        fv = check(fv, 1, T)
+                    f = float(fv[0])
+                    nfev += 1
                     new = abs(c1 * (f - f_used)) * inv_scale
                     if not new < 0.5 * size:
                         break
                     size = new
             if not smooth:
                 est = c1 * (f_used - fn)
-            else:
-                dd: Any = interpolation_error  # (float arithmetic as well as arrays)
-                est = dd(f - fn, fn - float(self.F[n - 1, 0]), h, float(self.L[n - 1]), self.q, self.q_pow)
+            else:  # interpolation_error in float arithmetic, plus the corrector's defect
+                r = h / self._s_h
+                est = (f - fn - (fn - self._s_fprev) * r) * (self._s_q * ha * (r / (1.0 + r)))
                 est += c1 * (f_used - f)
+        self.stats.nfev += nfev
         est *= wgt
         if smooth and scale > 0.0:  # the secant filter (:meth:`_secant_filter`)
             u = (y - y_used) / scale
@@ -704,9 +735,9 @@ class _Engine:
             if uu > 1e-24 * (yn / scale) * (yn / scale) and math.isfinite(uu):
                 rho = u * ((f - f_used) / scale) / uu
                 if rho < 0.0:
-                    est /= 1.0 - c1 * wgt * float(self.stiff_gain[0]) * rho
+                    est /= 1.0 - c1 * wgt * self._s_gain * rho
         ok = math.isfinite(y) and math.isfinite(f)
-        step = _Step(T, h, np.array([y]), np.array([f]), np.array([est]), ok, j)
+        step = _Step(T, h, arr((y,)), f, est, ok, j)
         # the error norm of :func:`.control.error_norm` for one component
         scale = atol + rtol * max(abs(yn), abs(y))
         err = abs(est) / scale if scale > 0.0 else (0.0 if est == 0.0 else math.inf)
@@ -913,6 +944,23 @@ class _Engine:
         self.Z[n] = step.y
         self.F[n] = step.f
         self.n = n
+        self._t_now = step.T
+        if self.scalar:
+            jp, hp, fp = self._s_j, self._s_h, self._s_fprev  # the interval before the new one
+            self._s_fprev, self._s_h, self._s_j = self._s_f, step.h, step.j
+            self._s_t, self._s_y, self._s_f = step.T, float(step.y[0]), step.f
+            if self.kernel is not None and n - self.p == 2 and step.h >= self.min_lag:
+                # the usual commit: interval p = n - 2 leaves the window; with the moments read
+                # at t_(n-1), U <- e^(-lam h) (U + A0 f_p + A1 f_(p+1)) (as :meth:`_absorb`)
+                E, A0, A1, _ = self._factors(step.j, step.h)[3]
+                A0p, A1p = self._factors(jp, hp)[3][1:3]
+                U = self._s_U
+                U += A0p * fp
+                if A1p is not None:
+                    U += A1p * self._s_fprev
+                U *= E
+                self.p = n - 1
+                return
         if self.kernel is not None:
             E = self._factors(step.j, step.h)[0]
             self.U *= E  # the moments now at t_n
@@ -936,6 +984,8 @@ class _Engine:
             U = np.zeros((wider.size, self.U.shape[1]))
             U[: kernel.size] = self.U
             self.U = U
+            if self.scalar:
+                self._s_U = U[:, 0]
             self.kernel = wider
             self.soe_w = [soe_weights(wider, a) for a, *_ in self.groups]
             self._factor_cache.clear()
@@ -1168,12 +1218,12 @@ def solve_adaptive(
                 step, err = pending
                 pending = None
             else:
-                t = eng.t_now
                 # the first pass always takes the pending first step, which sets h_next
                 assert h_next is not None
                 step = eng.attempt(*target(h_next))
-                err = norm(step)
+                err = step.err if step.err is not None and step.ok else norm(step)
                 if err > 1.0:
+                    t = eng.t_now
                     nrejected += 1
                     streak.append((step.h, err))
                     if _not_smooth(streak):
@@ -1198,10 +1248,10 @@ def solve_adaptive(
             streak.clear()
             if step.T >= jump_by:
                 eng.per_unit_step = True
-            t_old = eng.t_now
-            y_old = eng.y_now.copy()
-            first = eng.n == 0
             if specs:
+                t_old = eng.t_now
+                y_old = eng.y_now.copy()
+                first = eng.n == 0
                 yu = step.y[:n]
                 g_new = np.array([g(step.T, yu) for g in specs])
                 hits = find_crossings([g.direction for g in specs], g_old, g_new, first_step=first)
