@@ -490,6 +490,7 @@ class _Engine:
         self.lattice_q = soe_lattice_step(soe_tol) / _LATTICE_SPLIT if self.groups else None
         self.kernel: SOEKernel | None = None
         self._factor_cache: dict[int, tuple[np.ndarray, np.ndarray, list[np.ndarray], tuple]] = {}
+        self._flat_cache: dict[int | None, tuple] = {}  # the 4th item of each, by lattice index
         if history == "soe" and self.groups:
             self.min_lag = 1e-6 * span if min_lag is None else float(min_lag)
             self.kernel = soe_nodes(self.min_lag, span * (1.0 + 1e-12) + self.min_lag, soe_tol)
@@ -505,7 +506,8 @@ class _Engine:
             self._s_gain = float(self.stiff_gain[0])
             self._s_ga = self.gamma_a[0] if self.groups else 1.0
             self._s_z0 = float(system.z0[0])
-            self._s_U = self.U[:, 0] if self.kernel is not None else None
+            self._s_U: Any = self.U[:, 0] if self.kernel is not None else None
+            self._s_tmp: Any = np.empty(self.U.shape[0]) if self.kernel is not None else None
             self._s_t, self._s_y, self._s_f = 0.0, float(system.z0[0]), float(f0[0])
             self._s_h = self._s_fprev = math.nan  # the last interval's length and f at its left end
             self._s_j: int | None = None  # and its lattice index
@@ -555,6 +557,7 @@ class _Engine:
         out = (E[:, None], A, wE, flat)
         if j is not None and len(self._factor_cache) < _FACTOR_CACHE:
             self._factor_cache[j] = out
+            self._flat_cache[j] = flat
         return out
 
     def attempt(self, T: float, j: int | None = None) -> _Step:
@@ -653,12 +656,24 @@ class _Engine:
             c1 = ha / g2
             known = self._s_z0
             if self.kernel is not None:
-                known += self._factors(j, h)[3][3].dot(self._s_U)
+                flat = self._flat_cache.get(j)  # (j = None is never a key)
+                if flat is None:
+                    flat = self._factors(j, h)[3]
+                known += flat[3].dot(self._s_U)
             p = self.p
             k = n - p
             m1_prev = 0.0
-            if k == 1:  # the usual window: the last interval alone
-                m0i, m1_prev = _moment_pair(h, self._s_h, a, self._s_ga)
+            if k == 1:  # the usual window: the last interval alone (_moment_pair's closed form, inline)
+                hp = self._s_h
+                if h < _CLOSED * hp:
+                    ga = self._s_ga
+                    l1 = math.log1p(hp / h)
+                    d0 = ha * math.expm1(a * l1)
+                    d1 = h * ha * math.expm1((a + 1.0) * l1)
+                    m0i = d0 / (a * ga)
+                    m1_prev = ((h + hp) * d0 / a - d1 / (a + 1.0)) / (hp * ga)
+                else:
+                    m0i, m1_prev = _moment_pair(h, hp, a, self._s_ga)
                 known += (m0i if rect else m0i - m1_prev) * self._s_fprev
             elif k:
                 ga = self._s_ga
@@ -689,7 +704,7 @@ class _Engine:
         fv = fun(T, arr((pred,)))
         if fv.__class__ is not ndarray or fv.shape != one or fv.dtype is not f64:
             fv = check(fv, 1, T)
-        f_used = float(fv[0])
+        f_used = fv.item()
         nfev = 1
         atol, rtol = self._s_atol, self.rtol
         scale = atol + rtol * abs(yn)
@@ -702,7 +717,7 @@ class _Engine:
             fv = fun(T, arr((y,)))
             if fv.__class__ is not ndarray or fv.shape != one or fv.dtype is not f64:
                 fv = check(fv, 1, T)
-            f = float(fv[0])
+            f = fv.item()
             nfev += 1
             if self.mu > 1 and scale > 0.0:
                 inv_scale = wgt / scale
@@ -715,7 +730,7 @@ class _Engine:
                     fv = fun(T, arr((y,)))
                     if fv.__class__ is not ndarray or fv.shape != one or fv.dtype is not f64:
                         fv = check(fv, 1, T)
-                    f = float(fv[0])
+                    f = fv.item()
                     nfev += 1
                     new = abs(c1 * (f - f_used)) * inv_scale
                     if not new < 0.5 * size:
@@ -938,29 +953,39 @@ class _Engine:
                 new = np.empty((cap, old.shape[1]))
                 new[:n] = old[:n]
                 setattr(self, name, new)
-        self.t[n] = step.T
-        self.L[n - 1] = step.T - self.t[n - 1]
-        self.J[n - 1] = _OFF_LATTICE if step.j is None else step.j
-        self.Z[n] = step.y
-        self.F[n] = step.f
+        T, h, j = step.T, step.h, step.j
+        self.t[n] = T
+        self.J[n - 1] = _OFF_LATTICE if j is None else j
         self.n = n
-        self._t_now = step.T
+        self._t_now = T
         if self.scalar:
-            jp, hp, fp = self._s_j, self._s_h, self._s_fprev  # the interval before the new one
-            self._s_fprev, self._s_h, self._s_j = self._s_f, step.h, step.j
-            self._s_t, self._s_y, self._s_f = step.T, float(step.y[0]), step.f
-            if self.kernel is not None and n - self.p == 2 and step.h >= self.min_lag:
+            y = float(step.y[0])
+            self.L[n - 1] = h
+            self.Z[n, 0] = y
+            self.F[n, 0] = step.f
+            jp, hp = self._s_j, self._s_h  # the interval before the new one
+            self._s_fprev, self._s_h, self._s_j = self._s_f, h, j
+            self._s_t, self._s_y, self._s_f = T, y, step.f
+            if self.kernel is not None and n - self.p == 2 and h >= self.min_lag:
                 # the usual commit: interval p = n - 2 leaves the window; with the moments read
                 # at t_(n-1), U <- e^(-lam h) (U + A0 f_p + A1 f_(p+1)) (as :meth:`_absorb`)
-                E, A0, A1, _ = self._factors(step.j, step.h)[3]
-                A0p, A1p = self._factors(jp, hp)[3][1:3]
-                U = self._s_U
-                U += A0p * fp
-                if A1p is not None:
-                    U += A1p * self._s_fprev
-                U *= E
+                cache = self._factor_cache
+                fac = cache.get(j)  # type: ignore[arg-type]  # (j = None is never a key)
+                if fac is None:
+                    fac = self._factors(j, h)
+                fac_p = cache.get(jp)  # type: ignore[arg-type]
+                if fac_p is None:
+                    fac_p = self._factors(jp, hp)
+                U, tmp = self._s_U, self._s_tmp
+                np.dot(fac_p[1], self.F[n - 2 : n, 0], out=tmp)  # A0 f_p + A1 f_(p+1)
+                U += tmp
+                U *= fac[3][0]
                 self.p = n - 1
                 return
+        else:
+            self.L[n - 1] = T - self.t[n - 1]
+            self.Z[n] = step.y
+            self.F[n] = step.f
         if self.kernel is not None:
             E = self._factors(step.j, step.h)[0]
             self.U *= E  # the moments now at t_n
@@ -986,9 +1011,11 @@ class _Engine:
             self.U = U
             if self.scalar:
                 self._s_U = U[:, 0]
+                self._s_tmp = np.empty(U.shape[0])
             self.kernel = wider
             self.soe_w = [soe_weights(wider, a) for a, *_ in self.groups]
             self._factor_cache.clear()
+            self._flat_cache.clear()
         self._absorb(None)
 
     def _absorb(self, E_last: np.ndarray | None) -> None:
@@ -1146,6 +1173,8 @@ def solve_adaptive(
             return step.err
         return error_norm(step.est, eng.y_now, step.y, rtol, atol_z)
 
+    lattice_q = eng.lattice_q
+
     def target(h: float, snap: bool = True) -> tuple[float, int | None]:
         """The end time of a step of proposed length ``h``: the next landing time if within 5 %,
         else ``t`` plus the lattice step nearest to ``h`` (module docstring, "History"), and the
@@ -1156,10 +1185,13 @@ def solve_adaptive(
             return stop, None
         if not snap:
             return t + h, None
-        hj, j = eng.lattice_step(h)
+        if lattice_q is None or not (h > 0.0 and h < math.inf):
+            return t + h, None
+        j = round(math.log(h) / lattice_q)  # eng.lattice_step, inline
+        hj = math.exp(j * lattice_q)
         T = t + hj
-        if j is not None and abs((T - t) - hj) > _LATTICE_SLACK * hj:
-            j = None  # steps of a few ulps of t (a blow-up): T - t is not the lattice step
+        if abs((T - t) - hj) > _LATTICE_SLACK * hj:
+            return T, None  # steps of a few ulps of t (a blow-up): T - t is not the lattice step
         return T, j
 
     status, message = 0, "The solver successfully reached the end of the integration interval."
@@ -1245,7 +1277,8 @@ def solve_adaptive(
                         )
                     continue
             # accepted
-            streak.clear()
+            if streak:
+                streak.clear()
             if step.T >= jump_by:
                 eng.per_unit_step = True
             if specs:
