@@ -249,3 +249,36 @@ def test_fode_run_events_flag_agrees_with_simulate(capsys):
         simulate(scene, 2e-3, events="sideways")
     assert main(["run", f, "--t-end", "2e-3", "--events", "local", "--rtol", "1e-4"]) == 2
     assert "events='local'" in capsys.readouterr().err
+
+
+def test_sparse_force_scatter_equals_the_bincount(monkeypatch):
+    # the forces summed per body by the sparse matrix (many contacts) and by the bincount
+    # (few) are the same numbers bit for bit, and both the plain sum over the contacts
+    from fode.scenes import local_events
+    from fode.scenes.packing import packing
+
+    scene = packing(
+        300, dim=3, method="lattice", spacing=1.02, jitter=0.5, polydispersity=0.2, speed=0.2, seed=7
+    )
+    engine = local_events.LocalEventEngine(scene, sim_module.default_step(scene), record_every=10**9)
+    engine.run(150 * engine.h)
+    P, nv = engine.P, engine.nv
+    assert engine.nc >= 50 and engine.cplate.any() and (~engine.cplate).any()
+    monkeypatch.setattr(local_events, "SPARSE_SCATTER_FROM", 10**9)
+    dense = engine.accelerations(P, nv)
+    monkeypatch.setattr(local_events, "SPARSE_SCATTER_FROM", 1)
+    engine._scatter = None
+    sparse = engine.accelerations(P, nv)
+    assert engine._scatter is not None
+    np.testing.assert_array_equal(sparse, dense)
+    F = np.zeros((engine.n, engine.d))
+    for k in range(engine.nc):
+        i, j = engine.ci[k], engine.cj[k]
+        if engine.cplate[k]:
+            F[i] += P[k] * nv[k]
+        else:
+            F[i] -= P[k] * nv[k]
+            F[j] += P[k] * nv[k]
+    np.testing.assert_allclose(
+        sparse, F / engine.m[:, None] + engine.grav, rtol=1e-12, atol=1e-12 * np.abs(F).max()
+    )

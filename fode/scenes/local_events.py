@@ -70,6 +70,10 @@ __all__ = ["LocalEventEngine", "hermite_root", "partial_interval_memory", "local
 
 #: Further onset passes of one step (gaps closed by the corrections of the pass before).
 MAX_KICK_PASSES = 8
+#: From this many active contacts on, the contact forces are summed per body by a sparse
+#: matrix product (built once per change of the contacts) instead of a gather and a bincount;
+#: both add each body's forces in the same order (the same sums, bit for bit).
+SPARSE_SCATTER_FROM = 256
 #: Overlap (relative to the largest radius) that a free pair may start a step with and still
 #: open there: what the pair-local corrections of the step before can leave (a pair released
 #: in a step and pushed back by another pair's correction); deeper is a missed onset.
@@ -153,15 +157,18 @@ def hermite_root(g0, d0, g1, d1, h) -> tuple[np.ndarray, np.ndarray]:
     return u * hh, der / hh
 
 
-def partial_interval_memory(A, B, b, p, q) -> np.ndarray:
+def partial_interval_memory(A, B, b, p, q, gammas=None) -> np.ndarray:
     """``1/Gamma(b) int_{t*}^{t1} (t - u)^(b-1) (A + B (u - t*)) du`` at ``p = t - t*``,
     ``q = t - t1`` (``p >= q >= 0``): the memory a fractional contact took from the part of
     its first step after its onset ``t*`` (``zdot`` linear there), seen at a later ``t``:
 
         (A + B p)(p^b - q^b) / Gamma(b+1) - B b (p^(b+1) - q^(b+1)) / Gamma(b+2).
+
+    ``gammas``: ``(Gamma(b+1), Gamma(b+2))`` if known.
     """
     pb, qb = p**b, q**b
-    return (A + B * p) * (pb - qb) / _gamma(b + 1.0) - B * b * (pb * p - qb * q) / _gamma(b + 2.0)
+    g1, g2 = (_gamma(b + 1.0), _gamma(b + 2.0)) if gammas is None else gammas
+    return (A + B * p) * (pb - qb) / g1 - B * b * (pb * p - qb * q) / g2
 
 
 def local_events_unsupported(scene: Scene, method: str, rtol: float | None) -> str | None:
@@ -329,9 +336,15 @@ class LocalEventEngine:
         self.f_sign = np.ones(self.f_rows.size)
         self.f_sign[npp : 2 * npp] = -1.0
         bodies = np.concatenate([self.pp_j, self.pp_i, self.pw_i])
+        self.f_bodies = bodies
         self.f_slot = (bodies[:, None] * self.d + np.arange(self.d)).ravel()  # (flat force slots)
+        self._scatter = None  # (the sparse form, built when first needed)
         partial = self.has_mem & (self.c_t1 > self.c_ts)
-        self.partial = np.flatnonzero(partial)
+        self.partial = k = np.flatnonzero(partial)
+        # their terms of c(t), gathered once per change of the contacts
+        b = self.border[k]
+        self.partial_terms = (self.c_A[k], self.c_B[k], b, self.c_ts[k], self.c_t1[k])
+        self.partial_gammas = (_gamma(b + 1.0), _gamma(b + 2.0))
 
     # ------------------------------------------------------------ geometry and forces
     def geometry(self, x, v):
@@ -406,9 +419,8 @@ class LocalEventEngine:
             w[lc] = wt[self.ccol[lc]]
             k = self.partial
             if k.size:
-                w[k] += partial_interval_memory(
-                    self.c_A[k], self.c_B[k], self.border[k], t - self.c_ts[k], t - self.c_t1[k]
-                )
+                A, B, b, ts, t1 = self.partial_terms
+                w[k] += partial_interval_memory(A, B, b, t - ts, t - t1, self.partial_gammas)
         return w
 
     def forces(self, z, zd, w) -> np.ndarray:
@@ -425,10 +437,27 @@ class LocalEventEngine:
         n, d = self.n, self.d
         if not self.nc:
             return self.grav_only
+        if self.nc >= SPARSE_SCATTER_FROM:
+            if self._scatter is None:
+                self._scatter = self.scatter_matrix()
+            return self._scatter @ (P[:, None] * nv) * self.inv_m + self.grav
         rows = self.f_rows
         Fv = (P[rows] * self.f_sign)[:, None] * nv[rows]
         F = np.bincount(self.f_slot, weights=Fv.ravel(), minlength=n * d)
         return F.reshape(n, d) * self.inv_m + self.grav
+
+    def scatter_matrix(self):
+        """The (bodies x contacts) matrix of +-1 that sums the pair forces ``P nv`` per body:
+        row ``b`` holds the entries of ``f_rows`` whose body is ``b``, in their order there
+        (a stable sort), so that the product adds them in the order of the bincount."""
+        from scipy.sparse import csr_matrix
+
+        bodies = self.f_bodies
+        keys = bodies.astype(np.uint16) if self.n <= np.iinfo(np.uint16).max else bodies
+        order = np.argsort(keys, kind="stable")  # (radix sort for 16-bit keys)
+        indptr = np.zeros(self.n + 1, dtype=np.int64)
+        np.cumsum(np.bincount(bodies, minlength=self.n), out=indptr[1:])
+        return csr_matrix((self.f_sign[order], self.f_rows[order], indptr), shape=(self.n, self.nc))
 
     def evaluate(self) -> None:
         """Geometry, memory, forces and accelerations at the current state (``f_n``)."""
