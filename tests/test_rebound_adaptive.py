@@ -54,6 +54,23 @@ def test_rtol_1e8_agrees_to_1e7(law, g):
     assert rel(res.contact_time, ref.contact_time) < 1e-7
 
 
+@pytest.mark.parametrize(
+    "alpha",
+    [pytest.param(0.2, marks=pytest.mark.slow), pytest.param(0.3, marks=pytest.mark.slow), 0.4],
+)
+def test_rtol_1e8_restitution_within_1e7_of_mittag_leffler(alpha):
+    """Issue 17's rebound target (benchmarks/bench_adaptive_rebound.py): at rtol = 1e-8 the
+    restitution lies within 1e-7 of the Mittag-Leffler value (mpmath), and the work, which is
+    not error-controlled (the trapezoid rule of P zdot over the accepted steps), within
+    1e-7 m v^2 of the energy balance m v^2 (1 - e^2) / 2 of that value."""
+    law, m, v = Fractional(1.0e5, 10.0, alpha), 0.01, 1.0
+    ref = analytic_rebound(law, m, v)
+    res = rebound(law, m, v, rtol=1e-8)
+    assert res.released and res.h is None
+    assert abs(res.restitution - ref.restitution) < 1e-7
+    assert abs(res.energy_dissipated - 0.5 * m * v * v * (1.0 - ref.restitution**2)) < 1e-7 * m * v * v
+
+
 def test_h_and_rtol_together_is_an_error():
     with pytest.raises(ValueError, match="h.*rtol"):
         rebound(Fractional(K, C, 0.3), M, V, h=1e-6, rtol=1e-6)
@@ -65,6 +82,7 @@ def test_h_and_rtol_together_is_an_error():
         (dict(rtol=-1.0), "rtol"),
         (dict(rtol=float("nan")), "rtol"),
         (dict(rtol=1e-6, atol=[1e-9, 1e-9]), "atol"),
+        (dict(rtol=1e-6, atol=[1e-9, 1e-9, 1e-9, 1e-9]), "atol"),
         (dict(rtol=1e-6, atol=-1.0), "atol"),
     ],
 )

@@ -215,7 +215,7 @@ def _solve_phase(
     y0: np.ndarray,
     t0: float,
     t_end: float,
-    h: float,
+    h: float | None,
     method: str,
     release_fun,
     max_overlap,
@@ -223,48 +223,87 @@ def _solve_phase(
     trapped=None,
 ):
     """One phase of a contact; returns (t, Y, status, message, counts, peak (t, z) or None,
-    trapped (t, z) or None), ``counts`` the :class:`_Counts` of the solve. ``trapped``: ``(function of y, direction)`` of a terminal event
-    that proves the contact never releases (see :func:`rebound`)."""
+    trapped (t, z) or None), ``counts`` the :class:`_Counts` of the solve, ``Y`` the rows
+    ``z, zdot, E`` (and ``w`` with a memory). ``trapped``: ``(function of y, direction)`` of a
+    terminal event that proves the contact never releases (see :func:`rebound`).
+
+    With a fixed step the work ``E`` is a component of the solved system; an error-controlled
+    run (``rtol`` in ``solve_kwargs``) solves ``z, zdot (, w)`` only and adds ``E`` afterwards
+    as the trapezoid rule of ``P zdot`` over the accepted steps (:func:`_work_rows`), so that
+    the work, which does not act on the motion, does not set the steps."""
     import fode
 
     order = law.memory_order
-    n = 4 if order is not None else 3
+    work = "rtol" not in solve_kwargs  # E solved as a component
+    iw = 3 if work else 2  # index of the memory w in the solved state
+    n = iw + (1 if order is not None else 0)
 
-    def contact_force(y):
-        w = y[3] if order is not None else None
-        return float(law.force(y[0], y[1], w=w, max_overlap=max_overlap))
+    if isinstance(law, Fractional) and order is not None:
+        K = law.stiffness_factor
 
-    def fun(t, y):
-        p = contact_force(y)
-        out = [y[1], gravity - p / mass, p * y[1]]
-        if order is not None:
-            out.append(y[1])
-        return np.asarray(out)
+        def contact_force(y):
+            return K * y[iw]  # (Fractional.force: K w)
 
-    alpha = [1.0, 1.0, 1.0] + ([order] if order is not None else [])
+    else:
+
+        def contact_force(y):
+            return float(law.force(y[0], y[1], max_overlap=max_overlap))
+
+    # the right-hand side of the components z, zdot, [E], [w]
+    if work and order is not None:
+
+        def fun(t, y):
+            zd = y[1]
+            p = contact_force(y)
+            return np.array((zd, gravity - p / mass, p * zd, zd))
+
+    elif work:
+
+        def fun(t, y):
+            zd = y[1]
+            p = contact_force(y)
+            return np.array((zd, gravity - p / mass, p * zd))
+
+    elif order is not None:
+
+        def fun(t, y):
+            zd = y[1]
+            return np.array((zd, gravity - contact_force(y) / mass, zd))
+
+    else:
+
+        def fun(t, y):
+            return np.array((y[1], gravity - contact_force(y) / mass))
+
+    alpha = [1.0] * iw + ([order] if order is not None else [])
+    state0 = np.asarray(y0[:n] if work else np.delete(y0, 2)[:n], dtype=float)
     release = _event(lambda t, y: release_fun(y, contact_force), True, -1.0)
     peak = _event(lambda t, y: y[1], False, -1.0)
     events = [release, peak]
     if trapped is not None:
         events.append(_event(lambda t, y: trapped[0](y), True, trapped[1]))
-    res = fode.solve(
-        fun,
-        (t0, t_end),
-        np.asarray(y0[:n], dtype=float),
-        alpha,
-        h=h,
-        method=method,
-        events=events,
-        **solve_kwargs,
-    )
+    res = fode.solve(fun, (t0, t_end), state0, alpha, h=h, method=method, events=events, **solve_kwargs)
+    Y = res.y if work else _work_rows(law, res.t, res.y, float(y0[2]), max_overlap)
     if res.status < 0:
-        return res.t, res.y, res.status, res.message, _Counts.of(res), None, None
+        return res.t, Y, res.status, res.message, _Counts.of(res), None, None
     peak_at = trough_at = None
     if res.t_events is not None and len(res.t_events) > 1 and len(res.t_events[1]):
         peak_at = (float(res.t_events[1][0]), float(res.y_events[1][0][0]))
     if trapped is not None and res.t_events is not None and len(res.t_events[2]) and not len(res.t_events[0]):
         trough_at = (float(res.t_events[2][0]), float(res.y_events[2][0][0]))
-    return res.t, res.y, res.status, res.message, _Counts.of(res), peak_at, trough_at
+    return res.t, Y, res.status, res.message, _Counts.of(res), peak_at, trough_at
+
+
+def _work_rows(law: ContactLaw, t: np.ndarray, Y: np.ndarray, E0: float, max_overlap) -> np.ndarray:
+    """The rows ``z, zdot, E (, w)`` from a solution ``z, zdot (, w)``: the work
+    ``E = E0 + int P zdot dt`` by the trapezoid rule over the steps ``t`` (the rule the
+    solver's own order-1 components follow, at second order)."""
+    from scipy.integrate import cumulative_trapezoid
+
+    w = Y[2] if Y.shape[0] > 2 else None
+    rate = np.asarray(law.force(Y[0], Y[1], w=w, max_overlap=max_overlap), dtype=float) * Y[1]
+    E = E0 + cumulative_trapezoid(rate, t, initial=0.0) if t.size > 1 else np.full(t.shape, E0)
+    return np.vstack([Y[:2], E[None, :], Y[2:]])
 
 
 # --------------------------------------------------------------------------- cohesion
@@ -393,13 +432,18 @@ def rebound(
     h : the step (default: the contact-time scale / :data:`DEFAULT_STEPS_PER_CONTACT`, which
         gives e and t_c to about 3e-7 relative with ``pece``). Not with ``rtol``/``atol``.
     rtol, atol : error control instead of a fixed step: :func:`fode.solve` runs adaptive
-        (``pece``, ``pi-trap``, ``pi-rect``), the local error of each component below
-        ``atol + rtol |y|``. ``atol`` defaults to ``rtol`` times the scale of each component
-        (overlap ``v T``, rate ``v``, work ``m v^2``, memory ``v T^(1-a)``, ``T`` the
-        contact-time scale), or is a scalar or one value per component (3, or 4 with a
-        fractional law's memory); the rules of :mod:`fode.solvers.tolerances` (a
-        ``ToleranceError`` otherwise). ``rtol = 1e-8`` gives e and t_c to about 1e-8 relative.
-        Then ``ReboundResult.h`` is ``None`` and ``rtol`` is recorded.
+        (``pece``, ``pi-trap``, ``pi-rect``) on ``z``, ``zdot`` and, with a fractional law's
+        memory, ``w``, and holds the local error of each, weighted per unit step (the
+        "Controller" of :mod:`fode.solvers.adaptive`), below ``atol + rtol |y|``. The work
+        ``E`` does not act on the motion, so it does not set the steps: it is the trapezoid
+        rule of ``P zdot`` over the accepted steps. ``atol`` defaults to ``rtol`` times the
+        scale of each controlled component (overlap ``v T``, rate ``v``, memory
+        ``v T^(1-a)``, ``T`` the contact-time scale), or is a scalar or one value per
+        controlled component (2, or 3 with a fractional law's memory); the rules of
+        :mod:`fode.solvers.tolerances` (a ``ToleranceError`` otherwise). The local errors add
+        up over the contact, so the error of e and t_c is a small multiple of ``rtol``
+        (``benchmarks/bench_adaptive_rebound.py`` prints it against the Mittag-Leffler and
+        closed-form values). Then ``ReboundResult.h`` is ``None`` and ``rtol`` is recorded.
     t_max : the longest contact solved (default ``4 (1 + G)`` contact-time scales,
         ``G = gravity * scale / velocity``).
     cluster_size : passed to a variable-order law at the onset.
@@ -503,15 +547,16 @@ def rebound(
 
 
 def _tolerances(law: ContactLaw, m: float, v0: float, scale: float, rtol, atol) -> dict:
-    """``rtol``/``atol`` for :func:`fode.solve`, by the rules of :mod:`fode.solvers.tolerances`;
-    ``atol`` scaled per component by default (``rtol`` times each component's scale)."""
+    """``rtol``/``atol`` for :func:`fode.solve` on the error-controlled components ``z, zdot``
+    (and ``w`` with a memory), by the rules of :mod:`fode.solvers.tolerances`; ``atol`` scaled
+    per component by default (``rtol`` times each component's scale)."""
     from fode.solvers.tolerances import validate_rtol, validate_tolerances
 
     order = law.memory_order
-    n = 4 if order is not None else 3
+    n = 3 if order is not None else 2
     r = 1e-6 if rtol is None else rtol
     if atol is None:
-        scales = [v0 * scale, v0, m * v0 * v0] + ([v0 * scale**order] if order is not None else [])
+        scales = [v0 * scale, v0] + ([v0 * scale**order] if order is not None else [])
         atol = validate_rtol(r) * np.asarray(scales)
     y0 = np.zeros(n)
     y0[1] = v0
