@@ -353,18 +353,19 @@ class LocalEventEngine:
         if d == 1:
             return self._geometry_1d(x, v)
         z, zd, nv = np.empty(nc), np.empty(nc), np.empty((nc, d))
+        take = np.take  # (rows by np.take: the values of x[j], several times faster)
         if self.pp.size:
             i, j = self.pp_i, self.pp_j
-            dx = x[j] - x[i]
+            dx = take(x, j, axis=0) - take(x, i, axis=0)
             dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
             e = dx / dist[:, None]
             z[self.pp] = self.rsum - dist
-            zd[self.pp] = -np.einsum("ck,ck->c", v[j] - v[i], e)
+            zd[self.pp] = -np.einsum("ck,ck->c", take(v, j, axis=0) - take(v, i, axis=0), e)
             nv[self.pp] = e
         if self.pw.size:
             i = self.pw_i
-            z[self.pw] = self.pw_off - np.einsum("ck,ck->c", x[i], self.pw_n)
-            zd[self.pw] = -np.einsum("ck,ck->c", v[i], self.pw_n)
+            z[self.pw] = self.pw_off - np.einsum("ck,ck->c", take(x, i, axis=0), self.pw_n)
+            zd[self.pw] = -np.einsum("ck,ck->c", take(v, i, axis=0), self.pw_n)
             nv[self.pw] = self.pw_n
         return z, zd, nv
 
@@ -442,7 +443,7 @@ class LocalEventEngine:
                 self._scatter = self.scatter_matrix()
             return self._scatter @ (P[:, None] * nv) * self.inv_m + self.grav
         rows = self.f_rows
-        Fv = (P[rows] * self.f_sign)[:, None] * nv[rows]
+        Fv = (P[rows] * self.f_sign)[:, None] * np.take(nv, rows, axis=0)
         F = np.bincount(self.f_slot, weights=Fv.ravel(), minlength=n * d)
         return F.reshape(n, d) * self.inv_m + self.grav
 
@@ -503,15 +504,16 @@ class LocalEventEngine:
                 g = np.concatenate([g, xs[qi] * nq - self.q_off])
                 gd = np.concatenate([gd, vs[qi] * nq])
             return g, gd
-        dx = x[lj] - x[li]
-        dvv = v[lj] - v[li]
+        take = np.take  # (rows by np.take: the values of x[lj], several times faster)
+        dx = take(x, lj, axis=0) - take(x, li, axis=0)
+        dvv = take(v, lj, axis=0) - take(v, li, axis=0)
         dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
         g = dist - self.l_rsum
         gd = np.einsum("ck,ck->c", dvv, dx) / dist
         if qi.size:
             nq = self.q_n
-            g = np.concatenate([g, np.einsum("ck,ck->c", x[qi], nq) - self.q_off])
-            gd = np.concatenate([gd, np.einsum("ck,ck->c", v[qi], nq)])
+            g = np.concatenate([g, np.einsum("ck,ck->c", take(x, qi, axis=0), nq) - self.q_off])
+            gd = np.concatenate([gd, np.einsum("ck,ck->c", take(v, qi, axis=0), nq)])
         return g, gd
 
     def list_keys(self) -> np.ndarray:
