@@ -4,6 +4,7 @@ numpy steps: the same run, with events, to rounding; the scenes it declines."""
 from __future__ import annotations
 
 import importlib.util
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -11,9 +12,9 @@ import pytest
 from fode.contact.laws import Fractional, KuwabaraKono, LinearSpringDashpot, WaltonBraun
 from fode.scenes import simulate
 from fode.scenes.local_events import LocalEventEngine
-from fode.scenes.local_kernel import KUWABARA_KONO, LINEAR, QuietStepper, _forces, law_code
+from fode.scenes.local_kernel import KUWABARA_KONO, LINEAR, MEMORY, QuietStepper, _forces, law_code
 from fode.scenes.packing import packing
-from fode.scenes.paper import FIG7, column_scene
+from fode.scenes.paper import FIG7, column_scene, switching_scene
 
 needs_numba = pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
 
@@ -39,20 +40,21 @@ def _assert_same(a, b, rel: float) -> None:
 
 def test_law_codes_and_forces_are_the_laws_own():
     rng = np.random.default_rng(3)
-    z, zd = rng.normal(size=50) * 1e-4, rng.normal(size=50)
+    z, zd, w = rng.normal(size=50) * 1e-4, rng.normal(size=50), rng.normal(size=50) * 1e-3
     z[:3] = 0.0
     for law, code in (
         (LinearSpringDashpot(2e5, 3.0), LINEAR),
         (KuwabaraKono(3e8, 40.0), KUWABARA_KONO),
         (Fractional(2e5, 3.0, 0.0), LINEAR),
         (Fractional(2e5, 3.0, 1.0), LINEAR),
+        (Fractional(2e5, 3.0, 0.3), MEMORY),
     ):
         c, k, damp = law_code(law)
         assert c == code
         P = np.empty(z.size)
-        _forces(z, zd, np.full(z.size, c), np.full(z.size, k), np.full(z.size, damp), P)
-        np.testing.assert_array_equal(P, law.force(z, zd))  # the same floating-point values
-    for law in (Fractional(2e5, 3.0, 0.5), WaltonBraun(1e5, 2e5), Fractional(2e5, 3.0, lambda **kw: 0.3)):
+        _forces(z, zd, w, np.full(z.size, c), np.full(z.size, k), np.full(z.size, damp), P)
+        np.testing.assert_array_equal(P, law.force(z, zd, w=w))  # the same floating-point values
+    for law in (WaltonBraun(1e5, 2e5), Fractional(2e5, 3.0, lambda **kw: 0.3)):
         assert law_code(law) is None
 
 
@@ -61,8 +63,9 @@ def test_law_codes_and_forces_are_the_laws_own():
 def test_column_compiled_equals_numpy(law, monkeypatch):
     """Fig. 7's column of 5 beads to 30 contact times (every onset and release of the column):
     the compiled quiet steps give the numpy run (on a line: the same arithmetic, bit for bit).
-    Fractional (memory) and Walton-Braun (plastic state) contacts take numpy steps: those scenes
-    are compiled only between their contacts, and the memory's nodes still follow every step."""
+    Fractional contacts (memory: one compiled step per call, the memory's node between calls)
+    included; Walton-Braun contacts (plastic state) take numpy steps: that scene is compiled
+    only between its contacts."""
     scene = column_scene(5, law)
     t_end = 30 * FIG7["contact_time"]
     taken = []
@@ -76,16 +79,22 @@ def test_column_compiled_equals_numpy(law, monkeypatch):
     monkeypatch.setattr(QuietStepper, "advance", counted)
     b = _run(scene, t_end, monkeypatch, True, record_every=7)
     assert len(a.events) >= 10
-    assert sum(taken) > 0.2 * b.nsteps
-    _assert_same(a, b, 0.0 if law in ("fractional", "walton-braun") else 1e-13)
+    assert sum(taken) > (0.9 if law != "walton-braun" else 0.2) * b.nsteps
+    _assert_same(a, b, 0.0)
 
 
 @needs_numba
-def test_box_3d_compiled_equals_numpy(monkeypatch):
+@pytest.mark.parametrize("alpha", [None, 0.3])
+def test_box_3d_compiled_equals_numpy(alpha, monkeypatch):
     """A poured 3-D box of 40 beads settling (onsets and releases against beads, floor and
-    walls): the compiled run agrees with the numpy run to rounding (the dot products sum in
-    another order than numpy's einsum)."""
+    walls), linear and fractional: the compiled run agrees with the numpy run to rounding (the
+    dot products sum in another order than numpy's einsum)."""
     scene = packing(40, dim=3, method="poured", polydispersity=0.2, volume_fraction=0.2, seed=2)
+    if alpha is not None:
+        pl, wl = scene.particle_law, scene.plate_law
+        scene = replace(
+            scene, particle_law=Fractional(pl.k, pl.c, alpha), plate_law=Fractional(wl.k, wl.c, alpha)
+        )
     a = _run(scene, 0.02, monkeypatch, False, record_every=25, h=2e-5)
     b = _run(scene, 0.02, monkeypatch, True, record_every=25, h=2e-5)
     assert sum(e.kind == "onset" for e in a.events) >= 5
@@ -137,20 +146,33 @@ def test_python_source_equals_compiled(monkeypatch):
 
 
 def test_declined_contacts_take_the_numpy_steps(monkeypatch):
-    """The kernel declines contacts with memory or a plastic state, and FODE_NO_NUMBA=1
+    """The kernel declines contacts with a plastic state (Walton-Braun), and FODE_NO_NUMBA=1
     switches it off."""
     monkeypatch.setenv("FODE_NO_NUMBA", "1")
     assert LocalEventEngine(column_scene(3, "linear"), H).quiet is None
-    for law, declined in (("linear", False), ("fractional", True), ("walton-braun", True)):
+    for law, declined in (("linear", False), ("fractional", False), ("walton-braun", True)):
         eng = LocalEventEngine(column_scene(3, law), H)  # (touching at t = 0: 3 contacts)
         assert eng.nc == 3
         assert (QuietStepper(eng, compiled=False)._law_arrays() is None) == declined
 
 
-def test_python_source_equals_numpy_steps():
+@needs_numba
+def test_fig5_order_switching_compiled_equals_numpy(monkeypatch):
+    """Fig. 5's scene (fractional orders set at each onset and switched across a cluster, in
+    place): the compiled run gives the numpy run's events and states, to rounding (x within
+    1e-16 m here: numpy's vectorised power may differ from the scalar one in the last bit)."""
+    scene = switching_scene()
+    a = _run(scene, 0.15, monkeypatch, False, h=None)
+    b = _run(scene, 0.15, monkeypatch, True, h=None)
+    assert [e.kind for e in a.events].count("order-change") >= 1
+    _assert_same(a, b, 1e-13)
+
+
+@pytest.mark.parametrize("law", ["linear", "fractional"])
+def test_python_source_equals_numpy_steps(law):
     """The kernel's source run as plain Python (no numba needed) against the engine's numpy
     steps, on Fig. 7's column of 4 beads through its onsets and releases: bit for bit."""
-    scene = column_scene(4, "linear")
+    scene = column_scene(4, law)
     runs = []
     for python_source in (False, True):
         eng = LocalEventEngine(scene, H, record_every=10**9)

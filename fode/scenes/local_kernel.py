@@ -17,13 +17,16 @@ and after a step the engine must record (``record_every``), or after ``max_n`` s
 
 Scope: numba importable and not switched off (``FODE_NO_NUMBA``, as the solver kernels of
 :mod:`fode.solvers.kernels`; else :func:`quiet_stepper` returns ``None`` and the engine takes
-every step by numpy), and active contacts whose laws have no memory variable or plastic state,
-of the exact types :class:`~fode.contact.laws.LinearSpringDashpot`,
-:class:`~fode.contact.laws.KuwabaraKono`, or :class:`~fode.contact.laws.Fractional` of order 0
-or 1 (a spring or a dashpot); other steps are numpy's. A scene whose fractional contacts carry
-memory thus takes its steps without such contacts (free flight, the spells between impacts)
-compiled, and the memory's nodes are pushed for them as the numpy step pushes them.
-``_quiet_steps.py`` runs the same source as plain Python: the reference of the tests.
+every step by numpy), and active contacts whose laws have no plastic state, of the exact types
+:class:`~fode.contact.laws.LinearSpringDashpot`, :class:`~fode.contact.laws.KuwabaraKono` or
+:class:`~fode.contact.laws.Fractional` (other steps, e.g. with Walton-Braun contacts, are
+numpy's). Fractional contacts carry memory: while one has a memory column, a call takes one
+step, with the known part of the memory and the new interval's weights from
+:meth:`fode.solvers.history.memory.CaputoMemory.known` (the same predictor-corrector: ``w~_P =
+K + cP f_n``, ``w~ = K + cL f_n + cR f_P``, ``w = c(t) + w~``), and the engine's memory takes the
+step's node after it (``push``, then ``flush_pending``) as after its numpy step; without
+columns, many steps per call, each node pushed after.
+``quiet_steps_kernel.py`` runs the same source as plain Python: the reference of the tests.
 """
 
 from __future__ import annotations
@@ -32,15 +35,16 @@ import math
 from typing import Any
 
 import numpy as np
+from scipy.special import gamma as _gamma
 
 from fode.contact.laws import ContactLaw, Fractional, KuwabaraKono, LinearSpringDashpot
 from fode.solvers.kernels.jit import Kernel, numba_enabled
 
 __all__ = ["QuietStepper", "law_code", "quiet_stepper"]
 
-#: force codes of the kernel: ``P = c zdot + k z`` and Kuwabara-Kono's
-#: ``P = sign(z) |z|^(1/2) (c zdot + k |z|)``
-LINEAR, KUWABARA_KONO = 0, 1
+#: force codes of the kernel: ``P = c zdot + k z``, Kuwabara-Kono's
+#: ``P = sign(z) |z|^(1/2) (c zdot + k |z|)``, and the fractional law's ``P = K w`` (``k``: K)
+LINEAR, KUWABARA_KONO, MEMORY = 0, 1, 2
 #: most steps of one call (the engine checks interrupts and updates its progress in between)
 MAX_BATCH = 4096
 #: after calls that took no step (an event in their first), the next 1, 3, 7, ... steps (at
@@ -52,7 +56,8 @@ MAX_BACKOFF = 63
 def law_code(law: ContactLaw) -> tuple[int, float, float] | None:
     """``(code, k, c)`` of a law the kernel computes with the numpy law's own arithmetic, or
     ``None``. A fractional law of order 0 (``k z + 0 zdot``) or 1 (``c zdot + 0 z``) is the
-    linear law with ``c = 0`` or ``k = 0``: the same floating-point values."""
+    linear law with ``c = 0`` or ``k = 0``: the same floating-point values; of an order in
+    between, ``K w`` with ``K`` its stiffness factor."""
     kind = type(law)
     if kind is LinearSpringDashpot:
         return LINEAR, float(law.k), float(law.c)  # type: ignore[attr-defined]
@@ -64,6 +69,7 @@ def law_code(law: ContactLaw) -> tuple[int, float, float] | None:
             return LINEAR, float(law.k), 0.0  # type: ignore[attr-defined]
         if alpha == 1.0:
             return LINEAR, 0.0, float(law.c)  # type: ignore[attr-defined]
+        return MEMORY, float(law.stiffness_factor), 0.0  # type: ignore[attr-defined]
     return None
 
 
@@ -109,11 +115,13 @@ def _geometry(x, v, pp, pp_i, pp_j, rsum, pw, pw_i, pw_n, pw_off, z, zd, nv):
             zd[k] = -r
 
 
-def _forces(z, zd, code, lk, lc, P):
-    """The contact forces ``P`` of the codes of :func:`law_code`."""
+def _forces(z, zd, w, code, lk, lc, P):
+    """The contact forces ``P`` of the codes of :func:`law_code` (``w``: the memory variables)."""
     for k in range(z.size):
         if code[k] == 0:
             P[k] = lc[k] * zd[k] + lk[k] * z[k]
+        elif code[k] == 2:
+            P[k] = lk[k] * w[k]
         else:
             az = abs(z[k])
             sg = 1.0 if z[k] > 0.0 else (-1.0 if z[k] < 0.0 else 0.0)
@@ -141,6 +149,29 @@ def _accelerations(P, nv, pp, pp_i, pp_j, pw, pw_i, inv_m, grav, F, acc):
     for b in range(n):
         for a in range(d):
             acc[b, a] = F[b, a] * inv_m[b] + grav[a]
+
+
+def _memory(t, wt, ccol, partial, c_A, c_B, border, c_ts, c_t1, g1, g2, w):
+    """``w = c(t) + w~`` of every contact, as ``LocalEventEngine.memory_now``: ``w~`` the value
+    ``wt`` of its memory column (none: 0) and ``c(t)`` the first partial interval's memory
+    (:func:`fode.scenes.local_events.partial_interval_memory`; ``g1, g2 = Gamma(b+1),
+    Gamma(b+2)``) for the contacts ``partial``."""
+    for k in range(w.size):
+        w[k] = wt[ccol[k]] if ccol[k] >= 0 else 0.0
+    for c in range(partial.size):
+        k = partial[c]
+        b = border[k]
+        p, q = t - c_ts[k], t - c_t1[k]
+        pb, qb = p**b, q**b
+        w[k] = w[k] + ((c_A[k] + c_B[k] * p) * (pb - qb) / g1[k] - c_B[k] * b * (pb * p - qb * q) / g2[k])
+
+
+def _column_values(f, ccol, out):
+    """Per memory column: the value ``f`` of its contact."""
+    out[:] = 0.0
+    for k in range(f.size):
+        if ccol[k] >= 0:
+            out[ccol[k]] = f[k]
 
 
 def _gaps(x, v, li, lj, l_rsum, qi, q_n, q_off, g, gd):
@@ -182,11 +213,16 @@ def _gaps(x, v, li, lj, l_rsum, qi, q_n, q_off, g, gd):
 def _quiet_steps(
     x, v, acc, W, z, zd, P, nv, zmax, lg, lgd,
     pp, pp_i, pp_j, rsum, pw, pw_i, pw_n, pw_off, code, lk, lc, eps,
+    ccol, wt, Kn, cP, cL, cR, partial, c_A, c_B, border, c_ts, c_t1, gm1, gm2, wtot,
     li, lj, l_rsum, qi, q_n, q_off, lactive,
     inv_m, grav, x_build, skin, h, t, t_end, max_n, nsteps, record_every,
 ):  # fmt: skip
     """Quiet steps of length ``h`` from ``t`` (see the module doc); the state arrays are updated
-    in place after each step that is taken. Returns ``(steps taken, t)``."""
+    in place after each step that is taken. Returns ``(steps taken, t)``.
+
+    The memory columns: ``wt`` (w~ now, updated), ``Kn, cP, cL, cR`` the known part and the new
+    interval's weights of the step (``CaputoMemory.known``): with columns, one step only (the
+    memory takes its new node between steps)."""
     n, d = x.shape
     nc = z.size
     nlist = lg.size
@@ -195,6 +231,11 @@ def _quiet_steps(
     zP, zdP, PP = np.empty(nc), np.empty(nc), np.empty(nc)
     z1, zd1, P1, nv1 = np.empty(nc), np.empty(nc), np.empty(nc), np.empty((nc, d))
     g1, gd1 = np.empty(nlist), np.empty(nlist)
+    ncols = wt.size
+    fm, fmP, wtP, wt1 = np.empty(ncols), np.empty(ncols), np.empty(ncols), np.empty(ncols)
+    wP, w1 = np.empty(nc), np.empty(nc)
+    if ncols:
+        max_n = min(max_n, 1)
     root_d = math.sqrt(d)
     hh = 0.5 * h
     taken = 0
@@ -216,8 +257,12 @@ def _quiet_steps(
             for a in range(d):
                 xP[b, a] = x[b, a] + h * v[b, a]
                 vP[b, a] = v[b, a] + h * acc[b, a]
+        _column_values(zd, ccol, fm)
+        for c in range(ncols):
+            wtP[c] = Kn[c] + cP[c] * fm[c]
         _geometry(xP, vP, pp, pp_i, pp_j, rsum, pw, pw_i, pw_n, pw_off, zP, zdP, nvP)
-        _forces(zP, zdP, code, lk, lc, PP)
+        _memory(T, wtP, ccol, partial, c_A, c_B, border, c_ts, c_t1, gm1, gm2, wP)
+        _forces(zP, zdP, wP, code, lk, lc, PP)
         _accelerations(PP, nvP, pp, pp_i, pp_j, pw, pw_i, inv_m, grav, F, accP)
         finite = True
         for b in range(n):
@@ -240,12 +285,16 @@ def _quiet_steps(
                 event = True
         if event:
             break
-        _forces(z1, zd1, code, lk, lc, P1)
+        _column_values(zdP, ccol, fmP)
+        for c in range(ncols):
+            wt1[c] = Kn[c] + cL[c] * fm[c] + cR[c] * fmP[c]
+        _memory(T, wt1, ccol, partial, c_A, c_B, border, c_ts, c_t1, gm1, gm2, w1)
+        _forces(z1, zd1, w1, code, lk, lc, P1)
         _accelerations(P1, nv1, pp, pp_i, pp_j, pw, pw_i, inv_m, grav, F, acc1)
         # commit
         for k in range(nc):
             W[k] = W[k] + hh * (P[k] * zd[k] + PP[k] * zdP[k])
-            z[k], zd[k], P[k] = z1[k], zd1[k], P1[k]
+            z[k], zd[k], P[k], wtot[k] = z1[k], zd1[k], P1[k], w1[k]
             zmax[k] = max(zmax[k], z1[k])
             for a in range(d):
                 nv[k, a] = nv1[k, a]
@@ -254,6 +303,7 @@ def _quiet_steps(
         acc[:, :] = acc1
         lg[:] = g1
         lgd[:] = gd1
+        wt[:] = wt1
         t = T
         taken += 1
         if (nsteps + taken) % record_every == 0:
@@ -280,11 +330,13 @@ def _void(spec: str) -> Any:
 
 
 #: the arguments of _quiet_steps, by line of its signature
-_QUIET_ARGS = "FFFffffFfff" + "iiifiiFfifff" + "iifiFfb" + "ffFssssnnn"
+_QUIET_ARGS = "FFFffffFfff" + "iiifiiFfifff" + "ifffffiffffffff" + "iifiFfb" + "ffFssssnnn"
 
 _SUBKERNELS = {
     "_geometry": Kernel(_geometry, _void("FFiiifiiFfffF")),
-    "_forces": Kernel(_forces, _void("ffifff")),
+    "_forces": Kernel(_forces, _void("fffifff")),
+    "_memory": Kernel(_memory, _void("sfiiffffffff")),
+    "_column_values": Kernel(_column_values, _void("fif")),
     "_accelerations": Kernel(_accelerations, _void("fFiiiiiffFF")),
     "_gaps": Kernel(_gaps, _void("FFiifiFfff")),
 }
@@ -297,6 +349,13 @@ quiet_steps_kernel = Kernel(
 
 
 # --------------------------------------------------------------------------- the engine's hook
+def _per_column(a: Any, ncols: int) -> np.ndarray:
+    """A float64 array of ``ncols`` from a per-column array or one value for all."""
+    if isinstance(a, np.ndarray) and a.shape == (ncols,) and a.dtype == np.float64 and a.flags.c_contiguous:
+        return a
+    return np.full(ncols, a, dtype=float) if np.ndim(a) == 0 else np.array(a, dtype=float)
+
+
 class QuietStepper:
     """The compiled quiet steps of one :class:`~fode.scenes.local_events.LocalEventEngine`.
 
@@ -314,14 +373,15 @@ class QuietStepper:
         """``(code, k, c)`` per active contact, or None when some contact's law is not the
         kernel's (:func:`law_code`) or carries a memory variable (its steps are numpy's)."""
         e = self.e
-        key = (e.cgrp, len(e.glaws))
-        if self._laws_of is None or self._laws_of[0] is not key[0] or self._laws_of[1] != key[1]:
+        key = (e.cgrp, len(e.glaws))  # (an order switch changes cgrp in place: compared too)
+        old = self._laws_of
+        if old is None or old[0] is not key[0] or old[1] != key[1] or not np.array_equal(old[2], e.cgrp):
             codes = [law_code(law) for law in e.glaws]
             table = np.array([c if c is not None else (-1, 0.0, 0.0) for c in codes] or np.zeros((0, 3)))
             rows = table[e.cgrp] if e.nc else np.zeros((0, 3))
             self._arrays = (rows[:, 0].astype(np.int64), rows[:, 1].copy(), rows[:, 2].copy())
-            self._laws_of = key
-        if (self._arrays[0] < 0).any() or e.has_mem.any() or e.lc.size:
+            self._laws_of = (*key, e.cgrp.copy())
+        if (self._arrays[0] < 0).any():
             return None
         return self._arrays
 
@@ -356,10 +416,23 @@ class QuietStepper:
         def i8(a: np.ndarray) -> np.ndarray:
             return np.ascontiguousarray(a, dtype=np.int64)
 
+        ncols = e.mem.ncols if e.lc.size else 0
+        if ncols:  # the known part of the memory and the new interval's weights (one step)
+            K, wts = e.mem.known(e.h)
+            Kn, cP, cL, cR = (_per_column(a, ncols) for a in (K, wts.cP, wts.cL, wts.cR))
+        else:
+            Kn = cP = cL = cR = np.zeros(0)
+        wt = np.array(e.wt if ncols else np.zeros(0), dtype=float)
+        wtot = np.zeros(e.nc)
+        b = np.asarray(e.border, dtype=float)
+        gm1, gm2 = (_gamma(b + 1.0), _gamma(b + 2.0)) if e.partial.size else (wtot, wtot)
+
         taken, t = self.run(
             x, v, acc, W, z, zd, P, nv, self._zmax(), lg, lgd,
             i8(e.pp), i8(e.pp_i), i8(e.pp_j), c(e.rsum, dtype=float), i8(e.pw), i8(e.pw_i),
             c(e.pw_n, dtype=float), c(e.pw_off, dtype=float), code, lk, lc, c(e.eps, dtype=float),
+            i8(e.ccol), wt, Kn, cP, cL, cR, i8(e.partial), c(e.c_A, dtype=float), c(e.c_B, dtype=float),
+            c(b), c(e.c_ts, dtype=float), c(e.c_t1, dtype=float), c(gm1), c(gm2), wtot,
             i8(e.li), i8(e.lj), c(e.l_rsum, dtype=float), i8(e.qi), c(e.q_n, dtype=float),
             c(e.q_off, dtype=float), c(e.lactive, dtype=bool),
             c(e.inv_m[:, 0]), c(e.grav, dtype=float), c(e.x_build, dtype=float), e.skin, e.h, e.t, float(t_end), max_n,
@@ -371,12 +444,17 @@ class QuietStepper:
             return 0
         self._backoff = 0
         e.x, e.v, e.acc, e.W, e.z, e.zd, e.P, e.nv, e.lg, e.lgd = x, v, acc, W, z, zd, P, nv, lg, lgd
-        e.wtot = np.zeros(e.nc)
+        e.wtot = wtot
+        if ncols:
+            e.wt = wt
         e.t = t
         e.nsteps += taken
         e.nfev += 2 * taken
         e.contact_steps += taken * e.nc
-        if e.memory_laws:  # (the memory's nodes go on: no column, nothing else to add)
+        if ncols:  # the step's node, as the numpy step adds it (one step: taken = 1)
+            e.mem.push(e.h, e.column_values(e.zd))
+            e.flush_pending()
+        elif e.memory_laws:  # (the memory's nodes go on: no column, nothing else to add)
             none = np.zeros(0)
             for _ in range(taken):
                 e.mem.push(e.h, none)
