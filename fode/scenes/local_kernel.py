@@ -47,9 +47,9 @@ __all__ = ["QuietStepper", "law_code", "quiet_stepper"]
 LINEAR, KUWABARA_KONO, MEMORY = 0, 1, 2
 #: most steps of one call (the engine checks interrupts and updates its progress in between)
 MAX_BATCH = 4096
-#: after calls that took no step (an event in their first), the next 1, 3, 7, ... steps (at
-#: most this many) are the numpy steps' (the same steps: a scene with events in every step
-#: spends no compiled step in vain)
+#: after 2, 3, 4, ... calls in a row that took no step (an event in their first), the next 1, 3,
+#: 7, ... steps (at most this many) are the numpy steps' (the same steps: a scene with events in
+#: every step spends few compiled steps in vain)
 MAX_BACKOFF = 63
 
 
@@ -438,9 +438,9 @@ class QuietStepper:
             c(e.inv_m[:, 0]), c(e.grav, dtype=float), c(e.x_build, dtype=float), e.skin, e.h, e.t, float(t_end), max_n,
             e.nsteps, e.record_every,
         )  # fmt: skip
-        if not taken:  # the first step may have an event: leave the next few to numpy
+        if not taken:  # the first step may have an event: after the second refusal in a row,
+            self._skip = self._backoff  # leave the next few steps to numpy
             self._backoff = min(2 * self._backoff + 1, MAX_BACKOFF)
-            self._skip = self._backoff
             return 0
         self._backoff = 0
         e.x, e.v, e.acc, e.W, e.z, e.zd, e.P, e.nv, e.lg, e.lgd = x, v, acc, W, z, zd, P, nv, lg, lgd
