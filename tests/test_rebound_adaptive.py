@@ -71,6 +71,40 @@ def test_rtol_1e8_restitution_within_1e7_of_mittag_leffler(alpha):
     assert abs(res.energy_dissipated - 0.5 * m * v * v * (1.0 - ref.restitution**2)) < 1e-7 * m * v * v
 
 
+def test_float_system_path_agrees_with_the_array_path(monkeypatch):
+    """The adaptive loop takes the steps of a small pece system in float arithmetic
+    (adaptive._Engine._attempt_small); with it switched off the array path must give the same
+    steps and the same values to rounding."""
+    import numpy as np
+
+    import fode
+    import fode.solvers.adaptive as adaptive
+
+    def runs():
+        r1 = rebound(Fractional(1.0e5, 10.0, 0.3), 0.01, 1.0, rtol=1e-6)
+        r2 = fode.solve(
+            lambda t, y: np.array([-y[0] + 0.5 * y[1] * y[2], -y[1] + np.sin(t), 0.1 * y[0]]),
+            (0.0, 3.0),
+            [1.0, 0.5, 0.2],
+            [0.3, 1.0, 0.7],
+            rtol=1e-7,
+            atol=1e-10,
+        )
+        r3 = fode.solve(lambda t, y: -2.0 * y, (0.0, 2.0), [[1.0], [0.0]], 1.5, rtol=1e-7, atol=1e-10)
+        return [
+            (r1.nsteps, np.array([r1.restitution, r1.contact_time])),
+            (r2.nsteps, r2.y),
+            (r3.nsteps, r3.y),
+        ]
+
+    floats = runs()
+    monkeypatch.setattr(adaptive, "_SMALL_SYSTEM", 0)
+    arrays = runs()
+    for (n_f, y_f), (n_a, y_a) in zip(floats, arrays, strict=True):
+        assert n_f == n_a
+        assert np.allclose(y_f, y_a, rtol=1e-12, atol=1e-14)
+
+
 def test_h_and_rtol_together_is_an_error():
     with pytest.raises(ValueError, match="h.*rtol"):
         rebound(Fractional(K, C, 0.3), M, V, h=1e-6, rtol=1e-6)

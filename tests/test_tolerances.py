@@ -84,10 +84,11 @@ def test_per_component_atol_where_the_components_are_fixed(face):
 
 
 def test_rebound_takes_one_atol_per_component():
-    res = via_rebound(rtol=1e-3, atol=[1e-9, 1e-6, 1e-9])
+    # the error-controlled components of a linear contact are z and zdot (the work is not one)
+    res = via_rebound(rtol=1e-3, atol=[1e-9, 1e-6])
     assert res.released
     with pytest.raises(ToleranceError, match="atol"):
-        via_rebound(rtol=1e-3, atol=[1e-9, 1e-6])
+        via_rebound(rtol=1e-3, atol=[1e-9, 1e-6, 1e-9])
 
 
 def test_scene_atol_is_a_scalar():

@@ -168,7 +168,9 @@ and event re-takes are off the lattice and compute their factors. A re-taken (re
 shortened) step recomputes only what depends on its end time: the window's moments and a
 product with the factors of its length. One-component ``pece`` and ``pi-rect`` runs take
 their steps in float arithmetic (:meth:`_Engine._attempt_scalar`, the same rules), numpy
-only for the sum over the exponentials.
+only for the sum over the exponentials; so do ``pece`` systems of a few components (at most
+``_SMALL_SYSTEM``, per component: :meth:`_Engine._attempt_small`), such as a rebound's contact
+phase or the reduction of an order in (1, 2), while the window holds at most 4 intervals.
 
 Events and output times
 -----------------------
@@ -221,6 +223,8 @@ _GL4_W1 = _GL4_W * (1.0 - _GL4_X)
 _FAR = 32.0
 #: most intervals in the exact window before ``min_lag`` is shortened (module docstring, "History")
 _WINDOW_MAX = 4
+#: pece systems of at most this many components take their steps in float arithmetic
+_SMALL_SYSTEM = 8
 #: windows of at most this many older intervals take their moments in scalar arithmetic
 _SCALAR_WINDOW = 4
 #: largest accumulation factor B(a, 1-a) of the stiff filter (module docstring, "Stiff modes")
@@ -512,6 +516,25 @@ class _Engine:
             self._s_h = self._s_fprev = math.nan  # the last interval's length and f at its left end
             self._s_j: int | None = None  # and its lattice index
 
+        # a pece system of a few components: float arithmetic (:meth:`_attempt_small`)
+        self.small = method == "pece" and 1 < m <= _SMALL_SYSTEM
+        if self.small:
+            group_of = [-1] * m  # the group of each component (-1: order 1)
+            for g, (_, idx, *_) in enumerate(self.groups):
+                for c in np.arange(m)[idx].tolist():
+                    group_of[c] = g
+            self._m_group = group_of
+            self._m_members = [np.arange(m)[idx].tolist() for _, idx, *_ in self.groups]
+            self._m_ones = self.one.tolist()
+            self._m_alpha = self.alpha.tolist()
+            self._m_q = np.broadcast_to(self.q, (m,)).tolist()
+            self._m_z0 = system.z0.tolist()
+            self._m_atol = np.broadcast_to(np.asarray(atol, dtype=float), (m,)).tolist()
+            self._m_floored = system.high.tolist()
+            # the reduced rhs (the user's checked rhs itself when no order exceeds 1: the
+            # arrays passed are fresh, so the copy of _Reduced.fun is not needed)
+            self._m_fun = system.fun if system.high.size else system.user_fun
+
     def set_start(self, t0: float) -> None:
         self.t[0] = t0
         self.t0 = t0
@@ -565,6 +588,10 @@ class _Engine:
         ``T - t_n`` is the lattice step ``exp(j q)`` (from :meth:`lattice_step`)."""
         if self.scalar:
             return self._attempt_scalar(T, j)
+        if self.small and self.n - self.p <= _SCALAR_WINDOW:
+            small = self._attempt_small(T, j)
+            if small is not None:
+                return small
         n = self.n
         tn = float(self.t[n])
         h = T - tn
@@ -638,6 +665,109 @@ class _Engine:
             est = self._secant_filter(y - y_used, f - f_used, yn, c1 * wgt * self.stiff_gain, est)
         ok = ok and math.isfinite(float(np.sum(y)) + float(np.sum(f)))
         return _Step(T, h, y, f, est, ok, j)
+
+    def _attempt_small(self, T: float, j: int | None) -> _Step | None:
+        """:meth:`attempt` of a ``pece`` system of a few components (at most
+        :data:`_SMALL_SYSTEM`; a rebound's contact phase, the reduction of an order in (1, 2))
+        in float arithmetic, per component: the same history (window moments by
+        :func:`_moment_pair`, one product with the exponential moments per order), corrector
+        passes, estimate and weights, and the error norm of :func:`.control.error_norm`, stored
+        on the step. None (the array path takes the step) where a tolerance scale
+        ``atol_i + rtol |y_i|`` is 0."""
+        n, p = self.n, self.p
+        k = n - p
+        h = T - self._t_now
+        yn = self.Z[n].tolist()
+        fn = self.F[n].tolist()
+        m = len(yn)
+        rtol, atol = self.rtol, self._m_atol
+        scale = [atol[c] + rtol * abs(yn[c]) for c in range(m)]
+        if min(scale) <= 0.0:
+            return None
+        half = 0.5 * h
+        c1 = [half] * m
+        base = [yn[c] + half * fn[c] for c in range(m)]  # (order 1; the fractional ones below)
+        hpow = [h] * m  # h^a of each component
+        if self.groups:
+            near = (T - self.t[p + 1 : n + 1]).tolist() if k else []
+            length = self.L[p:n].tolist() if k else []
+            Fw = self.F[p:n].tolist() if k else []
+            wE = None if self.kernel is None else self._factors(j, h)[2]
+            z0 = self._m_z0
+            for g, (a, _, g1, g2) in enumerate(self.groups):
+                ha = h**a
+                m1_new = ha / g2
+                ga = self.gamma_a[g]
+                weights = []
+                m1_prev = 0.0
+                for i in range(k):
+                    m0i, m1i = _moment_pair(near[i], length[i], a, ga)
+                    weights.append(m0i - m1i + m1_prev)
+                    m1_prev = m1i
+                w_new = ha / g1 - m1_new + m1_prev
+                soe = None if wE is None else (wE[g] @ self.U).tolist()
+                for c in self._m_members[g]:
+                    b = z0[c] + w_new * fn[c]
+                    for i in range(k):
+                        b += weights[i] * Fw[i][c]
+                    if soe is not None:
+                        b += soe[c]
+                    base[c] = b
+                    c1[c] = m1_new
+                    hpow[c] = ha
+        # error per unit step in the fractional sense, capped (module docstring, "Controller")
+        smooth = n > 0 and self.per_unit_step
+        if smooth:
+            ratio = min((T - self.t0) / h, EPUS_CAP)
+            wgt = [ratio**a for a in self._m_alpha]
+            if self._m_floored:
+                floored = min(max(T - self.t0, self.one_floor) / h, EPUS_CAP)
+                for c in self._m_floored:
+                    wgt[c] = floored
+        else:
+            wgt = [1.0] * m
+        fun, arr = self._m_fun, np.array
+        f_used = fun(T, arr([base[c] + c1[c] * fn[c] for c in range(m)])).tolist()
+        y = [base[c] + c1[c] * f_used[c] for c in range(m)]
+        f = fun(T, arr(y)).tolist()
+        nfev = 2
+        if self.mu > 1:
+            # P (EC)^m E as in :meth:`attempt`: while the next correction would move y by more
+            # than a tenth of the tolerance and the corrections contract
+            cw = [c1[c] * wgt[c] / scale[c] for c in range(m)]
+            size = max([abs(f[c] - f_used[c]) * cw[c] for c in range(m)])
+            for _ in range(self.mu - 1):
+                if not size > 0.1:
+                    break
+                f_used = f
+                y = [base[c] + c1[c] * f_used[c] for c in range(m)]
+                f = fun(T, arr(y)).tolist()
+                nfev += 1
+                new = max([abs(f[c] - f_used[c]) * cw[c] for c in range(m)])
+                if not new < 0.5 * size:
+                    break
+                size = new
+        self.stats.nfev += nfev
+        if smooth:  # interpolation_error per component, plus the corrector's defect
+            fprev = self.F[n - 1].tolist()
+            r = h / float(self.L[n - 1])
+            rr = r / (1.0 + r)
+            q = self._m_q
+            est = [
+                wgt[c]
+                * (
+                    (f[c] - fn[c] - (fn[c] - fprev[c]) * r) * (q[c] * hpow[c] * rr)
+                    + c1[c] * (f_used[c] - f[c])
+                )
+                for c in range(m)
+            ]
+        else:
+            est = [c1[c] * (f_used[c] - fn[c]) for c in range(m)]
+        ok = math.isfinite(sum(y) + sum(f))
+        step = _Step(T, h, arr(y), arr(f), arr(est), ok, j)
+        err = max([abs(est[c]) / (atol[c] + rtol * max(abs(yn[c]), abs(y[c]))) for c in range(m)])
+        step.err = err if math.isfinite(err) else math.inf
+        return step
 
     def _attempt_scalar(self, T: float, j: int | None) -> _Step:
         """:meth:`attempt` of a one-component ``pece`` or ``pi-rect`` run in float arithmetic:
