@@ -15,6 +15,8 @@ error estimate can use them:
   PI rule as in Hairer-Wanner II (IV.2) and Soderlind (2002):
   ``h_new = h * safety * err_n^(-k1/k) * err_(n-1)^(k2/k)``, ``k`` the power of ``h`` in the
   local error, growth and shrink bounded, no growth right after a rejected step;
+* :func:`unit_step_weight` is the per-unit-step weight of the estimate (:mod:`.adaptive`,
+  "Controller"), capped at :data:`EPUS_CAP`, with the order-1 floor :data:`ONE_FLOOR`;
 * :func:`select_first_step` finds the first step by trial steps. A Caputo solution behaves
   like ``y0 + c t^a`` at the start, so the first step's error grows like ``h^(2a)`` (not
   ``h^(p+1)``): for small ``a`` the first step must be tiny (``~ tol^(1/(2a))``) and the controller
@@ -41,6 +43,7 @@ __all__ = [
     "PIController",
     "select_first_step",
     "min_step",
+    "unit_step_weight",
     "MAX_CORRECTIONS",
     "EPUS_CAP",
     "ONE_FLOOR",
@@ -113,6 +116,20 @@ def interpolation_error(
     start (``h ~ 1e-300`` at ``a = 0.01``)."""
     r = h / h_prev
     return (df_new - df_prev * r) * (q * h ** (power - 2.0) * (r / (1.0 + r)))
+
+
+def unit_step_weight(
+    a: np.ndarray, elapsed: np.ndarray | float, h: float, floor: np.ndarray | float | None = None
+) -> np.ndarray:
+    """The per-unit-step weight of a local error estimate over a step of length ``h`` (derived in
+    :mod:`.adaptive`, "Controller"): ``min(elapsed / h, EPUS_CAP)^a`` per component of order
+    ``a``, ``elapsed = T - tau`` the time from its lower terminal, so that the local errors the
+    memory carries forward sum to the tolerance; with ``floor`` the elapsed time is at least
+    ``floor`` (``ONE_FLOOR`` times the span for the order-1 half of an order in (1, 2], whose
+    errors add up: the floor bounds their sum for any first step)."""
+    if floor is not None:
+        elapsed = np.maximum(elapsed, floor)
+    return np.minimum(elapsed / h, EPUS_CAP) ** a
 
 
 def min_step(t: float) -> float:
