@@ -126,36 +126,30 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .control import (
+    ONE_FLOOR,
     PIController,
     error_norm,
     estimate_constant,
     first_step_guess,
-    interpolation_error,
     min_step,
     select_first_step,
+    unit_step_weight,
     validate_tolerances,
 )
 from .events import find_crossings, locate_in_step, normalize_events
 from .history.memory import CaputoMemory
 from .newton import NewtonStats
 from .problem import validate_orders
-from .schemes.pece import correct
-from .schemes.pi_rect import rectangle_value
-from .schemes.pi_trap import trapezoid_stage
+from .schemes.interval import all_finite, interval_coefficients
+from .schemes.pece import pece_error, pece_stage
+from .schemes.pi_rect import rectangle_error, rectangle_value
+from .schemes.pi_trap import trapezoid_error, trapezoid_stage
 
 __all__ = ["CaputoStepper", "StepAttempt", "StepReport", "STEPPER_METHODS"]
 
 #: the product-integration schemes of the stepper (and so of :func:`fode.scenes.simulate` and a
 #: scene file's ``[simulation] method``): one place to read them from
 STEPPER_METHODS = ("pece", "pi-trap", "pi-rect")
-
-#: most corrections of an error-controlled ``pece`` step (as :mod:`.adaptive`'s default)
-_CORRECTIONS = 8
-#: largest (elapsed time / step) ratio of the per-unit-step weight (as :mod:`.adaptive`)
-_EPUS_CAP = 1e6
-#: floor of the elapsed time in the per-unit-step weight of order-1 components, as a fraction
-#: of the time from the lower terminal to the target (as :mod:`.adaptive`'s ``span / 4``)
-_ONE_FLOOR = 0.25
 
 
 def _deprecated(old: str, new: str) -> None:
@@ -636,113 +630,56 @@ class CaputoStepper:
         return att
 
     def _propose(self, h: float, T: float | None = None, inv_scale: np.ndarray | None = None) -> StepAttempt:
-        """The step to ``T``; ``inv_scale`` (error-controlled steps only: the per-unit-step
-        weight over the tolerance scale) lets ``pece`` repeat its corrector as
-        :mod:`.adaptive` does (:meth:`_more_corrections`)."""
+        """The step to ``T`` by the scheme's formula and estimate (:mod:`.schemes`); ``inv_scale``
+        (error-controlled steps only: the per-unit-step weight over the tolerance scale) lets
+        ``pece`` repeat its corrector (:func:`.schemes.pece.pece_stage`)."""
         if T is None:
             T = self.t + h
-        f, fun = self._f, self._fun
-        if self._nf:
-            base, w = self._mem.known(h)
-            if self._fi is None:  # every component fractional
-                yK = base
-                cP, cL, cR = w.cP, w.cL, w.cR
-            else:
-                yK = self._z.copy()
-                yK[self._fi] = base
-                cP, cL, cR = self._coefficients(w, h)
-        else:
-            yK = self._z.copy()
-            cP, cL, cR = h, 0.5 * h, 0.5 * h
-        if self.method != "pece":
-            return self._propose_pi(h, T, yK, cP, cL, cR)
+        f, fun = self._f, self._checked_fun
+        yK, cP, cL, cR = self._known(h)
+        slope, gaps = self._slope, self._slope_gaps
+        method = self.method
         yP = rectangle_value(yK, cP, f)
-        yK += cL * f
-        yC, fP = correct(self._checked_fun, T, yP, yK, cR)
-        fC = np.asarray(fun(T, yC), dtype=float)
-        self._check_shape(fC, T)
-        self.nfev += 2
-        if inv_scale is not None:
-            yC, fC, fP = self._more_corrections(T, yK, cR, yC, fC, fP, inv_scale)
-        # any inf or nan in yC or fC makes the dot non-finite (inf * 0 = nan)
-        finite = math.isfinite(yC @ fC)
-        if not finite:  # the dot can overflow with finite terms: look closer
-            finite = bool(np.all(np.isfinite(yC)) and np.all(np.isfinite(fC)))
-        slope = self._slope
-        if slope is None:  # the first step
-            est = yC - yP
-        else:  # the corrector's error: interpolation term plus the corrector's defect
-            est = interpolation_error(fC - f, slope, h, self._h_prev, self._est_q, self._est_pow)
-            est += cR * (fP - fC)
-            if self._slope_gaps:  # components new since the last step (or with a new order)
-                est = np.where(np.isnan(slope), yC - yP, est)
-        return StepAttempt(self.t, T, h, yC, fC, yP, finite, est, self, self._version)
-
-    def _more_corrections(self, T, yK, cR, yC, fC, fP, inv_scale):
-        """P (EC)^m E, as :mod:`.adaptive`'s pece: correct again (at most
-        :data:`_CORRECTIONS` in all) while the next correction would still move ``y`` by more
-        than a tenth of the (weighted) tolerance and the corrections contract; returns
-        ``(y, f(T, y), f_used)``, ``f_used`` the last corrector input (the defect of the
-        estimate is ``c_R (f_used - f(T, y))``)."""
-        with np.errstate(over="ignore", invalid="ignore"):
-            size = float(np.max(np.abs(cR * (fC - fP)) * inv_scale))
-            for _ in range(_CORRECTIONS - 1):
-                if not size > 0.1:
-                    break
-                y = yK + cR * fC
-                f = self._checked_fun(T, y)
-                self.nfev += 1
-                fP, yC, fC = fC, y, f
-                new = float(np.max(np.abs(cR * (fC - fP)) * inv_scale))
-                if not new < 0.5 * size:
-                    break
-                size = new
-        return yC, fC, fP
-
-    def _propose_pi(self, h: float, T: float, yK: np.ndarray, cP, cL, cR) -> StepAttempt:
-        """The step of ``pi-rect`` (``y = K + c_P f_n``) or ``pi-trap`` (``y = K + c_L f_n +
-        c_R f(T, y)``, simplified Newton from the predictor ``K + c_P f_n``), with the error
-        estimates of the module docstring."""
-        f = self._f
-        yP = rectangle_value(yK, cP, f)
-        if self.method == "pi-rect":
-            y = yP
-            fT = np.asarray(self._fun(T, y), dtype=float)
-            self._check_shape(fT, T)
-            self.nfev += 1
-            converged = True
-        else:
+        if method == "pece":
+            yK += cL * f
+            y, fT, _, fU, nfev = pece_stage(fun, T, yP, yK, cR, inv_scale)
+            self.nfev += nfev
+            finite = all_finite(y, fT)
+            est = pece_error(y, yP, fT, f, fU, cR, slope, h, self._h_prev, self._est_q, self._est_pow, gaps)
+        elif method == "pi-trap":
             stats = NewtonStats()
             c = np.broadcast_to(np.asarray(cR, dtype=float), f.shape)
             y, fT, converged = trapezoid_stage(
-                self._checked_fun, T, yK + cL * f, c, yP, self.jac, stats, self.newton_tol, self._scale
+                fun, T, yK + cL * f, c, yP, self.jac, stats, self.newton_tol, self._scale
             )
             self.nfev += stats.nfev
             self.njev += stats.njev
-        finite = converged and bool(np.all(np.isfinite(y)) and np.all(np.isfinite(fT)))
-        rect = cR * (fT - f)  # the embedded rectangle rule inside the trapezoid
-        slope = self._slope
-        if self.method == "pi-rect" or slope is None:
-            est = rect
-        else:  # the product trapezoid's interpolation error (its stage is solved to newton_tol)
-            est = interpolation_error(fT - f, slope, h, self._h_prev, self._est_q, self._est_pow)
-            if self._slope_gaps:
-                est = np.where(np.isnan(slope), rect, est)
+            finite = converged and all_finite(y, fT)
+            est = trapezoid_error(fT, f, cR, slope, h, self._h_prev, self._est_q, self._est_pow, gaps)
+        else:  # pi-rect
+            y = yP
+            fT = fun(T, y)
+            self.nfev += 1
+            finite = all_finite(y, fT)
+            est = rectangle_error(fT, f, cR)
         return StepAttempt(self.t, T, h, y, fT, yP, finite, est, self, self._version)
 
-    def _coefficients(self, w, h: float):
-        """Per-component coefficients of ``f_n`` (predictor, corrector) and ``f(T, y^P)``:
-        Heun's ``h, h/2, h/2`` for order 1, the kernel moments for the fractional components;
-        kept with the (cached) weights until the components change."""
+    def _known(self, h: float):
+        """``(K, c_P, c_L, c_R)`` of a step of length ``h`` (:mod:`.schemes.interval`): the known
+        part from the memory (a fresh array) and the coefficients, Heun's for order-1
+        components; the coefficients are kept with the memory's (cached) weights until the
+        components change."""
+        if not self._nf:
+            return self._z.copy(), h, 0.5 * h, 0.5 * h
+        base, w = self._mem.known(h)
+        if self._fi is None:  # every component fractional
+            return base, w.cP, w.cL, w.cR
+        yK = self._z.copy()
+        yK[self._fi] = base
         ext = w.ext
         if ext is None or ext[0] != self._layout:
-            fi, n = self._fi, self._z.size
-            cP = np.full(n, h)
-            cL = np.full(n, 0.5 * h)
-            cR = np.full(n, 0.5 * h)
-            cP[fi], cL[fi], cR[fi] = w.cP, w.cL, w.cR
-            ext = w.ext = (self._layout, cP, cL, cR)
-        return ext[1], ext[2], ext[3]
+            ext = w.ext = (self._layout, *interval_coefficients(h, self._z.size, self._fi, w.cP, w.cL, w.cR))
+        return yK, ext[1], ext[2], ext[3]
 
     def _checked_fun(self, t: float, z: np.ndarray) -> np.ndarray:
         """``fun(t, z)`` as a float array of the state's shape (else a ``ValueError``)."""
@@ -995,23 +932,21 @@ class CaputoStepper:
         return order, start
 
     def _unit_step_weight(self, h: float, T: float, t_limit: float) -> np.ndarray | float:
-        """The per-unit-step weight of :mod:`.adaptive` ("Controller"), per component from its
-        own lower terminal ``tau``: ``min((T - tau) / h, 1e6)^a`` for a fractional component,
-        ``min(max(T - tau, (t_limit - tau) / 4) / h, 1e6)`` for the order-1 part of an order in
-        (1, 2) (its errors add up: the floor bounds their sum for any first step), so that the
-        local errors the memory carries forward sum to the tolerance; ``1`` for native order-1
-        components (module docstring) and where the estimate is the first step's rectangle
-        difference (no previous interval: the ``h^(2a)`` start law)."""
+        """The per-unit-step weight :func:`.control.unit_step_weight`, per component from its
+        own lower terminal ``tau`` (the order-1 part of an order in (1, 2) floored at
+        ``ONE_FLOOR (t_limit - tau)``); ``1`` for native order-1 components (module docstring)
+        and where the estimate is the first step's rectangle difference (no previous interval:
+        the ``h^(2a)`` start law)."""
         slope = self._slope
         if slope is None:
             return 1.0
         a, tau = self._a, self._tau
-        elapsed = T - tau
         one = a >= 1.0
-        if np.any(one):
-            elapsed = np.where(one, np.maximum(elapsed, _ONE_FLOOR * (t_limit - tau)), elapsed)
-        w = np.minimum(elapsed / h, _EPUS_CAP) ** a
-        if np.any(one):  # only the order-1 part of an order in (1, 2) sums carried errors
+        if not np.any(one):
+            w = unit_step_weight(a, T - tau, h)
+        else:
+            w = unit_step_weight(a, T - tau, h, np.where(one, ONE_FLOOR * (t_limit - tau), 0.0))
+            # only the order-1 part of an order in (1, 2) sums carried errors
             if self._native_key != self._layout:
                 carries = np.zeros(a.size, dtype=bool)
                 hi = self._vix >= 0

@@ -5,6 +5,12 @@ The formula, once for both faces (:func:`correct`): from the rectangle predictor
 known part of the trapezoid sum and ``c`` the weight of ``f(T)``. The uniform driver
 (:class:`PECE`: its step and its re-taken step) and :class:`fode.CaputoStepper` call it; the
 one-component fast path of :meth:`PECE.advance` is the same arithmetic on Python floats.
+
+On a non-uniform grid (a step of any length, under error control) a step is
+:func:`pece_stage` (the corrector repeated while it still moves ``y`` by more than a tenth of
+the tolerance) and its local error estimate :func:`pece_error` (the interpolation term of
+:func:`..control.interpolation_error` plus the corrector's defect); :class:`fode.CaputoStepper`
+calls both.
 """
 
 from __future__ import annotations
@@ -14,11 +20,13 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..control import MAX_CORRECTIONS, interpolation_error
 from ..kernels import compiled_rhs, pece_advance
 from ..problem import check_fun_output
 from .base import _DONE, GROWTH_FACTOR, GROWTH_STEPS, UniformScheme, _nonfinite_message
+from .interval import first_step_error
 
-__all__ = ["PECE", "correct"]
+__all__ = ["PECE", "correct", "pece_stage", "pece_error"]
 
 
 def correct(
@@ -39,6 +47,77 @@ def correct(
     for _ in range(corrections - 1):
         y = base + c * fun(T, y)
     return y, fp
+
+
+def pece_stage(
+    fun: Callable[[float, np.ndarray], np.ndarray],
+    T: float,
+    y_pred: np.ndarray,
+    base: np.ndarray,
+    c: np.ndarray | float,
+    inv_scale: np.ndarray | float | None = None,
+    max_corrections: int = MAX_CORRECTIONS,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """One non-uniform ``pece`` step from the predictor ``y_pred``: :func:`correct` once and
+    the final evaluation (P E C E); under error control (``inv_scale``, the per-unit-step weight
+    over the tolerance scale ``atol + rtol |y_n|``) the corrector is repeated, at most
+    ``max_corrections`` times in all, while the next correction would still move ``y`` by more
+    than a tenth of the (weighted) tolerance, ``max |c (f(T, y) - f_used)| inv_scale > 0.1``, and
+    the corrections contract (each under half the previous one): P (EC)^m E.
+
+    Returns ``(y, f(T, y), y_used, f_used, nfev)``: ``f_used = f(T, y_used)`` the last
+    corrector input (the defect of :func:`pece_error` is ``c (f_used - f(T, y))``; ``y_used`` is
+    the predictor when the corrector ran once) and the number of evaluations of ``fun``."""
+    y, f_used = correct(fun, T, y_pred, base, c)
+    f = fun(T, y)
+    y_used = y_pred
+    nfev = 2
+    if inv_scale is None:
+        return y, f, y_used, f_used, nfev
+    with np.errstate(over="ignore", invalid="ignore"):
+        size = float(np.max(np.abs(c * (f - f_used)) * inv_scale))
+        for _ in range(max_corrections - 1):
+            if not size > 0.1:
+                break
+            y_next = base + c * f
+            f_next = fun(T, y_next)
+            nfev += 1
+            y_used, f_used, y, f = y, f, y_next, f_next
+            new = float(np.max(np.abs(c * (f - f_used)) * inv_scale))
+            if not new < 0.5 * size:
+                break
+            size = new
+    return y, f, y_used, f_used, nfev
+
+
+def pece_error(
+    y: np.ndarray,
+    y_pred: np.ndarray,
+    f: np.ndarray,
+    f_n: np.ndarray,
+    f_used: np.ndarray,
+    c: np.ndarray | float,
+    slope: np.ndarray | None,
+    h: float,
+    h_prev: float,
+    q: np.ndarray,
+    power: np.ndarray,
+    gaps: bool = False,
+) -> np.ndarray:
+    """The local error estimate of a non-uniform ``pece`` step to ``T = t_n + h`` (derived in
+    :mod:`fode.solvers.stepper`): where the previous interval is known (``slope = f_n -
+    f_(n-1)``, length ``h_prev``), the interpolation term of the corrector plus its defect,
+
+        :func:`..control.interpolation_error` ``(f - f_n, slope, h, h_prev, q, power) + c (f_used - f)``;
+
+    on the first step after a lower terminal (``slope`` None, or NaN in the components of a
+    ``slope`` with ``gaps``) the embedded rectangle rule ``y - y_pred`` (``= c (f_used - f_n)``
+    to rounding), :func:`.interval.first_step_error`."""
+    if slope is None:
+        return y - y_pred
+    est = interpolation_error(f - f_n, slope, h, h_prev, q, power)
+    est += c * (f_used - f)
+    return first_step_error(est, y - y_pred, slope) if gaps else est
 
 
 class PECE(UniformScheme):

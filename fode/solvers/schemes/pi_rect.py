@@ -4,7 +4,7 @@ The formula, once for both faces: ``y(T) = K + c_P f_n`` (:func:`rectangle_value
 known part (initial-condition polynomial and the history before ``t_n``), ``c_P`` the kernel's
 integral over the new interval (``h^a / Gamma(a + 1)`` on a uniform grid). On the uniform
 grid :class:`PIRectangle` folds ``c_P f_n`` into its history rows; the stepper calls
-:func:`rectangle_value` with its own weights.
+:func:`rectangle_value` with its own weights, and :func:`rectangle_error` for its estimate.
 """
 
 from __future__ import annotations
@@ -14,13 +14,21 @@ import numpy as np
 from ..kernels import compiled_rhs, pirect_advance
 from .base import _DONE, GROWTH_FACTOR, GROWTH_STEPS, UniformScheme, _nonfinite_message
 
-__all__ = ["PIRectangle", "rectangle_value"]
+__all__ = ["PIRectangle", "rectangle_value", "rectangle_error"]
 
 
 def rectangle_value(known: np.ndarray, c: np.ndarray | float, f_last: np.ndarray) -> np.ndarray:
     """The rectangle rule's value ``K + c f_n`` (also the predictor of ``pece`` and ``pi-trap``'s
     starting guess): ``f`` held at its value ``f_n`` over the new interval."""
     return known + c * f_last
+
+
+def rectangle_error(f_new: np.ndarray, f_last: np.ndarray, c: np.ndarray | float) -> np.ndarray:
+    """The rectangle rule's local error estimate on a non-uniform step, ``c_R (f(T, y) - f_n)``:
+    the trapezoid rule's difference from it (``c_R`` the weight of ``f(T)`` in the trapezoid
+    rule), ``~ h^(1+a)``; also the first-step estimate of the trapezoid schemes (the embedded
+    rectangle rule)."""
+    return c * (f_new - f_last)
 
 
 class PIRectangle(UniformScheme):

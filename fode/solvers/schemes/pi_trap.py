@@ -3,7 +3,7 @@
 The formula, once for both faces (:func:`trapezoid_stage`): solve ``y = B + c f(T, y)`` by
 (simplified) Newton from a guess, ``B`` the known part of the trapezoid sum and ``c`` the
 weight of ``f(T)``. :class:`PITrapezoid` (uniform steps, re-taken steps) and
-:class:`fode.CaputoStepper` call it.
+:class:`fode.CaputoStepper` call it; :func:`trapezoid_error` is the estimate of a non-uniform step.
 """
 
 from __future__ import annotations
@@ -12,11 +12,14 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..control import interpolation_error
 from ..kernels import compiled_rhs, pitrap_advance
 from ..newton import NewtonStats, solve_implicit_stage
 from .base import UniformScheme
+from .interval import first_step_error
+from .pi_rect import rectangle_error
 
-__all__ = ["PITrapezoid", "trapezoid_stage"]
+__all__ = ["PITrapezoid", "trapezoid_stage", "trapezoid_error"]
 
 
 def trapezoid_stage(
@@ -33,6 +36,29 @@ def trapezoid_stage(
     """``(y, f(T, y), converged)`` of the trapezoid stage ``y = base + c f(T, y)``
     (:func:`..newton.solve_implicit_stage`, Newton tolerance ``tol`` relative to ``scale``)."""
     return solve_implicit_stage(fun, T, base, c, guess, jac, stats, tol=tol, scale=scale)
+
+
+def trapezoid_error(
+    f: np.ndarray,
+    f_n: np.ndarray,
+    c: np.ndarray | float,
+    slope: np.ndarray | None,
+    h: float,
+    h_prev: float,
+    q: np.ndarray,
+    power: np.ndarray,
+    gaps: bool = False,
+) -> np.ndarray:
+    """The local error estimate of a non-uniform ``pi-trap`` step to ``T = t_n + h`` (its stage
+    solved to the Newton tolerance): the product trapezoid's interpolation error
+    :func:`..control.interpolation_error` ``(f - f_n, slope, h, h_prev, q, power)``, ``slope =
+    f_n - f_(n-1)`` over the previous interval of length ``h_prev``; on the first step after a
+    lower terminal (``slope`` None, or NaN in the components of a ``slope`` with ``gaps``) the
+    embedded rectangle rule :func:`.pi_rect.rectangle_error` ``c (f - f_n)``."""
+    if slope is None:
+        return rectangle_error(f, f_n, c)
+    est = interpolation_error(f - f_n, slope, h, h_prev, q, power)
+    return first_step_error(est, rectangle_error(f, f_n, c), slope) if gaps else est
 
 
 class PITrapezoid(UniformScheme):
