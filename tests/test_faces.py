@@ -272,3 +272,21 @@ def test_adaptive_solve_at_orders_above_1_is_proportional_down_to_1e_8(a, method
         assert r.status == 0, r.message
         ratios.append(abs(r.y[0, -1] - y_T) / rtol)
     assert max(ratios) < 1.0 and max(ratios) / min(ratios) < 3.0, ratios
+
+
+@pytest.mark.parametrize("rtol", [None, 1e-6], ids=["uniform", "adaptive"])
+def test_a_non_finite_start_gives_one_result_on_both_loops(rtol):
+    # fun(t0, y0) = NaN: the uniform and the adaptive loop stop before any step with the same
+    # result (drive.start_value), including one empty record per event (the uniform loop gave
+    # t_events = None before)
+    def event(t, y):
+        return y[0] - 0.5
+
+    kwargs = {"n_steps": 16} if rtol is None else {"rtol": rtol}
+    r = fode.solve(lambda t, y: np.full(1, np.nan), (0.0, 1.0), [1.0], 0.5, events=event, **kwargs)
+    assert r.status == -1 and not r.success
+    assert r.message == "fun(t0, y0) is not finite at t = 0"
+    assert r.nsteps == 0 and r.nfev == 1
+    assert r.t.tolist() == [0.0] and r.y.tolist() == [[1.0]]
+    assert r.t_events is not None and len(r.t_events) == 1 and r.t_events[0].size == 0
+    assert r.y_events is not None and r.y_events[0].shape == (0, 1)

@@ -201,6 +201,7 @@ from .control import (
     select_first_step,
     validate_tolerances,
 )
+from .drive import start_value
 from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
 from .history.soe import SOEKernel, absorb_factors, soe_lattice_step, soe_nodes, soe_weights
 from .newton import NewtonStats, numerical_jacobian, solve_implicit_stage
@@ -1253,19 +1254,9 @@ def solve_adaptive(
     atol_z = np.concatenate([atol_n, atol_n[system.high]])
     specs = prepare_events(events)
     n = prob.n
-    f0u = check_fun_output(prob.fun(t0, prob.y0[0].copy()), n, t0)
-    if not np.all(np.isfinite(f0u)):
-        return FodeResult(
-            t=np.array([t0]),
-            y=prob.y0[0][:, None].copy(),
-            status=-1,
-            message=f"fun(t0, y0) is not finite at t = {t0:g}",
-            nfev=1,
-            method=method,
-            alpha=prob.alpha,
-            t_events=[np.empty(0) for _ in specs] if specs else None,
-            y_events=[np.empty((0, n)) for _ in specs] if specs else None,
-        )
+    f0u, failed = start_value(prob, method, specs)
+    if failed is not None:
+        return failed
     eng = _Engine(
         system,
         method,

@@ -93,6 +93,32 @@ def grid_times(t0: float, t_end: float, h: float, N: int) -> np.ndarray:
     return times
 
 
+def start_value(
+    prob: CaputoProblem, method: str, specs: Sequence[EventSpec] | None, **fields: Any
+) -> tuple[np.ndarray, FodeResult | None]:
+    """``f(t0, y0)`` (its shape checked) and, when it is not finite, the result of a run that
+    stops there: status -1, the initial state only, empty event records (one per event of
+    ``specs``), ``fields`` (``h``) added; ``None`` otherwise. The uniform and the adaptive loop
+    start with it."""
+    t0, n = prob.t0, prob.n
+    f0 = check_fun_output(prob.fun(t0, prob.y0[0].copy()), n, t0)
+    if np.all(np.isfinite(f0)):
+        return f0, None
+    failed = FodeResult(
+        t=np.array([t0]),
+        y=prob.y0[0][:, None].copy(),
+        status=-1,
+        message=f"fun(t0, y0) is not finite at t = {t0:g}",
+        nfev=1,
+        method=method,
+        alpha=prob.alpha,
+        t_events=[np.empty(0) for _ in specs] if specs else None,
+        y_events=[np.empty((0, n)) for _ in specs] if specs else None,
+        **fields,
+    )
+    return f0, failed
+
+
 def run_uniform(
     prob: CaputoProblem,
     method: str,
@@ -109,20 +135,11 @@ def run_uniform(
 
     t0 = prob.t0
     n = prob.n
-    f0 = check_fun_output(prob.fun(t0, prob.y0[0].copy()), n, t0)
+    f0, failed = start_value(prob, method, specs, h=h)
     scheme = _schemes()[method](prob, h, N, block=64 if block is None else block, **options)
     scheme.stats.nfev += 1
-    if not np.all(np.isfinite(f0)):
-        return FodeResult(
-            t=np.array([t0]),
-            y=prob.y0[0][:, None].copy(),
-            status=-1,
-            message=f"fun(t0, y0) is not finite at t = {t0:g}",
-            nfev=1,
-            method=method,
-            h=h,
-            alpha=prob.alpha,
-        )
+    if failed is not None:
+        return failed
     scheme.start(f0)
 
     Y = np.empty((N + 1, n))
