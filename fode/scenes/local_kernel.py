@@ -151,19 +151,20 @@ def _accelerations(P, nv, pp, pp_i, pp_j, pw, pw_i, inv_m, grav, F, acc):
             acc[b, a] = F[b, a] * inv_m[b] + grav[a]
 
 
-def _memory(t, wt, ccol, partial, c_A, c_B, border, c_ts, c_t1, g1, g2, w):
+def _memory(t, wt, ccol, partial, pA, pB, pb, pts, pt1, pg1, pg2, w):
     """``w = c(t) + w~`` of every contact, as ``LocalEventEngine.memory_now``: ``w~`` the value
     ``wt`` of its memory column (none: 0) and ``c(t)`` the first partial interval's memory
-    (:func:`fode.scenes.local_events.partial_interval_memory`; ``g1, g2 = Gamma(b+1),
-    Gamma(b+2)``) for the contacts ``partial``."""
+    (:func:`fode.scenes.local_events.partial_interval_memory`) of the contacts ``partial``, from
+    their terms ``pA, pB, pb, pts, pt1`` (A, B, the order b, t*, t1) and ``pg1, pg2 = Gamma(b+1),
+    Gamma(b+2)``, one entry per partial contact."""
     for k in range(w.size):
         w[k] = wt[ccol[k]] if ccol[k] >= 0 else 0.0
     for c in range(partial.size):
         k = partial[c]
-        b = border[k]
-        p, q = t - c_ts[k], t - c_t1[k]
-        pb, qb = p**b, q**b
-        w[k] = w[k] + ((c_A[k] + c_B[k] * p) * (pb - qb) / g1[k] - c_B[k] * b * (pb * p - qb * q) / g2[k])
+        b = pb[c]
+        p, q = t - pts[c], t - pt1[c]
+        pw, qw = p**b, q**b
+        w[k] = w[k] + ((pA[c] + pB[c] * p) * (pw - qw) / pg1[c] - pB[c] * b * (pw * p - qw * q) / pg2[c])
 
 
 def _column_values(f, ccol, out):
@@ -213,7 +214,7 @@ def _gaps(x, v, li, lj, l_rsum, qi, q_n, q_off, g, gd):
 def _quiet_steps(
     x, v, acc, W, z, zd, P, nv, zmax, lg, lgd,
     pp, pp_i, pp_j, rsum, pw, pw_i, pw_n, pw_off, code, lk, lc, eps,
-    ccol, wt, Kn, cP, cL, cR, partial, c_A, c_B, border, c_ts, c_t1, gm1, gm2, wtot,
+    ccol, wt, Kn, cP, cL, cR, partial, pA, pB, pb, pts, pt1, gm1, gm2, wtot,
     li, lj, l_rsum, qi, q_n, q_off, lactive,
     inv_m, grav, x_build, skin, h, t, t_end, max_n, nsteps, record_every,
 ):  # fmt: skip
@@ -261,7 +262,7 @@ def _quiet_steps(
         for c in range(ncols):
             wtP[c] = Kn[c] + cP[c] * fm[c]
         _geometry(xP, vP, pp, pp_i, pp_j, rsum, pw, pw_i, pw_n, pw_off, zP, zdP, nvP)
-        _memory(T, wtP, ccol, partial, c_A, c_B, border, c_ts, c_t1, gm1, gm2, wP)
+        _memory(T, wtP, ccol, partial, pA, pB, pb, pts, pt1, gm1, gm2, wP)
         _forces(zP, zdP, wP, code, lk, lc, PP)
         _accelerations(PP, nvP, pp, pp_i, pp_j, pw, pw_i, inv_m, grav, F, accP)
         finite = True
@@ -288,7 +289,7 @@ def _quiet_steps(
         _column_values(zdP, ccol, fmP)
         for c in range(ncols):
             wt1[c] = Kn[c] + cL[c] * fm[c] + cR[c] * fmP[c]
-        _memory(T, wt1, ccol, partial, c_A, c_B, border, c_ts, c_t1, gm1, gm2, w1)
+        _memory(T, wt1, ccol, partial, pA, pB, pb, pts, pt1, gm1, gm2, w1)
         _forces(z1, zd1, w1, code, lk, lc, P1)
         _accelerations(P1, nv1, pp, pp_i, pp_j, pw, pw_i, inv_m, grav, F, acc1)
         # commit
@@ -349,6 +350,16 @@ quiet_steps_kernel = Kernel(
 
 
 # --------------------------------------------------------------------------- the engine's hook
+def _as_type(a: Any, code: str) -> Any:
+    """``a`` as the kernel argument of type ``code`` (:func:`_types`)."""
+    if code == "s":
+        return float(a)
+    if code == "n":
+        return int(a)
+    dtype = {"F": np.float64, "f": np.float64, "i": np.int64, "b": np.bool_}[code]
+    return np.ascontiguousarray(a, dtype=dtype)
+
+
 def _per_column(a: Any, ncols: int) -> np.ndarray:
     """A float64 array of ``ncols`` from a per-column array or one value for all."""
     if isinstance(a, np.ndarray) and a.shape == (ncols,) and a.dtype == np.float64 and a.flags.c_contiguous:
@@ -365,7 +376,7 @@ class QuietStepper:
 
     def __init__(self, engine: Any, compiled: bool = True) -> None:
         self.e = engine
-        self.run = quiet_steps_kernel if compiled else quiet_steps_kernel.py
+        self.run = quiet_steps_kernel.compiled() if compiled else quiet_steps_kernel.py
         self._laws_of: Any = None  # (the contacts' law groups the law arrays below are for)
         self._skip = self._backoff = 0  # (steps left to the numpy steps after a refused call)
 
@@ -411,11 +422,6 @@ class QuietStepper:
             np.array(a, dtype=float, order="C")
             for a in (e.x, e.v, e.acc, e.W, e.z, e.zd, e.P, e.nv, e.lg, e.lgd)
         )  # (copies: the engine's arrays are never changed in place)
-        c = np.ascontiguousarray
-
-        def i8(a: np.ndarray) -> np.ndarray:
-            return np.ascontiguousarray(a, dtype=np.int64)
-
         ncols = e.mem.ncols if e.lc.size else 0
         if ncols:  # the known part of the memory and the new interval's weights (one step)
             K, wts = e.mem.known(e.h)
@@ -424,20 +430,25 @@ class QuietStepper:
             Kn = cP = cL = cR = np.zeros(0)
         wt = np.array(e.wt if ncols else np.zeros(0), dtype=float)
         wtot = np.zeros(e.nc)
-        b = np.asarray(e.border, dtype=float)
-        gm1, gm2 = (_gamma(b + 1.0), _gamma(b + 2.0)) if e.partial.size else (wtot, wtot)
-
-        taken, t = self.run(
+        k = e.partial
+        terms = getattr(e, "partial_terms", None)  # (as the engine's memory_now reads them)
+        if terms is None:
+            terms = (e.c_A[k], e.c_B[k], e.border[k], e.c_ts[k], e.c_t1[k])
+        gammas = getattr(e, "partial_gammas", None)
+        if gammas is None:
+            gammas = (_gamma(terms[2] + 1.0), _gamma(terms[2] + 2.0))
+        args = [
             x, v, acc, W, z, zd, P, nv, self._zmax(), lg, lgd,
-            i8(e.pp), i8(e.pp_i), i8(e.pp_j), c(e.rsum, dtype=float), i8(e.pw), i8(e.pw_i),
-            c(e.pw_n, dtype=float), c(e.pw_off, dtype=float), code, lk, lc, c(e.eps, dtype=float),
-            i8(e.ccol), wt, Kn, cP, cL, cR, i8(e.partial), c(e.c_A, dtype=float), c(e.c_B, dtype=float),
-            c(b), c(e.c_ts, dtype=float), c(e.c_t1, dtype=float), c(gm1), c(gm2), wtot,
-            i8(e.li), i8(e.lj), c(e.l_rsum, dtype=float), i8(e.qi), c(e.q_n, dtype=float),
-            c(e.q_off, dtype=float), c(e.lactive, dtype=bool),
-            c(e.inv_m[:, 0]), c(e.grav, dtype=float), c(e.x_build, dtype=float), e.skin, e.h, e.t, float(t_end), max_n,
+            e.pp, e.pp_i, e.pp_j, e.rsum, e.pw, e.pw_i, e.pw_n, e.pw_off, code, lk, lc, e.eps,
+            e.ccol, wt, Kn, cP, cL, cR, k, *terms, *gammas, wtot,
+            e.li, e.lj, e.l_rsum, e.qi, e.q_n, e.q_off, e.lactive,
+            e.inv_m[:, 0], e.grav, e.x_build, e.skin, e.h, e.t, float(t_end), max_n,
             e.nsteps, e.record_every,
-        )  # fmt: skip
+        ]  # fmt: skip
+        try:  # (the engine's arrays as they are: their types are the kernel's)
+            taken, t = self.run(*args)
+        except TypeError:  # (else converted to them)
+            taken, t = self.run(*(_as_type(a, code) for a, code in zip(args, _QUIET_ARGS, strict=True)))
         if not taken:  # the first step may have an event: after the second refusal in a row,
             self._skip = self._backoff  # leave the next few steps to numpy
             self._backoff = min(2 * self._backoff + 1, MAX_BACKOFF)
