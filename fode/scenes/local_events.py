@@ -715,11 +715,15 @@ class LocalEventEngine:
         cols = self.ccol[ks]
         cols = np.sort(cols[cols >= 0])
         if cols.size:  # the memory of a released contact is freed at once
-            self.mem.delete_columns(cols)
-            live = self.ccol >= 0
-            self.ccol[live] -= np.searchsorted(cols, self.ccol[live])
-            self.wt = np.delete(self.wt, cols)
-            self.col_order = np.delete(self.col_order, cols)
+            n_new = self.mem.ncols - cols.size
+            src, dst = self.mem.remove_columns(cols)  # (the last columns fill the places)
+            if src.size:
+                new_index = np.arange(n_new + cols.size)
+                new_index[src] = dst
+                live = self.ccol >= 0
+                self.ccol[live] = new_index[self.ccol[live]]
+                self.wt[dst], self.col_order[dst] = self.wt[src], self.col_order[src]
+            self.wt, self.col_order = self.wt[:n_new], self.col_order[:n_new]
         entries = self.clist[ks]
         self.lactive[entries[entries >= 0]] = False
         keep = np.ones(self.nc, dtype=bool)

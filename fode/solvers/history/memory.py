@@ -233,7 +233,41 @@ class CaputoMemory:
                 self.H[:used, first : keep.size] = self.H[:used, moved]
             self.H = self.H[:, : keep.size]
         self.col_start = self.col_start[keep]
-        oi = self.oi[keep]
+        self._after_removal(self.oi[keep])
+
+    def remove_columns(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Remove components, filling their places with the last columns (their history goes
+        with them): the data moved is that of ``len(idx)`` columns at most, where
+        :meth:`delete_columns` moves every column after the first removed one.
+
+        Parameters
+        ----------
+        idx : array_like of int
+            Column indices (distinct).
+
+        Returns
+        -------
+        src, dst : ndarray of int
+            Column ``src[k]`` is now column ``dst[k]``; the other kept columns keep their index.
+        """
+        n = self.ncols
+        gone = np.zeros(n, dtype=bool)
+        gone[idx] = True
+        n_new = n - int(np.count_nonzero(gone))
+        dst = np.flatnonzero(gone[:n_new])  # freed places below the new end
+        src = n_new + np.flatnonzero(~gone[n_new:])  # the kept columns beyond it
+        if src.size:
+            used = min(self._used_rows(), self.H.shape[0])
+            self.H[:used, dst] = self.H[:used, src]
+        self.H = self.H[:, :n_new]
+        col_start, oi = self.col_start.copy(), self.oi.copy()
+        col_start[dst], oi[dst] = col_start[src], oi[src]
+        self.col_start, oi = col_start[:n_new], oi[:n_new]
+        self._after_removal(oi)
+        return src, dst
+
+    def _after_removal(self, oi: np.ndarray) -> None:
+        """The compression and orders after columns left (``oi``: the kept columns' order indices)."""
         if self.ncols == 0:
             self._reset_compression()
         elif not self.soe:
