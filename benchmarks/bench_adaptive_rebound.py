@@ -9,7 +9,8 @@ cases are ``Fractional(1e5, 10, a)`` (a = 0.2, 0.3, 0.4), m = 0.01 kg, v = 1 m/s
 gravity, and the linear law. Times are CPU seconds (``time.process_time``: the runs are
 single-threaded, and a shared machine's load disturbs them far less than wall time), the best of
 ``--repeat`` runs with the fixed and the error-controlled run alternating, so that both see the
-same load. ``e err`` is ``|e - e_ref|``; ``E err`` is the work's error against the energy balance
+same load. ``e err`` is ``|e - e_ref|``; ``tc err`` the relative error of the contact time;
+``E err`` is the work's error against the energy balance
 ``m v^2 (1 - e_ref^2) / 2`` (without gravity). With ``--base`` (a commit, extracted by
 ``git archive``) or ``--base-dir`` (an extracted tree) each case runs once more under that code,
 in a subprocess, right after this tree's, and the table gains its ratios.
@@ -59,15 +60,22 @@ def work(name: str, alpha: float | None, g: float, rtol: float, repeat: int) -> 
         e_work = None
         if g == 0.0:
             e_work = abs(r.energy_dissipated - 0.5 * M * V * V * (1.0 - ref.restitution**2))
+        released = bool(r.released and ref.released)
         out[key] = dict(
+            released=released,
+            agree=r.released == ref.released,
             e_err=abs(r.restitution - ref.restitution),
-            tc_err=abs(r.contact_time / ref.contact_time - 1.0),
+            tc_err=abs(r.contact_time / ref.contact_time - 1.0) if released else None,
             E_err=e_work,
             steps=r.nsteps,
             nfev=r.nfev,
             seconds=best[key],
         )
     return out
+
+
+def _fmt(x: float | None) -> str:
+    return f"{x:8.1e}" if x is not None else f"{'-':>8}"
 
 
 def run_under(root: str, case: tuple, rtol: float, repeat: int) -> dict:
@@ -115,13 +123,12 @@ def main() -> None:
                 continue
             fx, ad = r["fixed"], r["rtol"]
             times[code] = ad["seconds"]
-
-            def fmt(x):
-                return f"{x:8.1e}" if x is not None else f"{'-':>8}"
-
+            if not (fx["agree"] and ad["agree"]):
+                print(f"{label:>15} {g:>5g} {code:>5} | released or not, unlike the reference")
+            shown = label if fx["released"] else "no release: " + label
             print(
-                f"{label:>15} {g:>5g} {code:>5} | {fx['e_err']:12.2e} {fmt(fx['E_err'])} {fx['steps']:6d} "
-                f"{fx['seconds']:6.3f} | {ad['e_err']:12.2e} {fmt(ad['E_err'])} {ad['tc_err']:8.1e} "
+                f"{shown:>15} {g:>5g} {code:>5} | {fx['e_err']:12.2e} {_fmt(fx['E_err'])} {fx['steps']:6d} "
+                f"{fx['seconds']:6.3f} | {ad['e_err']:12.2e} {_fmt(ad['E_err'])} {_fmt(ad['tc_err'])} "
                 f"{ad['steps']:6d} {ad['nfev']:6d} {ad['seconds']:6.3f} | {ad['seconds'] / fx['seconds']:.2f}"
             )
         if len(times) == 2:

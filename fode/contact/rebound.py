@@ -244,6 +244,12 @@ def _solve_phase(
         def contact_force(y):
             return K * y[iw]  # (Fractional.force: K w)
 
+    elif isinstance(law, LinearSpringDashpot):
+        k, c = law.k, law.c
+
+        def contact_force(y):
+            return c * y[1] + k * y[0]  # (LinearSpringDashpot.force)
+
     else:
 
         def contact_force(y):

@@ -170,7 +170,8 @@ product with the factors of its length. One-component ``pece`` and ``pi-rect`` r
 their steps in float arithmetic (:meth:`_Engine._attempt_scalar`, the same rules), numpy
 only for the sum over the exponentials; so do ``pece`` systems of a few components (at most
 ``_SMALL_SYSTEM``, per component: :meth:`_Engine._attempt_small`), such as a rebound's contact
-phase or the reduction of an order in (1, 2), while the window holds at most 4 intervals.
+phase or the reduction of an order in (1, 2), while the window holds at most 4 intervals (or
+every order is 1).
 
 Events and output times
 -----------------------
@@ -589,7 +590,7 @@ class _Engine:
         ``T - t_n`` is the lattice step ``exp(j q)`` (from :meth:`lattice_step`)."""
         if self.scalar:
             return self._attempt_scalar(T, j)
-        if self.small and self.n - self.p <= _SCALAR_WINDOW:
+        if self.small and (self.n - self.p <= _SCALAR_WINDOW or not self.groups):
             small = self._attempt_small(T, j)
             if small is not None:
                 return small
@@ -682,17 +683,20 @@ class _Engine:
         fn = self.F[n].tolist()
         m = len(yn)
         rtol, atol = self.rtol, self._m_atol
-        scale = [atol[c] + rtol * abs(yn[c]) for c in range(m)]
+        scale = [a + rtol * abs(y) for a, y in zip(atol, yn, strict=True)]
         if min(scale) <= 0.0:
             return None
         half = 0.5 * h
         c1 = [half] * m
-        base = [yn[c] + half * fn[c] for c in range(m)]  # (order 1; the fractional ones below)
+        base = [y + half * g for y, g in zip(yn, fn, strict=True)]  # (order 1; the fractional ones below)
         hpow = [h] * m  # h^a of each component
         if self.groups:
-            near = (T - self.t[p + 1 : n + 1]).tolist() if k else []
-            length = self.L[p:n].tolist() if k else []
-            Fw = self.F[p:n].tolist() if k else []
+            if k == 1:  # the usual window: the last interval alone (near end at t_n: T - t_n = h)
+                near, length, Fw = [h], [float(self.L[n - 1])], [self.F[n - 1].tolist()]
+            elif k:
+                near = (T - self.t[p + 1 : n + 1]).tolist()
+                length = self.L[p:n].tolist()
+                Fw = self.F[p:n].tolist()
             wE = None if self.kernel is None else self._factors(j, h)[2]
             z0 = self._m_z0
             for g, (a, _, g1, g2) in enumerate(self.groups):
@@ -728,45 +732,43 @@ class _Engine:
         else:
             wgt = [1.0] * m
         fun, arr = self._m_fun, np.array
-        f_used = fun(T, arr([base[c] + c1[c] * fn[c] for c in range(m)])).tolist()
-        y = [base[c] + c1[c] * f_used[c] for c in range(m)]
+        f_used = fun(T, arr([b + c * g for b, c, g in zip(base, c1, fn, strict=True)])).tolist()
+        y = [b + c * g for b, c, g in zip(base, c1, f_used, strict=True)]
         f = fun(T, arr(y)).tolist()
         nfev = 2
         if self.mu > 1:
             # P (EC)^m E as in :meth:`attempt`: while the next correction would move y by more
             # than a tenth of the tolerance and the corrections contract
-            cw = [c1[c] * wgt[c] / scale[c] for c in range(m)]
-            size = max([abs(f[c] - f_used[c]) * cw[c] for c in range(m)])
+            cw = [c * w / sc for c, w, sc in zip(c1, wgt, scale, strict=True)]
+            size = max([abs(u - v) * c for u, v, c in zip(f, f_used, cw, strict=True)])
             for _ in range(self.mu - 1):
                 if not size > 0.1:
                     break
                 f_used = f
-                y = [base[c] + c1[c] * f_used[c] for c in range(m)]
+                y = [b + c * g for b, c, g in zip(base, c1, f_used, strict=True)]
                 f = fun(T, arr(y)).tolist()
                 nfev += 1
-                new = max([abs(f[c] - f_used[c]) * cw[c] for c in range(m)])
+                new = max([abs(u - v) * c for u, v, c in zip(f, f_used, cw, strict=True)])
                 if not new < 0.5 * size:
                     break
                 size = new
         self.stats.nfev += nfev
         if smooth:  # interpolation_error per component, plus the corrector's defect
-            fprev = self.F[n - 1].tolist()
             r = h / float(self.L[n - 1])
             rr = r / (1.0 + r)
-            q = self._m_q
             est = [
-                wgt[c]
-                * (
-                    (f[c] - fn[c] - (fn[c] - fprev[c]) * r) * (q[c] * hpow[c] * rr)
-                    + c1[c] * (f_used[c] - f[c])
+                w * ((u - g - (g - gp) * r) * (qc * hc * rr) + c * (fu - u))
+                for w, u, g, gp, qc, hc, c, fu in zip(
+                    wgt, f, fn, self.F[n - 1].tolist(), self._m_q, hpow, c1, f_used, strict=True
                 )
-                for c in range(m)
             ]
         else:
-            est = [c1[c] * (f_used[c] - fn[c]) for c in range(m)]
+            est = [c * (fu - g) for c, fu, g in zip(c1, f_used, fn, strict=True)]
         ok = math.isfinite(sum(y) + sum(f))
         step = _Step(T, h, arr(y), arr(f), arr(est), ok, j)
-        err = max([abs(est[c]) / (atol[c] + rtol * max(abs(yn[c]), abs(y[c]))) for c in range(m)])
+        err = max(
+            [abs(e) / (a + rtol * max(abs(u), abs(v))) for e, a, u, v in zip(est, atol, yn, y, strict=True)]
+        )
         step.err = err if math.isfinite(err) else math.inf
         return step
 
@@ -1117,6 +1119,16 @@ class _Engine:
             self.L[n - 1] = T - self.t[n - 1]
             self.Z[n] = step.y
             self.F[n] = step.f
+            if self.kernel is not None and n - self.p == 2 and h >= self.min_lag:
+                # the usual commit of a system, as the scalar one above:
+                # U <- e^(-lam h) (U + A0 f_p + A1 f_(p+1)), interval p = n - 2 leaving the window
+                jp = int(self.J[n - 2])
+                A = self._factors(None if jp == _OFF_LATTICE else jp, float(self.L[n - 2]))[1]
+                U = self.U
+                U += A @ self.F[n - 2 : n]
+                U *= self._factors(j, h)[0]
+                self.p = n - 1
+                return
         if self.kernel is not None:
             E = self._factors(step.j, step.h)[0]
             self.U *= E  # the moments now at t_n
