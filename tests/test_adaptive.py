@@ -188,6 +188,23 @@ def test_stiff_pi_trap_bounded_steps():
 
 
 @pytest.mark.slow
+def test_stiff_pi_trap_holds_the_stiff_level():
+    # issue 17's stiff target (rtol 1e-6, atol 1e-12: <= 5000 steps, error <= 10 tol; 6080 steps
+    # at the accumulation-factor gain). In the stiff tail the error is local and held at
+    # _STIFF_LEVEL = 1.5 tolerances (adaptive.py, "Stiff modes"): neither far above nor
+    # over-resolved. Reference: the Mittag-Leffler solution (mpmath)
+    p = ex.relaxation(0.7, lam=-1e5)
+    r = fode.solve(p.fun, p.t_span, p.y0, 0.7, rtol=1e-6, atol=1e-12, method="pi-trap", jac=p.jac)
+    assert r.status == 0 and r.nsteps <= 5000
+    idx = np.unique(np.geomspace(1, r.t.size - 1, 80).astype(int))
+    Y = p.exact(r.t[idx])
+    ratio = (np.abs(r.y[:, idx] - Y) / (1e-12 + 1e-6 * np.abs(Y)))[0]
+    assert ratio.max() <= 10
+    tail = ratio[r.t[idx] > 1e-4]  # |lam| t^a > 1e2: the stiff regime
+    assert 0.75 <= tail.max() <= 3.0, tail.max()
+
+
+@pytest.mark.slow
 def test_blow_up_stops_near_the_blow_up_time():
     # t* = 0.17625265891 from the mpmath series (test_solve_hard_cases.py::blow_up_time); the
     # run stops just before it, with a gap of first order in the tolerance (measured 2.6e-5

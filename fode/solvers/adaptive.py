@@ -81,17 +81,28 @@ bubbles of mean ``y'' h^2 / 12``; on a locally uniform mesh its solution is
 ``h^2 y''/12``). The filtered estimate tends to ``-d/(lam M1) = -y'' h^2 a/(2 (a + 2))``
 (``d = lam y'' h^(a+2) a/Gamma(a+3)``, ``M1 = h^a/Gamma(a+2)``), off by ``6a/(a+2)``; so the
 stiff limit of ``(I - diag(6a/(a+2) W M1) J)^(-1) W est`` is the exact ``-(a+2) d/(6a lam M1)``.
-One more factor puts both limits in the same units: in the non-stiff regime the controller holds
-``W d`` near a level ``c`` of the tolerance, and the carried defects add up to
-``tau ~ c sum_j h_j t_j^(-a) (t - t_j)^(a-1) ~ B(a, 1-a) c`` (``B(a, 1-a) = pi/sin(pi a)``), while in
-the stiff regime the error is the local one. So the filter is applied with
-``g_a = 6a/(a+2) B(a, 1-a)``: the stiff regime then reaches the same true error as the non-stiff
-one (``B`` grows like ``1/(1-a)``, the logarithm of the mesh's range for ``a = 1``; it is
-capped at 10). The first step and steps across a jump, whose estimate is the rectangle rule's
+One more factor sets the level of the stiff regime. The PI controller settles where the norm of
+the weighted estimate is ``theta = safety^(k/(k1 - k2))`` (:attr:`.control.PIController.settle_level`,
+0.23 for ``k = 2``; "Controller"). In the non-stiff regime that margin is needed: the carried
+defects add up, ``tau ~ c sum_j h_j t_j^(-a) (t - t_j)^(a-1)``, a multiple ``B(a, 1-a) = pi/sin(pi a)``
+of the level ``c`` at most. In the stiff regime the error is the local one, not a sum, and the
+filtered estimate measures it: the filter is applied with ``g_a = 6a/(a+2) rho / theta``, whose
+stiff limit ``-d/(g_a lam M1) = (theta / rho) e`` the controller holds at ``theta``, so the error
+``e`` is held at ``rho`` times the tolerance scale, for every order. ``rho = 1.5``
+(``_STIFF_LEVEL``) is a choice: with the trapezoid's local error ``e ~ y'' h^2 / 12`` on the
+graded tail (``h ~ t``) the steps per decade fall like ``rho^(-1/2)``, and the stiff regime's
+error stays within a small factor of the tolerance (the gain ``6a/(a+2) B(a, 1-a)`` used
+before, capped at 10, held it at ``0.23 B(a, 1-a)``: 0.7 to 2.3 tolerances over the orders).
+This level is ``pi-trap``'s, the A-stable scheme that reaches the stiff limit.
+The first step and steps across a jump, whose estimate is the rectangle rule's
 ``M1 (f(T) - f_n)``, are filtered with ``M1`` alone (``W = 1`` there). A scalar ``pece`` run
 uses the same filter with the corrector's secant ``df/dy`` in place of ``J``
 (:meth:`_Engine._secant_filter`); on a damped problem the late steps then follow the error
-that reaches the user instead of the per-unit-step budget.
+that reaches the user instead of the per-unit-step budget. Its gain keeps the accumulation
+factor, ``6a/(a+2) B(a, 1-a)`` (capped at 10): an explicit scheme runs in the intermediate
+regime (``|lam| (T - t0)^a`` of order 1, its stability bounds the step beyond), where the
+errors are still partly carried and summed, and the level-``rho`` gain raised the error there
+above the tolerance on loose tolerances.
 
 Controller
 ----------
@@ -229,7 +240,10 @@ _WINDOW_MAX = 4
 _SMALL_SYSTEM = 8
 #: windows of at most this many older intervals take their moments in scalar arithmetic
 _SCALAR_WINDOW = 4
-#: largest accumulation factor B(a, 1-a) of the stiff filter (module docstring, "Stiff modes")
+#: the error, in units of the tolerance, at which the stiff regime's steps are held (module
+#: docstring, "Stiff modes")
+_STIFF_LEVEL = 1.5
+#: largest accumulation factor B(a, 1-a) of pece's secant filter (module docstring, "Stiff modes")
 _ACCUMULATION_CAP = 10.0
 #: steps are drawn from the lattice exp(j du / _LATTICE_SPLIT) (module docstring, "History")
 _LATTICE_SPLIT = 8
@@ -464,9 +478,13 @@ class _Engine:
         self.a_single: float | None = float(self.alpha[0]) if np.all(self.alpha == self.alpha[0]) else None
         if self.a_single is not None:
             self.q, self.q_pow = float(self.q[0]), float(self.q_pow[0])
-        # stiff-limit gain of the filter on the divided-difference estimate (module docstring)
+        # gains of the filters on the divided-difference estimate (module docstring, "Stiff
+        # modes"): pi-trap's stiff limit is theta / _STIFF_LEVEL of the error, theta the level
+        # where the controller (k = 2) settles; pece's secant filter keeps the accumulation factor
+        theta = PIController(2.0).settle_level
+        self.stiff_gain = 6.0 * self.alpha / (self.alpha + 2.0) * (_STIFF_LEVEL / theta)
         accumulation = np.minimum(np.pi / np.sin(np.pi * np.minimum(self.alpha, 0.99)), _ACCUMULATION_CAP)
-        self.stiff_gain = 6.0 * self.alpha / (self.alpha + 2.0) * accumulation
+        self.secant_gain = 6.0 * self.alpha / (self.alpha + 2.0) * accumulation
         self.stats = NewtonStats()
         self.newton_tol = newton_tol
         self.mu = corrector_iterations
@@ -509,7 +527,7 @@ class _Engine:
             self._s_atol = float(np.ravel(atol)[0])
             self._s_a = float(self.alpha[0])
             self._s_q = float(self.q)
-            self._s_gain = float(self.stiff_gain[0])
+            self._s_gain = float(self.secant_gain[0])
             self._s_ga = self.gamma_a[0] if self.groups else 1.0
             self._s_z0 = float(system.z0[0])
             self._s_U: Any = self.U[:, 0] if self.kernel is not None else None
@@ -664,7 +682,7 @@ class _Engine:
         if method == "pi-trap" and ok and math.isfinite(float(np.sum(est))):
             est = self._stiff_filter(T, y, f, c1, c1 * wgt * self.stiff_gain if smooth else None, est)
         elif method == "pece" and smooth and y.size == 1:
-            est = self._secant_filter(y - y_used, f - f_used, yn, c1 * wgt * self.stiff_gain, est)
+            est = self._secant_filter(y - y_used, f - f_used, yn, c1 * wgt * self.secant_gain, est)
         ok = ok and math.isfinite(float(np.sum(y)) + float(np.sum(f)))
         return _Step(T, h, y, f, est, ok, j)
 

@@ -174,6 +174,21 @@ class PIController:
         self.err_prev = 1.0
         self.rejected_last = False
 
+    @property
+    def settle_level(self) -> float:
+        """The error norm where the steps settle on a smooth problem: ``h`` stays put when
+        ``safety * err^(-(k1 - k2)/k) = 1``, so ``err = safety^(k / (k1 - k2))`` (0.23 for the
+        defaults and ``k = 2``; the safety applies ``1/(k1 - k2)`` times over).
+
+        Examples
+        --------
+        >>> from fode.solvers.control import PIController
+        >>> round(PIController(2.0).settle_level, 4), round(0.8 ** (2 / 0.3), 4)
+        (0.2259, 0.2259)
+        """
+        gain = self.k1 - self.k2
+        return self.safety ** (self.order / gain) if gain > 0 else math.nan
+
     def accept(self, h: float, err: float) -> float:
         """The step after an accepted one of length ``h`` and error norm ``err <= 1``."""
         err = max(err, 1e-10)
