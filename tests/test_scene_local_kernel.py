@@ -4,15 +4,24 @@ numpy steps: the same run, with events, to rounding; the scenes it declines."""
 from __future__ import annotations
 
 import importlib.util
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
 
 from fode.contact.laws import Fractional, KuwabaraKono, LinearSpringDashpot, WaltonBraun
 from fode.scenes import simulate
-from fode.scenes.local_events import LocalEventEngine
-from fode.scenes.local_kernel import KUWABARA_KONO, LINEAR, MEMORY, QuietStepper, _forces, law_code
+from fode.scenes.local_events import LocalEventEngine, _cubic_argmin, _hermite
+from fode.scenes.local_kernel import (
+    KUWABARA_KONO,
+    LINEAR,
+    MEMORY,
+    WALTON_BRAUN,
+    QuietStepper,
+    _forces,
+    _peak,
+    law_code,
+)
 from fode.scenes.packing import packing
 from fode.scenes.paper import FIG7, column_scene, switching_scene
 
@@ -48,14 +57,15 @@ def test_law_codes_and_forces_are_the_laws_own():
         (Fractional(2e5, 3.0, 0.0), LINEAR),
         (Fractional(2e5, 3.0, 1.0), LINEAR),
         (Fractional(2e5, 3.0, 0.3), MEMORY),
+        (WaltonBraun(1e5, 2.5e5), WALTON_BRAUN),
     ):
         c, k, damp = law_code(law)
         assert c == code
         P = np.empty(z.size)
-        _forces(z, zd, w, np.full(z.size, c), np.full(z.size, k), np.full(z.size, damp), P)
-        np.testing.assert_array_equal(P, law.force(z, zd, w=w))  # the same floating-point values
-    for law in (WaltonBraun(1e5, 2e5), Fractional(2e5, 3.0, lambda **kw: 0.3)):
-        assert law_code(law) is None
+        zmax = np.abs(z) * rng.uniform(0.5, 1.5, size=z.size)  # (loading and unloading)
+        _forces(z, zd, w, zmax, np.full(z.size, c), np.full(z.size, k), np.full(z.size, damp), P)
+        np.testing.assert_array_equal(P, law.force(z, zd, w=w, max_overlap=zmax))  # the same values
+    assert law_code(Fractional(2e5, 3.0, lambda **kw: 0.3)) is None  # (only its contacts' laws)
 
 
 @needs_numba
@@ -64,8 +74,8 @@ def test_column_compiled_equals_numpy(law, monkeypatch):
     """Fig. 7's column of 5 beads to 30 contact times (every onset and release of the column):
     the compiled quiet steps give the numpy run (on a line: the same arithmetic, bit for bit).
     Fractional contacts (memory: one compiled step per call, the memory's node between calls)
-    included; Walton-Braun contacts (plastic state) take numpy steps: that scene is compiled
-    only between its contacts."""
+    and Walton-Braun's (the running maximum overlap, with the peak of the step's cubic)
+    included."""
     scene = column_scene(5, law)
     t_end = 30 * FIG7["contact_time"]
     taken = []
@@ -79,7 +89,7 @@ def test_column_compiled_equals_numpy(law, monkeypatch):
     monkeypatch.setattr(QuietStepper, "advance", counted)
     b = _run(scene, t_end, monkeypatch, True, record_every=7)
     assert len(a.events) >= 10
-    assert sum(taken) > (0.9 if law != "walton-braun" else 0.2) * b.nsteps
+    assert sum(taken) > 0.9 * b.nsteps
     _assert_same(a, b, 0.0)
 
 
@@ -145,15 +155,39 @@ def test_python_source_equals_compiled(monkeypatch):
     np.testing.assert_array_equal(a.W, b.W)
 
 
+@dataclass(frozen=True)
+class _TwiceStiff(LinearSpringDashpot):
+    """A law of another type (its own force): not the kernel's."""
+
+    def force(self, z, zdot, w=None, max_overlap=None):
+        return 2.0 * super().force(z, zdot)
+
+
 def test_declined_contacts_take_the_numpy_steps(monkeypatch):
-    """The kernel declines contacts with a plastic state (Walton-Braun), and FODE_NO_NUMBA=1
-    switches it off."""
+    """The kernel declines contacts whose law is not of one of its exact types, and
+    FODE_NO_NUMBA=1 switches it off."""
     monkeypatch.setenv("FODE_NO_NUMBA", "1")
     assert LocalEventEngine(column_scene(3, "linear"), H).quiet is None
-    for law, declined in (("linear", False), ("fractional", False), ("walton-braun", True)):
-        eng = LocalEventEngine(column_scene(3, law), H)  # (touching at t = 0: 3 contacts)
+    scene = column_scene(3, "linear")
+    other = replace(scene, particle_law=_TwiceStiff(scene.particle_law.k, scene.particle_law.c))
+    for sc, declined in ((scene, False), (column_scene(3, "walton-braun"), False), (other, True)):
+        eng = LocalEventEngine(sc, H)  # (touching at t = 0: 3 contacts)
         assert eng.nc == 3
         assert (QuietStepper(eng, compiled=False)._law_arrays() is None) == declined
+
+
+def test_peak_is_the_engines():
+    """The Walton-Braun peak of the step's cubic: the engine's vectorised formula, bit for bit."""
+    rng = np.random.default_rng(5)
+    h = 2e-6
+    z0, z1 = rng.uniform(0, 1e-5, 200), rng.uniform(0, 1e-5, 200)
+    zd0, zd1 = rng.uniform(0, 1.0, 200), -rng.uniform(0, 1.0, 200)
+    zd0[:5] = 0.0  # (degenerate cubics: no interior turn, or a = 0)
+    g = (-z0, -zd0, -z1, -zd1)
+    ref = -_hermite(*g, h, _cubic_argmin(*g, h))[0]
+    got = np.array([_peak(*args, h) for args in zip(z0, zd0, z1, zd1, strict=True)])
+    np.testing.assert_array_equal(got, ref)
+    assert np.all(got >= np.maximum(z0, z1))
 
 
 @needs_numba

@@ -17,15 +17,17 @@ and after a step the engine must record (``record_every``), or after ``max_n`` s
 
 Scope: numba importable and not switched off (``FODE_NO_NUMBA``, as the solver kernels of
 :mod:`fode.solvers.kernels`; else :func:`quiet_stepper` returns ``None`` and the engine takes
-every step by numpy), and active contacts whose laws have no plastic state, of the exact types
-:class:`~fode.contact.laws.LinearSpringDashpot`, :class:`~fode.contact.laws.KuwabaraKono` or
-:class:`~fode.contact.laws.Fractional` (other steps, e.g. with Walton-Braun contacts, are
-numpy's). Fractional contacts carry memory: while one has a memory column, a call takes one
-step, with the known part of the memory and the new interval's weights from
-:meth:`fode.solvers.history.memory.CaputoMemory.known` (the same predictor-corrector: ``w~_P =
-K + cP f_n``, ``w~ = K + cL f_n + cR f_P``, ``w = c(t) + w~``), and the engine's memory takes the
-step's node after it (``push``, then ``flush_pending``) as after its numpy step; without
-columns, many steps per call, each node pushed after.
+every step by numpy), and active contacts whose laws are of the exact types
+:class:`~fode.contact.laws.LinearSpringDashpot`, :class:`~fode.contact.laws.KuwabaraKono`,
+:class:`~fode.contact.laws.WaltonBraun` (its running maximum overlap updated as the engine does,
+with the peak of the step's cubic Hermite where the overlap turned) or
+:class:`~fode.contact.laws.Fractional` (other laws: numpy steps). Fractional contacts carry
+memory: while one has a memory column, a call takes one step, with the known part of the memory
+and the new interval's weights from :meth:`fode.solvers.history.memory.CaputoMemory.known` (the
+same predictor-corrector: ``w~_P = K + cP f_n``, ``w~ = K + cL f_n + cR f_P``, ``w = c(t) +
+w~``), and the engine's memory takes the step's node after it (``push``, then
+``flush_pending``) as after its numpy step; without columns, many steps per call, each node
+pushed after.
 ``quiet_steps_kernel.py`` runs the same source as plain Python: the reference of the tests.
 """
 
@@ -37,14 +39,15 @@ from typing import Any
 import numpy as np
 from scipy.special import gamma as _gamma
 
-from fode.contact.laws import ContactLaw, Fractional, KuwabaraKono, LinearSpringDashpot
+from fode.contact.laws import ContactLaw, Fractional, KuwabaraKono, LinearSpringDashpot, WaltonBraun
 from fode.solvers.kernels.jit import Kernel, numba_enabled
 
 __all__ = ["QuietStepper", "law_code", "quiet_stepper"]
 
 #: force codes of the kernel: ``P = c zdot + k z``, Kuwabara-Kono's
-#: ``P = sign(z) |z|^(1/2) (c zdot + k |z|)``, and the fractional law's ``P = K w`` (``k``: K)
-LINEAR, KUWABARA_KONO, MEMORY = 0, 1, 2
+#: ``P = sign(z) |z|^(1/2) (c zdot + k |z|)``, the fractional law's ``P = K w`` (``k``: K), and
+#: Walton-Braun's (``c``: k_unload; its running maximum overlap kept by the kernel)
+LINEAR, KUWABARA_KONO, MEMORY, WALTON_BRAUN = 0, 1, 2, 3
 #: most steps of one call (the engine checks interrupts and updates its progress in between)
 MAX_BATCH = 4096
 #: after 2, 3, 4, ... calls in a row that took no step (an event in their first), the next 1, 3,
@@ -61,6 +64,8 @@ def law_code(law: ContactLaw) -> tuple[int, float, float] | None:
     kind = type(law)
     if kind is LinearSpringDashpot:
         return LINEAR, float(law.k), float(law.c)  # type: ignore[attr-defined]
+    if kind is WaltonBraun:
+        return WALTON_BRAUN, float(law.k), float(law.k_unload)  # type: ignore[attr-defined]
     if kind is KuwabaraKono:
         return KUWABARA_KONO, float(law.k), float(law.c)  # type: ignore[attr-defined]
     if kind is Fractional and not callable(law.alpha):  # type: ignore[attr-defined]
@@ -115,17 +120,47 @@ def _geometry(x, v, pp, pp_i, pp_j, rsum, pw, pw_i, pw_n, pw_off, z, zd, nv):
             zd[k] = -r
 
 
-def _forces(z, zd, w, code, lk, lc, P):
-    """The contact forces ``P`` of the codes of :func:`law_code` (``w``: the memory variables)."""
+def _forces(z, zd, w, zmax, code, lk, lc, P):
+    """The contact forces ``P`` of the codes of :func:`law_code` (``w``: the memory variables,
+    ``zmax``: the running maximum overlaps before the step)."""
     for k in range(z.size):
         if code[k] == 0:
             P[k] = lc[k] * zd[k] + lk[k] * z[k]
         elif code[k] == 2:
             P[k] = lk[k] * w[k]
+        elif code[k] == 3:
+            unload = max(lc[k] * (z[k] - zmax[k] * (1.0 - lk[k] / lc[k])), 0.0)
+            P[k] = lk[k] * z[k] if z[k] >= zmax[k] else unload
         else:
             az = abs(z[k])
             sg = 1.0 if z[k] > 0.0 else (-1.0 if z[k] < 0.0 else 0.0)
             P[k] = sg * math.sqrt(az) * (lc[k] * zd[k] + lk[k] * az)
+
+
+def _peak(z0, zd0, z1, zd1, h):
+    """The largest overlap on the step's cubic Hermite of a contact whose overlap turned in it,
+    as ``LocalEventEngine._peak`` (the interior minimum of the gap's cubic, by the stable
+    quadratic formula of ``_cubic_argmin``; none: the step's end)."""
+    g0, d0, g1, d1 = -z0, -zd0, -z1, -zd1
+    a = 6 * g0 + 3 * h * d0 - 6 * g1 + 3 * h * d1
+    b = -6 * g0 - 4 * h * d0 + 6 * g1 - 2 * h * d1
+    c = h * d0
+    disc = math.sqrt(max(b * b - 4 * a * c, 0.0))
+    q = -0.5 * (b + (disc if b >= 0 else -disc))
+    u = math.inf
+    for num, den in ((q, a), (c, q)):
+        if den != 0.0:
+            cand = num / den
+            if math.isfinite(cand) and 0.0 <= cand <= 1.0 and 2 * a * cand + b > 0:
+                u = min(u, cand)
+    if not math.isfinite(u):
+        u = 1.0
+    u2 = u * u
+    u3 = u2 * u
+    val = (
+        (2 * u3 - 3 * u2 + 1) * g0 + (u3 - 2 * u2 + u) * h * d0 + (-2 * u3 + 3 * u2) * g1 + (u3 - u2) * h * d1
+    )
+    return -val
 
 
 def _accelerations(P, nv, pp, pp_i, pp_j, pw, pw_i, inv_m, grav, F, acc):
@@ -263,7 +298,7 @@ def _quiet_steps(
             wtP[c] = Kn[c] + cP[c] * fm[c]
         _geometry(xP, vP, pp, pp_i, pp_j, rsum, pw, pw_i, pw_n, pw_off, zP, zdP, nvP)
         _memory(T, wtP, ccol, partial, pA, pB, pb, pts, pt1, gm1, gm2, wP)
-        _forces(zP, zdP, wP, code, lk, lc, PP)
+        _forces(zP, zdP, wP, zmax, code, lk, lc, PP)
         _accelerations(PP, nvP, pp, pp_i, pp_j, pw, pw_i, inv_m, grav, F, accP)
         finite = True
         for b in range(n):
@@ -290,13 +325,15 @@ def _quiet_steps(
         for c in range(ncols):
             wt1[c] = Kn[c] + cL[c] * fm[c] + cR[c] * fmP[c]
         _memory(T, wt1, ccol, partial, pA, pB, pb, pts, pt1, gm1, gm2, w1)
-        _forces(z1, zd1, w1, code, lk, lc, P1)
+        _forces(z1, zd1, w1, zmax, code, lk, lc, P1)
         _accelerations(P1, nv1, pp, pp_i, pp_j, pw, pw_i, inv_m, grav, F, acc1)
         # commit
         for k in range(nc):
             W[k] = W[k] + hh * (P[k] * zd[k] + PP[k] * zdP[k])
-            z[k], zd[k], P[k], wtot[k] = z1[k], zd1[k], P1[k], w1[k]
             zmax[k] = max(zmax[k], z1[k])
+            if code[k] == 3 and zd[k] > 0 and zd1[k] <= 0:  # (Walton-Braun: the step's peak)
+                zmax[k] = max(zmax[k], _peak(z[k], zd[k], z1[k], zd1[k], h))
+            z[k], zd[k], P[k], wtot[k] = z1[k], zd1[k], P1[k], w1[k]
             for a in range(d):
                 nv[k, a] = nv1[k, a]
         x[:, :] = x1
@@ -335,7 +372,8 @@ _QUIET_ARGS = "FFFffffFfff" + "iiifiiFfifff" + "ifffffiffffffff" + "iifiFfb" + "
 
 _SUBKERNELS = {
     "_geometry": Kernel(_geometry, _void("FFiiifiiFfffF")),
-    "_forces": Kernel(_forces, _void("fffifff")),
+    "_forces": Kernel(_forces, _void("ffffifff")),
+    "_peak": Kernel(_peak, lambda t: t.float64(*[t.float64] * 5)),
     "_memory": Kernel(_memory, _void("sfiiffffffff")),
     "_column_values": Kernel(_column_values, _void("fif")),
     "_accelerations": Kernel(_accelerations, _void("fFiiiiiffFF")),
