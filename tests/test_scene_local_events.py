@@ -282,3 +282,25 @@ def test_sparse_force_scatter_equals_the_bincount(monkeypatch):
     np.testing.assert_allclose(
         sparse, F / engine.m[:, None] + engine.grav, rtol=1e-12, atol=1e-12 * np.abs(F).max()
     )
+
+
+def test_hermite_root_python_float_loop_equals_the_numpy_loop(monkeypatch):
+    # a few roots take the Newton loop on Python floats: the same numbers as the numpy loop,
+    # for crossings and dips (grazes), and a start where the cubic's rate is 0
+    from fode.scenes import local_events
+
+    rng = np.random.default_rng(5)
+    h = 1e-5
+    g0 = rng.uniform(1e-7, 1e-6, 6)
+    d0 = -rng.uniform(0.05, 0.5, 6)
+    g1 = np.where(np.arange(6) % 2 == 0, -rng.uniform(1e-8, 1e-7, 6), 1e-9)
+    d1 = np.where(np.arange(6) % 2 == 0, d0, rng.uniform(0.01, 0.5, 6))
+    g0[5], d0[5], g1[5], d1[5] = 1e-7, 0.0, -1e-7, 0.0  # (zero rate at the start)
+    out = {}
+    for few in (0, 8):
+        monkeypatch.setattr(local_events, "FEW_ROOTS", few)
+        out[few] = local_events.hermite_root(g0, d0, g1, d1, h)
+    for a, b in zip(out[0], out[8], strict=True):
+        np.testing.assert_array_equal(a, b)
+    s = out[8][0]
+    assert np.all((s > 0) & (s <= h))

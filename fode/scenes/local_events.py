@@ -73,7 +73,7 @@ MAX_KICK_PASSES = 8
 #: From this many active contacts on, the contact forces are summed per body by a sparse
 #: matrix product (built once per change of the contacts) instead of a gather and a bincount;
 #: both add each body's forces in the same order (the same sums, bit for bit).
-SPARSE_SCATTER_FROM = 256
+SPARSE_SCATTER_FROM = 1000
 #: Overlap (relative to the largest radius) that a free pair may start a step with and still
 #: open there: what the pair-local corrections of the step before can leave (a pair released
 #: in a step and pushed back by another pair's correction); deeper is a missed onset.
@@ -140,7 +140,9 @@ def hermite_root(g0, d0, g1, d1, h) -> tuple[np.ndarray, np.ndarray]:
     with np.errstate(divide="ignore", invalid="ignore"):
         u = np.where(dip, 0.5 * hi, g0 / (g0 - g1))  # the secant's root to start from
         u = np.clip(np.where(np.isnan(u), 0.5, u), 0.0, hi)  # (+-inf: to the bracket's ends)
-        for _ in range(80):
+        if u.size <= FEW_ROOTS:
+            u = _newton_few((c3, c2, c1, c0, c3x3, c2x2), u, lo, hi)
+        for _ in range(0 if u.size <= FEW_ROOTS else 80):
             val = ((c3 * u + c2) * u + c1) * u + c0
             der = (c3x3 * u + c2x2) * u + c1
             pos = val > 0
@@ -155,6 +157,36 @@ def hermite_root(g0, d0, g1, d1, h) -> tuple[np.ndarray, np.ndarray]:
                 break
     der = (c3x3 * u + c2x2) * u + c1
     return u * hh, der / hh
+
+
+#: Up to this many roots, :func:`hermite_root`'s Newton loop runs on Python floats.
+FEW_ROOTS = 8
+
+
+def _newton_few(coef, u, lo, hi) -> np.ndarray:
+    """The safeguarded Newton loop of :func:`hermite_root` on Python floats, for a few roots
+    (where each numpy call costs more than its arithmetic): the same operations in the same
+    order and the same stopping rule (all roots in lock step), so the same numbers."""
+    c3, c2, c1, c0, c3x3, c2x2 = (a.tolist() for a in coef)
+    u, lo, hi = u.tolist(), lo.tolist(), hi.tolist()
+    for _ in range(80):
+        moved = 0.0
+        for k, uk in enumerate(u):
+            val = ((c3[k] * uk + c2[k]) * uk + c1[k]) * uk + c0[k]
+            der = (c3x3[k] * uk + c2x2[k]) * uk + c1[k]
+            if val > 0:
+                lo[k] = uk
+            else:
+                hi[k] = uk
+            step = uk - val / der if der != 0.0 else math.nan  # (numpy: +-inf or nan)
+            new = step if lo[k] <= step <= hi[k] else 0.5 * (lo[k] + hi[k])
+            d = abs(new - uk)
+            if d > moved or d != d:  # (a nan stays: numpy's max)
+                moved = d
+            u[k] = new
+        if moved <= 1e-13:
+            break
+    return np.array(u, dtype=float)
 
 
 def partial_interval_memory(A, B, b, p, q, gammas=None) -> np.ndarray:
