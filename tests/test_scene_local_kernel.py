@@ -220,3 +220,17 @@ def test_python_source_equals_numpy_steps(law):
     np.testing.assert_array_equal(a.x, b.x)
     np.testing.assert_array_equal(a.v, b.v)
     np.testing.assert_array_equal(a.W, b.W)
+
+
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=needs_numba)])
+def test_a_step_that_is_not_finite_is_left_to_the_engine(compiled):
+    """A step whose new state is not finite is not taken (the engine's numpy step then takes it
+    and stops the run with its message); the engine's state is untouched."""
+    eng = LocalEventEngine(column_scene(3, "linear"), H, record_every=10**9)
+    eng.v[0, 0] = np.inf
+    x, v, t = eng.x.copy(), eng.v.copy(), eng.t
+    with np.errstate(invalid="ignore"):  # (inf - inf in the Python source's numpy scalars)
+        assert QuietStepper(eng, compiled=compiled).advance(1.0) == 0
+    np.testing.assert_array_equal(eng.x, x)
+    np.testing.assert_array_equal(eng.v, v)
+    assert eng.t == t and eng.nsteps == 0
