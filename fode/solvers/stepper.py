@@ -348,9 +348,12 @@ class CaputoStepper:
         self._ctrl: PIController | None = None  # step control of advance(); None: choose afresh
         self._h_next: float | None = None
         self._h_last: float | None = None
-        # native order-1 components (per-step control) and the layout they were found for
-        self._native_one = np.zeros(0, dtype=bool)
-        self._native_key = -1
+        # error control's view of the layout (_control_layout) and the layout it was made for
+        self._control: tuple[float, np.ndarray, np.ndarray | None] = (1.0, np.empty(0), None)
+        self._control_key = -1
+        # the floor of the per-unit-step weight's elapsed time, for (layout, t_limit)
+        self._floor = np.empty(0)
+        self._floor_key: tuple[int, float] | None = None
         self._mem = CaputoMemory(self.history, self.soe_tol, self.min_lag, self.max_lag)
         self._layout_changed()
         frac = self._fi if self._fi is not None else slice(None)
@@ -373,13 +376,16 @@ class CaputoStepper:
         return z, orders, uix, vix
 
     def _set_reduced(self) -> None:
-        self._reduced = bool(np.any(self._vix >= 0))
+        hi = self._vix >= 0
+        self._reduced = bool(np.any(hi))
         self._fun = self._reduced_fun if self._reduced else self.fun
+        # the components of order above 1: where y' = v goes and where v and f of v are
+        self._hi, self._hi_u, self._hi_v = hi, self._uix[hi], self._vix[hi]
 
     def _reduced_fun(self, t: float, z: np.ndarray) -> np.ndarray:
         """The internal right-hand side: the user's ``f`` for the components, ``v`` for the
         components of order above 1 (``y' = v``) and ``f`` for their derivatives."""
-        uix, vix = self._uix, self._vix
+        uix = self._uix
         f = np.asarray(self.fun(t, z[uix]), dtype=float)
         if f.shape != uix.shape:
             raise ValueError(
@@ -387,9 +393,8 @@ class CaputoStepper:
             )
         out = np.empty(z.size)
         out[uix] = f
-        hi = vix >= 0
-        out[uix[hi]] = z[vix[hi]]
-        out[vix[hi]] = f[hi]
+        out[self._hi_u] = z[self._hi_v]
+        out[self._hi_v] = f[self._hi]
         return out
 
     def _internal_atol(self, atol: np.ndarray) -> np.ndarray:
@@ -517,6 +522,7 @@ class CaputoStepper:
                 self._vix[: n - idx.size],
                 np.delete(self._ua, idx),
             )
+            self._set_reduced()
             return
         vix = self._vix[idx]
         internal = np.unique(np.concatenate([self._uix[idx], vix[vix >= 0]]))
@@ -916,20 +922,39 @@ class CaputoStepper:
             nfev=self.nfev - nfev0,
         )
 
-    def _orders(self) -> tuple[float, float]:
-        """Controller order (the power of ``h`` in the weighted estimate, as :mod:`.adaptive`:
-        ``2`` for pece and pi-trap, ``h^(a+2)`` times the weight ``~ h^(-a)``; ``1`` for
-        pi-rect; unweighted, only native order-1 components: ``3``, ``2``) and the start-law exponent ``2 a`` of components that start now (lower
-        terminal = now)."""
+    def _control_layout(self) -> tuple[float, np.ndarray, np.ndarray | None]:
+        """What error control needs of the current layout, kept until it changes: the controller
+        order (the power of ``h`` in the weighted estimate, as :mod:`.adaptive`: ``2`` for pece
+        and pi-trap, ``h^(a+2)`` times the weight ``~ h^(-a)``; ``1`` for pi-rect; unweighted,
+        only native order-1 components: ``3``, ``2``), the exponents of the per-unit-step weight
+        (the orders, 0 for native order-1 components: their weight is ``x^0 = 1``) and the
+        order-1 components whose elapsed time is floored (``None``: none)."""
+        if self._control_key != self._layout:
+            a = self._a
+            frac = a < 1.0
+            if np.any(frac):  # a weighted estimate
+                order = 1.0 if self.method == "pi-rect" else 2.0
+            else:  # only native order-1 components (per-step control): Heun's h^3, the rectangle's h^2
+                order = {"pece": 3.0, "pi-trap": 3.0, "pi-rect": 2.0}[self.method]
+            one = a >= 1.0
+            exponent, floored = a, None
+            if np.any(one):  # only the order-1 part of an order in (1, 2) sums carried errors
+                carries = np.zeros(a.size, dtype=bool)
+                hi = self._vix >= 0
+                carries[self._uix[hi]] = a[self._vix[hi]] < 1.0
+                exponent = np.where(one & ~carries, 0.0, a)
+                floored = one
+            self._control = (order, exponent, floored)
+            self._control_key = self._layout
+        return self._control
+
+    def _start_exponent(self) -> float:
+        """The start-law exponent ``2 a`` of the components that start now (lower terminal =
+        now; else ``1 + a_min``) for the first-step search."""
         frac = self._a < 1.0
         a_min = float(np.min(self._a[frac])) if np.any(frac) else 1.0
         fresh = frac & (self._tau == self.t)
-        start = 2.0 * float(np.min(self._a[fresh])) if np.any(fresh) else 1.0 + a_min
-        if np.any(frac):  # a weighted estimate
-            order = 1.0 if self.method == "pi-rect" else 2.0
-        else:  # only native order-1 components (per-step control): Heun's h^3, the rectangle's h^2
-            order = {"pece": 3.0, "pi-trap": 3.0, "pi-rect": 2.0}[self.method]
-        return order, start
+        return 2.0 * float(np.min(self._a[fresh])) if np.any(fresh) else 1.0 + a_min
 
     def _unit_step_weight(self, h: float, T: float, t_limit: float) -> np.ndarray | float:
         """The per-unit-step weight :func:`.control.unit_step_weight`, per component from its
@@ -940,20 +965,15 @@ class CaputoStepper:
         slope = self._slope
         if slope is None:
             return 1.0
-        a, tau = self._a, self._tau
-        one = a >= 1.0
-        if not np.any(one):
-            w = unit_step_weight(a, T - tau, h)
+        _, exponent, floored = self._control_layout()
+        tau = self._tau
+        if floored is None:
+            w = unit_step_weight(exponent, T - tau, h)
         else:
-            w = unit_step_weight(a, T - tau, h, np.where(one, ONE_FLOOR * (t_limit - tau), 0.0))
-            # only the order-1 part of an order in (1, 2) sums carried errors
-            if self._native_key != self._layout:
-                carries = np.zeros(a.size, dtype=bool)
-                hi = self._vix >= 0
-                carries[self._uix[hi]] = a[self._vix[hi]] < 1.0
-                self._native_one = one & ~carries
-                self._native_key = self._layout
-            w = np.where(self._native_one, 1.0, w)
+            if self._floor_key != (self._layout, t_limit):
+                self._floor = np.where(floored, ONE_FLOOR * (t_limit - tau), 0.0)
+                self._floor_key = (self._layout, t_limit)
+            w = unit_step_weight(exponent, T - tau, h, self._floor)
         if self._slope_gaps:
             w = np.where(np.isnan(slope), 1.0, w)
         return w
@@ -986,9 +1006,10 @@ class CaputoStepper:
                 return math.inf
             return error_norm(att.error * att._weight, self._z, att.y, rtol, atol)
 
-        order, start = self._orders()
+        order = self._control_layout()[0]
         rejected = 0
         if self._h_next is None or self._ctrl is None:
+            start = self._start_exponent()
             self._ctrl = PIController(order)
             if first_step is not None:
                 guess = first_step
