@@ -7,15 +7,19 @@ For each scene (Fig. 5, and the Fig. 7 column with the linear, Walton-Braun and 
 laws) the reference ratio is an error-controlled run at ``rtol = 1e-9``; fixed steps at 50
 (the default), 100 and 200 steps per binary contact time and error-controlled runs at
 ``rtol = 1e-3 .. 1e-6`` are measured against it (steps, steps per contact time, wall time).
-The last line of each scene names the cheapest error-controlled run that is at least as
-accurate as the fixed default, with its ratio of steps and of wall time.
+The reference run is printed first (its ratio and steps; a failed reference stops the
+benchmark). The last line of each scene names the cheapest error-controlled run that is at
+least as accurate as the fixed default, with its ratio of steps and of wall time.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
+
+import numpy as np
 
 from fode.scenes.paper import column_scene, column_time
 from fode.scenes.simulate import default_step, simulate
@@ -45,7 +49,13 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for name, scene, t_end in cases:
         t_c = 50 * default_step(scene, 50)
-        ref = simulate(scene, t_end, rtol=1e-9, max_work=None).energy_ratio
+        ref_run = simulate(scene, t_end, rtol=1e-9, max_work=None)
+        ref = ref_run.energy_ratio
+        if ref_run.status < 0 or not np.isfinite(ref):
+            sys.exit(f"{name}: the reference run (rtol = 1e-9) failed: {ref_run.message}")
+        print(
+            f"| {name} | reference rtol 1e-9: E ratio {ref:.10f} | | {ref_run.nsteps} | | {ref_run.wall_time:.2f} |"
+        )
         rows = []
         for spc in (50, 100, 200):
             r = simulate(scene, t_end, steps_per_contact=spc, max_work=None)
