@@ -238,7 +238,8 @@ def _solve_phase(
     iw = 3 if work else 2  # index of the memory w in the solved state
     n = iw + (1 if order is not None else 0)
 
-    if isinstance(law, Fractional) and order is not None:
+    K = 0.0
+    if isinstance(law, Fractional) and order is not None:  # (the only laws with a memory)
         K = law.stiffness_factor
 
         def contact_force(y):
@@ -270,11 +271,12 @@ def _solve_phase(
             p = contact_force(y)
             return np.array((zd, gravity - p / mass, p * zd))
 
-    elif order is not None:
+    elif order is not None:  # (a fractional law's memory: contact_force is K w)
 
         def fun(t, y):
-            zd = y[1]
-            return np.array((zd, gravity - contact_force(y) / mass, zd))
+            _, zd, w = y.tolist()
+            p = K * w
+            return np.array((zd, gravity - p / mass, zd))
 
     else:
 

@@ -752,7 +752,8 @@ class _Engine:
         fun, arr = self._m_fun, np.array
         f_used = fun(T, arr([b + c * g for b, c, g in zip(base, c1, fn, strict=True)])).tolist()
         y = [b + c * g for b, c, g in zip(base, c1, f_used, strict=True)]
-        f = fun(T, arr(y)).tolist()
+        fv = fun(T, arr(y))  # (kept as the step's f)
+        f = fv.tolist()
         nfev = 2
         if self.mu > 1:
             # P (EC)^m E as in :meth:`attempt`: while the next correction would move y by more
@@ -764,7 +765,8 @@ class _Engine:
                     break
                 f_used = f
                 y = [b + c * g for b, c, g in zip(base, c1, f_used, strict=True)]
-                f = fun(T, arr(y)).tolist()
+                fv = fun(T, arr(y))
+                f = fv.tolist()
                 nfev += 1
                 new = max([abs(u - v) * c for u, v, c in zip(f, f_used, cw, strict=True)])
                 if not new < 0.5 * size:
@@ -783,7 +785,7 @@ class _Engine:
         else:
             est = [c * (fu - g) for c, fu, g in zip(c1, f_used, fn, strict=True)]
         ok = math.isfinite(sum(y) + sum(f))
-        step = _Step(T, h, arr(y), arr(f), arr(est), ok, j)
+        step = _Step(T, h, arr(y), fv, est, ok, j)  # (est a list: the norm is stored)
         err = max(
             [abs(e) / (a + rtol * max(abs(u), abs(v))) for e, a, u, v in zip(est, atol, yn, y, strict=True)]
         )
