@@ -33,6 +33,7 @@ from .levels import (
     store_fold_kernel,
     store_fold_rows,
     store_fold_rows_kernel,
+    uniform_grid,
 )
 
 __all__ = [
@@ -48,6 +49,24 @@ DONE, HAND_BACK = 0, 2  # and levels.BLOCK_END (1)
 _SQRT_EPS = math.sqrt(np.finfo(float).eps)
 
 
+def _eval1(fun, t, y, x):
+    """``(f(t, y), ok)`` of a one-component ``fun`` (``x`` the argument buffer; ``ok`` False
+    when ``fun`` returns a wrong shape)."""
+    x[0] = y
+    v = fun(t, x)
+    if v.shape[0] != 1:
+        return 0.0, False
+    return v[0], True
+
+
+eval1_kernel = Kernel(
+    _eval1,
+    lambda types: types.Tuple((types.float64, types.boolean))(
+        rhs_type(types), types.float64, types.float64, types.float64[::1]
+    ),
+)
+
+
 def _scalar_factor(fun, t, y, f, c0, scale, sqrt_eps, x):
     """``(1 - c0 J, bad)``: ``J`` by the forward difference of ``numerical_jacobian`` at
     ``(t, y)``; ``bad`` when ``fun`` returns a wrong shape."""
@@ -55,11 +74,20 @@ def _scalar_factor(fun, t, y, f, c0, scale, sqrt_eps, x):
     if floor == 0.0:
         floor = 1.0
     delta = sqrt_eps * max(abs(y), floor)
-    x[0] = y + delta
-    v = fun(t, x)
-    if v.shape[0] != 1:
+    v, ok = _eval1(fun, t, y + delta, x)
+    if not ok:
         return 1.0, True
-    return 1.0 - c0 * ((v[0] - f) / delta), False
+    return 1.0 - c0 * ((v - f) / delta), False
+
+
+def _newton1(fun, t, y, base, c0, f, lu, x):
+    """One simplified Newton correction of the one-component stage ``y = base + c0 f(t, y)``
+    with the kept factor ``lu = 1 - c0 J``: ``(y_new, f(t, y_new), |correction|, ok)`` (``ok``
+    False when ``fun`` returns a wrong shape)."""
+    d = -(y - base - c0 * f) / lu
+    y = y + d
+    f, ok = _eval1(fun, t, y, x)
+    return y, f, abs(d), ok
 
 
 scalar_factor_kernel = Kernel(
@@ -74,6 +102,22 @@ scalar_factor_kernel = Kernel(
         types.float64,
         types.float64[::1],
     ),
+    calls={"_eval1": eval1_kernel},
+)
+
+newton1_kernel = Kernel(
+    _newton1,
+    lambda types: types.Tuple((types.float64, types.float64, types.float64, types.boolean))(
+        rhs_type(types),
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64[::1],
+    ),
+    calls={"_eval1": eval1_kernel},
 )
 
 
@@ -94,12 +138,10 @@ def _flmm_scalar_steps(
         t = t0 + h * n if n != N else t_end
         base = H[n]
         y = Y[n - 1]
-        x[0] = y
-        v = fun(t, x)
-        if v.shape[0] != 1:
+        f, good = _eval1(fun, t, y, x)
+        if not good:
             code = HAND_BACK
             break
-        f = v[0]
         nfev += 1
         bad = False
         if lu != lu:  # no factor yet: the forward-difference Jacobian at the first value
@@ -114,17 +156,12 @@ def _flmm_scalar_steps(
         ok = False
         if not bad:
             for _ in range(30):
-                d = -(y - base - c0 * f) / lu
-                y = y + d
-                size = abs(d)
-                ref = max(abs(y), scale, 1e-300)
-                x[0] = y
-                v = fun(t, x)
-                if v.shape[0] != 1:
+                y, f, size, good = _newton1(fun, t, y, base, c0, f, lu, x)
+                if not good:
                     bad = True
                     break
-                f = v[0]
                 nfev += 1
+                ref = max(abs(y), scale, 1e-300)
                 if not size < np.inf:
                     break
                 if last > 0.0:
@@ -170,6 +207,8 @@ flmm_scalar_steps = Kernel(
         "level_direct": level_direct_kernel,
         "store_fold": store_fold_kernel,
         "_scalar_factor": scalar_factor_kernel,
+        "_eval1": eval1_kernel,
+        "_newton1": newton1_kernel,
     },
 )
 
@@ -195,12 +234,8 @@ def flmm_scalar_advance(
         if status != 0 or last + 1 >= stop:
             return last, status, message
         k = last + 1
-    conv = scheme.conv
-    H = conv.H_rows.reshape(-1)
-    K = conv.K_rows.reshape(-1)
+    conv, H, K, N, t0, h, t_end = uniform_grid(scheme, times)
     F = conv.F[:, 0]
-    N = scheme.N
-    t0, h, t_end = float(times[0]), float(scheme.h), float(times[-1])
     lu = math.nan if scheme._lu is None else float(scheme._lu)
     state = np.array([lu, float(scheme._eta), 0.0, 0.0])
     run = flmm_scalar_steps if compiled else flmm_scalar_steps.py
@@ -477,12 +512,8 @@ def flmm_system_advance(
         if status != 0 or last + 1 >= stop:
             return last, status, message
         k = last + 1
-    conv = scheme.conv
+    conv, H, K, N, t0, h, t_end = uniform_grid(scheme, times)
     nc = scheme.alpha.size
-    H = conv.H_rows.reshape(-1)
-    K = conv.K_rows.reshape(-1)
-    N = scheme.N
-    t0, h, t_end = float(times[0]), float(scheme.h), float(times[-1])
     A = np.zeros((nc, nc))
     piv = np.zeros(nc, dtype=np.int32)
     if scheme._lu is not None:

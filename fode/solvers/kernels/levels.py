@@ -20,7 +20,9 @@ from .jit import Kernel
 __all__ = [
     "BLOCK_END",
     "run_blocks",
+    "uniform_grid",
     "DIRECT_MAX",
+    "level_span",
     "level_direct",
     "level_direct_kernel",
     "level_direct_rows",
@@ -39,18 +41,34 @@ BLOCK_END = 1
 DIRECT_MAX = 1 << 14
 
 
-def level_direct(q, H, K, F, nk, block, N, direct_max):
-    """Add the level that ``q`` completes to the flattened history ``H`` (row ``i`` of kernel
-    ``c`` at ``nk * i + c``; ``K`` likewise) when it has at most ``direct_max`` products;
-    returns whether it did (``True`` also when ``q > N``: nothing to add)."""
+def level_span(q, block, N, direct_max):
+    """``(s, stop)``: the level that step ``q`` completes adds ``f[q-s:q]`` to the rows
+    ``q .. stop-1``; ``s = 0`` when ``q > N`` (nothing to add), ``s = -1`` when it has more than
+    ``direct_max`` products (an FFT level, for Python)."""
     if q > N:
-        return True
+        return 0, q
     s = block
     while (q // s) % 2 == 0:
         s *= 2
     stop = min(q + s, N + 1)
     if s * (stop - q) > direct_max:
-        return False
+        return -1, stop
+    return s, stop
+
+
+level_span_kernel = Kernel(
+    level_span,
+    lambda types: types.UniTuple(types.int64, 2)(types.int64, types.int64, types.int64, types.int64),
+)
+
+
+def level_direct(q, H, K, F, nk, block, N, direct_max):
+    """Add the level that ``q`` completes to the flattened history ``H`` (row ``i`` of kernel
+    ``c`` at ``nk * i + c``; ``K`` likewise) when it has at most ``direct_max`` products;
+    returns whether it did (``True`` also when ``q > N``: nothing to add)."""
+    s, stop = level_span(q, block, N, direct_max)
+    if s <= 0:
+        return s == 0
     # one axpy per value f_j (independent updates: no chain of dependent additions)
     for j in range(q - s, q):
         fj = F[j]
@@ -71,6 +89,7 @@ level_direct_kernel = Kernel(
         types.int64,
         types.int64,
     ),
+    calls={"level_span": level_span_kernel},
 )
 
 
@@ -78,14 +97,9 @@ def level_direct_rows(q, H, K, F, nk, block, N, direct_max):
     """:func:`level_direct` for systems: ``F`` is ``(rows, ncomp)``, a history row holds
     ``nk = n_kernels * ncomp`` values, entry ``e`` of a row belongs to component
     ``e % ncomp``."""
-    if q > N:
-        return True
-    s = block
-    while (q // s) % 2 == 0:
-        s *= 2
-    stop = min(q + s, N + 1)
-    if s * (stop - q) > direct_max:
-        return False
+    s, stop = level_span(q, block, N, direct_max)
+    if s <= 0:
+        return s == 0
     nc = F.shape[1]
     for j in range(q - s, q):
         for e0 in range(nk * q, nk * stop, nc):  # one kernel's components of one row
@@ -106,6 +120,7 @@ level_direct_rows_kernel = Kernel(
         types.int64,
         types.int64,
     ),
+    calls={"level_span": level_span_kernel},
 )
 
 
@@ -172,3 +187,13 @@ def run_blocks(run: Callable, conv: Any, fun: Any, n: int, stop: int, *args: Any
         if code != BLOCK_END:
             return code, n
         conv.close_block(n)
+
+
+def uniform_grid(scheme: Any, times: Any) -> tuple[Any, Any, Any, int, float, float, float]:
+    """``(conv, H, K, N, t0, h, t_end)`` of a uniform scheme's run for its step kernel: the online
+    convolution, its history and kernel rows flattened (row ``m`` of ``nk`` values at ``nk m``),
+    the step count and the grid ``t0 + h n`` (``t_end`` at ``n = N``)."""
+    conv = scheme.conv
+    H = conv.H_rows.reshape(-1)
+    K = conv.K_rows.reshape(-1)
+    return conv, H, K, scheme.N, float(times[0]), float(scheme.h), float(times[-1])

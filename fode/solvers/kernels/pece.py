@@ -29,6 +29,7 @@ from .levels import (
     level_direct_rows,
     level_direct_rows_kernel,
     run_blocks,
+    uniform_grid,
 )
 
 __all__ = [
@@ -201,13 +202,9 @@ def pece_scalar_advance(
     steps ``k .. stop-1`` of a one-component ``scheme`` into ``Y``; returns ``(last, status,
     message)`` as that method does. ``fun`` is the numba function (:func:`.jit.compiled_rhs`);
     ``compiled=False`` runs the kernel's source as Python (the reference)."""
-    conv = scheme.conv
-    H = conv.H_rows.reshape(-1)
-    K = conv.K_rows.reshape(-1)
+    conv, H, K, N, t0, h, t_end = uniform_grid(scheme, times)
     F = conv.F[:, 0]
     Yc = Y[:, 0]
-    N = scheme.N
-    t0, h, t_end = float(times[0]), float(scheme.h), float(times[-1])
     c0 = float(scheme.c0[0])
     b0 = float(scheme.hpow[0]) / math.gamma(float(scheme.alpha[0]) + 1.0)
     state = np.array([abs(float(Yc[k - 1])), 0.0, 0.0, math.nan, 0.0, 0.0])
@@ -244,6 +241,28 @@ def _secant_into(dy, df, out, at):
     else:
         out[at] = dfdy / d2
         out[at + 1] = math.sqrt(ff / d2)
+
+
+def _growth_test(y, y_ref, f, f_ref, s_prev, flagged, A, b0, c_max, power, growth, sec):
+    """The non-finite stop and the growth test of ``UniformScheme.advance`` after an explicit
+    system step to ``y``, ``f``: ``(code, |y|^2, flagged, A)``, ``code`` ``NONFINITE``,
+    ``UNSTABLE`` (``growth[1]`` flagged steps in a row) or ``DONE``. Where ``|y|^2 > 4
+    |y_prev|^2`` the amplification ``A = b_0 L (c_max L)^power`` comes from the secant ``(mu, L)``
+    of ``(y - y_ref, f - f_ref)`` (``sec`` a work pair; pi-rect: ``power = 0``, the previous step;
+    pece: the predictor, ``power = mu``)."""
+    s, finite = _squared_norm(y)
+    if not (s - s == 0.0) and not finite:
+        return NONFINITE, s, flagged, A
+    if s > 4.0 * s_prev:
+        _secant_into(y - y_ref, f - f_ref, sec, 0)
+        L = sec[1]
+        A = b0 * L * (c_max * L) ** power
+        flagged = _growth_count(flagged, b0 * sec[0], A, growth[0])
+        if flagged == growth[1]:
+            return UNSTABLE, s, flagged, A
+    else:
+        flagged = 0
+    return DONE, s, flagged, A
 
 
 def _pece_system_steps(
@@ -306,21 +325,11 @@ def _pece_system_steps(
         nfev += mu + 1
         if n == 1:
             _secant_into(y - yp, f - fp, state, 3)
-        s, finite = _squared_norm(y)
-        if not (s - s == 0.0) and not finite:
-            code = NONFINITE
-            break
-        if s > 4.0 * s_prev:
-            _secant_into(y - yp, f - fp, sec, 0)
-            L = sec[1]
-            A = b0 * L * (c0max * L) ** mu
-            flagged = _growth_count(flagged, b0 * sec[0], A, growth[0])
-            if flagged == growth[1]:
-                code = UNSTABLE
+        code, s, flagged, A = _growth_test(y, yp, f, fp, s_prev, flagged, A, b0, c0max, mu, growth, sec)
+        if code != DONE:
+            if code == UNSTABLE:
                 ybuf[:] = y
-                break
-        else:
-            flagged = 0
+            break
         s_prev = s
         for i in range(nc):
             Y[n, i] = y[i]
@@ -347,6 +356,29 @@ secant_kernel = Kernel(
     lambda types: types.void(types.float64[::1], types.float64[::1], types.float64[::1], types.int64),
 )
 
+growth_test_kernel = Kernel(
+    _growth_test,
+    lambda types: types.Tuple((types.int64, types.float64, types.int64, types.float64))(
+        types.float64[::1],
+        types.float64[:],
+        types.float64[::1],
+        types.float64[:],
+        types.float64,
+        types.int64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.int64,
+        types.UniTuple(types.float64, 2),
+        types.float64[::1],
+    ),
+    calls={
+        "_secant_into": secant_kernel,
+        "_growth_count": growth_count_kernel,
+        "_squared_norm": squared_norm_kernel,
+    },
+)
+
 pece_system_steps = Kernel(
     _pece_system_steps,
     steps_signature(
@@ -355,8 +387,7 @@ pece_system_steps = Kernel(
     calls={
         "level_direct_rows": level_direct_rows_kernel,
         "_secant_into": secant_kernel,
-        "_growth_count": growth_count_kernel,
-        "_squared_norm": squared_norm_kernel,
+        "_growth_test": growth_test_kernel,
     },
 )
 
@@ -376,11 +407,7 @@ def pece_system_advance(
 ) -> tuple[int, int, str]:
     """``UniformScheme.advance`` of a ``PECE`` system (no monitor) by the kernel; arguments and
     result as :func:`pece_scalar_advance`."""
-    conv = scheme.conv
-    H = conv.H_rows.reshape(-1)
-    K = conv.K_rows.reshape(-1)
-    N = scheme.N
-    t0, h, t_end = float(times[0]), float(scheme.h), float(times[-1])
+    conv, H, K, N, t0, h, t_end = uniform_grid(scheme, times)
     c0 = np.ascontiguousarray(scheme.c0, dtype=float)
     state = np.array([float(Y[k - 1] @ Y[k - 1]), 0.0, 0.0, math.nan, math.nan, 0.0])
     ybuf = np.zeros(c0.size)

@@ -24,20 +24,16 @@ from .levels import (
     run_blocks,
     store_fold_rows,
     store_fold_rows_kernel,
+    uniform_grid,
 )
 from .pece import (
     BAD_OUTPUT,
     BLOCK_END,
     DONE,
-    NONFINITE,
     UNSTABLE,
-    _growth_count,
-    _secant_into,
-    _squared_norm,
+    _growth_test,
     finish,
-    growth_count_kernel,
-    secant_kernel,
-    squared_norm_kernel,
+    growth_test_kernel,
 )
 
 __all__ = ["pirect_steps", "pirect_advance"]
@@ -68,20 +64,13 @@ def _pirect_steps(fun, n, stop, Y, F, H, K, t0, h, N, t_end, b0, block, direct_m
             break
         f[:] = v
         nfev += 1
-        s, finite = _squared_norm(y)
-        if not (s - s == 0.0) and not finite:
-            code = NONFINITE
-            break
-        if s > 4.0 * s_prev:
-            _secant_into(y - Y[n - 1], f - F[n - 1], sec, 0)
-            A = b0 * sec[1]
-            flagged = _growth_count(flagged, b0 * sec[0], A, growth[0])
-            if flagged == growth[1]:
-                code = UNSTABLE
+        code, s, flagged, A = _growth_test(
+            y, Y[n - 1], f, F[n - 1], s_prev, flagged, A, b0, 1.0, 0, growth, sec
+        )
+        if code != DONE:
+            if code == UNSTABLE:
                 ybuf[:] = y
-                break
-        else:
-            flagged = 0
+            break
         s_prev = s
         store_fold_rows(n, y, f, Y, F, H, K, block, N)
         n += 1
@@ -101,9 +90,7 @@ pirect_steps = Kernel(
     calls={
         "level_direct_rows": level_direct_rows_kernel,
         "store_fold_rows": store_fold_rows_kernel,
-        "_secant_into": secant_kernel,
-        "_growth_count": growth_count_kernel,
-        "_squared_norm": squared_norm_kernel,
+        "_growth_test": growth_test_kernel,
     },
 )
 
@@ -123,11 +110,7 @@ def pirect_advance(
 ) -> tuple[int, int, str]:
     """``UniformScheme.advance`` (no monitor) of a ``PIRectangle`` by the kernel; arguments and
     result as :func:`.pece.pece_scalar_advance`."""
-    conv = scheme.conv
-    H = conv.H_rows.reshape(-1)
-    K = conv.K_rows.reshape(-1)
-    N = scheme.N
-    t0, h, t_end = float(times[0]), float(scheme.h), float(times[-1])
+    conv, H, K, N, t0, h, t_end = uniform_grid(scheme, times)
     state = np.array([float(Y[k - 1] @ Y[k - 1]), 0.0, 0.0, 0.0])
     ybuf = np.zeros(scheme.alpha.size)
     run = pirect_steps if compiled else pirect_steps.py

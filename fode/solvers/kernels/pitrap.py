@@ -25,10 +25,14 @@ from .flmm import (
     DONE,
     HAND_BACK,
     _all_finite,
+    _eval1,
+    _newton1,
     _newton_update,
     _scalar_factor,
     _system_factor,
     all_finite_kernel,
+    eval1_kernel,
+    newton1_kernel,
     newton_update_kernel,
     scalar_factor_kernel,
     system_factor_kernel,
@@ -45,6 +49,7 @@ from .levels import (
     store_fold_kernel,
     store_fold_rows,
     store_fold_rows_kernel,
+    uniform_grid,
 )
 
 __all__ = ["pitrap_advance", "pitrap_scalar_steps", "pitrap_scalar_advance", "pitrap_system_steps"]
@@ -62,12 +67,10 @@ def _pitrap_scalar_steps(fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, d
         t = t0 + h * n if n != N else t_end
         base = H[n]
         y = Y[n - 1]
-        x[0] = y
-        v = fun(t, x)
-        if v.shape[0] != 1:
+        f, good = _eval1(fun, t, y, x)
+        if not good:
             code = HAND_BACK
             break
-        f = v[0]
         nfev += 1
         ok = False
         lu, bad = _scalar_factor(fun, t, y, f, c0, scale, sqrt_eps, x)  # at the guess
@@ -76,16 +79,11 @@ def _pitrap_scalar_steps(fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, d
         last = np.inf
         if not bad:
             for _ in range(30):
-                d = -((y - base - c0 * f) / lu)
-                y = y + d
-                x[0] = y
-                v = fun(t, x)
-                if v.shape[0] != 1:
+                y, f, size, good = _newton1(fun, t, y, base, c0, f, lu, x)
+                if not good:
                     bad = True
                     break
-                f = v[0]
                 nfev += 1
-                size = abs(d)
                 if not size < np.inf:
                     break
                 if size <= tol * max(abs(y), scale, 1e-300):
@@ -119,6 +117,8 @@ pitrap_scalar_steps = Kernel(
         "level_direct": level_direct_kernel,
         "store_fold": store_fold_kernel,
         "_scalar_factor": scalar_factor_kernel,
+        "_eval1": eval1_kernel,
+        "_newton1": newton1_kernel,
     },
 )
 
@@ -137,11 +137,7 @@ def pitrap_scalar_advance(
     """``UniformScheme.advance`` (no monitor) of a one-component ``PITrapezoid`` without ``jac``
     by the kernel; a step it hands back goes to ``python_advance(k, stop, Y, times)`` (the
     scheme's Python loop), which also gives the status and message of a finished run."""
-    conv = scheme.conv
-    H = conv.H_rows.reshape(-1)
-    K = conv.K_rows.reshape(-1)
-    N = scheme.N
-    t0, h, t_end = float(times[0]), float(scheme.h), float(times[-1])
+    conv, H, K, N, t0, h, t_end = uniform_grid(scheme, times)
     state = np.zeros(2)
     run = pitrap_scalar_steps if compiled else pitrap_scalar_steps.py
     c0 = float(scheme.c0[0])
@@ -249,11 +245,7 @@ def pitrap_advance(
     kernel."""
     if scheme.alpha.size == 1:
         return pitrap_scalar_advance(scheme, fun, k, stop, Y, times, python_advance, compiled=compiled)
-    conv = scheme.conv
-    H = conv.H_rows.reshape(-1)
-    K = conv.K_rows.reshape(-1)
-    N = scheme.N
-    t0, h, t_end = float(times[0]), float(scheme.h), float(times[-1])
+    conv, H, K, N, t0, h, t_end = uniform_grid(scheme, times)
     state = np.zeros(2)
     run = pitrap_system_steps if compiled else pitrap_system_steps.py
     c0 = np.ascontiguousarray(scheme.c0, dtype=float)
