@@ -208,17 +208,20 @@ from .control import (
     error_norm,
     estimate_constant,
     first_step_guess,
-    interpolation_error,
     min_step,
     select_first_step,
+    unit_step_weight,
     validate_tolerances,
 )
 from .drive import start_value
 from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
 from .history.soe import SOEKernel, absorb_factors, soe_lattice_step, soe_nodes, soe_weights
-from .newton import NewtonStats, numerical_jacobian, solve_implicit_stage
+from .newton import NewtonStats, numerical_jacobian
 from .problem import CaputoProblem, check_fun_output, checked_rhs
 from .result import FodeResult
+from .schemes.pece import pece_error, pece_stage
+from .schemes.pi_rect import rectangle_error
+from .schemes.pi_trap import trapezoid_error, trapezoid_stage
 from .weights import interval_moments
 
 __all__ = ["ADAPTIVE_METHODS", "DEFAULT_RTOL", "DEFAULT_ATOL", "adaptive_requested", "solve_adaptive"]
@@ -492,6 +495,8 @@ class _Engine:
         self.one_floor = ONE_FLOOR * span
         # the order-1 halves y of the orders in (1, 2] (y' = v)
         self.floored = system.high
+        self.floor_by_component = np.zeros(m)
+        self.floor_by_component[self.floored] = self.one_floor
         self.per_unit_step = True  # weight the estimate per unit step (module docstring)
         self.scale = float(np.max(np.abs(system.z0)))
         self.jac = system.jac if system.user_jac is not None else None
@@ -621,63 +626,39 @@ class _Engine:
         ok = True
         # error per unit step in the fractional sense, capped (see the module docstring)
         if n > 0 and self.per_unit_step:
-            ratio = min((T - self.t0) / h, EPUS_CAP)
-            wgt: Any = ratio**self.a_single if self.a_single is not None else ratio**self.alpha
             if self.floored.size:  # y of an order in (1, 2]: elapsed time floored ("Controller")
-                if not isinstance(wgt, np.ndarray):  # (order 2: every component of order 1)
-                    wgt = np.full(yn.size, wgt)
-                wgt[self.floored] = min(max(T - self.t0, self.one_floor) / h, EPUS_CAP)
+                wgt: Any = unit_step_weight(self.alpha, T - self.t0, h, self.floor_by_component)
+            else:  # (unit_step_weight, in float arithmetic where one order serves every component)
+                ratio = min((T - self.t0) / h, EPUS_CAP)
+                wgt = ratio**self.a_single if self.a_single is not None else ratio**self.alpha
         else:
             wgt = 1.0
         stats = self.stats
         method = self.method
+        # the first step and steps across a jump: the embedded rectangle rule's estimate
+        slope = None if (n == 0 or not self.per_unit_step) else fn - self.F[n - 1]
+        h_prev = float(self.L[n - 1]) if n > 0 else math.nan
+        q: Any = self.q  # (a float where one order serves every component)
         if method == "pece":
             # P (EC)^m E: correct until the next correction would move y by less than a tenth
             # of the tolerance (or m = mu, or the corrections stop contracting)
-            y_used = pred  # the state at which f_used was evaluated
-            f_used = fun(T, pred)
-            y = base + c1 * f_used
-            f = fun(T, y)
-            stats.nfev += 2
-            if self.mu > 1:
-                inv_scale = wgt / (self.atol + self.rtol * np.abs(yn))
-                size = float(np.max(np.abs(c1 * (f - f_used)) * inv_scale))
-                for _ in range(self.mu - 1):
-                    if not size > 0.1:
-                        break
-                    f_used, y_used = f, y
-                    y = base + c1 * f_used
-                    f = fun(T, y)
-                    stats.nfev += 1
-                    new = float(np.max(np.abs(c1 * (f - f_used)) * inv_scale))
-                    if not new < 0.5 * size:
-                        break
-                    size = new
-            fP = f_used
+            inv_scale = wgt / (self.atol + self.rtol * np.abs(yn)) if self.mu > 1 else None
+            y, f, y_used, f_used, nfev = pece_stage(fun, T, pred, base, c1, inv_scale, self.mu)
+            stats.nfev += nfev
+            est = pece_error(y, pred, f, fn, f_used, c1, slope, h, h_prev, q, self.q_pow)
         elif method == "pi-trap":
             guess = pred if np.all(np.isfinite(pred)) else yn
-            y, f, ok = solve_implicit_stage(
-                fun,
-                T,
-                base,
-                np.full(yn.size, c1) if isinstance(c1, float) else c1,
-                guess,
-                self.jac,
-                stats,
-                tol=self.newton_tol,
-                scale=self.scale,
+            c1_vec = np.full(yn.size, c1) if isinstance(c1, float) else c1
+            y, f, ok = trapezoid_stage(
+                fun, T, base, c1_vec, guess, self.jac, stats, tol=self.newton_tol, scale=self.scale
             )
+            est = trapezoid_error(f, fn, c1, slope, h, h_prev, q, self.q_pow)
         else:  # pi-rect
             y = pred
             f = fun(T, y)
             stats.nfev += 1
-        smooth = not (n == 0 or self.rect or not self.per_unit_step)
-        if not smooth:
-            est = c1 * ((fP if method == "pece" else f) - fn)
-        else:
-            est = interpolation_error(f - fn, fn - self.F[n - 1], h, float(self.L[n - 1]), self.q, self.q_pow)
-            if method == "pece":
-                est += c1 * (fP - f)
+            est = rectangle_error(f, fn, c1)
+        smooth = slope is not None and not self.rect
         est *= wgt
         if method == "pi-trap" and ok and math.isfinite(float(np.sum(est))):
             est = self._stiff_filter(T, y, f, c1, c1 * wgt * self.stiff_gain if smooth else None, est)
