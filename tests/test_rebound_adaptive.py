@@ -105,6 +105,12 @@ def test_float_system_path_agrees_with_the_array_path(monkeypatch):
         assert np.allclose(y_f, y_a, rtol=1e-12, atol=1e-14)
 
 
+def test_t_eval_is_refused():
+    # output times in place of the steps gave contact_time = t_eval[-1] and a wrong e, silently
+    with pytest.raises(ValueError, match="t_eval"):
+        rebound(Fractional(K, C, 0.3), M, V, rtol=1e-6, t_eval=[0.0, 1e-3])
+
+
 def test_h_and_rtol_together_is_an_error():
     with pytest.raises(ValueError, match="h.*rtol"):
         rebound(Fractional(K, C, 0.3), M, V, h=1e-6, rtol=1e-6)

@@ -456,7 +456,7 @@ def rebound(
         ``G = gravity * scale / velocity``).
     cluster_size : passed to a variable-order law at the onset.
     stop_when_trapped : stop as soon as the contact provably never releases (below).
-    **solve_kwargs : passed to :func:`fode.solve` (e.g. ``corrector_iterations``).
+    **solve_kwargs : passed to :func:`fode.solve` (e.g. ``corrector_iterations``; not ``t_eval``).
 
     Notes
     -----
@@ -480,6 +480,13 @@ def rebound(
     """
     if not isinstance(law, ContactLaw):
         raise ValueError(f"law must be one of the fode.contact laws, got {type(law).__name__}")
+    if "t_eval" in solve_kwargs:
+        # the result's last time is the located release, and the work is summed over the steps:
+        # output times in place of the steps would give a wrong contact time, e and work
+        raise ValueError(
+            "t_eval is not an option of rebound: the contact time, e and the work are read from the "
+            "solver's own steps (ReboundResult.t); interpolate ReboundResult.t / overlap instead"
+        )
     m = check_positive("mass", mass)
     v0 = check_positive("velocity", velocity)
     g = check_positive("gravity", gravity, allow_zero=True)
