@@ -87,10 +87,10 @@ def test_float_system_path_agrees_with_the_array_path(monkeypatch):
             (0.0, 3.0),
             [1.0, 0.5, 0.2],
             [0.3, 1.0, 0.7],
-            rtol=1e-7,
-            atol=1e-10,
+            rtol=1e-6,
+            atol=1e-9,
         )
-        r3 = fode.solve(lambda t, y: -2.0 * y, (0.0, 2.0), [[1.0], [0.0]], 1.5, rtol=1e-7, atol=1e-10)
+        r3 = fode.solve(lambda t, y: -2.0 * y, (0.0, 2.0), [[1.0], [0.0]], 1.5, rtol=1e-6, atol=1e-9)
         return [
             (r1.nsteps, np.array([r1.restitution, r1.contact_time])),
             (r2.nsteps, r2.y),
