@@ -182,7 +182,12 @@ their steps in float arithmetic (:meth:`_Engine._attempt_scalar`, the same rules
 only for the sum over the exponentials; so do ``pece`` systems of a few components (at most
 ``_SMALL_SYSTEM``, per component: :meth:`_Engine._attempt_small`), such as a rebound's contact
 phase or the reduction of an order in (1, 2), while the window holds at most 4 intervals (or
-every order is 1).
+every order is 1). On the one-component path the ``pece`` corrector starts from the trapezoid
+rule with ``f(T)`` extrapolated linearly, ``f_n + (f_n - f_(n-1)) h/h'``, instead of the
+rectangle rule (which the first step and steps across a jump keep): the corrections converge to
+the same trapezoid value (P (EC)^m E stops once the next correction would move ``y`` by less
+than a tenth of the tolerance), and a start off by ``O(h^2 f'')`` instead of ``O(h f')`` leaves
+fewer corrections to make. Systems still start from the rectangle rule.
 
 Events and output times
 -----------------------
@@ -824,6 +829,8 @@ class _Engine:
             else:
                 base = known + (m0_new - c1 + m1_prev) * fn
                 pred = base + c1 * fn
+                if n > 0 and self.per_unit_step:  # the trapezoid, f(T) extrapolated ("History")
+                    pred += c1 * (fn - self._s_fprev) * (h / self._s_h)
         else:  # order 1
             ha = h
             c1 = 0.5 * h
