@@ -11,7 +11,8 @@ float64 code: the catalogue's mpmath closed forms (:mod:`fode.verification.exact
 Mittag-Leffler rebound of :func:`fode.contact.analytic.analytic_rebound`.
 
 * ``step``: cost per accepted step of adaptive ``pece`` (rtol = 1e-8, atol = 1e-9) on
-  ``D^0.5 y = -y``, ``[0, 1]``, against a uniform PECE step at N = 2^16 (target <= 3x);
+  ``D^0.5 y = -y``, ``[0, 1]``, against a uniform PECE step at N = 2^16 (target <= 3x); the two
+  runs alternate, best of 9 each;
 * ``rtol8``: the wall time of that adaptive run (target 1/5 of issue 17's 0.95 s);
 * ``rebound``: ``rebound(Fractional(1e5, 10, a), 0.01, 1)`` at rtol = 1e-8 against the fixed default
   step, a = 0.2 and 0.3: wall times and the restitution's error (target: at most the fixed
@@ -71,15 +72,27 @@ def work(part: str) -> dict:
 
     if part in ("step", "rtol8"):
         p = ex.relaxation(0.5)
-        ra, ta = _best(
-            lambda: fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=1e-8, atol=1e-9, method="pece")
-        )
-        out = dict(steps=ra.nsteps, rejected=ra.nrejected, seconds=ta, error=_max_error(p, ra)[0])
-        if part == "step":
-            N = 2**16
-            _, tu = _best(lambda: fode.solve(p.fun, p.t_span, p.y0, p.alpha, n_steps=N, method="pece"))
-            out.update(uniform_step=tu / N, adaptive_step=ta / ra.nsteps)
-        return out
+
+        def adaptive():
+            return fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=1e-8, atol=1e-9, method="pece")
+
+        if part == "rtol8":
+            ra, ta = _best(adaptive)
+            return dict(steps=ra.nsteps, rejected=ra.nrejected, seconds=ta, error=_max_error(p, ra)[0])
+        # the ratio: adaptive and uniform runs alternate (best of 9 each), so that both see the
+        # same load (separate best-of-3 blocks measured ratios 2.5-3.8 for one tree in one hour)
+        N = 2**16
+
+        def uniform():
+            return fode.solve(p.fun, p.t_span, p.y0, p.alpha, n_steps=N, method="pece")
+
+        ta = tu = float("inf")
+        ra = adaptive()
+        uniform()
+        for _ in range(9):
+            ta = min(ta, _best(adaptive, 1)[1])
+            tu = min(tu, _best(uniform, 1)[1])
+        return dict(uniform_step=tu / N, adaptive_step=ta / ra.nsteps)
     if part == "rebound":
         from fode.contact import Fractional
         from fode.contact.analytic import analytic_rebound
