@@ -140,7 +140,7 @@ from .events import find_crossings, locate_in_step, normalize_events
 from .history.memory import CaputoMemory
 from .newton import NewtonStats
 from .problem import validate_orders
-from .schemes.interval import all_finite, interval_coefficients
+from .schemes.interval import PreviousInterval, all_finite, interval_coefficients
 from .schemes.pece import pece_error, pece_stage
 from .schemes.pi_rect import rectangle_error, rectangle_value
 from .schemes.pi_trap import trapezoid_error, trapezoid_stage
@@ -643,7 +643,12 @@ class CaputoStepper:
             T = self.t + h
         f, fun = self._f, self._checked_fun
         yK, cP, cL, cR = self._known(h)
-        slope, gaps = self._slope, self._slope_gaps
+        slope = self._slope
+        prev = (
+            None
+            if slope is None
+            else PreviousInterval(slope, self._h_prev, self._est_q, self._est_pow, self._slope_gaps)
+        )
         method = self.method
         yP = rectangle_value(yK, cP, f)
         if method == "pece":
@@ -651,7 +656,7 @@ class CaputoStepper:
             y, fT, _, fU, nfev = pece_stage(fun, T, yP, yK, cR, inv_scale)
             self.nfev += nfev
             finite = all_finite(y, fT)
-            est = pece_error(y, yP, fT, f, fU, cR, slope, h, self._h_prev, self._est_q, self._est_pow, gaps)
+            est = pece_error(y, yP, fT, f, fU, cR, h, prev)
         elif method == "pi-trap":
             stats = NewtonStats()
             c = np.broadcast_to(np.asarray(cR, dtype=float), f.shape)
@@ -661,7 +666,7 @@ class CaputoStepper:
             self.nfev += stats.nfev
             self.njev += stats.njev
             finite = converged and all_finite(y, fT)
-            est = trapezoid_error(fT, f, cR, slope, h, self._h_prev, self._est_q, self._est_pow, gaps)
+            est = trapezoid_error(fT, f, cR, h, prev)
         else:  # pi-rect
             y = yP
             fT = fun(T, y)

@@ -8,17 +8,22 @@ trapezoid rule (``f`` linear over the interval), the kernel's moments against ``
 hat functions of ``[t_n, T]`` (:mod:`..history.memory`); an order-1 component has Heun's
 ``h, h/2, h/2`` (:func:`interval_coefficients`). The schemes' formulas and estimates
 (:func:`.pi_rect.rectangle_value`, :func:`.pece.pece_stage`, :func:`.pi_trap.trapezoid_stage`
-and their ``*_error``) take these; :func:`first_step_error` is the estimate's rule for the
-components that have no previous interval, :func:`all_finite` the step's finite test.
+and their ``*_error``) take these; the estimates read the interval before the new one from a
+:class:`PreviousInterval` (``None`` on the first step after a lower terminal), whose
+:meth:`~PreviousInterval.first_step` is the rule for the components that have no previous
+interval; :func:`all_finite` is the step's finite test.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["interval_coefficients", "first_step_error", "all_finite"]
+from ..control import interpolation_error
+
+__all__ = ["interval_coefficients", "PreviousInterval", "all_finite"]
 
 
 def interval_coefficients(
@@ -34,11 +39,27 @@ def interval_coefficients(
     return cP_all, cL_all, cR_all
 
 
-def first_step_error(est: np.ndarray, first: np.ndarray, slope: np.ndarray) -> np.ndarray:
-    """The estimate ``est`` with the first-step form ``first`` (the embedded rectangle rule) in
-    the components whose previous interval is unknown (NaN in ``slope``: new since the last step,
-    or with a new order)."""
-    return np.where(np.isnan(slope), first, est)
+class PreviousInterval(NamedTuple):
+    """What a step's error estimate knows of the interval before the new one: ``slope = f_n -
+    f_(n-1)`` per component (NaN where it is unknown: a component new since the last step, or
+    with a new order; then ``gaps``), its length ``h_prev``, and the constants ``q = a /
+    Gamma(a + 3)`` and ``power = a + 2`` of :func:`..control.interpolation_error`."""
+
+    slope: np.ndarray
+    h_prev: float
+    q: np.ndarray
+    power: np.ndarray
+    gaps: bool
+
+    def interpolation(self, df_new: np.ndarray, h: float) -> np.ndarray:
+        """:func:`..control.interpolation_error` of a new interval of length ``h`` with
+        ``df_new = f(T) - f_n``: the trapezoid rule's interpolation term."""
+        return interpolation_error(df_new, self.slope, h, self.h_prev, self.q, self.power)
+
+    def first_step(self, est: np.ndarray, first: np.ndarray) -> np.ndarray:
+        """The estimate ``est`` with the first-step form ``first`` (the embedded rectangle rule)
+        in the components whose slope is unknown (NaN)."""
+        return np.where(np.isnan(self.slope), first, est)
 
 
 def all_finite(y: np.ndarray, f: np.ndarray) -> bool:

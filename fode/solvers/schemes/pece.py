@@ -20,23 +20,21 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..control import MAX_CORRECTIONS, interpolation_error
+from ..control import MAX_CORRECTIONS
 from ..kernels import compiled_rhs, pece_advance
 from ..problem import check_fun_output
 from .base import _DONE, GROWTH_FACTOR, GROWTH_STEPS, UniformScheme, _nonfinite_message
-from .interval import first_step_error
+from .interval import PreviousInterval
 
 __all__ = ["PECE", "correct", "pece_stage", "pece_error"]
 
+#: a right-hand side ``fun(t, y)``, a weight (one per component or one for all), ``(y, f)``
+Rhs = Callable[[float, np.ndarray], np.ndarray]
+Coef = np.ndarray | float
+Pair = tuple[np.ndarray, np.ndarray]
 
-def correct(
-    fun: Callable[[float, np.ndarray], np.ndarray],
-    T: float,
-    y_pred: np.ndarray,
-    base: np.ndarray,
-    c: np.ndarray | float,
-    corrections: int = 1,
-) -> tuple[np.ndarray, np.ndarray]:
+
+def correct(fun: Rhs, T: float, y_pred: np.ndarray, base: np.ndarray, c: Coef, corrections: int = 1) -> Pair:
     """The PECE corrector: ``y = base + c f(T, y_prev)``, ``corrections`` times from the predictor.
 
     Returns ``(y, f(T, y_pred))`` (the predictor's evaluation, which the error estimates use);
@@ -50,12 +48,12 @@ def correct(
 
 
 def pece_stage(
-    fun: Callable[[float, np.ndarray], np.ndarray],
+    fun: Rhs,
     T: float,
     y_pred: np.ndarray,
     base: np.ndarray,
-    c: np.ndarray | float,
-    inv_scale: np.ndarray | float | None = None,
+    c: Coef,
+    inv_scale: Coef | None = None,
     max_corrections: int = MAX_CORRECTIONS,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
     """One non-uniform ``pece`` step from the predictor ``y_pred``: :func:`correct` once and
@@ -97,27 +95,20 @@ def pece_error(
     f_n: np.ndarray,
     f_used: np.ndarray,
     c: np.ndarray | float,
-    slope: np.ndarray | None,
     h: float,
-    h_prev: float,
-    q: np.ndarray,
-    power: np.ndarray,
-    gaps: bool = False,
+    prev: PreviousInterval | None,
 ) -> np.ndarray:
     """The local error estimate of a non-uniform ``pece`` step to ``T = t_n + h`` (derived in
-    :mod:`fode.solvers.stepper`): where the previous interval is known (``slope = f_n -
-    f_(n-1)``, length ``h_prev``), the interpolation term of the corrector plus its defect,
-
-        :func:`..control.interpolation_error` ``(f - f_n, slope, h, h_prev, q, power) + c (f_used - f)``;
-
-    on the first step after a lower terminal (``slope`` None, or NaN in the components of a
-    ``slope`` with ``gaps``) the embedded rectangle rule ``y - y_pred`` (``= c (f_used - f_n)``
-    to rounding), :func:`.interval.first_step_error`."""
-    if slope is None:
+    :mod:`fode.solvers.stepper`): where the previous interval ``prev`` is known, the
+    interpolation term of the corrector plus its defect, ``prev.interpolation(f - f_n, h) + c
+    (f_used - f)``; on the first step after a lower terminal (``prev`` None, or the components
+    of unknown slope) the embedded rectangle rule ``y - y_pred`` (``= c (f_used - f_n)`` to
+    rounding)."""
+    if prev is None:
         return y - y_pred
-    est = interpolation_error(f - f_n, slope, h, h_prev, q, power)
+    est = prev.interpolation(f - f_n, h)
     est += c * (f_used - f)
-    return first_step_error(est, y - y_pred, slope) if gaps else est
+    return prev.first_step(est, y - y_pred) if prev.gaps else est
 
 
 class PECE(UniformScheme):

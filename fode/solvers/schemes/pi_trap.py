@@ -12,11 +12,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..control import interpolation_error
 from ..kernels import compiled_rhs, pitrap_advance
 from ..newton import NewtonStats, solve_implicit_stage
 from .base import UniformScheme
-from .interval import first_step_error
+from .interval import PreviousInterval
 from .pi_rect import rectangle_error
 
 __all__ = ["PITrapezoid", "trapezoid_stage", "trapezoid_error"]
@@ -39,26 +38,17 @@ def trapezoid_stage(
 
 
 def trapezoid_error(
-    f: np.ndarray,
-    f_n: np.ndarray,
-    c: np.ndarray | float,
-    slope: np.ndarray | None,
-    h: float,
-    h_prev: float,
-    q: np.ndarray,
-    power: np.ndarray,
-    gaps: bool = False,
+    f: np.ndarray, f_n: np.ndarray, c: np.ndarray | float, h: float, prev: PreviousInterval | None
 ) -> np.ndarray:
     """The local error estimate of a non-uniform ``pi-trap`` step to ``T = t_n + h`` (its stage
-    solved to the Newton tolerance): the product trapezoid's interpolation error
-    :func:`..control.interpolation_error` ``(f - f_n, slope, h, h_prev, q, power)``, ``slope =
-    f_n - f_(n-1)`` over the previous interval of length ``h_prev``; on the first step after a
-    lower terminal (``slope`` None, or NaN in the components of a ``slope`` with ``gaps``) the
-    embedded rectangle rule :func:`.pi_rect.rectangle_error` ``c (f - f_n)``."""
-    if slope is None:
+    solved to the Newton tolerance): the product trapezoid's interpolation term
+    ``prev.interpolation(f - f_n, h)`` (:class:`.interval.PreviousInterval`); on the first step
+    after a lower terminal (``prev`` None, or the components of unknown slope) the embedded
+    rectangle rule :func:`.pi_rect.rectangle_error` ``c (f - f_n)``."""
+    if prev is None:
         return rectangle_error(f, f_n, c)
-    est = interpolation_error(f - f_n, slope, h, h_prev, q, power)
-    return first_step_error(est, rectangle_error(f, f_n, c), slope) if gaps else est
+    est = prev.interpolation(f - f_n, h)
+    return prev.first_step(est, rectangle_error(f, f_n, c)) if prev.gaps else est
 
 
 class PITrapezoid(UniformScheme):
