@@ -20,19 +20,15 @@ from typing import Any
 
 import numpy as np
 
-from .jit import Kernel, rhs_type, steps_signature
+from .jit import Kernel, signature, steps_signature
 from .levels import (
     BLOCK_END,
     DIRECT_MAX,
     level_direct,
-    level_direct_kernel,
     level_direct_rows,
-    level_direct_rows_kernel,
     run_blocks,
     store_fold,
-    store_fold_kernel,
     store_fold_rows,
-    store_fold_rows_kernel,
     uniform_grid,
 )
 
@@ -59,12 +55,7 @@ def _eval1(fun, t, y, x):
     return v[0], True
 
 
-eval1_kernel = Kernel(
-    _eval1,
-    lambda types: types.Tuple((types.float64, types.boolean))(
-        rhs_type(types), types.float64, types.float64, types.float64[::1]
-    ),
-)
+eval1_kernel = Kernel(_eval1, signature("f8 b1", "rhs f8 f8 f8[::1]"))
 
 
 def _scalar_factor(fun, t, y, f, c0, scale, sqrt_eps, x):
@@ -74,10 +65,11 @@ def _scalar_factor(fun, t, y, f, c0, scale, sqrt_eps, x):
     if floor == 0.0:
         floor = 1.0
     delta = sqrt_eps * max(abs(y), floor)
-    v, ok = _eval1(fun, t, y + delta, x)
-    if not ok:
+    x[0] = y + delta
+    v = fun(t, x)
+    if v.shape[0] != 1:
         return 1.0, True
-    return 1.0 - c0 * ((v - f) / delta), False
+    return 1.0 - c0 * ((v[0] - f) / delta), False
 
 
 def _newton1(fun, t, y, base, c0, f, lu, x):
@@ -90,35 +82,9 @@ def _newton1(fun, t, y, base, c0, f, lu, x):
     return y, f, abs(d), ok
 
 
-scalar_factor_kernel = Kernel(
-    _scalar_factor,
-    lambda types: types.Tuple((types.float64, types.boolean))(
-        rhs_type(types),
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64[::1],
-    ),
-    calls={"_eval1": eval1_kernel},
-)
+scalar_factor_kernel = Kernel(_scalar_factor, signature("f8 b1", "rhs f8 f8 f8 f8 f8 f8 f8[::1]"))
 
-newton1_kernel = Kernel(
-    _newton1,
-    lambda types: types.Tuple((types.float64, types.float64, types.float64, types.boolean))(
-        rhs_type(types),
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64,
-        types.float64[::1],
-    ),
-    calls={"_eval1": eval1_kernel},
-)
+newton1_kernel = Kernel(_newton1, signature("f8 f8 f8 b1", "rhs f8 f8 f8 f8 f8 f8 f8[::1]"))
 
 
 def _flmm_scalar_steps(
@@ -201,15 +167,7 @@ def _flmm_scalar_steps(
 
 
 flmm_scalar_steps = Kernel(
-    _flmm_scalar_steps,
-    steps_signature("f8[:] f8[:] f8[::1] f8[::1] f8 f8 f8 i8 f8 i8 i8 f8 f8 f8 f8[::1]"),
-    calls={
-        "level_direct": level_direct_kernel,
-        "store_fold": store_fold_kernel,
-        "_scalar_factor": scalar_factor_kernel,
-        "_eval1": eval1_kernel,
-        "_newton1": newton1_kernel,
-    },
+    _flmm_scalar_steps, steps_signature("f8[:] f8[:] f8[::1] f8[::1] f8 f8 f8 i8 f8 i8 i8 f8 f8 f8 f8[::1]")
 )
 
 
@@ -347,7 +305,7 @@ def _all_finite(y, f):
     return finite
 
 
-all_finite_kernel = Kernel(_all_finite, lambda types: types.boolean(types.float64[::1], types.float64[::1]))
+all_finite_kernel = Kernel(_all_finite, signature("b1", "f8[::1] f8[::1]"))
 
 
 def _flmm_system_steps(
@@ -442,40 +400,14 @@ def _flmm_system_steps(
     return code, n
 
 
-lu_factor_kernel = Kernel(_lu_factor, lambda types: types.boolean(types.float64[:, ::1], types.int32[::1]))
-lu_solve_kernel = Kernel(
-    _lu_solve, lambda types: types.void(types.float64[:, ::1], types.int32[::1], types.float64[::1])
-)
+lu_factor_kernel = Kernel(_lu_factor, signature("b1", "f8[:,::1] i4[::1]"))
+lu_solve_kernel = Kernel(_lu_solve, signature("void", "f8[:,::1] i4[::1] f8[::1]"))
 system_factor_kernel = Kernel(
-    _system_factor,
-    lambda types: types.int64(
-        rhs_type(types),
-        types.float64,
-        types.float64[::1],
-        types.float64[::1],
-        types.float64[::1],
-        types.float64,
-        types.float64,
-        types.float64[::1],
-        types.float64[:, ::1],
-        types.int32[::1],
-    ),
-    calls={"_lu_factor": lu_factor_kernel},
+    _system_factor, signature("i8", "rhs f8 f8[::1] f8[::1] f8[::1] f8 f8 f8[::1] f8[:,::1] i4[::1]")
 )
 
 newton_update_kernel = Kernel(
-    _newton_update,
-    lambda types: types.UniTuple(types.float64, 2)(
-        types.float64[:, ::1],
-        types.int32[::1],
-        types.float64[::1],
-        types.float64[::1],
-        types.float64[::1],
-        types.float64[::1],
-        types.int64,
-        types.float64[::1],
-    ),
-    calls={"_lu_solve": lu_solve_kernel},
+    _newton_update, signature("f8 f8", "f8[:,::1] i4[::1] f8[::1] f8[::1] f8[::1] f8[::1] i8 f8[::1]")
 )
 
 flmm_system_steps = Kernel(
@@ -483,13 +415,6 @@ flmm_system_steps = Kernel(
     steps_signature(
         "f8[:,:] f8[:,:] f8[::1] f8[::1] f8[::1] f8 f8 i8 f8 i8 i8 f8 f8 f8 f8[:,::1] i4[::1] f8[::1]"
     ),
-    calls={
-        "level_direct_rows": level_direct_rows_kernel,
-        "store_fold_rows": store_fold_rows_kernel,
-        "_all_finite": all_finite_kernel,
-        "_newton_update": newton_update_kernel,
-        "_system_factor": system_factor_kernel,
-    },
 )
 
 

@@ -13,7 +13,15 @@ import types
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["NO_NUMBA_VARIABLE", "Kernel", "compiled_rhs", "numba_enabled", "rhs_type", "steps_signature"]
+__all__ = [
+    "NO_NUMBA_VARIABLE",
+    "Kernel",
+    "compiled_rhs",
+    "numba_enabled",
+    "rhs_type",
+    "signature",
+    "steps_signature",
+]
 
 #: environment variable: set to anything but ``""`` or ``"0"`` to force the pure-numpy path
 NO_NUMBA_VARIABLE = "FODE_NO_NUMBA"
@@ -49,6 +57,46 @@ _LAYOUTS: dict[str, Callable[[Any], Any]] = {
 }
 
 
+def _type_of(types: Any, code: str) -> Any:
+    """The numba type of one argument code (see :func:`steps_signature`; ``rhs``: a compiled
+    ``fun``)."""
+    if code == "rhs":
+        return rhs_type(types)
+    scalar = getattr(types, _SCALARS[code[:2]])
+    if code[2:] == "x2":
+        return types.UniTuple(scalar, 2)
+    return _LAYOUTS[code[2:]](scalar)
+
+
+def _check_codes(codes: list[str], name: str) -> None:
+    for code in codes:
+        if code != "rhs" and (code[:2] not in _SCALARS or (code[2:] not in _LAYOUTS and code[2:] != "x2")):
+            raise ValueError(f"{name}: unknown argument code {code!r}")
+
+
+def signature(result: str, args: str) -> Callable[[Any], Any]:
+    """The numba signature (built from the ``types`` module on first compilation) of a small
+    kernel, from the codes of :func:`steps_signature` (and ``rhs``, a compiled ``fun``):
+    ``result`` one code, several (a tuple) or ``"void"``, ``args`` one code per argument.
+
+    >>> from fode.solvers.kernels.jit import signature
+    >>> build = signature("f8 b1", "rhs f8 f8[::1]")  # (float, bool) of (fun, float, array)
+    """
+    outs, codes = result.split(), args.split()
+    _check_codes(codes + ([] if result == "void" else outs), "signature")
+
+    def build(types: Any) -> Any:
+        if result == "void":
+            ret = types.void
+        elif len(outs) == 1:
+            ret = _type_of(types, outs[0])
+        else:
+            ret = types.Tuple(tuple(_type_of(types, c) for c in outs))
+        return ret(*[_type_of(types, code) for code in codes])
+
+    return build
+
+
 def steps_signature(spec: str) -> Callable[[Any], Any]:
     """The numba signature (built from the ``types`` module on first compilation) of a time-loop
     kernel ``(code, n) = kernel(fun, start, stop, *args)``: ``fun`` a compiled right-hand side,
@@ -56,18 +104,10 @@ def steps_signature(spec: str) -> Callable[[Any], Any]:
     type (``i8``, ``i4``, ``f8``, ``b1``) and a layout (none: a scalar; ``x2``: a pair;
     ``[:]``, ``[::1]``, ``[:,:]``, ``[:,::1]``: arrays)."""
     codes = spec.split()
-    for code in codes:
-        if code[:2] not in _SCALARS or (code[2:] not in _LAYOUTS and code[2:] != "x2"):
-            raise ValueError(f"steps_signature: unknown argument code {code!r}")
+    _check_codes(codes, "steps_signature")
 
     def build(types: Any) -> Any:
-        def arg(code: str) -> Any:
-            scalar = getattr(types, _SCALARS[code[:2]])
-            if code[2:] == "x2":
-                return types.UniTuple(scalar, 2)
-            return _LAYOUTS[code[2:]](scalar)
-
-        args = [arg(code) for code in codes]
+        args = [_type_of(types, code) for code in codes]
         return types.Tuple((types.int64, types.int64))(rhs_type(types), types.int64, types.int64, *args)
 
     return build
@@ -143,6 +183,10 @@ def _CompiledRhs(dispatcher: Any) -> Any:
     return CompiledRhs(dispatcher)
 
 
+#: every kernel's source function -> its :class:`Kernel` (the callees a compiled kernel finds)
+_KERNELS: dict[Callable, Kernel] = {}
+
+
 class Kernel:
     """A kernel function written in the numba-compatible subset of Python.
 
@@ -160,8 +204,9 @@ class Kernel:
         ``signature(numba.types)`` returning the numba signature (built lazily: numba is
         imported only when the compiled kernel is first wanted).
     calls : dict, optional
-        Global names of ``py`` that are other kernels (plain functions in ``py``'s module):
-        the compiled version calls their compiled versions.
+        Global names of ``py`` that are other kernels, beyond those found by themselves: every
+        global name of ``py`` whose value is the source of a :class:`Kernel` (registered when
+        that kernel is made) is called compiled in the compiled version.
     """
 
     def __init__(self, py: Callable, signature: Callable[[Any], Any], calls: dict[str, Kernel] | None = None):
@@ -171,6 +216,7 @@ class Kernel:
         self._compiled: Callable | None = None
         self.__doc__ = py.__doc__
         self.__name__ = py.__name__
+        _KERNELS[py] = self
 
     def compiled(self) -> Callable:
         """The numba-compiled function (compiled, or loaded from the cache, on first use)."""
@@ -178,9 +224,15 @@ class Kernel:
             import numba
 
             source = self.py
-            if self._calls:  # the same code over globals in which the callees are compiled
+            calls = {
+                name: _KERNELS[g]
+                for name in source.__code__.co_names
+                if isinstance(g := source.__globals__.get(name), types.FunctionType) and g in _KERNELS
+            }
+            calls.update(self._calls)
+            if calls:  # the same code over globals in which the callees are compiled
                 scope = dict(source.__globals__)
-                scope.update({name: k.compiled() for name, k in self._calls.items()})
+                scope.update({name: k.compiled() for name, k in calls.items()})
                 source = types.FunctionType(source.__code__, scope, source.__name__, source.__defaults__)
                 source.__qualname__ = self.py.__qualname__
                 source.__module__ = self.py.__module__

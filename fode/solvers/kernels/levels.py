@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from .jit import Kernel
+from .jit import Kernel, signature
 
 __all__ = [
     "BLOCK_END",
@@ -56,10 +56,7 @@ def level_span(q, block, N, direct_max):
     return s, stop
 
 
-level_span_kernel = Kernel(
-    level_span,
-    lambda types: types.UniTuple(types.int64, 2)(types.int64, types.int64, types.int64, types.int64),
-)
+level_span_kernel = Kernel(level_span, signature("i8 i8", "i8 i8 i8 i8"))
 
 
 def level_direct(q, H, K, F, nk, block, N, direct_max):
@@ -77,20 +74,7 @@ def level_direct(q, H, K, F, nk, block, N, direct_max):
     return True
 
 
-level_direct_kernel = Kernel(
-    level_direct,
-    lambda types: types.boolean(
-        types.int64,
-        types.float64[::1],
-        types.float64[::1],
-        types.float64[:],
-        types.int64,
-        types.int64,
-        types.int64,
-        types.int64,
-    ),
-    calls={"level_span": level_span_kernel},
-)
+level_direct_kernel = Kernel(level_direct, signature("b1", "i8 f8[::1] f8[::1] f8[:] i8 i8 i8 i8"))
 
 
 def level_direct_rows(q, H, K, F, nk, block, N, direct_max):
@@ -109,18 +93,7 @@ def level_direct_rows(q, H, K, F, nk, block, N, direct_max):
 
 
 level_direct_rows_kernel = Kernel(
-    level_direct_rows,
-    lambda types: types.boolean(
-        types.int64,
-        types.float64[::1],
-        types.float64[::1],
-        types.float64[:, :],
-        types.int64,
-        types.int64,
-        types.int64,
-        types.int64,
-    ),
-    calls={"level_span": level_span_kernel},
+    level_direct_rows, signature("b1", "i8 f8[::1] f8[::1] f8[:,:] i8 i8 i8 i8")
 )
 
 
@@ -134,20 +107,7 @@ def store_fold(n, y, f, Y, F, H, K, block, N):
         H[q] += K[q - n] * f
 
 
-store_fold_kernel = Kernel(
-    store_fold,
-    lambda types: types.void(
-        types.int64,
-        types.float64,
-        types.float64,
-        types.float64[:],
-        types.float64[:],
-        types.float64[::1],
-        types.float64[::1],
-        types.int64,
-        types.int64,
-    ),
-)
+store_fold_kernel = Kernel(store_fold, signature("void", "i8 f8 f8 f8[:] f8[:] f8[::1] f8[::1] i8 i8"))
 
 
 def store_fold_rows(n, y, f, Y, F, H, K, block, N):
@@ -164,18 +124,7 @@ def store_fold_rows(n, y, f, Y, F, H, K, block, N):
 
 
 store_fold_rows_kernel = Kernel(
-    store_fold_rows,
-    lambda types: types.void(
-        types.int64,
-        types.float64[::1],
-        types.float64[::1],
-        types.float64[:, :],
-        types.float64[:, :],
-        types.float64[::1],
-        types.float64[::1],
-        types.int64,
-        types.int64,
-    ),
+    store_fold_rows, signature("void", "i8 f8[::1] f8[::1] f8[:,:] f8[:,:] f8[::1] f8[::1] i8 i8")
 )
 
 

@@ -20,14 +20,12 @@ from typing import Any
 
 import numpy as np
 
-from .jit import Kernel, steps_signature
+from .jit import Kernel, signature, steps_signature
 from .levels import (
     BLOCK_END,
     DIRECT_MAX,
     level_direct,
-    level_direct_kernel,
     level_direct_rows,
-    level_direct_rows_kernel,
     run_blocks,
     uniform_grid,
 )
@@ -52,9 +50,7 @@ def _growth_count(flagged, b0_mu, A, factor):
     return 0
 
 
-growth_count_kernel = Kernel(
-    _growth_count, lambda types: types.int64(types.int64, types.float64, types.float64, types.float64)
-)
+growth_count_kernel = Kernel(_growth_count, signature("i8", "i8 f8 f8 f8"))
 
 
 def _squared_norm(y):
@@ -68,9 +64,7 @@ def _squared_norm(y):
     return s, finite
 
 
-squared_norm_kernel = Kernel(
-    _squared_norm, lambda types: types.Tuple((types.float64, types.boolean))(types.float64[::1])
-)
+squared_norm_kernel = Kernel(_squared_norm, signature("f8 b1", "f8[::1]"))
 
 
 def finish(
@@ -179,9 +173,7 @@ def _pece_scalar_steps(
 
 
 pece_scalar_steps = Kernel(
-    _pece_scalar_steps,
-    steps_signature("f8[:] f8[:] f8[::1] f8[::1] f8 i8 f8 f8 i8 f8 f8 i8 i8 f8x2 f8[::1]"),
-    calls={"level_direct": level_direct_kernel, "_growth_count": growth_count_kernel},
+    _pece_scalar_steps, steps_signature("f8[:] f8[:] f8[::1] f8[::1] f8 i8 f8 f8 i8 f8 f8 i8 i8 f8x2 f8[::1]")
 )
 
 
@@ -351,32 +343,10 @@ def _pece_system_steps(
     return code, n
 
 
-secant_kernel = Kernel(
-    _secant_into,
-    lambda types: types.void(types.float64[::1], types.float64[::1], types.float64[::1], types.int64),
-)
+secant_kernel = Kernel(_secant_into, signature("void", "f8[::1] f8[::1] f8[::1] i8"))
 
 growth_test_kernel = Kernel(
-    _growth_test,
-    lambda types: types.Tuple((types.int64, types.float64, types.int64, types.float64))(
-        types.float64[::1],
-        types.float64[:],
-        types.float64[::1],
-        types.float64[:],
-        types.float64,
-        types.int64,
-        types.float64,
-        types.float64,
-        types.float64,
-        types.int64,
-        types.UniTuple(types.float64, 2),
-        types.float64[::1],
-    ),
-    calls={
-        "_secant_into": secant_kernel,
-        "_growth_count": growth_count_kernel,
-        "_squared_norm": squared_norm_kernel,
-    },
+    _growth_test, signature("i8 f8 i8 f8", "f8[::1] f8[:] f8[::1] f8[:] f8 i8 f8 f8 f8 i8 f8x2 f8[::1]")
 )
 
 pece_system_steps = Kernel(
@@ -384,11 +354,6 @@ pece_system_steps = Kernel(
     steps_signature(
         "f8[:,:] f8[:,:] f8[::1] f8[::1] f8[::1] i8 f8 f8 i8 f8 f8 f8 i8 i8 f8x2 f8[::1] f8[::1]"
     ),
-    calls={
-        "level_direct_rows": level_direct_rows_kernel,
-        "_secant_into": secant_kernel,
-        "_growth_test": growth_test_kernel,
-    },
 )
 
 

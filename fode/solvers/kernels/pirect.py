@@ -20,10 +20,8 @@ from .jit import Kernel, steps_signature
 from .levels import (
     DIRECT_MAX,
     level_direct_rows,
-    level_direct_rows_kernel,
     run_blocks,
     store_fold_rows,
-    store_fold_rows_kernel,
     uniform_grid,
 )
 from .pece import (
@@ -33,7 +31,6 @@ from .pece import (
     UNSTABLE,
     _growth_test,
     finish,
-    growth_test_kernel,
 )
 
 __all__ = ["pirect_steps", "pirect_advance"]
@@ -87,11 +84,6 @@ def _pirect_steps(fun, n, stop, Y, F, H, K, t0, h, N, t_end, b0, block, direct_m
 pirect_steps = Kernel(
     _pirect_steps,
     steps_signature("f8[:,:] f8[:,:] f8[::1] f8[::1] f8 f8 i8 f8 f8 i8 i8 f8x2 f8[::1] f8[::1]"),
-    calls={
-        "level_direct_rows": level_direct_rows_kernel,
-        "store_fold_rows": store_fold_rows_kernel,
-        "_growth_test": growth_test_kernel,
-    },
 )
 
 

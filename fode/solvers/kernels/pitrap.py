@@ -30,25 +30,15 @@ from .flmm import (
     _newton_update,
     _scalar_factor,
     _system_factor,
-    all_finite_kernel,
-    eval1_kernel,
-    newton1_kernel,
-    newton_update_kernel,
-    scalar_factor_kernel,
-    system_factor_kernel,
 )
 from .jit import Kernel, steps_signature
 from .levels import (
     DIRECT_MAX,
     level_direct,
-    level_direct_kernel,
     level_direct_rows,
-    level_direct_rows_kernel,
     run_blocks,
     store_fold,
-    store_fold_kernel,
     store_fold_rows,
-    store_fold_rows_kernel,
     uniform_grid,
 )
 
@@ -111,15 +101,7 @@ def _pitrap_scalar_steps(fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, d
 
 
 pitrap_scalar_steps = Kernel(
-    _pitrap_scalar_steps,
-    steps_signature("f8[:] f8[:] f8[::1] f8[::1] f8 f8 f8 i8 f8 i8 i8 f8 f8 f8 f8[::1]"),
-    calls={
-        "level_direct": level_direct_kernel,
-        "store_fold": store_fold_kernel,
-        "_scalar_factor": scalar_factor_kernel,
-        "_eval1": eval1_kernel,
-        "_newton1": newton1_kernel,
-    },
+    _pitrap_scalar_steps, steps_signature("f8[:] f8[:] f8[::1] f8[::1] f8 f8 f8 i8 f8 i8 i8 f8 f8 f8 f8[::1]")
 )
 
 
@@ -220,13 +202,6 @@ def _pitrap_system_steps(
 pitrap_system_steps = Kernel(
     _pitrap_system_steps,
     steps_signature("f8[:,:] f8[:,:] f8[::1] f8[::1] f8[::1] f8 f8 i8 f8 i8 i8 f8 f8 f8 f8[::1]"),
-    calls={
-        "level_direct_rows": level_direct_rows_kernel,
-        "store_fold_rows": store_fold_rows_kernel,
-        "_all_finite": all_finite_kernel,
-        "_newton_update": newton_update_kernel,
-        "_system_factor": system_factor_kernel,
-    },
 )
 
 

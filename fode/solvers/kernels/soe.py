@@ -21,7 +21,7 @@ import sys
 
 import numpy as np
 
-from .jit import Kernel, numba_enabled
+from .jit import Kernel, numba_enabled, signature
 
 __all__ = ["soe_absorb", "soe_absorb_numpy", "soe_absorb_steps"]
 
@@ -58,12 +58,7 @@ def _soe_absorb_steps(U, lam, h, f_left, f_right):
             U[i, c] = U[i, c] * e + a0 * f_left[c] + a1 * f_right[c]
 
 
-soe_absorb_steps = Kernel(
-    _soe_absorb_steps,
-    lambda types: types.void(
-        types.float64[:, ::1], types.float64[::1], types.float64, types.float64[::1], types.float64[::1]
-    ),
-)
+soe_absorb_steps = Kernel(_soe_absorb_steps, signature("void", "f8[:,::1] f8[::1] f8 f8[::1] f8[::1]"))
 
 
 def soe_absorb(U: np.ndarray, lam: np.ndarray, h: float, f_left: np.ndarray, f_right: np.ndarray) -> None:
