@@ -224,6 +224,7 @@ from .history.soe import SOEKernel, absorb_factors, soe_lattice_step, soe_nodes,
 from .newton import NewtonStats, numerical_jacobian
 from .problem import CaputoProblem, check_fun_output, checked_rhs
 from .result import FodeResult
+from .schemes.interval import PreviousInterval
 from .schemes.pece import pece_error, pece_stage
 from .schemes.pi_rect import rectangle_error
 from .schemes.pi_trap import trapezoid_error, trapezoid_stage
@@ -644,20 +645,21 @@ class _Engine:
         slope = None if (n == 0 or not self.per_unit_step) else fn - self.F[n - 1]
         h_prev = float(self.L[n - 1]) if n > 0 else math.nan
         q: Any = self.q  # (a float where one order serves every component)
+        prev = None if slope is None else PreviousInterval(slope, h_prev, q, self.q_pow, False)
         if method == "pece":
             # P (EC)^m E: correct until the next correction would move y by less than a tenth
             # of the tolerance (or m = mu, or the corrections stop contracting)
             inv_scale = wgt / (self.atol + self.rtol * np.abs(yn)) if self.mu > 1 else None
             y, f, y_used, f_used, nfev = pece_stage(fun, T, pred, base, c1, inv_scale, self.mu)
             stats.nfev += nfev
-            est = pece_error(y, pred, f, fn, f_used, c1, slope, h, h_prev, q, self.q_pow)
+            est = pece_error(y, pred, f, fn, f_used, c1, h, prev)
         elif method == "pi-trap":
             guess = pred if np.all(np.isfinite(pred)) else yn
             c1_vec = np.full(yn.size, c1) if isinstance(c1, float) else c1
             y, f, ok = trapezoid_stage(
                 fun, T, base, c1_vec, guess, self.jac, stats, tol=self.newton_tol, scale=self.scale
             )
-            est = trapezoid_error(f, fn, c1, slope, h, h_prev, q, self.q_pow)
+            est = trapezoid_error(f, fn, c1, h, prev)
         else:  # pi-rect
             y = pred
             f = fun(T, y)
