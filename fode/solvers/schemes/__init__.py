@@ -7,5 +7,9 @@
 
 Each module holds its scheme's formula once (``rectangle_value``, ``correct``,
 ``trapezoid_stage``), called by the uniform driver (:mod:`..drive`) and by
-:class:`fode.CaputoStepper`.
+:class:`fode.CaputoStepper`. A step of any length (the stepper, the adaptive loop) is the
+scheme's non-uniform stage (``rectangle_value``, ``pece_stage``, ``trapezoid_stage``) and its
+local error estimate (``rectangle_error``, ``pece_error``, ``trapezoid_error``), over what
+:mod:`.interval` holds: the interval coefficients (Heun's for order-1 components), the
+previous interval the estimates read (``PreviousInterval``) and the finite test.
 """
