@@ -352,10 +352,10 @@ class LocalEventEngine:
         self.gidx = [np.arange(self.nc) if pos is None else pos for _, pos in split]
         self.gtrack = [self.law_track[g] for g in self.gact]
         self.gmem = [self.law_mem[g] for g in self.gact]
-        self.mem_idx = np.flatnonzero(self.has_mem)  # contacts with a memory variable
-        self.lc = np.flatnonzero(self.ccol >= 0)
-        self.pp = np.flatnonzero(~self.cplate)
-        self.pw = np.flatnonzero(self.cplate)
+        self.mem_idx = self.has_mem.nonzero()[0]  # contacts with a memory variable
+        self.lc = (self.ccol >= 0).nonzero()[0]
+        self.pp = (~self.cplate).nonzero()[0]
+        self.pw = self.cplate.nonzero()[0]
         self.pp_i, self.pp_j = self.ci[self.pp], self.cj[self.pp]
         self.c_other = np.where(self.cplate, self.ci, self.cj)  # the other body (a plate's: i)
         self.pw_i, self.pw_p = self.ci[self.pw], self.cj[self.pw]
@@ -372,7 +372,7 @@ class LocalEventEngine:
         self.f_slot = (bodies[:, None] * self.d + np.arange(self.d)).ravel()  # (flat force slots)
         self._scatter = None  # (the sparse form, built when first needed)
         partial = self.has_mem & (self.c_t1 > self.c_ts)
-        self.partial = k = np.flatnonzero(partial)
+        self.partial = k = partial.nonzero()[0]
         # their terms of c(t), gathered once per change of the contacts
         b = self.border[k]
         self.partial_terms = (self.c_A[k], self.c_B[k], b, self.c_ts[k], self.c_t1[k])
@@ -385,19 +385,18 @@ class LocalEventEngine:
         if d == 1:
             return self._geometry_1d(x, v)
         z, zd, nv = np.empty(nc), np.empty(nc), np.empty((nc, d))
-        take = np.take  # (rows by np.take: the values of x[j], several times faster)
         if self.pp.size:
             i, j = self.pp_i, self.pp_j
-            dx = take(x, j, axis=0) - take(x, i, axis=0)
+            dx = x.take(j, axis=0) - x.take(i, axis=0)
             dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
             e = dx / dist[:, None]
             z[self.pp] = self.rsum - dist
-            zd[self.pp] = -np.einsum("ck,ck->c", take(v, j, axis=0) - take(v, i, axis=0), e)
+            zd[self.pp] = -np.einsum("ck,ck->c", v.take(j, axis=0) - v.take(i, axis=0), e)
             nv[self.pp] = e
         if self.pw.size:
             i = self.pw_i
-            z[self.pw] = self.pw_off - np.einsum("ck,ck->c", take(x, i, axis=0), self.pw_n)
-            zd[self.pw] = -np.einsum("ck,ck->c", take(v, i, axis=0), self.pw_n)
+            z[self.pw] = self.pw_off - np.einsum("ck,ck->c", x.take(i, axis=0), self.pw_n)
+            zd[self.pw] = -np.einsum("ck,ck->c", v.take(i, axis=0), self.pw_n)
             nv[self.pw] = self.pw_n
         return z, zd, nv
 
@@ -475,7 +474,7 @@ class LocalEventEngine:
                 self._scatter = self.scatter_matrix()
             return self._scatter @ (P[:, None] * nv) * self.inv_m + self.grav
         rows = self.f_rows
-        Fv = (P[rows] * self.f_sign)[:, None] * np.take(nv, rows, axis=0)
+        Fv = (P[rows] * self.f_sign)[:, None] * nv.take(rows, axis=0)
         F = np.bincount(self.f_slot, weights=Fv.ravel(), minlength=n * d)
         return F.reshape(n, d) * self.inv_m + self.grav
 
@@ -536,16 +535,15 @@ class LocalEventEngine:
                 g = np.concatenate([g, xs[qi] * nq - self.q_off])
                 gd = np.concatenate([gd, vs[qi] * nq])
             return g, gd
-        take = np.take  # (rows by np.take: the values of x[lj], several times faster)
-        dx = take(x, lj, axis=0) - take(x, li, axis=0)
-        dvv = take(v, lj, axis=0) - take(v, li, axis=0)
+        dx = x.take(lj, axis=0) - x.take(li, axis=0)
+        dvv = v.take(lj, axis=0) - v.take(li, axis=0)
         dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
         g = dist - self.l_rsum
         gd = np.einsum("ck,ck->c", dvv, dx) / dist
         if qi.size:
             nq = self.q_n
-            g = np.concatenate([g, np.einsum("ck,ck->c", take(x, qi, axis=0), nq) - self.q_off])
-            gd = np.concatenate([gd, np.einsum("ck,ck->c", take(v, qi, axis=0), nq)])
+            g = np.concatenate([g, np.einsum("ck,ck->c", x.take(qi, axis=0), nq) - self.q_off])
+            gd = np.concatenate([gd, np.einsum("ck,ck->c", v.take(qi, axis=0), nq)])
         return g, gd
 
     def list_keys(self) -> np.ndarray:
@@ -591,7 +589,7 @@ class LocalEventEngine:
     def open_at_start(self) -> None:
         """Pairs touching at t = 0 that are not separating: their contacts start at t = 0."""
         touching = (self.lg <= 0.0) | (self.lg <= TOUCH_TOL * np.concatenate([self.l_rsum, self.r[self.qi]]))
-        k = np.flatnonzero(touching & (self.lgd <= 0.0))
+        k = (touching & (self.lgd <= 0.0)).nonzero()[0]
         if k.size:
             self.open_contacts(k, np.zeros(k.size), -self.lgd[k], at_start=True)
 
@@ -687,7 +685,7 @@ class LocalEventEngine:
         if labels is None or not recs.size:
             return
         is_new = np.isin(self.crec, recs)
-        new = np.flatnonzero(is_new)
+        new = is_new.nonzero()[0]
         cols, switched, since = [], [], []
         for k in new:
             law = self.glaws[self.cgrp[k]]
@@ -695,7 +693,7 @@ class LocalEventEngine:
                 continue
             cluster = labels[self.ci[k]]
             t_on = self.records[self.crec[k]].t_on
-            for c in np.flatnonzero(~is_new & self.has_mem):
+            for c in (~is_new & self.has_mem).nonzero()[0]:
                 old = self.glaws[self.cgrp[c]]
                 if labels[self.ci[c]] != cluster or not isinstance(old, Fractional) or old == law:
                     continue
@@ -766,7 +764,7 @@ class LocalEventEngine:
         ):  # fmt: skip
             setattr(self, name, getattr(self, name)[keep])
         self.nc = int(np.count_nonzero(keep))
-        self.lc = np.flatnonzero(self.ccol >= 0)
+        self.lc = (self.ccol >= 0).nonzero()[0]
 
     # ------------------------------------------------------------ pair-local corrections
     def pair_kick(self, ks, nv, a0, a1, s) -> None:
@@ -778,7 +776,7 @@ class LocalEventEngine:
         dx = (s * s / 6.0 * (2.0 * a0 + a1))[:, None] * nv
         rows, sign = self._kick_rows(ks)
         self.kicked[rows] = True
-        sel = np.concatenate([np.flatnonzero(~self.cplate[ks])] * 2 + [np.flatnonzero(self.cplate[ks])])
+        sel = np.concatenate([(~self.cplate[ks]).nonzero()[0]] * 2 + [self.cplate[ks].nonzero()[0]])
         sm = (sign * self.m[rows])[:, None]  # (dv / -m on i: exactly -(dv / m))
         np.add.at(self.v, rows, dv[sel] / sm)
         np.add.at(self.x, rows, dx[sel] / sm)
@@ -801,7 +799,7 @@ class LocalEventEngine:
         if not self.acc.flags.writeable:
             self.acc = self.acc.copy()
         rows, sign = self._kick_rows(ks)
-        sel = np.concatenate([np.flatnonzero(~self.cplate[ks])] * 2 + [np.flatnonzero(self.cplate[ks])])
+        sel = np.concatenate([(~self.cplate[ks]).nonzero()[0]] * 2 + [self.cplate[ks].nonzero()[0]])
         np.add.at(self.acc, rows, dF[sel] * (sign[:, None] * self.inv_m[rows]))
 
     def memory_of(self, ks, t: float) -> np.ndarray:
@@ -824,7 +822,7 @@ class LocalEventEngine:
         take the change of those contacts' forces (``in_acc``: the contacts whose force they
         hold)."""
         kicked = self.kicked
-        aff = np.flatnonzero(kicked[self.ci] | kicked[self.c_other])
+        aff = (kicked[self.ci] | kicked[self.c_other]).nonzero()[0]
         if aff.size:
             z, zd, nv = self.geometry_of(aff, self.x, self.v)
             w = self.memory_of(aff, self.t)
@@ -834,7 +832,7 @@ class LocalEventEngine:
             self.z[aff], self.zd[aff], self.nv[aff], self.wtot[aff], self.P[aff] = z, zd, nv, w, P
             self.nfev += 1
         nl = self.li.size
-        lk = np.flatnonzero(np.concatenate([kicked[self.li] | kicked[self.lj], kicked[self.qi]]))
+        lk = np.concatenate([kicked[self.li] | kicked[self.lj], kicked[self.qi]]).nonzero()[0]
         if lk.size:
             pk, qk = lk[lk < nl], lk[lk >= nl] - nl
             x, v = self.x, self.v
@@ -861,9 +859,9 @@ class LocalEventEngine:
             return [(g0, None)]
         if len(self.glaws) == 2:  # (the two groups, ascending)
             g1 = 1 - g0
-            split = [(g0, np.flatnonzero(first)), (g1, np.flatnonzero(~first))]
+            split = [(g0, first.nonzero()[0]), (g1, (~first).nonzero()[0])]
             return split if g0 == 0 else split[::-1]
-        return [(int(g), np.flatnonzero(grp == g)) for g in np.flatnonzero(np.bincount(grp))]
+        return [(int(g), (grp == g).nonzero()[0]) for g in np.bincount(grp).nonzero()[0]]
 
     def _force_of(self, ks, z, zd, w, split=None) -> np.ndarray:
         """Forces of contacts ``ks`` at overlaps ``z``, rates ``zd`` and memories ``w`` (one
@@ -984,7 +982,7 @@ class LocalEventEngine:
     def flush_pending(self) -> None:
         """Memory columns (value 0, lower terminal now) for the contacts opened in the step
         just taken, their rate now as the value going forward; then the order switches."""
-        pending = np.flatnonzero(self.has_mem & (self.ccol < 0))
+        pending = (self.has_mem & (self.ccol < 0)).nonzero()[0]
         if pending.size:
             need = self.border[pending]
             n0 = self.mem.ncols
@@ -992,7 +990,7 @@ class LocalEventEngine:
             self.wt = np.concatenate([self.wt, np.zeros(pending.size)])
             self.col_order = np.concatenate([self.col_order, need])
             self.ccol[pending] = n0 + np.arange(pending.size)
-            self.lc = np.flatnonzero(self.ccol >= 0)
+            self.lc = (self.ccol >= 0).nonzero()[0]
             self.mem.set_current_left(self.column_values(self.zd))
         if self._switch_recs.size:
             self.switch_cluster_orders()
@@ -1026,7 +1024,7 @@ class LocalEventEngine:
             self._events_pass(t, lg0, lgd0, z0, zd0, w0, releases=False)
         late = ~self.lactive & (self.lg < -self.touch) & (lg0 >= 0.0)
         if np.any(late):
-            k = int(np.flatnonzero(late)[0])
+            k = int(late.nonzero()[0][0])
             a, b, p = self.list_pair(k)
             self.failure = (
                 f"the onset corrections of one step kept closing gaps (contact {a}-"
@@ -1044,14 +1042,14 @@ class LocalEventEngine:
             crossed &= lg0 >= 0.0
         dip = free & (lg1 >= 0.0) & (lgd0 < 0.0) & (lgd1 > 0.0) & (lg0 > 0.0)
         if np.any(dip):
-            kd = np.flatnonzero(dip)
+            kd = dip.nonzero()[0]
             u_min = _cubic_argmin(lg0[kd], lgd0[kd], lg1[kd], lgd1[kd], self.h)
             hit = _hermite(lg0[kd], lgd0[kd], lg1[kd], lgd1[kd], self.h, u_min)[0] < 0.0
             crossed[kd[hit]] = True
         n_old = self.nc
         in_acc = np.ones(n_old, dtype=bool)  # (the contacts whose forces self.acc holds)
-        ks = np.flatnonzero(crossed)
-        old_gone = np.flatnonzero(self.z < -self.eps) if n_old and releases else ks[:0]
+        ks = crossed.nonzero()[0]
+        old_gone = (self.z < -self.eps).nonzero()[0] if n_old and releases else ks[:0]
         if not (ks.size or old_gone.size):
             return
         # one root solve for the onsets and the releases of the step's contacts
