@@ -235,18 +235,18 @@ def _secant_into(dy, df, out, at):
         out[at + 1] = math.sqrt(ff / d2)
 
 
-def _growth_test(y, y_ref, f, f_ref, s_prev, flagged, A, b0, c_max, power, growth, sec):
+def _growth_test(y, f, Y_ref, F_ref, i, s_prev, flagged, A, b0, c_max, power, growth, sec):
     """The non-finite stop and the growth test of ``UniformScheme.advance`` after an explicit
     system step to ``y``, ``f``: ``(code, |y|^2, flagged, A)``, ``code`` ``NONFINITE``,
     ``UNSTABLE`` (``growth[1]`` flagged steps in a row) or ``DONE``. Where ``|y|^2 > 4
     |y_prev|^2`` the amplification ``A = b_0 L (c_max L)^power`` comes from the secant ``(mu, L)``
-    of ``(y - y_ref, f - f_ref)`` (``sec`` a work pair; pi-rect: ``power = 0``, the previous step;
-    pece: the predictor, ``power = mu``)."""
+    of ``(y - Y_ref[i], f - F_ref[i])`` (rows read only then; ``sec`` a work pair; pi-rect:
+    ``power = 0``, the previous step; pece: the predictor, ``power = mu``)."""
     s, finite = _squared_norm(y)
     if not (s - s == 0.0) and not finite:
         return NONFINITE, s, flagged, A
     if s > 4.0 * s_prev:
-        _secant_into(y - y_ref, f - f_ref, sec, 0)
+        _secant_into(y - Y_ref[i], f - F_ref[i], sec, 0)
         L = sec[1]
         A = b0 * L * (c_max * L) ** power
         flagged = _growth_count(flagged, b0 * sec[0], A, growth[0])
@@ -277,6 +277,7 @@ def _pece_system_steps(
     yp = np.empty(nc)
     base = np.empty(nc)
     fp = np.empty(nc)
+    yp1, fp1 = yp.reshape(1, nc), fp.reshape(1, nc)  # the predictor and its f as one-row views
     y = np.empty(nc)
     f = np.empty(nc)
     sec = np.empty(2)
@@ -317,7 +318,7 @@ def _pece_system_steps(
         nfev += mu + 1
         if n == 1:
             _secant_into(y - yp, f - fp, state, 3)
-        code, s, flagged, A = _growth_test(y, yp, f, fp, s_prev, flagged, A, b0, c0max, mu, growth, sec)
+        code, s, flagged, A = _growth_test(y, f, yp1, fp1, 0, s_prev, flagged, A, b0, c0max, mu, growth, sec)
         if code != DONE:
             if code == UNSTABLE:
                 ybuf[:] = y
@@ -346,7 +347,8 @@ def _pece_system_steps(
 secant_kernel = Kernel(_secant_into, signature("void", "f8[::1] f8[::1] f8[::1] i8"))
 
 growth_test_kernel = Kernel(
-    _growth_test, signature("i8 f8 i8 f8", "f8[::1] f8[:] f8[::1] f8[:] f8 i8 f8 f8 f8 i8 f8x2 f8[::1]")
+    _growth_test,
+    signature("i8 f8 i8 f8", "f8[::1] f8[::1] f8[:,:] f8[:,:] i8 f8 i8 f8 f8 f8 i8 f8x2 f8[::1]"),
 )
 
 pece_system_steps = Kernel(

@@ -61,9 +61,7 @@ def _pirect_steps(fun, n, stop, Y, F, H, K, t0, h, N, t_end, b0, block, direct_m
             break
         f[:] = v
         nfev += 1
-        code, s, flagged, A = _growth_test(
-            y, Y[n - 1], f, F[n - 1], s_prev, flagged, A, b0, 1.0, 0, growth, sec
-        )
+        code, s, flagged, A = _growth_test(y, f, Y, F, n - 1, s_prev, flagged, A, b0, 1.0, 0, growth, sec)
         if code != DONE:
             if code == UNSTABLE:
                 ybuf[:] = y
