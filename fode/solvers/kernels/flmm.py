@@ -55,7 +55,7 @@ def _eval1(fun, t, y, x):
     return v[0], True
 
 
-eval1_kernel = Kernel(_eval1, signature("f8 b1", "rhs f8 f8 f8[::1]"))
+eval1_kernel = Kernel(_eval1, signature("f8 b1", "rhs f8 f8 f8[::1]"), inline=True)
 
 
 def _scalar_factor(fun, t, y, f, c0, scale, sqrt_eps, x):
@@ -84,7 +84,7 @@ def _newton1(fun, t, y, base, c0, f, lu, x):
 
 scalar_factor_kernel = Kernel(_scalar_factor, signature("f8 b1", "rhs f8 f8 f8 f8 f8 f8 f8[::1]"))
 
-newton1_kernel = Kernel(_newton1, signature("f8 f8 f8 b1", "rhs f8 f8 f8 f8 f8 f8 f8[::1]"))
+newton1_kernel = Kernel(_newton1, signature("f8 f8 f8 b1", "rhs f8 f8 f8 f8 f8 f8 f8[::1]"), inline=True)
 
 
 def _flmm_scalar_steps(

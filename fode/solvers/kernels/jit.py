@@ -207,10 +207,20 @@ class Kernel:
         Global names of ``py`` that are other kernels, beyond those found by themselves: every
         global name of ``py`` whose value is the source of a :class:`Kernel` (registered when
         that kernel is made) is called compiled in the compiled version.
+    inline : bool, optional
+        Compile with ``inline="always"`` (numba inlines it into its callers): for the small
+        kernels a time loop calls in every step, so that factoring them out costs no time.
     """
 
-    def __init__(self, py: Callable, signature: Callable[[Any], Any], calls: dict[str, Kernel] | None = None):
+    def __init__(
+        self,
+        py: Callable,
+        signature: Callable[[Any], Any],
+        calls: dict[str, Kernel] | None = None,
+        inline: bool = False,
+    ):
         self.py = py
+        self._inline = inline
         self._signature = signature
         self._calls = calls or {}
         self._compiled: Callable | None = None
@@ -236,7 +246,10 @@ class Kernel:
                 source = types.FunctionType(source.__code__, scope, source.__name__, source.__defaults__)
                 source.__qualname__ = self.py.__qualname__
                 source.__module__ = self.py.__module__
-            self._compiled = numba.njit(self._signature(numba.types), cache=True)(source)
+            options: dict[str, Any] = {"cache": True}
+            if self._inline:
+                options["inline"] = "always"
+            self._compiled = numba.njit(self._signature(numba.types), **options)(source)
         return self._compiled
 
     def __call__(self, *args: Any) -> Any:

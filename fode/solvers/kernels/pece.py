@@ -50,7 +50,7 @@ def _growth_count(flagged, b0_mu, A, factor):
     return 0
 
 
-growth_count_kernel = Kernel(_growth_count, signature("i8", "i8 f8 f8 f8"))
+growth_count_kernel = Kernel(_growth_count, signature("i8", "i8 f8 f8 f8"), inline=True)
 
 
 def _squared_norm(y):
@@ -64,7 +64,7 @@ def _squared_norm(y):
     return s, finite
 
 
-squared_norm_kernel = Kernel(_squared_norm, signature("f8 b1", "f8[::1]"))
+squared_norm_kernel = Kernel(_squared_norm, signature("f8 b1", "f8[::1]"), inline=True)
 
 
 def finish(
@@ -349,6 +349,7 @@ secant_kernel = Kernel(_secant_into, signature("void", "f8[::1] f8[::1] f8[::1] 
 growth_test_kernel = Kernel(
     _growth_test,
     signature("i8 f8 i8 f8", "f8[::1] f8[::1] f8[:,:] f8[:,:] i8 f8 i8 f8 f8 f8 i8 f8x2 f8[::1]"),
+    inline=True,
 )
 
 pece_system_steps = Kernel(
