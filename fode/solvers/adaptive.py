@@ -373,6 +373,38 @@ def _moment_pair(near: float, length: float, a: float, ga: float) -> tuple[float
     return length * s0 / ga, length * s1 / ga
 
 
+def _window_weights(
+    k: int, a: float, ga: float, m0_new: float, m1_new: float, rect: bool, window: tuple
+) -> np.ndarray:
+    """The weights of the window's ``k + 1`` nodes for order ``a``: the product-trapezoid rule
+    (each interval's ``m0 - m1`` on its left node, ``m1`` on its right; ``rect``: the rectangle
+    rule, ``m0`` on the left), the new interval's moments ``m0_new``, ``m1_new`` last (its
+    ``f(T)`` term left out). ``window``: the intervals' ``(near, length)`` as lists for a short
+    window (``k <= _SCALAR_WINDOW``, scalar arithmetic by :func:`_moment_pair`), else
+    ``(far, near, length)`` arrays for :func:`_moments`."""
+    if k <= _SCALAR_WINDOW:
+        near_list, length_list = window
+        weights = []
+        m1_prev = 0.0
+        for i in range(k):
+            m0i, m1i = _moment_pair(near_list[i], length_list[i], a, ga)
+            weights.append(m0i if rect else m0i - m1i + m1_prev)
+            m1_prev = m1i
+        weights.append(0.0 if rect else m0_new - m1_new + m1_prev)
+        return np.array(weights)
+    far, near, length = window
+    m0, m1 = _moments(far, near, length, a, ga)
+    w = np.empty(k + 1)
+    if rect:
+        w[:k] = m0
+        w[k] = 0.0
+    else:
+        w[:k] = m0 - m1
+        w[1:k] += m1[:-1]
+        w[k] = m0_new - m1_new + m1[-1]
+    return w
+
+
 # -------------------------------------------------------------------- reduced system ---
 class _Reduced:
     """The system with every order in (0, 1]: components of order in (1, 2] split into
@@ -931,38 +963,12 @@ class _Engine:
         wE = None if self.kernel is None else self._factors(j, h)[2]
         rect = self.rect
         Fw = self.F[p : n + 1]
-        if 0 < k <= _SCALAR_WINDOW:
-            near_list = (T - self.t[p + 1 : n + 1]).tolist()
-            length_list = self.L[p:n].tolist()
-        elif k:
-            far = T - self.t[p:n]
-            near = T - self.t[p + 1 : n + 1]
-            length = self.L[p:n]
+        window = self._window(T, n)
         for g, (a, idx, g1, g2) in enumerate(self.groups):
             ha = h**a
             m0_new = ha / g1
             m1_new = ha / g2
-            # trapezoid weights of the window's nodes p..n (rectangle: m0 of each interval)
-            if k <= _SCALAR_WINDOW:
-                ga = self.gamma_a[g]
-                weights = []
-                m1_prev = 0.0
-                for i in range(k):
-                    m0i, m1i = _moment_pair(near_list[i], length_list[i], a, ga)
-                    weights.append(m0i if rect else m0i - m1i + m1_prev)
-                    m1_prev = m1i
-                weights.append(0.0 if rect else m0_new - m1_new + m1_prev)
-                w = np.array(weights)
-            else:
-                m0, m1 = _moments(far, near, length, a, self.gamma_a[g])
-                w = np.empty(k + 1)
-                if rect:
-                    w[:k] = m0
-                    w[k] = 0.0
-                else:
-                    w[:k] = m0 - m1
-                    w[1:k] += m1[:-1]
-                    w[k] = m0_new - m1_new + m1[-1]
+            w = _window_weights(k, a, self.gamma_a[g], m0_new, m1_new, rect, window)
             if whole is not None:
                 b = w @ Fw + self.z0_groups[g]
                 if wE is not None:
@@ -975,6 +981,14 @@ class _Engine:
             pred[idx] = b + (m0_new if rect else m1_new) * fn[idx]
             c1[idx] = m1_new
         return base, pred, c1
+
+    def _window(self, T: float, n: int) -> tuple:
+        """The window's intervals ``p..n-1`` seen from ``T``, as :func:`_window_weights` takes
+        them: ``(near, length)`` lists for a short window, ``(far, near, length)`` arrays else."""
+        p = self.p
+        if n - p <= _SCALAR_WINDOW:
+            return (T - self.t[p + 1 : n + 1]).tolist(), self.L[p:n].tolist()
+        return T - self.t[p:n], T - self.t[p + 1 : n + 1], self.L[p:n]
 
     def _history_one_order_and_ones(
         self, n: int, T: float, h: float, yn: np.ndarray, fn: np.ndarray, j: int | None
@@ -990,28 +1004,7 @@ class _Engine:
         m0_new = ha / g1
         m1_new = ha / g2
         rect = self.rect
-        if k <= _SCALAR_WINDOW:
-            ga = self.gamma_a[0]
-            near_list = (T - self.t[p + 1 : n + 1]).tolist()
-            length_list = self.L[p:n].tolist()
-            weights = []
-            m1_prev = 0.0
-            for i in range(k):
-                m0i, m1i = _moment_pair(near_list[i], length_list[i], a, ga)
-                weights.append(m0i if rect else m0i - m1i + m1_prev)
-                m1_prev = m1i
-            weights.append(0.0 if rect else m0_new - m1_new + m1_prev)
-            w = np.array(weights)
-        else:
-            m0, m1 = _moments(T - self.t[p:n], T - self.t[p + 1 : n + 1], self.L[p:n], a, self.gamma_a[0])
-            w = np.empty(k + 1)
-            if rect:
-                w[:k] = m0
-                w[k] = 0.0
-            else:
-                w[:k] = m0 - m1
-                w[1:k] += m1[:-1]
-                w[k] = m0_new - m1_new + m1[-1]
+        w = _window_weights(k, a, self.gamma_a[0], m0_new, m1_new, rect, self._window(T, n))
         known = w @ self.F[p : n + 1] + self.sys.z0
         if self.kernel is not None:
             known += self._factors(j, h)[2][0] @ self.U
