@@ -79,6 +79,26 @@ def law_code(law: ContactLaw) -> tuple[int, float, float] | None:
 
 
 # --------------------------------------------------------------------------- the kernel
+def _along_normal(x, v, i, normals, c):
+    """``(x_i . n_c, v_i . n_c)``: particle ``i``'s position and velocity along the normal
+    ``normals[c]`` of a plate (on a line: one product each)."""
+    d = x.shape[1]
+    if d == 1:
+        return x[i, 0] * normals[c, 0], v[i, 0] * normals[c, 0]
+    s = 0.0
+    r = 0.0
+    for a in range(d):
+        s += x[i, a] * normals[c, a]
+        r += v[i, a] * normals[c, a]
+    return s, r
+
+
+#: inlined into :func:`_geometry` and :func:`_gaps` (found there as a kernel by its name)
+_along_normal_kernel = Kernel(
+    _along_normal, lambda t: t.UniTuple(t.float64, 2)(*_types(t, "FFnFn")), inline=True
+)
+
+
 def _geometry(x, v, pp, pp_i, pp_j, rsum, pw, pw_i, pw_n, pw_off, z, zd, nv):
     """Overlap ``z``, rate ``zd`` and unit normal ``nv`` of the contacts, as
     ``LocalEventEngine.geometry`` (on a line: the signs and absolute values of its 1-D path)."""
@@ -104,20 +124,12 @@ def _geometry(x, v, pp, pp_i, pp_j, rsum, pw, pw_i, pw_n, pw_off, z, zd, nv):
             z[k] = rsum[c] - dist
             zd[k] = -r
     for c in range(pw.size):
-        k, i = pw[c], pw_i[c]
-        if d == 1:
-            z[k] = pw_off[c] - x[i, 0] * pw_n[c, 0]
-            zd[k] = -(v[i, 0] * pw_n[c, 0])
-            nv[k, 0] = pw_n[c, 0]
-        else:
-            s = 0.0
-            r = 0.0
-            for a in range(d):
-                s += x[i, a] * pw_n[c, a]
-                r += v[i, a] * pw_n[c, a]
-                nv[k, a] = pw_n[c, a]
-            z[k] = pw_off[c] - s
-            zd[k] = -r
+        k = pw[c]
+        s, r = _along_normal(x, v, pw_i[c], pw_n, c)
+        z[k] = pw_off[c] - s
+        zd[k] = -r
+        for a in range(d):
+            nv[k, a] = pw_n[c, a]
 
 
 def _forces(z, zd, w, zmax, code, lk, lc, P):
@@ -232,18 +244,9 @@ def _gaps(x, v, li, lj, l_rsum, qi, q_n, q_off, g, gd):
             g[c] = dist - l_rsum[c]
             gd[c] = r / dist
     for c in range(qi.size):
-        i = qi[c]
-        if d == 1:
-            g[nl + c] = x[i, 0] * q_n[c, 0] - q_off[c]
-            gd[nl + c] = v[i, 0] * q_n[c, 0]
-        else:
-            s = 0.0
-            r = 0.0
-            for a in range(d):
-                s += x[i, a] * q_n[c, a]
-                r += v[i, a] * q_n[c, a]
-            g[nl + c] = s - q_off[c]
-            gd[nl + c] = r
+        s, r = _along_normal(x, v, qi[c], q_n, c)
+        g[nl + c] = s - q_off[c]
+        gd[nl + c] = r
 
 
 def _quiet_steps(
