@@ -9,8 +9,9 @@ every step. Each N runs twice at the same step h (the linear law's default step,
 fractional law's stability limit): the linear spring-dashpot of the packing, and the fractional
 law (alpha = 0.3, the same k and c). The engine is :class:`fode.scenes.local_events.
 LocalEventEngine` (``simulate(..., events="local")``); ``--warm`` steps are run first (contacts
-form), then ``--steps`` steps are timed (CPU time of this process). Printed per N and law: CPU
-per step, active contacts per step, onsets in the timed steps, neighbour-list rebuilds; then
+form), then ``--steps`` steps are timed (CPU time of this process), the two laws' runs taking
+turns of ``--block`` steps (a change of the machine's load falls on both). Printed per N and
+law: CPU per step, active contacts per step, onsets in the timed steps, neighbour-list rebuilds; then
 the cost exponent between successive N (log cost ratio over log N ratio) and from the smallest
 to the largest N, and the fractional/linear cost ratio per N. ``--big`` adds N = 10^4.
 """
@@ -50,22 +51,34 @@ def box(n: int, alpha: float | None):
     return replace(scene, particle_law=Fractional(pl.k, pl.c, alpha), plate_law=Fractional(wl.k, wl.c, alpha))
 
 
-def measure(scene, h: float, warm: int, steps: int) -> dict:
-    engine = LocalEventEngine(scene, h, record_every=10**9)
-    engine.run(warm * h)
-    n_rec, c0, b0 = len(engine.records), engine.contact_steps, engine.n_builds
-    s0 = engine.nsteps
-    cpu = time.process_time()
-    engine.run((warm + steps) * h)
-    cpu = time.process_time() - cpu
-    done = engine.nsteps - s0
-    return {
-        "cpu_step": cpu / done,
-        "contacts": (engine.contact_steps - c0) / done,
-        "onsets": len(engine.records) - n_rec,
-        "rebuilds": engine.n_builds - b0,
-        "listed": engine.li.size + engine.qi.size,
-    }
+def measure(scenes, h: float, warm: int, steps: int, block: int) -> list[dict]:
+    """Cost per step of each scene's run: ``warm`` steps, then ``steps`` timed steps, taken in
+    turns of ``block`` steps per scene (a change of the machine's load falls on all)."""
+    engines = [LocalEventEngine(scene, h, record_every=10**9) for scene in scenes]
+    for engine in engines:
+        engine.run(warm * h)
+    start = [(len(e.records), e.contact_steps, e.n_builds, e.nsteps) for e in engines]
+    cpu = [0.0] * len(engines)
+    done = 0
+    while done < steps:
+        done = min(done + block, steps)
+        for k, engine in enumerate(engines):
+            t0 = time.process_time()
+            engine.run((warm + done) * h)
+            cpu[k] += time.process_time() - t0
+    rows = []
+    for engine, (n_rec, c0, b0, s0), t in zip(engines, start, cpu, strict=True):
+        taken = engine.nsteps - s0
+        rows.append(
+            {
+                "cpu_step": t / taken,
+                "contacts": (engine.contact_steps - c0) / taken,
+                "onsets": len(engine.records) - n_rec,
+                "rebuilds": engine.n_builds - b0,
+                "listed": engine.li.size + engine.qi.size,
+            }
+        )
+    return rows
 
 
 def main() -> None:
@@ -75,6 +88,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--warm", type=int, default=100)
     ap.add_argument("--alpha", type=float, default=0.3)
+    ap.add_argument("--block", type=int, default=20, help="steps per turn of the two laws")
     args = ap.parse_args()
     ns = sorted(set(args.n + ([10_000] if args.big else [])))
     print(f"load: {os.getloadavg()[0]:.2f} (1-min average) on {os.cpu_count()} cores")
@@ -83,8 +97,8 @@ def main() -> None:
         lin, frac = box(n, None), box(n, args.alpha)
         h = min(default_step(lin), default_step(frac))
         check_step_stability(frac, h)
-        for label, scene in (("linear", lin), (f"fractional a={args.alpha:g}", frac)):
-            r = measure(scene, h, args.warm, args.steps)
+        labels = ("linear", f"fractional a={args.alpha:g}")
+        for label, r in zip(labels, measure((lin, frac), h, args.warm, args.steps, args.block), strict=True):
             rows[(n, label)] = r
             print(
                 f"N = {n:6d} {label:<18} h = {h:.3g} s  CPU/step {1e3 * r['cpu_step']:8.3f} ms  "

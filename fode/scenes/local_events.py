@@ -80,6 +80,26 @@ SPARSE_SCATTER_FROM = 1000
 KICK_TOL = 1e-6
 
 
+# --------------------------------------------------------------------------- row arithmetic
+def _dot_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot products of two ``(m, d)`` arrays, the sums of numpy's
+    ``einsum("ck,ck->c", a, b)`` term for term (it adds three terms as ``(0 + 2) + 1``) from
+    column views: the einsum loops over the rows, a few numbers at a time."""
+    d = a.shape[1]
+    if d == 3:
+        return (a[:, 0] * b[:, 0] + a[:, 2] * b[:, 2]) + a[:, 1] * b[:, 1]
+    if d == 2:
+        return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]
+    return np.einsum("ck,ck->c", a, b)
+
+
+def _div_rows(a: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """``a / s[:, None]`` for an ``(m, d)`` array ``a`` on flat arrays (broadcasting a column
+    against ``d`` coordinates loops over the rows)."""
+    d = a.shape[1]
+    return (a.reshape(-1) / np.repeat(s, d)).reshape(-1, d)
+
+
 # --------------------------------------------------------------------------- the event time
 def _hermite(g0, d0, g1, d1, h, u):
     """The cubic Hermite through ``g0, d0`` at 0 and ``g1, d1`` at ``h``, and its derivative,
@@ -270,9 +290,11 @@ class LocalEventEngine:
         self.n, self.d = geo.n, geo.d
         self.r, self.m = geo.r, geo.m
         self.inv_m = (1.0 / self.m)[:, None]
+        self.inv_m_flat = np.repeat(self.inv_m[:, 0], self.d)  # (per flat coordinate)
         self.grav = np.asarray(scene.gravity, dtype=float)
         self.g_norm = float(np.linalg.norm(self.grav))
         self.grav_only = np.broadcast_to(self.grav, (self.n, self.d))  # accelerations without contacts
+        self.grav_flat = np.tile(self.grav, self.n)
         self.n_plates = len(scene.plates)
         self.nrm, self.offset = geo.nrm, geo.offset
         self.touch = 2.0 * TOUCH_TOL * float(np.max(self.r))
@@ -327,6 +349,8 @@ class LocalEventEngine:
         self.law_ids: dict[Any, int] = {}
         self.law_track: list[bool] = []  # per group: the law tracks the running maximum overlap
         self.law_mem: list[bool] = []  # per group: the law has a memory variable
+        # per group: Gamma(b + 1), Gamma(b + 2) of its memory order b (0 without memory)
+        self.law_gammas = np.zeros((2, 0))
         self.crec = i0.copy()
         self.clist = i0.copy()  # list entry of each contact (see mark_active)
         self.W = e0.copy()
@@ -369,14 +393,15 @@ class LocalEventEngine:
         self.f_sign[npp : 2 * npp] = -1.0
         bodies = np.concatenate([self.pp_j, self.pp_i, self.pw_i])
         self.f_bodies = bodies
-        self.f_slot = (bodies[:, None] * self.d + np.arange(self.d)).ravel()  # (flat force slots)
+        self.f_slot: np.ndarray | None = None  # (the bincount's slots, built when first needed)
         self._scatter = None  # (the sparse form, built when first needed)
         partial = self.has_mem & (self.c_t1 > self.c_ts)
         self.partial = k = partial.nonzero()[0]
         # their terms of c(t), gathered once per change of the contacts
-        b = self.border[k]
-        self.partial_terms = (self.c_A[k], self.c_B[k], b, self.c_ts[k], self.c_t1[k])
-        self.partial_gammas = (_gamma(b + 1.0), _gamma(b + 2.0))
+        self.partial_terms = (self.c_A[k], self.c_B[k], self.border[k], self.c_ts[k], self.c_t1[k])
+        g1, g2 = self.law_gammas[:, self.cgrp[k]]  # (each contact's order is its group's)
+        self.partial_gammas = (g1, g2)
+        self._c_now: tuple[float, np.ndarray] | None = None  # (c(t) of the last time asked)
 
     # ------------------------------------------------------------ geometry and forces
     def geometry(self, x, v):
@@ -388,15 +413,15 @@ class LocalEventEngine:
         if self.pp.size:
             i, j = self.pp_i, self.pp_j
             dx = x.take(j, axis=0) - x.take(i, axis=0)
-            dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
-            e = dx / dist[:, None]
+            dist = np.sqrt(_dot_rows(dx, dx))
+            e = _div_rows(dx, dist)
             z[self.pp] = self.rsum - dist
-            zd[self.pp] = -np.einsum("ck,ck->c", v.take(j, axis=0) - v.take(i, axis=0), e)
+            zd[self.pp] = -_dot_rows(v.take(j, axis=0) - v.take(i, axis=0), e)
             nv[self.pp] = e
         if self.pw.size:
             i = self.pw_i
-            z[self.pw] = self.pw_off - np.einsum("ck,ck->c", x.take(i, axis=0), self.pw_n)
-            zd[self.pw] = -np.einsum("ck,ck->c", v.take(i, axis=0), self.pw_n)
+            z[self.pw] = self.pw_off - _dot_rows(x.take(i, axis=0), self.pw_n)
+            zd[self.pw] = -_dot_rows(v.take(i, axis=0), self.pw_n)
             nv[self.pw] = self.pw_n
         return z, zd, nv
 
@@ -428,16 +453,16 @@ class LocalEventEngine:
         if pp.any():
             a, b = i[pp], j[pp]
             dx = x[b] - x[a]
-            dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
-            e = dx / dist[:, None]
+            dist = np.sqrt(_dot_rows(dx, dx))
+            e = _div_rows(dx, dist)
             z[pp] = self.r[a] + self.r[b] - dist
-            zd[pp] = -np.einsum("ck,ck->c", v[b] - v[a], e)
+            zd[pp] = -_dot_rows(v[b] - v[a], e)
             nv[pp] = e
         if pw.any():
             a, q = i[pw], j[pw]
             n_ = self.nrm[q]
-            z[pw] = self.offset[q] + self.r[a] - np.einsum("ck,ck->c", x[a], n_)
-            zd[pw] = -np.einsum("ck,ck->c", v[a], n_)
+            z[pw] = self.offset[q] + self.r[a] - _dot_rows(x[a], n_)
+            zd[pw] = -_dot_rows(v[a], n_)
             nv[pw] = n_
         return z, zd, nv
 
@@ -451,9 +476,17 @@ class LocalEventEngine:
             w[lc] = wt[self.ccol[lc]]
             k = self.partial
             if k.size:
-                A, B, b, ts, t1 = self.partial_terms
-                w[k] += partial_interval_memory(A, B, b, t - ts, t - t1, self.partial_gammas)
+                w[k] += self.partial_now(t)
         return w
+
+    def partial_now(self, t: float) -> np.ndarray:
+        """``c(t)`` of the contacts :attr:`partial` (kept for the last ``t``: the predictor
+        and the step's end evaluate it at the same time)."""
+        cached = self._c_now
+        if cached is None or cached[0] != t:
+            A, B, b, ts, t1 = self.partial_terms
+            cached = self._c_now = (t, partial_interval_memory(A, B, b, t - ts, t - t1, self.partial_gammas))
+        return cached[1]
 
     def forces(self, z, zd, w) -> np.ndarray:
         P = np.empty(self.nc)
@@ -465,18 +498,23 @@ class LocalEventEngine:
 
     def accelerations(self, P, nv) -> np.ndarray:
         """Gravity plus the contact forces ``P`` along ``nv`` (-P e on i, +P e on j; a plate
-        pushes along its normal), per unit mass."""
+        pushes along its normal), per unit mass. (The arithmetic runs on flat arrays: numpy's
+        broadcasting of an ``(n, 1)`` against an ``(n, d)`` array loops over rows of ``d``.)"""
         n, d = self.n, self.d
         if not self.nc:
             return self.grav_only
         if self.nc >= SPARSE_SCATTER_FROM:
             if self._scatter is None:
                 self._scatter = self.scatter_matrix()
-            return self._scatter @ (P[:, None] * nv) * self.inv_m + self.grav
-        rows = self.f_rows
-        Fv = (P[rows] * self.f_sign)[:, None] * nv.take(rows, axis=0)
-        F = np.bincount(self.f_slot, weights=Fv.ravel(), minlength=n * d)
-        return F.reshape(n, d) * self.inv_m + self.grav
+            F = (self._scatter @ (nv * np.repeat(P, d).reshape(-1, d))).ravel()
+        else:
+            if self.f_slot is None:  # (flat force slots: body * d + coordinate)
+                bodies = self.f_bodies
+                self.f_slot = np.repeat(bodies * d, d) + np.tile(np.arange(d), bodies.size)
+            rows = self.f_rows
+            Fv = nv.take(rows, axis=0).ravel() * np.repeat(P[rows] * self.f_sign, d)
+            F = np.bincount(self.f_slot, weights=Fv, minlength=n * d)
+        return (F * self.inv_m_flat + self.grav_flat).reshape(n, d)
 
     def scatter_matrix(self):
         """The (bodies x contacts) matrix of +-1 that sums the pair forces ``P nv`` per body:
@@ -537,13 +575,13 @@ class LocalEventEngine:
             return g, gd
         dx = x.take(lj, axis=0) - x.take(li, axis=0)
         dvv = v.take(lj, axis=0) - v.take(li, axis=0)
-        dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
+        dist = np.sqrt(_dot_rows(dx, dx))
         g = dist - self.l_rsum
-        gd = np.einsum("ck,ck->c", dvv, dx) / dist
+        gd = _dot_rows(dvv, dx) / dist
         if qi.size:
             nq = self.q_n
-            g = np.concatenate([g, np.einsum("ck,ck->c", x.take(qi, axis=0), nq) - self.q_off])
-            gd = np.concatenate([gd, np.einsum("ck,ck->c", v.take(qi, axis=0), nq)])
+            g = np.concatenate([g, _dot_rows(x.take(qi, axis=0), nq) - self.q_off])
+            gd = np.concatenate([gd, _dot_rows(v.take(qi, axis=0), nq)])
         return g, gd
 
     def list_keys(self) -> np.ndarray:
@@ -674,6 +712,8 @@ class LocalEventEngine:
             self.glaws.append(law)
             self.law_track.append(bool(law.tracks_max_overlap))
             self.law_mem.append(law.memory_order is not None)
+            b = 0.0 if law.memory_order is None else float(law.memory_order)
+            self.law_gammas = np.column_stack([self.law_gammas, _gamma(np.array([b + 1.0, b + 2.0]))])
         return gid
 
     def switch_cluster_orders(self) -> None:
@@ -812,7 +852,12 @@ class LocalEventEngine:
         if part.any():
             k = ks[part]
             w[part] += partial_interval_memory(
-                self.c_A[k], self.c_B[k], self.border[k], t - self.c_ts[k], t - self.c_t1[k]
+                self.c_A[k],
+                self.c_B[k],
+                self.border[k],
+                t - self.c_ts[k],
+                t - self.c_t1[k],
+                tuple(self.law_gammas[:, self.cgrp[k]]),
             )
         return w
 
@@ -838,13 +883,13 @@ class LocalEventEngine:
             x, v = self.x, self.v
             a, b = self.li[pk], self.lj[pk]
             dx = x[b] - x[a]
-            dist = np.sqrt(np.einsum("ck,ck->c", dx, dx))
+            dist = np.sqrt(_dot_rows(dx, dx))
             self.lg[pk] = dist - self.l_rsum[pk]
-            self.lgd[pk] = np.einsum("ck,ck->c", v[b] - v[a], dx) / dist
+            self.lgd[pk] = _dot_rows(v[b] - v[a], dx) / dist
             if qk.size:
                 i, nq = self.qi[qk], self.nrm[self.qp[qk]]
-                self.lg[nl + qk] = np.einsum("ck,ck->c", x[i], nq) - self.q_off[qk]
-                self.lgd[nl + qk] = np.einsum("ck,ck->c", v[i], nq)
+                self.lg[nl + qk] = _dot_rows(x[i], nq) - self.q_off[qk]
+                self.lgd[nl + qk] = _dot_rows(v[i], nq)
         kicked[:] = False
 
     def _law_split(self, grp: np.ndarray) -> list[tuple[int, np.ndarray | None]]:
