@@ -165,9 +165,10 @@ class _TwiceStiff(LinearSpringDashpot):
 
 def test_declined_contacts_take_the_numpy_steps(monkeypatch):
     """The kernel declines contacts whose law is not of one of its exact types, and
-    FODE_NO_NUMBA=1 switches it off."""
+    FODE_NO_NUMBA=1 switches it off (a scene on a line then takes its quiet steps on floats,
+    fode.scenes.local_floats)."""
     monkeypatch.setenv("FODE_NO_NUMBA", "1")
-    assert LocalEventEngine(column_scene(3, "linear"), H).quiet is None
+    assert not isinstance(LocalEventEngine(column_scene(3, "linear"), H).quiet, QuietStepper)
     scene = column_scene(3, "linear")
     other = replace(scene, particle_law=_TwiceStiff(scene.particle_law.k, scene.particle_law.c))
     for sc, declined in ((scene, False), (column_scene(3, "walton-braun"), False), (other, True)):

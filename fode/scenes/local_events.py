@@ -50,6 +50,7 @@ from scipy.special import gamma as _gamma
 
 from fode.contact.laws import ContactLaw, Fractional
 from fode.scenes.contacts import RELEASE_EPS, Geometry, elastic_energy
+from fode.scenes.local_floats import float_quiet_stepper
 from fode.scenes.local_kernel import quiet_stepper
 from fode.scenes.model import TOUCH_TOL, Scene
 from fode.scenes.neighbours import particle_pairs, plate_pairs
@@ -335,8 +336,9 @@ class LocalEventEngine:
         self.evaluate()
         self.flush_pending()
         self.recorder.record(self.t, self.x, self.v, self.W, self.z, self.ledger)
-        #: the compiled quiet steps (:mod:`fode.scenes.local_kernel`; None: every step by numpy)
-        self.quiet = quiet_stepper(self)
+        #: the quiet steps compiled (:mod:`fode.scenes.local_kernel`), else on floats for a scene on
+        #: a line (:mod:`fode.scenes.local_floats`); None: every step by numpy
+        self.quiet = quiet_stepper(self) or float_quiet_stepper(self)
 
     # ------------------------------------------------------------ contact arrays
     def _init_contacts(self) -> None:
