@@ -182,12 +182,12 @@ their steps in float arithmetic (:meth:`_Engine._attempt_scalar`, the same rules
 only for the sum over the exponentials; so do ``pece`` systems of a few components (at most
 ``_SMALL_SYSTEM``, per component: :meth:`_Engine._attempt_small`), such as a rebound's contact
 phase or the reduction of an order in (1, 2), while the window holds at most 4 intervals (or
-every order is 1). On the one-component path the ``pece`` corrector starts from the trapezoid
-rule with ``f(T)`` extrapolated linearly, ``f_n + (f_n - f_(n-1)) h/h'``, instead of the
-rectangle rule (which the first step and steps across a jump keep): the corrections converge to
-the same trapezoid value (P (EC)^m E stops once the next correction would move ``y`` by less
-than a tenth of the tolerance), and a start off by ``O(h^2 f'')`` instead of ``O(h f')`` leaves
-fewer corrections to make. Systems still start from the rectangle rule.
+every order is 1). The ``pece`` corrector starts from the trapezoid rule with ``f(T)``
+extrapolated linearly, ``f_n + (f_n - f_(n-1)) h/h'``, instead of ``f_n`` (which the first step
+and steps across a jump keep; one-component runs of order 1 keep it too), on every path (scalar,
+small system, arrays): the corrections converge to the same trapezoid value (P (EC)^m E stops
+once the next correction would move ``y`` by less than a tenth of the tolerance), and a start
+off by ``O(h^2 f'')`` instead of ``O(h f')`` leaves fewer corrections to make.
 
 Events and output times
 -----------------------
@@ -462,13 +462,16 @@ class _Reduced:
 
 class _Step:
     """One attempted step (not committed); ``j`` its index on the step lattice (None off it).
-    ``f`` and ``est`` are floats on the scalar path (:meth:`_Engine._attempt_scalar`)."""
+    ``f`` and ``est`` are floats on the scalar path (:meth:`_Engine._attempt_scalar`); ``lists``
+    holds ``y`` and ``f`` as lists of floats on the small-system path
+    (:meth:`_Engine._attempt_small`)."""
 
-    __slots__ = ("T", "h", "y", "f", "est", "ok", "j", "err")
+    __slots__ = ("T", "h", "y", "f", "est", "ok", "j", "err", "lists")
 
     def __init__(self, T: float, h: float, y: np.ndarray, f: Any, est: Any, ok: bool, j: int | None) -> None:
         self.T, self.h, self.y, self.f, self.est, self.ok, self.j = T, h, y, f, est, ok, j
         self.err: float | None = None  # the error norm, where the attempt computed it
+        self.lists: tuple[list, list] | None = None
 
 
 # ---------------------------------------------------------------------------- engine ---
@@ -587,16 +590,21 @@ class _Engine:
                 for c in np.arange(m)[idx].tolist():
                     group_of[c] = g
             self._m_group = group_of
-            self._m_members = [np.arange(m)[idx].tolist() for _, idx, *_ in self.groups]
-            self._m_ones = self.one.tolist()
-            self._m_alpha = self.alpha.tolist()
+            self._m_size = m
+            self._m_shape = (m,)
+            self._s_f64 = np.dtype(float)
             self._m_q = np.broadcast_to(self.q, (m,)).tolist()
             self._m_z0 = system.z0.tolist()
             self._m_atol = np.broadcast_to(np.asarray(atol, dtype=float), (m,)).tolist()
-            self._m_floored = system.high.tolist()
-            # the reduced rhs (the user's checked rhs itself when no order exceeds 1: the
-            # arrays passed are fresh, so the copy of _Reduced.fun is not needed)
-            self._m_fun = system.fun if system.high.size else system.user_fun
+            self._m_is_floored = [c in set(system.high.tolist()) for c in range(m)]
+            # the reduced rhs (the user's own function when no order exceeds 1, its value
+            # checked by _small_eval: the arrays passed are fresh, so the copy of _Reduced.fun
+            # is not needed)
+            self._m_fun = (
+                system.fun if system.high.size else getattr(system.user_fun, "__wrapped__", system.user_fun)
+            )
+            # (n, _small_state's values at node n): the last node as floats
+            self._m_state: tuple[int, Any] | None = None
 
     def set_start(self, t0: float) -> None:
         self.t[0] = t0
@@ -679,6 +687,8 @@ class _Engine:
         q: Any = self.q  # (a float where one order serves every component)
         prev = None if slope is None else PreviousInterval(slope, h_prev, q, self.q_pow, False)
         if method == "pece":
+            if slope is not None:  # the trapezoid with f(T) extrapolated linearly ("History")
+                pred = pred + c1 * slope * (h / h_prev)
             # P (EC)^m E: correct until the next correction would move y by less than a tenth
             # of the tolerance (or m = mu, or the corrections stop contracting)
             inv_scale = wgt / (self.atol + self.rtol * np.abs(yn)) if self.mu > 1 else None
@@ -706,37 +716,69 @@ class _Engine:
         ok = ok and math.isfinite(float(np.sum(y)) + float(np.sum(f)))
         return _Step(T, h, y, f, est, ok, j)
 
+    def _small_state(self) -> tuple[list, list, list | None, float, list] | None:
+        """The last node's values as Python floats for :meth:`_attempt_small`: ``(y_n, f_n,
+        f_(n-1), h_(n-1), scale)`` (``scale = atol + rtol |y_n|``; ``f_(n-1)`` None and ``h_(n-1)``
+        NaN at the first node), kept by :meth:`commit` and read from the arrays whenever the run
+        is at another node than the one they were taken at; None where a scale is 0 (the array
+        path takes that step)."""
+        n = self.n
+        cached = self._m_state
+        if cached is not None and cached[0] == n:
+            return cached[1]
+        yn = self.Z[n].tolist()
+        rtol = self.rtol
+        scale = [a + rtol * abs(y) for a, y in zip(self._m_atol, yn, strict=True)]
+        state = None
+        if min(scale) > 0.0:
+            fprev = self.F[n - 1].tolist() if n > 0 else None
+            state = (yn, self.F[n].tolist(), fprev, float(self.L[n - 1]) if n > 0 else math.nan, scale)
+        self._m_state = (n, state)
+        return state
+
+    def _small_eval(self, T: float, y: list) -> tuple[np.ndarray, list]:
+        """``f(T, y)`` of :meth:`_attempt_small`, checked as by :func:`.problem.checked_rhs`
+        (inlined: one call less per evaluation), as the array and its list."""
+        fv = self._m_fun(T, np.array(y))
+        if fv.__class__ is not np.ndarray or fv.shape != self._m_shape or fv.dtype is not self._s_f64:
+            fv = check_fun_output(fv, self._m_size, T)
+        return fv, fv.tolist()
+
     def _attempt_small(self, T: float, j: int | None) -> _Step | None:
         """:meth:`attempt` of a ``pece`` system of a few components (at most
         :data:`_SMALL_SYSTEM`; a rebound's contact phase, the reduction of an order in (1, 2))
         in float arithmetic, per component: the same history (window moments by
         :func:`_moment_pair`, one product with the exponential moments per order), corrector
-        passes, estimate and weights, and the error norm of :func:`.control.error_norm`, stored
-        on the step. None (the array path takes the step) where a tolerance scale
-        ``atol_i + rtol |y_i|`` is 0."""
+        start (the trapezoid with ``f(T)`` extrapolated, "History"), corrector passes, estimate
+        and weights, and the error norm of :func:`.control.error_norm`, stored on the step. None
+        (the array path takes the step) where a tolerance scale ``atol_i + rtol |y_i|`` is 0."""
+        state = self._small_state()
+        if state is None:
+            return None
+        yn, fn, f_last, hprev, scale = state
+        fprev: list = fn if f_last is None else f_last  # (read on later steps only)
         n, p = self.n, self.p
         k = n - p
         h = T - self._t_now
-        yn = self.Z[n].tolist()
-        fn = self.F[n].tolist()
-        m = len(yn)
-        rtol, atol = self.rtol, self._m_atol
-        scale = [a + rtol * abs(y) for a, y in zip(atol, yn, strict=True)]
-        if min(scale) <= 0.0:
-            return None
+        m = self._m_size
         half = 0.5 * h
-        c1 = [half] * m
-        base = [y + half * g for y, g in zip(yn, fn, strict=True)]  # (order 1; the fractional ones below)
-        hpow = [h] * m  # h^a of each component
+        smooth = n > 0 and self.per_unit_step
+        if smooth:
+            r = h / hprev
+            ratio = min((T - self.t0) / h, EPUS_CAP)
+        else:
+            r = ratio = 0.0
+        # per order: (h^a, M1 = h^a / Gamma(a+2), the weight of f_n, the window's weights, the
+        # exponential moments' part of each component) (module docstring, "History")
+        orders = []
         if self.groups:
             if k == 1:  # the usual window: the last interval alone (near end at t_n: T - t_n = h)
-                near, length, Fw = [h], [float(self.L[n - 1])], [self.F[n - 1].tolist()]
+                near, length, Fw = [h], [hprev], [fprev]
             elif k:
                 near = (T - self.t[p + 1 : n + 1]).tolist()
                 length = self.L[p:n].tolist()
                 Fw = self.F[p:n].tolist()
             wE = None if self.kernel is None else self._factors(j, h)[2]
-            z0 = self._m_z0
             for g, (a, _, g1, g2) in enumerate(self.groups):
                 ha = h**a
                 m1_new = ha / g2
@@ -747,69 +789,80 @@ class _Engine:
                     m0i, m1i = _moment_pair(near[i], length[i], a, ga)
                     weights.append(m0i - m1i + m1_prev)
                     m1_prev = m1i
-                w_new = ha / g1 - m1_new + m1_prev
                 soe = None if wE is None else (wE[g] @ self.U).tolist()
-                for c in self._m_members[g]:
-                    b = z0[c] + w_new * fn[c]
-                    for i in range(k):
-                        b += weights[i] * Fw[i][c]
-                    if soe is not None:
-                        b += soe[c]
-                    base[c] = b
-                    c1[c] = m1_new
-                    hpow[c] = ha
-        # error per unit step in the fractional sense, capped (module docstring, "Controller")
-        smooth = n > 0 and self.per_unit_step
-        if smooth:
-            ratio = min((T - self.t0) / h, EPUS_CAP)
-            wgt = [ratio**a for a in self._m_alpha]
-            if self._m_floored:
-                floored = min(max(T - self.t0, self.one_floor) / h, EPUS_CAP)
-                for c in self._m_floored:
-                    wgt[c] = floored
-        else:
-            wgt = [1.0] * m
-        fun, arr = self._m_fun, np.array
-        f_used = fun(T, arr([b + c * g for b, c, g in zip(base, c1, fn, strict=True)])).tolist()
-        y = [b + c * g for b, c, g in zip(base, c1, f_used, strict=True)]
-        fv = fun(T, arr(y))  # (kept as the step's f)
-        f = fv.tolist()
-        nfev = 2
-        if self.mu > 1:
-            # P (EC)^m E as in :meth:`attempt`: while the next correction would move y by more
-            # than a tenth of the tolerance and the corrections contract
-            cw = [c * w / sc for c, w, sc in zip(c1, wgt, scale, strict=True)]
-            size = max([abs(u - v) * c for u, v, c in zip(f, f_used, cw, strict=True)])
-            for _ in range(self.mu - 1):
-                if not size > 0.1:
-                    break
+                orders.append((ha, m1_new, ha / g1 - m1_new + m1_prev, weights, soe, ratio**a))
+        # per component: the trapezoid rule without f(T) (base), the weight M1 of f(T), h^a and
+        # the per-unit-step weight ("Controller"), and the corrector's start (pred)
+        base, c1, hpow, wgt, pred = [], [], [], [], []
+        one_weight = ratio
+        floored_weight = min(max(T - self.t0, self.one_floor) / h, EPUS_CAP) if smooth else 0.0
+        z0 = self._m_z0
+        for c in range(m):
+            g = self._m_group[c]
+            fc = fn[c]
+            if g < 0:
+                b = yn[c] + half * fc
+                cc, hc = half, h
+                wc = floored_weight if self._m_is_floored[c] else one_weight
+            else:
+                hc, cc, w_new, weights, soe, wc = orders[g]
+                b = z0[c] + w_new * fc
+                for i in range(k):
+                    b += weights[i] * Fw[i][c]
+                if soe is not None:
+                    b += soe[c]
+            base.append(b)
+            c1.append(cc)
+            hpow.append(hc)
+            wgt.append(wc if smooth else 1.0)
+            pc = b + cc * fc
+            if smooth:  # the trapezoid, f(T) extrapolated linearly ("History")
+                pc += cc * (fc - fprev[c]) * r
+            pred.append(pc)
+        # P (EC)^m E as in :meth:`attempt`: while the next correction would move y by more than
+        # a tenth of the tolerance and the corrections contract
+        _, f_used = self._small_eval(T, pred)
+        nfev = 1
+        cw = [c * w / sc for c, w, sc in zip(c1, wgt, scale, strict=True)]
+        y, f = pred, f_used
+        size = math.inf
+        for i in range(self.mu):
+            if i:
                 f_used = f
-                y = [b + c * g for b, c, g in zip(base, c1, f_used, strict=True)]
-                fv = fun(T, arr(y))
-                f = fv.tolist()
-                nfev += 1
-                new = max([abs(u - v) * c for u, v, c in zip(f, f_used, cw, strict=True)])
-                if not new < 0.5 * size:
-                    break
-                size = new
+            y = [b + c * g for b, c, g in zip(base, c1, f_used, strict=True)]
+            fv, f = self._small_eval(T, y)
+            nfev += 1
+            new = max([abs(u - v) * c for u, v, c in zip(f, f_used, cw, strict=True)])
+            if not (new > 0.1 and new < 0.5 * size):
+                break
+            size = new
         self.stats.nfev += nfev
+        rtol, atol = self.rtol, self._m_atol
+        err = 0.0
+        est = []
         if smooth:  # interpolation_error per component, plus the corrector's defect
-            r = h / float(self.L[n - 1])
             rr = r / (1.0 + r)
-            est = [
-                w * ((u - g - (g - gp) * r) * (qc * hc * rr) + c * (fu - u))
-                for w, u, g, gp, qc, hc, c, fu in zip(
-                    wgt, f, fn, self.F[n - 1].tolist(), self._m_q, hpow, c1, f_used, strict=True
+            for c in range(m):
+                g = fn[c]
+                u = f[c]
+                e = wgt[c] * (
+                    (u - g - (g - fprev[c]) * r) * (self._m_q[c] * hpow[c] * rr) + c1[c] * (f_used[c] - u)
                 )
-            ]
+                est.append(e)
+                e = abs(e) / (atol[c] + rtol * max(abs(yn[c]), abs(y[c])))
+                if not e <= err:  # (NaN: inf)
+                    err = e if e == e else math.inf
         else:
-            est = [c * (fu - g) for c, fu, g in zip(c1, f_used, fn, strict=True)]
+            for c in range(m):
+                e = c1[c] * (f_used[c] - fn[c])
+                est.append(e)
+                e = abs(e) / (atol[c] + rtol * max(abs(yn[c]), abs(y[c])))
+                if not e <= err:  # (NaN: inf)
+                    err = e if e == e else math.inf
         ok = math.isfinite(sum(y) + sum(f))
-        step = _Step(T, h, arr(y), fv, est, ok, j)  # (est a list: the norm is stored)
-        err = max(
-            [abs(e) / (a + rtol * max(abs(u), abs(v))) for e, a, u, v in zip(est, atol, yn, y, strict=True)]
-        )
+        step = _Step(T, h, np.array(y), fv, est, ok, j)  # (est a list: the norm is stored)
         step.err = err if math.isfinite(err) else math.inf
+        step.lists = (y, f)
         return step
 
     def _attempt_scalar(self, T: float, j: int | None) -> _Step:
@@ -887,30 +940,25 @@ class _Engine:
             y, f = pred, f_used
             est = c1 * (f - fn)
         else:
-            y_used = pred
-            y = base + c1 * f_used
-            fv = fun(T, arr((y,)))
-            if fv.__class__ is not ndarray or fv.shape != one or fv.dtype is not f64:
-                fv = check(fv, 1, T)
-            f = fv.item()
-            nfev += 1
-            if self.mu > 1 and scale > 0.0:
-                inv_scale = wgt / scale
-                size = abs(c1 * (f - f_used)) * inv_scale
-                for _ in range(self.mu - 1):
-                    if not size > 0.1:
-                        break
+            # P (EC)^m E: correct while the next correction would still move y by more than a
+            # tenth of the (weighted) tolerance and the corrections contract (as pece_stage)
+            control = self.mu > 1 and scale > 0.0
+            inv_scale = wgt / scale if control else 0.0
+            y_used = y = f = pred
+            size = math.inf
+            for i in range(self.mu if control else 1):
+                if i:
                     f_used, y_used = f, y
-                    y = base + c1 * f_used
-                    fv = fun(T, arr((y,)))
-                    if fv.__class__ is not ndarray or fv.shape != one or fv.dtype is not f64:
-                        fv = check(fv, 1, T)
-                    f = fv.item()
-                    nfev += 1
-                    new = abs(c1 * (f - f_used)) * inv_scale
-                    if not new < 0.5 * size:
-                        break
-                    size = new
+                y = base + c1 * f_used
+                fv = fun(T, arr((y,)))
+                if fv.__class__ is not ndarray or fv.shape != one or fv.dtype is not f64:
+                    fv = check(fv, 1, T)
+                f = fv.item()
+                nfev += 1
+                new = abs(c1 * (f - f_used)) * inv_scale
+                if not (new > 0.1 and new < 0.5 * size):
+                    break
+                size = new
             if not smooth:
                 est = c1 * (f_used - fn)
             else:  # interpolation_error in float arithmetic, plus the corrector's defect
@@ -1122,6 +1170,8 @@ class _Engine:
             self.L[n - 1] = T - self.t[n - 1]
             self.Z[n] = step.y
             self.F[n] = step.f
+            if step.lists is not None:  # (_attempt_small's step): its floats for the next one
+                self._small_commit(n, h, step.lists)
             if self.kernel is not None and n - self.p == 2 and h >= self.min_lag:
                 # the usual commit of a system, as the scalar one above:
                 # U <- e^(-lam h) (U + A0 f_p + A1 f_(p+1)), interval p = n - 2 leaving the window
@@ -1138,6 +1188,17 @@ class _Engine:
             self._absorb(E)
             if self.n - self.p > _WINDOW_MAX:
                 self._narrow_window()
+
+    def _small_commit(self, n: int, h: float, lists: tuple[list, list]) -> None:
+        """Keep the new node ``n``'s values as floats for :meth:`_attempt_small`
+        (:meth:`_small_state`)."""
+        y, f = lists
+        cached = self._m_state
+        old = cached[1] if cached is not None and cached[0] == n - 1 else None
+        fprev = old[1] if old is not None else self.F[n - 1].tolist()
+        rtol = self.rtol
+        scale = [a + rtol * abs(v) for a, v in zip(self._m_atol, y, strict=True)]
+        self._m_state = (n, (y, f, fprev, h, scale) if min(scale) > 0.0 else None)
 
     def _narrow_window(self) -> None:
         """Shorten ``min_lag`` so that the exact window keeps about ``_WINDOW_MAX / 2`` intervals
