@@ -34,7 +34,7 @@ numpy.
 from __future__ import annotations
 
 import math
-from operator import sub
+from operator import mul, sub
 from typing import Any
 
 import numpy as np
@@ -68,6 +68,10 @@ class _Layout:
         self.laws: list[tuple[int, float, float]] | None = laws
         if any(c is None or c[0] not in (LINEAR, KUWABARA_KONO, WALTON_BRAUN) for c in laws):
             self.laws = None
+        #: per contact (k, c) where every law is linear (else None)
+        self.linear = None
+        if laws and all(c is not None and c[0] == LINEAR for c in laws):
+            self.linear = ([c[1] for c in laws], [c[2] for c in laws])  # type: ignore[index]
         pp, pw = e.pp.tolist(), e.pw.tolist()
         pp_i, pp_j = e.pp_i.tolist(), e.pp_j.tolist()
         pw_i = e.pw_i.tolist()
@@ -115,8 +119,11 @@ def _geometry(x, v, lay: _Layout, nc: int):
     return z, zd, nv
 
 
-def _forces(z, zd, zmax, laws) -> list[float]:
-    """The laws' forces (the formulas of ``law.force``; ``zmax``: before the step)."""
+def _forces(z, zd, zmax, laws, linear) -> list[float]:
+    """The laws' forces (the formulas of ``law.force``; ``zmax``: before the step; ``linear``:
+    the stiffness and damping of each contact where all are linear)."""
+    if linear is not None:
+        return [c * zdk + k * zk for zk, zdk, k, c in zip(z, zd, *linear, strict=False)]
     P = []
     for zk, zdk, zm, (code, k, c) in zip(z, zd, zmax, laws, strict=True):
         if code == LINEAR:
@@ -132,13 +139,14 @@ def _forces(z, zd, zmax, laws) -> list[float]:
 
 def _accelerations(P, nv, lay: _Layout, n: int, g: float) -> list[float]:
     """Gravity plus the pair forces per unit mass, summed in the order of the engine's scatter."""
+    Pn = list(map(mul, P, nv))  # (-P e on i: exactly -(P e))
     F = [0.0] * n
     for k, j in lay.on_j:
-        F[j] += P[k] * nv[k]
+        F[j] += Pn[k]
     for k, i in lay.on_i:
-        F[i] += -P[k] * nv[k]
+        F[i] -= Pn[k]
     for k, i in lay.on_plate:
-        F[i] += P[k] * nv[k]
+        F[i] += Pn[k]
     return [f * im + g for f, im in zip(F, lay.inv_m, strict=True)]
 
 
@@ -222,7 +230,8 @@ class FloatQuietStepper:
         hh = 0.5 * h
         g = float(e.grav[0])
         gravity = [g] * n  # (the accelerations without contacts)
-        laws, eps, tracked, x_build = lay.laws, lay.eps, lay.tracked, lay.x_build
+        abs_g = math.sqrt(1.0) * abs(g)  # (their largest, as the rebuild test takes it)
+        laws, linear, eps, tracked, x_build = lay.laws, lay.linear, lay.eps, lay.tracked, lay.x_build
         root_d, half_skin, stop = math.sqrt(1.0), 0.5 * e.skin, t_end * (1 - 1e-14)
         x, v, acc = e.x[:, 0].tolist(), e.v[:, 0].tolist(), e.acc[:, 0].tolist()
         W, z, zd, P = e.W.tolist(), e.z.tolist(), e.zd.tolist(), e.P.tolist()
@@ -236,22 +245,23 @@ class FloatQuietStepper:
             if taken:  # (the engine checked its list before the first step)
                 disp = root_d * max(map(abs, map(sub, x, x_build)))
                 vmax = root_d * max(map(abs, v))
-                amax = root_d * max(map(abs, acc))
+                amax = abs_g if acc is gravity else root_d * max(map(abs, acc))
                 if disp + h * vmax + 0.5 * h * h * amax >= half_skin:
                     break
             # predictor, forces there, Heun
-            vP = [a + h * b for a, b in zip(v, acc, strict=False)]
             if nc:
+                vP = [a + h * b for a, b in zip(v, acc, strict=False)]
                 xP = [a + h * b for a, b in zip(x, v, strict=False)]
                 zP, zdP, nvP = _geometry(xP, vP, lay, nc)
-                PP = _forces(zP, zdP, zmax, laws)
+                PP = _forces(zP, zdP, zmax, laws, linear)
                 accP = _accelerations(PP, nvP, lay, n, g)
                 W1 = [
                     w + hh * (p0 * d0 + p1 * d1) for w, p0, d0, p1, d1 in zip(W, P, zd, PP, zdP, strict=False)
                 ]
-            else:
+                x1 = [a + hh * (b + c) for a, b, c in zip(x, v, vP, strict=False)]
+            else:  # (gravity only: vP = v + h acc, in the same operations)
                 accP, W1 = gravity, W
-            x1 = [a + hh * (b + c) for a, b, c in zip(x, v, vP, strict=False)]
+                x1 = [a + hh * (b + (b + h * c)) for a, b, c in zip(x, v, acc, strict=False)]
             v1 = [a + hh * (b + c) for a, b, c in zip(v, acc, accP, strict=False)]
             # the new state: its gaps and contacts, and the engine's test for an event
             gaps = _gaps(x1, v1, lay, lgd)
@@ -261,11 +271,11 @@ class FloatQuietStepper:
                 z1, zd1, nv1 = _geometry(x1, v1, lay, nc)
                 if any(a < -b for a, b in zip(z1, eps, strict=False)):
                     break
-                P1 = _forces(z1, zd1, zmax, laws)
+                P1 = _forces(z1, zd1, zmax, laws, linear)
                 acc1 = _accelerations(P1, nv1, lay, n, g)
             else:
                 z1, zd1, nv1, P1, acc1 = z, zd, nv, P, gravity
-            if not math.isfinite(sum(x1) + sum(v1) + sum(acc1)):
+            if not math.isfinite(sum(x1) + sum(v1) + (g if acc1 is gravity else sum(acc1))):
                 break  # (a huge but finite state may stop here too: the engine's step takes it)
             # commit
             if nc:
