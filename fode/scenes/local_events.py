@@ -351,7 +351,10 @@ class LocalEventEngine:
         self.law_ids: dict[Any, int] = {}
         self.law_track: list[bool] = []  # per group: the law tracks the running maximum overlap
         self.law_mem: list[bool] = []  # per group: the law has a memory variable
-        # per group: Gamma(b + 1), Gamma(b + 2) of its memory order b (0 without memory)
+        # per group: its memory order b (0.0: none), its fractional order (None: not fractional),
+        # and Gamma(b + 1), Gamma(b + 2)
+        self.law_order: list[float] = []
+        self.law_alpha: list[float | None] = []
         self.law_gammas = np.zeros((2, 0))
         self.crec = i0.copy()
         self.clist = i0.copy()  # list entry of each contact (see mark_active)
@@ -365,6 +368,7 @@ class LocalEventEngine:
         self.c_ts, self.c_t1, self.c_A, self.c_B = e0.copy(), e0.copy(), e0.copy(), e0.copy()
         self.ccol = i0.copy()  # memory column of each contact (-1: none, or not yet)
         self.lc = i0.copy()  # contacts that have a column
+        self.lc_col = i0.copy()  # their columns
         # per memory column: w~ now and the order
         self.wt = e0.copy()
         self.col_order = e0.copy()
@@ -379,7 +383,7 @@ class LocalEventEngine:
         self.gtrack = [self.law_track[g] for g in self.gact]
         self.gmem = [self.law_mem[g] for g in self.gact]
         self.mem_idx = self.has_mem.nonzero()[0]  # contacts with a memory variable
-        self.lc = (self.ccol >= 0).nonzero()[0]
+        self._columns()
         self.pp = (~self.cplate).nonzero()[0]
         self.pw = self.cplate.nonzero()[0]
         self.pp_i, self.pp_j = self.ci[self.pp], self.cj[self.pp]
@@ -400,8 +404,14 @@ class LocalEventEngine:
         partial = self.has_mem & (self.c_t1 > self.c_ts)
         self.partial = k = partial.nonzero()[0]
         # their terms of c(t), gathered once per change of the contacts
-        self.partial_terms = (self.c_A[k], self.c_B[k], self.border[k], self.c_ts[k], self.c_t1[k])
-        g1, g2 = self.law_gammas[:, self.cgrp[k]]  # (each contact's order is its group's)
+        if k.size == self.nc:  # (every contact: its arrays as they are, replaced when they change)
+            self.partial_terms = (self.c_A, self.c_B, self.border, self.c_ts, self.c_t1)
+        else:
+            self.partial_terms = (self.c_A[k], self.c_B[k], self.border[k], self.c_ts[k], self.c_t1[k])
+        if len(self.glaws) == 1:  # (each contact's order is its group's)
+            g1, g2 = (np.full(k.size, g) for g in self.law_gammas[:, 0])
+        else:
+            g1, g2 = self.law_gammas[:, self.cgrp[k]]
         self.partial_gammas = (g1, g2)
         self._c_now: tuple[float, np.ndarray] | None = None  # (c(t) of the last time asked)
 
@@ -472,13 +482,19 @@ class LocalEventEngine:
         """``w = c(t) + w~`` of every contact (0 for contacts without memory; ``w~ = 0`` for
         the contacts opened in this step, which get their columns at its end); ``wt`` per
         memory column."""
-        w = np.zeros(self.nc)
-        if self.mem_idx.size:
-            lc = self.lc
-            w[lc] = wt[self.ccol[lc]]
-            k = self.partial
-            if k.size:
-                w[k] += self.partial_now(t)
+        nc = self.nc
+        if not self.mem_idx.size:
+            return np.zeros(nc)
+        lc, k = self.lc, self.partial
+        if lc.size == nc:  # (every contact has its column)
+            w = wt[self.lc_col]
+        else:
+            w = np.zeros(nc)
+            w[lc] = wt[self.lc_col]
+        if k.size == nc:
+            w += self.partial_now(t)
+        elif k.size:
+            w[k] += self.partial_now(t)
         return w
 
     def partial_now(self, t: float) -> np.ndarray:
@@ -664,13 +680,14 @@ class LocalEventEngine:
         ):
             base = self.scene.plate_law if p else self.scene.particle_law
             law = base.at_onset(vi, size)
-            gids.append(self.law_id(law))
-            mo = law.memory_order
-            orders.append(0.0 if mo is None else float(mo))
-            order = float(law.alpha) if isinstance(law, Fractional) else None
+            gid = self.law_id(law)
+            gids.append(gid)
+            orders.append(self.law_order[gid])
             t_on = self.t - sk
             self.records.append(
-                ContactInterval(a, b, p, t_on, None, vi, size, law.name or type(law).__name__, order)
+                ContactInterval(
+                    a, b, p, t_on, None, vi, size, law.name or type(law).__name__, self.law_alpha[gid]
+                )
             )
             self.events.append(SceneEvent(t_on, kind, len(self.records) - 1))
         k0 = self.nc
@@ -715,6 +732,8 @@ class LocalEventEngine:
             self.law_track.append(bool(law.tracks_max_overlap))
             self.law_mem.append(law.memory_order is not None)
             b = 0.0 if law.memory_order is None else float(law.memory_order)
+            self.law_order.append(b)
+            self.law_alpha.append(float(law.alpha) if isinstance(law, Fractional) else None)
             self.law_gammas = np.column_stack([self.law_gammas, _gamma(np.array([b + 1.0, b + 2.0]))])
         return gid
 
@@ -806,7 +825,7 @@ class LocalEventEngine:
         ):  # fmt: skip
             setattr(self, name, getattr(self, name)[keep])
         self.nc = int(np.count_nonzero(keep))
-        self.lc = (self.ccol >= 0).nonzero()[0]
+        self._columns()
 
     # ------------------------------------------------------------ pair-local corrections
     def pair_kick(self, ks, nv, a0, a1, s) -> None:
@@ -1017,18 +1036,25 @@ class LocalEventEngine:
             self.handle_events(t, lg0, lgd0, z0, zd0, w0)
         # the memory: the new node, then the columns of the contacts opened in this step
         if self.memory_laws:
-            self.mem.push(h, self.column_values(self.zd))
-            self.flush_pending()
+            f = self.column_values(self.zd)
+            self.mem.push(h, f)
+            self.flush_pending(f)
 
     def column_values(self, f: np.ndarray) -> np.ndarray:
         """Per memory column: the value ``f`` of its contact."""
         out = np.zeros(self.mem.ncols)
-        out[self.ccol[self.lc]] = f[self.lc]
+        out[self.lc_col] = f if self.lc.size == f.size else f[self.lc]
         return out
 
-    def flush_pending(self) -> None:
+    def _columns(self) -> None:
+        """The contacts that have a memory column (``lc``) and their columns (``lc_col``)."""
+        self.lc = (self.ccol >= 0).nonzero()[0]
+        self.lc_col = self.ccol[self.lc]
+
+    def flush_pending(self, pushed: np.ndarray | None = None) -> None:
         """Memory columns (value 0, lower terminal now) for the contacts opened in the step
-        just taken, their rate now as the value going forward; then the order switches."""
+        just taken, their rate now as the value going forward; then the order switches.
+        ``pushed``: the column values of the node just pushed (``column_values(zd)``), if known."""
         pending = (self.has_mem & (self.ccol < 0)).nonzero()[0]
         if pending.size:
             need = self.border[pending]
@@ -1037,8 +1063,10 @@ class LocalEventEngine:
             self.wt = np.concatenate([self.wt, np.zeros(pending.size)])
             self.col_order = np.concatenate([self.col_order, need])
             self.ccol[pending] = n0 + np.arange(pending.size)
-            self.lc = (self.ccol >= 0).nonzero()[0]
-            self.mem.set_current_left(self.column_values(self.zd))
+            self._columns()
+            # (the old columns' values now are the ones just pushed, if given)
+            f = self.column_values(self.zd) if pushed is None else np.concatenate([pushed, self.zd[pending]])
+            self.mem.set_current_left(f)
         if self._switch_recs.size:
             self.switch_cluster_orders()
 
