@@ -272,7 +272,11 @@ class CaputoMemory:
             self._reset_compression()
         elif not self.soe:
             self._trim_direct()
-        if self.orders and oi.size and np.all(np.bincount(oi, minlength=len(self.orders)) > 0):
+        if (
+            self.orders
+            and oi.size
+            and (len(self.orders) == 1 or np.all(np.bincount(oi, minlength=len(self.orders)) > 0))
+        ):
             self._set_oi(oi)  # every order still present
         else:
             self._set_orders(np.asarray(self.orders, dtype=float)[oi] if self.orders else np.zeros(oi.size))
@@ -301,7 +305,7 @@ class CaputoMemory:
     def _set_oi(self, oi: np.ndarray) -> None:
         """New per-column order indices with the same set of orders (weights per order kept)."""
         self.oi = oi
-        self._ar = np.arange(oi.size)
+        self._ar = np.arange(oi.size) if len(self.orders) > 1 else self._ar[:0]  # (read with several)
         if len(self.orders) > 1:  # the cached per-column coefficients follow the columns
             self._cache.clear()
 
@@ -495,18 +499,20 @@ class CaputoMemory:
             F = self.H[w0 : w0 + 2 * m + 2]
         else:  # FL_j = FR_j for j >= 1: the FL rows of nodes 0 .. m carry everything
             F = self.H[w0 : w0 + 2 * m + 1 : 2]
-        U *= E2
         nf = self.ncols
         step = max(16, _GEMM_SIZE // (U.shape[0] * F.shape[0]))
         if step >= nf:
+            U *= E2
             U += A @ F
-        else:
+        else:  # (block by block: each block of U is scaled and updated while in the cache)
             tmp = np.empty((U.shape[0], step))
             for c0 in range(0, nf, step):
                 c1 = min(c0 + step, nf)
                 out = tmp[:, : c1 - c0]
                 np.matmul(A, F[:, c0:c1], out=out)
-                U[:, c0:c1] += out
+                block = U[:, c0:c1]
+                block *= E2
+                block += out
         self.absorbed_span += sum(lens)
         self._drop_window(m)
 
