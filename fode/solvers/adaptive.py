@@ -1349,6 +1349,10 @@ def solve_adaptive(
     a_min = float(np.min(system.alpha))
     k_order = 1.0 if method == "pi-rect" else 2.0
     ctrl = PIController(k_order)
+    # the compiled loop of a small pece system (the fast extra; None: this loop takes every step)
+    from .kernels.adaptive_small import small_pece_loop
+
+    fast = small_pece_loop(eng, specs)
 
     # landing times: t_eval (after t0) and t_end
     stops = [t_end] if te is None else sorted(set(float(v) for v in te[te > t0]) | {t_end})
@@ -1449,6 +1453,11 @@ def solve_adaptive(
             else:
                 # the first pass always takes the pending first step, which sets h_next
                 assert h_next is not None
+                if fast is not None and eng.per_unit_step:  # quiet steps compiled, up to this one
+                    h_next, rejected = fast.run(eng, ctrl, h_next, stops[si], streak)
+                    nrejected += rejected
+                    if fast.steps and specs:
+                        g_old = np.array([g(eng.t_now, eng.y_now[:n].copy()) for g in specs])
                 step = eng.attempt(*target(h_next))
                 err = step.err if step.err is not None and step.ok else norm(step)
                 if err > 1.0:

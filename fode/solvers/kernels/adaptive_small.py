@@ -1,0 +1,700 @@
+r"""The adaptive loop of a small ``pece`` system, compiled: many quiet steps in one call.
+
+:func:`fode.solve` without ``h`` takes the steps of a ``pece`` system of a few components
+(:data:`fode.solvers.adaptive._SMALL_SYSTEM`; a rebound's contact phase) in float arithmetic
+(:meth:`fode.solvers.adaptive._Engine._attempt_small`, :meth:`~fode.solvers.adaptive._Engine.commit`,
+the PI controller of :class:`fode.solvers.control.PIController`). :func:`_steps` is that loop in
+the numba-compatible subset of Python: on the engine's own arrays (``t``, ``L``, ``J``, ``Z``,
+``F``, the exponential moments ``U``) it proposes the next lattice step ``exp(j q)``, attempts
+it (the window's moments of the one interval before it, one product with the exponential
+moments per order, the corrector start, P (EC)^m E, the estimate, the per-unit-step weight, the
+scaled max norm), rejects it (PI retry) or commits it (the oldest window interval absorbed into
+the moments, ``U <- e^(-lam h) (U + A0 f_p + A1 f_(p+1))``), with the same arithmetic in the same
+order, and returns to the Python loop *before* a step that
+
+* lands on a ``t_eval`` time or ``t_end`` (the loop's own landing rule, within 5 %),
+* is not the usual one (the first step, a window of other than one interval, a new interval
+  shorter than ``min_lag``, full arrays, a tolerance scale of 0),
+* is not finite, or a rejection whose retry would fall below the minimum step,
+* is a second rejection in a row that shows a jump of ``f`` (:func:`fode.solvers.adaptive._not_smooth`),
+* may hold an event: an event value (a component of ``y``, see :data:`EVENT_COMPONENT`) that
+  changes sign or touches zero.
+
+The Python loop then takes that step as before, so a run gives the numpy path's steps,
+rejections and values (to rounding: the sums over the exponentials are summed in another order).
+
+Which runs (:func:`small_pece_loop`): numba imported and not switched off (``FODE_NO_NUMBA``), a
+``pece`` system of 2 to 8 components with a fractional order and the SOE history, every event a
+component of ``y``, and a compiled right-hand side: ``fun`` itself a numba function
+(:func:`.jit.compiled_rhs`) or a plain ``fun`` that carries a compiled twin
+(:data:`COMPILED_TWIN`, e.g. the rebound's laws). Else the Python loop takes every step.
+``steps_kernel.py`` runs the same source as plain Python.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .jit import Kernel, compiled_rhs, numba_enabled, signature
+
+__all__ = ["COMPILED_TWIN", "EVENT_COMPONENT", "SmallPeceLoop", "small_pece_loop", "steps_kernel"]
+
+#: attribute of a plain ``fun(t, y)``: ``(g, extra)``, ``g`` a numba function with
+#: ``g(t, x) == fun(t, y)`` for ``x = concatenate([y, extra])`` (the parameters of the law ride
+#: along in ``x``, so one compiled ``g`` serves every parameter value)
+COMPILED_TWIN = "fode_compiled"
+#: attribute of an event function ``g(t, y)``: the index ``i`` with ``g(t, y) == y[i]``
+EVENT_COMPONENT = "fode_component"
+
+# why a call returned (the ``reason`` slot of the integer state)
+LANDING, NOT_USUAL, FULL, ZERO_SCALE, NOT_FINITE, JUMP, TOO_SHORT, EVENT, SHORT_INTERVAL, BATCH, MISSING = (
+    range(11)
+)
+#: integer state: n, p, mu, nrejected (out), nfev (out), rejected_last, streak length, reason (out),
+#: extrapolated corrector start, steps (out), most steps, whether the off-lattice row holds
+#: the factors of interval n - 1
+_I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_EXTRA, _I_STEPS, _I_MAX, _I_OFFROW = (
+    range(12)
+)
+#: float state: t0, t_n, h_next, the next landing time, rtol, the order-1 floor, lattice step q,
+#: min_lag, safety, fac_min, fac_max, k1, k2, order, err_prev, the streak's last two (h, err),
+#: the per-unit-step cap, the lattice slack
+(
+    _F_T0,
+    _F_T,
+    _F_H,
+    _F_STOP,
+    _F_RTOL,
+    _F_FLOOR,
+    _F_Q,
+    _F_LAG,
+    _F_SAFETY,
+    _F_FMIN,
+    _F_FMAX,
+    _F_K1,
+    _F_K2,
+    _F_ORDER,
+    _F_EPREV,
+    _F_H1,
+    _F_E1,
+    _F_H2,
+    _F_E2,
+    _F_CAP,
+    _F_SLACK,
+) = range(21)
+#: slots of the table of lattice factors (direct-mapped by ``j mod _SLOTS``; two more for
+#: off-lattice intervals)
+_SLOTS = 256
+#: lattice index of an interval off the lattice (``fode.solvers.adaptive._OFF_LATTICE``)
+_OFF = np.iinfo(np.int64).min
+#: the lattice steps within this many indices of the proposed one are in the factor tables at a
+#: call (a step outside returns to the Python loop, and the next call fills around it)
+_REACH = 32
+#: after 2, 3, 4, ... calls in a row that took no step (a run that returns before every step: a
+#: window that stays long, an event value that stays 0), the next 3, 7, 15, ... steps (at most
+#: this many) are the Python loop's alone (the same steps, without the call)
+MAX_BACKOFF = 63
+#: most steps of one call
+MAX_BATCH = 1 << 20
+
+
+def _factor_row(j, tab_j):
+    """The row of the factor tables that holds lattice step ``j`` (``e^(-lam exp(j q))`` and
+    ``[A0, A1]``, filled by :meth:`SmallPeceLoop.run` from the engine's own factors), or -1."""
+    if j == _OFF:
+        return -1
+    s = j % _SLOTS
+    if s < 0:
+        s += _SLOTS
+    return s if tab_j[s] == j else -1
+
+
+def _moment_pair(near, length, a, ga, gl16, gl4):
+    """``fode.solvers.adaptive._moment_pair``: the kernel moments ``m0``, ``m1`` of one interval
+    (closed forms next to ``T``, 16- or 4-point Gauss-Legendre farther away)."""
+    if near < 4.0 * length:
+        if near <= 0.0:
+            la = length**a / ga
+            return la / a, la / (a * (a + 1.0))
+        l1 = math.log1p(length / near)
+        na = near**a
+        d0 = na * math.expm1(a * l1)
+        d1 = near * na * math.expm1((a + 1.0) * l1)
+        return d0 / (a * ga), ((near + length) * d0 / a - d1 / (a + 1.0)) / (length * ga)
+    rule = gl4 if near >= 32.0 * length else gl16
+    s0 = 0.0
+    s1 = 0.0
+    am1 = a - 1.0
+    for i in range(rule.shape[1]):
+        ua = (near + length * rule[0, i]) ** am1
+        s0 += rule[1, i] * ua
+        s1 += rule[2, i] * ua
+    return length * s0 / ga, length * s1 / ga
+
+
+def _largest(v):
+    """``max(list)`` of Python: the first element unless a later one is larger (NaN-first stays)."""
+    best = v[0]
+    for i in range(1, v.size):
+        if v[i] > best:
+            best = v[i]
+    return best
+
+
+def _evaluate(rhs, T, z, x, out, n_user, high):
+    """``out = f(T, z)`` of the reduced system (``fode.solvers.adaptive._Reduced.fun``: the user's
+    ``f`` of ``z[:n_user]``, lifted for the orders in (1, 2]); False where ``f`` has the wrong
+    size or is not finite."""
+    for c in range(n_user):
+        x[c] = z[c]
+    fv = rhs(T, x)
+    if fv.size != n_user:
+        return False
+    for c in range(n_user):
+        out[c] = fv[c]
+    for i in range(high.size):
+        out[high[i]] = z[n_user + i]
+    for i in range(high.size):
+        out[n_user + i] = fv[high[i]]
+    for c in range(out.size):
+        if not math.isfinite(out[c]):
+            return False
+    return True
+
+
+def _min_step(t):
+    """``fode.solvers.control.min_step``: 16 ulps of ``t``, at least 1e-300."""
+    at = abs(t)
+    if at == 0.0:
+        return 1e-300
+    _, e = math.frexp(at)
+    return max(16.0 * math.ldexp(1.0, e - 53), 1e-300)
+
+
+def _steps(
+    rhs,
+    x,
+    t,
+    Lg,
+    Jl,
+    Z,
+    F,
+    U,
+    lam,
+    soe_w,
+    E,
+    A,
+    tab_j,
+    ag,
+    group,
+    q,
+    z0,
+    atol,
+    floored,
+    ga,
+    g1,
+    g2,
+    gl16,
+    gl4,
+    high,
+    ev,
+    ist,
+    fst,
+):
+    """Quiet steps of the adaptive ``pece`` loop of a small system (module docstring), from node
+    ``ist[_I_N]``; the engine's arrays and the integer/float state ``ist``, ``fst`` are updated in
+    place, ``ist[_I_REASON]`` says why it returned."""
+    m = Z.shape[1]
+    n_user = m - high.size
+    G = ga.size
+    Lk = lam.size
+    n = ist[_I_N]
+    p = ist[_I_P]
+    mu = ist[_I_MU]
+    extrapolate = ist[_I_EXTRA] != 0
+    rejected_last = ist[_I_RLAST] != 0
+    streak = ist[_I_STREAK]
+    nrej = 0
+    nfev = 0
+    steps = 0
+    t0 = fst[_F_T0]
+    tn = fst[_F_T]
+    h_next = fst[_F_H]
+    stop = fst[_F_STOP]
+    rtol = fst[_F_RTOL]
+    one_floor = fst[_F_FLOOR]
+    lq = fst[_F_Q]
+    min_lag = fst[_F_LAG]
+    safety = fst[_F_SAFETY]
+    fac_min = fst[_F_FMIN]
+    fac_max = fst[_F_FMAX]
+    k1 = fst[_F_K1]
+    k2 = fst[_F_K2]
+    order = fst[_F_ORDER]
+    err_prev = fst[_F_EPREV]
+    sh1 = fst[_F_H1]
+    se1 = fst[_F_E1]
+    sh2 = fst[_F_H2]
+    se2 = fst[_F_E2]
+    cap = fst[_F_CAP]
+    slack = fst[_F_SLACK]
+    cap_n = t.size
+    off_row = E.shape[0] - 1  # the factors of interval n - 1 where it is off the lattice
+    n_start = n
+    yn = np.empty(m)
+    fn = np.empty(m)
+    fp = np.empty(m)
+    scale = np.empty(m)
+    base = np.empty(m)
+    c1 = np.empty(m)
+    hpow = np.empty(m)
+    wgt = np.empty(m)
+    z = np.empty(m)
+    f_used = np.empty(m)
+    f = np.empty(m)
+    y = np.empty(m)
+    work = np.empty(m)
+    gw = np.empty(G)  # per order: the window interval's weight
+    gnew = np.empty(G)  # the weight of f_n
+    gm1 = np.empty(G)  # M1 = h^a / Gamma(a+2)
+    gha = np.empty(G)  # h^a
+    gwt = np.empty(G)  # the per-unit-step weight
+    soe = np.empty((G, m))
+    wE = np.empty(Lk)
+    F2 = np.empty((2, m))
+    reason = BATCH
+    while steps < ist[_I_MAX]:
+        # the step the Python loop would attempt: target(h_next)
+        h = h_next
+        if not (n > 0 and n - p == 1 and n + 1 < cap_n):
+            reason = NOT_USUAL if n + 1 < cap_n else FULL
+            break
+        if tn + 1.05 * h >= stop:
+            reason = LANDING
+            break
+        if not (h > 0.0 and h < math.inf):
+            reason = NOT_USUAL
+            break
+        u = math.log(h) / lq
+        jj = int(math.floor(u))  # round half to even (Python's round)
+        d = u - jj
+        if d > 0.5 or (d == 0.5 and jj % 2 != 0):
+            jj += 1
+        hj = math.exp(jj * lq)
+        T = tn + hj
+        if abs((T - tn) - hj) > slack * hj:
+            jj = _OFF
+        h = T - tn
+        # the last node as floats
+        for c in range(m):
+            yn[c] = Z[n, c]
+            fn[c] = F[n, c]
+            fp[c] = F[n - 1, c]
+            scale[c] = atol[c] + rtol * abs(yn[c])
+            if not scale[c] > 0.0:
+                reason = ZERO_SCALE
+        if reason == ZERO_SCALE:
+            break
+        hprev = Lg[n - 1]
+        r = h / hprev
+        ratio = min((T - t0) / h, cap)
+        floored_weight = min(max(T - t0, one_floor) / h, cap)
+        half = 0.5 * h
+        s = _factor_row(jj, tab_j)
+        jp = Jl[n - 1]
+        sp = off_row if (jp == _OFF and n == n_start and ist[_I_OFFROW] != 0) else _factor_row(jp, tab_j)
+        if s < 0 or sp < 0:
+            reason = MISSING
+            break
+        for g in range(G):
+            a = ag[g]
+            ha = h**a
+            m1_new = ha / g2[g]
+            m0i, m1i = _moment_pair(h, hprev, a, ga[g], gl16, gl4)
+            gw[g] = m0i - m1i + 0.0
+            gnew[g] = ha / g1[g] - m1_new + m1i
+            gm1[g] = m1_new
+            gha[g] = ha
+            gwt[g] = ratio**a
+            for i in range(Lk):
+                wE[i] = soe_w[g, i] * E[s, i]
+            sv = np.dot(wE, U)  # (the numpy path's product: BLAS's order of summation)
+            for c in range(m):
+                soe[g, c] = sv[c]
+        for c in range(m):
+            g = group[c]
+            fc = fn[c]
+            if g < 0:
+                b = yn[c] + half * fc
+                cc = half
+                hpow[c] = h
+                wgt[c] = floored_weight if floored[c] != 0 else ratio
+            else:
+                b = z0[c] + gnew[g] * fc
+                b += gw[g] * fp[c]
+                b += soe[g, c]
+                cc = gm1[g]
+                hpow[c] = gha[g]
+                wgt[c] = gwt[g]
+            base[c] = b
+            c1[c] = cc
+            pc = b + cc * fc
+            if extrapolate:  # the trapezoid, f(T) extrapolated linearly
+                pc += cc * (fc - fp[c]) * r
+            z[c] = pc
+        # P (EC)^m E
+        if not _evaluate(rhs, T, z, x, f_used, n_user, high):
+            reason = NOT_FINITE
+            break
+        for c in range(m):
+            y[c] = base[c] + c1[c] * f_used[c]
+        if not _evaluate(rhs, T, y, x, f, n_user, high):
+            reason = NOT_FINITE
+            break
+        evals = 2
+        if mu > 1:
+            for c in range(m):
+                work[c] = abs(f[c] - f_used[c]) * (c1[c] * wgt[c] / scale[c])
+            size = _largest(work)
+            failed = False
+            for _ in range(mu - 1):
+                if not size > 0.1:
+                    break
+                for c in range(m):
+                    f_used[c] = f[c]
+                    y[c] = base[c] + c1[c] * f_used[c]
+                if not _evaluate(rhs, T, y, x, f, n_user, high):
+                    failed = True
+                    break
+                evals += 1
+                for c in range(m):
+                    work[c] = abs(f[c] - f_used[c]) * (c1[c] * wgt[c] / scale[c])
+                new = _largest(work)
+                if not new < 0.5 * size:
+                    break
+                size = new
+            if failed:
+                reason = NOT_FINITE
+                break
+        finite = True
+        for c in range(m):
+            if not math.isfinite(y[c]):
+                finite = False
+        if not finite:
+            reason = NOT_FINITE
+            break
+        # the estimate (interpolation error plus the corrector's defect) and its norm
+        rr = r / (1.0 + r)
+        for c in range(m):
+            g_ = fn[c]
+            uc = f[c]
+            e = wgt[c] * ((uc - g_ - (g_ - fp[c]) * r) * (q[c] * hpow[c] * rr) + c1[c] * (f_used[c] - uc))
+            work[c] = abs(e) / (atol[c] + rtol * max(abs(yn[c]), abs(y[c])))
+        err = _largest(work)
+        if not math.isfinite(err):
+            reason = NOT_FINITE
+            break
+        if err > 1.0:
+            # rejected: the Python loop's streak, jump test and PI retry
+            if streak >= 1:
+                ok = math.isfinite(se2) and math.isfinite(err) and err > 0.0 and h < sh2
+                if ok and math.log(se2 / err) / math.log(sh2 / h) < 1.0:
+                    reason = JUMP
+                    break
+            fac = safety * err ** (-1.0 / order)
+            retry = h * min(0.9, max(fac_min, fac))
+            if retry < _min_step(tn):
+                reason = TOO_SHORT
+                break
+            nrej += 1
+            nfev += evals
+            sh1, se1 = sh2, se2
+            sh2, se2 = h, err
+            streak += 1
+            rejected_last = True
+            h_next = retry
+            continue
+        # accepted: an event possible?
+        crossing = False
+        for i in range(ev.size):
+            ga_ = yn[ev[i]]
+            gb = y[ev[i]]
+            if ga_ == 0.0 or gb == 0.0 or (ga_ < 0.0) != (gb < 0.0):
+                crossing = True
+        if crossing:
+            reason = EVENT
+            break
+        if not h >= min_lag:
+            reason = SHORT_INTERVAL
+            break
+        # commit: the new node, and interval n - 1 (the window's oldest) into the moments
+        n += 1
+        t[n] = T
+        Jl[n - 1] = jj
+        Lg[n - 1] = T - t[n - 1]
+        for c in range(m):
+            Z[n, c] = y[c]
+            F[n, c] = f[c]
+        for c in range(m):
+            F2[0, c] = F[n - 2, c]
+            F2[1, c] = F[n - 1, c]
+        add = np.dot(A[sp].reshape((Lk, 2)), F2)  # (the numpy path's product, BLAS's rounding)
+        for i in range(Lk):
+            ei = E[s, i]
+            for c in range(m):
+                U[i, c] = (U[i, c] + add[i, c]) * ei
+        p = n - 1
+        tn = T
+        nfev += evals
+        steps += 1
+        streak = 0
+        # the PI controller's next step
+        e_ = max(err, 1e-10)
+        fac = safety * e_ ** (-k1 / order) * err_prev ** (k2 / order)
+        fac = min(fac_max, max(fac_min, fac))
+        if rejected_last:
+            fac = min(fac, 1.0)
+        err_prev = e_
+        rejected_last = False
+        h_next = h * fac
+    ist[_I_N] = n
+    ist[_I_P] = p
+    ist[_I_REJ] = nrej
+    ist[_I_NFEV] = nfev
+    ist[_I_RLAST] = 1 if rejected_last else 0
+    ist[_I_STREAK] = streak
+    ist[_I_REASON] = reason
+    ist[_I_STEPS] = steps
+    fst[_F_T] = tn
+    fst[_F_H] = h_next
+    fst[_F_EPREV] = err_prev
+    fst[_F_H1] = sh1
+    fst[_F_E1] = se1
+    fst[_F_H2] = sh2
+    fst[_F_E2] = se2
+
+
+_factor_row_k = Kernel(_factor_row, signature("i8", "i8 i8[::1]"), inline=True)
+_moment_pair_k = Kernel(_moment_pair, signature("f8 f8", "f8 f8 f8 f8 f8[:,::1] f8[:,::1]"), inline=True)
+_largest_k = Kernel(_largest, signature("f8", "f8[::1]"), inline=True)
+_evaluate_k = Kernel(_evaluate, signature("b1", "rhs f8 f8[::1] f8[::1] f8[::1] i8 i8[::1]"), inline=True)
+_min_step_k = Kernel(_min_step, signature("f8", "f8"), inline=True)
+#: the loop (:func:`_steps`); ``steps_kernel.py`` is its source run as Python
+steps_kernel = Kernel(
+    _steps,
+    signature(
+        "void",
+        "rhs f8[::1] f8[::1] f8[::1] i8[::1] f8[:,::1] f8[:,::1] f8[:,::1] f8[::1] f8[:,::1] f8[:,::1] "
+        "f8[:,::1] i8[::1] f8[::1] i8[::1] f8[::1] f8[::1] f8[::1] i8[::1] f8[::1] f8[::1] "
+        "f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] f8[::1]",
+    ),
+)
+
+
+def _unwrap(fun: Any) -> Any:
+    """``fun`` without the value checks wrapped around it (``__wrapped__``), stopping at a numba
+    function or a function with a :data:`COMPILED_TWIN`."""
+    for _ in range(8):
+        if hasattr(fun, COMPILED_TWIN) or type(fun).__name__ in ("CPUDispatcher", "Dispatcher"):
+            return fun
+        inner = getattr(fun, "__wrapped__", None)
+        if inner is None:
+            return fun
+        fun = inner
+    return fun
+
+
+class SmallPeceLoop:
+    """The compiled loop bound to one run's engine (:func:`small_pece_loop` makes it).
+
+    :meth:`run` takes quiet steps from the engine's current node and returns the next step
+    length for the Python loop; the engine (``n``, ``p``, its arrays, ``stats.nfev``), the
+    controller (``err_prev``, ``rejected_last``) and the rejection ``streak`` are left as the
+    Python loop would have left them after the same steps. ``py=True`` runs the kernel's source
+    as Python (the reference of the tests)."""
+
+    def __init__(self, eng: Any, rhs: Any, extra: np.ndarray, components: list[int], py: bool = False):
+        from ..adaptive import _GL4, _GL16, _LATTICE_SLACK
+        from ..control import EPUS_CAP
+
+        sysm = eng.sys
+        m = sysm.m
+        self.rhs = rhs
+        self.py = py
+        self.x = np.concatenate([np.zeros(sysm.n), np.asarray(extra, dtype=float)])
+        group = np.full(m, -1, dtype=np.int64)
+        for g, (_, idx, *_rest) in enumerate(eng.groups):
+            group[np.arange(m)[idx]] = g
+        self.group = group
+        self.ag = np.array([a for a, *_ in eng.groups], dtype=float)
+        self.ga = np.array(eng.gamma_a, dtype=float)
+        self.g1 = np.array([g1 for _, _, g1, _ in eng.groups], dtype=float)
+        self.g2 = np.array([g2 for *_, g2 in eng.groups], dtype=float)
+        self.q = np.array(np.broadcast_to(np.asarray(eng.q, dtype=float), (m,)))
+        self.z0 = np.ascontiguousarray(sysm.z0, dtype=float)
+        self.atol = np.array(np.broadcast_to(np.asarray(eng.atol, dtype=float), (m,)))
+        floored = np.zeros(m, dtype=np.int64)
+        floored[sysm.high] = 1
+        self.floored = floored
+        self.high = np.ascontiguousarray(sysm.high, dtype=np.int64)
+        self.gl16 = np.array([[r[k] for r in _GL16] for k in range(3)], dtype=float)
+        self.gl4 = np.array([[r[k] for r in _GL4] for k in range(3)], dtype=float)
+        self.ev = np.array(components, dtype=np.int64)
+        self.ist = np.zeros(12, dtype=np.int64)
+        self.fst = np.zeros(21)
+        self.fst[_F_CAP] = EPUS_CAP
+        self.fst[_F_SLACK] = _LATTICE_SLACK
+        self.kernel: Any = None
+        self.max_steps = MAX_BATCH
+        self.steps = 0  # steps taken by the last run
+        self.reason = BATCH  # why it returned
+        self.idle = 0  # calls in a row that took no step
+        self.skip = 0  # calls left to the Python loop before the next try
+
+    def _tables(self, eng: Any) -> None:
+        """The SOE nodes and weights of the engine's kernel, and empty factor tables (again after
+        :meth:`fode.solvers.adaptive._Engine._narrow_window` widened the kernel)."""
+        kernel = eng.kernel
+        self.kernel = kernel
+        self.lam = np.ascontiguousarray(kernel.lam, dtype=float)
+        self.soe_w = np.ascontiguousarray(np.array(eng.soe_w, dtype=float).reshape(len(eng.groups), -1))
+        self.E = np.empty((_SLOTS + 1, self.lam.size))
+        self.A = np.empty((_SLOTS + 1, 2 * self.lam.size))
+        self.tab_j = np.full(_SLOTS, _OFF, dtype=np.int64)
+
+    def _fill(self, eng: Any, h_next: float) -> None:
+        """The factor tables' rows of the lattice steps within :data:`_REACH` indices of
+        ``h_next``'s, and of the last interval where it is off the lattice, from the engine's
+        own :meth:`~fode.solvers.adaptive._Engine._factors` (the same numbers as its steps)."""
+        q = eng.lattice_q
+        tab_j, E, A = self.tab_j, self.E, self.A
+        if h_next > 0.0 and math.isfinite(h_next):
+            j0 = round(math.log(h_next) / q)
+            for j in range(j0 - _REACH, j0 + _REACH + 1):
+                s = j % _SLOTS
+                if tab_j[s] != j:
+                    col, mat = eng._factors(j, 0.0)[:2]
+                    E[s] = col[:, 0]
+                    A[s] = mat.ravel()
+                    tab_j[s] = j
+        n = eng.n
+        off = n > 0 and int(eng.J[n - 1]) == _OFF
+        if off:
+            col, mat = eng._factors(None, float(eng.L[n - 1]))[:2]
+            E[_SLOTS] = col[:, 0]
+            A[_SLOTS] = mat.ravel()
+        self.ist[_I_OFFROW] = 1 if off else 0
+
+    def run(
+        self, eng: Any, ctrl: Any, h_next: float, stop: float, streak: list[tuple[float, float]]
+    ) -> tuple[float, int]:
+        """Quiet steps from the engine's node ``n`` with the next proposed length ``h_next`` and
+        the next landing time ``stop``; returns ``(h_next, rejections)`` and updates ``streak``
+        in place."""
+        if self.skip:  # (after calls that took no step: see MAX_BACKOFF)
+            self.skip -= 1
+            self.steps = 0
+            return h_next, 0
+        if eng.kernel is not self.kernel:
+            self._tables(eng)
+        self._fill(eng, h_next)
+        ist, fst = self.ist, self.fst
+        ist[_I_N], ist[_I_P], ist[_I_MU] = eng.n, eng.p, eng.mu
+        ist[_I_RLAST] = 1 if ctrl.rejected_last else 0
+        ist[_I_STREAK] = len(streak)
+        ist[_I_EXTRA] = 1 if EXTRAPOLATED_START else 0
+        ist[_I_MAX] = self.max_steps
+        fst[_F_T0], fst[_F_T], fst[_F_H], fst[_F_STOP] = eng.t0, eng.t_now, h_next, stop
+        fst[_F_RTOL], fst[_F_FLOOR], fst[_F_LAG] = eng.rtol, eng.one_floor, eng.min_lag
+        fst[_F_Q] = eng.lattice_q
+        fst[_F_SAFETY], fst[_F_FMIN], fst[_F_FMAX] = ctrl.safety, ctrl.fac_min, ctrl.fac_max
+        fst[_F_K1], fst[_F_K2], fst[_F_ORDER], fst[_F_EPREV] = ctrl.k1, ctrl.k2, ctrl.order, ctrl.err_prev
+        fst[_F_H1], fst[_F_E1] = streak[-2] if len(streak) >= 2 else (math.nan, math.nan)
+        fst[_F_H2], fst[_F_E2] = streak[-1] if streak else (math.nan, math.nan)
+        kernel = steps_kernel.py if self.py else steps_kernel
+        kernel(
+            self.rhs,
+            self.x,
+            eng.t,
+            eng.L,
+            eng.J,
+            eng.Z,
+            eng.F,
+            eng.U,
+            self.lam,
+            self.soe_w,
+            self.E,
+            self.A,
+            self.tab_j,
+            self.ag,
+            self.group,
+            self.q,
+            self.z0,
+            self.atol,
+            self.floored,
+            self.ga,
+            self.g1,
+            self.g2,
+            self.gl16,
+            self.gl4,
+            self.high,
+            self.ev,
+            ist,
+            fst,
+        )
+        self.steps = int(ist[_I_STEPS])
+        self.reason = int(ist[_I_REASON])
+        self.idle = 0 if self.steps else self.idle + 1
+        self.skip = min(2**self.idle - 1, MAX_BACKOFF) if self.idle > 1 else 0
+        if self.steps:
+            eng.n, eng.p = int(ist[_I_N]), int(ist[_I_P])
+            eng._t_now = float(fst[_F_T])
+        eng.stats.nfev += int(ist[_I_NFEV])
+        ctrl.err_prev = float(fst[_F_EPREV])
+        ctrl.rejected_last = bool(ist[_I_RLAST])
+        kept = int(ist[_I_STREAK])
+        if kept == 0:
+            streak.clear()
+        elif kept > len(streak):  # (the kernel's rejections: only the last two matter)
+            streak[:] = [(float(fst[_F_H1]), float(fst[_F_E1])), (float(fst[_F_H2]), float(fst[_F_E2]))]
+            if kept == 1:
+                del streak[0]
+        return float(fst[_F_H]), int(ist[_I_REJ])
+
+
+#: the switch: False makes every adaptive run take its steps in the Python loop
+ENABLED = True
+#: the corrector start of the small-system path (``_Engine._attempt_small``): the trapezoid with
+#: ``f(T)`` extrapolated (True) or the rectangle rule (False)
+EXTRAPOLATED_START = False
+
+
+def small_pece_loop(eng: Any, specs: Sequence[Any], py: bool = False) -> SmallPeceLoop | None:
+    """The compiled loop for the run of ``eng`` (an ``_Engine``) with the event specifications
+    ``specs``, or None where it does not apply (module docstring, "Which runs")."""
+    if not py and (not ENABLED or "numba" not in sys.modules or not numba_enabled()):
+        return None
+    if not (getattr(eng, "small", False) and eng.kernel is not None and eng.groups and eng.method == "pece"):
+        return None
+    components = []
+    n_user = eng.sys.n
+    y = eng.y_now[:n_user]
+    for spec in specs:
+        i = getattr(getattr(spec, "fun", None), EVENT_COMPONENT, None)
+        if not (isinstance(i, (int, np.integer)) and 0 <= i < n_user):
+            return None
+        if spec(eng.t_now, y.copy()) != y[i]:  # (a mark that does not hold: the Python loop)
+            return None
+        components.append(int(i))
+    fun = _unwrap(eng.sys.user_fun)
+    twin = getattr(fun, COMPILED_TWIN, None)
+    g, extra = (fun, np.empty(0)) if twin is None else twin
+    rhs = g if py else compiled_rhs(g)
+    if rhs is None:
+        return None
+    return SmallPeceLoop(eng, rhs, extra, components, py=py)

@@ -1,0 +1,225 @@
+"""fode.solvers.kernels.adaptive_small: the compiled adaptive loop of a small pece system.
+
+The loop's source run as Python (no numba needed) and the numba-compiled loop (skipped without
+numba) must give the numpy path's run exactly: the same steps, rejections, evaluations and
+events, and the same values (bit for bit: every sum is formed in the same order, the products
+with the exponential moments by the same BLAS). That the loop really takes the steps is
+checked by counting them (a test that could not fail otherwise). Accuracy itself is checked
+against references from other sources: the Mittag-Leffler solution of ``D^0.5 y = -y``
+(``erfcx``, scipy) and the rebound's restitution coefficient from
+:func:`fode.contact.analytic.analytic_rebound` (mpmath).
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+import pytest
+from scipy.special import erfcx
+
+import fode
+import fode.solvers.kernels.adaptive_small as kad
+from fode.contact import Fractional
+from fode.contact.analytic import analytic_rebound
+from fode.solvers.kernels import numba_enabled
+
+rebound_module = importlib.import_module("fode.contact.rebound")
+
+
+def three(t, y):  # order 1, 0.6, 0.6: nonlinear, forced
+    out = np.empty(3)
+    out[0] = -y[0] + 0.5 * y[1]
+    out[1] = -y[1] * y[0] + np.cos(3.0 * t)
+    out[2] = y[1] - y[2] ** 3
+    return out
+
+
+def relax2(t, y):  # D^0.5 y = -y twice (the Mittag-Leffler reference), one of them order 1 too
+    out = np.empty(2)
+    out[0] = -y[0]
+    out[1] = -y[1]
+    return out
+
+
+def rising(t, y):  # D^1.5 y = -y: reduced to y' = v, D^0.5 v = -y (the lift of orders > 1)
+    out = np.empty(1)
+    out[0] = -y[0]
+    return out
+
+
+def jump(t, y):  # forcing that jumps at t = 0.3 (the jump test's rejections)
+    out = np.empty(2)
+    out[0] = -y[0] + (1.0 if t < 0.3 else -2.0)
+    out[1] = y[0] - y[1]
+    return out
+
+
+def swing(t, y):  # a damped oscillation crossing zero: events on a component
+    out = np.empty(2)
+    out[0] = y[1]
+    out[1] = -20.0 * y[0] - 0.5 * y[1]
+    return out
+
+
+def _crossing(t, y):
+    return y[0]
+
+
+_crossing.fode_component = 0  # type: ignore[attr-defined]
+_crossing.direction = -1.0  # type: ignore[attr-defined]
+
+# name: (fun, y0, alpha, t_end, options)
+PROBLEMS = {
+    "three": (three, [1.0, 0.5, -0.2], [1.0, 0.6, 0.6], 0.5, {}),
+    "relax2": (relax2, [1.0, 2.0], [0.5, 0.5], 2.0, {"t_eval": [0.5, 1.0, 2.0]}),
+    "rising": (rising, [[1.0], [0.0]], 1.5, 1.0, {}),
+    "jump": (jump, [0.0, 0.0], [0.7, 1.0], 0.6, {}),
+    "swing": (swing, [1.0, 0.0], [1.0, 0.8], 1.0, {"events": _crossing}),
+}
+
+
+#: the tolerances of the runs through the loop's Python source and through the compiled loop
+PY_RTOL = 1e-4
+COMPILED_RTOL = {"swing": 1e-6}
+
+
+def _solve(name, fun, rtol):
+    _, y0, alpha, t_end, options = PROBLEMS[name]
+    return fode.solve(fun, (0.0, t_end), y0, alpha, method="pece", rtol=rtol, atol=1e-8, **options)
+
+
+@pytest.fixture
+def counted(monkeypatch):
+    """Route the adaptive loop through :func:`kad.small_pece_loop` with ``py`` as set on the
+    returned dict, counting the steps the compiled loop takes (``steps``) and its calls."""
+    state = {"py": True, "steps": 0, "calls": 0}
+    make = kad.small_pece_loop
+
+    def spying(eng, specs, py=False):
+        loop = make(eng, specs, py=state["py"])
+        if loop is None:
+            return None
+        run = loop.run
+
+        def counting(*args):
+            out = run(*args)
+            state["steps"] += loop.steps
+            state["calls"] += 1
+            return out
+
+        loop.run = counting  # type: ignore[method-assign]
+        return loop
+
+    monkeypatch.setattr(kad, "small_pece_loop", spying)
+    return state
+
+
+def _identical(r1, r2):
+    """The same run: status, counts, grid, values and events bit for bit."""
+    assert (r1.status, r1.message, r1.nsteps, r1.nrejected, r1.nfev) == (
+        r2.status,
+        r2.message,
+        r2.nsteps,
+        r2.nrejected,
+        r2.nfev,
+    )
+    assert np.array_equal(r1.t, r2.t) and np.array_equal(r1.y, r2.y)
+    if r1.t_events is not None:
+        for a, b in zip(r1.t_events, r2.t_events, strict=True):
+            assert np.array_equal(a, b)
+
+
+def _numpy_run(monkeypatch, name, fun, rtol):
+    with monkeypatch.context() as m:
+        m.setattr(kad, "ENABLED", False)
+        m.setattr(kad, "small_pece_loop", lambda eng, specs, py=False: None)
+        return _solve(name, fun, rtol)
+
+
+@pytest.mark.parametrize("name", sorted(PROBLEMS))
+def test_reference_loop_gives_the_numpy_run(counted, monkeypatch, name):
+    """The loop's source run as Python takes most steps and gives the numpy path's run."""
+    fun = PROBLEMS[name][0]
+    looped = _solve(name, fun, PY_RTOL)
+    assert counted["steps"] >= 0.6 * looped.nsteps, (counted, looped.nsteps)
+    _identical(looped, _numpy_run(monkeypatch, name, fun, PY_RTOL))
+
+
+def test_reference_loop_is_accurate(counted):
+    """D^0.5 y = -y against the Mittag-Leffler solution y0 E_0.5(-t^0.5) = y0 erfcx(t^0.5) at the
+    t_eval times."""
+    res = _solve("relax2", relax2, 1e-6)
+    assert counted["steps"] > 0.8 * res.nsteps
+    exact = erfcx(np.sqrt(res.t))
+    assert np.max(np.abs(res.y[0] - exact)) < 2e-6
+    assert np.max(np.abs(res.y[1] - 2.0 * exact)) < 4e-6
+
+
+def test_jump_and_rejections_go_through_the_loop(counted, monkeypatch):
+    """The jump case rejects inside the loop and returns to Python at the jump."""
+    res = _solve("jump", jump, PY_RTOL)
+    assert res.nrejected >= 2 and counted["calls"] >= 2
+    _identical(res, _numpy_run(monkeypatch, "jump", jump, PY_RTOL))
+
+
+def test_wrong_event_mark_takes_the_python_loop(counted):
+    """An event marked as a component that it is not leaves every step to the Python loop."""
+
+    def shifted(t, y):
+        return y[0] - 0.25
+
+    shifted.fode_component = 0  # type: ignore[attr-defined]
+    _, y0, alpha, t_end, _ = PROBLEMS["swing"]
+    res = fode.solve(swing, (0.0, t_end), y0, alpha, method="pece", rtol=1e-5, events=shifted)
+    assert counted["calls"] == 0 and res.success
+
+
+# -- compiled (numba) -----------------------------------------------------------------------
+needs_numba = pytest.mark.skipif(not numba_enabled(), reason="numba not installed (the fast extra)")
+
+
+@needs_numba
+@pytest.mark.parametrize("name", sorted(PROBLEMS))
+def test_compiled_loop_gives_the_numpy_run(counted, monkeypatch, name):
+    """A numba fun: the compiled loop takes most steps and gives the numpy path's run."""
+    import numba
+
+    fun = numba.njit(PROBLEMS[name][0])
+    counted["py"] = False
+    rtol = COMPILED_RTOL.get(name, 1e-7)
+    looped = _solve(name, fun, rtol)
+    assert counted["steps"] >= 0.6 * looped.nsteps, (counted, looped.nsteps)
+    _identical(looped, _numpy_run(monkeypatch, name, fun, rtol))
+
+
+@needs_numba
+@pytest.mark.parametrize(("alpha", "gravity"), [(0.2, 9.81), (0.3, 0.0), (0.4, 0.0)])
+def test_compiled_rebound(counted, monkeypatch, alpha, gravity):
+    """An error-controlled rebound takes its steps in the compiled loop (the law's compiled
+    twin), with the numpy path's steps and values, and e within 1e-7 of the Mittag-Leffler
+    value."""
+    counted["py"] = False
+    law = Fractional(1e5, 10.0, alpha)
+    fast = rebound_module.rebound(law, 0.01, 1.0, gravity=gravity, rtol=1e-8)
+    assert counted["steps"] > 0.95 * fast.nsteps
+    with monkeypatch.context() as m:
+        m.setattr(kad, "ENABLED", False)
+        m.setattr(kad, "small_pece_loop", lambda eng, specs, py=False: None)
+        plain = rebound_module.rebound(law, 0.01, 1.0, gravity=gravity, rtol=1e-8)
+    assert (fast.nsteps, fast.nrejected, fast.nfev) == (plain.nsteps, plain.nrejected, plain.nfev)
+    assert fast.restitution == plain.restitution and fast.contact_time == plain.contact_time
+    assert np.array_equal(fast.t, plain.t) and np.array_equal(fast.overlap, plain.overlap)
+    ref = analytic_rebound(law, 0.01, 1.0, gravity=gravity)
+    assert abs(fast.restitution - ref.restitution) < 1e-7
+
+
+@needs_numba
+def test_no_numba_variable_switches_the_loop_off(counted, monkeypatch):
+    """FODE_NO_NUMBA=1: every step in the Python loop (the numpy path)."""
+    import numba
+
+    counted["py"] = False
+    monkeypatch.setenv("FODE_NO_NUMBA", "1")
+    res = _solve("three", numba.njit(three), 1e-6)
+    assert counted["calls"] == 0 and res.success
