@@ -290,6 +290,13 @@ def _solve_phase(
     events = [release, peak]
     if trapped is not None:
         events.append(_event(lambda t, y: trapped[0](y), True, trapped[1]))
+    if not work:  # the fast extra: a compiled twin of fun, the events that are one component marked
+        from .rebound_twin import attach_twins
+
+        marks = [getattr(release_fun, "component", None), 1] + (
+            [getattr(trapped[0], "component", None)] if trapped else []
+        )
+        attach_twins(fun, events, marks, law, mass, gravity)
     res = fode.solve(fun, (t0, t_end), state0, alpha, h=h, method=method, events=events, **solve_kwargs)
     Y = res.y if work else _work_rows(law, res.t, res.y, float(y0[2]), max_overlap)
     if res.status < 0:
@@ -524,6 +531,8 @@ def rebound(
 
         def release_fun(y, force):
             return y[0]
+
+        release_fun.component = 0  # type: ignore[attr-defined]  # (rebound_twin.attach_twins)
     else:
         # release="force": the contact ends where its force reaches zero, or its overlap if that
         # comes first; the particle leaves force-free from the residual overlap overlap[-1] (the
@@ -579,6 +588,16 @@ def _tolerances(law: ContactLaw, m: float, v0: float, scale: float, rtol, atol) 
     return {"rtol": r, "atol": a}
 
 
+def _component(i: int):
+    """``y -> y[i]``, marked as that component (for :func:`.rebound_twin.attach_twins`)."""
+
+    def value(y):
+        return y[i]
+
+    value.component = i  # type: ignore[attr-defined]
+    return value
+
+
 def _trapped_event(law: ContactLaw, m: float, g: float):
     """The event proving that a contact never releases with ``release="overlap"``: the
     energy ``m zdot^2/2 + U(z) - m g z`` falling below 0 (linear, Kuwabara-Kono) or a
@@ -586,7 +605,7 @@ def _trapped_event(law: ContactLaw, m: float, g: float):
     if _overdamped(law, m) and g == 0.0:
         # never releases (_overdamped); without a load the energy below never falls below 0,
         # so the run stops at the peak (under a load the energy criterion comes first)
-        return (lambda y: y[1], -1.0)
+        return (_component(1), -1.0)
     if isinstance(law, LinearSpringDashpot):
         k = law.k
         return (lambda y: 0.5 * m * y[1] ** 2 + 0.5 * k * y[0] ** 2 - m * g * y[0], -1.0)
@@ -594,7 +613,7 @@ def _trapped_event(law: ContactLaw, m: float, g: float):
         k = law.k
         return (lambda y: 0.5 * m * y[1] ** 2 + 0.4 * k * max(y[0], 0.0) ** 2.5 - m * g * y[0], -1.0)
     if isinstance(law, Fractional) and law.memory_order is not None:
-        return (lambda y: y[1], 1.0)  # the overlap rate turning positive: a minimum
+        return (_component(1), 1.0)  # the overlap rate turning positive: a minimum
     return None
 
 

@@ -1,0 +1,74 @@
+"""Compiled twins of the rebound's right-hand sides: the ``fast`` extra (numba).
+
+An error-controlled :func:`fode.contact.rebound.rebound` solves ``z, zdot`` (and a fractional
+law's memory ``w``) with :func:`fode.solve`'s adaptive ``pece`` loop. Where numba is installed
+and not switched off (``FODE_NO_NUMBA``), :func:`attach_twins` gives that run's plain Python
+``fun`` a compiled twin (:data:`fode.solvers.kernels.adaptive_small.COMPILED_TWIN`: one numba
+function per law, the law's parameters passed after ``y``, so no compilation per contact) and
+marks the events that are one component of ``y`` (the overlap, the rate):
+:mod:`fode.solvers.kernels.adaptive_small` then takes the quiet steps in one compiled loop,
+with the same arithmetic as ``fun``:
+
+* fractional law with memory, ``x = (z, zdot, w, K, m, g)``: ``(zdot, g - K w / m, zdot)``;
+* linear spring-dashpot, ``x = (z, zdot, k, c, m, g)``: ``(zdot, g - (c zdot + k z) / m)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from fode.contact.laws import ContactLaw, Fractional, LinearSpringDashpot
+from fode.solvers.kernels.adaptive_small import COMPILED_TWIN, EVENT_COMPONENT
+from fode.solvers.kernels.jit import Kernel, numba_enabled, signature
+
+__all__ = ["attach_twins", "memory_rhs", "linear_rhs"]
+
+
+def _memory_rhs(t, x):
+    """``(zdot, g - K w / m, zdot)`` of ``x = (z, zdot, w, K, m, g)`` (the memory law's ``fun``)."""
+    zd = x[1]
+    p = x[3] * x[2]
+    out = np.empty(3)
+    out[0] = zd
+    out[1] = x[5] - p / x[4]
+    out[2] = zd
+    return out
+
+
+def _linear_rhs(t, x):
+    """``(zdot, g - (c zdot + k z) / m)`` of ``x = (z, zdot, k, c, m, g)`` (the linear law's ``fun``)."""
+    out = np.empty(2)
+    out[0] = x[1]
+    out[1] = x[5] - (x[3] * x[1] + x[2] * x[0]) / x[4]
+    return out
+
+
+memory_rhs = Kernel(_memory_rhs, signature("f8[::1]", "f8 f8[::1]"))
+linear_rhs = Kernel(_linear_rhs, signature("f8[::1]", "f8 f8[::1]"))
+
+
+def attach_twins(
+    fun: Callable,
+    events: Sequence[Callable],
+    components: Sequence[int | None],
+    law: ContactLaw,
+    mass: float,
+    gravity: float,
+) -> None:
+    """Give ``fun`` (the contact phase's ``fun(t, y)`` of ``z, zdot[, w]``) its compiled twin and
+    each event whose ``components`` entry is not None that component's mark, where numba is
+    enabled and the law has a twin; else nothing."""
+    if not numba_enabled():
+        return
+    if isinstance(law, Fractional) and law.memory_order is not None:
+        twin, extra = memory_rhs, (law.stiffness_factor, mass, gravity)
+    elif type(law) is LinearSpringDashpot:
+        twin, extra = linear_rhs, (law.k, law.c, mass, gravity)
+    else:
+        return
+    setattr(fun, COMPILED_TWIN, (twin.compiled(), np.array(extra, dtype=float)))
+    for event, i in zip(events, components, strict=True):
+        if i is not None:
+            setattr(event, EVENT_COMPONENT, i)
