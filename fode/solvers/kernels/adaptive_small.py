@@ -56,11 +56,9 @@ LANDING, NOT_USUAL, FULL, ZERO_SCALE, NOT_FINITE, JUMP, TOO_SHORT, EVENT, SHORT_
     range(11)
 )
 #: integer state: n, p, mu, nrejected (out), nfev (out), rejected_last, streak length, reason (out),
-#: extrapolated corrector start, steps (out), most steps, whether the off-lattice row holds
+#: steps (out), most steps, whether the off-lattice row holds
 #: the factors of interval n - 1
-_I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_EXTRA, _I_STEPS, _I_MAX, _I_OFFROW = (
-    range(12)
-)
+_I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I_MAX, _I_OFFROW = range(11)
 #: float state: t0, t_n, h_next, the next landing time, rtol, the order-1 floor, lattice step q,
 #: min_lag, safety, fac_min, fac_max, k1, k2, order, err_prev, the streak's last two (h, err),
 #: the per-unit-step cap, the lattice slack
@@ -216,7 +214,6 @@ def _steps(
     n = ist[_I_N]
     p = ist[_I_P]
     mu = ist[_I_MU]
-    extrapolate = ist[_I_EXTRA] != 0
     rejected_last = ist[_I_RLAST] != 0
     streak = ist[_I_STREAK]
     nrej = 0
@@ -344,43 +341,35 @@ def _steps(
             base[c] = b
             c1[c] = cc
             pc = b + cc * fc
-            if extrapolate:  # the trapezoid, f(T) extrapolated linearly
-                pc += cc * (fc - fp[c]) * r
+            pc += cc * (fc - fp[c]) * r  # the trapezoid, f(T) extrapolated linearly
             z[c] = pc
-        # P (EC)^m E
+        # P (EC)^m E: correct while the next correction would move y by more than a tenth of
+        # the tolerance and the corrections contract
         if not _evaluate(rhs, T, z, x, f_used, n_user, high):
             reason = NOT_FINITE
             break
-        for c in range(m):
-            y[c] = base[c] + c1[c] * f_used[c]
-        if not _evaluate(rhs, T, y, x, f, n_user, high):
-            reason = NOT_FINITE
-            break
-        evals = 2
-        if mu > 1:
-            for c in range(m):
-                work[c] = abs(f[c] - f_used[c]) * (c1[c] * wgt[c] / scale[c])
-            size = _largest(work)
-            failed = False
-            for _ in range(mu - 1):
-                if not size > 0.1:
-                    break
+        evals = 1
+        size = math.inf
+        failed = False
+        for i in range(mu):
+            if i:
                 for c in range(m):
                     f_used[c] = f[c]
-                    y[c] = base[c] + c1[c] * f_used[c]
-                if not _evaluate(rhs, T, y, x, f, n_user, high):
-                    failed = True
-                    break
-                evals += 1
-                for c in range(m):
-                    work[c] = abs(f[c] - f_used[c]) * (c1[c] * wgt[c] / scale[c])
-                new = _largest(work)
-                if not new < 0.5 * size:
-                    break
-                size = new
-            if failed:
-                reason = NOT_FINITE
+            for c in range(m):
+                y[c] = base[c] + c1[c] * f_used[c]
+            if not _evaluate(rhs, T, y, x, f, n_user, high):
+                failed = True
                 break
+            evals += 1
+            for c in range(m):
+                work[c] = abs(f[c] - f_used[c]) * (c1[c] * wgt[c] / scale[c])
+            new = _largest(work)
+            if not (new > 0.1 and new < 0.5 * size):
+                break
+            size = new
+        if failed:
+            reason = NOT_FINITE
+            break
         finite = True
         for c in range(m):
             if not math.isfinite(y[c]):
@@ -390,12 +379,14 @@ def _steps(
             break
         # the estimate (interpolation error plus the corrector's defect) and its norm
         rr = r / (1.0 + r)
+        err = 0.0
         for c in range(m):
             g_ = fn[c]
             uc = f[c]
             e = wgt[c] * ((uc - g_ - (g_ - fp[c]) * r) * (q[c] * hpow[c] * rr) + c1[c] * (f_used[c] - uc))
-            work[c] = abs(e) / (atol[c] + rtol * max(abs(yn[c]), abs(y[c])))
-        err = _largest(work)
+            e = abs(e) / (atol[c] + rtol * max(abs(yn[c]), abs(y[c])))
+            if not e <= err:  # (NaN: inf)
+                err = e if e == e else math.inf
         if not math.isfinite(err):
             reason = NOT_FINITE
             break
@@ -545,7 +536,7 @@ class SmallPeceLoop:
         self.gl16 = np.array([[r[k] for r in _GL16] for k in range(3)], dtype=float)
         self.gl4 = np.array([[r[k] for r in _GL4] for k in range(3)], dtype=float)
         self.ev = np.array(components, dtype=np.int64)
-        self.ist = np.zeros(12, dtype=np.int64)
+        self.ist = np.zeros(11, dtype=np.int64)
         self.fst = np.zeros(21)
         self.fst[_F_CAP] = EPUS_CAP
         self.fst[_F_SLACK] = _LATTICE_SLACK
@@ -607,7 +598,6 @@ class SmallPeceLoop:
         ist[_I_N], ist[_I_P], ist[_I_MU] = eng.n, eng.p, eng.mu
         ist[_I_RLAST] = 1 if ctrl.rejected_last else 0
         ist[_I_STREAK] = len(streak)
-        ist[_I_EXTRA] = 1 if EXTRAPOLATED_START else 0
         ist[_I_MAX] = self.max_steps
         fst[_F_T0], fst[_F_T], fst[_F_H], fst[_F_STOP] = eng.t0, eng.t_now, h_next, stop
         fst[_F_RTOL], fst[_F_FLOOR], fst[_F_LAG] = eng.rtol, eng.one_floor, eng.min_lag
@@ -669,9 +659,6 @@ class SmallPeceLoop:
 
 #: the switch: False makes every adaptive run take its steps in the Python loop
 ENABLED = True
-#: the corrector start of the small-system path (``_Engine._attempt_small``): the trapezoid with
-#: ``f(T)`` extrapolated (True) or the rectangle rule (False)
-EXTRAPOLATED_START = False
 
 
 def small_pece_loop(eng: Any, specs: Sequence[Any], py: bool = False) -> SmallPeceLoop | None:
