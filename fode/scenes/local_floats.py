@@ -237,6 +237,7 @@ class FloatQuietStepper:
         W, z, zd, P = e.W.tolist(), e.z.tolist(), e.zd.tolist(), e.P.tolist()
         nv, zmax = e.nv[:, 0].tolist(), e.zmax.tolist()
         lg, lgd = e.lg.tolist(), e.lgd.tolist()
+        nsteps, record_every = e.nsteps, e.record_every
         taken = 0
         while taken < max_n:
             T = t + h
@@ -259,10 +260,11 @@ class FloatQuietStepper:
                     w + hh * (p0 * d0 + p1 * d1) for w, p0, d0, p1, d1 in zip(W, P, zd, PP, zdP, strict=False)
                 ]
                 x1 = [a + hh * (b + c) for a, b, c in zip(x, v, vP, strict=False)]
+                v1 = [a + hh * (b + c) for a, b, c in zip(v, acc, accP, strict=False)]
             else:  # (gravity only: vP = v + h acc, in the same operations)
                 accP, W1 = gravity, W
                 x1 = [a + hh * (b + (b + h * c)) for a, b, c in zip(x, v, acc, strict=False)]
-            v1 = [a + hh * (b + c) for a, b, c in zip(v, acc, accP, strict=False)]
+                v1 = [a + hh * (b + g) for a, b in zip(v, acc, strict=False)]
             # the new state: its gaps and contacts, and the engine's test for an event
             gaps = _gaps(x1, v1, lay, lgd)
             if gaps is None:
@@ -287,7 +289,7 @@ class FloatQuietStepper:
             lg, lgd = gaps
             t = T
             taken += 1
-            if (e.nsteps + taken) % e.record_every == 0:
+            if (nsteps + taken) % record_every == 0:
                 break
         return taken, (x, v, acc, W, z, zd, P, nv, lg, lgd, zmax, t)
 
