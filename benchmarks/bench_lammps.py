@@ -18,9 +18,11 @@ energies for the box, which starts at rest), and the final centre of mass height
 ``global`` (the whole step cut and re-taken at each event), each run against the same LAMMPS run.
 
 With numba installed (``pip install '.[fast]'``; ``FODE_NO_NUMBA=1`` switches it off) the local
-engine takes its quiet steps compiled (:mod:`fode.scenes.local_kernel`). The process's first
-simulate call pays numba's import and the kernel's load from its cache (or its compilation):
-a short warm-up run before the figures takes it, and its CPU time is printed on its own.
+engine takes its quiet steps compiled (:mod:`fode.scenes.local_kernel`); without it, the
+columns (scenes on a line) take theirs on Python floats (:mod:`fode.scenes.local_floats`) and
+the box takes numpy steps. The process's first simulate call pays numba's import and the
+kernel's load from its cache (or its compilation): a short warm-up run before the figures takes
+it, and its CPU time is printed on its own.
 """
 
 # ruff: noqa: E402  (the thread settings come before numpy is imported)
@@ -172,14 +174,18 @@ def warm_up(events: tuple[str, ...], h: float) -> None:
     """One short run per engine (the first call's one-time costs), its CPU time printed."""
     from fode.solvers.kernels import numba_enabled
 
-    used = "used" if numba_enabled() else "not used (numba not installed, or FODE_NO_NUMBA set)"
+    used = (
+        "compiled (fode.scenes.local_kernel)"
+        if numba_enabled()
+        else "not compiled (numba not installed, or FODE_NO_NUMBA set): on Python floats for the "
+        "columns (fode.scenes.local_floats), numpy for the box"
+    )
     cpu = time.process_time()
     for mode in events:
         simulate(column_scene(2, "linear"), 20 * h, h=h, record_every=10**9, max_work=None, events=mode)
     cpu = time.process_time() - cpu
     print(
-        f"compiled quiet steps (fode.scenes.local_kernel): {used}; first calls (warm-up, not in "
-        f"the figures below): {cpu:.3f} s CPU"
+        f"quiet steps of the local engine: {used}; first calls (warm-up, not in the figures below): {cpu:.3f} s CPU"
     )
 
 
