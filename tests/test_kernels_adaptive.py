@@ -20,7 +20,7 @@ from scipy.special import erfcx
 
 import fode
 import fode.solvers.kernels.adaptive_small as kad
-from fode.contact import Fractional
+from fode.contact import Fractional, LinearSpringDashpot
 from fode.contact.analytic import analytic_rebound
 from fode.solvers.kernels import numba_enabled
 
@@ -69,6 +69,13 @@ def _crossing(t, y):
 _crossing.fode_component = 0  # type: ignore[attr-defined]
 _crossing.direction = -1.0  # type: ignore[attr-defined]
 
+
+def _energy(t, y):
+    return 0.5 * y[0] ** 2 - 0.1 * y[1]
+
+
+_energy.fode_form = ((0.5, 0, 2), (-0.1, 1, 1))  # type: ignore[attr-defined]
+
 # name: (fun, y0, alpha, t_end, options)
 PROBLEMS = {
     "three": (three, [1.0, 0.5, -0.2], [1.0, 0.6, 0.6], 0.5, {}),
@@ -76,12 +83,14 @@ PROBLEMS = {
     "rising": (rising, [[1.0], [0.0]], 1.5, 1.0, {}),
     "jump": (jump, [0.0, 0.0], [0.7, 1.0], 0.6, {}),
     "swing": (swing, [1.0, 0.0], [1.0, 0.8], 1.0, {"events": _crossing}),
+    "swing-energy": (swing, [1.0, 0.0], [1.0, 0.8], 1.0, {"events": _energy}),
+    "swing-order-1": (swing, [1.0, 0.0], [1.0, 1.0], 1.0, {"events": _energy}),
 }
 
 
 #: the tolerances of the runs through the loop's Python source and through the compiled loop
 PY_RTOL = 1e-4
-COMPILED_RTOL = {"swing": 1e-6}
+COMPILED_RTOL = {"swing": 1e-6, "swing-energy": 1e-6, "swing-order-1": 1e-6}
 
 
 def _solve(name, fun, rtol):
@@ -194,13 +203,15 @@ def test_compiled_loop_gives_the_numpy_run(counted, monkeypatch, name):
 
 
 @needs_numba
-@pytest.mark.parametrize(("alpha", "gravity"), [(0.2, 9.81), (0.3, 0.0), (0.4, 0.0)])
+@pytest.mark.parametrize(
+    ("alpha", "gravity"), [(0.2, 9.81), (0.3, 0.0), (0.4, 0.0), (None, 0.0), (None, 9.81)]
+)
 def test_compiled_rebound(counted, monkeypatch, alpha, gravity):
     """An error-controlled rebound takes its steps in the compiled loop (the law's compiled
     twin), with the numpy path's steps and values, and e within 1e-7 of the Mittag-Leffler
-    value."""
+    value (the closed form for the linear law, ``alpha`` None; under gravity it has none)."""
     counted["py"] = False
-    law = Fractional(1e5, 10.0, alpha)
+    law = Fractional(1e5, 10.0, alpha) if alpha is not None else LinearSpringDashpot(1e5, 10.0)
     fast = rebound_module.rebound(law, 0.01, 1.0, gravity=gravity, rtol=1e-8)
     assert counted["steps"] > 0.95 * fast.nsteps
     with monkeypatch.context() as m:
@@ -211,7 +222,8 @@ def test_compiled_rebound(counted, monkeypatch, alpha, gravity):
     assert fast.restitution == plain.restitution and fast.contact_time == plain.contact_time
     assert np.array_equal(fast.t, plain.t) and np.array_equal(fast.overlap, plain.overlap)
     ref = analytic_rebound(law, 0.01, 1.0, gravity=gravity)
-    assert abs(fast.restitution - ref.restitution) < 1e-7
+    if ref is not None:
+        assert abs(fast.restitution - ref.restitution) < 1e-7
 
 
 @needs_numba

@@ -294,7 +294,7 @@ def _solve_phase(
         from .rebound_twin import attach_twins
 
         marks = [getattr(release_fun, "component", None), 1] + (
-            [getattr(trapped[0], "component", None)] if trapped else []
+            [getattr(trapped[0], "component", getattr(trapped[0], "form", None))] if trapped else []
         )
         attach_twins(fun, events, marks, law, mass, gravity)
     res = fode.solve(fun, (t0, t_end), state0, alpha, h=h, method=method, events=events, **solve_kwargs)
@@ -608,7 +608,12 @@ def _trapped_event(law: ContactLaw, m: float, g: float):
         return (_component(1), -1.0)
     if isinstance(law, LinearSpringDashpot):
         k = law.k
-        return (lambda y: 0.5 * m * y[1] ** 2 + 0.5 * k * y[0] ** 2 - m * g * y[0], -1.0)
+
+        def energy(y):
+            return 0.5 * m * y[1] ** 2 + 0.5 * k * y[0] ** 2 - m * g * y[0]
+
+        energy.form = ((0.5 * m, 1, 2), (0.5 * k, 0, 2), (-(m * g), 0, 1))  # type: ignore[attr-defined]
+        return (energy, -1.0)
     if isinstance(law, KuwabaraKono):
         k = law.k
         return (lambda y: 0.5 * m * y[1] ** 2 + 0.4 * k * max(y[0], 0.0) ** 2.5 - m * g * y[0], -1.0)

@@ -5,7 +5,8 @@ law's memory ``w``) with :func:`fode.solve`'s adaptive ``pece`` loop. Where numb
 and not switched off (``FODE_NO_NUMBA``), :func:`attach_twins` gives that run's plain Python
 ``fun`` a compiled twin (:data:`fode.solvers.kernels.adaptive_small.COMPILED_TWIN`: one numba
 function per law, the law's parameters passed after ``y``, so no compilation per contact) and
-marks the events that are one component of ``y`` (the overlap, the rate):
+marks the events that are one component of ``y`` (the overlap, the rate) or a quadratic form in
+them (the linear law's energy):
 :mod:`fode.solvers.kernels.adaptive_small` then takes the quiet steps in one compiled loop,
 with the same arithmetic as ``fun``:
 
@@ -20,7 +21,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from fode.contact.laws import ContactLaw, Fractional, LinearSpringDashpot
-from fode.solvers.kernels.adaptive_small import COMPILED_TWIN, EVENT_COMPONENT
+from fode.solvers.kernels.adaptive_small import COMPILED_TWIN, EVENT_COMPONENT, EVENT_FORM
 from fode.solvers.kernels.jit import Kernel, numba_enabled, signature
 
 __all__ = ["attach_twins", "memory_rhs", "linear_rhs"]
@@ -52,16 +53,17 @@ linear_rhs = Kernel(_linear_rhs, signature("f8[::1]", "f8 f8[::1]"))
 def attach_twins(
     fun: Callable,
     events: Sequence[Callable],
-    components: Sequence[int | None],
+    marks: Sequence[int | tuple | None],
     law: ContactLaw,
     mass: float,
     gravity: float,
 ) -> None:
     """Give ``fun`` (the contact phase's ``fun(t, y)`` of ``z, zdot[, w]``) its compiled twin and
-    each event whose ``components`` entry is not None that component's mark, where numba is
-    enabled and the law has a twin; else nothing."""
+    each event its mark (``marks``: a component of ``y``, the terms of a polynomial form, or
+    None), where numba is enabled and the law has a twin; else nothing."""
     if not numba_enabled():
         return
+    extra: tuple[float, ...]
     if isinstance(law, Fractional) and law.memory_order is not None:
         twin, extra = memory_rhs, (law.stiffness_factor, mass, gravity)
     elif type(law) is LinearSpringDashpot:
@@ -69,6 +71,8 @@ def attach_twins(
     else:
         return
     setattr(fun, COMPILED_TWIN, (twin.compiled(), np.array(extra, dtype=float)))
-    for event, i in zip(events, components, strict=True):
-        if i is not None:
-            setattr(event, EVENT_COMPONENT, i)
+    for event, mark in zip(events, marks, strict=True):
+        if isinstance(mark, int):
+            setattr(event, EVENT_COMPONENT, mark)
+        elif mark is not None:
+            setattr(event, EVENT_FORM, mark)

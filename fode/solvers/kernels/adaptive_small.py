@@ -17,18 +17,23 @@ order, and returns to the Python loop *before* a step that
   shorter than ``min_lag``, full arrays, a tolerance scale of 0),
 * is not finite, or a rejection whose retry would fall below the minimum step,
 * is a second rejection in a row that shows a jump of ``f`` (:func:`fode.solvers.adaptive._not_smooth`),
-* may hold an event: an event value (a component of ``y``, see :data:`EVENT_COMPONENT`) that
-  changes sign or touches zero.
+* may hold an event: an event value (a component of ``y``, :data:`EVENT_COMPONENT`, or a short
+  polynomial in them, :data:`EVENT_FORM`) that changes sign or lies within rounding of zero,
+* needs a lattice step whose factors are not in its table (:data:`_REACH`).
 
 The Python loop then takes that step as before, so a run gives the numpy path's steps,
-rejections and values (to rounding: the sums over the exponentials are summed in another order).
+rejections and values bit for bit: the factors of each lattice step are the engine's own
+(:meth:`~fode.solvers.adaptive._Engine._factors`, copied into the loop's table), and the two
+products with the exponential moments are ``np.dot`` calls, the same BLAS routines as the
+numpy path's ``@`` (``tests/test_kernels_adaptive.py``).
 
 Which runs (:func:`small_pece_loop`): numba imported and not switched off (``FODE_NO_NUMBA``), a
-``pece`` system of 2 to 8 components with a fractional order and the SOE history, every event a
-component of ``y``, and a compiled right-hand side: ``fun`` itself a numba function
-(:func:`.jit.compiled_rhs`) or a plain ``fun`` that carries a compiled twin
-(:data:`COMPILED_TWIN`, e.g. the rebound's laws). Else the Python loop takes every step.
-``steps_kernel.py`` runs the same source as plain Python.
+``pece`` system of 2 to 8 components (one or more fractional orders with the SOE history, or
+every order 1), every event marked (a component of ``y`` or a polynomial form in them), and a
+compiled right-hand side: ``fun`` itself a numba function (:func:`.jit.compiled_rhs`) or a
+plain ``fun`` that carries a compiled twin (:data:`COMPILED_TWIN`, e.g. the rebound's laws,
+:mod:`fode.contact.rebound_twin`). Else the Python loop takes every step. ``steps_kernel.py``
+runs the same source as plain Python; :data:`ENABLED` switches the loop off.
 """
 
 from __future__ import annotations
@@ -42,7 +47,14 @@ import numpy as np
 
 from .jit import Kernel, compiled_rhs, numba_enabled, signature
 
-__all__ = ["COMPILED_TWIN", "EVENT_COMPONENT", "SmallPeceLoop", "small_pece_loop", "steps_kernel"]
+__all__ = [
+    "COMPILED_TWIN",
+    "EVENT_COMPONENT",
+    "EVENT_FORM",
+    "SmallPeceLoop",
+    "small_pece_loop",
+    "steps_kernel",
+]
 
 #: attribute of a plain ``fun(t, y)``: ``(g, extra)``, ``g`` a numba function with
 #: ``g(t, x) == fun(t, y)`` for ``x = concatenate([y, extra])`` (the parameters of the law ride
@@ -50,6 +62,10 @@ __all__ = ["COMPILED_TWIN", "EVENT_COMPONENT", "SmallPeceLoop", "small_pece_loop
 COMPILED_TWIN = "fode_compiled"
 #: attribute of an event function ``g(t, y)``: the index ``i`` with ``g(t, y) == y[i]``
 EVENT_COMPONENT = "fode_component"
+#: attribute of an event function ``g(t, y)``: terms ``((c_1, i_1, p_1), (c_2, i_2, p_2), ...)``
+#: with ``g(t, y) == c_1 y[i_1]^p_1 + c_2 y[i_2]^p_2 + ...`` summed left to right, powers 1 or 2
+#: (an energy; ``y^2`` as ``y * y``)
+EVENT_FORM = "fode_form"
 
 # why a call returned (the ``reason`` slot of the integer state)
 LANDING, NOT_USUAL, FULL, ZERO_SCALE, NOT_FINITE, JUMP, TOO_SHORT, EVENT, SHORT_INTERVAL, BATCH, MISSING = (
@@ -97,6 +113,8 @@ _REACH = 32
 #: window that stays long, an event value that stays 0), the next 3, 7, 15, ... steps (at most
 #: this many) are the Python loop's alone (the same steps, without the call)
 MAX_BACKOFF = 63
+#: an event value within this fraction of its terms' sizes of zero counts as a possible root
+_EVENT_SLACK = 1e-12
 #: most steps of one call
 MAX_BATCH = 1 << 20
 
@@ -165,6 +183,21 @@ def _evaluate(rhs, T, z, x, out, n_user, high):
     return True
 
 
+def _event_value(y, first, last, comp, power, coef):
+    """The value of a marked event at ``y`` (the terms ``first`` to ``last - 1`` of
+    :data:`EVENT_FORM`; a component is the one term ``1.0 y[i]``) and the sum of its terms'
+    sizes (the value may differ from the event function's by the rounding of that size:
+    ``y ** 2`` is not always ``y * y``)."""
+    v = 0.0
+    size = 0.0
+    for k in range(first, last):
+        u = y[comp[k]]
+        term = coef[k] * (u * u if power[k] == 2 else u)
+        v = term if k == first else v + term
+        size += abs(term)
+    return v, size
+
+
 def _min_step(t):
     """``fode.solvers.control.min_step``: 16 ulps of ``t``, at least 1e-300."""
     at = abs(t)
@@ -200,7 +233,10 @@ def _steps(
     gl16,
     gl4,
     high,
-    ev,
+    ev_start,
+    ev_comp,
+    ev_pow,
+    ev_coef,
     ist,
     fst,
 ):
@@ -243,6 +279,7 @@ def _steps(
     cap_n = t.size
     off_row = E.shape[0] - 1  # the factors of interval n - 1 where it is off the lattice
     n_start = n
+    memory = G > 0  # (else every order is 1: no history, no lattice)
     yn = np.empty(m)
     fn = np.empty(m)
     fp = np.empty(m)
@@ -268,7 +305,7 @@ def _steps(
     while steps < ist[_I_MAX]:
         # the step the Python loop would attempt: target(h_next)
         h = h_next
-        if not (n > 0 and n - p == 1 and n + 1 < cap_n):
+        if not (n > 0 and (n - p == 1 or not memory) and n + 1 < cap_n):
             reason = NOT_USUAL if n + 1 < cap_n else FULL
             break
         if tn + 1.05 * h >= stop:
@@ -277,15 +314,19 @@ def _steps(
         if not (h > 0.0 and h < math.inf):
             reason = NOT_USUAL
             break
-        u = math.log(h) / lq
-        jj = int(math.floor(u))  # round half to even (Python's round)
-        d = u - jj
-        if d > 0.5 or (d == 0.5 and jj % 2 != 0):
-            jj += 1
-        hj = math.exp(jj * lq)
-        T = tn + hj
-        if abs((T - tn) - hj) > slack * hj:
+        if memory:  # the lattice step nearest to h
+            u = math.log(h) / lq
+            jj = int(math.floor(u))  # round half to even (Python's round)
+            d = u - jj
+            if d > 0.5 or (d == 0.5 and jj % 2 != 0):
+                jj += 1
+            hj = math.exp(jj * lq)
+            T = tn + hj
+            if abs((T - tn) - hj) > slack * hj:
+                jj = _OFF
+        else:  # (every order 1: no lattice)
             jj = _OFF
+            T = tn + h
         h = T - tn
         # the last node as floats
         for c in range(m):
@@ -305,7 +346,7 @@ def _steps(
         s = _factor_row(jj, tab_j)
         jp = Jl[n - 1]
         sp = off_row if (jp == _OFF and n == n_start and ist[_I_OFFROW] != 0) else _factor_row(jp, tab_j)
-        if s < 0 or sp < 0:
+        if memory and (s < 0 or sp < 0):
             reason = MISSING
             break
         for g in range(G):
@@ -412,15 +453,18 @@ def _steps(
             continue
         # accepted: an event possible?
         crossing = False
-        for i in range(ev.size):
-            ga_ = yn[ev[i]]
-            gb = y[ev[i]]
-            if ga_ == 0.0 or gb == 0.0 or (ga_ < 0.0) != (gb < 0.0):
+        for i in range(ev_start.size - 1):
+            ga_, sa = _event_value(yn, ev_start[i], ev_start[i + 1], ev_comp, ev_pow, ev_coef)
+            gb, sb = _event_value(y, ev_start[i], ev_start[i + 1], ev_comp, ev_pow, ev_coef)
+            # a sign change, or a value within rounding of zero (of either sign: the event
+            # function's own rounding may differ), or not finite: the Python loop decides
+            near = abs(ga_) <= _EVENT_SLACK * sa or abs(gb) <= _EVENT_SLACK * sb
+            if near or (ga_ < 0.0) != (gb < 0.0) or not math.isfinite(ga_ + gb):
                 crossing = True
         if crossing:
             reason = EVENT
             break
-        if not h >= min_lag:
+        if memory and not h >= min_lag:
             reason = SHORT_INTERVAL
             break
         # commit: the new node, and interval n - 1 (the window's oldest) into the moments
@@ -431,15 +475,16 @@ def _steps(
         for c in range(m):
             Z[n, c] = y[c]
             F[n, c] = f[c]
-        for c in range(m):
-            F2[0, c] = F[n - 2, c]
-            F2[1, c] = F[n - 1, c]
-        add = np.dot(A[sp].reshape((Lk, 2)), F2)  # (the numpy path's product, BLAS's rounding)
-        for i in range(Lk):
-            ei = E[s, i]
+        if memory:
             for c in range(m):
-                U[i, c] = (U[i, c] + add[i, c]) * ei
-        p = n - 1
+                F2[0, c] = F[n - 2, c]
+                F2[1, c] = F[n - 1, c]
+            add = np.dot(A[sp].reshape((Lk, 2)), F2)  # (the numpy path's product, BLAS's rounding)
+            for i in range(Lk):
+                ei = E[s, i]
+                for c in range(m):
+                    U[i, c] = (U[i, c] + add[i, c]) * ei
+            p = n - 1
         tn = T
         nfev += evals
         steps += 1
@@ -475,6 +520,9 @@ _moment_pair_k = Kernel(_moment_pair, signature("f8 f8", "f8 f8 f8 f8 f8[:,::1] 
 _largest_k = Kernel(_largest, signature("f8", "f8[::1]"), inline=True)
 _evaluate_k = Kernel(_evaluate, signature("b1", "rhs f8 f8[::1] f8[::1] f8[::1] i8 i8[::1]"), inline=True)
 _min_step_k = Kernel(_min_step, signature("f8", "f8"), inline=True)
+_event_value_k = Kernel(
+    _event_value, signature("f8 f8", "f8[::1] i8 i8 i8[::1] i8[::1] f8[::1]"), inline=True
+)
 #: the loop (:func:`_steps`); ``steps_kernel.py`` is its source run as Python
 steps_kernel = Kernel(
     _steps,
@@ -482,7 +530,7 @@ steps_kernel = Kernel(
         "void",
         "rhs f8[::1] f8[::1] f8[::1] i8[::1] f8[:,::1] f8[:,::1] f8[:,::1] f8[::1] f8[:,::1] f8[:,::1] "
         "f8[:,::1] i8[::1] f8[::1] i8[::1] f8[::1] f8[::1] f8[::1] i8[::1] f8[::1] f8[::1] "
-        "f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] f8[::1]",
+        "f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]",
     ),
 )
 
@@ -509,7 +557,7 @@ class SmallPeceLoop:
     Python loop would have left them after the same steps. ``py=True`` runs the kernel's source
     as Python (the reference of the tests)."""
 
-    def __init__(self, eng: Any, rhs: Any, extra: np.ndarray, components: list[int], py: bool = False):
+    def __init__(self, eng: Any, rhs: Any, extra: np.ndarray, forms: list[tuple], py: bool = False):
         from ..adaptive import _GL4, _GL16, _LATTICE_SLACK
         from ..control import EPUS_CAP
 
@@ -535,12 +583,17 @@ class SmallPeceLoop:
         self.high = np.ascontiguousarray(sysm.high, dtype=np.int64)
         self.gl16 = np.array([[r[k] for r in _GL16] for k in range(3)], dtype=float)
         self.gl4 = np.array([[r[k] for r in _GL4] for k in range(3)], dtype=float)
-        self.ev = np.array(components, dtype=np.int64)
+        terms = [term for form in forms for term in form]
+        self.ev_start = np.cumsum([0] + [len(form) for form in forms]).astype(np.int64)
+        self.ev_comp = np.array([i for _, i, _ in terms], dtype=np.int64)
+        self.ev_pow = np.array([pw for *_, pw in terms], dtype=np.int64)
+        self.ev_coef = np.array([c for c, *_ in terms], dtype=float)
         self.ist = np.zeros(11, dtype=np.int64)
         self.fst = np.zeros(21)
         self.fst[_F_CAP] = EPUS_CAP
         self.fst[_F_SLACK] = _LATTICE_SLACK
         self.kernel: Any = None
+        self.lam: np.ndarray | None = None
         self.max_steps = MAX_BATCH
         self.steps = 0  # steps taken by the last run
         self.reason = BATCH  # why it returned
@@ -552,8 +605,12 @@ class SmallPeceLoop:
         :meth:`fode.solvers.adaptive._Engine._narrow_window` widened the kernel)."""
         kernel = eng.kernel
         self.kernel = kernel
-        self.lam = np.ascontiguousarray(kernel.lam, dtype=float)
-        self.soe_w = np.ascontiguousarray(np.array(eng.soe_w, dtype=float).reshape(len(eng.groups), -1))
+        if kernel is None:  # (every order 1: no history)
+            self.lam, self.soe_w = np.empty(0), np.empty((0, 0))
+            self.U = np.empty((0, eng.sys.m))
+        else:
+            self.lam = np.ascontiguousarray(kernel.lam, dtype=float)
+            self.soe_w = np.ascontiguousarray(np.array(eng.soe_w, dtype=float).reshape(len(eng.groups), -1))
         self.E = np.empty((_SLOTS + 1, self.lam.size))
         self.A = np.empty((_SLOTS + 1, 2 * self.lam.size))
         self.tab_j = np.full(_SLOTS, _OFF, dtype=np.int64)
@@ -591,17 +648,19 @@ class SmallPeceLoop:
             self.skip -= 1
             self.steps = 0
             return h_next, 0
-        if eng.kernel is not self.kernel:
+        if eng.kernel is not self.kernel or self.lam is None:
             self._tables(eng)
-        self._fill(eng, h_next)
+        if eng.kernel is not None:
+            self._fill(eng, h_next)
         ist, fst = self.ist, self.fst
         ist[_I_N], ist[_I_P], ist[_I_MU] = eng.n, eng.p, eng.mu
         ist[_I_RLAST] = 1 if ctrl.rejected_last else 0
         ist[_I_STREAK] = len(streak)
         ist[_I_MAX] = self.max_steps
         fst[_F_T0], fst[_F_T], fst[_F_H], fst[_F_STOP] = eng.t0, eng.t_now, h_next, stop
-        fst[_F_RTOL], fst[_F_FLOOR], fst[_F_LAG] = eng.rtol, eng.one_floor, eng.min_lag
-        fst[_F_Q] = eng.lattice_q
+        fst[_F_RTOL], fst[_F_FLOOR] = eng.rtol, eng.one_floor
+        memory = eng.kernel is not None
+        fst[_F_LAG], fst[_F_Q] = (eng.min_lag, eng.lattice_q) if memory else (math.inf, math.nan)
         fst[_F_SAFETY], fst[_F_FMIN], fst[_F_FMAX] = ctrl.safety, ctrl.fac_min, ctrl.fac_max
         fst[_F_K1], fst[_F_K2], fst[_F_ORDER], fst[_F_EPREV] = ctrl.k1, ctrl.k2, ctrl.order, ctrl.err_prev
         fst[_F_H1], fst[_F_E1] = streak[-2] if len(streak) >= 2 else (math.nan, math.nan)
@@ -615,7 +674,7 @@ class SmallPeceLoop:
             eng.J,
             eng.Z,
             eng.F,
-            eng.U,
+            eng.U if memory else self.U,
             self.lam,
             self.soe_w,
             self.E,
@@ -633,7 +692,10 @@ class SmallPeceLoop:
             self.gl16,
             self.gl4,
             self.high,
-            self.ev,
+            self.ev_start,
+            self.ev_comp,
+            self.ev_pow,
+            self.ev_coef,
             ist,
             fst,
         )
@@ -661,27 +723,54 @@ class SmallPeceLoop:
 ENABLED = True
 
 
+def _event_form(fun: Any, n: int) -> tuple | None:
+    """The terms of a marked event function (:data:`EVENT_COMPONENT`, :data:`EVENT_FORM`), or None."""
+    i = getattr(fun, EVENT_COMPONENT, None)
+    if i is not None:
+        return ((1.0, int(i), 1),) if isinstance(i, (int, np.integer)) and 0 <= i < n else None
+    form = getattr(fun, EVENT_FORM, None)
+    try:
+        terms = tuple((float(c), int(i), int(pw)) for c, i, pw in form)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        return None
+    if not terms or not all(0 <= i < n and pw in (1, 2) and math.isfinite(c) for c, i, pw in terms):
+        return None
+    return terms
+
+
+def _form_value(form: tuple, y: np.ndarray) -> float:
+    """:func:`_event_value` of ``form`` in Python (its value)."""
+    v = 0.0
+    for k, (c, i, pw) in enumerate(form):
+        u = float(y[i])
+        term = c * (u * u if pw == 2 else u)
+        v = term if k == 0 else v + term
+    return v
+
+
 def small_pece_loop(eng: Any, specs: Sequence[Any], py: bool = False) -> SmallPeceLoop | None:
     """The compiled loop for the run of ``eng`` (an ``_Engine``) with the event specifications
     ``specs``, or None where it does not apply (module docstring, "Which runs")."""
     if not py and (not ENABLED or "numba" not in sys.modules or not numba_enabled()):
         return None
-    if not (getattr(eng, "small", False) and eng.kernel is not None and eng.groups and eng.method == "pece"):
+    memory_ok = eng.kernel is not None if eng.groups else True  # (the SOE history, or every order 1)
+    if not (getattr(eng, "small", False) and memory_ok and eng.method == "pece"):
         return None
-    components = []
-    n_user = eng.sys.n
-    y = eng.y_now[:n_user]
+    forms = []
+    y = eng.y_now[: eng.sys.n]
     for spec in specs:
-        i = getattr(getattr(spec, "fun", None), EVENT_COMPONENT, None)
-        if not (isinstance(i, (int, np.integer)) and 0 <= i < n_user):
+        form = _event_form(getattr(spec, "fun", None), y.size)
+        if form is None:
             return None
-        if spec(eng.t_now, y.copy()) != y[i]:  # (a mark that does not hold: the Python loop)
+        # a mark that does not hold at the start (beyond rounding): the Python loop
+        value, mine = spec(eng.t_now, y.copy()), _form_value(form, y)
+        if not abs(value - mine) <= 1e-12 * (abs(value) + abs(mine)):
             return None
-        components.append(int(i))
+        forms.append(form)
     fun = _unwrap(eng.sys.user_fun)
     twin = getattr(fun, COMPILED_TWIN, None)
     g, extra = (fun, np.empty(0)) if twin is None else twin
     rhs = g if py else compiled_rhs(g)
     if rhs is None:
         return None
-    return SmallPeceLoop(eng, rhs, extra, components, py=py)
+    return SmallPeceLoop(eng, rhs, extra, forms, py=py)
