@@ -10,7 +10,7 @@ import pytest
 
 from fode.contact.laws import LinearSpringDashpot
 from fode.scenes.local_events import LocalEventEngine
-from fode.scenes.local_floats import MAX_WORK, FloatQuietStepper, float_quiet_stepper
+from fode.scenes.local_floats import MAX_WORK, MAX_WORK_SINGLE, FloatQuietStepper, float_quiet_stepper
 from fode.scenes.packing import packing
 from fode.scenes.paper import FIG7, column_scene, switching_scene
 
@@ -145,3 +145,8 @@ def test_declined_scenes_and_contacts():
     assert FloatQuietStepper(eng).advance(1.0) == 0
     eng = LocalEventEngine(column_scene(3, "linear"), H)
     assert FloatQuietStepper(eng).advance(1.0) > 0
+    # a stop tested after every step (one step per call): up to MAX_WORK_SINGLE only
+    for stop_when, taken in ((None, True), (lambda t, x, v, nc: None, False)):
+        eng = LocalEventEngine(column_scene(12, "linear"), H, stop_when=stop_when)
+        assert MAX_WORK_SINGLE < eng.n + eng.lg.size + 4 * eng.nc <= MAX_WORK
+        assert (FloatQuietStepper(eng).advance(1.0) > 0) == taken

@@ -27,8 +27,8 @@ Scope: one space dimension, and active contacts whose laws the kernel codes
 (:func:`fode.scenes.local_kernel.law_code`) without memory columns: linear, Kuwabara-Kono,
 Walton-Braun, and a fractional law of order 0 or 1. A fractional contact with memory is
 declined, and so is a scene whose bodies, listed pairs and contacts are more than
-:data:`MAX_WORK` (numpy's vectorised steps are then as fast). The engine takes declined steps by
-numpy.
+:data:`MAX_WORK` (numpy's vectorised steps are then as fast; :data:`MAX_WORK_SINGLE` where the
+engine tests a stop after every step). The engine takes declined steps by numpy.
 """
 
 from __future__ import annotations
@@ -49,10 +49,13 @@ from fode.scenes.local_kernel import (
     law_code,
 )
 
-__all__ = ["FloatQuietStepper", "MAX_WORK", "float_quiet_stepper"]
+__all__ = ["FloatQuietStepper", "MAX_WORK", "MAX_WORK_SINGLE", "float_quiet_stepper"]
 
 #: largest ``bodies + listed pairs + 4 x contacts`` stepped on floats (larger: numpy's steps)
 MAX_WORK = 120
+#: the same for one step per call (a stop tested after every step), where the conversions from
+#: and to the engine's arrays are not shared by many steps
+MAX_WORK_SINGLE = 60
 
 
 class _Layout:
@@ -94,7 +97,6 @@ class _Layout:
         self.nl = nl
         self.x_build = e.x_build[:, 0].tolist()
         self.inv_m = e.inv_m[:, 0].tolist()
-        self.work = e.n + e.lactive.size + 4 * nc
 
     def current(self, e: Any) -> bool:
         """Still the engine's contacts and list (each change replaces these arrays)."""
@@ -190,15 +192,17 @@ class FloatQuietStepper:
             return 0
         if e.lc.size or e.mem_idx.size:  # (memory columns: the numpy steps)
             return 0
-        lay = self._layout
-        if lay is None or not lay.current(e):
-            lay = self._layout = _Layout(e)
-        if lay.laws is None or lay.work > MAX_WORK:
-            return 0
         if e.stop_when is not None or (e.stop_when_separated and e.nc == 0 and e.g_norm == 0.0):
             max_n = 1  # (the engine tests its stop after every step)
         else:
             max_n = min(MAX_BATCH, e.max_steps - e.nsteps)
+        if e.n + e.lactive.size + 4 * e.nc > (MAX_WORK if max_n > 1 else MAX_WORK_SINGLE):
+            return 0
+        lay = self._layout
+        if lay is None or not lay.current(e):
+            lay = self._layout = _Layout(e)
+        if lay.laws is None:
+            return 0
         taken, state = self._steps(lay, float(t_end), max_n)
         if not taken:  # the first step may have an event: after the second refusal in a row,
             self._skip = self._backoff  # leave the next few steps to numpy
