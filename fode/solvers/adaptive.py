@@ -558,6 +558,7 @@ class _Engine:
         self.F[0] = f0
         # the step lattice h_j = exp(j q), q = du / _LATTICE_SPLIT (module docstring, "History")
         self.lattice_q = soe_lattice_step(soe_tol) / _LATTICE_SPLIT if self.groups else None
+        self._u_tmp = np.empty(0)  # (commit's product of a system, the shape of U)
         self.kernel: SOEKernel | None = None
         self._factor_cache: dict[int, tuple[np.ndarray, np.ndarray, list[np.ndarray], tuple]] = {}
         self._flat_cache: dict[int | None, tuple] = {}  # the 4th item of each, by lattice index
@@ -778,7 +779,10 @@ class _Engine:
                 near = (T - self.t[p + 1 : n + 1]).tolist()
                 length = self.L[p:n].tolist()
                 Fw = self.F[p:n].tolist()
-            wE = None if self.kernel is None else self._factors(j, h)[2]
+            wE = None
+            if self.kernel is not None:
+                fac = self._factor_cache.get(j)  # type: ignore[arg-type]  # (j = None is never a key)
+                wE = (fac if fac is not None else self._factors(j, h))[2]
             for g, (a, _, g1, g2) in enumerate(self.groups):
                 ha = h**a
                 m1_new = ha / g2
@@ -1142,6 +1146,7 @@ class _Engine:
         self.J[n - 1] = _OFF_LATTICE if j is None else j
         self.n = n
         self._t_now = T
+        usual = self.kernel is not None and n - self.p == 2 and h >= self.min_lag
         if self.scalar:
             y = float(step.y[0])
             self.L[n - 1] = h
@@ -1150,38 +1155,36 @@ class _Engine:
             jp, hp = self._s_j, self._s_h  # the interval before the new one
             self._s_fprev, self._s_h, self._s_j = self._s_f, h, j
             self._s_t, self._s_y, self._s_f = T, y, step.f
-            if self.kernel is not None and n - self.p == 2 and h >= self.min_lag:
-                # the usual commit: interval p = n - 2 leaves the window; with the moments read
-                # at t_(n-1), U <- e^(-lam h) (U + A0 f_p + A1 f_(p+1)) (as :meth:`_absorb`)
-                cache = self._factor_cache
-                fac = cache.get(j)  # type: ignore[arg-type]  # (j = None is never a key)
-                if fac is None:
-                    fac = self._factors(j, h)
-                fac_p = cache.get(jp)  # type: ignore[arg-type]
-                if fac_p is None:
-                    fac_p = self._factors(jp, hp)
-                U, tmp = self._s_U, self._s_tmp
-                np.dot(fac_p[1], self.F[n - 2 : n, 0], out=tmp)  # A0 f_p + A1 f_(p+1)
-                U += tmp
-                U *= fac[3][0]
-                self.p = n - 1
-                return
+            if usual:
+                U, tmp, f_pair = self._s_U, self._s_tmp, self.F[n - 2 : n, 0]
         else:
             self.L[n - 1] = T - self.t[n - 1]
             self.Z[n] = step.y
             self.F[n] = step.f
             if step.lists is not None:  # (_attempt_small's step): its floats for the next one
                 self._small_commit(n, h, step.lists)
-            if self.kernel is not None and n - self.p == 2 and h >= self.min_lag:
-                # the usual commit of a system, as the scalar one above:
-                # U <- e^(-lam h) (U + A0 f_p + A1 f_(p+1)), interval p = n - 2 leaving the window
+            if usual:
                 jp = int(self.J[n - 2])
-                A = self._factors(None if jp == _OFF_LATTICE else jp, float(self.L[n - 2]))[1]
-                U = self.U
-                U += A @ self.F[n - 2 : n]
-                U *= self._factors(j, h)[0]
-                self.p = n - 1
-                return
+                jp, hp = (None if jp == _OFF_LATTICE else jp), float(self.L[n - 2])
+                U, f_pair = self.U, self.F[n - 2 : n]
+                tmp = self._u_tmp
+                if tmp.shape != U.shape:
+                    tmp = self._u_tmp = np.empty(U.shape)
+        if usual:
+            # the usual commit: interval p = n - 2 leaves the window; with the moments read at
+            # t_(n-1), U <- e^(-lam h) (U + A0 f_p + A1 f_(p+1)) (as :meth:`_absorb`)
+            cache = self._factor_cache
+            fac = cache.get(j)  # type: ignore[arg-type]  # (j = None is never a key)
+            if fac is None:
+                fac = self._factors(j, h)
+            fac_p = cache.get(jp)  # type: ignore[arg-type]
+            if fac_p is None:
+                fac_p = self._factors(jp, hp)
+            np.dot(fac_p[1], f_pair, out=tmp)  # A0 f_p + A1 f_(p+1)
+            U += tmp
+            U *= fac[3][0] if self.scalar else fac[0]
+            self.p = n - 1
+            return
         if self.kernel is not None:
             E = self._factors(step.j, step.h)[0]
             self.U *= E  # the moments now at t_n
@@ -1364,7 +1367,9 @@ def solve_adaptive(
         out_y.append(prob.y0[0].copy())
     t_events: list[list[float]] = [[] for _ in specs]
     y_events: list[list[np.ndarray]] = [[] for _ in specs]
-    g_old = np.array([g(t0, prob.y0[0].copy()) for g in specs])
+    g_old = [g(t0, prob.y0[0].copy()) for g in specs]
+    directions = [g.direction for g in specs]
+    whole_state = system.m == n  # (the user's y is the reduced state: no slice for the events)
     h_max = min(step_cap, span)
 
     def norm(step: _Step) -> float:
@@ -1488,13 +1493,16 @@ def solve_adaptive(
             if step.T >= jump_by:
                 eng.per_unit_step = True
             if specs:
-                t_old = eng.t_now
-                y_old = eng.y_now.copy()
-                first = eng.n == 0
-                yu = step.y[:n]
-                g_new = np.array([g(step.T, yu) for g in specs])
-                hits = find_crossings([g.direction for g in specs], g_old, g_new, first_step=first)
+                yu = step.y if whole_state else step.y[:n]
+                g_new = [g(step.T, yu) for g in specs]
+                for a, b in zip(g_old, g_new, strict=True):
+                    if not a * b > 0.0:  # a zero or a sign change (or an underflow): find_crossings decides
+                        hits = find_crossings(directions, g_old, g_new, first_step=eng.n == 0)
+                        break
+                else:
+                    hits = []
                 if hits:
+                    t_old, y_old = eng.t_now, eng.y_now.copy()
                     stop = _events_in_step(eng, specs, hits, t_old, step, y_old, g_old, n, t_events, y_events)
                     if stop is not None:
                         s_stop, step_stop = stop
@@ -1541,7 +1549,7 @@ def _events_in_step(
     t_old: float,
     step: _Step,
     y_old: np.ndarray,
-    g_old: np.ndarray,
+    g_old: list[float],
     n: int,
     t_events: list[list[float]],
     y_events: list[list[np.ndarray]],
