@@ -1462,7 +1462,7 @@ def solve_adaptive(
                     h_next, rejected = fast.run(eng, ctrl, h_next, stops[si], streak)
                     nrejected += rejected
                     if fast.steps and specs:
-                        g_old = np.array([g(eng.t_now, eng.y_now[:n].copy()) for g in specs])
+                        g_old = [g(eng.t_now, eng.y_now[:n].copy()) for g in specs]
                 step = eng.attempt(*target(h_next))
                 err = step.err if step.err is not None and step.ok else norm(step)
                 if err > 1.0:
