@@ -284,6 +284,34 @@ def test_sparse_force_scatter_equals_the_bincount(monkeypatch):
     )
 
 
+def test_memory_now_equals_the_contacts_memory_from_scratch():
+    # w = c(t) + w~ of every contact of a cohesive box, as the engine keeps it (c(t) computed once
+    # per time, the Gamma values per law group) against each contact's own terms with its own
+    # Gamma(b + 1), Gamma(b + 2), at the step's time and at another one
+    from dataclasses import replace
+
+    from scipy.special import gamma
+
+    from fode.contact.laws import Fractional
+    from fode.scenes import local_events
+    from fode.scenes.packing import packing
+
+    scene = packing(
+        300, dim=3, method="lattice", spacing=1.02, jitter=0.5, polydispersity=0.2, speed=0.2, seed=7
+    )
+    pl, wl = scene.particle_law, scene.plate_law
+    scene = replace(scene, particle_law=Fractional(pl.k, pl.c, 0.3), plate_law=Fractional(wl.k, wl.c, 0.6))
+    engine = local_events.LocalEventEngine(scene, sim_module.default_step(scene), record_every=10**9)
+    engine.run(150 * engine.h)
+    assert engine.nc >= 50 and len(set(engine.border.tolist())) == 2 and (engine.ccol >= 0).all()
+    b = engine.border
+    for t in (engine.t, engine.t + 0.3 * engine.h, engine.t):
+        c = partial_interval_memory(
+            engine.c_A, engine.c_B, b, t - engine.c_ts, t - engine.c_t1, (gamma(b + 1.0), gamma(b + 2.0))
+        )
+        np.testing.assert_array_equal(engine.memory_now(t, engine.wt), engine.wt[engine.ccol] + c)
+
+
 def test_hermite_root_python_float_loop_equals_the_numpy_loop(monkeypatch):
     # a few roots take the Newton loop on Python floats: the same numbers as the numpy loop,
     # for crossings and dips (grazes), and a start where the cubic's rate is 0
