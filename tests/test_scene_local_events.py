@@ -267,6 +267,7 @@ def test_sparse_force_scatter_equals_the_bincount(monkeypatch):
     monkeypatch.setattr(local_events, "SPARSE_SCATTER_FROM", 10**9)
     dense = engine.accelerations(P, nv)
     monkeypatch.setattr(local_events, "SPARSE_SCATTER_FROM", 1)
+    monkeypatch.setattr(local_events, "SPARSE_SCATTER_AFTER", 0)  # (built at the first sum)
     engine._scatter = None
     sparse = engine.accelerations(P, nv)
     assert engine._scatter is not None
@@ -282,6 +283,33 @@ def test_sparse_force_scatter_equals_the_bincount(monkeypatch):
     np.testing.assert_allclose(
         sparse, F / engine.m[:, None] + engine.grav, rtol=1e-12, atol=1e-12 * np.abs(F).max()
     )
+
+
+def test_sparse_scatter_once_the_contacts_last_gives_the_bincount_run(monkeypatch):
+    # the sparse form is built only for contacts that outlast a step's two sums; a run that
+    # switches between the two forms step by step is the all-bincount run, bit for bit
+    from fode.scenes import local_events
+    from fode.scenes.packing import packing
+
+    scene = packing(40, dim=3, method="poured", polydispersity=0.2, volume_fraction=0.2, seed=2)
+    runs, built = [], []
+    real_build = local_events.LocalEventEngine.scatter_matrix
+
+    def counted(self):
+        built.append(self.nsteps)
+        return real_build(self)
+
+    monkeypatch.setattr(local_events.LocalEventEngine, "scatter_matrix", counted)
+    for threshold in (10**9, 3):
+        monkeypatch.setattr(local_events, "SPARSE_SCATTER_FROM", threshold)
+        engine = local_events.LocalEventEngine(scene, 2e-5, record_every=10**9)
+        engine.quiet = None  # (every step by numpy)
+        engine.run(0.02)
+        runs.append(engine)
+    assert built and len(built) < runs[1].nsteps  # (some steps, not each)
+    np.testing.assert_array_equal(runs[0].x, runs[1].x)
+    np.testing.assert_array_equal(runs[0].v, runs[1].v)
+    np.testing.assert_array_equal(runs[0].W, runs[1].W)
 
 
 def test_memory_now_equals_the_contacts_memory_from_scratch():

@@ -72,9 +72,12 @@ __all__ = ["LocalEventEngine", "hermite_root", "partial_interval_memory", "local
 #: Further onset passes of one step (gaps closed by the corrections of the pass before).
 MAX_KICK_PASSES = 8
 #: From this many active contacts on, the contact forces are summed per body by a sparse
-#: matrix product (built once per change of the contacts) instead of a gather and a bincount;
-#: both add each body's forces in the same order (the same sums, bit for bit).
+#: matrix product instead of a gather and a bincount, once the contacts have been the same for
+#: :data:`SPARSE_SCATTER_AFTER` sums (building the matrix costs more than a few bincounts: in a
+#: scene with events in every step the contacts change after each step's two sums); both add
+#: each body's forces in the same order (the same sums, bit for bit).
 SPARSE_SCATTER_FROM = 1000
+SPARSE_SCATTER_AFTER = 2
 #: Overlap (relative to the largest radius) that a free pair may start a step with and still
 #: open there: what the pair-local corrections of the step before can leave (a pair released
 #: in a step and pushed back by another pair's correction); deeper is a missed onset.
@@ -401,6 +404,7 @@ class LocalEventEngine:
         self.f_bodies = bodies
         self.f_slot: np.ndarray | None = None  # (the bincount's slots, built when first needed)
         self._scatter = None  # (the sparse form, built when first needed)
+        self._sums = 0  # (force sums since the contacts changed)
         partial = self.has_mem & (self.c_t1 > self.c_ts)
         self.partial = k = partial.nonzero()[0]
         # their terms of c(t), gathered once per change of the contacts
@@ -521,7 +525,10 @@ class LocalEventEngine:
         n, d = self.n, self.d
         if not self.nc:
             return self.grav_only
-        if self.nc >= SPARSE_SCATTER_FROM:
+        self._sums += 1
+        if self.nc >= SPARSE_SCATTER_FROM and (
+            self._scatter is not None or self._sums > SPARSE_SCATTER_AFTER
+        ):
             if self._scatter is None:
                 self._scatter = self.scatter_matrix()
             F = (self._scatter @ (nv * np.repeat(P, d).reshape(-1, d))).ravel()
