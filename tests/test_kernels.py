@@ -19,9 +19,9 @@ from scipy.special import erfcx
 
 import fode
 import fode.solvers.kernels.flmm as kflmm
+import fode.solvers.kernels.implicit as kimplicit
 import fode.solvers.kernels.pece as kpece
 import fode.solvers.kernels.pirect as kpirect
-import fode.solvers.kernels.pitrap as kpitrap
 from fode.solvers.kernels import NO_NUMBA_VARIABLE, compiled_rhs, numba_enabled
 from fode.solvers.schemes import flmm as flmm_module
 from fode.solvers.schemes import pece as pece_module
@@ -84,10 +84,9 @@ def reference_kernels(monkeypatch):
     monkeypatch.setattr(pi_rect_module, "compiled_rhs", plain)
     monkeypatch.setattr(kpece, "pece_scalar_steps", kpece.pece_scalar_steps.py)
     monkeypatch.setattr(kpece, "pece_system_steps", kpece.pece_system_steps.py)
-    monkeypatch.setattr(kflmm, "flmm_scalar_steps", kflmm.flmm_scalar_steps.py)
-    monkeypatch.setattr(kflmm, "flmm_system_steps", kflmm.flmm_system_steps.py)
-    monkeypatch.setattr(kpitrap, "pitrap_scalar_steps", kpitrap.pitrap_scalar_steps.py)
-    monkeypatch.setattr(kpitrap, "pitrap_system_steps", kpitrap.pitrap_system_steps.py)
+    monkeypatch.setattr(
+        kimplicit, "implicit_steps", {k: (s.py, m.py) for k, (s, m) in kimplicit.implicit_steps.items()}
+    )
     monkeypatch.setattr(kpirect, "pirect_steps", kpirect.pirect_steps.py)
 
 
@@ -322,13 +321,13 @@ def test_reference_system_kernel_is_used(reference_kernels, monkeypatch):
 
 def test_reference_flmm_system_kernel_is_used(reference_kernels, monkeypatch):
     calls = []
-    steps = kflmm.flmm_system_steps
+    scalar, steps = kimplicit.implicit_steps[True]
 
     def counting(*args):
         calls.append(args[1])
         return steps(*args)
 
-    monkeypatch.setattr(kflmm, "flmm_system_steps", counting)
+    monkeypatch.setattr(kimplicit, "implicit_steps", {**kimplicit.implicit_steps, True: (scalar, counting)})
     r = _run(three, "three-0.7", "flmm-trap", 1000, block=16)
     # after the starting block (steps 1..s, Python), then after each FFT level
     assert len(calls) == 4 and calls[1:] == [256, 512, 768] and r.status == 0

@@ -1,7 +1,8 @@
 """Compiled step kernels: the optional ``fast`` extra (numba).
 
 The uniform-grid time loops of every fixed-step method, one component or a system
-(:mod:`.pirect`, :mod:`.pece`, :mod:`.pitrap`, :mod:`.flmm`) and the sum-of-exponentials absorb of one interval (:mod:`.soe`,
+(:mod:`.pirect`, :mod:`.pece`, and :mod:`.implicit` with the Newton iterations of :mod:`.pitrap`
+and :mod:`.flmm`) and the sum-of-exponentials absorb of one interval (:mod:`.soe`,
 for the adaptive loop), written once
 in the numba-compatible subset of Python. :class:`Kernel` runs that source as plain Python
 (``kernel.py``, the reference the compiled version is tested against) or compiled by
@@ -17,11 +18,10 @@ selects these kernels.
 
 from __future__ import annotations
 
-from .flmm import flmm_advance, flmm_scalar_advance, flmm_system_advance
+from .implicit import implicit_advance
 from .jit import NO_NUMBA_VARIABLE, Kernel, compiled_rhs, numba_enabled
 from .pece import pece_advance, pece_scalar_advance, pece_system_advance
 from .pirect import pirect_advance
-from .pitrap import pitrap_advance, pitrap_scalar_advance
 from .soe import soe_absorb
 
 __all__ = [
@@ -32,11 +32,7 @@ __all__ = [
     "pece_advance",
     "pece_scalar_advance",
     "pece_system_advance",
-    "flmm_advance",
-    "flmm_scalar_advance",
-    "flmm_system_advance",
+    "implicit_advance",
     "pirect_advance",
-    "pitrap_advance",
-    "pitrap_scalar_advance",
     "soe_absorb",
 ]

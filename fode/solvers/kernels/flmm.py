@@ -1,48 +1,55 @@
-r"""Compiled time loop of one-component ``flmm-trap`` / ``flmm-bdf2`` on a uniform grid (the
-``fast`` extra).
+r"""The simplified Newton iteration of ``flmm-trap`` / ``flmm-bdf2`` in the compiled loops (the
+``fast`` extra), and the Newton pieces every implicit kernel uses.
 
-The steps after the starting block of :class:`fode.solvers.schemes.flmm.FLMMTrapezoid`: the simplified
-Newton iteration of ``FLMMTrapezoid._newton`` on ``y = base + h^a omega_0 f(t, y)`` with the
-kept factor ``1 - h^a omega_0 J`` (refreshed by the forward-difference Jacobian of
-:func:`fode.solvers.newton.numerical_jacobian` when the iteration stops contracting), then
-``f_n`` folded into the later rows of its block of the online convolution. At each block end
-a small level is added by direct sums inside the loop (:mod:`.levels`), a larger one by FFT
-in Python (``close_block``). A step the kernel cannot finish
-(Newton fails, a non-finite value, a wrong shape from ``fun``) is handed back to the Python
-path from the state before it, which takes it again and stops with its own status and message.
+:func:`newton_verdict` is the stopping rule of ``FLMMTrapezoid._newton`` (the Python path calls
+it too): the estimated error ``eta |delta|`` (``eta = theta / (1 - theta)``, ``theta`` the
+contraction rate; Hairer and Wanner, Solving ODEs II, IV.8) against ``newton_tol`` times the
+solution's size, one refresh of the factor when the iteration stops contracting.
+:func:`_flmm_stage1` and :func:`_flmm_stage` solve the stage ``y = base + h^a omega_0 f(t, y)``
+with the factor ``1 - h^a omega_0 J`` kept between steps (refreshed by the forward-difference
+Jacobian of :func:`fode.solvers.newton.numerical_jacobian`); the time loop around them is
+:mod:`.implicit`'s. The pieces: one evaluation (:func:`_eval1`), the factor
+(:func:`_scalar_factor`, :func:`_system_factor` with an LU in place), one correction
+(:func:`_newton1`, :func:`_newton_update`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
-from .jit import Kernel, signature, steps_signature
-from .levels import (
-    BLOCK_END,
-    DIRECT_MAX,
-    level_direct,
-    level_direct_rows,
-    run_blocks,
-    store_fold,
-    store_fold_rows,
-    uniform_grid,
-)
+from .jit import Kernel, signature
 
-__all__ = [
-    "flmm_advance",
-    "flmm_scalar_steps",
-    "flmm_scalar_advance",
-    "flmm_system_steps",
-    "flmm_system_advance",
-]
+__all__ = ["CONVERGED", "FAILED", "GO_ON", "REFRESH", "newton_verdict"]
 
-DONE, HAND_BACK = 0, 2  # and levels.BLOCK_END (1)
+#: square root of the float64 epsilon: the relative step of the forward-difference Jacobian
+SQRT_EPS = math.sqrt(np.finfo(float).eps)
 
-_SQRT_EPS = math.sqrt(np.finfo(float).eps)
+#: verdicts of :func:`newton_verdict` on an iteration
+GO_ON, CONVERGED, REFRESH, FAILED = 0, 1, 2, 3
+
+
+def newton_verdict(size, last, eta, refreshed, tol, ref):
+    """``(verdict, eta)`` after a simplified Newton correction of size ``size`` (``last``: the
+    previous one, 0 after a new factor; ``eta``: the error factor so far; ``ref``: the
+    solution's size): ``FAILED`` (``size`` not finite, or not contracting after the one
+    refresh), ``REFRESH`` (``theta = size / last >= 0.5``), ``CONVERGED`` (``eta size <= tol
+    ref`` or ``size <= 1e-15 ref``) or ``GO_ON``; ``eta = theta / (1 - theta)`` when ``theta``
+    is known and below 0.5."""
+    if not size < np.inf:  # NaN or infinite
+        return FAILED, eta
+    if last > 0.0:
+        theta = size / last
+        if theta >= 0.5:  # not contracting: refresh the factor once
+            return (FAILED if refreshed else REFRESH), eta
+        eta = theta / (1.0 - theta)
+    if eta * size <= tol * ref or size <= 1e-15 * ref:
+        return CONVERGED, eta
+    return GO_ON, eta
+
+
+newton_verdict_kernel = Kernel(newton_verdict, signature("i8 f8", "f8 f8 f8 b1 f8 f8"), inline=True)
 
 
 def _eval1(fun, t, y, x):
@@ -87,129 +94,45 @@ scalar_factor_kernel = Kernel(_scalar_factor, signature("f8 b1", "rhs f8 f8 f8 f
 newton1_kernel = Kernel(_newton1, signature("f8 f8 f8 b1", "rhs f8 f8 f8 f8 f8 f8 f8[::1]"), inline=True)
 
 
-def _flmm_scalar_steps(
-    fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, direct_max, tol, scale, sqrt_eps, state
-):  # fmt: skip
-    """Steps ``n .. stop-1`` until a block ends; returns ``(code, n)``. ``state`` carries
-    ``[factor (NaN: none yet), eta, nfev, njev]``; on ``HAND_BACK`` it holds the values from
-    before step ``n``."""
-    lu = state[0]
-    eta_prev = state[1]
+def _flmm_stage1(fun, t, y, f, base, c0, lu, eta, tol, scale, sqrt_eps, x):
+    """``FLMMTrapezoid._newton`` for one component from ``y`` (``f = f(t, y)``) with the kept
+    factor ``lu`` (NaN: none yet, made here) and the previous step's ``eta``: ``(y, f, lu, eta,
+    nfev, njev, ok)``, the evaluations after the first."""
     nfev = 0
     njev = 0
-    code = DONE
-    x = np.empty(1)  # the argument of fun, refilled for every call (fun's value is read at once)
-    while n < stop:
-        lu_start, eta_start, nfev_start, njev_start = lu, eta_prev, nfev, njev
-        t = t0 + h * n if n != N else t_end
-        base = H[n]
-        y = Y[n - 1]
-        f, good = _eval1(fun, t, y, x)
+    if lu != lu:  # no factor yet: the forward-difference Jacobian at the first value
+        lu, bad = _scalar_factor(fun, t, y, f, c0, scale, sqrt_eps, x)
+        if bad:
+            return y, f, lu, eta, nfev, njev, False
+        nfev += 1
+        njev += 1
+    eta = max(eta, 1e-16) ** 0.8
+    last = 0.0
+    refreshed = False
+    for _ in range(30):
+        y, f, size, good = _newton1(fun, t, y, base, c0, f, lu, x)
         if not good:
-            code = HAND_BACK
             break
         nfev += 1
-        bad = False
-        if lu != lu:  # no factor yet: the forward-difference Jacobian at the first value
-            factor, bad = _scalar_factor(fun, t, y, f, c0, scale, sqrt_eps, x)
-            if not bad:
-                lu = factor
-                nfev += 1
-                njev += 1
-        eta = max(eta_prev, 1e-16) ** 0.8
-        last = 0.0
-        refreshed = False
-        ok = False
-        if not bad:
-            for _ in range(30):
-                y, f, size, good = _newton1(fun, t, y, base, c0, f, lu, x)
-                if not good:
-                    bad = True
-                    break
-                nfev += 1
-                ref = max(abs(y), scale, 1e-300)
-                if not size < np.inf:
-                    break
-                if last > 0.0:
-                    theta = size / last
-                    if theta >= 0.5:  # not contracting: refresh the factor once
-                        if refreshed:
-                            break
-                        lu, bad = _scalar_factor(fun, t, y, f, c0, scale, sqrt_eps, x)
-                        if bad:
-                            break
-                        nfev += 1
-                        njev += 1
-                        refreshed = True
-                        last = 0.0
-                        eta = 1.0
-                        continue
-                    eta = theta / (1.0 - theta)
-                if eta * size <= tol * ref or size <= 1e-15 * ref:
-                    ok = True
-                    break
-                last = size
-        if bad or not ok or y - y != 0.0 or f - f != 0.0:
-            lu, eta_prev, nfev, njev = lu_start, eta_start, nfev_start, njev_start
-            code = HAND_BACK
+        verdict, eta = newton_verdict(size, last, eta, refreshed, tol, max(abs(y), scale, 1e-300))
+        if verdict == CONVERGED:
+            return y, f, lu, eta, nfev, njev, True
+        if verdict == FAILED:
             break
-        eta_prev = eta
-        store_fold(n, y, f, Y, F, H, K, block, N)
-        n += 1
-        if n % block == 0 and n < stop and not level_direct(n, H, K, F, 1, block, N, direct_max):
-            code = BLOCK_END  # an FFT level: Python adds it
-            break
-    state[0] = lu
-    state[1] = eta_prev
-    state[2] += nfev
-    state[3] += njev
-    return code, n
+        last = size
+        if verdict == REFRESH:
+            lu, bad = _scalar_factor(fun, t, y, f, c0, scale, sqrt_eps, x)
+            if bad:
+                break
+            nfev += 1
+            njev += 1
+            refreshed, last, eta = True, 0.0, 1.0
+    return y, f, lu, eta, nfev, njev, False
 
 
-flmm_scalar_steps = Kernel(
-    _flmm_scalar_steps, steps_signature("f8[:] f8[:] f8[::1] f8[::1] f8 f8 f8 i8 f8 i8 i8 f8 f8 f8 f8[::1]")
+flmm_stage1_kernel = Kernel(
+    _flmm_stage1, signature("f8 f8 f8 f8 i8 i8 b1", "rhs f8 f8 f8 f8 f8 f8 f8 f8 f8 f8 f8[::1]"), inline=True
 )
-
-
-def flmm_scalar_advance(
-    scheme: Any,
-    fun: Any,
-    k: int,
-    stop: int,
-    Y: np.ndarray,
-    times: np.ndarray,
-    python_advance: Callable[[int, int, np.ndarray, np.ndarray], tuple[int, int, str]],
-    *,
-    compiled: bool = True,
-) -> tuple[int, int, str]:
-    """``UniformScheme.advance`` (no monitor) of a one-component ``FLMMTrapezoid`` without ``jac``
-    by the kernel: the starting block (steps ``<= scheme.s``) and any step the kernel hands back
-    go to ``python_advance(k, stop, Y, times)`` (the scheme's Python loop); returns ``(last,
-    status, message)``. ``compiled=False`` runs the kernel's source as Python (the reference)."""
-    s = scheme.s
-    if k <= s:
-        last, status, message = python_advance(k, min(stop, s + 1), Y, times)
-        if status != 0 or last + 1 >= stop:
-            return last, status, message
-        k = last + 1
-    conv, H, K, N, t0, h, t_end = uniform_grid(scheme, times)
-    F = conv.F[:, 0]
-    lu = math.nan if scheme._lu is None else float(scheme._lu)
-    state = np.array([lu, float(scheme._eta), 0.0, 0.0])
-    run = flmm_scalar_steps if compiled else flmm_scalar_steps.py
-    c0 = float(scheme.c0[0])
-    n = k
-    code, n = run_blocks(
-        run, conv, fun, n, stop, Y[:, 0], F, H, K, c0, t0, h, N, t_end, conv.block, DIRECT_MAX, scheme.newton_tol,
-        scheme.scale, _SQRT_EPS, state,
-    )  # fmt: skip
-    scheme.stats.nfev += int(state[2])
-    scheme.stats.njev += int(state[3])
-    scheme._lu = None if math.isnan(state[0]) else float(state[0])
-    scheme._eta = float(state[1])
-    # DONE: n == stop, and the Python loop over no step returns its own status and message;
-    # HAND_BACK: the Python loop takes step n again from the state before it
-    return python_advance(n, stop, Y, times)
 
 
 def _lu_factor(A, piv):
@@ -308,96 +231,45 @@ def _all_finite(y, f):
 all_finite_kernel = Kernel(_all_finite, signature("b1", "f8[::1] f8[::1]"))
 
 
-def _flmm_system_steps(
-    fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block, direct_max, tol, scale, sqrt_eps, A, piv, state
-):  # fmt: skip
-    """:func:`_flmm_scalar_steps` for ``nc`` components: the kept factor in ``A, piv``
-    (``state[0]`` 1 when it holds one), ``state = [has factor, eta, nfev, njev]``; on
-    ``HAND_BACK`` the state (factor included) is the one from before step ``n``."""
-    nc = c0.size
-    has = state[0] != 0.0
-    eta_prev = state[1]
+def _flmm_stage(fun, t, y, f, H, n, c0, has, eta, tol, scale, sqrt_eps, A, piv, x, g):
+    """:func:`_flmm_stage1` for ``nc`` components: ``y``, ``f`` in place, the kept factor in
+    ``A, piv`` (``has``: it holds one; else made here); returns ``(has, eta, nfev, njev, ok)``."""
+    nc = y.size
     nfev = 0
     njev = 0
-    code = DONE
-    x = np.empty(nc)
-    y = np.empty(nc)
-    f = np.empty(nc)
-    g = np.empty(nc)
-    A0 = np.empty_like(A)
-    piv0 = np.empty_like(piv)
-    while n < stop:
-        has_start, eta_start, nfev_start, njev_start = has, eta_prev, nfev, njev
-        A0[:, :] = A
-        piv0[:] = piv
-        t = t0 + h * n if n != N else t_end
-        y[:] = Y[n - 1]
-        x[:] = y
-        v = fun(t, x)
-        bad = v.shape[0] != nc
-        if not bad:
+    bad = False
+    if not has:
+        bad = _system_factor(fun, t, y, f, c0, scale, sqrt_eps, x, A, piv) != 0
+        nfev += nc
+        njev += 1
+        has = True
+    eta = max(eta, 1e-16) ** 0.8
+    last = 0.0
+    refreshed = False
+    ok = False
+    if not bad:
+        for _ in range(30):
+            size, ymax = _newton_update(A, piv, g, y, f, H, n, c0)
+            x[:] = y
+            v = fun(t, x)
+            if v.shape[0] != nc:
+                break
             f[:] = v
             nfev += 1
-            if not has:
-                status = _system_factor(fun, t, y, f, c0, scale, sqrt_eps, x, A, piv)
+            verdict, eta = newton_verdict(size, last, eta, refreshed, tol, max(ymax, scale, 1e-300))
+            if verdict == CONVERGED:
+                ok = True
+                break
+            if verdict == FAILED:
+                break
+            last = size
+            if verdict == REFRESH:
                 nfev += nc
                 njev += 1
-                bad = status != 0
-                has = True
-        eta = max(eta_prev, 1e-16) ** 0.8
-        last = 0.0
-        refreshed = False
-        ok = False
-        if not bad:
-            for _ in range(30):
-                size, ref = _newton_update(A, piv, g, y, f, H, n, c0)
-                ref = max(ref, scale, 1e-300)
-                x[:] = y
-                v = fun(t, x)
-                if v.shape[0] != nc:
-                    bad = True
+                if _system_factor(fun, t, y, f, c0, scale, sqrt_eps, x, A, piv) != 0:
                     break
-                f[:] = v
-                nfev += 1
-                if not size < np.inf:
-                    break
-                if last > 0.0:
-                    theta = size / last
-                    if theta >= 0.5:  # not contracting: refresh the factor once
-                        if refreshed:
-                            break
-                        status = _system_factor(fun, t, y, f, c0, scale, sqrt_eps, x, A, piv)
-                        nfev += nc
-                        njev += 1
-                        if status != 0:
-                            bad = True
-                            break
-                        refreshed = True
-                        last = 0.0
-                        eta = 1.0
-                        continue
-                    eta = theta / (1.0 - theta)
-                if eta * size <= tol * ref or size <= 1e-15 * ref:
-                    ok = True
-                    break
-                last = size
-        if bad or not ok or not _all_finite(y, f):
-            has, eta_prev, nfev, njev = has_start, eta_start, nfev_start, njev_start
-            A[:, :] = A0
-            piv[:] = piv0
-            code = HAND_BACK
-            break
-        eta_prev = eta
-        store_fold_rows(n, y, f, Y, F, H, K, block, N)
-        n += 1
-        if n % block == 0 and n < stop and not level_direct_rows(n, H, K, F, nc, block, N, direct_max):
-            code = BLOCK_END  # an FFT level: Python adds it
-            break
-    state[0] = 1.0 if has else 0.0
-    state[1] = eta_prev
-    state[2] += nfev
-    state[3] += njev
-    return code, n
+                refreshed, last, eta = True, 0.0, 1.0
+    return has, eta, nfev, njev, ok
 
 
 lu_factor_kernel = Kernel(_lu_factor, signature("b1", "f8[:,::1] i4[::1]"))
@@ -410,64 +282,11 @@ newton_update_kernel = Kernel(
     _newton_update, signature("f8 f8", "f8[:,::1] i4[::1] f8[::1] f8[::1] f8[::1] f8[::1] i8 f8[::1]")
 )
 
-flmm_system_steps = Kernel(
-    _flmm_system_steps,
-    steps_signature(
-        "f8[:,:] f8[:,:] f8[::1] f8[::1] f8[::1] f8 f8 i8 f8 i8 i8 f8 f8 f8 f8[:,::1] i4[::1] f8[::1]"
+flmm_stage_kernel = Kernel(
+    _flmm_stage,
+    signature(
+        "b1 f8 i8 i8 b1",
+        "rhs f8 f8[::1] f8[::1] f8[::1] i8 f8[::1] b1 f8 f8 f8 f8 f8[:,::1] i4[::1] f8[::1] f8[::1]",
     ),
+    inline=True,
 )
-
-
-def flmm_system_advance(
-    scheme: Any,
-    fun: Any,
-    k: int,
-    stop: int,
-    Y: np.ndarray,
-    times: np.ndarray,
-    python_advance: Callable[[int, int, np.ndarray, np.ndarray], tuple[int, int, str]],
-    *,
-    compiled: bool = True,
-) -> tuple[int, int, str]:
-    """:func:`flmm_scalar_advance` for a system (no ``jac``): the kept factor travels as the
-    ``(lu, piv)`` pair of ``scipy.linalg.lu_factor``."""
-    s = scheme.s
-    if k <= s:
-        last, status, message = python_advance(k, min(stop, s + 1), Y, times)
-        if status != 0 or last + 1 >= stop:
-            return last, status, message
-        k = last + 1
-    conv, H, K, N, t0, h, t_end = uniform_grid(scheme, times)
-    nc = scheme.alpha.size
-    A = np.zeros((nc, nc))
-    piv = np.zeros(nc, dtype=np.int32)
-    if scheme._lu is not None:
-        A[:] = scheme._lu[0]
-        piv[:] = scheme._lu[1]
-    state = np.array([0.0 if scheme._lu is None else 1.0, float(scheme._eta), 0.0, 0.0])
-    run = flmm_system_steps if compiled else flmm_system_steps.py
-    c0 = np.ascontiguousarray(scheme.c0, dtype=float)
-    n = k
-    code, n = run_blocks(
-        run, conv, fun, n, stop, Y, conv.F, H, K, c0, t0, h, N, t_end, conv.block, DIRECT_MAX, scheme.newton_tol,
-        scheme.scale, _SQRT_EPS, A, piv, state,
-    )  # fmt: skip
-    scheme.stats.nfev += int(state[2])
-    scheme.stats.njev += int(state[3])
-    scheme._lu = (A, piv) if state[0] else None
-    scheme._eta = float(state[1])
-    return python_advance(n, stop, Y, times)  # DONE: n == stop (no step); HAND_BACK: step n again
-
-
-def flmm_advance(
-    scheme: Any,
-    fun: Any,
-    k: int,
-    stop: int,
-    Y: np.ndarray,
-    times: np.ndarray,
-    python_advance: Callable[[int, int, np.ndarray, np.ndarray], tuple[int, int, str]],
-) -> tuple[int, int, str]:
-    """:func:`flmm_scalar_advance` for one component, :func:`flmm_system_advance` for more."""
-    advance = flmm_scalar_advance if scheme.alpha.size == 1 else flmm_system_advance
-    return advance(scheme, fun, k, stop, Y, times, python_advance)

@@ -15,10 +15,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from .jit import Kernel, signature
 
 __all__ = [
     "BLOCK_END",
+    "Outcome",
+    "PythonAdvance",
     "run_blocks",
     "uniform_grid",
     "DIRECT_MAX",
@@ -32,6 +36,11 @@ __all__ = [
     "store_fold_rows",
     "store_fold_rows_kernel",
 ]
+
+#: ``(last, status, message)`` of ``UniformScheme.advance``
+Outcome = tuple[int, int, str]
+#: a scheme's Python loop ``advance(k, stop, Y, times)``, for the steps a kernel leaves to it
+PythonAdvance = Callable[[int, int, np.ndarray, np.ndarray], Outcome]
 
 #: the code a step kernel returns when a block ends on a level too large for it (:func:`run_blocks`)
 BLOCK_END = 1

@@ -45,7 +45,8 @@ import scipy.linalg
 import scipy.signal
 
 from .. import starting_weights as _sw
-from ..kernels import compiled_rhs, flmm_advance
+from ..kernels import compiled_rhs, implicit_advance
+from ..kernels.flmm import CONVERGED, FAILED, REFRESH, newton_verdict
 from ..newton import numerical_jacobian
 from ..starting_weights import MAX_INVERSE_NORM, exponent_set, flmm_order
 from .base import _per_component
@@ -217,7 +218,8 @@ class FLMMTrapezoid(PITrapezoid):
         """Simplified Newton on ``y = base + h^a omega_0 f(t, y)`` with the kept factor. It stops
         when the estimated error ``eta |delta|`` (``eta = theta / (1 - theta)``, ``theta`` the
         contraction rate, from the previous step on the first iteration; Hairer and Wanner,
-        Solving ODEs II, IV.8) is below ``newton_tol`` times the solution's size."""
+        Solving ODEs II, IV.8) is below ``newton_tol`` times the solution's size: the rule of
+        :func:`fode.solvers.kernels.flmm.newton_verdict`, which the compiled loop applies too."""
         fun, c, tol = self.prob.fun, self.c0, self.newton_tol
         scalar = self.alpha.size == 1
         f = np.asarray(fun(t, y), dtype=float)
@@ -239,22 +241,17 @@ class FLMMTrapezoid(PITrapezoid):
                 ref = max(float(np.abs(y).max()), self.scale, 1e-300)
             f = np.asarray(fun(t, y), dtype=float)
             nfev += 1
-            if not size < np.inf:  # NaN or infinite
-                break
-            if last > 0.0:
-                theta = size / last
-                if theta >= 0.5:  # not contracting: refresh the Jacobian once
-                    if refreshed:
-                        break
-                    self._factor(t, y, f)
-                    refreshed, last, eta = True, 0.0, 1.0
-                    continue
-                eta = theta / (1.0 - theta)
-            if eta * size <= tol * ref or size <= 1e-15 * ref:
+            verdict, eta = newton_verdict(size, last, eta, refreshed, tol, ref)
+            if verdict == CONVERGED:
                 self._eta = eta
                 self.stats.nfev += nfev
                 return y, f, True
+            if verdict == FAILED:
+                break
             last = size
+            if verdict == REFRESH:  # not contracting: refresh the Jacobian once
+                self._factor(t, y, f)
+                refreshed, last, eta = True, 0.0, 1.0
         self.stats.nfev += nfev
         self._eta = 1.0
         return y, f, False
@@ -264,7 +261,7 @@ class FLMMTrapezoid(PITrapezoid):
         fast = compiled_rhs(self.prob.fun) if plain else None  # a numba fun (fast extra)
         if fast is None:
             return super().advance(k, stop, Y, times, monitor)
-        return flmm_advance(self, fast, k, stop, Y, times, super().advance)
+        return implicit_advance(self, fast, k, stop, Y, times, super().advance, kept_factor=True)
 
     def step(self, n, t, y_prev):
         if n <= self.s:

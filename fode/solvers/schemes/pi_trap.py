@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..kernels import compiled_rhs, pitrap_advance
+from ..kernels import compiled_rhs, implicit_advance
 from ..newton import NewtonStats, solve_implicit_stage
 from .base import UniformScheme
 from .interval import PreviousInterval
@@ -108,7 +108,7 @@ class PITrapezoid(UniformScheme):
         fast = compiled_rhs(self.prob.fun) if plain and own else None  # a numba fun (fast extra)
         if fast is None:
             return super().advance(k, stop, Y, times, monitor)
-        return pitrap_advance(self, fast, k, stop, Y, times, super().advance)
+        return implicit_advance(self, fast, k, stop, Y, times, super().advance, kept_factor=False)
 
     def retake(self, n, T, y_prev):
         _, s_trap, w_T = self._retake_sums(n, T)
