@@ -13,6 +13,7 @@ against references from other sources: the Mittag-Leffler solution of ``D^0.5 y 
 from __future__ import annotations
 
 import importlib
+import math
 
 import numpy as np
 import pytest
@@ -235,3 +236,70 @@ def test_no_numba_variable_switches_the_loop_off(counted, monkeypatch):
     monkeypatch.setenv("FODE_NO_NUMBA", "1")
     res = _solve("three", numba.njit(three), 1e-6)
     assert counted["calls"] == 0 and res.success
+
+
+def _linear(t, x):
+    """``f = A y + b cos(w t)`` of ``x = (y, A row by row, b, w)`` (``m`` from the length of
+    ``x``: ``m + m^2 + m + 1``), written once for the numpy path (run as Python) and its compiled
+    twin."""
+    m = int(round(math.sqrt(x.size)))  # m^2 + 2 m + 1 = (m + 1)^2
+    m -= 1
+    out = np.empty(m)
+    w = x[x.size - 1]
+    for i in range(m):
+        s = x[m + m * m + i] * math.cos(w * t)
+        for k in range(m):
+            s += x[m + i * m + k] * x[k]
+        out[i] = s
+    return out
+
+
+@needs_numba
+@pytest.mark.parametrize("seed", range(12))
+def test_compiled_loop_on_random_linear_systems(counted, monkeypatch, seed):
+    """Random damped linear systems of 2 to 4 components (orders drawn from 1 and (0.2, 1),
+    forcing, tolerances 1e-3 to 1e-7, t_eval, an event on a component) through a compiled twin:
+    the numpy path's run bit for bit."""
+    import numba
+
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(2, 5))
+    alpha = np.where(rng.random(m) < 0.3, 1.0, rng.uniform(0.2, 1.0, m))
+    A = -np.diag(rng.uniform(0.5, 3.0, m)) + 0.5 * rng.standard_normal((m, m))
+    extra = np.concatenate([A.ravel(), rng.standard_normal(m), [rng.uniform(0.5, 6.0)]])
+    twin = numba.njit(_linear)
+
+    def fun(t, y):
+        return _linear(t, np.concatenate([y, extra]))
+
+    fun.fode_compiled = (twin, extra)  # type: ignore[attr-defined]
+
+    def event(t, y):
+        return y[0]
+
+    event.fode_component = 0  # type: ignore[attr-defined]
+    rtol = float(10.0 ** -rng.uniform(3, 7))
+    y0 = rng.standard_normal(m)
+    t_eval = np.sort(rng.uniform(0.0, 2.0, 3))
+    runs = []
+    for enabled in (True, False):
+        with monkeypatch.context() as mp:
+            if not enabled:
+                mp.setattr(kad, "ENABLED", False)
+                mp.setattr(kad, "small_pece_loop", lambda eng, specs, py=False: None)
+            counted["py"] = False
+            runs.append(
+                fode.solve(
+                    fun,
+                    (0.0, 2.0),
+                    y0,
+                    alpha,
+                    method="pece",
+                    rtol=rtol,
+                    atol=1e-9,
+                    t_eval=t_eval,
+                    events=event,
+                )
+            )
+    assert counted["steps"] > 0.5 * runs[0].nsteps, (counted, runs[0].nsteps)
+    _identical(*runs)
