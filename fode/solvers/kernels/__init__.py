@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from .implicit import implicit_advance
 from .jit import NO_NUMBA_VARIABLE, Kernel, compiled_rhs, numba_enabled
-from .pece import pece_advance, pece_scalar_advance, pece_system_advance
+from .pece import pece_advance
 from .pirect import pirect_advance
 from .soe import soe_absorb
 
@@ -30,8 +30,6 @@ __all__ = [
     "compiled_rhs",
     "numba_enabled",
     "pece_advance",
-    "pece_scalar_advance",
-    "pece_system_advance",
     "implicit_advance",
     "pirect_advance",
     "soe_absorb",

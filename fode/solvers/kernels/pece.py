@@ -24,19 +24,14 @@ from .jit import Kernel, signature, steps_signature
 from .levels import (
     BLOCK_END,
     DIRECT_MAX,
+    Outcome,
     level_direct,
     level_direct_rows,
     run_blocks,
     uniform_grid,
 )
 
-__all__ = [
-    "pece_advance",
-    "pece_scalar_steps",
-    "pece_scalar_advance",
-    "pece_system_steps",
-    "pece_system_advance",
-]
+__all__ = ["pece_advance", "pece_scalar_steps", "pece_system_steps"]
 
 # codes returned by the step kernels
 DONE, NONFINITE, UNSTABLE, BAD_OUTPUT = 0, 2, 3, 4  # and levels.BLOCK_END (1)
@@ -175,46 +170,6 @@ def _pece_scalar_steps(
 pece_scalar_steps = Kernel(
     _pece_scalar_steps, steps_signature("f8[:] f8[:] f8[::1] f8[::1] f8 i8 f8 f8 i8 f8 f8 i8 i8 f8x2 f8[::1]")
 )
-
-
-def pece_scalar_advance(
-    scheme: Any,
-    fun: Any,
-    k: int,
-    stop: int,
-    Y: np.ndarray,
-    times: np.ndarray,
-    done_message: str,
-    nonfinite_message: Callable[[float, int], str],
-    growth: tuple[float, int],
-    *,
-    compiled: bool = True,
-) -> tuple[int, int, str]:
-    """:meth:`PECE.advance <fode.solvers.schemes.pece.PECE.advance>` (no monitor) by the kernel:
-    steps ``k .. stop-1`` of a one-component ``scheme`` into ``Y``; returns ``(last, status,
-    message)`` as that method does. ``fun`` is the numba function (:func:`.jit.compiled_rhs`);
-    ``compiled=False`` runs the kernel's source as Python (the reference)."""
-    conv, H, K, N, t0, h, t_end = uniform_grid(scheme, times)
-    F = conv.F[:, 0]
-    Yc = Y[:, 0]
-    c0 = float(scheme.c0[0])
-    b0 = float(scheme.hpow[0]) / math.gamma(float(scheme.alpha[0]) + 1.0)
-    state = np.array([abs(float(Yc[k - 1])), 0.0, 0.0, math.nan, 0.0, 0.0])
-    run = pece_scalar_steps if compiled else pece_scalar_steps.py
-    growth = (float(growth[0]), int(growth[1]))
-    n = k
-    code, n = run_blocks(
-        run, conv, fun, n, stop, Yc, F, H, K, c0, scheme.mu, t0, h, N, t_end, b0, conv.block, DIRECT_MAX, growth,
-        state,
-    )  # fmt: skip
-    scheme.stats.nfev += int(state[2])
-    if not math.isnan(state[3]):
-        scheme.first_secant = (0.0, float(state[3]))
-    scheme._gs = n  # the history is complete: nothing pending to fold (PECE.sync)
-    t = t0 + h * n if n != N else t_end
-    return finish(
-        scheme, code, n, stop, t, done_message, nonfinite_message, Y, np.array([state[5]]), float(state[4])
-    )
 
 
 def _secant_into(dy, df, out, at):
@@ -360,51 +315,40 @@ pece_system_steps = Kernel(
 )
 
 
-def pece_system_advance(
-    scheme: Any,
-    fun: Any,
-    k: int,
-    stop: int,
-    Y: np.ndarray,
-    times: np.ndarray,
-    done_message: str,
-    nonfinite_message: Callable[[float, int], str],
-    growth: tuple[float, int],
-    *,
-    compiled: bool = True,
-) -> tuple[int, int, str]:
-    """``UniformScheme.advance`` of a ``PECE`` system (no monitor) by the kernel; arguments and
-    result as :func:`pece_scalar_advance`."""
-    conv, H, K, N, t0, h, t_end = uniform_grid(scheme, times)
-    c0 = np.ascontiguousarray(scheme.c0, dtype=float)
-    state = np.array([float(Y[k - 1] @ Y[k - 1]), 0.0, 0.0, math.nan, math.nan, 0.0])
-    ybuf = np.zeros(c0.size)
-    run = pece_system_steps if compiled else pece_system_steps.py
-    growth = (float(growth[0]), int(growth[1]))
-    b0, c0max = scheme._b0(), float(np.max(scheme.c0))
-    n = k
-    code, n = run_blocks(
-        run, conv, fun, n, stop, Y, conv.F, H, K, c0, scheme.mu, t0, h, N, t_end, b0, c0max, conv.block, DIRECT_MAX,
-        growth, state, ybuf,
-    )  # fmt: skip
-    scheme.stats.nfev += int(state[2])
-    if not math.isnan(state[3]):
-        scheme.first_secant = (float(state[3]), float(state[4]))
-    t = t0 + h * n if n != N else t_end
-    return finish(scheme, code, n, stop, t, done_message, nonfinite_message, Y, ybuf.copy(), float(state[5]))
-
-
 def pece_advance(
-    scheme: Any,
-    fun: Any,
-    k: int,
-    stop: int,
-    Y: np.ndarray,
-    times: np.ndarray,
-    done_message: str,
-    nonfinite_message: Callable[[float, int], str],
-    growth: tuple[float, int],
-) -> tuple[int, int, str]:
-    """:func:`pece_scalar_advance` for one component, :func:`pece_system_advance` for more."""
-    advance = pece_scalar_advance if scheme.alpha.size == 1 else pece_system_advance
-    return advance(scheme, fun, k, stop, Y, times, done_message, nonfinite_message, growth)
+    scheme: Any, fun: Any, k: int, stop: int, Y: np.ndarray, times: np.ndarray,
+    done_message: str, nonfinite_message: Callable[[float, int], str], growth: tuple[float, int],
+    *, compiled: bool = True,
+) -> Outcome:  # fmt: skip
+    """:meth:`PECE.advance <fode.solvers.schemes.pece.PECE.advance>` (no monitor) by the kernel
+    of one component or of a system: steps ``k .. stop-1`` of ``scheme`` into ``Y``; returns
+    ``(last, status, message)`` as that method does. ``fun`` is the numba function
+    (:func:`.jit.compiled_rhs`); ``compiled=False`` runs the kernel's source as Python (the
+    reference)."""
+    conv, H, K, N, t0, h, t_end = uniform_grid(scheme, times)
+    ends = (conv.block, DIRECT_MAX, (float(growth[0]), int(growth[1])))
+    if scheme.alpha.size == 1:
+        b0 = float(scheme.hpow[0]) / math.gamma(float(scheme.alpha[0]) + 1.0)
+        state = np.array([abs(float(Y[k - 1, 0])), 0.0, 0.0, math.nan, 0.0, 0.0])
+        run = pece_scalar_steps if compiled else pece_scalar_steps.py
+        code, n = run_blocks(
+            run, conv, fun, k, stop, Y[:, 0], conv.F[:, 0], H, K, float(scheme.c0[0]), scheme.mu, t0, h, N, t_end,
+            b0, *ends, state,
+        )  # fmt: skip
+        secant, y, A = (0.0, float(state[3])), np.array([state[5]]), float(state[4])
+        scheme._gs = n  # the history is complete: nothing pending to fold (PECE.sync)
+    else:
+        c0 = np.ascontiguousarray(scheme.c0, dtype=float)
+        state = np.array([float(Y[k - 1] @ Y[k - 1]), 0.0, 0.0, math.nan, math.nan, 0.0])
+        y = np.zeros(c0.size)  # the value of an unstable or failed step
+        run = pece_system_steps if compiled else pece_system_steps.py
+        code, n = run_blocks(
+            run, conv, fun, k, stop, Y, conv.F, H, K, c0, scheme.mu, t0, h, N, t_end, scheme._b0(),
+            float(np.max(scheme.c0)), *ends, state, y,
+        )  # fmt: skip
+        secant, A = (float(state[3]), float(state[4])), float(state[5])
+    scheme.stats.nfev += int(state[2])
+    if not math.isnan(state[3]):  # step 1 was taken here
+        scheme.first_secant = secant
+    t = t0 + h * n if n != N else t_end
+    return finish(scheme, code, n, stop, t, done_message, nonfinite_message, Y, y, A)

@@ -19,6 +19,7 @@ import numpy as np
 from .jit import Kernel, steps_signature
 from .levels import (
     DIRECT_MAX,
+    Outcome,
     level_direct_rows,
     run_blocks,
     store_fold_rows,
@@ -86,20 +87,12 @@ pirect_steps = Kernel(
 
 
 def pirect_advance(
-    scheme: Any,
-    fun: Any,
-    k: int,
-    stop: int,
-    Y: np.ndarray,
-    times: np.ndarray,
-    done_message: str,
-    nonfinite_message: Callable[[float, int], str],
-    growth: tuple[float, int],
-    *,
-    compiled: bool = True,
-) -> tuple[int, int, str]:
+    scheme: Any, fun: Any, k: int, stop: int, Y: np.ndarray, times: np.ndarray,
+    done_message: str, nonfinite_message: Callable[[float, int], str], growth: tuple[float, int],
+    *, compiled: bool = True,
+) -> Outcome:  # fmt: skip
     """``UniformScheme.advance`` (no monitor) of a ``PIRectangle`` by the kernel; arguments and
-    result as :func:`.pece.pece_scalar_advance`."""
+    result as :func:`.pece.pece_advance`."""
     conv, H, K, N, t0, h, t_end = uniform_grid(scheme, times)
     state = np.array([float(Y[k - 1] @ Y[k - 1]), 0.0, 0.0, 0.0])
     ybuf = np.zeros(scheme.alpha.size)
