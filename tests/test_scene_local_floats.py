@@ -8,9 +8,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from fode.contact.laws import LinearSpringDashpot
+from fode.contact.laws import Fractional, KuwabaraKono, LinearSpringDashpot, WaltonBraun
 from fode.scenes.local_events import LocalEventEngine
 from fode.scenes.local_floats import MAX_WORK, MAX_WORK_SINGLE, FloatQuietStepper, float_quiet_stepper
+from fode.scenes.model import Particle, Plate, Scene
 from fode.scenes.packing import packing
 from fode.scenes.paper import FIG7, column_scene, switching_scene
 
@@ -74,6 +75,44 @@ def test_fig5_with_gravity_floats_equal_numpy():
     _assert_identical(runs)
     assert [e.kind for e in runs[1][0].events].count("order-change") >= 1
     assert taken > 0
+
+
+def _random_line(seed: int) -> Scene:
+    """2-8 beads of random radii between a floor and a ceiling (normal -1), random speeds, the
+    particle and plate laws drawn from five (two law groups, Walton-Braun, memory), gravity or not."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 9))
+    r = rng.uniform(1e-3, 2e-3, n)
+    m = 7.8e3 * 4 / 3 * np.pi * r**3
+    x = np.cumsum(2 * r + rng.uniform(0, 3e-3, n)) - r
+    top = float(x[-1] + r[-1] + rng.uniform(0, 4e-3))
+    v = rng.uniform(-1, 1, n)
+    laws = [
+        LinearSpringDashpot(2e5, 1.0),
+        KuwabaraKono(3e8, 40.0),
+        WaltonBraun(1e5, 2.5e5),
+        Fractional(2e5, 3.0, 0.0),
+        Fractional(2e5, 3.0, 0.4),
+    ]
+    parts = [Particle([float(x[k])], [float(v[k])], float(r[k]), float(m[k])) for k in range(n)]
+    return Scene(
+        parts,
+        laws[rng.integers(len(laws))],
+        plates=[Plate([0.0], [1.0]), Plate([top], [-1.0])],
+        plate_law=laws[rng.integers(len(laws))],
+        gravity=[float(rng.choice([0.0, -9.81, -200.0]))],
+    )
+
+
+@pytest.mark.parametrize("seed", [0, 1, 10, 29])
+def test_random_scenes_on_a_line_floats_equal_numpy(seed):
+    """Random scenes on a line (two plates, two law groups of Walton-Braun, Kuwabara-Kono, linear
+    and fractional laws, gravity): bit for bit."""
+    runs, taken = _engines(_random_line(seed), 3e-3, h=2e-6, record_every=13)
+    with np.errstate(all="ignore"):
+        _assert_identical(runs)
+    eng = runs[1][0]
+    assert len(eng.events) >= 2 and taken > 0.5 * eng.nsteps
 
 
 def test_stops_records_and_step_cap_are_kept():
