@@ -86,9 +86,10 @@ KICK_TOL = 1e-6
 
 # --------------------------------------------------------------------------- row arithmetic
 def _dot_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise dot products of two ``(m, d)`` arrays, the sums of numpy's
-    ``einsum("ck,ck->c", a, b)`` term for term (it adds three terms as ``(0 + 2) + 1``) from
-    column views: the einsum loops over the rows, a few numbers at a time."""
+    """Row-wise dot products of two ``(m, d)`` arrays from column views (``einsum("ck,ck->c",
+    a, b)`` loops over the rows, a few numbers at a time), summed in the order in which numpy's
+    einsum adds them (three terms: ``(0 + 2) + 1``), so that the engine's answers are those it
+    gave with the einsum."""
     d = a.shape[1]
     if d == 3:
         return (a[:, 0] * b[:, 0] + a[:, 2] * b[:, 2]) + a[:, 1] * b[:, 1]
