@@ -463,15 +463,15 @@ class _Reduced:
 class _Step:
     """One attempted step (not committed); ``j`` its index on the step lattice (None off it).
     ``f`` and ``est`` are floats on the scalar path (:meth:`_Engine._attempt_scalar`); ``lists``
-    holds ``y`` and ``f`` as lists of floats on the small-system path
-    (:meth:`_Engine._attempt_small`)."""
+    holds ``y``, ``f`` and the tolerance scales ``atol + rtol |y|`` as lists of floats on the
+    small-system path (:meth:`_Engine._attempt_small`)."""
 
     __slots__ = ("T", "h", "y", "f", "est", "ok", "j", "err", "lists")
 
     def __init__(self, T: float, h: float, y: np.ndarray, f: Any, est: Any, ok: bool, j: int | None) -> None:
         self.T, self.h, self.y, self.f, self.est, self.ok, self.j = T, h, y, f, est, ok, j
         self.err: float | None = None  # the error norm, where the attempt computed it
-        self.lists: tuple[list, list] | None = None
+        self.lists: tuple[list, list, list] | None = None
 
 
 # ---------------------------------------------------------------------------- engine ---
@@ -841,32 +841,31 @@ class _Engine:
                 break
             size = new
         self.stats.nfev += nfev
-        rtol, atol = self.rtol, self._m_atol
-        err = 0.0
-        est = []
         if smooth:  # interpolation_error per component, plus the corrector's defect
             rr = r / (1.0 + r)
-            for c in range(m):
-                g = fn[c]
-                u = f[c]
-                e = wgt[c] * (
-                    (u - g - (g - fprev[c]) * r) * (self._m_q[c] * hpow[c] * rr) + c1[c] * (f_used[c] - u)
+            est = [
+                w * ((u - g - (g - gp) * r) * (qc * hc * rr) + c * (fu - u))
+                for w, u, g, gp, qc, hc, c, fu in zip(
+                    wgt, f, fn, fprev, self._m_q, hpow, c1, f_used, strict=True
                 )
-                est.append(e)
-                e = abs(e) / (atol[c] + rtol * max(abs(yn[c]), abs(y[c])))
-                if not e <= err:  # (NaN: inf)
-                    err = e if e == e else math.inf
+            ]
         else:
-            for c in range(m):
-                e = c1[c] * (f_used[c] - fn[c])
-                est.append(e)
-                e = abs(e) / (atol[c] + rtol * max(abs(yn[c]), abs(y[c])))
-                if not e <= err:  # (NaN: inf)
-                    err = e if e == e else math.inf
+            est = [c * (fu - g) for c, fu, g in zip(c1, f_used, fn, strict=True)]
+        # the error norm of :func:`.control.error_norm`: atol + rtol max(|y_n|, |y|) is the larger of
+        # the two nodes' scales (rounding is monotonic); the new node's scales are kept for the next step
+        rtol, atol = self.rtol, self._m_atol
+        err = 0.0
+        scale_new = []
+        for c in range(m):
+            s_new = atol[c] + rtol * abs(y[c])
+            scale_new.append(s_new)
+            e = abs(est[c]) / max(scale[c], s_new)
+            if not e <= err:  # (NaN: inf)
+                err = e if e == e else math.inf
         ok = math.isfinite(sum(y) + sum(f))
         step = _Step(T, h, np.array(y), fv, est, ok, j)  # (est a list: the norm is stored)
         step.err = err if math.isfinite(err) else math.inf
-        step.lists = (y, f)
+        step.lists = (y, f, scale_new)
         return step
 
     def _attempt_scalar(self, T: float, j: int | None) -> _Step:
@@ -1158,7 +1157,7 @@ class _Engine:
             if usual:
                 U, tmp, f_pair = self._s_U, self._s_tmp, self.F[n - 2 : n, 0]
         else:
-            self.L[n - 1] = T - self.t[n - 1]
+            self.L[n - 1] = h  # (= T - t[n - 1]: the attempt took h = T - t_n)
             self.Z[n] = step.y
             self.F[n] = step.f
             if step.lists is not None:  # (_attempt_small's step): its floats for the next one
@@ -1192,15 +1191,13 @@ class _Engine:
             if self.n - self.p > _WINDOW_MAX:
                 self._narrow_window()
 
-    def _small_commit(self, n: int, h: float, lists: tuple[list, list]) -> None:
+    def _small_commit(self, n: int, h: float, lists: tuple[list, list, list]) -> None:
         """Keep the new node ``n``'s values as floats for :meth:`_attempt_small`
-        (:meth:`_small_state`)."""
-        y, f = lists
+        (:meth:`_small_state`): ``y``, ``f`` and the tolerance scales ``atol + rtol |y|``."""
+        y, f, scale = lists
         cached = self._m_state
         old = cached[1] if cached is not None and cached[0] == n - 1 else None
         fprev = old[1] if old is not None else self.F[n - 1].tolist()
-        rtol = self.rtol
-        scale = [a + rtol * abs(v) for a, v in zip(self._m_atol, y, strict=True)]
         self._m_state = (n, (y, f, fprev, h, scale) if min(scale) > 0.0 else None)
 
     def _narrow_window(self) -> None:
