@@ -64,16 +64,17 @@ class _Layout:
 
     def __init__(self, e: Any) -> None:
         self.key = (e.f_rows, e.li, e.lactive, e.x_build, e.gidx)  # (identities: see current)
-        nc = e.nc
+        groups = e.cgrp.tolist()
         codes = [law_code(law) for law in e.glaws]
-        laws = [codes[g] for g in e.cgrp.tolist()]
+        present = [codes[g] for g in set(groups)]  # (the law groups of the contacts)
+        laws = [codes[g] for g in groups]
         #: None: some contact's law is not coded, or has a memory (the numpy steps take it)
         self.laws: list[tuple[int, float, float]] | None = laws
-        if any(c is None or c[0] not in (LINEAR, KUWABARA_KONO, WALTON_BRAUN) for c in laws):
+        if any(c is None or c[0] not in (LINEAR, KUWABARA_KONO, WALTON_BRAUN) for c in present):
             self.laws = None
         #: per contact (k, c) where every law is linear (else None)
         self.linear = None
-        if laws and all(c is not None and c[0] == LINEAR for c in laws):
+        if laws and all(c is not None and c[0] == LINEAR for c in present):
             self.linear = ([c[1] for c in laws], [c[2] for c in laws])  # type: ignore[index]
         pp, pw = e.pp.tolist(), e.pw.tolist()
         pp_i, pp_j = e.pp_i.tolist(), e.pp_j.tolist()
@@ -85,7 +86,7 @@ class _Layout:
         self.on_j = list(zip(pp, pp_j, strict=True))
         self.on_i = list(zip(pp, pp_i, strict=True))
         self.on_plate = list(zip(pw, pw_i, strict=True))
-        self.tracked = [k for k in range(nc) if e.law_track[int(e.cgrp[k])]]
+        self.tracked = [k for k, g in enumerate(groups) if e.law_track[g]]
         self.eps = e.eps.tolist()
         nl = e.li.size
         free = (~e.lactive).tolist()
