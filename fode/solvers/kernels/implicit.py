@@ -26,11 +26,9 @@ from .levels import (
     DIRECT_MAX,
     Outcome,
     PythonAdvance,
-    level_direct,
-    level_direct_rows,
+    keep_step,
+    keep_step_rows,
     run_blocks,
-    store_fold,
-    store_fold_rows,
     uniform_grid,
 )
 from .pitrap import _pitrap_stage, _pitrap_stage1
@@ -69,10 +67,9 @@ def _implicit_scalar_steps(fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block,
         lu, eta = lu_n, eta_n
         nfev += 1 + evals
         njev += jevs
-        store_fold(n, y, f, Y, F, H, K, block, N)
+        code = keep_step(n, y, f, Y, F, H, K, 1, block, N, stop, direct_max)
         n += 1
-        if n % block == 0 and n < stop and not level_direct(n, H, K, F, 1, block, N, direct_max):
-            code = BLOCK_END  # an FFT level: Python adds it
+        if code != DONE:  # BLOCK_END: an FFT level, Python adds it
             break
     state[0] = lu
     state[1] = eta
@@ -121,10 +118,9 @@ def _implicit_system_steps(fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block,
         has, eta = has_n, eta_n
         nfev += 1 + evals
         njev += jevs
-        store_fold_rows(n, y, f, Y, F, H, K, block, N)
+        code = keep_step_rows(n, y, f, Y, F, H, K, 1, block, N, stop, direct_max)
         n += 1
-        if n % block == 0 and n < stop and not level_direct_rows(n, H, K, F, nc, block, N, direct_max):
-            code = BLOCK_END  # an FFT level: Python adds it
+        if code != DONE:  # BLOCK_END: an FFT level, Python adds it
             break
     state[0] = 1.0 if has else 0.0
     state[1] = eta

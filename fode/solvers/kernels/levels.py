@@ -5,9 +5,10 @@ block ``f[q-s:q]`` of the level that ``q`` completes (``s`` the largest ``block 
 dividing ``q``) is added to ``H[q:q+m]``, ``m = min(s, N + 1 - q)``. The Python history adds
 it by FFT; a compiled loop adds a level of at most ``DIRECT_MAX`` products per kernel itself
 (about as fast as an FFT there, and no return to Python) and leaves the larger ones to
-``close_block``. Same sums, another order (equal to rounding). :func:`store_fold` (and
-:func:`store_fold_rows` for systems) keeps a step's ``y``, ``f`` and folds ``f`` into the later
-rows of its block (the direct part of the convolution).
+``close_block``. Same sums, another order (equal to rounding). :func:`keep_step` (and
+:func:`keep_step_rows` for systems) ends every loop's step: it keeps the step's ``y``, ``f``,
+folds ``f`` into the later rows of its block (the direct part of the convolution) and adds the
+small level that the next step completes.
 """
 
 from __future__ import annotations
@@ -31,10 +32,10 @@ __all__ = [
     "level_direct_kernel",
     "level_direct_rows",
     "level_direct_rows_kernel",
-    "store_fold",
-    "store_fold_kernel",
-    "store_fold_rows",
-    "store_fold_rows_kernel",
+    "keep_step",
+    "keep_step_kernel",
+    "keep_step_rows",
+    "keep_step_rows_kernel",
 ]
 
 #: ``(last, status, message)`` of ``UniformScheme.advance``
@@ -106,34 +107,54 @@ level_direct_rows_kernel = Kernel(
 )
 
 
-def store_fold(n, y, f, Y, F, H, K, block, N):
-    """Keep step ``n`` (``Y[n] = y``, ``F[n] = f``) and fold ``f`` into the later rows of its
-    block of the one-component history ``H`` (``H[q] += K[q - n] f`` up to the block end)."""
+def keep_step(n, y, f, Y, F, H, K, nk, block, N, stop, direct_max):
+    """Keep step ``n`` of one component (``Y[n] = y``, ``F[n] = f``), fold ``f`` into the later
+    rows of its block of the flattened history of ``nk`` kernels (``H[nk q + c] += K[nk (q - n)
+    + c] f`` up to the block end), then add the level that step ``n + 1`` completes when it
+    ends a block (:func:`level_direct`). Returns ``BLOCK_END`` when that level is one for
+    Python (an FFT level, ``n + 1 < stop``), else 0."""
     Y[n] = y
     F[n] = f
     end = min(n - n % block + block, N + 1)
     for q in range(n + 1, end):
-        H[q] += K[q - n] * f
+        for c in range(nk):
+            H[nk * q + c] += K[nk * (q - n) + c] * f
+    m = n + 1
+    if m % block == 0 and m < stop and not level_direct(m, H, K, F, nk, block, N, direct_max):
+        return BLOCK_END
+    return 0
 
 
-store_fold_kernel = Kernel(store_fold, signature("void", "i8 f8 f8 f8[:] f8[:] f8[::1] f8[::1] i8 i8"))
+keep_step_kernel = Kernel(
+    keep_step, signature("i8", "i8 f8 f8 f8[:] f8[:] f8[::1] f8[::1] i8 i8 i8 i8 i8"), inline=True
+)
 
 
-def store_fold_rows(n, y, f, Y, F, H, K, block, N):
-    """:func:`store_fold` for ``nc`` components: rows ``Y[n]``, ``F[n]`` and the history row
-    ``q`` at ``nc q`` of the flattened ``H`` (``K`` likewise)."""
+def keep_step_rows(n, y, f, Y, F, H, K, nk, block, N, stop, direct_max):
+    """:func:`keep_step` for ``nc`` components: rows ``Y[n]``, ``F[n]``; history row ``q`` of
+    ``nk nc`` values at ``nk nc q`` (kernel ``c``'s components at ``c nc``; ``K`` likewise);
+    the level by :func:`level_direct_rows`."""
     nc = y.size
+    w = nk * nc
     for i in range(nc):
         Y[n, i] = y[i]
         F[n, i] = f[i]
     end = min(n - n % block + block, N + 1)
     for q in range(n + 1, end):
+        row, lag = w * q, w * (q - n)
         for i in range(nc):
-            H[nc * q + i] += K[nc * (q - n) + i] * f[i]
+            for c in range(nk):
+                H[row + c * nc + i] += K[lag + c * nc + i] * f[i]
+    m = n + 1
+    if m % block == 0 and m < stop and not level_direct_rows(m, H, K, F, w, block, N, direct_max):
+        return BLOCK_END
+    return 0
 
 
-store_fold_rows_kernel = Kernel(
-    store_fold_rows, signature("void", "i8 f8[::1] f8[::1] f8[:,:] f8[:,:] f8[::1] f8[::1] i8 i8")
+keep_step_rows_kernel = Kernel(
+    keep_step_rows,
+    signature("i8", "i8 f8[::1] f8[::1] f8[:,:] f8[:,:] f8[::1] f8[::1] i8 i8 i8 i8 i8"),
+    inline=True,
 )
 
 

@@ -25,8 +25,8 @@ from .levels import (
     BLOCK_END,
     DIRECT_MAX,
     Outcome,
+    keep_step_rows,
     level_direct,
-    level_direct_rows,
     run_blocks,
     uniform_grid,
 )
@@ -152,7 +152,7 @@ def _pece_scalar_steps(
         Y[n] = y
         F[n] = fv
         end = min(n - n % block + block, N + 1)
-        for q in range(n + 1, end):
+        for q in range(n + 1, end):  # the two kernels' rows (keep_step's fold, unrolled)
             H[2 * q] += K[2 * (q - n)] * fv
             H[2 * q + 1] += K[2 * (q - n) + 1] * fv
         n += 1
@@ -279,18 +279,9 @@ def _pece_system_steps(
                 ybuf[:] = y
             break
         s_prev = s
-        for i in range(nc):
-            Y[n, i] = y[i]
-            F[n, i] = f[i]
-        end = min(n - n % block + block, N + 1)
-        for q in range(n + 1, end):
-            lag = q - n
-            for i in range(nc):
-                H[w * q + i] += K[w * lag + i] * f[i]
-                H[w * q + nc + i] += K[w * lag + nc + i] * f[i]
+        code = keep_step_rows(n, y, f, Y, F, H, K, 2, block, N, stop, direct_max)
         n += 1
-        if n % block == 0 and n < stop and not level_direct_rows(n, H, K, F, w, block, N, direct_max):
-            code = BLOCK_END  # an FFT level: Python adds it
+        if code != DONE:  # BLOCK_END: an FFT level, Python adds it
             break
     state[0] = s_prev
     state[1] = flagged

@@ -20,14 +20,12 @@ from .jit import Kernel, steps_signature
 from .levels import (
     DIRECT_MAX,
     Outcome,
-    level_direct_rows,
+    keep_step_rows,
     run_blocks,
-    store_fold_rows,
     uniform_grid,
 )
 from .pece import (
     BAD_OUTPUT,
-    BLOCK_END,
     DONE,
     UNSTABLE,
     _growth_test,
@@ -68,10 +66,9 @@ def _pirect_steps(fun, n, stop, Y, F, H, K, t0, h, N, t_end, b0, block, direct_m
                 ybuf[:] = y
             break
         s_prev = s
-        store_fold_rows(n, y, f, Y, F, H, K, block, N)
+        code = keep_step_rows(n, y, f, Y, F, H, K, 1, block, N, stop, direct_max)
         n += 1
-        if n % block == 0 and n < stop and not level_direct_rows(n, H, K, F, nc, block, N, direct_max):
-            code = BLOCK_END  # an FFT level: Python adds it
+        if code != DONE:  # BLOCK_END: an FFT level, Python adds it
             break
     state[0] = s_prev
     state[1] = flagged
