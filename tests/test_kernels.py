@@ -123,15 +123,21 @@ def test_reference_kernel_matches_numpy_path(reference_kernels, monkeypatch, met
     _same_counts(plain, with_kernel)
 
 
-def test_reference_kernel_is_used(reference_kernels, monkeypatch):
-    """The fixture really routes the run through the kernels (a test that cannot fail otherwise)."""
+def _counted(steps):
+    """``steps`` (a step kernel) wrapped to record the first step ``n`` of every call, and the
+    record."""
     calls = []
-    steps = kpece.pece_scalar_steps
 
     def counting(*args):
         calls.append(args[1])
         return steps(*args)
 
+    return counting, calls
+
+
+def test_reference_kernel_is_used(reference_kernels, monkeypatch):
+    """The fixture really routes the run through the kernels (a test that cannot fail otherwise)."""
+    counting, calls = _counted(kpece.pece_scalar_steps)
     monkeypatch.setattr(kpece, "pece_scalar_steps", counting)
     _run(relax, "relax-0.5", "pece", 1000, block=16)
     # one call, then one after each FFT level (more than DIRECT_MAX = 16384 products: s = 256
@@ -307,26 +313,15 @@ def test_compiled_stops_like_numpy_path():
 
 
 def test_reference_system_kernel_is_used(reference_kernels, monkeypatch):
-    calls = []
-    steps = kpece.pece_system_steps
-
-    def counting(*args):
-        calls.append(args[1])
-        return steps(*args)
-
+    counting, calls = _counted(kpece.pece_system_steps)
     monkeypatch.setattr(kpece, "pece_system_steps", counting)
     r = _run(coupled, "coupled-0.5-0.8", "pece", 1000, block=16)
     assert calls == [1, 256, 512, 768] and r.status == 0
 
 
 def test_reference_flmm_system_kernel_is_used(reference_kernels, monkeypatch):
-    calls = []
     scalar, steps = kimplicit.implicit_steps[True]
-
-    def counting(*args):
-        calls.append(args[1])
-        return steps(*args)
-
+    counting, calls = _counted(steps)
     monkeypatch.setattr(kimplicit, "implicit_steps", {**kimplicit.implicit_steps, True: (scalar, counting)})
     r = _run(three, "three-0.7", "flmm-trap", 1000, block=16)
     # after the starting block (steps 1..s, Python), then after each FFT level
