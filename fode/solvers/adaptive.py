@@ -221,6 +221,7 @@ from .control import (
 from .drive import start_value
 from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
 from .history.soe import SOEKernel, absorb_factors, soe_lattice_step, soe_nodes, soe_weights
+from .kernels.adaptive_small import closed_moments
 from .newton import NewtonStats, numerical_jacobian
 from .problem import CaputoProblem, check_fun_output, checked_rhs
 from .result import FodeResult
@@ -355,14 +356,7 @@ def _moment_pair(near: float, length: float, a: float, ga: float) -> tuple[float
     below 1e-14 for every order, against mpmath); 16-point Gauss-Legendre up to 32 lengths
     away, 4 points beyond."""
     if near < _CLOSED * length:
-        if near <= 0.0:
-            la = length**a / ga
-            return la / a, la / (a * (a + 1.0))
-        l1 = math.log1p(length / near)
-        na = near**a
-        d0 = na * math.expm1(a * l1)
-        d1 = near * na * math.expm1((a + 1.0) * l1)
-        return d0 / (a * ga), ((near + length) * d0 / a - d1 / (a + 1.0)) / (length * ga)
+        return closed_moments(near, length, a, ga)  # (the compiled loop's source too)
     rule = _GL4 if near >= _FAR * length else _GL16
     s0 = s1 = 0.0
     am1 = a - 1.0

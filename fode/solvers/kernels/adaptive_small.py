@@ -52,6 +52,7 @@ __all__ = [
     "EVENT_COMPONENT",
     "EVENT_FORM",
     "SmallPeceLoop",
+    "closed_moments",
     "small_pece_loop",
     "steps_kernel",
 ]
@@ -130,18 +131,28 @@ def _factor_row(j, tab_j):
     return s if tab_j[s] == j else -1
 
 
+def closed_moments(near, length, a, ga):
+    """The kernel moments ``m0 = int u^(a-1) du / Gamma(a)`` and
+    ``m1 = int u^(a-1) (far - u) / length du / Gamma(a)`` over ``u`` in ``[near, far]``,
+    ``far = near + length``, in closed form (for an interval next to ``T``), written with
+    ``expm1``/``log1p`` so that ``far^b - near^b = near^b expm1(b log1p(length/near))`` keeps
+    its digits. The one source of the adaptive loop's closed forms
+    (:func:`fode.solvers.adaptive._moment_pair` calls it, the compiled loop inlines it)."""
+    if near <= 0.0:
+        la = length**a / ga
+        return la / a, la / (a * (a + 1.0))
+    l1 = math.log1p(length / near)
+    na = near**a
+    d0 = na * math.expm1(a * l1)
+    d1 = near * na * math.expm1((a + 1.0) * l1)
+    return d0 / (a * ga), ((near + length) * d0 / a - d1 / (a + 1.0)) / (length * ga)
+
+
 def _moment_pair(near, length, a, ga, gl16, gl4):
     """``fode.solvers.adaptive._moment_pair``: the kernel moments ``m0``, ``m1`` of one interval
-    (closed forms next to ``T``, 16- or 4-point Gauss-Legendre farther away)."""
+    (:func:`closed_moments` next to ``T``, 16- or 4-point Gauss-Legendre farther away)."""
     if near < 4.0 * length:
-        if near <= 0.0:
-            la = length**a / ga
-            return la / a, la / (a * (a + 1.0))
-        l1 = math.log1p(length / near)
-        na = near**a
-        d0 = na * math.expm1(a * l1)
-        d1 = near * na * math.expm1((a + 1.0) * l1)
-        return d0 / (a * ga), ((near + length) * d0 / a - d1 / (a + 1.0)) / (length * ga)
+        return closed_moments(near, length, a, ga)
     rule = gl4 if near >= 32.0 * length else gl16
     s0 = 0.0
     s1 = 0.0
@@ -516,6 +527,7 @@ def _steps(
 
 
 _factor_row_k = Kernel(_factor_row, signature("i8", "i8 i8[::1]"), inline=True)
+closed_moments_k = Kernel(closed_moments, signature("f8 f8", "f8 f8 f8 f8"), inline=True)
 _moment_pair_k = Kernel(_moment_pair, signature("f8 f8", "f8 f8 f8 f8 f8[:,::1] f8[:,::1]"), inline=True)
 _largest_k = Kernel(_largest, signature("f8", "f8[::1]"), inline=True)
 _evaluate_k = Kernel(_evaluate, signature("b1", "rhs f8 f8[::1] f8[::1] f8[::1] i8 i8[::1]"), inline=True)
