@@ -74,7 +74,8 @@ def test_rtol_1e8_restitution_within_1e7_of_mittag_leffler(alpha):
 def test_float_system_path_agrees_with_the_array_path(monkeypatch):
     """The adaptive loop takes the steps of a small pece system in float arithmetic
     (adaptive._Engine._attempt_small); with it switched off the array path must give the same
-    steps and the same values to rounding."""
+    steps, the same number of evaluations (the same corrector start and passes) and the same
+    values to rounding."""
     import numpy as np
 
     import fode
@@ -92,9 +93,9 @@ def test_float_system_path_agrees_with_the_array_path(monkeypatch):
         )
         r3 = fode.solve(lambda t, y: -2.0 * y, (0.0, 2.0), [[1.0], [0.0]], 1.5, rtol=1e-6, atol=1e-9)
         return [
-            (r1.nsteps, np.array([r1.restitution, r1.contact_time])),
-            (r2.nsteps, r2.y),
-            (r3.nsteps, r3.y),
+            ((r1.nsteps, r1.nfev), np.array([r1.restitution, r1.contact_time])),
+            ((r2.nsteps, r2.nfev), r2.y),
+            ((r3.nsteps, r3.nfev), r3.y),
         ]
 
     floats = runs()
