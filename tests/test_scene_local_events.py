@@ -360,3 +360,35 @@ def test_hermite_root_python_float_loop_equals_the_numpy_loop(monkeypatch):
         np.testing.assert_array_equal(a, b)
     s = out[8][0]
     assert np.all((s > 0) & (s <= h))
+
+
+def test_hermite_root_on_floats_equals_numpy_per_entry_steps_and_flat_starts(monkeypatch):
+    # a length of step per entry (the release of a graze), a secant start 0 / 0 (no gap at either
+    # end), a start at 0 overlap and a dip with a flat end: the float path gives numpy's numbers
+    from fode.scenes import local_events
+
+    rng = np.random.default_rng(11)
+    h = rng.uniform(2e-6, 1e-5, 7)
+    g0 = np.array([0.0, 0.0, 3e-7, 2e-7, 5e-7, 1e-7, 4e-7])
+    d0 = np.array([-0.2, 0.0, -0.3, -0.1, -0.4, -0.05, -0.2])
+    g1 = np.array([-1e-7, 0.0, -2e-7, 1e-9, -1e-8, 2e-9, -4e-7])
+    d1 = np.array([-0.2, 0.0, 0.1, 0.0, -0.4, 0.3, 0.0])
+    out = {}
+    for few in (0, 8):
+        monkeypatch.setattr(local_events, "FEW_ROOTS", few)
+        out[few] = [local_events.hermite_root(g0, d0, g1, d1, hh) for hh in (h, 4e-6)]
+    for a, b in zip(out[0], out[8], strict=True):
+        for p, q in zip(a, b, strict=True):
+            np.testing.assert_array_equal(p, q)
+
+
+def test_dot_rows_on_a_line_is_einsums_sum():
+    # one coordinate: the product plus einsum's 0 (a product -0.0 comes out as +0.0)
+    from fode.scenes.local_events import _dot_rows
+
+    a = np.array([[-1.0], [2.0], [0.0], [-3.0], [np.inf]])
+    b = np.array([[0.0], [3.0], [-5.0], [-0.5], [1.0]])
+    ref = np.einsum("ck,ck->c", a, b)
+    got = _dot_rows(a, b)
+    np.testing.assert_array_equal(got, ref)
+    assert not np.signbit(got[:3]).any() and np.signbit(a[0, 0] * b[0, 0])

@@ -95,6 +95,8 @@ def _dot_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return (a[:, 0] * b[:, 0] + a[:, 2] * b[:, 2]) + a[:, 1] * b[:, 1]
     if d == 2:
         return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]
+    if d == 1:  # (einsum's one term is 0 + a b: -0.0 comes out as 0.0)
+        return a[:, 0] * b[:, 0] + 0.0
     return np.einsum("ck,ck->c", a, b)
 
 
@@ -151,6 +153,8 @@ def hermite_root(g0, d0, g1, d1, h) -> tuple[np.ndarray, np.ndarray]:
     ``O(h^4)`` in the value, so the root is ``O(h^4 / |rate|)`` from the function's own.
     """
     g0, d0, g1, d1 = (np.asarray(a, dtype=float) for a in (g0, d0, g1, d1))
+    if g0.size <= FEW_ROOTS:
+        return _hermite_root_few(g0, d0, g1, d1, h)
     hh = np.broadcast_to(np.asarray(h, dtype=float), g0.shape)
     # monomial coefficients in u = s / h: c3 u^3 + c2 u^2 + c1 u + c0
     c0, c1 = g0, hh * d0
@@ -165,9 +169,7 @@ def hermite_root(g0, d0, g1, d1, h) -> tuple[np.ndarray, np.ndarray]:
     with np.errstate(divide="ignore", invalid="ignore"):
         u = np.where(dip, 0.5 * hi, g0 / (g0 - g1))  # the secant's root to start from
         u = np.clip(np.where(np.isnan(u), 0.5, u), 0.0, hi)  # (+-inf: to the bracket's ends)
-        if u.size <= FEW_ROOTS:
-            u = _newton_few((c3, c2, c1, c0, c3x3, c2x2), u, lo, hi)
-        for _ in range(0 if u.size <= FEW_ROOTS else 80):
+        for _ in range(80):
             val = ((c3 * u + c2) * u + c1) * u + c0
             der = (c3x3 * u + c2x2) * u + c1
             pos = val > 0
@@ -184,16 +186,51 @@ def hermite_root(g0, d0, g1, d1, h) -> tuple[np.ndarray, np.ndarray]:
     return u * hh, der / hh
 
 
-#: Up to this many roots, :func:`hermite_root`'s Newton loop runs on Python floats.
+#: Up to this many roots, :func:`hermite_root` runs on Python floats (:func:`_hermite_root_few`).
 FEW_ROOTS = 8
 
 
-def _newton_few(coef, u, lo, hi) -> np.ndarray:
-    """The safeguarded Newton loop of :func:`hermite_root` on Python floats, for a few roots
-    (where each numpy call costs more than its arithmetic): the same operations in the same
-    order and the same stopping rule (all roots in lock step), so the same numbers."""
-    c3, c2, c1, c0, c3x3, c2x2 = (a.tolist() for a in coef)
-    u, lo, hi = u.tolist(), lo.tolist(), hi.tolist()
+def _quotient(a: float, b: float) -> float:
+    """``a / b`` as numpy divides float64 (``+-inf`` or ``nan`` for ``b = 0``)."""
+    if b != 0.0:
+        return a / b
+    if a == 0.0 or a != a:
+        return math.nan
+    return math.copysign(math.inf, a) * math.copysign(1.0, b)
+
+
+def _hermite_root_few(g0, d0, g1, d1, h) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`hermite_root` on Python floats, for a few roots (where each numpy call costs more
+    than its arithmetic): the same operations in the same order, the same safeguards and the
+    same stopping rule (all roots in lock step), so the same numbers. (The bracket of a dip,
+    rare, is :func:`_cubic_argmin`'s.)"""
+    n = g0.size
+    hs = np.broadcast_to(np.asarray(h, dtype=float), g0.shape)
+    G0, D0, G1, D1, HH = g0.tolist(), d0.tolist(), g1.tolist(), d1.tolist(), hs.tolist()
+    dip = [g > 0 for g in G1]
+    hi = [1.0] * n
+    if any(dip):
+        kd = np.array(dip)
+        u_min = _cubic_argmin(g0[kd], d0[kd], g1[kd], d1[kd], hs[kd]).tolist()
+        for k, uk in zip(kd.nonzero()[0].tolist(), u_min, strict=True):
+            hi[k] = uk
+    lo = [0.0] * n
+    c3, c2, c1, c0, c3x3, c2x2, u = [], [], [], [], [], [], []
+    for k in range(n):
+        a0, b0, a1, b1, hk = G0[k], D0[k], G1[k], D1[k], HH[k]
+        c1k = hk * b0
+        c2k = -3 * a0 - 2 * hk * b0 + 3 * a1 - hk * b1
+        c3k = 2 * a0 + hk * b0 - 2 * a1 + hk * b1
+        c0.append(a0)
+        c1.append(c1k)
+        c2.append(c2k)
+        c3.append(c3k)
+        c3x3.append(3 * c3k)
+        c2x2.append(2 * c2k)
+        uk = 0.5 * hi[k] if dip[k] else _quotient(a0, a0 - a1)  # (the secant's root)
+        if uk != uk:
+            uk = 0.5
+        u.append(0.0 if uk < 0.0 else (hi[k] if uk > hi[k] else uk))  # (np.clip's order)
     for _ in range(80):
         moved = 0.0
         for k, uk in enumerate(u):
@@ -203,7 +240,7 @@ def _newton_few(coef, u, lo, hi) -> np.ndarray:
                 lo[k] = uk
             else:
                 hi[k] = uk
-            step = uk - val / der if der != 0.0 else math.nan  # (numpy: +-inf or nan)
+            step = uk - _quotient(val, der)
             new = step if lo[k] <= step <= hi[k] else 0.5 * (lo[k] + hi[k])
             d = abs(new - uk)
             if d > moved or d != d:  # (a nan stays: numpy's max)
@@ -211,7 +248,11 @@ def _newton_few(coef, u, lo, hi) -> np.ndarray:
             u[k] = new
         if moved <= 1e-13:
             break
-    return np.array(u, dtype=float)
+    s = [uk * hk for uk, hk in zip(u, HH, strict=True)]
+    rate = [
+        ((c3x3[k] * uk + c2x2[k]) * uk + c1[k]) / hk for k, (uk, hk) in enumerate(zip(u, HH, strict=True))
+    ]
+    return np.array(s, dtype=float), np.array(rate, dtype=float)
 
 
 def partial_interval_memory(A, B, b, p, q, gammas=None) -> np.ndarray:
@@ -972,8 +1013,11 @@ class LocalEventEngine:
         mi = self.m[self.ci[new]]
         mj = np.where(self.cplate[new], np.inf, self.m[np.where(self.cplate[new], 0, self.cj[new])])
         zdP = zd1 - s * P0 * (1.0 / mi + 1.0 / mj)
-        with np.errstate(invalid="ignore"):
-            wP = np.where(b > 0, A * s**b / _gamma(b + 1.0), 0.0)
+        if (b > 0).any():
+            with np.errstate(invalid="ignore"):
+                wP = np.where(b > 0, A * s**b / _gamma(b + 1.0), 0.0)
+        else:  # (no new contact has a memory)
+            wP = np.zeros(new.size)
         PP = self._force_of(new, z1, zdP, wP, split)
         self.pair_kick(new, nv, P0, PP, s)
         self.W[new] = 0.5 * s * (P0 * A + PP * zdP)
@@ -1193,7 +1237,10 @@ class LocalEventEngine:
         z, zd, nv = self.geometry_of(new, self.x, self.v)
         self.c_B[new] = np.where(s > 0, (zd - self.c_A[new]) / np.where(s > 0, s, 1.0), 0.0)
         b = self.border[new]
-        w = np.where(b > 0, partial_interval_memory(self.c_A[new], self.c_B[new], b, s, 0.0 * s), 0.0)
+        if (b > 0).any():
+            w = np.where(b > 0, partial_interval_memory(self.c_A[new], self.c_B[new], b, s, 0.0 * s), 0.0)
+        else:  # (no new contact has a memory)
+            w = np.zeros(new.size)
         self.z[new], self.zd[new], self.nv[new], self.wtot[new] = z, zd, nv, w
         self.P[new] = self._force_of(new, z, zd, w, split)
 
