@@ -577,7 +577,7 @@ class LocalEventEngine:
         else:
             if self.f_slot is None:  # (flat force slots: body * d + coordinate)
                 bodies = self.f_bodies
-                self.f_slot = np.repeat(bodies * d, d) + np.tile(np.arange(d), bodies.size)
+                self.f_slot = bodies if d == 1 else (bodies[:, None] * d + np.arange(d)).reshape(-1)
             rows = self.f_rows
             Fv = nv.take(rows, axis=0).ravel() * np.repeat(P[rows] * self.f_sign, d)
             F = np.bincount(self.f_slot, weights=Fv, minlength=n * d)
@@ -884,32 +884,30 @@ class LocalEventEngine:
         position's moment of the linear force), each body by its mass and side."""
         dv = (0.5 * s * (a0 + a1))[:, None] * nv
         dx = (s * s / 6.0 * (2.0 * a0 + a1))[:, None] * nv
-        rows, sign = self._kick_rows(ks)
+        rows, sign, sel = self._kick_rows(ks)
         self.kicked[rows] = True
-        sel = np.concatenate([(~self.cplate[ks]).nonzero()[0]] * 2 + [self.cplate[ks].nonzero()[0]])
         sm = (sign * self.m[rows])[:, None]  # (dv / -m on i: exactly -(dv / m))
         np.add.at(self.v, rows, dv[sel] / sm)
         np.add.at(self.x, rows, dx[sel] / sm)
 
-    def _kick_rows(self, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _kick_rows(self, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The bodies that the pair forces of contacts ``ks`` act on, in the order i of the
-        particle pairs, j of the particle pairs, the particles of plate contacts, and the sign
-        of the force on each (-1 on i of a particle pair)."""
-        i, j, plate = self.ci[ks], self.cj[ks], self.cplate[ks]
-        pp = ~plate
-        ipp = i[pp]
-        rows = np.concatenate([ipp, j[pp], i[plate]])
+        particle pairs, j of the particle pairs, the particles of plate contacts, the sign of
+        the force on each (-1 on i of a particle pair), and the position in ``ks`` of each."""
+        plate = self.cplate[ks]
+        kp, kw = (~plate).nonzero()[0], plate.nonzero()[0]
+        ipp = self.ci[ks[kp]]
+        rows = np.concatenate([ipp, self.cj[ks[kp]], self.ci[ks[kw]]])
         sign = np.ones(rows.size)
         sign[: ipp.size] = -1.0
-        return rows, sign
+        return rows, sign, np.concatenate([kp, kp, kw])
 
     def add_forces(self, ks, dF) -> None:
         """Add the pair forces ``dF`` (shape (len(ks), d), along i -> j) of contacts ``ks`` to
         the accelerations now."""
         if not self.acc.flags.writeable:
             self.acc = self.acc.copy()
-        rows, sign = self._kick_rows(ks)
-        sel = np.concatenate([(~self.cplate[ks]).nonzero()[0]] * 2 + [self.cplate[ks].nonzero()[0]])
+        rows, sign, sel = self._kick_rows(ks)
         np.add.at(self.acc, rows, dF[sel] * (sign[:, None] * self.inv_m[rows]))
 
     def memory_of(self, ks, t: float) -> np.ndarray:
