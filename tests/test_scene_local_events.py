@@ -392,3 +392,21 @@ def test_dot_rows_on_a_line_is_einsums_sum():
     got = _dot_rows(a, b)
     np.testing.assert_array_equal(got, ref)
     assert not np.signbit(got[:3]).any() and np.signbit(a[0, 0] * b[0, 0])
+
+
+def test_geometry_of_some_contacts_on_a_line_equals_the_geometry_of_all():
+    # the event path's geometry of chosen contacts (a line: on the coordinate vectors) against
+    # the step's geometry of every contact (signs of dx), in a column with a plate contact
+    from fode.scenes.local_events import LocalEventEngine
+
+    eng = LocalEventEngine(column_scene(5, "linear"), 2e-6)
+    eng.quiet = None
+    while not (eng.nc >= 3 and eng.cplate.any() and (~eng.cplate).any()):
+        eng.step()
+        assert eng.nsteps < 20_000
+    eng.x = eng.x + 1e-9 * np.arange(eng.n)[:, None]  # (a state that is no step's)
+    full = eng.geometry(eng.x, eng.v)
+    for ks in (np.arange(eng.nc), np.arange(eng.nc)[::-2], (~eng.cplate).nonzero()[0]):
+        part = eng.geometry_of(ks, eng.x, eng.v)
+        for p, q in zip(part, full, strict=True):
+            np.testing.assert_array_equal(p, q[ks])

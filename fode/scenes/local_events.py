@@ -504,6 +504,8 @@ class LocalEventEngine:
 
     def geometry_of(self, ks: np.ndarray, x, v):
         """:meth:`geometry` of the contacts ``ks`` only."""
+        if self.d == 1:
+            return self._geometry_of_1d(ks, x, v)
         i, j, plate = self.ci[ks], self.cj[ks], self.cplate[ks]
         d = self.d
         z, zd, nv = np.empty(ks.size), np.empty(ks.size), np.empty((ks.size, d))
@@ -522,6 +524,33 @@ class LocalEventEngine:
             z[pw] = self.offset[q] + self.r[a] - _dot_rows(x[a], n_)
             zd[pw] = -_dot_rows(v[a], n_)
             nv[pw] = n_
+        return z, zd, nv
+
+    def _geometry_of_1d(self, ks: np.ndarray, x, v):
+        """:meth:`geometry_of` on a line: the same operations on the coordinate vectors (a dot
+        product of one coordinate is ``0 + a b``, a square needs no 0; the normal ``dx / |dx|``)."""
+        i, j, plate = self.ci[ks], self.cj[ks], self.cplate[ks]
+        xs, vs = x[:, 0], v[:, 0]
+        if not plate.any():
+            dx = xs[j] - xs[i]
+            dist = np.sqrt(dx * dx)
+            e = dx / dist
+            return self.r[i] + self.r[j] - dist, -((vs[j] - vs[i]) * e + 0.0), e[:, None]
+        z, zd, nv = np.empty(ks.size), np.empty(ks.size), np.empty((ks.size, 1))
+        pp, pw = ~plate, plate
+        if pp.any():
+            a, b = i[pp], j[pp]
+            dx = xs[b] - xs[a]
+            dist = np.sqrt(dx * dx)
+            e = dx / dist
+            z[pp] = self.r[a] + self.r[b] - dist
+            zd[pp] = -((vs[b] - vs[a]) * e + 0.0)
+            nv[pp, 0] = e
+        a, q = i[pw], j[pw]
+        n_ = self.nrm[q, 0]
+        z[pw] = self.offset[q] + self.r[a] - (xs[a] * n_ + 0.0)
+        zd[pw] = -(vs[a] * n_ + 0.0)
+        nv[pw, 0] = n_
         return z, zd, nv
 
     def memory_now(self, t: float, wt: np.ndarray) -> np.ndarray:
@@ -950,10 +979,17 @@ class LocalEventEngine:
             pk, qk = lk[lk < nl], lk[lk >= nl] - nl
             x, v = self.x, self.v
             a, b = self.li[pk], self.lj[pk]
-            dx = x[b] - x[a]
-            dist = np.sqrt(_dot_rows(dx, dx))
-            self.lg[pk] = dist - self.l_rsum[pk]
-            self.lgd[pk] = _dot_rows(v[b] - v[a], dx) / dist
+            if self.d == 1:  # (:func:`_dot_rows` of one coordinate on the vectors)
+                xs, vs = x[:, 0], v[:, 0]
+                dx1 = xs[b] - xs[a]
+                dist = np.sqrt(dx1 * dx1 + 0.0)
+                self.lg[pk] = dist - self.l_rsum[pk]
+                self.lgd[pk] = ((vs[b] - vs[a]) * dx1 + 0.0) / dist
+            else:
+                dx = x[b] - x[a]
+                dist = np.sqrt(_dot_rows(dx, dx))
+                self.lg[pk] = dist - self.l_rsum[pk]
+                self.lgd[pk] = _dot_rows(v[b] - v[a], dx) / dist
             if qk.size:
                 i, nq = self.qi[qk], self.nrm[self.qp[qk]]
                 self.lg[nl + qk] = _dot_rows(x[i], nq) - self.q_off[qk]
