@@ -1049,34 +1049,23 @@ def simulate(
     start_clock = time.perf_counter()
     mode = event_mode(scene, run)
     engine: Any
+    # what both engines take; the global re-take also steps with run["method"] under rtol/atol
+    common = dict(
+        history=history,
+        soe_tol=soe_tol,
+        record_every=run["record_every"],
+        stop_when_separated=run["stop_when_separated"],
+        max_steps=max_steps,
+        stop_when=stop_when,
+        trajectory=writer,
+    )
     if mode == "local":
         from fode.scenes.local_events import LocalEventEngine
 
-        engine = LocalEventEngine(
-            scene,
-            estimate.h,
-            history=history,
-            soe_tol=soe_tol,
-            record_every=run["record_every"],
-            stop_when_separated=run["stop_when_separated"],
-            max_steps=max_steps,
-            stop_when=stop_when,
-            trajectory=writer,
-        )
+        engine = LocalEventEngine(scene, estimate.h, **common)
     else:
         engine = SceneEngine(
-            scene,
-            estimate.h,
-            method=run["method"],
-            history=history,
-            soe_tol=soe_tol,
-            record_every=run["record_every"],
-            stop_when_separated=run["stop_when_separated"],
-            max_steps=max_steps,
-            stop_when=stop_when,
-            rtol=run["rtol"],
-            atol=run["atol"],
-            trajectory=writer,
+            scene, estimate.h, method=run["method"], rtol=run["rtol"], atol=run["atol"], **common
         )
     with _InterruptFlag() as interrupt, streaming(writer):  # (a signal while the result is built is kept too)
         status, message = engine.run(run["t_end"], progress, interrupt)
