@@ -163,29 +163,33 @@ def figures(runs: list[dict], out: Path, args) -> None:
     def label(a: float) -> str:
         return f"alpha = {a:g} ({'cohesive' if a > crit else 'rebounding'})"
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
-    for k, r in enumerate(runs):
-        s = r["series"]
-        ax.plot(s["t"] * 1e3, s["top"] * 1e3, color=f"C{k}", label=f"{label(r['alpha'])}: top")
-        ax.plot(s["t"] * 1e3, s["com"] * 1e3, color=f"C{k}", ls="--", label="centre of mass")
-    ax.set_xlabel("time [ms]")
-    ax.set_ylabel("height above the floor [mm]")
-    ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=8)
-    save_figure(fig, out / FILES[0], dpi=120)
-    plt.close(fig)
+    def two_curves(
+        solid: str, dotted: str, names: tuple[str, str], ls: str, scale: float, ylabel: str, path: str
+    ) -> None:
+        """One figure: per run, series ``solid`` (labelled with the run's order) and ``dotted``,
+        both times ``scale``."""
+        fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
+        for k, r in enumerate(runs):
+            s = r["series"]
+            ax.plot(s["t"] * 1e3, s[solid] * scale, color=f"C{k}", label=f"{label(r['alpha'])}: {names[0]}")
+            ax.plot(s["t"] * 1e3, s[dotted] * scale, color=f"C{k}", ls=ls, label=names[1])
+        ax.set_xlabel("time [ms]")
+        ax.set_ylabel(ylabel)
+        ax.set_title(title, fontsize=9)
+        ax.legend(fontsize=8)
+        save_figure(fig, out / path, dpi=120)
+        plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
-    for k, r in enumerate(runs):
-        s = r["series"]
-        ax.plot(s["t"] * 1e3, s["bb"], color=f"C{k}", label=f"{label(r['alpha'])}: bead-bead (2 N_bb / n)")
-        ax.plot(s["t"] * 1e3, s["bp"], color=f"C{k}", ls=":", label="bead-plate per bead")
-    ax.set_xlabel("time [ms]")
-    ax.set_ylabel("active contacts per bead")
-    ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=8)
-    save_figure(fig, out / FILES[1], dpi=120)
-    plt.close(fig)
+    two_curves("top", "com", ("top", "centre of mass"), "--", 1e3, "height above the floor [mm]", FILES[0])
+    two_curves(
+        "bb",
+        "bp",
+        ("bead-bead (2 N_bb / n)", "bead-plate per bead"),
+        ":",
+        1.0,
+        "active contacts per bead",
+        FILES[1],
+    )
 
     fig, axes = plt.subplots(
         1, len(runs), figsize=(5.2 * len(runs), 4.2), layout="constrained", squeeze=False
