@@ -714,6 +714,8 @@ class LocalEventEngine:
         whether ``j`` is a plate."""
         nl = self.li.size
         plate = ks >= nl
+        if not plate.any():  # (particle pairs only)
+            return self.li[ks].astype(int, copy=False), self.lj[ks].astype(int, copy=False), plate
         kp, kq = np.where(plate, 0, ks), np.where(plate, ks - nl, 0)
         i = np.where(plate, self.qi[kq] if self.qi.size else 0, self.li[kp] if nl else 0)
         j = np.where(plate, self.qp[kq] if self.qi.size else 0, self.lj[kp] if nl else 0)
@@ -864,8 +866,9 @@ class LocalEventEngine:
             self.mem.set_current_left(self.column_values(self.zd))
 
     # ------------------------------------------------------------ release
-    def close_contacts(self, ks: np.ndarray, t_off: np.ndarray, kind: str = "release") -> None:
-        """End contacts ``ks`` (at ``t_off``): records, released work, memory columns freed."""
+    def close_contacts(self, ks: np.ndarray, t_off: np.ndarray, kind: str = "release") -> np.ndarray:
+        """End contacts ``ks`` (at ``t_off``): records, released work, memory columns freed.
+        Returns which of the contacts before were kept (a mask)."""
         ks = np.asarray(ks, dtype=int)
         for r, to, work, zm in zip(
             self.crec[ks].tolist(),
@@ -904,6 +907,7 @@ class LocalEventEngine:
             setattr(self, name, getattr(self, name)[keep])
         self.nc = int(np.count_nonzero(keep))
         self._columns()
+        return keep
 
     # ------------------------------------------------------------ pair-local corrections
     def pair_kick(self, ks, nv, a0, a1, s) -> None:
@@ -942,6 +946,8 @@ class LocalEventEngine:
     def memory_of(self, ks, t: float) -> np.ndarray:
         """:meth:`memory_now` of the contacts ``ks`` only."""
         w = np.zeros(ks.size)
+        if not self.mem_idx.size:  # (no contact has a memory variable, nor a column)
+            return w
         col = self.ccol[ks]
         has = col >= 0
         w[has] = self.wt[col[has]]
@@ -1258,8 +1264,7 @@ class LocalEventEngine:
             held = gone[in_acc[gone]]
             if held.size:  # their forces leave the accelerations
                 self.add_forces(held, -self.P[held, None] * self.nv[held])
-            self.close_contacts(gone, t_off)
-            in_acc = np.delete(in_acc, gone)
+            in_acc = in_acc[self.close_contacts(gone, t_off)]
         if ks.size or gone.size:  # the kicked bodies moved: their contacts and gaps afresh
             self._groups()
             self.refresh_kicked(in_acc)
