@@ -205,13 +205,18 @@ def _hermite_root_few(g0, d0, g1, d1, h) -> tuple[np.ndarray, np.ndarray]:
     same stopping rule (all roots in lock step), so the same numbers. (The bracket of a dip,
     rare, is :func:`_cubic_argmin`'s.)"""
     n = g0.size
-    hs = np.broadcast_to(np.asarray(h, dtype=float), g0.shape)
-    G0, D0, G1, D1, HH = g0.tolist(), d0.tolist(), g1.tolist(), d1.tolist(), hs.tolist()
+    if np.ndim(h) == 0:
+        hs, HH = None, [float(h)] * n
+    else:
+        hs = np.broadcast_to(np.asarray(h, dtype=float), g0.shape)
+        HH = hs.tolist()
+    G0, D0, G1, D1 = g0.tolist(), d0.tolist(), g1.tolist(), d1.tolist()
     dip = [g > 0 for g in G1]
     hi = [1.0] * n
     if any(dip):
         kd = np.array(dip)
-        u_min = _cubic_argmin(g0[kd], d0[kd], g1[kd], d1[kd], hs[kd]).tolist()
+        h_dip = float(h) if hs is None else hs[kd]
+        u_min = _cubic_argmin(g0[kd], d0[kd], g1[kd], d1[kd], h_dip).tolist()
         for k, uk in zip(kd.nonzero()[0].tolist(), u_min, strict=True):
             hi[k] = uk
     lo = [0.0] * n
@@ -1186,11 +1191,11 @@ class LocalEventEngine:
         none is left. Releases the corrections cause are found in the next step."""
         self._events_pass(t, lg0, lgd0, z0, zd0, w0, releases=True)
         for _ in range(MAX_KICK_PASSES):
-            if not np.any(~self.lactive & (self.lg < 0.0) & (lg0 >= 0.0)):
+            if not (~self.lactive & (self.lg < 0.0) & (lg0 >= 0.0)).any():
                 return
             self._events_pass(t, lg0, lgd0, z0, zd0, w0, releases=False)
         late = ~self.lactive & (self.lg < -self.touch) & (lg0 >= 0.0)
-        if np.any(late):
+        if late.any():
             k = int(late.nonzero()[0][0])
             a, b, p = self.list_pair(k)
             self.failure = (
@@ -1208,7 +1213,7 @@ class LocalEventEngine:
         if not releases:  # (a later pass: the gaps the corrections closed)
             crossed &= lg0 >= 0.0
         dip = free & (lg1 >= 0.0) & (lgd0 < 0.0) & (lgd1 > 0.0) & (lg0 > 0.0)
-        if np.any(dip):
+        if dip.any():
             kd = dip.nonzero()[0]
             u_min = _cubic_argmin(lg0[kd], lgd0[kd], lg1[kd], lgd1[kd], self.h)
             hit = _hermite(lg0[kd], lgd0[kd], lg1[kd], lgd1[kd], self.h, u_min)[0] < 0.0
@@ -1236,7 +1241,7 @@ class LocalEventEngine:
             )
         if ks.size:
             before = lg0[ks]
-            if np.any(before < -self.kick_tol):
+            if (before < -self.kick_tol).any():
                 k = int(ks[np.argmin(before)])
                 a, b, p = self.list_pair(k)
                 self.failure = (
