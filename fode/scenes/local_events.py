@@ -985,10 +985,9 @@ class LocalEventEngine:
             self.z[aff], self.zd[aff], self.nv[aff], self.wtot[aff], self.P[aff] = z, zd, nv, w, P
             self.nfev += 1
         nl = self.li.size
-        lk = np.concatenate([kicked[self.li] | kicked[self.lj], kicked[self.qi]]).nonzero()[0]
-        if lk.size:
-            pk, qk = lk[lk < nl], lk[lk >= nl] - nl
-            x, v = self.x, self.v
+        x, v = self.x, self.v
+        pk = (kicked[self.li] | kicked[self.lj]).nonzero()[0]  # (listed particle pairs, then plates)
+        if pk.size:
             a, b = self.li[pk], self.lj[pk]
             if self.d == 1:  # (:func:`_dot_rows` of one coordinate on the vectors)
                 xs, vs = x[:, 0], v[:, 0]
@@ -1001,10 +1000,11 @@ class LocalEventEngine:
                 dist = np.sqrt(_dot_rows(dx, dx))
                 self.lg[pk] = dist - self.l_rsum[pk]
                 self.lgd[pk] = _dot_rows(v[b] - v[a], dx) / dist
-            if qk.size:
-                i, nq = self.qi[qk], self.nrm[self.qp[qk]]
-                self.lg[nl + qk] = _dot_rows(x[i], nq) - self.q_off[qk]
-                self.lgd[nl + qk] = _dot_rows(v[i], nq)
+        qk = kicked[self.qi].nonzero()[0]
+        if qk.size:
+            i, nq = self.qi[qk], self.nrm[self.qp[qk]]
+            self.lg[nl + qk] = _dot_rows(x[i], nq) - self.q_off[qk]
+            self.lgd[nl + qk] = _dot_rows(v[i], nq)
         kicked[:] = False
 
     def _law_split(self, grp: np.ndarray) -> list[tuple[int, np.ndarray | None]]:
