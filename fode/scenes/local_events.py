@@ -1385,22 +1385,4 @@ class LocalEventEngine:
             rec.work = float(self.W[k])
             rec.elastic = float(elastic_energy(law, self.z[k : k + 1], self.zmax[k : k + 1])[0])
             rec.max_overlap = max(rec.max_overlap, float(self.zmax[k]), float(self.z[k]))
-        t, xs, vs, E = self.recorder.arrays()
-        return SceneResult(
-            self.scene,
-            t,
-            xs,
-            vs,
-            E,
-            self.records,
-            self.events,
-            status,
-            message,
-            self.h,
-            int(self.nsteps),
-            int(self.nfev),
-            self.contact_steps,
-            wall_time,
-            warnings=_sim._validity_warnings(self.scene, self.records, self.r),
-            nrejected=0,
-        )
+        return _sim.scene_result(self, status, message, wall_time, self.r, self.nsteps, self.nfev, 0)

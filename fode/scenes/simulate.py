@@ -880,24 +880,8 @@ class SceneEngine:
             self.recorder.record(self.st.t, x, v, y, z, self.C)
         for k in range(self.C.n):  # contacts still active at the end
             self.close_record(k, z, y, None)
-        t, xs, vs, E = self.recorder.arrays()
-        return SceneResult(
-            self.scene,
-            t,
-            xs,
-            vs,
-            E,
-            self.records,
-            self.events,
-            status,
-            message,
-            self.h,
-            int(self.st.nsteps),
-            int(self.st.nfev),
-            self.contact_steps,
-            wall_time,
-            warnings=_validity_warnings(self.scene, self.records, self.geo.r),
-            nrejected=self.nrejected,
+        return scene_result(
+            self, status, message, wall_time, self.geo.r, self.st.nsteps, self.st.nfev, self.nrejected
         )
 
 
@@ -1080,6 +1064,40 @@ def simulate(
 
 #: overlaps beyond this fraction of the smaller radius are outside the contact models' range
 LARGE_OVERLAP = 0.5
+
+
+def scene_result(
+    engine: Any,
+    status: int,
+    message: str,
+    wall_time: float,
+    radii: np.ndarray,
+    nsteps: int,
+    nfev: int,
+    nrejected: int,
+) -> SceneResult:
+    """The :class:`SceneResult` of an engine (:class:`SceneEngine` or the local-event engine)
+    from what both keep: ``scene``, ``recorder``, ``records``, ``events``, ``h`` and
+    ``contact_steps``; the validity warnings from the bodies' radii."""
+    t, xs, vs, E = engine.recorder.arrays()
+    return SceneResult(
+        engine.scene,
+        t,
+        xs,
+        vs,
+        E,
+        engine.records,
+        engine.events,
+        status,
+        message,
+        engine.h,
+        int(nsteps),
+        int(nfev),
+        engine.contact_steps,
+        wall_time,
+        warnings=_validity_warnings(engine.scene, engine.records, radii),
+        nrejected=nrejected,
+    )
 
 
 def _validity_warnings(scene: Scene, records: list[ContactInterval], r: np.ndarray) -> list[str]:
