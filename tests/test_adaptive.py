@@ -395,3 +395,23 @@ def test_order_too_small_to_start_names_alpha_and_the_remedy():
     # an order that can start says nothing of the kind
     ok = fode.solve(decay, (0, 1), [1.0], 0.05, rtol=1e-4)
     assert ok.status == 0 and "too small" not in ok.message
+
+
+# ------------------------------------------------------------------------ max_step ---
+@pytest.mark.parametrize("method", ["pece", "pi-trap"])
+def test_max_step_bounds_every_step(method):
+    """``max_step`` holds on every step, not only the first: ``D^0.5 y = -y`` on [0, 10] (free
+    steps reach 0.3-0.4 there at rtol 1e-4) under ``max_step = 0.05``, whose value at T still
+    meets the exact ``erfcx(sqrt(t))``; and a two-component system (y and an order-1 ``z' = -z``,
+    free steps 0.02-0.04) under 0.005, the kind of run a compiled loop takes."""
+    from scipy.special import erfcx
+
+    for y0, alpha, cap in (([1.0], 0.5, 0.05), ([1.0, 1.0], [0.5, 1.0], 0.005)):
+        free = fode.solve(decay, (0.0, 10.0), y0, alpha, rtol=1e-4, method=method)
+        assert np.max(np.diff(free.t)) > 2 * cap  # (the cap binds)
+        res = fode.solve(decay, (0.0, 10.0), y0, alpha, rtol=1e-4, method=method, max_step=cap)
+        assert res.status == 0 and res.t[-1] == 10.0
+        assert np.max(np.diff(res.t)) <= cap * (1.0 + 1e-12)
+        assert abs(res.y[0, -1] - erfcx(math.sqrt(10.0))) < 1e-4 * 0.17
+        if len(y0) == 2:
+            assert abs(res.y[1, -1] - math.exp(-10.0)) < 1e-6

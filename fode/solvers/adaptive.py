@@ -1346,7 +1346,8 @@ def solve_adaptive(
     # the compiled loop of a small pece system (the fast extra; None: this loop takes every step)
     from .kernels.adaptive_small import small_pece_loop
 
-    fast = small_pece_loop(eng, specs)
+    # (the compiled loop proposes its steps uncapped: a max_step below the span keeps it off)
+    fast = small_pece_loop(eng, specs) if step_cap >= span else None
 
     # landing times: t_eval (after t0) and t_end
     stops = [t_end] if te is None else sorted(set(float(v) for v in te[te > t0]) | {t_end})
@@ -1378,7 +1379,7 @@ def solve_adaptive(
         step's lattice index (None off the lattice)."""
         t = eng.t_now
         stop = stops[si]
-        if t + 1.05 * h >= stop:
+        if t + 1.05 * h >= stop and stop - t <= h_max:
             return stop, None
         if not snap:
             return t + h, None
@@ -1386,6 +1387,9 @@ def solve_adaptive(
             return t + h, None
         j = round(math.log(h) / lattice_q)  # eng.lattice_step, inline
         hj = math.exp(j * lattice_q)
+        if hj > h_max:  # (the nearest lattice step may exceed max_step: the one below)
+            j -= 1
+            hj = math.exp(j * lattice_q)
         T = t + hj
         if abs((T - t) - hj) > _LATTICE_SLACK * hj:
             return T, None  # steps of a few ulps of t (a blow-up): T - t is not the lattice step
@@ -1503,7 +1507,7 @@ def solve_adaptive(
                         break
                 g_old = g_new
             eng.commit(step)
-            h_next = ctrl.accept(step.h, err)
+            h_next = min(ctrl.accept(step.h, err), h_max)
             if step.T == stops[si]:
                 if te is not None and (si < len(stops) - 1 or step.T in te):
                     out_t.append(step.T)
