@@ -107,6 +107,7 @@ def counted(monkeypatch):
     make = kad.small_pece_loop
 
     def spying(eng, specs, py=False):
+        state["eng"] = eng
         loop = make(eng, specs, py=state["py"])
         if loop is None:
             return None
@@ -185,6 +186,47 @@ def test_wrong_event_mark_takes_the_python_loop(counted):
     assert counted["calls"] == 0 and res.success
 
 
+def _capped_runs(counted, monkeypatch, name, fun, rtol):
+    """``max_step`` through the loop: a free run, then two caps that bind (a third of the free
+    run's longest step, and a value 0.7 of the way from one lattice step ``exp(j q)`` to the next
+    in ``log h``, where the nearest lattice step of the capped proposal lies above the cap);
+    each capped run takes steps in the loop, gives the numpy path's run bit for bit and keeps
+    every step (the engine's whole grid, ``t_eval`` or not) within the cap."""
+    _, y0, alpha, t_end, options = PROBLEMS[name]
+
+    def run(**kw):
+        counted["steps"] = 0
+        res = fode.solve(fun, (0.0, t_end), y0, alpha, method="pece", rtol=rtol, atol=1e-8, **options, **kw)
+        eng = counted["eng"]
+        return res, np.diff(eng.t[: eng.n + 1]), eng.lattice_q, counted["steps"]
+
+    _, free_steps, q, _ = run()
+    longest = float(np.max(free_steps))
+    caps = [longest / 3.0]
+    if q is not None:  # (every order 1: no lattice)
+        j = math.floor(math.log(longest / 2.0) / q)
+        caps.append(math.exp((j + 0.7) * q))
+    for cap in caps:
+        res, steps, _, looped = run(max_step=cap)
+        assert res.success and looped >= 0.6 * res.nsteps, (cap, looped, res.nsteps)
+        assert np.max(steps) <= cap * (1.0 + 1e-12) and np.max(steps) > 0.5 * cap
+        if q is not None and cap != caps[0]:  # the lattice step below the cap, not the nearest one
+            assert np.max(steps) == pytest.approx(math.exp((j + 0.0) * q), rel=1e-9)
+        with monkeypatch.context() as m:
+            m.setattr(kad, "ENABLED", False)
+            m.setattr(kad, "small_pece_loop", lambda eng, specs, py=False: None)
+            plain = fode.solve(
+                fun, (0.0, t_end), y0, alpha, method="pece", rtol=rtol, atol=1e-8, max_step=cap, **options
+            )
+        _identical(res, plain)
+
+
+@pytest.mark.parametrize("name", ["three", "relax2", "rising", "jump", "swing-energy", "swing-order-1"])
+def test_reference_loop_under_max_step(counted, monkeypatch, name):
+    """The loop's source run as Python under ``max_step`` (:func:`_capped_runs`)."""
+    _capped_runs(counted, monkeypatch, name, PROBLEMS[name][0], PY_RTOL)
+
+
 # -- compiled (numba) -----------------------------------------------------------------------
 needs_numba = pytest.mark.skipif(not numba_enabled(), reason="numba not installed (the fast extra)")
 
@@ -201,6 +243,16 @@ def test_compiled_loop_gives_the_numpy_run(counted, monkeypatch, name):
     looped = _solve(name, fun, rtol)
     assert counted["steps"] >= 0.6 * looped.nsteps, (counted, looped.nsteps)
     _identical(looped, _numpy_run(monkeypatch, name, fun, rtol))
+
+
+@needs_numba
+@pytest.mark.parametrize("name", ["three", "relax2", "rising", "jump", "swing-energy", "swing-order-1"])
+def test_compiled_loop_under_max_step(counted, monkeypatch, name):
+    """The compiled loop under ``max_step`` (:func:`_capped_runs`), a numba ``fun``."""
+    import numba
+
+    counted["py"] = False
+    _capped_runs(counted, monkeypatch, name, numba.njit(PROBLEMS[name][0]), PY_RTOL)
 
 
 @needs_numba

@@ -1346,8 +1346,7 @@ def solve_adaptive(
     # the compiled loop of a small pece system (the fast extra; None: this loop takes every step)
     from .kernels.adaptive_small import small_pece_loop
 
-    # (the compiled loop proposes its steps uncapped: a max_step below the span keeps it off)
-    fast = small_pece_loop(eng, specs) if step_cap >= span else None
+    fast = small_pece_loop(eng, specs)
 
     # landing times: t_eval (after t0) and t_end
     stops = [t_end] if te is None else sorted(set(float(v) for v in te[te > t0]) | {t_end})
@@ -1454,7 +1453,7 @@ def solve_adaptive(
                 # the first pass always takes the pending first step, which sets h_next
                 assert h_next is not None
                 if fast is not None and eng.per_unit_step:  # quiet steps compiled, up to this one
-                    h_next, rejected = fast.run(eng, ctrl, h_next, stops[si], streak)
+                    h_next, rejected = fast.run(eng, ctrl, h_next, stops[si], streak, h_max)
                     nrejected += rejected
                     if fast.steps and specs:
                         g_old = [g(eng.t_now, eng.y_now[:n].copy()) for g in specs]

@@ -5,14 +5,16 @@ r"""The adaptive loop of a small ``pece`` system, compiled: many quiet steps in 
 (:meth:`fode.solvers.adaptive._Engine._attempt_small`, :meth:`~fode.solvers.adaptive._Engine.commit`,
 the PI controller of :class:`fode.solvers.control.PIController`). :func:`_steps` is that loop in
 the numba-compatible subset of Python: on the engine's own arrays (``t``, ``L``, ``J``, ``Z``,
-``F``, the exponential moments ``U``) it proposes the next lattice step ``exp(j q)``, attempts
+``F``, the exponential moments ``U``) it proposes the next lattice step ``exp(j q)`` (the nearest
+to the controller's step, or the one below where that exceeds ``max_step``), attempts
 it (the window's moments of the one interval before it, one product with the exponential
 moments per order, the corrector start, P (EC)^m E, the estimate, the per-unit-step weight, the
 scaled max norm), rejects it (PI retry) or commits it (the oldest window interval absorbed into
 the moments, ``U <- e^(-lam h) (U + A0 f_p + A1 f_(p+1))``), with the same arithmetic in the same
 order, and returns to the Python loop *before* a step that
 
-* lands on a ``t_eval`` time or ``t_end`` (the loop's own landing rule, within 5 %),
+* lands on a ``t_eval`` time or ``t_end`` (the loop's own landing rule: within 5 % and within
+  ``max_step``),
 * is not the usual one (the first step, a window of other than one interval, a new interval
   shorter than ``min_lag``, full arrays, a tolerance scale of 0),
 * is not finite, or a rejection whose retry would fall below the minimum step,
@@ -78,7 +80,7 @@ LANDING, NOT_USUAL, FULL, ZERO_SCALE, NOT_FINITE, JUMP, TOO_SHORT, EVENT, SHORT_
 _I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I_MAX, _I_OFFROW = range(11)
 #: float state: t0, t_n, h_next, the next landing time, rtol, the order-1 floor, lattice step q,
 #: min_lag, safety, fac_min, fac_max, k1, k2, order, err_prev, the streak's last two (h, err),
-#: the per-unit-step cap, the lattice slack
+#: the per-unit-step cap, the lattice slack, the longest step (``min(max_step, span)``)
 (
     _F_T0,
     _F_T,
@@ -101,7 +103,8 @@ _I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I
     _F_E2,
     _F_CAP,
     _F_SLACK,
-) = range(21)
+    _F_HMAX,
+) = range(22)
 #: slots of the table of lattice factors (direct-mapped by ``j mod _SLOTS``; two more for
 #: off-lattice intervals)
 _SLOTS = 256
@@ -287,6 +290,7 @@ def _steps(
     se2 = fst[_F_E2]
     cap = fst[_F_CAP]
     slack = fst[_F_SLACK]
+    h_max = fst[_F_HMAX]
     cap_n = t.size
     off_row = E.shape[0] - 1  # the factors of interval n - 1 where it is off the lattice
     n_start = n
@@ -319,7 +323,7 @@ def _steps(
         if not (n > 0 and (n - p == 1 or not memory) and n + 1 < cap_n):
             reason = NOT_USUAL if n + 1 < cap_n else FULL
             break
-        if tn + 1.05 * h >= stop:
+        if tn + 1.05 * h >= stop and stop - tn <= h_max:
             reason = LANDING
             break
         if not (h > 0.0 and h < math.inf):
@@ -332,6 +336,9 @@ def _steps(
             if d > 0.5 or (d == 0.5 and jj % 2 != 0):
                 jj += 1
             hj = math.exp(jj * lq)
+            if hj > h_max:  # (the nearest lattice step may exceed max_step: the one below)
+                jj -= 1
+                hj = math.exp(jj * lq)
             T = tn + hj
             if abs((T - tn) - hj) > slack * hj:
                 jj = _OFF
@@ -508,7 +515,7 @@ def _steps(
             fac = min(fac, 1.0)
         err_prev = e_
         rejected_last = False
-        h_next = h * fac
+        h_next = min(h * fac, h_max)
     ist[_I_N] = n
     ist[_I_P] = p
     ist[_I_REJ] = nrej
@@ -601,7 +608,7 @@ class SmallPeceLoop:
         self.ev_pow = np.array([pw for *_, pw in terms], dtype=np.int64)
         self.ev_coef = np.array([c for c, *_ in terms], dtype=float)
         self.ist = np.zeros(11, dtype=np.int64)
-        self.fst = np.zeros(21)
+        self.fst = np.zeros(22)
         self.fst[_F_CAP] = EPUS_CAP
         self.fst[_F_SLACK] = _LATTICE_SLACK
         self.kernel: Any = None
@@ -651,11 +658,19 @@ class SmallPeceLoop:
         self.ist[_I_OFFROW] = 1 if off else 0
 
     def run(
-        self, eng: Any, ctrl: Any, h_next: float, stop: float, streak: list[tuple[float, float]]
+        self,
+        eng: Any,
+        ctrl: Any,
+        h_next: float,
+        stop: float,
+        streak: list[tuple[float, float]],
+        h_max: float,
     ) -> tuple[float, int]:
-        """Quiet steps from the engine's node ``n`` with the next proposed length ``h_next`` and
-        the next landing time ``stop``; returns ``(h_next, rejections)`` and updates ``streak``
-        in place."""
+        """Quiet steps from the engine's node ``n`` with the next proposed length ``h_next``,
+        the next landing time ``stop`` and the longest step ``h_max`` (the Python loop's
+        ``min(max_step, span)``: the controller's next step, the lattice snap and the landing
+        are capped at it, as there); returns ``(h_next, rejections)`` and updates ``streak`` in
+        place."""
         if self.skip:  # (after calls that took no step: see MAX_BACKOFF)
             self.skip -= 1
             self.steps = 0
@@ -670,6 +685,7 @@ class SmallPeceLoop:
         ist[_I_STREAK] = len(streak)
         ist[_I_MAX] = self.max_steps
         fst[_F_T0], fst[_F_T], fst[_F_H], fst[_F_STOP] = eng.t0, eng.t_now, h_next, stop
+        fst[_F_HMAX] = h_max
         fst[_F_RTOL], fst[_F_FLOOR] = eng.rtol, eng.one_floor
         memory = eng.kernel is not None
         fst[_F_LAG], fst[_F_Q] = (eng.min_lag, eng.lattice_q) if memory else (math.inf, math.nan)
