@@ -186,6 +186,21 @@ def test_wrong_event_mark_takes_the_python_loop(counted):
     assert counted["calls"] == 0 and res.success
 
 
+def test_capped_lattice_step_rounds_as_python():
+    """The loop's lattice snap: Python's ``round`` (half to even) of ``log(h) / q``, and the index
+    below where the nearest lattice step exceeds the cap (seeded random steps and caps)."""
+    rng = np.random.default_rng(7)
+    q = 0.0123
+    for h, cap in zip(10.0 ** rng.uniform(-9, 1, 400), 10.0 ** rng.uniform(-9, 1, 400), strict=True):
+        h = min(h, cap)  # (the loop's proposals are capped first)
+        nearest = round(math.log(h) / q)
+        j, hj = kad.capped_lattice_step(h, q, cap)
+        assert j == (nearest if math.exp(nearest * q) <= cap else nearest - 1)
+        assert hj == math.exp(j * q) and hj <= cap
+    for u, even in ((2.5, 2), (3.5, 4), (-2.5, -2), (-3.5, -4)):  # exact halves (q = 1)
+        assert math.log(math.exp(u)) == u and kad.capped_lattice_step(math.exp(u), 1.0, math.inf)[0] == even
+
+
 def _capped_runs(counted, monkeypatch, name, fun, rtol):
     """``max_step`` through the loop: a free run, then two caps that bind (a third of the free
     run's longest step, and a value 0.7 of the way from one lattice step ``exp(j q)`` to the next

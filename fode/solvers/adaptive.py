@@ -221,7 +221,7 @@ from .control import (
 from .drive import start_value
 from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
 from .history.soe import SOEKernel, absorb_factors, soe_lattice_step, soe_nodes, soe_weights
-from .kernels.adaptive_small import closed_moments
+from .kernels.adaptive_small import capped_lattice_step, closed_moments
 from .newton import NewtonStats, numerical_jacobian
 from .problem import CaputoProblem, check_fun_output, checked_rhs
 from .result import FodeResult
@@ -1384,11 +1384,7 @@ def solve_adaptive(
             return t + h, None
         if lattice_q is None or not (h > 0.0 and h < math.inf):
             return t + h, None
-        j = round(math.log(h) / lattice_q)  # eng.lattice_step, inline
-        hj = math.exp(j * lattice_q)
-        if hj > h_max:  # (the nearest lattice step may exceed max_step: the one below)
-            j -= 1
-            hj = math.exp(j * lattice_q)
+        j, hj = capped_lattice_step(h, lattice_q, h_max)
         T = t + hj
         if abs((T - t) - hj) > _LATTICE_SLACK * hj:
             return T, None  # steps of a few ulps of t (a blow-up): T - t is not the lattice step

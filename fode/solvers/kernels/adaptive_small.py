@@ -54,6 +54,7 @@ __all__ = [
     "EVENT_COMPONENT",
     "EVENT_FORM",
     "SmallPeceLoop",
+    "capped_lattice_step",
     "closed_moments",
     "small_pece_loop",
     "steps_kernel",
@@ -149,6 +150,23 @@ def closed_moments(near, length, a, ga):
     d0 = na * math.expm1(a * l1)
     d1 = near * na * math.expm1((a + 1.0) * l1)
     return d0 / (a * ga), ((near + length) * d0 / a - d1 / (a + 1.0)) / (length * ga)
+
+
+def capped_lattice_step(h, q, h_max):
+    """``(j, exp(j q))``: the lattice step nearest to ``h`` (``j`` rounded half to even, as
+    Python's ``round``), or the one below where that exceeds ``h_max`` (``max_step``). The one
+    source of the adaptive loop's lattice snap (``target`` in
+    :func:`fode.solvers.adaptive.solve_adaptive` calls it, the compiled loop inlines it)."""
+    u = math.log(h) / q
+    j = int(math.floor(u))
+    d = u - j
+    if d > 0.5 or (d == 0.5 and j % 2 != 0):
+        j += 1
+    hj = math.exp(j * q)
+    if hj > h_max:  # (the nearest lattice step may exceed max_step: the one below)
+        j -= 1
+        hj = math.exp(j * q)
+    return j, hj
 
 
 def _moment_pair(near, length, a, ga, gl16, gl4):
@@ -329,16 +347,8 @@ def _steps(
         if not (h > 0.0 and h < math.inf):
             reason = NOT_USUAL
             break
-        if memory:  # the lattice step nearest to h
-            u = math.log(h) / lq
-            jj = int(math.floor(u))  # round half to even (Python's round)
-            d = u - jj
-            if d > 0.5 or (d == 0.5 and jj % 2 != 0):
-                jj += 1
-            hj = math.exp(jj * lq)
-            if hj > h_max:  # (the nearest lattice step may exceed max_step: the one below)
-                jj -= 1
-                hj = math.exp(jj * lq)
+        if memory:  # the lattice step nearest to h (below max_step)
+            jj, hj = capped_lattice_step(h, lq, h_max)
             T = tn + hj
             if abs((T - tn) - hj) > slack * hj:
                 jj = _OFF
@@ -535,6 +545,7 @@ def _steps(
 
 _factor_row_k = Kernel(_factor_row, signature("i8", "i8 i8[::1]"), inline=True)
 closed_moments_k = Kernel(closed_moments, signature("f8 f8", "f8 f8 f8 f8"), inline=True)
+capped_lattice_step_k = Kernel(capped_lattice_step, signature("i8 f8", "f8 f8 f8"), inline=True)
 _moment_pair_k = Kernel(_moment_pair, signature("f8 f8", "f8 f8 f8 f8 f8[:,::1] f8[:,::1]"), inline=True)
 _largest_k = Kernel(_largest, signature("f8", "f8[::1]"), inline=True)
 _evaluate_k = Kernel(_evaluate, signature("b1", "rhs f8 f8[::1] f8[::1] f8[::1] i8 i8[::1]"), inline=True)
