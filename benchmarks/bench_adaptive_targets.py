@@ -1,12 +1,14 @@
 """Issue 17's adaptive targets, a base commit against the working tree in one run.
 
-    python benchmarks/bench_adaptive_targets.py [--base a446996 | --base-dir DIR]
+    python benchmarks/bench_adaptive_targets.py [--base a446996 | --base-dir DIR | --base none]
                                                 [--parts step,rtol8,rebound,startup,stiff,small,catalogue]
+                                                [--compiled] [--repeat 5] [--problems relax-a0.5,...]
 
 Each part runs once per code root, in a subprocess with ``PYTHONPATH`` set to that root (the base
 commit is extracted with ``git archive`` to a temporary folder), alternating base and now, so the
 ratios come from one run under one load (printed). Times are CPU seconds of the run's process,
-best of 3 (``time.process_time``), which a shared machine's load disturbs far less than wall time. The reference values are independent of fode's
+best of 3 (``time.process_time``), which a shared machine's load disturbs far less than wall time;
+the catalogue part takes medians of runs in turns instead (below). The reference values are independent of fode's
 float64 code: the catalogue's mpmath closed forms (:mod:`fode.verification.exact`) and the
 Mittag-Leffler rebound of :func:`fode.contact.analytic.analytic_rebound`.
 
@@ -23,9 +25,20 @@ Mittag-Leffler rebound of :func:`fode.contact.analytic.analytic_rebound`.
   and max |error| / (atol + rtol |y|) (target <= 10);
 * ``small``: adaptive ``D^1e-4 y = -y``: status and message;
 * ``catalogue``: every catalogue problem, adaptive ``pece`` at rtol = atol = 1e-4 .. 1e-8 against the
-  uniform methods (pece, pi-trap, flmm-trap, flmm-bdf2) at N = 2^5 .. 2^13: for each adaptive run, the wall time of the fastest uniform
-  run reaching its max-norm error and its error at T (target: adaptive faster on the max norm,
-  at most 1.5x at T).
+  uniform methods (pece, pi-trap, flmm-trap, flmm-bdf2) at N = 2^5 .. 2^13: for each adaptive run,
+  the CPU time of the fastest uniform run reaching its max-norm error and its error at T (target:
+  adaptive faster on the max norm, at most 1.5x at T). Every run is taken once (warm-up; its errors,
+  steps and the compiled paths it took), then ``--repeat`` rounds per problem in which all its runs
+  take turns (the uniform runs by N, an adaptive run after each fifth of them, backwards in
+  alternate rounds): times are medians over the rounds, and each ratio is taken per round (the
+  two runs seconds apart) and printed as median [min-max]; the VM this was written on drifted up
+  to 2x within minutes, which best-of-3 blocks in sequence did not survive. A second table splits
+  each ratio into steps (adaptive / the uniform run's N) and CPU per step. ``--compiled`` gives
+  every problem's rhs as a numba function (``benchmarks/compiled_catalogue.py``, checked against
+  the Python rhs), so that the compiled uniform kernels and the compiled adaptive loops run (the
+  implicit methods then without ``jac``: their compiled kernels take their own finite
+  differences); a third table counts the uniform runs that called a compiled kernel and the
+  adaptive steps taken in a compiled loop. ``--base none`` skips the base tree.
 """
 
 from __future__ import annotations
@@ -33,6 +46,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -62,6 +76,138 @@ def _max_error(p, r, first=400, spread=1600):
     idx = reference_sample(r.t.size, first, spread)
     Y = p.exact(r.t[idx])
     return float(np.max(np.abs(r.y[:, idx] - Y))), idx, Y
+
+
+#: the catalogue part's runs: uniform methods at N = 2^5 .. 2^13, adaptive pece at rtol = atol = 1e-4 .. 1e-8
+UNIFORM_METHODS = ("pece", "pi-trap", "flmm-trap", "flmm-bdf2")
+UNIFORM_N = tuple(2**k for k in range(5, 14))
+ADAPTIVE_TOLS = tuple(10.0**-k for k in range(4, 9))
+IMPLICIT = ("pi-trap", "flmm-trap", "flmm-bdf2")
+
+
+class _CompiledCounters:
+    """How much of each run the compiled paths took, counted by wrapping them in this process:
+    calls of the uniform kernels' advance functions (``pece_advance``, ``implicit_advance``, as
+    the schemes call them) and the steps the compiled adaptive loops took (``SmallPeceLoop.run``
+    of :mod:`fode.solvers.kernels.adaptive_small`, and a one-component loop where the tree has one).
+    A name the tree lacks (an older base) is skipped."""
+
+    def __init__(self) -> None:
+        import importlib
+
+        self.uniform_calls = 0
+        self.loop_steps = 0
+        for module, name in (
+            ("fode.solvers.schemes.pece", "pece_advance"),
+            ("fode.solvers.schemes.pi_trap", "implicit_advance"),
+            ("fode.solvers.schemes.flmm", "implicit_advance"),
+        ):
+            try:
+                mod = importlib.import_module(module)
+                setattr(mod, name, self._count_calls(getattr(mod, name)))
+            except (ImportError, AttributeError):
+                pass
+        for module, cls in (
+            ("fode.solvers.kernels.adaptive_small", "SmallPeceLoop"),
+            ("fode.solvers.kernels.adaptive_scalar", "ScalarPeceLoop"),
+        ):
+            try:
+                klass = getattr(importlib.import_module(module), cls)
+                klass.run = self._count_steps(klass.run)
+            except (ImportError, AttributeError):
+                pass
+
+    def _count_calls(self, fn):
+        def counted(*args, **kwargs):
+            self.uniform_calls += 1
+            return fn(*args, **kwargs)
+
+        return counted
+
+    def _count_steps(self, fn):
+        def counted(loop, *args, **kwargs):
+            out = fn(loop, *args, **kwargs)
+            self.loop_steps += int(loop.steps)
+            return out
+
+        return counted
+
+    def take(self) -> dict:
+        """The counts since the last call, and reset."""
+        out = dict(uniform_calls=self.uniform_calls, loop_steps=self.loop_steps)
+        self.uniform_calls = self.loop_steps = 0
+        return out
+
+
+def _catalogue(compiled: bool, repeat: int, names: list[str] | None) -> dict:
+    """The catalogue part (module docstring): every run once (its errors, steps and the counts of
+    the compiled paths), then ``repeat`` timed rounds per problem, the runs in turns."""
+    import numpy as np
+
+    import fode
+    from fode.studies.work_precision import reference_sample
+    from fode.verification import exact as ex
+
+    problems = [p for p in ex.catalogue() if not names or any(p.name.startswith(q) for q in names)]
+    twins = {}
+    if compiled:
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        from compiled_catalogue import twin
+
+        twins = {p.name: twin(p) for p in problems}
+    counters = _CompiledCounters()
+    rows = []
+    for p in problems:
+        fun = twins.get(p.name, p.fun)
+        uniform = [("uniform", m, N) for N in UNIFORM_N for m in UNIFORM_METHODS]
+        adaptive = [("adaptive", "pece", tol) for tol in ADAPTIVE_TOLS]
+
+        def call(cfg, p=p, fun=fun):
+            kind, method, x = cfg
+            kw: dict = {"n_steps": x} if kind == "uniform" else {"rtol": x, "atol": x}
+            # the compiled implicit kernels run without a jac (their own finite differences)
+            if not compiled and method in IMPLICIT and p.jac is not None:
+                kw["jac"] = p.jac
+            return fode.solve(fun, p.t_span, p.y0, p.alpha, method=method, **kw)
+
+        runs = {}
+        for cfg in uniform + adaptive:  # once: warm-up, errors, steps, compiled counts
+            counters.take()
+            r = call(cfg)
+            closed = getattr(p, "closed_form", None)
+            t, y = r.t, r.y
+            if closed is None:
+                idx = reference_sample(t.size)
+                t, y = t[idx], y[:, idx]
+            ref = np.asarray((closed or p.exact)(t), dtype=float)
+            err = np.abs(y[: ref.shape[0]] - ref)
+            runs[cfg] = dict(
+                method=cfg[1],
+                x=cfg[2],
+                N=int(r.t.size - 1),
+                em=float(np.max(err)),
+                ef=float(np.max(err[:, -1])),
+                **counters.take(),
+                times=[],
+            )
+        # in turns: the uniform runs by N, each fifth followed by one adaptive run (cheapest first),
+        # forwards and backwards in alternate rounds
+        order = []
+        for chunk, a in zip(np.array_split(np.arange(len(uniform)), len(adaptive)), adaptive, strict=True):
+            order += [uniform[i] for i in chunk] + [a]
+        for k in range(repeat):
+            for cfg in order if k % 2 == 0 else order[::-1]:
+                t0 = time.process_time()
+                call(cfg)
+                runs[cfg]["times"].append(time.process_time() - t0)
+        rows.append(
+            dict(
+                problem=p.name,
+                uniform=[runs[c] for c in uniform],
+                adaptive=[runs[c] for c in adaptive],
+            )
+        )
+    return dict(rows=rows, compiled=compiled, repeat=repeat)
 
 
 def work(part: str) -> dict:
@@ -142,38 +288,9 @@ def work(part: str) -> dict:
             return dict(status=r.status, steps=r.nsteps, message=r.message)
         except Exception as exc:  # the named error is the result
             return dict(status="raised", steps=0, message=f"{type(exc).__name__}: {exc}")
-    if part == "catalogue":
-        from fode.studies.work_precision import reference_sample
-
-        def run(p, method, **kw):
-            jac = (
-                {"jac": p.jac}
-                if method in ("pi-trap", "flmm-trap", "flmm-bdf2") and p.jac is not None
-                else {}
-            )
-            r, s = _best(lambda: fode.solve(p.fun, p.t_span, p.y0, p.alpha, method=method, **kw, **jac))
-            closed = getattr(p, "closed_form", None)
-            t, y = r.t, r.y
-            if closed is None:
-                idx = reference_sample(t.size)
-                t, y = t[idx], y[:, idx]
-            ref = np.asarray((closed or p.exact)(t), dtype=float)
-            err = np.abs(y[: ref.shape[0]] - ref)
-            return r.t.size - 1, float(np.max(err)), float(np.max(err[:, -1])), s
-
-        rows = []
-        for p in ex.catalogue():
-            uni = []
-            for method in ("pece", "pi-trap", "flmm-trap", "flmm-bdf2"):
-                for k in range(5, 14):
-                    N, em, ef, s = run(p, method, n_steps=2**k)
-                    uni.append((method, N, em, ef, s))
-            ada = []
-            for k in range(4, 9):
-                N, em, ef, s = run(p, "pece", rtol=10.0**-k, atol=10.0**-k)
-                ada.append((10.0**-k, N, em, ef, s))
-            rows.append(dict(problem=p.name, uniform=uni, adaptive=ada))
-        return dict(rows=rows)
+    if part.startswith("catalogue"):
+        opts = json.loads(part.partition(":")[2] or "{}")
+        return _catalogue(bool(opts.get("compiled")), int(opts.get("repeat", 5)), opts.get("problems"))
     raise ValueError(part)
 
 
@@ -185,12 +302,6 @@ def run_in(root: str, part: str) -> dict:
     if out.returncode != 0:
         return dict(failed=out.stderr.strip().splitlines()[-1] if out.stderr.strip() else "failed")
     return json.loads(out.stdout.strip().splitlines()[-1])
-
-
-def _fastest(uniform, col, target):
-    """Wall time of the fastest uniform run whose error (column ``col``) is <= target."""
-    ok = [u for u in uniform if u[col] <= target]
-    return min(ok, key=lambda u: u[4]) if ok else None
 
 
 def report(part: str, base: dict, now: dict) -> None:
@@ -251,30 +362,92 @@ def report(part: str, base: dict, now: dict) -> None:
         print("\n## Adaptive D^1e-4 y = -y\n")
         for name, r in (("base", base), ("now", now)):
             print(f"- {name}: status {r['status']}, {r['steps']} steps: {r['message']}")
-    elif part == "catalogue":
-        print("\n## Catalogue: adaptive pece against the fastest uniform run at its error\n")
-        print(
-            "| problem | rtol | code | steps | max err | err at T | CPU s | fastest uniform at max err | ratio | "
-            "fastest uniform at err at T | ratio |"
-        )
-        print("|---|---|---|---|---|---|---|---|---|---|---|")
-        for rb, rn in zip(base["rows"], now["rows"], strict=True):
-            for i in range(len(rn["adaptive"])):
-                for name, r in (("base", rb), ("now", rn)):
-                    tol, N, em, ef, s = r["adaptive"][i]
-                    cells = []
-                    for col, target in ((2, em), (3, ef)):
-                        u = _fastest(r["uniform"], col, target)
-                        cells.append(
-                            "none reaches it | -"
-                            if u is None
-                            else f"{u[0]} N={u[1]} {u[4]:.4f} s | {s / u[4]:.2f}"
-                        )
-                    print(
-                        f"| {r['problem']} | {tol:.0e} | {name} | {N} | {em:.1e} | {ef:.1e} | {s:.4f} | "
-                        + " | ".join(cells)
-                        + " |"
+
+
+def _median(xs: list[float]) -> float:
+    return statistics.median(xs)
+
+
+def _fastest(uniform: list[dict], key: str, target: float) -> dict | None:
+    """The uniform run of least median CPU time whose error ``key`` (``em`` max norm, ``ef`` at T)
+    is <= target."""
+    ok = [u for u in uniform if u[key] <= target]
+    return min(ok, key=lambda u: _median(u["times"])) if ok else None
+
+
+def _ratios(a: dict, u: dict) -> list[float]:
+    """Adaptive / uniform CPU time per round (the two ran in the same round)."""
+    return [x / y for x, y in zip(a["times"], u["times"], strict=True)]
+
+
+def report_catalogue(base: dict | None, now: dict) -> None:
+    codes = [("base", base), ("now", now)] if base is not None else [("now", now)]
+    mode = "compiled rhs (numba)" if now.get("compiled") else "Python rhs"
+    print(
+        f"\n## Catalogue ({mode}): adaptive pece against the fastest uniform run at its error\n\n"
+        f"CPU s: median of {now.get('repeat')} rounds (runs in turns within each round); ratio: adaptive / "
+        "that uniform run per round, median [min-max]\n"
+    )
+    print(
+        "| problem | rtol | code | steps | max err | err at T | CPU s | fastest uniform at max err | ratio | "
+        "fastest uniform at err at T | ratio |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    rows_by_code = {name: r["rows"] for name, r in codes}
+    names = [r["problem"] for r in now["rows"]]
+    for j, problem in enumerate(names):
+        for i in range(len(ADAPTIVE_TOLS)):
+            for name, _ in codes:
+                r = rows_by_code[name][j]
+                a = r["adaptive"][i]
+                cells = []
+                for key in ("em", "ef"):
+                    u = _fastest(r["uniform"], key, a[key])
+                    if u is None:
+                        cells.append("none reaches it | -")
+                        continue
+                    q = _ratios(a, u)
+                    cells.append(
+                        f"{u['method']} N={u['N']} {_median(u['times']):.4f} s | "
+                        f"{_median(q):.2f} [{min(q):.2f}-{max(q):.2f}]"
                     )
+                print(
+                    f"| {problem} | {a['x']:.0e} | {name} | {a['N']} | {a['em']:.1e} | {a['ef']:.1e} | "
+                    f"{_median(a['times']):.4f} | " + " | ".join(cells) + " |"
+                )
+    print(
+        "\n## Steps against cost per step at equal max-norm error (now): adaptive steps / the fastest "
+        "uniform run's, and CPU per step (median time / steps)\n"
+    )
+    print(
+        "| problem | rtol | adaptive steps | fastest uniform | steps ratio | adaptive us/step | "
+        "uniform us/step | per-step ratio | time ratio |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in now["rows"]:
+        for a in r["adaptive"]:
+            u = _fastest(r["uniform"], "em", a["em"])
+            if u is None:
+                print(f"| {r['problem']} | {a['x']:.0e} | {a['N']} | none reaches it | - | - | - | - | - |")
+                continue
+            sa, su = _median(a["times"]) / a["N"], _median(u["times"]) / u["N"]
+            print(
+                f"| {r['problem']} | {a['x']:.0e} | {a['N']} | {u['method']} N={u['N']} | {a['N'] / u['N']:.2f} | "
+                f"{sa * 1e6:.1f} | {su * 1e6:.2f} | {sa / su:.1f} | {_median(_ratios(a, u)):.2f} |"
+            )
+    print(
+        "\n## Compiled paths that ran (now): uniform runs whose scheme called the compiled kernel, "
+        "and the adaptive runs' steps taken in a compiled loop\n"
+    )
+    print("| problem | " + " | ".join(UNIFORM_METHODS) + " | adaptive: compiled-loop steps / steps |")
+    print("|---|" + "---|" * len(UNIFORM_METHODS) + "---|")
+    for r in now["rows"]:
+        cells = []
+        for m in UNIFORM_METHODS:
+            mine = [u for u in r["uniform"] if u["method"] == m]
+            cells.append(f"{sum(1 for u in mine if u['uniform_calls'] > 0)}/{len(mine)}")
+        loops = ", ".join(f"{a['loop_steps']}/{a['N']}" for a in r["adaptive"])
+        print(f"| {r['problem']} | " + " | ".join(cells) + f" | {loops} |")
 
 
 def main() -> None:
@@ -283,6 +456,17 @@ def main() -> None:
     ap.add_argument("--base", default="a446996", help="base commit (git archive of this repository)")
     ap.add_argument("--base-dir", default=None, help="an extracted base tree instead of --base")
     ap.add_argument("--parts", default="step,rtol8,rebound,startup,stiff,small")
+    ap.add_argument(
+        "--compiled",
+        action="store_true",
+        help="catalogue: each rhs compiled with numba (benchmarks/compiled_catalogue.py)",
+    )
+    ap.add_argument("--repeat", type=int, default=5, help="catalogue: timed rounds per problem (default 5)")
+    ap.add_argument(
+        "--problems",
+        default=None,
+        help="catalogue: some problems only (comma-separated names or their starts: relax-a0.5,multi-order)",
+    )
     args = ap.parse_args()
     if args.worker:
         print(json.dumps(work(args.worker)))
@@ -291,22 +475,39 @@ def main() -> None:
     bad = [p for p in parts if p not in PARTS]
     if bad:
         raise SystemExit(f"--parts: unknown {', '.join(bad)}; choose from {', '.join(PARTS)}")
+    if args.repeat < 1:
+        raise SystemExit(f"--repeat must be >= 1, got {args.repeat}")
+    no_base = args.base_dir is None and args.base.lower() == "none"
+    if no_base and parts != ["catalogue"]:
+        raise SystemExit("--base none: only with --parts catalogue (the other parts compare two trees)")
+    problems = [q for q in (args.problems or "").split(",") if q] or None
+    catalogue = "catalogue:" + json.dumps(dict(compiled=args.compiled, repeat=args.repeat, problems=problems))
     with tempfile.TemporaryDirectory() as tmp:
         base_dir = args.base_dir
-        if base_dir is None:
+        if base_dir is None and not no_base:
             archive = subprocess.run(
                 ["git", "-C", HERE, "archive", args.base], capture_output=True, check=True
             )
             subprocess.run(["tar", "-x", "-C", tmp], input=archive.stdout, check=True)
             base_dir = tmp
-        print(f"base {args.base_dir or args.base} against the working tree {HERE}")
+        print(f"base {'none' if no_base else args.base_dir or args.base} against the working tree {HERE}")
         for part in parts:
-            print(f"\n[{part}] load average {os.getloadavg()[0]:.2f}", flush=True)
-            b = run_in(base_dir, part)
-            n = run_in(HERE, part)
-            report(part, b, n)
+            print(f"\n[{part}] load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
+            job = catalogue if part == "catalogue" else part
+            b = None if base_dir is None else run_in(base_dir, job)
+            n = run_in(HERE, job)
+            if part == "catalogue":
+                if "failed" in n or (b is not None and "failed" in b):
+                    print(
+                        f"\ncatalogue: base {'-' if b is None else b.get('failed', 'ok')}; now {n.get('failed', 'ok')}"
+                    )
+                else:
+                    report_catalogue(b, n)
+            else:
+                assert b is not None
+                report(part, b, n)
             sys.stdout.flush()
-        print(f"\nload average at the end {os.getloadavg()[0]:.2f}")
+        print(f"\nload average at the end {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
 if __name__ == "__main__":
