@@ -1343,10 +1343,12 @@ def solve_adaptive(
     a_min = float(np.min(system.alpha))
     k_order = 1.0 if method == "pi-rect" else 2.0
     ctrl = PIController(k_order)
-    # the compiled loop of a small pece system (the fast extra; None: this loop takes every step)
+    # the compiled loop of a one-component or small pece run (the fast extra; None: this loop
+    # takes every step)
+    from .kernels.adaptive_scalar import scalar_pece_loop
     from .kernels.adaptive_small import small_pece_loop
 
-    fast = small_pece_loop(eng, specs)
+    fast = (scalar_pece_loop if eng.scalar else small_pece_loop)(eng, specs)
 
     # landing times: t_eval (after t0) and t_end
     stops = [t_end] if te is None else sorted(set(float(v) for v in te[te > t0]) | {t_end})

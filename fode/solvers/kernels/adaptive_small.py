@@ -56,6 +56,7 @@ __all__ = [
     "SmallPeceLoop",
     "capped_lattice_step",
     "closed_moments",
+    "loop_parts",
     "small_pece_loop",
     "steps_kernel",
 ]
@@ -75,6 +76,8 @@ EVENT_FORM = "fode_form"
 LANDING, NOT_USUAL, FULL, ZERO_SCALE, NOT_FINITE, JUMP, TOO_SHORT, EVENT, SHORT_INTERVAL, BATCH, MISSING = (
     range(11)
 )
+#: :func:`_verdict` of a step the loop rejects and retries (never a reason to return)
+REJECTED = 11
 #: integer state: n, p, mu, nrejected (out), nfev (out), rejected_last, streak length, reason (out),
 #: steps (out), most steps, whether the off-lattice row holds
 #: the factors of interval n - 1
@@ -133,6 +136,14 @@ def _factor_row(j, tab_j):
     if s < 0:
         s += _SLOTS
     return s if tab_j[s] == j else -1
+
+
+def _step_rows(j, jp, off_held, tab_j):
+    """The factor tables' rows of the step (lattice index ``j``) and of the interval before it
+    (``jp``; off the lattice its own row, the last, where ``off_held``: the first step of a
+    call), -1 where not held (:func:`_factor_row`)."""
+    sp = tab_j.size if (jp == _OFF and off_held) else _factor_row(jp, tab_j)
+    return _factor_row(j, tab_j), sp
 
 
 def closed_moments(near, length, a, ga):
@@ -239,6 +250,120 @@ def _min_step(t):
     return max(16.0 * math.ldexp(1.0, e - 53), 1e-300)
 
 
+def _next_target(ist, fst, memory, cap_n):
+    """``(T, j, reason)``: the end ``T`` of the step the Python loop would attempt next from
+    ``t_n`` with the proposed length ``h`` (``fst``), its lattice index ``j`` (``_OFF`` off the
+    lattice) and ``BATCH``; or a reason to return before it: not the usual step (the first, a
+    window of other than one interval, full arrays, ``h`` not finite), or a landing on the next
+    stop (the loop's ``target``: within 5 % and within ``max_step``). On the lattice
+    (``memory``) ``T - t_n`` is the lattice step ``exp(j q)`` nearest to ``h`` (the one below
+    where that exceeds ``max_step``); ``_OFF`` where ``T - t_n`` differs from it by more than
+    the lattice slack."""
+    n = ist[_I_N]
+    tn = fst[_F_T]
+    h = fst[_F_H]
+    stop = fst[_F_STOP]
+    h_max = fst[_F_HMAX]
+    if not (n > 0 and (n - ist[_I_P] == 1 or not memory) and n + 1 < cap_n):
+        return tn, _OFF, NOT_USUAL if n + 1 < cap_n else FULL
+    if tn + 1.05 * h >= stop and stop - tn <= h_max:
+        return tn, _OFF, LANDING
+    if not (h > 0.0 and h < math.inf):
+        return tn, _OFF, NOT_USUAL
+    if not memory:  # (every order 1: no lattice)
+        return tn + h, _OFF, BATCH
+    jj, hj = capped_lattice_step(h, fst[_F_Q], h_max)
+    T = tn + hj
+    if abs((T - tn) - hj) > fst[_F_SLACK] * hj:
+        jj = _OFF
+    return T, jj, BATCH
+
+
+def _event_possible(yn, y, ev_start, ev_comp, ev_pow, ev_coef):
+    """Whether a marked event may have a root in the step from ``yn`` to ``y``: a sign change,
+    a value within rounding of zero (of either sign: the event function's own rounding may
+    differ) or a value that is not finite (the Python loop decides)."""
+    for i in range(ev_start.size - 1):
+        ga_, sa = _event_value(yn, ev_start[i], ev_start[i + 1], ev_comp, ev_pow, ev_coef)
+        gb, sb = _event_value(y, ev_start[i], ev_start[i + 1], ev_comp, ev_pow, ev_coef)
+        near = abs(ga_) <= _EVENT_SLACK * sa or abs(gb) <= _EVENT_SLACK * sb
+        if near or (ga_ < 0.0) != (gb < 0.0) or not math.isfinite(ga_ + gb):
+            return True
+    return False
+
+
+def _verdict(err, evals, T, j, yn, y, too_short, t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst):
+    """The Python loop's verdict on the attempted step to ``T`` (lattice index ``j``) with error
+    norm ``err`` and ``evals`` evaluations of ``f``, from ``y_n = yn`` to ``y``, and its
+    bookkeeping in ``ist``, ``fst``:
+
+    * ``err > 1``: rejected (the rejection streak, the jump test of
+      :func:`fode.solvers.adaptive._not_smooth` and the retry of
+      :meth:`fode.solvers.control.PIController.reject`): ``REJECTED`` with the retry as the next
+      proposal, or ``JUMP`` (two rejections in a row whose estimate falls more slowly than
+      ``h``) or ``TOO_SHORT`` (a retry below the minimum step), where the Python loop takes it;
+    * accepted: ``EVENT`` where a marked event may have a root (:func:`_event_possible`) and
+      ``SHORT_INTERVAL`` where the new interval is shorter than ``min_lag`` (``too_short``), for
+      the Python loop; else ``BATCH``: node ``n + 1`` is ``T`` (``t``, ``Jl``, ``Lg``), the step
+      is counted and the next proposal is the PI controller's
+      (:meth:`~fode.solvers.control.PIController.accept`, capped at ``max_step``); the caller
+      stores the node's values.
+
+    ``NOT_FINITE`` where ``err`` is not finite."""
+    tn = fst[_F_T]
+    h = T - tn
+    order = fst[_F_ORDER]
+    safety = fst[_F_SAFETY]
+    fac_min = fst[_F_FMIN]
+    if not math.isfinite(err):
+        return NOT_FINITE
+    if err > 1.0:
+        streak = ist[_I_STREAK]
+        if streak >= 1:
+            h2 = fst[_F_H2]
+            e2 = fst[_F_E2]
+            ok = math.isfinite(e2) and math.isfinite(err) and err > 0.0 and h < h2
+            if ok and math.log(e2 / err) / math.log(h2 / h) < 1.0:
+                return JUMP
+        fac = safety * err ** (-1.0 / order)
+        retry = h * min(0.9, max(fac_min, fac))
+        if retry < _min_step(tn):
+            return TOO_SHORT
+        ist[_I_REJ] += 1
+        ist[_I_NFEV] += evals
+        fst[_F_H1] = fst[_F_H2]
+        fst[_F_E1] = fst[_F_E2]
+        fst[_F_H2] = h
+        fst[_F_E2] = err
+        ist[_I_STREAK] = streak + 1
+        ist[_I_RLAST] = 1
+        fst[_F_H] = retry
+        return REJECTED
+    if _event_possible(yn, y, ev_start, ev_comp, ev_pow, ev_coef):
+        return EVENT
+    if too_short:
+        return SHORT_INTERVAL
+    n = ist[_I_N] + 1
+    t[n] = T
+    Jl[n - 1] = j
+    Lg[n - 1] = T - t[n - 1]
+    ist[_I_N] = n
+    fst[_F_T] = T
+    ist[_I_NFEV] += evals
+    ist[_I_STEPS] += 1
+    ist[_I_STREAK] = 0
+    # the PI controller's next step
+    e_ = max(err, 1e-10)
+    fac = safety * e_ ** (-fst[_F_K1] / order) * fst[_F_EPREV] ** (fst[_F_K2] / order)
+    fac = min(fst[_F_FMAX], max(fac_min, fac))
+    if ist[_I_RLAST] != 0:
+        fac = min(fac, 1.0)
+    fst[_F_EPREV] = e_
+    ist[_I_RLAST] = 0
+    fst[_F_H] = min(h * fac, fst[_F_HMAX])
+    return BATCH
+
+
 def _steps(
     rhs,
     x,
@@ -279,39 +404,14 @@ def _steps(
     n_user = m - high.size
     G = ga.size
     Lk = lam.size
-    n = ist[_I_N]
-    p = ist[_I_P]
     mu = ist[_I_MU]
-    rejected_last = ist[_I_RLAST] != 0
-    streak = ist[_I_STREAK]
-    nrej = 0
-    nfev = 0
-    steps = 0
+    n_start = ist[_I_N]
     t0 = fst[_F_T0]
-    tn = fst[_F_T]
-    h_next = fst[_F_H]
-    stop = fst[_F_STOP]
     rtol = fst[_F_RTOL]
     one_floor = fst[_F_FLOOR]
-    lq = fst[_F_Q]
     min_lag = fst[_F_LAG]
-    safety = fst[_F_SAFETY]
-    fac_min = fst[_F_FMIN]
-    fac_max = fst[_F_FMAX]
-    k1 = fst[_F_K1]
-    k2 = fst[_F_K2]
-    order = fst[_F_ORDER]
-    err_prev = fst[_F_EPREV]
-    sh1 = fst[_F_H1]
-    se1 = fst[_F_E1]
-    sh2 = fst[_F_H2]
-    se2 = fst[_F_E2]
     cap = fst[_F_CAP]
-    slack = fst[_F_SLACK]
-    h_max = fst[_F_HMAX]
     cap_n = t.size
-    off_row = E.shape[0] - 1  # the factors of interval n - 1 where it is off the lattice
-    n_start = n
     memory = G > 0  # (else every order is 1: no history, no lattice)
     yn = np.empty(m)
     fn = np.empty(m)
@@ -335,27 +435,13 @@ def _steps(
     wE = np.empty(Lk)
     F2 = np.empty((2, m))
     reason = BATCH
-    while steps < ist[_I_MAX]:
+    while ist[_I_STEPS] < ist[_I_MAX]:
         # the step the Python loop would attempt: target(h_next)
-        h = h_next
-        if not (n > 0 and (n - p == 1 or not memory) and n + 1 < cap_n):
-            reason = NOT_USUAL if n + 1 < cap_n else FULL
+        T, jj, reason = _next_target(ist, fst, memory, cap_n)
+        if reason != BATCH:
             break
-        if tn + 1.05 * h >= stop and stop - tn <= h_max:
-            reason = LANDING
-            break
-        if not (h > 0.0 and h < math.inf):
-            reason = NOT_USUAL
-            break
-        if memory:  # the lattice step nearest to h (below max_step)
-            jj, hj = capped_lattice_step(h, lq, h_max)
-            T = tn + hj
-            if abs((T - tn) - hj) > slack * hj:
-                jj = _OFF
-        else:  # (every order 1: no lattice)
-            jj = _OFF
-            T = tn + h
-        h = T - tn
+        n = ist[_I_N]
+        h = T - fst[_F_T]
         # the last node as floats
         for c in range(m):
             yn[c] = Z[n, c]
@@ -371,9 +457,7 @@ def _steps(
         ratio = min((T - t0) / h, cap)
         floored_weight = min(max(T - t0, one_floor) / h, cap)
         half = 0.5 * h
-        s = _factor_row(jj, tab_j)
-        jp = Jl[n - 1]
-        sp = off_row if (jp == _OFF and n == n_start and ist[_I_OFFROW] != 0) else _factor_row(jp, tab_j)
+        s, sp = _step_rows(jj, Jl[n - 1], n == n_start and ist[_I_OFFROW] != 0, tab_j)
         if memory and (s < 0 or sp < 0):
             reason = MISSING
             break
@@ -456,50 +540,13 @@ def _steps(
             e = abs(e) / (atol[c] + rtol * max(abs(yn[c]), abs(y[c])))
             if not e <= err:  # (NaN: inf)
                 err = e if e == e else math.inf
-        if not math.isfinite(err):
-            reason = NOT_FINITE
-            break
-        if err > 1.0:
-            # rejected: the Python loop's streak, jump test and PI retry
-            if streak >= 1:
-                ok = math.isfinite(se2) and math.isfinite(err) and err > 0.0 and h < sh2
-                if ok and math.log(se2 / err) / math.log(sh2 / h) < 1.0:
-                    reason = JUMP
-                    break
-            fac = safety * err ** (-1.0 / order)
-            retry = h * min(0.9, max(fac_min, fac))
-            if retry < _min_step(tn):
-                reason = TOO_SHORT
-                break
-            nrej += 1
-            nfev += evals
-            sh1, se1 = sh2, se2
-            sh2, se2 = h, err
-            streak += 1
-            rejected_last = True
-            h_next = retry
+        reason = _verdict(err, evals, T, jj, yn, y, memory and not h >= min_lag, t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst)  # fmt: skip
+        if reason == REJECTED:
             continue
-        # accepted: an event possible?
-        crossing = False
-        for i in range(ev_start.size - 1):
-            ga_, sa = _event_value(yn, ev_start[i], ev_start[i + 1], ev_comp, ev_pow, ev_coef)
-            gb, sb = _event_value(y, ev_start[i], ev_start[i + 1], ev_comp, ev_pow, ev_coef)
-            # a sign change, or a value within rounding of zero (of either sign: the event
-            # function's own rounding may differ), or not finite: the Python loop decides
-            near = abs(ga_) <= _EVENT_SLACK * sa or abs(gb) <= _EVENT_SLACK * sb
-            if near or (ga_ < 0.0) != (gb < 0.0) or not math.isfinite(ga_ + gb):
-                crossing = True
-        if crossing:
-            reason = EVENT
+        if reason != BATCH:
             break
-        if memory and not h >= min_lag:
-            reason = SHORT_INTERVAL
-            break
-        # commit: the new node, and interval n - 1 (the window's oldest) into the moments
+        # commit: the new node's values, and interval n - 1 (the window's oldest) into the moments
         n += 1
-        t[n] = T
-        Jl[n - 1] = jj
-        Lg[n - 1] = T - t[n - 1]
         for c in range(m):
             Z[n, c] = y[c]
             F[n, c] = f[c]
@@ -512,38 +559,12 @@ def _steps(
                 ei = E[s, i]
                 for c in range(m):
                     U[i, c] = (U[i, c] + add[i, c]) * ei
-            p = n - 1
-        tn = T
-        nfev += evals
-        steps += 1
-        streak = 0
-        # the PI controller's next step
-        e_ = max(err, 1e-10)
-        fac = safety * e_ ** (-k1 / order) * err_prev ** (k2 / order)
-        fac = min(fac_max, max(fac_min, fac))
-        if rejected_last:
-            fac = min(fac, 1.0)
-        err_prev = e_
-        rejected_last = False
-        h_next = min(h * fac, h_max)
-    ist[_I_N] = n
-    ist[_I_P] = p
-    ist[_I_REJ] = nrej
-    ist[_I_NFEV] = nfev
-    ist[_I_RLAST] = 1 if rejected_last else 0
-    ist[_I_STREAK] = streak
+            ist[_I_P] = n - 1
     ist[_I_REASON] = reason
-    ist[_I_STEPS] = steps
-    fst[_F_T] = tn
-    fst[_F_H] = h_next
-    fst[_F_EPREV] = err_prev
-    fst[_F_H1] = sh1
-    fst[_F_E1] = se1
-    fst[_F_H2] = sh2
-    fst[_F_E2] = se2
 
 
 _factor_row_k = Kernel(_factor_row, signature("i8", "i8 i8[::1]"), inline=True)
+_step_rows_k = Kernel(_step_rows, signature("i8 i8", "i8 i8 b1 i8[::1]"), inline=True)
 closed_moments_k = Kernel(closed_moments, signature("f8 f8", "f8 f8 f8 f8"), inline=True)
 capped_lattice_step_k = Kernel(capped_lattice_step, signature("i8 f8", "f8 f8 f8"), inline=True)
 _moment_pair_k = Kernel(_moment_pair, signature("f8 f8", "f8 f8 f8 f8 f8[:,::1] f8[:,::1]"), inline=True)
@@ -552,6 +573,18 @@ _evaluate_k = Kernel(_evaluate, signature("b1", "rhs f8 f8[::1] f8[::1] f8[::1] 
 _min_step_k = Kernel(_min_step, signature("f8", "f8"), inline=True)
 _event_value_k = Kernel(
     _event_value, signature("f8 f8", "f8[::1] i8 i8 i8[::1] i8[::1] f8[::1]"), inline=True
+)
+_next_target_k = Kernel(_next_target, signature("f8 i8 i8", "i8[::1] f8[::1] b1 i8"), inline=True)
+_event_possible_k = Kernel(
+    _event_possible, signature("b1", "f8[::1] f8[::1] i8[::1] i8[::1] i8[::1] f8[::1]"), inline=True
+)
+_verdict_k = Kernel(
+    _verdict,
+    signature(
+        "i8",
+        "f8 i8 f8 i8 f8[::1] f8[::1] b1 f8[::1] f8[::1] i8[::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]",
+    ),
+    inline=True,
 )
 #: the loop (:func:`_steps`); ``steps_kernel.py`` is its source run as Python
 steps_kernel = Kernel(
@@ -625,6 +658,7 @@ class SmallPeceLoop:
         self.kernel: Any = None
         self.lam: np.ndarray | None = None
         self.max_steps = MAX_BATCH
+        self.reach = (_REACH, _REACH)  # (below, above): the lattice steps filled around h_next
         self.steps = 0  # steps taken by the last run
         self.reason = BATCH  # why it returned
         self.idle = 0  # calls in a row that took no step
@@ -646,20 +680,12 @@ class SmallPeceLoop:
         self.tab_j = np.full(_SLOTS, _OFF, dtype=np.int64)
 
     def _fill(self, eng: Any, h_next: float) -> None:
-        """The factor tables' rows of the lattice steps within :data:`_REACH` indices of
+        """The factor tables' rows of the lattice steps within :attr:`reach` indices of
         ``h_next``'s, and of the last interval where it is off the lattice, from the engine's
         own :meth:`~fode.solvers.adaptive._Engine._factors` (the same numbers as its steps)."""
-        q = eng.lattice_q
-        tab_j, E, A = self.tab_j, self.E, self.A
         if h_next > 0.0 and math.isfinite(h_next):
-            j0 = round(math.log(h_next) / q)
-            for j in range(j0 - _REACH, j0 + _REACH + 1):
-                s = j % _SLOTS
-                if tab_j[s] != j:
-                    col, mat = eng._factors(j, 0.0)[:2]
-                    E[s] = col[:, 0]
-                    A[s] = mat.ravel()
-                    tab_j[s] = j
+            self._fill_rows(eng, h_next)
+        E, A = self.E, self.A
         n = eng.n
         off = n > 0 and int(eng.J[n - 1]) == _OFF
         if off:
@@ -667,6 +693,24 @@ class SmallPeceLoop:
             E[_SLOTS] = col[:, 0]
             A[_SLOTS] = mat.ravel()
         self.ist[_I_OFFROW] = 1 if off else 0
+
+    def _fill_rows(self, eng: Any, h: float, also: tuple[int, ...] = ()) -> int:
+        """The factor tables' rows of the lattice steps within :attr:`reach` of the one nearest
+        to ``h`` (as the loop rounds it) and of the lattice indices ``also``, where not in them
+        yet; returns how many rows were added."""
+        j0 = round(math.log(h) / eng.lattice_q)
+        below, above = self.reach
+        tab_j, E, A = self.tab_j, self.E, self.A
+        added = 0
+        for j in (*range(j0 - below, j0 + above + 1), *also):
+            s = j % _SLOTS
+            if tab_j[s] != j:
+                col, mat = eng._factors(j, 0.0)[:2]
+                E[s] = col[:, 0]
+                A[s] = mat.ravel()
+                tab_j[s] = j
+                added += 1
+        return added
 
     def run(
         self,
@@ -704,6 +748,31 @@ class SmallPeceLoop:
         fst[_F_K1], fst[_F_K2], fst[_F_ORDER], fst[_F_EPREV] = ctrl.k1, ctrl.k2, ctrl.order, ctrl.err_prev
         fst[_F_H1], fst[_F_E1] = streak[-2] if len(streak) >= 2 else (math.nan, math.nan)
         fst[_F_H2], fst[_F_E2] = streak[-1] if streak else (math.nan, math.nan)
+        ist[_I_REJ] = ist[_I_NFEV] = ist[_I_STEPS] = 0  # (the loop counts on from these)
+        self._call(eng, memory)
+        self.steps = int(ist[_I_STEPS])
+        self.reason = int(ist[_I_REASON])
+        self.idle = 0 if self.steps else self.idle + 1
+        self.skip = min(2**self.idle - 1, MAX_BACKOFF) if self.idle > 1 else 0
+        if self.steps:
+            eng.n, eng.p = int(ist[_I_N]), int(ist[_I_P])
+            eng._t_now = float(fst[_F_T])
+        eng.stats.nfev += int(ist[_I_NFEV])
+        ctrl.err_prev = float(fst[_F_EPREV])
+        ctrl.rejected_last = bool(ist[_I_RLAST])
+        kept = int(ist[_I_STREAK])
+        if kept == 0:
+            streak.clear()
+        elif kept > len(streak):  # (the kernel's rejections: only the last two matter)
+            streak[:] = [(float(fst[_F_H1]), float(fst[_F_E1])), (float(fst[_F_H2]), float(fst[_F_E2]))]
+            if kept == 1:
+                del streak[0]
+        return float(fst[_F_H]), int(ist[_I_REJ])
+
+    def _call(self, eng: Any, memory: bool) -> None:
+        """One call of the loop (:func:`_steps`) on the engine's arrays and the state ``ist``,
+        ``fst`` set by :meth:`run`."""
+        ist, fst = self.ist, self.fst
         kernel = steps_kernel.py if self.py else steps_kernel
         kernel(
             self.rhs,
@@ -738,24 +807,6 @@ class SmallPeceLoop:
             ist,
             fst,
         )
-        self.steps = int(ist[_I_STEPS])
-        self.reason = int(ist[_I_REASON])
-        self.idle = 0 if self.steps else self.idle + 1
-        self.skip = min(2**self.idle - 1, MAX_BACKOFF) if self.idle > 1 else 0
-        if self.steps:
-            eng.n, eng.p = int(ist[_I_N]), int(ist[_I_P])
-            eng._t_now = float(fst[_F_T])
-        eng.stats.nfev += int(ist[_I_NFEV])
-        ctrl.err_prev = float(fst[_F_EPREV])
-        ctrl.rejected_last = bool(ist[_I_RLAST])
-        kept = int(ist[_I_STREAK])
-        if kept == 0:
-            streak.clear()
-        elif kept > len(streak):  # (the kernel's rejections: only the last two matter)
-            streak[:] = [(float(fst[_F_H1]), float(fst[_F_E1])), (float(fst[_F_H2]), float(fst[_F_E2]))]
-            if kept == 1:
-                del streak[0]
-        return float(fst[_F_H]), int(ist[_I_REJ])
 
 
 #: the switch: False makes every adaptive run take its steps in the Python loop
@@ -795,6 +846,17 @@ def small_pece_loop(eng: Any, specs: Sequence[Any], py: bool = False) -> SmallPe
     memory_ok = eng.kernel is not None if eng.groups else True  # (the SOE history, or every order 1)
     if not (getattr(eng, "small", False) and memory_ok and eng.method == "pece"):
         return None
+    parts = loop_parts(eng, specs, py)
+    return None if parts is None else SmallPeceLoop(eng, *parts, py=py)
+
+
+def loop_parts(
+    eng: Any, specs: Sequence[Any], py: bool = False
+) -> tuple[Any, np.ndarray, list[tuple]] | None:
+    """``(rhs, extra, forms)`` of a compiled loop for the run of ``eng`` with the events ``specs``:
+    the compiled right-hand side (its Python function with ``py``), the values that ride along in
+    its argument (:data:`COMPILED_TWIN`) and each event's terms; None where ``fun`` is not
+    compiled or an event is not marked (module docstring, "Which runs")."""
     forms = []
     y = eng.y_now[: eng.sys.n]
     for spec in specs:
@@ -812,4 +874,4 @@ def small_pece_loop(eng: Any, specs: Sequence[Any], py: bool = False) -> SmallPe
     rhs = g if py else compiled_rhs(g)
     if rhs is None:
         return None
-    return SmallPeceLoop(eng, rhs, extra, forms, py=py)
+    return rhs, extra, forms

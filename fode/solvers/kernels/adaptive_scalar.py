@@ -1,0 +1,302 @@
+r"""The adaptive loop of a one-component ``pece`` run, compiled: many quiet steps in one call.
+
+:func:`fode.solve` without ``h`` takes the steps of a one-component ``pece`` run in float
+arithmetic (:meth:`fode.solvers.adaptive._Engine._attempt_scalar`, its
+:meth:`~fode.solvers.adaptive._Engine.commit` and the PI controller of
+:class:`fode.solvers.control.PIController`). :func:`_scalar_steps` is that loop in the
+numba-compatible subset of Python, on the engine's own arrays: the lattice step, the history
+(``z0``, one dot product of the weighted factors ``w_l e^(-lam_l h)`` with the exponential
+moments, the moments of the window's one interval), the corrector start (the trapezoid with
+``f(T)`` extrapolated linearly), P (EC)^m E, the estimate (the interpolation error plus the
+corrector's defect, per unit step), the secant filter, the error norm, the PI controller's
+accept/reject and the commit with its absorb ``U <- e^(-lam h) (U + A0 f_p + A1 f_(p+1))``, with
+the scalar path's arithmetic in its order. Order 1 (no history) runs the same loop without the
+lattice.
+
+It is :mod:`.adaptive_small`'s loop for one component: the same hand-back rules (it returns to
+the Python loop before a landing on ``t_eval``/``t_end``, the first step, a window of other than
+one interval, a non-finite value, a jump, a step below the minimum, a possible event, a new
+interval shorter than ``min_lag`` or a lattice step missing from the table), the same
+sub-kernels (the lattice target, the window's moments, the retry and the controller's factor,
+the marked events' values; inlined) and the same driver
+(:class:`~.adaptive_small.SmallPeceLoop`: factor tables, integer/float state). Only the attempt
+and the commit are its own, since the scalar path's sums run in another order than the
+system's. A run therefore gives the Python scalar path's steps, rejections, evaluations, values
+and events bit for bit (``tests/test_kernels_adaptive_scalar.py``).
+
+Which runs (:func:`scalar_pece_loop`): numba imported and not switched off (``FODE_NO_NUMBA``,
+:data:`.adaptive_small.ENABLED`), a one-component ``pece`` run (an order in (0, 1) with the SOE
+history, or order 1), every event marked (:data:`~.adaptive_small.EVENT_COMPONENT`,
+:data:`~.adaptive_small.EVENT_FORM`) and a compiled right-hand side (``fun`` a numba function, or
+one with a :data:`~.adaptive_small.COMPILED_TWIN`). ``scalar_kernel.py`` runs the same source as
+plain Python.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from . import adaptive_small as _small
+from .adaptive_small import (
+    _F_CAP,
+    _F_H,
+    _F_LAG,
+    _F_RTOL,
+    _F_T,
+    _F_T0,
+    _I_MAX,
+    _I_MU,
+    _I_N,
+    _I_OFFROW,
+    _I_P,
+    _I_REASON,
+    _I_STEPS,
+    _OFF,
+    BATCH,
+    MISSING,
+    NOT_FINITE,
+    REJECTED,
+    ZERO_SCALE,
+    SmallPeceLoop,
+    _evaluate,
+    _moment_pair,
+    _next_target,
+    _step_rows,
+    _verdict,
+    loop_parts,
+)
+from .jit import Kernel, numba_enabled, signature
+
+__all__ = ["ScalarPeceLoop", "scalar_kernel", "scalar_pece_loop"]
+
+#: slots of the scalar constants ``par``: the order a (the per-unit-step weight's power), the
+#: estimate constant q_a, the secant filter's gain, atol, y0, Gamma(a+1), Gamma(a+2), Gamma(a)
+_P_A, _P_Q, _P_GAIN, _P_ATOL, _P_Z0, _P_G1, _P_G2, _P_GA = range(8)
+#: the lattice steps whose factors are filled around the proposed one, below and above it,
+#: at a call and where the loop finds one missing (then filled, and the loop called again)
+REACH_BELOW, REACH_ABOVE = 1, 2
+#: a proposed step below this fraction of ``min_lag`` leaves the next step to the Python loop
+#: without a call: its lattice step (within ``e^(q/2)``, 2 %) would be too short to commit
+_SHORT = 0.97
+
+
+def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, par, gl16, gl4, ev_start, ev_comp, ev_pow, ev_coef, ist, fst):  # fmt: skip
+    """Quiet steps of the adaptive ``pece`` loop of one component (module docstring) from node
+    ``ist[_I_N]``: ``Z``, ``F`` hold one column, ``U`` is the exponential moments' column and
+    ``soe_w`` the order's SOE weights (empty for order 1); the arrays and the state ``ist``,
+    ``fst`` are updated in place (:func:`.adaptive_small._steps`), ``ist[_I_REASON]`` says why
+    it returned."""
+    Lk = soe_w.size
+    memory = Lk > 0  # (else order 1: no history, no lattice)
+    n_start = ist[_I_N]
+    a = par[_P_A]
+    atol = par[_P_ATOL]
+    rtol = fst[_F_RTOL]
+    wE = np.empty(Lk)
+    F2 = np.empty(2)
+    zc = np.empty(1)  # the argument of f, and its value
+    fc = np.empty(1)
+    no_high = np.empty(0, dtype=np.int64)
+    ya = np.empty(1)  # the two nodes' y, for the event values
+    yb = np.empty(1)
+    reason = BATCH
+    while ist[_I_STEPS] < ist[_I_MAX]:
+        # the step the Python loop would attempt: target(h_next)
+        T, jj, reason = _next_target(ist, fst, memory, t.size)
+        if reason != BATCH:
+            break
+        n = ist[_I_N]
+        yn = Z[n, 0]
+        fn = F[n, 0]
+        fp = F[n - 1, 0]
+        hp = Lg[n - 1]
+        h = T - fst[_F_T]
+        scale = atol + rtol * abs(yn)
+        if not scale > 0.0:
+            reason = ZERO_SCALE
+            break
+        s, sp = _step_rows(jj, Jl[n - 1], n == n_start and ist[_I_OFFROW] != 0, tab_j)
+        if memory and (s < 0 or sp < 0):
+            reason = MISSING
+            break
+        # _attempt_scalar: the history, the corrector start
+        if memory:
+            ha = h**a
+            m0_new = ha / par[_P_G1]
+            c1 = ha / par[_P_G2]
+            for i in range(Lk):
+                wE[i] = soe_w[i] * E[s, i]
+            known = par[_P_Z0]
+            known += np.dot(wE, U)  # (the numpy path's product: BLAS's order of summation)
+            m0i, m1_prev = _moment_pair(h, hp, a, par[_P_GA], gl16, gl4)
+            known += (m0i - m1_prev) * fp
+            base = known + (m0_new - c1 + m1_prev) * fn
+            pred = base + c1 * fn
+            pred += c1 * (fn - fp) * (h / hp)  # the trapezoid, f(T) extrapolated linearly
+        else:  # order 1
+            ha = h
+            c1 = 0.5 * h
+            base = yn + c1 * fn
+            pred = yn + h * fn
+        wgt = min((T - fst[_F_T0]) / h, fst[_F_CAP]) ** a
+        # P (EC)^m E: correct while the next correction would move y by more than a tenth of
+        # the (weighted) tolerance and the corrections contract
+        zc[0] = pred
+        if not _evaluate(rhs, T, zc, x, fc, 1, no_high):
+            reason = NOT_FINITE
+            break
+        f_used = fc[0]
+        evals = 1
+        mu = ist[_I_MU]
+        control = mu > 1
+        inv_scale = wgt / scale if control else 0.0
+        y_used = pred
+        y = pred
+        f = pred
+        size = math.inf
+        failed = False
+        for i in range(mu if control else 1):
+            if i:
+                f_used = f
+                y_used = y
+            y = base + c1 * f_used
+            zc[0] = y
+            if not _evaluate(rhs, T, zc, x, fc, 1, no_high):
+                failed = True
+                break
+            f = fc[0]
+            evals += 1
+            new = abs(c1 * (f - f_used)) * inv_scale
+            if not (new > 0.1 and new < 0.5 * size):
+                break
+            size = new
+        if failed or not math.isfinite(y):
+            reason = NOT_FINITE
+            break
+        # the estimate (interpolation error plus the corrector's defect), weighted, filtered
+        r = h / hp
+        est = (f - fn - (fn - fp) * r) * (par[_P_Q] * ha * (r / (1.0 + r)))
+        est += c1 * (f_used - f)
+        est *= wgt
+        u = (y - y_used) / scale  # the secant filter (_Engine._secant_filter)
+        uu = u * u
+        if uu > 1e-24 * (yn / scale) * (yn / scale) and math.isfinite(uu):
+            rho = u * ((f - f_used) / scale) / uu
+            if rho < 0.0:
+                est /= 1.0 - c1 * wgt * par[_P_GAIN] * rho
+        err = abs(est) / (atol + rtol * max(abs(yn), abs(y)))
+        ya[0] = yn
+        yb[0] = y
+        reason = _verdict(err, evals, T, jj, ya, yb, memory and not h >= fst[_F_LAG], t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst)  # fmt: skip
+        if reason == REJECTED:
+            continue
+        if reason != BATCH:
+            break
+        # commit: the new node's values, and interval n - 1 (the window's oldest) into the moments
+        Z[n + 1, 0] = y
+        F[n + 1, 0] = f
+        if memory:
+            F2[0] = fp
+            F2[1] = fn
+            add = np.dot(A[sp].reshape((Lk, 2)), F2)  # (the numpy path's product, BLAS's rounding)
+            for i in range(Lk):
+                U[i] = (U[i] + add[i]) * E[s, i]
+            ist[_I_P] = n
+    ist[_I_REASON] = reason
+
+
+#: the loop (:func:`_scalar_steps`); ``scalar_kernel.py`` is its source run as Python
+scalar_kernel = Kernel(
+    _scalar_steps,
+    signature(
+        "void",
+        "rhs f8[::1] f8[::1] f8[::1] i8[::1] f8[:,::1] f8[:,::1] f8[::1] f8[::1] f8[:,::1] f8[:,::1] "
+        "i8[::1] f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]",
+    ),
+)
+
+
+class ScalarPeceLoop(SmallPeceLoop):
+    """The compiled loop bound to one run's one-component engine (:func:`scalar_pece_loop`
+    makes it): :class:`~.adaptive_small.SmallPeceLoop`'s driver (tables, state, hand-back)
+    around :func:`_scalar_steps`, which after a call also leaves the scalar path's floats of the
+    last two nodes (``_s_t``, ``_s_y``, ``_s_f``, ``_s_fprev``, ``_s_h``, ``_s_j``) as
+    :meth:`fode.solvers.adaptive._Engine.commit` would have."""
+
+    def __init__(self, eng: Any, rhs: Any, extra: np.ndarray, forms: list[tuple], py: bool = False):
+        super().__init__(eng, rhs, extra, forms, py=py)
+        if eng.groups:
+            (_, _, g1, g2), ga = eng.groups[0], eng.gamma_a[0]
+        else:  # (order 1: no history)
+            g1 = g2 = ga = math.nan
+        par = np.empty(8)
+        par[_P_A], par[_P_Q], par[_P_GAIN] = eng._s_a, eng._s_q, eng._s_gain
+        par[_P_ATOL], par[_P_Z0] = eng._s_atol, eng._s_z0
+        par[_P_G1], par[_P_G2], par[_P_GA] = g1, g2, ga
+        self.par = par
+        self.reach = (REACH_BELOW, REACH_ABOVE)
+
+    def run(self, eng: Any, ctrl: Any, h_next: float, *rest: Any) -> tuple[float, int]:
+        """:meth:`.SmallPeceLoop.run` (``rest``: the next stop, the rejection streak, the longest
+        step); without a call where the loop would take no step (a window of other than one
+        interval, or a step too short to commit)."""
+        if eng.kernel is not None and (eng.n - eng.p != 1 or h_next < _SHORT * eng.min_lag):
+            self.steps = 0
+            return h_next, 0
+        out = super().run(eng, ctrl, h_next, *rest)
+        if self.steps:  # the floats _Engine.commit keeps for _attempt_scalar
+            n = eng.n
+            j = int(eng.J[n - 1])
+            eng._s_t = eng._t_now
+            eng._s_y, eng._s_f = float(eng.Z[n, 0]), float(eng.F[n, 0])
+            eng._s_fprev, eng._s_h = float(eng.F[n - 1, 0]), float(eng.L[n - 1])
+            eng._s_j = None if j == _OFF else j
+        return out
+
+    def _fill(self, eng: Any, h_next: float) -> None:
+        """The factor rows :meth:`_call` starts with: the lattice steps next to ``h_next`` and
+        the last interval's (on the lattice or off it)."""
+        super()._fill(eng, h_next)
+        j = int(eng.J[eng.n - 1]) if eng.n > 0 else _OFF
+        if j != _OFF and h_next > 0.0 and math.isfinite(h_next):
+            self._fill_rows(eng, h_next, (j,))
+
+    def _call(self, eng: Any, memory: bool) -> None:
+        """Calls of :func:`_scalar_steps` on the engine's arrays until it returns for another
+        reason than a lattice step missing from the tables, whose rows (and the next ones,
+        :data:`REACH_BELOW`, :data:`REACH_ABOVE`) are then filled: the loop computes about the
+        factors that the Python loop would, where the system loop's wide table
+        (:data:`.adaptive_small._REACH`) would compute many it never uses."""
+        ist, fst = self.ist, self.fst
+        while True:
+            self._call_once(eng, memory)
+            h = float(fst[_F_H])
+            if ist[_I_REASON] != MISSING or not (memory and h > 0.0 and math.isfinite(h)):
+                break
+            if not self._fill_rows(eng, h):
+                break
+
+    def _call_once(self, eng: Any, memory: bool) -> None:
+        kernel = scalar_kernel.py if self.py else scalar_kernel
+        U, soe_w = (eng._s_U, self.soe_w[0]) if memory else (self.lam, self.lam)
+        arrays = (eng.t, eng.L, eng.J, eng.Z, eng.F, U, soe_w, self.E, self.A, self.tab_j, self.par)
+        events = (self.ev_start, self.ev_comp, self.ev_pow, self.ev_coef)
+        kernel(self.rhs, self.x, *arrays, self.gl16, self.gl4, *events, self.ist, self.fst)
+
+
+def scalar_pece_loop(eng: Any, specs: Sequence[Any], py: bool = False) -> ScalarPeceLoop | None:
+    """The compiled loop for the one-component run of ``eng`` (an ``_Engine``) with the event
+    specifications ``specs``, or None where it does not apply (module docstring, "Which
+    runs"); ``py``: the loop's source run as Python (the tests' reference)."""
+    if not py and (not _small.ENABLED or "numba" not in sys.modules or not numba_enabled()):
+        return None
+    memory_ok = eng.kernel is not None if eng.groups else True  # (the SOE history, or order 1)
+    if not (getattr(eng, "scalar", False) and memory_ok and eng.method == "pece"):
+        return None
+    parts = loop_parts(eng, specs, py)
+    return None if parts is None else ScalarPeceLoop(eng, *parts, py=py)

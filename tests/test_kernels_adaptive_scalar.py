@@ -1,0 +1,280 @@
+"""fode.solvers.kernels.adaptive_scalar: the compiled adaptive loop of a one-component pece run.
+
+The loop's source run as Python (no numba needed) and the numba-compiled loop (skipped without
+numba) must give the Python scalar path's run (``_Engine._attempt_scalar``, its commit and the
+PI controller) exactly: the same steps, rejections, evaluations, status and events, and the same
+values bit for bit. That the loop really takes the steps (and rejections) is checked by counting
+them. Accuracy is checked against the Mittag-Leffler solution of ``D^0.5 y = -y``,
+``E_0.5(-t^0.5) = erfcx(t^0.5)`` (scipy).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.special import erfcx
+
+import fode
+import fode.solvers.kernels.adaptive_scalar as ksc
+import fode.solvers.kernels.adaptive_small as kad
+from fode.solvers.kernels import numba_enabled
+
+
+def relax(t, y):  # D^a y = -y: y0 E_a(-t^a)
+    out = np.empty(1)
+    out[0] = -y[0]
+    return out
+
+
+def forced(t, y):  # smooth forcing, nonlinear
+    out = np.empty(1)
+    out[0] = -y[0] - 0.5 * y[0] ** 3 + math.sin(3.0 * t) + t
+    return out
+
+
+def wave(t, y):  # a forced relaxation that crosses zero (events, rejections at loose tolerances)
+    out = np.empty(1)
+    out[0] = -2.0 * y[0] + math.cos(8.0 * t)
+    return out
+
+
+def kick(t, y):  # forcing that jumps at t = 0.4 (the jump test's hand-back)
+    out = np.empty(1)
+    out[0] = -y[0] + (1.0 if t < 0.4 else -3.0)
+    return out
+
+
+def _zero(t, y):
+    return y[0]
+
+
+_zero.fode_component = 0  # type: ignore[attr-defined]
+_zero.terminal = True  # type: ignore[attr-defined]
+_zero.direction = -1.0  # type: ignore[attr-defined]
+
+
+# name: (fun, y0, alpha, t_end, options); rtol of the runs through the Python source, of the
+# compiled runs
+PROBLEMS = {
+    "relax-a0.3": (relax, 1.0, 0.3, 2.0, {}),
+    "relax-a0.5": (relax, 1.0, 0.5, 1.0, {}),
+    "relax-a0.8": (relax, 2.0, 0.8, 4.0, {}),
+    "forced": (forced, 0.5, 0.6, 3.0, {}),
+    "t_eval": (forced, 0.5, 0.6, 3.0, {"t_eval": [0.25, 0.5, 1.7, 3.0]}),
+    "order-1": (forced, 0.5, 1.0, 3.0, {"t_eval": [1.0, 3.0]}),
+    "terminal-event": (wave, 1.0, 0.7, 5.0, {"events": _zero}),
+    "rejections": (wave, 1.0, 0.7, 5.0, {"rtol": 1e-3, "atol": 1e-6}),
+    "jump": (kick, 0.0, 0.6, 1.0, {}),
+}
+PY_RTOL = 1e-5
+COMPILED_RTOL = 1e-8
+
+
+def _solve(name, fun, rtol):
+    _, y0, alpha, t_end, options = PROBLEMS[name]
+    options = {"rtol": rtol, "atol": 1e-9} | options
+    return fode.solve(fun, (0.0, t_end), [y0], alpha, method="pece", **options)
+
+
+@pytest.fixture
+def counted(monkeypatch):
+    """Route the adaptive loop through :func:`ksc.scalar_pece_loop` with ``py`` as set on the
+    returned dict, counting the steps and rejections the compiled loop takes and its calls."""
+    state = {"py": True, "steps": 0, "rejected": 0, "calls": 0}
+    make = ksc.scalar_pece_loop
+
+    def spying(eng, specs, py=False):
+        loop = make(eng, specs, py=state["py"])
+        if loop is None:
+            return None
+        run = loop.run
+
+        def counting(*args):
+            out = run(*args)
+            state["steps"] += loop.steps
+            state["rejected"] += out[1]
+            state["calls"] += 1
+            return out
+
+        loop.run = counting  # type: ignore[method-assign]
+        return loop
+
+    monkeypatch.setattr(ksc, "scalar_pece_loop", spying)
+    return state
+
+
+def _identical(r1, r2):
+    """The same run: status, counts, grid, values and events bit for bit."""
+    assert (r1.status, r1.message, r1.nsteps, r1.nrejected, r1.nfev) == (
+        r2.status,
+        r2.message,
+        r2.nsteps,
+        r2.nrejected,
+        r2.nfev,
+    )
+    assert np.array_equal(r1.t, r2.t) and np.array_equal(r1.y, r2.y)
+    assert (r1.t_events is None) == (r2.t_events is None)
+    if r1.t_events is not None:
+        for a, b in zip(r1.t_events, r2.t_events, strict=True):
+            assert np.array_equal(a, b)
+        for a, b in zip(r1.y_events, r2.y_events, strict=True):
+            assert np.array_equal(a, b)
+
+
+def _python_run(monkeypatch, name, fun, rtol):
+    """The Python scalar path (no compiled loop)."""
+    with monkeypatch.context() as m:
+        m.setattr(kad, "ENABLED", False)
+        m.setattr(ksc, "scalar_pece_loop", lambda eng, specs, py=False: None)
+        return _solve(name, fun, rtol)
+
+
+@pytest.mark.parametrize("name", sorted(PROBLEMS))
+def test_reference_loop_gives_the_python_run(counted, monkeypatch, name):
+    """The loop's source run as Python takes most steps and gives the scalar path's run."""
+    fun = PROBLEMS[name][0]
+    looped = _solve(name, fun, PY_RTOL)
+    assert counted["steps"] >= 0.6 * looped.nsteps, (counted, looped.nsteps)
+    _identical(looped, _python_run(monkeypatch, name, fun, PY_RTOL))
+
+
+def test_reference_loop_is_accurate(counted):
+    """D^0.5 y = -y against y0 E_0.5(-t^0.5) = y0 erfcx(t^0.5) on the whole grid."""
+    res = _solve("relax-a0.5", relax, 1e-6)
+    assert counted["steps"] > 0.9 * res.nsteps
+    assert np.max(np.abs(res.y[0] - erfcx(np.sqrt(res.t)))) < 2e-6
+
+
+def test_rejections_and_events_go_through_the_loop(counted, monkeypatch):
+    """The loose run rejects inside the loop; the terminal event stops the run where the Python
+    path stops it (the loop hands the step with the root back)."""
+    res = _solve("rejections", wave, PY_RTOL)
+    assert counted["rejected"] >= 1 and res.nrejected >= counted["rejected"]
+    counted["steps"] = 0
+    res = _solve("terminal-event", wave, PY_RTOL)
+    assert res.status == 1 and counted["steps"] > 0.6 * res.nsteps
+    assert res.t[-1] == res.t_events[0][0] and abs(res.y[0, -1]) < 1e-12
+
+
+def test_unmarked_event_takes_the_python_loop(counted):
+    """An event without a mark leaves every step to Python."""
+
+    def unmarked(t, y):
+        return y[0]
+
+    res = fode.solve(wave, (0.0, 5.0), [1.0], 0.7, method="pece", rtol=1e-5, events=unmarked)
+    assert counted["calls"] == 0 and res.success
+
+
+def _capped_runs(counted, monkeypatch, name, fun, rtol):
+    """``max_step`` a third of the free run's longest step: the capped run takes most steps in
+    the loop, keeps every step within the cap (the engine's whole grid) and is the Python
+    path's run bit for bit."""
+    _, y0, alpha, t_end, _ = PROBLEMS[name]
+
+    def run(**kw):
+        return fode.solve(fun, (0.0, t_end), [y0], alpha, method="pece", rtol=rtol, atol=1e-9, **kw)
+
+    cap = float(np.max(np.diff(run().t))) / 3.0
+    counted["steps"] = 0
+    capped = run(max_step=cap)
+    assert capped.success and counted["steps"] >= 0.8 * capped.nsteps
+    steps = np.diff(capped.t)
+    assert np.max(steps) <= cap * (1.0 + 1e-12) and np.max(steps) > 0.5 * cap
+    with monkeypatch.context() as m:
+        m.setattr(kad, "ENABLED", False)
+        m.setattr(ksc, "scalar_pece_loop", lambda eng, specs, py=False: None)
+        plain = run(max_step=cap)
+    _identical(capped, plain)
+
+
+@pytest.mark.parametrize("name", ["relax-a0.5", "forced", "order-1"])
+def test_reference_loop_under_max_step(counted, monkeypatch, name):
+    """The loop's source run as Python under ``max_step`` (:func:`_capped_runs`)."""
+    _capped_runs(counted, monkeypatch, name, PROBLEMS[name][0], PY_RTOL)
+
+
+def test_other_methods_take_the_python_loop(counted):
+    """pi-rect and pi-trap runs of one component never enter the loop."""
+    for method in ("pi-rect", "pi-trap"):
+        res = fode.solve(relax, (0.0, 1.0), [1.0], 0.5, method=method, rtol=1e-5)
+        assert res.success
+    assert counted["calls"] == 0
+
+
+# -- compiled (numba) -----------------------------------------------------------------------
+needs_numba = pytest.mark.skipif(not numba_enabled(), reason="numba not installed (the fast extra)")
+
+
+def _njit(fun):
+    import numba
+
+    return numba.njit("float64[::1](float64, float64[::1])")(fun)
+
+
+@needs_numba
+@pytest.mark.parametrize("name", sorted(PROBLEMS))
+def test_compiled_loop_gives_the_python_run(counted, monkeypatch, name):
+    """A numba fun: the compiled loop takes most steps and gives the scalar path's run."""
+    fun = _njit(PROBLEMS[name][0])
+    counted["py"] = False
+    looped = _solve(name, fun, COMPILED_RTOL)
+    assert counted["steps"] >= 0.8 * looped.nsteps, (counted, looped.nsteps)
+    if name == "rejections":
+        assert counted["rejected"] >= 1
+    _identical(looped, _python_run(monkeypatch, name, fun, COMPILED_RTOL))
+
+
+@needs_numba
+@pytest.mark.parametrize("name", ["relax-a0.5", "forced", "order-1"])
+def test_compiled_loop_under_max_step(counted, monkeypatch, name):
+    """The compiled loop under ``max_step`` (:func:`_capped_runs`), a numba ``fun``."""
+    counted["py"] = False
+    _capped_runs(counted, monkeypatch, name, _njit(PROBLEMS[name][0]), 1e-7)
+
+
+@needs_numba
+def test_compiled_loop_is_accurate(counted):
+    """D^0.5 y = -y at rtol 1e-8: erfcx(t^0.5) on the whole grid, almost every step compiled."""
+    counted["py"] = False
+    res = _solve("relax-a0.5", _njit(relax), 1e-8)
+    assert counted["steps"] > 0.99 * res.nsteps
+    assert np.max(np.abs(res.y[0] - erfcx(np.sqrt(res.t)))) < 2e-8
+
+
+@needs_numba
+def test_compiled_twin_takes_the_loop(counted, monkeypatch):
+    """A plain fun with a compiled twin (the parameter rides along in the argument)."""
+    import numba
+
+    @numba.njit("float64[::1](float64, float64[::1])")
+    def twin(t, x):
+        out = np.empty(1)
+        out[0] = -x[1] * x[0]
+        return out
+
+    def fun(t, y):
+        return np.array([-1.5 * y[0]])
+
+    fun.fode_compiled = (twin, np.array([1.5]))  # type: ignore[attr-defined]
+    counted["py"] = False
+    runs = []
+    for enabled in (True, False):
+        with monkeypatch.context() as m:
+            if not enabled:
+                m.setattr(kad, "ENABLED", False)
+                m.setattr(ksc, "scalar_pece_loop", lambda eng, specs, py=False: None)
+            runs.append(fode.solve(fun, (0.0, 2.0), [1.0], 0.4, method="pece", rtol=1e-7))
+    assert counted["steps"] > 0.9 * runs[0].nsteps
+    _identical(*runs)
+
+
+@needs_numba
+def test_no_numba_variable_switches_the_loop_off(counted, monkeypatch):
+    """FODE_NO_NUMBA=1: every step in the Python loop."""
+    counted["py"] = False
+    monkeypatch.setenv("FODE_NO_NUMBA", "1")
+    res = _solve("relax-a0.5", _njit(relax), 1e-6)
+    assert counted["calls"] == 0 and res.success
