@@ -41,7 +41,6 @@ the step's cubic Hermite (no step is cut at the peak).
 
 from __future__ import annotations
 
-import contextlib
 import math
 from typing import Any
 
@@ -49,22 +48,13 @@ import numpy as np
 from scipy.special import gamma as _gamma
 
 from fode.contact.laws import ContactLaw, Fractional
-from fode.scenes.contacts import RELEASE_EPS, Geometry, elastic_energy
+from fode.scenes.contacts import RELEASE_EPS, elastic_energy
 from fode.scenes.local_floats import float_quiet_stepper
 from fode.scenes.local_kernel import quiet_stepper
 from fode.scenes.model import TOUCH_TOL, Scene
 from fode.scenes.neighbours import particle_pairs, plate_pairs
-from fode.scenes.recording import Recorder
-from fode.scenes.results import (
-    STATUS_END,
-    STATUS_FAILED,
-    STATUS_INTERRUPTED,
-    STATUS_SEPARATED,
-    STATUS_STOPPED,
-    ContactInterval,
-    SceneEvent,
-    SceneResult,
-)
+from fode.scenes.results import STATUS_FAILED, ContactInterval, SceneEvent, SceneResult
+from fode.scenes.simulate import _EngineBase, _may_have_memory, scene_result
 from fode.solvers.history.memory import CaputoMemory
 
 __all__ = ["LocalEventEngine", "hermite_root", "partial_interval_memory", "local_events_unsupported"]
@@ -308,7 +298,7 @@ class _Ledger:
 
 
 # --------------------------------------------------------------------------- the engine
-class LocalEventEngine:
+class LocalEventEngine(_EngineBase):
     """One fixed-step run of a scene with local contact events (see the module doc).
 
     The same interface as :class:`fode.scenes.simulate.SceneEngine` (``run``, ``result``);
@@ -329,31 +319,16 @@ class LocalEventEngine:
         skin: float | None = None,
         trajectory=None,
     ) -> None:
-        import importlib
-
-        _sim = importlib.import_module("fode.scenes.simulate")
-
-        self.scene, self.h = scene, float(h)
-        self.record_every, self.max_steps = int(record_every), int(max_steps)
-        self.stop_when_separated = bool(stop_when_separated)
-        self.stop_when = stop_when
-        self.geo = geo = Geometry(scene)
-        self.n, self.d = geo.n, geo.d
+        self.init_run(scene, h, record_every, stop_when_separated, max_steps, stop_when, trajectory)
+        geo = self.geo
         self.r, self.m = geo.r, geo.m
         self.inv_m = (1.0 / self.m)[:, None]
         self.inv_m_flat = np.repeat(self.inv_m[:, 0], self.d)  # (per flat coordinate)
-        self.grav = np.asarray(scene.gravity, dtype=float)
-        self.g_norm = float(np.linalg.norm(self.grav))
         self.grav_only = np.broadcast_to(self.grav, (self.n, self.d))  # accelerations without contacts
         self.grav_flat = np.tile(self.grav, self.n)
-        self.n_plates = len(scene.plates)
         self.nrm, self.offset = geo.nrm, geo.offset
-        self.touch = 2.0 * TOUCH_TOL * float(np.max(self.r))
         self.kick_tol = KICK_TOL * float(np.max(self.r))
         self.skin = float(skin) if skin is not None else 0.2 * float(np.max(self.r))
-        self.records: list[ContactInterval] = []
-        self.events: list[SceneEvent] = []
-        self.recorder = Recorder(self.m, self.grav, trajectory)
         self.cluster_scope = scene.order_scope == "cluster"
         self.order_rules = any(
             isinstance(law, Fractional) and law.variable_order
@@ -362,12 +337,12 @@ class LocalEventEngine:
         )
         #: some law of the scene may carry a memory variable (else no memory is kept)
         self.memory_laws = any(
-            _sim._may_have_memory(law) for law in (scene.particle_law, scene.plate_law) if law is not None
+            _may_have_memory(law) for law in (scene.particle_law, scene.plate_law) if law is not None
         )
         if history == "auto":
             history = (
                 "soe"
-                if any(_sim._may_have_memory(law) for law in (scene.particle_law, scene.plate_law) if law)
+                if any(_may_have_memory(law) for law in (scene.particle_law, scene.plate_law) if law)
                 else "direct"
             )
         self.mem = CaputoMemory(history, soe_tol, None, 1e3)
@@ -385,7 +360,8 @@ class LocalEventEngine:
         self.open_at_start()
         self.evaluate()
         self.flush_pending()
-        self.recorder.record(self.t, self.x, self.v, self.W, self.z, self.ledger)
+        self.failure: str | None = None
+        self.record_state()
         #: the quiet steps compiled (:mod:`fode.scenes.local_kernel`), else on floats for a scene on
         #: a line (:mod:`fode.scenes.local_floats`); None: every step by numpy
         self.quiet = quiet_stepper(self) or float_quiet_stepper(self)
@@ -1298,91 +1274,47 @@ class LocalEventEngine:
         amax = root_d * float(np.abs(self.acc).max())
         return disp + self.h * vmax + 0.5 * self.h * self.h * amax >= 0.5 * self.skin
 
+    @property
+    def now(self) -> float:  # type: ignore[override]
+        """The time reached."""
+        return self.t
+
     def run(self, t_end: float, progress: bool = False, interrupt=None) -> tuple[int, str]:
-        """Step until ``t_end`` (or a stop); returns ``(status, message)``."""
-        import importlib
+        """Step until ``t_end`` (or a stop); returns ``(status, message)``
+        (:meth:`fode.scenes.simulate._EngineBase.run`)."""
+        self.failure = None
+        return super().run(t_end, progress, interrupt)
 
-        _sim = importlib.import_module("fode.scenes.simulate")
+    def advance(self, t_end: float) -> tuple[int, str] | None:
+        """One step of the run towards ``t_end`` (compiled or on floats where it is quiet);
+        returns ``(status, message)`` when the run must stop, else None."""
+        if self.nsteps >= self.max_steps:
+            return STATUS_FAILED, f"max_steps = {self.max_steps} reached at t = {self.t}"
+        if self.needs_rebuild():
+            self.build_list()
+        h_full = self.h
+        self.h = min(h_full, t_end - self.t)  # (the last step lands on t_end)
+        if self.quiet is None or not self.quiet.advance(t_end):
+            self.step()  # (a step that may have events, or the numpy path)
+        self.h = h_full
+        if not (np.isfinite(self.v).all() and np.isfinite(self.x).all()):
+            return STATUS_FAILED, f"the solution became non-finite at t = {self.t:.10g}"
+        if self.failure:
+            return STATUS_FAILED, self.failure
+        return self.end_step(self.t, t_end, self.x, self.v, self.nc, self.nsteps, self.record_state)
 
-        status, message = STATUS_END, f"reached t_end = {t_end}"
-        bar = _sim._Progress(t_end, self.scene.name or "scene") if progress else None
-        scope: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
-        if interrupt is None:
-            interrupt = scope = _sim._InterruptFlag()
-        self.failure: str | None = None
-        try:
-            with scope:
-                while self.t < t_end * (1 - 1e-14):
-                    if self.nsteps >= self.max_steps:
-                        status, message = (
-                            STATUS_FAILED,
-                            f"max_steps = {self.max_steps} reached at t = {self.t}",
-                        )
-                        break
-                    if self.needs_rebuild():
-                        self.build_list()
-                    h_full = self.h
-                    self.h = min(h_full, t_end - self.t)  # (the last step lands on t_end)
-                    if self.quiet is None or not self.quiet.advance(t_end):
-                        self.step()  # (a step that may have events, or the numpy path)
-                    self.h = h_full
-                    if not (np.isfinite(self.v).all() and np.isfinite(self.x).all()):
-                        status, message = (
-                            STATUS_FAILED,
-                            f"the solution became non-finite at t = {self.t:.10g}",
-                        )
-                        break
-                    if self.failure:
-                        status, message = STATUS_FAILED, self.failure
-                        break
-                    last = self.t >= t_end * (1 - 1e-14)
-                    separated = (
-                        self.stop_when_separated
-                        and self.nc == 0
-                        and self.g_norm == 0.0
-                        and _sim._separating(self.x, self.v, self.nrm)
-                    )
-                    if last or separated or self.nsteps % self.record_every == 0:
-                        self.recorder.record(self.t, self.x, self.v, self.W, self.z, self.ledger)
-                    if bar is not None:
-                        bar.update_to(self.t)
-                    if separated:
-                        status, message = (
-                            STATUS_SEPARATED,
-                            f"all particles separate for good at t = {self.t:.6g}",
-                        )
-                        break
-                    if self.stop_when is not None:
-                        why = self.stop_when(float(self.t), self.x, self.v, self.nc)
-                        if why:
-                            if self.recorder.last_t != self.t:
-                                self.recorder.record(self.t, self.x, self.v, self.W, self.z, self.ledger)
-                            status, message = STATUS_STOPPED, str(why)
-                            break
-                    if interrupt.requested:
-                        status, message = (
-                            STATUS_INTERRUPTED,
-                            f"interrupted by {interrupt.names()} at t = {self.t:.6g} of {t_end:g}; "
-                            "the result holds everything computed up to there",
-                        )
-                        break
-        finally:
-            if bar is not None:
-                bar.close()
-        return status, message
+    def record_state(self) -> None:
+        """Keep the state now (:class:`fode.scenes.recording.Recorder`)."""
+        self.recorder.record(self.t, self.x, self.v, self.W, self.z, self.ledger)
 
     def result(self, status: int, message: str, wall_time: float) -> SceneResult:
         """Record the final state, close the active contacts' records, build the result."""
-        import importlib
-
-        _sim = importlib.import_module("fode.scenes.simulate")
-
         if self.recorder.last_t != self.t:
-            self.recorder.record(self.t, self.x, self.v, self.W, self.z, self.ledger)
+            self.record_state()
         for k in range(self.nc):
             rec = self.records[self.crec[k]]
             law = self.glaws[self.cgrp[k]]
             rec.work = float(self.W[k])
             rec.elastic = float(elastic_energy(law, self.z[k : k + 1], self.zmax[k : k + 1])[0])
             rec.max_overlap = max(rec.max_overlap, float(self.zmax[k]), float(self.z[k]))
-        return _sim.scene_result(self, status, message, wall_time, self.r, self.nsteps, self.nfev, 0)
+        return scene_result(self, status, message, wall_time, self.r, self.nsteps, self.nfev, 0)

@@ -302,8 +302,120 @@ class _Progress:
         self.bar.close()
 
 
+# --------------------------------------------------------------------------- what both engines share
+class _EngineBase:
+    """What the two engines, :class:`SceneEngine` and the local-event engine
+    (:class:`fode.scenes.local_events.LocalEventEngine`), share: the run's settings, bodies and
+    records (:meth:`init_run`), the step loop with its progress bar and signals (:meth:`run`)
+    and the end of a step: keep the state when ``record_every`` asks, stop when the particles
+    separate for good or ``stop_when`` says so (:meth:`end_step`). An engine gives ``now`` (the
+    time reached) and ``advance(t_end)`` (one step; ``(status, message)`` when the run must
+    stop, else None)."""
+
+    now: float
+
+    def advance(self, t_end: float) -> tuple[int, str] | None:  # pragma: no cover - each engine's own
+        raise NotImplementedError
+
+    def init_run(
+        self,
+        scene: Scene,
+        h: float,
+        record_every: int,
+        stop_when_separated: bool,
+        max_steps: int,
+        stop_when: Any,
+        trajectory: TrajectoryWriter | None,
+    ) -> None:
+        """The settings of the run (:func:`simulate`'s), the bodies' geometry and gravity, the
+        contact and event records and the recorder of the kept states."""
+        self.scene, self.h = scene, float(h)
+        self.record_every, self.max_steps = int(record_every), int(max_steps)
+        self.stop_when_separated = bool(stop_when_separated)
+        self.stop_when = stop_when
+        self.geo = geo = Geometry(scene)
+        self.n, self.d = geo.n, geo.d
+        self.grav = np.asarray(scene.gravity, dtype=float)
+        self.g_norm = float(np.linalg.norm(self.grav))
+        self.n_plates = len(scene.plates)
+        self.records: list[ContactInterval] = []
+        self.events: list[SceneEvent] = []
+        self.recorder = Recorder(geo.m, self.grav, trajectory)
+        #: a pair within this distance counts as touching (2 TOUCH_TOL r_max)
+        self.touch = 2.0 * TOUCH_TOL * float(np.max(geo.r))
+
+    def run(
+        self, t_end: float, progress: bool = False, interrupt: _InterruptFlag | None = None
+    ) -> tuple[int, str]:
+        """Step until ``t_end`` (or a stop); returns ``(status, message)``. ``interrupt``: the
+        caller's signal flag (default: one held for the run only)."""
+        status, message = STATUS_END, f"reached t_end = {t_end}"
+        bar = _Progress(t_end, self.scene.name or "scene") if progress else None
+        scope: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
+        if interrupt is None:  # (else the caller holds the signal handlers)
+            interrupt = scope = _InterruptFlag()
+        try:
+            with scope:
+                while self.now < t_end * (1 - 1e-14):
+                    stop = self.advance(t_end)
+                    if bar is not None:
+                        bar.update_to(self.now)
+                    if stop is not None:
+                        status, message = stop
+                        break
+                    if interrupt.requested:
+                        status, message = (
+                            STATUS_INTERRUPTED,
+                            (
+                                f"interrupted by {interrupt.names()} at t = {self.now:.6g} of "
+                                f"{t_end:g}; the result holds everything computed up to there"
+                            ),
+                        )
+                        break
+        finally:
+            if bar is not None:
+                bar.close()
+        return status, message
+
+    def end_step(
+        self,
+        t: float,
+        t_end: float,
+        x: np.ndarray,
+        v: np.ndarray,
+        n_contacts: int,
+        step_no: int,
+        record: Any,
+    ) -> tuple[int, str] | None:
+        """After step ``step_no`` (reaching ``t``, positions ``x``, velocities ``v``,
+        ``n_contacts`` active): ``record()`` keeps the state if it is the last, the particles
+        separate for good, ``record_every`` asks for it, or ``stop_when`` stops the run (the
+        state it stopped at); returns the stop, else None. Only what ``record_every`` asks for
+        (and the last state) is kept: an event's time and its contact go to the contact table
+        (``records``, ``events``), so the memory of a decimated run does not grow with its
+        events."""
+        last = t >= t_end * (1 - 1e-14)
+        separated = (
+            self.stop_when_separated
+            and n_contacts == 0
+            and self.g_norm == 0.0
+            and _separating(x, v, self.geo.nrm)
+        )
+        if last or separated or step_no % self.record_every == 0:
+            record()
+        if separated:
+            return STATUS_SEPARATED, f"all particles separate for good at t = {t:.6g}"
+        if self.stop_when is not None:
+            why = self.stop_when(float(t), x, v, n_contacts)
+            if why:
+                if self.recorder.last_t != t:
+                    record()
+                return STATUS_STOPPED, str(why)
+        return None
+
+
 # --------------------------------------------------------------------------- the engine
-class SceneEngine:
+class SceneEngine(_EngineBase):
     """One run of a scene: the stepper, the active contacts, the records (see the module doc).
 
     Build it with the options of :func:`simulate`, call :meth:`run`. The state vector of the
@@ -333,23 +445,11 @@ class SceneEngine:
         #: error control (None: fixed step h); h is then the free-flight step's reference
         self.rtol = rtol
         self.atol = atol
-        self.scene, self.h = scene, float(h)
-        self.record_every, self.max_steps = int(record_every), int(max_steps)
-        self.stop_when_separated = bool(stop_when_separated)
-        self.stop_when = stop_when
-        self.geo = geo = Geometry(scene)
-        self.n, self.d = geo.n, geo.d
+        self.init_run(scene, h, record_every, stop_when_separated, max_steps, stop_when, trajectory)
+        geo = self.geo
         self.nd = self.n * self.d
-        self.grav = np.asarray(scene.gravity, dtype=float)
-        self.g_norm = float(np.linalg.norm(self.grav))
-        self.n_plates = len(scene.plates)
         self.release_force = scene.release == "force"
         self.C = ActiveContacts(geo)
-        self.records: list[ContactInterval] = []
-        self.events: list[SceneEvent] = []
-        self.recorder = Recorder(geo.m, self.grav, trajectory)
-        #: a pair within this distance counts as touching (2 TOUCH_TOL r_max)
-        self.touch = 2.0 * TOUCH_TOL * float(np.max(geo.r))
 
         x0, v0 = scene.positions, scene.velocities
         y0 = np.concatenate([x0.ravel(), v0.ravel()])
@@ -776,25 +876,20 @@ class SceneEngine:
             if again:
                 self.open_contacts(again, "re-onset")
                 y, x, v, z = self.state()
-        last = st.t >= t_end * (1 - 1e-14)
-        separated = (
-            self.stop_when_separated and C.n == 0 and self.g_norm == 0.0 and _separating(x, v, self.geo.nrm)
-        )
-        # only what record_every asks for (and the last state): an event's time and its
-        # contact go to the contact table (self.records, self.events), not to stored states,
-        # so the memory of a decimated run does not grow with its events
-        if last or separated or self.step_no % self.record_every == 0:
-            self.recorder.record(st.t, x, v, y, z, C)
         self.x, self.v = x, v
-        if separated:
-            return STATUS_SEPARATED, f"all particles separate for good at t = {st.t:.6g}"
-        if self.stop_when is not None:
-            why = self.stop_when(float(st.t), x, v, C.n)
-            if why:
-                if self.recorder.last_t != st.t:
-                    self.recorder.record(st.t, x, v, y, z, C)
-                return STATUS_STOPPED, str(why)
-        return None
+        t = st.t
+        return self.end_step(
+            t, t_end, x, v, C.n, self.step_no, lambda: self.recorder.record(t, x, v, y, z, C)
+        )
+
+    def advance(self, t_end: float) -> tuple[int, str] | None:
+        """One step of the shared loop (:meth:`_EngineBase.run`): :meth:`step`."""
+        return self.step(t_end)
+
+    @property
+    def now(self) -> float:  # type: ignore[override]
+        """The time reached (the stepper's)."""
+        return self.st.t
 
     def _controlled_step(self, t_end: float, events, vmax: float):
         """One step with error control (``rtol``): in free flight (no active contact, no
@@ -838,40 +933,6 @@ class SceneEngine:
                 a, p = int(wa[k - ca.size]), int(wp[k - ca.size])
                 new.append((a, p, True, 0.0 - float(np.dot(v[a], nrm[p]))))
         return new
-
-    # ------------------------------------------------------------ the step loop
-    def run(
-        self, t_end: float, progress: bool = False, interrupt: _InterruptFlag | None = None
-    ) -> tuple[int, str]:
-        """Step until ``t_end`` (or a stop); returns ``(status, message)``. ``interrupt``: the
-        caller's signal flag (default: one held for the run only)."""
-        status, message = STATUS_END, f"reached t_end = {t_end}"
-        bar = _Progress(t_end, self.scene.name or "scene") if progress else None
-        scope: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
-        if interrupt is None:  # (else the caller holds the signal handlers)
-            interrupt = scope = _InterruptFlag()
-        try:
-            with scope:
-                while self.st.t < t_end * (1 - 1e-14):
-                    stop = self.step(t_end)
-                    if bar is not None:
-                        bar.update_to(self.st.t)
-                    if stop is not None:
-                        status, message = stop
-                        break
-                    if interrupt.requested:
-                        status, message = (
-                            STATUS_INTERRUPTED,
-                            (
-                                f"interrupted by {interrupt.names()} at t = {self.st.t:.6g} of "
-                                f"{t_end:g}; the result holds everything computed up to there"
-                            ),
-                        )
-                        break
-        finally:
-            if bar is not None:
-                bar.close()
-        return status, message
 
     def result(self, status: int, message: str, wall_time: float) -> SceneResult:
         """Record the final state, close the active contacts' records, build the result."""
