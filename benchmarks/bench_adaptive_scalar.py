@@ -10,7 +10,8 @@ runs) and ``N = 2^16`` uniform steps; reference ``y = erfcx(sqrt(t))`` (scipy). 
   (:data:`fode.solvers.kernels.adaptive_small.ENABLED`): the Python scalar path
   (``_Engine._attempt_scalar``) calling the numba function;
 * ``adaptive python (plain fun)``: a plain Python ``fun`` (the path without the extra);
-* ``uniform compiled pece``: ``n_steps = 2^16`` with the numba ``fun`` (the compiled pece loop).
+* ``uniform compiled pece``: ``n_steps = 2^16`` with the numba ``fun`` (the compiled pece loop);
+* ``uniform numpy pece``: the same with the plain ``fun`` (the numpy path, issue 17's baseline).
 
 Every round runs each row once (in an order rotated per round, so that a change of the shared
 machine's load falls on all of them); the table gives the median and the least CPU per step
@@ -70,14 +71,15 @@ def main(argv: list[str] | None = None) -> int:
 
         return run
 
-    def uniform():
-        return fode.solve(jit, span, y0, alpha, method="pece", n_steps=args.n)
+    def uniform(fun):
+        return lambda: fode.solve(fun, span, y0, alpha, method="pece", n_steps=args.n)
 
     rows = {
         "adaptive compiled": adaptive(jit),
         "adaptive python (njit fun)": adaptive(jit, compiled=False),
         "adaptive python (plain fun)": adaptive(relax, compiled=False),
-        "uniform compiled pece": uniform,
+        "uniform compiled pece": uniform(jit),
+        "uniform numpy pece": uniform(relax),
     }
     for run in rows.values():  # warm: compile or load the kernels
         run()
@@ -105,11 +107,18 @@ def main(argv: list[str] | None = None) -> int:
     u = results["uniform compiled pece"]
     print(f"uniform N = {u.nsteps}: error at T {abs(u.y[0, -1] - erfcx(1.0)):.2e}")
     base = per_step["uniform compiled pece"]
-    print(f"{'row':30s} {'median us/step':>15s} {'least us/step':>14s} {'/ uniform (median of rounds)':>29s}")
+    base_numpy = per_step["uniform numpy pece"]
+    print("ratios: medians over rounds of each round's ratio")
+    print(
+        f"{'row':30s} {'median us/step':>15s} {'least us/step':>14s} {'/ uniform compiled':>19s} {'/ uniform numpy':>16s}"
+    )
     for name in names:
         v = per_step[name]
         ratio = statistics.median(x / y for x, y in zip(v, base, strict=True))
-        print(f"{name:30s} {1e6 * statistics.median(v):15.2f} {1e6 * min(v):14.2f} {ratio:29.2f}")
+        ratio_numpy = statistics.median(x / y for x, y in zip(v, base_numpy, strict=True))
+        print(
+            f"{name:30s} {1e6 * statistics.median(v):15.2f} {1e6 * min(v):14.2f} {ratio:19.2f} {ratio_numpy:16.2f}"
+        )
     comp = per_step["adaptive compiled"]
     for name in names[1:3]:
         ratio = statistics.median(y / x for x, y in zip(comp, per_step[name], strict=True))

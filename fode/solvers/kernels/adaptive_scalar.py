@@ -45,6 +45,7 @@ from . import adaptive_small as _small
 from .adaptive_small import (
     _F_CAP,
     _F_H,
+    _F_HMAX,
     _F_LAG,
     _F_RTOL,
     _F_T,
@@ -68,6 +69,7 @@ from .adaptive_small import (
     _next_target,
     _step_rows,
     _verdict,
+    capped_lattice_step,
     loop_parts,
 )
 from .jit import Kernel, numba_enabled, signature
@@ -79,7 +81,7 @@ __all__ = ["ScalarPeceLoop", "scalar_kernel", "scalar_pece_loop"]
 _P_A, _P_Q, _P_GAIN, _P_ATOL, _P_Z0, _P_G1, _P_G2, _P_GA = range(8)
 #: the lattice steps whose factors are filled around the proposed one, below and above it,
 #: at a call and where the loop finds one missing (then filled, and the loop called again)
-REACH_BELOW, REACH_ABOVE = 1, 2
+REACH_BELOW, REACH_ABOVE = 0, 1
 #: a proposed step below this fraction of ``min_lag`` leaves the next step to the Python loop
 #: without a call: its lattice step (within ``e^(q/2)``, 2 %) would be too short to commit
 _SHORT = 0.97
@@ -221,6 +223,23 @@ scalar_kernel = Kernel(
 )
 
 
+_ENTRY: list[Any] = []
+
+
+def _entry_point() -> Any:
+    """The compiled loop's one overload, called without numba's dispatch (the types of all 21
+    arguments found again at every call: about 20 us, most of it for the compiled ``fun``;
+    the loop is called again after each lattice step missing from its tables); the dispatcher
+    itself where numba does not expose the overload."""
+    if not _ENTRY:
+        fn: Any = scalar_kernel.compiled()
+        try:
+            _ENTRY.append(fn.overloads[fn.signatures[0]].entry_point)
+        except (AttributeError, IndexError, KeyError):  # pragma: no cover - another numba
+            _ENTRY.append(fn)
+    return _ENTRY[0]
+
+
 class ScalarPeceLoop(SmallPeceLoop):
     """The compiled loop bound to one run's one-component engine (:func:`scalar_pece_loop`
     makes it): :class:`~.adaptive_small.SmallPeceLoop`'s driver (tables, state, hand-back)
@@ -278,11 +297,12 @@ class ScalarPeceLoop(SmallPeceLoop):
             h = float(fst[_F_H])
             if ist[_I_REASON] != MISSING or not (memory and h > 0.0 and math.isfinite(h)):
                 break
-            if not self._fill_rows(eng, h):
+            hj = capped_lattice_step(h, eng.lattice_q, float(fst[_F_HMAX]))[1]  # (the loop's step)
+            if not self._fill_rows(eng, hj):
                 break
 
     def _call_once(self, eng: Any, memory: bool) -> None:
-        kernel = scalar_kernel.py if self.py else scalar_kernel
+        kernel = scalar_kernel.py if self.py else _entry_point()
         U, soe_w = (eng._s_U, self.soe_w[0]) if memory else (self.lam, self.lam)
         arrays = (eng.t, eng.L, eng.J, eng.Z, eng.F, U, soe_w, self.E, self.A, self.tab_j, self.par)
         events = (self.ev_start, self.ev_comp, self.ev_pow, self.ev_coef)
