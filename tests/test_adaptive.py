@@ -374,9 +374,9 @@ def test_forcing_with_a_jump_is_stepped_over_and_recovers():
 # ------------------------------------------------------------------- start-up layer ---
 def test_start_layer_of_order_one_point_five_stays_within_the_tolerance():
     """``D^1.5 y = -2 y``, ``y(0) = 1``, ``y'(0) = 0`` on [0, 0.5] (exact: E_1.5(-2 t^1.5), mpmath):
-    the order-1 part of the reduction sums its local errors; with the elapsed time floored at
-    span / 4 in its weight (adaptive.py, "Controller") the max error over the grid stays below
-    rtol (it was 1.7 rtol with the unfloored weight, whose sum grows like ln(T / h_1))."""
+    the order-1 part of the reduction sums its local errors; with the elapsed time of its weight
+    bounded below by the start-layer law (adaptive.py, "Controller") the max error over the grid
+    stays below rtol (it was 1.7 rtol with the unfloored weight, whose sum grows like ln(T / h_1))."""
     p = ex.relaxation(1.5, lam=-2.0, T=0.5)
     tol = 1e-6
     r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=tol, atol=tol, method="pece")
@@ -384,6 +384,27 @@ def test_start_layer_of_order_one_point_five_stays_within_the_tolerance():
     idx = np.unique(np.r_[np.arange(min(150, r.t.size)), np.linspace(0, r.t.size - 1, 150).astype(int)])
     err = float(np.max(np.abs(r.y[:, idx] - p.exact(r.t[idx]))))
     assert 0.2 * tol < err <= tol
+
+
+@pytest.mark.parametrize(
+    ("a", "lam", "T", "bound"),
+    # measured N sqrt(err): 0.40 and 0.40; with the floored weight max(T - t0, span / 4) / h
+    # 0.62 and 0.47 (836 and 508 steps against 558 and 460, errors 0.54, 0.85 and 0.51, 0.75 tol)
+    [(1.2, -1.0, 1.0, 0.5), (1.5, -2.0, 0.5, 0.43)],
+)
+def test_order_above_one_spends_its_steps_at_equal_local_error(a, lam, T, bound):
+    """``D^a y = lam y``, ``y(0) = 1``, ``y'(0) = 0`` (exact: E_a(lam t^a), mpmath) at rtol 1e-6:
+    the order-1 half's local errors add up, and the steps for a given sum are fewest when every
+    step's local error is the same (adaptive.py, "Controller"). The work at equal error,
+    ``N sqrt(max error)`` (``N ~ err^(-1/2)`` for the trapezoid), stays below a bound that the
+    per-unit-step weight floored at span / 4, which over-resolved the start, exceeded."""
+    p = ex.relaxation(a, lam=lam, T=T)
+    tol = 1e-6
+    r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=tol, atol=tol, method="pece")
+    assert r.status == 0
+    idx = np.unique(np.r_[np.arange(min(400, r.t.size)), np.linspace(0, r.t.size - 1, 400).astype(int)])
+    err = float(np.max(np.abs(r.y[:, idx] - p.exact(r.t[idx]))))
+    assert err <= tol and r.nsteps * math.sqrt(err) < bound, (r.nsteps, err / tol)
 
 
 def test_order_too_small_to_start_names_alpha_and_the_remedy():

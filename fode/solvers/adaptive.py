@@ -115,20 +115,29 @@ at 1e6, so that a singularity that the steps chase (a blow-up, where ``h`` shrin
 geometrically towards the blow-up time) meets the minimum step after a bounded number of
 steps instead of an ever tighter effective tolerance.
 
-The order-1 half ``y`` of an order in (1, 2] (``y' = v``) is weighted by
-``max(T - t0, span / 4) / h`` instead. Its memory is a plain sum of the fractional
-component's solution: ``y(T) = y0 + int v``, the trapezoid's local errors add up, and with the
-weight ``(T - t0) / h`` each is held below ``c tol h_i / (t_i - t0)``, whose sum is
-``c tol ln((T - t0) / h_1)``: it grows without bound as the first step shrinks, and the
-``h^(2 a)`` start of a fractional component makes ``h_1`` tiny (``ln`` = 10 to 19 at
-rtol = 1e-6 .. 1e-10: ``D^1.5 y = -2 y`` measured 1.7 to 3.9 tol, growing as rtol fell). With the
-elapsed time floored at ``s = span / 4`` the sum is at most
-``c tol (sum_(t_i < s) h_i / s + int_s^span dt / t) <= c tol (1 + ln 4) = 2.4 c tol``, for any first
-step (``c`` the level where the controller settles, below); ``span / 4`` rather than a shorter
-floor because the errors are carried on and amplified by the coupling (measured 1.45x that
-bound on ``D^1.5 y = -2 y``). Later steps are unchanged, earlier ones are held closer.
+The order-1 half ``y`` of an order ``1 + b`` in (1, 2] (``y' = v``, ``D^b v = f``) is weighted
+by ``S(T - t0) / h`` instead (:func:`.control.start_layer_law`), with
+
+    S(t) = span (t / span)^p / ((1 - p) (1 + ln 4)),    p = (2 - b) / 3.
+
+Its memory is a plain sum: ``y(T) = y0 + int v``, so the trapezoid's local errors
+``e_i ~ C(t_i) h_i^3`` (``C ~ |v''| / 12``) add up. With the weight ``S / h`` the controller holds
+``e_i = c tol h_i / S(t_i)`` (``c`` the level where it settles, below), whose sum
+``c tol int dt / S`` does not depend on the mesh: any ``S`` with a finite integral keeps the error
+proportional to the tolerance. It takes ``h = (c tol / (C S))^(1/2)``, so
+``N = (c tol)^(-1/2) int (C S)^(1/2) dt`` steps; at a fixed ``int dt / S`` (Lagrange) ``N`` is
+least for ``S ~ C^(-1/3)``, where every step's local error is the same (error per step, not per
+unit step). On the Caputo start ``v - v0 ~ t^b``, ``C ~ t^(b-2)``: ``S ~ t^((2-b)/3)``. The
+factor sets ``int_0^span dt / S = 1 + ln 4`` (:data:`.control.START_LAYER_BUDGET`), the sum's
+bound under the floored weight ``max(T - t0, span / 4) / h`` used before, whose ``S ~ t`` on the
+start held the early steps to ``tol h / (span / 4)``, far below the later steps' share
+(``benchmarks/bench_adaptive_targets.py --parts startup``). The unfloored ``(T - t0) / h``
+diverges (``int dt / t = ln((T - t0) / h_1)``, and the ``h^(2 a)`` start makes ``h_1`` tiny).
+Where ``v`` is smooth (``b = 1``, order 2) ``C`` is bounded and ``S = const`` would be the
+optimum; ``p = 1/3`` is kept there for one law over ``b``.
+
 Order-1 equations the user couples to fractional ones keep ``(T - t0) / h``: there the floored
-weight over-asked (the (0.6, 1) system at 0.25 tol with 1.4x the steps; a rebound, whose span
+weight ``max(T - t0, span / 4) / h`` over-asked (the (0.6, 1) system at 0.25 tol with 1.4x the steps; a rebound, whose span
 is a bound of 4 contact times, at 0.12-0.24 tol with 1.8x the steps), and the unfloored one
 measured within the tolerance on both.
 
@@ -208,13 +217,13 @@ import numpy.typing as npt
 from .control import (
     EPUS_CAP,
     MAX_CORRECTIONS,
-    ONE_FLOOR,
     PIController,
     error_norm,
     estimate_constant,
     first_step_guess,
     min_step,
     select_first_step,
+    start_layer_law,
     unit_step_weight,
     validate_tolerances,
 )
@@ -527,11 +536,10 @@ class _Engine:
         self.newton_tol = newton_tol
         self.mu = corrector_iterations
         self.rtol, self.atol = rtol, atol
-        self.one_floor = ONE_FLOOR * span
-        # the order-1 halves y of the orders in (1, 2] (y' = v)
+        # the order-1 halves y of the orders 1 + b in (1, 2] (y' = v) and the law S = coef t^p of
+        # the elapsed time in their weight ("Controller"; b the order of v)
         self.floored = system.high
-        self.floor_by_component = np.zeros(m)
-        self.floor_by_component[self.floored] = self.one_floor
+        self.start_coef, self.start_power = start_layer_law(system.alpha[system.n :], span)
         self.per_unit_step = True  # weight the estimate per unit step (module docstring)
         self.scale = float(np.max(np.abs(system.z0)))
         self.jac = system.jac if system.user_jac is not None else None
@@ -591,7 +599,12 @@ class _Engine:
             self._m_q = np.broadcast_to(self.q, (m,)).tolist()
             self._m_z0 = system.z0.tolist()
             self._m_atol = np.broadcast_to(np.asarray(atol, dtype=float), (m,)).tolist()
-            self._m_is_floored = [c in set(system.high.tolist()) for c in range(m)]
+            law: list[tuple[float, float] | None] = [None] * m
+            for c, coef, power in zip(
+                system.high.tolist(), self.start_coef.tolist(), self.start_power.tolist(), strict=True
+            ):
+                law[c] = (coef, power)
+            self._m_start_law = law
             # the reduced rhs (the user's own function when no order exceeds 1, its value
             # checked by _small_eval: the arrays passed are fresh, so the copy of _Reduced.fun
             # is not needed)
@@ -667,8 +680,10 @@ class _Engine:
         ok = True
         # error per unit step in the fractional sense, capped (see the module docstring)
         if n > 0 and self.per_unit_step:
-            if self.floored.size:  # y of an order in (1, 2]: elapsed time floored ("Controller")
-                wgt: Any = unit_step_weight(self.alpha, T - self.t0, h, self.floor_by_component)
+            if self.floored.size:  # y of an order in (1, 2]: the start layer's elapsed time ("Controller")
+                elapsed = np.full(self.alpha.size, T - self.t0)
+                elapsed[self.floored] = self.start_coef * (T - self.t0) ** self.start_power
+                wgt: Any = unit_step_weight(self.alpha, elapsed, h)
             else:  # (unit_step_weight, in float arithmetic where one order serves every component)
                 ratio = min((T - self.t0) / h, EPUS_CAP)
                 wgt = ratio**self.a_single if self.a_single is not None else ratio**self.alpha
@@ -793,7 +808,7 @@ class _Engine:
         # the per-unit-step weight ("Controller"), and the corrector's start (pred)
         base, c1, hpow, wgt, pred = [], [], [], [], []
         one_weight = ratio
-        floored_weight = min(max(T - self.t0, self.one_floor) / h, EPUS_CAP) if smooth else 0.0
+        elapsed = T - self.t0
         z0 = self._m_z0
         for c in range(m):
             g = self._m_group[c]
@@ -801,7 +816,8 @@ class _Engine:
             if g < 0:
                 b = yn[c] + half * fc
                 cc, hc = half, h
-                wc = floored_weight if self._m_is_floored[c] else one_weight
+                law = self._m_start_law[c]  # y of an order in (1, 2]: S(T - t0) / h ("Controller")
+                wc = one_weight if law is None else min(law[0] * elapsed ** law[1] / h, EPUS_CAP)
             else:
                 hc, cc, w_new, weights, soe, wc = orders[g]
                 b = z0[c] + w_new * fc

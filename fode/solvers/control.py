@@ -16,7 +16,9 @@ error estimate can use them:
   ``h_new = h * safety * err_n^(-k1/k) * err_(n-1)^(k2/k)``, ``k`` the power of ``h`` in the
   local error, growth and shrink bounded, no growth right after a rejected step;
 * :func:`unit_step_weight` is the per-unit-step weight of the estimate (:mod:`.adaptive`,
-  "Controller"), capped at :data:`EPUS_CAP`, with the order-1 floor :data:`ONE_FLOOR`;
+  "Controller"), capped at :data:`EPUS_CAP`, with the order-1 floor :data:`ONE_FLOOR` (the
+  stepper's); :func:`start_layer_law` is the elapsed time of the order-1 half of an order in
+  (1, 2] in :mod:`.adaptive`'s weight;
 * :func:`select_first_step` finds the first step by trial steps. A Caputo solution behaves
   like ``y0 + c t^a`` at the start, so the first step's error grows like ``h^(2a)`` (not
   ``h^(p+1)``): for small ``a`` the first step must be tiny (``~ tol^(1/(2a))``) and the controller
@@ -44,9 +46,11 @@ __all__ = [
     "select_first_step",
     "min_step",
     "unit_step_weight",
+    "start_layer_law",
     "MAX_CORRECTIONS",
     "EPUS_CAP",
     "ONE_FLOOR",
+    "START_LAYER_BUDGET",
 ]
 
 #: most corrector passes of an error-controlled ``pece`` step (P (EC)^m E, ``m <= 8``): the
@@ -59,6 +63,10 @@ EPUS_CAP = 1e6
 #: floor of the elapsed time in the per-unit-step weight of the order-1 half ``y`` of an order in
 #: (1, 2], as a fraction of the span (:mod:`.adaptive`, "Controller")
 ONE_FLOOR = 0.25
+#: the bound, in units of the controller's settle level times the tolerance, of the sum of the
+#: order-1 half's local errors under :func:`start_layer_law` (that of the floor ``ONE_FLOOR``:
+#: ``1 + ln 4``)
+START_LAYER_BUDGET = 1.0 + math.log(4.0)
 
 
 def error_norm(est: np.ndarray, y_old: np.ndarray, y_new: np.ndarray, rtol: float, atol: np.ndarray) -> float:
@@ -130,6 +138,28 @@ def unit_step_weight(
     if floor is not None:
         elapsed = np.maximum(elapsed, floor)
     return np.minimum(elapsed / h, EPUS_CAP) ** a
+
+
+def start_layer_law(b: np.ndarray | float, span: float) -> tuple[np.ndarray, np.ndarray]:
+    """The elapsed time ``S(t) = coef t^p`` that weights the estimate of the order-1 half ``y``
+    (``y' = v``) of an order ``1 + b`` in (1, 2] as ``S(T - t0) / h`` (derived in
+    :mod:`.adaptive`, "Controller"): ``p = (2 - b) / 3`` and
+    ``coef = span^(1 - p) / ((1 - p) START_LAYER_BUDGET)``, so that ``int_0^span dt / S(t)`` is
+    ``START_LAYER_BUDGET``. Returns ``(coef, p)``, one per order ``b`` (in (0, 1]).
+
+    Examples
+    --------
+    At ``b = 1/2``, ``p = 1/2`` and ``int_0^1 dt / (coef sqrt(t)) = 2 / coef``:
+
+    >>> import math
+    >>> from fode.solvers.control import start_layer_law
+    >>> coef, p = start_layer_law([0.5], 1.0)
+    >>> float(p[0]), bool(abs(2.0 / coef[0] - (1.0 + math.log(4.0))) < 1e-15)
+    (0.5, True)
+    """
+    b = np.asarray(b, dtype=float)
+    p = (2.0 - b) / 3.0
+    return span ** (1.0 - p) / ((1.0 - p) * START_LAYER_BUDGET), p
 
 
 def min_step(t: float) -> float:

@@ -82,7 +82,7 @@ REJECTED = 11
 #: steps (out), most steps, whether the off-lattice row holds
 #: the factors of interval n - 1
 _I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I_MAX, _I_OFFROW = range(11)
-#: float state: t0, t_n, h_next, the next landing time, rtol, the order-1 floor, lattice step q,
+#: float state: t0, t_n, h_next, the next landing time, rtol, lattice step q,
 #: min_lag, safety, fac_min, fac_max, k1, k2, order, err_prev, the streak's last two (h, err),
 #: the per-unit-step cap, the lattice slack, the longest step (``min(max_step, span)``)
 (
@@ -91,7 +91,6 @@ _I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I
     _F_H,
     _F_STOP,
     _F_RTOL,
-    _F_FLOOR,
     _F_Q,
     _F_LAG,
     _F_SAFETY,
@@ -108,7 +107,7 @@ _I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I
     _F_CAP,
     _F_SLACK,
     _F_HMAX,
-) = range(22)
+) = range(21)
 #: slots of the table of lattice factors (direct-mapped by ``j mod _SLOTS``; two more for
 #: off-lattice intervals)
 _SLOTS = 256
@@ -383,7 +382,7 @@ def _steps(
     q,
     z0,
     atol,
-    floored,
+    start_law,
     ga,
     g1,
     g2,
@@ -408,7 +407,6 @@ def _steps(
     n_start = ist[_I_N]
     t0 = fst[_F_T0]
     rtol = fst[_F_RTOL]
-    one_floor = fst[_F_FLOOR]
     min_lag = fst[_F_LAG]
     cap = fst[_F_CAP]
     cap_n = t.size
@@ -455,7 +453,7 @@ def _steps(
         hprev = Lg[n - 1]
         r = h / hprev
         ratio = min((T - t0) / h, cap)
-        floored_weight = min(max(T - t0, one_floor) / h, cap)
+        elapsed = T - t0
         half = 0.5 * h
         s, sp = _step_rows(jj, Jl[n - 1], n == n_start and ist[_I_OFFROW] != 0, tab_j)
         if memory and (s < 0 or sp < 0):
@@ -483,7 +481,8 @@ def _steps(
                 b = yn[c] + half * fc
                 cc = half
                 hpow[c] = h
-                wgt[c] = floored_weight if floored[c] != 0 else ratio
+                coef = start_law[c, 0]  # y of an order in (1, 2]: S(T - t0) / h (adaptive.py, "Controller")
+                wgt[c] = min(coef * elapsed ** start_law[c, 1] / h, cap) if coef != 0.0 else ratio
             else:
                 b = z0[c] + gnew[g] * fc
                 b += gw[g] * fp[c]
@@ -592,7 +591,7 @@ steps_kernel = Kernel(
     signature(
         "void",
         "rhs f8[::1] f8[::1] f8[::1] i8[::1] f8[:,::1] f8[:,::1] f8[:,::1] f8[::1] f8[:,::1] f8[:,::1] "
-        "f8[:,::1] i8[::1] f8[::1] i8[::1] f8[::1] f8[::1] f8[::1] i8[::1] f8[::1] f8[::1] "
+        "f8[:,::1] i8[::1] f8[::1] i8[::1] f8[::1] f8[::1] f8[::1] f8[:,::1] f8[::1] f8[::1] "
         "f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]",
     ),
 )
@@ -640,9 +639,9 @@ class SmallPeceLoop:
         self.q = np.array(np.broadcast_to(np.asarray(eng.q, dtype=float), (m,)))
         self.z0 = np.ascontiguousarray(sysm.z0, dtype=float)
         self.atol = np.array(np.broadcast_to(np.asarray(eng.atol, dtype=float), (m,)))
-        floored = np.zeros(m, dtype=np.int64)
-        floored[sysm.high] = 1
-        self.floored = floored
+        start_law = np.zeros((m, 2))  # (coef, p) of the order-1 halves' elapsed time, coef 0 elsewhere
+        start_law[sysm.high, 0], start_law[sysm.high, 1] = eng.start_coef, eng.start_power
+        self.start_law = start_law
         self.high = np.ascontiguousarray(sysm.high, dtype=np.int64)
         self.gl16 = np.array([[r[k] for r in _GL16] for k in range(3)], dtype=float)
         self.gl4 = np.array([[r[k] for r in _GL4] for k in range(3)], dtype=float)
@@ -652,7 +651,7 @@ class SmallPeceLoop:
         self.ev_pow = np.array([pw for *_, pw in terms], dtype=np.int64)
         self.ev_coef = np.array([c for c, *_ in terms], dtype=float)
         self.ist = np.zeros(11, dtype=np.int64)
-        self.fst = np.zeros(22)
+        self.fst = np.zeros(21)
         self.fst[_F_CAP] = EPUS_CAP
         self.fst[_F_SLACK] = _LATTICE_SLACK
         self.kernel: Any = None
@@ -741,7 +740,7 @@ class SmallPeceLoop:
         ist[_I_MAX] = self.max_steps
         fst[_F_T0], fst[_F_T], fst[_F_H], fst[_F_STOP] = eng.t0, eng.t_now, h_next, stop
         fst[_F_HMAX] = h_max
-        fst[_F_RTOL], fst[_F_FLOOR] = eng.rtol, eng.one_floor
+        fst[_F_RTOL] = eng.rtol
         memory = eng.kernel is not None
         fst[_F_LAG], fst[_F_Q] = (eng.min_lag, eng.lattice_q) if memory else (math.inf, math.nan)
         fst[_F_SAFETY], fst[_F_FMIN], fst[_F_FMAX] = ctrl.safety, ctrl.fac_min, ctrl.fac_max
@@ -793,7 +792,7 @@ class SmallPeceLoop:
             self.q,
             self.z0,
             self.atol,
-            self.floored,
+            self.start_law,
             self.ga,
             self.g1,
             self.g2,
