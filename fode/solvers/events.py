@@ -350,6 +350,16 @@ def _has_crossed(g_start: float, v: float) -> bool:
     return (g_start < 0 and v >= 0) or (g_start > 0 and v <= 0)
 
 
+def _along_step(g_at: Callable[[float, int], float], g_old: Values, i: int) -> Callable[[float], float]:
+    """Event ``i`` as a function of the offset ``s`` into the step (for :func:`locate_root`):
+    ``g_at(s, i)`` on the re-taken step, its known value ``g_old[i]`` at the start."""
+
+    def g_of_s(s: float) -> float:
+        return g_old[i] if s <= 0.0 else g_at(s, i)
+
+    return g_of_s
+
+
 def locate_in_step(
     hits: Sequence[tuple[int, str]],
     g_old: Values,
@@ -414,11 +424,7 @@ def locate_in_step(
         if not _has_crossed(g_old[i], g_end):  # rounding moved the crossing to the end
             located.append((h, i))
             continue
-
-        def g_of_s(s: float, i: int = i) -> float:
-            return g_old[i] if s <= 0.0 else g_at(s, i)
-
-        located.append((locate_root(g_of_s, h, g_old[i], g_end, t_old), i))
+        located.append((locate_root(_along_step(g_at, g_old, i), h, g_old[i], g_end, t_old), i))
     located.sort(key=lambda item: item[0])
     return located
 
@@ -445,11 +451,7 @@ def _earliest_root(
         if gi_hi == 0.0:
             s_root = s_hi
         else:
-
-            def g_of_s(s: float, i: int = i) -> float:
-                return g_at(s, i) if s > 0 else g_old[i]
-
-            s_root = locate_root(g_of_s, s_hi, g_old[i], gi_hi, max(h, abs(t_old)))
+            s_root = locate_root(_along_step(g_at, g_old, i), s_hi, g_old[i], gi_hi, max(h, abs(t_old)))
             # end just past the root: move right until the sign has changed
             step_right = LOCATE_TOL * max(h, abs(t_old))
             while s_root < s_hi:
