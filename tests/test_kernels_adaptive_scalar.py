@@ -10,6 +10,7 @@ them. Accuracy is checked against the Mittag-Leffler solution of ``D^0.5 y = -y`
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -278,3 +279,69 @@ def test_no_numba_variable_switches_the_loop_off(counted, monkeypatch):
     monkeypatch.setenv("FODE_NO_NUMBA", "1")
     res = _solve("relax-a0.5", _njit(relax), 1e-6)
     assert counted["calls"] == 0 and res.success
+
+
+def _scalar_law(t, x):
+    """``f = -k y + c y^2 + b cos(w t)`` of ``x = (y, k, c, b, w)``, written once for the Python
+    path (run as Python) and its compiled twin."""
+    out = np.empty(1)
+    y = x[0]
+    out[0] = -x[1] * y + x[2] * y * y + x[3] * math.cos(x[4] * t)
+    return out
+
+
+def _random_runs(monkeypatch, seed, twin, counted, digits=8.0):
+    """A seeded one-component problem (order in (0.2, 1), or 1; damping, a small quadratic
+    term, forcing; rtol 1e-3 to 10^-digits; t_eval; a marked event on y) run through the loop
+    and through the Python path."""
+    rng = np.random.default_rng(seed)
+    alpha = 1.0 if rng.random() < 0.2 else float(rng.uniform(0.2, 1.0))
+    extra = np.array(
+        [rng.uniform(0.5, 4.0), rng.uniform(-0.3, 0.3), rng.standard_normal(), rng.uniform(0.5, 8.0)]
+    )
+
+    def fun(t, y):
+        return _scalar_law(t, np.concatenate([y, extra]))
+
+    fun.fode_compiled = (twin, extra)  # type: ignore[attr-defined]
+    rtol = float(10.0 ** -rng.uniform(3, digits))
+    y0 = [float(rng.standard_normal())]
+    t_eval = np.sort(rng.uniform(0.0, 3.0, 3))
+    runs = []
+    for looped in (True, False):
+        with monkeypatch.context() as m:
+            if not looped:
+                m.setattr(kad, "ENABLED", False)
+                m.setattr(ksc, "scalar_pece_loop", lambda eng, specs, py=False: None)
+            opts = {"rtol": rtol, "atol": 1e-9, "t_eval": t_eval, "events": _zero_crossing}
+            runs.append(fode.solve(fun, (0.0, 3.0), y0, alpha, method="pece", **opts))
+    # (a step whose rejections look like a jump of f leaves the steps to Python until past it)
+    assert counted["steps"] > 0.25 * runs[0].nsteps, (counted, runs[0].nsteps, alpha, rtol)
+    _identical(*runs)
+    return runs[0], counted["rejected"]
+
+
+def _zero_crossing(t, y):
+    return y[0]
+
+
+_zero_crossing.fode_component = 0  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_reference_loop_on_random_problems(counted, monkeypatch, seed):
+    """:func:`_random_runs` through the loop's Python source."""
+    _random_runs(monkeypatch, seed, _scalar_law, counted, digits=6.0)
+
+
+@needs_numba
+@pytest.mark.parametrize("seed", range(16))
+def test_compiled_loop_on_random_problems(counted, monkeypatch, seed):
+    """:func:`_random_runs` through the compiled loop (one compiled twin for every seed)."""
+    counted["py"] = False
+    _random_runs(monkeypatch, seed, _compiled_law(), counted)
+
+
+@functools.cache
+def _compiled_law():
+    return _njit(_scalar_law)
