@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -97,6 +98,7 @@ class _CompiledCounters:
 
         self.uniform_calls = 0
         self.loop_steps = 0
+        self._depth = 0
         for module, name in (
             ("fode.solvers.schemes.pece", "pece_advance"),
             ("fode.solvers.schemes.pi_trap", "implicit_advance"),
@@ -126,8 +128,14 @@ class _CompiledCounters:
 
     def _count_steps(self, fn):
         def counted(loop, *args, **kwargs):
-            out = fn(loop, *args, **kwargs)
-            self.loop_steps += int(loop.steps)
+            # the outermost call counts (a subclass's run calls its base's, both wrapped)
+            self._depth += 1
+            try:
+                out = fn(loop, *args, **kwargs)
+            finally:
+                self._depth -= 1
+            if self._depth == 0:
+                self.loop_steps += int(loop.steps)
             return out
 
         return counted
@@ -380,6 +388,33 @@ def _ratios(a: dict, u: dict) -> list[float]:
     return [x / y for x, y in zip(a["times"], u["times"], strict=True)]
 
 
+def _at_error(uniform: list[dict], target: float) -> tuple[str, float, list[float]] | None:
+    """The uniform method that reaches max-norm error ``target`` in the least CPU time, its N and
+    CPU times per round interpolated on its log-log curve between the last N above the target and
+    the first at or below it (the first N of the sweep where that one already reaches it), or
+    None where no method reaches it: the uniform cost at EQUAL error, free of the N = 2^k grid."""
+    best = None
+    for m in UNIFORM_METHODS:
+        pts = sorted((u for u in uniform if u["method"] == m), key=lambda u: u["N"])
+        i = next((k for k, u in enumerate(pts) if u["em"] <= target), None)
+        if i is None:
+            continue
+        if i == 0:
+            n, times = float(pts[0]["N"]), list(pts[0]["times"])
+        else:
+            lo, hi = pts[i - 1], pts[i]
+            w = math.log(target / lo["em"]) / math.log(hi["em"] / lo["em"])
+
+            def between(x: float, y: float, w: float = w) -> float:
+                return math.exp(math.log(x) + w * (math.log(y) - math.log(x)))
+
+            n = between(lo["N"], hi["N"])
+            times = [between(x, y) for x, y in zip(lo["times"], hi["times"], strict=True)]
+        if best is None or _median(times) < _median(best[2]):
+            best = (m, n, times)
+    return best
+
+
 def report_catalogue(base: dict | None, now: dict) -> None:
     codes = [("base", base), ("now", now)] if base is not None else [("now", now)]
     mode = "compiled rhs (numba)" if now.get("compiled") else "Python rhs"
@@ -417,37 +452,45 @@ def report_catalogue(base: dict | None, now: dict) -> None:
                 )
     print(
         "\n## Steps against cost per step at equal max-norm error (now): adaptive steps / the fastest "
-        "uniform run's, and CPU per step (median time / steps)\n"
+        "uniform run's, and CPU per step (median time / steps); then the uniform cost interpolated to "
+        "the adaptive run's error (log-log between N and N/2 of each method, the cheapest method)\n"
     )
     print(
         "| problem | rtol | adaptive steps | fastest uniform | steps ratio | adaptive us/step | "
-        "uniform us/step | per-step ratio | time ratio |"
+        "uniform us/step | per-step ratio | time ratio | interpolated: method, N | steps ratio | time ratio |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in now["rows"]:
         for a in r["adaptive"]:
             u = _fastest(r["uniform"], "em", a["em"])
             if u is None:
-                print(f"| {r['problem']} | {a['x']:.0e} | {a['N']} | none reaches it | - | - | - | - | - |")
+                print(
+                    f"| {r['problem']} | {a['x']:.0e} | {a['N']} | none reaches it | - | - | - | - | - | - | - | - |"
+                )
                 continue
             sa, su = _median(a["times"]) / a["N"], _median(u["times"]) / u["N"]
+            m, n, times = _at_error(r["uniform"], a["em"]) or ("-", math.nan, [math.nan])
+            q = [x / y for x, y in zip(a["times"], times, strict=True)]
             print(
                 f"| {r['problem']} | {a['x']:.0e} | {a['N']} | {u['method']} N={u['N']} | {a['N'] / u['N']:.2f} | "
-                f"{sa * 1e6:.1f} | {su * 1e6:.2f} | {sa / su:.1f} | {_median(_ratios(a, u)):.2f} |"
+                f"{sa * 1e6:.1f} | {su * 1e6:.2f} | {sa / su:.1f} | {_median(_ratios(a, u)):.2f} | "
+                f"{m}, {n:.0f} | {a['N'] / n:.2f} | {_median(q):.2f} [{min(q):.2f}-{max(q):.2f}] |"
             )
     print(
-        "\n## Compiled paths that ran (now): uniform runs whose scheme called the compiled kernel, "
-        "and the adaptive runs' steps taken in a compiled loop\n"
+        "\n## Compiled paths that ran: uniform runs whose scheme called a compiled kernel, and the "
+        "adaptive runs' steps taken in a compiled loop\n"
     )
-    print("| problem | " + " | ".join(UNIFORM_METHODS) + " | adaptive: compiled-loop steps / steps |")
-    print("|---|" + "---|" * len(UNIFORM_METHODS) + "---|")
-    for r in now["rows"]:
-        cells = []
-        for m in UNIFORM_METHODS:
-            mine = [u for u in r["uniform"] if u["method"] == m]
-            cells.append(f"{sum(1 for u in mine if u['uniform_calls'] > 0)}/{len(mine)}")
-        loops = ", ".join(f"{a['loop_steps']}/{a['N']}" for a in r["adaptive"])
-        print(f"| {r['problem']} | " + " | ".join(cells) + f" | {loops} |")
+    print("| problem | code | " + " | ".join(UNIFORM_METHODS) + " | adaptive: compiled-loop steps / steps |")
+    print("|---|---|" + "---|" * len(UNIFORM_METHODS) + "---|")
+    for j, problem in enumerate(names):
+        for name, _ in codes:
+            r = rows_by_code[name][j]
+            cells = []
+            for m in UNIFORM_METHODS:
+                mine = [u for u in r["uniform"] if u["method"] == m]
+                cells.append(f"{sum(1 for u in mine if u['uniform_calls'] > 0)}/{len(mine)}")
+            loops = ", ".join(f"{a['loop_steps']}/{a['N']}" for a in r["adaptive"])
+            print(f"| {problem} | {name} | " + " | ".join(cells) + f" | {loops} |")
 
 
 def main() -> None:
