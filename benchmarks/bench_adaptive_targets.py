@@ -146,6 +146,35 @@ class _CompiledCounters:
         self.uniform_calls = self.loop_steps = 0
         return out
 
+    @staticmethod
+    def factor_share(fn) -> dict:
+        """One more run of ``fn`` with the adaptive engine's factor computation
+        (``absorb_factors`` as :mod:`fode.solvers.adaptive` calls it: the SOE factors of each new
+        step length, in Python) timed: its calls, and its CPU seconds against the run's."""
+        import fode.solvers.adaptive as adaptive
+
+        inner = getattr(adaptive, "absorb_factors", None)
+        if inner is None:
+            return {}
+        spent = [0, 0.0]
+
+        def timed(*args, **kwargs):
+            t0 = time.process_time()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                spent[0] += 1
+                spent[1] += time.process_time() - t0
+
+        adaptive.absorb_factors = timed
+        try:
+            t0 = time.process_time()
+            fn()
+            total = time.process_time() - t0
+        finally:
+            adaptive.absorb_factors = inner
+        return dict(factor_calls=spent[0], factor_s=spent[1], probe_s=total)
+
 
 def _catalogue(compiled: bool, repeat: int, names: list[str] | None) -> dict:
     """The catalogue part (module docstring): every run once (its errors, steps and the counts of
@@ -196,6 +225,7 @@ def _catalogue(compiled: bool, repeat: int, names: list[str] | None) -> dict:
                 em=float(np.max(err)),
                 ef=float(np.max(err[:, -1])),
                 **counters.take(),
+                **(counters.factor_share(lambda cfg=cfg: call(cfg)) if cfg[0] == "adaptive" else {}),
                 times=[],
             )
         # in turns: the uniform runs by N, each fifth followed by one adaptive run (cheapest first),
@@ -388,6 +418,14 @@ def _ratios(a: dict, u: dict) -> list[float]:
     return [x / y for x, y in zip(a["times"], u["times"], strict=True)]
 
 
+def _line(x: list[float], y: list[float]) -> tuple[float, float]:
+    """Least-squares ``(slope, intercept)`` of ``y`` against ``x``."""
+    mx, my = sum(x) / len(x), sum(y) / len(y)
+    sxx = sum((a - mx) ** 2 for a in x)
+    slope = sum((a - mx) * (b - my) for a, b in zip(x, y, strict=True)) / sxx
+    return slope, my - slope * mx
+
+
 def _at_error(uniform: list[dict], target: float) -> tuple[str, float, list[float]] | None:
     """The uniform method that reaches max-norm error ``target`` in the least CPU time, its N and
     CPU times per round interpolated on its log-log curve between the last N above the target and
@@ -477,11 +515,32 @@ def report_catalogue(base: dict | None, now: dict) -> None:
                 f"{m}, {n:.0f} | {a['N'] / n:.2f} | {_median(q):.2f} [{min(q):.2f}-{max(q):.2f}] |"
             )
     print(
-        "\n## Compiled paths that ran: uniform runs whose scheme called a compiled kernel, and the "
-        "adaptive runs' steps taken in a compiled loop\n"
+        "\n## CPU = fixed + marginal x steps, least squares over each sweep's medians (now): fixed ms, "
+        "marginal us/step\n"
     )
-    print("| problem | code | " + " | ".join(UNIFORM_METHODS) + " | adaptive: compiled-loop steps / steps |")
-    print("|---|---|" + "---|" * len(UNIFORM_METHODS) + "---|")
+    print("| problem | adaptive pece | " + " | ".join(UNIFORM_METHODS) + " |")
+    print("|---|---|" + "---|" * len(UNIFORM_METHODS))
+    for r in now["rows"]:
+        cells = []
+        for runs in [r["adaptive"]] + [
+            [u for u in r["uniform"] if u["method"] == m] for m in UNIFORM_METHODS
+        ]:
+            n = [float(u["N"]) for u in runs]
+            t = [_median(u["times"]) for u in runs]
+            slope, fixed = _line(n, t)
+            cells.append(f"{fixed * 1e3:.2f} + {slope * 1e6:.2f}")
+        print(f"| {r['problem']} | " + " | ".join(cells) + " |")
+    print(
+        "\n## Compiled paths that ran: uniform runs whose scheme called a compiled kernel, the "
+        "adaptive runs' steps taken in a compiled loop, and the calls and CPU share of the adaptive "
+        "engine's factor computation in Python (absorb_factors, one extra run each, timed)\n"
+    )
+    print(
+        "| problem | code | "
+        + " | ".join(UNIFORM_METHODS)
+        + " | adaptive: compiled-loop steps / steps | adaptive: absorb_factors calls, share of CPU |"
+    )
+    print("|---|---|" + "---|" * len(UNIFORM_METHODS) + "---|---|")
     for j, problem in enumerate(names):
         for name, _ in codes:
             r = rows_by_code[name][j]
@@ -490,7 +549,11 @@ def report_catalogue(base: dict | None, now: dict) -> None:
                 mine = [u for u in r["uniform"] if u["method"] == m]
                 cells.append(f"{sum(1 for u in mine if u['uniform_calls'] > 0)}/{len(mine)}")
             loops = ", ".join(f"{a['loop_steps']}/{a['N']}" for a in r["adaptive"])
-            print(f"| {problem} | {name} | " + " | ".join(cells) + f" | {loops} |")
+            factors = ", ".join(
+                f"{a['factor_calls']} {a['factor_s'] / a['probe_s']:.0%}" if a.get("probe_s") else "-"
+                for a in r["adaptive"]
+            )
+            print(f"| {problem} | {name} | " + " | ".join(cells) + f" | {loops} | {factors} |")
 
 
 def main() -> None:
