@@ -102,8 +102,10 @@ def _solve(name, fun, rtol):
 @pytest.fixture
 def counted(monkeypatch):
     """Route the adaptive loop through :func:`kad.small_pece_loop` with ``py`` as set on the
-    returned dict, counting the steps the compiled loop takes (``steps``) and its calls."""
-    state = {"py": True, "steps": 0, "calls": 0}
+    returned dict, counting the steps the compiled loop takes (``steps``) and its calls, and
+    keeping, for each call that returned before a landing, the distance to that landing time
+    and the longest step (``landings``)."""
+    state = {"py": True, "steps": 0, "calls": 0, "landings": []}
     make = kad.small_pece_loop
 
     def spying(eng, specs, py=False):
@@ -113,10 +115,13 @@ def counted(monkeypatch):
             return None
         run = loop.run
 
-        def counting(*args):
-            out = run(*args)
+        def counting(eng, ctrl, h_next, stop, streak, h_max):
+            skipped = loop.skip > 0  # (a call left to the Python loop: see kad.MAX_BACKOFF)
+            out = run(eng, ctrl, h_next, stop, streak, h_max)
             state["steps"] += loop.steps
             state["calls"] += 1
+            if loop.reason == kad.LANDING and not skipped:
+                state["landings"].append((stop - eng.t_now, h_max))
             return out
 
         loop.run = counting  # type: ignore[method-assign]
@@ -201,16 +206,20 @@ def test_capped_lattice_step_rounds_as_python():
         assert math.log(math.exp(u)) == u and kad.capped_lattice_step(math.exp(u), 1.0, math.inf)[0] == even
 
 
-def _capped_runs(counted, monkeypatch, name, fun, rtol):
+def _capped_runs(counted, monkeypatch, name, fun, rtol, t_eval=None):
     """``max_step`` through the loop: a free run, then two caps that bind (a third of the free
     run's longest step, and a value 0.7 of the way from one lattice step ``exp(j q)`` to the next
     in ``log h``, where the nearest lattice step of the capped proposal lies above the cap);
-    each capped run takes steps in the loop, gives the numpy path's run bit for bit and keeps
-    every step (the engine's whole grid, ``t_eval`` or not) within the cap."""
+    each capped run takes steps in the loop, hands landings back only within the cap, gives the
+    numpy path's run bit for bit and keeps every step (the engine's whole grid, ``t_eval`` or
+    not) within the cap."""
     _, y0, alpha, t_end, options = PROBLEMS[name]
+    if t_eval is not None:
+        options = {**options, "t_eval": t_eval}
 
     def run(**kw):
         counted["steps"] = 0
+        counted["landings"] = []
         res = fode.solve(fun, (0.0, t_end), y0, alpha, method="pece", rtol=rtol, atol=1e-8, **options, **kw)
         eng = counted["eng"]
         return res, np.diff(eng.t[: eng.n + 1]), eng.lattice_q, counted["steps"]
@@ -224,6 +233,8 @@ def _capped_runs(counted, monkeypatch, name, fun, rtol):
     for cap in caps:
         res, steps, _, looped = run(max_step=cap)
         assert res.success and looped >= 0.6 * res.nsteps, (cap, looped, res.nsteps)
+        # the loop hands a landing back only where the Python loop lands: within max_step
+        assert counted["landings"] and all(gap <= h_max == cap for gap, h_max in counted["landings"])
         assert np.max(steps) <= cap * (1.0 + 1e-12) and np.max(steps) > 0.5 * cap
         if q is not None and cap != caps[0]:  # the lattice step below the cap, not the nearest one
             assert np.max(steps) == pytest.approx(math.exp((j + 0.0) * q), rel=1e-9)
@@ -240,6 +251,17 @@ def _capped_runs(counted, monkeypatch, name, fun, rtol):
 def test_reference_loop_under_max_step(counted, monkeypatch, name):
     """The loop's source run as Python under ``max_step`` (:func:`_capped_runs`)."""
     _capped_runs(counted, monkeypatch, name, PROBLEMS[name][0], PY_RTOL)
+
+
+@pytest.mark.parametrize("name", ["relax2", "swing-order-1"])
+def test_reference_loop_lands_within_max_step(counted, monkeypatch, name):
+    """Many landing times (60 seeded ``t_eval`` times) under ``max_step``: some steps end within
+    5 % of a landing time that is farther than the cap, where the Python loop does not land
+    (it snaps below the cap); the loop must not hand those back as landings, and the run stays
+    the numpy path's (:func:`_capped_runs`)."""
+    t_end = PROBLEMS[name][3]
+    t_eval = np.sort(np.random.default_rng(3).uniform(0.0, t_end, 60))
+    _capped_runs(counted, monkeypatch, name, PROBLEMS[name][0], PY_RTOL, t_eval=t_eval)
 
 
 # -- compiled (numba) -----------------------------------------------------------------------
