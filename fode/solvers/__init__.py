@@ -17,7 +17,7 @@ Layout (issue 17)::
                    memory.py (exact window + SOE, per-column lower terminals: the stepper's)
     events.py      the one event core: specification, detection, location, terminal rule
     control.py     error norm, the estimate constant a/Gamma(a+3), first-step guess, PI controller,
-                   the per-unit-step weight (unit_step_weight) and MAX_CORRECTIONS, EPUS_CAP, ONE_FLOOR
+                   the per-unit-step weight (unit_step_weight, start_layer_law), MAX_CORRECTIONS, EPUS_CAP
     tolerances.py  the one tolerance rule set; result.py the one result vocabulary
     weights.py, starting_weights.py, newton.py, problem.py, arguments.py: shared building blocks
 

@@ -16,9 +16,8 @@ error estimate can use them:
   ``h_new = h * safety * err_n^(-k1/k) * err_(n-1)^(k2/k)``, ``k`` the power of ``h`` in the
   local error, growth and shrink bounded, no growth right after a rejected step;
 * :func:`unit_step_weight` is the per-unit-step weight of the estimate (:mod:`.adaptive`,
-  "Controller"), capped at :data:`EPUS_CAP`, with the order-1 floor :data:`ONE_FLOOR` (the
-  stepper's); :func:`start_layer_law` is the elapsed time of the order-1 half of an order in
-  (1, 2] in :mod:`.adaptive`'s weight;
+  "Controller"), capped at :data:`EPUS_CAP`; :func:`start_layer_law` is the elapsed time in the
+  weight of the order-1 half of an order in (1, 2];
 * :func:`select_first_step` finds the first step by trial steps. A Caputo solution behaves
   like ``y0 + c t^a`` at the start, so the first step's error grows like ``h^(2a)`` (not
   ``h^(p+1)``): for small ``a`` the first step must be tiny (``~ tol^(1/(2a))``) and the controller
@@ -49,7 +48,6 @@ __all__ = [
     "start_layer_law",
     "MAX_CORRECTIONS",
     "EPUS_CAP",
-    "ONE_FLOOR",
     "START_LAYER_BUDGET",
 ]
 
@@ -60,12 +58,9 @@ MAX_CORRECTIONS = 8
 #: error estimate (:mod:`.adaptive`, "Controller": a singularity the steps chase then meets the
 #: minimum step after a bounded number of steps)
 EPUS_CAP = 1e6
-#: floor of the elapsed time in the per-unit-step weight of the order-1 half ``y`` of an order in
-#: (1, 2], as a fraction of the span (:mod:`.adaptive`, "Controller")
-ONE_FLOOR = 0.25
 #: the bound, in units of the controller's settle level times the tolerance, of the sum of the
-#: order-1 half's local errors under :func:`start_layer_law` (that of the floor ``ONE_FLOOR``:
-#: ``1 + ln 4``)
+#: order-1 half's local errors under :func:`start_layer_law` (that of the weight
+#: ``max(T - t0, span / 4) / h`` it replaces: ``1 + ln 4``)
 START_LAYER_BUDGET = 1.0 + math.log(4.0)
 
 
@@ -126,26 +121,21 @@ def interpolation_error(
     return (df_new - df_prev * r) * (q * h ** (power - 2.0) * (r / (1.0 + r)))
 
 
-def unit_step_weight(
-    a: np.ndarray, elapsed: np.ndarray | float, h: float, floor: np.ndarray | float | None = None
-) -> np.ndarray:
+def unit_step_weight(a: np.ndarray, elapsed: np.ndarray | float, h: float) -> np.ndarray:
     """The per-unit-step weight of a local error estimate over a step of length ``h`` (derived in
     :mod:`.adaptive`, "Controller"): ``min(elapsed / h, EPUS_CAP)^a`` per component of order
     ``a``, ``elapsed = T - tau`` the time from its lower terminal, so that the local errors the
-    memory carries forward sum to the tolerance; with ``floor`` the elapsed time is at least
-    ``floor`` (``ONE_FLOOR`` times the span for the order-1 half of an order in (1, 2], whose
-    errors add up: the floor bounds their sum for any first step)."""
-    if floor is not None:
-        elapsed = np.maximum(elapsed, floor)
+    memory carries forward sum to the tolerance (for the order-1 half of an order in (1, 2],
+    ``elapsed`` is :func:`start_layer_law`'s ``S(T - tau)``, its order ``a`` 1)."""
     return np.minimum(elapsed / h, EPUS_CAP) ** a
 
 
-def start_layer_law(b: np.ndarray | float, span: float) -> tuple[np.ndarray, np.ndarray]:
+def start_layer_law(b: np.ndarray | float, span: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     """The elapsed time ``S(t) = coef t^p`` that weights the estimate of the order-1 half ``y``
     (``y' = v``) of an order ``1 + b`` in (1, 2] as ``S(T - t0) / h`` (derived in
     :mod:`.adaptive`, "Controller"): ``p = (2 - b) / 3`` and
     ``coef = span^(1 - p) / ((1 - p) START_LAYER_BUDGET)``, so that ``int_0^span dt / S(t)`` is
-    ``START_LAYER_BUDGET``. Returns ``(coef, p)``, one per order ``b`` (in (0, 1]).
+    ``START_LAYER_BUDGET``. Returns ``(coef, p)``, one per order ``b`` (in (0, 1]) and span.
 
     Examples
     --------

@@ -55,8 +55,9 @@ the PI controller of :mod:`.control`); after components are added the step is ch
 afresh by trial steps, so a contact onset restarts small steps for its ``(t - tau)^a`` start.
 Error control is that of :func:`fode.solve`'s adaptive loop (:mod:`.adaptive`, "Controller"):
 the estimate is weighted per unit step, ``((T - tau) / h)^a`` per component from its own lower
-terminal ``tau`` (the order-1 component ``y`` of an order in (1, 2):
-``max(T - tau, (t_limit - tau) / 4) / h``, ``t_limit`` the target of the run), so that the local
+terminal ``tau`` (the order-1 component ``y`` of an order ``1 + b`` in (1, 2]: ``S(T - tau) / h``,
+:func:`.control.start_layer_law` over the span ``t_limit - tau``, ``t_limit`` the target of the
+run: equal local error per step on the ``t^b`` start), so that the local
 errors the memory carries forward sum to the tolerance (without it, that order-1 component sums
 the local errors of every step and the error at ``T`` grows with the step count); the
 controller's power of ``h`` is that of the weighted estimate (2; 1 for pi-rect). Unlike
@@ -126,13 +127,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .control import (
-    ONE_FLOOR,
     PIController,
     error_norm,
     estimate_constant,
     first_step_guess,
     min_step,
     select_first_step,
+    start_layer_law,
     unit_step_weight,
     validate_tolerances,
 )
@@ -351,9 +352,9 @@ class CaputoStepper:
         # error control's view of the layout (_control_layout) and the layout it was made for
         self._control: tuple[float, np.ndarray, np.ndarray | None] = (1.0, np.empty(0), None)
         self._control_key = -1
-        # the floor of the per-unit-step weight's elapsed time, for (layout, t_limit)
-        self._floor = np.empty(0)
-        self._floor_key: tuple[int, float] | None = None
+        # the start-layer law (coef, p) of the order-1 halves' elapsed time, for (layout, t_limit)
+        self._start_law: tuple[np.ndarray, np.ndarray] = (np.empty(0), np.empty(0))
+        self._start_key: tuple[int, float] | None = None
         self._mem = CaputoMemory(self.history, self.soe_tol, self.min_lag, self.max_lag)
         self._layout_changed()
         frac = self._fi if self._fi is not None else slice(None)
@@ -933,7 +934,8 @@ class CaputoStepper:
         and pi-trap, ``h^(a+2)`` times the weight ``~ h^(-a)``; ``1`` for pi-rect; unweighted,
         only native order-1 components: ``3``, ``2``), the exponents of the per-unit-step weight
         (the orders, 0 for native order-1 components: their weight is ``x^0 = 1``) and the
-        order-1 components whose elapsed time is floored (``None``: none)."""
+        order-1 halves of the orders in (1, 2], whose elapsed time follows
+        :func:`.control.start_layer_law` (``None``: none)."""
         if self._control_key != self._layout:
             a = self._a
             frac = a < 1.0
@@ -948,7 +950,7 @@ class CaputoStepper:
                 hi = self._vix >= 0
                 carries[self._uix[hi]] = a[self._vix[hi]] < 1.0
                 exponent = np.where(one & ~carries, 0.0, a)
-                floored = one
+                floored = carries if np.any(carries) else None
             self._control = (order, exponent, floored)
             self._control_key = self._layout
         return self._control
@@ -963,8 +965,9 @@ class CaputoStepper:
 
     def _unit_step_weight(self, h: float, T: float, t_limit: float) -> np.ndarray | float:
         """The per-unit-step weight :func:`.control.unit_step_weight`, per component from its
-        own lower terminal ``tau`` (the order-1 part of an order in (1, 2) floored at
-        ``ONE_FLOOR (t_limit - tau)``); ``1`` for native order-1 components (module docstring)
+        own lower terminal ``tau`` (the order-1 part of an order in (1, 2]: the elapsed time
+        :func:`.control.start_layer_law` over ``t_limit - tau``); ``1`` for native order-1
+        components (module docstring)
         and where the estimate is the first step's rectangle difference (no previous interval:
         the ``h^(2a)`` start law)."""
         slope = self._slope
@@ -975,10 +978,16 @@ class CaputoStepper:
         if floored is None:
             w = unit_step_weight(exponent, T - tau, h)
         else:
-            if self._floor_key != (self._layout, t_limit):
-                self._floor = np.where(floored, ONE_FLOOR * (t_limit - tau), 0.0)
-                self._floor_key = (self._layout, t_limit)
-            w = unit_step_weight(exponent, T - tau, h, self._floor)
+            if self._start_key != (self._layout, t_limit):
+                b = np.zeros(tau.size)  # the order b of each order-1 half's v
+                hi = self._vix >= 0
+                b[self._uix[hi]] = self._a[self._vix[hi]]
+                self._start_law = start_layer_law(b[floored], t_limit - tau[floored])
+                self._start_key = (self._layout, t_limit)
+            coef, power = self._start_law
+            elapsed = T - tau
+            elapsed[floored] = coef * elapsed[floored] ** power
+            w = unit_step_weight(exponent, elapsed, h)
         if self._slope_gaps:
             w = np.where(np.isnan(slope), 1.0, w)
         return w
