@@ -221,8 +221,9 @@ def test_stepper_error_control_at_order_1_5_is_proportional_to_the_tolerance(met
     # D^1.5 y = -y, y(0) = 1, y'(0) = 0: y = E_1.5(-t^1.5) (mpmath series). The stepper weights
     # its estimate per unit step as fode.solvers.adaptive does, so the reduction's order-1
     # component y' = v no longer sums the local errors of all steps: error at T measured
-    # 0.28, 0.33 rtol (pece and pi-trap, rtol 1e-4, 1e-6; per-step control gave 4.3, 28),
-    # with fode.solve's step counts (122 and 977 against 121 and 967 for pece)
+    # 0.25, 0.30 rtol (pece; pi-trap 0.24, 0.30; rtol 1e-4, 1e-6; per-step control gave 4.3, 28),
+    # with fode.solve's step counts (106 and 852 against 105 and 871 for pece; start-layer law of
+    # the order-1 half, c69cd2d)
     p = PROBLEMS["relax-a1.5"]
     y_T = private_reference("relax-a1.5")
     runs = [run_advance(p, method, rtol) for rtol in (1e-4, 1e-6)]
@@ -261,8 +262,8 @@ def test_stepper_at_order_1_5_against_mittag_leffler():
 @pytest.mark.parametrize("a", [1.2, 1.5, 1.8])
 def test_adaptive_solve_at_orders_above_1_is_proportional_down_to_1e_8(a, method):
     # the face the stepper's xfail above is measured against: D^a y = -y, y(0) = 1, y'(0) = 0,
-    # y = E_a(-t^a); fode.solve's error at T measured 0.11-0.15 rtol (a = 1.2), 0.27-0.33
-    # (1.5, 1.8) for rtol 1e-4 ... 1e-8 (the stepper: pece 10 -> 674, 4.3 -> 181, 1.5 -> 46)
+    # y = E_a(-t^a); fode.solve's error at T measured 0.09-0.13 rtol (a = 1.2), 0.24-0.29 (1.5),
+    # 0.28-0.36 (1.8) for rtol 1e-4 ... 1e-8 (start-layer law of the order-1 half, dff0fb2) (the stepper: pece 10 -> 674, 4.3 -> 181, 1.5 -> 46)
     y_T = float(_ml(-1.0, a))
     ratios = []
     for rtol in (1e-4, 1e-6, 1e-8):
