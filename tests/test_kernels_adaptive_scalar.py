@@ -345,3 +345,31 @@ def test_compiled_loop_on_random_problems(counted, monkeypatch, seed):
 @functools.cache
 def _compiled_law():
     return _njit(_scalar_law)
+
+
+def test_arguments_are_checked_before_the_unchecked_call(counted, monkeypatch):
+    """The compiled overload is called without numba's type checks only with C-contiguous
+    arrays of the signature's types: a strided, int or 2-D array where the loop wants another
+    sends the call through the dispatcher."""
+    seen = {}
+    make = ksc.ScalarPeceLoop._call_once
+
+    def grab(self, eng, memory):
+        seen["args"] = (self.x, eng.t, eng.L, eng.J, eng.Z, eng.F, eng._s_U, self.soe_w[0], self.E, self.A)
+        seen["rest"] = (self.tab_j, self.par, self.gl16, self.gl4, self.ev_start, self.ev_comp)
+        seen["rest2"] = (self.ev_pow, self.ev_coef, self.ist, self.fst)
+        return make(self, eng, memory)
+
+    monkeypatch.setattr(ksc.ScalarPeceLoop, "_call_once", grab)
+    _solve("relax-a0.5", relax, 1e-4)
+    args = list(seen["args"] + seen["rest"] + seen["rest2"])
+    assert ksc._as_signed(tuple(args))
+    for i, bad in (
+        (1, np.arange(20.0)[::2]),
+        (3, np.zeros(10)),
+        (4, np.zeros(10)),
+        (2, np.zeros(10, dtype=np.int64)),
+    ):
+        wrong = list(args)
+        wrong[i] = bad
+        assert not ksc._as_signed(tuple(wrong)), i

@@ -232,25 +232,29 @@ def _keyed(fn: Any, *modules: Any) -> Any:
     return copy
 
 
+#: the loop's argument codes (:func:`.jit.signature`)
+_SIGNATURE = (
+    "rhs f8[::1] f8[::1] f8[::1] i8[::1] f8[:,::1] f8[:,::1] f8[::1] f8[::1] f8[:,::1] f8[:,::1] "
+    "i8[::1] f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]"
+)
 #: the loop (:func:`_scalar_steps`); ``scalar_kernel.py`` is its source run as Python
-scalar_kernel = Kernel(
-    _keyed(_scalar_steps, _small),
-    signature(
-        "void",
-        "rhs f8[::1] f8[::1] f8[::1] i8[::1] f8[:,::1] f8[:,::1] f8[::1] f8[::1] f8[:,::1] f8[:,::1] "
-        "i8[::1] f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]",
-    ),
+scalar_kernel = Kernel(_keyed(_scalar_steps, _small), signature("void", _SIGNATURE))
+
+_ENTRY: list[Any] = []
+#: the loop's array arguments after ``rhs`` (dtype, ndim), as its signature has them
+_ARRAYS = tuple(
+    (np.dtype({"f8": "float64", "i8": "int64"}[code[:2]]), 2 if "," in code else 1)
+    for code in _SIGNATURE.split()[1:]
 )
 
 
-_ENTRY: list[Any] = []
-
-
 def _entry_point() -> Any:
-    """The compiled loop's one overload, called without numba's dispatch (the types of all 21
-    arguments found again at every call: about 20 us, most of it for the compiled ``fun``;
+    """The compiled loop's one overload, called without numba's dispatch (which finds the types
+    of all 21 arguments again at every call: about 20 us, most of it for the compiled ``fun``;
     the loop is called again after each lattice step missing from its tables); the dispatcher
-    itself where numba does not expose the overload."""
+    itself where numba does not expose the overload. The overload does not check its
+    arguments (a strided or int array would be read as the signature's): :func:`_as_signed`
+    checks them first."""
     if not _ENTRY:
         fn: Any = scalar_kernel.compiled()
         try:
@@ -258,6 +262,15 @@ def _entry_point() -> Any:
         except (AttributeError, IndexError, KeyError):  # pragma: no cover - another numba
             _ENTRY.append(fn)
     return _ENTRY[0]
+
+
+def _as_signed(arrays: tuple) -> bool:
+    """Whether the loop's array arguments are C-contiguous arrays of the signature's dtype and
+    dimension (else the dispatcher, which checks and converts or refuses)."""
+    for a, (dtype, ndim) in zip(arrays, _ARRAYS, strict=True):
+        if a.__class__ is not np.ndarray or a.dtype != dtype or a.ndim != ndim or not a.flags.c_contiguous:
+            return False
+    return True
 
 
 class ScalarPeceLoop(SmallPeceLoop):
@@ -322,11 +335,15 @@ class ScalarPeceLoop(SmallPeceLoop):
                 break
 
     def _call_once(self, eng: Any, memory: bool) -> None:
-        kernel = scalar_kernel.py if self.py else _entry_point()
         U, soe_w = (eng._s_U, self.soe_w[0]) if memory else (self.lam, self.lam)
         arrays = (eng.t, eng.L, eng.J, eng.Z, eng.F, U, soe_w, self.E, self.A, self.tab_j, self.par)
         events = (self.ev_start, self.ev_comp, self.ev_pow, self.ev_coef)
-        kernel(self.rhs, self.x, *arrays, self.gl16, self.gl4, *events, self.ist, self.fst)
+        args = (self.x, *arrays, self.gl16, self.gl4, *events, self.ist, self.fst)
+        if self.py:
+            kernel = scalar_kernel.py
+        else:
+            kernel = _entry_point() if _as_signed(args) else scalar_kernel
+        kernel(self.rhs, *args)
 
 
 def scalar_pece_loop(eng: Any, specs: Sequence[Any], py: bool = False) -> ScalarPeceLoop | None:
