@@ -352,18 +352,16 @@ def test_arguments_are_checked_before_the_unchecked_call(counted, monkeypatch):
     arrays of the signature's types: a strided, int or 2-D array where the loop wants another
     sends the call through the dispatcher."""
     seen = {}
-    make = ksc.ScalarPeceLoop._call_once
+    make = ksc.ScalarPeceLoop._arguments
 
     def grab(self, eng, memory):
-        seen["args"] = (self.x, eng.t, eng.L, eng.J, eng.Z, eng.F, eng._s_U, self.soe_w[0], self.E, self.A)
-        seen["rest"] = (self.tab_j, self.par, self.gl16, self.gl4, self.ev_start, self.ev_comp)
-        seen["rest2"] = (self.ev_pow, self.ev_coef, self.ist, self.fst)
-        return make(self, eng, memory)
+        seen["args"] = make(self, eng, memory)
+        return seen["args"]
 
-    monkeypatch.setattr(ksc.ScalarPeceLoop, "_call_once", grab)
+    monkeypatch.setattr(ksc.ScalarPeceLoop, "_arguments", grab)
     _solve("relax-a0.5", relax, 1e-4)
-    args = list(seen["args"] + seen["rest"] + seen["rest2"])
-    assert ksc._as_signed(tuple(args))
+    args, kinds = list(seen["args"]), ksc.ScalarPeceLoop.kinds
+    assert len(args) == len(kinds) and kad.as_signed(tuple(args), kinds)
     for i, bad in (
         (1, np.arange(20.0)[::2]),
         (3, np.zeros(10)),
@@ -372,4 +370,4 @@ def test_arguments_are_checked_before_the_unchecked_call(counted, monkeypatch):
     ):
         wrong = list(args)
         wrong[i] = bad
-        assert not ksc._as_signed(tuple(wrong)), i
+        assert not kad.as_signed(tuple(wrong), kinds), i

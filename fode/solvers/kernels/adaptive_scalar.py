@@ -47,8 +47,6 @@ import numpy as np
 from . import adaptive_small as _small
 from .adaptive_small import (
     _F_CAP,
-    _F_H,
-    _F_HMAX,
     _F_LAG,
     _F_RTOL,
     _F_T,
@@ -72,7 +70,7 @@ from .adaptive_small import (
     _next_target,
     _step_rows,
     _verdict,
-    capped_lattice_step,
+    array_kinds,
     loop_parts,
 )
 from .jit import Kernel, numba_enabled, signature
@@ -82,9 +80,6 @@ __all__ = ["ScalarPeceLoop", "scalar_kernel", "scalar_pece_loop"]
 #: slots of the scalar constants ``par``: the order a (the per-unit-step weight's power), the
 #: estimate constant q_a, the secant filter's gain, atol, y0, Gamma(a+1), Gamma(a+2), Gamma(a)
 _P_A, _P_Q, _P_GAIN, _P_ATOL, _P_Z0, _P_G1, _P_G2, _P_GA = range(8)
-#: the lattice steps whose factors are filled around the proposed one, below and above it,
-#: at a call and where the loop finds one missing (then filled, and the loop called again)
-REACH_BELOW, REACH_ABOVE = 0, 1
 #: a proposed step below this fraction of ``min_lag`` leaves the next step to the Python loop
 #: without a call: its lattice step (within ``e^(q/2)``, 2 %) would be too short to commit
 _SHORT = 0.97
@@ -240,38 +235,6 @@ _SIGNATURE = (
 #: the loop (:func:`_scalar_steps`); ``scalar_kernel.py`` is its source run as Python
 scalar_kernel = Kernel(_keyed(_scalar_steps, _small), signature("void", _SIGNATURE))
 
-_ENTRY: list[Any] = []
-#: the loop's array arguments after ``rhs`` (dtype, ndim), as its signature has them
-_ARRAYS = tuple(
-    (np.dtype({"f8": "float64", "i8": "int64"}[code[:2]]), 2 if "," in code else 1)
-    for code in _SIGNATURE.split()[1:]
-)
-
-
-def _entry_point() -> Any:
-    """The compiled loop's one overload, called without numba's dispatch (which finds the types
-    of all 21 arguments again at every call: about 20 us, most of it for the compiled ``fun``;
-    the loop is called again after each lattice step missing from its tables); the dispatcher
-    itself where numba does not expose the overload. The overload does not check its
-    arguments (a strided or int array would be read as the signature's): :func:`_as_signed`
-    checks them first."""
-    if not _ENTRY:
-        fn: Any = scalar_kernel.compiled()
-        try:
-            _ENTRY.append(fn.overloads[fn.signatures[0]].entry_point)
-        except (AttributeError, IndexError, KeyError):  # pragma: no cover - another numba
-            _ENTRY.append(fn)
-    return _ENTRY[0]
-
-
-def _as_signed(arrays: tuple) -> bool:
-    """Whether the loop's array arguments are C-contiguous arrays of the signature's dtype and
-    dimension (else the dispatcher, which checks and converts or refuses)."""
-    for a, (dtype, ndim) in zip(arrays, _ARRAYS, strict=True):
-        if a.__class__ is not np.ndarray or a.dtype != dtype or a.ndim != ndim or not a.flags.c_contiguous:
-            return False
-    return True
-
 
 class ScalarPeceLoop(SmallPeceLoop):
     """The compiled loop bound to one run's one-component engine (:func:`scalar_pece_loop`
@@ -279,6 +242,9 @@ class ScalarPeceLoop(SmallPeceLoop):
     around :func:`_scalar_steps`, which after a call also leaves the scalar path's floats of the
     last two nodes (``_s_t``, ``_s_y``, ``_s_f``, ``_s_fprev``, ``_s_h``, ``_s_j``) as
     :meth:`fode.solvers.adaptive._Engine.commit` would have."""
+
+    loop = scalar_kernel
+    kinds = array_kinds(_SIGNATURE)
 
     def __init__(self, eng: Any, rhs: Any, extra: np.ndarray, forms: list[tuple], py: bool = False):
         super().__init__(eng, rhs, extra, forms, py=py)
@@ -291,7 +257,6 @@ class ScalarPeceLoop(SmallPeceLoop):
         par[_P_ATOL], par[_P_Z0] = eng._s_atol, eng._s_z0
         par[_P_G1], par[_P_G2], par[_P_GA] = g1, g2, ga
         self.par = par
-        self.reach = (REACH_BELOW, REACH_ABOVE)
 
     def run(self, eng: Any, ctrl: Any, h_next: float, *rest: Any) -> tuple[float, int]:
         """:meth:`.SmallPeceLoop.run` (``rest``: the next stop, the rejection streak, the longest
@@ -310,40 +275,12 @@ class ScalarPeceLoop(SmallPeceLoop):
             eng._s_j = None if j == _OFF else j
         return out
 
-    def _fill(self, eng: Any, h_next: float) -> None:
-        """The factor rows :meth:`_call` starts with: the lattice steps next to ``h_next`` and
-        the last interval's (on the lattice or off it)."""
-        super()._fill(eng, h_next)
-        j = int(eng.J[eng.n - 1]) if eng.n > 0 else _OFF
-        if j != _OFF and h_next > 0.0 and math.isfinite(h_next):
-            self._fill_rows(eng, h_next, (j,))
-
-    def _call(self, eng: Any, memory: bool) -> None:
-        """Calls of :func:`_scalar_steps` on the engine's arrays until it returns for another
-        reason than a lattice step missing from the tables, whose rows (and the next ones,
-        :data:`REACH_BELOW`, :data:`REACH_ABOVE`) are then filled: the loop computes about the
-        factors that the Python loop would, where the system loop's wide table
-        (:data:`.adaptive_small._REACH`) would compute many it never uses."""
-        ist, fst = self.ist, self.fst
-        while True:
-            self._call_once(eng, memory)
-            h = float(fst[_F_H])
-            if ist[_I_REASON] != MISSING or not (memory and h > 0.0 and math.isfinite(h)):
-                break
-            hj = capped_lattice_step(h, eng.lattice_q, float(fst[_F_HMAX]))[1]  # (the loop's step)
-            if not self._fill_rows(eng, hj):
-                break
-
-    def _call_once(self, eng: Any, memory: bool) -> None:
+    def _arguments(self, eng: Any, memory: bool) -> tuple:
+        """The arguments of :func:`_scalar_steps` after ``rhs``."""
         U, soe_w = (eng._s_U, self.soe_w[0]) if memory else (self.lam, self.lam)
         arrays = (eng.t, eng.L, eng.J, eng.Z, eng.F, U, soe_w, self.E, self.A, self.tab_j, self.par)
         events = (self.ev_start, self.ev_comp, self.ev_pow, self.ev_coef)
-        args = (self.x, *arrays, self.gl16, self.gl4, *events, self.ist, self.fst)
-        if self.py:
-            kernel = scalar_kernel.py
-        else:
-            kernel = _entry_point() if _as_signed(args) else scalar_kernel
-        kernel(self.rhs, *args)
+        return (self.x, *arrays, self.gl16, self.gl4, *events, self.ist, self.fst)
 
 
 def scalar_pece_loop(eng: Any, specs: Sequence[Any], py: bool = False) -> ScalarPeceLoop | None:

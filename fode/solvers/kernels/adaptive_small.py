@@ -113,9 +113,9 @@ _I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I
 _SLOTS = 256
 #: lattice index of an interval off the lattice (``fode.solvers.adaptive._OFF_LATTICE``)
 _OFF = np.iinfo(np.int64).min
-#: the lattice steps within this many indices of the proposed one are in the factor tables at a
-#: call (a step outside returns to the Python loop, and the next call fills around it)
-_REACH = 32
+#: the lattice steps this many indices below and above the proposed one are filled into the
+#: factor tables at a call, and around a step the loop finds missing (then the loop goes on)
+REACH_BELOW, REACH_ABOVE = 0, 1
 #: after 2, 3, 4, ... calls in a row that took no step (a run that returns before every step: a
 #: window that stays long, an event value that stays 0), the next 3, 7, 15, ... steps (at most
 #: this many) are the Python loop's alone (the same steps, without the call)
@@ -586,15 +586,47 @@ _verdict_k = Kernel(
     inline=True,
 )
 #: the loop (:func:`_steps`); ``steps_kernel.py`` is its source run as Python
-steps_kernel = Kernel(
-    _steps,
-    signature(
-        "void",
-        "rhs f8[::1] f8[::1] f8[::1] i8[::1] f8[:,::1] f8[:,::1] f8[:,::1] f8[::1] f8[:,::1] f8[:,::1] "
-        "f8[:,::1] i8[::1] f8[::1] i8[::1] f8[::1] f8[::1] f8[::1] f8[:,::1] f8[::1] f8[::1] "
-        "f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]",
-    ),
+_SIGNATURE = (
+    "rhs f8[::1] f8[::1] f8[::1] i8[::1] f8[:,::1] f8[:,::1] f8[:,::1] f8[::1] f8[:,::1] f8[:,::1] "
+    "f8[:,::1] i8[::1] f8[::1] i8[::1] f8[::1] f8[::1] f8[::1] f8[:,::1] f8[::1] f8[::1] "
+    "f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]"
 )
+steps_kernel = Kernel(_steps, signature("void", _SIGNATURE))
+
+
+def array_kinds(codes: str) -> tuple[tuple[np.dtype, int], ...]:
+    """``(dtype, ndim)`` of each array argument after ``rhs`` in the argument codes ``codes``
+    (:func:`.jit.signature`; C-contiguous arrays of ``f8`` or ``i8`` only)."""
+    dtypes = {"f8": np.dtype(np.float64), "i8": np.dtype(np.int64)}
+    return tuple((dtypes[code[:2]], 2 if "," in code else 1) for code in codes.split()[1:])
+
+
+def as_signed(args: tuple, kinds: tuple[tuple[np.dtype, int], ...]) -> bool:
+    """Whether ``args`` are C-contiguous arrays of the ``kinds`` (:func:`array_kinds`)."""
+    for a, (dtype, ndim) in zip(args, kinds, strict=True):
+        if a.__class__ is not np.ndarray or a.dtype != dtype or a.ndim != ndim or not a.flags.c_contiguous:
+            return False
+    return True
+
+
+_ENTRIES: dict[Kernel, Any] = {}
+
+
+def entry_point(kernel: Kernel) -> Any:
+    """The compiled ``kernel``'s one overload, to be called without numba's dispatch, which
+    finds the types of all arguments again at every call (about 20 us for the loops here, most
+    of it for the compiled ``fun``); the dispatcher itself where numba does not expose the
+    overload. The overload does not check its arguments (a strided or int array is read as the
+    signature's type without a word): call it with arguments that :func:`as_signed` passes."""
+    found = _ENTRIES.get(kernel)
+    if found is None:
+        fn: Any = kernel.compiled()
+        try:
+            found = fn.overloads[fn.signatures[0]].entry_point
+        except (AttributeError, IndexError, KeyError):  # pragma: no cover - another numba
+            found = fn
+        _ENTRIES[kernel] = found
+    return found
 
 
 def _unwrap(fun: Any) -> Any:
@@ -618,6 +650,10 @@ class SmallPeceLoop:
     controller (``err_prev``, ``rejected_last``) and the rejection ``streak`` are left as the
     Python loop would have left them after the same steps. ``py=True`` runs the kernel's source
     as Python (the reference of the tests)."""
+
+    #: the loop, and its array arguments' (dtype, ndim) after ``rhs`` (:meth:`_arguments`)
+    loop = steps_kernel
+    kinds = array_kinds(_SIGNATURE)
 
     def __init__(self, eng: Any, rhs: Any, extra: np.ndarray, forms: list[tuple], py: bool = False):
         from ..adaptive import _GL4, _GL16, _LATTICE_SLACK
@@ -657,7 +693,7 @@ class SmallPeceLoop:
         self.kernel: Any = None
         self.lam: np.ndarray | None = None
         self.max_steps = MAX_BATCH
-        self.reach = (_REACH, _REACH)  # (below, above): the lattice steps filled around h_next
+        self.reach = (REACH_BELOW, REACH_ABOVE)
         self.steps = 0  # steps taken by the last run
         self.reason = BATCH  # why it returned
         self.idle = 0  # calls in a row that took no step
@@ -680,13 +716,14 @@ class SmallPeceLoop:
 
     def _fill(self, eng: Any, h_next: float) -> None:
         """The factor tables' rows of the lattice steps within :attr:`reach` indices of
-        ``h_next``'s, and of the last interval where it is off the lattice, from the engine's
-        own :meth:`~fode.solvers.adaptive._Engine._factors` (the same numbers as its steps)."""
-        if h_next > 0.0 and math.isfinite(h_next):
-            self._fill_rows(eng, h_next)
-        E, A = self.E, self.A
+        ``h_next``'s and of the last interval (on the lattice, or off it in its own row), from
+        the engine's own :meth:`~fode.solvers.adaptive._Engine._factors` (the same numbers as
+        its steps)."""
         n = eng.n
         off = n > 0 and int(eng.J[n - 1]) == _OFF
+        if h_next > 0.0 and math.isfinite(h_next):
+            self._fill_rows(eng, h_next, () if off or n == 0 else (int(eng.J[n - 1]),))
+        E, A = self.E, self.A
         if off:
             col, mat = eng._factors(None, float(eng.L[n - 1]))[:2]
             E[_SLOTS] = col[:, 0]
@@ -769,42 +806,43 @@ class SmallPeceLoop:
         return float(fst[_F_H]), int(ist[_I_REJ])
 
     def _call(self, eng: Any, memory: bool) -> None:
-        """One call of the loop (:func:`_steps`) on the engine's arrays and the state ``ist``,
-        ``fst`` set by :meth:`run`."""
+        """Calls of the loop on the engine's arrays and the state ``ist``, ``fst`` set by
+        :meth:`run`, until it returns for another reason than a lattice step missing from the
+        tables, whose rows (:attr:`reach`) are then filled: the loop computes about the factors
+        that the Python loop would, and no Python step is taken for them."""
         ist, fst = self.ist, self.fst
-        kernel = steps_kernel.py if self.py else steps_kernel
-        kernel(
-            self.rhs,
+        args = self._arguments(eng, memory)
+        loop = self.loop
+        if self.py:
+            kernel = loop.py
+        else:
+            kernel = entry_point(loop) if as_signed(args, self.kinds) else loop
+        while True:
+            kernel(self.rhs, *args)
+            h = float(fst[_F_H])
+            if ist[_I_REASON] != MISSING or not (memory and h > 0.0 and math.isfinite(h)):
+                break
+            hj = capped_lattice_step(h, eng.lattice_q, float(fst[_F_HMAX]))[1]  # (the loop's step)
+            if not self._fill_rows(eng, hj):
+                break
+
+    def _arguments(self, eng: Any, memory: bool) -> tuple:
+        """The arguments of :func:`_steps` after ``rhs``."""
+        U = eng.U if memory else self.U
+        arrays = (eng.t, eng.L, eng.J, eng.Z, eng.F, U, self.lam, self.soe_w, self.E, self.A, self.tab_j)
+        per_component = (self.ag, self.group, self.q, self.z0, self.atol, self.start_law, self.ga, self.g1)
+        events = (self.ev_start, self.ev_comp, self.ev_pow, self.ev_coef)
+        return (
             self.x,
-            eng.t,
-            eng.L,
-            eng.J,
-            eng.Z,
-            eng.F,
-            eng.U if memory else self.U,
-            self.lam,
-            self.soe_w,
-            self.E,
-            self.A,
-            self.tab_j,
-            self.ag,
-            self.group,
-            self.q,
-            self.z0,
-            self.atol,
-            self.start_law,
-            self.ga,
-            self.g1,
+            *arrays,
+            *per_component,
             self.g2,
             self.gl16,
             self.gl4,
             self.high,
-            self.ev_start,
-            self.ev_comp,
-            self.ev_pow,
-            self.ev_coef,
-            ist,
-            fst,
+            *events,
+            self.ist,
+            self.fst,
         )
 
 
