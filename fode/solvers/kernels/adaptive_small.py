@@ -21,13 +21,20 @@ order, and returns to the Python loop *before* a step that
 * is a second rejection in a row that shows a jump of ``f`` (:func:`fode.solvers.adaptive._not_smooth`),
 * may hold an event: an event value (a component of ``y``, :data:`EVENT_COMPONENT`, or a short
   polynomial in them, :data:`EVENT_FORM`) that changes sign or lies within rounding of zero,
-* needs a lattice step whose factors are not in its table (:data:`_REACH`).
+* needs a lattice step whose factors are not in its table (:class:`SmallPeceLoop` then fills
+  that row and the next, :data:`REACH_BELOW`/:data:`REACH_ABOVE`, and calls the loop again).
 
 The Python loop then takes that step as before, so a run gives the numpy path's steps,
 rejections and values bit for bit: the factors of each lattice step are the engine's own
 (:meth:`~fode.solvers.adaptive._Engine._factors`, copied into the loop's table), and the two
 products with the exponential moments are ``np.dot`` calls, the same BLAS routines as the
 numpy path's ``@`` (``tests/test_kernels_adaptive.py``).
+
+The loop's skeleton (the next target and its landing rule, the verdict on an attempted step with
+the rejection streak, the jump test, the PI controller and the new node's bookkeeping, the
+factor rows) is written as inlined sub-kernels that the one-component loop
+(:mod:`.adaptive_scalar`) shares; the loop's state lives in ``ist``/``fst`` and is updated in
+place by them.
 
 Which runs (:func:`small_pece_loop`): numba imported and not switched off (``FODE_NO_NUMBA``), a
 ``pece`` system of 2 to 8 components (one or more fractional orders with the SOE history, or
