@@ -36,6 +36,21 @@ def n_examples(n: int) -> int:
     return max(1, n * settings.default.max_examples // _BASE)
 
 
+def assert_same_run(r1, r2) -> None:
+    """Two :class:`fode.FodeResult` of the same run, bit for bit: status, message, the counts
+    (nsteps, nrejected, nfev), the grid, the values and the events (for the compiled loops against
+    the Python loop they mirror)."""
+    counts = ("status", "message", "nsteps", "nrejected", "nfev")
+    assert [getattr(r1, k) for k in counts] == [getattr(r2, k) for k in counts]
+    assert np.array_equal(r1.t, r2.t) and np.array_equal(r1.y, r2.y)
+    assert (r1.t_events is None) == (r2.t_events is None)
+    if r1.t_events is not None:
+        for a, b in zip(r1.t_events, r2.t_events, strict=True):
+            assert np.array_equal(a, b)
+        for a, b in zip(r1.y_events, r2.y_events, strict=True):
+            assert np.array_equal(a, b)
+
+
 @functools.cache
 def ml_ref(z: float, alpha: float, beta: float = 1.0, dps: int = 30) -> float:
     """E_{alpha,beta}(z) from the mpmath reference (independent of fode's fast code)."""

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import assert_same_run
 from scipy.special import erfcx
 
 import fode
@@ -131,21 +132,6 @@ def counted(monkeypatch):
     return state
 
 
-def _identical(r1, r2):
-    """The same run: status, counts, grid, values and events bit for bit."""
-    assert (r1.status, r1.message, r1.nsteps, r1.nrejected, r1.nfev) == (
-        r2.status,
-        r2.message,
-        r2.nsteps,
-        r2.nrejected,
-        r2.nfev,
-    )
-    assert np.array_equal(r1.t, r2.t) and np.array_equal(r1.y, r2.y)
-    if r1.t_events is not None:
-        for a, b in zip(r1.t_events, r2.t_events, strict=True):
-            assert np.array_equal(a, b)
-
-
 def _numpy_run(monkeypatch, name, fun, rtol):
     with monkeypatch.context() as m:
         m.setattr(kad, "ENABLED", False)
@@ -159,7 +145,7 @@ def test_reference_loop_gives_the_numpy_run(counted, monkeypatch, name):
     fun = PROBLEMS[name][0]
     looped = _solve(name, fun, PY_RTOL)
     assert counted["steps"] >= 0.6 * looped.nsteps, (counted, looped.nsteps)
-    _identical(looped, _numpy_run(monkeypatch, name, fun, PY_RTOL))
+    assert_same_run(looped, _numpy_run(monkeypatch, name, fun, PY_RTOL))
 
 
 def test_reference_loop_is_accurate(counted):
@@ -176,7 +162,7 @@ def test_jump_and_rejections_go_through_the_loop(counted, monkeypatch):
     """The jump case rejects inside the loop and returns to Python at the jump."""
     res = _solve("jump", jump, PY_RTOL)
     assert res.nrejected >= 2 and counted["calls"] >= 2
-    _identical(res, _numpy_run(monkeypatch, "jump", jump, PY_RTOL))
+    assert_same_run(res, _numpy_run(monkeypatch, "jump", jump, PY_RTOL))
 
 
 def test_wrong_event_mark_takes_the_python_loop(counted):
@@ -244,7 +230,7 @@ def _capped_runs(counted, monkeypatch, name, fun, rtol, t_eval=None):
             plain = fode.solve(
                 fun, (0.0, t_end), y0, alpha, method="pece", rtol=rtol, atol=1e-8, max_step=cap, **options
             )
-        _identical(res, plain)
+        assert_same_run(res, plain)
 
 
 @pytest.mark.parametrize("name", ["three", "relax2", "rising", "jump", "swing-energy", "swing-order-1"])
@@ -279,7 +265,7 @@ def test_compiled_loop_gives_the_numpy_run(counted, monkeypatch, name):
     rtol = COMPILED_RTOL.get(name, 1e-7)
     looped = _solve(name, fun, rtol)
     assert counted["steps"] >= 0.6 * looped.nsteps, (counted, looped.nsteps)
-    _identical(looped, _numpy_run(monkeypatch, name, fun, rtol))
+    assert_same_run(looped, _numpy_run(monkeypatch, name, fun, rtol))
 
 
 @needs_numba
@@ -391,4 +377,4 @@ def test_compiled_loop_on_random_linear_systems(counted, monkeypatch, seed):
                 )
             )
     assert counted["steps"] > 0.5 * runs[0].nsteps, (counted, runs[0].nsteps)
-    _identical(*runs)
+    assert_same_run(*runs)

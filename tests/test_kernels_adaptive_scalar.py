@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import assert_same_run
 from scipy.special import erfcx
 
 import fode
@@ -106,24 +107,6 @@ def counted(monkeypatch):
     return state
 
 
-def _identical(r1, r2):
-    """The same run: status, counts, grid, values and events bit for bit."""
-    assert (r1.status, r1.message, r1.nsteps, r1.nrejected, r1.nfev) == (
-        r2.status,
-        r2.message,
-        r2.nsteps,
-        r2.nrejected,
-        r2.nfev,
-    )
-    assert np.array_equal(r1.t, r2.t) and np.array_equal(r1.y, r2.y)
-    assert (r1.t_events is None) == (r2.t_events is None)
-    if r1.t_events is not None:
-        for a, b in zip(r1.t_events, r2.t_events, strict=True):
-            assert np.array_equal(a, b)
-        for a, b in zip(r1.y_events, r2.y_events, strict=True):
-            assert np.array_equal(a, b)
-
-
 def _python_run(monkeypatch, name, fun, rtol):
     """The Python scalar path (no compiled loop)."""
     with monkeypatch.context() as m:
@@ -138,7 +121,7 @@ def test_reference_loop_gives_the_python_run(counted, monkeypatch, name):
     fun = PROBLEMS[name][0]
     looped = _solve(name, fun, PY_RTOL)
     assert counted["steps"] >= 0.6 * looped.nsteps, (counted, looped.nsteps)
-    _identical(looped, _python_run(monkeypatch, name, fun, PY_RTOL))
+    assert_same_run(looped, _python_run(monkeypatch, name, fun, PY_RTOL))
 
 
 def test_reference_loop_is_accurate(counted):
@@ -188,7 +171,7 @@ def _capped_runs(counted, monkeypatch, name, fun, rtol):
         m.setattr(kad, "ENABLED", False)
         m.setattr(ksc, "scalar_pece_loop", lambda eng, specs, py=False: None)
         plain = run(max_step=cap)
-    _identical(capped, plain)
+    assert_same_run(capped, plain)
 
 
 @pytest.mark.parametrize("name", ["relax-a0.5", "forced", "order-1"])
@@ -225,7 +208,7 @@ def test_compiled_loop_gives_the_python_run(counted, monkeypatch, name):
     assert counted["steps"] >= 0.8 * looped.nsteps, (counted, looped.nsteps)
     if name == "rejections":
         assert counted["rejected"] >= 1
-    _identical(looped, _python_run(monkeypatch, name, fun, COMPILED_RTOL))
+    assert_same_run(looped, _python_run(monkeypatch, name, fun, COMPILED_RTOL))
 
 
 @needs_numba
@@ -269,7 +252,7 @@ def test_compiled_twin_takes_the_loop(counted, monkeypatch):
                 m.setattr(ksc, "scalar_pece_loop", lambda eng, specs, py=False: None)
             runs.append(fode.solve(fun, (0.0, 2.0), [1.0], 0.4, method="pece", rtol=1e-7))
     assert counted["steps"] > 0.9 * runs[0].nsteps
-    _identical(*runs)
+    assert_same_run(*runs)
 
 
 @needs_numba
@@ -317,7 +300,7 @@ def _random_runs(monkeypatch, seed, twin, counted, digits=8.0):
             runs.append(fode.solve(fun, (0.0, 3.0), y0, alpha, method="pece", **opts))
     # (a step whose rejections look like a jump of f leaves the steps to Python until past it)
     assert counted["steps"] > 0.25 * runs[0].nsteps, (counted, runs[0].nsteps, alpha, rtol)
-    _identical(*runs)
+    assert_same_run(*runs)
     return runs[0], counted["rejected"]
 
 
