@@ -51,6 +51,42 @@ def assert_same_run(r1, r2) -> None:
             assert np.array_equal(a, b)
 
 
+def spy_adaptive_loop(monkeypatch, module, factory: str) -> dict:
+    """Route ``fode.solve``'s compiled adaptive loop through a spy: ``module.factory`` (such as
+    ``adaptive_small.small_pece_loop``) is replaced by a factory whose loops run their source as
+    Python while ``state["py"]`` is true (compiled otherwise). The returned ``state`` counts the
+    steps and rejections the loop takes and its calls, keeps the engine (``eng``) and, for each call
+    that returned before a landing (not one the back-off skipped), the distance to that landing
+    time and the longest step (``landings``)."""
+    from fode.solvers.kernels import adaptive_small
+
+    state: dict = {"py": True, "steps": 0, "rejected": 0, "calls": 0, "landings": []}
+    make = getattr(module, factory)
+
+    def spying(eng, specs, py=False):
+        state["eng"] = eng
+        loop = make(eng, specs, py=state["py"])
+        if loop is None:
+            return None
+        run = loop.run
+
+        def counting(eng, ctrl, h_next, stop, streak, h_max):
+            skipped = loop.skip > 0  # (a call left to the Python loop: adaptive_small.MAX_BACKOFF)
+            out = run(eng, ctrl, h_next, stop, streak, h_max)
+            state["steps"] += loop.steps
+            state["rejected"] += out[1]
+            state["calls"] += 1
+            if loop.reason == adaptive_small.LANDING and not skipped:
+                state["landings"].append((stop - eng.t_now, h_max))
+            return out
+
+        loop.run = counting
+        return loop
+
+    monkeypatch.setattr(module, factory, spying)
+    return state
+
+
 @functools.cache
 def ml_ref(z: float, alpha: float, beta: float = 1.0, dps: int = 30) -> float:
     """E_{alpha,beta}(z) from the mpmath reference (independent of fode's fast code)."""

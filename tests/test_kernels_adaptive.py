@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_same_run
+from conftest import assert_same_run, spy_adaptive_loop
 from scipy.special import erfcx
 
 import fode
@@ -102,34 +102,8 @@ def _solve(name, fun, rtol):
 
 @pytest.fixture
 def counted(monkeypatch):
-    """Route the adaptive loop through :func:`kad.small_pece_loop` with ``py`` as set on the
-    returned dict, counting the steps the compiled loop takes (``steps``) and its calls, and
-    keeping, for each call that returned before a landing, the distance to that landing time
-    and the longest step (``landings``)."""
-    state = {"py": True, "steps": 0, "calls": 0, "landings": []}
-    make = kad.small_pece_loop
-
-    def spying(eng, specs, py=False):
-        state["eng"] = eng
-        loop = make(eng, specs, py=state["py"])
-        if loop is None:
-            return None
-        run = loop.run
-
-        def counting(eng, ctrl, h_next, stop, streak, h_max):
-            skipped = loop.skip > 0  # (a call left to the Python loop: see kad.MAX_BACKOFF)
-            out = run(eng, ctrl, h_next, stop, streak, h_max)
-            state["steps"] += loop.steps
-            state["calls"] += 1
-            if loop.reason == kad.LANDING and not skipped:
-                state["landings"].append((stop - eng.t_now, h_max))
-            return out
-
-        loop.run = counting  # type: ignore[method-assign]
-        return loop
-
-    monkeypatch.setattr(kad, "small_pece_loop", spying)
-    return state
+    """The system loop :func:`kad.small_pece_loop` spied on (:func:`conftest.spy_adaptive_loop`)."""
+    return spy_adaptive_loop(monkeypatch, kad, "small_pece_loop")
 
 
 def _numpy_run(monkeypatch, name, fun, rtol):

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_same_run
+from conftest import assert_same_run, spy_adaptive_loop
 from scipy.special import erfcx
 
 import fode
@@ -82,29 +82,8 @@ def _solve(name, fun, rtol):
 
 @pytest.fixture
 def counted(monkeypatch):
-    """Route the adaptive loop through :func:`ksc.scalar_pece_loop` with ``py`` as set on the
-    returned dict, counting the steps and rejections the compiled loop takes and its calls."""
-    state = {"py": True, "steps": 0, "rejected": 0, "calls": 0}
-    make = ksc.scalar_pece_loop
-
-    def spying(eng, specs, py=False):
-        loop = make(eng, specs, py=state["py"])
-        if loop is None:
-            return None
-        run = loop.run
-
-        def counting(*args):
-            out = run(*args)
-            state["steps"] += loop.steps
-            state["rejected"] += out[1]
-            state["calls"] += 1
-            return out
-
-        loop.run = counting  # type: ignore[method-assign]
-        return loop
-
-    monkeypatch.setattr(ksc, "scalar_pece_loop", spying)
-    return state
+    """The one-component loop :func:`ksc.scalar_pece_loop` spied on (:func:`conftest.spy_adaptive_loop`)."""
+    return spy_adaptive_loop(monkeypatch, ksc, "scalar_pece_loop")
 
 
 def _python_run(monkeypatch, name, fun, rtol):
