@@ -14,6 +14,7 @@ Each property test states its budget as ``n_examples(n)``: ``n`` in ``ci`` and `
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import os
@@ -49,6 +50,19 @@ def assert_same_run(r1, r2) -> None:
             assert np.array_equal(a, b)
         for a, b in zip(r1.y_events, r2.y_events, strict=True):
             assert np.array_equal(a, b)
+
+
+@contextlib.contextmanager
+def compiled_loop_off(monkeypatch, module, factory: str):
+    """Within the block, ``fode.solve``'s compiled adaptive loops are off (numba switched off for
+    them, ``module.factory`` makes no loop): the Python loop takes every step, the reference the
+    loops are compared with."""
+    from fode.solvers.kernels import adaptive_small
+
+    with monkeypatch.context() as m:
+        m.setattr(adaptive_small, "ENABLED", False)
+        m.setattr(module, factory, lambda eng, specs, py=False: None)
+        yield
 
 
 def spy_adaptive_loop(monkeypatch, module, factory: str) -> dict:

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_same_run, spy_adaptive_loop
+from conftest import assert_same_run, compiled_loop_off, spy_adaptive_loop
 from scipy.special import erfcx
 
 import fode
@@ -107,9 +107,7 @@ def counted(monkeypatch):
 
 
 def _numpy_run(monkeypatch, name, fun, rtol):
-    with monkeypatch.context() as m:
-        m.setattr(kad, "ENABLED", False)
-        m.setattr(kad, "small_pece_loop", lambda eng, specs, py=False: None)
+    with compiled_loop_off(monkeypatch, kad, "small_pece_loop"):
         return _solve(name, fun, rtol)
 
 
@@ -198,9 +196,7 @@ def _capped_runs(counted, monkeypatch, name, fun, rtol, t_eval=None):
         assert np.max(steps) <= cap * (1.0 + 1e-12) and np.max(steps) > 0.5 * cap
         if q is not None and cap != caps[0]:  # the lattice step below the cap, not the nearest one
             assert np.max(steps) == pytest.approx(math.exp((j + 0.0) * q), rel=1e-9)
-        with monkeypatch.context() as m:
-            m.setattr(kad, "ENABLED", False)
-            m.setattr(kad, "small_pece_loop", lambda eng, specs, py=False: None)
+        with compiled_loop_off(monkeypatch, kad, "small_pece_loop"):
             plain = fode.solve(
                 fun, (0.0, t_end), y0, alpha, method="pece", rtol=rtol, atol=1e-8, max_step=cap, **options
             )
@@ -264,9 +260,7 @@ def test_compiled_rebound(counted, monkeypatch, alpha, gravity):
     law = Fractional(1e5, 10.0, alpha) if alpha is not None else LinearSpringDashpot(1e5, 10.0)
     fast = rebound_module.rebound(law, 0.01, 1.0, gravity=gravity, rtol=1e-8)
     assert counted["steps"] > 0.95 * fast.nsteps
-    with monkeypatch.context() as m:
-        m.setattr(kad, "ENABLED", False)
-        m.setattr(kad, "small_pece_loop", lambda eng, specs, py=False: None)
+    with compiled_loop_off(monkeypatch, kad, "small_pece_loop"):
         plain = rebound_module.rebound(law, 0.01, 1.0, gravity=gravity, rtol=1e-8)
     assert (fast.nsteps, fast.nrejected, fast.nfev) == (plain.nsteps, plain.nrejected, plain.nfev)
     assert fast.restitution == plain.restitution and fast.contact_time == plain.contact_time
@@ -330,25 +324,15 @@ def test_compiled_loop_on_random_linear_systems(counted, monkeypatch, seed):
     rtol = float(10.0 ** -rng.uniform(3, 7))
     y0 = rng.standard_normal(m)
     t_eval = np.sort(rng.uniform(0.0, 2.0, 3))
-    runs = []
-    for enabled in (True, False):
-        with monkeypatch.context() as mp:
-            if not enabled:
-                mp.setattr(kad, "ENABLED", False)
-                mp.setattr(kad, "small_pece_loop", lambda eng, specs, py=False: None)
-            counted["py"] = False
-            runs.append(
-                fode.solve(
-                    fun,
-                    (0.0, 2.0),
-                    y0,
-                    alpha,
-                    method="pece",
-                    rtol=rtol,
-                    atol=1e-9,
-                    t_eval=t_eval,
-                    events=event,
-                )
-            )
+    counted["py"] = False
+
+    def run():
+        return fode.solve(
+            fun, (0.0, 2.0), y0, alpha, method="pece", rtol=rtol, atol=1e-9, t_eval=t_eval, events=event
+        )
+
+    runs = [run()]
+    with compiled_loop_off(monkeypatch, kad, "small_pece_loop"):
+        runs.append(run())
     assert counted["steps"] > 0.5 * runs[0].nsteps, (counted, runs[0].nsteps)
     assert_same_run(*runs)

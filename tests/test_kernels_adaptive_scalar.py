@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_same_run, spy_adaptive_loop
+from conftest import assert_same_run, compiled_loop_off, spy_adaptive_loop
 from scipy.special import erfcx
 
 import fode
@@ -88,9 +88,7 @@ def counted(monkeypatch):
 
 def _python_run(monkeypatch, name, fun, rtol):
     """The Python scalar path (no compiled loop)."""
-    with monkeypatch.context() as m:
-        m.setattr(kad, "ENABLED", False)
-        m.setattr(ksc, "scalar_pece_loop", lambda eng, specs, py=False: None)
+    with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
         return _solve(name, fun, rtol)
 
 
@@ -146,9 +144,7 @@ def _capped_runs(counted, monkeypatch, name, fun, rtol):
     assert capped.success and counted["steps"] >= 0.8 * capped.nsteps
     steps = np.diff(capped.t)
     assert np.max(steps) <= cap * (1.0 + 1e-12) and np.max(steps) > 0.5 * cap
-    with monkeypatch.context() as m:
-        m.setattr(kad, "ENABLED", False)
-        m.setattr(ksc, "scalar_pece_loop", lambda eng, specs, py=False: None)
+    with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
         plain = run(max_step=cap)
     assert_same_run(capped, plain)
 
@@ -223,13 +219,9 @@ def test_compiled_twin_takes_the_loop(counted, monkeypatch):
 
     fun.fode_compiled = (twin, np.array([1.5]))  # type: ignore[attr-defined]
     counted["py"] = False
-    runs = []
-    for enabled in (True, False):
-        with monkeypatch.context() as m:
-            if not enabled:
-                m.setattr(kad, "ENABLED", False)
-                m.setattr(ksc, "scalar_pece_loop", lambda eng, specs, py=False: None)
-            runs.append(fode.solve(fun, (0.0, 2.0), [1.0], 0.4, method="pece", rtol=1e-7))
+    runs = [fode.solve(fun, (0.0, 2.0), [1.0], 0.4, method="pece", rtol=1e-7)]
+    with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
+        runs.append(fode.solve(fun, (0.0, 2.0), [1.0], 0.4, method="pece", rtol=1e-7))
     assert counted["steps"] > 0.9 * runs[0].nsteps
     assert_same_run(*runs)
 
@@ -269,14 +261,10 @@ def _random_runs(monkeypatch, seed, twin, counted, digits=8.0):
     rtol = float(10.0 ** -rng.uniform(3, digits))
     y0 = [float(rng.standard_normal())]
     t_eval = np.sort(rng.uniform(0.0, 3.0, 3))
-    runs = []
-    for looped in (True, False):
-        with monkeypatch.context() as m:
-            if not looped:
-                m.setattr(kad, "ENABLED", False)
-                m.setattr(ksc, "scalar_pece_loop", lambda eng, specs, py=False: None)
-            opts = {"rtol": rtol, "atol": 1e-9, "t_eval": t_eval, "events": _zero_crossing}
-            runs.append(fode.solve(fun, (0.0, 3.0), y0, alpha, method="pece", **opts))
+    opts = {"rtol": rtol, "atol": 1e-9, "t_eval": t_eval, "events": _zero_crossing}
+    runs = [fode.solve(fun, (0.0, 3.0), y0, alpha, method="pece", **opts)]
+    with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
+        runs.append(fode.solve(fun, (0.0, 3.0), y0, alpha, method="pece", **opts))
     # (a step whose rejections look like a jump of f leaves the steps to Python until past it)
     assert counted["steps"] > 0.25 * runs[0].nsteps, (counted, runs[0].nsteps, alpha, rtol)
     assert_same_run(*runs)
