@@ -180,8 +180,10 @@ The step lattice. The moments ``U_l`` are held at the current time ``t_n``, so a
 accepted) and, once its interval is absorbed, ``int_0^h e^(-lam_l (h - u)) (1 - u/h, u/h) du``
 (:func:`.soe.absorb_factors`): functions of ``lam_l h`` only. The nodes lie on the lattice
 ``lam_l = e^(l du)``, so if ``h`` lies on the finer lattice ``h_j = e^(j du / 8)`` the products
-``lam_l h_j`` are ``e^((8 l + j) du / 8)``: every factor a step needs is fixed by ``j`` and is
-computed once per distinct ``j`` (a few hundred per run) and then looked up. The controller's
+``lam_l h_j`` are ``e^((8 l + j) du / 8)``: every factor a step needs is a slice of one table of
+``e^(-z)``, ``phi1(z)``, ``phi2(z)`` over ``z = e^(K du / 8)``, ``K = 8 l + j``
+(:class:`.LatticeTable`, filled by whole blocks, for the steps from ``min_lag`` to the span at
+the start), read by this loop (cached per ``j``) and by the compiled loops alike. The controller's
 proposal is therefore rounded to the nearest lattice step (a change of at most
 ``e^(du/16) - 1``, 2 %, which the next proposal corrects); landing steps (``t_eval``, ``t_end``)
 and event re-takes are off the lattice and compute their factors. A re-taken (rejected or
@@ -229,6 +231,7 @@ from .control import (
 )
 from .drive import start_value
 from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
+from .history.lattice_table import LatticeTable
 from .history.soe import SOEKernel, absorb_factors, soe_lattice_step, soe_nodes, soe_weights
 from .kernels.adaptive_small import capped_lattice_step, closed_moments
 from .newton import NewtonStats, numerical_jacobian
@@ -562,6 +565,7 @@ class _Engine:
         self.lattice_q = soe_lattice_step(soe_tol) / _LATTICE_SPLIT if self.groups else None
         self._u_tmp = np.empty(0)  # (commit's product of a system, the shape of U)
         self.kernel: SOEKernel | None = None
+        self.lattice_table: LatticeTable | None = None
         self._factor_cache: dict[int, tuple[np.ndarray, np.ndarray, list[np.ndarray], tuple]] = {}
         self._flat_cache: dict[int | None, tuple] = {}  # the 4th item of each, by lattice index
         if history == "soe" and self.groups:
@@ -570,6 +574,13 @@ class _Engine:
             self.soe_w = [soe_weights(self.kernel, a) for a, *_ in self.groups]
             # exponential moments of the absorbed intervals, decayed to the current time t_n
             self.U = np.zeros((self.kernel.lam.size, m))
+            # the factors of every lattice step: one table over lam_l h_j = e^((8 l + j) q) ("History"),
+            # filled for the steps from min_lag to the span (the compiled loops' steps)
+            assert self.lattice_q is not None
+            table = LatticeTable(self.lattice_q, _LATTICE_SPLIT)
+            for h_end in (self.min_lag, span):
+                table.cover_step(self.kernel.k_lo, self.kernel.size, round(math.log(h_end) / self.lattice_q))
+            self.lattice_table = table
         if self.scalar:  # the floats and views of the scalar path (:meth:`_attempt_scalar`)
             self._s_fun = getattr(system.user_fun, "__wrapped__", system.user_fun)
             self._s_f64 = np.dtype(float)
@@ -642,8 +653,8 @@ class _Engine:
         moments: ``(E, A, wE, flat)`` with ``E = e^(-lam h)`` as a column, ``A = [A0, A1]``
         (:func:`.soe.absorb_factors`; ``[A0 + A1, 0]`` for ``pi-rect``), ``wE`` the weights of
         each order times ``E`` and ``flat = (E, A0, A1, wE[0])`` as contiguous 1-D arrays (the
-        scalar path's; ``A0 + A1`` and None for ``pi-rect``). Cached per lattice index: a lattice
-        step costs no exponentials."""
+        scalar path's; ``A0 + A1`` and None for ``pi-rect``). On the lattice read from the run's
+        :class:`.LatticeTable` (no exponentials) and cached per lattice index."""
         if j is not None:
             hit = self._factor_cache.get(j)
             if hit is not None:
@@ -652,7 +663,11 @@ class _Engine:
             h = math.exp(j * self.lattice_q)
         kernel = self.kernel
         assert kernel is not None
-        E, A0, A1 = absorb_factors(kernel.lam, h)
+        if j is None:
+            E, A0, A1 = absorb_factors(kernel.lam, h)
+        else:  # (the products lam_l h_j on the lattice: one table, "History")
+            assert self.lattice_table is not None
+            E, A0, A1 = self.lattice_table.factors(kernel.k_lo, kernel.size, j, h)
         A = np.stack([A0 + A1, np.zeros_like(A0)] if self.rect else [A0, A1], axis=1)
         wE = [w * E for w in self.soe_w]
         flat = (E, A0 + A1, None, wE[0]) if self.rect else (E, A0, A1, wE[0])

@@ -16,10 +16,11 @@ lattice.
 It is :mod:`.adaptive_small`'s loop for one component: the same hand-back rules (it returns to
 the Python loop before a landing on ``t_eval``/``t_end``, the first step, a window of other than
 one interval, a non-finite value, a jump, a step below the minimum, a possible event, a new
-interval shorter than ``min_lag`` or a lattice step missing from the table), the same
-sub-kernels (the lattice target, the window's moments, the retry and the controller's factor,
-the marked events' values; inlined) and the same driver
-(:class:`~.adaptive_small.SmallPeceLoop`: factor tables, integer/float state). Only the attempt
+interval shorter than ``min_lag``, an off-lattice step or one beyond the lattice table), the
+same sub-kernels (the lattice target, the factor rows read from the run's lattice table, the
+window's moments, the retry and the controller's factor, the marked events' values; inlined)
+and the same driver (:class:`~.adaptive_small.SmallPeceLoop`: factor tables, integer/float
+state). Only the attempt
 and the commit are its own, since the scalar path's sums run in another order than the
 system's. A run therefore gives the Python scalar path's steps, rejections, evaluations, values
 and events bit for bit (``tests/test_kernels_adaptive_scalar.py``).
@@ -48,9 +49,11 @@ from . import adaptive_small as _small
 from .adaptive_small import (
     _F_CAP,
     _F_LAG,
+    _F_Q,
     _F_RTOL,
     _F_T,
     _F_T0,
+    _I_KOFF,
     _I_MAX,
     _I_MU,
     _I_N,
@@ -85,7 +88,7 @@ _P_A, _P_Q, _P_GAIN, _P_ATOL, _P_Z0, _P_G1, _P_G2, _P_GA = range(8)
 _SHORT = 0.97
 
 
-def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, par, gl16, gl4, ev_start, ev_comp, ev_pow, ev_coef, ist, fst):  # fmt: skip
+def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, gl16, gl4, ev_start, ev_comp, ev_pow, ev_coef, ist, fst):  # fmt: skip
     """Quiet steps of the adaptive ``pece`` loop of one component (module docstring) from node
     ``ist[_I_N]``: ``Z``, ``F`` hold one column, ``U`` is the exponential moments' column and
     ``soe_w`` the order's SOE weights (empty for order 1); the arrays and the state ``ist``,
@@ -94,6 +97,8 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, par, gl16, gl4
     Lk = soe_w.size
     memory = Lk > 0  # (else order 1: no history, no lattice)
     n_start = ist[_I_N]
+    koff = ist[_I_KOFF]
+    q_lat = fst[_F_Q]
     a = par[_P_A]
     atol = par[_P_ATOL]
     rtol = fst[_F_RTOL]
@@ -120,7 +125,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, par, gl16, gl4
         if not scale > 0.0:
             reason = ZERO_SCALE
             break
-        s, sp = _step_rows(jj, Jl[n - 1], n == n_start and ist[_I_OFFROW] != 0, tab_j)
+        s, sp = _step_rows(jj, Jl[n - 1], n == n_start and ist[_I_OFFROW] != 0, tab_j, phi, koff, q_lat, E, A)
         if memory and (s < 0 or sp < 0):
             reason = MISSING
             break
@@ -230,7 +235,7 @@ def _keyed(fn: Any, *modules: Any) -> Any:
 #: the loop's argument codes (:func:`.jit.signature`)
 _SIGNATURE = (
     "rhs f8[::1] f8[::1] f8[::1] i8[::1] f8[:,::1] f8[:,::1] f8[::1] f8[::1] f8[:,::1] f8[:,::1] "
-    "i8[::1] f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]"
+    "i8[::1] f8[:,::1] f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]"
 )
 #: the loop (:func:`_scalar_steps`); ``scalar_kernel.py`` is its source run as Python
 scalar_kernel = Kernel(_keyed(_scalar_steps, _small), signature("void", _SIGNATURE))
@@ -278,7 +283,8 @@ class ScalarPeceLoop(SmallPeceLoop):
     def _arguments(self, eng: Any, memory: bool) -> tuple:
         """The arguments of :func:`_scalar_steps` after ``rhs``."""
         U, soe_w = (eng._s_U, self.soe_w[0]) if memory else (self.lam, self.lam)
-        arrays = (eng.t, eng.L, eng.J, eng.Z, eng.F, U, soe_w, self.E, self.A, self.tab_j, self.par)
+        tables = (self.E, self.A, self.tab_j, self._lattice_table(eng))
+        arrays = (eng.t, eng.L, eng.J, eng.Z, eng.F, U, soe_w, *tables, self.par)
         events = (self.ev_start, self.ev_comp, self.ev_pow, self.ev_coef)
         return (self.x, *arrays, self.gl16, self.gl4, *events, self.ist, self.fst)
 

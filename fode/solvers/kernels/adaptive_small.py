@@ -21,14 +21,18 @@ order, and returns to the Python loop *before* a step that
 * is a second rejection in a row that shows a jump of ``f`` (:func:`fode.solvers.adaptive._not_smooth`),
 * may hold an event: an event value (a component of ``y``, :data:`EVENT_COMPONENT`, or a short
   polynomial in them, :data:`EVENT_FORM`) that changes sign or lies within rounding of zero,
-* needs a lattice step whose factors are not in its table (:class:`SmallPeceLoop` then fills
-  that row and the next, :data:`REACH_BELOW`/:data:`REACH_ABOVE`, and calls the loop again).
+* is off the lattice (``T - t_n`` differs from its lattice step by more than the slack), or
+  beyond the run's lattice table (:class:`SmallPeceLoop` then adds blocks to the table and calls
+  the loop again).
 
 The Python loop then takes that step as before, so a run gives the numpy path's steps,
-rejections and values bit for bit: the factors of each lattice step are the engine's own
-(:meth:`~fode.solvers.adaptive._Engine._factors`, copied into the loop's table), and the two
-products with the exponential moments are ``np.dot`` calls, the same BLAS routines as the
-numpy path's ``@`` (``tests/test_kernels_adaptive.py``).
+rejections and values bit for bit: the factors of each lattice step are read from the run's one
+table of ``e^(-z)``, ``phi1(z)``, ``phi2(z)`` over the products ``z = lam_l h_j``
+(:class:`fode.solvers.history.lattice_table.LatticeTable`, filled by numpy; the loop fills its
+own rows from it, :func:`_table_row`, with the arithmetic of
+:meth:`~fode.solvers.adaptive._Engine._factors`), and the two products with the exponential
+moments are ``np.dot`` calls, the same BLAS routines as the numpy path's ``@``
+(``tests/test_kernels_adaptive.py``).
 
 The loop's skeleton (the next target and its landing rule, the verdict on an attempted step with
 the rejection streak, the jump test, the PI controller and the new node's bookkeeping, the
@@ -87,8 +91,11 @@ LANDING, NOT_USUAL, FULL, ZERO_SCALE, NOT_FINITE, JUMP, TOO_SHORT, EVENT, SHORT_
 REJECTED = 11
 #: integer state: n, p, mu, nrejected (out), nfev (out), rejected_last, streak length, reason (out),
 #: steps (out), most steps, whether the off-lattice row holds
-#: the factors of interval n - 1
-_I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I_MAX, _I_OFFROW = range(11)
+#: the factors of interval n - 1, the lattice table's column of the kernel's first explicit node
+#: (:func:`_table_row`)
+_I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I_MAX, _I_OFFROW, _I_KOFF = (
+    range(12)
+)
 #: float state: t0, t_n, h_next, the next landing time, rtol, lattice step q,
 #: min_lag, safety, fac_min, fac_max, k1, k2, order, err_prev, the streak's last two (h, err),
 #: the per-unit-step cap, the lattice slack, the longest step (``min(max_step, span)``)
@@ -120,9 +127,6 @@ _I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I
 _SLOTS = 256
 #: lattice index of an interval off the lattice (``fode.solvers.adaptive._OFF_LATTICE``)
 _OFF = np.iinfo(np.int64).min
-#: the lattice steps this many indices below and above the proposed one are filled into the
-#: factor tables at a call, and around a step the loop finds missing (then the loop goes on)
-REACH_BELOW, REACH_ABOVE = 0, 1
 #: after 2, 3, 4, ... calls in a row that took no step (a run that returns before every step: a
 #: window that stays long, an event value that stays 0), the next 3, 7, 15, ... steps (at most
 #: this many) are the Python loop's alone (the same steps, without the call)
@@ -133,23 +137,53 @@ _EVENT_SLACK = 1e-12
 MAX_BATCH = 1 << 20
 
 
-def _factor_row(j, tab_j):
+def _table_row(j, phi, koff, q, E, A, tab_j):
     """The row of the factor tables that holds lattice step ``j`` (``e^(-lam exp(j q))`` and
-    ``[A0, A1]``, filled by :meth:`SmallPeceLoop.run` from the engine's own factors), or -1."""
-    if j == _OFF:
+    ``[A0, A1]``, the tail's first), filled where not held yet from the run's lattice table
+    ``phi`` (:class:`fode.solvers.history.lattice_table.LatticeTable`'s ``e^(-z)``,
+    ``phi1(z)``, ``phi2(z)`` stacked, ``(3 split, columns)``; ``koff`` the column of the kernel's
+    first explicit node for ``j // split = 0``) by the arithmetic of
+    :meth:`fode.solvers.adaptive._Engine._factors`: ``A1 = h phi2``, ``A0 = h phi1 - A1``,
+    ``h = exp(j q)``; -1 off the lattice or where the table lacks the step's columns."""
+    if j == _OFF or phi.shape[0] == 0:
         return -1
     s = j % _SLOTS
     if s < 0:
         s += _SLOTS
-    return s if tab_j[s] == j else -1
+    if tab_j[s] == j:
+        return s
+    split = phi.shape[0] // 3
+    r = j % split
+    if r < 0:
+        r += split
+    col = koff + (j - r) // split
+    Lk = E.shape[1]
+    if col < 0 or col + Lk - 1 > phi.shape[1]:
+        return -1
+    h = math.exp(j * q)
+    a1 = h * 0.5  # the tail, lam = 0: E = 1, phi1 = 1, phi2 = 1/2
+    E[s, 0] = 1.0
+    A[s, 0] = h * 1.0 - a1
+    A[s, 1] = a1
+    for i in range(1, Lk):
+        c = col + i - 1
+        E[s, i] = phi[r, c]
+        a1 = h * phi[2 * split + r, c]
+        A[s, 2 * i] = h * phi[split + r, c] - a1
+        A[s, 2 * i + 1] = a1
+    tab_j[s] = j
+    return s
 
 
-def _step_rows(j, jp, off_held, tab_j):
+def _step_rows(j, jp, off_held, tab_j, phi, koff, q, E, A):
     """The factor tables' rows of the step (lattice index ``j``) and of the interval before it
     (``jp``; off the lattice its own row, the last, where ``off_held``: the first step of a
-    call), -1 where not held (:func:`_factor_row`)."""
-    sp = tab_j.size if (jp == _OFF and off_held) else _factor_row(jp, tab_j)
-    return _factor_row(j, tab_j), sp
+    call), -1 where not held (:func:`_table_row`, which fills the lattice rows)."""
+    sp = tab_j.size if (jp == _OFF and off_held) else _table_row(jp, phi, koff, q, E, A, tab_j)
+    s = _table_row(j, phi, koff, q, E, A, tab_j)
+    if sp >= 0 and sp < tab_j.size and tab_j[sp] != jp:  # (evicted by j's row: the Python loop)
+        sp = -1
+    return s, sp
 
 
 def closed_moments(near, length, a, ga):
@@ -384,6 +418,7 @@ def _steps(
     E,
     A,
     tab_j,
+    phi,
     ag,
     group,
     q,
@@ -418,6 +453,8 @@ def _steps(
     cap = fst[_F_CAP]
     cap_n = t.size
     memory = G > 0  # (else every order is 1: no history, no lattice)
+    koff = ist[_I_KOFF]
+    q_lat = fst[_F_Q]
     yn = np.empty(m)
     fn = np.empty(m)
     fp = np.empty(m)
@@ -462,7 +499,7 @@ def _steps(
         ratio = min((T - t0) / h, cap)
         elapsed = T - t0
         half = 0.5 * h
-        s, sp = _step_rows(jj, Jl[n - 1], n == n_start and ist[_I_OFFROW] != 0, tab_j)
+        s, sp = _step_rows(jj, Jl[n - 1], n == n_start and ist[_I_OFFROW] != 0, tab_j, phi, koff, q_lat, E, A)
         if memory and (s < 0 or sp < 0):
             reason = MISSING
             break
@@ -569,8 +606,12 @@ def _steps(
     ist[_I_REASON] = reason
 
 
-_factor_row_k = Kernel(_factor_row, signature("i8", "i8 i8[::1]"), inline=True)
-_step_rows_k = Kernel(_step_rows, signature("i8 i8", "i8 i8 b1 i8[::1]"), inline=True)
+_table_row_k = Kernel(
+    _table_row, signature("i8", "i8 f8[:,::1] i8 f8 f8[:,::1] f8[:,::1] i8[::1]"), inline=True
+)
+_step_rows_k = Kernel(
+    _step_rows, signature("i8 i8", "i8 i8 b1 i8[::1] f8[:,::1] i8 f8 f8[:,::1] f8[:,::1]"), inline=True
+)
 closed_moments_k = Kernel(closed_moments, signature("f8 f8", "f8 f8 f8 f8"), inline=True)
 capped_lattice_step_k = Kernel(capped_lattice_step, signature("i8 f8", "f8 f8 f8"), inline=True)
 _moment_pair_k = Kernel(_moment_pair, signature("f8 f8", "f8 f8 f8 f8 f8[:,::1] f8[:,::1]"), inline=True)
@@ -595,7 +636,7 @@ _verdict_k = Kernel(
 #: the loop (:func:`_steps`); ``steps_kernel.py`` is its source run as Python
 _SIGNATURE = (
     "rhs f8[::1] f8[::1] f8[::1] i8[::1] f8[:,::1] f8[:,::1] f8[:,::1] f8[::1] f8[:,::1] f8[:,::1] "
-    "f8[:,::1] i8[::1] f8[::1] i8[::1] f8[::1] f8[::1] f8[::1] f8[:,::1] f8[::1] f8[::1] "
+    "f8[:,::1] i8[::1] f8[:,::1] f8[::1] i8[::1] f8[::1] f8[::1] f8[::1] f8[:,::1] f8[::1] f8[::1] "
     "f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]"
 )
 steps_kernel = Kernel(_steps, signature("void", _SIGNATURE))
@@ -693,14 +734,13 @@ class SmallPeceLoop:
         self.ev_comp = np.array([i for _, i, _ in terms], dtype=np.int64)
         self.ev_pow = np.array([pw for *_, pw in terms], dtype=np.int64)
         self.ev_coef = np.array([c for c, *_ in terms], dtype=float)
-        self.ist = np.zeros(11, dtype=np.int64)
+        self.ist = np.zeros(12, dtype=np.int64)
         self.fst = np.zeros(21)
         self.fst[_F_CAP] = EPUS_CAP
         self.fst[_F_SLACK] = _LATTICE_SLACK
         self.kernel: Any = None
         self.lam: np.ndarray | None = None
         self.max_steps = MAX_BATCH
-        self.reach = (REACH_BELOW, REACH_ABOVE)
         self.steps = 0  # steps taken by the last run
         self.reason = BATCH  # why it returned
         self.idle = 0  # calls in a row that took no step
@@ -721,39 +761,43 @@ class SmallPeceLoop:
         self.A = np.empty((_SLOTS + 1, 2 * self.lam.size))
         self.tab_j = np.full(_SLOTS, _OFF, dtype=np.int64)
 
-    def _fill(self, eng: Any, h_next: float) -> None:
-        """The factor tables' rows of the lattice steps within :attr:`reach` indices of
-        ``h_next``'s and of the last interval (on the lattice, or off it in its own row), from
-        the engine's own :meth:`~fode.solvers.adaptive._Engine._factors` (the same numbers as
-        its steps)."""
+    def _fill(self, eng: Any) -> None:
+        """The off-lattice row of the factor tables: the last interval's factors where it is off
+        the lattice (a landing, an event's re-take), from the engine's own
+        :meth:`~fode.solvers.adaptive._Engine._factors` (the lattice rows the loop fills itself
+        from the lattice table, :func:`_table_row`)."""
         n = eng.n
         off = n > 0 and int(eng.J[n - 1]) == _OFF
-        if h_next > 0.0 and math.isfinite(h_next):
-            self._fill_rows(eng, h_next, () if off or n == 0 else (int(eng.J[n - 1]),))
-        E, A = self.E, self.A
         if off:
             col, mat = eng._factors(None, float(eng.L[n - 1]))[:2]
-            E[_SLOTS] = col[:, 0]
-            A[_SLOTS] = mat.ravel()
+            self.E[_SLOTS] = col[:, 0]
+            self.A[_SLOTS] = mat.ravel()
         self.ist[_I_OFFROW] = 1 if off else 0
 
-    def _fill_rows(self, eng: Any, h: float, also: tuple[int, ...] = ()) -> int:
-        """The factor tables' rows of the lattice steps within :attr:`reach` of the one nearest
-        to ``h`` (as the loop rounds it) and of the lattice indices ``also``, where not in them
-        yet; returns how many rows were added."""
-        j0 = round(math.log(h) / eng.lattice_q)
-        below, above = self.reach
-        tab_j, E, A = self.tab_j, self.E, self.A
-        added = 0
-        for j in (*range(j0 - below, j0 + above + 1), *also):
-            s = j % _SLOTS
-            if tab_j[s] != j:
-                col, mat = eng._factors(j, 0.0)[:2]
-                E[s] = col[:, 0]
-                A[s] = mat.ravel()
-                tab_j[s] = j
-                added += 1
-        return added
+    def _lattice_table(self, eng: Any) -> np.ndarray:
+        """The engine's lattice table as the loop reads it (:func:`_table_row`: its three parts
+        stacked, ``(3 split, columns)``), and its column offset set in the state."""
+        table = eng.lattice_table
+        if table is None:  # (every order 1: no history)
+            return np.empty((0, 0))
+        self.ist[_I_KOFF] = eng.kernel.k_lo - table.c0
+        return table.phi.reshape(3 * table.split, -1)
+
+    def _cover(self, eng: Any) -> bool:
+        """After a return for a missing row: the lattice table's columns of the proposed step and
+        of the interval before it (by whole blocks); whether the table grew (else the step is
+        off the lattice, or its row was evicted: the Python loop takes it)."""
+        table, kernel = eng.lattice_table, eng.kernel
+        n = int(self.ist[_I_N])
+        wanted = [int(eng.J[n - 1])] if n > 0 else []
+        h = float(self.fst[_F_H])
+        if h > 0.0 and math.isfinite(h):
+            wanted.append(capped_lattice_step(h, eng.lattice_q, float(self.fst[_F_HMAX]))[0])
+        grew = False
+        for j in wanted:
+            if j != _OFF:
+                grew = table.cover_step(kernel.k_lo, kernel.size, j) or grew
+        return grew
 
     def run(
         self,
@@ -776,7 +820,7 @@ class SmallPeceLoop:
         if eng.kernel is not self.kernel or self.lam is None:
             self._tables(eng)
         if eng.kernel is not None:
-            self._fill(eng, h_next)
+            self._fill(eng)
         ist, fst = self.ist, self.fst
         ist[_I_N], ist[_I_P], ist[_I_MU] = eng.n, eng.p, eng.mu
         ist[_I_RLAST] = 1 if ctrl.rejected_last else 0
@@ -814,29 +858,25 @@ class SmallPeceLoop:
 
     def _call(self, eng: Any, memory: bool) -> None:
         """Calls of the loop on the engine's arrays and the state ``ist``, ``fst`` set by
-        :meth:`run`, until it returns for another reason than a lattice step missing from the
-        tables, whose rows (:attr:`reach`) are then filled: the loop computes about the factors
-        that the Python loop would, and no Python step is taken for them."""
-        ist, fst = self.ist, self.fst
-        args = self._arguments(eng, memory)
+        :meth:`run`, until it returns for another reason than a lattice step beyond the lattice
+        table, which then grows (:meth:`_cover`; no Python step is taken for it)."""
+        ist = self.ist
         loop = self.loop
-        if self.py:
-            kernel = loop.py
-        else:
-            kernel = entry_point(loop) if as_signed(args, self.kinds) else loop
         while True:
+            args = self._arguments(eng, memory)
+            if self.py:
+                kernel = loop.py
+            else:
+                kernel = entry_point(loop) if as_signed(args, self.kinds) else loop
             kernel(self.rhs, *args)
-            h = float(fst[_F_H])
-            if ist[_I_REASON] != MISSING or not (memory and h > 0.0 and math.isfinite(h)):
-                break
-            hj = capped_lattice_step(h, eng.lattice_q, float(fst[_F_HMAX]))[1]  # (the loop's step)
-            if not self._fill_rows(eng, hj):
+            if ist[_I_REASON] != MISSING or not memory or not self._cover(eng):
                 break
 
     def _arguments(self, eng: Any, memory: bool) -> tuple:
         """The arguments of :func:`_steps` after ``rhs``."""
         U = eng.U if memory else self.U
-        arrays = (eng.t, eng.L, eng.J, eng.Z, eng.F, U, self.lam, self.soe_w, self.E, self.A, self.tab_j)
+        tables = (self.E, self.A, self.tab_j, self._lattice_table(eng))
+        arrays = (eng.t, eng.L, eng.J, eng.Z, eng.F, U, self.lam, self.soe_w, *tables)
         per_component = (self.ag, self.group, self.q, self.z0, self.atol, self.start_law, self.ga, self.g1)
         events = (self.ev_start, self.ev_comp, self.ev_pow, self.ev_coef)
         return (
