@@ -186,7 +186,12 @@ accepted) and, once its interval is absorbed, ``int_0^h e^(-lam_l (h - u)) (1 - 
 the start), read by this loop (cached per ``j``) and by the compiled loops alike. The controller's
 proposal is therefore rounded to the nearest lattice step (a change of at most
 ``e^(du/16) - 1``, 2 %, which the next proposal corrects); landing steps (``t_eval``, ``t_end``)
-and event re-takes are off the lattice and compute their factors. A re-taken (rejected or
+and event re-takes are off the lattice and compute their factors. A lattice step moves the
+moments by exactly ``h_j``, so they are held at the exact sum of the steps: the engine keeps
+that time as ``t_n`` plus an offset (``clock``, a double-double), and the step's end is the sum
+plus ``h_j`` rounded (:func:`.adaptive_small.clock_step`). The nodes then stay within half an
+ulp of the moments' time however many steps are summed, and every step, however short against
+``t`` (``t0`` far from 0, a long run, a fine contact), takes the lattice's factors. A re-taken (rejected or
 shortened) step recomputes only what depends on its end time: the window's moments and a
 product with the factors of its length. One-component ``pece`` and ``pi-rect`` runs take
 their steps in float arithmetic (:meth:`_Engine._attempt_scalar`, the same rules), numpy
@@ -233,7 +238,7 @@ from .drive import start_value
 from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
 from .history.lattice_table import LatticeTable
 from .history.soe import SOEKernel, absorb_factors, soe_lattice_step, soe_nodes, soe_weights
-from .kernels.adaptive_small import capped_lattice_step, closed_moments
+from .kernels.adaptive_small import capped_lattice_step, clock_step, closed_moments, on_lattice
 from .newton import NewtonStats, numerical_jacobian
 from .problem import CaputoProblem, check_fun_output, checked_rhs
 from .result import FodeResult
@@ -271,9 +276,6 @@ _ACCUMULATION_CAP = 10.0
 _LATTICE_SPLIT = 8
 #: most lattice steps whose SOE factors are kept
 _FACTOR_CACHE = 2048
-#: largest relative gap between a rounded step T - t and its lattice length that still takes
-#: the lattice's factors (a shift of the history's time by that fraction of the step)
-_LATTICE_SLACK = 1e-11
 #: the lattice index of an interval that is not a lattice step
 _OFF_LATTICE = np.iinfo(np.int64).min
 
@@ -559,6 +561,8 @@ class _Engine:
         self.p = 0  # first node of the exact window (older intervals live in the SOE moments)
         self.t0 = 0.0  # the start time t[0]; set_start moves both
         self._t_now = 0.0  # t[n] as a float
+        # the exponential moments' time minus t[n]: the history clock's offset (clock_step)
+        self.clock = 0.0
         self.Z[0] = system.z0
         self.F[0] = f0
         # the step lattice h_j = exp(j q), q = du / _LATTICE_SPLIT (module docstring, "History")
@@ -629,6 +633,7 @@ class _Engine:
         self.t[0] = t0
         self.t0 = t0
         self._t_now = t0
+        self.clock = 0.0
         self._s_t = t0
 
     @property
@@ -677,9 +682,18 @@ class _Engine:
             self._flat_cache[j] = flat
         return out
 
+    def step_length(self, T: float, j: int | None) -> float:
+        """The length of the step from ``t_n`` to ``T``: on the lattice (index ``j``) the
+        lattice step ``exp(j q)`` itself, the step on the history clock (``T`` is its end
+        rounded, :func:`.adaptive_small.clock_step`), else ``T`` minus the clock's time."""
+        if j is None:  # (from the clock's time: the step brings it back to the node time)
+            return T - self._t_now - self.clock
+        return math.exp(j * self.lattice_q)  # type: ignore[operator]
+
     def attempt(self, T: float, j: int | None = None) -> _Step:
         """Step from ``t_n`` to ``T`` (not committed) with the exact weights of that step; ``j``:
-        ``T - t_n`` is the lattice step ``exp(j q)`` (from :meth:`lattice_step`)."""
+        the lattice step ``exp(j q)`` that ends at ``T`` on the history clock (from
+        ``solve_adaptive``'s ``target``)."""
         if self.scalar:
             return self._attempt_scalar(T, j)
         if self.small and (self.n - self.p <= _SCALAR_WINDOW or not self.groups):
@@ -687,8 +701,7 @@ class _Engine:
             if small is not None:
                 return small
         n = self.n
-        tn = float(self.t[n])
-        h = T - tn
+        h = self.step_length(T, j)
         yn, fn = self.Z[n], self.F[n]
         base, pred, c1 = self._history(n, T, h, yn, fn, j)
         fun = self.sys.fun
@@ -784,7 +797,7 @@ class _Engine:
         fprev: list = fn if f_last is None else f_last  # (read on later steps only)
         n, p = self.n, self.p
         k = n - p
-        h = T - self._t_now
+        h = self.step_length(T, j)
         m = self._m_size
         half = 0.5 * h
         smooth = n > 0 and self.per_unit_step
@@ -899,8 +912,8 @@ class _Engine:
         numpy only for the exponential moments (one dot product) and ``fun``'s argument. The last
         step's values are read from the floats :meth:`commit` keeps (``_s``); ``f`` and the
         estimate are floats on the step, and the error norm is stored on it."""
-        tn, yn, fn = self._s_t, self._s_y, self._s_f
-        h = T - tn
+        yn, fn = self._s_y, self._s_f
+        h = self.step_length(T, j)
         n = self.n
         rect = self.rect
         if self.groups:
@@ -1169,6 +1182,10 @@ class _Engine:
         self.t[n] = T
         self.J[n - 1] = _OFF_LATTICE if j is None else j
         self.n = n
+        if j is None:  # (an off-lattice step ends at the clock's time: step_length)
+            self.clock = 0.0
+        else:  # (a lattice step moves the moments by exp(j q): the clock's offset after it)
+            self.clock = clock_step(self._t_now, self.clock, math.exp(j * self.lattice_q))[1]  # type: ignore[operator]
         self._t_now = T
         usual = self.kernel is not None and n - self.p == 2 and h >= self.min_lag
         if self.scalar:
@@ -1182,7 +1199,7 @@ class _Engine:
             if usual:
                 U, tmp, f_pair = self._s_U, self._s_tmp, self.F[n - 2 : n, 0]
         else:
-            self.L[n - 1] = h  # (= T - t[n - 1]: the attempt took h = T - t_n)
+            self.L[n - 1] = h  # (the attempt's step length, Engine.step_length)
             self.Z[n] = step.y
             self.F[n] = step.f
             if step.lists is not None:  # (_attempt_small's step): its floats for the next one
@@ -1404,11 +1421,12 @@ def solve_adaptive(
         return error_norm(step.est, eng.y_now, step.y, rtol, atol_z)
 
     lattice_q = eng.lattice_q
+    atol_m = np.ascontiguousarray(np.broadcast_to(atol_z, (system.m,)), dtype=float)  # (on_lattice)
 
     def target(h: float, snap: bool = True) -> tuple[float, int | None]:
         """The end time of a step of proposed length ``h``: the next landing time if within 5 %,
-        else ``t`` plus the lattice step nearest to ``h`` (module docstring, "History"), and the
-        step's lattice index (None off the lattice)."""
+        else the end of the lattice step nearest to ``h`` on the history clock (module
+        docstring, "History"), and the step's lattice index (None off the lattice)."""
         t = eng.t_now
         stop = stops[si]
         if t + 1.05 * h >= stop and stop - t <= h_max:
@@ -1418,9 +1436,9 @@ def solve_adaptive(
         if lattice_q is None or not (h > 0.0 and h < math.inf):
             return t + h, None
         j, hj = capped_lattice_step(h, lattice_q, h_max)
-        T = t + hj
-        if abs((T - t) - hj) > _LATTICE_SLACK * hj:
-            return T, None  # steps of a few ulps of t (a blow-up): T - t is not the lattice step
+        T, offset = clock_step(t, eng.clock, hj)
+        if not on_lattice(offset, hj, eng.Z, eng.L, eng.n, atol_m, rtol):
+            return T, None  # (the rounding of T matters: the step's own factors)
         return T, j
 
     status, message = 0, "The solver successfully reached the end of the integration interval."

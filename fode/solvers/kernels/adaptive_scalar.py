@@ -51,7 +51,6 @@ from .adaptive_small import (
     _F_LAG,
     _F_Q,
     _F_RTOL,
-    _F_T,
     _F_T0,
     _I_KOFF,
     _I_MAX,
@@ -101,6 +100,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, gl16
     q_lat = fst[_F_Q]
     a = par[_P_A]
     atol = par[_P_ATOL]
+    atol_c = np.full(1, atol)  # (as an array: the lattice's rounding test, on_lattice)
     rtol = fst[_F_RTOL]
     wE = np.empty(Lk)
     F2 = np.empty(2)
@@ -112,7 +112,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, gl16
     reason = BATCH
     while ist[_I_STEPS] < ist[_I_MAX]:
         # the step the Python loop would attempt: target(h_next)
-        T, jj, reason = _next_target(ist, fst, memory, t.size)
+        T, h, jj, reason = _next_target(ist, fst, memory, t.size, Z, Lg, atol_c)
         if reason != BATCH:
             break
         n = ist[_I_N]
@@ -120,7 +120,6 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, gl16
         fn = F[n, 0]
         fp = F[n - 1, 0]
         hp = Lg[n - 1]
-        h = T - fst[_F_T]
         scale = atol + rtol * abs(yn)
         if not scale > 0.0:
             reason = ZERO_SCALE
@@ -197,7 +196,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, gl16
         err = abs(est) / (atol + rtol * max(abs(yn), abs(y)))
         ya[0] = yn
         yb[0] = y
-        reason = _verdict(err, evals, T, jj, ya, yb, memory and not h >= fst[_F_LAG], t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst)  # fmt: skip
+        reason = _verdict(err, evals, T, h, jj, ya, yb, memory and not h >= fst[_F_LAG], t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst)  # fmt: skip
         if reason == REJECTED:
             continue
         if reason != BATCH:

@@ -66,7 +66,9 @@ __all__ = [
     "EVENT_FORM",
     "SmallPeceLoop",
     "capped_lattice_step",
+    "clock_step",
     "closed_moments",
+    "on_lattice",
     "loop_parts",
     "small_pece_loop",
     "steps_kernel",
@@ -84,11 +86,22 @@ EVENT_COMPONENT = "fode_component"
 EVENT_FORM = "fode_form"
 
 # why a call returned (the ``reason`` slot of the integer state)
-LANDING, NOT_USUAL, FULL, ZERO_SCALE, NOT_FINITE, JUMP, TOO_SHORT, EVENT, SHORT_INTERVAL, BATCH, MISSING = (
-    range(11)
-)
+(
+    LANDING,
+    NOT_USUAL,
+    FULL,
+    ZERO_SCALE,
+    NOT_FINITE,
+    JUMP,
+    TOO_SHORT,
+    EVENT,
+    SHORT_INTERVAL,
+    BATCH,
+    MISSING,
+    OFF_LATTICE,
+) = range(12)
 #: :func:`_verdict` of a step the loop rejects and retries (never a reason to return)
-REJECTED = 11
+REJECTED = 12
 #: integer state: n, p, mu, nrejected (out), nfev (out), rejected_last, streak length, reason (out),
 #: steps (out), most steps, whether the off-lattice row holds
 #: the factors of interval n - 1, the lattice table's column of the kernel's first explicit node
@@ -98,7 +111,8 @@ _I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I
 )
 #: float state: t0, t_n, h_next, the next landing time, rtol, lattice step q,
 #: min_lag, safety, fac_min, fac_max, k1, k2, order, err_prev, the streak's last two (h, err),
-#: the per-unit-step cap, the lattice slack, the longest step (``min(max_step, span)``)
+#: the per-unit-step cap, the history clock's offset (:func:`clock_step`), the longest step
+#: (``min(max_step, span)``), the clock's offset after the proposed lattice step
 (
     _F_T0,
     _F_T,
@@ -119,9 +133,10 @@ _I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I
     _F_H2,
     _F_E2,
     _F_CAP,
-    _F_SLACK,
+    _F_CLOCK,
     _F_HMAX,
-) = range(21)
+    _F_CNEXT,
+) = range(22)
 #: slots of the table of lattice factors (direct-mapped by ``j mod _SLOTS``; two more for
 #: off-lattice intervals)
 _SLOTS = 256
@@ -135,6 +150,12 @@ MAX_BACKOFF = 63
 _EVENT_SLACK = 1e-12
 #: most steps of one call
 MAX_BATCH = 1 << 20
+#: a lattice step whose end is rounded by at most this fraction of the step is taken
+#: (:func:`on_lattice`)
+LATTICE_SLACK = 1e-11
+#: else it is taken where that rounding moves the solution, at the last step's slope, by at most
+#: this fraction of each component's tolerance scale ``atol + rtol |y|`` (:func:`on_lattice`)
+ROUNDING_SHARE = 1e-3
 
 
 def _table_row(j, phi, koff, q, E, A, tab_j):
@@ -220,6 +241,46 @@ def capped_lattice_step(h, q, h_max):
     return j, hj
 
 
+def clock_step(t, offset, hj):
+    """``(T, offset')``: the end of the lattice step ``hj`` from node time ``t`` on the history
+    clock. The exponential moments move by exactly ``hj`` (its lattice factors), so they are
+    held at the exact sum of the steps, ``t + offset`` (the node time and the clock's offset,
+    a double-double); ``T`` is that sum plus ``hj`` rounded to the nearest float and
+    ``offset'`` the part rounded off (Knuth's TwoSum, exact): the nodes never drift from the
+    moments' time by more than their own rounding, half an ulp of ``T``, however many steps are
+    summed and however small ``hj`` is against ``t`` (``T - t`` then differs from ``hj`` by up
+    to an ulp of ``T``). The one source of the adaptive loop's lattice targets and clock
+    (:func:`fode.solvers.adaptive.solve_adaptive` and its engine's commit call it, the compiled
+    loops inline it)."""
+    s = offset + hj
+    T = t + s
+    b = T - t
+    return T, (t - (T - b)) + (s - b)
+
+
+def on_lattice(offset, hj, Z, Lg, n, atol, rtol):
+    """Whether the lattice step ``hj`` from node ``n``, whose end is ``offset`` from the
+    history clock's time after it (:func:`clock_step`), is taken: the solution is then the one
+    at that time, reported at the rounded node time. Taken where ``|offset|`` is at most
+    :data:`LATTICE_SLACK` of ``hj``, or where it moves no component ``y_i`` (``Z[n]``) by more
+    than :data:`ROUNDING_SHARE` of its tolerance scale at the last step's slope
+    ``(y_n - y_(n-1)) / L_(n-1)`` (``t0`` far from 0, a fine contact late in a run). Else
+    (``t`` rounded coarsely against ``hj``: near a singular start at large ``t0``, a blow-up)
+    the step is taken off the lattice with its own factors, which brings the clock back to
+    the node time."""
+    c = abs(offset)
+    if c <= LATTICE_SLACK * hj:
+        return True
+    if n < 1:
+        return False
+    inv = c / Lg[n - 1]
+    for i in range(Z.shape[1]):
+        y = Z[n, i]
+        if not abs(y - Z[n - 1, i]) * inv <= ROUNDING_SHARE * (atol[i] + rtol * abs(y)):
+            return False
+    return True
+
+
 def _moment_pair(near, length, a, ga, gl16, gl4):
     """``fode.solvers.adaptive._moment_pair``: the kernel moments ``m0``, ``m1`` of one interval
     (:func:`closed_moments` next to ``T``, 16- or 4-point Gauss-Legendre farther away)."""
@@ -290,33 +351,36 @@ def _min_step(t):
     return max(16.0 * math.ldexp(1.0, e - 53), 1e-300)
 
 
-def _next_target(ist, fst, memory, cap_n):
-    """``(T, j, reason)``: the end ``T`` of the step the Python loop would attempt next from
-    ``t_n`` with the proposed length ``h`` (``fst``), its lattice index ``j`` (``_OFF`` off the
-    lattice) and ``BATCH``; or a reason to return before it: not the usual step (the first, a
+def _next_target(ist, fst, memory, cap_n, Z, Lg, atol):
+    """``(T, h, j, reason)``: the end ``T`` of the step the Python loop would attempt next from
+    ``t_n`` with the proposed length (``fst``), its length ``h`` (on the lattice ``exp(j q)``,
+    else ``T - t_n``), its lattice index ``j`` (``_OFF`` off the lattice) and ``BATCH``; or a
+    reason to return before it: not the usual step (the first, a
     window of other than one interval, full arrays, ``h`` not finite), or a landing on the next
     stop (the loop's ``target``: within 5 % and within ``max_step``). On the lattice
-    (``memory``) ``T - t_n`` is the lattice step ``exp(j q)`` nearest to ``h`` (the one below
-    where that exceeds ``max_step``); ``_OFF`` where ``T - t_n`` differs from it by more than
-    the lattice slack."""
+    (``memory``) the step is the lattice step ``exp(j q)`` nearest to ``h`` (the one below
+    where that exceeds ``max_step``) on the history clock (:func:`clock_step`; the clock's
+    offset after it in ``fst``), or ``OFF_LATTICE`` where :func:`on_lattice` refuses it."""
     n = ist[_I_N]
     tn = fst[_F_T]
     h = fst[_F_H]
     stop = fst[_F_STOP]
     h_max = fst[_F_HMAX]
     if not (n > 0 and (n - ist[_I_P] == 1 or not memory) and n + 1 < cap_n):
-        return tn, _OFF, NOT_USUAL if n + 1 < cap_n else FULL
+        return tn, h, _OFF, NOT_USUAL if n + 1 < cap_n else FULL
     if tn + 1.05 * h >= stop and stop - tn <= h_max:
-        return tn, _OFF, LANDING
+        return tn, h, _OFF, LANDING
     if not (h > 0.0 and h < math.inf):
-        return tn, _OFF, NOT_USUAL
+        return tn, h, _OFF, NOT_USUAL
     if not memory:  # (every order 1: no lattice)
-        return tn + h, _OFF, BATCH
+        T = tn + h
+        return T, T - tn, _OFF, BATCH
     jj, hj = capped_lattice_step(h, fst[_F_Q], h_max)
-    T = tn + hj
-    if abs((T - tn) - hj) > fst[_F_SLACK] * hj:
-        jj = _OFF
-    return T, jj, BATCH
+    T, offset = clock_step(tn, fst[_F_CLOCK], hj)
+    if not on_lattice(offset, hj, Z, Lg, n, atol, fst[_F_RTOL]):
+        return tn, h, _OFF, OFF_LATTICE
+    fst[_F_CNEXT] = offset
+    return T, hj, jj, BATCH
 
 
 def _event_possible(yn, y, ev_start, ev_comp, ev_pow, ev_coef):
@@ -332,8 +396,8 @@ def _event_possible(yn, y, ev_start, ev_comp, ev_pow, ev_coef):
     return False
 
 
-def _verdict(err, evals, T, j, yn, y, too_short, t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst):
-    """The Python loop's verdict on the attempted step to ``T`` (lattice index ``j``) with error
+def _verdict(err, evals, T, h, j, yn, y, too_short, t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst):
+    """The Python loop's verdict on the attempted step of length ``h`` to ``T`` (lattice index ``j``) with error
     norm ``err`` and ``evals`` evaluations of ``f``, from ``y_n = yn`` to ``y``, and its
     bookkeeping in ``ist``, ``fst``:
 
@@ -351,7 +415,6 @@ def _verdict(err, evals, T, j, yn, y, too_short, t, Jl, Lg, ev_start, ev_comp, e
 
     ``NOT_FINITE`` where ``err`` is not finite."""
     tn = fst[_F_T]
-    h = T - tn
     order = fst[_F_ORDER]
     safety = fst[_F_SAFETY]
     fac_min = fst[_F_FMIN]
@@ -386,9 +449,11 @@ def _verdict(err, evals, T, j, yn, y, too_short, t, Jl, Lg, ev_start, ev_comp, e
     n = ist[_I_N] + 1
     t[n] = T
     Jl[n - 1] = j
-    Lg[n - 1] = T - t[n - 1]
+    Lg[n - 1] = h
     ist[_I_N] = n
     fst[_F_T] = T
+    # the history clock's offset after a lattice step (from _next_target), 0 after another
+    fst[_F_CLOCK] = fst[_F_CNEXT] if j != _OFF else 0.0
     ist[_I_NFEV] += evals
     ist[_I_STEPS] += 1
     ist[_I_STREAK] = 0
@@ -479,11 +544,10 @@ def _steps(
     reason = BATCH
     while ist[_I_STEPS] < ist[_I_MAX]:
         # the step the Python loop would attempt: target(h_next)
-        T, jj, reason = _next_target(ist, fst, memory, cap_n)
+        T, h, jj, reason = _next_target(ist, fst, memory, cap_n, Z, Lg, atol)
         if reason != BATCH:
             break
         n = ist[_I_N]
-        h = T - fst[_F_T]
         # the last node as floats
         for c in range(m):
             yn[c] = Z[n, c]
@@ -583,7 +647,7 @@ def _steps(
             e = abs(e) / (atol[c] + rtol * max(abs(yn[c]), abs(y[c])))
             if not e <= err:  # (NaN: inf)
                 err = e if e == e else math.inf
-        reason = _verdict(err, evals, T, jj, yn, y, memory and not h >= min_lag, t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst)  # fmt: skip
+        reason = _verdict(err, evals, T, h, jj, yn, y, memory and not h >= min_lag, t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst)  # fmt: skip
         if reason == REJECTED:
             continue
         if reason != BATCH:
@@ -614,6 +678,8 @@ _step_rows_k = Kernel(
 )
 closed_moments_k = Kernel(closed_moments, signature("f8 f8", "f8 f8 f8 f8"), inline=True)
 capped_lattice_step_k = Kernel(capped_lattice_step, signature("i8 f8", "f8 f8 f8"), inline=True)
+clock_step_k = Kernel(clock_step, signature("f8 f8", "f8 f8 f8"), inline=True)
+on_lattice_k = Kernel(on_lattice, signature("b1", "f8 f8 f8[:,::1] f8[::1] i8 f8[::1] f8"), inline=True)
 _moment_pair_k = Kernel(_moment_pair, signature("f8 f8", "f8 f8 f8 f8 f8[:,::1] f8[:,::1]"), inline=True)
 _largest_k = Kernel(_largest, signature("f8", "f8[::1]"), inline=True)
 _evaluate_k = Kernel(_evaluate, signature("b1", "rhs f8 f8[::1] f8[::1] f8[::1] i8 i8[::1]"), inline=True)
@@ -621,7 +687,9 @@ _min_step_k = Kernel(_min_step, signature("f8", "f8"), inline=True)
 _event_value_k = Kernel(
     _event_value, signature("f8 f8", "f8[::1] i8 i8 i8[::1] i8[::1] f8[::1]"), inline=True
 )
-_next_target_k = Kernel(_next_target, signature("f8 i8 i8", "i8[::1] f8[::1] b1 i8"), inline=True)
+_next_target_k = Kernel(
+    _next_target, signature("f8 f8 i8 i8", "i8[::1] f8[::1] b1 i8 f8[:,::1] f8[::1] f8[::1]"), inline=True
+)
 _event_possible_k = Kernel(
     _event_possible, signature("b1", "f8[::1] f8[::1] i8[::1] i8[::1] i8[::1] f8[::1]"), inline=True
 )
@@ -629,7 +697,7 @@ _verdict_k = Kernel(
     _verdict,
     signature(
         "i8",
-        "f8 i8 f8 i8 f8[::1] f8[::1] b1 f8[::1] f8[::1] i8[::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]",
+        "f8 i8 f8 f8 i8 f8[::1] f8[::1] b1 f8[::1] f8[::1] i8[::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]",
     ),
     inline=True,
 )
@@ -704,7 +772,7 @@ class SmallPeceLoop:
     kinds = array_kinds(_SIGNATURE)
 
     def __init__(self, eng: Any, rhs: Any, extra: np.ndarray, forms: list[tuple], py: bool = False):
-        from ..adaptive import _GL4, _GL16, _LATTICE_SLACK
+        from ..adaptive import _GL4, _GL16
         from ..control import EPUS_CAP
 
         sysm = eng.sys
@@ -735,9 +803,8 @@ class SmallPeceLoop:
         self.ev_pow = np.array([pw for *_, pw in terms], dtype=np.int64)
         self.ev_coef = np.array([c for c, *_ in terms], dtype=float)
         self.ist = np.zeros(12, dtype=np.int64)
-        self.fst = np.zeros(21)
+        self.fst = np.zeros(22)
         self.fst[_F_CAP] = EPUS_CAP
-        self.fst[_F_SLACK] = _LATTICE_SLACK
         self.kernel: Any = None
         self.lam: np.ndarray | None = None
         self.max_steps = MAX_BATCH
@@ -827,6 +894,7 @@ class SmallPeceLoop:
         ist[_I_STREAK] = len(streak)
         ist[_I_MAX] = self.max_steps
         fst[_F_T0], fst[_F_T], fst[_F_H], fst[_F_STOP] = eng.t0, eng.t_now, h_next, stop
+        fst[_F_CLOCK] = eng.clock
         fst[_F_HMAX] = h_max
         fst[_F_RTOL] = eng.rtol
         memory = eng.kernel is not None
@@ -844,6 +912,7 @@ class SmallPeceLoop:
         if self.steps:
             eng.n, eng.p = int(ist[_I_N]), int(ist[_I_P])
             eng._t_now = float(fst[_F_T])
+            eng.clock = float(fst[_F_CLOCK])
         eng.stats.nfev += int(ist[_I_NFEV])
         ctrl.err_prev = float(fst[_F_EPREV])
         ctrl.rejected_last = bool(ist[_I_RLAST])
