@@ -85,12 +85,11 @@ def spy_adaptive_loop(monkeypatch, module, factory: str) -> dict:
         run = loop.run
 
         def counting(eng, ctrl, h_next, stop, streak, h_max):
-            skipped = loop.skip > 0  # (a call left to the Python loop: adaptive_small.MAX_BACKOFF)
             out = run(eng, ctrl, h_next, stop, streak, h_max)
             state["steps"] += loop.steps
             state["rejected"] += out[1]
             state["calls"] += 1
-            if loop.reason == adaptive_small.LANDING and not skipped:
+            if loop.reason == adaptive_small.LANDING:  # (SKIPPED where the back-off made no call)
                 state["landings"].append((stop - eng.t_now, h_max))
             return out
 

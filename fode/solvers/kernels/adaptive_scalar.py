@@ -65,6 +65,7 @@ from .adaptive_small import (
     MISSING,
     NOT_FINITE,
     REJECTED,
+    SKIPPED,
     ZERO_SCALE,
     SmallPeceLoop,
     _evaluate,
@@ -267,7 +268,7 @@ class ScalarPeceLoop(SmallPeceLoop):
         step); without a call where the loop would take no step (a window of other than one
         interval, or a step too short to commit)."""
         if eng.kernel is not None and (eng.n - eng.p != 1 or h_next < _SHORT * eng.min_lag):
-            self.steps = 0
+            self.steps, self.reason = 0, SKIPPED
             return h_next, 0
         out = super().run(eng, ctrl, h_next, *rest)
         if self.steps:  # the floats _Engine.commit keeps for _attempt_scalar

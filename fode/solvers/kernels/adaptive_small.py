@@ -102,6 +102,10 @@ EVENT_FORM = "fode_form"
 ) = range(12)
 #: :func:`_verdict` of a step the loop rejects and retries (never a reason to return)
 REJECTED = 12
+#: :attr:`SmallPeceLoop.reason` of a run that did not call the loop: the back-off left the step
+#: to the Python loop (:data:`MAX_BACKOFF`), or the one-component loop saw that it would take no
+#: step (:meth:`.adaptive_scalar.ScalarPeceLoop.run`)
+SKIPPED = 13
 #: integer state: n, p, mu, nrejected (out), nfev (out), rejected_last, streak length, reason (out),
 #: steps (out), most steps, whether the off-lattice row holds
 #: the factors of interval n - 1, the lattice table's column of the kernel's first explicit node
@@ -809,7 +813,7 @@ class SmallPeceLoop:
         self.lam: np.ndarray | None = None
         self.max_steps = MAX_BATCH
         self.steps = 0  # steps taken by the last run
-        self.reason = BATCH  # why it returned
+        self.reason = BATCH  # why the last run returned (the loop's reason, or SKIPPED: no call)
         self.idle = 0  # calls in a row that took no step
         self.skip = 0  # calls left to the Python loop before the next try
 
@@ -882,7 +886,7 @@ class SmallPeceLoop:
         place."""
         if self.skip:  # (after calls that took no step: see MAX_BACKOFF)
             self.skip -= 1
-            self.steps = 0
+            self.steps, self.reason = 0, SKIPPED
             return h_next, 0
         if eng.kernel is not self.kernel or self.lam is None:
             self._tables(eng)
