@@ -407,6 +407,46 @@ def test_order_above_one_spends_its_steps_at_equal_local_error(a, lam, T, bound)
     assert err <= tol and r.nsteps * math.sqrt(err) < bound, (r.nsteps, err / tol)
 
 
+def _sampled_error(problem, res, first=120, spread=120):
+    """Max error over the first ``first`` grid points (the ``t^a`` start) and ``spread`` more
+    spread over the run, against the catalogue's mpmath solution."""
+    n = res.t.size
+    idx = np.unique(np.r_[np.arange(min(first, n)), np.linspace(0, n - 1, spread).astype(int)])
+    return float(np.max(np.abs(res.y[:, idx] - problem.exact(res.t[idx]))))
+
+
+def test_order_one_coupled_to_a_memory_keeps_the_error_proportional():
+    """The contact system ``z' = v``, ``v' = (F - K w)/m``, ``D^0.5 w = v`` (exact: the
+    Mittag-Leffler forms of the catalogue, mpmath): its order-1 equations add up their local
+    errors, undamped. Under the start-layer law of "Controller" (``S ~ t^((2-b)/3)``, a fixed
+    budget) the max error over the tolerance stays put as the tolerance falls; under the
+    per-unit-step weight ``(T - t0)/h`` it had before, whose budget ``ln(span / h_1)`` grows as
+    the first step shrinks, it grew (measured 1.24 -> 2.27 tol from rtol 1e-5 to 1e-7; now
+    1.13 -> 1.37)."""
+    p = ex.contact_system(0.5)
+    level = []
+    for tol in (1e-5, 1e-7):
+        r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=tol, atol=tol, method="pece")
+        assert r.status == 0
+        level.append(_sampled_error(p, r) / tol)
+    assert max(level) < 1.6 and level[1] / level[0] < 1.4, level
+
+
+def test_order_one_coupled_to_a_memory_spends_its_steps_where_the_error_is():
+    """The (0.6, 1) system ``D^0.6 y1 = -y1``, ``y2' = y1 - y2`` (exact: mpmath series) at
+    rtol 1e-6: the damped order-1 ``y2`` set the late steps under the per-unit-step weight
+    ``(T - t0)/h`` while its error stayed below ``y1``'s; the start-layer law of "Controller"
+    takes fewer steps there. The work at equal error, ``N sqrt(max error)``, is below a bound
+    the old weight exceeded (measured 0.39 with 535 steps at 0.54 tol; now 0.30, 482 steps at
+    0.40 tol; a graded mesh ``t_j = (j/N)^2`` of the same scheme needs 430 steps for 0.54 tol)."""
+    p = ex.multi_order_system(0.6)
+    tol = 1e-6
+    r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=tol, atol=tol, method="pece")
+    assert r.status == 0
+    err = _sampled_error(p, r, first=60, spread=60)
+    assert err <= tol and r.nsteps * math.sqrt(err) < 0.35, (r.nsteps, err / tol)
+
+
 def test_order_too_small_to_start_names_alpha_and_the_remedy():
     # (1e-300)^(2 alpha) = 0.87 for alpha = 1e-4: no step in double precision meets rtol = 1e-6
     r = fode.solve(decay, (0, 1), [1.0], 1e-4)

@@ -136,10 +136,27 @@ diverges (``int dt / t = ln((T - t0) / h_1)``, and the ``h^(2 a)`` start makes `
 Where ``v`` is smooth (``b = 1``, order 2) ``C`` is bounded and ``S = const`` would be the
 optimum; ``p = 1/3`` is kept there for one law over ``b``.
 
-Order-1 equations the user couples to fractional ones keep ``(T - t0) / h``: there the floored
-weight ``max(T - t0, span / 4) / h`` over-asked (the (0.6, 1) system at 0.25 tol with 1.4x the steps; a rebound, whose span
-is a bound of 4 contact times, at 0.12-0.24 tol with 1.8x the steps), and the unfloored one
-measured within the tolerance on both.
+Order-1 equations the user couples to fractional ones (``y' = g(t, y, w)``, ``w`` of orders
+``b < 1``) are weighted by the same law, with ``b`` the smallest fractional order and the
+budget ``int_0^span dt / S = 1 / theta`` (:data:`.control.COUPLED_BUDGET`, ``theta`` the
+settle level below). Their memory is the same plain sum of the trapezoid's local errors
+``C h_i^3``, and ``w - w0 ~ t^b`` enters ``g``, so ``y'' ~ t^(b-1)`` and ``C ~ t^(b-2)`` on the
+start, as for the order-1 half: the optimum ``S ~ C^(-1/3) ~ t^((2-b)/3)`` again. The
+per-unit-step ``S = t - t0`` they had before has ``int dt / S = ln(span / h_1)``, which grows as
+the ``h^(2 b)`` start shrinks the first step ``h_1`` with the tolerance: the error over the
+tolerance drifted up as the tolerance fell where the errors add up (an undamped contact), and
+the late steps, whose weight ``(T - t0) / h`` is the largest, were spent where a damped
+component's error stays far below the others'. The budget ``1 / theta`` sums the estimates,
+each held at ``theta tol h / S``, to the tolerance; the trapezoid's estimate (``h^3 f'' / 6``)
+is twice its error (``h^3 f'' / 12``), which leaves room for the error the fractional
+components pass on. The order-1 halves keep the smaller ``1 + ln 4``: their ``y`` is the
+user's solution of an order ``1 + b`` itself, on top of the error its ``v`` passes on.
+The lower half ``v`` (order ``b``) keeps the per-unit-step weight ``((T - t0) / h)^b``, though
+only ``y = int v`` reaches the user: the estimate ``est_j`` of a step of ``v`` reaches ``y(t)``
+as ``est_j h_j^(1-b) (t - t_j)^b (b + 1)(b + 2) / (12 b)`` (the carried kernel of "Stiff
+modes", integrated once), a plain sum of terms ``~ C h_j^3`` again, whose optimal weight
+``S / h`` in units of ``y``'s estimate is ``((T - t0) / h)^b`` up to a bounded factor where
+``p = b`` (``b = 1/2``); its early steps hold the error that ``y`` shows later.
 
 A step whose rejections show an
 estimate that falls more slowly than ``h`` (two rejections in a row; smooth steps give
@@ -222,6 +239,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .control import (
+    COUPLED_BUDGET,
     EPUS_CAP,
     MAX_CORRECTIONS,
     PIController,
@@ -541,10 +559,20 @@ class _Engine:
         self.newton_tol = newton_tol
         self.mu = corrector_iterations
         self.rtol, self.atol = rtol, atol
-        # the order-1 halves y of the orders 1 + b in (1, 2] (y' = v) and the law S = coef t^p of
-        # the elapsed time in their weight ("Controller"; b the order of v)
-        self.floored = system.high
-        self.start_coef, self.start_power = start_layer_law(system.alpha[system.n :], span)
+        # the components weighted by S(T - t0) / h, S = coef t^p ("Controller"): the order-1 halves
+        # y of the orders 1 + b in (1, 2] (y' = v; b the order of v), then the order-1 equations
+        # coupled to fractional ones (b their smallest order)
+        frac_orders = self.alpha[self.alpha < 1.0]
+        native_one = self.alpha[: system.n] >= 1.0
+        native_one[system.high] = False
+        coupled = np.flatnonzero(native_one) if frac_orders.size else np.empty(0, dtype=np.intp)
+        half_coef, half_power = start_layer_law(system.alpha[system.n :], span)
+        one_coef, one_power = start_layer_law(
+            np.full(coupled.size, np.min(frac_orders) if frac_orders.size else 1.0), span, COUPLED_BUDGET
+        )
+        self.floored = np.concatenate([system.high, coupled])
+        self.start_coef = np.concatenate([half_coef, one_coef])
+        self.start_power = np.concatenate([half_power, one_power])
         self.per_unit_step = True  # weight the estimate per unit step (module docstring)
         self.scale = float(np.max(np.abs(system.z0)))
         self.jac = system.jac if system.user_jac is not None else None
@@ -616,7 +644,7 @@ class _Engine:
             self._m_atol = np.broadcast_to(np.asarray(atol, dtype=float), (m,)).tolist()
             law: list[tuple[float, float] | None] = [None] * m
             for c, coef, power in zip(
-                system.high.tolist(), self.start_coef.tolist(), self.start_power.tolist(), strict=True
+                self.floored.tolist(), self.start_coef.tolist(), self.start_power.tolist(), strict=True
             ):
                 law[c] = (coef, power)
             self._m_start_law = law
@@ -708,7 +736,7 @@ class _Engine:
         ok = True
         # error per unit step in the fractional sense, capped (see the module docstring)
         if n > 0 and self.per_unit_step:
-            if self.floored.size:  # y of an order in (1, 2]: the start layer's elapsed time ("Controller")
+            if self.floored.size:  # the start layer's elapsed time S(T - t0) ("Controller")
                 elapsed = np.full(self.alpha.size, T - self.t0)
                 elapsed[self.floored] = self.start_coef * (T - self.t0) ** self.start_power
                 wgt: Any = unit_step_weight(self.alpha, elapsed, h)

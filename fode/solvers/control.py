@@ -17,7 +17,8 @@ error estimate can use them:
   local error, growth and shrink bounded, no growth right after a rejected step;
 * :func:`unit_step_weight` is the per-unit-step weight of the estimate (:mod:`.adaptive`,
   "Controller"), capped at :data:`EPUS_CAP`; :func:`start_layer_law` is the elapsed time in the
-  weight of the order-1 half of an order in (1, 2];
+  weight of the order-1 half of an order in (1, 2] and of an order-1 equation coupled to
+  fractional ones;
 * :func:`select_first_step` finds the first step by trial steps. A Caputo solution behaves
   like ``y0 + c t^a`` at the start, so the first step's error grows like ``h^(2a)`` (not
   ``h^(p+1)``): for small ``a`` the first step must be tiny (``~ tol^(1/(2a))``) and the controller
@@ -49,6 +50,7 @@ __all__ = [
     "MAX_CORRECTIONS",
     "EPUS_CAP",
     "START_LAYER_BUDGET",
+    "COUPLED_BUDGET",
 ]
 
 #: most corrector passes of an error-controlled ``pece`` step (P (EC)^m E, ``m <= 8``): the
@@ -130,12 +132,16 @@ def unit_step_weight(a: np.ndarray, elapsed: np.ndarray | float, h: float) -> np
     return np.minimum(elapsed / h, EPUS_CAP) ** a
 
 
-def start_layer_law(b: np.ndarray | float, span: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+def start_layer_law(
+    b: np.ndarray | float, span: np.ndarray | float, budget: float = START_LAYER_BUDGET
+) -> tuple[np.ndarray, np.ndarray]:
     """The elapsed time ``S(t) = coef t^p`` that weights the estimate of the order-1 half ``y``
     (``y' = v``) of an order ``1 + b`` in (1, 2] as ``S(T - t0) / h`` (derived in
     :mod:`.adaptive`, "Controller"): ``p = (2 - b) / 3`` and
-    ``coef = span^(1 - p) / ((1 - p) START_LAYER_BUDGET)``, so that ``int_0^span dt / S(t)`` is
-    ``START_LAYER_BUDGET``. Returns ``(coef, p)``, one per order ``b`` (in (0, 1]) and span.
+    ``coef = span^(1 - p) / ((1 - p) budget)``, so that ``int_0^span dt / S(t)`` is
+    ``budget`` (:data:`START_LAYER_BUDGET`; :data:`COUPLED_BUDGET` for an order-1 equation
+    coupled to fractional ones of smallest order ``b``). Returns ``(coef, p)``, one per order
+    ``b`` (in (0, 1]) and span.
 
     Examples
     --------
@@ -149,7 +155,7 @@ def start_layer_law(b: np.ndarray | float, span: np.ndarray | float) -> tuple[np
     """
     b = np.asarray(b, dtype=float)
     p = (2.0 - b) / 3.0
-    return span ** (1.0 - p) / ((1.0 - p) * START_LAYER_BUDGET), p
+    return span ** (1.0 - p) / ((1.0 - p) * budget), p
 
 
 def min_step(t: float) -> float:
@@ -231,6 +237,13 @@ class PIController:
         k = self.order if order is None else order
         fac = self.safety * err ** (-1.0 / k)
         return h * min(0.9, max(self.fac_min, fac))
+
+
+#: the bound, in units of the tolerance, of the sum of the weighted estimates of an order-1
+#: equation the user couples to fractional ones under :func:`start_layer_law` (:mod:`.adaptive`,
+#: "Controller"): ``1 / theta``, ``theta`` the level where the controller's steps settle, so that
+#: the estimates held at ``theta tol h / S`` sum to the tolerance
+COUPLED_BUDGET = 1.0 / PIController(2.0).settle_level
 
 
 def select_first_step(

@@ -593,7 +593,7 @@ def _steps(
                 b = yn[c] + half * fc
                 cc = half
                 hpow[c] = h
-                coef = start_law[c, 0]  # y of an order in (1, 2]: S(T - t0) / h (adaptive.py, "Controller")
+                coef = start_law[c, 0]  # S(T - t0) / h (adaptive.py, "Controller")
                 wgt[c] = min(coef * elapsed ** start_law[c, 1] / h, cap) if coef != 0.0 else ratio
             else:
                 b = z0[c] + gnew[g] * fc
@@ -795,8 +795,10 @@ class SmallPeceLoop:
         self.q = np.array(np.broadcast_to(np.asarray(eng.q, dtype=float), (m,)))
         self.z0 = np.ascontiguousarray(sysm.z0, dtype=float)
         self.atol = np.array(np.broadcast_to(np.asarray(eng.atol, dtype=float), (m,)))
-        start_law = np.zeros((m, 2))  # (coef, p) of the order-1 halves' elapsed time, coef 0 elsewhere
-        start_law[sysm.high, 0], start_law[sysm.high, 1] = eng.start_coef, eng.start_power
+        # (coef, p) of the elapsed time S of the order-1 halves and of the order-1 equations coupled
+        # to fractional ones (adaptive.py, "Controller"), coef 0 elsewhere
+        start_law = np.zeros((m, 2))
+        start_law[eng.floored, 0], start_law[eng.floored, 1] = eng.start_coef, eng.start_power
         self.start_law = start_law
         self.high = np.ascontiguousarray(sysm.high, dtype=np.int64)
         self.gl16 = np.array([[r[k] for r in _GL16] for k in range(3)], dtype=float)
