@@ -35,12 +35,9 @@ plain Python.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import sys
-import types
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -215,30 +212,13 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, gl16
     ist[_I_REASON] = reason
 
 
-def _keyed(fn: Any, *modules: Any) -> Any:
-    """``fn`` under a qualified name that carries a digest of the source of ``modules`` (those
-    whose inlined kernels it calls): numba's on-disk cache checks only ``fn``'s own file, so an
-    edit of :mod:`.adaptive_small` (its state slots, its sub-kernels) would otherwise load a
-    stale compiled loop."""
-    digest = hashlib.sha1()
-    for module in modules:
-        try:
-            digest.update(Path(module.__file__).read_bytes())
-        except (OSError, TypeError):  # pragma: no cover - no source file: the name alone
-            pass
-    copy = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__)
-    copy.__qualname__ = f"{fn.__qualname__}_{digest.hexdigest()[:12]}"
-    copy.__doc__ = fn.__doc__
-    return copy
-
-
 #: the loop's argument codes (:func:`.jit.signature`)
 _SIGNATURE = (
     "rhs f8[::1] f8[::1] f8[::1] i8[::1] f8[:,::1] f8[:,::1] f8[::1] f8[::1] f8[:,::1] f8[:,::1] "
     "i8[::1] f8[:,::1] f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]"
 )
 #: the loop (:func:`_scalar_steps`); ``scalar_kernel.py`` is its source run as Python
-scalar_kernel = Kernel(_keyed(_scalar_steps, _small), signature("void", _SIGNATURE))
+scalar_kernel = Kernel(_scalar_steps, signature("void", _SIGNATURE))
 
 
 class ScalarPeceLoop(SmallPeceLoop):

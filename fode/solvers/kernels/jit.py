@@ -7,6 +7,7 @@ switched off by ``FODE_NO_NUMBA``) and ``fun`` is a numba function that compiles
 
 from __future__ import annotations
 
+import hashlib
 import os
 import sys
 import types
@@ -16,7 +17,9 @@ from typing import Any
 __all__ = [
     "NO_NUMBA_VARIABLE",
     "Kernel",
+    "cache_key",
     "compiled_rhs",
+    "dependency_files",
     "numba_enabled",
     "rhs_type",
     "signature",
@@ -192,9 +195,10 @@ class Kernel:
 
     ``kernel.py(...)`` runs the source as plain Python (the reference); ``kernel(...)`` runs it
     compiled by ``numba.njit(signature, cache=True)``, built on the first call (the on-disk cache
-    makes later processes load it instead of compiling). numba's cache checks only the caller's
-    own source file: after editing a kernel that others call (``calls``), delete the ``*.nbi``
-    and ``*.nbc`` files in ``fode/solvers/kernels/__pycache__``.
+    makes later processes load it instead of compiling). numba's cache checks only the kernel's
+    own source file, so the compiled function's qualified name carries :func:`cache_key`, a
+    digest of the other files and the constants its code comes from: an edit of a kernel it
+    calls (inlined or not) compiles it anew instead of loading stale code.
 
     Parameters
     ----------
@@ -233,24 +237,92 @@ class Kernel:
         if self._compiled is None:
             import numba
 
-            source = self.py
-            calls = {
-                name: _KERNELS[g]
-                for name in source.__code__.co_names
-                if isinstance(g := source.__globals__.get(name), types.FunctionType) and g in _KERNELS
-            }
-            calls.update(self._calls)
-            if calls:  # the same code over globals in which the callees are compiled
-                scope = dict(source.__globals__)
-                scope.update({name: k.compiled() for name, k in calls.items()})
-                source = types.FunctionType(source.__code__, scope, source.__name__, source.__defaults__)
-                source.__qualname__ = self.py.__qualname__
-                source.__module__ = self.py.__module__
+            py = self.py
+            calls = self.callees()
+            scope = dict(py.__globals__)  # the same code over globals in which the callees are compiled
+            scope.update({name: k.compiled() for name, k in calls.items()})
+            source = types.FunctionType(py.__code__, scope, py.__name__, py.__defaults__)
+            source.__qualname__ = f"{py.__qualname__}_{cache_key(self)}"  # (numba's cache key)
+            source.__module__ = py.__module__
             options: dict[str, Any] = {"cache": True}
             if self._inline:
                 options["inline"] = "always"
             self._compiled = numba.njit(self._signature(numba.types), **options)(source)
         return self._compiled
 
+    def callees(self) -> dict[str, Kernel]:
+        """The kernels this one calls, by global name: every global of its source that is the
+        source of a :class:`Kernel`, and ``calls``."""
+        py = self.py
+        found = {
+            name: _KERNELS[g]
+            for name in py.__code__.co_names
+            if isinstance(g := py.__globals__.get(name), types.FunctionType) and g in _KERNELS
+        }
+        found.update(self._calls)
+        return found
+
     def __call__(self, *args: Any) -> Any:
         return self.compiled()(*args)
+
+
+def _closure(kernel: Kernel) -> list[Kernel]:
+    """``kernel`` and every kernel it calls, directly or through others."""
+    seen: dict[int, Kernel] = {}
+    todo = [kernel]
+    while todo:
+        k = todo.pop()
+        if id(k) not in seen:
+            seen[id(k)] = k
+            todo.extend(k.callees().values())
+    return list(seen.values())
+
+
+def dependency_files(kernel: Kernel) -> list[str]:
+    """The source files of the kernels ``kernel`` calls (directly or through others) other than
+    its own, sorted: the files numba's cache does not check for it."""
+    own = kernel.py.__code__.co_filename
+    return sorted({k.py.__code__.co_filename for k in _closure(kernel)} - {own})
+
+
+def _constant(value: Any) -> str | None:
+    """A stable text of a global that numba compiles in as a constant (a number, a string, a
+    tuple of them, a numpy scalar or array), or None for anything else (functions, modules)."""
+    if isinstance(value, (bool, int, float, complex, str, bytes)):
+        return repr(value)
+    if isinstance(value, tuple):
+        parts = [_constant(v) for v in value]
+        return None if None in parts else f"({', '.join(parts)})"  # type: ignore[arg-type]
+    dtype = getattr(value, "dtype", None)
+    if dtype is not None and hasattr(value, "tobytes") and hasattr(value, "shape"):
+        return f"{dtype.str}{tuple(value.shape)}:{value.tobytes().hex()}"
+    return None
+
+
+def cache_key(kernel: Kernel) -> str:
+    """A digest (12 hex digits) of what the compiled ``kernel`` is made of beyond its own source
+    file, which numba's on-disk cache checks alone: the text of :func:`dependency_files` (the
+    kernels it calls, inlined or not, e.g. ``implicit``'s loops call ``flmm``, ``pitrap`` and
+    ``levels``) and the values of the global constants that it and they read (numba compiles
+    them in; e.g. the state slots ``adaptive_scalar`` imports from ``adaptive_small``).
+    :class:`Kernel` puts it in the compiled function's name, so that a change there compiles
+    the kernel anew."""
+    digest = hashlib.sha1()
+    for path in dependency_files(kernel):
+        try:
+            with open(path, "rb") as fh:
+                digest.update(fh.read())
+        except OSError:  # pragma: no cover - no source file (a zip): its functions' code instead
+            for k in _closure(kernel):
+                if k.py.__code__.co_filename == path:
+                    digest.update(k.py.__code__.co_code)
+                    digest.update(repr(k.py.__code__.co_consts).encode())
+    constants = set()
+    for k in _closure(kernel):
+        for name in k.py.__code__.co_names:
+            text = _constant(k.py.__globals__.get(name))
+            if text is not None:
+                constants.add(f"{k.py.__module__}.{k.py.__qualname__}:{name}={text}")
+    for line in sorted(constants):
+        digest.update(line.encode())
+    return digest.hexdigest()[:12]
