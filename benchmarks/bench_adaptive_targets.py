@@ -148,32 +148,46 @@ class _CompiledCounters:
 
     @staticmethod
     def factor_share(fn) -> dict:
-        """One more run of ``fn`` with the adaptive engine's factor computation
-        (``absorb_factors`` as :mod:`fode.solvers.adaptive` calls it: the SOE factors of each new
-        step length, in Python) timed: its calls, and its CPU seconds against the run's."""
+        """One more run of ``fn`` with the adaptive engine's factor computation in Python timed:
+        ``absorb_factors`` as :mod:`fode.solvers.adaptive` calls it (the SOE factors of a step
+        length; since 1320c6d off the lattice only) and the blocks of the run's lattice table
+        (:class:`fode.solvers.history.lattice_table.LatticeTable`, where the tree has it): the
+        calls and blocks, and their CPU seconds against the run's."""
         import fode.solvers.adaptive as adaptive
 
         inner = getattr(adaptive, "absorb_factors", None)
         if inner is None:
             return {}
-        spent = [0, 0.0]
+        try:
+            import fode.solvers.history.lattice_table as lattice
+        except ImportError:  # (a tree before the table)
+            lattice = None
+        spent = [0, 0.0, 0]
 
-        def timed(*args, **kwargs):
-            t0 = time.process_time()
-            try:
-                return inner(*args, **kwargs)
-            finally:
-                spent[0] += 1
-                spent[1] += time.process_time() - t0
+        def timed(part, counts):
+            def run(*args, **kwargs):
+                t0 = time.process_time()
+                try:
+                    return part(*args, **kwargs)
+                finally:
+                    spent[counts] += 1
+                    spent[1] += time.process_time() - t0
 
-        adaptive.absorb_factors = timed
+            return run
+
+        adaptive.absorb_factors = timed(inner, 0)
+        block = None if lattice is None else lattice._block
+        if lattice is not None:
+            lattice._block = timed(block, 2)
         try:
             t0 = time.process_time()
             fn()
             total = time.process_time() - t0
         finally:
             adaptive.absorb_factors = inner
-        return dict(factor_calls=spent[0], factor_s=spent[1], probe_s=total)
+            if lattice is not None:
+                lattice._block = block
+        return dict(factor_calls=spent[0], factor_blocks=spent[2], factor_s=spent[1], probe_s=total)
 
 
 def _catalogue(compiled: bool, repeat: int, names: list[str] | None) -> dict:
@@ -533,12 +547,13 @@ def report_catalogue(base: dict | None, now: dict) -> None:
     print(
         "\n## Compiled paths that ran: uniform runs whose scheme called a compiled kernel, the "
         "adaptive runs' steps taken in a compiled loop, and the calls and CPU share of the adaptive "
-        "engine's factor computation in Python (absorb_factors, one extra run each, timed)\n"
+        "engine's factor computation in Python (absorb_factors calls + lattice-table blocks filled, "
+        "one extra run each, timed)\n"
     )
     print(
         "| problem | code | "
         + " | ".join(UNIFORM_METHODS)
-        + " | adaptive: compiled-loop steps / steps | adaptive: absorb_factors calls, share of CPU |"
+        + " | adaptive: compiled-loop steps / steps | adaptive: absorb_factors calls + table blocks, share of CPU |"
     )
     print("|---|---|" + "---|" * len(UNIFORM_METHODS) + "---|---|")
     for j, problem in enumerate(names):
@@ -550,7 +565,9 @@ def report_catalogue(base: dict | None, now: dict) -> None:
                 cells.append(f"{sum(1 for u in mine if u['uniform_calls'] > 0)}/{len(mine)}")
             loops = ", ".join(f"{a['loop_steps']}/{a['N']}" for a in r["adaptive"])
             factors = ", ".join(
-                f"{a['factor_calls']} {a['factor_s'] / a['probe_s']:.0%}" if a.get("probe_s") else "-"
+                f"{a['factor_calls']}+{a.get('factor_blocks', 0)} {a['factor_s'] / a['probe_s']:.0%}"
+                if a.get("probe_s")
+                else "-"
                 for a in r["adaptive"]
             )
             print(f"| {problem} | {name} | " + " | ".join(cells) + f" | {loops} | {factors} |")
