@@ -125,3 +125,23 @@ def test_lattice_steps_compute_no_factors(monkeypatch, module, factory, fun, y0,
     assert res.success and state["steps"] > 0.9 * res.nsteps > 1000
     assert 1 <= off <= 4 and len(calls) <= 3 * off, (off, len(calls))
     assert not covers
+
+
+def test_a_run_does_not_depend_on_the_runs_before_it(monkeypatch):
+    """The runs of a process share the table of their lattice spacing: a run on a fresh table and
+    the same run after runs that grew it elsewhere (a first step far below min_lag, a longer span)
+    are the same run bit for bit."""
+    from conftest import assert_same_run
+
+    import fode.solvers.history.lattice_table as lt
+
+    def run():
+        return fode.solve(relax, (0.0, 1.0), [1.0], 0.5, method="pece", rtol=1e-6, atol=1e-9)
+
+    monkeypatch.setattr(lt, "_SHARED", {})
+    fresh = run()
+    (table,) = lt._SHARED.values()
+    held = table.phi.shape[2]
+    fode.solve(relax, (0.0, 1e4), [1.0], 0.5, method="pece", rtol=1e-6, atol=1e-9, first_step=1e-9)
+    assert len(lt._SHARED) == 1 and table.phi.shape[2] > held
+    assert_same_run(run(), fresh)

@@ -199,8 +199,9 @@ accepted) and, once its interval is absorbed, ``int_0^h e^(-lam_l (h - u)) (1 - 
 ``lam_l = e^(l du)``, so if ``h`` lies on the finer lattice ``h_j = e^(j du / 8)`` the products
 ``lam_l h_j`` are ``e^((8 l + j) du / 8)``: every factor a step needs is a slice of one table of
 ``e^(-z)``, ``phi1(z)``, ``phi2(z)`` over ``z = e^(K du / 8)``, ``K = 8 l + j``
-(:class:`.LatticeTable`, filled by whole blocks, for the steps from ``min_lag`` to the span at
-the start), read by this loop (cached per ``j``) and by the compiled loops alike. The controller's
+(:class:`.LatticeTable`, filled by whole blocks and shared by the runs of a process, whose
+values depend on ``K`` only), read by this loop (cached per ``j``) and by the compiled loops
+alike. The controller's
 proposal is therefore rounded to the nearest lattice step (a change of at most
 ``e^(du/16) - 1``, 2 %, which the next proposal corrects); landing steps (``t_eval``, ``t_end``)
 and event re-takes are off the lattice and compute their factors. A lattice step moves the
@@ -254,7 +255,7 @@ from .control import (
 )
 from .drive import start_value
 from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
-from .history.lattice_table import LatticeTable
+from .history.lattice_table import LatticeTable, shared_table
 from .history.soe import SOEKernel, absorb_factors, soe_lattice_step, soe_nodes, soe_weights
 from .kernels.adaptive_small import capped_lattice_step, clock_step, closed_moments, on_lattice
 from .newton import NewtonStats, numerical_jacobian
@@ -606,10 +607,10 @@ class _Engine:
             self.soe_w = [soe_weights(self.kernel, a) for a, *_ in self.groups]
             # exponential moments of the absorbed intervals, decayed to the current time t_n
             self.U = np.zeros((self.kernel.lam.size, m))
-            # the factors of every lattice step: one table over lam_l h_j = e^((8 l + j) q) ("History"),
-            # filled for the steps from min_lag to the span (the compiled loops' steps)
+            # the factors of every lattice step: one table over lam_l h_j = e^((8 l + j) q) ("History";
+            # the process's for this q), holding the steps from min_lag to the span (the compiled loops')
             assert self.lattice_q is not None
-            table = LatticeTable(self.lattice_q, _LATTICE_SPLIT)
+            table = shared_table(self.lattice_q, _LATTICE_SPLIT)
             for h_end in (self.min_lag, span):
                 table.cover_step(self.kernel.k_lo, self.kernel.size, round(math.log(h_end) / self.lattice_q))
             self.lattice_table = table

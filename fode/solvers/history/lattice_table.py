@@ -21,20 +21,25 @@ the factors of every lattice step are read from one table of ``e^(-z_K)``, ``phi
 
 The table grows by whole blocks of :data:`BLOCK` columns aligned at multiples of ``BLOCK``, each
 computed by the same numpy expressions on an array of the same shape: an entry's value depends on
-``K`` and ``q`` only, not on the order in which a run needed the blocks. Compiled loops read the
-table (numba's ``exp`` is not numpy's), so they and the numpy path use the same numbers.
+``K`` and ``q`` only, not on the order in which runs needed the blocks. So the runs of a process
+share one table per ``q`` (:func:`shared_table`), and a run's results do not depend on the runs
+before it. Compiled loops read the table (numba's ``exp`` is not numpy's), so they and the numpy
+path use the same numbers.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 
-__all__ = ["BLOCK", "LatticeTable"]
+__all__ = ["BLOCK", "LatticeTable", "shared_table"]
 
 #: columns per block of the table (a block holds ``split * BLOCK`` products ``z_K``)
 BLOCK = 64
+#: most tables :func:`shared_table` keeps (one per lattice spacing; the oldest goes first)
+SHARED_TABLES = 8
 
 
 def _block(q: float, split: int, first: int) -> np.ndarray:
@@ -57,6 +62,11 @@ def _block(q: float, split: int, first: int) -> np.ndarray:
     return out
 
 
+def _holds(held: tuple[int, np.ndarray], c_lo: int, c_hi: int) -> bool:
+    c0, phi = held
+    return c0 <= c_lo and c_hi < c0 + phi.shape[2]
+
+
 class LatticeTable:
     r"""The factors ``e^(-z_K)``, ``phi1(z_K)``, ``phi2(z_K)`` of ``z_K = e^(K q)`` (module
     docstring), filled by whole blocks as steps need them.
@@ -70,10 +80,10 @@ class LatticeTable:
 
     Attributes
     ----------
-    phi : ndarray, shape (3, split, columns)
-        ``phi[:, r, c - c0]`` holds the three values of ``K = split c + r``.
-    c0 : int
-        The first column held.
+    held : tuple of (int, ndarray)
+        ``(c0, phi)``: the first column held and ``phi``, shape ``(3, split, columns)``, whose
+        ``phi[:, r, c - c0]`` holds the three values of ``K = split c + r``. Growth replaces the
+        pair (the arrays are never written after): read it once and use both.
 
     Examples
     --------
@@ -100,26 +110,40 @@ class LatticeTable:
             raise ValueError(f"split must be a positive integer, got {split!r}")
         self.q = float(q)
         self.split = int(split)
-        self.c0 = 0
-        self.phi = np.empty((3, self.split, 0))
+        self.held: tuple[int, np.ndarray] = (0, np.empty((3, self.split, 0)))
+        self._lock = threading.Lock()
+
+    @property
+    def c0(self) -> int:
+        """The first column held."""
+        return self.held[0]
+
+    @property
+    def phi(self) -> np.ndarray:
+        """The table, ``(3, split, columns)`` (see :attr:`held`)."""
+        return self.held[1]
 
     def cover(self, c_lo: int, c_hi: int) -> bool:
-        """Hold the columns ``c_lo .. c_hi`` (adding whole blocks); whether :attr:`phi` grew (a
-        new array: views and offsets taken before are stale)."""
-        held = self.phi.shape[2]
-        if held and self.c0 <= c_lo and c_hi < self.c0 + held:
+        """Hold the columns ``c_lo .. c_hi`` (adding whole blocks); whether :attr:`held` grew (a
+        new pair: arrays and offsets taken before stay valid for what they held)."""
+        if _holds(self.held, c_lo, c_hi):
             return False
-        first = (c_lo // BLOCK) * BLOCK
-        last = (c_hi // BLOCK + 1) * BLOCK  # (exclusive)
-        if held:
-            first, last = min(first, self.c0), max(last, self.c0 + held)
-        phi = np.empty((3, self.split, last - first))
-        for b in range(first, last, BLOCK):
-            if held and self.c0 <= b < self.c0 + held:
-                phi[:, :, b - first : b - first + BLOCK] = self.phi[:, :, b - self.c0 : b - self.c0 + BLOCK]
-            else:
-                phi[:, :, b - first : b - first + BLOCK] = _block(self.q, self.split, b)
-        self.phi, self.c0 = phi, first
+        with self._lock:  # (runs in threads share the table: one grows it at a time)
+            if _holds(self.held, c_lo, c_hi):
+                return False
+            c0, phi = self.held
+            held = phi.shape[2]
+            first = (c_lo // BLOCK) * BLOCK
+            last = (c_hi // BLOCK + 1) * BLOCK  # (exclusive)
+            if held:
+                first, last = min(first, c0), max(last, c0 + held)
+            new = np.empty((3, self.split, last - first))
+            for b in range(first, last, BLOCK):
+                if held and c0 <= b < c0 + held:
+                    new[:, :, b - first : b - first + BLOCK] = phi[:, :, b - c0 : b - c0 + BLOCK]
+                else:
+                    new[:, :, b - first : b - first + BLOCK] = _block(self.q, self.split, b)
+            self.held = (first, new)
         return True
 
     def column(self, k_lo: int, j: int) -> tuple[int, int]:
@@ -139,8 +163,8 @@ class LatticeTable:
         ``z = z_K`` read from the table (``A1 = h phi2``, ``A0 = h phi1 - A1``)."""
         self.cover_step(k_lo, size, j)
         r, c = self.column(k_lo, j)
-        i = c - self.c0
-        tab = self.phi[:, r, i : i + size - 1]
+        c0, phi = self.held
+        tab = phi[:, r, c - c0 : c - c0 + size - 1]
         E = np.empty(size)
         E[0] = 1.0
         E[1:] = tab[0]
@@ -154,3 +178,24 @@ class LatticeTable:
         A0 *= h
         A0 -= A1
         return E, A0, A1
+
+
+_SHARED: dict[tuple[float, int], LatticeTable] = {}
+
+
+def shared_table(q: float, split: int) -> LatticeTable:
+    """The process's table of lattice spacing ``q`` and ``split`` (made on first use; the runs of a
+    process share it, module docstring), at most :data:`SHARED_TABLES` of them.
+
+    >>> from fode.solvers.history.lattice_table import shared_table
+    >>> shared_table(0.04, 8) is shared_table(0.04, 8), shared_table(0.04, 8) is shared_table(0.05, 8)
+    (True, False)
+    """
+    key = (float(q), int(split))
+    table = _SHARED.get(key)
+    if table is None:
+        table = LatticeTable(q, split)
+        while len(_SHARED) >= SHARED_TABLES:
+            _SHARED.pop(next(iter(_SHARED)))
+        _SHARED[key] = table
+    return table

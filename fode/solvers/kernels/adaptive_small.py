@@ -853,8 +853,9 @@ class SmallPeceLoop:
         table = eng.lattice_table
         if table is None:  # (every order 1: no history)
             return np.empty((0, 0))
-        self.ist[_I_KOFF] = eng.kernel.k_lo - table.c0
-        return table.phi.reshape(3 * table.split, -1)
+        c0, phi = table.held
+        self.ist[_I_KOFF] = eng.kernel.k_lo - c0
+        return phi.reshape(3 * table.split, -1)
 
     def _cover(self, eng: Any) -> bool:
         """After a return for a missing row: the lattice table's columns of the proposed step and
