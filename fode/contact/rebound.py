@@ -290,13 +290,14 @@ def _solve_phase(
     events = [release, peak]
     if trapped is not None:
         events.append(_event(lambda t, y: trapped[0](y), True, trapped[1]))
-    if not work:  # the fast extra: a compiled twin of fun, the events that are one component marked
-        from .rebound_twin import attach_twins
+    if not work:  # events that are one component (or a form) marked; the fast extra: a twin of fun
+        from .rebound_twin import attach_twins, mark_events
 
         marks = [getattr(release_fun, "component", None), 1] + (
             [getattr(trapped[0], "component", getattr(trapped[0], "form", None))] if trapped else []
         )
-        attach_twins(fun, events, marks, law, mass, gravity)
+        mark_events(events, marks)
+        attach_twins(fun, law, mass, gravity)
     res = fode.solve(fun, (t0, t_end), state0, alpha, h=h, method=method, events=events, **solve_kwargs)
     Y = res.y if work else _work_rows(law, res.t, res.y, float(y0[2]), max_overlap)
     if res.status < 0:

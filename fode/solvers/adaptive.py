@@ -257,7 +257,13 @@ from .drive import start_value
 from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
 from .history.lattice_table import LatticeTable, shared_table
 from .history.soe import SOEKernel, absorb_factors, soe_lattice_step, soe_nodes, soe_weights
-from .kernels.adaptive_small import capped_lattice_step, clock_step, closed_moments, on_lattice
+from .kernels.adaptive_small import (
+    EVENT_COMPONENT,
+    capped_lattice_step,
+    clock_step,
+    closed_moments,
+    on_lattice,
+)
 from .newton import NewtonStats, numerical_jacobian
 from .problem import CaputoProblem, check_fun_output, checked_rhs
 from .result import FodeResult
@@ -491,14 +497,25 @@ class _Step:
     """One attempted step (not committed); ``j`` its index on the step lattice (None off it).
     ``f`` and ``est`` are floats on the scalar path (:meth:`_Engine._attempt_scalar`); ``lists``
     holds ``y``, ``f`` and the tolerance scales ``atol + rtol |y|`` as lists of floats on the
-    small-system path (:meth:`_Engine._attempt_small`)."""
+    small-system path (:meth:`_Engine._attempt_small`), whose ``y`` array is made from them when
+    first read (most steps never read it)."""
 
-    __slots__ = ("T", "h", "y", "f", "est", "ok", "j", "err", "lists")
+    __slots__ = ("T", "h", "_y", "f", "est", "ok", "j", "err", "lists")
 
-    def __init__(self, T: float, h: float, y: np.ndarray, f: Any, est: Any, ok: bool, j: int | None) -> None:
-        self.T, self.h, self.y, self.f, self.est, self.ok, self.j = T, h, y, f, est, ok, j
+    def __init__(
+        self, T: float, h: float, y: np.ndarray | None, f: Any, est: Any, ok: bool, j: int | None
+    ) -> None:
+        self.T, self.h, self._y, self.f, self.est, self.ok, self.j = T, h, y, f, est, ok, j
         self.err: float | None = None  # the error norm, where the attempt computed it
         self.lists: tuple[list, list, list] | None = None
+
+    @property
+    def y(self) -> np.ndarray:
+        y = self._y
+        if y is None:
+            assert self.lists is not None  # (a step without y has its lists)
+            y = self._y = np.array(self.lists[0])
+        return y
 
 
 # ---------------------------------------------------------------------------- engine ---
@@ -803,14 +820,6 @@ class _Engine:
         self._m_state = (n, state)
         return state
 
-    def _small_eval(self, T: float, y: list) -> tuple[np.ndarray, list]:
-        """``f(T, y)`` of :meth:`_attempt_small`, checked as by :func:`.problem.checked_rhs`
-        (inlined: one call less per evaluation), as the array and its list."""
-        fv = self._m_fun(T, np.array(y))
-        if fv.__class__ is not np.ndarray or fv.shape != self._m_shape or fv.dtype is not self._s_f64:
-            fv = check_fun_output(fv, self._m_size, T)
-        return fv, fv.tolist()
-
     def _attempt_small(self, T: float, j: int | None) -> _Step | None:
         """:meth:`attempt` of a ``pece`` system of a few components (at most
         :data:`_SMALL_SYSTEM`; a rebound's contact phase, the reduction of an order in (1, 2))
@@ -818,16 +827,19 @@ class _Engine:
         :func:`_moment_pair`, one product with the exponential moments per order), corrector
         start (the trapezoid with ``f(T)`` extrapolated, "History"), corrector passes, estimate
         and weights, and the error norm of :func:`.control.error_norm`, stored on the step. None
-        (the array path takes the step) where a tolerance scale ``atol_i + rtol |y_i|`` is 0."""
-        state = self._small_state()
+        (the array path takes the step) where a tolerance scale ``atol_i + rtol |y_i|`` is 0.
+        ``fun``'s value is checked as by :func:`.problem.checked_rhs` (inlined: one call less per
+        evaluation); the step's ``y`` array is made only where it is read (:class:`_Step`)."""
+        n = self.n
+        cached = self._m_state
+        state = cached[1] if cached is not None and cached[0] == n else self._small_state()
         if state is None:
             return None
         yn, fn, f_last, hprev, scale = state
         fprev: list = fn if f_last is None else f_last  # (read on later steps only)
-        n, p = self.n, self.p
+        p = self.p
         k = n - p
         h = self.step_length(T, j)
-        m = self._m_size
         half = 0.5 * h
         smooth = n > 0 and self.per_unit_step
         if smooth:
@@ -838,7 +850,8 @@ class _Engine:
         # per order: (h^a, M1 = h^a / Gamma(a+2), the weight of f_n, the window's weights, the
         # exponential moments' part of each component) (module docstring, "History")
         orders = []
-        if self.groups:
+        groups = self.groups
+        if groups:
             if k == 1:  # the usual window: the last interval alone (near end at t_n: T - t_n = h)
                 near, length, Fw = [h], [hprev], [fprev]
             elif k:
@@ -849,31 +862,39 @@ class _Engine:
             if self.kernel is not None:
                 fac = self._factor_cache.get(j)  # type: ignore[arg-type]  # (j = None is never a key)
                 wE = (fac if fac is not None else self._factors(j, h))[2]
-            for g, (a, _, g1, g2) in enumerate(self.groups):
+            U = self.U
+            gamma_a = self.gamma_a
+            for g, (a, _, g1, g2) in enumerate(groups):
                 ha = h**a
                 m1_new = ha / g2
-                ga = self.gamma_a[g]
+                ga = gamma_a[g]
                 weights = []
                 m1_prev = 0.0
                 for i in range(k):
                     m0i, m1i = _moment_pair(near[i], length[i], a, ga)
                     weights.append(m0i - m1i + m1_prev)
                     m1_prev = m1i
-                soe = None if wE is None else (wE[g] @ self.U).tolist()
+                soe = None if wE is None else (wE[g] @ U).tolist()
                 orders.append((ha, m1_new, ha / g1 - m1_new + m1_prev, weights, soe, ratio**a))
         # per component: the trapezoid rule without f(T) (base), the weight M1 of f(T), h^a and
-        # the per-unit-step weight ("Controller"), and the corrector's start (pred)
-        base, c1, hpow, wgt, pred = [], [], [], [], []
+        # the per-unit-step weight ("Controller"), the corrector's start (pred) and the weight of
+        # a correction in the tolerance (cw)
+        base: list[float] = []
+        c1: list[float] = []
+        hpow: list[float] = []
+        wgt: list[float] = []
+        pred: list[float] = []
+        cw: list[float] = []
         one_weight = ratio
         elapsed = T - self.t0
         z0 = self._m_z0
-        for c in range(m):
-            g = self._m_group[c]
+        start_law = self._m_start_law
+        for c, g in enumerate(self._m_group):
             fc = fn[c]
             if g < 0:
                 b = yn[c] + half * fc
                 cc, hc = half, h
-                law = self._m_start_law[c]  # y of an order in (1, 2]: S(T - t0) / h ("Controller")
+                law = start_law[c]  # y of an order in (1, 2]: S(T - t0) / h ("Controller")
                 wc = one_weight if law is None else min(law[0] * elapsed ** law[1] / h, EPUS_CAP)
             else:
                 hc, cc, w_new, weights, soe, wc = orders[g]
@@ -885,52 +906,57 @@ class _Engine:
             base.append(b)
             c1.append(cc)
             hpow.append(hc)
-            wgt.append(wc if smooth else 1.0)
+            wv = wc if smooth else 1.0
+            wgt.append(wv)
+            cw.append(cc * wv / scale[c])
             pc = b + cc * fc
             if smooth:  # the trapezoid, f(T) extrapolated linearly ("History")
                 pc += cc * (fc - fprev[c]) * r
             pred.append(pc)
         # P (EC)^m E as in :meth:`attempt`: while the next correction would move y by more than
         # a tenth of the tolerance and the corrections contract
-        _, f_used = self._small_eval(T, pred)
+        fun, array, ndarray, shape, f64 = self._m_fun, np.array, np.ndarray, self._m_shape, self._s_f64
+        fv = fun(T, array(pred))
+        if fv.__class__ is not ndarray or fv.shape != shape or fv.dtype is not f64:
+            fv = check_fun_output(fv, self._m_size, T)
+        f_used = fv.tolist()
         nfev = 1
-        cw = [c * w / sc for c, w, sc in zip(c1, wgt, scale, strict=True)]
         y, f = pred, f_used
         size = math.inf
         for i in range(self.mu):
             if i:
                 f_used = f
             y = [b + c * g for b, c, g in zip(base, c1, f_used, strict=True)]
-            fv, f = self._small_eval(T, y)
+            fv = fun(T, array(y))
+            if fv.__class__ is not ndarray or fv.shape != shape or fv.dtype is not f64:
+                fv = check_fun_output(fv, self._m_size, T)
+            f = fv.tolist()
             nfev += 1
             new = max([abs(u - v) * c for u, v, c in zip(f, f_used, cw, strict=True)])
             if not (new > 0.1 and new < 0.5 * size):
                 break
             size = new
         self.stats.nfev += nfev
-        if smooth:  # interpolation_error per component, plus the corrector's defect
-            rr = r / (1.0 + r)
-            est = [
-                w * ((u - g - (g - gp) * r) * (qc * hc * rr) + c * (fu - u))
-                for w, u, g, gp, qc, hc, c, fu in zip(
-                    wgt, f, fn, fprev, self._m_q, hpow, c1, f_used, strict=True
-                )
-            ]
-        else:
-            est = [c * (fu - g) for c, fu, g in zip(c1, f_used, fn, strict=True)]
+        # the estimate per component (smooth: interpolation_error plus the corrector's defect) and
         # the error norm of :func:`.control.error_norm`: atol + rtol max(|y_n|, |y|) is the larger of
         # the two nodes' scales (rounding is monotonic); the new node's scales are kept for the next step
-        rtol, atol = self.rtol, self._m_atol
+        rtol = self.rtol
         err = 0.0
-        scale_new = []
-        for c in range(m):
-            s_new = atol[c] + rtol * abs(y[c])
+        est: list[float] = []
+        scale_new: list[float] = []
+        rr = r / (1.0 + r) if smooth else 0.0
+        for w, u, g, gp, qc, hc, c, fu, yc, sc, ac in zip(
+            wgt, f, fn, fprev, self._m_q, hpow, c1, f_used, y, scale, self._m_atol, strict=True
+        ):
+            ec = w * ((u - g - (g - gp) * r) * (qc * hc * rr) + c * (fu - u)) if smooth else c * (fu - g)
+            est.append(ec)
+            s_new = ac + rtol * abs(yc)
             scale_new.append(s_new)
-            e = abs(est[c]) / max(scale[c], s_new)
+            e = abs(ec) / max(sc, s_new)
             if not e <= err:  # (NaN: inf)
                 err = e if e == e else math.inf
         ok = math.isfinite(sum(y) + sum(f))
-        step = _Step(T, h, np.array(y), fv, est, ok, j)  # (est a list: the norm is stored)
+        step = _Step(T, h, None, fv, est, ok, j)  # (est a list: the norm is stored; y made when read)
         step.err = err if math.isfinite(err) else math.inf
         step.lists = (y, f, scale_new)
         return step
@@ -1229,10 +1255,14 @@ class _Engine:
                 U, tmp, f_pair = self._s_U, self._s_tmp, self.F[n - 2 : n, 0]
         else:
             self.L[n - 1] = h  # (the attempt's step length, Engine.step_length)
-            self.Z[n] = step.y
-            self.F[n] = step.f
-            if step.lists is not None:  # (_attempt_small's step): its floats for the next one
-                self._small_commit(n, h, step.lists)
+            lists = step.lists
+            if lists is not None:  # (_attempt_small's step): its floats for the next one
+                self.Z[n] = lists[0]
+                self.F[n] = step.f
+                self._small_commit(n, h, lists)
+            else:
+                self.Z[n] = step.y
+                self.F[n] = step.f
             if usual:
                 jp = int(self.J[n - 2])
                 jp, hp = (None if jp == _OFF_LATTICE else jp), float(self.L[n - 2])
@@ -1439,6 +1469,7 @@ def solve_adaptive(
     y_events: list[list[np.ndarray]] = [[] for _ in specs]
     g_old = [g(t0, prob.y0[0].copy()) for g in specs]
     directions = [g.direction for g in specs]
+    components = _marked_components(specs, g_old, prob.y0[0])
     whole_state = system.m == n  # (the user's y is the reduced state: no slice for the events)
     h_max = min(step_cap, span)
 
@@ -1563,8 +1594,12 @@ def solve_adaptive(
             if step.T >= jump_by:
                 eng.per_unit_step = True
             if specs:
-                yu = step.y if whole_state else step.y[:n]
-                g_new = [g(step.T, yu) for g in specs]
+                if components is not None and step.lists is not None:
+                    # (the float path's y: a marked event's value read from it, without a call)
+                    g_new = _event_values(specs, components, step, step.lists[0], whole_state, n)
+                else:
+                    yu = step.y if whole_state else step.y[:n]
+                    g_new = [g(step.T, yu) for g in specs]
                 for a, b in zip(g_old, g_new, strict=True):
                     if not a * b > 0.0:  # a zero or a sign change (or an underflow): find_crossings decides
                         hits = find_crossings(directions, g_old, g_new, first_step=eng.n == 0)
@@ -1610,6 +1645,41 @@ def solve_adaptive(
         method=method,
         alpha=prob.alpha,
     )
+
+
+def _marked_components(
+    specs: list[EventSpec], g_start: list[float], y0: np.ndarray
+) -> list[int | None] | None:
+    """Per event, the component ``i`` of ``y`` that it is marked to be
+    (:data:`~.kernels.adaptive_small.EVENT_COMPONENT`: ``g(t, y) == y[i]``, as the compiled loops
+    read it) where its value ``g_start`` at the start is exactly ``y0[i]``, else None; None where
+    no event is so marked."""
+    out: list[int | None] = []
+    for spec, value in zip(specs, g_start, strict=True):
+        i = getattr(spec.fun, EVENT_COMPONENT, None)
+        if isinstance(i, (int, np.integer)) and 0 <= i < y0.size and value == float(y0[i]):
+            out.append(int(i))
+        else:
+            out.append(None)
+    return out if any(i is not None for i in out) else None
+
+
+def _event_values(
+    specs: list[EventSpec], components: list[int | None], step: _Step, y: list, whole_state: bool, n: int
+) -> list[float]:
+    """The events' values at the end of an accepted float-path step (``y`` its state as floats):
+    a marked one's component of ``y`` (:func:`_marked_components`; the value its function returns,
+    without the call), the others by their function."""
+    yu = None
+    out = []
+    for g, i in zip(specs, components, strict=True):
+        if i is None:
+            if yu is None:
+                yu = step.y if whole_state else step.y[:n]
+            out.append(g(step.T, yu))
+        else:
+            out.append(y[i])
+    return out
 
 
 def _events_in_step(
