@@ -503,11 +503,20 @@ class _Step:
     __slots__ = ("T", "h", "_y", "f", "est", "ok", "j", "err", "lists")
 
     def __init__(
-        self, T: float, h: float, y: np.ndarray | None, f: Any, est: Any, ok: bool, j: int | None
+        self,
+        T: float,
+        h: float,
+        y: np.ndarray | None,
+        f: Any,
+        est: Any,
+        ok: bool,
+        j: int | None,
+        err: float | None = None,
+        lists: tuple[list, list, list] | None = None,
     ) -> None:
         self.T, self.h, self._y, self.f, self.est, self.ok, self.j = T, h, y, f, est, ok, j
-        self.err: float | None = None  # the error norm, where the attempt computed it
-        self.lists: tuple[list, list, list] | None = None
+        self.err = err  # the error norm, where the attempt computed it
+        self.lists = lists
 
     @property
     def y(self) -> np.ndarray:
@@ -871,7 +880,10 @@ class _Engine:
                 weights = []
                 m1_prev = 0.0
                 for i in range(k):
-                    m0i, m1i = _moment_pair(near[i], length[i], a, ga)
+                    ni, li = near[i], length[i]
+                    m0i, m1i = (
+                        closed_moments(ni, li, a, ga) if ni < _CLOSED * li else _moment_pair(ni, li, a, ga)
+                    )
                     weights.append(m0i - m1i + m1_prev)
                     m1_prev = m1i
                 soe = None if wE is None else (wE[g] @ U).tolist()
@@ -956,10 +968,8 @@ class _Engine:
             if not e <= err:  # (NaN: inf)
                 err = e if e == e else math.inf
         ok = math.isfinite(sum(y) + sum(f))
-        step = _Step(T, h, None, fv, est, ok, j)  # (est a list: the norm is stored; y made when read)
-        step.err = err if math.isfinite(err) else math.inf
-        step.lists = (y, f, scale_new)
-        return step
+        # (est a list: the norm is stored; y made when read)
+        return _Step(T, h, None, fv, est, ok, j, err if math.isfinite(err) else math.inf, (y, f, scale_new))
 
     def _attempt_scalar(self, T: float, j: int | None) -> _Step:
         """:meth:`attempt` of a one-component ``pece`` or ``pi-rect`` run in float arithmetic:
@@ -1256,10 +1266,14 @@ class _Engine:
         else:
             self.L[n - 1] = h  # (the attempt's step length, Engine.step_length)
             lists = step.lists
-            if lists is not None:  # (_attempt_small's step): its floats for the next one
-                self.Z[n] = lists[0]
+            if lists is not None:  # (_attempt_small's step): its floats for the next one (_small_state)
+                y_new, f_new, scale = lists
+                self.Z[n] = y_new
                 self.F[n] = step.f
-                self._small_commit(n, h, lists)
+                cached = self._m_state
+                old = cached[1] if cached is not None and cached[0] == n - 1 else None
+                fprev = old[1] if old is not None else self.F[n - 1].tolist()
+                self._m_state = (n, (y_new, f_new, fprev, h, scale) if min(scale) > 0.0 else None)
             else:
                 self.Z[n] = step.y
                 self.F[n] = step.f
@@ -1291,15 +1305,6 @@ class _Engine:
             self._absorb(E)
             if self.n - self.p > _WINDOW_MAX:
                 self._narrow_window()
-
-    def _small_commit(self, n: int, h: float, lists: tuple[list, list, list]) -> None:
-        """Keep the new node ``n``'s values as floats for :meth:`_attempt_small`
-        (:meth:`_small_state`): ``y``, ``f`` and the tolerance scales ``atol + rtol |y|``."""
-        y, f, scale = lists
-        cached = self._m_state
-        old = cached[1] if cached is not None and cached[0] == n - 1 else None
-        fprev = old[1] if old is not None else self.F[n - 1].tolist()
-        self._m_state = (n, (y, f, fprev, h, scale) if min(scale) > 0.0 else None)
 
     def _narrow_window(self) -> None:
         """Shorten ``min_lag`` so that the exact window keeps about ``_WINDOW_MAX / 2`` intervals
@@ -1470,6 +1475,7 @@ def solve_adaptive(
     g_old = [g(t0, prob.y0[0].copy()) for g in specs]
     directions = [g.direction for g in specs]
     components = _marked_components(specs, g_old, prob.y0[0])
+    all_marked = components is not None and None not in components
     whole_state = system.m == n  # (the user's y is the reduced state: no slice for the events)
     h_max = min(step_cap, span)
 
@@ -1596,7 +1602,11 @@ def solve_adaptive(
             if specs:
                 if components is not None and step.lists is not None:
                     # (the float path's y: a marked event's value read from it, without a call)
-                    g_new = _event_values(specs, components, step, step.lists[0], whole_state, n)
+                    if all_marked:
+                        y_list = step.lists[0]
+                        g_new = [y_list[i] for i in components]  # type: ignore[index]  # (all_marked: ints)
+                    else:
+                        g_new = _event_values(specs, components, step, step.lists[0], whole_state, n)
                 else:
                     yu = step.y if whole_state else step.y[:n]
                     g_new = [g(step.T, yu) for g in specs]
