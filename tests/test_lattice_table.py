@@ -108,8 +108,8 @@ def forced(t, y):  # a two-component system (the small loop)
 )
 @pytest.mark.parametrize("t_eval", [None, [0.25, 0.5, 1.0]])
 def test_lattice_steps_compute_no_factors(monkeypatch, module, factory, fun, y0, t_eval):
-    """A run's lattice steps read the table: ``absorb_factors`` runs only for its off-lattice
-    intervals (the landings; at most three calls each: the attempt, the commit, the loop's row),
+    """A run's lattice steps read the table: ``absorb_factors`` runs once for each of its
+    off-lattice intervals (the landings; their attempt, commit and the loop's row share it),
     where before every new lattice index computed them (229 calls in 4601 steps on D^0.5 y = -y),
     and the loop (its source as Python) is never called again for a missing row."""
     calls: list[float] = []
@@ -123,7 +123,7 @@ def test_lattice_steps_compute_no_factors(monkeypatch, module, factory, fun, y0,
     eng = state["eng"]
     off = int(np.sum(eng.J[: eng.n] == adaptive._OFF_LATTICE))
     assert res.success and state["steps"] > 0.9 * res.nsteps > 1000
-    assert 1 <= off <= 4 and len(calls) <= 3 * off, (off, len(calls))
+    assert 1 <= off <= 4 and len(calls) <= off, (off, len(calls))
     assert not covers
 
 

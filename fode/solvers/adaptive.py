@@ -627,6 +627,7 @@ class _Engine:
         self.lattice_table: LatticeTable | None = None
         self._factor_cache: dict[int, tuple[np.ndarray, np.ndarray, list[np.ndarray], tuple]] = {}
         self._flat_cache: dict[int | None, tuple] = {}  # the 4th item of each, by lattice index
+        self._off_factors: tuple[float, tuple] | None = None  # (h, _factors) of the last off-lattice h
         if history == "soe" and self.groups:
             self.min_lag = 1e-6 * span if min_lag is None else float(min_lag)
             self.kernel = soe_nodes(self.min_lag, span * (1.0 + 1e-12) + self.min_lag, soe_tol)
@@ -714,13 +715,18 @@ class _Engine:
         (:func:`.soe.absorb_factors`; ``[A0 + A1, 0]`` for ``pi-rect``), ``wE`` the weights of
         each order times ``E`` and ``flat = (E, A0, A1, wE[0])`` as contiguous 1-D arrays (the
         scalar path's; ``A0 + A1`` and None for ``pi-rect``). On the lattice read from the run's
-        :class:`.LatticeTable` (no exponentials) and cached per lattice index."""
+        :class:`.LatticeTable` (no exponentials) and cached per lattice index; off it computed
+        (the last length's kept: its attempt, commit and absorb ask for it in turn)."""
         if j is not None:
             hit = self._factor_cache.get(j)
             if hit is not None:
                 return hit
             assert self.lattice_q is not None
             h = math.exp(j * self.lattice_q)
+        else:
+            last = self._off_factors
+            if last is not None and last[0] == h:
+                return last[1]
         kernel = self.kernel
         assert kernel is not None
         if j is None:
@@ -732,7 +738,9 @@ class _Engine:
         wE = [w * E for w in self.soe_w]
         flat = (E, A0 + A1, None, wE[0]) if self.rect else (E, A0, A1, wE[0])
         out = (E[:, None], A, wE, flat)
-        if j is not None and len(self._factor_cache) < _FACTOR_CACHE:
+        if j is None:
+            self._off_factors = (h, out)
+        elif len(self._factor_cache) < _FACTOR_CACHE:
             self._factor_cache[j] = out
             self._flat_cache[j] = flat
         return out
@@ -1329,6 +1337,7 @@ class _Engine:
             self.soe_w = [soe_weights(wider, a) for a, *_ in self.groups]
             self._factor_cache.clear()
             self._flat_cache.clear()
+            self._off_factors = None
         self._absorb(None)
 
     def _absorb(self, E_last: np.ndarray | None) -> None:
