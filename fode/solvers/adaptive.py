@@ -259,6 +259,7 @@ from .history.lattice_table import LatticeTable, shared_table
 from .history.soe import SOEKernel, absorb_factors, soe_lattice_step, soe_nodes, soe_weights
 from .kernels.adaptive_small import (
     EVENT_COMPONENT,
+    LATTICE_SLACK,
     capped_lattice_step,
     clock_step,
     closed_moments,
@@ -1257,8 +1258,8 @@ class _Engine:
         self.n = n
         if j is None:  # (an off-lattice step ends at the clock's time: step_length)
             self.clock = 0.0
-        else:  # (a lattice step moves the moments by exp(j q): the clock's offset after it)
-            self.clock = clock_step(self._t_now, self.clock, math.exp(j * self.lattice_q))[1]  # type: ignore[operator]
+        else:  # (a lattice step moves the moments by h = exp(j q): the clock's offset after it)
+            self.clock = clock_step(self._t_now, self.clock, h)[1]
         self._t_now = T
         usual = self.kernel is not None and n - self.p == 2 and h >= self.min_lag
         if self.scalar:
@@ -1512,7 +1513,7 @@ def solve_adaptive(
             return t + h, None
         j, hj = capped_lattice_step(h, lattice_q, h_max)
         T, offset = clock_step(t, eng.clock, hj)
-        if not on_lattice(offset, hj, eng.Z, eng.L, eng.n, atol_m, rtol):
+        if abs(offset) > LATTICE_SLACK * hj and not on_lattice(offset, hj, eng.Z, eng.L, eng.n, atol_m, rtol):
             return T, None  # (the rounding of T matters: the step's own factors)
         return T, j
 
