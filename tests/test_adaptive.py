@@ -447,6 +447,20 @@ def test_order_one_coupled_to_a_memory_spends_its_steps_where_the_error_is():
     assert err <= tol and r.nsteps * math.sqrt(err) < 0.35, (r.nsteps, err / tol)
 
 
+def test_order_two_keeps_the_error_proportional():
+    """``D^2 y = -y``, ``y(0) = 1``, ``y'(0) = 0`` on ``[0, 2 pi]`` (exact: cos t): the lower half
+    ``v' = -y`` is an order-1 equation whose local errors ``y = int v`` adds up. Under the
+    start-layer law of "Controller" the max error over the tolerance stays put as the tolerance
+    falls, within the tolerance; under the per-unit-step weight ``(T - t0)/h`` it had before it
+    grew past it (measured 1.25 -> 1.58 tol from rtol 1e-4 to 1e-7; now 0.93 -> 0.94)."""
+    level = []
+    for tol in (1e-4, 1e-7):
+        r = fode.solve(decay, (0.0, 2 * math.pi), [[1.0], [0.0]], 2.0, rtol=tol, atol=tol, method="pece")
+        assert r.status == 0
+        level.append(float(np.max(np.abs(r.y[0] - np.cos(r.t)))) / tol)
+    assert max(level) <= 1.0 and level[1] / level[0] < 1.1, level
+
+
 def test_order_too_small_to_start_names_alpha_and_the_remedy():
     # (1e-300)^(2 alpha) = 0.87 for alpha = 1e-4: no step in double precision meets rtol = 1e-6
     r = fode.solve(decay, (0, 1), [1.0], 1e-4)

@@ -136,15 +136,19 @@ diverges (``int dt / t = ln((T - t0) / h_1)``, and the ``h^(2 a)`` start makes `
 Where ``v`` is smooth (``b = 1``, order 2) ``C`` is bounded and ``S = const`` would be the
 optimum; ``p = 1/3`` is kept there for one law over ``b``.
 
-Order-1 equations the user couples to fractional ones (``y' = g(t, y, w)``, ``w`` of orders
-``b < 1``) are weighted by the same law, with ``b`` the smallest fractional order and the
-budget ``int_0^span dt / S = 1 / theta`` (:data:`.control.COUPLED_BUDGET`, ``theta`` the
-settle level below). Their memory is the same plain sum of the trapezoid's local errors
+The other order-1 components of a system that is not a plain ODE (every order 1) are
+weighted by the same law: order-1 equations the user couples to fractional ones
+(``y' = g(t, y, w)``, ``w`` of orders ``b < 1``), with ``b`` the smallest fractional order, and
+the lower half ``v`` of an order 2 (``v' = f``, whose errors ``y = int v`` adds up), and the
+user's order-1 equations beside it, with ``b = 1``; their budget is
+``int_0^span dt / S = 1 / theta`` (:data:`.control.COUPLED_BUDGET`, ``theta`` the settle level
+below). Their memory is the same plain sum of the trapezoid's local errors
 ``C h_i^3``, and ``w - w0 ~ t^b`` enters ``g``, so ``y'' ~ t^(b-1)`` and ``C ~ t^(b-2)`` on the
 start, as for the order-1 half: the optimum ``S ~ C^(-1/3) ~ t^((2-b)/3)`` again. The
 per-unit-step ``S = t - t0`` they had before has ``int dt / S = ln(span / h_1)``, which grows as
 the ``h^(2 b)`` start shrinks the first step ``h_1`` with the tolerance: the error over the
-tolerance drifted up as the tolerance fell where the errors add up (an undamped contact), and
+tolerance drifted up as the tolerance fell where the errors add up (an undamped contact, or
+``D^2 y = -y``), and
 the late steps, whose weight ``(T - t0) / h`` is the largest, were spent where a damped
 component's error stays far below the others'. The budget ``1 / theta`` sums the estimates,
 each held at ``theta tol h / S``, to the tolerance; the trapezoid's estimate (``h^3 f'' / 6``)
@@ -588,12 +592,14 @@ class _Engine:
         self.mu = corrector_iterations
         self.rtol, self.atol = rtol, atol
         # the components weighted by S(T - t0) / h, S = coef t^p ("Controller"): the order-1 halves
-        # y of the orders 1 + b in (1, 2] (y' = v; b the order of v), then the order-1 equations
-        # coupled to fractional ones (b their smallest order)
+        # y of the orders 1 + b in (1, 2] (y' = v; b the order of v), then, unless every order is
+        # 1, the other order-1 components (the user's, and the v of an order 2; b the smallest
+        # fractional order, 1 without one)
         frac_orders = self.alpha[self.alpha < 1.0]
-        native_one = self.alpha[: system.n] >= 1.0
-        native_one[system.high] = False
-        coupled = np.flatnonzero(native_one) if frac_orders.size else np.empty(0, dtype=np.intp)
+        other_one = self.alpha >= 1.0
+        other_one[system.high] = False
+        plain_ode = not frac_orders.size and not system.high.size
+        coupled = np.empty(0, dtype=np.intp) if plain_ode else np.flatnonzero(other_one)
         half_coef, half_power = start_layer_law(system.alpha[system.n :], span)
         one_coef, one_power = start_layer_law(
             np.full(coupled.size, np.min(frac_orders) if frac_orders.size else 1.0), span, COUPLED_BUDGET
