@@ -278,6 +278,12 @@ def _solve_phase(
             p = K * w
             return np.array((zd, gravity - p / mass, zd))
 
+    elif isinstance(law, LinearSpringDashpot):  # (contact_force in float arithmetic: one tolist, no indexing)
+
+        def fun(t, y):
+            z, zd = y.tolist()
+            return np.array((zd, gravity - (c * zd + k * z) / mass))
+
     else:
 
         def fun(t, y):

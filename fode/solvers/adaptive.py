@@ -502,8 +502,8 @@ class _Step:
     """One attempted step (not committed); ``j`` its index on the step lattice (None off it).
     ``f`` and ``est`` are floats on the scalar path (:meth:`_Engine._attempt_scalar`); ``lists``
     holds ``y``, ``f`` and the tolerance scales ``atol + rtol |y|`` as lists of floats on the
-    small-system path (:meth:`_Engine._attempt_small`), whose ``y`` array is made from them when
-    first read (most steps never read it)."""
+    small-system path (:meth:`_Engine._attempt_small`; ``y`` and ``f`` alone on the scalar path),
+    whose ``y`` array is made from them when first read (most steps never read it)."""
 
     __slots__ = ("T", "h", "_y", "f", "est", "ok", "j", "err", "lists")
 
@@ -1096,12 +1096,11 @@ class _Engine:
                 if rho < 0.0:
                     est /= 1.0 - c1 * wgt * self._s_gain * rho
         ok = math.isfinite(y) and math.isfinite(f)
-        step = _Step(T, h, arr((y,)), f, est, ok, j)
         # the error norm of :func:`.control.error_norm` for one component
         scale = atol + rtol * max(abs(yn), abs(y))
         err = abs(est) / scale if scale > 0.0 else (0.0 if est == 0.0 else math.inf)
-        step.err = err if math.isfinite(err) else math.inf
-        return step
+        # (y as a float in the lists, its array made when read)
+        return _Step(T, h, None, f, est, ok, j, err if math.isfinite(err) else math.inf, ([y], [f], []))
 
     def _history(
         self, n: int, T: float, h: float, yn: np.ndarray, fn: np.ndarray, j: int | None
@@ -1269,7 +1268,7 @@ class _Engine:
         self._t_now = T
         usual = self.kernel is not None and n - self.p == 2 and h >= self.min_lag
         if self.scalar:
-            y = float(step.y[0])
+            y = step.lists[0][0] if step.lists is not None else float(step.y[0])
             self.L[n - 1] = h
             self.Z[n, 0] = y
             self.F[n, 0] = step.f
