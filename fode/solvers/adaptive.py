@@ -720,8 +720,8 @@ class _Engine:
         """What a step of length ``h`` (``exp(j q)`` on the lattice) does to the exponential
         moments: ``(E, A, wE, flat)`` with ``E = e^(-lam h)`` as a column, ``A = [A0, A1]``
         (:func:`.soe.absorb_factors`; ``[A0 + A1, 0]`` for ``pi-rect``), ``wE`` the weights of
-        each order times ``E`` and ``flat = (E, A0, A1, wE[0])`` as contiguous 1-D arrays (the
-        scalar path's; ``A0 + A1`` and None for ``pi-rect``). On the lattice read from the run's
+        each order times ``E`` and ``flat = (E, A0, A1, wE[0])`` as 1-D arrays (the scalar path's;
+        ``E`` and ``wE[0]`` contiguous; ``A0 + A1`` and None for ``pi-rect``). On the lattice read from the run's
         :class:`.LatticeTable` (no exponentials) and cached per lattice index; off it computed
         (the last length's kept: its attempt, commit and absorb ask for it in turn)."""
         if j is not None:
@@ -738,10 +738,13 @@ class _Engine:
         assert kernel is not None
         if j is None:
             E, A0, A1 = absorb_factors(kernel.lam, h)
+            A = None
         else:  # (the products lam_l h_j on the lattice: one table, "History")
             assert self.lattice_table is not None
-            E, A0, A1 = self.lattice_table.factors(kernel.k_lo, kernel.size, j, h)
-        A = np.stack([A0 + A1, np.zeros_like(A0)] if self.rect else [A0, A1], axis=1)
+            E, A = self.lattice_table.factors(kernel.k_lo, kernel.size, j, h)
+            A0, A1 = A[:, 0], A[:, 1]
+        if A is None or self.rect:
+            A = np.stack([A0 + A1, np.zeros_like(A0)] if self.rect else [A0, A1], axis=1)
         wE = [w * E for w in self.soe_w]
         flat = (E, A0 + A1, None, wE[0]) if self.rect else (E, A0, A1, wE[0])
         out = (E[:, None], A, wE, flat)
