@@ -46,7 +46,7 @@ def test_factors_against_mpmath(j):
     the series branch."""
     table = LatticeTable(Q, 8)
     h = math.exp(j * Q)
-    E, A = table.factors(KERNEL.k_lo, KERNEL.size, j, h)
+    E, A = table.factors(KERNEL.k_lo, KERNEL.size, j)
     A0, A1 = A.T
     assert E[0] == 1.0 and A0[0] == A1[0] == 0.5 * h  # the tail, lam = 0
     for i in range(1, KERNEL.size):

@@ -728,8 +728,6 @@ class _Engine:
             hit = self._factor_cache.get(j)
             if hit is not None:
                 return hit
-            assert self.lattice_q is not None
-            h = math.exp(j * self.lattice_q)
         else:
             last = self._off_factors
             if last is not None and last[0] == h:
@@ -741,7 +739,7 @@ class _Engine:
             A = None
         else:  # (the products lam_l h_j on the lattice: one table, "History")
             assert self.lattice_table is not None
-            E, A = self.lattice_table.factors(kernel.k_lo, kernel.size, j, h)
+            E, A = self.lattice_table.factors(kernel.k_lo, kernel.size, j)
             A0, A1 = A[:, 0], A[:, 1]
         if A is None or self.rect:
             A = np.stack([A0 + A1, np.zeros_like(A0)] if self.rect else [A0, A1], axis=1)

@@ -97,7 +97,7 @@ class LatticeTable:
     >>> kernel = soe_nodes(1e-6, 1.0, 1e-12)
     >>> table = LatticeTable(kernel.du / 8, 8)
     >>> h = math.exp(-37 * kernel.du / 8)
-    >>> E, A = table.factors(kernel.k_lo, kernel.size, -37, h)
+    >>> E, A = table.factors(kernel.k_lo, kernel.size, -37)
     >>> A0, A1 = A.T
     >>> F, B0, B1 = absorb_factors(kernel.lam, h)
     >>> [bool(np.allclose(x, y, rtol=1e-12, atol=1e-15 * s)) for x, y, s in ((E, F, 1), (A0, B0, h), (A1, B1, h))]
@@ -158,11 +158,13 @@ class LatticeTable:
         c = k_lo + j // self.split
         return self.cover(c, c + size - 2)
 
-    def factors(self, k_lo: int, size: int, j: int, h: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(E, A)`` of lattice step ``j`` of length ``h = e^(j q)`` for a kernel of ``size`` nodes
-        (the tail first, then ``k_lo ..``): ``E = e^(-z)`` and the columns ``A0``, ``A1`` of
-        ``A``, shape ``(size, 2)``, as :func:`.soe.absorb_factors` with ``z = z_K`` read from the
-        table (``A1 = h phi2``, ``A0 = h phi1 - A1``)."""
+    def factors(self, k_lo: int, size: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(E, A)`` of lattice step ``j`` (of length ``h = e^(j q)``, ``math.exp(j * q)`` as the
+        adaptive loops compute it) for a kernel of ``size`` nodes (the tail first, then
+        ``k_lo ..``): ``E = e^(-z)`` and the columns ``A0``, ``A1`` of ``A``, shape ``(size, 2)``,
+        as :func:`.soe.absorb_factors` with ``z = z_K`` read from the table (``A1 = h phi2``,
+        ``A0 = h phi1 - A1``)."""
+        h = math.exp(j * self.q)
         self.cover_step(k_lo, size, j)
         r, c = self.column(k_lo, j)
         c0, phi = self.held
