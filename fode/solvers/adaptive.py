@@ -276,6 +276,7 @@ from .schemes.interval import PreviousInterval
 from .schemes.pece import pece_error, pece_stage
 from .schemes.pi_rect import rectangle_error
 from .schemes.pi_trap import trapezoid_error, trapezoid_stage
+from .tolerances import check_adaptive_span
 from .weights import interval_moments
 
 __all__ = ["ADAPTIVE_METHODS", "DEFAULT_RTOL", "DEFAULT_ATOL", "adaptive_requested", "solve_adaptive"]
@@ -884,7 +885,7 @@ class _Engine:
                 length = self.L[p:n].tolist()
                 Fw = self.F[p:n].tolist()
             wE = None
-            if self.kernel is not None:
+            if self.kernel is not None and n:  # (at the first node the moments are all zero)
                 fac = self._factor_cache.get(j)  # type: ignore[arg-type]  # (j = None is never a key)
                 wE = (fac if fac is not None else self._factors(j, h))[2]
             U = self.U
@@ -902,7 +903,9 @@ class _Engine:
                     )
                     weights.append(m0i - m1i + m1_prev)
                     m1_prev = m1i
-                soe = None if wE is None else (wE[g] @ U).tolist()
+                # (no moments yet at the first node: their product is +0.0, added as in later steps;
+                # the first step's trials then need no factors, only the accepted one's commit)
+                soe = None if self.kernel is None else [0.0] * len(fn) if wE is None else (wE[g] @ U).tolist()
                 orders.append((ha, m1_new, ha / g1 - m1_new + m1_prev, weights, soe, ratio**a))
         # per component: the trapezoid rule without f(T) (base), the weight M1 of f(T), h^a and
         # the per-unit-step weight ("Controller"), the corrector's start (pred) and the weight of
@@ -1003,11 +1006,13 @@ class _Engine:
             m0_new = ha / g1
             c1 = ha / g2
             known = self._s_z0
-            if self.kernel is not None:
+            if self.kernel is not None and n:
                 flat = self._flat_cache.get(j)  # (j = None is never a key)
                 if flat is None:
                     flat = self._factors(j, h)[3]
                 known += flat[3].dot(self._s_U)
+            elif self.kernel is not None:  # (the first node: no moments yet, their product +0.0;
+                known += 0.0  # the first step's trials need no factors, only the accepted one's commit)
             p = self.p
             k = n - p
             m1_prev = 0.0
@@ -1129,7 +1134,9 @@ class _Engine:
                 base[one] = yn[one] + 0.5 * h * fn[one]
         p = self.p
         k = n - p  # window intervals before the new one
-        wE = None if self.kernel is None else self._factors(j, h)[2]
+        # (at the first node the moments are all zero: +0.0 is added, and no factors are needed)
+        wE = None if self.kernel is None or not n else self._factors(j, h)[2]
+        zero = self.kernel is not None and not n
         rect = self.rect
         Fw = self.F[p : n + 1]
         window = self._window(T, n)
@@ -1142,10 +1149,14 @@ class _Engine:
                 b = w @ Fw + self.z0_groups[g]
                 if wE is not None:
                     b += wE[g] @ self.U
+                elif zero:
+                    b += 0.0
                 return b, b + (m0_new if rect else m1_new) * fn, m1_new
             b = w @ Fw[:, idx] + self.z0_groups[g]
             if wE is not None:
                 b += (wE[g] @ self.U)[idx]
+            elif zero:
+                b += 0.0
             base[idx] = b
             pred[idx] = b + (m0_new if rect else m1_new) * fn[idx]
             c1[idx] = m1_new
@@ -1175,8 +1186,8 @@ class _Engine:
         rect = self.rect
         w = _window_weights(k, a, self.gamma_a[0], m0_new, m1_new, rect, self._window(T, n))
         known = w @ self.F[p : n + 1] + self.sys.z0
-        if self.kernel is not None:
-            known += self._factors(j, h)[2][0] @ self.U
+        if self.kernel is not None:  # (+0.0 at the first node, whose moments are all zero)
+            known += self._factors(j, h)[2][0] @ self.U if n else 0.0
         mask = self.one_mask
         assert mask is not None  # (_history calls this only with the mask set)
         half = 0.5 * h
@@ -1431,7 +1442,10 @@ def solve_adaptive(
     span = t_end - t0
     rtol = DEFAULT_RTOL if rtol is None else rtol
     atol = DEFAULT_ATOL if atol is None else atol
-    rtol, atol_n = validate_tolerances(rtol, atol, prob.n)
+    # (fode.solve's one check of the tolerances: the rules of every face, y0 the scale of a pure
+    # absolute tolerance; then the span)
+    rtol, atol_n = validate_tolerances(rtol, atol, prob.n, y_scale=prob.y0[0])
+    check_adaptive_span(t0, t_end)
     first_step = _check_step_arg(first_step, "first_step", span, allow_inf=False)
     step_cap = _check_step_arg(math.inf if max_step is None else max_step, "max_step", span, allow_inf=True)
     assert step_cap is not None  # (given a number, _check_step_arg returns a float or raises)

@@ -128,6 +128,8 @@ def validate_orders(
     ...
     ValueError: alpha must be in (0, 2], got [2.5] (component 1)
     """
+    if alpha.__class__ is float and n is not None and low_open < alpha <= high:  # type: ignore[operator]
+        return np.full(n, alpha)  # (the usual single order: the checks below pass it unchanged)
     a = np.atleast_1d(real_array(alpha, name, f"an order in ({low_open:g}, {high:g}] or one per component"))
     if a.ndim != 1:
         raise ValueError(f"{name} must be a scalar or a 1-D sequence of orders, got shape {a.shape}")
@@ -212,7 +214,7 @@ def validate_problem(fun: Callable, t_span, y0, alpha) -> CaputoProblem:
         raise ValueError("y0 must be finite")
     n = y.shape[1]
     a = validate_orders(alpha, n)
-    need = int(np.max(np.ceil(a)))
+    need = 2 if a.max() > 1.0 else 1  # (max ceil(alpha), the orders in (0, 2])
     if y.shape[0] < need:
         i = int(np.argmax(a))
         raise ValueError(

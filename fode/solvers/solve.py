@@ -21,7 +21,6 @@ from .drive import MAX_UNIFORM_VALUES, AccuracyWarning, first_step_damping, grid
 from .events import normalize_events
 from .problem import checked_rhs, validate_problem
 from .result import FodeResult
-from .tolerances import check_adaptive_span, validate_tolerances
 
 __all__ = ["solve", "METHODS", "AccuracyWarning", "MAX_UNIFORM_VALUES", "grid_times", "first_step_damping"]
 
@@ -202,7 +201,7 @@ def solve(
     _check_run_arguments(first_step, max_step, t_eval, block, options)
     if options.get("jac") is not None:
         options["jac"] = checked_jac(options["jac"], prob.n)
-    from .adaptive import DEFAULT_ATOL, DEFAULT_RTOL, adaptive_requested, solve_adaptive
+    from .adaptive import adaptive_requested, solve_adaptive
 
     event_set = normalize_events(events)
     if event_set is not None:  # a vector function becomes one scalar function per value
@@ -213,13 +212,7 @@ def solve(
             raise ValueError(
                 "block applies to uniform runs only (h or n_steps): an adaptive run has no history blocks"
             )
-        validate_tolerances(
-            DEFAULT_RTOL if rtol is None else rtol,
-            DEFAULT_ATOL if atol is None else atol,
-            prob.n,
-            y_scale=prob.y0[0],
-        )
-        check_adaptive_span(prob.t0, prob.t_end)
+        # (solve_adaptive checks the tolerances, with y0 as their scale, then the span)
         return solve_adaptive(
             prob,
             method,

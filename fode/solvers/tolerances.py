@@ -72,6 +72,8 @@ def validate_rtol(rtol: object) -> float:
 
 
 def _atol_array(atol: object, n: int, per_component: bool) -> np.ndarray:
+    if atol.__class__ is float and atol >= 0.0 and atol < math.inf:  # type: ignore[operator]
+        return np.full(n, atol)  # (the usual scalar: the checks below pass it unchanged)
     shape = f" or an array of shape ({n},)" if per_component else ""
     allowed = f"a finite number >= 0{shape}"
     if isinstance(atol, (bool, np.bool_, str, bytes)) or atol is None:
