@@ -236,9 +236,10 @@ the state at ``t_n + s`` is the scheme's own step of length ``s``, never an inte
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -534,6 +535,137 @@ class _Step:
 
 
 # ---------------------------------------------------------------------------- engine ---
+class _OrderSetup(NamedTuple):
+    """The parts of an :class:`_Engine` that depend only on the reduced system's orders, the
+    span and the SOE history's lags and tolerance (:func:`_order_setup`). Its arrays are read-only
+    (the runs that share it only read them; the kernel's nodes ``lam`` excepted, which the
+    compiled loops are handed as they are)."""
+
+    one: np.ndarray
+    groups: tuple[tuple[float, Any, float, float], ...]
+    whole_group: int | None
+    one_mask: np.ndarray | None
+    gamma_a: tuple[float, ...]
+    q: np.ndarray | float
+    q_pow: np.ndarray | float
+    a_single: float | None
+    stiff_gain: np.ndarray
+    secant_gain: np.ndarray
+    floored: np.ndarray
+    start_coef: np.ndarray
+    start_power: np.ndarray
+    lattice_q: float | None
+    min_lag: float
+    kernel: SOEKernel | None
+    soe_w: tuple[np.ndarray, ...]
+
+
+#: most :class:`_OrderSetup` kept (one per key of :func:`_order_setup`, least recently used dropped)
+_ORDER_SETUPS = 64
+
+
+@functools.lru_cache(maxsize=_ORDER_SETUPS)
+def _order_setup(
+    alpha: tuple[float, ...],
+    high: tuple[int, ...],
+    n: int,
+    span: float,
+    min_lag: float | None,
+    soe_tol: float,
+    soe: bool,
+    constants: tuple[float, ...],
+) -> _OrderSetup:
+    """What an engine's run needs of its orders (the reduced system's ``alpha``, the components
+    ``high`` of the user's ``n`` that have an order in (1, 2]), of the span and of the SOE history
+    (``soe``: exponential sums, else direct sums; ``min_lag`` None for ``1e-6 span``, ``soe_tol``):
+    the order groups, the estimate's constant and the filters' gains, the start-layer law of the
+    order-1 components ("Controller"), the step lattice and the SOE kernel with its weights.
+    ``constants`` are the module's ``(_STIFF_LEVEL, _ACCUMULATION_CAP, _LATTICE_SPLIT,
+    COUPLED_BUDGET)``, which these values depend on (part of the key). Cached: the runs of a
+    process with the same key share one (:data:`_ORDER_SETUPS` at most)."""
+    stiff_level, accumulation_cap, lattice_split, coupled_budget = constants
+    a_arr = np.array(alpha, dtype=float)
+    m = a_arr.size
+    high_arr = np.array(high, dtype=np.intp)
+    one = np.flatnonzero(a_arr >= 1.0)
+    frac = np.flatnonzero(a_arr < 1.0)
+    # one group per fractional order: (a, component indices, Gamma(a+1), Gamma(a+2)); a group
+    # that holds every component is indexed by a slice (no gather/scatter per step)
+    groups: list[tuple[float, Any, float, float]] = []
+    for a in np.unique(a_arr[frac]):
+        idx: Any = frac[a_arr[frac] == a]
+        if idx.size == m:
+            idx = slice(None)
+        groups.append((float(a), idx, math.gamma(a + 1.0), math.gamma(a + 2.0)))
+    whole_group = 0 if len(groups) == 1 and not one.size else None
+    # one fractional order beside order-1 components: masks instead of index sets
+    one_mask = a_arr >= 1.0 if len(groups) == 1 and one.size else None
+    gamma_a = tuple(math.gamma(a) for a, *_ in groups)
+    # est = f[t_(n-1), t_n, T] * h^(a+2) * q_a, q_a = a / Gamma(a+3)
+    q: np.ndarray | float = estimate_constant(a_arr)
+    q_pow: np.ndarray | float = a_arr + 2.0
+    # one order for every component: the per-component factors as Python floats
+    a_single = float(a_arr[0]) if np.all(a_arr == a_arr[0]) else None
+    if a_single is not None:
+        q, q_pow = float(q[0]), float(q_pow[0])  # type: ignore[index]
+    # gains of the filters on the divided-difference estimate (module docstring, "Stiff
+    # modes"): pi-trap's stiff limit is theta / _STIFF_LEVEL of the error, theta the level
+    # where the controller (k = 2) settles; pece's secant filter keeps the accumulation factor
+    theta = PIController(2.0).settle_level
+    stiff_gain = 6.0 * a_arr / (a_arr + 2.0) * (stiff_level / theta)
+    accumulation = np.minimum(np.pi / np.sin(np.pi * np.minimum(a_arr, 0.99)), accumulation_cap)
+    secant_gain = 6.0 * a_arr / (a_arr + 2.0) * accumulation
+    # the components weighted by S(T - t0) / h, S = coef t^p ("Controller"): the order-1 halves
+    # y of the orders 1 + b in (1, 2] (y' = v; b the order of v), then, unless every order is
+    # 1, the other order-1 components (the user's, and the v of an order 2; b the smallest
+    # fractional order, 1 without one)
+    frac_orders = a_arr[a_arr < 1.0]
+    other_one = a_arr >= 1.0
+    other_one[high_arr] = False
+    plain_ode = not frac_orders.size and not high_arr.size
+    coupled = np.empty(0, dtype=np.intp) if plain_ode else np.flatnonzero(other_one)
+    half_coef, half_power = start_layer_law(a_arr[n:], span)
+    one_coef, one_power = start_layer_law(
+        np.full(coupled.size, np.min(frac_orders) if frac_orders.size else 1.0), span, coupled_budget
+    )
+    floored = np.concatenate([high_arr, coupled])
+    start_coef = np.concatenate([half_coef, one_coef])
+    start_power = np.concatenate([half_power, one_power])
+    # the step lattice h_j = exp(j q), q = du / _LATTICE_SPLIT (module docstring, "History")
+    lattice_q = soe_lattice_step(soe_tol) / lattice_split if groups else None
+    kernel = None
+    soe_w: tuple[np.ndarray, ...] = ()
+    lag = math.nan
+    if soe and groups:
+        lag = 1e-6 * span if min_lag is None else min_lag
+        kernel = soe_nodes(lag, span * (1.0 + 1e-12) + lag, soe_tol)
+        soe_w = tuple(soe_weights(kernel, a) for a, *_ in groups)
+    shared = [one, one_mask, q, q_pow, stiff_gain, secant_gain, floored, start_coef, start_power, *soe_w]
+    shared += [idx for _, idx, *_ in groups]
+    for arr in shared:
+        if isinstance(arr, np.ndarray):
+            arr.flags.writeable = False
+    return _OrderSetup(
+        one,
+        tuple(groups),
+        whole_group,
+        one_mask,
+        gamma_a,
+        q,
+        q_pow,
+        a_single,
+        stiff_gain,
+        secant_gain,
+        floored,
+        start_coef,
+        start_power,
+        lattice_q,
+        lag,
+        kernel,
+        soe_w,
+    )
+
+
 class _Engine:
     """Product integration on a growing non-uniform grid (exact window + SOE history)."""
 
@@ -559,55 +691,37 @@ class _Engine:
         self.rect = method == "pi-rect"
         self.alpha = system.alpha
         m = system.m
-        self.one = np.flatnonzero(self.alpha >= 1.0)
-        frac = np.flatnonzero(self.alpha < 1.0)
-        # one group per fractional order: (a, component indices, Gamma(a+1), Gamma(a+2)); a group
-        # that holds every component is indexed by a slice (no gather/scatter per step)
-        self.groups: list[tuple[float, Any, float, float]] = []
-        for a in np.unique(self.alpha[frac]):
-            idx: Any = frac[self.alpha[frac] == a]
-            if idx.size == m:
-                idx = slice(None)
-            self.groups.append((float(a), idx, math.gamma(a + 1.0), math.gamma(a + 2.0)))
-        self.whole_group = 0 if len(self.groups) == 1 and not self.one.size else None
-        # one fractional order beside order-1 components: masks instead of index sets
-        self.one_mask = self.alpha >= 1.0 if len(self.groups) == 1 and self.one.size else None
-        self.gamma_a = [math.gamma(a) for a, *_ in self.groups]
+        # what depends on the orders, the span and the history's lags and tolerance only: one
+        # setup per such key, shared by the runs of a process (:func:`_order_setup`)
+        soe = history == "soe"
+        setup = _order_setup(
+            tuple(self.alpha.tolist()),
+            tuple(system.high.tolist()),
+            system.n,
+            float(span),
+            None if min_lag is None else float(min_lag),
+            float(soe_tol),
+            soe,
+            (_STIFF_LEVEL, _ACCUMULATION_CAP, _LATTICE_SPLIT, COUPLED_BUDGET),
+        )
+        self.one = setup.one
+        self.groups: list[tuple[float, Any, float, float]] = list(setup.groups)
+        self.whole_group = setup.whole_group
+        self.one_mask = setup.one_mask
+        self.gamma_a = list(setup.gamma_a)
         self.z0_groups = [system.z0[idx].copy() for _, idx, *_ in self.groups]
-        # est = f[t_(n-1), t_n, T] * h^(a+2) * q_a, q_a = a / Gamma(a+3)
-        self.q: np.ndarray | float = estimate_constant(self.alpha)
-        self.q_pow = self.alpha + 2.0
-        # one order for every component: the per-component factors as Python floats
-        self.a_single: float | None = float(self.alpha[0]) if np.all(self.alpha == self.alpha[0]) else None
-        if self.a_single is not None:
-            self.q, self.q_pow = float(self.q[0]), float(self.q_pow[0])
-        # gains of the filters on the divided-difference estimate (module docstring, "Stiff
-        # modes"): pi-trap's stiff limit is theta / _STIFF_LEVEL of the error, theta the level
-        # where the controller (k = 2) settles; pece's secant filter keeps the accumulation factor
-        theta = PIController(2.0).settle_level
-        self.stiff_gain = 6.0 * self.alpha / (self.alpha + 2.0) * (_STIFF_LEVEL / theta)
-        accumulation = np.minimum(np.pi / np.sin(np.pi * np.minimum(self.alpha, 0.99)), _ACCUMULATION_CAP)
-        self.secant_gain = 6.0 * self.alpha / (self.alpha + 2.0) * accumulation
+        self.q: np.ndarray | float = setup.q
+        self.q_pow: Any = setup.q_pow
+        self.a_single: float | None = setup.a_single
+        self.stiff_gain = setup.stiff_gain
+        self.secant_gain = setup.secant_gain
         self.stats = NewtonStats()
         self.newton_tol = newton_tol
         self.mu = corrector_iterations
         self.rtol, self.atol = rtol, atol
-        # the components weighted by S(T - t0) / h, S = coef t^p ("Controller"): the order-1 halves
-        # y of the orders 1 + b in (1, 2] (y' = v; b the order of v), then, unless every order is
-        # 1, the other order-1 components (the user's, and the v of an order 2; b the smallest
-        # fractional order, 1 without one)
-        frac_orders = self.alpha[self.alpha < 1.0]
-        other_one = self.alpha >= 1.0
-        other_one[system.high] = False
-        plain_ode = not frac_orders.size and not system.high.size
-        coupled = np.empty(0, dtype=np.intp) if plain_ode else np.flatnonzero(other_one)
-        half_coef, half_power = start_layer_law(system.alpha[system.n :], span)
-        one_coef, one_power = start_layer_law(
-            np.full(coupled.size, np.min(frac_orders) if frac_orders.size else 1.0), span, COUPLED_BUDGET
-        )
-        self.floored = np.concatenate([system.high, coupled])
-        self.start_coef = np.concatenate([half_coef, one_coef])
-        self.start_power = np.concatenate([half_power, one_power])
+        self.floored = setup.floored
+        self.start_coef = setup.start_coef
+        self.start_power = setup.start_power
         self.per_unit_step = True  # weight the estimate per unit step (module docstring)
         self.scale = float(np.max(np.abs(system.z0)))
         self.jac = system.jac if system.user_jac is not None else None
@@ -628,18 +742,17 @@ class _Engine:
         self.clock = 0.0
         self.Z[0] = system.z0
         self.F[0] = f0
-        # the step lattice h_j = exp(j q), q = du / _LATTICE_SPLIT (module docstring, "History")
-        self.lattice_q = soe_lattice_step(soe_tol) / _LATTICE_SPLIT if self.groups else None
+        self.lattice_q = setup.lattice_q
         self._u_tmp = np.empty(0)  # (commit's product of a system, the shape of U)
         self.kernel: SOEKernel | None = None
         self.lattice_table: LatticeTable | None = None
         self._factor_cache: dict[int, tuple[np.ndarray, np.ndarray, list[np.ndarray], tuple]] = {}
         self._flat_cache: dict[int | None, tuple] = {}  # the 4th item of each, by lattice index
         self._off_factors: tuple[float, tuple] | None = None  # (h, _factors) of the last off-lattice h
-        if history == "soe" and self.groups:
-            self.min_lag = 1e-6 * span if min_lag is None else float(min_lag)
-            self.kernel = soe_nodes(self.min_lag, span * (1.0 + 1e-12) + self.min_lag, soe_tol)
-            self.soe_w = [soe_weights(self.kernel, a) for a, *_ in self.groups]
+        if setup.kernel is not None:
+            self.min_lag = setup.min_lag
+            self.kernel = setup.kernel
+            self.soe_w = list(setup.soe_w)
             # exponential moments of the absorbed intervals, decayed to the current time t_n
             self.U = np.zeros((self.kernel.lam.size, m))
             # the factors of every lattice step: one table over lam_l h_j = e^((8 l + j) q) ("History";

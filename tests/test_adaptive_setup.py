@@ -1,0 +1,137 @@
+"""The adaptive engine's cached setup (``adaptive._order_setup``): what depends only on the
+orders, the span and the SOE history is built once per key and shared by the runs of a
+process. A shared setup must be the one a fresh build gives for every part of its key, stay
+bounded, and be read-only, so that no run can change what a later run reads.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fode
+from fode.solvers import adaptive
+from fode.solvers.adaptive import _Engine, _order_setup, _Reduced
+from fode.solvers.problem import validate_problem
+
+
+def _engine(alpha, y0, span=1.0, **kw):
+    prob = validate_problem(lambda t, y: -y, (0.0, span), y0, alpha)
+    system = _Reduced(prob, None)
+    return _Engine(system, "pece", system.fun(0.0, system.z0), span=span, **kw)
+
+
+#: engines that differ from the first in one part of the setup's key each
+VARIANTS = {
+    "base": dict(alpha=[0.5, 0.5], y0=[1.0, 2.0]),
+    "alpha": dict(alpha=[0.5, 0.7], y0=[1.0, 2.0]),
+    "order 1 vs 2 (same reduced orders)": dict(alpha=[1.0, 0.5], y0=[[1.0, 2.0], [0.0, 0.0]]),
+    "order 2": dict(alpha=[2.0, 0.5], y0=[[1.0, 2.0], [0.0, 0.0]]),
+    "n (a half order)": dict(alpha=[1.5], y0=[[1.0], [0.0]]),
+    "n (a user order)": dict(alpha=[0.5], y0=[1.0]),
+    "span": dict(alpha=[0.5, 0.5], y0=[1.0, 2.0], span=3.0),
+    "min_lag": dict(alpha=[0.5, 0.5], y0=[1.0, 2.0], min_lag=1e-4),
+    "soe_tol": dict(alpha=[0.5, 0.5], y0=[1.0, 2.0], soe_tol=1e-9),
+    "history": dict(alpha=[0.5, 0.5], y0=[1.0, 2.0], history="direct"),
+}
+
+FIELDS = (
+    "one",
+    "groups",
+    "whole_group",
+    "one_mask",
+    "gamma_a",
+    "q",
+    "q_pow",
+    "a_single",
+    "stiff_gain",
+    "secant_gain",
+    "floored",
+    "start_coef",
+    "start_power",
+    "lattice_q",
+    "kernel",
+    "soe_w",
+    "min_lag",
+)
+
+
+def _state(eng: _Engine) -> dict:
+    """The engine's setup-derived attributes, as comparable plain values."""
+    out = {}
+    for name in FIELDS:
+        v = getattr(eng, name, None)
+        if name == "kernel":
+            v = None if v is None else (v.tol, v.du, v.k_lo, v.k_hi, v.lam.tolist())
+        elif name == "groups":
+            v = [(a, idx if isinstance(idx, slice) else idx.tolist(), g1, g2) for a, idx, g1, g2 in v]
+        elif name == "soe_w":
+            v = [w.tolist() for w in v] if v is not None else None
+        elif isinstance(v, np.ndarray):
+            v = (v.dtype.str, v.tolist())
+        out[name] = v
+    return out
+
+
+def _fresh(kw) -> dict:
+    _order_setup.cache_clear()
+    return _state(_engine(**kw))
+
+
+@pytest.mark.parametrize("name", [k for k in VARIANTS if k != "base"])
+def test_each_key_part_gives_its_own_setup(name):
+    """Warmed with the base engine's setup, an engine that differs in one part of the key gets
+    the setup a fresh build gives it (and the base engine, warmed with the variant, its own)."""
+    base, variant = VARIANTS["base"], VARIANTS[name]
+    want_base, want_variant = _fresh(base), _fresh(variant)
+    assert want_base != want_variant  # (the part matters)
+    _order_setup.cache_clear()
+    _engine(**base)
+    assert _state(_engine(**variant)) == want_variant
+    assert _state(_engine(**base)) == want_base
+
+
+@pytest.mark.parametrize(
+    "constant", ["_STIFF_LEVEL", "_ACCUMULATION_CAP", "_LATTICE_SPLIT", "COUPLED_BUDGET"]
+)
+def test_module_constants_are_part_of_the_key(monkeypatch, constant):
+    kw = VARIANTS["order 1 vs 2 (same reduced orders)"]
+    _order_setup.cache_clear()
+    before = _state(_engine(**kw))
+    monkeypatch.setattr(adaptive, constant, 0.5 * getattr(adaptive, constant))
+    if constant == "_LATTICE_SPLIT":
+        monkeypatch.setattr(adaptive, constant, 4)
+    changed = _state(_engine(**kw))
+    assert changed != before
+    assert changed == _fresh(kw)
+
+
+def test_shared_setup_is_read_only():
+    eng = _engine(**VARIANTS["alpha"])
+    for arr in (eng.q, eng.stiff_gain, eng.secant_gain, eng.start_coef, eng.floored, *eng.soe_w):
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 0.0
+
+
+def test_cache_is_bounded():
+    _order_setup.cache_clear()
+    for k in range(3 * adaptive._ORDER_SETUPS):
+        _engine(alpha=[0.5], y0=[1.0], span=1.0 + k)
+    assert _order_setup.cache_info().currsize <= adaptive._ORDER_SETUPS
+
+
+@pytest.mark.parametrize("t_span", [(0.0, 1.0), (0.0, 2.0), (1.0, 3.0)])
+def test_a_run_after_others_is_the_run_on_a_fresh_cache(t_span):
+    """A run's steps and values do not depend on the setups earlier runs left in the cache."""
+
+    def run():
+        return fode.solve(lambda t, y: -y, t_span, [[1.0], [0.0]], 1.5, rtol=1e-5, atol=1e-8)
+
+    _order_setup.cache_clear()
+    fresh = run()
+    for span in [(0.0, 1.0), (0.0, 2.0), (1.0, 3.0), (0.0, 0.5)]:
+        fode.solve(lambda t, y: -y, span, [[1.0], [0.0]], 1.5, rtol=1e-5, atol=1e-8)
+        fode.solve(lambda t, y: -y, span, [1.0], 0.5, rtol=1e-5, atol=1e-8)
+    again = run()
+    assert again.nsteps == fresh.nsteps and again.nrejected == fresh.nrejected
+    assert np.array_equal(again.t, fresh.t) and np.array_equal(again.y, fresh.y)
