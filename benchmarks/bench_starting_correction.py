@@ -48,6 +48,11 @@ scaled max norm, accepted at norm <= 1, next ``h = h min(4, max(0.2, (0.23 / nor
 estimate ``M1 (f(h) - f_0)``; the corrected run takes ``K`` equal steps of length ``h`` (the block)
 with the estimate ``y_K - y'_K``, ``y'`` the block of the first ``K - 1`` exponents on the
 first ``K - 1`` nodes (the embedded lower set), per step (unweighted) like the engine's first step.
+The last column starts one step at a time instead (no block: what the engine's one-step
+``attempt`` could do as it is): step ``k <= K`` takes the first ``k`` exponents interpolating
+the nodes ``1 .. k`` (the new node included), its estimate the difference to ``k - 1``
+exponents on the first ``k - 1`` nodes; ``c`` is then fixed by the first ``K`` nodes as in the
+block. A run stops after ``MAX_STEPS`` steps (printed).
 Printed next to it: ``fode.solve(..., method="pece", rtol, atol)``'s steps and error, and the
 uniform ``flmm-trap``'s ``N`` at each run's error.
 
@@ -75,6 +80,7 @@ from fode.verification import exact as ex
 PROBLEMS = ("relax-a0.3", "relax-a0.5", "relax-a0.8", "forced-ml-a0.7")
 FLMM_N = (32, 64, 128)
 SETTLE = 0.23  # the adaptive engine's settle level (control.PIController.settle_level, k = 2)
+MAX_STEPS = 4500  # an adaptive prototype run stops here (O(n^2); printed as "stopped")
 
 
 # --------------------------------------------------------------------------------------------
@@ -227,10 +233,48 @@ class Run:
             base += e @ self.c
         return newton_scalar(pr, T, base, w[-1], self.y[-1])
 
+    def attempt_growing(self, T: float, k: int) -> float:
+        """``y(T)`` as node ``n + 1 = k`` of the growing start: the first ``k`` exponents
+        interpolate ``f_j - f_0`` on the nodes ``1 .. k`` (``T`` the last, so the step is implicit
+        in their weight), with no block solve."""
+        pr = self.pr
+        t = np.asarray(self.t)
+        assert t.size == k and 0 < k <= self.exps.size
+        g = self.exps[:k]
+        w = pi_weights_at(t, T, pr.a)[1]
+        tt = np.r_[t, T] - pr.t0
+        tau = tt[-1]
+        P = np.linalg.inv((tt[1:, None] / tau) ** g[None, :])
+        G = (np.array([power_defect(x, pr.a, tt, w) for x in g]) / tau**g) @ P
+        f0 = self.F[0]
+        base = pr.y0 + w[:-1] @ np.asarray(self.F) + G[:-1] @ (np.asarray(self.F[1:]) - f0) - G[-1] * f0
+        return newton_scalar(pr, T, base, w[-1] + G[-1], self.y[-1])
+
+    def attempt_explicit(self, T: float, k: int) -> float:
+        """``y(T)`` with the first ``k`` exponents interpolating ``f_j - f_0`` on the nodes
+        ``1 .. k`` already taken (``k = n``; ``k = 0``: the plain rule)."""
+        pr = self.pr
+        t = np.asarray(self.t)
+        assert t.size == k + 1
+        w = pi_weights_at(t, T, pr.a)[1]
+        base = pr.y0 + w[:-1] @ np.asarray(self.F)
+        if k:
+            g = self.exps[:k]
+            tt = np.r_[t, T] - pr.t0
+            tau = tt[k]
+            c = np.linalg.solve((tt[1 : k + 1, None] / tau) ** g[None, :], np.asarray(self.F[1:]) - self.F[0])
+            base += (np.array([power_defect(x, pr.a, tt, w) for x in g]) / tau**g) @ c
+        return newton_scalar(pr, T, base, w[-1], self.y[-1])
+
     def commit(self, T: float, y: float) -> None:
         self.t.append(T)
         self.y.append(y)
         self.F.append(self.pr.f(T, y))
+        K = self.exps.size
+        if len(self.t) == K + 1 and not self.c.any():  # the growing start's last node: c fixed
+            self.tau = self.t[K] - self.pr.t0
+            s = (np.asarray(self.t[1:]) - self.pr.t0) / self.tau
+            self.c = np.linalg.solve(s[:, None] ** self.exps[None, :], np.asarray(self.F[1:]) - self.F[0])
 
 
 def graded_run(pr: Scalar, grid: np.ndarray, exps: np.ndarray) -> np.ndarray:
@@ -247,13 +291,18 @@ def graded_run(pr: Scalar, grid: np.ndarray, exps: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 # the adaptive prototype
 # --------------------------------------------------------------------------------------------
-def adaptive_run(pr: Scalar, exps: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray, int]:
-    """Steps of the simple controller described in the module docstring: ``(t, y, rejected)``."""
+def adaptive_run(
+    pr: Scalar, exps: np.ndarray, tol: float, start: str = "block"
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Steps of the simple controller described in the module docstring: ``(t, y, rejected)``;
+    ``start``: ``"block"`` or ``"growing"``."""
     a, t0, t1 = pr.a, pr.t0, pr.t1
     span = t1 - t0
     K = exps.size
     rejected = 0
     h = 1e-3 * span
+    if K and start == "growing":
+        return growing_run(pr, exps, tol, h)
     for _ in range(60):  # the start: K equal steps (one for the plain rule)
         run = Run(pr, exps)
         if K:
@@ -279,8 +328,41 @@ def adaptive_run(pr: Scalar, exps: np.ndarray, tol: float) -> tuple[np.ndarray, 
         rejected += 1
         h *= min(0.9, max(0.1, 0.9 * (SETTLE / norm) ** (1.0 / order)))
     h *= min(4.0, max(0.2, (SETTLE / max(norm, 1e-10)) ** (1.0 / order)))
+    return run_on(run, tol, h, rejected)
+
+
+def growing_run(pr: Scalar, exps: np.ndarray, tol: float, h: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """The adaptive run with the growing start: step ``k <= K`` is :meth:`Run.attempt_growing`
+    with ``k`` exponents, its estimate the difference to ``k - 1`` exponents on the first
+    ``k - 1`` nodes (the plain rule for ``k = 1``), per step, with the next step from an error
+    ``~ h^(gamma_k + a)``; then the steps of :func:`run_on`."""
+    run = Run(pr, exps)
+    rejected = 0
+    K = exps.size
+    t0 = pr.t0
+    for k in range(1, K + 1):
+        order = exps[k - 1] + pr.a
+        for _ in range(60):
+            T = run.t[-1] + h
+            y = run.attempt_growing(T, k)
+            low = run.attempt_explicit(T, k - 1)
+            norm = abs(y - low) / (tol + tol * max(max(abs(v) for v in run.y), abs(y)))
+            if norm <= 1.0:
+                break
+            rejected += 1
+            h *= min(0.9, max(0.1, 0.9 * (SETTLE / norm) ** (1.0 / order)))
+        run.commit(T, y)
+        h *= min(4.0, max(0.2, (SETTLE / max(norm, 1e-10)) ** (1.0 / order)))
+        assert T > t0
+    return run_on(run, tol, h, rejected)
+
+
+def run_on(run: Run, tol: float, h: float, rejected: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """The steps after the start, to the end: the divided-difference estimate of ``r``."""
+    pr = run.pr
+    a, t0, t1 = pr.a, pr.t0, pr.t1
     c3 = a / gamma_fn(a + 3)
-    while run.t[-1] < t1:
+    while run.t[-1] < t1 and len(run.t) <= MAX_STEPS:
         tn = run.t[-1]
         T = min(tn + h, t1) if tn + 1.01 * h < t1 else t1
         h = T - tn
@@ -374,8 +456,11 @@ def main() -> None:
             eng = fode.solve(p.fun, p.t_span, p.y0, p.alpha, method="pece", rtol=tol, atol=tol)
             e_eng = float(np.max(np.abs(eng.y[0] - reference(name, eng.t))))
             cells = [f"{eng.nsteps} ({e_eng:.1e}; {fmt_n(steps_at(flmm, e_eng), flmm[-1][0])})"]
-            for k in kinds:
-                t, y, rej = adaptive_run(pr, sets[k], tol)
+            for k, start in (*((k, "block") for k in kinds), ("lubich", "growing")):
+                t, y, rej = adaptive_run(pr, sets[k], tol, start)
+                if t[-1] < pr.t1:
+                    cells.append(f"stopped at {t.size - 1} steps, t = {t[-1]:.1e}")
+                    continue
                 e = float(np.max(np.abs(y - reference(name, t))))
                 cells.append(f"{t.size - 1} ({e:.1e}; {fmt_n(steps_at(flmm, e), flmm[-1][0])})")
             rows_b.append(f"| {name} | {tol:.0e} | " + " | ".join(cells) + " |")
@@ -390,8 +475,8 @@ def main() -> None:
         "\n(b) adaptive: steps (max error; uniform flmm-trap N at that error) of the engine's pece "
         "and of the prototype controller with each set\n"
     )
-    print("| problem | rtol = atol | fode.solve pece | none | lubich | wide |")
-    print("|---|---|---|---|---|---|")
+    print("| problem | rtol = atol | fode.solve pece | none | lubich | wide | lubich, growing start |")
+    print("|---|---|---|---|---|---|---|")
     print("\n".join(rows_b))
 
 
