@@ -52,7 +52,10 @@ The last column starts one step at a time instead (no block: what the engine's o
 ``attempt`` could do as it is): step ``k <= K`` takes the first ``k`` exponents interpolating
 the nodes ``1 .. k`` (the new node included), its estimate the difference to ``k - 1``
 exponents on the first ``k - 1`` nodes; ``c`` is then fixed by the first ``K`` nodes as in the
-block. A run stops after ``MAX_STEPS`` steps (printed).
+block. The column after it starts the same way but then refits ``c`` at every step: least squares
+(scaled basis) of ``f_j - f_0`` on the nodes with ``t_j - t0 <= REFIT (T - t0)`` (at least the
+first ``K``), so the fit is explicit after the start and its nodes only grow with ``T``. A run
+stops after ``MAX_STEPS`` steps (printed).
 Printed next to it: ``fode.solve(..., method="pece", rtol, atol)``'s steps and error, and the
 uniform ``flmm-trap``'s ``N`` at each run's error.
 
@@ -80,6 +83,7 @@ from fode.verification import exact as ex
 PROBLEMS = ("relax-a0.3", "relax-a0.5", "relax-a0.8", "forced-ml-a0.7")
 FLMM_N = (32, 64, 128)
 SETTLE = 0.23  # the adaptive engine's settle level (control.PIController.settle_level, k = 2)
+REFIT = 0.2  # the refitted run's c: least squares on the nodes t - t0 <= REFIT (T - t0)
 MAX_STEPS = 4500  # an adaptive prototype run stops here (O(n^2); printed as "stopped")
 
 
@@ -202,6 +206,7 @@ class Run:
         self.F = [pr.f(pr.t0, pr.y0)]
         self.c = np.zeros(self.exps.size)  # coefficients in the basis (s / tau)^gamma
         self.tau = 1.0
+        self.refit: float | None = None  # refit c at every step on the nodes t - t0 <= refit (T - t0)
 
     def start(self, nodes: np.ndarray) -> None:
         """The first ``K`` steps (``nodes`` = ``t_1 .. t_K``) as one block."""
@@ -229,6 +234,12 @@ class Run:
         base = pr.y0 + w[:-1] @ np.asarray(self.F)
         if self.exps.size:
             tt = np.r_[t, T] - pr.t0
+            if self.refit is not None:  # least squares on the nodes up to refit (T - t0), at least K
+                K = self.exps.size
+                m = max(K, int(np.searchsorted(tt[1:-1], self.refit * tt[-1], side="right")))
+                self.tau = tt[m]
+                V = (tt[1 : m + 1, None] / self.tau) ** self.exps[None, :]
+                self.c = np.linalg.lstsq(V, np.asarray(self.F[1 : m + 1]) - self.F[0], rcond=None)[0]
             e = np.array([power_defect(g, pr.a, tt, w) for g in self.exps]) / self.tau**self.exps
             base += e @ self.c
         return newton_scalar(pr, T, base, w[-1], self.y[-1])
@@ -295,14 +306,14 @@ def adaptive_run(
     pr: Scalar, exps: np.ndarray, tol: float, start: str = "block"
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Steps of the simple controller described in the module docstring: ``(t, y, rejected)``;
-    ``start``: ``"block"`` or ``"growing"``."""
+    ``start``: ``"block"``, ``"growing"`` or ``"refit"``."""
     a, t0, t1 = pr.a, pr.t0, pr.t1
     span = t1 - t0
     K = exps.size
     rejected = 0
     h = 1e-3 * span
-    if K and start == "growing":
-        return growing_run(pr, exps, tol, h)
+    if K and start in ("growing", "refit"):
+        return growing_run(pr, exps, tol, h, REFIT if start == "refit" else None)
     for _ in range(60):  # the start: K equal steps (one for the plain rule)
         run = Run(pr, exps)
         if K:
@@ -331,11 +342,14 @@ def adaptive_run(
     return run_on(run, tol, h, rejected)
 
 
-def growing_run(pr: Scalar, exps: np.ndarray, tol: float, h: float) -> tuple[np.ndarray, np.ndarray, int]:
+def growing_run(
+    pr: Scalar, exps: np.ndarray, tol: float, h: float, refit: float | None = None
+) -> tuple[np.ndarray, np.ndarray, int]:
     """The adaptive run with the growing start: step ``k <= K`` is :meth:`Run.attempt_growing`
     with ``k`` exponents, its estimate the difference to ``k - 1`` exponents on the first
     ``k - 1`` nodes (the plain rule for ``k = 1``), per step, with the next step from an error
-    ``~ h^(gamma_k + a)``; then the steps of :func:`run_on`."""
+    ``~ h^(gamma_k + a)``; then the steps of :func:`run_on`, with ``c`` refitted at every step
+    where ``refit`` is given (:attr:`Run.refit`)."""
     run = Run(pr, exps)
     rejected = 0
     K = exps.size
@@ -354,6 +368,7 @@ def growing_run(pr: Scalar, exps: np.ndarray, tol: float, h: float) -> tuple[np.
         run.commit(T, y)
         h *= min(4.0, max(0.2, (SETTLE / max(norm, 1e-10)) ** (1.0 / order)))
         assert T > t0
+    run.refit = refit
     return run_on(run, tol, h, rejected)
 
 
@@ -456,7 +471,7 @@ def main() -> None:
             eng = fode.solve(p.fun, p.t_span, p.y0, p.alpha, method="pece", rtol=tol, atol=tol)
             e_eng = float(np.max(np.abs(eng.y[0] - reference(name, eng.t))))
             cells = [f"{eng.nsteps} ({e_eng:.1e}; {fmt_n(steps_at(flmm, e_eng), flmm[-1][0])})"]
-            for k, start in (*((k, "block") for k in kinds), ("lubich", "growing")):
+            for k, start in (*((k, "block") for k in kinds), ("lubich", "growing"), ("lubich", "refit")):
                 t, y, rej = adaptive_run(pr, sets[k], tol, start)
                 if t[-1] < pr.t1:
                     cells.append(f"stopped at {t.size - 1} steps, t = {t[-1]:.1e}")
@@ -475,8 +490,11 @@ def main() -> None:
         "\n(b) adaptive: steps (max error; uniform flmm-trap N at that error) of the engine's pece "
         "and of the prototype controller with each set\n"
     )
-    print("| problem | rtol = atol | fode.solve pece | none | lubich | wide | lubich, growing start |")
-    print("|---|---|---|---|---|---|---|")
+    print(
+        "| problem | rtol = atol | fode.solve pece | none | lubich | wide | lubich, growing start "
+        f"| lubich, growing start, refit {REFIT:g} |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     print("\n".join(rows_b))
 
 
