@@ -35,7 +35,8 @@ def worker(names: list[str], repeat: int, compiled: bool) -> list[dict]:
     import fode
     from fode.verification import exact as ex
 
-    problems = [p for p in ex.catalogue() if p.name in names]
+    # (a name or the start of one: multi-order-(0.6,1) holds a comma)
+    problems = [p for p in ex.catalogue() if any(p.name == n or p.name.startswith(n) for n in names)]
     funs = {p.name: p.fun for p in problems}
     if compiled:
         sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))

@@ -1368,7 +1368,10 @@ class _Engine:
             return est
         return est / (1.0 - c1 * rho)
 
-    def commit(self, step: _Step) -> None:
+    def commit(self, step: _Step, absorb: bool = True) -> None:
+        """Accept ``step``: its node joins the grid and, unless ``absorb`` is False (a run's
+        last step, after which nothing reads the moments), the window's oldest intervals move
+        into the exponential moments."""
         n = self.n + 1
         if n == self.t.size:
             cap = 2 * n
@@ -1391,7 +1394,7 @@ class _Engine:
         else:  # (a lattice step moves the moments by h = exp(j q): the clock's offset after it)
             self.clock = clock_step(self._t_now, self.clock, h)[1]
         self._t_now = T
-        usual = self.kernel is not None and n - self.p == 2 and h >= self.min_lag
+        usual = absorb and self.kernel is not None and n - self.p == 2 and h >= self.min_lag
         if self.scalar:
             y = step.lists[0][0] if step.lists is not None else float(step.y[0])
             self.L[n - 1] = h
@@ -1438,7 +1441,7 @@ class _Engine:
             U *= fac[3][0] if self.scalar else fac[0]
             self.p = n - 1
             return
-        if self.kernel is not None:
+        if self.kernel is not None and absorb:
             E = self._factors(step.j, step.h)[0]
             self.U *= E  # the moments now at t_n
             self._absorb(E)
@@ -1764,12 +1767,13 @@ def solve_adaptive(
                     stop = _events_in_step(eng, specs, hits, t_old, step, y_old, g_old, n, t_events, y_events)
                     if stop is not None:
                         s_stop, step_stop = stop
-                        if step_stop is not None:
-                            eng.commit(step_stop)
+                        if step_stop is not None:  # (the run's last step: no later one reads the moments)
+                            eng.commit(step_stop, absorb=False)
                         status, message = 1, "A termination event occurred."
                         break
                 g_old = g_new
-            eng.commit(step)
+            # (the run's last step, at t_end, leaves the moments as they are: no later step reads them)
+            eng.commit(step, absorb=step.T != t_end)
             h_next = min(ctrl.accept(step.h, err), h_max)
             if step.T == stops[si]:
                 if te is not None and (si < len(stops) - 1 or step.T in te):

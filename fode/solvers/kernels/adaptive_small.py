@@ -51,6 +51,8 @@ runs the same source as plain Python; :data:`ENABLED` switches the loop off.
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
 import sys
 from collections.abc import Sequence
@@ -732,6 +734,28 @@ def as_signed(args: tuple, kinds: tuple[tuple[np.dtype, int], ...]) -> bool:
 _ENTRIES: dict[Kernel, Any] = {}
 
 
+@functools.cache
+def _gauss_rules() -> tuple[np.ndarray, np.ndarray]:
+    """The engine's 16- and 4-point Gauss-Legendre rules on [0, 1] (``adaptive._GL16``,
+    ``_GL4``: rows of (node, weight, weight (1 - node))) as the loops read them, ``(3, points)``;
+    constants, built once (the loops only read them)."""
+    from ..adaptive import _GL4, _GL16
+
+    return (
+        np.array([[r[k] for r in _GL16] for k in range(3)], dtype=float),
+        np.array([[r[k] for r in _GL4] for k in range(3)], dtype=float),
+    )
+
+
+def _per_component(value: Any, m: int) -> np.ndarray:
+    """``value`` (a float, or an array of shape ``(m,)``) as a new float array of ``m`` values."""
+    if value.__class__ is float:
+        return np.full(m, value)
+    if value.__class__ is np.ndarray and value.shape == (m,):
+        return np.array(value, dtype=float)
+    return np.array(np.broadcast_to(np.asarray(value, dtype=float), (m,)))
+
+
 def entry_point(kernel: Kernel) -> Any:
     """The compiled ``kernel``'s one overload, to be called without numba's dispatch, which
     finds the types of all arguments again at every call (about 20 us for the loops here, most
@@ -776,7 +800,6 @@ class SmallPeceLoop:
     kinds = array_kinds(_SIGNATURE)
 
     def __init__(self, eng: Any, rhs: Any, extra: np.ndarray, forms: list[tuple], py: bool = False):
-        from ..adaptive import _GL4, _GL16
         from ..control import EPUS_CAP
 
         sysm = eng.sys
@@ -792,19 +815,18 @@ class SmallPeceLoop:
         self.ga = np.array(eng.gamma_a, dtype=float)
         self.g1 = np.array([g1 for _, _, g1, _ in eng.groups], dtype=float)
         self.g2 = np.array([g2 for *_, g2 in eng.groups], dtype=float)
-        self.q = np.array(np.broadcast_to(np.asarray(eng.q, dtype=float), (m,)))
+        self.q = _per_component(eng.q, m)
         self.z0 = np.ascontiguousarray(sysm.z0, dtype=float)
-        self.atol = np.array(np.broadcast_to(np.asarray(eng.atol, dtype=float), (m,)))
+        self.atol = _per_component(eng.atol, m)
         # (coef, p) of the elapsed time S of the order-1 halves and of the order-1 equations coupled
         # to fractional ones (adaptive.py, "Controller"), coef 0 elsewhere
         start_law = np.zeros((m, 2))
         start_law[eng.floored, 0], start_law[eng.floored, 1] = eng.start_coef, eng.start_power
         self.start_law = start_law
         self.high = np.ascontiguousarray(sysm.high, dtype=np.int64)
-        self.gl16 = np.array([[r[k] for r in _GL16] for k in range(3)], dtype=float)
-        self.gl4 = np.array([[r[k] for r in _GL4] for k in range(3)], dtype=float)
+        self.gl16, self.gl4 = _gauss_rules()
         terms = [term for form in forms for term in form]
-        self.ev_start = np.cumsum([0] + [len(form) for form in forms]).astype(np.int64)
+        self.ev_start = np.array([0, *itertools.accumulate(len(form) for form in forms)], dtype=np.int64)
         self.ev_comp = np.array([i for _, i, _ in terms], dtype=np.int64)
         self.ev_pow = np.array([pw for *_, pw in terms], dtype=np.int64)
         self.ev_coef = np.array([c for c, *_ in terms], dtype=float)
