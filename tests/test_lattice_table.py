@@ -146,3 +146,67 @@ def test_a_run_does_not_depend_on_the_runs_before_it(monkeypatch):
     fode.solve(relax, (0.0, 1e4), [1.0], 0.5, method="pece", rtol=1e-6, atol=1e-9, first_step=1e-9)
     assert len(lt._SHARED) == 1 and table.phi.shape[2] > held
     assert_same_run(run(), fresh)
+
+
+def _relax_run(a: float = 0.5, method: str = "pece", t_end: float = 1.0, fun=relax, y0=(1.0,)):
+    return fode.solve(fun, (0.0, t_end), list(y0), a, method=method, rtol=1e-6, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("before", "after"),
+    [
+        ({"a": 0.5}, {"a": 0.6}),  # the weights of another order
+        ({"a": 0.5}, {"a": 0.5, "method": "pi-rect"}),  # another rule's A = [A0 + A1, 0]
+        ({"a": 0.5, "method": "pi-rect"}, {"a": 0.5}),
+        ({"a": 0.5, "t_end": 2.0}, {"a": 0.5}),  # another kernel (k_lo)
+        ({"a": 0.5, "fun": forced, "y0": (1.0, 0.5)}, {"a": 0.6, "fun": forced, "y0": (1.0, 0.5)}),
+    ],
+)
+def test_shared_rows_are_keyed_by_all_they_derive_from(monkeypatch, before, after):
+    """The runs of a process share the rows derived from the table (``E``, ``A``, ``w E`` per
+    lattice index, :func:`.lattice_table.shared_rows`): a run after a run of another order, rule
+    or kernel over the same lattice indices is the same run bit for bit as on empty rows (with
+    the weights or the rule left out of the key it reads the first run's rows; the weights'
+    values fix the kernel's nodes too: leaving out them, ``k_lo`` and the size fails the kernel's
+    case)."""
+    from conftest import assert_same_run
+
+    import fode.solvers.history.lattice_table as lt
+
+    monkeypatch.setattr(lt, "_ROWS", {})
+    fresh = _relax_run(**after)
+    monkeypatch.setattr(lt, "_ROWS", {})
+    _relax_run(**before)
+    assert len(lt._ROWS) == 1
+    assert_same_run(_relax_run(**after), fresh)
+    assert len(lt._ROWS) == 2
+
+
+def test_a_repeated_run_derives_no_rows(monkeypatch):
+    """A second run on the same kernel, orders and rule reads every lattice row the first one
+    derived: no call of :meth:`.LatticeTable.factors`, and the same run bit for bit. The rows
+    are read only (a run that wrote them would change the runs after it)."""
+    from conftest import assert_same_run
+
+    import fode.solvers.history.lattice_table as lt
+
+    monkeypatch.setattr(lt, "_ROWS", {})
+    first = _relax_run()
+    calls: list[int] = []
+    real = lt.LatticeTable.factors
+    monkeypatch.setattr(lt.LatticeTable, "factors", lambda self, *a: calls.append(a[2]) or real(self, *a))
+    assert_same_run(_relax_run(), first)
+    assert not calls
+    ((rows, flat),) = lt._ROWS.values()
+    E, A, wE, _ = next(iter(rows.values()))
+    assert not any(x.flags.writeable for x in (E, A, *wE, *flat[next(iter(flat))]))
+
+
+def test_shared_rows_keeps_at_most_its_bound(monkeypatch):
+    import fode.solvers.history.lattice_table as lt
+
+    monkeypatch.setattr(lt, "_ROWS", {})
+    first = lt.shared_rows(("key", 0))
+    for k in range(1, lt.SHARED_ROW_SETS + 3):
+        lt.shared_rows(("key", k))
+    assert len(lt._ROWS) == lt.SHARED_ROW_SETS and lt.shared_rows(("key", 0)) is not first

@@ -260,7 +260,7 @@ from .control import (
 )
 from .drive import start_value
 from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
-from .history.lattice_table import LatticeTable, shared_table
+from .history.lattice_table import LatticeTable, shared_rows, shared_table
 from .history.soe import SOEKernel, absorb_factors, soe_lattice_step, soe_nodes, soe_weights
 from .kernels.adaptive_small import (
     EVENT_COMPONENT,
@@ -746,8 +746,11 @@ class _Engine:
         self._u_tmp = np.empty(0)  # (commit's product of a system, the shape of U)
         self.kernel: SOEKernel | None = None
         self.lattice_table: LatticeTable | None = None
+        # the lattice steps' factors by lattice index, and their 4th items: the process's for this
+        # kernel, orders and rule (:func:`.lattice_table.shared_rows`), bound at the first lookup
         self._factor_cache: dict[int, tuple[np.ndarray, np.ndarray, list[np.ndarray], tuple]] = {}
-        self._flat_cache: dict[int | None, tuple] = {}  # the 4th item of each, by lattice index
+        self._flat_cache: dict[int | None, tuple] = {}
+        self._rows_bound = False
         self._off_factors: tuple[float, tuple] | None = None  # (h, _factors) of the last off-lattice h
         if setup.kernel is not None:
             self.min_lag = setup.min_lag
@@ -834,12 +837,15 @@ class _Engine:
         """What a step of length ``h`` (``exp(j q)`` on the lattice) does to the exponential
         moments: ``(E, A, wE, flat)`` with ``E = e^(-lam h)`` as a column, ``A = [A0, A1]``
         (:func:`.soe.absorb_factors`; ``[A0 + A1, 0]`` for ``pi-rect``), ``wE`` the weights of
-        each order times ``E`` and ``flat = (E, A0, A1, wE[0])`` as 1-D arrays (the scalar path's;
-        ``E`` and ``wE[0]`` contiguous; ``A0 + A1`` and None for ``pi-rect``). On the lattice read from the run's
-        :class:`.LatticeTable` (no exponentials) and cached per lattice index; off it computed
-        (the last length's kept: its attempt, commit and absorb ask for it in turn)."""
+        each order times ``E`` and ``flat = (E, wE[0])`` as contiguous 1-D arrays (the scalar
+        path's). On the lattice read from the run's :class:`.LatticeTable` (no exponentials) and
+        cached per lattice index, in the process's caches for this kernel (:meth:`_bind_rows`:
+        read only); off it computed (the last length's kept: its attempt, commit and absorb ask
+        for it in turn)."""
         if j is not None:
             hit = self._factor_cache.get(j)
+            if hit is None and not self._rows_bound:
+                hit = self._bind_rows().get(j)
             if hit is not None:
                 return hit
         else:
@@ -850,22 +856,46 @@ class _Engine:
         assert kernel is not None
         if j is None:
             E, A0, A1 = absorb_factors(kernel.lam, h)
-            A = None
+            A = np.stack([A0 + A1, np.zeros_like(A0)] if self.rect else [A0, A1], axis=1)
         else:  # (the products lam_l h_j on the lattice: one table, "History")
             assert self.lattice_table is not None
             E, A = self.lattice_table.factors(kernel.k_lo, kernel.size, j)
-            A0, A1 = A[:, 0], A[:, 1]
-        if A is None or self.rect:
-            A = np.stack([A0 + A1, np.zeros_like(A0)] if self.rect else [A0, A1], axis=1)
+            if self.rect:
+                A = np.stack([A[:, 0] + A[:, 1], np.zeros(kernel.size)], axis=1)
+        shared = j is not None and len(self._factor_cache) < _FACTOR_CACHE
+        if shared:  # (the process's runs read these: read only, and so is every view of them)
+            E.setflags(write=False)
+            A.setflags(write=False)
         wE = [w * E for w in self.soe_w]
-        flat = (E, A0 + A1, None, wE[0]) if self.rect else (E, A0, A1, wE[0])
+        if shared:
+            for x in wE:
+                x.setflags(write=False)
+        flat = (E, wE[0])
         out = (E[:, None], A, wE, flat)
         if j is None:
             self._off_factors = (h, out)
-        elif len(self._factor_cache) < _FACTOR_CACHE:
+        elif shared:
             self._factor_cache[j] = out
             self._flat_cache[j] = flat
         return out
+
+    def _bind_rows(self) -> dict:
+        """Take the process's factor caches (:func:`.lattice_table.shared_rows`) for this run's
+        lattice, kernel, weights and rule: every value :meth:`_factors` derives on the lattice
+        is a function of these (and of ``j``) only, so runs that share them share the rows."""
+        kernel = self.kernel
+        assert kernel is not None and self.lattice_q is not None
+        key = (
+            self.lattice_q,
+            _LATTICE_SPLIT,
+            kernel.k_lo,
+            kernel.size,
+            self.rect,
+            tuple(np.ascontiguousarray(w, dtype=float).tobytes() for w in self.soe_w),
+        )
+        self._factor_cache, self._flat_cache = shared_rows(key)
+        self._rows_bound = True
+        return self._factor_cache
 
     def step_length(self, T: float, j: int | None) -> float:
         """The length of the step from ``t_n`` to ``T``: on the lattice (index ``j``) the
@@ -1123,7 +1153,7 @@ class _Engine:
                 flat = self._flat_cache.get(j)  # (j = None is never a key)
                 if flat is None:
                     flat = self._factors(j, h)[3]
-                known += flat[3].dot(self._s_U)
+                known += flat[1].dot(self._s_U)
             elif self.kernel is not None:  # (the first node: no moments yet, their product +0.0;
                 known += 0.0  # the first step's trials need no factors, only the accepted one's commit)
             p = self.p
@@ -1469,8 +1499,8 @@ class _Engine:
                 self._s_tmp = np.empty(U.shape[0])
             self.kernel = wider
             self.soe_w = [soe_weights(wider, a) for a, *_ in self.groups]
-            self._factor_cache.clear()
-            self._flat_cache.clear()
+            # (the wider kernel's rows: the process's caches for it, bound at the next lookup)
+            self._factor_cache, self._flat_cache, self._rows_bound = {}, {}, False
             self._off_factors = None
         self._absorb(None)
 

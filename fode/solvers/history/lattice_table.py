@@ -34,12 +34,16 @@ import threading
 
 import numpy as np
 
-__all__ = ["BLOCK", "LatticeTable", "shared_table"]
+__all__ = ["BLOCK", "LatticeTable", "shared_rows", "shared_table"]
 
 #: columns per block of the table (a block holds ``split * BLOCK`` products ``z_K``)
 BLOCK = 64
 #: most tables :func:`shared_table` keeps (one per lattice spacing; the oldest goes first)
 SHARED_TABLES = 8
+#: most sets of rows :func:`shared_rows` keeps (one per kernel, orders and rule; the oldest goes first)
+SHARED_ROW_SETS = 8
+#: ``(phi1, phi2)`` of the tail node ``lam = 0`` (module docstring)
+_TAIL = (1.0, 0.5)
 
 
 def _block(q: float, split: int, first: int) -> np.ndarray:
@@ -165,23 +169,23 @@ class LatticeTable:
         as :func:`.soe.absorb_factors` with ``z = z_K`` read from the table (``A1 = h phi2``,
         ``A0 = h phi1 - A1``)."""
         h = math.exp(j * self.q)
-        self.cover_step(k_lo, size, j)
-        r, c = self.column(k_lo, j)
+        split = self.split
+        r, c = j % split, k_lo + j // split  # (:meth:`column`)
         c0, phi = self.held
-        tab = phi[:, r, c - c0 : c - c0 + size - 1]
+        lo = c - c0
+        if lo < 0 or lo + size - 1 > phi.shape[2]:  # (:meth:`cover_step`, inline)
+            self.cover(c, c + size - 2)
+            c0, phi = self.held
+            lo = c - c0
         E = np.empty(size)
         E[0] = 1.0
-        E[1:] = tab[0]
+        E[1:] = phi[0, r, lo : lo + size - 1]
+        # [phi1, phi2] (the tail's [1, 1/2] first) times h, then A0 = h phi1 - A1: four numpy calls
         A = np.empty((size, 2))
-        A1 = A[:, 1]
-        A1[0] = 0.5
-        A1[1:] = tab[2]
-        A1 *= h
-        A0 = A[:, 0]
-        A0[0] = 1.0
-        A0[1:] = tab[1]
-        A0 *= h
-        A0 -= A1
+        A[0] = _TAIL
+        A[1:] = phi[1:, r, lo : lo + size - 1].T
+        A *= h
+        A[:, 0] -= A[:, 1]
         return E, A
 
 
@@ -204,3 +208,32 @@ def shared_table(q: float, split: int) -> LatticeTable:
             _SHARED.pop(next(iter(_SHARED)))
         _SHARED[key] = table
     return table
+
+
+_ROWS: dict[tuple, tuple[dict, dict]] = {}
+_ROWS_LOCK = threading.Lock()
+
+
+def shared_rows(key: tuple) -> tuple[dict, dict]:
+    """Two dicts shared by the runs of a process whose lattice rows are the same numbers: ``key``
+    names everything a row is derived from (the table's ``q`` and ``split``, the kernel's first
+    node and size, the weights of each order, the rule), and the dicts map a lattice index to
+    the rows its user derived from :meth:`LatticeTable.factors` (the adaptive engine's
+    ``_Engine._factors``: ``E``, ``A``, ``w E`` per order). A run then derives the rows of each
+    lattice index once per process, not once per run. At most :data:`SHARED_ROW_SETS` keys are
+    kept (the oldest goes first; a run holding its dicts keeps them).
+
+    >>> from fode.solvers.history.lattice_table import shared_rows
+    >>> shared_rows(("k", 1)) is shared_rows(("k", 1)), shared_rows(("k", 1)) is shared_rows(("k", 2))
+    (True, False)
+    """
+    rows = _ROWS.get(key)
+    if rows is None:
+        with _ROWS_LOCK:  # (runs in threads: one adds a key at a time)
+            rows = _ROWS.get(key)
+            if rows is None:
+                rows = ({}, {})
+                while len(_ROWS) >= SHARED_ROW_SETS:
+                    _ROWS.pop(next(iter(_ROWS)))
+                _ROWS[key] = rows
+    return rows
