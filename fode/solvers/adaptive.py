@@ -1628,7 +1628,7 @@ def solve_adaptive(
     )
     eng.set_start(t0)
     eng.stats.nfev += 1
-    a_min = float(np.min(system.alpha))
+    a_min = min(system.alpha.tolist())
     k_order = 1.0 if method == "pi-rect" else 2.0
     ctrl = PIController(k_order)
     # the compiled loop of a one-component or small pece run (the fast extra; None: this loop
@@ -1663,7 +1663,7 @@ def solve_adaptive(
         return error_norm(step.est, eng.y_now, step.y, rtol, atol_z)
 
     lattice_q = eng.lattice_q
-    atol_m = np.ascontiguousarray(np.broadcast_to(atol_z, (system.m,)), dtype=float)  # (on_lattice)
+    atol_m = atol_z  # (on_lattice's: already a float array of shape (m,))
 
     def target(h: float, snap: bool = True) -> tuple[float, int | None]:
         """The end time of a step of proposed length ``h``: the next landing time if within 5 %,

@@ -16,6 +16,9 @@ from .arguments import real_array, real_number
 
 __all__ = ["CaputoProblem", "validate_orders", "validate_problem", "check_fun_output", "checked_rhs"]
 
+#: arrays of at most this many values are checked in float arithmetic (numpy's calls cost more)
+_FEW = 32
+
 
 @dataclass
 class CaputoProblem:
@@ -138,6 +141,8 @@ def validate_orders(
             a = np.full(n, a[0])
         elif a.size != n:
             raise ValueError(f"{name} must have one order per component ({n}), got {a.size}")
+    if a.size <= _FEW and all(math.isfinite(v) and low_open < v <= high for v in a.tolist()):
+        return a  # (a few orders, all good: checked in float arithmetic)
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be finite and in ({low_open:g}, {high:g}], got {a.tolist()}")
     bad = (a <= low_open) | (a > high)
@@ -210,7 +215,8 @@ def validate_problem(fun: Callable, t_span, y0, alpha) -> CaputoProblem:
         raise ValueError(f"y0 must have shape (n,) or (m, n), got {y.shape}")
     if y.shape[1] == 0:
         raise ValueError("y0 must hold at least one component")
-    if not np.all(np.isfinite(y)):
+    few = y.size <= _FEW
+    if not (all(map(math.isfinite, y.ravel().tolist())) if few else np.all(np.isfinite(y))):
         raise ValueError("y0 must be finite")
     n = y.shape[1]
     a = validate_orders(alpha, n)
