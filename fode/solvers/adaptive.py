@@ -535,6 +535,13 @@ class _Step:
 
 
 # ---------------------------------------------------------------------------- engine ---
+def _as_list(value: np.ndarray | float, m: int) -> list[float]:
+    """``value`` (a float or an array of one value or ``m``) as a list of ``m`` floats."""
+    if isinstance(value, np.ndarray) and value.shape == (m,) and value.dtype == float:
+        return value.tolist()
+    return np.broadcast_to(np.asarray(value, dtype=float), (m,)).tolist()
+
+
 class _OrderSetup(NamedTuple):
     """The parts of an :class:`_Engine` that depend only on the reduced system's orders, the
     span and the SOE history's lags and tolerance (:func:`_order_setup`). Its arrays are read-only
@@ -723,7 +730,7 @@ class _Engine:
         self.start_coef = setup.start_coef
         self.start_power = setup.start_power
         self.per_unit_step = True  # weight the estimate per unit step (module docstring)
-        self.scale = float(np.max(np.abs(system.z0)))
+        self.scale = max(map(abs, system.z0.tolist()))  # (max |z0|, the values finite)
         self.jac = system.jac if system.user_jac is not None else None
         # one component of pece or pi-rect: float arithmetic (:meth:`_attempt_scalar`)
         self.scalar = m == 1 and method in ("pece", "pi-rect")
@@ -791,9 +798,9 @@ class _Engine:
             self._m_size = m
             self._m_shape = (m,)
             self._s_f64 = np.dtype(float)
-            self._m_q = np.broadcast_to(self.q, (m,)).tolist()
+            self._m_q = [self.q] * m if isinstance(self.q, float) else self.q.tolist()
             self._m_z0 = system.z0.tolist()
-            self._m_atol = np.broadcast_to(np.asarray(atol, dtype=float), (m,)).tolist()
+            self._m_atol = _as_list(atol, m)
             law: list[tuple[float, float] | None] = [None] * m
             for c, coef, power in zip(
                 self.floored.tolist(), self.start_coef.tolist(), self.start_power.tolist(), strict=True
