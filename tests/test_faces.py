@@ -222,8 +222,9 @@ def test_stepper_error_control_at_order_1_5_is_proportional_to_the_tolerance(met
     # its estimate per unit step as fode.solvers.adaptive does, so the reduction's order-1
     # component y' = v no longer sums the local errors of all steps: error at T measured
     # 0.25, 0.30 rtol (pece; pi-trap 0.24, 0.30; rtol 1e-4, 1e-6; per-step control gave 4.3, 28),
-    # with fode.solve's step counts (106 and 852 against 105 and 871 for pece; start-layer law of
-    # the order-1 half, c69cd2d)
+    # with about fode.solve's step counts until fode.solve integrated the order-1 half as the
+    # product trapezoid of order 1.5 (adaptive.py, "Orders"): 106 and 852 steps against 33 and
+    # 266 for pece (105 and 871 with the trapezoid on v, as the stepper's)
     p = PROBLEMS["relax-a1.5"]
     y_T = private_reference("relax-a1.5")
     runs = [run_advance(p, method, rtol) for rtol in (1e-4, 1e-6)]
@@ -231,7 +232,7 @@ def test_stepper_error_control_at_order_1_5_is_proportional_to_the_tolerance(met
     assert max(ratios) < 1.0 and ratios[1] / ratios[0] < 3.0, ratios
     for (_, n), rtol in zip(runs, (1e-4, 1e-6), strict=True):
         r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, method=method, rtol=rtol, atol=1e-3 * rtol)
-        assert 0.5 * r.nsteps < n < 2.0 * r.nsteps, (n, r.nsteps)
+        assert r.nsteps < n < 6.0 * r.nsteps, (n, r.nsteps)
 
 
 def test_stepper_at_order_1_5_against_mittag_leffler():

@@ -13,6 +13,31 @@ integrated on the non-uniform grid with ``f`` interpolated on each interval (the
 integrated exactly, :func:`fode.solvers.weights.interval_moments`); order-1 components use the
 same rules in their local (memoryless) form.
 
+The half ``y`` of an order ``a = 1 + b`` in (1, 2) is not integrated by the trapezoid rule on
+``v``'s node values (whose local error ``~ h^3 v''`` follows ``v - v0 ~ t^b`` on the start,
+``v'' ~ t^(b-2)``), but exactly on ``v``'s own representation: ``v(s) = v0 + I^b[f~](s)``, ``f~``
+the piecewise-linear ``f`` of the run, so
+
+    y(T) = y(t_n) + h v0 + I^(1+b)[f~](T) - I^(1+b)[f~](t_n),
+
+which is the product trapezoid rule of order ``1 + b`` (kernel ``(T - s)^b / Gamma(1 + b)``,
+the uniform ``pece``'s) on the same ``f~``, of error ``O(h^2)`` on a uniform mesh without a
+start term of its own. Its parts are those of ``v``'s step: on the window's intervals the
+moments of order ``1 + b`` at ``T`` minus those at ``t_n`` (:func:`_half_window_weights`), on
+the new interval the moments of order ``1 + b``, and on the absorbed intervals ``v``'s
+exponential moments ``U_l`` (held at ``t_n``, "History") integrated over the step,
+``int_0^h sum_l w_l e^(-lam_l u) U_l du = sum_l w_l (A0 + A1)_l U_l`` (``A0 + A1 =
+int_0^h e^(-lam_l u) du``, :func:`.soe.absorb_factors`; :meth:`_Engine._half_factors`). The
+reduced right-hand side of such a ``y`` is ``f`` itself (the same column of values as its
+``v``'s); ``v`` is still stepped, but no longer reaches ``y``. An order exactly 2 keeps
+``y' = v`` with the trapezoid rule on ``v``: there ``v`` is smooth and the rule's error has no
+start term. The direct rule with ``b = 1`` (``y_n + h v_n + h^2 (f_n / 3 + f(T) / 6)``) was
+measured: under the weight derived below for ``b < 1`` (with its open-loop carry ``t - s``),
+``D^2 y = -y`` on ``[0, 2 pi]`` and ``[0, 10]`` at rtol 1e-6 took 1.37x and 1.76x the steps
+with its error at 0.15 and 0.10 tolerances (0.94, 0.96 now): an undamped oscillation carries
+its errors like ``sin(t - s)``, not like ``t - s``. At equal error it would need about 0.55x the
+steps, with a weight that knew the oscillation's carry.
+
 Methods and their local error estimates
 ---------------------------------------
 Let the new step be ``[t_n, T]``, ``h = T - t_n``, ``h' = t_n - t_(n-1)``, and ``M1`` the weight of
@@ -94,6 +119,9 @@ graded tail (``h ~ t``) the steps per decade fall like ``rho^(-1/2)``, and the s
 error stays within a small factor of the tolerance (the gain ``6a/(a+2) B(a, 1-a)`` used
 before, capped at 10, held it at ``0.23 B(a, 1-a)``: 0.7 to 2.3 tolerances over the orders).
 This level is ``pi-trap``'s, the A-stable scheme that reaches the stiff limit.
+A system with a half of an order in (1, 2) ("Orders") is filtered with ``M1`` alone: its mode
+``f = lam y`` of order ``1 + b`` oscillates though the reduced ``J`` (whose row of ``y`` is now
+``f``'s) has real eigenvalues, and the lumped stage of the derivation is that of orders below 1.
 The first step and steps across a jump, whose estimate is the rectangle rule's
 ``M1 (f(T) - f_n)``, are filtered with ``M1`` alone (``W = 1`` there). A scalar ``pece`` run
 uses the same filter with the corrector's secant ``df/dy`` in place of ``J``
@@ -115,8 +143,30 @@ at 1e6, so that a singularity that the steps chase (a blow-up, where ``h`` shrin
 geometrically towards the blow-up time) meets the minimum step after a bounded number of
 steps instead of an ever tighter effective tolerance.
 
-The order-1 half ``y`` of an order ``1 + b`` in (1, 2] (``y' = v``, ``D^b v = f``) is weighted
-by ``S(T - t0) / h`` instead (:func:`.control.start_layer_law`), with
+The half ``y`` of an order ``a = 1 + b`` in (1, 2), integrated as the product trapezoid of
+order ``a`` ("Orders"), is a memory component whose kernel grows: the error its step leaves on
+interval ``j``, ``delta_j = int_j (f - f~) ~ -f'' h_j^3 / 12``, reaches ``y(t)`` as
+``delta_j (t - t_j)^b / Gamma(1 + b)``, while the step's estimate (the divided-difference term of
+order ``a``, ``f[t_(n-1), t_n, T] h^(a+2) a / Gamma(a+3)``, plus the corrector's defect) is
+``est_j ~ f'' h_j^(a+2) a / (2 Gamma(a+3))``: the carried error is
+``c_a est_j ((t - t_j) / h_j)^b``, ``c_a = Gamma(a+3) / (6 a Gamma(a))`` (1.46 at ``a = 1.5``). At
+the end of the run (``t - t_j <= span``) the errors sum to at most
+``c_a span^b sum_j est_j h_j^(-b)``, a plain sum again, of the terms ``est_j (span / h_j)^b``.
+So the weight is ``min(span / h, cap)^b min(S(T - t0) / h, cap)``
+(:func:`.control.half_layer_law`): the controller holds each term at ``theta tol h_j / S(t_j)``
+and the sum at ``c_a theta tol int dt / S``, which ``int_0^span dt / S = HALF_LEVEL /
+(theta c_a)`` sets to ``HALF_LEVEL = 0.75`` tolerances. ``S ~ t^p`` with the Lagrange optimum of
+the order-1 half below, now for terms ``~ f'' h^3``: on the Caputo start ``f - f0 ~ t^a``,
+``f'' ~ t^(b-1)``, so ``S ~ t^((1-b)/3)``. Its first step takes the same weight (the
+embedded rectangle rule's estimate ``M1 (f(T, y^P) - f0)``, ``~ h^(2a)``): its error is carried
+as the later steps' (weighted by 1, as the other components' first steps, the first step's error
+grew ``(span / h_1)^b``-fold to 3.6 tolerances on ``D^1.5 y = -y`` at rtol 1e-7). The half's
+``v`` takes no part in the error norm: its error does not reach ``y``. (``(span / h)^b`` in place
+of the elapsed ``((T - t0) / h)^b``: the early steps' errors are carried to the end of the run,
+the farthest.)
+
+The order-1 half ``y`` of an order 2 (``y' = v``, ``v' = f``, the trapezoid rule on ``v``) is
+weighted by ``S(T - t0) / h`` instead (:func:`.control.start_layer_law`), with
 
     S(t) = span (t / span)^p / ((1 - p) (1 + ln 4)),    p = (2 - b) / 3.
 
@@ -155,8 +205,9 @@ each held at ``theta tol h / S``, to the tolerance; the trapezoid's estimate (``
 is twice its error (``h^3 f'' / 12``), which leaves room for the error the fractional
 components pass on. The order-1 halves keep the smaller ``1 + ln 4``: their ``y`` is the
 user's solution of an order ``1 + b`` itself, on top of the error its ``v`` passes on.
-The lower half ``v`` (order ``b``) keeps the per-unit-step weight ``((T - t0) / h)^b``, though
-only ``y = int v`` reaches the user: the estimate ``est_j`` of a step of ``v`` reaches ``y(t)``
+The lower half ``v`` (order ``b``) of an order in (1, 2) is out of the norm (its ``y`` is
+integrated directly, above). It kept the per-unit-step weight ``((T - t0) / h)^b`` when ``y``
+was the trapezoid on ``v``, though only ``y = int v`` reaches the user: the estimate ``est_j`` of a step of ``v`` reaches ``y(t)``
 as ``est_j h_j^(1-b) (t - t_j)^b (b + 1)(b + 2) / (12 b)`` (the carried kernel of "Stiff
 modes", integrated once), a plain sum of terms ``~ C h_j^3`` again, whose optimal weight
 ``S / h`` in units of ``y``'s estimate is ``((T - t0) / h)^b`` up to a bounded factor where
@@ -252,6 +303,7 @@ from .control import (
     error_norm,
     estimate_constant,
     first_step_guess,
+    half_layer_law,
     min_step,
     select_first_step,
     start_layer_law,
@@ -445,15 +497,62 @@ def _window_weights(
     return w
 
 
+def _half_window_weights(
+    k: int, ap: float, gap: float, m0_new: float, m1_new: float, rect: bool, window: tuple, window_now: tuple
+) -> list[float] | np.ndarray:
+    """The weights of the window's ``k + 1`` nodes in the step of a half ``y`` of order
+    ``ap = 1 + b`` in (1, 2) (module docstring, "Orders"): the product trapezoid of order ``ap``
+    over each interval at ``T`` minus the same at ``t_n``, ``I^ap[f~](T) - I^ap[f~](t_n)`` on the
+    window (each interval's ``d0 - d1`` on its left node and ``d1`` on its right, ``d`` the
+    differences of the moments ``m0``, ``m1`` of :func:`_moment_pair`; ``rect``: ``d0`` on the
+    left), the new interval's ``m0_new - m1_new`` last (its ``f(T)`` term left out; 0 for
+    ``rect``). ``window`` as for
+    :func:`_window_weights` (seen from ``T``), ``window_now`` the same seen from ``t_n``."""
+    if k <= _SCALAR_WINDOW:
+        (near_list, length_list), (now_list, _) = window, window_now
+        weights = []
+        d1_prev = 0.0
+        for i in range(k):
+            ni, li, nn = near_list[i], length_list[i], now_list[i]
+            m0t, m1t = closed_moments(ni, li, ap, gap) if ni < _CLOSED * li else _moment_pair(ni, li, ap, gap)
+            m0n, m1n = closed_moments(nn, li, ap, gap) if nn < _CLOSED * li else _moment_pair(nn, li, ap, gap)
+            d1 = m1t - m1n
+            weights.append(m0t - m0n if rect else (m0t - m0n) - d1 + d1_prev)
+            d1_prev = d1
+        weights.append(0.0 if rect else m0_new - m1_new + d1_prev)
+        return weights
+    (far, near, length), (far_n, near_n, _) = window, window_now
+    m0t, m1t = _moments(far, near, length, ap, gap)
+    m0n, m1n = _moments(far_n, near_n, length, ap, gap)
+    d0, d1 = m0t - m0n, m1t - m1n
+    w = np.empty(k + 1)
+    if rect:
+        w[:k] = d0
+        w[k] = 0.0
+        return w
+    w[:k] = d0 - d1
+    w[1:k] += d1[:-1]
+    w[k] = m0_new - m1_new + d1[-1]
+    return w
+
+
 # -------------------------------------------------------------------- reduced system ---
 class _Reduced:
     """The system with every order in (0, 1]: components of order in (1, 2] split into
-    ``y' = v`` and ``D^(a-1) v = f``."""
+    ``y' = v`` and ``D^(a-1) v = f``. The reduced right-hand side of a half ``y`` of an order in
+    (1, 2) is ``f`` itself, the ``f`` of its ``v`` (``direct``; the engine integrates it as the
+    product trapezoid of order ``1 + b``, module docstring "Orders"); that of an order 2 is
+    ``v``."""
 
     def __init__(self, prob: CaputoProblem, jac: Callable | None):
         n = prob.n
         self.n = n
         self.high = np.flatnonzero(prob.alpha > 1.0)
+        #: per component of ``high``: whether its half ``y`` is integrated directly (order < 2)
+        self.direct = prob.alpha[self.high] < 2.0
+        #: the halves of order 2 (``y' = v``, the trapezoid on ``v``) and their ``v`` columns
+        self.trap_half = self.high[~self.direct]
+        self.trap_v = n + np.flatnonzero(~self.direct)
         m = n + self.high.size
         self.m = m
         alpha = np.where(prob.alpha > 1.0, 1.0, prob.alpha)
@@ -479,7 +578,7 @@ class _Reduced:
             return f
         out = np.empty(self.m)
         out[: self.n] = f
-        out[self.high] = z[self.n :]
+        out[self.trap_half] = z[self.trap_v]
         out[self.n :] = f[self.high]
         return out
 
@@ -494,8 +593,8 @@ class _Reduced:
         n = self.n
         out = np.zeros((self.m, self.m))
         out[:n, :n] = J
-        out[self.high, :] = 0.0
-        out[self.high, n + np.arange(self.high.size)] = 1.0
+        out[self.trap_half, :] = 0.0
+        out[self.trap_half, self.trap_v] = 1.0
         out[n:, :n] = J[self.high]
         return out
 
@@ -550,6 +649,17 @@ class _OrderSetup(NamedTuple):
 
     one: np.ndarray
     groups: tuple[tuple[float, Any, float, float], ...]
+    #: the halves of the orders 1 + b in (1, 2) (``_Engine``, "Orders"): (component, group of b,
+    #: column of v); their components, the mask of the norm (False at their v), b, and per group
+    #: (1 + b, Gamma(1 + b), Gamma(2 + b), Gamma(3 + b)) where a half reads it
+    halves: tuple[tuple[int, int, int], ...]
+    half_index: np.ndarray
+    norm_mask: np.ndarray
+    half_b: np.ndarray
+    half_orders: tuple[tuple[float, float, float, float] | None, ...]
+    #: their weight's law (:func:`.control.half_layer_law`)
+    half_coef: np.ndarray
+    half_power: np.ndarray
     whole_group: int | None
     one_mask: np.ndarray | None
     gamma_a: tuple[float, ...]
@@ -608,9 +718,29 @@ def _order_setup(
     # one fractional order beside order-1 components: masks instead of index sets
     one_mask = a_arr >= 1.0 if len(groups) == 1 and one.size else None
     gamma_a = tuple(math.gamma(a) for a, *_ in groups)
-    # est = f[t_(n-1), t_n, T] * h^(a+2) * q_a, q_a = a / Gamma(a+3)
-    q: np.ndarray | float = estimate_constant(a_arr)
-    q_pow: np.ndarray | float = a_arr + 2.0
+    # the halves y of the orders 1 + b in (1, 2): those whose v (column n + k) has an order b < 1
+    group_of = np.full(m, -1)
+    for g, (_, idx, *_) in enumerate(groups):
+        group_of[idx] = g
+    halves = tuple(
+        (int(c), int(group_of[n + k]), n + k) for k, c in enumerate(high_arr.tolist()) if a_arr[n + k] < 1.0
+    )
+    half_index = np.array([c for c, *_ in halves], dtype=np.intp)
+    norm_mask = np.ones(m, dtype=bool)
+    norm_mask[[v for *_, v in halves]] = False
+    half_b = np.array([groups[g][0] for _, g, _ in halves])
+    half_orders: list[tuple[float, float, float, float] | None] = [None] * len(groups)
+    for _, g, _ in halves:
+        ap = 1.0 + groups[g][0]
+        half_orders[g] = (ap, math.gamma(ap), math.gamma(ap + 1.0), math.gamma(ap + 2.0))
+    laws = [half_layer_law(float(b), span) for b in half_b]
+    half_coef = np.array([coef for coef, _ in laws])
+    half_power = np.array([pw for _, pw in laws])
+    # est = f[t_(n-1), t_n, T] * h^(a+2) * q_a, q_a = a / Gamma(a+3) (a = 1 + b for a half)
+    order = a_arr.copy()
+    order[half_index] = 1.0 + half_b
+    q: np.ndarray | float = estimate_constant(order)
+    q_pow: np.ndarray | float = order + 2.0
     # one order for every component: the per-component factors as Python floats
     a_single = float(a_arr[0]) if np.all(a_arr == a_arr[0]) else None
     if a_single is not None:
@@ -623,7 +753,7 @@ def _order_setup(
     accumulation = np.minimum(np.pi / np.sin(np.pi * np.minimum(a_arr, 0.99)), accumulation_cap)
     secant_gain = 6.0 * a_arr / (a_arr + 2.0) * accumulation
     # the components weighted by S(T - t0) / h, S = coef t^p ("Controller"): the order-1 halves
-    # y of the orders 1 + b in (1, 2] (y' = v; b the order of v), then, unless every order is
+    # y of the orders 2 (y' = v; b = 1 the order of v), then, unless every order is
     # 1, the other order-1 components (the user's, and the v of an order 2; b the smallest
     # fractional order, 1 without one)
     frac_orders = a_arr[a_arr < 1.0]
@@ -631,13 +761,14 @@ def _order_setup(
     other_one[high_arr] = False
     plain_ode = not frac_orders.size and not high_arr.size
     coupled = np.empty(0, dtype=np.intp) if plain_ode else np.flatnonzero(other_one)
-    half_coef, half_power = start_layer_law(a_arr[n:], span)
+    trap = [k for k in range(high_arr.size) if a_arr[n + k] >= 1.0]  # (the halves of an order 2)
+    trap_coef, trap_power = start_layer_law(a_arr[[n + k for k in trap]], span)
     one_coef, one_power = start_layer_law(
         np.full(coupled.size, np.min(frac_orders) if frac_orders.size else 1.0), span, coupled_budget
     )
-    floored = np.concatenate([high_arr, coupled])
-    start_coef = np.concatenate([half_coef, one_coef])
-    start_power = np.concatenate([half_power, one_power])
+    floored = np.concatenate([high_arr[trap], coupled])
+    start_coef = np.concatenate([trap_coef, one_coef])
+    start_power = np.concatenate([trap_power, one_power])
     # the step lattice h_j = exp(j q), q = du / _LATTICE_SPLIT (module docstring, "History")
     lattice_q = soe_lattice_step(soe_tol) / lattice_split if groups else None
     kernel = None
@@ -648,6 +779,7 @@ def _order_setup(
         kernel = soe_nodes(lag, span * (1.0 + 1e-12) + lag, soe_tol)
         soe_w = tuple(soe_weights(kernel, a) for a, *_ in groups)
     shared = [one, one_mask, q, q_pow, stiff_gain, secant_gain, floored, start_coef, start_power, *soe_w]
+    shared += [half_index, norm_mask, half_b, half_coef, half_power]
     shared += [idx for _, idx, *_ in groups]
     for arr in shared:
         if isinstance(arr, np.ndarray):
@@ -655,6 +787,13 @@ def _order_setup(
     return _OrderSetup(
         one,
         tuple(groups),
+        halves,
+        half_index,
+        norm_mask,
+        half_b,
+        tuple(half_orders),
+        half_coef,
+        half_power,
         whole_group,
         one_mask,
         gamma_a,
@@ -722,6 +861,14 @@ class _Engine:
         self.a_single: float | None = setup.a_single
         self.stiff_gain = setup.stiff_gain
         self.secant_gain = setup.secant_gain
+        # the halves y of the orders 1 + b in (1, 2) ("Orders"): (component, the group of b, the
+        # column of v), each the product trapezoid of order 1 + b on the history of its f (v's);
+        # their v columns take no part in the error norm ("Controller": v does not reach y)
+        self.halves = setup.halves
+        self.half_index = setup.half_index
+        self.norm_mask = setup.norm_mask
+        self.half_b = setup.half_b
+        self.half_orders = setup.half_orders
         self.stats = NewtonStats()
         self.newton_tol = newton_tol
         self.mu = corrector_iterations
@@ -729,6 +876,10 @@ class _Engine:
         self.floored = setup.floored
         self.start_coef = setup.start_coef
         self.start_power = setup.start_power
+        # the halves of the orders in (1, 2): min(span / h, cap)^b min(S(T - t0) / h, cap) ("Controller")
+        self.half_coef = setup.half_coef
+        self.half_power = setup.half_power
+        self.span = span
         self.per_unit_step = True  # weight the estimate per unit step (module docstring)
         self.scale = max(map(abs, system.z0.tolist()))  # (max |z0|, the values finite)
         self.jac = system.jac if system.user_jac is not None else None
@@ -759,6 +910,7 @@ class _Engine:
         self._flat_cache: dict[int | None, tuple] = {}
         self._rows_bound = False
         self._off_factors: tuple[float, tuple] | None = None  # (h, _factors) of the last off-lattice h
+        self._half_cache: dict[int, list[np.ndarray]] = {}  # (_half_factors, by lattice index)
         if setup.kernel is not None:
             self.min_lag = setup.min_lag
             self.kernel = setup.kernel
@@ -807,6 +959,20 @@ class _Engine:
             ):
                 law[c] = (coef, power)
             self._m_start_law = law
+            # per component: (group of b, v0, coef, p, b) of a half y of an order 1 + b in (1, 2),
+            # and whether it is the v of one (weight 0 in the norm)
+            halves: list[tuple[int, float, float, float, float] | None] = [None] * m
+            self._m_dropped = [False] * m
+            for (c, g, vcol), coef, power, b in zip(
+                self.halves,
+                self.half_coef.tolist(),
+                self.half_power.tolist(),
+                self.half_b.tolist(),
+                strict=True,
+            ):
+                halves[c] = (g, float(system.z0[vcol]), coef, power, b)
+                self._m_dropped[vcol] = True
+            self._m_halves = halves
             # the reduced rhs (the user's own function when no order exceeds 1, its value
             # checked by _small_eval: the arrays passed are fresh, so the copy of _Reduced.fun
             # is not needed)
@@ -904,6 +1070,21 @@ class _Engine:
         self._rows_bound = True
         return self._factor_cache
 
+    def _half_factors(self, j: int | None, h: float) -> list[np.ndarray]:
+        """Per order ``b``: ``w_l int_0^h e^(-lam_l u) du = w_l (A0 + A1)_l`` (``A`` of
+        :meth:`_factors`), which integrates the exponential moments' part of ``v`` over a step of
+        length ``h`` (the halves y, "Orders"); cached per lattice index as :meth:`_factors`."""
+        if j is not None:
+            hit = self._half_cache.get(j)
+            if hit is not None:
+                return hit
+        A = self._factors(j, h)[1]
+        total = A[:, 0] + A[:, 1]
+        out = [w * total for w in self.soe_w]
+        if j is not None and len(self._half_cache) < _FACTOR_CACHE:
+            self._half_cache[j] = out
+        return out
+
     def step_length(self, T: float, j: int | None) -> float:
         """The length of the step from ``t_n`` to ``T``: on the lattice (index ``j``) the
         lattice step ``exp(j q)`` itself, the step on the history clock (``T`` is its end
@@ -926,6 +1107,8 @@ class _Engine:
         h = self.step_length(T, j)
         yn, fn = self.Z[n], self.F[n]
         base, pred, c1 = self._history(n, T, h, yn, fn, j)
+        if self.halves:
+            self._half_history(n, T, h, yn, fn, j, base, pred, c1)
         fun = self.sys.fun
         ok = True
         # error per unit step in the fractional sense, capped (see the module docstring)
@@ -939,6 +1122,13 @@ class _Engine:
                 wgt = ratio**self.a_single if self.a_single is not None else ratio**self.alpha
         else:
             wgt = 1.0
+        if self.halves:
+            # (the v of a half: no part in the norm; a half: min(span / h, cap)^b min(S(T - t0) / h, cap),
+            # on the first step too, "Controller")
+            wgt = np.where(self.norm_mask, wgt, 0.0)
+            if n == 0 or self.per_unit_step:
+                start = np.minimum(self.half_coef * (T - self.t0) ** self.half_power / h, EPUS_CAP)
+                wgt[self.half_index] = min(self.span / h, EPUS_CAP) ** self.half_b * start
         stats = self.stats
         method = self.method
         # the first step and steps across a jump: the embedded rectangle rule's estimate
@@ -955,6 +1145,11 @@ class _Engine:
             y, f, y_used, f_used, nfev = pece_stage(fun, T, pred, base, c1, inv_scale, self.mu)
             stats.nfev += nfev
             est = pece_error(y, pred, f, fn, f_used, c1, h, prev)
+            if prev is None and self.halves:
+                # (a half's first-step estimate M1 (f(T, y^P) - f_n) as its terms, not as y - y^P,
+                # whose rounding its weight would carry: as the float path's)
+                hi = self.half_index
+                est[hi] = c1[hi] * (f_used[hi] - fn[hi])
         elif method == "pi-trap":
             guess = pred if np.all(np.isfinite(pred)) else yn
             c1_vec = np.full(yn.size, c1) if isinstance(c1, float) else c1
@@ -970,7 +1165,9 @@ class _Engine:
         smooth = slope is not None and not self.rect
         est *= wgt
         if method == "pi-trap" and ok and math.isfinite(float(np.sum(est))):
-            est = self._stiff_filter(T, y, f, c1, c1 * wgt * self.stiff_gain if smooth else None, est)
+            # (the halves of orders in (1, 2): the step's own filter, as for an oscillating mode)
+            weighted = c1 * wgt * self.stiff_gain if smooth and not self.halves else None
+            est = self._stiff_filter(T, y, f, c1, weighted, est)
         elif method == "pece" and smooth and y.size == 1:
             est = self._secant_filter(y - y_used, f - f_used, yn, c1 * wgt * self.secant_gain, est)
         ok = ok and math.isfinite(float(np.sum(y)) + float(np.sum(f)))
@@ -1040,6 +1237,7 @@ class _Engine:
                 wE = (fac if fac is not None else self._factors(j, h))[2]
             U = self.U
             gamma_a = self.gamma_a
+            half_orders = self.half_orders
             for g, (a, _, g1, g2) in enumerate(groups):
                 ha = h**a
                 m1_new = ha / g2
@@ -1056,7 +1254,24 @@ class _Engine:
                 # (no moments yet at the first node: their product is +0.0, added as in later steps;
                 # the first step's trials then need no factors, only the accepted one's commit)
                 soe = None if self.kernel is None else [0.0] * len(fn) if wE is None else (wE[g] @ U).tolist()
-                orders.append((ha, m1_new, ha / g1 - m1_new + m1_prev, weights, soe, ratio**a))
+                half_terms = None
+                ho = half_orders[g]
+                if ho is not None:  # the halves y of order 1 + a ("Orders")
+                    ap, gap, gap1, gap2 = ho
+                    hap = h**ap
+                    m1n = hap / gap2
+                    if k == 0:
+                        window: tuple = ([], [])
+                        now: tuple = window
+                    else:  # (the window seen from T and from t_n, where the last interval ends)
+                        window = (near, length)
+                        now = ([0.0] if k == 1 else (self._t_now - self.t[p + 1 : n + 1]).tolist(), length)
+                    hw = _half_window_weights(k, ap, gap, hap / gap1, m1n, False, window, now)
+                    ysoe = None
+                    if self.kernel is not None:  # (as soe: +0.0 at the first node)
+                        ysoe = [0.0] * len(fn) if wE is None else (self._half_factors(j, h)[g] @ U).tolist()
+                    half_terms = (hap, m1n, hw, ysoe)
+                orders.append((ha, m1_new, ha / g1 - m1_new + m1_prev, weights, soe, ratio**a, half_terms))
         # per component: the trapezoid rule without f(T) (base), the weight M1 of f(T), h^a and
         # the per-unit-step weight ("Controller"), the corrector's start (pred) and the weight of
         # a correction in the tolerance (cw)
@@ -1070,15 +1285,28 @@ class _Engine:
         elapsed = T - self.t0
         z0 = self._m_z0
         start_law = self._m_start_law
+        halves = self._m_halves
+        dropped = self._m_dropped
+        span = self.span
         for c, g in enumerate(self._m_group):
             fc = fn[c]
-            if g < 0:
+            hf = halves[c]
+            if hf is not None:  # y_n + h v0 + I^(1+b)[f~](T) - I^(1+b)[f~](t_n) ("Orders")
+                gh, v0, hcoef, hpw, hb = hf
+                hc, cc, h_weights, soe = orders[gh][6]  # type: ignore[misc]  # (a half's group has them)
+                b = yn[c] + h * v0 + h_weights[k] * fc
+                for i in range(k):
+                    b += h_weights[i] * Fw[i][c]
+                if soe is not None:
+                    b += soe[c]
+                wc = min(span / h, EPUS_CAP) ** hb * min(hcoef * elapsed**hpw / h, EPUS_CAP)
+            elif g < 0:
                 b = yn[c] + half * fc
                 cc, hc = half, h
                 law = start_law[c]  # y of an order in (1, 2]: S(T - t0) / h ("Controller")
                 wc = one_weight if law is None else min(law[0] * elapsed ** law[1] / h, EPUS_CAP)
             else:
-                hc, cc, w_new, weights, soe, wc = orders[g]
+                hc, cc, w_new, weights, soe, wc, _ = orders[g]
                 b = z0[c] + w_new * fc
                 for i in range(k):
                     b += weights[i] * Fw[i][c]
@@ -1087,7 +1315,8 @@ class _Engine:
             base.append(b)
             c1.append(cc)
             hpow.append(hc)
-            wv = wc if smooth else 1.0
+            # (a half's weight on the first step too: its error is carried as the others', "Controller")
+            wv = 0.0 if dropped[c] else (wc if smooth or (hf is not None and n == 0) else 1.0)
             wgt.append(wv)
             cw.append(cc * wv / scale[c])
             pc = b + cc * fc
@@ -1129,7 +1358,7 @@ class _Engine:
         for w, u, g, gp, qc, hc, c, fu, yc, sc, ac in zip(
             wgt, f, fn, fprev, self._m_q, hpow, c1, f_used, y, scale, self._m_atol, strict=True
         ):
-            ec = w * ((u - g - (g - gp) * r) * (qc * hc * rr) + c * (fu - u)) if smooth else c * (fu - g)
+            ec = w * ((u - g - (g - gp) * r) * (qc * hc * rr) + c * (fu - u) if smooth else c * (fu - g))
             est.append(ec)
             s_new = ac + rtol * abs(yc)
             scale_new.append(s_new)
@@ -1311,6 +1540,50 @@ class _Engine:
             pred[idx] = b + (m0_new if rect else m1_new) * fn[idx]
             c1[idx] = m1_new
         return base, pred, c1
+
+    def _half_history(
+        self,
+        n: int,
+        T: float,
+        h: float,
+        yn: np.ndarray,
+        fn: np.ndarray,
+        j: int | None,
+        base: np.ndarray,
+        pred: np.ndarray,
+        c1: np.ndarray,
+    ) -> None:
+        """:meth:`_history`'s ``base``, ``pred`` and ``c1`` of the halves ``y`` of the orders
+        ``1 + b`` in (1, 2), in place: ``y_n + h v0 + I^(1+b)[f~](T) - I^(1+b)[f~](t_n)``
+        (module docstring, "Orders"): the window's weights of order ``1 + b``
+        (:func:`_half_window_weights`), the exponential moments of ``v`` integrated over the step
+        (:meth:`_half_factors`) and the new interval's moments."""
+        p = self.p
+        k = n - p
+        window = self._window(T, n)
+        short = k <= _SCALAR_WINDOW
+        t_now = self._t_now
+        if short:  # (seen from t_n, where the last interval ends)
+            now: tuple = ((t_now - self.t[p + 1 : n + 1]).tolist(), None)
+        else:
+            now = (t_now - self.t[p:n], t_now - self.t[p + 1 : n + 1], None)
+        wH = None if self.kernel is None or not n else self._half_factors(j, h)  # (no moments yet at n = 0)
+        Fw = self.F[p : n + 1]
+        z0 = self.sys.z0
+        rect = self.rect
+        for c, g, vcol in self.halves:
+            ho = self.half_orders[g]
+            assert ho is not None  # (every half's group has its order)
+            ap, gap, gap1, gap2 = ho
+            hap = h**ap
+            m0_new, m1_new = hap / gap1, hap / gap2
+            w = _half_window_weights(k, ap, gap, m0_new, m1_new, rect, window, now)
+            b = float(yn[c]) + h * float(z0[vcol]) + float(np.dot(w, Fw[:, c]))
+            if wH is not None:
+                b += float(wH[g] @ self.U[:, c])
+            base[c] = b
+            c1[c] = m1_new
+            pred[c] = b + (m0_new if rect else m1_new) * fn[c]
 
     def _window(self, T: float, n: int) -> tuple:
         """The window's intervals ``p..n-1`` seen from ``T``, as :func:`_window_weights` takes
@@ -1508,6 +1781,7 @@ class _Engine:
             self.soe_w = [soe_weights(wider, a) for a, *_ in self.groups]
             # (the wider kernel's rows: the process's caches for it, bound at the next lookup)
             self._factor_cache, self._flat_cache, self._rows_bound = {}, {}, False
+            self._half_cache = {}
             self._off_factors = None
         self._absorb(None)
 

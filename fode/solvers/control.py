@@ -17,8 +17,10 @@ error estimate can use them:
   local error, growth and shrink bounded, no growth right after a rejected step;
 * :func:`unit_step_weight` is the per-unit-step weight of the estimate (:mod:`.adaptive`,
   "Controller"), capped at :data:`EPUS_CAP`; :func:`start_layer_law` is the elapsed time in the
-  weight of the order-1 half of an order in (1, 2] and of an order-1 equation coupled to
-  fractional ones;
+  weight of the order-1 half of an order 2 and of an order-1 equation coupled to fractional
+  ones;
+* :func:`half_layer_law` is the weight's law of the half ``y`` of an order ``1 + b`` in (1, 2),
+  integrated as the product trapezoid of that order;
 * :func:`select_first_step` finds the first step by trial steps. A Caputo solution behaves
   like ``y0 + c t^a`` at the start, so the first step's error grows like ``h^(2a)`` (not
   ``h^(p+1)``): for small ``a`` the first step must be tiny (``~ tol^(1/(2a))``) and the controller
@@ -47,6 +49,8 @@ __all__ = [
     "min_step",
     "unit_step_weight",
     "start_layer_law",
+    "half_layer_law",
+    "HALF_LEVEL",
     "MAX_CORRECTIONS",
     "EPUS_CAP",
     "START_LAYER_BUDGET",
@@ -136,7 +140,7 @@ def start_layer_law(
     b: np.ndarray | float, span: np.ndarray | float, budget: float = START_LAYER_BUDGET
 ) -> tuple[np.ndarray, np.ndarray]:
     """The elapsed time ``S(t) = coef t^p`` that weights the estimate of the order-1 half ``y``
-    (``y' = v``) of an order ``1 + b`` in (1, 2] as ``S(T - t0) / h`` (derived in
+    (``y' = v``, the trapezoid rule on ``v``) of an order 2 (``b = 1``) as ``S(T - t0) / h`` (derived in
     :mod:`.adaptive`, "Controller"): ``p = (2 - b) / 3`` and
     ``coef = span^(1 - p) / ((1 - p) budget)``, so that ``int_0^span dt / S(t)`` is
     ``budget`` (:data:`START_LAYER_BUDGET`; :data:`COUPLED_BUDGET` for an order-1 equation
@@ -286,3 +290,38 @@ def select_first_step(
     if good is None:
         return None, None, rejected, math.inf
     return good[0], good[1], rejected, good[2]
+
+
+#: the bound, in units of the tolerance, of the carried local errors of the half ``y`` of an order
+#: in (1, 2) under :func:`half_layer_law` (:mod:`.adaptive`, "Controller"); a choice below 1, with
+#: room for the controller's scatter about its settle level
+HALF_LEVEL = 0.75
+
+
+def half_layer_law(b: float, span: float, level: float = HALF_LEVEL) -> tuple[float, float]:
+    """``(coef, p)`` of the weight ``min(span / h, EPUS_CAP)^b min(S(T - t0) / h, EPUS_CAP)``,
+    ``S(t) = coef t^p``, of the estimate of the half ``y`` of an order ``a = 1 + b`` in (1, 2)
+    (``b`` in (0, 1)), integrated as the product trapezoid of order ``a`` (derived in
+    :mod:`.adaptive`, "Controller"): ``p = (1 - b) / 3`` and
+    ``int_0^span dt / S = level / (theta c_a)``, ``theta`` the controller's settle level and
+    ``c_a = Gamma(a + 3) / (6 a Gamma(a))`` the ratio of a step's carried error to its estimate,
+    so that the carried errors sum to ``level`` tolerances.
+
+    Examples
+    --------
+    At ``b = 1/2``, ``p = 1/6``; ``int_0^1 dt / (coef t^p) = 1 / ((1 - p) coef)``:
+
+    >>> import math
+    >>> from fode.solvers.control import HALF_LEVEL, PIController, half_layer_law
+    >>> coef, p = half_layer_law(0.5, 1.0)
+    >>> c = math.gamma(4.5) / (6 * 1.5 * math.gamma(1.5))
+    >>> round(p, 6), abs(1 / ((1 - p) * coef) - HALF_LEVEL / (PIController(2.0).settle_level * c)) < 1e-14
+    (0.166667, True)
+    """
+    if not 0.0 < b < 1.0:
+        raise ValueError(f"b must be in (0, 1) (the order 1 + b in (1, 2)), got {b!r}")
+    a = 1.0 + b
+    carry = math.gamma(a + 3.0) / (6.0 * a * math.gamma(a))
+    budget = level / (PIController(2.0).settle_level * carry)
+    p = (1.0 - b) / 3.0
+    return span ** (1.0 - p) / ((1.0 - p) * budget), p

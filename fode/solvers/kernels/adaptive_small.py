@@ -8,7 +8,8 @@ the numba-compatible subset of Python: on the engine's own arrays (``t``, ``L``,
 ``F``, the exponential moments ``U``) it proposes the next lattice step ``exp(j q)`` (the nearest
 to the controller's step, or the one below where that exceeds ``max_step``), attempts
 it (the window's moments of the one interval before it, one product with the exponential
-moments per order, the corrector start, P (EC)^m E, the estimate, the per-unit-step weight, the
+moments per order, and for the halves of orders in (1, 2) the same parts of order ``1 + b``,
+the corrector start, P (EC)^m E, the estimate, the per-unit-step weight, the
 scaled max norm), rejects it (PI retry) or commits it (the oldest window interval absorbed into
 the moments, ``U <- e^(-lam h) (U + A0 f_p + A1 f_(p+1))``), with the same arithmetic in the same
 order, and returns to the Python loop *before* a step that
@@ -118,7 +119,8 @@ _I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I
 #: float state: t0, t_n, h_next, the next landing time, rtol, lattice step q,
 #: min_lag, safety, fac_min, fac_max, k1, k2, order, err_prev, the streak's last two (h, err),
 #: the per-unit-step cap, the history clock's offset (:func:`clock_step`), the longest step
-#: (``min(max_step, span)``), the clock's offset after the proposed lattice step
+#: (``min(max_step, span)``), the clock's offset after the proposed lattice step, the span
+#: ``t_end - t0`` (the weight of the halves of orders in (1, 2))
 (
     _F_T0,
     _F_T,
@@ -142,7 +144,8 @@ _I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I
     _F_CLOCK,
     _F_HMAX,
     _F_CNEXT,
-) = range(22)
+    _F_SPAN,
+) = range(23)
 #: slots of the table of lattice factors (direct-mapped by ``j mod _SLOTS``; two more for
 #: off-lattice intervals)
 _SLOTS = 256
@@ -502,6 +505,9 @@ def _steps(
     gl16,
     gl4,
     high,
+    half_col,
+    half_law,
+    half_ord,
     ev_start,
     ev_comp,
     ev_pow,
@@ -511,7 +517,10 @@ def _steps(
 ):
     """Quiet steps of the adaptive ``pece`` loop of a small system (module docstring), from node
     ``ist[_I_N]``; the engine's arrays and the integer/float state ``ist``, ``fst`` are updated in
-    place, ``ist[_I_REASON]`` says why it returned."""
+    place, ``ist[_I_REASON]`` says why it returned. The halves ``y`` of orders ``1 + b`` in (1, 2)
+    (``fode.solvers.adaptive``, "Orders"): ``half_col[c]`` the column of its ``v`` (-2 at that ``v``,
+    whose weight is 0; -1 elsewhere), ``half_law[c]`` its weight's ``(coef, p)`` and ``v0``,
+    ``half_ord[g]`` ``(1 + b, Gamma(1 + b), Gamma(2 + b), Gamma(3 + b))`` of order ``b``'s group."""
     m = Z.shape[1]
     n_user = m - high.size
     G = ga.size
@@ -547,6 +556,14 @@ def _steps(
     soe = np.empty((G, m))
     wE = np.empty(Lk)
     F2 = np.empty((2, m))
+    # the halves of orders 1 + b: per group b, the window interval's weight, the weight of f_n,
+    # M1 and h^(1 + b) of order 1 + b, and the exponential moments integrated over the step
+    hgw = np.empty(G)
+    hgnew = np.empty(G)
+    hgm1 = np.empty(G)
+    hgha = np.empty(G)
+    hsoe = np.empty((G, m))
+    span = fst[_F_SPAN]
     reason = BATCH
     while ist[_I_STEPS] < ist[_I_MAX]:
         # the step the Python loop would attempt: target(h_next)
@@ -588,10 +605,36 @@ def _steps(
             sv = np.dot(wE, U)  # (the numpy path's product: BLAS's order of summation)
             for c in range(m):
                 soe[g, c] = sv[c]
+            ap = half_ord[g, 0]
+            if ap > 0.0:  # y of order 1 + a: y_n + h v0 + I^(1+a)[f~](T) - I^(1+a)[f~](t_n)
+                hap = h**ap
+                m1n = hap / half_ord[g, 3]
+                m0t, m1t = _moment_pair(h, hprev, ap, half_ord[g, 1], gl16, gl4)
+                m0n, m1nn = _moment_pair(0.0, hprev, ap, half_ord[g, 1], gl16, gl4)
+                d1 = m1t - m1nn
+                hgw[g] = (m0t - m0n) - d1 + 0.0
+                hgnew[g] = hap / half_ord[g, 2] - m1n + d1
+                hgm1[g] = m1n
+                hgha[g] = hap
+                for i in range(Lk):
+                    wE[i] = soe_w[g, i] * (A[s, 2 * i] + A[s, 2 * i + 1])
+                sv = np.dot(wE, U)
+                for c in range(m):
+                    hsoe[g, c] = sv[c]
         for c in range(m):
             g = group[c]
             fc = fn[c]
-            if g < 0:
+            vc = half_col[c]
+            if vc >= 0:  # a half y of order 1 + b (b the order of its v)
+                gh = group[vc]
+                b = yn[c] + h * half_law[c, 2] + hgnew[gh] * fc
+                b += hgw[gh] * fp[c]
+                b += hsoe[gh, c]
+                cc = hgm1[gh]
+                hpow[c] = hgha[gh]
+                w1 = min(span / h, cap) ** ag[gh]
+                wgt[c] = w1 * min(half_law[c, 0] * elapsed ** half_law[c, 1] / h, cap)
+            elif g < 0:
                 b = yn[c] + half * fc
                 cc = half
                 hpow[c] = h
@@ -603,7 +646,7 @@ def _steps(
                 b += soe[g, c]
                 cc = gm1[g]
                 hpow[c] = gha[g]
-                wgt[c] = gwt[g]
+                wgt[c] = gwt[g] if vc != -2 else 0.0
             base[c] = b
             c1[c] = cc
             pc = b + cc * fc
@@ -614,6 +657,9 @@ def _steps(
         if not _evaluate(rhs, T, z, x, f_used, n_user, high):
             reason = NOT_FINITE
             break
+        for c in range(m):  # (a half's reduced rhs is the f of its v)
+            if half_col[c] >= 0:
+                f_used[c] = f_used[half_col[c]]
         evals = 1
         size = math.inf
         failed = False
@@ -626,6 +672,9 @@ def _steps(
             if not _evaluate(rhs, T, y, x, f, n_user, high):
                 failed = True
                 break
+            for c in range(m):
+                if half_col[c] >= 0:
+                    f[c] = f[half_col[c]]
             evals += 1
             for c in range(m):
                 work[c] = abs(f[c] - f_used[c]) * (c1[c] * wgt[c] / scale[c])
@@ -711,7 +760,8 @@ _verdict_k = Kernel(
 _SIGNATURE = (
     "rhs f8[::1] f8[::1] f8[::1] i8[::1] f8[:,::1] f8[:,::1] f8[:,::1] f8[::1] f8[:,::1] f8[:,::1] "
     "f8[:,::1] i8[::1] f8[:,::1] f8[::1] i8[::1] f8[::1] f8[::1] f8[::1] f8[:,::1] f8[::1] f8[::1] "
-    "f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]"
+    "f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] f8[::1] "
+    "i8[::1] f8[::1]"
 )
 steps_kernel = Kernel(_steps, signature("void", _SIGNATURE))
 
@@ -831,8 +881,19 @@ class SmallPeceLoop:
         self.ev_pow = np.array([pw for *_, pw in terms], dtype=np.int64)
         self.ev_coef = np.array([c for c, *_ in terms], dtype=float)
         self.ist = np.zeros(12, dtype=np.int64)
-        self.fst = np.zeros(22)
+        self.fst = np.zeros(23)
         self.fst[_F_CAP] = EPUS_CAP
+        self.fst[_F_SPAN] = eng.span
+        half = np.full(m, -1, dtype=np.int64)
+        half_law = np.zeros((m, 3))
+        half_ord = np.zeros((max(len(eng.groups), 1), 4))
+        for (c, g, vcol), coef, power in zip(
+            eng.halves, eng.half_coef.tolist(), eng.half_power.tolist(), strict=True
+        ):
+            half[c], half[vcol] = vcol, -2
+            half_law[c] = coef, power, sysm.z0[vcol]
+            half_ord[g] = eng.half_orders[g]
+        self.half, self.half_law, self.half_ord = half, half_law, half_ord
         self.kernel: Any = None
         self.lam: np.ndarray | None = None
         self.max_steps = MAX_BATCH
@@ -985,6 +1046,9 @@ class SmallPeceLoop:
             self.gl16,
             self.gl4,
             self.high,
+            self.half,
+            self.half_law,
+            self.half_ord,
             *events,
             self.ist,
             self.fst,
