@@ -135,3 +135,24 @@ def test_a_run_after_others_is_the_run_on_a_fresh_cache(t_span):
     again = run()
     assert again.nsteps == fresh.nsteps and again.nrejected == fresh.nrejected
     assert np.array_equal(again.t, fresh.t) and np.array_equal(again.y, fresh.y)
+
+
+# ------------------------------------------------------------------- first-step trials ---
+@pytest.mark.parametrize(
+    "alpha, y0, method",
+    [(0.5, [1.0], "pece"), ([0.5, 0.7], [1.0, 2.0], "pece"), ([0.5, 0.5], [1.0, 2.0], "pi-trap")],
+    ids=["scalar", "small system", "array path"],
+)
+def test_first_node_trials_build_no_factors(monkeypatch, alpha, y0, method):
+    """At the first node the exponential moments are all zero, so the first step's trials need
+    no SOE factors: only commits (from node 1 on) and later attempts ask for them."""
+    seen = []
+    real = _Engine._factors
+
+    def spy(self, j, h):
+        seen.append(self.n)
+        return real(self, j, h)
+
+    monkeypatch.setattr(_Engine, "_factors", spy)
+    res = fode.solve(lambda t, y: -y, (0.0, 1.0), y0, alpha, method=method, rtol=1e-6, atol=1e-9)
+    assert res.success and seen and min(seen) >= 1
