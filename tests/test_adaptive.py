@@ -388,16 +388,19 @@ def test_start_layer_of_order_one_point_five_stays_within_the_tolerance():
 
 @pytest.mark.parametrize(
     ("a", "lam", "T", "bound"),
-    # measured N sqrt(err): 0.40 and 0.40; with the floored weight max(T - t0, span / 4) / h
-    # 0.62 and 0.47 (836 and 508 steps against 558 and 460, errors 0.54, 0.85 and 0.51, 0.75 tol)
-    [(1.2, -1.0, 1.0, 0.5), (1.5, -2.0, 0.5, 0.43)],
+    # measured N sqrt(err): 0.105, 0.128 and 0.195 (182, 153 and 247 steps at 0.33, 0.70 and
+    # 0.63 tol); with y the trapezoid on v (f267493) 0.40, 0.40 and 0.40 (558, 460 and 401 steps),
+    # with its older floored weight max(T - t0, span / 4) / h 0.62 and 0.47
+    [(1.2, -1.0, 1.0, 0.2), (1.5, -2.0, 0.5, 0.2), (1.8, -1.0, 1.0, 0.3)],
 )
 def test_order_above_one_spends_its_steps_at_equal_local_error(a, lam, T, bound):
     """``D^a y = lam y``, ``y(0) = 1``, ``y'(0) = 0`` (exact: E_a(lam t^a), mpmath) at rtol 1e-6:
-    the order-1 half's local errors add up, and the steps for a given sum are fewest when every
-    step's local error is the same (adaptive.py, "Controller"). The work at equal error,
-    ``N sqrt(max error)`` (``N ~ err^(-1/2)`` for the trapezoid), stays below a bound that the
-    per-unit-step weight floored at span / 4, which over-resolved the start, exceeded."""
+    the half ``y`` is the product trapezoid of order ``a`` on ``v``'s own representation
+    (adaptive.py, "Orders"), whose carried local errors add up under the weight of "Controller";
+    the steps for a given sum are fewest when every step's share is the same. The work at equal
+    error, ``N sqrt(max error)`` (``N ~ err^(-1/2)`` for a second-order rule), stays below a
+    bound that the trapezoid rule on ``v``'s node values (local error ``~ h^3 t^(b-2)`` on the
+    start) exceeded by 2x and more, under either of its weights."""
     p = ex.relaxation(a, lam=lam, T=T)
     tol = 1e-6
     r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=tol, atol=tol, method="pece")
@@ -405,6 +408,38 @@ def test_order_above_one_spends_its_steps_at_equal_local_error(a, lam, T, bound)
     idx = np.unique(np.r_[np.arange(min(400, r.t.size)), np.linspace(0, r.t.size - 1, 400).astype(int)])
     err = float(np.max(np.abs(r.y[:, idx] - p.exact(r.t[idx]))))
     assert err <= tol and r.nsteps * math.sqrt(err) < bound, (r.nsteps, err / tol)
+
+
+@pytest.mark.parametrize("method", ["pece", "pi-trap"])
+def test_order_one_point_five_takes_fewer_steps_than_uniform_pece(method):
+    """The catalogue's ``D^1.5 y = -y``, ``y(0) = 1``, ``y'(0) = 0`` on [0, 1] (exact:
+    E_1.5(-t^1.5), mpmath) at rtol = atol = 1e-6: within the tolerance in fewer steps than
+    uniform ``pece`` needs for that error (N = 256 for 6.9e-7: the direct product trapezoid of
+    order 1.5, error ~ 0.045 / N^2). The adaptive half ``y`` is that same rule on its own mesh
+    (adaptive.py, "Orders"; 192 steps, 5.3e-7, measured); as the trapezoid on ``v`` it took 570
+    (pece) and 576 (pi-trap) steps."""
+    p = ex.relaxation(1.5)
+    tol = 1e-6
+    kw = {"jac": p.jac} if method == "pi-trap" else {}
+    r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=tol, atol=tol, method=method, **kw)
+    assert r.status == 0
+    err = _sampled_error(p, r, first=150, spread=150)
+    assert err <= tol and r.nsteps < 256, (r.nsteps, err / tol)
+
+
+def test_order_one_point_five_keeps_the_error_proportional_from_its_first_step():
+    """``D^1.5 y = -y`` (catalogue, exact E_1.5(-t^1.5), mpmath) at rtol 1e-4 and 1e-7: the max
+    error over the grid stays within the tolerance and proportional to it. The half's first
+    step takes its weight too (adaptive.py, "Controller"): the error of the first step is
+    carried ``(span / h_1)^b``-fold, and unweighted it left 3.6 tolerances at rtol 1e-7
+    (measured; now 0.29 and 0.55 tol)."""
+    p = ex.relaxation(1.5)
+    level = []
+    for tol in (1e-4, 1e-7):
+        r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=tol, atol=tol, method="pece")
+        assert r.status == 0
+        level.append(_sampled_error(p, r, first=150, spread=150) / tol)
+    assert max(level) <= 1.0 and level[1] / level[0] < 3.0, level
 
 
 def _sampled_error(problem, res, first=120, spread=120):
