@@ -59,6 +59,12 @@ stops after ``MAX_STEPS`` steps (printed).
 Printed next to it: ``fode.solve(..., method="pece", rtol, atol)``'s steps and error, and the
 uniform ``flmm-trap``'s ``N`` at each run's error.
 
+(c) The engine's own option (``fode.solve(..., rtol, atol, starting_correction=True)``,
+:mod:`fode.solvers.starting_correction`: the refitted rule of (b)'s last column inside the
+adaptive engine, its own controller and first step): steps and max-norm error of ``pece`` and
+``pi-trap`` with and without it; with ``--time`` also the CPU time of each corrected run over
+the plain one (median over ``--time`` rounds in which the two runs alternate, in one process).
+
 Errors are against the Mittag-Leffler series in float64 (``sum z^k / Gamma(a k + b)``,
 ``|z| <= 2`` on these problems), checked at start-up against :mod:`fode.verification.exact`'s
 mpmath values (the difference is printed), and the set ``none`` against ``fode.solve(...,
@@ -70,6 +76,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import statistics
+import time
 
 import numpy as np
 from scipy.special import gamma as gamma_fn
@@ -418,6 +426,49 @@ def fmt_n(x: float, top: int) -> str:
     return f"> {top}" if x != x else f"{x:.0f}"
 
 
+def engine_rows(p, rtols: list[float], rounds: int) -> list[str]:
+    """Part (c): ``fode.solve`` with and without ``starting_correction`` (module docstring)."""
+    rows = []
+    for tol in rtols:
+        cells = []
+        for method in ("pece", "pi-trap"):
+            runs = {}
+            for corr in (False, True):
+                r = fode.solve(
+                    p.fun,
+                    p.t_span,
+                    p.y0,
+                    p.alpha,
+                    method=method,
+                    rtol=tol,
+                    atol=tol,
+                    starting_correction=corr,
+                )
+                e = float(np.max(np.abs(r.y[0] - reference(p.name, r.t))))
+                runs[corr] = f"{r.nsteps} ({e:.1e})"
+            if rounds:
+                cpu: dict[bool, list[float]] = {False: [], True: []}
+                for _ in range(rounds):
+                    for corr in (False, True):
+                        start = time.process_time()
+                        fode.solve(
+                            p.fun,
+                            p.t_span,
+                            p.y0,
+                            p.alpha,
+                            method=method,
+                            rtol=tol,
+                            atol=tol,
+                            starting_correction=corr,
+                        )
+                        cpu[corr].append(time.process_time() - start)
+                ratio = statistics.median(c / b for b, c in zip(cpu[False], cpu[True], strict=True))
+                runs[True] += f", CPU {ratio:.2f}x"
+            cells += [runs[False], runs[True]]
+        rows.append(f"| {p.name} | {tol:.0e} | " + " | ".join(cells) + " |")
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--problems", default=",".join(PROBLEMS))
@@ -425,12 +476,15 @@ def main() -> None:
     ap.add_argument("--rtols", default="1e-4,1e-6,1e-8", help="tolerances of the adaptive part (b)")
     ap.add_argument("--max-n", type=int, default=1536, help="largest N of the graded ladders")
     ap.add_argument("--max-inverse-norm", type=float, default=1e8, help="bound of the wide set")
+    ap.add_argument("--time", type=int, default=0, help="rounds of the CPU timing of part (c) (0: none)")
+    ap.add_argument("--parts", default="a,b,c", help="which of the parts a, b, c to run")
     args = ap.parse_args()
     grades = [float(x) for x in args.grades.split(",")]
     rtols = [float(x) for x in args.rtols.split(",")]
     ladder = sorted({int(round(8 * 1.5**k)) for k in range(40) if 8 * 1.5**k <= args.max_n * 1.0001})
     kinds = ("none", "lubich", "wide")
-    rows_a, rows_b = [], []
+    parts = set(args.parts.split(","))
+    rows_a, rows_b, rows_c = [], [], []
     for name in args.problems.split(","):
         p = ex.get_problem(name)
         pr = Scalar(p)
@@ -443,12 +497,16 @@ def main() -> None:
             + "; ".join(f"{k} = {{{', '.join(f'{g:g}' for g in s)}}}" for k, s in sets.items()),
             flush=True,
         )
+        if "c" in parts:
+            rows_c += engine_rows(p, rtols, args.time)
+        if not parts & {"a", "b"}:
+            continue
         flmm = []
         for N in sorted({*FLMM_N, *(int(round(8 * 1.5**k)) for k in range(19))}):
             r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, method="flmm-trap", n_steps=N)
             flmm.append((N, float(np.max(np.abs(r.y[0] - reference(name, r.t))))))
         curves: dict[tuple[str, float], list[tuple[int, float]]] = {}
-        for g in grades:
+        for g in grades if "a" in parts else ():
             for N in ladder:
                 grid = pr.t0 + (pr.t1 - pr.t0) * (np.arange(N + 1) / N) ** g
                 ref = reference(name, grid)
@@ -457,7 +515,7 @@ def main() -> None:
                         continue
                     y = graded_run(pr, grid, sets[k])
                     curves.setdefault((k, g), []).append((N, float(np.max(np.abs(y - ref)))))
-        for N, err in flmm:
+        for N, err in flmm if "a" in parts else ():
             if N not in FLMM_N:
                 continue
             cells = []
@@ -467,7 +525,7 @@ def main() -> None:
                 best = min(ok, key=ok.get) if ok else None
                 cells.append(f"{fmt_n(ok[best], ladder[-1])} (r = {best:g})" if best else f"> {ladder[-1]}")
             rows_a.append(f"| {name} | {N} | {err:.2e} | " + " | ".join(cells) + " |")
-        for tol in rtols:
+        for tol in rtols if "b" in parts else ():
             eng = fode.solve(p.fun, p.t_span, p.y0, p.alpha, method="pece", rtol=tol, atol=tol)
             e_eng = float(np.max(np.abs(eng.y[0] - reference(name, eng.t))))
             cells = [f"{eng.nsteps} ({e_eng:.1e}; {fmt_n(steps_at(flmm, e_eng), flmm[-1][0])})"]
@@ -496,6 +554,13 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|---|")
     print("\n".join(rows_b))
+    print(
+        "\n(c) the engine's option starting_correction: steps (max error) of fode.solve, and with "
+        "--time the CPU of the corrected run over the plain one\n"
+    )
+    print("| problem | rtol = atol | pece | pece, corrected | pi-trap | pi-trap, corrected |")
+    print("|---|---|---|---|---|---|")
+    print("\n".join(rows_c))
 
 
 if __name__ == "__main__":

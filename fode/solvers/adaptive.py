@@ -79,6 +79,13 @@ The FLMMs (``flmm-trap``, ``flmm-bdf2``) are convolution quadratures: their weig
 the generating function of a multistep method on a *uniform* grid, so they have no adaptive
 form and ask for ``h`` or ``n_steps``.
 
+With the option ``starting_correction=True`` (``pece`` and ``pi-trap``, one order ``a`` in
+(0, 1) for every component) each step adds the rule's exact defects for the powers
+``t^gamma``, ``gamma`` in {a, 2a, ..., 1}, of the solution's start, times coefficients refitted
+at every step from the nodes' ``f``, and ``est`` is the estimate above of ``f`` less those powers:
+the rule integrates the smoother remainder (:mod:`.starting_correction`). Such runs take the
+array path of :meth:`_Engine.attempt`, never the float paths or the compiled loops.
+
 Stiff modes
 -----------
 For ``pi-trap`` the weighted estimate ``W est`` (``W = ((T - t0)/h)^a``, the per-unit-step
@@ -881,6 +888,8 @@ class _Engine:
         self.half_power = setup.half_power
         self.span = span
         self.per_unit_step = True  # weight the estimate per unit step (module docstring)
+        # the starting correction (:mod:`.starting_correction`; set by solve_adaptive)
+        self.correction: Any = None
         self.scale = max(map(abs, system.z0.tolist()))  # (max |z0|, the values finite)
         self.jac = system.jac if system.user_jac is not None else None
         # one component of pece or pi-rect: float arithmetic (:meth:`_attempt_scalar`)
@@ -1109,6 +1118,12 @@ class _Engine:
         base, pred, c1 = self._history(n, T, h, yn, fn, j)
         if self.halves:
             self._half_history(n, T, h, yn, fn, j, base, pred, c1)
+        corr = self.correction
+        if corr is not None:  # the starting correction (:mod:`.starting_correction`)
+            dbase, dc1, corr_state = corr.prepare(self, T, j)
+            base = base + dbase
+            pred = pred + dbase + dc1 * fn
+            c1 = c1 + dc1
         fun = self.sys.fun
         ok = True
         # error per unit step in the fractional sense, capped (see the module docstring)
@@ -1144,7 +1159,10 @@ class _Engine:
             inv_scale = wgt / (self.atol + self.rtol * np.abs(yn)) if self.mu > 1 else None
             y, f, y_used, f_used, nfev = pece_stage(fun, T, pred, base, c1, inv_scale, self.mu)
             stats.nfev += nfev
-            est = pece_error(y, pred, f, fn, f_used, c1, h, prev)
+            f_est, fu_est, prev_est = (
+                (f, f_used, prev) if corr is None else corr.shifted(self, corr_state, T, f, f_used, prev)
+            )
+            est = pece_error(y, pred, f_est, fn, fu_est, c1, h, prev_est)
             if prev is None and self.halves:
                 # (a half's first-step estimate M1 (f(T, y^P) - f_n) as its terms, not as y - y^P,
                 # whose rounding its weight would carry: as the float path's)
@@ -1156,7 +1174,10 @@ class _Engine:
             y, f, ok = trapezoid_stage(
                 fun, T, base, c1_vec, guess, self.jac, stats, tol=self.newton_tol, scale=self.scale
             )
-            est = trapezoid_error(f, fn, c1, h, prev)
+            f_est, _, prev_est = (
+                (f, f, prev) if corr is None else corr.shifted(self, corr_state, T, f, f, prev)
+            )
+            est = trapezoid_error(f_est, fn, c1, h, prev_est)
         else:  # pi-rect
             y = pred
             f = fun(T, y)
@@ -1682,6 +1703,8 @@ class _Engine:
         """Accept ``step``: its node joins the grid and, unless ``absorb`` is False (a run's
         last step, after which nothing reads the moments), the window's oldest intervals move
         into the exponential moments."""
+        if self.correction is not None:  # (the power engine takes the same step)
+            self.correction.commit(step)
         n = self.n + 1
         if n == self.t.size:
             cap = 2 * n
@@ -1886,6 +1909,18 @@ def solve_adaptive(
     mu = options.pop("corrector_iterations", MAX_CORRECTIONS)
     if isinstance(mu, bool) or int(mu) != mu or mu < 1:
         raise ValueError(f"corrector_iterations must be an integer >= 1, got {mu!r}")
+    correct = options.pop("starting_correction", False)
+    if not isinstance(correct, bool):
+        raise ValueError(f"starting_correction must be True or False, got {correct!r}")
+    if correct and (
+        method not in ("pece", "pi-trap")
+        or not (0.0 < prob.alpha[0] < 1.0)
+        or np.any(prob.alpha != prob.alpha[0])
+    ):
+        raise ValueError(
+            "starting_correction applies to adaptive pece and pi-trap runs whose components all "
+            f"have one order in (0, 1); got method {method!r}, orders {prob.alpha.tolist()}"
+        )
     if options:  # pragma: no cover - fode.solve checks the option names
         raise ValueError(f"unknown option(s) {', '.join(sorted(options))}")
 
@@ -1909,6 +1944,11 @@ def solve_adaptive(
     )
     eng.set_start(t0)
     eng.stats.nfev += 1
+    if correct:  # (the array path: the float paths and the compiled loops do not carry it)
+        from .starting_correction import StartingCorrection
+
+        eng.correction = StartingCorrection(eng, _Engine, span, rtol)
+        eng.scalar = eng.small = False
     a_min = min(system.alpha.tolist())
     k_order = 1.0 if method == "pi-rect" else 2.0
     ctrl = PIController(k_order)

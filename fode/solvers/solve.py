@@ -29,8 +29,8 @@ METHODS = ("pi-rect", "pece", "pi-trap", "flmm-trap", "flmm-bdf2")
 
 _OPTIONS = {
     "pi-rect": set(),
-    "pece": {"corrector_iterations"},
-    "pi-trap": {"jac", "newton_tol"},
+    "pece": {"corrector_iterations", "starting_correction"},
+    "pi-trap": {"jac", "newton_tol", "starting_correction"},
     "flmm-trap": {"jac", "newton_tol"},
     "flmm-bdf2": {"jac", "newton_tol"},
 }
@@ -163,7 +163,12 @@ def solve(
         Times at which an adaptive run reports the solution; the steps land on them (nothing
         is interpolated).
     **options
-        Method options (``jac``, ``newton_tol``, ``corrector_iterations``, ...).
+        Method options (``jac``, ``newton_tol``, ``corrector_iterations``, ...), and for adaptive
+        ``pece`` and ``pi-trap`` runs of one order in (0, 1) ``starting_correction`` (default
+        False): the product trapezoid rule made exact for the ``t^(k a)`` terms of the solution's
+        start (:mod:`fode.solvers.starting_correction`). It takes fewer steps on such problems
+        but runs on the Python array path only (not the ``fast`` extra's compiled loops), where
+        each step costs more.
 
     Returns
     -------
@@ -223,5 +228,9 @@ def solve(
             t_eval=t_eval,
             events=events,
             **options,
+        )
+    if options.pop("starting_correction", False):
+        raise ValueError(
+            "starting_correction applies to adaptive runs only (rtol/atol, without h or n_steps)"
         )
     return run_uniform(prob, method, h, n_steps, block, events, options)
