@@ -64,6 +64,8 @@ uniform ``flmm-trap``'s ``N`` at each run's error.
 adaptive engine, its own controller and first step): steps and max-norm error of ``pece`` and
 ``pi-trap`` with and without it; with ``--time`` also the CPU time of each corrected run over
 the plain one (median over ``--time`` rounds in which the two runs alternate, in one process).
+Part (c) also runs ``--smooth``'s problems, whose solutions have no ``t^(k a)`` start (errors
+against their closed form or mpmath values at :func:`.reference_sample`'s nodes).
 
 Errors are against the Mittag-Leffler series in float64 (``sum z^k / Gamma(a k + b)``,
 ``|z| <= 2`` on these problems), checked at start-up against :mod:`fode.verification.exact`'s
@@ -86,6 +88,7 @@ from scipy.special import rgamma
 import fode
 from fode.solvers.starting_weights import exponent_set, inverse_norm, starting_exponents
 from fode.solvers.weights import pi_weights_at
+from fode.studies.work_precision import reference_sample
 from fode.verification import exact as ex
 
 PROBLEMS = ("relax-a0.3", "relax-a0.5", "relax-a0.8", "forced-ml-a0.7")
@@ -426,6 +429,17 @@ def fmt_n(x: float, top: int) -> str:
     return f"> {top}" if x != x else f"{x:.0f}"
 
 
+def catalogue_error(p, t: np.ndarray, y: np.ndarray) -> float:
+    """Max-norm error of a run: the series where there is one, else the catalogue's closed form
+    or mpmath values at :func:`fode.studies.work_precision.reference_sample`'s nodes."""
+    try:
+        return float(np.max(np.abs(y[0] - reference(p.name, t))))
+    except ValueError:
+        idx = reference_sample(t.size, 100, 200)
+        ref = np.asarray((p.closed_form or p.exact)(t[idx]), dtype=float).reshape(-1, idx.size)
+        return float(np.max(np.abs(y[: ref.shape[0], idx] - ref)))
+
+
 def engine_rows(p, rtols: list[float], rounds: int) -> list[str]:
     """Part (c): ``fode.solve`` with and without ``starting_correction`` (module docstring)."""
     rows = []
@@ -444,8 +458,7 @@ def engine_rows(p, rtols: list[float], rounds: int) -> list[str]:
                     atol=tol,
                     starting_correction=corr,
                 )
-                e = float(np.max(np.abs(r.y[0] - reference(p.name, r.t))))
-                runs[corr] = f"{r.nsteps} ({e:.1e})"
+                runs[corr] = f"{r.nsteps} ({catalogue_error(p, r.t, r.y):.1e})"
             if rounds:
                 cpu: dict[bool, list[float]] = {False: [], True: []}
                 for _ in range(rounds):
@@ -478,6 +491,9 @@ def main() -> None:
     ap.add_argument("--max-inverse-norm", type=float, default=1e8, help="bound of the wide set")
     ap.add_argument("--time", type=int, default=0, help="rounds of the CPU timing of part (c) (0: none)")
     ap.add_argument("--parts", default="a,b,c", help="which of the parts a, b, c to run")
+    ap.add_argument(
+        "--smooth", default="dff-a0.5,forced-poly-a0.4", help="problems with a smooth solution, part (c) only"
+    )
     args = ap.parse_args()
     grades = [float(x) for x in args.grades.split(",")]
     rtols = [float(x) for x in args.rtols.split(",")]
@@ -558,6 +574,8 @@ def main() -> None:
         "\n(c) the engine's option starting_correction: steps (max error) of fode.solve, and with "
         "--time the CPU of the corrected run over the plain one\n"
     )
+    for name in args.smooth.split(",") if "c" in parts and args.smooth else ():
+        rows_c += engine_rows(ex.get_problem(name), rtols, args.time)
     print("| problem | rtol = atol | pece | pece, corrected | pi-trap | pi-trap, corrected |")
     print("|---|---|---|---|---|---|")
     print("\n".join(rows_c))

@@ -28,6 +28,13 @@ applied to ``r`` (``f`` less the fitted powers at the step's three nodes), so th
 the corrected scheme's error. Measured in ``benchmarks/bench_starting_correction.py`` (the
 prototype of this rule) and ``tests/test_starting_correction.py``.
 
+The refit has a price where ``f(t, y(t)) - f_0`` has no such powers: the error that a later ``c``
+leaves on the early steps (``c`` less the true coefficients, times ``t^gamma``, interpolated on
+steps that were sized for the earlier ``c``) is not re-estimated, since those steps are taken.
+There (true ``c`` zero) the fitted ``c`` is small but not zero, and the error at tight
+tolerances rises (the README's figures, ``benchmarks/bench_starting_correction.py``
+part (c)). Hence an option, for problems whose ``f`` has the ``t^(k a)`` start.
+
 Which runs: ``pece`` and ``pi-trap`` with one fractional order in (0, 1) for every component
 (the exponents are built from it; a forcing with its own powers ``t^b``, ``b`` outside the set,
 is not corrected for them). The run takes the engine's array path, never the float paths or the
