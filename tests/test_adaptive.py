@@ -427,6 +427,19 @@ def test_order_one_point_five_takes_fewer_steps_than_uniform_pece(method):
     assert err <= tol and r.nsteps < 256, (r.nsteps, err / tol)
 
 
+def test_order_one_point_five_pi_rect_meets_the_tolerance():
+    """``D^1.5 y = -y`` (catalogue, exact E_1.5(-t^1.5), mpmath) with ``pi-rect`` at rtol 1e-3:
+    the half's budget takes the rectangle rule's carried error and its controller's settle level
+    (adaptive.py, "Controller"; 277 steps at 0.81 tol measured, 2.0 tol with ``pece``'s; the
+    trapezoid on ``v`` took 423 steps for 1.27 tol)."""
+    p = ex.relaxation(1.5)
+    tol = 1e-3
+    r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=tol, atol=tol, method="pi-rect")
+    assert r.status == 0
+    err = _sampled_error(p, r, first=150, spread=150)
+    assert 0.3 * tol < err <= tol and r.nsteps < 423, (r.nsteps, err / tol)
+
+
 def test_order_one_point_five_keeps_the_error_proportional_from_its_first_step():
     """``D^1.5 y = -y`` (catalogue, exact E_1.5(-t^1.5), mpmath) at rtol 1e-4 and 1e-7: the max
     error over the grid stays within the tolerance and proportional to it. The half's first

@@ -168,7 +168,11 @@ the order-1 half below, now for terms ``~ f'' h^3``: on the Caputo start ``f - f
 embedded rectangle rule's estimate ``M1 (f(T, y^P) - f0)``, ``~ h^(2a)``): its error is carried
 as the later steps' (weighted by 1, as the other components' first steps, the first step's error
 grew ``(span / h_1)^b``-fold to 3.6 tolerances on ``D^1.5 y = -y`` at rtol 1e-7). The half's
-``v`` takes no part in the error norm: its error does not reach ``y``. (``(span / h)^b`` in place
+``v`` takes no part in the error norm: its error does not reach ``y``. For ``pi-rect`` the
+estimate ``M1 (f(T) - f_n) ~ f' h^(a+1) / Gamma(a+2)`` leaves ``f' h^2 / 2`` to be carried,
+``c_a = a (a + 1) / 2``, and its controller (``k = 1``) settles at ``theta = 0.8^(1/0.3) = 0.48``:
+the budget takes both (with ``pece``'s, measured 2.0 tolerances, as the ratio of the two
+``c_a theta`` predicts). (``(span / h)^b`` in place
 of the elapsed ``((T - t0) / h)^b``: the early steps' errors are carried to the end of the run,
 the farthest.)
 
@@ -885,6 +889,8 @@ class _Engine:
         self.start_power = setup.start_power
         # the halves of the orders in (1, 2): min(span / h, cap)^b min(S(T - t0) / h, cap) ("Controller")
         self.half_coef = setup.half_coef
+        if self.rect and self.halves:  # (pi-rect's carry and settle level, control.half_layer_law)
+            self.half_coef = np.array([half_layer_law(float(b), span, rect=True)[0] for b in self.half_b])
         self.half_power = setup.half_power
         self.span = span
         self.per_unit_step = True  # weight the estimate per unit step (module docstring)

@@ -298,14 +298,18 @@ def select_first_step(
 HALF_LEVEL = 0.75
 
 
-def half_layer_law(b: float, span: float, level: float = HALF_LEVEL) -> tuple[float, float]:
+def half_layer_law(
+    b: float, span: float, level: float = HALF_LEVEL, rect: bool = False
+) -> tuple[float, float]:
     """``(coef, p)`` of the weight ``min(span / h, EPUS_CAP)^b min(S(T - t0) / h, EPUS_CAP)``,
     ``S(t) = coef t^p``, of the estimate of the half ``y`` of an order ``a = 1 + b`` in (1, 2)
     (``b`` in (0, 1)), integrated as the product trapezoid of order ``a`` (derived in
     :mod:`.adaptive`, "Controller"): ``p = (1 - b) / 3`` and
     ``int_0^span dt / S = level / (theta c_a)``, ``theta`` the controller's settle level and
     ``c_a = Gamma(a + 3) / (6 a Gamma(a))`` the ratio of a step's carried error to its estimate,
-    so that the carried errors sum to ``level`` tolerances.
+    so that the carried errors sum to ``level`` tolerances. ``rect``: for ``pi-rect``, whose
+    estimate ``M1 (f(T) - f_n) ~ f' h^(a+1) / Gamma(a+2)`` leaves ``f' h^2 / 2`` to be carried
+    (``c_a = a (a + 1) / 2``) and whose controller (``k = 1``) settles at its own ``theta``.
 
     Examples
     --------
@@ -321,7 +325,7 @@ def half_layer_law(b: float, span: float, level: float = HALF_LEVEL) -> tuple[fl
     if not 0.0 < b < 1.0:
         raise ValueError(f"b must be in (0, 1) (the order 1 + b in (1, 2)), got {b!r}")
     a = 1.0 + b
-    carry = math.gamma(a + 3.0) / (6.0 * a * math.gamma(a))
-    budget = level / (PIController(2.0).settle_level * carry)
+    carry = a * (a + 1.0) / 2.0 if rect else math.gamma(a + 3.0) / (6.0 * a * math.gamma(a))
+    budget = level / (PIController(1.0 if rect else 2.0).settle_level * carry)
     p = (1.0 - b) / 3.0
     return span ** (1.0 - p) / ((1.0 - p) * budget), p
