@@ -174,7 +174,11 @@ estimate ``M1 (f(T) - f_n) ~ f' h^(a+1) / Gamma(a+2)`` leaves ``f' h^2 / 2`` to 
 the budget takes both (with ``pece``'s, measured 2.0 tolerances, as the ratio of the two
 ``c_a theta`` predicts). (``(span / h)^b`` in place
 of the elapsed ``((T - t0) / h)^b``: the early steps' errors are carried to the end of the run,
-the farthest.)
+the farthest.) The bound is open-loop: where the solution's own mode damps the carried errors
+over a long span, it over-asks (``D^1.5 y = -y`` on ``[0, 20]`` at rtol 1e-6 ends at 0.015
+tolerances, 9778 steps; the trapezoid on ``v`` took 5399 for 0.30), and the elapsed time in
+place of the span, which would ask less there, under-weights the start (measured 1.2-1.7
+tolerances on the catalogue's ``[0, 1]``, 1.4-2.3 on the start layer of ``D^1.5 y = -2 y``).
 
 The order-1 half ``y`` of an order 2 (``y' = v``, ``v' = f``, the trapezoid rule on ``v``) is
 weighted by ``S(T - t0) / h`` instead (:func:`.control.start_layer_law`), with
