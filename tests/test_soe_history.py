@@ -25,3 +25,16 @@ def test_adaptive_soe_history_agrees_with_direct_sums(problem):
     direct = solve_adaptive(prob, "pece", rtol=1e-7, atol=1e-7, history="direct")
     assert soe.nsteps == direct.nsteps > 500  # long enough for the far history to be compressed
     assert np.max(np.abs(soe.y - direct.y)) < 1e-11
+
+
+def test_small_pece_system_with_direct_sums():
+    """A pece system of a few components (the engine's float path for small systems) with
+    ``history="direct"``, which has no exponential moments; it used to fail with
+    ``AttributeError: U``."""
+    p = ex.multi_order_system()
+    prob = validate_problem(p.fun, p.t_span, p.y0, p.alpha)
+    soe = solve_adaptive(prob, "pece", rtol=1e-6, atol=1e-6, history="soe")
+    direct = solve_adaptive(prob, "pece", rtol=1e-6, atol=1e-6, history="direct")
+    assert soe.success and direct.success
+    assert soe.nsteps == direct.nsteps > 100
+    assert np.max(np.abs(soe.y - direct.y)) < 1e-11

@@ -1266,7 +1266,7 @@ class _Engine:
             if self.kernel is not None and n:  # (at the first node the moments are all zero)
                 fac = self._factor_cache.get(j)  # type: ignore[arg-type]  # (j = None is never a key)
                 wE = (fac if fac is not None else self._factors(j, h))[2]
-            U = self.U
+            U = self.U if self.kernel is not None else None  # (history="direct": no moments)
             gamma_a = self.gamma_a
             half_orders = self.half_orders
             for g, (a, _, g1, g2) in enumerate(groups):
