@@ -336,3 +336,53 @@ def test_compiled_loop_on_random_linear_systems(counted, monkeypatch, seed):
         runs.append(run())
     assert counted["steps"] > 0.5 * runs[0].nsteps, (counted, runs[0].nsteps)
     assert_same_run(*runs)
+
+
+# -- the factor tables a thread's runs share ----------------------------------------------------
+def _span_moving_k_lo() -> float:
+    """A span whose kernel (the engine's: ``min_lag = 1e-6 span``) has the size of span 1's and
+    another first node."""
+    from fode.solvers.history.soe import soe_nodes
+
+    def kernel(span):
+        return soe_nodes(1e-6 * span, span * (1.0 + 1e-12) + 1e-6 * span, 1e-12)
+
+    one = kernel(1.0)
+    for x in np.linspace(0.1, 3.0, 30):
+        span = math.exp(x * one.du)
+        if kernel(span).size == one.size and kernel(span).k_lo != one.k_lo:
+            return span
+    raise AssertionError("no span moves k_lo alone")
+
+
+@pytest.mark.parametrize("py", [True, pytest.param(False, marks=needs_numba)])
+def test_factor_tables_shared_by_a_threads_runs_are_keyed_by_the_kernel(counted, monkeypatch, py):
+    """The loops of a thread's runs share factor tables per lattice and kernel
+    (:func:`kad._thread_slot_tables`): a run again on its kernel takes the tables it filled, and
+    a run after a run whose kernel starts at another node (the same size) is the same run bit for
+    bit as on tables of its own (with ``k_lo`` left out of the key it reads the other kernel's
+    rows)."""
+    import threading
+
+    counted["py"] = py
+    fun = relax2
+    if not py:
+        import numba
+
+        fun = numba.njit(relax2)
+
+    def run(span):
+        return fode.solve(fun, (0.0, span), [1.0, 0.5], 0.5, method="pece", rtol=1e-5, atol=1e-8)
+
+    monkeypatch.setattr(kad, "_THREAD", threading.local())
+    fresh = run(1.0)
+    assert counted["steps"] > 0.5 * fresh.nsteps
+    ((E, A, tab_j),) = kad._THREAD.tables.values()
+    held = int(np.sum(tab_j != kad._OFF))
+    assert_same_run(run(1.0), fresh)
+    ((E2, _, tab_j2),) = kad._THREAD.tables.values()
+    assert E2 is E and int(np.sum(tab_j2 != kad._OFF)) == held > 10
+    monkeypatch.setattr(kad, "_THREAD", threading.local())
+    run(_span_moving_k_lo())
+    assert_same_run(run(1.0), fresh)
+    assert len(kad._THREAD.tables) == 2

@@ -31,7 +31,8 @@ rejections and values bit for bit: the factors of each lattice step are read fro
 table of ``e^(-z)``, ``phi1(z)``, ``phi2(z)`` over the products ``z = lam_l h_j``
 (:class:`fode.solvers.history.lattice_table.LatticeTable`, filled by numpy; the loop fills its
 own rows from it, :func:`_table_row`, with the arithmetic of
-:meth:`~fode.solvers.adaptive._Engine._factors`), and the two products with the exponential
+:meth:`~fode.solvers.adaptive._Engine._factors`, into factor tables that the runs of a thread on
+the same kernel share, :func:`_thread_slot_tables`), and the two products with the exponential
 moments are ``np.dot`` calls, the same BLAS routines as the numpy path's ``@``
 (``tests/test_kernels_adaptive.py``).
 
@@ -56,6 +57,7 @@ import functools
 import itertools
 import math
 import sys
+import threading
 from collections.abc import Sequence
 from typing import Any
 
@@ -836,6 +838,43 @@ def _unwrap(fun: Any) -> Any:
     return fun
 
 
+def _slot_tables(size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Empty factor tables of a kernel of ``size`` nodes: ``(E, A, tab_j)``, the rows of
+    :func:`_table_row` (``_SLOTS`` lattice rows and the off-lattice row) and each lattice row's
+    index (none held)."""
+    return (
+        np.empty((_SLOTS + 1, size)),
+        np.empty((_SLOTS + 1, 2 * size)),
+        np.full(_SLOTS, _OFF, dtype=np.int64),
+    )
+
+
+#: most factor tables a thread keeps for its compiled loops (:func:`_thread_slot_tables`)
+THREAD_SLOT_TABLES = 4
+_THREAD = threading.local()
+
+
+def _thread_slot_tables(key: tuple, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The factor tables (:func:`_slot_tables`) of this thread's compiled loops on the lattice and
+    kernel ``key`` (``q``, ``split``, ``k_lo``, ``size``, and whether the loop runs as Python),
+    made on first use, at most :data:`THREAD_SLOT_TABLES` of them. A lattice row's values are a
+    function of ``key`` and its index ``j`` only (:func:`_table_row`) and a row is read only where
+    ``tab_j`` holds its ``j``, so a run reads the rows of the runs before it as its own: its
+    results are the same, without a table of its own (about 1 MB) to allocate and fill. The
+    off-lattice row is written by each call's :meth:`SmallPeceLoop._fill` and read in that call
+    only; runs in other threads have their own tables."""
+    store = getattr(_THREAD, "tables", None)
+    if store is None:
+        store = _THREAD.tables = {}
+    tables = store.get(key)
+    if tables is None:
+        tables = _slot_tables(size)
+        while len(store) >= THREAD_SLOT_TABLES:
+            store.pop(next(iter(store)))
+        store[key] = tables
+    return tables
+
+
 class SmallPeceLoop:
     """The compiled loop bound to one run's engine (:func:`small_pece_loop` makes it).
 
@@ -903,7 +942,8 @@ class SmallPeceLoop:
         self.skip = 0  # calls left to the Python loop before the next try
 
     def _tables(self, eng: Any) -> None:
-        """The SOE nodes and weights of the engine's kernel, and empty factor tables (again after
+        """The SOE nodes and weights of the engine's kernel, and its factor tables (this thread's
+        for the kernel, :func:`_thread_slot_tables`; again after
         :meth:`fode.solvers.adaptive._Engine._narrow_window` widened the kernel)."""
         kernel = eng.kernel
         self.kernel = kernel
@@ -913,9 +953,11 @@ class SmallPeceLoop:
         else:
             self.lam = np.ascontiguousarray(kernel.lam, dtype=float)
             self.soe_w = np.ascontiguousarray(np.array(eng.soe_w, dtype=float).reshape(len(eng.groups), -1))
-        self.E = np.empty((_SLOTS + 1, self.lam.size))
-        self.A = np.empty((_SLOTS + 1, 2 * self.lam.size))
-        self.tab_j = np.full(_SLOTS, _OFF, dtype=np.int64)
+        if kernel is None:
+            self.E, self.A, self.tab_j = _slot_tables(0)
+        else:  # (the thread's tables for this lattice and kernel, their rows kept from runs before)
+            key = (eng.lattice_q, eng.lattice_table.split, kernel.k_lo, kernel.size, self.py)
+            self.E, self.A, self.tab_j = _thread_slot_tables(key, kernel.size)
 
     def _fill(self, eng: Any) -> None:
         """The off-lattice row of the factor tables: the last interval's factors where it is off
