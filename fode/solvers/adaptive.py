@@ -1112,18 +1112,20 @@ class _Engine:
             return T - self._t_now - self.clock
         return math.exp(j * self.lattice_q)  # type: ignore[operator]
 
-    def attempt(self, T: float, j: int | None = None) -> _Step:
+    def attempt(self, T: float, j: int | None = None, h: float | None = None) -> _Step:
         """Step from ``t_n`` to ``T`` (not committed) with the exact weights of that step; ``j``:
-        the lattice step ``exp(j q)`` that ends at ``T`` on the history clock (from
-        ``solve_adaptive``'s ``target``)."""
+        the lattice step ``exp(j q)`` that ends at ``T`` on the history clock, and ``h`` that
+        length where the caller has it (``solve_adaptive``'s ``target``; else
+        :meth:`step_length`)."""
         if self.scalar:
-            return self._attempt_scalar(T, j)
+            return self._attempt_scalar(T, j, h)
         if self.small and (self.n - self.p <= _SCALAR_WINDOW or not self.groups):
-            small = self._attempt_small(T, j)
+            small = self._attempt_small(T, j, h)
             if small is not None:
                 return small
         n = self.n
-        h = self.step_length(T, j)
+        if h is None:
+            h = self.step_length(T, j)
         yn, fn = self.Z[n], self.F[n]
         base, pred, c1 = self._history(n, T, h, yn, fn, j)
         if self.halves:
@@ -1224,7 +1226,7 @@ class _Engine:
         self._m_state = (n, state)
         return state
 
-    def _attempt_small(self, T: float, j: int | None) -> _Step | None:
+    def _attempt_small(self, T: float, j: int | None, h: float | None) -> _Step | None:
         """:meth:`attempt` of a ``pece`` system of a few components (at most
         :data:`_SMALL_SYSTEM`; a rebound's contact phase, the reduction of an order in (1, 2))
         in float arithmetic, per component: the same history (window moments by
@@ -1243,7 +1245,8 @@ class _Engine:
         fprev: list = fn if f_last is None else f_last  # (read on later steps only)
         p = self.p
         k = n - p
-        h = self.step_length(T, j)
+        if h is None:
+            h = self.step_length(T, j)
         half = 0.5 * h
         smooth = n > 0 and self.per_unit_step
         if smooth:
@@ -1400,14 +1403,15 @@ class _Engine:
         # (est a list: the norm is stored; y made when read)
         return _Step(T, h, None, fv, est, ok, j, err if math.isfinite(err) else math.inf, (y, f, scale_new))
 
-    def _attempt_scalar(self, T: float, j: int | None) -> _Step:
+    def _attempt_scalar(self, T: float, j: int | None, h: float | None) -> _Step:
         """:meth:`attempt` of a one-component ``pece`` or ``pi-rect`` run in float arithmetic:
         the same rules (history, corrector passes, estimate, secant filter, error norm), with
         numpy only for the exponential moments (one dot product) and ``fun``'s argument. The last
         step's values are read from the floats :meth:`commit` keeps (``_s``); ``f`` and the
         estimate are floats on the step, and the error norm is stored on it."""
         yn, fn = self._s_y, self._s_f
-        h = self.step_length(T, j)
+        if h is None:
+            h = self.step_length(T, j)
         n = self.n
         rect = self.rect
         if self.groups:
@@ -1996,23 +2000,24 @@ def solve_adaptive(
     lattice_q = eng.lattice_q
     atol_m = atol_z  # (on_lattice's: already a float array of shape (m,))
 
-    def target(h: float, snap: bool = True) -> tuple[float, int | None]:
+    def target(h: float, snap: bool = True) -> tuple[float, int | None, float | None]:
         """The end time of a step of proposed length ``h``: the next landing time if within 5 %,
         else the end of the lattice step nearest to ``h`` on the history clock (module
-        docstring, "History"), and the step's lattice index (None off the lattice)."""
+        docstring, "History"), the step's lattice index and its length ``exp(j q)`` (both None
+        off the lattice: the engine's :meth:`_Engine.step_length`)."""
         t = eng.t_now
         stop = stops[si]
         if t + 1.05 * h >= stop and stop - t <= h_max:
-            return stop, None
+            return stop, None, None
         if not snap:
-            return t + h, None
+            return t + h, None, None
         if lattice_q is None or not (h > 0.0 and h < math.inf):
-            return t + h, None
+            return t + h, None, None
         j, hj = capped_lattice_step(h, lattice_q, h_max)
         T, offset = clock_step(t, eng.clock, hj)
         if abs(offset) > LATTICE_SLACK * hj and not on_lattice(offset, hj, eng.Z, eng.L, eng.n, atol_m, rtol):
-            return T, None  # (the rounding of T matters: the step's own factors)
-        return T, j
+            return T, None, None  # (the rounding of T matters: the step's own factors)
+        return T, j, hj
 
     status, message = 0, "The solver successfully reached the end of the integration interval."
     nrejected = 0
