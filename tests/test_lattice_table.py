@@ -160,6 +160,7 @@ def _relax_run(a: float = 0.5, method: str = "pece", t_end: float = 1.0, fun=rel
         ({"a": 0.5, "method": "pi-rect"}, {"a": 0.5}),
         ({"a": 0.5, "t_end": 2.0}, {"a": 0.5}),  # another kernel (k_lo)
         ({"a": 0.5, "fun": forced, "y0": (1.0, 0.5)}, {"a": 0.6, "fun": forced, "y0": (1.0, 0.5)}),
+        ({"a": 1.5, "y0": ((1.0,), (0.0,))}, {"a": 1.6, "y0": ((1.0,), (0.0,))}),  # the halves' factors
     ],
 )
 def test_shared_rows_are_keyed_by_all_they_derive_from(monkeypatch, before, after):
@@ -197,7 +198,7 @@ def test_a_repeated_run_derives_no_rows(monkeypatch):
     monkeypatch.setattr(lt.LatticeTable, "factors", lambda self, *a: calls.append(a[2]) or real(self, *a))
     assert_same_run(_relax_run(), first)
     assert not calls
-    ((rows, flat),) = lt._ROWS.values()
+    ((rows, flat, _),) = lt._ROWS.values()
     E, A, wE, _ = next(iter(rows.values()))
     assert not any(x.flags.writeable for x in (E, A, *wE, *flat[next(iter(flat))]))
 

@@ -923,8 +923,9 @@ class _Engine:
         self._u_tmp = np.empty(0)  # (commit's product of a system, the shape of U)
         self.kernel: SOEKernel | None = None
         self.lattice_table: LatticeTable | None = None
-        # the lattice steps' factors by lattice index, and their 4th items: the process's for this
-        # kernel, orders and rule (:func:`.lattice_table.shared_rows`), bound at the first lookup
+        # the lattice steps' factors by lattice index, their 4th items and the halves' factors: the
+        # process's for this kernel, orders and rule (:func:`.lattice_table.shared_rows`), bound at
+        # the first lookup
         self._factor_cache: dict[int, tuple[np.ndarray, np.ndarray, list[np.ndarray], tuple]] = {}
         self._flat_cache: dict[int | None, tuple] = {}
         self._rows_bound = False
@@ -1085,7 +1086,7 @@ class _Engine:
             self.rect,
             tuple(np.ascontiguousarray(w, dtype=float).tobytes() for w in self.soe_w),
         )
-        self._factor_cache, self._flat_cache = shared_rows(key)
+        self._factor_cache, self._flat_cache, self._half_cache = shared_rows(key)
         self._rows_bound = True
         return self._factor_cache
 
@@ -1097,10 +1098,12 @@ class _Engine:
             hit = self._half_cache.get(j)
             if hit is not None:
                 return hit
-        A = self._factors(j, h)[1]
+        A = self._factors(j, h)[1]  # (binds the process's caches, _bind_rows)
         total = A[:, 0] + A[:, 1]
         out = [w * total for w in self.soe_w]
         if j is not None and len(self._half_cache) < _FACTOR_CACHE:
+            for x in out:  # (the process's runs read these: read only)
+                x.setflags(write=False)
             self._half_cache[j] = out
         return out
 

@@ -210,16 +210,17 @@ def shared_table(q: float, split: int) -> LatticeTable:
     return table
 
 
-_ROWS: dict[tuple, tuple[dict, dict]] = {}
+_ROWS: dict[tuple, tuple[dict, dict, dict]] = {}
 _ROWS_LOCK = threading.Lock()
 
 
-def shared_rows(key: tuple) -> tuple[dict, dict]:
-    """Two dicts shared by the runs of a process whose lattice rows are the same numbers: ``key``
+def shared_rows(key: tuple) -> tuple[dict, dict, dict]:
+    """Three dicts shared by the runs of a process whose lattice rows are the same numbers: ``key``
     names everything a row is derived from (the table's ``q`` and ``split``, the kernel's first
     node and size, the weights of each order, the rule), and the dicts map a lattice index to
     the rows its user derived from :meth:`LatticeTable.factors` (the adaptive engine's
-    ``_Engine._factors``: ``E``, ``A``, ``w E`` per order). A run then derives the rows of each
+    ``_Engine._factors``: ``E``, ``A``, ``w E`` per order; the scalar path's 1-D pair; the
+    halves' ``w (A0 + A1)``, ``_Engine._half_factors``). A run then derives the rows of each
     lattice index once per process, not once per run. At most :data:`SHARED_ROW_SETS` keys are
     kept (the oldest goes first; a run holding its dicts keeps them).
 
@@ -232,7 +233,7 @@ def shared_rows(key: tuple) -> tuple[dict, dict]:
         with _ROWS_LOCK:  # (runs in threads: one adds a key at a time)
             rows = _ROWS.get(key)
             if rows is None:
-                rows = ({}, {})
+                rows = ({}, {}, {})
                 while len(_ROWS) >= SHARED_ROW_SETS:
                     _ROWS.pop(next(iter(_ROWS)))
                 _ROWS[key] = rows
