@@ -21,27 +21,19 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import subprocess
 import sys
-import tempfile
 import time
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
+from _source_trees import HERE, ROOT, SourceTree, base_tree, check_imported  # (benchmarks/)
+
 PROBLEMS = ("relax-a0.3", "relax-a0.5", "relax-a1.5", "contact-system-a0.5", "multi-order-(0.6,1)")
 
 
-def _drop_fode() -> None:
-    for name in [k for k in sys.modules if k == "fode" or k.startswith("fode.")]:
-        del sys.modules[name]
-
-
-class Tree:
+class Tree(SourceTree):
     """One source tree's ``fode``, importable again and again in this process."""
 
     def __init__(self, root: str, compiled: bool) -> None:
-        self.root = root
-        self.modules: dict = {}
+        super().__init__(root)
         self.use()
         import fode  # noqa: F401  (this tree's, by the path set in use)
         import fode.solvers.history.lattice_table  # noqa: F401
@@ -59,14 +51,8 @@ class Tree:
         self.keep()
 
     def use(self):
-        _drop_fode()
-        sys.modules.update(self.modules)
-        sys.path[:] = [p for p in sys.path if p not in (ROOT, self.root)]
-        sys.path.insert(0, self.root)
+        super().use()
         return sys.modules.get("fode")
-
-    def keep(self) -> None:
-        self.modules = {k: v for k, v in sys.modules.items() if k == "fode" or k.startswith("fode.")}
 
     def solve(self, name: str, rtol: float):
         p = self.problems[name]
@@ -112,19 +98,9 @@ def main() -> None:
     if args.rounds < 1:
         sys.exit("--rounds must be >= 1")
     rtols = [float(x) for x in args.rtols.split(",")]
-    base_dir = args.base_dir
-    if base_dir is None:
-        if args.base is None:
-            sys.exit("give --base COMMIT or --base-dir DIR")
-        base_dir = tempfile.mkdtemp(prefix="fode-base-")
-        archive = subprocess.run(["git", "-C", ROOT, "archive", args.base], capture_output=True, check=True)
-        subprocess.run(["tar", "-x", "-C", base_dir], input=archive.stdout, check=True)
+    base_dir = base_tree(args.base, args.base_dir)
     trees = {"base": Tree(base_dir, args.compiled), "now": Tree(ROOT, args.compiled)}
-    for code, tree in trees.items():  # (each tree's own package, not the installed one)
-        tree.use()
-        where = os.path.dirname(os.path.dirname(os.path.abspath(sys.modules["fode"].__file__ or "")))
-        if os.path.realpath(where) != os.path.realpath(tree.root):
-            sys.exit(f"{code}: imported fode from {where}, not from {tree.root}")
+    check_imported(trees)  # (each tree's own package, not the installed one)
     path = "compiled" if args.compiled else "numpy"
     print(
         f"base {args.base or base_dir} against {ROOT}; {path} path; {'cold' if args.cold else 'warm'} rows; "

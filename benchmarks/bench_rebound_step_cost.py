@@ -18,27 +18,19 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import subprocess
 import sys
-import tempfile
 import time
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
+from _source_trees import ROOT, SourceTree, base_tree, check_imported  # (benchmarks/)
+
 CASES = ("0.2", "0.3", "0.4", "linear")
 
 
-def _drop_fode() -> None:
-    for name in [k for k in sys.modules if k == "fode" or k.startswith("fode.")]:
-        del sys.modules[name]
-
-
-class Tree:
+class Tree(SourceTree):
     """One source tree's ``fode``, importable again and again in this process."""
 
     def __init__(self, root: str) -> None:
-        self.root = root
-        self.modules: dict = {}
+        super().__init__(root)
         self.use()
         import fode.contact  # noqa: F401  (this tree's, by the path set in use)
         import fode.contact.laws  # noqa: F401
@@ -51,14 +43,8 @@ class Tree:
         self.keep()
 
     def use(self):
-        _drop_fode()
-        sys.modules.update(self.modules)
-        sys.path[:] = [p for p in sys.path if p not in (ROOT, self.root)]
-        sys.path.insert(0, self.root)
+        super().use()
         return sys.modules.get("fode.contact"), sys.modules.get("fode.contact.laws")
-
-    def keep(self) -> None:
-        self.modules = {k: v for k, v in sys.modules.items() if k == "fode" or k.startswith("fode.")}
 
     def run(self, case: str, rtol: float | None):
         contact, laws = self.use()
@@ -81,19 +67,9 @@ def main() -> None:
         sys.exit("run with FODE_NO_NUMBA=1: this benchmark times the numpy path")
     if args.pairs < 1:
         sys.exit("--pairs must be >= 1")
-    base_dir = args.base_dir
-    if base_dir is None:
-        if args.base is None:
-            sys.exit("give --base COMMIT or --base-dir DIR")
-        base_dir = tempfile.mkdtemp(prefix="fode-base-")
-        archive = subprocess.run(["git", "-C", ROOT, "archive", args.base], capture_output=True, check=True)
-        subprocess.run(["tar", "-x", "-C", base_dir], input=archive.stdout, check=True)
+    base_dir = base_tree(args.base, args.base_dir)
     trees = {"base": Tree(base_dir), "now": Tree(ROOT)}
-    for code, tree in trees.items():  # (each tree's own package, not the installed one)
-        tree.use()
-        where = os.path.dirname(os.path.dirname(os.path.abspath(sys.modules["fode"].__file__ or "")))
-        if os.path.realpath(where) != os.path.realpath(tree.root):
-            sys.exit(f"{code}: imported fode from {where}, not from {tree.root}")
+    check_imported(trees)  # (each tree's own package, not the installed one)
     print(
         f"base {args.base or base_dir} against {ROOT}; rtol {args.rtol:g}; {args.pairs} rounds; load {os.getloadavg()}"
     )

@@ -446,9 +446,9 @@ def engine_rows(p, rtols: list[float], rounds: int) -> list[str]:
     for tol in rtols:
         cells = []
         for method in ("pece", "pi-trap"):
-            runs = {}
-            for corr in (False, True):
-                r = fode.solve(
+
+            def run(corr: bool, method: str = method, tol: float = tol):
+                return fode.solve(
                     p.fun,
                     p.t_span,
                     p.y0,
@@ -458,22 +458,17 @@ def engine_rows(p, rtols: list[float], rounds: int) -> list[str]:
                     atol=tol,
                     starting_correction=corr,
                 )
+
+            runs = {}
+            for corr in (False, True):
+                r = run(corr)
                 runs[corr] = f"{r.nsteps} ({catalogue_error(p, r.t, r.y):.1e})"
             if rounds:
                 cpu: dict[bool, list[float]] = {False: [], True: []}
                 for _ in range(rounds):
                     for corr in (False, True):
                         start = time.process_time()
-                        fode.solve(
-                            p.fun,
-                            p.t_span,
-                            p.y0,
-                            p.alpha,
-                            method=method,
-                            rtol=tol,
-                            atol=tol,
-                            starting_correction=corr,
-                        )
+                        run(corr)
                         cpu[corr].append(time.process_time() - start)
                 ratio = statistics.median(c / b for b, c in zip(cpu[False], cpu[True], strict=True))
                 runs[True] += f", CPU {ratio:.2f}x"
