@@ -480,27 +480,20 @@ def _moment_pair(near: float, length: float, a: float, ga: float) -> tuple[float
     return length * s0 / ga, length * s1 / ga
 
 
-def _window_weights(
-    k: int, a: float, ga: float, m0_new: float, m1_new: float, rect: bool, window: tuple
-) -> np.ndarray:
-    """The weights of the window's ``k + 1`` nodes for order ``a``: the product-trapezoid rule
-    (each interval's ``m0 - m1`` on its left node, ``m1`` on its right; ``rect``: the rectangle
-    rule, ``m0`` on the left), the new interval's moments ``m0_new``, ``m1_new`` last (its
-    ``f(T)`` term left out). ``window``: the intervals' ``(near, length)`` as lists for a short
-    window (``k <= _SCALAR_WINDOW``, scalar arithmetic by :func:`_moment_pair`), else
-    ``(far, near, length)`` arrays for :func:`_moments`."""
-    if k <= _SCALAR_WINDOW:
-        near_list, length_list = window
+def _trapezoid_weights(k: int, m0: Any, m1: Any, m0_new: float, m1_new: float, rect: bool) -> Any:
+    """The weights of a window's ``k + 1`` nodes from its intervals' moments ``m0``, ``m1``: the
+    product-trapezoid rule (each interval's ``m0 - m1`` on its left node, ``m1`` on its right;
+    ``rect``: the rectangle rule, ``m0`` on the left), the new interval's ``m0_new``, ``m1_new``
+    last (its ``f(T)`` term left out). Lists of floats (a short window) give a list, arrays an
+    array."""
+    if isinstance(m0, list):
         weights = []
         m1_prev = 0.0
         for i in range(k):
-            m0i, m1i = _moment_pair(near_list[i], length_list[i], a, ga)
-            weights.append(m0i if rect else m0i - m1i + m1_prev)
-            m1_prev = m1i
+            weights.append(m0[i] if rect else m0[i] - m1[i] + m1_prev)
+            m1_prev = m1[i]
         weights.append(0.0 if rect else m0_new - m1_new + m1_prev)
-        return np.array(weights)
-    far, near, length = window
-    m0, m1 = _moments(far, near, length, a, ga)
+        return weights
     w = np.empty(k + 1)
     if rect:
         w[:k] = m0
@@ -512,43 +505,47 @@ def _window_weights(
     return w
 
 
+def _window_weights(
+    k: int, a: float, ga: float, m0_new: float, m1_new: float, rect: bool, window: tuple
+) -> np.ndarray:
+    """The weights of the window's ``k + 1`` nodes for order ``a`` (:func:`_trapezoid_weights`).
+    ``window``: the intervals' ``(near, length)`` as lists for a short window
+    (``k <= _SCALAR_WINDOW``, scalar arithmetic by :func:`_moment_pair`), else
+    ``(far, near, length)`` arrays for :func:`_moments`."""
+    if k <= _SCALAR_WINDOW:
+        near_list, length_list = window
+        pairs = [_moment_pair(near_list[i], length_list[i], a, ga) for i in range(k)]
+        m0s, m1s = [m0 for m0, _ in pairs], [m1 for _, m1 in pairs]
+        return np.array(_trapezoid_weights(k, m0s, m1s, m0_new, m1_new, rect))
+    far, near, length = window
+    m0, m1 = _moments(far, near, length, a, ga)
+    return _trapezoid_weights(k, m0, m1, m0_new, m1_new, rect)
+
+
 def _half_window_weights(
     k: int, ap: float, gap: float, m0_new: float, m1_new: float, rect: bool, window: tuple, window_now: tuple
 ) -> list[float] | np.ndarray:
     """The weights of the window's ``k + 1`` nodes in the step of a half ``y`` of order
     ``ap = 1 + b`` in (1, 2) (module docstring, "Orders"): the product trapezoid of order ``ap``
     over each interval at ``T`` minus the same at ``t_n``, ``I^ap[f~](T) - I^ap[f~](t_n)`` on the
-    window (each interval's ``d0 - d1`` on its left node and ``d1`` on its right, ``d`` the
-    differences of the moments ``m0``, ``m1`` of :func:`_moment_pair`; ``rect``: ``d0`` on the
-    left), the new interval's ``m0_new - m1_new`` last (its ``f(T)`` term left out; 0 for
-    ``rect``). ``window`` as for
-    :func:`_window_weights` (seen from ``T``), ``window_now`` the same seen from ``t_n``."""
+    window, i.e. :func:`_trapezoid_weights` of the differences ``d0``, ``d1`` of the moments at
+    ``T`` and at ``t_n`` (the new interval's ``m0_new - m1_new`` last, 0 for ``rect``).
+    ``window`` as for :func:`_window_weights` (seen from ``T``), ``window_now`` the same seen
+    from ``t_n``."""
     if k <= _SCALAR_WINDOW:
         (near_list, length_list), (now_list, _) = window, window_now
-        weights = []
-        d1_prev = 0.0
+        d0s, d1s = [], []
         for i in range(k):
             ni, li, nn = near_list[i], length_list[i], now_list[i]
             m0t, m1t = closed_moments(ni, li, ap, gap) if ni < _CLOSED * li else _moment_pair(ni, li, ap, gap)
             m0n, m1n = closed_moments(nn, li, ap, gap) if nn < _CLOSED * li else _moment_pair(nn, li, ap, gap)
-            d1 = m1t - m1n
-            weights.append(m0t - m0n if rect else (m0t - m0n) - d1 + d1_prev)
-            d1_prev = d1
-        weights.append(0.0 if rect else m0_new - m1_new + d1_prev)
-        return weights
+            d0s.append(m0t - m0n)
+            d1s.append(m1t - m1n)
+        return _trapezoid_weights(k, d0s, d1s, m0_new, m1_new, rect)
     (far, near, length), (far_n, near_n, _) = window, window_now
     m0t, m1t = _moments(far, near, length, ap, gap)
     m0n, m1n = _moments(far_n, near_n, length, ap, gap)
-    d0, d1 = m0t - m0n, m1t - m1n
-    w = np.empty(k + 1)
-    if rect:
-        w[:k] = d0
-        w[k] = 0.0
-        return w
-    w[:k] = d0 - d1
-    w[1:k] += d1[:-1]
-    w[k] = m0_new - m1_new + d1[-1]
-    return w
+    return _trapezoid_weights(k, m0t - m0n, m1t - m1n, m0_new, m1_new, rect)
 
 
 # -------------------------------------------------------------------- reduced system ---

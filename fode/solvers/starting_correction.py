@@ -179,7 +179,7 @@ class StartingCorrection:
         if prev is None:
             return f, f_used, None
         d_new, d_prev = self.residual_shift(eng, state, T, f)
-        return f - d_new, f_used - d_new, None if prev is None else prev._replace(slope=prev.slope - d_prev)
+        return f - d_new, f_used - d_new, prev._replace(slope=prev.slope - d_prev)
 
     def commit(self, step: Any) -> None:
         self.powers.commit(self._power_step(step.T, step.j))
