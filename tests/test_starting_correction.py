@@ -86,9 +86,9 @@ def test_option_checks(kwargs, match):
         fode.solve(lambda t, y: -y, (0.0, 1.0), y0, alpha, starting_correction=value, **kwargs)
 
 
-def test_runs_on_the_python_array_path(monkeypatch):
-    """The compiled loops (and the float paths) do not carry the correction: the engine of a
-    corrected run has them switched off before the loops are asked for."""
+def test_paths_of_a_corrected_run(monkeypatch):
+    """A one-component pece run carries the correction on the float path (the engine's
+    ``_s_corr``), which the compiled loop declines; pi-trap takes the array path."""
     seen = []
     import fode.solvers.kernels.adaptive_scalar as scalar_kernels
     import fode.solvers.kernels.adaptive_small as small_kernels
@@ -97,12 +97,52 @@ def test_runs_on_the_python_array_path(monkeypatch):
         real = getattr(mod, name)
 
         def spy(eng, specs, *args, _real=real, **kw):
-            seen.append((eng.scalar, eng.small, eng.correction is not None))
-            return _real(eng, specs, *args, **kw)
+            loop = _real(eng, specs, *args, **kw)
+            seen.append((eng.scalar, eng._s_corr is not None, eng.correction is not None, loop))
+            return loop
 
         monkeypatch.setattr(mod, name, spy)
     p = ex.get_problem("relax-a0.5")
-    fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=1e-4, atol=1e-4, starting_correction=True)
-    fode.solve(p.fun, p.t_span, p.y0, p.alpha, rtol=1e-4, atol=1e-4)
-    assert seen == [(False, False, True), (True, False, False)]
-    assert ad.ADAPTIVE_METHODS  # (the module the spy's engine comes from)
+    for method in ("pece", "pi-trap"):
+        fode.solve(
+            p.fun, p.t_span, p.y0, p.alpha, method=method, rtol=1e-4, atol=1e-4, starting_correction=True
+        )
+    assert seen == [(True, True, False, None), (False, False, True, None)]
+    assert scalar_kernels.scalar_pece_loop.__name__ == "spy"  # (the spy saw the loop asked for)
+
+
+def test_float_path_is_the_array_paths_rule(monkeypatch):
+    """The float path's correction (the powers' moments in the run's own history, the fit by
+    Gaussian elimination) takes the array path's steps (its second engine on the powers,
+    numpy's solve) on relax-a0.5, where one power is corrected, with the same values to
+    rounding; both within the tolerance of E_0.5(-t^0.5)."""
+    p = ex.get_problem("relax-a0.5")
+    kw = dict(rtol=1e-6, atol=1e-6, starting_correction=True)
+    flt = fode.solve(p.fun, p.t_span, p.y0, p.alpha, **kw)
+
+    class ArrayEngine(ad._Engine):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.scalar = False
+
+    monkeypatch.setattr(ad, "_Engine", ArrayEngine)
+    arr = fode.solve(p.fun, p.t_span, p.y0, p.alpha, **kw)
+    assert flt.nsteps == arr.nsteps and np.array_equal(flt.t, arr.t)
+    assert np.max(np.abs(flt.y - arr.y)) <= 1e-13
+    assert np.max(np.abs(flt.y[0] - p.exact(flt.t)[0])) <= 1e-6
+
+
+@pytest.mark.parametrize("method", ["pece", "pi-trap"])
+def test_no_harm_where_f_has_no_low_powers(method):
+    """dff-a0.5 (Diethelm-Ford-Freed: f(t, y(t)) = 9/4 Gamma(1.5) plus powers t^3.75, t^7.5; y in
+    closed form) at rtol = atol = 1e-7: the fitted c is not zero, and a fit whose nodes kept
+    growing with T kept changing it, moving r on the early steps after they were taken (max
+    error 1.0e-6 against the plain run's 1.6e-7, pece). With the fit's nodes capped
+    (FIT_NODES K) c settles and the corrected run is no worse than the plain one."""
+    p = ex.get_problem("dff-a0.5")
+    kw = dict(method=method, rtol=1e-7, atol=1e-7)
+    corr = fode.solve(p.fun, p.t_span, p.y0, p.alpha, starting_correction=True, **kw)
+    plain = fode.solve(p.fun, p.t_span, p.y0, p.alpha, **kw)
+    err = [np.max(np.abs(r.y[0] - p.exact(r.t)[0])) for r in (corr, plain)]
+    assert err[0] <= 1.05 * err[1]
+    assert corr.nsteps <= 1.01 * plain.nsteps

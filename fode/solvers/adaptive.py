@@ -83,8 +83,9 @@ With the option ``starting_correction=True`` (``pece`` and ``pi-trap``, one orde
 (0, 1) for every component) each step adds the rule's exact defects for the powers
 ``t^gamma``, ``gamma`` in {a, 2a, ..., 1}, of the solution's start, times coefficients refitted
 at every step from the nodes' ``f``, and ``est`` is the estimate above of ``f`` less those powers:
-the rule integrates the smoother remainder (:mod:`.starting_correction`). Such runs take the
-array path of :meth:`_Engine.attempt`, never the float paths or the compiled loops.
+the rule integrates the smoother remainder (:mod:`.starting_correction`). One-component ``pece``
+runs carry it on the float path (:meth:`_Engine._scalar_correction`), the others on the array
+path of :meth:`_Engine.attempt`; the compiled loops do not carry it.
 
 Stiff modes
 -----------
@@ -897,6 +898,7 @@ class _Engine:
         self.per_unit_step = True  # weight the estimate per unit step (module docstring)
         # the starting correction (:mod:`.starting_correction`; set by solve_adaptive)
         self.correction: Any = None
+        self._s_corr: Any = None  # (the float path's: .starting_correction.ScalarCorrection)
         self.scale = max(map(abs, system.z0.tolist()))  # (max |z0|, the values finite)
         self.jac = system.jac if system.user_jac is not None else None
         # one component of pece or pi-rect: float arithmetic (:meth:`_attempt_scalar`)
@@ -1456,6 +1458,11 @@ class _Engine:
                 pred = known + m0_new * fn
             else:
                 base = known + (m0_new - c1 + m1_prev) * fn
+                if self._s_corr is not None:  # the starting correction (:mod:`.starting_correction`)
+                    w_prev = m0i - m1_prev if k == 1 else math.nan
+                    base, c1, corr_state = self._scalar_correction(
+                        T, h, j, n, k, base, c1, m0_new - c1 + m1_prev, w_prev
+                    )
                 pred = base + c1 * fn
                 if n > 0 and self.per_unit_step:  # the trapezoid, f(T) extrapolated ("History")
                     pred += c1 * (fn - self._s_fprev) * (h / self._s_h)
@@ -1502,9 +1509,17 @@ class _Engine:
                 size = new
             if not smooth:
                 est = c1 * (f_used - fn)
-            else:  # interpolation_error in float arithmetic, plus the corrector's defect
+            elif self._s_corr is None:  # interpolation_error in float arithmetic, plus the corrector's defect
                 r = h / self._s_h
                 est = (f - fn - (fn - self._s_fprev) * r) * (self._s_q * ha * (r / (1.0 + r)))
+                est += c1 * (f_used - f)
+            else:  # (corrected: the estimate of r, f less the fit, StartingCorrection.shifted)
+                r = h / self._s_h
+                t_prev = float(self.t[n - 1])
+                d_new, d_prev = self._s_corr.shift(corr_state, t_prev, self._s_t, T, f)
+                est = (f - d_new - fn - (fn - self._s_fprev - d_prev) * r) * (
+                    self._s_q * ha * (r / (1.0 + r))
+                )
                 est += c1 * (f_used - f)
         self.stats.nfev += nfev
         est *= wgt
@@ -1521,6 +1536,63 @@ class _Engine:
         err = abs(est) / scale if scale > 0.0 else (0.0 if est == 0.0 else math.inf)
         # (y as a float in the lists, its array made when read)
         return _Step(T, h, None, f, est, ok, j, err if math.isfinite(err) else math.inf, ([y], [f], []))
+
+    def _scalar_correction(
+        self,
+        T: float,
+        h: float,
+        j: int | None,
+        n: int,
+        k: int,
+        base: float,
+        c1: float,
+        w_new: float,
+        w_prev: float,
+    ) -> tuple[float, float, tuple]:
+        """The starting correction of a float-path step (:class:`.starting_correction.ScalarCorrection`):
+        ``Q[s^gamma]`` of the corrected powers by this step's own weights (the exponential
+        moments' ``w E``, the window's weights, ``w_new`` of the node ``n``, ``c1`` of ``T``;
+        ``w_prev`` the last interval's where the window is that one interval), their defects,
+        the fit, and ``(base + dbase, c1 + dc1, state)`` (``dc1`` nonzero only while the new node
+        is fitted, the first K steps)."""
+        corr = self._s_corr
+        S = corr.S
+        p = self.p
+        wts: list[tuple[int, float]] = []
+        if k == 1:
+            wts.append((p, w_prev))
+        elif k:  # (the window's weights, as _attempt_scalar's loop)
+            a, ga = self._s_a, self._s_ga
+            near = (T - self.t[p + 1 : n + 1]).tolist()
+            length = self.L[p:n].tolist()
+            m1_prev = 0.0
+            for i in range(k):
+                m0i, m1i = _moment_pair(near[i], length[i], a, ga)
+                wts.append((p + i, m0i - m1i + m1_prev))
+                m1_prev = m1i
+        wE = None
+        if self.kernel is not None and n:
+            flat = self._flat_cache.get(j)  # (j = None is never a key)
+            wE = (flat if flat is not None else self._factors(j, h)[3])[1]
+        s_T = T - corr.t0
+        q = []
+        for i, g in enumerate(corr.dexps):
+            known = 0.0
+            if wE is not None:
+                known += wE.dot(corr.U[i])
+            for node, w in wts:
+                known += w * S[node, i]
+            q.append(known + w_new * S[n, i] + c1 * s_T**g)
+        e = corr.defects(T, q)
+        m = corr.fit_count(n, s_T)
+        if m >= corr.K:
+            cd = corr.coefficients(m)
+            dbase = 0.0
+            for ek, ck in zip(e, cd, strict=True):
+                dbase += ek * ck
+            return base + dbase, c1, ("explicit", cd)
+        dbase, dc1, state = corr.implicit(self, m, s_T, e)
+        return base + dbase, c1 + dc1, ("implicit", *state)
 
     def _history(
         self, n: int, T: float, h: float, yn: np.ndarray, fn: np.ndarray, j: int | None
@@ -1744,6 +1816,8 @@ class _Engine:
         usual = absorb and self.kernel is not None and n - self.p == 2 and h >= self.min_lag
         if self.scalar:
             y = step.lists[0][0] if step.lists is not None else float(step.y[0])
+            if self._s_corr is not None:  # (the node's powers and the fit's sums)
+                self._s_corr.commit(n, T, step.f)
             self.L[n - 1] = h
             self.Z[n, 0] = y
             self.F[n, 0] = step.f
@@ -1786,11 +1860,15 @@ class _Engine:
             np.dot(fac_p[1], f_pair, out=tmp)  # A0 f_p + A1 f_(p+1)
             U += tmp
             U *= fac[3][0] if self.scalar else fac[0]
+            if self._s_corr is not None:  # (the powers' moments: the same update, row by row)
+                self._s_corr.absorb_usual(fac_p[1], fac[3][0], n)
             self.p = n - 1
             return
         if self.kernel is not None and absorb:
             E = self._factors(step.j, step.h)[0]
             self.U *= E  # the moments now at t_n
+            if self._s_corr is not None:  # (the powers' moments too)
+                self._s_corr.U *= E[:, 0]
             self._absorb(E)
             if self.n - self.p > _WINDOW_MAX:
                 self._narrow_window()
@@ -1814,6 +1892,8 @@ class _Engine:
             if self.scalar:
                 self._s_U = U[:, 0]
                 self._s_tmp = np.empty(U.shape[0])
+                if self._s_corr is not None:
+                    self._s_corr.widen(wider.size)
             self.kernel = wider
             self.soe_w = [soe_weights(wider, a) for a, *_ in self.groups]
             # (the wider kernel's rows: the process's caches for it, bound at the next lookup)
@@ -1835,11 +1915,15 @@ class _Engine:
             jp = int(self.J[p])
             A = self._factors(None if jp == _OFF_LATTICE else jp, float(self.L[p]))[1]
             add = A @ self.F[p : p + 2]
-            if p + 2 == n and E_last is not None:
-                add *= E_last
-            else:
-                add *= np.exp(kernel.lam * (t[p + 1] - t_now))[:, None]
+            decay = (
+                E_last
+                if p + 2 == n and E_last is not None
+                else np.exp(kernel.lam * (t[p + 1] - t_now))[:, None]
+            )
+            add *= decay
             self.U += add
+            if self._s_corr is not None:  # (the powers' moments: the same interval)
+                self._s_corr.absorb_interval(A, decay[:, 0], p)
             p += 1
         self.p = p
 
@@ -1958,7 +2042,11 @@ def solve_adaptive(
     )
     eng.set_start(t0)
     eng.stats.nfev += 1
-    if correct:  # (the array path: the float paths and the compiled loops do not carry it)
+    if correct and eng.scalar:  # (one component, pece: the float path and its compiled loop)
+        from .starting_correction import ScalarCorrection
+
+        eng._s_corr = ScalarCorrection(eng)
+    elif correct:  # (pi-trap and systems: the array path)
         from .starting_correction import StartingCorrection
 
         eng.correction = StartingCorrection(eng, _Engine, span, rtol)

@@ -166,9 +166,9 @@ def solve(
         Method options (``jac``, ``newton_tol``, ``corrector_iterations``, ...), and for adaptive
         ``pece`` and ``pi-trap`` runs of one order in (0, 1) ``starting_correction`` (default
         False): the product trapezoid rule made exact for the ``t^(k a)`` terms of the solution's
-        start (:mod:`fode.solvers.starting_correction`). It takes fewer steps on such problems
-        but runs on the Python array path only (not the ``fast`` extra's compiled loops), where
-        each step costs more.
+        start (:mod:`fode.solvers.starting_correction`). It takes fewer steps on such problems;
+        one-component ``pece`` runs carry it on the float path, the others on the array path,
+        none in the ``fast`` extra's compiled loops.
 
     Returns
     -------

@@ -28,23 +28,26 @@ applied to ``r`` (``f`` less the fitted powers at the step's three nodes), so th
 the corrected scheme's error. Measured in ``benchmarks/bench_starting_correction.py`` (the
 prototype of this rule) and ``tests/test_starting_correction.py``.
 
-The refit has a price where ``f(t, y(t)) - f_0`` has no such powers: the error that a later ``c``
-leaves on the early steps (``c`` less the true coefficients, times ``t^gamma``, interpolated on
-steps that were sized for the earlier ``c``) is not re-estimated, since those steps are taken.
-There (true ``c`` zero) the fitted ``c`` is small but not zero, and the error at tight
-tolerances rises (the README's figures, ``benchmarks/bench_starting_correction.py``
-part (c)). Hence an option, for problems whose ``f`` has the ``t^(k a)`` start.
+The refit has a price: the error that a later ``c`` leaves on the early steps (``c`` less the
+earlier one, times ``t^gamma``, interpolated on steps that were sized for the earlier ``c``) is
+not re-estimated, since those steps are taken. Where ``f(t, y(t)) - f_0`` has no such powers
+(true ``c`` zero, e.g. ``dff-a0.5``) a fit whose nodes keep growing with ``T`` takes more and more
+of ``f``'s smooth part into ``c``, and the error at tight tolerances rose to 6.5x the plain
+run's. The fit therefore stops growing at ``FIT_NODES K`` nodes (:func:`fit_count`); from there
+on ``c`` stays as it is (``tests/test_starting_correction.py``).
 
 Which runs: ``pece`` and ``pi-trap`` with one fractional order in (0, 1) for every component
 (the exponents are built from it; a forcing with its own powers ``t^b``, ``b`` outside the set,
-is not corrected for them). The run takes the engine's array path, never the float paths or the
-compiled loops of the ``fast`` extra (:mod:`.kernels.adaptive_scalar`,
-:mod:`.kernels.adaptive_small`), which do not carry the correction: each step also costs the
-power engine's step and the fit.
+is not corrected for them). A one-component ``pece`` run takes the float path
+(:class:`ScalarCorrection`: ``Q_n[s^gamma]`` from the run's own weights and SOE factors, no
+second engine); ``pi-trap`` and systems take the engine's array path with the power engine
+(:class:`StartingCorrection`). The compiled loops of the ``fast`` extra
+(:mod:`.kernels.adaptive_scalar`, :mod:`.kernels.adaptive_small`) do not carry it.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from typing import Any
 
@@ -52,10 +55,21 @@ import numpy as np
 
 from .starting_weights import starting_exponents
 
-__all__ = ["REFIT", "correction_exponents", "StartingCorrection"]
+__all__ = [
+    "FIT_NODES",
+    "REFIT",
+    "ScalarCorrection",
+    "StartingCorrection",
+    "correction_exponents",
+    "solve_normal",
+]
 
-#: the fit's nodes: ``t_j - t0 <= REFIT (T - t0)`` (at least the first K)
+#: the fit's nodes: ``t_j - t0 <= REFIT (T - t0)`` (at least the first K) ...
 REFIT = 0.2
+#: ... and at most the first ``FIT_NODES K``: from there on ``c`` stays as it is. A fit whose
+#: nodes kept growing with ``T`` would keep changing ``c``, and with it ``r`` on the early steps,
+#: which were sized for the earlier ``c`` and are not estimated again (module docstring)
+FIT_NODES = 16
 
 
 def correction_exponents(a: float) -> np.ndarray:
@@ -142,7 +156,9 @@ class StartingCorrection:
         q = self._power_step(T, j).y
         e[self.defect_index] = self.exact * s_T ** (self.fit_gammas[self.defect_index] + self.a) - q
         s_nodes = eng.t[1 : n + 1] - t0
-        m = max(min(self.K, n), int(np.searchsorted(s_nodes, REFIT * s_T, side="right")))
+        m = max(
+            min(self.K, n), min(int(np.searchsorted(s_nodes, REFIT * s_T, side="right")), FIT_NODES * self.K)
+        )
         implicit = m < self.K  # (fewer than K nodes: the new one is fitted too)
         g = self.fit_gammas[: min(self.K, m + 1)] if implicit else self.fit_gammas
         F0 = self.F0
@@ -187,3 +203,176 @@ class StartingCorrection:
         phi = (step.T - self.t0) ** self.fit_gammas
         self._gram.append(self._gram[-1] + np.outer(phi, phi))
         self._rhs.append(self._rhs[-1] + np.outer(phi, np.asarray(step.f) - self.F0))
+
+
+def fit_count(s_nodes: list[float], n: int, s_T: float, K: int) -> int:
+    """How many of the nodes 1..n (``s_j = t_j - t0`` in ``s_nodes``, increasing) the fit of a
+    step to ``s_T`` takes: those with ``s_j <= REFIT s_T``, at least ``min(K, n)``, at most
+    ``FIT_NODES K``."""
+    m = bisect.bisect_right(s_nodes, REFIT * s_T, 0, min(n, FIT_NODES * K))
+    return max(min(K, n), m)
+
+
+def solve_normal(W: Any, size: int) -> None:
+    """Solve the ``size x size`` system held in ``W[:size][:size]`` with right-hand side
+    ``W[:size][size]`` by Gaussian elimination with partial pivoting, in place: the solution is
+    left in ``W[i][size]``. ``W`` a list of lists (the float path) or a 2-D array (the compiled
+    loop runs this source): the same float operations in the same order either way."""
+    for col in range(size):
+        piv = col
+        big = abs(W[col][col])
+        for r in range(col + 1, size):
+            v = abs(W[r][col])
+            if v > big:
+                big, piv = v, r
+        if piv != col:
+            for c in range(col, size + 1):
+                W[col][c], W[piv][c] = W[piv][c], W[col][c]
+        inv = 1.0 / W[col][col]
+        for r in range(col + 1, size):
+            fac = W[r][col] * inv
+            if fac != 0.0:
+                for c in range(col + 1, size + 1):
+                    W[r][c] -= fac * W[col][c]
+    for r in range(size - 1, -1, -1):
+        acc = W[r][size]
+        for c in range(r + 1, size):
+            acc -= W[r][c] * W[c][size]
+        W[r][size] = acc / W[r][r]
+
+
+class ScalarCorrection:
+    """The correction of a one-component ``pece`` run on the float path
+    (:meth:`.adaptive._Engine._attempt_scalar`; the compiled loop of
+    :mod:`.kernels.adaptive_scalar` reads and updates the same arrays): the rule of
+    :class:`StartingCorrection`, with ``Q_n[s^gamma]`` taken from the run's own window weights
+    and SOE factors (moments of the powers as extra rows ``U``, their node values ``S``), and
+    the fit by :func:`solve_normal` on running sums ``gram``, ``rhs`` of the nodes 1..m."""
+
+    def __init__(self, eng: Any):
+        a = float(eng.alpha[0])
+        self.a = a
+        self.t0 = float(eng.t0)
+        fit = correction_exponents(a)
+        self.K = fit.size
+        self.exps = fit
+        self.exps_list = fit.tolist()
+        self.last = FIT_NODES * self.K  # (the fit's last node)
+        keep = [k for k, g in enumerate(fit.tolist()) if g != 1.0]
+        self.defect_index = np.array(keep, dtype=np.intp)
+        self.defect_list = keep
+        self.dexps = [float(fit[k]) for k in keep]
+        self.exact = [math.gamma(g + 1.0) / math.gamma(g + 1.0 + a) for g in self.dexps]
+        nd = len(keep)
+        lam = eng.kernel.lam.size if eng.kernel is not None else 0
+        self.U = np.zeros((nd, lam))  # the powers' exponential moments (rows, as the run's column)
+        self.S = np.zeros((eng.t.size, max(nd, 1)))  # s_j^gamma at the nodes (s_0 = 0)
+        self.gram = np.zeros((self.last + 1, self.K, self.K))  # sums over nodes 1..m of phi phi^T
+        self.rhs = np.zeros((self.last + 1, self.K))  # and of phi (f_j - f_0), phi = s_j^gamma
+        self.f0 = float(eng.F[0, 0])
+        self.s_nodes: list[float] = []  # s_j of the nodes 1..n
+        self._fit: tuple[int, list] | None = None  # (m, coefficients) of the last explicit fit
+
+    def ensure(self, cap: int) -> None:
+        """Room for ``cap`` nodes' powers (the engine's arrays grew)."""
+        old = self.S
+        if old.shape[0] < cap:
+            self.S = np.zeros((2 * cap, old.shape[1]))
+            self.S[: old.shape[0]] = old
+
+    def fit_count(self, n: int, s_T: float) -> int:
+        """The fit's nodes 1..m: ``s_j <= REFIT s_T``, at least ``min(K, n)``, at most
+        ``FIT_NODES K``."""
+        return fit_count(self.s_nodes, n, s_T, self.K)
+
+    def coefficients(self, m: int) -> list:
+        """The explicit fit on the nodes 1..m (``m >= K``): ``c_k tau^-gamma_k`` of the corrected
+        powers, ``c`` their coefficients in the basis ``(s / tau)^gamma``, ``tau = s_m``
+        (cached for the last ``m``)."""
+        cached = self._fit
+        if cached is not None and cached[0] == m:
+            return cached[1]
+        tau = self.s_nodes[m - 1]
+        size = self.K
+        d = [tau**-g for g in self.exps_list]
+        G, b = self.gram[m].tolist(), self.rhs[m].tolist()
+        W = [[G[i][j] * d[i] * d[j] for j in range(size)] + [b[i] * d[i]] for i in range(size)]
+        solve_normal(W, size)
+        cd = [W[i][size] * d[i] for i in range(size)]
+        self._fit = (m, cd)
+        return cd
+
+    def implicit(self, eng: Any, m: int, s_T: float, e: list) -> tuple[float, float, tuple]:
+        """The first steps (fewer than K nodes, the new one fitted too: as
+        :meth:`StartingCorrection.prepare`): ``(dbase, dc1, state)``."""
+        g = self.exps[: m + 1]
+        s_fit = np.append(np.array(self.s_nodes[:m]), s_T)
+        tau = float(s_fit[-1])
+        P = np.linalg.pinv((s_fit[:, None] / tau) ** g[None, :])
+        ev = np.zeros(m + 1)
+        ev[: min(self.K, m + 1)] = e[: min(self.K, m + 1)]
+        G = (ev / tau**g) @ P
+        known = eng.F[1 : m + 1, 0] - self.f0
+        dbase = float(G[:m] @ known) - float(G[-1]) * self.f0
+        return dbase, float(G[-1]), (P, g, tau, known)
+
+    def defects(self, T: float, q: list) -> list:
+        """``e(gamma_k)`` at ``T`` of every fitted power (0 at ``gamma = 1``), ``q`` the rule's
+        values ``Q[s^gamma]`` of the corrected ones."""
+        s_T = T - self.t0
+        e = [0.0] * self.K
+        for i, k in enumerate(self.defect_list):
+            e[k] = self.exact[i] * s_T ** (self.dexps[i] + self.a) - q[i]
+        return e
+
+    def shift(self, state: Any, t_prev: float, t_n: float, T: float, f: float) -> tuple[float, float]:
+        """``(fit(T) - fit(t_n), fit(t_n) - fit(t_(n-1)))`` of this step's fit (as
+        :meth:`StartingCorrection.residual_shift`)."""
+        t0 = self.t0
+        if state[0] == "explicit":
+            c, g, tau = state[1], self.exps_list[: self.K], 1.0
+        else:
+            _, P, ga, tau, known = state
+            c, g = (P @ np.append(known, f - self.f0)).tolist(), ga.tolist()
+        v0 = v1 = v2 = 0.0
+        s0, s1, s2 = (t_prev - t0) / tau, (t_n - t0) / tau, (T - t0) / tau
+        for ck, gk in zip(c, g, strict=True):
+            v0 += ck * s0**gk
+            v1 += ck * s1**gk
+            v2 += ck * s2**gk
+        return v2 - v1, v1 - v0
+
+    def commit(self, n: int, T: float, f: float) -> None:
+        """Node ``n`` (at ``T``, ``f(T)``) joins: its powers and the fit's running sums."""
+        if n >= self.S.shape[0]:
+            self.ensure(n + 1)
+        s = T - self.t0
+        self.s_nodes.append(s)
+        S = self.S
+        for i, g in enumerate(self.dexps):
+            S[n, i] = s**g
+        if n <= self.last:  # (no later fit reads the sums of more nodes)
+            phi = np.array([s**g for g in self.exps_list])
+            self.gram[n] = self.gram[n - 1] + np.outer(phi, phi)
+            self.rhs[n] = self.rhs[n - 1] + phi * (f - self.f0)
+
+    def absorb_usual(self, A: np.ndarray, E: np.ndarray, n: int) -> None:
+        """The usual commit's update of the powers' moments (as the run's column):
+        ``U <- (U + A0 s_(n-2)^gamma + A1 s_(n-1)^gamma) e^(-lam h)``."""
+        pair = np.empty(2)
+        for i in range(self.U.shape[0]):
+            pair[0], pair[1] = self.S[n - 2, i], self.S[n - 1, i]
+            row = self.U[i]
+            row += np.dot(A, pair)
+            row *= E
+
+    def absorb_interval(self, A: np.ndarray, decay: np.ndarray, p: int) -> None:
+        """Interval ``p`` into the powers' moments, decayed by ``decay`` (``_Engine._absorb``)."""
+        for i in range(self.U.shape[0]):
+            self.U[i] += (A @ self.S[p : p + 2, i]) * decay
+
+    def widen(self, size: int) -> None:
+        """The kernel gained nodes (``_Engine._narrow_window``): their moments start at zero."""
+        U = np.zeros((self.U.shape[0], size))
+        U[:, : self.U.shape[1]] = self.U
+        self.U = U

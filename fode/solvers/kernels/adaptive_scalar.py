@@ -278,5 +278,7 @@ def scalar_pece_loop(eng: Any, specs: Sequence[Any], py: bool = False) -> Scalar
     memory_ok = eng.kernel is not None if eng.groups else True  # (the SOE history, or order 1)
     if not (getattr(eng, "scalar", False) and memory_ok and eng.method == "pece"):
         return None
+    if getattr(eng, "_s_corr", None) is not None:  # (the starting correction: the float path)
+        return None
     parts = loop_parts(eng, specs, py)
     return None if parts is None else ScalarPeceLoop(eng, *parts, py=py)
