@@ -149,10 +149,57 @@ def test_first_node_trials_build_no_factors(monkeypatch, alpha, y0, method):
     seen = []
     real = _Engine._factors
 
-    def spy(self, j, h):
+    def spy(self, j, h, *rest, **options):
         seen.append(self.n)
-        return real(self, j, h)
+        return real(self, j, h, *rest, **options)
 
     monkeypatch.setattr(_Engine, "_factors", spy)
     res = fode.solve(lambda t, y: -y, (0.0, 1.0), y0, alpha, method=method, rtol=1e-6, atol=1e-9)
     assert res.success and seen and min(seen) >= 1
+
+
+@pytest.mark.parametrize(
+    "alpha, y0, method",
+    [(0.5, [1.0], "pece"), ([0.5, 0.7], [1.0, 2.0], "pece"), ([0.5, 0.5], [1.0, 2.0], "pi-trap")],
+    ids=["scalar", "small system", "array path"],
+)
+def test_last_step_builds_no_absorb_factors(monkeypatch, alpha, y0, method):
+    """The run's last step, at t_end, absorbs nothing into the exponential moments: its attempt
+    reads ``E = e^(-lam h)`` alone, without the interval's ``A0``, ``A1`` (``absorb_factors``)."""
+    absorbed, committed = [], []
+    real_factors, real_commit = adaptive.absorb_factors, _Engine.commit
+
+    def factors(lam, h):
+        absorbed.append(h)
+        return real_factors(lam, h)
+
+    def commit(self, step, absorb=True):
+        committed.append(step.h)
+        return real_commit(self, step, absorb)
+
+    monkeypatch.setattr(adaptive, "absorb_factors", factors)
+    monkeypatch.setattr(_Engine, "commit", commit)
+    res = fode.solve(lambda t, y: -y, (0.0, 1.0), y0, alpha, method=method, rtol=1e-6, atol=1e-9)
+    assert res.success and res.t[-1] == 1.0 and len(committed) == res.nsteps
+    assert committed[-1] not in absorbed
+
+
+def test_reduction_is_shared_and_read_only():
+    """The order part of the reduced system (``adaptive._reduction``) is built once per tuple of
+    orders and read-only; its values are those of the orders given."""
+    a = _Reduced(
+        validate_problem(lambda t, y: -y, (0.0, 1.0), [[1.0, 2.0, 3.0], [0.5, 0.0, 0.0]], [1.5, 0.5, 2.0]),
+        None,
+    )
+    b = _Reduced(
+        validate_problem(lambda t, y: -y, (0.0, 2.0), [[0.0, 1.0, 1.0], [1.0, 1.0, 1.0]], [1.5, 0.5, 2.0]),
+        None,
+    )
+    assert a.high is b.high and a.alpha is b.alpha
+    assert a.high.tolist() == [0, 2] and a.direct.tolist() == [True, False]
+    assert a.trap_half.tolist() == [2] and a.trap_v.tolist() == [4]
+    assert a.alpha.tolist() == [1.0, 0.5, 1.0, 0.5, 1.0]
+    assert a.z0.tolist() == [1.0, 2.0, 3.0, 0.5, 0.0] and b.z0.tolist() == [0.0, 1.0, 1.0, 1.0, 1.0]
+    for arr in (a.high, a.direct, a.trap_half, a.trap_v, a.alpha):
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 0

@@ -120,6 +120,17 @@ def test_reference_loop_gives_the_numpy_run(counted, monkeypatch, name):
     assert_same_run(looped, _numpy_run(monkeypatch, name, fun, PY_RTOL))
 
 
+def test_runs_sharing_loop_constants_keep_their_own_values(counted, monkeypatch):
+    """Runs on one order setup share the loop's constant arguments (``kad._loop_constants``);
+    each keeps its own initial values (``y0``, the ``v0`` of a half y of order 1.5) and ``atol``."""
+    for y0, atol in (([[1.0], [0.0]], 1e-8), ([[0.5], [0.8]], 1e-7), ([[1.0], [0.0]], 1e-8)):
+        looped = fode.solve(rising, (0.0, 1.0), y0, 1.5, method="pece", rtol=PY_RTOL, atol=atol)
+        with compiled_loop_off(monkeypatch, kad, "small_pece_loop"):
+            want = fode.solve(rising, (0.0, 1.0), y0, 1.5, method="pece", rtol=PY_RTOL, atol=atol)
+        assert_same_run(looped, want)
+    assert counted["steps"] > 0
+
+
 def test_reference_loop_is_accurate(counted):
     """D^0.5 y = -y against the Mittag-Leffler solution y0 E_0.5(-t^0.5) = y0 erfcx(t^0.5) at the
     t_eval times."""

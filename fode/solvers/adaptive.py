@@ -550,6 +550,33 @@ def _half_window_weights(
 
 
 # -------------------------------------------------------------------- reduced system ---
+#: most :func:`_reduction` results kept (one per tuple of orders)
+_REDUCTIONS = 64
+
+
+@functools.lru_cache(maxsize=_REDUCTIONS)
+def _reduction(
+    orders: tuple[float, ...],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[float, ...], tuple[int, ...]]:
+    """What :class:`_Reduced` derives from the user's ``orders`` alone: ``high`` (the components
+    of an order in (1, 2]), ``direct`` (per component of ``high``: its half ``y`` integrated
+    directly, order < 2), ``trap_half`` and ``trap_v`` (the halves of order 2, ``y' = v`` with the
+    trapezoid on ``v``, and their ``v`` columns), the reduced orders (those in (1, 2] become 1,
+    then one ``a - 1`` per component of ``high``), and the reduced orders and ``high`` as tuples
+    (the keys of :func:`_order_setup`). Cached (read-only arrays): the runs of a process with the
+    same orders share them."""
+    a = np.array(orders, dtype=float)
+    n = a.size
+    high = np.flatnonzero(a > 1.0)
+    direct = a[high] < 2.0
+    trap_half = high[~direct]
+    trap_v = n + np.flatnonzero(~direct)
+    alpha = np.concatenate([np.where(a > 1.0, 1.0, a), a[high] - 1.0])
+    for arr in (high, direct, trap_half, trap_v, alpha):
+        arr.flags.writeable = False
+    return high, direct, trap_half, trap_v, alpha, tuple(alpha.tolist()), tuple(high.tolist())
+
+
 class _Reduced:
     """The system with every order in (0, 1]: components of order in (1, 2] split into
     ``y' = v`` and ``D^(a-1) v = f``. The reduced right-hand side of a half ``y`` of an order in
@@ -560,16 +587,13 @@ class _Reduced:
     def __init__(self, prob: CaputoProblem, jac: Callable | None):
         n = prob.n
         self.n = n
-        self.high = np.flatnonzero(prob.alpha > 1.0)
-        #: per component of ``high``: whether its half ``y`` is integrated directly (order < 2)
-        self.direct = prob.alpha[self.high] < 2.0
-        #: the halves of order 2 (``y' = v``, the trapezoid on ``v``) and their ``v`` columns
-        self.trap_half = self.high[~self.direct]
-        self.trap_v = n + np.flatnonzero(~self.direct)
+        #: the user's orders as a tuple (the key of :func:`_reduction`)
+        self.orders = tuple(prob.alpha.tolist())
+        (self.high, self.direct, self.trap_half, self.trap_v, self.alpha, self.alpha_key, self.high_key) = (
+            _reduction(self.orders)
+        )
         m = n + self.high.size
         self.m = m
-        alpha = np.where(prob.alpha > 1.0, 1.0, prob.alpha)
-        self.alpha = np.concatenate([alpha, prob.alpha[self.high] - 1.0])
         z0 = np.empty(m)
         z0[:n] = prob.y0[0]
         if self.high.size:
@@ -853,9 +877,12 @@ class _Engine:
         # what depends on the orders, the span and the history's lags and tolerance only: one
         # setup per such key, shared by the runs of a process (:func:`_order_setup`)
         soe = history == "soe"
+        # (the keys _Reduced has; the starting correction's power system has none)
+        alpha_key = getattr(system, "alpha_key", None)
+        high_key = getattr(system, "high_key", None)
         setup = _order_setup(
-            tuple(self.alpha.tolist()),
-            tuple(system.high.tolist()),
+            tuple(self.alpha.tolist()) if alpha_key is None else alpha_key,
+            tuple(system.high.tolist()) if high_key is None else high_key,
             system.n,
             float(span),
             None if min_lag is None else float(min_lag),
@@ -863,6 +890,7 @@ class _Engine:
             soe,
             (_STIFF_LEVEL, _ACCUMULATION_CAP, _LATTICE_SPLIT, COUPLED_BUDGET),
         )
+        self.setup = setup
         self.one = setup.one
         self.groups: list[tuple[float, Any, float, float]] = list(setup.groups)
         self.whole_group = setup.whole_group
@@ -1025,7 +1053,9 @@ class _Engine:
         j = round(math.log(h) / q)
         return math.exp(j * q), j
 
-    def _factors(self, j: int | None, h: float) -> tuple[np.ndarray, np.ndarray, list[np.ndarray], tuple]:
+    def _factors(
+        self, j: int | None, h: float, absorb: bool = True
+    ) -> tuple[np.ndarray, Any, list[np.ndarray], tuple]:
         """What a step of length ``h`` (``exp(j q)`` on the lattice) does to the exponential
         moments: ``(E, A, wE, flat)`` with ``E = e^(-lam h)`` as a column, ``A = [A0, A1]``
         (:func:`.soe.absorb_factors`; ``[A0 + A1, 0]`` for ``pi-rect``), ``wE`` the weights of
@@ -1033,7 +1063,9 @@ class _Engine:
         path's). On the lattice read from the run's :class:`.LatticeTable` (no exponentials) and
         cached per lattice index, in the process's caches for this kernel (:meth:`_bind_rows`:
         read only); off it computed (the last length's kept: its attempt, commit and absorb ask
-        for it in turn)."""
+        for it in turn). ``absorb=False`` (an attempt, which reads ``E`` alone): off the lattice
+        ``A`` may be None, left to the commit that absorbs the interval (the run's last step,
+        at ``t_end``, absorbs none)."""
         if j is not None:
             hit = self._factor_cache.get(j)
             if hit is None and not self._rows_bound:
@@ -1042,11 +1074,15 @@ class _Engine:
                 return hit
         else:
             last = self._off_factors
-            if last is not None and last[0] == h:
+            if last is not None and last[0] == h and (not absorb or last[1][1] is not None):
                 return last[1]
         kernel = self.kernel
         assert kernel is not None
-        if j is None:
+        A: Any
+        if j is None and not absorb:
+            E = np.exp(-(kernel.lam * h))  # (absorb_factors' E)
+            A = None
+        elif j is None:
             E, A0, A1 = absorb_factors(kernel.lam, h)
             A = np.stack([A0 + A1, np.zeros_like(A0)] if self.rect else [A0, A1], axis=1)
         else:  # (the products lam_l h_j on the lattice: one table, "History")
@@ -1270,7 +1306,7 @@ class _Engine:
             wE = None
             if self.kernel is not None and n:  # (at the first node the moments are all zero)
                 fac = self._factor_cache.get(j)  # type: ignore[arg-type]  # (j = None is never a key)
-                wE = (fac if fac is not None else self._factors(j, h))[2]
+                wE = (fac if fac is not None else self._factors(j, h, absorb=False))[2]
             U = self.U if self.kernel is not None else None  # (history="direct": no moments)
             gamma_a = self.gamma_a
             half_orders = self.half_orders
@@ -1425,7 +1461,7 @@ class _Engine:
             if self.kernel is not None and n:
                 flat = self._flat_cache.get(j)  # (j = None is never a key)
                 if flat is None:
-                    flat = self._factors(j, h)[3]
+                    flat = self._factors(j, h, absorb=False)[3]
                 known += flat[1].dot(self._s_U)
             elif self.kernel is not None:  # (the first node: no moments yet, their product +0.0;
                 known += 0.0  # the first step's trials need no factors, only the accepted one's commit)
@@ -1621,7 +1657,7 @@ class _Engine:
         p = self.p
         k = n - p  # window intervals before the new one
         # (at the first node the moments are all zero: +0.0 is added, and no factors are needed)
-        wE = None if self.kernel is None or not n else self._factors(j, h)[2]
+        wE = None if self.kernel is None or not n else self._factors(j, h, absorb=False)[2]
         zero = self.kernel is not None and not n
         rect = self.rect
         Fw = self.F[p : n + 1]
@@ -1717,7 +1753,7 @@ class _Engine:
         w = _window_weights(k, a, self.gamma_a[0], m0_new, m1_new, rect, self._window(T, n))
         known = w @ self.F[p : n + 1] + self.sys.z0
         if self.kernel is not None:  # (+0.0 at the first node, whose moments are all zero)
-            known += self._factors(j, h)[2][0] @ self.U if n else 0.0
+            known += self._factors(j, h, absorb=False)[2][0] @ self.U if n else 0.0
         mask = self.one_mask
         assert mask is not None  # (_history calls this only with the mask set)
         half = 0.5 * h

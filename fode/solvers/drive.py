@@ -19,7 +19,7 @@ import numpy as np
 
 from .arguments import real_number, whole_number
 from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
-from .problem import CaputoProblem, check_fun_output
+from .problem import _FEW, CaputoProblem, check_fun_output
 from .result import FodeResult
 
 if TYPE_CHECKING:  # (imported lazily at run time: the scheme modules are heavy)
@@ -93,6 +93,9 @@ def grid_times(t0: float, t_end: float, h: float, N: int) -> np.ndarray:
     return times
 
 
+_F64 = np.dtype(float)
+
+
 def start_value(
     prob: CaputoProblem, method: str, specs: Sequence[EventSpec] | None, **fields: Any
 ) -> tuple[np.ndarray, FodeResult | None]:
@@ -101,8 +104,10 @@ def start_value(
     ``specs``), ``fields`` (``h``) added; ``None`` otherwise. The uniform and the adaptive loop
     start with it."""
     t0, n = prob.t0, prob.n
-    f0 = check_fun_output(prob.fun(t0, prob.y0[0].copy()), n, t0)
-    if np.all(np.isfinite(f0)):
+    f0 = prob.fun(t0, prob.y0[0].copy())
+    if not (f0.__class__ is np.ndarray and f0.shape == (n,) and f0.dtype == _F64):
+        f0 = check_fun_output(f0, n, t0)  # (a value of fode.solve's checked fun passes as it is)
+    if all(map(math.isfinite, f0.tolist())) if n <= _FEW else np.all(np.isfinite(f0)):
         return f0, None
     failed = FodeResult(
         t=np.array([t0]),

@@ -59,7 +59,7 @@ import math
 import sys
 import threading
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -875,6 +875,79 @@ def _thread_slot_tables(key: tuple, size: int) -> tuple[np.ndarray, np.ndarray, 
     return tables
 
 
+class _LoopConstants(NamedTuple):
+    """The arguments of the compiled loops that depend only on an engine's order setup
+    (``fode.solvers.adaptive._order_setup``: the orders, the span and the SOE settings), built
+    once per setup (:func:`_loop_constants`). The loops only read them."""
+
+    #: per component, its group (-1: order 1); per group a, Gamma(a), Gamma(a+1), Gamma(a+2); per
+    #: component the estimate constant q
+    per_order: tuple[np.ndarray, ...]
+    #: (coef, p) of the start-layer law per component (coef 0: none); high; half (the v column
+    #: of a half y, -2 at that v, -1 elsewhere); per group (1 + b, Gamma(1 + b), ...) of a half
+    laws: tuple[np.ndarray, ...]
+    #: (coef, p, v0) of each half y, v0 left 0 (the run's own)
+    half_law: np.ndarray
+    #: the float state with its constant slots (the weight's cap, the span) set
+    fst: np.ndarray
+
+
+#: most :class:`_LoopConstants` kept (one per order setup, the oldest dropped)
+_LOOP_CONSTANTS_KEPT = 64
+_LOOP_CONSTANTS: dict[int, tuple[Any, _LoopConstants]] = {}
+#: the event arrays of a run without events (read only by the loops)
+_NO_EVENTS = (
+    np.zeros(1, dtype=np.int64),
+    np.empty(0, dtype=np.int64),
+    np.empty(0, dtype=np.int64),
+    np.empty(0),
+)
+
+
+def _loop_constants(eng: Any) -> _LoopConstants:
+    """The :class:`_LoopConstants` of ``eng`` (an ``_Engine``): the process's for its order setup
+    (``eng.setup``, by identity; ``pi-rect``'s own half law excluded: the loops run ``pece``), made
+    on first use."""
+    from ..control import EPUS_CAP
+
+    setup = eng.setup
+    hit = _LOOP_CONSTANTS.get(id(setup))
+    if hit is not None and hit[0] is setup and eng.half_coef is setup.half_coef:
+        return hit[1]
+    m = eng.sys.m
+    group = np.full(m, -1, dtype=np.int64)
+    for g, (_, idx, *_rest) in enumerate(eng.groups):
+        group[np.arange(m)[idx]] = g
+    ag = np.array([a for a, *_ in eng.groups], dtype=float)
+    ga = np.array(eng.gamma_a, dtype=float)
+    g1 = np.array([g1 for _, _, g1, _ in eng.groups], dtype=float)
+    g2 = np.array([g2 for *_, g2 in eng.groups], dtype=float)
+    q = _per_component(eng.q, m)
+    # (coef, p) of the elapsed time S of the order-1 halves and of the order-1 equations coupled
+    # to fractional ones (adaptive.py, "Controller"), coef 0 elsewhere
+    start_law = np.zeros((m, 2))
+    start_law[eng.floored, 0], start_law[eng.floored, 1] = eng.start_coef, eng.start_power
+    high = np.array(eng.sys.high, dtype=np.int64)
+    half = np.full(m, -1, dtype=np.int64)
+    half_law = np.zeros((m, 3))
+    half_ord = np.zeros((max(len(eng.groups), 1), 4))
+    for (c, g, vcol), coef, power in zip(
+        eng.halves, eng.half_coef.tolist(), eng.half_power.tolist(), strict=True
+    ):
+        half[c], half[vcol] = vcol, -2
+        half_law[c, :2] = coef, power
+        half_ord[g] = eng.half_orders[g]
+    fst = np.zeros(23)
+    fst[_F_CAP] = EPUS_CAP
+    fst[_F_SPAN] = eng.span
+    const = _LoopConstants((group, ag, ga, g1, g2, q), (start_law, high, half, half_ord), half_law, fst)
+    if eng.half_coef is setup.half_coef:
+        while len(_LOOP_CONSTANTS) >= _LOOP_CONSTANTS_KEPT:
+            _LOOP_CONSTANTS.pop(next(iter(_LOOP_CONSTANTS)))
+        _LOOP_CONSTANTS[id(setup)] = (setup, const)
+    return const
+
+
 class SmallPeceLoop:
     """The compiled loop bound to one run's engine (:func:`small_pece_loop` makes it).
 
@@ -889,50 +962,33 @@ class SmallPeceLoop:
     kinds = array_kinds(_SIGNATURE)
 
     def __init__(self, eng: Any, rhs: Any, extra: np.ndarray, forms: list[tuple], py: bool = False):
-        from ..control import EPUS_CAP
 
         sysm = eng.sys
         m = sysm.m
         self.rhs = rhs
         self.py = py
         self.x = np.concatenate([np.zeros(sysm.n), np.asarray(extra, dtype=float)])
-        group = np.full(m, -1, dtype=np.int64)
-        for g, (_, idx, *_rest) in enumerate(eng.groups):
-            group[np.arange(m)[idx]] = g
-        self.group = group
-        self.ag = np.array([a for a, *_ in eng.groups], dtype=float)
-        self.ga = np.array(eng.gamma_a, dtype=float)
-        self.g1 = np.array([g1 for _, _, g1, _ in eng.groups], dtype=float)
-        self.g2 = np.array([g2 for *_, g2 in eng.groups], dtype=float)
-        self.q = _per_component(eng.q, m)
+        const = _loop_constants(eng)
+        self.group, self.ag, self.ga, self.g1, self.g2, self.q = const.per_order
         self.z0 = np.ascontiguousarray(sysm.z0, dtype=float)
         self.atol = _per_component(eng.atol, m)
-        # (coef, p) of the elapsed time S of the order-1 halves and of the order-1 equations coupled
-        # to fractional ones (adaptive.py, "Controller"), coef 0 elsewhere
-        start_law = np.zeros((m, 2))
-        start_law[eng.floored, 0], start_law[eng.floored, 1] = eng.start_coef, eng.start_power
-        self.start_law = start_law
-        self.high = np.ascontiguousarray(sysm.high, dtype=np.int64)
+        self.start_law, self.high, self.half, self.half_ord = const.laws
+        self.half_law = const.half_law
+        if eng.halves:  # (v0 of each half: the run's own)
+            self.half_law = const.half_law.copy()
+            for c, _, vcol in eng.halves:
+                self.half_law[c, 2] = sysm.z0[vcol]
         self.gl16, self.gl4 = _gauss_rules()
-        terms = [term for form in forms for term in form]
-        self.ev_start = np.array([0, *itertools.accumulate(len(form) for form in forms)], dtype=np.int64)
-        self.ev_comp = np.array([i for _, i, _ in terms], dtype=np.int64)
-        self.ev_pow = np.array([pw for *_, pw in terms], dtype=np.int64)
-        self.ev_coef = np.array([c for c, *_ in terms], dtype=float)
+        if forms:
+            terms = [term for form in forms for term in form]
+            self.ev_start = np.array([0, *itertools.accumulate(len(form) for form in forms)], dtype=np.int64)
+            self.ev_comp = np.array([i for _, i, _ in terms], dtype=np.int64)
+            self.ev_pow = np.array([pw for *_, pw in terms], dtype=np.int64)
+            self.ev_coef = np.array([c for c, *_ in terms], dtype=float)
+        else:
+            self.ev_start, self.ev_comp, self.ev_pow, self.ev_coef = _NO_EVENTS
         self.ist = np.zeros(12, dtype=np.int64)
-        self.fst = np.zeros(23)
-        self.fst[_F_CAP] = EPUS_CAP
-        self.fst[_F_SPAN] = eng.span
-        half = np.full(m, -1, dtype=np.int64)
-        half_law = np.zeros((m, 3))
-        half_ord = np.zeros((max(len(eng.groups), 1), 4))
-        for (c, g, vcol), coef, power in zip(
-            eng.halves, eng.half_coef.tolist(), eng.half_power.tolist(), strict=True
-        ):
-            half[c], half[vcol] = vcol, -2
-            half_law[c] = coef, power, sysm.z0[vcol]
-            half_ord[g] = eng.half_orders[g]
-        self.half, self.half_law, self.half_ord = half, half_law, half_ord
+        self.fst = const.fst.copy()
         self.kernel: Any = None
         self.lam: np.ndarray | None = None
         self.max_steps = MAX_BATCH
