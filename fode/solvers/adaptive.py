@@ -29,7 +29,11 @@ exponential moments ``U_l`` (held at ``t_n``, "History") integrated over the ste
 ``int_0^h sum_l w_l e^(-lam_l u) U_l du = sum_l w_l (A0 + A1)_l U_l`` (``A0 + A1 =
 int_0^h e^(-lam_l u) du``, :func:`.soe.absorb_factors`; :meth:`_Engine._half_factors`). The
 reduced right-hand side of such a ``y`` is ``f`` itself (the same column of values as its
-``v``'s); ``v`` is still stepped, but no longer reaches ``y``. An order exactly 2 keeps
+``v``'s, whose exponential moments are therefore ``y``'s column of ``U``). ``v`` itself reaches
+neither ``y`` nor ``f``, so ``pece`` and ``pi-rect`` do not step it (its rule has weight 0 on
+``f(T)``: its column keeps ``v(t0)``, and an order group that holds only such ``v`` computes no
+window weights or moments of its own) and it takes no part in the error norm; ``pi-trap``'s
+Newton solve still carries it. An order exactly 2 keeps
 ``y' = v`` with the trapezoid rule on ``v``: there ``v`` is smooth and the rule's error has no
 start term. The direct rule with ``b = 1`` (``y_n + h v_n + h^2 (f_n / 3 + f(T) / 6)``) was
 measured: under the weight derived below for ``b < 1`` (with its open-loop carry ``t - s``),
@@ -671,6 +675,12 @@ class _Step:
 
 
 # ---------------------------------------------------------------------------- engine ---
+def _scales_positive(scale: list[float], dropped: list[bool]) -> bool:
+    """Whether every tolerance scale ``atol_i + rtol |y_i|`` of the error norm is positive (the
+    float path's condition; the v of a half, out of the norm, is not asked)."""
+    return all(s > 0.0 or out for s, out in zip(scale, dropped, strict=True))
+
+
 def _as_list(value: np.ndarray | float, m: int) -> list[float]:
     """``value`` (a float or an array of one value or ``m``) as a list of ``m`` floats."""
     if isinstance(value, np.ndarray) and value.shape == (m,) and value.dtype == float:
@@ -908,6 +918,7 @@ class _Engine:
         self.halves = setup.halves
         self.half_index = setup.half_index
         self.norm_mask = setup.norm_mask
+        self.half_v = np.flatnonzero(~setup.norm_mask)  # (their v columns)
         self.half_b = setup.half_b
         self.half_orders = setup.half_orders
         self.stats = NewtonStats()
@@ -994,8 +1005,6 @@ class _Engine:
                 for c in np.arange(m)[idx].tolist():
                     group_of[c] = g
             self._m_group = group_of
-            self._m_size = m
-            self._m_shape = (m,)
             self._s_f64 = np.dtype(float)
             self._m_q = [self.q] * m if isinstance(self.q, float) else self.q.tolist()
             self._m_z0 = system.z0.tolist()
@@ -1020,12 +1029,20 @@ class _Engine:
                 halves[c] = (g, float(system.z0[vcol]), coef, power, b)
                 self._m_dropped[vcol] = True
             self._m_halves = halves
-            # the reduced rhs (the user's own function when no order exceeds 1, its value
-            # checked by _small_eval: the arrays passed are fresh, so the copy of _Reduced.fun
-            # is not needed)
-            self._m_fun = (
-                system.fun if system.high.size else getattr(system.user_fun, "__wrapped__", system.user_fun)
-            )
+            # per group: whether a component other than a half's v reads its rule (the v of a
+            # half is not stepped: "Orders")
+            self._m_needed = [
+                any(gc == g and not self._m_dropped[c] for c, gc in enumerate(group_of))
+                for g in range(len(self.groups))
+            ]
+            # the user's own function, its value checked in _attempt_small (the arrays passed are
+            # fresh, so the copy of _Reduced.fun is not needed), and the lift of the reduced rhs in
+            # float arithmetic (_Reduced.lift): the user's n values, then those of the components
+            # of order in (1, 2] for their v; the half of an order 2 reads its v
+            self._m_fun = getattr(system.user_fun, "__wrapped__", system.user_fun)
+            self._m_n = system.n
+            self._m_lift = system.high.tolist() if system.high.size else None
+            self._m_trap = list(zip(system.trap_half.tolist(), system.trap_v.tolist(), strict=True))
             # (n, _small_state's values at node n): the last node as floats
             self._m_state: tuple[int, Any] | None = None
 
@@ -1168,6 +1185,10 @@ class _Engine:
         base, pred, c1 = self._history(n, T, h, yn, fn, j)
         if self.halves:
             self._half_history(n, T, h, yn, fn, j, base, pred, c1)
+            if self.method != "pi-trap":  # the v of a half: not stepped ("Orders"), y = y_n + 0 f(T)
+                v = self.half_v
+                base[v] = pred[v] = yn[v]
+                c1[v] = 0.0
         corr = self.correction
         if corr is not None:  # the starting correction (:mod:`.starting_correction`)
             dbase, dc1, corr_state = corr.prepare(self, T, j)
@@ -1242,7 +1263,12 @@ class _Engine:
         elif method == "pece" and smooth and y.size == 1:
             est = self._secant_filter(y - y_used, f - f_used, yn, c1 * wgt * self.secant_gain, est)
         ok = ok and math.isfinite(float(np.sum(y)) + float(np.sum(f)))
-        return _Step(T, h, y, f, est, ok, j)
+        err = None
+        if self.halves:  # (the norm without the halves' v, whose scale may be 0: v is not stepped)
+            mask = self.norm_mask
+            atol = np.broadcast_to(self.atol, yn.shape)[mask]
+            err = error_norm(est[mask], yn[mask], y[mask], self.rtol, atol)
+        return _Step(T, h, y, f, est, ok, j, err)
 
     def _small_state(self) -> tuple[list, list, list | None, float, list] | None:
         """The last node's values as Python floats for :meth:`_attempt_small`: ``(y_n, f_n,
@@ -1258,7 +1284,7 @@ class _Engine:
         rtol = self.rtol
         scale = [a + rtol * abs(y) for a, y in zip(self._m_atol, yn, strict=True)]
         state = None
-        if min(scale) > 0.0:
+        if _scales_positive(scale, self._m_dropped):
             fprev = self.F[n - 1].tolist() if n > 0 else None
             state = (yn, self.F[n].tolist(), fprev, float(self.L[n - 1]) if n > 0 else math.nan, scale)
         self._m_state = (n, state)
@@ -1310,22 +1336,28 @@ class _Engine:
             U = self.U if self.kernel is not None else None  # (history="direct": no moments)
             gamma_a = self.gamma_a
             half_orders = self.half_orders
+            needed = self._m_needed
             for g, (a, _, g1, g2) in enumerate(groups):
-                ha = h**a
-                m1_new = ha / g2
-                ga = gamma_a[g]
                 weights = []
-                m1_prev = 0.0
-                for i in range(k):
-                    ni, li = near[i], length[i]
-                    m0i, m1i = (
-                        closed_moments(ni, li, a, ga) if ni < _CLOSED * li else _moment_pair(ni, li, a, ga)
-                    )
-                    weights.append(m0i - m1i + m1_prev)
-                    m1_prev = m1i
-                # (no moments yet at the first node: their product is +0.0, added as in later steps;
-                # the first step's trials then need no factors, only the accepted one's commit)
-                soe = None if self.kernel is None else [0.0] * len(fn) if wE is None else (wE[g] @ U).tolist()
+                soe = None
+                m1_prev = ha = m1_new = 0.0
+                if needed[g]:  # (a group of the halves' v alone has no rule to take)
+                    ha = h**a
+                    m1_new = ha / g2
+                    ga = gamma_a[g]
+                    for i in range(k):
+                        ni, li = near[i], length[i]
+                        m0i, m1i = (
+                            closed_moments(ni, li, a, ga)
+                            if ni < _CLOSED * li
+                            else _moment_pair(ni, li, a, ga)
+                        )
+                        weights.append(m0i - m1i + m1_prev)
+                        m1_prev = m1i
+                    # (no moments yet at the first node: their product is +0.0, added as in later
+                    # steps; the first step's trials then need no factors, only the accepted one's commit)
+                    if self.kernel is not None:
+                        soe = [0.0] * len(fn) if wE is None else (wE[g] @ U).tolist()
                 half_terms = None
                 ho = half_orders[g]
                 if ho is not None:  # the halves y of order 1 + a ("Orders")
@@ -1362,6 +1394,14 @@ class _Engine:
         span = self.span
         for c, g in enumerate(self._m_group):
             fc = fn[c]
+            if dropped[c]:  # the v of a half: not stepped ("Orders"), its y = y_n + 0 f(T)
+                base.append(yn[c])
+                c1.append(0.0)
+                hpow.append(0.0)
+                wgt.append(0.0)
+                cw.append(0.0)
+                pred.append(yn[c])
+                continue
             hf = halves[c]
             if hf is not None:  # y_n + h v0 + I^(1+b)[f~](T) - I^(1+b)[f~](t_n) ("Orders")
                 gh, v0, hcoef, hpw, hb = hf
@@ -1388,7 +1428,7 @@ class _Engine:
             c1.append(cc)
             hpow.append(hc)
             # (a half's weight on the first step too: its error is carried as the others', "Controller")
-            wv = 0.0 if dropped[c] else (wc if smooth or (hf is not None and n == 0) else 1.0)
+            wv = wc if smooth or (hf is not None and n == 0) else 1.0
             wgt.append(wv)
             cw.append(cc * wv / scale[c])
             pc = b + cc * fc
@@ -1397,11 +1437,18 @@ class _Engine:
             pred.append(pc)
         # P (EC)^m E as in :meth:`attempt`: while the next correction would move y by more than
         # a tenth of the tolerance and the corrections contract
-        fun, array, ndarray, shape, f64 = self._m_fun, np.array, np.ndarray, self._m_shape, self._s_f64
-        fv = fun(T, array(pred))
+        fun, array, ndarray, f64 = self._m_fun, np.array, np.ndarray, self._s_f64
+        nu, lift, trap = self._m_n, self._m_lift, self._m_trap
+        shape = (nu,)
+        # (the reduced rhs in float arithmetic: the user's f of y, lifted as by _Reduced.lift)
+        fv = fun(T, array(pred if lift is None else pred[:nu]))
         if fv.__class__ is not ndarray or fv.shape != shape or fv.dtype is not f64:
-            fv = check_fun_output(fv, self._m_size, T)
+            fv = check_fun_output(fv, nu, T)
         f_used = fv.tolist()
+        if lift is not None:
+            f_used += [f_used[i] for i in lift]
+            for c, vcol in trap:
+                f_used[c] = pred[vcol]
         nfev = 1
         y, f = pred, f_used
         size = math.inf
@@ -1409,10 +1456,14 @@ class _Engine:
             if i:
                 f_used = f
             y = [b + c * g for b, c, g in zip(base, c1, f_used, strict=True)]
-            fv = fun(T, array(y))
+            fv = fun(T, array(y if lift is None else y[:nu]))
             if fv.__class__ is not ndarray or fv.shape != shape or fv.dtype is not f64:
-                fv = check_fun_output(fv, self._m_size, T)
+                fv = check_fun_output(fv, nu, T)
             f = fv.tolist()
+            if lift is not None:
+                f += [f[i] for i in lift]
+                for c, vcol in trap:
+                    f[c] = y[vcol]
             nfev += 1
             new = max([abs(u - v) * c for u, v, c in zip(f, f_used, cw, strict=True)])
             if not (new > 0.1 and new < 0.5 * size):
@@ -1427,19 +1478,23 @@ class _Engine:
         est: list[float] = []
         scale_new: list[float] = []
         rr = r / (1.0 + r) if smooth else 0.0
-        for w, u, g, gp, qc, hc, c, fu, yc, sc, ac in zip(
-            wgt, f, fn, fprev, self._m_q, hpow, c1, f_used, y, scale, self._m_atol, strict=True
+        for w, u, g, gp, qc, hc, c, fu, yc, sc, ac, out in zip(
+            wgt, f, fn, fprev, self._m_q, hpow, c1, f_used, y, scale, self._m_atol, dropped, strict=True
         ):
-            ec = w * ((u - g - (g - gp) * r) * (qc * hc * rr) + c * (fu - u) if smooth else c * (fu - g))
-            est.append(ec)
             s_new = ac + rtol * abs(yc)
             scale_new.append(s_new)
+            if out:  # (the v of a half: no part in the norm)
+                est.append(0.0)
+                continue
+            ec = w * ((u - g - (g - gp) * r) * (qc * hc * rr) + c * (fu - u) if smooth else c * (fu - g))
+            est.append(ec)
             e = abs(ec) / max(sc, s_new)
             if not e <= err:  # (NaN: inf)
                 err = e if e == e else math.inf
         ok = math.isfinite(sum(y) + sum(f))
         # (est a list: the norm is stored; y made when read)
-        return _Step(T, h, None, fv, est, ok, j, err if math.isfinite(err) else math.inf, (y, f, scale_new))
+        norm = err if math.isfinite(err) else math.inf
+        return _Step(T, h, None, fv if lift is None else f, est, ok, j, norm, (y, f, scale_new))
 
     def _attempt_scalar(self, T: float, j: int | None, h: float | None) -> _Step:
         """:meth:`attempt` of a one-component ``pece`` or ``pi-rect`` run in float arithmetic:
@@ -1872,7 +1927,8 @@ class _Engine:
                 cached = self._m_state
                 old = cached[1] if cached is not None and cached[0] == n - 1 else None
                 fprev = old[1] if old is not None else self.F[n - 1].tolist()
-                self._m_state = (n, (y_new, f_new, fprev, h, scale) if min(scale) > 0.0 else None)
+                positive = _scales_positive(scale, self._m_dropped)
+                self._m_state = (n, (y_new, f_new, fprev, h, scale) if positive else None)
             else:
                 self.Z[n] = step.y
                 self.F[n] = step.f

@@ -566,6 +566,12 @@ def _steps(
     hgha = np.empty(G)
     hsoe = np.empty((G, m))
     span = fst[_F_SPAN]
+    # per group: whether a component other than a half's v reads its rule (the v of a half is not
+    # stepped: its y is integrated directly, ``fode.solvers.adaptive``, "Orders")
+    needed = np.zeros(G, dtype=np.bool_)
+    for c in range(m):
+        if group[c] >= 0 and half_col[c] != -2:
+            needed[group[c]] = True
     reason = BATCH
     while ist[_I_STEPS] < ist[_I_MAX]:
         # the step the Python loop would attempt: target(h_next)
@@ -579,7 +585,7 @@ def _steps(
             fn[c] = F[n, c]
             fp[c] = F[n - 1, c]
             scale[c] = atol[c] + rtol * abs(yn[c])
-            if not scale[c] > 0.0:
+            if not scale[c] > 0.0 and half_col[c] != -2:  # (a half's v: out of the norm)
                 reason = ZERO_SCALE
         if reason == ZERO_SCALE:
             break
@@ -594,19 +600,20 @@ def _steps(
             break
         for g in range(G):
             a = ag[g]
-            ha = h**a
-            m1_new = ha / g2[g]
-            m0i, m1i = _moment_pair(h, hprev, a, ga[g], gl16, gl4)
-            gw[g] = m0i - m1i + 0.0
-            gnew[g] = ha / g1[g] - m1_new + m1i
-            gm1[g] = m1_new
-            gha[g] = ha
-            gwt[g] = ratio**a
-            for i in range(Lk):
-                wE[i] = soe_w[g, i] * E[s, i]
-            sv = np.dot(wE, U)  # (the numpy path's product: BLAS's order of summation)
-            for c in range(m):
-                soe[g, c] = sv[c]
+            if needed[g]:
+                ha = h**a
+                m1_new = ha / g2[g]
+                m0i, m1i = _moment_pair(h, hprev, a, ga[g], gl16, gl4)
+                gw[g] = m0i - m1i + 0.0
+                gnew[g] = ha / g1[g] - m1_new + m1i
+                gm1[g] = m1_new
+                gha[g] = ha
+                gwt[g] = ratio**a
+                for i in range(Lk):
+                    wE[i] = soe_w[g, i] * E[s, i]
+                sv = np.dot(wE, U)  # (the numpy path's product: BLAS's order of summation)
+                for c in range(m):
+                    soe[g, c] = sv[c]
             ap = half_ord[g, 0]
             if ap > 0.0:  # y of order 1 + a: y_n + h v0 + I^(1+a)[f~](T) - I^(1+a)[f~](t_n)
                 hap = h**ap
@@ -627,6 +634,13 @@ def _steps(
             g = group[c]
             fc = fn[c]
             vc = half_col[c]
+            if vc == -2:  # the v of a half: not stepped, its y = y_n + 0 f(T)
+                base[c] = yn[c]
+                c1[c] = 0.0
+                hpow[c] = 0.0
+                wgt[c] = 0.0
+                z[c] = yn[c]
+                continue
             if vc >= 0:  # a half y of order 1 + b (b the order of its v)
                 gh = group[vc]
                 b = yn[c] + h * half_law[c, 2] + hgnew[gh] * fc
@@ -648,7 +662,7 @@ def _steps(
                 b += soe[g, c]
                 cc = gm1[g]
                 hpow[c] = gha[g]
-                wgt[c] = gwt[g] if vc != -2 else 0.0
+                wgt[c] = gwt[g]
             base[c] = b
             c1[c] = cc
             pc = b + cc * fc
@@ -698,6 +712,8 @@ def _steps(
         rr = r / (1.0 + r)
         err = 0.0
         for c in range(m):
+            if half_col[c] == -2:  # (a half's v: no part in the norm)
+                continue
             g_ = fn[c]
             uc = f[c]
             e = wgt[c] * ((uc - g_ - (g_ - fp[c]) * r) * (q[c] * hpow[c] * rr) + c1[c] * (f_used[c] - uc))
