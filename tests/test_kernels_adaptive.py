@@ -351,12 +351,14 @@ def test_compiled_loop_on_random_linear_systems(counted, monkeypatch, seed):
 
 # -- the factor tables a thread's runs share ----------------------------------------------------
 def _span_moving_k_lo() -> float:
-    """A span whose kernel (the engine's: ``min_lag = 1e-6 span``) has the size of span 1's and
-    another first node."""
-    from fode.solvers.history.soe import soe_nodes
+    """A span whose kernel (the engine's: ``min_lag = 1e-6 span``, the kernel tolerance of the
+    runs below, rtol 1e-5 and atol 1e-8) has the size of span 1's and another first node."""
+    from fode.solvers.history.soe import run_kernel_tolerance, soe_nodes
+
+    tol = run_kernel_tolerance(1e-5, 1e-8, [1.0, 0.5])
 
     def kernel(span):
-        return soe_nodes(1e-6 * span, span * (1.0 + 1e-12) + 1e-6 * span, 1e-12)
+        return soe_nodes(1e-6 * span, span * (1.0 + 1e-12) + 1e-6 * span, tol)
 
     one = kernel(1.0)
     for x in np.linspace(0.1, 3.0, 30):

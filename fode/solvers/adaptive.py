@@ -253,38 +253,43 @@ A step below 16 ulps of ``t`` (:func:`.control.min_step`) stops the run with
 
 History
 -------
-Intervals within ``min_lag = 1e-6 (t_end - t0)`` of the current time form an exact window
-(kernel moments in closed form, or Gauss-Legendre: 4 points for intervals more than 32 lengths
-away from ``T``, where the rule's relative error is below 1e-16). Older intervals are absorbed
-into a sum of exponentials (:mod:`.soe`, relative kernel error 1e-12 on
-``[min_lag, t_end - t0]``): ``x^(a-1)/Gamma(a) ~ sum_l w_l e^(-lam_l x)``, so their
-contribution at ``T`` is ``sum_l w_l e^(-lam_l (T - t_p)) U_l`` with moments ``U_l`` updated
-once per absorbed interval (Jiang, Zhang, Zhang, Zhang 2017). A step costs ``O(L)`` with
-``L ~ 180`` exponentials, independent of the run's length. When steps fall far below ``min_lag``
-(a blow-up, a jump), the window would fill with intervals and each step cost ``O(window)``:
-once it holds more than 4, ``min_lag`` is shortened to the span of its newest 2 and the kernel
-gains nodes on the same lattice (:meth:`.SOEKernel.covering`; their moments start at zero, exact
-to the kernel's tolerance since every absorbed interval lies at least the old ``min_lag``
-behind). Windows of at most 4 intervals take their moments in scalar arithmetic.
+Intervals within ``min_lag = 1e-6 (t_end - t0)`` of the current time form an exact window (kernel
+moments in closed form, or Gauss-Legendre: 4 points for intervals more than 32 lengths away from
+``T``, where the rule's relative error is below 1e-16). Older intervals are absorbed into a sum of
+exponentials (:mod:`.soe`, relative kernel error ``eps`` on ``[min_lag, t_end - t0]``):
+``x^(a-1)/Gamma(a) ~ sum_l w_l e^(-lam_l x)``, so their contribution at ``T`` is ``sum_l w_l
+e^(-lam_l (T - t_p)) U_l`` with moments ``U_l`` updated once per absorbed interval (Jiang, Zhang,
+Zhang, Zhang 2017). The kernel's error is a defect of the equation, at most ``eps I^a[|f|]``, so
+``eps`` follows the run's tolerance (:func:`.soe.run_kernel_tolerance`: a hundredth of ``min(rtol,
+atol / max(1, |y0|))``, rounded down to an even power of ten, from 1e-12 to 1e-4). A step costs
+``O(L)`` with ``L`` exponentials (61 at ``eps = 1e-6``, 152 at 1e-12, on a span of 1e6
+``min_lag``), independent of the run's length. When steps fall far below ``min_lag`` (a blow-up, a
+jump), the window would fill with intervals and each step cost ``O(window)``: once it holds more
+than 4, ``min_lag`` is shortened to the span of its newest 2 and the kernel gains nodes on the
+same lattice (:meth:`.SOEKernel.covering`; their moments start at zero, exact to the kernel's
+tolerance since every absorbed interval lies at least the old ``min_lag`` behind). Windows of at
+most 4 intervals take their moments in scalar arithmetic.
 
 The step lattice. The moments ``U_l`` are held at the current time ``t_n``, so a step of length
 ``h`` needs ``e^(-lam_l h)`` (to read them at ``T``, and to move them to ``T`` when the step is
 accepted) and, once its interval is absorbed, ``int_0^h e^(-lam_l (h - u)) (1 - u/h, u/h) du``
-(:func:`.soe.absorb_factors`): functions of ``lam_l h`` only. The nodes lie on the lattice
-``lam_l = e^(l du)``, so if ``h`` lies on the finer lattice ``h_j = e^(j du / 8)`` the products
-``lam_l h_j`` are ``e^((8 l + j) du / 8)``: every factor a step needs is a slice of one table of
-``e^(-z)``, ``phi1(z)``, ``phi2(z)`` over ``z = e^(K du / 8)``, ``K = 8 l + j``
-(:class:`.LatticeTable`, filled by whole blocks and shared by the runs of a process, whose
-values depend on ``K`` only), read by this loop (cached per ``j``) and by the compiled loops
-alike. The controller's
-proposal is therefore rounded to the nearest lattice step (a change of at most
-``e^(du/16) - 1``, 2 %, which the next proposal corrects); landing steps (``t_eval``, ``t_end``)
-and event re-takes are off the lattice and compute their factors. A lattice step moves the
-moments by exactly ``h_j``, so they are held at the exact sum of the steps: the engine keeps
-that time as ``t_n`` plus an offset (``clock``, a double-double), and the step's end is the sum
-plus ``h_j`` rounded (:func:`.adaptive_small.clock_step`). The nodes then stay within half an
-ulp of the moments' time however many steps are summed, and every step, however short against
-``t`` (``t0`` far from 0, a long run, a fine contact), takes the lattice's factors. A re-taken (rejected or
+(:func:`.soe.absorb_factors`): functions of ``lam_l h`` only. The steps lie on one lattice ``h_j =
+e^(j q)``, ``q = du_0 / 8`` with ``du_0`` the lattice step of a 1e-12 kernel
+(:func:`.soe.soe_lattice_step`), whatever the run's kernel, and the kernel's nodes on every
+``s``-th point of it, ``lam_l = e^(l s q)``, ``s = floor(du(eps) / q)`` (8 at ``eps = 1e-12``, 14
+at 1e-6: the kernel's step at most its tolerance's, :func:`.soe.soe_nodes`), so the products
+``lam_l h_j`` are ``e^((s l + j) q)``: every factor a step needs is a slice of one table of
+``e^(-z)``, ``phi1(z)``, ``phi2(z)`` over ``z = e^(K q)``, ``K = s l + j``
+(:class:`.LatticeTable`, filled by whole blocks and shared by the runs of a process, whose values
+depend on ``K`` only), read by this loop (cached per ``j``) and by the compiled loops alike. The
+controller's proposal is therefore rounded to the nearest lattice step (a change of at most
+``e^(q/2) - 1``, 2 %, which the next proposal corrects); landing steps (``t_eval``, ``t_end``) and
+event re-takes are off the lattice and compute their factors. A lattice step moves the moments by
+exactly ``h_j``, so they are held at the exact sum of the steps: the engine keeps that time as
+``t_n`` plus an offset (``clock``, a double-double), and the step's end is the sum plus ``h_j``
+rounded (:func:`.adaptive_small.clock_step`). The nodes then stay within half an ulp of the
+moments' time however many steps are summed, and every step, however short against ``t`` (``t0``
+far from 0, a long run, a fine contact), takes the lattice's factors. A re-taken (rejected or
 shortened) step recomputes only what depends on its end time: the window's moments and a
 product with the factors of its length. One-component ``pece`` and ``pi-rect`` runs take
 their steps in float arithmetic (:meth:`_Engine._attempt_scalar`, the same rules), numpy
@@ -333,7 +338,14 @@ from .control import (
 from .drive import start_value
 from .events import EventSpec, find_crossings, locate_in_step, prepare_events, record_events
 from .history.lattice_table import LatticeTable, shared_rows, shared_table
-from .history.soe import SOEKernel, absorb_factors, soe_lattice_step, soe_nodes, soe_weights
+from .history.soe import (
+    SOEKernel,
+    absorb_factors,
+    run_kernel_tolerance,
+    soe_lattice_step,
+    soe_nodes,
+    soe_weights,
+)
 from .kernels.adaptive_small import (
     EVENT_COMPONENT,
     LATTICE_SLACK,
@@ -376,8 +388,10 @@ _SCALAR_WINDOW = 4
 _STIFF_LEVEL = 1.5
 #: largest accumulation factor B(a, 1-a) of pece's secant filter (module docstring, "Stiff modes")
 _ACCUMULATION_CAP = 10.0
-#: steps are drawn from the lattice exp(j du / _LATTICE_SPLIT) (module docstring, "History")
+#: steps are drawn from the lattice exp(j du / _LATTICE_SPLIT), du the lattice step of a kernel
+#: of relative error _LATTICE_TOL, whatever the run's kernel (module docstring, "History")
 _LATTICE_SPLIT = 8
+_LATTICE_TOL = 1e-12
 #: most lattice steps whose SOE factors are kept
 _FACTOR_CACHE = 2048
 #: the lattice index of an interval that is not a lattice step
@@ -719,6 +733,7 @@ class _OrderSetup(NamedTuple):
     start_coef: np.ndarray
     start_power: np.ndarray
     lattice_q: float | None
+    lattice_split: int
     min_lag: float
     kernel: SOEKernel | None
     soe_w: tuple[np.ndarray, ...]
@@ -745,9 +760,9 @@ def _order_setup(
     the order groups, the estimate's constant and the filters' gains, the start-layer law of the
     order-1 components ("Controller"), the step lattice and the SOE kernel with its weights.
     ``constants`` are the module's ``(_STIFF_LEVEL, _ACCUMULATION_CAP, _LATTICE_SPLIT,
-    COUPLED_BUDGET)``, which these values depend on (part of the key). Cached: the runs of a
+    _LATTICE_TOL, COUPLED_BUDGET)``, which these values depend on (part of the key). Cached: the runs of a
     process with the same key share one (:data:`_ORDER_SETUPS` at most)."""
-    stiff_level, accumulation_cap, lattice_split, coupled_budget = constants
+    stiff_level, accumulation_cap, lattice_split, lattice_tol, coupled_budget = constants
     a_arr = np.array(alpha, dtype=float)
     m = a_arr.size
     high_arr = np.array(high, dtype=np.intp)
@@ -816,14 +831,20 @@ def _order_setup(
     floored = np.concatenate([high_arr[trap], coupled])
     start_coef = np.concatenate([trap_coef, one_coef])
     start_power = np.concatenate([trap_power, one_power])
-    # the step lattice h_j = exp(j q), q = du / _LATTICE_SPLIT (module docstring, "History")
-    lattice_q = soe_lattice_step(soe_tol) / lattice_split if groups else None
+    # the step lattice h_j = exp(j q), q = du / _LATTICE_SPLIT for du of a _LATTICE_TOL kernel, the
+    # same for every kernel; the kernel's nodes on every split-th lattice point, split q at most
+    # the step of a soe_tol kernel (module docstring, "History")
+    lattice_q = soe_lattice_step(lattice_tol) / lattice_split if groups else None
+    split = int(lattice_split)
+    if lattice_q is not None:
+        split = max(1, math.floor(soe_lattice_step(soe_tol) / lattice_q))
     kernel = None
     soe_w: tuple[np.ndarray, ...] = ()
     lag = math.nan
     if soe and groups:
+        assert lattice_q is not None
         lag = 1e-6 * span if min_lag is None else min_lag
-        kernel = soe_nodes(lag, span * (1.0 + 1e-12) + lag, soe_tol)
+        kernel = soe_nodes(lag, span * (1.0 + 1e-12) + lag, soe_tol, du=split * lattice_q)
         soe_w = tuple(soe_weights(kernel, a) for a, *_ in groups)
     shared = [one, one_mask, q, q_pow, stiff_gain, secant_gain, floored, start_coef, start_power, *soe_w]
     shared += [half_index, norm_mask, half_b, half_coef, half_power]
@@ -853,6 +874,7 @@ def _order_setup(
         start_coef,
         start_power,
         lattice_q,
+        split,
         lag,
         kernel,
         soe_w,
@@ -887,6 +909,7 @@ class _Engine:
         # what depends on the orders, the span and the history's lags and tolerance only: one
         # setup per such key, shared by the runs of a process (:func:`_order_setup`)
         soe = history == "soe"
+        self.soe_tol = float(soe_tol)  # (the kernel's relative error, and the lattice's)
         # (the keys _Reduced has; the starting correction's power system has none)
         alpha_key = getattr(system, "alpha_key", None)
         high_key = getattr(system, "high_key", None)
@@ -898,7 +921,7 @@ class _Engine:
             None if min_lag is None else float(min_lag),
             float(soe_tol),
             soe,
-            (_STIFF_LEVEL, _ACCUMULATION_CAP, _LATTICE_SPLIT, COUPLED_BUDGET),
+            (_STIFF_LEVEL, _ACCUMULATION_CAP, _LATTICE_SPLIT, _LATTICE_TOL, COUPLED_BUDGET),
         )
         self.setup = setup
         self.one = setup.one
@@ -975,10 +998,10 @@ class _Engine:
             self.soe_w = list(setup.soe_w)
             # exponential moments of the absorbed intervals, decayed to the current time t_n
             self.U = np.zeros((self.kernel.lam.size, m))
-            # the factors of every lattice step: one table over lam_l h_j = e^((8 l + j) q) ("History";
+            # the factors of every lattice step: one table over lam_l h_j = e^((s l + j) q) ("History";
             # the process's for this q), holding the steps from min_lag to the span (the compiled loops')
             assert self.lattice_q is not None
-            table = shared_table(self.lattice_q, _LATTICE_SPLIT)
+            table = shared_table(self.lattice_q, setup.lattice_split)
             for h_end in (self.min_lag, span):
                 table.cover_step(self.kernel.k_lo, self.kernel.size, round(math.log(h_end) / self.lattice_q))
             self.lattice_table = table
@@ -1132,7 +1155,7 @@ class _Engine:
         assert kernel is not None and self.lattice_q is not None
         key = (
             self.lattice_q,
-            _LATTICE_SPLIT,
+            self.lattice_table.split if self.lattice_table is not None else None,
             kernel.k_lo,
             kernel.size,
             self.rect,
@@ -2129,6 +2152,7 @@ def solve_adaptive(
         corrector_iterations=int(mu),
         history=history,
         span=span,
+        soe_tol=run_kernel_tolerance(rtol, atol_z, system.z0),
         rtol=rtol,
         atol=atol_z,
     )

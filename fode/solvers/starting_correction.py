@@ -128,6 +128,7 @@ class StartingCorrection:
             np.zeros(gammas.size),
             corrector_iterations=1,
             span=span,
+            soe_tol=eng.soe_tol,  # (the engine's lattice and kernel: the same steps)
             rtol=rtol,
             atol=np.full(gammas.size, np.inf),
         )

@@ -32,9 +32,23 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 from scipy.special import gamma
 
-__all__ = ["SOEKernel", "soe_lattice_step", "soe_nodes", "soe_weights", "phi_moments", "absorb_factors"]
+__all__ = [
+    "SOEKernel",
+    "soe_lattice_step",
+    "soe_nodes",
+    "soe_weights",
+    "phi_moments",
+    "absorb_factors",
+    "run_kernel_tolerance",
+]
+
+#: the share of a run's tolerance left to the SOE kernel's error (:func:`run_kernel_tolerance`)
+KERNEL_SHARE = 1e-2
+#: the most and the least accurate kernel an adaptive run is given (:func:`run_kernel_tolerance`)
+KERNEL_TOL_RANGE = (1e-12, 1e-4)
 
 
 def soe_lattice_step(tol: float) -> float:
@@ -165,7 +179,7 @@ def _k_lo(max_lag: float, tol: float, du: float) -> int:
     return math.floor((math.log(tol / max_lag) - 2.0) / du) + 1
 
 
-def soe_nodes(min_lag: float, max_lag: float, tol: float = 1e-10) -> SOEKernel:
+def soe_nodes(min_lag: float, max_lag: float, tol: float = 1e-10, du: float | None = None) -> SOEKernel:
     r"""Nodes for a relative kernel error near ``tol`` on ``[min_lag, max_lag]``.
 
     The lattice indices are the smallest range with
@@ -179,6 +193,10 @@ def soe_nodes(min_lag: float, max_lag: float, tol: float = 1e-10) -> SOEKernel:
         The range of lags, ``0 < min_lag < max_lag < inf``.
     tol : float, optional
         Target relative accuracy in ``[1e-15, 1e-2)``, default 1e-10.
+    du : float or None, optional
+        The lattice step, at most :func:`soe_lattice_step` of ``tol`` (its default): a finer
+        lattice is as accurate, with more nodes (the adaptive loop's kernels share one step
+        lattice this way).
 
     Returns
     -------
@@ -187,7 +205,7 @@ def soe_nodes(min_lag: float, max_lag: float, tol: float = 1e-10) -> SOEKernel:
     Raises
     ------
     ValueError
-        If the lags or ``tol`` are outside those ranges.
+        If the lags, ``tol`` or ``du`` are outside those ranges.
 
     Examples
     --------
@@ -209,7 +227,11 @@ def soe_nodes(min_lag: float, max_lag: float, tol: float = 1e-10) -> SOEKernel:
         raise ValueError(f"need 0 < min_lag < max_lag < inf, got min_lag={min_lag!r}, max_lag={max_lag!r}")
     if not (1e-15 <= tol < 1e-2):
         raise ValueError(f"soe_tol must be in [1e-15, 1e-2), got {tol!r}")
-    du = soe_lattice_step(tol)
+    coarsest = soe_lattice_step(tol)
+    if du is None:
+        du = coarsest
+    elif not 0 < du <= coarsest:
+        raise ValueError(f"du must be in (0, {coarsest!r}] for tol={tol!r}, got {du!r}")
     return SOEKernel(float(tol), du, _k_lo(max_lag, tol, du), _k_hi(min_lag, tol, du))
 
 
@@ -255,6 +277,43 @@ def soe_weights(kernel: SOEKernel, alpha: float) -> np.ndarray:
     # lattice tail: sum_{k < k_lo} du e^{mu k du} = du e^{mu (k_lo - 1) du} / (1 - e^{-mu du})
     tail = c * du * math.exp(mu * du * (kernel.k_lo - 1)) / (-math.expm1(-mu * du))
     return np.concatenate([[tail], w])
+
+
+def run_kernel_tolerance(rtol: float, atol: npt.ArrayLike, y0: npt.ArrayLike) -> float:
+    r"""The kernel's relative error for an adaptive run at ``rtol``, ``atol`` from ``y0``.
+
+    The sum of exponentials replaces the kernel :math:`K` of the far history by
+    :math:`K (1 + \delta)`, :math:`|\delta| \le \epsilon` (the measured maximum is below
+    :math:`0.3\,\epsilon`), so the history term at ``T`` is off by at most
+    :math:`\epsilon \int K(T - s) |f(s)| ds = \epsilon\, I^a[|f|](T)`: a defect of the equation,
+    carried into ``y`` at its size by a stable problem, whatever the step count. Where ``f`` keeps
+    its sign that is :math:`\epsilon |y(T) - y_0| \le \epsilon (|y(T)| + |y_0|)`, and asking it to
+    stay below :data:`KERNEL_SHARE` ``c`` of ``atol + rtol |y(T)|`` for every ``|y(T)|`` gives
+
+    .. math:: \epsilon \le c \min_i \min(\mathrm{rtol}, \mathrm{atol}_i / \max(1, |y_{0,i}|))
+
+    (the scale 1 at least: a history of order one from ``y0 = 0``; ``c = 10^-2`` leaves room for a
+    history that changes sign). The value is rounded down to an even power of ten, so that runs at
+    nearby tolerances share their lattice tables, and kept in :data:`KERNEL_TOL_RANGE`: a run
+    asking ``1e-10`` or less keeps the ``1e-12`` kernel (the one every run had before).
+
+    Examples
+    --------
+    >>> from fode.solvers.history.soe import run_kernel_tolerance
+    >>> [run_kernel_tolerance(r, r, [1.0]) for r in (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-10)]
+    [1e-06, 1e-08, 1e-08, 1e-10, 1e-10, 1e-12]
+    >>> run_kernel_tolerance(1e-6, 1e-9, [0.5]), run_kernel_tolerance(1e-4, 1e-4, [100.0])
+    (1e-12, 1e-08)
+    """
+    y = np.maximum(np.abs(np.ravel(np.asarray(y0, dtype=float))), 1.0)
+    a = np.broadcast_to(np.ravel(np.asarray(atol, dtype=float)), y.shape)
+    need = KERNEL_SHARE * float(np.min(np.minimum(rtol if rtol > 0 else np.inf, a / y)))
+    low, high = KERNEL_TOL_RANGE
+    if not need < high:  # (also for an infinite or nan need: the loosest kernel)
+        return high
+    if need <= low:
+        return low
+    return max(10.0 ** (2 * math.floor(math.log10(need) / 2 + 1e-9)), low)  # (1e-9: decades exactly)
 
 
 def phi_moments(lam: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
