@@ -95,6 +95,7 @@ class _PowerSystem:
         self.n = self.m = gammas.size
         self.alpha = np.full(self.m, a)
         self.high = np.empty(0, dtype=np.intp)
+        self.trap_half = self.trap_v = self.high  # (no orders in (1, 2]: no halves)
         self.z0 = np.zeros(self.m)
         self.user_jac = None
         self.jac = None
