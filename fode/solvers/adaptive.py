@@ -346,6 +346,8 @@ from .history.soe import (
     soe_nodes,
     soe_weights,
 )
+from .kernels import adaptive_scalar as _scalar_kernels
+from .kernels import adaptive_small as _small_kernels
 from .kernels.adaptive_small import (
     EVENT_COMPONENT,
     LATTICE_SLACK,
@@ -737,6 +739,10 @@ class _OrderSetup(NamedTuple):
     min_lag: float
     kernel: SOEKernel | None
     soe_w: tuple[np.ndarray, ...]
+    #: the small-system path's per-component values (:meth:`_Engine._attempt_small`), as tuples:
+    #: the group (-1: order 1), q, the start law (coef, p) or None, whether it is the v of a half
+    #: (dropped from the norm), and a half's (group of b, coef, p, b) or None (its v0 is the run's)
+    small: tuple[tuple, tuple, tuple, tuple, tuple]
 
 
 #: most :class:`_OrderSetup` kept (one per key of :func:`_order_setup`, least recently used dropped)
@@ -846,6 +852,23 @@ def _order_setup(
         lag = 1e-6 * span if min_lag is None else min_lag
         kernel = soe_nodes(lag, span * (1.0 + 1e-12) + lag, soe_tol, du=split * lattice_q)
         soe_w = tuple(soe_weights(kernel, a) for a, *_ in groups)
+    # the small-system path's lists (_Engine, "a pece system of a few components")
+    small_group = [-1] * m
+    for g, (_, idx, *_) in enumerate(groups):
+        for c in np.arange(m)[idx].tolist():
+            small_group[c] = g
+    law: list[tuple[float, float] | None] = [None] * m
+    for c, coef, power in zip(floored.tolist(), start_coef.tolist(), start_power.tolist(), strict=True):
+        law[c] = (coef, power)
+    dropped = [False] * m
+    half_parts: list[tuple[int, float, float, float] | None] = [None] * m
+    for (c, g, vcol), coef, power, b in zip(
+        halves, half_coef.tolist(), half_power.tolist(), half_b.tolist(), strict=True
+    ):
+        half_parts[c] = (g, coef, power, b)
+        dropped[vcol] = True
+    q_list = [q] * m if isinstance(q, float) else q.tolist()
+    small = (tuple(small_group), tuple(q_list), tuple(law), tuple(dropped), tuple(half_parts))
     shared = [one, one_mask, q, q_pow, stiff_gain, secant_gain, floored, start_coef, start_power, *soe_w]
     shared += [half_index, norm_mask, half_b, half_coef, half_power]
     shared += [idx for _, idx, *_ in groups]
@@ -878,6 +901,7 @@ def _order_setup(
         lag,
         kernel,
         soe_w,
+        small,
     )
 
 
@@ -1023,39 +1047,23 @@ class _Engine:
         # a pece system of a few components: float arithmetic (:meth:`_attempt_small`)
         self.small = method == "pece" and 1 < m <= _SMALL_SYSTEM
         if self.small:
-            group_of = [-1] * m  # the group of each component (-1: order 1)
-            for g, (_, idx, *_) in enumerate(self.groups):
-                for c in np.arange(m)[idx].tolist():
-                    group_of[c] = g
-            self._m_group = group_of
+            # the group of each component (-1: order 1), q, the start law: the setup's
+            self._m_group, self._m_q, self._m_start_law, dropped, half_parts = setup.small
+            self._m_dropped = list(dropped)  # (whether each component is the v of a half)
             self._s_f64 = np.dtype(float)
-            self._m_q = [self.q] * m if isinstance(self.q, float) else self.q.tolist()
             self._m_z0 = system.z0.tolist()
             self._m_atol = _as_list(atol, m)
-            law: list[tuple[float, float] | None] = [None] * m
-            for c, coef, power in zip(
-                self.floored.tolist(), self.start_coef.tolist(), self.start_power.tolist(), strict=True
-            ):
-                law[c] = (coef, power)
-            self._m_start_law = law
             # per component: (group of b, v0, coef, p, b) of a half y of an order 1 + b in (1, 2),
-            # and whether it is the v of one (weight 0 in the norm)
+            # and whether it is the v of one (weight 0 in the norm, _m_dropped)
             halves: list[tuple[int, float, float, float, float] | None] = [None] * m
-            self._m_dropped = [False] * m
-            for (c, g, vcol), coef, power, b in zip(
-                self.halves,
-                self.half_coef.tolist(),
-                self.half_power.tolist(),
-                self.half_b.tolist(),
-                strict=True,
-            ):
-                halves[c] = (g, float(system.z0[vcol]), coef, power, b)
-                self._m_dropped[vcol] = True
+            for c, _, vcol in self.halves:
+                g, coef, power, b = half_parts[c]
+                halves[c] = (g, self._m_z0[vcol], coef, power, b)
             self._m_halves = halves
             # per group: whether a component other than a half's v reads its rule (the v of a
             # half is not stepped: "Orders")
             self._m_needed = [
-                any(gc == g and not self._m_dropped[c] for c, gc in enumerate(group_of))
+                any(gc == g and not self._m_dropped[c] for c, gc in enumerate(self._m_group))
                 for g in range(len(self.groups))
             ]
             # the user's own function, its value checked in _attempt_small (the arrays passed are
@@ -2138,7 +2146,7 @@ def solve_adaptive(
         raise ValueError(f"unknown option(s) {', '.join(sorted(options))}")
 
     system = _Reduced(prob, jac)
-    atol_z = np.concatenate([atol_n, atol_n[system.high]])
+    atol_z = np.concatenate([atol_n, atol_n[system.high]]) if system.high.size else atol_n
     specs = prepare_events(events)
     n = prob.n
     f0u, failed = start_value(prob, method, specs)
@@ -2172,10 +2180,7 @@ def solve_adaptive(
     ctrl = PIController(k_order)
     # the compiled loop of a one-component or small pece run (the fast extra; None: this loop
     # takes every step)
-    from .kernels.adaptive_scalar import scalar_pece_loop
-    from .kernels.adaptive_small import small_pece_loop
-
-    fast = (scalar_pece_loop if eng.scalar else small_pece_loop)(eng, specs)
+    fast = (_scalar_kernels.scalar_pece_loop if eng.scalar else _small_kernels.small_pece_loop)(eng, specs)
 
     # landing times: t_eval (after t0) and t_end
     stops = [t_end] if te is None else sorted(set(float(v) for v in te[te > t0]) | {t_end})
@@ -2233,26 +2238,26 @@ def solve_adaptive(
         h_guess = min(max(h_guess, min_step(t0) * 4), h_max)
 
     def trial(h: float, snap: bool = True) -> tuple[float, _Step]:
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            step = eng.attempt(*target(h, snap))
+        step = eng.attempt(*target(h, snap))
         return norm(step), step
 
-    if first_step is not None:
-        err, step = trial(first_step, snap=False)
-        pending = (step, err) if err <= 1 else None
-        if pending is None:
-            nrejected += 1
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # (the trials' overflows)
+        if first_step is not None:
+            err, step = trial(first_step, snap=False)
+            pending = (step, err) if err <= 1 else None
+            if pending is None:
+                nrejected += 1
+                h, step, rej, err = select_first_step(
+                    trial, ctrl.reject(first_step, err), exponent=2 * a_min, h_max=h_max, h_min=min_step(t0)
+                )
+                nrejected += rej
+                pending = None if h is None else (step, err)
+        else:
             h, step, rej, err = select_first_step(
-                trial, ctrl.reject(first_step, err), exponent=2 * a_min, h_max=h_max, h_min=min_step(t0)
+                trial, h_guess, exponent=2 * a_min, h_max=h_max, h_min=min_step(t0)
             )
             nrejected += rej
             pending = None if h is None else (step, err)
-    else:
-        h, step, rej, err = select_first_step(
-            trial, h_guess, exponent=2 * a_min, h_max=h_max, h_min=min_step(t0)
-        )
-        nrejected += rej
-        pending = None if h is None else (step, err)
     if pending is None:
         status = -1
         message = (

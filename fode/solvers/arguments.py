@@ -34,6 +34,8 @@ def real_number(value: Any, name: str, allowed: str = "a real number") -> float:
     ...
     ValueError: h must be a positive finite number, got True of type bool
     """
+    if value.__class__ is float or value.__class__ is int:  # (the usual: no ABC checks; bool is not int)
+        return float(value)
     if isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "iuf":
         value = value.item()
     if not _is_real(value):

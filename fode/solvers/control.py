@@ -104,7 +104,13 @@ def first_step_guess(f0: np.ndarray, scale: np.ndarray, a: float, span: float) -
     ``f0 h^a / Gamma(1 + a)``; start where that is 1 % of the tolerance scale
     ``scale = atol + rtol |y0|`` (``span * 1e-6`` when ``f0 = 0``). ``a`` is the smallest order
     of the components that start (at least 1e-3)."""
-    d1 = float(np.max(np.abs(f0) / scale)) if np.size(f0) else 0.0
+    d1 = None
+    if f0.__class__ is np.ndarray and scale.__class__ is np.ndarray and f0.ndim == 1 and 0 < f0.size <= 32:
+        s = scale.tolist()
+        if f0.shape == scale.shape and min(s) > 0.0:  # (a few components: the same quotients, in floats)
+            d1 = max([abs(f) / w for f, w in zip(f0.tolist(), s, strict=True)])
+    if d1 is None:
+        d1 = float(np.max(np.abs(f0) / scale)) if np.size(f0) else 0.0
     a = max(a, 1e-3)
     return span * 1e-6 if d1 == 0 else (0.01 * math.gamma(1 + a) / d1) ** (1.0 / a)
 

@@ -220,7 +220,8 @@ def validate_problem(fun: Callable, t_span, y0, alpha) -> CaputoProblem:
         raise ValueError("y0 must be finite")
     n = y.shape[1]
     a = validate_orders(alpha, n)
-    need = 2 if a.max() > 1.0 else 1  # (max ceil(alpha), the orders in (0, 2])
+    top = max(a.tolist()) if a.size <= _FEW else a.max()
+    need = 2 if top > 1.0 else 1  # (max ceil(alpha), the orders in (0, 2])
     if y.shape[0] < need:
         i = int(np.argmax(a))
         raise ValueError(

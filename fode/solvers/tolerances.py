@@ -57,6 +57,8 @@ class ToleranceError(ValueError):
 
 def validate_rtol(rtol: object) -> float:
     """``rtol`` as a float, by the rules of the module docstring (``ToleranceError`` if not)."""
+    if rtol.__class__ is float and RTOL_MIN <= rtol < RTOL_MAX:  # type: ignore[operator]
+        return rtol  # type: ignore[return-value]  # (the usual: the checks below pass it unchanged)
     allowed = f"0 or a number in [{RTOL_MIN:g}, {RTOL_MAX:g})"
     if isinstance(rtol, (bool, np.bool_)) or not isinstance(rtol, (numbers.Real, np.floating, np.integer)):
         raise ToleranceError(f"rtol must be {allowed}, got {rtol!r} of type {type(rtol).__name__}")
