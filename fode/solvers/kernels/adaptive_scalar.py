@@ -71,6 +71,7 @@ from .adaptive_small import (
     _step_rows,
     _verdict,
     array_kinds,
+    closed_moments_at,
     loop_parts,
 )
 from .jit import Kernel, numba_enabled, signature
@@ -102,6 +103,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, gl16
     rtol = fst[_F_RTOL]
     wE = np.empty(Lk)
     F2 = np.empty(2)
+    add = np.empty(Lk)  # (the commit's A0 f_p + A1 f_(p+1))
     zc = np.empty(1)  # the argument of f, and its value
     fc = np.empty(1)
     no_high = np.empty(0, dtype=np.int64)
@@ -135,7 +137,10 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, gl16
                 wE[i] = soe_w[i] * E[s, i]
             known = par[_P_Z0]
             known += np.dot(wE, U)  # (the numpy path's product: BLAS's order of summation)
-            m0i, m1_prev = _moment_pair(h, hp, a, par[_P_GA], gl16, gl4)
+            if h < 4.0 * hp:  # (_moment_pair's closed form, h^a known)
+                m0i, m1_prev = closed_moments_at(h, ha, hp, a, par[_P_GA])
+            else:
+                m0i, m1_prev = _moment_pair(h, hp, a, par[_P_GA], gl16, gl4)
             known += (m0i - m1_prev) * fp
             base = known + (m0_new - c1 + m1_prev) * fn
             pred = base + c1 * fn
@@ -205,7 +210,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, gl16
         if memory:
             F2[0] = fp
             F2[1] = fn
-            add = np.dot(A[sp].reshape((Lk, 2)), F2)  # (the numpy path's product, BLAS's rounding)
+            np.dot(A[sp].reshape((Lk, 2)), F2, add)  # (the numpy path's product, BLAS's rounding)
             for i in range(Lk):
                 U[i] = (U[i] + add[i]) * E[s, i]
             ist[_I_P] = n

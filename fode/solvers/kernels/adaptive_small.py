@@ -73,6 +73,7 @@ __all__ = [
     "capped_lattice_step",
     "clock_step",
     "closed_moments",
+    "closed_moments_at",
     "on_lattice",
     "loop_parts",
     "small_pece_loop",
@@ -228,8 +229,13 @@ def closed_moments(near, length, a, ga):
     if near <= 0.0:
         la = length**a / ga
         return la / a, la / (a * (a + 1.0))
+    return closed_moments_at(near, near**a, length, a, ga)
+
+
+def closed_moments_at(near, na, length, a, ga):
+    """:func:`closed_moments` for ``near > 0`` with ``na = near^a`` given (a step's ``h^a``, which
+    the loops have already: the same value, one power less)."""
     l1 = math.log1p(length / near)
-    na = near**a
     d0 = na * math.expm1(a * l1)
     d1 = near * na * math.expm1((a + 1.0) * l1)
     return d0 / (a * ga), ((near + length) * d0 / a - d1 / (a + 1.0)) / (length * ga)
@@ -558,6 +564,7 @@ def _steps(
     soe = np.empty((G, m))
     wE = np.empty(Lk)
     F2 = np.empty((2, m))
+    add = np.empty((Lk, m))  # (the commit's A0 f_p + A1 f_(p+1))
     # the halves of orders 1 + b: per group b, the window interval's weight, the weight of f_n,
     # M1 and h^(1 + b) of order 1 + b, and the exponential moments integrated over the step
     hgw = np.empty(G)
@@ -603,7 +610,10 @@ def _steps(
             if needed[g]:
                 ha = h**a
                 m1_new = ha / g2[g]
-                m0i, m1i = _moment_pair(h, hprev, a, ga[g], gl16, gl4)
+                if h < 4.0 * hprev:  # (_moment_pair's closed form, h^a known)
+                    m0i, m1i = closed_moments_at(h, ha, hprev, a, ga[g])
+                else:
+                    m0i, m1i = _moment_pair(h, hprev, a, ga[g], gl16, gl4)
                 gw[g] = m0i - m1i + 0.0
                 gnew[g] = ha / g1[g] - m1_new + m1i
                 gm1[g] = m1_new
@@ -734,7 +744,7 @@ def _steps(
             for c in range(m):
                 F2[0, c] = F[n - 2, c]
                 F2[1, c] = F[n - 1, c]
-            add = np.dot(A[sp].reshape((Lk, 2)), F2)  # (the numpy path's product, BLAS's rounding)
+            np.dot(A[sp].reshape((Lk, 2)), F2, add)  # (the numpy path's product, BLAS's rounding)
             for i in range(Lk):
                 ei = E[s, i]
                 for c in range(m):
@@ -749,6 +759,7 @@ _table_row_k = Kernel(
 _step_rows_k = Kernel(
     _step_rows, signature("i8 i8", "i8 i8 b1 i8[::1] f8[:,::1] i8 f8 f8[:,::1] f8[:,::1]"), inline=True
 )
+closed_moments_at_k = Kernel(closed_moments_at, signature("f8 f8", "f8 f8 f8 f8 f8"), inline=True)
 closed_moments_k = Kernel(closed_moments, signature("f8 f8", "f8 f8 f8 f8"), inline=True)
 capped_lattice_step_k = Kernel(capped_lattice_step, signature("i8 f8", "f8 f8 f8"), inline=True)
 clock_step_k = Kernel(clock_step, signature("f8 f8", "f8 f8 f8"), inline=True)
