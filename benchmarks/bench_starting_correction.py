@@ -3,6 +3,7 @@ method gap of the adaptive scheme on the Mittag-Leffler relaxations).
 
     python benchmarks/bench_starting_correction.py [--problems relax-a0.3,...] [--grades 1,1.5,2,3,4]
                                                    [--rtols 1e-4,1e-6,1e-8] [--max-n 1536]
+                                                   [--parts a,b,c,d] [--compiled] [--rounds 5]
 
 The method. ``Q_n[g]`` is the product trapezoid rule for ``I^a g (t_n)`` on the mesh
 ``t_0 < t_1 < ...`` (``g`` piecewise linear through its node values, kernel integrated exactly:
@@ -67,6 +68,15 @@ the plain one (median over ``--time`` rounds in which the two runs alternate, in
 Part (c) also runs ``--smooth``'s problems, whose solutions have no ``t^(k a)`` start (errors
 against their closed form or mpmath values at :func:`.reference_sample`'s nodes).
 
+(d) ``--parts d [--compiled] [--rounds 5]``: the CPU time (``time.process_time``, median of
+``--rounds`` rounds in which every run takes its turn, forwards and backwards in alternate
+rounds, in one process) of adaptive ``pece`` at each ``--rtols`` with and without the option,
+against the best uniform method (``bench_adaptive_targets.py``'s methods, N = 2^5 .. 2^12,
+interpolated on its log-log curve at the corrected run's max-norm error, as that benchmark's
+catalogue table); ``--compiled`` takes the numba twins of the right-hand sides
+(``benchmarks/compiled_catalogue.py``), so that the runs take the compiled loops; numpy
+otherwise (run it with ``FODE_NO_NUMBA=1``).
+
 Errors are against the Mittag-Leffler series in float64 (``sum z^k / Gamma(a k + b)``,
 ``|z| <= 2`` on these problems), checked at start-up against :mod:`fode.verification.exact`'s
 mpmath values (the difference is printed), and the set ``none`` against ``fode.solve(...,
@@ -78,7 +88,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
+import sys
 import time
 
 import numpy as np
@@ -477,6 +489,84 @@ def engine_rows(p, rtols: list[float], rounds: int) -> list[str]:
     return rows
 
 
+#: part (d): the uniform ladder (bench_adaptive_targets.py's methods, N = 2^5 .. 2^12)
+UNIFORM_N = tuple(2**k for k in range(5, 13))
+
+
+def against_uniform(names: list[str], rtols: list[float], rounds: int, compiled: bool) -> None:
+    """Part (d): CPU of adaptive pece with and without the correction against the best uniform
+    method at the same max-norm error (module docstring)."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from bench_adaptive_targets import UNIFORM_METHODS, _at_error
+
+    print(
+        f"\n(d) CPU (median of {rounds} rounds, runs in turns) of adaptive pece plain and corrected "
+        f"against the best uniform method ({', '.join(UNIFORM_METHODS)}, N = 2^5 .. 2^12, "
+        f"interpolated at equal max-norm error); {'compiled rhs (the fast extra)' if compiled else 'numpy'}; "
+        f"load {os.getloadavg()[0]:.1f}\n"
+    )
+    print(
+        "| problem | rtol | plain steps | corrected steps | plain err | corrected err | plain ms "
+        "| corrected ms | best uniform at corrected err | corrected / best | plain / best (at plain err) |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for name in names:
+        p = ex.get_problem(name)
+        fun = p.fun
+        if compiled:
+            from compiled_catalogue import twin
+
+            fun = twin(p)
+        configs = [("u", m, N) for N in UNIFORM_N for m in UNIFORM_METHODS]
+        configs += [("a", corr, tol) for tol in rtols for corr in (False, True)]
+
+        def call(cfg, p=p, fun=fun):
+            kind, x, y = cfg
+            if kind == "u":
+                kw = {"method": x, "n_steps": y}
+                if not compiled and x != "pece" and p.jac is not None:
+                    kw["jac"] = p.jac
+            else:
+                kw = {"method": "pece", "rtol": y, "atol": y, "starting_correction": x}
+            return fode.solve(fun, p.t_span, p.y0, p.alpha, **kw)
+
+        runs = {}
+        for cfg in configs:
+            r = call(cfg)
+            runs[cfg] = dict(method=cfg[1], N=r.t.size - 1, em=catalogue_error(p, r.t, r.y), times=[])
+        for k in range(rounds):
+            for cfg in configs if k % 2 == 0 else configs[::-1]:
+                start = time.process_time()
+                call(cfg)
+                runs[cfg]["times"].append(time.process_time() - start)
+        uniform = [runs[c] for c in configs if c[0] == "u"]
+        med = statistics.median
+        for tol in rtols:
+            a, c = runs[("a", False, tol)], runs[("a", True, tol)]
+            best_c, best_a = _at_error(uniform, c["em"]), _at_error(uniform, a["em"])
+            cells = [
+                str(a["N"]),
+                str(c["N"]),
+                f"{a['em']:.1e}",
+                f"{c['em']:.1e}",
+                f"{1e3 * med(a['times']):.2f}",
+                f"{1e3 * med(c['times']):.2f}",
+            ]
+            if best_c is None:
+                cells += ["none reaches it", "-"]
+            else:
+                cells += [
+                    f"{best_c[0]} N={best_c[1]:.0f} {1e3 * med(best_c[2]):.2f} ms",
+                    f"{med(x / y for x, y in zip(c['times'], best_c[2], strict=True)):.2f}",
+                ]
+            cells.append(
+                "-"
+                if best_a is None
+                else f"{med(x / y for x, y in zip(a['times'], best_a[2], strict=True)):.2f}"
+            )
+            print(f"| {name} | {tol:.0e} | " + " | ".join(cells) + " |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--problems", default=",".join(PROBLEMS))
@@ -485,7 +575,9 @@ def main() -> None:
     ap.add_argument("--max-n", type=int, default=1536, help="largest N of the graded ladders")
     ap.add_argument("--max-inverse-norm", type=float, default=1e8, help="bound of the wide set")
     ap.add_argument("--time", type=int, default=0, help="rounds of the CPU timing of part (c) (0: none)")
-    ap.add_argument("--parts", default="a,b,c", help="which of the parts a, b, c to run")
+    ap.add_argument("--parts", default="a,b,c", help="which of the parts a, b, c, d to run")
+    ap.add_argument("--rounds", type=int, default=5, help="part (d): timed rounds")
+    ap.add_argument("--compiled", action="store_true", help="part (d): numba twins of the rhs")
     ap.add_argument(
         "--smooth", default="dff-a0.5,forced-poly-a0.4", help="problems with a smooth solution, part (c) only"
     )
@@ -495,6 +587,13 @@ def main() -> None:
     ladder = sorted({int(round(8 * 1.5**k)) for k in range(40) if 8 * 1.5**k <= args.max_n * 1.0001})
     kinds = ("none", "lubich", "wide")
     parts = set(args.parts.split(","))
+    if "d" in parts:
+        against_uniform(
+            args.problems.split(","), [float(x) for x in args.rtols.split(",")], args.rounds, args.compiled
+        )
+        parts.discard("d")
+        if not parts:
+            return
     rows_a, rows_b, rows_c = [], [], []
     for name in args.problems.split(","):
         p = ex.get_problem(name)

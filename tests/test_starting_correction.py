@@ -8,12 +8,16 @@ import math
 
 import numpy as np
 import pytest
+from conftest import assert_same_run, compiled_loop_off, spy_adaptive_loop
 
 import fode
 from fode.solvers import adaptive as ad
+from fode.solvers.kernels import numba_enabled
 from fode.solvers.starting_correction import correction_exponents
 from fode.studies.work_precision import reference_sample
 from fode.verification import exact as ex
+
+needs_numba = pytest.mark.skipif(not numba_enabled(), reason="numba not installed (the fast extra)")
 
 
 def test_exponents_are_the_flmm_starting_set():
@@ -88,7 +92,8 @@ def test_option_checks(kwargs, match):
 
 def test_paths_of_a_corrected_run(monkeypatch):
     """A one-component pece run carries the correction on the float path (the engine's
-    ``_s_corr``), which the compiled loop declines; pi-trap takes the array path."""
+    ``_s_corr``) and its loop (:mod:`.kernels.adaptive_scalar`, here its source as Python);
+    pi-trap takes the array path, without a loop."""
     seen = []
     import fode.solvers.kernels.adaptive_scalar as scalar_kernels
     import fode.solvers.kernels.adaptive_small as small_kernels
@@ -97,8 +102,8 @@ def test_paths_of_a_corrected_run(monkeypatch):
         real = getattr(mod, name)
 
         def spy(eng, specs, *args, _real=real, **kw):
-            loop = _real(eng, specs, *args, **kw)
-            seen.append((eng.scalar, eng._s_corr is not None, eng.correction is not None, loop))
+            loop = _real(eng, specs, py=True)
+            seen.append((eng.scalar, eng._s_corr is not None, eng.correction is not None, loop is not None))
             return loop
 
         monkeypatch.setattr(mod, name, spy)
@@ -107,8 +112,54 @@ def test_paths_of_a_corrected_run(monkeypatch):
         fode.solve(
             p.fun, p.t_span, p.y0, p.alpha, method=method, rtol=1e-4, atol=1e-4, starting_correction=True
         )
-    assert seen == [(True, True, False, None), (False, False, True, None)]
-    assert scalar_kernels.scalar_pece_loop.__name__ == "spy"  # (the spy saw the loop asked for)
+    assert seen == [(True, True, False, True), (False, False, True, False)]
+
+
+def _njit(fun):
+    import numba
+
+    return numba.njit("float64[::1](float64, float64[::1])")(fun)
+
+
+def _relax(t, y):  # D^a y = -y
+    out = np.empty(1)
+    out[0] = -y[0]
+    return out
+
+
+def _dff(t, y):  # Diethelm-Ford-Freed, a = 0.5 (y = t^8 - 3 t^4.25 + 9/4 t^0.5)
+    out = np.empty(1)
+    a = 0.5
+    src = (
+        40320.0 / math.gamma(9.0 - a) * t ** (8.0 - a)
+        - 3.0 * math.gamma(5.0 + a / 2.0) / math.gamma(5.0 - a / 2.0) * t ** (4.0 - a / 2.0)
+        + 9.0 / 4.0 * math.gamma(a + 1.0)
+        + (1.5 * t ** (a / 2.0) - t**4) ** 3
+    )
+    out[0] = src - y[0] * math.sqrt(abs(y[0]))
+    return out
+
+
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=needs_numba)])
+@pytest.mark.parametrize("a, fun, y0", [(0.3, _relax, 1.0), (0.8, _relax, 1.0), (0.5, _dff, 0.0)])
+def test_loop_carries_the_correction(monkeypatch, compiled, a, fun, y0):
+    """The one-component loop (its source as Python, or compiled with a numba ``fun``) takes
+    all but the first K steps of a corrected run and gives the float path's run bit for bit
+    (steps, evaluations, values), which plain runs keep too (``tests/test_kernels_adaptive_scalar.py``)."""
+    import fode.solvers.kernels.adaptive_scalar as ksc
+
+    state = spy_adaptive_loop(monkeypatch, ksc, "scalar_pece_loop")
+    state["py"] = not compiled
+    f = _njit(fun) if compiled else fun
+    kw = dict(method="pece", rtol=1e-6, atol=1e-6, starting_correction=True)
+    looped = fode.solve(f, (0.0, 1.0), [y0], a, **kw)
+    assert state["steps"] >= looped.nsteps - 10, (state, looped.nsteps)
+    with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
+        plain = fode.solve(f, (0.0, 1.0), [y0], a, **kw)
+    assert_same_run(looped, plain)
+    p = ex.get_problem(f"relax-a{a}" if fun is _relax else "dff-a0.5")  # (mpmath, closed form)
+    idx = reference_sample(looped.t.size, 60, 60)
+    assert np.max(np.abs(looped.y[0, idx] - p.exact(looped.t[idx])[0])) <= 2e-6
 
 
 def test_float_path_is_the_array_paths_rule(monkeypatch):

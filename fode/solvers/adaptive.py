@@ -88,8 +88,8 @@ With the option ``starting_correction=True`` (``pece`` and ``pi-trap``, one orde
 ``t^gamma``, ``gamma`` in {a, 2a, ..., 1}, of the solution's start, times coefficients refitted
 at every step from the nodes' ``f``, and ``est`` is the estimate above of ``f`` less those powers:
 the rule integrates the smoother remainder (:mod:`.starting_correction`). One-component ``pece``
-runs carry it on the float path (:meth:`_Engine._scalar_correction`), the others on the array
-path of :meth:`_Engine.attempt`; the compiled loops do not carry it.
+runs carry it on the float path (:meth:`_Engine._scalar_correction`) and in its compiled loop
+(:mod:`.kernels.adaptive_scalar`), the others on the array path of :meth:`_Engine.attempt`.
 
 Stiff modes
 -----------

@@ -167,8 +167,8 @@ def solve(
         ``pece`` and ``pi-trap`` runs of one order in (0, 1) ``starting_correction`` (default
         False): the product trapezoid rule made exact for the ``t^(k a)`` terms of the solution's
         start (:mod:`fode.solvers.starting_correction`). It takes fewer steps on such problems;
-        one-component ``pece`` runs carry it on the float path, the others on the array path,
-        none in the ``fast`` extra's compiled loops.
+        one-component ``pece`` runs carry it on the float path and in the ``fast`` extra's
+        compiled loop, the others on the array path.
 
     Returns
     -------

@@ -41,8 +41,9 @@ Which runs: ``pece`` and ``pi-trap`` with one fractional order in (0, 1) for eve
 is not corrected for them). A one-component ``pece`` run takes the float path
 (:class:`ScalarCorrection`: ``Q_n[s^gamma]`` from the run's own weights and SOE factors, no
 second engine); ``pi-trap`` and systems take the engine's array path with the power engine
-(:class:`StartingCorrection`). The compiled loops of the ``fast`` extra
-(:mod:`.kernels.adaptive_scalar`, :mod:`.kernels.adaptive_small`) do not carry it.
+(:class:`StartingCorrection`). The one-component compiled loop of the ``fast`` extra
+(:mod:`.kernels.adaptive_scalar`) carries the float path's rule after its first K steps, bit for
+bit; the small-system loop (:mod:`.kernels.adaptive_small`) does not.
 """
 
 from __future__ import annotations
@@ -227,20 +228,24 @@ def solve_normal(W: Any, size: int) -> None:
             v = abs(W[r][col])
             if v > big:
                 big, piv = v, r
+        rc = W[col]
         if piv != col:
+            rp = W[piv]
             for c in range(col, size + 1):
-                W[col][c], W[piv][c] = W[piv][c], W[col][c]
-        inv = 1.0 / W[col][col]
+                rc[c], rp[c] = rp[c], rc[c]
+        inv = 1.0 / rc[col]
         for r in range(col + 1, size):
-            fac = W[r][col] * inv
+            rr = W[r]
+            fac = rr[col] * inv
             if fac != 0.0:
                 for c in range(col + 1, size + 1):
-                    W[r][c] -= fac * W[col][c]
+                    rr[c] -= fac * rc[c]
     for r in range(size - 1, -1, -1):
-        acc = W[r][size]
+        rr = W[r]
+        acc = rr[size]
         for c in range(r + 1, size):
-            acc -= W[r][c] * W[c][size]
-        W[r][size] = acc / W[r][r]
+            acc -= rr[c] * W[c][size]
+        rr[size] = acc / rr[r]
 
 
 class ScalarCorrection:
@@ -269,7 +274,7 @@ class ScalarCorrection:
         lam = eng.kernel.lam.size if eng.kernel is not None else 0
         self.U = np.zeros((nd, lam))  # the powers' exponential moments (rows, as the run's column)
         self.S = np.zeros((eng.t.size, max(nd, 1)))  # s_j^gamma at the nodes (s_0 = 0)
-        self.gram = np.zeros((self.last + 1, self.K, self.K))  # sums over nodes 1..m of phi phi^T
+        self.gram = np.zeros((self.last + 1, self.K * self.K))  # sums over nodes 1..m of phi phi^T (rows)
         self.rhs = np.zeros((self.last + 1, self.K))  # and of phi (f_j - f_0), phi = s_j^gamma
         self.f0 = float(eng.F[0, 0])
         self.s_nodes: list[float] = []  # s_j of the nodes 1..n
@@ -298,7 +303,7 @@ class ScalarCorrection:
         size = self.K
         d = [tau**-g for g in self.exps_list]
         G, b = self.gram[m].tolist(), self.rhs[m].tolist()
-        W = [[G[i][j] * d[i] * d[j] for j in range(size)] + [b[i] * d[i]] for i in range(size)]
+        W = [[G[i * size + j] * d[i] * d[j] for j in range(size)] + [b[i] * d[i]] for i in range(size)]
         solve_normal(W, size)
         cd = [W[i][size] * d[i] for i in range(size)]
         self._fit = (m, cd)
@@ -307,16 +312,20 @@ class ScalarCorrection:
     def implicit(self, eng: Any, m: int, s_T: float, e: list) -> tuple[float, float, tuple]:
         """The first steps (fewer than K nodes, the new one fitted too: as
         :meth:`StartingCorrection.prepare`): ``(dbase, dc1, state)``."""
-        g = self.exps[: m + 1]
-        s_fit = np.append(np.array(self.s_nodes[:m]), s_T)
-        tau = float(s_fit[-1])
-        P = np.linalg.pinv((s_fit[:, None] / tau) ** g[None, :])
-        ev = np.zeros(m + 1)
-        ev[: min(self.K, m + 1)] = e[: min(self.K, m + 1)]
-        G = (ev / tau**g) @ P
-        known = eng.F[1 : m + 1, 0] - self.f0
-        dbase = float(G[:m] @ known) - float(G[-1]) * self.f0
-        return dbase, float(G[-1]), (P, g, tau, known)
+        size = m + 1
+        g = self.exps_list[:size]
+        tau = s_T
+        x = [s / tau for s in self.s_nodes[:m]] + [1.0]
+        V = [[xi**gk for gk in g] for xi in x]  # (square: m + 1 nodes, m + 1 powers)
+        # the weights G of f_j - f_0 on the fitted nodes: V^T G = e / tau^gamma
+        W = [[V[j][i] for j in range(size)] + [e[i] / tau ** g[i]] for i in range(size)]
+        solve_normal(W, size)
+        known = [fj - self.f0 for fj in eng.F[1:size, 0].tolist()]
+        dbase = 0.0
+        for i in range(m):
+            dbase += W[i][size] * known[i]
+        G_new = W[m][size]
+        return dbase - G_new * self.f0, G_new, (V, g, tau, known)
 
     def defects(self, T: float, q: list) -> list:
         """``e(gamma_k)`` at ``T`` of every fitted power (0 at ``gamma = 1``), ``q`` the rule's
@@ -334,8 +343,12 @@ class ScalarCorrection:
         if state[0] == "explicit":
             c, g, tau = state[1], self.exps_list[: self.K], 1.0
         else:
-            _, P, ga, tau, known = state
-            c, g = (P @ np.append(known, f - self.f0)).tolist(), ga.tolist()
+            _, V, g, tau, known = state
+            size = len(g)
+            vals = [*known, f - self.f0]
+            W = [[*V[i], vals[i]] for i in range(size)]
+            solve_normal(W, size)
+            c = [W[i][size] for i in range(size)]
         v0 = v1 = v2 = 0.0
         s0, s1, s2 = (t_prev - t0) / tau, (t_n - t0) / tau, (T - t0) / tau
         for ck, gk in zip(c, g, strict=True):
@@ -355,8 +368,41 @@ class ScalarCorrection:
             S[n, i] = s**g
         if n <= self.last:  # (no later fit reads the sums of more nodes)
             phi = np.array([s**g for g in self.exps_list])
-            self.gram[n] = self.gram[n - 1] + np.outer(phi, phi)
+            self.gram[n] = self.gram[n - 1] + np.outer(phi, phi).ravel()
             self.rhs[n] = self.rhs[n - 1] + phi * (f - self.f0)
+
+    def sync(self, t: np.ndarray, n: int) -> None:
+        """``s_j`` of the nodes up to ``n`` that the compiled loop committed (it wrote their
+        powers and sums into the arrays)."""
+        s_nodes, t0 = self.s_nodes, self.t0
+        for j in range(len(s_nodes) + 1, n + 1):
+            s_nodes.append(float(t[j]) - t0)
+
+    def loop_arrays(self) -> tuple:
+        """The arrays of the compiled loop (:func:`.kernels.adaptive_scalar._scalar_steps`):
+        ``U``, ``S``, ``gram``, ``rhs``, a work array, the float table (exponents, the cached
+        fit's coefficients, the corrected exponents and their exact constants, two work rows),
+        the corrected powers' places and the state ``(K, corrected, last node, cached m)``,
+        ``(t0, f0)``."""
+        K, nd = self.K, len(self.defect_list)
+        tab = np.zeros((6, K))
+        tab[0] = self.exps
+        tab[2, :nd], tab[3, :nd] = self.dexps, self.exact
+        cached = self._fit
+        state = np.array([K, nd, self.last, -1], dtype=np.int64)
+        if cached is not None:
+            state[3], tab[1] = cached[0], cached[1]
+        return (
+            self.U,
+            self.S,
+            self.gram,
+            self.rhs,
+            np.zeros((K, K + 1)),
+            tab,
+            self.defect_index.astype(np.int64),
+            state,
+            np.array([self.t0, self.f0]),
+        )
 
     def absorb_usual(self, A: np.ndarray, E: np.ndarray, n: int) -> None:
         """The usual commit's update of the powers' moments (as the run's column):

@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from ..starting_correction import REFIT, solve_normal
 from . import adaptive_small as _small
 from .adaptive_small import (
     _F_CAP,
@@ -86,13 +87,20 @@ _P_A, _P_Q, _P_GAIN, _P_ATOL, _P_Z0, _P_G1, _P_G2, _P_GA = range(8)
 _SHORT = 0.97
 
 
-def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, gl16, gl4, ev_start, ev_comp, ev_pow, ev_coef, ist, fst):  # fmt: skip
+def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, cS, cG, cR, cW, ctab, cdi, cst, cpar, gl16, gl4, ev_start, ev_comp, ev_pow, ev_coef, ist, fst):  # fmt: skip
     """Quiet steps of the adaptive ``pece`` loop of one component (module docstring) from node
     ``ist[_I_N]``: ``Z``, ``F`` hold one column, ``U`` is the exponential moments' column and
     ``soe_w`` the order's SOE weights (empty for order 1); the arrays and the state ``ist``,
     ``fst`` are updated in place (:func:`.adaptive_small._steps`), ``ist[_I_REASON]`` says why
-    it returned."""
+    it returned. ``cU`` ... ``cpar``: the starting correction's arrays
+    (:meth:`.starting_correction.ScalarCorrection.loop_arrays`; ``cst[0] = 0``: none)."""
     Lk = soe_w.size
+    cK = cst[0]  # the starting correction's fitted powers (0: none)
+    cnd = cst[1]
+    clast = cst[2]
+    ct0 = cpar[0]
+    P2 = np.empty(2)
+    cphi = np.empty(max(cK, 1))
     memory = Lk > 0  # (else order 1: no history, no lattice)
     n_start = ist[_I_N]
     koff = ist[_I_KOFF]
@@ -143,6 +151,43 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, gl16
                 m0i, m1_prev = _moment_pair(h, hp, a, par[_P_GA], gl16, gl4)
             known += (m0i - m1_prev) * fp
             base = known + (m0_new - c1 + m1_prev) * fn
+            if cK > 0:  # the starting correction (_Engine._scalar_correction, explicit fit)
+                s_T = T - ct0
+                w_prev = m0i - m1_prev
+                w_new = m0_new - c1 + m1_prev
+                for r in range(cK):
+                    ctab[4, r] = 0.0
+                for i in range(cnd):
+                    kn = 0.0
+                    kn += np.dot(wE, cU[i])
+                    kn += w_prev * cS[n - 1, i]
+                    qi = kn + w_new * cS[n, i] + c1 * s_T ** ctab[2, i]
+                    ctab[4, cdi[i]] = ctab[3, i] * s_T ** (ctab[2, i] + a) - qi
+                lim = min(n, clast)
+                xs = REFIT * s_T
+                cnt = 0
+                while cnt < lim and t[cnt + 1] - ct0 <= xs:
+                    cnt += 1
+                mfit = max(min(cK, n), cnt)
+                if mfit < cK:  # (the first K steps: the Python loop's)
+                    reason = SKIPPED
+                    break
+                if mfit != cst[3]:  # ScalarCorrection.coefficients
+                    tau = t[mfit] - ct0
+                    for r in range(cK):
+                        ctab[5, r] = tau ** -ctab[0, r]
+                    for r in range(cK):
+                        for c in range(cK):
+                            cW[r, c] = cG[mfit, r * cK + c] * ctab[5, r] * ctab[5, c]
+                        cW[r, cK] = cR[mfit, r] * ctab[5, r]
+                    solve_normal(cW, cK)
+                    for r in range(cK):
+                        ctab[1, r] = cW[r, cK] * ctab[5, r]
+                    cst[3] = mfit
+                dbase = 0.0
+                for r in range(cK):
+                    dbase += ctab[4, r] * ctab[1, r]
+                base = base + dbase
             pred = base + c1 * fn
             pred += c1 * (fn - fp) * (h / hp)  # the trapezoid, f(T) extrapolated linearly
         else:  # order 1
@@ -187,7 +232,20 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, gl16
             break
         # the estimate (interpolation error plus the corrector's defect), weighted, filtered
         r = h / hp
-        est = (f - fn - (fn - fp) * r) * (par[_P_Q] * ha * (r / (1.0 + r)))
+        if cK > 0:  # (the estimate of r, f less the fit: ScalarCorrection.shift)
+            v0 = v1 = v2 = 0.0
+            s0, s1, s2 = (t[n - 1] - ct0) / 1.0, (t[n] - ct0) / 1.0, (T - ct0) / 1.0
+            for k in range(cK):
+                ck = ctab[1, k]
+                gk = ctab[0, k]
+                v0 += ck * s0**gk
+                v1 += ck * s1**gk
+                v2 += ck * s2**gk
+            d_new = v2 - v1
+            d_prev = v1 - v0
+            est = (f - d_new - fn - (fn - fp - d_prev) * r) * (par[_P_Q] * ha * (r / (1.0 + r)))
+        else:
+            est = (f - fn - (fn - fp) * r) * (par[_P_Q] * ha * (r / (1.0 + r)))
         est += c1 * (f_used - f)
         est *= wgt
         u = (y - y_used) / scale  # the secant filter (_Engine._secant_filter)
@@ -213,14 +271,36 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, gl16
             np.dot(A[sp].reshape((Lk, 2)), F2, add)  # (the numpy path's product, BLAS's rounding)
             for i in range(Lk):
                 U[i] = (U[i] + add[i]) * E[s, i]
+            if cK > 0:  # the node's powers, the fit's sums, the powers' moments (ScalarCorrection)
+                sc = T - ct0
+                for i in range(cnd):
+                    cS[n + 1, i] = sc ** ctab[2, i]
+                if n + 1 <= clast:
+                    for r in range(cK):
+                        cphi[r] = sc ** ctab[0, r]
+                    for r in range(cK):
+                        for c in range(cK):
+                            cG[n + 1, r * cK + c] = cG[n, r * cK + c] + cphi[r] * cphi[c]
+                    for r in range(cK):
+                        cR[n + 1, r] = cR[n, r] + cphi[r] * (f - cpar[1])
+                for i in range(cnd):
+                    P2[0] = cS[n - 1, i]
+                    P2[1] = cS[n, i]
+                    add2 = np.dot(A[sp].reshape((Lk, 2)), P2)
+                    for li in range(Lk):
+                        cU[i, li] = (cU[i, li] + add2[li]) * E[s, li]
             ist[_I_P] = n
     ist[_I_REASON] = reason
 
 
+#: :func:`.starting_correction.solve_normal` compiled (the loop's fit)
+solve_normal_k = Kernel(solve_normal, signature("void", "f8[:,::1] i8"), inline=True)
+
 #: the loop's argument codes (:func:`.jit.signature`)
 _SIGNATURE = (
     "rhs f8[::1] f8[::1] f8[::1] i8[::1] f8[:,::1] f8[:,::1] f8[::1] f8[::1] f8[:,::1] f8[:,::1] "
-    "i8[::1] f8[:,::1] f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]"
+    "i8[::1] f8[:,::1] f8[::1] f8[:,::1] f8[:,::1] f8[:,::1] f8[:,::1] f8[:,::1] f8[:,::1] "
+    "i8[::1] i8[::1] f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]"
 )
 #: the loop (:func:`_scalar_steps`); ``scalar_kernel.py`` is its source run as Python
 scalar_kernel = Kernel(_scalar_steps, signature("void", _SIGNATURE))
@@ -247,15 +327,35 @@ class ScalarPeceLoop(SmallPeceLoop):
         par[_P_ATOL], par[_P_Z0] = eng._s_atol, eng._s_z0
         par[_P_G1], par[_P_G2], par[_P_GA] = g1, g2, ga
         self.par = par
+        self.corr = getattr(eng, "_s_corr", None)
+        if self.corr is None:  # (no starting correction: cst[0] = 0)
+            e2 = np.empty((0, 0))
+            self.none = (
+                e2,
+                e2,
+                e2,
+                e2,
+                e2,
+                e2,
+                np.empty(0, dtype=np.int64),
+                np.zeros(4, dtype=np.int64),
+                np.zeros(2),
+            )
 
     def run(self, eng: Any, ctrl: Any, h_next: float, *rest: Any) -> tuple[float, int]:
         """:meth:`.SmallPeceLoop.run` (``rest``: the next stop, the rejection streak, the longest
         step); without a call where the loop would take no step (a window of other than one
         interval, or a step too short to commit)."""
-        if eng.kernel is not None and (eng.n - eng.p != 1 or h_next < _SHORT * eng.min_lag):
+        corr = self.corr
+        short = corr is not None and eng.n < corr.K  # (the correction's first K steps: Python's)
+        if short or (eng.kernel is not None and (eng.n - eng.p != 1 or h_next < _SHORT * eng.min_lag)):
             self.steps, self.reason = 0, SKIPPED
             return h_next, 0
+        if corr is not None:
+            corr.ensure(eng.t.size)
         out = super().run(eng, ctrl, h_next, *rest)
+        if corr is not None and self.steps:
+            corr.sync(eng.t, eng.n)
         if self.steps:  # the floats _Engine.commit keeps for _attempt_scalar
             n = eng.n
             j = int(eng.J[n - 1])
@@ -269,7 +369,8 @@ class ScalarPeceLoop(SmallPeceLoop):
         """The arguments of :func:`_scalar_steps` after ``rhs``."""
         U, soe_w = (eng._s_U, self.soe_w[0]) if memory else (self.lam, self.lam)
         tables = (self.E, self.A, self.tab_j, self._lattice_table(eng))
-        arrays = (eng.t, eng.L, eng.J, eng.Z, eng.F, U, soe_w, *tables, self.par)
+        corr = self.corr.loop_arrays() if self.corr is not None else self.none
+        arrays = (eng.t, eng.L, eng.J, eng.Z, eng.F, U, soe_w, *tables, self.par, *corr)
         events = (self.ev_start, self.ev_comp, self.ev_pow, self.ev_coef)
         return (self.x, *arrays, self.gl16, self.gl4, *events, self.ist, self.fst)
 
@@ -282,8 +383,6 @@ def scalar_pece_loop(eng: Any, specs: Sequence[Any], py: bool = False) -> Scalar
         return None
     memory_ok = eng.kernel is not None if eng.groups else True  # (the SOE history, or order 1)
     if not (getattr(eng, "scalar", False) and memory_ok and eng.method == "pece"):
-        return None
-    if getattr(eng, "_s_corr", None) is not None:  # (the starting correction: the float path)
         return None
     parts = loop_parts(eng, specs, py)
     return None if parts is None else ScalarPeceLoop(eng, *parts, py=py)
