@@ -11,7 +11,13 @@ moments, the moments of the window's one interval), the corrector start (the tra
 corrector's defect, per unit step), the secant filter, the error norm, the PI controller's
 accept/reject and the commit with its absorb ``U <- e^(-lam h) (U + A0 f_p + A1 f_(p+1))``, with
 the scalar path's arithmetic in its order. Order 1 (no history) runs the same loop without the
-lattice.
+lattice. With the starting correction (``starting_correction=True``,
+:class:`.starting_correction.ScalarCorrection`) the loop also takes the corrected powers'
+quadrature from the same weights and factors, the explicit fit
+(:func:`.starting_correction.solve_normal`, again only where the fit's node count changed), the
+estimate of ``f`` less the fit, and at the commit the powers' moments and the fit's sums; each
+``s^gamma`` is computed once per attempt (the same values as the float path's pows). The first K
+steps (the new node fitted too) stay with the Python loop.
 
 It is :mod:`.adaptive_small`'s loop for one component: the same hand-back rules (it returns to
 the Python loop before a landing on ``t_eval``/``t_end``, the first step, a window of other than
@@ -100,7 +106,11 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
     clast = cst[2]
     ct0 = cpar[0]
     P2 = np.empty(2)
-    cphi = np.empty(max(cK, 1))
+    add2 = np.empty(Lk if cK > 0 else 0)  # (the commit's A0 s_p^gamma + A1 s_(p+1)^gamma)
+    cphi = np.empty(max(cK, 1))  # s_T^gamma of the fitted powers (each pow once per attempt)
+    crow = np.full(max(cK, 1), -1, dtype=np.int64)  # the column of S holding each power (-1: gamma = 1)
+    for i in range(cnd):
+        crow[cdi[i]] = i
     memory = Lk > 0  # (else order 1: no history, no lattice)
     n_start = ist[_I_N]
     koff = ist[_I_KOFF]
@@ -157,11 +167,12 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                 w_new = m0_new - c1 + m1_prev
                 for r in range(cK):
                     ctab[4, r] = 0.0
+                    cphi[r] = s_T ** ctab[0, r]  # (the same pow as every use below: one call)
                 for i in range(cnd):
                     kn = 0.0
                     kn += np.dot(wE, cU[i])
                     kn += w_prev * cS[n - 1, i]
-                    qi = kn + w_new * cS[n, i] + c1 * s_T ** ctab[2, i]
+                    qi = kn + w_new * cS[n, i] + c1 * cphi[cdi[i]]
                     ctab[4, cdi[i]] = ctab[3, i] * s_T ** (ctab[2, i] + a) - qi
                 lim = min(n, clast)
                 xs = REFIT * s_T
@@ -233,14 +244,16 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
         # the estimate (interpolation error plus the corrector's defect), weighted, filtered
         r = h / hp
         if cK > 0:  # (the estimate of r, f less the fit: ScalarCorrection.shift)
+            # (s^gamma at the nodes: S's columns, s itself at gamma = 1, s_T^gamma: cphi; the
+            # values of ScalarCorrection.shift's pows)
             v0 = v1 = v2 = 0.0
-            s0, s1, s2 = (t[n - 1] - ct0) / 1.0, (t[n] - ct0) / 1.0, (T - ct0) / 1.0
+            s0, s1 = t[n - 1] - ct0, t[n] - ct0
             for k in range(cK):
                 ck = ctab[1, k]
-                gk = ctab[0, k]
-                v0 += ck * s0**gk
-                v1 += ck * s1**gk
-                v2 += ck * s2**gk
+                col = crow[k]
+                v0 += ck * (s0 if col < 0 else cS[n - 1, col])
+                v1 += ck * (s1 if col < 0 else cS[n, col])
+                v2 += ck * cphi[k]
             d_new = v2 - v1
             d_prev = v1 - v0
             est = (f - d_new - fn - (fn - fp - d_prev) * r) * (par[_P_Q] * ha * (r / (1.0 + r)))
@@ -272,12 +285,9 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
             for i in range(Lk):
                 U[i] = (U[i] + add[i]) * E[s, i]
             if cK > 0:  # the node's powers, the fit's sums, the powers' moments (ScalarCorrection)
-                sc = T - ct0
                 for i in range(cnd):
-                    cS[n + 1, i] = sc ** ctab[2, i]
+                    cS[n + 1, i] = cphi[cdi[i]]  # ((T - t0)^gamma: the attempt's)
                 if n + 1 <= clast:
-                    for r in range(cK):
-                        cphi[r] = sc ** ctab[0, r]
                     for r in range(cK):
                         for c in range(cK):
                             cG[n + 1, r * cK + c] = cG[n, r * cK + c] + cphi[r] * cphi[c]
@@ -286,7 +296,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                 for i in range(cnd):
                     P2[0] = cS[n - 1, i]
                     P2[1] = cS[n, i]
-                    add2 = np.dot(A[sp].reshape((Lk, 2)), P2)
+                    np.dot(A[sp].reshape((Lk, 2)), P2, add2)
                     for li in range(Lk):
                         cU[i, li] = (cU[i, li] + add2[li]) * E[s, li]
             ist[_I_P] = n
