@@ -131,6 +131,22 @@ def test_runs_sharing_loop_constants_keep_their_own_values(counted, monkeypatch)
     assert counted["steps"] > 0
 
 
+def test_half_with_zero_atol_takes_the_loop(counted, monkeypatch):
+    """``D^1.5 y = -y``, ``y'(0) = 0``, ``atol = 0``: the v of the half is not stepped and stays 0
+    (its tolerance scale 0), which must not send the run off the float paths (v is out of the
+    norm); the loop takes most steps, gives the numpy run, and meets the Mittag-Leffler solution
+    (``fode.verification.exact``, mpmath)."""
+    from fode.verification.exact import relaxation
+
+    looped = fode.solve(rising, (0.0, 1.0), [[1.0], [0.0]], 1.5, method="pece", rtol=1e-6, atol=0.0)
+    assert counted["steps"] >= 0.6 * looped.nsteps, (counted, looped.nsteps)
+    with compiled_loop_off(monkeypatch, kad, "small_pece_loop"):
+        want = fode.solve(rising, (0.0, 1.0), [[1.0], [0.0]], 1.5, method="pece", rtol=1e-6, atol=0.0)
+    assert_same_run(looped, want)
+    exact = relaxation(1.5).exact(looped.t)[0]
+    assert np.max(np.abs(looped.y[0] - exact) / np.abs(exact)) < 1e-6
+
+
 def test_reference_loop_is_accurate(counted):
     """D^0.5 y = -y against the Mittag-Leffler solution y0 E_0.5(-t^0.5) = y0 erfcx(t^0.5) at the
     t_eval times."""

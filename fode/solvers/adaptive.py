@@ -691,10 +691,11 @@ class _Step:
 
 
 # ---------------------------------------------------------------------------- engine ---
-def _scales_positive(scale: list[float], dropped: list[bool]) -> bool:
+def _scales_positive(scale: list[float], kept: list[int] | None) -> bool:
     """Whether every tolerance scale ``atol_i + rtol |y_i|`` of the error norm is positive (the
-    float path's condition; the v of a half, out of the norm, is not asked)."""
-    return all(s > 0.0 or out for s, out in zip(scale, dropped, strict=True))
+    float path's condition): those of the components ``kept`` (None: all; the v of a half, out of
+    the norm, is not asked)."""
+    return min(scale if kept is None else [scale[i] for i in kept]) > 0.0
 
 
 def _as_list(value: np.ndarray | float, m: int) -> list[float]:
@@ -1060,6 +1061,7 @@ class _Engine:
                 g, coef, power, b = half_parts[c]
                 halves[c] = (g, self._m_z0[vcol], coef, power, b)
             self._m_halves = halves
+            self._m_kept = [c for c in range(m) if not self._m_dropped[c]] if self.halves else None
             # per group: whether a component other than a half's v reads its rule (the v of a
             # half is not stepped: "Orders")
             self._m_needed = [
@@ -1315,7 +1317,7 @@ class _Engine:
         rtol = self.rtol
         scale = [a + rtol * abs(y) for a, y in zip(self._m_atol, yn, strict=True)]
         state = None
-        if _scales_positive(scale, self._m_dropped):
+        if _scales_positive(scale, self._m_kept):
             fprev = self.F[n - 1].tolist() if n > 0 else None
             state = (yn, self.F[n].tolist(), fprev, float(self.L[n - 1]) if n > 0 else math.nan, scale)
         self._m_state = (n, state)
@@ -1395,13 +1397,24 @@ class _Engine:
                     ap, gap, gap1, gap2 = ho
                     hap = h**ap
                     m1n = hap / gap2
-                    if k == 0:
-                        window: tuple = ([], [])
-                        now: tuple = window
-                    else:  # (the window seen from T and from t_n, where the last interval ends)
-                        window = (near, length)
-                        now = ([0.0] if k == 1 else (self._t_now - self.t[p + 1 : n + 1]).tolist(), length)
-                    hw = _half_window_weights(k, ap, gap, hap / gap1, m1n, False, window, now)
+                    if k == 1:  # the usual window (_half_window_weights' arithmetic, inline)
+                        hp = length[0]
+                        m0t, m1t = (
+                            closed_moments(h, hp, ap, gap)
+                            if h < _CLOSED * hp
+                            else _moment_pair(h, hp, ap, gap)
+                        )
+                        la = hp**ap / gap  # (closed_moments at near = 0: the interval seen from t_n)
+                        d1 = m1t - la / (ap * (ap + 1.0))
+                        hw: Any = [m0t - la / ap - d1 + 0.0, hap / gap1 - m1n + d1]
+                    else:
+                        if k == 0:
+                            window: tuple = ([], [])
+                            now: tuple = window
+                        else:  # (the window seen from T and from t_n, where the last interval ends)
+                            window = (near, length)
+                            now = ((self._t_now - self.t[p + 1 : n + 1]).tolist(), length)
+                        hw = _half_window_weights(k, ap, gap, hap / gap1, m1n, False, window, now)
                     ysoe = None
                     if self.kernel is not None:  # (as soe: +0.0 at the first node)
                         ysoe = [0.0] * len(fn) if wE is None else (self._half_factors(j, h)[g] @ U).tolist()
@@ -1958,7 +1971,7 @@ class _Engine:
                 cached = self._m_state
                 old = cached[1] if cached is not None and cached[0] == n - 1 else None
                 fprev = old[1] if old is not None else self.F[n - 1].tolist()
-                positive = _scales_positive(scale, self._m_dropped)
+                positive = _scales_positive(scale, self._m_kept)
                 self._m_state = (n, (y_new, f_new, fprev, h, scale) if positive else None)
             else:
                 self.Z[n] = step.y
