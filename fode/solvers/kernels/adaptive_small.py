@@ -935,12 +935,12 @@ def _loop_constants(eng: Any) -> _LoopConstants:
     """The :class:`_LoopConstants` of ``eng`` (an ``_Engine``): the process's for its order setup
     (``eng.setup``, by identity; ``pi-rect``'s own half law excluded: the loops run ``pece``), made
     on first use."""
-    from ..control import EPUS_CAP
-
     setup = eng.setup
     hit = _LOOP_CONSTANTS.get(id(setup))
     if hit is not None and hit[0] is setup and eng.half_coef is setup.half_coef:
         return hit[1]
+    from ..control import EPUS_CAP
+
     m = eng.sys.m
     group = np.full(m, -1, dtype=np.int64)
     for g, (_, idx, *_rest) in enumerate(eng.groups):

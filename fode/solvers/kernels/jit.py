@@ -37,6 +37,8 @@ def numba_enabled() -> bool:
     """True when numba can be imported and ``FODE_NO_NUMBA`` does not switch it off."""
     if os.environ.get(NO_NUMBA_VARIABLE, "") not in ("", "0"):
         return False
+    if "numba" in sys.modules:  # (imported: no import statement to run)
+        return True
     try:
         import numba  # noqa: F401
     except ImportError:
@@ -132,6 +134,9 @@ def compiled_rhs(fun: Callable, n: int = 1) -> Any:
     """
     if "numba" not in sys.modules or not numba_enabled():
         return None
+    found = getattr(fun, _ATTRIBUTE, None)  # (a dispatcher seen before: its verdict, without the imports)
+    if found is not None and type(fun).__name__ in ("CPUDispatcher", "Dispatcher"):
+        return found or None
     from numba.core.dispatcher import Dispatcher
 
     # a numba dispatcher has a __wrapped__ of its own (its Python function): unwrap only others
