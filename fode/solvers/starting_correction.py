@@ -279,6 +279,7 @@ class ScalarCorrection:
         self.f0 = float(eng.F[0, 0])
         self.s_nodes: list[float] = []  # s_j of the nodes 1..n
         self._fit: tuple[int, list] | None = None  # (m, coefficients) of the last explicit fit
+        self._loop_parts: tuple | None = None  # (the compiled loop's arrays, loop_arrays)
 
     def ensure(self, cap: int) -> None:
         """Room for ``cap`` nodes' powers (the engine's arrays grew)."""
@@ -384,25 +385,21 @@ class ScalarCorrection:
         fit's coefficients, the corrected exponents and their exact constants, two work rows),
         the corrected powers' places and the state ``(K, corrected, last node, cached m)``,
         ``(t0, f0)``."""
-        K, nd = self.K, len(self.defect_list)
-        tab = np.zeros((6, K))
-        tab[0] = self.exps
-        tab[2, :nd], tab[3, :nd] = self.dexps, self.exact
-        cached = self._fit
-        state = np.array([K, nd, self.last, -1], dtype=np.int64)
-        if cached is not None:
-            state[3], tab[1] = cached[0], cached[1]
-        return (
-            self.U,
-            self.S,
-            self.gram,
-            self.rhs,
-            np.zeros((K, K + 1)),
-            tab,
-            self.defect_index.astype(np.int64),
-            state,
-            np.array([self.t0, self.f0]),
-        )
+        parts = self._loop_parts
+        if parts is None:  # (made once per run; the loop updates the cached fit in place)
+            K, nd = self.K, len(self.defect_list)
+            tab = np.zeros((6, K))
+            tab[0] = self.exps
+            tab[2, :nd], tab[3, :nd] = self.dexps, self.exact
+            state = np.array([K, nd, self.last, -1], dtype=np.int64)
+            parts = self._loop_parts = (
+                np.zeros((K, K + 1)),
+                tab,
+                self.defect_index.astype(np.int64),
+                state,
+                np.array([self.t0, self.f0]),
+            )
+        return (self.U, self.S, self.gram, self.rhs, *parts)
 
     def absorb_usual(self, A: np.ndarray, E: np.ndarray, n: int) -> None:
         """The usual commit's update of the powers' moments (as the run's column):
