@@ -203,3 +203,16 @@ def test_reduction_is_shared_and_read_only():
     for arr in (a.high, a.direct, a.trap_half, a.trap_v, a.alpha):
         with pytest.raises(ValueError, match="read-only"):
             arr[0] = 0
+
+
+def test_loop_constants_are_shared_and_bounded():
+    """The compiled loops' constant arguments (``adaptive_small._loop_constants``) are one object
+    per order setup, whatever the run's initial values, and the process keeps a bounded number."""
+    from fode.solvers.kernels import adaptive_small as kad
+
+    first = kad._loop_constants(_engine(alpha=[0.5, 0.7], y0=[1.0, 2.0]))
+    assert kad._loop_constants(_engine(alpha=[0.5, 0.7], y0=[3.0, -4.0])) is first
+    assert kad._loop_constants(_engine(alpha=[0.5, 0.6], y0=[1.0, 2.0])) is not first
+    for k in range(3 * kad._LOOP_CONSTANTS_KEPT):
+        kad._loop_constants(_engine(alpha=[0.5], y0=[1.0], span=1.0 + k))
+    assert len(kad._LOOP_CONSTANTS) <= kad._LOOP_CONSTANTS_KEPT

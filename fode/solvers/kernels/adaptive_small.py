@@ -922,6 +922,7 @@ class _LoopConstants(NamedTuple):
 #: most :class:`_LoopConstants` kept (one per order setup, the oldest dropped)
 _LOOP_CONSTANTS_KEPT = 64
 _LOOP_CONSTANTS: dict[int, tuple[Any, _LoopConstants]] = {}
+_LOOP_CONSTANTS_LOCK = threading.Lock()  # (runs in threads add and drop entries one at a time)
 #: the event arrays of a run without events (read only by the loops)
 _NO_EVENTS = (
     np.zeros(1, dtype=np.int64),
@@ -969,9 +970,10 @@ def _loop_constants(eng: Any) -> _LoopConstants:
     fst[_F_SPAN] = eng.span
     const = _LoopConstants((group, ag, ga, g1, g2, q), (start_law, high, half, half_ord), half_law, fst)
     if eng.half_coef is setup.half_coef:
-        while len(_LOOP_CONSTANTS) >= _LOOP_CONSTANTS_KEPT:
-            _LOOP_CONSTANTS.pop(next(iter(_LOOP_CONSTANTS)))
-        _LOOP_CONSTANTS[id(setup)] = (setup, const)
+        with _LOOP_CONSTANTS_LOCK:
+            while len(_LOOP_CONSTANTS) >= _LOOP_CONSTANTS_KEPT:
+                _LOOP_CONSTANTS.pop(next(iter(_LOOP_CONSTANTS)))
+            _LOOP_CONSTANTS[id(setup)] = (setup, const)
     return const
 
 
