@@ -216,3 +216,15 @@ def test_loop_constants_are_shared_and_bounded():
     for k in range(3 * kad._LOOP_CONSTANTS_KEPT):
         kad._loop_constants(_engine(alpha=[0.5], y0=[1.0], span=1.0 + k))
     assert len(kad._LOOP_CONSTANTS) <= kad._LOOP_CONSTANTS_KEPT
+
+
+def test_adaptive_engine_import_leaves_scipy_signal_out():
+    # The adaptive engine imports the starting correction's exponents (fode.solvers.starting_weights);
+    # only the uniform FLMMs' weights need scipy.signal (about 0.35 s to import), so importing the
+    # engine in a fresh interpreter must not import it.
+    import subprocess
+    import sys
+
+    code = "import sys, fode.solvers.adaptive; print('scipy.signal' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

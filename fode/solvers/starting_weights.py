@@ -33,7 +33,6 @@ import functools
 
 import mpmath
 import numpy as np
-import scipy.signal
 from scipy.special import gamma as gamma_fn
 
 __all__ = [
@@ -146,6 +145,8 @@ def _tail_rows(alpha: float, omega: np.ndarray, kind: str, exponents: tuple, n0:
     parts). The defects lose digits to cancellation; :func:`starting_exponents` keeps
     ``||V^{-1}||`` small enough that their product with ``f_0..f_s`` stays at rounding level."""
     _, (Vhi, Vlo), _ = _exact_data(alpha, kind, exponents, _EXACT_ROWS)
+    import scipy.signal  # (here, not at import: the adaptive engine imports this module's exponents)
+
     n_total = omega.size
     nn = np.arange(n_total, dtype=float)
     B = np.empty((len(exponents), n_total - n0))
