@@ -228,3 +228,22 @@ def test_adaptive_engine_import_leaves_scipy_signal_out():
     code = "import sys, fode.solvers.adaptive; print('scipy.signal' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_first_step_guess_with_zero_scales_is_quiet():
+    # A zero tolerance scale (atol = 0 where y0 = 0) under a changing component leaves no room:
+    # the guess is 0 (the caller then tries its smallest step), without a division warning; a
+    # component that neither changes nor has room does not count (it gave nan before).
+    import math
+    import warnings
+
+    from fode.solvers.control import first_step_guess
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert first_step_guess(np.array([1.0, -1.0]), np.array([1e-6, 0.0]), 0.5, 1.0) == 0.0
+        one = first_step_guess(np.array([2.0]), np.array([1e-6]), 0.5, 1.0)
+        both = first_step_guess(np.array([2.0, 0.0]), np.array([1e-6, 0.0]), 0.5, 1.0)
+    # f0 h^a / Gamma(1 + a) = 1 % of the scale: h = (0.01 Gamma(1.5) 1e-6 / 2)^2
+    assert math.isclose(one, (0.01 * math.gamma(1.5) * 1e-6 / 2.0) ** 2, rel_tol=1e-14)
+    assert both == one

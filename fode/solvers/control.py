@@ -103,14 +103,22 @@ def first_step_guess(f0: np.ndarray, scale: np.ndarray, a: float, span: float) -
     """The initial guess of a first step: the first step changes ``y`` by about
     ``f0 h^a / Gamma(1 + a)``; start where that is 1 % of the tolerance scale
     ``scale = atol + rtol |y0|`` (``span * 1e-6`` when ``f0 = 0``). ``a`` is the smallest order
-    of the components that start (at least 1e-3)."""
+    of the components that start (at least 1e-3). A zero scale under a changing component
+    (``atol = 0`` where ``y0 = 0``) leaves no room: the guess is 0, and the caller's smallest
+    step is tried; a component with ``f0 = 0`` and a zero scale does not count."""
     d1 = None
     if f0.__class__ is np.ndarray and scale.__class__ is np.ndarray and f0.ndim == 1 and 0 < f0.size <= 32:
         s = scale.tolist()
         if f0.shape == scale.shape and min(s) > 0.0:  # (a few components: the same quotients, in floats)
             d1 = max([abs(f) / w for f, w in zip(f0.tolist(), s, strict=True)])
     if d1 is None:
-        d1 = float(np.max(np.abs(f0) / scale)) if np.size(f0) else 0.0
+        if not np.size(f0):
+            d1 = 0.0
+        else:
+            with np.errstate(divide="ignore", invalid="ignore"):  # (zero scales: inf, or 0/0 left out)
+                d1 = float(np.max(np.nan_to_num(np.abs(f0) / scale, nan=0.0, posinf=math.inf)))
+    if d1 == math.inf:
+        return 0.0
     a = max(a, 1e-3)
     return span * 1e-6 if d1 == 0 else (0.01 * math.gamma(1 + a) / d1) ** (1.0 / a)
 
