@@ -32,8 +32,8 @@ The refit has a price: the error that a later ``c`` leaves on the early steps (`
 earlier one, times ``t^gamma``, interpolated on steps that were sized for the earlier ``c``) is
 not re-estimated, since those steps are taken. Where ``f(t, y(t)) - f_0`` has no such powers
 (true ``c`` zero, e.g. ``dff-a0.5``) a fit whose nodes keep growing with ``T`` takes more and more
-of ``f``'s smooth part into ``c``, and the error at tight tolerances rose to 6.5x the plain
-run's. The fit therefore stops growing at ``FIT_NODES K`` nodes (:func:`fit_count`); from there
+of ``f``'s smooth part into ``c``, and the error at tight tolerances rose well above the plain
+run's (the README's starting-correction figures). The fit therefore stops growing at ``FIT_NODES K`` nodes (:func:`fit_count`); from there
 on ``c`` stays as it is (``tests/test_starting_correction.py``).
 
 Which runs: ``pece`` and ``pi-trap`` with one fractional order in (0, 1) for every component
