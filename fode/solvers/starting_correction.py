@@ -159,9 +159,7 @@ class StartingCorrection:
         q = self._power_step(T, j).y
         e[self.defect_index] = self.exact * s_T ** (self.fit_gammas[self.defect_index] + self.a) - q
         s_nodes = eng.t[1 : n + 1] - t0
-        m = max(
-            min(self.K, n), min(int(np.searchsorted(s_nodes, REFIT * s_T, side="right")), FIT_NODES * self.K)
-        )
+        m = fit_count(s_nodes, n, s_T, self.K)
         implicit = m < self.K  # (fewer than K nodes: the new one is fitted too)
         g = self.fit_gammas[: min(self.K, m + 1)] if implicit else self.fit_gammas
         F0 = self.F0
