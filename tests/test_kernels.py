@@ -286,6 +286,38 @@ def test_compiled_wrong_shape_raises():
 
 
 @needs_numba
+@pytest.mark.parametrize("grid", [{"rtol": 1e-6}, {"n_steps": 256}])
+def test_compiled_fun_behind_a_users_decorator_is_not_unwrapped(grid):
+    """A Python decorator (``functools.wraps``) around a numba function is the user's function:
+    the run calls it (Python loop), never the numba function behind its ``__wrapped__``."""
+    import functools
+
+    inner = _njit(lambda t, y: -y)
+    calls: list[float] = []
+
+    @functools.wraps(inner)
+    def counted(t, y):
+        calls.append(t)
+        return inner(t, y)
+
+    r = fode.solve(counted, (0, 1), [1.0], 0.5, **grid)
+    assert r.success and len(calls) >= r.nfev > 0
+    assert compiled_rhs(counted) is None
+
+
+def test_numba_blocked_in_sys_modules_reads_as_disabled(monkeypatch):
+    """``sys.modules["numba"] = None`` blocks the import: numba is then not enabled, and runs
+    take the numpy path."""
+    import sys
+
+    monkeypatch.delenv(NO_NUMBA_VARIABLE, raising=False)
+    monkeypatch.setitem(sys.modules, "numba", None)
+    assert not numba_enabled()
+    r = fode.solve(lambda t, y: -y, (0, 1), [1.0], 0.5, rtol=1e-6)
+    assert r.success
+
+
+@needs_numba
 def test_compiled_with_events_uses_numpy_path_and_agrees():
     """Runs with events keep the Python loop (a numba fun is called from Python)."""
     fun = _njit(relax)

@@ -211,3 +211,46 @@ def test_shared_rows_keeps_at_most_its_bound(monkeypatch):
     for k in range(1, lt.SHARED_ROW_SETS + 3):
         lt.shared_rows(("key", k))
     assert len(lt._ROWS) == lt.SHARED_ROW_SETS and lt.shared_rows(("key", 0)) is not first
+
+
+def test_shared_table_keeps_at_most_its_bound(monkeypatch):
+    import fode.solvers.history.lattice_table as lt
+
+    monkeypatch.setattr(lt, "_SHARED", {})
+    first = lt.shared_table(0.01, 8)
+    for k in range(1, lt.SHARED_TABLES + 3):
+        lt.shared_table(0.01 * (k + 1), 8)
+    assert len(lt._SHARED) == lt.SHARED_TABLES and lt.shared_table(0.01, 8) is not first
+
+
+def test_threads_asking_for_a_new_table_share_one(monkeypatch):
+    """Runs in threads that ask for the same new table at once get one table (made under the
+    module's lock): with the construction slowed down, an unlocked ``shared_table`` makes one
+    per thread."""
+    import threading
+    import time
+
+    import fode.solvers.history.lattice_table as lt
+
+    monkeypatch.setattr(lt, "_SHARED", {})
+    real = lt.LatticeTable
+
+    class Slow(real):  # type: ignore[misc, valid-type]
+        def __init__(self, q, split):
+            time.sleep(0.05)
+            super().__init__(q, split)
+
+    monkeypatch.setattr(lt, "LatticeTable", Slow)
+    got: list = []
+    start = threading.Barrier(4)
+
+    def ask():
+        start.wait()
+        got.append(lt.shared_table(0.02, 8))
+
+    threads = [threading.Thread(target=ask) for _ in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert len(got) == 4 and all(table is got[0] for table in got)

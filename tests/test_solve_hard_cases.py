@@ -175,6 +175,45 @@ def test_fun_with_wrong_shape():
         fode.solve(lambda t, y: np.zeros(3), (0, 1), [1.0, 1.0], 0.5)
 
 
+def _decorated(fun, calls):
+    """``fun`` behind a user's own ``functools.wraps`` decorator that counts its calls."""
+    import functools
+
+    @functools.wraps(fun)
+    def counted(t, y):
+        calls.append(t)
+        return fun(t, y)
+
+    return counted
+
+
+@pytest.mark.parametrize("method", ["pece", "pi-trap"])
+@pytest.mark.parametrize("grid", [{"rtol": 1e-6}, {"n_steps": 64}])
+def test_a_decorated_fun_is_called_not_unwrapped(method, grid):
+    """A user's ``functools.wraps`` decorator sets ``__wrapped__``: the solver must call the
+    decorated function (its value checks unwrap only their own mark, ``problem.CHECKED_FUN``)."""
+    calls: list[float] = []
+    fun = _decorated(lambda t, y: -y, calls)
+    r = fode.solve(fun, (0, 1), [1.0], 0.5, method=method, **grid)
+    assert r.success and len(calls) >= r.nfev > 0
+
+
+def test_a_decorated_fun_is_checked_by_the_adaptive_engine():
+    """``solve_adaptive`` on a problem whose ``fun`` is not yet checked calls the user's decorated
+    function (not the one behind its ``__wrapped__``) and checks its values."""
+    from fode.solvers.adaptive import solve_adaptive
+    from fode.solvers.problem import validate_problem
+
+    calls: list[float] = []
+    good = _decorated(lambda t, y: -y, calls)
+    r = solve_adaptive(validate_problem(good, (0, 1), [1.0], 0.5), "pece", rtol=1e-6)
+    assert r.success and len(calls) >= r.nfev > 0  # (the decorator ran at every evaluation)
+    bad = _decorated(lambda t, y: np.zeros(2) if t > 0.5 else -y, calls)
+    prob = validate_problem(bad, (0, 1), [1.0], 0.5)
+    with pytest.raises(ValueError, match=r"fun\(t, y\) must return an array of shape \(1,\)"):
+        solve_adaptive(prob, "pece", rtol=1e-6)
+
+
 def test_unknown_method_and_options():
     with pytest.raises(ValueError, match="method must be one of"):
         fode.solve(f, (0, 1), [1.0], 0.5, method="rk4")

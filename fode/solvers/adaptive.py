@@ -357,7 +357,7 @@ from .kernels.adaptive_small import (
     on_lattice,
 )
 from .newton import NewtonStats, numerical_jacobian
-from .problem import CaputoProblem, check_fun_output, checked_rhs
+from .problem import CHECKED_FUN, CaputoProblem, check_fun_output, checked_rhs, unchecked
 from .result import FodeResult
 from .schemes.interval import PreviousInterval
 from .schemes.pece import pece_error, pece_stage
@@ -620,7 +620,7 @@ class _Reduced:
             z0[n:] = prob.y0[1][self.high]
         self.z0 = z0
         # fode.solve passes a checked rhs (a float array of shape (n,) at every evaluation)
-        self.user_fun = prob.fun if hasattr(prob.fun, "__wrapped__") else checked_rhs(prob.fun, n)
+        self.user_fun = prob.fun if hasattr(prob.fun, CHECKED_FUN) else checked_rhs(prob.fun, n)
         self.user_jac = jac
 
     def fun(self, t: float, z: np.ndarray) -> np.ndarray:
@@ -1031,7 +1031,7 @@ class _Engine:
                 table.cover_step(self.kernel.k_lo, self.kernel.size, round(math.log(h_end) / self.lattice_q))
             self.lattice_table = table
         if self.scalar:  # the floats and views of the scalar path (:meth:`_attempt_scalar`)
-            self._s_fun = getattr(system.user_fun, "__wrapped__", system.user_fun)
+            self._s_fun = unchecked(system.user_fun)
             self._s_f64 = np.dtype(float)
             self._s_atol = float(np.ravel(atol)[0])
             self._s_a = float(self.alpha[0])
@@ -1072,7 +1072,7 @@ class _Engine:
             # fresh, so the copy of _Reduced.fun is not needed), and the lift of the reduced rhs in
             # float arithmetic (_Reduced.lift): the user's n values, then those of the components
             # of order in (1, 2] for their v; the half of an order 2 reads its v
-            self._m_fun = getattr(system.user_fun, "__wrapped__", system.user_fun)
+            self._m_fun = unchecked(system.user_fun)
             self._m_n = system.n
             self._m_lift = system.high.tolist() if system.high.size else None
             self._m_trap = list(zip(system.trap_half.tolist(), system.trap_v.tolist(), strict=True))

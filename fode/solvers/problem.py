@@ -14,7 +14,20 @@ import numpy as np
 
 from .arguments import real_array, real_number
 
-__all__ = ["CaputoProblem", "validate_orders", "validate_problem", "check_fun_output", "checked_rhs"]
+__all__ = [
+    "CaputoProblem",
+    "validate_orders",
+    "validate_problem",
+    "check_fun_output",
+    "checked_rhs",
+    "unchecked",
+    "CHECKED_FUN",
+]
+
+#: attribute of a rhs made by :func:`checked_rhs`: the function it checks. Its own name, not
+#: ``__wrapped__``: a user's ``functools.wraps`` decorator sets ``__wrapped__`` too, and must
+#: neither skip the checks nor be unwrapped.
+CHECKED_FUN = "_fode_checked_fun"
 
 #: arrays of at most this many values are checked in float arithmetic (numpy's calls cost more)
 _FEW = 32
@@ -319,5 +332,16 @@ def checked_rhs(fun: Callable, n: int) -> Callable[[float, np.ndarray], np.ndarr
             return v
         return check_fun_output(v, n, t)
 
-    rhs.__wrapped__ = fun  # type: ignore[attr-defined]
+    rhs.__wrapped__ = fun  # type: ignore[attr-defined]  # (for inspect.signature)
+    setattr(rhs, CHECKED_FUN, fun)
     return rhs
+
+
+def unchecked(fun: Callable) -> Callable:
+    """The function a :func:`checked_rhs` checks, or ``fun`` itself when it is not one.
+
+    >>> f = lambda t, y: -y
+    >>> unchecked(checked_rhs(f, 1)) is f, unchecked(f) is f
+    (True, True)
+    """
+    return getattr(fun, CHECKED_FUN, fun)

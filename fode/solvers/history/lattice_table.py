@@ -190,6 +190,7 @@ class LatticeTable:
 
 
 _SHARED: dict[tuple[float, int], LatticeTable] = {}
+_SHARED_LOCK = threading.Lock()
 
 
 def shared_table(q: float, split: int) -> LatticeTable:
@@ -203,10 +204,13 @@ def shared_table(q: float, split: int) -> LatticeTable:
     key = (float(q), int(split))
     table = _SHARED.get(key)
     if table is None:
-        table = LatticeTable(q, split)
-        while len(_SHARED) >= SHARED_TABLES:
-            _SHARED.pop(next(iter(_SHARED)))
-        _SHARED[key] = table
+        with _SHARED_LOCK:  # (runs in threads: one adds a table at a time, so two never race to evict)
+            table = _SHARED.get(key)
+            if table is None:
+                table = LatticeTable(q, split)
+                while len(_SHARED) >= SHARED_TABLES:
+                    _SHARED.pop(next(iter(_SHARED)))
+                _SHARED[key] = table
     return table
 
 

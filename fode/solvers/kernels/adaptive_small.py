@@ -63,6 +63,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..problem import CHECKED_FUN
 from .jit import Kernel, compiled_rhs, numba_enabled, signature
 
 __all__ = [
@@ -853,12 +854,13 @@ def entry_point(kernel: Kernel) -> Any:
 
 
 def _unwrap(fun: Any) -> Any:
-    """``fun`` without the value checks wrapped around it (``__wrapped__``), stopping at a numba
-    function or a function with a :data:`COMPILED_TWIN`."""
+    """``fun`` without the value checks :func:`~fode.solvers.problem.checked_rhs` wrapped around it
+    (:data:`~fode.solvers.problem.CHECKED_FUN`; a user's own ``functools.wraps`` decorator stays),
+    stopping at a numba function or a function with a :data:`COMPILED_TWIN`."""
     for _ in range(8):
         if hasattr(fun, COMPILED_TWIN) or type(fun).__name__ in ("CPUDispatcher", "Dispatcher"):
             return fun
-        inner = getattr(fun, "__wrapped__", None)
+        inner = getattr(fun, CHECKED_FUN, None)
         if inner is None:
             return fun
         fun = inner

@@ -14,6 +14,8 @@ import types
 from collections.abc import Callable
 from typing import Any
 
+from ..problem import CHECKED_FUN
+
 __all__ = [
     "NO_NUMBA_VARIABLE",
     "Kernel",
@@ -37,8 +39,8 @@ def numba_enabled() -> bool:
     """True when numba can be imported and ``FODE_NO_NUMBA`` does not switch it off."""
     if os.environ.get(NO_NUMBA_VARIABLE, "") not in ("", "0"):
         return False
-    if "numba" in sys.modules:  # (imported: no import statement to run)
-        return True
+    if sys.modules.get("numba") is not None:  # (imported: no import statement to run; a blocked
+        return True  # import, sys.modules["numba"] = None, falls through to ImportError below)
     try:
         import numba  # noqa: F401
     except ImportError:
@@ -124,8 +126,9 @@ _ATTRIBUTE = "_fode_compiled_rhs"
 
 
 def compiled_rhs(fun: Callable, n: int = 1) -> Any:
-    """The numba function behind ``fun`` (unwrapping ``__wrapped__``, e.g. the value check of
-    :func:`fode.solvers.problem.checked_rhs`) when the compiled kernels may run it, else ``None``.
+    """The numba function behind ``fun`` (unwrapping the value check of
+    :func:`fode.solvers.problem.checked_rhs`, :data:`~fode.solvers.problem.CHECKED_FUN`) when the
+    compiled kernels may run it, else ``None``.
 
     ``None`` unless numba is already imported (fode never imports it for a plain ``fun``),
     :func:`numba_enabled` holds, the function is a numba dispatcher and it compiles for
@@ -139,8 +142,7 @@ def compiled_rhs(fun: Callable, n: int = 1) -> Any:
         return found or None
     from numba.core.dispatcher import Dispatcher
 
-    # a numba dispatcher has a __wrapped__ of its own (its Python function): unwrap only others
-    inner = fun if isinstance(fun, Dispatcher) else getattr(fun, "__wrapped__", None)
+    inner = fun if isinstance(fun, Dispatcher) else getattr(fun, CHECKED_FUN, None)
     if not isinstance(inner, Dispatcher):
         return None
     found = getattr(inner, _ATTRIBUTE, None)

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..control import MAX_CORRECTIONS
 from ..kernels import compiled_rhs, pece_advance
-from ..problem import check_fun_output
+from ..problem import check_fun_output, unchecked
 from .base import _DONE, GROWTH_FACTOR, GROWTH_STEPS, UniformScheme, _nonfinite_message
 from .interval import PreviousInterval
 
@@ -205,7 +205,7 @@ class PECE(UniformScheme):
         M = self._group_matrix(G)
         # fun's value is checked here as by problem.checked_rhs (inlined: one call less per
         # evaluation on this hot path)
-        fun = getattr(self.prob.fun, "__wrapped__", self.prob.fun)
+        fun = unchecked(self.prob.fun)
         check, ndarray, one, f64 = check_fun_output, np.ndarray, (1,), np.dtype(float)
         c0 = float(self.c0[0])
         mu1 = self.mu - 1
