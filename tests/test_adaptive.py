@@ -440,6 +440,52 @@ def test_order_one_point_five_pi_rect_meets_the_tolerance():
     assert 0.3 * tol < err <= tol and r.nsteps < 423, (r.nsteps, err / tol)
 
 
+@pytest.mark.parametrize(
+    ("a", "y0", "options"),
+    [
+        (1.5, [[1.0], [0.0]], {}),
+        (1.7, [[0.2], [1.0]], {"t_eval": [0.25, 0.5, 1.0]}),
+        (1.3, [[1.0], [-0.5]], {"corrector_iterations": 1}),
+    ],
+)
+def test_lone_half_float_path_gives_the_small_system_run(monkeypatch, a, y0, options):
+    """One user component of an order in (1, 2) (a lone half, its ``v`` not stepped) takes its
+    usual steps on its own float path (``_Engine._attempt_lone_half``): the same run, bit for
+    bit, as the small-system path it specializes (``_attempt_small``, switched on here by
+    leaving ``_m_lone`` unset), on ``D^a y = -y + cos 3t`` with and without a ``v0``, ``t_eval``
+    landings and one corrector pass (the accuracy of these runs is the catalogue tests' above)."""
+
+    def fun(t, y):
+        return -y + np.cos(3.0 * t)
+
+    calls = {"lone": 0}
+    lone = _Engine._attempt_lone_half
+
+    def counted(self, *args):
+        calls["lone"] += 1
+        return lone(self, *args)
+
+    kw = dict(method="pece", rtol=1e-6, atol=1e-9, **options)
+    with monkeypatch.context() as m:
+        m.setattr(_Engine, "_attempt_lone_half", counted)
+        fast = fode.solve(fun, (0.0, 1.0), y0, a, **kw)
+    assert calls["lone"] > 0.9 * fast.nsteps, (calls, fast.nsteps)
+    init = _Engine.__init__
+
+    def without(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        self._m_lone = None
+
+    with monkeypatch.context() as m:
+        m.setattr(_Engine, "__init__", without)
+        m.setattr(_Engine, "_attempt_lone_half", None)  # (never reached without _m_lone)
+        want = fode.solve(fun, (0.0, 1.0), y0, a, **kw)
+    assert fast.status == 0
+    for key in ("nsteps", "nrejected", "nfev"):
+        assert getattr(fast, key) == getattr(want, key)
+    assert np.array_equal(fast.t, want.t) and np.array_equal(fast.y, want.y)
+
+
 def test_order_one_point_five_keeps_the_error_proportional_from_its_first_step():
     """``D^1.5 y = -y`` (catalogue, exact E_1.5(-t^1.5), mpmath) at rtol 1e-4 and 1e-7: the max
     error over the grid stays within the tolerance and proportional to it. The half's first

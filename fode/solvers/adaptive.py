@@ -1078,6 +1078,15 @@ class _Engine:
             self._m_trap = list(zip(system.trap_half.tolist(), system.trap_v.tolist(), strict=True))
             # (n, _small_state's values at node n): the last node as floats
             self._m_state: tuple[int, Any] | None = None
+        # a lone half (one user component of an order 1 + b in (1, 2); :meth:`_attempt_lone_half`):
+        # its v0, weight law (coef, p, b), order 1 + b with Gamma(1 + b), Gamma(2 + b),
+        # Gamma(3 + b), the estimate's q and the tolerances of y and v
+        self._m_lone: tuple[float, ...] | None = None
+        if self.small and m == 2 and system.n == 1 and self.halves == ((0, 0, 1),) and len(self.groups) == 1:
+            g, coef, power, b = half_parts[0]
+            ho = self.half_orders[g]
+            assert ho is not None  # (the group of a half's v has its half's order)
+            self._m_lone = (self._m_z0[1], coef, power, b, *ho, self._m_q[0], *self._m_atol)
 
     def set_start(self, t0: float) -> None:
         self.t[0] = t0
@@ -1344,6 +1353,8 @@ class _Engine:
         k = n - p
         if h is None:
             h = self.step_length(T, j)
+        if k == 1 and self._m_lone is not None and self.per_unit_step and self.kernel is not None:
+            return self._attempt_lone_half(T, j, h, yn, fn, fprev, hprev, scale)
         half = 0.5 * h
         smooth = n > 0 and self.per_unit_step
         if smooth:
@@ -1539,6 +1550,75 @@ class _Engine:
         # (est a list: the norm is stored; y made when read)
         norm = err if math.isfinite(err) else math.inf
         return _Step(T, h, None, fv if lift is None else f, est, ok, j, norm, (y, f, scale_new))
+
+    def _attempt_lone_half(
+        self, T: float, j: int | None, h: float, yn: list, fn: list, fprev: list, hprev: float, scale: list
+    ) -> _Step:
+        """:meth:`_attempt_small`'s usual step (a window of one interval, the estimate weighted
+        per unit step, the SOE history) of a lone half: one user component of an order
+        ``1 + b`` in (1, 2), the reduced ``(y, v)`` with ``v`` not stepped ("Orders"). The same
+        float operations in the same order on ``y`` alone (``v``'s value ``y_n + 0 f(T)``, its
+        estimate 0 and out of the norm, and its ``f`` that of ``y``, as there), without the
+        per-component loops; ``_m_lone`` holds the run's constants."""
+        v0, hcoef, hpw, hb, ap, gap, gap1, gap2, qc, atol_y, atol_v = self._m_lone  # type: ignore[misc]
+        r = h / hprev
+        elapsed = T - self.t0
+        # the half's window weights (_half_window_weights at k = 1: the interval seen from T and t_n)
+        hap = h**ap
+        m1n = hap / gap2
+        m0t, m1t = (
+            closed_moments(h, hprev, ap, gap) if h < _CLOSED * hprev else _moment_pair(h, hprev, ap, gap)
+        )
+        la = hprev**ap / gap  # (closed_moments at near = 0)
+        d1 = m1t - la / (ap * (ap + 1.0))
+        w_old = m0t - la / ap - d1 + 0.0
+        w_new = hap / gap1 - m1n + d1
+        # the exponential moments integrated over the step (y's column of U: its f is v's)
+        ysoe = (self._half_factors(j, h)[0] @ self.U).tolist()[0]
+        f_n, f_p = fn[0], fprev[0]
+        b = yn[0] + h * v0 + w_new * f_n
+        b += w_old * f_p
+        b += ysoe
+        wv = min(self.span / h, EPUS_CAP) ** hb * min(hcoef * elapsed**hpw / h, EPUS_CAP)
+        cw = m1n * wv / scale[0]
+        pc = b + m1n * f_n
+        pc += m1n * (f_n - f_p) * r  # the trapezoid, f(T) extrapolated linearly ("History")
+        # P (EC)^m E (the v's terms of _attempt_small's loop are 0: the test reads y's alone)
+        fun, array, ndarray, f64 = self._m_fun, np.array, np.ndarray, self._s_f64
+        v_n = yn[1]
+        fv = fun(T, array([pc]))
+        if fv.__class__ is not ndarray or fv.shape != (1,) or fv.dtype is not f64:
+            fv = check_fun_output(fv, 1, T)
+        fu = fv.tolist()[0]
+        nfev = 1
+        y, yv, u = pc, v_n, fu
+        size = math.inf
+        for i in range(self.mu):
+            if i:
+                fu = u
+            y = b + m1n * fu
+            yv = v_n + 0.0 * fu
+            fv = fun(T, array([y]))
+            if fv.__class__ is not ndarray or fv.shape != (1,) or fv.dtype is not f64:
+                fv = check_fun_output(fv, 1, T)
+            u = fv.tolist()[0]
+            nfev += 1
+            new = abs(u - fu) * cw
+            if not (new > 0.1 and new < 0.5 * size):
+                break
+            size = new
+        self.stats.nfev += nfev
+        # the estimate (interpolation error plus the corrector's defect) and its norm
+        rtol = self.rtol
+        s_new = atol_y + rtol * abs(y)
+        ec = wv * ((u - f_n - (f_n - f_p) * r) * (qc * hap * (r / (1.0 + r))) + m1n * (fu - u))
+        e = abs(ec) / max(scale[0], s_new)
+        err = e if e == e else math.inf
+        if not math.isfinite(err):
+            err = math.inf
+        ys, fs = [y, yv], [u, u]
+        ok = math.isfinite(sum(ys) + sum(fs))
+        return _Step(T, h, None, fs, [ec, 0.0], ok, j, err, (ys, fs, [s_new, atol_v + rtol * abs(yv)]))
 
     def _attempt_scalar(self, T: float, j: int | None, h: float | None) -> _Step:
         """:meth:`attempt` of a one-component ``pece`` or ``pi-rect`` run in float arithmetic:
