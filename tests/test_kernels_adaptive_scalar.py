@@ -321,3 +321,70 @@ def test_arguments_are_checked_before_the_unchecked_call(counted, monkeypatch):
         wrong = list(args)
         wrong[i] = bad
         assert not kad.as_signed(tuple(wrong), kinds), i
+
+
+def _blows_up_late(t, y):  # f0 small (a long first guess), f infinite past t = 0.3
+    out = np.empty(1)
+    out[0] = -1e-6 * y[0] + (math.inf if t > 0.3 else 0.0)
+    return out
+
+
+def _checked_trials(monkeypatch, fun):
+    """Every first-step trial of ``fode.solve`` that :meth:`ksc.ScalarPeceLoop.first_trial`
+    takes, checked against ``_Engine._attempt_scalar`` at node 0 (the Python trial) bit for bit:
+    ``y``, ``f``, the estimate, the error norm and the evaluations; the counts of trials taken
+    and handed back (a value not finite)."""
+    seen = {"taken": 0, "handed": 0}
+    compiled = ksc.ScalarPeceLoop.first_trial
+
+    def checked(self, eng, T, h):
+        nfev = eng.stats.nfev
+        got = compiled(self, eng, T, h)
+        if got is None:
+            seen["handed"] += 1
+            return None
+        evals = eng.stats.nfev - nfev
+        step = eng._attempt_scalar(T, None, h)
+        assert got == (step.lists[0][0], step.f, step.est, step.err) and step.ok
+        assert eng.stats.nfev - nfev == 2 * evals  # (the Python attempt's own evaluations)
+        eng.stats.nfev -= evals
+        seen["taken"] += 1
+        return got
+
+    monkeypatch.setattr(ksc.ScalarPeceLoop, "first_trial", checked)
+    return seen
+
+
+@pytest.mark.parametrize("name", ["relax-a0.3", "relax-a0.8", "forced", "rejections"])
+def test_first_trials_are_the_python_attempts(counted, monkeypatch, name):
+    """The first step's trials through the loop's source (Python) equal the Python attempts at
+    node 0, and the run is the Python path's."""
+    seen = _checked_trials(monkeypatch, PROBLEMS[name][0])
+    looped = _solve(name, PROBLEMS[name][0], 1e-4)
+    assert seen["taken"] >= 2 and seen["handed"] == 0
+    assert_same_run(looped, _python_run(monkeypatch, name, PROBLEMS[name][0], 1e-4))
+
+
+def test_first_trial_hands_a_non_finite_value_back(counted, monkeypatch):
+    """A trial whose ``f`` is infinite (past t = 0.3) is the Python attempt's (error inf: a
+    shorter trial follows); the run is the Python path's."""
+    seen = _checked_trials(monkeypatch, _blows_up_late)
+    opts = {"rtol": 1e-4, "atol": 1e-4}
+    looped = fode.solve(_blows_up_late, (0.0, 1.0), [1.0], 0.6, method="pece", **opts)
+    assert seen["handed"] >= 1 and seen["taken"] >= 1
+    with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
+        plain = fode.solve(_blows_up_late, (0.0, 1.0), [1.0], 0.6, method="pece", **opts)
+    assert_same_run(looped, plain)
+
+
+@needs_numba
+@pytest.mark.parametrize("name", ["relax-a0.3", "relax-a0.8", "forced", "rejections"])
+def test_compiled_first_trials_are_the_python_attempts(counted, monkeypatch, name):
+    """:func:`test_first_trials_are_the_python_attempts` with a numba ``fun`` (the compiled trial)."""
+    counted["py"] = False
+    fun = _njit(PROBLEMS[name][0])
+    seen = _checked_trials(monkeypatch, fun)
+    for rtol in (1e-4, 1e-7):
+        looped = _solve(name, fun, rtol)
+        assert_same_run(looped, _python_run(monkeypatch, name, fun, rtol))
+    assert seen["taken"] >= 4 and seen["handed"] == 0
