@@ -1637,16 +1637,19 @@ class _Engine:
             m0_new = ha / g1
             c1 = ha / g2
             known = self._s_z0
+            wE = None  # (the weighted factors w e^(-lam h): the moments' product)
             if self.kernel is not None and n:
                 flat = self._flat_cache.get(j)  # (j = None is never a key)
                 if flat is None:
                     flat = self._factors(j, h, absorb=False)[3]
-                known += flat[1].dot(self._s_U)
+                wE = flat[1]
+                known += wE.dot(self._s_U)
             elif self.kernel is not None:  # (the first node: no moments yet, their product +0.0;
                 known += 0.0  # the first step's trials need no factors, only the accepted one's commit)
             p = self.p
             k = n - p
             m1_prev = 0.0
+            wts: list | None = None
             if k == 1:  # the usual window: the last interval alone (_moment_pair's closed form, inline)
                 hp = self._s_h
                 if h < _CLOSED * hp:
@@ -1664,9 +1667,13 @@ class _Engine:
                 near = (T - self.t[p + 1 : n + 1]).tolist()
                 length = self.L[p:n].tolist()
                 Fw = self.F[p:n, 0].tolist()
+                wts = [] if self._s_corr is not None else None  # (the correction's window weights)
                 for i in range(k):
                     m0i, m1i = _moment_pair(near[i], length[i], a, ga)
-                    known += (m0i if rect else m0i - m1i + m1_prev) * Fw[i]
+                    w = m0i if rect else m0i - m1i + m1_prev
+                    known += w * Fw[i]
+                    if wts is not None:
+                        wts.append(w)
                     m1_prev = m1i
             if rect:
                 base = known
@@ -1674,9 +1681,8 @@ class _Engine:
             else:
                 base = known + (m0_new - c1 + m1_prev) * fn
                 if self._s_corr is not None:  # the starting correction (:mod:`.starting_correction`)
-                    w_prev = m0i - m1_prev if k == 1 else math.nan
                     base, c1, corr_state = self._scalar_correction(
-                        T, h, j, n, k, base, c1, m0_new - c1 + m1_prev, w_prev
+                        T, wE, n, k, base, c1, m0_new - c1 + m1_prev, [m0i - m1_prev] if k == 1 else wts
                     )
                 pred = base + c1 * fn
                 if n > 0 and self.per_unit_step:  # the trapezoid, f(T) extrapolated ("History")
@@ -1730,8 +1736,7 @@ class _Engine:
                 est += c1 * (f_used - f)
             else:  # (corrected: the estimate of r, f less the fit, StartingCorrection.shifted)
                 r = h / self._s_h
-                t_prev = float(self.t[n - 1])
-                d_new, d_prev = self._s_corr.shift(corr_state, t_prev, self._s_t, T, f)
+                d_new, d_prev = self._s_corr.shift(corr_state, float(self.t[n - 1]), self._s_t, T, f)
                 est = (f - d_new - fn - (fn - self._s_fprev - d_prev) * r) * (
                     self._s_q * ha * (r / (1.0 + r))
                 )
@@ -1755,57 +1760,42 @@ class _Engine:
     def _scalar_correction(
         self,
         T: float,
-        h: float,
-        j: int | None,
+        wE: np.ndarray | None,
         n: int,
         k: int,
         base: float,
         c1: float,
         w_new: float,
-        w_prev: float,
+        wts: Any,
     ) -> tuple[float, float, tuple]:
         """The starting correction of a float-path step (:class:`.starting_correction.ScalarCorrection`):
         ``Q[s^gamma]`` of the corrected powers by this step's own weights (the exponential
-        moments' ``w E``, the window's weights, ``w_new`` of the node ``n``, ``c1`` of ``T``;
-        ``w_prev`` the last interval's where the window is that one interval), their defects,
-        the fit, and ``(base + dbase, c1 + dc1, state)`` (``dc1`` nonzero only while the new node
-        is fitted, the first K steps)."""
+        moments' ``wE``, None at the first node; ``wts`` the window's nodes ``p .. n-1``, ``w_new`` of the node ``n``,
+        ``c1`` of ``T``), their defects, the fit, and ``(base + dbase, c1 + dc1, state)``
+        (``dc1`` nonzero only while the new node is fitted, the first K steps). Each
+        ``s_T^gamma`` is computed once (:meth:`.ScalarCorrection.powers_at`), the nodes' powers
+        read as one block of ``S``."""
         corr = self._s_corr
-        S = corr.S
-        p = self.p
-        wts: list[tuple[int, float]] = []
-        if k == 1:
-            wts.append((p, w_prev))
-        elif k:  # (the window's weights, as _attempt_scalar's loop)
-            a, ga = self._s_a, self._s_ga
-            near = (T - self.t[p + 1 : n + 1]).tolist()
-            length = self.L[p:n].tolist()
-            m1_prev = 0.0
-            for i in range(k):
-                m0i, m1i = _moment_pair(near[i], length[i], a, ga)
-                wts.append((p + i, m0i - m1i + m1_prev))
-                m1_prev = m1i
-        wE = None
-        if self.kernel is not None and n:
-            flat = self._flat_cache.get(j)  # (j = None is never a key)
-            wE = (flat if flat is not None else self._factors(j, h)[3])[1]
         s_T = T - corr.t0
-        q = []
-        for i, g in enumerate(corr.dexps):
+        phi = corr.powers_at(T, s_T)
+        rows = corr.S[self.p : n + 1].tolist()  # (the window's nodes, then node n)
+        last = rows[k]
+        U = corr.U
+        e = [0.0] * corr.K  # the defects e(gamma_k) at T (0 at gamma = 1)
+        for i, (kk, exact, ga) in enumerate(corr.defect_rows):
             known = 0.0
             if wE is not None:
-                known += wE.dot(corr.U[i])
-            for node, w in wts:
-                known += w * S[node, i]
-            q.append(known + w_new * S[n, i] + c1 * s_T**g)
-        e = corr.defects(T, q)
+                known += wE.dot(U[i])
+            for r in range(k):
+                known += wts[r] * rows[r][i]
+            e[kk] = exact * s_T**ga - (known + w_new * last[i] + c1 * phi[kk])
         m = corr.fit_count(n, s_T)
         if m >= corr.K:
             cd = corr.coefficients(m)
             dbase = 0.0
             for ek, ck in zip(e, cd, strict=True):
                 dbase += ek * ck
-            return base + dbase, c1, ("explicit", cd)
+            return base + dbase, c1, ("explicit", cd, rows[k - 1] if k else None, last, phi)
         dbase, dc1, state = corr.implicit(self, m, s_T, e)
         return base + dbase, c1 + dc1, ("implicit", *state)
 

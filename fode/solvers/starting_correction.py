@@ -49,6 +49,7 @@ bit; the small-system loop (:mod:`.kernels.adaptive_small`) does not.
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from typing import Any
 
@@ -82,8 +83,13 @@ def correction_exponents(a: float) -> np.ndarray:
     >>> correction_exponents(0.3).tolist(), correction_exponents(0.5).tolist()
     ([0.3, 0.6, 0.9, 1.0], [0.5, 1.0])
     """
-    g = starting_exponents([a])
-    return np.array([float(x) for x in g if x > 0.0])
+    return np.array(_exponents(float(a)))
+
+
+@functools.lru_cache(maxsize=64)
+def _exponents(a: float) -> tuple[float, ...]:
+    """:func:`correction_exponents` per order, kept (the set's search is a run's fixed cost)."""
+    return tuple(float(x) for x in starting_exponents([a]) if x > 0.0)
 
 
 class _PowerSystem:
@@ -268,6 +274,12 @@ class ScalarCorrection:
         self.defect_list = keep
         self.dexps = [float(fit[k]) for k in keep]
         self.exact = [math.gamma(g + 1.0) / math.gamma(g + 1.0 + a) for g in self.dexps]
+        # per corrected power: its place among the fitted ones, its constant and the exponent of
+        # I^a[s^gamma] (the defects' terms, _Engine._scalar_correction)
+        self.defect_rows = [(k, c, g + a) for k, c, g in zip(keep, self.exact, self.dexps, strict=True)]
+        # per fitted power: its column of S (-1: gamma = 1, the node's s itself)
+        self.columns = [keep.index(k) if k in keep else -1 for k in range(self.K)]
+        self._phi: tuple[float, list] = (math.nan, [])  # (T, s_T^gamma of the fitted powers)
         nd = len(keep)
         lam = eng.kernel.lam.size if eng.kernel is not None else 0
         self.U = np.zeros((nd, lam))  # the powers' exponential moments (rows, as the run's column)
@@ -326,6 +338,13 @@ class ScalarCorrection:
         G_new = W[m][size]
         return dbase - G_new * self.f0, G_new, (V, g, tau, known)
 
+    def powers_at(self, T: float, s_T: float) -> list:
+        """``s_T^gamma`` of the fitted powers (``s_T = T - t0``), kept for :meth:`commit`
+        (one pow per power and attempt: the compiled loop's ``cphi``)."""
+        phi = [s_T**g for g in self.exps_list]
+        self._phi = (T, phi)
+        return phi
+
     def defects(self, T: float, q: list) -> list:
         """``e(gamma_k)`` at ``T`` of every fitted power (0 at ``gamma = 1``), ``q`` the rule's
         values ``Q[s^gamma]`` of the corrected ones."""
@@ -339,8 +358,15 @@ class ScalarCorrection:
         """``(fit(T) - fit(t_n), fit(t_n) - fit(t_(n-1)))`` of this step's fit (as
         :meth:`StartingCorrection.residual_shift`)."""
         t0 = self.t0
-        if state[0] == "explicit":
-            c, g, tau = state[1], self.exps_list[: self.K], 1.0
+        if state[0] == "explicit":  # (the nodes' powers: S's rows, s itself at gamma = 1, phi at T)
+            _, c, prev_row, row, phi = state
+            v0 = v1 = v2 = 0.0
+            s0, s1 = t_prev - t0, t_n - t0
+            for ck, col, p2 in zip(c, self.columns, phi, strict=True):
+                v0 += ck * (s0 if col < 0 else prev_row[col])
+                v1 += ck * (s1 if col < 0 else row[col])
+                v2 += ck * p2
+            return v2 - v1, v1 - v0
         else:
             _, V, g, tau, known = state
             size = len(g)
@@ -362,13 +388,16 @@ class ScalarCorrection:
             self.ensure(n + 1)
         s = T - self.t0
         self.s_nodes.append(s)
-        S = self.S
-        for i, g in enumerate(self.dexps):
-            S[n, i] = s**g
+        T_phi, phi = self._phi
+        if T_phi != T:  # (the step is not the last attempted one: a first-step trial)
+            phi = [s**g for g in self.exps_list]
+        if self.defect_list:
+            self.S[n, : len(self.defect_list)] = [phi[k] for k in self.defect_list]
         if n <= self.last:  # (no later fit reads the sums of more nodes)
-            phi = np.array([s**g for g in self.exps_list])
-            self.gram[n] = self.gram[n - 1] + np.outer(phi, phi).ravel()
-            self.rhs[n] = self.rhs[n - 1] + phi * (f - self.f0)
+            df = f - self.f0
+            g, K = self.gram[n - 1].tolist(), self.K  # (rows of phi phi^T, as the compiled loop)
+            self.gram[n] = [g[r * K + c] + phi[r] * phi[c] for r in range(K) for c in range(K)]
+            self.rhs[n] = [r + a * df for r, a in zip(self.rhs[n - 1].tolist(), phi, strict=True)]
 
     def sync(self, t: np.ndarray, n: int) -> None:
         """``s_j`` of the nodes up to ``n`` that the compiled loop committed (it wrote their
@@ -401,18 +430,21 @@ class ScalarCorrection:
 
     def absorb_usual(self, A: np.ndarray, E: np.ndarray, n: int) -> None:
         """The usual commit's update of the powers' moments (as the run's column):
-        ``U <- (U + A0 s_(n-2)^gamma + A1 s_(n-1)^gamma) e^(-lam h)``."""
-        pair = np.empty(2)
-        for i in range(self.U.shape[0]):
-            pair[0], pair[1] = self.S[n - 2, i], self.S[n - 1, i]
-            row = self.U[i]
-            row += np.dot(A, pair)
-            row *= E
+        ``U <- (U + (s_(n-2)^gamma A0 + s_(n-1)^gamma A1)) e^(-lam h)``, every power at once and
+        elementwise (the compiled loop's operations, in its order)."""
+        nd = self.U.shape[0]
+        if nd:
+            S = self.S
+            U = self.U
+            U += S[n - 2, :nd, None] * A[:, 0] + S[n - 1, :nd, None] * A[:, 1]
+            U *= E
 
     def absorb_interval(self, A: np.ndarray, decay: np.ndarray, p: int) -> None:
         """Interval ``p`` into the powers' moments, decayed by ``decay`` (``_Engine._absorb``)."""
-        for i in range(self.U.shape[0]):
-            self.U[i] += (A @ self.S[p : p + 2, i]) * decay
+        nd = self.U.shape[0]
+        if nd:
+            S = self.S
+            self.U += (S[p, :nd, None] * A[:, 0] + S[p + 1, :nd, None] * A[:, 1]) * decay
 
     def widen(self, size: int) -> None:
         """The kernel gained nodes (``_Engine._narrow_window``): their moments start at zero."""

@@ -109,8 +109,6 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
     cnd = cst[1]
     clast = cst[2]
     ct0 = cpar[0]
-    P2 = np.empty(2)
-    add2 = np.empty(Lk if cK > 0 else 0)  # (the commit's A0 s_p^gamma + A1 s_(p+1)^gamma)
     cphi = np.empty(max(cK, 1))  # s_T^gamma of the fitted powers (each pow once per attempt)
     crow = np.full(max(cK, 1), -1, dtype=np.int64)  # the column of S holding each power (-1: gamma = 1)
     for i in range(cnd):
@@ -297,12 +295,11 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                             cG[n + 1, r * cK + c] = cG[n, r * cK + c] + cphi[r] * cphi[c]
                     for r in range(cK):
                         cR[n + 1, r] = cR[n, r] + cphi[r] * (f - cpar[1])
-                for i in range(cnd):
-                    P2[0] = cS[n - 1, i]
-                    P2[1] = cS[n, i]
-                    np.dot(A[sp].reshape((Lk, 2)), P2, add2)
+                for i in range(cnd):  # (ScalarCorrection.absorb_usual: elementwise, its order)
+                    sa = cS[n - 1, i]
+                    sb = cS[n, i]
                     for li in range(Lk):
-                        cU[i, li] = (cU[i, li] + add2[li]) * E[s, li]
+                        cU[i, li] = (cU[i, li] + (sa * A[sp, 2 * li] + sb * A[sp, 2 * li + 1])) * E[s, li]
             ist[_I_P] = n
     ist[_I_REASON] = reason
 
