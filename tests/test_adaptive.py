@@ -441,22 +441,24 @@ def test_order_one_point_five_pi_rect_meets_the_tolerance():
 
 
 @pytest.mark.parametrize(
-    ("a", "y0", "options"),
+    ("a", "y0", "jump", "options"),
     [
-        (1.5, [[1.0], [0.0]], {}),
-        (1.7, [[0.2], [1.0]], {"t_eval": [0.25, 0.5, 1.0]}),
-        (1.3, [[1.0], [-0.5]], {"corrector_iterations": 1}),
+        (1.5, [[1.0], [0.0]], False, {}),
+        (1.7, [[0.2], [1.0]], False, {"t_eval": [0.25, 0.5, 1.0]}),
+        (1.3, [[1.0], [-0.5]], False, {"corrector_iterations": 1}),
+        (1.5, [[0.0], [0.0]], True, {}),
     ],
 )
-def test_lone_half_float_path_gives_the_small_system_run(monkeypatch, a, y0, options):
+def test_lone_half_float_path_gives_the_small_system_run(monkeypatch, a, y0, jump, options):
     """One user component of an order in (1, 2) (a lone half, its ``v`` not stepped) takes its
     usual steps on its own float path (``_Engine._attempt_lone_half``): the same run, bit for
     bit, as the small-system path it specializes (``_attempt_small``, switched on here by
     leaving ``_m_lone`` unset), on ``D^a y = -y + cos 3t`` with and without a ``v0``, ``t_eval``
-    landings and one corrector pass (the accuracy of these runs is the catalogue tests' above)."""
+    landings, one corrector pass, and a forcing that jumps at ``t = 0.3`` (the steps across it
+    unweighted; the accuracy of these runs is the catalogue tests' above)."""
 
     def fun(t, y):
-        return -y + np.cos(3.0 * t)
+        return -y + ((1.0 if t < 0.3 else -2.0) if jump else np.cos(3.0 * t))
 
     calls = {"lone": 0}
     lone = _Engine._attempt_lone_half
@@ -480,7 +482,7 @@ def test_lone_half_float_path_gives_the_small_system_run(monkeypatch, a, y0, opt
         m.setattr(_Engine, "__init__", without)
         m.setattr(_Engine, "_attempt_lone_half", None)  # (never reached without _m_lone)
         want = fode.solve(fun, (0.0, 1.0), y0, a, **kw)
-    assert fast.status == 0
+    assert fast.status == 0 and (fast.nrejected > 2 or not jump)
     for key in ("nsteps", "nrejected", "nfev"):
         assert getattr(fast, key) == getattr(want, key)
     assert np.array_equal(fast.t, want.t) and np.array_equal(fast.y, want.y)

@@ -1353,7 +1353,7 @@ class _Engine:
         k = n - p
         if h is None:
             h = self.step_length(T, j)
-        if k == 1 and self._m_lone is not None and self.per_unit_step and self.kernel is not None:
+        if k <= 1 and self._m_lone is not None and self.kernel is not None:
             return self._attempt_lone_half(T, j, h, yn, fn, fprev, hprev, scale)
         half = 0.5 * h
         smooth = n > 0 and self.per_unit_step
@@ -1554,35 +1554,46 @@ class _Engine:
     def _attempt_lone_half(
         self, T: float, j: int | None, h: float, yn: list, fn: list, fprev: list, hprev: float, scale: list
     ) -> _Step:
-        """:meth:`_attempt_small`'s usual step (a window of one interval, the estimate weighted
-        per unit step, the SOE history) of a lone half: one user component of an order
-        ``1 + b`` in (1, 2), the reduced ``(y, v)`` with ``v`` not stepped ("Orders"). The same
+        """:meth:`_attempt_small` of a lone half, one user component of an order ``1 + b`` in
+        (1, 2) (the reduced ``(y, v)``, ``v`` not stepped: "Orders"), with the SOE history, where
+        the window holds at most one interval (every step but those below ``min_lag``): the same
         float operations in the same order on ``y`` alone (``v``'s value ``y_n + 0 f(T)``, its
-        estimate 0 and out of the norm, and its ``f`` that of ``y``, as there), without the
+        estimate 0 and out of the norm, its ``f`` that of ``y``, as there), without the
         per-component loops; ``_m_lone`` holds the run's constants."""
         v0, hcoef, hpw, hb, ap, gap, gap1, gap2, qc, atol_y, atol_v = self._m_lone  # type: ignore[misc]
-        r = h / hprev
+        n = self.n
+        smooth = n > 0 and self.per_unit_step
         elapsed = T - self.t0
-        # the half's window weights (_half_window_weights at k = 1: the interval seen from T and t_n)
+        f_n, f_p = fn[0], fprev[0]
+        # the half's window weights (_half_window_weights: the interval seen from T and from t_n)
         hap = h**ap
         m1n = hap / gap2
-        m0t, m1t = (
-            closed_moments(h, hprev, ap, gap) if h < _CLOSED * hprev else _moment_pair(h, hprev, ap, gap)
-        )
-        la = hprev**ap / gap  # (closed_moments at near = 0)
-        d1 = m1t - la / (ap * (ap + 1.0))
-        w_old = m0t - la / ap - d1 + 0.0
-        w_new = hap / gap1 - m1n + d1
-        # the exponential moments integrated over the step (y's column of U: its f is v's)
-        ysoe = (self._half_factors(j, h)[0] @ self.U).tolist()[0]
-        f_n, f_p = fn[0], fprev[0]
-        b = yn[0] + h * v0 + w_new * f_n
-        b += w_old * f_p
+        if n:
+            m0t, m1t = (
+                closed_moments(h, hprev, ap, gap) if h < _CLOSED * hprev else _moment_pair(h, hprev, ap, gap)
+            )
+            la = hprev**ap / gap  # (closed_moments at near = 0)
+            d1 = m1t - la / (ap * (ap + 1.0))
+            w_new = hap / gap1 - m1n + d1
+            # the exponential moments integrated over the step (y's column of U: its f is v's)
+            ysoe = (self._half_factors(j, h)[0] @ self.U).tolist()[0]
+            b = yn[0] + h * v0 + w_new * f_n
+            b += (m0t - la / ap - d1 + 0.0) * f_p
+        else:  # (the first node: no window, no moments yet; their product is +0.0)
+            ysoe = 0.0
+            b = yn[0] + h * v0 + (hap / gap1 - m1n + 0.0) * f_n
         b += ysoe
-        wv = min(self.span / h, EPUS_CAP) ** hb * min(hcoef * elapsed**hpw / h, EPUS_CAP)
+        # (a half's weight on the first step too: its error is carried as the others', "Controller")
+        wv = (
+            min(self.span / h, EPUS_CAP) ** hb * min(hcoef * elapsed**hpw / h, EPUS_CAP)
+            if n == 0 or smooth
+            else 1.0
+        )
         cw = m1n * wv / scale[0]
         pc = b + m1n * f_n
-        pc += m1n * (f_n - f_p) * r  # the trapezoid, f(T) extrapolated linearly ("History")
+        r = h / hprev if smooth else 0.0
+        if smooth:  # the trapezoid, f(T) extrapolated linearly ("History")
+            pc += m1n * (f_n - f_p) * r
         # P (EC)^m E (the v's terms of _attempt_small's loop are 0: the test reads y's alone)
         fun, array, ndarray, f64 = self._m_fun, np.array, np.ndarray, self._s_f64
         v_n = yn[1]
@@ -1611,7 +1622,10 @@ class _Engine:
         # the estimate (interpolation error plus the corrector's defect) and its norm
         rtol = self.rtol
         s_new = atol_y + rtol * abs(y)
-        ec = wv * ((u - f_n - (f_n - f_p) * r) * (qc * hap * (r / (1.0 + r))) + m1n * (fu - u))
+        if smooth:
+            ec = wv * ((u - f_n - (f_n - f_p) * r) * (qc * hap * (r / (1.0 + r))) + m1n * (fu - u))
+        else:  # (the first step, a jump: the embedded rectangle rule's M1 (f(T, y^P) - f_n))
+            ec = wv * (m1n * (fu - f_n))
         e = abs(ec) / max(scale[0], s_new)
         err = e if e == e else math.inf
         if not math.isfinite(err):
