@@ -354,6 +354,7 @@ from .kernels.adaptive_small import (
     capped_lattice_step,
     clock_step,
     closed_moments,
+    closed_moments_at,
     on_lattice,
 )
 from .newton import NewtonStats, numerical_jacobian
@@ -1569,8 +1570,10 @@ class _Engine:
         hap = h**ap
         m1n = hap / gap2
         if n:
-            m0t, m1t = (
-                closed_moments(h, hprev, ap, gap) if h < _CLOSED * hprev else _moment_pair(h, hprev, ap, gap)
+            m0t, m1t = (  # (closed_moments with h^(1 + b) known: the same value, one power less)
+                closed_moments_at(h, hap, hprev, ap, gap)
+                if h < _CLOSED * hprev
+                else _moment_pair(h, hprev, ap, gap)
             )
             la = hprev**ap / gap  # (closed_moments at near = 0)
             d1 = m1t - la / (ap * (ap + 1.0))

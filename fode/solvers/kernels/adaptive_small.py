@@ -573,6 +573,9 @@ def _steps(
     hgm1 = np.empty(G)
     hgha = np.empty(G)
     hsoe = np.empty((G, m))
+    # per group b: the last interval's length and its power 1 + b (the accepted step's h^(1 + b))
+    hlast = np.full(G, -1.0)
+    hlast_pow = np.empty(G)
     span = fst[_F_SPAN]
     # per group: whether a component other than a half's v reads its rule (the v of a half is not
     # stepped: its y is integrated directly, ``fode.solvers.adaptive``, "Orders")
@@ -629,8 +632,18 @@ def _steps(
             if ap > 0.0:  # y of order 1 + a: y_n + h v0 + I^(1+a)[f~](T) - I^(1+a)[f~](t_n)
                 hap = h**ap
                 m1n = hap / half_ord[g, 3]
-                m0t, m1t = _moment_pair(h, hprev, ap, half_ord[g, 1], gl16, gl4)
-                m0n, m1nn = _moment_pair(0.0, hprev, ap, half_ord[g, 1], gl16, gl4)
+                gap = half_ord[g, 1]
+                if h < 4.0 * hprev:  # (_moment_pair's closed form, h^(1 + a) known)
+                    m0t, m1t = closed_moments_at(h, hap, hprev, ap, gap)
+                else:
+                    m0t, m1t = _moment_pair(h, hprev, ap, gap, gl16, gl4)
+                # the interval seen from t_n (closed_moments at near = 0), its power that of the
+                # step that made it where this loop took that step
+                if hprev != hlast[g]:
+                    hlast[g] = hprev
+                    hlast_pow[g] = hprev**ap
+                la = hlast_pow[g] / gap
+                m0n, m1nn = la / ap, la / (ap * (ap + 1.0))
                 d1 = m1t - m1nn
                 hgw[g] = (m0t - m0n) - d1 + 0.0
                 hgnew[g] = hap / half_ord[g, 2] - m1n + d1
@@ -751,6 +764,10 @@ def _steps(
                 for c in range(m):
                     U[i, c] = (U[i, c] + add[i, c]) * ei
             ist[_I_P] = n - 1
+        for g in range(G):  # (the new interval's power 1 + b, for the next step's window)
+            if half_ord[g, 0] > 0.0:
+                hlast[g] = h
+                hlast_pow[g] = hgha[g]
     ist[_I_REASON] = reason
 
 
