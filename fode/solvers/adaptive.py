@@ -221,10 +221,12 @@ tolerance drifted up as the tolerance fell where the errors add up (an undamped 
 ``D^2 y = -y``), and
 the late steps, whose weight ``(T - t0) / h`` is the largest, were spent where a damped
 component's error stays far below the others'. The budget ``1 / theta`` sums the estimates,
-each held at ``theta tol h / S``, to the tolerance; the trapezoid's estimate (``h^3 f'' / 6``)
-is twice its error (``h^3 f'' / 12``), which leaves room for the error the fractional
-components pass on. The order-1 halves keep the smaller ``1 + ln 4``: their ``y`` is the
-user's solution of an order ``1 + b`` itself, on top of the error its ``v`` passes on.
+each held at ``theta tol h / S``, to the tolerance; the trapezoid's estimate
+``f[t_(n-1), t_n, T] h^3 / 6`` is ``h^3 f'' / 12`` (the divided difference is ``f'' / 2``), its
+local error itself, so the budget sums the errors to the tolerance too and leaves no room for
+the error the fractional components pass on. The order-1 halves keep the smaller
+``1 + ln 4``: their ``y`` is the user's solution of an order ``1 + b`` itself, on top of the
+error its ``v`` passes on.
 The lower half ``v`` (order ``b``) of an order in (1, 2) is out of the norm (its ``y`` is
 integrated directly, above). It kept the per-unit-step weight ``((T - t0) / h)^b`` when ``y``
 was the trapezoid on ``v``, though only ``y = int v`` reaches the user: the estimate ``est_j`` of a step of ``v`` reaches ``y(t)``
