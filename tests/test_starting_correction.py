@@ -76,8 +76,10 @@ def test_t_eval_lands_and_agrees():
         (dict(method="pi-rect", rtol=1e-6), "unknown option"),
         (dict(method="pece", rtol=1e-6, alpha=1.5), "one order in \\(0, 1\\)"),
         (dict(method="pece", rtol=1e-6, alpha=[0.3, 0.6]), "one order in \\(0, 1\\)"),
-        (dict(method="pece", rtol=1e-6, value=1), "True or False"),
+        (dict(method="pece", rtol=1e-6, value=1), "True, False or 'auto'"),
+        (dict(method="pece", rtol=1e-6, value="on"), "True, False or 'auto'"),
         (dict(method="pece", n_steps=32), "adaptive runs only"),
+        (dict(method="pece", n_steps=32, value=1), "adaptive runs only"),
         (dict(method="flmm-trap", n_steps=32), "unknown option"),
     ],
 )
@@ -88,6 +90,24 @@ def test_option_checks(kwargs, match):
     y0 = [[1.0] * n, [0.0] * n] if np.max(alpha) > 1 else [1.0] * n
     with pytest.raises(ValueError, match=match):
         fode.solve(lambda t, y: -y, (0.0, 1.0), y0, alpha, starting_correction=value, **kwargs)
+
+
+def test_auto_is_on_where_it_applies():
+    """``starting_correction="auto"`` is the corrected run for one order in (0, 1) (pece,
+    pi-trap) and the plain one elsewhere (an order in (1, 2), two orders, pi-rect's default, a
+    fixed-step run), without an error."""
+    p = ex.get_problem("relax-a0.3")
+    kw = dict(rtol=1e-5, atol=1e-5)
+    for method in ("pece", "pi-trap"):
+        auto = fode.solve(p.fun, p.t_span, p.y0, p.alpha, method=method, starting_correction="auto", **kw)
+        on = fode.solve(p.fun, p.t_span, p.y0, p.alpha, method=method, starting_correction=True, **kw)
+        assert_same_run(auto, on)
+    for alpha, y0 in ((1.5, [[1.0], [0.0]]), ([0.3, 0.6], [1.0, 1.0])):
+        auto = fode.solve(lambda t, y: -y, (0.0, 1.0), y0, alpha, starting_correction="auto", **kw)
+        off = fode.solve(lambda t, y: -y, (0.0, 1.0), y0, alpha, starting_correction=False, **kw)
+        assert_same_run(auto, off)
+    fixed = fode.solve(p.fun, p.t_span, p.y0, p.alpha, n_steps=16, starting_correction="auto")
+    assert np.array_equal(fixed.y, fode.solve(p.fun, p.t_span, p.y0, p.alpha, n_steps=16).y)
 
 
 def test_paths_of_a_corrected_run(monkeypatch):
@@ -160,6 +180,30 @@ def test_loop_carries_the_correction(monkeypatch, compiled, a, fun, y0):
     p = ex.get_problem(f"relax-a{a}" if fun is _relax else "dff-a0.5")  # (mpmath, closed form)
     idx = reference_sample(looped.t.size, 60, 60)
     assert np.max(np.abs(looped.y[0, idx] - p.exact(looped.t[idx])[0])) <= 2e-6
+
+
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=needs_numba)])
+@pytest.mark.parametrize("a, tol", [(0.5, 1e-4), (0.8, 1e-6), (0.3, 1e-3)])
+def test_loop_takes_the_first_k_steps(monkeypatch, compiled, a, tol):
+    """From the second node on, the first K steps too (the new node fitted with the others,
+    ScalarCorrection.implicit) run in the loop, where their steps are not below ``min_lag``:
+    every step but the first and the landing at ``t_end``, bit for bit with the float path.
+    (K = 2 for a = 0.5 and 0.8, 4 for a = 0.3.)"""
+    import fode.solvers.kernels.adaptive_scalar as ksc
+
+    state = spy_adaptive_loop(monkeypatch, ksc, "scalar_pece_loop")
+    state["py"] = not compiled
+    f = _njit(_relax) if compiled else _relax
+    kw = dict(method="pece", rtol=tol, atol=tol, starting_correction=True)
+    looped = fode.solve(f, (0.0, 1.0), [1.0], a, **kw)
+    assert state["eng"].t[1] >= state["eng"].min_lag  # (no step below min_lag: no window)
+    assert state["steps"] == looped.nsteps - 2, (state, looped.nsteps)
+    with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
+        plain = fode.solve(f, (0.0, 1.0), [1.0], a, **kw)
+    assert_same_run(looped, plain)
+    p = ex.get_problem(f"relax-a{a}")  # (mpmath)
+    idx = reference_sample(looped.t.size, 60, 60)
+    assert np.max(np.abs(looped.y[0, idx] - p.exact(looped.t[idx])[0])) <= 2 * tol
 
 
 def test_float_path_is_the_array_paths_rule(monkeypatch):

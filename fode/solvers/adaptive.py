@@ -2154,6 +2154,11 @@ class _Engine:
 
 
 # ---------------------------------------------------------------------------- driver ---
+#: the default of ``starting_correction`` (:func:`fode.solve`): ``True``, ``False`` or ``"auto"``
+#: (on for the ``pece`` and ``pi-trap`` runs of one order in (0, 1), :mod:`.starting_correction`)
+STARTING_CORRECTION: bool | str = False
+
+
 def _check_t_eval(t_eval: npt.ArrayLike | None, t0: float, t_end: float) -> np.ndarray | None:
     if t_eval is None:
         return None
@@ -2232,14 +2237,17 @@ def solve_adaptive(
     mu = options.pop("corrector_iterations", MAX_CORRECTIONS)
     if isinstance(mu, bool) or int(mu) != mu or mu < 1:
         raise ValueError(f"corrector_iterations must be an integer >= 1, got {mu!r}")
-    correct = options.pop("starting_correction", False)
-    if not isinstance(correct, bool):
-        raise ValueError(f"starting_correction must be True or False, got {correct!r}")
-    if correct and (
-        method not in ("pece", "pi-trap")
-        or not (0.0 < prob.alpha[0] < 1.0)
-        or np.any(prob.alpha != prob.alpha[0])
-    ):
+    correct = options.pop("starting_correction", STARTING_CORRECTION)
+    if not (isinstance(correct, bool) or (isinstance(correct, str) and correct == "auto")):
+        raise ValueError(f"starting_correction must be True, False or 'auto', got {correct!r}")
+    applies = (
+        method in ("pece", "pi-trap")
+        and 0.0 < prob.alpha[0] < 1.0
+        and not np.any(prob.alpha != prob.alpha[0])
+    )
+    if correct == "auto":  # (on wherever it applies)
+        correct = applies
+    elif correct and not applies:
         raise ValueError(
             "starting_correction applies to adaptive pece and pi-trap runs whose components all "
             f"have one order in (0, 1); got method {method!r}, orders {prob.alpha.tolist()}"

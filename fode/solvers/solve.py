@@ -164,8 +164,8 @@ def solve(
         is interpolated).
     **options
         Method options (``jac``, ``newton_tol``, ``corrector_iterations``, ...), and for adaptive
-        ``pece`` and ``pi-trap`` runs of one order in (0, 1) ``starting_correction`` (default
-        False): the product trapezoid rule made exact for the ``t^(k a)`` terms of the solution's
+        ``pece`` and ``pi-trap`` runs of one order in (0, 1) ``starting_correction`` (True, False
+        or ``"auto"``, on wherever it applies; default False): the product trapezoid rule made exact for the ``t^(k a)`` terms of the solution's
         start (:mod:`fode.solvers.starting_correction`). It takes fewer steps on such problems;
         one-component ``pece`` runs carry it on the float path and in the ``fast`` extra's
         compiled loop, the others on the array path.
@@ -229,7 +229,8 @@ def solve(
             events=events,
             **options,
         )
-    if options.pop("starting_correction", False):
+    correct = options.pop("starting_correction", False)
+    if not (correct is False or (isinstance(correct, str) and correct == "auto")):  # ("auto": off)
         raise ValueError(
             "starting_correction applies to adaptive runs only (rtol/atol, without h or n_steps)"
         )

@@ -17,7 +17,9 @@ quadrature from the same weights and factors, the explicit fit
 (:func:`.starting_correction.solve_normal`, again only where the fit's node count changed), the
 estimate of ``f`` less the fit, and at the commit the powers' moments and the fit's sums; each
 ``s^gamma`` is computed once per attempt (the same values as the float path's pows). The first K
-steps (the new node fitted too) stay with the Python loop. The first step's trials
+steps (the new node fitted too: the square fit of
+:meth:`.starting_correction.ScalarCorrection.implicit`) run in the loop too, from the second
+node on. The first step's trials
 (:func:`.control.select_first_step` in the Python loop) are compiled one by one
 (:func:`_first_trial`, :meth:`ScalarPeceLoop.first_trial`: ``_attempt_scalar``'s arithmetic at
 node 0, no history yet), except with the starting correction.
@@ -111,6 +113,10 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
     ct0 = cpar[0]
     cphi = np.empty(max(cK, 1))  # s_T^gamma of the fitted powers (each pow once per attempt)
     crow = np.full(max(cK, 1), -1, dtype=np.int64)  # the column of S holding each power (-1: gamma = 1)
+    cV = np.empty((max(cK, 1), max(cK, 1)))  # the first K steps' square fit (ScalarCorrection.implicit)
+    implicit = False  # (this attempt's fit takes the new node: fewer than K nodes)
+    isize = 0
+    itau = 1.0
     for i in range(cnd):
         crow[cdi[i]] = i
     memory = Lk > 0  # (else order 1: no history, no lattice)
@@ -182,10 +188,26 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                 while cnt < lim and t[cnt + 1] - ct0 <= xs:
                     cnt += 1
                 mfit = max(min(cK, n), cnt)
-                if mfit < cK:  # (the first K steps: the Python loop's)
-                    reason = SKIPPED
-                    break
-                if mfit != cst[3]:  # ScalarCorrection.coefficients
+                implicit = mfit < cK
+                if implicit:  # the first K steps: the new node fitted too (ScalarCorrection.implicit)
+                    isize = mfit + 1
+                    itau = s_T
+                    for jn in range(isize):  # V[j][i] = (s_j / tau)^gamma_i, the new node's x = 1
+                        xj = (t[jn + 1] - ct0) / itau if jn < mfit else 1.0
+                        for r in range(isize):
+                            cV[jn, r] = xj ** ctab[0, r]
+                    for r in range(isize):  # V^T G = e / tau^gamma
+                        for c in range(isize):
+                            cW[r, c] = cV[c, r]
+                        cW[r, isize] = ctab[4, r] / itau ** ctab[0, r]
+                    solve_normal(cW, isize)
+                    dbase = 0.0
+                    for r in range(mfit):
+                        dbase += cW[r, isize] * (F[r + 1, 0] - cpar[1])
+                    gnew = cW[mfit, isize]
+                    base = base + (dbase - gnew * cpar[1])
+                    c1 = c1 + gnew
+                elif mfit != cst[3]:  # ScalarCorrection.coefficients
                     tau = t[mfit] - ct0
                     for r in range(cK):
                         ctab[5, r] = tau ** -ctab[0, r]
@@ -197,10 +219,11 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                     for r in range(cK):
                         ctab[1, r] = cW[r, cK] * ctab[5, r]
                     cst[3] = mfit
-                dbase = 0.0
-                for r in range(cK):
-                    dbase += ctab[4, r] * ctab[1, r]
-                base = base + dbase
+                if not implicit:
+                    dbase = 0.0
+                    for r in range(cK):
+                        dbase += ctab[4, r] * ctab[1, r]
+                    base = base + dbase
             pred = base + c1 * fn
             pred += c1 * (fn - fp) * (h / hp)  # the trapezoid, f(T) extrapolated linearly
         else:  # order 1
@@ -245,7 +268,24 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
             break
         # the estimate (interpolation error plus the corrector's defect), weighted, filtered
         r = h / hp
-        if cK > 0:  # (the estimate of r, f less the fit: ScalarCorrection.shift)
+        if cK > 0 and implicit:  # (the first K steps' fit of f itself: ScalarCorrection.shift)
+            for ri in range(isize):  # V c = f - f_0 at the nodes 1..m and T
+                for c in range(isize):
+                    cW[ri, c] = cV[ri, c]
+                cW[ri, isize] = F[ri + 1, 0] - cpar[1] if ri < isize - 1 else f - cpar[1]
+            solve_normal(cW, isize)
+            v0 = v1 = v2 = 0.0
+            s0, s1, s2 = (t[n - 1] - ct0) / itau, (t[n] - ct0) / itau, (T - ct0) / itau
+            for k in range(isize):
+                ck = cW[k, isize]
+                gk = ctab[0, k]
+                v0 += ck * s0**gk
+                v1 += ck * s1**gk
+                v2 += ck * s2**gk
+            d_new = v2 - v1
+            d_prev = v1 - v0
+            est = (f - d_new - fn - (fn - fp - d_prev) * r) * (par[_P_Q] * ha * (r / (1.0 + r)))
+        elif cK > 0:  # (the estimate of r, f less the fit: ScalarCorrection.shift)
             # (s^gamma at the nodes: S's columns, s itself at gamma = 1, s_T^gamma: cphi; the
             # values of ScalarCorrection.shift's pows)
             v0 = v1 = v2 = 0.0
@@ -424,8 +464,7 @@ class ScalarPeceLoop(SmallPeceLoop):
         step); without a call where the loop would take no step (a window of other than one
         interval, or a step too short to commit)."""
         corr = self.corr
-        short = corr is not None and eng.n < corr.K  # (the correction's first K steps: Python's)
-        if short or (eng.kernel is not None and (eng.n - eng.p != 1 or h_next < _SHORT * eng.min_lag)):
+        if eng.kernel is not None and (eng.n - eng.p != 1 or h_next < _SHORT * eng.min_lag):
             self.steps, self.reason = 0, SKIPPED
             return h_next, 0
         if corr is not None:
