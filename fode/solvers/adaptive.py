@@ -546,8 +546,42 @@ def _window_weights(
     return _trapezoid_weights(k, m0, m1, m0_new, m1_new, rect)
 
 
+def _half_last_interval(
+    near: float,
+    length: float,
+    ap: float,
+    gap: float,
+    m0_new: float,
+    m1_new: float,
+    rect: bool,
+    near_pow: float | None = None,
+) -> list[float]:
+    """:func:`_half_window_weights` of the usual window, the last interval alone (``k = 1``,
+    ``near`` its distance from ``T``): it ends at ``t_n``, where its moments are the closed forms
+    at ``near = 0``; the same floats as the general branch's, in fewer operations. ``near_pow``
+    is ``near^ap`` where the caller has it (a step's ``h^ap``: one power less)."""
+    if near < _CLOSED * length:
+        m0t, m1t = (
+            closed_moments(near, length, ap, gap)
+            if near_pow is None
+            else closed_moments_at(near, near_pow, length, ap, gap)
+        )
+    else:
+        m0t, m1t = _moment_pair(near, length, ap, gap)
+    la = length**ap / gap  # (closed_moments at near = 0)
+    d0, d1 = m0t - la / ap, m1t - la / (ap * (ap + 1.0))
+    return [d0, 0.0] if rect else [d0 - d1 + 0.0, m0_new - m1_new + d1]
+
+
 def _half_window_weights(
-    k: int, ap: float, gap: float, m0_new: float, m1_new: float, rect: bool, window: tuple, window_now: tuple
+    k: int,
+    ap: float,
+    gap: float,
+    m0_new: float,
+    m1_new: float,
+    rect: bool,
+    window: tuple,
+    window_now: tuple | None,
 ) -> list[float] | np.ndarray:
     """The weights of the window's ``k + 1`` nodes in the step of a half ``y`` of order
     ``ap = 1 + b`` in (1, 2) (module docstring, "Orders"): the product trapezoid of order ``ap``
@@ -555,7 +589,10 @@ def _half_window_weights(
     window, i.e. :func:`_trapezoid_weights` of the differences ``d0``, ``d1`` of the moments at
     ``T`` and at ``t_n`` (the new interval's ``m0_new - m1_new`` last, 0 for ``rect``).
     ``window`` as for :func:`_window_weights` (seen from ``T``), ``window_now`` the same seen
-    from ``t_n``."""
+    from ``t_n`` (not read for the usual window of one interval, :func:`_half_last_interval`)."""
+    if k == 1:
+        return _half_last_interval(window[0][0], window[1][0], ap, gap, m0_new, m1_new, rect)
+    assert window_now is not None  # (read for every other window)
     if k <= _SCALAR_WINDOW:
         (near_list, length_list), (now_list, _) = window, window_now
         d0s, d1s = [], []
@@ -1411,16 +1448,8 @@ class _Engine:
                     ap, gap, gap1, gap2 = ho
                     hap = h**ap
                     m1n = hap / gap2
-                    if k == 1:  # the usual window (_half_window_weights' arithmetic, inline)
-                        hp = length[0]
-                        m0t, m1t = (
-                            closed_moments(h, hp, ap, gap)
-                            if h < _CLOSED * hp
-                            else _moment_pair(h, hp, ap, gap)
-                        )
-                        la = hp**ap / gap  # (closed_moments at near = 0: the interval seen from t_n)
-                        d1 = m1t - la / (ap * (ap + 1.0))
-                        hw: Any = [m0t - la / ap - d1 + 0.0, hap / gap1 - m1n + d1]
+                    if k == 1:  # the usual window: the last interval (near = h)
+                        hw: Any = _half_last_interval(h, length[0], ap, gap, hap / gap1, m1n, False, hap)
                     else:
                         if k == 0:
                             window: tuple = ([], [])
@@ -1572,18 +1601,11 @@ class _Engine:
         hap = h**ap
         m1n = hap / gap2
         if n:
-            m0t, m1t = (  # (closed_moments with h^(1 + b) known: the same value, one power less)
-                closed_moments_at(h, hap, hprev, ap, gap)
-                if h < _CLOSED * hprev
-                else _moment_pair(h, hprev, ap, gap)
-            )
-            la = hprev**ap / gap  # (closed_moments at near = 0)
-            d1 = m1t - la / (ap * (ap + 1.0))
-            w_new = hap / gap1 - m1n + d1
+            w_old, w_new = _half_last_interval(h, hprev, ap, gap, hap / gap1, m1n, False, hap)
             # the exponential moments integrated over the step (y's column of U: its f is v's)
             ysoe = (self._half_factors(j, h)[0] @ self.U).tolist()[0]
             b = yn[0] + h * v0 + w_new * f_n
-            b += (m0t - la / ap - d1 + 0.0) * f_p
+            b += w_old * f_p
         else:  # (the first node: no window, no moments yet; their product is +0.0)
             ysoe = 0.0
             b = yn[0] + h * v0 + (hap / gap1 - m1n + 0.0) * f_n
