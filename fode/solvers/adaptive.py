@@ -1057,6 +1057,7 @@ class _Engine:
         self._rows_bound = False
         self._off_factors: tuple[float, tuple] | None = None  # (h, _factors) of the last off-lattice h
         self._half_cache: dict[int, list[np.ndarray]] = {}  # (_half_factors, by lattice index)
+        self._wide_cache: dict[int, np.ndarray] = {}  # (_wide_decay, by lattice index)
         if setup.kernel is not None:
             self.min_lag = setup.min_lag
             self.kernel = setup.kernel
@@ -2106,7 +2107,7 @@ class _Engine:
                 fac_p = self._factors(jp, hp)
             np.dot(fac_p[1], f_pair, out=tmp)  # A0 f_p + A1 f_(p+1)
             U += tmp
-            U *= fac[3][0] if self.scalar else fac[0]
+            U *= fac[3][0] if self.scalar else self._wide_decay(j, fac[0])
             if self._s_corr is not None:  # (the powers' moments: the same update, row by row)
                 self._s_corr.absorb_usual(fac_p[1], fac[3][0], n)
             self.p = n - 1
@@ -2119,6 +2120,24 @@ class _Engine:
             self._absorb(E)
             if self.n - self.p > _WINDOW_MAX:
                 self._narrow_window()
+
+    def _wide_decay(self, j: int | None, E: np.ndarray) -> np.ndarray:
+        """``E = e^(-lam h)`` (a column, :meth:`_factors`) repeated over the columns of ``U``, as a
+        C-contiguous array: ``U *= E`` then forms the same products ``U_lc E_l`` as with the
+        column, which numpy broadcasts row by row (inner loops of length ``m``, several times
+        slower for a system of a few components). Kept per lattice index, this run's only (its
+        width is the run's)."""
+        m = self.U.shape[1]
+        if m == 1:
+            return E
+        if j is not None:
+            hit = self._wide_cache.get(j)
+            if hit is not None:
+                return hit
+        wide = np.repeat(E, m, axis=1)
+        if j is not None and len(self._wide_cache) < _FACTOR_CACHE:
+            self._wide_cache[j] = wide
+        return wide
 
     def _narrow_window(self) -> None:
         """Shorten ``min_lag`` so that the exact window keeps about ``_WINDOW_MAX / 2`` intervals
@@ -2146,6 +2165,7 @@ class _Engine:
             # (the wider kernel's rows: the process's caches for it, bound at the next lookup)
             self._factor_cache, self._flat_cache, self._rows_bound = {}, {}, False
             self._half_cache = {}
+            self._wide_cache = {}
             self._off_factors = None
         self._absorb(None)
 
