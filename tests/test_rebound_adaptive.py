@@ -106,6 +106,46 @@ def test_float_system_path_agrees_with_the_array_path(monkeypatch):
         assert np.allclose(y_f, y_a, rtol=1e-12, atol=1e-14)
 
 
+@pytest.mark.parametrize("alpha, gravity", [(0.1, 0.0), (0.3, 0.0), (0.3, 9.81), (0.4, 0.0), (0.5, 0.0)])
+def test_release_overlap_time_against_mittag_leffler(alpha, gravity):
+    """release_overlap_time (the span of an error-controlled fractional rebound) against the
+    contact time of the Mittag-Leffler solution by mpmath (analytic_rebound): within 2e-3
+    relative (a grid of spacing 0.25, interpolated), inf where the contact never releases."""
+    import math
+
+    from fode.contact.rebound import _fractional_scales, release_overlap_time
+
+    law = Fractional(1.0e5, 10.0, alpha)
+    ref = analytic_rebound(law, 0.01, 1.0, gravity=gravity)
+    T, G = _fractional_scales(law, 0.01, 1.0, gravity, alpha)
+    tau_c = release_overlap_time(alpha, G)
+    if ref.released:
+        assert abs(tau_c * T / ref.contact_time - 1.0) < 2e-3
+    else:
+        assert tau_c == math.inf
+
+
+def test_span_of_a_fractional_rebound(monkeypatch):
+    """An error-controlled fractional rebound is solved up to ADAPTIVE_SPAN times its
+    Mittag-Leffler contact time, where the solver spends its error budget, not up to t_max
+    (4 contact-time scales): fewer steps, e still within the tolerance of the mpmath value; a
+    span too short to release is solved again up to t_max (the same contact, the counts of
+    both solves)."""
+    import importlib
+
+    rb = importlib.import_module("fode.contact.rebound")  # (the module; fode.contact.rebound is the function)
+    law, m, v = Fractional(1.0e5, 10.0, 0.3), 0.01, 1.0
+    ref = analytic_rebound(law, m, v)
+    spanned = rebound(law, m, v, rtol=1e-6)
+    full = rebound(law, m, v, rtol=1e-6, t_max=4.0 * rb.contact_time_scale(law, m, v))
+    assert spanned.nsteps < 0.85 * full.nsteps
+    assert abs(spanned.restitution - ref.restitution) < 1e-6
+    monkeypatch.setattr(rb, "ADAPTIVE_SPAN", 0.5)  # (ends before the release)
+    again = rebound(law, m, v, rtol=1e-6)
+    assert again.released and (again.restitution, again.contact_time) == (full.restitution, full.contact_time)
+    assert again.nsteps > full.nsteps and again.nfev > full.nfev
+
+
 def test_t_eval_is_refused():
     # output times in place of the steps gave contact_time = t_eval[-1] and a wrong e, silently
     with pytest.raises(ValueError, match="t_eval"):

@@ -34,10 +34,16 @@ __all__ = [
     "bouncing_trajectory",
     "critical_order",
     "trough_overlap",
+    "release_overlap_time",
+    "ADAPTIVE_SPAN",
 ]
 
 #: default step: the contact-time scale divided by this
 DEFAULT_STEPS_PER_CONTACT = 8000
+#: an error-controlled fractional contact (release="overlap", the default t_max) is solved up to
+#: this multiple of its Mittag-Leffler contact time (:func:`release_overlap_time`), then, if it has
+#: not released, again up to t_max (:func:`rebound`, ``rtol``)
+ADAPTIVE_SPAN = 1.2
 
 
 @dataclass
@@ -337,6 +343,62 @@ def _fractional_scales(law: Fractional, mass: float, velocity: float, gravity: f
     return T, gravity * T / velocity
 
 
+def _unconstrained_contact(a: float, G: float):
+    """``(z, zd)``: the dimensionless overlap and overlap rate of the Mittag-Leffler solution of
+    :func:`trough_overlap` as functions of ``tau`` (the fast
+    :func:`fode.special.mittag_leffler.mittag_leffler`)."""
+    from fode.special.mittag_leffler import mittag_leffler as ml
+
+    g = 2.0 - a
+
+    def zd(tau):
+        x = -(np.asarray(tau, float) ** g)
+        return ml(x, g, 1.0) + G * tau * ml(x, g, 2.0)
+
+    def z(tau):
+        x = -(np.asarray(tau, float) ** g)
+        return tau * ml(x, g, 2.0) + G * tau * tau * ml(x, g, 3.0)
+
+    return z, zd
+
+
+@lru_cache(maxsize=256)
+def release_overlap_time(alpha: float, load: float = 0.0, tau_max: float | None = None) -> float:
+    """Dimensionless contact time ``t_c / T`` of the unconstrained fractional contact of
+    :func:`trough_overlap` (``T = (K/m)^(-1/(2-a))``): where its Mittag-Leffler overlap first
+    returns to zero, bracketed on a grid of spacing 0.25 and interpolated linearly on one of
+    spacing 0.01 inside the bracket (two evaluations of the solution: a span, not a
+    reference); ``+inf`` where the overlap stays positive on the grid up to ``tau_max``
+    (default ``12 + 6 load``).
+
+    Examples
+    --------
+    An order near 0 is nearly a spring, ``z = sin(tau)``: the contact lasts about ``pi``.
+
+    >>> import math
+    >>> from fode.contact.rebound import release_overlap_time
+    >>> abs(release_overlap_time(1e-9) - math.pi) < 1e-3
+    True
+    """
+    a, G = float(alpha), float(load)
+    if a >= 1.0:
+        return math.inf
+    tau_max = 12.0 + 6.0 * G if tau_max is None else float(tau_max)
+    z, _ = _unconstrained_contact(a, G)
+    tau = np.arange(1, max(2, int(tau_max / 0.25) + 1) + 1) * 0.25
+    value = np.asarray(z(tau), float)
+    below = np.flatnonzero(value <= 0.0)
+    if not below.size:
+        return math.inf
+    k = int(below[0])
+    if k == 0:  # (the first grid point: the overlap is positive just after the impact)
+        return float(tau[0])
+    fine = np.linspace(tau[k - 1], tau[k], 26)  # (the bracket, at spacing 0.01)
+    value = np.asarray(z(fine), float)
+    j = max(int(np.flatnonzero(value <= 0.0)[0]), 1) if np.any(value <= 0.0) else 25
+    return float(fine[j - 1] + (fine[j] - fine[j - 1]) * value[j - 1] / (value[j - 1] - value[j]))
+
+
 def trough_overlap(alpha: float, load: float = 0.0, tau_max: float | None = None) -> float:
     """Dimensionless overlap ``z / (v0 T)`` of the unconstrained fractional contact
     ``z'' + D^a z = load`` (``z(0) = 0``, ``z'(0) = 1``) at its first local minimum after the
@@ -352,22 +414,11 @@ def trough_overlap(alpha: float, load: float = 0.0, tau_max: float | None = None
     """
     from scipy.optimize import brentq
 
-    from fode.special.mittag_leffler import mittag_leffler as ml
-
     a, G = float(alpha), float(load)
-    g = 2.0 - a
     if a >= 1.0:
         return math.inf
     tau_max = 12.0 + 6.0 * G if tau_max is None else float(tau_max)
-
-    def zd(tau):
-        x = -(np.asarray(tau, float) ** g)
-        return ml(x, g, 1.0) + G * tau * ml(x, g, 2.0)
-
-    def z(tau):
-        x = -(np.asarray(tau, float) ** g)
-        return tau * ml(x, g, 2.0) + G * tau * tau * ml(x, g, 3.0)
-
+    z, zd = _unconstrained_contact(a, G)
     tau = np.linspace(1e-6, tau_max, int(tau_max / 0.05) + 1)
     rate = np.asarray(zd(tau), float)
     down = np.flatnonzero((rate[:-1] > 0) & (rate[1:] <= 0))
@@ -466,6 +517,10 @@ def rebound(
         up over the contact, so the error of e and t_c is a small multiple of ``rtol``
         (``benchmarks/bench_adaptive_rebound.py`` prints it against the Mittag-Leffler and
         closed-form values). Then ``ReboundResult.h`` is ``None`` and ``rtol`` is recorded.
+        The solver spreads that budget over the span it solves, so a fractional law's contact
+        (``release="overlap"``, the default ``t_max``) is solved up to :data:`ADAPTIVE_SPAN`
+        times its Mittag-Leffler contact time (:func:`release_overlap_time`), and again up to
+        ``t_max`` if it has not released by then (the counts then add both solves).
     t_max : the longest contact solved (default ``4 (1 + G)`` contact-time scales,
         ``G = gravity * scale / velocity``).
     cluster_size : passed to a variable-order law at the onset.
@@ -518,6 +573,7 @@ def rebound(
         h = _default_step(law, m, scale) if h is None else check_positive("h (step)", h)
     fractional = isinstance(law, Fractional) and law.memory_order is not None
     window = None
+    t_max_default = t_max is None
     if t_max is None:
         t_max = 4.0 * scale * (1.0 + g * scale / v0)
         if stop_when_trapped and fractional and release == "overlap" and g > 0:
@@ -527,6 +583,13 @@ def rebound(
                 t_max = window
     else:
         t_max = check_positive("t_max", t_max)
+    span = t_max
+    if adaptive and fractional and release == "overlap" and window is None and t_max_default:
+        # the solver spreads its error budget over the span it solves (rtol above)
+        assert isinstance(law, Fractional)  # (fractional: a Fractional law with a memory)
+        a = float(law.alpha)
+        T, G = _fractional_scales(law, m, v0, g, a)
+        span = min(t_max, ADAPTIVE_SPAN * T * release_overlap_time(a, G, t_max / T))
 
     if isinstance(law, WaltonBraun):
         res = _rebound_walton_braun(law, m, v0, g, release, h, method, t_max, solve_kwargs)
@@ -552,8 +615,13 @@ def rebound(
     y0[1] = v0
     trapped = _trapped_event(law, m, g) if stop_when_trapped and release == "overlap" else None
     t, Y, status, message, counts, peak, trapped_at = _solve_phase(
-        law, m, g, y0, 0.0, t_max, h, method, release_fun, None, solve_kwargs, trapped=trapped
+        law, m, g, y0, 0.0, span, h, method, release_fun, None, solve_kwargs, trapped=trapped
     )
+    if status == 0 and span < t_max:  # not released within the span: solve up to t_max
+        t, Y, status, message, more, peak, trapped_at = _solve_phase(
+            law, m, g, y0, 0.0, t_max, h, method, release_fun, None, solve_kwargs, trapped=trapped
+        )
+        counts = counts + more
     res = _finish(
         law,
         m,
