@@ -3,7 +3,7 @@ method gap of the adaptive scheme on the Mittag-Leffler relaxations).
 
     python benchmarks/bench_starting_correction.py [--problems relax-a0.3,...] [--grades 1,1.5,2,3,4]
                                                    [--rtols 1e-4,1e-6,1e-8] [--max-n 1536]
-                                                   [--parts a,b,c,d] [--compiled] [--rounds 5]
+                                                   [--parts a,b,c,d] [--compiled] [--rounds 5] [--time 0]
 
 The method. ``Q_n[g]`` is the product trapezoid rule for ``I^a g (t_n)`` on the mesh
 ``t_0 < t_1 < ...`` (``g`` piecewise linear through its node values, kernel integrated exactly:
@@ -64,8 +64,9 @@ uniform ``flmm-trap``'s ``N`` at each run's error.
 :mod:`fode.solvers.starting_correction`: the refitted rule of (b)'s last column inside the
 adaptive engine, its own controller and first step): steps and max-norm error of ``pece`` and
 ``pi-trap`` with and without it; with ``--time`` also the CPU time of each corrected run over
-the plain one (median over ``--time`` rounds in which the two runs alternate, in one process).
-Part (c) also runs ``--smooth``'s problems, whose solutions have no ``t^(k a)`` start (errors
+the plain one (median over ``--time`` rounds in which the two runs alternate, in one process);
+with ``--compiled`` the right-hand sides' numba twins (the one-component pece runs then take
+the compiled loop; pi-trap has none). Part (c) also runs ``--smooth``'s problems, whose solutions have no ``t^(k a)`` start (errors
 against their closed form or mpmath values at :func:`.reference_sample`'s nodes).
 
 (d) ``--parts d [--compiled] [--rounds 5]``: the CPU time (``time.process_time``, median of
@@ -452,8 +453,16 @@ def catalogue_error(p, t: np.ndarray, y: np.ndarray) -> float:
         return float(np.max(np.abs(y[: ref.shape[0], idx] - ref)))
 
 
-def engine_rows(p, rtols: list[float], rounds: int) -> list[str]:
-    """Part (c): ``fode.solve`` with and without ``starting_correction`` (module docstring)."""
+def engine_rows(p, rtols: list[float], rounds: int, compiled: bool = False) -> list[str]:
+    """Part (c): ``fode.solve`` with and without ``starting_correction`` (module docstring);
+    ``compiled``: the rhs's numba twin (``benchmarks/compiled_catalogue.py``), so that the
+    one-component pece runs take the compiled loop."""
+    fun = p.fun
+    if compiled:
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        from compiled_catalogue import twin
+
+        fun = twin(p)
     rows = []
     for tol in rtols:
         cells = []
@@ -461,7 +470,7 @@ def engine_rows(p, rtols: list[float], rounds: int) -> list[str]:
 
             def run(corr: bool, method: str = method, tol: float = tol):
                 return fode.solve(
-                    p.fun,
+                    fun,
                     p.t_span,
                     p.y0,
                     p.alpha,
@@ -577,7 +586,7 @@ def main() -> None:
     ap.add_argument("--time", type=int, default=0, help="rounds of the CPU timing of part (c) (0: none)")
     ap.add_argument("--parts", default="a,b,c", help="which of the parts a, b, c, d to run")
     ap.add_argument("--rounds", type=int, default=5, help="part (d): timed rounds")
-    ap.add_argument("--compiled", action="store_true", help="part (d): numba twins of the rhs")
+    ap.add_argument("--compiled", action="store_true", help="parts (c), (d): numba twins of the rhs")
     ap.add_argument(
         "--smooth", default="dff-a0.5,forced-poly-a0.4", help="problems with a smooth solution, part (c) only"
     )
@@ -608,7 +617,7 @@ def main() -> None:
             flush=True,
         )
         if "c" in parts:
-            rows_c += engine_rows(p, rtols, args.time)
+            rows_c += engine_rows(p, rtols, args.time, args.compiled)
         if not parts & {"a", "b"}:
             continue
         flmm = []
@@ -669,7 +678,7 @@ def main() -> None:
         "--time the CPU of the corrected run over the plain one\n"
     )
     for name in args.smooth.split(",") if "c" in parts and args.smooth else ():
-        rows_c += engine_rows(ex.get_problem(name), rtols, args.time)
+        rows_c += engine_rows(ex.get_problem(name), rtols, args.time, args.compiled)
     print("| problem | rtol = atol | pece | pece, corrected | pi-trap | pi-trap, corrected |")
     print("|---|---|---|---|---|---|")
     print("\n".join(rows_c))
