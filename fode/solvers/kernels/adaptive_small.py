@@ -564,6 +564,7 @@ def _steps(
     gwt = np.empty(G)  # the per-unit-step weight
     soe = np.empty((G, m))
     wE = np.empty(Lk)
+    sv = np.empty(m)  # (a product with the exponential moments: np.dot's gemv, without a new array)
     F2 = np.empty((2, m))
     add = np.empty((Lk, m))  # (the commit's A0 f_p + A1 f_(p+1))
     # the halves of orders 1 + b: per group b, the window interval's weight, the weight of f_n,
@@ -625,7 +626,7 @@ def _steps(
                 gwt[g] = ratio**a
                 for i in range(Lk):
                     wE[i] = soe_w[g, i] * E[s, i]
-                sv = np.dot(wE, U)  # (the numpy path's product: BLAS's order of summation)
+                np.dot(wE, U, sv)  # (the numpy path's product: BLAS's gemv, into sv)
                 for c in range(m):
                     soe[g, c] = sv[c]
             ap = half_ord[g, 0]
@@ -651,7 +652,7 @@ def _steps(
                 hgha[g] = hap
                 for i in range(Lk):
                     wE[i] = soe_w[g, i] * (A[s, 2 * i] + A[s, 2 * i + 1])
-                sv = np.dot(wE, U)
+                np.dot(wE, U, sv)
                 for c in range(m):
                     hsoe[g, c] = sv[c]
         for c in range(m):
