@@ -2389,18 +2389,8 @@ def solve_adaptive(
         h_guess = first_step_guess(eng.F[0], atol_z + rtol * np.abs(system.z0), a_min, span)
         h_guess = min(max(h_guess, min_step(t0) * 4), h_max)
 
-    # (a one-component run with the compiled loop: the trials compiled, the same arithmetic)
-    quick = getattr(fast, "first_trial", None) if eng.scalar else None
-
     def trial(h: float, snap: bool = True) -> tuple[float, _Step]:
-        T, j, hj = target(h, snap)
-        if quick is not None:
-            length = eng.step_length(T, j) if hj is None else hj
-            got = quick(eng, T, length)
-            if got is not None:
-                y, f, est, err = got
-                return err, _Step(T, length, None, f, est, True, j, err, ([y], [f], []))
-        step = eng.attempt(T, j, hj)
+        step = eng.attempt(*target(h, snap))
         return norm(step), step
 
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # (the trials' overflows)

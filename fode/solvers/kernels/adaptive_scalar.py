@@ -19,10 +19,7 @@ estimate of ``f`` less the fit, and at the commit the powers' moments and the fi
 ``s^gamma`` is computed once per attempt (the same values as the float path's pows). The first K
 steps (the new node fitted too: the square fit of
 :meth:`.starting_correction.ScalarCorrection.implicit`) run in the loop too, from the second
-node on. The first step's trials
-(:func:`.control.select_first_step` in the Python loop) are compiled one by one
-(:func:`_first_trial`, :meth:`ScalarPeceLoop.first_trial`: ``_attempt_scalar``'s arithmetic at
-node 0, no history yet), except with the starting correction.
+node on.
 
 It is :mod:`.adaptive_small`'s loop for one component: the same hand-back rules (it returns to
 the Python loop before a landing on ``t_eval``/``t_end``, the first step, a window of other than
@@ -84,7 +81,6 @@ from .adaptive_small import (
     _verdict,
     array_kinds,
     closed_moments_at,
-    entry_point,
     loop_parts,
 )
 from .jit import Kernel, numba_enabled, signature
@@ -344,69 +340,6 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
     ist[_I_REASON] = reason
 
 
-def _first_trial(rhs, x, par, rtol, fn, T, h, mu, out):
-    """One trial of the first step (from node 0 to ``T``, of length ``h``) of a one-component
-    ``pece`` run with the SOE history, as :meth:`fode.solvers.adaptive._Engine._attempt_scalar`
-    takes it there: no moments and no window yet (``known = z0 + 0``), the corrector started from
-    ``f_0``, P (EC)^m E, the embedded rectangle rule's estimate ``c1 (f(T, y^P) - f_0)``
-    (weight 1, no secant filter) and its error norm. ``out`` gets ``(y, f, est, err,
-    evaluations)``; False where ``f`` or ``y`` is not finite (the Python trial then takes the
-    step, and counts its own evaluations)."""
-    no_high = np.empty(0, dtype=np.int64)
-    zc = np.empty(1)  # the argument of f, and its value
-    fc = np.empty(1)
-    a = par[_P_A]
-    atol = par[_P_ATOL]
-    yn = par[_P_Z0]
-    ha = h**a
-    m0_new = ha / par[_P_G1]
-    c1 = ha / par[_P_G2]
-    known = par[_P_Z0]
-    known += 0.0  # (the first node: no moments yet, their product +0.0)
-    m1_prev = 0.0
-    base = known + (m0_new - c1 + m1_prev) * fn
-    pred = base + c1 * fn
-    zc[0] = pred
-    if not _evaluate(rhs, T, zc, x, fc, 1, no_high):
-        return False
-    f_used = fc[0]
-    evals = 1
-    scale = atol + rtol * abs(yn)
-    control = mu > 1 and scale > 0.0
-    inv_scale = 1.0 / scale if control else 0.0  # (the weight is 1 on the first step)
-    y = pred
-    f = pred
-    size = math.inf
-    for i in range(mu if control else 1):
-        if i:
-            f_used = f
-        y = base + c1 * f_used
-        zc[0] = y
-        if not _evaluate(rhs, T, zc, x, fc, 1, no_high):
-            return False
-        f = fc[0]
-        evals += 1
-        new = abs(c1 * (f - f_used)) * inv_scale
-        if not (new > 0.1 and new < 0.5 * size):
-            break
-        size = new
-    if not math.isfinite(y):
-        return False
-    est = c1 * (f_used - fn)  # (times the weight 1)
-    scale = atol + rtol * max(abs(yn), abs(y))
-    err = abs(est) / scale if scale > 0.0 else (0.0 if est == 0.0 else math.inf)
-    out[0] = y
-    out[1] = f
-    out[2] = est
-    out[3] = err if math.isfinite(err) else math.inf
-    out[4] = evals
-    return True
-
-
-#: the first step's trial (:func:`_first_trial`)
-first_trial_kernel = Kernel(_first_trial, signature("b1", "rhs f8[::1] f8[::1] f8 f8 f8 f8 i8 f8[::1]"))
-
-
 #: :func:`.starting_correction.solve_normal` compiled (the loop's fit)
 solve_normal_k = Kernel(solve_normal, signature("void", "f8[:,::1] i8"), inline=True)
 
@@ -442,9 +375,6 @@ class ScalarPeceLoop(SmallPeceLoop):
         par[_P_G1], par[_P_G2], par[_P_GA] = g1, g2, ga
         self.par = par
         self.corr = getattr(eng, "_s_corr", None)
-        # the first step's trials compiled (first_trial): the SOE history, no starting correction
-        self.first_ready = bool(eng.groups) and eng.kernel is not None and self.corr is None
-        self._trial_out = np.empty(5)
         if self.corr is None:  # (no starting correction: cst[0] = 0)
             e2 = np.empty((0, 0))
             self.none = (
@@ -480,22 +410,6 @@ class ScalarPeceLoop(SmallPeceLoop):
             eng._s_fprev, eng._s_h = float(eng.F[n - 1, 0]), float(eng.L[n - 1])
             eng._s_j = None if j == _OFF else j
         return out
-
-    def first_trial(self, eng: Any, T: float, h: float) -> tuple[float, float, float, float] | None:
-        """A trial of the run's first step, to ``T`` with the length ``h``, compiled
-        (:func:`_first_trial`, the arithmetic of ``_attempt_scalar`` at node 0): ``(y, f, est,
-        err)``, its evaluations counted on the engine; None where it does not apply (order 1,
-        the starting correction, a later node) or a value was not finite (the Python trial then
-        takes the step)."""
-        if not self.first_ready or eng.n:
-            return None
-        kernel = first_trial_kernel.py if self.py else entry_point(first_trial_kernel)
-        out = self._trial_out
-        if not kernel(self.rhs, self.x, self.par, eng.rtol, eng._s_f, T, h, eng.mu, out):
-            return None
-        y, f, est, err, evals = out.tolist()
-        eng.stats.nfev += int(evals)
-        return y, f, est, err
 
     def _arguments(self, eng: Any, memory: bool) -> tuple:
         """The arguments of :func:`_scalar_steps` after ``rhs``."""
