@@ -247,3 +247,29 @@ def test_first_step_guess_with_zero_scales_is_quiet():
     # f0 h^a / Gamma(1 + a) = 1 % of the scale: h = (0.01 Gamma(1.5) 1e-6 / 2)^2
     assert math.isclose(one, (0.01 * math.gamma(1.5) * 1e-6 / 2.0) ** 2, rel_tol=1e-14)
     assert both == one
+
+
+#: (rtol, atol, z0) of runs whose kernel tolerances differ (the rule's values 1e-6 ... 1e-12)
+KERNEL_CASES = [
+    (1e-4, [1e-4], [1.0]),
+    (1e-6, [1e-9], [0.5]),
+    (1e-4, [1e-4], [100.0]),
+    (0.0, [1e-7], [-0.0]),
+    (1e-8, [1e-8, 1e-3], [2.0, -3.0]),
+    (1e-5, [1e-9] * 9, [1.0] * 9),  # (more components than the remembered kind)
+]
+
+
+def test_remembered_kernel_tolerance_is_the_rule():
+    """The run's SOE tolerance (``adaptive._kernel_tolerance``, remembered per (rtol, atol, z0))
+    is :func:`.soe.run_kernel_tolerance`'s for each case, on first calls and on repeats in
+    another order (a wrong key would return another case's value: they differ)."""
+    from fode.solvers.history.soe import run_kernel_tolerance
+
+    cases = [(r, np.array(a), np.array(z)) for r, a, z in KERNEL_CASES]
+    rule = [run_kernel_tolerance(r, a, z) for r, a, z in cases]
+    assert len(set(rule)) >= 4
+    adaptive._kernel_tolerance_of.cache_clear()
+    for order in (range(len(cases)), reversed(range(len(cases)))):
+        for i in order:
+            assert adaptive._kernel_tolerance(*cases[i]) == rule[i], KERNEL_CASES[i]

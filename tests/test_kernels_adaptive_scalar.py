@@ -321,3 +321,16 @@ def test_arguments_are_checked_before_the_unchecked_call(counted, monkeypatch):
         wrong = list(args)
         wrong[i] = bad
         assert not kad.as_signed(tuple(wrong), kinds), i
+
+
+def test_signed_constants_keep_their_kind():
+    """A constant array the loops pass (:func:`kad.signed_constant`) passes :func:`kad.as_signed`
+    without a look only where its own kind is asked for; only C-contiguous float or int arrays
+    can be registered."""
+    f1 = kad._NO_EVENTS[3]  # (a registered f8 1-D constant)
+    f8, i8 = np.dtype(np.float64), np.dtype(np.int64)
+    assert kad.as_signed((f1,), ((f8, 1),))
+    assert not kad.as_signed((f1,), ((i8, 1),)) and not kad.as_signed((f1,), ((f8, 2),))
+    for bad in (np.arange(10.0)[::2], np.zeros(3, dtype=bool), [0.0]):
+        with pytest.raises(ValueError, match="signed constants"):
+            kad.signed_constant(bad)  # type: ignore[arg-type]

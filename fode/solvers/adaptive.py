@@ -384,6 +384,9 @@ _GL4_W1 = _GL4_W * (1.0 - _GL4_X)
 _FAR = 32.0
 #: most intervals in the exact window before ``min_lag`` is shortened (module docstring, "History")
 _WINDOW_MAX = 4
+#: the columns of the halves' v where there are none (read only)
+_NO_COLUMNS = np.empty(0, dtype=np.intp)
+_NO_COLUMNS.setflags(write=False)
 #: pece systems of at most this many components take their steps in float arithmetic
 _SMALL_SYSTEM = 8
 #: windows of at most this many older intervals take their moments in scalar arithmetic
@@ -1006,7 +1009,7 @@ class _Engine:
         self.halves = setup.halves
         self.half_index = setup.half_index
         self.norm_mask = setup.norm_mask
-        self.half_v = np.flatnonzero(~setup.norm_mask)  # (their v columns)
+        self.half_v = np.flatnonzero(~setup.norm_mask) if setup.halves else _NO_COLUMNS  # (their v columns)
         self.half_b = setup.half_b
         self.half_orders = setup.half_orders
         self.stats = NewtonStats()
@@ -1074,7 +1077,7 @@ class _Engine:
         if self.scalar:  # the floats and views of the scalar path (:meth:`_attempt_scalar`)
             self._s_fun = unchecked(system.user_fun)
             self._s_f64 = np.dtype(float)
-            self._s_atol = float(np.ravel(atol)[0])
+            self._s_atol = atol.item(0) if atol.__class__ is np.ndarray else float(np.ravel(atol)[0])
             self._s_a = float(self.alpha[0])
             self._s_q = float(self.q)
             self._s_gain = float(self.secant_gain[0])
@@ -2201,6 +2204,20 @@ class _Engine:
 STARTING_CORRECTION: bool | str = False
 
 
+def _kernel_tolerance(rtol: float, atol: np.ndarray, z0: np.ndarray) -> float:
+    """:func:`.soe.run_kernel_tolerance` of the run (its SOE kernel's accuracy), remembered for
+    the last few ``(rtol, atol, z0)`` of at most :data:`_SMALL_SYSTEM` components: a pure function
+    of these values, whose numpy calls on a few elements cost more than the lookup."""
+    if atol.size > _SMALL_SYSTEM or z0.size > _SMALL_SYSTEM:
+        return run_kernel_tolerance(rtol, atol, z0)
+    return _kernel_tolerance_of(rtol, tuple(atol.tolist()), tuple(z0.tolist()))
+
+
+@functools.lru_cache(maxsize=64)
+def _kernel_tolerance_of(rtol: float, atol: tuple[float, ...], z0: tuple[float, ...]) -> float:
+    return run_kernel_tolerance(rtol, np.array(atol, dtype=float), np.array(z0, dtype=float))
+
+
 def _check_t_eval(t_eval: npt.ArrayLike | None, t0: float, t_end: float) -> np.ndarray | None:
     if t_eval is None:
         return None
@@ -2312,7 +2329,7 @@ def solve_adaptive(
         corrector_iterations=int(mu),
         history=history,
         span=span,
-        soe_tol=run_kernel_tolerance(rtol, atol_z, system.z0),
+        soe_tol=_kernel_tolerance(rtol, atol_z, system.z0),
         rtol=rtol,
         atol=atol_z,
     )
@@ -2393,7 +2410,8 @@ def solve_adaptive(
         step = eng.attempt(*target(h, snap))
         return norm(step), step
 
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # (the trials' overflows)
+    # (one errstate for the run: the first step's trials overflow; attempt() sets none)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         if first_step is not None:
             err, step = trial(first_step, snap=False)
             pending = (step, err) if err <= 1 else None
@@ -2410,27 +2428,26 @@ def solve_adaptive(
             )
             nrejected += rej
             pending = None if h is None else (step, err)
-    if pending is None:
-        status = -1
-        message = (
-            f"no first step could meet the tolerance: the step fell below the minimum "
-            f"{min_step(t0):.3g} at t = {t0:.10g}"
-        )
-        # the start law: the first step's error falls like (h / span)^(2 a) only
-        floor_err = (min_step(t0) / span) ** (2.0 * a_min)
-        if floor_err > 1e-2 * rtol:
-            message += (
-                f". alpha = {a_min:g} is too small for an adaptive run at rtol = {rtol:g}: the start of "
-                f"a Caputo solution behaves like (t - t0)^alpha, so the first step's relative error falls "
-                f"only like (h / span)^(2 alpha), which is still {floor_err:.2g} at the smallest step "
-                f"h = {min_step(t0):.3g} (orders need about alpha > log(1/rtol) / (2 log(span / h)) = "
-                f"{math.log(1.0 / rtol) / (2.0 * math.log(span / min_step(t0))):.2g} and more); use a "
-                f"uniform grid (h or n_steps) or a larger order"
+        if pending is None:
+            status = -1
+            message = (
+                f"no first step could meet the tolerance: the step fell below the minimum "
+                f"{min_step(t0):.3g} at t = {t0:.10g}"
             )
-    h_next: float | None = None  # set by the controller after the first (pending) step
-    streak: list[tuple[float, float]] = []  # (h, err) of the rejections of the current step
-    jump_by = -math.inf  # end of the shortest step seen to straddle a jump (controlled per step up to it)
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # (attempt() sets none)
+            # the start law: the first step's error falls like (h / span)^(2 a) only
+            floor_err = (min_step(t0) / span) ** (2.0 * a_min)
+            if floor_err > 1e-2 * rtol:
+                message += (
+                    f". alpha = {a_min:g} is too small for an adaptive run at rtol = {rtol:g}: the start of "
+                    f"a Caputo solution behaves like (t - t0)^alpha, so the first step's relative error falls "
+                    f"only like (h / span)^(2 alpha), which is still {floor_err:.2g} at the smallest step "
+                    f"h = {min_step(t0):.3g} (orders need about alpha > log(1/rtol) / (2 log(span / h)) = "
+                    f"{math.log(1.0 / rtol) / (2.0 * math.log(span / min_step(t0))):.2g} and more); use a "
+                    f"uniform grid (h or n_steps) or a larger order"
+                )
+        h_next: float | None = None  # set by the controller after the first (pending) step
+        streak: list[tuple[float, float]] = []  # (h, err) of the rejections of the current step
+        jump_by = -math.inf  # end of the shortest step seen to straddle a jump (controlled per step up to it)
         while status == 0:
             if pending is not None:
                 step, err = pending

@@ -82,6 +82,7 @@ from .adaptive_small import (
     array_kinds,
     closed_moments_at,
     loop_parts,
+    signed_constant,
 )
 from .jit import Kernel, numba_enabled, signature
 
@@ -353,6 +354,22 @@ _SIGNATURE = (
 scalar_kernel = Kernel(_scalar_steps, signature("void", _SIGNATURE))
 
 
+#: the correction's arrays of a run without it (``cst[0] = 0``: the loop reads ``cst`` and ``cpar[0]``
+#: only, and writes none of them)
+_E2 = signed_constant(np.empty((0, 0)))
+_NO_CORRECTION = (
+    _E2,
+    _E2,
+    _E2,
+    _E2,
+    _E2,
+    _E2,
+    signed_constant(np.empty(0, dtype=np.int64)),
+    signed_constant(np.zeros(4, dtype=np.int64)),
+    signed_constant(np.zeros(2)),
+)
+
+
 class ScalarPeceLoop(SmallPeceLoop):
     """The compiled loop bound to one run's one-component engine (:func:`scalar_pece_loop`
     makes it): :class:`~.adaptive_small.SmallPeceLoop`'s driver (tables, state, hand-back)
@@ -375,19 +392,7 @@ class ScalarPeceLoop(SmallPeceLoop):
         par[_P_G1], par[_P_G2], par[_P_GA] = g1, g2, ga
         self.par = par
         self.corr = getattr(eng, "_s_corr", None)
-        if self.corr is None:  # (no starting correction: cst[0] = 0)
-            e2 = np.empty((0, 0))
-            self.none = (
-                e2,
-                e2,
-                e2,
-                e2,
-                e2,
-                e2,
-                np.empty(0, dtype=np.int64),
-                np.zeros(4, dtype=np.int64),
-                np.zeros(2),
-            )
+        self.none = _NO_CORRECTION
 
     def run(self, eng: Any, ctrl: Any, h_next: float, *rest: Any) -> tuple[float, int]:
         """:meth:`.SmallPeceLoop.run` (``rest``: the next stop, the rejection streak, the longest

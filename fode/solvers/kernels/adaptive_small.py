@@ -822,11 +822,30 @@ def array_kinds(codes: str) -> tuple[tuple[np.dtype, int], ...]:
 
 
 def as_signed(args: tuple, kinds: tuple[tuple[np.dtype, int], ...]) -> bool:
-    """Whether ``args`` are C-contiguous arrays of the ``kinds`` (:func:`array_kinds`)."""
+    """Whether ``args`` are C-contiguous arrays of the ``kinds`` (:func:`array_kinds`); the
+    module's constant arrays (:func:`signed_constant`) are known without a look."""
+    known = _SIGNED_CONSTANTS
     for a, (dtype, ndim) in zip(args, kinds, strict=True):
+        k = known.get(id(a))
+        if k is not None and k == (dtype.num, ndim):
+            continue
         if a.__class__ is not np.ndarray or a.dtype != dtype or a.ndim != ndim or not a.flags.c_contiguous:
             return False
     return True
+
+
+#: ``id`` -> ``(dtype number, ndim)`` of the loops' constant arrays (made once per process, kept
+#: for its life, so an ``id`` is never reused): :func:`as_signed` trusts them
+_SIGNED_CONSTANTS: dict[int, tuple[int, int]] = {}
+
+
+def signed_constant(a: np.ndarray) -> np.ndarray:
+    """Register ``a``, a C-contiguous float or int array the process keeps for its life, with
+    :func:`as_signed` (which then skips its checks); returns ``a``."""
+    if a.__class__ is not np.ndarray or a.dtype.kind not in "fi" or not a.flags.c_contiguous:
+        raise ValueError("only C-contiguous float or int arrays are signed constants")
+    _SIGNED_CONSTANTS[id(a)] = (a.dtype.num, a.ndim)
+    return a
 
 
 _ENTRIES: dict[Kernel, Any] = {}
@@ -840,8 +859,8 @@ def _gauss_rules() -> tuple[np.ndarray, np.ndarray]:
     from ..adaptive import _GL4, _GL16
 
     return (
-        np.array([[r[k] for r in _GL16] for k in range(3)], dtype=float),
-        np.array([[r[k] for r in _GL4] for k in range(3)], dtype=float),
+        signed_constant(np.array([[r[k] for r in _GL16] for k in range(3)], dtype=float)),
+        signed_constant(np.array([[r[k] for r in _GL4] for k in range(3)], dtype=float)),
     )
 
 
@@ -945,10 +964,10 @@ _LOOP_CONSTANTS: dict[int, tuple[Any, _LoopConstants]] = {}
 _LOOP_CONSTANTS_LOCK = threading.Lock()  # (runs in threads add and drop entries one at a time)
 #: the event arrays of a run without events (read only by the loops)
 _NO_EVENTS = (
-    np.zeros(1, dtype=np.int64),
-    np.empty(0, dtype=np.int64),
-    np.empty(0, dtype=np.int64),
-    np.empty(0),
+    signed_constant(np.zeros(1, dtype=np.int64)),
+    signed_constant(np.empty(0, dtype=np.int64)),
+    signed_constant(np.empty(0, dtype=np.int64)),
+    signed_constant(np.empty(0)),
 )
 
 
@@ -1016,7 +1035,11 @@ class SmallPeceLoop:
         m = sysm.m
         self.rhs = rhs
         self.py = py
-        self.x = np.concatenate([np.zeros(sysm.n), np.asarray(extra, dtype=float)])
+        self.x = (
+            np.zeros(sysm.n)
+            if not len(extra)
+            else np.concatenate([np.zeros(sysm.n), np.asarray(extra, dtype=float)])
+        )
         const = _loop_constants(eng)
         self.group, self.ag, self.ga, self.g1, self.g2, self.q = const.per_order
         self.z0 = np.ascontiguousarray(sysm.z0, dtype=float)
