@@ -125,6 +125,23 @@ def test_release_overlap_time_against_mittag_leffler(alpha, gravity):
         assert tau_c == math.inf
 
 
+@pytest.mark.parametrize("alpha, gravity", [(0.42, 0.0), (0.5, 0.0), (0.5, 9.81)])
+def test_release_overlap_time_of_a_trapped_contact(alpha, gravity):
+    """With trapped, release_overlap_time gives where a contact that never releases stops: the
+    first minimum of the Mittag-Leffler overlap after its peak, where the rate by mpmath
+    (analytic._zdot_hat) turns from negative to positive (to 1e-3 in tau)."""
+    import math
+
+    from fode.contact.analytic import _zdot_hat
+    from fode.contact.rebound import _fractional_scales, release_overlap_time
+
+    T, G = _fractional_scales(Fractional(1.0e5, 10.0, alpha), 0.01, 1.0, gravity, alpha)
+    assert release_overlap_time(alpha, G) == math.inf
+    tau = release_overlap_time(alpha, G, trapped=True)
+    assert 1.0 < tau < math.inf
+    assert _zdot_hat(tau - 1e-3, 2.0 - alpha, G) < 0.0 < _zdot_hat(tau + 1e-3, 2.0 - alpha, G)
+
+
 def test_span_of_a_fractional_rebound(monkeypatch):
     """An error-controlled fractional rebound is solved up to ADAPTIVE_SPAN times its
     Mittag-Leffler contact time, where the solver spends its error budget, not up to t_max
@@ -144,6 +161,22 @@ def test_span_of_a_fractional_rebound(monkeypatch):
     again = rebound(law, m, v, rtol=1e-6)
     assert again.released and (again.restitution, again.contact_time) == (full.restitution, full.contact_time)
     assert again.nsteps > full.nsteps and again.nfev > full.nfev
+
+
+def test_span_of_a_trapped_fractional_rebound():
+    """A fractional contact that never releases (a = 0.5, unloaded) is solved up to
+    ADAPTIVE_SPAN times the time of its stop at the first minimum of the overlap, not up to
+    t_max: fewer steps, the same stop, its overlap within the tolerance of mpmath's trough."""
+    from fode.contact.analytic import _first_trough
+    from fode.contact.rebound import _fractional_scales, contact_time_scale
+
+    law, m, v = Fractional(1.0e5, 10.0, 0.5), 0.01, 1.0
+    res = rebound(law, m, v, rtol=1e-6)
+    full = rebound(law, m, v, rtol=1e-6, t_max=4.0 * contact_time_scale(law, m, v))
+    assert res.trapped and full.trapped and not res.released
+    assert res.nsteps < 0.92 * full.nsteps
+    T, _ = _fractional_scales(law, m, v, 0.0, 0.5)
+    assert abs(res.overlap[-1] - _first_trough(0.5) * v * T) < 1e-6 * v * T
 
 
 def test_t_eval_is_refused():

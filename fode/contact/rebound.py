@@ -41,8 +41,9 @@ __all__ = [
 #: default step: the contact-time scale divided by this
 DEFAULT_STEPS_PER_CONTACT = 8000
 #: an error-controlled fractional contact (release="overlap", the default t_max) is solved up to
-#: this multiple of its Mittag-Leffler contact time (:func:`release_overlap_time`), then, if it has
-#: not released, again up to t_max (:func:`rebound`, ``rtol``)
+#: this multiple of its Mittag-Leffler contact time, or of the time of its stop where it never
+#: releases (:func:`release_overlap_time`), then, if it has not ended, again up to t_max
+#: (:func:`rebound`, ``rtol``)
 ADAPTIVE_SPAN = 1.2
 
 
@@ -363,13 +364,16 @@ def _unconstrained_contact(a: float, G: float):
 
 
 @lru_cache(maxsize=256)
-def release_overlap_time(alpha: float, load: float = 0.0, tau_max: float | None = None) -> float:
+def release_overlap_time(
+    alpha: float, load: float = 0.0, tau_max: float | None = None, trapped: bool = False
+) -> float:
     """Dimensionless contact time ``t_c / T`` of the unconstrained fractional contact of
     :func:`trough_overlap` (``T = (K/m)^(-1/(2-a))``): where its Mittag-Leffler overlap first
     returns to zero, bracketed on a grid of spacing 0.25 and interpolated linearly on one of
-    spacing 0.01 inside the bracket (two evaluations of the solution: a span, not a
-    reference); ``+inf`` where the overlap stays positive on the grid up to ``tau_max``
-    (default ``12 + 6 load``).
+    spacing 0.01 inside the bracket (a span, not a reference); ``+inf`` where the overlap stays
+    positive on the grid up to ``tau_max`` (default ``12 + 6 load``). With ``trapped``, the
+    first minimum of the overlap after its peak instead where it comes first (the overlap
+    turns back before reaching zero: where :func:`rebound`'s run stops, ``stop_when_trapped``).
 
     Examples
     --------
@@ -384,18 +388,26 @@ def release_overlap_time(alpha: float, load: float = 0.0, tau_max: float | None 
     if a >= 1.0:
         return math.inf
     tau_max = 12.0 + 6.0 * G if tau_max is None else float(tau_max)
-    z, _ = _unconstrained_contact(a, G)
+    z, zd = _unconstrained_contact(a, G)
     tau = np.arange(1, max(2, int(tau_max / 0.25) + 1) + 1) * 0.25
-    value = np.asarray(z(tau), float)
-    below = np.flatnonzero(value <= 0.0)
-    if not below.size:
+    below = np.flatnonzero(np.asarray(z(tau), float) <= 0.0)
+    k, f = (int(below[0]), z) if below.size else (tau.size, z)
+    if trapped:
+        rate = np.asarray(zd(tau), float)
+        down = np.flatnonzero(rate < 0.0)
+        up = np.flatnonzero(rate[down[0] :] >= 0.0) + down[0] if down.size else down
+        if up.size and up[0] < k:
+            k, f = int(up[0]), zd
+    if k == tau.size:
         return math.inf
-    k = int(below[0])
     if k == 0:  # (the first grid point: the overlap is positive just after the impact)
         return float(tau[0])
     fine = np.linspace(tau[k - 1], tau[k], 26)  # (the bracket, at spacing 0.01)
-    value = np.asarray(z(fine), float)
-    j = max(int(np.flatnonzero(value <= 0.0)[0]), 1) if np.any(value <= 0.0) else 25
+    value = np.asarray(f(fine), float)
+    flip = np.flatnonzero(np.sign(value) != np.sign(value[0]))
+    j = max(int(flip[0]), 1) if flip.size else 25
+    if value[j - 1] == value[j]:
+        return float(fine[j])
     return float(fine[j - 1] + (fine[j] - fine[j - 1]) * value[j - 1] / (value[j - 1] - value[j]))
 
 
@@ -519,8 +531,9 @@ def rebound(
         closed-form values). Then ``ReboundResult.h`` is ``None`` and ``rtol`` is recorded.
         The solver spreads that budget over the span it solves, so a fractional law's contact
         (``release="overlap"``, the default ``t_max``) is solved up to :data:`ADAPTIVE_SPAN`
-        times its Mittag-Leffler contact time (:func:`release_overlap_time`), and again up to
-        ``t_max`` if it has not released by then (the counts then add both solves).
+        times its Mittag-Leffler contact time, or the time of its stop at a positive minimum of
+        the overlap (:func:`release_overlap_time`), and again up to ``t_max`` if it has not
+        ended by then (the counts then add both solves).
     t_max : the longest contact solved (default ``4 (1 + G)`` contact-time scales,
         ``G = gravity * scale / velocity``).
     cluster_size : passed to a variable-order law at the onset.
@@ -584,12 +597,14 @@ def rebound(
     else:
         t_max = check_positive("t_max", t_max)
     span = t_max
-    if adaptive and fractional and release == "overlap" and window is None and t_max_default:
-        # the solver spreads its error budget over the span it solves (rtol above)
+    if adaptive and fractional and release == "overlap" and t_max_default:
+        # the solver spreads its error budget over the span it solves (rtol above): up to the
+        # release, or the stop of a contact that never releases
         assert isinstance(law, Fractional)  # (fractional: a Fractional law with a memory)
         a = float(law.alpha)
         T, G = _fractional_scales(law, m, v0, g, a)
-        span = min(t_max, ADAPTIVE_SPAN * T * release_overlap_time(a, G, t_max / T))
+        end = release_overlap_time(a, G, t_max / T, trapped=stop_when_trapped)
+        span = min(t_max, ADAPTIVE_SPAN * T * end)
 
     if isinstance(law, WaltonBraun):
         res = _rebound_walton_braun(law, m, v0, g, release, h, method, t_max, solve_kwargs)
