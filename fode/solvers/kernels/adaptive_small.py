@@ -956,6 +956,8 @@ class _LoopConstants(NamedTuple):
     half_law: np.ndarray
     #: the float state with its constant slots (the weight's cap, the span) set
     fst: np.ndarray
+    #: the SOE weights of the setup's kernel, one row per group (the loops' ``soe_w``)
+    soe_w: np.ndarray
 
 
 #: most :class:`_LoopConstants` kept (one per order setup, the oldest dropped)
@@ -1007,7 +1009,12 @@ def _loop_constants(eng: Any) -> _LoopConstants:
     fst = np.zeros(23)
     fst[_F_CAP] = EPUS_CAP
     fst[_F_SPAN] = eng.span
-    const = _LoopConstants((group, ag, ga, g1, g2, q), (start_law, high, half, half_ord), half_law, fst)
+    soe_w = np.empty((0, 0))
+    if setup.kernel is not None:
+        soe_w = np.ascontiguousarray(np.array(setup.soe_w, dtype=float).reshape(len(eng.groups), -1))
+    const = _LoopConstants(
+        (group, ag, ga, g1, g2, q), (start_law, high, half, half_ord), half_law, fst, soe_w
+    )
     if eng.half_coef is setup.half_coef:
         with _LOOP_CONSTANTS_LOCK:
             while len(_LOOP_CONSTANTS) >= _LOOP_CONSTANTS_KEPT:
@@ -1041,6 +1048,7 @@ class SmallPeceLoop:
             else np.concatenate([np.zeros(sysm.n), np.asarray(extra, dtype=float)])
         )
         const = _loop_constants(eng)
+        self._setup_soe = (eng.setup.kernel, const.soe_w)  # (the setup's kernel and its weights)
         self.group, self.ag, self.ga, self.g1, self.g2, self.q = const.per_order
         self.z0 = np.ascontiguousarray(sysm.z0, dtype=float)
         self.atol = _per_component(eng.atol, m)
@@ -1080,7 +1088,13 @@ class SmallPeceLoop:
             self.U = np.empty((0, eng.sys.m))
         else:
             self.lam = np.ascontiguousarray(kernel.lam, dtype=float)
-            self.soe_w = np.ascontiguousarray(np.array(eng.soe_w, dtype=float).reshape(len(eng.groups), -1))
+            setup_kernel, setup_w = self._setup_soe
+            if kernel is setup_kernel:  # (the engine's weights are the setup's: built once)
+                self.soe_w = setup_w
+            else:  # (a kernel widened by _narrow_window: its own weights)
+                self.soe_w = np.ascontiguousarray(
+                    np.array(eng.soe_w, dtype=float).reshape(len(eng.groups), -1)
+                )
         if kernel is None:
             self.E, self.A, self.tab_j = _slot_tables(0)
         else:  # (the thread's tables for this lattice and kernel, their rows kept from runs before)
