@@ -142,6 +142,22 @@ def test_release_overlap_time_of_a_trapped_contact(alpha, gravity):
     assert _zdot_hat(tau - 1e-3, 2.0 - alpha, G) < 0.0 < _zdot_hat(tau + 1e-3, 2.0 - alpha, G)
 
 
+def test_trough_overlap_is_remembered(monkeypatch):
+    """trough_overlap (asked by every rebound under gravity) evaluates the Mittag-Leffler
+    solution once per arguments: a second call makes no evaluation and gives the same value."""
+    import fode.special.mittag_leffler as fast
+    from fode.contact.rebound import trough_overlap
+
+    trough_overlap.cache_clear()
+    calls = []
+    real = fast.mittag_leffler
+    monkeypatch.setattr(fast, "mittag_leffler", lambda *a, **k: calls.append(1) or real(*a, **k))
+    first = trough_overlap(0.45, 0.1)
+    made = len(calls)
+    assert made > 0 and trough_overlap(0.45, 0.1) == first and len(calls) == made
+    trough_overlap.cache_clear()
+
+
 def test_span_of_a_fractional_rebound(monkeypatch):
     """An error-controlled fractional rebound is solved up to ADAPTIVE_SPAN times its
     Mittag-Leffler contact time, where the solver spends its error budget, not up to t_max

@@ -411,6 +411,7 @@ def release_overlap_time(
     return float(fine[j - 1] + (fine[j] - fine[j - 1]) * value[j - 1] / (value[j - 1] - value[j]))
 
 
+@lru_cache(maxsize=256)
 def trough_overlap(alpha: float, load: float = 0.0, tau_max: float | None = None) -> float:
     """Dimensionless overlap ``z / (v0 T)`` of the unconstrained fractional contact
     ``z'' + D^a z = load`` (``z(0) = 0``, ``z'(0) = 1``) at its first local minimum after the
@@ -422,7 +423,8 @@ def trough_overlap(alpha: float, load: float = 0.0, tau_max: float | None = None
     overlap crossed zero before it (the contact releases with ``release="overlap"``), a
     positive one that it turned back before reaching zero (it never releases). Evaluated with
     the fast :func:`fode.special.mittag_leffler.mittag_leffler` on a grid of spacing 0.05 and
-    refined by brentq on the overlap rate.
+    refined by brentq on the overlap rate; remembered per arguments (a rebound under gravity asks
+    it at every call).
     """
     from scipy.optimize import brentq
 
