@@ -2299,11 +2299,10 @@ def solve_adaptive(
     correct = options.pop("starting_correction", STARTING_CORRECTION)
     if not (isinstance(correct, bool) or (isinstance(correct, str) and correct == "auto")):
         raise ValueError(f"starting_correction must be True, False or 'auto', got {correct!r}")
-    applies = (
-        method in ("pece", "pi-trap")
-        and 0.0 < prob.alpha[0] < 1.0
-        and not np.any(prob.alpha != prob.alpha[0])
-    )
+    # (one order in (0, 1) for every component, in floats; asked only where the option is not False)
+    orders = prob.alpha.tolist() if correct is not False else []
+    applies = method in ("pece", "pi-trap") and bool(orders) and 0.0 < orders[0] < 1.0
+    applies = applies and all(a == orders[0] for a in orders)
     if correct == "auto":  # (on wherever it applies)
         correct = applies
     elif correct and not applies:
