@@ -334,3 +334,19 @@ def test_signed_constants_keep_their_kind():
     for bad in (np.arange(10.0)[::2], np.zeros(3, dtype=bool), [0.0]):
         with pytest.raises(ValueError, match="signed constants"):
             kad.signed_constant(bad)  # type: ignore[arg-type]
+
+
+def test_a_signed_constant_is_held_so_its_id_is_never_reused(monkeypatch):
+    """A registered array outlives every other reference to it: were it freed, a new array
+    (a strided view, say, which the compiled loops must never receive as C-contiguous) could take
+    its ``id`` and pass :func:`kad.as_signed` unchecked."""
+    import gc
+    import weakref
+
+    monkeypatch.setattr(kad, "_SIGNED_CONSTANTS", {})
+    monkeypatch.setattr(kad, "_SIGNED_HELD", [])
+    a = kad.signed_constant(np.zeros(8))
+    alive = weakref.ref(a)
+    del a
+    gc.collect()
+    assert alive() is not None and id(alive()) in kad._SIGNED_CONSTANTS

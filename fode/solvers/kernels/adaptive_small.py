@@ -834,16 +834,20 @@ def as_signed(args: tuple, kinds: tuple[tuple[np.dtype, int], ...]) -> bool:
     return True
 
 
-#: ``id`` -> ``(dtype number, ndim)`` of the loops' constant arrays (made once per process, kept
-#: for its life, so an ``id`` is never reused): :func:`as_signed` trusts them
+#: ``id`` -> ``(dtype number, ndim)`` of the loops' constant arrays: :func:`as_signed` trusts them
 _SIGNED_CONSTANTS: dict[int, tuple[int, int]] = {}
+#: the signed arrays themselves, held for the process's life, so that no ``id`` of
+#: :data:`_SIGNED_CONSTANTS` is ever reused by another array
+_SIGNED_HELD: list[np.ndarray] = []
 
 
 def signed_constant(a: np.ndarray) -> np.ndarray:
-    """Register ``a``, a C-contiguous float or int array the process keeps for its life, with
-    :func:`as_signed` (which then skips its checks); returns ``a``."""
+    """Register ``a``, a C-contiguous float or int array the loops only read, with
+    :func:`as_signed` (which then skips its checks); ``a`` is held for the process's life.
+    Returns ``a``."""
     if a.__class__ is not np.ndarray or a.dtype.kind not in "fi" or not a.flags.c_contiguous:
         raise ValueError("only C-contiguous float or int arrays are signed constants")
+    _SIGNED_HELD.append(a)
     _SIGNED_CONSTANTS[id(a)] = (a.dtype.num, a.ndim)
     return a
 
