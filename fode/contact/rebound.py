@@ -391,7 +391,7 @@ def release_overlap_time(
     z, zd = _unconstrained_contact(a, G)
     tau = np.arange(1, max(2, int(tau_max / 0.25) + 1) + 1) * 0.25
     below = np.flatnonzero(np.asarray(z(tau), float) <= 0.0)
-    k, f = (int(below[0]), z) if below.size else (tau.size, z)
+    k, f = (int(below[0]) if below.size else tau.size), z
     if trapped:
         rate = np.asarray(zd(tau), float)
         down = np.flatnonzero(rate < 0.0)
