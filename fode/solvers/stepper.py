@@ -123,6 +123,7 @@ import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -161,6 +162,17 @@ def _deprecated(old: str, new: str) -> None:
     )
 
 
+def _deprecated_alias(owner: str, old: str, new: str, doc: str = "") -> property:
+    """A read-only attribute ``old`` of class ``owner`` that warns (:func:`_deprecated`) and
+    returns the attribute ``new``."""
+
+    def get(self: Any) -> Any:
+        _deprecated(f"{owner}.{old}", f"{owner}.{new}")
+        return getattr(self, new)
+
+    return property(get, doc=f"Deprecated alias of :attr:`{new}`{doc}.")
+
+
 @dataclass
 class StepReport:
     """What one call of :meth:`CaputoStepper.step`, :meth:`~CaputoStepper.advance` or
@@ -187,17 +199,8 @@ class StepReport:
     def success(self) -> bool:
         return self.status >= 0
 
-    @property
-    def n_steps(self) -> int:
-        """Deprecated alias of :attr:`nsteps`."""
-        _deprecated("StepReport.n_steps", "StepReport.nsteps")
-        return self.nsteps
-
-    @property
-    def n_rejected(self) -> int:
-        """Deprecated alias of :attr:`nrejected`."""
-        _deprecated("StepReport.n_rejected", "StepReport.nrejected")
-        return self.nrejected
+    n_steps = _deprecated_alias("StepReport", "n_steps", "nsteps")
+    n_rejected = _deprecated_alias("StepReport", "n_rejected", "nrejected")
 
 
 def _vector_events(events, direction):
@@ -443,11 +446,7 @@ class CaputoStepper:
         return self._tau[self._uix] if self._reduced else self._tau
 
     # ----------------------------------------------------------------- components ---
-    @property
-    def n_steps(self) -> int:
-        """Deprecated alias of ``nsteps`` (accepted steps so far)."""
-        _deprecated("CaputoStepper.n_steps", "CaputoStepper.nsteps")
-        return self.nsteps
+    n_steps = _deprecated_alias("CaputoStepper", "n_steps", "nsteps", " (accepted steps so far)")
 
     @property
     def n_components(self) -> int:
