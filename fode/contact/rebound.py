@@ -363,6 +363,17 @@ def _unconstrained_contact(a: float, G: float):
     return z, zd
 
 
+def _first_rise(rate: np.ndarray, start: int = 0) -> int | None:
+    """The grid interval ``[i, i + 1]`` of the overlap's first minimum after its peak: the first
+    ``i >= start`` with ``rate[i] < 0 <= rate[i + 1]`` after the rate first falls below zero
+    (from ``start``); None where it does not turn back on the grid."""
+    down = np.flatnonzero(rate[start:] < 0.0) + start
+    if not down.size:
+        return None
+    up = np.flatnonzero(rate[down[0] :] >= 0.0)
+    return int(up[0] + down[0]) - 1 if up.size else None
+
+
 @lru_cache(maxsize=256)
 def release_overlap_time(
     alpha: float, load: float = 0.0, tau_max: float | None = None, trapped: bool = False
@@ -393,11 +404,9 @@ def release_overlap_time(
     below = np.flatnonzero(np.asarray(z(tau), float) <= 0.0)
     k, f = (int(below[0]) if below.size else tau.size), z
     if trapped:
-        rate = np.asarray(zd(tau), float)
-        down = np.flatnonzero(rate < 0.0)
-        up = np.flatnonzero(rate[down[0] :] >= 0.0) + down[0] if down.size else down
-        if up.size and up[0] < k:
-            k, f = int(up[0]), zd
+        rise = _first_rise(np.asarray(zd(tau), float))
+        if rise is not None and rise + 1 < k:
+            k, f = rise + 1, zd
     if k == tau.size:
         return math.inf
     if k == 0:  # (the first grid point: the overlap is positive just after the impact)
@@ -435,14 +444,10 @@ def trough_overlap(alpha: float, load: float = 0.0, tau_max: float | None = None
     z, zd = _unconstrained_contact(a, G)
     tau = np.linspace(1e-6, tau_max, int(tau_max / 0.05) + 1)
     rate = np.asarray(zd(tau), float)
-    down = np.flatnonzero((rate[:-1] > 0) & (rate[1:] <= 0))
-    if not down.size:
+    rising = np.flatnonzero(rate > 0.0)  # (the peak comes after the rate was positive)
+    k = _first_rise(rate, int(rising[0])) if rising.size else None
+    if k is None:
         return math.inf
-    up = np.flatnonzero((rate[:-1] < 0) & (rate[1:] >= 0))
-    up = up[up > down[0]]
-    if not up.size:
-        return math.inf
-    k = int(up[0])
     t_min = brentq(lambda t: float(zd(t)), tau[k], tau[k + 1], xtol=1e-13)
     return float(z(t_min))
 
