@@ -94,6 +94,16 @@ def _exponents(a: float) -> tuple[float, ...]:
     return tuple(float(x) for x in starting_exponents([a]) if x > 0.0)
 
 
+def _defects(a: float) -> tuple[np.ndarray, list[int], list[float]]:
+    """``(gamma, keep, exact)``: the fitted exponents (:func:`correction_exponents`), the places
+    of those whose defect is not zero (``gamma != 1``) and their constants
+    ``Gamma(gamma + 1) / Gamma(gamma + 1 + a)`` of ``I^a[s^gamma] = exact s^(gamma + a)``."""
+    fit = correction_exponents(a)
+    keep = [k for k, g in enumerate(fit.tolist()) if g != 1.0]
+    exact = [math.gamma(g + 1.0) / math.gamma(g + 1.0 + a) for g in fit[keep].tolist()]
+    return fit, keep, exact
+
+
 class _PowerSystem:
     """``D^a p_k = (t - t0)^gamma_k``, ``p_k(t0) = 0``: the reduced-system interface that
     :class:`.adaptive._Engine` reads, for the power engine."""
@@ -125,13 +135,12 @@ class StartingCorrection:
         a = float(eng.alpha[0])
         self.a = a
         self.t0 = float(eng.t0)
-        self.fit_gammas = correction_exponents(a)
+        self.fit_gammas, keep, exact = _defects(a)
         self.K = self.fit_gammas.size
         # the powers whose defect is not zero: the power engine's components
-        keep = [k for k, g in enumerate(self.fit_gammas.tolist()) if g != 1.0]
         self.defect_index = np.array(keep, dtype=np.intp)
         gammas = self.fit_gammas[self.defect_index]
-        self.exact = np.array([math.gamma(g + 1.0) / math.gamma(g + 1.0 + a) for g in gammas.tolist()])
+        self.exact = np.array(exact)
         self.powers = engine_type(
             _PowerSystem(a, gammas, self.t0),
             "pece",
@@ -266,16 +275,14 @@ class ScalarCorrection:
         a = float(eng.alpha[0])
         self.a = a
         self.t0 = float(eng.t0)
-        fit = correction_exponents(a)
+        fit, keep, self.exact = _defects(a)
         self.K = fit.size
         self.exps = fit
         self.exps_list = fit.tolist()
         self.last = FIT_NODES * self.K  # (the fit's last node)
-        keep = [k for k, g in enumerate(fit.tolist()) if g != 1.0]
         self.defect_index = np.array(keep, dtype=np.intp)
         self.defect_list = keep
         self.dexps = [float(fit[k]) for k in keep]
-        self.exact = [math.gamma(g + 1.0) / math.gamma(g + 1.0 + a) for g in self.dexps]
         # per corrected power: its place among the fitted ones, its constant and the exponent of
         # I^a[s^gamma] (the defects' terms, _Engine._scalar_correction)
         self.defect_rows = [(k, c, g + a) for k, c, g in zip(keep, self.exact, self.dexps, strict=True)]
