@@ -241,3 +241,65 @@ def test_no_harm_where_f_has_no_low_powers(method):
     err = [np.max(np.abs(r.y[0] - p.exact(r.t)[0])) for r in (corr, plain)]
     assert err[0] <= 1.05 * err[1]
     assert corr.nsteps <= 1.01 * plain.nsteps
+
+
+def _fold_spy(monkeypatch) -> list:
+    """Record the node and time of each fold on the float path (:meth:`ScalarCorrection.fold`)."""
+    from fode.solvers import starting_correction as sc
+
+    where: list = []
+    real = sc.ScalarCorrection.fold
+
+    def fold(self, eng):
+        where.append((eng.n, float(eng.t[eng.n])))
+        return real(self, eng)
+
+    monkeypatch.setattr(sc.ScalarCorrection, "fold", fold)
+    return where
+
+
+@pytest.mark.parametrize(
+    "name, tol", [("relax-a0.3", 1e-8), ("relax-a0.5", 1e-8), ("forced-ml-a0.7", 1e-7), ("dff-a0.5", 1e-6)]
+)
+def test_fold_is_the_unfolded_rule(monkeypatch, name, tol):
+    """Once ``c`` is fixed (a step fitted the last ``FIT_NODES K`` nodes) the run folds
+    ``p = sum c_k s^gamma_k`` into its own history (:meth:`ScalarCorrection.fold`): the same
+    steps, evaluations and values to rounding as the run that keeps the powers' moments to the
+    end (``fold_due`` False), both within the tolerance of the mpmath solution."""
+    from fode.solvers import starting_correction as sc
+
+    p = ex.get_problem(name)
+    kw = dict(method="pece", rtol=tol, atol=tol, starting_correction=True)
+    where = _fold_spy(monkeypatch)
+    folded = fode.solve(p.fun, p.t_span, p.y0, p.alpha, **kw)
+    assert len(where) == 1 and where[0][0] < folded.nsteps, where  # (folded once, before the end)
+    monkeypatch.setattr(sc.ScalarCorrection, "fold_due", lambda self, n, s_T: False)
+    kept = fode.solve(p.fun, p.t_span, p.y0, p.alpha, **kw)
+    counts = ("status", "nsteps", "nrejected", "nfev")
+    assert [getattr(folded, k) for k in counts] == [getattr(kept, k) for k in counts]
+    assert np.array_equal(folded.t, kept.t)
+    assert np.max(np.abs(folded.y - kept.y) / np.abs(kept.y).clip(1e-3)) <= 1e-13
+    assert not np.array_equal(folded.y, kept.y)  # (the fold ran: rounding moved)
+    idx = reference_sample(folded.t.size, 60, 60)
+    assert np.max(np.abs(folded.y[0, idx] - p.exact(folded.t[idx])[0])) <= 2 * tol
+
+
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=needs_numba)])
+@pytest.mark.parametrize("a, tol", [(0.5, 1e-8), (0.3, 1e-7)])
+def test_loop_folds_as_the_float_path(monkeypatch, compiled, a, tol):
+    """The one-component loop folds the run where the float path would (inside the loop: the
+    float path's ``fold`` is never called) and gives the float path's run bit for bit."""
+    import fode.solvers.kernels.adaptive_scalar as ksc
+
+    where = _fold_spy(monkeypatch)
+    state = spy_adaptive_loop(monkeypatch, ksc, "scalar_pece_loop")
+    state["py"] = not compiled
+    f = _njit(_relax) if compiled else _relax
+    kw = dict(method="pece", rtol=tol, atol=tol, starting_correction=True)
+    looped = fode.solve(f, (0.0, 1.0), [1.0], a, **kw)
+    corr = state["eng"]._s_corr
+    assert where == [] and corr.folded and corr.state[4] == 1
+    with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
+        plain = fode.solve(f, (0.0, 1.0), [1.0], a, **kw)
+    assert len(where) == 1
+    assert_same_run(looped, plain)

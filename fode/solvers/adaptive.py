@@ -1676,6 +1676,8 @@ class _Engine:
             h = self.step_length(T, j)
         n = self.n
         rect = self.rect
+        p_T = 0.0  # (a folded correction's p(T): f enters as f - p(T), ScalarCorrection.fold)
+        corr_state: tuple | None = None
         if self.groups:
             a, _, g1, g2 = self.groups[0]
             ha = h**a
@@ -1732,6 +1734,13 @@ class _Engine:
                 pred = base + c1 * fn
                 if n > 0 and self.per_unit_step:  # the trapezoid, f(T) extrapolated ("History")
                     pred += c1 * (fn - self._s_fprev) * (h / self._s_h)
+                if corr_state is not None and corr_state[0] == "folded":  # (f extrapolated: r + p)
+                    p_T = corr_state[1]
+                    p_prev, p_n = self._s_corr.p_nodes
+                    if n > 0 and self.per_unit_step:
+                        pred += c1 * ((p_n - p_T) + (p_n - p_prev) * (h / self._s_h))
+                    else:
+                        pred += c1 * (p_n - p_T)
         else:  # order 1
             ha = h
             c1 = 0.5 * h
@@ -1746,7 +1755,7 @@ class _Engine:
         fv = fun(T, arr((pred,)))
         if fv.__class__ is not ndarray or fv.shape != one or fv.dtype is not f64:
             fv = check(fv, 1, T)
-        f_used = fv.item()
+        f_used = fv.item() - p_T
         nfev = 1
         atol, rtol = self._s_atol, self.rtol
         scale = atol + rtol * abs(yn)
@@ -1767,7 +1776,7 @@ class _Engine:
                 fv = fun(T, arr((y,)))
                 if fv.__class__ is not ndarray or fv.shape != one or fv.dtype is not f64:
                     fv = check(fv, 1, T)
-                f = fv.item()
+                f = fv.item() - p_T
                 nfev += 1
                 new = abs(c1 * (f - f_used)) * inv_scale
                 if not (new > 0.1 and new < 0.5 * size):
@@ -1775,7 +1784,9 @@ class _Engine:
                 size = new
             if not smooth:
                 est = c1 * (f_used - fn)
-            elif self._s_corr is None:  # interpolation_error in float arithmetic, plus the corrector's defect
+            elif (
+                corr_state is None or corr_state[0] == "folded"
+            ):  # interpolation_error in floats, plus the corrector's defect (folded: of r)
                 r = h / self._s_h
                 est = (f - fn - (fn - self._s_fprev) * r) * (self._s_q * ha * (r / (1.0 + r)))
                 est += c1 * (f_used - f)
@@ -1822,6 +1833,9 @@ class _Engine:
         read as one block of ``S``."""
         corr = self._s_corr
         s_T = T - corr.t0
+        if corr.folded:  # (c fixed: the run carries r = f - p, ScalarCorrection.fold)
+            p_T, Ip_T = corr.folded_terms(s_T)
+            return base + Ip_T, c1, ("folded", p_T)
         phi = corr.powers_at(T, s_T)
         rows = corr.S[self.p : n + 1].tolist()  # (the window's nodes, then node n)
         last = rows[k]
@@ -2064,10 +2078,15 @@ class _Engine:
             self.clock = clock_step(self._t_now, self.clock, h)[1]
         self._t_now = T
         usual = absorb and self.kernel is not None and n - self.p == 2 and h >= self.min_lag
+        corr = self._s_corr if self.scalar else None
+        if corr is not None and corr.folded:
+            corr.folded_commit(T - corr.t0)
+            corr = None  # (folded: the powers' values, sums and moments are read no more)
+        fold = corr is not None and corr.fold_due(n - 1, T - corr.t0)
         if self.scalar:
             y = step.lists[0][0] if step.lists is not None else float(step.y[0])
-            if self._s_corr is not None:  # (the node's powers and the fit's sums)
-                self._s_corr.commit(n, T, step.f)
+            if corr is not None:  # (the node's powers and the fit's sums)
+                corr.commit(n, T, step.f)
             self.L[n - 1] = h
             self.Z[n, 0] = y
             self.F[n, 0] = step.f
@@ -2111,18 +2130,22 @@ class _Engine:
             np.dot(fac_p[1], f_pair, out=tmp)  # A0 f_p + A1 f_(p+1)
             U += tmp
             U *= fac[3][0] if self.scalar else self._wide_decay(j, fac[0])
-            if self._s_corr is not None:  # (the powers' moments: the same update, row by row)
-                self._s_corr.absorb_usual(fac_p[1], fac[3][0], n)
+            if corr is not None:  # (the powers' moments: the same update, row by row)
+                corr.absorb_usual(fac_p[1], fac[3][0], n)
             self.p = n - 1
+            if fold:
+                corr.fold(self)  # type: ignore[union-attr]  # (fold: corr is not None)
             return
         if self.kernel is not None and absorb:
             E = self._factors(step.j, step.h)[0]
             self.U *= E  # the moments now at t_n
-            if self._s_corr is not None:  # (the powers' moments too)
-                self._s_corr.U *= E[:, 0]
+            if corr is not None:  # (the powers' moments too)
+                corr.U *= E[:, 0]
             self._absorb(E)
             if self.n - self.p > _WINDOW_MAX:
                 self._narrow_window()
+        if fold:
+            corr.fold(self)  # type: ignore[union-attr]
 
     def _wide_decay(self, j: int | None, E: np.ndarray) -> np.ndarray:
         """``E = e^(-lam h)`` (a column, :meth:`_factors`) repeated over the columns of ``U``, as a
@@ -2192,8 +2215,9 @@ class _Engine:
             )
             add *= decay
             self.U += add
-            if self._s_corr is not None:  # (the powers' moments: the same interval)
-                self._s_corr.absorb_interval(A, decay[:, 0], p)
+            corr = self._s_corr
+            if corr is not None and not corr.folded:  # (the powers' moments: the same interval)
+                corr.absorb_interval(A, decay[:, 0], p)
             p += 1
         self.p = p
 

@@ -36,6 +36,15 @@ of ``f``'s smooth part into ``c``, and the error at tight tolerances rose well a
 run's (the README's starting-correction figures). The fit therefore stops growing at ``FIT_NODES K`` nodes (:func:`fit_count`); from there
 on ``c`` stays as it is (``tests/test_starting_correction.py``).
 
+Folding: once a step has fitted those last nodes (``t - t0 >= s_last / REFIT``), every later
+step takes the same ``c``, and with ``p = sum_k c_k s^gamma_k`` over the corrected powers,
+``Q_n[f] - sum_k c_k Q_n[s^gamma_k] = Q_n[f - p]``. The run then carries ``r = f - p`` itself:
+its exponential moments become ``U - sum_k c_k U_k``, its stored ``f`` values ``f_j - p(s_j)``,
+each step's ``f(T, y)`` enters as ``f - p(T)``, and ``y = y_0 + Q_n[r] + I^a p (T)`` with
+``I^a p`` in closed form (:meth:`ScalarCorrection.fold`). From there a step costs a plain one
+(no moments, values or fit of the powers) and the estimate is the plain one on ``r``. In exact
+arithmetic nothing changes; in floats the results move at rounding level.
+
 Which runs: ``pece`` and ``pi-trap`` with one fractional order in (0, 1) for every component
 (the exponents are built from it; a forcing with its own powers ``t^b``, ``b`` outside the set,
 is not corrected for them). A one-component ``pece`` run takes the float path
@@ -286,6 +295,7 @@ class ScalarCorrection:
         # per corrected power: its place among the fitted ones, its constant and the exponent of
         # I^a[s^gamma] (the defects' terms, _Engine._scalar_correction)
         self.defect_rows = [(k, c, g + a) for k, c, g in zip(keep, self.exact, self.dexps, strict=True)]
+        self._ga = [g + a for g in self.dexps]
         # per fitted power: its column of S (-1: gamma = 1, the node's s itself)
         self.columns = [keep.index(k) if k in keep else -1 for k in range(self.K)]
         self._phi: tuple[float, list] = (math.nan, [])  # (T, s_T^gamma of the fitted powers)
@@ -299,6 +309,64 @@ class ScalarCorrection:
         self.s_nodes: list[float] = []  # s_j of the nodes 1..n
         self._fit: tuple[int, list] | None = None  # (m, coefficients) of the last explicit fit
         self._loop_parts: tuple | None = None  # (the compiled loop's arrays, loop_arrays)
+        # (K, corrected, last node, the loop's cached m, folded): shared with the compiled loop
+        self.state = np.array([self.K, nd, self.last, -1, 0], dtype=np.int64)
+        self.folded = False  # (fold: c fixed, p = sum c_k s^gamma_k folded into the run's f)
+        self.fold_c: list = []  # c of the corrected powers, once folded
+        self.p_nodes = [0.0, 0.0]  # (folded: p at the last two nodes, for the predictor)
+        self._p_at: tuple[float, float] = (math.nan, 0.0)  # (T, p(T)) of the last folded attempt
+        self.par = np.array([self.t0, self.f0, 0.0, 0.0])  # (the loop's t0, f0, p_nodes)
+
+    def fold_due(self, n: int, s_T: float) -> bool:
+        """Whether the step from node ``n`` to ``s_T`` fitted the last nodes, ``FIT_NODES K``
+        (``fit_count`` = ``last``): every later step then takes the same ``c``."""
+        last = self.last
+        return n >= last and self.s_nodes[last - 1] <= REFIT * s_T
+
+    def fold(self, eng: Any) -> None:
+        """From here on ``c`` stays as it is: the run integrates ``r = f - p`` itself, ``p`` the
+        corrected powers' ``sum c_k s^gamma_k``, and adds ``I^a p`` in closed form ("Folding" in
+        the module docstring). The run's moments become those of ``r`` (``U - sum c_k U_k``),
+        its ``f`` values at the nodes ``0 .. n`` those of ``r``; the powers' own moments,
+        values and sums are read no more. The compiled loop does the same operations in the
+        same order (:func:`.kernels.adaptive_scalar._scalar_steps`)."""
+        cd = self.coefficients(self.last)
+        c = [cd[k] for k in self.defect_list]
+        n = eng.n
+        if c:
+            U = eng._s_U
+            for ci, row in zip(c, self.U, strict=True):
+                U -= ci * row
+            S = self.S
+            p = c[0] * S[: n + 1, 0]
+            for i in range(1, len(c)):
+                p += c[i] * S[: n + 1, i]
+            eng.F[: n + 1, 0] -= p
+            eng._s_f = float(eng.F[n, 0])
+            eng._s_fprev = float(eng.F[n - 1, 0])
+            self.p_nodes = [float(p[n - 1]), float(p[n])]
+        self.fold_c = c
+        self.folded = True
+        if self._loop_parts is not None:  # (the compiled loop's cached fit: this one)
+            self._loop_parts[1][1] = cd
+        self.state[3] = self.last
+        self.state[4] = 1
+
+    def folded_terms(self, s_T: float) -> tuple[float, float]:
+        """``(p(T), I^a p (T))`` of a folded run, ``s_T = T - t0``."""
+        pT = IpT = 0.0
+        for ci, g, exact, ga in zip(self.fold_c, self.dexps, self.exact, self._ga, strict=True):
+            pT += ci * s_T**g
+            IpT += ci * (exact * s_T**ga)
+        self._p_at = (s_T, pT)
+        return pT, IpT
+
+    def folded_commit(self, s_T: float) -> None:
+        """A folded run's node at ``s_T`` joins: ``p`` there becomes the last node's."""
+        s_at, pT = self._p_at
+        if s_at != s_T:  # (not the last attempted step)
+            pT = self.folded_terms(s_T)[0]
+        self.p_nodes = [self.p_nodes[1], pT]
 
     def ensure(self, cap: int) -> None:
         """Room for ``cap`` nodes' powers (the engine's arrays grew)."""
@@ -414,27 +482,36 @@ class ScalarCorrection:
         s_nodes, t0 = self.s_nodes, self.t0
         for j in range(len(s_nodes) + 1, n + 1):
             s_nodes.append(float(t[j]) - t0)
+        if not self.folded and self.state[4]:  # (the loop folded the run)
+            tab = self._loop_parts[1]  # type: ignore[index]  # (the loop ran: its arrays exist)
+            self.fold_c = [float(tab[1, k]) for k in self.defect_list]
+            self.folded = True
+        if self.folded:
+            self.p_nodes = self.par[2:].tolist()
 
     def loop_arrays(self) -> tuple:
         """The arrays of the compiled loop (:func:`.kernels.adaptive_scalar._scalar_steps`):
         ``U``, ``S``, ``gram``, ``rhs``, a work array, the float table (exponents, the cached
         fit's coefficients, the corrected exponents and their exact constants, two work rows),
-        the corrected powers' places and the state ``(K, corrected, last node, cached m)``,
-        ``(t0, f0)``."""
+        the corrected powers' places and the state ``(K, corrected, last node, cached m,
+        folded)``, ``(t0, f0, p at the last two nodes once folded)``."""
         parts = self._loop_parts
         if parts is None:  # (made once per run; the loop updates the cached fit in place)
             K, nd = self.K, len(self.defect_list)
             tab = np.zeros((6, K))
             tab[0] = self.exps
             tab[2, :nd], tab[3, :nd] = self.dexps, self.exact
-            state = np.array([K, nd, self.last, -1], dtype=np.int64)
+            if self.folded:  # (folded on the float path: the loop's cached fit is its c)
+                tab[1] = self.coefficients(self.last)
             parts = self._loop_parts = (
                 np.zeros((K, K + 1)),
                 tab,
                 self.defect_index.astype(np.int64),
-                state,
-                np.array([self.t0, self.f0]),
+                self.state,
+                self.par,
             )
+        if self.folded:
+            self.par[2:] = self.p_nodes
         return (self.U, self.S, self.gram, self.rhs, *parts)
 
     def absorb_usual(self, A: np.ndarray, E: np.ndarray, n: int) -> None:

@@ -112,6 +112,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
     crow = np.full(max(cK, 1), -1, dtype=np.int64)  # the column of S holding each power (-1: gamma = 1)
     cV = np.empty((max(cK, 1), max(cK, 1)))  # the first K steps' square fit (ScalarCorrection.implicit)
     implicit = False  # (this attempt's fit takes the new node: fewer than K nodes)
+    mfit = -1  # (this attempt's fitted nodes)
     isize = 0
     itau = 1.0
     for i in range(cnd):
@@ -166,7 +167,17 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                 m0i, m1_prev = _moment_pair(h, hp, a, par[_P_GA], gl16, gl4)
             known += (m0i - m1_prev) * fp
             base = known + (m0_new - c1 + m1_prev) * fn
-            if cK > 0:  # the starting correction (_Engine._scalar_correction, explicit fit)
+            folded = cK > 0 and cst[4] != 0
+            p_T = 0.0
+            if folded:  # c fixed: the run carries r = f - p (ScalarCorrection.fold, folded_terms)
+                s_T = T - ct0
+                Ip_T = 0.0
+                for i in range(cnd):
+                    ci = ctab[1, cdi[i]]
+                    p_T += ci * s_T ** ctab[2, i]
+                    Ip_T += ci * (ctab[3, i] * s_T ** (ctab[2, i] + a))
+                base = base + Ip_T
+            elif cK > 0:  # the starting correction (_Engine._scalar_correction, explicit fit)
                 s_T = T - ct0
                 w_prev = m0i - m1_prev
                 w_new = m0_new - c1 + m1_prev
@@ -223,11 +234,15 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                     base = base + dbase
             pred = base + c1 * fn
             pred += c1 * (fn - fp) * (h / hp)  # the trapezoid, f(T) extrapolated linearly
+            if folded:  # (f = r + p extrapolated)
+                pred += c1 * ((cpar[3] - p_T) + (cpar[3] - cpar[2]) * (h / hp))
         else:  # order 1
             ha = h
             c1 = 0.5 * h
             base = yn + c1 * fn
             pred = yn + h * fn
+            folded = False
+            p_T = 0.0
         wgt = min((T - fst[_F_T0]) / h, fst[_F_CAP]) ** a
         # P (EC)^m E: correct while the next correction would move y by more than a tenth of
         # the (weighted) tolerance and the corrections contract
@@ -235,7 +250,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
         if not _evaluate(rhs, T, zc, x, fc, 1, no_high):
             reason = NOT_FINITE
             break
-        f_used = fc[0]
+        f_used = fc[0] - p_T
         evals = 1
         mu = ist[_I_MU]
         control = mu > 1
@@ -254,7 +269,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
             if not _evaluate(rhs, T, zc, x, fc, 1, no_high):
                 failed = True
                 break
-            f = fc[0]
+            f = fc[0] - p_T
             evals += 1
             new = abs(c1 * (f - f_used)) * inv_scale
             if not (new > 0.1 and new < 0.5 * size):
@@ -265,7 +280,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
             break
         # the estimate (interpolation error plus the corrector's defect), weighted, filtered
         r = h / hp
-        if cK > 0 and implicit:  # (the first K steps' fit of f itself: ScalarCorrection.shift)
+        if cK > 0 and implicit and not folded:  # (the first K steps' fit of f itself: ScalarCorrection.shift)
             for ri in range(isize):  # V c = f - f_0 at the nodes 1..m and T
                 for c in range(isize):
                     cW[ri, c] = cV[ri, c]
@@ -282,7 +297,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
             d_new = v2 - v1
             d_prev = v1 - v0
             est = (f - d_new - fn - (fn - fp - d_prev) * r) * (par[_P_Q] * ha * (r / (1.0 + r)))
-        elif cK > 0:  # (the estimate of r, f less the fit: ScalarCorrection.shift)
+        elif cK > 0 and not folded:  # (the estimate of r, f less the fit: ScalarCorrection.shift)
             # (s^gamma at the nodes: S's columns, s itself at gamma = 1, s_T^gamma: cphi; the
             # values of ScalarCorrection.shift's pows)
             v0 = v1 = v2 = 0.0
@@ -323,7 +338,10 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
             np.dot(A[sp].reshape((Lk, 2)), F2, add)  # (the numpy path's product, BLAS's rounding)
             for i in range(Lk):
                 U[i] = (U[i] + add[i]) * E[s, i]
-            if cK > 0:  # the node's powers, the fit's sums, the powers' moments (ScalarCorrection)
+            if folded:  # (p at the new node: the last node's)
+                cpar[2] = cpar[3]
+                cpar[3] = p_T
+            elif cK > 0:  # the node's powers, the fit's sums, the powers' moments (ScalarCorrection)
                 for i in range(cnd):
                     cS[n + 1, i] = cphi[cdi[i]]  # ((T - t0)^gamma: the attempt's)
                 if n + 1 <= clast:
@@ -337,6 +355,20 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                     sb = cS[n, i]
                     for li in range(Lk):
                         cU[i, li] = (cU[i, li] + (sa * A[sp, 2 * li] + sb * A[sp, 2 * li + 1])) * E[s, li]
+                if not implicit and mfit == clast:  # ScalarCorrection.fold_due, then fold
+                    for i in range(cnd):
+                        ci = ctab[1, cdi[i]]
+                        for li in range(Lk):
+                            U[li] -= ci * cU[i, li]
+                    if cnd > 0:
+                        for jn in range(n + 2):
+                            pj = ctab[1, cdi[0]] * cS[jn, 0]
+                            for i in range(1, cnd):
+                                pj += ctab[1, cdi[i]] * cS[jn, i]
+                            F[jn, 0] -= pj
+                            if jn >= n:  # (p at the last two nodes, for the predictor)
+                                cpar[2 + jn - n] = pj
+                    cst[4] = 1
             ist[_I_P] = n
     ist[_I_REASON] = reason
 
@@ -365,8 +397,8 @@ _NO_CORRECTION = (
     _E2,
     _E2,
     signed_constant(np.empty(0, dtype=np.int64)),
-    signed_constant(np.zeros(4, dtype=np.int64)),
-    signed_constant(np.zeros(2)),
+    signed_constant(np.zeros(5, dtype=np.int64)),
+    signed_constant(np.zeros(4)),
 )
 
 
