@@ -295,7 +295,8 @@ class ScalarCorrection:
         # per corrected power: its place among the fitted ones, its constant and the exponent of
         # I^a[s^gamma] (the defects' terms, _Engine._scalar_correction)
         self.defect_rows = [(k, c, g + a) for k, c, g in zip(keep, self.exact, self.dexps, strict=True)]
-        self._ga = [g + a for g in self.dexps]
+        # (the corrected exponents are a, 2a, ...: folded_terms takes one pow, s^a)
+        assert all(abs(g - (i + 1) * a) <= 1e-12 for i, g in enumerate(self.dexps)), self.dexps
         # per fitted power: its column of S (-1: gamma = 1, the node's s itself)
         self.columns = [keep.index(k) if k in keep else -1 for k in range(self.K)]
         self._phi: tuple[float, list] = (math.nan, [])  # (T, s_T^gamma of the fitted powers)
@@ -306,7 +307,7 @@ class ScalarCorrection:
         self.gram = np.zeros((self.last + 1, self.K * self.K))  # sums over nodes 1..m of phi phi^T (rows)
         self.rhs = np.zeros((self.last + 1, self.K))  # and of phi (f_j - f_0), phi = s_j^gamma
         self.f0 = float(eng.F[0, 0])
-        self.s_nodes: list[float] = []  # s_j of the nodes 1..n
+        self.s_nodes: list[float] = []  # s_j of the nodes 1..min(n, last) (all a fit reads)
         self._fit: tuple[int, list] | None = None  # (m, coefficients) of the last explicit fit
         self._loop_parts: tuple | None = None  # (the compiled loop's arrays, loop_arrays)
         # (K, corrected, last node, the loop's cached m, folded): shared with the compiled loop
@@ -355,9 +356,12 @@ class ScalarCorrection:
     def folded_terms(self, s_T: float) -> tuple[float, float]:
         """``(p(T), I^a p (T))`` of a folded run, ``s_T = T - t0``."""
         pT = IpT = 0.0
-        for ci, g, exact, ga in zip(self.fold_c, self.dexps, self.exact, self._ga, strict=True):
-            pT += ci * s_T**g
-            IpT += ci * (exact * s_T**ga)
+        sa = s_T**self.a
+        pw = sa  # (s_T^(l a), l = 1, 2, ...: the corrected exponents, __init__)
+        for ci, exact in zip(self.fold_c, self.exact, strict=True):
+            pT += ci * pw
+            IpT += ci * (exact * (pw * sa))
+            pw *= sa
         self._p_at = (s_T, pT)
         return pT, IpT
 
@@ -464,7 +468,8 @@ class ScalarCorrection:
         if n >= self.S.shape[0]:
             self.ensure(n + 1)
         s = T - self.t0
-        self.s_nodes.append(s)
+        if n <= self.last:  # (no fit, fold_due or coefficients reads a later node's s)
+            self.s_nodes.append(s)
         T_phi, phi = self._phi
         if T_phi != T:  # (the step is not the last attempted one: a first-step trial)
             phi = [s**g for g in self.exps_list]
@@ -480,7 +485,7 @@ class ScalarCorrection:
         """``s_j`` of the nodes up to ``n`` that the compiled loop committed (it wrote their
         powers and sums into the arrays)."""
         s_nodes, t0 = self.s_nodes, self.t0
-        for j in range(len(s_nodes) + 1, n + 1):
+        for j in range(len(s_nodes) + 1, min(n, self.last) + 1):  # (as commit: the fit's nodes)
             s_nodes.append(float(t[j]) - t0)
         if not self.folded and self.state[4]:  # (the loop folded the run)
             tab = self._loop_parts[1]  # type: ignore[index]  # (the loop ran: its arrays exist)

@@ -172,10 +172,13 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
             if folded:  # c fixed: the run carries r = f - p (ScalarCorrection.fold, folded_terms)
                 s_T = T - ct0
                 Ip_T = 0.0
+                sa = s_T**a
+                pw = sa  # (s_T^(l a): the corrected exponents are a, 2a, ...)
                 for i in range(cnd):
                     ci = ctab[1, cdi[i]]
-                    p_T += ci * s_T ** ctab[2, i]
-                    Ip_T += ci * (ctab[3, i] * s_T ** (ctab[2, i] + a))
+                    p_T += ci * pw
+                    Ip_T += ci * (ctab[3, i] * (pw * sa))
+                    pw *= sa
                 base = base + Ip_T
             elif cK > 0:  # the starting correction (_Engine._scalar_correction, explicit fit)
                 s_T = T - ct0
