@@ -212,6 +212,24 @@ def _growth_test(y, f, Y_ref, F_ref, i, s_prev, flagged, A, b0, c_max, power, gr
     return DONE, s, flagged, A
 
 
+def _end_step(n, y, f, Y, F, H, K, nk, block, N, stop, direct_max, Y_ref, F_ref, i, s_prev, flagged, A, b0, c_max, power, growth, sec, ybuf):  # fmt: skip
+    """The end of an explicit system step ``n`` to ``y``, ``f`` (pece and pi-rect): the
+    non-finite stop and the growth test (:func:`_growth_test`; ``ybuf = y`` where it stops
+    ``UNSTABLE``), then, where they pass, the step kept (:func:`.levels.keep_step_rows`, ``nk``
+    kernels). Returns ``(code, |y|^2 or s_prev where it stops, flagged, A, n + 1 or n where it
+    stops)``; ``code`` ``DONE``, ``BLOCK_END`` (an FFT level, for Python), ``NONFINITE`` or
+    ``UNSTABLE``."""
+    code, s, flagged, A = _growth_test(
+        y, f, Y_ref, F_ref, i, s_prev, flagged, A, b0, c_max, power, growth, sec
+    )
+    if code != DONE:
+        if code == UNSTABLE:
+            ybuf[:] = y
+        return code, s_prev, flagged, A, n
+    code = keep_step_rows(n, y, f, Y, F, H, K, nk, block, N, stop, direct_max)
+    return code, s, flagged, A, n + 1
+
+
 def _pece_system_steps(
     fun, n, stop, Y, F, H, K, c0, mu, t0, h, N, t_end, b0, c0max, block, direct_max, growth, state, ybuf
 ):  # fmt: skip
@@ -273,15 +291,11 @@ def _pece_system_steps(
         nfev += mu + 1
         if n == 1:
             _secant_into(y - yp, f - fp, state, 3)
-        code, s, flagged, A = _growth_test(y, f, yp1, fp1, 0, s_prev, flagged, A, b0, c0max, mu, growth, sec)
-        if code != DONE:
-            if code == UNSTABLE:
-                ybuf[:] = y
-            break
-        s_prev = s
-        code = keep_step_rows(n, y, f, Y, F, H, K, 2, block, N, stop, direct_max)
-        n += 1
-        if code != DONE:  # BLOCK_END: an FFT level, Python adds it
+        code, s_prev, flagged, A, n = _end_step(
+            n, y, f, Y, F, H, K, 2, block, N, stop, direct_max, yp1, fp1, 0, s_prev, flagged, A, b0, c0max, mu,
+            growth, sec, ybuf,
+        )  # fmt: skip
+        if code != DONE:  # BLOCK_END: an FFT level, Python adds it; else the run stops
             break
     state[0] = s_prev
     state[1] = flagged
@@ -291,6 +305,16 @@ def _pece_system_steps(
 
 
 secant_kernel = Kernel(_secant_into, signature("void", "f8[::1] f8[::1] f8[::1] i8"))
+
+end_step_kernel = Kernel(
+    _end_step,
+    signature(
+        "i8 f8 i8 f8 i8",
+        "i8 f8[::1] f8[::1] f8[:,:] f8[:,:] f8[::1] f8[::1] i8 i8 i8 i8 i8 f8[:,:] f8[:,:] i8 f8 i8 f8 f8 f8 i8 f8x2"
+        " f8[::1] f8[::1]",
+    ),
+    inline=True,
+)
 
 growth_test_kernel = Kernel(
     _growth_test,

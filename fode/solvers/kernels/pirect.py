@@ -17,20 +17,8 @@ from typing import Any
 import numpy as np
 
 from .jit import Kernel, steps_signature
-from .levels import (
-    DIRECT_MAX,
-    Outcome,
-    keep_step_rows,
-    run_blocks,
-    uniform_grid,
-)
-from .pece import (
-    BAD_OUTPUT,
-    DONE,
-    UNSTABLE,
-    _growth_test,
-    finish,
-)
+from .levels import DIRECT_MAX, Outcome, run_blocks, uniform_grid
+from .pece import BAD_OUTPUT, DONE, _end_step, finish
 
 __all__ = ["pirect_steps", "pirect_advance"]
 
@@ -60,15 +48,11 @@ def _pirect_steps(fun, n, stop, Y, F, H, K, t0, h, N, t_end, b0, block, direct_m
             break
         f[:] = v
         nfev += 1
-        code, s, flagged, A = _growth_test(y, f, Y, F, n - 1, s_prev, flagged, A, b0, 1.0, 0, growth, sec)
-        if code != DONE:
-            if code == UNSTABLE:
-                ybuf[:] = y
-            break
-        s_prev = s
-        code = keep_step_rows(n, y, f, Y, F, H, K, 1, block, N, stop, direct_max)
-        n += 1
-        if code != DONE:  # BLOCK_END: an FFT level, Python adds it
+        code, s_prev, flagged, A, n = _end_step(
+            n, y, f, Y, F, H, K, 1, block, N, stop, direct_max, Y, F, n - 1, s_prev, flagged, A, b0, 1.0, 0,
+            growth, sec, ybuf,
+        )  # fmt: skip
+        if code != DONE:  # BLOCK_END: an FFT level, Python adds it; else the run stops
             break
     state[0] = s_prev
     state[1] = flagged
