@@ -219,6 +219,19 @@ def _newton_update(A, piv, g, y, f, H, n, c0):
     return size, ymax
 
 
+def _newton_step(fun, t, A, piv, g, y, f, H, n, c0, x):
+    """:func:`_newton_update` and the evaluation at the new ``y`` (into ``f``; the systems'
+    :func:`_newton1`): returns ``(max |correction|, max |y|, ok)``, ``ok`` False (``f`` as it
+    was) when ``fun`` returns a wrong shape."""
+    size, ymax = _newton_update(A, piv, g, y, f, H, n, c0)
+    x[:] = y
+    v = fun(t, x)
+    if v.shape[0] != y.size:
+        return size, ymax, False
+    f[:] = v
+    return size, ymax, True
+
+
 def _all_finite(y, f):
     """Whether every entry of ``y`` and ``f`` is finite (``x - x == 0``)."""
     finite = True
@@ -249,12 +262,9 @@ def _flmm_stage(fun, t, y, f, H, n, c0, has, eta, tol, scale, sqrt_eps, A, piv, 
     ok = False
     if not bad:
         for _ in range(30):
-            size, ymax = _newton_update(A, piv, g, y, f, H, n, c0)
-            x[:] = y
-            v = fun(t, x)
-            if v.shape[0] != nc:
+            size, ymax, good = _newton_step(fun, t, A, piv, g, y, f, H, n, c0, x)
+            if not good:
                 break
-            f[:] = v
             nfev += 1
             verdict, eta = newton_verdict(size, last, eta, refreshed, tol, max(ymax, scale, 1e-300))
             if verdict == CONVERGED:
@@ -280,6 +290,12 @@ system_factor_kernel = Kernel(
 
 newton_update_kernel = Kernel(
     _newton_update, signature("f8 f8", "f8[:,::1] i4[::1] f8[::1] f8[::1] f8[::1] f8[::1] i8 f8[::1]")
+)
+
+newton_step_kernel = Kernel(
+    _newton_step,
+    signature("f8 f8 b1", "rhs f8 f8[:,::1] i4[::1] f8[::1] f8[::1] f8[::1] f8[::1] i8 f8[::1] f8[::1]"),
+    inline=True,
 )
 
 flmm_stage_kernel = Kernel(

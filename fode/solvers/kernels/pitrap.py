@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .flmm import _newton1, _newton_update, _scalar_factor, _system_factor
+from .flmm import _newton1, _newton_step, _scalar_factor, _system_factor
 from .jit import Kernel, signature
 
 __all__: list[str] = []
@@ -58,12 +58,9 @@ def _pitrap_stage(fun, t, y, f, H, n, c0, tol, scale, sqrt_eps, A, piv, x, g):
     last = np.inf
     if not bad:
         for _ in range(30):
-            size, ymax = _newton_update(A, piv, g, y, f, H, n, c0)
-            x[:] = y
-            v = fun(t, x)
-            if v.shape[0] != nc:
+            size, ymax, good = _newton_step(fun, t, A, piv, g, y, f, H, n, c0, x)
+            if not good:
                 break
-            f[:] = v
             nfev += 1
             if not size < np.inf:
                 break
