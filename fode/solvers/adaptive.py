@@ -90,6 +90,9 @@ at every step from the nodes' ``f``, and ``est`` is the estimate above of ``f`` 
 the rule integrates the smoother remainder (:mod:`.starting_correction`). One-component ``pece``
 runs carry it on the float path (:meth:`_Engine._scalar_correction`) and in its compiled loop
 (:mod:`.kernels.adaptive_scalar`), the others on the array path of :meth:`_Engine.attempt`.
+Once the coefficients stay fixed, a one-component ``pece`` run folds the fitted powers into its
+own history and integrates the remainder directly
+(:meth:`.starting_correction.ScalarCorrection.fold`).
 
 Stiff modes
 -----------
