@@ -96,7 +96,7 @@ def _kernels() -> dict[str, jit.Kernel]:
     [
         ("implicit.py:_pitrap_scalar_steps", {"flmm.py", "levels.py", "pitrap.py"}),
         ("implicit.py:_flmm_system_steps", {"flmm.py", "levels.py", "pitrap.py"}),
-        ("pitrap.py:_pitrap_stage", {"flmm.py"}),
+        ("pitrap.py:_pitrap_stage", {"flmm.py", "levels.py"}),
         ("pece.py:_pece_system_steps", {"levels.py"}),
         ("pirect.py:_pirect_steps", {"levels.py", "pece.py"}),
         ("adaptive_scalar.py:_scalar_steps", {"adaptive_small.py", "starting_correction.py"}),

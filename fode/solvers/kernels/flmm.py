@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from .jit import Kernel, signature
+from .levels import eval_rows
 
 __all__ = ["CONVERGED", "FAILED", "GO_ON", "REFRESH", "newton_verdict"]
 
@@ -224,12 +225,7 @@ def _newton_step(fun, t, A, piv, g, y, f, H, n, c0, x):
     :func:`_newton1`): returns ``(max |correction|, max |y|, ok)``, ``ok`` False (``f`` as it
     was) when ``fun`` returns a wrong shape."""
     size, ymax = _newton_update(A, piv, g, y, f, H, n, c0)
-    x[:] = y
-    v = fun(t, x)
-    if v.shape[0] != y.size:
-        return size, ymax, False
-    f[:] = v
-    return size, ymax, True
+    return size, ymax, eval_rows(fun, t, y, x, f)
 
 
 def _all_finite(y, f):

@@ -26,6 +26,7 @@ from .levels import (
     DIRECT_MAX,
     Outcome,
     PythonAdvance,
+    eval_rows,
     keep_step,
     keep_step_rows,
     run_blocks,
@@ -97,16 +98,12 @@ def _implicit_system_steps(fun, n, stop, Y, F, H, K, c0, t0, h, N, t_end, block,
     while n < stop:
         t = t0 + h * n if n != N else t_end
         y[:] = Y[n - 1]
-        x[:] = y
-        v = fun(t, x)
-        ok = v.shape[0] == nc
+        ok = eval_rows(fun, t, y, x, f)
         if ok and KEPT_FACTOR:
             A0[:, :] = A
             piv0[:] = piv
-            f[:] = v
             has_n, eta_n, evals, jevs, ok = _flmm_stage(fun, t, y, f, H, n, c0, has, eta, tol, scale, sqrt_eps, A, piv, x, g)  # fmt: skip
         elif ok:
-            f[:] = v
             evals, jevs, ok = _pitrap_stage(fun, t, y, f, H, n, c0, tol, scale, sqrt_eps, A, piv, x, g)
             has_n, eta_n = has, eta
         if not ok or not _all_finite(y, f):

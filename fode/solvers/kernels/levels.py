@@ -8,7 +8,8 @@ it by FFT; a compiled loop adds a level of at most ``DIRECT_MAX`` products per k
 ``close_block``. Same sums, another order (equal to rounding). :func:`keep_step` (and
 :func:`keep_step_rows` for systems) ends every loop's step: it keeps the step's ``y``, ``f``,
 folds ``f`` into the later rows of its block (the direct part of the convolution) and adds the
-small level that the next step completes.
+small level that the next step completes; :func:`eval_rows` is a system loop's evaluation of
+``fun``.
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ __all__ = [
     "keep_step_kernel",
     "keep_step_rows",
     "keep_step_rows_kernel",
+    "eval_rows",
+    "eval_rows_kernel",
 ]
 
 #: ``(last, status, message)`` of ``UniformScheme.advance``
@@ -156,6 +159,20 @@ keep_step_rows_kernel = Kernel(
     signature("i8", "i8 f8[::1] f8[::1] f8[:,:] f8[:,:] f8[::1] f8[::1] i8 i8 i8 i8 i8"),
     inline=True,
 )
+
+
+def eval_rows(fun, t, y, x, f):
+    """``f = fun(t, y)`` for ``nc`` components (``x`` the argument buffer, refilled with ``y``);
+    returns False, ``f`` as it was, when ``fun`` returns a wrong shape."""
+    x[:] = y
+    v = fun(t, x)
+    if v.shape[0] != y.size:
+        return False
+    f[:] = v
+    return True
+
+
+eval_rows_kernel = Kernel(eval_rows, signature("b1", "rhs f8 f8[::1] f8[::1] f8[::1]"), inline=True)
 
 
 def run_blocks(run: Callable, conv: Any, fun: Any, n: int, stop: int, *args: Any) -> tuple[int, int]:

@@ -25,6 +25,7 @@ from .levels import (
     BLOCK_END,
     DIRECT_MAX,
     Outcome,
+    eval_rows,
     keep_step_rows,
     level_direct,
     run_blocks,
@@ -281,13 +282,10 @@ def _pece_system_steps(
             code = BAD_OUTPUT
             ybuf[:] = x
             break
-        x[:] = y
-        v = fun(t, x)
-        if v.shape[0] != nc:
+        if not eval_rows(fun, t, y, x, f):
             code = BAD_OUTPUT
             ybuf[:] = y
             break
-        f[:] = v
         nfev += mu + 1
         if n == 1:
             _secant_into(y - yp, f - fp, state, 3)

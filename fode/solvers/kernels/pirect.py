@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .jit import Kernel, steps_signature
-from .levels import DIRECT_MAX, Outcome, run_blocks, uniform_grid
+from .levels import DIRECT_MAX, Outcome, eval_rows, run_blocks, uniform_grid
 from .pece import BAD_OUTPUT, DONE, _end_step, finish
 
 __all__ = ["pirect_steps", "pirect_advance"]
@@ -40,13 +40,10 @@ def _pirect_steps(fun, n, stop, Y, F, H, K, t0, h, N, t_end, b0, block, direct_m
         t = t0 + h * n if n != N else t_end
         for i in range(nc):
             y[i] = H[nc * n + i]
-        x[:] = y
-        v = fun(t, x)
-        if v.shape[0] != nc:
+        if not eval_rows(fun, t, y, x, f):
             code = BAD_OUTPUT
             ybuf[:] = y
             break
-        f[:] = v
         nfev += 1
         code, s_prev, flagged, A, n = _end_step(
             n, y, f, Y, F, H, K, 1, block, N, stop, direct_max, Y, F, n - 1, s_prev, flagged, A, b0, 1.0, 0,
