@@ -89,10 +89,11 @@ def test_a_skipped_run_reports_skipped(monkeypatch, module, factory, fun, y0):
 
 
 def test_a_one_component_run_without_a_call_reports_skipped(monkeypatch):
-    """The one-component loop makes no call while the window holds more than one interval (the
-    first steps at rtol 1e-8 are shorter than ``min_lag``): those runs report ``SKIPPED``."""
+    """The corrected one-component loop (``starting_correction``) makes no call while the window
+    holds more than one interval (the first steps at rtol 1e-8 are shorter than ``min_lag``):
+    those runs report ``SKIPPED``."""
     log = _spied(monkeypatch, ksc, "scalar_pece_loop")
-    res = fode.solve(single, (0.0, 1.0), [1.0], 0.5, rtol=1e-8, atol=1e-9)
+    res = fode.solve(single, (0.0, 1.0), [1.0], 0.5, rtol=1e-8, atol=1e-9, starting_correction=True)
     skipped = [reason for called, reason, _ in log if not called]
     assert res.success and skipped and set(skipped) == {kad.SKIPPED}
     assert all(reason == own != kad.SKIPPED for called, reason, own in log if called)

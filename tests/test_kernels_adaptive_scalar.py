@@ -203,6 +203,46 @@ def test_compiled_loop_is_accurate(counted):
     assert np.max(np.abs(res.y[0] - erfcx(np.sqrt(res.t)))) < 2e-8
 
 
+def _window_runs(counted, monkeypatch, fun, rtol):
+    """relax-a0.3 at ``rtol``: its first steps are shorter than ``min_lag`` (a window of several
+    intervals, absorbed by the Python loop between calls, :data:`ksc.ABSORB`); the loop takes
+    every step but the first (the trial steps) and the landing on ``t_end``, and the run is the
+    Python path's bit for bit. Returns the run and the engine."""
+    res = _solve("relax-a0.3", fun, rtol)
+    eng = counted["eng"]
+    lag = 1e-6 * 2.0  # (the run's min_lag before any narrowing: 1e-6 of the span)
+    assert np.sum(np.diff(res.t) < lag) >= 4  # (the window held several intervals)
+    assert counted["steps"] == res.nsteps - 2, (counted, res.nsteps)
+    plain = _python_run(monkeypatch, "relax-a0.3", fun, rtol)
+    assert_same_run(res, plain)
+    assert np.max(np.abs(res.y - plain.y)) <= 1e-13  # (implied by the above; the brief's measure)
+    return res, eng
+
+
+@pytest.mark.parametrize("rtol", [1e-4, 1e-8])
+def test_reference_loop_takes_the_window_of_several_intervals(counted, monkeypatch, rtol):
+    """:func:`_window_runs` through the loop's Python source; at rtol 1e-8 the window is
+    narrowed too (``min_lag`` shortened between calls, the kernel widened)."""
+    _, eng = _window_runs(counted, monkeypatch, relax, rtol)
+    assert eng.min_lag < 1e-6 * 2.0 or rtol > 1e-8
+
+
+@needs_numba
+@pytest.mark.parametrize("rtol", [1e-4, 1e-6, 1e-8])
+def test_compiled_loop_takes_the_window_of_several_intervals(counted, monkeypatch, rtol):
+    """:func:`_window_runs` through the compiled loop."""
+    counted["py"] = False
+    _, eng = _window_runs(counted, monkeypatch, _njit(relax), rtol)
+    assert eng.min_lag < 1e-6 * 2.0 or rtol > 1e-8
+
+
+def test_window_constant_is_the_engines():
+    """The loop's window bound is the engine's (one constant)."""
+    from fode.solvers import adaptive
+
+    assert adaptive._WINDOW_MAX == ksc.WINDOW_MAX == 4
+
+
 @needs_numba
 def test_compiled_twin_takes_the_loop(counted, monkeypatch):
     """A plain fun with a compiled twin (the parameter rides along in the argument)."""
@@ -321,6 +361,34 @@ def test_arguments_are_checked_before_the_unchecked_call(counted, monkeypatch):
         wrong = list(args)
         wrong[i] = bad
         assert not kad.as_signed(tuple(wrong), kinds), i
+
+
+@needs_numba
+def test_a_call_with_the_last_signed_arrays_is_not_checked_again(counted, monkeypatch):
+    """A loop called again on the arrays :func:`kad.as_signed` passed for its last call skips
+    the check; a call with a new array (the node arrays doubled, the window narrowed) is checked
+    again. relax-a0.3 at rtol 1e-8 calls the loop again after each absorb and each doubling."""
+    log: list = []
+    check, make = kad.as_signed, ksc.ScalarPeceLoop._arguments
+
+    def counting(args, kinds):
+        log[-1][1] = True
+        return check(args, kinds)
+
+    def arguments(self, eng, memory):
+        args = make(self, eng, memory)
+        log.append([args, False])
+        return args
+
+    monkeypatch.setattr(kad, "as_signed", counting)
+    monkeypatch.setattr(ksc.ScalarPeceLoop, "_arguments", arguments)
+    counted["py"] = False
+    res = _solve("relax-a0.3", _njit(relax), 1e-8)
+    assert res.success and log[0][1]
+    pairs = zip(log[1:], log[:-1], strict=True)
+    changed = [any(a is not b for a, b in zip(new, old, strict=True)) for (new, _), (old, _) in pairs]
+    assert [checked for _, checked in log[1:]] == changed
+    assert changed.count(False) >= 2 and changed.count(True) >= 4
 
 
 def test_signed_constants_keep_their_kind():

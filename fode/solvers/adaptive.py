@@ -386,7 +386,7 @@ _GL4_W = 0.5 * _GL4_W
 _GL4_W1 = _GL4_W * (1.0 - _GL4_X)
 _FAR = 32.0
 #: most intervals in the exact window before ``min_lag`` is shortened (module docstring, "History")
-_WINDOW_MAX = 4
+_WINDOW_MAX = _scalar_kernels.WINDOW_MAX
 #: the columns of the halves' v where there are none (read only)
 _NO_COLUMNS = np.empty(0, dtype=np.intp)
 _NO_COLUMNS.setflags(write=False)
@@ -2060,17 +2060,7 @@ class _Engine:
             self.correction.commit(step)
         n = self.n + 1
         if n == self.t.size:
-            cap = 2 * n
-            for name in ("t", "L", "J"):
-                old = getattr(self, name)
-                new = np.empty(cap, dtype=old.dtype)
-                new[:n] = old[:n]
-                setattr(self, name, new)
-            for name in ("Z", "F"):
-                old = getattr(self, name)
-                new = np.empty((cap, old.shape[1]))
-                new[:n] = old[:n]
-                setattr(self, name, new)
+            self.grow()
         T, h, j = step.T, step.h, step.j
         self.t[n] = T
         self.J[n - 1] = _OFF_LATTICE if j is None else j
@@ -2149,6 +2139,32 @@ class _Engine:
                 self._narrow_window()
         if fold:
             corr.fold(self)  # type: ignore[union-attr]
+
+    def grow(self) -> None:
+        """Double the node arrays (``t``, ``L``, ``J``, ``Z``, ``F``), full with node ``n``: room
+        for node ``n + 1`` (:meth:`commit`, and the compiled one-component loop's calls)."""
+        n = self.n + 1
+        cap = 2 * n
+        for name in ("t", "L", "J"):
+            old = getattr(self, name)
+            new = np.empty(cap, dtype=old.dtype)
+            new[:n] = old[:n]
+            setattr(self, name, new)
+        for name in ("Z", "F"):
+            old = getattr(self, name)
+            new = np.empty((cap, old.shape[1]))
+            new[:n] = old[:n]
+            setattr(self, name, new)
+
+    def absorb_window(self, j: int | None, h: float) -> None:
+        """The end of :meth:`commit`'s other case after the compiled one-component loop took
+        its first part (the node, ``U <- e^(-lam h) U``; :data:`.adaptive_scalar.ABSORB`): the
+        window's intervals older than ``min_lag`` into the moments (the newest step's lattice
+        index ``j`` and length ``h``: its decay), and the window narrowed where still longer than
+        :data:`_WINDOW_MAX`."""
+        self._absorb(self._factors(j, h)[0])
+        if self.n - self.p > _WINDOW_MAX:
+            self._narrow_window()
 
     def _wide_decay(self, j: int | None, E: np.ndarray) -> np.ndarray:
         """``E = e^(-lam h)`` (a column, :meth:`_factors`) repeated over the columns of ``U``, as a

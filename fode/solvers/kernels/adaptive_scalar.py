@@ -68,8 +68,10 @@ from .adaptive_small import (
     _I_STEPS,
     _OFF,
     BATCH,
+    FULL,
     MISSING,
     NOT_FINITE,
+    NOT_USUAL,
     REJECTED,
     SKIPPED,
     ZERO_SCALE,
@@ -91,9 +93,19 @@ __all__ = ["ScalarPeceLoop", "scalar_kernel", "scalar_pece_loop"]
 #: slots of the scalar constants ``par``: the order a (the per-unit-step weight's power), the
 #: estimate constant q_a, the secant filter's gain, atol, y0, Gamma(a+1), Gamma(a+2), Gamma(a)
 _P_A, _P_Q, _P_GAIN, _P_ATOL, _P_Z0, _P_G1, _P_G2, _P_GA = range(8)
-#: a proposed step below this fraction of ``min_lag`` leaves the next step to the Python loop
-#: without a call: its lattice step (within ``e^(q/2)``, 2 %) would be too short to commit
+#: a proposed step below this fraction of ``min_lag`` leaves the next step of a corrected run
+#: (``starting_correction``) to the Python loop without a call: its lattice step (within
+#: ``e^(q/2)``, 2 %) would be too short for that loop to commit
 _SHORT = 0.97
+#: most intervals in the exact window before ``min_lag`` is shortened
+#: (``fode.solvers.adaptive._WINDOW_MAX`` is this one)
+WINDOW_MAX = 4
+#: why :func:`_scalar_steps` returned, beyond :mod:`.adaptive_small`'s reasons: the step just
+#: committed (its node, ``U <- e^(-lam h) U``) leaves intervals of the window older than
+#: ``min_lag``, or more than :data:`WINDOW_MAX` of them; their absorb (decayed by numpy's
+#: ``exp``, whose rounding the loop does not reproduce) and the window's narrowing are the
+#: Python loop's (:meth:`ScalarPeceLoop.run`), after which the loop goes on
+ABSORB = 14
 
 
 def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, cS, cG, cR, cW, ctab, cdi, cst, cpar, gl16, gl4, ev_start, ev_comp, ev_pow, ev_coef, ist, fst):  # fmt: skip
@@ -134,9 +146,20 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
     ya = np.empty(1)  # the two nodes' y, for the event values
     yb = np.empty(1)
     reason = BATCH
+    lag = fst[_F_LAG]
     while ist[_I_STEPS] < ist[_I_MAX]:
-        # the step the Python loop would attempt: target(h_next)
+        # the step the Python loop would attempt: target(h_next); a window of several intervals
+        # (steps below min_lag) is taken too, without the starting correction
+        # (_next_target's window test is that of a window of one interval: it is given one)
+        p = ist[_I_P]
+        k = ist[_I_N] - p
+        if cK > 0 and memory and k != 1:
+            reason = NOT_USUAL
+            break
+        if k > 1:
+            ist[_I_P] = ist[_I_N] - 1
         T, h, jj, reason = _next_target(ist, fst, memory, t.size, Z, Lg, atol_c)
+        ist[_I_P] = p
         if reason != BATCH:
             break
         n = ist[_I_N]
@@ -149,7 +172,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
             reason = ZERO_SCALE
             break
         s, sp = _step_rows(jj, Jl[n - 1], n == n_start and ist[_I_OFFROW] != 0, tab_j, phi, koff, q_lat, E, A)
-        if memory and (s < 0 or sp < 0):
+        if memory and (s < 0 or (k == 1 and sp < 0)):  # (a wider window: interval n - 1 not absorbed)
             reason = MISSING
             break
         # _attempt_scalar: the history, the corrector start
@@ -161,11 +184,18 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                 wE[i] = soe_w[i] * E[s, i]
             known = par[_P_Z0]
             known += np.dot(wE, U)  # (the numpy path's product: BLAS's order of summation)
-            if h < 4.0 * hp:  # (_moment_pair's closed form, h^a known)
-                m0i, m1_prev = closed_moments_at(h, ha, hp, a, par[_P_GA])
-            else:
-                m0i, m1_prev = _moment_pair(h, hp, a, par[_P_GA], gl16, gl4)
-            known += (m0i - m1_prev) * fp
+            if k == 1:
+                if h < 4.0 * hp:  # (_moment_pair's closed form, h^a known)
+                    m0i, m1_prev = closed_moments_at(h, ha, hp, a, par[_P_GA])
+                else:
+                    m0i, m1_prev = _moment_pair(h, hp, a, par[_P_GA], gl16, gl4)
+                known += (m0i - m1_prev) * fp
+            else:  # the window's k intervals, each seen from T (_attempt_scalar's sum, its order)
+                m1_prev = 0.0
+                for i in range(k):
+                    m0i, m1i = _moment_pair(T - t[p + 1 + i], Lg[p + i], a, par[_P_GA], gl16, gl4)
+                    known += (m0i - m1i + m1_prev) * F[p + i, 0]
+                    m1_prev = m1i
             base = known + (m0_new - c1 + m1_prev) * fn
             folded = cK > 0 and cst[4] != 0
             p_T = 0.0
@@ -327,7 +357,8 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
         err = abs(est) / (atol + rtol * max(abs(yn), abs(y)))
         ya[0] = yn
         yb[0] = y
-        reason = _verdict(err, evals, T, h, jj, ya, yb, memory and not h >= fst[_F_LAG], t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst)  # fmt: skip
+        short = cK > 0 and memory and not h >= lag  # (the corrected loop: one interval only)
+        reason = _verdict(err, evals, T, h, jj, ya, yb, short, t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst)  # fmt: skip
         if reason == REJECTED:
             continue
         if reason != BATCH:
@@ -335,7 +366,15 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
         # commit: the new node's values, and interval n - 1 (the window's oldest) into the moments
         Z[n + 1, 0] = y
         F[n + 1, 0] = f
-        if memory:
+        if memory and not (n + 1 - p == 2 and h >= lag):  # _Engine.commit's other case: U <- e^(-lam h) U
+            for i in range(Lk):
+                U[i] *= E[s, i]
+            # (the absorb of the window's old intervals, decayed by numpy's exp, and the narrowing
+            # of a long window: the Python loop's, _Engine.absorb_window)
+            if (n + 1 - p >= 2 and t[n + 1] - t[p + 1] >= lag) or n + 1 - p > WINDOW_MAX:
+                reason = ABSORB
+                break
+        elif memory:
             F2[0] = fp
             F2[1] = fn
             np.dot(A[sp].reshape((Lk, 2)), F2, add)  # (the numpy path's product, BLAS's rounding)
@@ -428,18 +467,38 @@ class ScalarPeceLoop(SmallPeceLoop):
         self.par = par
         self.corr = getattr(eng, "_s_corr", None)
         self.none = _NO_CORRECTION
+        self._w: tuple = (None, None)  # the SOE weights' table and its row the loop reads
 
     def run(self, eng: Any, ctrl: Any, h_next: float, *rest: Any) -> tuple[float, int]:
         """:meth:`.SmallPeceLoop.run` (``rest``: the next stop, the rejection streak, the longest
-        step); without a call where the loop would take no step (a window of other than one
-        interval, or a step too short to commit)."""
+        step), called again after each return for an absorb (:data:`ABSORB`: the Python loop's
+        :meth:`~fode.solvers.adaptive._Engine.absorb_window` between the calls); a corrected run
+        without a call where the loop would take no step (a window of other than one interval,
+        or a step too short to commit)."""
         corr = self.corr
-        if eng.kernel is not None and (eng.n - eng.p != 1 or h_next < _SHORT * eng.min_lag):
+        if (
+            corr is not None
+            and eng.kernel is not None
+            and (eng.n - eng.p != 1 or h_next < _SHORT * eng.min_lag)
+        ):
             self.steps, self.reason = 0, SKIPPED
             return h_next, 0
         if corr is not None:
             corr.ensure(eng.t.size)
-        out = super().run(eng, ctrl, h_next, *rest)
+        h_next, rejected = super().run(eng, ctrl, h_next, *rest)
+        steps = self.steps
+        while self.reason == ABSORB or (self.reason == FULL and corr is None):
+            if self.reason == FULL:  # (full node arrays: doubled, as _Engine.commit would)
+                eng.grow()
+            else:
+                n = eng.n
+                j = int(eng.J[n - 1])
+                eng.absorb_window(None if j == _OFF else j, float(eng.L[n - 1]))
+            h_next, more = super().run(eng, ctrl, h_next, *rest)
+            rejected += more
+            steps += self.steps
+        self.steps = steps
+        out = h_next, rejected
         if corr is not None and self.steps:
             corr.sync(eng.t, eng.n)
         if self.steps:  # the floats _Engine.commit keeps for _attempt_scalar
@@ -453,7 +512,9 @@ class ScalarPeceLoop(SmallPeceLoop):
 
     def _arguments(self, eng: Any, memory: bool) -> tuple:
         """The arguments of :func:`_scalar_steps` after ``rhs``."""
-        U, soe_w = (eng._s_U, self.soe_w[0]) if memory else (self.lam, self.lam)
+        if memory and self._w[0] is not self.soe_w:  # (one row view per table: the same argument)
+            self._w = (self.soe_w, self.soe_w[0])
+        U, soe_w = (eng._s_U, self._w[1]) if memory else (self.lam, self.lam)
         tables = (self.E, self.A, self.tab_j, self._lattice_table(eng))
         corr = self.corr.loop_arrays() if self.corr is not None else self.none
         arrays = (eng.t, eng.L, eng.J, eng.Z, eng.F, U, soe_w, *tables, self.par, *corr)

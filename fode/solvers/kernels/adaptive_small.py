@@ -56,6 +56,7 @@ from __future__ import annotations
 import functools
 import itertools
 import math
+import operator
 import sys
 import threading
 from collections.abc import Sequence
@@ -825,17 +826,18 @@ def as_signed(args: tuple, kinds: tuple[tuple[np.dtype, int], ...]) -> bool:
     """Whether ``args`` are C-contiguous arrays of the ``kinds`` (:func:`array_kinds`); the
     module's constant arrays (:func:`signed_constant`) are known without a look."""
     known = _SIGNED_CONSTANTS
-    for a, (dtype, ndim) in zip(args, kinds, strict=True):
-        k = known.get(id(a))
-        if k is not None and k == (dtype.num, ndim):
+    ndarray = np.ndarray
+    for a, kind in zip(args, kinds, strict=True):
+        if known.get(id(a)) == kind:
             continue
-        if a.__class__ is not np.ndarray or a.dtype != dtype or a.ndim != ndim or not a.flags.c_contiguous:
+        dtype, ndim = kind
+        if a.__class__ is not ndarray or a.ndim != ndim or a.dtype != dtype or not a.flags.c_contiguous:
             return False
     return True
 
 
-#: ``id`` -> ``(dtype number, ndim)`` of the loops' constant arrays: :func:`as_signed` trusts them
-_SIGNED_CONSTANTS: dict[int, tuple[int, int]] = {}
+#: ``id`` -> ``(dtype, ndim)`` of the loops' constant arrays: :func:`as_signed` trusts them
+_SIGNED_CONSTANTS: dict[int, tuple[np.dtype, int]] = {}
 #: the signed arrays themselves, held for the process's life, so that no ``id`` of
 #: :data:`_SIGNED_CONSTANTS` is ever reused by another array
 _SIGNED_HELD: list[np.ndarray] = []
@@ -848,7 +850,7 @@ def signed_constant(a: np.ndarray) -> np.ndarray:
     if a.__class__ is not np.ndarray or a.dtype.kind not in "fi" or not a.flags.c_contiguous:
         raise ValueError("only C-contiguous float or int arrays are signed constants")
     _SIGNED_HELD.append(a)
-    _SIGNED_CONSTANTS[id(a)] = (a.dtype.num, a.ndim)
+    _SIGNED_CONSTANTS[id(a)] = (a.dtype, a.ndim)
     return a
 
 
@@ -1080,6 +1082,8 @@ class SmallPeceLoop:
         self.reason = BATCH  # why the last run returned (the loop's reason, or SKIPPED: no call)
         self.idle = 0  # calls in a row that took no step
         self.skip = 0  # calls left to the Python loop before the next try
+        self._signed: tuple = ()  # the arguments of the last call that as_signed passed (held)
+        self._phi: tuple = (None, None)  # the lattice table's array and the view the loop reads
 
     def _tables(self, eng: Any) -> None:
         """The SOE nodes and weights of the engine's kernel, and its factor tables (this thread's
@@ -1126,7 +1130,9 @@ class SmallPeceLoop:
             return np.empty((0, 0))
         c0, phi = table.held
         self.ist[_I_KOFF] = eng.kernel.k_lo - c0
-        return phi.reshape(3 * table.split, -1)
+        if phi is not self._phi[0]:  # (one view per array the table holds: the same argument)
+            self._phi = (phi, phi.reshape(3 * table.split, -1))
+        return self._phi[1]
 
     def _cover(self, eng: Any) -> bool:
         """After a return for a missing row: the lattice table's columns of the proposed step and
@@ -1213,8 +1219,13 @@ class SmallPeceLoop:
             args = self._arguments(eng, memory)
             if self.py:
                 kernel = loop.py
+            elif self._signed and all(map(operator.is_, args, self._signed)):  # (the last signed)
+                kernel = entry_point(loop)
+            elif as_signed(args, self.kinds):
+                kernel = entry_point(loop)
+                self._signed = args
             else:
-                kernel = entry_point(loop) if as_signed(args, self.kinds) else loop
+                kernel = loop
             kernel(self.rhs, *args)
             if ist[_I_REASON] != MISSING or not memory or not self._cover(eng):
                 break
