@@ -32,9 +32,12 @@ table of ``e^(-z)``, ``phi1(z)``, ``phi2(z)`` over the products ``z = lam_l h_j`
 (:class:`fode.solvers.history.lattice_table.LatticeTable`, filled by numpy; the loop fills its
 own rows from it, :func:`_table_row`, with the arithmetic of
 :meth:`~fode.solvers.adaptive._Engine._factors`, into factor tables that the runs of a thread on
-the same kernel share, :func:`_thread_slot_tables`), and the two products with the exponential
+the same kernel share, :func:`_thread_slot_tables`), and the products with the exponential
 moments are ``np.dot`` calls, the same BLAS routines as the numpy path's ``@``
-(``tests/test_kernels_adaptive.py``).
+(``tests/test_kernels_adaptive.py``), but for the commit's ``A0 f_p + A1 f_(p+1)``, formed as
+``fma(A1, f_(p+1), A0 f_p)`` where that is the numpy path's ``dgemm`` bit for bit
+(:func:`fused_pair_product`). The columns of ``U`` of the halves' ``v`` are not moved: no
+``pece`` step reads them.
 
 The loop's skeleton (the next target and its landing rule, the verdict on an attempted step with
 the rejection streak, the jump test, the PI controller and the new node's bookkeeping, the
@@ -60,6 +63,7 @@ import operator
 import sys
 import threading
 from collections.abc import Sequence
+from fractions import Fraction
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -121,6 +125,9 @@ SKIPPED = 13
 _I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I_MAX, _I_OFFROW, _I_KOFF = (
     range(12)
 )
+#: (the system loop's own slot) whether its commit forms ``A0 f_p + A1 f_(p+1)`` as
+#: ``fma(A1, f_(p+1), A0 f_p)`` (:func:`fused_pair_product`) instead of by ``np.dot``
+_I_FUSED = 12
 #: float state: t0, t_n, h_next, the next landing time, rtol, lattice step q,
 #: min_lag, safety, fac_min, fac_max, k1, k2, order, err_prev, the streak's last two (h, err),
 #: the per-unit-step cap, the history clock's offset (:func:`clock_step`), the longest step
@@ -170,6 +177,26 @@ LATTICE_SLACK = 1e-11
 #: else it is taken where that rounding moves the solution, at the last step's slope, by at most
 #: this fraction of each component's tolerance scale ``atol + rtol |y|`` (:func:`on_lattice`)
 ROUNDING_SHARE = 1e-3
+
+
+def _fma(a, b, c):
+    """``a b + c`` rounded once (a fused multiply-add), exact: the compiled kernels use the
+    hardware's (``llvm.fma``, :class:`_FusedKernel`)."""
+    try:
+        return float(Fraction(a) * Fraction(b) + Fraction(c))
+    except (ValueError, OverflowError):  # (not finite, or beyond the floats: IEEE's a b + c)
+        return a * b + c
+
+
+def _pair_product(A, F2, out):
+    """``out = A @ F2`` of an ``(L, 2)`` by a ``(2, m)`` array as ``fma(A1, f1, A0 f0)`` per
+    element: the rounding of a BLAS ``dgemm`` with fused multiply-adds over ``k = 0, 1``
+    (:func:`fused_pair_product` checks that it is the numpy path's)."""
+    for i in range(A.shape[0]):
+        a0 = A[i, 0]
+        a1 = A[i, 1]
+        for c in range(F2.shape[1]):
+            out[i, c] = _fma(a1, F2[1, c], a0 * F2[0, c])
 
 
 def _table_row(j, phi, koff, q, E, A, tab_j):
@@ -575,6 +602,13 @@ def _steps(
     hgm1 = np.empty(G)
     hgha = np.empty(G)
     hsoe = np.empty((G, m))
+    # and the weights w_l (A0 + A1)_l of the moments' integral, the weight's min(span / h, cap)^b;
+    # all functions of the step's length h and the last interval's h' alone, kept for the next
+    # attempt of the same two lengths (most steps of a run)
+    hwE = np.empty((G, Lk))
+    hw1 = np.empty(G)
+    hkey = np.full(G, np.nan)  # (h, h') they hold, NaN: none
+    hkey_prev = np.full(G, np.nan)
     # per group b: the last interval's length and its power 1 + b (the accepted step's h^(1 + b))
     hlast = np.full(G, -1.0)
     hlast_pow = np.empty(G)
@@ -585,6 +619,16 @@ def _steps(
     for c in range(m):
         if group[c] >= 0 and half_col[c] != -2:
             needed[group[c]] = True
+    # the columns of U the commit moves: all but those of the halves' v, which no pece step reads
+    # (their group's moments are taken for the other components alone; their own rule is not
+    # stepped), so they are left as they are
+    upd = np.empty(m, dtype=np.int64)
+    n_upd = 0
+    for c in range(m):
+        if half_col[c] != -2:
+            upd[n_upd] = c
+            n_upd += 1
+    fused = ist[_I_FUSED] != 0
     reason = BATCH
     while ist[_I_STEPS] < ist[_I_MAX]:
         # the step the Python loop would attempt: target(h_next)
@@ -632,28 +676,32 @@ def _steps(
                     soe[g, c] = sv[c]
             ap = half_ord[g, 0]
             if ap > 0.0:  # y of order 1 + a: y_n + h v0 + I^(1+a)[f~](T) - I^(1+a)[f~](t_n)
-                hap = h**ap
-                m1n = hap / half_ord[g, 3]
-                gap = half_ord[g, 1]
-                if h < 4.0 * hprev:  # (_moment_pair's closed form, h^(1 + a) known)
-                    m0t, m1t = closed_moments_at(h, hap, hprev, ap, gap)
-                else:
-                    m0t, m1t = _moment_pair(h, hprev, ap, gap, gl16, gl4)
-                # the interval seen from t_n (closed_moments at near = 0), its power that of the
-                # step that made it where this loop took that step
-                if hprev != hlast[g]:
-                    hlast[g] = hprev
-                    hlast_pow[g] = hprev**ap
-                la = hlast_pow[g] / gap
-                m0n, m1nn = la / ap, la / (ap * (ap + 1.0))
-                d1 = m1t - m1nn
-                hgw[g] = (m0t - m0n) - d1 + 0.0
-                hgnew[g] = hap / half_ord[g, 2] - m1n + d1
-                hgm1[g] = m1n
-                hgha[g] = hap
-                for i in range(Lk):
-                    wE[i] = soe_w[g, i] * (A[s, 2 * i] + A[s, 2 * i + 1])
-                np.dot(wE, U, sv)
+                if h != hkey[g] or hprev != hkey_prev[g]:  # (else the last attempt's parts)
+                    hap = h**ap
+                    m1n = hap / half_ord[g, 3]
+                    gap = half_ord[g, 1]
+                    if h < 4.0 * hprev:  # (_moment_pair's closed form, h^(1 + a) known)
+                        m0t, m1t = closed_moments_at(h, hap, hprev, ap, gap)
+                    else:
+                        m0t, m1t = _moment_pair(h, hprev, ap, gap, gl16, gl4)
+                    # the interval seen from t_n (closed_moments at near = 0), its power that of
+                    # the step that made it where this loop took that step
+                    if hprev != hlast[g]:
+                        hlast[g] = hprev
+                        hlast_pow[g] = hprev**ap
+                    la = hlast_pow[g] / gap
+                    m0n, m1nn = la / ap, la / (ap * (ap + 1.0))
+                    d1 = m1t - m1nn
+                    hgw[g] = (m0t - m0n) - d1 + 0.0
+                    hgnew[g] = hap / half_ord[g, 2] - m1n + d1
+                    hgm1[g] = m1n
+                    hgha[g] = hap
+                    for i in range(Lk):  # (row s holds lattice step j, a function of h)
+                        hwE[g, i] = soe_w[g, i] * (A[s, 2 * i] + A[s, 2 * i + 1])
+                    hw1[g] = min(span / h, cap) ** a  # (a = b, the order of the group)
+                    hkey[g] = h
+                    hkey_prev[g] = hprev
+                np.dot(hwE[g], U, sv)
                 for c in range(m):
                     hsoe[g, c] = sv[c]
         for c in range(m):
@@ -674,8 +722,7 @@ def _steps(
                 b += hsoe[gh, c]
                 cc = hgm1[gh]
                 hpow[c] = hgha[gh]
-                w1 = min(span / h, cap) ** ag[gh]
-                wgt[c] = w1 * min(half_law[c, 0] * elapsed ** half_law[c, 1] / h, cap)
+                wgt[c] = hw1[gh] * min(half_law[c, 0] * elapsed ** half_law[c, 1] / h, cap)
             elif g < 0:
                 b = yn[c] + half * fc
                 cc = half
@@ -760,11 +807,21 @@ def _steps(
             for c in range(m):
                 F2[0, c] = F[n - 2, c]
                 F2[1, c] = F[n - 1, c]
-            np.dot(A[sp].reshape((Lk, 2)), F2, add)  # (the numpy path's product, BLAS's rounding)
-            for i in range(Lk):
-                ei = E[s, i]
-                for c in range(m):
-                    U[i, c] = (U[i, c] + add[i, c]) * ei
+            if fused:  # (A0 f_p + A1 f_(p+1) with the rounding of the numpy path's dgemm)
+                for i in range(Lk):
+                    ei = E[s, i]
+                    a0 = A[sp, 2 * i]
+                    a1 = A[sp, 2 * i + 1]
+                    for k in range(n_upd):
+                        c = upd[k]
+                        U[i, c] = (U[i, c] + _fma(a1, F2[1, c], a0 * F2[0, c])) * ei
+            else:
+                np.dot(A[sp].reshape((Lk, 2)), F2, add)  # (the numpy path's product, BLAS's rounding)
+                for i in range(Lk):
+                    ei = E[s, i]
+                    for k in range(n_upd):
+                        c = upd[k]
+                        U[i, c] = (U[i, c] + add[i, c]) * ei
             ist[_I_P] = n - 1
         for g in range(G):  # (the new interval's power 1 + b, for the next step's window)
             if half_ord[g, 0] > 0.0:
@@ -773,6 +830,28 @@ def _steps(
     ist[_I_REASON] = reason
 
 
+class _FusedKernel(Kernel):
+    """:func:`_fma` compiled as LLVM's ``llvm.fma.f64`` (one instruction where the CPU has it;
+    numba has no ``math.fma``)."""
+
+    def compiled(self) -> Any:
+        if self._compiled is None:
+            from numba.core import types as nbtypes
+            from numba.extending import intrinsic
+
+            @intrinsic
+            def fma(typingctx: Any, a: Any, b: Any, c: Any) -> Any:
+                def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+                    return builder.fma(*args)
+
+                return nbtypes.float64(nbtypes.float64, nbtypes.float64, nbtypes.float64), codegen
+
+            self._compiled = fma
+        return self._compiled
+
+
+_fma_k = _FusedKernel(_fma, signature("f8", "f8 f8 f8"))
+_pair_product_k = Kernel(_pair_product, signature("void", "f8[:,::1] f8[:,::1] f8[:,::1]"))
 _table_row_k = Kernel(
     _table_row, signature("i8", "i8 f8[:,::1] i8 f8 f8[:,::1] f8[:,::1] i8[::1]"), inline=True
 )
@@ -894,6 +973,28 @@ def entry_point(kernel: Kernel) -> Any:
             found = fn
         _ENTRIES[kernel] = found
     return found
+
+
+@functools.cache
+def fused_pair_product() -> bool:
+    """Whether the compiled commit may form ``A0 f_p + A1 f_(p+1)`` by :func:`_pair_product`
+    (two multiply-adds per element) instead of a ``dgemm`` call (:data:`_I_FUSED`): where that is
+    the numpy path's ``np.dot`` bit for bit (a BLAS whose kernel fuses ``a1 b1 + a0 b0`` as
+    ``fma(a1, b1, a0 b0)``), checked once per process on seeded products of the commit's shapes
+    (``(L, 2) @ (2, m)``, ``m`` 2 to 8, values over a wide range of exponents)."""
+    rng = np.random.default_rng(20261221)
+    probe = _pair_product_k.compiled()
+    for m in range(2, 9):
+        for rows in (3, 61, 124):
+            A = rng.standard_normal((rows, 2)) * np.exp2(rng.integers(-40, 40, (rows, 2)))
+            F2 = rng.standard_normal((2, m)) * np.exp2(rng.integers(-40, 40, (2, m)))
+            want = np.empty((rows, m))
+            np.dot(A, F2, out=want)
+            got = np.empty((rows, m))
+            probe(A, F2, got)
+            if not np.array_equal(got, want):
+                return False
+    return True
 
 
 def _unwrap(fun: Any) -> Any:
@@ -1073,7 +1174,9 @@ class SmallPeceLoop:
             self.ev_coef = np.array([c for c, *_ in terms], dtype=float)
         else:
             self.ev_start, self.ev_comp, self.ev_pow, self.ev_coef = _NO_EVENTS
-        self.ist = np.zeros(12, dtype=np.int64)
+        self.ist = np.zeros(13, dtype=np.int64)
+        if self.loop is steps_kernel and not py:  # (the system loop's commit; Python: np.dot)
+            self.ist[_I_FUSED] = int(fused_pair_product())
         self.fst = const.fst.copy()
         self.kernel: Any = None
         self.lam: np.ndarray | None = None
