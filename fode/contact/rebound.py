@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -263,7 +264,9 @@ def _solve_phase(
         def contact_force(y):
             return float(law.force(y[0], y[1], max_overlap=max_overlap))
 
-    # the right-hand side of the components z, zdot, [E], [w]
+    # the right-hand side of the components z, zdot, [E], [w], and the adaptive run's float twin
+    # of it (fode.solvers.adaptive.FLOAT_TWIN) where there is one
+    float_twin: Any = None
     if work and order is not None:
 
         def fun(t, y):
@@ -285,11 +288,22 @@ def _solve_phase(
             p = K * w
             return np.array((zd, gravity - p / mass, zd))
 
+        def memory_floats(t, z, zd, w):  # (fun's float twin: the same operations on floats)
+            p = K * w
+            return zd, gravity - p / mass, zd
+
+        float_twin = memory_floats
+
     elif isinstance(law, LinearSpringDashpot):  # (contact_force in float arithmetic: one tolist, no indexing)
 
         def fun(t, y):
             z, zd = y.tolist()
             return np.array((zd, gravity - (c * zd + k * z) / mass))
+
+        def linear_floats(t, z, zd):  # (fun's float twin: the same operations on floats)
+            return zd, gravity - (c * zd + k * z) / mass
+
+        float_twin = linear_floats
 
     else:
 
@@ -311,6 +325,10 @@ def _solve_phase(
         )
         mark_events(events, marks)
         attach_twins(fun, law, mass, gravity)
+        if float_twin is not None:  # (the numpy path's float twin)
+            from fode.solvers.adaptive import FLOAT_TWIN
+
+            setattr(fun, FLOAT_TWIN, float_twin)
     res = fode.solve(fun, (t0, t_end), state0, alpha, h=h, method=method, events=events, **solve_kwargs)
     Y = res.y if work else _work_rows(law, res.t, res.y, float(y0[2]), max_overlap)
     if res.status < 0:

@@ -952,6 +952,147 @@ def _order_setup(
     )
 
 
+#: the attribute of a ``fun`` that holds its float twin: ``twin(t, y_0, ..., y_(m-1))`` returns the
+#: ``m`` floats of ``fun(t, y)`` by the same float operations (the rebound's laws,
+#: :mod:`fode.contact.rebound`); the unrolled path (:func:`_unrolled_small`) calls it in place of
+#: ``fun``, without the arrays in and out
+FLOAT_TWIN = "_fode_float_twin"
+
+
+@functools.cache
+def _unrolled_small(kinds: tuple[Any, ...], twin: bool = False) -> Callable[..., _Step]:
+    """:meth:`_Engine._attempt_small`'s usual step of a ``pece`` system of order-1 components
+    and at most one fractional group (a rebound's contact phase ``(z, zdot, w)``, orders
+    ``(1, 1, 1 - a)``; the contact system): the step from node ``n > 0`` with the weights per unit
+    step, the window the last interval alone and the SOE moments, in the same float operations
+    in the same order, its per-component loops written out for ``kinds`` (per component:
+    ``("o",)`` an order-1 component weighted ``(T - t0) / h``, ``("l", i)`` one weighted by the
+    start law ``i`` (``S(T - t0) / h``, "Controller"), ``("g",)`` one of the group), generated
+    once per ``kinds``. The function takes the engine, ``T``, ``j``, ``h``, the node's state
+    (:meth:`_Engine._small_state`) and the run's constants (:meth:`_Engine._unrolled_constants`);
+    ``twin``: ``fun``'s float twin (:data:`FLOAT_TWIN`) is called in place of ``fun``."""
+    m = len(kinds)
+    group = any(k[0] == "g" for k in kinds)
+    laws = sorted({k[1] for k in kinds if k[0] == "l"})
+    C = range(m)
+
+    def each(fmt: str, sep: str = ", ") -> str:
+        return sep.join(fmt.format(c=c) for c in C)
+
+    src = [
+        "def step(self, T, j, h, state, consts):",
+        "    yn, fn, fprev, hprev, scale = state",
+        f"    {each('y{c}')}, = yn",
+        f"    {each('f{c}')}, = fn",
+        f"    {each('p{c}')}, = fprev",
+        f"    {each('s{c}')}, = scale",
+        f"    a, a1, aga, gam1, gam2, gam, {each('z{c}')}, {each('at{c}')}, {each('q{c}')}, laws = consts",
+        "    half = 0.5 * h",
+        "    r = h / hprev",
+        "    elapsed = T - self.t0",
+        "    ratio = min(elapsed / h, EPUS_CAP)",
+    ]
+    for i in laws:
+        src.append(f"    law{i} = min(laws[{i}][0] * elapsed ** laws[{i}][1] / h, EPUS_CAP)")
+    if group:  # (the window's interval: closed_moments at near = h, its h^a the step's)
+        src += [
+            "    ha = h ** a",
+            "    m1_new = ha / gam2",
+            "    if h < CLOSED * hprev:",
+            "        l1 = log1p(hprev / h)",
+            "        d0 = ha * expm1(a * l1)",
+            "        d1 = h * ha * expm1(a1 * l1)",
+            "        m0i, m1i = d0 / aga, ((h + hprev) * d0 / a - d1 / a1) / (hprev * gam)",
+            "    else:",
+            "        m0i, m1i = moment_pair(h, hprev, a, gam)",
+            "    w_old = m0i - m1i + 0.0",
+            "    w_new = ha / gam1 - m1_new + m1i",
+            "    fac = self._factor_cache.get(j)",
+            "    if fac is None:",
+            "        fac = self._factors(j, h, absorb=False)",
+            "    soe = fac[2][0].dot(self.U).tolist()",  # (as @: one gemv, less dispatch)
+            "    wa = ratio ** a",
+        ]
+    for c, k in enumerate(kinds):
+        if k[0] == "g":
+            cc, hc = "m1_new", "ha"
+            src += [f"    b{c} = z{c} + w_new * f{c}", f"    b{c} += w_old * p{c}", f"    b{c} += soe[{c}]"]
+        else:
+            cc, hc = "half", "h"
+            src.append(f"    b{c} = y{c} + half * f{c}")
+        w = {"o": "ratio", "g": "wa"}.get(k[0], f"law{k[-1]}")
+        src += [
+            f"    c{c} = {cc}",
+            f"    hc{c} = {hc}",
+            f"    wt{c} = {w}",
+            f"    cw{c} = c{c} * wt{c} / s{c}",
+            f"    y{c} = b{c} + c{c} * f{c}",
+            f"    y{c} += c{c} * (f{c} - p{c}) * r",
+        ]
+    # P (EC)^m E: y (the corrector's start, then each pass's), u the f that made it, g f(T, y)
+    check = [
+        "    if fv.__class__ is not ndarray or fv.shape != shape or fv.dtype is not f64:",
+        f"        fv = check_fun_output(fv, {m}, T)",
+    ]
+    if twin:  # (the floats of fun(T, y) from its twin; the step's f their list)
+        call = [f"    {each('g{c}')}, = fun(T, {each('y{c}')})"]
+        check = []
+    else:
+        call = [f"    fv = fun(T, array(({each('y{c}')},)))", *check, f"    {each('g{c}')}, = fv.tolist()"]
+    src += [
+        f"    fun, mu = self.{'_m_twin' if twin else '_m_fun'}, self.mu",
+        *call,
+        "    nfev = 1",
+        "    size = inf",
+        "    for i in range(mu):",
+        f"        {each('u{c}')} = {each('g{c}')}",
+        *[f"        y{c} = b{c} + c{c} * u{c}" for c in C],
+    ]
+    src += [
+        *["    " + line for line in call],
+        "        nfev += 1",
+        f"        new = max({each('abs(g{c} - u{c}) * cw{c}')})",
+        "        if not (new > 0.1 and new < 0.5 * size):",
+        "            break",
+        "        size = new",
+        "    self.stats.nfev += nfev",
+        "    rtol = self.rtol",
+        "    rr = r / (1.0 + r)",
+        "    err = 0.0",
+    ]
+    for c in C:
+        src += [
+            f"    sn{c} = at{c} + rtol * abs(y{c})",
+            f"    e{c} = wt{c} * ((g{c} - f{c} - (f{c} - p{c}) * r) * (q{c} * hc{c} * rr) + c{c} * (u{c} - g{c}))",
+            f"    e = abs(e{c}) / max(s{c}, sn{c})",
+            "    if not e <= err:",
+            "        err = e if e == e else inf",
+        ]
+    src += [
+        f"    ys, fs = [{each('y{c}')}], [{each('g{c}')}]",
+        "    ok = isfinite(sum(ys) + sum(fs))",
+        f"    return Step(T, h, None, {'fs' if twin else 'fv'}, [{each('e{c}')}], ok, j, err if isfinite(err) else inf, "
+        f"(ys, fs, [{each('sn{c}')}]))",
+    ]
+    space: dict[str, Any] = {
+        "EPUS_CAP": EPUS_CAP,
+        "CLOSED": _CLOSED,
+        "log1p": math.log1p,
+        "expm1": math.expm1,
+        "moment_pair": _moment_pair,
+        "inf": math.inf,
+        "isfinite": math.isfinite,
+        "array": np.array,
+        "ndarray": np.ndarray,
+        "f64": np.dtype(float),
+        "shape": (m,),
+        "check_fun_output": check_fun_output,
+        "Step": _Step,
+    }
+    exec(compile("\n".join(src), f"<fode unrolled small step {kinds}>", "exec"), space)
+    return space["step"]
+
+
 class _Engine:
     """Product integration on a growing non-uniform grid (exact window + SOE history)."""
 
@@ -1125,6 +1266,15 @@ class _Engine:
             self._m_trap = list(zip(system.trap_half.tolist(), system.trap_v.tolist(), strict=True))
             # (n, _small_state's values at node n): the last node as floats
             self._m_state: tuple[int, Any] | None = None
+        # order-1 components and at most one fractional group (a rebound, the contact system):
+        # the usual step's loops written out (:func:`_unrolled_small`)
+        self._m_unrolled: Callable[..., _Step] | None = None
+        self._m_twin: Callable | None = None  # (fun's float twin, FLOAT_TWIN)
+        self._m_consts: tuple = ()
+        self._m_any_window = not self.groups  # (no group: no window, every node's step)
+        if self.small and not self.halves and self._m_lift is None and len(self.groups) <= 1:
+            if self.kernel is not None or not self.groups:
+                self._m_unrolled, self._m_consts = self._unrolled_constants()
         # a lone half (one user component of an order 1 + b in (1, 2); :meth:`_attempt_lone_half`):
         # its v0, weight law (coef, p, b), order 1 + b with Gamma(1 + b), Gamma(2 + b),
         # Gamma(3 + b), the estimate's q and the tolerances of y and v
@@ -1134,6 +1284,30 @@ class _Engine:
             ho = self.half_orders[g]
             assert ho is not None  # (the group of a half's v has its half's order)
             self._m_lone = (self._m_z0[1], coef, power, b, *ho, self._m_q[0], *self._m_atol)
+
+    def _unrolled_constants(self) -> tuple[Callable[..., _Step], tuple]:
+        """The unrolled step of this run's components (:func:`_unrolled_small`) and its constants:
+        the group's order ``a``, ``a + 1``, ``a Gamma(a)``, ``Gamma(a + 1)``, ``Gamma(a + 2)``,
+        ``Gamma(a)`` (NaN without a group), per component ``z0``, ``atol`` and the estimate's
+        ``q``, and the start laws ``(coef, p)``."""
+        kinds: list[tuple] = []
+        laws: list[tuple[float, float]] = []
+        for c, g in enumerate(self._m_group):
+            law = self._m_start_law[c]
+            if g >= 0:
+                kinds.append(("g",))
+            elif law is None:
+                kinds.append(("o",))
+            else:
+                if law not in laws:
+                    laws.append(law)
+                kinds.append(("l", laws.index(law)))
+        nan = math.nan
+        a, _, g1, g2 = self.groups[0] if self.groups else (nan, None, nan, nan)
+        ga = self.gamma_a[0] if self.groups else nan
+        consts = (a, a + 1.0, a * ga, g1, g2, ga, *self._m_z0, *self._m_atol, *self._m_q, tuple(laws))
+        self._m_twin = getattr(self._m_fun, FLOAT_TWIN, None)
+        return _unrolled_small(tuple(kinds), self._m_twin is not None), consts
 
     def set_start(self, t0: float) -> None:
         self.t[0] = t0
@@ -1263,6 +1437,17 @@ class _Engine:
         :meth:`step_length`)."""
         if self.scalar:
             return self._attempt_scalar(T, j, h)
+        unrolled = self._m_unrolled
+        if unrolled is not None and self.small and self.per_unit_step:
+            n = self.n
+            k = n - self.p
+            if k == 1 or (k and self._m_any_window):  # (the usual step: _unrolled_small)
+                cached = self._m_state
+                state = cached[1] if cached is not None and cached[0] == n else self._small_state()
+                if state is not None:
+                    return unrolled(
+                        self, T, j, self.step_length(T, j) if h is None else h, state, self._m_consts
+                    )
         if self.small and (self.n - self.p <= _SCALAR_WINDOW or not self.groups):
             small = self._attempt_small(T, j, h)
             if small is not None:
@@ -2056,6 +2241,9 @@ class _Engine:
         """Accept ``step``: its node joins the grid and, unless ``absorb`` is False (a run's
         last step, after which nothing reads the moments), the window's oldest intervals move
         into the exponential moments."""
+        if self._m_unrolled is not None and step.lists is not None:  # (a float path's step)
+            self._commit_lists(step, absorb)
+            return
         if self.correction is not None:  # (the power engine takes the same step)
             self.correction.commit(step)
         n = self.n + 1
@@ -2163,6 +2351,56 @@ class _Engine:
         index ``j`` and length ``h``: its decay), and the window narrowed where still longer than
         :data:`_WINDOW_MAX`."""
         self._absorb(self._factors(j, h)[0])
+        if self.n - self.p > _WINDOW_MAX:
+            self._narrow_window()
+
+    def _commit_lists(self, step: _Step, absorb: bool) -> None:
+        """:meth:`commit` of a float-path step of a system of order-1 components and at most one
+        fractional group (:func:`_unrolled_small`'s runs; no halves, no starting correction):
+        the same node arrays, state and moments, with the usual commit's products written
+        without the general path's branches."""
+        n = self.n + 1
+        if n == self.t.size:
+            self.grow()
+        T, h, j = step.T, step.h, step.j
+        self.t[n] = T
+        self.J[n - 1] = _OFF_LATTICE if j is None else j
+        self.n = n
+        # (an off-lattice step ends at the clock's time; a lattice step moves the moments by h)
+        self.clock = 0.0 if j is None else clock_step(self._t_now, self.clock, h)[1]
+        self._t_now = T
+        self.L[n - 1] = h
+        y_new, f_new, scale = step.lists  # type: ignore[misc]  # (commit calls this with lists)
+        self.Z[n] = y_new
+        self.F[n] = step.f
+        cached = self._m_state  # (the node's floats for the next step, _small_state)
+        old = cached[1] if cached is not None and cached[0] == n - 1 else None
+        fprev = old[1] if old is not None else self.F[n - 1].tolist()
+        self._m_state = (n, (y_new, f_new, fprev, h, scale) if min(scale) > 0.0 else None)
+        if self.kernel is None or not absorb:
+            return
+        if n - self.p == 2 and h >= self.min_lag:
+            # the usual commit (as :meth:`commit`): U <- e^(-lam h) (U + A0 f_p + A1 f_(p+1))
+            cache = self._factor_cache
+            fac = cache.get(j)  # type: ignore[arg-type]  # (j = None is never a key)
+            if fac is None:
+                fac = self._factors(j, h)
+            jp = int(self.J[n - 2])
+            fac_p = cache.get(jp)
+            if fac_p is None:
+                fac_p = self._factors(None if jp == _OFF_LATTICE else jp, float(self.L[n - 2]))
+            U, tmp = self.U, self._u_tmp
+            if tmp.shape != U.shape:
+                tmp = self._u_tmp = np.empty(U.shape)
+            fac_p[1].dot(self.F[n - 2 : n], out=tmp)  # A0 f_p + A1 f_(p+1) (as np.dot)
+            U += tmp
+            wide = self._wide_cache.get(j)  # type: ignore[arg-type]
+            U *= self._wide_decay(j, fac[0]) if wide is None else wide
+            self.p = n - 1
+            return
+        E = self._factors(j, h)[0]
+        self.U *= E  # the moments now at t_n
+        self._absorb(E)
         if self.n - self.p > _WINDOW_MAX:
             self._narrow_window()
 
