@@ -1284,6 +1284,10 @@ class _Engine:
             ho = self.half_orders[g]
             assert ho is not None  # (the group of a half's v has its half's order)
             self._m_lone = (self._m_z0[1], coef, power, b, *ho, self._m_q[0], *self._m_atol)
+        # (h, h', h^(1+b), M1, the window's two weights, min(span / h, cap)^b) of the lone half's
+        # last attempt after the first node: functions of the two lengths alone, which most
+        # steps repeat (:meth:`_attempt_lone_half`)
+        self._m_lone_parts: tuple[float, ...] = (math.nan,) * 7
 
     def _unrolled_constants(self) -> tuple[Callable[..., _Step], tuple]:
         """The unrolled step of this run's components (:func:`_unrolled_small`) and its constants:
@@ -1790,10 +1794,17 @@ class _Engine:
         elapsed = T - self.t0
         f_n, f_p = fn[0], fprev[0]
         # the half's window weights (_half_window_weights: the interval seen from T and from t_n)
-        hap = h**ap
-        m1n = hap / gap2
+        parts = self._m_lone_parts
+        if n and parts[0] == h and parts[1] == hprev:  # (the last attempt's: the same lengths)
+            hap, m1n, w_old, w_new, span_pow = parts[2:]
+        else:
+            hap = h**ap
+            m1n = hap / gap2
+            span_pow = min(self.span / h, EPUS_CAP) ** hb
+            if n:
+                w_old, w_new = _half_last_interval(h, hprev, ap, gap, hap / gap1, m1n, False, hap)
+                self._m_lone_parts = (h, hprev, hap, m1n, w_old, w_new, span_pow)
         if n:
-            w_old, w_new = _half_last_interval(h, hprev, ap, gap, hap / gap1, m1n, False, hap)
             # the exponential moments integrated over the step (y's column of U: its f is v's)
             ysoe = (self._half_factors(j, h)[0] @ self.U).tolist()[0]
             b = yn[0] + h * v0 + w_new * f_n
@@ -1803,11 +1814,7 @@ class _Engine:
             b = yn[0] + h * v0 + (hap / gap1 - m1n + 0.0) * f_n
         b += ysoe
         # (a half's weight on the first step too: its error is carried as the others', "Controller")
-        wv = (
-            min(self.span / h, EPUS_CAP) ** hb * min(hcoef * elapsed**hpw / h, EPUS_CAP)
-            if n == 0 or smooth
-            else 1.0
-        )
+        wv = span_pow * min(hcoef * elapsed**hpw / h, EPUS_CAP) if n == 0 or smooth else 1.0
         cw = m1n * wv / scale[0]
         pc = b + m1n * f_n
         r = h / hprev if smooth else 0.0
