@@ -206,13 +206,14 @@ def test_compiled_loop_is_accurate(counted):
 def _window_runs(counted, monkeypatch, fun, rtol):
     """relax-a0.3 at ``rtol``: its first steps are shorter than ``min_lag`` (a window of several
     intervals, absorbed by the Python loop between calls, :data:`ksc.ABSORB`); the loop takes
-    every step but the first (the trial steps) and the landing on ``t_end``, and the run is the
-    Python path's bit for bit. Returns the run and the engine."""
+    every step but the landing on ``t_end`` (the first one too: :meth:`ksc.ScalarPeceLoop.first`,
+    its row missing from the lattice table, which grows, and the trials taken again), and the
+    run is the Python path's bit for bit. Returns the run and the engine."""
     res = _solve("relax-a0.3", fun, rtol)
     eng = counted["eng"]
     lag = 1e-6 * 2.0  # (the run's min_lag before any narrowing: 1e-6 of the span)
     assert np.sum(np.diff(res.t) < lag) >= 4  # (the window held several intervals)
-    assert counted["steps"] == res.nsteps - 2, (counted, res.nsteps)
+    assert counted["steps"] == res.nsteps - 1, (counted, res.nsteps)
     plain = _python_run(monkeypatch, "relax-a0.3", fun, rtol)
     assert_same_run(res, plain)
     assert np.max(np.abs(res.y - plain.y)) <= 1e-13  # (implied by the above; the brief's measure)
@@ -234,6 +235,47 @@ def test_compiled_loop_takes_the_window_of_several_intervals(counted, monkeypatc
     counted["py"] = False
     _, eng = _window_runs(counted, monkeypatch, _njit(relax), rtol)
     assert eng.min_lag < 1e-6 * 2.0 or rtol > 1e-8
+
+
+@pytest.mark.parametrize("py", [True, False])
+@pytest.mark.parametrize(
+    ("options", "python_steps"),
+    [
+        ({}, 1),  # the landing on t_end only
+        ({"t_eval": [1e-9, 0.5, 1.0]}, 3),  # a first trial lands on 1e-9 (Python), and 0.5, 1.0
+        ({"first_step": 1e-4}, 2),  # a given first step: the Python loop's
+        ({"starting_correction": True}, None),  # the corrected loop: the Python loop's
+    ],
+)
+def test_the_first_step_goes_through_the_loop(counted, monkeypatch, py, options, python_steps):
+    """The loop takes the first step (its trial steps, :meth:`ksc.ScalarPeceLoop.first`) where
+    the Python loop would select it with no landing and no off-lattice trial; elsewhere it
+    hands it back untouched. Either way the run is the Python path's bit for bit."""
+    if not py and not numba_enabled():
+        pytest.skip("numba not installed (the fast extra)")
+    fun = relax if py else _njit(relax)
+    counted["py"] = py
+    calls = []
+    first = ksc.ScalarPeceLoop.first
+
+    def spying(self, *args):
+        out = first(self, *args)
+        calls.append((self.steps, self.reason))
+        return out
+
+    monkeypatch.setattr(ksc.ScalarPeceLoop, "first", spying)
+
+    def run():
+        return fode.solve(fun, (0.0, 1.0), [1.0], 0.5, method="pece", rtol=1e-6, atol=1e-9, **options)
+
+    res = run()
+    if python_steps is not None:
+        assert counted["steps"] == res.nsteps - python_steps, (counted, res.nsteps)
+    assert (calls[0][0] > 0) == (python_steps == 1) if calls else python_steps != 1
+    if python_steps == 3:
+        assert calls == [(0, ksc.FIRST)]
+    with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
+        assert_same_run(res, run())
 
 
 def test_window_constant_is_the_engines():

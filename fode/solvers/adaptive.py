@@ -2698,8 +2698,23 @@ def solve_adaptive(
         return norm(step), step
 
     # (one errstate for the run: the first step's trials overflow; attempt() sets none)
+    h_next: float | None = None  # set by the controller after the first (pending) step
+    streak: list[tuple[float, float]] = []  # (h, err) of the rejections of the current step
+    ran = False  # (the compiled loop took the first step and the quiet steps after it)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        if first_step is not None:
+        if (
+            first_step is None
+            and not specs
+            and isinstance(fast, _scalar_kernels.ScalarPeceLoop)
+            and fast.corr is None
+        ):
+            # the one-component loop's first step: the same trials, in its call (or none taken)
+            h_next, rej = fast.first(eng, ctrl, h_guess, stops[si], streak, h_max, 2 * a_min, min_step(t0))
+            ran = fast.steps > 0
+            nrejected += rej
+        if ran:
+            pending = None
+        elif first_step is not None:
             err, step = trial(first_step, snap=False)
             pending = (step, err) if err <= 1 else None
             if pending is None:
@@ -2715,7 +2730,7 @@ def solve_adaptive(
             )
             nrejected += rej
             pending = None if h is None else (step, err)
-        if pending is None:
+        if pending is None and not ran:
             status = -1
             message = (
                 f"no first step could meet the tolerance: the step fell below the minimum "
@@ -2732,8 +2747,6 @@ def solve_adaptive(
                     f"{math.log(1.0 / rtol) / (2.0 * math.log(span / min_step(t0))):.2g} and more); use a "
                     f"uniform grid (h or n_steps) or a larger order"
                 )
-        h_next: float | None = None  # set by the controller after the first (pending) step
-        streak: list[tuple[float, float]] = []  # (h, err) of the rejections of the current step
         jump_by = -math.inf  # end of the shortest step seen to straddle a jump (controlled per step up to it)
         while status == 0:
             if pending is not None:
@@ -2742,7 +2755,9 @@ def solve_adaptive(
             else:
                 # the first pass always takes the pending first step, which sets h_next
                 assert h_next is not None
-                if fast is not None and eng.per_unit_step:  # quiet steps compiled, up to this one
+                if ran:  # (the first step's call took the quiet steps after it)
+                    ran = False
+                elif fast is not None and eng.per_unit_step:  # quiet steps compiled, up to this one
                     h_next, rejected = fast.run(eng, ctrl, h_next, stops[si], streak, h_max)
                     nrejected += rejected
                     if fast.steps and specs:

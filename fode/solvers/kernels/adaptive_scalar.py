@@ -22,9 +22,15 @@ steps (the new node fitted too: the square fit of
 node on.
 
 It is :mod:`.adaptive_small`'s loop for one component: the same hand-back rules (it returns to
-the Python loop before a landing on ``t_eval``/``t_end``, the first step, a window of other than
-one interval, a non-finite value, a jump, a step below the minimum, a possible event, a new
-interval shorter than ``min_lag``, an off-lattice step or one beyond the lattice table), the
+the Python loop before a landing on ``t_eval``/``t_end``, a non-finite value, a jump, a step
+below the minimum, a possible event, an off-lattice step or one beyond the lattice table; with
+the starting correction also before the first step, a window of other than one interval and a
+new interval shorter than ``min_lag``). Without it the loop also takes the first step (the
+trial steps of :func:`.control.select_first_step`, :meth:`ScalarPeceLoop.first`; a trial that
+lands or lies off the lattice leaves the selection to Python) and the steps of a window of
+several intervals (steps below ``min_lag``), returning between them for the Python loop's
+absorb of old intervals (:data:`ABSORB`: numpy's ``exp`` decays) and for the doubling of full
+node arrays, and calling again. It has the
 same sub-kernels (the lattice target, the factor rows read from the run's lattice table, the
 window's moments, the retry and the controller's factor, the marked events' values; inlined)
 and the same driver (:class:`~.adaptive_small.SmallPeceLoop`: factor tables, integer/float
@@ -54,17 +60,25 @@ from ..starting_correction import REFIT, solve_normal
 from . import adaptive_small as _small
 from .adaptive_small import (
     _F_CAP,
+    _F_CLOCK,
+    _F_CNEXT,
+    _F_H,
+    _F_HMAX,
     _F_LAG,
     _F_Q,
     _F_RTOL,
+    _F_STOP,
+    _F_T,
     _F_T0,
     _I_KOFF,
     _I_MAX,
     _I_MU,
     _I_N,
+    _I_NFEV,
     _I_OFFROW,
     _I_P,
     _I_REASON,
+    _I_REJ,
     _I_STEPS,
     _OFF,
     BATCH,
@@ -80,10 +94,14 @@ from .adaptive_small import (
     _moment_pair,
     _next_target,
     _step_rows,
+    _table_row,
     _verdict,
     array_kinds,
+    capped_lattice_step,
+    clock_step,
     closed_moments_at,
     loop_parts,
+    on_lattice,
     signed_constant,
 )
 from .jit import Kernel, numba_enabled, signature
@@ -91,8 +109,10 @@ from .jit import Kernel, numba_enabled, signature
 __all__ = ["ScalarPeceLoop", "scalar_kernel", "scalar_pece_loop"]
 
 #: slots of the scalar constants ``par``: the order a (the per-unit-step weight's power), the
-#: estimate constant q_a, the secant filter's gain, atol, y0, Gamma(a+1), Gamma(a+2), Gamma(a)
-_P_A, _P_Q, _P_GAIN, _P_ATOL, _P_Z0, _P_G1, _P_G2, _P_GA = range(8)
+#: estimate constant q_a, the secant filter's gain, atol, y0, Gamma(a+1), Gamma(a+2), Gamma(a);
+#: for a call from the first node (:meth:`ScalarPeceLoop.first`) the first trial step (0: no
+#: first step in the loop), the trials' error exponent and the smallest step
+_P_A, _P_Q, _P_GAIN, _P_ATOL, _P_Z0, _P_G1, _P_G2, _P_GA, _P_FIRST, _P_FEXP, _P_FMIN = range(11)
 #: a proposed step below this fraction of ``min_lag`` leaves the next step of a corrected run
 #: (``starting_correction``) to the Python loop without a call: its lattice step (within
 #: ``e^(q/2)``, 2 %) would be too short for that loop to commit
@@ -106,6 +126,10 @@ WINDOW_MAX = 4
 #: ``exp``, whose rounding the loop does not reproduce) and the window's narrowing are the
 #: Python loop's (:meth:`ScalarPeceLoop.run`), after which the loop goes on
 ABSORB = 14
+#: why :func:`_scalar_steps` returned from the first node without a step: a trial step would
+#: land on a stop or lie off the lattice, ``f`` was not finite, or no trial met the tolerance;
+#: nothing changed, the Python loop selects the first step (``select_first_step``)
+FIRST = 15
 
 
 def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, cS, cG, cR, cW, ctab, cdi, cst, cpar, gl16, gl4, ev_start, ev_comp, ev_pow, ev_coef, ist, fst):  # fmt: skip
@@ -148,6 +172,135 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
     reason = BATCH
     lag = fst[_F_LAG]
     while ist[_I_STEPS] < ist[_I_MAX]:
+        if ist[_I_N] == 0:  # the first step: select_first_step's trials (par[_P_FIRST] set)
+            if par[_P_FIRST] == 0.0 or cK > 0:
+                reason = NOT_USUAL
+                break
+            reason = BATCH
+            tn = fst[_F_T]
+            stop = fst[_F_STOP]
+            h_max = fst[_F_HMAX]
+            yn = Z[0, 0]
+            fn = F[0, 0]
+            scale = atol + rtol * abs(yn)
+            expo = par[_P_FEXP]
+            hg = min(par[_P_FIRST], h_max)
+            good = False
+            g_T = g_h = g_y = g_f = g_err = g_off = g_hp = 0.0
+            g_j = _OFF
+            rejected = 0
+            evals_all = 0
+            for _try in range(60):
+                # target(h) at t0 (the Python loop's): a landing or an off-lattice trial: Python's
+                if tn + 1.05 * hg >= stop and stop - tn <= h_max:
+                    reason = FIRST
+                    break
+                if not (hg > 0.0 and hg < math.inf):
+                    reason = FIRST
+                    break
+                offset = 0.0
+                if memory:
+                    jj, h = capped_lattice_step(hg, q_lat, h_max)
+                    T, offset = clock_step(tn, fst[_F_CLOCK], h)
+                    if not on_lattice(offset, h, Z, Lg, 0, atol_c, rtol):
+                        reason = FIRST
+                        break
+                else:
+                    jj = _OFF
+                    T = tn + hg
+                    h = T - tn
+                # _attempt_scalar at the first node: no window, no moments (their product +0.0)
+                if memory:
+                    ha = h**a
+                    m0_new = ha / par[_P_G1]
+                    c1 = ha / par[_P_G2]
+                    known = par[_P_Z0]
+                    known += 0.0
+                    base = known + (m0_new - c1 + 0.0) * fn
+                    pred = base + c1 * fn
+                else:
+                    c1 = 0.5 * h
+                    base = yn + c1 * fn
+                    pred = yn + h * fn
+                zc[0] = pred
+                if not _evaluate(rhs, T, zc, x, fc, 1, no_high):
+                    reason = FIRST
+                    break
+                f_used = fc[0]
+                evals = 1
+                mu = ist[_I_MU]
+                control = mu > 1 and scale > 0.0
+                inv_scale = 1.0 / scale if control else 0.0
+                y = pred
+                f = pred
+                size = math.inf
+                failed = False
+                for i in range(mu if control else 1):
+                    if i:
+                        f_used = f
+                    y = base + c1 * f_used
+                    zc[0] = y
+                    if not _evaluate(rhs, T, zc, x, fc, 1, no_high):
+                        failed = True
+                        break
+                    f = fc[0]
+                    evals += 1
+                    new = abs(c1 * (f - f_used)) * inv_scale
+                    if not (new > 0.1 and new < 0.5 * size):
+                        break
+                    size = new
+                if failed or not math.isfinite(y):
+                    reason = FIRST
+                    break
+                evals_all += evals
+                est = c1 * (f_used - fn)
+                est *= 1.0
+                sc = atol + rtol * max(abs(yn), abs(y))
+                err = abs(est) / sc if sc > 0.0 else (0.0 if est == 0.0 else math.inf)
+                if not math.isfinite(err):
+                    err = math.inf
+                # select_first_step (safety 0.8)
+                if err <= 1.0:
+                    good = True
+                    g_T, g_h, g_j, g_y, g_f, g_err, g_off, g_hp = T, h, jj, y, f, err, offset, hg
+                    if err >= 0.05 or hg >= h_max:
+                        break
+                    fac = min(1e4, 0.8 * err ** (-1.0 / expo)) if err > 0 else 1e4
+                    hg = min(hg * fac, h_max)
+                    continue
+                rejected += 1
+                if good:
+                    break
+                fac = 0.25 if not math.isfinite(err) else max(1e-8, min(0.5, 0.8 * err ** (-1.0 / expo)))
+                hg *= fac
+                if hg < par[_P_FMIN]:
+                    reason = FIRST
+                    break
+            if reason != BATCH or not good:  # (no state changed: the Python loop's select_first_step)
+                reason = FIRST
+                break
+            s = _table_row(g_j, phi, koff, q_lat, E, A, tab_j) if memory else 0
+            if s < 0:  # (its row: the table grown, the trials taken again)
+                fst[_F_H] = g_hp
+                reason = MISSING
+                break
+            # the pending first step accepted (_verdict: the node, the clock, the PI controller)
+            fst[_F_CNEXT] = g_off
+            ya[0] = yn
+            yb[0] = g_y
+            reason = _verdict(g_err, evals_all, g_T, g_h, g_j, ya, yb, False, t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst)  # fmt: skip
+            if reason != BATCH:  # (a marked event may have a root: the Python loop's)
+                ist[_I_NFEV] = 0
+                ist[_I_STEPS] = 0
+                reason = FIRST
+                break
+            ist[_I_REJ] += rejected
+            Z[1, 0] = g_y
+            F[1, 0] = g_f
+            if memory:  # (_Engine.commit's other case, n - p = 1: U <- e^(-lam h) U)
+                for i in range(Lk):
+                    U[i] *= E[s, i]
+            continue
         # the step the Python loop would attempt: target(h_next); a window of several intervals
         # (steps below min_lag) is taken too, without the starting correction
         # (_next_target's window test is that of a window of one interval: it is given one)
@@ -460,7 +613,7 @@ class ScalarPeceLoop(SmallPeceLoop):
             (_, _, g1, g2), ga = eng.groups[0], eng.gamma_a[0]
         else:  # (order 1: no history)
             g1 = g2 = ga = math.nan
-        par = np.empty(8)
+        par = np.zeros(11)
         par[_P_A], par[_P_Q], par[_P_GAIN] = eng._s_a, eng._s_q, eng._s_gain
         par[_P_ATOL], par[_P_Z0] = eng._s_atol, eng._s_z0
         par[_P_G1], par[_P_G2], par[_P_GA] = g1, g2, ga
@@ -508,6 +661,32 @@ class ScalarPeceLoop(SmallPeceLoop):
             eng._s_y, eng._s_f = float(eng.Z[n, 0]), float(eng.F[n, 0])
             eng._s_fprev, eng._s_h = float(eng.F[n - 1, 0]), float(eng.L[n - 1])
             eng._s_j = None if j == _OFF else j
+        return out
+
+    def first(
+        self,
+        eng: Any,
+        ctrl: Any,
+        h_guess: float,
+        stop: float,
+        streak: list,
+        h_max: float,
+        exponent: float,
+        h_min: float,
+    ) -> tuple[float, int]:
+        """:meth:`run` from the first node: the loop takes the first step too, by the trial steps of
+        :func:`.control.select_first_step` (from ``h_guess``, error exponent ``exponent``, smallest
+        step ``h_min``), then the quiet steps after it. Where it takes no step (:data:`FIRST`)
+        nothing has changed and the Python loop selects the first step."""
+        par = self.par
+        par[_P_FIRST], par[_P_FEXP], par[_P_FMIN] = h_guess, exponent, h_min
+        idle, skip = self.idle, self.skip
+        try:
+            out = self.run(eng, ctrl, h_guess, stop, streak, h_max)
+        finally:
+            par[_P_FIRST] = 0.0
+        if not self.steps:  # (not a call that took no step: the back-off as without it)
+            self.idle, self.skip = idle, skip
         return out
 
     def _arguments(self, eng: Any, memory: bool) -> tuple:
