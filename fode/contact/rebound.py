@@ -288,9 +288,13 @@ def _solve_phase(
             p = K * w
             return np.array((zd, gravity - p / mass, zd))
 
-        def memory_floats(t, z, zd, w):  # (fun's float twin: the same operations on floats)
-            p = K * w
-            return zd, gravity - p / mass, zd
+        # (fun's float twin: the same operations on Python floats; its constants made floats, which
+        # numpy scalars would slow, not change)
+        Kf, gf, mf = float(K), float(gravity), float(mass)
+
+        def memory_floats(t, z, zd, w):
+            p = Kf * w
+            return zd, gf - p / mf, zd
 
         float_twin = memory_floats
 
@@ -300,8 +304,10 @@ def _solve_phase(
             z, zd = y.tolist()
             return np.array((zd, gravity - (c * zd + k * z) / mass))
 
-        def linear_floats(t, z, zd):  # (fun's float twin: the same operations on floats)
-            return zd, gravity - (c * zd + k * z) / mass
+        cf, kf, gf, mf = float(c), float(k), float(gravity), float(mass)  # (as memory_floats')
+
+        def linear_floats(t, z, zd):
+            return zd, gf - (cf * zd + kf * z) / mf
 
         float_twin = linear_floats
 

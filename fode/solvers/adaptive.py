@@ -507,7 +507,9 @@ def _moment_pair(near: float, length: float, a: float, ga: float) -> tuple[float
         ua = (near + length * x) ** am1
         s0 += w * ua
         s1 += w1 * ua
-    return length * s0 / ga, length * s1 / ga
+    # (as Python floats, the same values: the 16-point rule's numpy scalars would pass on into the
+    # float paths' state, whose arithmetic they slow for the rest of the run)
+    return float(length * s0 / ga), float(length * s1 / ga)
 
 
 def _trapezoid_weights(k: int, m0: Any, m1: Any, m0_new: float, m1_new: float, rect: bool) -> Any:
