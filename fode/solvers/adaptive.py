@@ -2255,18 +2255,8 @@ class _Engine:
             return
         if self.correction is not None:  # (the power engine takes the same step)
             self.correction.commit(step)
-        n = self.n + 1
-        if n == self.t.size:
-            self.grow()
+        n = self._place_node(step)
         T, h, j = step.T, step.h, step.j
-        self.t[n] = T
-        self.J[n - 1] = _OFF_LATTICE if j is None else j
-        self.n = n
-        if j is None:  # (an off-lattice step ends at the clock's time: step_length)
-            self.clock = 0.0
-        else:  # (a lattice step moves the moments by h = exp(j q): the clock's offset after it)
-            self.clock = clock_step(self._t_now, self.clock, h)[1]
-        self._t_now = T
         usual = absorb and self.kernel is not None and n - self.p == 2 and h >= self.min_lag
         corr = self._s_corr if self.scalar else None
         if corr is not None and corr.folded:
@@ -2363,11 +2353,9 @@ class _Engine:
         if self.n - self.p > _WINDOW_MAX:
             self._narrow_window()
 
-    def _commit_lists(self, step: _Step, absorb: bool) -> None:
-        """:meth:`commit` of a float-path step of a system of order-1 components and at most one
-        fractional group (:func:`_unrolled_small`'s runs; no halves, no starting correction):
-        the same node arrays, state and moments, with the usual commit's products written
-        without the general path's branches."""
+    def _place_node(self, step: _Step) -> int:
+        """The accepted step's node ``n = self.n + 1`` on the grid (the arrays grown where
+        full): its time, lattice index and the clock; returns ``n`` (both commits)."""
         n = self.n + 1
         if n == self.t.size:
             self.grow()
@@ -2375,9 +2363,20 @@ class _Engine:
         self.t[n] = T
         self.J[n - 1] = _OFF_LATTICE if j is None else j
         self.n = n
-        # (an off-lattice step ends at the clock's time; a lattice step moves the moments by h)
-        self.clock = 0.0 if j is None else clock_step(self._t_now, self.clock, h)[1]
+        if j is None:  # (an off-lattice step ends at the clock's time: step_length)
+            self.clock = 0.0
+        else:  # (a lattice step moves the moments by h = exp(j q): the clock's offset after it)
+            self.clock = clock_step(self._t_now, self.clock, h)[1]
         self._t_now = T
+        return n
+
+    def _commit_lists(self, step: _Step, absorb: bool) -> None:
+        """:meth:`commit` of a float-path step of a system of order-1 components and at most one
+        fractional group (:func:`_unrolled_small`'s runs; no halves, no starting correction):
+        the same node arrays, state and moments, with the usual commit's products written
+        without the general path's branches."""
+        n = self._place_node(step)
+        h, j = step.h, step.j
         self.L[n - 1] = h
         y_new, f_new, scale = step.lists  # type: ignore[misc]  # (commit calls this with lists)
         self.Z[n] = y_new

@@ -132,6 +132,38 @@ ABSORB = 14
 FIRST = 15
 
 
+def _corrector(rhs, T, zc, x, fc, no_high, base, c1, pred, f_pred, passes, inv_scale, p_T):
+    """P (EC)^m E of one component (:meth:`.adaptive._Engine._attempt_scalar`), from the
+    predictor ``pred`` whose ``f`` is ``f_pred``: ``y = base + c1 f`` corrected at most
+    ``passes`` times while the next correction would move ``y`` by more than a tenth of the
+    (weighted, ``inv_scale``) tolerance and the corrections contract; each ``f`` less ``p_T`` (a
+    folded starting correction's ``p(T)``, else 0). Returns ``(y, y_used, f, f_used, evals,
+    failed)``: ``y_used``/``f_used`` the last pass's input, ``failed`` a non-finite ``f``."""
+    f_used = f_pred
+    evals = 1
+    y_used = pred
+    y = pred
+    f = pred
+    size = math.inf
+    failed = False
+    for i in range(passes):
+        if i:
+            f_used = f
+            y_used = y
+        y = base + c1 * f_used
+        zc[0] = y
+        if not _evaluate(rhs, T, zc, x, fc, 1, no_high):
+            failed = True
+            break
+        f = fc[0] - p_T
+        evals += 1
+        new = abs(c1 * (f - f_used)) * inv_scale
+        if not (new > 0.1 and new < 0.5 * size):
+            break
+        size = new
+    return y, y_used, f, f_used, evals, failed
+
+
 def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, cS, cG, cR, cW, ctab, cdi, cst, cpar, gl16, gl4, ev_start, ev_comp, ev_pow, ev_coef, ist, fst):  # fmt: skip
     """Quiet steps of the adaptive ``pece`` loop of one component (module docstring) from node
     ``ist[_I_N]``: ``Z``, ``F`` hold one column, ``U`` is the exponential moments' column and
@@ -226,29 +258,12 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                 if not _evaluate(rhs, T, zc, x, fc, 1, no_high):
                     reason = FIRST
                     break
-                f_used = fc[0]
-                evals = 1
                 mu = ist[_I_MU]
                 control = mu > 1 and scale > 0.0
                 inv_scale = 1.0 / scale if control else 0.0
-                y = pred
-                f = pred
-                size = math.inf
-                failed = False
-                for i in range(mu if control else 1):
-                    if i:
-                        f_used = f
-                    y = base + c1 * f_used
-                    zc[0] = y
-                    if not _evaluate(rhs, T, zc, x, fc, 1, no_high):
-                        failed = True
-                        break
-                    f = fc[0]
-                    evals += 1
-                    new = abs(c1 * (f - f_used)) * inv_scale
-                    if not (new > 0.1 and new < 0.5 * size):
-                        break
-                    size = new
+                y, _, f, f_used, evals, failed = _corrector(
+                    rhs, T, zc, x, fc, no_high, base, c1, pred, fc[0], mu if control else 1, inv_scale, 0.0
+                )
                 if failed or not math.isfinite(y):
                     reason = FIRST
                     break
@@ -436,31 +451,12 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
         if not _evaluate(rhs, T, zc, x, fc, 1, no_high):
             reason = NOT_FINITE
             break
-        f_used = fc[0] - p_T
-        evals = 1
         mu = ist[_I_MU]
         control = mu > 1
         inv_scale = wgt / scale if control else 0.0
-        y_used = pred
-        y = pred
-        f = pred
-        size = math.inf
-        failed = False
-        for i in range(mu if control else 1):
-            if i:
-                f_used = f
-                y_used = y
-            y = base + c1 * f_used
-            zc[0] = y
-            if not _evaluate(rhs, T, zc, x, fc, 1, no_high):
-                failed = True
-                break
-            f = fc[0] - p_T
-            evals += 1
-            new = abs(c1 * (f - f_used)) * inv_scale
-            if not (new > 0.1 and new < 0.5 * size):
-                break
-            size = new
+        y, y_used, f, f_used, evals, failed = _corrector(
+            rhs, T, zc, x, fc, no_high, base, c1, pred, fc[0] - p_T, mu if control else 1, inv_scale, p_T
+        )
         if failed or not math.isfinite(y):
             reason = NOT_FINITE
             break
@@ -570,6 +566,12 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
 
 #: :func:`.starting_correction.solve_normal` compiled (the loop's fit)
 solve_normal_k = Kernel(solve_normal, signature("void", "f8[:,::1] i8"), inline=True)
+#: the one component's corrector passes, compiled (the loop's and its first step's)
+_corrector_k = Kernel(
+    _corrector,
+    signature("f8 f8 f8 f8 i8 b1", "rhs f8 f8[::1] f8[::1] f8[::1] i8[::1] f8 f8 f8 f8 i8 f8 f8"),
+    inline=True,
+)
 
 #: the loop's argument codes (:func:`.jit.signature`)
 _SIGNATURE = (
