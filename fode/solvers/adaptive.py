@@ -2321,9 +2321,7 @@ class _Engine:
             self.U *= E  # the moments now at t_n
             if corr is not None:  # (the powers' moments too)
                 corr.U *= E[:, 0]
-            self._absorb(E)
-            if self.n - self.p > _WINDOW_MAX:
-                self._narrow_window()
+            self._absorb_window(E)
         if fold:
             corr.fold(self)  # type: ignore[union-attr]
 
@@ -2349,7 +2347,13 @@ class _Engine:
         window's intervals older than ``min_lag`` into the moments (the newest step's lattice
         index ``j`` and length ``h``: its decay), and the window narrowed where still longer than
         :data:`_WINDOW_MAX`."""
-        self._absorb(self._factors(j, h)[0])
+        self._absorb_window(self._factors(j, h)[0])
+
+    def _absorb_window(self, E_last: np.ndarray) -> None:
+        """The window's intervals older than ``min_lag`` into the moments (:meth:`_absorb`, the
+        newest step's decay ``E_last``), then the window narrowed where still longer than
+        :data:`_WINDOW_MAX` (every commit's case other than the usual one)."""
+        self._absorb(E_last)
         if self.n - self.p > _WINDOW_MAX:
             self._narrow_window()
 
@@ -2408,9 +2412,7 @@ class _Engine:
             return
         E = self._factors(j, h)[0]
         self.U *= E  # the moments now at t_n
-        self._absorb(E)
-        if self.n - self.p > _WINDOW_MAX:
-            self._narrow_window()
+        self._absorb_window(E)
 
     def _wide_decay(self, j: int | None, E: np.ndarray) -> np.ndarray:
         """``E = e^(-lam h)`` (a column, :meth:`_factors`) repeated over the columns of ``U``, as a
