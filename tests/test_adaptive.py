@@ -447,6 +447,7 @@ def test_order_one_point_five_pi_rect_meets_the_tolerance():
         (1.7, [[0.2], [1.0]], False, {"t_eval": [0.25, 0.5, 1.0]}),
         (1.3, [[1.0], [-0.5]], False, {"corrector_iterations": 1}),
         (1.5, [[0.0], [0.0]], True, {}),
+        (1.5, [[1.0], [0.0]], False, {"atol": 0.0}),
     ],
 )
 def test_lone_half_float_path_gives_the_small_system_run(monkeypatch, a, y0, jump, options):
@@ -454,8 +455,10 @@ def test_lone_half_float_path_gives_the_small_system_run(monkeypatch, a, y0, jum
     usual steps on its own float path (``_Engine._attempt_lone_half``): the same run, bit for
     bit, as the small-system path it specializes (``_attempt_small``, switched on here by
     leaving ``_m_lone`` unset), on ``D^a y = -y + cos 3t`` with and without a ``v0``, ``t_eval``
-    landings, one corrector pass, and a forcing that jumps at ``t = 0.3`` (the steps across it
-    unweighted; the accuracy of these runs is the catalogue tests' above)."""
+    landings, one corrector pass, a forcing that jumps at ``t = 0.3`` (the steps across it
+    unweighted; the accuracy of these runs is the catalogue tests' above) and ``atol = 0`` with
+    ``v0 = 0`` (``v``'s tolerance scale 0, which its commit, :meth:`_Engine._commit_lists`, does
+    not ask: every step stays on the float path)."""
 
     def fun(t, y):
         return -y + ((1.0 if t < 0.3 else -2.0) if jump else np.cos(3.0 * t))
@@ -467,7 +470,7 @@ def test_lone_half_float_path_gives_the_small_system_run(monkeypatch, a, y0, jum
         calls["lone"] += 1
         return lone(self, *args)
 
-    kw = dict(method="pece", rtol=1e-6, atol=1e-9, **options)
+    kw = {"method": "pece", "rtol": 1e-6, "atol": 1e-9, **options}
     with monkeypatch.context() as m:
         m.setattr(_Engine, "_attempt_lone_half", counted)
         fast = fode.solve(fun, (0.0, 1.0), y0, a, **kw)

@@ -1281,15 +1281,16 @@ class _Engine:
         # its v0, weight law (coef, p, b), order 1 + b with Gamma(1 + b), Gamma(2 + b),
         # Gamma(3 + b), the estimate's q and the tolerances of y and v
         self._m_lone: tuple[float, ...] | None = None
-        if self.small and m == 2 and system.n == 1 and self.halves == ((0, 0, 1),) and len(self.groups) == 1:
+        lone = self.small and m == 2 and system.n == 1 and self.halves == ((0, 0, 1),)
+        if lone and len(self.groups) == 1 and self.kernel is not None:  # (with the SOE history)
             g, coef, power, b = half_parts[0]
             ho = self.half_orders[g]
             assert ho is not None  # (the group of a half's v has its half's order)
             self._m_lone = (self._m_z0[1], coef, power, b, *ho, self._m_q[0], *self._m_atol)
-        # (h, h', h^(1+b), M1, the window's two weights, min(span / h, cap)^b) of the lone half's
-        # last attempt after the first node: functions of the two lengths alone, which most
-        # steps repeat (:meth:`_attempt_lone_half`)
-        self._m_lone_parts: tuple[float, ...] = (math.nan,) * 7
+        # (h, h', h^(1+b), M1, the window's two weights, min(span / h, cap)^b, h v0, h / h' and
+        # the estimate's q h^(1+b) r / (1 + r)) of the lone half's last attempt after the first
+        # node: functions of the two lengths alone, which most steps repeat (:meth:`_attempt_lone_half`)
+        self._m_lone_parts: tuple[float, ...] = (math.nan,) * 10
 
     def _unrolled_constants(self) -> tuple[Callable[..., _Step], tuple]:
         """The unrolled step of this run's components (:func:`_unrolled_small`) and its constants:
@@ -1443,6 +1444,13 @@ class _Engine:
         :meth:`step_length`)."""
         if self.scalar:
             return self._attempt_scalar(T, j, h)
+        if self._m_lone is not None and self.n - self.p <= 1:  # (_attempt_small's lone half, directly)
+            cached = self._m_state
+            if cached is not None and cached[0] == self.n and cached[1] is not None:
+                yn, fn, f_last, hprev, scale = cached[1]
+                fprev = fn if f_last is None else f_last  # (read on later steps only)
+                h_step = self.step_length(T, j) if h is None else h
+                return self._attempt_lone_half(T, j, h_step, yn, fn, fprev, hprev, scale)
         unrolled = self._m_unrolled
         if unrolled is not None and self.small and self.per_unit_step:
             n = self.n
@@ -1591,7 +1599,7 @@ class _Engine:
         k = n - p
         if h is None:
             h = self.step_length(T, j)
-        if k <= 1 and self._m_lone is not None and self.kernel is not None:
+        if k <= 1 and self._m_lone is not None:
             return self._attempt_lone_half(T, j, h, yn, fn, fprev, hprev, scale)
         half = 0.5 * h
         smooth = n > 0 and self.per_unit_step
@@ -1793,35 +1801,39 @@ class _Engine:
         v0, hcoef, hpw, hb, ap, gap, gap1, gap2, qc, atol_y, atol_v = self._m_lone  # type: ignore[misc]
         n = self.n
         smooth = n > 0 and self.per_unit_step
-        elapsed = T - self.t0
         f_n, f_p = fn[0], fprev[0]
         # the half's window weights (_half_window_weights: the interval seen from T and from t_n)
         parts = self._m_lone_parts
         if n and parts[0] == h and parts[1] == hprev:  # (the last attempt's: the same lengths)
-            hap, m1n, w_old, w_new, span_pow = parts[2:]
+            hap, m1n, w_old, w_new, span_pow, hv0, r, ce = parts[2:]
         else:
             hap = h**ap
             m1n = hap / gap2
             span_pow = min(self.span / h, EPUS_CAP) ** hb
+            hv0 = h * v0
             if n:
                 w_old, w_new = _half_last_interval(h, hprev, ap, gap, hap / gap1, m1n, False, hap)
-                self._m_lone_parts = (h, hprev, hap, m1n, w_old, w_new, span_pow)
+                r = h / hprev
+                ce = qc * hap * (r / (1.0 + r))  # (the estimate's factor of the interpolation error)
+                self._m_lone_parts = (h, hprev, hap, m1n, w_old, w_new, span_pow, hv0, r, ce)
         if n:
             # the exponential moments integrated over the step (y's column of U: its f is v's)
-            ysoe = (self._half_factors(j, h)[0] @ self.U).tolist()[0]
-            b = yn[0] + h * v0 + w_new * f_n
+            wH = self._half_cache.get(j)  # type: ignore[arg-type]  # (j = None is never a key)
+            if wH is None:
+                wH = self._half_factors(j, h)
+            b = yn[0] + hv0 + w_new * f_n
             b += w_old * f_p
+            b += (wH[0] @ self.U).tolist()[0]
         else:  # (the first node: no window, no moments yet; their product is +0.0)
-            ysoe = 0.0
-            b = yn[0] + h * v0 + (hap / gap1 - m1n + 0.0) * f_n
-        b += ysoe
+            b = yn[0] + hv0 + (hap / gap1 - m1n + 0.0) * f_n
+            b += 0.0
         # (a half's weight on the first step too: its error is carried as the others', "Controller")
-        wv = span_pow * min(hcoef * elapsed**hpw / h, EPUS_CAP) if n == 0 or smooth else 1.0
+        wv = span_pow * min(hcoef * (T - self.t0) ** hpw / h, EPUS_CAP) if n == 0 or smooth else 1.0
         cw = m1n * wv / scale[0]
         pc = b + m1n * f_n
-        r = h / hprev if smooth else 0.0
         if smooth:  # the trapezoid, f(T) extrapolated linearly ("History")
-            pc += m1n * (f_n - f_p) * r
+            d = f_n - f_p
+            pc += m1n * d * r
         # P (EC)^m E (the v's terms of _attempt_small's loop are 0: the test reads y's alone)
         fun, array, ndarray, f64 = self._m_fun, np.array, np.ndarray, self._s_f64
         v_n = yn[1]
@@ -1851,16 +1863,22 @@ class _Engine:
         rtol = self.rtol
         s_new = atol_y + rtol * abs(y)
         if smooth:
-            ec = wv * ((u - f_n - (f_n - f_p) * r) * (qc * hap * (r / (1.0 + r))) + m1n * (fu - u))
+            ec = wv * ((u - f_n - d * r) * ce + m1n * (fu - u))
         else:  # (the first step, a jump: the embedded rectangle rule's M1 (f(T, y^P) - f_n))
             ec = wv * (m1n * (fu - f_n))
         e = abs(ec) / max(scale[0], s_new)
-        err = e if e == e else math.inf
-        if not math.isfinite(err):
-            err = math.inf
-        ys, fs = [y, yv], [u, u]
-        ok = math.isfinite(sum(ys) + sum(fs))
-        return _Step(T, h, None, fs, [ec, 0.0], ok, j, err, (ys, fs, [s_new, atol_v + rtol * abs(yv)]))
+        fs = [u, u]
+        return _Step(
+            T,
+            h,
+            None,
+            fs,
+            [ec, 0.0],
+            math.isfinite(y + yv + (u + u)),  # (as sum(ys) + sum(fs))
+            j,
+            e if math.isfinite(e) else math.inf,
+            ([y, yv], fs, [s_new, atol_v + rtol * abs(yv)]),
+        )
 
     def _attempt_scalar(self, T: float, j: int | None, h: float | None) -> _Step:
         """:meth:`attempt` of a one-component ``pece`` or ``pi-rect`` run in float arithmetic:
@@ -2250,8 +2268,8 @@ class _Engine:
         """Accept ``step``: its node joins the grid and, unless ``absorb`` is False (a run's
         last step, after which nothing reads the moments), the window's oldest intervals move
         into the exponential moments."""
-        if self._m_unrolled is not None and step.lists is not None:  # (a float path's step)
-            self._commit_lists(step, absorb)
+        if step.lists is not None and (self._m_unrolled is not None or self._m_lone is not None):
+            self._commit_lists(step, absorb)  # (a float path's step)
             return
         if self.correction is not None:  # (the power engine takes the same step)
             self.correction.commit(step)
@@ -2376,9 +2394,10 @@ class _Engine:
 
     def _commit_lists(self, step: _Step, absorb: bool) -> None:
         """:meth:`commit` of a float-path step of a system of order-1 components and at most one
-        fractional group (:func:`_unrolled_small`'s runs; no halves, no starting correction):
-        the same node arrays, state and moments, with the usual commit's products written
-        without the general path's branches."""
+        fractional group (:func:`_unrolled_small`'s runs) or of a lone half
+        (:meth:`_attempt_lone_half`; neither has a starting correction): the same node arrays,
+        state and moments, with the usual commit's products written without the general path's
+        branches."""
         n = self._place_node(step)
         h, j = step.h, step.j
         self.L[n - 1] = h
@@ -2388,7 +2407,9 @@ class _Engine:
         cached = self._m_state  # (the node's floats for the next step, _small_state)
         old = cached[1] if cached is not None and cached[0] == n - 1 else None
         fprev = old[1] if old is not None else self.F[n - 1].tolist()
-        self._m_state = (n, (y_new, f_new, fprev, h, scale) if min(scale) > 0.0 else None)
+        kept = self._m_kept  # (a half's v is not asked: _scales_positive)
+        positive = min(scale) > 0.0 if kept is None else _scales_positive(scale, kept)
+        self._m_state = (n, (y_new, f_new, fprev, h, scale) if positive else None)
         if self.kernel is None or not absorb:
             return
         if n - self.p == 2 and h >= self.min_lag:
