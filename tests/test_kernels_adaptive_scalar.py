@@ -244,7 +244,7 @@ def test_compiled_loop_takes_the_window_of_several_intervals(counted, monkeypatc
         ({}, 1),  # the landing on t_end only
         ({"t_eval": [1e-9, 0.5, 1.0]}, 3),  # a first trial lands on 1e-9 (Python), and 0.5, 1.0
         ({"first_step": 1e-4}, 2),  # a given first step: the Python loop's
-        ({"starting_correction": True}, None),  # the corrected loop: the Python loop's
+        ({"starting_correction": True}, 1),  # the corrected loop too: the landing only
     ],
 )
 def test_the_first_step_goes_through_the_loop(counted, monkeypatch, py, options, python_steps):

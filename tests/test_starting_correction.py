@@ -164,8 +164,10 @@ def _dff(t, y):  # Diethelm-Ford-Freed, a = 0.5 (y = t^8 - 3 t^4.25 + 9/4 t^0.5)
 @pytest.mark.parametrize("a, fun, y0", [(0.3, _relax, 1.0), (0.8, _relax, 1.0), (0.5, _dff, 0.0)])
 def test_loop_carries_the_correction(monkeypatch, compiled, a, fun, y0):
     """The one-component loop (its source as Python, or compiled with a numba ``fun``) takes
-    all but the first K steps of a corrected run and gives the float path's run bit for bit
-    (steps, evaluations, values), which plain runs keep too (``tests/test_kernels_adaptive_scalar.py``)."""
+    every step of a corrected run but the landing at ``t_end`` (the first step's trials, the
+    first K steps, windows of several intervals below ``min_lag`` and the node arrays' doublings
+    included) and gives the float path's run bit for bit (steps, evaluations, values), which
+    plain runs keep too (``tests/test_kernels_adaptive_scalar.py``)."""
     import fode.solvers.kernels.adaptive_scalar as ksc
 
     state = spy_adaptive_loop(monkeypatch, ksc, "scalar_pece_loop")
@@ -173,7 +175,10 @@ def test_loop_carries_the_correction(monkeypatch, compiled, a, fun, y0):
     f = _njit(fun) if compiled else fun
     kw = dict(method="pece", rtol=1e-6, atol=1e-6, starting_correction=True)
     looped = fode.solve(f, (0.0, 1.0), [y0], a, **kw)
-    assert state["steps"] >= looped.nsteps - 10, (state, looped.nsteps)
+    assert state["steps"] == looped.nsteps - 1, (state, looped.nsteps)
+    eng = state["eng"]
+    if a == 0.3:  # (steps below min_lag at the start: a window of several intervals)
+        assert eng.t[1] < eng.min_lag
     with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
         plain = fode.solve(f, (0.0, 1.0), [y0], a, **kw)
     assert_same_run(looped, plain)
@@ -185,10 +190,10 @@ def test_loop_carries_the_correction(monkeypatch, compiled, a, fun, y0):
 @pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=needs_numba)])
 @pytest.mark.parametrize("a, tol", [(0.5, 1e-4), (0.8, 1e-6), (0.3, 1e-3)])
 def test_loop_takes_the_first_k_steps(monkeypatch, compiled, a, tol):
-    """From the second node on, the first K steps too (the new node fitted with the others,
-    ScalarCorrection.implicit) run in the loop, where their steps are not below ``min_lag``:
-    every step but the first and the landing at ``t_end``, bit for bit with the float path.
-    (K = 2 for a = 0.5 and 0.8, 4 for a = 0.3.)"""
+    """The first step (its trials: the new node fitted alone) and the first K steps (the new
+    node fitted with the others, ScalarCorrection.implicit) run in the loop: every step but
+    the landing at ``t_end``, bit for bit with the float path. (K = 2 for a = 0.5 and 0.8, 4
+    for a = 0.3.)"""
     import fode.solvers.kernels.adaptive_scalar as ksc
 
     state = spy_adaptive_loop(monkeypatch, ksc, "scalar_pece_loop")
@@ -196,8 +201,7 @@ def test_loop_takes_the_first_k_steps(monkeypatch, compiled, a, tol):
     f = _njit(_relax) if compiled else _relax
     kw = dict(method="pece", rtol=tol, atol=tol, starting_correction=True)
     looped = fode.solve(f, (0.0, 1.0), [1.0], a, **kw)
-    assert state["eng"].t[1] >= state["eng"].min_lag  # (no step below min_lag: no window)
-    assert state["steps"] == looped.nsteps - 2, (state, looped.nsteps)
+    assert state["steps"] == looped.nsteps - 1, (state, looped.nsteps)
     with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
         plain = fode.solve(f, (0.0, 1.0), [1.0], a, **kw)
     assert_same_run(looped, plain)

@@ -51,8 +51,8 @@ is not corrected for them). A one-component ``pece`` run takes the float path
 (:class:`ScalarCorrection`: ``Q_n[s^gamma]`` from the run's own weights and SOE factors, no
 second engine); ``pi-trap`` and systems take the engine's array path with the power engine
 (:class:`StartingCorrection`). The one-component compiled loop of the ``fast`` extra
-(:mod:`.kernels.adaptive_scalar`) carries the float path's rule from the second node on (the
-first K steps' square fit too), bit for bit; the small-system loop (:mod:`.kernels.adaptive_small`)
+(:mod:`.kernels.adaptive_scalar`) carries the float path's rule from the first step on (its
+trials, the first K steps' square fit, windows of several intervals), bit for bit; the small-system loop (:mod:`.kernels.adaptive_small`)
 does not. ``starting_correction="auto"`` turns it on wherever it applies; the default is off
 (:data:`.adaptive.STARTING_CORRECTION`; the README gives the catalogue's evidence).
 """

@@ -16,16 +16,16 @@ lattice. With the starting correction (``starting_correction=True``,
 quadrature from the same weights and factors, the explicit fit
 (:func:`.starting_correction.solve_normal`, again only where the fit's node count changed), the
 estimate of ``f`` less the fit, and at the commit the powers' moments and the fit's sums; each
-``s^gamma`` is computed once per attempt (the same values as the float path's pows). The first K
-steps (the new node fitted too: the square fit of
-:meth:`.starting_correction.ScalarCorrection.implicit`) run in the loop too, from the second
-node on.
+``s^gamma`` is computed once per attempt (the same values as the float path's pows). The first
+step's trials (the new node fitted alone), the first K steps (the new node fitted too: the
+square fit of :meth:`.starting_correction.ScalarCorrection.implicit`), windows of several
+intervals and the node arrays' doublings run in the loop too.
 
 It is :mod:`.adaptive_small`'s loop for one component: the same hand-back rules (it returns to
 the Python loop before a landing on ``t_eval``/``t_end``, a non-finite value, a jump, a step
 below the minimum, a possible event, an off-lattice step or one beyond the lattice table; with
-the starting correction also before the first step, a window of other than one interval and a
-new interval shorter than ``min_lag``). Without it the loop also takes the first step (the
+the starting correction also before a step whose commit would fold the run other than in the
+usual case, since the fold follows the absorb of the window's old intervals). It also takes the first step (the
 trial steps of :func:`.control.select_first_step`, :meth:`ScalarPeceLoop.first`; a trial that
 lands or lies off the lattice leaves the selection to Python) and the steps of a window of
 several intervals (steps below ``min_lag``), returning between them for the Python loop's
@@ -87,7 +87,6 @@ from .adaptive_small import (
     NOT_FINITE,
     NOT_USUAL,
     REJECTED,
-    SKIPPED,
     ZERO_SCALE,
     SmallPeceLoop,
     _evaluate,
@@ -113,10 +112,6 @@ __all__ = ["ScalarPeceLoop", "scalar_kernel", "scalar_pece_loop"]
 #: for a call from the first node (:meth:`ScalarPeceLoop.first`) the first trial step (0: no
 #: first step in the loop), the trials' error exponent and the smallest step
 _P_A, _P_Q, _P_GAIN, _P_ATOL, _P_Z0, _P_G1, _P_G2, _P_GA, _P_FIRST, _P_FEXP, _P_FMIN = range(11)
-#: a proposed step below this fraction of ``min_lag`` leaves the next step of a corrected run
-#: (``starting_correction``) to the Python loop without a call: its lattice step (within
-#: ``e^(q/2)``, 2 %) would be too short for that loop to commit
-_SHORT = 0.97
 #: most intervals in the exact window before ``min_lag`` is shortened
 #: (``fode.solvers.adaptive._WINDOW_MAX`` is this one)
 WINDOW_MAX = 4
@@ -164,6 +159,40 @@ def _corrector(rhs, T, zc, x, fc, no_high, base, c1, pred, f_pred, passes, inv_s
     return y, y_used, f, f_used, evals, failed
 
 
+def _first_correction(T, base, c1, w_new, a, ct0, cS, cW, ctab, cdi, cK, cnd, cphi, cpar):
+    """The starting correction of a first-step trial (:meth:`.adaptive._Engine._scalar_correction`
+    at the first node: no moments, no window, the new node fitted alone,
+    :meth:`.starting_correction.ScalarCorrection.implicit` with no nodes): ``(base, c1)``
+    corrected, ``w_new`` the weight of ``f_0``; ``cphi`` left with ``s_T^gamma``."""
+    s_T = T - ct0
+    for r in range(cK):
+        ctab[4, r] = 0.0
+        cphi[r] = s_T ** ctab[0, r]
+    for i in range(cnd):
+        kn = 0.0
+        qi = kn + w_new * cS[0, i] + c1 * cphi[cdi[i]]
+        ctab[4, cdi[i]] = ctab[3, i] * s_T ** (ctab[2, i] + a) - qi
+    cW[0, 0] = 1.0 ** ctab[0, 0]  # (V of the new node alone, x = 1; V^T G = e / tau^gamma)
+    cW[0, 1] = ctab[4, 0] / s_T ** ctab[0, 0]
+    solve_normal(cW, 1)
+    gnew = cW[0, 1]
+    return base + (0.0 - gnew * cpar[1]), c1 + gnew
+
+
+def _commit_powers(n1, f, cS, cG, cR, cdi, cK, cnd, clast, cphi, cpar):
+    """Node ``n1`` (``f`` there, ``cphi`` its ``s^gamma``) joins the starting correction: its
+    powers and, up to the fit's last node, the fit's running sums
+    (:meth:`.starting_correction.ScalarCorrection.commit`, its order)."""
+    for i in range(cnd):
+        cS[n1, i] = cphi[cdi[i]]  # ((T - t0)^gamma: the attempt's)
+    if n1 <= clast:
+        for r in range(cK):
+            for c in range(cK):
+                cG[n1, r * cK + c] = cG[n1 - 1, r * cK + c] + cphi[r] * cphi[c]
+        for r in range(cK):
+            cR[n1, r] = cR[n1 - 1, r] + cphi[r] * (f - cpar[1])
+
+
 def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, cS, cG, cR, cW, ctab, cdi, cst, cpar, gl16, gl4, ev_start, ev_comp, ev_pow, ev_coef, ist, fst):  # fmt: skip
     """Quiet steps of the adaptive ``pece`` loop of one component (module docstring) from node
     ``ist[_I_N]``: ``Z``, ``F`` hold one column, ``U`` is the exponential moments' column and
@@ -179,6 +208,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
     cphi = np.empty(max(cK, 1))  # s_T^gamma of the fitted powers (each pow once per attempt)
     crow = np.full(max(cK, 1), -1, dtype=np.int64)  # the column of S holding each power (-1: gamma = 1)
     cV = np.empty((max(cK, 1), max(cK, 1)))  # the first K steps' square fit (ScalarCorrection.implicit)
+    cwts = np.empty(WINDOW_MAX + 1)  # the window's weights of f at its nodes p .. n - 1
     implicit = False  # (this attempt's fit takes the new node: fewer than K nodes)
     mfit = -1  # (this attempt's fitted nodes)
     isize = 0
@@ -205,7 +235,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
     lag = fst[_F_LAG]
     while ist[_I_STEPS] < ist[_I_MAX]:
         if ist[_I_N] == 0:  # the first step: select_first_step's trials (par[_P_FIRST] set)
-            if par[_P_FIRST] == 0.0 or cK > 0:
+            if par[_P_FIRST] == 0.0:
                 reason = NOT_USUAL
                 break
             reason = BATCH
@@ -249,6 +279,8 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                     known = par[_P_Z0]
                     known += 0.0
                     base = known + (m0_new - c1 + 0.0) * fn
+                    if cK > 0:  # the starting correction's first step: the new node fitted alone
+                        base, c1 = _first_correction(T, base, c1, m0_new - c1 + 0.0, a, ct0, cS, cW, ctab, cdi, cK, cnd, cphi, cpar)  # fmt: skip
                     pred = base + c1 * fn
                 else:
                     c1 = 0.5 * h
@@ -312,18 +344,22 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
             ist[_I_REJ] += rejected
             Z[1, 0] = g_y
             F[1, 0] = g_f
+            if cK > 0:  # (the node's powers and the fit's sums: ScalarCorrection.commit, its pows)
+                for r in range(cK):
+                    cphi[r] = (g_T - ct0) ** ctab[0, r]
+                _commit_powers(1, g_f, cS, cG, cR, cdi, cK, cnd, clast, cphi, cpar)
             if memory:  # (_Engine.commit's other case, n - p = 1: U <- e^(-lam h) U)
                 for i in range(Lk):
                     U[i] *= E[s, i]
+                for i in range(cnd):  # (the powers' moments too)
+                    for li in range(Lk):
+                        cU[i, li] *= E[s, li]
             continue
         # the step the Python loop would attempt: target(h_next); a window of several intervals
         # (steps below min_lag) is taken too, without the starting correction
         # (_next_target's window test is that of a window of one interval: it is given one)
         p = ist[_I_P]
         k = ist[_I_N] - p
-        if cK > 0 and memory and k != 1:
-            reason = NOT_USUAL
-            break
         if k > 1:
             ist[_I_P] = ist[_I_N] - 1
         T, h, jj, reason = _next_target(ist, fst, memory, t.size, Z, Lg, atol_c)
@@ -331,6 +367,12 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
         if reason != BATCH:
             break
         n = ist[_I_N]
+        if cK > 0 and memory and cst[4] == 0 and not (k == 1 and h >= lag):
+            # (a fold due at a commit other than the usual one: the Python loop's step, whose
+            # fold follows the absorb of the window's old intervals; ScalarCorrection.fold_due)
+            if n >= clast and t[clast] - ct0 <= REFIT * (T - ct0):
+                reason = NOT_USUAL
+                break
         yn = Z[n, 0]
         fn = F[n, 0]
         fp = F[n - 1, 0]
@@ -358,11 +400,14 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                 else:
                     m0i, m1_prev = _moment_pair(h, hp, a, par[_P_GA], gl16, gl4)
                 known += (m0i - m1_prev) * fp
+                cwts[0] = m0i - m1_prev
             else:  # the window's k intervals, each seen from T (_attempt_scalar's sum, its order)
                 m1_prev = 0.0
                 for i in range(k):
                     m0i, m1i = _moment_pair(T - t[p + 1 + i], Lg[p + i], a, par[_P_GA], gl16, gl4)
-                    known += (m0i - m1i + m1_prev) * F[p + i, 0]
+                    w = m0i - m1i + m1_prev
+                    known += w * F[p + i, 0]
+                    cwts[i] = w
                     m1_prev = m1i
             base = known + (m0_new - c1 + m1_prev) * fn
             folded = cK > 0 and cst[4] != 0
@@ -380,7 +425,6 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                 base = base + Ip_T
             elif cK > 0:  # the starting correction (_Engine._scalar_correction, explicit fit)
                 s_T = T - ct0
-                w_prev = m0i - m1_prev
                 w_new = m0_new - c1 + m1_prev
                 for r in range(cK):
                     ctab[4, r] = 0.0
@@ -388,7 +432,8 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                 for i in range(cnd):
                     kn = 0.0
                     kn += np.dot(wE, cU[i])
-                    kn += w_prev * cS[n - 1, i]
+                    for ri in range(k):  # (the window's nodes p .. n - 1)
+                        kn += cwts[ri] * cS[p + ri, i]
                     qi = kn + w_new * cS[n, i] + c1 * cphi[cdi[i]]
                     ctab[4, cdi[i]] = ctab[3, i] * s_T ** (ctab[2, i] + a) - qi
                 lim = min(n, clast)
@@ -506,8 +551,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
         err = abs(est) / (atol + rtol * max(abs(yn), abs(y)))
         ya[0] = yn
         yb[0] = y
-        short = cK > 0 and memory and not h >= lag  # (the corrected loop: one interval only)
-        reason = _verdict(err, evals, T, h, jj, ya, yb, short, t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst)  # fmt: skip
+        reason = _verdict(err, evals, T, h, jj, ya, yb, False, t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst)  # fmt: skip
         if reason == REJECTED:
             continue
         if reason != BATCH:
@@ -518,6 +562,14 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
         if memory and not (n + 1 - p == 2 and h >= lag):  # _Engine.commit's other case: U <- e^(-lam h) U
             for i in range(Lk):
                 U[i] *= E[s, i]
+            if folded:  # (p at the new node: the last node's)
+                cpar[2] = cpar[3]
+                cpar[3] = p_T
+            elif cK > 0:  # the node's powers and the fit's sums, the powers' moments U <- e^(-lam h) U
+                _commit_powers(n + 1, f, cS, cG, cR, cdi, cK, cnd, clast, cphi, cpar)
+                for i in range(cnd):
+                    for li in range(Lk):
+                        cU[i, li] *= E[s, li]
             # (the absorb of the window's old intervals, decayed by numpy's exp, and the narrowing
             # of a long window: the Python loop's, _Engine.absorb_window)
             if (n + 1 - p >= 2 and t[n + 1] - t[p + 1] >= lag) or n + 1 - p > WINDOW_MAX:
@@ -533,14 +585,7 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                 cpar[2] = cpar[3]
                 cpar[3] = p_T
             elif cK > 0:  # the node's powers, the fit's sums, the powers' moments (ScalarCorrection)
-                for i in range(cnd):
-                    cS[n + 1, i] = cphi[cdi[i]]  # ((T - t0)^gamma: the attempt's)
-                if n + 1 <= clast:
-                    for r in range(cK):
-                        for c in range(cK):
-                            cG[n + 1, r * cK + c] = cG[n, r * cK + c] + cphi[r] * cphi[c]
-                    for r in range(cK):
-                        cR[n + 1, r] = cR[n, r] + cphi[r] * (f - cpar[1])
+                _commit_powers(n + 1, f, cS, cG, cR, cdi, cK, cnd, clast, cphi, cpar)
                 for i in range(cnd):  # (ScalarCorrection.absorb_usual: elementwise, its order)
                     sa = cS[n - 1, i]
                     sb = cS[n, i]
@@ -566,6 +611,18 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
 
 #: :func:`.starting_correction.solve_normal` compiled (the loop's fit)
 solve_normal_k = Kernel(solve_normal, signature("void", "f8[:,::1] i8"), inline=True)
+#: the starting correction of a first-step trial, compiled (:func:`_first_correction`)
+_first_correction_k = Kernel(
+    _first_correction,
+    signature("f8 f8", "f8 f8 f8 f8 f8 f8 f8[:,::1] f8[:,::1] f8[:,::1] i8[::1] i8 i8 f8[::1] f8[::1]"),
+    inline=True,
+)
+#: a node's powers and the fit's sums, compiled (:func:`_commit_powers`)
+_commit_powers_k = Kernel(
+    _commit_powers,
+    signature("void", "i8 f8 f8[:,::1] f8[:,::1] f8[:,::1] i8[::1] i8 i8 i8 f8[::1] f8[::1]"),
+    inline=True,
+)
 #: the one component's corrector passes, compiled (the loop's and its first step's)
 _corrector_k = Kernel(
     _corrector,
@@ -627,24 +684,18 @@ class ScalarPeceLoop(SmallPeceLoop):
     def run(self, eng: Any, ctrl: Any, h_next: float, *rest: Any) -> tuple[float, int]:
         """:meth:`.SmallPeceLoop.run` (``rest``: the next stop, the rejection streak, the longest
         step), called again after each return for an absorb (:data:`ABSORB`: the Python loop's
-        :meth:`~fode.solvers.adaptive._Engine.absorb_window` between the calls); a corrected run
-        without a call where the loop would take no step (a window of other than one interval,
-        or a step too short to commit)."""
+        :meth:`~fode.solvers.adaptive._Engine.absorb_window` between the calls) and for full
+        node arrays (doubled, a corrected run's powers too)."""
         corr = self.corr
-        if (
-            corr is not None
-            and eng.kernel is not None
-            and (eng.n - eng.p != 1 or h_next < _SHORT * eng.min_lag)
-        ):
-            self.steps, self.reason = 0, SKIPPED
-            return h_next, 0
         if corr is not None:
             corr.ensure(eng.t.size)
         h_next, rejected = super().run(eng, ctrl, h_next, *rest)
         steps = self.steps
-        while self.reason == ABSORB or (self.reason == FULL and corr is None):
+        while self.reason == ABSORB or self.reason == FULL:
             if self.reason == FULL:  # (full node arrays: doubled, as _Engine.commit would)
                 eng.grow()
+                if corr is not None:  # (the powers' node values too)
+                    corr.ensure(eng.t.size)
             else:
                 n = eng.n
                 j = int(eng.J[n - 1])
