@@ -168,6 +168,7 @@ def _step_by_step(monkeypatch) -> dict:
         return want
 
     monkeypatch.setattr(ad._Engine, "attempt", both)
+    monkeypatch.setattr(ad, "QUIET_STEPS", False)  # (every step through attempt)
     return seen
 
 
@@ -221,3 +222,69 @@ def test_a_perturbed_operation_is_seen(monkeypatch, old, new):
         rebound(Fractional(1e5, 10.0, 0.3), 0.01, 1.0, rtol=1e-7)
     assert edited["n"] > 0 and seen["compared"] > 0
     assert seen["differ"], seen["compared"]
+
+
+def _attempts_counted(monkeypatch) -> dict:
+    """Count the steps the driver's loop attempts itself (``_Engine.attempt``)."""
+    calls = {"attempts": 0}
+    attempt = ad._Engine.attempt
+
+    def counting(self, *args, **kwargs):
+        calls["attempts"] += 1
+        return attempt(self, *args, **kwargs)
+
+    monkeypatch.setattr(ad._Engine, "attempt", counting)
+    return calls
+
+
+@pytest.mark.parametrize(
+    ("law", "gravity", "rtol"),
+    [
+        (Fractional(1e5, 10.0, 0.3), 0.0, 1e-8),
+        (Fractional(1e5, 10.0, 0.2), 9.81, 1e-7),
+        (LinearSpringDashpot(1e5, 10.0), 9.81, 1e-7),
+    ],
+)
+def test_quiet_steps_give_the_loop_run(monkeypatch, law, gravity, rtol):
+    """The numpy path's quiet steps (``_Engine._quiet_small``: the unrolled steps accepted with no
+    event near, committed and controlled outside ``solve_adaptive``'s loop) take nearly every
+    step of the rebound (its release and peak events marked components), and the run is the one
+    of the loop taking each step itself (``QUIET_STEPS = False``) and of the general float path,
+    bit for bit: the release located (e, the contact time), the nodes, the counts. (The linear
+    law's energy event is a form, not a component: the loop takes each of its steps.)"""
+    with monkeypatch.context() as m:
+        calls = _attempts_counted(m)
+        fast = rebound(law, 0.01, 1.0, gravity=gravity, rtol=rtol)
+    assert fast.released
+    if isinstance(law, LinearSpringDashpot):
+        assert calls["attempts"] > fast.nsteps
+    else:
+        assert calls["attempts"] < 0.1 * fast.nsteps, (calls, fast.nsteps)
+    with monkeypatch.context() as m:
+        calls = _attempts_counted(m)
+        m.setattr(ad, "QUIET_STEPS", False)
+        loop = rebound(law, 0.01, 1.0, gravity=gravity, rtol=rtol)
+    assert calls["attempts"] > fast.nsteps
+    _same_rebound(fast, loop)
+    with monkeypatch.context() as m:
+        _without(m)
+        want = rebound(law, 0.01, 1.0, gravity=gravity, rtol=rtol)
+    _same_rebound(fast, want)
+
+
+@pytest.mark.parametrize("options", CONTACT_CASES)
+def test_quiet_steps_of_the_contact_system(monkeypatch, options):
+    """The contact system (catalogue; rejections, ``t_eval`` landings; an event that is not a
+    marked component, which leaves every step to the loop): with and without the quiet steps,
+    the same run bit for bit."""
+    with monkeypatch.context() as m:
+        calls = _attempts_counted(m)
+        fast = _contact_system(**options)
+    if "events" in options:  # (not marked: the loop takes each step)
+        assert calls["attempts"] > fast.nsteps
+    else:
+        assert calls["attempts"] < 0.5 * fast.nsteps, (calls, fast.nsteps)
+    with monkeypatch.context() as m:
+        m.setattr(ad, "QUIET_STEPS", False)
+        loop = _contact_system(**options)
+    _same_solve(fast, loop)

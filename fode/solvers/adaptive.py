@@ -981,6 +981,8 @@ def _unrolled_small(kinds: tuple[Any, ...], twin: bool = False) -> Callable[...,
     def each(fmt: str, sep: str = ", ") -> str:
         return sep.join(fmt.format(c=c) for c in C)
 
+    law_names = "".join(f" lc{i}, lp{i}," for i in laws)  # (each start law's (coef, p))
+
     src = [
         "def step(self, T, j, h, state, consts):",
         "    yn, fn, fprev, hprev, scale = state",
@@ -988,14 +990,21 @@ def _unrolled_small(kinds: tuple[Any, ...], twin: bool = False) -> Callable[...,
         f"    {each('f{c}')}, = fn",
         f"    {each('p{c}')}, = fprev",
         f"    {each('s{c}')}, = scale",
-        f"    a, a1, aga, gam1, gam2, gam, {each('z{c}')}, {each('at{c}')}, {each('q{c}')}, laws = consts",
+        f"    a, a1, aga, gam1, gam2, gam, {each('z{c}')}, {each('at{c}')}, {each('q{c}')},{law_names} = consts",
         "    half = 0.5 * h",
         "    r = h / hprev",
         "    elapsed = T - self.t0",
-        "    ratio = min(elapsed / h, EPUS_CAP)",
+        # (min(x, cap) as its comparison: x unless cap < x, a NaN kept)
+        "    ratio = elapsed / h",
+        "    if EPUS_CAP < ratio:",
+        "        ratio = EPUS_CAP",
     ]
     for i in laws:
-        src.append(f"    law{i} = min(laws[{i}][0] * elapsed ** laws[{i}][1] / h, EPUS_CAP)")
+        src += [
+            f"    law{i} = lc{i} * elapsed ** lp{i} / h",
+            f"    if EPUS_CAP < law{i}:",
+            f"        law{i} = EPUS_CAP",
+        ]
     if group:  # (the window's interval: closed_moments at near = h, its h^a the step's)
         src += [
             "    ha = h ** a",
@@ -1053,7 +1062,9 @@ def _unrolled_small(kinds: tuple[Any, ...], twin: bool = False) -> Callable[...,
     src += [
         *["    " + line for line in call],
         "        nfev += 1",
-        f"        new = max({each('abs(g{c} - u{c}) * cw{c}')})",
+        # (max(...) as its comparisons: the first of the largest, a NaN not taken after the first)
+        "        new = abs(g0 - u0) * cw0",
+        *[f"        d = abs(g{c} - u{c}) * cw{c}\n        if d > new:\n            new = d" for c in C[1:]],
         "        if not (new > 0.1 and new < 0.5 * size):",
         "            break",
         "        size = new",
@@ -1066,7 +1077,7 @@ def _unrolled_small(kinds: tuple[Any, ...], twin: bool = False) -> Callable[...,
         src += [
             f"    sn{c} = at{c} + rtol * abs(y{c})",
             f"    e{c} = wt{c} * ((g{c} - f{c} - (f{c} - p{c}) * r) * (q{c} * hc{c} * rr) + c{c} * (u{c} - g{c}))",
-            f"    e = abs(e{c}) / max(s{c}, sn{c})",
+            f"    e = abs(e{c}) / (sn{c} if sn{c} > s{c} else s{c})",  # (max(s, sn))
             "    if not e <= err:",
             "        err = e if e == e else inf",
         ]
@@ -1273,6 +1284,8 @@ class _Engine:
         self._m_unrolled: Callable[..., _Step] | None = None
         self._m_twin: Callable | None = None  # (fun's float twin, FLOAT_TWIN)
         self._m_consts: tuple = ()
+        # (node n, the factor cache, the factors of the step to n) of _commit_lists' last usual commit
+        self._m_last: tuple | None = None
         self._m_any_window = not self.groups  # (no group: no window, every node's step)
         if self.small and not self.halves and self._m_lift is None and len(self.groups) <= 1:
             if self.kernel is not None or not self.groups:
@@ -1312,7 +1325,8 @@ class _Engine:
         nan = math.nan
         a, _, g1, g2 = self.groups[0] if self.groups else (nan, None, nan, nan)
         ga = self.gamma_a[0] if self.groups else nan
-        consts = (a, a + 1.0, a * ga, g1, g2, ga, *self._m_z0, *self._m_atol, *self._m_q, tuple(laws))
+        flat = [x for law in laws for x in law]  # (coef, p) of each
+        consts = (a, a + 1.0, a * ga, g1, g2, ga, *self._m_z0, *self._m_atol, *self._m_q, *flat)
         self._m_twin = getattr(self._m_fun, FLOAT_TWIN, None)
         return _unrolled_small(tuple(kinds), self._m_twin is not None), consts
 
@@ -2418,10 +2432,15 @@ class _Engine:
             fac = cache.get(j)  # type: ignore[arg-type]  # (j = None is never a key)
             if fac is None:
                 fac = self._factors(j, h)
-            jp = int(self.J[n - 2])
-            fac_p = cache.get(jp)
-            if fac_p is None:
-                fac_p = self._factors(None if jp == _OFF_LATTICE else jp, float(self.L[n - 2]))
+            last = self._m_last  # (node n - 1's factors, where this commit took it the usual way)
+            if last is not None and last[0] == n - 1 and last[1] is self._factor_cache:
+                fac_p = last[2]
+            else:
+                jp = int(self.J[n - 2])
+                fac_p = cache.get(jp)
+                if fac_p is None:
+                    fac_p = self._factors(None if jp == _OFF_LATTICE else jp, float(self.L[n - 2]))
+            self._m_last = (n, self._factor_cache, fac)
             U, tmp = self.U, self._u_tmp
             if tmp.shape != U.shape:
                 tmp = self._u_tmp = np.empty(U.shape)
@@ -2431,9 +2450,76 @@ class _Engine:
             U *= self._wide_decay(j, fac[0]) if wide is None else wide
             self.p = n - 1
             return
+        self._m_last = None  # (the kernel may widen: _narrow_window)
         E = self._factors(j, h)[0]
         self.U *= E  # the moments now at t_n
         self._absorb_window(E)
+
+    def _quiet_small(
+        self,
+        ctrl: PIController,
+        h: float,
+        stop: float,
+        t_end: float,
+        h_max: float,
+        marked: list | None,
+        g_old: list[float],
+        atol: np.ndarray,
+    ) -> tuple[float, list[float], _Step | None]:
+        """:func:`solve_adaptive`'s loop over the quiet steps of an unrolled run (the numpy
+        path's :func:`_unrolled_small`, no compiled loop; its events, if any, each a marked
+        component, ``marked``): from the proposed length ``h``, each the step the loop would
+        attempt (``target``: the lattice step nearest to ``h`` on the history clock, or ``t_n + h``
+        without a lattice) and, accepted with no event's value at or across zero, committed as
+        the loop would (:meth:`_commit_lists`), the next length the controller's. Returns the
+        proposal, the events' values at the last node and the step for the loop to take on: a
+        rejected one, one where an event may have a root or one that ends at ``stop`` or
+        ``t_end`` (attempted, not committed), or None where the next step is not the usual one
+        (a landing, off the lattice, the window not the last interval alone, a scale 0)."""
+        unrolled, consts, q = self._m_unrolled, self._m_consts, self.lattice_q
+        assert unrolled is not None  # (solve_adaptive calls this on unrolled runs only)
+        any_window, accept, inf = self._m_any_window, ctrl.accept, math.inf
+        commit, rtol = self._commit_lists, self.rtol
+        while True:
+            t = self._t_now  # (target's, in its order)
+            if t + 1.05 * h >= stop and stop - t <= h_max:
+                return h, g_old, None
+            if q is None:  # (no lattice: the step to t_n + h, its length from the clock's time)
+                T = t + h
+                j = None
+                hs = T - t - self.clock
+            else:
+                if not (h > 0.0 and h < inf):
+                    return h, g_old, None
+                j, hs = capped_lattice_step(h, q, h_max)
+                T, offset = clock_step(t, self.clock, hs)
+                if abs(offset) > LATTICE_SLACK * hs and not on_lattice(
+                    offset, hs, self.Z, self.L, self.n, atol, rtol
+                ):
+                    return h, g_old, None
+            n = self.n  # (attempt's choice of the unrolled step)
+            k = n - self.p
+            if not (k == 1 or (k and any_window)) or not self.per_unit_step:
+                return h, g_old, None
+            cached = self._m_state
+            state = cached[1] if cached is not None and cached[0] == n else self._small_state()
+            if state is None:
+                return h, g_old, None
+            step = unrolled(self, T, j, hs, state, consts)
+            err = step.err
+            if not step.ok or not err <= 1.0:  # type: ignore[operator]  # (the unrolled step's norm is set)
+                return h, g_old, step
+            if marked is not None:  # (a marked event's value: its component of y)
+                y = step.lists[0]  # type: ignore[index]  # (the unrolled step has its lists)
+                g_new = [y[i] for i in marked]
+                for a, b in zip(g_old, g_new, strict=True):
+                    if not a * b > 0.0:
+                        return h, g_old, step
+                g_old = g_new
+            if step.T == stop or step.T == t_end:
+                return h, g_old, step
+            commit(step, True)
+            h = min(accept(step.h, err), h_max)  # type: ignore[arg-type]
 
     def _wide_decay(self, j: int | None, E: np.ndarray) -> np.ndarray:
         """``E = e^(-lam h)`` (a column, :meth:`_factors`) repeated over the columns of ``U``, as a
@@ -2511,6 +2597,10 @@ class _Engine:
 
 
 # ---------------------------------------------------------------------------- driver ---
+#: whether :func:`solve_adaptive` takes the numpy path's quiet steps of an unrolled run in
+#: :meth:`_Engine._quiet_small` (False: in its own loop, step by step; the same run)
+QUIET_STEPS = True
+
 #: the default of ``starting_correction`` (:func:`fode.solve`): ``True``, ``False`` or ``"auto"``
 #: (on for the ``pece`` and ``pi-trap`` runs of one order in (0, 1), :mod:`.starting_correction`)
 STARTING_CORRECTION: bool | str = False
@@ -2677,6 +2767,8 @@ def solve_adaptive(
     components = _marked_components(specs, g_old, prob.y0[0])
     all_marked = components is not None and None not in components
     whole_state = system.m == n  # (the user's y is the reduced state: no slice for the events)
+    # (the numpy path's unrolled run, its events marked ones: its quiet steps in _Engine._quiet_small)
+    quiet = QUIET_STEPS and eng._m_unrolled is not None and fast is None and (not specs or all_marked)
     h_max = min(step_cap, span)
 
     def norm(step: _Step) -> float:
@@ -2774,6 +2866,7 @@ def solve_adaptive(
             else:
                 # the first pass always takes the pending first step, which sets h_next
                 assert h_next is not None
+                quiet_step: _Step | None = None  # (a step the quiet steps leave to the loop)
                 if ran:  # (the first step's call took the quiet steps after it)
                     ran = False
                 elif fast is not None and eng.per_unit_step:  # quiet steps compiled, up to this one
@@ -2781,7 +2874,11 @@ def solve_adaptive(
                     nrejected += rejected
                     if fast.steps and specs:
                         g_old = [g(eng.t_now, eng.y_now[:n].copy()) for g in specs]
-                step = eng.attempt(*target(h_next))
+                elif quiet and not streak and eng.per_unit_step:  # (the numpy path's quiet steps)
+                    h_next, g_old, quiet_step = eng._quiet_small(
+                        ctrl, h_next, stops[si], t_end, h_max, components if specs else None, g_old, atol_m
+                    )
+                step = eng.attempt(*target(h_next)) if quiet_step is None else quiet_step
                 err = step.err if step.err is not None and step.ok else norm(step)
                 if err > 1.0:
                     t = eng.t_now
