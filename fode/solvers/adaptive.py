@@ -2818,8 +2818,8 @@ def solve_adaptive(
     streak: list[tuple[float, float]] = []  # (h, err) of the rejections of the current step
     ran = False  # (the compiled loop took the first step and the quiet steps after it)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        if first_step is None and not specs and isinstance(fast, _scalar_kernels.ScalarPeceLoop):
-            # the one-component loop's first step: the same trials, in its call (or none taken)
+        if first_step is None and not specs and fast is not None:
+            # the compiled loop's first step: the same trials, in its call (or none taken)
             h_next, rej = fast.first(eng, ctrl, h_guess, stops[si], streak, h_max, 2 * a_min, min_step(t0))
             ran = fast.steps > 0
             nrejected += rej

@@ -82,6 +82,7 @@ from .adaptive_small import (
     _I_STEPS,
     _OFF,
     BATCH,
+    FIRST,
     FULL,
     MISSING,
     NOT_FINITE,
@@ -121,10 +122,6 @@ WINDOW_MAX = 4
 #: ``exp``, whose rounding the loop does not reproduce) and the window's narrowing are the
 #: Python loop's (:meth:`ScalarPeceLoop.run`), after which the loop goes on
 ABSORB = 14
-#: why :func:`_scalar_steps` returned from the first node without a step: a trial step would
-#: land on a stop or lie off the lattice, ``f`` was not finite, or no trial met the tolerance;
-#: nothing changed, the Python loop selects the first step (``select_first_step``)
-FIRST = 15
 
 
 def _corrector(rhs, T, zc, x, fc, no_high, base, c1, pred, f_pred, passes, inv_scale, p_T):
@@ -665,6 +662,7 @@ class ScalarPeceLoop(SmallPeceLoop):
 
     loop = scalar_kernel
     kinds = array_kinds(_SIGNATURE)
+    grows = False  # (run doubles full arrays itself, a corrected run's powers with them)
 
     def __init__(self, eng: Any, rhs: Any, extra: np.ndarray, forms: list[tuple], py: bool = False):
         super().__init__(eng, rhs, extra, forms, py=py)

@@ -16,8 +16,9 @@ order, and returns to the Python loop *before* a step that
 
 * lands on a ``t_eval`` time or ``t_end`` (the loop's own landing rule: within 5 % and within
   ``max_step``),
-* is not the usual one (the first step, a window of other than one interval, a new interval
-  shorter than ``min_lag``, full arrays, a tolerance scale of 0),
+* is not the usual one (a window of other than one interval, a new interval shorter than
+  ``min_lag``, a tolerance scale of 0; the first step where the run has a given ``first_step``
+  or events),
 * is not finite, or a rejection whose retry would fall below the minimum step,
 * is a second rejection in a row that shows a jump of ``f`` (:func:`fode.solvers.adaptive._not_smooth`),
 * may hold an event: an event value (a component of ``y``, :data:`EVENT_COMPONENT`, or a short
@@ -25,6 +26,14 @@ order, and returns to the Python loop *before* a step that
 * is off the lattice (``T - t_n`` differs from its lattice step by more than the slack), or
   beyond the run's lattice table (:class:`SmallPeceLoop` then adds blocks to the table and calls
   the loop again).
+
+Full node arrays are doubled between two calls (:meth:`SmallPeceLoop._call`, by the engine's
+``grow``), with no Python step. The first step is the loop's too (:meth:`SmallPeceLoop.first`):
+the trial steps of :func:`fode.solvers.control.select_first_step` from the first node (no window,
+the moments zero: their products ``+0.0``, the weight 1 but a half's, the estimate the embedded
+rectangle rule's ``M1 (f(T, y^P) - f_n)``), as :mod:`.adaptive_scalar`'s; a trial that lands or
+lies off the lattice, a value that is not finite or a tolerance scale of 0 returns with nothing
+changed (:data:`FIRST`), and the Python loop selects the first step.
 
 The Python loop then takes that step as before, so a run gives the numpy path's steps,
 rejections and values bit for bit: the factors of each lattice step are read from the run's one
@@ -118,6 +127,11 @@ REJECTED = 12
 #: to the Python loop (:data:`MAX_BACKOFF`), or the one-component loop saw that it would take no
 #: step (:meth:`.adaptive_scalar.ScalarPeceLoop.run`)
 SKIPPED = 13
+#: why a loop returned from the first node without a step (:meth:`SmallPeceLoop.first`): a
+#: trial step would land on a stop or lie off the lattice, ``f`` or the step was not finite, a
+#: tolerance scale was 0, or no trial met the tolerance; nothing changed, the Python loop selects
+#: the first step (``select_first_step``). (14 is the one-component loop's own reason.)
+FIRST = 15
 #: integer state: n, p, mu, nrejected (out), nfev (out), rejected_last, streak length, reason (out),
 #: steps (out), most steps, whether the off-lattice row holds
 #: the factors of interval n - 1, the lattice table's column of the kernel's first explicit node
@@ -132,7 +146,9 @@ _I_FUSED = 12
 #: min_lag, safety, fac_min, fac_max, k1, k2, order, err_prev, the streak's last two (h, err),
 #: the per-unit-step cap, the history clock's offset (:func:`clock_step`), the longest step
 #: (``min(max_step, span)``), the clock's offset after the proposed lattice step, the span
-#: ``t_end - t0`` (the weight of the halves of orders in (1, 2))
+#: ``t_end - t0`` (the weight of the halves of orders in (1, 2)); for a call from the first
+#: node (:meth:`SmallPeceLoop.first`) the first trial step (0: no first step in the loop), the
+#: trials' error exponent and the smallest step
 (
     _F_T0,
     _F_T,
@@ -157,7 +173,10 @@ _I_FUSED = 12
     _F_HMAX,
     _F_CNEXT,
     _F_SPAN,
-) = range(23)
+    _F_FIRST,
+    _F_FEXP,
+    _F_FMIN,
+) = range(26)
 #: slots of the table of lattice factors (direct-mapped by ``j mod _SLOTS``; two more for
 #: off-lattice intervals)
 _SLOTS = 256
@@ -629,35 +648,87 @@ def _steps(
             upd[n_upd] = c
             n_upd += 1
     fused = ist[_I_FUSED] != 0
+    # the first step's trials (select_first_step, from the first node with fst[_F_FIRST] set):
+    # the next trial length, the last trial that met the tolerance (its end, length, lattice
+    # index, clock offset, error, unsnapped length, y and f), the rejections and evaluations
+    h_try = min(fst[_F_FIRST], fst[_F_HMAX])
+    good = False
+    tries = 0
+    f_rej = 0
+    f_evals = 0
+    g_T = g_h = g_off = g_err = 0.0
+    g_j = _OFF
+    g_y = np.empty(m)
+    g_f = np.empty(m)
     reason = BATCH
     while ist[_I_STEPS] < ist[_I_MAX]:
-        # the step the Python loop would attempt: target(h_next)
-        T, h, jj, reason = _next_target(ist, fst, memory, cap_n, Z, Lg, atol)
-        if reason != BATCH:
-            break
         n = ist[_I_N]
+        first = n == 0
+        if first:  # a trial step: target(h) at t0, its landing or off-lattice end Python's
+            tn = fst[_F_T]
+            if fst[_F_FIRST] == 0.0 or not n + 1 < cap_n:
+                reason = NOT_USUAL
+                break
+            if tn + 1.05 * h_try >= fst[_F_STOP] and fst[_F_STOP] - tn <= fst[_F_HMAX]:
+                reason = FIRST
+                break
+            if not (h_try > 0.0 and h_try < math.inf):
+                reason = FIRST
+                break
+            if memory:
+                jj, h = capped_lattice_step(h_try, q_lat, fst[_F_HMAX])
+                T, offset = clock_step(tn, fst[_F_CLOCK], h)
+                if not on_lattice(offset, h, Z, Lg, 0, atol, rtol):
+                    reason = FIRST
+                    break
+                fst[_F_CNEXT] = offset
+            else:
+                jj = _OFF
+                T = tn + h_try
+                h = T - tn
+        else:  # the step the Python loop would attempt: target(h_next)
+            T, h, jj, reason = _next_target(ist, fst, memory, cap_n, Z, Lg, atol)
+            if reason != BATCH:
+                break
         # the last node as floats
         for c in range(m):
             yn[c] = Z[n, c]
             fn[c] = F[n, c]
-            fp[c] = F[n - 1, c]
+            fp[c] = F[n - 1, c] if n > 0 else fn[c]
             scale[c] = atol[c] + rtol * abs(yn[c])
             if not scale[c] > 0.0 and half_col[c] != -2:  # (a half's v: out of the norm)
                 reason = ZERO_SCALE
         if reason == ZERO_SCALE:
+            if first:
+                reason = FIRST
             break
-        hprev = Lg[n - 1]
-        r = h / hprev
-        ratio = min((T - t0) / h, cap)
         elapsed = T - t0
         half = 0.5 * h
-        s, sp = _step_rows(jj, Jl[n - 1], n == n_start and ist[_I_OFFROW] != 0, tab_j, phi, koff, q_lat, E, A)
-        if memory and (s < 0 or sp < 0):
-            reason = MISSING
-            break
+        if first:  # (no window, no moments yet: their products +0.0, no factor rows read)
+            hprev = math.nan
+            r = ratio = 0.0
+            s = sp = 0
+        else:
+            hprev = Lg[n - 1]
+            r = h / hprev
+            ratio = min((T - t0) / h, cap)
+            s, sp = _step_rows(
+                jj, Jl[n - 1], n == n_start and ist[_I_OFFROW] != 0, tab_j, phi, koff, q_lat, E, A
+            )
+            if memory and (s < 0 or sp < 0):
+                reason = MISSING
+                break
         for g in range(G):
             a = ag[g]
-            if needed[g]:
+            if needed[g] and first:  # (_attempt_small at the first node: k = 0)
+                ha = h**a
+                m1_new = ha / g2[g]
+                gnew[g] = ha / g1[g] - m1_new + 0.0
+                gm1[g] = m1_new
+                gha[g] = ha
+                for c in range(m):
+                    soe[g, c] = 0.0
+            elif needed[g]:
                 ha = h**a
                 m1_new = ha / g2[g]
                 if h < 4.0 * hprev:  # (_moment_pair's closed form, h^a known)
@@ -675,7 +746,17 @@ def _steps(
                 for c in range(m):
                     soe[g, c] = sv[c]
             ap = half_ord[g, 0]
-            if ap > 0.0:  # y of order 1 + a: y_n + h v0 + I^(1+a)[f~](T) - I^(1+a)[f~](t_n)
+            if ap > 0.0 and first:  # (the first node: the new interval's weight alone)
+                hap = h**ap
+                m1n = hap / half_ord[g, 3]
+                hgnew[g] = hap / half_ord[g, 2] - m1n + 0.0
+                hgm1[g] = m1n
+                hgha[g] = hap
+                hw1[g] = min(span / h, cap) ** a
+                hkey[g] = math.nan
+                for c in range(m):
+                    hsoe[g, c] = 0.0
+            elif ap > 0.0:  # y of order 1 + a: y_n + h v0 + I^(1+a)[f~](T) - I^(1+a)[f~](t_n)
                 if h != hkey[g] or hprev != hkey_prev[g]:  # (else the last attempt's parts)
                     hap = h**ap
                     m1n = hap / half_ord[g, 3]
@@ -718,7 +799,8 @@ def _steps(
             if vc >= 0:  # a half y of order 1 + b (b the order of its v)
                 gh = group[vc]
                 b = yn[c] + h * half_law[c, 2] + hgnew[gh] * fc
-                b += hgw[gh] * fp[c]
+                if not first:
+                    b += hgw[gh] * fp[c]
                 b += hsoe[gh, c]
                 cc = hgm1[gh]
                 hpow[c] = hgha[gh]
@@ -728,23 +810,28 @@ def _steps(
                 cc = half
                 hpow[c] = h
                 coef = start_law[c, 0]  # S(T - t0) / h (adaptive.py, "Controller")
-                wgt[c] = min(coef * elapsed ** start_law[c, 1] / h, cap) if coef != 0.0 else ratio
+                if first:
+                    wgt[c] = 1.0
+                else:
+                    wgt[c] = min(coef * elapsed ** start_law[c, 1] / h, cap) if coef != 0.0 else ratio
             else:
                 b = z0[c] + gnew[g] * fc
-                b += gw[g] * fp[c]
+                if not first:
+                    b += gw[g] * fp[c]
                 b += soe[g, c]
                 cc = gm1[g]
                 hpow[c] = gha[g]
-                wgt[c] = gwt[g]
+                wgt[c] = 1.0 if first else gwt[g]
             base[c] = b
             c1[c] = cc
             pc = b + cc * fc
-            pc += cc * (fc - fp[c]) * r  # the trapezoid, f(T) extrapolated linearly
+            if not first:
+                pc += cc * (fc - fp[c]) * r  # the trapezoid, f(T) extrapolated linearly
             z[c] = pc
         # P (EC)^m E: correct while the next correction would move y by more than a tenth of
         # the tolerance and the corrections contract
         if not _evaluate(rhs, T, z, x, f_used, n_user, high):
-            reason = NOT_FINITE
+            reason = FIRST if first else NOT_FINITE
             break
         for c in range(m):  # (a half's reduced rhs is the f of its v)
             if half_col[c] >= 0:
@@ -771,15 +858,12 @@ def _steps(
             if not (new > 0.1 and new < 0.5 * size):
                 break
             size = new
-        if failed:
-            reason = NOT_FINITE
-            break
-        finite = True
+        finite = not failed
         for c in range(m):
             if not math.isfinite(y[c]):
                 finite = False
         if not finite:
-            reason = NOT_FINITE
+            reason = FIRST if first else NOT_FINITE
             break
         # the estimate (interpolation error plus the corrector's defect) and its norm
         rr = r / (1.0 + r)
@@ -789,10 +873,64 @@ def _steps(
                 continue
             g_ = fn[c]
             uc = f[c]
-            e = wgt[c] * ((uc - g_ - (g_ - fp[c]) * r) * (q[c] * hpow[c] * rr) + c1[c] * (f_used[c] - uc))
+            if first:  # (the embedded rectangle rule's M1 (f(T, y^P) - f_n))
+                e = wgt[c] * (c1[c] * (f_used[c] - g_))
+            else:
+                e = wgt[c] * ((uc - g_ - (g_ - fp[c]) * r) * (q[c] * hpow[c] * rr) + c1[c] * (f_used[c] - uc))
             e = abs(e) / (atol[c] + rtol * max(abs(yn[c]), abs(y[c])))
             if not e <= err:  # (NaN: inf)
                 err = e if e == e else math.inf
+        if first:  # select_first_step (safety 0.8) on the trial's error
+            tries += 1
+            f_evals += evals
+            take = False
+            if err <= 1.0:
+                good = True
+                g_T, g_h, g_j, g_err = T, h, jj, err
+                g_off = fst[_F_CNEXT] if memory else 0.0
+                for c in range(m):
+                    g_y[c] = y[c]
+                    g_f[c] = f[c]
+                if err >= 0.05 or h_try >= fst[_F_HMAX]:
+                    take = True
+                else:
+                    fac = min(1e4, 0.8 * err ** (-1.0 / fst[_F_FEXP])) if err > 0 else 1e4
+                    h_try = min(h_try * fac, fst[_F_HMAX])
+            else:
+                f_rej += 1
+                if good:  # (the grown step failed: the last good one)
+                    take = True
+                else:
+                    fac = (
+                        0.25
+                        if not math.isfinite(err)
+                        else max(1e-8, min(0.5, 0.8 * err ** (-1.0 / fst[_F_FEXP])))
+                    )
+                    h_try *= fac
+                    if h_try < fst[_F_FMIN]:
+                        reason = FIRST
+                        break
+            if not take and tries == 60:
+                if not good:
+                    reason = FIRST
+                    break
+                take = True
+            if not take:
+                continue
+            # the pending first step accepted (_verdict: the node, the clock, the PI controller;
+            # the commit's other case, n - p = 1, leaves the zero moments as they are)
+            fst[_F_CNEXT] = g_off
+            reason = _verdict(g_err, f_evals, g_T, g_h, g_j, yn, g_y, False, t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst)  # fmt: skip
+            if reason != BATCH:  # (a marked event may have a root: the Python loop's trials)
+                ist[_I_NFEV] = 0
+                ist[_I_STEPS] = 0
+                reason = FIRST
+                break
+            ist[_I_REJ] += f_rej
+            for c in range(m):
+                Z[1, c] = g_y[c]
+                F[1, c] = g_f[c]
+            continue
         reason = _verdict(err, evals, T, h, jj, yn, y, memory and not h >= min_lag, t, Jl, Lg, ev_start, ev_comp, ev_pow, ev_coef, ist, fst)  # fmt: skip
         if reason == REJECTED:
             continue
@@ -1113,7 +1251,7 @@ def _loop_constants(eng: Any) -> _LoopConstants:
         half[c], half[vcol] = vcol, -2
         half_law[c, :2] = coef, power
         half_ord[g] = eng.half_orders[g]
-    fst = np.zeros(23)
+    fst = np.zeros(26)
     fst[_F_CAP] = EPUS_CAP
     fst[_F_SPAN] = eng.span
     soe_w = np.empty((0, 0))
@@ -1142,6 +1280,12 @@ class SmallPeceLoop:
     #: the loop, and its array arguments' (dtype, ndim) after ``rhs`` (:meth:`_arguments`)
     loop = steps_kernel
     kinds = array_kinds(_SIGNATURE)
+    #: whether :meth:`_call` doubles full node arrays (:meth:`fode.solvers.adaptive._Engine.grow`)
+    #: and calls the loop again, without a Python step (the one-component loop does so in its own
+    #: ``run``, where no starting correction holds arrays of the nodes' size)
+    grows = True
+    #: the starting correction (the one-component loop's; a system's runs with one take no loop)
+    corr: Any = None
 
     def __init__(self, eng: Any, rhs: Any, extra: np.ndarray, forms: list[tuple], py: bool = False):
 
@@ -1312,10 +1456,37 @@ class SmallPeceLoop:
                 del streak[0]
         return float(fst[_F_H]), int(ist[_I_REJ])
 
+    def first(
+        self,
+        eng: Any,
+        ctrl: Any,
+        h_guess: float,
+        stop: float,
+        streak: list,
+        h_max: float,
+        exponent: float,
+        h_min: float,
+    ) -> tuple[float, int]:
+        """:meth:`run` from the first node: the loop takes the first step too, by the trial steps
+        of :func:`.control.select_first_step` (from ``h_guess``, error exponent ``exponent``,
+        smallest step ``h_min``), then the quiet steps after it. Where it takes no step
+        (:data:`FIRST`) nothing has changed and the Python loop selects the first step."""
+        fst = self.fst
+        fst[_F_FIRST], fst[_F_FEXP], fst[_F_FMIN] = h_guess, exponent, h_min
+        idle, skip = self.idle, self.skip
+        try:
+            out = self.run(eng, ctrl, h_guess, stop, streak, h_max)
+        finally:
+            fst[_F_FIRST] = 0.0
+        if not self.steps:  # (not a call that took no step: the back-off as without it)
+            self.idle, self.skip = idle, skip
+        return out
+
     def _call(self, eng: Any, memory: bool) -> None:
         """Calls of the loop on the engine's arrays and the state ``ist``, ``fst`` set by
         :meth:`run`, until it returns for another reason than a lattice step beyond the lattice
-        table, which then grows (:meth:`_cover`; no Python step is taken for it)."""
+        table, which then grows (:meth:`_cover`), or full node arrays, which are doubled
+        (:data:`grows`; no Python step is taken for either: the loop goes on from its node)."""
         ist = self.ist
         loop = self.loop
         while True:
@@ -1330,6 +1501,16 @@ class SmallPeceLoop:
             else:
                 kernel = loop
             kernel(self.rhs, *args)
+            if ist[_I_REASON] == FULL and self.grows:
+                # (eng.t ... eng.F replaced by arrays twice as long, node n's copied: the next call
+                # writes into those; the loop's own steps are all on the lattice, so no off-lattice
+                # row is read past the call's first node)
+                n = int(ist[_I_N])
+                if n != eng.n:
+                    ist[_I_OFFROW] = 0
+                eng.n = n
+                eng.grow()
+                continue
             if ist[_I_REASON] != MISSING or not memory or not self._cover(eng):
                 break
 
