@@ -464,7 +464,7 @@ def test_lone_half_float_path_gives_the_small_system_run(monkeypatch, a, y0, jum
         return -y + ((1.0 if t < 0.3 else -2.0) if jump else np.cos(3.0 * t))
 
     calls = {"lone": 0}
-    lone = _Engine._attempt_lone_half
+    lone = _Engine._lone_step  # (the step of _attempt_lone_half and of its quiet steps, _quiet_lone)
 
     def counted(self, *args):
         calls["lone"] += 1
@@ -472,7 +472,7 @@ def test_lone_half_float_path_gives_the_small_system_run(monkeypatch, a, y0, jum
 
     kw = {"method": "pece", "rtol": 1e-6, "atol": 1e-9, **options}
     with monkeypatch.context() as m:
-        m.setattr(_Engine, "_attempt_lone_half", counted)
+        m.setattr(_Engine, "_lone_step", counted)
         fast = fode.solve(fun, (0.0, 1.0), y0, a, **kw)
     assert calls["lone"] > 0.9 * fast.nsteps, (calls, fast.nsteps)
     init = _Engine.__init__
@@ -483,7 +483,7 @@ def test_lone_half_float_path_gives_the_small_system_run(monkeypatch, a, y0, jum
 
     with monkeypatch.context() as m:
         m.setattr(_Engine, "__init__", without)
-        m.setattr(_Engine, "_attempt_lone_half", None)  # (never reached without _m_lone)
+        m.setattr(_Engine, "_lone_step", None)  # (never reached without _m_lone)
         want = fode.solve(fun, (0.0, 1.0), y0, a, **kw)
     assert fast.status == 0 and (fast.nrejected > 2 or not jump)
     for key in ("nsteps", "nrejected", "nfev"):

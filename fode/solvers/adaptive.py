@@ -1811,7 +1811,22 @@ class _Engine:
         the window holds at most one interval (every step but those below ``min_lag``): the same
         float operations in the same order on ``y`` alone (``v``'s value ``y_n + 0 f(T)``, its
         estimate 0 and out of the norm, its ``f`` that of ``y``, as there), without the
-        per-component loops; ``_m_lone`` holds the run's constants."""
+        per-component loops (:meth:`_lone_step`, as a step)."""
+        return self._lone_as_step(T, j, h, self._lone_step(T, j, h, yn, fn, fprev, hprev, scale))
+
+    def _lone_as_step(self, T: float, j: int | None, h: float, values: tuple) -> _Step:
+        """The step of :meth:`_lone_step`'s values."""
+        y, yv, u, ec, s_new, err, ok = values
+        fs = [u, u]
+        s_v = self._m_lone[-1] + self.rtol * abs(yv)  # type: ignore[index]  # (v's atol + rtol |v|)
+        return _Step(T, h, None, fs, [ec, 0.0], ok, j, err, ([y, yv], fs, [s_new, s_v]))
+
+    def _lone_step(
+        self, T: float, j: int | None, h: float, yn: list, fn: list, fprev: list, hprev: float, scale: list
+    ) -> tuple[float, float, float, float, float, float, bool]:
+        """The lone half's step (:meth:`_attempt_lone_half`) as floats: ``y``, ``v``, ``f(T, y)``,
+        ``y``'s estimate, its tolerance scale, the error norm and whether the values are finite;
+        ``_m_lone`` holds the run's constants."""
         v0, hcoef, hpw, hb, ap, gap, gap1, gap2, qc, atol_y, atol_v = self._m_lone  # type: ignore[misc]
         n = self.n
         smooth = n > 0 and self.per_unit_step
@@ -1837,7 +1852,7 @@ class _Engine:
                 wH = self._half_factors(j, h)
             b = yn[0] + hv0 + w_new * f_n
             b += w_old * f_p
-            b += (wH[0] @ self.U).tolist()[0]
+            b += wH[0].dot(self.U).tolist()[0]  # (np.dot: matmul's gemv, its call less dear)
         else:  # (the first node: no window, no moments yet; their product is +0.0)
             b = yn[0] + hv0 + (hap / gap1 - m1n + 0.0) * f_n
             b += 0.0
@@ -1881,18 +1896,8 @@ class _Engine:
         else:  # (the first step, a jump: the embedded rectangle rule's M1 (f(T, y^P) - f_n))
             ec = wv * (m1n * (fu - f_n))
         e = abs(ec) / max(scale[0], s_new)
-        fs = [u, u]
-        return _Step(
-            T,
-            h,
-            None,
-            fs,
-            [ec, 0.0],
-            math.isfinite(y + yv + (u + u)),  # (as sum(ys) + sum(fs))
-            j,
-            e if math.isfinite(e) else math.inf,
-            ([y, yv], fs, [s_new, atol_v + rtol * abs(yv)]),
-        )
+        ok = math.isfinite(y + yv + (u + u))  # (as sum(ys) + sum(fs) of _attempt_small)
+        return y, yv, u, ec, s_new, e if math.isfinite(e) else math.inf, ok
 
     def _attempt_scalar(self, T: float, j: int | None, h: float | None) -> _Step:
         """:meth:`attempt` of a one-component ``pece`` or ``pi-rect`` run in float arithmetic:
@@ -2521,6 +2526,60 @@ class _Engine:
             commit(step, True)
             h = min(accept(step.h, err), h_max)  # type: ignore[arg-type]
 
+    def _quiet_lone(
+        self, ctrl: PIController, h: float, stop: float, h_max: float
+    ) -> tuple[float, _Step | None]:
+        """:meth:`_quiet_small` of a lone half (:meth:`_attempt_lone_half`; no events): from the
+        proposed length ``h``, each step the loop would attempt (``target``'s lattice step) and,
+        accepted, committed as the loop would (the usual commit written out, the others by
+        :meth:`_commit_lists`), the next length the controller's. Returns the proposal and a
+        rejected step for the loop to take on, or None where the next step is not the usual one
+        (a landing, a snap off the lattice, the window not the last interval alone, a scale 0)."""
+        q, lone_step, accept = self.lattice_q, self._lone_step, ctrl.accept
+        atol_v, rtol = self._m_lone[-1], self.rtol  # type: ignore[index]
+        U, tmp = self.U, self._u_tmp
+        while True:
+            n = self.n
+            cached = self._m_state
+            if self.p != n - 1 or cached is None or cached[0] != n or cached[1] is None:
+                return h, None  # (not the usual window, or the node's floats not held)
+            t = self._t_now  # (target's, in its order: a landing, or a snap off the lattice, is the loop's)
+            if (t + 1.05 * h >= stop and stop - t <= h_max) or not (h > 0.0 and h < math.inf):
+                return h, None
+            j, hj = capped_lattice_step(h, q, h_max)
+            T, offset = clock_step(t, self.clock, hj)
+            if abs(offset) > LATTICE_SLACK * hj or T >= stop:
+                return h, None
+            yn, fn, f_last, hprev, scale = cached[1]
+            values = lone_step(T, j, hj, yn, fn, fn if f_last is None else f_last, hprev, scale)
+            y, yv, u, _, s_new, err, ok = values
+            if not ok or err > 1.0:  # (the loop's norm: inf where not finite)
+                return h, self._lone_as_step(T, j, hj, values)
+            fac_p, wide = self._factor_cache.get(int(self.J[n - 1])), self._wide_cache.get(j)
+            if fac_p is None or wide is None or not hj >= self.min_lag or tmp.shape != U.shape:
+                self._commit_lists(self._lone_as_step(T, j, hj, values), True)  # (its other cases)
+                U, tmp = self.U, self._u_tmp
+            else:  # the usual commit: _place_node, then _commit_lists' usual case
+                n += 1
+                if n == self.t.size:
+                    self.grow()
+                self.t[n] = T
+                self.J[n - 1] = j
+                self.n = n
+                self.clock = offset  # (clock_step's of this step, as _place_node's)
+                self._t_now = T
+                self.L[n - 1] = hj
+                y_new, f_new = [y, yv], [u, u]
+                self.Z[n] = y_new
+                self.F[n] = f_new
+                scale = [s_new, atol_v + rtol * abs(yv)]
+                self._m_state = (n, (y_new, f_new, fn, hj, scale) if s_new > 0.0 else None)
+                fac_p[1].dot(self.F[n - 2 : n], out=tmp)  # A0 f_p + A1 f_(p+1)
+                U += tmp
+                U *= wide
+                self.p = n - 1
+            h = min(accept(hj, err), h_max)
+
     def _wide_decay(self, j: int | None, E: np.ndarray) -> np.ndarray:
         """``E = e^(-lam h)`` (a column, :meth:`_factors`) repeated over the columns of ``U``, as a
         C-contiguous array: ``U *= E`` then forms the same products ``U_lc E_l`` as with the
@@ -2598,7 +2657,8 @@ class _Engine:
 
 # ---------------------------------------------------------------------------- driver ---
 #: whether :func:`solve_adaptive` takes the numpy path's quiet steps of an unrolled run in
-#: :meth:`_Engine._quiet_small` (False: in its own loop, step by step; the same run)
+#: :meth:`_Engine._quiet_small`, and those of a lone half in :meth:`_Engine._quiet_lone` (False:
+#: in its own loop, step by step; the same run)
 QUIET_STEPS = True
 
 #: the default of ``starting_correction`` (:func:`fode.solve`): ``True``, ``False`` or ``"auto"``
@@ -2769,6 +2829,7 @@ def solve_adaptive(
     whole_state = system.m == n  # (the user's y is the reduced state: no slice for the events)
     # (the numpy path's unrolled run, its events marked ones: its quiet steps in _Engine._quiet_small)
     quiet = QUIET_STEPS and eng._m_unrolled is not None and fast is None and (not specs or all_marked)
+    lone = QUIET_STEPS and eng._m_lone is not None and fast is None and not specs  # (_Engine._quiet_lone)
     h_max = min(step_cap, span)
 
     def norm(step: _Step) -> float:
@@ -2874,6 +2935,8 @@ def solve_adaptive(
                     nrejected += rejected
                     if fast.steps and specs:
                         g_old = [g(eng.t_now, eng.y_now[:n].copy()) for g in specs]
+                elif lone and not streak and eng.per_unit_step:  # (a lone half's, the numpy path's)
+                    h_next, quiet_step = eng._quiet_lone(ctrl, h_next, stops[si], h_max)
                 elif quiet and not streak and eng.per_unit_step:  # (the numpy path's quiet steps)
                     h_next, g_old, quiet_step = eng._quiet_small(
                         ctrl, h_next, stops[si], t_end, h_max, components if specs else None, g_old, atol_m
