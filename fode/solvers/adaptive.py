@@ -2555,7 +2555,10 @@ class _Engine:
             y, yv, u, _, s_new, err, ok = values
             if not ok or err > 1.0:  # (the loop's norm: inf where not finite)
                 return h, self._lone_as_step(T, j, hj, values)
-            fac_p, wide = self._factor_cache.get(int(self.J[n - 1])), self._wide_cache.get(j)
+            factors = self._factor_cache
+            fac_p, wide = factors.get(int(self.J[n - 1])), self._wide_cache.get(j)
+            if wide is None and j in factors:  # (this run's first step of length h_j)
+                wide = self._wide_decay(j, factors[j][0])
             if fac_p is None or wide is None or not hj >= self.min_lag or tmp.shape != U.shape:
                 self._commit_lists(self._lone_as_step(T, j, hj, values), True)  # (its other cases)
                 U, tmp = self.U, self._u_tmp
