@@ -307,3 +307,76 @@ def test_loop_folds_as_the_float_path(monkeypatch, compiled, a, tol):
         plain = fode.solve(f, (0.0, 1.0), [1.0], a, **kw)
     assert len(where) == 1
     assert_same_run(looped, plain)
+
+
+def _corrections(monkeypatch) -> list:
+    """Record each run's :class:`ScalarCorrection` (the float path's and its loop's)."""
+    from fode.solvers import starting_correction as sc
+
+    made: list = []
+    real = sc.ScalarCorrection.__init__
+
+    def init(self, eng, *args, **kwargs):
+        real(self, eng, *args, **kwargs)
+        made.append(self)
+
+    monkeypatch.setattr(sc.ScalarCorrection, "__init__", init)
+    return made
+
+
+@pytest.mark.parametrize("name", ["forced-poly-a0.4", "dff-a0.5"])
+@pytest.mark.parametrize("tol", [1e-4, 1e-6])
+def test_auto_stops_where_f_has_no_low_powers(monkeypatch, name, tol):
+    """``starting_correction="auto"`` stops the correction where ``f(t, y(t)) - f_0`` has no
+    power below 1 (forced-poly-a0.4: a polynomial solution; dff-a0.5: f = 9/4 Gamma(1.5) plus
+    t^3.75, t^7.5): the lowest power's fitted coefficient grows with the fitted span (the smooth
+    part's), so a fit of at most 2 K nodes moves it by more than STOP_REL of itself, and from
+    the next commit on the run is the plain rule. ``True`` keeps it on. The stopped run takes
+    at most the plain run's steps (within 1 %) at the plain run's error (within 10 %; exact
+    solutions: closed forms)."""
+    made = _corrections(monkeypatch)
+    p = ex.get_problem(name)
+    kw = dict(method="pece", rtol=tol, atol=tol)
+    auto = fode.solve(p.fun, p.t_span, p.y0, p.alpha, starting_correction="auto", **kw)
+    on = fode.solve(p.fun, p.t_span, p.y0, p.alpha, starting_correction=True, **kw)
+    plain = fode.solve(p.fun, p.t_span, p.y0, p.alpha, **kw)
+    assert [int(c.state[6]) for c in made] == [2, 0]  # (auto stopped, True did not)
+    assert auto.nsteps <= plain.nsteps + max(1, 0.01 * plain.nsteps)
+    err = [np.max(np.abs(r.y[0] - p.exact(r.t)[0])) for r in (auto, plain)]
+    assert err[0] <= 1.1 * err[1]
+    assert not np.array_equal(auto.y[0, -1], on.y[0, -1])
+
+
+@pytest.mark.parametrize("name", ["relax-a0.3", "relax-a0.5", "relax-a0.8", "forced-ml-a0.7"])
+def test_auto_keeps_the_correction_where_f_has_low_powers(monkeypatch, name):
+    """Where ``f(t, y(t)) - f_0`` starts with ``c s^a`` (the Mittag-Leffler problems) the first
+    fits' lowest coefficient stays put and ``"auto"`` is the corrected run bit for bit."""
+    made = _corrections(monkeypatch)
+    p = ex.get_problem(name)
+    for tol in (1e-4, 1e-7):
+        kw = dict(method="pece", rtol=tol, atol=tol)
+        auto = fode.solve(p.fun, p.t_span, p.y0, p.alpha, starting_correction="auto", **kw)
+        on = fode.solve(p.fun, p.t_span, p.y0, p.alpha, starting_correction=True, **kw)
+        assert_same_run(auto, on)
+    assert [int(c.state[6]) for c in made] == [0, 0, 0, 0]
+
+
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=needs_numba)])
+@pytest.mark.parametrize("tol", [1e-4, 1e-6])
+def test_loop_stops_as_the_float_path(monkeypatch, compiled, tol):
+    """The one-component loop stops an ``"auto"`` correction where the float path does (the same
+    stop test on the same fits, in the loop) and gives the float path's run bit for bit."""
+    import fode.solvers.kernels.adaptive_scalar as ksc
+
+    made = _corrections(monkeypatch)
+    state = spy_adaptive_loop(monkeypatch, ksc, "scalar_pece_loop")
+    state["py"] = not compiled
+    f = _njit(_dff) if compiled else _dff
+    kw = dict(method="pece", rtol=tol, atol=tol, starting_correction="auto")
+    looped = fode.solve(f, (0.0, 1.0), [0.0], 0.5, **kw)
+    assert state["steps"] == looped.nsteps - 1, (state, looped.nsteps)
+    assert state["eng"]._s_corr is None and made[0].state[6] == 2
+    with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
+        plain = fode.solve(f, (0.0, 1.0), [0.0], 0.5, **kw)
+    assert made[1].state[6] == 2
+    assert_same_run(looped, plain)

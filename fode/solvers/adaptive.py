@@ -2296,6 +2296,9 @@ class _Engine:
         T, h, j = step.T, step.h, step.j
         usual = absorb and self.kernel is not None and n - self.p == 2 and h >= self.min_lag
         corr = self._s_corr if self.scalar else None
+        if corr is not None and corr.state[6]:  # (stopped, "auto": the plain rule from here on)
+            corr.state[6] = 2
+            self._s_corr = corr = None
         if corr is not None and corr.folded:
             corr.folded_commit(T - corr.t0)
             corr = None  # (folded: the powers' values, sums and moments are read no more)
@@ -2665,7 +2668,8 @@ class _Engine:
 QUIET_STEPS = True
 
 #: the default of ``starting_correction`` (:func:`fode.solve`): ``True``, ``False`` or ``"auto"``
-#: (on for the ``pece`` and ``pi-trap`` runs of one order in (0, 1), :mod:`.starting_correction`)
+#: (on for the ``pece`` and ``pi-trap`` runs of one order in (0, 1), with the stop test of
+#: :data:`.starting_correction.STOP_REL` on one-component ``pece`` runs; :mod:`.starting_correction`)
 STARTING_CORRECTION: bool | str = False
 
 
@@ -2768,7 +2772,8 @@ def solve_adaptive(
     orders = prob.alpha.tolist() if correct is not False else []
     applies = method in ("pece", "pi-trap") and bool(orders) and 0.0 < orders[0] < 1.0
     applies = applies and all(a == orders[0] for a in orders)
-    if correct == "auto":  # (on wherever it applies)
+    auto = correct == "auto"
+    if auto:  # (on wherever it applies; on the float path with the stop test)
         correct = applies
     elif correct and not applies:
         raise ValueError(
@@ -2802,7 +2807,7 @@ def solve_adaptive(
     if correct and eng.scalar:  # (one component, pece: the float path and its compiled loop)
         from .starting_correction import ScalarCorrection
 
-        eng._s_corr = ScalarCorrection(eng)
+        eng._s_corr = ScalarCorrection(eng, stop=auto)
     elif correct:  # (pi-trap and systems: the array path)
         from .starting_correction import StartingCorrection
 

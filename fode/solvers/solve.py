@@ -165,7 +165,8 @@ def solve(
     **options
         Method options (``jac``, ``newton_tol``, ``corrector_iterations``, ...), and for adaptive
         ``pece`` and ``pi-trap`` runs of one order in (0, 1) ``starting_correction`` (True, False
-        or ``"auto"``, on wherever it applies; default False): the product trapezoid rule made exact for the ``t^(k a)`` terms of the solution's
+        or ``"auto"``, on wherever it applies and stopped early on one-component ``pece`` runs
+        whose ``f`` shows no power below 1; default False): the product trapezoid rule made exact for the ``t^(k a)`` terms of the solution's
         start (:mod:`fode.solvers.starting_correction`). It takes fewer steps on such problems;
         one-component ``pece`` runs carry it on the float path and in the ``fast`` extra's
         compiled loop, the others on the array path.

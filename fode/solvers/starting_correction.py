@@ -53,8 +53,11 @@ second engine); ``pi-trap`` and systems take the engine's array path with the po
 (:class:`StartingCorrection`). The one-component compiled loop of the ``fast`` extra
 (:mod:`.kernels.adaptive_scalar`) carries the float path's rule from the first step on (its
 trials, the first K steps' square fit, windows of several intervals), bit for bit; the small-system loop (:mod:`.kernels.adaptive_small`)
-does not. ``starting_correction="auto"`` turns it on wherever it applies; the default is off
-(:data:`.adaptive.STARTING_CORRECTION`; the README gives the catalogue's evidence).
+does not. ``starting_correction="auto"`` turns it on wherever it applies, and on a one-component
+``pece`` run stops it for good where the first fits show no power below 1 in ``f`` (the lowest
+power's coefficient moves with the fitted span, :data:`STOP_REL`; from the next commit on the
+run is the plain rule); the default is off (:data:`.adaptive.STARTING_CORRECTION`; the README
+gives the catalogue's evidence).
 """
 
 from __future__ import annotations
@@ -71,6 +74,7 @@ from .starting_weights import starting_exponents
 __all__ = [
     "FIT_NODES",
     "REFIT",
+    "STOP_REL",
     "ScalarCorrection",
     "StartingCorrection",
     "correction_exponents",
@@ -83,6 +87,13 @@ REFIT = 0.2
 #: nodes kept growing with ``T`` would keep changing ``c``, and with it ``r`` on the early steps,
 #: which were sized for the earlier ``c`` and are not estimated again (module docstring)
 FIT_NODES = 16
+#: ``starting_correction="auto"`` on a one-component ``pece`` run (:class:`ScalarCorrection`):
+#: the correction stops for good where a fit of ``K < m <= 2 K`` nodes moves the lowest power's
+#: coefficient away from the first fit's (``m = K``) by more than this fraction of it. A power
+#: ``s^a`` that ``f(t, y(t)) - f_0`` has keeps its coefficient as the fit's nodes grow; where
+#: ``f`` has none (``forced-poly-a0.4``, ``dff-a0.5``) the fitted one is the smooth part's,
+#: which grows with the fitted span
+STOP_REL = 0.25
 
 
 def correction_exponents(a: float) -> np.ndarray:
@@ -240,6 +251,18 @@ def fit_count(s_nodes: list[float], n: int, s_T: float, K: int) -> int:
     return max(min(K, n), m)
 
 
+def stop_test(m: int, c0: float, K: int, state: Any, par: Any) -> None:
+    """The stop test of ``starting_correction="auto"`` (:data:`STOP_REL`) on a fit of ``m <= 2 K``
+    nodes whose lowest power's coefficient is ``c0``: the first fit's (``m = K``) is kept in
+    ``par[4]``; a later one that moves away from it by more than ``STOP_REL |c0|`` sets
+    ``state[6] = 1`` (the correction stops at the next commit). The compiled loop runs this
+    source."""
+    if m == K:
+        par[4] = c0
+    elif abs(c0 - par[4]) > STOP_REL * abs(c0) and state[6] == 0:
+        state[6] = 1
+
+
 def solve_normal(W: Any, size: int) -> None:
     """Solve the ``size x size`` system held in ``W[:size][:size]`` with right-hand side
     ``W[:size][size]`` by Gaussian elimination with partial pivoting, in place: the solution is
@@ -280,7 +303,7 @@ class ScalarCorrection:
     and SOE factors (moments of the powers as extra rows ``U``, their node values ``S``), and
     the fit by :func:`solve_normal` on running sums ``gram``, ``rhs`` of the nodes 1..m."""
 
-    def __init__(self, eng: Any):
+    def __init__(self, eng: Any, stop: bool = False):
         a = float(eng.alpha[0])
         self.a = a
         self.t0 = float(eng.t0)
@@ -310,13 +333,15 @@ class ScalarCorrection:
         self.s_nodes: list[float] = []  # s_j of the nodes 1..min(n, last) (all a fit reads)
         self._fit: tuple[int, list] | None = None  # (m, coefficients) of the last explicit fit
         self._loop_parts: tuple | None = None  # (the compiled loop's arrays, loop_arrays)
-        # (K, corrected, last node, the loop's cached m, folded): shared with the compiled loop
-        self.state = np.array([self.K, nd, self.last, -1, 0], dtype=np.int64)
+        # (K, corrected, last node, the loop's cached m, folded, stop test on, stop: 1 due, 2 done):
+        # shared with the compiled loop
+        self.state = np.array([self.K, nd, self.last, -1, 0, int(stop), 0], dtype=np.int64)
         self.folded = False  # (fold: c fixed, p = sum c_k s^gamma_k folded into the run's f)
         self.fold_c: list = []  # c of the corrected powers, once folded
         self.p_nodes = [0.0, 0.0]  # (folded: p at the last two nodes, for the predictor)
         self._p_at: tuple[float, float] = (math.nan, 0.0)  # (T, p(T)) of the last folded attempt
-        self.par = np.array([self.t0, self.f0, 0.0, 0.0])  # (the loop's t0, f0, p_nodes)
+        # (the loop's t0, f0, p_nodes, the first fit's lowest coefficient for the stop test)
+        self.par = np.array([self.t0, self.f0, 0.0, 0.0, math.nan])
 
     def fold_due(self, n: int, s_T: float) -> bool:
         """Whether the step from node ``n`` to ``s_T`` fitted the last nodes, ``FIT_NODES K``
@@ -399,6 +424,8 @@ class ScalarCorrection:
         solve_normal(W, size)
         cd = [W[i][size] * d[i] for i in range(size)]
         self._fit = (m, cd)
+        if self.state[5] and m <= 2 * size:
+            stop_test(m, cd[0], size, self.state, self.par)
         return cd
 
     def implicit(self, eng: Any, m: int, s_T: float, e: list) -> tuple[float, float, tuple]:
@@ -492,7 +519,7 @@ class ScalarCorrection:
             self.fold_c = [float(tab[1, k]) for k in self.defect_list]
             self.folded = True
         if self.folded:
-            self.p_nodes = self.par[2:].tolist()
+            self.p_nodes = self.par[2:4].tolist()
 
     def loop_arrays(self) -> tuple:
         """The arrays of the compiled loop (:func:`.kernels.adaptive_scalar._scalar_steps`):
@@ -516,7 +543,7 @@ class ScalarCorrection:
                 self.par,
             )
         if self.folded:
-            self.par[2:] = self.p_nodes
+            self.par[2:4] = self.p_nodes
         return (self.U, self.S, self.gram, self.rhs, *parts)
 
     def absorb_usual(self, A: np.ndarray, E: np.ndarray, n: int) -> None:

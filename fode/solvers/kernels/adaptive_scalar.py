@@ -56,7 +56,7 @@ from typing import Any
 
 import numpy as np
 
-from ..starting_correction import REFIT, solve_normal
+from ..starting_correction import REFIT, solve_normal, stop_test
 from . import adaptive_small as _small
 from .adaptive_small import (
     _F_CAP,
@@ -199,6 +199,8 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
     (:meth:`.starting_correction.ScalarCorrection.loop_arrays`; ``cst[0] = 0``: none)."""
     Lk = soe_w.size
     cK = cst[0]  # the starting correction's fitted powers (0: none)
+    if cK > 0 and cst[6] == 2:  # (stopped, starting_correction="auto": the plain rule)
+        cK = 0
     cnd = cst[1]
     clast = cst[2]
     ct0 = cpar[0]
@@ -470,6 +472,8 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                     for r in range(cK):
                         ctab[1, r] = cW[r, cK] * ctab[5, r]
                     cst[3] = mfit
+                    if cst[5] != 0 and mfit <= 2 * cK:  # ("auto": ScalarCorrection.coefficients)
+                        stop_test(mfit, ctab[1, 0], cK, cst, cpar)
                 if not implicit:
                     dbase = 0.0
                     for r in range(cK):
@@ -554,6 +558,9 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
         if reason != BATCH:
             break
         # commit: the new node's values, and interval n - 1 (the window's oldest) into the moments
+        if cK > 0 and cst[6] == 1:  # (the correction stopped: the plain rule from here on, _Engine.commit)
+            cst[6] = 2
+            cK = 0
         Z[n + 1, 0] = y
         F[n + 1, 0] = f
         if memory and not (n + 1 - p == 2 and h >= lag):  # _Engine.commit's other case: U <- e^(-lam h) U
@@ -608,6 +615,8 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
 
 #: :func:`.starting_correction.solve_normal` compiled (the loop's fit)
 solve_normal_k = Kernel(solve_normal, signature("void", "f8[:,::1] i8"), inline=True)
+#: :func:`.starting_correction.stop_test` compiled (the loop's stop test, "auto")
+stop_test_k = Kernel(stop_test, signature("void", "i8 f8 i8 i8[::1] f8[::1]"), inline=True)
 #: the starting correction of a first-step trial, compiled (:func:`_first_correction`)
 _first_correction_k = Kernel(
     _first_correction,
@@ -648,8 +657,8 @@ _NO_CORRECTION = (
     _E2,
     _E2,
     signed_constant(np.empty(0, dtype=np.int64)),
-    signed_constant(np.zeros(5, dtype=np.int64)),
-    signed_constant(np.zeros(4)),
+    signed_constant(np.zeros(7, dtype=np.int64)),
+    signed_constant(np.zeros(5)),
 )
 
 
@@ -685,6 +694,8 @@ class ScalarPeceLoop(SmallPeceLoop):
         :meth:`~fode.solvers.adaptive._Engine.absorb_window` between the calls) and for full
         node arrays (doubled, a corrected run's powers too)."""
         corr = self.corr
+        if corr is not None and eng._s_corr is not corr:  # (stopped on the float path, "auto")
+            self.corr = corr = None
         if corr is not None:
             corr.ensure(eng.t.size)
         h_next, rejected = super().run(eng, ctrl, h_next, *rest)
@@ -703,6 +714,8 @@ class ScalarPeceLoop(SmallPeceLoop):
             steps += self.steps
         self.steps = steps
         out = h_next, rejected
+        if corr is not None and corr.state[6] == 2:  # (stopped in the loop, "auto")
+            eng._s_corr = self.corr = corr = None
         if corr is not None and self.steps:
             corr.sync(eng.t, eng.n)
         if self.steps:  # the floats _Engine.commit keeps for _attempt_scalar
