@@ -972,7 +972,9 @@ def _unrolled_small(kinds: tuple[Any, ...], twin: bool = False) -> Callable[...,
     start law ``i`` (``S(T - t0) / h``, "Controller"), ``("g",)`` one of the group), generated
     once per ``kinds``. The function takes the engine, ``T``, ``j``, ``h``, the node's state
     (:meth:`_Engine._small_state`) and the run's constants (:meth:`_Engine._unrolled_constants`);
-    ``twin``: ``fun``'s float twin (:data:`FLOAT_TWIN`) is called in place of ``fun``."""
+    ``twin``: ``fun``'s float twin (:data:`FLOAT_TWIN`) is called in place of ``fun``. Its
+    attribute ``quiet`` is the loop over the quiet steps of these ``kinds``, each step these same
+    lines (:func:`_quiet_source`)."""
     m = len(kinds)
     group = any(k[0] == "g" for k in kinds)
     laws = sorted({k[1] for k in kinds if k[0] == "l"})
@@ -983,14 +985,18 @@ def _unrolled_small(kinds: tuple[Any, ...], twin: bool = False) -> Callable[...,
 
     law_names = "".join(f" lc{i}, lp{i}," for i in laws)  # (each start law's (coef, p))
 
-    src = [
-        "def step(self, T, j, h, state, consts):",
+    head = [
         "    yn, fn, fprev, hprev, scale = state",
         f"    {each('y{c}')}, = yn",
         f"    {each('f{c}')}, = fn",
         f"    {each('p{c}')}, = fprev",
         f"    {each('s{c}')}, = scale",
         f"    a, a1, aga, gam1, gam2, gam, {each('z{c}')}, {each('at{c}')}, {each('q{c}')},{law_names} = consts",
+    ]
+    # the step from y_n, f_n, f_(n-1) (y{c}, f{c}, p{c}), the scales s{c}, T, j, h and h_(n-1)
+    # (hprev) to y{c}, f(T, y) (g{c}), the estimate e{c}, the new scales sn{c}, the norm err (not
+    # yet capped), ys, fs and ok
+    src = [
         "    half = 0.5 * h",
         "    r = h / hprev",
         "    elapsed = T - self.t0",
@@ -1064,7 +1070,15 @@ def _unrolled_small(kinds: tuple[Any, ...], twin: bool = False) -> Callable[...,
         "        nfev += 1",
         # (max(...) as its comparisons: the first of the largest, a NaN not taken after the first)
         "        new = abs(g0 - u0) * cw0",
-        *[f"        d = abs(g{c} - u{c}) * cw{c}\n        if d > new:\n            new = d" for c in C[1:]],
+        *[
+            line
+            for c in C[1:]
+            for line in (
+                f"        d = abs(g{c} - u{c}) * cw{c}",
+                "        if d > new:",
+                "            new = d",
+            )
+        ],
         "        if not (new > 0.1 and new < 0.5 * size):",
         "            break",
         "        size = new",
@@ -1084,9 +1098,13 @@ def _unrolled_small(kinds: tuple[Any, ...], twin: bool = False) -> Callable[...,
     src += [
         f"    ys, fs = [{each('y{c}')}], [{each('g{c}')}]",
         "    ok = isfinite(sum(ys) + sum(fs))",
-        f"    return Step(T, h, None, {'fs' if twin else 'fv'}, [{each('e{c}')}], ok, j, err if isfinite(err) else inf, "
-        f"(ys, fs, [{each('sn{c}')}]))",
     ]
+    ret = (
+        f"return Step(T, h, None, {'fs' if twin else 'fv'}, [{each('e{c}')}], ok, j, err if isfinite(err) else inf, "
+        f"(ys, fs, [{each('sn{c}')}]))"
+    )
+    step = ["def step(self, T, j, h, state, consts):", *head, *src, "    " + ret]
+    quiet = _quiet_source(m, group, twin, head, src, ret)
     space: dict[str, Any] = {
         "EPUS_CAP": EPUS_CAP,
         "CLOSED": _CLOSED,
@@ -1101,9 +1119,146 @@ def _unrolled_small(kinds: tuple[Any, ...], twin: bool = False) -> Callable[...,
         "shape": (m,),
         "check_fun_output": check_fun_output,
         "Step": _Step,
+        "np": np,
+        "capped_lattice_step": capped_lattice_step,
+        "clock_step": clock_step,
+        "on_lattice": on_lattice,
+        "SLACK": LATTICE_SLACK,
+        "OFF": _OFF_LATTICE,
     }
-    exec(compile("\n".join(src), f"<fode unrolled small step {kinds}>", "exec"), space)
-    return space["step"]
+    exec(compile("\n".join(step + quiet), f"<fode unrolled small step {kinds}>", "exec"), space)
+    step_fn = space["step"]
+    step_fn.quiet = space["quiet"]  # (the quiet steps' loop, _Engine._quiet_small)
+    return step_fn
+
+
+def _quiet_source(m: int, group: bool, twin: bool, head: list[str], body: list[str], ret: str) -> list[str]:
+    """The source of :func:`_unrolled_small`'s loop over the quiet steps (:meth:`_Engine._quiet_small`),
+    ``quiet(self, ctrl, hnext, stop, t_end, h_max, marked, g_old, atol, state, consts)``: per step
+    ``solve_adaptive``'s ``target`` (the lattice step nearest to ``hnext`` on the history clock,
+    or ``t_n + hnext`` without a lattice), the step's ``body`` (the unrolled step's own lines),
+    the events' check (each a marked component of ``y``), :meth:`_Engine._commit_lists`' usual
+    commit and the controller's next length, until a step is not the usual one: returns
+    ``(hnext, g_old, step)``, ``step`` the attempted one for the loop to take on (rejected, near
+    an event, ending at ``stop`` or ``t_end``) or None (the loop's own attempt: a landing, off
+    the lattice, shorter than ``min_lag``, the arrays full), the node's state kept as
+    :meth:`_Engine._commit_lists` keeps it."""
+    C = range(m)
+
+    def each(fmt: str, sep: str = ", ") -> str:
+        return sep.join(fmt.format(c=c) for c in C)
+
+    src = [
+        "def quiet(self, ctrl, hnext, stop, t_end, h_max, marked, g_old, atol, state, consts):",
+        *head,
+        f"    {each('ny{c}')} = {each('y{c}')}",  # (node n's y; y{c} the step's)
+        "    node_f, node_p = fn, fprev",
+        "    q_lat, accept, clock = self.lattice_q, ctrl.accept, self.clock",
+        "    q_t, q_L, q_J, q_Z, q_F = self.t, self.L, self.J, self.Z, self.F",
+        "    q_n = self.n",
+        "    q_full = q_t.size - 1",
+        "    q_rtol = self.rtol",
+        "    q_step = None",
+        "    q_moved = False",
+    ]
+    if group:
+        src += [
+            "    q_U, q_tmp, q_wide = self.U, self._u_tmp, self._wide_cache",
+            "    if q_tmp.shape != q_U.shape:",
+            "        q_tmp = self._u_tmp = np.empty(q_U.shape)",
+            "    q_last = self._m_last",
+            "    q_fac = q_last[2] if q_last is not None and q_last[0] == q_n and q_last[1] is self._factor_cache else None",
+            "    q_min = self.min_lag",
+        ]
+    loop = [
+        "while True:",
+        "    q_tn = self._t_now",  # (target's, in its order)
+        "    if q_tn + 1.05 * hnext >= stop and stop - q_tn <= h_max:",
+        "        break",
+        "    if q_lat is None:",
+        "        T = q_tn + hnext",
+        "        j = None",
+        "        h = T - q_tn - clock",
+        "    else:",
+        "        if not (hnext > 0.0 and hnext < inf):",
+        "            break",
+        "        j, h = capped_lattice_step(hnext, q_lat, h_max)",
+        "        T, offset = clock_step(q_tn, clock, h)",
+        "        if abs(offset) > SLACK * h and not on_lattice(offset, h, q_Z, q_L, q_n, atol, q_rtol):",
+        "            break",
+        "    if q_n >= q_full"
+        + (" or h < q_min:" if group else ":"),  # (a grow, or the window's other commit)
+        "        break",
+        f"    {each('y{c}')} = {each('ny{c}')}",
+        *body,
+        "    if not err <= 1.0 or not ok:",  # (a NaN norm is inf: rejected either way)
+        "        q_step = " + ret[len("return ") :],
+        "        break",
+        "    if marked is not None:",  # (a marked event's value: its component of y)
+        "        g_new = [ys[i] for i in marked]",
+        "        q_near = False",
+        "        for q_a, q_b in zip(g_old, g_new):",
+        "            if not q_a * q_b > 0.0:",
+        "                q_near = True",
+        "                break",
+        "        if q_near:",
+        "            q_step = " + ret[len("return ") :],
+        "            break",
+        "        g_old = g_new",
+        "    if T == stop or T == t_end:",
+        "        q_step = " + ret[len("return ") :],
+        "        break",
+        # the commit (_place_node, _commit_lists)
+        "    q_n += 1",
+        "    q_t[q_n] = T",
+        "    q_J[q_n - 1] = OFF if j is None else j",
+        "    self.n = q_n",
+        "    clock = 0.0 if j is None else offset",  # (clock_step(t_n, clock, h)[1]: target's)
+        "    self.clock = clock",
+        "    self._t_now = T",
+        "    q_L[q_n - 1] = h",
+        "    q_Z[q_n] = ys",
+        f"    q_F[q_n] = {'fs' if twin else 'fv'}",
+        "    q_moved = True",
+        f"    {each('ny{c}')} = {each('y{c}')}",
+        f"    {each('p{c}')} = {each('f{c}')}",
+        f"    {each('f{c}')} = {each('g{c}')}",
+        f"    {each('s{c}')} = {each('sn{c}')}",
+        "    hprev = h",
+        "    node_p, node_f = node_f, fs",
+    ]
+    if group:
+        loop += [
+            "    q_c = self._factor_cache",
+            "    q_fj = q_c.get(j)",
+            "    if q_fj is None:",
+            "        q_fj = self._factors(j, h)",
+            "    if q_fac is None:",
+            "        q_jp = int(q_J[q_n - 2])",
+            "        q_fac = self._factor_cache.get(q_jp)",
+            "        if q_fac is None:",
+            "            q_fac = self._factors(None if q_jp == OFF else q_jp, float(q_L[q_n - 2]))",
+            "    q_fac[1].dot(q_F[q_n - 2 : q_n], out=q_tmp)",  # A0 f_p + A1 f_(p+1)
+            "    q_U += q_tmp",
+            "    q_w = q_wide.get(j)",
+            "    q_U *= self._wide_decay(j, q_fj[0]) if q_w is None else q_w",
+            "    self.p = q_n - 1",
+            "    q_fac = q_fj",
+        ]
+    loop += [
+        "    hnext = min(accept(h, err), h_max)",
+        f"    if not min({each('s{c}')}) > 0.0:",  # (a scale 0: the array path's next step)
+        "        break",
+    ]
+    src += ["    " + line for line in loop]
+    src += [
+        "    if q_moved:",  # (node n's floats, as _commit_lists keeps them)
+        f"        self._m_state = (q_n, ([{each('ny{c}')}], node_f, node_p, hprev, [{each('s{c}')}]) "
+        f"if min({each('s{c}')}) > 0.0 else None)",
+        *(["        self._m_last = (q_n, self._factor_cache, q_fac)"] if group else []),
+        "    return hnext, g_old, q_step",
+    ]
+    return src
 
 
 class _Engine:
@@ -2476,58 +2631,24 @@ class _Engine:
     ) -> tuple[float, list[float], _Step | None]:
         """:func:`solve_adaptive`'s loop over the quiet steps of an unrolled run (the numpy
         path's :func:`_unrolled_small`, no compiled loop; its events, if any, each a marked
-        component, ``marked``): from the proposed length ``h``, each the step the loop would
-        attempt (``target``: the lattice step nearest to ``h`` on the history clock, or ``t_n + h``
-        without a lattice) and, accepted with no event's value at or across zero, committed as
-        the loop would (:meth:`_commit_lists`), the next length the controller's. Returns the
-        proposal, the events' values at the last node and the step for the loop to take on: a
-        rejected one, one where an event may have a root or one that ends at ``stop`` or
-        ``t_end`` (attempted, not committed), or None where the next step is not the usual one
-        (a landing, off the lattice, the window not the last interval alone, a scale 0)."""
-        unrolled, consts, q = self._m_unrolled, self._m_consts, self.lattice_q
-        assert unrolled is not None  # (solve_adaptive calls this on unrolled runs only)
-        any_window, accept, inf = self._m_any_window, ctrl.accept, math.inf
-        commit, rtol = self._commit_lists, self.rtol
-        while True:
-            t = self._t_now  # (target's, in its order)
-            if t + 1.05 * h >= stop and stop - t <= h_max:
-                return h, g_old, None
-            if q is None:  # (no lattice: the step to t_n + h, its length from the clock's time)
-                T = t + h
-                j = None
-                hs = T - t - self.clock
-            else:
-                if not (h > 0.0 and h < inf):
-                    return h, g_old, None
-                j, hs = capped_lattice_step(h, q, h_max)
-                T, offset = clock_step(t, self.clock, hs)
-                if abs(offset) > LATTICE_SLACK * hs and not on_lattice(
-                    offset, hs, self.Z, self.L, self.n, atol, rtol
-                ):
-                    return h, g_old, None
-            n = self.n  # (attempt's choice of the unrolled step)
-            k = n - self.p
-            if not (k == 1 or (k and any_window)) or not self.per_unit_step:
-                return h, g_old, None
-            cached = self._m_state
-            state = cached[1] if cached is not None and cached[0] == n else self._small_state()
-            if state is None:
-                return h, g_old, None
-            step = unrolled(self, T, j, hs, state, consts)
-            err = step.err
-            if not step.ok or not err <= 1.0:  # type: ignore[operator]  # (the unrolled step's norm is set)
-                return h, g_old, step
-            if marked is not None:  # (a marked event's value: its component of y)
-                y = step.lists[0]  # type: ignore[index]  # (the unrolled step has its lists)
-                g_new = [y[i] for i in marked]
-                for a, b in zip(g_old, g_new, strict=True):
-                    if not a * b > 0.0:
-                        return h, g_old, step
-                g_old = g_new
-            if step.T == stop or step.T == t_end:
-                return h, g_old, step
-            commit(step, True)
-            h = min(accept(step.h, err), h_max)  # type: ignore[arg-type]
+        component, ``marked``), from the proposed length ``h``: each the step the loop would
+        attempt (``target``) and, accepted with no event's value at or across zero, committed as
+        the loop would (:meth:`_commit_lists`), the next length the controller's, in the
+        generated loop of the run's ``kinds`` (:func:`_quiet_source`). Returns the proposal, the
+        events' values at the last node and the step for the loop to take on: a rejected one,
+        one where an event may have a root or one that ends at ``stop`` or ``t_end`` (attempted,
+        not committed), or None where the next step is not the usual one (a landing, off the
+        lattice, the window not the last interval alone, a scale 0)."""
+        quiet = getattr(self._m_unrolled, "quiet", None)  # (_unrolled_small's loop)
+        n = self.n  # (attempt's choice of the unrolled step)
+        k = n - self.p
+        if quiet is None or not (k == 1 or (k and self._m_any_window)) or not self.per_unit_step:
+            return h, g_old, None
+        cached = self._m_state
+        state = cached[1] if cached is not None and cached[0] == n else self._small_state()
+        if state is None:
+            return h, g_old, None
+        return quiet(self, ctrl, h, stop, t_end, h_max, marked, g_old, atol, state, self._m_consts)
 
     def _quiet_lone(
         self, ctrl: PIController, h: float, stop: float, h_max: float
