@@ -2662,6 +2662,7 @@ class _Engine:
         q, lone_step, accept = self.lattice_q, self._lone_step, ctrl.accept
         atol_v, rtol = self._m_lone[-1], self.rtol  # type: ignore[index]
         U, tmp = self.U, self._u_tmp
+        jp = int(self.J[self.n - 1]) if self.n else _OFF_LATTICE  # (the last interval's lattice index)
         while True:
             n = self.n
             cached = self._m_state
@@ -2680,7 +2681,7 @@ class _Engine:
             if not ok or err > 1.0:  # (the loop's norm: inf where not finite)
                 return h, self._lone_as_step(T, j, hj, values)
             factors = self._factor_cache
-            fac_p, wide = factors.get(int(self.J[n - 1])), self._wide_cache.get(j)
+            fac_p, wide = factors.get(jp), self._wide_cache.get(j)
             if wide is None and j in factors:  # (this run's first step of length h_j)
                 wide = self._wide_decay(j, factors[j][0])
             if fac_p is None or wide is None or not hj >= self.min_lag or tmp.shape != U.shape:
@@ -2696,15 +2697,18 @@ class _Engine:
                 self.clock = offset  # (clock_step's of this step, as _place_node's)
                 self._t_now = T
                 self.L[n - 1] = hj
+                Z, F = self.Z, self.F
+                Z[n, 0] = y  # (element by element: the row's list is dearer)
+                Z[n, 1] = yv
+                F[n, 0] = F[n, 1] = u
                 y_new, f_new = [y, yv], [u, u]
-                self.Z[n] = y_new
-                self.F[n] = f_new
                 scale = [s_new, atol_v + rtol * abs(yv)]
                 self._m_state = (n, (y_new, f_new, fn, hj, scale) if s_new > 0.0 else None)
-                fac_p[1].dot(self.F[n - 2 : n], out=tmp)  # A0 f_p + A1 f_(p+1)
+                fac_p[1].dot(F[n - 2 : n], out=tmp)  # A0 f_p + A1 f_(p+1)
                 U += tmp
                 U *= wide
                 self.p = n - 1
+            jp = j
             h = min(accept(hj, err), h_max)
 
     def _wide_decay(self, j: int | None, E: np.ndarray) -> np.ndarray:
@@ -2720,7 +2724,7 @@ class _Engine:
             hit = self._wide_cache.get(j)
             if hit is not None:
                 return hit
-        wide = np.repeat(E, m, axis=1)
+        wide = E.repeat(m, axis=1)  # (np.repeat's, without its wrapper)
         if j is not None and len(self._wide_cache) < _FACTOR_CACHE:
             self._wide_cache[j] = wide
         return wide
