@@ -288,3 +288,29 @@ def test_quiet_steps_of_the_contact_system(monkeypatch, options):
         m.setattr(ad, "QUIET_STEPS", False)
         loop = _contact_system(**options)
     _same_solve(fast, loop)
+
+
+@pytest.mark.parametrize("options", [{"rtol": 1e-8}, {"rtol": 1e-6, "t_eval": np.linspace(0.0, 6.0, 5)}])
+def test_quiet_steps_without_a_lattice(monkeypatch, options):
+    """Order-1 components alone (``z' = v``, ``v' = -z``: no fractional group, no lattice, the
+    step ``t_n + h``): the quiet steps take nearly every step, and the run is the loop's and the
+    general float path's, bit for bit; ``z = cos t`` to the tolerance's order."""
+
+    def solve():
+        return fode.solve(
+            lambda t, y: np.array([y[1], -y[0]]), (0.0, 6.0), [1.0, 0.0], [1.0, 1.0], method="pece", **options
+        )
+
+    with monkeypatch.context() as m:
+        calls = _attempts_counted(m)
+        fast = solve()
+    assert fast.status == 0 and calls["attempts"] < 0.2 * fast.nsteps, (calls, fast.nsteps)
+    assert abs(fast.y[0, -1] - np.cos(6.0)) < 1e3 * options["rtol"]
+    with monkeypatch.context() as m:
+        m.setattr(ad, "QUIET_STEPS", False)
+        loop = solve()
+    _same_solve(fast, loop)
+    with monkeypatch.context() as m:
+        _without(m)
+        want = solve()
+    _same_solve(fast, want)
