@@ -1097,7 +1097,7 @@ def _unrolled_small(kinds: tuple[Any, ...], twin: bool = False) -> Callable[...,
         ]
     src += [
         f"    ys, fs = [{each('y{c}')}], [{each('g{c}')}]",
-        "    ok = isfinite(sum(ys) + sum(fs))",
+        f"    ok = isfinite({each('y{c}', ' + ')} + ({each('g{c}', ' + ')}))",  # (as sum(ys) + sum(fs))
     ]
     ret = (
         f"return Step(T, h, None, {'fs' if twin else 'fv'}, [{each('e{c}')}], ok, j, err if isfinite(err) else inf, "
@@ -1155,7 +1155,7 @@ def _quiet_source(m: int, group: bool, twin: bool, head: list[str], body: list[s
         "    node_f, node_p = fn, fprev",
         "    q_lat, accept, clock = self.lattice_q, ctrl.accept, self.clock",
         "    q_t, q_L, q_J, q_Z, q_F = self.t, self.L, self.J, self.Z, self.F",
-        "    q_n = self.n",
+        "    q_n, q_time, q_nfev = self.n, self._t_now, 0",
         "    q_full = q_t.size - 1",
         "    q_rtol = self.rtol",
         "    q_step = None",
@@ -1172,7 +1172,7 @@ def _quiet_source(m: int, group: bool, twin: bool, head: list[str], body: list[s
         ]
     loop = [
         "while True:",
-        "    q_tn = self._t_now",  # (target's, in its order)
+        "    q_tn = q_time",  # (target's, in its order)
         "    if q_tn + 1.05 * hnext >= stop and stop - q_tn <= h_max:",
         "        break",
         "    if q_lat is None:",
@@ -1212,10 +1212,8 @@ def _quiet_source(m: int, group: bool, twin: bool, head: list[str], body: list[s
         "    q_n += 1",
         "    q_t[q_n] = T",
         "    q_J[q_n - 1] = OFF if j is None else j",
-        "    self.n = q_n",
         "    clock = 0.0 if j is None else offset",  # (clock_step(t_n, clock, h)[1]: target's)
-        "    self.clock = clock",
-        "    self._t_now = T",
+        "    q_time = T",
         "    q_L[q_n - 1] = h",
         "    q_Z[q_n] = ys",
         f"    q_F[q_n] = {'fs' if twin else 'fv'}",
@@ -1242,7 +1240,6 @@ def _quiet_source(m: int, group: bool, twin: bool, head: list[str], body: list[s
             "    q_U += q_tmp",
             "    q_w = q_wide.get(j)",
             "    q_U *= self._wide_decay(j, q_fj[0]) if q_w is None else q_w",
-            "    self.p = q_n - 1",
             "    q_fac = q_fj",
         ]
     loop += [
@@ -1250,9 +1247,13 @@ def _quiet_source(m: int, group: bool, twin: bool, head: list[str], body: list[s
         f"    if not min({each('s{c}')}) > 0.0:",  # (a scale 0: the array path's next step)
         "        break",
     ]
-    src += ["    " + line for line in loop]
+    nfev = "    self.stats.nfev += nfev"  # (the loop's count, added at its end)
+    src += ["    " + (line if line != nfev else "    q_nfev += nfev") for line in loop]
     src += [
-        "    if q_moved:",  # (node n's floats, as _commit_lists keeps them)
+        "    self.stats.nfev += q_nfev",
+        "    if q_moved:",  # (node n, its time, clock and window, and its floats, as _commit_lists keeps them)
+        "        self.n, self.clock, self._t_now = q_n, clock, q_time",
+        *(["        self.p = q_n - 1"] if group else []),
         f"        self._m_state = (q_n, ([{each('ny{c}')}], node_f, node_p, hprev, [{each('s{c}')}]) "
         f"if min({each('s{c}')}) > 0.0 else None)",
         *(["        self._m_last = (q_n, self._factor_cache, q_fac)"] if group else []),
