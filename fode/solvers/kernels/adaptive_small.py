@@ -946,20 +946,18 @@ def _steps(
                 F2[0, c] = F[n - 2, c]
                 F2[1, c] = F[n - 1, c]
             if fused:  # (A0 f_p + A1 f_(p+1) with the rounding of the numpy path's dgemm)
-                for i in range(Lk):
-                    ei = E[s, i]
-                    a0 = A[sp, 2 * i]
-                    a1 = A[sp, 2 * i + 1]
-                    for k in range(n_upd):
-                        c = upd[k]
-                        U[i, c] = (U[i, c] + _fma(a1, F2[1, c], a0 * F2[0, c])) * ei
+                for k in range(n_upd):  # (column by column: each element's operations as before)
+                    c = upd[k]
+                    f0 = F2[0, c]
+                    f1 = F2[1, c]
+                    for i in range(Lk):
+                        U[i, c] = (U[i, c] + _fma(A[sp, 2 * i + 1], f1, A[sp, 2 * i] * f0)) * E[s, i]
             else:
                 np.dot(A[sp].reshape((Lk, 2)), F2, add)  # (the numpy path's product, BLAS's rounding)
-                for i in range(Lk):
-                    ei = E[s, i]
-                    for k in range(n_upd):
-                        c = upd[k]
-                        U[i, c] = (U[i, c] + add[i, c]) * ei
+                for k in range(n_upd):
+                    c = upd[k]
+                    for i in range(Lk):
+                        U[i, c] = (U[i, c] + add[i, c]) * E[s, i]
             ist[_I_P] = n - 1
         for g in range(G):  # (the new interval's power 1 + b, for the next step's window)
             if half_ord[g, 0] > 0.0:
