@@ -88,12 +88,16 @@ def test_a_skipped_run_reports_skipped(monkeypatch, module, factory, fun, y0):
         assert_same_run(res, fode.solve(fun, (0.0, 1.0), y0, alpha, rtol=1e-5, events=_stays_zero))
 
 
-def test_a_one_component_run_without_a_call_reports_skipped(monkeypatch):
-    """The corrected one-component loop (``starting_correction``) makes no call while the window
-    holds more than one interval (the first steps at rtol 1e-8 are shorter than ``min_lag``):
-    those runs report ``SKIPPED``."""
+def test_a_corrected_one_component_run_without_a_call_reports_skipped(monkeypatch):
+    """The corrected one-component loop (``starting_correction``) backs off as the plain one:
+    after the calls that returned for the event, the runs that make no call report ``SKIPPED``,
+    and the run is the Python loop's. (Its windows of several intervals, which once left runs
+    without a call, are the loop's own since the corrected loop takes them.)"""
     log = _spied(monkeypatch, ksc, "scalar_pece_loop")
-    res = fode.solve(single, (0.0, 1.0), [1.0], 0.5, rtol=1e-8, atol=1e-9, starting_correction=True)
+    kw = dict(rtol=1e-5, events=_stays_zero, starting_correction=True)
+    res = fode.solve(single, (0.0, 1.0), [1.0], 0.5, **kw)
     skipped = [reason for called, reason, _ in log if not called]
-    assert res.success and skipped and set(skipped) == {kad.SKIPPED}
+    assert res.success and len(skipped) > 20 and set(skipped) == {kad.SKIPPED}
     assert all(reason == own != kad.SKIPPED for called, reason, own in log if called)
+    with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
+        assert_same_run(res, fode.solve(single, (0.0, 1.0), [1.0], 0.5, **kw))
