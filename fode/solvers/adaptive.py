@@ -333,6 +333,7 @@ from .control import (
     error_norm,
     estimate_constant,
     first_step_guess,
+    first_step_guess_floats,
     half_layer_law,
     min_step,
     select_first_step,
@@ -739,7 +740,7 @@ class _Step:
 
 
 # ---------------------------------------------------------------------------- engine ---
-def _scales_positive(scale: list[float], kept: list[int] | None) -> bool:
+def _scales_positive(scale: list[float], kept: Sequence[int] | None) -> bool:
     """Whether every tolerance scale ``atol_i + rtol |y_i|`` of the error norm is positive (the
     float path's condition): those of the components ``kept`` (None: all; the v of a half, out of
     the norm, is not asked)."""
@@ -792,6 +793,13 @@ class _OrderSetup(NamedTuple):
     #: the group (-1: order 1), q, the start law (coef, p) or None, whether it is the v of a half
     #: (dropped from the norm), and a half's (group of b, coef, p, b) or None (its v0 is the run's)
     small: tuple[tuple, tuple, tuple, tuple, tuple]
+    #: the v columns of the halves (out of the norm), the components the norm keeps (None
+    #: without a half), per group whether a component other than a half's v reads its rule,
+    #: and the lattice indices of the steps min_lag and span (None off the SOE history)
+    half_v: np.ndarray
+    small_kept: tuple[int, ...] | None
+    small_needed: tuple[bool, ...]
+    cover: tuple[int, int] | None
 
 
 #: most :class:`_OrderSetup` kept (one per key of :func:`_order_setup`, least recently used dropped)
@@ -918,8 +926,17 @@ def _order_setup(
         dropped[vcol] = True
     q_list = [q] * m if isinstance(q, float) else q.tolist()
     small = (tuple(small_group), tuple(q_list), tuple(law), tuple(dropped), tuple(half_parts))
+    half_v = np.flatnonzero(~norm_mask) if halves else _NO_COLUMNS
+    small_kept = tuple(c for c in range(m) if not dropped[c]) if halves else None
+    small_needed = tuple(
+        any(gc == g and not dropped[c] for c, gc in enumerate(small_group)) for g in range(len(groups))
+    )
+    cover = None
+    if kernel is not None:
+        assert lattice_q is not None
+        cover = (round(math.log(lag) / lattice_q), round(math.log(span) / lattice_q))
     shared = [one, one_mask, q, q_pow, stiff_gain, secant_gain, floored, start_coef, start_power, *soe_w]
-    shared += [half_index, norm_mask, half_b, half_coef, half_power]
+    shared += [half_index, norm_mask, half_b, half_coef, half_power, half_v]
     shared += [idx for _, idx, *_ in groups]
     for arr in shared:
         if isinstance(arr, np.ndarray):
@@ -951,6 +968,10 @@ def _order_setup(
         kernel,
         soe_w,
         small,
+        half_v,
+        small_kept,
+        small_needed,
+        cover,
     )
 
 
@@ -1322,7 +1343,7 @@ class _Engine:
         self.halves = setup.halves
         self.half_index = setup.half_index
         self.norm_mask = setup.norm_mask
-        self.half_v = np.flatnonzero(~setup.norm_mask) if setup.halves else _NO_COLUMNS  # (their v columns)
+        self.half_v = setup.half_v  # (their v columns)
         self.half_b = setup.half_b
         self.half_orders = setup.half_orders
         self.stats = NewtonStats()
@@ -1384,8 +1405,9 @@ class _Engine:
             # the process's for this q), holding the steps from min_lag to the span (the compiled loops')
             assert self.lattice_q is not None
             table = shared_table(self.lattice_q, setup.lattice_split)
-            for h_end in (self.min_lag, span):
-                table.cover_step(self.kernel.k_lo, self.kernel.size, round(math.log(h_end) / self.lattice_q))
+            assert setup.cover is not None  # (the lattice indices of min_lag and the span)
+            for j_end in setup.cover:
+                table.cover_step(self.kernel.k_lo, self.kernel.size, j_end)
             self.lattice_table = table
         if self.scalar:  # the floats and views of the scalar path (:meth:`_attempt_scalar`)
             self._s_fun = unchecked(system.user_fun)
@@ -1418,13 +1440,10 @@ class _Engine:
                 g, coef, power, b = half_parts[c]
                 halves[c] = (g, self._m_z0[vcol], coef, power, b)
             self._m_halves = halves
-            self._m_kept = [c for c in range(m) if not self._m_dropped[c]] if self.halves else None
+            self._m_kept = setup.small_kept
             # per group: whether a component other than a half's v reads its rule (the v of a
             # half is not stepped: "Orders")
-            self._m_needed = [
-                any(gc == g and not self._m_dropped[c] for c, gc in enumerate(self._m_group))
-                for g in range(len(self.groups))
-            ]
+            self._m_needed = setup.small_needed
             # the user's own function, its value checked in _attempt_small (the arrays passed are
             # fresh, so the copy of _Reduced.fun is not needed), and the lift of the reduced rhs in
             # float arithmetic (_Reduced.lift): the user's n values, then those of the components
@@ -2954,11 +2973,17 @@ def solve_adaptive(
     if te is not None and te[0] == t0:
         out_t.append(t0)
         out_y.append(prob.y0[0].copy())
-    t_events: list[list[float]] = [[] for _ in specs]
-    y_events: list[list[np.ndarray]] = [[] for _ in specs]
-    g_old = [g(t0, prob.y0[0].copy()) for g in specs]
-    directions = [g.direction for g in specs]
-    components = _marked_components(specs, g_old, prob.y0[0])
+    t_events: list[list[float]] = []
+    y_events: list[list[np.ndarray]] = []
+    g_old: list[float] = []
+    directions: list = []
+    components: list[int | None] | None = None
+    if specs:
+        t_events = [[] for _ in specs]
+        y_events = [[] for _ in specs]
+        g_old = [g(t0, prob.y0[0].copy()) for g in specs]
+        directions = [g.direction for g in specs]
+        components = _marked_components(specs, g_old, prob.y0[0])
     all_marked = components is not None and None not in components
     whole_state = system.m == n  # (the user's y is the reduced state: no slice for the events)
     # (the numpy path's unrolled run, its events marked ones: its quiet steps in _Engine._quiet_small)
@@ -2998,11 +3023,18 @@ def solve_adaptive(
     status, message = 0, "The solver successfully reached the end of the integration interval."
     nrejected = 0
     # ---- first step: trial steps with the h^(2 a) start law
+    h_min = min_step(t0)
     if first_step is not None:
         h_guess = first_step
     else:
-        h_guess = first_step_guess(eng.F[0], atol_z + rtol * np.abs(system.z0), a_min, span)
-        h_guess = min(max(h_guess, min_step(t0) * 4), h_max)
+        guess = None
+        if system.m <= _SMALL_SYSTEM:  # (a few components: atol + rtol |z0| in floats)
+            z0_list = system.z0.tolist()
+            scale = [a + rtol * abs(z) for a, z in zip(atol_z.tolist(), z0_list, strict=True)]
+            guess = first_step_guess_floats(eng.F[0].tolist(), scale, a_min, span)
+        if guess is None:
+            guess = first_step_guess(eng.F[0], atol_z + rtol * np.abs(system.z0), a_min, span)
+        h_guess = min(max(guess, h_min * 4), h_max)
 
     def trial(h: float, snap: bool = True) -> tuple[float, _Step]:
         step = eng.attempt(*target(h, snap))
@@ -3015,7 +3047,7 @@ def solve_adaptive(
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         if first_step is None and not specs and fast is not None:
             # the compiled loop's first step: the same trials, in its call (or none taken)
-            h_next, rej = fast.first(eng, ctrl, h_guess, stops[si], streak, h_max, 2 * a_min, min_step(t0))
+            h_next, rej = fast.first(eng, ctrl, h_guess, stops[si], streak, h_max, 2 * a_min, h_min)
             ran = fast.steps > 0
             nrejected += rej
         if ran:
@@ -3026,13 +3058,13 @@ def solve_adaptive(
             if pending is None:
                 nrejected += 1
                 h, step, rej, err = select_first_step(
-                    trial, ctrl.reject(first_step, err), exponent=2 * a_min, h_max=h_max, h_min=min_step(t0)
+                    trial, ctrl.reject(first_step, err), exponent=2 * a_min, h_max=h_max, h_min=h_min
                 )
                 nrejected += rej
                 pending = None if h is None else (step, err)
         else:
             h, step, rej, err = select_first_step(
-                trial, h_guess, exponent=2 * a_min, h_max=h_max, h_min=min_step(t0)
+                trial, h_guess, exponent=2 * a_min, h_max=h_max, h_min=h_min
             )
             nrejected += rej
             pending = None if h is None else (step, err)

@@ -106,17 +106,30 @@ def first_step_guess(f0: np.ndarray, scale: np.ndarray, a: float, span: float) -
     of the components that start (at least 1e-3). A zero scale under a changing component
     (``atol = 0`` where ``y0 = 0``) leaves no room: the guess is 0, and the caller's smallest
     step is tried; a component with ``f0 = 0`` and a zero scale does not count."""
-    d1 = None
     if f0.__class__ is np.ndarray and scale.__class__ is np.ndarray and f0.ndim == 1 and 0 < f0.size <= 32:
-        s = scale.tolist()
-        if f0.shape == scale.shape and min(s) > 0.0:  # (a few components: the same quotients, in floats)
-            d1 = max([abs(f) / w for f, w in zip(f0.tolist(), s, strict=True)])
-    if d1 is None:
-        if not np.size(f0):
-            d1 = 0.0
-        else:
-            with np.errstate(divide="ignore", invalid="ignore"):  # (zero scales: inf, or 0/0 left out)
-                d1 = float(np.max(np.nan_to_num(np.abs(f0) / scale, nan=0.0, posinf=math.inf)))
+        if f0.shape == scale.shape:  # (a few components: the same quotients, in floats)
+            guess = first_step_guess_floats(f0.tolist(), scale.tolist(), a, span)
+            if guess is not None:
+                return guess
+    if not np.size(f0):
+        d1 = 0.0
+    else:
+        with np.errstate(divide="ignore", invalid="ignore"):  # (zero scales: inf, or 0/0 left out)
+            d1 = float(np.max(np.nan_to_num(np.abs(f0) / scale, nan=0.0, posinf=math.inf)))
+    return _guess_of(d1, a, span)
+
+
+def first_step_guess_floats(f0: list[float], scale: list[float], a: float, span: float) -> float | None:
+    """:func:`first_step_guess` of a few components given as floats (``f0`` and ``scale`` of one
+    length), by the same float operations; None where a scale is not positive (the array rule
+    decides those)."""
+    if not min(scale) > 0.0:
+        return None
+    return _guess_of(max([abs(f) / w for f, w in zip(f0, scale, strict=True)]), a, span)
+
+
+def _guess_of(d1: float, a: float, span: float) -> float:
+    """``(0.01 Gamma(1 + a) / d1)^(1 / a)`` (:func:`first_step_guess`), from ``d1 = max |f0| / scale``."""
     if d1 == math.inf:
         return 0.0
     a = max(a, 1e-3)
