@@ -179,6 +179,7 @@ def test_last_step_builds_no_absorb_factors(monkeypatch, alpha, y0, method):
 
     monkeypatch.setattr(adaptive, "absorb_factors", factors)
     monkeypatch.setattr(_Engine, "commit", commit)
+    monkeypatch.setattr(adaptive, "QUIET_STEPS", False)  # (every step through commit: the same run)
     res = fode.solve(lambda t, y: -y, (0.0, 1.0), y0, alpha, method=method, rtol=1e-6, atol=1e-9)
     assert res.success and res.t[-1] == 1.0 and len(committed) == res.nsteps
     assert committed[-1] not in absorbed

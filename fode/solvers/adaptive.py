@@ -2075,14 +2075,22 @@ class _Engine:
         return y, yv, u, ec, s_new, e if math.isfinite(e) else math.inf, ok
 
     def _attempt_scalar(self, T: float, j: int | None, h: float | None) -> _Step:
-        """:meth:`attempt` of a one-component ``pece`` or ``pi-rect`` run in float arithmetic:
-        the same rules (history, corrector passes, estimate, secant filter, error norm), with
-        numpy only for the exponential moments (one dot product) and ``fun``'s argument. The last
-        step's values are read from the floats :meth:`commit` keeps (``_s``); ``f`` and the
-        estimate are floats on the step, and the error norm is stored on it."""
-        yn, fn = self._s_y, self._s_f
+        """:meth:`attempt` of a one-component ``pece`` or ``pi-rect`` run in float arithmetic
+        (:meth:`_scalar_values`, as a step): ``f`` and the estimate are floats on the step, and
+        the error norm is stored on it."""
         if h is None:
             h = self.step_length(T, j)
+        y, f, est, ok, err = self._scalar_values(T, j, h)
+        # (y as a float in the lists, its array made when read)
+        return _Step(T, h, None, f, est, ok, j, err, ([y], [f], []))
+
+    def _scalar_values(self, T: float, j: int | None, h: float) -> tuple[float, float, float, bool, float]:
+        """The step of :meth:`_attempt_scalar` as floats ``y``, ``f(T, y)``, the estimate, whether
+        ``y`` and ``f`` are finite and the error norm (inf where not finite): the same rules as
+        :meth:`attempt` (history, corrector passes, estimate, secant filter, error norm), with
+        numpy only for the exponential moments (one dot product) and ``fun``'s argument. The last
+        step's values are read from the floats :meth:`commit` keeps (``_s``)."""
+        yn, fn = self._s_y, self._s_f
         n = self.n
         rect = self.rect
         p_T = 0.0  # (a folded correction's p(T): f enters as f - p(T), ScalarCorrection.fold)
@@ -2219,8 +2227,7 @@ class _Engine:
         # the error norm of :func:`.control.error_norm` for one component
         scale = atol + rtol * max(abs(yn), abs(y))
         err = abs(est) / scale if scale > 0.0 else (0.0 if est == 0.0 else math.inf)
-        # (y as a float in the lists, its array made when read)
-        return _Step(T, h, None, f, est, ok, j, err if math.isfinite(err) else math.inf, ([y], [f], []))
+        return y, f, est, ok, err if math.isfinite(err) else math.inf
 
     def _scalar_correction(
         self,
@@ -2731,6 +2738,60 @@ class _Engine:
             jp = j
             h = min(accept(hj, err), h_max)
 
+    def _quiet_scalar(
+        self, ctrl: PIController, h: float, stop: float, h_max: float
+    ) -> tuple[float, _Step | None]:
+        """:meth:`_quiet_lone` of a one-component run's float path (:meth:`_scalar_values`, no
+        starting correction, no events, no compiled loop): from the proposed length ``h``, each
+        step the loop would attempt (``target``'s lattice step) and, accepted, committed as the
+        loop would (:meth:`commit`'s usual case written out, its others by :meth:`commit`), the
+        next length the controller's. Returns the proposal and a rejected step for the loop to
+        take on, or None where the next step is not the usual one (a landing, a snap off the
+        lattice, the window not the last interval alone, a correction)."""
+        q, values, accept = self.lattice_q, self._scalar_values, ctrl.accept
+        dot = np.dot
+        if q is None or self.kernel is None or self._s_corr is not None:
+            return h, None
+        while True:
+            n = self.n
+            if self.p != n - 1:
+                return h, None  # (not the usual window)
+            t = self._t_now  # (target's, in its order: a landing, or a snap off the lattice, is the loop's)
+            if (t + 1.05 * h >= stop and stop - t <= h_max) or not (h > 0.0 and h < math.inf):
+                return h, None
+            j, hj = capped_lattice_step(h, q, h_max)
+            T, offset = clock_step(t, self.clock, hj)
+            if abs(offset) > LATTICE_SLACK * hj or T >= stop:
+                return h, None
+            y, f, est, ok, err = values(T, j, hj)
+            if not ok or err > 1.0:  # (the loop's norm: inf where not finite)
+                return h, _Step(T, hj, None, f, est, ok, j, err, ([y], [f], []))
+            factors = self._factor_cache
+            fac, fac_p = factors.get(j), factors.get(self._s_j)  # type: ignore[arg-type]
+            if fac is None or fac_p is None or not hj >= self.min_lag:
+                self.commit(_Step(T, hj, None, f, est, ok, j, err, ([y], [f], [])))  # (its other cases)
+            else:  # the usual commit: _place_node, then commit's scalar usual case
+                n += 1
+                if n == self.t.size:
+                    self.grow()
+                self.t[n] = T
+                self.J[n - 1] = j
+                self.n = n
+                self.clock = offset  # (clock_step's of this step, as _place_node's)
+                self._t_now = T
+                self.L[n - 1] = hj
+                F = self.F
+                self.Z[n, 0] = y
+                F[n, 0] = f
+                self._s_fprev, self._s_h, self._s_j = self._s_f, hj, j
+                self._s_t, self._s_y, self._s_f = T, y, f
+                U, tmp = self._s_U, self._s_tmp
+                dot(fac_p[1], F[n - 2 : n, 0], out=tmp)  # A0 f_p + A1 f_(p+1)
+                U += tmp
+                U *= fac[3][0]
+                self.p = n - 1
+            h = min(accept(hj, err), h_max)
+
     def _wide_decay(self, j: int | None, E: np.ndarray) -> np.ndarray:
         """``E = e^(-lam h)`` (a column, :meth:`_factors`) repeated over the columns of ``U``, as a
         C-contiguous array: ``U *= E`` then forms the same products ``U_lc E_l`` as with the
@@ -2808,8 +2869,9 @@ class _Engine:
 
 # ---------------------------------------------------------------------------- driver ---
 #: whether :func:`solve_adaptive` takes the numpy path's quiet steps of an unrolled run in
-#: :meth:`_Engine._quiet_small`, and those of a lone half in :meth:`_Engine._quiet_lone` (False:
-#: in its own loop, step by step; the same run)
+#: :meth:`_Engine._quiet_small`, those of a lone half in :meth:`_Engine._quiet_lone` and those of a
+#: one-component run in :meth:`_Engine._quiet_scalar` (False: in its own loop, step by step; the
+#: same run)
 QUIET_STEPS = True
 
 #: the default of ``starting_correction`` (:func:`fode.solve`): ``True``, ``False`` or ``"auto"``
@@ -3103,6 +3165,8 @@ def solve_adaptive(
                         g_old = [g(eng.t_now, eng.y_now[:n].copy()) for g in specs]
                 elif lone and not streak and eng.per_unit_step:  # (a lone half's, the numpy path's)
                     h_next, quiet_step = eng._quiet_lone(ctrl, h_next, stops[si], h_max)
+                elif QUIET_STEPS and eng.scalar and not (specs or streak) and eng.per_unit_step:
+                    h_next, quiet_step = eng._quiet_scalar(ctrl, h_next, stops[si], h_max)  # (fast is None)
                 elif quiet and not streak and eng.per_unit_step:  # (the numpy path's quiet steps)
                     h_next, g_old, quiet_step = eng._quiet_small(
                         ctrl, h_next, stops[si], t_end, h_max, components if specs else None, g_old, atol_m
