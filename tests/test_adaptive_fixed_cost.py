@@ -114,9 +114,12 @@ def _fresh_digest(name: str, tol: float) -> str:
         "print(json.dumps(t._digest(sys.argv[2], float(sys.argv[3]))))"
     )
     here = os.path.dirname(os.path.abspath(__file__))
+    # (run from the tests' folder: from the repository's root, its source folder ``fode`` would
+    # shadow the installed package, which alone maps ``fode.verification``)
     out = subprocess.run(
-        [sys.executable, "-c", code, here, name, repr(tol)], capture_output=True, text=True, check=True
+        [sys.executable, "-c", code, here, name, repr(tol)], capture_output=True, text=True, cwd=here
     )
+    assert out.returncode == 0, out.stderr
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
