@@ -149,7 +149,7 @@ def _edited(cls, name: str, old: str, new: str):
         # the loop's node: the history clock's offset after the step dropped
         ("self.clock = offset", "self.clock = 0.0"),
         # the loop's usual commit: the interval leaving the window read one node late
-        ("F[n - 2 : n, 0], out=tmp)", "F[n - 1 : n + 1, 0], out=tmp)"),
+        ("dot(F[n - 2 : n, 0], out=tmp)", "dot(F[n - 1 : n + 1, 0], out=tmp)"),
     ],
 )
 def test_a_perturbed_operation_is_seen(monkeypatch, old, new):

@@ -1286,6 +1286,9 @@ def _quiet_source(m: int, group: bool, twin: bool, head: list[str], body: list[s
 class _Engine:
     """Product integration on a growing non-uniform grid (exact window + SOE history)."""
 
+    #: the float path's values of the last usual step's lengths ``(h, h_prev)`` (:meth:`_scalar_values`)
+    _s_parts: tuple[float, ...] = (math.nan,) * 9
+
     def __init__(
         self,
         system: _Reduced,
@@ -2095,11 +2098,32 @@ class _Engine:
         rect = self.rect
         p_T = 0.0  # (a folded correction's p(T): f enters as f - p(T), ScalarCorrection.fold)
         corr_state: tuple | None = None
+        p = self.p
+        k = n - p
         if self.groups:
-            a, _, g1, g2 = self.groups[0]
-            ha = h**a
-            m0_new = ha / g1
-            c1 = ha / g2
+            parts = self._s_parts
+            if k == 1 and parts[0] == h and parts[1] == self._s_h:  # (the last attempt's lengths)
+                ha, m0_new, c1, m0i, m1_prev, r, ce = parts[2:]
+            else:
+                a, _, g1, g2 = self.groups[0]
+                ha = h**a
+                m0_new = ha / g1
+                c1 = ha / g2
+                m1_prev = 0.0
+                if k == 1:  # the usual window: the last interval alone (_moment_pair's closed form, inline)
+                    hp = self._s_h
+                    if h < _CLOSED * hp:
+                        ga = self._s_ga
+                        l1 = math.log1p(hp / h)
+                        d0 = ha * math.expm1(a * l1)
+                        d1 = h * ha * math.expm1((a + 1.0) * l1)
+                        m0i = d0 / (a * ga)
+                        m1_prev = ((h + hp) * d0 / a - d1 / (a + 1.0)) / (hp * ga)
+                    else:
+                        m0i, m1_prev = _moment_pair(h, hp, a, self._s_ga)
+                    r = h / hp
+                    ce = self._s_q * ha * (r / (1.0 + r))  # (the estimate: interpolation error)
+                    self._s_parts = (h, hp, ha, m0_new, c1, m0i, m1_prev, r, ce)
             known = self._s_z0
             wE = None  # (the weighted factors w e^(-lam h): the moments' product)
             if self.kernel is not None and n:
@@ -2107,24 +2131,11 @@ class _Engine:
                 if flat is None:
                     flat = self._factors(j, h, absorb=False)[3]
                 wE = flat[1]
-                known += wE.dot(self._s_U)
+                known += wE.dot(self._s_U).item()  # (a float: the step's arithmetic in floats)
             elif self.kernel is not None:  # (the first node: no moments yet, their product +0.0;
                 known += 0.0  # the first step's trials need no factors, only the accepted one's commit)
-            p = self.p
-            k = n - p
-            m1_prev = 0.0
             wts: list | None = None
-            if k == 1:  # the usual window: the last interval alone (_moment_pair's closed form, inline)
-                hp = self._s_h
-                if h < _CLOSED * hp:
-                    ga = self._s_ga
-                    l1 = math.log1p(hp / h)
-                    d0 = ha * math.expm1(a * l1)
-                    d1 = h * ha * math.expm1((a + 1.0) * l1)
-                    m0i = d0 / (a * ga)
-                    m1_prev = ((h + hp) * d0 / a - d1 / (a + 1.0)) / (hp * ga)
-                else:
-                    m0i, m1_prev = _moment_pair(h, hp, a, self._s_ga)
+            if k == 1:
                 known += (m0i if rect else m0i - m1_prev) * self._s_fprev
             elif k:
                 ga = self._s_ga
@@ -2150,7 +2161,7 @@ class _Engine:
                     )
                 pred = base + c1 * fn
                 if n > 0 and self.per_unit_step:  # the trapezoid, f(T) extrapolated ("History")
-                    pred += c1 * (fn - self._s_fprev) * (h / self._s_h)
+                    pred += c1 * (fn - self._s_fprev) * (r if k == 1 else h / self._s_h)
                 if corr_state is not None and corr_state[0] == "folded":  # (f extrapolated: r + p)
                     p_T = corr_state[1]
                     p_prev, p_n = self._s_corr.p_nodes
@@ -2204,8 +2215,10 @@ class _Engine:
             elif (
                 corr_state is None or corr_state[0] == "folded"
             ):  # interpolation_error in floats, plus the corrector's defect (folded: of r)
-                r = h / self._s_h
-                est = (f - fn - (fn - self._s_fprev) * r) * (self._s_q * ha * (r / (1.0 + r)))
+                if k != 1 or not self.groups:  # (else the usual window's, above)
+                    r = h / self._s_h
+                    ce = self._s_q * ha * (r / (1.0 + r))
+                est = (f - fn - (fn - self._s_fprev) * r) * ce
                 est += c1 * (f_used - f)
             else:  # (corrected: the estimate of r, f less the fit, StartingCorrection.shifted)
                 r = h / self._s_h
@@ -2749,9 +2762,9 @@ class _Engine:
         take on, or None where the next step is not the usual one (a landing, a snap off the
         lattice, the window not the last interval alone, a correction)."""
         q, values, accept = self.lattice_q, self._scalar_values, ctrl.accept
-        dot = np.dot
         if q is None or self.kernel is None or self._s_corr is not None:
             return h, None
+        held = None  # (the arrays and caches a commit other than the usual one may replace)
         while True:
             n = self.n
             if self.p != n - 1:
@@ -2766,14 +2779,15 @@ class _Engine:
             y, f, est, ok, err = values(T, j, hj)
             if not ok or err > 1.0:  # (the loop's norm: inf where not finite)
                 return h, _Step(T, hj, None, f, est, ok, j, err, ([y], [f], []))
+            if held is None:
+                held = U, tmp, min_lag = self._s_U, self._s_tmp, self.min_lag
             factors = self._factor_cache
             fac, fac_p = factors.get(j), factors.get(self._s_j)  # type: ignore[arg-type]
-            if fac is None or fac_p is None or not hj >= self.min_lag:
+            if fac is None or fac_p is None or not hj >= min_lag or n + 1 == self.t.size:
                 self.commit(_Step(T, hj, None, f, est, ok, j, err, ([y], [f], [])))  # (its other cases)
+                held = None
             else:  # the usual commit: _place_node, then commit's scalar usual case
                 n += 1
-                if n == self.t.size:
-                    self.grow()
                 self.t[n] = T
                 self.J[n - 1] = j
                 self.n = n
@@ -2785,8 +2799,7 @@ class _Engine:
                 F[n, 0] = f
                 self._s_fprev, self._s_h, self._s_j = self._s_f, hj, j
                 self._s_t, self._s_y, self._s_f = T, y, f
-                U, tmp = self._s_U, self._s_tmp
-                dot(fac_p[1], F[n - 2 : n, 0], out=tmp)  # A0 f_p + A1 f_(p+1)
+                fac_p[1].dot(F[n - 2 : n, 0], out=tmp)  # A0 f_p + A1 f_(p+1) (np.dot, its call less dear)
                 U += tmp
                 U *= fac[3][0]
                 self.p = n - 1
