@@ -4,17 +4,13 @@ the same runs, bit for bit and step by step, as the Python loop taking every ste
 (``QUIET_STEPS = False``: ``_Engine._attempt_scalar`` and ``commit``)."""
 
 from __future__ import annotations
-import __future__
-
-import inspect
-import textwrap
 
 import numpy as np
 import pytest
+from conftest import assert_same_run, edited_method, record_controller
 
 import fode
 from fode.solvers import adaptive as ad
-from fode.solvers.control import PIController
 from fode.verification import exact as ex
 
 
@@ -52,51 +48,14 @@ CASES = [
 ]
 
 
-def _recorded(m) -> tuple[list, dict]:
-    """The controller's inputs, step by step (each accepted and rejected step's length and error
-    norm), and the steps _quiet_scalar takes and those it hands back (rejected)."""
-    seen: list = []
-    loop = {"steps": 0, "held": 0}
-    accept, reject, run = PIController.accept, PIController.reject, ad._Engine._quiet_scalar
-
-    def accepting(self, h, err):
-        seen.append(("a", h, err))
-        return accept(self, h, err)
-
-    def rejecting(self, h, err, order=None):
-        seen.append(("r", h, err))
-        return reject(self, h, err, order)
-
-    def running(self, *args):
-        n = self.n
-        out = run(self, *args)
-        loop["steps"] += self.n - n
-        loop["held"] += out[1] is not None
-        return out
-
-    m.setattr(PIController, "accept", accepting)
-    m.setattr(PIController, "reject", rejecting)
-    m.setattr(ad._Engine, "_quiet_scalar", running)
-    return seen, loop
-
-
 def _general(monkeypatch, solve, options) -> tuple[object, list]:
     """The run with every step in solve_adaptive's loop (no quiet loop)."""
     with monkeypatch.context() as m:
         m.setattr(ad, "QUIET_STEPS", False)
-        seen, _ = _recorded(m)
+        seen, _ = record_controller(m, "_quiet_scalar")
         m.setattr(ad._Engine, "_quiet_scalar", None)  # (never reached without QUIET_STEPS)
         res = solve(**options)
     return res, seen
-
-
-def _same(fast, want) -> None:
-    for key in ("status", "nsteps", "nrejected", "nfev"):
-        assert getattr(fast, key) == getattr(want, key), key
-    assert np.array_equal(fast.t, want.t) and np.array_equal(fast.y, want.y)
-    if want.t_events is not None:
-        for a, b in zip(fast.t_events, want.t_events, strict=True):
-            assert np.array_equal(a, b)
 
 
 @pytest.mark.parametrize(("solve", "options"), CASES)
@@ -105,10 +64,10 @@ def test_scalar_loop_gives_the_general_run_step_by_step(monkeypatch, solve, opti
     the loop; the loop takes most steps where it applies (no event), and in
     the run with a jump (rejections) hands the steps it rejects to the Python loop."""
     with monkeypatch.context() as m:
-        seen, loop = _recorded(m)
+        seen, loop = record_controller(m, "_quiet_scalar")
         fast = solve(**options)
     want, seen_want = _general(monkeypatch, solve, options)
-    _same(fast, want)
+    assert_same_run(fast, want)
     assert seen == seen_want
     if "events" in options:
         assert loop["steps"] == 0
@@ -122,44 +81,40 @@ def test_a_corrected_run_is_left_to_the_loop(monkeypatch):
     """A run with the starting correction takes no step in the quiet loop, and is unchanged."""
     options = {"rtol": 1e-6, "atol": 1e-6, "starting_correction": True}
     with monkeypatch.context() as m:
-        seen, loop = _recorded(m)
+        seen, loop = record_controller(m, "_quiet_scalar")
         fast = _relax(**options)
     want, seen_want = _general(monkeypatch, _relax, options)
-    _same(fast, want)
+    assert_same_run(fast, want)
     assert seen == seen_want and loop["steps"] == 0
 
 
-def _edited(cls, name: str, old: str, new: str):
-    """``cls.name`` compiled from its source with ``old`` replaced by ``new`` (once at least)."""
-    src = textwrap.dedent(inspect.getsource(getattr(cls, name)))
-    assert old in src, old
-    space = dict(vars(ad))
-    flags = __future__.annotations.compiler_flag
-    exec(compile(src.replace(old, new), f"<edited {name}>", "exec", flags=flags, dont_inherit=True), space)
-    return space[name]
-
-
 @pytest.mark.parametrize(
-    ("old", "new"),
+    ("name", "old", "new"),
     [
         # the loop's usual commit: the moments' decay rounded once more
-        ("U *= fac[3][0]", "U *= fac[3][0] * (1.0 + 2.0**-52)"),
+        ("_quiet_scalar", "U *= fac[3][0]", "U *= fac[3][0] * (1.0 + 2.0**-52)"),
         # the loop's usual commit: the last interval's f kept as the one before it
-        ("self._s_fprev, self._s_h, self._s_j = self._s_f, hj, j", "self._s_h, self._s_j = hj, j"),
-        # the loop's node: the history clock's offset after the step dropped
-        ("self.clock = offset", "self.clock = 0.0"),
+        (
+            "_quiet_scalar",
+            "self._s_fprev, self._s_h, self._s_j = self._s_f, hj, j",
+            "self._s_h, self._s_j = hj, j",
+        ),
+        # the loop's node (_quiet_node, shared with _quiet_lone): the clock's offset after the step dropped
+        ("_quiet_node", "self.clock = offset", "self.clock = 0.0"),
         # the loop's usual commit: the interval leaving the window read one node late
-        ("dot(F[n - 2 : n, 0], out=tmp)", "dot(F[n - 1 : n + 1, 0], out=tmp)"),
+        ("_quiet_scalar", "dot(F[n - 2 : n, 0], out=tmp)", "dot(F[n - 1 : n + 1, 0], out=tmp)"),
+        # the loop's target (_quiet_target, shared): the step's end read off a clock at 0
+        ("_quiet_target", "clock_step(t, self.clock, hj)", "clock_step(t, 0.0, hj)"),
     ],
 )
-def test_a_perturbed_operation_is_seen(monkeypatch, old, new):
+def test_a_perturbed_operation_is_seen(monkeypatch, name, old, new):
     """The comparison above sees one operation of the loop done otherwise: the steps' lengths
     or error norms (or the run) then differ."""
     options = {"rtol": 1e-6, "atol": 1e-6, "t_eval": [0.1, 0.35, 0.6, 1.0], "max_step": 0.004}
     want, seen_want = _general(monkeypatch, _relax, options)
     with monkeypatch.context() as m:
-        m.setattr(ad._Engine, "_quiet_scalar", _edited(ad._Engine, "_quiet_scalar", old, new))
-        seen, loop = _recorded(m)
+        m.setattr(ad._Engine, name, edited_method(ad._Engine, name, old, new))
+        seen, loop = record_controller(m, "_quiet_scalar")
         fast = _relax(**options)
     assert loop["steps"] > 0
     assert seen != seen_want or not np.array_equal(fast.y, want.y)

@@ -2690,6 +2690,34 @@ class _Engine:
             return h, g_old, None
         return quiet(self, ctrl, h, stop, t_end, h_max, marked, g_old, atol, state, self._m_consts)
 
+    def _quiet_target(self, h: float, stop: float, h_max: float) -> tuple[float, int, float, float] | None:
+        """:func:`solve_adaptive`'s ``target`` for the quiet loops (:meth:`_quiet_lone`,
+        :meth:`_quiet_scalar`), in its order: the lattice step nearest to ``h`` on the history
+        clock as ``(T, j, h_j, the clock's offset after it)``, or None where the loop's own
+        target is another (a landing on ``stop``, a length not finite, a snap off the lattice)."""
+        t = self._t_now
+        if (t + 1.05 * h >= stop and stop - t <= h_max) or not (h > 0.0 and h < math.inf):
+            return None
+        j, hj = capped_lattice_step(h, self.lattice_q, h_max)
+        T, offset = clock_step(t, self.clock, hj)
+        if abs(offset) > LATTICE_SLACK * hj or T >= stop:
+            return None
+        return T, j, hj, offset
+
+    def _quiet_node(self, T: float, j: int, hj: float, offset: float) -> int:
+        """:meth:`_place_node` of a quiet loop's lattice step (:meth:`_quiet_target`'s ``T``,
+        ``j``, ``h_j`` and clock offset) and its length ``L``: returns the new node ``n``."""
+        n = self.n + 1
+        if n == self.t.size:
+            self.grow()
+        self.t[n] = T
+        self.J[n - 1] = j
+        self.n = n
+        self.clock = offset  # (clock_step's of this step, as _place_node's)
+        self._t_now = T
+        self.L[n - 1] = hj
+        return n
+
     def _quiet_lone(
         self, ctrl: PIController, h: float, stop: float, h_max: float
     ) -> tuple[float, _Step | None]:
@@ -2699,7 +2727,12 @@ class _Engine:
         :meth:`_commit_lists`), the next length the controller's. Returns the proposal and a
         rejected step for the loop to take on, or None where the next step is not the usual one
         (a landing, a snap off the lattice, the window not the last interval alone, a scale 0)."""
-        q, lone_step, accept = self.lattice_q, self._lone_step, ctrl.accept
+        quiet_target, place, lone_step, accept = (
+            self._quiet_target,
+            self._quiet_node,
+            self._lone_step,
+            ctrl.accept,
+        )
         atol_v, rtol = self._m_lone[-1], self.rtol  # type: ignore[index]
         U, tmp = self.U, self._u_tmp
         jp = int(self.J[self.n - 1]) if self.n else _OFF_LATTICE  # (the last interval's lattice index)
@@ -2708,13 +2741,10 @@ class _Engine:
             cached = self._m_state
             if self.p != n - 1 or cached is None or cached[0] != n or cached[1] is None:
                 return h, None  # (not the usual window, or the node's floats not held)
-            t = self._t_now  # (target's, in its order: a landing, or a snap off the lattice, is the loop's)
-            if (t + 1.05 * h >= stop and stop - t <= h_max) or not (h > 0.0 and h < math.inf):
+            target = quiet_target(h, stop, h_max)
+            if target is None:
                 return h, None
-            j, hj = capped_lattice_step(h, q, h_max)
-            T, offset = clock_step(t, self.clock, hj)
-            if abs(offset) > LATTICE_SLACK * hj or T >= stop:
-                return h, None
+            T, j, hj, offset = target
             yn, fn, f_last, hprev, scale = cached[1]
             values = lone_step(T, j, hj, yn, fn, fn if f_last is None else f_last, hprev, scale)
             y, yv, u, _, s_new, err, ok = values
@@ -2728,15 +2758,7 @@ class _Engine:
                 self._commit_lists(self._lone_as_step(T, j, hj, values), True)  # (its other cases)
                 U, tmp = self.U, self._u_tmp
             else:  # the usual commit: _place_node, then _commit_lists' usual case
-                n += 1
-                if n == self.t.size:
-                    self.grow()
-                self.t[n] = T
-                self.J[n - 1] = j
-                self.n = n
-                self.clock = offset  # (clock_step's of this step, as _place_node's)
-                self._t_now = T
-                self.L[n - 1] = hj
+                n = place(T, j, hj, offset)
                 Z, F = self.Z, self.F
                 Z[n, 0] = y  # (element by element: the row's list is dearer)
                 Z[n, 1] = yv
@@ -2761,21 +2783,23 @@ class _Engine:
         next length the controller's. Returns the proposal and a rejected step for the loop to
         take on, or None where the next step is not the usual one (a landing, a snap off the
         lattice, the window not the last interval alone, a correction)."""
-        q, values, accept = self.lattice_q, self._scalar_values, ctrl.accept
-        if q is None or self.kernel is None or self._s_corr is not None:
+        quiet_target, place, values, accept = (
+            self._quiet_target,
+            self._quiet_node,
+            self._scalar_values,
+            ctrl.accept,
+        )
+        if self.lattice_q is None or self.kernel is None or self._s_corr is not None:
             return h, None
         held = None  # (the arrays and caches a commit other than the usual one may replace)
         while True:
             n = self.n
             if self.p != n - 1:
                 return h, None  # (not the usual window)
-            t = self._t_now  # (target's, in its order: a landing, or a snap off the lattice, is the loop's)
-            if (t + 1.05 * h >= stop and stop - t <= h_max) or not (h > 0.0 and h < math.inf):
+            target = quiet_target(h, stop, h_max)
+            if target is None:
                 return h, None
-            j, hj = capped_lattice_step(h, q, h_max)
-            T, offset = clock_step(t, self.clock, hj)
-            if abs(offset) > LATTICE_SLACK * hj or T >= stop:
-                return h, None
+            T, j, hj, offset = target
             y, f, est, ok, err = values(T, j, hj)
             if not ok or err > 1.0:  # (the loop's norm: inf where not finite)
                 return h, _Step(T, hj, None, f, est, ok, j, err, ([y], [f], []))
@@ -2787,13 +2811,7 @@ class _Engine:
                 self.commit(_Step(T, hj, None, f, est, ok, j, err, ([y], [f], [])))  # (its other cases)
                 held = None
             else:  # the usual commit: _place_node, then commit's scalar usual case
-                n += 1
-                self.t[n] = T
-                self.J[n - 1] = j
-                self.n = n
-                self.clock = offset  # (clock_step's of this step, as _place_node's)
-                self._t_now = T
-                self.L[n - 1] = hj
+                n = place(T, j, hj, offset)  # (the arrays not full: above)
                 F = self.F
                 self.Z[n, 0] = y
                 F[n, 0] = f

@@ -727,31 +727,10 @@ class ScalarPeceLoop(SmallPeceLoop):
             eng._s_j = None if j == _OFF else j
         return out
 
-    def first(
-        self,
-        eng: Any,
-        ctrl: Any,
-        h_guess: float,
-        stop: float,
-        streak: list,
-        h_max: float,
-        exponent: float,
-        h_min: float,
-    ) -> tuple[float, int]:
-        """:meth:`run` from the first node: the loop takes the first step too, by the trial steps of
-        :func:`.control.select_first_step` (from ``h_guess``, error exponent ``exponent``, smallest
-        step ``h_min``), then the quiet steps after it. Where it takes no step (:data:`FIRST`)
-        nothing has changed and the Python loop selects the first step."""
-        par = self.par
-        par[_P_FIRST], par[_P_FEXP], par[_P_FMIN] = h_guess, exponent, h_min
-        idle, skip = self.idle, self.skip
-        try:
-            out = self.run(eng, ctrl, h_guess, stop, streak, h_max)
-        finally:
-            par[_P_FIRST] = 0.0
-        if not self.steps:  # (not a call that took no step: the back-off as without it)
-            self.idle, self.skip = idle, skip
-        return out
+    def _first_slots(self) -> tuple[np.ndarray, int, int, int]:
+        """:meth:`.SmallPeceLoop._first_slots`: the one-component loop reads its first step's
+        values from its parameters ``par``."""
+        return self.par, _P_FIRST, _P_FEXP, _P_FMIN
 
     def _arguments(self, eng: Any, memory: bool) -> tuple:
         """The arguments of :func:`_scalar_steps` after ``rhs``."""

@@ -1469,16 +1469,22 @@ class SmallPeceLoop:
         of :func:`.control.select_first_step` (from ``h_guess``, error exponent ``exponent``,
         smallest step ``h_min``), then the quiet steps after it. Where it takes no step
         (:data:`FIRST`) nothing has changed and the Python loop selects the first step."""
-        fst = self.fst
-        fst[_F_FIRST], fst[_F_FEXP], fst[_F_FMIN] = h_guess, exponent, h_min
+        slots, i_first, i_exp, i_min = self._first_slots()
+        slots[i_first], slots[i_exp], slots[i_min] = h_guess, exponent, h_min
         idle, skip = self.idle, self.skip
         try:
             out = self.run(eng, ctrl, h_guess, stop, streak, h_max)
         finally:
-            fst[_F_FIRST] = 0.0
+            slots[i_first] = 0.0
         if not self.steps:  # (not a call that took no step: the back-off as without it)
             self.idle, self.skip = idle, skip
         return out
+
+    def _first_slots(self) -> tuple[np.ndarray, int, int, int]:
+        """Where :meth:`first` hands the loop its trials' start, error exponent and smallest
+        step: the float state ``fst`` and its slots (a first step is asked where the first is
+        not 0)."""
+        return self.fst, _F_FIRST, _F_FEXP, _F_FMIN
 
     def _call(self, eng: Any, memory: bool) -> None:
         """Calls of the loop on the engine's arrays and the state ``ist``, ``fst`` set by
