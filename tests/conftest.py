@@ -129,3 +129,64 @@ def ml_negative_quad(x: float, a: float) -> float:
         pts = [0, uc * (1 - 8 * a), uc * (1 - a), uc, uc * (1 + a), uc * (1 + 8 * a), uc * (1 + 60 * a)]
         val = mp.quad(lambda u: mp.exp(-((u * x) ** inv)) / (u * u + 2 * u * c + 1), pts)
         return float(mp.sin(a * mp.pi) / (a * mp.pi) * val)
+
+
+def record_controller(m, loop_name: str) -> tuple[list, dict]:
+    """Under the monkeypatch context ``m``: the adaptive controller's inputs step by step (each
+    accepted and rejected step's length and error norm, ``("a" | "r", h, err)``) and the steps
+    that the engine's quiet loop ``_Engine.<loop_name>`` takes and those it hands back
+    (``{"steps": ..., "held": ...}``), for the numpy path's quiet loops against the Python loop."""
+    from fode.solvers import adaptive as ad
+    from fode.solvers.control import PIController
+
+    seen: list = []
+    loop = {"steps": 0, "held": 0}
+    accept, reject, run = PIController.accept, PIController.reject, getattr(ad._Engine, loop_name)
+
+    def accepting(self, h, err):
+        seen.append(("a", h, err))
+        return accept(self, h, err)
+
+    def rejecting(self, h, err, order=None):
+        seen.append(("r", h, err))
+        return reject(self, h, err, order)
+
+    def running(self, *args):
+        n = self.n
+        out = run(self, *args)
+        loop["steps"] += self.n - n
+        loop["held"] += out[-1] is not None
+        return out
+
+    m.setattr(PIController, "accept", accepting)
+    m.setattr(PIController, "reject", rejecting)
+    m.setattr(ad._Engine, loop_name, running)
+    return seen, loop
+
+
+def edited_method(cls, name: str, old: str, new: str):
+    """``cls.name`` (a method of a class of ``fode.solvers.adaptive``) compiled from its source
+    with ``old`` replaced by ``new`` (present at least once): a perturbed operation."""
+    import __future__
+
+    import inspect
+    import textwrap
+
+    from fode.solvers import adaptive as ad
+
+    src = textwrap.dedent(inspect.getsource(getattr(cls, name)))
+    assert old in src, old
+    space = dict(vars(ad))
+    flags = __future__.annotations.compiler_flag
+    exec(compile(src.replace(old, new), f"<edited {name}>", "exec", flags=flags, dont_inherit=True), space)
+    return space[name]
+
+
+def forced_three(t, y):
+    """A nonlinear, forced three-component right-hand side (orders 1, 0.6, 0.6 in the compiled
+    adaptive loops' tests; a numba function compiles it unchanged)."""
+    out = np.empty(3)
+    out[0] = -y[0] + 0.5 * y[1]
+    out[1] = -y[1] * y[0] + np.cos(3.0 * t)
+    out[2] = y[1] - y[2] ** 3
+    return out

@@ -4,17 +4,13 @@ bit for bit and step by step, as the Python loop's general float path (``_Engine
 and ``commit``, switched on here by leaving ``_m_lone`` unset, which also leaves the loop out)."""
 
 from __future__ import annotations
-import __future__
-
-import inspect
-import textwrap
 
 import numpy as np
 import pytest
+from conftest import assert_same_run, edited_method, record_controller
 
 import fode
 from fode.solvers import adaptive as ad
-from fode.solvers.control import PIController
 from fode.verification import exact as ex
 
 
@@ -45,35 +41,6 @@ CASES = [
 ]
 
 
-def _recorded(m) -> tuple[list, dict]:
-    """The controller's inputs, step by step (each accepted and rejected step's length and error
-    norm: the estimate, which the lattice snap of the next length mostly hides from the run),
-    and the steps _quiet_lone takes and those it hands back (rejected)."""
-    seen: list = []
-    loop = {"steps": 0, "held": 0}
-    accept, reject, run = PIController.accept, PIController.reject, ad._Engine._quiet_lone
-
-    def accepting(self, h, err):
-        seen.append(("a", h, err))
-        return accept(self, h, err)
-
-    def rejecting(self, h, err, order=None):
-        seen.append(("r", h, err))
-        return reject(self, h, err, order)
-
-    def running(self, *args):
-        n = self.n
-        out = run(self, *args)
-        loop["steps"] += self.n - n
-        loop["held"] += out[1] is not None
-        return out
-
-    m.setattr(PIController, "accept", accepting)
-    m.setattr(PIController, "reject", rejecting)
-    m.setattr(ad._Engine, "_quiet_lone", running)
-    return seen, loop
-
-
 def _general(monkeypatch, solve, options) -> tuple[object, list]:
     """The run on the general float path: no ``_m_lone``, so neither the lone step nor its loop."""
     init = ad._Engine.__init__
@@ -84,16 +51,10 @@ def _general(monkeypatch, solve, options) -> tuple[object, list]:
 
     with monkeypatch.context() as m:
         m.setattr(ad._Engine, "__init__", without)
-        seen, _ = _recorded(m)
+        seen, _ = record_controller(m, "_quiet_lone")
         m.setattr(ad._Engine, "_quiet_lone", None)  # (never reached without _m_lone)
         res = solve(**options)
     return res, seen
-
-
-def _same(fast, want) -> None:
-    for key in ("status", "nsteps", "nrejected", "nfev"):
-        assert getattr(fast, key) == getattr(want, key), key
-    assert np.array_equal(fast.t, want.t) and np.array_equal(fast.y, want.y)
 
 
 @pytest.mark.parametrize(("solve", "options"), CASES)
@@ -102,24 +63,14 @@ def test_lone_half_loop_gives_the_general_run_step_by_step(monkeypatch, solve, o
     loop takes most steps, and in the run with a jump (rejections) hands the steps it rejects
     to the Python loop (which takes them on: the same evaluations, counted once)."""
     with monkeypatch.context() as m:
-        seen, loop = _recorded(m)
+        seen, loop = record_controller(m, "_quiet_lone")
         fast = solve(**options)
     want, seen_want = _general(monkeypatch, solve, options)
-    _same(fast, want)
+    assert_same_run(fast, want)
     assert seen == seen_want
     assert loop["steps"] > 0.8 * fast.nsteps, (loop, fast.nsteps)
     if options.get("jump"):
         assert fast.nrejected > 2 and loop["held"] > 0, (fast.nrejected, loop)
-
-
-def _edited(cls, name: str, old: str, new: str):
-    """``cls.name`` compiled from its source with ``old`` replaced by ``new`` (once at least)."""
-    src = textwrap.dedent(inspect.getsource(getattr(cls, name)))
-    assert old in src, old
-    space = dict(vars(ad))
-    flags = __future__.annotations.compiler_flag
-    exec(compile(src.replace(old, new), f"<edited {name}>", "exec", flags=flags, dont_inherit=True), space)
-    return space[name]
 
 
 @pytest.mark.parametrize(
@@ -138,8 +89,8 @@ def test_a_perturbed_operation_is_seen(monkeypatch, cls, name, old, new):
     done otherwise: the steps' error norms (or the run) then differ."""
     want, seen_want = _general(monkeypatch, _relax, {"rtol": 1e-7, "atol": 1e-7})
     with monkeypatch.context() as m:
-        m.setattr(cls, name, _edited(cls, name, old, new))
-        seen, loop = _recorded(m)
+        m.setattr(cls, name, edited_method(cls, name, old, new))
+        seen, loop = record_controller(m, "_quiet_lone")
         fast = _relax(rtol=1e-7, atol=1e-7)
     assert loop["steps"] > 0
     assert seen != seen_want or not np.array_equal(fast.y, want.y)

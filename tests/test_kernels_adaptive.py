@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_same_run, compiled_loop_off, spy_adaptive_loop
+from conftest import assert_same_run, compiled_loop_off, forced_three, spy_adaptive_loop
 from scipy.special import erfcx
 
 import fode
@@ -29,12 +29,7 @@ from fode.solvers.kernels import numba_enabled
 rebound_module = importlib.import_module("fode.contact.rebound")
 
 
-def three(t, y):  # order 1, 0.6, 0.6: nonlinear, forced
-    out = np.empty(3)
-    out[0] = -y[0] + 0.5 * y[1]
-    out[1] = -y[1] * y[0] + np.cos(3.0 * t)
-    out[2] = y[1] - y[2] ** 3
-    return out
+three = forced_three  # orders 1, 0.6, 0.6: nonlinear, forced
 
 
 def relax2(t, y):  # D^0.5 y = -y twice (the Mittag-Leffler reference), one of them order 1 too

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_same_run, compiled_loop_off, spy_adaptive_loop
+from conftest import assert_same_run, compiled_loop_off, forced_three, spy_adaptive_loop
 
 import fode
 import fode.solvers.kernels.adaptive_small as kad
@@ -30,12 +30,7 @@ def rising(t, y):  # D^1.5 y = -y: reduced to y' = v, D^0.5 v = -y (a lone half)
     return out
 
 
-def three(t, y):  # orders 1, 0.6, 0.6: nonlinear, forced
-    out = np.empty(3)
-    out[0] = -y[0] + 0.5 * y[1]
-    out[1] = -y[1] * y[0] + np.cos(3.0 * t)
-    out[2] = y[1] - y[2] ** 3
-    return out
+three = forced_three  # orders 1, 0.6, 0.6: nonlinear, forced
 
 
 def mixed(t, y):  # orders 1.5 and 0.5 coupled: a half with another fractional component
