@@ -190,3 +190,17 @@ def forced_three(t, y):
     out[1] = -y[1] * y[0] + np.cos(3.0 * t)
     out[2] = y[1] - y[2] ** 3
     return out
+
+
+def assert_loop_gives_general(monkeypatch, loop_name: str, general, solve, options: dict):
+    """The run ``solve(**options)`` with the quiet loop ``_Engine.<loop_name>`` against
+    ``general(monkeypatch, solve, options)`` (the run without it, and its controller's inputs):
+    the same run bit for bit and the same length and error norm at every accepted and rejected
+    step (:func:`record_controller`); returns the run and the loop's counts."""
+    with monkeypatch.context() as m:
+        seen, loop = record_controller(m, loop_name)
+        fast = solve(**options)
+    want, seen_want = general(monkeypatch, solve, options)
+    assert_same_run(fast, want)
+    assert seen == seen_want
+    return fast, loop

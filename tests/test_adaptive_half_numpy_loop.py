@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import assert_same_run, edited_method, record_controller
+from conftest import assert_loop_gives_general, edited_method, record_controller
 
 import fode
 from fode.solvers import adaptive as ad
@@ -62,12 +62,7 @@ def test_lone_half_loop_gives_the_general_run_step_by_step(monkeypatch, solve, o
     """Every case's run and every step's length and error norm equal the general path's; the
     loop takes most steps, and in the run with a jump (rejections) hands the steps it rejects
     to the Python loop (which takes them on: the same evaluations, counted once)."""
-    with monkeypatch.context() as m:
-        seen, loop = record_controller(m, "_quiet_lone")
-        fast = solve(**options)
-    want, seen_want = _general(monkeypatch, solve, options)
-    assert_same_run(fast, want)
-    assert seen == seen_want
+    fast, loop = assert_loop_gives_general(monkeypatch, "_quiet_lone", _general, solve, options)
     assert loop["steps"] > 0.8 * fast.nsteps, (loop, fast.nsteps)
     if options.get("jump"):
         assert fast.nrejected > 2 and loop["held"] > 0, (fast.nrejected, loop)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import assert_same_run, edited_method, record_controller
+from conftest import assert_loop_gives_general, assert_same_run, edited_method, record_controller
 
 import fode
 from fode.solvers import adaptive as ad
@@ -63,12 +63,7 @@ def test_scalar_loop_gives_the_general_run_step_by_step(monkeypatch, solve, opti
     """Every case's run and every step's length and error norm equal those of the run without
     the loop; the loop takes most steps where it applies (no event), and in
     the run with a jump (rejections) hands the steps it rejects to the Python loop."""
-    with monkeypatch.context() as m:
-        seen, loop = record_controller(m, "_quiet_scalar")
-        fast = solve(**options)
-    want, seen_want = _general(monkeypatch, solve, options)
-    assert_same_run(fast, want)
-    assert seen == seen_want
+    fast, loop = assert_loop_gives_general(monkeypatch, "_quiet_scalar", _general, solve, options)
     if "events" in options:
         assert loop["steps"] == 0
     else:
