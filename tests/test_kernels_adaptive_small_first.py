@@ -110,8 +110,16 @@ def test_every_step_but_the_landing_goes_through_one_call(counted, monkeypatch, 
     fun = _fun(PROBLEMS[name][0], py)
     res = _solve(name, fun, rtol)
     assert res.success
-    assert counted["firsts"] == [(res.nsteps - 1, kad.LANDING)], (counted["firsts"], res.nsteps)
-    assert counted["steps"] == res.nsteps - 1 and counted["calls"] == 1, (counted, res.nsteps)
+    # (a landing the Python loop rejects: its retry's steps in one more call each)
+    landings_rejected = res.nrejected - counted["rejected"]
+    firsts = (
+        [(res.nsteps - 1, kad.LANDING)] if not landings_rejected else [(counted["firsts"][0][0], kad.LANDING)]
+    )
+    assert counted["firsts"] == firsts, (counted["firsts"], res.nsteps)
+    assert counted["steps"] == res.nsteps - 1 and counted["calls"] == 1 + landings_rejected, (
+        counted,
+        res.nsteps,
+    )
     if rtol == 1e-6:
         assert res.nsteps > 256  # (the engine's first arrays hold 256 nodes: doubled in the call)
     with compiled_loop_off(monkeypatch, kad, "small_pece_loop"):

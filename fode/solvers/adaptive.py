@@ -3151,13 +3151,18 @@ def solve_adaptive(
             if pending is None:
                 nrejected += 1
                 h, step, rej, err = select_first_step(
-                    trial, ctrl.reject(first_step, err), exponent=2 * a_min, h_max=h_max, h_min=h_min
+                    trial,
+                    ctrl.reject(first_step, err),
+                    exponent=2 * a_min,
+                    h_max=h_max,
+                    h_min=h_min,
+                    measured=bool(eng.halves),
                 )
                 nrejected += rej
                 pending = None if h is None else (step, err)
         else:
             h, step, rej, err = select_first_step(
-                trial, h_guess, exponent=2 * a_min, h_max=h_max, h_min=h_min
+                trial, h_guess, exponent=2 * a_min, h_max=h_max, h_min=h_min, measured=bool(eng.halves)
             )
             nrejected += rej
             pending = None if h is None else (step, err)

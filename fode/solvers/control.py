@@ -286,30 +286,50 @@ def select_first_step(
     h_min: float,
     safety: float = 0.8,
     max_tries: int = 60,
+    measured: bool = False,
 ) -> tuple[float | None, Any, int, float]:
-    """First step by trial steps, for an error that behaves like ``C h^exponent``.
+    """First step by trial steps, for an error that behaves like ``C h^k``, ``k >= exponent``.
 
     ``trial(h)`` takes the step and returns ``(err, payload)`` (``err`` the error norm, ``inf``
     when the step failed). Starting from ``h_guess`` the step is shrunk until ``err <= 1``, or
-    grown (at most 1e4 per trial) while ``err < 0.05`` and ``h < h_max``, so the result is
-    neither rejected nor needlessly timid. Returns ``(h, payload, n_rejected, err)``, with
-    ``h = None`` when the step would fall below ``h_min``.
+    grown by ``safety err^(-1/exponent)`` (at most 1e4 per trial) while ``err < 0.05`` and
+    ``h < h_max``, so the result is neither rejected nor needlessly timid; a grown step that
+    fails keeps the last accepted one. ``measured`` (a run with an order in (1, 2), whose
+    estimate falls faster than ``h^exponent``): the growth's power is
+    ``k = max(exponent, log(err / err_1) / log(h / h_1))`` (:func:`first_step_exponent`, the
+    exponent the last two accepted trials measure), and a grown step that fails after an
+    accepted one is retried once, at ``h safety err^(-1/k)`` with ``k`` the exponent the failed
+    and the accepted trial measure (:func:`first_step_retry`), where that lies above the accepted
+    step. Returns ``(h, payload, n_rejected, err)``, with ``h = None`` when the step would fall
+    below ``h_min``.
     """
     h = min(h_guess, h_max)
     good = None
+    h1 = e1 = 0.0  # the last accepted trial with a positive error (none: e1 = 0)
+    retried = False
     rejected = 0
     for _ in range(max_tries):
         err, payload = trial(h)
         if err <= 1.0:
             good = (h, payload, err)
-            if err >= 0.05 or h >= h_max:
+            if err >= 0.05 or h >= h_max or retried:
                 break
-            fac = min(1e4, safety * err ** (-1.0 / exponent)) if err > 0 else 1e4
+            if err > 0:
+                k = first_step_exponent(exponent, h1, e1, h, err) if measured else exponent
+                fac = min(1e4, safety * err ** (-1.0 / k))
+                h1, e1 = h, err
+            else:
+                fac = 1e4
             h = min(h * fac, h_max)
             continue
         rejected += 1
-        if good is not None:  # the grown step failed: keep the last good one
-            break
+        if good is not None:  # the grown step failed: (measured) one retry, else the last good one
+            h_r = first_step_retry(h, err, h1, e1, good[0], safety) if measured and not retried else 0.0
+            if h_r == 0.0:
+                break
+            retried = True
+            h = h_r
+            continue
         fac = 0.25 if not math.isfinite(err) else max(1e-8, min(0.5, safety * err ** (-1.0 / exponent)))
         h *= fac
         if h < h_min:
@@ -317,6 +337,29 @@ def select_first_step(
     if good is None:
         return None, None, rejected, math.inf
     return good[0], good[1], rejected, good[2]
+
+
+def first_step_exponent(exponent: float, h1: float, e1: float, h2: float, e2: float) -> float:
+    """The power of ``h`` of :func:`select_first_step`'s growth: ``exponent``, or the one two
+    accepted trials ``(h1, e1)``, ``(h2, e2)`` measure, ``log(e2 / e1) / log(h2 / h1)``, where that
+    is larger (``e1 = 0``: no earlier trial)."""
+    if e1 > 0.0 and h2 > h1:
+        k = math.log(e2 / e1) / math.log(h2 / h1)
+        if k > exponent:
+            return k
+    return exponent
+
+
+def first_step_retry(h: float, err: float, h1: float, e1: float, h_good: float, safety: float) -> float:
+    """:func:`select_first_step`'s retry after the failed trial ``(h, err)``, ``err > 1``, from the
+    last accepted one ``(h1, e1)`` of a positive error: ``h safety err^(-1/k)``,
+    ``k = log(err / e1) / log(h / h1)``; 0 where there is none (no such trial, ``err`` not finite,
+    or the retry not above the accepted step ``h_good``)."""
+    if not (e1 > 0.0 and h1 == h_good and h > h1 and err < math.inf):
+        return 0.0
+    k = math.log(err / e1) / math.log(h / h1)
+    h_r = h * (safety * err ** (-1.0 / k))
+    return h_r if h_r > h_good else 0.0
 
 
 #: the bound, in units of the tolerance, of the carried local errors of the half ``y`` of an order

@@ -77,6 +77,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..control import first_step_exponent, first_step_retry
 from ..problem import CHECKED_FUN
 from .jit import Kernel, compiled_rhs, numba_enabled, signature
 
@@ -653,6 +654,13 @@ def _steps(
     # index, clock offset, error, unsnapped length, y and f), the rejections and evaluations
     h_try = min(fst[_F_FIRST], fst[_F_HMAX])
     good = False
+    g_hu = 0.0  # (the last good trial's unsnapped length; h1, e1: the last of a positive error)
+    h1 = e1 = 0.0
+    retried = False
+    measured = False  # (a half: the growth by the measured exponent, select_first_step's measured)
+    for c in range(m):
+        if half_col[c] >= 0:
+            measured = True
     tries = 0
     f_rej = 0
     f_evals = 0
@@ -886,20 +894,34 @@ def _steps(
             take = False
             if err <= 1.0:
                 good = True
-                g_T, g_h, g_j, g_err = T, h, jj, err
+                g_T, g_h, g_j, g_err, g_hu = T, h, jj, err, h_try
                 g_off = fst[_F_CNEXT] if memory else 0.0
                 for c in range(m):
                     g_y[c] = y[c]
                     g_f[c] = f[c]
-                if err >= 0.05 or h_try >= fst[_F_HMAX]:
+                if err >= 0.05 or h_try >= fst[_F_HMAX] or retried:
                     take = True
                 else:
-                    fac = min(1e4, 0.8 * err ** (-1.0 / fst[_F_FEXP])) if err > 0 else 1e4
+                    if err > 0:
+                        k = (
+                            first_step_exponent(fst[_F_FEXP], h1, e1, h_try, err)
+                            if measured
+                            else fst[_F_FEXP]
+                        )
+                        fac = min(1e4, 0.8 * err ** (-1.0 / k))
+                        h1, e1 = h_try, err
+                    else:
+                        fac = 1e4
                     h_try = min(h_try * fac, fst[_F_HMAX])
             else:
                 f_rej += 1
-                if good:  # (the grown step failed: the last good one)
-                    take = True
+                if good:  # (the grown step failed: (measured) one retry, else the last good one)
+                    h_r = first_step_retry(h_try, err, h1, e1, g_hu, 0.8) if measured and not retried else 0.0
+                    if h_r == 0.0:
+                        take = True
+                    else:
+                        retried = True
+                        h_try = h_r
                 else:
                     fac = (
                         0.25
@@ -1003,6 +1025,8 @@ _moment_pair_k = Kernel(_moment_pair, signature("f8 f8", "f8 f8 f8 f8 f8[:,::1] 
 _largest_k = Kernel(_largest, signature("f8", "f8[::1]"), inline=True)
 _evaluate_k = Kernel(_evaluate, signature("b1", "rhs f8 f8[::1] f8[::1] f8[::1] i8 i8[::1]"), inline=True)
 _min_step_k = Kernel(_min_step, signature("f8", "f8"), inline=True)
+first_step_exponent_k = Kernel(first_step_exponent, signature("f8", "f8 f8 f8 f8 f8"), inline=True)
+first_step_retry_k = Kernel(first_step_retry, signature("f8", "f8 f8 f8 f8 f8 f8"), inline=True)
 _event_value_k = Kernel(
     _event_value, signature("f8 f8", "f8[::1] i8 i8 i8[::1] i8[::1] f8[::1]"), inline=True
 )
