@@ -1396,6 +1396,7 @@ class _Engine:
         self._flat_cache: dict[int | None, tuple] = {}
         self._rows_bound = False
         self._off_factors: tuple[float, tuple] | None = None  # (h, _factors) of the last off-lattice h
+        self._off_raw: tuple | None = None  # (h, kernel, E, A0, A1) of _half_factors' last off-lattice h
         self._half_cache: dict[int, list[np.ndarray]] = {}  # (_half_factors, by lattice index)
         self._wide_cache: dict[int, np.ndarray] = {}  # (_wide_decay, by lattice index)
         if setup.kernel is not None:
@@ -1562,7 +1563,11 @@ class _Engine:
             E = np.exp(-(kernel.lam * h))  # (absorb_factors' E)
             A = None
         elif j is None:
-            E, A0, A1 = absorb_factors(kernel.lam, h)
+            raw = self._off_raw  # (_half_factors' of this length, where it took them)
+            if raw is not None and raw[0] == h and raw[1] is kernel:
+                E, A0, A1 = raw[2:]
+            else:
+                E, A0, A1 = absorb_factors(kernel.lam, h)
             A = np.stack([A0 + A1, np.zeros_like(A0)] if self.rect else [A0, A1], axis=1)
         else:  # (the products lam_l h_j on the lattice: one table, "History")
             assert self.lattice_table is not None
@@ -1612,8 +1617,18 @@ class _Engine:
             hit = self._half_cache.get(j)
             if hit is not None:
                 return hit
-        A = self._factors(j, h)[1]  # (binds the process's caches, _bind_rows)
-        total = A[:, 0] + A[:, 1]
+        last = self._off_factors
+        if j is None and not self.rect and (last is None or last[0] != h or last[1][1] is None):
+            # (off the lattice, A0 + A1 alone: absorb_factors' arrays kept for the commit's
+            # _factors, which the run's last step, at t_end, does not ask for)
+            kernel = self.kernel
+            assert kernel is not None
+            E, A0, A1 = absorb_factors(kernel.lam, h)
+            self._off_raw = (h, kernel, E, A0, A1)
+            total = A0 + A1
+        else:
+            A = self._factors(j, h)[1]  # (binds the process's caches, _bind_rows)
+            total = A[:, 0] + A[:, 1]
         out = [w * total for w in self.soe_w]
         if j is not None and len(self._half_cache) < _FACTOR_CACHE:
             for x in out:  # (the process's runs read these: read only)
