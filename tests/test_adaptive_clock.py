@@ -78,8 +78,9 @@ def test_clock_keeps_the_exact_sum_of_many_steps():
     assert abs(Fraction(naive) - exact) > 100 * Fraction(math.ulp(t))
 
 
-def _shifted(fun, m, t0, rtol):
-    return fode.solve(fun, (t0, t0 + 2.0), np.arange(1.0, m + 1.0), 0.5, rtol=rtol, atol=1e-12)
+def _shifted(fun, m, t0, rtol):  # (the plain rule, whatever the default)
+    y0 = np.arange(1.0, m + 1.0)
+    return fode.solve(fun, (t0, t0 + 2.0), y0, 0.5, rtol=rtol, atol=1e-12, starting_correction=False)
 
 
 def _max_error(res, t0):

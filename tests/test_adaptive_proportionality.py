@@ -38,7 +38,10 @@ def test_achieved_error_is_a_fixed_fraction_of_the_tolerance(a, method):
         return np.array([t * t])
 
     for atol in (1e-4, 1e-6):
-        r = fode.solve(fun, (0.0, 1.0), [0.0], a, rtol=0.0, atol=atol, method=method)
+        # (the plain rule, whatever the default)
+        r = fode.solve(
+            fun, (0.0, 1.0), [0.0], a, rtol=0.0, atol=atol, method=method, starting_correction=False
+        )
         assert r.status == 0
         exact = 2.0 * r.t ** (2.0 + a) / gamma(3.0 + a)
         err = float(np.max(np.abs(r.y[0] - exact)))

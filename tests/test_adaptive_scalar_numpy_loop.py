@@ -20,6 +20,9 @@ def _numpy_path(monkeypatch):
 
 
 def _relax(a=0.5, method="pece", **options):
+    # (the plain rule: the quiet loop takes no corrected run, whatever the default)
+    if method == "pece":
+        options.setdefault("starting_correction", False)
     p = ex.relaxation(a)
     return fode.solve(p.fun, p.t_span, p.y0, p.alpha, method=method, **options)
 
@@ -28,6 +31,7 @@ def _forced(a=0.7, jump=False, events=None, **options):
     def fun(t, y):
         return -y + ((1.0 if t < 0.3 else -2.0) if jump else np.cos(3.0 * t))
 
+    options.setdefault("starting_correction", False)  # (the plain rule, as _relax)
     return fode.solve(fun, (0.0, 1.0), [0.2], a, method="pece", events=events, **options)
 
 

@@ -191,8 +191,10 @@ def test_adaptive_solve_error_at_T_follows_the_tolerance(name, method):
     p = PROBLEMS[name]
     y_T = private_reference(name)
     errs = []
+    # (the plain rule, as the stepper's, whatever the default; pi-rect has no such option)
+    kw = {"starting_correction": False} if method in ("pece", "pi-trap") else {}
     for rtol in rtols_for(p, method):
-        r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, method=method, rtol=rtol, atol=1e-3 * rtol)
+        r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, method=method, rtol=rtol, atol=1e-3 * rtol, **kw)
         assert r.status == 0 and r.t[-1] == p.t_span[1], r.message
         errs.append(abs(r.y[0, -1] - y_T) / rtol)
     # fode.solve weights the estimate per unit step (fode.solvers.adaptive): error at T

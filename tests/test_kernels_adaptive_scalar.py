@@ -76,7 +76,8 @@ COMPILED_RTOL = 1e-8
 
 def _solve(name, fun, rtol):
     _, y0, alpha, t_end, options = PROBLEMS[name]
-    options = {"rtol": rtol, "atol": 1e-9} | options
+    # (the plain rule unless a case asks for the correction, whatever the default)
+    options = {"rtol": rtol, "atol": 1e-9, "starting_correction": False} | options
     return fode.solve(fun, (0.0, t_end), [y0], alpha, method="pece", **options)
 
 
@@ -265,8 +266,9 @@ def test_the_first_step_goes_through_the_loop(counted, monkeypatch, py, options,
 
     monkeypatch.setattr(ksc.ScalarPeceLoop, "first", spying)
 
-    def run():
-        return fode.solve(fun, (0.0, 1.0), [1.0], 0.5, method="pece", rtol=1e-6, atol=1e-9, **options)
+    def run():  # (the plain rule but in the corrected case, whatever the default)
+        kw = {"starting_correction": False} | options
+        return fode.solve(fun, (0.0, 1.0), [1.0], 0.5, method="pece", rtol=1e-6, atol=1e-9, **kw)
 
     res = run()
     if python_steps is not None:
@@ -343,7 +345,13 @@ def _random_runs(monkeypatch, seed, twin, counted, digits=8.0):
     rtol = float(10.0 ** -rng.uniform(3, digits))
     y0 = [float(rng.standard_normal())]
     t_eval = np.sort(rng.uniform(0.0, 3.0, 3))
-    opts = {"rtol": rtol, "atol": 1e-9, "t_eval": t_eval, "events": _zero_crossing}
+    opts = {
+        "rtol": rtol,
+        "atol": 1e-9,
+        "t_eval": t_eval,
+        "events": _zero_crossing,
+        "starting_correction": False,
+    }
     runs = [fode.solve(fun, (0.0, 3.0), y0, alpha, method="pece", **opts)]
     with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
         runs.append(fode.solve(fun, (0.0, 3.0), y0, alpha, method="pece", **opts))

@@ -136,14 +136,16 @@ def test_a_run_does_not_depend_on_the_runs_before_it(monkeypatch):
 
     import fode.solvers.history.lattice_table as lt
 
+    plain = {"starting_correction": False}  # (the plain rule, whatever the default)
+
     def run():
-        return fode.solve(relax, (0.0, 1.0), [1.0], 0.5, method="pece", rtol=1e-6, atol=1e-9)
+        return fode.solve(relax, (0.0, 1.0), [1.0], 0.5, method="pece", rtol=1e-6, atol=1e-9, **plain)
 
     monkeypatch.setattr(lt, "_SHARED", {})
     fresh = run()
     (table,) = lt._SHARED.values()
     held = table.phi.shape[2]
-    fode.solve(relax, (0.0, 1e4), [1.0], 0.5, method="pece", rtol=1e-6, atol=1e-9, first_step=1e-9)
+    fode.solve(relax, (0.0, 1e4), [1.0], 0.5, method="pece", rtol=1e-6, atol=1e-9, first_step=1e-9, **plain)
     assert len(lt._SHARED) == 1 and table.phi.shape[2] > held
     assert_same_run(run(), fresh)
 

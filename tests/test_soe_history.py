@@ -31,8 +31,9 @@ def _share(soe, direct, tol):
 @pytest.mark.parametrize("problem", [ex.relaxation(0.5), ex.forced_ml(0.7)], ids=lambda p: p.name)
 def test_adaptive_soe_history_agrees_with_direct_sums(problem, tol):
     prob = validate_problem(problem.fun, problem.t_span, problem.y0, problem.alpha)
-    soe = solve_adaptive(prob, "pece", rtol=tol, atol=tol, history="soe")
-    direct = solve_adaptive(prob, "pece", rtol=tol, atol=tol, history="direct")
+    kw = dict(rtol=tol, atol=tol, starting_correction=False)  # (the plain rule, whatever the default)
+    soe = solve_adaptive(prob, "pece", history="soe", **kw)
+    direct = solve_adaptive(prob, "pece", history="direct", **kw)
     # long enough for the far history to be compressed (intervals older than 1e-6 of the span)
     assert soe.nsteps == direct.nsteps > (30 if tol > 1e-5 else 500)
     np.testing.assert_array_equal(soe.t, direct.t)

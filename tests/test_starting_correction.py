@@ -30,7 +30,9 @@ def test_relaxation_fewer_steps_same_error(method):
     """relax-a0.3 (D^0.3 y = -y) at rtol = atol = 1e-6: the plain rule takes 350-400 steps
     (f'' ~ t^(a-2) everywhere), the corrected one 56-90, within the tolerance of E_0.3(-t^0.3)."""
     p = ex.get_problem("relax-a0.3")
-    plain = fode.solve(p.fun, p.t_span, p.y0, p.alpha, method=method, rtol=1e-6, atol=1e-6)
+    plain = fode.solve(
+        p.fun, p.t_span, p.y0, p.alpha, method=method, rtol=1e-6, atol=1e-6, starting_correction=False
+    )
     corr = fode.solve(
         p.fun, p.t_span, p.y0, p.alpha, method=method, rtol=1e-6, atol=1e-6, starting_correction=True
     )
@@ -57,7 +59,7 @@ def test_exact_for_a_forcing_in_the_span(method):
 
     kw = dict(method=method, rtol=1e-6, atol=1e-6)
     corr = fode.solve(fun, (0.0, 1.0), [0.0], a, starting_correction=True, **kw)
-    plain = fode.solve(fun, (0.0, 1.0), [0.0], a, **kw)
+    plain = fode.solve(fun, (0.0, 1.0), [0.0], a, starting_correction=False, **kw)
     assert np.max(np.abs(corr.y[0] - exact(corr.t))) <= 1e-12
     assert np.max(np.abs(plain.y[0] - exact(plain.t))) >= 1e-8
 
@@ -339,7 +341,7 @@ def test_auto_stops_where_f_has_no_low_powers(monkeypatch, name, tol):
     kw = dict(method="pece", rtol=tol, atol=tol)
     auto = fode.solve(p.fun, p.t_span, p.y0, p.alpha, starting_correction="auto", **kw)
     on = fode.solve(p.fun, p.t_span, p.y0, p.alpha, starting_correction=True, **kw)
-    plain = fode.solve(p.fun, p.t_span, p.y0, p.alpha, **kw)
+    plain = fode.solve(p.fun, p.t_span, p.y0, p.alpha, starting_correction=False, **kw)
     assert [int(c.state[6]) for c in made] == [2, 0]  # (auto stopped, True did not)
     assert auto.nsteps <= plain.nsteps + max(1, 0.01 * plain.nsteps)
     err = [np.max(np.abs(r.y[0] - p.exact(r.t)[0])) for r in (auto, plain)]
