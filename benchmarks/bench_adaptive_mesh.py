@@ -100,7 +100,10 @@ def main() -> None:
     for p in problems:
         runs = []
         for tol in rtols:
-            r = fode.solve(p.fun, p.t_span, p.y0, p.alpha, method="pece", rtol=tol, atol=tol)
+            # (the plain rule: the graded meshes below run the scheme without the correction)
+            r = fode.solve(
+                p.fun, p.t_span, p.y0, p.alpha, method="pece", rtol=tol, atol=tol, starting_correction=False
+            )
             em, ts, e = max_error(p, r.t, r.y)
             runs.append((tol, r.nsteps, em))
             t0, t1 = p.t_span

@@ -645,7 +645,8 @@ def main() -> None:
                 cells.append(f"{fmt_n(ok[best], ladder[-1])} (r = {best:g})" if best else f"> {ladder[-1]}")
             rows_a.append(f"| {name} | {N} | {err:.2e} | " + " | ".join(cells) + " |")
         for tol in rtols if "b" in parts else ():
-            eng = fode.solve(p.fun, p.t_span, p.y0, p.alpha, method="pece", rtol=tol, atol=tol)
+            kw = {"rtol": tol, "atol": tol, "starting_correction": False}  # (the engine's plain pece)
+            eng = fode.solve(p.fun, p.t_span, p.y0, p.alpha, method="pece", **kw)
             e_eng = float(np.max(np.abs(eng.y[0] - reference(name, eng.t))))
             cells = [f"{eng.nsteps} ({e_eng:.1e}; {fmt_n(steps_at(flmm, e_eng), flmm[-1][0])})"]
             for k, start in (*((k, "block") for k in kinds), ("lubich", "growing"), ("lubich", "refit")):
