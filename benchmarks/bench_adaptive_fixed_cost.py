@@ -7,7 +7,9 @@ trees' subprocesses alternate over ``--rounds`` rounds (rotated each round, so a
 shared machine's load falls on all of them). The tables give each run's median over rounds and
 its ratio to the first tree's per round (median [min-max]), then the least-squares line
 ``CPU = fixed + marginal x steps`` through each problem's medians. ``--compiled``: every rhs a
-numba twin (``benchmarks/compiled_catalogue.py``), so the compiled adaptive loops run.
+numba twin (``benchmarks/compiled_catalogue.py``), so the compiled adaptive loops run;
+``--correction on|auto``: the runs' ``starting_correction`` (True, "auto"; default off, the option
+not passed); ``--tols``: other tolerances.
 
 Usage: ``python benchmarks/bench_adaptive_fixed_cost.py --compiled base=44411d4 now=.``
 (about 30 s per tree and round at the defaults, after the first round's compilation).
@@ -28,8 +30,11 @@ HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TOLS = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
 
 
-def worker(names: list[str], repeat: int, compiled: bool) -> list[dict]:
-    """The runs of one tree (this process's ``fode``): steps and median CPU seconds."""
+def worker(
+    names: list[str], repeat: int, compiled: bool, correction: bool | str = False, tols: tuple = TOLS
+) -> list[dict]:
+    """The runs of one tree (this process's ``fode``): steps and median CPU seconds;
+    ``correction`` the runs' ``starting_correction``, ``tols`` their rtol = atol."""
     import numpy as np
 
     import fode
@@ -43,10 +48,11 @@ def worker(names: list[str], repeat: int, compiled: bool) -> list[dict]:
         from compiled_catalogue import twin
 
         funs = {p.name: twin(p) for p in problems}
-    runs = [(p, tol) for p in problems for tol in TOLS]
+    runs = [(p, tol) for p in problems for tol in tols]
 
     def call(p, tol):
-        return fode.solve(funs[p.name], p.t_span, p.y0, p.alpha, method="pece", rtol=tol, atol=tol)
+        kw = {} if correction is False else {"starting_correction": correction}
+        return fode.solve(funs[p.name], p.t_span, p.y0, p.alpha, method="pece", rtol=tol, atol=tol, **kw)
 
     steps = {(p.name, tol): int(call(p, tol).nsteps) for p, tol in runs}
     times: dict = {key: [] for key in steps}
@@ -78,11 +84,20 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5, help="timed runs of each run per round (default 5)")
     ap.add_argument("--rounds", type=int, default=7, help="rounds of alternating trees (default 7)")
     ap.add_argument("--compiled", action="store_true", help="numba twins of the rhs (the compiled loops)")
+    ap.add_argument(
+        "--correction",
+        choices=("off", "on", "auto"),
+        default="off",
+        help="the runs' starting_correction: False (default, the option not passed), True or 'auto'",
+    )
+    ap.add_argument("--tols", default=None, help="comma-separated rtol = atol values (default 1e-4 ... 1e-8)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     names = [n for n in args.problems.split(",") if n]
+    correction = {"off": False, "on": True, "auto": "auto"}[args.correction]
+    tols = tuple(float(x) for x in args.tols.split(",")) if args.tols else TOLS
     if args.worker:
-        print(json.dumps(worker(names, args.repeat, args.compiled)))
+        print(json.dumps(worker(names, args.repeat, args.compiled, correction, tols)))
         return
     if len(args.trees) < 1 or args.repeat < 1 or args.rounds < 1:
         raise SystemExit("need at least one tree, --repeat >= 1 and --rounds >= 1")
@@ -92,6 +107,7 @@ def main() -> None:
         res: dict[str, list[dict]] = {name: [] for name, _ in trees}
         cmd = [sys.executable, os.path.abspath(__file__), "--worker", "--problems", args.problems]
         cmd += ["--repeat", str(args.repeat)] + (["--compiled"] if args.compiled else [])
+        cmd += ["--correction", args.correction] + (["--tols", args.tols] if args.tols else [])
         for k in range(args.rounds):
             for name, root in trees[k % len(trees) :] + trees[: k % len(trees)]:
                 env = dict(os.environ, PYTHONPATH=root)

@@ -65,6 +65,7 @@ from __future__ import annotations
 import bisect
 import functools
 import math
+from bisect import bisect_right
 from typing import Any
 
 import numpy as np
@@ -295,6 +296,119 @@ def solve_normal(W: Any, size: int) -> None:
         rr[size] = acc / rr[r]
 
 
+def _elimination(w: list[list[str]]) -> list[str]:
+    """The source lines of :func:`solve_normal` on the ``size x (size + 1)`` system held in the
+    local floats named ``w`` (``w[i][size]`` the right-hand side, left with the solution): the
+    same float operations in the same order (partial pivoting on the first row of the largest
+    ``|W_r,col|``, the swap of the entries ``col .. size``, the zero factors skipped, the back
+    substitution), written out without loops or lists."""
+    size = len(w)
+    src = []
+    for col in range(size - 1):  # (the last column's pivot only divides, in the back substitution)
+        rows = range(col + 1, size)
+        src += [f"    piv = {col}", f"    big = abs({w[col][col]})"]
+        for r in rows:
+            src += [f"    a = abs({w[r][col]})", "    if a > big:", f"        big, piv = a, {r}"]
+        for r in rows:
+            here = ", ".join(w[col][c] for c in range(col, size + 1))
+            there = ", ".join(w[r][c] for c in range(col, size + 1))
+            src += [f"    if piv == {r}:", f"        {here}, {there} = {there}, {here}"]
+        src.append(f"    inv = 1.0 / {w[col][col]}")
+        for r in rows:
+            src += [f"    fac = {w[r][col]} * inv", "    if fac != 0.0:"]
+            src += [f"        {w[r][c]} -= fac * {w[col][c]}" for c in range(col + 1, size + 1)]
+    for r in range(size - 1, -1, -1):
+        src.append(f"    acc = {w[r][size]}")
+        src += [f"    acc -= {w[r][c]} * {w[c][size]}" for c in range(r + 1, size)]
+        src.append(f"    {w[r][size]} = acc / {w[r][r]}")
+    return src
+
+
+def _compiled(src: list[str], name: str) -> Any:
+    """The function ``fit`` defined by the source lines ``src``."""
+    space: dict = {}
+    exec(compile("\n".join(src), f"<{name}>", "exec"), space)
+    return space["fit"]
+
+
+def _square_fit(m: int, g: list) -> Any:
+    """``fit(s, tau, e, F, f0) -> (dbase, G_m, (V, g, tau, known))`` of
+    :meth:`ScalarCorrection.implicit` for ``m`` fitted nodes before the new one (``size = m + 1``
+    unknowns, exponents ``g``): ``x_j = s_j / tau`` (``x_m = 1``), ``V_ji = x_j^g_i``, the system
+    ``W_ij = V_ji``, ``W_i,size = e_i / tau^g_i`` solved as by :func:`solve_normal`
+    (:func:`_elimination`); ``known_j = F_j - f0``, ``dbase = sum_j G_j known_j - G_m f0``."""
+    size = m + 1
+    w = [[f"w{i}_{j}" for j in range(size + 1)] for i in range(size)]
+    v = [[f"v{j}_{i}" for i in range(size)] for j in range(size)]
+    src = ["def fit(s, tau, e, F, f0):"]
+    for j in range(m):
+        src.append(f"    x{j} = s[{j}] / tau")
+        src += [f"    {v[j][i]} = x{j} ** {g[i]!r}" for i in range(size)]
+    for i in range(size):  # (W = V^T; the new node's column ones: 1.0 ** g = 1.0)
+        src += [f"    {w[i][j]} = {v[j][i]}" for j in range(m)]
+        src.append(f"    {w[i][m]} = 1.0")
+        src.append(f"    {w[i][size]} = e[{i}] / tau ** {g[i]!r}")
+    src += _elimination(w)
+    src += [f"    k{j} = F[{j}] - f0" for j in range(m)]
+    src.append("    dbase = 0.0")
+    src += [f"    dbase += {w[j][size]} * k{j}" for j in range(m)]
+    ones = "[" + ", ".join(["1.0"] * size) + "]"
+    V = "[" + "".join("[" + ", ".join(v[j]) + "], " for j in range(m)) + ones + "]"
+    known = "[" + ", ".join(f"k{j}" for j in range(m)) + "]"
+    src.append(f"    return dbase - {w[m][size]} * f0, {w[m][size]}, ({V}, {g[:size]!r}, tau, {known})")
+    return _compiled(src, f"square fit {m}")
+
+
+@functools.lru_cache(maxsize=16)
+def _row_solver(size: int) -> Any:
+    """``fit(V, b) -> x``: ``V x = b`` for a ``size x size`` matrix given by its rows (lists) and
+    ``b`` a list, solved as by :func:`solve_normal` on ``W = [[*V_i, b_i]]``
+    (:func:`_elimination`): :meth:`ScalarCorrection.shift`'s fit of the first K steps."""
+    w = [[f"w{i}_{j}" for j in range(size + 1)] for i in range(size)]
+    src = ["def fit(V, b):"]
+    for i in range(size):
+        src.append("    " + ", ".join(w[i][:size]) + (", = V[" if size == 1 else " = V[") + f"{i}]")
+        src.append(f"    {w[i][size]} = b[{i}]")
+    src += _elimination(w)
+    src.append("    return [" + ", ".join(w[i][size] for i in range(size)) + "]")
+    return _compiled(src, f"row solver {size}")
+
+
+@functools.lru_cache(maxsize=64)
+def _scalar_constants(a: float) -> tuple:
+    """What :class:`ScalarCorrection` reads of order ``a``, made once per order (its set-up is a
+    run's fixed cost) and read only: the fitted exponents (array and list), the corrected ones'
+    places (array and list), their constants and exponents (:func:`_defects`), the defects'
+    terms ``(place, constant, gamma + a)``, each fitted power's column of ``S`` (-1 at
+    ``gamma = 1``), the first K steps' square fits (:func:`_square_fit`, by ``m``) and the
+    compiled loop's templates (:meth:`ScalarCorrection.loop_arrays`)."""
+    fit, keep, exact = _defects(a)
+    fit.flags.writeable = False
+    K = fit.size
+    exps_list = fit.tolist()
+    index = np.array(keep, dtype=np.intp)
+    index.flags.writeable = False
+    dexps = [float(fit[k]) for k in keep]
+    # per corrected power: its place among the fitted ones, its constant and the exponent of
+    # I^a[s^gamma] (the defects' terms, _Engine._scalar_correction)
+    rows = [(k, c, g + a) for k, c, g in zip(keep, exact, dexps, strict=True)]
+    # (the corrected exponents are a, 2a, ...: folded_terms takes one pow, s^a)
+    assert all(abs(g - (i + 1) * a) <= 1e-12 for i, g in enumerate(dexps)), dexps
+    # per fitted power: its column of S (-1: gamma = 1, the node's s itself)
+    columns = [keep.index(k) if k in keep else -1 for k in range(K)]
+    fits = [_square_fit(m, exps_list) for m in range(K)]
+    # the compiled loop's float table's rows of the order (ScalarCorrection.loop_arrays) and the
+    # corrected powers' places as its ints (templates: each run takes copies)
+    nd = len(keep)
+    tab = np.zeros((6, K))
+    tab[0] = fit
+    tab[2, :nd], tab[3, :nd] = dexps, exact
+    tab.flags.writeable = False
+    cdi = index.astype(np.int64)
+    cdi.flags.writeable = False
+    return fit, exps_list, index, keep, exact, dexps, rows, columns, fits, (tab, cdi)
+
+
 class ScalarCorrection:
     """The correction of a one-component ``pece`` run on the float path
     (:meth:`.adaptive._Engine._attempt_scalar`; the compiled loop of
@@ -307,35 +421,37 @@ class ScalarCorrection:
         a = float(eng.alpha[0])
         self.a = a
         self.t0 = float(eng.t0)
-        fit, keep, self.exact = _defects(a)
-        self.K = fit.size
-        self.exps = fit
-        self.exps_list = fit.tolist()
-        self.last = FIT_NODES * self.K  # (the fit's last node)
-        self.defect_index = np.array(keep, dtype=np.intp)
-        self.defect_list = keep
-        self.dexps = [float(fit[k]) for k in keep]
-        # per corrected power: its place among the fitted ones, its constant and the exponent of
-        # I^a[s^gamma] (the defects' terms, _Engine._scalar_correction)
-        self.defect_rows = [(k, c, g + a) for k, c, g in zip(keep, self.exact, self.dexps, strict=True)]
-        # (the corrected exponents are a, 2a, ...: folded_terms takes one pow, s^a)
-        assert all(abs(g - (i + 1) * a) <= 1e-12 for i, g in enumerate(self.dexps)), self.dexps
-        # per fitted power: its column of S (-1: gamma = 1, the node's s itself)
-        self.columns = [keep.index(k) if k in keep else -1 for k in range(self.K)]
+        # (the order's constants, made once per order and shared by its runs, read only:
+        # _scalar_constants)
+        (
+            self.exps,
+            self.exps_list,
+            self.defect_index,
+            self.defect_list,
+            self.exact,
+            self.dexps,
+            self.defect_rows,
+            self.columns,
+            self._fits,
+            self._loop_table,
+        ) = _scalar_constants(a)
+        keep = self.defect_list
+        self.K = K = len(self.exps_list)
+        self.last = FIT_NODES * K  # (the fit's last node)
         self._phi: tuple[float, list] = (math.nan, [])  # (T, s_T^gamma of the fitted powers)
         nd = len(keep)
         lam = eng.kernel.lam.size if eng.kernel is not None else 0
         self.U = np.zeros((nd, lam))  # the powers' exponential moments (rows, as the run's column)
         self.S = np.zeros((eng.t.size, max(nd, 1)))  # s_j^gamma at the nodes (s_0 = 0)
-        self.gram = np.zeros((self.last + 1, self.K * self.K))  # sums over nodes 1..m of phi phi^T (rows)
-        self.rhs = np.zeros((self.last + 1, self.K))  # and of phi (f_j - f_0), phi = s_j^gamma
+        self.gram = np.zeros((self.last + 1, K * K))  # sums over nodes 1..m of phi phi^T (rows)
+        self.rhs = np.zeros((self.last + 1, K))  # and of phi (f_j - f_0), phi = s_j^gamma
         self.f0 = float(eng.F[0, 0])
         self.s_nodes: list[float] = []  # s_j of the nodes 1..min(n, last) (all a fit reads)
         self._fit: tuple[int, list] | None = None  # (m, coefficients) of the last explicit fit
         self._loop_parts: tuple | None = None  # (the compiled loop's arrays, loop_arrays)
         # (K, corrected, last node, the loop's cached m, folded, stop test on, stop: 1 due, 2 done):
         # shared with the compiled loop
-        self.state = np.array([self.K, nd, self.last, -1, 0, int(stop), 0], dtype=np.int64)
+        self.state = np.array([K, nd, self.last, -1, 0, int(stop), 0], dtype=np.int64)
         self.folded = False  # (fold: c fixed, p = sum c_k s^gamma_k folded into the run's f)
         self.fold_c: list = []  # c of the corrected powers, once folded
         self.p_nodes = [0.0, 0.0]  # (folded: p at the last two nodes, for the predictor)
@@ -406,8 +522,10 @@ class ScalarCorrection:
 
     def fit_count(self, n: int, s_T: float) -> int:
         """The fit's nodes 1..m: ``s_j <= REFIT s_T``, at least ``min(K, n)``, at most
-        ``FIT_NODES K``."""
-        return fit_count(self.s_nodes, n, s_T, self.K)
+        ``FIT_NODES K`` (:func:`fit_count`, written out)."""
+        m = bisect_right(self.s_nodes, REFIT * s_T, 0, min(n, self.last))
+        low = self.K if n > self.K else n
+        return m if m > low else low
 
     def coefficients(self, m: int) -> list:
         """The explicit fit on the nodes 1..m (``m >= K``): ``c_k tau^-gamma_k`` of the corrected
@@ -430,21 +548,12 @@ class ScalarCorrection:
 
     def implicit(self, eng: Any, m: int, s_T: float, e: list) -> tuple[float, float, tuple]:
         """The first steps (fewer than K nodes, the new one fitted too: as
-        :meth:`StartingCorrection.prepare`): ``(dbase, dc1, state)``."""
-        size = m + 1
-        g = self.exps_list[:size]
-        tau = s_T
-        x = [s / tau for s in self.s_nodes[:m]] + [1.0]
-        V = [[xi**gk for gk in g] for xi in x]  # (square: m + 1 nodes, m + 1 powers)
-        # the weights G of f_j - f_0 on the fitted nodes: V^T G = e / tau^gamma
-        W = [[V[j][i] for j in range(size)] + [e[i] / tau ** g[i]] for i in range(size)]
-        solve_normal(W, size)
-        known = [fj - self.f0 for fj in eng.F[1:size, 0].tolist()]
-        dbase = 0.0
-        for i in range(m):
-            dbase += W[i][size] * known[i]
-        G_new = W[m][size]
-        return dbase - G_new * self.f0, G_new, (V, g, tau, known)
+        :meth:`StartingCorrection.prepare`): ``(dbase, dc1, state)``. The square system
+        ``V^T G = e / tau^gamma``, ``V_ji = (s_j / tau)^gamma_i`` (``tau = s_T``, the new node's row
+        ones), gives the weights ``G`` of ``f_j - f_0`` on the fitted nodes; it is solved by
+        :func:`solve_normal`'s operations written out for ``m + 1`` unknowns
+        (:func:`_square_fit`)."""
+        return self._fits[m](self.s_nodes, s_T, e, eng.F[1 : m + 1, 0].tolist(), self.f0)
 
     def powers_at(self, T: float, s_T: float) -> list:
         """``s_T^gamma`` of the fitted powers (``s_T = T - t0``), kept for :meth:`commit`
@@ -478,10 +587,7 @@ class ScalarCorrection:
         else:
             _, V, g, tau, known = state
             size = len(g)
-            vals = [*known, f - self.f0]
-            W = [[*V[i], vals[i]] for i in range(size)]
-            solve_normal(W, size)
-            c = [W[i][size] for i in range(size)]
+            c = _row_solver(size)(V, [*known, f - self.f0])  # (solve_normal's operations)
         v0 = v1 = v2 = 0.0
         s0, s1, s2 = (t_prev - t0) / tau, (t_n - t0) / tau, (T - t0) / tau
         for ck, gk in zip(c, g, strict=True):
@@ -511,15 +617,22 @@ class ScalarCorrection:
     def sync(self, t: np.ndarray, n: int) -> None:
         """``s_j`` of the nodes up to ``n`` that the compiled loop committed (it wrote their
         powers and sums into the arrays)."""
-        s_nodes, t0 = self.s_nodes, self.t0
-        for j in range(len(s_nodes) + 1, min(n, self.last) + 1):  # (as commit: the fit's nodes)
-            s_nodes.append(float(t[j]) - t0)
+        s_nodes = self.s_nodes
+        lo, hi = len(s_nodes) + 1, min(n, self.last) + 1  # (as commit: the fit's nodes)
+        if hi > lo:  # (t_j - t0 as commit's floats: one subtraction each)
+            s_nodes += (t[lo:hi] - self.t0).tolist()
         if not self.folded and self.state[4]:  # (the loop folded the run)
             tab = self._loop_parts[1]  # type: ignore[index]  # (the loop ran: its arrays exist)
             self.fold_c = [float(tab[1, k]) for k in self.defect_list]
             self.folded = True
         if self.folded:
             self.p_nodes = self.par[2:4].tolist()
+        else:  # (the loop's last explicit fit, cst[3]: coefficients' float operations, kept
+            # for the float path's next step, a landing's or an event's)
+            m = int(self.state[3])
+            cached = self._fit
+            if m >= self.K and (cached is None or cached[0] != m):
+                self._fit = (m, self._loop_parts[1][1].tolist())  # type: ignore[index]
 
     def loop_arrays(self) -> tuple:
         """The arrays of the compiled loop (:func:`.kernels.adaptive_scalar._scalar_steps`):
@@ -529,19 +642,12 @@ class ScalarCorrection:
         folded)``, ``(t0, f0, p at the last two nodes once folded)``."""
         parts = self._loop_parts
         if parts is None:  # (made once per run; the loop updates the cached fit in place)
-            K, nd = self.K, len(self.defect_list)
-            tab = np.zeros((6, K))
-            tab[0] = self.exps
-            tab[2, :nd], tab[3, :nd] = self.dexps, self.exact
+            K = self.K
+            tab0, cdi = self._loop_table
+            tab = tab0.copy()  # (the order's rows 0, 2, 3; the loop writes rows 1, 4, 5)
             if self.folded:  # (folded on the float path: the loop's cached fit is its c)
                 tab[1] = self.coefficients(self.last)
-            parts = self._loop_parts = (
-                np.zeros((K, K + 1)),
-                tab,
-                self.defect_index.astype(np.int64),
-                self.state,
-                self.par,
-            )
+            parts = self._loop_parts = (np.zeros((K, K + 1)), tab, cdi.copy(), self.state, self.par)
         if self.folded:
             self.par[2:4] = self.p_nodes
         return (self.U, self.S, self.gram, self.rhs, *parts)
