@@ -38,25 +38,26 @@ def _law(c: float, k: float):
 
 def test_the_growth_takes_the_exponent_two_trials_measure():
     """err = (h / 0.05)^3 from h = 1e-9 with the a priori exponent 1: the second trial (1e-5,
-    grown by the cap 1e4) measures 3, the growth to it lands at err 0.8^3 without a rejection
-    (with exponent 1 it grew by 1e4 again, failed and kept h = 1e-5, err 8e-12)."""
+    grown by the cap 1e4) measures 3, the growth to it lands at the settle level of a k = 2 PI
+    controller, 0.8^(2/0.3), without a rejection (with exponent 1 it grew by 1e4 again, failed and
+    kept h = 1e-5, err 8e-12)."""
     trial, asked = _law(0.05, 3.0)
     h, payload, rejected, err = select_first_step(
         trial, 1e-9, exponent=1.0, h_max=1.0, h_min=1e-300, measured=True
     )
     assert rejected == 0 and len(asked) == 3
     assert h == payload == asked[-1]
-    assert math.isclose(err, 0.8**3, rel_tol=1e-9)
+    assert math.isclose(err, 0.8 ** (2 / 0.3), rel_tol=1e-9)
 
 
 def test_a_failed_growth_is_retried_on_the_measured_line():
     """err = (h / 3e-3)^2 from h = 1e-6: one accepted trial measures nothing, the growth by 1e4
-    fails (err 11), and the retry on the line through the two trials (exponent 2) has error
-    0.8^2 (without it: h = 1e-6, err 1.1e-7)."""
+    fails (err 11), and the retry on the line through the two trials (exponent 2) has the error
+    it aims at, the settle level 0.8^(2/0.3) (without it: h = 1e-6, err 1.1e-7)."""
     trial, asked = _law(3e-3, 2.0)
     h, _, rejected, err = select_first_step(trial, 1e-6, exponent=1.0, h_max=1.0, h_min=1e-300, measured=True)
     assert rejected == 1 and len(asked) == 3
-    assert math.isclose(err, 0.8**2, rel_tol=1e-9) and h > 1e-3
+    assert math.isclose(err, 0.8 ** (2 / 0.3), rel_tol=1e-9) and h > 1e-3
 
 
 def test_the_measured_exponent_never_lowers_the_a_priori_one():
@@ -68,8 +69,23 @@ def test_the_measured_exponent_never_lowers_the_a_priori_one():
     assert first_step_exponent(1.0, 0.0, 0.0, 1e-4, 1e-4) == 1.0
     assert first_step_retry(1e-2, 11.0, 0.0, 0.0, 1e-6, 0.8) == 0.0
     assert first_step_retry(1e-2, math.inf, 1e-6, 1e-7, 1e-6, 0.8) == 0.0
-    assert first_step_retry(2e-6, 1.5, 1e-6, 0.9, 1e-6, 0.8) == 0.0  # (its error 0.8^k below 0.9)
+    assert first_step_retry(2e-6, 1.5, 1e-6, 0.9, 1e-6, 0.8) == 0.0  # (aimed at 0.8: below the accepted 0.9)
     assert first_step_retry(1e-2, 11.0, 1e-6, 1.1e-7, 1e-5, 0.8) == 0.0  # (not the accepted trial)
+
+
+def test_a_low_a_priori_exponent_keeps_the_a_priori_growth():
+    """``measured`` with ``exponent`` below FIRST_STEP_MEASURED_FROM (the h^(2b) start of an order
+    1 + b, b < 1/2): the growth is the a priori one, as without ``measured``."""
+    runs = []
+    for measured in (False, True):
+        trial, asked = _law(3e-3, 2.0)
+        runs.append(
+            (select_first_step(trial, 1e-9, exponent=0.4, h_max=1.0, h_min=1e-300, measured=measured), asked)
+        )
+    assert runs[0] == runs[1]
+    trial, asked = _law(3e-3, 2.0)
+    other = select_first_step(trial, 1e-9, exponent=1.0, h_max=1.0, h_min=1e-300, measured=True)
+    assert other != runs[0][0]
 
 
 def _relax15():

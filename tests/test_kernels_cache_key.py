@@ -100,6 +100,7 @@ def _kernels() -> dict[str, jit.Kernel]:
         ("pece.py:_pece_system_steps", {"levels.py"}),
         ("pirect.py:_pirect_steps", {"levels.py", "pece.py"}),
         ("adaptive_scalar.py:_scalar_steps", {"adaptive_small.py", "starting_correction.py"}),
+        ("adaptive_small.py:_steps", {"control.py"}),
     ],
 )
 def test_package_kernels_are_keyed_by_their_callees_files(kernel, files):
@@ -110,10 +111,10 @@ def test_package_kernels_are_keyed_by_their_callees_files(kernel, files):
 
 
 def test_one_file_kernels_have_no_other_files():
-    """The scene engine's quiet-step kernel and the adaptive system loop call kernels of their
-    own file only (numba's own check covers them; their key still carries their constants)."""
+    """The scene engine's quiet-step kernel calls kernels of its own file only (numba's own check
+    covers it; its key still carries its constants)."""
     kernels = _kernels()
-    for name in ("local_kernel.py:_quiet_steps", "adaptive_small.py:_steps"):
+    for name in ("local_kernel.py:_quiet_steps",):
         assert jit.dependency_files(kernels[name]) == []
 
 

@@ -295,14 +295,17 @@ def select_first_step(
     grown by ``safety err^(-1/exponent)`` (at most 1e4 per trial) while ``err < 0.05`` and
     ``h < h_max``, so the result is neither rejected nor needlessly timid; a grown step that
     fails keeps the last accepted one. ``measured`` (a run with an order in (1, 2), whose
-    estimate falls faster than ``h^exponent``): the growth's power is
+    estimate falls faster than ``h^exponent``; taken where ``exponent`` is at least
+    :data:`FIRST_STEP_MEASURED_FROM`): the growth's power is
     ``k = max(exponent, log(err / err_1) / log(h / h_1))`` (:func:`first_step_exponent`, the
-    exponent the last two accepted trials measure), and a grown step that fails after an
-    accepted one is retried once, at ``h safety err^(-1/k)`` with ``k`` the exponent the failed
+    exponent the last two accepted trials measure), each growth aims at the error norm
+    :data:`FIRST_STEP_LEVEL` (``h (level / err)^(1/k)``), and a grown step that fails after an
+    accepted one is retried once, at ``h (level / err)^(1/k)`` with ``k`` the exponent the failed
     and the accepted trial measure (:func:`first_step_retry`), where that lies above the accepted
     step. Returns ``(h, payload, n_rejected, err)``, with ``h = None`` when the step would fall
     below ``h_min``.
     """
+    measured = measured and exponent >= FIRST_STEP_MEASURED_FROM
     h = min(h_guess, h_max)
     good = None
     h1 = e1 = 0.0  # the last accepted trial with a positive error (none: e1 = 0)
@@ -315,8 +318,11 @@ def select_first_step(
             if err >= 0.05 or h >= h_max or retried:
                 break
             if err > 0:
-                k = first_step_exponent(exponent, h1, e1, h, err) if measured else exponent
-                fac = min(1e4, safety * err ** (-1.0 / k))
+                if measured:  # (aimed at the level where the later steps settle)
+                    k = first_step_exponent(exponent, h1, e1, h, err)
+                    fac = min(1e4, (FIRST_STEP_LEVEL / err) ** (1.0 / k))
+                else:
+                    fac = min(1e4, safety * err ** (-1.0 / exponent))
                 h1, e1 = h, err
             else:
                 fac = 1e4
@@ -324,7 +330,11 @@ def select_first_step(
             continue
         rejected += 1
         if good is not None:  # the grown step failed: (measured) one retry, else the last good one
-            h_r = first_step_retry(h, err, h1, e1, good[0], safety) if measured and not retried else 0.0
+            h_r = (
+                first_step_retry(h, err, h1, e1, good[0], FIRST_STEP_LEVEL)
+                if measured and not retried
+                else 0.0
+            )
             if h_r == 0.0:
                 break
             retried = True
@@ -350,16 +360,31 @@ def first_step_exponent(exponent: float, h1: float, e1: float, h2: float, e2: fl
     return exponent
 
 
-def first_step_retry(h: float, err: float, h1: float, e1: float, h_good: float, safety: float) -> float:
+def first_step_retry(h: float, err: float, h1: float, e1: float, h_good: float, level: float) -> float:
     """:func:`select_first_step`'s retry after the failed trial ``(h, err)``, ``err > 1``, from the
-    last accepted one ``(h1, e1)`` of a positive error: ``h safety err^(-1/k)``,
+    last accepted one ``(h1, e1)`` of a positive error: ``h (level / err)^(1/k)``,
     ``k = log(err / e1) / log(h / h1)``; 0 where there is none (no such trial, ``err`` not finite,
     or the retry not above the accepted step ``h_good``)."""
     if not (e1 > 0.0 and h1 == h_good and h > h1 and err < math.inf):
         return 0.0
     k = math.log(err / e1) / math.log(h / h1)
-    h_r = h * (safety * err ** (-1.0 / k))
+    h_r = h * (level / err) ** (1.0 / k)
     return h_r if h_r > h_good else 0.0
+
+
+#: the error norm a measured first step aims at (:func:`select_first_step`, ``measured``): the
+#: level where the controller's later steps settle (:attr:`PIController.settle_level`, ``k = 2``),
+#: so that the first step, weighted as the others ("Controller" in :mod:`.adaptive`), takes no
+#: larger share of the tolerance than they do (aimed at ``0.8^k``, the first step of an order 1.2
+#: took 0.6 tolerances and the error at ``T`` over ``rtol`` spread 3.2-fold over rtol 1e-4 ... 1e-8)
+FIRST_STEP_LEVEL = PIController(2.0).settle_level
+
+#: the least a priori exponent ``2 a_min`` of :func:`select_first_step` that takes the measured
+#: growth (``b >= 1/2`` of an order ``1 + b``): below it the first step keeps the a priori rule
+#: (measured on an order 1.2, ``D^1.2 y = -y``, rtol 1e-4 ... 1e-8: 42 -> 36 steps at 1e-4, the error
+#: at ``T`` unchanged at 0.18 rtol there but 0.062 -> 0.060 at 1e-8, the tolerance proportionality
+#: of test_faces past its bound of 3)
+FIRST_STEP_MEASURED_FROM = 1.0
 
 
 #: the bound, in units of the tolerance, of the carried local errors of the half ``y`` of an order

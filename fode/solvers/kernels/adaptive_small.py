@@ -77,7 +77,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..control import first_step_exponent, first_step_retry
+from ..control import FIRST_STEP_LEVEL, FIRST_STEP_MEASURED_FROM, first_step_exponent, first_step_retry
 from ..problem import CHECKED_FUN
 from .jit import Kernel, compiled_rhs, numba_enabled, signature
 
@@ -659,7 +659,7 @@ def _steps(
     retried = False
     measured = False  # (a half: the growth by the measured exponent, select_first_step's measured)
     for c in range(m):
-        if half_col[c] >= 0:
+        if half_col[c] >= 0 and fst[_F_FEXP] >= FIRST_STEP_MEASURED_FROM:
             measured = True
     tries = 0
     f_rej = 0
@@ -903,12 +903,11 @@ def _steps(
                     take = True
                 else:
                     if err > 0:
-                        k = (
-                            first_step_exponent(fst[_F_FEXP], h1, e1, h_try, err)
-                            if measured
-                            else fst[_F_FEXP]
-                        )
-                        fac = min(1e4, 0.8 * err ** (-1.0 / k))
+                        if measured:  # (aimed at the level where the later steps settle)
+                            k = first_step_exponent(fst[_F_FEXP], h1, e1, h_try, err)
+                            fac = min(1e4, (FIRST_STEP_LEVEL / err) ** (1.0 / k))
+                        else:
+                            fac = min(1e4, 0.8 * err ** (-1.0 / fst[_F_FEXP]))
                         h1, e1 = h_try, err
                     else:
                         fac = 1e4
@@ -916,7 +915,11 @@ def _steps(
             else:
                 f_rej += 1
                 if good:  # (the grown step failed: (measured) one retry, else the last good one)
-                    h_r = first_step_retry(h_try, err, h1, e1, g_hu, 0.8) if measured and not retried else 0.0
+                    h_r = (
+                        first_step_retry(h_try, err, h1, e1, g_hu, FIRST_STEP_LEVEL)
+                        if measured and not retried
+                        else 0.0
+                    )
                     if h_r == 0.0:
                         take = True
                     else:
