@@ -3065,7 +3065,9 @@ def solve_adaptive(
         from .starting_correction import StartingCorrection
 
         eng.correction = StartingCorrection(eng, _Engine, span, rtol)
+        # (none of the float paths: their attempts and quiet loops know no correction)
         eng.scalar = eng.small = False
+        eng._m_unrolled = eng._m_lone = None
     a_min = min(system.alpha.tolist())
     k_order = 1.0 if method == "pi-rect" else 2.0
     ctrl = PIController(k_order)
