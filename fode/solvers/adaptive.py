@@ -2237,7 +2237,10 @@ class _Engine:
                 est += c1 * (f_used - f)
             else:  # (corrected: the estimate of r, f less the fit, StartingCorrection.shifted)
                 r = h / self._s_h
-                d_new, d_prev = self._s_corr.shift(corr_state, float(self.t[n - 1]), self._s_t, T, f)
+                if corr_state[0] == "implicit":  # (the fit passes through f at the step's nodes:
+                    d_new = d_prev = 0.0  # its r is zero there; the estimate of f itself)
+                else:
+                    d_new, d_prev = self._s_corr.shift(corr_state, float(self.t[n - 1]), self._s_t, T, f)
                 est = (f - d_new - fn - (fn - self._s_fprev - d_prev) * r) * (
                     self._s_q * ha * (r / (1.0 + r))
                 )

@@ -25,7 +25,8 @@ The exponents are those of the FLMMs' starting weights (:func:`.starting_weights
 the stage's ``M1``). ``Q_n[s^gamma]`` comes from a second engine that takes the same steps on
 ``f = s^gamma`` (its own exact window and SOE moments). The error estimate is the engine's,
 applied to ``r`` (``f`` less the fitted powers at the step's three nodes), so the controller sees
-the corrected scheme's error. Measured in ``benchmarks/bench_starting_correction.py`` (the
+the corrected scheme's error; on the first K steps, whose fit passes through ``f`` at those nodes
+(``r`` zero there), it is the estimate of ``f`` itself. Measured in ``benchmarks/bench_starting_correction.py`` (the
 prototype of this rule) and ``tests/test_starting_correction.py``.
 
 The refit has a price: the error that a later ``c`` leaves on the early steps (``c`` less the
@@ -230,9 +231,11 @@ class StartingCorrection:
         self, eng: Any, state: tuple, T: float, f: np.ndarray, f_used: np.ndarray, prev: Any
     ) -> tuple:
         """``(f, f_used, prev)`` of the estimate shifted to ``r`` (:meth:`residual_shift`); the
-        first step's (``prev`` None: the embedded rectangle rule of ``f`` itself) unshifted."""
-        if prev is None:
-            return f, f_used, None
+        first step's (``prev`` None: the embedded rectangle rule of ``f`` itself) and those of the
+        first K steps (the fit passes through ``f`` at the step's nodes: ``r`` zero there)
+        unshifted, the estimate of ``f`` itself."""
+        if prev is None or state[4]:  # (state[4]: the implicit fit)
+            return f, f_used, prev
         d_new, d_prev = self.residual_shift(eng, state, T, f)
         return f - d_new, f_used - d_new, prev._replace(slope=prev.slope - d_prev)
 

@@ -508,24 +508,9 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
             break
         # the estimate (interpolation error plus the corrector's defect), weighted, filtered
         r = h / hp
-        if cK > 0 and implicit and not folded:  # (the first K steps' fit of f itself: ScalarCorrection.shift)
-            for ri in range(isize):  # V c = f - f_0 at the nodes 1..m and T
-                for c in range(isize):
-                    cW[ri, c] = cV[ri, c]
-                cW[ri, isize] = F[ri + 1, 0] - cpar[1] if ri < isize - 1 else f - cpar[1]
-            solve_normal(cW, isize)
-            v0 = v1 = v2 = 0.0
-            s0, s1, s2 = (t[n - 1] - ct0) / itau, (t[n] - ct0) / itau, (T - ct0) / itau
-            for k in range(isize):
-                ck = cW[k, isize]
-                gk = ctab[0, k]
-                v0 += ck * s0**gk
-                v1 += ck * s1**gk
-                v2 += ck * s2**gk
-            d_new = v2 - v1
-            d_prev = v1 - v0
-            est = (f - d_new - fn - (fn - fp - d_prev) * r) * (par[_P_Q] * ha * (r / (1.0 + r)))
-        elif cK > 0 and not folded:  # (the estimate of r, f less the fit: ScalarCorrection.shift)
+        # (the estimate of r, f less the fit: ScalarCorrection.shift; the first K steps' fit,
+        # implicit, passes through f at the step's nodes: the estimate of f, as _scalar_values)
+        if cK > 0 and not implicit and not folded:
             # (s^gamma at the nodes: S's columns, s itself at gamma = 1, s_T^gamma: cphi; the
             # values of ScalarCorrection.shift's pows)
             v0 = v1 = v2 = 0.0
