@@ -52,6 +52,33 @@ def assert_same_run(r1, r2) -> None:
             assert np.array_equal(a, b)
 
 
+def assert_close_run(r1, r2, rtol: float = 1e-13) -> None:
+    """Two :class:`fode.FodeResult` of the same run to ``rtol``, relative to the second run's
+    largest ``|t|`` (the grid, the events' times) and largest ``|y|`` (the values, the events'
+    values); the status and the counts exactly. For a compiled loop against the Python loop
+    where the loop takes a landing step, whose off-lattice factors are the C library's
+    ``exp``/``expm1`` (numpy's may differ in the last bit)."""
+    counts = ("status", "message", "nsteps", "nrejected", "nfev")
+    assert [getattr(r1, k) for k in counts] == [getattr(r2, k) for k in counts]
+    t_scale = float(np.max(np.abs(r2.t))) if r2.t.size else 1.0
+    y_scale = float(np.max(np.abs(r2.y))) if r2.y.size else 1.0
+
+    def close(a, b, scale):
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        assert a.shape == b.shape
+        if a.size:
+            assert float(np.max(np.abs(a - b))) <= rtol * scale, (float(np.max(np.abs(a - b))), scale)
+
+    close(r1.t, r2.t, t_scale)
+    close(r1.y, r2.y, y_scale)
+    assert (r1.t_events is None) == (r2.t_events is None)
+    if r1.t_events is not None:
+        for a, b in zip(r1.t_events, r2.t_events, strict=True):
+            close(a, b, t_scale)
+        for a, b in zip(r1.y_events, r2.y_events, strict=True):
+            close(a, b, y_scale)
+
+
 @contextlib.contextmanager
 def compiled_loop_off(monkeypatch, module, factory: str):
     """Within the block, ``fode.solve``'s compiled adaptive loops are off (numba switched off for
@@ -71,7 +98,8 @@ def spy_adaptive_loop(monkeypatch, module, factory: str) -> dict:
     Python while ``state["py"]`` is true (compiled otherwise). The returned ``state`` counts the
     steps and rejections the loop takes and its calls, keeps the engine (``eng``) and, for each call
     that returned before a landing (not one the back-off skipped), the distance to that landing
-    time and the longest step (``landings``)."""
+    time and the longest step (``landings``; for a call that took the landing itself,
+    ``LANDED``, the landing step's length and the longest step)."""
     from fode.solvers.kernels import adaptive_small
 
     state: dict = {"py": True, "steps": 0, "rejected": 0, "calls": 0, "landings": []}
@@ -91,6 +119,8 @@ def spy_adaptive_loop(monkeypatch, module, factory: str) -> dict:
             state["calls"] += 1
             if loop.reason == adaptive_small.LANDING:  # (SKIPPED where the back-off made no call)
                 state["landings"].append((stop - eng.t_now, h_max))
+            elif loop.reason == adaptive_small.LANDED:
+                state["landings"].append((float(eng.L[eng.n - 1]), h_max))
             return out
 
         loop.run = counting

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_same_run, compiled_loop_off, forced_three, spy_adaptive_loop
+from conftest import assert_close_run, assert_same_run, compiled_loop_off, forced_three, spy_adaptive_loop
 from scipy.special import erfcx
 
 import fode
@@ -190,9 +190,10 @@ def _capped_runs(counted, monkeypatch, name, fun, rtol, t_eval=None):
     """``max_step`` through the loop: a free run, then two caps that bind (a third of the free
     run's longest step, and a value 0.7 of the way from one lattice step ``exp(j q)`` to the next
     in ``log h``, where the nearest lattice step of the capped proposal lies above the cap);
-    each capped run takes steps in the loop, hands landings back only within the cap, gives the
-    numpy path's run bit for bit and keeps every step (the engine's whole grid, ``t_eval`` or
-    not) within the cap."""
+    each capped run takes steps in the loop, lands (or hands landings back) only within the cap,
+    gives the numpy path's run (bit for bit through the loop's source, to 1e-13 compiled:
+    :func:`conftest.assert_close_run`) and keeps every step (the engine's whole grid, ``t_eval``
+    or not) within the cap."""
     _, y0, alpha, t_end, options = PROBLEMS[name]
     if t_eval is not None:
         options = {**options, "t_eval": t_eval}
@@ -213,7 +214,7 @@ def _capped_runs(counted, monkeypatch, name, fun, rtol, t_eval=None):
     for cap in caps:
         res, steps, _, looped = run(max_step=cap)
         assert res.success and looped >= 0.6 * res.nsteps, (cap, looped, res.nsteps)
-        # the loop hands a landing back only where the Python loop lands: within max_step
+        # the loop lands (or hands a landing back) only where the Python loop lands: within max_step
         assert counted["landings"] and all(gap <= h_max == cap for gap, h_max in counted["landings"])
         assert np.max(steps) <= cap * (1.0 + 1e-12) and np.max(steps) > 0.5 * cap
         if q is not None and cap != caps[0]:  # the lattice step below the cap, not the nearest one
@@ -222,7 +223,7 @@ def _capped_runs(counted, monkeypatch, name, fun, rtol, t_eval=None):
             plain = fode.solve(
                 fun, (0.0, t_end), y0, alpha, method="pece", rtol=rtol, atol=1e-8, max_step=cap, **options
             )
-        assert_same_run(res, plain)
+        (assert_same_run if counted["py"] else assert_close_run)(res, plain)
 
 
 @pytest.mark.parametrize("name", ["three", "relax2", "rising", "jump", "swing-energy", "swing-order-1"])

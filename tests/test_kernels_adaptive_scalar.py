@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_same_run, compiled_loop_off, spy_adaptive_loop
+from conftest import assert_close_run, assert_same_run, compiled_loop_off, spy_adaptive_loop
 from scipy.special import erfcx
 
 import fode
@@ -207,17 +207,18 @@ def test_compiled_loop_is_accurate(counted):
 def _window_runs(counted, monkeypatch, fun, rtol):
     """relax-a0.3 at ``rtol``: its first steps are shorter than ``min_lag`` (a window of several
     intervals, absorbed by the Python loop between calls, :data:`ksc.ABSORB`); the loop takes
-    every step but the landing on ``t_end`` (the first one too: :meth:`ksc.ScalarPeceLoop.first`,
+    every step, the landing on ``t_end`` too (and the first one: :meth:`ksc.ScalarPeceLoop.first`,
     its row missing from the lattice table, which grows, and the trials taken again), and the
-    run is the Python path's bit for bit. Returns the run and the engine."""
+    run is the Python path's (bit for bit through the loop's source, to 1e-13 compiled: the
+    landing's exponentials are the C library's). Returns the run and the engine."""
     res = _solve("relax-a0.3", fun, rtol)
     eng = counted["eng"]
     lag = 1e-6 * 2.0  # (the run's min_lag before any narrowing: 1e-6 of the span)
     assert np.sum(np.diff(res.t) < lag) >= 4  # (the window held several intervals)
-    assert counted["steps"] == res.nsteps - 1, (counted, res.nsteps)
+    assert counted["steps"] == res.nsteps, (counted, res.nsteps)
     plain = _python_run(monkeypatch, "relax-a0.3", fun, rtol)
-    assert_same_run(res, plain)
-    assert np.max(np.abs(res.y - plain.y)) <= 1e-13  # (implied by the above; the brief's measure)
+    assert_close_run(res, plain) if not counted["py"] else assert_same_run(res, plain)
+    assert np.max(np.abs(res.y - plain.y)) <= 1e-13  # (the brief's measure)
     return res, eng
 
 
@@ -240,18 +241,19 @@ def test_compiled_loop_takes_the_window_of_several_intervals(counted, monkeypatc
 
 @pytest.mark.parametrize("py", [True, False])
 @pytest.mark.parametrize(
-    ("options", "python_steps"),
+    ("options", "python_steps", "in_loop"),
     [
-        ({}, 1),  # the landing on t_end only
-        ({"t_eval": [1e-9, 0.5, 1.0]}, 3),  # a first trial lands on 1e-9 (Python), and 0.5, 1.0
-        ({"first_step": 1e-4}, 2),  # a given first step: the Python loop's
-        ({"starting_correction": True}, 1),  # the corrected loop too: the landing only
+        ({}, 0, True),  # every step, the landing on t_end too
+        ({"t_eval": [1e-9, 0.5, 1.0]}, 1, False),  # a first trial lands on 1e-9 (Python); 0.5, 1.0 the loop's
+        ({"first_step": 1e-4}, 1, None),  # a given first step: the Python loop's
+        ({"starting_correction": True}, 1, True),  # the corrected loop: all but the landing
     ],
 )
-def test_the_first_step_goes_through_the_loop(counted, monkeypatch, py, options, python_steps):
+def test_the_first_step_goes_through_the_loop(counted, monkeypatch, py, options, python_steps, in_loop):
     """The loop takes the first step (its trial steps, :meth:`ksc.ScalarPeceLoop.first`) where
     the Python loop would select it with no landing and no off-lattice trial; elsewhere it
-    hands it back untouched. Either way the run is the Python path's bit for bit."""
+    hands it back untouched. Either way the run is the Python path's (bit for bit through the
+    loop's source, to 1e-13 compiled: :func:`conftest.assert_close_run`)."""
     if not py and not numba_enabled():
         pytest.skip("numba not installed (the fast extra)")
     fun = relax if py else _njit(relax)
@@ -273,11 +275,11 @@ def test_the_first_step_goes_through_the_loop(counted, monkeypatch, py, options,
     res = run()
     if python_steps is not None:
         assert counted["steps"] == res.nsteps - python_steps, (counted, res.nsteps)
-    assert (calls[0][0] > 0) == (python_steps == 1) if calls else python_steps != 1
-    if python_steps == 3:
+    assert (calls[0][0] > 0) == in_loop if calls else in_loop is None
+    if in_loop is False:
         assert calls == [(0, ksc.FIRST)]
     with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
-        assert_same_run(res, run())
+        (assert_same_run if py else assert_close_run)(res, run())
 
 
 def test_window_constant_is_the_engines():
@@ -357,7 +359,7 @@ def _random_runs(monkeypatch, seed, twin, counted, digits=8.0):
         runs.append(fode.solve(fun, (0.0, 3.0), y0, alpha, method="pece", **opts))
     # (a step whose rejections look like a jump of f leaves the steps to Python until past it)
     assert counted["steps"] > 0.25 * runs[0].nsteps, (counted, runs[0].nsteps, alpha, rtol)
-    assert_same_run(*runs)
+    (assert_same_run if counted["py"] else assert_close_run)(*runs)  # (compiled: the landings' exp)
     return runs[0], counted["rejected"]
 
 

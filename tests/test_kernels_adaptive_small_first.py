@@ -3,11 +3,12 @@ arrays in its call.
 
 The first step's trial steps (:func:`fode.solvers.control.select_first_step`) are taken by the
 loop (:meth:`kad.SmallPeceLoop.first`), and full node arrays are doubled between calls of the
-loop without a Python step (:meth:`kad.SmallPeceLoop._call`), so a run without landings other
-than ``t_end`` takes every step but the last in one call. Where a case is not covered (a trial
+loop without a Python step (:meth:`kad.SmallPeceLoop._call`), and the loop takes the landing on
+``t_end`` (:data:`kad.LANDED`), so a run without other landings takes every step in one call. Where a case is not covered (a trial
 that lands or lies off the lattice, a value that is not finite, a tolerance scale of 0, a given
 ``first_step``, events) the loop hands the first step back untouched. Either way the run is the
-Python loop's bit for bit (its source as Python, and compiled where numba is installed).
+Python loop's bit for bit through the loop's source as Python, and to 1e-13 compiled (where numba
+is installed: the landing's exponentials are the C library's, :func:`conftest.assert_close_run`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_same_run, compiled_loop_off, forced_three, spy_adaptive_loop
+from conftest import assert_close_run, assert_same_run, compiled_loop_off, forced_three, spy_adaptive_loop
 
 import fode
 import fode.solvers.kernels.adaptive_small as kad
@@ -101,29 +102,28 @@ def _solve(name, fun, rtol, **options):
         if (name, rtol) != ("mixed", 1e-6)
     ],
 )
-def test_every_step_but_the_landing_goes_through_one_call(counted, monkeypatch, py, rtol, name):
-    """The first step, the quiet steps and the doublings of the node arrays (from 256 nodes: the
-    runs at 1e-6 pass it) in one call of the loop; the landing on ``t_end`` is the Python
-    loop's. The run is the Python loop's bit for bit."""
+def test_every_step_and_the_landing_go_through_one_call(counted, monkeypatch, py, rtol, name):
+    """The first step, the quiet steps, the doublings of the node arrays (from 256 nodes: the
+    runs at 1e-6 pass it) and the landing on ``t_end`` (its rejections too) in one call of the
+    loop. The run is the Python loop's (:func:`_same`)."""
     _needs(py)
     counted["py"] = py
     fun = _fun(PROBLEMS[name][0], py)
     res = _solve(name, fun, rtol)
     assert res.success
-    # (a landing the Python loop rejects: its retry's steps in one more call each)
-    landings_rejected = res.nrejected - counted["rejected"]
-    firsts = (
-        [(res.nsteps - 1, kad.LANDING)] if not landings_rejected else [(counted["firsts"][0][0], kad.LANDING)]
-    )
-    assert counted["firsts"] == firsts, (counted["firsts"], res.nsteps)
-    assert counted["steps"] == res.nsteps - 1 and counted["calls"] == 1 + landings_rejected, (
-        counted,
-        res.nsteps,
-    )
+    assert counted["firsts"] == [(res.nsteps, kad.LANDED)], (counted["firsts"], res.nsteps)
+    assert counted["steps"] == res.nsteps and counted["calls"] == 1, (counted, res.nsteps)
+    assert counted["rejected"] == res.nrejected
     if rtol == 1e-6:
         assert res.nsteps > 256  # (the engine's first arrays hold 256 nodes: doubled in the call)
     with compiled_loop_off(monkeypatch, kad, "small_pece_loop"):
-        assert_same_run(res, _solve(name, fun, rtol))
+        _same(py, res, _solve(name, fun, rtol))
+
+
+def _same(py, res, plain):
+    """The loop's run against the Python loop's: bit for bit through its source as Python, to
+    1e-13 compiled (:func:`conftest.assert_close_run`)."""
+    (assert_same_run if py else assert_close_run)(res, plain)
 
 
 @pytest.mark.parametrize("py", [True, False])
@@ -143,11 +143,11 @@ def test_doubled_arrays_are_written_by_the_next_call(counted, monkeypatch, py):
     fun = _fun(three, py)
     res = _solve("three", fun, 1e-6)
     assert grown == [256, 512, 1024] and res.nsteps > 1024
-    assert counted["calls"] == 1 and counted["steps"] == res.nsteps - 1
+    assert counted["calls"] == 1 and counted["steps"] == res.nsteps
     eng = counted["eng"]
     assert eng.t.size == 2048 and np.array_equal(eng.t[: eng.n + 1], res.t)
     with compiled_loop_off(monkeypatch, kad, "small_pece_loop"):
-        assert_same_run(res, _solve("three", fun, 1e-6))
+        _same(py, res, _solve("three", fun, 1e-6))
 
 
 @pytest.mark.parametrize("py", [True, False])
@@ -212,4 +212,4 @@ def test_uncovered_first_steps_are_handed_back(counted, monkeypatch, py, case, f
     else:  # (the later steps: the loop's)
         assert res.success and counted["steps"] > 0.5 * res.nsteps, (counted, res.nsteps)
     with compiled_loop_off(monkeypatch, kad, "small_pece_loop"):
-        assert_same_run(res, run())
+        _same(py, res, run())

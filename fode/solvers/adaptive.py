@@ -3157,6 +3157,8 @@ def solve_adaptive(
     h_next: float | None = None  # set by the controller after the first (pending) step
     streak: list[tuple[float, float]] = []  # (h, err) of the rejections of the current step
     ran = False  # (the compiled loop took the first step and the quiet steps after it)
+    if fast is not None:  # (the compiled loop takes the landings, on t_end alone with events)
+        fast.end = t_end
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         if first_step is None and not specs and fast is not None:
             # the compiled loop's first step: the same trials, in its call (or none taken)
@@ -3212,13 +3214,25 @@ def solve_adaptive(
                 # the first pass always takes the pending first step, which sets h_next
                 assert h_next is not None
                 quiet_step: _Step | None = None  # (a step the quiet steps leave to the loop)
+                landed = False
                 if ran:  # (the first step's call took the quiet steps after it)
                     ran = False
+                    landed = fast.reason == _small_kernels.LANDED  # type: ignore[union-attr]
                 elif fast is not None and eng.per_unit_step:  # quiet steps compiled, up to this one
                     h_next, rejected = fast.run(eng, ctrl, h_next, stops[si], streak, h_max)
                     nrejected += rejected
                     if fast.steps and specs:
                         g_old = [g(eng.t_now, eng.y_now[:n].copy()) for g in specs]
+                    landed = fast.reason == _small_kernels.LANDED
+                if landed:  # (the loop took the landing on stops[si] and committed it)
+                    T = eng.t_now
+                    if te is not None and (si < len(stops) - 1 or T in te):
+                        out_t.append(T)
+                        out_y.append(eng.y_now[:n].copy())
+                    si += 1
+                    if si == len(stops):
+                        break
+                    continue
                 elif lone and not streak and eng.per_unit_step:  # (a lone half's, the numpy path's)
                     h_next, quiet_step = eng._quiet_lone(ctrl, h_next, stops[si], h_max)
                 elif QUIET_STEPS and eng.scalar and not (specs or streak) and eng.per_unit_step:

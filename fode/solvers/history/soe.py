@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -42,6 +43,7 @@ __all__ = [
     "soe_weights",
     "phi_moments",
     "absorb_factors",
+    "absorb_row",
     "run_kernel_tolerance",
 ]
 
@@ -387,13 +389,60 @@ def absorb_factors(lam: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, n
     True
     """
     z = lam * h
-    i = int(np.searchsorted(z, 1e-3))
+    i = int(np.searchsorted(z, PHI_SERIES_BELOW))
     zs = z[:i]
     zl = z[i:]
     em = -np.expm1(-zl)  # 1 - e^-z
-    phi1 = np.concatenate((1.0 - zs * (0.5 - zs * (1.0 / 6.0 - zs * (1.0 / 24.0))), em / zl))
-    phi2 = np.concatenate(
-        (0.5 - zs * (1.0 / 6.0 - zs * (1.0 / 24.0 - zs * (1.0 / 120.0))), (zl - em) / (zl * zl))
+    s1, s2 = phi_series(zs)
+    c1, c2 = phi_closed(zl, em)
+    A1 = h * np.concatenate((s2, c2))
+    return np.exp(-z), h * np.concatenate((s1, c1)) - A1, A1
+
+
+#: below this ``z = lam h`` the phi functions are their Taylor series (:func:`phi_series`)
+PHI_SERIES_BELOW = 1e-3
+
+
+def phi_series(z: Any) -> tuple[Any, Any]:
+    r""":math:`(\varphi_1(z), \varphi_2(z))` by their Taylor series to :math:`z^3`, Horner's form
+    (``z`` below :data:`PHI_SERIES_BELOW`; a float or an array): the one source of the series of
+    :func:`absorb_factors` and of its compiled twin :func:`absorb_row`."""
+    return (
+        1.0 - z * (0.5 - z * (1.0 / 6.0 - z * (1.0 / 24.0))),
+        0.5 - z * (1.0 / 6.0 - z * (1.0 / 24.0 - z * (1.0 / 120.0))),
     )
-    A1 = h * phi2
-    return np.exp(-z), h * phi1 - A1, A1
+
+
+def phi_closed(z: Any, em: Any) -> tuple[Any, Any]:
+    r""":math:`(\varphi_1(z), \varphi_2(z)) = (e_m / z, (z - e_m) / z^2)`, :math:`e_m = 1 - e^{-z}`
+    (a float or an array): the closed forms of :func:`absorb_factors` and :func:`absorb_row`."""
+    return em / z, (z - em) / (z * z)
+
+
+def absorb_row(lam: np.ndarray, h: float, E: np.ndarray, A: np.ndarray) -> None:
+    r""":func:`absorb_factors` of one interval into the rows of the compiled loops' factor tables:
+    ``E[l] = e^{-lam_l h}``, ``A[2 l] = A0_l``, ``A[2 l + 1] = A1_l`` (the same series and closed
+    forms, :func:`phi_series`, :func:`phi_closed`, element by element; numba-compatible, the
+    compiled loops' landing step). Run as Python its exponentials are numpy's (``absorb_factors``'
+    values bit for bit); compiled they are the C library's, which may differ in the last bit.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from fode.solvers.history.soe import absorb_factors, absorb_row
+    >>> lam = np.array([0.0, 1e-4, 0.5, 2.0, 40.0])
+    >>> E, A = np.empty(5), np.empty(10)
+    >>> absorb_row(lam, 0.5, E, A)
+    >>> [np.array_equal(x, y) for x, y in zip((E, A[0::2], A[1::2]), absorb_factors(lam, 0.5))]
+    [True, True, True]
+    """
+    for i in range(lam.size):
+        z = lam[i] * h
+        E[i] = np.exp(-z)
+        if z < PHI_SERIES_BELOW:
+            p1, p2 = phi_series(z)
+        else:
+            p1, p2 = phi_closed(z, -np.expm1(-z))
+        a1 = h * p2
+        A[2 * i] = h * p1 - a1
+        A[2 * i + 1] = a1

@@ -84,6 +84,8 @@ from .adaptive_small import (
     BATCH,
     FIRST,
     FULL,
+    LANDED,
+    LANDING,
     MISSING,
     NOT_FINITE,
     NOT_USUAL,
@@ -91,6 +93,8 @@ from .adaptive_small import (
     ZERO_SCALE,
     SmallPeceLoop,
     _evaluate,
+    _landing,
+    _landing_rows,
     _moment_pair,
     _next_target,
     _step_rows,
@@ -190,12 +194,12 @@ def _commit_powers(n1, f, cS, cG, cR, cdi, cK, cnd, clast, cphi, cpar):
             cR[n1, r] = cR[n1 - 1, r] + cphi[r] * (f - cpar[1])
 
 
-def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, cS, cG, cR, cW, ctab, cdi, cst, cpar, gl16, gl4, ev_start, ev_comp, ev_pow, ev_coef, ist, fst):  # fmt: skip
+def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, lam, E, A, tab_j, phi, par, cU, cS, cG, cR, cW, ctab, cdi, cst, cpar, gl16, gl4, ev_start, ev_comp, ev_pow, ev_coef, ist, fst):  # fmt: skip
     """Quiet steps of the adaptive ``pece`` loop of one component (module docstring) from node
     ``ist[_I_N]``: ``Z``, ``F`` hold one column, ``U`` is the exponential moments' column and
     ``soe_w`` the order's SOE weights (empty for order 1); the arrays and the state ``ist``,
     ``fst`` are updated in place (:func:`.adaptive_small._steps`), ``ist[_I_REASON]`` says why
-    it returned. ``cU`` ... ``cpar``: the starting correction's arrays
+    it returned; ``lam`` the SOE nodes (the landing step's factors, :func:`.adaptive_small._landing`). ``cU`` ... ``cpar``: the starting correction's arrays
     (:meth:`.starting_correction.ScalarCorrection.loop_arrays`; ``cst[0] = 0``: none)."""
     Lk = soe_w.size
     cK = cst[0]  # the starting correction's fitted powers (0: none)
@@ -363,6 +367,11 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
             ist[_I_P] = ist[_I_N] - 1
         T, h, jj, reason = _next_target(ist, fst, memory, t.size, Z, Lg, atol_c)
         ist[_I_P] = p
+        landing = reason == LANDING
+        if landing:  # (the landing on the next stop: the loop's with a window of one interval, uncorrected)
+            T, h, reason = _landing(ist, fst, memory)
+            if reason == BATCH and ((memory and k != 1) or cK > 0):
+                reason = LANDING
         if reason != BATCH:
             break
         n = ist[_I_N]
@@ -380,7 +389,11 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
         if not scale > 0.0:
             reason = ZERO_SCALE
             break
-        s, sp = _step_rows(jj, Jl[n - 1], n == n_start and ist[_I_OFFROW] != 0, tab_j, phi, koff, q_lat, E, A)
+        held = n == n_start and ist[_I_OFFROW] != 0
+        if landing and memory:  # (its own factors: .soe.absorb_row)
+            s, sp = _landing_rows(h, Jl[n - 1], held, lam, tab_j, phi, koff, q_lat, E, A)
+        else:
+            s, sp = _step_rows(jj, Jl[n - 1], held, tab_j, phi, koff, q_lat, E, A)
         if memory and (s < 0 or (k == 1 and sp < 0)):  # (a wider window: interval n - 1 not absorbed)
             reason = MISSING
             break
@@ -595,6 +608,9 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, E, A, tab_j, phi, par, cU, 
                                 cpar[2 + jn - n] = pj
                     cst[4] = 1
             ist[_I_P] = n
+        if landing:  # (the stop's record is the Python loop's)
+            reason = LANDED
+            break
     ist[_I_REASON] = reason
 
 
@@ -623,7 +639,7 @@ _corrector_k = Kernel(
 
 #: the loop's argument codes (:func:`.jit.signature`)
 _SIGNATURE = (
-    "rhs f8[::1] f8[::1] f8[::1] i8[::1] f8[:,::1] f8[:,::1] f8[::1] f8[::1] f8[:,::1] f8[:,::1] "
+    "rhs f8[::1] f8[::1] f8[::1] i8[::1] f8[:,::1] f8[:,::1] f8[::1] f8[::1] f8[::1] f8[:,::1] f8[:,::1] "
     "i8[::1] f8[:,::1] f8[::1] f8[:,::1] f8[:,::1] f8[:,::1] f8[:,::1] f8[:,::1] f8[:,::1] "
     "i8[::1] i8[::1] f8[::1] f8[:,::1] f8[:,::1] i8[::1] i8[::1] i8[::1] f8[::1] i8[::1] f8[::1]"
 )
@@ -724,7 +740,7 @@ class ScalarPeceLoop(SmallPeceLoop):
         U, soe_w = (eng._s_U, self._w[1]) if memory else (self.lam, self.lam)
         tables = (self.E, self.A, self.tab_j, self._lattice_table(eng))
         corr = self.corr.loop_arrays() if self.corr is not None else self.none
-        arrays = (eng.t, eng.L, eng.J, eng.Z, eng.F, U, soe_w, *tables, self.par, *corr)
+        arrays = (eng.t, eng.L, eng.J, eng.Z, eng.F, U, soe_w, self.lam, *tables, self.par, *corr)
         events = (self.ev_start, self.ev_comp, self.ev_pow, self.ev_coef)
         return (self.x, *arrays, self.gl16, self.gl4, *events, self.ist, self.fst)
 

@@ -78,6 +78,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..control import FIRST_STEP_LEVEL, FIRST_STEP_MEASURED_FROM, first_step_exponent, first_step_retry
+from ..history import soe as _soe
+from ..history.soe import absorb_row
 from ..problem import CHECKED_FUN
 from .jit import Kernel, compiled_rhs, numba_enabled, signature
 
@@ -133,6 +135,9 @@ SKIPPED = 13
 #: tolerance scale was 0, or no trial met the tolerance; nothing changed, the Python loop selects
 #: the first step (``select_first_step``). (14 is the one-component loop's own reason.)
 FIRST = 15
+#: why a loop returned after it took the landing on the next stop (``t_eval``, ``t_end``) and
+#: committed it (:func:`_landing`): the Python loop records the stop and goes on from there
+LANDED = 16
 #: integer state: n, p, mu, nrejected (out), nfev (out), rejected_last, streak length, reason (out),
 #: steps (out), most steps, whether the off-lattice row holds
 #: the factors of interval n - 1, the lattice table's column of the kernel's first explicit node
@@ -143,6 +148,9 @@ _I_N, _I_P, _I_MU, _I_REJ, _I_NFEV, _I_RLAST, _I_STREAK, _I_REASON, _I_STEPS, _I
 #: (the system loop's own slot) whether its commit forms ``A0 f_p + A1 f_(p+1)`` as
 #: ``fma(A1, f_(p+1), A0 f_p)`` (:func:`fused_pair_product`) instead of by ``np.dot``
 _I_FUSED = 12
+#: whether the loop takes the landing on the next stop itself (:func:`_landing`), then returns
+#: (:data:`LANDED`)
+_I_LAND = 13
 #: float state: t0, t_n, h_next, the next landing time, rtol, lattice step q,
 #: min_lag, safety, fac_min, fac_max, k1, k2, order, err_prev, the streak's last two (h, err),
 #: the per-unit-step cap, the history clock's offset (:func:`clock_step`), the longest step
@@ -179,7 +187,8 @@ _I_FUSED = 12
     _F_FMIN,
 ) = range(26)
 #: slots of the table of lattice factors (direct-mapped by ``j mod _SLOTS``; two more for
-#: off-lattice intervals)
+#: off-lattice intervals: the call's first interval, :meth:`SmallPeceLoop._fill`, and the
+#: landing step's, :func:`_landing`)
 _SLOTS = 256
 #: lattice index of an interval off the lattice (``fode.solvers.adaptive._OFF_LATTICE``)
 _OFF = np.iinfo(np.int64).min
@@ -449,6 +458,28 @@ def _next_target(ist, fst, memory, cap_n, Z, Lg, atol):
     return T, hj, jj, BATCH
 
 
+def _landing(ist, fst, memory):
+    """After :func:`_next_target`'s ``LANDING``: ``(T, h, reason)``, the landing step on the next
+    stop (the Python loop's ``target``: ``T`` the stop, ``h = T - t_n - clock``, off the lattice)
+    and ``BATCH`` where the loop takes it (``ist[_I_LAND]`` set; with a history, ``h`` at least
+    ``min_lag``: the usual commit), else ``LANDING``: the Python loop's step."""
+    T = fst[_F_STOP]
+    h = T - fst[_F_T] - fst[_F_CLOCK]
+    if ist[_I_LAND] == 0 or not h > 0.0 or (memory and not h >= fst[_F_LAG]):
+        return T, h, LANDING
+    return T, h, BATCH
+
+
+def _landing_rows(h, jp, off_held, lam, tab_j, phi, koff, q, E, A):
+    """The factor tables' rows of the landing step of length ``h`` (its own row, the last,
+    filled by :func:`.soe.absorb_row`) and of the interval before it (``jp``, as
+    :func:`_step_rows`; -1 where not held)."""
+    sp = tab_j.size if (jp == _OFF and off_held) else _table_row(jp, phi, koff, q, E, A, tab_j)
+    s = tab_j.size + 1
+    absorb_row(lam, h, E[s], A[s])
+    return s, sp
+
+
 def _event_possible(yn, y, ev_start, ev_comp, ev_pow, ev_coef):
     """Whether a marked event may have a root in the step from ``yn`` to ``y``: a sign change,
     a value within rounding of zero (of either sign: the event function's own rounding may
@@ -672,6 +703,7 @@ def _steps(
     while ist[_I_STEPS] < ist[_I_MAX]:
         n = ist[_I_N]
         first = n == 0
+        landing = False
         if first:  # a trial step: target(h) at t0, its landing or off-lattice end Python's
             tn = fst[_F_T]
             if fst[_F_FIRST] == 0.0 or not n + 1 < cap_n:
@@ -696,6 +728,11 @@ def _steps(
                 h = T - tn
         else:  # the step the Python loop would attempt: target(h_next)
             T, h, jj, reason = _next_target(ist, fst, memory, cap_n, Z, Lg, atol)
+            landing = reason == LANDING
+            if landing:  # (the landing on the next stop, where the loop takes it; its own factors)
+                T, h, reason = _landing(ist, fst, memory)
+                for g in range(G):
+                    hkey[g] = math.nan
             if reason != BATCH:
                 break
         # the last node as floats
@@ -720,9 +757,11 @@ def _steps(
             hprev = Lg[n - 1]
             r = h / hprev
             ratio = min((T - t0) / h, cap)
-            s, sp = _step_rows(
-                jj, Jl[n - 1], n == n_start and ist[_I_OFFROW] != 0, tab_j, phi, koff, q_lat, E, A
-            )
+            held = n == n_start and ist[_I_OFFROW] != 0
+            if landing and memory:
+                s, sp = _landing_rows(h, Jl[n - 1], held, lam, tab_j, phi, koff, q_lat, E, A)
+            else:
+                s, sp = _step_rows(jj, Jl[n - 1], held, tab_j, phi, koff, q_lat, E, A)
             if memory and (s < 0 or sp < 0):
                 reason = MISSING
                 break
@@ -988,6 +1027,9 @@ def _steps(
             if half_ord[g, 0] > 0.0:
                 hlast[g] = h
                 hlast_pow[g] = hgha[g]
+        if landing:  # (the stop's record is the Python loop's)
+            reason = LANDED
+            break
     ist[_I_REASON] = reason
 
 
@@ -1018,6 +1060,17 @@ _table_row_k = Kernel(
 )
 _step_rows_k = Kernel(
     _step_rows, signature("i8 i8", "i8 i8 b1 i8[::1] f8[:,::1] i8 f8 f8[:,::1] f8[:,::1]"), inline=True
+)
+#: the phi functions' series and closed forms (:mod:`.soe`'s, the one source) and the landing
+#: step's factor row (:func:`.soe.absorb_row`), compiled
+_phi_series_k = Kernel(_soe.phi_series, signature("f8 f8", "f8"), inline=True)
+_phi_closed_k = Kernel(_soe.phi_closed, signature("f8 f8", "f8 f8"), inline=True)
+absorb_row_k = Kernel(absorb_row, signature("void", "f8[::1] f8 f8[::1] f8[::1]"), inline=True)
+_landing_k = Kernel(_landing, signature("f8 f8 i8", "i8[::1] f8[::1] b1"), inline=True)
+_landing_rows_k = Kernel(
+    _landing_rows,
+    signature("i8 i8", "f8 i8 b1 f8[::1] i8[::1] f8[:,::1] i8 f8 f8[:,::1] f8[:,::1]"),
+    inline=True,
 )
 closed_moments_at_k = Kernel(closed_moments_at, signature("f8 f8", "f8 f8 f8 f8 f8"), inline=True)
 closed_moments_k = Kernel(closed_moments, signature("f8 f8", "f8 f8 f8 f8"), inline=True)
@@ -1179,8 +1232,8 @@ def _slot_tables(size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     :func:`_table_row` (``_SLOTS`` lattice rows and the off-lattice row) and each lattice row's
     index (none held)."""
     return (
-        np.empty((_SLOTS + 1, size)),
-        np.empty((_SLOTS + 1, 2 * size)),
+        np.empty((_SLOTS + 2, size)),
+        np.empty((_SLOTS + 2, 2 * size)),
         np.full(_SLOTS, _OFF, dtype=np.int64),
     )
 
@@ -1343,7 +1396,7 @@ class SmallPeceLoop:
             self.ev_coef = np.array([c for c, *_ in terms], dtype=float)
         else:
             self.ev_start, self.ev_comp, self.ev_pow, self.ev_coef = _NO_EVENTS
-        self.ist = np.zeros(13, dtype=np.int64)
+        self.ist = np.zeros(14, dtype=np.int64)
         if self.loop is steps_kernel and not py:  # (the system loop's commit; Python: np.dot)
             self.ist[_I_FUSED] = int(fused_pair_product())
         self.fst = const.fst.copy()
@@ -1356,6 +1409,10 @@ class SmallPeceLoop:
         self.skip = 0  # calls left to the Python loop before the next try
         self._signed: tuple = ()  # the arguments of the last call that as_signed passed (held)
         self._phi: tuple = (None, None)  # the lattice table's array and the view the loop reads
+        self._landed: tuple | None = None  # the loop's last landing: node, length, its factor rows
+        #: the run's ``t_end`` (``solve_adaptive`` sets it): with marked events the loop takes the
+        #: landing on it alone (:meth:`run`)
+        self.end = math.nan
 
     def _tables(self, eng: Any) -> None:
         """The SOE nodes and weights of the engine's kernel, and its factor tables (this thread's
@@ -1389,9 +1446,14 @@ class SmallPeceLoop:
         n = eng.n
         off = n > 0 and int(eng.J[n - 1]) == _OFF
         if off:
-            col, mat = eng._factors(None, float(eng.L[n - 1]))[:2]
-            self.E[_SLOTS] = col[:, 0]
-            self.A[_SLOTS] = mat.ravel()
+            landed = self._landed
+            if landed is not None and landed[0] == n and landed[1] == eng.L[n - 1]:
+                self.E[_SLOTS] = landed[2]  # (the loop's own landing on that node: its factors)
+                self.A[_SLOTS] = landed[3]
+            else:
+                col, mat = eng._factors(None, float(eng.L[n - 1]))[:2]
+                self.E[_SLOTS] = col[:, 0]
+                self.A[_SLOTS] = mat.ravel()
         self.ist[_I_OFFROW] = 1 if off else 0
 
     def _lattice_table(self, eng: Any) -> np.ndarray:
@@ -1449,6 +1511,10 @@ class SmallPeceLoop:
         ist[_I_RLAST] = 1 if ctrl.rejected_last else 0
         ist[_I_STREAK] = len(streak)
         ist[_I_MAX] = self.max_steps
+        # the loop takes the landing on the stop (LANDED); with marked events only on t_end: its
+        # factors' exponentials are the C library's, whose last bit moves the roots found after a
+        # t_eval landing by the root finder's tolerance, not by rounding
+        ist[_I_LAND] = 1 if self.ev_start.size <= 1 or stop == self.end else 0
         fst[_F_T0], fst[_F_T], fst[_F_H], fst[_F_STOP] = eng.t0, eng.t_now, h_next, stop
         fst[_F_CLOCK] = eng.clock
         fst[_F_HMAX] = h_max
@@ -1463,6 +1529,9 @@ class SmallPeceLoop:
         self._call(eng, memory)
         self.steps = int(ist[_I_STEPS])
         self.reason = int(ist[_I_REASON])
+        if self.reason == LANDED and memory:  # (its factors, for the next call's _fill)
+            n = int(ist[_I_N])
+            self._landed = (n, float(eng.L[n - 1]), self.E[_SLOTS + 1].copy(), self.A[_SLOTS + 1].copy())
         self.idle = 0 if self.steps else self.idle + 1
         self.skip = min(2**self.idle - 1, MAX_BACKOFF) if self.idle > 1 else 0
         if self.steps:
