@@ -99,8 +99,8 @@ def _kernels() -> dict[str, jit.Kernel]:
         ("pitrap.py:_pitrap_stage", {"flmm.py", "levels.py"}),
         ("pece.py:_pece_system_steps", {"levels.py"}),
         ("pirect.py:_pirect_steps", {"levels.py", "pece.py"}),
-        ("adaptive_scalar.py:_scalar_steps", {"adaptive_small.py", "starting_correction.py"}),
-        ("adaptive_small.py:_steps", {"control.py"}),
+        ("adaptive_scalar.py:_scalar_steps", {"adaptive_small.py", "soe.py", "starting_correction.py"}),
+        ("adaptive_small.py:_steps", {"control.py", "soe.py"}),
     ],
 )
 def test_package_kernels_are_keyed_by_their_callees_files(kernel, files):
