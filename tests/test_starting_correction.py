@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_same_run, compiled_loop_off, spy_adaptive_loop
+from conftest import assert_close_run, assert_same_run, compiled_loop_off, spy_adaptive_loop
 
 import fode
 from fode.solvers import adaptive as ad
@@ -367,7 +367,9 @@ def test_auto_keeps_the_correction_where_f_has_low_powers(monkeypatch, name):
 @pytest.mark.parametrize("tol", [1e-4, 1e-6])
 def test_loop_stops_as_the_float_path(monkeypatch, compiled, tol):
     """The one-component loop stops an ``"auto"`` correction where the float path does (the same
-    stop test on the same fits, in the loop) and gives the float path's run bit for bit."""
+    stop test on the same fits, in the loop), takes every step (the landing on ``t_end`` too,
+    the plain rule's after the stop) and gives the float path's run (bit for bit through the
+    loop's source, to 1e-13 compiled: the landing's exponentials are the C library's)."""
     import fode.solvers.kernels.adaptive_scalar as ksc
 
     made = _corrections(monkeypatch)
@@ -376,9 +378,9 @@ def test_loop_stops_as_the_float_path(monkeypatch, compiled, tol):
     f = _njit(_dff) if compiled else _dff
     kw = dict(method="pece", rtol=tol, atol=tol, starting_correction="auto")
     looped = fode.solve(f, (0.0, 1.0), [0.0], 0.5, **kw)
-    assert state["steps"] == looped.nsteps - 1, (state, looped.nsteps)
+    assert state["steps"] == looped.nsteps, (state, looped.nsteps)
     assert state["eng"]._s_corr is None and made[0].state[6] == 2
     with compiled_loop_off(monkeypatch, ksc, "scalar_pece_loop"):
         plain = fode.solve(f, (0.0, 1.0), [0.0], 0.5, **kw)
     assert made[1].state[6] == 2
-    assert_same_run(looped, plain)
+    (assert_close_run if compiled else assert_same_run)(looped, plain)
