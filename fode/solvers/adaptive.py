@@ -2239,8 +2239,8 @@ class _Engine:
                 r = h / self._s_h
                 if corr_state[0] == "implicit":  # (the fit passes through f at the step's nodes:
                     d_new = d_prev = 0.0  # its r is zero there; the estimate of f itself)
-                else:
-                    d_new, d_prev = self._s_corr.shift(corr_state, float(self.t[n - 1]), self._s_t, T, f)
+                else:  # (explicit: the fit's shift, known before the corrector)
+                    _, d_new, d_prev = corr_state
                 est = (f - d_new - fn - (fn - self._s_fprev - d_prev) * r) * (
                     self._s_q * ha * (r / (1.0 + r))
                 )
@@ -2279,7 +2279,8 @@ class _Engine:
         ``s_T^gamma`` is computed once (:meth:`.ScalarCorrection.powers_at`), the nodes' powers
         read as one block of ``S``."""
         corr = self._s_corr
-        s_T = T - corr.t0
+        t0 = corr.t0
+        s_T = T - t0
         if corr.folded:  # (c fixed: the run carries r = f - p, ScalarCorrection.fold)
             p_T, Ip_T = corr.folded_terms(s_T)
             return base + Ip_T, c1, ("folded", p_T)
@@ -2287,23 +2288,33 @@ class _Engine:
         rows = corr.S[self.p : n + 1].tolist()  # (the window's nodes, then node n)
         last = rows[k]
         U = corr.U
-        e = [0.0] * corr.K  # the defects e(gamma_k) at T (0 at gamma = 1)
+        K = corr.K
+        e = [0.0] * K  # the defects e(gamma_k) at T (0 at gamma = 1)
         for i, (kk, exact, ga) in enumerate(corr.defect_rows):
             known = 0.0
-            if wE is not None:
-                known += wE.dot(U[i])
+            if wE is not None:  # (as a float: the same sum, the later arithmetic in floats)
+                known += wE.dot(U[i]).item()
             for r in range(k):
                 known += wts[r] * rows[r][i]
             e[kk] = exact * s_T**ga - (known + w_new * last[i] + c1 * phi[kk])
-        m = corr.fit_count(n, s_T)
-        if m >= corr.K:
-            cd = corr.coefficients(m)
-            dbase = 0.0
-            for ek, ck in zip(e, cd, strict=True):
-                dbase += ek * ck
-            return base + dbase, c1, ("explicit", cd, rows[k - 1] if k else None, last, phi)
-        dbase, dc1, state = corr.implicit(self, m, s_T, e)
-        return base + dbase, c1 + dc1, ("implicit", *state)
+        if n < K:  # (fewer than K nodes: the new one is fitted too)
+            m = corr.fit_count(n, s_T)
+            dbase, dc1, state = corr.implicit(self, m, s_T, e)
+            return base + dbase, c1 + dc1, ("implicit", *state)
+        cd = corr.coefficients(corr.fit_count(n, s_T))
+        dbase = 0.0
+        for ek, ck in zip(e, cd, strict=True):
+            dbase += ek * ck
+        # the fit's values at t_(n-1), t_n and T (the estimate's shift, ScalarCorrection.shift):
+        # S's rows, s itself at gamma = 1, phi at T
+        prev = rows[k - 1]
+        s0, s1 = float(self.t[n - 1]) - t0, self._s_t - t0
+        v0 = v1 = v2 = 0.0
+        for ck, col, p2 in zip(cd, corr.columns, phi, strict=True):
+            v0 += ck * (s0 if col < 0 else prev[col])
+            v1 += ck * (s1 if col < 0 else last[col])
+            v2 += ck * p2
+        return base + dbase, c1, ("explicit", v2 - v1, v1 - v0)
 
     def _history(
         self, n: int, T: float, h: float, yn: np.ndarray, fn: np.ndarray, j: int | None
@@ -2841,6 +2852,74 @@ class _Engine:
                 self.p = n - 1
             h = min(accept(hj, err), h_max)
 
+    def _quiet_corrected(
+        self, ctrl: PIController, h: float, stop: float, h_max: float
+    ) -> tuple[float, _Step | None]:
+        """:meth:`_quiet_scalar` of a run with the starting correction
+        (:class:`.starting_correction.ScalarCorrection`) once its fit is explicit (``n >= K``) or
+        folded: each step the loop would attempt and, accepted, committed as the loop would
+        (:meth:`commit`'s usual case written out with the correction's part, the node's powers
+        and sums and the powers' moments, or a folded run's ``p`` at the node; its other cases,
+        a fold and a stop of ``"auto"`` by :meth:`commit`), the next length the controller's.
+        Returns as :meth:`_quiet_scalar`, and where the correction stopped (the plain run's
+        loop takes on) or its fit would still take the new node (the first K steps)."""
+        quiet_target, place, values, accept = (
+            self._quiet_target,
+            self._quiet_node,
+            self._scalar_values,
+            ctrl.accept,
+        )
+        if self.lattice_q is None or self.kernel is None:
+            return h, None
+        held = None  # (the arrays and caches a commit other than the usual one may replace)
+        while True:
+            n = self.n
+            corr = self._s_corr
+            if self.p != n - 1 or corr is None or not (corr.folded or n >= corr.K):
+                return h, None  # (not the usual window, the correction stopped, or implicit)
+            target = quiet_target(h, stop, h_max)
+            if target is None:
+                return h, None
+            T, j, hj, offset = target
+            y, f, est, ok, err = values(T, j, hj)
+            if not ok or err > 1.0:  # (the loop's norm: inf where not finite)
+                return h, _Step(T, hj, None, f, est, ok, j, err, ([y], [f], []))
+            if held is None:
+                held = U, tmp, min_lag = self._s_U, self._s_tmp, self.min_lag
+            factors = self._factor_cache
+            fac, fac_p = factors.get(j), factors.get(self._s_j)  # type: ignore[arg-type]
+            folded = corr.folded
+            s_T = T - corr.t0
+            if (
+                fac is None
+                or fac_p is None
+                or not hj >= min_lag
+                or n + 1 == self.t.size
+                or corr.state[6]
+                or (not folded and corr.fold_due(n, s_T))
+            ):
+                self.commit(_Step(T, hj, None, f, est, ok, j, err, ([y], [f], [])))  # (its other cases)
+                held = None
+            else:  # the usual commit: _place_node, the correction's part, commit's scalar usual case
+                n = place(T, j, hj, offset)  # (the arrays not full: above)
+                if folded:
+                    corr.folded_commit(s_T)
+                else:
+                    corr.commit(n, T, f)
+                F = self.F
+                self.Z[n, 0] = y
+                F[n, 0] = f
+                self._s_fprev, self._s_h, self._s_j = self._s_f, hj, j
+                self._s_t, self._s_y, self._s_f = T, y, f
+                fac_p[1].dot(F[n - 2 : n, 0], out=tmp)  # A0 f_p + A1 f_(p+1)
+                U += tmp
+                E = fac[3][0]
+                U *= E
+                if not folded:  # (the powers' moments: the same update, row by row)
+                    corr.absorb_usual(fac_p[1], E, n)
+                self.p = n - 1
+            h = min(accept(hj, err), h_max)
+
     def _wide_decay(self, j: int | None, E: np.ndarray) -> np.ndarray:
         """``E = e^(-lam h)`` (a column, :meth:`_factors`) repeated over the columns of ``U``, as a
         C-contiguous array: ``U *= E`` then forms the same products ``U_lc E_l`` as with the
@@ -3236,7 +3315,8 @@ def solve_adaptive(
                 elif lone and not streak and eng.per_unit_step:  # (a lone half's, the numpy path's)
                     h_next, quiet_step = eng._quiet_lone(ctrl, h_next, stops[si], h_max)
                 elif QUIET_STEPS and eng.scalar and not (specs or streak) and eng.per_unit_step:
-                    h_next, quiet_step = eng._quiet_scalar(ctrl, h_next, stops[si], h_max)  # (fast is None)
+                    quiet_loop = eng._quiet_scalar if eng._s_corr is None else eng._quiet_corrected
+                    h_next, quiet_step = quiet_loop(ctrl, h_next, stops[si], h_max)  # (fast is None)
                 elif quiet and not streak and eng.per_unit_step:  # (the numpy path's quiet steps)
                     h_next, g_old, quiet_step = eng._quiet_small(
                         ctrl, h_next, stops[si], t_end, h_max, components if specs else None, g_old, atol_m

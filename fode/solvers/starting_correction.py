@@ -412,6 +412,39 @@ def _scalar_constants(a: float) -> tuple:
     return fit, exps_list, index, keep, exact, dexps, rows, columns, fits, (tab, cdi)
 
 
+@functools.lru_cache(maxsize=16)
+def scaled_normal_solver(size: int) -> Any:
+    """``fit(G, b, d) -> cd``: the scaled normal equations ``W_ij = G_(i size + j) d_i d_j``,
+    ``W_i,size = b_i d_i`` solved as by :func:`solve_normal` (:func:`_elimination`) and
+    ``cd_i = x_i d_i``, written out for ``size`` unknowns (:meth:`ScalarCorrection.coefficients`)."""
+    n = size
+    w = [[f"w{i}_{j}" for j in range(n + 1)] for i in range(n)]
+    src = [
+        "def fit(G, b, d):",
+        "    " + ", ".join(f"d{i}" for i in range(n)) + (", = d" if n == 1 else " = d"),
+    ]
+    for i in range(n):
+        src += [f"    {w[i][j]} = G[{i * n + j}] * d{i} * d{j}" for j in range(n)]
+        src.append(f"    {w[i][n]} = b[{i}] * d{i}")
+    src += _elimination(w)
+    src.append("    return [" + ", ".join(f"{w[i][n]} * d{i}" for i in range(n)) + "]")
+    return _compiled(src, f"scaled normal solver {n}")
+
+
+@functools.lru_cache(maxsize=16)
+def sums_update(size: int) -> Any:
+    """``fit(g, r, phi, df) -> (g', r')``: a node's terms added to the fit's running sums,
+    ``g'_(i size + j) = g_(i size + j) + phi_i phi_j`` and ``r'_i = r_i + phi_i df``, written out
+    for ``size`` powers (:meth:`ScalarCorrection.commit`; the compiled loop's order)."""
+    n = size
+    p = [f"p{i}" for i in range(n)]
+    g = ", ".join(f"g[{i * n + j}] + {p[i]} * {p[j]}" for i in range(n) for j in range(n))
+    r = ", ".join(f"r[{i}] + {p[i]} * df" for i in range(n))
+    src = ["def fit(g, r, phi, df):", "    " + ", ".join(p) + (", = phi" if n == 1 else " = phi")]
+    src.append(f"    return [{g}], [{r}]")
+    return _compiled(src, f"sums update {n}")
+
+
 class ScalarCorrection:
     """The correction of a one-component ``pece`` run on the float path
     (:meth:`.adaptive._Engine._attempt_scalar`; the compiled loop of
@@ -540,10 +573,8 @@ class ScalarCorrection:
         tau = self.s_nodes[m - 1]
         size = self.K
         d = [tau**-g for g in self.exps_list]
-        G, b = self.gram[m].tolist(), self.rhs[m].tolist()
-        W = [[G[i * size + j] * d[i] * d[j] for j in range(size)] + [b[i] * d[i]] for i in range(size)]
-        solve_normal(W, size)
-        cd = [W[i][size] * d[i] for i in range(size)]
+        # (solve_normal on the scaled sums, written out: scaled_normal_solver)
+        cd = scaled_normal_solver(size)(self.gram[m].tolist(), self.rhs[m].tolist(), d)
         self._fit = (m, cd)
         if self.state[5] and m <= 2 * size:
             stop_test(m, cd[0], size, self.state, self.par)
@@ -575,22 +606,13 @@ class ScalarCorrection:
         return e
 
     def shift(self, state: Any, t_prev: float, t_n: float, T: float, f: float) -> tuple[float, float]:
-        """``(fit(T) - fit(t_n), fit(t_n) - fit(t_(n-1)))`` of this step's fit (as
-        :meth:`StartingCorrection.residual_shift`)."""
+        """``(fit(T) - fit(t_n), fit(t_n) - fit(t_(n-1)))`` of a first-K step's fit, which takes
+        the new node's ``f`` (as :meth:`StartingCorrection.residual_shift`; an explicit fit's,
+        from the nodes' powers, :meth:`.adaptive._Engine._scalar_correction` takes itself)."""
         t0 = self.t0
-        if state[0] == "explicit":  # (the nodes' powers: S's rows, s itself at gamma = 1, phi at T)
-            _, c, prev_row, row, phi = state
-            v0 = v1 = v2 = 0.0
-            s0, s1 = t_prev - t0, t_n - t0
-            for ck, col, p2 in zip(c, self.columns, phi, strict=True):
-                v0 += ck * (s0 if col < 0 else prev_row[col])
-                v1 += ck * (s1 if col < 0 else row[col])
-                v2 += ck * p2
-            return v2 - v1, v1 - v0
-        else:
-            _, V, g, tau, known = state
-            size = len(g)
-            c = _row_solver(size)(V, [*known, f - self.f0])  # (solve_normal's operations)
+        _, V, g, tau, known = state
+        size = len(g)
+        c = _row_solver(size)(V, [*known, f - self.f0])  # (solve_normal's operations)
         v0 = v1 = v2 = 0.0
         s0, s1, s2 = (t_prev - t0) / tau, (t_n - t0) / tau, (T - t0) / tau
         for ck, gk in zip(c, g, strict=True):
@@ -612,10 +634,9 @@ class ScalarCorrection:
         if self.defect_list:
             self.S[n, : len(self.defect_list)] = [phi[k] for k in self.defect_list]
         if n <= self.last:  # (no later fit reads the sums of more nodes)
-            df = f - self.f0
-            g, K = self.gram[n - 1].tolist(), self.K  # (rows of phi phi^T, as the compiled loop)
-            self.gram[n] = [g[r * K + c] + phi[r] * phi[c] for r in range(K) for c in range(K)]
-            self.rhs[n] = [r + a * df for r, a in zip(self.rhs[n - 1].tolist(), phi, strict=True)]
+            # (rows of phi phi^T, as the compiled loop: sums_update)
+            gram, rhs = self.gram, self.rhs
+            gram[n], rhs[n] = sums_update(self.K)(gram[n - 1].tolist(), rhs[n - 1].tolist(), phi, f - self.f0)
 
     def sync(self, t: np.ndarray, n: int) -> None:
         """``s_j`` of the nodes up to ``n`` that the compiled loop committed (it wrote their
