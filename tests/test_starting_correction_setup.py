@@ -1,6 +1,6 @@
 """The set-up and the first K steps of a corrected one-component run
 (:class:`fode.solvers.starting_correction.ScalarCorrection`): the written-out square fits of
-:meth:`~.ScalarCorrection.implicit` and :meth:`~.ScalarCorrection.shift` are
+:meth:`~.ScalarCorrection.implicit` are
 :func:`~.starting_correction.solve_normal`'s operations bit for bit (pivots, swaps, skipped zero
 factors), the order's constants are made once and read only, ``fit_count`` is the module's
 rule, and the fit the compiled loop leaves is the float path's (bit for bit runs with landings
@@ -8,7 +8,6 @@ and events, the loop's source run as Python or compiled)."""
 
 from __future__ import annotations
 
-import math
 import random
 
 import numpy as np
@@ -68,48 +67,6 @@ def test_square_fit_is_the_lists_rule(a):
             V, g, tau, known = got[2]
             assert [_bits(r) for r in V] == [_bits(r) for r in ref[2][0]]
             assert g == ref[2][1] and tau == ref[2][2] and _bits(known) == _bits(ref[2][3])
-
-
-def _solve_reference(V, b):
-    W = [[*row, bi] for row, bi in zip(V, b, strict=True)]
-    sc.solve_normal(W, len(V))
-    return [row[-1] for row in W]
-
-
-@pytest.mark.parametrize("size", [1, 2, 3, 4, 5, 6])
-def test_row_solver_is_solve_normal(size):
-    """``_row_solver(size)`` is :func:`solve_normal` on ``[V | b]`` bit for bit: random systems
-    (each column's largest entry anywhere, so rows swap), ties of the largest magnitude (the
-    first row keeps the pivot), and zero factors (skipped: ``-0.0 - 0.0 * (-3.0)`` would be
-    ``+0.0``)."""
-    rng = random.Random(size)
-    solve = sc._row_solver(size)
-    for _ in range(300):
-        V = [[rng.uniform(-1, 1) * 10.0 ** rng.randint(-3, 3) for _ in range(size)] for _ in range(size)]
-        if rng.random() < 0.3:  # (ties: equal magnitudes in a column)
-            col = rng.randrange(size)
-            for r in range(size):
-                V[r][col] = rng.choice([1.5, -1.5])
-        b = [rng.uniform(-1, 1) for _ in range(size)]
-        try:
-            ref = _solve_reference(V, b)
-        except ZeroDivisionError:
-            with pytest.raises(ZeroDivisionError):
-                solve(V, b)
-            continue
-        assert _bits(solve(V, b)) == _bits(ref)
-    if size >= 2:  # a zero factor under the pivot and a -0.0 right-hand side: kept -0.0
-        V = [[2.0, -1.0] + [0.0] * (size - 2), [0.0, 1.0] + [0.0] * (size - 2)]
-        V += [[0.0] * r + [1.0] + [0.0] * (size - r - 1) for r in range(2, size)]
-        b = [-3.0, -0.0] + [1.0] * (size - 2)
-        ref = _solve_reference(V, b)
-        assert math.copysign(1.0, ref[1]) == -1.0  # (the reference keeps the sign)
-        assert _bits(solve(V, b)) == _bits(ref)
-        # (ties: |2| in rows 0 and 1 of column 0, the first keeps the pivot)
-        V = [[2.0, 1.0] + [0.0] * (size - 2), [-2.0, 3.0] + [0.0] * (size - 2)]
-        V += [[0.0] * r + [1.0] + [0.0] * (size - r - 1) for r in range(2, size)]
-        b = [0.1, 0.7] + [1.0] * (size - 2)
-        assert _bits(solve(V, b)) == _bits(_solve_reference(V, b))
 
 
 def test_fit_count_is_the_modules_rule():

@@ -2305,7 +2305,7 @@ class _Engine:
         dbase = 0.0
         for ek, ck in zip(e, cd, strict=True):
             dbase += ek * ck
-        # the fit's values at t_(n-1), t_n and T (the estimate's shift, ScalarCorrection.shift):
+        # the fit's values at t_(n-1), t_n and T (the estimate's shift):
         # S's rows, s itself at gamma = 1, phi at T
         prev = rows[k - 1]
         s0, s1 = float(self.t[n - 1]) - t0, self._s_t - t0

@@ -362,21 +362,6 @@ def _square_fit(m: int, g: list) -> Any:
     return _compiled(src, f"square fit {m}")
 
 
-@functools.lru_cache(maxsize=16)
-def _row_solver(size: int) -> Any:
-    """``fit(V, b) -> x``: ``V x = b`` for a ``size x size`` matrix given by its rows (lists) and
-    ``b`` a list, solved as by :func:`solve_normal` on ``W = [[*V_i, b_i]]``
-    (:func:`_elimination`): :meth:`ScalarCorrection.shift`'s fit of the first K steps."""
-    w = [[f"w{i}_{j}" for j in range(size + 1)] for i in range(size)]
-    src = ["def fit(V, b):"]
-    for i in range(size):
-        src.append("    " + ", ".join(w[i][:size]) + (", = V[" if size == 1 else " = V[") + f"{i}]")
-        src.append(f"    {w[i][size]} = b[{i}]")
-    src += _elimination(w)
-    src.append("    return [" + ", ".join(w[i][size] for i in range(size)) + "]")
-    return _compiled(src, f"row solver {size}")
-
-
 @functools.lru_cache(maxsize=64)
 def _scalar_constants(a: float) -> tuple:
     """What :class:`ScalarCorrection` reads of order ``a``, made once per order (its set-up is a
@@ -604,22 +589,6 @@ class ScalarCorrection:
         for i, k in enumerate(self.defect_list):
             e[k] = self.exact[i] * s_T ** (self.dexps[i] + self.a) - q[i]
         return e
-
-    def shift(self, state: Any, t_prev: float, t_n: float, T: float, f: float) -> tuple[float, float]:
-        """``(fit(T) - fit(t_n), fit(t_n) - fit(t_(n-1)))`` of a first-K step's fit, which takes
-        the new node's ``f`` (as :meth:`StartingCorrection.residual_shift`; an explicit fit's,
-        from the nodes' powers, :meth:`.adaptive._Engine._scalar_correction` takes itself)."""
-        t0 = self.t0
-        _, V, g, tau, known = state
-        size = len(g)
-        c = _row_solver(size)(V, [*known, f - self.f0])  # (solve_normal's operations)
-        v0 = v1 = v2 = 0.0
-        s0, s1, s2 = (t_prev - t0) / tau, (t_n - t0) / tau, (T - t0) / tau
-        for ck, gk in zip(c, g, strict=True):
-            v0 += ck * s0**gk
-            v1 += ck * s1**gk
-            v2 += ck * s2**gk
-        return v2 - v1, v1 - v0
 
     def commit(self, n: int, T: float, f: float) -> None:
         """Node ``n`` (at ``T``, ``f(T)``) joins: its powers and the fit's running sums."""

@@ -521,11 +521,11 @@ def _scalar_steps(rhs, x, t, Lg, Jl, Z, F, U, soe_w, lam, E, A, tab_j, phi, par,
             break
         # the estimate (interpolation error plus the corrector's defect), weighted, filtered
         r = h / hp
-        # (the estimate of r, f less the fit: ScalarCorrection.shift; the first K steps' fit,
+        # (the estimate of r, f less the explicit fit, as _Engine._scalar_correction; the first K steps' fit,
         # implicit, passes through f at the step's nodes: the estimate of f, as _scalar_values)
         if cK > 0 and not implicit and not folded:
             # (s^gamma at the nodes: S's columns, s itself at gamma = 1, s_T^gamma: cphi; the
-            # values of ScalarCorrection.shift's pows)
+            # fit's values at t_(n-1), t_n and T)
             v0 = v1 = v2 = 0.0
             s0, s1 = t[n - 1] - ct0, t[n] - ct0
             for k in range(cK):
