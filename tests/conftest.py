@@ -234,3 +234,24 @@ def assert_loop_gives_general(monkeypatch, loop_name: str, general, solve, optio
     assert_same_run(fast, want)
     assert seen == seen_want
     return fast, loop
+
+
+def needs_numba(py: bool) -> None:
+    """Skip a compiled-loop case (``py`` False) where numba (the fast extra) is not installed;
+    the cases that run the loop's source as Python run everywhere."""
+    import pytest
+
+    from fode.solvers.kernels.jit import numba_enabled
+
+    if not py and not numba_enabled():
+        pytest.skip("numba not installed (the fast extra)")
+
+
+def loop_rhs(fun, py: bool):
+    """``fun`` as a loop test passes it: itself where the loop's source runs as Python (``py``),
+    else compiled by numba with the rhs signature the compiled loops take."""
+    if py:
+        return fun
+    import numba
+
+    return numba.njit("float64[::1](float64, float64[::1])")(fun)

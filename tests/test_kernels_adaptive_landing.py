@@ -18,13 +18,19 @@ import math
 import mpmath
 import numpy as np
 import pytest
-from conftest import assert_close_run, assert_same_run, compiled_loop_off, spy_adaptive_loop
+from conftest import (
+    assert_close_run,
+    assert_same_run,
+    compiled_loop_off,
+    loop_rhs,
+    needs_numba,
+    spy_adaptive_loop,
+)
 
 import fode
 import fode.solvers.kernels.adaptive_scalar as ksc
 import fode.solvers.kernels.adaptive_small as kad
 from fode.solvers.history.soe import absorb_factors, absorb_row, soe_nodes
-from fode.solvers.kernels import numba_enabled
 
 
 def wave(t, y):  # a forced relaxation that crosses zero
@@ -70,17 +76,7 @@ CASES = {
 }
 
 
-def _needs(py):
-    if not py and not numba_enabled():
-        pytest.skip("numba not installed (the fast extra)")
-
-
-def _fun(fun, py):
-    if py:
-        return fun
-    import numba
-
-    return numba.njit("float64[::1](float64, float64[::1])")(fun)
+_needs, _fun = needs_numba, loop_rhs
 
 
 def test_absorb_row_is_absorb_factors_as_python():

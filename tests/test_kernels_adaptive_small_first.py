@@ -17,12 +17,19 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_close_run, assert_same_run, compiled_loop_off, forced_three, spy_adaptive_loop
+from conftest import (
+    assert_close_run,
+    assert_same_run,
+    compiled_loop_off,
+    forced_three,
+    loop_rhs,
+    needs_numba,
+    spy_adaptive_loop,
+)
 
 import fode
 import fode.solvers.kernels.adaptive_small as kad
 from fode.solvers import adaptive
-from fode.solvers.kernels import numba_enabled
 
 
 def rising(t, y):  # D^1.5 y = -y: reduced to y' = v, D^0.5 v = -y (a lone half)
@@ -56,17 +63,7 @@ PROBLEMS = {
 }
 
 
-def _needs(py):
-    if not py and not numba_enabled():
-        pytest.skip("numba not installed (the fast extra)")
-
-
-def _fun(fun, py):
-    if py:
-        return fun
-    import numba
-
-    return numba.njit("float64[::1](float64, float64[::1])")(fun)
+_needs, _fun = needs_numba, loop_rhs
 
 
 @pytest.fixture
