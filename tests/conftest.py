@@ -161,11 +161,17 @@ def ml_negative_quad(x: float, a: float) -> float:
         return float(mp.sin(a * mp.pi) / (a * mp.pi) * val)
 
 
-def record_controller(m, loop_name: str) -> tuple[list, dict]:
+class StepLimit(Exception):
+    """Raised by :func:`record_controller`'s controller past its ``limit`` of recorded steps."""
+
+
+def record_controller(m, loop_name: str, limit: int | None = None) -> tuple[list, dict]:
     """Under the monkeypatch context ``m``: the adaptive controller's inputs step by step (each
     accepted and rejected step's length and error norm, ``("a" | "r", h, err)``) and the steps
     that the engine's quiet loop ``_Engine.<loop_name>`` takes and those it hands back
-    (``{"steps": ..., "held": ...}``), for the numpy path's quiet loops against the Python loop."""
+    (``{"steps": ..., "held": ...}``), for the numpy path's quiet loops against the Python loop.
+    With ``limit``, the run stops with :class:`StepLimit` once it has recorded more steps (a
+    perturbed run that shrinks its steps need not run to its end to differ)."""
     from fode.solvers import adaptive as ad
     from fode.solvers.control import PIController
 
@@ -173,12 +179,18 @@ def record_controller(m, loop_name: str) -> tuple[list, dict]:
     loop = {"steps": 0, "held": 0}
     accept, reject, run = PIController.accept, PIController.reject, getattr(ad._Engine, loop_name)
 
+    def check() -> None:
+        if limit is not None and len(seen) > limit:
+            raise StepLimit(f"more than {limit} steps")
+
     def accepting(self, h, err):
         seen.append(("a", h, err))
+        check()
         return accept(self, h, err)
 
     def rejecting(self, h, err, order=None):
         seen.append(("r", h, err))
+        check()
         return reject(self, h, err, order)
 
     def running(self, *args):

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_loop_gives_general, assert_same_run, edited_method, record_controller
+from conftest import StepLimit, assert_loop_gives_general, assert_same_run, edited_method, record_controller
 
 import fode
 from fode.solvers import adaptive as ad
@@ -124,14 +124,21 @@ def test_the_loop_takes_explicit_and_folded_steps(monkeypatch):
 )
 def test_a_perturbed_operation_is_seen(monkeypatch, old, new, options):
     """The comparison above sees one operation of the loop done otherwise: the steps' lengths
-    or error norms (or the run) then differ."""
+    or error norms (or the run) then differ. A perturbed run that takes more steps than the
+    unperturbed one differs by that alone, and is stopped there (:class:`conftest.StepLimit`:
+    reading ``y`` for ``f`` shrank the steps to a 6-minute run); an unperturbed loop cannot take
+    more steps than the run without it."""
     kw = {"rtol": 1e-7, "atol": 1e-7, "t_eval": [0.1, 0.35, 0.6, 1.0], **options}
     solve = _catalogue if options is ON else (lambda **o: _catalogue("dff-a0.5", **o))
     want, seen_want = _general(monkeypatch, solve, kw)
     with monkeypatch.context() as m:
         m.setattr(ad._Engine, "_quiet_corrected", edited_method(ad._Engine, "_quiet_corrected", old, new))
-        seen, loop = record_controller(m, "_quiet_corrected")
-        fast = solve(**kw)
+        seen, loop = record_controller(m, "_quiet_corrected", limit=len(seen_want) + 10)
+        try:
+            fast = solve(**kw)
+        except StepLimit:
+            assert len(seen) > len(seen_want)
+            return
     assert loop["steps"] > 0
     assert seen != seen_want or not np.array_equal(fast.y, want.y)
 
