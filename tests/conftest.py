@@ -206,6 +206,20 @@ def record_controller(m, loop_name: str, limit: int | None = None) -> tuple[list
     return seen, loop
 
 
+def general_run(monkeypatch, loop_name: str, solve, options: dict) -> tuple[object, list]:
+    """The run ``solve(**options)`` with every step in solve_adaptive's loop (``QUIET_STEPS``
+    off, the quiet loop ``_Engine.<loop_name>`` never reached) and its controller's inputs
+    (:func:`record_controller`)."""
+    from fode.solvers import adaptive as ad
+
+    with monkeypatch.context() as m:
+        m.setattr(ad, "QUIET_STEPS", False)
+        seen, _ = record_controller(m, loop_name)
+        m.setattr(ad._Engine, loop_name, None)  # (never reached without QUIET_STEPS)
+        res = solve(**options)
+    return res, seen
+
+
 def edited_method(cls, name: str, old: str, new: str):
     """``cls.name`` (a method of a class of ``fode.solvers.adaptive``) compiled from its source
     with ``old`` replaced by ``new`` (present at least once): a perturbed operation."""

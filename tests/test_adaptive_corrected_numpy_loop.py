@@ -12,7 +12,14 @@ import math
 
 import numpy as np
 import pytest
-from conftest import StepLimit, assert_loop_gives_general, assert_same_run, edited_method, record_controller
+from conftest import (
+    StepLimit,
+    assert_loop_gives_general,
+    assert_same_run,
+    edited_method,
+    general_run,
+    record_controller,
+)
 
 import fode
 from fode.solvers import adaptive as ad
@@ -60,12 +67,7 @@ CASES = [
 
 def _general(monkeypatch, solve, options) -> tuple[object, list]:
     """The run with every step in solve_adaptive's loop (no quiet loop)."""
-    with monkeypatch.context() as m:
-        m.setattr(ad, "QUIET_STEPS", False)
-        seen, _ = record_controller(m, "_quiet_corrected")
-        m.setattr(ad._Engine, "_quiet_corrected", None)  # (never reached without QUIET_STEPS)
-        res = solve(**options)
-    return res, seen
+    return general_run(monkeypatch, "_quiet_corrected", solve, options)
 
 
 @pytest.mark.parametrize(("solve", "options"), CASES)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import assert_loop_gives_general, assert_same_run, edited_method, record_controller
+from conftest import assert_loop_gives_general, assert_same_run, edited_method, general_run, record_controller
 
 import fode
 from fode.solvers import adaptive as ad
@@ -54,12 +54,7 @@ CASES = [
 
 def _general(monkeypatch, solve, options) -> tuple[object, list]:
     """The run with every step in solve_adaptive's loop (no quiet loop)."""
-    with monkeypatch.context() as m:
-        m.setattr(ad, "QUIET_STEPS", False)
-        seen, _ = record_controller(m, "_quiet_scalar")
-        m.setattr(ad._Engine, "_quiet_scalar", None)  # (never reached without QUIET_STEPS)
-        res = solve(**options)
-    return res, seen
+    return general_run(monkeypatch, "_quiet_scalar", solve, options)
 
 
 @pytest.mark.parametrize(("solve", "options"), CASES)
